@@ -1,0 +1,135 @@
+"""Shared CLI plumbing: one-sentence errors with exit code 2, JSON output, progress bars."""
+
+from __future__ import annotations
+
+import json
+import sys
+from typing import Any, Callable, Iterable, Iterator, TypeVar
+
+import click
+import typer
+
+from grav_design.errors import GravError
+
+T = TypeVar("T")
+
+EXIT_BAD_INPUT = 2
+
+
+def fail(message: str) -> None:
+    """Print one sentence to stderr and exit with code 2."""
+    typer.echo(f"error: {message}", err=True)
+    raise typer.Exit(EXIT_BAD_INPUT)
+
+
+def _sentence_from(exc: BaseException) -> str | None:
+    """Turn known user-facing exceptions into one sentence; None for programming errors."""
+    if isinstance(exc, GravError):
+        return str(exc)
+    try:  # pydantic is imported lazily; its ValidationError becomes one sentence
+        from pydantic import ValidationError
+    except ImportError:  # pragma: no cover
+        ValidationError = ()  # type: ignore[assignment]
+    if ValidationError and isinstance(exc, ValidationError):
+        err = exc.errors()[0]
+        loc = ".".join(str(p) for p in err.get("loc", ())) or "input"
+        return f"invalid value for '{loc}': {err.get('msg', 'invalid')}."
+    if isinstance(exc, FileNotFoundError):
+        return f"file not found: {exc.filename or exc}."
+    if isinstance(exc, IsADirectoryError):
+        return f"expected a file but got a folder: {exc.filename or exc}."
+    if isinstance(exc, PermissionError):
+        return f"permission denied: {exc.filename or exc}."
+    return None
+
+
+def run_app(app: typer.Typer, argv: list[str]) -> int:
+    """Run a Typer app, mapping user errors to one sentence on stderr and exit code 2."""
+    command = typer.main.get_command(app)
+    try:
+        command.main(args=argv, prog_name="grav-design", standalone_mode=False)
+        return 0
+    except click.exceptions.Exit as exc:
+        return int(exc.exit_code or 0)
+    except click.exceptions.Abort:
+        typer.echo("aborted.", err=True)
+        return 130
+    except click.ClickException as exc:
+        exc.show()
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        typer.echo("interrupted; finished outputs are kept, unfinished ones were not written.", err=True)
+        return 130
+    except BaseException as exc:  # noqa: BLE001 - the one place user errors are turned into sentences
+        sentence = _sentence_from(exc)
+        if sentence is None:
+            raise
+        typer.echo(f"error: {sentence}", err=True)
+        return EXIT_BAD_INPUT
+
+
+def print_json(data: Any) -> None:
+    """Print ``data`` as indented JSON to stdout (numpy scalars and arrays allowed)."""
+    typer.echo(json.dumps(data, indent=2, default=_json_default))
+
+
+def _json_default(obj: Any) -> Any:
+    import numpy as np
+
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if hasattr(obj, "__fspath__"):
+        return str(obj)
+    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
+
+
+def progress(iterable: Iterable[T], total: int | None = None, description: str = "working") -> Iterator[T]:
+    """Iterate with a rich progress bar on stderr (hidden when stderr is not a terminal)."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+    from rich.console import Console
+
+    console = Console(stderr=True)
+    with Progress(
+        TextColumn("[progress.description]{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeRemainingColumn(),
+        console=console,
+        transient=not console.is_terminal,
+        disable=not console.is_terminal,
+    ) as bar:
+        task = bar.add_task(description, total=total)
+        for item in iterable:
+            yield item
+            bar.advance(task)
+
+
+def progress_callback(description: str = "working") -> tuple[Callable[[int, int], None], Callable[[], None]]:
+    """A ``(callback(done, total), close())`` pair driving one rich progress bar on stderr.
+
+    Library functions that do long work accept ``progress=callback``; the CLI passes this one.
+    """
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+    console = Console(stderr=True)
+    bar = Progress(
+        TextColumn("[progress.description]{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeRemainingColumn(),
+        console=console,
+        disable=not console.is_terminal,
+    )
+    bar.start()
+    task = bar.add_task(description, total=None)
+
+    def update(done: int, total: int) -> None:
+        bar.update(task, completed=done, total=total)
+
+    def close() -> None:
+        bar.stop()
+
+    return update, close

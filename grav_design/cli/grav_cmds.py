@@ -1,0 +1,10 @@
+"""CLI commands: see register()."""
+
+from __future__ import annotations
+
+import typer
+
+
+def register(app: typer.Typer) -> None:
+    """Add this module's commands to the app (filled in by the owning feature)."""
+    return None

@@ -1,0 +1,1 @@
+"""grav_design.objects"""

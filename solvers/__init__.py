@@ -1,0 +1,1 @@
+"""Numerical engines (arrays, grids, constraints only; imports nothing from grav_design)."""
