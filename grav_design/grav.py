@@ -1,0 +1,400 @@
+"""The GraV data type: a Grasp Interaction Volume as a 4-D point cloud with its provenance.
+
+One :class:`GraV` flows through simulate → analysis → layout → viz/export. Each point is the
+position of one fingertip interaction element (centre, pad or nail) in one reachable joint
+configuration of one finger, in the **object frame** (metres), with its displacement cost
+(total joint rotation from the grasp pose, degrees) and the full joint-angle vector that
+produced it.
+
+The native file is ``.grav.npz`` (numpy's zip container, no pickles): lossless arrays plus one
+JSON metadata string. See ``docs/file-formats.md``.
+"""
+
+from __future__ import annotations
+
+import copy
+import datetime as _dt
+import json
+import os
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from grav_design import __version__
+from grav_design.errors import GravError
+from grav_design.hand.names import ELEMENTS, FINGERS, N_DOFS
+from grav_design.io.atomic import atomic_path
+
+FORMAT = "grav_design.grav/1"
+DEFAULT_VOXEL_M = 0.002
+PRIMARY_COST = "total_rotation_deg"
+
+
+def utc_now() -> str:
+    """Current UTC time as an ISO-8601 string (seconds)."""
+    return _dt.datetime.now(_dt.timezone.utc).replace(microsecond=0).isoformat()
+
+
+@dataclass
+class VoxelField:
+    """Occupancy of a GraV on a voxel lattice anchored at the object-frame origin.
+
+    Attributes
+    ----------
+    voxel_m : float
+        Edge length of a voxel, metres.
+    index : (k, 3) int64
+        Integer voxel coordinates ``floor(p / voxel_m)`` of the occupied voxels (unique, sorted).
+    min_cost : (k,) float64
+        Minimum cost (deg) of the points in each voxel.
+    count : (k,) int64
+        Number of points (configurations x elements) in each voxel.
+    """
+
+    voxel_m: float
+    index: np.ndarray
+    min_cost: np.ndarray
+    count: np.ndarray
+
+    @property
+    def centers(self) -> np.ndarray:
+        """(k, 3) float64 voxel centres, metres."""
+        return (self.index.astype(np.float64) + 0.5) * self.voxel_m
+
+    @property
+    def volume_cm3(self) -> float:
+        """Occupied volume in cm^3 (voxel count x voxel volume)."""
+        return float(len(self.index) * (self.voxel_m * 100.0) ** 3)
+
+    def keys(self) -> np.ndarray:
+        """(k,) structured view of the voxel indices, usable with np.intersect1d / np.isin."""
+        return _row_keys(self.index)
+
+
+def _row_keys(index: np.ndarray) -> np.ndarray:
+    idx = np.ascontiguousarray(index, dtype=np.int64)
+    return idx.view(np.dtype([("x", np.int64), ("y", np.int64), ("z", np.int64)])).reshape(-1)
+
+
+def voxelize(points: np.ndarray, cost: np.ndarray | None = None, voxel_m: float = DEFAULT_VOXEL_M) -> VoxelField:
+    """Voxelise points on the lattice ``floor(p / voxel_m)``.
+
+    Parameters
+    ----------
+    points : (n, 3) float, metres
+    cost : (n,) float, degrees, optional (zeros when absent)
+    voxel_m : float, metres, > 0
+    """
+    if voxel_m <= 0:
+        raise GravError(f"the voxel size must be positive, got {voxel_m * 1000:g} mm.")
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    c = np.zeros(len(pts)) if cost is None else np.asarray(cost, dtype=np.float64).reshape(-1)
+    if len(pts) == 0:
+        return VoxelField(voxel_m, np.zeros((0, 3), np.int64), np.zeros(0), np.zeros(0, np.int64))
+    idx = np.floor(pts / voxel_m).astype(np.int64)
+    uniq, inverse, counts = np.unique(idx, axis=0, return_inverse=True, return_counts=True)
+    inverse = inverse.reshape(-1)
+    min_cost = np.full(len(uniq), np.inf)
+    np.minimum.at(min_cost, inverse, c)
+    return VoxelField(voxel_m, uniq, min_cost, counts.astype(np.int64))
+
+
+@dataclass
+class GraV:
+    """A Grasp Interaction Volume.
+
+    Attributes
+    ----------
+    points : (n, 3) float64
+        Interaction-element positions, metres, object frame.
+    cost : (n,) float64
+        Displacement cost, degrees: total joint rotation from the grasp pose (the paper's metric).
+    finger : (n,) int8
+        Index into :data:`grav_design.hand.names.FINGERS`.
+    element : (n,) int8
+        Index into :data:`grav_design.hand.names.ELEMENTS` ("centre", "pad", "nail").
+    joint_angles : (n, 21) float32
+        Full-hand joint-angle vector (radians, DOF order of ``names.DOFS``) of the point's
+        configuration; the non-moving fingers hold their grasp angles.
+    costs : dict[str, (n,) float64]
+        All cost metrics, degrees; always contains ``"total_rotation_deg"`` (== ``cost``); the
+        simulator adds ``"weighted_deg"`` and ``"max_joint_deg"``.
+    metadata : dict
+        JSON-serialisable provenance: ``hand`` (spec dict), ``object`` ({name, hash, units,
+        source}), ``grasp`` (dict), ``wrist_pose`` (4x4 list, metres, hand → object frame),
+        ``step_deg``, ``backend``, ``blockers``, ``elements``, ``fingers`` ({finger:
+        {configurations_evaluated, configurations_reachable, seconds}}), ``seconds``,
+        ``version``, ``created_utc``, ``frame`` ("object"), ``scale`` (1.0 unless scaled).
+    """
+
+    points: np.ndarray
+    cost: np.ndarray
+    finger: np.ndarray
+    element: np.ndarray
+    joint_angles: np.ndarray
+    costs: dict[str, np.ndarray] = field(default_factory=dict)
+    metadata: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.points = np.asarray(self.points, dtype=np.float64).reshape(-1, 3)
+        n = len(self.points)
+        self.cost = np.asarray(self.cost, dtype=np.float64).reshape(-1)
+        self.finger = np.asarray(self.finger, dtype=np.int8).reshape(-1)
+        self.element = np.asarray(self.element, dtype=np.int8).reshape(-1)
+        self.joint_angles = np.asarray(self.joint_angles, dtype=np.float32).reshape(-1, N_DOFS) if n else np.zeros((0, N_DOFS), np.float32)
+        for name, arr in (("cost", self.cost), ("finger", self.finger), ("element", self.element), ("joint_angles", self.joint_angles)):
+            if len(arr) != n:
+                raise GravError(f"GraV '{name}' has {len(arr)} rows but there are {n} points.")
+        if n and (self.finger.min() < 0 or self.finger.max() >= len(FINGERS)):
+            raise GravError("GraV 'finger' holds an index outside 0..4 (thumb..little).")
+        if n and (self.element.min() < 0 or self.element.max() >= len(ELEMENTS)):
+            raise GravError("GraV 'element' holds an index outside 0..2 (centre, pad, nail).")
+        costs = {k: np.asarray(v, dtype=np.float64).reshape(-1) for k, v in self.costs.items()}
+        costs[PRIMARY_COST] = self.cost
+        for k, v in costs.items():
+            if len(v) != n:
+                raise GravError(f"GraV cost '{k}' has {len(v)} rows but there are {n} points.")
+        self.costs = costs
+        meta = dict(self.metadata)
+        meta.setdefault("version", __version__)
+        meta.setdefault("created_utc", utc_now())
+        meta.setdefault("frame", "object")
+        meta.setdefault("scale", 1.0)
+        self.metadata = meta
+
+    # ------------------------------------------------------------------ basics
+    def __len__(self) -> int:
+        return len(self.points)
+
+    @property
+    def n_points(self) -> int:
+        return len(self.points)
+
+    @property
+    def fingers(self) -> list[str]:
+        """Names of the fingers that have points, in FINGERS order."""
+        present = set(np.unique(self.finger).tolist())
+        return [f for i, f in enumerate(FINGERS) if i in present]
+
+    @property
+    def step_deg(self) -> float | None:
+        v = self.metadata.get("step_deg")
+        return None if v is None else float(v)
+
+    def finger_mask(self, finger: str) -> np.ndarray:
+        """(n,) bool mask of the points of ``finger``."""
+        if finger not in FINGERS:
+            raise GravError(f"unknown finger '{finger}'; fingers are {', '.join(FINGERS)}.")
+        return self.finger == FINGERS.index(finger)
+
+    def select(self, mask: np.ndarray | None = None, finger: str | None = None, element: str | None = None) -> "GraV":
+        """A new GraV with the points that pass ``mask`` and/or belong to ``finger`` / ``element``."""
+        keep = np.ones(len(self), dtype=bool) if mask is None else np.asarray(mask, dtype=bool).reshape(-1)
+        if len(keep) != len(self):
+            raise GravError(f"the selection mask has {len(keep)} entries but the GraV has {len(self)} points.")
+        if finger is not None:
+            keep &= self.finger_mask(finger)
+        if element is not None:
+            if element not in ELEMENTS:
+                raise GravError(f"unknown element '{element}'; elements are {', '.join(ELEMENTS)}.")
+            keep &= self.element == ELEMENTS.index(element)
+        return GraV(
+            points=self.points[keep],
+            cost=self.cost[keep],
+            finger=self.finger[keep],
+            element=self.element[keep],
+            joint_angles=self.joint_angles[keep],
+            costs={k: v[keep] for k, v in self.costs.items()},
+            metadata=copy.deepcopy(self.metadata),
+        )
+
+    def rest_points(self) -> dict[str, np.ndarray]:
+        """Per finger, the (k, 3) points of the grasp configuration itself (cost 0), metres."""
+        out = {}
+        for f in self.fingers:
+            m = self.finger_mask(f) & (self.cost <= 1e-9)
+            out[f] = self.points[m]
+        return out
+
+    @property
+    def wrist_position(self) -> np.ndarray:
+        """(3,) wrist position in the object frame, metres (from ``metadata['wrist_pose']``)."""
+        pose = self.metadata.get("wrist_pose")
+        if pose is None:
+            raise GravError("this GraV's metadata has no 'wrist_pose', so it cannot be scaled about the wrist.")
+        return np.asarray(pose, dtype=np.float64).reshape(4, 4)[:3, 3]
+
+    def bbox_mm(self, finger: str | None = None) -> list[list[float]]:
+        """[[xmin, ymin, zmin], [xmax, ymax, zmax]] in mm (object frame); empty lists if no points."""
+        pts = self.points if finger is None else self.points[self.finger_mask(finger)]
+        if len(pts) == 0:
+            return []
+        return [(pts.min(axis=0) * 1000).round(3).tolist(), (pts.max(axis=0) * 1000).round(3).tolist()]
+
+    def voxel_field(self, voxel_m: float = DEFAULT_VOXEL_M, finger: str | None = None) -> VoxelField:
+        """Voxel field of the GraV (or of one finger): occupancy, min cost, count per voxel."""
+        if finger is None:
+            return voxelize(self.points, self.cost, voxel_m)
+        m = self.finger_mask(finger)
+        return voxelize(self.points[m], self.cost[m], voxel_m)
+
+    def volume_cm3(self, voxel_m: float = DEFAULT_VOXEL_M, finger: str | None = None) -> float:
+        """Reachable volume, cm^3, as occupied voxels (default 2 mm) x voxel volume."""
+        return self.voxel_field(voxel_m, finger).volume_cm3
+
+    # --------------------------------------------------------------- transforms
+    def scale(self, factor: float) -> "GraV":
+        """Scale the cloud about the wrist by ``factor`` (explore other hand sizes, as in the paper).
+
+        Costs and joint angles are unchanged (angles do not depend on size). The factor is
+        multiplied into ``metadata['scale']`` and recorded in ``metadata['scaled_about_wrist_m']``.
+        """
+        if not np.isfinite(factor) or factor <= 0:
+            raise GravError(f"the scale factor must be a positive number, got {factor}.")
+        wrist = self.wrist_position
+        out = self.select()
+        out.points = wrist + (self.points - wrist) * float(factor)
+        out.metadata["scale"] = float(self.metadata.get("scale", 1.0)) * float(factor)
+        out.metadata["scaled_about_wrist_m"] = wrist.tolist()
+        out.metadata.setdefault("history", []).append({"op": "scale", "factor": float(factor), "utc": utc_now()})
+        return out
+
+    # ------------------------------------------------------------------ summary
+    def finger_summary(self, finger: str, voxel_m: float = DEFAULT_VOXEL_M) -> dict[str, Any]:
+        """Per-finger numbers used by ``grav-design info`` (keys fixed by issue 3)."""
+        m = self.finger_mask(finger)
+        stats = self.metadata.get("fingers", {}).get(finger, {})
+        c = self.cost[m]
+        return {
+            "finger": finger,
+            "points": int(m.sum()),
+            "configurations_evaluated": stats.get("configurations_evaluated"),
+            "configurations_reachable": stats.get("configurations_reachable"),
+            "cost_min_deg": float(c.min()) if len(c) else None,
+            "cost_max_deg": float(c.max()) if len(c) else None,
+            "volume_cm3": round(self.volume_cm3(voxel_m, finger), 4),
+            "bbox_mm": self.bbox_mm(finger),
+        }
+
+    def summary(self) -> dict[str, Any]:
+        """The ``grav-design info --json`` document."""
+        fingers = list(self.metadata.get("fingers", {}).keys()) or self.fingers
+        fingers = [f for f in FINGERS if f in set(fingers) | set(self.fingers)]
+        return {
+            "points": int(len(self)),
+            "step_deg": self.step_deg,
+            "backend": self.metadata.get("backend"),
+            "seconds": self.metadata.get("seconds"),
+            "object": self.metadata.get("object"),
+            "grasp": self.metadata.get("grasp"),
+            "fingers": [self.finger_summary(f) for f in fingers],
+            "volume_cm3": round(self.volume_cm3(), 4),
+            "metadata": self.metadata,
+        }
+
+    # ----------------------------------------------------------------------- io
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write the native ``.grav.npz`` file atomically; returns the path."""
+        path = Path(path)
+        arrays: dict[str, np.ndarray] = {
+            "points": self.points,
+            "cost": self.cost,
+            "finger": self.finger,
+            "element": self.element,
+            "joint_angles": self.joint_angles,
+            "format": np.array(FORMAT),
+            "metadata": np.array(json.dumps(self.metadata, default=_json_default)),
+        }
+        for k, v in self.costs.items():
+            if k != PRIMARY_COST:
+                arrays[f"cost__{k}"] = v
+        with atomic_path(path, suffix=".npz") as tmp:
+            with open(tmp, "wb") as fh:
+                np.savez_compressed(fh, **arrays)
+                fh.flush()
+                os.fsync(fh.fileno())
+        return path
+
+    def equals(self, other: "GraV", metadata: bool = True) -> bool:
+        """Exact equality of every array (and the metadata, unless ``metadata=False``)."""
+        same = (
+            np.array_equal(self.points, other.points)
+            and np.array_equal(self.cost, other.cost)
+            and np.array_equal(self.finger, other.finger)
+            and np.array_equal(self.element, other.element)
+            and np.array_equal(self.joint_angles, other.joint_angles)
+            and self.costs.keys() == other.costs.keys()
+            and all(np.array_equal(v, other.costs[k]) for k, v in self.costs.items())
+        )
+        return bool(same and (not metadata or json.dumps(self.metadata, sort_keys=True, default=_json_default) == json.dumps(other.metadata, sort_keys=True, default=_json_default)))
+
+
+def _json_default(obj: Any) -> Any:
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, Path):
+        return str(obj)
+    raise TypeError(f"metadata value of type {type(obj).__name__} is not JSON serialisable")
+
+
+def load_grav(path: str | os.PathLike) -> GraV:
+    """Read a ``.grav.npz`` file written by :meth:`GraV.save`.
+
+    Raises
+    ------
+    GravError
+        If the file is missing, truncated, corrupt, or not a GraV file (one sentence).
+    """
+    path = Path(path)
+    if not path.exists():
+        raise GravError(f"GraV file not found: {path}.")
+    if path.is_dir():
+        raise GravError(f"{path} is a folder, not a GraV file.")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            names = set(z.files)
+            if "format" not in names or str(z["format"]) != FORMAT:
+                raise GravError(f"{path} is not a GraV file (no '{FORMAT}' marker).")
+            missing = {"points", "cost", "finger", "element", "joint_angles", "metadata"} - names
+            if missing:
+                raise GravError(f"{path} is an incomplete GraV file (missing {', '.join(sorted(missing))}).")
+            data = {k: z[k] for k in z.files}
+    except GravError:
+        raise
+    except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError) as exc:
+        raise GravError(f"{path} is not a readable GraV file (truncated or corrupt: {type(exc).__name__}).") from None
+    try:
+        metadata = json.loads(str(data["metadata"]))
+    except json.JSONDecodeError:
+        raise GravError(f"{path} has corrupt GraV metadata.") from None
+    costs = {k[len("cost__"):]: v for k, v in data.items() if k.startswith("cost__")}
+    return GraV(
+        points=data["points"],
+        cost=data["cost"],
+        finger=data["finger"],
+        element=data["element"],
+        joint_angles=data["joint_angles"],
+        costs=costs,
+        metadata=metadata,
+    )
+
+
+def concatenate(gravs: list[GraV], metadata: dict[str, Any] | None = None) -> GraV:
+    """Join several GraVs (e.g. one per finger) into one; metadata from the first unless given."""
+    if not gravs:
+        raise GravError("there is no GraV to concatenate.")
+    keys = set.intersection(*(set(g.costs) for g in gravs))
+    return GraV(
+        points=np.concatenate([g.points for g in gravs]),
+        cost=np.concatenate([g.cost for g in gravs]),
+        finger=np.concatenate([g.finger for g in gravs]),
+        element=np.concatenate([g.element for g in gravs]),
+        joint_angles=np.concatenate([g.joint_angles for g in gravs]),
+        costs={k: np.concatenate([g.costs[k] for g in gravs]) for k in keys},
+        metadata=copy.deepcopy(metadata if metadata is not None else gravs[0].metadata),
+    )
