@@ -1,0 +1,246 @@
+"""HandSpec: the serialisable description of a hand (sizes, overrides, RoM, variants).
+
+A :class:`HandSpec` is what a hand JSON file contains. :class:`grav_design.hand.Hand` resolves
+it into segment lengths, joint positions, capsules and RoM arrays. Every variant
+(amputation, limited or stiffened joints, scaling, side) is recorded in the spec, so a
+variant hand round-trips through JSON exactly.
+
+Units: metres for lengths (keys end in ``_m``), degrees for the RoM (``rom_deg``), because a
+person edits these files.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from grav_design.errors import GravError
+from grav_design.hand.names import DOFS, FINGER_JOINTS, FINGERS, JOINT_AXES, SEGMENTS
+
+SPEC_FORMAT = "grav_design.hand/1"
+
+#: Base joints whose zero-pose position may be overridden (the others follow from lengths).
+BASE_JOINTS: tuple[str, ...] = tuple(f"{f}_{FINGER_JOINTS[f][0]}" for f in FINGERS)
+
+#: Keys of ``segment_lengths_m`` ("finger:segment").
+SEGMENT_KEYS: tuple[str, ...] = tuple(f"{f}:{s}" for f in FINGERS for s in SEGMENTS[f])
+
+#: Keys of ``segment_thickness_m``: the moving segments plus the finger metacarpals (palm).
+THICKNESS_KEYS: tuple[str, ...] = SEGMENT_KEYS + tuple(f"{f}:metacarpal" for f in FINGERS[1:])
+
+#: Joints at which a finger may be amputated (the segments distal to it are removed).
+AMPUTATION_JOINTS: dict[str, tuple[str, ...]] = {f: FINGER_JOINTS[f][:3] for f in FINGERS}
+
+
+def _finite(v: float, what: str) -> None:
+    if not math.isfinite(v):
+        raise ValueError(f"{what} must be a finite number (got {v})")
+
+
+class HandSpec(BaseModel):
+    """Serialisable hand description; unknown keys are rejected.
+
+    Attributes
+    ----------
+    format : str
+        Always ``"grav_design.hand/1"``.
+    name : str
+        Label, e.g. the preset name.
+    side : {"right", "left"}
+    hand_length_m, hand_breadth_m : float
+        HL (wrist crease to middle fingertip) and HB (across the MCP heads II-V), metres.
+    segment_lengths_m : dict "finger:segment" -> m
+        Overrides of the Buchholz lengths (e.g. ``{"index:distal": 0.02}``).
+    joint_positions_m : dict base joint -> (x, y, z) m
+        Overrides of the zero-pose positions of thumb_CMC and the finger MCPs (hand frame).
+    segment_thickness_m : dict "finger:segment" -> m
+        Overrides of segment thickness (diameter; capsule radius = thickness / 2). Finger
+        metacarpals (``"index:metacarpal"``) set the palm-side thickness.
+    palm_thickness_m : float or None
+        Palm slab thickness (palmar-dorsal); default 1.2 × mean proximal-phalanx thickness.
+    thumb_cmc_palmar_offset_m : float or None
+        Palmar offset of the thumb CMC below the metacarpal plane; default 0.08 × HB.
+    thumb_rest_deg : dict or None
+        ``{"radial": 45, "palmar": 15, "pronation": 70}`` rest orientation of the thumb chain.
+    rom_deg : dict "joint:axis" -> (min, max) degrees
+        RoM overrides (defaults: AAOS [R14]).
+    weights : dict "joint:axis" -> float >= 0
+        Cost weight per DOF (default 1).
+    amputations : dict finger -> joint
+        ``{"index": "DIP"}``: the segments distal to that joint are absent.
+    notes : str
+        Free text (assumptions behind a preset).
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    format: Literal["grav_design.hand/1"] = SPEC_FORMAT
+    name: str = "custom"
+    side: Literal["right", "left"] = "right"
+    hand_length_m: float = Field(gt=0.0, lt=1.0)
+    hand_breadth_m: float = Field(gt=0.0, lt=1.0)
+    segment_lengths_m: dict[str, float] = Field(default_factory=dict)
+    joint_positions_m: dict[str, tuple[float, float, float]] = Field(default_factory=dict)
+    segment_thickness_m: dict[str, float] = Field(default_factory=dict)
+    palm_thickness_m: float | None = Field(default=None, gt=0.0)
+    thumb_cmc_palmar_offset_m: float | None = None
+    thumb_rest_deg: dict[str, float] | None = None
+    rom_deg: dict[str, tuple[float, float]] = Field(default_factory=dict)
+    weights: dict[str, float] = Field(default_factory=dict)
+    amputations: dict[str, str] = Field(default_factory=dict)
+    notes: str = ""
+
+    @field_validator("segment_lengths_m")
+    @classmethod
+    def _check_lengths(cls, v: dict[str, float]) -> dict[str, float]:
+        for key, val in v.items():
+            if key not in SEGMENT_KEYS:
+                raise ValueError(f"unknown segment '{key}' (use finger:segment, e.g. 'index:distal')")
+            _finite(val, f"the length of '{key}'")
+            if val <= 0:
+                raise ValueError(f"the length of '{key}' must be > 0 m (got {val})")
+        return v
+
+    @field_validator("segment_thickness_m")
+    @classmethod
+    def _check_thickness(cls, v: dict[str, float]) -> dict[str, float]:
+        for key, val in v.items():
+            if key not in THICKNESS_KEYS:
+                raise ValueError(f"unknown segment '{key}' (use finger:segment, e.g. 'index:distal' or 'index:metacarpal')")
+            _finite(val, f"the thickness of '{key}'")
+            if val <= 0:
+                raise ValueError(f"the thickness of '{key}' must be > 0 m (got {val})")
+        return v
+
+    @field_validator("joint_positions_m")
+    @classmethod
+    def _check_positions(cls, v: dict[str, tuple[float, float, float]]) -> dict[str, tuple[float, float, float]]:
+        for key, val in v.items():
+            if key not in BASE_JOINTS:
+                raise ValueError(
+                    f"joint '{key}' cannot be placed (only the base joints {', '.join(BASE_JOINTS)}; "
+                    "the others follow from the segment lengths)"
+                )
+            for c in val:
+                _finite(c, f"the position of '{key}'")
+        return v
+
+    @field_validator("thumb_rest_deg")
+    @classmethod
+    def _check_thumb_rest(cls, v: dict[str, float] | None) -> dict[str, float] | None:
+        if v is None:
+            return v
+        for key, val in v.items():
+            if key not in ("radial", "palmar", "pronation"):
+                raise ValueError(f"unknown thumb rest angle '{key}' (use radial, palmar, pronation)")
+            _finite(val, f"thumb rest angle '{key}'")
+        return v
+
+    @field_validator("rom_deg")
+    @classmethod
+    def _check_rom(cls, v: dict[str, tuple[float, float]]) -> dict[str, tuple[float, float]]:
+        for key, (lo, hi) in v.items():
+            _check_dof_name(key)
+            _finite(lo, f"the RoM minimum of '{key}'")
+            _finite(hi, f"the RoM maximum of '{key}'")
+            if lo > hi:
+                raise ValueError(f"the RoM of '{key}' has min {lo}° > max {hi}°")
+            if lo < -180 or hi > 180:
+                raise ValueError(f"the RoM of '{key}' must lie within -180° to 180° (got {lo}° to {hi}°)")
+        return v
+
+    @field_validator("weights")
+    @classmethod
+    def _check_weights(cls, v: dict[str, float]) -> dict[str, float]:
+        for key, val in v.items():
+            _check_dof_name(key)
+            _finite(val, f"the weight of '{key}'")
+            if val < 0:
+                raise ValueError(f"the weight of '{key}' must be >= 0 (got {val})")
+        return v
+
+    @field_validator("amputations")
+    @classmethod
+    def _check_amputations(cls, v: dict[str, str]) -> dict[str, str]:
+        for finger, joint in v.items():
+            if finger not in FINGERS:
+                raise ValueError(f"unknown finger '{finger}' (use one of {', '.join(FINGERS)})")
+            if joint not in AMPUTATION_JOINTS[finger]:
+                raise ValueError(
+                    f"cannot amputate the {finger} at '{joint}' (use one of {', '.join(AMPUTATION_JOINTS[finger])})"
+                )
+        return v
+
+    @model_validator(mode="after")
+    def _check_breadth(self) -> "HandSpec":
+        if not (0.2 <= self.hand_breadth_m / self.hand_length_m <= 1.0):
+            raise ValueError(
+                f"hand_breadth_m / hand_length_m is {self.hand_breadth_m / self.hand_length_m:.2f}, "
+                "implausible (adult hands are about 0.43-0.46; allowed 0.2-1.0)"
+            )
+        return self
+
+    # --- serialisation -------------------------------------------------------------------
+    def to_json(self) -> str:
+        """JSON text (indented) of this spec."""
+        return self.model_dump_json(indent=2)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON-serialisable dict of this spec."""
+        return json.loads(self.model_dump_json())
+
+    @classmethod
+    def from_json(cls, text: str, source: str = "hand spec") -> "HandSpec":
+        """Parse JSON text; raise GravError naming the bad key."""
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise GravError(f"{source} is not valid JSON ({exc.msg} at line {exc.lineno}, column {exc.colno}).") from None
+        return cls.from_dict(data, source=source)
+
+    @classmethod
+    def from_dict(cls, data: Any, source: str = "hand spec") -> "HandSpec":
+        """Validate a dict; raise GravError naming the bad key."""
+        if not isinstance(data, dict):
+            raise GravError(f"{source} must be a JSON object with keys such as 'hand_length_m' (got {type(data).__name__}).")
+        try:
+            return cls.model_validate(data)
+        except ValidationError as exc:
+            raise GravError(spec_error_sentence(exc, source)) from None
+
+    def updated(self, **changes: Any) -> "HandSpec":
+        """A validated copy with ``changes`` applied (GravError on a bad value)."""
+        data = self.to_dict()
+        data.update(changes)
+        return HandSpec.from_dict(data)
+
+
+def _check_dof_name(key: str) -> None:
+    if key in DOFS:
+        return
+    joint, _, axis = key.partition(":")
+    if joint not in JOINT_AXES:
+        raise ValueError(f"unknown joint '{joint}' in '{key}' (joints with DOFs: {', '.join(JOINT_AXES)})")
+    raise ValueError(f"joint '{joint}' has no axis '{axis}' (its axes: {', '.join(JOINT_AXES[joint])})")
+
+
+def spec_error_sentence(exc: ValidationError, source: str = "hand spec") -> str:
+    """One sentence naming the first bad key of a pydantic ValidationError."""
+    err = exc.errors()[0]
+    loc = [str(p) for p in err.get("loc", ())]
+    key = ".".join(loc) if loc else "(top level)"
+    typ = err.get("type", "")
+    msg = str(err.get("msg", "invalid value"))
+    if typ == "extra_forbidden":
+        allowed = ", ".join(HandSpec.model_fields)
+        return f"unknown key '{key}' in the {source} (allowed keys: {allowed})."
+    if typ == "missing":
+        return f"the {source} lacks the required key '{key}'."
+    if msg.startswith("Value error, "):
+        msg = msg[len("Value error, "):]
+    if loc:
+        return f"bad value for '{key}' in the {source}: {msg}."
+    return f"bad {source}: {msg}."
