@@ -90,6 +90,11 @@ class Capsules:
     radius : (S,) float, metres
     finger : (S,) str
     segment : (S,) str
+    attached_to_palm : (S,) bool or None
+        True for segments whose base joint lies on the palm (thumb metacarpal, finger
+        proximal phalanges): their capsule overlaps the palm slab in every pose, so a
+        collision test against the palm must skip them. Likewise skip pairs of segments of
+        one finger that share a joint.
     """
 
     a: np.ndarray
@@ -97,6 +102,7 @@ class Capsules:
     radius: np.ndarray
     finger: np.ndarray
     segment: np.ndarray
+    attached_to_palm: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -537,7 +543,8 @@ class Hand:
         radius = np.array([self.segment_radius[(f, s)] for f, _, s in segs], dtype=float)
         finger = np.array([f for f, _, _ in segs], dtype=str if S else "<U6")
         segment = np.array([s for _, _, s in segs], dtype=str if S else "<U10")
-        return Capsules(a=a, b=b, radius=radius, finger=finger, segment=segment)
+        attached = np.array([k == 0 for _, k, _ in segs], dtype=bool)
+        return Capsules(a=a, b=b, radius=radius, finger=finger, segment=segment, attached_to_palm=attached)
 
     def capsules(self, angles) -> Capsules:
         """Collision capsules of all present segments.
