@@ -1,10 +1,131 @@
-"""CLI commands: see register()."""
+"""CLI commands on GraV files: ``info``, ``convert``, ``scale``."""
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import Optional
+
 import typer
+
+from grav_design.errors import GravError
+
+
+def read_grav(path: Path):
+    """Load a ``.grav.npz`` file; any unreadable file becomes one GravError sentence."""
+    import zipfile
+    import zlib
+
+    from grav_design.grav import load_grav
+
+    try:
+        return load_grav(path)
+    except GravError:
+        raise
+    except (zlib.error, zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError, UnicodeDecodeError) as exc:
+        raise GravError(f"{path} is not a readable GraV file (truncated or corrupt: {type(exc).__name__}).") from None
+
+
+def _parse_range(text: Optional[str]) -> Optional[tuple[float, float]]:
+    if text is None:
+        return None
+    parts = text.replace(":", ",").split(",")
+    try:
+        lo, hi = (float(p) for p in parts)
+    except ValueError:
+        raise GravError(f"--cost-range must be two numbers in degrees like 0,90, got {text!r}.") from None
+    return lo, hi
+
+
+def _fmt(v, digits: int = 1) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return f"{v:.{digits}f}"
+    return str(v)
+
+
+def info_cmd(
+    file: Path = typer.Argument(..., help="A .grav.npz file."),
+    json_out: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
+) -> None:
+    """Summarise a GraV file: points, step, backend, per-finger counts, cost range, volume."""
+    from grav_design.cli._common import print_json
+
+    grav = read_grav(file)
+    summary = grav.summary()
+    if json_out:
+        print_json(summary)
+        return
+    from rich.console import Console
+    from rich.table import Table
+
+    obj = summary.get("object") or {}
+    grasp = summary.get("grasp") or {}
+    console = Console()
+    title = (
+        f"{file.name}: {summary['points']} points, step {_fmt(summary['step_deg'])} deg, "
+        f"backend {summary['backend'] or '-'}, {_fmt(summary['seconds'], 2)} s"
+    )
+    table = Table(title=title)
+    for col in ("finger", "points", "evaluated", "reachable", "cost deg", "cm3", "size mm"):
+        table.add_column(col, justify="left" if col in ("finger", "size mm") else "right", no_wrap=True)
+    for row in summary["fingers"]:
+        bbox = row["bbox_mm"]
+        bbox_txt = (
+            "x".join(f"{hi - lo:.0f}" for lo, hi in zip(bbox[0], bbox[1])) if bbox else "-"
+        )
+        table.add_row(
+            row["finger"],
+            str(row["points"]),
+            _fmt(row["configurations_evaluated"]),
+            _fmt(row["configurations_reachable"]),
+            f"{_fmt(row['cost_min_deg'])}-{_fmt(row['cost_max_deg'])}",
+            _fmt(row["volume_cm3"], 2),
+            bbox_txt,
+        )
+    console.print(table)
+    console.print("cost deg = min-max total joint rotation from the grasp; cm3 = volume of occupied 2 mm voxels; size mm = bounding box x*y*z")
+    obj_name = obj.get("name", "-") if isinstance(obj, dict) else str(obj)
+    template = grasp.get("template", "-") if isinstance(grasp, dict) else "-"
+    console.print(
+        f"object {obj_name} (hash {obj.get('hash', '-') if isinstance(obj, dict) else '-'}), "
+        f"grasp template {template}, scale {grav.metadata.get('scale', 1.0)}, "
+        f"total volume {summary.get('volume_cm3', 0):.2f} cm3"
+    )
+
+
+def convert_cmd(
+    file: Path = typer.Argument(..., help="A .grav.npz file."),
+    to: Path = typer.Option(..., "--to", help="Output file: .csv, .ply, .obj or .glb (the suffix picks the format)."),
+    frame: str = typer.Option("object", "--frame", help="object (default), unity (left-handed, Y up, metres) or y_up."),
+    color_by: str = typer.Option("cost", "--color-by", help="cost (green low -> red high), finger, weighted_deg or max_joint_deg."),
+    cost_range: Optional[str] = typer.Option(None, "--cost-range", help="Colour range in degrees 'lo,hi' (default 0,max cost)."),
+    splat_mm: Optional[float] = typer.Option(None, "--splat-mm", help="GLB only: draw each point as an octahedron of this radius in mm."),
+) -> None:
+    """Export a GraV to CSV, PLY (binary, for Unity/Pcx), OBJ or GLB."""
+    from grav_design.io.export import export_grav
+
+    grav = read_grav(file)
+    out = export_grav(grav, to, frame=frame, color_by=color_by, cost_range_deg=_parse_range(cost_range), splat_mm=splat_mm)
+    typer.echo(f"wrote {out} ({len(grav)} points, frame {frame})")
+
+
+def scale_cmd(
+    file: Path = typer.Argument(..., help="A .grav.npz file."),
+    factor: float = typer.Option(..., "--factor", help="Scale factor about the wrist (e.g. 1.1 for a 10% larger hand)."),
+    out: Path = typer.Option(..., "--out", help="Output .grav.npz file."),
+) -> None:
+    """Scale a GraV about the wrist (explore other hand sizes); the factor is kept in the metadata."""
+    if not str(out).endswith(".grav.npz"):
+        raise GravError(f"the output of scale must be a .grav.npz file, got {out.name!r}.")
+    grav = read_grav(file)
+    scaled = grav.scale(factor)
+    scaled.save(out)
+    typer.echo(f"wrote {out} (scale {scaled.metadata.get('scale')})")
 
 
 def register(app: typer.Typer) -> None:
-    """Add this module's commands to the app (filled in by the owning feature)."""
-    return None
+    """Add ``info``, ``convert`` and ``scale`` to the app."""
+    app.command("info")(info_cmd)
+    app.command("convert")(convert_cmd)
+    app.command("scale")(scale_cmd)
