@@ -1,0 +1,194 @@
+"""Grasp frames proposed from a mesh's shape, for files that come without any.
+
+:func:`auto_frames` samples the surface, finds the principal (longest) axis by PCA, cuts the
+object into slabs along that axis and measures each slab's cross-section. The longest run of
+slabs whose smaller cross-section width is graspable by a wrap (15–90 mm) becomes a
+``"handle"`` frame; the thinner end of the object becomes a ``"tip"`` frame for pinches; a
+``"body"`` frame at the centre is always proposed. Each frame's ``description`` says what was
+chosen so a user can adjust it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from grav_design.objects.types import GraspFrame
+
+#: Cross-section widths (smaller dimension, metres) a power wrap can close around.
+WRAP_WIDTH_RANGE_M = (0.015, 0.090)
+#: Largest thickness offered for a pinch, metres.
+PINCH_MAX_M = 0.060
+
+
+def templates_for_width(width_m: float, kind: str) -> tuple[str, ...]:
+    """Feix template names that suit a part of this thickness and kind, best first.
+
+    Parameters
+    ----------
+    width_m : float
+        Thickness of the part along the approach, metres.
+    kind : str
+        Frame kind (``"handle"``, ``"stem"``, ``"rim"``, ``"body"``, ``"tip"``).
+    """
+    w = width_m * 1000.0
+    if kind in ("tip", "rim"):
+        if w <= 12:
+            return ("tip_pinch", "palmar_pinch", "lateral", "tripod")
+        if w <= PINCH_MAX_M * 1000:
+            return ("palmar_pinch", "tripod")
+        return ("palmar_pinch",)
+    if kind == "stem":
+        if w <= 12:
+            return ("writing_tripod", "tripod", "tip_pinch", "palmar_pinch", "lateral")
+        return ("tripod", "palmar_pinch", "small_diameter")
+    # handle / body: wraps
+    if w <= 12:
+        return ("small_diameter", "index_finger_extension", "writing_tripod", "lateral")
+    if w <= 30:
+        return ("small_diameter", "medium_wrap", "index_finger_extension", "tripod")
+    if w <= 50:
+        return ("medium_wrap", "large_diameter", "small_diameter")
+    return ("large_diameter",)
+
+
+def _sample(mesh, n: int) -> np.ndarray:
+    """(k, 3) deterministic area-weighted surface samples plus the vertices."""
+    faces = np.asarray(mesh.faces)
+    tri = np.asarray(mesh.vertices)[faces]
+    area = np.asarray(mesh.area_faces, dtype=np.float64)
+    total = area.sum()
+    rng = np.random.default_rng(0)
+    if total <= 0 or n <= 0:
+        return np.asarray(mesh.vertices, dtype=np.float64)
+    idx = rng.choice(len(faces), size=n, p=area / total)
+    r = rng.random((n, 2))
+    flip = r.sum(axis=1) > 1
+    r[flip] = 1 - r[flip]
+    t = tri[idx]
+    pts = t[:, 0] + r[:, :1] * (t[:, 1] - t[:, 0]) + r[:, 1:] * (t[:, 2] - t[:, 0])
+    return np.concatenate([pts, np.asarray(mesh.vertices, dtype=np.float64)])
+
+
+def _longest_run(mask: np.ndarray) -> tuple[int, int]:
+    """(start, stop) of the longest run of True in a 1-D mask; (0, 0) when none."""
+    best = (0, 0)
+    start = None
+    for i, m in enumerate(np.append(mask, False)):
+        if m and start is None:
+            start = i
+        elif not m and start is not None:
+            if i - start > best[1] - best[0]:
+                best = (start, i)
+            start = None
+    return best
+
+
+def auto_frames(mesh, n_samples: int = 4000, slab_m: float | None = None) -> list[GraspFrame]:
+    """Propose grasp frames for a mesh that has none.
+
+    Parameters
+    ----------
+    mesh : trimesh.Trimesh
+        Metres, object frame.
+    n_samples : int
+        Surface samples used for the shape analysis (deterministic, seed 0).
+    slab_m : float, optional
+        Slab thickness along the principal axis; default max(3 mm, length / 60).
+
+    Returns
+    -------
+    list of GraspFrame
+        ``"handle"`` (when a graspable run exists), ``"tip"`` (when an end is thin enough to
+        pinch) and ``"body"`` (always), each with a ``description`` of how it was chosen.
+    """
+    pts = _sample(mesh, n_samples)
+    centre = pts.mean(axis=0)
+    _, _, vt = np.linalg.svd(pts - centre, full_matrices=False)
+    e1, e2, e3 = vt[0], vt[1], vt[2]
+    # deterministic signs: largest component positive
+    e1 = e1 * np.sign(e1[np.argmax(np.abs(e1))])
+    e2 = e2 * np.sign(e2[np.argmax(np.abs(e2))])
+    e3 = np.cross(e1, e2)
+    rel = pts - centre
+    t, u, v = rel @ e1, rel @ e2, rel @ e3
+    t0, t1 = float(t.min()), float(t.max())
+    length = t1 - t0
+    slab = slab_m or max(0.003, length / 60.0)
+    nbins = max(1, int(np.ceil(length / slab)))
+    b = np.clip(((t - t0) / slab).astype(int), 0, nbins - 1)
+
+    wu = np.zeros(nbins)
+    wv = np.zeros(nbins)
+    cu = np.zeros(nbins)
+    cv = np.zeros(nbins)
+    has = np.zeros(nbins, bool)
+    for i in range(nbins):
+        sel = b == i
+        if sel.sum() < 3:
+            continue
+        has[i] = True
+        uu, vv = u[sel], v[sel]
+        wu[i] = uu.max() - uu.min()
+        wv[i] = vv.max() - vv.min()
+        cu[i] = 0.5 * (uu.max() + uu.min())
+        cv[i] = 0.5 * (vv.max() + vv.min())
+    small = np.minimum(wu, wv)
+
+    def frame_at(i: int, name: str, kind: str, axis: np.ndarray, desc: str) -> GraspFrame:
+        tc = t0 + (i + 0.5) * slab
+        origin = centre + tc * e1 + cu[i] * e2 + cv[i] * e3
+        appr = e2 if wu[i] <= wv[i] else e3
+        width = float(min(wu[i], wv[i]))
+        # palm on the outside: approach points away from the object's centre where possible
+        if (centre - origin) @ appr > 0:
+            appr = -appr
+        return GraspFrame(
+            name=name, kind=kind, origin=origin, axis=axis, approach=appr,
+            width_m=max(width, 1e-4), templates=templates_for_width(width, kind), description=desc,
+        )
+
+    frames: list[GraspFrame] = []
+    lo, hi = WRAP_WIDTH_RANGE_M
+    graspable = has & (small >= lo) & (small <= hi)
+    s, e = _longest_run(graspable)
+    if e - s >= 2:
+        mid = (s + e - 1) // 2
+        run_t = t0 + np.array([s, e]) * slab
+        # index side towards the rest of the object (the head of a hammer, a knife's blade)
+        rest = (t < run_t[0]) | (t > run_t[1])
+        axis = e1.copy()
+        if rest.any():
+            if np.mean(t[rest]) < 0.5 * (run_t[0] + run_t[1]):
+                axis = -axis
+        desc = (
+            f"automatic: longest part with a graspable cross-section ({small[s:e].min() * 1000:.0f}–"
+            f"{small[s:e].max() * 1000:.0f} mm wide, {(e - s) * slab * 1000:.0f} mm long) along the "
+            f"principal axis; wrap at its middle"
+        )
+        frames.append(frame_at(mid, "handle", "handle", axis, desc))
+
+    # thin extremity: the end (first/last 10 % of the length) with the smaller cross-section
+    k = max(1, int(round(0.1 * nbins)))
+    ends = []
+    for side, idx in (("low", np.arange(0, min(k, nbins))), ("high", np.arange(max(nbins - k, 0), nbins))):
+        idx = idx[has[idx]]
+        if len(idx):
+            j = idx[np.argmin(small[idx] + 1e-9 * np.abs(idx - (nbins - 1) / 2))]
+            ends.append((small[j], side, j))
+    if ends:
+        w, side, j = min(ends)
+        if 0 < w <= PINCH_MAX_M and nbins >= 3:
+            axis = -e1 if side == "low" else e1
+            desc = f"automatic: thinner end of the principal axis ({w * 1000:.0f} mm thick), pinch point"
+            frames.append(frame_at(int(j), "tip", "tip", axis, desc))
+
+    # body: the middle slab, always
+    mid_bin = int(np.clip(((0.0 - t0) / slab), 0, nbins - 1))
+    if not has[mid_bin]:
+        mid_bin = int(np.flatnonzero(has)[np.argmin(np.abs(np.flatnonzero(has) - mid_bin))])
+    desc = (
+        f"automatic: centre of the object, principal axis {length * 1000:.0f} mm long, "
+        f"cross-section {min(wu[mid_bin], wv[mid_bin]) * 1000:.0f}×{max(wu[mid_bin], wv[mid_bin]) * 1000:.0f} mm"
+    )
+    frames.append(frame_at(mid_bin, "body", "body", e1, desc))
+    return frames

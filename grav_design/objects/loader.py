@@ -1,0 +1,235 @@
+"""Load meshes from files into :class:`GraspObject` (metres, cleaned, with grasp frames).
+
+Formats (through trimesh): OBJ, STL, PLY, GLB, GLTF, OFF. Scenes (several meshes, node
+transforms) are flattened into one mesh in the scene's root frame.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from grav_design.errors import GravError
+from grav_design.io import content_hash
+from grav_design.objects.types import GraspObject
+
+#: File suffix → trimesh file type.
+MESH_FORMATS: dict[str, str] = {
+    ".obj": "obj",
+    ".stl": "stl",
+    ".ply": "ply",
+    ".glb": "glb",
+    ".gltf": "gltf",
+    ".off": "off",
+}
+
+#: Unit name → metres per unit.
+UNIT_SCALE: dict[str, float] = {"mm": 0.001, "cm": 0.01, "m": 1.0}
+
+_UNIT_WORDS = {"mm": "millimetres", "cm": "centimetres", "m": "metres"}
+
+#: Without ``units=``, a mesh whose largest bounding-box extent (in file units read as metres)
+#: lies outside this range is refused: hand-held objects are between 5 mm and 2 m.
+MIN_EXTENT_M = 0.005
+MAX_EXTENT_M = 2.0
+
+
+def mesh_hash(mesh) -> str:
+    """Content hash of a mesh: SHA-256 of its float64 vertex and int64 face bytes (16 hex chars)."""
+    v = np.ascontiguousarray(mesh.vertices, dtype="<f8")
+    f = np.ascontiguousarray(mesh.faces, dtype="<i8")
+    return content_hash(v.tobytes(), f.tobytes())
+
+
+def check_units(units: str | None) -> str | None:
+    """Validate a ``units`` argument (None, "mm", "cm", "m"); returns it lower-cased."""
+    if units is None:
+        return None
+    u = str(units).strip().lower()
+    if u not in UNIT_SCALE:
+        raise GravError(f"units must be one of mm, cm, m, got '{units}'.")
+    return u
+
+
+def guess_unit(extent: float) -> str | None:
+    """The unit (``"mm"``, ``"cm"``) that makes a largest extent of ``extent`` file units a
+    plausible hand-held size, or None.
+
+    Among the units that bring the size into [5 mm, 2 m], the one closest (in log scale) to
+    150 mm, a typical tool length, wins.
+    """
+    best, best_d = None, np.inf
+    for unit in ("mm", "cm"):
+        size = extent * UNIT_SCALE[unit]
+        if MIN_EXTENT_M <= size <= MAX_EXTENT_M:
+            d = abs(np.log(size / 0.15))
+            if d < best_d:
+                best, best_d = unit, d
+    return best
+
+
+def _read_geometry(path: Path, file_type: str):
+    """Read a file with trimesh and return (vertices (n,3), faces (m,3)) of all its triangles."""
+    import trimesh
+
+    try:
+        loaded = trimesh.load(str(path), file_type=file_type, process=False, force=None)
+    except Exception as exc:  # noqa: BLE001 - any parser failure becomes one sentence
+        reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise GravError(f"could not read {path} as {file_type.upper()}: {reason.rstrip('.')}.") from None
+
+    if isinstance(loaded, trimesh.Scene):
+        try:
+            geoms = loaded.dump(concatenate=False)
+        except Exception:  # noqa: BLE001 - an empty scene may fail to dump
+            geoms = []
+        if isinstance(geoms, trimesh.Trimesh):
+            geoms = [geoms]
+    else:
+        geoms = [loaded]
+    meshes = [g for g in geoms if isinstance(g, trimesh.Trimesh) and len(g.faces) > 0]
+    if not meshes:
+        kinds = sorted({type(g).__name__ for g in geoms if not isinstance(g, trimesh.Trimesh)})
+        extra = f" (it holds only {', '.join(kinds)})" if kinds else ""
+        raise GravError(f"{path} contains no triangles{extra}; a grasp object needs a surface mesh.")
+    vertices, faces, offset = [], [], 0
+    for m in meshes:
+        v = np.asarray(m.vertices, dtype=np.float64)
+        f = np.asarray(m.faces, dtype=np.int64)
+        vertices.append(v)
+        faces.append(f + offset)
+        offset += len(v)
+    return np.concatenate(vertices), np.concatenate(faces)
+
+
+def clean_mesh(vertices: np.ndarray, faces: np.ndarray, label: str):
+    """Build a cleaned ``trimesh.Trimesh`` or refuse a degenerate one with a sentence.
+
+    Merges duplicate vertices, drops zero-area and repeated faces and unused vertices,
+    makes the winding consistent with outward normals where possible.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float
+    faces : (m, 3) int
+    label : str
+        Name of the source, used in error sentences.
+    """
+    import trimesh
+
+    vertices = np.asarray(vertices, dtype=np.float64)
+    faces = np.asarray(faces, dtype=np.int64)
+    if len(faces) == 0:
+        raise GravError(f"{label} has no faces; a grasp object needs a surface mesh.")
+    if not np.all(np.isfinite(vertices)):
+        raise GravError(f"{label} has NaN or infinite vertex coordinates.")
+    if faces.min() < 0 or faces.max() >= len(vertices):
+        raise GravError(f"{label} has faces that refer to vertices that do not exist.")
+    mesh = trimesh.Trimesh(vertices=vertices, faces=faces, process=False, validate=False)
+    mesh.merge_vertices()
+    keep = mesh.nondegenerate_faces(height=1e-12) & mesh.unique_faces()
+    if not keep.any():
+        raise GravError(f"{label} has only degenerate faces (zero area).")
+    mesh.update_faces(keep)
+    mesh.remove_unreferenced_vertices()
+    area = float(mesh.area)
+    extent = float(np.max(mesh.extents))
+    if not np.isfinite(area) or area <= 1e-12 * max(extent, 1e-12) ** 2 or extent <= 0:
+        raise GravError(f"{label} has zero surface area.")
+    centred = mesh.vertices - mesh.vertices.mean(axis=0)
+    sv = np.linalg.svd(centred, compute_uv=False)
+    if len(sv) < 3 or sv[2] <= 1e-7 * sv[0]:
+        raise GravError(f"{label} is flat (all vertices lie in one plane), so it has zero volume.")
+    trimesh.repair.fix_normals(mesh, multibody=True)
+    if mesh.is_watertight:
+        vol = float(mesh.volume)
+        if abs(vol) <= 1e-9 * extent**3:
+            raise GravError(f"{label} encloses zero volume.")
+        if vol < 0:
+            mesh.invert()
+    return mesh
+
+
+def load_object(path: str | os.PathLike, units: str | None = None, name: str | None = None,
+                auto: bool = True) -> GraspObject:
+    """Load a mesh file as a :class:`GraspObject` in metres.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        OBJ, STL, PLY, GLB, GLTF or OFF file. A scene is merged into one mesh.
+    units : {"mm", "cm", "m"}, optional
+        The unit of the file's coordinates. Without it the file is read as metres and refused
+        when its largest bounding-box extent is above 2 m or below 5 mm (the sentence says
+        which unit it looks like).
+    name : str, optional
+        Object name; defaults to the file name without its suffix.
+    auto : bool
+        Propose grasp frames from the shape (:func:`grav_design.objects.auto_frames`).
+
+    Returns
+    -------
+    GraspObject
+        ``mesh`` cleaned (merged vertices, no degenerate faces, outward normals),
+        ``watertight`` reported, ``content_hash`` of the vertices + faces in metres.
+
+    Raises
+    ------
+    GravError
+        One sentence naming the file: missing, unreadable, unsupported format, no faces,
+        degenerate, or implausible size without ``units``.
+    """
+    p = Path(path)
+    units = check_units(units)
+    if not p.exists():
+        raise GravError(f"object file not found: {p}.")
+    if p.is_dir():
+        raise GravError(f"{p} is a folder, not a mesh file.")
+    suffix = p.suffix.lower()
+    if suffix not in MESH_FORMATS:
+        raise GravError(f"{p} has the unsupported mesh format '{suffix or '(none)'}'; use OBJ, STL, PLY, GLB, GLTF or OFF.")
+    try:
+        with open(p, "rb") as fh:
+            head = fh.read(1)
+    except OSError as exc:
+        raise GravError(f"{p} cannot be read ({exc.strerror or exc}).") from None
+    if not head:
+        raise GravError(f"{p} is empty (0 bytes).")
+
+    vertices, faces = _read_geometry(p, MESH_FORMATS[suffix])
+    mesh = clean_mesh(vertices, faces, str(p))
+
+    extent = float(np.max(mesh.extents))
+    if units is None:
+        if extent > MAX_EXTENT_M or extent < MIN_EXTENT_M:
+            guess = guess_unit(extent)
+            if guess is not None:
+                hint = f"which looks like {_UNIT_WORDS[guess]}; pass units='{guess}' (CLI: --units {guess})"
+            elif extent < MIN_EXTENT_M:
+                hint = "which is smaller than 5 mm if read as metres; pass units='m' if it really is that small"
+            else:
+                hint = "which is larger than 2 m if read as metres and fits no known unit; pass units='m' to accept it or rescale the file"
+            raise GravError(f"{p} is {extent:.4g} units across, {hint}.")
+        units_in = "m"
+    else:
+        units_in = units
+        if units != "m":
+            mesh.apply_scale(UNIT_SCALE[units])
+
+    frames = {}
+    if auto:
+        from grav_design.objects.frames import auto_frames
+
+        frames = {f.name: f for f in auto_frames(mesh)}
+    return GraspObject(
+        name=name or p.stem,
+        mesh=mesh,
+        frames=frames,
+        content_hash=mesh_hash(mesh),
+        watertight=bool(mesh.is_watertight),
+        source=str(p.resolve()),
+        units_in=units_in,
+        description=f"mesh file {p.name}",
+    )
