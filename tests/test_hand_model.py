@@ -284,6 +284,9 @@ def test_capsules(male):
     assert list(c.attached_to_palm) == [True, False, False] * 5
     cf = male.finger_capsules("ring", A[:, FINGER_DOFS["ring"]])
     assert np.allclose(cf.a, c.a[:, 9:12]) and np.allclose(cf.b, c.b[:, 9:12])
+    cg, eg = male.finger_geometry("ring", A[:, FINGER_DOFS["ring"]], ("pad", "nail"))
+    assert np.allclose(cg.b, cf.b) and set(eg) == {"pad", "nail"}
+    assert np.allclose(eg["nail"], e["nail"][:, 3])
 
 
 def test_palm_slab(male):

@@ -138,6 +138,56 @@ def _as_batch(angles, n_cols: int, what: str) -> tuple[np.ndarray, bool]:
     return a, single
 
 
+def _planar_chain(p0, s, lengths, q, with_rotations=True):
+    """Batched FK of a finger (rest rotation = identity, abduction only at the MCP).
+
+    With ``B = I`` the chain is ``R_k = Ry(s·abd0) · Rx(φ_k)`` with the cumulative flexion
+    ``φ_k = flex0 + ... + flex_k``, so every frame has the closed form
+    ``x = (ca, 0, -sa)``, ``y = (sa·sinφ, cosφ, ca·sinφ)``, ``z = (sa·cosφ, -sinφ, ca·cosφ)``.
+    Same outputs as :func:`_finger_chain`.
+    """
+    n = q.shape[0]
+    qt = np.ascontiguousarray(q.T)
+    phi = np.empty((3, n))
+    phi[0] = qt[0]
+    np.add(qt[0], qt[2], out=phi[1])
+    np.add(phi[1], qt[3], out=phi[2])
+    cphi = np.cos(phi)
+    sphi = np.sin(phi)
+    ca = np.cos(qt[1])
+    sa = np.sin(qt[1])
+    if s != 1.0:
+        sa *= s
+    pos = np.empty((4, 3, n))
+    base = np.asarray(p0, dtype=np.float64)[:, None]
+    pos[0] = base
+    rot = np.empty((4, 3, 3, n)) if with_rotations else None  # [joint, row, column, N]
+    axes = []
+    for k in range(3):
+        y = np.empty((3, n))
+        z = np.empty((3, n))
+        np.multiply(sa, sphi[k], out=y[0])
+        y[1] = cphi[k]
+        np.multiply(ca, sphi[k], out=y[2])
+        np.multiply(sa, cphi[k], out=z[0])
+        np.negative(sphi[k], out=z[1])
+        np.multiply(ca, cphi[k], out=z[2])
+        axes.append((y, z))
+        pos[k + 1] = pos[k]
+        pos[k + 1] += lengths[k] * z
+        if with_rotations:
+            r = rot[k]
+            r[0, 0] = ca
+            r[1, 0] = 0.0
+            np.negative(sa, out=r[2, 0])
+            r[:, 1] = y
+            r[:, 2] = z
+    if with_rotations:
+        rot[3] = rot[2]
+        rot = rot.transpose(3, 0, 1, 2)
+    return pos.transpose(2, 0, 1), rot, axes
+
+
 def _finger_chain(p0, B, s, lengths, q, thumb, with_rotations=True):
     """Batched FK of one 3-joint chain.
 
@@ -366,6 +416,8 @@ class Hand:
     def _chain(self, finger: str, q: np.ndarray, with_rotations: bool = True):
         lengths = tuple(self.segment_length[(finger, s)] for s in SEGMENTS[finger])
         thumb = finger == "thumb"
+        if not thumb:  # rest rotation is the identity for both sides
+            return _planar_chain(self.base_position[finger], self.abduction_sign[finger], lengths, q, with_rotations)
         return _finger_chain(
             self.base_position[finger],
             self.rest_rotation[finger] if thumb else None,
@@ -572,6 +624,30 @@ class Hand:
         qq, _ = _as_batch(q, kk, f"the {finger} joint angles")
         pos, _, axes = self._chain(finger, qq, False)
         return self._capsules_from({finger: (pos, axes)}, (finger,), qq.shape[0])
+
+    def finger_geometry(self, finger: str, q, elements: Iterable[str] = ("centre",)) -> tuple[Capsules, dict[str, np.ndarray]]:
+        """Capsules and fingertip elements of one finger from a single FK pass (simulator use).
+
+        Parameters
+        ----------
+        finger : str
+        q : (N, k) or (k,) float, radians, that finger's DOFs
+        elements : subset of ("centre", "pad", "nail")
+
+        Returns
+        -------
+        capsules : Capsules with a, b (N, S_f, 3), metres
+        elements : dict name -> (N, 3) float, metres, hand frame
+        """
+        names = self._check_elements(elements)
+        self._check_finger(finger)
+        kk = FINGER_DOFS[finger].stop - FINGER_DOFS[finger].start
+        qq, _ = _as_batch(q, kk, f"the {finger} joint angles")
+        pos, _, axes = self._chain(finger, qq, False)
+        caps = self._capsules_from({finger: (pos, axes)}, (finger,), qq.shape[0])
+        c, p, nl = self._finger_elements(finger, pos, axes)
+        out = {"centre": c, "pad": p, "nail": nl}
+        return caps, {n: out[n] for n in names}
 
     # --- RoM ----------------------------------------------------------------------------
     def check_rom(self, angles, tol: float = 0.0) -> None:

@@ -75,7 +75,7 @@ class HandSpec(BaseModel):
         Free text (assumptions behind a preset).
     """
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
     format: Literal["grav_design.hand/1"] = SPEC_FORMAT
     name: str = "custom"
@@ -96,24 +96,12 @@ class HandSpec(BaseModel):
     @field_validator("segment_lengths_m")
     @classmethod
     def _check_lengths(cls, v: dict[str, float]) -> dict[str, float]:
-        for key, val in v.items():
-            if key not in SEGMENT_KEYS:
-                raise ValueError(f"unknown segment '{key}' (use finger:segment, e.g. 'index:distal')")
-            _finite(val, f"the length of '{key}'")
-            if val <= 0:
-                raise ValueError(f"the length of '{key}' must be > 0 m (got {val})")
-        return v
+        return _positive_by_segment(v, SEGMENT_KEYS, "length", "'index:distal'")
 
     @field_validator("segment_thickness_m")
     @classmethod
     def _check_thickness(cls, v: dict[str, float]) -> dict[str, float]:
-        for key, val in v.items():
-            if key not in THICKNESS_KEYS:
-                raise ValueError(f"unknown segment '{key}' (use finger:segment, e.g. 'index:distal' or 'index:metacarpal')")
-            _finite(val, f"the thickness of '{key}'")
-            if val <= 0:
-                raise ValueError(f"the thickness of '{key}' must be > 0 m (got {val})")
-        return v
+        return _positive_by_segment(v, THICKNESS_KEYS, "thickness", "'index:distal' or 'index:metacarpal'")
 
     @field_validator("joint_positions_m")
     @classmethod
@@ -216,6 +204,16 @@ class HandSpec(BaseModel):
         data = self.to_dict()
         data.update(changes)
         return HandSpec.from_dict(data)
+
+
+def _positive_by_segment(v: dict[str, float], keys: tuple[str, ...], what: str, example: str) -> dict[str, float]:
+    for key, val in v.items():
+        if key not in keys:
+            raise ValueError(f"unknown segment '{key}' (use finger:segment, e.g. {example})")
+        _finite(val, f"the {what} of '{key}'")
+        if val <= 0:
+            raise ValueError(f"the {what} of '{key}' must be > 0 m (got {val})")
+    return v
 
 
 def _check_dof_name(key: str) -> None:
