@@ -1,0 +1,371 @@
+"""Opportunistic surface haptics: object-surface patches a fingertip can touch while grasping.
+
+Paper ("Opportunistic Surface Haptics"): the part of the object surface reachable by the
+finger's interaction element offers passive haptic feedback. Method (``docs/analysis.md``):
+
+1. **Contacts.** A GraV point of element ``e`` touches the surface when its distance to the
+   mesh is at most ``clearance(e) + tolerance`` (clearance: fingertip radius for ``centre``,
+   0 for ``pad``/``nail``; tolerance default 1.5 mm). Every GraV point is a valid (collision
+   free) configuration, so these are the configurations resting on the surface. The contact's
+   foot is its closest point on the surface.
+2. **Footprint.** The object mesh is subdivided so that no edge exceeds ``max_edge_mm``
+   (default 2 mm). A face is touchable when its centroid lies within the *spread* of a foot:
+   ``max(tolerance, gap / 2)`` where ``gap`` is the 95th percentile of nearest-neighbour
+   distances between that finger's feet (the fingertip slides between neighbouring sampled
+   contacts, so their discs join), at most 5 mm.
+3. **Forbid.** Faces inside ``forbid`` blockers, or in forbidden face groups (e.g. a knife's
+   blade), are removed, with the contacts whose foot lies on them.
+4. **Patches.** Connected components of the touchable faces over shared edges, per finger.
+
+Each patch reports area (mm^2), centroid (mm), area-weighted mean normal, the minimum and
+median cost of its contacts, and which element touches it (the most frequent; counts in
+``elements``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field as dc_field
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from grav_design.analysis.boundaries import clearances_m, refine_mesh
+from grav_design.errors import GravError
+from grav_design.hand.names import ELEMENTS, FINGERS
+
+DEFAULT_TOLERANCE_MM = 1.5
+MAX_SPREAD_MM = 5.0
+
+
+@dataclass
+class HapticPatch:
+    """A connected object-surface region one finger can touch.
+
+    Attributes
+    ----------
+    id : int
+        Running number over all patches of an analysis (largest first within a finger).
+    finger : str
+    faces : (k,) int
+        Face indices into the subdivided object mesh (:attr:`HapticSurfaces.mesh`).
+    mesh : trimesh.Trimesh
+        The patch as its own mesh, metres, object frame.
+    points : (k, 3) float, metres
+        Face centroids: candidate positions on the surface (e.g. for surface widgets).
+    normals : (k, 3) float
+        Outward unit face normals at ``points``.
+    cost : (k,) float, degrees
+        Minimum cost of a contact within the spread of each point.
+    area_mm2 : float
+    centroid_mm : (3,) float
+    mean_normal : (3,) float, unit
+    cost_min_deg, cost_median_deg : float
+        Over the patch's contacts.
+    element : str
+        Element that touches most often ("pad", "nail" or "centre").
+    elements : dict str -> int
+        Contacts per element.
+    contacts : int
+        Number of touching configurations (GraV points) with their foot on the patch.
+    contact_points : (c, 3) float, metres
+        Feet of those contacts on the surface.
+    """
+
+    id: int
+    finger: str
+    faces: np.ndarray
+    mesh: Any
+    points: np.ndarray
+    normals: np.ndarray
+    cost: np.ndarray
+    area_mm2: float
+    centroid_mm: np.ndarray
+    mean_normal: np.ndarray
+    cost_min_deg: float
+    cost_median_deg: float
+    element: str
+    elements: dict[str, int] = dc_field(default_factory=dict)
+    contacts: int = 0
+    contact_points: np.ndarray = dc_field(default_factory=lambda: np.zeros((0, 3)))
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON entry (keys documented in docs/analysis.md)."""
+        return {
+            "id": int(self.id),
+            "finger": self.finger,
+            "area_mm2": round(float(self.area_mm2), 4),
+            "centroid_mm": np.round(self.centroid_mm, 4).tolist(),
+            "mean_normal": np.round(self.mean_normal, 6).tolist(),
+            "cost_min_deg": round(float(self.cost_min_deg), 4),
+            "cost_median_deg": round(float(self.cost_median_deg), 4),
+            "element": self.element,
+            "elements": {k: int(v) for k, v in self.elements.items()},
+            "contacts": int(self.contacts),
+            "faces": int(len(self.faces)),
+        }
+
+
+@dataclass
+class HapticSurfaces:
+    """All haptic patches of a GraV on one object.
+
+    Attributes
+    ----------
+    patches : list of HapticPatch
+    mesh : trimesh.Trimesh
+        The subdivided object mesh the patches' ``faces`` index.
+    tolerance_mm : float
+    spread_mm : dict finger -> float
+    forbidden_faces : (k,) int
+        Faces of ``mesh`` removed by ``forbid`` blockers / face groups.
+    """
+
+    patches: list[HapticPatch]
+    mesh: Any
+    tolerance_mm: float
+    spread_mm: dict[str, float]
+    forbidden_faces: np.ndarray
+
+    def area_mm2(self, finger: str | None = None) -> float:
+        return float(sum(p.area_mm2 for p in self.patches if finger is None or p.finger == finger))
+
+    def summary(self) -> dict[str, Any]:
+        fingers = [f for f in FINGERS if any(p.finger == f for p in self.patches) or f in self.spread_mm]
+        return {
+            "tolerance_mm": self.tolerance_mm,
+            "forbidden_faces": int(len(self.forbidden_faces)),
+            "fingers": [
+                {
+                    "finger": f,
+                    "patches": sum(p.finger == f for p in self.patches),
+                    "area_mm2": round(self.area_mm2(f), 4),
+                    "spread_mm": round(self.spread_mm.get(f, 0.0), 4),
+                }
+                for f in fingers
+            ],
+            "patches": [p.to_dict() for p in self.patches],
+        }
+
+
+def _object_mesh(obj):
+    mesh = getattr(obj, "mesh", obj)
+    if not hasattr(mesh, "faces") or len(mesh.faces) == 0:
+        raise GravError("the object has no surface faces to find haptic patches on.")
+    return mesh
+
+
+def surface_distance(mesh, points: np.ndarray, limit_m: float, tree=None, centroids=None):
+    """Exact distance to a mesh for points within ``limit_m``; others get ``inf``.
+
+    A KD-tree over the face centroids of a fine mesh prunes the points far from the surface
+    (a centroid is within one edge length of every point of its face); for the rest, every
+    face whose centroid could belong to the closest face is tested exactly
+    (``trimesh.triangles.closest_point``).
+
+    Returns
+    -------
+    dist : (n,) float, metres
+    foot : (n, 3) float, metres (NaN where not computed)
+    face : (n,) int (-1 where not computed)
+    """
+    import trimesh
+    from scipy.spatial import cKDTree
+
+    points = np.asarray(points, float).reshape(-1, 3)
+    dist = np.full(len(points), np.inf)
+    foot = np.full((len(points), 3), np.nan)
+    face = np.full(len(points), -1, np.int64)
+    if len(points) == 0:
+        return dist, foot, face
+    if centroids is None:
+        centroids = np.asarray(mesh.triangles_center)
+    if tree is None:
+        tree = cKDTree(centroids)
+    edge = float(np.max(mesh.edges_unique_length)) if len(mesh.edges_unique_length) else 0.0
+    d0, _ = tree.query(points, k=1, distance_upper_bound=limit_m + edge + 1e-9)
+    cand = np.flatnonzero(np.isfinite(d0))
+    if len(cand):
+        # the closest face's centroid is within (true distance <= d0) + (centroid-to-corner
+        # radius) of the point, so this ball holds every face that can be the closest one
+        tris = np.asarray(mesh.triangles)
+        reach = float(np.max(np.linalg.norm(tris - centroids[:, None, :], axis=2)))
+        lists = tree.query_ball_point(points[cand], r=d0[cand] + reach + 1e-12)
+        counts = np.fromiter((len(x) for x in lists), np.int64, len(lists))
+        owner = np.repeat(np.arange(len(cand)), counts)
+        tri_ids = np.fromiter((t for x in lists for t in x), np.int64, int(counts.sum()))
+        cp = trimesh.triangles.closest_point(tris[tri_ids], points[cand][owner])
+        dd = np.linalg.norm(cp - points[cand][owner], axis=1)
+        order = np.lexsort((dd, owner))
+        first = order[np.r_[0, np.flatnonzero(np.diff(owner[order])) + 1]]
+        dist[cand[owner[first]]] = dd[first]
+        foot[cand[owner[first]]] = cp[first]
+        face[cand[owner[first]]] = tri_ids[first]
+    return dist, foot, face
+
+
+def haptic_surfaces(grav, obj, tolerance_mm: float = DEFAULT_TOLERANCE_MM, fingers: Sequence[str] | None = None,
+                    forbid=None, clearance_mm: float | Mapping[str, float] | None = None,
+                    max_edge_mm: float = 2.0, min_area_mm2: float = 0.0, refined=None) -> HapticSurfaces:
+    """Opportunistic haptic patches of a GraV on its object, with the refined mesh.
+
+    Parameters
+    ----------
+    grav : GraV
+        Points in the object frame.
+    obj : GraspObject or trimesh.Trimesh
+        The grasped object (metres, object frame).
+    tolerance_mm : float
+        Extra distance beyond the element clearance that still counts as touching (default 1.5).
+    fingers : list of str, optional
+        Default: every finger of the GraV.
+    forbid : callable or None
+        ``forbid(refined_mesh, centroids (F, 3) m, parent (F,) int) -> (F,) bool`` marking
+        forbidden faces of the refined mesh; ``parent`` maps each refined face to its face in
+        the original mesh, so face groups can be honoured (see
+        :func:`grav_design.analysis.blockers.forbid_for`). The GraV's own ``forbid``
+        blockers are not applied automatically here; :func:`grav_design.analysis.analyze` does.
+    clearance_mm : float or dict element -> mm, optional
+        Override of the element clearance (default from the hand spec).
+    max_edge_mm : float
+        Mesh resolution for the footprint (default 2 mm).
+    min_area_mm2 : float
+        Drop patches smaller than this.
+    refined : (trimesh.Trimesh, (F',) int), optional
+        Precomputed :func:`grav_design.analysis.boundaries.refine_mesh` of the object mesh.
+
+    Returns
+    -------
+    HapticSurfaces
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    if not tolerance_mm >= 0:
+        raise GravError(f"the touch tolerance must be zero or positive, got {tolerance_mm:g} mm.")
+    if not max_edge_mm > 0:
+        raise GravError(f"the mesh resolution must be positive, got {max_edge_mm:g} mm.")
+    if grav.metadata.get("frame", "object") != "object":
+        raise GravError(f"haptic patches need a GraV in the object frame, this one is in the '{grav.metadata.get('frame')}' frame.")
+    mesh = _object_mesh(obj)
+    if refined is None:
+        refined = refine_mesh(mesh, max_edge_mm / 1000.0)
+    rmesh = refined[0]
+    centroids = np.asarray(rmesh.triangles_center)
+    normals = np.asarray(rmesh.face_normals)
+    areas = np.asarray(rmesh.area_faces)
+    nf = len(centroids)
+    forbidden = np.zeros(nf, bool)
+    if forbid is not None:
+        forbidden = np.asarray(forbid(rmesh, centroids, refined[1]), bool).reshape(-1)
+        if len(forbidden) != nf:
+            raise GravError("the forbid selection does not match the object mesh.")
+    tol = tolerance_mm / 1000.0
+    clear = clearances_m(grav, clearance_mm)
+    names = list(grav.fingers) if fingers is None else list(fingers)
+    tree = cKDTree(centroids)
+    adj = rmesh.face_adjacency
+    patches: list[HapticPatch] = []
+    spreads: dict[str, float] = {}
+    for f in names:
+        if f not in FINGERS:
+            raise GravError(f"unknown finger '{f}'; fingers are {', '.join(FINGERS)}.")
+        m = np.flatnonzero(grav.finger == FINGERS.index(f))
+        if len(m) == 0:
+            spreads[f] = 0.0
+            continue
+        limit = np.array([clear[(f, ELEMENTS[e])] for e in grav.element[m]]) + tol
+        dist, foot, face = surface_distance(rmesh, grav.points[m], float(limit.max()), tree=tree, centroids=centroids)
+        touch = dist <= limit + 1e-12
+        touch[touch] &= ~forbidden[face[touch]]
+        idx = m[touch]
+        feet = foot[touch]
+        if len(idx) == 0:
+            spreads[f] = 0.0
+            continue
+        cost = grav.cost[idx]
+        elem = grav.element[idx]
+        ufeet = np.unique(np.round(feet, 9), axis=0)
+        if len(ufeet) >= 2:
+            d, _ = cKDTree(ufeet).query(ufeet, k=2)
+            gap = float(np.percentile(d[:, 1], 95))
+        else:
+            gap = 0.0
+        spread = float(np.clip(gap / 2.0, tol, MAX_SPREAD_MM / 1000.0)) if tol > 0 else float(min(gap / 2.0, MAX_SPREAD_MM / 1000.0))
+        spread = max(spread, 1e-6)
+        spreads[f] = spread * 1000.0
+        ftree = cKDTree(feet)
+        near = ftree.query_ball_point(centroids, r=spread)
+        sel = np.array([len(n) > 0 for n in near]) & ~forbidden
+        sel[face[touch]] = True
+        sel &= ~forbidden
+        face_cost = np.full(nf, np.nan)
+        for i in np.flatnonzero(sel):
+            if near[i]:
+                face_cost[i] = cost[near[i]].min()
+        # contact feet with no neighbour list (their own face) take their own cost
+        own = face[touch]
+        np.fmin.at(face_cost, own, cost)
+        # connected components of selected faces over shared edges
+        keep = sel[adj[:, 0]] & sel[adj[:, 1]]
+        e = adj[keep]
+        g = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(nf, nf))
+        _, labels = connected_components(g, directed=False)
+        comp_faces = {}
+        for lab in np.unique(labels[sel]):
+            comp_faces[lab] = np.flatnonzero(sel & (labels == lab))
+        foot_label = labels[own]
+        found = []
+        for lab, faces in comp_faces.items():
+            area = float(areas[faces].sum()) * 1e6
+            if area < min_area_mm2:
+                continue
+            in_patch = foot_label == lab
+            if not in_patch.any():
+                # faces within the spread of feet that lie on another component's faces
+                fc = face_cost[faces]
+                c_here = fc[np.isfinite(fc)]
+                el_here = np.array([], np.int8)
+            else:
+                c_here = cost[in_patch]
+                el_here = elem[in_patch]
+            w = areas[faces]
+            centroid = (centroids[faces] * w[:, None]).sum(axis=0) / w.sum()
+            nsum = (normals[faces] * w[:, None]).sum(axis=0)
+            nn = np.linalg.norm(nsum)
+            mean_normal = nsum / nn if nn > 0 else nsum
+            counts = {ELEMENTS[k]: int(np.sum(el_here == k)) for k in np.unique(el_here).tolist()}
+            element = max(counts, key=counts.get) if counts else ELEMENTS[int(np.bincount(elem).argmax())]
+            found.append(HapticPatch(
+                id=-1, finger=f, faces=faces, mesh=rmesh.submesh([faces], append=True, repair=False),
+                points=centroids[faces], normals=normals[faces], cost=face_cost[faces],
+                area_mm2=area, centroid_mm=centroid * 1000.0, mean_normal=mean_normal,
+                cost_min_deg=float(np.min(c_here)) if len(c_here) else float("nan"),
+                cost_median_deg=float(np.median(c_here)) if len(c_here) else float("nan"),
+                element=element, elements=counts, contacts=int(in_patch.sum()),
+                contact_points=feet[in_patch],
+            ))
+        found.sort(key=lambda p: -p.area_mm2)
+        patches.extend(found)
+    for i, p in enumerate(patches):
+        p.id = i
+    return HapticSurfaces(patches, rmesh, float(tolerance_mm), spreads, np.flatnonzero(forbidden))
+
+
+def haptic_patches(grav, obj, tolerance_mm: float = DEFAULT_TOLERANCE_MM, **kwargs) -> list[HapticPatch]:
+    """Opportunistic haptic patches of a GraV on its object (see :func:`haptic_surfaces`).
+
+    Parameters
+    ----------
+    grav : GraV
+    obj : GraspObject or trimesh.Trimesh
+    tolerance_mm : float
+        Touch tolerance beyond the element clearance, mm (default 1.5).
+    **kwargs
+        ``fingers``, ``forbid``, ``clearance_mm``, ``max_edge_mm``, ``min_area_mm2``.
+
+    Returns
+    -------
+    list of HapticPatch, per finger in FINGERS order, largest first.
+    """
+    return haptic_surfaces(grav, obj, tolerance_mm=tolerance_mm, **kwargs).patches
