@@ -1,0 +1,618 @@
+"""GraV simulation: per free finger, a complete flood fill over its joint lattice from the grasp pose.
+
+See ``docs/simulation.md`` for the algorithm, the validity rules, costs, blockers and backends.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Any, Callable, Iterable, Sequence
+
+import numpy as np
+
+from grav_design.errors import GravError
+from grav_design.grav import GraV
+from grav_design.hand.names import DOFS, ELEMENTS, FINGER_DOFS, FINGERS, SEGMENTS
+from grav_design.simulate.blockers import Blocker, as_blockers
+from grav_design.simulate.cost import finger_costs
+
+BACKENDS = ("fast", "exact")
+DEFAULT_CONTACT_TOLERANCE_MM = 0.5
+DEFAULT_MAX_START_PENETRATION_MM = 2.0
+DEFAULT_SDF_SPACING_MM = 2.0
+MAX_STEP_DEG = 45.0
+_EPS = 1e-9
+
+
+class SimulationWarning(UserWarning):
+    """Something the user should know about a simulation (e.g. a grasp outside the RoM)."""
+
+
+# ----------------------------------------------------------------------------------- scene
+class Scene:
+    """Obstacles shared by all fingers of one simulation (built lazily per backend).
+
+    Parameters
+    ----------
+    grasp : Grasp
+    blockers : list of Blocker
+    spacing : float, metres, SDF node spacing
+    tol : float, metres, contact tolerance
+    """
+
+    def __init__(self, grasp, blockers: Sequence[Blocker], spacing: float, tol: float):
+        self.grasp = grasp
+        self.hand = grasp.hand
+        self.object = grasp.object
+        self.T = np.asarray(grasp.wrist_pose, dtype=np.float64).reshape(4, 4)
+        if not np.all(np.isfinite(self.T)) or not np.allclose(self.T[3], [0, 0, 0, 1]):
+            raise GravError("the grasp's wrist pose must be a finite 4x4 rigid transform (last row 0, 0, 0, 1).")
+        R = self.T[:3, :3]
+        if not np.allclose(R.T @ R, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
+            raise GravError("the grasp's wrist pose must be a rotation plus a translation (no scaling or mirroring).")
+        self.blockers = list(blockers)
+        self.spacing = float(spacing)
+        self.tol = float(tol)
+        self.max_radius = max(self.hand.segment_radius.values())
+        self.band = self.max_radius + 3.0 * self.spacing
+        if self.object is not None:
+            faces = np.asarray(self.object.mesh.faces)
+            if len(faces) == 0:
+                raise GravError(f"object '{self.object.name}' is empty (its mesh has no triangles).")
+            self.obj_vertices = np.ascontiguousarray(self.object.mesh.vertices, dtype=np.float64)
+            self.obj_faces = np.ascontiguousarray(faces, dtype=np.int64)
+        for b in self.blockers:
+            if b.shape in ("mesh", "faces"):
+                b.triangles(self.object)  # refuse bad groups / files before any work
+
+    # reach of the whole hand: every capsule point lies within this radius of the wrist
+    @cached_property
+    def reach_m(self) -> float:
+        h = self.hand
+        r = 0.0
+        for f in FINGERS:
+            base = float(np.linalg.norm(h.base_position[f]))
+            r = max(r, base + sum(h.segment_length[(f, s)] for s in SEGMENTS[f]) + self.max_radius)
+        return r
+
+    @cached_property
+    def object_grid(self):
+        from solvers.sdf import mesh_sdf
+
+        if self.object is None:
+            return None
+        return mesh_sdf(self.obj_vertices, self.obj_faces, spacing=self.spacing, band=self.band)
+
+    @cached_property
+    def object_exact(self):
+        from solvers.collide import MeshObstacle
+
+        if self.object is None:
+            return None
+        return MeshObstacle(self.obj_vertices, self.obj_faces, solid=True)
+
+    @cached_property
+    def palm(self):
+        from solvers.sdf import ConvexPolytope
+
+        return ConvexPolytope.from_points(np.asarray(self.hand.palm.vertices, dtype=np.float64))
+
+    @property
+    def obstruct(self) -> list[Blocker]:
+        return [b for b in self.blockers if b.kind == "obstruct"]
+
+    @cached_property
+    def blocker_grid(self):
+        """All obstruct blockers baked into one object-frame SDF grid over the hand's reach."""
+        from solvers.sdf import SDFGrid
+
+        obs = self.obstruct
+        if not obs:
+            return None
+        h = self.spacing
+        wrist = self.T[:3, 3]
+        reach_lo, reach_hi = wrist - self.reach_m - self.band, wrist + self.reach_m + self.band
+        los, his = [], []
+        for b in obs:
+            bb = b.bounds(self.object)
+            los.append(bb[0] - self.band - h)
+            his.append(bb[1] + self.band + h)
+        lo = np.maximum(np.min(los, axis=0), reach_lo)
+        hi = np.minimum(np.max(his, axis=0), reach_hi)
+        if np.any(hi <= lo):
+            return None  # no obstruct blocker within the hand's reach
+        shape = np.ceil((hi - lo) / h).astype(np.int64) + 1
+        axes = [lo[i] + h * np.arange(shape[i]) for i in range(3)]
+        nodes = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+        vals = np.full(len(nodes), self.band)
+        for b in obs:
+            vals = np.minimum(vals, b.sdf(nodes, self.object, spacing=h, band=self.band))
+        vals = np.clip(vals, -self.band, self.band).reshape(tuple(shape))
+        return SDFGrid(lo, h, np.ascontiguousarray(vals), self.band)
+
+    @cached_property
+    def blocker_exact(self) -> list:
+        return [b.fcl_obstacle(self.object) for b in self.obstruct]
+
+
+# ------------------------------------------------------------------------------- one finger
+@dataclass
+class _Tests:
+    obj_thr: np.ndarray
+    blk_thr: np.ndarray
+    palm_thr: np.ndarray
+    cap_thr: np.ndarray
+    self_thr: np.ndarray
+    blk_each: list  # exact backend: per obstruct blocker (S,) thresholds
+
+
+class FingerProblem:
+    """The joint lattice and validity tests of one finger of a grasp.
+
+    Lattice node ``k`` (integer vector, one entry per DOF of the finger) is the configuration
+    ``q = q_grasp + k · step``. ``lower``/``upper`` bound ``k`` so that ``q`` stays in the
+    (tolerance-widened) RoM, extended to contain ``k = 0`` when the grasp itself is outside.
+
+    Parameters
+    ----------
+    scene : Scene
+    finger : str
+    step : float, radians
+    other_fingers_block : bool
+    rom_tolerance : float, radians
+    max_start_penetration : float, metres
+    """
+
+    def __init__(self, scene: Scene, finger: str, step: float, other_fingers_block: bool = True,
+                 rom_tolerance: float = 0.0, max_start_penetration: float = DEFAULT_MAX_START_PENETRATION_MM / 1000.0):
+        self.scene = scene
+        self.hand = hand = scene.hand
+        self.finger = finger
+        self.step = float(step)
+        sl = FINGER_DOFS[finger]
+        self.dof_slice = sl
+        self.dof_names = DOFS[sl]
+        self.q0 = np.asarray(scene.grasp.angles, dtype=np.float64)[sl].copy()
+        self.warnings: list[str] = []
+        lo = hand.rom_min[sl] - rom_tolerance
+        hi = hand.rom_max[sl] + rom_tolerance
+        for i, name in enumerate(self.dof_names):
+            if self.q0[i] < lo[i] - _EPS or self.q0[i] > hi[i] + _EPS:
+                joint, axis = name.split(":")
+                self.warnings.append(
+                    f"the grasp's {joint} {axis} ({math.degrees(self.q0[i]):.1f}°) is outside its range of motion "
+                    f"({math.degrees(hand.rom_min[sl][i]):.1f}° to {math.degrees(hand.rom_max[sl][i]):.1f}°"
+                    f"{', with the tolerance' if rom_tolerance > 0 else ''}); the grid was extended to include it."
+                )
+        self.lower = np.minimum(np.ceil((lo - self.q0) / self.step - 1e-7), 0).astype(np.int64)
+        self.upper = np.maximum(np.floor((hi - self.q0) / self.step + 1e-7), 0).astype(np.int64)
+        self.start = np.zeros(len(self.q0), dtype=np.int64)
+        self.lattice_size = int(np.prod(self.upper - self.lower + 1))
+
+        caps0 = hand.finger_capsules(finger, self.q0)
+        self.S = len(caps0.radius)
+        if self.S == 0:
+            raise GravError(f"the {finger} has no segments left (amputated), so it has no interaction volume.")
+        self.radius = np.asarray(caps0.radius, dtype=np.float64)
+        self.seg_names = [str(s) for s in caps0.segment]
+        seg_pos = [SEGMENTS[finger].index(s) for s in self.seg_names]
+        self.attached = np.array([k == 0 for k in seg_pos], dtype=bool)
+        self.a0, self.b0 = caps0.a[0], caps0.b[0]
+        self.lengths = np.linalg.norm(self.b0 - self.a0, axis=1)
+        self.nsamp = np.maximum(2, np.ceil(self.lengths / (0.5 * self.radius)).astype(np.int64) + 1)
+        self.self_pairs = [(i, j) for i in range(self.S) for j in range(i + 1, self.S) if abs(seg_pos[i] - seg_pos[j]) >= 2]
+        if other_fingers_block:
+            full = hand.capsules(np.asarray(scene.grasp.angles, dtype=np.float64))
+            keep = np.asarray(full.finger) != finger
+            self.cap_a = np.ascontiguousarray(full.a[0][keep])
+            self.cap_b = np.ascontiguousarray(full.b[0][keep])
+            self.cap_r = np.asarray(full.radius, dtype=np.float64)[keep]
+            self.cap_names = [f"{f} {s}" for f, s in zip(np.asarray(full.finger)[keep], np.asarray(full.segment)[keep])]
+        else:
+            self.cap_a = np.zeros((0, 3))
+            self.cap_b = np.zeros((0, 3))
+            self.cap_r = np.zeros(0)
+            self.cap_names = []
+        self.max_start_penetration = float(max_start_penetration)
+
+    # -- lattice -> configurations
+    def angles(self, k: np.ndarray) -> np.ndarray:
+        """Finger DOFs (N, d) radians of lattice nodes k (N, d)."""
+        return self.q0[None, :] + np.asarray(k, dtype=np.float64) * self.step
+
+    def capsule_axes(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Axis end points a, b (N, S, 3) of the finger's capsules, hand frame, metres."""
+        c = self.hand.finger_capsules(self.finger, q)
+        return np.ascontiguousarray(c.a), np.ascontiguousarray(c.b)
+
+    # -- thresholds
+    def _base(self) -> tuple[np.ndarray, ...]:
+        tol = self.scene.tol
+        r = self.radius
+        obj = r - tol if self.scene.object is not None else np.full(self.S, -np.inf)
+        blk = r - tol if self.scene.obstruct else np.full(self.S, -np.inf)
+        palm = np.where(self.attached, -np.inf, r - tol)
+        cap = r[:, None] + self.cap_r[None, :] - tol
+        slf = np.array([r[i] + r[j] - tol for i, j in self.self_pairs], dtype=np.float64)
+        return obj, blk, palm, cap, slf
+
+    def _samples(self, a: np.ndarray, b: np.ndarray, n: int) -> np.ndarray:
+        u = np.linspace(0.0, 1.0, n)
+        return a[None, :] + u[:, None] * (b - a)[None, :]
+
+    def _hand_clearances(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Exact start clearances to the palm (per segment), frozen capsules and own pairs (axis distances)."""
+        from solvers.geometry import segment_segment_distance
+
+        palm = np.full(self.S, np.inf)
+        for s in range(self.S):
+            if not self.attached[s]:
+                n = max(2, int(math.ceil(self.lengths[s] / 2e-4)) + 1)
+                palm[s] = self.scene.palm.sdf(self._samples(self.a0[s], self.b0[s], n)).min()
+        cap = np.array([[segment_segment_distance(self.a0[s], self.b0[s], self.cap_a[o], self.cap_b[o])
+                         for o in range(len(self.cap_r))] for s in range(self.S)]).reshape(self.S, len(self.cap_r))
+        slf = np.array([segment_segment_distance(self.a0[i], self.b0[i], self.a0[j], self.b0[j]) for i, j in self.self_pairs])
+        return palm, cap, slf
+
+    def _object_clearance_exact(self, s: int, verts, faces, solid: bool) -> float:
+        from solvers.geometry import points_triangles_min_distance, winding_number
+
+        n = max(2, int(math.ceil(self.lengths[s] / 2.5e-4)) + 1)
+        pts = self._samples(self.a0[s], self.b0[s], n) @ self.scene.T[:3, :3].T + self.scene.T[:3, 3]
+        d = points_triangles_min_distance(pts, np.ascontiguousarray(verts[faces])).min()
+        if solid and winding_number(pts[:1], verts, faces)[0] > 0.5:
+            d = -d
+        return float(d)
+
+    def _check_start(self, what: str, s: int, clearance: float, thr: float) -> None:
+        pen = (thr + self.scene.tol) - clearance  # capsule radius (+ pair radius) minus clearance
+        if pen > self.max_start_penetration + _EPS:
+            raise GravError(
+                f"in the grasp pose the {self.finger} {self.seg_names[s]} segment penetrates {what} by "
+                f"{pen * 1000:.1f} mm (more than {self.max_start_penetration * 1000:g} mm); fix the grasp's wrist pose or angles."
+            )
+
+    @cached_property
+    def fast_tests(self) -> _Tests:
+        from solvers.sdf import sample_grid
+
+        obj, blk, palm, cap, slf = self._base()
+        sc = self.scene
+        R, t = sc.T[:3, :3], sc.T[:3, 3]
+        if sc.object is not None:
+            g = sc.object_grid
+            for s in range(self.S):
+                p = self._samples(self.a0[s], self.b0[s], int(self.nsamp[s])) @ R.T + t
+                c = sample_grid(g.values, g.origin, g.spacing, g.band, np.ascontiguousarray(p)).min()
+                self._check_start("the object", s, c, obj[s])
+                obj[s] = min(obj[s], c - _EPS)
+        if sc.blocker_grid is not None:
+            g = sc.blocker_grid
+            for s in range(self.S):
+                p = self._samples(self.a0[s], self.b0[s], int(self.nsamp[s])) @ R.T + t
+                c = sample_grid(g.values, g.origin, g.spacing, g.band, np.ascontiguousarray(p)).min()
+                self._check_start("an obstruct blocker", s, c, blk[s])
+                blk[s] = min(blk[s], c - _EPS)
+        elif sc.obstruct:
+            blk[:] = -np.inf
+        palm, cap, slf = self._relax_hand(palm, cap, slf)
+        return _Tests(obj, blk, palm, cap, slf, [])
+
+    def _relax_hand(self, palm, cap, slf):
+        """Hand contacts already present in the grasp pose may stay but not get deeper."""
+        p0, c0, s0 = self._hand_clearances()
+        palm = np.where(np.isfinite(palm), np.minimum(palm, p0 - _EPS), palm)
+        cap = np.minimum(cap, c0 - _EPS) if cap.size else cap
+        slf = np.minimum(slf, s0 - _EPS) if slf.size else slf
+        return palm, cap, slf
+
+    @cached_property
+    def exact_tests(self) -> _Tests:
+        obj, blk, palm, cap, slf = self._base()
+        sc = self.scene
+        if sc.object is not None:
+            for s in range(self.S):
+                c = self._object_clearance_exact(s, sc.obj_vertices, sc.obj_faces, True)
+                self._check_start("the object", s, c, obj[s])
+                obj[s] = min(obj[s], c - _EPS)
+        blk_each = []
+        for b in sc.obstruct:
+            thr = self.radius - sc.tol
+            for s in range(self.S):
+                if b.shape in ("mesh", "faces"):
+                    v, f = b.triangles(sc.object)
+                    c = self._object_clearance_exact(s, v, f, b.shape == "mesh") - (b.margin_m if b.shape == "faces" else 0.0)
+                else:
+                    n = max(2, int(math.ceil(self.lengths[s] / 2.5e-4)) + 1)
+                    pts = self._samples(self.a0[s], self.b0[s], n) @ sc.T[:3, :3].T + sc.T[:3, 3]
+                    c = float(b.sdf(pts, sc.object).min())
+                self._check_start("an obstruct blocker", s, c, thr[s])
+                thr[s] = min(thr[s], c - _EPS)
+            blk_each.append(thr)
+        palm, cap, slf = self._relax_hand(palm, cap, slf)
+        return _Tests(obj, blk, palm, cap, slf, blk_each)
+
+    # -- validity
+    def fast_valid_q(self, q: np.ndarray) -> np.ndarray:
+        """(N,) bool validity of configurations q (N, d) with the fast (SDF) backend."""
+        from solvers.fastcheck import check_configurations
+
+        t = self.fast_tests
+        a, b = self.capsule_axes(q)
+        sc = self.scene
+        og = sc.object_grid if sc.object is not None else None
+        bg = sc.blocker_grid
+        dummy = np.zeros((2, 2, 2))
+        z3 = np.zeros(3)
+        si = np.array([i for i, _ in self.self_pairs], dtype=np.int64)
+        sj = np.array([j for _, j in self.self_pairs], dtype=np.int64)
+        return check_configurations(
+            a, b, self.nsamp, sc.T,
+            og.values if og is not None else dummy, og.origin if og is not None else z3,
+            og.spacing if og is not None else 1.0, og.band if og is not None else 0.0, t.obj_thr,
+            bg.values if bg is not None else dummy, bg.origin if bg is not None else z3,
+            bg.spacing if bg is not None else 1.0, bg.band if bg is not None else 0.0, t.blk_thr,
+            sc.palm.planes, sc.palm.triangles, t.palm_thr,
+            self.cap_a, self.cap_b, np.ascontiguousarray(t.cap_thr.reshape(self.S, len(self.cap_r))),
+            si, sj, np.ascontiguousarray(t.self_thr, dtype=np.float64),
+        )
+
+    @cached_property
+    def exact_checker(self):
+        from solvers.collide import ExactChecker
+
+        t = self.exact_tests
+        sc = self.scene
+        blockers = [(kind, geom, thr) for (kind, geom), thr in zip(sc.blocker_exact, t.blk_each)]
+        return ExactChecker(
+            self.lengths, sc.T,
+            object_mesh=sc.object_exact, obj_thr=t.obj_thr,
+            palm_vertices=np.asarray(self.hand.palm.vertices, dtype=np.float64), palm_thr=t.palm_thr,
+            cap_a=self.cap_a, cap_b=self.cap_b, cap_thr=t.cap_thr,
+            self_pairs=self.self_pairs, self_thr=t.self_thr, blockers=blockers,
+        )
+
+    def exact_valid_q(self, q: np.ndarray) -> np.ndarray:
+        """(N,) bool validity of configurations q (N, d) with the exact (FCL) backend."""
+        a, b = self.capsule_axes(q)
+        return self.exact_checker.check(a, b)
+
+    def valid(self, k: np.ndarray, backend: str = "fast") -> np.ndarray:
+        """(N,) bool validity of lattice nodes k (N, d)."""
+        q = self.angles(k)
+        return self.fast_valid_q(q) if backend == "fast" else self.exact_valid_q(q)
+
+    def flood(self, backend: str = "fast", progress=None):
+        """Run the flood fill; returns a :class:`solvers.floodfill.FloodFillResult`."""
+        from solvers.floodfill import flood_fill
+
+        return flood_fill(self.lower, self.upper, self.start, lambda k: self.valid(k, backend), progress=progress,
+                          batch_size=131_072 if backend == "fast" else 4096)
+
+
+# ------------------------------------------------------------------------------- simulate
+def _check_step(step_deg: float) -> float:
+    try:
+        s = float(step_deg)
+    except (TypeError, ValueError):
+        raise GravError(f"the step must be a number of degrees, got '{step_deg}'.") from None
+    if not math.isfinite(s) or s <= 0 or s > MAX_STEP_DEG:
+        raise GravError(f"the step must be more than 0° and at most {MAX_STEP_DEG:g}°, got {step_deg}°.")
+    return s
+
+
+def _check_elements(elements: Iterable[str]) -> tuple[str, ...]:
+    if isinstance(elements, str):
+        elements = [e.strip() for e in elements.split(",") if e.strip()]
+    out = tuple(dict.fromkeys(str(e) for e in elements))
+    if not out:
+        raise GravError(f"give at least one interaction element ({', '.join(ELEMENTS)}).")
+    for e in out:
+        if e not in ELEMENTS:
+            raise GravError(f"unknown interaction element '{e}'; elements are {', '.join(ELEMENTS)}.")
+    return out
+
+
+def _check_fingers(grasp, fingers) -> tuple[str, ...]:
+    if fingers is None:
+        free = tuple(getattr(grasp, "free_fingers", ()) or ())
+        if not free:
+            raise GravError("the grasp has no free finger to simulate; name the fingers to move (e.g. --fingers index,thumb).")
+        return tuple(f for f in FINGERS if f in free)
+    if isinstance(fingers, str):
+        fingers = [f.strip() for f in fingers.split(",") if f.strip()]
+    fingers = list(fingers)
+    if not fingers:
+        raise GravError("the list of fingers to simulate is empty.")
+    for f in fingers:
+        if f not in FINGERS:
+            raise GravError(f"unknown finger '{f}'; fingers are {', '.join(FINGERS)}.")
+    return tuple(f for f in FINGERS if f in set(fingers))
+
+
+def _object_meta(obj) -> dict[str, Any] | None:
+    if obj is None:
+        return None
+    return {
+        "name": getattr(obj, "name", None),
+        "hash": getattr(obj, "content_hash", None),
+        "units": getattr(obj, "units_in", None),
+        "source": getattr(obj, "source", None),
+        "watertight": bool(getattr(obj, "watertight", False)),
+    }
+
+
+def _grasp_meta(grasp) -> Any:
+    if hasattr(grasp, "to_dict"):
+        try:
+            return grasp.to_dict()
+        except Exception:  # noqa: BLE001 - metadata must not break a finished simulation
+            pass
+    return {
+        "template": getattr(grasp, "template", None),
+        "angles_deg": np.degrees(np.asarray(grasp.angles, dtype=float)).round(6).tolist(),
+        "roles": dict(getattr(grasp, "roles", {}) or {}),
+    }
+
+
+def simulate(
+    grasp,
+    fingers: Iterable[str] | str | None = None,
+    step_deg: float = 5.0,
+    backend: str = "fast",
+    elements: Iterable[str] | str = ("centre",),
+    blockers: Iterable[Any] = (),
+    other_fingers_block: bool = True,
+    rom_tolerance_deg: float = 0.0,
+    progress: Callable[[int, int], None] | None = None,
+    contact_tolerance_mm: float = DEFAULT_CONTACT_TOLERANCE_MM,
+    max_start_penetration_mm: float = DEFAULT_MAX_START_PENETRATION_MM,
+    sdf_spacing_mm: float = DEFAULT_SDF_SPACING_MM,
+) -> GraV:
+    """Simulate the Grasp Interaction Volume of a grasp.
+
+    Parameters
+    ----------
+    grasp : Grasp
+        Hand, object (or None for a free hand), wrist pose (hand → object, 4×4, metres) and
+        the grasp's 21 joint angles (radians).
+    fingers : iterable of str or "a,b" str, optional
+        Fingers to move; default the grasp's free fingers.
+    step_deg : float
+        Lattice step, degrees, in (0, 45].
+    backend : {"fast", "exact"}
+        ``fast``: SDF grids + analytic hand geometry, vectorised (numba); ``exact``: python-fcl
+        per configuration (the oracle; slow).
+    elements : subset of ("centre", "pad", "nail")
+        Fingertip interaction elements recorded per configuration.
+    blockers : iterable of Blocker, str (``kind:shape:values``), dict or ``.json`` path
+        Region blockers in the object frame (mm in text/JSON).
+    other_fingers_block : bool
+        The other fingers, frozen in the grasp pose, are obstacles (default True).
+    rom_tolerance_deg : float
+        The RoM is widened by this many degrees on both sides.
+    progress : callable(done, total), optional
+        Configurations evaluated so far / lattice size over all fingers.
+    contact_tolerance_mm : float
+        How deep a capsule may press into an obstacle (skin compression), mm.
+    max_start_penetration_mm : float
+        A grasp pose deeper than this into the object (or an obstruct blocker) is refused, mm.
+    sdf_spacing_mm : float
+        Node spacing of the fast backend's SDF grids, mm.
+
+    Returns
+    -------
+    GraV
+        Points in the object frame; per point the total-rotation cost (deg), the other cost
+        metrics, finger, element and the full joint-angle vector.
+    """
+    t_all = time.perf_counter()
+    step = _check_step(step_deg)
+    if backend not in BACKENDS:
+        raise GravError(f"unknown backend '{backend}'; use fast or exact.")
+    names = _check_elements(elements)
+    fingers = _check_fingers(grasp, fingers)
+    for v, what in ((rom_tolerance_deg, "RoM tolerance"), (contact_tolerance_mm, "contact tolerance"),
+                    (max_start_penetration_mm, "allowed grasp penetration")):
+        if not (math.isfinite(float(v)) and float(v) >= 0):
+            raise GravError(f"the {what} must be a number >= 0, got {v}.")
+    if not (math.isfinite(float(sdf_spacing_mm)) and 0.1 <= float(sdf_spacing_mm) <= 20):
+        raise GravError(f"the SDF spacing must be between 0.1 and 20 mm, got {sdf_spacing_mm}.")
+    blk = as_blockers(blockers)
+    angles = np.asarray(grasp.angles, dtype=np.float64).reshape(-1)
+    if angles.shape != (len(DOFS),) or not np.all(np.isfinite(angles)):
+        raise GravError(f"the grasp needs {len(DOFS)} finite joint angles.")
+    scene = Scene(grasp, blk, sdf_spacing_mm / 1000.0, contact_tolerance_mm / 1000.0)
+    problems = [
+        FingerProblem(scene, f, math.radians(step), other_fingers_block, math.radians(rom_tolerance_deg),
+                      max_start_penetration_mm / 1000.0)
+        for f in fingers
+    ]
+    sim_warnings = [w for p in problems for w in p.warnings]
+    for w in sim_warnings:
+        warnings.warn(w, SimulationWarning, stacklevel=2)
+    total = sum(p.lattice_size for p in problems)
+    done_before = 0
+    forbid = [b for b in blk if b.kind == "forbid"]
+    hand = grasp.hand
+    R, t = scene.T[:3, :3], scene.T[:3, 3]
+    parts: dict[str, list[np.ndarray]] = {k: [] for k in ("points", "cost", "finger", "element", "joints", "w", "m")}
+    fmeta: dict[str, Any] = {}
+    for p in problems:
+        t0 = time.perf_counter()
+        # thresholds (and the grasp-penetration check) before the fill
+        _ = p.fast_tests if backend == "fast" else p.exact_tests
+        cb = None
+        if progress is not None:
+            base = done_before
+            cb = lambda d, _n, base=base: progress(base + d, total)  # noqa: E731
+        res = p.flood(backend, progress=cb)
+        q = p.angles(res.valid)
+        costs = finger_costs(p.finger, q, p.q0, hand.stiffness)
+        el = hand.finger_elements(p.finger, q, names)
+        full = np.repeat(angles[None, :], len(q), axis=0)
+        full[:, p.dof_slice] = q
+        n_points = 0
+        for e in names:
+            pts = el[e].reshape(-1, 3) @ R.T + t
+            keep = np.ones(len(pts), dtype=bool)
+            for b in forbid:
+                keep &= ~b.contains(pts, scene.object, spacing=scene.spacing)
+            parts["points"].append(pts[keep])
+            parts["cost"].append(costs["total_rotation_deg"][keep])
+            parts["w"].append(costs["weighted_deg"][keep])
+            parts["m"].append(costs["max_joint_deg"][keep])
+            parts["finger"].append(np.full(int(keep.sum()), FINGERS.index(p.finger), dtype=np.int8))
+            parts["element"].append(np.full(int(keep.sum()), ELEMENTS.index(e), dtype=np.int8))
+            parts["joints"].append(full[keep].astype(np.float32))
+            n_points += int(keep.sum())
+        done_before += p.lattice_size
+        if progress is not None:
+            progress(done_before, total)
+        fmeta[p.finger] = {
+            "configurations_evaluated": int(res.n_evaluated),
+            "configurations_reachable": int(len(res.valid)),
+            "seconds": round(time.perf_counter() - t0, 6),
+            "points": n_points,
+            "lattice_size": p.lattice_size,
+            "lattice_lower": p.lower.tolist(),
+            "lattice_upper": p.upper.tolist(),
+            "dofs": list(p.dof_names),
+        }
+
+    def cat(key, width=None, dtype=np.float64):
+        arrs = parts[key]
+        if arrs:
+            return np.concatenate(arrs)
+        return np.zeros((0,) if width is None else (0, width), dtype=dtype)
+
+    meta = {
+        "hand": hand.to_dict() if hasattr(hand, "to_dict") else None,
+        "object": _object_meta(scene.object),
+        "grasp": _grasp_meta(grasp),
+        "wrist_pose": scene.T.tolist(),
+        "step_deg": step,
+        "backend": backend,
+        "blockers": [b.to_dict() for b in blk],
+        "elements": list(names),
+        "fingers": fmeta,
+        "other_fingers_block": bool(other_fingers_block),
+        "rom_tolerance_deg": float(rom_tolerance_deg),
+        "contact_tolerance_mm": float(contact_tolerance_mm),
+        "sdf_spacing_mm": float(sdf_spacing_mm) if backend == "fast" else None,
+        "warnings": sim_warnings,
+        "seconds": round(time.perf_counter() - t_all, 6),
+    }
+    return GraV(
+        points=cat("points", 3),
+        cost=cat("cost"),
+        finger=cat("finger", dtype=np.int8),
+        element=cat("element", dtype=np.int8),
+        joint_angles=cat("joints", len(DOFS), np.float32),
+        costs={"weighted_deg": cat("w"), "max_joint_deg": cat("m")},
+        metadata=meta,
+    )

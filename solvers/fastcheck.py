@@ -1,0 +1,118 @@
+"""Fast capsule validity test for many configurations at once (numba).
+
+Each configuration places ``S`` capsules (segment end points ``a, b`` and radius). A
+configuration is valid when, for every capsule ``s``:
+
+- object / blocker grids (object frame; the points are mapped with the hand → object pose):
+  the grid's signed distance at every sample of the axis is ``>= obj_thr[s]`` (``blk_thr[s]``);
+- palm (convex polytope, hand frame): exact signed distance at every sample ``>= palm_thr[s]``;
+- frozen obstacle capsules ``o``: distance between the two axes ``>= cap_thr[s, o]``;
+- own segment pairs ``(i, j)``: distance between the axes ``>= self_thr[p]``.
+
+A threshold of ``-inf`` switches a test off. Samples: ``nsamp[s]`` points evenly spaced on
+the axis, both ends included. Thresholds hold the capsule radius minus the contact tolerance
+(see ``docs/simulation.md``), so "distance >= threshold" means "no penetration".
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+from solvers.geometry import _seg_seg_sq
+from solvers.sdf import _convex_point, _trilinear
+
+__all__ = ["check_configurations"]
+
+
+@nb.njit(cache=True)
+def _config_ok(a, b, c, nsamp, T, obj_values, obj_origin, obj_h, obj_band, obj_thr,
+               blk_values, blk_origin, blk_h, blk_band, blk_thr,
+               palm_planes, palm_tris, palm_thr, cap_a, cap_b, cap_thr, self_i, self_j, self_thr):
+    S = nsamp.shape[0]
+    # own non-adjacent segments
+    for p in range(self_i.shape[0]):
+        i = self_i[p]
+        j = self_j[p]
+        d2 = _seg_seg_sq(a[c, i, 0], a[c, i, 1], a[c, i, 2], b[c, i, 0], b[c, i, 1], b[c, i, 2],
+                         a[c, j, 0], a[c, j, 1], a[c, j, 2], b[c, j, 0], b[c, j, 1], b[c, j, 2])
+        t = self_thr[p]
+        if t > 0.0 and d2 < t * t:
+            return False
+    # frozen capsules (other fingers)
+    for s in range(S):
+        for o in range(cap_a.shape[0]):
+            t = cap_thr[s, o]
+            if t <= 0.0:
+                continue
+            d2 = _seg_seg_sq(a[c, s, 0], a[c, s, 1], a[c, s, 2], b[c, s, 0], b[c, s, 1], b[c, s, 2],
+                             cap_a[o, 0], cap_a[o, 1], cap_a[o, 2], cap_b[o, 0], cap_b[o, 1], cap_b[o, 2])
+            if d2 < t * t:
+                return False
+    # sampled tests
+    inv_o = 1.0 / obj_h
+    inv_b = 1.0 / blk_h
+    for s in range(S):
+        n = nsamp[s]
+        ax, ay, az = a[c, s, 0], a[c, s, 1], a[c, s, 2]
+        dx, dy, dz = b[c, s, 0] - ax, b[c, s, 1] - ay, b[c, s, 2] - az
+        to = obj_thr[s]
+        tb = blk_thr[s]
+        tp = palm_thr[s]
+        for k in range(n):
+            u = k / (n - 1) if n > 1 else 0.0
+            px, py, pz = ax + u * dx, ay + u * dy, az + u * dz
+            if tp > -np.inf:
+                if _convex_point(palm_planes, palm_tris, px, py, pz, tp) < tp:
+                    return False
+            if to > -np.inf or tb > -np.inf:
+                qx = T[0, 0] * px + T[0, 1] * py + T[0, 2] * pz + T[0, 3]
+                qy = T[1, 0] * px + T[1, 1] * py + T[1, 2] * pz + T[1, 3]
+                qz = T[2, 0] * px + T[2, 1] * py + T[2, 2] * pz + T[2, 3]
+                if to > -np.inf:
+                    if _trilinear(obj_values, obj_origin[0], obj_origin[1], obj_origin[2], inv_o, obj_band, qx, qy, qz) < to:
+                        return False
+                if tb > -np.inf:
+                    if _trilinear(blk_values, blk_origin[0], blk_origin[1], blk_origin[2], inv_b, blk_band, qx, qy, qz) < tb:
+                        return False
+    return True
+
+
+@nb.njit(cache=True)
+def check_configurations(a, b, nsamp, T, obj_values, obj_origin, obj_h, obj_band, obj_thr,
+                         blk_values, blk_origin, blk_h, blk_band, blk_thr,
+                         palm_planes, palm_tris, palm_thr, cap_a, cap_b, cap_thr, self_i, self_j, self_thr):
+    """Validity of N configurations.
+
+    Parameters
+    ----------
+    a, b : (N, S, 3) float64
+        Capsule axis end points per configuration, hand frame, metres.
+    nsamp : (S,) int64
+        Samples per axis for the grid and palm tests (>= 2).
+    T : (4, 4) float64
+        Hand frame → object frame.
+    obj_values, obj_origin, obj_h, obj_band
+        Object SDF grid (see :class:`solvers.sdf.SDFGrid`), object frame.
+    obj_thr : (S,) float64
+        Minimum allowed signed distance per capsule (``-inf``: no test).
+    blk_values, blk_origin, blk_h, blk_band, blk_thr
+        Obstruct-blocker SDF grid, object frame, and thresholds.
+    palm_planes : (m, 4), palm_tris : (t, 3, 3)
+        Palm polytope, hand frame. palm_thr : (S,) thresholds.
+    cap_a, cap_b : (O, 3) float64
+        Frozen capsule axes (hand frame). cap_thr : (S, O) minimum axis distances.
+    self_i, self_j : (P,) int64, self_thr : (P,) float64
+        Own segment pairs and their minimum axis distances.
+
+    Returns
+    -------
+    (N,) bool
+    """
+    N = a.shape[0]
+    out = np.empty(N, dtype=np.bool_)
+    for c in range(N):
+        out[c] = _config_ok(a, b, c, nsamp, T, obj_values, obj_origin, obj_h, obj_band, obj_thr,
+                            blk_values, blk_origin, blk_h, blk_band, blk_thr,
+                            palm_planes, palm_tris, palm_thr, cap_a, cap_b, cap_thr, self_i, self_j, self_thr)
+    return out
