@@ -1,10 +1,85 @@
-"""CLI commands: see register()."""
+"""CLI commands ``grav-design objects list`` and ``grav-design objects show``."""
 
 from __future__ import annotations
 
+from typing import Optional
+
 import typer
+
+from grav_design.cli._common import print_json
+
+objects_app = typer.Typer(
+    name="objects",
+    help="Objects to hold: the built-in catalogue and mesh files (OBJ, STL, PLY, GLB, GLTF, OFF).",
+    no_args_is_help=True,
+    add_completion=False,
+)
+
+
+@objects_app.command("list")
+def list_cmd(
+    as_json: bool = typer.Option(False, "--json", help="Print JSON instead of a table."),
+) -> None:
+    """List the built-in objects: name, size (mm), grasp frames, watertightness."""
+    from grav_design.objects import list_builtin
+
+    rows = list_builtin()
+    if as_json:
+        print_json(rows)
+        return
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title="built-in objects (sizes in mm, x × y × z)")
+    for col in ("name", "size_mm", "frames", "watertight", "description"):
+        table.add_column(col)
+    for r in rows:
+        table.add_row(
+            r["name"],
+            " × ".join(f"{v:.0f}" for v in r["size_mm"]),
+            ", ".join(r["frames"]),
+            "yes" if r["watertight"] else "no",
+            r["description"],
+        )
+    Console().print(table)
+
+
+@objects_app.command("show")
+def show_cmd(
+    name_or_path: str = typer.Argument(..., metavar="NAME|PATH",
+                                       help="Built-in name (e.g. knife, cylinder:radius_mm=20,height_mm=100) or mesh file."),
+    units: Optional[str] = typer.Option(None, "--units", help="Unit of a mesh file: mm, cm or m (default: metres, size-checked)."),
+    as_json: bool = typer.Option(False, "--json", help="Print JSON instead of text."),
+) -> None:
+    """Show one object: bounding box (mm), faces, watertightness, hash, grasp frames."""
+    from grav_design.objects import get_object
+
+    obj = get_object(name_or_path, units=units)
+    info = obj.summary()
+    if as_json:
+        print_json(info)
+        return
+    from rich.console import Console
+
+    con = Console()
+    fmt = lambda v: " ".join(f"{x:.1f}" for x in v)  # noqa: E731
+    con.print(f"[bold]{info['name']}[/bold]  {info['description']}")
+    con.print(f"source        {info['source']} (read in {info['units_in']})")
+    con.print(f"size_mm       {' × '.join(f'{v:.1f}' for v in info['size_mm'])}")
+    con.print(f"bbox_mm       min {fmt(info['bbox_min_mm'])}   max {fmt(info['bbox_max_mm'])}")
+    con.print(f"mesh          {info['vertices']} vertices, {info['faces']} faces, "
+              f"{'watertight' if info['watertight'] else 'NOT watertight'}"
+              + (f", {info['volume_cm3']:.1f} cm³" if info["volume_cm3"] is not None else ""))
+    con.print(f"hash          {info['hash']}")
+    if info["face_groups"]:
+        con.print("face groups   " + ", ".join(f"{k} ({v} faces)" for k, v in info["face_groups"].items()))
+    con.print("grasp frames  (object frame; origin in mm)" if info["frames"] else "grasp frames  none")
+    for f in info["frames"]:
+        con.print(f"  [bold]{f['name']}[/bold] ({f['kind']}): origin {fmt(f['origin_mm'])} mm, width {f['width_mm']:.1f} mm, "
+                  f"axis {' '.join(f'{x:+.3f}' for x in f['axis'])}, approach {' '.join(f'{x:+.3f}' for x in f['approach'])}")
+        con.print(f"      templates {', '.join(f['templates'])}; {f['description']}")
 
 
 def register(app: typer.Typer) -> None:
-    """Add this module's commands to the app (filled in by the owning feature)."""
-    return None
+    """Add the ``objects`` sub-app (``list``, ``show``) to the main app."""
+    app.add_typer(objects_app, name="objects")

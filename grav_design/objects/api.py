@@ -7,7 +7,7 @@ from pathlib import Path
 
 from grav_design.errors import GravError
 from grav_design.objects.builtin import BUILTIN_OBJECTS, _ALIASES, builtin_object
-from grav_design.objects.loader import MESH_FORMATS, load_object
+from grav_design.objects.loader import MESH_FORMATS, check_units, load_object
 from grav_design.objects.types import GraspObject
 
 
@@ -49,6 +49,7 @@ def get_object(name_or_path: str | os.PathLike | GraspObject, units: str | None 
     GravError
         Unknown name (the sentence lists the built-ins), or any loader refusal.
     """
+    units = check_units(units)
     if isinstance(name_or_path, GraspObject):
         return name_or_path
     if not isinstance(name_or_path, (str, os.PathLike)):

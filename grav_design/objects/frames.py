@@ -15,9 +15,15 @@ import numpy as np
 from grav_design.objects.types import GraspFrame
 
 #: Cross-section widths (smaller dimension, metres) a power wrap can close around.
-WRAP_WIDTH_RANGE_M = (0.015, 0.090)
+WRAP_WIDTH_RANGE_M = (0.010, 0.090)
+#: A handle is a bar: its cross-section's larger dimension is at most this many times the smaller.
+WRAP_MAX_ASPECT = 2.0
+#: A stem (pen-like part held in a tripod) is thinner than the wrap range and at most this broad, metres.
+STEM_MAX_BREADTH_M = 0.030
 #: Largest thickness offered for a pinch, metres.
 PINCH_MAX_M = 0.060
+#: How far in from the end of the principal axis a pinch is placed, metres.
+PINCH_INSET_M = 0.010
 
 
 def templates_for_width(width_m: float, kind: str) -> tuple[str, ...]:
@@ -133,10 +139,14 @@ def auto_frames(mesh, n_samples: int = 4000, slab_m: float | None = None) -> lis
         cu[i] = 0.5 * (uu.max() + uu.min())
         cv[i] = 0.5 * (vv.max() + vv.min())
     small = np.minimum(wu, wv)
+    large = np.maximum(wu, wv)
 
     def frame_at(i: int, name: str, kind: str, axis: np.ndarray, desc: str) -> GraspFrame:
         tc = t0 + (i + 0.5) * slab
         origin = centre + tc * e1 + cu[i] * e2 + cv[i] * e3
+        if kind == "tip":  # a pinch point lies on the material: the nearest surface sample
+            sel = np.flatnonzero(b == i)
+            origin = pts[sel[np.argmin(np.linalg.norm(pts[sel] - origin, axis=1))]]
         appr = e2 if wu[i] <= wv[i] else e3
         width = float(min(wu[i], wv[i]))
         # palm on the outside: approach points away from the object's centre where possible
@@ -149,9 +159,12 @@ def auto_frames(mesh, n_samples: int = 4000, slab_m: float | None = None) -> lis
 
     frames: list[GraspFrame] = []
     lo, hi = WRAP_WIDTH_RANGE_M
-    graspable = has & (small >= lo) & (small <= hi)
-    s, e = _longest_run(graspable)
-    if e - s >= 2:
+    graspable = has & (small >= lo) & (small <= hi) & (large <= WRAP_MAX_ASPECT * small)
+    stem = has & (small > 0) & (small < lo) & (large <= STEM_MAX_BREADTH_M)
+    for name, mask, what in (("handle", graspable, "wrap"), ("stem", stem, "tripod/pinch")):
+        s, e = _longest_run(mask)
+        if e - s < 2 or (e - s) * slab < 0.02:
+            continue
         mid = (s + e - 1) // 2
         run_t = t0 + np.array([s, e]) * slab
         # index side towards the rest of the object (the head of a hammer, a knife's blade)
@@ -161,26 +174,25 @@ def auto_frames(mesh, n_samples: int = 4000, slab_m: float | None = None) -> lis
             if np.mean(t[rest]) < 0.5 * (run_t[0] + run_t[1]):
                 axis = -axis
         desc = (
-            f"automatic: longest part with a graspable cross-section ({small[s:e].min() * 1000:.0f}–"
+            f"automatic: longest part with a {name} cross-section ({small[s:e].min() * 1000:.0f}–"
             f"{small[s:e].max() * 1000:.0f} mm wide, {(e - s) * slab * 1000:.0f} mm long) along the "
-            f"principal axis; wrap at its middle"
+            f"principal axis; {what} at its middle"
         )
-        frames.append(frame_at(mid, "handle", "handle", axis, desc))
+        frames.append(frame_at(mid, name, name, axis, desc))
 
-    # thin extremity: the end (first/last 10 % of the length) with the smaller cross-section
-    k = max(1, int(round(0.1 * nbins)))
+    # thin extremity: a point PINCH_INSET_M in from each end; the thinner one is pinched
+    inset = int(np.clip(np.floor(min(PINCH_INSET_M, 0.1 * length) / slab), 0, nbins - 1))
     ends = []
-    for side, idx in (("low", np.arange(0, min(k, nbins))), ("high", np.arange(max(nbins - k, 0), nbins))):
-        idx = idx[has[idx]]
-        if len(idx):
-            j = idx[np.argmin(small[idx] + 1e-9 * np.abs(idx - (nbins - 1) / 2))]
-            ends.append((small[j], side, j))
-    if ends:
-        w, side, j = min(ends)
-        if 0 < w <= PINCH_MAX_M and nbins >= 3:
-            axis = -e1 if side == "low" else e1
-            desc = f"automatic: thinner end of the principal axis ({w * 1000:.0f} mm thick), pinch point"
-            frames.append(frame_at(int(j), "tip", "tip", axis, desc))
+    for side, j in (("low", inset), ("high", nbins - 1 - inset)):
+        js = np.flatnonzero(has)
+        j = int(js[np.argmin(np.abs(js - j))])
+        ends.append((small[j], side, j))
+    w, side, j = min(ends)
+    if 0 < w <= PINCH_MAX_M and nbins >= 3:
+        axis = -e1 if side == "low" else e1
+        desc = (f"automatic: thinner end of the principal axis, {min(PINCH_INSET_M, 0.1 * length) * 1000:.0f} mm "
+                f"in from the end ({w * 1000:.0f} mm thick), pinch point")
+        frames.append(frame_at(j, "tip", "tip", axis, desc))
 
     # body: the middle slab, always
     mid_bin = int(np.clip(((0.0 - t0) / slab), 0, nbins - 1))
