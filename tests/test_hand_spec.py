@@ -104,3 +104,44 @@ def test_get_hand_accepts_objects():
     assert get_hand(h) is h
     assert get_hand(h.spec) == h
     assert get_hand(h.to_dict()) == h
+
+
+def test_pickle_round_trip():
+    import pickle
+
+    h = amputate(get_hand("child-10"), "ring", "PIP")
+    back = pickle.loads(pickle.dumps(h))
+    assert back == h and np.array_equal(back.rom_max, h.rom_max)
+    assert np.array_equal(back.palm.vertices, h.palm.vertices)
+
+
+def test_property_round_trip_random_overrides():
+    from hypothesis import given, settings, strategies as st
+
+    from grav_design.hand.names import DOFS
+    from grav_design.hand.spec import SEGMENT_KEYS
+
+    @settings(max_examples=40, deadline=None)
+    @given(
+        hl=st.floats(0.1, 0.25),
+        ratio=st.floats(0.4, 0.5),
+        lengths=st.dictionaries(st.sampled_from(SEGMENT_KEYS), st.floats(0.005, 0.08), max_size=4),
+        rom=st.dictionaries(
+            st.sampled_from(DOFS), st.tuples(st.floats(-90, 0), st.floats(0, 120)), max_size=4
+        ),
+        side=st.sampled_from(["right", "left"]),
+    )
+    def check(hl, ratio, lengths, rom, side):
+        spec = HandSpec(hand_length_m=hl, hand_breadth_m=hl * ratio, segment_lengths_m=lengths, rom_deg=rom, side=side)
+        h = Hand(spec)
+        back = Hand.from_json(h.to_json())
+        assert back == h
+        assert np.array_equal(back.joint_zero, h.joint_zero)
+        for key, v in lengths.items():
+            f, s = key.split(":")
+            assert h.segment_length[(f, s)] == v
+        for dof, (lo, hi) in rom.items():
+            i = DOFS.index(dof)
+            assert np.degrees(h.rom_min[i]) == pytest.approx(lo) and np.degrees(h.rom_max[i]) == pytest.approx(hi)
+
+    check()

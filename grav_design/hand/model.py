@@ -412,6 +412,10 @@ class Hand:
     def __hash__(self) -> int:
         return hash(self.spec.to_json())
 
+    def __reduce__(self):
+        # rebuild from the spec (pickling for process pools / Dask workers)
+        return (Hand, (self.spec,))
+
     # --- kinematics -------------------------------------------------------------------------
     def _chain(self, finger: str, q: np.ndarray, with_rotations: bool = True):
         lengths = tuple(self.segment_length[(finger, s)] for s in SEGMENTS[finger])
