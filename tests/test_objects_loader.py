@@ -118,64 +118,37 @@ def test_guess_unit():
     assert guess_unit(5e6) is None
 
 
-def _assert_sentence(exc, path):
-    msg = str(exc.value)
+BAD_FILES = {
+    # name: (bytes, expected words)
+    "mesh.txt": (b"hello", "unsupported mesh format '.txt'"),
+    "empty.stl": (b"", "is empty"),
+    "garbage.ply": (b"ply\nformat binary_little_endian 1.0\nelement vertex 99\nproperty float x\nend_header\n\x00\x01", "could not read .* as PLY"),
+    "garbage.glb": (b"not a glb file at all", "could not read .* as GLB"),
+    "cloud.obj": (b"v 0 0 0\nv 0.1 0 0\nv 0 0.1 0\nv 0 0 0.1\n", "no (triangles|faces)"),
+    "degen.obj": (b"v 0 0 0\nv 0.1 0 0\nv 0.2 0 0\nv 0.05 0 0\nf 1 2 3\nf 1 2 4\n", "degenerate|zero"),
+    "flat.off": (b"OFF\n4 2 0\n0 0 0\n0.1 0 0\n0.1 0.1 0\n0 0.1 0\n3 0 1 2\n3 0 2 3\n", "flat"),
+}
+
+
+@pytest.mark.parametrize("name", list(BAD_FILES) + ["missing.ply", "folder.obj"])
+def test_refusals_are_one_sentence_naming_the_file(tmp_path, name):
+    path = tmp_path / name
+    if name == "folder.obj":
+        path.mkdir()
+        words = "is a folder"
+    elif name == "missing.ply":
+        words = "not found"
+    else:
+        data, words = BAD_FILES[name]
+        path.write_bytes(data)
+    with pytest.raises(GravError, match=words) as err:
+        load_object(path)
+    msg = str(err.value)
     assert str(path) in msg, msg
     assert msg.endswith(".") and "\n" not in msg and "Traceback" not in msg
 
 
-def test_refusals_name_the_file(tmp_path):
-    missing = tmp_path / "nope.ply"
-    with pytest.raises(GravError, match="not found") as e:
-        load_object(missing)
-    _assert_sentence(e, missing)
-    folder = tmp_path / "dir.obj"
-    folder.mkdir()
-    with pytest.raises(GravError, match="is a folder") as e:
-        load_object(folder)
-    _assert_sentence(e, folder)
-    txt = tmp_path / "mesh.txt"
-    txt.write_text("hello")
-    with pytest.raises(GravError, match="unsupported mesh format '.txt'") as e:
-        load_object(txt)
-    _assert_sentence(e, txt)
-    empty = tmp_path / "empty.stl"
-    empty.write_bytes(b"")
-    with pytest.raises(GravError, match="is empty") as e:
-        load_object(empty)
-    _assert_sentence(e, empty)
-    garbage = tmp_path / "garbage.ply"
-    garbage.write_bytes(b"ply\nformat binary_little_endian 1.0\nelement vertex 99\nproperty float x\nend_header\n\x00\x01")
-    with pytest.raises(GravError) as e:
-        load_object(garbage)
-    _assert_sentence(e, garbage)
-    glb = tmp_path / "garbage.glb"
-    glb.write_bytes(b"not a glb file at all")
-    with pytest.raises(GravError) as e:
-        load_object(glb)
-    _assert_sentence(e, glb)
-
-
-def test_degenerate_meshes_are_refused(tmp_path):
-    # vertices only (a point cloud)
-    cloud = tmp_path / "cloud.obj"
-    cloud.write_text("v 0 0 0\nv 0.1 0 0\nv 0 0.1 0\nv 0 0 0.1\n")
-    with pytest.raises(GravError, match="no (triangles|faces)") as e:
-        load_object(cloud)
-    _assert_sentence(e, cloud)
-    # only zero-area faces
-    degen = tmp_path / "degen.obj"
-    degen.write_text("v 0 0 0\nv 0.1 0 0\nv 0.2 0 0\nv 0.05 0 0\nf 1 2 3\nf 1 2 4\n")
-    with pytest.raises(GravError, match="degenerate|zero") as e:
-        load_object(degen)
-    _assert_sentence(e, degen)
-    # a flat square: area but no volume
-    flat = tmp_path / "flat.off"
-    flat.write_text("OFF\n4 2 0\n0 0 0\n0.1 0 0\n0.1 0.1 0\n0 0.1 0\n3 0 1 2\n3 0 2 3\n")
-    with pytest.raises(GravError, match="flat") as e:
-        load_object(flat)
-    _assert_sentence(e, flat)
-    # NaN coordinates
+def test_clean_mesh_refusals():
     with pytest.raises(GravError, match="NaN"):
         clean_mesh(np.array([[0, 0, 0], [1, 0, 0], [np.nan, 1, 0]], float), np.array([[0, 1, 2]]), "x.ply")
     with pytest.raises(GravError, match="no faces"):

@@ -78,7 +78,7 @@ def _read_geometry(path: Path, file_type: str):
         loaded = trimesh.load(str(path), file_type=file_type, process=False, force=None)
     except Exception as exc:  # noqa: BLE001 - any parser failure becomes one sentence
         reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise GravError(f"could not read {path} as {file_type.upper()}: {reason.rstrip('.')}.") from None
+        raise GravError(f"could not read {path} as {file_type.upper()}: {reason.rstrip('.!')}.") from None
 
     if isinstance(loaded, trimesh.Scene):
         try:
