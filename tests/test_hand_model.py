@@ -371,3 +371,32 @@ def test_fk_large_batch_is_vectorised(male):
 
 def test_joint_names_cover_contract():
     assert len(JOINTS) == 21 and len(DOFS) == 21
+
+
+def test_general_chain_equals_closed_form_chain():
+    from grav_design.hand.model import _finger_chain, _planar_chain
+
+    rng = np.random.default_rng(8)
+    q = rng.uniform(-1.5, 1.5, size=(500, 4))
+    p0 = np.array([0.02, 0.0, 0.08])
+    for s in (1.0, -1.0):
+        pa, ra, axa = _finger_chain(p0, None, s, (0.04, 0.03, 0.02), q, False)
+        pb, rb, axb = _planar_chain(p0, s, (0.04, 0.03, 0.02), q)
+        assert np.allclose(pa, pb, atol=1e-14) and np.allclose(ra, rb, atol=1e-14)
+        for (ya, za), (yb, zb) in zip(axa, axb):
+            assert np.allclose(ya, yb) and np.allclose(za, zb)
+
+
+def test_thumb_workspace_matches_measured_range():
+    """Over the default RoM the female thumb tip spans about the range Tang et al. measured
+    in 15 women (102.8 ± 9.9 mm abduction-adduction x 130.7 ± 14.1 mm flexion-extension,
+    hand-reference §3.5 [R25]); accept within 2 SD."""
+    h = get_hand("adult-female-50")
+    sl = FINGER_DOFS["thumb"]
+    grids = [np.linspace(h.rom_min[sl][i], h.rom_max[sl][i], 9) for i in range(5)]
+    q = np.stack(np.meshgrid(*grids, indexing="ij"), -1).reshape(-1, 5)
+    tip = h.fk_finger("thumb", q, with_rotations=False)[0][:, 3]
+    local = tip @ np.asarray(h.rest_rotation["thumb"])  # coordinates along the thumb's x, y, z
+    abd_range_mm, flex_range_mm = np.ptp(local[:, 0]) * 1000, np.ptp(local[:, 1]) * 1000
+    assert 102.8 - 2 * 9.9 <= abd_range_mm <= 102.8 + 2 * 9.9
+    assert 130.7 - 2 * 14.1 <= flex_range_mm <= 130.7 + 2 * 14.1
