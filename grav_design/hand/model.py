@@ -164,8 +164,12 @@ def _planar_chain(p0, s, lengths, q, with_rotations=True):
     rot = np.empty((4, 3, 3, n)) if with_rotations else None  # [joint, row, column, N]
     axes = []
     for k in range(3):
-        y = np.empty((3, n))
-        z = np.empty((3, n))
+        if with_rotations:  # write the frame straight into the output
+            r = rot[k]
+            y, z = r[:, 1], r[:, 2]
+        else:
+            y = np.empty((3, n))
+            z = np.empty((3, n))
         np.multiply(sa, sphi[k], out=y[0])
         y[1] = cphi[k]
         np.multiply(ca, sphi[k], out=y[2])
@@ -176,12 +180,9 @@ def _planar_chain(p0, s, lengths, q, with_rotations=True):
         pos[k + 1] = pos[k]
         pos[k + 1] += lengths[k] * z
         if with_rotations:
-            r = rot[k]
             r[0, 0] = ca
             r[1, 0] = 0.0
             np.negative(sa, out=r[2, 0])
-            r[:, 1] = y
-            r[:, 2] = z
     if with_rotations:
         rot[3] = rot[2]
         rot = rot.transpose(3, 0, 1, 2)
