@@ -1,10 +1,137 @@
-"""CLI commands: see register()."""
+"""CLI commands that make pictures: ``render`` (PNG), ``report`` (HTML), ``view`` (open3d window)."""
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import Optional
+
 import typer
+
+from grav_design.errors import GravError
+
+
+def _read(file: Path):
+    from grav_design.cli.grav_cmds import read_grav
+
+    if not file.exists():
+        raise GravError(f"GraV file not found: {file}.")
+    return read_grav(file)
+
+
+def _cost_range(text: Optional[str]):
+    from grav_design.cli.grav_cmds import _parse_range
+
+    rng = _parse_range(text)
+    if rng is not None and not rng[1] > rng[0]:
+        raise GravError(f"--cost-range needs low < high in degrees, got {text!r}.")
+    return rng
+
+
+def _layers(layout: Optional[Path], analysis: Optional[Path], obj: Optional[str], no_object: bool, no_hand: bool):
+    if layout is not None and not layout.is_file():
+        raise GravError(f"layout file not found: {layout}.")
+    if analysis is not None and not analysis.is_dir():
+        raise GravError(f"the analysis folder {analysis} does not exist (give the folder 'grav-design analyze' wrote).")
+    o = False if no_object else obj
+    h = False if no_hand else None
+    return layout, analysis, o, h
+
+
+def render_cmd(
+    file: Path = typer.Argument(..., help="A .grav.npz file."),
+    out: Path = typer.Option(..., "--out", "-o", help="PNG file to write."),
+    layout: Optional[Path] = typer.Option(None, "--layout", help="Layout JSON (widgets drawn as discs/bars with labels)."),
+    analysis: Optional[Path] = typer.Option(None, "--analysis", help="Analysis folder (motion boundaries, haptic patches)."),
+    obj: Optional[str] = typer.Option(None, "--object", help="Object name or mesh file (default: the one in the GraV)."),
+    view: str = typer.Option("front", "--view", help="front, back, side, left, top, iso, or a camera as JSON text/file "
+                             "(azimuth_deg, elevation_deg, distance_mm, target_mm, eye_mm, up, fov_deg)."),
+    size: str = typer.Option("1200x900", "--size", help="Image size WIDTHxHEIGHT in pixels."),
+    color_by: str = typer.Option("cost", "--color-by", help="cost (green low -> red high, degrees) or finger."),
+    cost_range: Optional[str] = typer.Option(None, "--cost-range", help="Colour range in degrees, e.g. 0,90 (default 0..max)."),
+    no_object: bool = typer.Option(False, "--no-object", help="Do not draw the object."),
+    no_hand: bool = typer.Option(False, "--no-hand", help="Do not draw the hand."),
+    json_out: bool = typer.Option(False, "--json", help="Print the output path and camera as JSON."),
+) -> None:
+    """Render a GraV (with object, hand, analysis and widgets) to a PNG, headless."""
+    from grav_design.viz.png import parse_size, render
+
+    grav = _read(file)
+    lay, an, o, h = _layers(layout, analysis, obj, no_object, no_hand)
+
+    if out.suffix.lower() != ".png":
+        raise GravError(f"--out must name a .png file, got {out.name!r}.")
+    parse_size(size)
+    path = render(grav, obj=o, hand=h, layout=lay, analysis=an, view=view, size=size, color_by=color_by,
+                  out=out, cost_range_deg=_cost_range(cost_range))
+    if json_out:
+        import json
+
+        from PIL import Image
+
+        from grav_design.cli._common import print_json
+
+        with Image.open(path) as im:
+            cam = json.loads(im.text.get("grav_design.camera", "{}"))
+            print_json({"out": str(path), "size": list(im.size), "camera": cam})
+    else:
+        typer.echo(f"wrote {path}")
+
+
+def report_cmd(
+    file: Path = typer.Argument(..., help="A .grav.npz file."),
+    out: Path = typer.Option(..., "--out", "-o", help="HTML file to write (one self-contained file)."),
+    layout: Optional[Path] = typer.Option(None, "--layout", help="Layout JSON (widgets with hover details)."),
+    analysis: Optional[Path] = typer.Option(None, "--analysis", help="Analysis folder (boundaries, patches, metrics)."),
+    obj: Optional[str] = typer.Option(None, "--object", help="Object name or mesh file (default: the one in the GraV)."),
+    max_points: int = typer.Option(60000, "--max-points", help="Down-sample larger GraVs to this many points in the 3-D view."),
+    cost_range: Optional[str] = typer.Option(None, "--cost-range", help="Colour range in degrees, e.g. 0,90."),
+    no_object: bool = typer.Option(False, "--no-object", help="Do not show the object."),
+    no_hand: bool = typer.Option(False, "--no-hand", help="Do not show the hand."),
+    json_out: bool = typer.Option(False, "--json", help="Print what the report holds as JSON."),
+) -> None:
+    """Write an interactive HTML report: rotatable scene, finger toggles, cost bands, widgets, metrics."""
+    from grav_design.viz.htmlreport import build_report_html
+    from grav_design.viz.scene import build_scene
+
+    grav = _read(file)
+    lay, an, o, h = _layers(layout, analysis, obj, no_object, no_hand)
+    if out.suffix.lower() not in (".html", ".htm"):
+        raise GravError(f"--out must name an .html file, got {out.name!r}.")
+    if max_points < 1:
+        raise GravError(f"--max-points must be at least 1, got {max_points}.")
+    from grav_design.io.atomic import atomic_write_text
+
+    scene = build_scene(grav, obj=o, hand=h, layout=lay, analysis=an, hand_sectors=8)
+    text, info = build_report_html(scene, max_points=max_points, cost_range_deg=_cost_range(cost_range))
+    atomic_write_text(out, text)
+    if json_out:
+        from grav_design.cli._common import print_json
+
+        print_json({"out": str(out), "bytes": out.stat().st_size, **info})
+    else:
+        extra = f" ({info['points_shown']:,} of {info['points_total']:,} points shown)" if info["downsampled"] else ""
+        typer.echo(f"wrote {out}{extra}")
+
+
+def view_cmd(
+    file: Path = typer.Argument(..., help="A .grav.npz file."),
+    layout: Optional[Path] = typer.Option(None, "--layout", help="Layout JSON."),
+    analysis: Optional[Path] = typer.Option(None, "--analysis", help="Analysis folder."),
+    obj: Optional[str] = typer.Option(None, "--object", help="Object name or mesh file."),
+    color_by: str = typer.Option("cost", "--color-by", help="cost or finger."),
+) -> None:
+    """Open the GraV in an open3d window (needs a display; otherwise use render or report)."""
+    from grav_design.viz.viewer import NO_DISPLAY_MESSAGE, has_display, view
+
+    if not has_display():
+        raise GravError(NO_DISPLAY_MESSAGE)
+    grav = _read(file)
+    lay, an, o, _ = _layers(layout, analysis, obj, False, False)
+    view(grav, obj=o, layout=lay, analysis=an, color_by=color_by)
 
 
 def register(app: typer.Typer) -> None:
-    """Add this module's commands to the app (filled in by the owning feature)."""
-    return None
+    """Add ``render``, ``report`` and ``view`` to the app."""
+    app.command("render")(render_cmd)
+    app.command("report")(report_cmd)
+    app.command("view")(view_cmd)

@@ -1,0 +1,465 @@
+"""The interactive HTML report: one self-contained file a designer opens next to Unity.
+
+The page holds plotly.js inline (no network needed to open it), the 3-D scene (GraV points
+per finger and cost band, object, hand, analysis layers, widgets with hover details), its own
+small controls (cost bands, colouring) and the metrics tables. Coordinates shown are
+millimetres in the object frame; costs are degrees of total joint rotation from the grasp.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from grav_design.errors import GravError
+from grav_design.hand.names import FINGERS
+from grav_design.viz import colors as C
+from grav_design.viz.scene import Scene, build_scene
+
+#: Largest number of GraV points written into a report (more are down-sampled).
+MAX_POINTS = 60_000
+#: Largest number of object-mesh triangles written into a report (more are simplified).
+MAX_OBJECT_FACES = 40_000
+BANDS = ("low", "medium", "high")
+
+
+def sample_indices(n: int, max_points: int, seed: int = 0) -> np.ndarray:
+    """Deterministic uniform sample of ``min(n, max_points)`` indices out of ``n``, sorted.
+
+    Parameters
+    ----------
+    n, max_points : int
+    seed : int
+        Seed of the random generator (the same seed gives the same sample).
+
+    Returns
+    -------
+    (k,) int64
+    """
+    if n <= max_points:
+        return np.arange(n, dtype=np.int64)
+    rng = np.random.default_rng(seed)
+    return np.sort(rng.choice(n, size=max_points, replace=False)).astype(np.int64)
+
+
+def band_edges(vmax: float) -> np.ndarray:
+    """Edges (degrees) of the low / medium / high cost bands: thirds of ``[0, vmax]``."""
+    vmax = float(vmax) if vmax > 0 else 1.0
+    return np.array([0.0, vmax / 3.0, 2.0 * vmax / 3.0, vmax])
+
+
+def _mesh_trace(go, layer, name: str, color, opacity: float = 1.0, legendgroup: str | None = None,
+                max_faces: int | None = None, hover: str | None = None):
+    from grav_design.viz.geometry import cluster_simplify
+
+    v, f = layer.vertices, layer.faces
+    if max_faces is not None and len(f) > max_faces:
+        v, f = cluster_simplify(v, f, max_faces)
+    vm = (np.asarray(v) * 1000.0).astype(np.float32)
+    f = np.asarray(f, dtype=np.int32)
+    return go.Mesh3d(
+        x=vm[:, 0], y=vm[:, 1], z=vm[:, 2], i=f[:, 0], j=f[:, 1], k=f[:, 2],
+        color=C.hex_color(color), opacity=opacity, name=name, legendgroup=legendgroup or name,
+        flatshading=True, showlegend=True, hoverinfo="name" if hover is None else "text",
+        hovertext=hover, lighting={"ambient": 0.45, "diffuse": 0.7, "specular": 0.1, "roughness": 0.8},
+        meta={"role": "mesh", "kind": layer.kind},
+    )
+
+
+def _finger_table(grav, scene: Scene) -> list[dict[str, Any]]:
+    rows = []
+    for fi, name in enumerate(FINGERS):
+        m = scene.finger == fi
+        if not m.any():
+            continue
+        if hasattr(grav, "finger_summary"):
+            s = dict(grav.finger_summary(name))
+        else:
+            c = scene.cost[m]
+            s = {"finger": name, "points": int(m.sum()), "cost_min_deg": float(c.min()), "cost_max_deg": float(c.max())}
+        rows.append({
+            "finger": name,
+            "points": s.get("points"),
+            "configurations evaluated": s.get("configurations_evaluated"),
+            "configurations reachable": s.get("configurations_reachable"),
+            "volume (cm³)": s.get("volume_cm3"),
+            "cost min (deg)": s.get("cost_min_deg"),
+            "cost max (deg)": s.get("cost_max_deg"),
+            "bbox (mm)": _fmt_bbox(s.get("bbox_mm")),
+        })
+    return rows
+
+
+def _fmt_bbox(b) -> str:
+    if not b:
+        return ""
+    lo, hi = b
+    return " × ".join(f"{h - l:.0f}" for l, h in zip(lo, hi))
+
+
+def _fmt(v) -> str:
+    if v is None:
+        return "–"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float):
+        if not np.isfinite(v):
+            return "–"
+        return f"{v:,.3f}".rstrip("0").rstrip(".") if abs(v) < 1e6 else f"{v:.4g}"
+    if isinstance(v, (list, tuple)):
+        if all(isinstance(x, (int, float)) for x in v) and len(v) <= 6:
+            return "(" + ", ".join(_fmt(float(x)) for x in v) + ")"
+        return html.escape(json.dumps(v)[:200])
+    if isinstance(v, dict):
+        return html.escape(json.dumps(v)[:200])
+    return html.escape(str(v))
+
+
+def _table(rows: list[dict[str, Any]], caption: str) -> str:
+    if not rows:
+        return ""
+    cols: list[str] = []
+    for r in rows:
+        for k in r:
+            if k not in cols:
+                cols.append(k)
+    head = "".join(f"<th>{html.escape(str(c))}</th>" for c in cols)
+    body = "".join("<tr>" + "".join(f"<td>{_fmt(r.get(c))}</td>" for c in cols) + "</tr>" for r in rows)
+    return f"<table><caption>{html.escape(caption)}</caption><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+
+
+def _kv_table(d: dict[str, Any], caption: str) -> str:
+    rows = [{"quantity": k, "value": v} for k, v in d.items()]
+    return _table(rows, caption)
+
+
+def _analysis_tables(summary: dict) -> str:
+    """Scalars as one key/value table; lists of dicts (e.g. per finger) as their own tables."""
+    if not summary:
+        return ""
+    out = []
+    scalars: dict[str, Any] = {}
+
+    def walk(node, prefix: str):
+        for k, v in node.items():
+            key = f"{prefix}{k}"
+            if isinstance(v, dict) and v and all(isinstance(x, dict) for x in v.values()):
+                out.append(_table([{"name": kk, **vv} for kk, vv in v.items()], key))
+            elif isinstance(v, dict):
+                walk(v, f"{key}.")
+            elif isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
+                rows = [{kk: vv for kk, vv in x.items() if not isinstance(vv, (list, dict)) or kk.endswith("_mm")} for x in v]
+                out.append(_table(rows, key))
+            elif isinstance(v, str) and v.lower().endswith((".ply", ".obj", ".stl", ".glb", ".npz", ".json")):
+                continue
+            else:
+                scalars[key] = v
+
+    walk(summary, "")
+    head = _kv_table(scalars, "analysis") if scalars else ""
+    return head + "".join(out)
+
+
+_JS = r"""
+(function () {
+  var gd = document.getElementById('grav-scene');
+  var fig = JSON.parse(document.getElementById('grav-figure').textContent);
+  var SIZES = {f4: Float32Array, f8: Float64Array, i1: Int8Array, u1: Uint8Array, i2: Int16Array,
+               u2: Uint16Array, i4: Int32Array, u4: Uint32Array};
+  function decode(v) {
+    if (v && typeof v === 'object' && v.bdata !== undefined && SIZES[v.dtype]) {
+      var bin = atob(v.bdata), buf = new ArrayBuffer(bin.length), u8 = new Uint8Array(buf);
+      for (var i = 0; i < bin.length; i++) { u8[i] = bin.charCodeAt(i); }
+      return Array.from(new SIZES[v.dtype](buf));
+    }
+    return v;
+  }
+  var state = {fingers: {}, bands: {low: true, medium: true, high: true}, colour: 'cost'};
+  var costs = fig.data.map(function (t) { return (t.meta && t.meta.role === 'points') ? decode(t.customdata) : null; });
+  Plotly.newPlot(gd, fig.data, fig.layout, {responsive: true, displaylogo: false,
+    toImageButtonOptions: {format: 'png', filename: 'grav-scene', scale: 2}});
+  function apply() {
+    var vis = gd.data.map(function (t) {
+      var m = t.meta || {};
+      if (m.role === 'points') { return (state.fingers[m.finger] !== false && state.bands[m.band]) ? true : false; }
+      if (m.role === 'finger-legend') { return state.fingers[m.finger] !== false ? true : 'legendonly'; }
+      return t.visible === undefined ? true : t.visible;
+    });
+    Plotly.restyle(gd, {visible: vis});
+  }
+  function colour(mode) {
+    state.colour = mode;
+    var idx = [], col = [], scale = [];
+    gd.data.forEach(function (t, i) {
+      var m = t.meta || {};
+      if (m.role !== 'points') { return; }
+      idx.push(i);
+      col.push(mode === 'finger' ? m.color : costs[i]);
+      scale.push(mode === 'cost' && m.colorbar === true);
+    });
+    if (idx.length) { Plotly.restyle(gd, {'marker.color': col, 'marker.showscale': scale}, idx); }
+  }
+  gd.on('plotly_legendclick', function (ev) {
+    var m = ev.data[ev.curveNumber].meta || {};
+    if (m.role === 'finger-legend') { state.fingers[m.finger] = (state.fingers[m.finger] === false); apply(); return false; }
+    return true;
+  });
+  gd.on('plotly_legenddoubleclick', function (ev) {
+    var m = ev.data[ev.curveNumber].meta || {};
+    if (m.role === 'finger-legend') {
+      var only = Object.keys(state.fingers).every(function (f) { return (f === m.finger) === (state.fingers[f] !== false); });
+      Object.keys(state.fingers).forEach(function (f) { state.fingers[f] = only ? true : (f === m.finger); });
+      apply(); return false;
+    }
+    return true;
+  });
+  fig.data.forEach(function (t) { if (t.meta && t.meta.role === 'finger-legend') { state.fingers[t.meta.finger] = true; } });
+  document.querySelectorAll('input[data-band]').forEach(function (box) {
+    box.addEventListener('change', function () { state.bands[box.dataset.band] = box.checked; apply(); });
+  });
+  document.querySelectorAll('input[name="colour"]').forEach(function (r) {
+    r.addEventListener('change', function () { if (r.checked) { colour(r.value); } });
+  });
+  document.querySelectorAll('button[data-view]').forEach(function (b) {
+    b.addEventListener('click', function () {
+      var eye = JSON.parse(b.dataset.eye), up = JSON.parse(b.dataset.up);
+      Plotly.relayout(gd, {'scene.camera.eye': eye, 'scene.camera.up': up, 'scene.camera.center': {x: 0, y: 0, z: 0}});
+    });
+  });
+})();
+"""
+
+_CSS = """
+body { font-family: system-ui, -apple-system, 'Segoe UI', Roboto, sans-serif; margin: 0 1.5rem 2rem; color: #222; }
+h1 { font-size: 1.35rem; margin: 1rem 0 0.2rem; } h2 { font-size: 1.1rem; margin-top: 1.6rem; }
+.sub { color: #555; margin: 0 0 0.6rem; } .note { color: #7a4a00; }
+#controls { display: flex; flex-wrap: wrap; gap: 1.4rem; align-items: center; padding: 0.4rem 0; }
+#controls fieldset { border: 1px solid #ddd; border-radius: 6px; padding: 0.2rem 0.7rem; }
+#grav-scene { width: 100%; height: 72vh; min-height: 480px; border: 1px solid #eee; }
+table { border-collapse: collapse; margin: 0.8rem 0; font-size: 0.9rem; }
+caption { text-align: left; font-weight: 600; padding: 0.3rem 0; }
+th, td { border: 1px solid #ddd; padding: 0.25rem 0.6rem; text-align: right; }
+th:first-child, td:first-child { text-align: left; }
+th { background: #f4f4f6; }
+.swatch { display: inline-block; width: 0.8em; height: 0.8em; border-radius: 2px; margin-right: 0.3em; }
+"""
+
+
+def build_report_html(scene: Scene, max_points: int = MAX_POINTS, title: str | None = None,
+                      cost_range_deg=None) -> tuple[str, dict[str, Any]]:
+    """The report page as text, plus a summary of what it contains.
+
+    Returns
+    -------
+    html : str
+    info : dict with ``points_total``, ``points_shown``, ``downsampled`` (bool), ``bands_deg``
+        (4 edges), ``traces`` (number), ``widgets`` (names).
+    """
+    import plotly.graph_objects as go
+    from plotly.offline import get_plotlyjs
+
+    grav = scene.grav
+    n = len(scene.points)
+    idx = sample_indices(n, max_points)
+    lo, hi = C.cost_range(scene.cost, *(cost_range_deg or (None, None)))
+    edges = band_edges(hi)
+    pts = (scene.points[idx] * 1000.0).astype(np.float32)
+    cost = scene.cost[idx].astype(np.float32)
+    fing = scene.finger[idx]
+    band = np.clip(np.searchsorted(edges[1:-1], cost, side="right"), 0, 2)
+    traces = []
+    scale = C.plotly_colorscale()
+    first_points = True
+    for fi, name in enumerate(FINGERS):
+        fm = fing == fi
+        if not fm.any():
+            continue
+        fcol = C.hex_color(C.FINGER_COLORS[name])
+        traces.append(go.Scatter3d(
+            x=[None], y=[None], z=[None], mode="markers", name=f"{name} ({int(np.sum(scene.finger == fi)):,} pts)",
+            legendgroup=name, showlegend=True, marker={"size": 6, "color": fcol}, hoverinfo="skip",
+            meta={"role": "finger-legend", "finger": name},
+        ))
+        for b, bname in enumerate(BANDS):
+            m = fm & (band == b)
+            if not m.any():
+                continue
+            marker = {"size": 2, "color": cost[m], "colorscale": scale, "cmin": lo, "cmax": hi,
+                      "showscale": first_points, "opacity": 0.9}
+            if first_points:
+                marker["colorbar"] = {"title": {"text": "cost (deg)"}, "len": 0.6, "thickness": 14}
+            traces.append(go.Scatter3d(
+                x=pts[m, 0], y=pts[m, 1], z=pts[m, 2], mode="markers", marker=marker,
+                customdata=cost[m], name=f"{name} {bname}", legendgroup=name, showlegend=False,
+                hovertemplate=(f"<b>{name}</b><br>cost %{{customdata:.1f}}°<br>"
+                               "x %{x:.1f} mm<br>y %{y:.1f} mm<br>z %{z:.1f} mm<extra></extra>"),
+                meta={"role": "points", "finger": name, "band": bname, "color": fcol, "colorbar": first_points},
+            ))
+            first_points = False
+    for layer in scene.meshes:
+        if layer.kind == "object":
+            traces.append(_mesh_trace(go, layer, f"object: {layer.name}", layer.color, max_faces=MAX_OBJECT_FACES))
+        elif layer.kind == "hand":
+            traces.append(_mesh_trace(go, layer, "hand", layer.color, legendgroup="hand"))
+        elif layer.kind == "blocker":
+            traces.append(_mesh_trace(go, layer, layer.name, layer.color))
+        elif layer.kind == "patch":
+            hover = "<br>".join(f"{k}: {_fmt(v)}" for k, v in layer.info.items()) or layer.name
+            traces.append(_mesh_trace(go, layer, f"haptic patch {layer.name}", layer.color, hover=hover,
+                                      legendgroup="haptic patches", max_faces=MAX_OBJECT_FACES))
+        elif layer.kind == "boundary":
+            traces.append(_mesh_trace(go, layer, f"motion boundary {layer.finger or layer.name}", layer.color,
+                                      opacity=0.22, max_faces=MAX_OBJECT_FACES))
+    widget_rows = []
+    if scene.widgets:
+        wp = np.stack([w.position for w in scene.widgets]) * 1000.0
+        tips = wp + np.stack([w.normal for w in scene.widgets]) * 12.0
+        hover = []
+        for w in scene.widgets:
+            lines = [f"<b>{html.escape(w.name)}</b>", f"finger: {html.escape(w.finger)}"]
+            for k, v in w.info.items():
+                if k in ("name", "finger"):
+                    continue
+                lines.append(f"{html.escape(str(k))}: {_fmt(v)}")
+            hover.append("<br>".join(lines))
+            row = {"widget": w.name, "finger": w.finger}
+            row.update({k: v for k, v in w.info.items() if k not in ("name", "finger")})
+            widget_rows.append(row)
+        traces.append(go.Scatter3d(
+            x=wp[:, 0], y=wp[:, 1], z=wp[:, 2], mode="markers+text", name="widgets", legendgroup="widgets",
+            text=[w.name for w in scene.widgets], textposition="top center",
+            marker={"size": 7, "symbol": "diamond", "color": [C.hex_color(C.FINGER_COLORS.get(w.finger, C.WIDGET_COLOR)) for w in scene.widgets],
+                    "line": {"width": 1, "color": "#222"}},
+            hovertext=hover, hoverinfo="text", meta={"role": "widgets"},
+        ))
+        lx, ly, lz = [], [], []
+        for a, b in zip(wp, tips):
+            lx += [a[0], b[0], None]; ly += [a[1], b[1], None]; lz += [a[2], b[2], None]
+        traces.append(go.Scatter3d(x=lx, y=ly, z=lz, mode="lines", name="widget normals", legendgroup="widgets",
+                                   showlegend=False, line={"color": "#222", "width": 3}, hoverinfo="skip",
+                                   meta={"role": "widget-normals"}))
+    fig = go.Figure(traces)
+    fig.update_layout(
+        template="plotly_white", margin={"l": 0, "r": 0, "t": 10, "b": 0},
+        legend={"itemsizing": "constant", "title": {"text": "click: show/hide"}},
+        scene={"aspectmode": "data", "xaxis": {"title": {"text": "x (mm)"}}, "yaxis": {"title": {"text": "y (mm)"}},
+               "zaxis": {"title": {"text": "z (mm)"}}, "camera": {"eye": {"x": 1.2, "y": -1.6, "z": 0.9}}},
+        uirevision="grav",
+    )
+    fig_json = fig.to_json().replace("</", "<\\/")
+
+    meta = scene.metadata
+    head_title = title or f"GraV report: {scene.object_name} · {scene.hand_name}"
+    sub = [f"{n:,} points", f"step {meta.get('step_deg')}°" if meta.get("step_deg") is not None else None,
+           f"created {meta.get('created_utc')}" if meta.get("created_utc") else None,
+           "coordinates: object frame, mm; cost: total joint rotation from the grasp pose, degrees"]
+    shown = len(idx)
+    down = shown < n
+    notes = list(scene.notes)
+    if down:
+        notes.insert(0, f"showing {shown:,} of {n:,} points (uniform random sample, seed 0) to keep the file small; "
+                        "the tables use all points")
+    band_boxes = "".join(
+        f'<label><input type="checkbox" data-band="{b}" checked> {b} ({edges[i]:.0f}–{edges[i + 1]:.0f}°)</label> '
+        for i, b in enumerate(BANDS))
+    views = {"front": ({"x": 0, "y": -2.2, "z": 0}, {"x": 0, "y": 0, "z": 1}),
+             "side": ({"x": 2.2, "y": 0, "z": 0}, {"x": 0, "y": 0, "z": 1}),
+             "top": ({"x": 0, "y": 0, "z": 2.2}, {"x": 0, "y": 1, "z": 0}),
+             "iso": ({"x": 1.2, "y": -1.6, "z": 0.9}, {"x": 0, "y": 0, "z": 1})}
+    view_buttons = "".join(
+        f"<button type=\"button\" data-view=\"{k}\" data-eye='{json.dumps(e)}' data-up='{json.dumps(u)}'>{k}</button> "
+        for k, (e, u) in views.items())
+    summary_rows = {
+        "object": scene.object_name, "hand": scene.hand_name, "points": n,
+        "points shown in 3-D": shown, "step (deg)": meta.get("step_deg"), "backend": meta.get("backend"),
+        "simulation time (s)": meta.get("seconds"), "elements": meta.get("elements"),
+        "blockers": meta.get("blockers"), "cost range (deg)": [float(scene.cost.min()), float(scene.cost.max())] if n else None,
+    }
+    if grav is not None and hasattr(grav, "volume_cm3") and n:
+        try:
+            summary_rows["volume, all fingers (cm³)"] = round(float(grav.volume_cm3()), 3)
+        except GravError:
+            pass
+    legend_swatches = " ".join(
+        f'<span><span class="swatch" style="background:{C.hex_color(C.FINGER_COLORS[f])}"></span>{f}</span>'
+        for f in FINGERS)
+    info = {"points_total": n, "points_shown": shown, "downsampled": down, "bands_deg": edges.tolist(),
+            "traces": len(traces), "widgets": [w.name for w in scene.widgets]}
+    data_block = json.dumps({"summary": summary_rows, "fingers": _finger_table(grav, scene), "widgets": widget_rows,
+                             "analysis": scene.analysis.get("summary", {}), "report": info},
+                            default=_json_default).replace("</", "<\\/")
+    parts = [
+        "<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
+        f"<title>{html.escape(head_title)}</title>",
+        '<meta name="viewport" content="width=device-width, initial-scale=1">',
+        f"<style>{_CSS}</style>",
+        f"<script>{get_plotlyjs()}</script>",
+        "</head><body>",
+        f"<h1>{html.escape(head_title)}</h1>",
+        f'<p class="sub">{html.escape(" · ".join(s for s in sub if s))}</p>',
+        "".join(f'<p class="note">{html.escape(t)}.</p>' for t in notes),
+        '<div id="controls">',
+        f"<fieldset><legend>cost band</legend>{band_boxes}</fieldset>",
+        '<fieldset><legend>colour</legend><label><input type="radio" name="colour" value="cost" checked> cost</label> '
+        f'<label><input type="radio" name="colour" value="finger"> finger</label> &nbsp;{legend_swatches}</fieldset>',
+        f"<fieldset><legend>view</legend>{view_buttons}</fieldset>",
+        "</div>",
+        '<div id="grav-scene"></div>',
+        '<p class="sub">Drag to rotate, scroll to zoom, right-drag to pan. Click a finger in the legend to hide or show it '
+        "(double-click: only that finger). Hover a point or widget for its numbers.</p>",
+        "<h2>Metrics</h2>",
+        _kv_table(summary_rows, "GraV"),
+        _table(_finger_table(grav, scene), "per finger (volume: occupied 2 mm voxels)"),
+        _table(widget_rows, "widgets (mm, degrees)") if widget_rows else "",
+        _analysis_tables(scene.analysis.get("summary", {})),
+        f'<script type="application/json" id="grav-figure">{fig_json}</script>',
+        f'<script type="application/json" id="grav-data">{data_block}</script>',
+        f"<script>{_JS}</script>",
+        "</body></html>",
+    ]
+    return "\n".join(parts), info
+
+
+def _json_default(obj):
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    return str(obj)
+
+
+def report(grav, obj=None, hand=None, layout=None, analysis=None, out: str | os.PathLike = "report.html",
+           max_points: int = MAX_POINTS, title: str | None = None, cost_range_deg=None) -> Path:
+    """Write the interactive HTML report: one self-contained file (no network needed).
+
+    Parameters
+    ----------
+    grav : GraV or path to a ``.grav.npz``
+    obj, hand, layout, analysis : see :func:`grav_design.viz.render`
+    out : path of the ``.html`` file (written atomically)
+    max_points : int
+        GraVs with more points are shown as a deterministic uniform sample of this many (the
+        page says so; the tables use every point).
+    title : str, optional
+    cost_range_deg : (lo, hi), optional; colour range, default 0 .. max cost
+
+    Returns
+    -------
+    Path
+    """
+    from grav_design.io.atomic import atomic_write_text
+
+    out = Path(out)
+    if out.suffix.lower() not in (".html", ".htm"):
+        raise GravError(f"report writes an HTML file; give an output name ending in .html, not {out.name!r}.")
+    if int(max_points) < 1:
+        raise GravError(f"max_points must be at least 1, got {max_points}.")
+    scene = build_scene(grav, obj=obj, hand=hand, layout=layout, analysis=analysis, hand_sectors=8)
+    text, _ = build_report_html(scene, max_points=int(max_points), title=title, cost_range_deg=cost_range_deg)
+    atomic_write_text(out, text)
+    return out

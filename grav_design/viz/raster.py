@@ -1,0 +1,336 @@
+"""A small deterministic software rasteriser in numpy (no display, no GPU).
+
+z-buffered triangles with flat Lambert shading, splatted round points, and one translucent
+layer blended over the opaque scene. Everything is vectorised: each triangle is expanded
+into the pixel centres of its bounding box, kept where its barycentric weights are all
+non-negative, and the nearest fragment per pixel wins (ties: the earlier primitive).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from grav_design.viz.camera import Camera
+
+#: Fragments processed per chunk (bounds memory to a few hundred MB at most).
+CHUNK_FRAGMENTS = 3_000_000
+
+
+def _mesh_inputs(vertices, faces, color) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Vertices (n, 3) float, faces (m, 3) int64 and a colour in [0, 1] (0..255 accepted)."""
+    base = np.asarray(color, dtype=float)
+    if base.size and base.max() > 1.0:
+        base = base / 255.0
+    return (np.asarray(vertices, dtype=float).reshape(-1, 3), np.asarray(faces, dtype=np.int64).reshape(-1, 3), base)
+
+
+class Canvas:
+    """An RGB image with a depth buffer, drawn through one camera.
+
+    Parameters
+    ----------
+    camera : Camera
+    background : (3,) float in [0, 1]
+
+    Attributes
+    ----------
+    color : (height, width, 3) float32 in [0, 1]
+    depth : (height, width) float64, depth key (smaller is nearer; +inf = empty)
+    kind : (height, width) int8, what owns a pixel: 0 background, 1 surface, 2 point
+    """
+
+    def __init__(self, camera: Camera, background=(1.0, 1.0, 1.0)) -> None:
+        self.camera = camera
+        h, w = camera.height, camera.width
+        self.color = np.empty((h, w, 3), dtype=np.float32)
+        self.color[:] = np.asarray(background, dtype=np.float32)
+        self.depth = np.full((h, w), np.inf)
+        self.kind = np.zeros((h, w), dtype=np.int8)
+        x0, y0, vw, vh = camera.viewport
+        self._clip = (max(0, x0), max(0, y0), min(w, x0 + vw), min(h, y0 + vh))
+
+    # -- shading ------------------------------------------------------------------------
+    def shade(self, vertices: np.ndarray, faces: np.ndarray, base: np.ndarray,
+              ambient: float = 0.38, diffuse: float = 0.62) -> np.ndarray:
+        """Flat two-sided Lambert shading with a light over the viewer's upper-left shoulder.
+
+        Parameters
+        ----------
+        vertices : (n, 3) metres; faces : (m, 3) int
+        base : (3,) or (m, 3) float in [0, 1]
+
+        Returns
+        -------
+        (m, 3) float in [0, 1]
+        """
+        cam = self.camera
+        light = -cam.forward + 0.45 * cam.image_up - 0.35 * cam.right
+        light = light / np.linalg.norm(light)
+        tri = vertices[faces]
+        n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        norm = np.linalg.norm(n, axis=1, keepdims=True)
+        n = np.divide(n, norm, out=np.zeros_like(n), where=norm > 0)
+        lam = np.abs(n @ light)
+        shade = ambient + diffuse * lam
+        return np.clip(np.broadcast_to(base, (len(faces), 3)) * shade[:, None], 0.0, 1.0)
+
+    # -- fragment generation -----------------------------------------------------------
+    def _triangle_fragments(self, vertices: np.ndarray, faces: np.ndarray):
+        """Yield ``(pixel_index, key, face_index)`` chunks for the triangles."""
+        cam = self.camera
+        xy, key, depth = cam.project(vertices)
+        faces = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+        if not len(faces):
+            return
+        txy = xy[faces]                        # (m, 3, 2)
+        tkey = key[faces]                      # (m, 3)
+        ok = np.all(np.isfinite(txy), axis=(1, 2)) & np.all(np.isfinite(tkey), axis=1)
+        if cam.projection == "perspective":
+            ok &= np.all(depth[faces] > 1e-6, axis=1)
+        cx0, cy0, cx1, cy1 = self._clip
+        xmin = np.floor(np.nanmin(txy[:, :, 0], axis=1) - 0.5)
+        xmax = np.ceil(np.nanmax(txy[:, :, 0], axis=1) - 0.5)
+        ymin = np.floor(np.nanmin(txy[:, :, 1], axis=1) - 0.5)
+        ymax = np.ceil(np.nanmax(txy[:, :, 1], axis=1) - 0.5)
+        with np.errstate(invalid="ignore"):
+            xmin = np.clip(xmin, cx0, cx1 - 1)
+            xmax = np.clip(xmax, cx0, cx1 - 1)
+            ymin = np.clip(ymin, cy0, cy1 - 1)
+            ymax = np.clip(ymax, cy0, cy1 - 1)
+        a = txy[:, 0]
+        b = txy[:, 1]
+        c = txy[:, 2]
+        area = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+        ok &= np.abs(area) > 1e-12
+        ok &= (xmax >= xmin) & (ymax >= ymin)
+        # skip triangles entirely outside the viewport
+        ok &= (np.nanmax(txy[:, :, 0], axis=1) >= cx0) & (np.nanmin(txy[:, :, 0], axis=1) <= cx1)
+        ok &= (np.nanmax(txy[:, :, 1], axis=1) >= cy0) & (np.nanmin(txy[:, :, 1], axis=1) <= cy1)
+        ids = np.nonzero(ok)[0]
+        if not len(ids):
+            return
+        bw = (xmax[ids] - xmin[ids] + 1).astype(np.int64)
+        bh = (ymax[ids] - ymin[ids] + 1).astype(np.int64)
+        counts = bw * bh
+        width = cam.width
+        start = 0
+        csum = np.cumsum(counts)
+        while start < len(ids):
+            base = csum[start - 1] if start else 0
+            stop = int(np.searchsorted(csum, base + CHUNK_FRAGMENTS, side="right"))
+            stop = max(stop, start + 1)
+            sl = slice(start, stop)
+            cid = ids[sl]
+            cnt = counts[sl]
+            rep = np.repeat(np.arange(len(cid)), cnt)
+            offs = np.arange(int(cnt.sum()), dtype=np.int64) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+            bwr = bw[sl][rep]
+            px = xmin[cid][rep].astype(np.int64) + offs % bwr
+            py = ymin[cid][rep].astype(np.int64) + offs // bwr
+            fx = px + 0.5
+            fy = py + 0.5
+            t = cid[rep]
+            A, B, C = a[t], b[t], c[t]
+            ar = area[t]
+            w0 = ((B[:, 0] - fx) * (C[:, 1] - fy) - (B[:, 1] - fy) * (C[:, 0] - fx)) / ar
+            w1 = ((C[:, 0] - fx) * (A[:, 1] - fy) - (C[:, 1] - fy) * (A[:, 0] - fx)) / ar
+            w2 = 1.0 - w0 - w1
+            inside = (w0 >= -1e-9) & (w1 >= -1e-9) & (w2 >= -1e-9)
+            k = tkey[t]
+            kk = w0 * k[:, 0] + w1 * k[:, 1] + w2 * k[:, 2]
+            yield (py[inside] * width + px[inside]), kk[inside], t[inside]
+            start = stop
+
+    def _biased(self, key: np.ndarray, bias_m: float) -> np.ndarray:
+        """Depth keys moved ``bias_m`` metres along the view direction."""
+        if self.camera.projection == "orthographic":
+            return key + bias_m
+        return key / (1.0 - bias_m * key)  # key = -1/z  ->  -1/(z + bias)
+
+    def _nearest(self, pix: np.ndarray, key: np.ndarray, order_tiebreak: np.ndarray):
+        """Per pixel the fragment with the smallest key; returns indices into the arrays."""
+        if not len(pix):
+            return np.zeros(0, dtype=np.int64)
+        order = np.lexsort((order_tiebreak, key, pix))
+        p_sorted = pix[order]
+        first = np.ones(len(order), dtype=bool)
+        first[1:] = p_sorted[1:] != p_sorted[:-1]
+        return order[first]
+
+    # -- primitives ----------------------------------------------------------------------
+    def draw_mesh(self, vertices: np.ndarray, faces: np.ndarray, color, shaded: bool = True,
+                  depth_bias: float = 0.0, over_points: bool = False) -> int:
+        """Draw opaque triangles.
+
+        Parameters
+        ----------
+        vertices : (n, 3) float, metres, object frame
+        faces : (m, 3) int
+        color : (3,) or (m, 3) float in [0, 1]
+            Base colour (shaded with :meth:`shade` when ``shaded``).
+        depth_bias : float, metres
+            Shift along the view direction (negative pulls the mesh towards the viewer, e.g.
+            patches lying on the object surface).
+        over_points : bool
+            Draw over splatted points regardless of depth (markers such as widgets stay
+            visible inside a dense cloud); surfaces still hide the mesh.
+
+        Returns
+        -------
+        int
+            Number of pixels written.
+        """
+        vertices, faces, base = _mesh_inputs(vertices, faces, color)
+        if not len(faces):
+            return 0
+        fc = self.shade(vertices, faces, base) if shaded else np.broadcast_to(base, (len(faces), 3))
+        pix_all, key_all, tri_all = [], [], []
+        for pix, key, tri in self._triangle_fragments(vertices, faces):
+            # keep only the nearest per pixel inside each chunk to bound memory
+            sel = self._nearest(pix, key, tri)
+            pix_all.append(pix[sel]); key_all.append(key[sel]); tri_all.append(tri[sel])
+        if not pix_all:
+            return 0
+        pix = np.concatenate(pix_all); key = np.concatenate(key_all); tri = np.concatenate(tri_all)
+        if depth_bias:
+            key = self._biased(key, depth_bias)
+        sel = self._nearest(pix, key, tri)
+        pix, key, tri = pix[sel], key[sel], tri[sel]
+        dflat = self.depth.reshape(-1)
+        kflat = self.kind.reshape(-1)
+        current = dflat[pix]
+        if over_points:
+            current = np.where(kflat[pix] == 2, np.inf, current)
+        win = key < current
+        pix, key, tri = pix[win], key[win], tri[win]
+        dflat[pix] = key
+        self.color.reshape(-1, 3)[pix] = fc[tri]
+        kflat[pix] = 1
+        return int(len(pix))
+
+    def draw_translucent(self, vertices: np.ndarray, faces: np.ndarray, color, alpha: float = 0.3) -> int:
+        """Blend a translucent surface over what is drawn so far (call it last).
+
+        Every layer of the surface in front of the opaque scene counts: a pixel covered by
+        ``k`` layers gets opacity ``1 - (1 - alpha)^k`` with the nearest layer's shade.
+
+        Returns
+        -------
+        int
+            Number of pixels changed.
+        """
+        vertices, faces, base = _mesh_inputs(vertices, faces, color)
+        if not len(faces):
+            return 0
+        fc = self.shade(vertices, faces, base, ambient=0.55, diffuse=0.45)
+        dflat = self.depth.reshape(-1)
+        pix_all, key_all, tri_all = [], [], []
+        for pix, key, tri in self._triangle_fragments(vertices, faces):
+            front = key < dflat[pix]
+            pix_all.append(pix[front]); key_all.append(key[front]); tri_all.append(tri[front])
+        if not pix_all:
+            return 0
+        pix = np.concatenate(pix_all); key = np.concatenate(key_all); tri = np.concatenate(tri_all)
+        if not len(pix):
+            return 0
+        layers = np.bincount(pix, minlength=dflat.size)
+        sel = self._nearest(pix, key, tri)
+        p = pix[sel]
+        a = 1.0 - (1.0 - alpha) ** layers[p]
+        cflat = self.color.reshape(-1, 3)
+        cflat[p] = (1.0 - a[:, None]) * cflat[p] + a[:, None] * fc[tri[sel]]
+        return int(len(p))
+
+    def draw_points(self, points: np.ndarray, colors: np.ndarray, radius_px: float = 2.0,
+                    outline: float = 0.0) -> int:
+        """Splat points as round discs of ``radius_px`` pixels, depth-tested.
+
+        Parameters
+        ----------
+        points : (n, 3) float, metres, object frame
+        colors : (n, 3) uint8 or float in [0, 1]
+            Drawn unshaded, so a pixel shows exactly the point's colour.
+        radius_px : float
+            Disc radius in pixels (a disc always covers at least the centre pixel).
+        outline : float
+            Darkening (0..1) of the disc rim pixels, for separation in dense clouds.
+
+        Returns
+        -------
+        int
+            Number of pixels written.
+        """
+        cam = self.camera
+        pts = np.asarray(points, dtype=float).reshape(-1, 3)
+        if not len(pts):
+            return 0
+        cols = np.asarray(colors)
+        cols = cols.astype(np.float32) / 255.0 if cols.dtype == np.uint8 else cols.astype(np.float32)
+        xy, key, depth = cam.project(pts)
+        ok = np.all(np.isfinite(xy), axis=1) & np.isfinite(key)
+        if cam.projection == "perspective":
+            ok &= depth > 1e-6
+        idx = np.nonzero(ok)[0]
+        col = np.floor(xy[idx, 0]).astype(np.int64)
+        row = np.floor(xy[idx, 1]).astype(np.int64)
+        r = max(float(radius_px), 0.0)
+        ri = int(np.ceil(r))
+        dy, dx = np.mgrid[-ri:ri + 1, -ri:ri + 1]
+        keep = (dx * dx + dy * dy) <= r * r + 1e-9
+        dx, dy = dx[keep], dy[keep]
+        rim = (dx * dx + dy * dy) > max(r - 1.0, 0.0) ** 2 if r >= 1.5 else np.zeros(len(dx), bool)
+        cx0, cy0, cx1, cy1 = self._clip
+        dflat = self.depth.reshape(-1)
+        cflat = self.color.reshape(-1, 3)
+        kflat = self.kind.reshape(-1)
+        written = 0
+        per = max(1, CHUNK_FRAGMENTS // max(len(dx), 1))
+        for s in range(0, len(idx), per):
+            ii = idx[s:s + per]
+            pc = (col[s:s + per, None] + dx[None, :]).ravel()
+            pr = (row[s:s + per, None] + dy[None, :]).ravel()
+            src = np.repeat(ii, len(dx))
+            rr = np.tile(rim, len(ii))
+            inside = (pc >= cx0) & (pc < cx1) & (pr >= cy0) & (pr < cy1)
+            pix = pr[inside] * cam.width + pc[inside]
+            kk = key[src[inside]]
+            src = src[inside]
+            rr = rr[inside]
+            sel = self._nearest(pix, kk, rr.astype(np.int8))  # centre pixels beat rims on ties
+            pix, kk, src, rr = pix[sel], kk[sel], src[sel], rr[sel]
+            win = kk < dflat[pix]
+            pix, kk, src, rr = pix[win], kk[win], src[win], rr[win]
+            dflat[pix] = kk
+            c = cols[src]
+            if outline > 0:
+                c = np.where(rr[:, None], c * (1.0 - outline), c)
+            cflat[pix] = c
+            kflat[pix] = 2
+            written += len(pix)
+        return written
+
+    def outline_edges(self, strength: float = 0.55, threshold_m: float = 0.004) -> None:
+        """Darken surface pixels at depth discontinuities (silhouettes), like ink lines."""
+        cam = self.camera
+        d = self.depth
+        surf = self.kind == 1
+        if cam.projection == "perspective":
+            with np.errstate(divide="ignore"):
+                metric = np.where(np.isfinite(d), -1.0 / d, 1e9)
+        else:
+            metric = np.where(np.isfinite(d), d, 1e9)
+        edge = np.zeros_like(surf)
+        for axis in (0, 1):
+            diff = np.abs(np.diff(metric, axis=axis)) > threshold_m
+            if axis == 0:
+                edge[1:, :] |= diff
+                edge[:-1, :] |= diff
+            else:
+                edge[:, 1:] |= diff
+                edge[:, :-1] |= diff
+        edge &= surf
+        self.color[edge] *= (1.0 - strength)
+
+    def image(self) -> np.ndarray:
+        """(height, width, 3) uint8 RGB."""
+        return np.rint(np.clip(self.color, 0.0, 1.0) * 255.0).astype(np.uint8)

@@ -1,0 +1,481 @@
+"""Gather what a picture shows: GraV points, object, hand, analysis layers, widgets.
+
+:func:`build_scene` turns the user's inputs (objects or file paths) into plain arrays in the
+GraV's object frame (metres), so the PNG renderer and the HTML report draw the same scene.
+Optional layers that cannot be found are left out and named in ``Scene.notes``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from grav_design.errors import GravError
+from grav_design.hand.names import FINGERS, N_DOFS
+from grav_design.viz import colors as C
+
+
+@dataclass
+class MeshLayer:
+    """A triangle mesh of the scene.
+
+    Attributes
+    ----------
+    name : str
+    kind : "object" | "hand" | "boundary" | "patch" | "blocker"
+    vertices : (n, 3) float, metres, object frame
+    faces : (m, 3) int
+    color : (3,) int 0..255
+    alpha : float
+        1 = opaque; below 1 drawn translucent (motion boundaries).
+    finger : str or None
+    info : dict
+    """
+
+    name: str
+    kind: str
+    vertices: np.ndarray
+    faces: np.ndarray
+    color: tuple[int, int, int]
+    alpha: float = 1.0
+    finger: str | None = None
+    info: dict = field(default_factory=dict)
+
+
+@dataclass
+class WidgetMark:
+    """A placed widget.
+
+    Attributes
+    ----------
+    name, finger : str
+    position : (3,) float, metres, object frame
+    normal : (3,) float, unit
+    cost_deg : float or None
+    radius_m : float
+        Disc radius (or half the long side of a bar).
+    shape : "disc" | "bar"
+    info : dict
+        Every key of the layout entry (mm / degrees, as in the JSON), for hover text.
+    """
+
+    name: str
+    finger: str
+    position: np.ndarray
+    normal: np.ndarray
+    cost_deg: float | None
+    radius_m: float
+    shape: str
+    info: dict
+
+
+@dataclass
+class Scene:
+    """Everything a render or report draws, object frame, metres."""
+
+    points: np.ndarray
+    cost: np.ndarray
+    finger: np.ndarray
+    meshes: list[MeshLayer]
+    widgets: list[WidgetMark]
+    metadata: dict
+    analysis: dict
+    notes: list[str]
+    grav: Any = None
+
+    def bounds(self, include_hand: bool = True) -> np.ndarray:
+        """(2, 3) bounds (metres) of points, meshes and widgets."""
+        from grav_design.viz.camera import bounds_of
+
+        sets = [self.points]
+        for m in self.meshes:
+            if m.kind == "hand" and not include_hand:
+                continue
+            sets.append(m.vertices)
+        sets += [w.position[None] for w in self.widgets]
+        return bounds_of(*sets)
+
+    @property
+    def object_name(self) -> str:
+        return str((self.metadata.get("object") or {}).get("name") or "no object")
+
+    @property
+    def hand_name(self) -> str:
+        hand = self.metadata.get("hand") or {}
+        return str(hand.get("name") or "hand") if isinstance(hand, dict) else "hand"
+
+
+# ----------------------------------------------------------------------------- inputs
+
+
+def as_grav(grav):
+    """A GraV from a GraV-like object or a ``.grav.npz`` path."""
+    if isinstance(grav, (str, os.PathLike)):
+        from grav_design.grav import load_grav
+
+        return load_grav(grav)
+    for attr in ("points", "cost", "finger"):
+        if not hasattr(grav, attr):
+            raise GravError(f"expected a GraV (or a .grav.npz path), got {type(grav).__name__} without '{attr}'.")
+    return grav
+
+
+def _mesh_arrays(mesh) -> tuple[np.ndarray, np.ndarray]:
+    v = np.asarray(getattr(mesh, "vertices"), dtype=float).reshape(-1, 3)
+    f = np.asarray(getattr(mesh, "faces"), dtype=np.int64).reshape(-1, 3)
+    return v, f
+
+
+def _object_layer(obj, metadata: dict, notes: list[str]):
+    """(MeshLayer | None, GraspObject-or-None)."""
+    if obj is False:
+        return None, None
+    if obj is None:
+        info = metadata.get("object") or {}
+        if not isinstance(info, dict) or not (info.get("source") or info.get("name")):
+            return None, None
+        try:
+            from grav_design.objects import get_object
+        except ImportError:
+            notes.append("object mesh not shown: the objects module is not available")
+            return None, None
+        for key in ("source", "name"):
+            ref = info.get(key)
+            if not ref:
+                continue
+            ref = str(ref)
+            try:
+                o = get_object(ref[len("builtin:"):] if ref.startswith("builtin:") else ref)
+                break
+            except (GravError, OSError, ValueError):
+                continue
+        else:
+            notes.append(f"object mesh not shown: '{info.get('source') or info.get('name')}' could not be loaded")
+            return None, None
+        obj = o
+    elif isinstance(obj, (str, os.PathLike)):
+        from grav_design.objects import get_object
+
+        obj = get_object(str(obj))
+    mesh = getattr(obj, "mesh", obj)
+    if not hasattr(mesh, "faces"):
+        raise GravError(f"expected an object (name, mesh file or GraspObject), got {type(obj).__name__}.")
+    v, f = _mesh_arrays(mesh)
+    name = str(getattr(obj, "name", None) or (metadata.get("object") or {}).get("name") or "object")
+    return MeshLayer(name, "object", v, f, C.OBJECT_COLOR), obj
+
+
+def _grasp_pose(metadata: dict, grav) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """(angles (21,) rad, wrist_pose (4, 4)) from GraV metadata; None where unknown."""
+    grasp = metadata.get("grasp") or {}
+    pose = metadata.get("wrist_pose")
+    if pose is None and isinstance(grasp, dict):
+        pose = grasp.get("wrist_pose")
+    wrist = None
+    if pose is not None:
+        try:
+            wrist = np.asarray(pose, dtype=float).reshape(4, 4)
+        except (TypeError, ValueError):
+            wrist = None
+    angles = None
+    if isinstance(grasp, dict):
+        for key, factor in (("angles", 1.0), ("angles_rad", 1.0), ("joint_angles", 1.0), ("angles_deg", np.pi / 180)):
+            if key in grasp:
+                try:
+                    a = np.asarray(grasp[key], dtype=float).reshape(-1) * factor
+                except (TypeError, ValueError):
+                    continue
+                if a.size == N_DOFS:
+                    angles = a
+                    break
+    if angles is None and grav is not None and len(getattr(grav, "cost", ())) and hasattr(grav, "joint_angles"):
+        ja = np.asarray(grav.joint_angles)
+        if ja.ndim == 2 and ja.shape[1] == N_DOFS:
+            angles = ja[int(np.argmin(grav.cost))].astype(float)
+    return angles, wrist
+
+
+def _hand_layers(hand, metadata: dict, grav, notes: list[str], sectors: int = 12) -> list[MeshLayer]:
+    """Capsules and palm of the grasping hand, object frame."""
+    if hand is False:
+        return []
+    angles, wrist = _grasp_pose(metadata, grav)
+    if hand is not None and hasattr(hand, "hand") and hasattr(hand, "wrist_pose"):  # a Grasp
+        angles = np.asarray(hand.angles, float)
+        wrist = np.asarray(hand.wrist_pose, float).reshape(4, 4)
+        hand = hand.hand
+    if hand is None or isinstance(hand, dict):
+        spec = hand if isinstance(hand, dict) else metadata.get("hand")
+        if not spec:
+            return []
+        try:
+            from grav_design.hand.model import Hand
+        except ImportError:
+            notes.append("hand not shown: the hand module is not available")
+            return []
+        try:
+            hand = Hand.from_dict(spec)
+        except GravError as exc:
+            notes.append(f"hand not shown: {exc}")
+            return []
+    if angles is None or wrist is None:
+        notes.append("hand not shown: the GraV metadata has no grasp angles or wrist pose")
+        return []
+    from grav_design.viz.geometry import capsules_mesh
+
+    caps = hand.capsules(angles)
+    a = np.asarray(caps.a, float).reshape(-1, 3)
+    b = np.asarray(caps.b, float).reshape(-1, 3)
+    R, t = wrist[:3, :3], wrist[:3, 3]
+    a = a @ R.T + t
+    b = b @ R.T + t
+    v, f = capsules_mesh(a, b, np.asarray(caps.radius, float), sectors=sectors)
+    layers = [MeshLayer("hand", "hand", v, f, C.HAND_COLOR, info={"segments": int(len(caps.radius))})]
+    palm = getattr(hand, "palm", None)
+    if palm is not None:
+        pv, pf = _mesh_arrays(palm.mesh)
+        layers.append(MeshLayer("palm", "hand", pv @ R.T + t, pf, C.HAND_COLOR))
+    return layers
+
+
+def _blocker_layers(obj, metadata: dict) -> list[MeshLayer]:
+    out = []
+    groups = getattr(obj, "face_groups", None) or {}
+    for blk in metadata.get("blockers") or []:
+        name = blk if isinstance(blk, str) else (blk.get("name") if isinstance(blk, dict) else None)
+        if name and name in groups and hasattr(obj, "submesh"):
+            sub = obj.submesh(name)
+            v, f = _mesh_arrays(sub)
+            out.append(MeshLayer(f"blocker {name}", "blocker", v, f, C.BLOCKER_COLOR))
+    return out
+
+
+def _read_json(path: Path, what: str):
+    """Parsed JSON of ``path``; a missing or malformed file is one GravError sentence."""
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise GravError(f"{what} not found: {path}.") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise GravError(f"{what} {path} is not valid JSON ({exc}).") from None
+
+
+def load_layout(layout) -> dict:
+    """A layout dict (``{"widgets": [...], ...}``) from a Layout, dict, list or JSON path."""
+    if layout is None:
+        return {}
+    if hasattr(layout, "to_dict"):
+        layout = layout.to_dict()
+    if isinstance(layout, (str, os.PathLike)):
+        layout = _read_json(Path(layout), "layout file")
+    if isinstance(layout, list):
+        layout = {"widgets": layout}
+    if not isinstance(layout, dict) or not isinstance(layout.get("widgets", []), list):
+        raise GravError("a layout must be a JSON object with a 'widgets' list.")
+    return layout
+
+
+def _widget_marks(layout: dict) -> list[WidgetMark]:
+    marks = []
+    for i, w in enumerate(layout.get("widgets", [])):
+        if not isinstance(w, dict):
+            raise GravError(f"layout widget {i} is not an object.")
+        name = str(w.get("name", f"widget {i + 1}"))
+        if "position_mm" not in w:
+            raise GravError(f"layout widget '{name}' has no 'position_mm'.")
+        try:
+            pos = np.asarray(w["position_mm"], dtype=float).reshape(3) / 1000.0
+        except (TypeError, ValueError):
+            raise GravError(f"layout widget '{name}' needs three numbers in 'position_mm'.") from None
+        normal = np.asarray(w.get("normal") or (0.0, 0.0, 1.0), dtype=float).reshape(3)
+        nn = np.linalg.norm(normal)
+        normal = normal / nn if nn > 1e-12 else np.array([0.0, 0.0, 1.0])
+        size = w.get("size_mm", w.get("diameter_mm"))
+        shape = str(w.get("shape", "")).lower()
+        if isinstance(size, (list, tuple)) and len(size) >= 2:
+            sz = [float(s) for s in size[:2]]
+            radius = max(sz) / 2000.0
+            if not shape:
+                shape = "bar" if max(sz) > 1.8 * min(sz) else "disc"
+        elif size is not None:
+            radius = float(size) / 2000.0
+        else:
+            radius = 0.006
+        if shape not in ("bar", "slider"):
+            shape = "disc"
+        else:
+            shape = "bar"
+        cost = w.get("cost_deg")
+        marks.append(WidgetMark(name, str(w.get("finger", "")), pos, normal,
+                                None if cost is None else float(cost), max(radius, 0.002), shape, dict(w)))
+    return marks
+
+
+_MESH_SUFFIXES = (".ply", ".obj", ".stl", ".glb", ".gltf", ".off")
+
+
+def load_analysis(analysis) -> dict:
+    """Read an analysis folder (or dict) into ``{"summary": dict, "boundaries": [...], "patches": [...]}``.
+
+    The folder holds a JSON summary (``summary.json``, ``analysis.json`` or the only
+    ``*.json``) and meshes (PLY/OBJ/STL/GLB). A mesh counts as a motion boundary when the
+    summary lists it under a key containing ``boundar`` or its file name contains
+    ``boundary``; as a surface layer on the object for ``patch`` / ``haptic`` and for object
+    boundaries (entry ``"kind": "object"`` or ``object`` and ``boundary`` in the file name). The finger of a boundary is the
+    finger name in its entry or file name. Point-cloud files are skipped.
+
+    Returns
+    -------
+    dict with ``summary`` (the JSON, or {}), ``boundaries`` and ``patches``: lists of
+    ``{"name", "finger", "vertices" (n, 3) m, "faces" (m, 3), "info"}``.
+    """
+    if analysis is None:
+        return {"summary": {}, "boundaries": [], "patches": []}
+    if isinstance(analysis, dict) and ("boundaries" in analysis or "patches" in analysis) and "summary" in analysis:
+        return analysis
+    if isinstance(analysis, dict):
+        return {"summary": analysis, "boundaries": [], "patches": []}
+    folder = Path(analysis)
+    if not folder.is_dir():
+        raise GravError(f"the analysis folder {folder} does not exist.")
+    jsons = sorted(folder.glob("*.json"))
+    summary_path = None
+    for cand in ("summary.json", "analysis.json", "analysis_summary.json"):
+        if (folder / cand).is_file():
+            summary_path = folder / cand
+            break
+    if summary_path is None and len(jsons) == 1:
+        summary_path = jsons[0]
+    summary: dict = {}
+    if summary_path is not None:
+        summary = _read_json(summary_path, "analysis summary")
+        if not isinstance(summary, dict):
+            summary = {"summary": summary}
+    # which files does the summary name, and as what?
+    listed: dict[str, tuple[str, dict]] = {}
+
+    def walk(node, kind_hint: str | None, info: dict | None):
+        if isinstance(node, dict):
+            for k, v in node.items():
+                kl = str(k).lower()
+                hint = kind_hint
+                if "boundar" in kl:
+                    hint = "boundary"
+                elif "patch" in kl or "haptic" in kl:
+                    hint = "patch"
+                if isinstance(v, str) and v.lower().endswith(_MESH_SUFFIXES):
+                    kind = hint or _kind_from_name(v)
+                    if kind == "boundary" and str(node.get("kind", "")).lower() == "object":
+                        kind = "surface"
+                    listed[v] = (kind, node)
+                else:
+                    walk(v, hint, node)
+        elif isinstance(node, list):
+            for v in node:
+                if isinstance(v, str) and v.lower().endswith(_MESH_SUFFIXES):
+                    listed[v] = (kind_hint or _kind_from_name(v), info or {})
+                else:
+                    walk(v, kind_hint, info)
+
+    walk(summary, None, None)
+    files = {}
+    for rel, (kind, info) in listed.items():
+        p = (folder / rel) if not Path(rel).is_absolute() else Path(rel)
+        if p.is_file():
+            files[p.resolve()] = (kind, info)
+    for p in sorted(folder.rglob("*")):
+        if p.suffix.lower() in _MESH_SUFFIXES and p.resolve() not in files:
+            kind = _kind_from_name(p.name)
+            if kind:
+                files[p.resolve()] = (kind, {})
+    out = {"summary": summary, "boundaries": [], "patches": [], "folder": str(folder)}
+    import trimesh
+
+    for p in sorted(files):
+        kind, info = files[p]
+        if kind not in ("boundary", "patch", "surface"):
+            continue
+        try:
+            mesh = trimesh.load(p, force="mesh", process=False)
+        except Exception:  # noqa: BLE001 - an unreadable optional layer is skipped, not fatal
+            continue
+        if not hasattr(mesh, "faces") or not len(getattr(mesh, "faces", ())):
+            continue
+        v, f = _mesh_arrays(mesh)
+        finger = None
+        for src in (str(info.get("finger", "")) if isinstance(info, dict) else "", p.name.lower()):
+            for name in FINGERS:
+                if name in src.lower():
+                    finger = name
+                    break
+            if finger:
+                break
+        entry = {"name": p.stem, "finger": finger, "vertices": v, "faces": f,
+                 "info": {k: val for k, val in (info or {}).items() if not isinstance(val, (list, dict))}}
+        if kind == "surface":
+            entry["info"].setdefault("kind", "object")
+        out["boundaries" if kind == "boundary" else "patches"].append(entry)
+    return out
+
+
+def _kind_from_name(name: str) -> str | None:
+    n = name.lower()
+    if "boundar" in n and "object" in n:
+        return "surface"
+    if "boundar" in n:
+        return "boundary"
+    if "patch" in n or "haptic" in n:
+        return "patch"
+    return None
+
+
+def build_scene(grav, obj=None, hand=None, layout=None, analysis=None, hand_sectors: int = 12) -> Scene:
+    """Collect every layer of a picture in the GraV's object frame.
+
+    Parameters
+    ----------
+    grav : GraV or path to a ``.grav.npz``
+    obj : None, False, str, path, GraspObject or trimesh.Trimesh
+        None: the object named in the GraV metadata (left out with a note when it cannot
+        be loaded); False: no object.
+    hand : None, False, Hand, Grasp or hand-spec dict
+        None: the hand in the GraV metadata, posed with the grasp angles and wrist pose;
+        False: no hand.
+    layout : None, Layout, dict, list of widget dicts, or JSON path
+    analysis : None, folder path or dict (see :func:`load_analysis`)
+
+    Returns
+    -------
+    Scene
+    """
+    g = as_grav(grav)
+    metadata = dict(getattr(g, "metadata", {}) or {})
+    notes: list[str] = []
+    points = np.asarray(g.points, dtype=float).reshape(-1, 3)
+    cost = np.asarray(g.cost, dtype=float).reshape(-1)
+    finger = np.asarray(g.finger).astype(np.int64).reshape(-1)
+    if not (len(points) == len(cost) == len(finger)):
+        raise GravError("the GraV's points, cost and finger arrays differ in length.")
+    meshes: list[MeshLayer] = []
+    obj_layer, obj_ref = _object_layer(obj, metadata, notes)
+    if obj_layer is not None:
+        meshes.append(obj_layer)
+        meshes += _blocker_layers(obj_ref, metadata)
+    meshes += _hand_layers(hand, metadata, g, notes, sectors=hand_sectors)
+    an = load_analysis(analysis)
+    for p in an["patches"]:
+        col = C.PATCH_COLOR
+        if p["info"].get("kind") == "object" and p["finger"]:
+            col = tuple(int(0.5 * c + 0.5 * 255) for c in C.FINGER_COLORS[p["finger"]])
+        meshes.append(MeshLayer(p["name"], "patch", p["vertices"], p["faces"], col, finger=p["finger"], info=p["info"]))
+    for b in an["boundaries"]:
+        col = C.FINGER_COLORS.get(b["finger"], C.BOUNDARY_COLOR) if b["finger"] else C.BOUNDARY_COLOR
+        meshes.append(MeshLayer(b["name"], "boundary", b["vertices"], b["faces"], col, alpha=0.22,
+                                finger=b["finger"], info=b["info"]))
+    widgets = _widget_marks(load_layout(layout))
+    return Scene(points, cost, finger, meshes, widgets, metadata, an, notes, grav=g)
