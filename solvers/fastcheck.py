@@ -10,11 +10,15 @@ configuration is valid when, for every capsule ``s``:
 - own segment pairs ``(i, j)``: distance between the axes ``>= self_thr[p]``.
 
 A threshold of ``-inf`` switches a test off. Samples: ``nsamp[s]`` points evenly spaced on
-the axis, both ends included. Thresholds hold the capsule radius minus the contact tolerance
+the axis, both ends included. Segments are rigid: their lengths are taken from the first
+configuration. Skips that cannot change the answer (bounding spheres, a Lipschitz bound at the
+axis midpoint) keep most configurations at a few look-ups. Thresholds hold the capsule radius minus the contact tolerance
 (see ``docs/simulation.md``), so "distance >= threshold" means "no penetration".
 """
 
 from __future__ import annotations
+
+import math
 
 import numba as nb
 import numpy as np
@@ -24,9 +28,11 @@ from solvers.sdf import _convex_point, _trilinear
 
 __all__ = ["check_configurations"]
 
+SQRT3 = math.sqrt(3.0)
+
 
 @nb.njit(cache=True)
-def _config_ok(a, b, c, nsamp, T, obj_values, obj_origin, obj_h, obj_band, obj_thr,
+def _config_ok(a, b, c, nsamp, lengths, cap_hl, T, obj_values, obj_origin, obj_h, obj_band, obj_thr,
                blk_values, blk_origin, blk_h, blk_band, blk_thr,
                palm_planes, palm_tris, palm_thr, cap_a, cap_b, cap_thr, self_i, self_j, self_thr):
     S = nsamp.shape[0]
@@ -41,9 +47,19 @@ def _config_ok(a, b, c, nsamp, T, obj_values, obj_origin, obj_h, obj_band, obj_t
             return False
     # frozen capsules (other fingers)
     for s in range(S):
+        mx = 0.5 * (a[c, s, 0] + b[c, s, 0])
+        my = 0.5 * (a[c, s, 1] + b[c, s, 1])
+        mz = 0.5 * (a[c, s, 2] + b[c, s, 2])
+        hl = 0.5 * lengths[s]
         for o in range(cap_a.shape[0]):
             t = cap_thr[s, o]
             if t <= 0.0:
+                continue
+            # bounding spheres of the two axes: far apart -> no need for the exact distance
+            ox = 0.5 * (cap_a[o, 0] + cap_b[o, 0]) - mx
+            oy = 0.5 * (cap_a[o, 1] + cap_b[o, 1]) - my
+            oz = 0.5 * (cap_a[o, 2] + cap_b[o, 2]) - mz
+            if math.sqrt(ox * ox + oy * oy + oz * oz) - hl - cap_hl[o] >= t:
                 continue
             d2 = _seg_seg_sq(a[c, s, 0], a[c, s, 1], a[c, s, 2], b[c, s, 0], b[c, s, 1], b[c, s, 2],
                              cap_a[o, 0], cap_a[o, 1], cap_a[o, 2], cap_b[o, 0], cap_b[o, 1], cap_b[o, 2])
@@ -59,6 +75,27 @@ def _config_ok(a, b, c, nsamp, T, obj_values, obj_origin, obj_h, obj_band, obj_t
         to = obj_thr[s]
         tb = blk_thr[s]
         tp = palm_thr[s]
+        # conservative skips at the axis midpoint: the palm's plane bound is 1-Lipschitz and a
+        # trilinear grid of a distance field is sqrt(3)-Lipschitz (plus one spacing for sign
+        # errors on shell nodes), so if the midpoint clears the threshold by that much, every
+        # sample does
+        hl = 0.5 * lengths[s]
+        mx, my, mz = ax + 0.5 * dx, ay + 0.5 * dy, az + 0.5 * dz
+        if tp > -np.inf:
+            if _convex_point(palm_planes, palm_tris, mx, my, mz, tp + hl) - hl >= tp:
+                tp = -np.inf
+        if to > -np.inf or tb > -np.inf:
+            qx = T[0, 0] * mx + T[0, 1] * my + T[0, 2] * mz + T[0, 3]
+            qy = T[1, 0] * mx + T[1, 1] * my + T[1, 2] * mz + T[1, 3]
+            qz = T[2, 0] * mx + T[2, 1] * my + T[2, 2] * mz + T[2, 3]
+            if to > -np.inf:
+                if _trilinear(obj_values, obj_origin[0], obj_origin[1], obj_origin[2], inv_o, obj_band, qx, qy, qz) - SQRT3 * hl - obj_h >= to:
+                    to = -np.inf
+            if tb > -np.inf:
+                if _trilinear(blk_values, blk_origin[0], blk_origin[1], blk_origin[2], inv_b, blk_band, qx, qy, qz) - SQRT3 * hl - blk_h >= tb:
+                    tb = -np.inf
+        if to == -np.inf and tb == -np.inf and tp == -np.inf:
+            continue
         for k in range(n):
             u = k / (n - 1) if n > 1 else 0.0
             px, py, pz = ax + u * dx, ay + u * dy, az + u * dz
@@ -111,8 +148,16 @@ def check_configurations(a, b, nsamp, T, obj_values, obj_origin, obj_h, obj_band
     """
     N = a.shape[0]
     out = np.empty(N, dtype=np.bool_)
+    S = nsamp.shape[0]
+    lengths = np.empty(S)
+    if N > 0:
+        for s in range(S):
+            lengths[s] = math.sqrt((b[0, s, 0] - a[0, s, 0]) ** 2 + (b[0, s, 1] - a[0, s, 1]) ** 2 + (b[0, s, 2] - a[0, s, 2]) ** 2)
+    cap_hl = np.empty(cap_a.shape[0])
+    for o in range(cap_a.shape[0]):
+        cap_hl[o] = 0.5 * math.sqrt((cap_b[o, 0] - cap_a[o, 0]) ** 2 + (cap_b[o, 1] - cap_a[o, 1]) ** 2 + (cap_b[o, 2] - cap_a[o, 2]) ** 2)
     for c in range(N):
-        out[c] = _config_ok(a, b, c, nsamp, T, obj_values, obj_origin, obj_h, obj_band, obj_thr,
+        out[c] = _config_ok(a, b, c, nsamp, lengths, cap_hl, T, obj_values, obj_origin, obj_h, obj_band, obj_thr,
                             blk_values, blk_origin, blk_h, blk_band, blk_thr,
                             palm_planes, palm_tris, palm_thr, cap_a, cap_b, cap_thr, self_i, self_j, self_thr)
     return out

@@ -14,6 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable
 
+import numba as nb
 import numpy as np
 
 __all__ = ["FloodFillResult", "flood_fill", "flood_fill_bruteforce"]
@@ -72,6 +73,33 @@ def _sorted_rows(a: np.ndarray, shape: np.ndarray, lower: np.ndarray) -> np.ndar
         return a.reshape(0, len(shape))
     keys = np.ravel_multi_index(tuple((a - lower).T), tuple(shape))
     return a[np.argsort(keys, kind="stable")]
+
+
+@nb.njit(cache=True)
+def _expand_dense(frontier, seen, strides, shape):
+    """Unseen lattice neighbours of the frontier keys (marked seen on the way), unsorted."""
+    d = strides.shape[0]
+    out = np.empty(frontier.shape[0] * 2 * d, dtype=np.int64)
+    n = 0
+    for f in range(frontier.shape[0]):
+        key = frontier[f]
+        rem = key
+        for i in range(d):
+            c = rem // strides[i]
+            rem = rem - c * strides[i]
+            if c + 1 < shape[i]:
+                nk = key + strides[i]
+                if not seen[nk]:
+                    seen[nk] = True
+                    out[n] = nk
+                    n += 1
+            if c > 0:
+                nk = key - strides[i]
+                if not seen[nk]:
+                    seen[nk] = True
+                    out[n] = nk
+                    n += 1
+    return out[:n]
 
 
 def flood_fill(
@@ -164,18 +192,17 @@ def flood_fill(
     valid_keys.append(frontier_keys)
 
     while len(frontier_keys):
-        nodes = node_of(frontier_keys)
-        cand = []
-        for i in range(d):
-            up = nodes[:, i] < upper[i]
-            cand.append(frontier_keys[up] + strides[i])
-            dn = nodes[:, i] > lower[i]
-            cand.append(frontier_keys[dn] - strides[i])
-        cand = np.unique(np.concatenate(cand))
         if dense:
-            cand = cand[~seen[cand]]
-            seen[cand] = True
+            cand = np.sort(_expand_dense(frontier_keys, seen, strides, shape))
         else:
+            nodes = node_of(frontier_keys)
+            cand = []
+            for i in range(d):
+                up = nodes[:, i] < upper[i]
+                cand.append(frontier_keys[up] + strides[i])
+                dn = nodes[:, i] > lower[i]
+                cand.append(frontier_keys[dn] - strides[i])
+            cand = np.unique(np.concatenate(cand))
             pos = np.searchsorted(seen_keys, cand)
             pos_c = np.minimum(pos, len(seen_keys) - 1)
             cand = cand[seen_keys[pos_c] != cand]

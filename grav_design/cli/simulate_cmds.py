@@ -1,10 +1,114 @@
-"""CLI commands: see register()."""
+"""CLI: ``grav-design simulate`` — simulate the GraV of a grasp and write a ``.grav.npz`` file."""
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import List, Optional
+
 import typer
+
+from grav_design.errors import GravError
+
+
+def _split(text: Optional[str]) -> Optional[list[str]]:
+    if text is None:
+        return None
+    return [t.strip() for t in text.split(",") if t.strip()]
+
+
+def build_grasp(object_arg: Optional[str], grasp_arg: str, hand_arg: Optional[str], frame: Optional[str] = None):
+    """The grasp named on the command line: a template on an object, or a grasp JSON file."""
+    from grav_design.hand import DEFAULT_PRESET, get_hand
+
+    hand = get_hand(hand_arg) if hand_arg else None
+    obj = None
+    if object_arg:
+        from grav_design.objects import get_object
+
+        obj = get_object(object_arg)
+    gpath = Path(grasp_arg)
+    if grasp_arg.lower().endswith(".json") or gpath.is_file():
+        from grav_design.grasp import load_grasp
+
+        if not gpath.is_file():
+            raise GravError(f"grasp file not found: {grasp_arg}.")
+        return load_grasp(gpath, hand=hand, obj=obj)
+    from grav_design.grasp import grasp_from_template
+
+    if obj is None:
+        raise GravError("--object is needed with a grasp template (or give a grasp .json file).")
+    return grasp_from_template(hand if hand is not None else get_hand(DEFAULT_PRESET), obj, grasp_arg, frame=frame)
+
+
+def simulate_cmd(
+    object: Optional[str] = typer.Option(None, "--object", "-o", help="Built-in object name or mesh file (OBJ/STL/PLY/GLB/OFF)."),
+    grasp: str = typer.Option(..., "--grasp", "-g", help="Grasp template name (e.g. medium_wrap) or a grasp .json file."),
+    hand: Optional[str] = typer.Option(None, "--hand", help="Hand preset name or hand .json file (default adult-male-50)."),
+    frame: Optional[str] = typer.Option(None, "--frame", help="Grasp frame of the object for a template (default its first)."),
+    fingers: Optional[str] = typer.Option(None, "--fingers", help="Fingers to move, comma-separated (default the grasp's free fingers)."),
+    step: float = typer.Option(5.0, "--step", help="Joint step in degrees (more than 0, at most 45)."),
+    backend: str = typer.Option("fast", "--backend", help="fast (SDF grids, default) or exact (FCL per configuration, slow)."),
+    blocker: Optional[List[str]] = typer.Option(
+        None, "--blocker", help="Region blocker (repeatable), mm in the object frame: forbid:box:x0,y0,z0,x1,y1,z1, "
+        "obstruct:sphere:x,y,z,r, forbid:capsule:x0,y0,z0,x1,y1,z1,r, obstruct:mesh:PATH, forbid:faces:GROUP[:margin], or a .json file."
+    ),
+    elements: str = typer.Option("centre", "--elements", help="Fingertip elements, comma-separated: centre, pad, nail."),
+    ignore_other_fingers: bool = typer.Option(False, "--ignore-other-fingers", help="Let the moving finger pass through the other fingers (as the paper does)."),
+    rom_tolerance: float = typer.Option(0.0, "--rom-tolerance", help="Widen every joint's range of motion by this many degrees."),
+    out: Path = typer.Option(..., "--out", help="Output GraV file (.grav.npz)."),
+    json_out: bool = typer.Option(False, "--json", help="Print a JSON summary of the result."),
+) -> None:
+    """Simulate the Grasp Interaction Volume of a grasp (flood fill over each free finger's joints)."""
+    import warnings
+
+    from grav_design.cli._common import print_json, progress_callback
+    from grav_design.simulate import SimulationWarning, simulate
+
+    if not str(out).endswith(".npz"):
+        raise GravError(f"--out must be a .grav.npz file (got {out}); export other formats with grav-design convert.")
+    if step <= 0 or step > 45:
+        raise GravError(f"the step must be more than 0° and at most 45°, got {step:g}°.")
+    g = build_grasp(object, grasp, hand, frame)
+    update, close = progress_callback("simulating")
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", SimulationWarning)
+            grav = simulate(
+                g,
+                fingers=_split(fingers),
+                step_deg=step,
+                backend=backend,
+                elements=_split(elements) or [],
+                blockers=blocker or [],
+                other_fingers_block=not ignore_other_fingers,
+                rom_tolerance_deg=rom_tolerance,
+                progress=update,
+            )
+    finally:
+        close()
+    for w in caught:
+        if issubclass(w.category, SimulationWarning):
+            typer.echo(f"warning: {w.message}", err=True)
+    path = grav.save(out)
+    fingers_meta = grav.metadata["fingers"]
+    if json_out:
+        print_json({
+            "out": str(path),
+            "points": len(grav),
+            "step_deg": grav.metadata["step_deg"],
+            "backend": grav.metadata["backend"],
+            "seconds": grav.metadata["seconds"],
+            "fingers": [{"finger": f, **v} for f, v in fingers_meta.items()],
+            "warnings": grav.metadata["warnings"],
+        })
+        return
+    typer.echo(
+        f"wrote {path}: {len(grav)} points, "
+        + ", ".join(f"{f} {v['configurations_reachable']}/{v['configurations_evaluated']} configurations" for f, v in fingers_meta.items())
+        + f", {grav.metadata['seconds']:.2f} s ({grav.metadata['backend']}, {grav.metadata['step_deg']:g}°)."
+    )
 
 
 def register(app: typer.Typer) -> None:
-    """Add this module's commands to the app (filled in by the owning feature)."""
-    return None
+    """Add ``simulate`` to the app."""
+    app.command("simulate")(simulate_cmd)

@@ -178,8 +178,8 @@ class Blocker:
         return grid.sample(p) - self.margin_m
 
     def contains(self, points: np.ndarray, obj, spacing: float = 0.002) -> np.ndarray:
-        """(n,) bool: points inside the region (``forbid`` removes these)."""
-        return self.sdf(points, obj, spacing=spacing) < 0.0
+        """(n,) bool: points inside the region or on its boundary (``forbid`` removes these)."""
+        return self.sdf(points, obj, spacing=spacing) <= 0.0
 
     def fcl_obstacle(self, obj):
         """The region for the exact backend: ("fcl", (geometry, transform)) or ("mesh", MeshObstacle)."""
