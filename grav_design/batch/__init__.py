@@ -1,1 +1,31 @@
-"""grav_design.batch"""
+"""Batches of simulations: objects x grasps x hands from a YAML spec, resumable, on a local
+process pool or a Dask cluster. See ``docs/batch.md``.
+
+    load_spec(path) -> BatchSpec ; resolve_spec(dict, base_dir) ; plan_jobs(spec) -> [Job]
+    run_batch(spec, out_dir, executor="local"|"dask"|"inline", workers=None, scheduler=None,
+              job_runner=None, retry_failed=False, progress=None) -> BatchReport
+    read_manifest(path) -> [dict]
+"""
+
+from grav_design.batch.jobs import JobResult, JobSkipped, execute_job, simulate_job
+from grav_design.batch.run import MANIFEST_COLUMNS, MANIFEST_NAME, TIMING_COLUMNS, BatchReport, read_manifest, run_batch
+from grav_design.batch.spec import SPEC_KEYS, BatchSpec, Job, load_spec, plan_jobs, resolve_spec
+
+__all__ = [
+    "BatchReport",
+    "BatchSpec",
+    "Job",
+    "JobResult",
+    "JobSkipped",
+    "MANIFEST_COLUMNS",
+    "MANIFEST_NAME",
+    "SPEC_KEYS",
+    "TIMING_COLUMNS",
+    "execute_job",
+    "load_spec",
+    "plan_jobs",
+    "read_manifest",
+    "resolve_spec",
+    "run_batch",
+    "simulate_job",
+]

@@ -1,0 +1,413 @@
+"""Running a batch: resume, executors (inline, local process pool, Dask), the manifest.
+
+Layout of the output folder::
+
+    DIR/<job_id>.grav.npz      one GraV per successful job (metadata["batch"] holds the inputs)
+    DIR/<job_id>.failed.json   the reason of a failed or skipped job
+    DIR/manifest.csv           one row per job (see MANIFEST_COLUMNS)
+
+Workers only compute; the driver (this process) writes every file, atomically, as results
+arrive. A killed run therefore loses at most the jobs in flight, and a rerun skips every job
+whose file exists, loads and carries the same input hash; corrupt or stale files are
+recomputed.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import re
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterable, Mapping
+
+from grav_design.batch.jobs import JobResult, JobRunner, execute_job, simulate_job
+from grav_design.batch.spec import BatchSpec, Job, load_spec, plan_jobs, resolve_spec
+from grav_design.errors import GravError
+from grav_design.io.atomic import atomic_write_text
+
+MANIFEST_NAME = "manifest.csv"
+LOCK_NAME = ".batch.lock"
+EXECUTORS = ("local", "dask", "inline")
+MANIFEST_COLUMNS: tuple[str, ...] = (
+    "job_id",
+    "status",
+    "points",
+    "seconds",
+    "error",
+    "output",
+    "run",
+    "object",
+    "object_source",
+    "object_hash",
+    "grasp",
+    "grasp_source",
+    "grasp_hash",
+    "hand",
+    "hand_rule",
+    "hand_hash",
+    "options_hash",
+    "input_hash",
+)
+#: Columns that depend on when/how a run happened rather than on its results.
+TIMING_COLUMNS = ("seconds", "run")
+#: How often a job may take its worker process down before it is recorded as failed.
+MAX_WORKER_DEATHS = 2
+
+_TEMP_RE = re.compile(r"^\.(.+\.(grav\.npz|failed\.json|csv))\..+$")
+
+
+@dataclass
+class BatchReport:
+    """The outcome of :func:`run_batch`."""
+
+    out_dir: Path
+    manifest: Path
+    rows: list[dict[str, Any]]
+    seconds: float
+    executor: str
+    workers: int
+    computed: int = 0
+    reused: int = 0
+    counts: dict[str, int] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "out_dir": str(self.out_dir),
+            "manifest": str(self.manifest),
+            "jobs": len(self.rows),
+            "counts": self.counts,
+            "computed": self.computed,
+            "reused": self.reused,
+            "seconds": round(self.seconds, 3),
+            "executor": self.executor,
+            "workers": self.workers,
+            "failures": [{"job_id": r["job_id"], "status": r["status"], "error": r["error"]} for r in self.rows if r["status"] != "ok"],
+        }
+
+
+# ----------------------------------------------------------------------------- files
+
+
+def output_path(out_dir: Path, job: Job) -> Path:
+    return out_dir / f"{job.job_id}.grav.npz"
+
+
+def failure_path(out_dir: Path, job: Job) -> Path:
+    return out_dir / f"{job.job_id}.failed.json"
+
+
+def _row(job: Job, status: str, points: Any, seconds: Any, error: str, output: str, run: str) -> dict[str, Any]:
+    row = {"status": status, "points": points, "seconds": seconds, "error": error, "output": output, "run": run}
+    row.update(job.describe())
+    return {k: row.get(k, "") for k in MANIFEST_COLUMNS}
+
+
+def _existing(out_dir: Path, job: Job, retry_failed: bool) -> tuple[dict[str, Any] | None, str]:
+    """The manifest row of a finished job found on disk, or (None, why it must run)."""
+    from grav_design.grav import load_grav
+
+    out = output_path(out_dir, job)
+    if out.exists():
+        try:
+            grav = load_grav(out)
+            meta = grav.metadata.get("batch") or {}
+        except Exception:  # noqa: BLE001 - any unreadable file is recomputed, whatever the cause
+            return None, "recomputed (corrupt output)"
+        if meta.get("input_hash") == job.input_hash:
+            return _row(job, "ok", len(grav), meta.get("seconds", ""), "", out.name, "reused"), ""
+        return None, "recomputed (inputs changed)"
+    fail = failure_path(out_dir, job)
+    if fail.exists():
+        try:
+            rec = json.loads(fail.read_text(encoding="utf-8"))
+        except Exception:  # noqa: BLE001 - unreadable record: run the job again
+            return None, "recomputed (corrupt record)"
+        if rec.get("input_hash") != job.input_hash:
+            return None, "recomputed (inputs changed)"
+        if retry_failed and rec.get("status") == "failed":
+            return None, "retried"
+        return _row(job, rec.get("status", "failed"), 0, rec.get("seconds", ""), rec.get("error", ""), "", "reused"), ""
+    return None, "computed"
+
+
+def _clean_temp_files(out_dir: Path) -> None:
+    """Remove temporary files left by a killed run (atomic writes that never finished)."""
+    for p in out_dir.iterdir():
+        if p.is_file() and _TEMP_RE.match(p.name):
+            try:
+                p.unlink()
+            except FileNotFoundError:
+                pass
+
+
+def _lock(out_dir: Path) -> Path:
+    lock = out_dir / LOCK_NAME
+    for _ in range(2):
+        try:
+            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+        except FileExistsError:
+            try:
+                pid = int(lock.read_text().strip() or 0)
+            except (ValueError, OSError):
+                pid = 0
+            if pid and pid != os.getpid() and _alive(pid):
+                raise GravError(f"another batch (process {pid}) is writing to {out_dir}; wait for it or use another --out.") from None
+            lock.unlink(missing_ok=True)  # stale lock of a killed run
+            continue
+        with os.fdopen(fd, "w") as fh:
+            fh.write(str(os.getpid()))
+        return lock
+    raise GravError(f"cannot lock the batch folder {out_dir}.")
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def write_manifest(path: Path, rows: Iterable[Mapping[str, Any]]) -> Path:
+    """Write the manifest CSV (atomically), columns :data:`MANIFEST_COLUMNS`."""
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=list(MANIFEST_COLUMNS), lineterminator="\n")
+    writer.writeheader()
+    for r in rows:
+        writer.writerow({k: r.get(k, "") for k in MANIFEST_COLUMNS})
+    return atomic_write_text(path, buf.getvalue())
+
+
+def read_manifest(path: str | os.PathLike) -> list[dict[str, str]]:
+    """Rows of a manifest CSV as dicts of strings."""
+    with open(path, newline="", encoding="utf-8") as fh:
+        return list(csv.DictReader(fh))
+
+
+# ----------------------------------------------------------------------------- executors
+
+
+def _init_worker() -> None:
+    # One process per core: keep numba / BLAS from starting a thread per core in each of them.
+    for var in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
+
+
+def _run_inline(runner: JobRunner, jobs: list[Job], handle: Callable[[Job, JobResult], None]) -> None:
+    for job in jobs:
+        handle(job, execute_job(runner, job))
+
+
+def _run_local(runner: JobRunner, jobs: list[Job], handle: Callable[[Job, JobResult], None], workers: int) -> None:
+    import multiprocessing as mp
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures.process import BrokenProcessPool
+
+    ctx = mp.get_context("forkserver")
+    deaths: dict[str, int] = {}
+    todo = list(jobs)
+    while todo:
+        pool = ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=ctx, initializer=_init_worker)
+        futures = {pool.submit(execute_job, runner, job): job for job in todo}
+        todo = []
+        broken = False
+        try:
+            pending = set(futures)
+            while pending:
+                done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    job = futures[fut]
+                    try:
+                        result = fut.result()
+                    except BrokenProcessPool:
+                        broken = True
+                        deaths[job.job_id] = deaths.get(job.job_id, 0) + 1
+                        if deaths[job.job_id] > MAX_WORKER_DEATHS:
+                            handle(job, JobResult(job.job_id, "failed", None, f"the worker process died {deaths[job.job_id]} times while running this job (killed, or out of memory).", 0.0))
+                        else:
+                            todo.append(job)
+                        continue
+                    handle(job, result)
+        except BaseException:
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+        pool.shutdown(wait=not broken, cancel_futures=True)
+        order = {j.job_id: i for i, j in enumerate(jobs)}
+        todo.sort(key=lambda j: order[j.job_id])
+
+
+def _run_dask(runner: JobRunner, jobs: list[Job], handle: Callable[[Job, JobResult], None], scheduler: Any, timeout_s: float) -> int:
+    from distributed import Client, as_completed
+
+    own_client = not isinstance(scheduler, Client)
+    try:
+        client = Client(scheduler, set_as_default=False, timeout=timeout_s) if own_client else scheduler
+    except OSError as exc:
+        raise GravError(f"cannot reach the Dask scheduler at {scheduler} ({exc.__class__.__name__}).") from None
+    try:
+        workers = len(client.scheduler_info().get("workers", {}))
+        futures = {client.submit(execute_job, runner, job, pure=False): job for job in jobs}
+        for fut in as_completed(list(futures), loop=client.loop):
+            job = futures[fut]
+            try:
+                result = fut.result()
+            except Exception as exc:  # noqa: BLE001 - KilledWorker, lost data: record and go on
+                result = JobResult(job.job_id, "failed", None, f"the Dask task failed ({type(exc).__name__}: {' '.join(str(exc).split())[:200]}).", 0.0)
+            handle(job, result)
+            fut.release()
+        return workers
+    finally:
+        if own_client:
+            client.close()
+
+
+# ----------------------------------------------------------------------------- driver
+
+
+def run_batch(
+    spec: BatchSpec | str | os.PathLike | Mapping[str, Any],
+    out_dir: str | os.PathLike,
+    executor: str | None = None,
+    workers: int | None = None,
+    scheduler: Any = None,
+    job_runner: JobRunner | None = None,
+    retry_failed: bool = False,
+    progress: Callable[[int, int], None] | None = None,
+    manifest_interval_s: float = 2.0,
+    scheduler_timeout_s: float = 30.0,
+) -> BatchReport:
+    """Run (or resume) a batch of simulations.
+
+    Parameters
+    ----------
+    spec : BatchSpec, path of a spec YAML, or a spec dict (paths relative to the cwd)
+    out_dir : folder for the GraV files and ``manifest.csv`` (created)
+    executor : ``"local"`` (process pool, the default), ``"dask"`` (default when
+        ``scheduler`` is given) or ``"inline"`` (this process, one job after the other)
+    workers : local pool size (default: every core this process may use)
+    scheduler : Dask scheduler address (``"tcp://host:8786"``) or a ``distributed.Client``
+    job_runner : picklable ``callable(Job) -> GraV``; default :func:`simulate_job`
+    retry_failed : run jobs again whose recorded status is ``failed``
+    progress : ``callable(done, total)``
+    manifest_interval_s : how often the manifest is rewritten while jobs finish (seconds)
+    scheduler_timeout_s : how long to try reaching the Dask scheduler (seconds)
+
+    Returns
+    -------
+    BatchReport
+        ``rows`` in job-list order, ``counts`` per status, ``computed`` / ``reused`` jobs.
+    """
+    t0 = time.perf_counter()
+    if isinstance(spec, BatchSpec):
+        bspec = spec
+    elif isinstance(spec, Mapping):
+        bspec = resolve_spec(dict(spec), base_dir=".", source="<dict>")
+    else:
+        bspec = load_spec(spec)
+    if executor is None:
+        executor = "dask" if scheduler is not None else "local"
+    if executor not in EXECUTORS:
+        raise GravError(f"unknown executor '{executor}'; use one of {', '.join(EXECUTORS)}.")
+    if executor == "dask" and scheduler is None:
+        raise GravError("the dask executor needs a scheduler address such as tcp://127.0.0.1:8786.")
+    if workers is not None and workers < 1:
+        raise GravError(f"workers must be at least 1, got {workers}.")
+    n_workers = workers or (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
+    runner = job_runner or simulate_job
+    jobs = plan_jobs(bspec)
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise GravError(f"--out {out} is a file; give a folder.")
+    out.mkdir(parents=True, exist_ok=True)
+    lock = _lock(out)
+    try:
+        _clean_temp_files(out)
+        manifest = out / MANIFEST_NAME
+        rows: dict[str, dict[str, Any]] = {}
+        why: dict[str, str] = {}
+        pending: list[Job] = []
+        for job in jobs:
+            row, reason = _existing(out, job, retry_failed)
+            if row is not None:
+                rows[job.job_id] = row
+            else:
+                why[job.job_id] = reason
+                pending.append(job)
+        reused = len(rows)
+        done = [reused]
+        last_write = [0.0]
+
+        def snapshot(final: bool = False) -> list[dict[str, Any]]:
+            ordered = [rows.get(j.job_id) or _row(j, "pending", "", "", "", "", "pending") for j in jobs]
+            now = time.monotonic()
+            if final or now - last_write[0] >= manifest_interval_s:
+                write_manifest(manifest, ordered)
+                last_write[0] = now
+            return ordered
+
+        def handle(job: Job, result: JobResult) -> None:
+            rows[job.job_id] = _store(out, job, result, why.get(job.job_id, "computed"))
+            done[0] += 1
+            if progress is not None:
+                progress(done[0], len(jobs))
+            snapshot()
+
+        if progress is not None:
+            progress(done[0], len(jobs))
+        snapshot(final=True)
+        used_workers = n_workers
+        try:
+            if pending:
+                if executor == "inline":
+                    used_workers = 1
+                    _run_inline(runner, pending, handle)
+                elif executor == "local":
+                    _run_local(runner, pending, handle, n_workers)
+                else:
+                    used_workers = _run_dask(runner, pending, handle, scheduler, scheduler_timeout_s)
+        finally:
+            ordered = snapshot(final=True)
+    finally:
+        lock.unlink(missing_ok=True)
+    counts: dict[str, int] = {}
+    for r in ordered:
+        counts[r["status"]] = counts.get(r["status"], 0) + 1
+    return BatchReport(
+        out_dir=out,
+        manifest=manifest,
+        rows=ordered,
+        seconds=time.perf_counter() - t0,
+        executor=executor,
+        workers=used_workers,
+        computed=len(jobs) - reused,
+        reused=reused,
+        counts=counts,
+    )
+
+
+def _store(out: Path, job: Job, result: JobResult, run: str) -> dict[str, Any]:
+    """Write a job's result file (atomically) and return its manifest row."""
+    seconds = round(float(result.seconds), 3)
+    gpath, fpath = output_path(out, job), failure_path(out, job)
+    if result.status == "ok":
+        grav = result.grav
+        grav.metadata["batch"] = {
+            "job_id": job.job_id,
+            "input_hash": job.input_hash,
+            "inputs": job.describe(),
+            "options": dict(job.options),
+            "seconds": seconds,
+        }
+        grav.save(gpath)
+        fpath.unlink(missing_ok=True)
+        return _row(job, "ok", len(grav), seconds, "", gpath.name, run)
+    record = {"job_id": job.job_id, "input_hash": job.input_hash, "status": result.status, "error": result.error, "seconds": seconds, "inputs": job.describe()}
+    atomic_write_text(fpath, json.dumps(record, indent=2))
+    gpath.unlink(missing_ok=True)
+    return _row(job, result.status, 0, seconds, result.error, "", run)

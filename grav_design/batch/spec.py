@@ -1,0 +1,491 @@
+"""Batch specs: a YAML file naming objects, grasps, hands and simulation options.
+
+The product objects x grasps x hands is the job list (:func:`plan_jobs`). Everything a job
+needs is resolved and hashed here, before any job starts, so that a bad spec is refused with
+one sentence and a rerun can tell which outputs are still valid.
+
+Spec keys (unknown keys are refused by name)::
+
+    objects:   [knife, meshes/*.ply, {path: cup.obj, units: mm, name: cup}]
+    grasps:    [all] | [power_small_diameter, my_grasp.json, ...]
+    hands:     [adult-male-50, my_hand.json,
+                {preset: adult-male-50, amputate: "index:DIP", name: injured}]
+    step_deg: 5          # simulation options, by their CLI names
+    backend: fast
+    fingers: [index, thumb]   # default: every free finger of each grasp
+    blockers: []
+    elements: [centre]
+    rom_tolerance_deg: 0
+
+Relative paths and globs are relative to the spec file's folder.
+"""
+
+from __future__ import annotations
+
+import glob as _glob
+import json
+import os
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+from grav_design.errors import GravError
+from grav_design.hand.names import ELEMENTS, FINGERS
+from grav_design.io.atomic import content_hash
+
+SPEC_KEYS: tuple[str, ...] = (
+    "objects",
+    "grasps",
+    "hands",
+    "step_deg",
+    "backend",
+    "fingers",
+    "blockers",
+    "elements",
+    "rom_tolerance_deg",
+)
+OBJECT_KEYS = ("path", "builtin", "units", "name")
+HAND_KEYS = ("preset", "file", "name", "amputate", "limit_rom", "stiffen", "scale", "side")
+BACKENDS = ("fast", "exact")
+DEFAULT_HAND = "adult-male-50"
+
+_GLOB_CHARS = re.compile(r"[*?\[]")
+
+
+@dataclass(frozen=True)
+class ObjectInput:
+    """One object of a batch: a built-in name (``source = "builtin:<spec>"``) or a mesh path."""
+
+    label: str
+    source: str
+    units: str | None
+    hash: str
+
+
+@dataclass(frozen=True)
+class GraspInput:
+    """A grasp template name (``kind="template"``) or a grasp JSON file (``kind="file"``)."""
+
+    label: str
+    kind: str
+    source: str
+    hash: str
+
+
+@dataclass(frozen=True)
+class HandInput:
+    """A fully resolved hand: its spec as JSON text (rebuilt in the worker) and its hash."""
+
+    label: str
+    spec_json: str
+    hash: str
+    rule: str
+
+    @property
+    def source(self) -> str:
+        """The spec entry this hand came from (preset name, file, or the rule as JSON)."""
+        return self.rule
+
+
+@dataclass(frozen=True)
+class Job:
+    """One simulation of a batch; picklable, self-contained."""
+
+    job_id: str
+    object: ObjectInput
+    grasp: GraspInput
+    hand: HandInput
+    options: Mapping[str, Any]
+    options_hash: str
+    input_hash: str
+
+    def describe(self) -> dict[str, Any]:
+        """Inputs and hashes as a flat dict (the manifest's input columns)."""
+        return {
+            "job_id": self.job_id,
+            "object": self.object.label,
+            "object_source": self.object.source,
+            "object_hash": self.object.hash,
+            "grasp": self.grasp.label,
+            "grasp_source": self.grasp.source,
+            "grasp_hash": self.grasp.hash,
+            "hand": self.hand.label,
+            "hand_rule": self.hand.rule,
+            "hand_hash": self.hand.hash,
+            "options_hash": self.options_hash,
+            "input_hash": self.input_hash,
+        }
+
+
+@dataclass
+class BatchSpec:
+    """A validated, resolved batch spec."""
+
+    objects: list[ObjectInput]
+    grasps: list[GraspInput]
+    hands: list[HandInput]
+    options: dict[str, Any]
+    source: str = "<dict>"
+    raw: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def n_jobs(self) -> int:
+        return len(self.objects) * len(self.grasps) * len(self.hands)
+
+
+# ----------------------------------------------------------------------------- loading
+
+
+def load_spec(path: str | os.PathLike) -> BatchSpec:
+    """Read and resolve a batch spec YAML file (relative paths from its folder).
+
+    Raises
+    ------
+    GravError
+        Unreadable YAML, unknown keys, unknown objects/templates/hands, globs matching nothing,
+        bad options: one sentence naming the entry.
+    """
+    import yaml
+
+    p = Path(path)
+    if not p.is_file():
+        raise GravError(f"batch spec not found: {p}.")
+    try:
+        data = yaml.safe_load(p.read_text(encoding="utf-8"))
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark is not None else ""
+        raise GravError(f"batch spec {p.name} is not valid YAML{where}.") from None
+    except UnicodeDecodeError:
+        raise GravError(f"batch spec {p.name} is not UTF-8 text.") from None
+    return resolve_spec(data, base_dir=p.parent, source=str(p))
+
+
+def resolve_spec(data: Any, base_dir: str | os.PathLike = ".", source: str = "<dict>") -> BatchSpec:
+    """Validate a spec dict (as read from YAML) and resolve every entry; see :func:`load_spec`."""
+    if not isinstance(data, dict):
+        raise GravError(f"batch spec {source} must be a mapping with the keys objects, grasps, hands.")
+    unknown = [k for k in data if k not in SPEC_KEYS]
+    if unknown:
+        raise GravError(
+            f"unknown key '{unknown[0]}' in batch spec {Path(source).name}; allowed keys: {', '.join(SPEC_KEYS)}."
+        )
+    for key in ("objects", "grasps"):
+        if key not in data:
+            raise GravError(f"batch spec {Path(source).name} has no '{key}' list.")
+    base = Path(base_dir)
+    options = _options(data)
+    objects = _objects(_as_list(data["objects"], "objects"), base)
+    grasps = _grasps(_as_list(data["grasps"], "grasps"), base)
+    hands = _hands(_as_list(data.get("hands", [DEFAULT_HAND]), "hands"), base)
+    return BatchSpec(objects=objects, grasps=grasps, hands=hands, options=options, source=source, raw=dict(data))
+
+
+def _as_list(value: Any, key: str) -> list[Any]:
+    if isinstance(value, (str, dict)):
+        value = [value]
+    if not isinstance(value, list) or not value:
+        raise GravError(f"'{key}' in the batch spec must be a non-empty list.")
+    return value
+
+
+def _options(data: Mapping[str, Any]) -> dict[str, Any]:
+    step = data.get("step_deg", 5.0)
+    if isinstance(step, bool) or not isinstance(step, (int, float)) or not (0 < float(step) <= 45):
+        raise GravError(f"step_deg must be a number of degrees in (0, 45], got {step!r}.")
+    backend = data.get("backend", "fast")
+    if backend not in BACKENDS:
+        raise GravError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}.")
+    fingers = data.get("fingers")
+    if fingers is not None:
+        if isinstance(fingers, str):
+            fingers = [f.strip() for f in fingers.split(",") if f.strip()]
+        if not isinstance(fingers, list) or not fingers:
+            raise GravError("fingers must be a list of finger names (or left out for every free finger).")
+        for f in fingers:
+            if f not in FINGERS:
+                raise GravError(f"unknown finger '{f}' in the batch spec; fingers are {', '.join(FINGERS)}.")
+        fingers = [f for f in FINGERS if f in fingers]
+    elements = data.get("elements", ["centre"])
+    if isinstance(elements, str):
+        elements = [e.strip() for e in elements.split(",") if e.strip()]
+    if not isinstance(elements, list) or not elements:
+        raise GravError(f"elements must be a list drawn from {', '.join(ELEMENTS)}.")
+    for e in elements:
+        if e not in ELEMENTS:
+            raise GravError(f"unknown element '{e}' in the batch spec; elements are {', '.join(ELEMENTS)}.")
+    blockers = data.get("blockers", [])
+    if blockers is None:
+        blockers = []
+    if not isinstance(blockers, list):
+        raise GravError("blockers must be a list (each entry as the simulate command's --blocker takes it).")
+    tol = data.get("rom_tolerance_deg", 0.0)
+    if isinstance(tol, bool) or not isinstance(tol, (int, float)) or tol < 0:
+        raise GravError(f"rom_tolerance_deg must be a number of degrees >= 0, got {tol!r}.")
+    try:
+        json.dumps(blockers, sort_keys=True)
+    except TypeError:
+        raise GravError("blockers must hold plain values (strings, numbers, lists, mappings).") from None
+    return {
+        "step_deg": float(step),
+        "backend": backend,
+        "fingers": fingers,
+        "elements": [e for e in ELEMENTS if e in elements],
+        "blockers": blockers,
+        "rom_tolerance_deg": float(tol),
+    }
+
+
+# ----------------------------------------------------------------------------- objects
+
+
+def _file_hash(path: Path) -> str:
+    import hashlib
+
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()[:16]
+
+
+def _objects(entries: list[Any], base: Path) -> list[ObjectInput]:
+    from grav_design.objects.api import parse_builtin_spec
+    from grav_design.objects.builtin import builtin_object
+    from grav_design.objects.loader import MESH_FORMATS, check_units
+
+    out: list[ObjectInput] = []
+    for entry in entries:
+        units = None
+        label = None
+        if isinstance(entry, dict):
+            bad = [k for k in entry if k not in OBJECT_KEYS]
+            if bad:
+                raise GravError(f"unknown key '{bad[0]}' in an objects entry; allowed: {', '.join(OBJECT_KEYS)}.")
+            units = check_units(entry.get("units"))
+            label = entry.get("name")
+            if ("path" in entry) == ("builtin" in entry):
+                raise GravError("an objects entry given as a mapping needs exactly one of 'path' or 'builtin'.")
+            text = str(entry.get("path", entry.get("builtin")))
+            is_builtin = "builtin" in entry
+        elif isinstance(entry, str):
+            text = entry
+            is_builtin = False
+        else:
+            raise GravError(f"objects entries must be names, paths, globs or mappings, got {entry!r}.")
+        path = Path(os.path.expanduser(text))
+        if not path.is_absolute():
+            path = base / path
+        if not is_builtin and _GLOB_CHARS.search(text):
+            matches = sorted(Path(m) for m in _glob.glob(str(path), recursive=True))
+            matches = [m for m in matches if m.is_file() and m.suffix.lower() in MESH_FORMATS]
+            if not matches:
+                raise GravError(f"the objects glob '{text}' matches no mesh file ({', '.join(MESH_FORMATS)}).")
+            for m in matches:
+                out.append(ObjectInput(m.stem, str(m.resolve()), units, _file_hash(m)))
+            continue
+        if not is_builtin and path.exists():
+            if not path.is_file():
+                raise GravError(f"object '{text}' is a folder; use a glob such as '{text.rstrip('/')}/*.ply'.")
+            if path.suffix.lower() not in MESH_FORMATS:
+                raise GravError(f"object '{text}' is not a mesh file ({', '.join(MESH_FORMATS)}).")
+            out.append(ObjectInput(label or path.stem, str(path.resolve()), units, _file_hash(path)))
+            continue
+        spec = parse_builtin_spec(text)
+        if spec is None:
+            from grav_design.objects.builtin import BUILTIN_OBJECTS
+
+            if is_builtin or path.suffix.lower() not in MESH_FORMATS:
+                raise GravError(f"unknown object '{text}': not a built-in ({', '.join(BUILTIN_OBJECTS)}) and no such file.")
+            raise GravError(f"object file not found: {text} (looked in {path.parent}).")
+        name, params = spec
+        obj = builtin_object(name, **params)
+        canon = name + (":" + ",".join(f"{k}={v:g}" for k, v in sorted(params.items())) if params else "")
+        default_label = name + ("-" + "-".join(f"{k}{v:g}" for k, v in sorted(params.items())) if params else "")
+        out.append(ObjectInput(label or default_label, f"builtin:{canon}", None, obj.content_hash))
+    return _unique_labels(out)
+
+
+def _unique_labels(items: list[Any]) -> list[Any]:
+    """Make labels unique (a short source hash is appended to repeated labels); drop exact repeats."""
+    from dataclasses import replace
+
+    seen_sources: set[tuple[str, str]] = set()
+    kept = []
+    for it in items:
+        key = (it.source, getattr(it, "spec_json", it.hash))
+        if key in seen_sources:
+            continue
+        seen_sources.add(key)
+        kept.append(it)
+    counts: dict[str, int] = {}
+    for it in kept:
+        counts[it.label] = counts.get(it.label, 0) + 1
+    return [replace(it, label=f"{it.label}-{content_hash(it.source, it.hash, length=6)}") if counts[it.label] > 1 else it for it in kept]
+
+
+# ----------------------------------------------------------------------------- grasps
+
+
+def _templates() -> dict[str, Any]:
+    from grav_design.grasp import TEMPLATES
+
+    return dict(TEMPLATES)
+
+
+def template_hash(name: str, template: Any) -> str:
+    """Hash of a grasp template's definition (its dict form when it has one, else its repr)."""
+    for attr in ("to_dict", "model_dump", "dict"):
+        fn = getattr(template, attr, None)
+        if callable(fn):
+            try:
+                return content_hash(json.dumps(fn(), sort_keys=True, default=repr))
+            except Exception:  # noqa: BLE001 - fall back to the repr below
+                break
+    return content_hash(name, repr(template))
+
+
+def _grasps(entries: list[Any], base: Path) -> list[GraspInput]:
+    templates = None
+    out: list[GraspInput] = []
+    for entry in entries:
+        if not isinstance(entry, str):
+            raise GravError(f"grasps entries must be template names, grasp file paths or 'all', got {entry!r}.")
+        if entry.strip().lower() == "all":
+            templates = templates if templates is not None else _templates()
+            out += [GraspInput(n, "template", f"template:{n}", template_hash(n, t)) for n, t in templates.items()]
+            continue
+        path = Path(os.path.expanduser(entry))
+        if not path.is_absolute():
+            path = base / path
+        if _GLOB_CHARS.search(entry):
+            matches = sorted(m for m in (Path(x) for x in _glob.glob(str(path), recursive=True)) if m.is_file())
+            if not matches:
+                raise GravError(f"the grasps glob '{entry}' matches no file.")
+            out += [GraspInput(m.stem, "file", str(m.resolve()), _file_hash(m)) for m in matches]
+            continue
+        if path.is_file():
+            out.append(GraspInput(path.stem.replace(".grasp", ""), "file", str(path.resolve()), _file_hash(path)))
+            continue
+        templates = templates if templates is not None else _templates()
+        if entry in templates:
+            out.append(GraspInput(entry, "template", f"template:{entry}", template_hash(entry, templates[entry])))
+            continue
+        if path.suffix.lower() == ".json":
+            raise GravError(f"grasp file not found: {entry} (looked in {path.parent}).")
+        raise GravError(f"unknown grasp '{entry}': not a template ({', '.join(templates)}), a grasp file or 'all'.")
+    return _unique_labels(out)
+
+
+# ----------------------------------------------------------------------------- hands
+
+
+def _hands(entries: list[Any], base: Path) -> list[HandInput]:
+    out = [_hand(entry, base) for entry in entries]
+    return _unique_labels(out)
+
+
+def _base_hand(text: str, base: Path):
+    from grav_design.hand import PRESETS, get_hand
+
+    if text in PRESETS:
+        return get_hand(text), text
+    path = Path(os.path.expanduser(text))
+    if not path.is_absolute():
+        path = base / path
+    if path.is_file():
+        return get_hand(path), path.stem
+    raise GravError(f"unknown hand '{text}': not a preset ({', '.join(PRESETS)}) and no such hand file.")
+
+
+def _split(rule: Any, n: int, what: str, example: str) -> list[list[str]]:
+    items = rule if isinstance(rule, list) else [rule]
+    out = []
+    for item in items:
+        parts = [p.strip() for p in str(item).split(":")]
+        if len(parts) != n or not all(parts):
+            raise GravError(f"the hand rule {what} must be written like '{example}', got {item!r}.")
+        out.append(parts)
+    return out
+
+
+def _number(text: str, what: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise GravError(f"{what} must be a number, got {text!r}.") from None
+
+
+def _hand(entry: Any, base: Path) -> HandInput:
+    import numpy as np
+
+    from grav_design.hand import amputate, limit_rom, scale, stiffen, with_side
+
+    if isinstance(entry, str):
+        hand, label = _base_hand(entry, base)
+        return HandInput(label, hand.to_json(), content_hash(hand.to_json()), entry)
+    if not isinstance(entry, dict):
+        raise GravError(f"hands entries must be preset names, hand files or rule mappings, got {entry!r}.")
+    bad = [k for k in entry if k not in HAND_KEYS]
+    if bad:
+        raise GravError(f"unknown key '{bad[0]}' in a hands entry; allowed: {', '.join(HAND_KEYS)}.")
+    if "preset" in entry and "file" in entry:
+        raise GravError("a hands entry takes 'preset' or 'file', not both.")
+    hand, label = _base_hand(str(entry.get("preset", entry.get("file", DEFAULT_HAND))), base)
+    parts = [label]
+    if "side" in entry:
+        hand = with_side(hand, str(entry["side"]))
+        parts.append(str(entry["side"]))
+    if "scale" in entry:
+        k = _number(str(entry["scale"]), "the hand rule scale")
+        hand = scale(hand, k)
+        parts.append(f"x{k:g}")
+    if "amputate" in entry:
+        for finger, joint in _split(entry["amputate"], 2, "amputate", "index:DIP"):
+            hand = amputate(hand, finger, joint)
+            parts.append(f"{finger}-{joint}")
+    if "limit_rom" in entry:
+        for joint, axis, lo, hi in _split(entry["limit_rom"], 4, "limit_rom", "index_PIP:flexion:0:60 (degrees)"):
+            lo_d, hi_d = _number(lo, "a limit_rom bound"), _number(hi, "a limit_rom bound")
+            hand = limit_rom(hand, joint, axis, float(np.radians(lo_d)), float(np.radians(hi_d)))
+            parts.append(f"{joint}-{axis}-{lo_d:g}-{hi_d:g}")
+    if "stiffen" in entry:
+        for joint, factor in _split(entry["stiffen"], 2, "stiffen", "index_PIP:0.5"):
+            hand = stiffen(hand, joint, _number(factor, "a stiffen factor"))
+            parts.append(f"{joint}-stiff{factor}")
+    text = hand.to_json()
+    rule = json.dumps(entry, sort_keys=True)
+    return HandInput(str(entry.get("name") or "_".join(parts)), text, content_hash(text), rule)
+
+
+# ----------------------------------------------------------------------------- jobs
+
+
+def _slug(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9._-]+", "-", text).strip("-") or "x"
+
+
+def plan_jobs(spec: BatchSpec) -> list[Job]:
+    """The job list: objects x grasps x hands, in spec order, with ids and input hashes.
+
+    ``job_id`` is ``<object>__<grasp>__<hand>`` (file-name safe); ``input_hash`` covers the
+    object, grasp and hand content hashes, the options and the grav_design version, so that a
+    changed input (or tool version) makes a rerun recompute that job.
+    """
+    from grav_design import __version__
+
+    opts = dict(spec.options)
+    options_hash = content_hash(json.dumps(opts, sort_keys=True))
+    jobs: list[Job] = []
+    seen: set[str] = set()
+    for obj in spec.objects:
+        for grasp in spec.grasps:
+            for hand in spec.hands:
+                job_id = "__".join(_slug(s) for s in (obj.label, grasp.label, hand.label))
+                if job_id in seen:  # labels that differ only in characters the slug drops
+                    job_id = f"{job_id}-{content_hash(obj.source, grasp.source, hand.hash, length=6)}"
+                seen.add(job_id)
+                input_hash = content_hash(obj.hash, obj.units or "", grasp.hash, hand.hash, options_hash, __version__)
+                jobs.append(Job(job_id, obj, grasp, hand, opts, options_hash, input_hash))
+    return jobs
