@@ -55,6 +55,11 @@ def test_scene_is_merged_with_node_transforms(tmp_path):
     assert obj.mesh.volume == pytest.approx(a.volume + b.volume, rel=1e-6)
     assert obj.mesh.bounds[1, 0] == pytest.approx(0.11, abs=1e-6)
     assert obj.watertight  # two closed bodies
+    # every scene node becomes a face group
+    assert {k: len(v) for k, v in obj.face_groups.items()} == {"a": 12, "b": len(b.faces)}
+    centres = obj.mesh.triangles_center
+    assert np.all(centres[obj.face_group("a")][:, 0] > 0.08)
+    assert np.all(np.abs(centres[obj.face_group("b")][:, 0]) < 0.02)
 
 
 def test_duplicate_vertices_merged_and_winding_fixed(tmp_path):
@@ -126,6 +131,10 @@ BAD_FILES = {
     "garbage.glb": (b"not a glb file at all", "could not read .* as GLB"),
     "cloud.obj": (b"v 0 0 0\nv 0.1 0 0\nv 0 0.1 0\nv 0 0 0.1\n", "no (triangles|faces)"),
     "degen.obj": (b"v 0 0 0\nv 0.1 0 0\nv 0.2 0 0\nv 0.05 0 0\nf 1 2 3\nf 1 2 4\n", "degenerate|zero"),
+    "nan.ply": (b"ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n"
+                b"element face 2\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n0.1 0 0\n0 0.1 0\n"
+                b"nan 0 0.1\n3 0 1 2\n3 0 1 3\n", "NaN"),
+    "comments.obj": (b"# an exported file with nothing in it\n", "no triangles"),
     "flat.off": (b"OFF\n4 2 0\n0 0 0\n0.1 0 0\n0.1 0.1 0\n0 0.1 0\n3 0 1 2\n3 0 2 3\n", "flat"),
 }
 

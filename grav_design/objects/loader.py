@@ -71,7 +71,17 @@ def guess_unit(extent: float) -> str | None:
 
 
 def _read_geometry(path: Path, file_type: str):
-    """Read a file with trimesh and return (vertices (n,3), faces (m,3)) of all its triangles."""
+    """Read a file with trimesh: all its triangles in the root frame.
+
+    Returns
+    -------
+    vertices : (n, 3) float
+    faces : (m, 3) int
+    names : list of str
+        One name per part (scene node, or the file stem for a single mesh).
+    part : (m,) int
+        Index into ``names`` for every face.
+    """
     import trimesh
 
     try:
@@ -80,28 +90,35 @@ def _read_geometry(path: Path, file_type: str):
         reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise GravError(f"could not read {path} as {file_type.upper()}: {reason.rstrip('.!')}.") from None
 
+    parts: list[tuple[str, object]] = []
+    others: set[str] = set()
     if isinstance(loaded, trimesh.Scene):
-        try:
-            geoms = loaded.dump(concatenate=False)
-        except Exception:  # noqa: BLE001 - an empty scene may fail to dump
-            geoms = []
-        if isinstance(geoms, trimesh.Trimesh):
-            geoms = [geoms]
+        for node in loaded.graph.nodes_geometry:
+            transform, geom_name = loaded.graph[node]
+            geom = loaded.geometry.get(geom_name)
+            if isinstance(geom, trimesh.Trimesh):
+                if len(geom.faces):
+                    g = geom.copy()
+                    g.apply_transform(transform)
+                    parts.append((str(node), g))
+            elif geom is not None:
+                others.add(type(geom).__name__)
+    elif isinstance(loaded, trimesh.Trimesh):
+        if len(loaded.faces):
+            parts.append((path.stem, loaded))
     else:
-        geoms = [loaded]
-    meshes = [g for g in geoms if isinstance(g, trimesh.Trimesh) and len(g.faces) > 0]
-    if not meshes:
-        kinds = sorted({type(g).__name__ for g in geoms if not isinstance(g, trimesh.Trimesh)})
-        extra = f" (it holds only {', '.join(kinds)})" if kinds else ""
+        others.add(type(loaded).__name__)
+    if not parts:
+        extra = f" (it holds only {', '.join(sorted(others))})" if others else ""
         raise GravError(f"{path} contains no triangles{extra}; a grasp object needs a surface mesh.")
-    vertices, faces, offset = [], [], 0
-    for m in meshes:
+    vertices, faces, part, offset = [], [], [], 0
+    for k, (_, m) in enumerate(parts):
         v = np.asarray(m.vertices, dtype=np.float64)
-        f = np.asarray(m.faces, dtype=np.int64)
         vertices.append(v)
-        faces.append(f + offset)
+        faces.append(np.asarray(m.faces, dtype=np.int64) + offset)
+        part.append(np.full(len(m.faces), k, dtype=np.int64))
         offset += len(v)
-    return np.concatenate(vertices), np.concatenate(faces)
+    return np.concatenate(vertices), np.concatenate(faces), [n for n, _ in parts], np.concatenate(part)
 
 
 def clean_mesh(vertices: np.ndarray, faces: np.ndarray, label: str):
@@ -109,6 +126,12 @@ def clean_mesh(vertices: np.ndarray, faces: np.ndarray, label: str):
 
     Merges duplicate vertices, drops zero-area and repeated faces and unused vertices,
     makes the winding consistent with outward normals where possible.
+
+    Returns
+    -------
+    mesh : trimesh.Trimesh
+    kept : (m',) int
+        For every face of ``mesh``, the index of the input face it came from.
 
     Parameters
     ----------
@@ -133,6 +156,7 @@ def clean_mesh(vertices: np.ndarray, faces: np.ndarray, label: str):
     if not keep.any():
         raise GravError(f"{label} has only degenerate faces (zero area).")
     mesh.update_faces(keep)
+    kept = np.flatnonzero(keep)
     mesh.remove_unreferenced_vertices()
     area = float(mesh.area)
     extent = float(np.max(mesh.extents))
@@ -149,7 +173,9 @@ def clean_mesh(vertices: np.ndarray, faces: np.ndarray, label: str):
             raise GravError(f"{label} encloses zero volume.")
         if vol < 0:
             mesh.invert()
-    return mesh
+    if len(mesh.faces) != len(kept):  # pragma: no cover - trimesh keeps the face order
+        raise RuntimeError("face bookkeeping lost while cleaning a mesh")
+    return mesh, kept
 
 
 def load_object(path: str | os.PathLike, units: str | None = None, name: str | None = None,
@@ -198,8 +224,16 @@ def load_object(path: str | os.PathLike, units: str | None = None, name: str | N
     if not head:
         raise GravError(f"{p} is empty (0 bytes).")
 
-    vertices, faces = _read_geometry(p, MESH_FORMATS[suffix])
-    mesh = clean_mesh(vertices, faces, str(p))
+    vertices, faces, part_names, part = _read_geometry(p, MESH_FORMATS[suffix])
+    mesh, kept = clean_mesh(vertices, faces, str(p))
+    face_groups: dict[str, np.ndarray] = {}
+    if len(part_names) > 1:  # a scene: every node becomes a face group (usable as a blocker)
+        part = part[kept]
+        for k, node in enumerate(part_names):
+            idx = np.flatnonzero(part == k).astype(np.int64)
+            if len(idx):
+                key = node if node not in face_groups else f"{node}_{k}"
+                face_groups[key] = idx
 
     extent = float(np.max(mesh.extents))
     if units is None:
@@ -231,5 +265,6 @@ def load_object(path: str | os.PathLike, units: str | None = None, name: str | N
         watertight=bool(mesh.is_watertight),
         source=str(p.resolve()),
         units_in=units_in,
+        face_groups=face_groups,
         description=f"mesh file {p.name}",
     )
