@@ -81,6 +81,8 @@ def test_variant_writes_hand(tmp_path, capsys):
         (["hand", "variant", "adult-male-50", "--stiffen", "index_PIP:2", "--out", "{out}"], ["(0, 1]"]),
         (["hand", "variant", "adult-male-50", "--scale", "-1", "--out", "{out}"], ["positive"]),
         (["hand", "variant", "adult-male-50", "--side", "up", "--out", "{out}"], ["--side must be"]),
+        (["hand", "variant", "adult-male-50", "--scale", "big", "--out", "{out}"], ["--scale expects", "'big' is not a number"]),
+        (["hand", "show", "{out}"], ["hand file not found"]),
     ],
 )
 def test_bad_input_one_sentence_exit_2(tmp_path, capsys, argv, words):

@@ -121,7 +121,7 @@ def variant(
     stiffen: Optional[List[str]] = typer.Option(
         None, "--stiffen", help="JOINT:FACTOR with FACTOR in (0, 1], e.g. index_PIP:0.5 (keeps that share of the RoM, weight / FACTOR). Repeatable."
     ),
-    scale: Optional[float] = typer.Option(None, "--scale", help="Multiply every length by this factor (e.g. 0.8)."),
+    scale: Optional[str] = typer.Option(None, "--scale", help="Multiply every length by this factor (e.g. 0.8)."),
     side: Optional[str] = typer.Option(None, "--side", help="right or left (left = mirror image)."),
     name: Optional[str] = typer.Option(None, "--name", help="Name of the new hand (default: derived from the changes)."),
     as_json: bool = typer.Option(False, "--json", help="Print the new hand's summary as JSON (as `hand show --json`)."),
@@ -139,13 +139,14 @@ def variant(
     amps = [_parse_amputate(t) for t in amputate or []]
     limits = [_parse_limit(t) for t in limit_rom or []]
     stiffs = [_parse_stiffen(t) for t in stiffen or []]
+    k = None if scale is None else _parse_float(scale, "--scale", "scale factor", "a positive number such as 0.8")
     if side is not None and side not in ("right", "left"):
         raise GravError(f"--side must be 'right' or 'left' (got '{side}').")
     h = get_hand(hand)
     tags = []
-    if scale is not None:
-        h = V.scale(h, scale)
-        tags.append(f"x{scale:g}")
+    if k is not None:
+        h = V.scale(h, k)
+        tags.append(f"x{k:g}")
     for finger, joint in amps:
         h = V.amputate(h, finger, joint)
         tags.append(f"{finger}-{joint}-amputated")
