@@ -85,6 +85,7 @@ def simulate_job(job: Job):
         elements=tuple(opts["elements"]),
         blockers=_blockers(tuple(_freeze(b) for b in opts.get("blockers") or ())),
         rom_tolerance_deg=opts.get("rom_tolerance_deg", 0.0),
+        other_fingers_block=not opts.get("ignore_other_fingers", False),
     )
 
 

@@ -16,6 +16,7 @@ Spec keys (unknown keys are refused by name)::
     blockers: []
     elements: [centre]
     rom_tolerance_deg: 0
+    ignore_other_fingers: false   # true: fingers pass through each other (as the paper does)
 
 Relative paths and globs are relative to the spec file's folder.
 """
@@ -44,6 +45,7 @@ SPEC_KEYS: tuple[str, ...] = (
     "blockers",
     "elements",
     "rom_tolerance_deg",
+    "ignore_other_fingers",
 )
 OBJECT_KEYS = ("path", "builtin", "units", "name")
 HAND_KEYS = ("preset", "file", "name", "amputate", "limit_rom", "stiffen", "scale", "side")
@@ -227,6 +229,12 @@ def _options(data: Mapping[str, Any]) -> dict[str, Any]:
         json.dumps(blockers, sort_keys=True)
     except TypeError:
         raise GravError("blockers must hold plain values (strings, numbers, lists, mappings).") from None
+    from grav_design.simulate.blockers import as_blockers
+
+    as_blockers(blockers)  # refuse a bad blocker now, before any job starts
+    ignore = data.get("ignore_other_fingers", False)
+    if not isinstance(ignore, bool):
+        raise GravError(f"ignore_other_fingers must be true or false, got {ignore!r}.")
     return {
         "step_deg": float(step),
         "backend": backend,
@@ -234,6 +242,7 @@ def _options(data: Mapping[str, Any]) -> dict[str, Any]:
         "elements": [e for e in ELEMENTS if e in elements],
         "blockers": blockers,
         "rom_tolerance_deg": float(tol),
+        "ignore_other_fingers": ignore,
     }
 
 
@@ -314,7 +323,7 @@ def _unique_labels(items: list[Any]) -> list[Any]:
     seen_sources: set[tuple[str, str]] = set()
     kept = []
     for it in items:
-        key = (it.source, getattr(it, "spec_json", it.hash))
+        key = (it.source, getattr(it, "spec_json", it.hash), getattr(it, "units", None))
         if key in seen_sources:
             continue
         seen_sources.add(key)
@@ -332,6 +341,17 @@ def _templates() -> dict[str, Any]:
     from grav_design.grasp import TEMPLATES
 
     return dict(TEMPLATES)
+
+
+def _template_name(entry: str, templates: Mapping[str, Any]) -> str | None:
+    """The template an entry names (its own name or an accepted alias such as 'power'), or None."""
+    if entry in templates:
+        return entry
+    import grav_design.grasp as grasp_pkg
+
+    aliases = getattr(grasp_pkg, "TEMPLATE_ALIASES", {})
+    name = aliases.get(entry.strip().lower())
+    return name if name in templates else None
 
 
 def template_hash(name: str, template: Any) -> str:
@@ -368,12 +388,13 @@ def _grasps(entries: list[Any], base: Path) -> list[GraspInput]:
         if path.is_file():
             out.append(GraspInput(path.stem.replace(".grasp", ""), "file", str(path.resolve()), _file_hash(path)))
             continue
-        templates = templates if templates is not None else _templates()
-        if entry in templates:
-            out.append(GraspInput(entry, "template", f"template:{entry}", template_hash(entry, templates[entry])))
-            continue
         if path.suffix.lower() == ".json":
             raise GravError(f"grasp file not found: {entry} (looked in {path.parent}).")
+        templates = templates if templates is not None else _templates()
+        name = _template_name(entry, templates)
+        if name is not None:
+            out.append(GraspInput(name, "template", f"template:{name}", template_hash(name, templates[name])))
+            continue
         raise GravError(f"unknown grasp '{entry}': not a template ({', '.join(templates)}), a grasp file or 'all'.")
     return _unique_labels(out)
 

@@ -1,10 +1,65 @@
-"""CLI commands: see register()."""
+"""CLI command ``batch``: many simulations from a YAML spec, resumable, local pool or Dask."""
 
 from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
 
 import typer
 
 
+def batch_cmd(
+    spec: Path = typer.Argument(..., help="Batch spec YAML (keys objects, grasps, hands, step_deg, backend, fingers, blockers, ...)."),
+    out: Path = typer.Option(..., "--out", help="Output folder: one .grav.npz per job and manifest.csv."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Run on a Dask cluster, e.g. tcp://host:8786 (default: a local process pool)."),
+    workers: Optional[int] = typer.Option(None, "--workers", help="Local pool size (default: every core)."),
+    retry_failed: bool = typer.Option(False, "--retry-failed", help="Run jobs again whose recorded status is failed."),
+    dry_run: bool = typer.Option(False, "--dry-run", help="Check the spec and list the jobs without running them."),
+    json_out: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
+) -> None:
+    """Run every object x grasp x hand job of SPEC into OUT; a rerun resumes where it stopped."""
+    from grav_design.batch import load_spec, plan_jobs, run_batch
+    from grav_design.cli._common import print_json, progress_callback
+
+    bspec = load_spec(spec)
+    if dry_run:
+        jobs = plan_jobs(bspec)
+        if json_out:
+            print_json({"jobs": [j.describe() for j in jobs], "options": bspec.options})
+        else:
+            for j in jobs:
+                typer.echo(j.job_id)
+            typer.echo(f"{len(jobs)} jobs ({len(bspec.objects)} objects x {len(bspec.grasps)} grasps x {len(bspec.hands)} hands)", err=True)
+        return
+    update, close = progress_callback("batch")
+    try:
+        report = run_batch(bspec, out, scheduler=scheduler, workers=workers, retry_failed=retry_failed, progress=update)
+    finally:
+        close()
+    if json_out:
+        print_json(report.to_dict())
+        return
+    from rich.console import Console
+    from rich.table import Table
+
+    console = Console()
+    table = Table(title=f"batch {spec.name}: {len(report.rows)} jobs in {report.seconds:.1f} s on {report.workers} {report.executor} worker(s)")
+    for col in ("status", "jobs", "points"):
+        table.add_column(col, justify="left" if col == "status" else "right")
+    for status in ("ok", "failed", "skipped", "pending"):
+        rows = [r for r in report.rows if r["status"] == status]
+        if rows:
+            table.add_row(status, str(len(rows)), str(sum(int(r["points"] or 0) for r in rows)))
+    console.print(table)
+    console.print(f"{report.computed} computed, {report.reused} reused from earlier runs; manifest: {report.manifest}")
+    reasons: dict[str, int] = {}
+    for r in report.rows:
+        if r["status"] in ("failed", "skipped"):
+            reasons[r["error"]] = reasons.get(r["error"], 0) + 1
+    for text, n in sorted(reasons.items(), key=lambda kv: -kv[1])[:10]:
+        console.print(f"  {n} x {text}")
+
+
 def register(app: typer.Typer) -> None:
-    """Add this module's commands to the app (filled in by the owning feature)."""
-    return None
+    """Add ``batch`` to the app."""
+    app.command("batch")(batch_cmd)
