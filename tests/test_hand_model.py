@@ -342,6 +342,8 @@ def test_hand_is_immutable(male):
         male.segment_length[("index", "distal")] = 1.0  # type: ignore[index]
     with pytest.raises(Exception):
         male.spec.hand_length_m = 1.0  # type: ignore[misc]
+    with pytest.raises(AttributeError, match="immutable"):
+        male.rom_min = np.zeros(21)
 
 
 def test_overrides():

@@ -301,11 +301,6 @@ class Hand:
                 present[(finger, seg)] = is_present
                 length[(finger, seg)] = float(full) if is_present else 0.0
                 radius[(finger, seg)] = float(thick) / 2.0
-        self._full_length = {
-            (f, s): float(spec.segment_lengths_m.get(f"{f}:{s}", A.SEGMENT_LENGTH_HL[(f, s)] * hl))
-            for f in FINGERS
-            for s in SEGMENTS[f]
-        }
         self.segment_length: Mapping[tuple[str, str], float] = MappingProxyType(length)
         self.segment_radius: Mapping[tuple[str, str], float] = MappingProxyType(radius)
         self.present: Mapping[tuple[str, str], bool] = MappingProxyType(present)
@@ -399,6 +394,12 @@ class Hand:
         self._last_present = {
             f: max([k for k, s in enumerate(SEGMENTS[f]) if present[(f, s)]], default=-1) for f in FINGERS
         }
+        self._frozen = True
+
+    def __setattr__(self, name, value):
+        if getattr(self, "_frozen", False):
+            raise AttributeError(f"Hand is immutable; make a variant instead (cannot set '{name}').")
+        object.__setattr__(self, name, value)
 
     # --- dunder ---------------------------------------------------------------------------
     def __repr__(self) -> str:
