@@ -161,3 +161,84 @@ def check_configurations(a, b, nsamp, T, obj_values, obj_origin, obj_h, obj_band
                             blk_values, blk_origin, blk_h, blk_band, blk_thr,
                             palm_planes, palm_tris, palm_thr, cap_a, cap_b, cap_thr, self_i, self_j, self_thr)
     return out
+
+
+@nb.njit(cache=True)
+def chain_axes(q, p0, B, s, eff_len, thumb, n_present):
+    """Capsule axes of one finger chain for N configurations (the hand's FK formula).
+
+    ``R0 = B·Ry(s·abd0)·Rx(flex0)``, ``R1 = R0·[Ry(s·abd1)]·Rx(flex1)`` (the bracket for the
+    thumb only), ``R2 = R1·Rx(flex2)``; joint ``j+1`` = joint ``j`` + ``R_j·(0, 0, L_j)``.
+    Capsule ``j`` runs from joint ``j`` to joint ``j`` + ``eff_len[j]·R_j·ẑ``.
+
+    Parameters
+    ----------
+    q : (N, k) float64, radians
+        Finger DOFs (thumb: flex0, abd0, flex1, abd1, flex2; fingers: flex0, abd0, flex1, flex2).
+    p0 : (3,) float64, base joint, metres
+    B : (3, 3) float64, rest orientation
+    s : float, abduction sign
+    eff_len : (3,) float64
+        Axis length of each capsule (segment length; for the last present segment its length
+        minus its radius, so the capsule ends at the fingertip).
+    thumb : bool
+    n_present : int
+        Number of present segments (capsules returned).
+
+    Returns
+    -------
+    a, b : (N, n_present, 3) float64, hand frame, metres
+    y_last : (N, 3) float64
+        The y axis (dorsal) of the last present segment's frame (for the pad / nail points).
+    """
+    N = q.shape[0]
+    a = np.empty((N, n_present, 3))
+    b = np.empty((N, n_present, 3))
+    y_last = np.empty((N, 3))
+    R = np.empty((3, 3))
+    M = np.empty((3, 3))
+    for c in range(N):
+        f0 = q[c, 0]
+        ab0 = s * q[c, 1]
+        if thumb:
+            f1 = q[c, 2]
+            ab1 = s * q[c, 3]
+            f2 = q[c, 4]
+        else:
+            f1 = q[c, 2]
+            ab1 = 0.0
+            f2 = q[c, 3]
+        px, py, pz = p0[0], p0[1], p0[2]
+        for i in range(3):
+            for j in range(3):
+                R[i, j] = B[i, j]
+        for jn in range(3):
+            if jn == 0:
+                ab, fl = ab0, f0
+            elif jn == 1:
+                ab, fl = ab1, f1
+            else:
+                ab, fl = 0.0, f2
+            if ab != 0.0:  # R = R · Ry(ab)
+                ca, sa = math.cos(ab), math.sin(ab)
+                for i in range(3):
+                    x, z = R[i, 0], R[i, 2]
+                    M[i, 0] = ca * x - sa * z
+                    M[i, 2] = sa * x + ca * z
+                    R[i, 0] = M[i, 0]
+                    R[i, 2] = M[i, 2]
+            cf, sf = math.cos(fl), math.sin(fl)
+            for i in range(3):  # R = R · Rx(fl)
+                y, z = R[i, 1], R[i, 2]
+                R[i, 1] = cf * y + sf * z
+                R[i, 2] = -sf * y + cf * z
+            if jn < n_present:
+                L = eff_len[jn]
+                a[c, jn, 0], a[c, jn, 1], a[c, jn, 2] = px, py, pz
+                b[c, jn, 0] = px + L * R[0, 2]
+                b[c, jn, 1] = py + L * R[1, 2]
+                b[c, jn, 2] = pz + L * R[2, 2]
+                px, py, pz = b[c, jn, 0], b[c, jn, 1], b[c, jn, 2]
+                if jn == n_present - 1:
+                    y_last[c, 0], y_last[c, 1], y_last[c, 2] = R[0, 1], R[1, 1], R[2, 1]
+    return a, b, y_last

@@ -251,3 +251,35 @@ def test_other_fingers_block_option():
     b = lattice_keys(through, "index", g.angles, 10.0)
     assert a <= b
     assert through.metadata["other_fingers_block"] is False
+
+
+def test_compiled_chain_equals_hand_capsules():
+    from grav_design.hand import amputate, with_side
+    from grav_design.simulate import FingerProblem, Scene
+
+    rng = np.random.default_rng(0)
+    for hand in (HAND, with_side(HAND, "left"), amputate(HAND, "index", "DIP"), amputate(HAND, "thumb", "IP")):
+        scene = Scene(make_grasp(None, hand=hand), [], 0.002, 0.0005)
+        for f in FINGERS:
+            p = FingerProblem(scene, f, math.radians(5))
+            q = rng.uniform(-1.0, 1.5, (100, len(p.q0)))
+            a, b = p.capsule_axes(q)
+            c = hand.finger_capsules(f, q)
+            np.testing.assert_allclose(a, c.a, atol=1e-12)
+            np.testing.assert_allclose(b, c.b, atol=1e-12)
+
+
+def test_compiled_elements_equal_hand_elements():
+    from grav_design.hand import amputate
+    from grav_design.simulate import FingerProblem, Scene
+
+    rng = np.random.default_rng(2)
+    for hand in (HAND, amputate(HAND, "middle", "PIP")):
+        scene = Scene(make_grasp(None, hand=hand), [], 0.002, 0.0005)
+        for f in FINGERS:
+            p = FingerProblem(scene, f, math.radians(5))
+            q = rng.uniform(-1.0, 1.5, (50, len(p.q0)))
+            got = p.elements(q, ("centre", "pad", "nail"))
+            ref = hand.finger_elements(f, q, ("centre", "pad", "nail"))
+            for n in got:
+                np.testing.assert_allclose(got[n], ref[n], atol=1e-12)

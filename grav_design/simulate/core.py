@@ -203,6 +203,13 @@ class FingerProblem:
         self.attached = np.array([k == 0 for k in seg_pos], dtype=bool)
         self.a0, self.b0 = caps0.a[0], caps0.b[0]
         self.lengths = np.linalg.norm(self.b0 - self.a0, axis=1)
+        # chain parameters for the compiled FK (capsule_axes)
+        self._p0 = np.ascontiguousarray(hand.base_position[finger], dtype=np.float64)
+        self._B = np.ascontiguousarray(hand.rest_rotation[finger], dtype=np.float64)
+        self._s = float(hand.abduction_sign[finger])
+        eff = np.array([hand.segment_length[(finger, sname)] for sname in SEGMENTS[finger]], dtype=np.float64)
+        eff[self.S - 1] = self.lengths[self.S - 1]
+        self._eff_len = eff
         self.nsamp = np.maximum(2, np.ceil(self.lengths / (0.5 * self.radius)).astype(np.int64) + 1)
         self.self_pairs = [(i, j) for i in range(self.S) for j in range(i + 1, self.S) if abs(seg_pos[i] - seg_pos[j]) >= 2]
         if other_fingers_block:
@@ -225,9 +232,32 @@ class FingerProblem:
         return self.q0[None, :] + np.asarray(k, dtype=np.float64) * self.step
 
     def capsule_axes(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Axis end points a, b (N, S, 3) of the finger's capsules, hand frame, metres."""
-        c = self.hand.finger_capsules(self.finger, q)
-        return np.ascontiguousarray(c.a), np.ascontiguousarray(c.b)
+        """Axis end points a, b (N, S, 3) of the finger's capsules, hand frame, metres.
+
+        Computed by :func:`solvers.fastcheck.chain_axes` from the hand's base joint, rest
+        orientation, abduction sign and segment lengths (the FK formula of the contract); the
+        tests hold it equal to ``Hand.finger_capsules``.
+        """
+        from solvers.fastcheck import chain_axes
+
+        qq = np.ascontiguousarray(np.asarray(q, dtype=np.float64).reshape(-1, len(self.q0)))
+        a, b, _ = chain_axes(qq, self._p0, self._B, self._s, self._eff_len, self.finger == "thumb", self.S)
+        return a, b
+
+    def elements(self, q: np.ndarray, names: Sequence[str]) -> dict[str, np.ndarray]:
+        """Fingertip points (N, 3) per element name, hand frame, metres (as ``Hand.finger_elements``).
+
+        centre = the end of the last capsule (the tip sphere's centre); pad / nail = centre ∓ r·y
+        of the last segment's frame.
+        """
+        from solvers.fastcheck import chain_axes
+
+        qq = np.ascontiguousarray(np.asarray(q, dtype=np.float64).reshape(-1, len(self.q0)))
+        _, b, y = chain_axes(qq, self._p0, self._B, self._s, self._eff_len, self.finger == "thumb", self.S)
+        centre = b[:, self.S - 1]
+        r = self.radius[self.S - 1]
+        out = {"centre": centre, "pad": centre - r * y, "nail": centre + r * y}
+        return {n: out[n] for n in names}
 
     # -- thresholds
     def _base(self) -> tuple[np.ndarray, ...]:
@@ -553,23 +583,26 @@ def simulate(
         res = p.flood(backend, progress=cb)
         q = p.angles(res.valid)
         costs = finger_costs(p.finger, q, p.q0, hand.stiffness)
-        el = hand.finger_elements(p.finger, q, names)
-        full = np.repeat(angles[None, :], len(q), axis=0)
+        el = p.elements(q, names)
+        full = np.empty((len(q), len(DOFS)), dtype=np.float32)
+        full[:] = angles.astype(np.float32)
         full[:, p.dof_slice] = q
         n_points = 0
         for e in names:
-            pts = el[e].reshape(-1, 3) @ R.T + t
-            keep = np.ones(len(pts), dtype=bool)
-            for b in forbid:
-                keep &= ~b.contains(pts, scene.object, spacing=scene.spacing)
-            parts["points"].append(pts[keep])
-            parts["cost"].append(costs["total_rotation_deg"][keep])
-            parts["w"].append(costs["weighted_deg"][keep])
-            parts["m"].append(costs["max_joint_deg"][keep])
-            parts["finger"].append(np.full(int(keep.sum()), FINGERS.index(p.finger), dtype=np.int8))
-            parts["element"].append(np.full(int(keep.sum()), ELEMENTS.index(e), dtype=np.int8))
-            parts["joints"].append(full[keep].astype(np.float32))
-            n_points += int(keep.sum())
+            pts = el[e] @ R.T + t
+            cols = {"points": pts, "cost": costs["total_rotation_deg"], "w": costs["weighted_deg"],
+                    "m": costs["max_joint_deg"], "joints": full}
+            if forbid:
+                keep = np.ones(len(pts), dtype=bool)
+                for b in forbid:
+                    keep &= ~b.contains(pts, scene.object, spacing=scene.spacing)
+                cols = {k: v[keep] for k, v in cols.items()}
+            n = len(cols["points"])
+            for k, v in cols.items():
+                parts[k].append(v)
+            parts["finger"].append(np.full(n, FINGERS.index(p.finger), dtype=np.int8))
+            parts["element"].append(np.full(n, ELEMENTS.index(e), dtype=np.int8))
+            n_points += n
         done_before += p.lattice_size
         if progress is not None:
             progress(done_before, total)
