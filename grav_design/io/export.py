@@ -280,14 +280,14 @@ def _obj_text(vertices: np.ndarray, colors: np.ndarray | None, faces: np.ndarray
     if colors is not None:
         c = np.asarray(colors, dtype=np.float64)[:, :3] / 255.0
         block = np.column_stack([v, c])
-        body = "\n".join("v %.7g %.7g %.7g %.4f %.4f %.4f" % tuple(row) for row in block)
+        body = "\n".join(["v %.7g %.7g %.7g %.4f %.4f %.4f" % tuple(row) for row in block.tolist()])
     else:
-        body = "\n".join("v %.7g %.7g %.7g" % tuple(row) for row in v)
+        body = "\n".join(["v %.7g %.7g %.7g" % tuple(row) for row in v.tolist()])
     if body:
         lines.append(body)
     if faces is not None and len(faces):
         f = np.asarray(faces, dtype=np.int64) + 1
-        lines.append("\n".join("f %d %d %d" % tuple(row) for row in f))
+        lines.append("\n".join(["f %d %d %d" % tuple(row) for row in f.tolist()]))
     return "\n".join(lines) + "\n"
 
 
@@ -577,9 +577,8 @@ def _grav_csv(grav: Any, stored_m: np.ndarray, frame: str, axes: str) -> str:
     enames = np.array(ELEMENTS, dtype=object)[np.asarray(grav.element, dtype=np.int64)] if n else np.array([], dtype=object)
     head = np.column_stack(numeric) if n else np.zeros((0, 4))
     tail = np.column_stack(other + [deg]) if n else np.zeros((0, len(other) + len(DOFS)))
-    head_txt = [",".join(f"{v:.4f}" for v in row) for row in head]
-    tail_txt = [",".join(f"{v:.4f}" for v in row) for row in tail]
-    rows = [f"{h},{f},{e},{t}" for h, f, e, t in zip(head_txt, fnames, enames, tail_txt)]
+    row_fmt = ",".join(["%.4f"] * head.shape[1] + ["%s", "%s"] + ["%.4f"] * tail.shape[1])
+    rows = [row_fmt % (*h, f, e, *t) for h, f, e, t in zip(head.tolist(), fnames.tolist(), enames.tolist(), tail.tolist())]
     comment = (
         f"# grav_design {_version()} GraV CSV, {n} points; frame {frame}: {axes.replace('metres', 'millimetres')}; "
         "positions in mm, costs and joint angles in degrees"
