@@ -248,8 +248,9 @@ def camera_for_view(
         A standard view name (see :data:`STANDARD_VIEWS`), a designer camera dict (module
         docstring; mm and degrees) or a ready Camera (returned with the size and viewport
         replaced).
-    bounds : (2, 3) float, metres
-        Box that must be visible (min corner, max corner).
+    bounds : (2, 3) or (n, 3) float, metres
+        Box that must be visible (min corner, max corner), or points that must be visible
+        (tighter framing: the view is centred on their projected extent).
     size : (width, height) int, pixels
     viewport : (x0, y0, w, h), optional
         Defaults to the whole image.
@@ -264,10 +265,17 @@ def camera_for_view(
     if width < 16 or height < 16:
         raise GravError(f"image size {width}x{height} is too small; use at least 16x16 pixels.")
     vp = tuple(int(v) for v in (viewport or (0, 0, width, height)))
-    bounds = np.asarray(bounds, dtype=float).reshape(2, 3)
-    centre = bounds.mean(axis=0)
-    corners = np.array([[bounds[i, 0], bounds[j, 1], bounds[k, 2]] for i in (0, 1) for j in (0, 1) for k in (0, 1)])
-    radius = max(float(np.linalg.norm(bounds[1] - bounds[0])) / 2.0, 1e-3)
+    pts = np.asarray(bounds, dtype=float).reshape(-1, 3)
+    pts = pts[np.all(np.isfinite(pts), axis=1)]
+    if len(pts) == 0:
+        pts = np.array([[-0.05, -0.05, -0.05], [0.05, 0.05, 0.05]])
+    box = np.stack([pts.min(0), pts.max(0)])
+    centre = box.mean(axis=0)
+    if len(pts) == 2:  # a (min, max) box: fit its eight corners
+        corners = np.array([[box[i, 0], box[j, 1], box[k, 2]] for i in (0, 1) for j in (0, 1) for k in (0, 1)])
+    else:              # a point set: fit the points themselves (tighter framing)
+        corners = pts
+    radius = max(float(np.linalg.norm(box[1] - box[0])) / 2.0, 1e-3)
 
     if isinstance(view, Camera):
         return Camera(view.eye, view.target, view.up, width, height, vp, view.projection, view.fov_deg,
@@ -277,6 +285,7 @@ def camera_for_view(
     fov = 35.0
     distance = None
     target = centre
+    target_given = False
     if isinstance(view, str):
         key = view.strip().lower()
         if key not in STANDARD_VIEWS:
@@ -297,6 +306,7 @@ def camera_for_view(
             raise GravError(f"fov_deg {fov} is outside 1..150 degrees.")
         if "target_mm" in view:
             target = _vec3(view["target_mm"], "target_mm") / 1000.0
+            target_given = True
         if "eye_mm" in view:
             eye = _vec3(view["eye_mm"], "eye_mm") / 1000.0
             direction = _unit(eye - target)
@@ -319,8 +329,14 @@ def camera_for_view(
         dist = distance if distance is not None else 4.0 * radius + 0.1
         cam = Camera(target + direction * dist, target, up, width, height, vp, "orthographic", fov, 1.0, name)
         c = cam.to_camera_coords(corners)
-        span_y = 2.0 * float(np.max(np.abs(c[:, 1]))) if len(c) else 0.1
-        span_x = 2.0 * float(np.max(np.abs(c[:, 0]))) if len(c) else 0.1
+        if not target_given:  # centre the projected extent
+            mid_x = 0.5 * (c[:, 0].min() + c[:, 0].max())
+            mid_y = 0.5 * (c[:, 1].min() + c[:, 1].max())
+            target = target + cam.right * mid_x + cam.image_up * mid_y
+            cam = Camera(target + direction * dist, target, up, width, height, vp, "orthographic", fov, 1.0, name)
+            c = cam.to_camera_coords(corners)
+        span_y = 2.0 * float(np.max(np.abs(c[:, 1])))
+        span_x = 2.0 * float(np.max(np.abs(c[:, 0])))
         h = max(span_y, span_x * vp[3] / vp[2], 1e-3) / (1.0 - 2.0 * margin)
         return Camera(cam.eye, target, up, width, height, vp, "orthographic", fov, h, name)
 

@@ -81,7 +81,7 @@ def _frame_geometry(size: tuple[int, int]) -> dict[str, Any]:
 
 def _camera_for_scene(scene: Scene, view, size: tuple[int, int]) -> Camera:
     geo = _frame_geometry(size)
-    return camera_for_view(parse_view(view), scene.bounds(), size, viewport=geo["viewport"])
+    return camera_for_view(parse_view(view), scene.fit_points(), size, viewport=geo["viewport"])
 
 
 def render_camera(grav, obj=None, hand=None, layout=None, analysis=None, view="front",

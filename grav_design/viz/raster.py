@@ -2,8 +2,8 @@
 
 z-buffered triangles with flat Lambert shading, splatted round points, and one translucent
 layer blended over the opaque scene. Everything is vectorised: each triangle is expanded
-into the pixel centres of its bounding box, kept where its barycentric weights are all
-non-negative, and the nearest fragment per pixel wins (ties: the earlier primitive).
+row by row into the pixel centres it covers (scanline spans), its depth taken from its
+screen-space plane, and the nearest fragment per pixel wins.
 """
 
 from __future__ import annotations
@@ -76,7 +76,12 @@ class Canvas:
 
     # -- fragment generation -----------------------------------------------------------
     def _triangle_fragments(self, vertices: np.ndarray, faces: np.ndarray):
-        """Yield ``(pixel_index, key, face_index)`` chunks for the triangles."""
+        """Yield ``(pixel_index, key, face_index)`` chunks for the triangles.
+
+        Scanline expansion: for each triangle and pixel row, the span of pixel centres inside
+        the triangle; the depth key comes from the triangle's screen-space plane (the key is
+        linear in screen space for both projections), clamped to its vertex range.
+        """
         cam = self.camera
         xy, key, depth = cam.project(vertices)
         faces = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
@@ -88,57 +93,70 @@ class Canvas:
         if cam.projection == "perspective":
             ok &= np.all(depth[faces] > 1e-6, axis=1)
         cx0, cy0, cx1, cy1 = self._clip
-        xmin = np.floor(np.nanmin(txy[:, :, 0], axis=1) - 0.5)
-        xmax = np.ceil(np.nanmax(txy[:, :, 0], axis=1) - 0.5)
-        ymin = np.floor(np.nanmin(txy[:, :, 1], axis=1) - 0.5)
-        ymax = np.ceil(np.nanmax(txy[:, :, 1], axis=1) - 0.5)
+        tx, ty = txy[..., 0], txy[..., 1]
         with np.errstate(invalid="ignore"):
-            xmin = np.clip(xmin, cx0, cx1 - 1)
-            xmax = np.clip(xmax, cx0, cx1 - 1)
-            ymin = np.clip(ymin, cy0, cy1 - 1)
-            ymax = np.clip(ymax, cy0, cy1 - 1)
-        a = txy[:, 0]
-        b = txy[:, 1]
-        c = txy[:, 2]
-        area = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
-        ok &= np.abs(area) > 1e-12
-        ok &= (xmax >= xmin) & (ymax >= ymin)
-        # skip triangles entirely outside the viewport
-        ok &= (np.nanmax(txy[:, :, 0], axis=1) >= cx0) & (np.nanmin(txy[:, :, 0], axis=1) <= cx1)
-        ok &= (np.nanmax(txy[:, :, 1], axis=1) >= cy0) & (np.nanmin(txy[:, :, 1], axis=1) <= cy1)
+            ok &= (tx.max(1) >= cx0) & (tx.min(1) <= cx1) & (ty.max(1) >= cy0) & (ty.min(1) <= cy1)
+        x0, y0, k0 = tx[:, 0], ty[:, 0], tkey[:, 0]
+        dx1, dy1, dk1 = tx[:, 1] - x0, ty[:, 1] - y0, tkey[:, 1] - k0
+        dx2, dy2, dk2 = tx[:, 2] - x0, ty[:, 2] - y0, tkey[:, 2] - k0
+        area = dx1 * dy2 - dx2 * dy1
+        ok &= np.abs(area) > 1e-9
         ids = np.nonzero(ok)[0]
         if not len(ids):
             return
-        bw = (xmax[ids] - xmin[ids] + 1).astype(np.int64)
-        bh = (ymax[ids] - ymin[ids] + 1).astype(np.int64)
-        counts = bw * bh
+        tx, ty, area = tx[ids], ty[ids], area[ids]
+        ga = (dk1[ids] * dy2[ids] - dk2[ids] * dy1[ids]) / area          # d key / d x
+        gb = (dx1[ids] * dk2[ids] - dx2[ids] * dk1[ids]) / area          # d key / d y
+        gc = k0[ids] - ga * x0[ids] - gb * y0[ids]
+        kmin, kmax = tkey[ids].min(1), tkey[ids].max(1)
+        # rows whose centre (r + 0.5) lies within the triangle's y range
+        r0 = np.maximum(np.ceil(ty.min(1) - 0.5), cy0).astype(np.int64)
+        r1 = np.minimum(np.floor(ty.max(1) - 0.5), cy1 - 1).astype(np.int64)
+        nrows = np.maximum(r1 - r0 + 1, 0)
         width = cam.width
+        # process triangles in chunks so that the row and pixel arrays stay bounded
+        rows_cum = np.cumsum(nrows)
         start = 0
-        csum = np.cumsum(counts)
         while start < len(ids):
-            base = csum[start - 1] if start else 0
-            stop = int(np.searchsorted(csum, base + CHUNK_FRAGMENTS, side="right"))
-            stop = max(stop, start + 1)
+            base = rows_cum[start - 1] if start else 0
+            stop = max(int(np.searchsorted(rows_cum, base + CHUNK_FRAGMENTS // 8, side="right")), start + 1)
             sl = slice(start, stop)
-            cid = ids[sl]
-            cnt = counts[sl]
-            rep = np.repeat(np.arange(len(cid)), cnt)
-            offs = np.arange(int(cnt.sum()), dtype=np.int64) - np.repeat(np.cumsum(cnt) - cnt, cnt)
-            bwr = bw[sl][rep]
-            px = xmin[cid][rep].astype(np.int64) + offs % bwr
-            py = ymin[cid][rep].astype(np.int64) + offs // bwr
-            fx = px + 0.5
-            fy = py + 0.5
-            t = cid[rep]
-            A, B, C = a[t], b[t], c[t]
-            ar = area[t]
-            w0 = ((B[:, 0] - fx) * (C[:, 1] - fy) - (B[:, 1] - fy) * (C[:, 0] - fx)) / ar
-            w1 = ((C[:, 0] - fx) * (A[:, 1] - fy) - (C[:, 1] - fy) * (A[:, 0] - fx)) / ar
-            w2 = 1.0 - w0 - w1
-            inside = (w0 >= -1e-9) & (w1 >= -1e-9) & (w2 >= -1e-9)
-            k = tkey[t]
-            kk = w0 * k[:, 0] + w1 * k[:, 1] + w2 * k[:, 2]
-            yield (py[inside] * width + px[inside]), kk[inside], t[inside]
+            nr = nrows[sl]
+            t_loc = np.repeat(np.arange(start, stop), nr)
+            if not len(t_loc):
+                start = stop
+                continue
+            row = r0[t_loc] + (np.arange(len(t_loc)) - np.repeat(np.cumsum(nr) - nr, nr))
+            yc = row + 0.5
+            lo = np.full(len(t_loc), np.inf)
+            hi = np.full(len(t_loc), -np.inf)
+            for a, b in ((0, 1), (1, 2), (2, 0)):
+                ya, yb = ty[t_loc, a], ty[t_loc, b]
+                xa, xb = tx[t_loc, a], tx[t_loc, b]
+                cross = ((ya - yc) * (yb - yc) <= 0) & (ya != yb)
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    xi = xa + (yc - ya) * (xb - xa) / (yb - ya)
+                lo = np.where(cross, np.minimum(lo, xi), lo)
+                hi = np.where(cross, np.maximum(hi, xi), hi)
+            c0 = np.maximum(np.ceil(lo - 0.5 - 1e-9), cx0)
+            c1 = np.minimum(np.floor(hi - 0.5 + 1e-9), cx1 - 1)
+            good = np.isfinite(c0) & np.isfinite(c1) & (c1 >= c0)
+            t_loc, row, c0, c1 = t_loc[good], row[good], c0[good].astype(np.int64), c1[good].astype(np.int64)
+            span = c1 - c0 + 1
+            # split the pixel expansion so no array exceeds CHUNK_FRAGMENTS
+            span_cum = np.cumsum(span)
+            s0 = 0
+            while s0 < len(span):
+                b0 = span_cum[s0 - 1] if s0 else 0
+                s1 = max(int(np.searchsorted(span_cum, b0 + CHUNK_FRAGMENTS, side="right")), s0 + 1)
+                sp = span[s0:s1]
+                rep = np.repeat(np.arange(s0, s1), sp)
+                px = c0[rep] + (np.arange(len(rep)) - np.repeat(np.cumsum(sp) - sp, sp))
+                py = row[rep]
+                t = t_loc[rep]
+                kk = np.clip(ga[t] * (px + 0.5) + gb[t] * (py + 0.5) + gc[t], kmin[t], kmax[t])
+                yield py * width + px, kk, ids[t]
+                s0 = s1
             start = stop
 
     def _biased(self, key: np.ndarray, bias_m: float) -> np.ndarray:
@@ -147,15 +165,19 @@ class Canvas:
             return key + bias_m
         return key / (1.0 - bias_m * key)  # key = -1/z  ->  -1/(z + bias)
 
-    def _nearest(self, pix: np.ndarray, key: np.ndarray, order_tiebreak: np.ndarray):
-        """Per pixel the fragment with the smallest key; returns indices into the arrays."""
+    def _nearest(self, pix: np.ndarray, key: np.ndarray):
+        """Per pixel one fragment with the smallest key; returns indices into the arrays.
+
+        Ties (equal keys on one pixel) keep the last such fragment.
+        """
         if not len(pix):
             return np.zeros(0, dtype=np.int64)
-        order = np.lexsort((order_tiebreak, key, pix))
-        p_sorted = pix[order]
-        first = np.ones(len(order), dtype=bool)
-        first[1:] = p_sorted[1:] != p_sorted[:-1]
-        return order[first]
+        best = np.full(self.depth.size, np.inf)
+        np.minimum.at(best, pix, key)
+        cand = np.nonzero(key <= best[pix])[0]
+        owner = np.full(self.depth.size, -1, dtype=np.int64)
+        owner[pix[cand]] = cand
+        return owner[owner >= 0]
 
     # -- primitives ----------------------------------------------------------------------
     def draw_mesh(self, vertices: np.ndarray, faces: np.ndarray, color, shaded: bool = True,
@@ -187,14 +209,14 @@ class Canvas:
         pix_all, key_all, tri_all = [], [], []
         for pix, key, tri in self._triangle_fragments(vertices, faces):
             # keep only the nearest per pixel inside each chunk to bound memory
-            sel = self._nearest(pix, key, tri)
+            sel = self._nearest(pix, key)
             pix_all.append(pix[sel]); key_all.append(key[sel]); tri_all.append(tri[sel])
         if not pix_all:
             return 0
         pix = np.concatenate(pix_all); key = np.concatenate(key_all); tri = np.concatenate(tri_all)
         if depth_bias:
             key = self._biased(key, depth_bias)
-        sel = self._nearest(pix, key, tri)
+        sel = self._nearest(pix, key)
         pix, key, tri = pix[sel], key[sel], tri[sel]
         dflat = self.depth.reshape(-1)
         kflat = self.kind.reshape(-1)
@@ -234,7 +256,7 @@ class Canvas:
         if not len(pix):
             return 0
         layers = np.bincount(pix, minlength=dflat.size)
-        sel = self._nearest(pix, key, tri)
+        sel = self._nearest(pix, key)
         p = pix[sel]
         a = 1.0 - (1.0 - alpha) ** layers[p]
         cflat = self.color.reshape(-1, 3)
@@ -296,7 +318,7 @@ class Canvas:
             kk = key[src[inside]]
             src = src[inside]
             rr = rr[inside]
-            sel = self._nearest(pix, kk, rr.astype(np.int8))  # centre pixels beat rims on ties
+            sel = self._nearest(pix, kk)
             pix, kk, src, rr = pix[sel], kk[sel], src[sel], rr[sel]
             win = kk < dflat[pix]
             pix, kk, src, rr = pix[win], kk[win], src[win], rr[win]

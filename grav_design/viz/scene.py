@@ -100,6 +100,22 @@ class Scene:
         sets += [w.position[None] for w in self.widgets]
         return bounds_of(*sets)
 
+    def fit_points(self, max_points: int = 20_000) -> np.ndarray:
+        """(k, 3) points (metres) a camera must show: a deterministic sample of the GraV
+        points, every mesh vertex (meshes with many vertices: a sample) and the widgets."""
+        def sample(p: np.ndarray) -> np.ndarray:
+            p = np.asarray(p, float).reshape(-1, 3)
+            if len(p) <= max_points:
+                return p
+            return p[np.linspace(0, len(p) - 1, max_points).astype(np.int64)]
+
+        sets = [sample(self.points)] + [sample(m.vertices) for m in self.meshes]
+        sets += [w.position[None] for w in self.widgets]
+        pts = np.concatenate([s for s in sets if len(s)]) if any(len(s) for s in sets) else np.zeros((0, 3))
+        if len(pts) == 2:  # two points would be read as a (min, max) box
+            pts = np.concatenate([pts, pts.mean(0, keepdims=True)])
+        return pts
+
     @property
     def object_name(self) -> str:
         return str((self.metadata.get("object") or {}).get("name") or "no object")
@@ -170,28 +186,51 @@ def _object_layer(obj, metadata: dict, notes: list[str]):
     return MeshLayer(name, "object", v, f, C.OBJECT_COLOR), obj
 
 
+def _pose_matrix(pose) -> np.ndarray | None:
+    """(4, 4) from a 4x4 list or a wrist-pose dict (``position_mm`` + rotation); None if unreadable."""
+    if pose is None:
+        return None
+    if isinstance(pose, dict):
+        try:
+            from grav_design.grasp.core import pose_from_dict
+
+            return np.asarray(pose_from_dict(pose), dtype=float)
+        except (ImportError, GravError):
+            return None
+    try:
+        return np.asarray(pose, dtype=float).reshape(4, 4)
+    except (TypeError, ValueError):
+        return None
+
+
+def _angles_vector(value, factor: float) -> np.ndarray | None:
+    """(21,) radians from a list (scaled by ``factor``) or a ``{DOF: degrees}`` dict."""
+    if isinstance(value, dict):
+        try:
+            from grav_design.grasp.core import angles_from_dict
+
+            return np.asarray(angles_from_dict(value), dtype=float)
+        except (ImportError, GravError):
+            return None
+    try:
+        a = np.asarray(value, dtype=float).reshape(-1) * factor
+    except (TypeError, ValueError):
+        return None
+    return a if a.size == N_DOFS else None
+
+
 def _grasp_pose(metadata: dict, grav) -> tuple[np.ndarray | None, np.ndarray | None]:
     """(angles (21,) rad, wrist_pose (4, 4)) from GraV metadata; None where unknown."""
     grasp = metadata.get("grasp") or {}
-    pose = metadata.get("wrist_pose")
-    if pose is None and isinstance(grasp, dict):
-        pose = grasp.get("wrist_pose")
-    wrist = None
-    if pose is not None:
-        try:
-            wrist = np.asarray(pose, dtype=float).reshape(4, 4)
-        except (TypeError, ValueError):
-            wrist = None
+    wrist = _pose_matrix(metadata.get("wrist_pose"))
+    if wrist is None and isinstance(grasp, dict):
+        wrist = _pose_matrix(grasp.get("wrist_pose"))
     angles = None
     if isinstance(grasp, dict):
-        for key, factor in (("angles", 1.0), ("angles_rad", 1.0), ("joint_angles", 1.0), ("angles_deg", np.pi / 180)):
+        for key, factor in (("angles_deg", np.pi / 180), ("angles", 1.0), ("angles_rad", 1.0), ("joint_angles", 1.0)):
             if key in grasp:
-                try:
-                    a = np.asarray(grasp[key], dtype=float).reshape(-1) * factor
-                except (TypeError, ValueError):
-                    continue
-                if a.size == N_DOFS:
-                    angles = a
+                angles = _angles_vector(grasp[key], factor)
+                if angles is not None:
                     break
     if angles is None and grav is not None and len(getattr(grav, "cost", ())) and hasattr(grav, "joint_angles"):
         ja = np.asarray(grav.joint_angles)
@@ -383,23 +422,31 @@ def load_analysis(analysis) -> dict:
                     walk(v, kind_hint, info)
 
     walk(summary, None, None)
-    files = {}
+    candidates: dict[Path, tuple[str | None, dict]] = {}
     for rel, (kind, info) in listed.items():
         p = (folder / rel) if not Path(rel).is_absolute() else Path(rel)
         if p.is_file():
-            files[p.resolve()] = (kind, info)
+            candidates[p.resolve()] = (kind, info)
     for p in sorted(folder.rglob("*")):
-        if p.suffix.lower() in _MESH_SUFFIXES and p.resolve() not in files:
-            kind = _kind_from_name(p.name)
-            if kind:
-                files[p.resolve()] = (kind, {})
+        if p.suffix.lower() in _MESH_SUFFIXES and p.resolve() not in candidates:
+            candidates[p.resolve()] = (_kind_from_name(p.name), {})
+    # one file per mesh: the same stem is often written as PLY, OBJ and GLB
+    by_stem: dict[Path, Path] = {}
+    for p in sorted(candidates):
+        key = p.with_suffix("")
+        if key not in by_stem or _PREFERRED.index(p.suffix.lower()) < _PREFERRED.index(by_stem[key].suffix.lower()):
+            by_stem[key] = p
+    chosen = sorted(by_stem.values())
+    per_finger_patches = any(_kind_from_name(p.name) == "patch" and not p.stem.endswith("_all") for p in chosen)
     out = {"summary": summary, "boundaries": [], "patches": [], "folder": str(folder)}
     import trimesh
 
-    for p in sorted(files):
-        kind, info = files[p]
+    for p in chosen:
+        kind, info = candidates[p]
         if kind not in ("boundary", "patch", "surface"):
             continue
+        if kind == "patch" and p.stem.endswith("_all") and per_finger_patches:
+            continue  # the union of the per-finger patch files
         try:
             mesh = trimesh.load(p, force="mesh", process=False)
         except Exception:  # noqa: BLE001 - an unreadable optional layer is skipped, not fatal
@@ -407,8 +454,9 @@ def load_analysis(analysis) -> dict:
         if not hasattr(mesh, "faces") or not len(getattr(mesh, "faces", ())):
             continue
         v, f = _mesh_arrays(mesh)
+        v = _to_object_frame(v, p)
         finger = None
-        for src in (str(info.get("finger", "")) if isinstance(info, dict) else "", p.name.lower()):
+        for src in (str(info.get("finger", "")) if isinstance(info, dict) else "", p.stem.lower()):
             for name in FINGERS:
                 if name in src.lower():
                     finger = name
@@ -421,6 +469,30 @@ def load_analysis(analysis) -> dict:
             entry["info"].setdefault("kind", "object")
         out["boundaries" if kind == "boundary" else "patches"].append(entry)
     return out
+
+
+_PREFERRED = (".ply", ".obj", ".glb", ".gltf", ".stl", ".off")
+
+
+def _to_object_frame(vertices: np.ndarray, path: Path) -> np.ndarray:
+    """Undo the axis map of a PLY exported with ``frame="unity"`` / ``"y_up"`` (header comment)."""
+    if path.suffix.lower() != ".ply":
+        return vertices
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(4096).split(b"end_header")[0].decode("ascii", "replace")
+    except OSError:
+        return vertices
+    for line in head.splitlines():
+        parts = line.split()
+        if len(parts) >= 3 and parts[0] == "comment" and parts[1] == "frame":
+            frame = parts[2].rstrip(":")
+            if frame in ("unity", "y_up"):
+                from grav_design.io.export import frame_matrix
+
+                m, _ = frame_matrix(frame, "ply")
+                return vertices @ np.linalg.inv(m).T
+    return vertices
 
 
 def _kind_from_name(name: str) -> str | None:
