@@ -1,0 +1,582 @@
+"""Automatic grasps: a Feix template placed at a grasp frame, backed off, fingers closed.
+
+Procedure (docs/grasps.md, "Automatic grasp"):
+
+1. **Placement.** The template's pre-shape is put at a grasp frame of the object (a built-in
+   frame, the one named by ``frame=``, or frames proposed by ``auto_frames`` for a mesh with
+   none), or at the wrist pose the user gives.
+   *Wraps* put the part's centre line under the distal palm (75 % of the way from the wrist
+   to the MCP row, one clearance plus half the part's width below the palmar face), the
+   hand's +X along the frame axis (tilted by the template's ``axis_tilt_deg``) and its +Y
+   along the frame approach. *Hooks* put it under the proximal phalanges just proximal of the
+   PIP joints. *Pinches* find the thin direction of the part at the frame origin (local
+   thickness along the frame's approach and normal, measured by inside tests along a line),
+   put the template's pinch point (where the thumb pad meets the opposing pads, solved on
+   this hand) at the middle of the material and try the palm on each free side in turn.
+2. **Back off.** While any capsule or the palm penetrates, the hand is translated away from
+   the part (2 mm steps, then bisection to 0.05 mm).
+3. **Seat** (wraps only). The hand is advanced towards the part by conservative advancement
+   until something is within the clearance.
+4. **Close.** Each digit moves along its path (grasping digits to ``closed``, free digits to
+   ``rest``) by conservative advancement on exact distances: the step in the path parameter
+   is (distance - clearance/2) / V, where V bounds the speed of every capsule axis point
+   (sum over moving DOFs of |dq| x the length of the chain beyond that joint), so no step can
+   jump into or through the object. When a proximal segment comes within the clearance its
+   joints stop and the distal joints continue (wrapping); the digit stops when its distal
+   segment is within the clearance or its path (RoM) ends.
+5. **Check.** A grasping digit that ends farther than the clearance from the surface cannot
+   reach it within its range of motion: the placement is rejected and the next candidate
+   tried; when none works a :class:`GravError` names the digits and their distances (pass
+   ``require_all=False`` to keep the grasp and get the digits listed in ``notes``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Iterable, Sequence
+
+import numpy as np
+
+from grav_design.errors import GravError
+from grav_design.hand.names import DOFS, FINGER_DOFS, FINGERS, SEGMENTS, JOINTS
+from grav_design.grasp.contact import collider_for, transform_points
+from grav_design.grasp.core import Grasp, check_pose, check_roles, compute_contacts, penetration_error
+from grav_design.grasp.templates import DIP_PIP_RATIO, GraspTemplate, get_template
+
+#: Largest pinch aperture tried, metres (thicker parts are not pinched).
+MAX_PINCH_M = 0.10
+
+
+# --- per-finger kinematic helpers ------------------------------------------------------------
+def _joint_of(finger: str) -> np.ndarray:
+    """For each DOF column of ``finger``, the index (0, 1, 2) of the joint it rotates."""
+    return np.array([0, 0, 1, 1, 2]) if finger == "thumb" else np.array([0, 0, 1, 2])
+
+
+def _rho(hand, finger: str) -> np.ndarray:
+    """(3,) metres: length of the chain beyond each joint (bounds |point - joint|)."""
+    L = [hand.segment_length[(finger, s)] for s in SEGMENTS[finger]]
+    return np.array([sum(L[j:]) for j in range(3)])
+
+
+def _finger_caps(hand, finger: str, q: np.ndarray, pose: np.ndarray):
+    caps = hand.finger_capsules(finger, q)
+    a = transform_points(pose, caps.a[0])
+    b = transform_points(pose, caps.b[0])
+    seg_idx = np.array([SEGMENTS[finger].index(s) for s in caps.segment], dtype=int)
+    return a, b, caps.radius, seg_idx
+
+
+@dataclass
+class FingerClose:
+    """Result of closing one digit."""
+
+    finger: str
+    q: np.ndarray  # final finger DOFs, radians
+    distance: float  # closest signed distance of the digit to the object, metres
+    segment: str | None
+    reached: bool  # within the clearance
+    iterations: int
+
+
+def close_finger(hand, obj, pose, finger, q_open, q_end, clearance_m=0.001, staged=True, max_iter=4000,
+                 q_more=None) -> FingerClose:
+    """Move one digit from ``q_open`` towards ``q_end`` until it is within the clearance.
+
+    Parameters
+    ----------
+    hand : Hand
+    obj : GraspObject or trimesh.Trimesh
+    pose : (4, 4) wrist pose, hand -> object, metres
+    finger : str
+    q_open, q_end : (k,) float, radians — that digit's DOFs (clipped into the RoM)
+    clearance_m : float
+        Stop when the moving segments come this close to the surface.
+    staged : bool
+        Freeze the joints proximal to a segment that touched and keep closing the distal ones.
+    max_iter : int
+    q_more : (k,) float, optional
+        A further waypoint (typically every flexion at its RoM maximum) followed when the
+        digit reaches ``q_end`` without touching: the path then really ends at the RoM.
+
+    Returns
+    -------
+    FingerClose
+        ``reached`` is False when the path ended (RoM limit) outside the clearance.
+
+    Raises
+    ------
+    GravError
+        When the digit already penetrates at ``q_open``.
+    """
+    col = collider_for(obj)
+    sl = FINGER_DOFS[finger]
+    lo, hi = hand.rom_min[sl], hand.rom_max[sl]
+    waypoints = [np.clip(np.asarray(q_open, float), lo, hi), np.clip(np.asarray(q_end, float), lo, hi)]
+    if q_more is not None:
+        waypoints.append(np.clip(np.asarray(q_more, float), lo, hi))
+    jof = _joint_of(finger)
+    rho = _rho(hand, finger)
+    q = waypoints[0].copy()
+    a, b, r, seg_idx = _finger_caps(hand, finger, q, pose)
+    if len(seg_idx) == 0:  # nothing left of this digit
+        return FingerClose(finger, q, math.inf, None, False, 0)
+    d = col.capsule_distances(a, b, r, check_inside=True, depth=False)
+    if d.min() <= 0.0:
+        d = col.capsule_distances(a, b, r, check_inside=True)
+        i = int(np.argmin(d))
+        raise GravError(
+            f"the {finger} {SEGMENTS[finger][seg_idx[i]]} segment penetrates the object by "
+            f"{-d[i] * 1000:.2f} mm before closing."
+        )
+    active = np.ones(len(q), dtype=bool)
+    moving = np.ones(len(seg_idx), dtype=bool)
+    last = int(seg_idx.max())
+    it = 0
+    target = 0.5 * clearance_m
+    done = False
+    for leg in range(1, len(waypoints)):
+        q0 = q.copy()
+        dq = np.where(active, waypoints[leg] - q0, 0.0)
+        t = 0.0
+        while it < max_iter:
+            it += 1
+            dm = float(d[moving].min()) if moving.any() else math.inf
+            if dm <= clearance_m:
+                k_hit = int(seg_idx[moving][np.argmin(d[moving])])
+                if staged and k_hit < last:
+                    active &= jof > k_hit
+                    moving &= seg_idx > k_hit
+                    dq = np.where(active, dq, 0.0)
+                    if active.any() and moving.any():
+                        continue
+                done = True
+                break
+            mov = active & (np.abs(dq) > 0)
+            if t >= 1.0 or not mov.any():
+                break
+            v = float(np.sum(np.abs(dq[mov]) * rho[jof[mov]]))
+            t = min(1.0, t + (dm - target) / v)
+            q[mov] = q0[mov] + t * dq[mov]
+            a, b, r, seg_idx = _finger_caps(hand, finger, q, pose)
+            d_new = col.capsule_distances(a, b, r, check_inside=False)
+            d = np.where(moving, d_new, d)
+        if done or it >= max_iter:
+            break
+    i = int(np.argmin(d))
+    dmin = float(d[i])
+    return FingerClose(finger, q, dmin, SEGMENTS[finger][seg_idx[i]], dmin <= clearance_m + 1e-9, it)
+
+
+def _full_flexion(hand, finger: str, q_end: np.ndarray) -> np.ndarray:
+    """``q_end`` with every flexion DOF of the digit at its RoM maximum (abductions kept)."""
+    sl = FINGER_DOFS[finger]
+    q = np.array(q_end, float)
+    for j, dof in enumerate(DOFS[sl]):
+        if dof.endswith(":flexion"):
+            q[j] = hand.rom_max[sl.start + j]
+    return q
+
+
+def _hand_distance(hand, col, pose, angles, check_inside=True) -> float:
+    """Smallest signed distance of the whole hand (capsules, palm); penetration gives -1e-9."""
+    caps = hand.capsules(angles)
+    a = transform_points(pose, caps.a[0])
+    b = transform_points(pose, caps.b[0])
+    d = col.capsule_distances(a, b, caps.radius, check_inside=check_inside, depth=False)
+    palm = col.palm_distance(hand.palm.vertices, pose, check_inside=check_inside, depth=False)
+    return float(min(d.min() if len(d) else math.inf, palm))
+
+
+def _back_off(hand, col, pose, angles, direction, max_m=0.35, tol_m=5e-5):
+    """Translate along ``direction`` until the whole hand is clear; returns (pose, distance)."""
+    d = np.asarray(direction, float) / np.linalg.norm(direction)
+
+    def moved(s):
+        p = pose.copy()
+        p[:3, 3] += s * d
+        return p
+
+    if _hand_distance(hand, col, pose, angles) > 0:
+        return pose, 0.0
+    lo, s = 0.0, 0.002
+    while s <= max_m and _hand_distance(hand, col, moved(s), angles) <= 0:
+        lo, s = s, (s + 0.002 if s < 0.02 else s * 1.4)
+    if s > max_m:
+        return None, math.inf
+    hi = s
+    while hi - lo > tol_m:
+        mid = 0.5 * (lo + hi)
+        if _hand_distance(hand, col, moved(mid), angles) > 0:
+            hi = mid
+        else:
+            lo = mid
+    return moved(hi), hi
+
+
+def _seat(hand, col, pose, angles, direction, clearance_m, max_m):
+    """Advance along ``direction`` by conservative advancement until within the clearance."""
+    d = np.asarray(direction, float) / np.linalg.norm(direction)
+    s = 0.0
+    p = pose.copy()
+    dist = _hand_distance(hand, col, p, angles, check_inside=False)
+    for _ in range(400):
+        if dist <= clearance_m or s >= max_m:
+            break
+        step = min(dist - 0.5 * clearance_m, max_m - s)
+        s += step
+        p = pose.copy()
+        p[:3, 3] += s * d
+        dist = _hand_distance(hand, col, p, angles, check_inside=False)
+    return p, s, dist
+
+
+# --- template paths ---------------------------------------------------------------------------
+def template_paths(hand, template: GraspTemplate, roles: dict[str, str], thumb_closed: np.ndarray | None = None):
+    """Pre-shape (21,) and per-digit path ends (21,) for a template on this hand, radians."""
+    q_open = template.angles("open")
+    q_end = q_open.copy()
+    closed = template.angles("closed")
+    rest = template.angles("rest")
+    for f in FINGERS:
+        sl = FINGER_DOFS[f]
+        if roles[f] == "grasping":
+            if template.kind in ("wrap", "hook") and f != "thumb":
+                i0 = sl.start
+                pip_hi = hand.rom_max[i0 + 2]
+                q_end[i0] = min(template.mcp_pip_ratio * pip_hi, hand.rom_max[i0])
+                q_end[i0 + 1] = q_open[i0 + 1]
+                q_end[i0 + 2] = pip_hi
+                q_end[i0 + 3] = min(DIP_PIP_RATIO * pip_hi, hand.rom_max[i0 + 3])
+            elif f == "thumb" and thumb_closed is not None:
+                q_end[sl] = thumb_closed
+            else:
+                q_end[sl] = closed[sl]
+        else:
+            q_end[sl] = rest[sl]
+    return hand.clip_to_rom(q_open), hand.clip_to_rom(q_end)
+
+
+def _palm_centre(hand) -> np.ndarray:
+    v = hand.palm.vertices
+    return v.mean(axis=0)
+
+
+def _wrap_point(hand, template: GraspTemplate, width: float, clearance: float) -> np.ndarray:
+    """Hand-frame point where the part's centre line goes for a wrap or hook."""
+    mcps = hand.joint_zero[[JOINTS.index(f"{f}_MCP") for f in FINGERS[1:]]]
+    x_c = float(mcps[:, 0].mean())
+    if template.kind == "hook":
+        r = max(hand.segment_radius[(f, "proximal")] for f in FINGERS[1:])
+        rm = max(hand.segment_radius[(f, "middle")] for f in FINGERS[1:])
+        z_pip = float(np.mean([hand.joint_zero[JOINTS.index(f"{f}_PIP"), 2] for f in ("index", "middle", "ring")]))
+        return np.array([x_c, -(r + 0.5 * width + clearance), z_pip - (rm + 0.5 * width + clearance)])
+    y_palm = float(hand.palm.vertices[:, 1].min())
+    return np.array([x_c, y_palm - 0.5 * width - clearance, 0.75 * float(mcps[:, 2].mean())])
+
+
+def _pose_from_vectors(hand_pt, hand_u, hand_v, obj_pt, obj_u, obj_v) -> np.ndarray:
+    """Rigid pose taking hand (point, u, v) onto object (point, u, v); u ⟂ v unit in both."""
+    H = np.column_stack([hand_u, hand_v, np.cross(hand_u, hand_v)])
+    F = np.column_stack([obj_u, obj_v, np.cross(obj_u, obj_v)])
+    R = F @ H.T
+    m = np.eye(4)
+    m[:3, :3] = R
+    m[:3, 3] = obj_pt - R @ hand_pt
+    return m
+
+
+def _unit(v):
+    v = np.asarray(v, float)
+    return v / np.linalg.norm(v)
+
+
+# --- pinch geometry ---------------------------------------------------------------------------
+def _thumb_target(hand, template: GraspTemplate, angles: np.ndarray) -> np.ndarray:
+    """Hand-frame point the thumb pad closes onto, at the template's closed pose."""
+    el = hand.elements(angles, ("centre", "pad"))
+    pos, rot = hand.fk_frames(angles)
+    fi = {f: i for i, f in enumerate(FINGERS)}
+    key = template.thumb_target
+    if key == "index_centre":
+        return el["centre"][fi["index"]]
+    if key == "index_pad":
+        return el["pad"][fi["index"]]
+    if key == "index_middle_pads":
+        return 0.5 * (el["pad"][fi["index"]] + el["pad"][fi["middle"]])
+    if key == "index_pad_middle_side":
+        j = JOINTS.index("middle_DIP")
+        side = el["centre"][fi["middle"]] + hand.segment_radius[("middle", "distal")] * rot[j][:, 0]
+        return 0.5 * (el["pad"][fi["index"]] + side)
+    if key == "index_radial_middle":
+        j = JOINTS.index("index_PIP")
+        mid = 0.5 * (pos[j] + pos[j + 1])
+        return mid + hand.segment_radius[("index", "middle")] * rot[j][:, 0]
+    raise GravError(f"template '{template.name}' has an unknown thumb target '{key}'.")
+
+
+def solve_thumb(hand, target: np.ndarray, q_start: np.ndarray, element: str = "pad") -> np.ndarray:
+    """Thumb DOFs (5,) within the RoM bringing the thumb ``element`` to ``target`` (hand frame)."""
+    from scipy.optimize import least_squares
+
+    sl = FINGER_DOFS["thumb"]
+    lo, hi = hand.rom_min[sl], hand.rom_max[sl]
+    if np.all(hi - lo <= 0):
+        return np.clip(q_start, lo, hi)
+    free = hi - lo > 1e-12
+
+    def res(x):
+        q = np.clip(q_start, lo, hi).copy()
+        q[free] = x
+        p = hand.finger_elements("thumb", q, (element,))[element]
+        return np.r_[(p - target) * 1000.0, 0.01 * (x - np.clip(q_start, lo, hi)[free])]
+
+    x0 = np.clip(q_start, lo, hi)[free]
+    sol = least_squares(res, x0, bounds=(lo[free], hi[free]), x_scale=1.0)
+    q = np.clip(q_start, lo, hi).copy()
+    q[free] = sol.x
+    return q
+
+
+def local_thickness(col, origin: np.ndarray, direction: np.ndarray, reach_m: float = 0.08, step_m: float = 0.0005):
+    """Thickness of the material along a line through ``origin`` and the middle of that run.
+
+    Returns (thickness_m, centre (3,)) of the inside run nearest to ``origin``, or
+    (inf, origin) when the line misses the object within ``reach_m``.
+    """
+    s = np.arange(-reach_m, reach_m + step_m / 2, step_m)
+    pts = origin[None] + s[:, None] * direction[None]
+    inside = col.contains(pts)
+    if not inside.any():
+        return math.inf, origin
+    idx = np.flatnonzero(inside)
+    runs = np.split(idx, np.flatnonzero(np.diff(idx) > 1) + 1)
+    best = min(runs, key=lambda r: min(abs(s[r[0]]), abs(s[r[-1]])) if not (s[r[0]] <= 0 <= s[r[-1]]) else -1.0)
+    t0, t1 = s[best[0]] - 0.5 * step_m, s[best[-1]] + 0.5 * step_m
+    return float(t1 - t0), origin + 0.5 * (t0 + t1) * direction
+
+
+# --- candidates -------------------------------------------------------------------------------
+@dataclass
+class _Attempt:
+    ok: bool
+    grasp: Grasp | None
+    reason: str
+    score: float
+
+
+def _finish(hand, obj, template, roles, pose, q_open, q_end, clearance_m, placement, require_all) -> _Attempt:
+    angles = q_open.copy()
+    results: dict[str, FingerClose] = {}
+    for f in FINGERS:
+        sl = FINGER_DOFS[f]
+        try:
+            more = _full_flexion(hand, f, q_end[sl]) if roles[f] == "grasping" else None
+            res = close_finger(hand, obj, pose, f, q_open[sl], q_end[sl], clearance_m, q_more=more)
+        except GravError as exc:
+            return _Attempt(False, None, str(exc), math.inf)
+        angles[sl] = res.q
+        results[f] = res
+    missing = [f for f in FINGERS if roles[f] == "grasping" and not results[f].reached]
+    contacts, palm = compute_contacts(hand, obj, pose, angles)
+    for f in FINGERS:
+        contacts[f]["reached"] = bool(results[f].reached)
+    worst_pen = max((c["penetration_mm"] for c in contacts.values()), default=0.0)
+    if palm is not None:
+        worst_pen = max(worst_pen, palm["penetration_mm"])
+    notes = []
+    if missing:
+        txt = ", ".join(f"{f} ({results[f].distance * 1000:.1f} mm)" for f in missing)
+        notes.append(f"cannot reach the surface within the range of motion: {txt}")
+    g = Grasp(hand, obj, pose, angles, roles, template.name, contacts, placement=placement, notes=notes, palm_contact=palm)
+    if worst_pen > 0:
+        return _Attempt(False, g, f"the closed hand penetrates by {worst_pen:.2f} mm", math.inf)
+    if missing and require_all:
+        return _Attempt(False, g, f"with template '{template.name}' at {placement.get('frame') or 'the given pose'} "
+                                  f"these grasping digits cannot reach the surface within their range of motion: {txt}",
+                        sum(results[f].distance for f in missing))
+    return _Attempt(True, g, "", 0.0)
+
+
+def _wrap_candidates(hand, obj, template, frame, clearance_m):
+    """Wrist poses for a wrap/hook at ``frame`` (as given, then with the axis reversed)."""
+    tilt = math.radians(template.axis_tilt_deg)
+    axis_h = np.array([math.cos(tilt), 0.0, math.sin(tilt)])
+    app_h = np.array([0.0, 1.0, 0.0])
+    p_h = _wrap_point(hand, template, frame.width_m, clearance_m)
+    out = []
+    for sign, label in ((1.0, "as given"), (-1.0, "axis reversed")):
+        pose = _pose_from_vectors(p_h, axis_h, app_h, frame.origin, sign * frame.axis, frame.approach)
+        out.append((pose, frame.approach.copy(), label))
+    return out
+
+
+def _pinch_candidates(hand, obj, template, frame, roles, clearance_m):
+    """(pose, back-off direction, label, thumb_closed) for a pinch at ``frame``."""
+    col = collider_for(obj)
+    closed = template.angles("closed")
+    q_open = template.angles("open")
+    # thumb closed pose onto the target at the closed pose
+    guess = closed.copy()
+    target = _thumb_target(hand, template, hand.clip_to_rom(closed))
+    tq = solve_thumb(hand, target, hand.clip_to_rom(q_open)[FINGER_DOFS["thumb"]])
+    guess[FINGER_DOFS["thumb"]] = tq
+    thumb_pad_closed = hand.finger_elements("thumb", tq, ("pad",))["pad"]
+    p_h = 0.5 * (target + thumb_pad_closed)
+    half = hand.clip_to_rom(0.5 * (hand.clip_to_rom(q_open) + guess))
+    t_half = _thumb_target(hand, template, half)
+    thumb_half = hand.finger_elements("thumb", half[FINGER_DOFS["thumb"]], ("pad",))["pad"]
+    o_h = _unit(t_half - thumb_half)
+    a_h = _palm_centre(hand) - p_h
+    a_h = _unit(a_h - o_h * (a_h @ o_h))
+    # thin direction at the frame origin
+    dirs = []
+    for name, d in (("approach", frame.approach), ("normal", frame.normal), ("axis", frame.axis)):
+        th, centre = local_thickness(col, frame.origin, d)
+        dirs.append((th, name, d, centre))
+    dirs.sort(key=lambda x: x[0])
+    samples = np.asarray(obj.mesh.vertices)
+    out = []
+    for th, name, d, centre in dirs[:2]:
+        if not math.isfinite(th) or th > MAX_PINCH_M:
+            continue
+        perp = [v for v in (frame.approach, frame.normal, frame.axis) if abs(float(v @ d)) < 0.5]
+        cands = []
+        for v in perp:
+            for s in (1.0, -1.0):
+                p_dir = s * v
+                mass = float(np.mean((samples - centre) @ p_dir > 0.0))  # object on the palm side
+                cands.append((mass, p_dir))
+        cands.sort(key=lambda x: x[0])
+        for mass, p_dir in cands:
+            for osign in (1.0, -1.0):
+                pose = _pose_from_vectors(p_h, o_h, a_h, centre, osign * d, p_dir)
+                out.append((pose, p_dir, f"opposition along the frame {name} ({th * 1000:.1f} mm thick), palm side {np.round(p_dir, 3).tolist()}", tq, th))
+    return out
+
+
+def _frames_for(obj, frame):
+    from grav_design.objects import auto_frames
+    from grav_design.objects.types import GraspFrame
+
+    if isinstance(frame, GraspFrame):
+        return [frame], False
+    if frame is not None:
+        return [obj.frame(frame)], False
+    if obj.frames:
+        return list(obj.frames.values()), False
+    return list(auto_frames(obj.mesh)), True
+
+
+def grasp_from_template(hand, obj, template=None, frame=None, wrist_pose=None, clearance_m=0.001,
+                        roles=None, back_off=False, require_all=True) -> Grasp:
+    """Automatic grasp: place a Feix template, back off, seat, close the digits.
+
+    Parameters
+    ----------
+    hand : Hand (or a preset name / path, resolved with ``get_hand``)
+    obj : GraspObject (or a name / path, resolved with ``get_object``)
+    template : str or GraspTemplate, optional
+        Template name (``TEMPLATES``, aliases such as ``fixed_hook``, or a Feix number). None:
+        the frames' suggested templates are tried in order and the first that works is used.
+    frame : str or GraspFrame, optional
+        The grasp frame to use; default: every frame of the object in order (frames from
+        ``auto_frames`` when the object has none).
+    wrist_pose : (4, 4) float, optional
+        Hand -> object frame (metres). Skips the automatic placement; the pre-shape must not
+        penetrate unless ``back_off=True`` (then the hand backs off along its dorsal +Y).
+    clearance_m : float
+        Distance (metres, default 1 mm) at which a closing digit stops.
+    roles : dict finger -> role, optional
+        Override the template's roles (e.g. ``{"thumb": "grasping"}``).
+    back_off : bool
+        With ``wrist_pose``: resolve a penetrating pre-shape by backing off instead of refusing.
+    require_all : bool
+        Refuse (GravError) when a grasping digit cannot reach the surface; with False such
+        digits are kept and listed in ``grasp.notes`` and ``contacts[f]["reached"]``.
+
+    Returns
+    -------
+    Grasp
+        ``placement`` records the frame, the candidate, the back-off and seat distances (mm).
+    """
+    from grav_design.hand import get_hand
+    from grav_design.objects import get_object
+
+    hand = get_hand(hand)
+    obj = get_object(obj)
+    clearance_m = float(clearance_m)
+    if not (math.isfinite(clearance_m) and 0 < clearance_m < 0.05):
+        raise GravError(f"the clearance must be between 0 and 50 mm (got {clearance_m * 1000:g} mm).")
+    col = collider_for(obj)
+
+    if wrist_pose is not None:
+        tpl = get_template(template or "medium_wrap")
+        rl = check_roles(roles, dict(tpl.roles))
+        pose = check_pose(wrist_pose)
+        thumb_closed = None
+        if tpl.kind in ("pinch", "lateral"):
+            closed = hand.clip_to_rom(tpl.angles("closed"))
+            target = _thumb_target(hand, tpl, closed)
+            thumb_closed = solve_thumb(hand, target, hand.clip_to_rom(tpl.angles("open"))[FINGER_DOFS["thumb"]])
+        q_open, q_end = template_paths(hand, tpl, rl, thumb_closed)
+        placement = {"frame": None, "source": "wrist pose given", "back_off_mm": 0.0}
+        if _hand_distance(hand, col, pose, q_open) <= 0:
+            if not back_off:
+                msg = penetration_error(hand, obj, pose, q_open)
+                raise GravError(msg.replace("in this grasp pose", "in the template's pre-shape at the given wrist pose"))
+            pose2, s = _back_off(hand, col, pose, q_open, pose[:3, 1])
+            if pose2 is None:
+                raise GravError("the hand still penetrates the object after backing off 350 mm along its dorsal axis.")
+            pose, placement["back_off_mm"] = pose2, round(s * 1000, 3)
+        att = _finish(hand, obj, tpl, rl, pose, q_open, q_end, clearance_m, placement, require_all)
+        if not att.ok:
+            raise GravError(att.reason + ".")
+        return att.grasp
+
+    frames, automatic = _frames_for(obj, frame)
+    pairs: list[tuple[Any, GraspTemplate]] = []
+    if template is not None:
+        tpl = get_template(template)
+        pairs = [(f, tpl) for f in frames]
+    else:
+        for f in frames:
+            for name in (f.templates or ("medium_wrap",)):
+                pairs.append((f, get_template(name)))
+    failures: list[tuple[float, str]] = []
+    for fr, tpl in pairs:
+        rl = check_roles(roles, dict(tpl.roles))
+        if tpl.kind in ("wrap", "hook"):
+            cands = [(p, d, lab, None, fr.width_m) for p, d, lab in _wrap_candidates(hand, obj, tpl, fr, clearance_m)]
+        else:
+            cands = _pinch_candidates(hand, obj, tpl, fr, rl, clearance_m)
+            if not cands:
+                failures.append((math.inf, f"frame '{fr.name}' has no part thin enough to pinch with '{tpl.name}'"))
+        for pose, direction, label, thumb_closed, width in cands:
+            q_open, q_end = template_paths(hand, tpl, rl, thumb_closed)
+            pose_b, s = _back_off(hand, col, pose, q_open, direction)
+            if pose_b is None:
+                failures.append((math.inf, f"no clear placement at frame '{fr.name}' ({label})"))
+                continue
+            placement = {
+                "frame": fr.name,
+                "frame_kind": fr.kind,
+                "frame_automatic": automatic,
+                "frame_description": fr.description,
+                "candidate": label,
+                "width_mm": round(width * 1000, 3),
+                "back_off_mm": round(s * 1000, 3),
+                "seat_mm": 0.0,
+            }
+            if tpl.kind == "wrap":
+                pose_b, seat, _ = _seat(hand, col, pose_b, q_open, -direction, clearance_m, max_m=0.5 * width + 0.03 + s)
+                placement["seat_mm"] = round(seat * 1000, 3)
+            att = _finish(hand, obj, tpl, rl, pose_b, q_open, q_end, clearance_m, placement, require_all)
+            if att.ok:
+                return att.grasp
+            failures.append((att.score, att.reason))
+    if not failures:
+        raise GravError(f"object '{obj.name}' offers no grasp frame for this request.")
+    failures.sort(key=lambda x: x[0])
+    raise GravError(f"no placement of the grasp works on '{obj.name}': {failures[0][1]}.")
