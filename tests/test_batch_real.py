@@ -1,0 +1,107 @@
+"""Batches of real simulations (grasp templates + simulate) at a coarse step.
+
+Every executor must give the same GraVs; the YCB subset runs the example on real scans.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import pytest
+
+from grav_design.batch import TIMING_COLUMNS, read_manifest, resolve_spec, run_batch
+from grav_design.grav import load_grav
+
+REPO = Path(__file__).resolve().parents[1]
+
+SPEC = {
+    "objects": ["knife", "mug"],
+    "grasps": ["medium_wrap", "tip_pinch"],
+    "hands": ["adult-male-50", {"preset": "adult-male-50", "amputate": "index:DIP", "name": "injured"}],
+    "fingers": ["index", "middle"],
+    "step_deg": 15,
+}
+
+
+def _outputs(out: Path) -> dict[str, object]:
+    return {p.name: load_grav(p) for p in sorted(out.glob("*.grav.npz"))}
+
+
+def _manifest(out: Path) -> list[dict[str, str]]:
+    return [{k: v for k, v in r.items() if k not in TIMING_COLUMNS} for r in read_manifest(out / "manifest.csv")]
+
+
+@pytest.fixture(scope="module")
+def inline_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("inline")
+    report = run_batch(resolve_spec(SPEC, "."), out, executor="inline")
+    return out, report
+
+
+def test_real_jobs_ok_and_skipped(inline_run):
+    out, report = inline_run
+    rows = {r["job_id"]: r for r in report.rows}
+    assert len(rows) == 8
+    # medium_wrap grasps with index and middle, so with fingers [index, middle] nothing is free
+    for rid, r in rows.items():
+        if "__medium_wrap__" in rid:
+            assert r["status"] == "skipped" and "no free finger" in r["error"], r
+        else:
+            assert r["status"] == "ok" and int(r["points"]) > 0, r
+    g = load_grav(out / "knife__tip_pinch__adult-male-50.grav.npz")
+    assert set(g.fingers) <= {"index", "middle"} and g.metadata["step_deg"] == 15
+    assert g.metadata["batch"]["input_hash"] == rows["knife__tip_pinch__adult-male-50"]["input_hash"]
+    assert g.cost.min() == 0.0  # the grasp pose itself is in the GraV
+    injured = load_grav(out / "knife__tip_pinch__injured.grav.npz")
+    assert injured.metadata["hand"] != g.metadata["hand"]
+    assert not injured.equals(g, metadata=False)  # a shorter index changes the pinch and its GraV
+
+
+def test_local_pool_and_dask_match_inline(inline_run, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    ref_out, _ = inline_run
+    ref = _outputs(ref_out)
+    run_batch(resolve_spec(SPEC, "."), tmp_path / "local", executor="local", workers=2)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None) as cluster:
+        run_batch(resolve_spec(SPEC, "."), tmp_path / "dask", scheduler=cluster.scheduler_address)
+    for name in ("local", "dask"):
+        got = _outputs(tmp_path / name)
+        assert sorted(got) == sorted(ref)
+        for key, g in got.items():
+            assert g.equals(ref[key], metadata=False), (name, key)
+        assert _manifest(tmp_path / name) == _manifest(ref_out)
+
+
+def _example():
+    spec = importlib.util.spec_from_file_location("batch_ycb", REPO / "examples" / "batch_ycb.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["batch_ycb"] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.slow
+def test_ycb_subset_with_all_templates(ycb_dir, tmp_path, capsys):
+    example = _example()
+    code = example.main([str(ycb_dir), "--out", str(tmp_path / "ycb"), "--limit", "3", "--step", "20", "--workers", "2"])
+    assert code == 0
+    text = capsys.readouterr().out
+    rows = read_manifest(tmp_path / "ycb" / "manifest.csv")
+    from grav_design.grasp import TEMPLATES
+
+    assert len(rows) == 3 * len(TEMPLATES)
+    assert f"{len(rows)} jobs" in text
+    ok = [r for r in rows if r["status"] == "ok"]
+    assert ok, text
+    for r in ok:
+        g = load_grav(tmp_path / "ycb" / r["output"])
+        assert len(g) == int(r["points"]) > 0
+        assert g.metadata["object"]["hash"]
+    for r in rows:
+        assert r["status"] in ("ok", "failed", "skipped")
+        assert (r["status"] == "ok") == (r["error"] == "")
+    # rerun: everything is reused
+    assert example.main([str(ycb_dir), "--out", str(tmp_path / "ycb"), "--limit", "3", "--step", "20", "--workers", "2"]) == 0
+    assert "0 computed" in capsys.readouterr().out
