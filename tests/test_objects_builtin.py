@@ -24,10 +24,10 @@ DOCUMENTED_MM = {
     "pitcher": (173, 130, 220),
     "mug": (115, 82, 95),
     "screwdriver": (208, 32, 32),
-    "power_drill": (235, 76, 195),
+    "power_drill": (240, 76, 215),
     "hammer": (330, 29, 135),
-    "cylinder": (67, 67, 102),
-    "box": (50, 94, 176),
+    "cylinder": (40, 40, 120),
+    "box": (50, 25, 170),
 }
 
 

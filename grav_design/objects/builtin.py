@@ -284,7 +284,7 @@ def _pitcher() -> dict:
         _frame("handle", "handle", (100.0, 0.0, 125.0), (0, 0, 1), (1, 0, 0), 16.0,
                ("medium_wrap", "hook", "small_diameter"),
                "wrap on the vertical grip bar, index at the top, fingers through the gap"),
-    ] + _vessel_frames(65.0, 220.0, 3.0, 4.0)
+    ] + _vessel_frames(65.0, 220.0, 3.0, 4.0)[1:]  # a 130 mm body is too wide to wrap one-handed
     return dict(mesh=mesh, face_groups=groups, frames=frames,
                 description="water pitcher, 130 mm diameter, 220 mm tall, D handle", size_mm=(173.0, 130.0, 220.0))
 
@@ -330,20 +330,23 @@ def _screwdriver() -> dict:
 
 
 def _power_drill() -> dict:
-    # Compact 18 V drill/driver (e.g. DeWalt DCD771: ~210 mm long, ~200 mm tall): motor
-    # housing 60 mm diameter, chuck 38 mm, pistol grip 48 x 36 mm raked 15 degrees,
-    # battery pack 110 x 76 x 60 mm.
+    # Compact 18 V drill/driver (e.g. DeWalt DCD771 with its pack: ~210-240 mm long, ~210 mm
+    # tall): motor housing 60 mm diameter, chuck 38 mm, pistol grip 48 x 36 mm raked 15
+    # degrees with 95 mm clear between housing and battery (a 50th-percentile male hand is
+    # 88 mm broad [R4]), battery pack 110 x 76 x 60 mm.
     rake = np.radians(15.0)
     up = np.array([np.sin(rake), 0.0, np.cos(rake)])  # grip axis, bottom -> top
     top = np.array([0.0, 0.0, 5.0])
-    grip_len = 120.0
+    grip_len = 145.0
     bottom = top - grip_len * up
-    housing = _cyl_x(-50.0, 100.0, 30.0, 30.0)
+    # motor housing along +X, 60 mm diameter, its rear (behind the grip) tapering to 40 mm
+    # so the web of the thumb fits under it
+    housing = _revolve([(0.0, -25.0), (20.0, -25.0), (30.0, 0.0), (30.0, 100.0), (0.0, 100.0)], 96).rotate((0.0, 90.0, 0.0))
     chuck = _cyl_x(98.0, 160.0, 19.0, 19.0)
     # cylinder along z, semi-axis 24 along x (front-back), 18 along y; Ry(15) tilts z to `up`
     grip = _cyl_z(grip_len, 24.0, 18.0).rotate((0.0, 15.0, 0.0)).translate(tuple(bottom))
     trigger = _box((8.0, -5.0, -48.0), (24.0, 5.0, -30.0))
-    battery = _box((-75.0, -38.0, -165.0), (35.0, 38.0, -105.0))
+    battery = _box((-80.0, -38.0, -185.0), (30.0, 38.0, -125.0))
     mesh, groups = _assemble({"housing": housing, "chuck": chuck, "handle": grip,
                               "trigger": trigger, "battery": battery})
     back = np.array([-np.cos(rake), 0.0, np.sin(rake)])  # perpendicular to the grip, backwards
@@ -352,7 +355,7 @@ def _power_drill() -> dict:
     # width of the elliptic grip (semi-axes 24 along back, 18 along y) along the approach
     ca, sa = approach @ back, approach[1]
     width = 2.0 / np.sqrt(ca**2 / 24.0**2 + sa**2 / 18.0**2)
-    origin = top - 74.5 * up
+    origin = top - (5.0 + 77.5) / np.cos(rake) * up  # middle of the clear grip, z = -77.5 mm
     frames = [
         _frame("handle", "handle", origin, up, approach, width, ("medium_wrap", "large_diameter"),
                "pistol grip: little finger at the battery, index on the trigger, palm at the back-right"),
@@ -360,7 +363,7 @@ def _power_drill() -> dict:
                "overhand support grip on the motor housing"),
     ]
     return dict(mesh=mesh, face_groups=groups, frames=frames,
-                description="18 V drill/driver, pistol grip, battery pack", size_mm=(235.0, 76.0, 195.0))
+                description="18 V drill/driver, pistol grip, battery pack", size_mm=(240.0, 76.0, 215.0))
 
 
 def _hammer() -> dict:
@@ -393,8 +396,9 @@ def _check_mm(name: str, value: Any, lo: float = 1.0, hi: float = 2000.0) -> flo
     return v
 
 
-def _cylinder(radius_mm: float = 33.5, height_mm: float = 102.0) -> dict:
-    # default: a soup can (YCB 005 tomato soup can, 67 x 102 mm)
+def _cylinder(radius_mm: float = 20.0, height_mm: float = 120.0) -> dict:
+    # default: a 40 x 120 mm grip, in the medium-wrap range of adult hands (a soup can, YCB 005,
+    # is radius_mm=33.5, height_mm=102)
     r = _check_mm("radius_mm", radius_mm)
     h = _check_mm("height_mm", height_mm)
     m = _m3d()
@@ -409,8 +413,9 @@ def _cylinder(radius_mm: float = 33.5, height_mm: float = 102.0) -> dict:
                 params={"radius_mm": r, "height_mm": h})
 
 
-def _box_object(x_mm: float = 50.0, y_mm: float = 94.0, z_mm: float = 176.0) -> dict:
-    # default: a packet of sugar (YCB 004 sugar box, 49 x 94 x 176 mm)
+def _box_object(x_mm: float = 50.0, y_mm: float = 25.0, z_mm: float = 170.0) -> dict:
+    # default: a TV remote control, about 50 x 25 x 170 mm (a sugar box, YCB 004, is
+    # x_mm=49, y_mm=94, z_mm=176)
     size = np.array([_check_mm("x_mm", x_mm), _check_mm("y_mm", y_mm), _check_mm("z_mm", z_mm)])
     body = _box(-size / 2, size / 2)
     mesh, _ = _assemble({"body": body})
@@ -446,8 +451,8 @@ BUILTIN_OBJECTS: tuple[str, ...] = tuple(_BUILDERS)
 
 #: Parameters (millimetres) of the parametric built-ins and their defaults.
 BUILTIN_PARAMS: dict[str, dict[str, float]] = {
-    "cylinder": {"radius_mm": 33.5, "height_mm": 102.0},
-    "box": {"x_mm": 50.0, "y_mm": 94.0, "z_mm": 176.0},
+    "cylinder": {"radius_mm": 20.0, "height_mm": 120.0},
+    "box": {"x_mm": 50.0, "y_mm": 25.0, "z_mm": 170.0},
 }
 
 _ALIASES = {"drill": "power_drill", "power-drill": "power_drill", "powerdrill": "power_drill", "jug": "pitcher"}
