@@ -299,3 +299,77 @@ def _submesh(mesh, faces: np.ndarray):
         return trimesh.Trimesh(np.zeros((0, 3)), np.zeros((0, 3), np.int64))
     sub = mesh.submesh([faces], append=True, repair=False)
     return sub
+
+
+def free_hand_grasp(grav):
+    """The GraV's grasp without its object (same hand, wrist pose, joint angles and roles).
+
+    Parameters
+    ----------
+    grav : GraV
+        Metadata must hold ``hand`` and ``grasp`` (as written by ``simulate``).
+
+    Returns
+    -------
+    grav_design.grasp.Grasp with ``object=None``.
+    """
+    from grav_design.grasp.core import Grasp
+    from grav_design.hand.model import Hand
+
+    meta = grav.metadata
+    if not meta.get("hand") or not isinstance(meta.get("grasp"), Mapping) or "roles" not in meta["grasp"]:
+        raise GravError("this GraV's metadata has no complete hand and grasp, so its free hand cannot be simulated.")
+    hand = Hand.from_dict(meta["hand"], source="GraV metadata")
+    d = dict(meta["grasp"])
+    d["object"] = None
+    d["contacts"] = None
+    d["palm_contact"] = None
+    return Grasp.from_dict(d, hand=hand, obj=None, source="grasp in the GraV metadata")
+
+
+def free_hand_reach(grav, progress=None):
+    """Simulate the free hand: the GraV's grasp and settings without the object.
+
+    The paper's free-hand state: RoM and self-collision only. Same hand, wrist pose, joint
+    angles, fingers, step, backend, elements, RoM tolerance and whether the other fingers
+    block; no object and no blockers. A GraV scaled about the wrist is scaled the same way.
+
+    Parameters
+    ----------
+    grav : GraV
+        A GraV written by :func:`grav_design.simulate.simulate`.
+    progress : callable(done, total), optional
+
+    Returns
+    -------
+    GraV, points in the GraV's object frame.
+    """
+    from grav_design.simulate import simulate
+
+    meta = grav.metadata
+    grasp = free_hand_grasp(grav)
+    fingers = [f for f in FINGERS if f in (meta.get("fingers") or {})] or list(grav.fingers)
+    if not fingers:
+        raise GravError("the GraV has no moving finger, so there is no free-hand reach to simulate.")
+    kwargs = {}
+    if meta.get("contact_tolerance_mm") is not None:
+        kwargs["contact_tolerance_mm"] = float(meta["contact_tolerance_mm"])
+    if meta.get("sdf_spacing_mm") is not None:
+        kwargs["sdf_spacing_mm"] = float(meta["sdf_spacing_mm"])
+    free = simulate(
+        grasp,
+        fingers=fingers,
+        step_deg=float(meta.get("step_deg") or 5.0),
+        backend=str(meta.get("backend") or "fast"),
+        elements=tuple(meta.get("elements") or ("centre",)),
+        blockers=(),
+        other_fingers_block=bool(meta.get("other_fingers_block", True)),
+        rom_tolerance_deg=float(meta.get("rom_tolerance_deg", 0.0) or 0.0),
+        progress=progress,
+        **kwargs,
+    )
+    scale = float(meta.get("scale", 1.0))
+    if abs(scale - 1.0) > 1e-12:
+        free = free.scale(scale)
+    free.metadata["free_hand_of"] = {"object": meta.get("object"), "created_utc": meta.get("created_utc")}
+    return free

@@ -118,6 +118,9 @@ class HapticSurfaces:
     spread_mm : dict finger -> float
     forbidden_faces : (k,) int
         Faces of ``mesh`` removed by ``forbid`` blockers / face groups.
+    parent_faces : (F',) int
+        For each face of ``mesh``, its face in the original object mesh (face groups such as
+        ``obj.face_groups["blade"]`` index the original mesh).
     """
 
     patches: list[HapticPatch]
@@ -125,6 +128,7 @@ class HapticSurfaces:
     tolerance_mm: float
     spread_mm: dict[str, float]
     forbidden_faces: np.ndarray
+    parent_faces: np.ndarray = dc_field(default_factory=lambda: np.zeros(0, np.int64))
 
     def area_mm2(self, finger: str | None = None) -> float:
         return float(sum(p.area_mm2 for p in self.patches if finger is None or p.finger == finger))
@@ -189,17 +193,20 @@ def surface_distance(mesh, points: np.ndarray, limit_m: float, tree=None, centro
         # radius) of the point, so this ball holds every face that can be the closest one
         tris = np.asarray(mesh.triangles)
         reach = float(np.max(np.linalg.norm(tris - centroids[:, None, :], axis=2)))
-        lists = tree.query_ball_point(points[cand], r=d0[cand] + reach + 1e-12)
-        counts = np.fromiter((len(x) for x in lists), np.int64, len(lists))
-        owner = np.repeat(np.arange(len(cand)), counts)
-        tri_ids = np.fromiter((t for x in lists for t in x), np.int64, int(counts.sum()))
-        cp = trimesh.triangles.closest_point(tris[tri_ids], points[cand][owner])
-        dd = np.linalg.norm(cp - points[cand][owner], axis=1)
-        order = np.lexsort((dd, owner))
-        first = order[np.r_[0, np.flatnonzero(np.diff(owner[order])) + 1]]
-        dist[cand[owner[first]]] = dd[first]
-        foot[cand[owner[first]]] = cp[first]
-        face[cand[owner[first]]] = tri_ids[first]
+        chunk = 512  # bounds the memory of the candidate (point, face) pairs
+        for start in range(0, len(cand), chunk):
+            c = cand[start:start + chunk]
+            lists = tree.query_ball_point(points[c], r=d0[c] + reach + 1e-12)
+            counts = np.fromiter((len(x) for x in lists), np.int64, len(lists))
+            owner = np.repeat(np.arange(len(c)), counts)
+            tri_ids = np.fromiter((t for x in lists for t in x), np.int64, int(counts.sum()))
+            cp = trimesh.triangles.closest_point(tris[tri_ids], points[c][owner])
+            dd = np.linalg.norm(cp - points[c][owner], axis=1)
+            order = np.lexsort((dd, owner))
+            first = order[np.r_[0, np.flatnonzero(np.diff(owner[order])) + 1]]
+            dist[c[owner[first]]] = dd[first]
+            foot[c[owner[first]]] = cp[first]
+            face[c[owner[first]]] = tri_ids[first]
     return dist, foot, face
 
 
@@ -349,7 +356,7 @@ def haptic_surfaces(grav, obj, tolerance_mm: float = DEFAULT_TOLERANCE_MM, finge
         patches.extend(found)
     for i, p in enumerate(patches):
         p.id = i
-    return HapticSurfaces(patches, rmesh, float(tolerance_mm), spreads, np.flatnonzero(forbidden))
+    return HapticSurfaces(patches, rmesh, float(tolerance_mm), spreads, np.flatnonzero(forbidden), np.asarray(refined[1]))
 
 
 def haptic_patches(grav, obj, tolerance_mm: float = DEFAULT_TOLERANCE_MM, **kwargs) -> list[HapticPatch]:

@@ -1,10 +1,182 @@
-"""CLI commands: see register()."""
+"""CLI: ``grav-design analyze`` (boundaries, haptic patches, metrics) and ``grav-design compare``."""
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import List, Optional
+
 import typer
+
+from grav_design.errors import GravError
+
+
+def _bands(text: Optional[str]) -> Optional[tuple[float, float]]:
+    if text is None:
+        return None
+    try:
+        lo, hi = (float(p) for p in text.replace(":", ",").split(","))
+    except ValueError:
+        raise GravError(f"--bands must be two numbers of degrees like 30,60, got {text!r}.") from None
+    return lo, hi
+
+
+def _formats(text: str) -> list[str]:
+    return [t.strip().lower().lstrip(".") for t in text.split(",") if t.strip()]
+
+
+def _console():
+    """A rich console; wide enough for the tables when output goes to a file or pipe."""
+    from rich.console import Console
+
+    console = Console()
+    if not console.is_terminal:
+        console = Console(width=160)
+    return console
+
+
+def _num(v, digits: int = 1) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return f"{v:.{digits}f}"
+    return str(v)
+
+
+def analyze_cmd(
+    file: Path = typer.Argument(..., help="A .grav.npz file (from grav-design simulate)."),
+    out: Path = typer.Option(..., "--out", help="Folder for the meshes and JSON files (created)."),
+    json_out: bool = typer.Option(False, "--json", help="Print analysis.json to stdout."),
+    tolerance_mm: float = typer.Option(1.5, "--tolerance-mm", help="Haptic touch tolerance beyond the element clearance, mm."),
+    free_hand: bool = typer.Option(False, "--free-hand", help="Simulate the free hand (no object) for the object boundary."),
+    free_hand_file: Optional[Path] = typer.Option(None, "--free-hand-file", help="A free-hand .grav.npz to use instead of simulating it."),
+    voxel_mm: float = typer.Option(2.0, "--voxel-mm", help="Voxel edge of the reach fields, mm."),
+    closing_mm: Optional[float] = typer.Option(None, "--closing-mm", help="Closing radius of the reach fields, mm (default: from the sampling gap)."),
+    bands: Optional[str] = typer.Option(None, "--bands", help="Cost band edges in degrees, 'LOW,HIGH' (default: terciles of the cost range)."),
+    blocker: Optional[List[str]] = typer.Option(None, "--blocker", help="Extra blocker kind:shape:values (mm), repeatable, e.g. forbid:faces:blade."),
+    object_arg: Optional[str] = typer.Option(None, "--object", help="The object (built-in name or mesh path) if the GraV's source moved."),
+    formats: str = typer.Option("ply,obj,glb", "--formats", help="Mesh formats, comma separated (ply, obj, glb)."),
+    frame: str = typer.Option("object", "--frame", help="Frame of the exported meshes: object, unity or y_up."),
+) -> None:
+    """Boundaries (motion, object), opportunistic haptic patches and reach metrics of a GraV."""
+    from grav_design.analysis.analyze import analyze
+    from grav_design.cli._common import print_json, progress_callback
+    from grav_design.cli.grav_cmds import read_grav
+
+    if not tolerance_mm >= 0:
+        raise GravError(f"--tolerance-mm must be zero or positive, got {tolerance_mm:g}.")
+    if not voxel_mm > 0:
+        raise GravError(f"--voxel-mm must be positive, got {voxel_mm:g}.")
+    grav = read_grav(file)
+    obj = None
+    if object_arg:
+        from grav_design.objects import get_object
+
+        obj = get_object(object_arg)
+    fh = None
+    if free_hand_file is not None:
+        fh = read_grav(free_hand_file)
+    elif free_hand:
+        fh = True
+    update, close = progress_callback("analysing")
+    try:
+        result = analyze(grav, obj, tolerance_mm=tolerance_mm, voxel_mm=voxel_mm, closing_mm=closing_mm,
+                         band_edges_deg=_bands(bands), free_hand=fh, blockers=blocker or (), progress=update)
+        summary = result.write(out, formats=_formats(formats), frame=frame)
+    finally:
+        close()
+    if json_out:
+        print_json(summary)
+        return
+    from rich.table import Table
+
+    console = _console()
+    table = Table(title=f"{file.name}: reach, boundaries and haptic patches (written to {out})")
+    for col in ("finger", "pts", "vol cm3", "occ cm3", "p50 deg", "L/M/H", "motion cm2", "obj cm2", "haptic mm2"):
+        table.add_column(col, justify="left" if col == "finger" else "right", no_wrap=True)
+    motion = {r["finger"]: r for r in summary["boundaries"]["motion_boundary"]}
+    objb = {r["finger"]: r for r in (summary["boundaries"]["object_boundary"] or [])}
+    hap = {r["finger"]: r for r in ((summary["haptic_patches"] or {}).get("fingers") or [])}
+    hap_total = sum(r["area_mm2"] for r in hap.values()) if hap else None
+    for row in summary["metrics"]["fingers"] + [summary["metrics"]["hand"]]:
+        f = row["finger"]
+        share = row["cost_band_share"]
+        table.add_row(
+            f, str(row["points"]), _num(row["volume_cm3"]), _num(row["occupied_volume_cm3"]),
+            _num(row["cost_percentiles_deg"]["p50"]),
+            "/".join(f"{100 * share[b]:.0f}" if share[b] is not None else "-" for b in ("low", "medium", "high")),
+            _num(motion.get(f, {}).get("area_cm2")), _num(objb.get(f, {}).get("area_cm2")),
+            _num(hap.get(f, {}).get("area_mm2") if f != "hand" else hap_total),
+        )
+    console.print(table)
+    if summary["boundaries"]["object_boundary_reason"]:
+        console.print(f"object boundary: {summary['boundaries']['object_boundary_reason']}")
+    console.print(f"cost bands (deg): low < {summary['metrics']['band_edges_deg'][0]:g} <= medium < "
+                  f"{summary['metrics']['band_edges_deg'][1]:g} <= high")
+
+
+def compare_cmd(
+    files: List[Path] = typer.Argument(..., help="Two or more .grav.npz files; the first is the reference."),
+    json_out: bool = typer.Option(False, "--json", help="Print the comparison as JSON."),
+    png: bool = typer.Option(False, "--png", help="Also write a bar chart of per-finger volumes (PNG, see --png-out)."),
+    png_out: Path = typer.Option(Path("compare_volumes.png"), "--png-out", help="Path of the --png chart."),
+    voxel_mm: float = typer.Option(2.0, "--voxel-mm", help="Voxel edge of the reach fields, mm."),
+    tolerance_mm: float = typer.Option(1.5, "--tolerance-mm", help="Haptic touch tolerance, mm."),
+    no_haptics: bool = typer.Option(False, "--no-haptics", help="Skip the haptic-area deltas (no object meshes needed)."),
+    names: Optional[str] = typer.Option(None, "--names", help="Comma-separated labels for the GraVs."),
+) -> None:
+    """Compare GraVs (hand, grasp or object axis): volume and haptic-area deltas, Jaccard, cost shift."""
+    from grav_design.analysis.analyze import object_for
+    from grav_design.analysis.compare import compare, volume_chart
+    from grav_design.cli._common import print_json
+    from grav_design.cli.grav_cmds import read_grav
+
+    if len(files) < 2:
+        raise GravError("compare needs at least two GraV files.")
+    gravs = [read_grav(f) for f in files]
+    labels = [t.strip() for t in names.split(",")] if names else [f"{chr(65 + i)}: {f.name}" for i, f in enumerate(files)]
+    if len(labels) != len(files):
+        raise GravError(f"--names gives {len(labels)} labels for {len(files)} files.")
+    objects = None
+    note = None
+    if not no_haptics:
+        try:
+            objects = [object_for(g) for g in gravs]
+        except GravError as exc:
+            objects, note = None, f"haptic areas left out: {exc}"
+        if objects is not None and any(o is None for o in objects):
+            objects, note = None, "haptic areas left out: a GraV has no object."
+    result = compare(gravs, objects=objects, names=labels, voxel_mm=voxel_mm, tolerance_mm=tolerance_mm)
+    if note:
+        result["notes"] = [note]
+    if png:
+        volume_chart(result, png_out)
+        result["png"] = str(png_out)
+    if json_out:
+        print_json(result)
+        return
+    from rich.table import Table
+
+    console = _console()
+    for c in result["comparisons"]:
+        axes = ", ".join(c["axes"]) or "none"
+        table = Table(title=f"{c['a']}  vs  {c['b']}  (differs in: {axes})")
+        for col in ("finger", "A cm3", "B cm3", "d cm3", "Jacc", "A-B cm3", "B-A cm3", "shift deg", "hapA mm2",
+                    "hapB mm2"):
+            table.add_column(col, justify="left" if col == "finger" else "right", no_wrap=True)
+        for r in c["fingers"] + [c["hand"]]:
+            table.add_row(r["finger"], _num(r["volume_a_cm3"]), _num(r["volume_b_cm3"]), _num(r["volume_delta_cm3"]),
+                          _num(r["jaccard"], 3), _num(r["only_a_cm3"]), _num(r["only_b_cm3"]),
+                          _num(r["cost_shift_median_deg"]), _num(r["haptic_area_a_mm2"]), _num(r["haptic_area_b_mm2"]))
+        console.print(table)
+        for n in c["notes"]:
+            console.print(f"note: {n}")
+    for n in result.get("notes", []):
+        console.print(f"note: {n}")
+    if png:
+        console.print(f"chart written to {png_out}")
 
 
 def register(app: typer.Typer) -> None:
-    """Add this module's commands to the app (filled in by the owning feature)."""
-    return None
+    """Add ``analyze`` and ``compare`` to the app."""
+    app.command("analyze")(analyze_cmd)
+    app.command("compare")(compare_cmd)

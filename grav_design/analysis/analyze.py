@@ -1,0 +1,311 @@
+"""One call for everything: metrics, boundaries and haptic patches of a GraV, written to a folder.
+
+``analyze(grav, obj)`` computes; ``Analysis.write(out_dir)`` writes the meshes (PLY, OBJ, GLB)
+and the JSON files whose keys are listed in ``docs/analysis.md`` (stable):
+
+    analysis.json          everything below plus the file list
+    metrics.json           reach metrics (reach.reach_metrics)
+    boundaries.json        motion and object boundaries (areas, volumes, files)
+    haptic_patches.json    haptic patches (HapticSurfaces.summary)
+    motion_boundary_<finger|hand>.{ply,obj,glb}
+    object_boundary_<finger|hand>.{ply,obj,glb}     (with a free-hand reach)
+    haptic_patches_<finger>.{ply,obj,glb}, haptic_patches_all.{ply,obj,glb}
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field as dc_field
+from pathlib import Path
+from typing import Any, Iterable, Sequence
+
+import numpy as np
+
+from grav_design.analysis import field as vf
+from grav_design.analysis.blockers import forbid_for, grav_blockers, keep_out_for
+from grav_design.analysis.boundaries import BoundaryMesh, free_hand_reach, motion_boundaries, object_boundaries, refine_mesh
+from grav_design.analysis.haptics import DEFAULT_TOLERANCE_MM, HapticSurfaces, haptic_surfaces
+from grav_design.analysis.reach import Reach, compute_reach, reach_metrics
+from grav_design.errors import GravError
+from grav_design.hand.names import FINGERS
+
+MESH_FORMATS = ("ply", "obj", "glb")
+SCHEMA = "grav_design.analysis/1"
+
+
+def object_for(grav, units: str | None = None):
+    """Reload the GraV's object from its metadata ``source`` and check its content hash.
+
+    Returns
+    -------
+    GraspObject, or None when the GraV has no object (free hand).
+
+    Raises
+    ------
+    GravError
+        The source cannot be read, or the file changed since the simulation.
+    """
+    rec = grav.metadata.get("object")
+    if not rec:
+        return None
+    src = rec.get("source")
+    if not src:
+        raise GravError("this GraV's metadata names no object source; pass the object explicitly.")
+    from grav_design.objects import get_object
+
+    try:
+        obj = get_object(src, units=units or rec.get("units"))
+    except GravError as exc:
+        raise GravError(f"cannot reload the GraV's object from '{src}': {str(exc).rstrip('.')}.") from None
+    want = rec.get("hash")
+    if want and obj.content_hash != want:
+        raise GravError(
+            f"the object at '{src}' changed since the GraV was simulated (hash {obj.content_hash} instead of {want}); pass the original object."
+        )
+    return obj
+
+
+@dataclass
+class Analysis:
+    """Everything :func:`analyze` computed.
+
+    Attributes
+    ----------
+    grav : GraV
+    obj : GraspObject or None
+    reach : Reach
+    metrics : dict
+        :func:`grav_design.analysis.reach_metrics` output.
+    motion : dict finger -> BoundaryMesh
+    objectb : dict finger -> BoundaryMesh, or None without a free-hand reach
+    objectb_reason : str or None
+        Why there is no object boundary.
+    haptics : HapticSurfaces or None
+    settings : dict
+    """
+
+    grav: Any
+    obj: Any
+    reach: Reach
+    metrics: dict
+    motion: dict[str, BoundaryMesh]
+    objectb: dict[str, BoundaryMesh] | None
+    objectb_reason: str | None
+    haptics: HapticSurfaces | None
+    settings: dict = dc_field(default_factory=dict)
+    files: dict[str, Any] = dc_field(default_factory=dict)
+
+    # ------------------------------------------------------------------ JSON
+    def boundaries_summary(self) -> dict[str, Any]:
+        mb = []
+        for f, b in self.motion.items():
+            row = b.summary()
+            row["closing_mm"] = round(self.reach.fingers[f].closing_m * 1000, 4) if f in self.reach.fingers else None
+            row["files"] = self.files.get(f"motion_boundary_{f}", {})
+            mb.append(row)
+        ob = None
+        if self.objectb is not None:
+            ob = []
+            for f, b in self.objectb.items():
+                row = b.summary()
+                row["files"] = self.files.get(f"object_boundary_{f}", {})
+                ob.append(row)
+        return {
+            "motion_boundary": mb,
+            "object_boundary": ob,
+            "object_boundary_reason": self.objectb_reason,
+        }
+
+    def haptics_summary(self) -> dict[str, Any] | None:
+        if self.haptics is None:
+            return None
+        s = self.haptics.summary()
+        for row in s["fingers"]:
+            row["files"] = self.files.get(f"haptic_patches_{row['finger']}", {})
+        s["files"] = self.files.get("haptic_patches_all", {})
+        return s
+
+    def summary(self) -> dict[str, Any]:
+        """The ``analysis.json`` document (keys in docs/analysis.md)."""
+        meta = self.grav.metadata
+        out = {
+            "format": SCHEMA,
+            "object": meta.get("object"),
+            "step_deg": meta.get("step_deg"),
+            "frame": meta.get("frame", "object"),
+            "settings": self.settings,
+            "metrics": self.metrics,
+            "boundaries": self.boundaries_summary(),
+            "haptic_patches": self.haptics_summary(),
+            "haptic_patches_reason": None if self.haptics is not None else "the GraV has no object surface to touch.",
+            "files": sorted(str(p) for d in self.files.values() for p in d.values()),
+        }
+        return out
+
+    # ----------------------------------------------------------------- files
+    def write(self, out_dir, formats: Sequence[str] = MESH_FORMATS, frame: str = "object") -> dict[str, Any]:
+        """Write meshes and JSON into ``out_dir`` (created); returns :meth:`summary`.
+
+        Parameters
+        ----------
+        out_dir : str or PathLike
+        formats : subset of ("ply", "obj", "glb")
+        frame : "object", "unity" or "y_up" (see :func:`grav_design.io.export.export_mesh`)
+        """
+        from grav_design.io.atomic import atomic_write_text
+        from grav_design.io.export import FINGER_COLORS, export_mesh
+
+        bad = [f for f in formats if f not in MESH_FORMATS]
+        if bad:
+            raise GravError(f"unknown mesh format '{bad[0]}'; use {', '.join(MESH_FORMATS)}.")
+        out = Path(out_dir)
+        if out.exists() and not out.is_dir():
+            raise GravError(f"the output {out} exists and is not a folder.")
+        out.mkdir(parents=True, exist_ok=True)
+        self.files = {}
+
+        def put(key: str, mesh, colors=None, comments=()):
+            if mesh is None or len(mesh.faces) == 0:
+                return
+            paths = {}
+            for fmt in formats:
+                p = out / f"{key}.{fmt}"
+                export_mesh(mesh, p, frame=frame, vertex_colors=colors, comments=comments)
+                paths[fmt] = p.name
+            self.files[key] = paths
+
+        def solid(mesh, rgb):
+            return np.tile(np.asarray(rgb, np.uint8), (len(mesh.vertices), 1))
+
+        for f, b in self.motion.items():
+            rgb = FINGER_COLORS[FINGERS.index(f)] if f in FINGERS else (128, 128, 128)
+            put(f"motion_boundary_{f}", b.mesh, solid(b.mesh, rgb), (f"motion boundary of the {f}",))
+        if self.objectb is not None:
+            for f, b in self.objectb.items():
+                rgb = FINGER_COLORS[FINGERS.index(f)] if f in FINGERS else (128, 128, 128)
+                put(f"object_boundary_{f}", b.mesh, solid(b.mesh, rgb), (f"object boundary of the {f}",))
+        if self.haptics is not None and self.haptics.patches:
+            import trimesh
+
+            by_finger: dict[str, list] = {}
+            for p in self.haptics.patches:
+                by_finger.setdefault(p.finger, []).append(p)
+            for f, ps in by_finger.items():
+                m = trimesh.util.concatenate([p.mesh for p in ps])
+                put(f"haptic_patches_{f}", m, solid(m, FINGER_COLORS[FINGERS.index(f)]), (f"haptic patches of the {f}",))
+            allm = trimesh.util.concatenate([p.mesh for p in self.haptics.patches])
+            cols = np.concatenate([solid(p.mesh, FINGER_COLORS[FINGERS.index(p.finger)]) for p in self.haptics.patches])
+            put("haptic_patches_all", allm, cols, ("haptic patches, coloured by finger",))
+        summary = self.summary()
+
+        def dump(name: str, data: Any) -> None:
+            atomic_write_text(out / name, json.dumps(data, indent=2, default=_json_default) + "\n")
+
+        dump("metrics.json", self.metrics)
+        dump("boundaries.json", summary["boundaries"])
+        dump("haptic_patches.json", summary["haptic_patches"])
+        summary["files"] = sorted(summary["files"] + ["metrics.json", "boundaries.json", "haptic_patches.json", "analysis.json"])
+        dump("analysis.json", summary)
+        return summary
+
+
+def _json_default(obj: Any) -> Any:
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, Path):
+        return str(obj)
+    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
+
+
+def analyze(grav, obj=None, tolerance_mm: float = DEFAULT_TOLERANCE_MM, voxel_mm: float = vf.DEFAULT_VOXEL_MM,
+            closing_mm: float | None = None, band_edges_deg: Sequence[float] | None = None,
+            free_hand=None, blockers: Iterable[Any] = (), clearance_mm=None, use_object: bool = True,
+            progress=None) -> Analysis:
+    """Reach metrics, motion boundaries, object boundaries and haptic patches of a GraV.
+
+    Parameters
+    ----------
+    grav : GraV
+    obj : GraspObject or trimesh.Trimesh, optional
+        The grasped object; default: reloaded from the GraV's metadata (:func:`object_for`).
+    tolerance_mm : float
+        Touch tolerance of the haptic patches (default 1.5 mm).
+    voxel_mm : float
+        Voxel edge of the reach fields (default 2 mm).
+    closing_mm : float, optional
+        Closing radius of the reach fields (default per finger from the sampling gap).
+    band_edges_deg : (2,) float, optional
+        Cost band edges (default: terciles of the hand's cost range).
+    free_hand : GraV, True or None
+        The free-hand GraV for the object boundary; ``True`` simulates it
+        (:func:`free_hand_reach`); None skips the object boundary.
+    blockers : iterable
+        Extra blockers (added to the GraV's own): ``obstruct`` shrinks the reach fields and
+        motion boundaries, ``forbid`` removes object faces from the haptic patches.
+    clearance_mm : float or dict element -> mm, optional
+        Override of the element clearance.
+    use_object : bool
+        Load the object from the metadata when ``obj`` is not given.
+    progress : callable(done, total), optional
+        Steps: reach fields, motion boundaries, free hand, object boundaries, haptic patches.
+
+    Returns
+    -------
+    Analysis
+    """
+    if grav.metadata.get("frame", "object") != "object":
+        raise GravError(f"the analysis needs a GraV in the object frame, this one is in the '{grav.metadata.get('frame')}' frame.")
+    if len(grav) == 0:
+        raise GravError("the GraV has no points, so there is nothing to analyse.")
+    total = 5
+    done = 0
+
+    def tick():
+        nonlocal done
+        done += 1
+        if progress is not None:
+            progress(done, total)
+
+    if obj is None and use_object:
+        obj = object_for(grav)
+    blk = grav_blockers(grav, blockers)
+    keep_out = keep_out_for(blk, obj, spacing_m=voxel_mm / 1000.0)
+    reach = compute_reach(grav, voxel_mm, closing_mm, keep_out)
+    metrics = reach_metrics(grav, voxel_mm, band_edges_deg, reach=reach)
+    tick()
+    motion = motion_boundaries(grav, reach=reach)
+    tick()
+    mesh = None if obj is None else getattr(obj, "mesh", obj)
+    refined = None if mesh is None else refine_mesh(mesh, voxel_mm / 1000.0)
+    objectb, reason = None, None
+    if mesh is None:
+        reason = "the GraV has no object."
+        tick()
+        tick()
+    elif free_hand is None or free_hand is False:
+        reason = "no free-hand reach was given (use free_hand=True or --free-hand)."
+        tick()
+        tick()
+    else:
+        free = free_hand_reach(grav) if free_hand is True else free_hand
+        if free.metadata.get("frame", "object") != "object":
+            raise GravError("the free-hand GraV must be in the object frame.")
+        tick()
+        objectb = object_boundaries(free, mesh, voxel_mm, closing_mm, clearance_mm=clearance_mm, refined=refined)
+        tick()
+    haptics = None
+    if mesh is not None:
+        haptics = haptic_surfaces(grav, obj, tolerance_mm=tolerance_mm, forbid=forbid_for(blk, obj, voxel_mm / 1000.0),
+                                  clearance_mm=clearance_mm, max_edge_mm=voxel_mm, refined=refined)
+    tick()
+    settings = {
+        "voxel_mm": float(voxel_mm),
+        "tolerance_mm": float(tolerance_mm),
+        "closing_mm": {f: round(fr.closing_m * 1000, 4) for f, fr in reach.fingers.items()},
+        "band_edges_deg": metrics["band_edges_deg"],
+        "blockers": [b.to_dict() for b in blk],
+        "free_hand": objectb is not None,
+    }
+    return Analysis(grav, obj, reach, metrics, motion, objectb, reason, haptics, settings)

@@ -1,0 +1,180 @@
+"""Analysis of real simulations: hand variants, the knife's blade, free-hand object boundary, CLI."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from grav_design.analysis import field as vf
+from grav_design.analysis.analyze import analyze
+from grav_design.analysis.boundaries import free_hand_reach, motion_boundaries
+from grav_design.analysis.compare import compare
+from grav_design.analysis.haptics import haptic_surfaces, surface_distance
+from grav_design.analysis.reach import compute_reach
+from grav_design.cli import main
+from grav_design.grasp.auto import grasp_from_template
+from grav_design.grasp.core import Grasp
+from grav_design.hand.presets import get_hand
+from grav_design.hand.variants import amputate, limit_rom
+from grav_design.objects import get_object
+from grav_design.simulate import simulate
+
+pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
+
+
+@pytest.fixture(scope="module")
+def knife():
+    return get_object("knife")
+
+
+@pytest.fixture(scope="module")
+def healthy():
+    return get_hand("adult-male-50")
+
+
+@pytest.fixture(scope="module")
+def grasp(healthy, knife):
+    return grasp_from_template(healthy, knife, "index_finger_extension")
+
+
+def same_pose(hand, g, obj="same"):
+    return Grasp(hand, g.object if obj == "same" else obj, g.wrist_pose, g.angles, g.roles, g.template)
+
+
+@pytest.fixture(scope="module")
+def index_grav(grasp):
+    return simulate(grasp, fingers=["index"], step_deg=5.0, elements=("pad", "nail"))
+
+
+def test_amputated_index_has_smaller_volume(healthy, grasp, index_grav):
+    amp = simulate(same_pose(amputate(healthy, "index", "DIP"), grasp), fingers=["index"], step_deg=5.0,
+                   elements=("pad", "nail"))
+    ra, rb = compute_reach(index_grav), compute_reach(amp)
+    fa, fb = ra.fingers["index"], rb.fingers["index"]
+    assert fb.field.volume_cm3 < 0.6 * fa.field.volume_cm3
+    assert fb.occupied.count < fa.occupied.count
+    res = compare([index_grav, amp], names=["healthy", "amputated"], reaches=[ra, rb])
+    (c,) = res["comparisons"]
+    assert c["axes"] == ["hand"]
+    row = c["fingers"][0]
+    assert row["volume_delta_cm3"] < 0 and 0 < row["jaccard"] < 1
+    # the stump's end reaches points nearer the knuckle that the healthy fingertip never
+    # occupies, so its voxels are NOT a subset of the healthy fingertip's (docs/analysis.md)
+    assert row["only_b_cm3"] > 0
+    mb = motion_boundaries(amp, reach=rb)["index"]
+    assert mb.watertight
+
+
+def test_limited_rom_voxels_are_a_subset(healthy, grasp, index_grav):
+    i = 5  # index_MCP:flexion
+    lo, hi = healthy.rom_min[i], healthy.rom_max[i]
+    lim = limit_rom(healthy, "index_MCP", "flexion", lo, lo + 0.5 * (hi - lo))
+    b = simulate(same_pose(lim, grasp), fingers=["index"], step_deg=5.0, elements=("pad", "nail"))
+    fa = vf.dense_field(index_grav.voxel_field(0.002, "index"))
+    fb = vf.dense_field(b.voxel_field(0.002, "index"))
+    oa, ob, _, _ = vf.aligned(fa, fb)
+    assert not (ob & ~oa).any()  # occupied voxels: an exact subset
+    ra, rb = compute_reach(index_grav, closing_mm=6.0), compute_reach(b, closing_mm=6.0)
+    oa, ob, _, _ = vf.aligned(ra.fingers["index"].field, rb.fingers["index"].field)
+    # closing and hole filling are monotone; only the well-composedness repair may add a few voxels
+    assert (ob & ~oa).sum() <= 0.002 * ob.sum()
+
+
+def test_knife_haptic_patches_lie_on_the_surface_and_blade_forbid_removes_them(knife, index_grav):
+    hs = haptic_surfaces(index_grav, knife)
+    assert hs.patches, "the index can touch the knife in this grasp"
+    for p in hs.patches:
+        d, _, _ = surface_distance(knife.mesh, p.mesh.vertices, 0.001)
+        assert np.all(d < 1e-9)
+        assert p.element in ("pad", "nail") and p.contacts > 0
+        assert p.cost_min_deg <= p.cost_median_deg
+    res = analyze(index_grav, knife, blockers=["forbid:faces:blade:1"])
+    blade = set(knife.face_groups["blade"].tolist())
+    for p in res.haptics.patches:
+        assert not any(res.haptics.parent_faces[f] in blade for f in p.faces)
+    assert res.haptics.area_mm2() < hs.area_mm2()
+
+
+def test_free_hand_object_boundary_on_the_knife(knife, index_grav, tmp_path):
+    free = free_hand_reach(index_grav)
+    assert free.metadata["object"] is None and len(free) > len(index_grav)
+    res = analyze(index_grav, knife, free_hand=free)
+    ob = res.objectb
+    assert ob["index"].area_cm2 > 0
+    assert ob["index"].area_cm2 <= knife.mesh.area * 1e4
+    assert ob["hand"].area_cm2 >= ob["index"].area_cm2 - 1e-9
+    # the reach with the object is inside the free reach (up to the closing)
+    ra = compute_reach(free, closing_mm=6.0).fingers["index"].field
+    rb = compute_reach(index_grav, closing_mm=6.0).fingers["index"].field
+    oa, ob_, _, _ = vf.aligned(ra, rb)
+    assert (ob_ & ~oa).sum() <= 0.01 * ob_.sum()
+    summary = res.write(tmp_path / "out")
+    assert summary["boundaries"]["object_boundary"][0]["files"]["ply"] == "object_boundary_index.ply"
+    assert (tmp_path / "out" / "object_boundary_index.glb").is_file()
+
+
+# --------------------------------------------------------------------------- CLI
+
+
+def test_cli_analyze_writes_files_and_stable_json(index_grav, tmp_path, capsys):
+    f = tmp_path / "a.grav.npz"
+    index_grav.save(f)
+    out = tmp_path / "ana"
+    assert main(["analyze", str(f), "--out", str(out), "--json", "--tolerance-mm", "1.5"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    for key in ("format", "object", "step_deg", "settings", "metrics", "boundaries", "haptic_patches", "files"):
+        assert key in doc
+    m = doc["metrics"]
+    assert set(m) >= {"voxel_mm", "band_edges_deg", "fingers", "hand"}
+    row = m["fingers"][0]
+    for key in ("finger", "points", "volume_cm3", "occupied_volume_cm3", "bbox_mm", "cost_percentiles_deg",
+                "cost_band_share", "cost_band_volume_cm3", "cost_min_deg", "cost_max_deg"):
+        assert key in row
+    assert row["finger"] == "index" and math.isclose(row["occupied_volume_cm3"], index_grav.volume_cm3(), abs_tol=1e-3)
+    mb = doc["boundaries"]["motion_boundary"][0]
+    assert mb["watertight"] is True and mb["files"] == {"ply": "motion_boundary_index.ply", "obj": "motion_boundary_index.obj",
+                                                         "glb": "motion_boundary_index.glb"}
+    patch = doc["haptic_patches"]["patches"][0]
+    for key in ("id", "finger", "area_mm2", "centroid_mm", "mean_normal", "cost_min_deg", "cost_median_deg", "element"):
+        assert key in patch
+    for name in ("analysis.json", "metrics.json", "boundaries.json", "haptic_patches.json",
+                 "motion_boundary_index.ply", "haptic_patches_index.obj", "haptic_patches_all.glb"):
+        assert (out / name).is_file(), name
+    assert json.loads((out / "metrics.json").read_text()) == m
+
+
+def test_cli_compare_self_and_png(index_grav, tmp_path, capsys):
+    f = tmp_path / "a.grav.npz"
+    index_grav.save(f)
+    png = tmp_path / "c.png"
+    assert main(["compare", str(f), str(f), "--json", "--png", "--png-out", str(png)]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    row = doc["comparisons"][0]["fingers"][0]
+    assert row["jaccard"] == 1.0 and row["volume_delta_cm3"] == 0.0 and row["haptic_area_delta_mm2"] == 0.0
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    assert main(["compare", str(f), str(f)]) == 0  # the table
+    assert "Jacc" in capsys.readouterr().out
+
+
+def test_cli_errors_are_one_sentence_exit_2(index_grav, grasp, tmp_path, capsys):
+    f = tmp_path / "a.grav.npz"
+    index_grav.save(f)
+    g10 = simulate(grasp, fingers=["index"], step_deg=10.0)
+    f10 = tmp_path / "b.grav.npz"
+    g10.save(f10)
+    cases = [
+        ["compare", str(f), str(f10)],
+        ["analyze", str(tmp_path / "missing.grav.npz"), "--out", str(tmp_path / "x")],
+        ["analyze", str(f), "--out", str(tmp_path / "y"), "--tolerance-mm", "-1"],
+        ["analyze", str(f), "--out", str(tmp_path / "z"), "--bands", "a,b"],
+        ["analyze", str(f), "--out", str(tmp_path / "w"), "--formats", "stl"],
+        ["compare", str(f)],
+    ]
+    for argv in cases:
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err.strip()
+        assert err.startswith("error: ") and err.count("\n") == 0 and "Traceback" not in err, (argv, err)
+    assert not (tmp_path / "x").exists()
