@@ -6,8 +6,12 @@ import json
 import sys
 from typing import Any, Callable, Iterable, Iterator, TypeVar
 
-import click
 import typer
+
+try:  # typer >= 0.29 vendors click as typer._click; older versions use the click package
+    from typer._click.exceptions import ClickException
+except ImportError:  # pragma: no cover
+    from click.exceptions import ClickException  # type: ignore[no-redef]
 
 from grav_design.errors import GravError
 
@@ -49,12 +53,12 @@ def run_app(app: typer.Typer, argv: list[str]) -> int:
     try:
         command.main(args=argv, prog_name="grav-design", standalone_mode=False)
         return 0
-    except click.exceptions.Exit as exc:
-        return int(exc.exit_code or 0)
-    except click.exceptions.Abort:
+    except typer.Exit as exc:
+        return int(getattr(exc, "exit_code", 0) or 0)
+    except typer.Abort:
         typer.echo("aborted.", err=True)
         return 130
-    except click.ClickException as exc:
+    except ClickException as exc:  # usage errors: unknown command/option, bad option value
         exc.show()
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
