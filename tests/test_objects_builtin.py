@@ -133,6 +133,8 @@ def test_parametric_cylinder_and_box_volumes():
 def test_parameter_errors_are_sentences():
     with pytest.raises(GravError, match="radius_mm must be between"):
         builtin_object("cylinder", radius_mm=0)
+    with pytest.raises(GravError, match="height_mm must be a number of millimetres"):
+        builtin_object("cylinder", height_mm=[1, 2])
     with pytest.raises(GravError, match="has no parameter 'radius_mm'"):
         builtin_object("knife", radius_mm=3)
     with pytest.raises(GravError, match="unknown built-in object 'sword'; built-ins are: knife"):

@@ -496,7 +496,7 @@ def builtin_object(name: str, **params: float) -> GraspObject:
     if unknown:
         have = ", ".join(allowed) if allowed else "none"
         raise GravError(f"built-in '{key}' has no parameter '{unknown[0]}'; its parameters: {have}.")
-    full = {**allowed, **{k: float(v) if isinstance(v, (int, float, np.number)) else v for k, v in params.items()}}
+    full = {**allowed, **{k: _check_mm(k, v) for k, v in params.items()}}
     built = _build(key, tuple(sorted(full.items())))
     source = f"builtin:{key}"
     changed = {k: v for k, v in built.get("params", {}).items() if allowed.get(k) != v}
