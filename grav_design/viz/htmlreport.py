@@ -25,6 +25,8 @@ from grav_design.viz.scene import Scene, build_scene
 MAX_POINTS = 60_000
 #: Largest number of object-mesh triangles written into a report (more are simplified).
 MAX_OBJECT_FACES = 40_000
+#: Largest number of triangles per motion-boundary mesh in a report (more are simplified).
+MAX_BOUNDARY_FACES = 12_000
 BANDS = ("low", "medium", "high")
 
 
@@ -130,7 +132,8 @@ def _table(rows: list[dict[str, Any]], caption: str) -> str:
                 cols.append(k)
     head = "".join(f"<th>{html.escape(str(c))}</th>" for c in cols)
     body = "".join("<tr>" + "".join(f"<td>{_fmt(r.get(c))}</td>" for c in cols) + "</tr>" for r in rows)
-    return f"<table><caption>{html.escape(caption)}</caption><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+    return (f'<div class="scroll"><table><caption>{html.escape(caption)}</caption><thead><tr>{head}</tr></thead>'
+            f"<tbody>{body}</tbody></table></div>")
 
 
 def _kv_table(d: dict[str, Any], caption: str) -> str:
@@ -138,31 +141,68 @@ def _kv_table(d: dict[str, Any], caption: str) -> str:
     return _table(rows, caption)
 
 
+def _flat_row(d: dict) -> dict[str, Any]:
+    """A table row from a dict: nested dicts of scalars become ``key.sub`` columns, a bbox
+    ``{min, max, extent}`` becomes one ``extent`` cell, file lists are left out."""
+    row: dict[str, Any] = {}
+    for k, v in d.items():
+        if k == "files":
+            continue
+        if isinstance(v, dict):
+            if isinstance(v.get("extent"), (list, tuple)):
+                row[f"{k} extent"] = " × ".join(f"{float(x):.0f}" for x in v["extent"])
+                continue
+            for kk, vv in v.items():
+                if not isinstance(vv, (dict, list, tuple)):
+                    row[f"{k}.{kk}"] = vv
+        elif isinstance(v, (list, tuple)) and not all(isinstance(x, (int, float)) for x in v):
+            continue
+        else:
+            row[k] = v
+    return row
+
+
+def _caption(key: str) -> str:
+    return key.replace("_", " ").replace(".", " · ")
+
+
 def _analysis_tables(summary: dict) -> str:
-    """Scalars as one key/value table; lists of dicts (e.g. per finger) as their own tables."""
+    """The analysis summary as tables: scalars in one key/value table; lists of records (per
+    finger, per patch, per boundary) each as a table, with a sibling record that names a
+    finger (e.g. the whole-hand row) appended to them."""
     if not summary:
         return ""
-    out = []
+    tables: list[str] = []
     scalars: dict[str, Any] = {}
 
-    def walk(node, prefix: str):
+    def is_records(v) -> bool:
+        return isinstance(v, list) and bool(v) and all(isinstance(x, dict) for x in v)
+
+    def walk(node: dict, prefix: str) -> None:
+        lists = [k for k, v in node.items() if is_records(v)]
         for k, v in node.items():
             key = f"{prefix}{k}"
-            if isinstance(v, dict) and v and all(isinstance(x, dict) for x in v.values()):
-                out.append(_table([{"name": kk, **vv} for kk, vv in v.items()], key))
+            if k in ("files", "format"):
+                continue
+            if k in lists:
+                rows = [_flat_row(x) for x in v]
+                rows += [_flat_row(v2) for k2, v2 in node.items() if isinstance(v2, dict) and "finger" in v2]
+                tables.append(_table(rows, _caption(key)))
+            elif isinstance(v, dict) and "finger" in v and lists:
+                continue  # appended to the sibling table
+            elif isinstance(v, dict) and v and all(isinstance(x, dict) for x in v.values()) and \
+                    all(not any(isinstance(y, dict) for y in x.values()) for x in v.values()):
+                tables.append(_table([{"name": kk, **_flat_row(vv)} for kk, vv in v.items()], _caption(key)))
             elif isinstance(v, dict):
                 walk(v, f"{key}.")
-            elif isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
-                rows = [{kk: vv for kk, vv in x.items() if not isinstance(vv, (list, dict)) or kk.endswith("_mm")} for x in v]
-                out.append(_table(rows, key))
-            elif isinstance(v, str) and v.lower().endswith((".ply", ".obj", ".stl", ".glb", ".npz", ".json")):
+            elif isinstance(v, (list, tuple)) and any(isinstance(x, str) for x in v):
                 continue
             else:
                 scalars[key] = v
 
     walk(summary, "")
-    head = _kv_table(scalars, "analysis") if scalars else ""
-    return head + "".join(out)
+    head = _kv_table(scalars, "analysis settings") if scalars else ""
+    return head + "".join(tables)
 
 
 _JS = r"""
@@ -241,6 +281,7 @@ h1 { font-size: 1.35rem; margin: 1rem 0 0.2rem; } h2 { font-size: 1.1rem; margin
 #controls { display: flex; flex-wrap: wrap; gap: 1.4rem; align-items: center; padding: 0.4rem 0; }
 #controls fieldset { border: 1px solid #ddd; border-radius: 6px; padding: 0.2rem 0.7rem; }
 #grav-scene { width: 100%; height: 72vh; min-height: 480px; border: 1px solid #eee; }
+.scroll { overflow-x: auto; }
 table { border-collapse: collapse; margin: 0.8rem 0; font-size: 0.9rem; }
 caption { text-align: left; font-weight: 600; padding: 0.3rem 0; }
 th, td { border: 1px solid #ddd; padding: 0.25rem 0.6rem; text-align: right; }
@@ -268,6 +309,9 @@ def build_report_html(scene: Scene, max_points: int = MAX_POINTS, title: str | N
     idx = sample_indices(n, max_points)
     lo, hi = C.cost_range(scene.cost, *(cost_range_deg or (None, None)))
     edges = band_edges(hi)
+    given = (scene.analysis.get("summary", {}).get("settings") or {}).get("band_edges_deg")
+    if isinstance(given, (list, tuple)) and len(given) == 2 and 0 < float(given[0]) < float(given[1]):
+        edges = np.array([0.0, float(given[0]), float(given[1]), max(hi, float(given[1]))])
     pts = (scene.points[idx] * 1000.0).astype(np.float32)
     cost = scene.cost[idx].astype(np.float32)
     fing = scene.finger[idx]
@@ -305,7 +349,9 @@ def build_report_html(scene: Scene, max_points: int = MAX_POINTS, title: str | N
         if layer.kind == "object":
             traces.append(_mesh_trace(go, layer, f"object: {layer.name}", layer.color, max_faces=MAX_OBJECT_FACES))
         elif layer.kind == "hand":
-            traces.append(_mesh_trace(go, layer, "hand", layer.color, legendgroup="hand"))
+            tr = _mesh_trace(go, layer, "hand", layer.color, legendgroup="hand")
+            tr.showlegend = not any((t.meta or {}).get("kind") == "hand" for t in traces if hasattr(t, "meta"))
+            traces.append(tr)
         elif layer.kind == "blocker":
             traces.append(_mesh_trace(go, layer, layer.name, layer.color))
         elif layer.kind == "patch":
@@ -313,8 +359,12 @@ def build_report_html(scene: Scene, max_points: int = MAX_POINTS, title: str | N
             traces.append(_mesh_trace(go, layer, f"haptic patch {layer.name}", layer.color, hover=hover,
                                       legendgroup="haptic patches", max_faces=MAX_OBJECT_FACES))
         elif layer.kind == "boundary":
-            traces.append(_mesh_trace(go, layer, f"motion boundary {layer.finger or layer.name}", layer.color,
-                                      opacity=0.22, max_faces=MAX_OBJECT_FACES))
+            label = layer.finger or layer.name.replace("motion_boundary_", "")
+            tr = _mesh_trace(go, layer, f"motion boundary: {label}", layer.color, opacity=0.22,
+                             max_faces=MAX_BOUNDARY_FACES)
+            if layer.info.get("hidden"):
+                tr.visible = "legendonly"
+            traces.append(tr)
     widget_rows = []
     if scene.widgets:
         wp = np.stack([w.position for w in scene.widgets]) * 1000.0
@@ -416,6 +466,8 @@ def build_report_html(scene: Scene, max_points: int = MAX_POINTS, title: str | N
         _kv_table(summary_rows, "GraV"),
         _table(_finger_table(grav, scene), "per finger (volume: occupied 2 mm voxels)"),
         _table(widget_rows, "widgets (mm, degrees)") if widget_rows else "",
+        _kv_table({k: v for k, v in scene.layout.items() if k != "widgets" and not isinstance(v, (dict, list))},
+                  "layout") if scene.layout else "",
         _analysis_tables(scene.analysis.get("summary", {})),
         f'<script type="application/json" id="grav-figure">{fig_json}</script>',
         f'<script type="application/json" id="grav-data">{data_block}</script>',

@@ -127,14 +127,14 @@ def _draw_scene(scene: Scene, cam: Camera, color_by: str, cost_range_deg, point_
                 axis = np.cross(w.normal, [1.0, 0.0, 0.0])
             axis = axis / np.linalg.norm(axis)
             third = np.cross(w.normal, axis)
-            v, f = box_mesh(w.position, np.stack([axis, third, w.normal]), [w.radius_m, w.radius_m * 0.3, 0.001])
+            v, f = box_mesh(w.position, np.stack([axis, third, w.normal]), [w.radius_m, w.half_width_m, 0.001])
         else:
             v, f = disc_mesh(w.position, w.normal, w.radius_m)
         fc = C.FINGER_COLORS.get(w.finger, C.WIDGET_COLOR)
-        canvas.draw_mesh(v, f, np.asarray(C.WIDGET_COLOR) / 255.0 * 0.6 + np.asarray(fc) / 255.0 * 0.4,
+        canvas.draw_mesh(v, f, np.asarray(C.WIDGET_COLOR) / 255.0 * 0.8 + np.asarray(fc) / 255.0 * 0.2,
                          over_points=True)
     for layer in scene.meshes:
-        if layer.alpha < 1.0:
+        if layer.alpha < 1.0 and not layer.info.get("hidden"):
             canvas.draw_translucent(layer.vertices, layer.faces, np.asarray(layer.color) / 255.0, alpha=layer.alpha)
     return canvas.image(), rng
 
@@ -147,6 +147,31 @@ def _nice_length_mm(target_mm: float) -> float:
         if m * exp <= target_mm:
             return float(m * exp)
     return float(exp)
+
+
+def _label_box(px: float, py: float, text: str, font_px: float, placed: list, viewport) -> tuple:
+    """A label rectangle (x0, y0, x1, y1), pixels, near ``(px, py)`` that overlaps no ``placed`` one.
+
+    Tries offsets around the anchor, nearest first; falls back to the first one.
+    """
+    w = 0.62 * font_px * len(text) + 10.0
+    h = 1.7 * font_px + 4.0
+    vx, vy, vw, vh = viewport
+    cands = []
+    for d in (24.0, 48.0, 80.0):
+        for sx, sy in ((1, -1), (1, 1), (-1, -1), (-1, 1), (1, 0), (-1, 0)):
+            x0 = px + sx * d if sx > 0 else px + sx * d - w
+            y0 = py + sy * d - h / 2.0
+            cands.append((x0, y0, x0 + w, y0 + h))
+
+    def free(b) -> bool:
+        inside = b[0] >= vx and b[2] <= vx + vw and b[1] >= vy and b[3] <= vy + vh
+        return inside and all(b[2] < q[0] or b[0] > q[2] or b[3] < q[1] or b[1] > q[3] for q in placed)
+
+    for b in cands:
+        if free(b):
+            return b
+    return cands[0]
 
 
 def _compose(image: np.ndarray, scene: Scene, cam: Camera, color_by: str, rng: tuple[float, float],
@@ -215,19 +240,25 @@ def _compose(image: np.ndarray, scene: Scene, cam: Camera, color_by: str, rng: t
         if np.linalg.norm(d) > 0.2:
             fig.text(fx(end[0] + 4 * d[0]), fy(end[1] + 4 * d[1]), name, fontsize=fs * 0.8, color=col,
                      ha="center", va="center", path_effects=halo)
-    # widget labels
+    # widget labels, placed greedily so that they do not overlap each other
     if scene.widgets:
         pos = np.stack([wm.position for wm in scene.widgets])
         xy, _, depth = cam.project(pos)
+        placed: list[tuple[float, float, float, float]] = []
+        font_px = geo["font_px"] * 0.9
         for k, wm in enumerate(scene.widgets):
             if not np.all(np.isfinite(xy[k])):
                 continue
-            px, py = xy[k]
-            dx, dy = (22, -22) if k % 2 == 0 else (22, 22)
-            col = C.hex_color(C.FINGER_COLORS.get(wm.finger, C.WIDGET_COLOR))
-            fig.add_artist(Line2D([fx(px), fx(px + dx)], [fy(py), fy(py + dy)], color="#333333", linewidth=1))
             text = wm.name if wm.cost_deg is None else f"{wm.name} ({wm.cost_deg:.0f}°)"
-            fig.text(fx(px + dx + 2), fy(py + dy), text, fontsize=fs * 0.9, ha="left", va="center", color="#111111",
+            px, py = xy[k]
+            box = _label_box(px, py, text, font_px, placed, cam.viewport)
+            placed.append(box)
+            bx0, by0, bx1, by1 = box
+            ax = bx0 if bx0 >= px else bx1          # leader line ends at the near side of the box
+            ay = 0.5 * (by0 + by1)
+            col = C.hex_color(C.FINGER_COLORS.get(wm.finger, C.WIDGET_COLOR))
+            fig.add_artist(Line2D([fx(px), fx(ax)], [fy(py), fy(ay)], color="#333333", linewidth=1))
+            fig.text(fx(bx0 + 3), fy(ay), text, fontsize=fs * 0.9, ha="left", va="center", color="#111111",
                      bbox={"boxstyle": "round,pad=0.25", "facecolor": "white", "edgecolor": col, "linewidth": 1.5,
                            "alpha": 0.9})
     if scene.notes:

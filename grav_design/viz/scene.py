@@ -58,10 +58,12 @@ class WidgetMark:
     normal : (3,) float, unit
     cost_deg : float or None
     radius_m : float
-        Disc radius (or half the long side of a bar).
-    shape : "disc" | "bar"
+        Disc radius (or half the long side of a bar), metres.
+    shape : "disc" | "bar" (sliders, and widgets whose ``size_mm`` is much longer than wide)
     info : dict
         Every key of the layout entry (mm / degrees, as in the JSON), for hover text.
+    half_width_m : float
+        Half the short side of a bar, metres.
     """
 
     name: str
@@ -72,6 +74,7 @@ class WidgetMark:
     radius_m: float
     shape: str
     info: dict
+    half_width_m: float = 0.003
 
 
 @dataclass
@@ -87,6 +90,7 @@ class Scene:
     analysis: dict
     notes: list[str]
     grav: Any = None
+    layout: dict = field(default_factory=dict)
 
     def bounds(self, include_hand: bool = True) -> np.ndarray:
         """(2, 3) bounds (metres) of points, meshes and widgets."""
@@ -335,23 +339,22 @@ def _widget_marks(layout: dict) -> list[WidgetMark]:
         nn = np.linalg.norm(normal)
         normal = normal / nn if nn > 1e-12 else np.array([0.0, 0.0, 1.0])
         size = w.get("size_mm", w.get("diameter_mm"))
-        shape = str(w.get("shape", "")).lower()
-        if isinstance(size, (list, tuple)) and len(size) >= 2:
-            sz = [float(s) for s in size[:2]]
-            radius = max(sz) / 2000.0
-            if not shape:
-                shape = "bar" if max(sz) > 1.8 * min(sz) else "disc"
-        elif size is not None:
-            radius = float(size) / 2000.0
-        else:
-            radius = 0.006
-        if shape not in ("bar", "slider"):
-            shape = "disc"
-        else:
-            shape = "bar"
+        kind = str(w.get("kind") or w.get("shape") or "").lower()
+        try:
+            if isinstance(size, (list, tuple)) and len(size) >= 2:
+                length, width = float(size[0]) / 1000.0, float(size[1]) / 1000.0
+            elif size is not None:
+                length = width = float(size) / 1000.0
+            else:
+                length, width = (0.040, 0.012) if kind in ("slider", "bar") else (0.012, 0.012)
+        except (TypeError, ValueError):
+            raise GravError(f"layout widget '{name}' has a 'size_mm' that is not a number or [length, width].") from None
+        shape = "bar" if kind in ("slider", "bar") or length > 1.8 * width else "disc"
+        radius = max(length, width) / 2.0
         cost = w.get("cost_deg")
         marks.append(WidgetMark(name, str(w.get("finger", "")), pos, normal,
-                                None if cost is None else float(cost), max(radius, 0.002), shape, dict(w)))
+                                None if cost is None else float(cost), max(radius, 0.002), shape, dict(w),
+                                max(min(length, width) / 2.0, 0.001)))
     return marks
 
 
@@ -467,7 +470,13 @@ def load_analysis(analysis) -> dict:
                  "info": {k: val for k, val in (info or {}).items() if not isinstance(val, (list, dict))}}
         if kind == "surface":
             entry["info"].setdefault("kind", "object")
+        entry["union"] = finger is None and (p.stem.endswith("_hand") or p.stem.endswith("_all"))
         out["boundaries" if kind == "boundary" else "patches"].append(entry)
+    # a whole-hand union is drawn only when there is no per-finger layer of that kind
+    for key in ("boundaries", "patches"):
+        if any(not e["union"] for e in out[key]):
+            for e in out[key]:
+                e["hidden"] = e["union"]
     return out
 
 
@@ -541,6 +550,8 @@ def build_scene(grav, obj=None, hand=None, layout=None, analysis=None, hand_sect
     meshes += _hand_layers(hand, metadata, g, notes, sectors=hand_sectors)
     an = load_analysis(analysis)
     for p in an["patches"]:
+        if p.get("hidden"):
+            continue
         col = C.PATCH_COLOR
         if p["info"].get("kind") == "object" and p["finger"]:
             col = tuple(int(0.5 * c + 0.5 * 255) for c in C.FINGER_COLORS[p["finger"]])
@@ -548,6 +559,7 @@ def build_scene(grav, obj=None, hand=None, layout=None, analysis=None, hand_sect
     for b in an["boundaries"]:
         col = C.FINGER_COLORS.get(b["finger"], C.BOUNDARY_COLOR) if b["finger"] else C.BOUNDARY_COLOR
         meshes.append(MeshLayer(b["name"], "boundary", b["vertices"], b["faces"], col, alpha=0.22,
-                                finger=b["finger"], info=b["info"]))
-    widgets = _widget_marks(load_layout(layout))
-    return Scene(points, cost, finger, meshes, widgets, metadata, an, notes, grav=g)
+                                finger=b["finger"], info={**b["info"], "hidden": bool(b.get("hidden"))}))
+    lay = load_layout(layout)
+    widgets = _widget_marks(lay)
+    return Scene(points, cost, finger, meshes, widgets, metadata, an, notes, grav=g, layout=lay)
