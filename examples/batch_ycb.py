@@ -13,6 +13,7 @@ run. Prints how many jobs succeeded, the time, and the failure reasons.
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 from collections import Counter
 from pathlib import Path
@@ -39,16 +40,30 @@ def ycb_spec(ycb_dir: Path, step_deg: float | None = None, limit: int | None = N
     return resolve_spec(data, base_dir=HERE, source=str(HERE / "batch_ycb.yaml"))
 
 
+def reason_kind(sentence: str) -> str:
+    """A failure sentence with names and numbers taken out, to count failures by kind."""
+    text = re.sub(r"'[^']*'", "<name>", sentence)
+    text = re.sub(r"\s*\([^)]*\d[^)]*\)", "", text)
+    text = re.sub(r"-?\d+(\.\d+)?", "#", text)
+    text = re.sub(r"(: )?(thumb|index|middle|ring|little)(, (thumb|index|middle|ring|little))*", r"\1<fingers>", text)
+    return " ".join(text.split())
+
+
 def summarise(report) -> str:
-    """Counts, time and failure reasons as printable text."""
+    """Counts, time and failure reasons (by kind, and per template) as printable text."""
     lines = [
         f"{len(report.rows)} jobs in {report.seconds:.1f} s on {report.workers} {report.executor} worker(s): "
         + ", ".join(f"{n} {status}" for status, n in sorted(report.counts.items())),
         f"{report.computed} computed, {report.reused} reused; manifest {report.manifest}",
+        "failure reasons:",
     ]
-    reasons = Counter(r["error"] for r in report.rows if r["status"] != "ok")
-    for text, n in reasons.most_common(15):
+    kinds = Counter(reason_kind(r["error"]) for r in report.rows if r["status"] != "ok")
+    for text, n in kinds.most_common(10):
         lines.append(f"  {n:4d} x {text}")
+    lines.append("ok jobs per template:")
+    per = Counter((r["grasp"], r["status"] == "ok") for r in report.rows)
+    for grasp in dict.fromkeys(r["grasp"] for r in report.rows):
+        lines.append(f"  {grasp:28s} {per[(grasp, True)]:4d} ok / {per[(grasp, True)] + per[(grasp, False)]}")
     return "\n".join(lines)
 
 

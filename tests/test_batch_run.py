@@ -47,6 +47,8 @@ def fake_job(job):
     if marker and job.object.label == rules.get("kill_on") and not os.path.exists(marker):
         Path(marker).write_text("killed")
         os.kill(os.getpid(), signal.SIGKILL)
+    if rules.get("kill_always_on") == job.object.label:
+        os.kill(os.getpid(), signal.SIGKILL)
     time.sleep(float(rules.get("sleep_s", 0.0)))
     seed = int(job.input_hash, 16) % (2**32)
     rng = np.random.default_rng(seed)
@@ -158,6 +160,15 @@ def test_worker_killed_mid_run_gives_the_same_results(tmp_path):
     assert marker.exists()  # a worker process really was SIGKILLed by a job
     assert report.counts == ref.counts
     assert_same_outputs(tmp_path / "ref", tmp_path / "killed")
+
+
+def test_job_that_always_kills_its_worker_is_recorded_as_failed(tmp_path):
+    spec = write_spec(tmp_path / "s", {"g1": {"kill_always_on": "mug"}}, objects=("knife", "mug", "fork"), hands=["adult-male-50"])
+    report = run_batch(spec, tmp_path / "out", executor="local", workers=2, job_runner=fake_job)
+    rows = {r["job_id"]: r for r in report.rows}
+    assert rows["mug__g1__adult-male-50"]["status"] == "failed"
+    assert "worker process died" in rows["mug__g1__adult-male-50"]["error"]
+    assert rows["knife__g1__adult-male-50"]["status"] == rows["fork__g1__adult-male-50"]["status"] == "ok"
 
 
 def test_resume_after_killing_the_whole_run(tmp_path):

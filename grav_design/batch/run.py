@@ -54,7 +54,7 @@ MANIFEST_COLUMNS: tuple[str, ...] = (
 )
 #: Columns that depend on when/how a run happened rather than on its results.
 TIMING_COLUMNS = ("seconds", "run")
-#: How often a job may take its worker process down before it is recorded as failed.
+#: Broken process pools (a worker died) tolerated before the remaining jobs run one per process.
 MAX_WORKER_DEATHS = 2
 
 _TEMP_RE = re.compile(r"^\.(.+\.(grav\.npz|failed\.json|csv))\..+$")
@@ -204,42 +204,74 @@ def _run_inline(runner: JobRunner, jobs: list[Job], handle: Callable[[Job, JobRe
         handle(job, execute_job(runner, job))
 
 
-def _run_local(runner: JobRunner, jobs: list[Job], handle: Callable[[Job, JobResult], None], workers: int) -> None:
-    import multiprocessing as mp
+def _pool_pass(ctx, runner: JobRunner, jobs: list[Job], handle: Callable[[Job, JobResult], None], workers: int) -> tuple[list[Job], bool]:
+    """Run jobs on one process pool; returns the jobs lost to a broken pool (a worker died)."""
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
     from concurrent.futures.process import BrokenProcessPool
 
-    ctx = mp.get_context("forkserver")
-    deaths: dict[str, int] = {}
-    todo = list(jobs)
-    while todo:
-        pool = ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=ctx, initializer=_init_worker)
-        futures = {pool.submit(execute_job, runner, job): job for job in todo}
-        todo = []
-        broken = False
-        try:
-            pending = set(futures)
-            while pending:
-                done, pending = wait(pending, return_when=FIRST_COMPLETED)
-                for fut in done:
-                    job = futures[fut]
-                    try:
-                        result = fut.result()
-                    except BrokenProcessPool:
-                        broken = True
-                        deaths[job.job_id] = deaths.get(job.job_id, 0) + 1
-                        if deaths[job.job_id] > MAX_WORKER_DEATHS:
-                            handle(job, JobResult(job.job_id, "failed", None, f"the worker process died {deaths[job.job_id]} times while running this job (killed, or out of memory).", 0.0))
-                        else:
-                            todo.append(job)
-                        continue
-                    handle(job, result)
-        except BaseException:
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx, initializer=_init_worker)
+    futures = {pool.submit(execute_job, runner, job): job for job in jobs}
+    lost: list[Job] = []
+    try:
+        pending = set(futures)
+        while pending:
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in done:
+                try:
+                    result = fut.result()
+                except BrokenProcessPool:
+                    lost.append(futures[fut])
+                    continue
+                handle(futures[fut], result)
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown(wait=not lost, cancel_futures=True)
+    order = {j.job_id: i for i, j in enumerate(jobs)}
+    return sorted(lost, key=lambda j: order[j.job_id]), bool(lost)
+
+
+def _isolated(ctx, runner: JobRunner, jobs: list[Job], handle: Callable[[Job, JobResult], None], workers: int) -> None:
+    """Run each job in its own one-process pool, so that a worker death is the job's own."""
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures.process import BrokenProcessPool
+
+    queue = list(jobs)
+    running: dict[Any, tuple[Any, Job]] = {}
+    try:
+        while queue or running:
+            while queue and len(running) < workers:
+                job = queue.pop(0)
+                pool = ProcessPoolExecutor(max_workers=1, mp_context=ctx, initializer=_init_worker)
+                running[pool.submit(execute_job, runner, job)] = (pool, job)
+            done, _ = wait(set(running), return_when=FIRST_COMPLETED)
+            for fut in done:
+                pool, job = running.pop(fut)
+                try:
+                    result = fut.result()
+                except BrokenProcessPool:
+                    result = JobResult(job.job_id, "failed", None, "the worker process died while running this job (killed, or out of memory).", 0.0)
+                pool.shutdown(wait=False, cancel_futures=True)
+                handle(job, result)
+    except BaseException:
+        for pool, _ in running.values():
             pool.shutdown(wait=False, cancel_futures=True)
-            raise
-        pool.shutdown(wait=not broken, cancel_futures=True)
-        order = {j.job_id: i for i, j in enumerate(jobs)}
-        todo.sort(key=lambda j: order[j.job_id])
+        raise
+
+
+def _run_local(runner: JobRunner, jobs: list[Job], handle: Callable[[Job, JobResult], None], workers: int) -> None:
+    """Process pool. When workers die, the pool is rebuilt and the lost jobs rerun; after
+    :data:`MAX_WORKER_DEATHS` broken pools the remaining jobs run one per process, so a job
+    that keeps killing its worker (e.g. out of memory) is recorded as failed on its own."""
+    import multiprocessing as mp
+
+    ctx = mp.get_context("forkserver")
+    todo, breaks = list(jobs), 0
+    while todo and breaks < MAX_WORKER_DEATHS:
+        todo, broke = _pool_pass(ctx, runner, todo, handle, workers)
+        breaks += int(broke)
+    if todo:
+        _isolated(ctx, runner, todo, handle, workers)
 
 
 def _run_dask(runner: JobRunner, jobs: list[Job], handle: Callable[[Job, JobResult], None], scheduler: Any, timeout_s: float) -> int:
