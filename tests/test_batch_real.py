@@ -105,3 +105,24 @@ def test_ycb_subset_with_all_templates(ycb_dir, tmp_path, capsys):
     # rerun: everything is reused
     assert example.main([str(ycb_dir), "--out", str(tmp_path / "ycb"), "--limit", "3", "--step", "20", "--workers", "2"]) == 0
     assert "0 computed" in capsys.readouterr().out
+
+
+def test_cli_batch_runs_and_resumes(tmp_path, capsys):
+    import json
+
+    import yaml
+
+    from grav_design.cli import main
+
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(yaml.safe_dump({"objects": ["knife"], "grasps": ["tip_pinch", "medium_wrap"], "hands": ["adult-male-50"], "fingers": ["middle"], "step_deg": 20}))
+    out = tmp_path / "out"
+    assert main(["batch", str(spec), "--out", str(out), "--workers", "2", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["jobs"] == 2 and doc["counts"] == {"ok": 1, "skipped": 1} and doc["computed"] == 2
+    assert doc["failures"][0]["job_id"] == "knife__medium_wrap__adult-male-50"
+    g = load_grav(out / "knife__tip_pinch__adult-male-50.grav.npz")
+    assert g.fingers == ["middle"]
+    assert main(["batch", str(spec), "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "0 computed, 2 reused" in text and "no free finger" in text
