@@ -293,3 +293,14 @@ def test_export_points_plain(tmp_path):
     assert _colors(pc).tolist() == [[1, 2, 3], [4, 5, 6]]
     with pytest.raises(GravError):
         export_points(pts, tmp_path / "p2.ply", colors=np.zeros((3, 3), np.uint8))
+
+
+def test_exports_are_readable_by_others(tmp_path):
+    import os
+    import stat
+
+    mask = os.umask(0)
+    os.umask(mask)
+    for suffix in ("csv", "ply", "obj", "glb"):
+        path = export_grav(make_grav(), tmp_path / f"m.{suffix}")
+        assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~mask
