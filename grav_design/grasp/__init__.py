@@ -21,6 +21,7 @@ from grav_design.grasp.core import (
     pose_from_dict,
     pose_to_dict,
 )
+from grav_design.grasp.fit import fit_positions, grasp_from_positions
 from grav_design.grasp.orders import ORDERS, from_hand_joints, to_hand_joints
 from grav_design.grasp.templates import TEMPLATES, GraspTemplate, get_template
 
@@ -31,9 +32,11 @@ __all__ = [
     "TEMPLATES",
     "angles_from_dict",
     "angles_to_dict",
+    "fit_positions",
     "from_hand_joints",
     "get_template",
     "grasp_from_angles",
+    "grasp_from_positions",
     "grasp_from_template",
     "load_angles",
     "load_grasp",

@@ -263,17 +263,24 @@ def _palm_centre(hand) -> np.ndarray:
     return v.mean(axis=0)
 
 
-def _wrap_point(hand, template: GraspTemplate, width: float, clearance: float) -> np.ndarray:
-    """Hand-frame point where the part's centre line goes for a wrap or hook."""
+def _wrap_point(hand, template: GraspTemplate, width: float, clearance: float, along_m: float | None = None) -> np.ndarray:
+    """Hand-frame point where the part's centre line goes for a wrap or hook.
+
+    ``width`` is the part's thickness along the approach (palm to far side), ``along_m`` its
+    extent along the fingers (the hand's +Z) through the centre line, when known.
+    """
     mcps = hand.joint_zero[[JOINTS.index(f"{f}_MCP") for f in FINGERS[1:]]]
     x_c = float(mcps[:, 0].mean())
+    z_mcp = float(mcps[:, 2].mean())
     if template.kind == "hook":
         r = max(hand.segment_radius[(f, "proximal")] for f in FINGERS[1:])
         rm = max(hand.segment_radius[(f, "middle")] for f in FINGERS[1:])
         z_pip = float(np.mean([hand.joint_zero[JOINTS.index(f"{f}_PIP"), 2] for f in ("index", "middle", "ring")]))
         return np.array([x_c, -(r + 0.5 * width + clearance), z_pip - (rm + 0.5 * width + clearance)])
     y_palm = float(hand.palm.vertices[:, 1].min())
-    return np.array([x_c, y_palm - 0.5 * width - clearance, 0.75 * float(mcps[:, 2].mean())])
+    back = 0.25 * z_mcp if along_m is None or not math.isfinite(along_m) else max(0.5 * along_m, 0.25 * z_mcp)
+    z_c = float(np.clip(z_mcp - back, 0.3 * z_mcp, 0.8 * z_mcp))
+    return np.array([x_c, y_palm - 0.5 * width - clearance, z_c])
 
 
 def _pose_from_vectors(hand_pt, hand_u, hand_v, obj_pt, obj_u, obj_v) -> np.ndarray:
@@ -400,15 +407,36 @@ def _finish(hand, obj, template, roles, pose, q_open, q_end, clearance_m, placem
 
 
 def _wrap_candidates(hand, obj, template, frame, clearance_m):
-    """Wrist poses for a wrap/hook at ``frame`` (as given, then with the axis reversed)."""
+    """(pose, back-off direction, label, width) for a wrap/hook at ``frame``.
+
+    First the frame as given, then its axis reversed, then the palm on the part's other
+    sides (approach replaced by ± the frame normal, then -approach). The part's thickness
+    along the approach and its extent along the fingers are measured on the mesh through the
+    frame origin (inside tests along a line), and the centre line is re-centred in that
+    material.
+    """
+    col = collider_for(obj)
     tilt = math.radians(template.axis_tilt_deg)
     axis_h = np.array([math.cos(tilt), 0.0, math.sin(tilt)])
     app_h = np.array([0.0, 1.0, 0.0])
-    p_h = _wrap_point(hand, template, frame.width_m, clearance_m)
     out = []
-    for sign, label in ((1.0, "as given"), (-1.0, "axis reversed")):
-        pose = _pose_from_vectors(p_h, axis_h, app_h, frame.origin, sign * frame.axis, frame.approach)
-        out.append((pose, frame.approach.copy(), label))
+    options = [(frame.approach, 1.0, "as given"), (frame.approach, -1.0, "axis reversed"),
+               (frame.normal, 1.0, "palm on the frame normal side"), (-frame.normal, 1.0, "palm on the -normal side"),
+               (-frame.approach, 1.0, "palm on the far side")]
+    for approach, sign, label in options:
+        axis = sign * frame.axis
+        normal = np.cross(axis, approach)
+        width, centre = local_thickness(col, frame.origin, approach, reach_m=0.15)
+        if not math.isfinite(width):
+            width, centre = frame.width_m, frame.origin
+        along, centre2 = local_thickness(col, centre, normal, reach_m=0.15)
+        if math.isfinite(along):
+            centre = centre2
+        if width > 0.16:
+            continue
+        p_h = _wrap_point(hand, template, width, clearance_m, along)
+        pose = _pose_from_vectors(p_h, axis_h, app_h, centre, axis, approach)
+        out.append((pose, approach.copy(), label, width))
     return out
 
 
@@ -539,7 +567,9 @@ def grasp_from_template(hand, obj, template=None, frame=None, wrist_pose=None, c
     pairs: list[tuple[Any, GraspTemplate]] = []
     if template is not None:
         tpl = get_template(template)
-        pairs = [(f, tpl) for f in frames]
+        # frames that suggest this template first (best suggestion first), then the others
+        rank = {id(f): (f.templates.index(tpl.name) if tpl.name in f.templates else 99) for f in frames}
+        pairs = [(f, tpl) for f in sorted(frames, key=lambda f: rank[id(f)])]
     else:
         for f in frames:
             for name in (f.templates or ("medium_wrap",)):
@@ -548,7 +578,7 @@ def grasp_from_template(hand, obj, template=None, frame=None, wrist_pose=None, c
     for fr, tpl in pairs:
         rl = check_roles(roles, dict(tpl.roles))
         if tpl.kind in ("wrap", "hook"):
-            cands = [(p, d, lab, None, fr.width_m) for p, d, lab in _wrap_candidates(hand, obj, tpl, fr, clearance_m)]
+            cands = [(p, d, lab, None, w) for p, d, lab, w in _wrap_candidates(hand, obj, tpl, fr, clearance_m)]
         else:
             cands = _pinch_candidates(hand, obj, tpl, fr, rl, clearance_m)
             if not cands:
