@@ -380,3 +380,25 @@ def test_cli_view_without_display_gives_the_sentence(tmp_path, monkeypatch, caps
 
     with pytest.raises(GravError, match="no display"):
         view(grid_grav())
+
+
+def test_blockers_from_metadata_are_drawn():
+    from grav_design.objects import get_object
+    from grav_design.viz.scene import build_scene
+
+    g = grid_grav(metadata={"object": {"name": "knife", "source": "builtin:knife"}, "blockers": [
+        {"kind": "obstruct", "shape": "sphere", "centre_mm": [0, -100, 50], "radius_mm": 15},
+        {"kind": "forbid", "shape": "box", "min_mm": [-20, -30, 0], "max_mm": [20, -10, 30]},
+        {"kind": "forbid", "shape": "faces", "group": "blade", "margin_mm": 10},
+        {"kind": "obstruct", "shape": "capsule", "a_mm": [0, 0, 0], "b_mm": [1, 1]},   # unreadable
+    ]})
+    scene = build_scene(g, hand=False)
+    blockers = [m for m in scene.meshes if m.kind == "blocker"]
+    assert [m.alpha for m in blockers] == [1.0, 0.25, 1.0]
+    assert blockers[2].info.get("overlay") and len(blockers[2].faces) == len(get_object("knife").face_group("blade"))
+    sphere = blockers[0].vertices
+    assert np.allclose(np.linalg.norm(sphere - [0, -0.1, 0.05], axis=1), 0.015)
+    assert any("blocker 4" in n for n in scene.notes)
+    img, cam = render_image(g, hand=False, view="front", size=(400, 300), annotate=False)
+    r, c = cam.pixels(np.array([[0.0, -0.1, 0.05]]))[0]
+    assert np.all(np.abs(img[r, c].astype(int) - [120, 95, 80]) < 70)   # the obstruct sphere, shaded brown

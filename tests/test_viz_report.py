@@ -200,3 +200,32 @@ def test_report_controls_logic_in_node(tmp_path):
         if c is not None:
             assert c == hex_color(FINGER_COLORS[t["meta"]["finger"]])
     assert all(b in (None, True) for b in out["back"])
+
+
+def test_real_simulation_and_analysis_folder(tmp_path):
+    """simulate -> analyze().write -> render + report read every layer the analysis wrote."""
+    analyze_mod = pytest.importorskip("grav_design.analysis.analyze")
+    from grav_design.grasp import grasp_from_template
+    from grav_design.hand import get_hand
+    from grav_design.objects import get_object
+    from grav_design.simulate import simulate
+    from grav_design.viz import render_image
+    from grav_design.viz.scene import load_analysis
+
+    grasp = grasp_from_template(get_hand(), get_object("knife"), "index_finger_extension")
+    g = simulate(grasp, step_deg=15.0)
+    folder = tmp_path / "analysis"
+    analyze_mod.analyze(g).write(folder, formats=("ply", "glb"))
+    an = load_analysis(folder)
+    shown = sorted(b["finger"] for b in an["boundaries"] if not b.get("hidden"))
+    assert shown == sorted(g.fingers)                     # one boundary per free finger, PLY only
+    assert all(b["name"].startswith("motion_boundary_") for b in an["boundaries"])
+    assert an["summary"]["format"].startswith("grav_design.analysis")
+    scene = build_scene(g, analysis=folder)
+    kinds = [m.kind for m in scene.meshes]
+    assert kinds.count("object") == 1 and "hand" in kinds and kinds.count("boundary") == len(an["boundaries"])
+    assert not scene.notes
+    img, cam = render_image(g, analysis=folder, view="iso", size=(400, 300))
+    assert img.shape == (300, 400, 3)
+    page, info = build_report_html(scene)
+    assert info["points_total"] == len(g.points) and "metrics · fingers" in page

@@ -353,7 +353,8 @@ def build_report_html(scene: Scene, max_points: int = MAX_POINTS, title: str | N
             tr.showlegend = not any((t.meta or {}).get("kind") == "hand" for t in traces if hasattr(t, "meta"))
             traces.append(tr)
         elif layer.kind == "blocker":
-            traces.append(_mesh_trace(go, layer, layer.name, layer.color))
+            traces.append(_mesh_trace(go, layer, f"blocker: {layer.name}", layer.color, opacity=layer.alpha,
+                                      legendgroup="blockers", max_faces=MAX_OBJECT_FACES))
         elif layer.kind == "patch":
             hover = "<br>".join(f"{k}: {_fmt(v)}" for k, v in layer.info.items()) or layer.name
             traces.append(_mesh_trace(go, layer, f"haptic patch {layer.name}", layer.color, hover=hover,

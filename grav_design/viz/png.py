@@ -109,11 +109,14 @@ def _draw_scene(scene: Scene, cam: Camera, color_by: str, cost_range_deg, point_
     from grav_design.viz.raster import Canvas
 
     canvas = Canvas(cam, BACKGROUND)
+    def overlay(layer) -> bool:  # lies on the object surface: drawn with a small pull towards the eye
+        return layer.kind == "patch" or bool(layer.info.get("overlay"))
+
     for layer in scene.meshes:
-        if layer.alpha >= 1.0 and layer.kind != "patch":
+        if layer.alpha >= 1.0 and not overlay(layer):
             canvas.draw_mesh(layer.vertices, layer.faces, np.asarray(layer.color) / 255.0)
     for layer in scene.meshes:
-        if layer.kind == "patch":
+        if overlay(layer):
             canvas.draw_mesh(layer.vertices, layer.faces, np.asarray(layer.color) / 255.0, depth_bias=-0.0008)
     canvas.outline_edges()
     colors, rng = _point_colors(scene, color_by, cost_range_deg)

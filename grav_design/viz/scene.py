@@ -286,15 +286,53 @@ def _hand_layers(hand, metadata: dict, grav, notes: list[str], sectors: int = 12
     return layers
 
 
-def _blocker_layers(obj, metadata: dict) -> list[MeshLayer]:
+def _blocker_layers(obj, metadata: dict, notes: list[str]) -> list[MeshLayer]:
+    """Meshes of the simulation's blockers (``metadata["blockers"]``, their JSON form, mm).
+
+    ``obstruct`` regions are obstacles and drawn opaque; ``forbid`` regions (left out of the
+    GraV) translucent red; ``faces`` blockers as a red overlay on the object's face group.
+    """
+    from grav_design.viz.geometry import box_mesh, capsules_mesh
+
     out = []
-    groups = getattr(obj, "face_groups", None) or {}
-    for blk in metadata.get("blockers") or []:
-        name = blk if isinstance(blk, str) else (blk.get("name") if isinstance(blk, dict) else None)
-        if name and name in groups and hasattr(obj, "submesh"):
-            sub = obj.submesh(name)
-            v, f = _mesh_arrays(sub)
-            out.append(MeshLayer(f"blocker {name}", "blocker", v, f, C.BLOCKER_COLOR))
+    for i, blk in enumerate(metadata.get("blockers") or []):
+        if isinstance(blk, str):
+            blk = {"kind": "forbid", "shape": "faces", "group": blk}
+        if not isinstance(blk, dict):
+            continue
+        kind, shape = str(blk.get("kind", "forbid")), str(blk.get("shape", ""))
+        name = f"{kind} {shape} {i + 1}"
+        try:
+            if shape == "box":
+                lo = np.asarray(blk["min_mm"], float) / 1000.0
+                hi = np.asarray(blk["max_mm"], float) / 1000.0
+                v, f = box_mesh((lo + hi) / 2.0, np.eye(3), np.abs(hi - lo) / 2.0)
+            elif shape in ("sphere", "capsule"):
+                a = np.asarray(blk.get("a_mm", blk.get("centre_mm")), float) / 1000.0
+                b = np.asarray(blk.get("b_mm", blk.get("centre_mm")), float) / 1000.0
+                v, f = capsules_mesh(a[None], b[None], np.array([float(blk["radius_mm"]) / 1000.0]), 20, 6)
+            elif shape == "mesh":
+                import trimesh
+
+                m = trimesh.load(str(blk["path"]), force="mesh", process=False)
+                v, f = _mesh_arrays(m)
+            elif shape == "faces":
+                group = str(blk.get("group", ""))
+                if obj is None or group not in (getattr(obj, "face_groups", None) or {}):
+                    continue
+                v, f = _mesh_arrays(obj.submesh(group))
+                out.append(MeshLayer(f"{kind} faces {group}", "blocker", v, f, (215, 70, 60),
+                                     info={"overlay": True, **blk}))
+                continue
+            else:
+                continue
+        except (KeyError, TypeError, ValueError, OSError):
+            notes.append(f"blocker {i + 1} ({kind}:{shape}) not shown: its geometry could not be read")
+            continue
+        if kind == "obstruct":
+            out.append(MeshLayer(name, "blocker", v, f, C.BLOCKER_COLOR, info=dict(blk)))
+        else:
+            out.append(MeshLayer(name, "blocker", v, f, (215, 70, 60), alpha=0.25, info=dict(blk)))
     return out
 
 
@@ -546,7 +584,7 @@ def build_scene(grav, obj=None, hand=None, layout=None, analysis=None, hand_sect
     obj_layer, obj_ref = _object_layer(obj, metadata, notes)
     if obj_layer is not None:
         meshes.append(obj_layer)
-        meshes += _blocker_layers(obj_ref, metadata)
+    meshes += _blocker_layers(obj_ref, metadata, notes)
     meshes += _hand_layers(hand, metadata, g, notes, sectors=hand_sectors)
     an = load_analysis(analysis)
     for p in an["patches"]:
