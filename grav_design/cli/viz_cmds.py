@@ -50,6 +50,8 @@ def render_cmd(
     cost_range: Optional[str] = typer.Option(None, "--cost-range", help="Colour range in degrees, e.g. 0,90 (default 0..max)."),
     no_object: bool = typer.Option(False, "--no-object", help="Do not draw the object."),
     no_hand: bool = typer.Option(False, "--no-hand", help="Do not draw the hand."),
+    point_radius: Optional[float] = typer.Option(None, "--point-radius", help="Point disc radius in pixels (default about 2 at 1200x900)."),
+    title: Optional[str] = typer.Option(None, "--title", help="Title text instead of the automatic one."),
     json_out: bool = typer.Option(False, "--json", help="Print the output path and camera as JSON."),
 ) -> None:
     """Render a GraV (with object, hand, analysis and widgets) to a PNG, headless."""
@@ -61,8 +63,10 @@ def render_cmd(
     if out.suffix.lower() != ".png":
         raise GravError(f"--out must name a .png file, got {out.name!r}.")
     parse_size(size)
+    if point_radius is not None and not 0 <= point_radius <= 50:
+        raise GravError(f"--point-radius must be between 0 and 50 pixels, got {point_radius}.")
     path = render(grav, obj=o, hand=h, layout=lay, analysis=an, view=view, size=size, color_by=color_by,
-                  out=out, cost_range_deg=_cost_range(cost_range))
+                  out=out, cost_range_deg=_cost_range(cost_range), point_radius_px=point_radius, title=title)
     if json_out:
         import json
 
@@ -87,6 +91,7 @@ def report_cmd(
     cost_range: Optional[str] = typer.Option(None, "--cost-range", help="Colour range in degrees, e.g. 0,90."),
     no_object: bool = typer.Option(False, "--no-object", help="Do not show the object."),
     no_hand: bool = typer.Option(False, "--no-hand", help="Do not show the hand."),
+    title: Optional[str] = typer.Option(None, "--title", help="Page title instead of the automatic one."),
     json_out: bool = typer.Option(False, "--json", help="Print what the report holds as JSON."),
 ) -> None:
     """Write an interactive HTML report: rotatable scene, finger toggles, cost bands, widgets, metrics."""
@@ -102,7 +107,7 @@ def report_cmd(
     from grav_design.io.atomic import atomic_write_text
 
     scene = build_scene(grav, obj=o, hand=h, layout=lay, analysis=an, hand_sectors=8)
-    text, info = build_report_html(scene, max_points=max_points, cost_range_deg=_cost_range(cost_range))
+    text, info = build_report_html(scene, max_points=max_points, title=title, cost_range_deg=_cost_range(cost_range))
     atomic_write_text(out, text)
     if json_out:
         from grav_design.cli._common import print_json

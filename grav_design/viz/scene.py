@@ -122,6 +122,10 @@ class Scene:
 
     @property
     def object_name(self) -> str:
+        """The shown object's name (the GraV's object when none is drawn)."""
+        for m in self.meshes:
+            if m.kind == "object":
+                return m.name
         return str((self.metadata.get("object") or {}).get("name") or "no object")
 
     @property
