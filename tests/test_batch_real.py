@@ -17,7 +17,7 @@ from grav_design.grav import load_grav
 REPO = Path(__file__).resolve().parents[1]
 
 SPEC = {
-    "objects": ["knife", "mug"],
+    "objects": ["knife", "spoon"],
     "grasps": ["medium_wrap", "tip_pinch"],
     "hands": ["adult-male-50", {"preset": "adult-male-50", "amputate": "index:DIP", "name": "injured"}],
     "fingers": ["index", "middle"],

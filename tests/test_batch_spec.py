@@ -130,3 +130,16 @@ def test_dry_run_lists_jobs(tmp_path, capsys):
     out = capsys.readouterr().out.split()
     assert out == ["knife__grasp_a__adult-male-50", "knife__grasp_a__adult-female-50", "mug__grasp_a__adult-male-50", "mug__grasp_a__adult-female-50"]
     assert not (tmp_path / "o").exists()
+
+
+def test_mesh_blocker_paths_are_relative_to_the_spec_and_hashed(tmp_path):
+    import trimesh
+
+    folder = tmp_path / "s"
+    folder.mkdir()
+    trimesh.creation.box((0.05, 0.05, 0.05)).export(folder / "wall.stl")
+    spec = load_spec(write(folder, {**BASE, "blockers": ["obstruct:mesh:wall.stl", "forbid:sphere:0,0,0,10"]}))
+    assert spec.options["blockers"][0] == f"obstruct:mesh:{folder / 'wall.stl'}"
+    h1 = plan_jobs(spec)[0].options_hash
+    trimesh.creation.box((0.06, 0.05, 0.05)).export(folder / "wall.stl")
+    assert plan_jobs(load_spec(folder / "spec.yaml"))[0].options_hash != h1  # edited blocker mesh -> rerun

@@ -177,7 +177,7 @@ def resolve_spec(data: Any, base_dir: str | os.PathLike = ".", source: str = "<d
         if key not in data:
             raise GravError(f"batch spec {Path(source).name} has no '{key}' list.")
     base = Path(base_dir)
-    options = _options(data)
+    options = _options(data, base)
     objects = _objects(_as_list(data["objects"], "objects"), base)
     grasps = _grasps(_as_list(data["grasps"], "grasps"), base)
     hands = _hands(_as_list(data.get("hands", [DEFAULT_HAND]), "hands"), base)
@@ -192,7 +192,31 @@ def _as_list(value: Any, key: str) -> list[Any]:
     return value
 
 
-def _options(data: Mapping[str, Any]) -> dict[str, Any]:
+def _blocker_paths(blockers: list[Any], base: Path) -> tuple[list[Any], list[str]]:
+    """Mesh-blocker paths made absolute (relative to the spec's folder) and their file hashes."""
+    out, hashes = [], []
+    for b in blockers:
+        path = None
+        if isinstance(b, str):
+            parts = b.split(":", 2)
+            if len(parts) == 3 and parts[1].strip().lower() == "mesh":
+                path = parts[2].strip()
+                p = Path(os.path.expanduser(path))
+                p = p if p.is_absolute() else base / p
+                b = f"{parts[0]}:{parts[1]}:{p}"
+                path = p
+        elif isinstance(b, dict) and "path" in b:
+            p = Path(os.path.expanduser(str(b["path"])))
+            p = p if p.is_absolute() else base / p
+            b = {**b, "path": str(p)}
+            path = p
+        if path is not None and Path(path).is_file():
+            hashes.append(_file_hash(Path(path)))
+        out.append(b)
+    return out, hashes
+
+
+def _options(data: Mapping[str, Any], base: Path = Path(".")) -> dict[str, Any]:
     step = data.get("step_deg", 5.0)
     if isinstance(step, bool) or not isinstance(step, (int, float)) or not (0 < float(step) <= 45):
         raise GravError(f"step_deg must be a number of degrees in (0, 45], got {step!r}.")
@@ -231,6 +255,7 @@ def _options(data: Mapping[str, Any]) -> dict[str, Any]:
         raise GravError("blockers must hold plain values (strings, numbers, lists, mappings).") from None
     from grav_design.simulate.blockers import as_blockers
 
+    blockers, blocker_hashes = _blocker_paths(blockers, base)
     as_blockers(blockers)  # refuse a bad blocker now, before any job starts
     ignore = data.get("ignore_other_fingers", False)
     if not isinstance(ignore, bool):
@@ -243,6 +268,7 @@ def _options(data: Mapping[str, Any]) -> dict[str, Any]:
         "blockers": blockers,
         "rom_tolerance_deg": float(tol),
         "ignore_other_fingers": ignore,
+        "blocker_hashes": blocker_hashes,
     }
 
 
