@@ -59,7 +59,8 @@ def _config_ok(a, b, c, nsamp, lengths, cap_hl, T, obj_values, obj_origin, obj_h
             ox = 0.5 * (cap_a[o, 0] + cap_b[o, 0]) - mx
             oy = 0.5 * (cap_a[o, 1] + cap_b[o, 1]) - my
             oz = 0.5 * (cap_a[o, 2] + cap_b[o, 2]) - mz
-            if math.sqrt(ox * ox + oy * oy + oz * oz) - hl - cap_hl[o] >= t:
+            reach = t + hl + cap_hl[o]
+            if ox * ox + oy * oy + oz * oz >= reach * reach:
                 continue
             d2 = _seg_seg_sq(a[c, s, 0], a[c, s, 1], a[c, s, 2], b[c, s, 0], b[c, s, 1], b[c, s, 2],
                              cap_a[o, 0], cap_a[o, 1], cap_a[o, 2], cap_b[o, 0], cap_b[o, 1], cap_b[o, 2])
@@ -164,6 +165,48 @@ def check_configurations(a, b, nsamp, T, obj_values, obj_origin, obj_h, obj_band
 
 
 @nb.njit(cache=True)
+def _chain_one(q, c, p0, B, s, eff_len, thumb, n_present, a, b, y_last, o):
+    """FK of configuration ``q[c]`` written into ``a[o], b[o]`` (n_present, 3) and ``y_last[o]``."""
+    f0 = q[c, 0]
+    ab0 = s * q[c, 1]
+    if thumb:
+        f1 = q[c, 2]
+        ab1 = s * q[c, 3]
+        f2 = q[c, 4]
+    else:
+        f1 = q[c, 2]
+        ab1 = 0.0
+        f2 = q[c, 3]
+    px, py, pz = p0[0], p0[1], p0[2]
+    r00, r01, r02 = B[0, 0], B[0, 1], B[0, 2]
+    r10, r11, r12 = B[1, 0], B[1, 1], B[1, 2]
+    r20, r21, r22 = B[2, 0], B[2, 1], B[2, 2]
+    for jn in range(3):
+        if jn == 0:
+            ab, fl = ab0, f0
+        elif jn == 1:
+            ab, fl = ab1, f1
+        else:
+            ab, fl = 0.0, f2
+        if ab != 0.0:  # R = R · Ry(ab): columns x, z
+            ca, sa = math.cos(ab), math.sin(ab)
+            r00, r02 = ca * r00 - sa * r02, sa * r00 + ca * r02
+            r10, r12 = ca * r10 - sa * r12, sa * r10 + ca * r12
+            r20, r22 = ca * r20 - sa * r22, sa * r20 + ca * r22
+        cf, sf = math.cos(fl), math.sin(fl)  # R = R · Rx(fl): columns y, z
+        r01, r02 = cf * r01 + sf * r02, -sf * r01 + cf * r02
+        r11, r12 = cf * r11 + sf * r12, -sf * r11 + cf * r12
+        r21, r22 = cf * r21 + sf * r22, -sf * r21 + cf * r22
+        if jn < n_present:
+            L = eff_len[jn]
+            a[o, jn, 0], a[o, jn, 1], a[o, jn, 2] = px, py, pz
+            px, py, pz = px + L * r02, py + L * r12, pz + L * r22
+            b[o, jn, 0], b[o, jn, 1], b[o, jn, 2] = px, py, pz
+            if jn == n_present - 1:
+                y_last[o, 0], y_last[o, 1], y_last[o, 2] = r01, r11, r21
+
+
+@nb.njit(cache=True)
 def chain_axes(q, p0, B, s, eff_len, thumb, n_present):
     """Capsule axes of one finger chain for N configurations (the hand's FK formula).
 
@@ -195,50 +238,34 @@ def chain_axes(q, p0, B, s, eff_len, thumb, n_present):
     a = np.empty((N, n_present, 3))
     b = np.empty((N, n_present, 3))
     y_last = np.empty((N, 3))
-    R = np.empty((3, 3))
-    M = np.empty((3, 3))
     for c in range(N):
-        f0 = q[c, 0]
-        ab0 = s * q[c, 1]
-        if thumb:
-            f1 = q[c, 2]
-            ab1 = s * q[c, 3]
-            f2 = q[c, 4]
-        else:
-            f1 = q[c, 2]
-            ab1 = 0.0
-            f2 = q[c, 3]
-        px, py, pz = p0[0], p0[1], p0[2]
-        for i in range(3):
-            for j in range(3):
-                R[i, j] = B[i, j]
-        for jn in range(3):
-            if jn == 0:
-                ab, fl = ab0, f0
-            elif jn == 1:
-                ab, fl = ab1, f1
-            else:
-                ab, fl = 0.0, f2
-            if ab != 0.0:  # R = R · Ry(ab)
-                ca, sa = math.cos(ab), math.sin(ab)
-                for i in range(3):
-                    x, z = R[i, 0], R[i, 2]
-                    M[i, 0] = ca * x - sa * z
-                    M[i, 2] = sa * x + ca * z
-                    R[i, 0] = M[i, 0]
-                    R[i, 2] = M[i, 2]
-            cf, sf = math.cos(fl), math.sin(fl)
-            for i in range(3):  # R = R · Rx(fl)
-                y, z = R[i, 1], R[i, 2]
-                R[i, 1] = cf * y + sf * z
-                R[i, 2] = -sf * y + cf * z
-            if jn < n_present:
-                L = eff_len[jn]
-                a[c, jn, 0], a[c, jn, 1], a[c, jn, 2] = px, py, pz
-                b[c, jn, 0] = px + L * R[0, 2]
-                b[c, jn, 1] = py + L * R[1, 2]
-                b[c, jn, 2] = pz + L * R[2, 2]
-                px, py, pz = b[c, jn, 0], b[c, jn, 1], b[c, jn, 2]
-                if jn == n_present - 1:
-                    y_last[c, 0], y_last[c, 1], y_last[c, 2] = R[0, 1], R[1, 1], R[2, 1]
+        _chain_one(q, c, p0, B, s, eff_len, thumb, n_present, a, b, y_last, c)
     return a, b, y_last
+
+
+@nb.njit(cache=True)
+def check_chain_configurations(q, p0, B, s, eff_len, thumb, nsamp, T, obj_values, obj_origin, obj_h, obj_band, obj_thr,
+                               blk_values, blk_origin, blk_h, blk_band, blk_thr,
+                               palm_planes, palm_tris, palm_thr, cap_a, cap_b, cap_thr, self_i, self_j, self_thr):
+    """:func:`check_configurations` for the capsules of one finger chain at joint angles q (N, k).
+
+    The FK of :func:`chain_axes` runs per configuration inside the loop (no (N, S, 3) arrays).
+    """
+    N = q.shape[0]
+    S = nsamp.shape[0]
+    out = np.empty(N, dtype=np.bool_)
+    a = np.empty((1, S, 3))
+    b = np.empty((1, S, 3))
+    y = np.empty((1, 3))
+    lengths = np.empty(S)
+    for k in range(S):
+        lengths[k] = eff_len[k]
+    cap_hl = np.empty(cap_a.shape[0])
+    for o in range(cap_a.shape[0]):
+        cap_hl[o] = 0.5 * math.sqrt((cap_b[o, 0] - cap_a[o, 0]) ** 2 + (cap_b[o, 1] - cap_a[o, 1]) ** 2 + (cap_b[o, 2] - cap_a[o, 2]) ** 2)
+    for c in range(N):
+        _chain_one(q, c, p0, B, s, eff_len, thumb, S, a, b, y, 0)
+        out[c] = _config_ok(a, b, 0, nsamp, lengths, cap_hl, T, obj_values, obj_origin, obj_h, obj_band, obj_thr,
+                            blk_values, blk_origin, blk_h, blk_band, blk_thr,
+                            palm_planes, palm_tris, palm_thr, cap_a, cap_b, cap_thr, self_i, self_j, self_thr)
+    return out

@@ -369,10 +369,10 @@ class FingerProblem:
     # -- validity
     def fast_valid_q(self, q: np.ndarray) -> np.ndarray:
         """(N,) bool validity of configurations q (N, d) with the fast (SDF) backend."""
-        from solvers.fastcheck import check_configurations
+        from solvers.fastcheck import check_chain_configurations
 
         t = self.fast_tests
-        a, b = self.capsule_axes(q)
+        qq = np.ascontiguousarray(np.asarray(q, dtype=np.float64).reshape(-1, len(self.q0)))
         sc = self.scene
         og = sc.object_grid if sc.object is not None else None
         bg = sc.blocker_grid
@@ -380,8 +380,8 @@ class FingerProblem:
         z3 = np.zeros(3)
         si = np.array([i for i, _ in self.self_pairs], dtype=np.int64)
         sj = np.array([j for _, j in self.self_pairs], dtype=np.int64)
-        return check_configurations(
-            a, b, self.nsamp, sc.T,
+        return check_chain_configurations(
+            qq, self._p0, self._B, self._s, self._eff_len, self.finger == "thumb", self.nsamp, sc.T,
             og.values if og is not None else dummy, og.origin if og is not None else z3,
             og.spacing if og is not None else 1.0, og.band if og is not None else 0.0, t.obj_thr,
             bg.values if bg is not None else dummy, bg.origin if bg is not None else z3,
@@ -425,6 +425,11 @@ class FingerProblem:
 
 
 # ------------------------------------------------------------------------------- simulate
+def _transform(p: np.ndarray, R: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """(N, 3) points mapped by rotation R and translation t (column form; faster than ``@`` here)."""
+    return p[:, 0:1] * R[:, 0] + p[:, 1:2] * R[:, 1] + p[:, 2:3] * R[:, 2] + t
+
+
 def _check_step(step_deg: float) -> float:
     try:
         s = float(step_deg)
@@ -566,62 +571,79 @@ def simulate(
     for w in sim_warnings:
         warnings.warn(w, SimulationWarning, stacklevel=2)
     total = sum(p.lattice_size for p in problems)
-    done_before = 0
     forbid = [b for b in blk if b.kind == "forbid"]
     hand = grasp.hand
-    R, t = scene.T[:3, :3], scene.T[:3, 3]
-    parts: dict[str, list[np.ndarray]] = {k: [] for k in ("points", "cost", "finger", "element", "joints", "w", "m")}
-    fmeta: dict[str, Any] = {}
+
+    # 1) flood fill every finger (keep only the compact lattice indices)
+    fills = []
+    done_before = 0
     for p in problems:
-        t0 = time.perf_counter()
-        # thresholds (and the grasp-penetration check) before the fill
-        _ = p.fast_tests if backend == "fast" else p.exact_tests
+        t0, c0 = time.perf_counter(), time.process_time()
+        _ = p.fast_tests if backend == "fast" else p.exact_tests  # thresholds + grasp-penetration check
         cb = None
         if progress is not None:
             base = done_before
             cb = lambda d, _n, base=base: progress(base + d, total)  # noqa: E731
         res = p.flood(backend, progress=cb)
-        q = p.angles(res.valid)
-        costs = finger_costs(p.finger, q, p.q0, hand.stiffness)
-        el = p.elements(q, names)
-        full = np.empty((len(q), len(DOFS)), dtype=np.float32)
-        full[:] = angles.astype(np.float32)
-        full[:, p.dof_slice] = q
-        n_points = 0
-        for e in names:
-            pts = el[e] @ R.T + t
-            cols = {"points": pts, "cost": costs["total_rotation_deg"], "w": costs["weighted_deg"],
-                    "m": costs["max_joint_deg"], "joints": full}
-            if forbid:
-                keep = np.ones(len(pts), dtype=bool)
-                for b in forbid:
-                    keep &= ~b.contains(pts, scene.object, spacing=scene.spacing)
-                cols = {k: v[keep] for k, v in cols.items()}
-            n = len(cols["points"])
-            for k, v in cols.items():
-                parts[k].append(v)
-            parts["finger"].append(np.full(n, FINGERS.index(p.finger), dtype=np.int8))
-            parts["element"].append(np.full(n, ELEMENTS.index(e), dtype=np.int8))
-            n_points += n
+        span = int(max(np.abs(p.lower).max(), np.abs(p.upper).max()))
+        valid = res.valid.astype(np.int16 if span < 2**15 else np.int32)
+        fills.append((p, valid, res.n_evaluated, time.perf_counter() - t0, time.process_time() - c0))
         done_before += p.lattice_size
         if progress is not None:
             progress(done_before, total)
+
+    # 2) points, costs and joint angles, written once into preallocated arrays (chunked)
+    cap = sum(len(v) for _, v, _, _, _ in fills) * len(names)
+    out = {
+        "points": np.empty((cap, 3)), "cost": np.empty(cap), "w": np.empty(cap), "m": np.empty(cap),
+        "finger": np.empty(cap, np.int8), "element": np.empty(cap, np.int8),
+        "joints": np.empty((cap, len(DOFS)), np.float32),
+    }
+    R, t = scene.T[:3, :3], scene.T[:3, 3]
+    angles32 = angles.astype(np.float32)
+    pos = 0
+    fmeta: dict[str, Any] = {}
+    chunk = 262_144
+    for p, valid, n_eval, secs, cpu in fills:
+        t0, c0 = time.perf_counter(), time.process_time()
+        n_points = 0
+        for e_i, e in enumerate(names):
+            for s0 in range(0, len(valid), chunk):
+                q = p.angles(valid[s0 : s0 + chunk])
+                pts = _transform(p.elements(q, (e,))[e], R, t)
+                costs = finger_costs(p.finger, q, p.q0, hand.stiffness)
+                keep = None
+                if forbid:
+                    keep = np.ones(len(pts), dtype=bool)
+                    for b in forbid:
+                        keep &= ~b.contains(pts, scene.object, spacing=scene.spacing)
+                    pts, q = pts[keep], q[keep]
+                    costs = {k: v[keep] for k, v in costs.items()}
+                n = len(pts)
+                sl = slice(pos, pos + n)
+                out["points"][sl] = pts
+                out["cost"][sl] = costs["total_rotation_deg"]
+                out["w"][sl] = costs["weighted_deg"]
+                out["m"][sl] = costs["max_joint_deg"]
+                out["finger"][sl] = FINGERS.index(p.finger)
+                out["element"][sl] = ELEMENTS.index(e)
+                out["joints"][sl] = angles32
+                out["joints"][sl, p.dof_slice] = q
+                pos += n
+                n_points += n
         fmeta[p.finger] = {
-            "configurations_evaluated": int(res.n_evaluated),
-            "configurations_reachable": int(len(res.valid)),
-            "seconds": round(time.perf_counter() - t0, 6),
+            "configurations_evaluated": int(n_eval),
+            "configurations_reachable": int(len(valid)),
+            "seconds": round(secs + time.perf_counter() - t0, 6),
+            "cpu_seconds": round(cpu + time.process_time() - c0, 6),
             "points": n_points,
             "lattice_size": p.lattice_size,
             "lattice_lower": p.lower.tolist(),
             "lattice_upper": p.upper.tolist(),
             "dofs": list(p.dof_names),
         }
-
-    def cat(key, width=None, dtype=np.float64):
-        arrs = parts[key]
-        if arrs:
-            return np.concatenate(arrs)
-        return np.zeros((0,) if width is None else (0, width), dtype=dtype)
+    if pos < cap:
+        out = {k: v[:pos].copy() for k, v in out.items()}  # forbid removed points: release the rest
 
     meta = {
         "hand": hand.to_dict() if hasattr(hand, "to_dict") else None,
@@ -641,11 +663,11 @@ def simulate(
         "seconds": round(time.perf_counter() - t_all, 6),
     }
     return GraV(
-        points=cat("points", 3),
-        cost=cat("cost"),
-        finger=cat("finger", dtype=np.int8),
-        element=cat("element", dtype=np.int8),
-        joint_angles=cat("joints", len(DOFS), np.float32),
-        costs={"weighted_deg": cat("w"), "max_joint_deg": cat("m")},
+        points=out["points"],
+        cost=out["cost"],
+        finger=out["finger"],
+        element=out["element"],
+        joint_angles=out["joints"],
+        costs={"weighted_deg": out["w"], "max_joint_deg": out["m"]},
         metadata=meta,
     )

@@ -13,9 +13,14 @@ local rotation ``Ry(s·abd)·Rx(flex)``) the angle of ``R_grasp^T R_current``, w
 
 from __future__ import annotations
 
+import math
+
+import numba as nb
 import numpy as np
 
 from grav_design.hand.names import FINGER_DOFS
+
+DEG = 180.0 / math.pi
 
 # per finger: the DOF offsets (within the finger's slice) of each joint, (flexion, abduction)
 _JOINT_DOFS = {
@@ -30,6 +35,37 @@ def _joint_angle(dflex: np.ndarray, dabd: np.ndarray | None) -> np.ndarray:
     ca, cf = np.cos(dabd), np.cos(dflex)
     c = np.clip((ca + cf + ca * cf - 1.0) / 2.0, -1.0, 1.0)
     return np.arccos(c)
+
+
+@nb.njit(cache=True)
+def _costs_kernel(q, q0, w, flex_idx, abd_idx):
+    n, k = q.shape
+    total = np.empty(n)
+    weighted = np.empty(n)
+    mx = np.empty(n)
+    for c in range(n):
+        t = 0.0
+        m = 0.0
+        for j in range(flex_idx.shape[0]):
+            df = q[c, flex_idx[j]] - q0[flex_idx[j]]
+            if abd_idx[j] >= 0:
+                da = q[c, abd_idx[j]] - q0[abd_idx[j]]
+                ca, cf = math.cos(da), math.cos(df)
+                x = (ca + cf + ca * cf - 1.0) / 2.0
+                x = min(1.0, max(-1.0, x))
+                ang = math.acos(x)
+            else:
+                ang = abs(df)
+            t += ang
+            if ang > m:
+                m = ang
+        ws = 0.0
+        for i in range(k):
+            ws += w[i] * abs(q[c, i] - q0[i])
+        total[c] = t * DEG
+        weighted[c] = ws * DEG
+        mx[c] = m * DEG
+    return total, weighted, mx
 
 
 def joint_rotations(finger: str, q: np.ndarray, q_grasp: np.ndarray) -> np.ndarray:
@@ -53,11 +89,10 @@ def finger_costs(finger: str, q: np.ndarray, q_grasp: np.ndarray, weights: np.nd
 
     ``weights`` is the full (21,) per-DOF weight vector of the hand.
     """
-    rot = joint_rotations(finger, q, q_grasp)
-    w = np.asarray(weights, dtype=np.float64)[FINGER_DOFS[finger]]
-    d = np.abs(np.asarray(q, dtype=np.float64) - np.asarray(q_grasp, dtype=np.float64)[None, :])
-    return {
-        "total_rotation_deg": np.degrees(rot.sum(axis=1)),
-        "weighted_deg": np.degrees(d @ w),
-        "max_joint_deg": np.degrees(rot.max(axis=1)),
-    }
+    jd = _JOINT_DOFS[finger]
+    flex = np.array([f for f, _ in jd], dtype=np.int64)
+    abd = np.array([-1 if a is None else a for _, a in jd], dtype=np.int64)
+    w = np.ascontiguousarray(np.asarray(weights, dtype=np.float64)[FINGER_DOFS[finger]])
+    total, weighted, mx = _costs_kernel(np.ascontiguousarray(q, dtype=np.float64),
+                                        np.ascontiguousarray(q_grasp, dtype=np.float64), w, flex, abd)
+    return {"total_rotation_deg": total, "weighted_deg": weighted, "max_joint_deg": mx}
