@@ -1,0 +1,91 @@
+"""grav-design simulate: a real run, and bad input -> one sentence, exit 2, no file."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from grav_design.cli import main
+from grav_design.grav import load_grav
+
+
+def test_simulate_knife_template_writes_a_grav(tmp_path, capsys):
+    out = tmp_path / "knife.grav.npz"
+    code = main(["simulate", "--object", "knife", "--grasp", "medium_wrap", "--step", "10",
+                 "--elements", "centre,pad", "--blocker", "forbid:faces:blade", "--out", str(out), "--json"])
+    assert code == 0, capsys.readouterr().err
+    doc = json.loads(capsys.readouterr().out)
+    grav = load_grav(out)
+    assert doc["points"] == len(grav) > 0
+    assert grav.metadata["step_deg"] == 10.0
+    assert grav.metadata["elements"] == ["centre", "pad"]
+    assert grav.metadata["blockers"][0]["group"] == "blade"
+    assert set(grav.metadata["fingers"]) == {f["finger"] for f in doc["fingers"]}
+    assert grav.cost.min() == 0.0
+
+
+def test_simulate_named_fingers_exact_backend_and_ignore_other_fingers(tmp_path, capsys):
+    out = tmp_path / "thumb.grav.npz"
+    code = main(["simulate", "-o", "knife", "-g", "medium_wrap", "--fingers", "thumb", "--step", "20",
+                 "--backend", "exact", "--ignore-other-fingers", "--out", str(out)])
+    assert code == 0, capsys.readouterr().err
+    assert "wrote" in capsys.readouterr().out
+    grav = load_grav(out)
+    assert grav.metadata["backend"] == "exact" and grav.metadata["other_fingers_block"] is False
+    assert grav.fingers == ["thumb"]
+
+
+def test_simulate_from_grasp_json(tmp_path, capsys):
+    from grav_design.grasp import grasp_from_template
+    from grav_design.hand import DEFAULT_PRESET, get_hand
+    from grav_design.objects import builtin_object
+
+    g = grasp_from_template(get_hand(DEFAULT_PRESET), builtin_object("knife"), "medium_wrap")
+    gpath = tmp_path / "grasp.json"
+    g.save(gpath)
+    out = tmp_path / "from-json.grav.npz"
+    code = main(["simulate", "--grasp", str(gpath), "--step", "15", "--out", str(out)])
+    assert code == 0, capsys.readouterr().err
+    assert len(load_grav(out)) > 0
+
+
+@pytest.mark.parametrize(
+    "args, words",
+    [
+        (["--fingers", "pinky"], "unknown finger"),
+        (["--step", "0"], "step"),
+        (["--step", "50"], "step"),
+        (["--fingers", "index", "--step", "-5"], "step"),
+        (["--blocker", "forbid:box:1,2"], "blocker"),
+        (["--backend", "gpu"], "backend"),
+    ],
+)
+def test_bad_input_is_one_sentence_exit_2_no_file(tmp_path, capsys, args, words):
+    out = tmp_path / "bad.grav.npz"
+    code = main(["simulate", "--object", "knife", "--grasp", "medium_wrap", "--out", str(out), *args])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert words in err and "Traceback" not in err
+    assert err.strip().count("\n") == 0
+    assert not out.exists() and not list(tmp_path.iterdir())
+
+
+def test_penetrating_grasp_and_no_free_finger_are_refused(tmp_path, capsys):
+    from grav_design.grasp import grasp_from_template
+    from grav_design.hand import DEFAULT_PRESET, get_hand
+    from grav_design.objects import builtin_object
+
+    g = grasp_from_template(get_hand(DEFAULT_PRESET), builtin_object("knife"), "medium_wrap")
+    gpath = tmp_path / "all-grasping.json"
+    g.with_roles({f: "grasping" for f in ("thumb", "index", "middle", "ring", "little")}).save(gpath)
+    out = tmp_path / "x.grav.npz"
+    assert main(["simulate", "--grasp", str(gpath), "--out", str(out)]) == 2
+    assert "no free finger" in capsys.readouterr().err
+    assert not out.exists()
+    # an empty object file
+    empty = tmp_path / "empty.obj"
+    empty.write_text("# nothing\n")
+    assert main(["simulate", "--object", str(empty), "--grasp", "medium_wrap", "--out", str(out)]) == 2
+    assert capsys.readouterr().err.startswith("error:")
+    assert not out.exists()
