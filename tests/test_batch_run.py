@@ -275,3 +275,14 @@ def test_second_batch_on_the_same_folder_is_refused(tmp_path):
         run_batch(spec, out, executor="inline", job_runner=fake_job)
     (out / ".batch.lock").write_text("999999999")  # stale lock of a killed run
     assert run_batch(spec, out, executor="inline", job_runner=fake_job).counts == {"ok": 1}
+
+
+def test_progress_counts_the_jobs_this_run_computes(tmp_path):
+    spec = write_spec(tmp_path / "s", {"g1": {}}, hands=["adult-male-50"])
+    calls: list[tuple[int, int]] = []
+    run_batch(spec, tmp_path / "out", executor="inline", job_runner=fake_job, progress=lambda d, t: calls.append((d, t)))
+    assert calls == [(0, 3), (1, 3), (2, 3), (3, 3)]
+    (tmp_path / "out" / "mug__g1__adult-male-50.grav.npz").unlink()
+    calls.clear()
+    run_batch(spec, tmp_path / "out", executor="inline", job_runner=fake_job, progress=lambda d, t: calls.append((d, t)))
+    assert calls == [(0, 1), (1, 1)]

@@ -326,7 +326,7 @@ def run_batch(
     scheduler : Dask scheduler address (``"tcp://host:8786"``) or a ``distributed.Client``
     job_runner : picklable ``callable(Job) -> GraV``; default :func:`simulate_job`
     retry_failed : run jobs again whose recorded status is ``failed``
-    progress : ``callable(done, total)``
+    progress : ``callable(done, total)`` over the jobs this run computes (reused ones excluded)
     manifest_interval_s : how often the manifest is rewritten while jobs finish (seconds)
     scheduler_timeout_s : how long to try reaching the Dask scheduler (seconds)
 
@@ -372,7 +372,7 @@ def run_batch(
                 why[job.job_id] = reason
                 pending.append(job)
         reused = len(rows)
-        done = [reused]
+        done = [0]  # progress counts the jobs this run computes, so the ETA reflects real work
         last_write = [0.0]
 
         def snapshot(final: bool = False) -> list[dict[str, Any]]:
@@ -387,11 +387,11 @@ def run_batch(
             rows[job.job_id] = _store(out, job, result, why.get(job.job_id, "computed"))
             done[0] += 1
             if progress is not None:
-                progress(done[0], len(jobs))
+                progress(done[0], len(pending))
             snapshot()
 
         if progress is not None:
-            progress(done[0], len(jobs))
+            progress(0, len(pending))
         snapshot(final=True)
         used_workers = n_workers
         try:
