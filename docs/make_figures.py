@@ -107,7 +107,7 @@ def main(argv: list[str] | None = None) -> int:
         figures.append(("viz-layout.png", dict(view="iso", layout=layout)))
     for name, kw in figures:
         t = time.perf_counter()
-        render(grav, size=args.size, out=args.out / name, **kw)
+        render(grav, size=args.size, out=args.out / name, supersample=2, **kw)
         print(f"{name:24s} {time.perf_counter() - t:5.1f} s  {(args.out / name).stat().st_size / 1024:6.0f} KB")
     t = time.perf_counter()
     rep = report(grav, layout=layout, analysis=analysis, out=args.work / "report.html")

@@ -402,3 +402,24 @@ def test_blockers_from_metadata_are_drawn():
     img, cam = render_image(g, hand=False, view="front", size=(400, 300), annotate=False)
     r, c = cam.pixels(np.array([[0.0, -0.1, 0.05]]))[0]
     assert np.all(np.abs(img[r, c].astype(int) - [120, 95, 80]) < 70)   # the obstruct sphere, shaded brown
+
+
+def test_supersampling_smooths_edges_and_keeps_the_framing():
+    g = grid_grav()
+    ball = trimesh.creation.icosphere(subdivisions=3, radius=0.04)
+    ball.apply_translation((0.0, 0.05, 0.05))
+    plain, cam1 = render_image(g, obj=ball, hand=False, size=(320, 240), annotate=False)
+    smooth, cam2 = render_image(g, obj=ball, hand=False, size=(320, 240), annotate=False, supersample=2)
+    assert smooth.shape == plain.shape and cam1.to_dict() == cam2.to_dict()
+    # flat shading and exact point colours give few colours; averaging edges gives many more
+    def n_colours(img):
+        return len(np.unique(img.reshape(-1, 3), axis=0))
+    assert n_colours(smooth) > 2 * n_colours(plain)
+    # point centres keep their colour: a 3 px disc drawn at 6 px covers whole 2x2 blocks
+    dots, _ = render_image(g, obj=ball, hand=False, size=(320, 240), annotate=False, supersample=2,
+                           point_radius_px=3)
+    rc = cam1.pixels(g.points)
+    match = np.all(dots[rc[:, 0], rc[:, 1]] == cost_colors(g.cost), axis=1)
+    assert match.mean() > 0.9
+    with pytest.raises(GravError, match="supersample"):
+        render_image(g, obj=False, hand=False, supersample=8)

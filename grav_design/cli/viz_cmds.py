@@ -52,6 +52,7 @@ def render_cmd(
     no_hand: bool = typer.Option(False, "--no-hand", help="Do not draw the hand."),
     point_radius: Optional[float] = typer.Option(None, "--point-radius", help="Point disc radius in pixels (default about 2 at 1200x900)."),
     title: Optional[str] = typer.Option(None, "--title", help="Title text instead of the automatic one."),
+    supersample: int = typer.Option(1, "--supersample", help="1..4: draw k times larger and scale down (smooth edges, slower)."),
     json_out: bool = typer.Option(False, "--json", help="Print the output path and camera as JSON."),
 ) -> None:
     """Render a GraV (with object, hand, analysis and widgets) to a PNG, headless."""
@@ -66,7 +67,7 @@ def render_cmd(
     if point_radius is not None and not 0 <= point_radius <= 50:
         raise GravError(f"--point-radius must be between 0 and 50 pixels, got {point_radius}.")
     path = render(grav, obj=o, hand=h, layout=lay, analysis=an, view=view, size=size, color_by=color_by,
-                  out=out, cost_range_deg=_cost_range(cost_range), point_radius_px=point_radius, title=title)
+                  out=out, cost_range_deg=_cost_range(cost_range), point_radius_px=point_radius, title=title, supersample=supersample)
     if json_out:
         import json
 

@@ -121,7 +121,7 @@ def _draw_scene(scene: Scene, cam: Camera, color_by: str, cost_range_deg, point_
     canvas.outline_edges()
     colors, rng = _point_colors(scene, color_by, cost_range_deg)
     if point_radius_px is None:
-        point_radius_px = max(1.0, 2.0 * min(cam.width / 1200.0, cam.height / 900.0) ** 0.5)
+        point_radius_px = _default_radius(cam)
     canvas.draw_points(scene.points, colors, radius_px=point_radius_px, outline=0.15)
     for w in scene.widgets:
         if w.shape == "bar":
@@ -276,9 +276,19 @@ def _compose(image: np.ndarray, scene: Scene, cam: Camera, color_by: str, rng: t
     return out
 
 
+def _scaled(cam: Camera, k: int) -> Camera:
+    """The same view at ``k`` times the pixel resolution."""
+    return Camera(cam.eye, cam.target, cam.up, cam.width * k, cam.height * k, tuple(v * k for v in cam.viewport),
+                  cam.projection, cam.fov_deg, cam.ortho_height_m, cam.name)
+
+
+def _default_radius(cam: Camera) -> float:
+    return max(1.0, 2.0 * min(cam.width / 1200.0, cam.height / 900.0) ** 0.5)
+
+
 def render_image(grav, obj=None, hand=None, layout=None, analysis=None, view="front", size=(1200, 900),
                  color_by: str = "cost", cost_range_deg=None, point_radius_px: float | None = None,
-                 title: str | None = None, annotate: bool = True) -> tuple[np.ndarray, Camera]:
+                 title: str | None = None, annotate: bool = True, supersample: int = 1) -> tuple[np.ndarray, Camera]:
     """Render to an array; see :func:`render` for the parameters.
 
     Returns
@@ -288,10 +298,19 @@ def render_image(grav, obj=None, hand=None, layout=None, analysis=None, view="fr
     """
     if color_by not in COLOR_BY:
         raise GravError(f"unknown colouring {color_by!r}; use 'cost' or 'finger'.")
+    if supersample not in (1, 2, 3, 4):
+        raise GravError(f"supersample must be 1, 2, 3 or 4, got {supersample!r}.")
     size = parse_size(size)
     scene = build_scene(grav, obj=obj, hand=hand, layout=layout, analysis=analysis)
     cam = _camera_for_scene(scene, view, size)
-    image, rng = _draw_scene(scene, cam, color_by, cost_range_deg, point_radius_px)
+    radius = _default_radius(cam) if point_radius_px is None else float(point_radius_px)
+    if supersample == 1:
+        image, rng = _draw_scene(scene, cam, color_by, cost_range_deg, radius)
+    else:  # draw k times larger, then average k x k blocks (anti-aliasing)
+        k = supersample
+        big, rng = _draw_scene(scene, _scaled(cam, k), color_by, cost_range_deg, radius * k)
+        image = big.reshape(cam.height, k, cam.width, k, 3).astype(np.float32).mean(axis=(1, 3))
+        image = np.rint(image).astype(np.uint8)
     if annotate:
         image = _compose(image, scene, cam, color_by, rng, title)
     return image, cam
@@ -299,7 +318,7 @@ def render_image(grav, obj=None, hand=None, layout=None, analysis=None, view="fr
 
 def render(grav, obj=None, hand=None, layout=None, analysis=None, view="front", size=(1200, 900),
            color_by: str = "cost", out: str | os.PathLike = "render.png", cost_range_deg=None,
-           point_radius_px: float | None = None, title: str | None = None) -> Path:
+           point_radius_px: float | None = None, title: str | None = None, supersample: int = 1) -> Path:
     """Render a GraV to a PNG, headless.
 
     Parameters
@@ -318,6 +337,9 @@ def render(grav, obj=None, hand=None, layout=None, analysis=None, view="front", 
     cost_range_deg : (lo, hi), optional; default 0 .. max cost
     point_radius_px : float, optional; splat radius (default 2 px at 1200x900)
     title : str, optional; replaces the automatic title
+    supersample : 1..4
+        Draw the scene k times larger and average k x k pixel blocks: smooth edges, k^2 times
+        the work. With 1 (the default) every point pixel has exactly its cost colour.
 
     Returns
     -------
@@ -329,7 +351,7 @@ def render(grav, obj=None, hand=None, layout=None, analysis=None, view="front", 
     from grav_design.io.atomic import atomic_path
 
     image, cam = render_image(grav, obj, hand, layout, analysis, view, size, color_by, cost_range_deg,
-                              point_radius_px, title)
+                              point_radius_px, title, supersample=supersample)
     out = Path(out)
     if out.suffix.lower() != ".png":
         raise GravError(f"render writes PNG files; give an output name ending in .png, not {out.name!r}.")
