@@ -441,7 +441,8 @@ def build_report_html(scene: Scene, max_points: int = MAX_POINTS, title: str | N
         for f in FINGERS)
     info = {"points_total": n, "points_shown": shown, "downsampled": down, "bands_deg": edges.tolist(),
             "traces": len(traces), "widgets": [w.name for w in scene.widgets]}
-    data_block = json.dumps({"summary": summary_rows, "fingers": _finger_table(grav, scene), "widgets": widget_rows,
+    finger_rows = _finger_table(grav, scene)
+    data_block = json.dumps({"summary": summary_rows, "fingers": finger_rows, "widgets": widget_rows,
                              "analysis": scene.analysis.get("summary", {}), "report": info},
                             default=_json_default).replace("</", "<\\/")
     parts = [
@@ -465,7 +466,7 @@ def build_report_html(scene: Scene, max_points: int = MAX_POINTS, title: str | N
         "(double-click: only that finger). Hover a point or widget for its numbers.</p>",
         "<h2>Metrics</h2>",
         _kv_table(summary_rows, "GraV"),
-        _table(_finger_table(grav, scene), "per finger (volume: occupied 2 mm voxels)"),
+        _table(finger_rows, "per finger (volume: occupied 2 mm voxels)"),
         _table(widget_rows, "widgets (mm, degrees)") if widget_rows else "",
         _kv_table({k: v for k, v in scene.layout.items() if k != "widgets" and not isinstance(v, (dict, list))},
                   "layout") if scene.layout else "",
