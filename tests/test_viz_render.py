@@ -423,3 +423,20 @@ def test_supersampling_smooths_edges_and_keeps_the_framing():
     assert match.mean() > 0.9
     with pytest.raises(GravError, match="supersample"):
         render_image(g, obj=False, hand=False, supersample=8)
+
+
+def test_outputs_get_the_usual_file_mode(tmp_path):
+    import os
+    import stat
+
+    from grav_design.viz import report
+
+    mask = os.umask(0o022)
+    try:
+        png = render(grid_grav(), obj=False, hand=False, size=(64, 48), out=tmp_path / "a.png")
+        page = report(grid_grav(), obj=False, hand=False, out=tmp_path / "a.html")
+    finally:
+        os.umask(mask)
+    for p in (png, page):
+        assert stat.S_IMODE(p.stat().st_mode) == 0o644
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["a.html", "a.png"]   # no temporary files left

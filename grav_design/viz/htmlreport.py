@@ -506,8 +506,6 @@ def report(grav, obj=None, hand=None, layout=None, analysis=None, out: str | os.
     -------
     Path
     """
-    from grav_design.io.atomic import atomic_write_text
-
     out = Path(out)
     if out.suffix.lower() not in (".html", ".htm"):
         raise GravError(f"report writes an HTML file; give an output name ending in .html, not {out.name!r}.")
@@ -515,5 +513,16 @@ def report(grav, obj=None, hand=None, layout=None, analysis=None, out: str | os.
         raise GravError(f"max_points must be at least 1, got {max_points}.")
     scene = build_scene(grav, obj=obj, hand=hand, layout=layout, analysis=analysis, hand_sectors=8)
     text, _ = build_report_html(scene, max_points=int(max_points), title=title, cost_range_deg=cost_range_deg)
-    atomic_write_text(out, text)
+    return write_page(out, text)
+
+
+def write_page(out: str | os.PathLike, text: str) -> Path:
+    """Write the page atomically with the usual file permissions; returns the path."""
+    from grav_design.io.atomic import atomic_path
+    from grav_design.viz.scene import public_mode
+
+    out = Path(out)
+    with atomic_path(out, suffix=".html") as tmp:
+        tmp.write_text(text, encoding="utf-8")
+        public_mode(tmp)
     return out

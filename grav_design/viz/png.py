@@ -21,7 +21,7 @@ from grav_design.errors import GravError
 from grav_design.hand.names import FINGERS
 from grav_design.viz import colors as C
 from grav_design.viz.camera import Camera, camera_for_view
-from grav_design.viz.scene import Scene, build_scene
+from grav_design.viz.scene import Scene, build_scene, public_mode
 
 BACKGROUND = (0.975, 0.975, 0.98)
 COLOR_BY = ("cost", "finger")
@@ -360,4 +360,5 @@ def render(grav, obj=None, hand=None, layout=None, analysis=None, view="front", 
     info.add_text("grav_design.camera", json.dumps(cam.to_dict()))
     with atomic_path(out, suffix=".png") as tmp:
         Image.fromarray(image, "RGB").save(tmp, format="PNG", pnginfo=info, optimize=False)
+        public_mode(tmp)
     return out

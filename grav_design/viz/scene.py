@@ -340,6 +340,17 @@ def _blocker_layers(obj, metadata: dict, notes: list[str]) -> list[MeshLayer]:
     return out
 
 
+def public_mode(path: Path) -> None:
+    """Give a freshly written temporary file the usual permissions (0666 minus the umask).
+
+    The atomic writer's temporary files are private (0600); a picture or report is meant to
+    be shared like any other file the user writes.
+    """
+    mask = os.umask(0)
+    os.umask(mask)
+    os.chmod(path, 0o666 & ~mask)
+
+
 def _read_json(path: Path, what: str):
     """Parsed JSON of ``path``; a missing or malformed file is one GravError sentence."""
     try:
