@@ -444,9 +444,13 @@ def export_points(
     p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     if colors is None:
         colors = np.full((len(p), 3), 255, dtype=np.uint8)
-    colors = np.asarray(colors, dtype=np.uint8).reshape(-1, 3)
-    if len(colors) != len(p):
-        raise GravError(f"got {len(colors)} colours for {len(p)} points.")
+    colors = np.asarray(colors, dtype=np.uint8)
+    if colors.ndim != 2 or colors.shape[1] not in (3, 4) or len(colors) != len(p):
+        raise GravError(f"colours must be ({len(p)}, 3) or ({len(p)}, 4) uint8, got shape {colors.shape}.")
+    colors = colors[:, :3]
+    for name, _, values in extra:
+        if np.asarray(values).reshape(-1).shape != (len(p),):
+            raise GravError(f"extra property '{name}' needs one value per point ({len(p)}).")
     m, axes = frame_matrix(frame, fmt)
     stored = p @ m.T
     notes = [*comments, f"frame {frame}: {axes}"]
