@@ -283,3 +283,20 @@ def test_compiled_elements_equal_hand_elements():
             ref = hand.finger_elements(f, q, ("centre", "pad", "nail"))
             for n in got:
                 np.testing.assert_allclose(got[n], ref[n], atol=1e-12)
+
+
+def test_amputated_fingers():
+    from grav_design.hand import amputate
+
+    hand = amputate(HAND, "index", "MCP")
+    g = make_grasp(None, hand=hand, free=("index", "middle"))
+    with pytest.warns(SimulationWarning, match="amputated"):
+        grav = simulate(g, step_deg=15.0)
+    assert grav.fingers == ["middle"]
+    with pytest.raises(GravError, match="no segments"):
+        simulate(g, fingers=["index"], step_deg=15.0)
+    # a partial amputation: the stump's end is the fingertip, the locked DOF stays at 0
+    stump = amputate(HAND, "ring", "DIP")
+    grav = simulate(make_grasp(None, hand=stump, free=("ring",)), step_deg=15.0)
+    assert np.all(grav.joint_angles[:, FINGER_DOFS["ring"].stop - 1] == 0)
+    assert len(grav) > 0

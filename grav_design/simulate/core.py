@@ -313,20 +313,19 @@ class FingerProblem:
         obj, blk, palm, cap, slf = self._base()
         sc = self.scene
         R, t = sc.T[:3, :3], sc.T[:3, 3]
+
+        def relax(grid, thr, what):
+            # the grid's own start clearance (same samples as the kernel) caps the threshold
+            for s in range(self.S):
+                p = self._samples(self.a0[s], self.b0[s], int(self.nsamp[s])) @ R.T + t
+                c = sample_grid(grid.values, grid.origin, grid.spacing, grid.band, np.ascontiguousarray(p)).min()
+                self._check_start(what, s, c, thr[s])
+                thr[s] = min(thr[s], c - _EPS)
+
         if sc.object is not None:
-            g = sc.object_grid
-            for s in range(self.S):
-                p = self._samples(self.a0[s], self.b0[s], int(self.nsamp[s])) @ R.T + t
-                c = sample_grid(g.values, g.origin, g.spacing, g.band, np.ascontiguousarray(p)).min()
-                self._check_start("the object", s, c, obj[s])
-                obj[s] = min(obj[s], c - _EPS)
+            relax(sc.object_grid, obj, "the object")
         if sc.blocker_grid is not None:
-            g = sc.blocker_grid
-            for s in range(self.S):
-                p = self._samples(self.a0[s], self.b0[s], int(self.nsamp[s])) @ R.T + t
-                c = sample_grid(g.values, g.origin, g.spacing, g.band, np.ascontiguousarray(p)).min()
-                self._check_start("an obstruct blocker", s, c, blk[s])
-                blk[s] = min(blk[s], c - _EPS)
+            relax(sc.blocker_grid, blk, "an obstruct blocker")
         elif sc.obstruct:
             blk[:] = -np.inf
         palm, cap, slf = self._relax_hand(palm, cap, slf)
@@ -550,7 +549,9 @@ def simulate(
     if backend not in BACKENDS:
         raise GravError(f"unknown backend '{backend}'; use fast or exact.")
     names = _check_elements(elements)
+    defaulted = fingers is None
     fingers = _check_fingers(grasp, fingers)
+    hand = grasp.hand
     for v, what in ((rom_tolerance_deg, "RoM tolerance"), (contact_tolerance_mm, "contact tolerance"),
                     (max_start_penetration_mm, "allowed grasp penetration")):
         if not (math.isfinite(float(v)) and float(v) >= 0):
@@ -562,17 +563,21 @@ def simulate(
     if angles.shape != (len(DOFS),) or not np.all(np.isfinite(angles)):
         raise GravError(f"the grasp needs {len(DOFS)} finite joint angles.")
     scene = Scene(grasp, blk, sdf_spacing_mm / 1000.0, contact_tolerance_mm / 1000.0)
-    problems = [
-        FingerProblem(scene, f, math.radians(step), other_fingers_block, math.radians(rom_tolerance_deg),
-                      max_start_penetration_mm / 1000.0)
-        for f in fingers
-    ]
-    sim_warnings = [w for p in problems for w in p.warnings]
+    problems = []
+    skipped = []
+    for f in fingers:
+        if defaulted and not any(hand.present[(f, s)] for s in SEGMENTS[f]):
+            skipped.append(f"the {f} is amputated (no segments left) and was skipped.")
+            continue
+        problems.append(FingerProblem(scene, f, math.radians(step), other_fingers_block, math.radians(rom_tolerance_deg),
+                                      max_start_penetration_mm / 1000.0))
+    if not problems:
+        raise GravError("none of the grasp's free fingers has segments left to move.")
+    sim_warnings = skipped + [w for p in problems for w in p.warnings]
     for w in sim_warnings:
         warnings.warn(w, SimulationWarning, stacklevel=2)
     total = sum(p.lattice_size for p in problems)
     forbid = [b for b in blk if b.kind == "forbid"]
-    hand = grasp.hand
 
     # 1) flood fill every finger (keep only the compact lattice indices)
     fills = []
