@@ -230,11 +230,14 @@ class Canvas:
         kflat[pix] = 1
         return int(len(pix))
 
-    def draw_translucent(self, vertices: np.ndarray, faces: np.ndarray, color, alpha: float = 0.3) -> int:
+    def draw_translucent(self, vertices: np.ndarray, faces: np.ndarray, color, alpha: float = 0.3,
+                         silhouette: float = 0.75) -> int:
         """Blend a translucent surface over what is drawn so far (call it last).
 
         Every layer of the surface in front of the opaque scene counts: a pixel covered by
-        ``k`` layers gets opacity ``1 - (1 - alpha)^k`` with the nearest layer's shade.
+        ``k`` layers gets opacity ``1 - (1 - alpha)^k`` with the nearest layer's shade. The
+        outline of the surface (covered pixels next to uncovered ones) is drawn with opacity
+        ``silhouette`` in a darker shade, so the shape reads even over a dense cloud.
 
         Returns
         -------
@@ -247,7 +250,9 @@ class Canvas:
         fc = self.shade(vertices, faces, base, ambient=0.55, diffuse=0.45)
         dflat = self.depth.reshape(-1)
         pix_all, key_all, tri_all = [], [], []
+        cover = np.zeros(dflat.size, dtype=bool)   # every pixel the surface projects to
         for pix, key, tri in self._triangle_fragments(vertices, faces):
+            cover[pix] = True
             front = key < dflat[pix]
             pix_all.append(pix[front]); key_all.append(key[front]); tri_all.append(tri[front])
         if not pix_all:
@@ -259,8 +264,19 @@ class Canvas:
         sel = self._nearest(pix, key)
         p = pix[sel]
         a = 1.0 - (1.0 - alpha) ** layers[p]
+        col = fc[tri[sel]]
+        if silhouette > 0:
+            cover = cover.reshape(self.depth.shape)
+            edge = np.zeros_like(cover)
+            edge[1:, :] |= cover[1:, :] & ~cover[:-1, :]
+            edge[:-1, :] |= cover[:-1, :] & ~cover[1:, :]
+            edge[:, 1:] |= cover[:, 1:] & ~cover[:, :-1]
+            edge[:, :-1] |= cover[:, :-1] & ~cover[:, 1:]
+            on_edge = edge.reshape(-1)[p]
+            a = np.where(on_edge, np.maximum(a, silhouette), a)
+            col = np.where(on_edge[:, None], col * 0.65, col)
         cflat = self.color.reshape(-1, 3)
-        cflat[p] = (1.0 - a[:, None]) * cflat[p] + a[:, None] * fc[tri[sel]]
+        cflat[p] = (1.0 - a[:, None]) * cflat[p] + a[:, None] * col
         return int(len(p))
 
     def draw_points(self, points: np.ndarray, colors: np.ndarray, radius_px: float = 2.0,
