@@ -1,13 +1,14 @@
 """Make the pictures of docs/visualisation.md from real tool output (rerunnable).
 
-    python docs/make_figures.py [--out docs/images] [--work build/figures] [--force]
+    python docs/make_figures.py [--out docs/images] [--work build/figures] [--reuse]
 
 Pipeline (the public API, the same as the CLI): the default hand holds the built-in knife
 with the index-finger-extension grasp, ``simulate`` computes the GraV at 5 degrees (thumb and
 index free), ``analyze`` writes the motion boundaries and haptic patches, ``optimize_layout``
 places four widgets (next, back, recipe, video), and ``render`` draws the figures. The
-intermediate files are kept in ``--work`` and reused on the next run unless ``--force``; the
-interactive report is written there too (``report.html``). Stages whose module is missing are
+intermediate files are written to ``--work`` (``--reuse`` reads them from a previous run
+instead of recomputing, for quick re-renders); the interactive report is written there too
+(``report.html``). Stages whose module is missing are
 skipped with a message, so the script runs on a partial tree.
 """
 
@@ -80,7 +81,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=REPO / "docs" / "images", help="folder for the PNGs")
     ap.add_argument("--work", type=Path, default=REPO / "build" / "figures", help="folder for intermediate files")
-    ap.add_argument("--force", action="store_true", help="recompute the GraV, analysis and layout")
+    ap.add_argument("--reuse", action="store_true", help="reuse the GraV, analysis and layout of a previous run")
     ap.add_argument("--size", default="800x600", help="image size WIDTHxHEIGHT, pixels")
     args = ap.parse_args(argv)
     args.work.mkdir(parents=True, exist_ok=True)
@@ -89,9 +90,10 @@ def main(argv: list[str] | None = None) -> int:
     from grav_design.viz import render, report
 
     t0 = time.perf_counter()
-    grav = _grav(args.work, args.force)
-    analysis = _analysis(grav, args.work, args.force)
-    layout = _layout(grav, args.work, args.force)
+    force = not args.reuse
+    grav = _grav(args.work, force)
+    analysis = _analysis(grav, args.work, force)
+    layout = _layout(grav, args.work, force)
     print(f"inputs ready in {time.perf_counter() - t0:.1f} s: {len(grav.points):,} GraV points")
 
     figures = [
