@@ -1,10 +1,88 @@
-"""CLI commands: see register()."""
+"""CLI: ``grav-design demo``, the paper's workshop scenario end to end (see grav_design.demo)."""
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import typer
 
 
+def demo_cmd(
+    out: Path = typer.Option(Path("demo-out"), "--out", "-o", help="Folder for every artefact (created)."),
+    step: float = typer.Option(5.0, "--step", help="Joint lattice step of the simulations, degrees."),
+    json_out: bool = typer.Option(False, "--json", help="Print summary.json to stdout instead of the table."),
+) -> None:
+    """Cooking-assistant demo: knife (healthy and injured index), fork and pitcher; four widgets.
+
+    Simulates the GraVs, writes them with PLY/GLB exports (Unity frame), the knife's analysis
+    folder, the healthy-vs-injured comparison (JSON + PNG), the widget layouts, PNG renders,
+    report.html and summary.json to the folder, then prints a summary table. A scenario that
+    fails is reported with its reason and the demo goes on; the exit code is 1 only when the
+    knife scenario fails.
+    """
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from grav_design.cli._common import print_json
+    from grav_design.demo import run_demo
+
+    err = Console(stderr=True)
+    bar = Progress(
+        TextColumn("[progress.description]{task.description:<16}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        console=err,
+        disable=not err.is_terminal,
+    )
+    with bar:
+        task = bar.add_task("demo", total=None)
+        summary = run_demo(
+            out,
+            progress=lambda done, total: bar.update(task, completed=done, total=total),
+            log=lambda name: bar.update(task, description=name),
+            step_deg=step,
+        )
+    if json_out:
+        print_json(summary)
+    else:
+        Console().print(summary_table(summary))
+        console = Console()
+        for p in summary["problems"]:
+            console.print(f"[yellow]{p['step']}[/yellow]: {p['reason']}")
+        console.print(f"{len(summary['files'])} files in {summary['out_dir']}/ "
+                      f"(open report.html; summary.json lists them) in {summary['seconds']:.1f} s")
+    if not summary["ok"]:
+        knife = next((r for r in summary["scenarios"] if r["name"] == "knife"), {})
+        typer.echo(f"error: the knife scenario failed: {knife.get('reason') or 'unknown reason.'}", err=True)
+        # SystemExit, not typer.Exit: run_app drops typer.Exit's code (click returns it with
+        # standalone_mode=False and run_app answers 0)
+        raise SystemExit(1)
+
+
+def summary_table(summary: dict):
+    """The rich table of a demo summary: one row per scenario."""
+    from rich.table import Table
+
+    t = Table(title=f"GraV demo: cooking assistant ({summary['settings']['step_deg']:g} deg lattice, "
+                    f"{summary['settings']['backend']} backend)")
+    t.add_column("scenario")
+    t.add_column("grasp")
+    t.add_column("free fingers")
+    t.add_column("points", justify="right")
+    t.add_column("volume cm³", justify="right")
+    t.add_column("widgets placed", justify="right")
+    t.add_column("seconds", justify="right")
+    for r in summary["scenarios"]:
+        if r["status"] != "ok":
+            t.add_row(r["name"], r.get("template") or "-", "[red]failed[/red]", "-", "-", "-", f"{r['seconds']:.1f}")
+            continue
+        placed = "-" if r["widgets_placed"] is None else str(r["widgets_placed"])
+        t.add_row(r["name"], r.get("template") or "-", ", ".join(r["free_fingers"]), f"{r['points']:,}",
+                  f"{r['volume_cm3']:.1f}", placed, f"{r['seconds']:.1f}")
+    return t
+
+
 def register(app: typer.Typer) -> None:
-    """Add this module's commands to the app (filled in by the owning feature)."""
-    return None
+    """Add ``demo`` to the app."""
+    app.command("demo")(demo_cmd)

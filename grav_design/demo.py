@@ -1,0 +1,447 @@
+"""The demo: the GraV paper's workshop scenario, a cooking assistant, end to end.
+
+A novice chef follows an AR recipe without putting the tool down (Aponte et al., DIS 2024,
+"Design Workshop"): four widgets (next, back, recipe, video) must sit where the fingers
+of the hand holding the tool can reach them. :func:`run_demo` runs the whole toolkit on it:
+
+=================  ===================================================================
+scenario           hand, object, grasp
+=================  ===================================================================
+``knife``          default hand (adult-male-50), built-in knife, power grip (Feix 3,
+                   medium wrap) on the knife's ``handle`` frame
+``knife-injured``  the same hand with the index amputated at the DIP (the workshop's
+                   "injured finger" model), in the same wrist pose and joint angles
+``fork``           default hand, built-in fork, the fork's ``handle`` frame (tripod)
+``pitcher``        default hand, built-in pitcher, the pitcher's ``handle`` frame (wrap)
+=================  ===================================================================
+
+For every scenario the GraV is simulated (fast backend, 5 degree lattice) and written as
+``.grav.npz``, PLY (Unity frame, for Pcx) and GLB (Unity frame via the importer convention;
+Blender reads it back in the object frame), with the grasp as ``.grasp.json``. The knife
+scenario adds the analysis folder (motion/object boundaries, haptic patches, metrics), the
+healthy-vs-injured comparison (JSON + bar chart), the four widgets' layouts for the healthy
+and the injured hand, and the interactive ``report.html``; PNG renders of every scenario and a
+``summary.json`` close the run. A failing scenario (or a missing layer of the toolkit) is
+recorded with its one-sentence reason and the run continues; only a failing knife scenario
+makes the run fail (``summary["ok"] is False``).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+from grav_design.errors import GravError
+
+__all__ = ["DEMO_WIDGETS", "SCENARIOS", "SUMMARY_FORMAT", "run_demo"]
+
+SUMMARY_FORMAT = "grav_design.demo/1"
+
+#: The workshop's four widgets (paper, "Design Workshop": forward and back through the
+#: instructions, the full recipe, a help video), as a widget file for ``optimize_layout``.
+#: Buttons of 12 mm; stepping through the recipe matters most. "back" comes before "next"
+#: along the knife's long axis (object +X, towards the blade), as on a media player.
+DEMO_WIDGETS: dict[str, Any] = {
+    "widgets": [
+        {"name": "next", "kind": "button", "size_mm": 12, "priority": 3, "intent": "easy"},
+        {"name": "back", "kind": "button", "size_mm": 12, "priority": 2, "intent": "easy"},
+        {"name": "recipe", "kind": "button", "size_mm": 12, "priority": 1, "intent": "easy"},
+        {"name": "video", "kind": "button", "size_mm": 12, "priority": 1, "intent": "easy"},
+    ],
+    "order": [{"before": "back", "after": "next", "axis": [1, 0, 0], "gap_mm": 0}],
+}
+
+#: name -> (object, grasp template, grasp frame, title). ``None`` as the template: the first of
+#: the frame's suggested templates that grips (the fork: writing tripod; the pitcher: medium wrap).
+SCENARIOS: dict[str, tuple[str, str | None, str, str]] = {
+    "knife": ("knife", "medium_wrap", "handle", "Knife, power grip (medium wrap), healthy hand"),
+    "knife-injured": ("knife", "medium_wrap", "handle", "Knife, power grip, index amputated at the DIP"),
+    "fork": ("fork", None, "handle", "Fork, the eating grip on its handle"),
+    "pitcher": ("pitcher", None, "handle", "Pitcher, grip on its handle"),
+}
+
+HAND = "adult-male-50"
+INJURY = ("index", "DIP")
+
+#: Layout settings of the demo: fewer candidates and a short time limit keep the run under a
+#: minute; the layout JSON says whether the result is proven optimal.
+LAYOUT_SETTINGS: dict[str, Any] = {"max_candidates": 1000, "time_limit_s": 4.0}
+
+# renders: (file, scenario, view, with layout); the knife's "back" view looks at the thumb's volume
+_RENDERS = (
+    ("knife.png", "knife", "back", True),
+    ("knife-injured.png", "knife-injured", "back", True),
+    ("fork.png", "fork", "iso", False),
+    ("pitcher.png", "pitcher", "iso", False),
+)
+
+_STEPS = (
+    "knife", "knife-injured", "knife analysis", "comparison", "layouts",
+    "fork", "pitcher", "renders", "report", "summary",
+)
+
+
+def _plain(obj: Any) -> Any:
+    """JSON fallback for numpy scalars/arrays and paths."""
+    return obj.tolist() if hasattr(obj, "tolist") else str(obj)
+
+
+def _reason(exc: BaseException) -> str:
+    """One sentence for the summary: GravError text as is, anything else with its type."""
+    if isinstance(exc, GravError):
+        text = str(exc)
+    elif isinstance(exc, ImportError):
+        text = f"this part of the toolkit is not available ({exc})"
+    else:
+        text = f"{type(exc).__name__}: {exc}"
+    text = " ".join(text.split()) or type(exc).__name__
+    return text if text.endswith((".", "!", "?")) else text + "."
+
+
+class _Run:
+    """Book-keeping of one demo run: files written, step progress, failures."""
+
+    def __init__(self, out: Path, progress, log):
+        self.out = out
+        self.progress = progress
+        self.log = log
+        self.done = 0
+        self.files: list[str] = []
+        self.problems: list[dict[str, str]] = []
+
+    def step(self, name: str) -> None:
+        if self.log:
+            self.log(name)
+
+    def finish_step(self) -> None:
+        self.done += 1
+        if self.progress:
+            self.progress(self.done, len(_STEPS))
+
+    def path(self, name: str) -> Path:
+        p = self.out / name
+        if name not in self.files:
+            self.files.append(name)
+        return p
+
+    def forget(self, *names: str) -> None:
+        """A failed step: drop its names and remove stale copies from an earlier run."""
+        for n in names:
+            if n in self.files:
+                self.files.remove(n)
+            p = self.out / n
+            if p.is_file():
+                p.unlink()
+
+    def problem(self, step: str, exc: BaseException) -> str:
+        reason = _reason(exc)
+        self.problems.append({"step": step, "reason": reason})
+        return reason
+
+
+def _scenario_files(name: str) -> tuple[str, ...]:
+    return (f"{name}.grav.npz", f"{name}.ply", f"{name}.glb", f"{name}.grasp.json")
+
+
+def _simulate_scenario(run: _Run, name: str, grasp, step_deg: float, backend: str) -> dict[str, Any]:
+    """Simulate a grasp and write its GraV, PLY, GLB and grasp JSON; returns the row."""
+    from grav_design.io.export import export_grav
+    from grav_design.simulate import simulate
+
+    grav = simulate(grasp, step_deg=step_deg, backend=backend)
+    grav.save(run.path(f"{name}.grav.npz"))
+    grasp.save(run.path(f"{name}.grasp.json"))
+    export_grav(grav, run.path(f"{name}.ply"), frame="unity")
+    export_grav(grav, run.path(f"{name}.glb"), frame="unity")
+    return {
+        "grav": grav,
+        "free_fingers": list(grasp.free_fingers),
+        "points": int(len(grav)),
+        "volume_cm3": round(float(grav.volume_cm3()), 3),
+        "files": list(_scenario_files(name)),
+    }
+
+
+def _row(name: str, status: str, seconds: float, **extra: Any) -> dict[str, Any]:
+    obj, template, frame, title = SCENARIOS[name]
+    hand = f"{HAND}, {INJURY[0]} amputated at the {INJURY[1]}" if name == "knife-injured" else HAND
+    row = {
+        "name": name,
+        "title": title,
+        "object": obj,
+        "hand": hand,
+        "template": template,
+        "frame": frame,
+        "status": status,
+        "reason": None,
+        "free_fingers": [],
+        "points": 0,
+        "volume_cm3": 0.0,
+        "widgets_placed": None,
+        "layout": None,
+        "seconds": 0.0,
+        "files": [],
+    }
+    row.update(extra)
+    row["seconds"] = round(seconds, 2)
+    return row
+
+
+def run_demo(out_dir: str | Path = "demo-out", progress: Callable[[int, int], None] | None = None,
+             log: Callable[[str], None] | None = None, step_deg: float = 5.0, backend: str = "fast",
+             layout_settings: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Run the workshop scenario and write every artefact to ``out_dir``.
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        Output folder (created). Files of an earlier run are overwritten; files of a scenario
+        that fails this time are removed, so the folder matches ``summary.json``.
+    progress : callable(done, total), optional
+        Called after each of the run's steps (10 steps).
+    log : callable(str), optional
+        Called with the name of each step as it starts (the CLI shows it next to the bar).
+    step_deg : float
+        Joint lattice step of the simulations, degrees (default 5).
+    backend : {"fast", "exact"}
+        Simulation backend (default ``fast``; ``exact`` takes minutes).
+    layout_settings : dict, optional
+        Extra constraints for ``optimize_layout`` (default :data:`LAYOUT_SETTINGS`).
+
+    Returns
+    -------
+    dict
+        The ``summary.json`` document: ``format``, ``ok`` (the knife scenario worked),
+        ``out_dir``, ``seconds``, ``settings``, ``scenarios`` (one row per scenario with
+        ``name``, ``status`` ("ok" | "failed"), ``reason``, ``free_fingers``, ``points``,
+        ``volume_cm3`` (2 mm voxels), ``widgets_placed``, ``layout``, ``seconds``,
+        ``files``), ``analysis``, ``comparison``, ``renders``, ``report``, ``problems``
+        (every step that failed, with its reason) and ``files`` (every file written, relative
+        to ``out_dir``).
+    """
+    from grav_design.io.atomic import atomic_write_text
+
+    t_start = time.perf_counter()
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise GravError(f"the demo output {out} exists and is not a folder.")
+    out.mkdir(parents=True, exist_ok=True)
+    lay_settings = dict(LAYOUT_SETTINGS if layout_settings is None else layout_settings)
+    run = _Run(out, progress, log)
+    rows: dict[str, dict[str, Any]] = {}
+    gravs: dict[str, Any] = {}
+    grasps: dict[str, Any] = {}
+    layouts: dict[str, dict[str, Any]] = {}
+
+    from grav_design.grasp import Grasp, grasp_from_template
+    from grav_design.hand import amputate, get_hand
+    from grav_design.hand.names import DOFS
+    from grav_design.objects import get_object
+
+    objects: dict[str, Any] = {}
+
+    def obj_of(name: str):
+        key = SCENARIOS[name][0]
+        if key not in objects:
+            objects[key] = get_object(key)
+        return objects[key]
+
+    hand = get_hand(HAND)
+
+    def scenario(name: str, make_grasp) -> None:
+        run.step(name)
+        t0 = time.perf_counter()
+        try:
+            grasp = make_grasp()
+            res = _simulate_scenario(run, name, grasp, step_deg, backend)
+        except Exception as exc:  # noqa: BLE001 - recorded, the demo goes on
+            run.forget(*_scenario_files(name), f"{name}.png", f"{name}-layout.json")
+            rows[name] = _row(name, "failed", time.perf_counter() - t0, reason=run.problem(name, exc))
+        else:
+            gravs[name] = res.pop("grav")
+            grasps[name] = grasp
+            rows[name] = _row(name, "ok", time.perf_counter() - t0, template=grasp.template, **res)
+        run.finish_step()
+
+    def template_grasp(name: str):
+        _, template, frame, _ = SCENARIOS[name]
+        return grasp_from_template(hand, obj_of(name), template, frame=frame)
+
+    def injured_grasp():
+        # The workshop's injured model: the same hand model in the same pose, with half of the
+        # index removed. The amputated DIP is locked at 0 (its DOF has no range left).
+        if "knife" not in grasps:
+            raise GravError("the injured-hand scenario reuses the healthy knife grasp, which failed.")
+        healthy = grasps["knife"]
+        injured = amputate(hand, *INJURY)
+        angles = healthy.angles.copy()
+        for k, dof in enumerate(DOFS):
+            if not (injured.rom_min[k] <= angles[k] <= injured.rom_max[k]) and dof.startswith(INJURY[0] + "_"):
+                angles[k] = 0.0
+        return Grasp(injured, healthy.object, healthy.wrist_pose, angles, healthy.roles, healthy.template,
+                     placement=healthy.placement,
+                     notes=[f"the healthy knife grasp with the {INJURY[0]} amputated at the {INJURY[1]}"])
+
+    # 1-2: the knife, healthy and injured
+    scenario("knife", lambda: template_grasp("knife"))
+    scenario("knife-injured", injured_grasp)
+
+    # 3: the knife's analysis folder
+    run.step("knife analysis")
+    analysis_info: dict[str, Any] = {"status": "skipped", "reason": None, "dir": None, "files": []}
+    analyses: dict[str, Any] = {}
+    t0 = time.perf_counter()
+    if "knife" in gravs:
+        try:
+            from grav_design.analysis.analyze import analyze
+
+            an = analyze(gravs["knife"], obj_of("knife"), free_hand=True)
+            summary = an.write(out / "knife-analysis", formats=("ply", "glb"), frame="object")
+            analyses["knife"] = an
+            files = [f"knife-analysis/{f}" for f in summary["files"]]
+            run.files.extend(files)
+            metrics = summary.get("metrics") or {}
+            analysis_info = {"status": "ok", "reason": None, "dir": "knife-analysis", "files": files,
+                             "haptic_area_mm2": round(float(an.haptics.area_mm2()), 1) if an.haptics else 0.0,
+                             "metrics_keys": sorted(metrics)}
+        except Exception as exc:  # noqa: BLE001
+            analysis_info = {"status": "failed", "reason": run.problem("knife analysis", exc), "dir": None, "files": []}
+    else:
+        analysis_info["reason"] = "the knife scenario failed, so there is nothing to analyse."
+    analysis_info["seconds"] = round(time.perf_counter() - t0, 2)
+    run.finish_step()
+
+    # 4: healthy vs injured comparison
+    run.step("comparison")
+    comparison: dict[str, Any] = {"status": "skipped", "reason": None}
+    t0 = time.perf_counter()
+    if "knife" in gravs and "knife-injured" in gravs:
+        try:
+            from grav_design.analysis import compute_reach
+            from grav_design.analysis.compare import compare, volume_chart
+            from grav_design.analysis.haptics import haptic_surfaces
+
+            pair = [gravs["knife"], gravs["knife-injured"]]
+            reaches, areas = [], []
+            for key, g in zip(("knife", "knife-injured"), pair):
+                an = analyses.get(key)
+                reaches.append(an.reach if an is not None else compute_reach(g))
+                hs = an.haptics if an is not None and an.haptics is not None else haptic_surfaces(g, obj_of(key))
+                areas.append({f: hs.area_mm2(f) for f in g.fingers} | {"hand": hs.area_mm2()})
+            result = compare(pair, names=["healthy hand", f"{INJURY[0]} amputated at the {INJURY[1]}"],
+                             reaches=reaches, haptic_areas=areas)
+            atomic_write_text(run.path("knife-compare.json"), json.dumps(result, indent=2, default=_plain) + "\n")
+            volume_chart(result, run.path("knife-compare.png"),
+                         title="Knife, power grip: reach per free finger, healthy vs injured index")
+            hand_row = result["comparisons"][0]["hand"]
+            comparison = {"status": "ok", "reason": None, "json": "knife-compare.json", "png": "knife-compare.png",
+                          "volume_healthy_cm3": hand_row.get("volume_a_cm3"),
+                          "volume_injured_cm3": hand_row.get("volume_b_cm3"),
+                          "jaccard": hand_row.get("jaccard")}
+        except Exception as exc:  # noqa: BLE001
+            run.forget("knife-compare.json", "knife-compare.png")
+            comparison = {"status": "failed", "reason": run.problem("comparison", exc)}
+    else:
+        run.forget("knife-compare.json", "knife-compare.png")
+        comparison["reason"] = "the comparison needs both knife scenarios, and at least one failed."
+    comparison["seconds"] = round(time.perf_counter() - t0, 2)
+    run.finish_step()
+
+    # 5: layouts of the four widgets, healthy and injured
+    run.step("layouts")
+    atomic_write_text(run.path("widgets.json"), json.dumps(DEMO_WIDGETS, indent=2) + "\n")
+    for name in ("knife", "knife-injured"):
+        if name not in gravs:
+            continue
+        t0 = time.perf_counter()
+        fname = f"{name}-layout.json"
+        try:
+            from grav_design.layout.optimize import optimize_layout
+
+            lay = optimize_layout(gravs[name], DEMO_WIDGETS, mesh=obj_of(name).mesh, **lay_settings)
+            lay.save(run.path(fname))
+            layouts[name] = lay.to_dict()
+            rows[name]["widgets_placed"] = len(lay.widgets)
+            rows[name]["layout"] = fname
+            rows[name]["layout_optimal"] = bool(lay.optimal)
+        except Exception as exc:  # noqa: BLE001
+            run.forget(fname)
+            rows[name]["widgets_placed"] = 0
+            rows[name]["layout_reason"] = run.problem(f"{name} layout", exc)
+        rows[name]["seconds"] = round(rows[name]["seconds"] + time.perf_counter() - t0, 2)
+    run.finish_step()
+
+    # 6-7: fork and pitcher (lean: GraV, exports and a render, no analysis or layout)
+    scenario("fork", lambda: template_grasp("fork"))
+    scenario("pitcher", lambda: template_grasp("pitcher"))
+
+    # 8: renders
+    run.step("renders")
+    renders: list[dict[str, Any]] = []
+    for fname, name, view, with_layout in _RENDERS:
+        if name not in gravs:
+            renders.append({"file": None, "scenario": name, "status": "skipped",
+                            "reason": f"the {name} scenario failed."})
+            continue
+        t0 = time.perf_counter()
+        try:
+            from grav_design.viz import render
+
+            render(gravs[name], obj=obj_of(name), hand=grasps[name],
+                   layout=layouts.get(name) if with_layout else None, view=view, size=(1000, 750),
+                   out=run.path(fname), title=SCENARIOS[name][3])
+            renders.append({"file": fname, "scenario": name, "status": "ok", "reason": None,
+                            "layout": bool(with_layout and name in layouts)})
+            rows[name]["files"].append(fname)
+        except Exception as exc:  # noqa: BLE001
+            run.forget(fname)
+            renders.append({"file": None, "scenario": name, "status": "failed",
+                            "reason": run.problem(f"render {fname}", exc)})
+        rows[name]["seconds"] = round(rows[name]["seconds"] + time.perf_counter() - t0, 2)
+    run.finish_step()
+
+    # 9: the interactive report of the knife scenario
+    run.step("report")
+    report_info: dict[str, Any] = {"status": "skipped", "file": None, "reason": None}
+    if "knife" in gravs:
+        try:
+            from grav_design.viz import report
+
+            report(gravs["knife"], obj=obj_of("knife"), hand=grasps["knife"], layout=layouts.get("knife"),
+                   analysis=(out / "knife-analysis") if analysis_info["status"] == "ok" else None,
+                   out=run.path("report.html"), title=SCENARIOS["knife"][3])
+            report_info = {"status": "ok", "file": "report.html", "reason": None}
+        except Exception as exc:  # noqa: BLE001
+            run.forget("report.html")
+            report_info = {"status": "failed", "file": None, "reason": run.problem("report", exc)}
+    else:
+        run.forget("report.html")
+        report_info["reason"] = "the knife scenario failed."
+    run.finish_step()
+
+    # 10: summary
+    run.step("summary")
+    run.path("summary.json")
+    ordered = [rows[n] for n in SCENARIOS if n in rows]
+    summary = {
+        "format": SUMMARY_FORMAT,
+        "ok": rows.get("knife", {}).get("status") == "ok",
+        "out_dir": str(out),
+        "seconds": round(time.perf_counter() - t_start, 2),
+        "settings": {"hand": HAND, "injury": {"finger": INJURY[0], "at_joint": INJURY[1]},
+                     "step_deg": step_deg, "backend": backend, "export_frame": "unity",
+                     "layout": lay_settings, "widgets": "widgets.json"},
+        "scenarios": ordered,
+        "analysis": analysis_info,
+        "comparison": comparison,
+        "renders": renders,
+        "report": report_info,
+        "problems": run.problems,
+        "files": sorted(run.files),
+    }
+    atomic_write_text(out / "summary.json", json.dumps(summary, indent=2, default=_plain) + "\n")
+    run.finish_step()
+    return summary
+

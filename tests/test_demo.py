@@ -1,0 +1,232 @@
+"""The demo (``grav-design demo``): every artefact is written and loads; failures are contained."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import itertools
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from grav_design import demo as demo_mod
+from grav_design.cli import main as cli_main
+from grav_design.grav import load_grav
+
+SCENARIOS = ("knife", "knife-injured", "fork", "pitcher")
+LAYOUT_KEYS = {"widgets", "objective", "optimal", "gap", "seconds", "constraints"}
+WIDGET_KEYS = {"name", "finger", "position_mm", "normal", "cost_deg", "to_boundary_mm",
+               "to_nearest_widget_mm", "to_rest_mm"}
+
+
+def _cli(argv: list[str]) -> tuple[int, str, str]:
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            code = cli_main(argv)
+        except SystemExit as exc:  # what the console script turns into the exit code
+            code = exc.code
+    return code, out.getvalue(), err.getvalue()
+
+
+@pytest.fixture(scope="module")
+def demo_run(tmp_path_factory):
+    """One real demo run through the CLI (``--json``), shared by the tests of this module."""
+    out = tmp_path_factory.mktemp("demo") / "demo-out"
+    code, stdout, stderr = _cli(["demo", "--out", str(out), "--json"])
+    return out, code, stdout, stderr
+
+
+def test_demo_cli_succeeds_and_prints_the_summary(demo_run):
+    out, code, stdout, stderr = demo_run
+    assert code == 0, stderr
+    printed = json.loads(stdout)
+    on_disk = json.loads((out / "summary.json").read_text())
+    assert printed == on_disk
+    assert on_disk["format"] == demo_mod.SUMMARY_FORMAT
+    assert on_disk["ok"] is True
+    assert on_disk["problems"] == [], on_disk["problems"]
+    assert [r["name"] for r in on_disk["scenarios"]] == list(SCENARIOS)
+
+
+def test_every_listed_file_exists_and_nothing_is_left_half_written(demo_run):
+    out = demo_run[0]
+    summary = json.loads((out / "summary.json").read_text())
+    expected = {f"{s}.{ext}" for s in SCENARIOS for ext in ("grav.npz", "ply", "glb", "grasp.json", "png")}
+    expected |= {"knife-layout.json", "knife-injured-layout.json", "knife-compare.json", "knife-compare.png",
+                 "report.html", "summary.json", "widgets.json", "knife-analysis/analysis.json",
+                 "knife-analysis/metrics.json", "knife-analysis/boundaries.json", "knife-analysis/haptic_patches.json"}
+    listed = set(summary["files"])
+    assert expected <= listed, sorted(expected - listed)
+    for name in listed:
+        assert (out / name).is_file() and (out / name).stat().st_size > 0, name
+    on_disk = {str(p.relative_to(out)) for p in out.rglob("*") if p.is_file()}
+    assert on_disk == listed  # no temp files, nothing unlisted
+    assert not [p for p in on_disk if Path(p).name.startswith(".")]
+
+
+def test_gravs_load_and_match_the_summary(demo_run):
+    out = demo_run[0]
+    summary = json.loads((out / "summary.json").read_text())
+    rows = {r["name"]: r for r in summary["scenarios"]}
+    for name in SCENARIOS:
+        row = rows[name]
+        assert row["status"] == "ok" and row["reason"] is None
+        g = load_grav(out / f"{name}.grav.npz")
+        assert len(g) == row["points"] > 1000
+        assert g.metadata["step_deg"] == 5.0 and g.metadata["backend"] == "fast"
+        assert sorted(g.fingers) == sorted(row["free_fingers"])
+        assert row["volume_cm3"] == pytest.approx(g.volume_cm3(), abs=1e-3)
+        assert g.metadata["object"]["name"] == row["object"]
+    assert rows["knife"]["template"] == "medium_wrap" and rows["knife"]["free_fingers"] == ["thumb"]
+    healthy = load_grav(out / "knife.grav.npz")
+    injured = load_grav(out / "knife-injured.grav.npz")
+    assert healthy.metadata["hand"]["name"] == "adult-male-50"
+    assert injured.metadata["hand"].get("amputations") == {"index": "DIP"}
+    # the same wrist pose: the injured model is the healthy grasp with half the index removed
+    assert np.allclose(healthy.metadata["wrist_pose"], injured.metadata["wrist_pose"])
+
+
+def test_exports_load_in_trimesh_with_every_point(demo_run):
+    import trimesh
+
+    out = demo_run[0]
+    for name in ("knife", "fork"):
+        g = load_grav(out / f"{name}.grav.npz")
+        head = (out / f"{name}.ply").read_bytes()[:400]
+        assert b"format binary_little_endian 1.0" in head  # what Pcx reads
+        ply = trimesh.load(out / f"{name}.ply")
+        assert len(ply.vertices) == len(g)
+        # Unity frame: (x, y, z)_unity = (-x, z, -y)_object
+        unity = np.column_stack([-g.points[:, 0], g.points[:, 2], -g.points[:, 1]])
+        assert np.allclose(np.sort(ply.vertices[:, 1]), np.sort(unity[:, 1]), atol=1e-6)
+        glb = trimesh.load(out / f"{name}.glb")
+        n = sum(len(geom.vertices) for geom in glb.geometry.values()) if hasattr(glb, "geometry") else len(glb.vertices)
+        assert n == len(g)
+
+
+def test_pngs_have_the_size_and_show_cost_colours(demo_run):
+    from PIL import Image
+
+    out = demo_run[0]
+    summary = json.loads((out / "summary.json").read_text())
+    renders = {r["file"]: r for r in summary["renders"]}
+    assert set(renders) == {"knife.png", "knife-injured.png", "fork.png", "pitcher.png"}
+    assert renders["knife-injured.png"]["layout"] is True
+    for name in renders:
+        im = np.asarray(Image.open(out / name).convert("RGB")).astype(int)
+        assert im.shape == (750, 1000, 3)
+        # cost colours: saturated green .. red pixels (the GraV points), a good share of the picture
+        r, g, b = im[..., 0], im[..., 1], im[..., 2]
+        ramp = (np.maximum(r, g) > 150) & (b < 90) & (np.abs(r - g) < 255)
+        assert ramp.mean() > 0.01, name
+    chart = Image.open(out / "knife-compare.png")
+    assert chart.size[0] >= 600 and chart.size[1] >= 400
+
+
+def test_report_is_self_contained(demo_run):
+    out = demo_run[0]
+    page = (out / "report.html").read_text(encoding="utf-8")
+    assert len(page) > 100_000
+    assert not re.search(r"<(script|link|img|iframe|source)\b[^>]*\b(src|href)\s*=\s*['\"]?(https?:)?//", page, re.I)
+    assert "@import" not in page and not re.search(r"url\(\s*['\"]?https?:", page)
+    for w in ("next", "back", "recipe", "video"):
+        assert w in page
+
+
+def test_layouts_place_the_four_widgets_within_the_constraints(demo_run):
+    out = demo_run[0]
+    summary = json.loads((out / "summary.json").read_text())
+    rows = {r["name"]: r for r in summary["scenarios"]}
+    for name in ("knife", "knife-injured"):
+        lay = json.loads((out / f"{name}-layout.json").read_text())
+        assert LAYOUT_KEYS <= set(lay)
+        assert [w["name"] for w in lay["widgets"]] == ["next", "back", "recipe", "video"]
+        assert rows[name]["widgets_placed"] == 4 and rows[name]["layout"] == f"{name}-layout.json"
+        for w in lay["widgets"]:
+            assert WIDGET_KEYS <= set(w)
+            assert w["finger"] == "thumb"  # the only free finger of the power grip
+            assert w["cost_deg"] >= 0
+        pos = {w["name"]: np.array(w["position_mm"]) for w in lay["widgets"]}
+        # spacing: 15 mm between the 12 mm footprints -> centres >= 27 mm apart
+        for a, b in itertools.combinations(pos, 2):
+            assert np.linalg.norm(pos[a] - pos[b]) >= 27.0 - 1e-6, (name, a, b)
+        # order rule of the demo widgets: back before next along the knife's +X
+        assert pos["next"][0] >= pos["back"][0] - 1e-6
+        # every widget inside the thumb's GraV: a GraV point within a few mm of its centre
+        g = load_grav(out / f"{name}.grav.npz")
+        for w, p in pos.items():
+            assert np.min(np.linalg.norm(g.points * 1000 - p, axis=1)) < 5.0, (name, w)
+    widgets = json.loads((out / "widgets.json").read_text())
+    assert widgets == demo_mod.DEMO_WIDGETS
+
+
+def test_comparison_and_analysis(demo_run):
+    import trimesh
+
+    out = demo_run[0]
+    cmp = json.loads((out / "knife-compare.json").read_text())
+    assert len(cmp["comparisons"]) == 1
+    c = cmp["comparisons"][0]
+    assert c["axes"] == ["hand"]  # only the hand differs
+    assert c["spatial"] is True and 0 < c["hand"]["jaccard"] <= 1
+    an = json.loads((out / "knife-analysis" / "analysis.json").read_text())
+    assert an["object"]["name"] == "knife"
+    assert an["boundaries"]["motion_boundary"], "no motion boundary"
+    assert an["boundaries"]["object_boundary"], an["boundaries"]["object_boundary_reason"]
+    mb = trimesh.load(out / "knife-analysis" / "motion_boundary_thumb.ply")
+    assert len(mb.faces) > 100
+
+
+def _fail_template(monkeypatch, name: str) -> None:
+    obj, _, frame, title = demo_mod.SCENARIOS[name]
+    monkeypatch.setitem(demo_mod.SCENARIOS, name, (obj, "no_such_grip", frame, title))
+
+
+def test_a_failing_knife_fails_the_run_with_the_reason(tmp_path, monkeypatch):
+    _fail_template(monkeypatch, "knife")
+    out = tmp_path / "d"
+    out.mkdir()
+    (out / "knife.grav.npz").write_bytes(b"stale file of an earlier run")
+    code, stdout, stderr = _cli(["demo", "--out", str(out), "--step", "15"])
+    assert code == 1
+    assert "knife scenario failed" in stderr and "no_such_grip" in stderr
+    assert "Traceback" not in stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["ok"] is False
+    rows = {r["name"]: r for r in summary["scenarios"]}
+    assert rows["knife"]["status"] == "failed" and "no_such_grip" in rows["knife"]["reason"]
+    assert rows["knife"]["reason"].count(".") >= 1 and "\n" not in rows["knife"]["reason"]
+    assert rows["knife-injured"]["status"] == "failed"
+    assert rows["fork"]["status"] == "ok" and rows["pitcher"]["status"] == "ok"  # the demo went on
+    assert not (out / "knife.grav.npz").exists()  # the stale file is gone
+    assert (out / "fork.grav.npz").is_file() and (out / "fork.png").is_file()
+    assert summary["comparison"]["status"] == "skipped" and summary["report"]["status"] == "skipped"
+    assert set(summary["files"]) == {str(p.relative_to(out)) for p in out.rglob("*") if p.is_file()}
+
+
+def test_a_failing_pitcher_is_recorded_and_the_run_succeeds(tmp_path, monkeypatch):
+    _fail_template(monkeypatch, "pitcher")
+    steps: list[str] = []
+    ticks: list[tuple[int, int]] = []
+    summary = demo_mod.run_demo(tmp_path / "d", progress=lambda d, t: ticks.append((d, t)), log=steps.append,
+                                step_deg=15.0, layout_settings={"max_candidates": 300, "time_limit_s": 2.0})
+    assert summary["ok"] is True
+    rows = {r["name"]: r for r in summary["scenarios"]}
+    assert rows["pitcher"]["status"] == "failed" and "no_such_grip" in rows["pitcher"]["reason"]
+    assert rows["knife"]["status"] == "ok" and rows["fork"]["status"] == "ok"
+    assert [p["step"] for p in summary["problems"]] == ["pitcher"]
+    assert {r["scenario"]: r["status"] for r in summary["renders"]}["pitcher"] == "skipped"
+    assert ticks[-1][0] == ticks[-1][1] == len(steps) and [d for d, _ in ticks] == list(range(1, len(steps) + 1))
+    assert not (tmp_path / "d" / "pitcher.grav.npz").exists()
+
+
+def test_demo_refuses_a_file_as_output_folder(tmp_path):
+    f = tmp_path / "taken"
+    f.write_text("x")
+    code, _, stderr = _cli(["demo", "--out", str(f)])
+    assert code == 2
+    assert "is not a folder" in stderr and "Traceback" not in stderr
