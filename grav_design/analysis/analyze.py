@@ -27,6 +27,7 @@ from grav_design.analysis.boundaries import BoundaryMesh, free_hand_reach, motio
 from grav_design.analysis.haptics import DEFAULT_TOLERANCE_MM, HapticSurfaces, haptic_surfaces
 from grav_design.analysis.reach import Reach, compute_reach, reach_metrics
 from grav_design.errors import GravError
+from grav_design.grav import _json_default
 from grav_design.hand.names import FINGERS
 
 MESH_FORMATS = ("ply", "obj", "glb")
@@ -207,16 +208,6 @@ class Analysis:
         summary["files"] = sorted(summary["files"] + ["metrics.json", "boundaries.json", "haptic_patches.json", "analysis.json"])
         dump("analysis.json", summary)
         return summary
-
-
-def _json_default(obj: Any) -> Any:
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, Path):
-        return str(obj)
-    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
 
 
 def analyze(grav, obj=None, tolerance_mm: float = DEFAULT_TOLERANCE_MM, voxel_mm: float = vf.DEFAULT_VOXEL_MM,

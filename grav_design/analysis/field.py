@@ -25,7 +25,7 @@ import numpy as np
 from scipy import ndimage
 
 from grav_design.errors import GravError
-from grav_design.grav import VoxelField, voxelize
+from grav_design.grav import VoxelField
 
 DEFAULT_VOXEL_MM = 2.0
 
@@ -119,8 +119,37 @@ def dense_field(voxels: VoxelField, pad: int = 0) -> DenseField:
 
 def voxelize_dense(points: np.ndarray, cost: np.ndarray | None = None,
                    voxel_m: float = DEFAULT_VOXEL_MM / 1000.0, pad: int = 0) -> DenseField:
-    """Dense occupancy of the voxels holding at least one point ((n, 3) m; cost (n,) deg)."""
-    return dense_field(voxelize(points, cost, voxel_m), pad)
+    """Dense occupancy of the voxels holding at least one point, straight from the points.
+
+    Same lattice and result as ``dense_field(grav.voxelize(points, cost, voxel_m), pad)``, but
+    without sorting the points (millions of points at fine steps).
+
+    Parameters
+    ----------
+    points : (n, 3) float, metres
+    cost : (n,) float, degrees, optional (zeros when absent); each voxel keeps the minimum
+    voxel_m : float, metres
+    pad : int
+        Empty voxels added on every side.
+    """
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if not voxel_m > 0:
+        raise GravError(f"the voxel size must be positive, got {voxel_m * 1000:g} mm.")
+    if len(pts) == 0:
+        return empty_field(voxel_m)
+    c = np.zeros(len(pts)) if cost is None else np.asarray(cost, dtype=np.float64).reshape(-1)
+    idx = np.floor(pts / voxel_m).astype(np.int64)
+    lo = idx.min(axis=0) - pad
+    shape = tuple((idx.max(axis=0) + pad - lo + 1).tolist())
+    if np.prod(shape, dtype=np.float64) > 5e8:
+        raise GravError(f"the points span {np.prod(shape, dtype=np.float64):.2g} voxels; use a larger voxel size.")
+    flat = np.ravel_multi_index(tuple((idx - lo).T), shape)
+    cmin = np.full(int(np.prod(shape)), np.inf)
+    np.minimum.at(cmin, flat, c)
+    cmin = cmin.reshape(shape)
+    occupied = np.isfinite(cmin)
+    cmin[~occupied] = np.nan
+    return DenseField(lo.astype(np.int64), occupied, cmin, float(voxel_m))
 
 
 def repad(field: DenseField, pad: int) -> DenseField:

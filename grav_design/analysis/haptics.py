@@ -186,7 +186,11 @@ def surface_distance(mesh, points: np.ndarray, limit_m: float, tree=None, centro
     if tree is None:
         tree = cKDTree(centroids)
     edge = float(np.max(mesh.edges_unique_length)) if len(mesh.edges_unique_length) else 0.0
-    d0, _ = tree.query(points, k=1, distance_upper_bound=limit_m + edge + 1e-9)
+    lo, hi = np.asarray(mesh.bounds) + np.array([[-1.0], [1.0]]) * (limit_m + edge)
+    near_box = np.flatnonzero(np.all((points >= lo) & (points <= hi), axis=1))
+    d0 = np.full(len(points), np.inf)
+    if len(near_box):
+        d0[near_box] = tree.query(points[near_box], k=1, distance_upper_bound=limit_m + edge + 1e-9)[0]
     cand = np.flatnonzero(np.isfinite(d0))
     if len(cand):
         # the closest face's centroid is within (true distance <= d0) + (centroid-to-corner

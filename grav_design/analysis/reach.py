@@ -28,6 +28,7 @@ from grav_design.hand.names import ELEMENTS, FINGER_DOFS, FINGERS
 
 PERCENTILES = (5, 25, 50, 75, 95)
 BANDS = ("low", "medium", "high")
+MAX_GAP_QUERIES = 200_000
 
 
 def _step_rad(grav) -> float | None:
@@ -42,7 +43,8 @@ def sampling_gap_m(grav, finger: str) -> float:
     step on one joint axis are neighbours, and the fingertip moves continuously between their
     points. The gap is the 95th percentile of those neighbour distances (per element). GraVs
     without joint angles or step fall back to the 95th percentile of nearest-neighbour
-    distances between points.
+    distances between points. At most ``MAX_GAP_QUERIES`` evenly spread configurations are
+    queried per element.
 
     Parameters
     ----------
@@ -72,20 +74,22 @@ def sampling_gap_m(grav, finger: str) -> float:
             keys = np.ravel_multi_index(tuple(k.T), tuple(dims.tolist()))
             order = np.argsort(keys)
             sk = keys[order]
+            # a percentile needs no more than a few hundred thousand queries (evenly spread)
+            query = np.unique(np.linspace(0, len(keys) - 1, min(len(keys), MAX_GAP_QUERIES)).astype(np.int64))
             strides = np.array([int(np.prod(dims[i + 1:])) for i in range(len(dims))], np.int64)
             for s in strides:
-                nb = keys + s
-                pos = np.searchsorted(sk, nb)
-                pos = np.minimum(pos, len(sk) - 1)
+                nb = keys[query] + s
+                pos = np.minimum(np.searchsorted(sk, nb), len(sk) - 1)
                 hit = sk[pos] == nb
                 if hit.any():
                     j = order[pos[hit]]
-                    dists.append(np.linalg.norm(pts[hit] - pts[j], axis=1))
+                    dists.append(np.linalg.norm(pts[query[hit]] - pts[j], axis=1))
     if dists and sum(len(d) for d in dists):
         return float(np.percentile(np.concatenate(dists), 95))
     from scipy.spatial import cKDTree
 
-    uniq = np.unique(np.round(pts_all, 9), axis=0)
+    sub = pts_all[np.unique(np.linspace(0, len(pts_all) - 1, min(len(pts_all), MAX_GAP_QUERIES)).astype(np.int64))]
+    uniq = np.unique(np.round(sub, 9), axis=0)
     if len(uniq) < 2:
         return 0.0
     d, _ = cKDTree(uniq).query(uniq, k=2)
@@ -164,7 +168,7 @@ def compute_reach(grav, voxel_mm: float = vf.DEFAULT_VOXEL_MM, closing_mm: float
     out = Reach(voxel_m)
     for i, f in enumerate(names):
         m = grav.finger_mask(f)
-        occ = vf.dense_field(grav.voxel_field(voxel_m, f))
+        occ = vf.voxelize_dense(grav.points[m], grav.cost[m], voxel_m)
         if isinstance(closing_mm, Mapping):
             r = closing_mm.get(f)
             r_m = default_closing_m(grav, f, voxel_m) if r is None else float(r) / 1000.0

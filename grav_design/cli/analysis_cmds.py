@@ -34,14 +34,6 @@ def _console():
     return console
 
 
-def _num(v, digits: int = 1) -> str:
-    if v is None:
-        return "-"
-    if isinstance(v, float):
-        return f"{v:.{digits}f}"
-    return str(v)
-
-
 def analyze_cmd(
     file: Path = typer.Argument(..., help="A .grav.npz file (from grav-design simulate)."),
     out: Path = typer.Option(..., "--out", help="Folder for the meshes and JSON files (created)."),
@@ -60,7 +52,7 @@ def analyze_cmd(
     """Boundaries (motion, object), opportunistic haptic patches and reach metrics of a GraV."""
     from grav_design.analysis.analyze import analyze
     from grav_design.cli._common import print_json, progress_callback
-    from grav_design.cli.grav_cmds import read_grav
+    from grav_design.cli.grav_cmds import _fmt as _num, read_grav
 
     if not tolerance_mm >= 0:
         raise GravError(f"--tolerance-mm must be zero or positive, got {tolerance_mm:g}.")
@@ -128,7 +120,7 @@ def compare_cmd(
     from grav_design.analysis.analyze import object_for
     from grav_design.analysis.compare import compare, volume_chart
     from grav_design.cli._common import print_json
-    from grav_design.cli.grav_cmds import read_grav
+    from grav_design.cli.grav_cmds import _fmt as _num, read_grav
 
     if len(files) < 2:
         raise GravError("compare needs at least two GraV files.")
