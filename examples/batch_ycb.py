@@ -89,6 +89,9 @@ def main(argv: list[str] | None = None) -> int:
     except GravError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("interrupted; finished jobs are kept, run the same command again to resume.", file=sys.stderr)
+        return 130
     print(summarise(report))
     return 0
 
