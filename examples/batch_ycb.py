@@ -13,14 +13,13 @@ run. Prints how many jobs succeeded, the time, and the failure reasons.
 from __future__ import annotations
 
 import argparse
-import re
 import sys
-from collections import Counter
 from pathlib import Path
 
 import yaml
 
 from grav_design.batch import resolve_spec, run_batch
+from grav_design.batch.summary import failure_kinds, per_grasp
 from grav_design.errors import GravError
 
 HERE = Path(__file__).resolve().parent
@@ -40,15 +39,6 @@ def ycb_spec(ycb_dir: Path, step_deg: float | None = None, limit: int | None = N
     return resolve_spec(data, base_dir=HERE, source=str(HERE / "batch_ycb.yaml"))
 
 
-def reason_kind(sentence: str) -> str:
-    """A failure sentence with names and numbers taken out, to count failures by kind."""
-    text = re.sub(r"'[^']*'", "<name>", sentence)
-    text = re.sub(r"\s*\([^)]*\d[^)]*\)", "", text)
-    text = re.sub(r"-?\d+(\.\d+)?", "#", text)
-    text = re.sub(r"(: )?(thumb|index|middle|ring|little)(, (thumb|index|middle|ring|little))*", r"\1<fingers>", text)
-    return " ".join(text.split())
-
-
 def summarise(report) -> str:
     """Counts, time and failure reasons (by kind, and per template) as printable text."""
     lines = [
@@ -57,13 +47,11 @@ def summarise(report) -> str:
         f"{report.computed} computed, {report.reused} reused; manifest {report.manifest}",
         "failure reasons:",
     ]
-    kinds = Counter(reason_kind(r["error"]) for r in report.rows if r["status"] != "ok")
-    for text, n in kinds.most_common(10):
+    for text, n in failure_kinds(report.rows).most_common(10):
         lines.append(f"  {n:4d} x {text}")
     lines.append("ok jobs per template:")
-    per = Counter((r["grasp"], r["status"] == "ok") for r in report.rows)
-    for grasp in dict.fromkeys(r["grasp"] for r in report.rows):
-        lines.append(f"  {grasp:28s} {per[(grasp, True)]:4d} ok / {per[(grasp, True)] + per[(grasp, False)]}")
+    for grasp, (ok, total) in per_grasp(report.rows).items():
+        lines.append(f"  {grasp:28s} {ok:4d} ok / {total}")
     return "\n".join(lines)
 
 

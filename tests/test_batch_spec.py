@@ -143,3 +143,19 @@ def test_mesh_blocker_paths_are_relative_to_the_spec_and_hashed(tmp_path):
     h1 = plan_jobs(spec)[0].options_hash
     trimesh.creation.box((0.06, 0.05, 0.05)).export(folder / "wall.stl")
     assert plan_jobs(load_spec(folder / "spec.yaml"))[0].options_hash != h1  # edited blocker mesh -> rerun
+
+
+def test_failure_kinds_and_per_grasp():
+    from grav_design.batch.summary import failure_kinds, per_grasp, reason_kind
+
+    a = "no placement of the grasp works on '003_cracker_box': these digits cannot reach: index (45.2 mm), little (53.6 mm)."
+    b = "no placement of the grasp works on '004_sugar_box': these digits cannot reach: middle (3.1 mm)."
+    assert reason_kind(a) == reason_kind(b) == "no placement of the grasp works on <name>: these digits cannot reach: <fingers>."
+    rows = [
+        {"grasp": "g1", "status": "ok", "error": ""},
+        {"grasp": "g1", "status": "failed", "error": a},
+        {"grasp": "g2", "status": "failed", "error": b},
+        {"grasp": "g2", "status": "pending", "error": ""},
+    ]
+    assert failure_kinds(rows) == {reason_kind(a): 2}
+    assert per_grasp(rows) == {"g1": (1, 2), "g2": (0, 1)}

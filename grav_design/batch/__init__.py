@@ -5,6 +5,7 @@ process pool or a Dask cluster. See ``docs/batch.md``.
     run_batch(spec, out_dir, executor="local"|"dask"|"inline", workers=None, scheduler=None,
               job_runner=None, retry_failed=False, progress=None) -> BatchReport
     read_manifest(path) -> [dict]
+    summary.failure_kinds(rows), summary.per_grasp(rows)
 """
 
 from grav_design.batch.jobs import JobResult, JobSkipped, execute_job, simulate_job

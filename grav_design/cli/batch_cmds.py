@@ -52,12 +52,13 @@ def batch_cmd(
             table.add_row(status, str(len(rows)), str(sum(int(r["points"] or 0) for r in rows)))
     console.print(table)
     console.print(f"{report.computed} computed, {report.reused} reused from earlier runs; manifest: {report.manifest}")
-    reasons: dict[str, int] = {}
-    for r in report.rows:
-        if r["status"] in ("failed", "skipped"):
-            reasons[r["error"]] = reasons.get(r["error"], 0) + 1
-    for text, n in sorted(reasons.items(), key=lambda kv: -kv[1])[:10]:
-        console.print(f"  {n} x {text}")
+    from grav_design.batch.summary import failure_kinds
+
+    kinds = failure_kinds(report.rows)
+    if kinds:
+        console.print("reasons (names and numbers left out; see the manifest's error column):")
+    for text, n in kinds.most_common(10):
+        console.print(f"  {n} x {text}", markup=False, highlight=False)
 
 
 def register(app: typer.Typer) -> None:
