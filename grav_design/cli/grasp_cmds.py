@@ -1,10 +1,212 @@
-"""CLI commands: see register()."""
+"""CLI commands ``grav-design grasp`` and ``grav-design templates list``.
+
+``grasp`` builds one grasp from one source and writes ``grasp.json``:
+
+* a template (``--template NAME``, or none: the object's frames suggest one) placed at a grasp
+  frame (``--frame``) or at ``--wrist-pose pose.json``;
+* tracked joint positions (``--joints joints.npy|.json --order mano|mediapipe|openxr``);
+* joint angles (``--angles angles.json`` with ``--wrist-pose``).
+
+Each source is one function below (``_from_template``, ``_from_joints``, ``_from_angles``)
+taking the resolved hand and object; a further source (e.g. a YCB-Affordance record) is one
+more option plus one more such function.
+"""
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import List, Optional
+
 import typer
+
+from grav_design.errors import GravError
+
+templates_app = typer.Typer(
+    name="templates",
+    help="Grasp templates of the Feix GRASP taxonomy (names, numbers, roles of the fingers).",
+    no_args_is_help=True,
+    add_completion=False,
+)
+
+
+def _load_joints(path: Path, order: str | None, units: str | None):
+    """(positions, order, units) from a .npy array or a JSON file."""
+    import json
+
+    import numpy as np
+
+    if not path.exists():
+        raise GravError(f"joint-position file not found: {path}.")
+    suffix = path.suffix.lower()
+    if suffix == ".npy":
+        try:
+            arr = np.load(path, allow_pickle=False)
+        except (ValueError, OSError) as exc:
+            raise GravError(f"{path.name} is not a readable .npy array ({str(exc).splitlines()[0]}).") from None
+        return arr, order, units
+    if suffix == ".json":
+        try:
+            data = json.loads(path.read_text(encoding="utf-8"))
+        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise GravError(f"{path.name} is not valid JSON ({exc}).") from None
+        if isinstance(data, dict):
+            unknown = sorted(set(data) - {"positions", "order", "units", "description"})
+            if unknown:
+                raise GravError(f"{path.name} has an unknown key '{unknown[0]}' (allowed: positions, order, units).")
+            if "positions" not in data:
+                raise GravError(f"{path.name} needs a 'positions' list of [x, y, z] points.")
+            order = order or data.get("order")
+            units = units or data.get("units")
+            data = data["positions"]
+        try:
+            arr = np.asarray(data, dtype=float)
+        except (TypeError, ValueError):
+            raise GravError(f"the positions in {path.name} must be a list of [x, y, z] numbers.") from None
+        return arr, order, units
+    raise GravError(f"joint positions must be a .npy or .json file (got '{path.name}').")
+
+
+def _roles(free: List[str], grasping: List[str]) -> dict[str, str] | None:
+    from grav_design.hand.names import FINGERS
+
+    roles: dict[str, str] = {}
+    for names, role in ((free, "free"), (grasping, "grasping")):
+        for item in names:
+            for f in filter(None, (x.strip() for x in item.split(","))):
+                if f not in FINGERS:
+                    raise GravError(f"unknown finger '{f}' (use {', '.join(FINGERS)}).")
+                roles[f] = role
+    return roles or None
+
+
+def _from_template(hand, obj, template, frame, pose, clearance_m, roles, back_off, allow_unreached):
+    from grav_design.grasp import grasp_from_template
+
+    return grasp_from_template(hand, obj, template, frame=frame, wrist_pose=pose, clearance_m=clearance_m,
+                               roles=roles, back_off=back_off, require_all=not allow_unreached)
+
+
+def _from_joints(hand, obj, joints, order, units, fit_lengths, roles, back_off):
+    from grav_design.grasp import grasp_from_positions
+
+    positions, order, units = _load_joints(joints, order, units)
+    if not order:
+        raise GravError("--joints needs --order mano, mediapipe or openxr (or an 'order' key in the JSON file).")
+    return grasp_from_positions(hand, obj, positions, order, fit_lengths=fit_lengths, units=units or "m",
+                                roles=roles, back_off=back_off)
+
+
+def _from_angles(hand, obj, angles_path, pose, roles, back_off, template):
+    from grav_design.grasp import grasp_from_angles, load_angles
+
+    if pose is None:
+        raise GravError("--angles needs --wrist-pose pose.json (where the wrist is in the object frame).")
+    return grasp_from_angles(hand, obj, load_angles(angles_path), pose, roles=roles, back_off=back_off, template=template)
+
+
+def _print_grasp(summary: dict, out: Path) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    console = Console()
+    pl = summary.get("placement") or {}
+    where = pl.get("frame") or pl.get("source") or "given pose"
+    console.print(f"[bold]{summary['hand']}[/bold] holding [bold]{summary['object']}[/bold]: "
+                  f"template {summary['template']}, placement {where}"
+                  + (f" ({pl['candidate']})" if pl.get("candidate") else ""))
+    if pl.get("frame_description"):
+        console.print(f"[dim]frame: {pl['frame_description']}[/dim]")
+    t = Table(title="Fingers (distances to the object surface, mm)")
+    for col in ("finger", "role", "contact (mm)", "penetration (mm)", "closest segment"):
+        t.add_column(col, justify="right" if "mm" in col else "left")
+    for f in summary["fingers"]:
+        c = "-" if f["contact_mm"] is None else f"{f['contact_mm']:.2f}"
+        p = "-" if f["penetration_mm"] is None else f"{f['penetration_mm']:.2f}"
+        t.add_row(f["finger"], f["role"], c, p, f.get("segment") or "-")
+    console.print(t)
+    if summary.get("fit_residual_mm"):
+        res = summary["fit_residual_mm"]
+        worst = max(res, key=res.get)
+        console.print(f"fit residual: mean {sum(res.values()) / len(res):.2f} mm, worst {res[worst]:.2f} mm at {worst}")
+    for n in summary.get("notes") or []:
+        console.print(f"[yellow]note[/yellow]: {n}")
+    console.print(f"wrote {out}")
+
+
+def grasp_cmd(
+    object: str = typer.Option(..., "--object", help="Built-in object name (knife, mug, ...) or a mesh file."),
+    out: Path = typer.Option(..., "--out", "-o", help="Where to write grasp.json."),
+    template: Optional[str] = typer.Option(None, "--template", help="Feix template (see 'templates list'); default: the frame's suggestion."),
+    hand: Optional[str] = typer.Option(None, "--hand", help="Hand preset or hand JSON file (default adult-male-50)."),
+    frame: Optional[str] = typer.Option(None, "--frame", help="Grasp frame of the object to place the template at."),
+    wrist_pose: Optional[Path] = typer.Option(None, "--wrist-pose", help="Wrist pose JSON (position_mm + rotation), hand -> object frame."),
+    clearance_mm: float = typer.Option(1.0, "--clearance-mm", help="Closing fingers stop this close to the surface, mm."),
+    joints: Optional[Path] = typer.Option(None, "--joints", help="Tracked joint positions (.npy or .json) to fit."),
+    order: Optional[str] = typer.Option(None, "--order", help="Joint order of --joints: mano, mediapipe (21) or openxr (26)."),
+    units: Optional[str] = typer.Option(None, "--units", help="Units of --joints: m (default), cm or mm."),
+    fit_lengths: bool = typer.Option(False, "--fit-lengths", help="Also fit segment lengths and palm size to --joints."),
+    angles: Optional[Path] = typer.Option(None, "--angles", help="Joint angles JSON (degrees by DOF name); needs --wrist-pose."),
+    free: List[str] = typer.Option([], "--free", help="Make these fingers free (repeat or comma-separate)."),
+    grasping: List[str] = typer.Option([], "--grasping", help="Make these fingers grasping."),
+    back_off: bool = typer.Option(False, "--back-off", help="Resolve a penetrating pose by backing the hand off instead of refusing."),
+    allow_unreached: bool = typer.Option(False, "--allow-unreached", help="Keep a template grasp whose grasping fingers cannot reach the surface (listed as notes)."),
+    object_units: Optional[str] = typer.Option(None, "--object-units", help="Units of a mesh file (mm, cm, m) when they cannot be guessed."),
+    json_out: bool = typer.Option(False, "--json", help="Print the grasp summary as JSON."),
+) -> None:
+    """Make a grasp: a template at a grasp frame, a fit to tracked joints, or joint angles."""
+    from grav_design.cli._common import print_json
+    from grav_design.grasp import load_pose
+    from grav_design.hand import get_hand
+    from grav_design.objects import get_object
+
+    if joints is not None and angles is not None:
+        raise GravError("give either --joints (tracked positions) or --angles (joint angles), not both.")
+    if joints is not None and template is not None:
+        raise GravError("--template places a template; it cannot be combined with --joints.")
+    if joints is None and (order is not None or fit_lengths or units is not None):
+        raise GravError("--order, --units and --fit-lengths only apply to --joints.")
+    h = get_hand(hand)
+    obj = get_object(object, units=object_units)
+    pose = load_pose(wrist_pose) if wrist_pose is not None else None
+    roles = _roles(free, grasping)
+    if joints is not None:
+        g = _from_joints(h, obj, joints, order, units, fit_lengths, roles, back_off)
+    elif angles is not None:
+        g = _from_angles(h, obj, angles, pose, roles, back_off, template)
+    else:
+        g = _from_template(h, obj, template, frame, pose, clearance_mm / 1000.0, roles, back_off, allow_unreached)
+    g.save(out)
+    summary = g.summary()
+    summary["out"] = str(out)
+    if json_out:
+        print_json(summary)
+    else:
+        _print_grasp(summary, out)
+
+
+@templates_app.command("list")
+def templates_list(json_out: bool = typer.Option(False, "--json", help="Print the templates as JSON.")) -> None:
+    """The grasp templates: name, Feix number, type, opposition, grasping and free fingers."""
+    from grav_design.cli._common import print_json
+    from grav_design.grasp import TEMPLATES
+
+    rows = [t.summary() for t in TEMPLATES.values()]
+    if json_out:
+        print_json(rows)
+        return
+    from rich.console import Console
+    from rich.table import Table
+
+    t = Table(title="Grasp templates (Feix et al. 2016 GRASP taxonomy)")
+    for col in ("name", "Feix #", "type", "opposition", "thumb", "grasping", "free"):
+        t.add_column(col)
+    for r in rows:
+        t.add_row(r["name"], str(r["feix_number"]), r["type"], r["opposition"], r["thumb"],
+                  ", ".join(r["grasping"]), ", ".join(r["free"]) or "-")
+    Console().print(t)
 
 
 def register(app: typer.Typer) -> None:
-    """Add this module's commands to the app (filled in by the owning feature)."""
-    return None
+    """Add ``grasp`` and ``templates`` to the app."""
+    app.command("grasp")(grasp_cmd)
+    app.add_typer(templates_app, name="templates")

@@ -169,6 +169,21 @@ def close_finger(hand, obj, pose, finger, q_open, q_end, clearance_m=0.001, stag
     return FingerClose(finger, q, dmin, SEGMENTS[finger][seg_idx[i]], dmin <= clearance_m + 1e-9, it)
 
 
+def _free_start(hand, col, pose, finger, q_open):
+    """First clear start pose of a free digit: the pre-shape, the zero pose, or straight and
+    extended (flexions at their RoM minimum); None if all penetrate."""
+    sl = FINGER_DOFS[finger]
+    ext = np.array(q_open, float)
+    for j, dof in enumerate(DOFS[sl]):
+        ext[j] = hand.rom_min[sl.start + j] if dof.endswith(":flexion") else 0.0
+    for q in (np.asarray(q_open, float), np.zeros(len(ext)), ext):
+        q = np.clip(q, hand.rom_min[sl], hand.rom_max[sl])
+        a, b, r, seg = _finger_caps(hand, finger, q, pose)
+        if len(seg) == 0 or col.capsule_distances(a, b, r, depth=False).min() > 0:
+            return q
+    return None
+
+
 def _full_flexion(hand, finger: str, q_end: np.ndarray) -> np.ndarray:
     """``q_end`` with every flexion DOF of the digit at its RoM maximum (abductions kept)."""
     sl = FINGER_DOFS[finger]
@@ -179,18 +194,20 @@ def _full_flexion(hand, finger: str, q_end: np.ndarray) -> np.ndarray:
     return q
 
 
-def _hand_distance(hand, col, pose, angles, check_inside=True) -> float:
-    """Smallest signed distance of the whole hand (capsules, palm); penetration gives -1e-9."""
+def _hand_distance(hand, col, pose, angles, check_inside=True, fingers=None) -> float:
+    """Smallest signed distance of the hand (capsules of ``fingers`` (default all), palm);
+    penetration gives -1e-9."""
     caps = hand.capsules(angles)
-    a = transform_points(pose, caps.a[0])
-    b = transform_points(pose, caps.b[0])
-    d = col.capsule_distances(a, b, caps.radius, check_inside=check_inside, depth=False)
+    sel = np.ones(len(caps.radius), bool) if fingers is None else np.isin(caps.finger, list(fingers))
+    a = transform_points(pose, caps.a[0][sel])
+    b = transform_points(pose, caps.b[0][sel])
+    d = col.capsule_distances(a, b, caps.radius[sel], check_inside=check_inside, depth=False)
     palm = col.palm_distance(hand.palm.vertices, pose, check_inside=check_inside, depth=False)
     return float(min(d.min() if len(d) else math.inf, palm))
 
 
-def _back_off(hand, col, pose, angles, direction, max_m=0.35, tol_m=5e-5):
-    """Translate along ``direction`` until the whole hand is clear; returns (pose, distance)."""
+def _back_off(hand, col, pose, angles, direction, max_m=0.35, tol_m=5e-5, fingers=None):
+    """Translate along ``direction`` until the hand (palm + ``fingers``) is clear; returns (pose, distance)."""
     d = np.asarray(direction, float) / np.linalg.norm(direction)
 
     def moved(s):
@@ -198,29 +215,29 @@ def _back_off(hand, col, pose, angles, direction, max_m=0.35, tol_m=5e-5):
         p[:3, 3] += s * d
         return p
 
-    if _hand_distance(hand, col, pose, angles) > 0:
+    if _hand_distance(hand, col, pose, angles, fingers=fingers) > 0:
         return pose, 0.0
     lo, s = 0.0, 0.002
-    while s <= max_m and _hand_distance(hand, col, moved(s), angles) <= 0:
+    while s <= max_m and _hand_distance(hand, col, moved(s), angles, fingers=fingers) <= 0:
         lo, s = s, (s + 0.002 if s < 0.02 else s * 1.4)
     if s > max_m:
         return None, math.inf
     hi = s
     while hi - lo > tol_m:
         mid = 0.5 * (lo + hi)
-        if _hand_distance(hand, col, moved(mid), angles) > 0:
+        if _hand_distance(hand, col, moved(mid), angles, fingers=fingers) > 0:
             hi = mid
         else:
             lo = mid
     return moved(hi), hi
 
 
-def _seat(hand, col, pose, angles, direction, clearance_m, max_m):
+def _seat(hand, col, pose, angles, direction, clearance_m, max_m, fingers=None):
     """Advance along ``direction`` by conservative advancement until within the clearance."""
     d = np.asarray(direction, float) / np.linalg.norm(direction)
     s = 0.0
     p = pose.copy()
-    dist = _hand_distance(hand, col, p, angles, check_inside=False)
+    dist = _hand_distance(hand, col, p, angles, check_inside=False, fingers=fingers)
     for _ in range(400):
         if dist <= clearance_m or s >= max_m:
             break
@@ -228,7 +245,7 @@ def _seat(hand, col, pose, angles, direction, clearance_m, max_m):
         s += step
         p = pose.copy()
         p[:3, 3] += s * d
-        dist = _hand_distance(hand, col, p, angles, check_inside=False)
+        dist = _hand_distance(hand, col, p, angles, check_inside=False, fingers=fingers)
     return p, s, dist
 
 
@@ -349,19 +366,44 @@ def solve_thumb(hand, target: np.ndarray, q_start: np.ndarray, element: str = "p
 def local_thickness(col, origin: np.ndarray, direction: np.ndarray, reach_m: float = 0.08, step_m: float = 0.0005):
     """Thickness of the material along a line through ``origin`` and the middle of that run.
 
-    Returns (thickness_m, centre (3,)) of the inside run nearest to ``origin``, or
-    (inf, origin) when the line misses the object within ``reach_m``.
+    One ray with all its surface crossings (inside runs between crossings; the two ends are
+    tested with the inside test); lines that graze an edge fall back to inside tests every
+    ``step_m``.
+
+    Returns (thickness_m, centre (3,)) of the inside run containing or nearest to ``origin``,
+    or (inf, origin) when the line misses the object within ``reach_m``.
     """
-    s = np.arange(-reach_m, reach_m + step_m / 2, step_m)
-    pts = origin[None] + s[:, None] * direction[None]
-    inside = col.contains(pts)
-    if not inside.any():
-        return math.inf, origin
-    idx = np.flatnonzero(inside)
-    runs = np.split(idx, np.flatnonzero(np.diff(idx) > 1) + 1)
-    best = min(runs, key=lambda r: min(abs(s[r[0]]), abs(s[r[-1]])) if not (s[r[0]] <= 0 <= s[r[-1]]) else -1.0)
-    t0, t1 = s[best[0]] - 0.5 * step_m, s[best[-1]] + 0.5 * step_m
-    return float(t1 - t0), origin + 0.5 * (t0 + t1) * direction
+    d = _unit(direction)
+    o = np.asarray(origin, float)
+    start = o - reach_m * d
+    runs: list[tuple[float, float]] = []
+    try:
+        locs, _, _ = col.mesh.ray.intersects_location(start[None], d[None], multiple_hits=True)
+        t = np.sort(((np.asarray(locs) - start) @ d)) if len(locs) else np.zeros(0)
+        t = t[(t >= 0) & (t <= 2 * reach_m)]
+        if len(t):
+            t = t[np.r_[True, np.diff(t) > 1e-7]]
+        ends = col.contains(np.array([start, o + reach_m * d]))
+        if ends[0]:
+            t = np.r_[0.0, t]
+        if ends[1]:
+            t = np.r_[t, 2 * reach_m]
+        if len(t) % 2 == 0:
+            runs = [(float(t[i]) - reach_m, float(t[i + 1]) - reach_m) for i in range(0, len(t), 2)]
+        else:
+            raise ValueError("odd number of crossings")
+    except ValueError:
+        ss = np.arange(-reach_m, reach_m + step_m / 2, step_m)
+        inside = col.contains(o[None] + ss[:, None] * d[None])
+        idx = np.flatnonzero(inside)
+        if len(idx):
+            for r in np.split(idx, np.flatnonzero(np.diff(idx) > 1) + 1):
+                runs.append((ss[r[0]] - 0.5 * step_m, ss[r[-1]] + 0.5 * step_m))
+    runs = [r for r in runs if r[1] - r[0] > 1e-6]
+    if not runs:
+        return math.inf, o
+    best = min(runs, key=lambda r: -1.0 if r[0] <= 0 <= r[1] else min(abs(r[0]), abs(r[1])))
+    return float(best[1] - best[0]), o + 0.5 * (best[0] + best[1]) * d
 
 
 # --- candidates -------------------------------------------------------------------------------
@@ -376,11 +418,17 @@ class _Attempt:
 def _finish(hand, obj, template, roles, pose, q_open, q_end, clearance_m, placement, require_all) -> _Attempt:
     angles = q_open.copy()
     results: dict[str, FingerClose] = {}
+    col = collider_for(obj)
     for f in FINGERS:
         sl = FINGER_DOFS[f]
+        start = q_open[sl]
+        if roles[f] == "free":
+            start = _free_start(hand, col, pose, f, q_open[sl])
+            if start is None:
+                return _Attempt(False, None, f"the free {f} penetrates the object in every start pose", math.inf)
         try:
             more = _full_flexion(hand, f, q_end[sl]) if roles[f] == "grasping" else None
-            res = close_finger(hand, obj, pose, f, q_open[sl], q_end[sl], clearance_m, q_more=more)
+            res = close_finger(hand, obj, pose, f, start, q_end[sl], clearance_m, q_more=more)
         except GravError as exc:
             return _Attempt(False, None, str(exc), math.inf)
         angles[sl] = res.q
@@ -585,7 +633,8 @@ def grasp_from_template(hand, obj, template=None, frame=None, wrist_pose=None, c
                 failures.append((math.inf, f"frame '{fr.name}' has no part thin enough to pinch with '{tpl.name}'"))
         for pose, direction, label, thumb_closed, width in cands:
             q_open, q_end = template_paths(hand, tpl, rl, thumb_closed)
-            pose_b, s = _back_off(hand, col, pose, q_open, direction)
+            holding = [f for f in FINGERS if rl[f] == "grasping"]
+            pose_b, s = _back_off(hand, col, pose, q_open, direction, fingers=holding)
             if pose_b is None:
                 failures.append((math.inf, f"no clear placement at frame '{fr.name}' ({label})"))
                 continue
@@ -600,8 +649,26 @@ def grasp_from_template(hand, obj, template=None, frame=None, wrist_pose=None, c
                 "seat_mm": 0.0,
             }
             if tpl.kind == "wrap":
-                pose_b, seat, _ = _seat(hand, col, pose_b, q_open, -direction, clearance_m, max_m=0.5 * width + 0.03 + s)
+                pose_b, seat, _ = _seat(hand, col, pose_b, q_open, -direction, clearance_m,
+                                        max_m=0.5 * width + 0.03 + s, fingers=holding)
                 placement["seat_mm"] = round(seat * 1000, 3)
+            blocked = [f for f in FINGERS if rl[f] == "free" and _free_start(hand, col, pose_b, f, q_open[FINGER_DOFS[f]]) is None]
+            if blocked:
+                # a free digit (typically the thenar of the thumb) is in the way: place the hand
+                # with those digits straight (zero pose) so that they rest on the object instead
+                q_place = q_open.copy()
+                for f in blocked:
+                    q_place[FINGER_DOFS[f]] = np.clip(0.0, hand.rom_min[FINGER_DOFS[f]], hand.rom_max[FINGER_DOFS[f]])
+                pose_b, s2 = _back_off(hand, col, pose_b, q_place, direction)
+                if pose_b is None:
+                    failures.append((math.inf, f"the free {blocked[0]} blocks every placement at frame '{fr.name}'"))
+                    continue
+                if tpl.kind == "wrap":
+                    pose_b, seat2, _ = _seat(hand, col, pose_b, q_place, -direction, clearance_m, max_m=s2 + 0.01)
+                    s2 -= seat2
+                placement["back_off_mm"] = round(placement["back_off_mm"] + s2 * 1000 - placement["seat_mm"], 3)
+                placement["seat_mm"] = 0.0
+                placement["free_digits_straightened"] = blocked
             att = _finish(hand, obj, tpl, rl, pose_b, q_open, q_end, clearance_m, placement, require_all)
             if att.ok:
                 return att.grasp
