@@ -228,6 +228,17 @@ def test_forbid_removes_faces_and_splits_patches():
     assert hs.area_mm2() < free.area_mm2()
 
 
+def test_patch_does_not_leak_through_a_thin_wall():
+    rng = np.random.default_rng(8)
+    # the finger hovers over the edge of a 1 mm sheet: its underside is within the spread
+    pts = rng.uniform([0.02, -0.01, 0.0], [0.029, 0.01, 0.01], size=(10000, 3))
+    g = make_grav(pts, element="pad")
+    thin = plate_mesh(size=0.06, thick=0.001)
+    (p,) = haptic_patches(g, thin, tolerance_mm=1.5)
+    assert np.all(p.normals[:, 2] > -0.5)  # top and the edge's side face, never the underside
+    assert np.any(p.normals[:, 2] > 0.99)
+
+
 def test_two_fingers_get_their_own_patches():
     rng = np.random.default_rng(4)
     a = rng.uniform([-0.04, -0.01, 0.0], [-0.02, 0.01, 0.01], size=(5000, 3))

@@ -146,6 +146,24 @@ def test_cli_analyze_writes_files_and_stable_json(index_grav, tmp_path, capsys):
     assert json.loads((out / "metrics.json").read_text()) == m
 
 
+def test_cli_analyze_free_hand_adds_object_boundary(index_grav, tmp_path, capsys):
+    f = tmp_path / "a.grav.npz"
+    index_grav.save(f)
+    free = tmp_path / "free.grav.npz"
+    free_hand_reach(index_grav).save(free)
+    assert main(["analyze", str(f), "--out", str(tmp_path / "o"), "--json", "--free-hand-file", str(free),
+                 "--formats", "ply", "--blocker", "forbid:faces:blade"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    ob = {r["finger"]: r for r in doc["boundaries"]["object_boundary"]}
+    assert ob["index"]["area_cm2"] > 0 and ob["index"]["files"] == {"ply": "object_boundary_index.ply"}
+    assert doc["settings"]["free_hand"] is True
+    assert doc["settings"]["blockers"][0]["group"] == "blade"
+    assert not (tmp_path / "o" / "motion_boundary_index.obj").exists()
+    assert main(["analyze", str(f), "--out", str(tmp_path / "p"), "--json", "--free-hand"]) == 0
+    doc2 = json.loads(capsys.readouterr().out)
+    assert doc2["boundaries"]["object_boundary"][0]["area_cm2"] == pytest.approx(ob["index"]["area_cm2"])
+
+
 def test_cli_compare_self_and_png(index_grav, tmp_path, capsys):
     f = tmp_path / "a.grav.npz"
     index_grav.save(f)

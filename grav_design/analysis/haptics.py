@@ -12,10 +12,12 @@ finger's interaction element offers passive haptic feedback. Method (``docs/anal
    (default 2 mm). A face is touchable when its centroid lies within the *spread* of a foot:
    ``max(tolerance, gap / 2)`` where ``gap`` is the 95th percentile of nearest-neighbour
    distances between that finger's feet (the fingertip slides between neighbouring sampled
-   contacts, so their discs join), at most 5 mm.
+   contacts, so their discs join), at most 5 mm — unless its normal is turned more than 120°
+   from the foot's own face (the far side of a thin wall or blade).
 3. **Forbid.** Faces inside ``forbid`` blockers, or in forbidden face groups (e.g. a knife's
    blade), are removed, with the contacts whose foot lies on them.
-4. **Patches.** Connected components of the touchable faces over shared edges, per finger.
+4. **Patches.** Connected components of the touchable faces over shared edges, per finger;
+   only components that hold at least one contact's foot.
 
 Each patch reports area (mm^2), centroid (mm), area-weighted mean normal, the minimum and
 median cost of its contacts, and which element touches it (the most frequent; counts in
@@ -35,6 +37,7 @@ from grav_design.hand.names import ELEMENTS, FINGERS
 
 DEFAULT_TOLERANCE_MM = 1.5
 MAX_SPREAD_MM = 5.0
+OPPOSITE_SIDE_COS = -0.5  # cos(120 deg): faces turned further from the foot's face are the far side
 
 
 @dataclass
@@ -285,7 +288,8 @@ def haptic_surfaces(grav, obj, tolerance_mm: float = DEFAULT_TOLERANCE_MM, finge
         if len(m) == 0:
             spreads[f] = 0.0
             continue
-        limit = np.array([clear[(f, ELEMENTS[e])] for e in grav.element[m]]) + tol
+        per_element = np.array([clear.get((f, e), 0.0) for e in ELEMENTS])
+        limit = per_element[grav.element[m]] + tol
         dist, foot, face = surface_distance(rmesh, grav.points[m], float(limit.max()), tree=tree, centroids=centroids)
         touch = dist <= limit + 1e-12
         touch[touch] &= ~forbidden[face[touch]]
@@ -305,55 +309,45 @@ def haptic_surfaces(grav, obj, tolerance_mm: float = DEFAULT_TOLERANCE_MM, finge
         spread = float(np.clip(gap / 2.0, tol, MAX_SPREAD_MM / 1000.0)) if tol > 0 else float(min(gap / 2.0, MAX_SPREAD_MM / 1000.0))
         spread = max(spread, 1e-6)
         spreads[f] = spread * 1000.0
-        ftree = cKDTree(feet)
-        near = ftree.query_ball_point(centroids, r=spread)
-        sel = np.array([len(n) > 0 for n in near]) & ~forbidden
-        sel[face[touch]] = True
-        sel &= ~forbidden
-        face_cost = np.full(nf, np.nan)
-        for i in np.flatnonzero(sel):
-            if near[i]:
-                face_cost[i] = cost[near[i]].min()
-        # contact feet with no neighbour list (their own face) take their own cost
         own = face[touch]
-        np.fmin.at(face_cost, own, cost)
-        # connected components of selected faces over shared edges
+        # faces within the spread of a foot, not on the far side of a thin wall (normals more
+        # than 120 degrees apart); a fingertip on a box edge still touches both faces
+        lists = tree.query_ball_point(feet, r=spread)
+        counts = np.fromiter((len(x) for x in lists), np.int64, len(lists))
+        pair_foot = np.repeat(np.arange(len(feet)), counts)
+        pair_face = np.fromiter((t for x in lists for t in x), np.int64, int(counts.sum()))
+        ok = np.einsum("ij,ij->i", normals[pair_face], normals[own[pair_foot]]) > OPPOSITE_SIDE_COS
+        pair_foot, pair_face = np.r_[pair_foot[ok], np.arange(len(feet))], np.r_[pair_face[ok], own]
+        face_cost = np.full(nf, np.inf)
+        np.minimum.at(face_cost, pair_face, cost[pair_foot])
+        sel = np.isfinite(face_cost) & ~forbidden
+        face_cost[~np.isfinite(face_cost)] = np.nan
+        # connected components of selected faces over shared edges; keep those holding a foot
         keep = sel[adj[:, 0]] & sel[adj[:, 1]]
         e = adj[keep]
         g = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(nf, nf))
         _, labels = connected_components(g, directed=False)
-        comp_faces = {}
-        for lab in np.unique(labels[sel]):
-            comp_faces[lab] = np.flatnonzero(sel & (labels == lab))
         foot_label = labels[own]
         found = []
-        for lab, faces in comp_faces.items():
+        for lab in np.unique(foot_label):
+            faces = np.flatnonzero(sel & (labels == lab))
             area = float(areas[faces].sum()) * 1e6
             if area < min_area_mm2:
                 continue
             in_patch = foot_label == lab
-            if not in_patch.any():
-                # faces within the spread of feet that lie on another component's faces
-                fc = face_cost[faces]
-                c_here = fc[np.isfinite(fc)]
-                el_here = np.array([], np.int8)
-            else:
-                c_here = cost[in_patch]
-                el_here = elem[in_patch]
+            c_here, el_here = cost[in_patch], elem[in_patch]
             w = areas[faces]
             centroid = (centroids[faces] * w[:, None]).sum(axis=0) / w.sum()
             nsum = (normals[faces] * w[:, None]).sum(axis=0)
             nn = np.linalg.norm(nsum)
             mean_normal = nsum / nn if nn > 0 else nsum
-            counts = {ELEMENTS[k]: int(np.sum(el_here == k)) for k in np.unique(el_here).tolist()}
-            element = max(counts, key=counts.get) if counts else ELEMENTS[int(np.bincount(elem).argmax())]
+            counts_el = {ELEMENTS[k]: int(np.sum(el_here == k)) for k in np.unique(el_here).tolist()}
             found.append(HapticPatch(
                 id=-1, finger=f, faces=faces, mesh=rmesh.submesh([faces], append=True, repair=False),
                 points=centroids[faces], normals=normals[faces], cost=face_cost[faces],
                 area_mm2=area, centroid_mm=centroid * 1000.0, mean_normal=mean_normal,
-                cost_min_deg=float(np.min(c_here)) if len(c_here) else float("nan"),
-                cost_median_deg=float(np.median(c_here)) if len(c_here) else float("nan"),
-                element=element, elements=counts, contacts=int(in_patch.sum()),
+                cost_min_deg=float(np.min(c_here)), cost_median_deg=float(np.median(c_here)),
+                element=max(counts_el, key=counts_el.get), elements=counts_el, contacts=int(in_patch.sum()),
                 contact_points=feet[in_patch],
             ))
         found.sort(key=lambda p: -p.area_mm2)
