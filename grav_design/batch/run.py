@@ -57,6 +57,9 @@ TIMING_COLUMNS = ("seconds", "run")
 #: Broken process pools (a worker died) tolerated before the remaining jobs run one per process.
 MAX_WORKER_DEATHS = 2
 
+#: Modules the local pool's fork server imports once, so every worker starts warm.
+WORKER_PRELOAD = ("grav_design.batch.jobs", "grav_design.objects", "grav_design.grasp", "grav_design.simulate")
+
 _TEMP_RE = re.compile(r"^\.(.+\.(grav\.npz|failed\.json|csv))\..+$")
 
 
@@ -266,6 +269,8 @@ def _run_local(runner: JobRunner, jobs: list[Job], handle: Callable[[Job, JobRes
     import multiprocessing as mp
 
     ctx = mp.get_context("forkserver")
+    # Workers fork from a server that has imported the heavy modules once (seconds per worker).
+    ctx.set_forkserver_preload(list(WORKER_PRELOAD))
     todo, breaks = list(jobs), 0
     while todo and breaks < MAX_WORKER_DEATHS:
         todo, broke = _pool_pass(ctx, runner, todo, handle, workers)
