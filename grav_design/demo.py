@@ -142,25 +142,45 @@ class _Run:
 
 
 def _scenario_files(name: str) -> tuple[str, ...]:
-    return (f"{name}.grav.npz", f"{name}.ply", f"{name}.glb", f"{name}.grasp.json")
+    return (f"{name}.grav.npz", f"{name}.ply", f"{name}.glb", f"{name}.grasp.json",
+            f"{name}-hand.glb", f"{name}-object.glb")
 
 
 def _simulate_scenario(run: _Run, name: str, grasp, step_deg: float, backend: str) -> dict[str, Any]:
-    """Simulate a grasp and write its GraV, PLY, GLB and grasp JSON; returns the row."""
-    from grav_design.io.export import export_grav
+    """Simulate a grasp and write its GraV (npz, PLY, GLB), grasp JSON and the Unity assets.
+
+    The Unity assets are the object mesh and the hand in the grasp pose as GLB in the Unity
+    frame, so that object, hand, GraV and widgets line up under one transform.
+    """
+    from grav_design.io.export import export_grav, export_mesh
     from grav_design.simulate import simulate
+    from grav_design.viz import build_scene
 
     grav = simulate(grasp, step_deg=step_deg, backend=backend)
     grav.save(run.path(f"{name}.grav.npz"))
     grasp.save(run.path(f"{name}.grasp.json"))
     export_grav(grav, run.path(f"{name}.ply"), frame="unity")
     export_grav(grav, run.path(f"{name}.glb"), frame="unity")
+    files = [f"{name}.grav.npz", f"{name}.ply", f"{name}.glb", f"{name}.grasp.json"]
+    try:
+        import trimesh
+
+        scene = build_scene(grav, obj=grasp.object, hand=grasp)
+        for kind in ("hand", "object"):
+            parts = [trimesh.Trimesh(m.vertices, m.faces, process=False) for m in scene.meshes if m.kind == kind]
+            if parts:
+                export_mesh(trimesh.util.concatenate(parts), run.path(f"{name}-{kind}.glb"), frame="unity",
+                            comments=(f"{kind} of the {name} scenario",))
+                files.append(f"{name}-{kind}.glb")
+    except Exception as exc:  # noqa: BLE001 - the GraV is there; the Unity meshes are extras
+        run.forget(f"{name}-hand.glb", f"{name}-object.glb")
+        run.problem(f"{name} hand/object meshes", exc)
     return {
         "grav": grav,
         "free_fingers": list(grasp.free_fingers),
         "points": int(len(grav)),
         "volume_cm3": round(float(grav.volume_cm3()), 3),
-        "files": list(_scenario_files(name)),
+        "files": files,
     }
 
 

@@ -55,7 +55,8 @@ def test_demo_cli_succeeds_and_prints_the_summary(demo_run):
 def test_every_listed_file_exists_and_nothing_is_left_half_written(demo_run):
     out = demo_run[0]
     summary = json.loads((out / "summary.json").read_text())
-    expected = {f"{s}.{ext}" for s in SCENARIOS for ext in ("grav.npz", "ply", "glb", "grasp.json", "png")}
+    expected = {f"{s}{ext}" for s in SCENARIOS
+                for ext in (".grav.npz", ".ply", ".glb", ".grasp.json", ".png", "-hand.glb", "-object.glb")}
     expected |= {"knife-layout.json", "knife-injured-layout.json", "knife-compare.json", "knife-compare.png",
                  "report.html", "summary.json", "widgets.json", "knife-analysis/analysis.json",
                  "knife-analysis/metrics.json", "knife-analysis/boundaries.json", "knife-analysis/haptic_patches.json"}
@@ -106,6 +107,15 @@ def test_exports_load_in_trimesh_with_every_point(demo_run):
         glb = trimesh.load(out / f"{name}.glb")
         n = sum(len(geom.vertices) for geom in glb.geometry.values()) if hasattr(glb, "geometry") else len(glb.vertices)
         assert n == len(g)
+    # the object mesh for Unity: GLB holds the right-handed Y-up (x, z, -y) of the object frame
+    from grav_design.objects import get_object
+
+    knife = get_object("knife").mesh.vertices
+    glb = trimesh.load(out / "knife-object.glb", force="mesh")
+    want = np.column_stack([knife[:, 0], knife[:, 2], -knife[:, 1]])
+    assert np.allclose(glb.bounds, [want.min(0), want.max(0)], atol=1e-6)
+    hand = trimesh.load(out / "knife-injured-hand.glb", force="mesh")
+    assert len(hand.faces) > 100
 
 
 def test_pngs_have_the_size_and_show_cost_colours(demo_run):

@@ -1,0 +1,121 @@
+"""Every script in examples/ runs (small, fast arguments, in a subprocess) and writes what it says.
+
+Also checks the Unity example's axis map against the exporter's (grav_design.io.export).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+EXAMPLES = REPO / "examples"
+TESTED = {"layout_from_widgets.py", "own_mesh.py", "haptic_surfaces.py", "compare_hands.py", "batch_ycb.py"}
+
+
+def _run(args: list[str], cwd: Path, timeout: float = 600) -> subprocess.CompletedProcess:
+    env = dict(os.environ, MPLBACKEND="Agg", PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    proc = subprocess.run([sys.executable, *args], cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
+    assert proc.returncode == 0, f"{args[0]} failed ({proc.returncode}):\n{proc.stdout[-2000:]}\n{proc.stderr[-4000:]}"
+    assert "Traceback" not in proc.stderr
+    return proc
+
+
+def test_every_example_script_has_a_test():
+    scripts = {p.name for p in EXAMPLES.glob("*.py")}
+    assert scripts == TESTED, f"untested examples: {sorted(scripts - TESTED)}; missing: {sorted(TESTED - scripts)}"
+
+
+def test_layout_from_widgets(tmp_path):
+    widgets = EXAMPLES / "widgets_cooking.json"
+    if not widgets.is_file():  # the layout area ships it; until then the same four widgets inline
+        widgets = tmp_path / "widgets.json"
+        widgets.write_text(json.dumps({"widgets": [{"name": n} for n in ("next", "back", "recipe", "video")]}))
+    names = [w["name"] for w in json.loads(widgets.read_text())["widgets"]] if widgets.suffix == ".json" else None
+    proc = _run([str(EXAMPLES / "layout_from_widgets.py"), str(widgets), "--step", "10", "--out", "lo"], tmp_path)
+    layout = json.loads((tmp_path / "lo" / "layout.json").read_text())
+    placed = [w["name"] for w in layout["widgets"]]
+    if names is not None:
+        assert sorted(placed) == sorted(names)
+    assert f"{len(placed)} widgets on the" in proc.stdout
+    for w in layout["widgets"]:
+        assert w["finger"] in ("thumb", "index")  # the free fingers of the index finger extension
+        assert f"{w['name']:10s} {w['finger']:6s}" in proc.stdout
+    assert (tmp_path / "lo" / "layout.png").stat().st_size > 10_000
+
+
+def test_own_mesh_from_the_command_line(tmp_path):
+    import trimesh
+
+    from grav_design.grav import load_grav
+
+    trimesh.creation.cylinder(radius=15.0, height=130.0, sections=32).export(tmp_path / "rod.stl")  # mm
+    proc = _run([str(EXAMPLES / "own_mesh.py"), "rod.stl", "--units", "mm", "--step", "15", "--out", "om"], tmp_path)
+    assert "rod: 30 x 30 x 130 mm, watertight, read in mm" in proc.stdout
+    g = load_grav(tmp_path / "om" / "rod.grav.npz")
+    assert len(g) > 0 and f"{len(g):,} GraV points" in proc.stdout
+    assert g.metadata["step_deg"] == 15.0
+    # the points sit around the 30 mm rod, within a hand's reach of its axis (object frame, metres)
+    r = np.hypot(g.points[:, 0], g.points[:, 1])
+    assert r.min() > 0.005 and r.max() < 0.25
+    ply = trimesh.load(tmp_path / "om" / "rod.ply")
+    assert len(ply.vertices) == len(g)
+    for ext in ("glb", "png"):
+        assert (tmp_path / "om" / f"rod.{ext}").stat().st_size > 0
+
+
+def test_own_mesh_refuses_a_missing_file(tmp_path):
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    proc = subprocess.run([sys.executable, str(EXAMPLES / "own_mesh.py"), "nothing.stl"], cwd=tmp_path, env=env,
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert proc.stderr.startswith("error: ") and "nothing.stl" in proc.stderr
+    assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_haptic_surfaces(tmp_path):
+    proc = _run([str(EXAMPLES / "haptic_surfaces.py"), "hs"], tmp_path)
+    summary = json.loads((tmp_path / "hs" / "analysis.json").read_text())
+    assert summary["object"]["name"] == "knife"
+    assert "haptic area with the blade allowed" in proc.stdout
+    assert re.search(r"wrote \d+ files to hs/", proc.stdout)
+
+
+def test_compare_hands(tmp_path):
+    proc = _run([str(EXAMPLES / "compare_hands.py"), "ch"], tmp_path)
+    assert (tmp_path / "ch" / "hands.png").stat().st_size > 10_000
+    for label in ("index amputated at DIP", "thumb RoM halved", "child-10"):
+        assert label in proc.stdout
+    assert "Jaccard" in proc.stdout
+
+
+def test_batch_ycb_on_one_scan(tmp_path, ycb_dir):
+    proc = _run([str(EXAMPLES / "batch_ycb.py"), str(ycb_dir), "--out", "ycb", "--step", "15", "--limit", "1",
+                 "--grasps", "medium_wrap", "--workers", "1"], tmp_path)
+    assert "jobs in" in proc.stdout
+    assert any((tmp_path / "ycb").rglob("*")), "the batch wrote nothing"
+
+
+def test_unity_script_uses_the_exporters_axis_map():
+    """GravLayoutPlacer.UnityFromObject must be exactly io.export.UNITY_FROM_OBJECT."""
+    from grav_design.io.export import UNITY_FROM_OBJECT
+
+    src = (EXAMPLES / "unity" / "GravLayoutPlacer.cs").read_text()
+    m = re.search(r"Vector3 UnityFromObject\(float x, float y, float z\)\s*\{\s*return new Vector3\(([^)]*)\);", src)
+    assert m, "UnityFromObject not found in GravLayoutPlacer.cs"
+    comps = [c.strip() for c in m.group(1).split(",")]
+    mat = np.zeros((3, 3))
+    for i, c in enumerate(comps):
+        sign = -1.0 if c.startswith("-") else 1.0
+        mat[i, "xyz".index(c.lstrip("-").strip())] = sign
+    assert np.array_equal(mat, UNITY_FROM_OBJECT)
+    assert "* 0.001f" in src  # mm -> m
+    readme = (EXAMPLES / "unity" / "README.md").read_text()
+    assert "(−x, z, −y)" in readme and "Pcx" in readme and "glTFast" in readme
