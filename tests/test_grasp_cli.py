@@ -1,0 +1,116 @@
+"""CLI: `grav-design grasp` (template, joints, angles) and `grav-design templates list`."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from grav_design.cli import main
+from grav_design.grasp import from_hand_joints, load_grasp
+from grav_design.hand import FINGERS, JOINTS, get_hand
+
+
+def _json(capsys, argv):
+    assert main(argv) == 0, capsys.readouterr().err
+    return json.loads(capsys.readouterr().out)
+
+
+def _fail(capsys, argv, match):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert match in err, err
+    assert "Traceback" not in err and err.count("\n") == 1
+
+
+def test_templates_list(capsys):
+    rows = _json(capsys, ["templates", "list", "--json"])
+    by = {r["name"]: r for r in rows}
+    assert len(rows) == 10
+    assert by["hook"]["feix_number"] == 15 and by["lateral"]["type"] == "intermediate"
+    assert by["index_finger_extension"]["free"] == ["thumb", "index"]
+    for r in rows:
+        assert set(r) >= {"name", "feix_number", "type", "opposition", "grasping", "free"}
+    assert main(["templates", "list"]) == 0
+    assert "Feix" in capsys.readouterr().out
+
+
+def test_grasp_template_json_and_file(capsys, tmp_path):
+    out = tmp_path / "grasp.json"
+    d = _json(capsys, ["grasp", "--object", "knife", "--template", "small_diameter", "--out", str(out), "--json"])
+    assert d["template"] == "small_diameter"
+    assert [f["finger"] for f in d["fingers"]] == list(FINGERS)
+    for f in d["fingers"]:
+        assert set(f) >= {"finger", "role", "contact_mm", "penetration_mm"}
+        assert f["role"] in ("grasping", "free")
+        assert f["penetration_mm"] == 0.0
+        if f["role"] == "grasping":
+            assert f["contact_mm"] <= 1.0
+    assert "fit_residual_mm" not in d
+    g = load_grasp(out)
+    assert g.template == "small_diameter" and g.free_fingers == ("thumb",)
+
+
+def test_grasp_roles_clearance_and_frame(capsys, tmp_path):
+    d = _json(capsys, ["grasp", "--object", "knife", "--template", "palmar_pinch", "--frame", "blade_pinch",
+                       "--clearance-mm", "2", "--free", "index", "--grasping", "middle,ring",
+                       "--out", str(tmp_path / "g.json"), "--json"])
+    roles = {f["finger"]: f["role"] for f in d["fingers"]}
+    assert roles["index"] == "free" and roles["middle"] == "grasping" and roles["thumb"] == "grasping"
+    assert d["placement"]["frame"] == "blade_pinch"
+    for f in d["fingers"]:
+        if f["role"] == "grasping":
+            assert f["contact_mm"] <= 2.0
+
+
+def test_grasp_from_joints_npy_and_json(capsys, tmp_path):
+    hand = get_hand()
+    q = np.radians(np.r_[0, 40, 20, 0, 20, [10, 5, 20, 13] * 4])
+    pose = np.eye(4)
+    pose[:3, 3] = [0.0, 0.25, 0.0]
+    pts = hand.fk(q) @ pose[:3, :3].T + pose[:3, 3]
+    np.save(tmp_path / "j.npy", from_hand_joints(pts, "openxr"))
+    d = _json(capsys, ["grasp", "--object", "knife", "--joints", str(tmp_path / "j.npy"), "--order", "openxr",
+                       "--out", str(tmp_path / "g.json"), "--json"])
+    assert set(d["fit_residual_mm"]) == set(JOINTS)
+    assert max(d["fit_residual_mm"].values()) < 0.01
+    (tmp_path / "j.json").write_text(json.dumps({"order": "mano", "units": "mm",
+                                                 "positions": (from_hand_joints(pts, "mano") * 1000).tolist()}))
+    d = _json(capsys, ["grasp", "--object", "knife", "--joints", str(tmp_path / "j.json"), "--fit-lengths",
+                       "--out", str(tmp_path / "g2.json"), "--json"])
+    assert max(d["fit_residual_mm"].values()) < 0.01
+    g = load_grasp(tmp_path / "g2.json")
+    np.testing.assert_allclose(g.angles, q, atol=np.radians(0.5))
+
+
+def test_grasp_from_angles_and_penetration(capsys, tmp_path):
+    (tmp_path / "a.json").write_text(json.dumps({"angles_deg": {"index_MCP:flexion": 20}}))
+    (tmp_path / "p.json").write_text(json.dumps({"position_mm": [-100, 0, 0], "rotation": np.eye(3).tolist()}))
+    args = ["grasp", "--object", "knife", "--angles", str(tmp_path / "a.json"), "--wrist-pose", str(tmp_path / "p.json"),
+            "--out", str(tmp_path / "g.json")]
+    _fail(capsys, args, "penetrates the object 'knife' by")
+    d = _json(capsys, args + ["--back-off", "--json"])
+    assert d["placement"]["back_off_mm"] > 0
+    assert all(f["penetration_mm"] == 0 for f in d["fingers"])
+
+
+def test_grasp_bad_input_sentences(capsys, tmp_path):
+    out = str(tmp_path / "g.json")
+    _fail(capsys, ["grasp", "--object", "knife", "--template", "nope", "--out", out], "unknown grasp template 'nope'")
+    _fail(capsys, ["grasp", "--object", "teapot", "--out", out], "unknown object 'teapot'")
+    (tmp_path / "j.npy").write_bytes(b"garbage")
+    _fail(capsys, ["grasp", "--object", "knife", "--joints", str(tmp_path / "j.npy"), "--order", "mano", "--out", out],
+          "not a readable .npy array")
+    np.save(tmp_path / "k.npy", np.zeros((21, 3)))
+    _fail(capsys, ["grasp", "--object", "knife", "--joints", str(tmp_path / "k.npy"), "--out", out], "--joints needs --order")
+    _fail(capsys, ["grasp", "--object", "knife", "--joints", str(tmp_path / "k.npy"), "--order", "openxr", "--out", out],
+          "needs 26 points")
+    (tmp_path / "p.json").write_text(json.dumps({"position_mm": [0, 0, 0]}))
+    _fail(capsys, ["grasp", "--object", "knife", "--wrist-pose", str(tmp_path / "p.json"), "--out", out],
+          "needs exactly one of 'rotation'")
+    (tmp_path / "a.json").write_text(json.dumps({"index_PIP:twist": 3}))
+    (tmp_path / "p2.json").write_text(json.dumps({"position_mm": [0, 300, 0], "rotation": np.eye(3).tolist()}))
+    _fail(capsys, ["grasp", "--object", "knife", "--angles", str(tmp_path / "a.json"), "--wrist-pose",
+                   str(tmp_path / "p2.json"), "--out", out], "unknown degree of freedom 'index_PIP:twist'")
+    _fail(capsys, ["grasp", "--object", "knife", "--free", "pinky", "--out", out], "unknown finger 'pinky'")
