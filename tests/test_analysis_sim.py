@@ -191,8 +191,22 @@ def test_cli_errors_are_one_sentence_exit_2(index_grav, grasp, tmp_path, capsys)
         ["analyze", str(f), "--out", str(tmp_path / "w"), "--formats", "stl"],
         ["compare", str(f)],
     ]
+    moved = index_grav.select()
+    moved.metadata["object"] = dict(moved.metadata["object"], source=str(tmp_path / "gone" / "knife.ply"))
+    moved.save(tmp_path / "moved.grav.npz")
+    changed = index_grav.select()
+    changed.metadata["object"] = dict(changed.metadata["object"], hash="0123456789abcdef")
+    changed.save(tmp_path / "changed.grav.npz")
+    cases += [
+        ["analyze", str(tmp_path / "moved.grav.npz"), "--out", str(tmp_path / "v")],
+        ["analyze", str(tmp_path / "changed.grav.npz"), "--out", str(tmp_path / "u")],
+    ]
     for argv in cases:
         assert main(argv) == 2, argv
         err = capsys.readouterr().err.strip()
         assert err.startswith("error: ") and err.count("\n") == 0 and "Traceback" not in err, (argv, err)
-    assert not (tmp_path / "x").exists()
+    assert "changed since" in err
+    assert not (tmp_path / "x").exists() and not (tmp_path / "v").exists()
+    # --object points the analysis at the moved object
+    assert main(["analyze", str(tmp_path / "moved.grav.npz"), "--out", str(tmp_path / "t"), "--object", "knife",
+                 "--formats", "ply"]) == 0

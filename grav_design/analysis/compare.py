@@ -216,9 +216,15 @@ def compare(gravs: Sequence, objects: Sequence | None = None, names: Sequence[st
     if haptic_areas is None and objects is not None:
         from grav_design.analysis.haptics import haptic_surfaces
 
+        from grav_design.analysis.boundaries import refine_mesh
+
         haptic_areas = []
+        refined: dict[Any, Any] = {}  # one subdivision per distinct object
         for g, o in zip(gravs, objects):
-            hs = haptic_surfaces(g, o, tolerance_mm=tolerance_mm)
+            key = getattr(o, "content_hash", None) or id(o)
+            if key not in refined:
+                refined[key] = refine_mesh(getattr(o, "mesh", o), 0.002)
+            hs = haptic_surfaces(g, o, tolerance_mm=tolerance_mm, refined=refined[key])
             haptic_areas.append({f: hs.area_mm2(f) for f in g.fingers} | {"hand": hs.area_mm2()})
     labels = [_label(g, i, names) for i, g in enumerate(gravs)]
     ref, rref = gravs[0], reaches[0]

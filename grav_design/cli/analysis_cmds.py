@@ -102,8 +102,8 @@ def analyze_cmd(
     console.print(table)
     if summary["boundaries"]["object_boundary_reason"]:
         console.print(f"object boundary: {summary['boundaries']['object_boundary_reason']}")
-    console.print(f"cost bands (deg): low < {summary['metrics']['band_edges_deg'][0]:g} <= medium < "
-                  f"{summary['metrics']['band_edges_deg'][1]:g} <= high")
+    console.print(f"L/M/H: % of the volume in the cost bands low < {summary['metrics']['band_edges_deg'][0]:g} deg "
+                  f"<= medium < {summary['metrics']['band_edges_deg'][1]:g} deg <= high")
 
 
 def compare_cmd(
