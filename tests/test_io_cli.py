@@ -132,3 +132,34 @@ def test_scale_about_wrist_recorded(grav_file, tmp_path, capsys):
     assert s.metadata["scale"] == 1.5
     assert main(["scale", str(path), "--factor", "-1", "--out", str(out)]) == 2
     assert "positive" in capsys.readouterr().err
+
+
+def test_convert_with_object_out_lines_up(grav_file, tmp_path, capsys):
+    from grav_design.io.export import UNITY_FROM_OBJECT, Y_UP_FROM_OBJECT
+    from grav_design.objects import builtin_object
+
+    path, g = grav_file
+    knife = builtin_object("knife")
+    g.metadata["object"] = {"name": "knife", "hash": knife.content_hash, "units": "m", "source": "builtin:knife"}
+    good = tmp_path / "k.grav.npz"
+    g.save(good)
+    assert main(["convert", str(good), "--to", str(tmp_path / "k.ply"), "--frame", "unity", "--object-out", str(tmp_path / "knife.ply")]) == 0
+    mesh = trimesh.load(tmp_path / "knife.ply", force="mesh", process=False)
+    np.testing.assert_allclose(mesh.vertices, knife.mesh.vertices @ UNITY_FROM_OBJECT.T, atol=1e-6)
+    assert main(["convert", str(good), "--to", str(tmp_path / "k.glb"), "--frame", "unity", "--object-out", str(tmp_path / "knife.glb")]) == 0
+    mesh = trimesh.load(tmp_path / "knife.glb", force="mesh", process=False)
+    np.testing.assert_allclose(mesh.vertices, knife.mesh.vertices @ Y_UP_FROM_OBJECT.T, atol=1e-6)
+    capsys.readouterr()
+    # the recorded object changed since the GraV was made: refused, nothing written
+    g.metadata["object"]["hash"] = "0000000000000000"
+    stale = tmp_path / "stale.grav.npz"
+    g.save(stale)
+    assert main(["convert", str(stale), "--to", str(tmp_path / "s.ply"), "--object-out", str(tmp_path / "s_obj.ply")]) == 2
+    assert "has changed since the GraV was made" in capsys.readouterr().err
+    assert not (tmp_path / "s.ply").exists() and not (tmp_path / "s_obj.ply").exists()
+    # a GraV that does not say where its object came from
+    del g.metadata["object"]["source"]
+    nosource = tmp_path / "nosource.grav.npz"
+    g.save(nosource)
+    assert main(["convert", str(nosource), "--to", str(tmp_path / "n.ply"), "--object-out", str(tmp_path / "n_obj.ply")]) == 2
+    assert "does not record its object's source" in capsys.readouterr().err

@@ -101,13 +101,36 @@ def convert_cmd(
     color_by: str = typer.Option("cost", "--color-by", help="cost (green low -> red high), finger, weighted_deg or max_joint_deg."),
     cost_range: Optional[str] = typer.Option(None, "--cost-range", help="Colour range in degrees 'lo,hi' (default 0,max cost)."),
     splat_mm: Optional[float] = typer.Option(None, "--splat-mm", help="GLB only: draw each point as an octahedron of this radius in mm."),
+    object_out: Optional[Path] = typer.Option(None, "--object-out", help="Also export the GraV's object mesh (.ply, .obj or .glb) in the same frame, so both line up."),
 ) -> None:
     """Export a GraV to CSV, PLY (binary, for Unity/Pcx), OBJ or GLB."""
-    from grav_design.io.export import export_grav
+    from grav_design.io.export import export_grav, export_mesh
 
     grav = read_grav(file)
+    obj = _object_of(grav) if object_out is not None else None
     out = export_grav(grav, to, frame=frame, color_by=color_by, cost_range_deg=_parse_range(cost_range), splat_mm=splat_mm)
     typer.echo(f"wrote {out} ({len(grav)} points, frame {frame})")
+    if obj is not None:
+        mesh_out = export_mesh(obj.mesh, object_out, frame=frame, comments=[f"object {obj.name} hash {obj.content_hash}"])
+        typer.echo(f"wrote {mesh_out} (object {obj.name}, frame {frame})")
+
+
+def _object_of(grav):
+    """The GraspObject a GraV was simulated on, from its metadata (refused if it changed since)."""
+    from grav_design.objects import get_object
+
+    meta = grav.metadata.get("object") or {}
+    source = meta.get("source")
+    if not source:
+        raise GravError("this GraV does not record its object's source, so --object-out cannot find the mesh.")
+    builtin = str(source).startswith("builtin:")
+    obj = get_object(str(source), units=None if builtin else meta.get("units"))
+    if meta.get("hash") and obj.content_hash != meta["hash"]:
+        raise GravError(
+            f"the object {source} has changed since the GraV was made (content hash {obj.content_hash}, "
+            f"the GraV was made with {meta['hash']})."
+        )
+    return obj
 
 
 def scale_cmd(
