@@ -92,6 +92,9 @@ def info_cmd(
         f"grasp template {template}, scale {grav.metadata.get('scale', 1.0)}, "
         f"total volume {summary.get('volume_cm3', 0):.2f} cm3"
     )
+    batch = grav.metadata.get("batch")
+    if isinstance(batch, dict):
+        console.print(f"batch job {batch.get('job_id')} (input hash {batch.get('input_hash')})")
 
 
 def convert_cmd(
