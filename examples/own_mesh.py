@@ -24,7 +24,7 @@ from grav_design.viz import render
 
 ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 ap.add_argument("mesh", type=Path, help="mesh file (OBJ, STL, PLY, GLB/GLTF, OFF)")
-ap.add_argument("--units", default=None, help="units of the file: m, cm, mm or in (default: guessed)")
+ap.add_argument("--units", default=None, help="units of the file: m, cm or mm (default: metres, size-checked)")
 ap.add_argument("--grasp", default=None, help="grasp template, e.g. medium_wrap (default: the frame's suggestions)")
 ap.add_argument("--frame", default=None, help="grasp frame name (default: every frame in turn)")
 ap.add_argument("--step", type=float, default=5.0, help="joint lattice step, degrees")
