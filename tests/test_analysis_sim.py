@@ -10,7 +10,7 @@ import pytest
 
 from grav_design.analysis import field as vf
 from grav_design.analysis.analyze import analyze
-from grav_design.analysis.boundaries import free_hand_reach, motion_boundaries
+from grav_design.analysis.boundaries import free_hand_reach, motion_boundaries, refine_mesh
 from grav_design.analysis.compare import compare
 from grav_design.analysis.haptics import haptic_surfaces, surface_distance
 from grav_design.analysis.reach import compute_reach
@@ -87,7 +87,7 @@ def test_knife_haptic_patches_lie_on_the_surface_and_blade_forbid_removes_them(k
     hs = haptic_surfaces(index_grav, knife)
     assert hs.patches, "the index can touch the knife in this grasp"
     for p in hs.patches:
-        d, _, _ = surface_distance(knife.mesh, p.mesh.vertices, 0.001)
+        d, _, _ = surface_distance(hs.mesh, p.mesh.vertices, 0.001)
         assert np.all(d < 1e-9)
         assert p.element in ("pad", "nail") and p.contacts > 0
         assert p.cost_min_deg <= p.cost_median_deg
@@ -96,6 +96,28 @@ def test_knife_haptic_patches_lie_on_the_surface_and_blade_forbid_removes_them(k
     for p in res.haptics.patches:
         assert not any(res.haptics.parent_faces[f] in blade for f in p.faces)
     assert res.haptics.area_mm2() < hs.area_mm2()
+
+
+def test_centre_contacts_are_attributed_to_the_side_facing_the_surface(grasp, knife):
+    from grav_design.analysis.haptics import _touching_side
+    from grav_design.hand.names import ELEMENTS
+
+    g = simulate(grasp, fingers=["index"], step_deg=5.0, elements=("centre", "pad", "nail"))
+    c = np.flatnonzero(g.element == ELEMENTS.index("centre"))
+    d, foot, _ = surface_distance(refine_mesh(knife.mesh, 0.002)[0], g.points[c], 0.012)
+    near = np.isfinite(d) & (d < 0.0095)
+    idx, feet = c[near], foot[near]
+    side = _touching_side(g, "index", idx, feet)
+    assert set(side.tolist()) <= {ELEMENTS.index("pad"), ELEMENTS.index("nail")} and len(side) > 20
+    # the same configuration's pad / nail points: the attributed one is the nearer to the foot
+    key = {(e, g.joint_angles[i].tobytes()): i for i, e in enumerate(g.element.tolist()) if e != 0}
+    agree = 0
+    for i, s_, ft in zip(idx, side, feet):
+        pad = g.points[key[(ELEMENTS.index("pad"), g.joint_angles[i].tobytes())]]
+        nail = g.points[key[(ELEMENTS.index("nail"), g.joint_angles[i].tobytes())]]
+        nearer = ELEMENTS.index("pad") if np.linalg.norm(pad - ft) <= np.linalg.norm(nail - ft) else ELEMENTS.index("nail")
+        agree += int(nearer == s_)
+    assert agree == len(idx)
 
 
 def test_free_hand_object_boundary_on_the_knife(knife, index_grav, tmp_path):

@@ -21,7 +21,8 @@ finger's interaction element offers passive haptic feedback. Method (``docs/anal
 
 Each patch reports area (mm^2), centroid (mm), area-weighted mean normal, the minimum and
 median cost of its contacts, and which element touches it (the most frequent; counts in
-``elements``).
+``elements``). For a GraV of the ``centre`` element, each contact is attributed to the side of
+the fingertip that faces the surface: ``pad`` (palmar) or ``nail`` (dorsal).
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ import numpy as np
 
 from grav_design.analysis.boundaries import clearances_m, refine_mesh
 from grav_design.errors import GravError
-from grav_design.hand.names import ELEMENTS, FINGERS
+from grav_design.hand.names import ELEMENTS, FINGER_DOFS, FINGERS
 
 DEFAULT_TOLERANCE_MM = 1.5
 MAX_SPREAD_MM = 5.0
@@ -164,6 +165,10 @@ def _object_mesh(obj):
 def surface_distance(mesh, points: np.ndarray, limit_m: float, tree=None, centroids=None):
     """Exact distance to a mesh for points within ``limit_m``; others get ``inf``.
 
+    Meant for finely tessellated meshes (:func:`grav_design.analysis.boundaries.refine_mesh`):
+    the candidate faces of a point are those whose centroid lies within the distance plus the
+    largest centroid-to-corner radius of the mesh, so long sliver triangles make it slow.
+
     A KD-tree over the face centroids of a fine mesh prunes the points far from the surface
     (a centroid is within one edge length of every point of its face); for the rest, every
     face whose centroid could belong to the closest face is tested exactly
@@ -215,6 +220,37 @@ def surface_distance(mesh, points: np.ndarray, limit_m: float, tree=None, centro
             foot[c[owner[first]]] = cp[first]
             face[c[owner[first]]] = tri_ids[first]
     return dist, foot, face
+
+
+def _touching_side(grav, finger: str, idx: np.ndarray, feet: np.ndarray) -> np.ndarray:
+    """Element index per contact; a ``centre`` contact becomes the side that faces the surface.
+
+    The centre of the fingertip sphere touches with its pad (palmar side) when the contact lies
+    on the pad's side of the distal segment, else with its nail: the sign of
+    ``(foot - centre) . (pad - centre)``, with the pad direction from the hand's forward
+    kinematics (``Hand.finger_elements``) at the contact's joint angles. Without a hand spec
+    and wrist pose in the metadata, ``centre`` stays ``centre``.
+    """
+    elem = grav.element[idx].astype(np.int8).copy()
+    centre = elem == ELEMENTS.index("centre")
+    pose = grav.metadata.get("wrist_pose")
+    spec = grav.metadata.get("hand")
+    if not centre.any() or pose is None or not spec:
+        return elem
+    from grav_design.hand.model import Hand
+
+    try:
+        hand = Hand.from_dict(spec, source="GraV metadata")
+    except GravError:
+        return elem
+    q = np.asarray(grav.joint_angles[idx[centre]][:, FINGER_DOFS[finger]], np.float64)
+    el = hand.finger_elements(finger, q, names=("centre", "pad"))
+    rot = np.asarray(pose, np.float64).reshape(4, 4)[:3, :3]
+    pad_dir = (el["pad"] - el["centre"]) @ rot.T
+    to_foot = feet[centre] - grav.points[idx[centre]]
+    on_pad = np.einsum("ij,ij->i", to_foot, pad_dir) >= 0.0
+    elem[np.flatnonzero(centre)] = np.where(on_pad, ELEMENTS.index("pad"), ELEMENTS.index("nail"))
+    return elem
 
 
 def haptic_surfaces(grav, obj, tolerance_mm: float = DEFAULT_TOLERANCE_MM, fingers: Sequence[str] | None = None,
@@ -299,7 +335,7 @@ def haptic_surfaces(grav, obj, tolerance_mm: float = DEFAULT_TOLERANCE_MM, finge
             spreads[f] = 0.0
             continue
         cost = grav.cost[idx]
-        elem = grav.element[idx]
+        elem = _touching_side(grav, f, idx, feet)
         ufeet = np.unique(np.round(feet, 9), axis=0)
         if len(ufeet) >= 2:
             d, _ = cKDTree(ufeet).query(ufeet, k=2)
