@@ -457,8 +457,8 @@ def _finish(hand, obj, template, roles, pose, q_open, q_end, clearance_m, placem
 def _wrap_candidates(hand, obj, template, frame, clearance_m):
     """(pose, back-off direction, label, width) for a wrap/hook at ``frame``.
 
-    First the frame as given, then its axis reversed, then the palm on the part's other
-    sides (approach replaced by ± the frame normal, then -approach). The part's thickness
+    First the frame as given, then its axis reversed, then the palm turned about the frame
+    axis (90, 270, 180 degrees, then the diagonals). The part's thickness
     along the approach and its extent along the fingers are measured on the mesh through the
     frame origin (inside tests along a line), and the centre line is re-centred in that
     material.
@@ -468,9 +468,11 @@ def _wrap_candidates(hand, obj, template, frame, clearance_m):
     axis_h = np.array([math.cos(tilt), 0.0, math.sin(tilt)])
     app_h = np.array([0.0, 1.0, 0.0])
     out = []
-    options = [(frame.approach, 1.0, "as given"), (frame.approach, -1.0, "axis reversed"),
-               (frame.normal, 1.0, "palm on the frame normal side"), (-frame.normal, 1.0, "palm on the -normal side"),
-               (-frame.approach, 1.0, "palm on the far side")]
+    options = [(frame.approach, 1.0, "as given"), (frame.approach, -1.0, "axis reversed")]
+    for deg in (90, 270, 180, 45, 315, 135, 225):
+        a = math.radians(deg)
+        rotated = math.cos(a) * frame.approach + math.sin(a) * frame.normal
+        options.append((rotated, 1.0, f"palm turned {deg} deg about the frame axis"))
     for approach, sign, label in options:
         axis = sign * frame.axis
         normal = np.cross(axis, approach)

@@ -1,9 +1,11 @@
 """Exact distances between the hand (capsules, palm slab) and an object mesh.
 
 Distances are surface to surface, metres, signed: positive = clear gap, negative = the
-hand penetrates the object by that depth. The gap comes from python-fcl (capsule or palm
-hull against the object's triangle BVH, exact); when fcl reports an intersection, or when a
-capsule lies wholly inside the object (fcl only sees surfaces), the depth is measured by
+hand penetrates the object by that depth. The gap of a capsule is the distance from
+its axis segment to the object's triangle BVH (python-fcl, the segment as a 1 nm capsule)
+minus its radius; the palm hull's comes from python-fcl too. A pure-numpy exact
+segment-to-triangles distance (:meth:`ObjectCollider.segment_distances`) cross-checks it. When a capsule or the palm touches the surface, or lies wholly inside the
+object (surface distances cannot see that), the depth is measured by
 sampling the capsule axis every 0.5 mm against the object's signed distance field
 (trimesh closest points; the inside test is exact for watertight meshes and a generalised
 winding number for open scans).
@@ -11,6 +13,7 @@ winding number for open scans).
 
 from __future__ import annotations
 
+import math
 import weakref
 from dataclasses import dataclass
 
@@ -23,13 +26,58 @@ _CACHE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
 
 def _rotation_z_to(d: np.ndarray) -> np.ndarray:
-    """A rotation taking +Z onto the unit vector ``d``."""
-    z = d / np.linalg.norm(d)
-    helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    x = np.cross(helper, z)
-    x /= np.linalg.norm(x)
-    y = np.cross(z, x)
-    return np.column_stack([x, y, z])
+    """A rotation taking +Z onto the direction of ``d``."""
+    z0, z1, z2 = d / math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+    if abs(z0) < 0.9:  # x = (1, 0, 0) x z
+        x0, x1, x2 = 0.0, -z2, z1
+    else:  # x = (0, 1, 0) x z
+        x0, x1, x2 = z2, 0.0, -z0
+    n = math.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
+    x0, x1, x2 = x0 / n, x1 / n, x2 / n
+    y0, y1, y2 = z1 * x2 - z2 * x1, z2 * x0 - z0 * x2, z0 * x1 - z1 * x0
+    return np.array([[x0, y0, z0], [x1, y1, z1], [x2, y2, z2]])
+
+
+def _seg_seg(p1, q1, p2, q2):
+    """Distances between segment pairs (n, 3) (Ericson, Real-Time Collision Detection 5.1.9)."""
+    d1 = q1 - p1
+    d2 = q2 - p2
+    r = p1 - p2
+    a = np.einsum("ij,ij->i", d1, d1)
+    e = np.einsum("ij,ij->i", d2, d2)
+    f = np.einsum("ij,ij->i", d2, r)
+    c = np.einsum("ij,ij->i", d1, r)
+    b = np.einsum("ij,ij->i", d1, d2)
+    eps = 1e-18
+    denom = a * e - b * b
+    s = np.where(denom > eps, np.clip((b * f - c * e) / np.where(denom > eps, denom, 1.0), 0.0, 1.0), 0.0)
+    t = np.where(e > eps, (b * s + f) / np.where(e > eps, e, 1.0), 0.0)
+    # clamp t and recompute s
+    t_lo, t_hi = t < 0.0, t > 1.0
+    s = np.where(t_lo, np.clip(-c / np.where(a > eps, a, 1.0), 0.0, 1.0), s)
+    s = np.where(t_hi, np.clip((b - c) / np.where(a > eps, a, 1.0), 0.0, 1.0), s)
+    t = np.clip(t, 0.0, 1.0)
+    s = np.where(a > eps, s, 0.0)
+    c1 = p1 + s[:, None] * d1
+    c2 = p2 + t[:, None] * d2
+    return np.linalg.norm(c1 - c2, axis=1)
+
+
+def _seg_hits_tri(p, q, v0, v1, v2):
+    """(n,) bool: segment p-q crosses triangle (v0, v1, v2) (Möller-Trumbore)."""
+    d = q - p
+    e1 = v1 - v0
+    e2 = v2 - v0
+    h = np.cross(d, e2)
+    a = np.einsum("ij,ij->i", e1, h)
+    ok = np.abs(a) > 1e-18
+    inv = 1.0 / np.where(ok, a, 1.0)
+    s = p - v0
+    u = inv * np.einsum("ij,ij->i", s, h)
+    qv = np.cross(s, e1)
+    v = inv * np.einsum("ij,ij->i", d, qv)
+    t = inv * np.einsum("ij,ij->i", e2, qv)
+    return ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t >= 0) & (t <= 1)
 
 
 def _winding_inside(mesh, points: np.ndarray) -> np.ndarray:
@@ -84,6 +132,10 @@ class ObjectCollider:
         bvh.endModel()
         self._fcl = fcl
         self._obj = fcl.CollisionObject(bvh, fcl.Transform())
+        tri = np.asarray(mesh.vertices, dtype=np.float64)[np.asarray(mesh.faces)]
+        self._tri = tri
+        self._centroid = tri.mean(axis=1)
+        self._tri_radius = np.linalg.norm(tri - self._centroid[:, None], axis=2).max(axis=1)
         self._capsules: dict[tuple[float, float], object] = {}
         self._palms: dict[bytes, object] = {}
         self._prox = None
@@ -114,7 +166,7 @@ class ObjectCollider:
         obj = self._capsules.get(key)
         if obj is None:
             fcl = self._fcl
-            geom = fcl.Capsule(radius, length) if length > 1e-9 else fcl.Sphere(radius)
+            geom = fcl.Capsule(radius, length) if length > 1e-12 else fcl.Sphere(max(radius, 1e-9))
             obj = fcl.CollisionObject(geom, fcl.Transform())
             self._capsules[key] = obj
         return obj
@@ -124,6 +176,62 @@ class ObjectCollider:
         res = fcl.DistanceResult()
         d = fcl.distance(self._obj, obj, fcl.DistanceRequest(), res)
         return float(d)
+
+    def segment_distances(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """(S,) exact distances (metres) from segments a-b (S, 3) to the mesh surface.
+
+        Triangles are pruned with bounding spheres (distance to the centroid minus the
+        circumradius against the best centroid distance); for the rest the exact
+        segment-triangle distance is the minimum of the end-point-to-triangle distances, the
+        distances to the three edges, and 0 when the segment crosses the triangle.
+        """
+        import trimesh
+
+        a = np.asarray(a, float).reshape(-1, 3)
+        b = np.asarray(b, float).reshape(-1, 3)
+        d = b - a
+        dd = np.maximum(np.einsum("ij,ij->i", d, d), 1e-30)
+        rel = self._centroid[None, :, :] - a[:, None, :]  # (S, T, 3)
+        u = np.clip(np.einsum("stk,sk->st", rel, d) / dd[:, None], 0.0, 1.0)
+        close = a[:, None, :] + u[..., None] * d[:, None, :]
+        dc = np.linalg.norm(close - self._centroid[None], axis=2)
+        ub = dc.min(axis=1)
+        cand = (dc - self._tri_radius[None]) <= ub[:, None] + 1e-12
+        si, ti = np.nonzero(cand)
+        tri = self._tri[ti]
+        pa, pb = a[si], b[si]
+        best = np.minimum(
+            np.linalg.norm(trimesh.triangles.closest_point(tri, pa) - pa, axis=1),
+            np.linalg.norm(trimesh.triangles.closest_point(tri, pb) - pb, axis=1),
+        )
+        for i, j in ((0, 1), (1, 2), (2, 0)):
+            best = np.minimum(best, _seg_seg(pa, pb, tri[:, i], tri[:, j]))
+        best = np.where(_seg_hits_tri(pa, pb, tri[:, 0], tri[:, 1], tri[:, 2]), 0.0, best)
+        out = np.full(len(a), np.inf)
+        np.minimum.at(out, si, best)
+        return out
+
+    def fcl_segment_distances(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """(S,) distances (metres) from segments to the mesh surface with python-fcl (0 when a
+        segment crosses the surface).
+
+        The segment is an fcl capsule of radius 1 nm: fcl's mesh-versus-capsule distance is
+        about 100 times faster for a thin capsule than for a finger-thick one, and the
+        capsule's own radius is subtracted afterwards. Agrees with
+        :meth:`segment_distances` to a few micrometres (fcl's GJK tolerance).
+        """
+        a = np.asarray(a, float).reshape(-1, 3)
+        b = np.asarray(b, float).reshape(-1, 3)
+        out = np.empty(len(a))
+        fcl = self._fcl
+        for i in range(len(a)):
+            d = b[i] - a[i]
+            length = float(np.linalg.norm(d))
+            obj = self._capsule_object(1e-9, length)
+            rot = _rotation_z_to(d) if length > 1e-12 else np.eye(3)
+            obj.setTransform(fcl.Transform(rot, 0.5 * (a[i] + b[i])))
+            out[i] = max(self._gap(obj), 0.0)
+        return out
 
     # --- capsules -------------------------------------------------------------------------
     def capsule_depth(self, a: np.ndarray, b: np.ndarray, radius: float) -> float:
@@ -157,15 +265,7 @@ class ObjectCollider:
         a = np.asarray(a, dtype=float).reshape(-1, 3)
         b = np.asarray(b, dtype=float).reshape(-1, 3)
         r = np.broadcast_to(np.asarray(radius, dtype=float), (len(a),))
-        out = np.empty(len(a))
-        fcl = self._fcl
-        for i in range(len(a)):
-            d = b[i] - a[i]
-            length = float(np.linalg.norm(d))
-            obj = self._capsule_object(float(r[i]), length)
-            rot = _rotation_z_to(d) if length > 1e-9 else np.eye(3)
-            obj.setTransform(fcl.Transform(rot, 0.5 * (a[i] + b[i])))
-            out[i] = self._gap(obj)
+        out = self.fcl_segment_distances(a, b) - r
         pen = out <= 0.0
         if check_inside and (~pen).any():
             idx = np.flatnonzero(~pen)

@@ -262,12 +262,63 @@ def _finger_guess(hand, finger: str, pts: np.ndarray) -> np.ndarray:
     return np.clip(q, hand.rom_min[sl], hand.rom_max[sl])
 
 
-def fit_hand_angles(hand, positions_hand, weights=None) -> tuple[np.ndarray, np.ndarray]:
+def projected_levenberg_marquardt(batch, x0, lo, hi, max_iter: int = 40, eps: float = 1e-6, tol: float = 1e-12):
+    """Minimise ``0.5·|r(x)|²`` within the box ``[lo, hi]`` (damped Gauss-Newton, steps clipped to the box).
+
+    ``batch(X)`` maps (N, n) parameter rows to (N, m) residual rows; the Jacobian comes from
+    one batched forward difference per iteration. Normal equations are formed with
+    ``einsum`` (no multi-threaded BLAS: small dense problems on a shared machine).
+
+    Returns
+    -------
+    (n,) float — the best parameters found.
+    """
+    x = np.clip(np.asarray(x0, dtype=float), lo, hi)
+    n = len(x)
+    r = batch(x[None])[0]
+    cost = float(np.dot(r, r))
+    lam = 1e-3
+    free = hi - lo > 1e-12
+    for _ in range(max_iter):
+        step = np.where(x + eps <= hi, eps, -eps)
+        X = np.repeat(x[None], n, axis=0)
+        X[np.arange(n), np.arange(n)] += step
+        J = (batch(X) - r[None]) / step[:, None]  # (n, m): row i = d r / d x_i
+        J[~free] = 0.0
+        A = np.einsum("im,jm->ij", J, J)
+        g = np.einsum("im,m->i", J, r)
+        # variables at a bound with the gradient pushing outwards stay put
+        blocked = ((x <= lo + 1e-12) & (g > 0)) | ((x >= hi - 1e-12) & (g < 0)) | ~free
+        improved = False
+        for _try in range(8):
+            M = A + lam * (np.diag(np.diag(A)) + 1e-12 * np.eye(n))
+            M[blocked] = 0.0
+            M[:, blocked] = 0.0
+            M[blocked, blocked] = 1.0
+            rhs = np.where(blocked, 0.0, -g)
+            dx = np.linalg.solve(M, rhs)
+            xn = np.clip(x + dx, lo, hi)
+            rn = batch(xn[None])[0]
+            cn = float(np.dot(rn, rn))
+            if cn < cost:
+                improved = cost - cn > tol * max(cost, 1e-30)
+                x, r, cost = xn, rn, cn
+                lam = max(lam / 3.0, 1e-9)
+                break
+            lam *= 4.0
+        if not improved:
+            break
+    return x
+
+
+
+def fit_hand_angles(hand, positions_hand, weights=None, max_iter: int = 50) -> tuple[np.ndarray, np.ndarray]:
     """Joint angles of our hand (within its RoM) whose joints best match given positions.
 
-    Per finger a bounded least-squares fit (scipy, trust-region reflective) of the finger's
-    DOFs to its three distal points (joint 1, joint 2, tip; joint 0 is fixed on the palm),
-    started from the bone directions.
+    A bounded least-squares fit (:func:`projected_levenberg_marquardt`) of all 21 DOFs to the
+    three distal points of every digit (joint 1, joint 2, tip; joint 0 is fixed on the palm),
+    started from the bone directions (the digits are independent, so this is five small fits
+    solved together).
 
     Parameters
     ----------
@@ -281,53 +332,34 @@ def fit_hand_angles(hand, positions_hand, weights=None) -> tuple[np.ndarray, np.
     angles : (21,) float, radians
     residual : (21,) float, metres — distance of each fitted joint to its target
     """
-    from scipy.optimize import least_squares
-
     P = np.asarray(positions_hand, dtype=float)
     if P.shape != (len(JOINTS), 3):
         raise GravError(f"expected 21 joint positions, got shape {P.shape}.")
     w = np.ones(len(JOINTS)) if weights is None else np.asarray(weights, dtype=float)
     if weights is None:
         w[[JOINTS.index(f"{f}_tip") for f in FINGERS]] = 2.0
-    angles = np.zeros(len(hand.rom_min))
+    lo, hi = np.asarray(hand.rom_min, dtype=float), np.asarray(hand.rom_max, dtype=float)
+    x0 = np.zeros(len(lo))
     for finger in FINGERS:
-        sl = FINGER_DOFS[finger]
-        idx = finger_joint_indices(finger)
-        target = P[idx]
-        ww = w[idx][1:, None]
-        lo, hi = hand.rom_min[sl], hand.rom_max[sl]
-        x0 = _finger_guess(hand, finger, target)
+        x0[FINGER_DOFS[finger]] = _finger_guess(hand, finger, P[finger_joint_indices(finger)])
+    sel = np.array([i for f in FINGERS for i in finger_joint_indices(f)[1:]])
+    target = P[sel]
+    ww = w[sel][:, None]
 
-        def res(q, target=target, ww=ww, finger=finger):
-            pos, _ = hand.fk_finger(finger, q, with_rotations=False)
-            return ((pos[1:] - target[1:]) * ww).ravel()
+    def batch(X):
+        pos = hand.fk(X)
+        return ((pos[:, sel] - target) * ww).reshape(len(X), -1)
 
-        def jac(q, target=target, ww=ww, finger=finger):
-            eps = 1e-6
-            Q = np.repeat(q[None], len(q) + 1, axis=0)
-            Q[1:] += np.eye(len(q)) * eps
-            pos, _ = hand.fk_finger(finger, Q, with_rotations=False)
-            r = ((pos[:, 1:] - target[1:]) * ww).reshape(len(Q), -1)
-            return ((r[1:] - r[0]) / eps).T
-
-        span = hi - lo
-        free = span > 1e-12
-        if not free.any():
-            angles[sl] = lo
-            continue
-        best = None
-        starts = [x0, np.clip(np.zeros_like(x0), lo, hi)]
-        for start in starts:
-            q0 = np.clip(start, lo, hi)
-            lo_f = np.where(free, lo, lo - 1e-9)
-            hi_f = np.where(free, hi, hi + 1e-9)
-            sol = least_squares(res, q0, jac=jac, bounds=(lo_f, hi_f), method="trf", xtol=1e-10, ftol=1e-12,
-                                gtol=1e-12, max_nfev=200)
-            if best is None or sol.cost < best.cost - 1e-14:
-                best = sol
-            if best.cost < 1e-14:
-                break
-        angles[sl] = np.clip(best.x, lo, hi)
+    best = None
+    for start in (x0, np.clip(np.zeros_like(x0), lo, hi)):
+        x = projected_levenberg_marquardt(batch, start, lo, hi, max_iter=max_iter, tol=1e-14)
+        r = batch(x[None])[0]
+        c = float(r @ r)
+        if best is None or c < best[1]:
+            best = (x, c)
+        if c < 1e-16:
+            break
+    angles = np.clip(best[0], lo, hi)
     fitted = hand.fk(angles)
     return angles, np.linalg.norm(fitted - P, axis=1)
 

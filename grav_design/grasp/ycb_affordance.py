@@ -36,7 +36,13 @@ import numpy as np
 
 from grav_design.errors import GravError
 from grav_design.hand.names import FINGER_DOFS, FINGERS, JOINTS
-from grav_design.grasp.mano import ManoCalibration, mano_joint_positions, mano_to_hand, rotvec_to_matrix
+from grav_design.grasp.mano import (
+    ManoCalibration,
+    mano_joint_positions,
+    mano_to_hand,
+    projected_levenberg_marquardt,
+    rotvec_to_matrix,
+)
 
 #: Names of the 33 grasp types of the GRASP taxonomy (Feix et al. 2016 [R37]) by number.
 TAXONOMY_NAMES: dict[int, str] = {
@@ -63,8 +69,8 @@ MARGIN_M = 0.0002
 #: A digit within this distance of the object (exact, any segment) is "grasping", metres.
 TOUCH_M = 0.005
 #: Node spacing and band of the object's signed distance grid used by the refinement, metres.
-GRID_SPACING_M = 0.002
-GRID_BAND_M = 0.015
+GRID_SPACING_M = 0.0025
+GRID_BAND_M = 0.025
 #: Axis sampling step of the capsules, metres.
 SAMPLE_STEP_M = 0.002
 
@@ -245,7 +251,9 @@ class HandSamples:
         b = caps.b[:, self.capsule_of]
         pts = a + self.t[None, :, None] * (b - a)
         pts = np.concatenate([pts, np.broadcast_to(self.palm, (len(pts),) + self.palm.shape)], axis=1)
-        return np.einsum("nij,nmj->nmi", poses[:, :3, :3], pts) + poses[:, None, :3, 3]
+        R = poses[:, None, :3, :3]
+        return (pts[..., 0:1] * R[..., :, 0] + pts[..., 1:2] * R[..., :, 1] + pts[..., 2:3] * R[..., :, 2]
+                + poses[:, None, :3, 3])
 
     def clearance(self, grid, angles: np.ndarray, poses: np.ndarray) -> np.ndarray:
         """(N, M) signed clearance of every sample (metres; negative = inside the object)."""
@@ -260,7 +268,7 @@ class HandSamples:
         return {f: clearance[:, idx].min(axis=1) for f, idx in self.distal.items()}
 
 
-def _palm_samples(vertices: np.ndarray, step: float = 0.006) -> np.ndarray:
+def _palm_samples(vertices: np.ndarray, step: float = 0.01) -> np.ndarray:
     """Points on the palm slab's palmar and dorsal faces and its rim (hand frame)."""
     v = np.asarray(vertices, dtype=float)
     n = len(v) // 2
@@ -519,7 +527,7 @@ def _poses(pose0: np.ndarray, X: np.ndarray) -> np.ndarray:
 
 
 def refine_pose(hand, grid, angles, wrist_pose, targets: Iterable[str], margin_m: float = MARGIN_M,
-                target_gap_m: float = TARGET_GAP_M, max_nfev: int = 60) -> Refinement:
+                target_gap_m: float = TARGET_GAP_M, max_iter: int = 40, anchors: dict | None = None) -> Refinement:
     """Bounded least-squares adjustment: selected fingertips onto the surface, nothing inside.
 
     Parameters
@@ -533,13 +541,15 @@ def refine_pose(hand, grid, angles, wrist_pose, targets: Iterable[str], margin_m
         Clearance every capsule and palm sample must keep (metres).
     target_gap_m : float
         Gap aimed at for the targets' distal segments (metres).
+    anchors : dict finger -> (3,) float, optional
+        Surface points (object frame) near each target's tip: where the grid distance is
+        clamped (farther than 80 % of its band), the tip gap is measured to this point instead,
+        so far fingertips still feel the pull.
 
     Returns
     -------
     Refinement
     """
-    from scipy.optimize import least_squares
-
     S = hand_samples(hand)
     targets = tuple(f for f in FINGERS if f in set(targets) and f in S.distal)
     q0 = np.clip(np.asarray(angles, dtype=float), hand.rom_min, hand.rom_max)
@@ -548,10 +558,12 @@ def refine_pose(hand, grid, angles, wrist_pose, targets: Iterable[str], margin_m
     x0 = np.concatenate([np.zeros(6), q0])
     lo = np.concatenate([np.full(3, -MAX_ROTATION_RAD), np.full(3, -MAX_TRANSLATION_M), hand.rom_min])
     hi = np.concatenate([np.full(3, MAX_ROTATION_RAD), np.full(3, MAX_TRANSLATION_M), hand.rom_max])
-    fixed = hi - lo <= 1e-12
-    lo = np.where(fixed, lo - 1e-9, lo)
-    hi = np.where(fixed, hi + 1e-9, hi)
     tip_idx = [S.distal[f] for f in targets]
+    tip_end = np.array([S.distal[f][-1] for f in targets], dtype=int)
+    tip_rad = S.radius[tip_end] if len(tip_end) else np.zeros(0)
+    anchor_pts = None
+    if anchors and targets and all(f in anchors for f in targets):
+        anchor_pts = np.array([anchors[f] for f in targets], dtype=float)
     count = [0]
 
     def batch(X):
@@ -560,6 +572,10 @@ def refine_pose(hand, grid, angles, wrist_pose, targets: Iterable[str], margin_m
         parts = []
         if tip_idx:
             tips = np.stack([clear[:, i].min(axis=1) for i in tip_idx], axis=1)
+            if anchor_pts is not None:
+                pts = S.points(X[:, 6:], _poses(pose0, X))[:, tip_end]  # (N, T, 3) tip-sphere centres
+                far = np.linalg.norm(pts - anchor_pts[None], axis=2) - tip_rad[None]
+                tips = np.where(tips + tip_rad[None] > 0.8 * grid.band, far, tips)  # grid clamped there
             parts.append(W_TIP * (tips - target_gap_m))
         parts.append(W_PENETRATION * np.minimum(clear - margin_m, 0.0))
         parts.append(W_ROTATION * X[:, :3])
@@ -567,21 +583,7 @@ def refine_pose(hand, grid, angles, wrist_pose, targets: Iterable[str], margin_m
         parts.append(W_ANGLE * (X[:, 6:] - q0))
         return np.concatenate(parts, axis=1)
 
-    eps = 1e-6
-
-    def fun(x):
-        return batch(x[None])[0]
-
-    def jac(x):
-        X = np.repeat(x[None], len(x) + 1, axis=0)
-        step = np.where(x + eps <= hi, eps, -eps)
-        X[1:] += np.diag(step)
-        R = batch(X)
-        return ((R[1:] - R[0]) / step[:, None]).T
-
-    sol = least_squares(fun, np.clip(x0, lo, hi), jac=jac, bounds=(lo, hi), method="trf", x_scale="jac",
-                        max_nfev=max_nfev, xtol=1e-8, ftol=1e-10)
-    x = sol.x
+    x = projected_levenberg_marquardt(batch, x0, lo, hi, max_iter=max_iter)
     q = np.clip(x[6:], hand.rom_min, hand.rom_max)
     pose = _poses(pose0, x[None])[0]
     clear = S.clearance(grid, q[None], pose[None])[0]
@@ -646,13 +648,20 @@ def ycb_affordance_grasp(hand, data_dir, record, calibration: ManoCalibration | 
     info: dict[str, Any] = {"targets": list(targets), "refined": False}
     if refine:
         margin = MARGIN_M
-        ref = refine_pose(hand, grid, angles, pose, targets, margin_m=margin)
+        anchors = None
+        if targets:
+            import trimesh
+
+            ends = S.points(angles[None], pose[None])[0, [S.distal[f][-1] for f in targets]]
+            closest, _, _ = trimesh.proximity.closest_point(obj.mesh, ends)
+            anchors = dict(zip(targets, np.asarray(closest)))
+        ref = refine_pose(hand, grid, angles, pose, targets, margin_m=margin, anchors=anchors)
         contacts, palm_c, tip_gap, worst = _exact_contacts(hand, obj, ref.wrist_pose, ref.angles)
         passes = 1
         while worst > PENETRATION_TOL_M and passes < 3:
             margin += worst
             ref2 = refine_pose(hand, grid, ref.angles, ref.wrist_pose, targets, margin_m=margin,
-                               target_gap_m=max(TARGET_GAP_M, margin + 0.0003))
+                               target_gap_m=max(TARGET_GAP_M, margin + 0.0003), anchors=anchors)
             c2 = _exact_contacts(hand, obj, ref2.wrist_pose, ref2.angles)
             passes += 1
             if c2[3] < worst:
