@@ -255,20 +255,25 @@ def run_demo(out_dir: str | Path = "demo-out", progress: Callable[[int, int], No
     grasps: dict[str, Any] = {}
     layouts: dict[str, dict[str, Any]] = {}
 
-    from grav_design.grasp import Grasp, grasp_from_template
-    from grav_design.hand import amputate, get_hand
-    from grav_design.hand.names import DOFS
-    from grav_design.objects import get_object
-
+    # Hands and objects are made on first use, inside the scenarios' error handling, so that
+    # even a broken lower layer ends in a summary with its reason rather than a traceback.
     objects: dict[str, Any] = {}
+    hands: dict[str, Any] = {}
 
     def obj_of(name: str):
+        from grav_design.objects import get_object
+
         key = SCENARIOS[name][0]
         if key not in objects:
             objects[key] = get_object(key)
         return objects[key]
 
-    hand = get_hand(HAND)
+    def default_hand():
+        from grav_design.hand import get_hand
+
+        if HAND not in hands:
+            hands[HAND] = get_hand(HAND)
+        return hands[HAND]
 
     def scenario(name: str, make_grasp) -> None:
         run.step(name)
@@ -286,16 +291,22 @@ def run_demo(out_dir: str | Path = "demo-out", progress: Callable[[int, int], No
         run.finish_step()
 
     def template_grasp(name: str):
+        from grav_design.grasp import grasp_from_template
+
         _, template, frame, _ = SCENARIOS[name]
-        return grasp_from_template(hand, obj_of(name), template, frame=frame)
+        return grasp_from_template(default_hand(), obj_of(name), template, frame=frame)
 
     def injured_grasp():
         # The workshop's injured model: the same hand model in the same pose, with half of the
         # index removed. The amputated DIP is locked at 0 (its DOF has no range left).
+        from grav_design.grasp import Grasp
+        from grav_design.hand import amputate
+        from grav_design.hand.names import DOFS
+
         if "knife" not in grasps:
             raise GravError("the injured-hand scenario reuses the healthy knife grasp, which failed.")
         healthy = grasps["knife"]
-        injured = amputate(hand, *INJURY)
+        injured = amputate(default_hand(), *INJURY)
         angles = healthy.angles.copy()
         for k, dof in enumerate(DOFS):
             if not (injured.rom_min[k] <= angles[k] <= injured.rom_max[k]) and dof.startswith(INJURY[0] + "_"):

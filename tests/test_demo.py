@@ -7,6 +7,7 @@ import io
 import itertools
 import json
 import re
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -172,6 +173,10 @@ def test_layouts_place_the_four_widgets_within_the_constraints(demo_run):
             assert np.min(np.linalg.norm(g.points * 1000 - p, axis=1)) < 5.0, (name, w)
     widgets = json.loads((out / "widgets.json").read_text())
     assert widgets == demo_mod.DEMO_WIDGETS
+    cooking = Path(__file__).resolve().parents[1] / "examples" / "widgets_cooking.json"
+    if cooking.is_file():  # the layout area's example list: the same four workshop widgets
+        names = {w["name"] for w in json.loads(cooking.read_text())["widgets"]}
+        assert names == {w["name"] for w in demo_mod.DEMO_WIDGETS["widgets"]}
 
 
 def test_comparison_and_analysis(demo_run):
@@ -218,8 +223,9 @@ def test_a_failing_knife_fails_the_run_with_the_reason(tmp_path, monkeypatch):
     assert set(summary["files"]) == {str(p.relative_to(out)) for p in out.rglob("*") if p.is_file()}
 
 
-def test_a_failing_pitcher_is_recorded_and_the_run_succeeds(tmp_path, monkeypatch):
+def test_a_failing_pitcher_and_a_missing_layer_are_recorded_and_the_run_succeeds(tmp_path, monkeypatch):
     _fail_template(monkeypatch, "pitcher")
+    monkeypatch.setitem(sys.modules, "grav_design.layout.optimize", None)  # import fails: layer missing
     steps: list[str] = []
     ticks: list[tuple[int, int]] = []
     summary = demo_mod.run_demo(tmp_path / "d", progress=lambda d, t: ticks.append((d, t)), log=steps.append,
@@ -228,7 +234,10 @@ def test_a_failing_pitcher_is_recorded_and_the_run_succeeds(tmp_path, monkeypatc
     rows = {r["name"]: r for r in summary["scenarios"]}
     assert rows["pitcher"]["status"] == "failed" and "no_such_grip" in rows["pitcher"]["reason"]
     assert rows["knife"]["status"] == "ok" and rows["fork"]["status"] == "ok"
-    assert [p["step"] for p in summary["problems"]] == ["pitcher"]
+    assert [p["step"] for p in summary["problems"]] == ["knife layout", "knife-injured layout", "pitcher"]
+    assert rows["knife"]["widgets_placed"] == 0 and "not available" in rows["knife"]["layout_reason"]
+    assert summary["report"]["status"] == "ok" and {r["scenario"]: r["status"] for r in summary["renders"]}["knife"] == "ok"
+    assert "knife-layout.json" not in summary["files"]
     assert {r["scenario"]: r["status"] for r in summary["renders"]}["pitcher"] == "skipped"
     assert ticks[-1][0] == ticks[-1][1] == len(steps) and [d for d, _ in ticks] == list(range(1, len(steps) + 1))
     assert not (tmp_path / "d" / "pitcher.grav.npz").exists()
