@@ -277,3 +277,42 @@ def test_object_boundary_of_a_full_reach_is_at_most_the_whole_sphere():
     ob = object_boundaries(free, sphere)
     assert ob["index"].area_cm2 <= sphere.area * 1e4 + 1e-9
     assert ob["index"].area_cm2 == pytest.approx(sphere.area * 1e4, rel=1e-6)
+
+
+# ------------------------------------------------------------------------- analyze()
+
+
+def test_analyze_synthetic_writes_meshes_and_json(tmp_path):
+    import json
+
+    from grav_design.analysis import analyze
+
+    rng = np.random.default_rng(9)
+    pts = rng.uniform([-0.02, -0.015, 0.0], [0.02, 0.015, 0.02], size=(20000, 3))
+    g = make_grav(pts, element="pad", cost=pts[:, 2] * 1000, step_deg=5.0)
+    res = analyze(g, plate_mesh(), free_hand=g)
+    summary = res.write(tmp_path / "a", formats=("ply", "obj"))
+    assert summary["metrics"]["fingers"][0]["finger"] == "index"
+    assert summary["boundaries"]["motion_boundary"][0]["watertight"] is True
+    assert summary["boundaries"]["object_boundary"][0]["area_cm2"] > 0
+    assert summary["haptic_patches"]["patches"][0]["element"] == "pad"
+    on_disk = json.loads((tmp_path / "a" / "analysis.json").read_text())
+    assert on_disk["files"] == summary["files"]
+    for name in summary["files"]:
+        assert (tmp_path / "a" / name).is_file(), name
+    assert not list((tmp_path / "a").glob("*.glb"))
+    loaded = trimesh.load(tmp_path / "a" / "motion_boundary_index.ply", force="mesh")
+    assert loaded.is_watertight
+    with pytest.raises(GravError):
+        res.write(tmp_path / "b", formats=("stl",))
+
+
+def test_analyze_refuses_empty_and_foreign_frames():
+    from grav_design.analysis import analyze
+
+    with pytest.raises(GravError, match="no points"):
+        analyze(make_grav(np.zeros((0, 3))), use_object=False)
+    g = make_grav(voxel_box(2, 2, 2))
+    g.metadata["frame"] = "unity"
+    with pytest.raises(GravError, match="object frame"):
+        analyze(g, use_object=False)
