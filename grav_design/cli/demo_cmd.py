@@ -62,17 +62,18 @@ def demo_cmd(
 
 def summary_table(summary: dict):
     """The rich table of a demo summary: one row per scenario."""
+    from rich import box
     from rich.table import Table
 
     t = Table(title=f"GraV demo: cooking assistant ({summary['settings']['step_deg']:g} deg lattice, "
-                    f"{summary['settings']['backend']} backend)")
-    t.add_column("scenario")
-    t.add_column("grasp")
-    t.add_column("free fingers")
-    t.add_column("points", justify="right")
-    t.add_column("volume cm³", justify="right")
-    t.add_column("widgets placed", justify="right")
-    t.add_column("seconds", justify="right")
+                    f"{summary['settings']['backend']} backend)", box=box.SIMPLE_HEAD, pad_edge=False)
+    t.add_column("scenario", no_wrap=True)
+    t.add_column("grasp", no_wrap=True)
+    t.add_column("free\nfingers", min_width=7)
+    t.add_column("points", justify="right", no_wrap=True)
+    t.add_column("volume\ncm³", justify="right")
+    t.add_column("widgets\nplaced", justify="right", min_width=7)
+    t.add_column("seconds", justify="right", min_width=7)
     for r in summary["scenarios"]:
         if r["status"] != "ok":
             t.add_row(r["name"], r.get("template") or "-", "[red]failed[/red]", "-", "-", "-", f"{r['seconds']:.1f}")
