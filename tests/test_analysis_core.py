@@ -177,6 +177,22 @@ def test_obstruct_keep_out_shrinks_the_boundary():
     assert outside_depth(cut.mesh, g.points).max() <= S * np.sqrt(3) / 2 + 1e-9
 
 
+def test_obstruct_blocker_from_text_shrinks_the_boundary():
+    from grav_design.analysis.blockers import keep_out_for
+    from grav_design.simulate.blockers import parse_blocker
+
+    g = toy_finger()
+    wall = parse_blocker("obstruct:box:10,-200,-200,300,200,200")  # x >= 10 mm is a wall
+    ko = keep_out_for([wall, parse_blocker("forbid:sphere:0,0,0,5")])  # forbid does not obstruct
+    free = motion_boundaries(g)["index"]
+    cut = motion_boundaries(g, keep_out=ko)["index"]
+    assert cut.volume_cm3 < free.volume_cm3 and cut.watertight
+    # no voxel the closing added lies inside the wall (GraV points there stay, within a voxel)
+    inside = cut.mesh.vertices[:, 0] > 0.010 + 2 * S
+    occupied_x = g.points[:, 0].max()
+    assert not inside.any() or cut.mesh.vertices[inside, 0].max() <= occupied_x + 2 * S
+
+
 # ---------------------------------------------------------------------- haptic patches
 
 

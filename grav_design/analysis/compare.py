@@ -212,7 +212,14 @@ def compare(gravs: Sequence, objects: Sequence | None = None, names: Sequence[st
     if names is not None and len(names) != len(gravs):
         raise GravError(f"got {len(names)} names for {len(gravs)} GraVs.")
     if reaches is None:
-        reaches = [compute_reach(g, voxel_mm, closing_mm) for g in gravs]
+        # the same fields as analyze(): the closing keeps out of the object and obstruct blockers
+        from grav_design.analysis.blockers import grav_blockers, keep_out_for
+
+        reaches = [
+            compute_reach(g, voxel_mm, closing_mm,
+                          keep_out_for(grav_blockers(g), None if objects is None else objects[i], voxel_mm / 1000.0))
+            for i, g in enumerate(gravs)
+        ]
     if haptic_areas is None and objects is not None:
         from grav_design.analysis.haptics import haptic_surfaces
 
