@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from grav_design.errors import GravError
-from grav_design.grasp import Grasp, grasp_from_template, load_grasp
+from grav_design.grasp import TEMPLATES, Grasp, grasp_from_template, load_grasp
 from grav_design.grasp.contact import collider_for
-from grav_design.hand import get_hand
+from grav_design.hand import DOFS, FINGER_DOFS, get_hand
 from grav_design.objects import BUILTIN_OBJECTS, get_object
 
 CLEARANCE_M = 0.001
@@ -20,27 +20,23 @@ def hand():
 
 
 def _independent_check(g: Grasp, clearance_m: float = CLEARANCE_M) -> None:
-    """Re-measure with dense capsule-axis samples against the object's signed distance."""
+    """Re-measure without fcl: exact segment-to-triangle distances (numpy) minus the capsule
+    radius, plus an inside test of every capsule's mid-point."""
     col = collider_for(g.object)
     caps = g.hand.capsules(g.angles)
     R, t = g.wrist_pose[:3, :3], g.wrist_pose[:3, 3]
-    for s in range(caps.a.shape[1]):
-        a = caps.a[0, s] @ R.T + t
-        b = caps.b[0, s] @ R.T + t
-        pts = a + np.linspace(0, 1, 200)[:, None] * (b - a)
-        sd = col.signed_distance(pts) - caps.radius[s]
-        assert sd.min() > -1e-6, f"{caps.finger[s]} {caps.segment[s]} penetrates by {-sd.min() * 1000:.3f} mm"
+    a = caps.a[0] @ R.T + t
+    b = caps.b[0] @ R.T + t
+    d = col.segment_distances(a, b) - caps.radius
+    inside = col.contains(0.5 * (a + b))
+    for s in range(len(d)):
+        assert d[s] > -1e-6 and not inside[s], f"{caps.finger[s]} {caps.segment[s]} penetrates ({d[s] * 1000:.3f} mm)"
     for f in g.grasping_fingers:
-        sel = caps.finger == f
-        best = np.inf
-        for s in np.flatnonzero(sel):
-            a = caps.a[0, s] @ R.T + t
-            b = caps.b[0, s] @ R.T + t
-            pts = a + np.linspace(0, 1, 400)[:, None] * (b - a)
-            best = min(best, float((col.signed_distance(pts) - caps.radius[s]).min()))
-        # sampled distance is an upper bound of the exact one (+ half the sample spacing)
+        best = float(d[caps.finger == f].min())
         assert best <= clearance_m + 0.001, f"{f} is {best * 1000:.2f} mm from the surface"
+        assert g.contacts[f]["contact_mm"] == pytest.approx(best * 1000, abs=0.01)
         assert g.contacts[f]["contact_mm"] <= clearance_m * 1000 + 1e-6
+    assert g.palm_contact["penetration_mm"] == 0.0
 
 
 def test_knife_power_grip(hand):
@@ -72,7 +68,7 @@ def test_knife_default_template_and_round_trip(hand, tmp_path):
 def test_builtin_objects_wrap_and_pinch(hand, name):
     obj = get_object(name)
     done = 0
-    for template in ("medium_wrap", "small_diameter", "large_diameter", "palmar_pinch", "tip_pinch"):
+    for template in ("medium_wrap", "small_diameter", "large_diameter", "palmar_pinch", "tip_pinch", "lateral"):
         try:
             g = grasp_from_template(hand, obj, template)
         except GravError:
@@ -81,3 +77,83 @@ def test_builtin_objects_wrap_and_pinch(hand, name):
         done += 1
     assert done >= 2
     _independent_check(grasp_from_template(hand, obj))
+
+
+def test_every_template_on_the_knife(hand):
+    knife = get_object("knife")
+    for name in TEMPLATES:
+        try:
+            g = grasp_from_template(hand, knife, name)
+        except GravError as exc:  # an infeasible pair must say why
+            assert "cannot reach" in str(exc) or "penetrat" in str(exc) or "thin enough" in str(exc)
+            continue
+        assert g.template == name
+        _independent_check(g)
+
+
+def test_clearance_is_respected(hand):
+    g = grasp_from_template(hand, "screwdriver", "medium_wrap", clearance_m=0.003)
+    for f in g.grasping_fingers:
+        assert g.contacts[f]["contact_mm"] <= 3.0 + 1e-6
+    _independent_check(g, 0.003)
+
+
+def test_unreachable_fingers_are_reported(hand):
+    """A wrist 80 mm too far from the handle: the fingers close on air and say so."""
+    knife = get_object("knife")
+    g0 = grasp_from_template(hand, knife, "medium_wrap", frame="handle")
+    pose = g0.wrist_pose.copy()
+    pose[:3, 3] += 0.08 * knife.frame("handle").approach
+    with pytest.raises(GravError, match="cannot reach the surface"):
+        grasp_from_template(hand, knife, "medium_wrap", wrist_pose=pose)
+    g = grasp_from_template(hand, knife, "medium_wrap", wrist_pose=pose, require_all=False)
+    missing = [f for f in g.grasping_fingers if not g.contacts[f]["reached"]]
+    assert set(missing) == {"index", "middle", "ring", "little"} and "cannot reach" in g.notes[0]
+    for f in missing:
+        assert g.contacts[f]["contact_mm"] > 1.0
+    # at the end of the range of motion
+    for f in missing:
+        sl = FINGER_DOFS[f]
+        flex = [i for i in range(sl.start, sl.stop) if DOFS[i].endswith("flexion")]
+        np.testing.assert_allclose(g.angles[flex], hand.rom_max[flex], atol=1e-9)
+    big = get_object("cylinder:radius_mm=90,height_mm=150")
+    with pytest.raises(GravError, match="too thick to wrap"):
+        grasp_from_template(hand, big, "small_diameter", frame="body")
+
+
+def test_user_wrist_pose_penetrating_is_refused_or_backed_off(hand):
+    knife = get_object("knife")
+    pose = np.eye(4)
+    pose[:3, 3] = [-0.1, 0.0, 0.0]
+    with pytest.raises(GravError, match=r"penetrates the object 'knife' by \d+\.\d\d mm"):
+        grasp_from_template(hand, knife, "medium_wrap", wrist_pose=pose)
+    g = grasp_from_template(hand, knife, "medium_wrap", wrist_pose=pose, back_off=True, require_all=False)
+    assert g.placement["back_off_mm"] > 0
+    _independent_check_penetration_only(g)
+
+
+def _independent_check_penetration_only(g):
+    col = collider_for(g.object)
+    caps = g.hand.capsules(g.angles)
+    R, t = g.wrist_pose[:3, :3], g.wrist_pose[:3, 3]
+    a, b = caps.a[0] @ R.T + t, caps.b[0] @ R.T + t
+    assert (col.segment_distances(a, b) - caps.radius).min() > -1e-6
+    assert not col.contains(0.5 * (a + b)).any()
+
+
+def test_left_hand_mirrors(hand):
+    from grav_design.hand import with_side
+
+    left = with_side(hand, "left")
+    g = grasp_from_template(left, "knife", "medium_wrap", frame="handle")
+    _independent_check(g)
+
+
+def test_segment_distance_methods_agree():
+    """fcl (fast) against the numpy segment-triangle distance (exact) on a real mesh."""
+    knife = get_object("knife")
+    col = collider_for(knife)
+    rng = np.random.default_rng(0)
+    a = rng.uniform(knife.bounds[0] - 0.03, knife.bounds[1] + 0.03, (200, 3))
+    b = a + rng.normal(0, 0.02, (200, 3))
+    np.testing.assert_allclose(col.fcl_segment_distances(a, b), col.segment_distances(a, b), atol=5e-5)

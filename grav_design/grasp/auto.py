@@ -46,6 +46,8 @@ from grav_design.grasp.templates import DIP_PIP_RATIO, GraspTemplate, get_templa
 
 #: Largest pinch aperture tried, metres (thicker parts are not pinched).
 MAX_PINCH_M = 0.10
+#: Thickest part a wrap is tried on, metres.
+MAX_WRAP_M = 0.16
 
 
 # --- per-finger kinematic helpers ------------------------------------------------------------
@@ -482,7 +484,7 @@ def _wrap_candidates(hand, obj, template, frame, clearance_m):
         along, centre2 = local_thickness(col, centre, normal, reach_m=0.15)
         if math.isfinite(along):
             centre = centre2
-        if width > 0.16:
+        if width > MAX_WRAP_M:
             continue
         p_h = _wrap_point(hand, template, width, clearance_m, along)
         pose = _pose_from_vectors(p_h, axis_h, app_h, centre, axis, approach)
@@ -629,6 +631,8 @@ def grasp_from_template(hand, obj, template=None, frame=None, wrist_pose=None, c
         rl = check_roles(roles, dict(tpl.roles))
         if tpl.kind in ("wrap", "hook"):
             cands = [(p, d, lab, None, w) for p, d, lab, w in _wrap_candidates(hand, obj, tpl, fr, clearance_m)]
+            if not cands:
+                failures.append((math.inf, f"the part at frame '{fr.name}' is too thick to wrap (over {MAX_WRAP_M * 1000:.0f} mm on every side)"))
         else:
             cands = _pinch_candidates(hand, obj, tpl, fr, rl, clearance_m)
             if not cands:

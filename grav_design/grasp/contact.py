@@ -218,7 +218,8 @@ class ObjectCollider:
         The segment is an fcl capsule of radius 1 nm: fcl's mesh-versus-capsule distance is
         about 100 times faster for a thin capsule than for a finger-thick one, and the
         capsule's own radius is subtracted afterwards. Agrees with
-        :meth:`segment_distances` to a few micrometres (fcl's GJK tolerance).
+        :meth:`segment_distances` to about 0.03 mm (fcl's GJK tolerance; it errs on the long
+        side, which the closing loop's half-clearance margin absorbs).
         """
         a = np.asarray(a, float).reshape(-1, 3)
         b = np.asarray(b, float).reshape(-1, 3)
@@ -243,7 +244,8 @@ class ObjectCollider:
         sd = self.signed_distance(pts)
         return float(max(0.0, np.max(radius - sd)))
 
-    def capsule_distances(self, a, b, radius, check_inside: bool = True, depth: bool = True) -> np.ndarray:
+    def capsule_distances(self, a, b, radius, check_inside: bool = True, depth: bool = True,
+                          exact: bool = False) -> np.ndarray:
         """Signed surface distances of capsules to the object.
 
         Parameters
@@ -257,6 +259,9 @@ class ObjectCollider:
         depth : bool
             Measure the depth of penetrating capsules (sampling). With False they get -1e-9
             (enough for "is it clear?" questions, much faster).
+        exact : bool
+            Use the numpy segment-triangle distance (exact to rounding) instead of fcl (fast,
+            within about 0.03 mm: GJK tolerance). Reported contacts use ``exact=True``.
 
         Returns
         -------
@@ -265,7 +270,7 @@ class ObjectCollider:
         a = np.asarray(a, dtype=float).reshape(-1, 3)
         b = np.asarray(b, dtype=float).reshape(-1, 3)
         r = np.broadcast_to(np.asarray(radius, dtype=float), (len(a),))
-        out = self.fcl_segment_distances(a, b) - r
+        out = (self.segment_distances(a, b) if exact else self.fcl_segment_distances(a, b)) - r
         pen = out <= 0.0
         if check_inside and (~pen).any():
             idx = np.flatnonzero(~pen)

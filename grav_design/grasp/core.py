@@ -187,7 +187,7 @@ def hand_clearance(hand, obj, wrist_pose, angles, check_inside: bool = True):
     caps = hand.capsules(np.asarray(angles, dtype=float))
     a = transform_points(wrist_pose, caps.a[0])
     b = transform_points(wrist_pose, caps.b[0])
-    dist = col.capsule_distances(a, b, caps.radius, check_inside=check_inside)
+    dist = col.capsule_distances(a, b, caps.radius, check_inside=check_inside, exact=True)
     palm = col.palm_distance(hand.palm.vertices, wrist_pose, check_inside=check_inside)
     return dist, caps, palm
 

@@ -18,8 +18,9 @@ Pipeline per record (docs/ycb-affordance.md):
    fingertips onto the surface (:data:`TARGET_GAP_M`) while every capsule and the palm stay
    outside the object (sampled against a signed distance grid), with small penalties on
    moving away from the mapped pose.
-4. **Roles** from the exact contacts (python-fcl): a digit whose capsules come within
-   :data:`TOUCH_M` of the object is ``"grasping"``, the others ``"free"``.
+4. **Roles** from the exact contacts (python-fcl): a digit whose phalanges come within
+   :data:`TOUCH_M` of the object is ``"grasping"``, the others ``"free"`` (the thumb
+   metacarpal lies in the thenar eminence: its touching is the palm's, not the thumb's).
 """
 
 from __future__ import annotations
@@ -57,7 +58,14 @@ TAXONOMY_NAMES: dict[int, str] = {
 
 #: Our own fitted parameters: how our flat hand sits in MANO's rest frame (see
 #: docs/ycb-affordance.md; reproduce with ``python -m grav_design.grasp.ycb_affordance calibrate DIR``).
-DEFAULT_CALIBRATION = ManoCalibration(rest_rotvec=(0.0, 0.0, 0.0), offset_m=(0.0, 0.0, 0.0), scale=1.0)
+DEFAULT_CALIBRATION = ManoCalibration(
+    rest_rotvec=(-0.5038314626814789, -1.4720813724425337, 0.17370680672383476),
+    offset_m=(-0.017604501998001454, 0.02441890876362757, -0.014120050476322256),
+    scale=1.0,
+)
+
+#: Bumped whenever the import's numbers change (datasets keyed on it recompute).
+REFINEMENT_VERSION = 1
 
 #: A digit whose distal phalanx is within this distance of the surface after the mapping is a
 #: likely contact and is brought onto the surface by the refinement, metres.
@@ -66,7 +74,8 @@ SELECT_M = 0.020
 TARGET_GAP_M = 0.0005
 #: Clearance the refinement keeps for every other sampled point of the hand, metres.
 MARGIN_M = 0.0002
-#: A digit within this distance of the object (exact, any segment) is "grasping", metres.
+#: A digit whose phalanges come within this distance of the object (exact; the thumb
+#: metacarpal does not count) is "grasping", metres.
 TOUCH_M = 0.005
 #: Node spacing and band of the object's signed distance grid used by the refinement, metres.
 GRID_SPACING_M = 0.0025
@@ -608,12 +617,15 @@ def template_name(taxonomy: int) -> str:
 
 
 def _exact_contacts(hand, obj, wrist_pose, angles):
-    """Exact contacts (the Grasp format), the distal-segment gap per digit and the deepest penetration."""
+    """Exact contacts (the Grasp format), the distal-segment gap per digit, the deepest penetration,
+    and per digit the closest distance of its phalanges (the thumb metacarpal, which lies in the
+    thenar eminence of the palm, does not count as the thumb touching)."""
     from grav_design.grasp.core import hand_clearance
 
     dist, caps, palm = hand_clearance(hand, obj, wrist_pose, angles)
     contacts: dict[str, dict[str, Any]] = {}
     tip_gap: dict[str, float] = {}
+    touch: dict[str, float] = {}
     for f in FINGERS:
         sel = np.flatnonzero(caps.finger == f)
         if len(sel) == 0:
@@ -624,10 +636,12 @@ def _exact_contacts(hand, obj, wrist_pose, angles):
         contacts[f] = {"contact_mm": round(max(d, 0.0), 4), "penetration_mm": round(max(-d, 0.0), 4),
                        "segment": str(caps.segment[i]), "distance_mm": round(d, 4)}
         tip_gap[f] = float(dist[sel[-1]])
+        phal = [j for j in sel if not (f == "thumb" and caps.segment[j] == "metacarpal")]
+        touch[f] = float(dist[phal].min()) if phal else math.inf
     pd = float(palm) * 1000.0
     palm_c = {"contact_mm": round(max(pd, 0.0), 4), "penetration_mm": round(max(-pd, 0.0), 4), "distance_mm": round(pd, 4)}
     worst = float(max(0.0, -float(dist.min()) if len(dist) else 0.0, -float(palm)))
-    return contacts, palm_c, tip_gap, worst
+    return contacts, palm_c, tip_gap, worst, touch
 
 
 def ycb_affordance_grasp(hand, data_dir, record, calibration: ManoCalibration | None = None, refine: bool = True):
@@ -656,7 +670,7 @@ def ycb_affordance_grasp(hand, data_dir, record, calibration: ManoCalibration | 
             closest, _, _ = trimesh.proximity.closest_point(obj.mesh, ends)
             anchors = dict(zip(targets, np.asarray(closest)))
         ref = refine_pose(hand, grid, angles, pose, targets, margin_m=margin, anchors=anchors)
-        contacts, palm_c, tip_gap, worst = _exact_contacts(hand, obj, ref.wrist_pose, ref.angles)
+        contacts, palm_c, tip_gap, worst, touch = _exact_contacts(hand, obj, ref.wrist_pose, ref.angles)
         passes = 1
         while worst > PENETRATION_TOL_M and passes < 3:
             margin += worst
@@ -665,14 +679,13 @@ def ycb_affordance_grasp(hand, data_dir, record, calibration: ManoCalibration | 
             c2 = _exact_contacts(hand, obj, ref2.wrist_pose, ref2.angles)
             passes += 1
             if c2[3] < worst:
-                ref, (contacts, palm_c, tip_gap, worst) = ref2, c2
+                ref, (contacts, palm_c, tip_gap, worst, touch) = ref2, c2
         angles, pose = ref.angles, ref.wrist_pose
         info.update(ref.summary())
         info.update(refined=True, passes=passes)
     else:
-        contacts, palm_c, tip_gap, worst = _exact_contacts(hand, obj, pose, angles)
-    roles = {f: ("grasping" if contacts[f]["distance_mm"] is not None and contacts[f]["distance_mm"] <= TOUCH_M * 1000.0
-                 else "free") for f in FINGERS}
+        contacts, palm_c, tip_gap, worst, touch = _exact_contacts(hand, obj, pose, angles)
+    roles = {f: ("grasping" if touch.get(f, math.inf) <= TOUCH_M else "free") for f in FINGERS}
     placement = {
         "source": "ycb-affordance",
         "record": rec.index,
