@@ -1,10 +1,56 @@
-"""CLI commands: see register()."""
+"""CLI: ``grav-design layout``, place a widget list inside a GraV (see docs/layout.md)."""
 
 from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
 
 import typer
 
 
+def layout_cmd(
+    file: Path = typer.Argument(..., help="A .grav.npz file (the GraV to place the widgets in)."),
+    widgets: Path = typer.Option(..., "--widgets", "-w", help="Widget list, JSON or YAML (see docs/layout.md)."),
+    out: Optional[Path] = typer.Option(None, "--out", "-o", help="Write the layout JSON here (atomic)."),
+    min_spacing: float = typer.Option(15.0, "--min-spacing", help="Gap between widget edges, mm (centre distance >= this + both radii)."),
+    rest_clearance: float = typer.Option(10.0, "--rest-clearance", help="Gap between a widget's edge and every rest fingertip, mm."),
+    time_limit: float = typer.Option(10.0, "--time-limit", help="Seconds for the optimiser; past it the best layout found is returned, marked not optimal."),
+    max_candidates: int = typer.Option(5000, "--max-candidates", help="Candidate positions over all fingers (thinned from 2 mm voxels)."),
+    max_cost: Optional[float] = typer.Option(None, "--max-cost", help="Highest cost allowed for any widget, degrees."),
+    json_out: bool = typer.Option(False, "--json", help="Print the layout JSON instead of the table."),
+) -> None:
+    """Place the widgets inside the GraV: MILP (HiGHS) on cost, spacing, rest clearance and order."""
+    from grav_design.cli._common import print_json, progress_callback
+    from grav_design.cli.grav_cmds import read_grav
+    from grav_design.layout.optimize import optimize_layout
+    from grav_design.layout.widgets import load_widgets
+
+    ws = load_widgets(widgets)
+    grav = read_grav(file)
+    constraints = {"min_spacing_mm": min_spacing, "rest_clearance_mm": rest_clearance, "time_limit_s": time_limit,
+                   "max_candidates": max_candidates}
+    if max_cost is not None:
+        constraints["max_cost_deg"] = max_cost
+    update, close = progress_callback("layout")
+    try:
+        lay = optimize_layout(grav, ws, progress=update, **constraints)
+    finally:
+        close()
+    if out is not None:
+        lay.save(out)
+    if json_out:
+        print_json(lay.to_dict())
+        return
+    from rich.console import Console
+
+    console = Console()
+    console.print(lay.summary_table())
+    for note in lay.notes:
+        console.print(f"note: {note}")
+    if out is not None:
+        console.print(f"wrote {out}")
+
+
 def register(app: typer.Typer) -> None:
-    """Add this module's commands to the app (filled in by the owning feature)."""
-    return None
+    """Add ``layout`` to the app."""
+    app.command("layout")(layout_cmd)

@@ -1,0 +1,92 @@
+"""Benchmark the layout optimiser: widgets x candidates -> seconds, gap, objective, optimal.
+
+The GraV is the synthetic, GraV-like cloud of ``grav_design.layout.synthetic`` (five planar
+three-link fingers swept on a 2.5 degree joint lattice above a box, ~130k points; not a hand
+simulation), so the benchmark runs without the simulation module. Candidates are thinned to
+1k, 5k and 20k; the widget lists are deterministic mixes of buttons, toggles, dials and
+sliders with priorities 1-3, easy and guarded intents, and one or two allowed fingers each.
+
+Run: ``python bench/bench_layout.py [--quick] [--time-limit 10]``. Target: 10 widgets x 5k
+candidates proven optimal in <= 2 s (the "solve s" column: candidates are built beforehand).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import numpy as np  # noqa: E402
+
+from grav_design.hand.names import FINGERS  # noqa: E402
+from grav_design.layout.optimize import _build, _params  # noqa: E402
+from grav_design.layout.synthetic import synthetic_grav  # noqa: E402
+from grav_design.layout.widgets import coerce_widgets  # noqa: E402
+from solvers.placement import PlacementProblem, solve_placement  # noqa: E402
+
+import cvxpy  # noqa: E402,F401  (imported up front so the timings exclude its ~1 s import)
+
+
+def widget_list(n: int) -> list[dict]:
+    """A deterministic widget mix of size ``n``."""
+    kinds = ["button", "button", "toggle", "dial", "slider"]
+    out = []
+    for i in range(n):
+        kind = kinds[i % len(kinds)]
+        f1 = FINGERS[i % 5]
+        f2 = FINGERS[(i + 1) % 5]
+        w = {
+            "name": f"w{i:02d}",
+            "kind": kind,
+            "priority": float(1 + (i * 7) % 3),
+            "fingers": [f1] if i % 3 == 0 else [f1, f2],
+            "intent": "guarded" if i % 4 == 3 else "easy",
+        }
+        if kind == "button":
+            w["size_mm"] = 10.0 + (i % 3) * 2.0
+        out.append(w)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="only 4 and 10 widgets x 1k and 5k candidates")
+    ap.add_argument("--time-limit", type=float, default=10.0, help="seconds per solve")
+    args = ap.parse_args(argv)
+    t = time.perf_counter()
+    grav = synthetic_grav(step_deg=2.5)
+    print(f"synthetic GraV: {len(grav)} points, 5 fingers, built in {time.perf_counter() - t:.1f} s")
+    sizes_w = (4, 10) if args.quick else (4, 10, 20)
+    sizes_c = (1000, 5000) if args.quick else (1000, 5000, 20000)
+    rows = []
+    for nc in sizes_c:
+        for nw in sizes_w:
+            ws = coerce_widgets(widget_list(nw))
+            p = _params({"max_candidates": nc, "time_limit_s": args.time_limit})
+            t = time.perf_counter()
+            model = _build(grav, ws, p, None, None, None)
+            t_build = time.perf_counter() - t
+            prob = PlacementProblem(model.cands.positions, model.allowed, model.coef, model.min_dist, model.order,
+                                    [w.name for w in ws])
+            res = solve_placement(prob, time_limit=args.time_limit)
+            pairs = sum(len(a) for a in model.allowed)
+            rows.append((nw, len(model.cands), pairs, res.pairs_kept, ("lazy " if getattr(res, "lazy", False) else "") + str(res.iterations), t_build, res.seconds,
+                         res.gap, res.objective, res.optimal, res.method))
+            print(".", end="", flush=True)
+    print()
+    head = ("widgets", "candidates", "pairs", "kept", "rounds", "build s", "solve s", "gap", "objective", "optimal", "from")
+    print(" | ".join(f"{h:>10}" for h in head))
+    print("-" * (13 * len(head)))
+    for r in rows:
+        nw, nc, pairs, kept, it, tb, ts, gap, obj, opt, meth = r
+        print(" | ".join(f"{v:>10}" for v in (
+            nw, nc, pairs, kept, it, f"{tb:.2f}", f"{ts:.2f}", "n/a" if gap is None else f"{gap:.2e}",
+            "n/a" if obj is None else f"{obj:.4f}", str(opt), meth)))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

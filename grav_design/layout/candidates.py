@@ -1,0 +1,462 @@
+"""Candidate widget positions from a GraV: per-finger fields, air and surface candidates, footprints.
+
+Definitions (see ``docs/layout.md``)
+------------------------------------
+* **Finger field**: the set of points within ``tolerance`` of one of the finger's GraV points.
+  The default tolerance is the GraV's own sampling spacing: the 99th percentile of the
+  nearest-neighbour distance between the finger's 2 mm voxels' lowest-cost points, clipped to
+  [voxel, 2.5 voxels]. A footprint sample is *reachable* when it lies in the field.
+* **Air candidates**: per finger, the lowest-cost GraV point of every occupied voxel (default
+  2 mm), thinned by deterministic farthest-point sampling (starting at the cheapest voxel) to the
+  finger's share of ``max_candidates`` (shares proportional to the fingers' voxel counts).
+  Normal = the local tangent-plane normal of the finger's cloud (least-spread principal axis of
+  the finger's points within 10 mm), turned towards the finger's rest fingertip (the side the
+  finger comes from; the finger presses along ``-normal``); the unit vector towards the rest
+  fingertip where the cloud has no clear tangent plane.
+* **Surface candidates**: object-surface samples (about one per ``voxel``²) touched by the
+  finger: within ``d_min + contact_tolerance`` of a GraV point of that finger, where ``d_min`` is
+  the finger's closest approach to the surface (its element clearance). Normal = outward face
+  normal. Cost = lowest cost of the touching points.
+* **Footprint**: sample points of the widget in the plane through the centre perpendicular to
+  the normal: round widgets (button, toggle, dial) the centre, 8 points on the rim and 4 at half
+  radius; sliders a grid along their long axis (<= 5 mm apart) x {-w/2, 0, w/2} across. The
+  slider's long axis is the finger's main sweep direction (first principal axis of the finger's
+  cloud) projected into the footprint plane.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from grav_design.errors import GravError
+from grav_design.grav import GraV
+from grav_design.hand.names import FINGERS
+from solvers.placement import farthest_point_sample, voxel_min_cost
+
+
+@dataclass
+class FingerField:
+    """One finger's reachable field and candidate set.
+
+    Attributes
+    ----------
+    finger : str
+    points : (n, 3) float, metres — every GraV point of the finger
+    cost : (n,) float, degrees
+    rest : (3,) float, metres — rest (grasp-pose) fingertip
+    tolerance : float, metres — field radius around the points
+    sweep_axis : (3,) float — first principal axis of the finger's cloud
+    tree : cKDTree over ``points``
+    """
+
+    finger: str
+    points: np.ndarray
+    cost: np.ndarray
+    rest: np.ndarray
+    tolerance: float
+    sweep_axis: np.ndarray
+    tree: cKDTree = field(repr=False)
+    voxel_rep: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0, np.int64))
+
+    def contains(self, q: np.ndarray) -> np.ndarray:
+        """(m,) bool: which query points (m, 3) m lie in the field."""
+        q = np.asarray(q, dtype=np.float64).reshape(-1, 3)
+        if len(q) == 0:
+            return np.zeros(0, dtype=bool)
+        d, _ = self.tree.query(q, k=1, distance_upper_bound=self.tolerance * (1 + 1e-9))
+        return d <= self.tolerance * (1 + 1e-9)
+
+    def distance_to_boundary(self, q: np.ndarray, voxel: float) -> np.ndarray:
+        """(m,) float, metres: distance from each query point to the outside of the field.
+
+        Uses the Euclidean distance transform of the field rasterised on a ``voxel`` grid
+        (resolution ``voxel``); 0 for points outside the field.
+        """
+        from scipy import ndimage
+
+        q = np.asarray(q, dtype=np.float64).reshape(-1, 3)
+        lo = self.points.min(axis=0) - self.tolerance - 2 * voxel
+        hi = self.points.max(axis=0) + self.tolerance + 2 * voxel
+        shape = np.ceil((hi - lo) / voxel).astype(int) + 1
+        grid = np.stack(np.meshgrid(*[lo[i] + voxel * np.arange(shape[i]) for i in range(3)], indexing="ij"), -1)
+        occ = self.contains(grid.reshape(-1, 3)).reshape(tuple(shape))
+        edt = ndimage.distance_transform_edt(occ) * voxel
+        idx = np.clip(np.round((q - lo) / voxel).astype(int), 0, shape - 1)
+        out = edt[idx[:, 0], idx[:, 1], idx[:, 2]]
+        return np.where(self.contains(q), out, 0.0)
+
+
+@dataclass
+class CandidateSet:
+    """Candidates of all fingers, concatenated.
+
+    Attributes
+    ----------
+    positions : (C, 3) float, metres
+    normals : (C, 3) float, unit
+    cost : (C,) float, degrees
+    finger : (C,) int, index into FINGERS
+    surface : (C,) bool, True for surface (haptic) candidates
+    """
+
+    positions: np.ndarray
+    normals: np.ndarray
+    cost: np.ndarray
+    finger: np.ndarray
+    surface: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.positions)
+
+    @staticmethod
+    def concat(parts: list["CandidateSet"]) -> "CandidateSet":
+        parts = [p for p in parts if len(p)]
+        if not parts:
+            return CandidateSet(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0, np.int64), np.zeros(0, bool))
+        return CandidateSet(*(np.concatenate([getattr(p, k) for p in parts]) for k in ("positions", "normals", "cost", "finger", "surface")))
+
+
+def rest_fingertips(grav: GraV) -> dict[str, np.ndarray]:
+    """Per finger of the GraV, its rest fingertip (3,) m: mean of its cost-0 points.
+
+    Falls back to the finger's lowest-cost point when no point has cost 0 (e.g. a GraV filtered
+    by a blocker that removed the grasp pose).
+    """
+    out = {}
+    rest = grav.rest_points()
+    for f in grav.fingers:
+        pts = rest.get(f)
+        if pts is None or len(pts) == 0:
+            m = grav.finger_mask(f)
+            pts = grav.points[m][[int(np.argmin(grav.cost[m]))]]
+        out[f] = np.asarray(pts, dtype=np.float64).mean(axis=0)
+    return out
+
+
+def finger_fields(grav: GraV, voxel_m: float = 0.002, tolerance_m: float | None = None) -> dict[str, FingerField]:
+    """Build the field of every finger present in the GraV (see the module docstring)."""
+    rests = rest_fingertips(grav)
+    out = {}
+    for f in grav.fingers:
+        m = grav.finger_mask(f)
+        pts = grav.points[m]
+        cost = grav.cost[m]
+        rep = voxel_min_cost(pts, cost, voxel_m)
+        if tolerance_m is None:
+            rp = pts[rep]
+            if len(rp) > 1:
+                d, _ = cKDTree(rp).query(rp, k=2)
+                tol = float(np.percentile(d[:, 1], 99))
+            else:
+                tol = voxel_m
+            tol = float(np.clip(tol, voxel_m, 2.5 * voxel_m))
+        else:
+            tol = float(tolerance_m)
+        centred = pts - pts.mean(axis=0)
+        if len(pts) >= 3:
+            _, _, vt = np.linalg.svd(centred[:: max(1, len(pts) // 20000)], full_matrices=False)
+            axis = vt[0]
+        else:
+            axis = np.array([1.0, 0.0, 0.0])
+        out[f] = FingerField(f, pts, cost, rests[f], tol, axis / np.linalg.norm(axis), cKDTree(pts), rep)
+    return out
+
+
+def air_candidates(fields: dict[str, FingerField], fingers: list[str], max_candidates: int) -> CandidateSet:
+    """Thinned voxel candidates of the given fingers (see the module docstring)."""
+    fingers = [f for f in fingers if f in fields]
+    counts = np.array([len(fields[f].voxel_rep) for f in fingers], dtype=float)
+    if counts.sum() == 0:
+        return CandidateSet.concat([])
+    share = _split(int(max_candidates), counts)
+    parts = []
+    for f, k in zip(fingers, share):
+        ff = fields[f]
+        rp = ff.points[ff.voxel_rep]
+        rc = ff.cost[ff.voxel_rep]
+        sel = farthest_point_sample(rp, int(k), start=int(np.argmin(rc)))
+        pos, cost = rp[sel], rc[sel]
+        normals = local_normals(rp, pos, ff.rest, radius=0.010)
+        parts.append(CandidateSet(pos, normals, cost, np.full(len(pos), FINGERS.index(f), np.int64), np.zeros(len(pos), bool)))
+    return CandidateSet.concat(parts)
+
+
+def local_normals(cloud: np.ndarray, centres: np.ndarray, rest: np.ndarray, radius: float = 0.010) -> np.ndarray:
+    """(m, 3) unit normals of a point cloud's local tangent plane at ``centres``.
+
+    The normal is the least-spread principal axis of the cloud points within ``radius`` of the
+    centre (the direction in which the finger's reachable sheet is thinnest), turned to point
+    towards the finger's rest fingertip ``rest``. With fewer than 3 neighbours (or no preferred
+    direction) it falls back to the unit vector towards ``rest``.
+    """
+    centres = np.asarray(centres, dtype=np.float64).reshape(-1, 3)
+    toward = _unit(rest - centres, fallback=np.array([0.0, 0.0, 1.0]))
+    out = toward.copy()
+    if len(centres) == 0:
+        return out
+    neigh = cKDTree(cloud).query_ball_point(centres, radius)
+    for i, js in enumerate(neigh):
+        if len(js) < 3:
+            continue
+        q = cloud[js] - cloud[js].mean(axis=0)
+        w, v = np.linalg.eigh(q.T @ q)
+        if w[1] <= 1e-12 or w[0] > 0.9 * w[1]:
+            continue  # locally isotropic: no tangent plane, keep the rest direction
+        n = v[:, 0]
+        out[i] = n if n @ toward[i] >= 0 else -n
+    return out
+
+
+def _split(total: int, counts: np.ndarray) -> np.ndarray:
+    """Integer shares of ``total`` proportional to ``counts`` (largest remainder), capped by counts."""
+    counts = np.asarray(counts, dtype=float)
+    share = np.minimum(np.floor(total * counts / counts.sum()), counts).astype(int)
+    left = total - share.sum()
+    order = np.argsort(-(total * counts / counts.sum() - share), kind="stable")
+    for i in order:
+        if left <= 0:
+            break
+        if share[i] < counts[i]:
+            share[i] += 1
+            left -= 1
+    return share
+
+
+def _unit(v: np.ndarray, fallback: np.ndarray) -> np.ndarray:
+    v = np.asarray(v, dtype=np.float64).reshape(-1, 3)
+    n = np.linalg.norm(v, axis=1, keepdims=True)
+    out = np.where(n > 1e-12, v / np.where(n > 1e-12, n, 1.0), np.asarray(fallback, dtype=np.float64).reshape(1, 3))
+    return out
+
+
+@dataclass
+class SurfacePatch:
+    """One finger's touchable object surface (its haptic patch samples).
+
+    Attributes
+    ----------
+    points : (k, 3) float, metres — surface samples the finger touches
+    normals : (k, 3) float — outward unit normals
+    cost : (k,) float, degrees — lowest cost of a touching configuration
+    spacing : float, metres — sample spacing (the reachability tolerance on the patch)
+    untouched : (u, 3) float, metres — the other surface samples (for the distance to the patch edge)
+    """
+
+    points: np.ndarray
+    normals: np.ndarray
+    cost: np.ndarray
+    spacing: float
+    untouched: np.ndarray
+
+    def contains(self, q: np.ndarray) -> np.ndarray:
+        q = np.asarray(q, dtype=np.float64).reshape(-1, 3)
+        if len(self.points) == 0 or len(q) == 0:
+            return np.zeros(len(q), dtype=bool)
+        d, _ = cKDTree(self.points).query(q, k=1, distance_upper_bound=1.5 * self.spacing)
+        return d <= 1.5 * self.spacing
+
+
+def surface_patches(
+    grav: GraV,
+    mesh,
+    fields: dict[str, FingerField],
+    spacing_m: float = 0.002,
+    contact_tolerance_m: float = 0.0015,
+    max_samples: int = 200_000,
+) -> dict[str, SurfacePatch]:
+    """Per finger, the object-surface samples its interaction element can touch.
+
+    Parameters
+    ----------
+    grav : GraV
+    mesh : trimesh.Trimesh, the object in the object frame, metres
+    fields : from :func:`finger_fields`
+    spacing_m : target spacing of the surface samples, metres
+    contact_tolerance_m : a point touches the surface when its distance is at most the finger's
+        closest approach ``d_min`` (its element clearance) plus this, metres (default 1.5 mm)
+    max_samples : cap on the number of surface samples
+    """
+    import trimesh
+
+    area = float(mesh.area)
+    count = int(min(max_samples, max(1000, area / spacing_m**2)))
+    samples, face = trimesh.sample.sample_surface(mesh, count, seed=0)
+    normals = np.asarray(mesh.face_normals[face], dtype=np.float64)
+    spacing = float(np.sqrt(area / count))
+    stree = cKDTree(samples)
+    out = {}
+    for f, ff in fields.items():
+        d, _ = stree.query(ff.points, k=1)
+        d_min = float(d.min())
+        touch = d <= d_min + contact_tolerance_m + spacing
+        tp, tc = ff.points[touch], ff.cost[touch]
+        if len(tp) == 0:
+            out[f] = SurfacePatch(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), spacing, samples)
+            continue
+        reach = d_min + contact_tolerance_m + spacing
+        # each sample: cheapest touching point within reach
+        nb = cKDTree(tp).query_ball_point(samples, reach)
+        cost = np.full(len(samples), np.inf)
+        for i, js in enumerate(nb):
+            if js:
+                cost[i] = tc[js].min()
+        ok = np.isfinite(cost)
+        out[f] = SurfacePatch(samples[ok], normals[ok], cost[ok], spacing, samples[~ok])
+    return out
+
+
+def surface_candidates(patches: dict[str, SurfacePatch], fingers: list[str], max_candidates: int) -> CandidateSet:
+    """Thinned surface candidates of the given fingers (farthest-point, from the cheapest sample)."""
+    fingers = [f for f in fingers if f in patches and len(patches[f].points)]
+    if not fingers:
+        return CandidateSet.concat([])
+    counts = np.array([len(patches[f].points) for f in fingers], dtype=float)
+    share = _split(int(max_candidates), counts)
+    parts = []
+    for f, k in zip(fingers, share):
+        p = patches[f]
+        sel = farthest_point_sample(p.points, int(k), start=int(np.argmin(p.cost)))
+        parts.append(CandidateSet(p.points[sel], p.normals[sel], p.cost[sel],
+                                  np.full(len(sel), FINGERS.index(f), np.int64), np.ones(len(sel), bool)))
+    return CandidateSet.concat(parts)
+
+
+# ------------------------------------------------------------------------------ footprints
+def plane_basis(normals: np.ndarray, axis_hint: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per normal, two unit in-plane vectors ``u`` (along ``axis_hint`` projected) and ``v``.
+
+    Parameters
+    ----------
+    normals : (m, 3) unit
+    axis_hint : (3,) or (m, 3) preferred in-plane direction (falls back to a fixed axis when
+        parallel to the normal)
+    """
+    n = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
+    h = np.broadcast_to(np.asarray(axis_hint, dtype=np.float64), n.shape)
+    u = h - np.sum(h * n, axis=1, keepdims=True) * n
+    bad = np.linalg.norm(u, axis=1) < 1e-6
+    if bad.any():
+        for alt in (np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])):
+            ua = alt - (n[bad] @ alt)[:, None] * n[bad]
+            good = np.linalg.norm(ua, axis=1) >= 1e-6
+            idx = np.flatnonzero(bad)[good]
+            u[idx] = ua[good]
+            bad[idx] = False
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    v = np.cross(n, u)
+    return u, v
+
+
+def footprint_offsets(kind: str, size_mm) -> np.ndarray:
+    """(s, 2) float, metres: footprint sample offsets in the (u, v) plane coordinates."""
+    if kind == "slider":
+        length, width = (float(size_mm[0]) / 1000.0, float(size_mm[1]) / 1000.0)
+        n_along = max(2, int(np.ceil(length / 0.005)) + 1)
+        a = np.linspace(-length / 2, length / 2, n_along)
+        b = np.array([-width / 2, 0.0, width / 2])
+        A, B = np.meshgrid(a, b, indexing="ij")
+        return np.stack([A.ravel(), B.ravel()], axis=1)
+    r = float(size_mm) / 2000.0
+    t8 = np.arange(8) * (np.pi / 4)
+    t4 = np.arange(4) * (np.pi / 2) + np.pi / 4
+    pts = [np.zeros((1, 2)), r * np.stack([np.cos(t8), np.sin(t8)], 1), 0.5 * r * np.stack([np.cos(t4), np.sin(t4)], 1)]
+    return np.concatenate(pts)
+
+
+def footprint_points(centres: np.ndarray, normals: np.ndarray, offsets: np.ndarray, axis_hint: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """World footprint samples (m, s, 3) m for each centre, and the in-plane long axis (m, 3)."""
+    u, v = plane_basis(normals, axis_hint)
+    pts = centres[:, None, :] + offsets[None, :, 0:1] * u[:, None, :] + offsets[None, :, 1:2] * v[:, None, :]
+    return pts, u
+
+
+# -------------------------------------------------------------------------------- blockers
+@dataclass
+class Shape:
+    """A forbidden region in the object frame (metres): box, sphere or capsule."""
+
+    kind: str
+    a: np.ndarray
+    b: np.ndarray
+    radius: float = 0.0
+    label: str = ""
+
+    def contains(self, q: np.ndarray) -> np.ndarray:
+        q = np.asarray(q, dtype=np.float64).reshape(-1, 3)
+        if self.kind == "box":
+            return np.all((q >= self.a) & (q <= self.b), axis=1)
+        if self.kind == "sphere":
+            return np.linalg.norm(q - self.a, axis=1) <= self.radius
+        ab = self.b - self.a
+        L2 = float(ab @ ab)
+        t = np.clip(((q - self.a) @ ab) / L2, 0.0, 1.0) if L2 > 0 else np.zeros(len(q))
+        return np.linalg.norm(q - (self.a + t[:, None] * ab), axis=1) <= self.radius
+
+
+def _vec(d: dict, *names: str) -> np.ndarray | None:
+    """Read a 3-vector by base name, honouring a ``_mm`` / ``_m`` suffix (no suffix = metres)."""
+    for nm in names:
+        for suffix, k in (("_mm", 1e-3), ("_m", 1.0), ("", 1.0)):
+            if nm + suffix in d:
+                v = np.asarray(d[nm + suffix], dtype=np.float64).reshape(-1)
+                return v * k
+    return None
+
+
+def parse_forbid(blockers) -> tuple[list[Shape], list[str]]:
+    """Forbid shapes from blocker descriptions (GraV metadata or the caller).
+
+    Accepts dicts with ``kind`` (or ``role``) "forbid" (entries of kind "obstruct" are skipped:
+    they only cut the flood fill) and ``shape`` (or ``type``) "box" (``min``/``max`` or
+    ``center``/``size``/``half_extents``), "sphere" (``center``, ``radius``) or "capsule" (``a``,
+    ``b``, ``radius``); lengths in metres, or millimetres with the ``_mm`` suffix. Also accepts
+    :class:`Shape` objects. Returns the shapes and a list of notes on entries that were skipped.
+    """
+    shapes, notes = [], []
+    for i, b in enumerate(blockers or []):
+        if isinstance(b, Shape):
+            shapes.append(b)
+            continue
+        if not isinstance(b, dict):
+            notes.append(f"blocker {i + 1} is not a shape description and was skipped")
+            continue
+        role = str(b.get("kind", b.get("role", "forbid"))).lower()
+        shape = str(b.get("shape", b.get("type", ""))).lower()
+        if role in ("box", "sphere", "capsule") and not shape:
+            shape, role = role, str(b.get("role", "forbid")).lower()
+        if role != "forbid":
+            continue
+        label = str(b.get("name", f"blocker {i + 1}"))
+        try:
+            if shape == "box":
+                lo, hi = _vec(b, "min", "lo"), _vec(b, "max", "hi")
+                if lo is None or hi is None:
+                    c = _vec(b, "center", "centre", "origin")
+                    half = _vec(b, "half_extents", "half_size")
+                    if half is None:
+                        full = _vec(b, "size", "extents")
+                        half = None if full is None else full / 2
+                    if c is None or half is None:
+                        raise KeyError
+                    lo, hi = c - half, c + half
+                shapes.append(Shape("box", np.minimum(lo, hi), np.maximum(lo, hi), 0.0, label))
+            elif shape == "sphere":
+                c = _vec(b, "center", "centre", "origin")
+                r = _vec(b, "radius")
+                if c is None or r is None:
+                    raise KeyError
+                shapes.append(Shape("sphere", c, c, float(r[0]), label))
+            elif shape == "capsule":
+                a, bb, r = _vec(b, "a", "start"), _vec(b, "b", "end"), _vec(b, "radius")
+                if a is None or bb is None or r is None:
+                    raise KeyError
+                shapes.append(Shape("capsule", a, bb, float(r[0]), label))
+            else:
+                notes.append(f"forbid blocker '{label}' ({shape or 'no shape'}) is not a box, sphere or capsule; "
+                             "its points are already absent from the GraV, but widget footprints are not checked against it")
+        except (KeyError, ValueError, TypeError):
+            raise GravError(f"forbid blocker '{label}' ({shape}) is missing its size or position keys.") from None
+    return shapes, notes

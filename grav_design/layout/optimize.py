@@ -1,0 +1,659 @@
+"""optimize_layout: place a widget list inside a GraV (objective, constraints, diagnosis, output).
+
+Constraints (all lengths mm where a person types them)
+------------------------------------------------------
+* reachability: every footprint sample lies in the assigned finger's field (air) or on its
+  haptic patch (surface); see :mod:`grav_design.layout.candidates`;
+* spacing: for widgets ``w``, ``v``: ``|p_w - p_v| >= min_spacing_mm + R_w + R_v``, with ``R``
+  the radius of the smallest circle around the footprint (``d/2``, slider ``hypot(l, w)/2``);
+* rest clearance: for every finger's rest fingertip ``r_f``: ``|p_w - r_f| >= rest_clearance_mm + R_w``;
+* forbid blockers: no footprint sample inside a ``forbid`` blocker;
+* cost: ``cost_deg <= max_cost_deg`` (per widget, or for all);
+* one widget per candidate; order rules ``(p_after - p_before) . axis >= gap_mm``.
+
+Objective: ``sum_w priority_w * term_w`` with ``n = cost_deg / cost_scale_deg`` (``cost_scale_deg``
+= the GraV's largest cost, so ``n`` is in [0, 1] and degrees weigh the same on every finger);
+``easy``: ``term = n``; ``guarded``: ``term`` = distance of ``n`` to the band ``[lo, hi]``
+(default [0.35, 0.65]; 0 inside the band).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from grav_design.errors import GravError
+from grav_design.grav import GraV
+from grav_design.hand.names import FINGERS
+from grav_design.io.atomic import atomic_write_text
+from grav_design.layout.candidates import (
+    CandidateSet,
+    FingerField,
+    SurfacePatch,
+    air_candidates,
+    finger_fields,
+    footprint_offsets,
+    footprint_points,
+    parse_forbid,
+    rest_fingertips,
+    surface_candidates,
+    surface_patches,
+)
+from grav_design.layout.widgets import Widget, coerce_widgets
+from solvers.placement import PlacementProblem, PlacementResult, solve_placement
+
+DEFAULTS: dict[str, Any] = {
+    "min_spacing_mm": 15.0,
+    "rest_clearance_mm": 10.0,
+    "time_limit_s": 10.0,
+    "max_candidates": 5000,
+    "voxel_mm": 2.0,
+    "reach_tolerance_mm": None,
+    "guarded_band": (0.35, 0.65),
+    "max_cost_deg": None,
+    "contact_tolerance_mm": 1.5,
+    "forbid": (),
+}
+_ALIASES = {"time_limit": "time_limit_s", "min_spacing": "min_spacing_mm", "rest_clearance": "rest_clearance_mm"}
+
+
+class LayoutInfeasible(GravError):
+    """No layout satisfies the constraints; the message names the binding constraint.
+
+    Attributes
+    ----------
+    binding : str, one of "reach", "fingers", "placement", "rest_clearance", "forbid",
+        "max_cost", "spacing", "order", "time_limit"
+    widgets : list of str, the widgets concerned
+    max_fit : int or None, how many of them fit when the binding constraint is spacing
+    """
+
+    def __init__(self, message: str, binding: str, widgets: list[str] | None = None, max_fit: int | None = None):
+        super().__init__(message)
+        self.binding = binding
+        self.widgets = widgets or []
+        self.max_fit = max_fit
+
+
+@dataclass
+class PlacedWidget:
+    """One placed widget (positions in the object frame)."""
+
+    name: str
+    finger: str
+    position_mm: list[float]
+    normal: list[float]
+    cost_deg: float
+    to_boundary_mm: float
+    to_nearest_widget_mm: float | None
+    to_rest_mm: float
+    kind: str
+    size_mm: Any
+    placement: str
+    intent: str
+    priority: float
+    axis: list[float]
+    objective_term: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            "finger": self.finger,
+            "position_mm": self.position_mm,
+            "normal": self.normal,
+            "cost_deg": self.cost_deg,
+            "to_boundary_mm": self.to_boundary_mm,
+            "to_nearest_widget_mm": self.to_nearest_widget_mm,
+            "to_rest_mm": self.to_rest_mm,
+            "kind": self.kind,
+            "size_mm": self.size_mm,
+            "placement": self.placement,
+            "intent": self.intent,
+            "priority": self.priority,
+            "axis": self.axis,
+            "objective_term": self.objective_term,
+        }
+
+
+@dataclass
+class Layout:
+    """The result of :func:`optimize_layout`.
+
+    Attributes
+    ----------
+    widgets : list of PlacedWidget
+    objective : float, sum of priority x intent term (dimensionless)
+    optimal : bool, proven optimal by the MILP (False: heuristic / time limit)
+    gap : float or None, relative optimality gap (0 when proven optimal)
+    seconds : float, wall time of the whole optimisation
+    constraints : dict, the values used
+    method : str, "milp" or "heuristic" (where the returned layout came from)
+    status : str
+    notes : list of str
+    """
+
+    widgets: list[PlacedWidget]
+    objective: float
+    optimal: bool
+    gap: float | None
+    seconds: float
+    constraints: dict[str, Any]
+    method: str = "milp"
+    status: str = ""
+    notes: list[str] = field(default_factory=list)
+    stats: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The layout JSON (keys fixed by issue 5, plus ``method``, ``status``, ``notes``, ``stats``)."""
+        return {
+            "widgets": [w.to_dict() for w in self.widgets],
+            "objective": self.objective,
+            "optimal": bool(self.optimal),
+            "gap": self.gap,
+            "seconds": self.seconds,
+            "constraints": self.constraints,
+            "method": self.method,
+            "status": self.status,
+            "notes": list(self.notes),
+            "stats": self.stats,
+            "frame": "object",
+            "units": {"position_mm": "mm", "cost_deg": "degrees"},
+        }
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), indent=2)
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write the layout JSON atomically; returns the path."""
+        return atomic_write_text(path, self.to_json() + "\n")
+
+    def widget(self, name: str) -> PlacedWidget:
+        for w in self.widgets:
+            if w.name == name:
+                return w
+        raise GravError(f"the layout has no widget '{name}'.")
+
+    def summary_table(self):
+        """A rich Table: one row per widget, with units in the headers."""
+        from rich.table import Table
+
+        gap = "n/a" if self.gap is None else f"{100 * self.gap:.3g} %"
+        title = (f"Layout: objective {self.objective:.4f}, {'proven optimal' if self.optimal else 'not proven optimal'}"
+                 f" (gap {gap}, {self.method}), {self.seconds:.2f} s")
+        t = Table(title=title)
+        for col in ("widget", "kind", "finger", "placement", "position mm (object frame)", "cost deg",
+                    "to boundary mm", "to nearest widget mm", "to rest mm"):
+            t.add_column(col, justify="right" if "mm" in col or "deg" in col else "left")
+        for w in self.widgets:
+            t.add_row(w.name, w.kind, w.finger, w.placement,
+                      "(" + ", ".join(f"{c:.1f}" for c in w.position_mm) + ")", f"{w.cost_deg:.1f}",
+                      f"{w.to_boundary_mm:.1f}",
+                      "-" if w.to_nearest_widget_mm is None else f"{w.to_nearest_widget_mm:.1f}",
+                      f"{w.to_rest_mm:.1f}")
+        return t
+
+
+def load_layout_dict(path: str | os.PathLike) -> dict[str, Any]:
+    """Read a layout JSON written by :meth:`Layout.save` (as a dict)."""
+    p = Path(path)
+    try:
+        data = json.loads(p.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise GravError(f"layout file not found: {p}.") from None
+    except json.JSONDecodeError as exc:
+        raise GravError(f"{p} is not valid JSON (line {exc.lineno}).") from None
+    if not isinstance(data, dict) or "widgets" not in data:
+        raise GravError(f"{p} is not a layout file (no 'widgets').")
+    return data
+
+
+# ------------------------------------------------------------------------------ the model
+@dataclass
+class _Model:
+    widgets: list[Widget]
+    cands: CandidateSet
+    fields: dict[str, FingerField]
+    patches: dict[str, SurfacePatch]
+    rests: dict[str, np.ndarray]
+    masks: dict[str, list[np.ndarray]]  # filter name -> per widget (C,) bool
+    allowed: list[np.ndarray]
+    coef: list[np.ndarray]
+    axes: list[np.ndarray]  # per widget (C, 3) in-plane long axis
+    min_dist: np.ndarray
+    order: list
+    cost_scale: float
+    params: dict[str, Any]
+    forbid_shapes: list
+    notes: list[str]
+
+
+FILTERS = ("fingers", "placement", "reach", "rest_clearance", "forbid", "max_cost")
+
+
+def _params(constraints: dict[str, Any]) -> dict[str, Any]:
+    p = dict(DEFAULTS)
+    for k, v in constraints.items():
+        k = _ALIASES.get(k, k)
+        if k not in DEFAULTS:
+            raise GravError(f"unknown layout constraint '{k}'; known: {', '.join(sorted(DEFAULTS))}.")
+        p[k] = v
+    for k in ("min_spacing_mm", "rest_clearance_mm"):
+        p[k] = float(p[k])
+        if not math.isfinite(p[k]) or p[k] < 0:
+            raise GravError(f"{k} must be a number >= 0, got {p[k]}.")
+    p["time_limit_s"] = float(p["time_limit_s"])
+    if not p["time_limit_s"] > 0:
+        raise GravError(f"time_limit_s must be positive, got {p['time_limit_s']}.")
+    p["max_candidates"] = int(p["max_candidates"])
+    if p["max_candidates"] < 1:
+        raise GravError("max_candidates must be at least 1.")
+    p["voxel_mm"] = float(p["voxel_mm"])
+    if not p["voxel_mm"] > 0:
+        raise GravError("voxel_mm must be positive.")
+    lo, hi = (float(x) for x in p["guarded_band"])
+    if not (0 <= lo <= hi <= 1):
+        raise GravError(f"guarded_band must be two fractions 0 <= lo <= hi <= 1 of the cost scale, got [{lo}, {hi}].")
+    p["guarded_band"] = (lo, hi)
+    if p["max_cost_deg"] is not None:
+        p["max_cost_deg"] = float(p["max_cost_deg"])
+    return p
+
+
+def _resolve_mesh(grav: GraV, mesh):
+    if mesh is not None:
+        return mesh
+    obj = grav.metadata.get("object") or {}
+    src = obj.get("source") if isinstance(obj, dict) else None
+    if not src or str(src) == "builtin:synthetic":
+        return None
+    builtin = str(src).startswith("builtin:")
+    try:
+        from grav_design import objects as _objects
+
+        get_object = getattr(_objects, "get_object", None)
+        if get_object is None:
+            return None
+        if builtin:
+            return get_object(str(src)[len("builtin:"):]).mesh
+        return get_object(str(src), units=obj.get("units")).mesh
+    except (GravError, ImportError, OSError, ValueError, TypeError):
+        return None
+
+
+def _build(grav: GraV, widgets: list[Widget], p: dict[str, Any], mesh, patches, progress) -> _Model:
+    if len(grav) == 0:
+        raise GravError("the GraV has no points, so there is nowhere to place widgets.")
+    notes: list[str] = []
+    voxel = p["voxel_mm"] / 1000.0
+    tol = None if p["reach_tolerance_mm"] is None else float(p["reach_tolerance_mm"]) / 1000.0
+    fields = finger_fields(grav, voxel, tol)
+    rests = rest_fingertips(grav)
+    free = list(fields)
+    for w in widgets:
+        if w.fingers is None:
+            w.fingers = list(free)
+    used = [f for f in FINGERS if any(f in w.fingers for w in widgets) and f in fields]
+    want_air = any(w.placement in ("air", "any") for w in widgets)
+    want_surface = any(w.placement in ("surface", "any") for w in widgets)
+    parts = []
+    if want_air:
+        parts.append(air_candidates(fields, used, p["max_candidates"]))
+    pt: dict[str, SurfacePatch] = {}
+    if want_surface:
+        if patches is not None:
+            pt = dict(patches)
+        else:
+            m = _resolve_mesh(grav, mesh)
+            if m is None:
+                needs = [w.name for w in widgets if w.placement == "surface"]
+                if needs:
+                    raise GravError(f"widget '{needs[0]}' asks for placement 'surface' but no object mesh is available "
+                                    "(pass mesh=..., or use placement 'air').")
+                notes.append("no object mesh is available, so 'any' widgets were placed in the air only")
+            else:
+                pt = surface_patches(grav, m, {f: fields[f] for f in used}, spacing_m=voxel,
+                                     contact_tolerance_m=p["contact_tolerance_mm"] / 1000.0)
+        if pt:
+            parts.append(surface_candidates(pt, used, p["max_candidates"]))
+    cands = CandidateSet.concat(parts)
+    if progress:
+        progress(1, 3)
+    C = len(cands)
+    shapes, bnotes = parse_forbid(list(grav.metadata.get("blockers") or []) + list(p["forbid"] or []))
+    notes.extend(bnotes)
+    all_rest = np.array([rests[f] for f in rests]) if rests else np.zeros((0, 3))
+    d_rest = (np.min(np.linalg.norm(cands.positions[:, None, :] - all_rest[None], axis=2), axis=1)
+              if len(all_rest) and C else np.full(C, np.inf))
+    costs = [grav.cost.max()] if len(grav) else [1.0]
+    cost_scale = float(max(costs[0], 1e-9))
+    lo, hi = p["guarded_band"]
+    masks: dict[str, list[np.ndarray]] = {k: [] for k in FILTERS}
+    allowed, coef, axes = [], [], []
+    reach_cache: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+    n_cost = cands.cost / cost_scale
+    for w in widgets:
+        fmask = np.isin(cands.finger, [FINGERS.index(f) for f in w.fingers if f in FINGERS])
+        if w.placement == "air":
+            pmask = ~cands.surface
+        elif w.placement == "surface":
+            pmask = cands.surface.copy()
+        else:
+            pmask = np.ones(C, dtype=bool)
+        key = (w.kind, w.size_mm if not isinstance(w.size_mm, list) else tuple(w.size_mm))
+        if key not in reach_cache:
+            reach_cache[key] = _reach(cands, fields, pt, shapes, w)
+        reach, forbid_ok = reach_cache[key][0], reach_cache[key][1]
+        axes.append(reach_cache[key][2])
+        R = w.radius_mm / 1000.0
+        rmask = d_rest >= p["rest_clearance_mm"] / 1000.0 + R - 1e-12
+        mc = w.max_cost_deg if w.max_cost_deg is not None else p["max_cost_deg"]
+        cmask = np.ones(C, dtype=bool) if mc is None else cands.cost <= mc + 1e-9
+        for k, m in zip(FILTERS, (fmask, pmask, reach, rmask, forbid_ok, cmask)):
+            masks[k].append(m)
+        ok = fmask & pmask & reach & rmask & forbid_ok & cmask
+        idx = np.flatnonzero(ok)
+        allowed.append(idx)
+        if w.intent == "easy":
+            term = n_cost[idx]
+        else:
+            term = np.maximum(0.0, lo - n_cost[idx]) + np.maximum(0.0, n_cost[idx] - hi)
+        coef.append(w.priority * term)
+    if progress:
+        progress(2, 3)
+    W = len(widgets)
+    s = p["min_spacing_mm"]
+    min_dist = np.zeros((W, W))
+    for i in range(W):
+        for j in range(W):
+            if i != j:
+                min_dist[i, j] = (s + widgets[i].radius_mm + widgets[j].radius_mm) / 1000.0
+    index = {w.name: i for i, w in enumerate(widgets)}
+    order = []
+    for i, w in enumerate(widgets):
+        for r in w.after:
+            order.append((index[r.widget], i, np.asarray(r.axis, dtype=float), r.gap_mm / 1000.0))
+    return _Model(widgets, cands, fields, pt, rests, masks, allowed, coef, axes, min_dist, order, cost_scale,
+                  p, shapes, notes)
+
+
+def _reach(cands: CandidateSet, fields, patches, shapes, w: Widget):
+    """(C,) reachability, (C,) outside-forbid, (C, 3) long axis for one footprint shape."""
+    C = len(cands)
+    reach = np.zeros(C, dtype=bool)
+    free = np.ones(C, dtype=bool)
+    axis = np.zeros((C, 3))
+    offsets = footprint_offsets(w.kind, w.size_mm)
+    for fi in np.unique(cands.finger):
+        f = FINGERS[int(fi)]
+        for surf in (False, True):
+            sel = np.flatnonzero((cands.finger == fi) & (cands.surface == surf))
+            if not len(sel):
+                continue
+            ff = fields[f]
+            pts, u = footprint_points(cands.positions[sel], cands.normals[sel], offsets, ff.sweep_axis)
+            flat = pts.reshape(-1, 3)
+            inside = patches[f].contains(flat) if surf else ff.contains(flat)
+            reach[sel] = inside.reshape(len(sel), -1).all(axis=1)
+            if shapes:
+                hit = np.zeros(len(flat), dtype=bool)
+                for sh in shapes:
+                    hit |= sh.contains(flat)
+                free[sel] = ~hit.reshape(len(sel), -1).any(axis=1)
+            axis[sel] = u
+    return reach, free, axis
+
+
+# ----------------------------------------------------------------------------- diagnosis
+def _fmt_mm(x: float) -> str:
+    return f"{x:g} mm"
+
+
+def _finger_phrase(fingers: list[str]) -> str:
+    if len(fingers) == 1:
+        return f"the {fingers[0]}'s GraV"
+    return "the GraV of " + ", ".join(fingers[:-1]) + " and " + fingers[-1]
+
+
+def _diagnose(model: _Model, time_limit: float) -> LayoutInfeasible:
+    """Find the binding constraint by relaxing constraints one at a time."""
+    widgets = model.widgets
+    p = model.params
+    s = p["min_spacing_mm"]
+    # 1. a widget with no candidate at all
+    for i, w in enumerate(widgets):
+        if len(model.allowed[i]):
+            continue
+        fingers = [f for f in w.fingers if f in model.fields]
+        if not fingers:
+            return LayoutInfeasible(
+                f"widget '{w.name}' may only use {', '.join(w.fingers)}, which {'has' if len(w.fingers) == 1 else 'have'} "
+                f"no points in this GraV (grasping or not simulated); free fingers are {', '.join(model.fields)}.",
+                "fingers", [w.name])
+        full = {k: model.masks[k][i] for k in FILTERS}
+        base = full["fingers"] & full["placement"]
+        if not base.any():
+            where = "haptic surface" if w.placement == "surface" else "candidate"
+            return LayoutInfeasible(f"widget '{w.name}' wants placement '{w.placement}' but {_finger_phrase(fingers)} "
+                                    f"has no {where} position.", "placement", [w.name])
+        checks = ("reach", "max_cost", "forbid", "rest_clearance")
+        # a constraint that alone leaves no position is binding by itself
+        for k in checks:
+            if not (base & full[k]).any():
+                return LayoutInfeasible(_filter_sentence(w, k, fingers, p), k, [w.name])
+        # otherwise: the first constraint whose relaxation (alone) frees a position
+        for k in checks:
+            others = base.copy()
+            for k2 in checks:
+                if k2 != k:
+                    others &= full[k2]
+            if others.any():
+                return LayoutInfeasible(_filter_sentence(w, k, fingers, p, together=True), k, [w.name])
+        return LayoutInfeasible(f"widget '{w.name}' has no place in {_finger_phrase(fingers)}: its footprint, the "
+                                f"{_fmt_mm(p['rest_clearance_mm'])} rest clearance, the cost limit and the forbid "
+                                "blockers exclude every position together.", "reach", [w.name])
+    base = PlacementProblem(model.cands.positions, model.allowed, model.coef, model.min_dist, model.order,
+                            [w.name for w in widgets])
+    budget = max(1.0, time_limit)
+
+    def feasible(prob: PlacementProblem) -> bool | None:
+        r = solve_placement(prob, time_limit=budget, prune=True)
+        if r.feasible:
+            return True
+        return False if r.status == "infeasible" or r.optimal else None
+
+    # 2. spacing: groups of widgets that share one finger, then everything
+    relaxed_spacing = PlacementProblem(base.positions, base.allowed, base.coef, np.zeros_like(base.min_dist), base.order, base.names)
+    no_order = PlacementProblem(base.positions, base.allowed, base.coef, base.min_dist, [], base.names)
+    spacing_alone = feasible(relaxed_spacing)
+    if spacing_alone:
+        groups: dict[str, list[int]] = {}
+        for i in range(len(widgets)):
+            fs = np.unique(model.cands.finger[model.allowed[i]])
+            if len(fs) == 1:
+                groups.setdefault(FINGERS[int(fs[0])], []).append(i)
+        for f in FINGERS:
+            g = groups.get(f, [])
+            if len(g) < 2:
+                continue
+            sub = base.subset(g)
+            sub_sp = PlacementProblem(sub.positions, sub.allowed, sub.coef, sub.min_dist, [], sub.names)
+            r = solve_placement(sub_sp, time_limit=budget, require_all=False)
+            fit = int(np.sum(r.assign >= 0)) if r.feasible or r.assign is not None else 0
+            if fit < len(g):
+                names = ", ".join(widgets[i].name for i in g)
+                return LayoutInfeasible(
+                    f"the {f}'s GraV cannot hold {len(g)} widgets ({names}) {s:g} mm apart plus their sizes; "
+                    f"at most {fit} fit.", "spacing", [widgets[i].name for i in g], fit)
+        sp_only = PlacementProblem(base.positions, base.allowed, base.coef, base.min_dist, [], base.names)
+        if feasible(sp_only) is False:
+            r = solve_placement(sp_only, time_limit=budget, require_all=False)
+            fit = int(np.sum(r.assign >= 0))
+            used = sorted({FINGERS[int(x)] for i in range(len(widgets)) for x in np.unique(model.cands.finger[model.allowed[i]])},
+                          key=FINGERS.index)
+            return LayoutInfeasible(
+                f"{_finger_phrase(used)} cannot hold all {len(widgets)} widgets {s:g} mm apart plus their sizes; "
+                f"at most {fit} fit.", "spacing", [w.name for w in widgets], fit)
+    # 3. order rules, one at a time
+    if model.order and spacing_alone is False:
+        for k, (b, a, ax, gap) in enumerate(model.order):
+            pa = model.cands.positions[model.allowed[a]] @ ax
+            pb = model.cands.positions[model.allowed[b]] @ ax
+            most = float(pa.max() - pb.min()) * 1000
+            if most < gap * 1000 - 1e-9:
+                return LayoutInfeasible(
+                    f"the order rule '{widgets[b].name}' before '{widgets[a].name}' along "
+                    f"[{', '.join(f'{c:g}' for c in ax)}] with gap {gap * 1000:g} mm cannot hold: their positions "
+                    f"allow at most {most:.1f} mm along that axis.", "order", [widgets[b].name, widgets[a].name])
+    if model.order and feasible(no_order):
+        for k, (b, a, ax, gap) in enumerate(model.order):
+            rest = [o for j, o in enumerate(model.order) if j != k]
+            if feasible(PlacementProblem(base.positions, base.allowed, base.coef, base.min_dist, rest, base.names)):
+                return LayoutInfeasible(
+                    f"the order rule '{widgets[b].name}' before '{widgets[a].name}' along "
+                    f"[{', '.join(f'{c:g}' for c in ax)}] (gap {gap * 1000:g} mm) cannot hold together with the "
+                    f"{s:g} mm spacing in this GraV.", "order", [widgets[b].name, widgets[a].name])
+        return LayoutInfeasible("the order rules cannot all hold together with the spacing in this GraV.", "order",
+                                [w.name for w in widgets])
+    if spacing_alone is None:
+        return LayoutInfeasible(f"no layout was found within the time limit of {time_limit:g} s; raise the time limit "
+                                "or lower max_candidates.", "time_limit")
+    return LayoutInfeasible(f"the widgets cannot be placed {s:g} mm apart plus their sizes while keeping the order "
+                            "rules in this GraV.", "spacing", [w.name for w in widgets])
+
+
+def _filter_sentence(w: Widget, k: str, fingers: list[str], p: dict[str, Any], together: bool = False) -> str:
+    where = _finger_phrase(fingers)
+    tail = " given the other constraints" if together else ""
+    if k == "reach":
+        size = (f"{w.size_mm[0]:g} x {w.size_mm[1]:g} mm" if isinstance(w.size_mm, tuple) else f"{w.size_mm:g} mm")
+        surf = " haptic patch" if w.placement == "surface" else ""
+        return f"no footprint of widget '{w.name}' ({w.kind}, {size}) fits inside {where}{surf}{tail}."
+    if k == "rest_clearance":
+        return (f"no position in {where} for widget '{w.name}' is {p['rest_clearance_mm']:g} mm (plus its "
+                f"{w.radius_mm:g} mm radius) clear of the rest fingertips{tail}.")
+    if k == "forbid":
+        return f"every position in {where} for widget '{w.name}' overlaps a forbid blocker{tail}."
+    mc = w.max_cost_deg if w.max_cost_deg is not None else p["max_cost_deg"]
+    return f"no position in {where} for widget '{w.name}' costs at most {mc:g} degrees (max_cost_deg){tail}."
+
+
+# ---------------------------------------------------------------------------------- API
+def optimize_layout(
+    grav: GraV,
+    widgets,
+    *,
+    mesh=None,
+    patches: dict[str, SurfacePatch] | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    **constraints: Any,
+) -> Layout:
+    """Place widgets in a GraV: exact MILP (cvxpy + HiGHS) with a heuristic fallback.
+
+    Parameters
+    ----------
+    grav : GraV
+    widgets : path to a widget file, a list of :class:`Widget` / dicts, or the file's dict
+    mesh : trimesh.Trimesh, optional, the object (object frame, metres) for ``surface`` widgets;
+        defaults to the object named in the GraV metadata when the objects module can load it
+    patches : dict finger -> SurfacePatch, optional, haptic patches computed elsewhere
+    progress : callable(done, total), optional
+    **constraints
+        ``min_spacing_mm`` (15), ``rest_clearance_mm`` (10), ``time_limit_s`` (10; alias
+        ``time_limit``), ``max_candidates`` (5000, over all fingers), ``voxel_mm`` (2),
+        ``reach_tolerance_mm`` (None = the GraV's sampling spacing), ``guarded_band``
+        ((0.35, 0.65) of ``cost_scale_deg``), ``max_cost_deg`` (None), ``contact_tolerance_mm``
+        (1.5), ``forbid`` (extra forbid blockers, see :func:`parse_forbid`).
+
+    Returns
+    -------
+    Layout
+
+    Raises
+    ------
+    LayoutInfeasible
+        (a GravError) when no layout exists; the sentence names the binding constraint.
+    GravError
+        On bad input (unknown constraint, bad widget list, surface widget without a mesh).
+    """
+    t0 = time.perf_counter()
+    ws = coerce_widgets(widgets)
+    p = _params(constraints)
+    model = _build(grav, ws, p, mesh, patches, progress)
+    problem = PlacementProblem(model.cands.positions, model.allowed, model.coef, model.min_dist, model.order,
+                               [w.name for w in ws])
+    remaining = max(0.05, p["time_limit_s"] - (time.perf_counter() - t0))
+    res = solve_placement(problem, time_limit=remaining)
+    if progress:
+        progress(3, 3)
+    if not res.feasible:
+        if res.status == "infeasible" or any(len(a) == 0 for a in model.allowed):
+            raise _diagnose(model, p["time_limit_s"])
+        raise LayoutInfeasible(
+            f"no feasible layout was found within the time limit of {p['time_limit_s']:g} s ({res.status}); "
+            "raise the time limit or lower max_candidates.", "time_limit", [w.name for w in ws])
+    return _assemble(model, res, time.perf_counter() - t0)
+
+
+def _assemble(model: _Model, res: PlacementResult, seconds: float) -> Layout:
+    ws = model.widgets
+    c = model.cands
+    pos = c.positions[res.assign]
+    placed = []
+    all_rest = np.array(list(model.rests.values()))
+    voxel = model.params["voxel_mm"] / 1000.0
+    for i, w in enumerate(ws):
+        k = int(res.assign[i])
+        f = FINGERS[int(c.finger[k])]
+        others = [j for j in range(len(ws)) if j != i]
+        d_near = float(np.min(np.linalg.norm(pos[others] - pos[i], axis=1))) * 1000 if others else None
+        d_rest = float(np.min(np.linalg.norm(all_rest - pos[i], axis=1))) * 1000
+        if c.surface[k]:
+            un = model.patches[f].untouched
+            d_b = float(np.min(np.linalg.norm(un - pos[i], axis=1))) * 1000 if len(un) else float("inf")
+        else:
+            d_b = float(model.fields[f].distance_to_boundary(pos[i][None], voxel)[0]) * 1000
+        j = int(np.flatnonzero(model.allowed[i] == k)[0])
+        placed.append(PlacedWidget(
+            name=w.name, finger=f,
+            position_mm=[round(float(x) * 1000, 4) for x in pos[i]],
+            normal=[round(float(x), 6) for x in c.normals[k]],
+            cost_deg=round(float(c.cost[k]), 4),
+            to_boundary_mm=round(d_b, 3) if math.isfinite(d_b) else None,
+            to_nearest_widget_mm=None if d_near is None else round(d_near, 3),
+            to_rest_mm=round(d_rest, 3),
+            kind=w.kind, size_mm=list(w.size_mm) if isinstance(w.size_mm, tuple) else w.size_mm,
+            placement="surface" if c.surface[k] else "air", intent=w.intent, priority=w.priority,
+            axis=[round(float(x), 6) for x in model.axes[i][k]],
+            objective_term=float(model.coef[i][j]),
+        ))
+    p = model.params
+    constraints = {
+        "min_spacing_mm": p["min_spacing_mm"],
+        "spacing_rule": "centre distance >= min_spacing_mm + R_a + R_b (R = footprint circle radius: d/2, slider hypot(l, w)/2)",
+        "rest_clearance_mm": p["rest_clearance_mm"],
+        "rest_rule": "centre distance to every rest fingertip >= rest_clearance_mm + R",
+        "time_limit_s": p["time_limit_s"],
+        "max_candidates": p["max_candidates"],
+        "candidates": int(len(c)),
+        "voxel_mm": p["voxel_mm"],
+        "reach_tolerance_mm": {f: round(ff.tolerance * 1000, 4) for f, ff in model.fields.items()},
+        "guarded_band": list(p["guarded_band"]),
+        "cost_scale_deg": model.cost_scale,
+        "max_cost_deg": p["max_cost_deg"],
+        "max_cost_deg_per_widget": {w.name: w.max_cost_deg for w in ws if w.max_cost_deg is not None},
+        "forbid_blockers": len(model.forbid_shapes),
+        "order": [{"before": ws[b].name, "after": ws[a].name, "axis": [float(x) for x in ax], "gap_mm": g * 1000}
+                  for b, a, ax, g in model.order],
+        "rest_fingertips_mm": {f: [round(float(x) * 1000, 3) for x in r] for f, r in model.rests.items()},
+    }
+    stats = {"pairs": int(sum(len(a) for a in model.allowed)), "pairs_after_pruning": int(res.pairs_kept),
+             "milp_rounds": int(res.iterations), "bound": res.bound}
+    return Layout(placed, float(res.objective), bool(res.optimal), res.gap, round(seconds, 4), constraints,
+                  res.method, res.status, list(model.notes), stats)

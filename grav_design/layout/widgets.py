@@ -1,0 +1,256 @@
+"""The widget list a designer writes: validated with pydantic, read from JSON or YAML.
+
+File shape (keys fixed so scripts can write it)::
+
+    {"widgets": [{"name": "next", "kind": "button", "size_mm": 12, "priority": 3,
+                  "fingers": ["thumb"], "placement": "air", "intent": "easy"}],
+     "order": [{"before": "back", "after": "next", "axis": [1, 0, 0], "gap_mm": 0}]}
+
+A bare list of widgets is accepted too. Only ``name`` is required; see :class:`Widget` for the
+defaults. See ``docs/layout.md``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+from typing import Any, Literal, Union
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from grav_design.errors import GravError
+from grav_design.hand.names import FINGERS
+
+KINDS = ("button", "slider", "toggle", "dial")
+DEFAULT_SIZE_MM: dict[str, Any] = {"button": 12.0, "toggle": 15.0, "dial": 20.0, "slider": [40.0, 12.0]}
+
+
+class OrderRule(BaseModel):
+    """``widget`` comes first along ``axis``: ``(p_self - p_widget) . axis >= gap_mm``."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    widget: str = Field(min_length=1)
+    axis: tuple[float, float, float] = (1.0, 0.0, 0.0)
+    gap_mm: float = 0.0
+
+    @field_validator("axis")
+    @classmethod
+    def _axis_nonzero(cls, v: tuple[float, float, float]) -> tuple[float, float, float]:
+        if not all(math.isfinite(c) for c in v) or math.sqrt(sum(c * c for c in v)) == 0:
+            raise ValueError("the axis must be a non-zero vector [x, y, z] in the object frame")
+        return v
+
+
+class Widget(BaseModel):
+    """One UI widget to place.
+
+    Attributes (defaults in brackets)
+    ---------------------------------
+    name : str, required, unique
+    kind : "button" | "slider" | "toggle" | "dial"  ["button"]
+    size_mm : diameter in mm, or [length, width] in mm for a slider
+        [button 12, toggle 15, dial 20, slider [40, 12]]
+    priority : weight >= 0 of the widget's cost in the objective  [1]
+    fingers : fingers allowed to operate it  [the GraV's free fingers]
+    placement : "air" (in the reachable volume) | "surface" (on a haptic patch of the object)
+        | "any"  ["air"]
+    intent : "easy" (prefer low cost) | "guarded" (prefer the cost band away from rest)  ["easy"]
+    max_cost_deg : optional upper bound on the widget's cost, degrees  [none]
+    after : order rules: this widget comes after the named widgets along their axes  [none]
+    """
+
+    model_config = ConfigDict(extra="forbid")
+
+    name: str = Field(min_length=1)
+    kind: Literal["button", "slider", "toggle", "dial"] = "button"
+    size_mm: Union[float, tuple[float, float], None] = None
+    priority: float = Field(default=1.0, ge=0.0)
+    fingers: list[str] | None = None
+    placement: Literal["air", "surface", "any"] = "air"
+    intent: Literal["easy", "guarded"] = "easy"
+    max_cost_deg: float | None = Field(default=None, gt=0.0)
+    after: list[Union[str, OrderRule]] = Field(default_factory=list)
+
+    @field_validator("fingers")
+    @classmethod
+    def _known_fingers(cls, v: list[str] | None) -> list[str] | None:
+        if v is None:
+            return v
+        if not v:
+            raise ValueError("list at least one finger, or leave 'fingers' out to allow the free fingers")
+        for f in v:
+            if f not in FINGERS:
+                raise ValueError(f"unknown finger '{f}' (fingers are {', '.join(FINGERS)})")
+        return list(dict.fromkeys(v))
+
+    @field_validator("after")
+    @classmethod
+    def _rules(cls, v: list) -> list:
+        return [OrderRule(widget=r) if isinstance(r, str) else r for r in v]
+
+    @model_validator(mode="after")
+    def _size(self) -> "Widget":
+        if self.size_mm is None:
+            d = DEFAULT_SIZE_MM[self.kind]
+            object.__setattr__(self, "size_mm", tuple(d) if isinstance(d, list) else d)
+        s = self.size_mm
+        if self.kind == "slider":
+            if not isinstance(s, tuple):
+                raise ValueError("a slider's size_mm must be [length, width] in mm")
+            if not all(math.isfinite(x) and x > 0 for x in s) or s[0] < s[1]:
+                raise ValueError("a slider's size_mm must be [length, width] with length >= width > 0")
+        else:
+            if isinstance(s, tuple):
+                raise ValueError(f"a {self.kind}'s size_mm is one diameter in mm ([length, width] is for sliders)")
+            if not (math.isfinite(s) and s > 0):
+                raise ValueError("size_mm must be a positive number of mm")
+        return self
+
+    @property
+    def radius_mm(self) -> float:
+        """Radius of the smallest circle around the footprint, mm (used for spacing/clearance)."""
+        if self.kind == "slider":
+            length, width = self.size_mm  # type: ignore[misc]
+            return 0.5 * math.hypot(length, width)
+        return 0.5 * float(self.size_mm)  # type: ignore[arg-type]
+
+    def to_dict(self) -> dict[str, Any]:
+        d = self.model_dump()
+        d["size_mm"] = list(self.size_mm) if isinstance(self.size_mm, tuple) else self.size_mm
+        d["after"] = [{"widget": r.widget, "axis": list(r.axis), "gap_mm": r.gap_mm} for r in self.after]
+        return d
+
+
+class _OrderEntry(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    before: str = Field(min_length=1)
+    after: str = Field(min_length=1)
+    axis: tuple[float, float, float] = (1.0, 0.0, 0.0)
+    gap_mm: float = 0.0
+
+
+class WidgetFile(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    widgets: list[Widget]
+    order: list[_OrderEntry] = Field(default_factory=list)
+
+
+def _sentence(exc: ValidationError, source: str, raw: Any) -> str:
+    err = exc.errors()[0]
+    loc = list(err.get("loc", ()))
+    where = ""
+    if len(loc) >= 2 and loc[0] in ("widgets", "order") and isinstance(loc[1], int):
+        i = loc[1]
+        label = f"widget {i + 1}" if loc[0] == "widgets" else f"order rule {i + 1}"
+        try:
+            nm = raw[loc[0]][i].get("name") if loc[0] == "widgets" else None
+        except (AttributeError, IndexError, KeyError, TypeError):
+            nm = None
+        if nm:
+            label += f" ('{nm}')"
+        key = ".".join(str(p) for p in loc[2:] if not str(p).startswith(("function-", "tagged-")))
+        # pydantic adds the union branch (e.g. 'float') to the location; keep the user's key
+        key = key.split(".")[0] if key else ""
+        where = f"{label}, key '{key}'" if key else label
+    else:
+        where = f"key '{'.'.join(str(p) for p in loc)}'" if loc else "the file"
+    msg = str(err.get("msg", "invalid value"))
+    msg = msg.removeprefix("Value error, ")
+    if err.get("type") == "extra_forbidden":
+        msg = "unknown key (check the spelling; see docs/layout.md for the keys)"
+    if err.get("type") == "missing":
+        msg = "this key is required"
+    return f"{source}: {where}: {msg}."
+
+
+def parse_widgets(data: Any, source: str = "widget list") -> list[Widget]:
+    """Validate widget data (the file's content) and return the widgets, order folded in.
+
+    ``data`` is ``{"widgets": [...], "order": [...]}`` or a bare list of widgets. Raises
+    :class:`GravError` with one sentence naming the widget and key on bad input.
+    """
+    if isinstance(data, list):
+        data = {"widgets": data}
+    if not isinstance(data, dict):
+        raise GravError(f"{source}: expected an object with a 'widgets' list, or a list of widgets.")
+    if "widgets" not in data:
+        raise GravError(f"{source}: the key 'widgets' is missing (a list of widgets).")
+    data = dict(data)
+    data["widgets"] = [{"name": w} if isinstance(w, str) else w for w in (data["widgets"] or [])]
+    try:
+        wf = WidgetFile.model_validate(data)
+    except ValidationError as exc:
+        raise GravError(_sentence(exc, source, data)) from None
+    widgets = wf.widgets
+    if not widgets:
+        raise GravError(f"{source}: the widget list is empty.")
+    names = [w.name for w in widgets]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise GravError(f"{source}: widget name '{dup[0]}' is used more than once.")
+    by_name = {w.name: w for w in widgets}
+    for k, o in enumerate(wf.order):
+        for role in ("before", "after"):
+            if getattr(o, role) not in by_name:
+                raise GravError(f"{source}: order rule {k + 1} names an unknown widget '{getattr(o, role)}' as '{role}'.")
+        if o.before == o.after:
+            raise GravError(f"{source}: order rule {k + 1} puts '{o.before}' before itself.")
+        try:
+            rule = OrderRule(widget=o.before, axis=o.axis, gap_mm=o.gap_mm)
+        except ValidationError as exc:
+            raise GravError(f"{source}: order rule {k + 1}: {exc.errors()[0]['msg'].removeprefix('Value error, ')}.") from None
+        by_name[o.after].after.append(rule)
+    for w in widgets:
+        for r in w.after:
+            if r.widget not in by_name:
+                raise GravError(f"{source}: widget '{w.name}', key 'after': unknown widget '{r.widget}'.")
+            if r.widget == w.name:
+                raise GravError(f"{source}: widget '{w.name}', key 'after': a widget cannot come after itself.")
+    return widgets
+
+
+def load_widgets(path: str | os.PathLike) -> list[Widget]:
+    """Read a widget list from a JSON or YAML file (``.json``, ``.yaml``, ``.yml``).
+
+    Raises
+    ------
+    GravError
+        Missing file, unparsable text, or invalid content (one sentence naming the key).
+    """
+    p = Path(path)
+    if not p.exists():
+        raise GravError(f"widget file not found: {p}.")
+    if p.is_dir():
+        raise GravError(f"{p} is a folder, not a widget file.")
+    text = p.read_text(encoding="utf-8")
+    if p.suffix.lower() in (".yaml", ".yml"):
+        import yaml
+
+        try:
+            data = yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            mark = getattr(exc, "problem_mark", None)
+            at = f" at line {mark.line + 1}" if mark is not None else ""
+            raise GravError(f"{p} is not valid YAML{at}.") from None
+    else:
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise GravError(f"{p} is not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg}).") from None
+    return parse_widgets(data, source=str(p))
+
+
+def coerce_widgets(widgets: Any) -> list[Widget]:
+    """Accept a path, a list of :class:`Widget` / dicts / names, or the file's dict."""
+    if isinstance(widgets, (str, os.PathLike)):
+        return load_widgets(widgets)
+    if isinstance(widgets, list) and widgets and all(isinstance(w, Widget) for w in widgets):
+        return [w.model_copy(deep=True) for w in widgets]
+    if isinstance(widgets, list):
+        widgets = [w.to_dict() if isinstance(w, Widget) else w for w in widgets]
+    return parse_widgets(widgets)

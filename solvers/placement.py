@@ -1,0 +1,861 @@
+"""Widget placement as a conflict-constrained assignment: exact MILP (cvxpy + HiGHS) and heuristic.
+
+The problem (arrays only; units are whatever the caller uses consistently, the layout module
+uses metres):
+
+* ``positions`` (C, 3): candidate centres.
+* widget ``w`` may sit on the candidates ``allowed[w]`` (int array into ``positions``) at the
+  objective coefficient ``coef[w]`` (same length, >= 0 is not required).
+* ``min_dist`` (W, W): widgets ``w`` and ``v`` conflict when their centres are closer than
+  ``min_dist[w, v]`` (strictly), or sit on the same candidate / the same point (one widget per
+  candidate).
+* ``order``: tuples ``(w_before, w_after, axis (3,), gap)`` meaning
+  ``(p_after - p_before) . axis >= gap`` (axis is normalised here).
+
+Minimise ``sum_w coef[w][chosen]`` with every widget placed exactly once (``require_all``) or,
+for diagnosis, maximise the number of widgets that can be placed at all.
+
+Formulation
+-----------
+One binary ``x[w, c]`` per allowed (widget, candidate) pair; ``sum_c x[w, c] = 1``; one linear
+row per order constraint (``sum_c proj_c x[after, c] - sum_c proj_c x[before, c] >= gap``; exact
+because each widget sits on exactly one candidate); and for a widget pair ``(w, v)`` the
+*neighbourhood (star) rows*
+
+    x[w, c] + sum_{c' in N_wv(c)} x[v, c'] <= 1       for every candidate c of w,
+
+where ``N_wv(c)`` are the candidates of ``v`` that conflict with ``w`` on ``c``. Each star row is
+a clique of the conflict graph (the ``x[v, .]`` are pairwise exclusive because ``v`` is placed
+once), so one row replaces ``|N_wv(c)|`` pairwise rows and its LP relaxation is tighter.
+
+Two exact reductions keep big instances small:
+
+1. *Bound pruning*: with a feasible layout of value ``UB`` (from the heuristic) and the
+   conflict-free lower bound ``LB = sum_w min_c coef[w, c]``, a pair with
+   ``coef[w, c] - min_c coef[w, c] > UB - LB`` cannot be in any layout better than ``UB``, so it
+   is dropped. The optimum over the kept pairs is the optimum of the full problem.
+2. *Lazy pair rows*: star rows of a widget pair are added only once the relaxed optimum puts
+   that pair in conflict (row generation). Every relaxed optimum is a valid lower bound, and the
+   loop stops when the relaxed optimum satisfies every constraint, so it is proven optimal.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import itertools
+import os
+import sys
+import time
+import warnings
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+from scipy import sparse
+from scipy.spatial import cKDTree
+
+COINCIDENT = 1e-9  # two candidates closer than this are the same place
+
+
+# ----------------------------------------------------------------------------- candidates
+def voxel_min_cost(points: np.ndarray, cost: np.ndarray, voxel: float) -> np.ndarray:
+    """Indices of the lowest-cost point in every occupied voxel of side ``voxel``.
+
+    Parameters
+    ----------
+    points : (n, 3) float
+    cost : (n,) float
+    voxel : float, > 0, same unit as ``points``
+
+    Returns
+    -------
+    (k,) int64 indices into ``points``, sorted by voxel (deterministic; ties → lowest index).
+    """
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if len(pts) == 0:
+        return np.zeros(0, np.int64)
+    key = np.floor(pts / voxel).astype(np.int64)
+    order = np.lexsort((np.arange(len(pts)), np.asarray(cost, dtype=np.float64), key[:, 2], key[:, 1], key[:, 0]))
+    k = key[order]
+    first = np.ones(len(order), dtype=bool)
+    first[1:] = np.any(k[1:] != k[:-1], axis=1)
+    return order[first].astype(np.int64)
+
+
+def farthest_point_sample(points: np.ndarray, k: int, start: int = 0) -> np.ndarray:
+    """Deterministic farthest-point sampling: ``k`` indices spread evenly over ``points``.
+
+    Starts at ``start`` and repeatedly adds the point farthest from the chosen set (ties → the
+    lowest index). Returns all indices when ``k >= n``.
+    """
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    n = len(pts)
+    if k >= n:
+        return np.arange(n, dtype=np.int64)
+    if k <= 0:
+        return np.zeros(0, np.int64)
+    chosen = np.empty(k, dtype=np.int64)
+    chosen[0] = start
+    d = np.sum((pts - pts[start]) ** 2, axis=1)
+    for i in range(1, k):
+        j = int(np.argmax(d))
+        chosen[i] = j
+        np.minimum(d, np.sum((pts - pts[j]) ** 2, axis=1), out=d)
+    return np.sort(chosen)
+
+
+# ------------------------------------------------------------------------------- problem
+@dataclass
+class PlacementProblem:
+    """A placement instance (see the module docstring).
+
+    Attributes
+    ----------
+    positions : (C, 3) float
+    allowed : list of (n_w,) int64, candidate indices per widget
+    coef : list of (n_w,) float64, objective coefficient per allowed candidate
+    min_dist : (W, W) float64, required centre distance per widget pair
+    order : list of (before, after, axis (3,), gap)
+    names : list of str, widget names (for messages)
+    """
+
+    positions: np.ndarray
+    allowed: list
+    coef: list
+    min_dist: np.ndarray
+    order: list = field(default_factory=list)
+    names: list | None = None
+
+    def __post_init__(self) -> None:
+        self.positions = np.asarray(self.positions, dtype=np.float64).reshape(-1, 3)
+        self.allowed = [np.asarray(a, dtype=np.int64).reshape(-1) for a in self.allowed]
+        self.coef = [np.asarray(c, dtype=np.float64).reshape(-1) for c in self.coef]
+        W = len(self.allowed)
+        if len(self.coef) != W:
+            raise ValueError("allowed and coef must have one entry per widget")
+        for a, c in zip(self.allowed, self.coef):
+            if len(a) != len(c):
+                raise ValueError("each widget needs one coefficient per allowed candidate")
+        self.min_dist = np.asarray(self.min_dist, dtype=np.float64).reshape(W, W)
+        order = []
+        for b, a, axis, gap in self.order:
+            ax = np.asarray(axis, dtype=np.float64).reshape(3)
+            norm = np.linalg.norm(ax)
+            if norm == 0:
+                raise ValueError("an order axis must not be zero")
+            order.append((int(b), int(a), ax / norm, float(gap)))
+        self.order = order
+        if self.names is None:
+            self.names = [f"widget {i}" for i in range(W)]
+        self._trees: dict[int, cKDTree] = {}
+        self._pair_cache: dict = {}
+
+    @property
+    def n_widgets(self) -> int:
+        return len(self.allowed)
+
+    def subset(self, widgets: Sequence[int]) -> "PlacementProblem":
+        """The instance restricted to some widgets (order constraints among them kept)."""
+        ws = list(widgets)
+        remap = {w: i for i, w in enumerate(ws)}
+        return PlacementProblem(
+            positions=self.positions,
+            allowed=[self.allowed[w] for w in ws],
+            coef=[self.coef[w] for w in ws],
+            min_dist=self.min_dist[np.ix_(ws, ws)],
+            order=[(remap[b], remap[a], ax, g) for b, a, ax, g in self.order if b in remap and a in remap],
+            names=[self.names[w] for w in ws],
+        )
+
+    def tree(self, w: int) -> cKDTree:
+        """KD-tree of widget ``w``'s allowed candidate positions (cached)."""
+        t = self._trees.get(w)
+        if t is None:
+            t = cKDTree(self.positions[self.allowed[w]])
+            self._trees[w] = t
+        return t
+
+    def conflict_radius(self, w: int, v: int) -> float:
+        return max(float(self.min_dist[w, v]), COINCIDENT)
+
+    def blocked_by(self, w: int, v: int, cand: int) -> np.ndarray:
+        """(n_w,) bool: which of ``w``'s allowed candidates conflict with ``v`` placed on ``cand``."""
+        n = len(self.allowed[w])
+        mask = np.zeros(n, dtype=bool)
+        if n == 0:
+            return mask
+        p = self.positions[cand]
+        idx = self.tree(w).query_ball_point(p, self.conflict_radius(w, v) * (1 - 1e-12))
+        if idx:
+            sel = np.asarray(idx, dtype=np.int64)
+            d = np.linalg.norm(self.positions[self.allowed[w][sel]] - p, axis=1)
+            mask[sel[d < self.conflict_radius(w, v)]] = True
+        mask |= self.allowed[w] == cand
+        proj = self.positions[self.allowed[w]]
+        for b, a, ax, gap in self.order:
+            if b == w and a == v:  # w before v: (p_v - p_w).ax >= gap
+                mask |= (p @ ax - proj @ ax) < gap - 1e-12
+            elif b == v and a == w:  # v before w: (p_w - p_v).ax >= gap
+                mask |= (proj @ ax - p @ ax) < gap - 1e-12
+        return mask
+
+    def violations(self, assign: Sequence[int]) -> list[tuple[int, int, str]]:
+        """Violated pair constraints of an assignment (widget → candidate index, -1 = unplaced)."""
+        out = []
+        pos = self.positions
+        for w, v in itertools.combinations(range(self.n_widgets), 2):
+            cw, cv = assign[w], assign[v]
+            if cw < 0 or cv < 0:
+                continue
+            if cw == cv or np.linalg.norm(pos[cw] - pos[cv]) < self.conflict_radius(w, v):
+                out.append((w, v, "spacing"))
+        for b, a, ax, gap in self.order:
+            cb, ca = assign[b], assign[a]
+            if cb >= 0 and ca >= 0 and (pos[ca] - pos[cb]) @ ax < gap - 1e-9:
+                out.append((b, a, "order"))
+        return out
+
+    def value(self, assign: Sequence[int]) -> float:
+        """Objective of an assignment (unplaced widgets contribute nothing)."""
+        total = 0.0
+        for w, c in enumerate(assign):
+            if c >= 0:
+                k = np.flatnonzero(self.allowed[w] == c)
+                total += float(self.coef[w][k[0]])
+        return total
+
+
+@dataclass
+class PlacementResult:
+    """Outcome of a placement solve.
+
+    Attributes
+    ----------
+    assign : (W,) int64, candidate index per widget, -1 where nothing was placed
+    feasible : bool, every widget placed and every constraint satisfied
+    objective : float or None
+    optimal : bool, proven optimal (within ``gap``)
+    gap : float or None, relative optimality gap ``(objective - bound) / max(|objective|, 1e-9)``
+    bound : float or None, proven lower bound on the optimum
+    seconds : float
+    method : str, "milp", "heuristic" or "none"
+    status : str, a short description
+    iterations : int, MILP rounds (row generation)
+    pairs_kept : int, (widget, candidate) pairs left after bound pruning
+    """
+
+    assign: np.ndarray
+    feasible: bool
+    objective: float | None
+    optimal: bool
+    gap: float | None
+    bound: float | None
+    seconds: float
+    method: str
+    status: str
+    iterations: int = 0
+    pairs_kept: int = 0
+
+
+# ------------------------------------------------------------------------------ heuristic
+def greedy_local_search(
+    problem: PlacementProblem,
+    time_limit: float = 1.0,
+    restarts: int = 8,
+    seed: int = 0,
+) -> np.ndarray | None:
+    """A feasible assignment by greedy construction + 1-move/swap local search, or None.
+
+    Deterministic for a given ``seed``. Widgets are placed by decreasing coefficient spread
+    (the ones that lose most by moving first), each on its cheapest candidate that does not
+    conflict with the widgets already placed; if a widget has no such candidate the
+    conflicting widgets are evicted and re-queued (bounded). Local search then moves single
+    widgets to their best free candidate and swaps pairs of widgets until nothing improves.
+    """
+    t0 = time.perf_counter()
+    W = problem.n_widgets
+    if W == 0:
+        return np.zeros(0, np.int64)
+    if any(len(a) == 0 for a in problem.allowed):
+        return None
+    rng = np.random.default_rng(seed)
+    spread = np.array([float(np.ptp(c)) if len(c) else 0.0 for c in problem.coef])
+    sizes = np.array([len(a) for a in problem.allowed])
+    orders = [list(np.lexsort((np.arange(W), sizes, -spread))), list(np.argsort(sizes, kind="stable"))]
+    best, best_val = None, np.inf
+    for r in range(max(restarts, 2)):
+        if r >= len(orders):
+            orders.append(list(rng.permutation(W)))
+        sol = _greedy(problem, orders[r], rng)
+        if sol is not None:
+            sol = _local_search(problem, sol, t0 + time_limit)
+            val = problem.value(sol)
+            if val < best_val - 1e-12:
+                best, best_val = sol, val
+        if time.perf_counter() - t0 > time_limit and best is not None:
+            break
+        if time.perf_counter() - t0 > 3 * time_limit:
+            break
+    return None if best is None else np.asarray(best, dtype=np.int64)
+
+
+def _free_mask(problem: PlacementProblem, w: int, assign: list[int]) -> np.ndarray:
+    mask = np.ones(len(problem.allowed[w]), dtype=bool)
+    for v, c in enumerate(assign):
+        if v != w and c >= 0:
+            mask &= ~problem.blocked_by(w, v, c)
+    return mask
+
+
+def _greedy(problem: PlacementProblem, order: list[int], rng: np.random.Generator) -> list[int] | None:
+    W = problem.n_widgets
+    assign = [-1] * W
+    queue = list(order)
+    evictions = 0
+    while queue:
+        w = queue.pop(0)
+        mask = _free_mask(problem, w, assign)
+        if mask.any():
+            k = np.flatnonzero(mask)
+            assign[w] = int(problem.allowed[w][k[np.argmin(problem.coef[w][k])]])
+            continue
+        if evictions > 4 * W:
+            return None
+        # place w where it conflicts with the fewest placed widgets, evict those
+        placed = [v for v in range(W) if assign[v] >= 0]
+        n = len(problem.allowed[w])
+        count = np.zeros(n, dtype=np.int64)
+        blocks = {}
+        for v in placed:
+            blocks[v] = problem.blocked_by(w, v, assign[v])
+            count += blocks[v]
+        score = count + rng.random(n) * 0.5
+        k = int(np.argmin(score))
+        for v in placed:
+            if blocks[v][k]:
+                assign[v] = -1
+                queue.append(v)
+                evictions += 1
+        assign[w] = int(problem.allowed[w][k])
+    return assign
+
+
+def _local_search(problem: PlacementProblem, assign: list[int], deadline: float) -> list[int]:
+    W = problem.n_widgets
+    assign = list(assign)
+    cur = [float(problem.coef[w][np.flatnonzero(problem.allowed[w] == assign[w])[0]]) for w in range(W)]
+    improved = True
+    while improved and time.perf_counter() < deadline:
+        improved = False
+        for w in range(W):
+            mask = _free_mask(problem, w, assign)
+            if not mask.any():
+                continue
+            k = np.flatnonzero(mask)
+            j = k[np.argmin(problem.coef[w][k])]
+            if problem.coef[w][j] < cur[w] - 1e-12:
+                assign[w] = int(problem.allowed[w][j])
+                cur[w] = float(problem.coef[w][j])
+                improved = True
+        # pair moves: relocate two widgets jointly (best of w given v moved to its best spot)
+        for w, v in itertools.combinations(range(W), 2):
+            if time.perf_counter() > deadline:
+                break
+            saved = (assign[w], assign[v])
+            assign[w] = assign[v] = -1
+            best = (cur[w] + cur[v], saved[0], saved[1], cur[w], cur[v])
+            for first, second in ((w, v), (v, w)):
+                mask = _free_mask(problem, first, assign)
+                if not mask.any():
+                    continue
+                k = np.flatnonzero(mask)
+                cand = k[np.argsort(problem.coef[first][k], kind="stable")[:5]]
+                for j in cand:
+                    assign[first] = int(problem.allowed[first][j])
+                    m2 = _free_mask(problem, second, assign)
+                    if m2.any():
+                        k2 = np.flatnonzero(m2)
+                        j2 = k2[np.argmin(problem.coef[second][k2])]
+                        tot = problem.coef[first][j] + problem.coef[second][j2]
+                        if tot < best[0] - 1e-12:
+                            cf, cs = float(problem.coef[first][j]), float(problem.coef[second][j2])
+                            a_first, a_second = int(problem.allowed[first][j]), int(problem.allowed[second][j2])
+                            if first == w:
+                                best = (tot, a_first, a_second, cf, cs)
+                            else:
+                                best = (tot, a_second, a_first, cs, cf)
+                    assign[first] = -1
+            assign[w], assign[v] = best[1], best[2]
+            if best[1] != saved[0] or best[2] != saved[1]:
+                cur[w], cur[v] = best[3], best[4]
+                improved = True
+    return assign
+
+
+# ----------------------------------------------------------------------------------- MILP
+@contextlib.contextmanager
+def _stdout_to_devnull():
+    """Silence HiGHS's C-level banner on stdout (it would corrupt ``--json`` output)."""
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):
+        yield
+        return
+    sys.stdout.flush()
+    saved = os.dup(fd)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, fd)
+        yield
+    finally:
+        sys.stdout.flush()
+        os.dup2(saved, fd)
+        os.close(saved)
+        os.close(devnull)
+
+
+def _close_pairs(pa: np.ndarray, pb: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray]:
+    """Index pairs (i, j) with ``|pa[i] - pb[j]| < r`` (chunked brute force; exact, includes 0)."""
+    if len(pa) == 0 or len(pb) == 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    r2 = r * r
+    lo, hi = pb.min(axis=0) - r, pb.max(axis=0) + r
+    cand_a = np.flatnonzero(np.all((pa > lo) & (pa < hi), axis=1))
+    out_i, out_j = [], []
+    step = max(1, 2_000_000 // max(1, len(pb)))
+    nb = np.sum(pb * pb, axis=1)
+    for s in range(0, len(cand_a), step):
+        ia = cand_a[s:s + step]
+        a = pa[ia]
+        d2 = np.sum(a * a, axis=1)[:, None] + nb[None, :] - 2.0 * (a @ pb.T)
+        ii, jj = np.nonzero(d2 < r2 + 1e-15)
+        if len(ii):
+            # recheck exactly (the expansion above can round)
+            exact = np.sum((a[ii] - pb[jj]) ** 2, axis=1) < r2
+            out_i.append(ia[ii[exact]])
+            out_j.append(jj[exact])
+    if not out_i:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    return np.concatenate(out_i).astype(np.int64), np.concatenate(out_j).astype(np.int64)
+
+
+def _star_rows(problem: PlacementProblem, w: int, v: int, offsets: np.ndarray, kept: list[np.ndarray]):
+    """Star rows ``x[w, c] + sum_{c' in N_wv(c)} x[v, c'] <= 1`` of the pair (w, v), CSR (rows, n) or None."""
+    aw = problem.allowed[w][kept[w]]
+    av = problem.allowed[v][kept[v]]
+    n = int(offsets[-1])
+    if len(aw) == 0 or len(av) == 0:
+        return None
+    r = problem.conflict_radius(w, v)
+    key = (len(aw), hash(aw.tobytes()), len(av), hash(av.tobytes()), r)
+    cache = problem._pair_cache
+    if key not in cache:
+        cache[key] = _close_pairs(problem.positions[aw], problem.positions[av], r)
+    i, j = cache[key]
+    if len(i) == 0:
+        return None
+    rows_of, row_id = np.unique(i, return_inverse=True)
+    nr = len(rows_of)
+    r_idx = np.concatenate([np.arange(nr), row_id])
+    c_idx = np.concatenate([offsets[w] + rows_of, offsets[v] + j])
+    return sparse.csr_matrix((np.ones(len(r_idx)), (r_idx, c_idx)), shape=(nr, n))
+
+
+def _ball_rows(problem: PlacementProblem, widgets: list[int], offsets: np.ndarray, kept: list[np.ndarray]):
+    """Ball-clique rows over the given widgets, as a CSR block, or None.
+
+    With ``rho`` just under half the smallest conflict distance among the widgets, any two
+    (widget, candidate) pairs within a ball of radius ``rho`` conflict (different widgets: closer
+    than their conflict distance; same widget: placed once), so at most one of them is chosen:
+    ``sum_{w} sum_{c' in B(c, rho)} x[w, c'] <= 1`` for a ball around every candidate ``c``.
+    These rows are implied by the star rows for integer ``x`` but cut off fractional LP
+    solutions of three or more widgets competing for one spot.
+    """
+    ws = sorted(set(widgets))
+    if len(ws) < 2:
+        return None
+    md = min(problem.conflict_radius(w, v) for w in ws for v in ws if w != v)
+    rho = 0.5 * md * (1 - 1e-9)
+    cols = np.concatenate([offsets[w] + np.arange(len(kept[w])) for w in ws])
+    pos = np.concatenate([problem.positions[problem.allowed[w][kept[w]]] for w in ws])
+    if len(cols) < 2:
+        return None
+    centres = np.unique(pos, axis=0)
+    neigh = cKDTree(pos).query_ball_point(centres, rho)
+    rows_list = sorted({tuple(sorted(nb)) for nb in neigh if len(nb) >= 2})
+    if not rows_list:
+        return None
+    r_idx = np.concatenate([np.full(len(r), k, dtype=np.int64) for k, r in enumerate(rows_list)])
+    c_idx = cols[np.concatenate([np.asarray(r, dtype=np.int64) for r in rows_list])]
+    return sparse.csr_matrix((np.ones(len(r_idx)), (r_idx, c_idx)), shape=(len(rows_list), int(offsets[-1])))
+
+
+_HIGHS_OPTS: dict = {"presolve": "off"}  # HiGHS presolve (clique probing) is very slow on these set-packing rows
+MAX_FULL_NNZ = 2_500_000  # above this many star-row nonzeros, rows are generated lazily
+
+
+def propagate_order(problem: PlacementProblem) -> list[np.ndarray]:
+    """Per widget, the allowed-candidate positions (indices into ``allowed[w]``) consistent with the order rules.
+
+    Bounds propagation to a fixpoint: for ``before -> after`` along ``axis`` with ``gap``, an
+    ``after`` candidate needs ``proj >= min(proj of before) + gap`` and a ``before`` candidate
+    needs ``proj <= max(proj of after) - gap``. Exact: removed candidates are in no feasible
+    layout. An empty array means the instance is infeasible.
+    """
+    keep = [np.arange(len(a)) for a in problem.allowed]
+    if not problem.order:
+        return keep
+    changed = True
+    while changed:
+        changed = False
+        for b, a, ax, gap in problem.order:
+            if len(keep[a]) == 0 or len(keep[b]) == 0:
+                return keep
+            pa = problem.positions[problem.allowed[a][keep[a]]] @ ax
+            pb = problem.positions[problem.allowed[b][keep[b]]] @ ax
+            ka = pa >= pb.min() + gap - 1e-12
+            kb = pb <= pa.max() - gap + 1e-12
+            if not ka.all():
+                keep[a] = keep[a][ka]
+                changed = True
+            if not kb.all():
+                keep[b] = keep[b][kb]
+                changed = True
+    return keep
+
+
+def solve_placement(
+    problem: PlacementProblem,
+    time_limit: float = 10.0,
+    require_all: bool = True,
+    mip_rel_gap: float = 1e-6,
+    heuristic_seconds: float | None = None,
+    prune: bool = True,
+    initial: np.ndarray | None = None,
+    verbose: bool = False,
+    use_balls: bool = True,
+    max_full_nnz: int = MAX_FULL_NNZ,
+) -> PlacementResult:
+    """Solve a placement instance exactly: heuristic, pruning, MILP (cvxpy + HiGHS).
+
+    Steps: (1) greedy + local search gives a feasible layout (upper bound ``UB``); (2) bound
+    pruning drops (widget, candidate) pairs that cannot beat ``UB``; (3) the star rows of every
+    widget pair (plus ball cliques) are built, and if they are small enough the LP relaxation is
+    solved and reduced-cost fixing drops every pair ``j`` with ``LP + rc_j > UB``; (4) the MILP
+    is solved with HiGHS. If the star rows are too many (``max_full_nnz``), they are generated
+    lazily instead: only for widget pairs that the relaxed optimum puts in conflict, round after
+    round, until the relaxed optimum satisfies every constraint. All steps are exact.
+
+    Parameters
+    ----------
+    problem : PlacementProblem
+    time_limit : float
+        Seconds for the whole solve (heuristic + LP + every MILP round).
+    require_all : bool
+        True: minimise the objective with every widget placed. False: maximise the number of
+        placed widgets (used to explain infeasibility; the objective is then ``-count``).
+    mip_rel_gap : float
+        HiGHS relative gap at which the MILP counts as solved (``optimal``).
+    heuristic_seconds : float, optional
+        Time for the greedy + local-search heuristic (default ``min(0.15 T, 0.3 s)``).
+    prune : bool
+        Use bound pruning and reduced-cost fixing (exact; switch off only to test them).
+    initial : (W,) int, optional
+        A known feasible assignment (an upper bound).
+    verbose : bool
+        Show the HiGHS log (on stdout).
+    use_balls : bool
+        Add the ball-clique rows (valid inequalities that tighten the LP relaxation).
+    max_full_nnz : int
+        Build all star rows up front when they have at most this many nonzeros.
+
+    Returns
+    -------
+    PlacementResult
+        ``optimal`` is True only when HiGHS solved the (final) MILP to ``mip_rel_gap`` and its
+        solution satisfies every constraint. When the time limit stops the MILP, the best
+        feasible layout found (MILP or heuristic) is returned with ``optimal=False`` and the gap
+        to the best proven lower bound.
+    """
+    import cvxpy as cp
+
+    t0 = time.perf_counter()
+    W = problem.n_widgets
+    empty = np.full(W, -1, dtype=np.int64)
+    if W == 0:
+        return PlacementResult(np.zeros(0, np.int64), True, 0.0, True, 0.0, 0.0, 0.0, "none", "no widgets")
+    if require_all and any(len(a) == 0 for a in problem.allowed):
+        return PlacementResult(empty, False, None, True, None, None, time.perf_counter() - t0, "none", "infeasible")
+    if require_all and problem.order:
+        consistent = propagate_order(problem)
+        if any(len(k) == 0 for k in consistent):
+            return PlacementResult(empty, False, None, True, None, None, time.perf_counter() - t0, "none", "infeasible")
+        if any(len(k) < len(a) for k, a in zip(consistent, problem.allowed)):
+            reduced = PlacementProblem(problem.positions, [a[k] for a, k in zip(problem.allowed, consistent)],
+                                       [c[k] for c, k in zip(problem.coef, consistent)], problem.min_dist,
+                                       problem.order, problem.names)
+            res = solve_placement(reduced, time_limit=max(0.05, time_limit - (time.perf_counter() - t0)),
+                                  require_all=True, mip_rel_gap=mip_rel_gap, heuristic_seconds=heuristic_seconds,
+                                  prune=prune, initial=initial, verbose=verbose, use_balls=use_balls,
+                                  max_full_nnz=max_full_nnz)
+            res.seconds = time.perf_counter() - t0
+            return res
+    coef = problem.coef if require_all else [-np.ones(len(a)) for a in problem.allowed]
+
+    def value(assign) -> float:
+        return problem.value(assign) if require_all else -float(np.sum(np.asarray(assign) >= 0))
+
+    def elapsed() -> float:
+        return time.perf_counter() - t0
+
+    # 1. heuristic upper bound
+    best_assign, best_val, best_src = None, np.inf, "none"
+    if require_all:
+        hs = min(0.15 * time_limit, 0.3) if heuristic_seconds is None else heuristic_seconds
+        for cand, src in ((greedy_local_search(problem, time_limit=hs), "heuristic"), (initial, "initial")):
+            if cand is not None and np.all(np.asarray(cand) >= 0) and not problem.violations(cand):
+                v = problem.value(cand)
+                if v < best_val - 1e-12:
+                    best_assign, best_val, best_src = np.asarray(cand, dtype=np.int64), v, src
+    tol = 1e-9 * max(1.0, abs(best_val)) if np.isfinite(best_val) else 0.0
+
+    # 2. bound pruning (exact)
+    mins = np.array([c.min() if len(c) else 0.0 for c in coef])
+    if require_all and prune and best_assign is not None:
+        slack = best_val - float(mins.sum()) + tol
+        kept = [np.flatnonzero(coef[w] - mins[w] <= slack) for w in range(W)]
+    else:
+        kept = [np.arange(len(a)) for a in problem.allowed]
+
+    bound: float | None = None
+    iterations = 0
+    status = "time limit reached"
+    optimal = False
+    lazy = False
+    n_lp_fixed = 0
+    for phase in ("rows", "fixed"):
+        sizes = np.array([len(k) for k in kept], dtype=np.int64)
+        offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+        n = int(offsets[-1])
+        cvec = np.concatenate([coef[w][kept[w]] for w in range(W)])
+        cand_of = np.concatenate([problem.allowed[w][kept[w]] for w in range(W)])
+        widget_of = np.repeat(np.arange(W), sizes)
+        a_rows = sparse.csr_matrix((np.ones(n), (widget_of, np.arange(n))), shape=(W, n))
+        o_mat, o_rhs = _order_rows(problem, require_all, cand_of, widget_of, n)
+        # star rows of every pair (stop early when they get too many: lazy mode)
+        blocks, active, nnz = [], set(), 0
+        lazy = False
+        for w, v in itertools.combinations(range(W), 2):
+            a, b = (w, v) if sizes[w] <= sizes[v] else (v, w)
+            blk = _star_rows(problem, a, b, offsets, kept)
+            if blk is not None:
+                nnz += blk.nnz
+                if nnz > max_full_nnz or elapsed() > 0.5 * time_limit:
+                    lazy = True
+                    break
+                blocks.append(blk)
+            active.add((w, v))
+        if lazy:
+            blocks, active = [], set()
+            break
+        ball = _ball_rows(problem, list(range(W)), offsets, kept) if use_balls else None
+        packing = sparse.vstack(blocks + ([ball] if ball is not None else []), format="csr") if (blocks or ball is not None) else None
+        if phase == "fixed" or not (require_all and prune and best_assign is not None):
+            break
+        # 3. LP relaxation + reduced-cost fixing (exact)
+        fixed = _reduced_cost_fixing(cvec, a_rows, packing, o_mat, o_rhs, best_val + tol,
+                                     time_limit=max(0.05, 0.5 * (time_limit - elapsed())))
+        if fixed is None:
+            break
+        lp_bound, keep_cols = fixed
+        bound = lp_bound
+        n_lp_fixed = int(n - keep_cols.sum())
+        if keep_cols.all():
+            break
+        kept = [kept[w][keep_cols[offsets[w]:offsets[w + 1]]] for w in range(W)]
+        if elapsed() > time_limit:
+            break
+
+    # 4. MILP (one round with all rows, or lazy rounds)
+    if lazy:
+        packing = None
+
+        def first_choice() -> np.ndarray:
+            return np.array([int(problem.allowed[w][kept[w][np.argmin(coef[w][kept[w]])]]) if sizes[w] else -1
+                             for w in range(W)])
+
+        pending = {(w, v) for w, v, kind in problem.violations(first_choice()) if kind == "spacing"}
+    else:
+        pending = set()
+    while True:
+        for w, v in sorted(pending - active):
+            a, b = (w, v) if sizes[w] <= sizes[v] else (v, w)
+            blk = _star_rows(problem, a, b, offsets, kept)
+            if blk is not None:
+                blocks.append(blk)
+            active.add((w, v))
+        if lazy:
+            ball = _ball_rows(problem, [w for pair in active for w in pair], offsets, kept) if use_balls else None
+            packing = (sparse.vstack(blocks + ([ball] if ball is not None else []), format="csr")
+                       if (blocks or ball is not None) else None)
+        remaining = time_limit - elapsed()
+        if remaining <= 0.01:
+            break
+        x = cp.Variable(n, boolean=True)
+        cons = [a_rows @ x == 1] if require_all else [a_rows @ x <= 1]
+        if packing is not None:
+            cons.append(packing @ x <= 1)
+        if o_mat is not None:
+            cons.append(o_mat @ x <= o_rhs)
+        prob = cp.Problem(cp.Minimize(cvec @ x), cons)
+        iterations += 1
+        opts = dict(_HIGHS_OPTS)
+        try:
+            with (contextlib.nullcontext() if verbose else _stdout_to_devnull()), warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                prob.solve(solver=cp.HIGHS, time_limit=float(remaining), mip_rel_gap=mip_rel_gap,
+                           verbose=verbose, **opts)
+        except cp.error.SolverError as exc:
+            status = f"HiGHS failed ({exc})"
+            break
+        info = prob.solver_stats.extra_stats if prob.solver_stats is not None else None
+        solved = prob.status == cp.OPTIMAL
+        round_bound = _dual_bound(info)
+        if prob.status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
+            if best_assign is None:
+                # a relaxation of the problem is infeasible, so the problem is
+                return PlacementResult(empty, False, None, True, None, None, elapsed(), "milp", "infeasible",
+                                       iterations, n)
+            # nothing better than the incumbent exists below the objective bound: it is optimal
+            optimal, status = True, "optimal"
+            bound = best_val
+            break
+        if round_bound is not None:
+            # every round is a relaxation of the (pruned, exact) problem: a valid lower bound
+            bound = round_bound if bound is None else max(bound, round_bound)
+        assign = _decode(x.value, widget_of, cand_of, W, require_all)
+        if assign is None:
+            status = "time limit reached before HiGHS found a better layout"
+            if best_assign is not None and solved:
+                optimal, status, bound = True, "optimal", best_val
+            break
+        viol = problem.violations(assign)
+        if not viol:
+            val = value(assign)
+            if best_assign is None or val < best_val - 1e-12:
+                best_assign, best_val, best_src = assign, val, "milp"
+            if solved:
+                optimal = True
+                status = "optimal"
+            break
+        if not solved:
+            break
+        pending = {(w, v) for w, v, kind in viol if kind == "spacing"}
+        if not pending or not lazy:
+            status = "constraint rows violated (numerical trouble)"
+            break
+
+    seconds = elapsed()
+    if best_assign is None:
+        return PlacementResult(empty, False, None, False, None, bound, seconds, "none",
+                               status if status != "optimal" else "no feasible layout found", iterations, n)
+    obj = float(best_val)
+    gap = None
+    if optimal:
+        gap = 0.0 if bound is None else max(0.0, (obj - bound) / max(abs(obj), 1e-9))
+        gap = 0.0 if gap < 1e-9 else gap
+    elif bound is not None:
+        gap = max(0.0, (obj - bound) / max(abs(obj), 1e-9))
+    res = PlacementResult(np.asarray(best_assign, dtype=np.int64), True, obj, optimal, gap, bound, seconds,
+                          "milp" if optimal else best_src, status, iterations, n)
+    res.lp_fixed = n_lp_fixed  # type: ignore[attr-defined]
+    res.lazy = lazy  # type: ignore[attr-defined]
+    return res
+
+
+def _decode(xv, widget_of: np.ndarray, cand_of: np.ndarray, W: int, require_all: bool) -> np.ndarray | None:
+    """Assignment from a MILP column vector, or None when it is not a valid 0/1 assignment."""
+    if xv is None:
+        return None
+    xv = np.asarray(xv, dtype=np.float64).reshape(-1)
+    if not np.all(np.isfinite(xv)) or np.any(np.abs(xv - np.round(xv)) > 1e-4):
+        return None
+    on = xv > 0.5
+    counts = np.bincount(widget_of[on], minlength=W)
+    if np.any(counts > 1) or (require_all and np.any(counts != 1)):
+        return None
+    assign = np.full(W, -1, dtype=np.int64)
+    assign[widget_of[on]] = cand_of[on]
+    return assign
+
+
+def _order_rows(problem: PlacementProblem, require_all: bool, cand_of, widget_of, n):
+    """Order constraints as rows ``M x <= rhs`` (exact because each widget sits once)."""
+    rows, rhs = [], []
+    for b, a, ax, gap in problem.order:
+        proj = problem.positions[cand_of] @ ax if n else np.zeros(0)
+        row = np.zeros(n)  # row @ x = proj_after - proj_before
+        row[widget_of == a] = proj[widget_of == a]
+        row[widget_of == b] = -proj[widget_of == b]
+        if require_all:
+            rows.append(-row)
+            rhs.append(-gap)
+        else:
+            # binding only when both are placed: proj_a - proj_b >= gap - M (2 - s_a - s_b)
+            big = 2.0 * float(np.abs(proj).max(initial=0.0)) + abs(gap) + 1.0
+            srow = np.where((widget_of == a) | (widget_of == b), big, 0.0)
+            rows.append(-row + srow)
+            rhs.append(2.0 * big - gap)
+    if not rows:
+        return None, None
+    return sparse.csr_matrix(np.vstack(rows)), np.asarray(rhs)
+
+
+def _reduced_cost_fixing(cvec, a_rows, packing, o_mat, o_rhs, upper: float, time_limit: float = 10.0):
+    """LP relaxation bound and the columns that may still be 1 in a layout of value <= ``upper``.
+
+    A column at its lower bound 0 with reduced cost ``rc`` raises the LP value to at least
+    ``LP + rc`` when set to 1, so if ``LP + rc > upper`` no layout better than ``upper`` uses it.
+    """
+    from scipy.optimize import linprog
+
+    n = len(cvec)
+    if n == 0:
+        return None
+    blocks, rhs = [], []
+    if packing is not None:
+        blocks.append(packing)
+        rhs.append(np.ones(packing.shape[0]))
+    if o_mat is not None:
+        blocks.append(o_mat)
+        rhs.append(o_rhs)
+    A_ub = sparse.vstack(blocks, format="csr") if blocks else None
+    b_ub = np.concatenate(rhs) if rhs else None
+    try:
+        r = linprog(cvec, A_ub=A_ub, b_ub=b_ub, A_eq=a_rows, b_eq=np.ones(a_rows.shape[0]), bounds=(0, 1),
+                    method="highs-ds", options={"time_limit": float(time_limit)})
+    except ValueError:
+        return None
+    if r.status != 0 or r.lower is None or r.lower.marginals is None:
+        return None
+    rc = np.asarray(r.lower.marginals, dtype=np.float64)
+    keep = (float(r.fun) + rc <= upper + 1e-9 * max(1.0, abs(upper))) | (r.x > 1e-9)
+    return float(r.fun), keep
+
+
+def _mip_gap(info) -> float:
+    try:
+        g = float(getattr(info, "mip_gap", 0.0))
+    except (TypeError, ValueError):
+        return 0.0
+    return g if np.isfinite(g) and g < 1e20 else 0.0
+
+
+def _dual_bound(info) -> float | None:
+    try:
+        b = float(getattr(info, "mip_dual_bound", None))
+    except (TypeError, ValueError):
+        return None
+    if not np.isfinite(b) or abs(b) > 1e20:
+        return None
+    return b

@@ -1,0 +1,173 @@
+"""solvers.placement: candidate thinning, heuristic feasibility, MILP == brute force, infeasibility."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+
+from solvers.placement import (
+    PlacementProblem,
+    farthest_point_sample,
+    greedy_local_search,
+    propagate_order,
+    solve_placement,
+    voxel_min_cost,
+)
+
+
+def brute_force(prob: PlacementProblem):
+    """Best objective over every assignment (independent of the solver): (value, assign) or (None, None)."""
+    pos = prob.positions
+    best, best_a = None, None
+    W = prob.n_widgets
+    for combo in itertools.product(*[range(len(a)) for a in prob.allowed]):
+        cands = [int(prob.allowed[w][k]) for w, k in enumerate(combo)]
+        ok = True
+        for w, v in itertools.combinations(range(W), 2):
+            d = np.linalg.norm(pos[cands[w]] - pos[cands[v]])
+            if cands[w] == cands[v] or d < prob.min_dist[w, v]:
+                ok = False
+                break
+        if ok:
+            for b, a, ax, gap in prob.order:
+                if (pos[cands[a]] - pos[cands[b]]) @ ax < gap - 1e-12:
+                    ok = False
+                    break
+        if not ok:
+            continue
+        val = sum(float(prob.coef[w][k]) for w, k in enumerate(combo))
+        if best is None or val < best - 1e-12:
+            best, best_a = val, cands
+    return best, best_a
+
+
+def max_placeable(prob: PlacementProblem) -> int:
+    """Largest number of widgets that can be placed together (brute force)."""
+    W = prob.n_widgets
+    for k in range(W, 0, -1):
+        for sub in itertools.combinations(range(W), k):
+            if brute_force(prob.subset(sub))[0] is not None:
+                return k
+    return 0
+
+
+def random_problem(seed: int, n_widgets: int, n_cand: int = 40, order: bool = False, spread: float = 0.06):
+    rng = np.random.default_rng(seed)
+    pos = rng.random((n_cand, 3)) * spread
+    allowed, coef = [], []
+    for _ in range(n_widgets):
+        k = int(rng.integers(6, 13))
+        a = np.sort(rng.choice(n_cand, size=k, replace=False))
+        allowed.append(a)
+        coef.append(np.round(rng.random(k) * 3, 3))
+    radii = rng.uniform(0.004, 0.01, n_widgets)
+    md = 0.012 + radii[:, None] + radii[None, :]
+    np.fill_diagonal(md, 0.0)
+    rules = []
+    if order and n_widgets >= 2:
+        rules.append((0, 1, np.array([1.0, 0.0, 0.0]), 0.0))
+    return PlacementProblem(pos, allowed, coef, md, rules)
+
+
+def test_voxel_min_cost_picks_the_cheapest_point_of_each_voxel():
+    pts = np.array([[0.1, 0.1, 0.1], [0.2, 0.3, 0.4], [1.5, 0.1, 0.1], [1.2, 0.9, 0.5], [0.9, 0.9, 0.9]])
+    cost = np.array([5.0, 2.0, 7.0, 1.0, 3.0])
+    idx = voxel_min_cost(pts, cost, 1.0)
+    assert sorted(idx.tolist()) == [1, 3]  # voxel (0,0,0): point 1 (cost 2); voxel (1,0,0): point 3 (cost 1)
+
+
+def test_farthest_point_sample_spreads_and_is_deterministic():
+    rng = np.random.default_rng(0)
+    a = rng.normal(0, 0.01, (200, 3))
+    b = rng.normal(0, 0.01, (200, 3)) + [1.0, 0, 0]
+    pts = np.vstack([a, b])
+    s1 = farthest_point_sample(pts, 2, start=0)
+    s2 = farthest_point_sample(pts, 2, start=0)
+    assert np.array_equal(s1, s2)
+    assert (s1 < 200).sum() == 1 and (s1 >= 200).sum() == 1  # one point in each cluster
+    assert len(farthest_point_sample(pts, 1000)) == len(pts)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_milp_equals_brute_force(seed):
+    n_widgets = 2 + seed % 3  # 2..4 widgets, 40 candidates
+    prob = random_problem(seed, n_widgets, order=seed % 2 == 1)
+    ref, _ = brute_force(prob)
+    res = solve_placement(prob, time_limit=20)
+    if ref is None:
+        assert not res.feasible and res.status == "infeasible"
+        return
+    assert res.feasible and res.optimal
+    assert res.objective == pytest.approx(ref, abs=1e-6)
+    assert prob.violations(res.assign) == []
+    assert res.gap == pytest.approx(0.0, abs=1e-6)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_pruning_and_lazy_rows_do_not_change_the_optimum(seed):
+    prob = random_problem(100 + seed, 4)
+    ref, _ = brute_force(prob)
+    if ref is None:
+        pytest.skip("random instance happened to be infeasible")
+    plain = solve_placement(prob, time_limit=20, prune=False, use_balls=False)
+    lazy = solve_placement(prob, time_limit=20, max_full_nnz=0)
+    assert plain.objective == pytest.approx(ref, abs=1e-6)
+    assert lazy.objective == pytest.approx(ref, abs=1e-6)
+    assert lazy.optimal and plain.optimal
+
+
+def test_heuristic_returns_a_feasible_layout():
+    prob = random_problem(7, 4, spread=0.2)
+    sol = greedy_local_search(prob, time_limit=0.5)
+    assert sol is not None
+    assert prob.violations(sol) == []
+    ref, _ = brute_force(prob)
+    assert prob.value(sol) >= ref - 1e-9
+
+
+def test_infeasible_spacing_is_reported_and_max_count_matches_brute_force():
+    # 5 candidates on a line 10 mm apart; widgets need 25 mm: at most 2 fit (0, 30 or 40 mm ...)
+    pos = np.array([[0.01 * i, 0.0, 0.0] for i in range(5)])
+    W = 3
+    prob = PlacementProblem(pos, [np.arange(5)] * W, [np.arange(5, dtype=float)] * W,
+                            np.full((W, W), 0.025) - np.eye(W) * 0.025)
+    assert brute_force(prob)[0] is None
+    res = solve_placement(prob, time_limit=10)
+    assert not res.feasible and res.status == "infeasible"
+    most = solve_placement(prob, time_limit=10, require_all=False)
+    assert int(np.sum(most.assign >= 0)) == max_placeable(prob) == 2
+
+
+def test_order_rules_hold_and_propagation_is_exact():
+    pos = np.array([[0.0, 0, 0], [0.05, 0, 0], [0.10, 0, 0], [0.15, 0, 0]])
+    coef = [np.array([0.0, 1.0, 2.0, 3.0]), np.array([3.0, 2.0, 1.0, 0.0])]
+    # widget 1 must come after widget 0 along -x by 60 mm (so widget 1 left of widget 0)
+    prob = PlacementProblem(pos, [np.arange(4), np.arange(4)], coef, np.array([[0, 0.02], [0.02, 0]]),
+                            [(0, 1, np.array([-1.0, 0, 0]), 0.06)])
+    keep = propagate_order(prob)
+    assert keep[0].tolist() == [2, 3] and keep[1].tolist() == [0, 1]
+    ref, ref_a = brute_force(prob)
+    res = solve_placement(prob, time_limit=10)
+    assert res.objective == pytest.approx(ref)
+    assert res.assign.tolist() == ref_a == [2, 0]
+    impossible = PlacementProblem(pos, [np.arange(4), np.arange(4)], coef, np.array([[0, 0.02], [0.02, 0]]),
+                                  [(0, 1, np.array([1.0, 0, 0]), 0.2)])
+    assert solve_placement(impossible, time_limit=10).status == "infeasible"
+
+
+def test_time_limit_returns_a_heuristic_layout_marked_not_optimal():
+    rng = np.random.default_rng(3)
+    pos = rng.random((3000, 3)) * 0.08
+    W = 8
+    coef = [np.linalg.norm(pos - pos[k], axis=1) for k in rng.choice(3000, W)]
+    md = np.full((W, W), 0.027)
+    np.fill_diagonal(md, 0)
+    prob = PlacementProblem(pos, [np.arange(3000)] * W, coef, md)
+    res = solve_placement(prob, time_limit=0.3, heuristic_seconds=0.2)
+    assert res.feasible
+    assert prob.violations(res.assign) == []
+    if not res.optimal:
+        assert res.method in ("heuristic", "milp")
+        assert res.gap is None or res.gap >= 0
