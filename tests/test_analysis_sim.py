@@ -179,6 +179,9 @@ def test_cli_analyze_free_hand_adds_object_boundary(index_grav, tmp_path, capsys
     ob = {r["finger"]: r for r in doc["boundaries"]["object_boundary"]}
     assert ob["index"]["area_cm2"] > 0 and ob["index"]["files"] == {"ply": "object_boundary_index.ply"}
     assert doc["settings"]["free_hand"] is True
+    fh = doc["free_hand"]["fingers"][0]
+    assert fh["finger"] == "index" and fh["volume_cm3"] > doc["metrics"]["fingers"][0]["volume_cm3"]
+    assert (tmp_path / "o" / "free_reach_index.ply").is_file()
     assert doc["settings"]["blockers"][0]["group"] == "blade"
     assert not (tmp_path / "o" / "motion_boundary_index.obj").exists()
     assert main(["analyze", str(f), "--out", str(tmp_path / "p"), "--json", "--free-hand"]) == 0

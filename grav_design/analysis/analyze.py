@@ -9,6 +9,7 @@ and the JSON files whose keys are listed in ``docs/analysis.md`` (stable):
     haptic_patches.json    haptic patches (HapticSurfaces.summary)
     motion_boundary_<finger|hand>.{ply,obj,glb}
     object_boundary_<finger|hand>.{ply,obj,glb}     (with a free-hand reach)
+    free_reach_<finger|hand>.{ply,obj,glb}          (with a free-hand reach)
     haptic_patches_<finger>.{ply,obj,glb}, haptic_patches_all.{ply,obj,glb}
 """
 
@@ -83,6 +84,10 @@ class Analysis:
         Why there is no object boundary.
     haptics : HapticSurfaces or None
     settings : dict
+    free_reach : Reach or None
+        Reach fields of the free hand (when given or simulated).
+    free_motion : dict finger -> BoundaryMesh, or None
+        Outer surfaces of the free hand's reach per finger (and ``"hand"``).
     """
 
     grav: Any
@@ -95,6 +100,8 @@ class Analysis:
     haptics: HapticSurfaces | None
     settings: dict = dc_field(default_factory=dict)
     files: dict[str, Any] = dc_field(default_factory=dict)
+    free_reach: Reach | None = None
+    free_motion: dict[str, BoundaryMesh] | None = None
 
     # ------------------------------------------------------------------ JSON
     def boundaries_summary(self) -> dict[str, Any]:
@@ -117,6 +124,25 @@ class Analysis:
             "object_boundary_reason": self.objectb_reason,
         }
 
+    def free_hand_summary(self) -> dict[str, Any] | None:
+        """Free-hand reach per finger: points, volume_cm3, occupied_volume_cm3, area_cm2, files."""
+        if self.free_reach is None:
+            return None
+        rows = []
+        for f, fr in self.free_reach.fingers.items():
+            b = (self.free_motion or {}).get(f)
+            rows.append({"finger": f, "points": fr.points, "volume_cm3": round(fr.field.volume_cm3, 4),
+                         "occupied_volume_cm3": round(fr.occupied.volume_cm3, 4),
+                         "closing_mm": round(fr.closing_m * 1000, 4),
+                         "area_cm2": round(b.area_cm2, 4) if b is not None else None,
+                         "files": self.files.get(f"free_reach_{f}", {})})
+        hb = (self.free_motion or {}).get("hand")
+        hand = {"finger": "hand", "points": int(sum(fr.points for fr in self.free_reach.fingers.values())),
+                "volume_cm3": round(self.free_reach.hand.volume_cm3, 4),
+                "area_cm2": round(hb.area_cm2, 4) if hb is not None else None,
+                "files": self.files.get("free_reach_hand", {})}
+        return {"fingers": rows, "hand": hand}
+
     def haptics_summary(self) -> dict[str, Any] | None:
         if self.haptics is None:
             return None
@@ -137,6 +163,7 @@ class Analysis:
             "settings": self.settings,
             "metrics": self.metrics,
             "boundaries": self.boundaries_summary(),
+            "free_hand": self.free_hand_summary(),
             "haptic_patches": self.haptics_summary(),
             "haptic_patches_reason": None if self.haptics is not None else "the GraV has no object surface to touch.",
             "files": sorted(str(p) for d in self.files.values() for p in d.values()),
@@ -185,6 +212,9 @@ class Analysis:
             for f, b in self.objectb.items():
                 rgb = FINGER_COLORS[FINGERS.index(f)] if f in FINGERS else (128, 128, 128)
                 put(f"object_boundary_{f}", b.mesh, solid(b.mesh, rgb), (f"object boundary of the {f}",))
+        for f, b in (self.free_motion or {}).items():
+            rgb = FINGER_COLORS[FINGERS.index(f)] if f in FINGERS else (128, 128, 128)
+            put(f"free_reach_{f}", b.mesh, solid(b.mesh, rgb), (f"outer surface of the free hand's {f} reach",))
         if self.haptics is not None and self.haptics.patches:
             import trimesh
 
@@ -270,7 +300,7 @@ def analyze(grav, obj=None, tolerance_mm: float = DEFAULT_TOLERANCE_MM, voxel_mm
     tick()
     mesh = None if obj is None else getattr(obj, "mesh", obj)
     refined = None if mesh is None else refine_mesh(mesh, voxel_mm / 1000.0)
-    objectb, reason = None, None
+    objectb, reason, free_reach, free_motion = None, None, None, None
     if mesh is None:
         reason = "the GraV has no object."
         tick()
@@ -284,7 +314,10 @@ def analyze(grav, obj=None, tolerance_mm: float = DEFAULT_TOLERANCE_MM, voxel_mm
         if free.metadata.get("frame", "object") != "object":
             raise GravError("the free-hand GraV must be in the object frame.")
         tick()
-        objectb = object_boundaries(free, mesh, voxel_mm, closing_mm, clearance_mm=clearance_mm, refined=refined)
+        free_reach = compute_reach(free, voxel_mm, closing_mm)
+        free_motion = motion_boundaries(free, reach=free_reach)
+        objectb = object_boundaries(free, mesh, voxel_mm, closing_mm, clearance_mm=clearance_mm, reach=free_reach,
+                                    refined=refined)
         tick()
     haptics = None
     if mesh is not None:
@@ -299,4 +332,5 @@ def analyze(grav, obj=None, tolerance_mm: float = DEFAULT_TOLERANCE_MM, voxel_mm
         "blockers": [b.to_dict() for b in blk],
         "free_hand": objectb is not None,
     }
-    return Analysis(grav, obj, reach, metrics, motion, objectb, reason, haptics, settings)
+    return Analysis(grav, obj, reach, metrics, motion, objectb, reason, haptics, settings,
+                    free_reach=free_reach, free_motion=free_motion)
