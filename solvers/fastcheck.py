@@ -31,6 +31,24 @@ __all__ = ["check_configurations"]
 SQRT3 = math.sqrt(3.0)
 
 
+REFINE_MARGIN = 0.001  # metres: refine a segment's minimum when within this of the threshold
+
+
+@nb.njit(cache=True)
+def _sample_value(w, u, ax, ay, az, dx, dy, dz, T, thr, palm_planes, palm_tris,
+                  obj_values, obj_origin, inv_o, obj_band, blk_values, blk_origin, inv_b, blk_band):
+    """Test ``w`` (0 palm, 1 object grid, 2 blocker grid) at axis parameter ``u`` in [0, 1]."""
+    px, py, pz = ax + u * dx, ay + u * dy, az + u * dz
+    if w == 0:
+        return _convex_point(palm_planes, palm_tris, px, py, pz, thr + REFINE_MARGIN)
+    qx = T[0, 0] * px + T[0, 1] * py + T[0, 2] * pz + T[0, 3]
+    qy = T[1, 0] * px + T[1, 1] * py + T[1, 2] * pz + T[1, 3]
+    qz = T[2, 0] * px + T[2, 1] * py + T[2, 2] * pz + T[2, 3]
+    if w == 1:
+        return _trilinear(obj_values, obj_origin[0], obj_origin[1], obj_origin[2], inv_o, obj_band, qx, qy, qz)
+    return _trilinear(blk_values, blk_origin[0], blk_origin[1], blk_origin[2], inv_b, blk_band, qx, qy, qz)
+
+
 @nb.njit(cache=True)
 def _config_ok(a, b, c, nsamp, lengths, cap_hl, T, obj_values, obj_origin, obj_h, obj_band, obj_thr,
                blk_values, blk_origin, blk_h, blk_band, blk_thr,
@@ -97,22 +115,73 @@ def _config_ok(a, b, c, nsamp, lengths, cap_hl, T, obj_values, obj_origin, obj_h
                     tb = -np.inf
         if to == -np.inf and tb == -np.inf and tp == -np.inf:
             continue
+        # dense samples (sample-major: one hand -> object mapping per sample); each test keeps
+        # its smallest value and the values on either side of it for the refinement below
+        INF = np.inf
+        bp = bo = bb = INF  # best
+        ap = ao = ab_ = 0  # argmin
+        pp = po = pb = INF  # previous sample's value
+        lp = lo = lb = INF  # value before the best
+        rp = ro = rb = INF  # value after the best
         for k in range(n):
             u = k / (n - 1) if n > 1 else 0.0
             px, py, pz = ax + u * dx, ay + u * dy, az + u * dz
-            if tp > -np.inf:
-                if _convex_point(palm_planes, palm_tris, px, py, pz, tp) < tp:
+            if tp > -INF:
+                v = _convex_point(palm_planes, palm_tris, px, py, pz, tp + REFINE_MARGIN)
+                if v < tp:
                     return False
-            if to > -np.inf or tb > -np.inf:
+                if k == ap + 1:
+                    rp = v
+                if v < bp:
+                    bp, ap, lp, rp = v, k, pp, INF
+                pp = v
+            if to > -INF or tb > -INF:
                 qx = T[0, 0] * px + T[0, 1] * py + T[0, 2] * pz + T[0, 3]
                 qy = T[1, 0] * px + T[1, 1] * py + T[1, 2] * pz + T[1, 3]
                 qz = T[2, 0] * px + T[2, 1] * py + T[2, 2] * pz + T[2, 3]
-                if to > -np.inf:
-                    if _trilinear(obj_values, obj_origin[0], obj_origin[1], obj_origin[2], inv_o, obj_band, qx, qy, qz) < to:
+                if to > -INF:
+                    v = _trilinear(obj_values, obj_origin[0], obj_origin[1], obj_origin[2], inv_o, obj_band, qx, qy, qz)
+                    if v < to:
                         return False
-                if tb > -np.inf:
-                    if _trilinear(blk_values, blk_origin[0], blk_origin[1], blk_origin[2], inv_b, blk_band, qx, qy, qz) < tb:
+                    if k == ao + 1:
+                        ro = v
+                    if v < bo:
+                        bo, ao, lo, ro = v, k, po, INF
+                    po = v
+                if tb > -INF:
+                    v = _trilinear(blk_values, blk_origin[0], blk_origin[1], blk_origin[2], inv_b, blk_band, qx, qy, qz)
+                    if v < tb:
                         return False
+                    if k == ab_ + 1:
+                        rb = v
+                    if v < bb:
+                        bb, ab_, lb, rb = v, k, pb, INF
+                    pb = v
+        # near-contact refinement: the minimum along the axis can fall between two samples (by
+        # about spacing²/8R for a surface of curvature radius R); one more probe at the vertex of
+        # the parabola through the smallest sample and its neighbours (half a step in at an end)
+        if n > 1:
+            for w in range(3):
+                thr = tp if w == 0 else (to if w == 1 else tb)
+                if thr == -INF:
+                    continue
+                best = bp if w == 0 else (bo if w == 1 else bb)
+                if best >= thr + REFINE_MARGIN:
+                    continue
+                arg = ap if w == 0 else (ao if w == 1 else ab_)
+                left = lp if w == 0 else (lo if w == 1 else lb)
+                right = rp if w == 0 else (ro if w == 1 else rb)
+                if arg == 0:
+                    uk = 0.5
+                elif arg == n - 1:
+                    uk = n - 1.5
+                else:
+                    curv = left - 2.0 * best + right
+                    uk = arg + (min(max(0.5 * (left - right) / curv, -0.5), 0.5) if curv > 0.0 else 0.0)
+                v = _sample_value(w, uk / (n - 1), ax, ay, az, dx, dy, dz, T, thr, palm_planes, palm_tris,
+                                  obj_values, obj_origin, inv_o, obj_band, blk_values, blk_origin, inv_b, blk_band)
+                if v < thr:
+                    return False
     return True
 
 
