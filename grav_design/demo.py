@@ -40,15 +40,17 @@ __all__ = ["DEMO_WIDGETS", "SCENARIOS", "SUMMARY_FORMAT", "run_demo"]
 SUMMARY_FORMAT = "grav_design.demo/1"
 
 #: The workshop's four widgets (paper, "Design Workshop": forward and back through the
-#: instructions, the full recipe, a help video), as a widget file for ``optimize_layout``.
-#: Buttons of 12 mm; stepping through the recipe matters most. "back" comes before "next"
-#: along the knife's long axis (object +X, towards the blade), as on a media player.
+#: instructions, the full recipe, a help video), as a widget file for ``optimize_layout``;
+#: the same list as ``examples/widgets_cooking.json`` (a test keeps them equal). Buttons of
+#: 12 mm; stepping through the recipe matters most and should be easy, recipe and video are
+#: "guarded" (a middle cost band, away from the resting thumb, against accidental taps).
+#: "back" comes before "next" along the knife's long axis (object +X, towards the blade).
 DEMO_WIDGETS: dict[str, Any] = {
     "widgets": [
         {"name": "next", "kind": "button", "size_mm": 12, "priority": 3, "intent": "easy"},
         {"name": "back", "kind": "button", "size_mm": 12, "priority": 2, "intent": "easy"},
-        {"name": "recipe", "kind": "button", "size_mm": 12, "priority": 1, "intent": "easy"},
-        {"name": "video", "kind": "button", "size_mm": 12, "priority": 1, "intent": "easy"},
+        {"name": "recipe", "kind": "button", "size_mm": 12, "priority": 1, "intent": "guarded"},
+        {"name": "video", "kind": "button", "size_mm": 12, "priority": 1, "intent": "guarded"},
     ],
     "order": [{"before": "back", "after": "next", "axis": [1, 0, 0], "gap_mm": 0}],
 }

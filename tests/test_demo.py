@@ -175,8 +175,7 @@ def test_layouts_place_the_four_widgets_within_the_constraints(demo_run):
     assert widgets == demo_mod.DEMO_WIDGETS
     cooking = Path(__file__).resolve().parents[1] / "examples" / "widgets_cooking.json"
     if cooking.is_file():  # the layout area's example list: the same four workshop widgets
-        names = {w["name"] for w in json.loads(cooking.read_text())["widgets"]}
-        assert names == {w["name"] for w in demo_mod.DEMO_WIDGETS["widgets"]}
+        assert json.loads(cooking.read_text()) == demo_mod.DEMO_WIDGETS
 
 
 def test_comparison_and_analysis(demo_run):
