@@ -114,3 +114,15 @@ def test_grasp_bad_input_sentences(capsys, tmp_path):
     _fail(capsys, ["grasp", "--object", "knife", "--angles", str(tmp_path / "a.json"), "--wrist-pose",
                    str(tmp_path / "p2.json"), "--out", out], "unknown degree of freedom 'index_PIP:twist'")
     _fail(capsys, ["grasp", "--object", "knife", "--free", "pinky", "--out", out], "unknown finger 'pinky'")
+
+
+def test_grasp_from_ycb_affordance_record(capsys, tmp_path, ycb_affordance_dir, shared_data_dir):
+    out = tmp_path / "g.json"
+    d = _json(capsys, ["grasp", "--ycb-affordance", "0", "--data", str(shared_data_dir), "--free", "index",
+                       "--out", str(out), "--json"])
+    assert [f["finger"] for f in d["fingers"]] == list(FINGERS)
+    assert {f["finger"]: f["role"] for f in d["fingers"]}["index"] == "free"
+    assert load_grasp(out).object.name == d["object"]
+    _fail(capsys, ["grasp", "--ycb-affordance", "0", "--out", str(out)], "--ycb-affordance needs --data")
+    _fail(capsys, ["grasp", "--ycb-affordance", "0", "--data", str(shared_data_dir), "--object", "knife", "--out", str(out)],
+          "brings its own object")

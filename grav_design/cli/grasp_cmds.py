@@ -5,7 +5,9 @@
 * a template (``--template NAME``, or none: the object's frames suggest one) placed at a grasp
   frame (``--frame``) or at ``--wrist-pose pose.json``;
 * tracked joint positions (``--joints joints.npy|.json --order mano|mediapipe|openxr``);
-* joint angles (``--angles angles.json`` with ``--wrist-pose``).
+* joint angles (``--angles angles.json`` with ``--wrist-pose``);
+* a YCB-Affordance record (``--ycb-affordance RECORD --data DIR``; the object is the
+  record's scan, see ``grav_design.grasp.ycb_affordance``).
 
 Each source is one function below (``_from_template``, ``_from_joints``, ``_from_angles``)
 taking the resolved hand and object; a further source (e.g. a YCB-Affordance record) is one
@@ -104,6 +106,14 @@ def _from_angles(hand, obj, angles_path, pose, roles, back_off, template):
     return grasp_from_angles(hand, obj, load_angles(angles_path), pose, roles=roles, back_off=back_off, template=template)
 
 
+def _from_ycb_affordance(hand, record, data):
+    from grav_design.grasp.ycb_affordance import load_ycb_affordance_record
+
+    if data is None:
+        raise GravError("--ycb-affordance needs --data DIR (the folder holding ycb_affordance/ and ycb/).")
+    return load_ycb_affordance_record(data, record, hand=hand)
+
+
 def _print_grasp(summary: dict, out: Path) -> None:
     from rich.console import Console
     from rich.table import Table
@@ -134,7 +144,7 @@ def _print_grasp(summary: dict, out: Path) -> None:
 
 
 def grasp_cmd(
-    object: str = typer.Option(..., "--object", help="Built-in object name (knife, mug, ...) or a mesh file."),
+    object: Optional[str] = typer.Option(None, "--object", help="Built-in object name (knife, mug, ...) or a mesh file."),
     out: Path = typer.Option(..., "--out", "-o", help="Where to write grasp.json."),
     template: Optional[str] = typer.Option(None, "--template", help="Feix template (see 'templates list'); default: the frame's suggestion."),
     hand: Optional[str] = typer.Option(None, "--hand", help="Hand preset or hand JSON file (default adult-male-50)."),
@@ -151,10 +161,11 @@ def grasp_cmd(
     back_off: bool = typer.Option(False, "--back-off", help="Resolve a penetrating pose by backing the hand off instead of refusing."),
     allow_unreached: bool = typer.Option(False, "--allow-unreached", help="Keep a template grasp whose grasping fingers cannot reach the surface (listed as notes)."),
     object_units: Optional[str] = typer.Option(None, "--object-units", help="Units of a mesh file (mm, cm, m) when they cannot be guessed."),
+    ycb_affordance: Optional[str] = typer.Option(None, "--ycb-affordance", help="Import this YCB-Affordance record (file name or line number); the object is its scan."),
+    data: Optional[Path] = typer.Option(None, "--data", help="Folder holding ycb_affordance/ and ycb/ (for --ycb-affordance)."),
     json_out: bool = typer.Option(False, "--json", help="Print the grasp summary as JSON."),
 ) -> None:
-    """Make a grasp: a template at a grasp frame, a fit to tracked joints, or joint angles."""
-    from grav_design.cli._common import print_json
+    """Make a grasp: a template at a grasp frame, a fit to tracked joints, joint angles, or a YCB-Affordance record."""
     from grav_design.grasp import load_pose
     from grav_design.hand import get_hand
     from grav_design.objects import get_object
@@ -166,15 +177,31 @@ def grasp_cmd(
     if joints is None and (order is not None or fit_lengths or units is not None):
         raise GravError("--order, --units and --fit-lengths only apply to --joints.")
     h = get_hand(hand)
+    roles = _roles(free, grasping)
+    if ycb_affordance is not None:
+        if object is not None or joints is not None or angles is not None or template is not None:
+            raise GravError("--ycb-affordance brings its own object and pose; drop --object, --template, --joints and --angles.")
+        g = _from_ycb_affordance(h, ycb_affordance, data)
+        if roles:
+            g = g.with_roles(roles)
+        _write(g, out, json_out)
+        return
+    if object is None:
+        raise GravError("--object is required (a built-in name such as knife, or a mesh file).")
     obj = get_object(object, units=object_units)
     pose = load_pose(wrist_pose) if wrist_pose is not None else None
-    roles = _roles(free, grasping)
     if joints is not None:
         g = _from_joints(h, obj, joints, order, units, fit_lengths, roles, back_off)
     elif angles is not None:
         g = _from_angles(h, obj, angles, pose, roles, back_off, template)
     else:
         g = _from_template(h, obj, template, frame, pose, clearance_mm / 1000.0, roles, back_off, allow_unreached)
+    _write(g, out, json_out)
+
+
+def _write(g, out: Path, json_out: bool) -> None:
+    from grav_design.cli._common import print_json
+
     g.save(out)
     summary = g.summary()
     summary["out"] = str(out)
