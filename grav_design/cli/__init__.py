@@ -14,6 +14,7 @@ import typer
 from grav_design.cli import (
     analysis_cmds,
     batch_cmds,
+    dataset_cmds,
     demo_cmd,
     grasp_cmds,
     grav_cmds,
@@ -44,6 +45,7 @@ for _module in (
     layout_cmds,
     viz_cmds,
     batch_cmds,
+    dataset_cmds,
 ):
     _module.register(app)
 

@@ -69,7 +69,7 @@ REFINEMENT_VERSION = 1
 
 #: A digit whose distal phalanx is within this distance of the surface after the mapping is a
 #: likely contact and is brought onto the surface by the refinement, metres.
-SELECT_M = 0.020
+SELECT_M = 0.010
 #: Gap the refinement aims at for the selected fingertips (surface to surface), metres.
 TARGET_GAP_M = 0.0005
 #: Clearance the refinement keeps for every other sampled point of the hand, metres.
