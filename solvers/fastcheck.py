@@ -338,3 +338,23 @@ def check_chain_configurations(q, p0, B, s, eff_len, thumb, nsamp, T, obj_values
                             blk_values, blk_origin, blk_h, blk_band, blk_thr,
                             palm_planes, palm_tris, palm_thr, cap_a, cap_b, cap_thr, self_i, self_j, self_thr)
     return out
+
+
+@nb.njit(cache=True)
+def chain_tips(q, p0, B, s, eff_len, thumb, n_present):
+    """Fingertip centre (end of the last capsule) and the last frame's y axis, (N, 3) each.
+
+    Same FK as :func:`chain_axes` without the per-capsule arrays (for the GraV points).
+    """
+    N = q.shape[0]
+    a = np.empty((1, n_present, 3))
+    b = np.empty((1, n_present, 3))
+    y1 = np.empty((1, 3))
+    centre = np.empty((N, 3))
+    y = np.empty((N, 3))
+    last = n_present - 1
+    for c in range(N):
+        _chain_one(q, c, p0, B, s, eff_len, thumb, n_present, a, b, y1, 0)
+        centre[c, 0], centre[c, 1], centre[c, 2] = b[0, last, 0], b[0, last, 1], b[0, last, 2]
+        y[c, 0], y[c, 1], y[c, 2] = y1[0, 0], y1[0, 1], y1[0, 2]
+    return centre, y

@@ -76,6 +76,20 @@ def _sorted_rows(a: np.ndarray, shape: np.ndarray, lower: np.ndarray) -> np.ndar
 
 
 @nb.njit(cache=True)
+def _nodes_of(keys, strides, lower):
+    """Lattice nodes (n, d) of row-major keys (n,)."""
+    d = strides.shape[0]
+    out = np.empty((keys.shape[0], d), dtype=np.int64)
+    for r in range(keys.shape[0]):
+        rem = keys[r]
+        for i in range(d):
+            c = rem // strides[i]
+            rem -= c * strides[i]
+            out[r, i] = c + lower[i]
+    return out
+
+
+@nb.njit(cache=True)
 def _expand_dense(frontier, seen, strides, shape):
     """Unseen lattice neighbours of the frontier keys (marked seen on the way), unsorted."""
     d = strides.shape[0]
@@ -158,11 +172,7 @@ def flood_fill(
         return (nodes - lower) @ strides
 
     def node_of(keys: np.ndarray) -> np.ndarray:
-        out = np.empty((len(keys), d), dtype=np.int64)
-        rem = keys.copy()
-        for i in range(d):
-            out[:, i], rem = np.divmod(rem, strides[i])
-        return out + lower
+        return _nodes_of(keys, strides, lower)
 
     def evaluate(nodes: np.ndarray) -> np.ndarray:
         res = np.empty(len(nodes), dtype=bool)

@@ -250,14 +250,15 @@ class FingerProblem:
         centre = the end of the last capsule (the tip sphere's centre); pad / nail = centre ∓ r·y
         of the last segment's frame.
         """
-        from solvers.fastcheck import chain_axes
+        from solvers.fastcheck import chain_tips
 
         qq = np.ascontiguousarray(np.asarray(q, dtype=np.float64).reshape(-1, len(self.q0)))
-        _, b, y = chain_axes(qq, self._p0, self._B, self._s, self._eff_len, self.finger == "thumb", self.S)
-        centre = b[:, self.S - 1]
+        centre, y = chain_tips(qq, self._p0, self._B, self._s, self._eff_len, self.finger == "thumb", self.S)
         r = self.radius[self.S - 1]
-        out = {"centre": centre, "pad": centre - r * y, "nail": centre + r * y}
-        return {n: out[n] for n in names}
+        out = {}
+        for n in names:
+            out[n] = centre if n == "centre" else (centre - r * y if n == "pad" else centre + r * y)
+        return out
 
     # -- thresholds
     def _base(self) -> tuple[np.ndarray, ...]:
