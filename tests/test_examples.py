@@ -119,3 +119,37 @@ def test_unity_script_uses_the_exporters_axis_map():
     assert "* 0.001f" in src  # mm -> m
     readme = (EXAMPLES / "unity" / "README.md").read_text()
     assert "(−x, z, −y)" in readme and "Pcx" in readme and "glTFast" in readme
+
+
+PROBE_CS = """
+using System;
+public static class Probe {
+    public static void Main(string[] args) {
+        float[] mm = new float[] { float.Parse(args[0]), float.Parse(args[1]), float.Parse(args[2]) };
+        Console.WriteLine(GravDesign.GravLayoutPlacer.UnityPositionFromObjectMm(mm).ToString());
+    }
+}
+"""
+
+
+def test_unity_script_compiles_and_maps_like_the_exporter(tmp_path):
+    """Compile GravLayoutPlacer.cs against a UnityEngine stub with Mono and run its position map."""
+    import shutil
+
+    from grav_design.io.export import UNITY_FROM_OBJECT
+
+    mcs, mono = shutil.which("mcs"), shutil.which("mono")
+    if not (mcs and mono):
+        pytest.skip("Mono's C# compiler is not installed (apt-get install mono-mcs); the C# check needs it")
+    (tmp_path / "probe.cs").write_text(PROBE_CS)
+    exe = tmp_path / "probe.exe"
+    proc = subprocess.run([mcs, "-nowarn:649", f"-out:{exe}", str(REPO / "tests" / "unity_engine_stub.cs"),
+                           str(EXAMPLES / "unity" / "GravLayoutPlacer.cs"), str(tmp_path / "probe.cs")],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "warning" not in proc.stdout.lower(), proc.stdout
+    for mm in ([100.0, 200.0, 300.0], [-12.5, 3.0, 47.25]):
+        run = subprocess.run([mono, str(exe), *map(str, mm)], capture_output=True, text=True, timeout=60)
+        assert run.returncode == 0, run.stderr
+        got = np.array([float(v) for v in run.stdout.split()])
+        assert np.allclose(got, UNITY_FROM_OBJECT @ np.array(mm) / 1000.0, atol=1e-7), (mm, got)
