@@ -789,9 +789,45 @@ def _decode(xv, widget_of: np.ndarray, cand_of: np.ndarray, W: int, require_all:
     return assign
 
 
+def twin_pairs(problem: PlacementProblem) -> list[tuple[int, int]]:
+    """Consecutive pairs of interchangeable widgets (same candidates, costs and spacing; no order rules).
+
+    Swapping two such widgets changes neither the objective nor feasibility, so requiring the
+    first to sit on a lower candidate index than the second (symmetry breaking) is exact.
+    """
+    in_order = {w for b, a, _, _ in problem.order for w in (a, b)}
+    W = problem.n_widgets
+    groups: list[list[int]] = []
+    for w in range(W):
+        if w in in_order:
+            continue
+        for g in groups:
+            v = g[0]
+            others = [u for u in range(W) if u not in (v, w)]
+            if (np.array_equal(problem.allowed[v], problem.allowed[w]) and np.array_equal(problem.coef[v], problem.coef[w])
+                    and np.allclose(problem.min_dist[v, others], problem.min_dist[w, others])):
+                g.append(w)
+                break
+        else:
+            groups.append([w])
+    return [(g[i], g[i + 1]) for g in groups for i in range(len(g) - 1)]
+
+
 def _order_rows(problem: PlacementProblem, require_all: bool, cand_of, widget_of, n):
-    """Order constraints as rows ``M x <= rhs`` (exact because each widget sits once)."""
+    """Order constraints (and twin symmetry breaking) as rows ``M x <= rhs``; exact because each widget sits once."""
     rows, rhs = [], []
+    for w, v in twin_pairs(problem):
+        row = np.zeros(n)
+        if require_all:  # label(w) <= label(v) - 1 with label = candidate index
+            row[widget_of == w] = cand_of[widget_of == w]
+            row[widget_of == v] = -cand_of[widget_of == v]
+            rows.append(row)
+            rhs.append(-1.0)
+        else:  # placed(v) <= placed(w)
+            row[widget_of == v] = 1.0
+            row[widget_of == w] = -1.0
+            rows.append(row)
+            rhs.append(0.0)
     for b, a, ax, gap in problem.order:
         proj = problem.positions[cand_of] @ ax if n else np.zeros(0)
         row = np.zeros(n)  # row @ x = proj_after - proj_before

@@ -485,21 +485,23 @@ def _diagnose(model: _Model, time_limit: float) -> LayoutInfeasible:
             sub = base.subset(g)
             sub_sp = PlacementProblem(sub.positions, sub.allowed, sub.coef, sub.min_dist, [], sub.names)
             r = solve_placement(sub_sp, time_limit=budget, require_all=False)
-            fit = int(np.sum(r.assign >= 0)) if r.feasible or r.assign is not None else 0
-            if fit < len(g):
+            fit = int(np.sum(r.assign >= 0))
+            if fit < len(g) and feasible(sub_sp) is not True:
                 names = ", ".join(widgets[i].name for i in g)
+                most = f"at most {fit} fit" if r.optimal else f"the best arrangement found holds {fit} (not proven the most)"
                 return LayoutInfeasible(
                     f"the {f}'s GraV cannot hold {len(g)} widgets ({names}) {s:g} mm apart plus their sizes; "
-                    f"at most {fit} fit.", "spacing", [widgets[i].name for i in g], fit)
+                    f"{most}.", "spacing", [widgets[i].name for i in g], fit)
         sp_only = PlacementProblem(base.positions, base.allowed, base.coef, base.min_dist, [], base.names)
         if feasible(sp_only) is False:
             r = solve_placement(sp_only, time_limit=budget, require_all=False)
             fit = int(np.sum(r.assign >= 0))
+            most = f"at most {fit} fit" if r.optimal else f"the best arrangement found holds {fit} (not proven the most)"
             used = sorted({FINGERS[int(x)] for i in range(len(widgets)) for x in np.unique(model.cands.finger[model.allowed[i]])},
                           key=FINGERS.index)
             return LayoutInfeasible(
                 f"{_finger_phrase(used)} cannot hold all {len(widgets)} widgets {s:g} mm apart plus their sizes; "
-                f"at most {fit} fit.", "spacing", [w.name for w in widgets], fit)
+                f"{most}.", "spacing", [w.name for w in widgets], fit)
     # 3. order rules, one at a time
     if model.order and spacing_alone is False:
         for k, (b, a, ax, gap) in enumerate(model.order):

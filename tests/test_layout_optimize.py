@@ -1,0 +1,229 @@
+"""optimize_layout on a synthetic GraV: every constraint checked independently, brute force, diagnosis."""
+
+from __future__ import annotations
+
+import itertools
+import json
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from grav_design.hand.names import FINGERS
+from grav_design.layout.optimize import LayoutInfeasible, _build, _params, optimize_layout
+from grav_design.layout.synthetic import BOX_TOP_Z, synthetic_box, synthetic_grav
+from grav_design.layout.widgets import coerce_widgets
+
+KEYS = {"name", "finger", "position_mm", "normal", "cost_deg", "to_boundary_mm", "to_nearest_widget_mm", "to_rest_mm"}
+TOP = {"widgets", "objective", "optimal", "gap", "seconds", "constraints"}
+
+
+@pytest.fixture(scope="module")
+def grav():
+    return synthetic_grav()
+
+
+def radius_mm(w: dict) -> float:
+    s = w["size_mm"]
+    return 0.5 * float(np.hypot(*s)) if isinstance(s, list) else 0.5 * float(s)
+
+
+def check_layout(grav, layout: dict, spec: list[dict], forbid_boxes=(), surface_mesh=None) -> None:
+    """Independent checker: recomputes every constraint from the GraV arrays and the layout JSON."""
+    assert TOP <= set(layout)
+    c = layout["constraints"]
+    ws = {w["name"]: w for w in layout["widgets"]}
+    assert set(ws) == {s["name"] for s in spec}
+    rest = {}
+    for f in set(grav.finger.tolist()):
+        m = (grav.finger == f) & (grav.cost <= 1e-9)
+        rest[FINGERS[f]] = grav.points[m].mean(axis=0) * 1000
+    trees = {FINGERS[f]: cKDTree(grav.points[grav.finger == f] * 1000) for f in set(grav.finger.tolist())}
+    for s in spec:
+        w = ws[s["name"]]
+        assert KEYS <= set(w)
+        p = np.asarray(w["position_mm"])
+        n = np.asarray(w["normal"])
+        ax = np.asarray(w["axis"])
+        assert np.linalg.norm(n) == pytest.approx(1, abs=1e-5) and abs(n @ ax) < 1e-5
+        if "fingers" in s:
+            assert w["finger"] in s["fingers"]
+        R = radius_mm(w)
+        # rest clearance from every finger's rest fingertip
+        for f, r in rest.items():
+            assert np.linalg.norm(p - r) >= c["rest_clearance_mm"] + R - 1e-6, (s["name"], f)
+        assert w["to_rest_mm"] == pytest.approx(min(np.linalg.norm(p - r) for r in rest.values()), abs=1e-2)
+        # footprint reachable: centre and rim (8 directions) within the finger's field
+        v = np.cross(n, ax)
+        if w["kind"] == "slider":
+            L, Wd = w["size_mm"]
+            samples = [p + a * ax + b * v for a in np.linspace(-L / 2, L / 2, 5) for b in (-Wd / 2, 0, Wd / 2)]
+        else:
+            rr = w["size_mm"] / 2
+            samples = [p] + [p + rr * (np.cos(t) * ax + np.sin(t) * v) for t in np.arange(8) * np.pi / 4]
+        samples = np.asarray(samples)
+        if w["placement"] == "air":
+            d, _ = trees[w["finger"]].query(samples)
+            assert d.max() <= c["reach_tolerance_mm"][w["finger"]] + 1e-6, s["name"]
+            # the cost is the GraV cost of a point of that finger at the centre
+            d0, k = trees[w["finger"]].query(p)
+            pts_f = np.flatnonzero(grav.finger == FINGERS.index(w["finger"]))
+            assert d0 < 1e-3 and grav.cost[pts_f[k]] == pytest.approx(w["cost_deg"], abs=1e-3)
+        else:
+            assert surface_mesh is not None
+            _, dist, _ = __import__("trimesh").proximity.closest_point(surface_mesh, (p / 1000)[None])
+            assert dist[0] < 1e-5
+        mc = s.get("max_cost_deg", c.get("max_cost_deg"))
+        if mc is not None:
+            assert w["cost_deg"] <= mc + 1e-9
+        for lo, hi in forbid_boxes:
+            inside = np.all((samples >= lo) & (samples <= hi), axis=1)
+            assert not inside.any(), s["name"]
+    # spacing between every pair, and the reported nearest distance
+    names = list(ws)
+    for a, b in itertools.combinations(names, 2):
+        d = np.linalg.norm(np.subtract(ws[a]["position_mm"], ws[b]["position_mm"]))
+        assert d >= c["min_spacing_mm"] + radius_mm(ws[a]) + radius_mm(ws[b]) - 1e-6, (a, b)
+    for a in names:
+        others = [np.linalg.norm(np.subtract(ws[a]["position_mm"], ws[b]["position_mm"])) for b in names if b != a]
+        if others:
+            assert ws[a]["to_nearest_widget_mm"] == pytest.approx(min(others), abs=1e-2)
+    for o in c["order"]:
+        d = np.subtract(ws[o["after"]]["position_mm"], ws[o["before"]]["position_mm"]) @ np.asarray(o["axis"])
+        assert d >= o["gap_mm"] * np.linalg.norm(o["axis"]) - 1e-6
+
+
+SPEC = [
+    {"name": "next", "priority": 3, "fingers": ["thumb"]},
+    {"name": "back", "priority": 2, "fingers": ["thumb"]},
+    {"name": "recipe", "kind": "toggle", "intent": "guarded", "fingers": ["index", "middle"]},
+    {"name": "video", "kind": "slider", "size_mm": [30, 10], "fingers": ["middle", "ring"]},
+]
+
+
+def test_layout_satisfies_every_constraint_and_has_the_contract_keys(grav, tmp_path):
+    spec = SPEC + [{"name": "menu", "kind": "dial", "max_cost_deg": 60}]
+    order = [{"before": "back", "after": "next", "axis": [0, 1, 0], "gap_mm": 5}]
+    lay = optimize_layout(grav, {"widgets": spec, "order": order}, max_candidates=800, time_limit=20)
+    d = lay.to_dict()
+    check_layout(grav, d, spec)
+    assert d["optimal"] is True and d["gap"] == pytest.approx(0, abs=1e-6)
+    assert d["constraints"]["min_spacing_mm"] == 15 and d["constraints"]["rest_clearance_mm"] == 10
+    # the guarded toggle sits in the band (0.35 .. 0.65 of the cost scale) when it can
+    rec = lay.widget("recipe")
+    scale = d["constraints"]["cost_scale_deg"]
+    assert 0.35 * scale - 1e-9 <= rec.cost_deg <= 0.65 * scale + 1e-9
+    out = lay.save(tmp_path / "layout.json")
+    again = json.loads(out.read_text())
+    assert again["widgets"] == json.loads(json.dumps(d["widgets"]))
+
+
+def brute_objective(model) -> float | None:
+    best = None
+    pos = model.cands.positions
+    for combo in itertools.product(*[range(len(a)) for a in model.allowed]):
+        cands = [int(model.allowed[w][k]) for w, k in enumerate(combo)]
+        ok = all(cands[a] != cands[b] and np.linalg.norm(pos[cands[a]] - pos[cands[b]]) >= model.min_dist[a, b]
+                 for a, b in itertools.combinations(range(len(cands)), 2))
+        ok = ok and all((pos[cands[a]] - pos[cands[b]]) @ ax >= gap - 1e-12 for b, a, ax, gap in model.order)
+        if ok:
+            v = sum(float(model.coef[w][k]) for w, k in enumerate(combo))
+            best = v if best is None or v < best else best
+    return best
+
+
+@pytest.mark.parametrize("n_widgets, candidates", [(2, 40), (3, 30), (4, 24)])
+def test_small_layouts_equal_brute_force(grav, n_widgets, candidates):
+    spec = [{"name": f"w{i}", "priority": 1 + i, "intent": "guarded" if i == 2 else "easy",
+             "fingers": [FINGERS[i % 2], "middle"]} for i in range(n_widgets)]
+    spec[0]["after"] = ["w1"] if n_widgets > 1 else []
+    ws = coerce_widgets(spec)
+    model = _build(grav, ws, _params({"max_candidates": candidates, "min_spacing_mm": 10}), None, None, None)
+    assert len(model.cands) <= 40
+    ref = brute_objective(model)
+    if ref is None:
+        with pytest.raises(LayoutInfeasible):
+            optimize_layout(grav, spec, max_candidates=candidates, min_spacing_mm=10)
+        return
+    lay = optimize_layout(grav, spec, max_candidates=candidates, min_spacing_mm=10)
+    assert lay.objective == pytest.approx(ref, abs=1e-9)
+    assert lay.optimal
+    check_layout(grav, lay.to_dict(), spec)
+
+
+def test_spacing_infeasibility_names_the_finger_and_how_many_fit(grav):
+    spec = [{"name": f"b{i}", "fingers": ["middle"]} for i in range(5)]
+    kw = {"min_spacing_mm": 45, "max_candidates": 120, "time_limit_s": 8}
+    with pytest.raises(LayoutInfeasible) as exc:
+        optimize_layout(grav, spec, **kw)
+    e = exc.value
+    msg = str(e)
+    assert e.binding == "spacing" and msg.startswith("the middle's GraV cannot hold 5 widgets")
+    assert f"at most {e.max_fit} fit." in msg and "45 mm apart" in msg
+    # the count is right: max_fit widgets fit, one more does not
+    optimize_layout(grav, spec[: e.max_fit], **kw)
+    with pytest.raises(LayoutInfeasible):
+        optimize_layout(grav, spec[: e.max_fit + 1], **kw)
+
+
+@pytest.mark.parametrize(
+    "spec, kw, binding, words",
+    [
+        ([{"name": "a", "fingers": ["index"], "max_cost_deg": 3}], {}, "max_cost", ["costs at most 3 degrees"]),
+        ([{"name": "a", "fingers": ["index"]}], {"rest_clearance_mm": 300}, "rest_clearance", ["300 mm", "rest fingertips"]),
+        ([{"name": "a", "kind": "slider", "size_mm": [300, 10], "fingers": ["ring"]}], {}, "reach",
+         ["slider, 300 x 10 mm", "ring's GraV"]),
+        ([{"name": "a", "fingers": ["thumb"]}, {"name": "b", "fingers": ["thumb"],
+          "after": [{"widget": "a", "axis": [0, 0, 1], "gap_mm": 500}]}], {}, "order", ["'a' before 'b'", "500 mm"]),
+    ],
+)
+def test_infeasible_instances_name_the_binding_constraint(grav, spec, kw, binding, words):
+    with pytest.raises(LayoutInfeasible) as exc:
+        optimize_layout(grav, spec, max_candidates=300, **kw)
+    assert exc.value.binding == binding
+    for w in words:
+        assert w in str(exc.value), str(exc.value)
+
+
+def test_grasping_finger_is_refused_with_a_sentence():
+    g = synthetic_grav(fingers=("thumb", "index"))
+    with pytest.raises(LayoutInfeasible, match="ring.*no points in this GraV"):
+        optimize_layout(g, [{"name": "a", "fingers": ["ring"]}], max_candidates=200)
+
+
+def test_forbid_blocker_keeps_footprints_out(grav):
+    spec = [{"name": "a", "fingers": ["index"]}]
+    free = optimize_layout(grav, spec, max_candidates=400)
+    p = np.asarray(free.widgets[0].position_mm)
+    box = {"kind": "forbid", "shape": "box", "min_mm": (p - 15).tolist(), "max_mm": (p + 15).tolist()}
+    lay = optimize_layout(grav, spec, max_candidates=400, forbid=[box])
+    check_layout(grav, lay.to_dict(), spec, forbid_boxes=[(p - 15, p + 15)])
+    assert lay.objective >= free.objective
+    assert lay.constraints["forbid_blockers"] == 1
+
+
+def test_surface_widgets_sit_on_the_object(grav):
+    mesh = synthetic_box()
+    spec = [{"name": "pad", "placement": "surface", "fingers": ["index", "middle"]},
+            {"name": "air", "fingers": ["thumb"]}]
+    lay = optimize_layout(grav, spec, mesh=mesh, max_candidates=600)
+    d = lay.to_dict()
+    check_layout(grav, d, spec, surface_mesh=mesh)
+    pad = lay.widget("pad")
+    assert pad.placement == "surface"
+    assert pad.position_mm[2] == pytest.approx(BOX_TOP_Z * 1000, abs=0.5)
+    assert pad.normal == pytest.approx([0, 0, 1], abs=1e-6)
+
+
+def test_surface_without_mesh_is_a_sentence(grav):
+    from grav_design.errors import GravError
+
+    with pytest.raises(GravError, match="no object mesh"):
+        optimize_layout(grav, [{"name": "pad", "placement": "surface"}], max_candidates=200)
+
+
+def test_unknown_constraint_is_refused(grav):
+    from grav_design.errors import GravError
+
+    with pytest.raises(GravError, match="unknown layout constraint 'spacing_mm'"):
+        optimize_layout(grav, ["a"], spacing_mm=3)
