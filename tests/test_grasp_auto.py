@@ -66,16 +66,19 @@ def test_knife_default_template_and_round_trip(hand, tmp_path):
 
 @pytest.mark.parametrize("name", BUILTIN_OBJECTS)
 def test_builtin_objects_wrap_and_pinch(hand, name):
+    """Every built-in object takes at least one power wrap and one pinch, and its default."""
     obj = get_object(name)
-    done = 0
-    for template in ("medium_wrap", "small_diameter", "large_diameter", "palmar_pinch", "tip_pinch", "lateral"):
+    ok = {"wrap": 0, "pinch": 0}
+    for kind, template in (("wrap", "medium_wrap"), ("wrap", "small_diameter"), ("wrap", "large_diameter"),
+                           ("pinch", "palmar_pinch"), ("pinch", "tip_pinch")):
         try:
             g = grasp_from_template(hand, obj, template)
-        except GravError:
+        except GravError as exc:
+            assert "cannot reach" in str(exc) or "thin enough" in str(exc) or "too thick" in str(exc)
             continue
         _independent_check(g)
-        done += 1
-    assert done >= 2
+        ok[kind] += 1
+    assert ok["wrap"] >= 1 and ok["pinch"] >= 1, ok
     _independent_check(grasp_from_template(hand, obj))
 
 
