@@ -83,7 +83,8 @@ def differing_axes(a, b) -> tuple[list[str], list[str]]:
     elif ga["template"] is None and (_arrays_differ(ga["angles"], gb["angles"], _ANGLE_TOL_DEG)
                                      or _arrays_differ(ga["wrist_pose"], gb["wrist_pose"], _POSE_TOL)):
         axes.insert(1 if hand_differs else 0, "grasp")
-    elif _arrays_differ(ga["angles"], gb["angles"], _ANGLE_TOL_DEG) or _arrays_differ(ga["wrist_pose"], gb["wrist_pose"], _POSE_TOL):
+    elif "object" not in axes and (_arrays_differ(ga["angles"], gb["angles"], _ANGLE_TOL_DEG)
+                                   or _arrays_differ(ga["wrist_pose"], gb["wrist_pose"], _POSE_TOL)):
         notes.append(f"same grasp template '{ga['template']}', fitted to a different pose (joint angles or wrist pose differ).")
     if len(axes) > 1:
         notes.append(f"more than one design-space axis differs ({', '.join(axes)}); the deltas mix their effects.")
