@@ -131,3 +131,21 @@ def test_volume_chart_png(tmp_path):
     data = (tmp_path / "v.png").read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 5000
     assert out == tmp_path / "v.png"
+
+
+def test_axis_detection_with_simulator_style_grasp_metadata():
+    a = grav_of({"index": box_points((0, 0, 0), (2, 2, 2))})
+    a.metadata["grasp"] = {"template": "medium_wrap", "roles": {"index": "free"},
+                           "angles_deg": {"index_MCP:flexion": 10.0, "index_PIP:flexion": 20.0}}
+    a.metadata["wrist_pose"] = np.eye(4).tolist()
+    b = copy.deepcopy(a)
+    b.metadata["grasp"]["angles_deg"]["index_PIP:flexion"] = 25.0
+    axes, notes = differing_axes(a, b)
+    assert axes == [] and any("fitted to a different pose" in n for n in notes)
+    for g in (a, b):
+        g.metadata["grasp"]["template"] = None
+    assert differing_axes(a, b)[0] == ["grasp"]
+    c = copy.deepcopy(a)
+    c.metadata["wrist_pose"][0][3] = 0.01  # the wrist 10 mm elsewhere
+    assert differing_axes(a, c)[0] == ["grasp"]
+    assert differing_axes(a, copy.deepcopy(a))[0] == []
