@@ -68,6 +68,19 @@ def test_amputated_index_has_smaller_volume(healthy, grasp, index_grav):
     assert mb.watertight
 
 
+def test_real_motion_boundary_is_watertight_and_encloses_the_points(index_grav):
+    from solvers.geometry import winding_number
+
+    mb = motion_boundaries(index_grav)["index"]
+    assert mb.watertight and mb.mesh.is_winding_consistent
+    pts = index_grav.points[index_grav.finger_mask("index")][::25]  # an even subsample, ~4000 points
+    wn = winding_number(pts, np.asarray(mb.mesh.vertices, float), np.asarray(mb.mesh.faces, np.int64))
+    out = np.abs(wn) < 0.5
+    if out.any():
+        d, _, _ = surface_distance(mb.mesh, pts[out], 0.005)
+        assert np.all(d <= 0.002 * np.sqrt(3) / 2 + 1e-9)
+
+
 def test_limited_rom_voxels_are_a_subset(healthy, grasp, index_grav):
     i = 5  # index_MCP:flexion
     lo, hi = healthy.rom_min[i], healthy.rom_max[i]
