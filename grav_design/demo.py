@@ -83,6 +83,7 @@ _STEPS = (
     "knife", "knife-injured", "knife analysis", "comparison", "layouts",
     "fork", "pitcher", "renders", "report", "summary",
 )
+_UNITS = 100  # progress units per step (simulations report within their step)
 
 
 def _plain(obj: Any) -> Any:
@@ -120,7 +121,13 @@ class _Run:
     def finish_step(self) -> None:
         self.done += 1
         if self.progress:
-            self.progress(self.done, len(_STEPS))
+            self.progress(self.done * _UNITS, len(_STEPS) * _UNITS)
+
+    def within_step(self, done: int, total: int) -> None:
+        """Progress inside the current step (a simulation's configurations), as a share of it."""
+        if self.progress and total > 0:
+            share = min(max(done / total, 0.0), 1.0)
+            self.progress(self.done * _UNITS + int(share * (_UNITS - 1)), len(_STEPS) * _UNITS)
 
     def path(self, name: str) -> Path:
         p = self.out / name
@@ -158,7 +165,7 @@ def _simulate_scenario(run: _Run, name: str, grasp, step_deg: float, backend: st
     from grav_design.simulate import simulate
     from grav_design.viz import build_scene
 
-    grav = simulate(grasp, step_deg=step_deg, backend=backend)
+    grav = simulate(grasp, step_deg=step_deg, backend=backend, progress=run.within_step)
     grav.save(run.path(f"{name}.grav.npz"))
     grasp.save(run.path(f"{name}.grasp.json"))
     export_grav(grav, run.path(f"{name}.ply"), frame="unity")
@@ -222,7 +229,8 @@ def run_demo(out_dir: str | Path = "demo-out", progress: Callable[[int, int], No
         Output folder (created). Files of an earlier run are overwritten; files of a scenario
         that fails this time are removed, so the folder matches ``summary.json``.
     progress : callable(done, total), optional
-        Called after each of the run's steps (10 steps).
+        Progress of the whole run: 100 units per step (10 steps); the simulations report
+        within their step, every step ends on a multiple of 100.
     log : callable(str), optional
         Called with the name of each step as it starts (the CLI shows it next to the bar).
     step_deg : float

@@ -238,7 +238,10 @@ def test_a_failing_pitcher_and_a_missing_layer_are_recorded_and_the_run_succeeds
     assert summary["report"]["status"] == "ok" and {r["scenario"]: r["status"] for r in summary["renders"]}["knife"] == "ok"
     assert "knife-layout.json" not in summary["files"]
     assert {r["scenario"]: r["status"] for r in summary["renders"]}["pitcher"] == "skipped"
-    assert ticks[-1][0] == ticks[-1][1] == len(steps) and [d for d, _ in ticks] == list(range(1, len(steps) + 1))
+    done = [d for d, _ in ticks]
+    assert ticks[-1][0] == ticks[-1][1] == 100 * len(steps) and all(t == 100 * len(steps) for _, t in ticks)
+    assert done == sorted(done) and {100 * k for k in range(1, len(steps) + 1)} <= set(done)
+    assert len(done) > len(steps)  # the simulations report within their steps
     assert not (tmp_path / "d" / "pitcher.grav.npz").exists()
 
 

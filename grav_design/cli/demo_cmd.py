@@ -21,7 +21,7 @@ def demo_cmd(
     knife scenario fails.
     """
     from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+    from rich.progress import BarColumn, Progress, TaskProgressColumn, TextColumn, TimeElapsedColumn
 
     from grav_design.cli._common import print_json
     from grav_design.demo import run_demo
@@ -30,7 +30,7 @@ def demo_cmd(
     bar = Progress(
         TextColumn("[progress.description]{task.description:<16}"),
         BarColumn(),
-        MofNCompleteColumn(),
+        TaskProgressColumn(),
         TimeElapsedColumn(),
         console=err,
         disable=not err.is_terminal,
