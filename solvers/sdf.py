@@ -17,6 +17,10 @@ Nodes ``origin + h·(i, j, k)`` on the mesh's bounding box grown by ``band + h``
    back (geodesically, not across the shell) by ``close_holes + 1`` nodes. Non-shell nodes not
    reached are inside (negative). Shell nodes are inside when they touch an inside node.
 
+With ``bounds`` (e.g. the hand's reach) only that part of the grid is built; the border can
+then lie inside the object, so each connected region of non-shell nodes takes its sign from the
+generalised winding number at one of its nodes.
+
 Error: node values are exact up to the band; the sign can be wrong only on shell nodes
 (``|d| <= h/2``) and near holes wider than the closing. Trilinear interpolation between
 nodes adds at most ``h·√3/2`` (the distance is 1-Lipschitz), typically far less on flat
@@ -177,6 +181,7 @@ def mesh_sdf(
     close_holes: int = 2,
     signed: bool = True,
     cache: bool = True,
+    bounds: np.ndarray | None = None,
 ) -> SDFGrid:
     """Signed distance grid of a triangle mesh (watertight or an open scan).
 
@@ -195,6 +200,11 @@ def mesh_sdf(
         False gives the unsigned distance (e.g. for a face selection, a surface patch).
     cache : bool
         Reuse a grid built earlier for the same arrays and parameters.
+    bounds : (2, 3) float, metres, optional
+        Only build the grid inside this box (e.g. the hand's reach around the wrist), so large
+        objects stay cheap. When the box cuts the mesh's own box, the sign of each connected
+        region of non-shell nodes is taken from the generalised winding number at one of its
+        nodes instead of from the border (which may then lie inside the object).
 
     Returns
     -------
@@ -208,7 +218,8 @@ def mesh_sdf(
         raise ValueError("the mesh has no triangles")
     if not (spacing > 0 and band > 0):
         raise ValueError("spacing and band must be positive")
-    key = _key(vertices, faces, float(spacing), float(band), int(close_holes), bool(signed))
+    bkey = None if bounds is None else np.asarray(bounds, dtype=np.float64).reshape(2, 3).round(9).tolist()
+    key = _key(vertices, faces, float(spacing), float(band), int(close_holes), bool(signed), bkey)
     if cache and key in _CACHE:
         _CACHE.move_to_end(key)
         return _CACHE[key]
@@ -216,6 +227,17 @@ def mesh_sdf(
     h = float(spacing)
     lo = vertices.min(axis=0) - band - h
     hi = vertices.max(axis=0) + band + h
+    cropped = False
+    if bounds is not None:
+        b = np.asarray(bounds, dtype=np.float64).reshape(2, 3)
+        cropped = bool(np.any(b[0] > lo) or np.any(b[1] < hi))
+        lo = np.maximum(lo, b[0])
+        hi = np.minimum(hi, b[1])
+        if np.any(hi <= lo):
+            raise ValueError("the bounds do not overlap the mesh (grown by the band)")
+        # keep the nodes on the uncropped lattice so that cropping does not move them
+        full_lo = vertices.min(axis=0) - band - h
+        lo = full_lo + np.floor((lo - full_lo) / h) * h
     shape = np.ceil((hi - lo) / h).astype(np.int64) + 1
     tris = np.ascontiguousarray(vertices[faces])
     ud = _unsigned_band(tris, lo, h, shape, float(band))
@@ -225,12 +247,23 @@ def mesh_sdf(
         shell = ud <= 0.5 * h * (1 + 1e-9)
         face = ndimage.generate_binary_structure(3, 1)
         blocked = ndimage.binary_dilation(shell, face, iterations=close_holes) if close_holes > 0 else shell
-        lab, _ = ndimage.label(~blocked, face)
-        border = np.unique(np.concatenate([
-            lab[0].ravel(), lab[-1].ravel(), lab[:, 0].ravel(), lab[:, -1].ravel(), lab[:, :, 0].ravel(), lab[:, :, -1].ravel()
-        ]))
-        border = border[border > 0]
-        exterior = np.isin(lab, border)
+        lab, n_lab = ndimage.label(~blocked, face)
+        if not cropped:  # the border is at least band + h from the surface: outside
+            border = np.unique(np.concatenate([
+                lab[0].ravel(), lab[-1].ravel(), lab[:, 0].ravel(), lab[:, -1].ravel(), lab[:, :, 0].ravel(), lab[:, :, -1].ravel()
+            ]))
+            outside_labels = border[border > 0]
+        else:  # one winding-number test per connected region
+            from solvers.geometry import winding_number
+
+            flat = lab.ravel()
+            labels, first = np.unique(flat, return_index=True)
+            keep = labels > 0
+            labels, first = labels[keep], first[keep]
+            nodes = lo + h * np.stack(np.unravel_index(first, lab.shape), axis=1)
+            w = winding_number(np.ascontiguousarray(nodes), vertices, faces)
+            outside_labels = labels[w <= 0.5]
+        exterior = np.isin(lab, outside_labels)
         if close_holes > 0:
             exterior = ndimage.binary_dilation(exterior, face, iterations=close_holes + 1, mask=~shell)
         inside = ~shell & ~exterior

@@ -300,3 +300,17 @@ def test_amputated_fingers():
     grav = simulate(make_grasp(None, hand=stump, free=("ring",)), step_deg=15.0)
     assert np.all(grav.joint_angles[:, FINGER_DOFS["ring"].stop - 1] == 0)
     assert len(grav) > 0
+
+
+def test_large_object_grid_is_cropped_to_the_reach():
+    """A 2 m table under the hand: the grid covers only the hand's reach, the plate test still holds."""
+    table = trimesh.creation.box((2.0, 0.02, 2.0))
+    table.apply_translation([0.0, -0.040, 0.0])  # top face at y = -30 mm
+    g = make_grasp(mesh_object(table, "table"), free=("index",))
+    grav = simulate(g, step_deg=10.0)
+    from grav_design.simulate import Scene
+
+    grid = Scene(g, [], 0.002, 0.0005).object_grid
+    assert np.prod(grid.shape) < 4e6  # the full table would need ~1000 x 18 x 1000 nodes
+    r_tip = HAND.segment_radius[("index", "distal")]
+    assert grav.points[:, 1].min() >= -0.030 + r_tip - 0.5e-3 - 1e-6

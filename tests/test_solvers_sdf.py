@@ -114,3 +114,16 @@ def test_winding_number_of_closed_mesh():
     pts = np.array([[0, 0, 0], [0.5, 0.2, 0.1], [2, 0, 0], [0, 0, -1.5]])
     w = winding_number(pts, np.asarray(m.vertices), np.asarray(m.faces, np.int64))
     np.testing.assert_allclose(w, [1, 1, 0, 0], atol=1e-9)
+
+
+def test_cropped_grid_matches_the_full_grid():
+    """A grid built only inside a box (the hand's reach) equals the full grid there, signs included."""
+    m = trimesh.creation.box((0.4, 0.05, 0.05))  # a long bar, cropped through its middle
+    full = mesh_sdf(m.vertices, m.faces, spacing=0.002, band=0.01, cache=False)
+    box = np.array([[-0.05, -0.06, -0.06], [0.07, 0.06, 0.06]])
+    crop = mesh_sdf(m.vertices, m.faces, spacing=0.002, band=0.01, cache=False, bounds=box)
+    assert np.prod(crop.shape) < 0.5 * np.prod(full.shape)
+    rng = np.random.default_rng(4)
+    p = rng.uniform(box[0] + 0.002, box[1] - 0.002, (3000, 3))
+    np.testing.assert_allclose(crop.sample(p), full.sample(p), atol=1e-12)
+    assert crop.sample(np.array([[0.0, 0.0, 0.0]]))[0] < -0.009  # deep inside, although the crop cuts the bar

@@ -85,7 +85,13 @@ class Scene:
 
         if self.object is None:
             return None
-        return mesh_sdf(self.obj_vertices, self.obj_faces, spacing=self.spacing, band=self.band)
+        wrist = self.T[:3, 3]
+        reach = self.reach_m + self.band + 2 * self.spacing
+        try:
+            return mesh_sdf(self.obj_vertices, self.obj_faces, spacing=self.spacing, band=self.band,
+                            bounds=np.array([wrist - reach, wrist + reach]))
+        except ValueError:
+            return None  # the object is out of the hand's reach: nothing to test
 
     @cached_property
     def object_exact(self):
@@ -323,8 +329,10 @@ class FingerProblem:
                 self._check_start(what, s, c, thr[s])
                 thr[s] = min(thr[s], c - _EPS)
 
-        if sc.object is not None:
+        if sc.object_grid is not None:
             relax(sc.object_grid, obj, "the object")
+        elif sc.object is not None:
+            obj[:] = -np.inf  # out of reach
         if sc.blocker_grid is not None:
             relax(sc.blocker_grid, blk, "an obstruct blocker")
         elif sc.obstruct:
@@ -374,7 +382,7 @@ class FingerProblem:
         t = self.fast_tests
         qq = np.ascontiguousarray(np.asarray(q, dtype=np.float64).reshape(-1, len(self.q0)))
         sc = self.scene
-        og = sc.object_grid if sc.object is not None else None
+        og = sc.object_grid if sc.object is not None else None  # None: no object, or out of reach
         bg = sc.blocker_grid
         dummy = np.zeros((2, 2, 2))
         z3 = np.zeros(3)
