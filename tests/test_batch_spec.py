@@ -159,3 +159,14 @@ def test_failure_kinds_and_per_grasp():
     ]
     assert failure_kinds(rows) == {reason_kind(a): 2}
     assert per_grasp(rows) == {"g1": (1, 2), "g2": (0, 1)}
+
+
+def test_input_hash_covers_the_simulator_code(tmp_path, monkeypatch):
+    import grav_design.batch.spec as spec_mod
+
+    spec = load_spec(write(tmp_path, BASE))
+    before = plan_jobs(spec)[0].input_hash
+    spec_mod.code_fingerprint.cache_clear()
+    assert plan_jobs(spec)[0].input_hash == before  # same code, same hash
+    monkeypatch.setattr(spec_mod, "code_fingerprint", lambda: "edited-simulator")
+    assert plan_jobs(spec)[0].input_hash != before

@@ -23,6 +23,7 @@ Relative paths and globs are relative to the spec file's folder.
 
 from __future__ import annotations
 
+import functools
 import glob as _glob
 import json
 import os
@@ -513,15 +514,37 @@ def _slug(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9._-]+", "-", text).strip("-") or "x"
 
 
+#: The code a job's result depends on; its fingerprint is part of every input hash.
+JOB_CODE = ("grav_design/hand", "grav_design/objects", "grav_design/grasp", "grav_design/simulate", "grav_design/grav.py", "grav_design/batch/jobs.py", "solvers")
+
+
+@functools.lru_cache(maxsize=1)
+def code_fingerprint() -> str:
+    """Hash of the grav_design version and the source of the modules a job runs (:data:`JOB_CODE`).
+
+    An edited or upgraded simulator therefore never passes old outputs off as current ones.
+    """
+    import grav_design
+    from grav_design import __version__
+
+    root = Path(grav_design.__file__).resolve().parent.parent
+    chunks: list[bytes | str] = [__version__]
+    for rel in JOB_CODE:
+        p = root / rel
+        files = sorted(p.rglob("*.py")) if p.is_dir() else ([p] if p.is_file() else [])
+        for f in files:
+            chunks += [str(f.relative_to(root)), f.read_bytes()]
+    return content_hash(*chunks)
+
+
 def plan_jobs(spec: BatchSpec) -> list[Job]:
     """The job list: objects x grasps x hands, in spec order, with ids and input hashes.
 
     ``job_id`` is ``<object>__<grasp>__<hand>`` (file-name safe); ``input_hash`` covers the
-    object, grasp and hand content hashes, the options and the grav_design version, so that a
-    changed input (or tool version) makes a rerun recompute that job.
+    object, grasp and hand content hashes, the options and :func:`code_fingerprint`, so that a
+    changed input (or simulator code) makes a rerun recompute that job.
     """
-    from grav_design import __version__
-
+    code = code_fingerprint()
     opts = dict(spec.options)
     options_hash = content_hash(json.dumps(opts, sort_keys=True))
     jobs: list[Job] = []
@@ -533,6 +556,6 @@ def plan_jobs(spec: BatchSpec) -> list[Job]:
                 if job_id in seen:  # labels that differ only in characters the slug drops
                     job_id = f"{job_id}-{content_hash(obj.source, grasp.source, hand.hash, length=6)}"
                 seen.add(job_id)
-                input_hash = content_hash(obj.hash, obj.units or "", grasp.hash, hand.hash, options_hash, __version__)
+                input_hash = content_hash(obj.hash, obj.units or "", grasp.hash, hand.hash, options_hash, code)
                 jobs.append(Job(job_id, obj, grasp, hand, opts, options_hash, input_hash))
     return jobs
