@@ -254,6 +254,10 @@ def run_demo(out_dir: str | Path = "demo-out", progress: Callable[[int, int], No
     from grav_design.io.atomic import atomic_write_text
 
     t_start = time.perf_counter()
+    import math
+
+    if not (isinstance(step_deg, (int, float)) and math.isfinite(step_deg) and 0 < step_deg <= 45):
+        raise GravError(f"the demo's joint step must be more than 0 and at most 45 degrees (got {step_deg}).")
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise GravError(f"the demo output {out} exists and is not a folder.")

@@ -251,3 +251,13 @@ def test_demo_refuses_a_file_as_output_folder(tmp_path):
     code, _, stderr = _cli(["demo", "--out", str(f)])
     assert code == 2
     assert "is not a folder" in stderr and "Traceback" not in stderr
+
+
+@pytest.mark.parametrize("step", ["0", "-5", "60", "nan"])
+def test_demo_refuses_a_bad_step_before_writing_anything(tmp_path, step):
+    out = tmp_path / "d"
+    code, _, stderr = _cli(["demo", "--out", str(out), "--step", step])
+    assert code == 2
+    assert "joint step" in stderr and "Traceback" not in stderr
+    assert not out.exists()
+
