@@ -163,7 +163,6 @@ def _simulate_scenario(run: _Run, name: str, grasp, step_deg: float, backend: st
     """
     from grav_design.io.export import export_grav, export_mesh
     from grav_design.simulate import simulate
-    from grav_design.viz import build_scene
 
     grav = simulate(grasp, step_deg=step_deg, backend=backend, progress=run.within_step)
     grav.save(run.path(f"{name}.grav.npz"))
@@ -173,6 +172,8 @@ def _simulate_scenario(run: _Run, name: str, grasp, step_deg: float, backend: st
     files = [f"{name}.grav.npz", f"{name}.ply", f"{name}.glb", f"{name}.grasp.json"]
     try:
         import trimesh
+
+        from grav_design.viz import build_scene
 
         scene = build_scene(grav, obj=grasp.object, hand=grasp)
         for kind in ("hand", "object"):

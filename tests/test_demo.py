@@ -261,3 +261,21 @@ def test_demo_refuses_a_bad_step_before_writing_anything(tmp_path, step):
     assert "joint step" in stderr and "Traceback" not in stderr
     assert not out.exists()
 
+
+
+def test_without_the_viz_layer_the_knife_still_succeeds(tmp_path, monkeypatch):
+    """Renders, report and the Unity meshes need grav_design.viz: each says so, the GraVs stay."""
+    _fail_template(monkeypatch, "fork")
+    _fail_template(monkeypatch, "pitcher")
+    monkeypatch.setitem(sys.modules, "grav_design.viz", None)
+    summary = demo_mod.run_demo(tmp_path / "d", step_deg=20.0, layout_settings={"max_candidates": 200, "time_limit_s": 2.0})
+    assert summary["ok"] is True
+    rows = {r["name"]: r for r in summary["scenarios"]}
+    assert rows["knife"]["status"] == rows["knife-injured"]["status"] == "ok"
+    assert summary["report"]["status"] == "failed" and "not available" in summary["report"]["reason"]
+    assert {r["scenario"]: r["status"] for r in summary["renders"]}["knife"] == "failed"
+    steps = [p["step"] for p in summary["problems"]]
+    assert "knife hand/object meshes" in steps and "report" in steps
+    out = tmp_path / "d"
+    assert (out / "knife.grav.npz").is_file() and not (out / "knife-hand.glb").exists()
+    assert set(summary["files"]) == {str(p.relative_to(out)) for p in out.rglob("*") if p.is_file()}
