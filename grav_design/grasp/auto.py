@@ -299,7 +299,16 @@ def _wrap_point(hand, template: GraspTemplate, width: float, clearance: float, a
     y_palm = float(hand.palm.vertices[:, 1].min())
     back = 0.25 * z_mcp if along_m is None or not math.isfinite(along_m) else max(0.5 * along_m, 0.25 * z_mcp)
     z_c = float(np.clip(z_mcp - back, 0.3 * z_mcp, 0.8 * z_mcp))
-    return np.array([x_c, y_palm - 0.5 * width - clearance, z_c])
+    y_c = y_palm - 0.5 * width - clearance
+    # keep a round part distal of the thenar (the thumb metacarpal capsule around the CMC
+    # bulges below the palm): centre-line circle and thenar sphere must not overlap
+    cmc = hand.joint_zero[JOINTS.index("thumb_CMC")]
+    r_th = hand.segment_radius[("thumb", "metacarpal")]
+    reach = 0.5 * width + r_th + clearance
+    dy = y_c - float(cmc[1])
+    if reach > abs(dy):
+        z_c = max(z_c, min(float(cmc[2]) + math.sqrt(reach * reach - dy * dy), 0.95 * z_mcp))
+    return np.array([x_c, y_c, z_c])
 
 
 def _pose_from_vectors(hand_pt, hand_u, hand_v, obj_pt, obj_u, obj_v) -> np.ndarray:
@@ -566,6 +575,7 @@ def grasp_from_template(hand, obj, template=None, frame=None, wrist_pose=None, c
     wrist_pose : (4, 4) float, optional
         Hand -> object frame (metres). Skips the automatic placement; the pre-shape must not
         penetrate unless ``back_off=True`` (then the hand backs off along its dorsal +Y).
+        With a wrist pose and no template, ``medium_wrap`` is used.
     clearance_m : float
         Distance (metres, default 1 mm) at which a closing digit stops.
     roles : dict finger -> role, optional
