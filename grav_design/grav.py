@@ -95,8 +95,16 @@ def voxelize(points: np.ndarray, cost: np.ndarray | None = None, voxel_m: float 
     if len(pts) == 0:
         return VoxelField(voxel_m, np.zeros((0, 3), np.int64), np.zeros(0), np.zeros(0, np.int64))
     idx = np.floor(pts / voxel_m).astype(np.int64)
-    uniq, inverse, counts = np.unique(idx, axis=0, return_inverse=True, return_counts=True)
+    # pack the three indices into one int64 key (21 bits each) so np.unique is 1-D and fast
+    lo = idx.min(axis=0)
+    rel = idx - lo
+    if rel.max(initial=0) >= (1 << 21):
+        raise GravError(f"the cloud spans more than {(1 << 21) * voxel_m:g} m at {voxel_m * 1000:g} mm voxels; use a coarser voxel size.")
+    key = (rel[:, 0] << 42) | (rel[:, 1] << 21) | rel[:, 2]
+    ukey, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
     inverse = inverse.reshape(-1)
+    mask = (1 << 21) - 1
+    uniq = np.stack([ukey >> 42, (ukey >> 21) & mask, ukey & mask], axis=1) + lo
     min_cost = np.full(len(uniq), np.inf)
     np.minimum.at(min_cost, inverse, c)
     return VoxelField(voxel_m, uniq, min_cost, counts.astype(np.int64))
