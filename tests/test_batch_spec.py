@@ -165,8 +165,9 @@ def test_input_hash_covers_the_simulator_code(tmp_path, monkeypatch):
     import grav_design.batch.spec as spec_mod
 
     spec = load_spec(write(tmp_path, BASE))
-    before = plan_jobs(spec)[0].input_hash
-    spec_mod.code_fingerprint.cache_clear()
-    assert plan_jobs(spec)[0].input_hash == before  # same code, same hash
-    monkeypatch.setattr(spec_mod, "code_fingerprint", lambda: "edited-simulator")
-    assert plan_jobs(spec)[0].input_hash != before
+    assert len(spec_mod.code_fingerprint()) == 16
+    monkeypatch.setattr(spec_mod, "code_fingerprint", lambda: "simulator-v1")
+    first = plan_jobs(spec)[0].input_hash
+    assert plan_jobs(spec)[0].input_hash == first  # same code, same hash
+    monkeypatch.setattr(spec_mod, "code_fingerprint", lambda: "simulator-v2")
+    assert plan_jobs(spec)[0].input_hash != first  # edited simulator: every job reruns
