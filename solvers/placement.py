@@ -528,13 +528,14 @@ def solve_placement(
     problem: PlacementProblem,
     time_limit: float = 10.0,
     require_all: bool = True,
-    mip_rel_gap: float = 1e-6,
+    mip_rel_gap: float = 1e-4,
     heuristic_seconds: float | None = None,
     prune: bool = True,
     initial: np.ndarray | None = None,
     verbose: bool = False,
     use_balls: bool = True,
     max_full_nnz: int = MAX_FULL_NNZ,
+    lp_fixing: bool = True,
 ) -> PlacementResult:
     """Solve a placement instance exactly: heuristic, pruning, MILP (cvxpy + HiGHS).
 
@@ -568,6 +569,8 @@ def solve_placement(
         Add the ball-clique rows (valid inequalities that tighten the LP relaxation).
     max_full_nnz : int
         Build all star rows up front when they have at most this many nonzeros.
+    lp_fixing : bool
+        Solve the LP relaxation first and drop columns by reduced-cost fixing.
 
     Returns
     -------
@@ -597,7 +600,7 @@ def solve_placement(
             res = solve_placement(reduced, time_limit=max(0.05, time_limit - (time.perf_counter() - t0)),
                                   require_all=True, mip_rel_gap=mip_rel_gap, heuristic_seconds=heuristic_seconds,
                                   prune=prune, initial=initial, verbose=verbose, use_balls=use_balls,
-                                  max_full_nnz=max_full_nnz)
+                                  max_full_nnz=max_full_nnz, lp_fixing=lp_fixing)
             res.seconds = time.perf_counter() - t0
             return res
     coef = problem.coef if require_all else [-np.ones(len(a)) for a in problem.allowed]
@@ -633,7 +636,7 @@ def solve_placement(
     optimal = False
     lazy = False
     n_lp_fixed = 0
-    for phase in ("rows", "fixed"):
+    def layout_arrays(kept):
         sizes = np.array([len(k) for k in kept], dtype=np.int64)
         offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
         n = int(offsets[-1])
@@ -642,43 +645,48 @@ def solve_placement(
         widget_of = np.repeat(np.arange(W), sizes)
         a_rows = sparse.csr_matrix((np.ones(n), (widget_of, np.arange(n))), shape=(W, n))
         o_mat, o_rhs = _order_rows(problem, require_all, cand_of, widget_of, n)
-        # star rows of every pair (stop early when they get too many: lazy mode)
-        blocks, active, nnz = [], set(), 0
-        lazy = False
-        for w, v in itertools.combinations(range(W), 2):
-            a, b = (w, v) if sizes[w] <= sizes[v] else (v, w)
-            blk = _star_rows(problem, a, b, offsets, kept)
-            if blk is not None:
-                nnz += blk.nnz
-                if nnz > max_full_nnz or elapsed() > 0.5 * time_limit:
-                    lazy = True
-                    break
-                blocks.append(blk)
-            active.add((w, v))
-        if lazy:
-            blocks, active = [], set()
-            break
+        return sizes, offsets, n, cvec, cand_of, widget_of, a_rows, o_mat, o_rhs
+
+    sizes, offsets, n, cvec, cand_of, widget_of, a_rows, o_mat, o_rhs = layout_arrays(kept)
+    # star rows of every pair (stop early when they get too many: lazy mode)
+    blocks, active, nnz = [], set(), 0
+    for w, v in itertools.combinations(range(W), 2):
+        a, b = (w, v) if sizes[w] <= sizes[v] else (v, w)
+        blk = _star_rows(problem, a, b, offsets, kept)
+        if blk is not None:
+            nnz += blk.nnz
+            if nnz > max_full_nnz or elapsed() > 0.5 * time_limit:
+                lazy = True
+                break
+            blocks.append(blk)
+        active.add((w, v))
+    packing = None
+    if lazy:
+        blocks, active = [], set()
+    else:
         ball = _ball_rows(problem, list(range(W)), offsets, kept) if use_balls else None
-        packing = sparse.vstack(blocks + ([ball] if ball is not None else []), format="csr") if (blocks or ball is not None) else None
-        if phase == "fixed" or not (require_all and prune and best_assign is not None):
-            break
-        # 3. LP relaxation + reduced-cost fixing (exact)
-        fixed = _reduced_cost_fixing(cvec, a_rows, packing, o_mat, o_rhs, best_val + tol,
-                                     time_limit=max(0.05, 0.5 * (time_limit - elapsed())))
-        if fixed is None:
-            break
-        lp_bound, keep_cols = fixed
-        bound = lp_bound
-        n_lp_fixed = int(n - keep_cols.sum())
-        if keep_cols.all():
-            break
-        kept = [kept[w][keep_cols[offsets[w]:offsets[w + 1]]] for w in range(W)]
-        if elapsed() > time_limit:
-            break
+        if blocks or ball is not None:
+            packing = sparse.vstack(blocks + ([ball] if ball is not None else []), format="csr")
+        if require_all and prune and lp_fixing and best_assign is not None and elapsed() < time_limit:
+            # 3. LP relaxation + reduced-cost fixing (exact); the rows are sliced, not rebuilt
+            fixed = _reduced_cost_fixing(cvec, a_rows, packing, o_mat, o_rhs, best_val + tol,
+                                         time_limit=max(0.05, 0.5 * (time_limit - elapsed())))
+            if fixed is not None:
+                bound, keep_cols = fixed
+                n_lp_fixed = int(n - keep_cols.sum())
+                if not keep_cols.all():
+                    cols = np.flatnonzero(keep_cols)
+                    kept = [kept[w][keep_cols[offsets[w]:offsets[w + 1]]] for w in range(W)]
+                    sizes, offsets, n, cvec, cand_of, widget_of, a_rows, o_mat, o_rhs = layout_arrays(kept)
+                    if packing is not None:
+                        packing = packing[:, cols].tocsr()
+                        packing = packing[np.diff(packing.indptr) >= 2]
+                        if packing.shape[0] == 0:
+                            packing = None
+        blocks = [packing] if packing is not None else []
 
     # 4. MILP (one round with all rows, or lazy rounds)
     if lazy:
-        packing = None
 
         def first_choice() -> np.ndarray:
             return np.array([int(problem.allowed[w][kept[w][np.argmin(coef[w][kept[w]])]]) if sizes[w] else -1

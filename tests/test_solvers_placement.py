@@ -100,9 +100,9 @@ def test_milp_equals_brute_force(seed):
         assert not res.feasible and res.status == "infeasible"
         return
     assert res.feasible and res.optimal
-    assert res.objective == pytest.approx(ref, abs=1e-6)
+    assert res.objective == pytest.approx(ref, rel=1e-4, abs=1e-9)  # HiGHS proves optimality to 1e-4
     assert prob.violations(res.assign) == []
-    assert res.gap == pytest.approx(0.0, abs=1e-6)
+    assert res.gap <= 1e-4
 
 
 @pytest.mark.parametrize("seed", range(3))
@@ -113,8 +113,8 @@ def test_pruning_and_lazy_rows_do_not_change_the_optimum(seed):
         pytest.skip("random instance happened to be infeasible")
     plain = solve_placement(prob, time_limit=20, prune=False, use_balls=False)
     lazy = solve_placement(prob, time_limit=20, max_full_nnz=0)
-    assert plain.objective == pytest.approx(ref, abs=1e-6)
-    assert lazy.objective == pytest.approx(ref, abs=1e-6)
+    assert plain.objective == pytest.approx(ref, rel=1e-4, abs=1e-9)
+    assert lazy.objective == pytest.approx(ref, rel=1e-4, abs=1e-9)
     assert lazy.optimal and plain.optimal
 
 
