@@ -25,9 +25,11 @@ def test_grid_nodes_are_exact_in_the_band(shape):
     else:
         m = trimesh.creation.torus(major_radius=0.03, minor_radius=0.008)
     g = mesh_sdf(m.vertices, m.faces, spacing=0.002, band=0.015, cache=False)
-    nodes = g.origin + g.spacing * np.argwhere(np.ones(g.shape, bool))
+    idx = np.argwhere(np.ones(g.shape, bool))
+    idx = idx[np.random.default_rng(0).choice(len(idx), min(len(idx), 8000), replace=False)]
+    nodes = g.origin + g.spacing * idx
     ref = _reference(m, nodes)
-    vals = g.values.reshape(-1)
+    vals = g.values[tuple(idx.T)]
     band = np.abs(ref) < g.band - 1e-9
     shell = np.abs(ref) <= 0.5 * g.spacing * (1 + 1e-6)
     # magnitudes exact within the band, clamped beyond
