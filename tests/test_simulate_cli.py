@@ -13,12 +13,14 @@ from grav_design.grav import load_grav
 def test_simulate_knife_template_writes_a_grav(tmp_path, capsys):
     out = tmp_path / "knife.grav.npz"
     code = main(["simulate", "--object", "knife", "--grasp", "medium_wrap", "--step", "10",
-                 "--elements", "centre,pad", "--blocker", "forbid:faces:blade", "--out", str(out), "--json"])
+                 "--elements", "centre,pad", "--blocker", "forbid:faces:blade", "--sdf-spacing", "1.5",
+                 "--out", str(out), "--json"])
     assert code == 0, capsys.readouterr().err
     doc = json.loads(capsys.readouterr().out)
     grav = load_grav(out)
     assert doc["points"] == len(grav) > 0
     assert grav.metadata["step_deg"] == 10.0
+    assert grav.metadata["sdf_spacing_mm"] == 1.5
     assert grav.metadata["elements"] == ["centre", "pad"]
     assert grav.metadata["blockers"][0]["group"] == "blade"
     assert set(grav.metadata["fingers"]) == {f["finger"] for f in doc["fingers"]}

@@ -55,6 +55,7 @@ def simulate_cmd(
     elements: str = typer.Option("centre", "--elements", help="Fingertip elements, comma-separated: centre, pad, nail."),
     ignore_other_fingers: bool = typer.Option(False, "--ignore-other-fingers", help="Let the moving finger pass through the other fingers (as the paper does)."),
     rom_tolerance: float = typer.Option(0.0, "--rom-tolerance", help="Widen every joint's range of motion by this many degrees."),
+    sdf_spacing: float = typer.Option(2.0, "--sdf-spacing", help="Node spacing of the fast backend's distance grid, mm (finer for thin parts)."),
     out: Path = typer.Option(..., "--out", help="Output GraV file (.grav.npz)."),
     json_out: bool = typer.Option(False, "--json", help="Print a JSON summary of the result."),
 ) -> None:
@@ -83,6 +84,7 @@ def simulate_cmd(
                 other_fingers_block=not ignore_other_fingers,
                 rom_tolerance_deg=rom_tolerance,
                 progress=update,
+                sdf_spacing_mm=sdf_spacing,
             )
     finally:
         close()
