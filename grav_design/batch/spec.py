@@ -23,7 +23,6 @@ Relative paths and globs are relative to the spec file's folder.
 
 from __future__ import annotations
 
-import functools
 import glob as _glob
 import json
 import os
@@ -518,11 +517,11 @@ def _slug(text: str) -> str:
 JOB_CODE = ("grav_design/hand", "grav_design/objects", "grav_design/grasp", "grav_design/simulate", "grav_design/grav.py", "grav_design/batch/jobs.py", "solvers")
 
 
-@functools.lru_cache(maxsize=1)
 def code_fingerprint() -> str:
     """Hash of the grav_design version and the source of the modules a job runs (:data:`JOB_CODE`).
 
     An edited or upgraded simulator therefore never passes old outputs off as current ones.
+    Read from disk at every plan (tens of milliseconds), never cached.
     """
     import grav_design
     from grav_design import __version__
