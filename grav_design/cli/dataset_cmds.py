@@ -4,7 +4,7 @@
 imports every record of ``DIR/ycb_affordance/grasps.jsonl`` (docs/ycb-affordance.md),
 simulates one GraV per record with a scan and writes, per record, ``<stem>.grav.npz``,
 ``<stem>.ply`` and ``<stem>.grasp.json`` plus ``manifest.csv`` / ``manifest.json``. A rerun
-reuses every record whose GraV file exists, loads and carries the same input hash.
+reuses every record whose `<stem>.row.json` (written last) carries the same input hash.
 
 :func:`ycb_affordance_grasp_command` is the body of ``grav-design grasp --ycb-affordance
 RECORD --data DIR --out grasp.json [--json]`` for the ``grasp`` command to call.
@@ -100,21 +100,22 @@ def _base_row(rec, stem: str) -> dict[str, Any]:
 
 
 def _reuse(out: Path, rec, hand, step_deg: float) -> dict[str, Any] | None:
-    """The stored row of a record whose GraV exists, loads and has the same input hash."""
-    from grav_design.grav import load_grav
-
+    """The stored row of a finished record: its ``<stem>.row.json`` (written last, after the
+    GraV and the PLY) carries the same input hash and the files it names exist."""
     stem = _stem(rec)
-    path = out / f"{stem}.grav.npz"
-    if not path.is_file() or not (out / f"{stem}.ply").is_file():
+    side = out / f"{stem}.row.json"
+    if not side.is_file():
         return None
     try:
-        grav = load_grav(path)
-    except Exception:  # noqa: BLE001 - a corrupt or foreign file is recomputed
+        row = json.loads(side.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
         return None
-    meta = grav.metadata.get("ycb_affordance") or {}
-    if meta.get("input_hash") != _input_hash(rec, hand, step_deg) or not isinstance(meta.get("row"), dict):
+    if not isinstance(row, dict) or row.get("input_hash") != _input_hash(rec, hand, step_deg):
         return None
-    row = dict(meta["row"])
+    for key in ("grav", "ply", "grasp"):
+        name = row.get(key)
+        if name and not ((out / name).is_file() and (out / name).stat().st_size > 0):
+            return None
     row["run"] = "reused"
     return row
 
@@ -149,7 +150,8 @@ def _process_object(args) -> list[dict[str, Any]]:
                        max_penetration_mm=m["max_penetration_mm"], import_seconds=round(t1 - t0, 3))
             if not grasp.free_fingers:
                 row.update(status="skipped", reason="every finger touches the object in this grasp: no free finger to simulate.",
-                           seconds=round(time.perf_counter() - t0, 3))
+                           seconds=round(time.perf_counter() - t0, 3), input_hash=_input_hash(rec, hand, step_deg))
+                _finish_record(out, stem, row)
                 rows.append(row)
                 continue
             grasp.save(out / f"{stem}.grasp.json")
@@ -162,11 +164,11 @@ def _process_object(args) -> list[dict[str, Any]]:
                        input_hash=_input_hash(rec, hand, step_deg))
             row["seconds"] = round(time.perf_counter() - t0, 3)
             grav.metadata["label"] = rec.label
-            stored = dict(row)
-            stored["run"] = ""
-            grav.metadata["ycb_affordance"] = {"input_hash": row["input_hash"], "row": stored}
+            grav.metadata["ycb_affordance"] = {k: row[k] for k in ("label", "record", "file", "object", "taxonomy",
+                                                                    "taxonomy_name", "input_hash")}
             export_grav(grav, out / f"{stem}.ply")
-            grav.save(out / f"{stem}.grav.npz")  # last: its presence marks the record done
+            grav.save(out / f"{stem}.grav.npz")
+            _finish_record(out, stem, row)  # last: marks the record done
         except MeshMissing as exc:
             row.update(status="skipped", reason=str(exc), seconds=round(time.perf_counter() - t0, 3))
         except GravError as exc:
@@ -176,6 +178,14 @@ def _process_object(args) -> list[dict[str, Any]]:
             row.update(status="failed", reason=f"internal error {type(exc).__name__}: {msg}", seconds=round(time.perf_counter() - t0, 3))
         rows.append(row)
     return rows
+
+
+def _finish_record(out: Path, stem: str, row: dict[str, Any]) -> None:
+    from grav_design.io.atomic import atomic_write_text
+
+    stored = dict(row)
+    stored["run"] = ""
+    atomic_write_text(out / f"{stem}.row.json", json.dumps(stored, default=str) + "\n")
 
 
 def _write_manifest(out: Path, rows: list[dict[str, Any]], summary: dict[str, Any]) -> None:

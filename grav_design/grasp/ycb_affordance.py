@@ -12,7 +12,8 @@ Pipeline per record (docs/ycb-affordance.md):
    (:data:`DEFAULT_CALIBRATION`, fitted by :func:`calibrate` on all records), the 15 joint
    rotations turn our bones, and our joint angles are fitted (within the RoM) to the result.
 2. **Select** the likely-contact fingertips: digits whose distal phalanx is within
-   :data:`SELECT_M` of the object surface after the mapping.
+   :data:`SELECT_M` of the object surface after the mapping, and at least the
+   :data:`MIN_TARGETS` closest ones (if within :data:`SELECT_FAR_M`).
 3. **Refine**: a bounded least-squares adjustment of the wrist pose (rotation about the
    wrist, translation) and of all 21 joint angles (within the RoM) that brings the selected
    fingertips onto the surface (:data:`TARGET_GAP_M`) while every capsule and the palm stay
@@ -70,6 +71,10 @@ REFINEMENT_VERSION = 1
 #: A digit whose distal phalanx is within this distance of the surface after the mapping is a
 #: likely contact and is brought onto the surface by the refinement, metres.
 SELECT_M = 0.010
+#: At least this many digits count as likely contacts (the closest ones, if within
+#: :data:`SELECT_FAR_M`): a grasp holds with two or more contacts.
+MIN_TARGETS = 2
+SELECT_FAR_M = 0.020
 #: Gap the refinement aims at for the selected fingertips (surface to surface), metres.
 TARGET_GAP_M = 0.0005
 #: Clearance the refinement keeps for every other sampled point of the hand, metres.
@@ -401,8 +406,9 @@ def calibration_objective(tip_gap: np.ndarray, min_clearance: np.ndarray, n_cont
     return g + penetration_weight * np.minimum(np.maximum(-min_clearance, 0.0), cap_m)
 
 
-def calibrate(data_dir, hand=None, fit_scale: bool = False, penetration_weight: float = 1.0, progress: Callable[[int, int], None] | None = None) -> dict:
-    """Fit how our flat hand sits in MANO's rest frame, from all records with a scan.
+def calibrate_posed(data_dir, hand=None, fit_scale: bool = False, penetration_weight: float = 1.0,
+                    progress: Callable[[int, int], None] | None = None) -> dict:
+    """Fit how our flat hand sits in MANO's rest frame on the MANO-posed hand (no refinement).
 
     1. Every one of the 24 axis-aligned rotations is scored by the median (over records) of
        :func:`calibration_objective` on the MANO-posed hand; the best one starts step 2.
@@ -459,9 +465,24 @@ def calibrate(data_dir, hand=None, fit_scale: bool = False, penetration_weight: 
         return float(np.mean(costs(unpack(x))[0])) * 1000.0
 
     x0 = np.zeros(7)
-    simplex = [x0] + [x0 + np.eye(7)[i] * s for i, s in enumerate((0.1, 0.1, 0.1, 5.0, 5.0, 5.0, 0.05))]
-    sol = minimize(f, x0, method="Nelder-Mead", options={"initial_simplex": np.array(simplex), "xatol": 1e-4,
-                                                          "fatol": 1e-4, "maxfev": 1500})
+    nfev = 0
+    sol = None
+    for _restart in range(3):  # Nelder-Mead restarted from its result: the cost is not smooth
+        start = x0 if sol is None else sol.x
+        simplex = [start] + [start + np.eye(7)[i] * s for i, s in enumerate((0.1, 0.1, 0.1, 5.0, 5.0, 5.0, 0.05))]
+        if not fit_scale:
+            simplex = [p for i, p in enumerate(simplex) if i != 7]
+            simplex = [np.r_[p[:6], 0.0] for p in simplex]
+        s_new = minimize(lambda x: f(np.r_[x[:6], x[6] if fit_scale else 0.0]), start[: 7 if fit_scale else 6],
+                         method="Nelder-Mead", options={"initial_simplex": np.array([p[: 7 if fit_scale else 6] for p in simplex]),
+                                                         "xatol": 1e-4, "fatol": 1e-4, "maxfev": 1500})
+        nfev += int(s_new.nfev)
+        s_new.x = np.r_[s_new.x[:6], s_new.x[6] if fit_scale else 0.0]
+        improved = sol is None or s_new.fun < sol.fun - 1e-3
+        if sol is None or s_new.fun < sol.fun:
+            sol = s_new
+        if not improved:
+            break
     cal = unpack(sol.x)
     c_before, tip_b, mc_b = costs(ManoCalibration(rest_rotvec=tuple(matrix_to_rotvec(m0))))
     c_after, tip_a, mc_a = costs(cal)
@@ -475,12 +496,13 @@ def calibrate(data_dir, hand=None, fit_scale: bool = False, penetration_weight: 
 
     return {
         "calibration": cal,
+        "penetration_weight": penetration_weight,
         "records": len(usable),
         "candidates": [(np.round(m).astype(int).tolist(), round(c * 1000, 2)) for m, c in cand],
         "start_rotation": np.round(m0).astype(int).tolist(),
         "rotation_change_deg": round(math.degrees(float(np.linalg.norm(matrix_to_rotvec(cal.rotation @ m0.T)))), 2),
-        "objective_mm": {"start_mean": round(float(np.mean(c_before)) * 1000, 3), "final_mean": round(sol.fun, 3),
-                         "evaluations": int(sol.nfev)},
+        "objective_mm": {"start_mean": round(float(np.mean(c_before)) * 1000, 3), "final_mean": round(float(sol.fun), 3),
+                         "evaluations": nfev},
         "closest2_gap_mm": {"start": dist(closest2(tip_b)), "final": dist(closest2(tip_a))},
         "penetration_mm": {"start": dist(np.maximum(-mc_b, 0)), "final": dist(np.maximum(-mc_a, 0))},
     }
@@ -523,6 +545,19 @@ class Refinement:
             "evaluations": self.evaluations,
             "min_clearance_grid_mm": round(self.min_clearance_grid * 1000.0, 3),
         }
+
+
+def select_targets(gaps: dict[str, float]) -> tuple[str, ...]:
+    """The likely-contact digits from their distal-segment gaps after the mapping (metres).
+
+    Every digit within :data:`SELECT_M`, and at least the :data:`MIN_TARGETS` closest ones if
+    they are within :data:`SELECT_FAR_M`.
+    """
+    chosen = {f for f, g in gaps.items() if g <= SELECT_M}
+    for f in sorted(gaps, key=lambda k: gaps[k])[:MIN_TARGETS]:
+        if gaps[f] <= SELECT_FAR_M:
+            chosen.add(f)
+    return tuple(f for f in FINGERS if f in chosen)
 
 
 def _poses(pose0: np.ndarray, X: np.ndarray) -> np.ndarray:
@@ -658,7 +693,7 @@ def ycb_affordance_grasp(hand, data_dir, record, calibration: ManoCalibration | 
     S = hand_samples(hand)
     clear0 = S.clearance(grid, angles[None], pose[None])[0]
     gaps0 = {f: float(clear0[idx].min()) for f, idx in S.distal.items()}
-    targets = tuple(f for f in FINGERS if f in gaps0 and gaps0[f] <= SELECT_M)
+    targets = select_targets(gaps0)
     info: dict[str, Any] = {"targets": list(targets), "refined": False}
     if refine:
         margin = MARGIN_M
@@ -758,12 +793,17 @@ class ImportResult:
 
 
 def import_all(data_dir, hand=None, calibration: ManoCalibration | None = None, limit: int | None = None,
-               refine: bool = True, progress: Callable[[int, int], None] | None = None) -> list[ImportResult]:
-    """Import every record (or the first ``limit``); absent scans are "skipped", errors "failed" with the reason."""
+               refine: bool = True, progress: Callable[[int, int], None] | None = None,
+               records: Iterable | None = None) -> list[ImportResult]:
+    """Import every record (or the first ``limit``, or the given ``records``: files or line
+    numbers); absent scans are "skipped", errors "failed" with the reason."""
     from grav_design.hand import get_hand
 
     hand = get_hand(hand)
-    records = read_records(data_dir)
+    if records is not None:
+        records = [get_record(data_dir, r) for r in records]
+    else:
+        records = read_records(data_dir)
     if limit is not None:
         records = records[: max(0, int(limit))]
     out = []
@@ -810,3 +850,87 @@ def within_targets(metrics: dict) -> bool:
     them at most 3 mm) from the surface, no hand part deeper than 1 mm inside, at least one contact."""
     g = np.asarray(metrics["tip_gap_mm"], dtype=float)
     return bool(len(g) and metrics["max_penetration_mm"] <= 1.0 and np.median(np.abs(g)) <= 3.0 and np.abs(g).max() <= 8.0)
+
+
+def check_records(data_dir, n: int = 40) -> list[AffordanceRecord]:
+    """``n`` records with a scan, evenly spread over the file (the calibration's check set)."""
+    recs = [r for r in read_records(data_dir) if mesh_path(data_dir, r.ycb_id).is_file()]
+    if not recs:
+        return []
+    idx = np.unique(np.linspace(0, len(recs) - 1, min(n, len(recs))).round().astype(int))
+    return [recs[i] for i in idx]
+
+
+def calibrate(data_dir, hand=None, penetration_weights: Iterable[float] = (0.5, 1.0, 2.0), n_check: int = 40,
+              fit_scale: bool = False, progress: Callable[[int, int], None] | None = None) -> dict:
+    """Calibrate :data:`DEFAULT_CALIBRATION` from the data (see docs/ycb-affordance.md).
+
+    1. :func:`calibrate_posed` once per penetration weight (how much a mapped hand inside the
+       object counts against fingertips away from it): 24 axis-aligned starts, then
+       Nelder-Mead on the rotation and the wrist offset over all records with a scan.
+    2. Each result imports a fixed check set of ``n_check`` records (:func:`check_records`) with
+       the full pipeline; the one with the most records within the targets wins (ties: the
+       smaller median contact-fingertip gap).
+
+    Returns
+    -------
+    dict — ``calibration`` and, per candidate, its posed-hand residuals and check-set summary
+    (aggregates only).
+    """
+    weights = list(penetration_weights)
+    check = check_records(data_dir, n_check)
+    runs = []
+    for k, w in enumerate(weights):
+        res = calibrate_posed(data_dir, hand, fit_scale=fit_scale, penetration_weight=w)
+        results = []
+        for rec in check:
+            try:
+                g, m = ycb_affordance_grasp(hand, data_dir, rec, res["calibration"])
+                results.append(ImportResult(rec, "ok", None, None, m))
+            except GravError as exc:
+                results.append(ImportResult(rec, "failed", str(exc)))
+        res["check"] = summarize(results)
+        runs.append(res)
+        if progress:
+            progress(k + 1, len(weights))
+    best = max(runs, key=lambda r: (r["check"]["within_targets"], -(r["check"]["tip_gap_mm"]["median"] or 1e9)))
+    out = dict(best)
+    out["candidates_by_weight"] = [
+        {"penetration_weight": r["penetration_weight"], "calibration": r["calibration"].to_dict(),
+         "rotation_change_deg": r["rotation_change_deg"], "objective_mm": r["objective_mm"], "check": r["check"]}
+        for r in runs
+    ]
+    return out
+
+
+def _main(argv: list[str] | None = None) -> int:
+    """``python -m grav_design.grasp.ycb_affordance calibrate DIR``: refit :data:`DEFAULT_CALIBRATION`.
+
+    Prints the fitted constants (paste them into DEFAULT_CALIBRATION) and the aggregate
+    residual distributions; no per-record values.
+    """
+    import sys
+
+    args = list(sys.argv[1:] if argv is None else argv)
+    if len(args) != 2 or args[0] != "calibrate":
+        print("usage: python -m grav_design.grasp.ycb_affordance calibrate DIR", file=sys.stderr)
+        return 2
+    try:
+        t0 = time.perf_counter()
+        res = calibrate(args[1])
+    except GravError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    cal = res.pop("calibration")
+    print(f"# {res['records']} records with a scan, {time.perf_counter() - t0:.0f} s")
+    print("DEFAULT_CALIBRATION = ManoCalibration(")
+    print(f"    rest_rotvec={tuple(float(v) for v in cal.rest_rotvec)!r},")
+    print(f"    offset_m={tuple(float(v) for v in cal.offset_m)!r},")
+    print(f"    scale={cal.scale!r},")
+    print(")")
+    print(json.dumps(res, indent=1, default=float))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(_main())
