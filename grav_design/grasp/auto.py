@@ -501,8 +501,8 @@ def _wrap_candidates(hand, obj, template, frame, clearance_m):
     return out
 
 
-def _pinch_candidates(hand, obj, template, frame, roles, clearance_m):
-    """(pose, back-off direction, label, thumb_closed) for a pinch at ``frame``."""
+def _pinch_candidates(hand, obj, template, frame):
+    """(pose, back-off direction, label, thumb_closed, thickness) for a pinch at ``frame``."""
     col = collider_for(obj)
     closed = template.angles("closed")
     q_open = template.angles("open")
@@ -644,7 +644,7 @@ def grasp_from_template(hand, obj, template=None, frame=None, wrist_pose=None, c
             if not cands:
                 failures.append((math.inf, f"the part at frame '{fr.name}' is too thick to wrap (over {MAX_WRAP_M * 1000:.0f} mm on every side)"))
         else:
-            cands = _pinch_candidates(hand, obj, tpl, fr, rl, clearance_m)
+            cands = _pinch_candidates(hand, obj, tpl, fr)
             if not cands:
                 failures.append((math.inf, f"frame '{fr.name}' has no part thin enough to pinch with '{tpl.name}'"))
         for pose, direction, label, thumb_closed, width in cands:
@@ -657,7 +657,7 @@ def grasp_from_template(hand, obj, template=None, frame=None, wrist_pose=None, c
             placement = {
                 "frame": fr.name,
                 "frame_kind": fr.kind,
-                "frame_automatic": automatic,
+                "frame_automatic": bool(automatic or fr.description.startswith("automatic")),
                 "frame_description": fr.description,
                 "candidate": label,
                 "width_mm": round(width * 1000, 3),

@@ -311,7 +311,7 @@ class Grasp:
         self.hand = hand
         self.object = object
         self.wrist_pose = check_pose(wrist_pose)
-        a = np.asarray(angles, dtype=float).reshape(-1)
+        a = np.array(angles, dtype=float).reshape(-1)  # a copy: the caller's array stays writable
         if a.shape != (len(DOFS),):
             raise GravError(f"a grasp needs {len(DOFS)} joint angles (got {a.size}).")
         self.angles = a
