@@ -284,6 +284,7 @@ class GraV:
             "cost_min_deg": float(c.min()) if len(c) else None,
             "cost_max_deg": float(c.max()) if len(c) else None,
             "volume_cm3": round(self.volume_cm3(voxel_m, finger), 4),
+            "occupied_volume_cm3": round(self.volume_cm3(voxel_m, finger), 4),
             "bbox_mm": self.bbox_mm(finger),
         }
 
@@ -300,6 +301,10 @@ class GraV:
             "grasp": self.metadata.get("grasp"),
             "fingers": [self.finger_summary(f) for f in fingers],
             "volume_cm3": round(self.volume_cm3(), 4),
+            "volume_method": (
+                f"occupied {DEFAULT_VOXEL_M * 1000:g} mm voxels of the raw points (a lower bound where the "
+                "points are sparser than a voxel); 'grav-design analyze' also reports the closed reach volume"
+            ),
             "metadata": self.metadata,
         }
 
