@@ -13,8 +13,7 @@ from pathlib import Path
 
 from grav_design.grasp import grasp_from_template
 from grav_design.hand import get_hand
-from grav_design.layout.optimize import optimize_layout
-from grav_design.layout.widgets import load_widgets
+from grav_design.layout import load_widgets, optimize_layout
 from grav_design.objects import get_object
 from grav_design.simulate import simulate
 from grav_design.viz import render
