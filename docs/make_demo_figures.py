@@ -3,10 +3,10 @@
     python docs/make_demo_figures.py [--work build/demo] [--out docs/img] [--reuse]
 
 Runs ``grav_design.demo.run_demo`` into ``--work`` (``--reuse`` keeps an earlier run whose
-summary.json says it worked), then copies the chosen PNGs into ``--out``, adds one render of
-the knife's analysis (motion boundary, object boundary and haptic patches) and one of the
-fork and the pitcher side by side, and shrinks any picture above 300 KB. Prints one line per
-picture with its size.
+summary.json says it worked), then copies the chosen PNGs of the demo into ``--out`` (the
+knife with its layout, the injured hand's layout, the knife's analysis, the comparison chart),
+puts the fork and the pitcher side by side, and shrinks any picture above 300 KB. Prints one
+line per picture with its size.
 """
 
 from __future__ import annotations
@@ -61,8 +61,6 @@ def main(argv: list[str] | None = None) -> int:
     from PIL import Image
 
     from grav_design.demo import run_demo
-    from grav_design.grav import load_grav
-    from grav_design.viz import render
 
     summary_path = args.work / "summary.json"
     if args.reuse and summary_path.is_file() and json.loads(summary_path.read_text()).get("ok"):
@@ -84,13 +82,10 @@ def main(argv: list[str] | None = None) -> int:
         if (args.work / src).is_file():
             made[dest] = _write_small(Image.open(args.work / src).convert("RGB"), args.out / dest)
 
-    # the knife's analysis: motion boundary (translucent), object boundary, haptic patches
-    if summary["analysis"]["status"] == "ok":
-        tmp = args.work / "figure-analysis.png"
-        render(load_grav(args.work / "knife.grav.npz"), hand=False, analysis=args.work / "knife-analysis",
-               view="back", size=(1000, 750), out=tmp,
-               title="Knife, power grip: thumb GraV, motion boundary, object boundary, haptic patches")
-        made["demo-knife-analysis.png"] = _write_small(Image.open(tmp).convert("RGB"), args.out / "demo-knife-analysis.png")
+    # the knife's analysis: motion boundary (outline), object boundary, haptic patches
+    if (args.work / "knife-analysis.png").is_file():
+        made["demo-knife-analysis.png"] = _write_small(Image.open(args.work / "knife-analysis.png").convert("RGB"),
+                                                       args.out / "demo-knife-analysis.png")
 
     # the object axis of the design space: the fork and the pitcher side by side
     pair = [args.work / f"{n}.png" for n in ("fork", "pitcher") if (args.work / f"{n}.png").is_file()]

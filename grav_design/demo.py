@@ -71,12 +71,15 @@ INJURY = ("index", "DIP")
 #: minute; the layout JSON says whether the result is proven optimal.
 LAYOUT_SETTINGS: dict[str, Any] = {"max_candidates": 1000, "time_limit_s": 4.0}
 
-# renders: (file, scenario, view, with layout); the knife's "back" view looks at the thumb's volume
+# renders: (file, scenario, view, what: "layout" | "analysis" | None, title); the knife's
+# "back" view looks at the thumb's volume
 _RENDERS = (
-    ("knife.png", "knife", "back", True),
-    ("knife-injured.png", "knife-injured", "back", True),
-    ("fork.png", "fork", "iso", False),
-    ("pitcher.png", "pitcher", "iso", False),
+    ("knife.png", "knife", "back", "layout", None),
+    ("knife-injured.png", "knife-injured", "back", "layout", None),
+    ("knife-analysis.png", "knife", "back", "analysis",
+     "Knife, power grip: thumb GraV, motion boundary, object boundary, haptic patches"),
+    ("fork.png", "fork", "iso", None, None),
+    ("pitcher.png", "pitcher", "iso", None, None),
 )
 
 _STEPS = (
@@ -426,20 +429,27 @@ def run_demo(out_dir: str | Path = "demo-out", progress: Callable[[int, int], No
     # 8: renders
     run.step("renders")
     renders: list[dict[str, Any]] = []
-    for fname, name, view, with_layout in _RENDERS:
+    for fname, name, view, what, title in _RENDERS:
         if name not in gravs:
             renders.append({"file": None, "scenario": name, "status": "skipped",
                             "reason": f"the {name} scenario failed."})
+            continue
+        if what == "analysis" and analysis_info["status"] != "ok":
+            run.forget(fname)
+            renders.append({"file": None, "scenario": name, "status": "skipped",
+                            "reason": "the knife analysis failed."})
             continue
         t0 = time.perf_counter()
         try:
             from grav_design.viz import render
 
-            render(gravs[name], obj=obj_of(name), hand=grasps[name],
-                   layout=layouts.get(name) if with_layout else None, view=view, size=(1000, 750),
-                   out=run.path(fname), title=SCENARIOS[name][3])
+            with_layout = what == "layout" and name in layouts
+            render(gravs[name], obj=obj_of(name), hand=False if what == "analysis" else grasps[name],
+                   layout=layouts[name] if with_layout else None,
+                   analysis=(out / "knife-analysis") if what == "analysis" else None,
+                   view=view, size=(1000, 750), out=run.path(fname), title=title or SCENARIOS[name][3])
             renders.append({"file": fname, "scenario": name, "status": "ok", "reason": None,
-                            "layout": bool(with_layout and name in layouts)})
+                            "layout": with_layout, "analysis": what == "analysis"})
             rows[name]["files"].append(fname)
         except Exception as exc:  # noqa: BLE001
             run.forget(fname)

@@ -59,7 +59,7 @@ def test_every_listed_file_exists_and_nothing_is_left_half_written(demo_run):
     expected = {f"{s}{ext}" for s in SCENARIOS
                 for ext in (".grav.npz", ".ply", ".glb", ".grasp.json", ".png", "-hand.glb", "-object.glb")}
     expected |= {"knife-layout.json", "knife-injured-layout.json", "knife-compare.json", "knife-compare.png",
-                 "report.html", "summary.json", "widgets.json", "knife-analysis/analysis.json",
+                 "report.html", "summary.json", "widgets.json", "knife-analysis.png", "knife-analysis/analysis.json",
                  "knife-analysis/metrics.json", "knife-analysis/boundaries.json", "knife-analysis/haptic_patches.json"}
     listed = set(summary["files"])
     assert expected <= listed, sorted(expected - listed)
@@ -125,8 +125,8 @@ def test_pngs_have_the_size_and_show_cost_colours(demo_run):
     out = demo_run[0]
     summary = json.loads((out / "summary.json").read_text())
     renders = {r["file"]: r for r in summary["renders"]}
-    assert set(renders) == {"knife.png", "knife-injured.png", "fork.png", "pitcher.png"}
-    assert renders["knife-injured.png"]["layout"] is True
+    assert set(renders) == {"knife.png", "knife-injured.png", "knife-analysis.png", "fork.png", "pitcher.png"}
+    assert renders["knife-injured.png"]["layout"] is True and renders["knife-analysis.png"]["analysis"] is True
     for name in renders:
         im = np.asarray(Image.open(out / name).convert("RGB")).astype(int)
         assert im.shape == (750, 1000, 3)
