@@ -4,7 +4,8 @@ The GraV is the synthetic, GraV-like cloud of ``grav_design.layout.synthetic`` (
 three-link fingers swept on a 2.5 degree joint lattice above a box, ~130k points; not a hand
 simulation), so the benchmark runs without the simulation module. Candidates are thinned to
 1k, 5k and 20k; the widget lists are deterministic mixes of buttons, toggles, dials and
-sliders with priorities 1-3, easy and guarded intents, and one or two allowed fingers each.
+one slider per ten widgets (index or middle), priorities 1-3, easy and guarded intents, and
+one or two allowed fingers each.
 
 Run: ``python bench/bench_layout.py [--quick] [--time-limit 10]``. Target: 10 widgets x 5k
 candidates proven optimal in <= 2 s (the "solve s" column: candidates are built beforehand).
@@ -32,17 +33,17 @@ import cvxpy  # noqa: E402,F401  (imported up front so the timings exclude its ~
 
 def widget_list(n: int) -> list[dict]:
     """A deterministic widget mix of size ``n``."""
-    kinds = ["button", "button", "toggle", "dial", "slider"]
+    kinds = ["button", "button", "toggle", "dial", "button"]
     out = []
     for i in range(n):
-        kind = kinds[i % len(kinds)]
+        kind = "slider" if i % 10 == 4 else kinds[i % len(kinds)]
         f1 = FINGERS[i % 5]
         f2 = FINGERS[(i + 1) % 5]
         w = {
             "name": f"w{i:02d}",
             "kind": kind,
             "priority": float(1 + (i * 7) % 3),
-            "fingers": [f1] if i % 3 == 0 else [f1, f2],
+            "fingers": ["index", "middle"] if kind == "slider" else ([f1] if i % 3 == 0 else [f1, f2]),
             "intent": "guarded" if i % 4 == 3 else "easy",
         }
         if kind == "button":

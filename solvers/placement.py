@@ -292,9 +292,7 @@ def greedy_local_search(
             val = problem.value(sol)
             if val < best_val - 1e-12:
                 best, best_val = sol, val
-        if time.perf_counter() - t0 > time_limit and best is not None:
-            break
-        if time.perf_counter() - t0 > 3 * time_limit:
+        if time.perf_counter() - t0 > time_limit:
             break
     return None if best is None else np.asarray(best, dtype=np.int64)
 
@@ -439,6 +437,16 @@ def _close_pairs(pa: np.ndarray, pb: np.ndarray, r: float) -> tuple[np.ndarray, 
     return np.concatenate(out_i).astype(np.int64), np.concatenate(out_j).astype(np.int64)
 
 
+def _pair_count(problem: PlacementProblem, w: int, v: int, kept: list[np.ndarray]) -> int:
+    """Nonzeros of the star rows of (w, v): conflicting candidate pairs plus one per row (fast count)."""
+    aw = problem.allowed[w][kept[w]]
+    av = problem.allowed[v][kept[v]]
+    if len(aw) == 0 or len(av) == 0:
+        return 0
+    r = problem.conflict_radius(w, v) * (1 - 1e-12)
+    return int(cKDTree(problem.positions[aw]).count_neighbors(cKDTree(problem.positions[av]), r)) + len(aw)
+
+
 def _star_rows(problem: PlacementProblem, w: int, v: int, offsets: np.ndarray, kept: list[np.ndarray]):
     """Star rows ``x[w, c] + sum_{c' in N_wv(c)} x[v, c'] <= 1`` of the pair (w, v), CSR (rows, n) or None."""
     aw = problem.allowed[w][kept[w]]
@@ -536,6 +544,7 @@ def solve_placement(
     use_balls: bool = True,
     max_full_nnz: int = MAX_FULL_NNZ,
     lp_fixing: bool = True,
+    max_lazy_nnz: int = 2 * MAX_FULL_NNZ,
 ) -> PlacementResult:
     """Solve a placement instance exactly: heuristic, pruning, MILP (cvxpy + HiGHS).
 
@@ -571,6 +580,9 @@ def solve_placement(
         Build all star rows up front when they have at most this many nonzeros.
     lp_fixing : bool
         Solve the LP relaxation first and drop columns by reduced-cost fixing.
+    max_lazy_nnz : int
+        In lazy mode, stop (and return the heuristic layout, not optimal) when the generated
+        rows would exceed this many nonzeros: such instances are too big to prove in time.
 
     Returns
     -------
@@ -600,7 +612,7 @@ def solve_placement(
             res = solve_placement(reduced, time_limit=max(0.05, time_limit - (time.perf_counter() - t0)),
                                   require_all=True, mip_rel_gap=mip_rel_gap, heuristic_seconds=heuristic_seconds,
                                   prune=prune, initial=initial, verbose=verbose, use_balls=use_balls,
-                                  max_full_nnz=max_full_nnz, lp_fixing=lp_fixing)
+                                  max_full_nnz=max_full_nnz, lp_fixing=lp_fixing, max_lazy_nnz=max_lazy_nnz)
             res.seconds = time.perf_counter() - t0
             return res
     coef = problem.coef if require_all else [-np.ones(len(a)) for a in problem.allowed]
@@ -650,14 +662,18 @@ def solve_placement(
     sizes, offsets, n, cvec, cand_of, widget_of, a_rows, o_mat, o_rhs = layout_arrays(kept)
     # star rows of every pair (stop early when they get too many: lazy mode)
     blocks, active, nnz = [], set(), 0
+    estimate = {pair: _pair_count(problem, pair[0], pair[1], kept) for pair in itertools.combinations(range(W), 2)}
+    if sum(estimate.values()) > max_full_nnz:
+        lazy = True
     for w, v in itertools.combinations(range(W), 2):
+        if lazy:
+            break
+        if elapsed() > 0.5 * time_limit:
+            lazy = True
+            break
         a, b = (w, v) if sizes[w] <= sizes[v] else (v, w)
         blk = _star_rows(problem, a, b, offsets, kept)
         if blk is not None:
-            nnz += blk.nnz
-            if nnz > max_full_nnz or elapsed() > 0.5 * time_limit:
-                lazy = True
-                break
             blocks.append(blk)
         active.add((w, v))
     packing = None
@@ -695,13 +711,21 @@ def solve_placement(
         pending = {(w, v) for w, v, kind in problem.violations(first_choice()) if kind == "spacing"}
     else:
         pending = set()
+    too_big = False
     while True:
         for w, v in sorted(pending - active):
+            nnz += estimate.get((min(w, v), max(w, v)), 0)
+            if nnz > max_lazy_nnz or elapsed() > 0.6 * time_limit:
+                too_big = True
+                break
             a, b = (w, v) if sizes[w] <= sizes[v] else (v, w)
             blk = _star_rows(problem, a, b, offsets, kept)
             if blk is not None:
                 blocks.append(blk)
             active.add((w, v))
+        if too_big:
+            status = "model too large for the time limit; heuristic layout"
+            break
         if lazy:
             ball = _ball_rows(problem, [w for pair in active for w in pair], offsets, kept) if use_balls else None
             packing = (sparse.vstack(blocks + ([ball] if ball is not None else []), format="csr")
@@ -768,6 +792,8 @@ def solve_placement(
         return PlacementResult(empty, False, None, False, None, bound, seconds, "none",
                                status if status != "optimal" else "no feasible layout found", iterations, n)
     obj = float(best_val)
+    if bound is None and require_all:
+        bound = float(sum(c.min() for c in coef if len(c)))  # conflict-free bound: always valid
     gap = None
     if optimal:
         gap = 0.0 if bound is None else max(0.0, (obj - bound) / max(abs(obj), 1e-9))
@@ -885,14 +911,6 @@ def _reduced_cost_fixing(cvec, a_rows, packing, o_mat, o_rhs, upper: float, time
     rc = np.asarray(r.lower.marginals, dtype=np.float64)
     keep = (float(r.fun) + rc <= upper + 1e-9 * max(1.0, abs(upper))) | (r.x > 1e-9)
     return float(r.fun), keep
-
-
-def _mip_gap(info) -> float:
-    try:
-        g = float(getattr(info, "mip_gap", 0.0))
-    except (TypeError, ValueError):
-        return 0.0
-    return g if np.isfinite(g) and g < 1e20 else 0.0
 
 
 def _dual_bound(info) -> float | None:

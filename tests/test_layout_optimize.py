@@ -227,3 +227,34 @@ def test_unknown_constraint_is_refused(grav):
 
     with pytest.raises(GravError, match="unknown layout constraint 'spacing_mm'"):
         optimize_layout(grav, ["a"], spacing_mm=3)
+
+
+def test_forbid_shapes_parse_the_simulation_blocker_forms():
+    from grav_design.layout.candidates import parse_forbid
+
+    shapes, notes = parse_forbid([
+        {"kind": "forbid", "shape": "box", "min_mm": [0, 0, 0], "max_mm": [10, 10, 10]},
+        {"kind": "forbid", "shape": "sphere", "centre_mm": [50, 0, 0], "radius_mm": 5},
+        {"kind": "forbid", "shape": "capsule", "a_mm": [0, 50, 0], "b_mm": [0, 70, 0], "radius_mm": 2},
+        {"kind": "obstruct", "shape": "box", "min_mm": [0, 0, 0], "max_mm": [1, 1, 1]},
+    ])
+    assert [s.kind for s in shapes] == ["box", "sphere", "capsule"] and not notes
+    q = np.array([[5, 5, 5], [53, 0, 0], [0, 60, 1.5], [20, 20, 20]]) / 1000.0
+    inside = np.array([[s.contains(p[None])[0] for s in shapes] for p in q])
+    assert inside.tolist() == [[True, False, False], [False, True, False], [False, False, True], [False, False, False]]
+
+
+def test_face_group_forbid_uses_the_object_regions():
+    objects = pytest.importorskip("grav_design.objects")
+    from grav_design.layout.candidates import parse_forbid
+
+    knife = objects.get_object("knife")
+    shapes, notes = parse_forbid([{"kind": "forbid", "shape": "faces", "group": "blade", "margin_mm": 5}], obj=knife)
+    assert len(shapes) == 1 and not notes
+    blade = knife.mesh.vertices[knife.mesh.faces[knife.face_group("blade")].reshape(-1)]
+    far = knife.mesh.bounds[1] + 0.05
+    hit = shapes[0].contains(np.vstack([blade[:20], far[None]]))
+    assert hit[:20].all() and not hit[-1]
+    # without the object it is skipped with a note, not silently
+    shapes, notes = parse_forbid([{"kind": "forbid", "shape": "faces", "group": "blade"}])
+    assert not shapes and "not checked" in notes[0]

@@ -383,9 +383,12 @@ class Shape:
     b: np.ndarray
     radius: float = 0.0
     label: str = ""
+    fn: object = None  # kind "region": a callable (m, 3) m -> (m,) bool
 
     def contains(self, q: np.ndarray) -> np.ndarray:
         q = np.asarray(q, dtype=np.float64).reshape(-1, 3)
+        if self.kind == "region":
+            return np.asarray(self.fn(q), dtype=bool).reshape(-1)
         if self.kind == "box":
             return np.all((q >= self.a) & (q <= self.b), axis=1)
         if self.kind == "sphere":
@@ -406,20 +409,24 @@ def _vec(d: dict, *names: str) -> np.ndarray | None:
     return None
 
 
-def parse_forbid(blockers) -> tuple[list[Shape], list[str]]:
+def parse_forbid(blockers, obj=None) -> tuple[list[Shape], list[str]]:
     """Forbid shapes from blocker descriptions (GraV metadata or the caller).
 
     Accepts dicts with ``kind`` (or ``role``) "forbid" (entries of kind "obstruct" are skipped:
     they only cut the flood fill) and ``shape`` (or ``type``) "box" (``min``/``max`` or
     ``center``/``size``/``half_extents``), "sphere" (``center``, ``radius``) or "capsule" (``a``,
     ``b``, ``radius``); lengths in metres, or millimetres with the ``_mm`` suffix. Also accepts
-    :class:`Shape` objects. Returns the shapes and a list of notes on entries that were skipped.
+    :class:`Shape` objects and the simulation's ``Blocker`` objects. Mesh and face-group forbid
+    blockers are tested with the simulation's own region test when ``obj`` (the GraspObject) is
+    given. Returns the shapes and a list of notes on entries that were skipped.
     """
     shapes, notes = [], []
     for i, b in enumerate(blockers or []):
         if isinstance(b, Shape):
             shapes.append(b)
             continue
+        if hasattr(b, "to_dict") and not isinstance(b, dict):
+            b = b.to_dict()
         if not isinstance(b, dict):
             notes.append(f"blocker {i + 1} is not a shape description and was skipped")
             continue
@@ -454,9 +461,24 @@ def parse_forbid(blockers) -> tuple[list[Shape], list[str]]:
                 if a is None or bb is None or r is None:
                     raise KeyError
                 shapes.append(Shape("capsule", a, bb, float(r[0]), label))
+            elif shape in ("mesh", "faces") and obj is not None and _region_shape(b, obj, label) is not None:
+                shapes.append(_region_shape(b, obj, label))
             else:
                 notes.append(f"forbid blocker '{label}' ({shape or 'no shape'}) is not a box, sphere or capsule; "
                              "its points are already absent from the GraV, but widget footprints are not checked against it")
         except (KeyError, ValueError, TypeError):
             raise GravError(f"forbid blocker '{label}' ({shape}) is missing its size or position keys.") from None
     return shapes, notes
+
+
+def _region_shape(d: dict, obj, label: str) -> Shape | None:
+    """A mesh / face-group forbid blocker as a Shape, via the simulation's region test (or None)."""
+    try:
+        from grav_design.simulate.blockers import blocker_from_dict
+    except ImportError:
+        return None
+    try:
+        blk = blocker_from_dict(d)
+    except GravError:
+        return None
+    return Shape("region", np.zeros(3), np.zeros(3), 0.0, label, fn=lambda q: blk.contains(q, obj))

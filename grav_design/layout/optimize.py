@@ -269,6 +269,12 @@ def _params(constraints: dict[str, Any]) -> dict[str, Any]:
 def _resolve_mesh(grav: GraV, mesh):
     if mesh is not None:
         return mesh
+    o = _resolve_object(grav)
+    return None if o is None else o.mesh
+
+
+def _resolve_object(grav: GraV):
+    """The GraspObject named in the GraV metadata, when the objects module can load it (else None)."""
     obj = grav.metadata.get("object") or {}
     src = obj.get("source") if isinstance(obj, dict) else None
     if not src or str(src) == "builtin:synthetic":
@@ -281,8 +287,8 @@ def _resolve_mesh(grav: GraV, mesh):
         if get_object is None:
             return None
         if builtin:
-            return get_object(str(src)[len("builtin:"):]).mesh
-        return get_object(str(src), units=obj.get("units")).mesh
+            return get_object(str(src)[len("builtin:"):])
+        return get_object(str(src), units=obj.get("units"))
     except (GravError, ImportError, OSError, ValueError, TypeError):
         return None
 
@@ -326,7 +332,10 @@ def _build(grav: GraV, widgets: list[Widget], p: dict[str, Any], mesh, patches, 
     if progress:
         progress(1, 3)
     C = len(cands)
-    shapes, bnotes = parse_forbid(list(grav.metadata.get("blockers") or []) + list(p["forbid"] or []))
+    blockers = list(grav.metadata.get("blockers") or []) + list(p["forbid"] or [])
+    needs_obj = any(isinstance(b, dict) and str(b.get("shape", "")).lower() in ("mesh", "faces")
+                    and str(b.get("kind", "forbid")).lower() == "forbid" for b in blockers)
+    shapes, bnotes = parse_forbid(blockers, obj=_resolve_object(grav) if needs_obj else None)
     notes.extend(bnotes)
     all_rest = np.array([rests[f] for f in rests]) if rests else np.zeros((0, 3))
     d_rest = (np.min(np.linalg.norm(cands.positions[:, None, :] - all_rest[None], axis=2), axis=1)
