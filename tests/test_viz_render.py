@@ -283,6 +283,10 @@ def test_bad_layout_and_options_are_sentences(tmp_path):
     (tmp_path / "bad.json").write_text("{nope")
     with pytest.raises(GravError, match="not valid JSON"):
         render_image(g, layout=tmp_path / "bad.json", obj=False, hand=False)
+    # a JSON object that is not a layout (no 'widgets', e.g. analysis.json) is refused, not drawn empty
+    (tmp_path / "other.json").write_text('{"format": "grav_design.analysis/1"}')
+    with pytest.raises(GravError, match="'widgets' list"):
+        render_image(g, layout=tmp_path / "other.json", obj=False, hand=False)
 
 
 def _write_analysis(folder, with_summary=True):

@@ -371,7 +371,8 @@ def load_layout(layout) -> dict:
         layout = _read_json(Path(layout), "layout file")
     if isinstance(layout, list):
         layout = {"widgets": layout}
-    if not isinstance(layout, dict) or not isinstance(layout.get("widgets", []), list):
+    if not isinstance(layout, dict) or not isinstance(layout.get("widgets"), list):
+        # a file without 'widgets' (e.g. an analysis.json given by mistake) is refused, not drawn empty
         raise GravError("a layout must be a JSON object with a 'widgets' list.")
     return layout
 
