@@ -202,6 +202,15 @@ def _analysis_tables(summary: dict) -> str:
 
     walk(summary, "")
     head = _kv_table(scalars, "analysis settings") if scalars else ""
+    metrics = summary.get("metrics")
+    if isinstance(metrics, dict) and "fingers" in metrics:
+        vox = metrics.get("voxel_mm")
+        vox = float(vox) if isinstance(vox, (int, float)) else 2.0
+        # two different volumes sit side by side in these tables: say which is which
+        head += ('<p class="note">volume_cm3 = the reach field: the occupied '
+                 f'{html.escape(f"{vox:g}")} mm voxels closed over the sampling gaps (what the motion '
+                 'boundary encloses); occupied_volume_cm3 = the occupied voxels only (the GraV table '
+                 'above and grav-design info).</p>')
     return head + "".join(tables)
 
 
@@ -433,7 +442,7 @@ def build_report_html(scene: Scene, max_points: int = MAX_POINTS, title: str | N
     }
     if grav is not None and hasattr(grav, "volume_cm3") and n:
         try:
-            summary_rows["volume, all fingers (cm³)"] = round(float(grav.volume_cm3()), 3)
+            summary_rows["volume, all fingers (cm³, occupied 2 mm voxels)"] = round(float(grav.volume_cm3()), 3)
         except GravError:
             pass
     legend_swatches = " ".join(
