@@ -51,8 +51,9 @@ def run_app(app: typer.Typer, argv: list[str]) -> int:
     """Run a Typer app, mapping user errors to one sentence on stderr and exit code 2."""
     command = typer.main.get_command(app)
     try:
-        command.main(args=argv, prog_name="grav-design", standalone_mode=False)
-        return 0
+        rv = command.main(args=argv, prog_name="grav-design", standalone_mode=False)
+        # with standalone_mode=False click returns typer.Exit's code instead of raising it
+        return rv if isinstance(rv, int) else 0
     except typer.Exit as exc:
         return int(getattr(exc, "exit_code", 0) or 0)
     except typer.Abort:
