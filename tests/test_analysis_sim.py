@@ -179,6 +179,9 @@ def test_cli_analyze_writes_files_and_stable_json(index_grav, tmp_path, capsys):
                  "motion_boundary_index.ply", "haptic_patches_index.obj", "haptic_patches_all.glb"):
         assert (out / name).is_file(), name
     assert json.loads((out / "metrics.json").read_text()) == m
+    assert main(["analyze", str(f), "--out", str(tmp_path / "ana2"), "--formats", "ply"]) == 0  # the table
+    text = " ".join(capsys.readouterr().out.split())
+    assert "vol cm3 = reach field" in text and "occ cm3 = occupied voxels only" in text
 
 
 def test_cli_analyze_free_hand_adds_object_boundary(index_grav, tmp_path, capsys):
@@ -212,7 +215,8 @@ def test_cli_compare_self_and_png(index_grav, tmp_path, capsys):
     assert row["jaccard"] == 1.0 and row["volume_delta_cm3"] == 0.0 and row["haptic_area_delta_mm2"] == 0.0
     assert png.read_bytes()[:4] == b"\x89PNG"
     assert main(["compare", str(f), str(f)]) == 0  # the table
-    assert "Jacc" in capsys.readouterr().out
+    text = capsys.readouterr().out
+    assert "Jacc" in text and "reach-field volumes" in text  # says which volume the cm3 columns are
 
 
 def test_cli_errors_are_one_sentence_exit_2(index_grav, grasp, tmp_path, capsys):

@@ -102,6 +102,8 @@ def analyze_cmd(
     console.print(table)
     if summary["boundaries"]["object_boundary_reason"]:
         console.print(f"object boundary: {summary['boundaries']['object_boundary_reason']}")
+    console.print(f"vol cm3 = reach field (occupied {summary['metrics']['voxel_mm']:g} mm voxels closed over the sampling "
+                  "gaps, what the motion boundary encloses); occ cm3 = occupied voxels only (as grav-design info)")
     console.print(f"L/M/H: % of the volume in the cost bands low < {summary['metrics']['band_edges_deg'][0]:g} deg "
                   f"<= medium < {summary['metrics']['band_edges_deg'][1]:g} deg <= high")
 
@@ -164,6 +166,8 @@ def compare_cmd(
             console.print(f"note: {n}")
     for n in result.get("notes", []):
         console.print(f"note: {n}")
+    console.print(f"cm3: reach-field volumes ({result['voxel_mm']:g} mm voxels closed over the sampling gaps, as "
+                  "'vol cm3' of grav-design analyze), not the occupied voxels of grav-design info")
     if png:
         console.print(f"chart written to {png_out}")
 
