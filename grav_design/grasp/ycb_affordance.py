@@ -60,8 +60,8 @@ TAXONOMY_NAMES: dict[int, str] = {
 #: Our own fitted parameters: how our flat hand sits in MANO's rest frame (see
 #: docs/ycb-affordance.md; reproduce with ``python -m grav_design.grasp.ycb_affordance calibrate DIR``).
 DEFAULT_CALIBRATION = ManoCalibration(
-    rest_rotvec=(-0.5038314626814789, -1.4720813724425337, 0.17370680672383476),
-    offset_m=(-0.017604501998001454, 0.02441890876362757, -0.014120050476322256),
+    rest_rotvec=(-0.3638659755718456, -1.5703044772904557, 0.13098431773165006),
+    offset_m=(-0.0106328503608259, 0.00966952165887648, -0.006052220544133235),
     scale=1.0,
 )
 
