@@ -240,6 +240,28 @@ def test_render_shows_hand_from_metadata_and_finger_colours():
         assert np.all(fing == FINGER_COLORS[name], axis=2).sum() > 20, name
 
 
+def test_hand_of_a_scaled_grav_is_scaled_with_its_points():
+    """GraV.scale keeps the unscaled hand spec: the drawn hand must shrink about the wrist too."""
+    from grav_design.hand import get_hand
+    from grav_design.viz.scene import build_scene
+
+    g = hand_grav(30)
+    s = g.scale(0.7)
+    wrist = np.asarray(g.metadata["wrist_pose"])[:3, 3]
+    ha = {m.name: m for m in build_scene(g, obj=False).meshes}
+    hb = {m.name: m for m in build_scene(s, obj=False).meshes}
+    for name in ("hand", "palm"):
+        assert np.allclose(hb[name].vertices, wrist + 0.7 * (ha[name].vertices - wrist), atol=1e-9)
+    # the zero-pose index tip of the scaled cloud lies on the drawn (scaled) fingertip, not 50 mm off
+    tip = get_hand().fk(np.zeros(21))[8] @ np.eye(3) + wrist
+    tip_scaled = wrist + 0.7 * (tip - wrist)
+    r = get_hand().segment_radius[("index", "distal")] * 0.7
+    assert np.linalg.norm(hb["hand"].vertices - tip_scaled, axis=1).min() <= r * 1.05
+    # a hand passed explicitly is drawn as given
+    hc = {m.name: m for m in build_scene(s, obj=False, hand=get_hand()).meshes}
+    assert np.allclose(hc["hand"].vertices, ha["hand"].vertices)
+
+
 def test_render_object_from_metadata_or_a_note():
     g = hand_grav(50)
     from grav_design.viz.scene import build_scene

@@ -252,6 +252,7 @@ def _hand_layers(hand, metadata: dict, grav, notes: list[str], sectors: int = 12
     if hand is False:
         return []
     angles, wrist = _grasp_pose(metadata, grav)
+    from_metadata = hand is None
     if hand is not None and hasattr(hand, "hand") and hasattr(hand, "wrist_pose"):  # a Grasp
         angles = np.asarray(hand.angles, float)
         wrist = np.asarray(hand.wrist_pose, float).reshape(4, 4)
@@ -279,14 +280,29 @@ def _hand_layers(hand, metadata: dict, grav, notes: list[str], sectors: int = 12
     a = np.asarray(caps.a, float).reshape(-1, 3)
     b = np.asarray(caps.b, float).reshape(-1, 3)
     R, t = wrist[:3, :3], wrist[:3, 3]
-    a = a @ R.T + t
-    b = b @ R.T + t
-    v, f = capsules_mesh(a, b, np.asarray(caps.radius, float), sectors=sectors)
+    # a GraV scaled about the wrist (GraV.scale) keeps the unscaled hand spec in its metadata:
+    # scale the drawn hand the same way so that it meets its fingertip points
+    k, pivot = 1.0, t
+    if from_metadata:
+        try:
+            k = float(metadata.get("scale", 1.0))
+        except (TypeError, ValueError):
+            k = 1.0
+        if not (np.isfinite(k) and k > 0):
+            k = 1.0
+        sw = metadata.get("scaled_about_wrist_m")
+        if sw is not None and np.shape(sw) == (3,):
+            pivot = np.asarray(sw, float)
+
+    def place(p):
+        return pivot + k * (p @ R.T + t - pivot)
+
+    v, f = capsules_mesh(place(a), place(b), k * np.asarray(caps.radius, float), sectors=sectors)
     layers = [MeshLayer("hand", "hand", v, f, C.HAND_COLOR, info={"segments": int(len(caps.radius))})]
     palm = getattr(hand, "palm", None)
     if palm is not None:
         pv, pf = _mesh_arrays(palm.mesh)
-        layers.append(MeshLayer("palm", "hand", pv @ R.T + t, pf, C.HAND_COLOR))
+        layers.append(MeshLayer("palm", "hand", place(np.asarray(pv, float)), pf, C.HAND_COLOR))
     return layers
 
 
