@@ -128,6 +128,12 @@ def test_camera_dict_errors_are_sentences():
         camera_for_view("diagonal", b)
     with pytest.raises(GravError, match="three numbers"):
         camera_for_view({"eye_mm": [1, 2]}, b)
+    with pytest.raises(GravError, match="'azimuth_deg' needs a number"):
+        camera_for_view({"azimuth_deg": "x"}, b)
+    with pytest.raises(GravError, match="'fov_deg' has a non-finite"):
+        camera_for_view({"fov_deg": float("nan")}, b)
+    with pytest.raises(GravError, match="projection 'fisheye'"):
+        camera_for_view({"projection": "fisheye"}, b)
 
 
 # ---------------------------------------------------------------------------- rasteriser

@@ -301,7 +301,9 @@ def camera_for_view(
                 f"unknown camera key {sorted(unknown)[0]!r}; use {', '.join(sorted(_CAMERA_KEYS))}."
             )
         projection = str(view.get("projection", "perspective"))
-        fov = float(view.get("fov_deg", 35.0))
+        if projection not in ("perspective", "orthographic"):
+            raise GravError(f"camera projection {projection!r} is unknown; use 'perspective' or 'orthographic'.")
+        fov = _num(view, "fov_deg", 35.0)
         if not 1.0 <= fov <= 150.0:
             raise GravError(f"fov_deg {fov} is outside 1..150 degrees.")
         if "target_mm" in view:
@@ -313,12 +315,12 @@ def camera_for_view(
             distance = float(np.linalg.norm(eye - target))
             up = _vec3(view["up"], "up") if "up" in view else np.array([0.0, 0.0, 1.0])
         else:
-            az = float(view.get("azimuth_deg", 0.0))
-            el = float(view.get("elevation_deg", 0.0))
+            az = _num(view, "azimuth_deg", 0.0)
+            el = _num(view, "elevation_deg", 0.0)
             direction = direction_from_angles(az, el)
             up = _vec3(view["up"], "up") if "up" in view else _up_for(az, el)
             if "distance_mm" in view:
-                distance = float(view["distance_mm"]) / 1000.0
+                distance = _num(view, "distance_mm", 0.0) / 1000.0
                 if not distance > 0:
                     raise GravError(f"distance_mm must be positive, got {view['distance_mm']}.")
         name = "designer"
@@ -349,6 +351,18 @@ def camera_for_view(
                 np.abs(c[:, 1]) * f / (vp[3] / 2.0 * (1.0 - 2.0 * margin)) - c[:, 2]]
         distance = max(float(np.max(need)), float(np.max(-c[:, 2])) + 0.01, 0.05 * radius)
     return Camera(target + direction * distance, target, up, width, height, vp, "perspective", fov, 1.0, name)
+
+
+def _num(view: dict, name: str, default: float) -> float:
+    """A finite number from a camera dict, or a GravError sentence naming the key."""
+    value = view.get(name, default)
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise GravError(f"camera key {name!r} needs a number, got {value!r}.") from None
+    if not np.isfinite(v):
+        raise GravError(f"camera key {name!r} has a non-finite value: {value!r}.")
+    return v
 
 
 def _vec3(value, name: str) -> np.ndarray:
