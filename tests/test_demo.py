@@ -83,7 +83,7 @@ def test_gravs_load_and_match_the_summary(demo_run):
         assert sorted(g.fingers) == sorted(row["free_fingers"])
         assert row["volume_cm3"] == pytest.approx(g.volume_cm3(), abs=1e-3)
         assert g.metadata["object"]["name"] == row["object"]
-    assert rows["knife"]["template"] == "medium_wrap" and rows["knife"]["free_fingers"] == ["thumb"]
+    assert rows["knife"]["template"] == "index_finger_extension" and rows["knife"]["free_fingers"] == ["thumb", "index"]
     healthy = load_grav(out / "knife.grav.npz")
     injured = load_grav(out / "knife-injured.grav.npz")
     assert healthy.metadata["hand"]["name"] == "adult-male-50"
@@ -159,7 +159,7 @@ def test_layouts_place_the_four_widgets_within_the_constraints(demo_run):
         assert rows[name]["widgets_placed"] == 4 and rows[name]["layout"] == f"{name}-layout.json"
         for w in lay["widgets"]:
             assert WIDGET_KEYS <= set(w)
-            assert w["finger"] == "thumb"  # the only free finger of the power grip
+            assert w["finger"] in ("thumb", "index")  # the free fingers of the index finger extension
             assert w["cost_deg"] >= 0
         pos = {w["name"]: np.array(w["position_mm"]) for w in lay["widgets"]}
         # spacing: 15 mm between the 12 mm footprints -> centres >= 27 mm apart
@@ -167,10 +167,12 @@ def test_layouts_place_the_four_widgets_within_the_constraints(demo_run):
             assert np.linalg.norm(pos[a] - pos[b]) >= 27.0 - 1e-6, (name, a, b)
         # order rule of the demo widgets: back before next along the knife's +X
         assert pos["next"][0] >= pos["back"][0] - 1e-6
-        # every widget inside the thumb's GraV: a GraV point within a few mm of its centre
+        # every widget inside its finger's GraV: a point of that finger within a few mm of its centre
         g = load_grav(out / f"{name}.grav.npz")
+        fingers = {w["name"]: w["finger"] for w in lay["widgets"]}
         for w, p in pos.items():
-            assert np.min(np.linalg.norm(g.points * 1000 - p, axis=1)) < 5.0, (name, w)
+            pts = g.points[g.finger_mask(fingers[w])] * 1000
+            assert np.min(np.linalg.norm(pts - p, axis=1)) < 5.0, (name, w)
     widgets = json.loads((out / "widgets.json").read_text())
     assert widgets == demo_mod.DEMO_WIDGETS
     cooking = Path(__file__).resolve().parents[1] / "examples" / "widgets_cooking.json"

@@ -68,7 +68,7 @@ def summary_table(summary: dict):
     t = Table(title=f"GraV demo: cooking assistant ({summary['settings']['step_deg']:g} deg lattice, "
                     f"{summary['settings']['backend']} backend)", box=box.SIMPLE_HEAD, pad_edge=False)
     t.add_column("scenario", no_wrap=True)
-    t.add_column("grasp", no_wrap=True)
+    t.add_column("grasp", max_width=14)
     t.add_column("free\nfingers", min_width=7)
     t.add_column("points", justify="right", no_wrap=True)
     t.add_column("volume\ncm³", justify="right")
@@ -79,7 +79,7 @@ def summary_table(summary: dict):
             t.add_row(r["name"], r.get("template") or "-", "[red]failed[/red]", "-", "-", "-", f"{r['seconds']:.1f}")
             continue
         placed = "-" if r["widgets_placed"] is None else str(r["widgets_placed"])
-        t.add_row(r["name"], r.get("template") or "-", ", ".join(r["free_fingers"]), f"{r['points']:,}",
+        t.add_row(r["name"], (r.get("template") or "-").replace("_", " "), ", ".join(r["free_fingers"]), f"{r['points']:,}",
                   f"{r['volume_cm3']:.1f}", placed, f"{r['seconds']:.1f}")
     return t
 
