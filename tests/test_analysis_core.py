@@ -332,3 +332,17 @@ def test_analyze_refuses_empty_and_foreign_frames():
     g.metadata["frame"] = "unity"
     with pytest.raises(GravError, match="object frame"):
         analyze(g, use_object=False)
+
+
+def test_voxel_sizes_outside_half_a_mm_to_20_mm_are_refused_before_any_work():
+    from grav_design.analysis import analyze, compare
+
+    g = make_grav(voxel_box(2, 2, 2), step_deg=5.0)
+    for bad in (0.01, 0.0, -2.0, 25.0, float("nan")):
+        with pytest.raises(GravError, match="between 0.5 and 20 mm"):
+            analyze(g, use_object=False, voxel_mm=bad)
+        with pytest.raises(GravError, match="between 0.5 and 20 mm"):
+            compute_reach(g, voxel_mm=bad)
+        with pytest.raises(GravError, match="between 0.5 and 20 mm"):
+            compare([g, g], voxel_mm=bad)
+    assert compute_reach(g, voxel_mm=0.5).voxel_m == pytest.approx(0.0005)

@@ -280,6 +280,7 @@ def analyze(grav, obj=None, tolerance_mm: float = DEFAULT_TOLERANCE_MM, voxel_mm
         raise GravError(f"the analysis needs a GraV in the object frame, this one is in the '{grav.metadata.get('frame')}' frame.")
     if len(grav) == 0:
         raise GravError("the GraV has no points, so there is nothing to analyse.")
+    voxel_mm = vf.check_voxel_mm(voxel_mm)
     total = 5
     done = 0
 

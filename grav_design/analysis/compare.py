@@ -208,6 +208,7 @@ def compare(gravs: Sequence, objects: Sequence | None = None, names: Sequence[st
         Fewer than two GraVs, or different steps or frames.
     """
     step = check_comparable(gravs)
+    voxel_mm = vf.check_voxel_mm(voxel_mm)
     if objects is not None and len(objects) != len(gravs):
         raise GravError(f"got {len(objects)} objects for {len(gravs)} GraVs.")
     if names is not None and len(names) != len(gravs):

@@ -28,6 +28,21 @@ from grav_design.errors import GravError
 from grav_design.grav import VoxelField
 
 DEFAULT_VOXEL_MM = 2.0
+# below 0.5 mm the dense fields and keep-out grids of a hand's reach need several GB
+# (0.5 mm: about 3.7 GB and 2 minutes for the knife's thumb + index; 1 mm: 0.9 GB, 17 s)
+MIN_VOXEL_MM = 0.5
+MAX_VOXEL_MM = 20.0
+
+
+def check_voxel_mm(voxel_mm) -> float:
+    """The voxel edge in mm as a float, or a GravError sentence when outside [0.5, 20] mm."""
+    try:
+        v = float(voxel_mm)
+    except (TypeError, ValueError):
+        raise GravError(f"the voxel size must be a number of millimetres, got {voxel_mm!r}.") from None
+    if not (MIN_VOXEL_MM <= v <= MAX_VOXEL_MM):
+        raise GravError(f"the voxel size must be between {MIN_VOXEL_MM:g} and {MAX_VOXEL_MM:g} mm, got {v:g} mm.")
+    return v
 
 
 @dataclass(frozen=True)

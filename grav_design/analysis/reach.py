@@ -158,8 +158,7 @@ def compute_reach(grav, voxel_mm: float = vf.DEFAULT_VOXEL_MM, closing_mm: float
         Default: the fingers that have points.
     progress : callable(done, total), optional
     """
-    if not voxel_mm > 0:
-        raise GravError(f"the voxel size must be positive, got {voxel_mm:g} mm.")
+    voxel_mm = vf.check_voxel_mm(voxel_mm)
     voxel_m = voxel_mm / 1000.0
     names = list(grav.fingers) if fingers is None else list(fingers)
     for f in names:
