@@ -227,6 +227,15 @@ def test_no_free_finger_and_penetrating_grasp_are_refused():
         simulate(make_grasp(empty, free=("index",)))
 
 
+def test_too_fine_sdf_spacing_is_refused_before_building_the_grid():
+    # the 160 x 16 x 20 mm bar at 0.1 mm would need ~7e8 grid nodes (many GB)
+    with pytest.raises(GravError, match="use a larger SDF spacing"):
+        simulate(make_grasp(_knife_like(), free=("index",)), sdf_spacing_mm=0.1, step_deg=20.0)
+    with pytest.raises(GravError, match="obstruct blockers"):
+        simulate(make_grasp(None, free=("index",)), sdf_spacing_mm=0.1, step_deg=20.0,
+                 blockers=["obstruct:box:-300,-300,-300,300,300,300"])
+
+
 def test_grasp_outside_rom_extends_the_grid_and_warns():
     ang = np.zeros(21)
     ang[FINGER_DOFS["index"].start + 2] = math.radians(-20)  # PIP hyperextended beyond its 0° limit

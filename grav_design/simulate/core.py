@@ -25,7 +25,19 @@ DEFAULT_CONTACT_TOLERANCE_MM = 0.5
 DEFAULT_MAX_START_PENETRATION_MM = 2.0
 DEFAULT_SDF_SPACING_MM = 2.0
 MAX_STEP_DEG = 45.0
+# A distance grid above this many nodes needs more than about 1 GB (values, shell, labels):
+# refused with a sentence instead of a MemoryError (or the OOM killer) at a very fine spacing.
+MAX_GRID_NODES = 60_000_000
 _EPS = 1e-9
+
+
+def _check_grid_size(lo: np.ndarray, hi: np.ndarray, spacing: float, what: str) -> None:
+    nodes = float(np.prod(np.ceil((np.asarray(hi) - np.asarray(lo)) / spacing) + 1))
+    if nodes > MAX_GRID_NODES:
+        raise GravError(
+            f"the distance grid of {what} at {spacing * 1000:g} mm spacing would have {nodes:.2g} nodes "
+            f"(at most {MAX_GRID_NODES:.0e}); use a larger SDF spacing (--sdf-spacing, default {DEFAULT_SDF_SPACING_MM:g} mm)."
+        )
 
 
 class SimulationWarning(UserWarning):
@@ -87,6 +99,11 @@ class Scene:
             return None
         wrist = self.T[:3, 3]
         reach = self.reach_m + self.band + 2 * self.spacing
+        v = self.obj_vertices
+        lo = np.maximum(v.min(axis=0) - self.band - self.spacing, wrist - reach)
+        hi = np.minimum(v.max(axis=0) + self.band + self.spacing, wrist + reach)
+        if np.all(hi > lo):
+            _check_grid_size(lo, hi, self.spacing, f"object '{self.object.name}'")
         try:
             return mesh_sdf(self.obj_vertices, self.obj_faces, spacing=self.spacing, band=self.band,
                             bounds=np.array([wrist - reach, wrist + reach]))
@@ -131,6 +148,7 @@ class Scene:
         hi = np.minimum(np.max(his, axis=0), reach_hi)
         if np.any(hi <= lo):
             return None  # no obstruct blocker within the hand's reach
+        _check_grid_size(lo, hi, h, "the obstruct blockers")
         shape = np.ceil((hi - lo) / h).astype(np.int64) + 1
         axes = [lo[i] + h * np.arange(shape[i]) for i in range(3)]
         nodes = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
