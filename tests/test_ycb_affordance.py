@@ -243,16 +243,18 @@ def test_record_without_scan_is_skipped(synthetic_data):
 
 
 def test_grasp_command_json(synthetic_data, tmp_path, capsys):
-    from grav_design.cli.dataset_cmds import ycb_affordance_grasp_command
+    from grav_design.cli import main
 
     root, _ = synthetic_data
     out = tmp_path / "g.json"
-    summary = ycb_affordance_grasp_command("0", root, out, json_out=True)
+    assert main(["grasp", "--ycb-affordance", "0", "--data", str(root), "--out", str(out), "--json"]) == 0
     printed = json.loads(capsys.readouterr().out)
-    assert printed["template"] == "medium_wrap" == summary["template"]
+    assert printed["template"] == "medium_wrap"
     assert {f["finger"] for f in printed["fingers"]} == {"thumb", "index", "middle", "ring", "little"}
     assert all({"role", "contact_mm", "penetration_mm"} <= set(f) for f in printed["fingers"])
     assert "fit_residual_mm" in printed and out.is_file()
+    assert main(["grasp", "--ycb-affordance", "2", "--data", str(root), "--out", str(tmp_path / "x.json")]) == 2
+    assert "skipped record 2" in capsys.readouterr().err
 
 
 def test_dataset_command_and_resume(synthetic_data, tmp_path):

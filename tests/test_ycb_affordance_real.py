@@ -11,6 +11,8 @@ import pytest
 
 from grav_design.grasp import ycb_affordance as Y
 
+pytestmark = pytest.mark.shared
+
 
 def test_records_parse(shared_data_dir):
     recs = Y.read_records(shared_data_dir)

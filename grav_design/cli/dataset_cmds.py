@@ -6,8 +6,8 @@ simulates one GraV per record with a scan and writes, per record, ``<stem>.grav.
 ``<stem>.ply`` and ``<stem>.grasp.json`` plus ``manifest.csv`` / ``manifest.json``. A rerun
 reuses every record whose `<stem>.row.json` (written last) carries the same input hash.
 
-:func:`ycb_affordance_grasp_command` is the body of ``grav-design grasp --ycb-affordance
-RECORD --data DIR --out grasp.json [--json]`` for the ``grasp`` command to call.
+One record alone: ``grav-design grasp --ycb-affordance RECORD --data DIR --out grasp.json``
+(the ``grasp`` command, over ``grav_design.grasp.ycb_affordance.load_ycb_affordance_record``).
 
 The dataset loop lives here (not in ``grav_design.grasp``) because it simulates and exports,
 which the grasp layer must not import; :func:`build_ycb_affordance_dataset` is its API.
@@ -33,46 +33,6 @@ DATASET_COLUMNS: tuple[str, ...] = (
 MANIFEST_CSV = "manifest.csv"
 MANIFEST_JSON = "manifest.json"
 DATASET_VERSION = 1
-
-
-# --- grasp --ycb-affordance ------------------------------------------------------------------------------
-def ycb_affordance_grasp_command(record: str, data: Path, out: Optional[Path] = None, json_out: bool = False,
-                                 hand: Optional[str] = None) -> dict[str, Any]:
-    """Import one YCB-Affordance record, write ``grasp.json``, print a summary (or JSON).
-
-    Parameters
-    ----------
-    record : the record's ``file`` value or its 0-based line number
-    data : folder holding ``ycb_affordance/`` and ``ycb/``
-    out : grasp.json to write (atomic), optional
-    json_out : print ``Grasp.summary()`` (keys ``template``, ``fingers`` [{finger, role,
-        contact_mm, penetration_mm, ...}], ``fit_residual_mm``, ...) as JSON
-    hand : hand preset or JSON path (default hand when omitted)
-
-    Returns
-    -------
-    dict — the printed summary. A record without a scan raises MeshMissing (a GravError:
-    one sentence, exit 2, the message starts with "skipped").
-    """
-    from grav_design.cli._common import print_json
-    from grav_design.grasp.ycb_affordance import load_ycb_affordance_record
-
-    grasp = load_ycb_affordance_record(data, record, hand=hand)
-    if out is not None:
-        grasp.save(out)
-    summary = grasp.summary()
-    summary["source"] = {k: grasp.placement[k] for k in ("record", "file", "ycb_id", "taxonomy", "taxonomy_name", "label")}
-    summary["tip_gap_mm"] = grasp.placement["tip_gap_mm"]
-    if json_out:
-        print_json(summary)
-    else:
-        typer.echo(f"{grasp.placement['label']} ({grasp.placement['taxonomy_name']}) on {grasp.object.name}: "
-                   f"grasping {', '.join(grasp.grasping_fingers) or 'none'}; free {', '.join(grasp.free_fingers) or 'none'}")
-        for f in summary["fingers"]:
-            typer.echo(f"  {f['finger']:7s} {f['role']:9s} contact {f['contact_mm']} mm, penetration {f['penetration_mm']} mm")
-        if out is not None:
-            typer.echo(f"wrote {out}")
-    return summary
 
 
 # --- the dataset ----------------------------------------------------------------------------------------------
