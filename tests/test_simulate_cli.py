@@ -91,3 +91,19 @@ def test_penetrating_grasp_and_no_free_finger_are_refused(tmp_path, capsys):
     assert main(["simulate", "--object", str(empty), "--grasp", "medium_wrap", "--out", str(out)]) == 2
     assert capsys.readouterr().err.startswith("error:")
     assert not out.exists()
+
+
+def test_mesh_file_in_millimetres_needs_and_takes_units(tmp_path, capsys):
+    import trimesh
+
+    mesh = tmp_path / "bottle_mm.stl"
+    trimesh.creation.cylinder(radius=18.0, height=120.0).export(mesh)  # a scan in mm
+    out = tmp_path / "b.grav.npz"
+    args = ["simulate", "--object", str(mesh), "--grasp", "medium_wrap", "--step", "15", "--out", str(out)]
+    assert main(args) == 2 and not out.exists()
+    assert "--units" in capsys.readouterr().err  # the sentence names the flag simulate takes
+    assert main(args + ["--units", "mm"]) == 0
+    g = load_grav(out)
+    assert g.metadata["object"]["units"] == "mm"
+    # 120 mm tall bottle, 36 mm across: the fingertips stay within a hand's reach of it, in metres
+    assert abs(g.points).max() < 0.4

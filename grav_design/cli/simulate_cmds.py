@@ -16,8 +16,12 @@ def _split(text: Optional[str]) -> Optional[list[str]]:
     return [t.strip() for t in text.split(",") if t.strip()]
 
 
-def build_grasp(object_arg: Optional[str], grasp_arg: str, hand_arg: Optional[str], frame: Optional[str] = None):
-    """The grasp named on the command line: a template on an object, or a grasp JSON file."""
+def build_grasp(object_arg: Optional[str], grasp_arg: str, hand_arg: Optional[str], frame: Optional[str] = None,
+                units: Optional[str] = None):
+    """The grasp named on the command line: a template on an object, or a grasp JSON file.
+
+    ``units`` (mm, cm, m) is the unit of a mesh file given as ``object_arg``.
+    """
     from grav_design.hand import DEFAULT_PRESET, get_hand
 
     hand = get_hand(hand_arg) if hand_arg else None
@@ -25,7 +29,7 @@ def build_grasp(object_arg: Optional[str], grasp_arg: str, hand_arg: Optional[st
     if object_arg:
         from grav_design.objects import get_object
 
-        obj = get_object(object_arg)
+        obj = get_object(object_arg, units=units)
     gpath = Path(grasp_arg)
     if grasp_arg.lower().endswith(".json") or gpath.is_file():
         from grav_design.grasp import load_grasp
@@ -44,6 +48,7 @@ def simulate_cmd(
     object: Optional[str] = typer.Option(None, "--object", "-o", help="Built-in object name or mesh file (OBJ/STL/PLY/GLB/OFF)."),
     grasp: str = typer.Option(..., "--grasp", "-g", help="Grasp template name (e.g. medium_wrap) or a grasp .json file."),
     hand: Optional[str] = typer.Option(None, "--hand", help="Hand preset name or hand .json file (default adult-male-50)."),
+    units: Optional[str] = typer.Option(None, "--units", help="Unit of a mesh file given as --object: mm, cm or m (default: metres, size-checked)."),
     frame: Optional[str] = typer.Option(None, "--frame", help="Grasp frame of the object for a template (default its first)."),
     fingers: Optional[str] = typer.Option(None, "--fingers", help="Fingers to move, comma-separated (default the grasp's free fingers)."),
     step: float = typer.Option(5.0, "--step", help="Joint step in degrees (more than 0, at most 45)."),
@@ -69,7 +74,7 @@ def simulate_cmd(
         raise GravError(f"--out must be a .grav.npz file (got {out}); export other formats with grav-design convert.")
     if step <= 0 or step > 45:
         raise GravError(f"the step must be more than 0° and at most 45°, got {step:g}°.")
-    g = build_grasp(object, grasp, hand, frame)
+    g = build_grasp(object, grasp, hand, frame, units=units)
     update, close = progress_callback("simulating")
     try:
         with warnings.catch_warnings(record=True) as caught:
