@@ -280,6 +280,24 @@ def test_render_object_from_metadata_or_a_note():
     assert any("lost" in n for n in scene.notes)
 
 
+def test_object_file_in_mm_is_reloaded_in_its_unit_and_a_changed_file_is_not_drawn(tmp_path):
+    from grav_design.objects import get_object
+    from grav_design.viz.scene import build_scene
+
+    path = tmp_path / "scan.stl"
+    trimesh.creation.box((30.0, 20.0, 10.0)).export(path)  # a scan in millimetres
+    obj = get_object(str(path), units="mm")
+    g = hand_grav(20)
+    g.metadata["object"] = {"name": "scan", "hash": obj.content_hash, "units": "mm", "source": str(path)}
+    scene = build_scene(g, hand=False)
+    (layer,) = [m for m in scene.meshes if m.kind == "object"]
+    assert np.allclose(np.ptp(layer.vertices, axis=0), [0.03, 0.02, 0.01]) and not scene.notes
+    trimesh.creation.box((40.0, 20.0, 10.0)).export(path)  # edited after the simulation
+    scene = build_scene(g, hand=False)
+    assert not [m for m in scene.meshes if m.kind == "object"]
+    assert scene.notes and "changed since the GraV was simulated" in scene.notes[0]
+
+
 def test_widgets_are_drawn_and_labelled():
     g = grid_grav()
     layout = {"widgets": [

@@ -168,18 +168,29 @@ def _object_layer(obj, metadata: dict, notes: list[str]):
         except ImportError:
             notes.append("object mesh not shown: the objects module is not available")
             return None, None
+        changed = None
         for key in ("source", "name"):
             ref = info.get(key)
             if not ref:
                 continue
             ref = str(ref)
+            builtin = ref.startswith("builtin:")
             try:
-                o = get_object(ref[len("builtin:"):] if ref.startswith("builtin:") else ref)
-                break
+                # a mesh file is re-read in the unit it was simulated in (e.g. a scan in mm)
+                o = get_object(ref[len("builtin:"):] if builtin else ref,
+                               units=None if builtin else info.get("units"))
             except (GravError, OSError, ValueError):
                 continue
+            want = info.get("hash")
+            if want and getattr(o, "content_hash", want) != want:
+                changed = ref  # the file changed since the simulation: do not draw another object
+                continue
+            break
         else:
-            notes.append(f"object mesh not shown: '{info.get('source') or info.get('name')}' could not be loaded")
+            if changed:
+                notes.append(f"object mesh not shown: '{changed}' changed since the GraV was simulated (content hash differs)")
+            else:
+                notes.append(f"object mesh not shown: '{info.get('source') or info.get('name')}' could not be loaded")
             return None, None
         obj = o
     elif isinstance(obj, (str, os.PathLike)):
