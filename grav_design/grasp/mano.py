@@ -23,7 +23,7 @@ rotations are written in; the object frame is where ``mano_trans`` lives.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -98,7 +98,6 @@ class ManoCalibration:
     rest_rotvec: tuple[float, float, float] = (0.0, 0.0, 0.0)
     offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
     scale: float = 1.0
-    notes: dict = field(default_factory=dict, compare=False)
 
     @property
     def rotation(self) -> np.ndarray:
