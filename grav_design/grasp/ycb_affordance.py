@@ -738,7 +738,8 @@ def ycb_affordance_grasp(hand, data_dir, record, calibration: ManoCalibration | 
     notes = []
     if worst > 0.001:
         notes.append(f"the hand still penetrates the scan by {worst * 1000:.2f} mm after the refinement.")
-    grasp = Grasp(hand, obj, pose, angles, roles, template_name(rec.taxonomy), contacts, fit, placement, notes, palm_c)
+    grasp = Grasp(hand, obj, pose, angles, roles, template=template_name(rec.taxonomy), contacts=contacts,
+                  fit_residual_mm=fit, placement=placement, notes=notes, palm_contact=palm_c)
     metrics = {
         "record": rec.index,
         "label": rec.label,
