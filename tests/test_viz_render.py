@@ -296,6 +296,11 @@ def test_object_file_in_mm_is_reloaded_in_its_unit_and_a_changed_file_is_not_dra
     scene = build_scene(g, hand=False)
     assert not [m for m in scene.meshes if m.kind == "object"]
     assert scene.notes and "changed since the GraV was simulated" in scene.notes[0]
+    # a mesh file given explicitly (e.g. moved) is read in the GraV's unit too
+    moved = tmp_path / "moved.stl"
+    trimesh.creation.box((30.0, 20.0, 10.0)).export(moved)
+    (layer,) = [m for m in build_scene(g, obj=str(moved), hand=False).meshes if m.kind == "object"]
+    assert np.allclose(np.ptp(layer.vertices, axis=0), [0.03, 0.02, 0.01])
 
 
 def test_widgets_are_drawn_and_labelled():

@@ -63,7 +63,9 @@ def analyze_cmd(
     if object_arg:
         from grav_design.objects import get_object
 
-        obj = get_object(object_arg)
+        # a moved mesh file is read in the unit the GraV was simulated in (e.g. a scan in mm)
+        units = (grav.metadata.get("object") or {}).get("units") if Path(object_arg).is_file() else None
+        obj = get_object(object_arg, units=units)
     fh = None
     if free_hand_file is not None:
         fh = read_grav(free_hand_file)

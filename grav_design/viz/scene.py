@@ -196,7 +196,10 @@ def _object_layer(obj, metadata: dict, notes: list[str]):
     elif isinstance(obj, (str, os.PathLike)):
         from grav_design.objects import get_object
 
-        obj = get_object(str(obj))
+        # a mesh file is read in the unit the GraV was simulated in (e.g. a scan in mm)
+        info = metadata.get("object") or {}
+        units = info.get("units") if isinstance(info, dict) and Path(obj).is_file() else None
+        obj = get_object(str(obj), units=units)
     mesh = getattr(obj, "mesh", obj)
     if not hasattr(mesh, "faces"):
         raise GravError(f"expected an object (name, mesh file or GraspObject), got {type(obj).__name__}.")
