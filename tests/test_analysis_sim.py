@@ -179,6 +179,10 @@ def test_cli_analyze_writes_files_and_stable_json(index_grav, tmp_path, capsys):
                  "motion_boundary_index.ply", "haptic_patches_index.obj", "haptic_patches_all.glb"):
         assert (out / name).is_file(), name
     assert json.loads((out / "metrics.json").read_text()) == m
+    assert doc["mesh_frame"] == "object"
+    assert main(["analyze", str(f), "--out", str(tmp_path / "u"), "--json", "--formats", "ply", "--frame", "unity"]) == 0
+    unity = json.loads(capsys.readouterr().out)
+    assert unity["mesh_frame"] == "unity" and unity["metrics"] == m  # numbers stay in the object frame
     assert main(["analyze", str(f), "--out", str(tmp_path / "ana2"), "--formats", "ply"]) == 0  # the table
     text = " ".join(capsys.readouterr().out.split())
     assert "vol cm3 = reach field" in text and "occ cm3 = occupied voxels only" in text

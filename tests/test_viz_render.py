@@ -378,6 +378,11 @@ def test_analysis_folder_layers(tmp_path):
     assert len(bare["boundaries"]) == 1 and len(bare["patches"]) == 1 and bare["summary"] == {}
     with pytest.raises(GravError, match="does not exist"):
         load_analysis(tmp_path / "missing")
+    # meshes exported in the Unity frame are refused, not drawn mirrored in the object frame
+    summary = json.loads((folder / "summary.json").read_text())
+    (folder / "summary.json").write_text(json.dumps({**summary, "mesh_frame": "unity"}))
+    with pytest.raises(GravError, match="'unity' frame"):
+        load_analysis(folder)
 
 
 def test_render_real_object_knife(tmp_path):

@@ -228,6 +228,8 @@ class Analysis:
             cols = np.concatenate([solid(p.mesh, FINGER_COLORS[FINGERS.index(p.finger)]) for p in self.haptics.patches])
             put("haptic_patches_all", allm, cols, ("haptic patches, coloured by finger",))
         summary = self.summary()
+        # the JSON numbers stay in the object frame; the mesh files are in ``frame``
+        summary["mesh_frame"] = frame
 
         def dump(name: str, data: Any) -> None:
             atomic_write_text(out / name, json.dumps(data, indent=2, default=_json_default) + "\n")

@@ -482,6 +482,13 @@ def load_analysis(analysis) -> dict:
         summary = _read_json(summary_path, "analysis summary")
         if not isinstance(summary, dict):
             summary = {"summary": summary}
+        mesh_frame = summary.get("mesh_frame", "object")
+        if mesh_frame != "object":
+            # meshes exported for Unity/Blender would be drawn mirrored and rotated in the object frame
+            raise GravError(
+                f"the analysis folder {folder} holds meshes in the '{mesh_frame}' frame; write one in the object "
+                "frame (grav-design analyze without --frame) to draw it."
+            )
     # which files does the summary name, and as what?
     listed: dict[str, tuple[str, dict]] = {}
 
