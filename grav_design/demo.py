@@ -387,8 +387,8 @@ def run_demo(out_dir: str | Path = "demo-out", progress: Callable[[int, int], No
                          title="Knife, power grip: reach per free finger, healthy vs injured index")
             hand_row = result["comparisons"][0]["hand"]
             comparison = {"status": "ok", "reason": None, "json": "knife-compare.json", "png": "knife-compare.png",
-                          "volume_healthy_cm3": hand_row.get("volume_a_cm3"),
-                          "volume_injured_cm3": hand_row.get("volume_b_cm3"),
+                          "reach_volume_healthy_cm3": hand_row.get("volume_a_cm3"),
+                          "reach_volume_injured_cm3": hand_row.get("volume_b_cm3"),
                           "jaccard": hand_row.get("jaccard")}
         except Exception as exc:  # noqa: BLE001
             run.forget("knife-compare.json", "knife-compare.png")

@@ -29,6 +29,10 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
     On an exception the temporary file is removed and ``path`` is left untouched.
     """
     dest = Path(path)
+    if dest.is_dir():
+        from grav_design.errors import GravError
+
+        raise GravError(f"{dest} is a folder; give a file name to write to.")
     dest.parent.mkdir(parents=True, exist_ok=True)
     if suffix is None:
         suffix = "".join(dest.suffixes) or ".tmp"
