@@ -194,8 +194,8 @@ def _make() -> dict[str, GraspTemplate]:
         opposition="palm", thumb="adducted", vf2="3-5", vf3="2", roles=_roles("MRL"), kind="wrap",
         open_deg={**_FLAT, **_thumb(0.0, 20.0, 0.0, 0.0)},
         rest_deg={**_fingers(10.0, 10.0, which="I"), **_thumb(5.0, 30.0, 20.0, 20.0)},
-        mcp_pip_ratio=0.8, axis_tilt_deg=30.0,
-        description="knife grip: middle-little wrap a handle crossing the palm obliquely (30 deg), "
+        mcp_pip_ratio=0.8, axis_tilt_deg=50.0,
+        description="knife grip: middle-little wrap a handle crossing the palm obliquely (50 deg), "
                     "index extended along the tool and free, thumb adducted and free",
     ))
     t.append(GraspTemplate(
