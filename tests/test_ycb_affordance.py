@@ -282,7 +282,12 @@ def test_dataset_command_and_resume(synthetic_data, tmp_path):
     from grav_design.cli.dataset_cmds import build_ycb_affordance_dataset
 
     rep = build_ycb_affordance_dataset(root, out, step_deg=15)
-    assert rep["summary"]["reused"] == 2 and rep["summary"]["computed"] == 1
+    # the batch machinery records the skipped record too (its input hash covers the absent scan,
+    # so the record is recomputed once the scan appears): nothing is recomputed
+    assert rep["summary"]["reused"] == 3 and rep["summary"]["computed"] == 0
+    assert [r["run"] for r in rep["rows"]] == ["reused"] * 3
+    assert [r["status"] for r in rep["rows"]] == ["ok", "ok", "skipped"]
+    assert rep["rows"][0]["free_fingers"] == rows[0]["free_fingers"] and rep["rows"][0]["volume_cm3"] == float(rows[0]["volume_cm3"])
     assert (out / rows[0]["grav"]).stat().st_mtime_ns == first
     # another step is another dataset: recomputed
     assert main(["dataset", "ycb-affordance", "--data", str(root), "--out", str(out), "--step", "20", "--limit", "1"]) == 0

@@ -1,15 +1,18 @@
 """Running one batch job: build hand, object and grasp from the job's inputs, simulate.
 
 :func:`simulate_job` is the default job runner. :func:`execute_job` wraps any runner (a
-picklable ``callable(Job) -> GraV``) so that a failing job becomes a recorded result instead
-of stopping the batch; executors (process pool, Dask) call it in their workers.
+picklable ``callable(Job) -> GraV | JobOutput``) so that a failing job becomes a recorded
+result instead of stopping the batch; executors (process pool, Dask) call it in their workers.
+A runner returns a :class:`JobOutput` to have more files written next to the GraV (e.g. a PLY
+export, the grasp) and to report values for its caller (``info``).
 """
 
 from __future__ import annotations
 
 import functools
+import re
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Callable
 
 from grav_design.batch.spec import Job
@@ -17,7 +20,30 @@ from grav_design.errors import GravError
 
 
 class JobSkipped(GravError):
-    """The job has nothing to compute (e.g. none of the requested fingers is free in the grasp)."""
+    """The job has nothing to compute (e.g. none of the requested fingers is free in the grasp).
+
+    ``info`` (plain values) is recorded with the job, as a :class:`JobOutput`'s is.
+    """
+
+    def __init__(self, message: str, info: dict[str, Any] | None = None):
+        super().__init__(message)
+        self.info = dict(info or {})
+
+
+@dataclass
+class JobOutput:
+    """What a job runner may return instead of a bare GraV.
+
+    ``files`` maps a file-name suffix (``".ply"``, ``".grasp.json"``) to the file's content
+    (bytes or text); the driver writes ``<job_id><suffix>`` atomically before the GraV, which
+    marks the job done, and a rerun recomputes the job when one of them is missing. ``info``
+    holds plain values (numbers, strings, lists) stored in the GraV's ``metadata["batch"]``
+    and handed back in :attr:`BatchReport.info <grav_design.batch.run.BatchReport>`.
+    """
+
+    grav: Any
+    files: dict[str, bytes | str] = field(default_factory=dict)
+    info: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass
@@ -29,6 +55,8 @@ class JobResult:
     grav: Any = None
     error: str = ""
     seconds: float = 0.0
+    files: dict[str, bytes | str] = field(default_factory=dict)
+    info: dict[str, Any] = field(default_factory=dict)
 
 
 JobRunner = Callable[[Job], Any]
@@ -50,10 +78,27 @@ def _hand(spec_json: str):
     return Hand.from_json(spec_json)
 
 
+def ycb_affordance_job_grasp(job: Job) -> tuple[Any, dict[str, Any]]:
+    """(Grasp, import metrics) of a job whose grasp is a YCB-Affordance record.
+
+    Raises :class:`JobSkipped` with the importer's sentence when the record's scan is absent.
+    """
+    from grav_design.grasp.ycb_affordance import MeshMissing, get_record, read_records, ycb_affordance_grasp
+
+    try:
+        rec = next((r for r in read_records(job.grasp.data) if r.index == job.grasp.record and r.file == job.grasp.source), None)
+        rec = rec if rec is not None else get_record(job.grasp.data, job.grasp.source)
+        return ycb_affordance_grasp(_hand(job.hand.spec_json), job.grasp.data, rec)
+    except MeshMissing as exc:
+        raise JobSkipped(str(exc)) from None
+
+
 def build_grasp(job: Job):
-    """The :class:`~grav_design.grasp.Grasp` of a job (template or grasp file)."""
+    """The :class:`~grav_design.grasp.Grasp` of a job (template, grasp file or YCB-Affordance record)."""
     from grav_design.grasp import grasp_from_template, load_grasp
 
+    if job.grasp.kind == "ycb_affordance":
+        return ycb_affordance_job_grasp(job)[0]
     hand = _hand(job.hand.spec_json)
     obj = _object(job.object.source, job.object.units)
     if job.grasp.kind == "template":
@@ -62,14 +107,18 @@ def build_grasp(job: Job):
 
 
 def simulate_job(job: Job):
-    """Default job runner: grasp the object with the template/grasp file, then simulate.
+    """Default job runner: grasp the object with the template/grasp file/record, then simulate.
 
     The fingers simulated are the spec's ``fingers`` that are free in the grasp (every free
     finger when the spec names none). Raises :class:`JobSkipped` when none is free.
     """
+    return simulate_grasp(job, build_grasp(job))
+
+
+def simulate_grasp(job: Job, grasp: Any):
+    """Simulate ``grasp`` with the job's options (see :func:`simulate_job`)."""
     from grav_design.simulate import simulate
 
-    grasp = build_grasp(job)
     opts = job.options
     free = list(grasp.free_fingers)
     wanted = opts.get("fingers")
@@ -120,10 +169,17 @@ def execute_job(runner: JobRunner, job: Job) -> JobResult:
     exception -> ``failed`` with "internal error <Type>: <message>" (the batch goes on).
     """
     t0 = time.perf_counter()
+    files: dict[str, bytes | str] = {}
+    info: dict[str, Any] = {}
     try:
         grav = runner(job)
+        if isinstance(grav, JobOutput):
+            grav, files, info = grav.grav, dict(grav.files), dict(grav.info)
+            bad = [s for s in files if not _SUFFIX_RE.match(s) or s in (".grav.npz", ".failed.json")]
+            if bad:
+                raise GravError(f"the job runner asked for a file with the suffix {bad[0]!r}; use suffixes such as '.ply' or '.grasp.json'.")
     except JobSkipped as exc:
-        return JobResult(job.job_id, "skipped", None, str(exc), time.perf_counter() - t0)
+        return JobResult(job.job_id, "skipped", None, str(exc), time.perf_counter() - t0, info=exc.info)
     except GravError as exc:
         return JobResult(job.job_id, "failed", None, str(exc), time.perf_counter() - t0)
     except MemoryError:
@@ -133,4 +189,7 @@ def execute_job(runner: JobRunner, job: Job) -> JobResult:
     seconds = time.perf_counter() - t0
     if grav is None or not hasattr(grav, "points"):
         return JobResult(job.job_id, "failed", None, f"internal error: the job runner returned {type(grav).__name__}, not a GraV.", seconds)
-    return JobResult(job.job_id, "ok", grav, "", seconds)
+    return JobResult(job.job_id, "ok", grav, "", seconds, files, info)
+
+
+_SUFFIX_RE = re.compile(r"^(\.[A-Za-z0-9_-]+)+$")

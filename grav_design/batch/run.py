@@ -4,6 +4,8 @@ Layout of the output folder::
 
     DIR/<job_id>.grav.npz      one GraV per successful job (metadata["batch"] holds the inputs)
     DIR/<job_id>.failed.json   the reason of a failed or skipped job
+    DIR/<job_id><suffix>       more files of a job whose runner returns a JobOutput (written
+                               before the GraV; a rerun recomputes the job when one is missing)
     DIR/manifest.csv           one row per job (see MANIFEST_COLUMNS)
 
 Workers only compute; the driver (this process) writes every file, atomically, as results
@@ -60,7 +62,8 @@ MAX_WORKER_DEATHS = 2
 #: Modules the local pool's fork server imports once, so every worker starts warm.
 WORKER_PRELOAD = ("grav_design.batch.jobs", "grav_design.objects", "grav_design.grasp", "grav_design.simulate")
 
-_TEMP_RE = re.compile(r"^\.(.+\.(grav\.npz|failed\.json|csv))\..+$")
+#: The random middle of a temporary file name of grav_design.io.atomic.
+_RANDOM_RE = re.compile(r"^[A-Za-z0-9_]+$")
 
 
 @dataclass
@@ -76,6 +79,8 @@ class BatchReport:
     computed: int = 0
     reused: int = 0
     counts: dict[str, int] = field(default_factory=dict)
+    #: job id -> the ``info`` its runner returned in a JobOutput (also for reused jobs).
+    info: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -109,10 +114,14 @@ def _row(job: Job, status: str, points: Any, seconds: Any, error: str, output: s
     return {k: row.get(k, "") for k in MANIFEST_COLUMNS}
 
 
-def _existing(out_dir: Path, job: Job, retry_failed: bool) -> tuple[dict[str, Any] | None, str]:
-    """The manifest row of a finished job found on disk, or (None, why it must run)."""
+def _existing(out_dir: Path, job: Job, retry_failed: bool, info: dict[str, dict[str, Any]] | None = None) -> tuple[dict[str, Any] | None, str]:
+    """The manifest row of a finished job found on disk, or (None, why it must run).
+
+    A reused job's ``info`` (see :class:`~grav_design.batch.jobs.JobOutput`) goes into ``info``.
+    """
     from grav_design.grav import load_grav
 
+    info = {} if info is None else info
     out = output_path(out_dir, job)
     if out.exists():
         try:
@@ -121,6 +130,12 @@ def _existing(out_dir: Path, job: Job, retry_failed: bool) -> tuple[dict[str, An
         except Exception:  # noqa: BLE001 - any unreadable file is recomputed, whatever the cause
             return None, "recomputed (corrupt output)"
         if meta.get("input_hash") == job.input_hash:
+            for name in meta.get("files") or []:
+                p = out_dir / str(name)
+                if not (p.is_file() and p.stat().st_size > 0):
+                    return None, "recomputed (missing output)"
+            if meta.get("info"):
+                info[job.job_id] = dict(meta["info"])
             return _row(job, "ok", len(grav), meta.get("seconds", ""), "", out.name, "reused"), ""
         return None, "recomputed (inputs changed)"
     fail = failure_path(out_dir, job)
@@ -133,14 +148,35 @@ def _existing(out_dir: Path, job: Job, retry_failed: bool) -> tuple[dict[str, An
             return None, "recomputed (inputs changed)"
         if retry_failed and rec.get("status") == "failed":
             return None, "retried"
+        if rec.get("info"):
+            info[job.job_id] = dict(rec["info"])
         return _row(job, rec.get("status", "failed"), 0, rec.get("seconds", ""), rec.get("error", ""), "", "reused"), ""
     return None, "computed"
+
+
+def _is_temp(name: str) -> bool:
+    """Whether ``name`` is a temporary file of grav_design.io.atomic: ``.<dest>.<random><suffix>``
+    with ``<suffix>`` the destination's own suffixes (or ``.npz`` / ``.tmp``)."""
+    if not name.startswith(".") or name.count(".") < 3:
+        return False
+    rest = name[1:]
+    for i, ch in enumerate(rest):
+        if ch != "." or i == 0:
+            continue
+        dest, tail = rest[:i], rest[i + 1:]
+        if "." not in tail:
+            continue
+        rand, suffix = tail.split(".", 1)
+        suffix = "." + suffix
+        if _RANDOM_RE.match(rand) and (dest.endswith(suffix) or suffix in (".npz", ".tmp")):
+            return True
+    return False
 
 
 def _clean_temp_files(out_dir: Path) -> None:
     """Remove temporary files left by a killed run (atomic writes that never finished)."""
     for p in out_dir.iterdir():
-        if p.is_file() and _TEMP_RE.match(p.name):
+        if p.is_file() and _is_temp(p.name):
             try:
                 p.unlink()
             except FileNotFoundError:
@@ -318,6 +354,7 @@ def run_batch(
     progress: Callable[[int, int], None] | None = None,
     manifest_interval_s: float = 2.0,
     scheduler_timeout_s: float = 30.0,
+    manifest_name: str = MANIFEST_NAME,
 ) -> BatchReport:
     """Run (or resume) a batch of simulations.
 
@@ -329,16 +366,19 @@ def run_batch(
         ``scheduler`` is given) or ``"inline"`` (this process, one job after the other)
     workers : local pool size (default: every core this process may use)
     scheduler : Dask scheduler address (``"tcp://host:8786"``) or a ``distributed.Client``
-    job_runner : picklable ``callable(Job) -> GraV``; default :func:`simulate_job`
+    job_runner : picklable ``callable(Job) -> GraV | JobOutput``; default :func:`simulate_job`
     retry_failed : run jobs again whose recorded status is ``failed``
     progress : ``callable(done, total)`` over the jobs this run computes (reused ones excluded)
     manifest_interval_s : how often the manifest is rewritten while jobs finish (seconds)
     scheduler_timeout_s : how long to try reaching the Dask scheduler (seconds)
+    manifest_name : file name of the manifest in ``out_dir`` (a caller writing its own
+        ``manifest.csv``, such as the YCB-Affordance dataset, picks another)
 
     Returns
     -------
     BatchReport
-        ``rows`` in job-list order, ``counts`` per status, ``computed`` / ``reused`` jobs.
+        ``rows`` in job-list order, ``counts`` per status, ``computed`` / ``reused`` jobs,
+        ``info`` per job id (from runners returning a JobOutput).
     """
     t0 = time.perf_counter()
     if isinstance(spec, BatchSpec):
@@ -353,6 +393,8 @@ def run_batch(
         raise GravError(f"unknown executor '{executor}'; use one of {', '.join(EXECUTORS)}.")
     if executor == "dask" and scheduler is None:
         raise GravError("the dask executor needs a scheduler address such as tcp://127.0.0.1:8786.")
+    if not manifest_name or "/" in manifest_name or not manifest_name.endswith(".csv"):
+        raise GravError(f"the manifest name must be a plain file name ending in .csv, got {manifest_name!r}.")
     if workers is not None and workers < 1:
         raise GravError(f"workers must be at least 1, got {workers}.")
     n_workers = workers or (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
@@ -365,12 +407,13 @@ def run_batch(
     lock = _lock(out)
     try:
         _clean_temp_files(out)
-        manifest = out / MANIFEST_NAME
+        manifest = out / manifest_name
         rows: dict[str, dict[str, Any]] = {}
+        infos: dict[str, dict[str, Any]] = {}
         why: dict[str, str] = {}
         pending: list[Job] = []
         for job in jobs:
-            row, reason = _existing(out, job, retry_failed)
+            row, reason = _existing(out, job, retry_failed, infos)
             if row is not None:
                 rows[job.job_id] = row
             else:
@@ -390,6 +433,8 @@ def run_batch(
 
         def handle(job: Job, result: JobResult) -> None:
             rows[job.job_id] = _store(out, job, result, why.get(job.job_id, "computed"))
+            if result.info:
+                infos[job.job_id] = dict(result.info)
             done[0] += 1
             if progress is not None:
                 progress(done[0], len(pending))
@@ -425,6 +470,7 @@ def run_batch(
         computed=len(jobs) - reused,
         reused=reused,
         counts=counts,
+        info={j.job_id: infos[j.job_id] for j in jobs if j.job_id in infos},
     )
 
 
@@ -433,6 +479,16 @@ def _store(out: Path, job: Job, result: JobResult, run: str) -> dict[str, Any]:
     seconds = round(float(result.seconds), 3)
     gpath, fpath = output_path(out, job), failure_path(out, job)
     if result.status == "ok":
+        from grav_design.io.atomic import atomic_write_bytes
+
+        names = []
+        for suffix, content in result.files.items():  # before the GraV, which marks the job done
+            path = out / f"{job.job_id}{suffix}"
+            if isinstance(content, str):
+                atomic_write_text(path, content)
+            else:
+                atomic_write_bytes(path, bytes(content))
+            names.append(path.name)
         grav = result.grav
         grav.metadata["batch"] = {
             "job_id": job.job_id,
@@ -441,10 +497,16 @@ def _store(out: Path, job: Job, result: JobResult, run: str) -> dict[str, Any]:
             "options": dict(job.options),
             "seconds": seconds,
         }
+        if names:
+            grav.metadata["batch"]["files"] = names
+        if result.info:
+            grav.metadata["batch"]["info"] = dict(result.info)
         grav.save(gpath)
         fpath.unlink(missing_ok=True)
         return _row(job, "ok", len(grav), seconds, "", gpath.name, run)
     record = {"job_id": job.job_id, "input_hash": job.input_hash, "status": result.status, "error": result.error, "seconds": seconds, "inputs": job.describe()}
+    if result.info:
+        record["info"] = dict(result.info)
     atomic_write_text(fpath, json.dumps(record, indent=2))
     gpath.unlink(missing_ok=True)
     return _row(job, result.status, 0, seconds, result.error, "", run)

@@ -18,6 +18,20 @@ Spec keys (unknown keys are refused by name)::
     rom_tolerance_deg: 0
     ignore_other_fingers: false   # true: fingers pass through each other (as the paper does)
 
+Or, instead of ``objects`` / ``grasps`` / ``hands``, an explicit job list (one job per entry,
+in order; no cross product)::
+
+    jobs:
+      - {object: knife, grasp: power_small_diameter, hand: adult-male-50, id: knife_power}
+      - {object: cup.obj, grasp: my_grasp.json}          # hand: the default hand
+      - {grasp: {ycb_affordance: data/grasps/obj_0_grasp_0.pickle, data: ../ycb-data}}
+      - {grasp: {ycb_affordance: 17, data: ../ycb-data}, id: rec17}   # a 0-based line number
+
+A ``ycb_affordance`` grasp is one record of ``DATA/ycb_affordance/grasps.jsonl``, imported by
+:func:`grav_design.grasp.ycb_affordance.load_ycb_affordance_record`; its object is the record's
+scan ``DATA/ycb/<ycb_id>.ply`` (``object`` may be left out or name that ``ycb_id``). A record
+whose scan is absent is recorded as ``skipped`` with the reason.
+
 Relative paths and globs are relative to the spec file's folder.
 """
 
@@ -36,6 +50,7 @@ from grav_design.hand.names import ELEMENTS, FINGERS
 from grav_design.io.atomic import content_hash
 
 SPEC_KEYS: tuple[str, ...] = (
+    "jobs",
     "objects",
     "grasps",
     "hands",
@@ -48,6 +63,8 @@ SPEC_KEYS: tuple[str, ...] = (
     "ignore_other_fingers",
 )
 OBJECT_KEYS = ("path", "builtin", "units", "name")
+JOB_KEYS = ("object", "grasp", "hand", "id")
+YCB_AFFORDANCE_KEYS = ("ycb_affordance", "data")
 HAND_KEYS = ("preset", "file", "name", "amputate", "limit_rom", "stiffen", "scale", "side")
 BACKENDS = ("fast", "exact")
 DEFAULT_HAND = "adult-male-50"
@@ -67,12 +84,16 @@ class ObjectInput:
 
 @dataclass(frozen=True)
 class GraspInput:
-    """A grasp template name (``kind="template"``) or a grasp JSON file (``kind="file"``)."""
+    """A grasp template name (``kind="template"``), a grasp JSON file (``kind="file"``) or a
+    YCB-Affordance record (``kind="ycb_affordance"``: ``source`` is the record's ``file`` value,
+    ``data`` the data folder, ``record`` its 0-based line number)."""
 
     label: str
     kind: str
     source: str
     hash: str
+    data: str = ""
+    record: int = -1
 
 
 @dataclass(frozen=True)
@@ -104,13 +125,16 @@ class Job:
 
     def describe(self) -> dict[str, Any]:
         """Inputs and hashes as a flat dict (the manifest's input columns)."""
+        grasp_source = self.grasp.source
+        if self.grasp.kind == "ycb_affordance":
+            grasp_source = f"ycb_affordance:{self.grasp.data}#{self.grasp.source}"
         return {
             "job_id": self.job_id,
             "object": self.object.label,
             "object_source": self.object.source,
             "object_hash": self.object.hash,
             "grasp": self.grasp.label,
-            "grasp_source": self.grasp.source,
+            "grasp_source": grasp_source,
             "grasp_hash": self.grasp.hash,
             "hand": self.hand.label,
             "hand_rule": self.hand.rule,
@@ -130,9 +154,14 @@ class BatchSpec:
     options: dict[str, Any]
     source: str = "<dict>"
     raw: dict[str, Any] = field(default_factory=dict)
+    #: The explicit job list (``jobs:``): (object, grasp, hand, job id or None) per job, or None
+    #: for the cross product objects x grasps x hands.
+    jobs: list[tuple[ObjectInput, GraspInput, HandInput, str | None]] | None = None
 
     @property
     def n_jobs(self) -> int:
+        if self.jobs is not None:
+            return len(self.jobs)
         return len(self.objects) * len(self.grasps) * len(self.hands)
 
 
@@ -167,12 +196,21 @@ def load_spec(path: str | os.PathLike) -> BatchSpec:
 def resolve_spec(data: Any, base_dir: str | os.PathLike = ".", source: str = "<dict>") -> BatchSpec:
     """Validate a spec dict (as read from YAML) and resolve every entry; see :func:`load_spec`."""
     if not isinstance(data, dict):
-        raise GravError(f"batch spec {source} must be a mapping with the keys objects, grasps, hands.")
+        raise GravError(f"batch spec {source} must be a mapping with the keys objects, grasps, hands (or jobs).")
     unknown = [k for k in data if k not in SPEC_KEYS]
     if unknown:
         raise GravError(
             f"unknown key '{unknown[0]}' in batch spec {Path(source).name}; allowed keys: {', '.join(SPEC_KEYS)}."
         )
+    if "jobs" in data:
+        both = [k for k in ("objects", "grasps", "hands") if k in data]
+        if both:
+            raise GravError(f"batch spec {Path(source).name} has both 'jobs' and '{both[0]}'; give either a jobs list or objects and grasps.")
+        base = Path(base_dir)
+        options = _options(data, base)
+        jobs = _job_list(_as_list(data["jobs"], "jobs"), base)
+        return BatchSpec(objects=_distinct([j[0] for j in jobs]), grasps=_distinct([j[1] for j in jobs]),
+                         hands=_distinct([j[2] for j in jobs]), options=options, source=source, raw=dict(data), jobs=jobs)
     for key in ("objects", "grasps"):
         if key not in data:
             raise GravError(f"batch spec {Path(source).name} has no '{key}' list.")
@@ -276,6 +314,19 @@ def _options(data: Mapping[str, Any], base: Path = Path(".")) -> dict[str, Any]:
 
 
 def _file_hash(path: Path) -> str:
+    st = path.stat()
+    key = (str(path.resolve()), st.st_mtime_ns, st.st_size)
+    hit = _FILE_HASHES.get(key)
+    if hit is None:
+        hit = _FILE_HASHES[key] = _hash_file(path)
+    return hit
+
+
+#: File hashes by (path, mtime, size): a job list names the same scan for many jobs.
+_FILE_HASHES: dict[tuple[str, int, int], str] = {}
+
+
+def _hash_file(path: Path) -> str:
     import hashlib
 
     h = hashlib.sha256()
@@ -506,6 +557,109 @@ def _hand(entry: Any, base: Path) -> HandInput:
     return HandInput(str(entry.get("name") or "_".join(parts)), text, content_hash(text), rule)
 
 
+# ----------------------------------------------------------------------------- job list
+
+
+def _distinct(items: list[Any]) -> list[Any]:
+    """Items in first-seen order without repeats (by source and hash)."""
+    seen, out = set(), []
+    for it in items:
+        key = (it.source, it.hash, getattr(it, "spec_json", ""))
+        if key not in seen:
+            seen.add(key)
+            out.append(it)
+    return out
+
+
+def ycb_affordance_grasp_input(ref: Any, data_dir: str | os.PathLike) -> tuple[GraspInput, ObjectInput]:
+    """The grasp and object inputs of one YCB-Affordance record (its file value, line number or
+    :class:`~grav_design.grasp.ycb_affordance.AffordanceRecord`).
+
+    The grasp hash covers the record's MANO pose and translation, the import calibration and
+    the refinement version; the object hash is the scan's file hash (``absent`` when there is
+    no scan: such a job is recorded as skipped, and recomputed once the scan appears).
+    """
+    from grav_design.grasp.ycb_affordance import DEFAULT_CALIBRATION, REFINEMENT_VERSION, get_record, mesh_path
+
+    from grav_design.grasp.ycb_affordance import AffordanceRecord
+
+    if isinstance(ref, bool) or not isinstance(ref, (str, int, AffordanceRecord)):
+        raise GravError(f"a ycb_affordance grasp names a record by its file value or line number, got {ref!r}.")
+    data = Path(os.path.expanduser(str(data_dir))).resolve()
+    rec = get_record(data, ref)
+    doc = {
+        "file": rec.file, "ycb_id": rec.ycb_id, "taxonomy": rec.taxonomy,
+        "pose": [round(float(v), 12) for v in rec.mano_pose], "trans": [round(float(v), 12) for v in rec.mano_trans],
+        "calibration": DEFAULT_CALIBRATION.to_dict(), "refinement": REFINEMENT_VERSION,
+    }
+    grasp = GraspInput(rec.label, "ycb_affordance", rec.file, content_hash(json.dumps(doc, sort_keys=True)), str(data), rec.index)
+    mesh = mesh_path(data, rec.ycb_id)
+    obj_hash = _file_hash(mesh) if mesh.is_file() else content_hash("absent", str(mesh))
+    return grasp, ObjectInput(rec.ycb_id, str(mesh), "m", obj_hash)
+
+
+def _job_grasp(entry: Any, base: Path) -> tuple[GraspInput, ObjectInput | None]:
+    if isinstance(entry, dict):
+        bad = [k for k in entry if k not in YCB_AFFORDANCE_KEYS]
+        if bad:
+            raise GravError(f"unknown key '{bad[0]}' in a jobs grasp mapping; allowed: {', '.join(YCB_AFFORDANCE_KEYS)}.")
+        if "ycb_affordance" not in entry or "data" not in entry:
+            raise GravError("a jobs grasp given as a mapping needs 'ycb_affordance' (a record's file or line number) and 'data' (the data folder).")
+        data = Path(os.path.expanduser(str(entry["data"])))
+        return ycb_affordance_grasp_input(entry["ycb_affordance"], data if data.is_absolute() else base / data)
+    if not isinstance(entry, str) or entry.strip().lower() == "all" or _GLOB_CHARS.search(entry):
+        raise GravError(f"a jobs grasp must be one template name, one grasp file or a ycb_affordance mapping, got {entry!r}.")
+    return _grasps([entry], base)[0], None
+
+
+def _job_hand(entry: Any, base: Path, cache: dict[str, HandInput]) -> HandInput:
+    if hasattr(entry, "to_json") and hasattr(entry, "name"):  # a Hand, from Python
+        text = entry.to_json()
+        return HandInput(str(entry.name), text, content_hash(text), str(entry.name))
+    key = json.dumps(entry, sort_keys=True, default=str)
+    if key not in cache:
+        cache[key] = _hand(entry, base)
+    return cache[key]
+
+
+def _job_list(entries: list[Any], base: Path) -> list[tuple[ObjectInput, GraspInput, HandInput, str | None]]:
+    """Resolve the entries of a ``jobs:`` list (see the module docstring)."""
+    out = []
+    hands: dict[str, HandInput] = {}
+    objects: dict[str, ObjectInput] = {}
+    ids: set[str] = set()
+    for n, entry in enumerate(entries, 1):
+        if not isinstance(entry, dict):
+            raise GravError(f"jobs entry {n} must be a mapping with the keys {', '.join(JOB_KEYS)}, got {entry!r}.")
+        bad = [k for k in entry if k not in JOB_KEYS]
+        if bad:
+            raise GravError(f"unknown key '{bad[0]}' in jobs entry {n}; allowed: {', '.join(JOB_KEYS)}.")
+        if "grasp" not in entry:
+            raise GravError(f"jobs entry {n} has no 'grasp'.")
+        grasp, obj = _job_grasp(entry["grasp"], base)
+        if obj is not None:
+            if "object" in entry and str(entry["object"]) != obj.label:
+                raise GravError(f"jobs entry {n} names the object '{entry['object']}' but its ycb_affordance record grasps {obj.label}.")
+        elif "object" not in entry:
+            raise GravError(f"jobs entry {n} has no 'object' (only a ycb_affordance grasp brings its own).")
+        else:
+            key = json.dumps(entry["object"], sort_keys=True, default=str)
+            if key not in objects:
+                objects[key] = _objects([entry["object"]], base)[0]
+            obj = objects[key]
+        hand = _job_hand(entry.get("hand", DEFAULT_HAND), base, hands)
+        job_id = entry.get("id")
+        if job_id is not None:
+            job_id = str(job_id)
+            if _slug(job_id) != job_id:
+                raise GravError(f"the id '{job_id}' of jobs entry {n} must use only letters, digits, '.', '_' and '-'.")
+            if job_id in ids:
+                raise GravError(f"the id '{job_id}' is given to two jobs (entry {n} repeats it).")
+            ids.add(job_id)
+        out.append((obj, grasp, hand, job_id))
+    return out
+
+
 # ----------------------------------------------------------------------------- jobs
 
 
@@ -537,24 +691,33 @@ def code_fingerprint() -> str:
 
 
 def plan_jobs(spec: BatchSpec) -> list[Job]:
-    """The job list: objects x grasps x hands, in spec order, with ids and input hashes.
+    """The job list: the spec's ``jobs`` list, or objects x grasps x hands, in spec order,
+    with ids and input hashes.
 
-    ``job_id`` is ``<object>__<grasp>__<hand>`` (file-name safe); ``input_hash`` covers the
+    ``job_id`` is the job's ``id`` when the job list gives one, else
+    ``<object>__<grasp>__<hand>`` (file-name safe); ``input_hash`` covers the
     object, grasp and hand content hashes, the options and :func:`code_fingerprint`, so that a
     changed input (or simulator code) makes a rerun recompute that job.
     """
     code = code_fingerprint()
     opts = dict(spec.options)
     options_hash = content_hash(json.dumps(opts, sort_keys=True))
+    if spec.jobs is not None:
+        triples = list(spec.jobs)
+    else:
+        triples = [(o, g, h, None) for o in spec.objects for g in spec.grasps for h in spec.hands]
     jobs: list[Job] = []
-    seen: set[str] = set()
-    for obj in spec.objects:
-        for grasp in spec.grasps:
-            for hand in spec.hands:
-                job_id = "__".join(_slug(s) for s in (obj.label, grasp.label, hand.label))
-                if job_id in seen:  # labels that differ only in characters the slug drops
-                    job_id = f"{job_id}-{content_hash(obj.source, grasp.source, hand.hash, length=6)}"
-                seen.add(job_id)
-                input_hash = content_hash(obj.hash, obj.units or "", grasp.hash, hand.hash, options_hash, code)
-                jobs.append(Job(job_id, obj, grasp, hand, opts, options_hash, input_hash))
+    seen: set[str] = {t[3] for t in triples if t[3] is not None}
+    for obj, grasp, hand, given in triples:
+        job_id = given
+        if job_id is None:
+            job_id = "__".join(_slug(s) for s in (obj.label, grasp.label, hand.label))
+            if job_id in seen:  # labels that differ only in characters the slug drops, or repeated labels
+                job_id = f"{job_id}-{content_hash(obj.source, grasp.source, grasp.data, hand.hash, length=6)}"
+            k, first = 2, job_id
+            while job_id in seen:  # the very same job listed twice
+                job_id, k = f"{first}-{k}", k + 1
+            seen.add(job_id)
+        input_hash = content_hash(obj.hash, obj.units or "", grasp.hash, hand.hash, options_hash, code)
+        jobs.append(Job(job_id, obj, grasp, hand, opts, options_hash, input_hash))
     return jobs

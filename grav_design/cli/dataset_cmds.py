@@ -1,10 +1,13 @@
 """CLI commands ``dataset ...``: GraV datasets from annotated grasps (YCB-Affordance).
 
-``grav-design dataset ycb-affordance --data DIR --out OUT [--step 5] [--workers N] [--limit N]``
-imports every record of ``DIR/ycb_affordance/grasps.jsonl`` (docs/ycb-affordance.md),
-simulates one GraV per record with a scan and writes, per record, ``<stem>.grav.npz``,
-``<stem>.ply`` and ``<stem>.grasp.json`` plus ``manifest.csv`` / ``manifest.json``. A rerun
-reuses every record whose `<stem>.row.json` (written last) carries the same input hash.
+``grav-design dataset ycb-affordance --data DIR --out OUT [--step 5] [--workers N] [--limit N]
+[--scheduler tcp://host:port]`` imports every record of ``DIR/ycb_affordance/grasps.jsonl``
+(docs/ycb-affordance.md), simulates one GraV per record with a scan and writes, per record,
+``<stem>.grav.npz``, ``<stem>.ply`` and ``<stem>.grasp.json`` plus ``manifest.csv`` /
+``manifest.json``. It runs on the batch machinery (``grav_design.batch``): one job per record
+in an explicit job list, so hashing, atomic writes, resume (a rerun reuses every record whose
+GraV carries the same input hash and whose PLY and grasp exist), the local pool or Dask and
+the failure records are the batch's; the batch's own manifest is ``batch.csv``.
 
 One record alone: ``grav-design grasp --ycb-affordance RECORD --data DIR --out grasp.json``
 (the ``grasp`` command, over ``grav_design.grasp.ycb_affordance.load_ycb_affordance_record``).
@@ -32,24 +35,15 @@ DATASET_COLUMNS: tuple[str, ...] = (
 )
 MANIFEST_CSV = "manifest.csv"
 MANIFEST_JSON = "manifest.json"
-DATASET_VERSION = 1
 
 
 # --- the dataset ----------------------------------------------------------------------------------------------
+#: The batch machinery's own manifest in the output folder (``manifest.csv`` is the dataset's).
+BATCH_MANIFEST = "batch.csv"
+
+
 def _stem(rec) -> str:
     return f"{rec.label}_{rec.index:03d}"
-
-
-def _input_hash(rec, hand, step_deg: float) -> str:
-    from grav_design.grasp.ycb_affordance import DEFAULT_CALIBRATION, REFINEMENT_VERSION
-    from grav_design.io.atomic import content_hash
-
-    doc = {
-        "file": rec.file, "pose": [round(float(v), 12) for v in rec.mano_pose],
-        "trans": [round(float(v), 12) for v in rec.mano_trans], "hand": hand.to_json(), "step_deg": float(step_deg),
-        "calibration": DEFAULT_CALIBRATION.to_dict(), "refinement": REFINEMENT_VERSION, "version": DATASET_VERSION,
-    }
-    return content_hash(json.dumps(doc, sort_keys=True))
 
 
 def _base_row(rec, stem: str) -> dict[str, Any]:
@@ -59,128 +53,71 @@ def _base_row(rec, stem: str) -> dict[str, Any]:
     return row
 
 
-def _reuse(out: Path, rec, hand, step_deg: float) -> dict[str, Any] | None:
-    """The stored row of a finished record: its ``<stem>.row.json`` (written last, after the
-    GraV and the PLY) carries the same input hash and the files it names exist."""
-    stem = _stem(rec)
-    side = out / f"{stem}.row.json"
-    if not side.is_file():
-        return None
-    try:
-        row = json.loads(side.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
-        return None
-    if not isinstance(row, dict) or row.get("input_hash") != _input_hash(rec, hand, step_deg):
-        return None
-    for key in ("grav", "ply", "grasp"):
-        name = row.get(key)
-        if name and not ((out / name).is_file() and (out / name).stat().st_size > 0):
-            return None
-    row["run"] = "reused"
-    return row
+def ycb_affordance_job(job):
+    """Batch job runner of the dataset: import the record, simulate every free finger, export.
 
+    Returns a :class:`~grav_design.batch.jobs.JobOutput` with the GraV, its PLY and the grasp
+    JSON as files and the manifest values (free fingers, volume per finger, timings) as info.
+    Raises :class:`~grav_design.batch.jobs.JobSkipped` when the scan is absent or no finger
+    is free.
+    """
+    import tempfile
 
-def _process_object(args) -> list[dict[str, Any]]:
-    """Worker: import and simulate every record of one object (its scan and grids load once)."""
-    data_dir, out_dir, indices, hand_json, step_deg = args
     import numpy as np
 
-    from grav_design.errors import GravError
-    from grav_design.grasp.ycb_affordance import MeshMissing, read_records, ycb_affordance_grasp
-    from grav_design.hand import Hand
+    from grav_design.batch.jobs import JobOutput, JobSkipped, simulate_grasp, ycb_affordance_job_grasp
     from grav_design.hand.names import FINGERS
     from grav_design.io.export import export_grav
-    from grav_design.simulate import simulate
 
-    hand = Hand.from_json(hand_json)
-    records = read_records(data_dir)
-    out = Path(out_dir)
-    rows = []
-    for i in indices:
-        rec = records[i]
-        stem = _stem(rec)
-        row = _base_row(rec, stem)
-        row["run"] = "computed"
-        t0 = time.perf_counter()
-        try:
-            grasp, m = ycb_affordance_grasp(hand, data_dir, rec)
-            t1 = time.perf_counter()
-            row.update(free_fingers=";".join(grasp.free_fingers), grasping_fingers=";".join(grasp.grasping_fingers),
-                       tip_gap_median_mm=(round(float(np.median(np.abs(m["tip_gap_mm"]))), 4) if m["tip_gap_mm"] else ""),
-                       max_penetration_mm=m["max_penetration_mm"], import_seconds=round(t1 - t0, 3))
-            if not grasp.free_fingers:
-                row.update(status="skipped", reason="every finger touches the object in this grasp: no free finger to simulate.",
-                           seconds=round(time.perf_counter() - t0, 3), input_hash=_input_hash(rec, hand, step_deg))
-                _finish_record(out, stem, row)
-                rows.append(row)
-                continue
-            grasp.save(out / f"{stem}.grasp.json")
-            grav = simulate(grasp, step_deg=step_deg)
-            t2 = time.perf_counter()
-            vols = {f: (round(float(grav.volume_cm3(finger=f)), 4) if f in grav.fingers else "") for f in FINGERS}
-            row.update(status="ok", points=int(grav.n_points), volume_cm3=round(float(grav.volume_cm3()), 4),
-                       **{f"volume_cm3_{f}": v for f, v in vols.items()}, simulate_seconds=round(t2 - t1, 3),
-                       grav=f"{stem}.grav.npz", ply=f"{stem}.ply", grasp=f"{stem}.grasp.json",
-                       input_hash=_input_hash(rec, hand, step_deg))
-            row["seconds"] = round(time.perf_counter() - t0, 3)
-            grav.metadata["label"] = rec.label
-            grav.metadata["ycb_affordance"] = {k: row[k] for k in ("label", "record", "file", "object", "taxonomy",
-                                                                    "taxonomy_name", "input_hash")}
-            export_grav(grav, out / f"{stem}.ply")
-            grav.save(out / f"{stem}.grav.npz")
-            _finish_record(out, stem, row)  # last: marks the record done
-        except MeshMissing as exc:
-            row.update(status="skipped", reason=str(exc), seconds=round(time.perf_counter() - t0, 3))
-        except GravError as exc:
-            row.update(status="failed", reason=str(exc), seconds=round(time.perf_counter() - t0, 3))
-        except Exception as exc:  # noqa: BLE001 - one broken record must not stop the dataset; it is recorded
-            msg = " ".join(str(exc).split())[:300]
-            row.update(status="failed", reason=f"internal error {type(exc).__name__}: {msg}", seconds=round(time.perf_counter() - t0, 3))
-        rows.append(row)
-    return rows
-
-
-def _finish_record(out: Path, stem: str, row: dict[str, Any]) -> None:
-    from grav_design.io.atomic import atomic_write_text
-
-    stored = dict(row)
-    stored["run"] = ""
-    atomic_write_text(out / f"{stem}.row.json", json.dumps(stored, default=str) + "\n")
-
-
-def _write_manifest(out: Path, rows: list[dict[str, Any]], summary: dict[str, Any]) -> None:
-    import csv
-    import io
-
-    from grav_design.io.atomic import atomic_write_text
-
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=list(DATASET_COLUMNS), extrasaction="ignore", lineterminator="\n")
-    w.writeheader()
-    for r in rows:
-        w.writerow(r)
-    atomic_write_text(out / MANIFEST_CSV, buf.getvalue())
-    atomic_write_text(out / MANIFEST_JSON, json.dumps({"summary": summary, "rows": rows}, indent=1, default=str) + "\n")
+    t0 = time.perf_counter()
+    grasp, m = ycb_affordance_job_grasp(job)
+    t1 = time.perf_counter()
+    info: dict[str, Any] = {
+        "free_fingers": ";".join(grasp.free_fingers), "grasping_fingers": ";".join(grasp.grasping_fingers),
+        "tip_gap_median_mm": (round(float(np.median(np.abs(m["tip_gap_mm"]))), 4) if m["tip_gap_mm"] else ""),
+        "max_penetration_mm": m["max_penetration_mm"], "import_seconds": round(t1 - t0, 3),
+    }
+    if not grasp.free_fingers:
+        raise JobSkipped("every finger touches the object in this grasp: no free finger to simulate.", info)
+    grav = simulate_grasp(job, grasp)
+    t2 = time.perf_counter()
+    vols = {f: (round(float(grav.volume_cm3(finger=f)), 4) if f in grav.fingers else "") for f in FINGERS}
+    info.update(points=int(grav.n_points), volume_cm3=round(float(grav.volume_cm3()), 4),
+                **{f"volume_cm3_{f}": v for f, v in vols.items()}, simulate_seconds=round(t2 - t1, 3))
+    placement = grasp.placement or {}
+    grav.metadata["label"] = placement.get("label", job.grasp.label)
+    grav.metadata["ycb_affordance"] = {k: placement.get(k) for k in ("label", "record", "file", "ycb_id", "taxonomy", "taxonomy_name")}
+    with tempfile.TemporaryDirectory(prefix="grav-ycb-") as tmp:
+        export_grav(grav, Path(tmp) / "g.ply")
+        grasp.save(Path(tmp) / "g.grasp.json")
+        files = {".ply": (Path(tmp) / "g.ply").read_bytes(), ".grasp.json": (Path(tmp) / "g.grasp.json").read_bytes()}
+    return JobOutput(grav, files, info)
 
 
 def build_ycb_affordance_dataset(data_dir, out_dir, step_deg: float = 5.0, workers: int = 1, limit: int | None = None,
-                                 hand=None, progress: Callable[[int, int], None] | None = None) -> dict[str, Any]:
-    """One GraV per YCB-Affordance record with a scan (resumable; see the module docstring).
+                                 hand=None, progress: Callable[[int, int], None] | None = None,
+                                 scheduler: Any = None) -> dict[str, Any]:
+    """One GraV per YCB-Affordance record with a scan, on the batch machinery (resumable).
 
     Parameters
     ----------
     data_dir : folder holding ``ycb_affordance/`` and ``ycb/`` (read in place)
     out_dir : output folder (created)
     step_deg : joint-lattice step of the simulation, degrees
-    workers : processes (records are grouped by object so each scan loads once per worker)
+    workers : local processes (1: this process, one record after the other)
     limit : only the first ``limit`` records
     hand : Hand, preset or path (default hand when None)
-    progress : callable(done, total) over the records
+    progress : callable(done, total) over the records this run computes
+    scheduler : Dask scheduler address or ``distributed.Client`` (runs there instead)
 
     Returns
     -------
-    dict — ``summary`` (counts per status, computed/reused, seconds, workers) and ``rows``.
+    dict — ``summary`` (counts per status, computed/reused, seconds, workers), ``rows`` and
+    ``manifest``. The folder holds per record ``<stem>.grav.npz``, ``.ply``, ``.grasp.json``
+    (or ``<stem>.failed.json``), the dataset's ``manifest.csv`` / ``manifest.json`` and the
+    batch's ``batch.csv``.
     """
+    from grav_design.batch import run_batch
     from grav_design.errors import GravError
     from grav_design.grasp.ycb_affordance import read_records
     from grav_design.hand import get_hand
@@ -200,46 +137,58 @@ def build_ycb_affordance_dataset(data_dir, out_dir, step_deg: float = 5.0, worke
     if out.exists() and not out.is_dir():
         raise GravError(f"--out {out} is a file; give a folder.")
     out.mkdir(parents=True, exist_ok=True)
-    rows: dict[int, dict[str, Any]] = {}
-    todo: dict[str, list[int]] = {}
-    for rec in records:
-        row = _reuse(out, rec, hand, step_deg)
-        if row is not None:
-            rows[rec.index] = row
-        else:
-            todo.setdefault(rec.ycb_id, []).append(rec.index)
-    reused = len(rows)
-    total = len(records)
-    done = [reused]
+    rows: list[dict[str, Any]] = []
+    reused, used_workers = 0, workers
+    if records:
+        spec = _dataset_spec(data_dir, records, hand, step_deg)
+        executor = "dask" if scheduler is not None else ("inline" if workers == 1 else "local")
+        report = run_batch(spec, out, executor=executor, workers=workers, scheduler=scheduler,
+                           job_runner=ycb_affordance_job, progress=progress, manifest_name=BATCH_MANIFEST)
+        reused, used_workers = report.reused, report.workers
+        for rec, brow in zip(records, report.rows):
+            rows.append(_dataset_row(rec, brow, report.info.get(brow["job_id"], {})))
+    summary = _summary(rows, reused, t0, used_workers)
+    _write_manifest(out, rows, summary)
+    return {"summary": summary, "rows": rows, "manifest": str(out / MANIFEST_CSV)}
 
-    def finish(batch_rows):
-        for r in batch_rows:
-            rows[int(r["record"])] = r
-        done[0] += len(batch_rows)
-        if progress:
-            progress(done[0], total)
-        ordered = [rows[r.index] for r in records if r.index in rows]
-        _write_manifest(out, ordered, _summary(ordered, reused, t0, workers))
 
-    if progress:
-        progress(done[0], total)
-    tasks = [(str(data_dir), str(out), idx, hand.to_json(), float(step_deg)) for idx in todo.values()]
-    tasks.sort(key=lambda t: -len(t[2]))  # big objects first: better load balance
-    if workers == 1 or len(tasks) <= 1:
-        for t in tasks:
-            finish(_process_object(t))
+def _dataset_spec(data_dir, records, hand, step_deg: float):
+    """The batch spec of the dataset: one job per record, id ``<ycb_id>_<taxonomy>_<record:03d>``
+    (records are passed as such, so that records repeating a ``file`` value stay apart)."""
+    from grav_design.batch import resolve_spec
+
+    data = str(Path(data_dir).expanduser().resolve())
+    jobs = [{"grasp": {"ycb_affordance": rec, "data": data}, "hand": hand, "id": _stem(rec)} for rec in records]
+    return resolve_spec({"jobs": jobs, "step_deg": float(step_deg)}, base_dir=".", source="ycb-affordance")
+
+
+def _dataset_row(rec, brow: dict[str, Any], info: dict[str, Any]) -> dict[str, Any]:
+    """The dataset's manifest row of one record from its batch row and its runner's info."""
+    stem = brow["job_id"]
+    row = _base_row(rec, stem)
+    row.update({k: v for k, v in info.items() if k in row})
+    row.update(status=brow["status"], reason=brow["error"], seconds=brow["seconds"], input_hash=brow["input_hash"],
+               run=brow["run"])
+    if brow["status"] == "ok":
+        row.update(points=int(brow["points"]), grav=f"{stem}.grav.npz", ply=f"{stem}.ply", grasp=f"{stem}.grasp.json")
     else:
-        import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor, as_completed
+        row["points"] = ""
+    return row
 
-        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
-            futs = [pool.submit(_process_object, t) for t in tasks]
-            for fut in as_completed(futs):
-                finish(fut.result())
-    ordered = [rows[r.index] for r in records]
-    summary = _summary(ordered, reused, t0, workers)
-    _write_manifest(out, ordered, summary)
-    return {"summary": summary, "rows": ordered, "manifest": str(out / MANIFEST_CSV)}
+
+def _write_manifest(out: Path, rows: list[dict[str, Any]], summary: dict[str, Any]) -> None:
+    import csv
+    import io
+
+    from grav_design.io.atomic import atomic_write_text
+
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(DATASET_COLUMNS), extrasaction="ignore", lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        w.writerow(r)
+    atomic_write_text(out / MANIFEST_CSV, buf.getvalue())
+    atomic_write_text(out / MANIFEST_JSON, json.dumps({"summary": summary, "rows": rows}, indent=1, default=str) + "\n")
 
 
 def _summary(rows: list[dict[str, Any]], reused: int, t0: float, workers: int) -> dict[str, Any]:
@@ -258,6 +207,7 @@ def dataset_ycb_affordance_cmd(
     workers: int = typer.Option(1, "--workers", help="Worker processes."),
     limit: Optional[int] = typer.Option(None, "--limit", help="Only the first N records."),
     hand: Optional[str] = typer.Option(None, "--hand", help="Hand preset or hand JSON (default: the default hand)."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Run on a Dask cluster, e.g. tcp://host:8786 (default: --workers local processes)."),
     json_out: bool = typer.Option(False, "--json", help="Print the summary and the rows as JSON."),
 ) -> None:
     """One GraV per YCB-Affordance grasp with a scan; a rerun resumes where it stopped."""
@@ -265,7 +215,8 @@ def dataset_ycb_affordance_cmd(
 
     update, close = progress_callback("ycb-affordance")
     try:
-        report = build_ycb_affordance_dataset(data, out, step_deg=step, workers=workers, limit=limit, hand=hand, progress=update)
+        report = build_ycb_affordance_dataset(data, out, step_deg=step, workers=workers, limit=limit, hand=hand, progress=update,
+                                             scheduler=scheduler)
     finally:
         close()
     if json_out:
