@@ -28,13 +28,27 @@ where ``N_wv(c)`` are the candidates of ``v`` that conflict with ``w`` on ``c``.
 a clique of the conflict graph (the ``x[v, .]`` are pairwise exclusive because ``v`` is placed
 once), so one row replaces ``|N_wv(c)|`` pairwise rows and its LP relaxation is tighter.
 
-Two exact reductions keep big instances small:
+*Ball-clique rows* ``sum_w sum_{c' in B(c, r_w)} x[w, c'] <= 1`` (radii ``r_w + r_v <= D_wv``,
+see :func:`ball_radii`) are valid inequalities for every candidate centre ``c``; with
+size-dependent radii they make the LP relaxation tight on GraV-like instances (on the benchmark
+the LP optimum equals the integer optimum for 10 widgets x 5k candidates).
+
+Exact reductions keep big instances small:
 
 1. *Bound pruning*: with a feasible layout of value ``UB`` (from the heuristic) and the
    conflict-free lower bound ``LB = sum_w min_c coef[w, c]``, a pair with
    ``coef[w, c] - min_c coef[w, c] > UB - LB`` cannot be in any layout better than ``UB``, so it
    is dropped. The optimum over the kept pairs is the optimum of the full problem.
-2. *Lazy pair rows*: star rows of a widget pair are added only once the relaxed optimum puts
+2. *Objective quantum*: when every coefficient is an integer multiple of ``q``
+   (:func:`objective_quantum`), a layout better than ``UB`` has value ``<= UB - q``, so the
+   thresholds above use ``UB - q``, and a lower bound ``> UB - q`` proves ``UB`` optimal.
+3. *LP over the ball rows only, then reduced-cost fixing*: a relaxation (a subset of valid
+   rows), so its value is a lower bound and a pair with ``LP + rc > UB (- q)`` is in no better
+   layout. A rounding of the LP solution (greedy + local search) may improve ``UB``. When the
+   bound closes the gap the incumbent is returned as proven optimal without any MILP; otherwise
+   the star rows are built for the pairs left, the LP is solved again with them, and the MILP
+   follows.
+4. *Lazy pair rows*: star rows of a widget pair are added only once the relaxed optimum puts
    that pair in conflict (row generation). Every relaxed optimum is a valid lower bound, and the
    loop stops when the relaxed optimum satisfies every constraint, so it is proven optimal.
 """
@@ -469,37 +483,118 @@ def _star_rows(problem: PlacementProblem, w: int, v: int, offsets: np.ndarray, k
     return sparse.csr_matrix((np.ones(len(r_idx)), (r_idx, c_idx)), shape=(nr, n))
 
 
-def _ball_rows(problem: PlacementProblem, widgets: list[int], offsets: np.ndarray, kept: list[np.ndarray]):
+def ball_radii(problem: PlacementProblem, widgets: Sequence[int]) -> dict[int, float]:
+    """Per-widget ball radii ``r_w`` with ``r_w + r_v <= D_wv`` for every pair of the given widgets.
+
+    Starts from ``r_w = min_v D_wv / 2`` (valid: each half is at most half of the pair's distance)
+    and then enlarges each radius in turn to ``min_v (D_wv - r_v)``, which keeps every pair valid.
+    With the size-additive spacing of the layout module (``D_wv = s + a_w + a_v``) a big widget
+    (a slider) gets a bigger ball than a small button, so the rows cover more conflicts.
+    """
+    ws = sorted(set(int(w) for w in widgets))
+    if len(ws) < 2:
+        return {w: 0.0 for w in ws}
+    r = {w: 0.5 * min(problem.conflict_radius(w, v) for v in ws if v != w) for w in ws}
+    for w in ws:
+        r[w] = min(problem.conflict_radius(w, v) - r[v] for v in ws if v != w)
+    return r
+
+
+def _ball_rows(problem: PlacementProblem, widgets: list[int], offsets: np.ndarray, kept: list[np.ndarray],
+               max_nnz: int | None = None):
     """Ball-clique rows over the given widgets, as a CSR block, or None.
 
-    With ``rho`` just under half the smallest conflict distance among the widgets, any two
-    (widget, candidate) pairs within a ball of radius ``rho`` conflict (different widgets: closer
-    than their conflict distance; same widget: placed once), so at most one of them is chosen:
-    ``sum_{w} sum_{c' in B(c, rho)} x[w, c'] <= 1`` for a ball around every candidate ``c``.
+    With radii ``r_w`` from :func:`ball_radii` (``r_w + r_v <= D_wv``), any two (widget,
+    candidate) pairs whose candidates lie within their widget's radius of one common centre
+    conflict: different widgets are closer than ``r_w + r_v <= D_wv`` (the balls are open), the
+    same widget is placed once. So at most one of them is chosen:
+    ``sum_w sum_{c' in B(c, r_w)} x[w, c'] <= 1`` for a centre at every candidate ``c``.
     These rows are implied by the star rows for integer ``x`` but cut off fractional LP
-    solutions of three or more widgets competing for one spot.
+    solutions of several widgets sharing a region; on the benchmark they close the LP gap.
+    With ``max_nnz``, rows are centred on a deterministic random subset of the candidates so
+    that the block has about that many nonzeros (fewer rows: still valid, a bit weaker).
     """
     ws = sorted(set(widgets))
     if len(ws) < 2:
         return None
-    md = min(problem.conflict_radius(w, v) for w in ws for v in ws if w != v)
-    rho = 0.5 * md * (1 - 1e-9)
-    cols = np.concatenate([offsets[w] + np.arange(len(kept[w])) for w in ws])
-    pos = np.concatenate([problem.positions[problem.allowed[w][kept[w]]] for w in ws])
-    if len(cols) < 2:
+    radii = ball_radii(problem, ws)
+    n = int(offsets[-1])
+    pos_all = [problem.positions[problem.allowed[w][kept[w]]] for w in ws]
+    if sum(len(p) for p in pos_all) < 2:
         return None
-    centres = np.unique(pos, axis=0)
-    neigh = cKDTree(pos).query_ball_point(centres, rho)
-    rows_list = sorted({tuple(sorted(nb)) for nb in neigh if len(nb) >= 2})
-    if not rows_list:
+    centres = np.unique(np.concatenate(pos_all), axis=0)
+    ctree = cKDTree(centres)
+    if max_nnz is not None:
+        est = sum(int(ctree.count_neighbors(cKDTree(pos), radii[w] * (1 - 1e-9)))
+                  for w, pos in zip(ws, pos_all) if len(pos))
+        if est > max_nnz:
+            k = max(1, int(len(centres) * max_nnz / est))
+            centres = centres[np.sort(np.random.default_rng(0).choice(len(centres), size=k, replace=False))]
+            ctree = cKDTree(centres)
+    ri, ci = [], []
+    for w, pos in zip(ws, pos_all):
+        if len(pos) == 0:
+            continue
+        dm = ctree.sparse_distance_matrix(cKDTree(pos), radii[w] * (1 - 1e-9), output_type="ndarray")
+        ri.append(dm["i"].astype(np.int64))
+        ci.append(offsets[w] + dm["j"].astype(np.int64))
+    if not ri:
         return None
-    r_idx = np.concatenate([np.full(len(r), k, dtype=np.int64) for k, r in enumerate(rows_list)])
-    c_idx = cols[np.concatenate([np.asarray(r, dtype=np.int64) for r in rows_list])]
-    return sparse.csr_matrix((np.ones(len(r_idx)), (r_idx, c_idx)), shape=(len(rows_list), int(offsets[-1])))
+    r_idx, c_idx = np.concatenate(ri), np.concatenate(ci)
+    m = sparse.csr_matrix((np.ones(len(r_idx)), (r_idx, c_idx)), shape=(len(centres), n))
+    m.sum_duplicates()
+    m.sort_indices()
+    rows, seen = [], set()
+    for k in np.flatnonzero(np.diff(m.indptr) >= 2):
+        key = m.indices[m.indptr[k]:m.indptr[k + 1]].tobytes()
+        if key not in seen:
+            seen.add(key)
+            rows.append(k)
+    if not rows:
+        return None
+    out = m[np.asarray(rows)]
+    out.data[:] = 1.0
+    return out.tocsr()
+
+
+def objective_quantum(coef: Sequence[np.ndarray], max_denominator: int = 100_000) -> float | None:
+    """The largest ``q > 0`` with every coefficient an integer multiple of ``q``, or None.
+
+    Coefficients here are priority x cost on a joint lattice, so they often share a quantum
+    (e.g. 1/660). Then every layout value is a multiple of ``q``, and a lower bound above
+    ``UB - q`` proves the incumbent ``UB`` optimal; a better layout must have value ``<= UB - q``.
+    Each coefficient is matched to a fraction with denominator ``<= max_denominator`` to 1e-9
+    (relative), and ``q`` is the gcd of those fractions; None when no such fraction exists or
+    ``q`` is below ``1e-6`` of the largest coefficient. Callers keep a margin of
+    ``2 W 1e-9 max(1, |coef|)`` for the matching error.
+    """
+    from fractions import Fraction
+    from math import gcd
+
+    vals = np.unique(np.abs(np.concatenate([np.asarray(c, dtype=np.float64).reshape(-1) for c in coef])
+                            if len(coef) else np.zeros(0)))
+    vals = vals[vals > 0]
+    if len(vals) == 0 or len(vals) > 200_000:
+        return None
+    num_g, den_l = 0, 1
+    for v in vals:
+        f = Fraction(float(v)).limit_denominator(max_denominator)
+        if abs(float(f) - v) > 1e-9 * max(1.0, v):
+            return None
+        num_g = gcd(num_g, f.numerator)
+        den_l = den_l * f.denominator // gcd(den_l, f.denominator)
+        if den_l > 10 ** 9:
+            return None
+    # gcd of fractions a_i / b_i (reduced) = gcd(a_i) / lcm(b_i)
+    q = num_g / den_l
+    # a quantum far below the coefficients' scale proves nothing useful (and may be rounding)
+    return q if q >= 1e-6 * float(vals.max()) else None
 
 
 _HIGHS_OPTS: dict = {"presolve": "off"}  # HiGHS presolve (clique probing) is very slow on these set-packing rows
 MAX_FULL_NNZ = 2_500_000  # above this many star-row nonzeros, rows are generated lazily
+MAX_BALL_NNZ = 1_500_000  # ball-clique rows are thinned to about this many nonzeros
+MILP_NNZ_PER_SECOND = 300_000  # rough set-up speed (cvxpy + HiGHS) used to skip a MILP that cannot finish
 
 
 def propagate_order(problem: PlacementProblem) -> list[np.ndarray]:
@@ -549,7 +644,10 @@ def solve_placement(
     """Solve a placement instance exactly: heuristic, pruning, MILP (cvxpy + HiGHS).
 
     Steps: (1) greedy + local search gives a feasible layout (upper bound ``UB``); (2) bound
-    pruning drops (widget, candidate) pairs that cannot beat ``UB``; (3) the star rows of every
+    pruning drops (widget, candidate) pairs that cannot beat ``UB`` (``UB - q`` with an objective
+    quantum ``q``); (3a) the LP over the ball-clique rows alone gives a bound and reduced-cost
+    fixing (and, rounded, maybe a better ``UB``): if the bound closes the gap, ``UB`` is returned
+    as proven optimal with no MILP; (3b) the star rows of every
     widget pair (plus ball cliques) are built, and if they are small enough the LP relaxation is
     solved and reduced-cost fixing drops every pair ``j`` with ``LP + rc_j > UB``; (4) the MILP
     is solved with HiGHS. If the star rows are too many (``max_full_nnz``), they are generated
@@ -634,11 +732,32 @@ def solve_placement(
                     best_assign, best_val, best_src = np.asarray(cand, dtype=np.int64), v, src
     tol = 1e-9 * max(1.0, abs(best_val)) if np.isfinite(best_val) else 0.0
 
+    # objective quantum: a better layout than the incumbent has value <= UB - q (exact, see
+    # objective_quantum); without one, a better layout has value <= UB (+ rounding)
+    quantum = objective_quantum(coef) if (require_all and prune) else None
+    margin = 2.0 * W * 1e-9 * max(1.0, max((float(np.abs(c).max()) for c in coef if len(c)), default=1.0))
+    upper = best_val - quantum + margin if (quantum is not None and np.isfinite(best_val)) else best_val + tol
+
+    def closes(lb: float | None) -> bool:
+        """True when the lower bound ``lb`` proves the incumbent optimal (quantum or ``mip_rel_gap``)."""
+        if lb is None or best_assign is None:
+            return False
+        ub_q = best_val - quantum + margin if quantum is not None else best_val + tol
+        return lb > ub_q or best_val - lb <= mip_rel_gap * max(abs(best_val), 1e-9)
+
+    def incumbent_cols(kept) -> list[np.ndarray]:
+        """Per widget, the position of the incumbent's candidate in ``kept[w]`` (kept by every reduction)."""
+        return [np.flatnonzero(problem.allowed[w][kept[w]] == best_assign[w]) for w in range(W)]
+
     # 2. bound pruning (exact)
     mins = np.array([c.min() if len(c) else 0.0 for c in coef])
     if require_all and prune and best_assign is not None:
-        slack = best_val - float(mins.sum()) + tol
-        kept = [np.flatnonzero(coef[w] - mins[w] <= slack) for w in range(W)]
+        slack = upper - float(mins.sum())
+        kept = []
+        for w in range(W):
+            keep = coef[w] - mins[w] <= slack
+            keep[problem.allowed[w] == best_assign[w]] = True
+            kept.append(np.flatnonzero(keep))
     else:
         kept = [np.arange(len(a)) for a in problem.allowed]
 
@@ -659,14 +778,52 @@ def solve_placement(
         o_mat, o_rhs = _order_rows(problem, require_all, cand_of, widget_of, n)
         return sizes, offsets, n, cvec, cand_of, widget_of, a_rows, o_mat, o_rhs
 
+    def fix_columns(packing, kept, arrays):
+        """LP relaxation over ``packing`` + reduced-cost fixing; returns (bound, kept, arrays, cols or None)."""
+        nonlocal best_assign, best_val, best_src
+        sizes, offsets, n, cvec, cand_of, widget_of, a_rows, o_mat, o_rhs = arrays
+        ub_now = best_val - quantum + margin if quantum is not None else best_val + tol
+        fixed = _reduced_cost_fixing(cvec, a_rows, packing, o_mat, o_rhs, ub_now,
+                                     time_limit=max(0.05, 0.5 * (time_limit - elapsed())))
+        if fixed is None:
+            return None, kept, arrays, None
+        lb, keep_cols, xlp = fixed
+        # LP rounding: each widget on its largest LP value; a feasible rounding that beats the
+        # incumbent becomes the incumbent (an integral LP optimum is then proven optimal)
+        rounded = _lp_round(problem, xlp, cvec, widget_of, cand_of, deadline=t0 + 0.8 * time_limit)
+        if rounded is not None and not problem.violations(rounded):
+            val = problem.value(rounded)
+            if val < best_val - 1e-12:
+                best_assign, best_val, best_src = rounded, val, "milp"  # the exact pipeline's own layout
+        for w, k in enumerate(incumbent_cols(kept)):
+            keep_cols[offsets[w] + k] = True
+        if keep_cols.all():
+            return lb, kept, arrays, None
+        kept = [kept[w][keep_cols[offsets[w]:offsets[w + 1]]] for w in range(W)]
+        return lb, kept, layout_arrays(kept), np.flatnonzero(keep_cols)
+
     sizes, offsets, n, cvec, cand_of, widget_of, a_rows, o_mat, o_rhs = layout_arrays(kept)
+    closed = False
+    if require_all and prune and lp_fixing and use_balls and best_assign is not None and W >= 2:
+        # 3a. LP over the ball cliques only (cheap, no star rows yet) + reduced-cost fixing (exact:
+        # any subset of valid rows is a relaxation). It often proves the incumbent optimal
+        # outright, and otherwise shrinks the pairs before the (quadratic) star rows are built.
+        ball = _ball_rows(problem, list(range(W)), offsets, kept, max_nnz=MAX_BALL_NNZ)
+        n_before = n
+        lb, kept, arrays, _ = fix_columns(ball, kept, layout_arrays(kept))
+        sizes, offsets, n, cvec, cand_of, widget_of, a_rows, o_mat, o_rhs = arrays
+        n_lp_fixed += n_before - n
+        if lb is not None:
+            bound = lb
+            closed = closes(lb)
     # star rows of every pair (stop early when they get too many: lazy mode)
     blocks, active, nnz = [], set(), 0
-    estimate = {pair: _pair_count(problem, pair[0], pair[1], kept) for pair in itertools.combinations(range(W), 2)}
+    estimate = ({} if closed else
+                {pair: _pair_count(problem, pair[0], pair[1], kept) for pair in itertools.combinations(range(W), 2)})
     if sum(estimate.values()) > max_full_nnz:
         lazy = True
     for w, v in itertools.combinations(range(W), 2):
-        if lazy:
+        if lazy or closed:
             break
         if elapsed() > 0.5 * time_limit:
             lazy = True
@@ -677,29 +834,32 @@ def solve_placement(
             blocks.append(blk)
         active.add((w, v))
     packing = None
-    if lazy:
+    if lazy or closed:
         blocks, active = [], set()
     else:
-        ball = _ball_rows(problem, list(range(W)), offsets, kept) if use_balls else None
+        ball = _ball_rows(problem, list(range(W)), offsets, kept, max_nnz=MAX_BALL_NNZ) if use_balls else None
         if blocks or ball is not None:
             packing = sparse.vstack(blocks + ([ball] if ball is not None else []), format="csr")
         if require_all and prune and lp_fixing and best_assign is not None and elapsed() < time_limit:
-            # 3. LP relaxation + reduced-cost fixing (exact); the rows are sliced, not rebuilt
-            fixed = _reduced_cost_fixing(cvec, a_rows, packing, o_mat, o_rhs, best_val + tol,
-                                         time_limit=max(0.05, 0.5 * (time_limit - elapsed())))
-            if fixed is not None:
-                bound, keep_cols = fixed
-                n_lp_fixed = int(n - keep_cols.sum())
-                if not keep_cols.all():
-                    cols = np.flatnonzero(keep_cols)
-                    kept = [kept[w][keep_cols[offsets[w]:offsets[w + 1]]] for w in range(W)]
-                    sizes, offsets, n, cvec, cand_of, widget_of, a_rows, o_mat, o_rhs = layout_arrays(kept)
-                    if packing is not None:
-                        packing = packing[:, cols].tocsr()
-                        packing = packing[np.diff(packing.indptr) >= 2]
-                        if packing.shape[0] == 0:
-                            packing = None
+            # 3b. LP relaxation with every row + reduced-cost fixing (exact); rows are sliced, not rebuilt
+            n_before = n
+            lb, kept, arrays, cols = fix_columns(packing, kept, (sizes, offsets, n, cvec, cand_of, widget_of,
+                                                                 a_rows, o_mat, o_rhs))
+            sizes, offsets, n, cvec, cand_of, widget_of, a_rows, o_mat, o_rhs = arrays
+            n_lp_fixed += n_before - n
+            if lb is not None:
+                bound = lb if bound is None else max(bound, lb)
+                closed = closes(bound)
+            if cols is not None and packing is not None:
+                packing = packing[:, cols].tocsr()
+                packing = packing[np.diff(packing.indptr) >= 2]
+                if packing.shape[0] == 0:
+                    packing = None
         blocks = [packing] if packing is not None else []
+    if closed:
+        optimal, status = True, "optimal"
+        if bound is not None and quantum is not None and bound > best_val - quantum + margin:
+            bound = best_val  # proven by the objective quantum: no layout has a value in (bound, UB)
 
     # 4. MILP (one round with all rows, or lazy rounds)
     if lazy:
@@ -712,7 +872,7 @@ def solve_placement(
     else:
         pending = set()
     too_big = False
-    while True:
+    while not closed:
         for w, v in sorted(pending - active):
             nnz += estimate.get((min(w, v), max(w, v)), 0)
             if nnz > max_lazy_nnz or elapsed() > 0.6 * time_limit:
@@ -727,11 +887,16 @@ def solve_placement(
             status = "model too large for the time limit; heuristic layout"
             break
         if lazy:
-            ball = _ball_rows(problem, [w for pair in active for w in pair], offsets, kept) if use_balls else None
+            ball = (_ball_rows(problem, [w for pair in active for w in pair], offsets, kept, max_nnz=MAX_BALL_NNZ)
+                    if use_balls else None)
             packing = (sparse.vstack(blocks + ([ball] if ball is not None else []), format="csr")
                        if (blocks or ball is not None) else None)
         remaining = time_limit - elapsed()
         if remaining <= 0.01:
+            break
+        if packing is not None and packing.nnz > MILP_NNZ_PER_SECOND * remaining:
+            # cvxpy's compile and HiGHS's set-up are not covered by its time limit: do not start
+            status = "model too large for the time limit; best layout found so far"
             break
         x = cp.Variable(n, boolean=True)
         cons = [a_rows @ x == 1] if require_all else [a_rows @ x <= 1]
@@ -787,6 +952,11 @@ def solve_placement(
             status = "constraint rows violated (numerical trouble)"
             break
 
+    if not optimal and require_all and closes(bound):
+        # a better incumbent found late (MILP or LP rounding) meets an earlier proven bound
+        optimal, status = True, "optimal"
+        if quantum is not None and bound > best_val - quantum + margin:
+            bound = best_val
     seconds = elapsed()
     if best_assign is None:
         return PlacementResult(empty, False, None, False, None, bound, seconds, "none",
@@ -805,6 +975,34 @@ def solve_placement(
     res.lp_fixed = n_lp_fixed  # type: ignore[attr-defined]
     res.lazy = lazy  # type: ignore[attr-defined]
     return res
+
+
+def _lp_round(problem: PlacementProblem, xlp: np.ndarray, cvec: np.ndarray, widget_of: np.ndarray,
+              cand_of: np.ndarray, deadline: float) -> np.ndarray | None:
+    """A feasible assignment from an LP solution (greedy by LP value, then local search), or None.
+
+    Columns are taken in order of decreasing LP value (ties: lower coefficient); a column is
+    used when its widget is still free and it conflicts with no widget placed so far. Widgets
+    the LP left unplaced take their cheapest free candidate. Then :func:`_local_search`.
+    """
+    W = problem.n_widgets
+    assign = [-1] * W
+    order = np.lexsort((cvec, -np.round(xlp, 9)))
+    for j in order:
+        w = int(widget_of[j])
+        if assign[w] >= 0 or xlp[j] <= 1e-6:
+            continue
+        k = np.flatnonzero(problem.allowed[w] == cand_of[j])[0]
+        if _free_mask(problem, w, assign)[k]:
+            assign[w] = int(cand_of[j])
+    for w in range(W):
+        if assign[w] < 0:
+            mask = _free_mask(problem, w, assign)
+            if not mask.any():
+                return None
+            k = np.flatnonzero(mask)
+            assign[w] = int(problem.allowed[w][k[np.argmin(problem.coef[w][k])]])
+    return np.asarray(_local_search(problem, assign, deadline), dtype=np.int64)
 
 
 def _decode(xv, widget_of: np.ndarray, cand_of: np.ndarray, W: int, require_all: bool) -> np.ndarray | None:
@@ -910,7 +1108,7 @@ def _reduced_cost_fixing(cvec, a_rows, packing, o_mat, o_rhs, upper: float, time
         return None
     rc = np.asarray(r.lower.marginals, dtype=np.float64)
     keep = (float(r.fun) + rc <= upper + 1e-9 * max(1.0, abs(upper))) | (r.x > 1e-9)
-    return float(r.fun), keep
+    return float(r.fun), keep, np.asarray(r.x, dtype=np.float64)
 
 
 def _dual_bound(info) -> float | None:

@@ -171,3 +171,69 @@ def test_time_limit_returns_a_heuristic_layout_marked_not_optimal():
     if not res.optimal:
         assert res.method in ("heuristic", "milp")
         assert res.gap is None or res.gap >= 0
+
+
+def all_feasible(prob: PlacementProblem):
+    """Every feasible assignment (candidate index per widget) by enumeration."""
+    pos = prob.positions
+    out = []
+    for combo in itertools.product(*[range(len(a)) for a in prob.allowed]):
+        cands = [int(prob.allowed[w][k]) for w, k in enumerate(combo)]
+        if all(cands[w] != cands[v] and np.linalg.norm(pos[cands[w]] - pos[cands[v]]) >= prob.min_dist[w, v]
+               for w, v in itertools.combinations(range(prob.n_widgets), 2)):
+            out.append(combo)
+    return out
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_ball_clique_rows_cut_off_no_feasible_layout(seed):
+    # the rows are valid inequalities: every feasible 0/1 layout (so the brute-force optimum too)
+    # satisfies them, with the size-dependent radii of ball_radii
+    from solvers.placement import _ball_rows, ball_radii
+
+    prob = random_problem(200 + seed, 2 + seed % 3, n_cand=30, spread=0.04)
+    W = prob.n_widgets
+    r = ball_radii(prob, range(W))
+    for w, v in itertools.combinations(range(W), 2):
+        assert r[w] + r[v] <= prob.min_dist[w, v] + 1e-15
+    kept = [np.arange(len(a)) for a in prob.allowed]
+    offsets = np.concatenate([[0], np.cumsum([len(a) for a in prob.allowed])])
+    rows = _ball_rows(prob, list(range(W)), offsets, kept)
+    assert rows is not None and rows.shape[0] > 0
+    feasible = all_feasible(prob)
+    ref, _ = brute_force(prob)
+    assert (ref is None) == (not feasible)
+    for combo in feasible:
+        x = np.zeros(int(offsets[-1]))
+        x[[offsets[w] + k for w, k in enumerate(combo)]] = 1.0
+        assert np.all(rows @ x <= 1.0 + 1e-12)
+    # and the rows are not empty constraints: some infeasible pair of placements violates one
+    full = rows.toarray()
+    assert np.any(full.sum(axis=1) >= 2)
+
+
+def test_objective_quantum():
+    from solvers.placement import objective_quantum
+
+    assert objective_quantum([np.array([1 / 66, 3 / 660, 2.0]), np.array([0.5])]) == pytest.approx(1 / 660)
+    assert objective_quantum([np.array([0.25, 0.75]), np.array([1.5])]) == pytest.approx(0.25)
+    assert objective_quantum([np.array([0.1, np.pi])]) is None  # no common quantum worth using
+    assert objective_quantum([np.zeros(3)]) is None
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_quantised_costs_lp_proof_equals_brute_force(seed):
+    # costs on a lattice (multiples of 1/7) exercise the quantum proof and the ball-only LP stage
+    prob = random_problem(300 + seed, 2 + seed % 3)
+    prob = PlacementProblem(prob.positions, prob.allowed, [np.round(c * 7) / 7 for c in prob.coef], prob.min_dist)
+    ref, _ = brute_force(prob)
+    res = solve_placement(prob, time_limit=20)
+    if ref is None:
+        assert not res.feasible
+        return
+    assert res.feasible and res.optimal
+    assert res.objective == pytest.approx(ref, rel=1e-9, abs=1e-9)
+    assert prob.violations(res.assign) == []
+    assert res.bound <= ref + 1e-9
+    no_balls = solve_placement(prob, time_limit=20, use_balls=False)
+    assert no_balls.objective == pytest.approx(ref, rel=1e-9, abs=1e-9)

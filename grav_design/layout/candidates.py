@@ -136,6 +136,71 @@ def rest_fingertips(grav: GraV) -> dict[str, np.ndarray]:
     return out
 
 
+#: A hand-model rest fingertip farther than this from the GraV's own cost-0 point of the same
+#: finger means the metadata does not describe this cloud (other frame, edited GraV): not used.
+REST_CONSISTENCY_M = 0.015
+
+
+def all_rest_fingertips(grav: GraV) -> tuple[dict[str, np.ndarray], str | None]:
+    """Rest (grasp-pose) fingertip centre of EVERY finger, object frame, metres, and a note or None.
+
+    Issue 5's rest clearance is from every finger's rest fingertip, also the grasping fingers
+    that have no points in the GraV. They come from the hand model: ``metadata["hand"]`` (spec
+    dict or preset name), the grasp's joint angles (``metadata["grasp"]["angles_deg"]``, by DOF
+    name or a list of 21 degrees) and ``metadata["wrist_pose"]`` (4x4, hand -> object frame,
+    metres); the fingertip ``centre`` element of each finger is mapped to the object frame (and
+    scaled about the wrist when ``metadata["scale"] != 1``). Fingers present in the GraV keep
+    their GraV rest (:func:`rest_fingertips`), which is what the simulation produced.
+
+    When the metadata is missing or unusable, or the model's rest of a present finger is more
+    than :data:`REST_CONSISTENCY_M` from the GraV's, only the present fingers are returned,
+    with a note saying so.
+
+    Returns
+    -------
+    rests : dict finger -> (3,) float, metres, object frame (FINGERS order)
+    note : str or None
+    """
+    present = rest_fingertips(grav)
+    meta = grav.metadata or {}
+    fallback = "; only the fingers present in the GraV were kept clear of their rest fingertips"
+    spec, grasp, pose = meta.get("hand"), meta.get("grasp"), meta.get("wrist_pose")
+    if spec is None or not isinstance(grasp, dict) or grasp.get("angles_deg") is None or pose is None:
+        return present, "the GraV's metadata has no hand, grasp angles or wrist pose" + fallback
+    try:
+        from grav_design.hand.model import Hand
+        from grav_design.hand.names import DOFS
+        from grav_design.hand.presets import get_hand
+
+        hand = Hand.from_dict(spec) if isinstance(spec, dict) else get_hand(spec)
+        a = grasp["angles_deg"]
+        if isinstance(a, dict):
+            from grav_design.grasp.core import angles_from_dict
+
+            angles = angles_from_dict(a, what="grasp angles in the GraV metadata")
+        else:
+            angles = np.radians(np.asarray(a, dtype=np.float64).reshape(len(DOFS)))
+        T = np.asarray(pose, dtype=np.float64).reshape(4, 4)
+        tips = np.asarray(hand.elements(angles, ("centre",))["centre"], dtype=np.float64).reshape(len(FINGERS), 3)
+        tips = tips @ T[:3, :3].T + T[:3, 3]
+        scale = float(meta.get("scale", 1.0) or 1.0)
+        if abs(scale - 1.0) > 1e-12:
+            wrist = np.asarray(meta.get("scaled_about_wrist_m", T[:3, 3]), dtype=np.float64).reshape(3)
+            tips = wrist + (tips - wrist) * scale
+        if not np.all(np.isfinite(tips)):
+            raise ValueError("non-finite fingertip")
+    except (GravError, ValueError, TypeError, KeyError) as exc:
+        return present, f"the hand model in the GraV's metadata could not be evaluated ({exc})" + fallback
+    model = {f: tips[i] for i, f in enumerate(FINGERS)}
+    for f, r in present.items():
+        off = float(np.linalg.norm(model[f] - r))
+        if off > REST_CONSISTENCY_M:
+            return present, (f"the hand model puts the {f}'s rest fingertip {off * 1000:.0f} mm from the GraV's "
+                             "(the metadata does not match this cloud)" + fallback)
+    out = {f: (present[f] if f in present else model[f]) for f in FINGERS}
+    return out, None
+
+
 def finger_fields(grav: GraV, voxel_m: float = 0.002, tolerance_m: float | None = None) -> dict[str, FingerField]:
     """Build the field of every finger present in the GraV (see the module docstring)."""
     rests = rest_fingertips(grav)

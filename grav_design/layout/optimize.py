@@ -41,8 +41,8 @@ from grav_design.layout.candidates import (
     finger_fields,
     footprint_offsets,
     footprint_points,
+    all_rest_fingertips,
     parse_forbid,
-    rest_fingertips,
     surface_candidates,
     surface_patches,
 )
@@ -300,7 +300,10 @@ def _build(grav: GraV, widgets: list[Widget], p: dict[str, Any], mesh, patches, 
     voxel = p["voxel_mm"] / 1000.0
     tol = None if p["reach_tolerance_mm"] is None else float(p["reach_tolerance_mm"]) / 1000.0
     fields = finger_fields(grav, voxel, tol)
-    rests = rest_fingertips(grav)
+    # rest clearance is from every finger's rest fingertip (hand model), not only the free fingers'
+    rests, rest_note = all_rest_fingertips(grav)
+    if rest_note:
+        notes.append(rest_note)
     free = list(fields)
     for w in widgets:
         if w.fingers is None:
