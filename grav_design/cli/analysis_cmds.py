@@ -39,7 +39,10 @@ def analyze_cmd(
     out: Path = typer.Option(..., "--out", help="Folder for the meshes and JSON files (created)."),
     json_out: bool = typer.Option(False, "--json", help="Print analysis.json to stdout."),
     tolerance_mm: float = typer.Option(1.5, "--tolerance-mm", help="Haptic touch tolerance beyond the element clearance, mm."),
-    free_hand: bool = typer.Option(False, "--free-hand", help="Simulate the free hand (no object) for the object boundary."),
+    free_hand: Optional[bool] = typer.Option(
+        None, "--free-hand/--no-free-hand",
+        help="Simulate the free hand (no object) for the object boundary (default: on for fast-backend GraVs, "
+             "off for exact ones, whose free-hand run takes minutes)."),
     free_hand_file: Optional[Path] = typer.Option(None, "--free-hand-file", help="A free-hand .grav.npz to use instead of simulating it."),
     voxel_mm: float = typer.Option(2.0, "--voxel-mm", help="Voxel edge of the reach fields, mm."),
     closing_mm: Optional[float] = typer.Option(None, "--closing-mm", help="Closing radius of the reach fields, mm (default: from the sampling gap)."),
@@ -69,7 +72,7 @@ def analyze_cmd(
     fh = None
     if free_hand_file is not None:
         fh = read_grav(free_hand_file)
-    elif free_hand:
+    elif free_hand or (free_hand is None and grav.metadata.get("backend", "fast") == "fast"):
         fh = True
     update, close = progress_callback("analysing")
     try:
