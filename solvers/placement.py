@@ -790,7 +790,8 @@ def solve_placement(
         lb, keep_cols, xlp = fixed
         # LP rounding: each widget on its largest LP value; a feasible rounding that beats the
         # incumbent becomes the incumbent (an integral LP optimum is then proven optimal)
-        rounded = _lp_round(problem, xlp, cvec, widget_of, cand_of, deadline=t0 + 0.8 * time_limit)
+        rounded = _lp_round(problem, xlp, cvec, widget_of, cand_of,
+                            deadline=min(t0 + 0.8 * time_limit, time.perf_counter() + max(0.3, 0.05 * time_limit)))
         if rounded is not None and not problem.violations(rounded):
             val = problem.value(rounded)
             if val < best_val - 1e-12:
