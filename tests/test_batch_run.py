@@ -109,6 +109,34 @@ def assert_same_outputs(a: Path, b: Path) -> None:
             assert ra == rb
 
 
+def run_and_kill(spec: Path, out: Path, ready) -> None:
+    """Run the batch ``spec`` (fake_job, local pool of 2) in a child process and kill it, with
+    its forkserver and workers, as soon as ``ready()`` is true."""
+    code = (
+        "import sys; sys.path.insert(0, %r)\n"
+        "from tests.test_batch_run import fake_job\n"
+        "from grav_design.batch import run_batch\n"
+        "run_batch(%r, %r, executor='local', workers=2, job_runner=fake_job, manifest_interval_s=0)\n"
+    ) % (str(REPO), str(spec), str(out))
+    proc = subprocess.Popen([sys.executable, "-c", code], start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.time() + 60
+    try:
+        while time.time() < deadline:
+            if out.is_dir() and ready():
+                break
+            if proc.poll() is not None:
+                pytest.fail(f"the batch ended before it could be killed: {proc.stderr.read().decode()[-500:]}")
+            time.sleep(0.02)
+        else:
+            pytest.fail("the batch wrote no output within 60 s")
+    finally:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)  # the driver, the forkserver and the workers
+        except ProcessLookupError:
+            pass
+        proc.wait()
+
+
 # ----------------------------------------------------------------------------- tests
 
 
@@ -176,29 +204,7 @@ def test_resume_after_killing_the_whole_run(tmp_path):
     spec = write_spec(tmp_path / "s", rules, objects=("knife", "mug"))
     ref = run_batch(spec, tmp_path / "ref", executor="inline", job_runner=fake_job)
     out = tmp_path / "killed"
-    code = (
-        "import sys; sys.path.insert(0, %r)\n"
-        "from tests.test_batch_run import fake_job\n"
-        "from grav_design.batch import run_batch\n"
-        "run_batch(%r, %r, executor='local', workers=2, job_runner=fake_job, manifest_interval_s=0)\n"
-    ) % (str(REPO), str(spec), str(out))
-    proc = subprocess.Popen([sys.executable, "-c", code], start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    deadline = time.time() + 60
-    try:
-        while time.time() < deadline:
-            if out.is_dir() and len(list(out.glob("*.grav.npz"))) >= 2:
-                break
-            if proc.poll() is not None:
-                pytest.fail(f"the batch ended before it could be killed: {proc.stderr.read().decode()[-500:]}")
-            time.sleep(0.05)
-        else:
-            pytest.fail("the batch wrote no output within 60 s")
-    finally:
-        try:
-            os.killpg(proc.pid, signal.SIGKILL)  # the driver, the forkserver and the workers
-        except ProcessLookupError:
-            pass
-        proc.wait()
+    run_and_kill(spec, out, lambda: len(list(out.glob("*.grav.npz"))) >= 2)
     finished = len(list(out.glob("*.grav.npz"))) + len(list(out.glob("*.failed.json")))
     assert 2 <= finished < len(ref.rows)
     rows = read_manifest(out / "manifest.csv")

@@ -9,7 +9,7 @@ import typer
 
 
 def batch_cmd(
-    spec: Path = typer.Argument(..., help="Batch spec YAML (keys objects, grasps, hands, step_deg, backend, fingers, blockers, ...)."),
+    spec: Path = typer.Argument(..., help="Batch spec YAML (keys objects, grasps, hands or a jobs list; step_deg, backend, fingers, blockers, ...)."),
     out: Path = typer.Option(..., "--out", help="Output folder: one .grav.npz per job and manifest.csv."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Run on a Dask cluster, e.g. tcp://host:8786 (default: a local process pool)."),
     workers: Optional[int] = typer.Option(None, "--workers", help="Local pool size (default: every core)."),
@@ -17,7 +17,7 @@ def batch_cmd(
     dry_run: bool = typer.Option(False, "--dry-run", help="Check the spec and list the jobs without running them."),
     json_out: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
 ) -> None:
-    """Run every object x grasp x hand job of SPEC into OUT; a rerun resumes where it stopped."""
+    """Run every object x grasp x hand job of SPEC (or its jobs list) into OUT; a rerun resumes where it stopped."""
     from grav_design.batch import load_spec, plan_jobs, run_batch
     from grav_design.cli._common import print_json, progress_callback
 
@@ -29,7 +29,10 @@ def batch_cmd(
         else:
             for j in jobs:
                 typer.echo(j.job_id)
-            typer.echo(f"{len(jobs)} jobs ({len(bspec.objects)} objects x {len(bspec.grasps)} grasps x {len(bspec.hands)} hands)", err=True)
+            if bspec.jobs is not None:
+                typer.echo(f"{len(jobs)} jobs (the spec's job list)", err=True)
+            else:
+                typer.echo(f"{len(jobs)} jobs ({len(bspec.objects)} objects x {len(bspec.grasps)} grasps x {len(bspec.hands)} hands)", err=True)
         return
     update, close = progress_callback("batch")
     try:
