@@ -8,7 +8,7 @@ of the hand holding the tool can reach them. :func:`run_demo` runs the whole too
 scenario           hand, object, grasp
 =================  ===================================================================
 ``knife``          default hand (adult-male-50), built-in knife, power grip with the index
-                   along the spine (Feix 17, index finger extension: thumb and index free)
+                   extended (Feix 17, index finger extension: thumb and index free)
                    on the knife's ``handle`` frame
 ``knife-injured``  the same hand with the index amputated at the DIP (the workshop's
                    "injured finger" model), in the same wrist pose and joint angles
@@ -59,7 +59,7 @@ DEMO_WIDGETS: dict[str, Any] = {
 #: name -> (object, grasp template, grasp frame, title). ``None`` as the template: the first of
 #: the frame's suggested templates that grips (the fork: writing tripod; the pitcher: medium wrap).
 SCENARIOS: dict[str, tuple[str, str | None, str, str]] = {
-    "knife": ("knife", "index_finger_extension", "handle", "Knife, power grip with the index on the spine (Feix 17), healthy hand"),
+    "knife": ("knife", "index_finger_extension", "handle", "Knife, power grip with the index extended (Feix 17), healthy hand"),
     "knife-injured": ("knife", "index_finger_extension", "handle", "Knife, the same grip, index amputated at the DIP"),
     "fork": ("fork", None, "handle", "Fork, the eating grip on its handle"),
     "pitcher": ("pitcher", None, "handle", "Pitcher, grip on its handle"),
