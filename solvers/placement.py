@@ -791,7 +791,7 @@ def solve_placement(
         # LP rounding: each widget on its largest LP value; a feasible rounding that beats the
         # incumbent becomes the incumbent (an integral LP optimum is then proven optimal)
         rounded = _lp_round(problem, xlp, cvec, widget_of, cand_of,
-                            deadline=min(t0 + 0.8 * time_limit, time.perf_counter() + max(0.3, 0.05 * time_limit)))
+                            deadline=min(t0 + 0.8 * time_limit, time.perf_counter() + max(1.0, 0.15 * time_limit)))
         if rounded is not None and not problem.violations(rounded):
             val = problem.value(rounded)
             if val < best_val - 1e-12:
