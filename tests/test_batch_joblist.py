@@ -200,3 +200,15 @@ def test_dataset_killed_mid_run_resumes_to_the_same_dataset(synthetic_data, tmp_
     assert [r["run"] for r in again["rows"]] == ["reused", "recomputed (missing output)", "reused"]
     assert (out / ref["rows"][1]["ply"]).is_file()
     assert np.isclose(float(again["rows"][1]["volume_cm3"]), float(ref["rows"][1]["volume_cm3"]))
+
+
+def test_real_records_without_scan_are_skipped_by_the_batch(shared_data_dir, tmp_path):
+    from grav_design.grasp import ycb_affordance as Y
+
+    recs = [r for r in Y.read_records(shared_data_dir) if r.ycb_id == "027_skillet"][:3]
+    assert len(recs) == 3
+    jobs = [{"grasp": {"ycb_affordance": r.file, "data": str(shared_data_dir)}} for r in recs]
+    report = run_batch(resolve_spec({"jobs": jobs}), tmp_path / "out", executor="inline")
+    assert [r["status"] for r in report.rows] == ["skipped"] * 3
+    assert all("there is no scan of 027_skillet" in r["error"] and r["object"] == "027_skillet" for r in report.rows)
+    assert len({r["job_id"] for r in report.rows}) == 3  # records of one object and type stay apart
