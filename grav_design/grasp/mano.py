@@ -29,16 +29,10 @@ import numpy as np
 
 from grav_design.errors import GravError
 from grav_design.hand.names import FINGER_DOFS, FINGERS, JOINTS, finger_joint_indices
+from grav_design.grasp.orders import MANO_ORDER
 
-#: The 16 MANO joints in the order of the pose vector.
-MANO_JOINTS: tuple[str, ...] = (
-    "wrist",
-    "index1", "index2", "index3",
-    "middle1", "middle2", "middle3",
-    "pinky1", "pinky2", "pinky3",
-    "ring1", "ring2", "ring3",
-    "thumb1", "thumb2", "thumb3",
-)
+#: The 16 MANO joints in the order of the pose vector (the first 16 of the 21-joint MANO order).
+MANO_JOINTS: tuple[str, ...] = MANO_ORDER[:16]
 
 #: Parent of each MANO joint (-1 for the root).
 MANO_PARENTS: tuple[int, ...] = (-1, 0, 1, 2, 0, 4, 5, 0, 7, 8, 0, 10, 11, 0, 13, 14)
