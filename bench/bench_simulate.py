@@ -70,6 +70,7 @@ def main() -> None:
             nodes = np.vstack([res.valid, res.invalid])
             k = nodes[np.sort(rng.choice(len(nodes), min(args.exact_sample, len(nodes)), replace=False))]
             _ = p.exact_checker  # build the FCL objects outside the timing
+            p.valid(k[:8], "exact")  # and warm its first call (lazy set-up) outside the timing too
             te = time.process_time()
             ex = p.valid(k, "exact")
             exact_rate[f] = len(k) / (time.process_time() - te)
