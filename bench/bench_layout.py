@@ -8,7 +8,7 @@ one slider per ten widgets (index or middle), priorities 1-3, easy and guarded i
 one or two allowed fingers each.
 
 Run: ``python bench/bench_layout.py [--quick] [--time-limit 10]``. Target: 10 widgets x 5k
-candidates proven optimal in <= 2 s (the "solve s" column: candidates are built beforehand).
+candidates proven optimal in <= 2 s ("solve s"; "build s" is building the candidates beforehand).
 """
 
 from __future__ import annotations

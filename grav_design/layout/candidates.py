@@ -262,16 +262,31 @@ def local_normals(cloud: np.ndarray, centres: np.ndarray, rest: np.ndarray, radi
     out = toward.copy()
     if len(centres) == 0:
         return out
+    cloud = np.asarray(cloud, dtype=np.float64).reshape(-1, 3)
     neigh = cKDTree(cloud).query_ball_point(centres, radius)
-    for i, js in enumerate(neigh):
-        if len(js) < 3:
-            continue
-        q = cloud[js] - cloud[js].mean(axis=0)
-        w, v = np.linalg.eigh(q.T @ q)
-        if w[1] <= 1e-12 or w[0] > 0.9 * w[1]:
-            continue  # locally isotropic: no tangent plane, keep the rest direction
-        n = v[:, 0]
-        out[i] = n if n @ toward[i] >= 0 else -n
+    counts = np.fromiter(map(len, neigh), dtype=np.int64, count=len(neigh))
+    if counts.sum() == 0:
+        return out
+    rows = np.repeat(np.arange(len(centres)), counts)
+    rel = cloud[np.concatenate([np.asarray(js, dtype=np.int64) for js in neigh])] - centres[rows]
+    m = len(centres)
+    # scatter matrix of the neighbours about their mean, for all centres at once:
+    # sum (r - mean)(r - mean)^T = sum r r^T - (sum r)(sum r)^T / n   (r relative to the centre)
+    s1 = np.stack([np.bincount(rows, rel[:, a], minlength=m) for a in range(3)], axis=1)
+    s2 = np.empty((m, 3, 3))
+    for a in range(3):
+        for b in range(a, 3):
+            s2[:, a, b] = s2[:, b, a] = np.bincount(rows, rel[:, a] * rel[:, b], minlength=m)
+    ok = counts >= 3
+    n = counts[ok].astype(np.float64)
+    scatter = s2[ok] - s1[ok][:, :, None] * s1[ok][:, None, :] / n[:, None, None]
+    w, v = np.linalg.eigh(scatter)
+    planar = (w[:, 1] > 1e-12) & (w[:, 0] <= 0.9 * w[:, 1])  # else locally isotropic: keep the rest direction
+    idx = np.flatnonzero(ok)[planar]
+    nrm = v[planar, :, 0]
+    flip = np.einsum("ij,ij->i", nrm, toward[idx]) < 0
+    nrm[flip] = -nrm[flip]
+    out[idx] = nrm
     return out
 
 
