@@ -240,7 +240,7 @@ def load_object(path: str | os.PathLike, units: str | None = None, name: str | N
         if extent > MAX_EXTENT_M or extent < MIN_EXTENT_M:
             guess = guess_unit(extent)
             if guess is not None:
-                hint = f"which looks like {_UNIT_WORDS[guess]}; pass units='{guess}' (CLI: --units {guess})"
+                hint = f"which looks like {_UNIT_WORDS[guess]}; pass units='{guess}' (CLI: --units {guess}; with grav-design grasp: --object-units {guess})"
             elif extent < MIN_EXTENT_M:
                 hint = "which is smaller than 5 mm if read as metres; pass units='m' if it really is that small"
             else:
