@@ -258,3 +258,55 @@ def test_face_group_forbid_uses_the_object_regions():
     # without the object it is skipped with a note, not silently
     shapes, notes = parse_forbid([{"kind": "forbid", "shape": "faces", "group": "blade"}])
     assert not shapes and "not checked" in notes[0]
+
+
+@pytest.fixture(scope="module")
+def knife_gravs():
+    """Index-finger-extension grip on the built-in knife, 5 degree lattice: without and with a
+    ``forbid`` blocker on the blade's faces."""
+    from grav_design.grasp import grasp_from_template
+    from grav_design.hand import get_hand
+    from grav_design.objects import get_object
+    from grav_design.simulate import simulate
+
+    obj = get_object("knife")
+    grasp = grasp_from_template(get_hand(None), obj, "index_finger_extension")
+    return obj, simulate(grasp), simulate(grasp, blockers=["forbid:faces:blade"])
+
+
+def test_surface_widgets_sit_on_the_analysis_haptic_patches(knife_gravs):
+    """A surface widget's footprint lies on its finger's opportunistic haptic patches as the
+    analysis module computes them, and an analysis passed in is used as it is."""
+    from grav_design.analysis.haptics import haptic_surfaces
+
+    obj, grav, _ = knife_gravs
+    hs = haptic_surfaces(grav, obj)
+    spec = [{"name": "pad", "kind": "button", "size_mm": 6, "placement": "surface"}]
+    for patches in (None, hs):
+        lay = optimize_layout(grav, spec, mesh=obj.mesh, patches=patches, max_candidates=400)
+        w = lay.widget("pad")
+        faces = np.vstack([p.points for p in hs.patches if p.finger == w.finger])
+        cost = np.concatenate([p.cost for p in hs.patches if p.finger == w.finger])
+        d = np.linalg.norm(faces - np.asarray(w.position_mm) / 1000.0, axis=1)
+        k = int(np.argmin(d))
+        assert d[k] < 1e-6  # the centre is one of the patch faces' centroids (position_mm is rounded to 1e-4 mm)
+        assert w.cost_deg == pytest.approx(float(cost[k]), abs=1e-3)  # at that face's cost
+
+
+def test_surface_candidates_keep_off_a_forbidden_blade(knife_gravs):
+    """With ``forbid:faces:blade`` recorded in the GraV, no surface candidate lies on the blade;
+    without it, some do (the index touches the blade in this grip)."""
+    from grav_design.analysis.haptics import haptic_surfaces
+    from grav_design.layout.candidates import surface_patches
+
+    obj, free, guarded = knife_gravs
+    blade = set(obj.face_groups["blade"].tolist())
+    for grav, expect_blade in ((free, True), (guarded, False)):
+        hs = haptic_surfaces(grav, obj)  # only for the refined mesh and its parent faces
+        centre_face = {tuple(np.round(c, 9)): i for i, c in enumerate(hs.mesh.triangles_center)}
+        sp = surface_patches(grav, obj.mesh, obj=obj)
+        on_blade = 0
+        for f, patch in sp.items():
+            for c in patch.points:
+                on_blade += int(hs.parent_faces[centre_face[tuple(np.round(c, 9))]] in blade)
+        assert (on_blade > 0) == expect_blade, (expect_blade, on_blade)

@@ -13,10 +13,12 @@ Definitions (see ``docs/layout.md``)
   the finger's points within 10 mm), turned towards the finger's rest fingertip (the side the
   finger comes from; the finger presses along ``-normal``); the unit vector towards the rest
   fingertip where the cloud has no clear tangent plane.
-* **Surface candidates**: object-surface samples (about one per ``voxel``²) touched by the
-  finger: within ``d_min + contact_tolerance`` of a GraV point of that finger, where ``d_min`` is
-  the finger's closest approach to the surface (its element clearance). Normal = outward face
-  normal. Cost = lowest cost of the touching points.
+* **Surface candidates**: the faces of the finger's opportunistic haptic patches (the analysis
+  module's :func:`~grav_design.analysis.haptics.haptic_surfaces`: object surface within the
+  element clearance + ``contact_tolerance`` of a GraV point, on the object mesh refined to
+  <= 2 mm edges, ``forbid`` faces removed), at their face centroids, thinned like the air
+  candidates. Normal = outward face normal. Cost = the patch's per-face cost (lowest cost of a
+  touching configuration).
 * **Footprint**: sample points of the widget in the plane through the centre perpendicular to
   the normal: round widgets (button, toggle, dial) the centre, 8 points on the rim and 4 at half
   radius; sliders a grid along their long axis (<= 5 mm apart) x {-w/2, 0, w/2} across. The
@@ -33,7 +35,7 @@ from scipy.spatial import cKDTree
 
 from grav_design.errors import GravError
 from grav_design.grav import GraV
-from grav_design.hand.names import FINGERS
+from grav_design.hand.names import ELEMENTS, FINGERS
 from solvers.placement import farthest_point_sample, voxel_min_cost
 
 
@@ -342,49 +344,72 @@ class SurfacePatch:
 def surface_patches(
     grav: GraV,
     mesh,
-    fields: dict[str, FingerField],
-    spacing_m: float = 0.002,
+    fingers: list[str] | None = None,
     contact_tolerance_m: float = 0.0015,
-    max_samples: int = 200_000,
+    haptics=None,
+    obj=None,
 ) -> dict[str, SurfacePatch]:
-    """Per finger, the object-surface samples its interaction element can touch.
+    """Per finger, the object surface its interaction element can touch: the analysis module's
+    opportunistic haptic patches (:func:`grav_design.analysis.haptics.haptic_surfaces`).
 
     Parameters
     ----------
     grav : GraV
     mesh : trimesh.Trimesh, the object in the object frame, metres
-    fields : from :func:`finger_fields`
-    spacing_m : target spacing of the surface samples, metres
-    contact_tolerance_m : a point touches the surface when its distance is at most the finger's
-        closest approach ``d_min`` (its element clearance) plus this, metres (default 1.5 mm)
-    max_samples : cap on the number of surface samples
+    fingers : fingers to compute (default: every finger of the GraV)
+    contact_tolerance_m : a point touches the surface when its distance is at most the element
+        clearance plus this, metres (default 1.5 mm, the analysis default)
+    haptics : HapticSurfaces, optional — patches computed already (e.g. by ``analyze``); used as
+        they are
+    obj : GraspObject, optional — for the GraV's face-group ``forbid`` blockers (the blade)
+
+    The candidate samples are the centroids of the patch faces (object mesh refined to <= 2 mm
+    edges); their cost is the patch's per-face cost (lowest cost of a touching configuration).
+    Forbidden faces (the GraV's ``forbid`` blockers) are not candidates. A GraV without a hand
+    spec in its metadata (so without a known fingertip radius) takes each element's closest
+    approach to the surface as its clearance.
     """
+    from grav_design.analysis.haptics import haptic_surfaces
+
+    names = list(grav.fingers) if fingers is None else [f for f in fingers if f in grav.fingers]
+    if haptics is None:
+        from grav_design.analysis.blockers import forbid_for, grav_blockers
+
+        clearance = None if grav.metadata.get("hand") else _closest_approach_mm(grav, mesh)
+        haptics = haptic_surfaces(grav, mesh, tolerance_mm=contact_tolerance_m * 1000.0, fingers=names,
+                                  clearance_mm=clearance, forbid=forbid_for(grav_blockers(grav), obj))
+    rmesh = haptics.mesh
+    centroids = np.asarray(rmesh.triangles_center)
+    normals = np.asarray(rmesh.face_normals)
+    areas = np.asarray(rmesh.area_faces)
+    usable = np.ones(len(centroids), bool)
+    usable[np.asarray(haptics.forbidden_faces, np.int64)] = False
+    out = {}
+    for f in names:
+        own = [p for p in haptics.patches if p.finger == f]
+        faces = np.concatenate([p.faces for p in own]).astype(np.int64) if own else np.zeros(0, np.int64)
+        cost = np.concatenate([p.cost for p in own]) if own else np.zeros(0)
+        touched = np.zeros(len(centroids), bool)
+        touched[faces] = True
+        # sample spacing: the edge of a right triangle of the faces' mean area
+        spacing = float(np.sqrt(2.0 * areas[faces].mean())) if len(faces) else float(np.sqrt(2.0 * areas.mean()))
+        out[f] = SurfacePatch(centroids[faces], normals[faces], cost, spacing, centroids[usable & ~touched])
+    return out
+
+
+def _closest_approach_mm(grav: GraV, mesh) -> dict[str, float]:
+    """Per element of the GraV, the closest approach of its points to the mesh surface, mm
+    (the clearance of a GraV with no hand spec: its points end where its element touches)."""
     import trimesh
 
-    area = float(mesh.area)
-    count = int(min(max_samples, max(1000, area / spacing_m**2)))
-    samples, face = trimesh.sample.sample_surface(mesh, count, seed=0)
-    normals = np.asarray(mesh.face_normals[face], dtype=np.float64)
-    spacing = float(np.sqrt(area / count))
-    stree = cKDTree(samples)
+    samples, _ = trimesh.sample.sample_surface_even(mesh, 20000, seed=0) if len(mesh.faces) else (np.zeros((0, 3)), None)
+    if len(samples) == 0:
+        return {}
+    tree = cKDTree(samples)
     out = {}
-    for f, ff in fields.items():
-        d, _ = stree.query(ff.points, k=1)
-        d_min = float(d.min())
-        touch = d <= d_min + contact_tolerance_m + spacing
-        tp, tc = ff.points[touch], ff.cost[touch]
-        if len(tp) == 0:
-            out[f] = SurfacePatch(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), spacing, samples)
-            continue
-        reach = d_min + contact_tolerance_m + spacing
-        # each sample: cheapest touching point within reach
-        nb = cKDTree(tp).query_ball_point(samples, reach)
-        cost = np.full(len(samples), np.inf)
-        for i, js in enumerate(nb):
-            if js:
-                cost[i] = tc[js].min()
-        ok = np.isfinite(cost)
-        out[f] = SurfacePatch(samples[ok], normals[ok], cost[ok], spacing, samples[~ok])
+    for ei in np.unique(grav.element).tolist():
+        d, _ = tree.query(grav.points[grav.element == ei], k=1)
+        out[ELEMENTS[ei]] = float(d.min()) * 1000.0
     return out
 
 

@@ -316,7 +316,9 @@ def _build(grav: GraV, widgets: list[Widget], p: dict[str, Any], mesh, patches, 
         parts.append(air_candidates(fields, used, p["max_candidates"]))
     pt: dict[str, SurfacePatch] = {}
     if want_surface:
-        if patches is not None:
+        if patches is not None and not isinstance(patches, dict):  # HapticSurfaces from the analysis
+            pt = surface_patches(grav, patches.mesh, used, haptics=patches)
+        elif patches is not None:
             pt = dict(patches)
         else:
             m = _resolve_mesh(grav, mesh)
@@ -327,8 +329,8 @@ def _build(grav: GraV, widgets: list[Widget], p: dict[str, Any], mesh, patches, 
                                     "(pass mesh=..., or use placement 'air').")
                 notes.append("no object mesh is available, so 'any' widgets were placed in the air only")
             else:
-                pt = surface_patches(grav, m, {f: fields[f] for f in used}, spacing_m=voxel,
-                                     contact_tolerance_m=p["contact_tolerance_mm"] / 1000.0)
+                pt = surface_patches(grav, m, used, contact_tolerance_m=p["contact_tolerance_mm"] / 1000.0,
+                                     obj=_resolve_object(grav) if mesh is None else None)
         if pt:
             parts.append(surface_candidates(pt, used, p["max_candidates"]))
     cands = CandidateSet.concat(parts)
@@ -564,7 +566,7 @@ def optimize_layout(
     widgets,
     *,
     mesh=None,
-    patches: dict[str, SurfacePatch] | None = None,
+    patches=None,
     progress: Callable[[int, int], None] | None = None,
     **constraints: Any,
 ) -> Layout:
@@ -576,7 +578,9 @@ def optimize_layout(
     widgets : path to a widget file, a list of :class:`Widget` / dicts, or the file's dict
     mesh : trimesh.Trimesh, optional, the object (object frame, metres) for ``surface`` widgets;
         defaults to the object named in the GraV metadata when the objects module can load it
-    patches : dict finger -> SurfacePatch, optional, haptic patches computed elsewhere
+    patches : HapticSurfaces (from :func:`grav_design.analysis.haptics.haptic_surfaces`, e.g. an
+        analysis already run) or dict finger -> SurfacePatch, optional: the touchable surface for
+        ``surface`` widgets; computed from ``mesh`` when not given
     progress : callable(done, total), optional
     **constraints
         ``min_spacing_mm`` (15), ``rest_clearance_mm`` (10), ``time_limit_s`` (10; alias
