@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import pytest
 
@@ -85,12 +86,24 @@ def test_penetrating_grasp_and_no_free_finger_are_refused(tmp_path, capsys):
     assert main(["simulate", "--grasp", str(gpath), "--out", str(out)]) == 2
     assert "no free finger" in capsys.readouterr().err
     assert not out.exists()
+    # a grasp file whose (grasping) middle finger is bent 15 mm into the handle
+    doc = json.loads(gpath.read_text())
+    doc["roles"] = {f: ("free" if f == "thumb" else "grasping") for f in doc["roles"]}
+    doc["angles_deg"]["middle_MCP:flexion"] += 20.0
+    doc["angles_deg"]["middle_PIP:flexion"] += 40.0
+    pen = tmp_path / "penetrating.json"
+    pen.write_text(json.dumps(doc))
+    assert main(["simulate", "--grasp", str(pen), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert re.fullmatch(r"error: the middle \w+ segment penetrates the object 'knife' by \d+\.\d+ mm in this grasp pose; .*\.\n", err), err
+    assert not out.exists()
     # an empty object file
     empty = tmp_path / "empty.obj"
     empty.write_text("# nothing\n")
     assert main(["simulate", "--object", str(empty), "--grasp", "medium_wrap", "--out", str(out)]) == 2
-    assert capsys.readouterr().err.startswith("error:")
-    assert not out.exists()
+    err = capsys.readouterr().err
+    assert err == f"error: {empty} contains no triangles; a grasp object needs a surface mesh.\n"
+    assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["all-grasping.json", "empty.obj", "penetrating.json"]
 
 
 def test_mesh_file_in_millimetres_needs_and_takes_units(tmp_path, capsys):

@@ -11,11 +11,15 @@ import pytest
 import trimesh
 
 from grav_design.errors import GravError
-from grav_design.hand import DEFAULT_PRESET, get_hand, limit_rom
+from grav_design.hand import DEFAULT_PRESET, amputate, get_hand, limit_rom
 from grav_design.hand.names import FINGER_DOFS, FINGERS
 from grav_design.simulate import SimulationWarning, joint_rotations, simulate
 
 HAND = get_hand(DEFAULT_PRESET)
+#: The flat hand hangs its thumb palmar (down to y = -35 mm at x 17-90 mm): a plate under the
+#: fingers would hold the thumb inside it, and simulate refuses a grasp that penetrates the
+#: object, so the plate cases use a hand without a thumb.
+NO_THUMB = amputate(HAND, "thumb", "CMC")
 
 
 def mesh_object(mesh: trimesh.Trimesh, name: str = "test"):
@@ -51,7 +55,7 @@ def lattice_keys(grav, finger, q0, step_deg):
 # ---------------------------------------------------------------------------- plate
 def test_flat_plate_under_straight_finger_stops_the_fingertip():
     top = -0.030  # 30 mm below the hand's mid-plane, palmar side
-    g = make_grasp(mesh_object(plate(top)), free=("index",))
+    g = make_grasp(mesh_object(plate(top)), hand=NO_THUMB, free=("index",))
     grav = simulate(g, fingers=["index"], step_deg=10.0)
     r_tip = HAND.segment_radius[("index", "distal")]
     tol = 0.5e-3
@@ -60,7 +64,7 @@ def test_flat_plate_under_straight_finger_stops_the_fingertip():
     # the SDF sampling error of a flat face, which is zero for trilinear interpolation)
     assert y.min() >= top + r_tip - tol - 1e-6
     # the plate matters: without it the finger reaches far below it
-    free = simulate(make_grasp(None, free=("index",)), fingers=["index"], step_deg=10.0)
+    free = simulate(make_grasp(None, hand=NO_THUMB, free=("index",)), fingers=["index"], step_deg=10.0)
     assert free.points[:, 1].min() < top - 0.02
     assert len(grav) < len(free)
     # and the boundary is reached: some points end within one step's motion of the plate
@@ -68,7 +72,7 @@ def test_flat_plate_under_straight_finger_stops_the_fingertip():
 
 
 def test_plate_exact_backend_matches_fast():
-    g = make_grasp(mesh_object(plate(-0.030)), free=("index",))
+    g = make_grasp(mesh_object(plate(-0.030)), hand=NO_THUMB, free=("index",))
     fast = simulate(g, fingers=["index"], step_deg=15.0)
     exact = simulate(g, fingers=["index"], step_deg=15.0, backend="exact")
     q0 = np.zeros(21)
@@ -86,8 +90,8 @@ def _knife_like():
 
 
 def test_free_hand_volume_contains_grasp_volume():
-    g_obj = make_grasp(_knife_like(), free=("index", "middle"))
-    g_free = make_grasp(None, free=("index", "middle"))
+    g_obj = make_grasp(_knife_like(), hand=NO_THUMB, free=("index", "middle"))
+    g_free = make_grasp(None, hand=NO_THUMB, free=("index", "middle"))
     with_obj = simulate(g_obj, step_deg=10.0)
     free = simulate(g_free, step_deg=10.0)
     for f in ("index", "middle"):
@@ -101,9 +105,9 @@ def test_free_hand_volume_contains_grasp_volume():
 
 
 def test_limited_rom_is_subset_of_healthy():
-    g = make_grasp(_knife_like(), free=("index",))
+    g = make_grasp(_knife_like(), hand=NO_THUMB, free=("index",))
     healthy = simulate(g, step_deg=10.0)
-    stiff = limit_rom(HAND, "index_PIP", "flexion", 0.0, math.radians(40))
+    stiff = limit_rom(NO_THUMB, "index_PIP", "flexion", 0.0, math.radians(40))
     limited = simulate(make_grasp(_knife_like(), hand=stiff, free=("index",)), step_deg=10.0)
     a = lattice_keys(limited, "index", g.angles, 10.0)
     b = lattice_keys(healthy, "index", g.angles, 10.0)
@@ -129,7 +133,7 @@ def test_grasp_pose_has_cost_zero_and_is_in_the_grav():
 
 
 def test_deterministic():
-    g = make_grasp(_knife_like(), free=("ring",))
+    g = make_grasp(_knife_like(), hand=NO_THUMB, free=("ring",))
     a = simulate(g, step_deg=10.0)
     b = simulate(g, step_deg=10.0)
     assert a.equals(b, metadata=False)
@@ -137,7 +141,7 @@ def test_deterministic():
 
 # ---------------------------------------------------------------------------- blockers
 def test_forbid_blocker_removes_exactly_its_points():
-    g = make_grasp(_knife_like(), free=("index",))
+    g = make_grasp(_knife_like(), hand=NO_THUMB, free=("index",))
     plain = simulate(g, step_deg=10.0)
     lo, hi = np.array([-0.05, -0.10, 0.12]), np.array([0.05, 0.0, 0.20])
     text = "forbid:box:" + ",".join(f"{v * 1000:g}" for v in np.r_[lo, hi])
@@ -221,7 +225,7 @@ def test_no_free_finger_and_penetrating_grasp_are_refused():
         simulate(make_grasp(None, free=()))
     # a plate through the straight index finger
     with pytest.raises(GravError, match="penetrates the object"):
-        simulate(make_grasp(mesh_object(plate(-0.002)), free=("index",)), fingers=["index"])
+        simulate(make_grasp(mesh_object(plate(-0.002)), hand=NO_THUMB, free=("index",)), fingers=["index"])
     empty = SimpleNamespace(name="empty", mesh=trimesh.Trimesh(), content_hash="0", units_in="m", source="x", face_groups={})
     with pytest.raises(GravError, match="empty"):
         simulate(make_grasp(empty, free=("index",)))
@@ -230,7 +234,7 @@ def test_no_free_finger_and_penetrating_grasp_are_refused():
 def test_too_fine_sdf_spacing_is_refused_before_building_the_grid():
     # the 160 x 16 x 20 mm bar at 0.1 mm would need ~7e8 grid nodes (many GB)
     with pytest.raises(GravError, match="use a larger SDF spacing"):
-        simulate(make_grasp(_knife_like(), free=("index",)), sdf_spacing_mm=0.1, step_deg=20.0)
+        simulate(make_grasp(_knife_like(), hand=NO_THUMB, free=("index",)), sdf_spacing_mm=0.1, step_deg=20.0)
     with pytest.raises(GravError, match="obstruct blockers"):
         simulate(make_grasp(None, free=("index",)), sdf_spacing_mm=0.1, step_deg=20.0,
                  blockers=["obstruct:box:-300,-300,-300,300,300,300"])
@@ -258,7 +262,7 @@ def test_other_fingers_block_option():
     through = simulate(g, step_deg=10.0, other_fingers_block=False)
     a = lattice_keys(blocked, "index", g.angles, 10.0)
     b = lattice_keys(through, "index", g.angles, 10.0)
-    assert a <= b
+    assert a < b  # a proper subset: the frozen middle finger really blocks some configurations
     assert through.metadata["other_fingers_block"] is False
 
 
@@ -315,7 +319,7 @@ def test_large_object_grid_is_cropped_to_the_reach():
     """A 2 m table under the hand: the grid covers only the hand's reach, the plate test still holds."""
     table = trimesh.creation.box((2.0, 0.02, 2.0))
     table.apply_translation([0.0, -0.040, 0.0])  # top face at y = -30 mm
-    g = make_grasp(mesh_object(table, "table"), free=("index",))
+    g = make_grasp(mesh_object(table, "table"), hand=NO_THUMB, free=("index",))
     grav = simulate(g, step_deg=10.0)
     from grav_design.simulate import Scene
 

@@ -225,8 +225,10 @@ def compute_contacts(hand, obj, wrist_pose, angles) -> tuple[dict[str, dict[str,
     return contacts, {"contact_mm": round(max(pd, 0.0), 4), "penetration_mm": round(max(-pd, 0.0), 4), "distance_mm": round(pd, 4)}
 
 
-def penetration_error(hand, obj, wrist_pose, angles, tol_m: float = 0.0) -> str | None:
-    """The sentence describing the deepest penetration, or None when the hand is clear."""
+def penetration_error(hand, obj, wrist_pose, angles, tol_m: float = 0.0,
+                      hint: str = "move the wrist or pass back_off=True (--back-off) to back the hand off") -> str | None:
+    """The sentence describing the deepest penetration (deeper than ``tol_m``, metres), ending
+    with ``hint``, or None when the hand is clear."""
     dist, caps, palm = hand_clearance(hand, obj, wrist_pose, angles)
     worst = None
     if len(dist):
@@ -238,7 +240,7 @@ def penetration_error(hand, obj, wrist_pose, angles, tol_m: float = 0.0) -> str 
     if worst is None:
         return None
     return (f"{worst[1]} penetrates the object '{getattr(obj, 'name', 'object')}' by {worst[0] * 1000:.2f} mm "
-            f"in this grasp pose; move the wrist or pass back_off=True (--back-off) to back the hand off.")
+            f"in this grasp pose; {hint}.")
 
 
 def back_off_pose(hand, obj, wrist_pose, angles, direction, max_m: float = 0.3, tol_m: float = 5e-5):

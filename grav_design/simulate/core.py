@@ -589,7 +589,17 @@ def simulate(
     angles = np.asarray(grasp.angles, dtype=np.float64).reshape(-1)
     if angles.shape != (len(DOFS),) or not np.all(np.isfinite(angles)):
         raise GravError(f"the grasp needs {len(DOFS)} finite joint angles.")
-    scene = Scene(grasp, blk, sdf_spacing_mm / 1000.0, contact_tolerance_mm / 1000.0)
+    scene = Scene(grasp, blk, sdf_spacing_mm / 1000.0, contact_tolerance_mm / 1000.0)  # refuses an empty object
+    if getattr(grasp, "object", None) is not None:
+        # the whole hand (grasping digits and palm too, not only the fingers that move): a grasp
+        # read from a file or a tracker is checked here, as grasp_from_angles checks its own
+        from grav_design.grasp.core import penetration_error
+
+        msg = penetration_error(hand, grasp.object, grasp.wrist_pose, angles, tol_m=max_start_penetration_mm / 1000.0,
+                                hint=f"fix the grasp's wrist pose or angles (at most {max_start_penetration_mm:g} mm is "
+                                     "allowed; grav-design grasp --back-off backs the hand off)")
+        if msg is not None:
+            raise GravError(msg)
     problems = []
     skipped = []
     for f in fingers:
