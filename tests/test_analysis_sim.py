@@ -103,7 +103,9 @@ def test_knife_haptic_patches_lie_on_the_surface_and_blade_forbid_removes_them(k
         d, _, _ = surface_distance(hs.mesh, p.mesh.vertices, 0.001)
         assert np.all(d < 1e-9)
         assert p.element in ("pad", "nail") and p.contacts > 0
-        assert p.cost_min_deg <= p.cost_median_deg
+        # the face costs come from the contacts: the cheapest contact's own face carries its cost
+        assert np.nanmin(p.cost) <= p.cost_min_deg + 1e-9
+        assert p.cost_median_deg <= float(index_grav.cost.max()) + 1e-9
     res = analyze(index_grav, knife, blockers=["forbid:faces:blade:1"])
     blade = set(knife.face_groups["blade"].tolist())
     for p in res.haptics.patches:
@@ -221,6 +223,25 @@ def test_cli_compare_self_and_png(index_grav, tmp_path, capsys):
     assert main(["compare", str(f), str(f)]) == 0  # the table
     text = capsys.readouterr().out
     assert "Jacc" in text and "reach-field volumes" in text  # says which volume the cm3 columns are
+
+
+def test_cli_compare_three_gravs_against_the_first(healthy, grasp, index_grav, tmp_path, capsys):
+    """compare A B C: B and C each against the reference A, in that order."""
+    a, b, c = tmp_path / "healthy.grav.npz", tmp_path / "amputated.grav.npz", tmp_path / "again.grav.npz"
+    index_grav.save(a)
+    index_grav.save(c)
+    simulate(same_pose(amputate(healthy, "index", "DIP"), grasp), fingers=["index"], step_deg=5.0,
+             elements=("pad", "nail")).save(b)
+    assert main(["compare", str(a), str(b), str(c), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert len(doc["gravs"]) == 3 and len(doc["comparisons"]) == 2
+    first, second = doc["comparisons"]
+    assert "amputated" in first["b"] and "again" in second["b"]
+    assert first["axes"] == ["hand"]
+    r1, r2 = first["fingers"][0], second["fingers"][0]
+    assert r1["finger"] == r2["finger"] == "index"
+    assert r1["volume_delta_cm3"] < 0 and 0 < r1["jaccard"] < 1
+    assert r2["jaccard"] == 1.0 and r2["volume_delta_cm3"] == 0.0
 
 
 def test_cli_errors_are_one_sentence_exit_2(index_grav, grasp, tmp_path, capsys):

@@ -72,10 +72,8 @@ def test_hand_rules(tmp_path):
 
 
 def test_all_templates(tmp_path):
-    grasp = pytest.importorskip("grav_design.grasp")
-    templates = getattr(grasp, "TEMPLATES", None)
-    if templates is None:
-        pytest.skip("grav_design.grasp does not export TEMPLATES yet")
+    from grav_design.grasp import TEMPLATES as templates
+
     spec = load_spec(write(tmp_path, {**BASE, "grasps": ["all"], "objects": ["knife", "mug"]}))
     assert [g.label for g in spec.grasps] == list(templates)
     assert len(plan_jobs(spec)) == 2 * len(templates)

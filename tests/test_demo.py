@@ -176,8 +176,7 @@ def test_layouts_place_the_four_widgets_within_the_constraints(demo_run):
     widgets = json.loads((out / "widgets.json").read_text())
     assert widgets == demo_mod.DEMO_WIDGETS
     cooking = Path(__file__).resolve().parents[1] / "examples" / "widgets_cooking.json"
-    if cooking.is_file():  # the layout area's example list: the same four workshop widgets
-        assert json.loads(cooking.read_text()) == demo_mod.DEMO_WIDGETS
+    assert json.loads(cooking.read_text()) == demo_mod.DEMO_WIDGETS  # the example list: the same four workshop widgets
 
 
 def test_comparison_and_analysis(demo_run):

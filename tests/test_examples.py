@@ -35,15 +35,12 @@ def test_every_example_script_has_a_test():
 
 def test_layout_from_widgets(tmp_path):
     widgets = EXAMPLES / "widgets_cooking.json"
-    if not widgets.is_file():  # the layout area ships it; until then the same four widgets inline
-        widgets = tmp_path / "widgets.json"
-        widgets.write_text(json.dumps({"widgets": [{"name": n} for n in ("next", "back", "recipe", "video")]}))
-    names = [w["name"] for w in json.loads(widgets.read_text())["widgets"]] if widgets.suffix == ".json" else None
+    names = [w["name"] for w in json.loads(widgets.read_text())["widgets"]]
+    assert names == ["next", "back", "recipe", "video"]
     proc = _run([str(EXAMPLES / "layout_from_widgets.py"), str(widgets), "--step", "10", "--out", "lo"], tmp_path)
     layout = json.loads((tmp_path / "lo" / "layout.json").read_text())
     placed = [w["name"] for w in layout["widgets"]]
-    if names is not None:
-        assert sorted(placed) == sorted(names)
+    assert sorted(placed) == sorted(names)
     assert f"{len(placed)} widgets on the" in proc.stdout
     for w in layout["widgets"]:
         assert w["finger"] in ("thumb", "index")  # the free fingers of the index finger extension

@@ -245,7 +245,7 @@ def test_forbid_shapes_parse_the_simulation_blocker_forms():
 
 
 def test_face_group_forbid_uses_the_object_regions():
-    objects = pytest.importorskip("grav_design.objects")
+    import grav_design.objects as objects
     from grav_design.layout.candidates import parse_forbid
 
     knife = objects.get_object("knife")

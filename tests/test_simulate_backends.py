@@ -77,7 +77,7 @@ def _agreement(stats):
     return 1.0 - bad / n, n
 
 
-@pytest.mark.parametrize("name", [n for n in BUILTIN_OBJECTS if n not in ("box", "pitcher")])
+@pytest.mark.parametrize("name", list(BUILTIN_OBJECTS))
 def test_fast_matches_exact_on_builtin_objects(name):
     obj = builtin_object(name)
     stats = compare(template_grasp(obj), np.random.default_rng(0))

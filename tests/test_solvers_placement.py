@@ -168,9 +168,12 @@ def test_time_limit_returns_a_heuristic_layout_marked_not_optimal():
     res = solve_placement(prob, time_limit=0.3, heuristic_seconds=0.2)
     assert res.feasible
     assert prob.violations(res.assign) == []
-    if not res.optimal:
-        assert res.method in ("heuristic", "milp")
-        assert res.gap is None or res.gap >= 0
+    # 8 widgets x 3000 candidates cannot be proven in 0.3 s: the heuristic's layout comes back,
+    # marked not optimal, with the gap to the proven lower bound
+    assert not res.optimal and res.method == "heuristic"
+    assert "heuristic" in res.status
+    assert res.bound is not None and res.bound <= res.objective
+    assert res.gap == pytest.approx((res.objective - res.bound) / res.objective) and res.gap > 1e-4
 
 
 def all_feasible(prob: PlacementProblem):

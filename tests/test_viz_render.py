@@ -70,7 +70,7 @@ def test_cost_colors_ramp_green_yellow_red():
 
 
 def test_cost_colors_match_the_exporters():
-    export = pytest.importorskip("grav_design.io.export")
+    import grav_design.io.export as export
     cost = np.random.default_rng(1).uniform(0, 140, 500)
     assert np.array_equal(cost_colors(cost), export.cost_colors(cost)[0])
     assert np.array_equal(cost_colors(cost, 20, 80), export.cost_colors(cost, (20, 80))[0])

@@ -204,7 +204,7 @@ def test_report_controls_logic_in_node(tmp_path):
 
 def test_real_simulation_and_analysis_folder(tmp_path):
     """simulate -> analyze().write -> render + report read every layer the analysis wrote."""
-    analyze_mod = pytest.importorskip("grav_design.analysis.analyze")
+    from grav_design.analysis import analyze
     from grav_design.grasp import grasp_from_template
     from grav_design.hand import get_hand
     from grav_design.objects import get_object
@@ -215,7 +215,7 @@ def test_real_simulation_and_analysis_folder(tmp_path):
     grasp = grasp_from_template(get_hand(), get_object("knife"), "index_finger_extension")
     g = simulate(grasp, step_deg=15.0)
     folder = tmp_path / "analysis"
-    analyze_mod.analyze(g).write(folder, formats=("ply", "glb"))
+    analyze(g).write(folder, formats=("ply", "glb"))
     an = load_analysis(folder)
     shown = sorted(b["finger"] for b in an["boundaries"] if not b.get("hidden"))
     assert shown == sorted(g.fingers)                     # one boundary per free finger, PLY only
