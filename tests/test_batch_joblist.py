@@ -212,3 +212,58 @@ def test_real_records_without_scan_are_skipped_by_the_batch(shared_data_dir, tmp
     assert [r["status"] for r in report.rows] == ["skipped"] * 3
     assert all("there is no scan of 027_skillet" in r["error"] and r["object"] == "027_skillet" for r in report.rows)
     assert len({r["job_id"] for r in report.rows}) == 3  # records of one object and type stay apart
+
+
+def _ply_vertices(path: Path) -> np.ndarray:
+    import trimesh
+
+    return np.asarray(trimesh.load(path, process=False).vertices, dtype=np.float64)
+
+
+def test_batch_exports_ply_in_the_unity_frame_beside_each_grav(tmp_path):
+    """``exports: [ply]`` + ``frame: unity``: one PLY per job, its points the GraV's mapped to
+    Unity's frame (x, y, z)_unity = (-x, z, -y)_object; a changed frame recomputes the export."""
+    spec = {"objects": ["knife"], "grasps": ["index_finger_extension"], "step_deg": 15, "exports": ["ply"], "frame": "unity"}
+    path = tmp_path / "spec.yaml"
+    path.write_text(yaml.safe_dump(spec))
+    rep = run_batch(load_spec(path), tmp_path / "out")
+    (row,) = rep.rows
+    assert row["status"] == "ok"
+    grav = load_grav(tmp_path / "out" / row["output"])
+    ply = tmp_path / "out" / f"{row['job_id']}.ply"
+    assert ply.read_bytes().startswith(b"ply\nformat binary_little_endian")
+    v = _ply_vertices(ply)
+    p = grav.points.astype(np.float64)
+    assert np.allclose(v, np.c_[-p[:, 0], p[:, 2], -p[:, 1]], atol=1e-6)
+    # the same spec in the object frame is a different job input: recomputed, PLY rewritten
+    path.write_text(yaml.safe_dump({**spec, "frame": "object"}))
+    rep2 = run_batch(load_spec(path), tmp_path / "out")
+    assert rep2.rows[0]["run"] == "recomputed (inputs changed)"
+    assert np.allclose(_ply_vertices(ply), p, atol=1e-6)
+
+
+@pytest.mark.parametrize("spec, sentence", [
+    ({"exports": ["stl"]}, "exports must be a list drawn from csv, ply, obj, glb"),
+    ({"frame": "z_up"}, "frame must be one of object, unity, y_up"),
+])
+def test_bad_exports_or_frame_is_refused(tmp_path, spec, sentence):
+    from grav_design.errors import GravError
+
+    with pytest.raises(GravError, match=sentence):
+        resolve_spec({"objects": ["knife"], "grasps": ["medium_wrap"], **spec})
+
+
+def test_dataset_frame_unity_writes_unity_plys(synthetic_data, tmp_path, capsys):  # noqa: F811
+    from grav_design.cli import main
+
+    root, _ = synthetic_data
+    out = tmp_path / "ds"
+    assert main(["dataset", "ycb-affordance", "--data", str(root), "--out", str(out), "--step", "15",
+                 "--frame", "unity", "--json"]) == 0
+    rows = [r for r in json.loads(capsys.readouterr().out)["rows"] if r["status"] == "ok"]
+    assert rows
+    for r in rows:
+        p = load_grav(out / r["grav"]).points.astype(np.float64)
+        assert np.allclose(_ply_vertices(out / r["ply"]), np.c_[-p[:, 0], p[:, 2], -p[:, 1]], atol=1e-6)
+    assert main(["dataset", "ycb-affordance", "--data", str(root), "--out", str(out), "--frame", "x_up"]) == 2
+    assert "frame must be one of object, unity, y_up" in capsys.readouterr().err

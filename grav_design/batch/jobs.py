@@ -13,6 +13,7 @@ import functools
 import re
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Callable
 
 from grav_design.batch.spec import Job
@@ -110,9 +111,30 @@ def simulate_job(job: Job):
     """Default job runner: grasp the object with the template/grasp file/record, then simulate.
 
     The fingers simulated are the spec's ``fingers`` that are free in the grasp (every free
-    finger when the spec names none). Raises :class:`JobSkipped` when none is free.
+    finger when the spec names none). Raises :class:`JobSkipped` when none is free. With the
+    spec's ``exports`` (csv, ply, obj, glb) the job also writes those files, in the spec's
+    ``frame``, beside its GraV.
     """
-    return simulate_grasp(job, build_grasp(job))
+    grav = simulate_grasp(job, build_grasp(job))
+    exports = job.options.get("exports") or []
+    if not exports:
+        return grav
+    return JobOutput(grav, export_files(grav, exports, job.options.get("frame", "object")))
+
+
+def export_files(grav: Any, formats, frame: str = "object") -> dict[str, bytes]:
+    """The GraV's export files as ``{".ply": bytes, ...}`` (see :func:`grav_design.io.export.export_grav`)."""
+    import tempfile
+
+    from grav_design.io.export import export_grav
+
+    out = {}
+    with tempfile.TemporaryDirectory(prefix="grav-export-") as tmp:
+        for fmt in formats:
+            path = Path(tmp) / f"g.{fmt}"
+            export_grav(grav, path, frame=frame)
+            out[f".{fmt}"] = path.read_bytes()
+    return out
 
 
 def simulate_grasp(job: Job, grasp: Any):

@@ -61,6 +61,8 @@ SPEC_KEYS: tuple[str, ...] = (
     "elements",
     "rom_tolerance_deg",
     "ignore_other_fingers",
+    "exports",
+    "frame",
 )
 OBJECT_KEYS = ("path", "builtin", "units", "name")
 JOB_KEYS = ("object", "grasp", "hand", "id")
@@ -298,6 +300,16 @@ def _options(data: Mapping[str, Any], base: Path = Path(".")) -> dict[str, Any]:
     ignore = data.get("ignore_other_fingers", False)
     if not isinstance(ignore, bool):
         raise GravError(f"ignore_other_fingers must be true or false, got {ignore!r}.")
+    from grav_design.io.export import FORMATS, FRAMES
+
+    exports = data.get("exports", [])
+    if isinstance(exports, str):
+        exports = [e.strip() for e in exports.split(",") if e.strip()]
+    if not isinstance(exports, list) or any(not isinstance(e, str) or e.lower() not in FORMATS for e in exports):
+        raise GravError(f"exports must be a list drawn from {', '.join(FORMATS)}, got {exports!r}.")
+    frame = data.get("frame", "object")
+    if frame not in FRAMES:
+        raise GravError(f"frame must be one of {', '.join(FRAMES)}, got {frame!r}.")
     return {
         "step_deg": float(step),
         "backend": backend,
@@ -307,6 +319,8 @@ def _options(data: Mapping[str, Any], base: Path = Path(".")) -> dict[str, Any]:
         "rom_tolerance_deg": float(tol),
         "ignore_other_fingers": ignore,
         "blocker_hashes": blocker_hashes,
+        "exports": [f for f in FORMATS if f in [e.lower() for e in exports]],
+        "frame": frame,
     }
 
 
@@ -668,7 +682,7 @@ def _slug(text: str) -> str:
 
 
 #: The code a job's result depends on; its fingerprint is part of every input hash.
-JOB_CODE = ("grav_design/hand", "grav_design/objects", "grav_design/grasp", "grav_design/simulate", "grav_design/grav.py", "grav_design/batch/jobs.py", "solvers")
+JOB_CODE = ("grav_design/hand", "grav_design/objects", "grav_design/grasp", "grav_design/simulate", "grav_design/grav.py", "grav_design/batch/jobs.py", "grav_design/io/export.py", "solvers")
 
 
 def code_fingerprint() -> str:

@@ -65,9 +65,8 @@ def ycb_affordance_job(job):
 
     import numpy as np
 
-    from grav_design.batch.jobs import JobOutput, JobSkipped, simulate_grasp, ycb_affordance_job_grasp
+    from grav_design.batch.jobs import JobOutput, JobSkipped, export_files, simulate_grasp, ycb_affordance_job_grasp
     from grav_design.hand.names import FINGERS
-    from grav_design.io.export import export_grav
 
     t0 = time.perf_counter()
     grasp, m = ycb_affordance_job_grasp(job)
@@ -87,16 +86,16 @@ def ycb_affordance_job(job):
     placement = grasp.placement or {}
     grav.metadata["label"] = placement.get("label", job.grasp.label)
     grav.metadata["ycb_affordance"] = {k: placement.get(k) for k in ("label", "record", "file", "ycb_id", "taxonomy", "taxonomy_name")}
+    files = export_files(grav, ["ply"], job.options.get("frame", "object"))
     with tempfile.TemporaryDirectory(prefix="grav-ycb-") as tmp:
-        export_grav(grav, Path(tmp) / "g.ply")
         grasp.save(Path(tmp) / "g.grasp.json")
-        files = {".ply": (Path(tmp) / "g.ply").read_bytes(), ".grasp.json": (Path(tmp) / "g.grasp.json").read_bytes()}
+        files[".grasp.json"] = (Path(tmp) / "g.grasp.json").read_bytes()
     return JobOutput(grav, files, info)
 
 
 def build_ycb_affordance_dataset(data_dir, out_dir, step_deg: float = 5.0, workers: int = 1, limit: int | None = None,
                                  hand=None, progress: Callable[[int, int], None] | None = None,
-                                 scheduler: Any = None) -> dict[str, Any]:
+                                 scheduler: Any = None, frame: str = "object") -> dict[str, Any]:
     """One GraV per YCB-Affordance record with a scan, on the batch machinery (resumable).
 
     Parameters
@@ -109,6 +108,8 @@ def build_ycb_affordance_dataset(data_dir, out_dir, step_deg: float = 5.0, worke
     hand : Hand, preset or path (default hand when None)
     progress : callable(done, total) over the records this run computes
     scheduler : Dask scheduler address or ``distributed.Client`` (runs there instead)
+    frame : frame of the PLY files: ``object`` (default), ``unity`` or ``y_up`` (see
+        :func:`grav_design.io.export.export_grav`); the GraV files stay in the object frame
 
     Returns
     -------
@@ -140,7 +141,7 @@ def build_ycb_affordance_dataset(data_dir, out_dir, step_deg: float = 5.0, worke
     rows: list[dict[str, Any]] = []
     reused, used_workers = 0, workers
     if records:
-        spec = _dataset_spec(data_dir, records, hand, step_deg)
+        spec = _dataset_spec(data_dir, records, hand, step_deg, frame)
         executor = "dask" if scheduler is not None else ("inline" if workers == 1 else "local")
         report = run_batch(spec, out, executor=executor, workers=workers, scheduler=scheduler,
                            job_runner=ycb_affordance_job, progress=progress, manifest_name=BATCH_MANIFEST)
@@ -152,14 +153,14 @@ def build_ycb_affordance_dataset(data_dir, out_dir, step_deg: float = 5.0, worke
     return {"summary": summary, "rows": rows, "manifest": str(out / MANIFEST_CSV)}
 
 
-def _dataset_spec(data_dir, records, hand, step_deg: float):
+def _dataset_spec(data_dir, records, hand, step_deg: float, frame: str = "object"):
     """The batch spec of the dataset: one job per record, id ``<ycb_id>_<taxonomy>_<record:03d>``
     (records are passed as such, so that records repeating a ``file`` value stay apart)."""
     from grav_design.batch import resolve_spec
 
     data = str(Path(data_dir).expanduser().resolve())
     jobs = [{"grasp": {"ycb_affordance": rec, "data": data}, "hand": hand, "id": _stem(rec)} for rec in records]
-    return resolve_spec({"jobs": jobs, "step_deg": float(step_deg)}, base_dir=".", source="ycb-affordance")
+    return resolve_spec({"jobs": jobs, "step_deg": float(step_deg), "frame": frame}, base_dir=".", source="ycb-affordance")
 
 
 def _dataset_row(rec, brow: dict[str, Any], info: dict[str, Any]) -> dict[str, Any]:
@@ -208,6 +209,7 @@ def dataset_ycb_affordance_cmd(
     limit: Optional[int] = typer.Option(None, "--limit", help="Only the first N records."),
     hand: Optional[str] = typer.Option(None, "--hand", help="Hand preset or hand JSON (default: the default hand)."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Run on a Dask cluster, e.g. tcp://host:8786 (default: --workers local processes)."),
+    frame: str = typer.Option("object", "--frame", help="Frame of the PLY files: object (default), unity (left-handed, Y up, metres) or y_up."),
     json_out: bool = typer.Option(False, "--json", help="Print the summary and the rows as JSON."),
 ) -> None:
     """One GraV per YCB-Affordance grasp with a scan; a rerun resumes where it stopped."""
@@ -216,7 +218,7 @@ def dataset_ycb_affordance_cmd(
     update, close = progress_callback("ycb-affordance")
     try:
         report = build_ycb_affordance_dataset(data, out, step_deg=step, workers=workers, limit=limit, hand=hand, progress=update,
-                                             scheduler=scheduler)
+                                             scheduler=scheduler, frame=frame)
     finally:
         close()
     if json_out:
