@@ -194,6 +194,15 @@ class ExactChecker:
                     return False
         return True
 
+    def object_hit(self, s: int, a_obj: np.ndarray, b_obj: np.ndarray) -> bool:
+        """Whether capsule ``s`` (its object-test radius) on the axis ``a_obj b_obj`` (object
+        frame) collides with the object mesh; False when that test is off."""
+        c = self.obj_caps[s] if self.object_mesh is not None else None
+        if c is None:
+            return False
+        c.setTransform(capsule_transform(a_obj, b_obj))
+        return self._hit(c, self.object_mesh._obj)
+
     def check(self, a: np.ndarray, b: np.ndarray, progress=None) -> np.ndarray:
         """Validity (N,) bool of N configurations, ``a, b`` (N, S, 3) hand frame."""
         n = len(a)

@@ -52,8 +52,11 @@ def _sample_value(w, u, ax, ay, az, dx, dy, dz, T, thr, palm_planes, palm_tris,
 @nb.njit(cache=True)
 def _config_ok(a, b, c, nsamp, lengths, cap_hl, T, obj_values, obj_origin, obj_h, obj_band, obj_thr,
                blk_values, blk_origin, blk_h, blk_band, blk_thr,
-               palm_planes, palm_tris, palm_thr, cap_a, cap_b, cap_thr, self_i, self_j, self_thr):
+               palm_planes, palm_tris, palm_thr, cap_a, cap_b, cap_thr, self_i, self_j, self_thr, obj_eps):
+    """-1 when configuration ``c`` is invalid, else a bit mask of the segments whose smallest
+    object-grid value lies within ``obj_eps[s]`` of the threshold (0: valid for certain)."""
     S = nsamp.shape[0]
+    near = 0
     # own non-adjacent segments
     for p in range(self_i.shape[0]):
         i = self_i[p]
@@ -62,7 +65,7 @@ def _config_ok(a, b, c, nsamp, lengths, cap_hl, T, obj_values, obj_origin, obj_h
                          a[c, j, 0], a[c, j, 1], a[c, j, 2], b[c, j, 0], b[c, j, 1], b[c, j, 2])
         t = self_thr[p]
         if t > 0.0 and d2 < t * t:
-            return False
+            return -1
     # frozen capsules (other fingers)
     for s in range(S):
         mx = 0.5 * (a[c, s, 0] + b[c, s, 0])
@@ -83,7 +86,7 @@ def _config_ok(a, b, c, nsamp, lengths, cap_hl, T, obj_values, obj_origin, obj_h
             d2 = _seg_seg_sq(a[c, s, 0], a[c, s, 1], a[c, s, 2], b[c, s, 0], b[c, s, 1], b[c, s, 2],
                              cap_a[o, 0], cap_a[o, 1], cap_a[o, 2], cap_b[o, 0], cap_b[o, 1], cap_b[o, 2])
             if d2 < t * t:
-                return False
+                return -1
     # sampled tests
     inv_o = 1.0 / obj_h
     inv_b = 1.0 / blk_h
@@ -129,7 +132,7 @@ def _config_ok(a, b, c, nsamp, lengths, cap_hl, T, obj_values, obj_origin, obj_h
             if tp > -INF:
                 v = _convex_point(palm_planes, palm_tris, px, py, pz, tp + REFINE_MARGIN)
                 if v < tp:
-                    return False
+                    return -1
                 if k == ap + 1:
                     rp = v
                 if v < bp:
@@ -142,7 +145,7 @@ def _config_ok(a, b, c, nsamp, lengths, cap_hl, T, obj_values, obj_origin, obj_h
                 if to > -INF:
                     v = _trilinear(obj_values, obj_origin[0], obj_origin[1], obj_origin[2], inv_o, obj_band, qx, qy, qz)
                     if v < to:
-                        return False
+                        return -1
                     if k == ao + 1:
                         ro = v
                     if v < bo:
@@ -151,7 +154,7 @@ def _config_ok(a, b, c, nsamp, lengths, cap_hl, T, obj_values, obj_origin, obj_h
                 if tb > -INF:
                     v = _trilinear(blk_values, blk_origin[0], blk_origin[1], blk_origin[2], inv_b, blk_band, qx, qy, qz)
                     if v < tb:
-                        return False
+                        return -1
                     if k == ab_ + 1:
                         rb = v
                     if v < bb:
@@ -181,8 +184,12 @@ def _config_ok(a, b, c, nsamp, lengths, cap_hl, T, obj_values, obj_origin, obj_h
                 v = _sample_value(w, uk / (n - 1), ax, ay, az, dx, dy, dz, T, thr, palm_planes, palm_tris,
                                   obj_values, obj_origin, inv_o, obj_band, blk_values, blk_origin, inv_b, blk_band)
                 if v < thr:
-                    return False
-    return True
+                    return -1
+                if w == 1 and min(best, v) < thr + obj_eps[s]:
+                    near |= 1 << s  # trilinear interpolation may overestimate the distance this much
+        elif to > -INF and bo < to + obj_eps[s]:
+            near |= 1 << s
+    return near
 
 
 @nb.njit(cache=True)
@@ -226,10 +233,11 @@ def check_configurations(a, b, nsamp, T, obj_values, obj_origin, obj_h, obj_band
     cap_hl = np.empty(cap_a.shape[0])
     for o in range(cap_a.shape[0]):
         cap_hl[o] = 0.5 * math.sqrt((cap_b[o, 0] - cap_a[o, 0]) ** 2 + (cap_b[o, 1] - cap_a[o, 1]) ** 2 + (cap_b[o, 2] - cap_a[o, 2]) ** 2)
+    no_eps = np.zeros(S)
     for c in range(N):
         out[c] = _config_ok(a, b, c, nsamp, lengths, cap_hl, T, obj_values, obj_origin, obj_h, obj_band, obj_thr,
                             blk_values, blk_origin, blk_h, blk_band, blk_thr,
-                            palm_planes, palm_tris, palm_thr, cap_a, cap_b, cap_thr, self_i, self_j, self_thr)
+                            palm_planes, palm_tris, palm_thr, cap_a, cap_b, cap_thr, self_i, self_j, self_thr, no_eps) >= 0
     return out
 
 
@@ -315,14 +323,20 @@ def chain_axes(q, p0, B, s, eff_len, thumb, n_present):
 @nb.njit(cache=True)
 def check_chain_configurations(q, p0, B, s, eff_len, thumb, nsamp, T, obj_values, obj_origin, obj_h, obj_band, obj_thr,
                                blk_values, blk_origin, blk_h, blk_band, blk_thr,
-                               palm_planes, palm_tris, palm_thr, cap_a, cap_b, cap_thr, self_i, self_j, self_thr):
+                               palm_planes, palm_tris, palm_thr, cap_a, cap_b, cap_thr, self_i, self_j, self_thr, obj_eps):
     """:func:`check_configurations` for the capsules of one finger chain at joint angles q (N, k).
 
     The FK of :func:`chain_axes` runs per configuration inside the loop (no (N, S, 3) arrays).
+
+    Returns
+    -------
+    (N,) int64: -1 invalid; otherwise a bit mask of the segments (bit ``s``) whose smallest
+    object-grid value is within ``obj_eps[s]`` (S,) of the threshold, so that the caller can
+    settle them exactly (0: valid for certain).
     """
     N = q.shape[0]
     S = nsamp.shape[0]
-    out = np.empty(N, dtype=np.bool_)
+    out = np.empty(N, dtype=np.int64)
     a = np.empty((1, S, 3))
     b = np.empty((1, S, 3))
     y = np.empty((1, 3))
@@ -336,7 +350,7 @@ def check_chain_configurations(q, p0, B, s, eff_len, thumb, nsamp, T, obj_values
         _chain_one(q, c, p0, B, s, eff_len, thumb, S, a, b, y, 0)
         out[c] = _config_ok(a, b, 0, nsamp, lengths, cap_hl, T, obj_values, obj_origin, obj_h, obj_band, obj_thr,
                             blk_values, blk_origin, blk_h, blk_band, blk_thr,
-                            palm_planes, palm_tris, palm_thr, cap_a, cap_b, cap_thr, self_i, self_j, self_thr)
+                            palm_planes, palm_tris, palm_thr, cap_a, cap_b, cap_thr, self_i, self_j, self_thr, obj_eps)
     return out
 
 

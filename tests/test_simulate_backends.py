@@ -86,7 +86,14 @@ def test_fast_matches_exact_on_builtin_objects(name):
     assert sum(s[3] for s in stats) > 0  # the sample contains collisions
 
 
-@pytest.mark.parametrize("scan", ["032_knife", "025_mug", "048_hammer", "044_flat_screwdriver"])
+#: Scans of every shape class: tools with handles, cans and bottles, a thin plate, a bowl, a chain,
+#: a fruit, a ball, a toy with thin wings and a cube.
+FAST_EXACT_SCANS = ["032_knife", "025_mug", "048_hammer", "044_flat_screwdriver", "006_mustard_bottle", "011_banana",
+                    "024_bowl", "029_plate", "033_spatula", "042_adjustable_wrench", "051_large_clamp", "059_chain",
+                    "054_softball", "072-a_toy_airplane", "077_rubiks_cube", "005_tomato_soup_can"]
+
+
+@pytest.mark.parametrize("scan", FAST_EXACT_SCANS)
 def test_fast_matches_exact_on_ycb_scans(ycb_dir, scan):
     obj = load_object(ycb_dir / f"{scan}.ply")
     stats = compare(template_grasp(obj), np.random.default_rng(1))
@@ -137,3 +144,19 @@ def test_every_ycb_scan_runs_with_a_template_grasp(ycb_dir):
         r_min = min(HAND.segment_radius[(f, "distal")] for f in g.free_fingers)
         assert d.min() >= r_min - 0.0005 - 0.002, path.name
     assert len(no_template) <= 0.1 * len(scans), f"no template grasp on {no_template}"
+
+
+def test_fast_matches_exact_on_every_visited_configuration_of_a_bottle(ycb_dir):
+    """Every configuration the fast flood fill visits (valid and invalid), not a sample: the
+    mustard bottle's large-diameter grip, whose free thumb slides along the bottle. Its
+    metacarpal grazes the surface within 0.03 mm at one CMC node shared by thousands of
+    configurations, where trilinear interpolation alone would overestimate the distance."""
+    obj = load_object(ycb_dir / "006_mustard_bottle.ply")
+    grasp = template_grasp(obj)
+    p = FingerProblem(Scene(grasp, [], 0.002, 0.0005), grasp.free_fingers[0], STEP)
+    res = p.flood("fast")
+    nodes = np.vstack([res.valid, res.invalid])
+    fast = np.r_[np.ones(len(res.valid), bool), np.zeros(len(res.invalid), bool)]
+    exact = p.valid(nodes, "exact")
+    agree = float(np.mean(fast == exact))
+    assert len(nodes) > 10_000 and agree >= 0.99, (len(nodes), agree)

@@ -406,7 +406,7 @@ class FingerProblem:
         z3 = np.zeros(3)
         si = np.array([i for i, _ in self.self_pairs], dtype=np.int64)
         sj = np.array([j for _, j in self.self_pairs], dtype=np.int64)
-        return check_chain_configurations(
+        state = check_chain_configurations(
             qq, self._p0, self._B, self._s, self._eff_len, self.finger == "thumb", self.nsamp, sc.T,
             og.values if og is not None else dummy, og.origin if og is not None else z3,
             og.spacing if og is not None else 1.0, og.band if og is not None else 0.0, t.obj_thr,
@@ -414,8 +414,52 @@ class FingerProblem:
             bg.spacing if bg is not None else 1.0, bg.band if bg is not None else 0.0, t.blk_thr,
             sc.palm.planes, sc.palm.triangles, t.palm_thr,
             self.cap_a, self.cap_b, np.ascontiguousarray(t.cap_thr.reshape(self.S, len(self.cap_r))),
-            si, sj, np.ascontiguousarray(t.self_thr, dtype=np.float64),
+            si, sj, np.ascontiguousarray(t.self_thr, dtype=np.float64), self._near_margin,
         )
+        return self._settle_near(qq, state)
+
+    @cached_property
+    def _near_margin(self) -> np.ndarray:
+        """(S,) metres: how far above its threshold a segment's smallest object-grid value must
+        lie to be trusted. Trilinear interpolation of a distance field overestimates it near a
+        convex surface by up to about h²/8 times the sum of the principal curvatures of the
+        level set, each at most 1/d at distance d (h = grid spacing): h² / (4 d) for
+        d = the threshold; taken twice for safety, at most h / 2 (seen: 0.027 mm at d = 19 mm,
+        h = 2 mm, on a YCB bottle)."""
+        og = self.scene.object_grid if self.scene.object is not None else None
+        if og is None:
+            return np.zeros(self.S)
+        h = float(og.spacing)
+        thr = np.maximum(np.asarray(self.fast_tests.obj_thr, dtype=np.float64), h)
+        return np.minimum(h * h / (2.0 * thr), 0.5 * h)
+
+    def _settle_near(self, q: np.ndarray, state: np.ndarray) -> np.ndarray:
+        """Valid (N,) bool from the kernel's states: segments it flagged as near the object
+        (within :attr:`_near_margin` of the threshold) are settled with the exact (FCL) capsule
+        test, once per distinct segment pose."""
+        valid = state >= 0
+        near = np.flatnonzero(state > 0)
+        if len(near) == 0:
+            return valid
+        a, b = self.capsule_axes(q[near])
+        R, t = self.scene.T[:3, :3], self.scene.T[:3, 3]
+        ao = a @ R.T + t
+        bo = b @ R.T + t
+        ex = self.exact_checker
+        hits: dict = {}
+        for i, c in enumerate(near):
+            mask = int(state[c])
+            for s in range(self.S):
+                if not (mask >> s) & 1:
+                    continue
+                key = (s, *np.round(ao[i, s], 10), *np.round(bo[i, s], 10))
+                hit = hits.get(key)
+                if hit is None:
+                    hit = hits[key] = ex.object_hit(s, ao[i, s], bo[i, s])
+                if hit:
+                    valid[c] = False
+                    break
+        return valid
 
     @cached_property
     def exact_checker(self):
