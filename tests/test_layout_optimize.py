@@ -185,6 +185,15 @@ def test_infeasible_instances_name_the_binding_constraint(grav, spec, kw, bindin
         assert w in str(exc.value), str(exc.value)
 
 
+def test_a_spacing_nothing_holds_is_named_even_when_the_solve_runs_out_of_time(grav):
+    """8 widgets 150 mm apart on 5k candidates: the full model is too large for 0.5 s, and the
+    relaxation (without the spacing they fit) still names the spacing, not just the time."""
+    with pytest.raises(LayoutInfeasible) as exc:
+        optimize_layout(grav, [f"w{i}" for i in range(8)], min_spacing_mm=150, max_candidates=5000, time_limit_s=0.5)
+    assert exc.value.binding == "spacing"
+    assert "8 widgets 150 mm apart" in str(exc.value) and "without the spacing they fit" in str(exc.value)
+
+
 def test_grasping_finger_is_refused_with_a_sentence():
     g = synthetic_grav(fingers=("thumb", "index"))
     with pytest.raises(LayoutInfeasible, match="ring.*no points in this GraV"):

@@ -289,7 +289,8 @@ def _isolated(ctx, runner: JobRunner, jobs: list[Job], handle: Callable[[Job, Jo
                 try:
                     result = fut.result()
                 except BrokenProcessPool:
-                    result = JobResult(job.job_id, "failed", None, "the worker process died while running this job (killed, or out of memory).", 0.0)
+                    result = JobResult(job.job_id, "failed", None, ("the worker process died while running this job (killed, or out of memory; a script that "
+                                       "runs a batch on several workers must start it under if __name__ == '__main__')."), 0.0)
                 pool.shutdown(wait=False, cancel_futures=True)
                 handle(job, result)
     except BaseException:

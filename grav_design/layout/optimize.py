@@ -507,15 +507,24 @@ def _diagnose(model: _Model, time_limit: float) -> LayoutInfeasible:
                     f"the {f}'s GraV cannot hold {len(g)} widgets ({names}) {s:g} mm apart plus their sizes; "
                     f"{most}.", "spacing", [widgets[i].name for i in g], fit)
         sp_only = PlacementProblem(base.positions, base.allowed, base.coef, base.min_dist, [], base.names)
-        if feasible(sp_only) is False:
+        verdict = feasible(sp_only)
+        if verdict is not True:
             r = solve_placement(sp_only, time_limit=budget, require_all=False)
             fit = int(np.sum(r.assign >= 0))
             most = f"at most {fit} fit" if r.optimal else f"the best arrangement found holds {fit} (not proven the most)"
             used = sorted({FINGERS[int(x)] for i in range(len(widgets)) for x in np.unique(model.cands.finger[model.allowed[i]])},
                           key=FINGERS.index)
-            return LayoutInfeasible(
-                f"{_finger_phrase(used)} cannot hold all {len(widgets)} widgets {s:g} mm apart plus their sizes; "
-                f"{most}.", "spacing", [w.name for w in widgets], fit)
+            if verdict is False:
+                return LayoutInfeasible(
+                    f"{_finger_phrase(used)} cannot hold all {len(widgets)} widgets {s:g} mm apart plus their sizes; "
+                    f"{most}.", "spacing", [w.name for w in widgets], fit)
+            if fit < len(widgets):  # not proven, but the spacing is what the search ran into
+                best = f"; {most}" if fit > 0 else ""
+                return LayoutInfeasible(
+                    f"no arrangement of all {len(widgets)} widgets {s:g} mm apart plus their sizes was found in "
+                    f"{_finger_phrase(used)} within the time limit of {time_limit:g} s (without the spacing they "
+                    f"fit){best}; lower the spacing or raise the time limit.", "spacing", [w.name for w in widgets],
+                    fit if fit > 0 else None)
     # 3. order rules, one at a time
     if model.order and spacing_alone is False:
         for k, (b, a, ax, gap) in enumerate(model.order):
@@ -540,8 +549,11 @@ def _diagnose(model: _Model, time_limit: float) -> LayoutInfeasible:
     if spacing_alone is None:
         return LayoutInfeasible(f"no layout was found within the time limit of {time_limit:g} s; raise the time limit "
                                 "or lower max_candidates.", "time_limit")
-    return LayoutInfeasible(f"the widgets cannot be placed {s:g} mm apart plus their sizes while keeping the order "
-                            "rules in this GraV.", "spacing", [w.name for w in widgets])
+    if model.order:
+        return LayoutInfeasible(f"the widgets cannot be placed {s:g} mm apart plus their sizes while keeping the order "
+                                "rules in this GraV.", "spacing", [w.name for w in widgets])
+    return LayoutInfeasible(f"no layout was found within the time limit of {time_limit:g} s; raise the time limit "
+                            "or lower max_candidates.", "time_limit")
 
 
 def _filter_sentence(w: Widget, k: str, fingers: list[str], p: dict[str, Any], together: bool = False) -> str:
@@ -613,6 +625,11 @@ def optimize_layout(
     if not res.feasible:
         if res.status == "infeasible" or any(len(a) == 0 for a in model.allowed):
             raise _diagnose(model, p["time_limit_s"])
+        # nothing found in time: relaxing the constraints one at a time often proves which one
+        # binds (e.g. a spacing no finger can hold) even when the full model is too large
+        found = _diagnose(model, p["time_limit_s"])
+        if found.binding != "time_limit":
+            raise found
         raise LayoutInfeasible(
             f"no feasible layout was found within the time limit of {p['time_limit_s']:g} s ({res.status}); "
             "raise the time limit or lower max_candidates.", "time_limit", [w.name for w in ws])
