@@ -69,6 +69,15 @@ def check_layout(grav, layout: dict, spec: list[dict], forbid_boxes=(), surface_
             d0, k = trees[w["finger"]].query(p)
             pts_f = np.flatnonzero(grav.finger == FINGERS.index(w["finger"]))
             assert d0 < 1e-3 and grav.cost[pts_f[k]] == pytest.approx(w["cost_deg"], abs=1e-3)
+            # distance to the field's edge: a ball of that radius (less one voxel of the raster)
+            # lies inside the field, and one voxel beyond it some point is outside
+            tol, vox, tb = c["reach_tolerance_mm"][w["finger"]], c["voxel_mm"], w["to_boundary_mm"]
+            dirs = np.random.default_rng(0).normal(size=(2000, 3))
+            dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+            inner = p + max(tb - 1.5 * vox, 0.0) * dirs
+            assert trees[w["finger"]].query(inner)[0].max() <= tol + 1e-6, s["name"]
+            shell = p + np.linspace(0.0, tb + 1.5 * vox, 12)[:, None, None] * dirs[None]
+            assert trees[w["finger"]].query(shell.reshape(-1, 3))[0].max() > tol, s["name"]
         else:
             assert surface_mesh is not None
             _, dist, _ = __import__("trimesh").proximity.closest_point(surface_mesh, (p / 1000)[None])
