@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import errno
 import json
 import sys
 from typing import Any, Callable, Iterable, Iterator, TypeVar
@@ -44,7 +45,24 @@ def _sentence_from(exc: BaseException) -> str | None:
         return f"expected a file but got a folder: {exc.filename or exc}."
     if isinstance(exc, PermissionError):
         return f"permission denied: {exc.filename or exc}."
+    if isinstance(exc, (NotADirectoryError, FileExistsError)):  # e.g. --out a/b.json where a is a file
+        return f"{_file_in_the_way(exc.filename)} is a file, not a folder, so nothing can be written inside it."
+    if isinstance(exc, OSError) and exc.errno in (errno.EROFS, errno.ENOSPC, errno.EDQUOT):
+        return f"cannot write {exc.filename or 'the output'}: {exc.strerror.lower()}."
     return None
+
+
+def _file_in_the_way(filename: Any) -> str:
+    """The first existing non-folder on the way to ``filename`` (or ``filename`` itself)."""
+    from pathlib import Path
+
+    if not filename:
+        return "a part of the output path"
+    p = Path(filename)
+    for part in reversed((p, *p.parents)):
+        if part.exists() and not part.is_dir():
+            return str(part)
+    return str(p)
 
 
 def run_app(app: typer.Typer, argv: list[str]) -> int:

@@ -36,7 +36,12 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
     dest.parent.mkdir(parents=True, exist_ok=True)
     if suffix is None:
         suffix = "".join(dest.suffixes) or ".tmp"
-    fd, tmp = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=suffix, dir=dest.parent)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=suffix, dir=dest.parent)
+    except PermissionError:  # name the file the user asked for, not the temporary one
+        from grav_design.errors import GravError
+
+        raise GravError(f"cannot write {dest}: the folder {dest.parent} is not writable.") from None
     os.close(fd)
     tmp_path = Path(tmp)
     try:
