@@ -102,6 +102,9 @@ def test_grasp_bad_input_sentences(capsys, tmp_path):
     (tmp_path / "j.npy").write_bytes(b"garbage")
     _fail(capsys, ["grasp", "--object", "knife", "--joints", str(tmp_path / "j.npy"), "--order", "mano", "--out", out],
           "not a readable .npy array")
+    np.save(tmp_path / "s.npy", np.full((21, 3), "a"))
+    _fail(capsys, ["grasp", "--object", "knife", "--joints", str(tmp_path / "s.npy"), "--order", "mano", "--out", out],
+          "the joint positions must be numbers")
     np.save(tmp_path / "k.npy", np.zeros((21, 3)))
     _fail(capsys, ["grasp", "--object", "knife", "--joints", str(tmp_path / "k.npy"), "--out", out], "--joints needs --order")
     _fail(capsys, ["grasp", "--object", "knife", "--joints", str(tmp_path / "k.npy"), "--order", "openxr", "--out", out],

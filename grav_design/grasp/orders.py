@@ -112,7 +112,10 @@ def to_hand_joints(positions, order: str) -> np.ndarray:
         The same points in :data:`JOINTS` order (extra OpenXR joints dropped).
     """
     key = check_order(order)
-    p = np.asarray(positions, dtype=float)
+    try:
+        p = np.asarray(positions, dtype=float)
+    except (TypeError, ValueError):
+        raise GravError("the joint positions must be numbers (x, y, z per point).") from None
     n = len(ORDERS[key])
     if p.ndim < 2 or p.shape[-2:] != (n, 3):
         raise GravError(f"the '{key}' order needs {n} points of 3 coordinates, got an array of shape {tuple(p.shape)}.")
