@@ -156,6 +156,8 @@ class GraV:
         for name, arr in (("cost", self.cost), ("finger", self.finger), ("element", self.element), ("joint_angles", self.joint_angles)):
             if len(arr) != n:
                 raise GravError(f"GraV '{name}' has {len(arr)} rows but there are {n} points.")
+        if n and not np.isfinite(self.points).all():
+            raise GravError("GraV 'points' holds NaN or infinite coordinates.")
         if n and (self.finger.min() < 0 or self.finger.max() >= len(FINGERS)):
             raise GravError("GraV 'finger' holds an index outside 0..4 (thumb..little).")
         if n and (self.element.min() < 0 or self.element.max() >= len(ELEMENTS)):
@@ -385,6 +387,8 @@ def load_grav(path: str | os.PathLike) -> GraV:
         metadata = json.loads(str(data["metadata"]))
     except json.JSONDecodeError:
         raise GravError(f"{path} has corrupt GraV metadata.") from None
+    if not isinstance(metadata, dict):
+        raise GravError(f"{path} has corrupt GraV metadata (a JSON {type(metadata).__name__}, not an object).")
     costs = {k[len("cost__"):]: v for k, v in data.items() if k.startswith("cost__")}
     return GraV(
         points=data["points"],

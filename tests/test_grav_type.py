@@ -48,6 +48,22 @@ def test_truncated_and_foreign_files_give_a_sentence(tmp_path):
         load_grav(tmp_path / "missing.grav.npz")
 
 
+def test_corrupt_metadata_and_nan_points_give_a_sentence(tmp_path):
+    path = make_grav().save(tmp_path / "a.grav.npz")
+    for name, change in (("list", {"metadata": np.array("[1, 2]")}), ("nan", {"metadata": np.array("NaN")})):
+        data = dict(np.load(path))
+        data.update(change)
+        bad = tmp_path / f"{name}.grav.npz"
+        np.savez(bad, **data)
+        with pytest.raises(GravError, match="corrupt GraV metadata"):
+            load_grav(bad)
+    data = dict(np.load(path))
+    data["points"][3, 1] = np.nan
+    np.savez(tmp_path / "p.grav.npz", **data)
+    with pytest.raises(GravError, match="NaN or infinite"):
+        load_grav(tmp_path / "p.grav.npz")
+
+
 def test_voxel_volume_of_a_known_set_is_exact():
     # 3 x 4 x 5 block of 2 mm voxels, 8 points per voxel
     v = 0.002
