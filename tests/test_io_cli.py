@@ -163,3 +163,17 @@ def test_convert_with_object_out_lines_up(grav_file, tmp_path, capsys):
     g.save(nosource)
     assert main(["convert", str(nosource), "--to", str(tmp_path / "n.ply"), "--object-out", str(tmp_path / "n_obj.ply")]) == 2
     assert "does not record its object's source" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("object_out, words", [("o.csv", "--object-out must end in .ply, .obj or .glb"),
+                                               ("o.xyz", "--object-out must end in .ply, .obj or .glb"),
+                                               ("c.ply", "are the same file")])
+def test_convert_bad_object_out_writes_nothing(grav_file, tmp_path, capsys, object_out, words):
+    path, g = grav_file
+    g.metadata["object"] = {"name": "knife", "units": "m", "source": "builtin:knife"}
+    good = tmp_path / "k.grav.npz"
+    g.save(good)
+    assert main(["convert", str(good), "--to", str(tmp_path / "c.ply"), "--object-out", str(tmp_path / object_out)]) == 2
+    err = capsys.readouterr().err
+    assert words in err and err.strip().count("\n") == 0
+    assert not (tmp_path / "c.ply").exists() and not (tmp_path / object_out).exists()

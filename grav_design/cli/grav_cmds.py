@@ -109,6 +109,11 @@ def convert_cmd(
     """Export a GraV to CSV, PLY (binary, for Unity/Pcx), OBJ or GLB."""
     from grav_design.io.export import export_grav, export_mesh
 
+    if object_out is not None:  # check it before the GraV export, so a bad --object-out writes nothing
+        if Path(object_out).suffix.lower() not in (".ply", ".obj", ".glb"):
+            raise GravError(f"--object-out must end in .ply, .obj or .glb (got {object_out.name!r}).")
+        if Path(object_out).resolve() == Path(to).resolve():
+            raise GravError(f"--object-out and --to are the same file ({to}); give the object its own file.")
     grav = read_grav(file)
     obj = _object_of(grav) if object_out is not None else None
     out = export_grav(grav, to, frame=frame, color_by=color_by, cost_range_deg=_parse_range(cost_range), splat_mm=splat_mm)
