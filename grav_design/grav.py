@@ -192,7 +192,10 @@ class GraV:
     @property
     def step_deg(self) -> float | None:
         v = self.metadata.get("step_deg")
-        return None if v is None else float(v)
+        try:
+            return None if v is None else float(v)
+        except (TypeError, ValueError):
+            raise GravError(f"this GraV's metadata 'step_deg' is not a number (got {v!r}).") from None
 
     def finger_mask(self, finger: str) -> np.ndarray:
         """(n,) bool mask of the points of ``finger``."""
@@ -235,7 +238,10 @@ class GraV:
         pose = self.metadata.get("wrist_pose")
         if pose is None:
             raise GravError("this GraV's metadata has no 'wrist_pose', so it cannot be scaled about the wrist.")
-        return np.asarray(pose, dtype=np.float64).reshape(4, 4)[:3, 3]
+        try:
+            return np.asarray(pose, dtype=np.float64).reshape(4, 4)[:3, 3]
+        except (TypeError, ValueError):
+            raise GravError("this GraV's metadata 'wrist_pose' is not a 4x4 matrix of numbers.") from None
 
     def bbox_mm(self, finger: str | None = None) -> list[list[float]]:
         """[[xmin, ymin, zmin], [xmax, ymax, zmax]] in mm (object frame); empty lists if no points."""

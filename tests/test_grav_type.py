@@ -64,6 +64,16 @@ def test_corrupt_metadata_and_nan_points_give_a_sentence(tmp_path):
         load_grav(tmp_path / "p.grav.npz")
 
 
+def test_metadata_of_the_wrong_type_gives_a_sentence():
+    g = make_grav()
+    g.metadata["wrist_pose"] = "abc"
+    with pytest.raises(GravError, match="'wrist_pose' is not a 4x4 matrix"):
+        g.scale(1.1)
+    g.metadata["step_deg"] = "abc"
+    with pytest.raises(GravError, match="'step_deg' is not a number"):
+        g.step_deg
+
+
 def test_voxel_volume_of_a_known_set_is_exact():
     # 3 x 4 x 5 block of 2 mm voxels, 8 points per voxel
     v = 0.002
