@@ -321,6 +321,9 @@ def test_analyze_synthetic_writes_meshes_and_json(tmp_path):
     assert loaded.is_watertight
     with pytest.raises(GravError):
         res.write(tmp_path / "b", formats=("stl",))
+    with pytest.raises(GravError, match="unknown frame 'sideways'"):
+        res.write(tmp_path / "c", formats=("ply",), frame="sideways")
+    assert not (tmp_path / "b").exists() and not (tmp_path / "c").exists()
 
 
 def test_analyze_refuses_empty_and_foreign_frames():

@@ -183,9 +183,7 @@ class Analysis:
         from grav_design.io.atomic import atomic_write_text
         from grav_design.io.export import FINGER_COLORS, export_mesh
 
-        bad = [f for f in formats if f not in MESH_FORMATS]
-        if bad:
-            raise GravError(f"unknown mesh format '{bad[0]}'; use {', '.join(MESH_FORMATS)}.")
+        check_mesh_options(formats, frame)
         out = Path(out_dir)
         if out.exists() and not out.is_dir():
             raise GravError(f"the output {out} exists and is not a folder.")
@@ -240,6 +238,16 @@ class Analysis:
         summary["files"] = sorted(summary["files"] + ["metrics.json", "boundaries.json", "haptic_patches.json", "analysis.json"])
         dump("analysis.json", summary)
         return summary
+
+
+def check_mesh_options(formats, frame: str) -> None:
+    """Refuse unknown mesh formats or frames (before any work or any file is written)."""
+    from grav_design.io.export import _check_frame
+
+    bad = [f for f in formats if f not in MESH_FORMATS]
+    if bad:
+        raise GravError(f"unknown mesh format '{bad[0]}'; use {', '.join(MESH_FORMATS)}.")
+    _check_frame(frame)
 
 
 def analyze(grav, obj=None, tolerance_mm: float = DEFAULT_TOLERANCE_MM, voxel_mm: float = vf.DEFAULT_VOXEL_MM,

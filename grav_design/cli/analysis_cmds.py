@@ -53,7 +53,7 @@ def analyze_cmd(
     frame: str = typer.Option("object", "--frame", help="Frame of the exported meshes: object, unity or y_up."),
 ) -> None:
     """Boundaries (motion, object), opportunistic haptic patches and reach metrics of a GraV."""
-    from grav_design.analysis.analyze import analyze
+    from grav_design.analysis.analyze import analyze, check_mesh_options
     from grav_design.cli._common import print_json, progress_callback
     from grav_design.cli.grav_cmds import _fmt as _num, read_grav
 
@@ -61,6 +61,7 @@ def analyze_cmd(
         raise GravError(f"--tolerance-mm must be zero or positive, got {tolerance_mm:g}.")
     if not voxel_mm > 0:
         raise GravError(f"--voxel-mm must be positive, got {voxel_mm:g}.")
+    check_mesh_options(_formats(formats), frame)  # before the analysis, which can take minutes
     grav = read_grav(file)
     obj = None
     if object_arg:
