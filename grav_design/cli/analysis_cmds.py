@@ -132,6 +132,11 @@ def compare_cmd(
 
     if len(files) < 2:
         raise GravError("compare needs at least two GraV files.")
+    if png:  # checked before any work; the chart must never replace one of the inputs
+        if png_out.suffix.lower() != ".png":
+            raise GravError(f"--png-out must name a .png file, got {png_out.name!r}.")
+        if any(Path(f).resolve() == png_out.resolve() for f in files):
+            raise GravError(f"--png-out {png_out} is one of the GraVs being compared; give the chart its own file.")
     gravs = [read_grav(f) for f in files]
     labels = [t.strip() for t in names.split(",")] if names else [f"{chr(65 + i)}: {f.name}" for i, f in enumerate(files)]
     if len(labels) != len(files):
