@@ -68,3 +68,15 @@ def test_missing_files_exit_2(grav_file, tmp_path, capsys):
     assert main(["layout", str(grav_file)]) == 2  # --widgets is required
     err = capsys.readouterr().err
     assert "Traceback" not in err
+
+
+def test_out_never_replaces_an_input(grav_file, tmp_path, capsys):
+    w = write(tmp_path, "w.json", {"widgets": [{"name": "next", "fingers": ["thumb"]}]})
+    grav_copy = tmp_path / "g.grav.npz"
+    grav_copy.write_bytes(grav_file.read_bytes())
+    for out in (w, grav_copy):
+        before = out.read_bytes()
+        assert main(["layout", str(grav_copy), "--widgets", str(w), "--out", str(out), "--max-candidates", "200"]) == 2
+        err = capsys.readouterr().err
+        assert "write the layout to its own file" in err and err.count("\n") == 1
+        assert out.read_bytes() == before

@@ -7,6 +7,8 @@ from typing import Optional
 
 import typer
 
+from grav_design.errors import GravError
+
 
 def layout_cmd(
     file: Path = typer.Argument(..., help="A .grav.npz file (the GraV to place the widgets in)."),
@@ -25,6 +27,10 @@ def layout_cmd(
     from grav_design.layout.optimize import optimize_layout
     from grav_design.layout.widgets import load_widgets
 
+    if out is not None:
+        for name, given in (("the GraV", file), ("the widget file", widgets)):
+            if Path(out).resolve() == Path(given).resolve():
+                raise GravError(f"--out {out} is {name}; write the layout to its own file.")
     ws = load_widgets(widgets)
     grav = read_grav(file)
     constraints = {"min_spacing_mm": min_spacing, "rest_clearance_mm": rest_clearance, "time_limit_s": time_limit,
