@@ -272,6 +272,38 @@ def test_unreachable_scheduler_is_one_sentence(tmp_path):
         run_batch(spec, tmp_path / "out", scheduler="tcp://127.0.0.1:9", job_runner=fake_job, scheduler_timeout_s=2)
 
 
+@pytest.mark.parametrize("address, words", [("localhost", "must look like tcp://host:8786"),
+                                             ("http://127.0.0.1:80", "unknown scheme 'http'")])
+def test_malformed_scheduler_address_is_one_sentence(tmp_path, address, words):
+    pytest.importorskip("distributed")
+    spec = write_spec(tmp_path / "s", {"g1": {}}, objects=("knife",), hands=["adult-male-50"])
+    with pytest.raises(GravError, match=words):
+        run_batch(spec, tmp_path / "out", scheduler=address, job_runner=fake_job, scheduler_timeout_s=2)
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_port_that_is_not_a_scheduler_fails_fast(tmp_path):
+    """A listener that accepts and never answers (Client(timeout=...) alone hangs for ever)."""
+    import socket
+    import threading
+
+    pytest.importorskip("distributed")
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen(4)
+    held = []
+    threading.Thread(target=lambda: held.append(server.accept()), daemon=True).start()
+    spec = write_spec(tmp_path / "s", {"g1": {}}, objects=("knife",), hands=["adult-male-50"])
+    t0 = time.monotonic()
+    try:
+        with pytest.raises(GravError, match="no Dask scheduler answered"):
+            run_batch(spec, tmp_path / "out", scheduler=f"tcp://127.0.0.1:{server.getsockname()[1]}",
+                      job_runner=fake_job, scheduler_timeout_s=2)
+    finally:
+        server.close()
+    assert time.monotonic() - t0 < 20
+
+
 def test_second_batch_on_the_same_folder_is_refused(tmp_path):
     spec = write_spec(tmp_path / "s", {"g1": {}}, objects=("knife",), hands=["adult-male-50"])
     out = tmp_path / "out"

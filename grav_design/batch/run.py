@@ -316,13 +316,71 @@ def _run_local(runner: JobRunner, jobs: list[Job], handle: Callable[[Job, JobRes
         _isolated(ctx, runner, todo, handle, workers)
 
 
+def _check_scheduler_address(scheduler: Any, timeout_s: float) -> None:
+    """Refuse a malformed scheduler address, or one where no Dask scheduler answers, before any work.
+
+    ``distributed.Client(timeout=...)`` does not bound the handshake: a port that accepts the
+    connection but is not a Dask scheduler blocks it for ever (or crashes it on a garbage frame
+    length), and the half-made Client then hangs again when it is collected. So the address is
+    asked for its identity first, with a deadline, in a thread of its own (no running event loop
+    is disturbed).
+    """
+    if not isinstance(scheduler, str):
+        return
+    import asyncio
+    import socket
+    import threading
+
+    from distributed.comm import connect
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    try:
+        scheme, location = parse_address(scheduler)
+        host, port = parse_host_port(location) if scheme in ("tcp", "tls") else (None, None)
+    except (ValueError, TypeError):
+        raise GravError(f"the Dask scheduler address {scheduler!r} must look like tcp://host:8786.") from None
+    if scheme not in ("tcp", "tls", "ws", "wss", "inproc", "ucx"):
+        raise GravError(f"the Dask scheduler address {scheduler!r} has the unknown scheme '{scheme}'; use tcp://host:8786.")
+    if host is not None:
+        try:
+            socket.create_connection((host or "127.0.0.1", port), timeout=min(timeout_s, 10.0)).close()
+        except OSError as exc:
+            raise GravError(f"cannot reach the Dask scheduler at {scheduler} ({exc.strerror or type(exc).__name__}).") from None
+    if scheme in ("inproc", "ucx"):
+        return
+    deadline = min(timeout_s, 10.0)
+
+    async def identity() -> Any:
+        comm = await asyncio.wait_for(connect(scheduler, timeout=deadline), deadline)
+        try:
+            await asyncio.wait_for(comm.write({"op": "identity"}), deadline)
+            return await asyncio.wait_for(comm.read(), deadline)
+        finally:
+            comm.abort()
+
+    box: dict[str, Any] = {}
+
+    def ask() -> None:
+        try:
+            box["answer"] = asyncio.run(identity())
+        except BaseException as exc:  # noqa: BLE001 - turned into the sentence below
+            box["error"] = exc
+
+    thread = threading.Thread(target=ask, name="grav-dask-probe", daemon=True)
+    thread.start()
+    thread.join(2 * deadline + 5.0)
+    answer = box.get("answer")
+    if not (isinstance(answer, dict) and answer.get("type") == "Scheduler"):
+        raise GravError(f"no Dask scheduler answered at {scheduler} within {deadline:g} s (is one running there?).")
+
+
 def _run_dask(runner: JobRunner, jobs: list[Job], handle: Callable[[Job, JobResult], None], scheduler: Any, timeout_s: float) -> int:
     from distributed import Client, as_completed
 
     own_client = not isinstance(scheduler, Client)
     try:
         client = Client(scheduler, set_as_default=False, timeout=timeout_s) if own_client else scheduler
-    except OSError as exc:
+    except (OSError, ValueError, MemoryError) as exc:
         raise GravError(f"cannot reach the Dask scheduler at {scheduler} ({exc.__class__.__name__}).") from None
     try:
         workers = len(client.scheduler_info().get("workers", {}))
@@ -398,6 +456,8 @@ def run_batch(
         raise GravError(f"the manifest name must be a plain file name ending in .csv, got {manifest_name!r}.")
     if workers is not None and workers < 1:
         raise GravError(f"workers must be at least 1, got {workers}.")
+    if executor == "dask":
+        _check_scheduler_address(scheduler, scheduler_timeout_s)
     n_workers = workers or (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
     runner = job_runner or simulate_job
     jobs = plan_jobs(bspec)
