@@ -298,3 +298,13 @@ def test_dataset_command_bad_input(tmp_path, capsys):
 
     assert main(["dataset", "ycb-affordance", "--data", str(tmp_path / "none"), "--out", str(tmp_path / "o")]) == 2
     assert "does not exist" in capsys.readouterr().err
+
+
+def test_dataset_command_bad_scheduler_leaves_no_folder(synthetic_data, tmp_path, capsys):
+    pytest.importorskip("distributed")
+    from grav_design.cli import main
+
+    out = tmp_path / "o"
+    assert main(["dataset", "ycb-affordance", "--data", str(synthetic_data), "--out", str(out), "--scheduler", "localhost"]) == 2
+    assert "must look like tcp://host:8786" in capsys.readouterr().err
+    assert not out.exists()
