@@ -117,6 +117,10 @@ def test_grasp_bad_input_sentences(capsys, tmp_path):
     _fail(capsys, ["grasp", "--object", "knife", "--angles", str(tmp_path / "a.json"), "--wrist-pose",
                    str(tmp_path / "p2.json"), "--out", out], "unknown degree of freedom 'index_PIP:twist'")
     _fail(capsys, ["grasp", "--object", "knife", "--free", "pinky", "--out", out], "unknown finger 'pinky'")
+    before = (tmp_path / "a.json").read_text()
+    _fail(capsys, ["grasp", "--object", "knife", "--angles", str(tmp_path / "a.json"), "--wrist-pose",
+                   str(tmp_path / "p2.json"), "--out", str(tmp_path / "a.json")], "is the --angles file")
+    assert (tmp_path / "a.json").read_text() == before
 
 
 def test_grasp_from_ycb_affordance_record(capsys, tmp_path, ycb_affordance_dir, shared_data_dir):

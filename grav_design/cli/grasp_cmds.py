@@ -170,6 +170,10 @@ def grasp_cmd(
     from grav_design.hand import get_hand
     from grav_design.objects import get_object
 
+    for flag, given in (("--wrist-pose", wrist_pose), ("--joints", joints), ("--angles", angles),
+                        ("--hand", hand), ("--object", object)):
+        if given is not None and Path(given).resolve() == Path(out).resolve():
+            raise GravError(f"--out {out} is the {flag} file; write the grasp to its own file.")
     if joints is not None and angles is not None:
         raise GravError("give either --joints (tracked positions) or --angles (joint angles), not both.")
     if joints is not None and template is not None:
