@@ -191,6 +191,11 @@ def test_bad_annotation_files_are_refused(tmp_path):
     (tmp_path / "ycb_affordance" / "grasps.jsonl").write_text("not json\n")
     with pytest.raises(GravError, match="line 1 .* is not a YCB-Affordance record"):
         Y.read_records(tmp_path)
+    # a ycb_id names the scan file ycb/<ycb_id>.ply: a path in it is refused, not followed
+    bad = {"file": "a", "ycb_id": "../../etc/passwd", "taxonomy": 1, "mano_pose": [0.0] * 48, "mano_trans": [0, 0, 0]}
+    (tmp_path / "ycb_affordance" / "grasps.jsonl").write_text(json.dumps(bad) + "\n")
+    with pytest.raises(GravError, match="line 1 .* has the ycb_id '../../etc/passwd', which is not a YCB object name"):
+        Y.read_records(tmp_path)
 
 
 def test_import_reproduces_our_own_grasps(synthetic_data):

@@ -29,6 +29,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -160,6 +161,10 @@ def read_records(data_dir) -> list[AffordanceRecord]:
                 raise GravError(f"line {i + 1} of {path} is not a YCB-Affordance record ({type(exc).__name__}: {exc}).") from None
             if pose.shape != (48,) or trans.shape != (3,) or not (np.all(np.isfinite(pose)) and np.all(np.isfinite(trans))):
                 raise GravError(f"line {i + 1} of {path} needs 48 finite mano_pose values and 3 mano_trans values.")
+            if not _YCB_ID.fullmatch(rec.ycb_id):
+                # it names the scan file ycb/<ycb_id>.ply: no folders, no '..'
+                raise GravError(f"line {i + 1} of {path} has the ycb_id {rec.ycb_id!r}, which is not a YCB object name "
+                                "(letters, digits, '_' and '-' only).")
             out.append(rec)
     _RECORDS.clear()
     _RECORDS[key] = out
@@ -181,6 +186,10 @@ def get_record(data_dir, record) -> AffordanceRecord:
         if r.file == text or Path(r.file).name == text or Path(r.file).stem == text:
             return r
     raise GravError(f"no YCB-Affordance record has file '{text}' (use a 'file' value such as {records[0].file} or a line number).")
+
+
+#: A YCB object name such as ``063-b_marbles``: it becomes a file name, so no separators or dots.
+_YCB_ID = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]*")
 
 
 def mesh_path(data_dir, ycb_id: str) -> Path:

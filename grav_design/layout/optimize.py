@@ -548,12 +548,12 @@ def _diagnose(model: _Model, time_limit: float) -> LayoutInfeasible:
                                 [w.name for w in widgets])
     if spacing_alone is None:
         return LayoutInfeasible(f"no layout was found within the time limit of {time_limit:g} s; raise the time limit "
-                                "or lower max_candidates.", "time_limit")
+                                "(--time-limit, time_limit_s) or lower max_candidates (--max-candidates).", "time_limit")
     if model.order:
         return LayoutInfeasible(f"the widgets cannot be placed {s:g} mm apart plus their sizes while keeping the order "
                                 "rules in this GraV.", "spacing", [w.name for w in widgets])
     return LayoutInfeasible(f"no layout was found within the time limit of {time_limit:g} s; raise the time limit "
-                            "or lower max_candidates.", "time_limit")
+                            "(--time-limit, time_limit_s) or lower max_candidates (--max-candidates).", "time_limit")
 
 
 def _filter_sentence(w: Widget, k: str, fingers: list[str], p: dict[str, Any], together: bool = False) -> str:
@@ -632,7 +632,7 @@ def optimize_layout(
             raise found
         raise LayoutInfeasible(
             f"no feasible layout was found within the time limit of {p['time_limit_s']:g} s ({res.status}); "
-            "raise the time limit or lower max_candidates.", "time_limit", [w.name for w in ws])
+            "raise the time limit (--time-limit, time_limit_s) or lower max_candidates (--max-candidates).", "time_limit", [w.name for w in ws])
     return _assemble(model, res, time.perf_counter() - t0)
 
 
