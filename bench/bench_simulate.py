@@ -5,7 +5,8 @@ reachable, points, seconds (wall and CPU) and configurations per second of the f
 and the exact (FCL) backend's rate on the same grid. The exact backend is run on a random
 subsample of the configurations the fast flood fill evaluated (``--exact-sample`` per finger,
 valid and invalid alike) and its full-fill time is extrapolated from that rate; the table says
-so. Peak memory: tracemalloc peak (numpy buffers included) and the process's max RSS.
+so. Peak memory: tracemalloc peak (numpy buffers included; from a second, untimed run, as
+tracemalloc slows Python-level code) and the process's max RSS.
 
     python bench/bench_simulate.py [--steps 5,2.5] [--exact-sample 600]
 
@@ -49,15 +50,17 @@ def main() -> None:
 
     rows = []
     for step in [float(s) for s in args.steps.split(",")]:
-        tracemalloc.start()
         c0, t0 = time.process_time(), time.perf_counter()
         grav = simulate(grasp, fingers=FINGERS, step_deg=step)
         wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-        _, peak = tracemalloc.get_traced_memory()
-        tracemalloc.stop()
         meta = grav.metadata["fingers"]
         n_points = len(grav)
         del grav
+        # peak memory in a second run: tracemalloc slows Python-level code, so it is kept out of the timed one
+        tracemalloc.start()
+        simulate(grasp, fingers=FINGERS, step_deg=step)
+        _, peak = tracemalloc.get_traced_memory()
+        tracemalloc.stop()
 
         # exact backend on a subsample of the same grid
         scene = Scene(grasp, [], 0.002, 0.0005)

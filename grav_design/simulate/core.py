@@ -443,22 +443,18 @@ class FingerProblem:
             return valid
         a, b = self.capsule_axes(q[near])
         R, t = self.scene.T[:3, :3], self.scene.T[:3, 3]
-        ao = a @ R.T + t
-        bo = b @ R.T + t
         ex = self.exact_checker
-        hits: dict = {}
-        for i, c in enumerate(near):
-            mask = int(state[c])
-            for s in range(self.S):
-                if not (mask >> s) & 1:
-                    continue
-                key = (s, *np.round(ao[i, s], 10), *np.round(bo[i, s], 10))
-                hit = hits.get(key)
-                if hit is None:
-                    hit = hits[key] = ex.object_hit(s, ao[i, s], bo[i, s])
-                if hit:
-                    valid[c] = False
-                    break
+        masks = state[near]
+        clear = np.ones(len(near), bool)
+        for s in range(self.S):
+            sel = np.flatnonzero((masks >> s) & 1)
+            if len(sel) == 0:
+                continue
+            ends = np.round(np.hstack([a[sel, s] @ R.T + t, b[sel, s] @ R.T + t]), 10)  # object frame, 0.1 nm
+            poses, inverse = np.unique(ends, axis=0, return_inverse=True)
+            hit = np.array([ex.object_hit(s, e[:3], e[3:]) for e in poses], dtype=bool)
+            clear[sel[hit[inverse.reshape(-1)]]] = False
+        valid[near[~clear]] = False
         return valid
 
     @cached_property
