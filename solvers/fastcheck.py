@@ -169,7 +169,7 @@ def _config_ok(a, b, c, nsamp, lengths, cap_hl, T, obj_values, obj_origin, obj_h
                 if thr == -INF:
                     continue
                 best = bp if w == 0 else (bo if w == 1 else bb)
-                if best >= thr + REFINE_MARGIN:
+                if best >= thr + (max(REFINE_MARGIN, obj_eps[s]) if w == 1 else REFINE_MARGIN):
                     continue
                 arg = ap if w == 0 else (ao if w == 1 else ab_)
                 left = lp if w == 0 else (lo if w == 1 else lb)

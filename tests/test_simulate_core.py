@@ -327,3 +327,20 @@ def test_large_object_grid_is_cropped_to_the_reach():
     assert np.prod(grid.shape) < 4e6  # the full table would need ~1000 x 18 x 1000 nodes
     r_tip = HAND.segment_radius[("index", "distal")]
     assert grav.points[:, 1].min() >= -0.030 + r_tip - 0.5e-3 - 1e-6
+
+
+def test_a_light_start_contact_keeps_the_grasp_pose_in_the_fast_grav():
+    """A 6 mm ball pressing 0.8 mm into the straight index's distal segment (less than the 2 mm
+    allowed): the start contact may stay, so both backends keep the grasp pose and agree. The
+    fast backend used to cap the threshold at its own few samples and then reject the pose at a
+    probe between them, returning an empty GraV."""
+    caps = NO_THUMB.capsules(np.zeros(21))
+    i = [k for k in range(len(caps.finger)) if caps.finger[k] == "index" and caps.segment[k] == "distal"][0]
+    a, b, r = caps.a[0][i], caps.b[0][i], caps.radius[i]
+    ball = trimesh.creation.icosphere(subdivisions=4, radius=0.006)
+    ball.apply_translation(0.5 * (a + b) + np.array([0.0, -(r + 0.006 - 0.0008), 0.0]))
+    g = make_grasp(mesh_object(ball, "ball"), hand=NO_THUMB, free=("index",))
+    fast = simulate(g, fingers=["index"], step_deg=15.0)
+    exact = simulate(g, fingers=["index"], step_deg=15.0, backend="exact")
+    assert len(fast) > 0 and abs(len(fast) - len(exact)) <= 0.01 * len(exact)
+    assert np.min(fast.cost) == 0.0

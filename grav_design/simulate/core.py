@@ -28,6 +28,9 @@ MAX_STEP_DEG = 45.0
 # A distance grid above this many nodes needs more than about 1 GB (values, shell, labels):
 # refused with a sentence instead of a MemoryError (or the OOM killer) at a very fine spacing.
 MAX_GRID_NODES = 60_000_000
+#: Start contacts may stay: the threshold is capped this far below the grasp pose's own grid
+#: clearance (metres), so that the kernel's probes between dense samples still pass the pose.
+_START_SLACK = 2e-5
 _EPS = 1e-9
 
 
@@ -340,12 +343,14 @@ class FingerProblem:
         R, t = sc.T[:3, :3], sc.T[:3, 3]
 
         def relax(grid, thr, what):
-            # the grid's own start clearance (same samples as the kernel) caps the threshold
+            # the grid's own start clearance caps the threshold; taken over dense samples (every
+            # 0.1 mm), not only the kernel's, because the kernel also probes between its samples
             for s in range(self.S):
-                p = self._samples(self.a0[s], self.b0[s], int(self.nsamp[s])) @ R.T + t
+                n = max(int(self.nsamp[s]), int(math.ceil(self.lengths[s] / 1e-4)) + 1)
+                p = self._samples(self.a0[s], self.b0[s], n) @ R.T + t
                 c = sample_grid(grid.values, grid.origin, grid.spacing, grid.band, np.ascontiguousarray(p)).min()
                 self._check_start(what, s, c, thr[s])
-                thr[s] = min(thr[s], c - _EPS)
+                thr[s] = min(thr[s], c - _START_SLACK)
 
         if sc.object_grid is not None:
             relax(sc.object_grid, obj, "the object")
@@ -367,14 +372,22 @@ class FingerProblem:
         return palm, cap, slf
 
     @cached_property
-    def exact_tests(self) -> _Tests:
-        obj, blk, palm, cap, slf = self._base()
+    def _exact_object_thr(self) -> np.ndarray:
+        """(S,) object thresholds of the exact backend: capped by the exact start clearance."""
+        obj = self._base()[0]
         sc = self.scene
         if sc.object is not None:
             for s in range(self.S):
                 c = self._object_clearance_exact(s, sc.obj_vertices, sc.obj_faces, True)
                 self._check_start("the object", s, c, obj[s])
                 obj[s] = min(obj[s], c - _EPS)
+        return obj
+
+    @cached_property
+    def exact_tests(self) -> _Tests:
+        obj, blk, palm, cap, slf = self._base()
+        sc = self.scene
+        obj = self._exact_object_thr.copy()
         blk_each = []
         for b in sc.obstruct:
             thr = self.radius - sc.tol
@@ -443,7 +456,7 @@ class FingerProblem:
             return valid
         a, b = self.capsule_axes(q[near])
         R, t = self.scene.T[:3, :3], self.scene.T[:3, 3]
-        ex = self.exact_checker
+        ex = self._object_settler
         masks = state[near]
         clear = np.ones(len(near), bool)
         for s in range(self.S):
@@ -456,6 +469,13 @@ class FingerProblem:
             clear[sel[hit[inverse.reshape(-1)]]] = False
         valid[near[~clear]] = False
         return valid
+
+    @cached_property
+    def _object_settler(self):
+        """An exact checker with the object test only (for :meth:`_settle_near`)."""
+        from solvers.collide import ExactChecker
+
+        return ExactChecker(self.lengths, self.scene.T, object_mesh=self.scene.object_exact, obj_thr=self._exact_object_thr)
 
     @cached_property
     def exact_checker(self):
@@ -483,8 +503,16 @@ class FingerProblem:
         return self.fast_valid_q(q) if backend == "fast" else self.exact_valid_q(q)
 
     def flood(self, backend: str = "fast", progress=None):
-        """Run the flood fill; returns a :class:`solvers.floodfill.FloodFillResult`."""
+        """Run the flood fill; returns a :class:`solvers.floodfill.FloodFillResult`.
+
+        Raises GravError when the grasp pose itself is not valid (it would give an empty GraV).
+        """
         from solvers.floodfill import flood_fill
+
+        if not self.valid(np.asarray(self.start, dtype=np.int64).reshape(1, -1), backend)[0]:
+            raise GravError(f"the {self.finger}'s grasp pose does not pass the {backend} backend's own collision test "
+                            "(a contact the start check allowed is deeper between the test's samples); try the other "
+                            "backend or back the grasp off a little.")
 
         return flood_fill(self.lower, self.upper, self.start, lambda k: self.valid(k, backend), progress=progress,
                           batch_size=131_072 if backend == "fast" else 4096)
