@@ -266,4 +266,7 @@ def test_dataset_frame_unity_writes_unity_plys(synthetic_data, tmp_path, capsys)
         p = load_grav(out / r["grav"]).points.astype(np.float64)
         assert np.allclose(_ply_vertices(out / r["ply"]), np.c_[-p[:, 0], p[:, 2], -p[:, 1]], atol=1e-6)
     assert main(["dataset", "ycb-affordance", "--data", str(root), "--out", str(out), "--frame", "x_up"]) == 2
-    assert "frame must be one of object, unity, y_up" in capsys.readouterr().err
+    assert "--frame must be one of object, unity, y_up" in capsys.readouterr().err
+    bad_out = tmp_path / "never"
+    assert main(["dataset", "ycb-affordance", "--data", str(root), "--out", str(bad_out), "--frame", "x_up"]) == 2
+    assert not bad_out.exists()  # refused before the output folder is made

@@ -328,3 +328,19 @@ def test_surface_candidates_keep_off_a_forbidden_blade(knife_gravs):
             for c in patch.points:
                 on_blade += int(hs.parent_faces[centre_face[tuple(np.round(c, 9))]] in blade)
         assert (on_blade > 0) == expect_blade, (expect_blade, on_blade)
+
+
+def test_surface_candidates_without_a_hand_spec_use_each_fingers_own_clearance(knife_gravs):
+    """Without a hand spec (no fingertip radius) each finger's closest approach is its clearance,
+    so the thumb (thicker than the index) keeps its touchable surface."""
+    from grav_design.grav import GraV
+    from grav_design.layout.candidates import surface_patches
+
+    obj, grav, _ = knife_gravs
+    bare = GraV(points=grav.points, cost=grav.cost, finger=grav.finger, element=grav.element,
+                joint_angles=grav.joint_angles, metadata={k: v for k, v in grav.metadata.items() if k != "hand"})
+    with_hand = surface_patches(grav, obj.mesh, obj=obj)
+    without = surface_patches(bare, obj.mesh, obj=obj)
+    for f in grav.fingers:
+        if len(with_hand[f].points):
+            assert len(without[f].points) > 0.5 * len(with_hand[f].points), f

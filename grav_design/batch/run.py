@@ -346,8 +346,8 @@ def _check_scheduler_address(scheduler: Any, timeout_s: float) -> None:
             socket.create_connection((host or "127.0.0.1", port), timeout=min(timeout_s, 10.0)).close()
         except OSError as exc:
             raise GravError(f"cannot reach the Dask scheduler at {scheduler} ({exc.strerror or type(exc).__name__}).") from None
-    if scheme in ("inproc", "ucx"):
-        return
+    if scheme in ("inproc", "ucx", "tls", "wss"):
+        return  # TLS needs the client's security context: the TCP check above is as far as we go
     deadline = min(timeout_s, 10.0)
 
     async def identity() -> Any:

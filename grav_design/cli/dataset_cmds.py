@@ -130,6 +130,10 @@ def build_ycb_affordance_dataset(data_dir, out_dir, step_deg: float = 5.0, worke
         raise GravError(f"--workers must be at least 1, got {workers}.")
     if limit is not None and limit < 0:
         raise GravError(f"--limit must be >= 0, got {limit}.")
+    from grav_design.io.export import FRAMES
+
+    if frame not in FRAMES:
+        raise GravError(f"--frame must be one of {', '.join(FRAMES)}, got {frame!r}.")
     if scheduler is not None:  # before the output folder is made
         from grav_design.batch.run import _check_scheduler_address
 

@@ -374,10 +374,19 @@ def surface_patches(
     names = list(grav.fingers) if fingers is None else [f for f in fingers if f in grav.fingers]
     if haptics is None:
         from grav_design.analysis.blockers import forbid_for, grav_blockers
+        from grav_design.analysis.boundaries import refine_mesh
 
-        clearance = None if grav.metadata.get("hand") else _closest_approach_mm(grav, mesh)
-        haptics = haptic_surfaces(grav, mesh, tolerance_mm=contact_tolerance_m * 1000.0, fingers=names,
-                                  clearance_mm=clearance, forbid=forbid_for(grav_blockers(grav), obj))
+        forbid = forbid_for(grav_blockers(grav), obj)
+        tol_mm = contact_tolerance_m * 1000.0
+        if grav.metadata.get("hand"):
+            haptics = haptic_surfaces(grav, mesh, tolerance_mm=tol_mm, fingers=names, forbid=forbid)
+        else:  # no fingertip radius known: each finger's own closest approach is its clearance
+            refined = refine_mesh(mesh, 0.002)
+            parts = [haptic_surfaces(grav, mesh, tolerance_mm=tol_mm, fingers=[f], forbid=forbid, refined=refined,
+                                     clearance_mm=_closest_approach_mm(grav, refined[0], f)) for f in names]
+            haptics = parts[0] if parts else haptic_surfaces(grav, mesh, tolerance_mm=tol_mm, fingers=[], forbid=forbid,
+                                                             refined=refined)
+            haptics.patches = [p for part in parts for p in part.patches]
     rmesh = haptics.mesh
     centroids = np.asarray(rmesh.triangles_center)
     normals = np.asarray(rmesh.face_normals)
@@ -397,19 +406,28 @@ def surface_patches(
     return out
 
 
-def _closest_approach_mm(grav: GraV, mesh) -> dict[str, float]:
-    """Per element of the GraV, the closest approach of its points to the mesh surface, mm
-    (the clearance of a GraV with no hand spec: its points end where its element touches)."""
+def _closest_approach_mm(grav: GraV, mesh, finger: str) -> dict[str, float]:
+    """Per element, the closest approach of one finger's GraV points to the mesh surface, mm
+    (the clearance of a GraV with no hand spec: its points end where its element touches).
+    Exact point-to-triangle distances (``analysis.haptics.surface_distance``) for the points
+    near the surface, found first with a KD-tree over surface samples."""
     import trimesh
 
-    samples, _ = trimesh.sample.sample_surface_even(mesh, 20000, seed=0) if len(mesh.faces) else (np.zeros((0, 3)), None)
-    if len(samples) == 0:
+    from grav_design.analysis.haptics import surface_distance
+
+    m = grav.finger == FINGERS.index(finger)
+    if not m.any() or len(mesh.faces) == 0:
         return {}
+    samples, _ = trimesh.sample.sample_surface_even(mesh, 20000, seed=0)
     tree = cKDTree(samples)
     out = {}
-    for ei in np.unique(grav.element).tolist():
-        d, _ = tree.query(grav.points[grav.element == ei], k=1)
-        out[ELEMENTS[ei]] = float(d.min()) * 1000.0
+    for ei in np.unique(grav.element[m]).tolist():
+        pts = grav.points[m & (grav.element == ei)]
+        approx, _ = tree.query(pts, k=1)
+        lo = float(approx.min())
+        near = pts[approx <= lo + 0.003]  # the exact closest point is among these (sample gaps < 3 mm)
+        d, _, _ = surface_distance(mesh, near, lo + 0.003)
+        out[ELEMENTS[ei]] = float(min(d.min(), lo)) * 1000.0
     return out
 
 

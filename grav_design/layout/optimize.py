@@ -316,7 +316,9 @@ def _build(grav: GraV, widgets: list[Widget], p: dict[str, Any], mesh, patches, 
         parts.append(air_candidates(fields, used, p["max_candidates"]))
     pt: dict[str, SurfacePatch] = {}
     if want_surface:
-        if patches is not None and not isinstance(patches, dict):  # HapticSurfaces from the analysis
+        from grav_design.analysis.haptics import HapticSurfaces
+
+        if isinstance(patches, HapticSurfaces):  # from the analysis
             pt = surface_patches(grav, patches.mesh, used, haptics=patches)
         elif patches is not None:
             pt = dict(patches)
