@@ -437,8 +437,14 @@ def _finger_phrase(fingers: list[str]) -> str:
     return "the GraV of " + ", ".join(fingers[:-1]) + " and " + fingers[-1]
 
 
-def _diagnose(model: _Model, time_limit: float) -> LayoutInfeasible:
-    """Find the binding constraint by relaxing constraints one at a time."""
+def _diagnose(model: _Model, time_limit: float, proven: bool = True) -> LayoutInfeasible:
+    """Find the binding constraint by relaxing constraints one at a time.
+
+    ``proven``: the full model was proven infeasible. When it only ran out of time (False),
+    only findings proven by a sub-problem are returned (or a spacing that no arrangement was
+    found for, said to be unproven), each sub-solve gets a quarter of the time limit, and
+    otherwise the sentence is the time limit's.
+    """
     widgets = model.widgets
     p = model.params
     s = p["min_spacing_mm"]
@@ -476,7 +482,7 @@ def _diagnose(model: _Model, time_limit: float) -> LayoutInfeasible:
                                 "blockers exclude every position together.", "reach", [w.name])
     base = PlacementProblem(model.cands.positions, model.allowed, model.coef, model.min_dist, model.order,
                             [w.name for w in widgets])
-    budget = max(1.0, time_limit)
+    budget = max(1.0, time_limit if proven else 0.25 * time_limit)
 
     def feasible(prob: PlacementProblem) -> bool | None:
         r = solve_placement(prob, time_limit=budget, prune=True)
@@ -538,6 +544,9 @@ def _diagnose(model: _Model, time_limit: float) -> LayoutInfeasible:
                     f"the order rule '{widgets[b].name}' before '{widgets[a].name}' along "
                     f"[{', '.join(f'{c:g}' for c in ax)}] with gap {gap * 1000:g} mm cannot hold: their positions "
                     f"allow at most {most:.1f} mm along that axis.", "order", [widgets[b].name, widgets[a].name])
+    if not proven:
+        return LayoutInfeasible(f"no layout was found within the time limit of {time_limit:g} s; raise the time limit "
+                                "(--time-limit, time_limit_s) or lower max_candidates (--max-candidates).", "time_limit")
     if model.order and feasible(no_order):
         for k, (b, a, ax, gap) in enumerate(model.order):
             rest = [o for j, o in enumerate(model.order) if j != k]
@@ -629,7 +638,7 @@ def optimize_layout(
             raise _diagnose(model, p["time_limit_s"])
         # nothing found in time: relaxing the constraints one at a time often proves which one
         # binds (e.g. a spacing no finger can hold) even when the full model is too large
-        found = _diagnose(model, p["time_limit_s"])
+        found = _diagnose(model, p["time_limit_s"], proven=False)
         if found.binding != "time_limit":
             raise found
         raise LayoutInfeasible(
