@@ -66,6 +66,7 @@ def test_job_list_keeps_order_ids_and_the_cross_product_hashes(tmp_path):
         ({"jobs": [{"object": "nosuchthing", "grasp": "g1.json"}]}, "unknown object 'nosuchthing'"),
         ({"jobs": []}, "'jobs' in the batch spec must be a non-empty list"),
         ({"jobs": [{"object": "knife", "grasp": "g1.json", "id": "a/b"}]}, "must use only letters"),
+        ({"jobs": [{"object": "knife", "grasp": "g1.json", "id": "manifest"}]}, "reserved for the batch's own manifest"),
     ],
 )
 def test_bad_job_list_is_one_sentence_before_any_job(tmp_path, capsys, spec, sentence):

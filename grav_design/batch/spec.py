@@ -667,6 +667,8 @@ def _job_list(entries: list[Any], base: Path) -> list[tuple[ObjectInput, GraspIn
             job_id = str(job_id)
             if _slug(job_id) != job_id:
                 raise GravError(f"the id '{job_id}' of jobs entry {n} must use only letters, digits, '.', '_' and '-'.")
+            if job_id.lower() in ("manifest", "batch"):
+                raise GravError(f"the id '{job_id}' of jobs entry {n} is reserved for the batch's own manifest files; choose another.")
             if job_id in ids:
                 raise GravError(f"the id '{job_id}' is given to two jobs (entry {n} repeats it).")
             ids.add(job_id)
