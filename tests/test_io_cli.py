@@ -177,3 +177,22 @@ def test_convert_bad_object_out_writes_nothing(grav_file, tmp_path, capsys, obje
     err = capsys.readouterr().err
     assert words in err and err.strip().count("\n") == 0
     assert not (tmp_path / "c.ply").exists() and not (tmp_path / object_out).exists()
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["simulate", "--object", "knife", "--grasp", "medium_wrap", "--step", "abc", "--out", "x.grav.npz"], "'--step'"),
+    (["simulat"], "No such command 'simulat'"),
+    (["info"], "Missing argument"),
+    (["layout", "--bogus", "1"], "No such option: --bogus"),
+])
+def test_usage_errors_are_one_sentence_exit_2(tmp_path, capsys, monkeypatch, argv, words):
+    """Click's own usage errors (bad option value, unknown command or option, missing argument)
+    are one line naming the problem and the help to read, like every other bad input."""
+    from grav_design.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and words in err and "--help'" in err
+    assert len(err.strip().splitlines()) == 1 and "Usage:" not in err
+    assert not list(tmp_path.iterdir())

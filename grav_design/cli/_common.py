@@ -78,7 +78,15 @@ def run_app(app: typer.Typer, argv: list[str]) -> int:
         typer.echo("aborted.", err=True)
         return 130
     except ClickException as exc:  # usage errors: unknown command/option, bad option value
-        exc.show()
+        # one sentence, like every other bad input (click's own would print usage lines too)
+        msg = " ".join(exc.format_message().split()).rstrip(".")
+        ctx = getattr(exc, "ctx", None)
+        path = getattr(ctx, "command_path", None) if ctx is not None else None
+        if path and msg.endswith("?"):
+            msg = f"{msg} (see '{path} --help')"
+        elif path:
+            msg = f"{msg}; see '{path} --help'"
+        typer.echo(f"error: {msg}.", err=True)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         typer.echo("interrupted; finished outputs are kept, unfinished ones were not written.", err=True)
