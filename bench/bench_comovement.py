@@ -6,7 +6,7 @@ Rows
   index-finger-extension grasp at 5 deg; target <= 1 s. The thumb and index pads of this
   grasp never come within the tolerance, so it finds no targets; the free-hand row shows a
   pair that meets.
-* ``pinch free hand``: thumb:index in the free (flat) hand at 5 deg.
+* ``pinch free hand``: thumb:index and thumb:little in the free (flat) hand at 5 deg.
 * ``layout knife``: the four workshop widgets (demo settings, 1000 candidates) with and
   without co-movement, warm (second call in the process); target: with co-movement proven
   optimal in <= 3 s.
@@ -35,9 +35,9 @@ import numpy as np  # noqa: E402
 import cvxpy  # noqa: E402,F401  (imported up front so the timings exclude its import)
 
 
-def _row(rows, what, seconds, result, target=""):
-    rows.append((what, f"{seconds:.2f}", result, target))
-    print(f"  {what}: {seconds:.2f} s, {result}", flush=True)
+def _row(rows, what, seconds, cpu, result, target=""):
+    rows.append((what, f"{seconds:.2f}", f"{cpu:.2f}", result, target))
+    print(f"  {what}: {seconds:.2f} s wall, {cpu:.2f} s CPU, {result}", flush=True)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -63,23 +63,25 @@ def main(argv: list[str] | None = None) -> int:
     simulate(g, step_deg=20.0, elements=("pad",), opposition=["thumb:index"])  # warm the compiled kernels
     grav = simulate(g, step_deg=5.0, elements=("pad",), opposition=["thumb:index"])
     m = grav.metadata["opposition"]["thumb:index"]
-    _row(rows, "pinch knife thumb:index 5 deg (opposition step)", m["seconds"],
+    _row(rows, "pinch knife thumb:index 5 deg (opposition step)", m["seconds"], m["cpu_seconds"],
          f"{m['points']} targets, {m['pad_pairs_checked']} pad pairs within the tolerance", "<= 1 s")
 
     free = SimpleNamespace(hand=hand, object=None, wrist_pose=np.eye(4), angles=np.zeros(21),
                            free_fingers=tuple(FINGERS), roles={f: "free" for f in FINGERS}, template=None)
-    fg = simulate(free, fingers=["thumb", "index"], step_deg=5.0, elements=("pad",), opposition=["thumb:index"])
-    m = fg.metadata["opposition"]["thumb:index"]
-    _row(rows, "pinch free hand thumb:index 5 deg (opposition step)", m["seconds"],
-         f"{m['points']} targets, {m['pad_pairs_checked']} pad pairs checked", "")
+    for f in ("index", "little"):
+        fg = simulate(free, fingers=["thumb", f], step_deg=5.0, elements=("pad",), opposition=[f"thumb:{f}"])
+        m = fg.metadata["opposition"][f"thumb:{f}"]
+        _row(rows, f"pinch free hand thumb:{f} 5 deg (opposition step)", m["seconds"], m["cpu_seconds"],
+             f"{m['points']} targets, {m['pad_pairs_checked']} pad pairs within the tolerance, "
+             f"{m['pad_pairs_touching']} touching", "")
 
     kgrav = simulate(g, step_deg=5.0)
     settings = dict(LAYOUT_SETTINGS, time_limit_s=30.0)
     optimize_layout(kgrav, DEMO_WIDGETS, mesh=knife.mesh, **settings)  # warm
     for cm in ("none", "typical"):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         lay = optimize_layout(kgrav, DEMO_WIDGETS, mesh=knife.mesh, comovement=cm, **settings)
-        _row(rows, f"layout knife 4 widgets, comovement {cm}", time.perf_counter() - t0,
+        _row(rows, f"layout knife 4 widgets, comovement {cm}", time.perf_counter() - t0, time.process_time() - c0,
              f"{'proven optimal' if lay.optimal else 'not proven'}, objective {lay.objective:.4f}",
              "<= 3 s" if cm == "typical" else "")
 
@@ -89,36 +91,37 @@ def main(argv: list[str] | None = None) -> int:
         fgrav = simulate(fgr, step_deg=5.0)
         pos = {}
         for cm in ("none", "typical"):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             lay = optimize_layout(fgrav, DEMO_WIDGETS, mesh=fork.mesh, comovement=cm, **settings)
             pos[cm] = [(w.name, w.finger, w.position_mm) for w in lay.widgets]
-            _row(rows, f"layout fork 4 widgets, comovement {cm}", time.perf_counter() - t0,
+            _row(rows, f"layout fork 4 widgets, comovement {cm}", time.perf_counter() - t0, time.process_time() - c0,
                  f"{'proven optimal' if lay.optimal else 'not proven'}, objective {lay.objective:.4f}", "")
-        rows.append(("fork layouts differ", "", str(pos["none"] != pos["typical"]), ""))
+        rows.append(("fork layouts differ", "", "", str(pos["none"] != pos["typical"]), ""))
 
     sg = synthetic_grav()
     for n in (200,) if args.quick else (200, 1000):
         ws = [{"name": f"w{i}", "size_mm": 2} for i in range(n)]
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         try:
             lay = optimize_layout(sg, ws, min_spacing_mm=0.5, rest_clearance_mm=0, time_limit_s=4.0)
             res = f"placed {len(lay.widgets)}, {'proven optimal' if lay.optimal else 'not proven optimal'}"
         except LayoutInfeasible as exc:
             res = f"sentence ({exc.binding}): {str(exc)[:70]}..."
-        _row(rows, f"{n} widgets, synthetic GraV, --time-limit 4", time.perf_counter() - t0, res, "<= 4 s")
-    t0 = time.perf_counter()
+        _row(rows, f"{n} widgets, synthetic GraV, --time-limit 4", time.perf_counter() - t0, time.process_time() - c0,
+             res, "<= 4 s")
+    t0, c0 = time.perf_counter(), time.process_time()
     try:
         optimize_layout(sg, [{"name": f"w{i}"} for i in range(10_000)], time_limit_s=4.0)
         res = "placed (unexpected)"
     except LayoutInfeasible as exc:
         res = f"sentence ({exc.binding})"
-    _row(rows, "10,000 widgets, --time-limit 4", time.perf_counter() - t0, res, "<= 4 s")
+    _row(rows, "10,000 widgets, --time-limit 4", time.perf_counter() - t0, time.process_time() - c0, res, "<= 4 s")
 
     w = max(len(r[0]) for r in rows)
     print(f"\nload average at start {load0:.2f}, at end {os.getloadavg()[0]:.2f} (2 cores, shared)")
-    print(f"{'case':<{w}}  {'seconds':>8}  {'target':>7}  result")
-    for what, sec, res, target in rows:
-        print(f"{what:<{w}}  {sec:>8}  {target:>7}  {res}")
+    print(f"{'case':<{w}}  {'wall s':>7}  {'CPU s':>6}  {'target':>7}  result")
+    for what, sec, cpu, res, target in rows:
+        print(f"{what:<{w}}  {sec:>7}  {cpu:>6}  {target:>7}  {res}")
     return 0
 
 

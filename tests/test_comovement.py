@@ -324,23 +324,33 @@ def free_pinch():
     return simulate(g, fingers=["thumb", "index"], step_deg=5.0, elements=("pad",), opposition=["thumb:index"])
 
 
-def test_thumb_index_pinch_targets_exist_in_the_free_hand_and_re_compute(free_pinch):
-    """Every opposition point: a thumb pad point and an index pad point of the same GraV's
+@pytest.fixture(scope="module")
+def free_pinch_little():
+    from grav_design.simulate import simulate
+
+    g = free_hand_grasp()
+    return simulate(g, fingers=["thumb", "little"], step_deg=5.0, elements=("pad",), opposition=["thumb:little"])
+
+
+@pytest.mark.parametrize("finger, fixture", [("index", "free_pinch"), ("little", "free_pinch_little")])
+def test_thumb_finger_pinch_targets_exist_in_the_free_hand_and_re_compute(finger, fixture, request):
+    """Every opposition point: a thumb pad point and a finger pad point of the same GraV's
     single-digit points within the tolerance, its cost their sum, it their midpoint."""
     from scipy.spatial import cKDTree
 
-    g = free_pinch
-    m = g.opposition_mask("thumb:index")
-    assert m.sum() > 0 and g.opposition_pairs == ["thumb:index"]
-    tol = g.metadata["opposition"]["thumb:index"]["tolerance_mm"] / 1000
+    g = request.getfixturevalue(fixture)
+    pair = f"thumb:{finger}"
+    m = g.opposition_mask(pair)
+    assert m.sum() > 0 and g.opposition_pairs == [pair]
+    tol = g.metadata["opposition"][pair]["tolerance_mm"] / 1000
     single = {}
-    for f in ("thumb", "index"):
+    for f in ("thumb", finger):
         sel = np.flatnonzero(g.finger_mask(f))
         keys = g.joint_angles[sel][:, FINGER_DOFS[f]]
         single[f] = (cKDTree(keys.astype(np.float64)), sel)
     for k in np.flatnonzero(m):
         rows = []
-        for f in ("thumb", "index"):
+        for f in ("thumb", finger):
             tree, sel = single[f]
             d, j = tree.query(g.joint_angles[k, FINGER_DOFS[f]].astype(np.float64))
             assert d < 1e-6  # this configuration is in the digit's own GraV
@@ -350,7 +360,9 @@ def test_thumb_index_pinch_targets_exist_in_the_free_hand_and_re_compute(free_pi
         np.testing.assert_allclose(g.points[k], 0.5 * (pt + pi), atol=1e-9)
         assert g.cost[k] == pytest.approx(g.cost[rows[0]] + g.cost[rows[1]], abs=1e-4)
         # the other digits hold the grasp pose
-        rest = [d for d in range(21) if not (FINGER_DOFS["thumb"].start <= d < FINGER_DOFS["index"].stop)]
+        moved = set(range(FINGER_DOFS["thumb"].start, FINGER_DOFS["thumb"].stop)) | set(
+            range(FINGER_DOFS[finger].start, FINGER_DOFS[finger].stop))
+        rest = [d for d in range(21) if d not in moved]
         np.testing.assert_allclose(g.joint_angles[k, rest], 0.0, atol=1e-7)
 
 
@@ -369,14 +381,59 @@ def test_pinch_targets_survive_a_file_round_trip_and_analyze_reports_their_volum
     assert not np.any(g.finger_mask("index") & (g.element == 3))
 
 
-@pytest.mark.xfail(reason="needs the issue-14 thumb: with it the thumb and little pads come within 1.5 mm at 5 deg, "
-                          "but every such pair's tips overlap (no facing pads on the lattice)", strict=False)
-def test_thumb_little_pinch_targets_exist_in_the_free_hand():
-    from grav_design.simulate import simulate
+def _segment_distance(a1, b1, a2, b2, n=4001):
+    """The test's own segment-segment distance: exact point-to-segment distance from dense
+    samples of the first segment (error far below 1 micrometre for fingers)."""
+    s = np.linspace(0.0, 1.0, n)[:, None]
+    p = a1 + s * (b1 - a1)
+    d = b2 - a2
+    t = np.clip(((p - a2) @ d) / max(float(d @ d), 1e-30), 0.0, 1.0)
+    return float(np.linalg.norm(p - (a2 + t[:, None] * d), axis=1).min())
 
+
+@pytest.mark.parametrize("finger, fixture", [("index", "free_pinch"), ("little", "free_pinch_little")])
+def test_pinch_targets_are_pulp_contacts_re_computed_from_the_capsules(finger, fixture, request):
+    """At every target's joint angles (public Hand FK): the two fingertip capsules overlap by at
+    most both pulps' compression (1 mm each), every other pair of segments by at most the
+    simulation's contact tolerance (0.5 mm), and the pads lie within the tolerance."""
+    from grav_design.simulate.opposition import PULP_COMPRESSION_MM
+
+    g = request.getfixturevalue(fixture)
+    pair = f"thumb:{finger}"
+    meta = g.metadata["opposition"][pair]
+    assert meta["pulp_overlap_mm"] == pytest.approx(2 * PULP_COMPRESSION_MM)
+    tol_mm, contact_mm = meta["tolerance_mm"], g.metadata["contact_tolerance_mm"]
+    overlaps = []
+    for k in np.flatnonzero(g.opposition_mask(pair)):
+        q = g.joint_angles[k].astype(np.float64)
+        ct = HAND.finger_capsules("thumb", q[FINGER_DOFS["thumb"]])
+        cf = HAND.finger_capsules(finger, q[FINGER_DOFS[finger]])
+        for i in range(len(ct.radius)):
+            for j in range(len(cf.radius)):
+                gap_mm = (_segment_distance(ct.a[0, i], ct.b[0, i], cf.a[0, j], cf.b[0, j])
+                          - ct.radius[i] - cf.radius[j]) * 1000
+                tips = i == len(ct.radius) - 1 and j == len(cf.radius) - 1
+                assert gap_mm >= -(2 * PULP_COMPRESSION_MM if tips else contact_mm) - 1e-3, (k, i, j, gap_mm)
+                if tips:
+                    overlaps.append(-gap_mm)
+        pads = [HAND.finger_elements(f, q[FINGER_DOFS[f]], ("pad",))["pad"] for f in ("thumb", finger)]
+        assert np.linalg.norm(pads[0] - pads[1]) * 1000 <= tol_mm + 1e-6
+    # the pads really press: with the pad points this close the rigid tip spheres overlap
+    assert max(overlaps) > contact_mm
+
+
+def test_thumb_little_pads_meet_only_as_soft_pulps(monkeypatch):
+    """The cause of the former xfail, held: with rigid pads (no pulp compression) the thumb and
+    little pads never come within 1.5 mm without their tip spheres overlapping, so there are
+    no thumb:little targets; with the documented 1 mm per pulp there are."""
+    from grav_design.simulate import opposition, simulate
+
+    monkeypatch.setattr(opposition, "PULP_COMPRESSION_MM", 0.0)
     g = simulate(free_hand_grasp(), fingers=["thumb", "little"], step_deg=5.0, elements=("pad",),
                  opposition=["thumb:little"])
-    assert g.opposition_mask("thumb:little").sum() > 0
+    meta = g.metadata["opposition"]["thumb:little"]
+    assert meta["pad_pairs_checked"] > 1000 and meta["pad_pairs_touching"] == 0
+    assert g.opposition_mask("thumb:little").sum() == 0 and meta["pulp_overlap_mm"] == 0.0
 
 
 def test_a_pinch_widget_sits_on_a_pinch_target(free_pinch):

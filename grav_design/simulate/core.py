@@ -995,13 +995,16 @@ def simulate(
                                 "left to move.")
             (pt, vt), (pf, vf) = by_finger[t_name], by_finger[f_name]
             res = opposition_points(pt, pf, vt, vf, hand, angles, (R, t), tolerance_mm=opp_tol,
-                                    contact_tolerance_m=opp_tol / 1000.0, forbid=forbid, scene=scene)
+                                    contact_tolerance_m=contact_tolerance_mm / 1000.0, forbid=forbid, scene=scene)
             n = len(res["points"])
             extra.append({"points": res["points"], "cost": res["cost"], "w": res["weighted"], "m": res["max_joint"],
                           "finger": np.full(n, FINGERS.index(f_name), np.int8),
                           "element": np.full(n, OPPOSITION, np.int8), "joints": res["joints"]})
             opp_meta[f"{t_name}:{f_name}"] = {"points": n, "pad_pairs_checked": res["pairs_checked"],
-                                              "tolerance_mm": opp_tol, "seconds": round(res["seconds"], 6)}
+                                              "pad_pairs_touching": res["pairs_touching"],
+                                              "tolerance_mm": opp_tol, "pulp_overlap_mm": res["pulp_overlap_mm"],
+                                              "seconds": round(res["seconds"], 6),
+                                              "cpu_seconds": round(res["cpu_seconds"], 6)}
         out = {k: np.concatenate([out[k]] + [e[k] for e in extra]) for k in out}
 
     meta = {

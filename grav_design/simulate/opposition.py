@@ -24,6 +24,15 @@ from grav_design.hand.names import FINGERS
 DEFAULT_OPPOSITION_TOLERANCE_MM = 1.5
 #: Pinch targets are thinned to the cheapest pair per voxel of this size, metres.
 TARGET_VOXEL_M = 0.001
+#: How far one fingertip pulp may be compressed at a light pinch, mm. Two pads touching
+#: (pad points within the tolerance) are two rigid tip spheres that overlap by up to the sum
+#: of both pulps' compression. 1 mm per pad is our assumption: about a quarter of the thinnest
+#: measured fingertip soft tissue (little 3.73 mm, index 3.84 mm, thumb 5.67 mm beyond the
+#: distal phalanx, Buryanov & Kotiuk 2010 [R3], hand-reference.md §1.3). The in-vivo pulp is
+#: soft and strongly nonlinear under 0-2 N (Pawluk & Howe 1999; Serina et al. 1997 measured
+#: its force-displacement curve); their displacement figures could not be re-read here, so
+#: the number is ours. See docs/comovement.md "Pads that touch".
+PULP_COMPRESSION_MM = 1.0
 
 
 def parse_pairs(pairs: Iterable[str] | str | None) -> list[tuple[str, str]]:
@@ -79,6 +88,7 @@ def opposition_points(
     contact_tolerance_m: float = 0.0005,
     forbid=(),
     scene=None,
+    pulp_compression_mm: float | None = None,
 ) -> dict[str, Any]:
     """Pinch targets of one pair.
 
@@ -90,7 +100,12 @@ def opposition_points(
     angles : (21,) grasp angles, radians
     transform : (R (3, 3), t (3,)) hand -> object frame
     tolerance_mm : pads closer than this meet, mm
-    contact_tolerance_m : the digits may press into each other this deep, metres
+    contact_tolerance_m : segments other than the two fingertips may press into each other
+        this deep, metres (the simulation's contact tolerance)
+    pulp_compression_mm : each fingertip pulp may be compressed this much, mm (default
+        :data:`PULP_COMPRESSION_MM`, read at call time): the two tip
+        capsules may overlap by the sum (a digit whose last segment is not its distal
+        phalanx, an amputation stump, gets the contact tolerance instead)
     forbid : forbid blockers (targets inside are dropped)
     scene : Scene, for the blockers' containment test
 
@@ -98,17 +113,26 @@ def opposition_points(
     -------
     dict with ``points`` (m, 3) object frame, ``cost`` / ``weighted`` / ``max_joint`` (m,) deg,
     ``joints`` (m, 21) float32, ``thumb_index`` / ``finger_index`` (m,) rows into the valid
-    arrays, ``seconds``, ``pairs_checked``.
+    arrays, ``seconds`` / ``cpu_seconds`` (wall / CPU), ``pairs_checked``, ``pairs_touching`` (pad pairs within the tolerance
+    whose digits do not press deeper than allowed), ``tip_overlap_mm`` (m,) how far the two
+    rigid tip spheres of each target's pair overlap (> 0: the pulps are compressed) and
+    ``pulp_overlap_mm`` the allowed tip overlap.
     """
     from grav_design.simulate.cost import finger_costs
     from solvers.geometry import capsule_set_clearance
     from solvers.pinch import close_pairs
     from solvers.placement import voxel_min_cost
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     tol = float(tolerance_mm) / 1000.0
     if not (math.isfinite(tol) and tol > 0):
         raise GravError(f"the opposition tolerance must be a positive number of mm, got {tolerance_mm}.")
+    if pulp_compression_mm is None:
+        pulp_compression_mm = PULP_COMPRESSION_MM
+    pulp = float(pulp_compression_mm) / 1000.0
+    if not (math.isfinite(pulp) and pulp >= 0):
+        raise GravError(f"the pulp compression must be a number >= 0 mm, got {pulp_compression_mm}.")
+    tip_allow = sum(pulp if p.seg_names[-1] == "distal" else float(contact_tolerance_m) for p in (thumb, finger))
     qt, qf = thumb.angles(thumb_valid), finger.angles(finger_valid)
     pad_t = thumb.elements(qt, ("pad",))["pad"]
     pad_f = finger.elements(qf, ("pad",))["pad"]
@@ -118,13 +142,19 @@ def opposition_points(
         raise GravError(f"the {finger.finger}-thumb pinch search found too many pad pairs; use a coarser step "
                         "or a smaller opposition tolerance.") from None
     checked = len(i)
+    tip_clear = np.zeros(0)
     if len(i):
-        # the two digits must not press into each other (all capsule pairs)
+        # the pulps may press (the two tip capsules overlap by at most both pulps' compression),
+        # the rest of the digits may not pass through each other (the contact tolerance)
         at, bt = thumb.capsule_axes(qt[i])
         af, bf = finger.capsule_axes(qf[j])
-        clear = capsule_set_clearance(at, bt, thumb.radius, af, bf, finger.radius)
-        ok = clear >= -contact_tolerance_m
-        i, j = i[ok], j[ok]
+        rt, rf = thumb.radius, finger.radius
+        tip_clear = capsule_set_clearance(at[:, -1:], bt[:, -1:], rt[-1:], af[:, -1:], bf[:, -1:], rf[-1:])
+        rest = np.minimum(capsule_set_clearance(at[:, :-1], bt[:, :-1], rt[:-1], af, bf, rf),
+                          capsule_set_clearance(at[:, -1:], bt[:, -1:], rt[-1:], af[:, :-1], bf[:, :-1], rf[:-1]))
+        ok = (tip_clear >= -tip_allow) & (rest >= -float(contact_tolerance_m))
+        i, j, tip_clear = i[ok], j[ok], tip_clear[ok]
+    touching = len(i)
     R, t = transform
     mid = 0.5 * (pad_t[i] + pad_f[j]) @ R.T + t if len(i) else np.zeros((0, 3))
     ct = finger_costs(thumb.finger, qt[i], thumb.q0, hand.stiffness)
@@ -135,7 +165,7 @@ def opposition_points(
         for b in forbid:
             keep &= ~b.contains(mid, scene.object if scene is not None else None,
                                 spacing=scene.spacing if scene is not None else 0.002)
-        i, j, mid, cost = i[keep], j[keep], mid[keep], cost[keep]
+        i, j, mid, cost, tip_clear = i[keep], j[keep], mid[keep], cost[keep], tip_clear[keep]
         ct = {k: v[keep] for k, v in ct.items()}
         cf = {k: v[keep] for k, v in cf.items()}
     sel = voxel_min_cost(mid, cost, TARGET_VOXEL_M) if len(i) else np.zeros(0, np.int64)
@@ -152,5 +182,9 @@ def opposition_points(
         "thumb_index": i[sel],
         "finger_index": j[sel],
         "pairs_checked": int(checked),
+        "pairs_touching": int(touching),
+        "tip_overlap_mm": np.maximum(-tip_clear[sel], 0.0) * 1000.0,
+        "pulp_overlap_mm": tip_allow * 1000.0,
         "seconds": time.perf_counter() - t0,
+        "cpu_seconds": time.process_time() - c0,
     }
