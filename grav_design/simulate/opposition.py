@@ -4,9 +4,12 @@ For a pair (thumb, finger), both free: every reachable configuration of the thum
 reachable configuration of the finger (their own flood fills, the other fingers frozen in the
 grasp pose) give pad points. A *pinch target* is the midpoint of a thumb pad point and a finger
 pad point that lie within ``tolerance`` of each other, where the two digits in those
-configurations do not press into each other deeper than the simulation's contact tolerance.
-Its cost is the sum of both digits' costs; per 1 mm voxel of midpoints only the cheapest such
-pair is kept. See ``docs/comovement.md``.
+configurations do not press into each other deeper than their soft tissue allows: the two
+fingertip capsules (the pulps) may overlap by the compression of both pulps
+(:data:`PULP_COMPRESSION_MM` each), every other pair of segments (bone under thin skin) only
+by the simulation's contact tolerance. Its cost is the sum of both digits' costs; per 1 mm
+voxel of midpoints only the cheapest such pair is kept. See ``docs/comovement.md`` ("Pads
+that touch").
 """
 
 from __future__ import annotations
@@ -113,10 +116,10 @@ def opposition_points(
     -------
     dict with ``points`` (m, 3) object frame, ``cost`` / ``weighted`` / ``max_joint`` (m,) deg,
     ``joints`` (m, 21) float32, ``thumb_index`` / ``finger_index`` (m,) rows into the valid
-    arrays, ``seconds`` / ``cpu_seconds`` (wall / CPU), ``pairs_checked``, ``pairs_touching`` (pad pairs within the tolerance
-    whose digits do not press deeper than allowed), ``tip_overlap_mm`` (m,) how far the two
-    rigid tip spheres of each target's pair overlap (> 0: the pulps are compressed) and
-    ``pulp_overlap_mm`` the allowed tip overlap.
+    arrays, ``seconds`` / ``cpu_seconds`` (wall / CPU), ``pairs_checked``, ``pairs_touching``
+    (pad pairs within the tolerance whose digits do not press deeper than allowed),
+    ``tip_overlap_mm`` (m,) how far the two rigid tip spheres of each target's pair overlap
+    (> 0: the pulps are compressed) and ``pulp_overlap_mm`` the allowed tip overlap.
     """
     from grav_design.simulate.cost import finger_costs
     from solvers.geometry import capsule_set_clearance
