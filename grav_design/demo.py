@@ -258,7 +258,7 @@ def _comovement_case(run: "_Run", grav, obj, settings: dict[str, Any]) -> dict[s
 def _row(name: str, status: str, seconds: float, **extra: Any) -> dict[str, Any]:
     obj, template, frame, title = SCENARIOS[name]
     hand = f"{HAND}, {INJURY[0]} amputated at the {INJURY[1]}" if name == "knife-injured" else HAND
-    row = {
+    row: dict[str, Any] = {
         "name": name,
         "title": title,
         "object": obj,
@@ -331,10 +331,9 @@ def _write_report(run: _Run, rows, gravs, grasps, layouts, obj_of, analysis_info
         png = next((x["file"] for x in renders if x.get("scenario") == name and x.get("status") == "ok"
                     and not x.get("analysis")), None)
         if png:  # open the 3-D scene from the side the picture shows (no widget hidden there)
-            from PIL import Image
+            from grav_design.viz.png import png_text
 
-            with Image.open(out / png) as im:
-                cam = json.loads(im.text.get("grav_design.camera", "{}"))
+            cam = json.loads(png_text(out / png).get("grav_design.camera", "{}"))
             if cam.get("eye_mm") and cam.get("target_mm"):
                 eye = [a - b for a, b in zip(cam["eye_mm"], cam["target_mm"])]
         sec = scene_section(scene, section_id(name, taken), title=scene_titles[name], max_points=REPORT_POINTS,
@@ -568,9 +567,9 @@ def run_demo(out_dir: str | Path = "demo-out", progress: Callable[[int, int], No
             pair = [gravs["knife"], gravs["knife-injured"]]
             reaches, areas = [], []
             for key, g in zip(("knife", "knife-injured"), pair):
-                an = analyses.get(key)
-                reaches.append(an.reach if an is not None else compute_reach(g))
-                hs = an.haptics if an is not None and an.haptics is not None else haptic_surfaces(g, obj_of(key))
+                prior = analyses.get(key)
+                reaches.append(prior.reach if prior is not None else compute_reach(g))
+                hs = prior.haptics if prior is not None and prior.haptics is not None else haptic_surfaces(g, obj_of(key))
                 areas.append({f: hs.area_mm2(f) for f in g.fingers} | {"hand": hs.area_mm2()})
             result = compare(pair, names=["healthy hand", f"{INJURY[0]} amputated at the {INJURY[1]}"],
                              reaches=reaches, haptic_areas=areas)

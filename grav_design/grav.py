@@ -370,7 +370,7 @@ class GraV:
         arrays["metadata"] = np.array(json.dumps(meta, default=_json_default))
         with atomic_path(path, suffix=".npz") as tmp:
             with open(tmp, "wb") as fh:
-                np.savez_compressed(fh, **arrays)
+                np.savez_compressed(fh, **arrays)  # type: ignore[arg-type]  # numpy stubs: **kwds might hold allow_pickle
                 fh.flush()
                 os.fsync(fh.fileno())
         return path

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Set up a fresh virtual environment and run the whole test suite (the README's test command).
+# Set up a fresh virtual environment, type-check the package and run the test suite (the README's test command).
 # System packages the tests need are installed when missing (Debian names):
 #   libusb-1.0-0  open3d imports only with it
 #   mono-mcs      Mono's C# compiler and runtime, for the Unity importer's compile check
@@ -24,4 +24,5 @@ python3 -m venv .venv
 . .venv/bin/activate
 python -m pip install -q --upgrade pip
 python -m pip install -q -e ".[dev]"
+python -m mypy                  # type check, configured in pyproject.toml [tool.mypy]; a type error stops here
 python -m pytest -n auto "$@"   # pytest-xdist: one worker per core; long real-data sweeps are marked slow (-m slow)

@@ -265,7 +265,7 @@ def _critical_fix(occ: np.ndarray) -> bool:
     blocks = {c: occ[cs(c)].copy() for c in corners}
     total = sum(v.astype(np.int8) for v in blocks.values())
     for c in corners[:4]:
-        o = tuple(1 - x for x in c)
+        o = (1 - c[0], 1 - c[1], 1 - c[2])  # the antipodal corner
         alone = (total == 2) & blocks[c] & blocks[o]
         holes = (total == 6) & ~blocks[c] & ~blocks[o]
         if alone.any():

@@ -383,7 +383,7 @@ def haptic_surfaces(grav, obj, tolerance_mm: float = DEFAULT_TOLERANCE_MM, finge
                 points=centroids[faces], normals=normals[faces], cost=face_cost[faces],
                 area_mm2=area, centroid_mm=centroid * 1000.0, mean_normal=mean_normal,
                 cost_min_deg=float(np.min(c_here)), cost_median_deg=float(np.median(c_here)),
-                element=max(counts_el, key=counts_el.get), elements=counts_el, contacts=int(in_patch.sum()),
+                element=max(counts_el, key=counts_el.__getitem__), elements=counts_el, contacts=int(in_patch.sum()),
                 contact_points=feet[in_patch],
             ))
         found.sort(key=lambda p: -p.area_mm2)

@@ -17,14 +17,17 @@ Definitions (``docs/analysis.md``):
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field as dc_field
-from typing import Any, Callable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
 
 import numpy as np
 
 from grav_design.analysis import field as vf
 from grav_design.errors import GravError
 from grav_design.hand.names import ELEMENTS, FINGER_DOFS, FINGERS
+
+if TYPE_CHECKING:  # annotations only: grav_design.grav is not imported at run time here
+    from grav_design.grav import GraV
 
 PERCENTILES = (5, 25, 50, 75, 95)
 BANDS = ("low", "medium", "high")
@@ -135,8 +138,8 @@ class Reach:
     """Reach fields of a GraV: per finger and their union (the hand)."""
 
     voxel_m: float
-    fingers: dict[str, FingerReach] = dc_field(default_factory=dict)
-    hand: vf.DenseField | None = None
+    fingers: dict[str, FingerReach]
+    hand: vf.DenseField
 
 
 def compute_reach(grav, voxel_mm: float = vf.DEFAULT_VOXEL_MM, closing_mm: float | Mapping[str, float] | None = None,
@@ -164,7 +167,7 @@ def compute_reach(grav, voxel_mm: float = vf.DEFAULT_VOXEL_MM, closing_mm: float
     for f in names:
         if f not in FINGERS:
             raise GravError(f"unknown finger '{f}'; fingers are {', '.join(FINGERS)}.")
-    out = Reach(voxel_m)
+    fingers_out: dict[str, FingerReach] = {}
     for i, f in enumerate(names):
         m = grav.finger_mask(f)
         occ = vf.voxelize_dense(grav.points[m], grav.cost[m], voxel_m)
@@ -178,11 +181,11 @@ def compute_reach(grav, voxel_mm: float = vf.DEFAULT_VOXEL_MM, closing_mm: float
         if r_m < 0:
             raise GravError(f"the closing radius must not be negative, got {r_m * 1000:g} mm.")
         closed = vf.close_field(occ, r_m, fill_holes=True, keep_out=keep_out)
-        out.fingers[f] = FingerReach(f, int(m.sum()), occ, closed, r_m)
+        fingers_out[f] = FingerReach(f, int(m.sum()), occ, closed, r_m)
         if progress is not None:
             progress(i + 1, len(names))
-    out.hand = vf.well_composed(vf.union([fr.field for fr in out.fingers.values()])) if out.fingers else vf.empty_field(voxel_m)
-    return out
+    hand = vf.well_composed(vf.union([fr.field for fr in fingers_out.values()])) if fingers_out else vf.empty_field(voxel_m)
+    return Reach(voxel_m, fingers_out, hand)
 
 
 def default_band_edges(grav) -> tuple[float, float]:
@@ -254,9 +257,10 @@ def reach_metrics(grav, voxel_mm: float = vf.DEFAULT_VOXEL_MM, band_edges_deg: S
     if band_edges_deg is None:
         edges = default_band_edges(grav)
     else:
-        edges = tuple(float(x) for x in band_edges_deg)
-        if len(edges) != 2 or not edges[0] <= edges[1]:
+        given = tuple(float(x) for x in band_edges_deg)
+        if len(given) != 2 or not given[0] <= given[1]:
             raise GravError("the cost band edges must be two increasing numbers of degrees, e.g. 30,60.")
+        edges = (given[0], given[1])
     v = reach.voxel_m**3 * 1e6
     rows = []
     for f, fr in reach.fingers.items():

@@ -14,7 +14,7 @@ import re
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Mapping
 
 from grav_design.batch.spec import Job
 from grav_design.errors import GravError
@@ -43,7 +43,7 @@ class JobOutput:
     """
 
     grav: Any
-    files: dict[str, bytes | str] = field(default_factory=dict)
+    files: Mapping[str, bytes | str] = field(default_factory=dict)
     info: dict[str, Any] = field(default_factory=dict)
 
 

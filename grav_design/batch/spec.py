@@ -238,12 +238,11 @@ def _blocker_paths(blockers: list[Any], base: Path) -> tuple[list[Any], list[str
     """Mesh-blocker paths made absolute (relative to the spec's folder) and their file hashes."""
     out, hashes = [], []
     for b in blockers:
-        path = None
+        path: Path | None = None
         if isinstance(b, str):
             parts = b.split(":", 2)
             if len(parts) == 3 and parts[1].strip().lower() == "mesh":
-                path = parts[2].strip()
-                p = Path(os.path.expanduser(path))
+                p = Path(os.path.expanduser(parts[2].strip()))
                 p = p if p.is_absolute() else base / p
                 b = f"{parts[0]}:{parts[1]}:{p}"
                 path = p
@@ -424,7 +423,7 @@ def _unique_labels(items: list[Any]) -> list[Any]:
     """Make labels unique (a short source hash is appended to repeated labels); drop exact repeats."""
     from dataclasses import replace
 
-    seen_sources: set[tuple[str, str]] = set()
+    seen_sources: set[tuple[str, str, str | None]] = set()
     kept = []
     for it in items:
         key = (it.source, getattr(it, "spec_json", it.hash), getattr(it, "units", None))

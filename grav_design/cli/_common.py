@@ -12,7 +12,7 @@ import typer
 try:  # typer >= 0.29 vendors click as typer._click; older versions use the click package
     from typer._click.exceptions import ClickException
 except ImportError:  # pragma: no cover
-    from click.exceptions import ClickException  # type: ignore[no-redef]
+    from click.exceptions import ClickException  # type: ignore[assignment]  # the same class, from the click package
 
 from grav_design.errors import GravError, bound_message, quote
 
@@ -31,11 +31,9 @@ def _sentence_from(exc: BaseException) -> str | None:
     """Turn known user-facing exceptions into one sentence; None for programming errors."""
     if isinstance(exc, GravError):
         return str(exc)
-    try:  # pydantic is imported lazily; its ValidationError becomes one sentence
-        from pydantic import ValidationError
-    except ImportError:  # pragma: no cover
-        ValidationError = ()  # type: ignore[assignment]
-    if ValidationError and isinstance(exc, ValidationError):
+    from pydantic import ValidationError  # a dependency, imported lazily; its ValidationError becomes one sentence
+
+    if isinstance(exc, ValidationError):
         err = exc.errors()[0]
         loc = ".".join(str(p) for p in err.get("loc", ())) or "input"
         return f"invalid value for '{loc}': {err.get('msg', 'invalid')}."

@@ -57,7 +57,7 @@ def demo_cmd(
             console.print(f"{summary['compile_seconds']:.0f} s of it compiled the simulation kernels (numba, first run "
                           "only: they are cached for the next runs)")
     if not summary["ok"]:
-        knife = next((r for r in summary["scenarios"] if r["name"] == "knife"), {})
+        knife: dict = next((r for r in summary["scenarios"] if r["name"] == "knife"), {})
         typer.echo(f"error: the knife scenario failed: {knife.get('reason') or 'unknown reason.'}", err=True)
         # SystemExit, not typer.Exit: run_app drops typer.Exit's code (click returns it with
         # standalone_mode=False and run_app answers 0)

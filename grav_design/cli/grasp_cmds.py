@@ -184,11 +184,11 @@ def grasp_cmd(
     if joints is None and (order is not None or fit_lengths or units is not None):
         raise GravError("--order, --units and --fit-lengths only apply to --joints.")
     if like is not None:
-        given = [flag for flag, v in (("--object", object), ("--template", template), ("--joints", joints),
-                                      ("--angles", angles), ("--wrist-pose", wrist_pose), ("--frame", frame),
-                                      ("--ycb-affordance", ycb_affordance)) if v is not None]
-        if given:
-            raise GravError(f"--like keeps the object and pose of its grasp file; drop {', '.join(given)}.")
+        clashing = [flag for flag, v in (("--object", object), ("--template", template), ("--joints", joints),
+                                         ("--angles", angles), ("--wrist-pose", wrist_pose), ("--frame", frame),
+                                         ("--ycb-affordance", ycb_affordance)) if v is not None]
+        if clashing:
+            raise GravError(f"--like keeps the object and pose of its grasp file; drop {', '.join(clashing)}.")
         if hand is None:
             raise GravError("--like needs --hand (the hand that takes over the grasp: a preset or a hand JSON file).")
         from grav_design.grasp import load_grasp

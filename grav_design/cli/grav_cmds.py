@@ -127,7 +127,7 @@ def convert_cmd(
     obj = _object_of(grav) if object_out is not None else None
     out = export_grav(grav, to, frame=frame, color_by=color_by, cost_range_deg=_parse_range(cost_range), splat_mm=splat_mm)
     typer.echo(f"wrote {out} ({len(grav)} points, frame {frame})")
-    if obj is not None:
+    if obj is not None and object_out is not None:  # obj is read only for --object-out
         mesh_out = export_mesh(obj.mesh, object_out, frame=frame, comments=[f"object {obj.name} hash {obj.content_hash}"])
         typer.echo(f"wrote {mesh_out} (object {obj.name}, frame {frame})")
 

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
+from typing import Any, Optional
 
 import typer
 
@@ -36,7 +36,7 @@ def layout_cmd(
                 raise GravError(f"--out {out} is {name}; write the layout to its own file.")
     ws = load_widgets(widgets)
     grav = read_grav(file)
-    constraints = {"min_spacing_mm": min_spacing, "rest_clearance_mm": rest_clearance, "time_limit_s": time_limit,
+    constraints: dict[str, Any] = {"min_spacing_mm": min_spacing, "rest_clearance_mm": rest_clearance, "time_limit_s": time_limit,
                    "max_candidates": max_candidates}
     if max_cost is not None:
         constraints["max_cost_deg"] = max_cost

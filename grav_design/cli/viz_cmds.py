@@ -76,11 +76,11 @@ def render_cmd(
 
         from grav_design.cli._common import print_json
 
-        from grav_design.viz.png import render_info
+        from grav_design.viz.png import png_text, render_info
 
         with Image.open(path) as im:
-            cam = json.loads(im.text.get("grav_design.camera", "{}"))
             size_px = list(im.size)
+        cam = json.loads(png_text(path).get("grav_design.camera", "{}"))
         print_json({"out": str(path), "size": size_px, "camera": cam, **render_info(path)})
     else:
         from grav_design.viz.png import render_info

@@ -176,7 +176,7 @@ def comoved_angles(
             dq += e * (q[:, fd] - q0[fd]) * (rng[gd] / rng[fd])
         if not np.any(dq):
             continue
-        gd = list(FLEXION_DOFS[g])
+        gd = np.asarray(FLEXION_DOFS[g])
         a = np.repeat(q0[None], len(q), axis=0)
         a[:, gd] = np.clip(q0[gd] + dq, np.asarray(rom_min)[gd], np.asarray(rom_max)[gd])
         moved = np.degrees(np.abs(a[:, gd] - q0[gd]).sum(axis=1)) > threshold_deg

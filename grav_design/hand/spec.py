@@ -20,7 +20,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from grav_design.errors import GravError
 from grav_design.hand.names import DOFS, FINGER_JOINTS, FINGERS, JOINT_AXES, SEGMENTS
 
-SPEC_FORMAT = "grav_design.hand/1"
+SPEC_FORMAT: Literal["grav_design.hand/1"] = "grav_design.hand/1"
 
 #: Base joints whose zero-pose position may be overridden (the others follow from lengths).
 BASE_JOINTS: tuple[str, ...] = tuple(f"{f}_{FINGER_JOINTS[f][0]}" for f in FINGERS)

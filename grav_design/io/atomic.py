@@ -62,10 +62,10 @@ def _try_lock(fd: int) -> bool:
     return True
 
 
-def remove_stale_temps(folder: str | os.PathLike, match) -> list[Path]:
+def remove_stale_temps(folder: str | os.PathLike[str], match) -> list[Path]:
     """Remove the temporary files in ``folder`` whose name ``match(name)`` accepts and that no
     live writer holds (the writer's flock is gone with its process). Returns the removed paths."""
-    removed = []
+    removed: list[Path] = []
     try:
         entries = list(os.scandir(folder))
     except OSError:

@@ -519,7 +519,8 @@ def builtin_object(name: str, **params: float) -> GraspObject:
 
 def builtin_size_mm(name: str) -> tuple[float, float, float]:
     """Documented bounding-box size (x, y, z) in mm of a built-in with default parameters."""
-    return tuple(float(v) for v in _build(_resolve_name(name), tuple(sorted(BUILTIN_PARAMS.get(_resolve_name(name), {}).items())))["size_mm"])
+    x, y, z = (float(v) for v in _build(_resolve_name(name), tuple(sorted(BUILTIN_PARAMS.get(_resolve_name(name), {}).items())))["size_mm"])
+    return x, y, z
 
 
 def list_builtin() -> list[dict[str, Any]]:

@@ -362,7 +362,8 @@ def auto_frames(mesh, n_samples: int = 4000, slab_m: float | None = None) -> lis
     fat = pca_handle is None or pca_handle.width_m >= HANDLE_BULKY_M
     first = [bar for bar in bars if fat and _side_offset(pts, bar) >= HANDLE_SIDE_OFFSET_M]
     rest_bars = [bar for bar in bars if not any(bar is f for f in first)]
-    out, n_grip = [], 0
+    out: list[GraspFrame] = []
+    n_grip = 0
     for bar in first[:1] + rest_bars + first[1:]:
         if not out and first:
             name = "handle"

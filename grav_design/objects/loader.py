@@ -107,7 +107,7 @@ def _read_geometry(path: Path, file_type: str):
             raise GravError(f"{path} is {kind}, not a mesh ({file_type.upper()}).") from None
         raise GravError(f"could not read {path} as {file_type.upper()}: {reason.rstrip('.!')}.") from None
 
-    parts: list[tuple[str, object]] = []
+    parts: list[tuple[str, trimesh.Trimesh]] = []
     others: set[str] = set()
     if isinstance(loaded, trimesh.Scene):
         for node in loaded.graph.nodes_geometry:

@@ -171,7 +171,7 @@ def grasp_contacts(grasp, tolerance_mm: float = DEFAULT_CONTACT_TOLERANCE_MM) ->
         p, c, dist = _axis_closest(mesh, a[i], b[i])
         if dist - r[i] <= tol and dist >= 1e-9:
             near.append((i, p, c, dist))
-    inside = col.contains(np.array([p for _, p, _, _ in near])) if near else []
+    inside = col.contains(np.array([p for _, p, _, _ in near])) if near else np.zeros(0, dtype=bool)
     for (i, p, c, dist), ins in zip(near, inside):
         normal, gap = (c - p) / dist, dist - r[i]
         if ins:  # the axis itself is inside the object: push the other way

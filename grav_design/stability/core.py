@@ -73,11 +73,12 @@ def check_friction(mu, what: str = "friction coefficient") -> float:
 def friction_for(obj, friction=None) -> float:
     """The friction coefficient for ``obj``: a number, or a mapping ``{object name: mu}``
     (key ``"default"`` for the others), or None (:data:`OBJECT_FRICTION`, else the default)."""
-    name = getattr(obj, "name", None)
+    name: str | None = getattr(obj, "name", None)
+    own = DEFAULT_FRICTION if name is None else OBJECT_FRICTION.get(name, DEFAULT_FRICTION)
     if friction is None:
-        return check_friction(OBJECT_FRICTION.get(name, DEFAULT_FRICTION))
+        return check_friction(own)
     if isinstance(friction, Mapping):
-        return check_friction(friction.get(name, friction.get("default", OBJECT_FRICTION.get(name, DEFAULT_FRICTION))),
+        return check_friction(friction.get(name, friction.get("default", own)),
                               f"friction coefficient of '{name}'")
     return check_friction(friction)
 
@@ -248,7 +249,7 @@ def stability(grasp, mass_g: float | None = None, friction=None, max_force_n: fl
         return ~np.isin(owner, list(fs))
 
     # phase 1: the whole grasp, each finger removed (every gravity direction), force closure
-    masks1 = [()] + [(f,) for f in hand_fingers]
+    masks1: list[tuple[str, ...]] = [()] + [(f,) for f in hand_fingers]
     D = len(dirs)
     b1 = np.vstack([np.repeat((fmax * mask_without(m))[None], D, axis=0) for m in masks1] + [np.ones((12, n))])
     d1 = np.vstack([W] * len(masks1) + [U])
@@ -289,7 +290,7 @@ def stability(grasp, mass_g: float | None = None, friction=None, max_force_n: fl
 
     # phase 2: the quality of the grasp and of each spare removal; all spare fingers together;
     # then sets level by level (a set is tried only when all its subsets hold: monotone)
-    groups = ([((), "quality")] if holds else []) + [((f,), "quality") for f in spare]
+    groups: list[tuple[tuple[str, ...], str]] = ([((), "quality")] if holds else []) + [((f,), "quality") for f in spare]
     if len(spare) >= 2:
         groups.append((tuple(spare), "load"))
     if len(spare) >= 3:

@@ -67,7 +67,9 @@ def mass_properties(obj, density_g_cm3: float = DEFAULT_DENSITY_G_CM3, mass_g: f
 
 def _mass_properties(mesh, name, dens, mass_g) -> MassProperties:
     note = None
-    vol, com, source = None, None, None
+    vol: float | None = None
+    com: np.ndarray | None = None
+    source: str | None = None
     if bool(mesh.is_watertight):
         v = abs(float(mesh.volume))  # an inside-out mesh has a negative volume, same centroid
         if math.isfinite(v) and v > 1e-12:
@@ -88,8 +90,13 @@ def _mass_properties(mesh, name, dens, mass_g) -> MassProperties:
                             "give its mass with --mass-g.")
         com, source = np.asarray(mesh.centroid, dtype=float), "surface"
         note = f"the mesh of '{name}' encloses no volume: its centre of mass is the centroid of its surface."
+    assert com is not None and source is not None  # every branch above sets both (or raises)
     if not np.all(np.isfinite(com)):
         raise GravError(f"the centre of mass of the object '{name}' cannot be computed from its mesh.")
-    mass_kg = mass_g / 1000.0 if mass_g is not None else vol * 1e6 * dens / 1000.0
+    if mass_g is not None:
+        mass_kg = mass_g / 1000.0
+    else:
+        assert vol is not None  # no volume and no mass_g raised above
+        mass_kg = vol * 1e6 * dens / 1000.0
     radius = float(np.max(np.linalg.norm(np.asarray(mesh.vertices) - com, axis=1)))
     return MassProperties(mass_kg, com, max(radius, 1e-3), None if vol is None else vol * 1e6, source, note)

@@ -264,7 +264,8 @@ def camera_for_view(
     width, height = int(size[0]), int(size[1])
     if width < 16 or height < 16:
         raise GravError(f"image size {width}x{height} is too small; use at least 16x16 pixels.")
-    vp = tuple(int(v) for v in (viewport or (0, 0, width, height)))
+    x0, y0, vw, vh = (int(v) for v in (viewport or (0, 0, width, height)))
+    vp = (x0, y0, vw, vh)
     pts = np.asarray(bounds, dtype=float).reshape(-1, 3)
     pts = pts[np.all(np.isfinite(pts), axis=1)]
     if len(pts) == 0:

@@ -42,13 +42,14 @@ def capsule_template(sectors: int = 12, rings: int = 3) -> tuple[np.ndarray, np.
     lats = np.concatenate([lats_low, lats_high])
     upper_ring = np.concatenate([np.zeros(rings + 1, bool), np.ones(rings + 1, bool)])
     phi = np.linspace(0.0, 2 * np.pi, sectors, endpoint=False)
-    verts, upper = [], []
+    vert_rings: list[np.ndarray] = []
+    upper_rings: list[np.ndarray] = []
     for lat, up in zip(lats, upper_ring):
         ring = np.stack([np.cos(lat) * np.cos(phi), np.cos(lat) * np.sin(phi), np.full(sectors, np.sin(lat))], 1)
-        verts.append(ring)
-        upper.append(np.full(sectors, up))
-    verts = np.concatenate(verts)
-    upper = np.concatenate(upper)
+        vert_rings.append(ring)
+        upper_rings.append(np.full(sectors, up))
+    verts = np.concatenate(vert_rings)
+    upper = np.concatenate(upper_rings)
     faces = []
     n_rings = len(lats)
     for r in range(n_rings - 1):

@@ -51,7 +51,7 @@ def hand_mesh(hand, angles, style: str = "skin", voxel_mm: float | None = None,
     caps = hand.capsules(angles)
     v, f = capsules_mesh(np.asarray(caps.a, float).reshape(-1, 3), np.asarray(caps.b, float).reshape(-1, 3),
                          np.asarray(caps.radius, float), sectors=sectors)
-    out = [("hand", v, f, None)]
+    out: list[tuple[str, np.ndarray, np.ndarray, np.ndarray | None]] = [("hand", v, f, None)]
     palm = getattr(hand, "palm", None)
     if palm is not None:
         from grav_design.hand.skin import palm_capsules

@@ -505,14 +505,14 @@ def scene_section(scene: Scene, sid: str = "grav", title: str | None = None, max
     if scene.widgets:
         wp = np.stack([w.position for w in scene.widgets]) * 1000.0
         tips = wp + np.stack([w.normal for w in scene.widgets]) * 12.0
-        hover = []
+        widget_hover: list[str] = []
         for w in scene.widgets:
             lines = [f"<b>{html.escape(w.name)}</b>", f"finger: {html.escape(w.finger)}"]
             for k, v in w.info.items():
                 if k in ("name", "finger"):
                     continue
                 lines.append(f"{html.escape(str(k))}: {_fmt(v)}")
-            hover.append("<br>".join(lines))
+            widget_hover.append("<br>".join(lines))
             row = {"widget": w.name, "finger": w.finger}
             row.update({k: v for k, v in w.info.items() if k not in ("name", "finger")})
             widget_rows.append(row)
@@ -521,7 +521,7 @@ def scene_section(scene: Scene, sid: str = "grav", title: str | None = None, max
             text=[w.name for w in scene.widgets],
             marker={"size": 9, "symbol": "diamond", "color": [C.hex_color(C.FINGER_COLORS.get(w.finger, C.WIDGET_COLOR)) for w in scene.widgets],
                     "line": {"width": 2, "color": "#111"}},
-            hovertext=hover, hoverinfo="text", meta={"role": "widgets"},
+            hovertext=widget_hover, hoverinfo="text", meta={"role": "widgets"},
         ))
         lx, ly, lz = [], [], []
         for a, b in zip(wp, tips):

@@ -122,7 +122,9 @@ def _auto_camera(scene: Scene, size: tuple[int, int], viewport) -> tuple[Camera,
     fit = scene.fit_points()
     n = len(scene.points)
     sample = np.linspace(0, n - 1, AUTO_SAMPLE).astype(np.int64) if n > AUTO_SAMPLE else None
-    best, best_score, scores = None, None, []
+    best: tuple[float, float] | None = None
+    best_score: tuple[int, float] | None = None
+    scores = []
     for az, el in AUTO_VIEWS:
         cam = _view_camera(az, el, fit, small, small_vp)
         vis = _visibility(scene, cam, radius_px=1.0, sample=sample)
@@ -131,8 +133,9 @@ def _auto_camera(scene: Scene, size: tuple[int, int], viewport) -> tuple[Camera,
                  float(sum(np.log1p(v) for v in fingers.values()) + np.log1p(vis["overlay_pixels"])))
         scores.append({"azimuth_deg": az, "elevation_deg": el, "widgets_visible": score[0],
                        "finger_pixels": fingers})
-        if best_score is None or score > best_score + (0, 1e-9):
+        if best_score is None or score[0] > best_score[0] or (score[0] == best_score[0] and score[1] > best_score[1] + 1e-9):
             best, best_score = (az, el), score
+    assert best is not None  # AUTO_VIEWS is not empty and its first candidate is always taken
     cam = _view_camera(best[0], best[1], fit, size, viewport)
     return replace(cam, name=f"auto: {cam.name}"), {"candidates": scores}
 
@@ -379,6 +382,7 @@ def _compose(image: np.ndarray, scene: Scene, cam: Camera, color_by: str, rng: t
     """Add text, colour bar with per-finger cost histograms, key, scale bar, triad and widget
     labels; returns (h, w, 3) uint8."""
     from matplotlib import patheffects
+    from matplotlib.artist import Artist
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.colorbar import ColorbarBase
     from matplotlib.colors import Normalize
@@ -391,7 +395,7 @@ def _compose(image: np.ndarray, scene: Scene, cam: Camera, color_by: str, rng: t
     geo = _geometry_for(scene, color_by, (w, h))
     dpi = 100.0
     fig = Figure(figsize=(w / dpi, h / dpi), dpi=dpi)
-    FigureCanvasAgg(fig)
+    canvas = FigureCanvasAgg(fig)  # also fig.canvas
     fig.figimage(image, xo=0, yo=0, origin="upper", resize=False, zorder=-10)
     fpx = geo["font_px"]
     fs = fpx * 72.0 / dpi  # points
@@ -467,30 +471,30 @@ def _compose(image: np.ndarray, scene: Scene, cam: Camera, color_by: str, rng: t
     # key band: what each layer is
     if geo.get("key"):
         hidden_any = bool(info.get("widgets_hidden"))
-        handles = []
+        key_handles: list[Artist] = []
         for label, style in _key_entries(scene, color_by, hidden_any):
             kind = style["kind"]
             if kind == "points":
                 col = C.hex_color(C.cost_colors(np.array([0.25]), 0, 1)[0]) if color_by == "cost" else "#888888"
-                handles.append(Line2D([], [], linestyle="none", marker="o", markersize=fs * 0.7, color=col,
-                                      markeredgecolor="#555555", label=label))
+                key_handles.append(Line2D([], [], linestyle="none", marker="o", markersize=fs * 0.7, color=col,
+                                          markeredgecolor="#555555", label=label))
             elif kind == "mesh":
                 a = style["alpha"]
-                handles.append(Patch(facecolor=C.hex_color(style["color"]), alpha=max(a, 0.35) if a < 1 else 1.0,
-                                     edgecolor=C.hex_color(tuple(int(v * 0.6) for v in style["color"])), label=label))
+                key_handles.append(Patch(facecolor=C.hex_color(style["color"]), alpha=max(a, 0.35) if a < 1 else 1.0,
+                                         edgecolor=C.hex_color(_darker(style["color"])), label=label))
             elif kind == "widget":
-                handles.append(Line2D([], [], linestyle="none", marker="o", markersize=fs * 1.0,
-                                      markerfacecolor="#2a2a33", markeredgecolor="#111111", markeredgewidth=1.5,
-                                      label=label))
+                key_handles.append(Line2D([], [], linestyle="none", marker="o", markersize=fs * 1.0,
+                                          markerfacecolor="#2a2a33", markeredgecolor="#111111", markeredgewidth=1.5,
+                                          label=label))
             else:
-                handles.append(Line2D([], [], linestyle="none", marker="o", markersize=fs * 1.0,
-                                      markerfacecolor="#dddddd", markeredgecolor="#111111", markeredgewidth=1.2,
-                                      label=label))
-        if handles:
+                key_handles.append(Line2D([], [], linestyle="none", marker="o", markersize=fs * 1.0,
+                                          markerfacecolor="#dddddd", markeredgecolor="#111111", markeredgewidth=1.2,
+                                          label=label))
+        if key_handles:
             kfs = fs * 0.85
-            rows = _key_rows([(hd.get_label(), None) for hd in handles], w, fpx * 0.85)
-            ncol = int(np.ceil(len(handles) / rows))
-            fig.legend(handles=handles, loc="center left", bbox_to_anchor=(fx(6), fy(h - geo["key"] / 2)), ncol=ncol,
+            rows = _key_rows([(hd.get_label(), None) for hd in key_handles], w, fpx * 0.85)
+            ncol = int(np.ceil(len(key_handles) / rows))
+            fig.legend(handles=key_handles, loc="center left", bbox_to_anchor=(fx(6), fy(h - geo["key"] / 2)), ncol=ncol,
                        fontsize=kfs, frameon=False, handlelength=1.3, columnspacing=1.2, handletextpad=0.5,
                        borderaxespad=0.2, title=None)
             fig.add_artist(Line2D([fx(0), fx(w)], [fy(h - geo["key"]), fy(h - geo["key"])], color="#dddddd",
@@ -545,8 +549,8 @@ def _compose(image: np.ndarray, scene: Scene, cam: Camera, color_by: str, rng: t
     if scene.notes:
         fig.text(fx(10), fy(geo["title"] + 4), "; ".join(scene.notes), fontsize=fs * 0.75, ha="left", va="top",
                  color="#7a4a00", path_effects=halo)
-    fig.canvas.draw()
-    buf = np.asarray(fig.canvas.buffer_rgba())[..., :3]
+    canvas.draw()
+    buf = np.asarray(canvas.buffer_rgba())[..., :3]
     out = np.empty((h, w, 3), dtype=np.uint8)
     out[:] = image
     hh, ww = min(h, buf.shape[0]), min(w, buf.shape[1])
@@ -554,9 +558,15 @@ def _compose(image: np.ndarray, scene: Scene, cam: Camera, color_by: str, rng: t
     return out
 
 
+def _darker(rgb: tuple[int, int, int], factor: float = 0.6) -> tuple[int, int, int]:
+    r, g, b = (int(v * factor) for v in rgb)
+    return r, g, b
+
+
 def _scaled(cam: Camera, k: int) -> Camera:
     """The same view at ``k`` times the pixel resolution."""
-    return Camera(cam.eye, cam.target, cam.up, cam.width * k, cam.height * k, tuple(v * k for v in cam.viewport),
+    x0, y0, vw, vh = cam.viewport
+    return Camera(cam.eye, cam.target, cam.up, cam.width * k, cam.height * k, (x0 * k, y0 * k, vw * k, vh * k),
                   cam.projection, cam.fov_deg, cam.ortho_height_m, cam.name)
 
 
@@ -680,7 +690,12 @@ def render(grav, obj=None, hand=None, layout=None, analysis=None, view="front", 
 
 def render_info(path: str | os.PathLike) -> dict[str, Any]:
     """The ``grav_design.render`` record of a PNG :func:`render` wrote (``{}`` if absent)."""
-    from PIL import Image
+    return json.loads(png_text(path).get("grav_design.render", "{}"))
+
+
+def png_text(path: str | os.PathLike) -> dict[str, str]:
+    """The text chunks of a PNG file (``{}`` for an image without any)."""
+    from PIL import Image, PngImagePlugin
 
     with Image.open(path) as im:
-        return json.loads(im.text.get("grav_design.render", "{}"))
+        return dict(im.text) if isinstance(im, PngImagePlugin.PngImageFile) else {}

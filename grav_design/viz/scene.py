@@ -419,7 +419,7 @@ def _widget_marks(layout: dict) -> list[WidgetMark]:
         normal = np.asarray(w.get("normal") or (0.0, 0.0, 1.0), dtype=float).reshape(3)
         nn = np.linalg.norm(normal)
         normal = normal / nn if nn > 1e-12 else np.array([0.0, 0.0, 1.0])
-        size = w.get("size_mm", w.get("diameter_mm"))
+        size: Any = w.get("size_mm", w.get("diameter_mm"))  # the user's JSON: checked below
         kind = str(w.get("kind") or w.get("shape") or "").lower()
         try:
             if isinstance(size, (list, tuple)) and len(size) >= 2:
@@ -487,7 +487,7 @@ def load_analysis(analysis) -> dict:
                 "frame (grav-design analyze without --frame) to draw it."
             )
     # which files does the summary name, and as what?
-    listed: dict[str, tuple[str, dict]] = {}
+    listed: dict[str, tuple[str | None, dict]] = {}
 
     def walk(node, kind_hint: str | None, info: dict | None):
         if isinstance(node, dict):
@@ -529,7 +529,7 @@ def load_analysis(analysis) -> dict:
             by_stem[key] = p
     chosen = sorted(by_stem.values())
     per_finger_patches = any(_kind_from_name(p.name) == "patch" and not p.stem.endswith("_all") for p in chosen)
-    out = {"summary": summary, "boundaries": [], "patches": [], "folder": str(folder)}
+    out: dict[str, Any] = {"summary": summary, "boundaries": [], "patches": [], "folder": str(folder)}
     import trimesh
 
     for p in chosen:
@@ -554,16 +554,16 @@ def load_analysis(analysis) -> dict:
                     break
             if finger:
                 break
-        entry = {"name": p.stem, "finger": finger, "vertices": v, "faces": f,
+        entry: dict[str, Any] = {"name": p.stem, "finger": finger, "vertices": v, "faces": f,
                  "info": {k: val for k, val in (info or {}).items() if not isinstance(val, (list, dict))}}
         if kind == "surface":
             entry["info"].setdefault("kind", "object")
         entry["union"] = finger is None and (p.stem.endswith("_hand") or p.stem.endswith("_all"))
         out["boundaries" if kind == "boundary" else "patches"].append(entry)
     # a whole-hand union is drawn only when there is no per-finger layer of that kind
-    for key in ("boundaries", "patches"):
-        if any(not e["union"] for e in out[key]):
-            for e in out[key]:
+    for layer in ("boundaries", "patches"):
+        if any(not e["union"] for e in out[layer]):
+            for e in out[layer]:
                 e["hidden"] = e["union"]
     return out
 
@@ -590,6 +590,11 @@ def _to_object_frame(vertices: np.ndarray, path: Path) -> np.ndarray:
                 m, _ = frame_matrix(frame, "ply")
                 return vertices @ np.linalg.inv(m).T
     return vertices
+
+
+def _halfway_to_white(rgb: tuple[int, int, int]) -> tuple[int, int, int]:
+    r, g, b = (int(0.5 * c + 0.5 * 255) for c in rgb)
+    return r, g, b
 
 
 def _kind_from_name(name: str) -> str | None:
@@ -649,7 +654,7 @@ def build_scene(grav, obj=None, hand=None, layout=None, analysis=None, hand_sect
             continue
         col = C.PATCH_COLOR
         if p["info"].get("kind") == "object" and p["finger"]:
-            col = tuple(int(0.5 * c + 0.5 * 255) for c in C.FINGER_COLORS[p["finger"]])
+            col = _halfway_to_white(C.FINGER_COLORS[p["finger"]])
         meshes.append(MeshLayer(p["name"], "patch", p["vertices"], p["faces"], col, finger=p["finger"], info=p["info"]))
     for b in an["boundaries"]:
         col = C.FINGER_COLORS.get(b["finger"], C.BOUNDARY_COLOR) if b["finger"] else C.BOUNDARY_COLOR

@@ -51,7 +51,7 @@ def view(grav, obj=None, hand=None, layout=None, analysis=None, color_by: str = 
             "the viewer needs open3d (pip install 'grav-design[viewer]'); "
             "'grav-design render' and 'grav-design report' work without it."
         ) from None
-    geoms = []
+    geoms: list[o3d.geometry.Geometry3D] = []
     pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(scene.points))
     cols = C.finger_colors(scene.finger) if color_by == "finger" else C.cost_colors(scene.cost)
     pc.colors = o3d.utility.Vector3dVector(cols.astype(float) / 255.0)
