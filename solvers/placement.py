@@ -61,6 +61,7 @@ Exact reductions keep big instances small:
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import itertools
 import os
 import sys
@@ -247,12 +248,11 @@ class PlacementProblem:
         )
 
     def replace(self, **changes) -> "PlacementProblem":
-        """A copy with some fields changed (e.g. ``min_dist``, ``order``); shadows kept unless given."""
-        d = dict(positions=self.positions, allowed=self.allowed, coef=self.coef, min_dist=self.min_dist,
-                 order=self.order, names=self.names, shadow_points=self.shadow_points,
-                 shadow_owner=self.shadow_owner, shadow_dist=self.shadow_dist)
-        d.update(changes)
-        return PlacementProblem(**d)
+        """A copy with some fields changed (e.g. ``min_dist``, ``order``); shadows kept unless given.
+
+        The same as ``dataclasses.replace(problem, **changes)`` (the copy is validated again).
+        """
+        return dataclasses.replace(self, **changes)
 
     def tree(self, w: int) -> cKDTree:
         """KD-tree of widget ``w``'s allowed candidate positions (cached)."""
@@ -388,7 +388,7 @@ class PlacementProblem:
         return total
 
 
-@dataclass
+@dataclass(frozen=True)
 class PlacementResult:
     """Outcome of a placement solve.
 
@@ -405,6 +405,8 @@ class PlacementResult:
     status : str, a short description
     iterations : int, MILP rounds (row generation)
     pairs_kept : int, (widget, candidate) pairs left after bound pruning
+    lp_fixed : int, pairs dropped by reduced-cost fixing
+    lazy : bool, the star rows were generated lazily (too many to build up front)
     """
 
     assign: np.ndarray
@@ -418,6 +420,8 @@ class PlacementResult:
     status: str
     iterations: int = 0
     pairs_kept: int = 0
+    lp_fixed: int = 0
+    lazy: bool = False
 
 
 # ------------------------------------------------------------------------------ heuristic
@@ -426,6 +430,7 @@ def greedy_local_search(
     time_limit: float = 1.0,
     restarts: int = 8,
     seed: int = 0,
+    deadline: float | None = None,
 ) -> np.ndarray | None:
     """A feasible assignment by greedy construction + 1-move/swap local search, or None.
 
@@ -434,8 +439,11 @@ def greedy_local_search(
     conflict with the widgets already placed; if a widget has no such candidate the
     conflicting widgets are evicted and re-queued (bounded). Local search then moves single
     widgets to their best free candidate and swaps pairs of widgets until nothing improves.
+    It stops after ``time_limit`` seconds or at the absolute ``deadline`` (``time.perf_counter``),
+    whichever comes first, with the best layout found so far (None if none was completed).
     """
     t0 = time.perf_counter()
+    end = t0 + time_limit if deadline is None else min(t0 + time_limit, deadline)
     W = problem.n_widgets
     if W == 0:
         return np.zeros(0, np.int64)
@@ -449,13 +457,13 @@ def greedy_local_search(
     for r in range(max(restarts, 2)):
         if r >= len(orders):
             orders.append(list(rng.permutation(W)))
-        sol = _greedy(problem, orders[r], rng, deadline=t0 + time_limit)
+        sol = _greedy(problem, orders[r], rng, deadline=end)
         if sol is not None:
-            sol = _local_search(problem, sol, t0 + time_limit)
+            sol = _local_search(problem, sol, end)
             val = problem.value(sol)
             if val < best_val - 1e-12:
                 best, best_val = sol, val
-        if time.perf_counter() - t0 > time_limit:
+        if time.perf_counter() > end:
             break
     return None if best is None else np.asarray(best, dtype=np.int64)
 
@@ -490,6 +498,8 @@ def _greedy(problem: PlacementProblem, order: list[int], rng: np.random.Generato
         count = np.zeros(n, dtype=np.int64)
         blocks = {}
         for v in placed:
+            if time.perf_counter() > deadline:  # one query per placed widget: many widgets take a while
+                return None
             blocks[v] = problem.blocked_by(w, v, assign[v])
             count += blocks[v]
         score = count + rng.random(n) * 0.5
@@ -756,7 +766,8 @@ def _ball_rows(problem: PlacementProblem, widgets: list[int], offsets: np.ndarra
     return out.tocsr()
 
 
-def objective_quantum(coef: Sequence[np.ndarray], max_denominator: int = 100_000) -> float | None:
+def objective_quantum(coef: Sequence[np.ndarray], max_denominator: int = 100_000,
+                      deadline: float | None = None) -> float | None:
     """The largest ``q > 0`` with every coefficient an integer multiple of ``q``, or None.
 
     Coefficients here are priority x cost on a joint lattice, so they often share a quantum
@@ -765,7 +776,8 @@ def objective_quantum(coef: Sequence[np.ndarray], max_denominator: int = 100_000
     Each coefficient is matched to a fraction with denominator ``<= max_denominator`` to 1e-9
     (relative), and ``q`` is the gcd of those fractions; None when no such fraction exists or
     ``q`` is below ``1e-6`` of the largest coefficient. Callers keep a margin of
-    ``2 W 1e-9 max(1, |coef|)`` for the matching error.
+    ``2 W 1e-9 max(1, |coef|)`` for the matching error. None too when the absolute ``deadline``
+    (``time.perf_counter``) passes first (no quantum is always valid, only a weaker proof).
     """
     from fractions import Fraction
     from math import gcd
@@ -776,7 +788,9 @@ def objective_quantum(coef: Sequence[np.ndarray], max_denominator: int = 100_000
     if len(vals) == 0 or len(vals) > 200_000:
         return None
     num_g, den_l = 0, 1
-    for v in vals:
+    for i, v in enumerate(vals):
+        if deadline is not None and i % 1024 == 0 and time.perf_counter() > deadline:
+            return None
         f = Fraction(float(v)).limit_denominator(max_denominator)
         if abs(float(f) - v) > 1e-9 * max(1.0, v):
             return None
@@ -829,6 +843,166 @@ def propagate_order(problem: PlacementProblem) -> list[np.ndarray]:
     return keep
 
 
+@dataclass(frozen=True)
+class Clock:
+    """One time budget for a whole solve: ``limit`` seconds from ``start`` (``time.perf_counter``).
+
+    Every stage of :func:`solve_placement` asks it for what is left (``left``) or whether a share
+    of the budget is used up (``past``), so that the heuristic, the row building, the LP and the
+    MILP hand-off all end by the same deadline.
+    """
+
+    start: float
+    limit: float
+
+    @classmethod
+    def starting_now(cls, limit: float, deadline: float | None = None) -> "Clock":
+        """A clock of ``limit`` seconds from now, shortened to end by the absolute ``deadline``."""
+        now = time.perf_counter()
+        if deadline is not None:
+            limit = min(limit, deadline - now)
+        return cls(now, max(float(limit), 0.0))
+
+    @property
+    def end(self) -> float:
+        return self.start + self.limit
+
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.start
+
+    def left(self) -> float:
+        return self.limit - self.elapsed()
+
+    def past(self, share: float = 1.0) -> bool:
+        """True when more than ``share`` of the budget is used."""
+        return self.elapsed() > share * self.limit
+
+    def at(self, share: float) -> float:
+        """The absolute time at which ``share`` of the budget is used."""
+        return self.start + share * self.limit
+
+
+@dataclass
+class _Incumbent:
+    """The best feasible layout found so far (the upper bound of every exact reduction)."""
+
+    assign: np.ndarray | None = None
+    value: float = np.inf
+    source: str = "none"
+
+    def offer(self, assign, value: float, source: str) -> bool:
+        """Keep ``assign`` when it is better than the incumbent by more than rounding; True if kept."""
+        if value < self.value - 1e-12:
+            self.assign, self.value, self.source = np.asarray(assign, dtype=np.int64), float(value), source
+            return True
+        return False
+
+
+@dataclass(frozen=True)
+class _Proof:
+    """When a lower bound proves the incumbent optimal: objective quantum, rounding margins, MIP gap."""
+
+    quantum: float | None
+    margin: float
+    tol: float
+    mip_rel_gap: float
+
+    def threshold(self, best: float) -> float:
+        """Value a layout must reach to beat ``best``: ``best - q`` (+ margin) with a quantum, else ``best`` (+ tol)."""
+        return best - self.quantum + self.margin if self.quantum is not None else best + self.tol
+
+    def closes(self, lb: float | None, inc: _Incumbent) -> bool:
+        """True when the lower bound ``lb`` proves the incumbent optimal (quantum or ``mip_rel_gap``)."""
+        if lb is None or inc.assign is None:
+            return False
+        return lb > self.threshold(inc.value) or inc.value - lb <= self.mip_rel_gap * max(abs(inc.value), 1e-9)
+
+    def proven_bound(self, bound: float | None, inc: _Incumbent) -> float | None:
+        """A bound above ``UB - q`` proves that no layout lies in (bound, UB): the bound is then UB."""
+        if bound is not None and self.quantum is not None and bound > inc.value - self.quantum + self.margin:
+            return inc.value
+        return bound
+
+
+@dataclass(frozen=True)
+class _Columns:
+    """The MILP's columns: one binary per kept (widget, candidate) pair, with the rows that need only them.
+
+    ``kept[w]`` indexes ``problem.allowed[w]``; columns are grouped by widget (``offsets``);
+    ``a_rows`` are the assignment rows, ``o_mat``/``o_rhs`` the order (and twin) rows.
+    """
+
+    kept: list
+    sizes: np.ndarray
+    offsets: np.ndarray
+    cvec: np.ndarray
+    cand_of: np.ndarray
+    widget_of: np.ndarray
+    a_rows: sparse.csr_matrix
+    o_mat: sparse.csr_matrix | None
+    o_rhs: np.ndarray | None
+
+    @property
+    def n(self) -> int:
+        return int(self.offsets[-1])
+
+    @classmethod
+    def build(cls, problem: PlacementProblem, coef: list, kept: list, require_all: bool,
+              deadline: float | None = None) -> "_Columns":
+        W = problem.n_widgets
+        sizes = np.array([len(k) for k in kept], dtype=np.int64)
+        offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+        n = int(offsets[-1])
+        cvec = np.concatenate([coef[w][kept[w]] for w in range(W)])
+        cand_of = np.concatenate([problem.allowed[w][kept[w]] for w in range(W)])
+        widget_of = np.repeat(np.arange(W), sizes)
+        a_rows = sparse.csr_matrix((np.ones(n), (widget_of, np.arange(n))), shape=(W, n))
+        o_mat, o_rhs = _order_rows(problem, require_all, cand_of, widget_of, n, deadline=deadline)
+        return cls(list(kept), sizes, offsets, cvec, cand_of, widget_of, a_rows, o_mat, o_rhs)
+
+    def restrict(self, problem: PlacementProblem, coef: list, keep_cols: np.ndarray, require_all: bool,
+                 deadline: float | None = None) -> "_Columns":
+        """The columns where ``keep_cols`` (n,) is True."""
+        kept = [self.kept[w][keep_cols[self.offsets[w]:self.offsets[w + 1]]] for w in range(problem.n_widgets)]
+        return _Columns.build(problem, coef, kept, require_all, deadline=deadline)
+
+    def incumbent_cols(self, problem: PlacementProblem, inc: _Incumbent) -> list[np.ndarray]:
+        """Per widget, the position of the incumbent's candidate in ``kept[w]`` (kept by every reduction)."""
+        return [np.flatnonzero(problem.allowed[w][self.kept[w]] == inc.assign[w]) for w in range(problem.n_widgets)]
+
+
+@dataclass(frozen=True)
+class _LPStep:
+    """Outcome of an LP relaxation with reduced-cost fixing: its bound, the columns left, which were kept."""
+
+    bound: float | None
+    columns: _Columns
+    cols: np.ndarray | None  # indices of the previous columns that were kept; None: all kept
+    fixed: int  # columns dropped
+
+
+@dataclass
+class _Rows:
+    """Star rows built so far (``blocks``), the widget pairs they cover, and the per-pair size estimates."""
+
+    blocks: list = field(default_factory=list)
+    active: set = field(default_factory=set)
+    estimate: dict = field(default_factory=dict)
+    nnz: int = 0
+    lazy: bool = False
+
+
+@dataclass(frozen=True)
+class _MilpOutcome:
+    """What the MILP rounds established."""
+
+    status: str
+    optimal: bool
+    bound: float | None
+    iterations: int
+    infeasible: bool = False
+
+
 def solve_placement(
     problem: PlacementProblem,
     time_limit: float = 10.0,
@@ -842,6 +1016,7 @@ def solve_placement(
     max_full_nnz: int = MAX_FULL_NNZ,
     lp_fixing: bool = True,
     max_lazy_nnz: int = 2 * MAX_FULL_NNZ,
+    deadline: float | None = None,
 ) -> PlacementResult:
     """Solve a placement instance exactly: heuristic, pruning, MILP (cvxpy + HiGHS).
 
@@ -860,7 +1035,10 @@ def solve_placement(
     ----------
     problem : PlacementProblem
     time_limit : float
-        Seconds for the whole solve (heuristic + LP + every MILP round).
+        Seconds for the whole solve (importing cvxpy, heuristic, pruning, rows, LP and every
+        MILP round). Each stage checks the one deadline; a stage that cannot be interrupted
+        (one KD-tree query batch, one LP, cvxpy's compile) is started only when it is expected
+        to finish in time, so the solve ends within the limit plus about one such step.
     require_all : bool
         True: minimise the objective with every widget placed. False: maximise the number of
         placed widgets (used to explain infeasibility; the objective is then ``-count``).
@@ -883,6 +1061,9 @@ def solve_placement(
     max_lazy_nnz : int
         In lazy mode, stop (and return the heuristic layout, not optimal) when the generated
         rows would exceed this many nonzeros: such instances are too big to prove in time.
+    deadline : float, optional
+        An absolute ``time.perf_counter()`` value the solve must end by (the caller's own
+        deadline); the budget is ``min(time_limit, deadline - now)``.
 
     Returns
     -------
@@ -892,254 +1073,249 @@ def solve_placement(
         feasible layout found (MILP or heuristic) is returned with ``optimal=False`` and the gap
         to the best proven lower bound.
     """
-    import cvxpy as cp
-
-    t0 = time.perf_counter()
+    clock = Clock.starting_now(time_limit, deadline)  # before importing cvxpy: the import counts too
     W = problem.n_widgets
     empty = np.full(W, -1, dtype=np.int64)
     if W == 0:
         return PlacementResult(np.zeros(0, np.int64), True, 0.0, True, 0.0, 0.0, 0.0, "none", "no widgets")
     if require_all and any(len(a) == 0 for a in problem.allowed):
-        return PlacementResult(empty, False, None, True, None, None, time.perf_counter() - t0, "none", "infeasible")
+        return PlacementResult(empty, False, None, True, None, None, clock.elapsed(), "none", "infeasible")
     if require_all and problem.order:
         consistent = propagate_order(problem)
         if any(len(k) == 0 for k in consistent):
-            return PlacementResult(empty, False, None, True, None, None, time.perf_counter() - t0, "none", "infeasible")
+            return PlacementResult(empty, False, None, True, None, None, clock.elapsed(), "none", "infeasible")
         if any(len(k) < len(a) for k, a in zip(consistent, problem.allowed)):
-            reduced = PlacementProblem(problem.positions, [a[k] for a, k in zip(problem.allowed, consistent)],
-                                       [c[k] for c, k in zip(problem.coef, consistent)], problem.min_dist,
-                                       problem.order, problem.names)
-            res = solve_placement(reduced, time_limit=max(0.05, time_limit - (time.perf_counter() - t0)),
-                                  require_all=True, mip_rel_gap=mip_rel_gap, heuristic_seconds=heuristic_seconds,
-                                  prune=prune, initial=initial, verbose=verbose, use_balls=use_balls,
-                                  max_full_nnz=max_full_nnz, lp_fixing=lp_fixing, max_lazy_nnz=max_lazy_nnz)
-            res.seconds = time.perf_counter() - t0
-            return res
+            # the same instance (shadows included) on the candidates consistent with the order rules
+            reduced = dataclasses.replace(problem, allowed=[a[k] for a, k in zip(problem.allowed, consistent)],
+                                          coef=[c[k] for c, k in zip(problem.coef, consistent)])
+            res = solve_placement(reduced, time_limit=max(0.05, clock.left()), require_all=True,
+                                  mip_rel_gap=mip_rel_gap, heuristic_seconds=heuristic_seconds, prune=prune,
+                                  initial=initial, verbose=verbose, use_balls=use_balls, max_full_nnz=max_full_nnz,
+                                  lp_fixing=lp_fixing, max_lazy_nnz=max_lazy_nnz, deadline=deadline)
+            return dataclasses.replace(res, seconds=clock.elapsed())
     coef = problem.coef if require_all else [-np.ones(len(a)) for a in problem.allowed]
 
-    def value(assign) -> float:
-        return problem.value(assign) if require_all else -float(np.sum(np.asarray(assign) >= 0))
-
-    def elapsed() -> float:
-        return time.perf_counter() - t0
-
     # 1. heuristic upper bound
-    best_assign, best_val, best_src = None, np.inf, "none"
-    if require_all:
-        if heuristic_seconds is not None:
-            hs = heuristic_seconds
-        elif W <= 20:
-            hs = min(0.15 * time_limit, 0.3)
-        else:  # many widgets: the greedy pass itself takes time per widget
-            hs = min(0.5 * time_limit, 0.3 + 0.003 * W)
-        for cand, src in ((greedy_local_search(problem, time_limit=hs), "heuristic"), (initial, "initial")):
-            if cand is not None and np.all(np.asarray(cand) >= 0) and not problem.violations(cand):
-                v = problem.value(cand)
-                if v < best_val - 1e-12:
-                    best_assign, best_val, best_src = np.asarray(cand, dtype=np.int64), v, src
-    tol = 1e-9 * max(1.0, abs(best_val)) if np.isfinite(best_val) else 0.0
-
+    inc = _heuristic_incumbent(problem, initial, heuristic_seconds, clock) if require_all else _Incumbent()
+    tol = 1e-9 * max(1.0, abs(inc.value)) if np.isfinite(inc.value) else 0.0
     # objective quantum: a better layout than the incumbent has value <= UB - q (exact, see
     # objective_quantum); without one, a better layout has value <= UB (+ rounding)
-    quantum = objective_quantum(coef) if (require_all and prune) else None
+    quantum = objective_quantum(coef, deadline=clock.at(0.3)) if (require_all and prune) else None
     margin = 2.0 * W * 1e-9 * max(1.0, max((float(np.abs(c).max()) for c in coef if len(c)), default=1.0))
-    upper = best_val - quantum + margin if (quantum is not None and np.isfinite(best_val)) else best_val + tol
-
-    def closes(lb: float | None) -> bool:
-        """True when the lower bound ``lb`` proves the incumbent optimal (quantum or ``mip_rel_gap``)."""
-        if lb is None or best_assign is None:
-            return False
-        ub_q = best_val - quantum + margin if quantum is not None else best_val + tol
-        return lb > ub_q or best_val - lb <= mip_rel_gap * max(abs(best_val), 1e-9)
-
-    def incumbent_cols(kept) -> list[np.ndarray]:
-        """Per widget, the position of the incumbent's candidate in ``kept[w]`` (kept by every reduction)."""
-        return [np.flatnonzero(problem.allowed[w][kept[w]] == best_assign[w]) for w in range(W)]
+    proof = _Proof(quantum, margin, tol, mip_rel_gap)
 
     # 2. bound pruning (exact)
-    mins = np.array([c.min() if len(c) else 0.0 for c in coef])
-    if require_all and prune and best_assign is not None:
-        slack = upper - float(mins.sum())
-        kept = []
-        for w in range(W):
-            keep = coef[w] - mins[w] <= slack
-            keep[problem.allowed[w] == best_assign[w]] = True
-            kept.append(np.flatnonzero(keep))
-    else:
-        kept = [np.arange(len(a)) for a in problem.allowed]
-
+    kept = _prune(problem, coef, inc, proof) if (require_all and prune) else [np.arange(len(a)) for a in problem.allowed]
+    columns = _Columns.build(problem, coef, kept, require_all, deadline=clock.at(0.4))
     bound: float | None = None
-    iterations = 0
-    status = "time limit reached"
-    optimal = False
-    lazy = False
-    n_lp_fixed = 0
-    def layout_arrays(kept):
-        sizes = np.array([len(k) for k in kept], dtype=np.int64)
-        offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
-        n = int(offsets[-1])
-        cvec = np.concatenate([coef[w][kept[w]] for w in range(W)])
-        cand_of = np.concatenate([problem.allowed[w][kept[w]] for w in range(W)])
-        widget_of = np.repeat(np.arange(W), sizes)
-        a_rows = sparse.csr_matrix((np.ones(n), (widget_of, np.arange(n))), shape=(W, n))
-        o_mat, o_rhs = _order_rows(problem, require_all, cand_of, widget_of, n)
-        return sizes, offsets, n, cvec, cand_of, widget_of, a_rows, o_mat, o_rhs
-
-    def fix_columns(packing, kept, arrays):
-        """LP relaxation over ``packing`` + reduced-cost fixing; returns (bound, kept, arrays, cols or None)."""
-        nonlocal best_assign, best_val, best_src
-        sizes, offsets, n, cvec, cand_of, widget_of, a_rows, o_mat, o_rhs = arrays
-        ub_now = best_val - quantum + margin if quantum is not None else best_val + tol
-        fixed = _reduced_cost_fixing(cvec, a_rows, packing, o_mat, o_rhs, ub_now,
-                                     time_limit=max(0.05, 0.5 * (time_limit - elapsed())))
-        if fixed is None:
-            return None, kept, arrays, None
-        lb, keep_cols, xlp = fixed
-        # LP rounding: each widget on its largest LP value; a feasible rounding that beats the
-        # incumbent becomes the incumbent (an integral LP optimum is then proven optimal)
-        rounded = _lp_round(problem, xlp, cvec, widget_of, cand_of,
-                            deadline=min(t0 + 0.8 * time_limit, time.perf_counter() + max(1.0, 0.15 * time_limit)))
-        if rounded is not None and not problem.violations(rounded):
-            val = problem.value(rounded)
-            if val < best_val - 1e-12:
-                best_assign, best_val, best_src = rounded, val, "milp"  # the exact pipeline's own layout
-        for w, k in enumerate(incumbent_cols(kept)):
-            keep_cols[offsets[w] + k] = True
-        if keep_cols.all():
-            return lb, kept, arrays, None
-        kept = [kept[w][keep_cols[offsets[w]:offsets[w + 1]]] for w in range(W)]
-        return lb, kept, layout_arrays(kept), np.flatnonzero(keep_cols)
-
-    sizes, offsets, n, cvec, cand_of, widget_of, a_rows, o_mat, o_rhs = layout_arrays(kept)
     closed = False
+    n_lp_fixed = 0
     # bounded: ball rows and the LP relaxations are set up outside HiGHS's time limit, so very
     # large instances (many widgets x candidates) skip them and go to the lazy rounds directly
-    if W > MAX_BALL_WIDGETS or n > MAX_LP_COLUMNS:
+    if W > MAX_BALL_WIDGETS or columns.n > MAX_LP_COLUMNS:
         use_balls, lp_fixing = False, False
-    if require_all and prune and lp_fixing and use_balls and best_assign is not None and W >= 2:
+    fixing = require_all and prune and lp_fixing
+    if fixing and use_balls and inc.assign is not None and W >= 2 and not clock.past(0.4):
         # 3a. LP over the ball cliques only (cheap, no star rows yet) + reduced-cost fixing (exact:
         # any subset of valid rows is a relaxation). It often proves the incumbent optimal
         # outright, and otherwise shrinks the pairs before the (quadratic) star rows are built.
-        ball = _ball_rows(problem, list(range(W)), offsets, kept, max_nnz=MAX_BALL_NNZ)
-        n_before = n
-        lb, kept, arrays, _ = fix_columns(ball, kept, layout_arrays(kept))
-        sizes, offsets, n, cvec, cand_of, widget_of, a_rows, o_mat, o_rhs = arrays
-        n_lp_fixed += n_before - n
-        if lb is not None:
-            bound = lb
-            closed = closes(lb)
-    # star rows of every pair (stop early when they get too many: lazy mode)
-    blocks, active, nnz = [], set(), 0
-    estimate: dict[tuple[int, int], int] = {}
-    if not closed:
-        total_est = 0
-        for pair in itertools.combinations(range(W), 2):
-            # bounded: counting every pair of many widgets is itself quadratic, so stop counting
-            # (and generate rows lazily) once it takes too long or the rows are too many anyway
-            if total_est > max_full_nnz or elapsed() > 0.4 * time_limit:
-                lazy = True
-                break
-            estimate[pair] = _pair_count(problem, pair[0], pair[1], kept)
-            total_est += estimate[pair]
-    if sum(estimate.values()) > max_full_nnz:
-        lazy = True
-    for w, v in itertools.combinations(range(W), 2):
-        if lazy or closed:
-            break
-        if elapsed() > 0.5 * time_limit:
-            lazy = True
-            break
-        a, b = (w, v) if sizes[w] <= sizes[v] else (v, w)
-        blk = _star_rows(problem, a, b, offsets, kept)
-        if blk is not None:
-            blocks.append(blk)
-        active.add((w, v))
+        ball = _ball_rows(problem, list(range(W)), columns.offsets, columns.kept, max_nnz=MAX_BALL_NNZ)
+        step = _lp_fix(problem, coef, columns, ball, inc, proof, clock, require_all)
+        columns, n_lp_fixed = step.columns, n_lp_fixed + step.fixed
+        if step.bound is not None:
+            bound = step.bound
+            closed = proof.closes(bound, inc)
+
+    # 3b. star rows of every pair, unless they get too many (then: lazy rows in the MILP rounds)
+    rows = _Rows() if closed else _upfront_rows(problem, columns, clock, max_full_nnz)
     packing = None
-    if lazy or closed:
-        blocks, active = [], set()
-    else:
-        ball = _ball_rows(problem, list(range(W)), offsets, kept, max_nnz=MAX_BALL_NNZ) if use_balls else None
-        if blocks or ball is not None:
-            packing = sparse.vstack(blocks + ([ball] if ball is not None else []), format="csr")
-        if require_all and prune and lp_fixing and best_assign is not None and elapsed() < time_limit:
-            # 3b. LP relaxation with every row + reduced-cost fixing (exact); rows are sliced, not rebuilt
-            n_before = n
-            lb, kept, arrays, cols = fix_columns(packing, kept, (sizes, offsets, n, cvec, cand_of, widget_of,
-                                                                 a_rows, o_mat, o_rhs))
-            sizes, offsets, n, cvec, cand_of, widget_of, a_rows, o_mat, o_rhs = arrays
-            n_lp_fixed += n_before - n
-            if lb is not None:
-                bound = lb if bound is None else max(bound, lb)
-                closed = closes(bound)
-            if cols is not None and packing is not None:
-                packing = packing[:, cols].tocsr()
+    if not rows.lazy and not closed:
+        ball = _ball_rows(problem, list(range(W)), columns.offsets, columns.kept, max_nnz=MAX_BALL_NNZ) if use_balls else None
+        if rows.blocks or ball is not None:
+            packing = sparse.vstack(rows.blocks + ([ball] if ball is not None else []), format="csr")
+        if fixing and inc.assign is not None and not clock.past():
+            # LP relaxation with every row + reduced-cost fixing (exact); rows are sliced, not rebuilt
+            step = _lp_fix(problem, coef, columns, packing, inc, proof, clock, require_all)
+            columns, n_lp_fixed = step.columns, n_lp_fixed + step.fixed
+            if step.bound is not None:
+                bound = step.bound if bound is None else max(bound, step.bound)
+                closed = proof.closes(bound, inc)
+            if step.cols is not None and packing is not None:
+                packing = packing[:, step.cols].tocsr()
                 packing = packing[np.diff(packing.indptr) >= 2]
                 if packing.shape[0] == 0:
                     packing = None
-        blocks = [packing] if packing is not None else []
-    if closed:
-        optimal, status = True, "optimal"
-        if bound is not None and quantum is not None and bound > best_val - quantum + margin:
-            bound = best_val  # proven by the objective quantum: no layout has a value in (bound, UB)
+        rows.blocks = [packing] if packing is not None else []
 
     # 4. MILP (one round with all rows, or lazy rounds)
-    if lazy:
+    if closed:
+        milp = _MilpOutcome("optimal", True, proof.proven_bound(bound, inc), 0)
+    else:
+        milp = _milp_rounds(problem, columns, rows, packing, inc, bound, clock, require_all, mip_rel_gap, verbose,
+                            use_balls, max_lazy_nnz)
+    if milp.infeasible:
+        # a relaxation of the problem is infeasible, so the problem is
+        return PlacementResult(empty, False, None, True, None, None, clock.elapsed(), "milp", "infeasible",
+                               milp.iterations, columns.n, n_lp_fixed, rows.lazy)
+    return _result(problem, coef, inc, proof, milp, clock, require_all, columns.n, n_lp_fixed, rows.lazy)
 
-        def first_choice() -> np.ndarray:
-            return np.array([int(problem.allowed[w][kept[w][np.argmin(coef[w][kept[w]])]]) if sizes[w] else -1
-                             for w in range(W)])
 
-        pending = {(w, v) for w, v, kind in problem.violations(first_choice(), limit=MAX_PENDING_PAIRS + 1)
+def _heuristic_incumbent(problem: PlacementProblem, initial, heuristic_seconds: float | None, clock: Clock) -> _Incumbent:
+    """Step 1: the best feasible layout of the greedy + local-search heuristic and ``initial``."""
+    W = problem.n_widgets
+    if heuristic_seconds is not None:
+        hs = heuristic_seconds
+    elif W <= 20:
+        hs = min(0.15 * clock.limit, 0.3)
+    else:  # many widgets: the greedy pass itself takes time per widget
+        hs = min(0.5 * clock.limit, 0.3 + 0.003 * W)
+    inc = _Incumbent()
+    heuristic = greedy_local_search(problem, time_limit=hs, deadline=clock.end)
+    for cand, src in ((heuristic, "heuristic"), (initial, "initial")):
+        if cand is not None and np.all(np.asarray(cand) >= 0) and not problem.violations(cand):
+            inc.offer(cand, problem.value(cand), src)
+    return inc
+
+
+def _prune(problem: PlacementProblem, coef: list, inc: _Incumbent, proof: _Proof) -> list[np.ndarray]:
+    """Step 2, bound pruning: per widget the allowed positions that may be in a layout better than the incumbent."""
+    if inc.assign is None:
+        return [np.arange(len(a)) for a in problem.allowed]
+    mins = np.array([c.min() if len(c) else 0.0 for c in coef])
+    upper = proof.threshold(inc.value)
+    slack = upper - float(mins.sum())
+    kept = []
+    for w in range(problem.n_widgets):
+        keep = coef[w] - mins[w] <= slack
+        keep[problem.allowed[w] == inc.assign[w]] = True
+        kept.append(np.flatnonzero(keep))
+    return kept
+
+
+def _lp_fix(problem: PlacementProblem, coef: list, columns: _Columns, packing, inc: _Incumbent, proof: _Proof,
+            clock: Clock, require_all: bool) -> _LPStep:
+    """Step 3: LP relaxation over ``packing`` + reduced-cost fixing, and an LP rounding offered to the incumbent."""
+    unchanged = _LPStep(None, columns, None, 0)
+    if clock.left() <= 0.05:
+        return unchanged
+    fixed = _reduced_cost_fixing(columns.cvec, columns.a_rows, packing, columns.o_mat, columns.o_rhs,
+                                 proof.threshold(inc.value), time_limit=max(0.05, 0.5 * clock.left()))
+    if fixed is None:
+        return unchanged
+    lb, keep_cols, xlp = fixed
+    # LP rounding: each widget on its largest LP value; a feasible rounding that beats the
+    # incumbent becomes the incumbent (an integral LP optimum is then proven optimal)
+    rounded = _lp_round(problem, xlp, columns.cvec, columns.widget_of, columns.cand_of,
+                        deadline=min(clock.at(0.8), time.perf_counter() + max(1.0, 0.15 * clock.limit)))
+    if rounded is not None and not problem.violations(rounded):
+        inc.offer(rounded, problem.value(rounded), "milp")  # the exact pipeline's own layout
+    for w, k in enumerate(columns.incumbent_cols(problem, inc)):
+        keep_cols[columns.offsets[w] + k] = True
+    if keep_cols.all():
+        return _LPStep(lb, columns, None, 0)
+    new = columns.restrict(problem, coef, keep_cols, require_all, deadline=clock.end)
+    return _LPStep(lb, new, np.flatnonzero(keep_cols), columns.n - new.n)
+
+
+def _add_star_rows(problem: PlacementProblem, rows: _Rows, columns: _Columns, w: int, v: int) -> None:
+    """The star rows of the widget pair (w, v), centred on the widget with fewer columns."""
+    a, b = (w, v) if columns.sizes[w] <= columns.sizes[v] else (v, w)
+    blk = _star_rows(problem, a, b, columns.offsets, columns.kept)
+    if blk is not None:
+        rows.blocks.append(blk)
+    rows.active.add((w, v))
+
+
+def _upfront_rows(problem: PlacementProblem, columns: _Columns, clock: Clock, max_full_nnz: int) -> _Rows:
+    """Star rows of every widget pair, or ``lazy`` when they would be too many or take too long."""
+    W = problem.n_widgets
+    rows = _Rows()
+    total_est = 0
+    for pair in itertools.combinations(range(W), 2):
+        # bounded: counting every pair of many widgets is itself quadratic, so stop counting
+        # (and generate rows lazily) once it takes too long or the rows are too many anyway
+        if total_est > max_full_nnz or clock.past(0.4):
+            rows.lazy = True
+            break
+        rows.estimate[pair] = _pair_count(problem, pair[0], pair[1], columns.kept)
+        total_est += rows.estimate[pair]
+    if sum(rows.estimate.values()) > max_full_nnz:
+        rows.lazy = True
+    if rows.lazy:
+        return rows
+    for w, v in itertools.combinations(range(W), 2):
+        if clock.past(0.5):
+            rows.lazy = True
+            break
+        _add_star_rows(problem, rows, columns, w, v)
+    if rows.lazy:
+        rows.blocks, rows.active = [], set()
+    return rows
+
+
+_TOO_LARGE = "model too large for the time limit; heuristic layout"
+
+
+def _milp_rounds(problem: PlacementProblem, columns: _Columns, rows: _Rows, packing, inc: _Incumbent,
+                 bound: float | None, clock: Clock, require_all: bool, mip_rel_gap: float, verbose: bool,
+                 use_balls: bool, max_lazy_nnz: int) -> _MilpOutcome:
+    """Step 4: HiGHS on the rows (one round), or lazy rounds adding the star rows of violated pairs."""
+    import cvxpy as cp
+
+    W = problem.n_widgets
+    kept = columns.kept
+    value = problem.value if require_all else (lambda assign: -float(np.sum(np.asarray(assign) >= 0)))
+    if rows.lazy:
+        first = np.array([int(problem.allowed[w][kept[w][np.argmin(columns.cvec[columns.offsets[w]:columns.offsets[w + 1]])]])
+                          if columns.sizes[w] else -1 for w in range(W)])
+        pending = {(w, v) for w, v, kind in problem.violations(first, limit=MAX_PENDING_PAIRS + 1)
                    if kind in ("spacing", "comovement")}
     else:
         pending = set()
-    too_big = False
-    while not closed:
-        if len(pending - active) > MAX_PENDING_PAIRS or elapsed() > 0.6 * time_limit:
-            status = "model too large for the time limit; heuristic layout"
+    status, optimal, iterations = "time limit reached", False, 0
+    while True:
+        if len(pending - rows.active) > MAX_PENDING_PAIRS or clock.past(0.6):
+            status = _TOO_LARGE
             break
-        for w, v in sorted(pending - active):
+        too_big = False
+        for w, v in sorted(pending - rows.active):
             pair = (min(w, v), max(w, v))
-            if pair not in estimate:
-                estimate[pair] = _pair_count(problem, pair[0], pair[1], kept)
-            nnz += estimate[pair]
-            if nnz > max_lazy_nnz or elapsed() > 0.6 * time_limit:
+            if pair not in rows.estimate:
+                rows.estimate[pair] = _pair_count(problem, pair[0], pair[1], kept)
+            rows.nnz += rows.estimate[pair]
+            if rows.nnz > max_lazy_nnz or clock.past(0.6):
                 too_big = True
                 break
-            a, b = (w, v) if sizes[w] <= sizes[v] else (v, w)
-            blk = _star_rows(problem, a, b, offsets, kept)
-            if blk is not None:
-                blocks.append(blk)
-            active.add((w, v))
+            _add_star_rows(problem, rows, columns, w, v)
         if too_big:
-            status = "model too large for the time limit; heuristic layout"
+            status = _TOO_LARGE
             break
-        if lazy:
-            ball = (_ball_rows(problem, [w for pair in active for w in pair], offsets, kept, max_nnz=MAX_BALL_NNZ)
-                    if use_balls else None)
-            packing = (sparse.vstack(blocks + ([ball] if ball is not None else []), format="csr")
-                       if (blocks or ball is not None) else None)
-        remaining = time_limit - elapsed()
+        if rows.lazy:
+            ball = (_ball_rows(problem, [w for pair in rows.active for w in pair], columns.offsets, kept,
+                               max_nnz=MAX_BALL_NNZ) if use_balls else None)
+            packing = (sparse.vstack(rows.blocks + ([ball] if ball is not None else []), format="csr")
+                       if (rows.blocks or ball is not None) else None)
+        remaining = clock.left()
         if remaining <= 0.01:
             break
-        if packing is not None and packing.nnz > MILP_NNZ_PER_SECOND * remaining:
+        setup = (packing.nnz if packing is not None else 0) + (columns.o_mat.nnz if columns.o_mat is not None else 0)
+        if packing is not None and setup > MILP_NNZ_PER_SECOND * remaining:
             # cvxpy's compile and HiGHS's set-up are not covered by its time limit: do not start
             status = "model too large for the time limit; best layout found so far"
             break
-        x = cp.Variable(n, boolean=True)
-        cons = [a_rows @ x == 1] if require_all else [a_rows @ x <= 1]
+        x = cp.Variable(columns.n, boolean=True)
+        cons = [columns.a_rows @ x == 1] if require_all else [columns.a_rows @ x <= 1]
         if packing is not None:
             cons.append(packing @ x <= 1)
-        if o_mat is not None:
-            cons.append(o_mat @ x <= o_rhs)
-        prob = cp.Problem(cp.Minimize(cvec @ x), cons)
+        if columns.o_mat is not None:
+            cons.append(columns.o_mat @ x <= columns.o_rhs)
+        prob = cp.Problem(cp.Minimize(columns.cvec @ x), cons)
         iterations += 1
-        opts = dict(_HIGHS_OPTS)
         try:
             with (contextlib.nullcontext() if verbose else _stdout_to_devnull()), warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                prob.solve(solver=cp.HIGHS, time_limit=float(remaining), mip_rel_gap=mip_rel_gap,
-                           verbose=verbose, **opts)
+                prob.solve(solver=cp.HIGHS, time_limit=float(max(0.01, clock.left())), mip_rel_gap=mip_rel_gap,
+                           verbose=verbose, **dict(_HIGHS_OPTS))
         except cp.error.SolverError as exc:
             status = f"HiGHS failed ({exc})"
             break
@@ -1147,49 +1323,48 @@ def solve_placement(
         solved = prob.status == cp.OPTIMAL
         round_bound = _dual_bound(info)
         if prob.status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
-            if best_assign is None:
-                # a relaxation of the problem is infeasible, so the problem is
-                return PlacementResult(empty, False, None, True, None, None, elapsed(), "milp", "infeasible",
-                                       iterations, n)
+            if inc.assign is None:
+                return _MilpOutcome("infeasible", False, bound, iterations, infeasible=True)
             # nothing better than the incumbent exists below the objective bound: it is optimal
-            optimal, status = True, "optimal"
-            bound = best_val
-            break
+            return _MilpOutcome("optimal", True, inc.value, iterations)
         if round_bound is not None:
             # every round is a relaxation of the (pruned, exact) problem: a valid lower bound
             bound = round_bound if bound is None else max(bound, round_bound)
-        assign = _decode(x.value, widget_of, cand_of, W, require_all)
+        assign = _decode(x.value, columns.widget_of, columns.cand_of, W, require_all)
         if assign is None:
+            if inc.assign is not None and solved:
+                return _MilpOutcome("optimal", True, inc.value, iterations)
             status = "time limit reached before HiGHS found a better layout"
-            if best_assign is not None and solved:
-                optimal, status, bound = True, "optimal", best_val
             break
         viol = problem.violations(assign, limit=MAX_PENDING_PAIRS + 1)
         if not viol:
-            val = value(assign)
-            if best_assign is None or val < best_val - 1e-12:
-                best_assign, best_val, best_src = assign, val, "milp"
+            inc.offer(assign, value(assign), "milp")
             if solved:
-                optimal = True
-                status = "optimal"
+                optimal, status = True, "optimal"
             break
         if not solved:
             break
         pending = {(w, v) for w, v, kind in viol if kind in ("spacing", "comovement")}
-        if not pending or not lazy:
+        if not pending or not rows.lazy:
             status = "constraint rows violated (numerical trouble)"
             break
+    return _MilpOutcome(status, optimal, bound, iterations)
 
-    if not optimal and require_all and closes(bound):
+
+def _result(problem: PlacementProblem, coef: list, inc: _Incumbent, proof: _Proof, milp: _MilpOutcome, clock: Clock,
+            require_all: bool, n: int, lp_fixed: int, lazy: bool) -> PlacementResult:
+    """The PlacementResult of a solve: the incumbent, its proof of optimality or its gap."""
+    optimal, status, bound = milp.optimal, milp.status, milp.bound
+    if not optimal and require_all and proof.closes(bound, inc):
         # a better incumbent found late (MILP or LP rounding) meets an earlier proven bound
         optimal, status = True, "optimal"
-        if quantum is not None and bound > best_val - quantum + margin:
-            bound = best_val
-    seconds = elapsed()
-    if best_assign is None:
-        return PlacementResult(empty, False, None, False, None, bound, seconds, "none",
-                               status if status != "optimal" else "no feasible layout found", iterations, n)
-    obj = float(best_val)
+        bound = proof.proven_bound(bound, inc)
+    seconds = clock.elapsed()
+    if inc.assign is None:
+        return PlacementResult(np.full(problem.n_widgets, -1, dtype=np.int64), False, None, False, None, bound, seconds,
+                               "none", status if status != "optimal" else "no feasible layout found", milp.iterations,
+                               n, lp_fixed, lazy)
+    obj = float(inc.value)
     if bound is None and require_all:
         bound = float(sum(c.min() for c in coef if len(c)))  # conflict-free bound: always valid
     gap = None
@@ -1198,11 +1373,8 @@ def solve_placement(
         gap = 0.0 if gap < 1e-9 else gap
     elif bound is not None:
         gap = max(0.0, (obj - bound) / max(abs(obj), 1e-9))
-    res = PlacementResult(np.asarray(best_assign, dtype=np.int64), True, obj, optimal, gap, bound, seconds,
-                          "milp" if optimal else best_src, status, iterations, n)
-    res.lp_fixed = n_lp_fixed  # type: ignore[attr-defined]
-    res.lazy = lazy  # type: ignore[attr-defined]
-    return res
+    return PlacementResult(np.asarray(inc.assign, dtype=np.int64), True, obj, optimal, gap, bound, seconds,
+                           "milp" if optimal else inc.source, status, milp.iterations, n, lp_fixed, lazy)
 
 
 def _lp_round(problem: PlacementProblem, xlp: np.ndarray, cvec: np.ndarray, widget_of: np.ndarray,
@@ -1220,6 +1392,8 @@ def _lp_round(problem: PlacementProblem, xlp: np.ndarray, cvec: np.ndarray, widg
         w = int(widget_of[j])
         if assign[w] >= 0 or xlp[j] <= 1e-6:
             continue
+        if time.perf_counter() > deadline:
+            return None
         k = np.flatnonzero(problem.allowed[w] == cand_of[j])[0]
         if _free_mask(problem, w, assign)[k]:
             assign[w] = int(cand_of[j])
@@ -1249,11 +1423,13 @@ def _decode(xv, widget_of: np.ndarray, cand_of: np.ndarray, W: int, require_all:
     return assign
 
 
-def twin_pairs(problem: PlacementProblem) -> list[tuple[int, int]]:
+def twin_pairs(problem: PlacementProblem, deadline: float | None = None) -> list[tuple[int, int]]:
     """Consecutive pairs of interchangeable widgets (same candidates, costs and spacing; no order rules).
 
     Swapping two such widgets changes neither the objective nor feasibility, so requiring the
-    first to sit on a lower candidate index than the second (symmetry breaking) is exact.
+    first to sit on a lower candidate index than the second (symmetry breaking) is exact. At the
+    absolute ``deadline`` (``time.perf_counter``) the grouping stops: the pairs found so far are
+    returned, and any subset of these chains is still exact (it only breaks less symmetry).
     """
     in_order = {w for b, a, _, _ in problem.order for w in (a, b)}
     W = problem.n_widgets
@@ -1261,6 +1437,8 @@ def twin_pairs(problem: PlacementProblem) -> list[tuple[int, int]]:
     # first (no loop over all pairs), then checked exactly against the group's first member
     buckets: dict[tuple, list[list[int]]] = {}
     for w in range(W):
+        if deadline is not None and time.perf_counter() > deadline:
+            break
         if w in in_order:
             continue
         key = (problem.allowed[w].tobytes(), problem.coef[w].tobytes(), float(problem.shadow_dist[w]))
@@ -1277,7 +1455,7 @@ def twin_pairs(problem: PlacementProblem) -> list[tuple[int, int]]:
     return [(g[i], g[i + 1]) for groups in buckets.values() for g in groups for i in range(len(g) - 1)]
 
 
-def _order_rows(problem: PlacementProblem, require_all: bool, cand_of, widget_of, n):
+def _order_rows(problem: PlacementProblem, require_all: bool, cand_of, widget_of, n, deadline: float | None = None):
     """Order constraints (and twin symmetry breaking) as rows ``M x <= rhs``; exact because each widget sits once.
 
     Built sparse (one row touches only the columns of its two widgets), so many twins do not
@@ -1305,7 +1483,7 @@ def _order_rows(problem: PlacementProblem, require_all: bool, cand_of, widget_of
         bounds = np.searchsorted(widget_of, np.arange(problem.n_widgets + 1))
         cols_of = {w: np.arange(bounds[w], bounds[w + 1]) for w in range(problem.n_widgets)} \
             if np.all(np.diff(widget_of) >= 0) else {}
-    for w, v in twin_pairs(problem):
+    for w, v in twin_pairs(problem, deadline=deadline):
         cw, cv = cols(w), cols(v)
         if require_all:  # label(w) <= label(v) - 1 with label = candidate index
             add([(cw, cand_of[cw].astype(np.float64)), (cv, -cand_of[cv].astype(np.float64))], -1.0)
