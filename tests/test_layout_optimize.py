@@ -113,7 +113,7 @@ SPEC = [
 def test_layout_satisfies_every_constraint_and_has_the_contract_keys(grav, tmp_path):
     spec = SPEC + [{"name": "menu", "kind": "dial", "max_cost_deg": 60}]
     order = [{"before": "back", "after": "next", "axis": [0, 1, 0], "gap_mm": 5}]
-    lay = optimize_layout(grav, {"widgets": spec, "order": order}, max_candidates=800, time_limit=20)
+    lay = optimize_layout(grav, {"widgets": spec, "order": order}, max_candidates=800, time_limit_s=20)
     d = lay.to_dict()
     check_layout(grav, d, spec)
     assert d["optimal"] is True and d["gap"] <= 1e-4
@@ -344,3 +344,88 @@ def test_surface_candidates_without_a_hand_spec_use_each_fingers_own_clearance(k
     for f in grav.fingers:
         if len(with_hand[f].points):
             assert len(without[f].points) > 0.5 * len(with_hand[f].points), f
+
+
+# ------------------------------------------------------------- issue 13: explicit keywords with units
+def test_keywords_are_explicit_with_units_and_match_the_defaults():
+    import inspect
+
+    from grav_design.layout.optimize import DEFAULTS
+
+    sig = inspect.signature(optimize_layout)
+    for name, default in DEFAULTS.items():
+        assert sig.parameters[name].kind is inspect.Parameter.KEYWORD_ONLY
+        assert sig.parameters[name].default == default, name
+    assert "time_limit" not in sig.parameters and "min_spacing" not in sig.parameters
+
+
+@pytest.mark.parametrize("old, new, value, words", [
+    ("time_limit", "time_limit_s", -1, "time_limit_s must be a finite number above 0"),
+    ("min_spacing", "min_spacing_mm", float("nan"), "min_spacing_mm must be a finite number"),
+    ("rest_clearance", "rest_clearance_mm", float("inf"), "rest_clearance_mm must be a finite number"),
+])
+def test_old_names_without_units_warn_and_still_reach_their_parameter(grav, old, new, value, words):
+    from grav_design.errors import GravError
+
+    with pytest.warns(DeprecationWarning, match=f"use {new}="), pytest.raises(GravError, match=words):
+        optimize_layout(grav, ["a"], **{old: value})
+
+
+@pytest.mark.parametrize("kw, words", [
+    ({"time_limit_s": float("inf")}, "time_limit_s must be a finite number"),
+    ({"voxel_mm": float("inf")}, "voxel_mm must be a finite number"),
+    ({"max_cost_deg": float("nan")}, "max_cost_deg must be a finite number"),
+    ({"reach_tolerance_mm": -1.0}, "reach_tolerance_mm must be a finite number at least 0"),
+    ({"max_candidates": 2.5}, "max_candidates must be a whole number"),
+    ({"guarded_band": (0.2, float("nan"))}, "guarded_band must be two fractions"),
+    ({"deadline": float("nan")}, "deadline must be a finite"),
+])
+def test_every_number_is_checked_finite_and_in_range(grav, kw, words):
+    from grav_design.errors import GravError
+
+    with pytest.raises(GravError, match=words):
+        optimize_layout(grav, ["a"], **kw)
+
+
+def test_optimize_layout_docstring_example_runs():
+    import doctest
+
+    from grav_design.layout import optimize
+
+    tests = [t for t in doctest.DocTestFinder().find(optimize) if t.name.endswith(".optimize_layout")]
+    assert len(tests) == 1 and len(tests[0].examples) >= 4
+    runner = doctest.DocTestRunner(optionflags=doctest.ELLIPSIS)
+    runner.run(tests[0])
+    assert runner.failures == 0
+
+
+# ------------------------------------------------------------- issue 12: one deadline for everything
+def test_the_whole_call_ends_by_its_time_limit_for_many_widgets(grav):
+    """200 widgets with a 1.5 s limit: a layout or the time-limit / spacing sentence, and the
+    wall time stays within the limit plus DEADLINE_MARGIN_S (plus slack for a loaded machine).
+    A behavioural check that every stage honours the deadline, not a speed test."""
+    import time
+
+    from grav_design.layout.optimize import DEADLINE_MARGIN_S
+
+    ws = [{"name": f"w{i}", "size_mm": 2 + (i % 3)} for i in range(200)]
+    limit = 1.5
+    t0 = time.perf_counter()
+    try:
+        lay = optimize_layout(grav, ws, min_spacing_mm=0.5, rest_clearance_mm=0, time_limit_s=limit)
+        assert len(lay.widgets) == 200
+    except LayoutInfeasible as exc:
+        assert exc.binding in ("time_limit", "spacing") and "\n" not in str(exc)
+    wall = time.perf_counter() - t0
+    # generous: a loaded 2-core machine runs a step several times slower than an idle one
+    assert wall <= limit + DEADLINE_MARGIN_S + 4.0, wall
+
+
+def test_a_deadline_before_the_time_limit_is_honoured(grav):
+    import time
+
+    t0 = time.perf_counter()
+    with pytest.raises(LayoutInfeasible) as exc:
+        optimize_layout(grav, ["a", "b"], time_limit_s=60, deadline=time.perf_counter() + 0.01)
+    assert exc.value.binding == "time_limit" and "ran out while" in str(exc.value)
+    assert time.perf_counter() - t0 < 30

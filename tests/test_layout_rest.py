@@ -95,7 +95,7 @@ def test_layout_keeps_clear_of_a_grasping_fingers_rest_tip(hand):
     middle = tips[FINGERS.index("middle")]
     grav = _index_cloud(hand, T, lure=middle)
     spec = [{"name": "b", "kind": "button", "size_mm": 8, "fingers": ["index"]}]
-    lay = optimize_layout(grav, spec, rest_clearance=10, max_candidates=600, time_limit=10).to_dict()
+    lay = optimize_layout(grav, spec, rest_clearance_mm=10, max_candidates=600, time_limit_s=10).to_dict()
     p = np.asarray(lay["widgets"][0]["position_mm"]) / 1000
     need = (10 + 4) / 1000
     for i, f in enumerate(FINGERS):  # independent check against the FK tips
@@ -105,7 +105,7 @@ def test_layout_keeps_clear_of_a_grasping_fingers_rest_tip(hand):
     # without the hand metadata only the index rest is known, and the widget sits on the middle tip
     bare = GraV(points=grav.points, cost=grav.cost, finger=grav.finger, element=grav.element,
                 joint_angles=grav.joint_angles, metadata={k: v for k, v in grav.metadata.items() if k != "hand"})
-    lay2 = optimize_layout(bare, spec, rest_clearance=10, max_candidates=600, time_limit=10).to_dict()
+    lay2 = optimize_layout(bare, spec, rest_clearance_mm=10, max_candidates=600, time_limit_s=10).to_dict()
     p2 = np.asarray(lay2["widgets"][0]["position_mm"]) / 1000
     assert np.linalg.norm(p2 - middle) < need
     assert any("only the fingers present" in n for n in lay2["notes"])

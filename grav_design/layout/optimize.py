@@ -28,7 +28,8 @@ import json
 import math
 import os
 import time
-from dataclasses import dataclass, field
+import warnings
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable
 
@@ -52,6 +53,7 @@ from grav_design.layout.candidates import (
     surface_candidates,
     surface_patches,
 )
+from grav_design.layout.diagnose import FILTERS, LayoutInfeasible, diagnose, time_limit_error
 from grav_design.layout.widgets import Widget, coerce_widgets
 from solvers.placement import PlacementProblem, PlacementResult, solve_placement
 
@@ -72,25 +74,13 @@ DEFAULTS: dict[str, Any] = {
 MAX_WIDGETS = 1000
 #: Share of the time left after building that the solve may use (the rest explains a failure).
 DIAGNOSIS_SHARE = 0.7
-_ALIASES = {"time_limit": "time_limit_s", "min_spacing": "min_spacing_mm", "rest_clearance": "rest_clearance_mm"}
-
-
-class LayoutInfeasible(GravError):
-    """No layout satisfies the constraints; the message names the binding constraint.
-
-    Attributes
-    ----------
-    binding : str, one of "reach", "fingers", "placement", "rest_clearance", "forbid",
-        "max_cost", "spacing", "comovement", "order", "time_limit", "size"
-    widgets : list of str, the widgets concerned
-    max_fit : int or None, how many of them fit when the binding constraint is spacing
-    """
-
-    def __init__(self, message: str, binding: str, widgets: list[str] | None = None, max_fit: int | None = None):
-        super().__init__(message)
-        self.binding = binding
-        self.widgets = widgets or []
-        self.max_fit = max_fit
+#: Old keyword names without units, still accepted with a DeprecationWarning.
+DEPRECATED_NAMES = {"time_limit": "time_limit_s", "min_spacing": "min_spacing_mm",
+                    "rest_clearance": "rest_clearance_mm"}
+#: How far past ``time_limit_s`` a layout may end on an idle machine: the stages check the one
+#: deadline between steps, and a step that cannot be interrupted (one candidate filter over all
+#: positions, one LP, cvxpy's compile of the MILP) is only started when it should end in time.
+DEADLINE_MARGIN_S = 1.0
 
 
 @dataclass
@@ -262,43 +252,59 @@ class _Model:
 
     def problem(self, names: list[str], with_shadows: bool = True, **changes) -> PlacementProblem:
         """The placement instance of this model (optionally without the co-movement shadows)."""
-        d = dict(positions=self.cands.positions, allowed=self.allowed, coef=self.coef, min_dist=self.min_dist,
-                 order=self.order, names=names)
+        base = PlacementProblem(positions=self.cands.positions, allowed=self.allowed, coef=self.coef,
+                                min_dist=self.min_dist, order=self.order, names=names)
         if with_shadows and self.shadows is not None:
-            d.update(shadow_points=self.shadows[0], shadow_owner=self.shadows[1], shadow_dist=self.shadow_dist)
-        d.update(changes)
-        return PlacementProblem(**d)
+            changes = {"shadow_points": self.shadows[0], "shadow_owner": self.shadows[1],
+                       "shadow_dist": self.shadow_dist, **changes}
+        return replace(base, **changes) if changes else base
 
 
-FILTERS = ("fingers", "placement", "reach", "rest_clearance", "forbid", "max_cost")
+def _number(p: dict[str, Any], k: str, low: float, high: float, low_open: bool = False) -> float:
+    """``p[k]`` as a finite float in ``[low, high]`` (``(low, high]`` with ``low_open``), or one sentence."""
+    v = p[k]
+    try:
+        x = float(v)
+    except (TypeError, ValueError):
+        raise GravError(f"{k} must be a number, got {str(v)[:40]!r}.") from None
+    if isinstance(v, bool) or not math.isfinite(x) or x > high or (x <= low if low_open else x < low):
+        what = f"{'above' if low_open else 'at least'} {low:g} and at most {high:g}"
+        raise GravError(f"{k} must be a finite number {what}, got {x:g}.")
+    return x
+
+
+#: Upper bounds of the numbers a person types (plausible, far above any real use).
+_LIMITS = {"min_spacing_mm": 1000.0, "rest_clearance_mm": 1000.0, "time_limit_s": 86_400.0, "voxel_mm": 100.0,
+           "reach_tolerance_mm": 100.0, "max_cost_deg": 100_000.0, "contact_tolerance_mm": 100.0}
 
 
 def _params(constraints: dict[str, Any]) -> dict[str, Any]:
+    """The constraint values (defaults filled in), each checked finite and in range."""
     p = dict(DEFAULTS)
     for k, v in constraints.items():
-        k = _ALIASES.get(k, k)
         if k not in DEFAULTS:
-            raise GravError(f"unknown layout constraint '{k}'; known: {', '.join(sorted(DEFAULTS))}.")
+            raise GravError(f"unknown layout constraint '{str(k)[:60]}'; known: {', '.join(sorted(DEFAULTS))}.")
         p[k] = v
-    for k in ("min_spacing_mm", "rest_clearance_mm"):
-        p[k] = float(p[k])
-        if not math.isfinite(p[k]) or p[k] < 0:
-            raise GravError(f"{k} must be a number >= 0, got {p[k]}.")
-    p["time_limit_s"] = float(p["time_limit_s"])
-    if not p["time_limit_s"] > 0:
-        raise GravError(f"time_limit_s must be positive, got {p['time_limit_s']}.")
-    p["max_candidates"] = int(p["max_candidates"])
-    if p["max_candidates"] < 1:
-        raise GravError("max_candidates must be at least 1.")
-    p["voxel_mm"] = float(p["voxel_mm"])
-    if not p["voxel_mm"] > 0:
-        raise GravError("voxel_mm must be positive.")
-    lo, hi = (float(x) for x in p["guarded_band"])
+    for k in ("min_spacing_mm", "rest_clearance_mm", "contact_tolerance_mm"):
+        p[k] = _number(p, k, 0.0, _LIMITS[k])
+    p["time_limit_s"] = _number(p, "time_limit_s", 0.0, _LIMITS["time_limit_s"], low_open=True)
+    mc = p["max_candidates"]
+    if isinstance(mc, bool) or not isinstance(mc, (int, float, np.integer)) or not (1 <= mc <= 10_000_000) \
+            or int(mc) != mc:
+        raise GravError(f"max_candidates must be a whole number from 1 to 10000000, got {str(mc)[:40]}.")
+    p["max_candidates"] = int(mc)
+    p["voxel_mm"] = _number(p, "voxel_mm", 0.0, _LIMITS["voxel_mm"], low_open=True)
+    if p["reach_tolerance_mm"] is not None:
+        p["reach_tolerance_mm"] = _number(p, "reach_tolerance_mm", 0.0, _LIMITS["reach_tolerance_mm"])
+    try:
+        lo, hi = (float(x) for x in p["guarded_band"])
+    except (TypeError, ValueError):
+        raise GravError("guarded_band must be two fractions [lo, hi] of the cost scale.") from None
     if not (0 <= lo <= hi <= 1):
         raise GravError(f"guarded_band must be two fractions 0 <= lo <= hi <= 1 of the cost scale, got [{lo}, {hi}].")
     p["guarded_band"] = (lo, hi)
     if p["max_cost_deg"] is not None:
-        p["max_cost_deg"] = float(p["max_cost_deg"])
+        p["max_cost_deg"] = _number(p, "max_cost_deg", 0.0, _LIMITS["max_cost_deg"])
     if p["comovement"] is not None:
         from grav_design.hand.comovement import comovement_matrix
 
@@ -334,8 +340,13 @@ def _resolve_object(grav: GraV):
 
 
 def _out_of_time(p: dict[str, Any], what: str) -> LayoutInfeasible:
-    return LayoutInfeasible(f"the time limit of {p['time_limit_s']:g} s ran out while {what}; raise the time limit "
-                            "(--time-limit, time_limit_s) or lower max_candidates (--max-candidates).", "time_limit")
+    return time_limit_error(p["time_limit_s"], while_=what)
+
+
+def _check_time(p: dict[str, Any], deadline: float, what: str) -> None:
+    """Stop building with the time-limit sentence once the deadline has passed."""
+    if time.perf_counter() > deadline:
+        raise _out_of_time(p, what)
 
 
 def _build(grav: GraV, widgets: list[Widget], p: dict[str, Any], mesh, patches, progress,
@@ -349,6 +360,7 @@ def _build(grav: GraV, widgets: list[Widget], p: dict[str, Any], mesh, patches, 
     voxel = p["voxel_mm"] / 1000.0
     tol = None if p["reach_tolerance_mm"] is None else float(p["reach_tolerance_mm"]) / 1000.0
     fields = finger_fields(grav, voxel, tol)
+    _check_time(p, deadline, "the fingers' reachable fields were computed")
     # rest clearance is from every finger's rest fingertip (hand model), not only the free fingers'
     rests, rest_note = all_rest_fingertips(grav)
     if rest_note:
@@ -368,6 +380,7 @@ def _build(grav: GraV, widgets: list[Widget], p: dict[str, Any], mesh, patches, 
     parts = []
     if want_air:
         parts.append(air_candidates(fields, used, p["max_candidates"]))
+        _check_time(p, deadline, "the candidate positions were computed")
     pt: dict[str, SurfacePatch] = {}
     if want_surface:
         from grav_design.analysis.haptics import HapticSurfaces
@@ -387,17 +400,18 @@ def _build(grav: GraV, widgets: list[Widget], p: dict[str, Any], mesh, patches, 
             else:
                 pt = surface_patches(grav, m, used, contact_tolerance_m=p["contact_tolerance_mm"] / 1000.0,
                                      obj=_resolve_object(grav) if mesh is None else None)
+        _check_time(p, deadline, "the haptic surface patches were computed")
         if pt:
             parts.append(surface_candidates(pt, used, p["max_candidates"]))
     cands = CandidateSet.concat(parts)
     if progress:
         progress(1, 3)
     C = len(cands)
-    if time.perf_counter() > deadline:
-        raise _out_of_time(p, "the candidate positions were computed")
+    _check_time(p, deadline, "the candidate positions were computed")
     for f in used:  # the fields' distance grids for the output's to_boundary_mm, inside the limit too
-        if want_air and f in fields and time.perf_counter() < deadline:
+        if want_air and f in fields:
             fields[f].distance_to_boundary(fields[f].points[:1], voxel)
+            _check_time(p, deadline, f"the {f}'s distance grid was computed")
     blockers = list(grav.metadata.get("blockers") or []) + list(p["forbid"] or [])
     needs_obj = any(isinstance(b, dict) and str(b.get("shape", "")).lower() in ("mesh", "faces")
                     and str(b.get("kind", "forbid")).lower() == "forbid" for b in blockers)
@@ -414,8 +428,7 @@ def _build(grav: GraV, widgets: list[Widget], p: dict[str, Any], mesh, patches, 
     reach_cache: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
     n_cost = cands.cost / cost_scale
     for wi, w in enumerate(widgets):
-        if wi % 16 == 0 and time.perf_counter() > deadline:
-            raise _out_of_time(p, f"the model was built ({wi} of {len(widgets)} widgets)")
+        _check_time(p, deadline, f"the model was built ({wi} of {len(widgets)} widgets)")
         fmask = np.isin(cands.finger, [DIGITS.index(f) for f in w.fingers if f in DIGITS])
         if w.placement == "air":
             pmask = ~cands.surface
@@ -456,8 +469,7 @@ def _build(grav: GraV, widgets: list[Widget], p: dict[str, Any], mesh, patches, 
             order.append((index[r.widget], i, np.asarray(r.axis, dtype=float), r.gap_mm / 1000.0))
     model = _Model(widgets, cands, fields, pt, rests, masks, allowed, coef, axes, min_dist, order, cost_scale,
                    p, shapes, notes, grav=grav)
-    if time.perf_counter() > deadline:
-        raise _out_of_time(p, "the model was built")
+    _check_time(p, deadline, "the model was built")
     _add_comovement(model, grav, radii, deadline)
     return model
 
@@ -494,8 +506,7 @@ def _add_comovement(model: _Model, grav: GraV, radii_mm: np.ndarray, deadline: f
             sel = missing[cands.finger[missing] == fi]
             _, k = ff.tree.query(cands.positions[sel], k=1)
             src[sel] = ff.index[k]
-    if time.perf_counter() > deadline:
-        raise _out_of_time(p, "the co-movement was modelled")
+    _check_time(p, deadline, "the co-movement was modelled")
     q = grav.joint_angles[src[used]].astype(np.float64)
     moving = [digits_of(DIGITS[int(f)]) for f in cands.finger[used]]
     pts, own, fin = cm.shadows(q, moving)
@@ -530,196 +541,6 @@ def _reach(cands: CandidateSet, fields, patches, shapes, w: Widget):
     return reach, free, axis
 
 
-# ----------------------------------------------------------------------------- diagnosis
-def _fmt_mm(x: float) -> str:
-    return f"{x:g} mm"
-
-
-def _finger_phrase(fingers: list[str]) -> str:
-    if len(fingers) == 1:
-        return f"the {fingers[0]}'s GraV"
-    return "the GraV of " + ", ".join(fingers[:-1]) + " and " + fingers[-1]
-
-
-def _diagnose(model: _Model, time_limit: float, proven: bool = True, deadline: float | None = None) -> LayoutInfeasible:
-    """Find the binding constraint by relaxing constraints one at a time.
-
-    ``proven``: the full model was proven infeasible. When it only ran out of time (False),
-    only findings proven by a sub-problem are returned (or a spacing that no arrangement was
-    found for, said to be unproven), each sub-solve gets a quarter of the time limit, and
-    otherwise the sentence is the time limit's.
-    """
-    widgets = model.widgets
-    p = model.params
-    s = p["min_spacing_mm"]
-    # 1. a widget with no candidate at all
-    for i, w in enumerate(widgets):
-        if len(model.allowed[i]):
-            continue
-        fingers = [f for f in w.fingers if f in model.fields]
-        if not fingers:
-            return LayoutInfeasible(
-                f"widget '{w.name}' may only use {', '.join(w.fingers)}, which {'has' if len(w.fingers) == 1 else 'have'} "
-                f"no points in this GraV (grasping or not simulated); free fingers are {', '.join(model.fields)}.",
-                "fingers", [w.name])
-        full = {k: model.masks[k][i] for k in FILTERS}
-        base = full["fingers"] & full["placement"]
-        if not base.any():
-            where = "haptic surface" if w.placement == "surface" else "candidate"
-            return LayoutInfeasible(f"widget '{w.name}' wants placement '{w.placement}' but {_finger_phrase(fingers)} "
-                                    f"has no {where} position.", "placement", [w.name])
-        checks = ("reach", "max_cost", "forbid", "rest_clearance")
-        # a constraint that alone leaves no position is binding by itself
-        for k in checks:
-            if not (base & full[k]).any():
-                return LayoutInfeasible(_filter_sentence(w, k, fingers, p), k, [w.name])
-        # otherwise: the first constraint whose relaxation (alone) frees a position
-        for k in checks:
-            others = base.copy()
-            for k2 in checks:
-                if k2 != k:
-                    others &= full[k2]
-            if others.any():
-                return LayoutInfeasible(_filter_sentence(w, k, fingers, p, together=True), k, [w.name])
-        return LayoutInfeasible(f"widget '{w.name}' has no place in {_finger_phrase(fingers)}: its footprint, the "
-                                f"{_fmt_mm(p['rest_clearance_mm'])} rest clearance, the cost limit and the forbid "
-                                "blockers exclude every position together.", "reach", [w.name])
-    names = [w.name for w in widgets]
-    base = model.problem(names)
-    budget0 = max(1.0, time_limit if proven else 0.25 * time_limit)
-    if deadline is None:
-        deadline = time.perf_counter() + 4 * budget0
-
-    class _Expired(Exception):
-        pass
-
-    def budget_now() -> float:
-        left = deadline - time.perf_counter()
-        if left <= 0.05:
-            raise _Expired
-        return min(budget0, left)
-
-    def feasible(prob: PlacementProblem) -> bool | None:
-        r = solve_placement(prob, time_limit=budget_now(), prune=True)
-        if r.feasible:
-            return True
-        return False if r.status == "infeasible" or r.optimal else None
-
-    try:
-        return _diagnose_pairs(model, base, names, feasible, budget_now, time_limit, proven, s)
-    except _Expired:
-        return LayoutInfeasible(f"no layout was found within the time limit of {time_limit:g} s (it ran out while "
-                                "looking for the binding constraint); raise the time limit (--time-limit, "
-                                "time_limit_s) or lower max_candidates (--max-candidates).", "time_limit",
-                                [w.name for w in widgets])
-
-
-def _diagnose_pairs(model: _Model, base: PlacementProblem, names: list[str], feasible, budget_now, time_limit: float,
-                    proven: bool, s: float) -> LayoutInfeasible:
-    """Steps 2-4 of :func:`_diagnose`: spacing, co-movement, order (sub-solves within the deadline)."""
-    widgets = model.widgets
-    # 2. spacing: groups of widgets that share one finger, then everything (co-movement off:
-    # it is checked on its own below)
-    flat = model.problem(names, with_shadows=False)
-    relaxed_spacing = flat.replace(min_dist=np.zeros_like(base.min_dist))
-    no_order = base.replace(order=[])
-    spacing_alone = feasible(relaxed_spacing)
-    if spacing_alone:
-        groups: dict[str, list[int]] = {}
-        for i in range(len(widgets)):
-            fs = np.unique(model.cands.finger[model.allowed[i]])
-            if len(fs) == 1:
-                groups.setdefault(DIGITS[int(fs[0])], []).append(i)
-        for f in FINGERS:
-            g = groups.get(f, [])
-            if len(g) < 2:
-                continue
-            sub = flat.subset(g)
-            sub_sp = sub.replace(order=[])
-            r = solve_placement(sub_sp, time_limit=budget_now(), require_all=False)
-            fit = int(np.sum(r.assign >= 0))
-            if fit < len(g) and feasible(sub_sp) is not True:
-                names = ", ".join(widgets[i].name for i in g)
-                most = f"at most {fit} fit" if r.optimal else f"the best arrangement found holds {fit} (not proven the most)"
-                return LayoutInfeasible(
-                    f"the {f}'s GraV cannot hold {len(g)} widgets ({names}) {s:g} mm apart plus their sizes; "
-                    f"{most}.", "spacing", [widgets[i].name for i in g], fit)
-        sp_only = flat.replace(order=[])
-        verdict = feasible(sp_only)
-        if verdict is not True:
-            r = solve_placement(sp_only, time_limit=budget_now(), require_all=False)
-            fit = int(np.sum(r.assign >= 0))
-            most = f"at most {fit} fit" if r.optimal else f"the best arrangement found holds {fit} (not proven the most)"
-            used = sorted({DIGITS[int(x)] for i in range(len(widgets)) for x in np.unique(model.cands.finger[model.allowed[i]])},
-                          key=DIGITS.index)
-            if verdict is False:
-                return LayoutInfeasible(
-                    f"{_finger_phrase(used)} cannot hold all {len(widgets)} widgets {s:g} mm apart plus their sizes; "
-                    f"{most}.", "spacing", [w.name for w in widgets], fit)
-            if fit < len(widgets):  # not proven, but the spacing is what the search ran into
-                best = f"; {most}" if fit > 0 else ""
-                return LayoutInfeasible(
-                    f"no arrangement of all {len(widgets)} widgets {s:g} mm apart plus their sizes was found in "
-                    f"{_finger_phrase(used)} within the time limit of {time_limit:g} s (without the spacing they "
-                    f"fit){best}; lower the spacing or raise the time limit.", "spacing", [w.name for w in widgets],
-                    fit if fit > 0 else None)
-    # co-movement: everything fits without the shadows, so they are what binds
-    if proven and base.has_shadows and feasible(flat):
-        preset = (model.comovement or {}).get("preset", "custom")
-        return LayoutInfeasible(
-            f"the widgets fit {s:g} mm apart, but not also {s:g} mm (plus their radii) clear of the fingertips that move "
-            f"along with the pressing finger (co-movement '{preset}'); lower the spacing or use --comovement none.",
-            "comovement", [w.name for w in widgets])
-    # 3. order rules, one at a time
-    if model.order and spacing_alone is False:
-        for k, (b, a, ax, gap) in enumerate(model.order):
-            pa = model.cands.positions[model.allowed[a]] @ ax
-            pb = model.cands.positions[model.allowed[b]] @ ax
-            most = float(pa.max() - pb.min()) * 1000
-            if most < gap * 1000 - 1e-9:
-                return LayoutInfeasible(
-                    f"the order rule '{widgets[b].name}' before '{widgets[a].name}' along "
-                    f"[{', '.join(f'{c:g}' for c in ax)}] with gap {gap * 1000:g} mm cannot hold: their positions "
-                    f"allow at most {most:.1f} mm along that axis.", "order", [widgets[b].name, widgets[a].name])
-    if not proven:
-        return LayoutInfeasible(f"no layout was found within the time limit of {time_limit:g} s; raise the time limit "
-                                "(--time-limit, time_limit_s) or lower max_candidates (--max-candidates).", "time_limit")
-    if model.order and feasible(no_order):
-        for k, (b, a, ax, gap) in enumerate(model.order):
-            rest = [o for j, o in enumerate(model.order) if j != k]
-            if feasible(base.replace(order=rest)):
-                return LayoutInfeasible(
-                    f"the order rule '{widgets[b].name}' before '{widgets[a].name}' along "
-                    f"[{', '.join(f'{c:g}' for c in ax)}] (gap {gap * 1000:g} mm) cannot hold together with the "
-                    f"{s:g} mm spacing in this GraV.", "order", [widgets[b].name, widgets[a].name])
-        return LayoutInfeasible("the order rules cannot all hold together with the spacing in this GraV.", "order",
-                                [w.name for w in widgets])
-    if spacing_alone is None:
-        return LayoutInfeasible(f"no layout was found within the time limit of {time_limit:g} s; raise the time limit "
-                                "(--time-limit, time_limit_s) or lower max_candidates (--max-candidates).", "time_limit")
-    if model.order:
-        return LayoutInfeasible(f"the widgets cannot be placed {s:g} mm apart plus their sizes while keeping the order "
-                                "rules in this GraV.", "spacing", [w.name for w in widgets])
-    return LayoutInfeasible(f"no layout was found within the time limit of {time_limit:g} s; raise the time limit "
-                            "(--time-limit, time_limit_s) or lower max_candidates (--max-candidates).", "time_limit")
-
-
-def _filter_sentence(w: Widget, k: str, fingers: list[str], p: dict[str, Any], together: bool = False) -> str:
-    where = _finger_phrase(fingers)
-    tail = " given the other constraints" if together else ""
-    if k == "reach":
-        size = (f"{w.size_mm[0]:g} x {w.size_mm[1]:g} mm" if isinstance(w.size_mm, tuple) else f"{w.size_mm:g} mm")
-        surf = " haptic patch" if w.placement == "surface" else ""
-        return f"no footprint of widget '{w.name}' ({w.kind}, {size}) fits inside {where}{surf}{tail}."
-    if k == "rest_clearance":
-        return (f"no position in {where} for widget '{w.name}' is {p['rest_clearance_mm']:g} mm (plus its "
-                f"{w.radius_mm:g} mm radius) clear of the rest fingertips{tail}.")
-    if k == "forbid":
-        return f"every position in {where} for widget '{w.name}' overlaps a forbid blocker{tail}."
-    mc = w.max_cost_deg if w.max_cost_deg is not None else p["max_cost_deg"]
-    return f"no position in {where} for widget '{w.name}' costs at most {mc:g} degrees (max_cost_deg){tail}."
-
-
 # ---------------------------------------------------------------------------------- API
 def optimize_layout(
     grav: GraV,
@@ -728,7 +549,19 @@ def optimize_layout(
     mesh=None,
     patches=None,
     progress: Callable[[int, int], None] | None = None,
-    **constraints: Any,
+    min_spacing_mm: float = DEFAULTS["min_spacing_mm"],
+    rest_clearance_mm: float = DEFAULTS["rest_clearance_mm"],
+    time_limit_s: float = DEFAULTS["time_limit_s"],
+    max_candidates: int = DEFAULTS["max_candidates"],
+    voxel_mm: float = DEFAULTS["voxel_mm"],
+    reach_tolerance_mm: float | None = DEFAULTS["reach_tolerance_mm"],
+    guarded_band: tuple[float, float] = DEFAULTS["guarded_band"],
+    max_cost_deg: float | None = DEFAULTS["max_cost_deg"],
+    contact_tolerance_mm: float = DEFAULTS["contact_tolerance_mm"],
+    forbid=DEFAULTS["forbid"],
+    comovement: Any = DEFAULTS["comovement"],
+    deadline: float | None = None,
+    **deprecated: Any,
 ) -> Layout:
     """Place widgets in a GraV: exact MILP (cvxpy + HiGHS) with a heuristic fallback.
 
@@ -742,12 +575,36 @@ def optimize_layout(
         analysis already run) or dict finger -> SurfacePatch, optional: the touchable surface for
         ``surface`` widgets; computed from ``mesh`` when not given
     progress : callable(done, total), optional
-    **constraints
-        ``min_spacing_mm`` (15), ``rest_clearance_mm`` (10), ``time_limit_s`` (10; alias
-        ``time_limit``), ``max_candidates`` (5000, over all fingers), ``voxel_mm`` (2),
-        ``reach_tolerance_mm`` (None = the GraV's sampling spacing), ``guarded_band``
-        ((0.35, 0.65) of ``cost_scale_deg``), ``max_cost_deg`` (None), ``contact_tolerance_mm``
-        (1.5), ``forbid`` (extra forbid blockers, see :func:`parse_forbid`).
+    min_spacing_mm : float, default 15
+        Clear space between two widgets' footprint circles (mm).
+    rest_clearance_mm : float, default 10
+        Clear space between a widget's footprint circle and every rest fingertip (mm).
+    time_limit_s : float, default 10
+        Seconds for everything: building the candidates and the model, solving, and naming the
+        binding constraint of a failure (ends within about :data:`DEADLINE_MARGIN_S` of it).
+    max_candidates : int, default 5000
+        Candidate positions over all fingers (thinned from ``voxel_mm`` voxels).
+    voxel_mm : float, default 2
+    reach_tolerance_mm : float, optional
+        How far outside the GraV's points a footprint sample may lie (default: the GraV's
+        sampling spacing).
+    guarded_band : (lo, hi), default (0.35, 0.65)
+        The cost band of ``guarded`` widgets, as fractions of ``cost_scale_deg``.
+    max_cost_deg : float, optional
+        Highest cost for every widget (a widget's own ``max_cost_deg`` wins).
+    contact_tolerance_mm : float, default 1.5
+        Distance from the object at which a fingertip touches it (haptic patches).
+    forbid : list, optional
+        Extra forbid blockers (see :func:`grav_design.layout.candidates.parse_forbid`).
+    comovement : str or dict, optional
+        Co-movement preset or table (default: the hand spec's, ``typical``); ``"none"`` turns
+        it off.
+    deadline : float, optional
+        An absolute ``time.perf_counter()`` value to finish by when it comes before
+        ``time_limit_s`` from now (e.g. a command that already spent time reading its files).
+    **deprecated
+        ``time_limit``, ``min_spacing`` and ``rest_clearance`` (the old names without units) are
+        still accepted with a DeprecationWarning; any other keyword is refused with a sentence.
 
     Returns
     -------
@@ -759,33 +616,63 @@ def optimize_layout(
         (a GravError) when no layout exists; the sentence names the binding constraint.
     GravError
         On bad input (unknown constraint, bad widget list, surface widget without a mesh).
+
+    Examples
+    --------
+    Two buttons on the synthetic, GraV-like cloud (no hand simulation needed):
+
+    >>> from grav_design.layout.synthetic import synthetic_grav
+    >>> grav = synthetic_grav(step_deg=10.0)
+    >>> layout = optimize_layout(grav, [{"name": "next", "fingers": ["thumb"]},
+    ...                                 {"name": "back", "fingers": ["index"]}],
+    ...                          max_candidates=200, min_spacing_mm=12, time_limit_s=30)
+    >>> [(w.name, w.finger) for w in layout.widgets]
+    [('next', 'thumb'), ('back', 'index')]
+    >>> layout.optimal, layout.constraints["min_spacing_mm"]
+    (True, 12.0)
+    >>> all(w.to_nearest_widget_mm >= 12 for w in layout.widgets)
+    True
     """
     t0 = time.perf_counter()
     ws = coerce_widgets(widgets)
-    p = _params(constraints)
-    # the time limit covers everything: building the model, solving, and explaining a failure
-    deadline = t0 + p["time_limit_s"]
-    model = _build(grav, ws, p, mesh, patches, progress, deadline=deadline)
+    given = {"min_spacing_mm": min_spacing_mm, "rest_clearance_mm": rest_clearance_mm, "time_limit_s": time_limit_s,
+             "max_candidates": max_candidates, "voxel_mm": voxel_mm, "reach_tolerance_mm": reach_tolerance_mm,
+             "guarded_band": guarded_band, "max_cost_deg": max_cost_deg,
+             "contact_tolerance_mm": contact_tolerance_mm, "forbid": forbid, "comovement": comovement}
+    for old, value in deprecated.items():
+        if old not in DEPRECATED_NAMES:
+            raise GravError(f"unknown layout constraint '{str(old)[:60]}'; known: {', '.join(sorted(DEFAULTS))}.")
+        warnings.warn(f"optimize_layout({old}=...) is deprecated; use {DEPRECATED_NAMES[old]}=... (with its unit).",
+                      DeprecationWarning, stacklevel=2)
+        given[DEPRECATED_NAMES[old]] = value
+    p = _params(given)
+    # the time limit covers everything: reading the widgets (above), building the model, solving, and
+    # explaining a failure; one deadline for all of it
+    end = t0 + p["time_limit_s"]
+    if deadline is not None:
+        if not isinstance(deadline, (int, float)) or not math.isfinite(deadline):
+            raise GravError("deadline must be a finite time.perf_counter() value.")
+        end = min(end, float(deadline))
+    model = _build(grav, ws, p, mesh, patches, progress, deadline=end)
     problem = model.problem([w.name for w in ws])
-    remaining = p["time_limit_s"] - (time.perf_counter() - t0)
+    remaining = end - time.perf_counter()
     if remaining <= 0.05:
         raise _out_of_time(p, "the model was built")
     # the solve gets 70 % of what is left; the rest is kept to name the binding constraint of
-    # a failure (the diagnosis re-solves relaxed models within the same deadline)
-    res = solve_placement(problem, time_limit=max(0.05, DIAGNOSIS_SHARE * remaining))
+    # a failure (the diagnosis re-solves relaxed models within the same deadline) and to
+    # write out the layout
+    res = solve_placement(problem, time_limit=max(0.05, DIAGNOSIS_SHARE * remaining), deadline=end)
     if progress:
         progress(3, 3)
     if not res.feasible:
         if res.status == "infeasible" or any(len(a) == 0 for a in model.allowed):
-            raise _diagnose(model, p["time_limit_s"], deadline=deadline)
+            raise diagnose(model, p["time_limit_s"], deadline=end)
         # nothing found in time: relaxing the constraints one at a time often proves which one
         # binds (e.g. a spacing no finger can hold) even when the full model is too large
-        found = _diagnose(model, p["time_limit_s"], proven=False, deadline=deadline)
+        found = diagnose(model, p["time_limit_s"], proven=False, deadline=end)
         if found.binding != "time_limit":
             raise found
-        raise LayoutInfeasible(
-            f"no feasible layout was found within the time limit of {p['time_limit_s']:g} s ({res.status}); "
-            "raise the time limit (--time-limit, time_limit_s) or lower max_candidates (--max-candidates).", "time_limit", [w.name for w in ws])
+        raise time_limit_error(p["time_limit_s"], res.status, widgets=[w.name for w in ws])
     return _assemble(model, res, time.perf_counter() - t0)
 
 
