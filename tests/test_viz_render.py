@@ -501,3 +501,30 @@ def test_outputs_get_the_usual_file_mode(tmp_path):
     for p in (png, page):
         assert stat.S_IMODE(p.stat().st_mode) == 0o644
     assert sorted(x.name for x in tmp_path.iterdir()) == ["a.html", "a.png"]   # no temporary files left
+
+
+@pytest.mark.parametrize("view, words", [
+    ('{"azimuth_deg": NaN}', "holds NaN"),
+    ('{"elevation_deg": -Infinity}', "holds -Infinity"),
+    ('{"distance_mm": 1e308}', "'distance_mm' must be finite and within"),
+    ('{"target_mm": [0, 0, 1e300]}', "'target_mm' must be finite and within"),
+    ('{"elevation_deg": 91}', "'elevation_deg' must be finite and within -90..90"),
+    ('{"up": [0, 0, 0]}', "'up' must not be the zero vector"),
+    ({"azimuth_deg": float("inf")}, "'azimuth_deg' must be finite"),
+])
+def test_camera_numbers_are_checked_finite_and_in_range(tmp_path, capsys, view, words):
+    """issue 12: every number of a designer camera (text, file or dict) is finite and in range."""
+    from grav_design.cli import main
+    from grav_design.viz.png import parse_view
+
+    with pytest.raises(GravError, match=words):
+        parse_view(view)
+    if isinstance(view, str):
+        (tmp_path / "cam.json").write_text(view)
+        with pytest.raises(GravError, match=words):
+            parse_view(str(tmp_path / "cam.json"))
+        f = grid_grav().save(tmp_path / "g.grav.npz")
+        assert main(["render", str(f), "--out", str(tmp_path / "x.png"), "--view", view]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("error:") and words.split(" must")[0] in err[0]
+        assert not (tmp_path / "x.png").exists()

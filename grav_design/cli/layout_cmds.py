@@ -16,7 +16,7 @@ def layout_cmd(
     out: Optional[Path] = typer.Option(None, "--out", "-o", help="Write the layout JSON here (atomic)."),
     min_spacing: float = typer.Option(15.0, "--min-spacing", help="Gap between widget edges, mm (centre distance >= this + both radii)."),
     rest_clearance: float = typer.Option(10.0, "--rest-clearance", help="Gap between a widget's edge and every rest fingertip, mm."),
-    time_limit: float = typer.Option(10.0, "--time-limit", help="Seconds for the optimiser; past it the best layout found is returned, marked not optimal."),
+    time_limit: float = typer.Option(10.0, "--time-limit", help="Seconds for the whole layout (reading the files, building, solving); past it the best layout found is returned, marked not optimal."),
     max_candidates: int = typer.Option(5000, "--max-candidates", help="Candidate positions over all fingers (thinned from 2 mm voxels)."),
     max_cost: Optional[float] = typer.Option(None, "--max-cost", help="Highest cost allowed for any widget, degrees."),
     comovement: Optional[str] = typer.Option(
@@ -25,6 +25,10 @@ def layout_cmd(
     json_out: bool = typer.Option(False, "--json", help="Print the layout JSON instead of the table."),
 ) -> None:
     """Place the widgets inside the GraV: MILP (HiGHS) on cost, spacing, rest clearance and order."""
+    import math
+    import time
+
+    started = time.perf_counter()  # --time-limit counts from here: reading the files is inside it
     from grav_design.cli._common import print_json, progress_callback
     from grav_design.cli.grav_cmds import read_grav
     from grav_design.layout.optimize import optimize_layout
@@ -48,7 +52,8 @@ def layout_cmd(
         constraints["comovement"] = comovement
     update, close = progress_callback("layout")
     try:
-        lay = optimize_layout(grav, ws, progress=update, **constraints)
+        deadline = started + time_limit if math.isfinite(time_limit) else None
+        lay = optimize_layout(grav, ws, progress=update, deadline=deadline, **constraints)
     finally:
         close()
     if out is not None:

@@ -47,25 +47,69 @@ def parse_size(size) -> tuple[int, int]:
     return w, h
 
 
+#: Plausible ranges of the numbers in a designer camera (units in the key names).
+CAMERA_RANGES: dict[str, tuple[float, float]] = {
+    "azimuth_deg": (-360.0, 360.0),
+    "elevation_deg": (-90.0, 90.0),
+    "distance_mm": (1e-3, 100_000.0),
+    "fov_deg": (1.0, 150.0),
+    "target_mm": (-100_000.0, 100_000.0),
+    "eye_mm": (-100_000.0, 100_000.0),
+    "up": (-1000.0, 1000.0),
+}
+
+
+def _check_camera_numbers(d: dict) -> dict:
+    """Every number of a designer camera dict finite and in :data:`CAMERA_RANGES` (one sentence)."""
+    from grav_design.errors import clip
+
+    for key, (lo, hi) in CAMERA_RANGES.items():
+        if key not in d:
+            continue
+        value = d[key]
+        vec = key in ("target_mm", "eye_mm", "up")
+        items = value if vec and isinstance(value, (list, tuple)) else [value]
+        if vec and (not isinstance(value, (list, tuple)) or len(value) != 3):
+            raise GravError(f"camera key {key!r} needs three numbers, got {clip(repr(value), 80)}.")
+        for x in items:
+            if isinstance(x, bool) or not isinstance(x, (int, float)):
+                raise GravError(f"camera key {key!r} needs {'numbers' if vec else 'a number'}, "
+                                f"got {clip(repr(value), 80)}.")
+            if not math.isfinite(x) or not lo <= x <= hi:
+                raise GravError(f"camera key {key!r} must be finite and within {lo:g}..{hi:g}, got {clip(repr(value), 80)}.")
+    if "up" in d and not any(d["up"]):
+        raise GravError("camera key 'up' must not be the zero vector.")
+    return d
+
+
 def parse_view(view) -> str | dict | Camera:
-    """A view name, a camera dict, a Camera, or a JSON text / file holding a camera dict."""
-    if isinstance(view, (dict, Camera)):
+    """A view name, a camera dict, a Camera, or a JSON text / file holding a camera dict.
+
+    JSON is read with the user-file rules (:mod:`grav_design.io.userfile`: no NaN/Infinity,
+    bounded size and nesting), and every number of a camera dict must be finite and within
+    :data:`CAMERA_RANGES`; otherwise a :class:`GravError` sentence.
+    """
+    from grav_design.io.userfile import parse_json, read_text
+
+    if isinstance(view, Camera):
         return view
+    if isinstance(view, dict):
+        return _check_camera_numbers(view)
     if isinstance(view, str):
         text = view.strip()
         if text.startswith("{"):
-            try:
-                d = json.loads(text)
-            except json.JSONDecodeError as exc:
-                raise GravError(f"the camera JSON is not valid ({exc}).") from None
+            d = parse_json(text, "the camera JSON")
             if not isinstance(d, dict):
                 raise GravError("the camera JSON must be an object such as {\"azimuth_deg\": 30}.")
-            return d
+            return _check_camera_numbers(d)
         if text.lower().endswith(".json"):
             p = Path(text)
             if not p.is_file():
                 raise GravError(f"camera file not found: {p}.")
-            return parse_view(p.read_text(encoding="utf-8"))
+            d = parse_json(read_text(p, "camera file"), str(p))
+            if not isinstance(d, dict):
+                raise GravError(f"the camera file {p} must hold an object such as {{\"azimuth_deg\": 30}}.")
+            return _check_camera_numbers(d)
         return text
     raise GravError(f"a view must be a name, a camera dict or a Camera, not {type(view).__name__}.")
 
