@@ -4,6 +4,10 @@ Every case runs the real ``grav-design`` command in a fresh process; the table g
 code, wall and CPU seconds and peak resident memory (``ru_maxrss`` of that process, which
 includes the interpreter and the imported libraries, about 100-130 MB for any command), and
 the first words of the sentence it printed. A plain ``grav-design --help`` is the baseline.
+A case meets the target when its CPU time and its wall time are each <= 5 s (wall time on a
+loaded machine is not the program's: the CPU column is the one to trust there), its peak
+memory is <= 300 MB, and it exits 2 with the expected sentence (the layout cases: exit 0 or
+2, within their ``--time-limit`` plus ``DEADLINE_MARGIN_S``).
 
     python bench/bench_bombs.py            # writes the inputs to a temporary folder
 
@@ -92,7 +96,15 @@ def cases(d: Path) -> list[tuple[str, list[str], str]]:
     (d / "deep.json").write_text("[" * 200_000 + "]" * 200_000)
     (d / "long.yaml").write_text("objects: [knife]\ngrasps: [{k: " + "y" * 5_000_000 + "}]\n")
     small = d / "small.grav.npz"
+    import json
+
     from grav_design.grav import GraV
+    from grav_design.layout.synthetic import synthetic_grav
+
+    synthetic_grav().save(d / "synthetic.grav.npz")
+    (d / "w200.json").write_text(json.dumps([{"name": f"w{i}", "size_mm": 2} for i in range(200)]))
+    (d / "w10k.json").write_text(json.dumps([{"name": f"w{i}"} for i in range(10_000)]))
+    (d / "winf.json").write_text('[{"name": "a", "priority": Infinity}]')
 
     GraV(points=np.random.default_rng(0).normal(size=(50, 3)) * 0.02, cost=np.zeros(50), finger=np.zeros(50),
          element=np.zeros(50), joint_angles=np.zeros((50, 21))).save(small)
@@ -102,12 +114,19 @@ def cases(d: Path) -> list[tuple[str, list[str], str]]:
         ("YAML alias bomb widget file", ["layout", "small.grav.npz", "-w", "wbomb.yaml"], "expands"),
         ("GraV of zeros declaring 2.63 GB", ["info", "zeros.grav.npz"], "compression"),
         ("GraV header declaring 2.4 TB", ["info", "tb.grav.npz"], "declares"),
-        ("simulate --step 0.1", ["simulate", "-o", "knife", "-g", "medium_wrap", "--step", "0.1", "--out", "s.grav.npz"], "lattice"),
+        ("simulate --step 0.1", ["simulate", "--object", "knife", "-g", "medium_wrap", "--step", "0.1", "--out", "s.grav.npz"], "lattice"),
         ("binary STL claiming 2^31 triangles", ["objects", "show", "claim.stl"], "truncated"),
         ("binary PLY claiming 10^12 vertices", ["objects", "show", "ply.ply"], "declares"),
         ("OBJ with 1e300 coordinates", ["objects", "show", "huge.obj"], "coordinates"),
         ("hand spec nested 200,000 deep", ["hand", "show", "deep.json"], "nests"),
         ("5 MB value quoted in a message", ["batch", "long.yaml", "--out", "o"], ""),
+        ("200 widgets, --time-limit 4", ["layout", "synthetic.grav.npz", "-w", "w200.json", "--min-spacing", "0.5",
+                                         "--rest-clearance", "0", "--time-limit", "4"], "layout"),
+        ("10,000 widgets", ["layout", "synthetic.grav.npz", "-w", "w10k.json", "--time-limit", "4"], "at most 1000"),
+        ("widget priority Infinity", ["layout", "small.grav.npz", "-w", "winf.json"], "finite"),
+        ("camera with NaN", ["render", "small.grav.npz", "--out", "c.png", "--view", '{"azimuth_deg": NaN}'], "finite"),
+        ("camera 1e308 mm away", ["render", "small.grav.npz", "--out", "c.png", "--view", '{"distance_mm": 1e308}'],
+         "within"),
     ]
 
 
@@ -129,13 +148,27 @@ def main() -> None:
         sizes = {p.name: p.stat().st_size for p in d.iterdir()}
         print(f"load average {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f}; "
               f"{os.cpu_count()} cores; input sizes: " + ", ".join(f"{k} {v / 1e6:.3g} MB" for k, v in sorted(sizes.items())))
-        print(f"| case | exit | wall s | CPU s | peak RSS MB | within {LIMIT_S:g} s / {LIMIT_MB:g} MB (CPU) | sentence |")
-        print("|---|---|---|---|---|---|---|")
+        print(f"| case | exit | wall s | CPU s | peak RSS MB | CPU <= {LIMIT_S:g} s, <= {LIMIT_MB:g} MB, sentence "
+              f"| wall <= {LIMIT_S:g} s | sentence |")
+        print("|---|---|---|---|---|---|---|---|")
+        total_cpu = 0.0
         for name, argv, word in table:
             code, wall, cpu, mb, err = run(argv, d)
-            ok = cpu <= LIMIT_S and mb <= LIMIT_MB and (not word or (code == 2 and word in err))
+            total_cpu += cpu
+            if word == "layout":  # solves (exit 0) or stops with a sentence (exit 2) within its limit
+                from grav_design.layout.optimize import DEADLINE_MARGIN_S
+
+                limit = float(argv[argv.index("--time-limit") + 1]) + DEADLINE_MARGIN_S
+                said = code == 0 or (code == 2 and len(err.splitlines()) == 1 and "Traceback" not in err)
+                ok, ok_wall = cpu <= limit and mb <= LIMIT_MB and said, wall <= limit
+            else:
+                ok = cpu <= LIMIT_S and mb <= LIMIT_MB and (not word or (code == 2 and word in err))
+                ok_wall = wall <= LIMIT_S
             line = err.splitlines()[-1] if err else ""
-            print(f"| {name} | {code} | {wall:.2f} | {cpu:.2f} | {mb:.0f} | {'yes' if ok else 'NO'} | {line[:110]} |")
+            print(f"| {name} | {code} | {wall:.2f} | {cpu:.2f} | {mb:.0f} | {'yes' if ok else 'NO'} "
+                  f"| {'yes' if ok_wall else 'NO'} | {line[:110]} |")
+        la = os.getloadavg()
+        print(f"total CPU {total_cpu:.1f} s; load average after {la[0]:.2f} {la[1]:.2f} {la[2]:.2f}")
 
 
 if __name__ == "__main__":
