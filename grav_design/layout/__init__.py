@@ -1,7 +1,7 @@
 """Widget layouts inside a GraV: widget lists, candidates, the exact placement optimiser.
 
     load_widgets(path) -> list[Widget]
-    optimize_layout(grav, widgets, **constraints) -> Layout
+    optimize_layout(grav, widgets, *, min_spacing_mm=15, rest_clearance_mm=10, time_limit_s=10, ...) -> Layout
     Layout.to_dict() / .save(path) / .summary_table()
 
 See ``docs/layout.md``. cvxpy (and HiGHS) are imported only when a layout is optimised.
