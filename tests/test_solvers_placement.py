@@ -240,3 +240,45 @@ def test_quantised_costs_lp_proof_equals_brute_force(seed):
     assert res.bound <= ref + 1e-9
     no_balls = solve_placement(prob, time_limit=20, use_balls=False)
     assert no_balls.objective == pytest.approx(ref, rel=1e-9, abs=1e-9)
+
+
+def test_order_reduced_problem_keeps_the_comovement_shadows():
+    """Order rules that narrow the candidates must not drop the shadows: the cheapest layout
+    without them (a at x=0, b at x=20 mm) puts b on a's co-moved fingertip, so it is refused."""
+    pos = np.array([[0.01 * i, 0.0, 0.0] for i in range(10)])
+    cand = np.arange(10)
+    coef = [np.abs(pos[:, 0] - 0.0), np.abs(pos[:, 0] - 0.02)]  # a wants x=0, b wants x=20 mm
+    md = np.array([[0.0, 0.001], [0.001, 0.0]])
+    rule = [(0, 1, np.array([1.0, 0.0, 0.0]), 0.015)]  # b at least 15 mm right of a: narrows b's candidates
+    plain = PlacementProblem(pos, [cand, cand], coef, md, rule)
+    assert propagate_order(plain)[1].tolist() == list(range(2, 10))
+    res0 = solve_placement(plain, time_limit=10)
+    assert res0.optimal and pos[res0.assign][:, 0].tolist() == [0.0, 0.02]
+    # candidate 0's shadow lies at x=20 mm: a widget within 5 mm of it conflicts with a on 0
+    shadowed = PlacementProblem(pos, [cand, cand], coef, md, rule, shadow_points=[[0.02, 0.0, 0.0]],
+                                shadow_owner=[0], shadow_dist=[0.005, 0.005])
+    res = solve_placement(shadowed, time_limit=10)
+    assert res.feasible and res.optimal
+    assert shadowed.violations(res.assign) == []
+    assert res.objective == pytest.approx(0.01)  # the best layout clear of the shadow costs 10 mm more
+
+
+def test_an_absolute_deadline_shortens_the_solve():
+    """solve_placement(deadline=...) ends by the caller's deadline even with a long time_limit."""
+    import time
+
+    rng = np.random.default_rng(3)
+    pos = rng.random((3000, 3)) * 0.08
+    W = 8
+    coef = [np.linalg.norm(pos - pos[k], axis=1) for k in rng.choice(3000, W)]
+    md = np.full((W, W), 0.027)
+    np.fill_diagonal(md, 0)
+    prob = PlacementProblem(pos, [np.arange(3000)] * W, coef, md)
+    t0 = time.perf_counter()
+    res = solve_placement(prob, time_limit=120, deadline=t0 + 0.6)
+    wall = time.perf_counter() - t0
+    assert res.feasible and not res.optimal and prob.violations(res.assign) == []
+    assert wall < 0.6 + 4.0, wall  # generous for a loaded machine; the time_limit alone would allow 120 s
+    t0 = time.perf_counter()
+    sol = greedy_local_search(prob, time_limit=120, deadline=t0 + 0.3)
+    assert sol is not None and time.perf_counter() - t0 < 0.3 + 4.0
