@@ -7,13 +7,18 @@ simulation), so the benchmark runs without the simulation module. Candidates are
 one slider per ten widgets (index or middle), priorities 1-3, easy and guarded intents, and
 one or two allowed fingers each.
 
-Run: ``python bench/bench_layout.py [--quick] [--time-limit 10]``. Target: 10 widgets x 5k
-candidates proven optimal in <= 2 s ("solve s"; "build s" is building the candidates beforehand).
+Run: ``python bench/bench_layout.py [--quick] [--time-limit 10] [--many 200 --many-limit 4]``.
+Target: 10 widgets x 5k candidates proven optimal in <= 2 s ("solve s"; "build s" is building
+the candidates beforehand). Wall and CPU seconds are printed side by side with the load average
+(a loaded machine stretches wall time, not CPU time). ``--many N`` also runs N 2 mm buttons
+through :func:`optimize_layout` with ``--many-limit`` seconds: it must solve or stop with a
+sentence within the limit plus ``DEADLINE_MARGIN_S`` (issue 12).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -56,7 +61,10 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="only 4 and 10 widgets x 1k and 5k candidates")
     ap.add_argument("--time-limit", type=float, default=10.0, help="seconds per solve")
+    ap.add_argument("--many", type=int, default=0, help="also run this many 2 mm buttons through optimize_layout")
+    ap.add_argument("--many-limit", type=float, default=4.0, help="time_limit_s of the --many run")
     args = ap.parse_args(argv)
+    print(f"load average {' '.join(f'{x:.2f}' for x in os.getloadavg())}; {os.cpu_count()} cores")
     t = time.perf_counter()
     grav = synthetic_grav(step_deg=2.5)
     print(f"synthetic GraV: {len(grav)} points, 5 fingers, built in {time.perf_counter() - t:.1f} s")
@@ -72,20 +80,38 @@ def main(argv: list[str] | None = None) -> int:
             t_build = time.perf_counter() - t
             prob = PlacementProblem(model.cands.positions, model.allowed, model.coef, model.min_dist, model.order,
                                     [w.name for w in ws])
+            c = time.process_time()
             res = solve_placement(prob, time_limit=args.time_limit)
+            cpu = time.process_time() - c
             pairs = sum(len(a) for a in model.allowed)
-            rows.append((nw, len(model.cands), pairs, res.pairs_kept, ("lazy " if getattr(res, "lazy", False) else "") + str(res.iterations), t_build, res.seconds,
-                         res.gap, res.objective, res.optimal, res.method))
+            rows.append((nw, len(model.cands), pairs, res.pairs_kept, ("lazy " if res.lazy else "") + str(res.iterations),
+                         t_build, res.seconds, cpu, res.gap, res.objective, res.optimal, res.method))
             print(".", end="", flush=True)
     print()
-    head = ("widgets", "candidates", "pairs", "kept", "rounds", "build s", "solve s", "gap", "objective", "optimal", "from")
+    head = ("widgets", "candidates", "pairs", "kept", "rounds", "build s", "solve s", "solve CPU s", "gap", "objective",
+            "optimal", "from")
     print(" | ".join(f"{h:>10}" for h in head))
     print("-" * (13 * len(head)))
     for r in rows:
-        nw, nc, pairs, kept, it, tb, ts, gap, obj, opt, meth = r
+        nw, nc, pairs, kept, it, tb, ts, tc, gap, obj, opt, meth = r
         print(" | ".join(f"{v:>10}" for v in (
-            nw, nc, pairs, kept, it, f"{tb:.2f}", f"{ts:.2f}", "n/a" if gap is None else f"{gap:.2e}",
+            nw, nc, pairs, kept, it, f"{tb:.2f}", f"{ts:.2f}", f"{tc:.2f}", "n/a" if gap is None else f"{gap:.2e}",
             "n/a" if obj is None else f"{obj:.4f}", str(opt), meth)))
+    if args.many:
+        from grav_design.layout.optimize import DEADLINE_MARGIN_S, LayoutInfeasible, optimize_layout
+
+        many = [{"name": f"w{i}", "size_mm": 2} for i in range(args.many)]
+        t, c = time.perf_counter(), time.process_time()
+        try:
+            lay = optimize_layout(grav, many, min_spacing_mm=0.5, rest_clearance_mm=0, time_limit_s=args.many_limit)
+            what = f"{len(lay.widgets)} placed, {lay.status}"
+        except LayoutInfeasible as exc:
+            what = f"stopped: {exc}"
+        wall, cpu = time.perf_counter() - t, time.process_time() - c
+        ok = wall <= args.many_limit + DEADLINE_MARGIN_S
+        print(f"{args.many} widgets, time_limit_s {args.many_limit:g}: wall {wall:.2f} s, CPU {cpu:.2f} s "
+              f"({'within' if ok else 'OVER'} the limit + {DEADLINE_MARGIN_S:g} s); load "
+              f"{os.getloadavg()[0]:.2f}; {what[:160]}")
     return 0
 
 
