@@ -811,6 +811,7 @@ MILP_NNZ_PER_SECOND = 300_000  # rough set-up speed (cvxpy + HiGHS) used to skip
 MAX_PENDING_PAIRS = 20_000  # lazy mode: more conflicting widget pairs than this is too large to prove
 MAX_BALL_WIDGETS = 60  # above this many widgets no ball-clique rows (their set-up is not time-limited)
 MAX_LP_COLUMNS = 300_000  # above this many (widget, candidate) pairs no LP relaxation / reduced-cost fixing
+COLUMNS_PER_SECOND = 2_000_000  # rough speed of building the columns and their rows; more than fit the time left: skip
 
 
 def propagate_order(problem: PlacementProblem) -> list[np.ndarray]:
@@ -1100,12 +1101,18 @@ def solve_placement(
     tol = 1e-9 * max(1.0, abs(inc.value)) if np.isfinite(inc.value) else 0.0
     # objective quantum: a better layout than the incumbent has value <= UB - q (exact, see
     # objective_quantum); without one, a better layout has value <= UB (+ rounding)
-    quantum = objective_quantum(coef, deadline=clock.at(0.3)) if (require_all and prune) else None
+    quantum = (objective_quantum(coef, deadline=clock.at(0.3))
+               if (require_all and prune and not clock.past(0.3)) else None)
     margin = 2.0 * W * 1e-9 * max(1.0, max((float(np.abs(c).max()) for c in coef if len(c)), default=1.0))
     proof = _Proof(quantum, margin, tol, mip_rel_gap)
 
     # 2. bound pruning (exact)
     kept = _prune(problem, coef, inc, proof) if (require_all and prune) else [np.arange(len(a)) for a in problem.allowed]
+    n_cols = int(sum(len(k) for k in kept))
+    if clock.past(0.4) or n_cols > COLUMNS_PER_SECOND * clock.left():
+        # the columns alone (millions for many widgets x candidates) would not be built in time
+        return _result(problem, coef, inc, proof, _MilpOutcome(_TOO_LARGE, False, None, 0), clock, require_all,
+                       n_cols, 0, False)
     columns = _Columns.build(problem, coef, kept, require_all, deadline=clock.at(0.4))
     bound: float | None = None
     closed = False
@@ -1259,12 +1266,16 @@ _TOO_LARGE = "model too large for the time limit; heuristic layout"
 def _milp_rounds(problem: PlacementProblem, columns: _Columns, rows: _Rows, packing, inc: _Incumbent,
                  bound: float | None, clock: Clock, require_all: bool, mip_rel_gap: float, verbose: bool,
                  use_balls: bool, max_lazy_nnz: int) -> _MilpOutcome:
-    """Step 4: HiGHS on the rows (one round), or lazy rounds adding the star rows of violated pairs."""
-    import cvxpy as cp
+    """Step 4: HiGHS on the rows (one round), or lazy rounds adding the star rows of violated pairs.
 
+    cvxpy is imported only when a round is about to be built (its import takes about a second on
+    a loaded machine, inside the same deadline).
+    """
     W = problem.n_widgets
     kept = columns.kept
     value = problem.value if require_all else (lambda assign: -float(np.sum(np.asarray(assign) >= 0)))
+    if clock.past(0.6):  # no time left for a round: do not even look for the violated pairs
+        return _MilpOutcome(_TOO_LARGE, False, bound, 0)
     if rows.lazy:
         first = np.array([int(problem.allowed[w][kept[w][np.argmin(columns.cvec[columns.offsets[w]:columns.offsets[w + 1]])]])
                           if columns.sizes[w] else -1 for w in range(W)])
@@ -1303,6 +1314,8 @@ def _milp_rounds(problem: PlacementProblem, columns: _Columns, rows: _Rows, pack
             # cvxpy's compile and HiGHS's set-up are not covered by its time limit: do not start
             status = "model too large for the time limit; best layout found so far"
             break
+        import cvxpy as cp  # heavy: only when a round is built (see the docstring)
+
         x = cp.Variable(columns.n, boolean=True)
         cons = [columns.a_rows @ x == 1] if require_all else [columns.a_rows @ x <= 1]
         if packing is not None:
@@ -1484,6 +1497,8 @@ def _order_rows(problem: PlacementProblem, require_all: bool, cand_of, widget_of
         cols_of = {w: np.arange(bounds[w], bounds[w + 1]) for w in range(problem.n_widgets)} \
             if np.all(np.diff(widget_of) >= 0) else {}
     for w, v in twin_pairs(problem, deadline=deadline):
+        if deadline is not None and time.perf_counter() > deadline:
+            break  # fewer symmetry rows: still exact (see twin_pairs)
         cw, cv = cols(w), cols(v)
         if require_all:  # label(w) <= label(v) - 1 with label = candidate index
             add([(cw, cand_of[cw].astype(np.float64)), (cv, -cand_of[cv].astype(np.float64))], -1.0)
