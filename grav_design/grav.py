@@ -25,7 +25,7 @@ import numpy as np
 
 from grav_design import __version__
 from grav_design.errors import GravError
-from grav_design.hand.names import FINGERS, N_DOFS, POINT_ELEMENTS
+from grav_design.names import FINGERS, N_DOFS, POINT_ELEMENTS
 from grav_design.io.atomic import atomic_path
 
 FORMAT = "grav_design.grav/1"

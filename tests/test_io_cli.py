@@ -155,7 +155,7 @@ def test_convert_with_object_out_lines_up(grav_file, tmp_path, capsys):
     stale = tmp_path / "stale.grav.npz"
     g.save(stale)
     assert main(["convert", str(stale), "--to", str(tmp_path / "s.ply"), "--object-out", str(tmp_path / "s_obj.ply")]) == 2
-    assert "has changed since the GraV was made" in capsys.readouterr().err
+    assert "has changed since the GraV was simulated" in capsys.readouterr().err
     assert not (tmp_path / "s.ply").exists() and not (tmp_path / "s_obj.ply").exists()
     # a GraV that does not say where its object came from
     del g.metadata["object"]["source"]

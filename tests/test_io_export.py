@@ -21,6 +21,7 @@ from grav_design.io.export import (
     export_mesh,
     export_points,
     frame_matrix,
+    grav_colors,
 )
 
 
@@ -61,16 +62,18 @@ def _ply_header(path) -> list[str]:
 
 
 def test_cost_ramp_endpoints_and_midpoint():
-    colors, rng = cost_colors(np.array([0.0, 45.0, 90.0, 200.0, -5.0]), (0.0, 90.0))
-    assert rng == (0.0, 90.0)
+    colors = cost_colors(np.array([0.0, 45.0, 90.0, 200.0, -5.0]), 0.0, 90.0)
     assert colors[0].tolist() == [0, 255, 0]  # green = low cost
     assert colors[1].tolist() == [255, 255, 0]  # yellow halfway
     assert colors[2].tolist() == [255, 0, 0]  # red = high cost
     assert colors[3].tolist() == [255, 0, 0] and colors[4].tolist() == [0, 255, 0]  # clipped
-    default, rng = cost_colors(np.array([0.0, 10.0, 40.0]))
-    assert rng == (0.0, 40.0) and default[0].tolist() == [0, 255, 0] and default[2].tolist() == [255, 0, 0]
-    with pytest.raises(GravError):
-        cost_colors(np.zeros(3), (5.0, 5.0))
+    g = make_grav()
+    g.cost[:] = np.linspace(0.0, 40.0, len(g.cost))
+    default, info = grav_colors(g)
+    assert info["cost_range_deg"] == [0.0, 40.0] and default[0].tolist() == [0, 255, 0] and default[-1].tolist() == [255, 0, 0]
+    for bad in ((5.0, 5.0), (10.0, 0.0), (0.0, float("nan")), ("a", 1)):
+        with pytest.raises(GravError, match="cost colour range must be two"):
+            grav_colors(g, "cost", bad)
 
 
 # ----------------------------------------------------------------------------- PLY

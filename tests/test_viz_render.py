@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -69,11 +70,22 @@ def test_cost_colors_ramp_green_yellow_red():
     assert cost_colors(np.array([10.0, 20.0]))[1].tolist() == [255, 0, 0]
 
 
-def test_cost_colors_match_the_exporters():
+def test_cost_colors_are_the_exporters():
+    """One ramp: the pictures and the exporters use the same function, and an exported file
+    holds the colours a render gives (NaN grey included)."""
+    import grav_design.colors as leaf
     import grav_design.io.export as export
+    from grav_design.viz import colors as C
+
+    assert export.cost_colors is cost_colors is C.cost_colors is leaf.cost_colors
     cost = np.random.default_rng(1).uniform(0, 140, 500)
-    assert np.array_equal(cost_colors(cost), export.cost_colors(cost)[0])
-    assert np.array_equal(cost_colors(cost, 20, 80), export.cost_colors(cost, (20, 80))[0])
+    cost[7] = np.nan
+    g = SimpleNamespace(cost=cost, finger=np.zeros(500, np.int64), costs={})
+    got, info = export.grav_colors(g, "cost", (20, 80))
+    assert np.array_equal(got, cost_colors(cost, 20, 80)) and info["cost_range_deg"] == [20.0, 80.0]
+    assert got[7].tolist() == [140, 140, 140]
+    got, info = export.grav_colors(g, "cost")
+    assert np.array_equal(got, cost_colors(cost)) and info["cost_range_deg"] == [0.0, float(np.nanmax(cost))]
 
 
 # ------------------------------------------------------------------------------ cameras

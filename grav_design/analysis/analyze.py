@@ -36,35 +36,12 @@ SCHEMA = "grav_design.analysis/1"
 
 
 def object_for(grav, units: str | None = None):
-    """Reload the GraV's object from its metadata ``source`` and check its content hash.
+    """Reload the GraV's object from its metadata ``source`` and check its content hash
+    (:func:`grav_design.objects.object_from_metadata`: None for a free-hand GraV, otherwise
+    the object or one sentence when it is missing or changed)."""
+    from grav_design.objects.reload import object_from_metadata  # lazy: objects imports trimesh
 
-    Returns
-    -------
-    GraspObject, or None when the GraV has no object (free hand).
-
-    Raises
-    ------
-    GravError
-        The source cannot be read, or the file changed since the simulation.
-    """
-    rec = grav.metadata.get("object")
-    if not rec:
-        return None
-    src = rec.get("source")
-    if not src:
-        raise GravError("this GraV's metadata names no object source; pass the object explicitly.")
-    from grav_design.objects import get_object
-
-    try:
-        obj = get_object(src, units=units or rec.get("units"))
-    except GravError as exc:
-        raise GravError(f"cannot reload the GraV's object from '{src}': {str(exc).rstrip('.')}.") from None
-    want = rec.get("hash")
-    if want and obj.content_hash != want:
-        raise GravError(
-            f"the object at '{src}' changed since the GraV was simulated (hash {obj.content_hash} instead of {want}); pass the original object."
-        )
-    return obj
+    return object_from_metadata(grav, units)
 
 
 @dataclass(eq=False, repr=False)

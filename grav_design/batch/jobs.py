@@ -65,11 +65,11 @@ JobRunner = Callable[[Job], Any]
 
 @functools.lru_cache(maxsize=4)
 def _object(source: str, units: str | None):
-    """The job's GraspObject, cached per worker process (objects repeat across jobs)."""
-    from grav_design.objects import get_object
+    """The job's GraspObject, cached per worker process (objects repeat across jobs); the spec
+    hashed the file, not the mesh content, so there is no content hash to check here."""
+    from grav_design.objects.reload import reload_object
 
-    text = source[len("builtin:"):] if source.startswith("builtin:") else source
-    return get_object(text, units=units)
+    return reload_object(source, units, what="job's object")
 
 
 @functools.lru_cache(maxsize=8)

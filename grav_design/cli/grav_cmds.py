@@ -133,20 +133,12 @@ def convert_cmd(
 
 
 def _object_of(grav):
-    """The GraspObject a GraV was simulated on, from its metadata (refused if it changed since)."""
-    from grav_design.objects import get_object
+    """The GraspObject a GraV was simulated on, from its metadata (refused if missing or changed since)."""
+    from grav_design.objects.reload import object_from_metadata
 
-    meta = grav.metadata.get("object") or {}
-    source = meta.get("source")
-    if not source:
-        raise GravError("this GraV does not record its object's source, so --object-out cannot find the mesh.")
-    builtin = str(source).startswith("builtin:")
-    obj = get_object(str(source), units=None if builtin else meta.get("units"))
-    if meta.get("hash") and obj.content_hash != meta["hash"]:
-        raise GravError(
-            f"the object {source} has changed since the GraV was made (content hash {obj.content_hash}, "
-            f"the GraV was made with {meta['hash']})."
-        )
+    obj = object_from_metadata(grav)
+    if obj is None:
+        raise GravError("this GraV records no object (a free-hand GraV), so --object-out has no mesh to write.")
     return obj
 
 

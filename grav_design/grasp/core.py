@@ -528,18 +528,10 @@ def _json_default(o: Any) -> Any:
 
 
 def _load_object_record(rec: Mapping[str, Any], source: str):
-    from grav_design.objects import get_object
+    from grav_design.objects.reload import reload_object  # the one reload policy (hash checked)
 
-    src = str(rec["source"])
-    name = src
-    obj = get_object(src, units=rec.get("units_in") if not src.startswith("builtin:") else None)
-    want = rec.get("content_hash")
-    if want is not None and obj.content_hash != want:
-        raise GravError(
-            f"the object '{rec.get('name', name)}' of the {source} has changed since the grasp was saved "
-            f"(content hash {obj.content_hash} instead of {want})."
-        )
-    return obj
+    return reload_object(str(rec["source"]), rec.get("units_in"), rec.get("content_hash"),
+                         what=f"object of the {source}", since="the grasp was saved")
 
 
 def load_grasp(path: str | os.PathLike, hand=None, obj=None) -> Grasp:

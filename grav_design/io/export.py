@@ -33,9 +33,10 @@ Frames (``frame=``):
 ``"y_up"``
     Right-handed Y-up (the glTF / OBJ convention): ``(x, y, z)_file = (x, z, -y)_object``.
 
-Cost colours: a green -> yellow -> red ramp (:func:`cost_colors`), green = low cost,
-red = high, over ``[0, max cost]`` unless ``cost_range_deg`` is given; the range used is
-written into every file (PLY/OBJ comment, GLB extras).
+Cost colours: the green -> yellow -> red ramp of the pictures (:func:`grav_design.colors.cost_colors`,
+re-exported here), green = low cost, red = high, over ``[0, max cost]`` unless ``cost_range_deg``
+is given; NaN costs are grey; the range used is written into every file (PLY/OBJ comment, GLB
+extras).
 """
 
 from __future__ import annotations
@@ -48,8 +49,10 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from grav_design.colors import COLORMAP_TEXT, check_cost_range, cost_colors, cost_range
+from grav_design.colors import FINGER_COLORS as _PALETTE
 from grav_design.errors import GravError
-from grav_design.hand.names import DOFS, FINGERS, POINT_ELEMENTS
+from grav_design.names import DOFS, FINGERS, POINT_ELEMENTS
 from grav_design.io.atomic import atomic_path
 
 __all__ = [
@@ -86,49 +89,13 @@ _AXES_TEXT = {
     ),
 }
 
-#: Per-finger colours (sRGB, uchar) for ``color_by="finger"``: thumb orange, index blue,
-#: middle purple, ring teal, little pink (none of them on the cost ramp's green-red axis).
-FINGER_COLORS = np.array(
-    [[255, 127, 14], [31, 119, 180], [148, 103, 189], [23, 190, 207], [227, 119, 194]], dtype=np.uint8
-)
-
-COLORMAP_TEXT = "green (0,255,0) at the low end -> yellow (255,255,0) halfway -> red (255,0,0) at the high end, linear, clipped"
+#: Per-finger colours (sRGB, uchar) for ``color_by="finger"``, row = finger index: the palette
+#: of :data:`grav_design.colors.FINGER_COLORS` (thumb orange, index blue, middle purple, ring
+#: teal, little pink; none of them on the cost ramp's green-red axis).
+FINGER_COLORS = np.array([_PALETTE[f] for f in FINGERS], dtype=np.uint8)
 
 
 # --------------------------------------------------------------------------- colours
-
-
-def cost_colors(
-    cost: np.ndarray, cost_range_deg: Sequence[float] | None = None
-) -> tuple[np.ndarray, tuple[float, float]]:
-    """Green-to-red colours for costs.
-
-    Parameters
-    ----------
-    cost : (N,) float, degrees
-    cost_range_deg : (lo, hi), optional
-        Costs at or below ``lo`` are green (0, 255, 0), at or above ``hi`` red (255, 0, 0),
-        halfway yellow (255, 255, 0); linear in between. Default ``(0, max(cost))``
-        (``(0, 1)`` when every cost is 0), so the grasp pose (cost 0) is pure green.
-
-    Returns
-    -------
-    colors : (N, 3) uint8, sRGB
-    cost_range_deg : (lo, hi) float, the range used
-    """
-    c = np.asarray(cost, dtype=np.float64).reshape(-1)
-    if cost_range_deg is None:
-        hi = float(np.max(c)) if c.size else 0.0
-        lo, hi = 0.0, (hi if hi > 0 else 1.0)
-    else:
-        lo, hi = (float(v) for v in cost_range_deg)
-        if not np.isfinite(lo) or not np.isfinite(hi) or hi <= lo:
-            raise GravError(f"the cost colour range must be two finite numbers lo < hi in degrees, got {cost_range_deg!r}.")
-    t = np.clip((c - lo) / (hi - lo), 0.0, 1.0)
-    rgb = np.zeros((c.size, 3), dtype=np.float64)
-    rgb[:, 0] = np.clip(2.0 * t, 0.0, 1.0)
-    rgb[:, 1] = np.clip(2.0 - 2.0 * t, 0.0, 1.0)
-    return np.round(rgb * 255.0).astype(np.uint8), (lo, hi)
 
 
 def finger_colors(finger: np.ndarray) -> np.ndarray:
@@ -149,7 +116,8 @@ def grav_colors(
     grav : GraV
     color_by : ``"cost"`` (total joint rotation), ``"finger"``, or a key of ``grav.costs``
         (e.g. ``"weighted_deg"``).
-    cost_range_deg : (lo, hi), optional; see :func:`cost_colors`.
+    cost_range_deg : (lo, hi), optional, degrees mapped to pure green / pure red (finite, lo < hi;
+        default ``(0, max cost)``, see :func:`grav_design.colors.cost_range`).
 
     Returns
     -------
@@ -167,7 +135,8 @@ def grav_colors(
             options = ", ".join(["cost", "finger", *sorted(costs)])
             raise GravError(f"unknown colouring {color_by!r}; choose one of: {options}.")
         values = np.asarray(costs[color_by])
-    colors, rng = cost_colors(values, cost_range_deg)
+    rng = cost_range(values, *(check_cost_range(cost_range_deg) if cost_range_deg is not None else (None, None)))
+    colors = cost_colors(values, *rng)
     return colors, {"color_by": color_by, "cost_range_deg": [rng[0], rng[1]], "colormap": COLORMAP_TEXT}
 
 

@@ -1,7 +1,10 @@
 """Reading the text files a user writes (hand specs, widget lists, batch specs, grasp files).
 
-Every loader of such a file goes through :func:`read_text` and :func:`parse_json` /
-:func:`parse_yaml`, so that every one of them refuses, with one sentence:
+Every loader of such a file goes through :func:`read_json` / :func:`read_yaml` (or
+:func:`read_text` and :func:`parse_json` / :func:`parse_yaml` for text it has already), so
+that every one of them refuses, with one sentence:
+
+* a missing file, a folder, an unreadable file;
 
 * a file larger than :data:`MAX_TEXT_BYTES` or that is not UTF-8 text;
 * JSON ``NaN`` / ``Infinity`` and YAML ``.nan`` / ``.inf`` anywhere (every number a user
@@ -85,6 +88,19 @@ def parse_json(text: str, source: str) -> Any:
         raise GravError(f"{clip(source)} nests lists or objects more than {MAX_DEPTH} levels deep.") from None
     check_tree(data, source)
     return data
+
+
+def read_json(path: str | os.PathLike, what: str) -> Any:
+    """The parsed JSON of the user file ``path``; ``what`` names it in every sentence
+    ("blocker file", "grasp file", ...). Bounded and finite as :func:`parse_json`."""
+    p = Path(path)
+    return parse_json(read_text(p, what), f"{what} {p}")
+
+
+def read_yaml(path: str | os.PathLike, what: str) -> Any:
+    """The parsed YAML of the user file ``path`` (see :func:`read_json`)."""
+    p = Path(path)
+    return parse_yaml(read_text(p, what), f"{what} {p}")
 
 
 def parse_yaml(text: str, source: str) -> Any:

@@ -37,6 +37,7 @@ from scipy.spatial import cKDTree
 from grav_design.errors import GravError
 from grav_design.grav import GraV
 from grav_design.hand.names import ELEMENTS, FINGERS
+from grav_design.simulate.blockers import Blocker, as_blockers
 from solvers.placement import farthest_point_sample, voxel_min_cost
 
 
@@ -576,111 +577,71 @@ def footprint_points(centres: np.ndarray, normals: np.ndarray, offsets: np.ndarr
 
 
 # -------------------------------------------------------------------------------- blockers
-@dataclass
+@dataclass(frozen=True)
 class Shape:
-    """A forbidden region in the object frame (metres): box, sphere or capsule."""
+    """A ``forbid`` blocker of the layout: the simulation's :class:`~grav_design.simulate.blockers.Blocker`
+    bound to the object its mesh / face-group region refers to (object frame, metres).
 
-    kind: str
-    a: np.ndarray
-    b: np.ndarray
-    radius: float = 0.0
+    There is one blocker grammar (``simulate/blockers.py``: text ``forbid:box:...``, JSON dicts
+    with ``_mm`` lengths) and one containment test (:meth:`Blocker.contains`), used by the
+    simulation and the layout alike.
+
+    Attributes
+    ----------
+    blocker : Blocker (kind ``"forbid"``)
+    obj : GraspObject or None — the object of a ``faces`` blocker
+    label : str — the blocker's text form (for notes)
+    """
+
+    blocker: Blocker
+    obj: Any = field(default=None, repr=False)
     label: str = ""
-    fn: object = None  # kind "region": a callable (m, 3) m -> (m,) bool
+
+    @property
+    def kind(self) -> str:
+        """The region's shape: "box", "sphere", "capsule", "mesh" or "faces"."""
+        return self.blocker.shape
 
     def contains(self, q: np.ndarray) -> np.ndarray:
+        """(m,) bool: which object-frame points (m, 3) m lie inside the region or on its boundary."""
         q = np.asarray(q, dtype=np.float64).reshape(-1, 3)
-        if self.kind == "region":
-            return np.asarray(self.fn(q), dtype=bool).reshape(-1)
-        if self.kind == "box":
-            return np.all((q >= self.a) & (q <= self.b), axis=1)
-        if self.kind == "sphere":
-            return np.linalg.norm(q - self.a, axis=1) <= self.radius
-        ab = self.b - self.a
-        L2 = float(ab @ ab)
-        t = np.clip(((q - self.a) @ ab) / L2, 0.0, 1.0) if L2 > 0 else np.zeros(len(q))
-        return np.linalg.norm(q - (self.a + t[:, None] * ab), axis=1) <= self.radius
-
-
-def _vec(d: dict, *names: str) -> np.ndarray | None:
-    """Read a 3-vector by base name, honouring a ``_mm`` / ``_m`` suffix (no suffix = metres)."""
-    for nm in names:
-        for suffix, k in (("_mm", 1e-3), ("_m", 1.0), ("", 1.0)):
-            if nm + suffix in d:
-                v = np.asarray(d[nm + suffix], dtype=np.float64).reshape(-1)
-                return v * k
-    return None
+        if len(q) == 0:
+            return np.zeros(0, dtype=bool)
+        return self.blocker.contains(q, self.obj)
 
 
 def parse_forbid(blockers, obj=None) -> tuple[list[Shape], list[str]]:
-    """Forbid shapes from blocker descriptions (GraV metadata or the caller).
+    """The ``forbid`` regions of blocker descriptions (GraV metadata or the caller).
 
-    Accepts dicts with ``kind`` (or ``role``) "forbid" (entries of kind "obstruct" are skipped:
-    they only cut the flood fill) and ``shape`` (or ``type``) "box" (``min``/``max`` or
-    ``center``/``size``/``half_extents``), "sphere" (``center``, ``radius``) or "capsule" (``a``,
-    ``b``, ``radius``); lengths in metres, or millimetres with the ``_mm`` suffix. Also accepts
-    :class:`Shape` objects and the simulation's ``Blocker`` objects. Mesh and face-group forbid
-    blockers are tested with the simulation's own region test when ``obj`` (the GraspObject) is
-    given. Returns the shapes and a list of notes on entries that were skipped.
+    Parameters
+    ----------
+    blockers : iterable of Blocker, ``kind:shape:values`` text (mm), JSON dict (``_mm``
+        lengths) or ``.json`` path — the simulation's grammar (:func:`~grav_design.simulate.blockers.as_blockers`);
+        :class:`Shape` objects pass through. ``obstruct`` blockers are skipped (they only cut the
+        flood fill). A description the simulation refuses is refused here with its sentence.
+    obj : GraspObject, a callable returning one (or None), or None
+        The object of ``faces`` blockers (called only when there is one). Without it a face-group
+        blocker is not checked and a note says so.
+
+    Returns
+    -------
+    shapes : list of Shape
+    notes : list of str — one per blocker that could not be checked
     """
-    shapes, notes = [], []
-    for i, b in enumerate(blockers or []):
-        if isinstance(b, Shape):
-            shapes.append(b)
+    shapes: list[Shape] = []
+    notes: list[str] = []
+    items = list(blockers or [])
+    passed = [b for b in items if isinstance(b, Shape)]
+    parsed = as_blockers([b for b in items if not isinstance(b, Shape)])
+    forbid = [b for b in parsed if b.kind == "forbid"]
+    if callable(obj) and any(b.shape == "faces" for b in forbid):
+        obj = obj()
+    elif callable(obj):
+        obj = None
+    for b in forbid:
+        if b.shape == "faces" and obj is None:
+            notes.append(f"forbid blocker '{b.to_text()}' names a face group of the object, which is not available; "
+                         "its points are already absent from the GraV, but widget footprints are not checked against it")
             continue
-        if hasattr(b, "to_dict") and not isinstance(b, dict):
-            b = b.to_dict()
-        if not isinstance(b, dict):
-            notes.append(f"blocker {i + 1} is not a shape description and was skipped")
-            continue
-        role = str(b.get("kind", b.get("role", "forbid"))).lower()
-        shape = str(b.get("shape", b.get("type", ""))).lower()
-        if role in ("box", "sphere", "capsule") and not shape:
-            shape, role = role, str(b.get("role", "forbid")).lower()
-        if role != "forbid":
-            continue
-        label = str(b.get("name", f"blocker {i + 1}"))
-        try:
-            if shape == "box":
-                lo, hi = _vec(b, "min", "lo"), _vec(b, "max", "hi")
-                if lo is None or hi is None:
-                    c = _vec(b, "center", "centre", "origin")
-                    half = _vec(b, "half_extents", "half_size")
-                    if half is None:
-                        full = _vec(b, "size", "extents")
-                        half = None if full is None else full / 2
-                    if c is None or half is None:
-                        raise KeyError
-                    lo, hi = c - half, c + half
-                shapes.append(Shape("box", np.minimum(lo, hi), np.maximum(lo, hi), 0.0, label))
-            elif shape == "sphere":
-                c = _vec(b, "center", "centre", "origin")
-                r = _vec(b, "radius")
-                if c is None or r is None:
-                    raise KeyError
-                shapes.append(Shape("sphere", c, c, float(r[0]), label))
-            elif shape == "capsule":
-                a, bb, r = _vec(b, "a", "start"), _vec(b, "b", "end"), _vec(b, "radius")
-                if a is None or bb is None or r is None:
-                    raise KeyError
-                shapes.append(Shape("capsule", a, bb, float(r[0]), label))
-            elif shape in ("mesh", "faces") and obj is not None and _region_shape(b, obj, label) is not None:
-                shapes.append(_region_shape(b, obj, label))
-            else:
-                notes.append(f"forbid blocker '{label}' ({shape or 'no shape'}) is not a box, sphere or capsule; "
-                             "its points are already absent from the GraV, but widget footprints are not checked against it")
-        except (KeyError, ValueError, TypeError):
-            raise GravError(f"forbid blocker '{label}' ({shape}) is missing its size or position keys.") from None
-    return shapes, notes
-
-
-def _region_shape(d: dict, obj, label: str) -> Shape | None:
-    """A mesh / face-group forbid blocker as a Shape, via the simulation's region test (or None)."""
-    try:
-        from grav_design.simulate.blockers import blocker_from_dict
-    except ImportError:
-        return None
-    try:
-        blk = blocker_from_dict(d)
-    except GravError:
-        return None
-    return Shape("region", np.zeros(3), np.zeros(3), 0.0, label, fn=lambda q: blk.contains(q, obj))
+        shapes.append(Shape(b, obj if b.shape == "faces" else None, b.to_text()))
+    return passed + shapes, notes

@@ -314,22 +314,12 @@ def _resolve_mesh(grav: GraV, mesh):
 
 
 def _resolve_object(grav: GraV):
-    """The GraspObject named in the GraV metadata, when the objects module can load it (else None)."""
-    obj = grav.metadata.get("object") or {}
-    src = obj.get("source") if isinstance(obj, dict) else None
-    if not src or str(src) == "builtin:synthetic":
-        return None
-    builtin = str(src).startswith("builtin:")
-    try:
-        from grav_design import objects as _objects
+    """The GraV's object (hash checked: a changed object is a sentence), or None when it cannot be loaded."""
+    from grav_design.objects.reload import ObjectMissing, object_from_metadata  # lazy: objects imports trimesh
 
-        get_object = getattr(_objects, "get_object", None)
-        if get_object is None:
-            return None
-        if builtin:
-            return get_object(str(src)[len("builtin:"):])
-        return get_object(str(src), units=obj.get("units"))
-    except (GravError, ImportError, OSError, ValueError, TypeError):
+    try:
+        return object_from_metadata(grav)
+    except ObjectMissing:  # the layout goes on without the object (air candidates; a note says so)
         return None
 
 
@@ -399,9 +389,7 @@ def _build(grav: GraV, widgets: list[Widget], p: dict[str, Any], mesh, patches, 
         if want_air and f in fields and time.perf_counter() < deadline:
             fields[f].distance_to_boundary(fields[f].points[:1], voxel)
     blockers = list(grav.metadata.get("blockers") or []) + list(p["forbid"] or [])
-    needs_obj = any(isinstance(b, dict) and str(b.get("shape", "")).lower() in ("mesh", "faces")
-                    and str(b.get("kind", "forbid")).lower() == "forbid" for b in blockers)
-    shapes, bnotes = parse_forbid(blockers, obj=_resolve_object(grav) if needs_obj else None)
+    shapes, bnotes = parse_forbid(blockers, obj=lambda: _resolve_object(grav))  # the object only for faces blockers
     notes.extend(bnotes)
     all_rest = np.array([rests[f] for f in rests]) if rests else np.zeros((0, 3))
     d_rest = (np.min(np.linalg.norm(cands.positions[:, None, :] - all_rest[None], axis=2), axis=1)

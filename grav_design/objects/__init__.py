@@ -4,6 +4,7 @@
     builtin_object(name, **params) -> GraspObject     BUILTIN_OBJECTS, list_builtin()
     get_object(name_or_path, units=None) -> GraspObject
     auto_frames(mesh) -> list[GraspFrame]             frames proposed from the shape
+    object_from_metadata(grav) -> GraspObject | None  reload a GraV's object, hash checked
 
 See ``docs/objects.md`` for the frame conventions and the catalogue.
 """
@@ -12,6 +13,7 @@ from grav_design.objects.api import get_object
 from grav_design.objects.builtin import BUILTIN_OBJECTS, BUILTIN_PARAMS, builtin_object, list_builtin
 from grav_design.objects.frames import auto_frames, templates_for_width
 from grav_design.objects.loader import MESH_FORMATS, UNIT_SCALE, load_object, mesh_hash
+from grav_design.objects.reload import ObjectChanged, ObjectMissing, object_from_metadata, reload_object
 from grav_design.objects.types import FRAME_KINDS, TEMPLATE_NAMES, GraspFrame, GraspObject
 
 __all__ = [
@@ -23,11 +25,15 @@ __all__ = [
     "UNIT_SCALE",
     "GraspFrame",
     "GraspObject",
+    "ObjectChanged",
+    "ObjectMissing",
     "auto_frames",
     "builtin_object",
     "get_object",
     "list_builtin",
     "load_object",
     "mesh_hash",
+    "object_from_metadata",
+    "reload_object",
     "templates_for_width",
 ]

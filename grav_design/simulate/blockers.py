@@ -31,6 +31,7 @@ from typing import Any, Iterable
 import numpy as np
 
 from grav_design.errors import GravError
+from grav_design.io.userfile import read_json
 
 KINDS = ("forbid", "obstruct")
 SHAPES = ("box", "sphere", "capsule", "mesh", "faces")
@@ -234,10 +235,16 @@ def parse_blocker(text: str) -> Blocker:
 
 
 def _vec(d: dict, key: str, n: int, where: str) -> list[float]:
+    """``n`` finite numbers (millimetres) under ``key`` (which ends in ``_mm``) of a JSON blocker."""
     if key not in d:
-        raise GravError(f"{where} needs '{key}'.")
+        base = key[: -len("_mm")]
+        unitless = [k for k in (base, base + "_m") if k in d]
+        if unitless:
+            raise GravError(f"{where} gives '{unitless[0]}' without the _mm suffix; lengths of a JSON blocker are "
+                            f"millimetres, written '{key}'.")
+        raise GravError(f"{where} needs '{key}' (millimetres).")
     v = d[key]
-    if isinstance(v, (int, float)):
+    if isinstance(v, (int, float)) and not isinstance(v, bool):
         v = [v]
     try:
         out = [float(x) for x in v]
@@ -245,6 +252,8 @@ def _vec(d: dict, key: str, n: int, where: str) -> list[float]:
         raise GravError(f"{where}: '{key}' must be numbers (mm).") from None
     if len(out) != n:
         raise GravError(f"{where}: '{key}' must have {n} numbers (mm), got {len(out)}.")
+    if not all(math.isfinite(x) for x in out):
+        raise GravError(f"{where}: '{key}' must be finite numbers (mm).")
     return out
 
 
@@ -263,7 +272,7 @@ def blocker_from_dict(d: dict) -> Blocker:
     elif shape == "mesh":
         return Blocker(kind, shape, path=str(d.get("path", "")))
     elif shape == "faces":
-        margin = float(d.get("margin_mm", DEFAULT_FACES_MARGIN_MM))
+        margin = _vec(d, "margin_mm", 1, where)[0] if "margin_mm" in d or "margin" in d else DEFAULT_FACES_MARGIN_MM
         return Blocker(kind, shape, group=str(d.get("group", "")), margin_m=margin / 1000.0)
     else:
         return Blocker(kind, shape)  # raises the shape sentence
@@ -272,10 +281,8 @@ def blocker_from_dict(d: dict) -> Blocker:
 
 def load_blockers(path: str | Path) -> list[Blocker]:
     """Blockers from a JSON file (a list of blocker objects, or one)."""
-    from grav_design.io.userfile import parse_json, read_text
-
     p = Path(path)
-    data = parse_json(read_text(p, "blocker file"), f"blocker file {p}")
+    data = read_json(p, "blocker file")
     if isinstance(data, dict):
         data = data.get("blockers", [data])
     if not isinstance(data, list):

@@ -1,8 +1,10 @@
 """Colours shared by every picture and export: the cost ramp and the finger palette.
 
-One definition, used by the PNG renders, the HTML report and the point-cloud exporters
+The ramp and the palette are defined once, in the leaf module :mod:`grav_design.colors`
+(re-exported here), and used by the PNG renders, the HTML report and the point-cloud exporters
 (``grav_design.io.export`` writes the same colours into PLY/OBJ/GLB), so a point has the
-same colour in a render, in the report and in Unity.
+same colour in a render, in the report and in Unity. This module adds the scene-layer colours
+and the matplotlib / plotly forms of the ramp.
 
 Cost ramp: green (0, 255, 0) at the low end (the grasp pose, cost 0) -> yellow
 (255, 255, 0) halfway -> red (255, 0, 0) at the high end, linear in between and clipped.
@@ -13,25 +15,14 @@ from __future__ import annotations
 
 import numpy as np
 
-#: Stops of the cost ramp: (position in [0, 1], (r, g, b) 0..255). Low cost is green.
-COST_STOPS: tuple[tuple[float, tuple[int, int, int]], ...] = (
-    (0.0, (0, 255, 0)),
-    (0.5, (255, 255, 0)),
-    (1.0, (255, 0, 0)),
+from grav_design.colors import (  # noqa: F401 - re-exported: the one definition
+    COST_STOPS,
+    FINGER_COLORS,
+    NAN_COLOR,
+    cost_colors,
+    cost_range,
+    finger_colors,
 )
-
-#: Colour of points whose cost is not a number.
-NAN_COLOR: tuple[int, int, int] = (140, 140, 140)
-
-#: One colour per finger (keys are ``grav_design.hand.names.FINGERS``), none of them on the
-#: cost ramp's green-red axis; the same as ``grav_design.io.export.FINGER_COLORS``.
-FINGER_COLORS: dict[str, tuple[int, int, int]] = {
-    "thumb": (255, 127, 14),    # orange
-    "index": (31, 119, 180),    # blue
-    "middle": (148, 103, 189),  # purple
-    "ring": (23, 190, 207),     # teal
-    "little": (227, 119, 194),  # pink
-}
 
 #: Surface colours of the scene layers, (r, g, b) 0..255.
 OBJECT_COLOR: tuple[int, int, int] = (176, 180, 188)
@@ -64,80 +55,6 @@ def shared_cost_range(costs, vmin: float | None = None, vmax: float | None = Non
     arrays = [np.asarray(getattr(c, "cost", c), dtype=float).ravel() for c in costs]
     joined = np.concatenate(arrays) if arrays else np.zeros(0)
     return cost_range(joined, vmin, vmax)
-
-
-def cost_range(cost: np.ndarray, vmin: float | None = None, vmax: float | None = None) -> tuple[float, float]:
-    """The ``(vmin, vmax)`` a cost array is coloured with.
-
-    Parameters
-    ----------
-    cost : (n,) float, degrees
-    vmin, vmax : float, optional
-        Given limits win. Missing ``vmin`` is 0 (the grasp pose), or the minimum cost when
-        some costs are negative; missing ``vmax`` is the finite maximum of ``cost``. A range
-        of zero width becomes ``[vmin, vmin + 1]``.
-
-    Returns
-    -------
-    (float, float)
-    """
-    c = np.asarray(cost, dtype=float).ravel()
-    finite = c[np.isfinite(c)]
-    lo = float(vmin) if vmin is not None else (min(0.0, float(finite.min())) if finite.size else 0.0)
-    hi = float(vmax) if vmax is not None else (float(finite.max()) if finite.size else 1.0)
-    if not hi > lo:
-        hi = lo + 1.0
-    return lo, hi
-
-
-def cost_colors(cost: np.ndarray, vmin: float | None = None, vmax: float | None = None) -> np.ndarray:
-    """Colour each cost with the green (low) -> red (high) ramp.
-
-    Parameters
-    ----------
-    cost : (n,) float
-        Cost per point, degrees of total joint rotation from the grasp pose.
-    vmin, vmax : float, optional
-        Cost (degrees) mapped to pure green / pure red; values outside are clipped.
-        Defaults: 0 and the maximum cost (see :func:`cost_range`).
-
-    Returns
-    -------
-    (n, 3) uint8
-        RGB per point; NaN costs get :data:`NAN_COLOR`.
-    """
-    c = np.asarray(cost, dtype=float).ravel()
-    lo, hi = cost_range(c, vmin, vmax)
-    finite = np.isfinite(c)
-    t = np.clip((np.where(finite, c, lo) - lo) / (hi - lo), 0.0, 1.0)
-    xs = np.array([s[0] for s in COST_STOPS])
-    rgb = np.array([s[1] for s in COST_STOPS], dtype=float)
-    out = np.empty((c.size, 3), dtype=float)
-    for k in range(3):
-        out[:, k] = np.interp(t, xs, rgb[:, k])
-    out = np.rint(out).astype(np.uint8)
-    out[~finite] = NAN_COLOR
-    return out
-
-
-def finger_colors(finger: np.ndarray) -> np.ndarray:
-    """Colour each point by its finger.
-
-    Parameters
-    ----------
-    finger : (n,) int
-        Index into ``FINGERS``; other values get :data:`NAN_COLOR`.
-
-    Returns
-    -------
-    (n, 3) uint8
-    """
-    from grav_design.hand.names import FINGERS
-
-    f = np.asarray(finger).astype(np.int64).ravel()
-    table = np.array([FINGER_COLORS[name] for name in FINGERS] + [NAN_COLOR], dtype=np.uint8)
-    f = np.where((f >= 0) & (f < len(FINGERS)), f, len(FINGERS))
-    return table[f]
 
 
 def cost_colormap():

@@ -163,39 +163,16 @@ def _object_layer(obj, metadata: dict, notes: list[str]):
     if obj is False:
         return None, None
     if obj is None:
-        info = metadata.get("object") or {}
-        if not isinstance(info, dict) or not (info.get("source") or info.get("name")):
-            return None, None
+        # the picture can be drawn without the object: a missing or changed object is a note
+        from grav_design.objects.reload import object_from_metadata  # lazy: objects imports trimesh
+
         try:
-            from grav_design.objects import get_object
-        except ImportError:
-            notes.append("object mesh not shown: the objects module is not available")
+            obj = object_from_metadata(metadata)
+        except GravError as exc:
+            notes.append(f"object mesh not shown: {str(exc).rstrip('.')}")
             return None, None
-        changed = None
-        for key in ("source", "name"):
-            ref = info.get(key)
-            if not ref:
-                continue
-            ref = str(ref)
-            builtin = ref.startswith("builtin:")
-            try:
-                # a mesh file is re-read in the unit it was simulated in (e.g. a scan in mm)
-                o = get_object(ref[len("builtin:"):] if builtin else ref,
-                               units=None if builtin else info.get("units"))
-            except (GravError, OSError, ValueError):
-                continue
-            want = info.get("hash")
-            if want and getattr(o, "content_hash", want) != want:
-                changed = ref  # the file changed since the simulation: do not draw another object
-                continue
-            break
-        else:
-            if changed:
-                notes.append(f"object mesh not shown: '{changed}' changed since the GraV was simulated (content hash differs)")
-            else:
-                notes.append(f"object mesh not shown: '{info.get('source') or info.get('name')}' could not be loaded")
+        if obj is None:
             return None, None
-        obj = o
     elif isinstance(obj, (str, os.PathLike)):
         from grav_design.objects import get_object
 
