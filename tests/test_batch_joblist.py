@@ -156,7 +156,7 @@ def _timeless(rows: list[dict]) -> list[dict]:
 
 
 def test_dataset_killed_mid_run_resumes_to_the_same_dataset(synthetic_data, tmp_path):  # noqa: F811
-    from grav_design.cli.dataset_cmds import build_ycb_affordance_dataset
+    from grav_design.batch.ycb_dataset import build_ycb_affordance_dataset
 
     root, _ = synthetic_data
     ref = build_ycb_affordance_dataset(root, tmp_path / "ref", step_deg=15, limit=3)
@@ -164,7 +164,7 @@ def test_dataset_killed_mid_run_resumes_to_the_same_dataset(synthetic_data, tmp_
     out = tmp_path / "killed"
     code = (
         "import os, signal, sys; sys.path.insert(0, %r)\n"
-        "import grav_design.cli.dataset_cmds as D\n"
+        "import grav_design.batch.ycb_dataset as D\n"
         "run = D.ycb_affordance_job\n"
         "def killing(job):\n"
         "    if job.grasp.record == 1:\n"

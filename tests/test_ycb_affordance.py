@@ -392,7 +392,7 @@ def test_dataset_command_and_resume(synthetic_data, tmp_path):
         assert (out / r["ply"]).read_bytes().startswith(b"ply")
         assert float(r["volume_cm3"]) > 0
     first = (out / rows[0]["grav"]).stat().st_mtime_ns
-    from grav_design.cli.dataset_cmds import build_ycb_affordance_dataset
+    from grav_design.batch.ycb_dataset import build_ycb_affordance_dataset
 
     rep = build_ycb_affordance_dataset(root, out, step_deg=15, limit=3)
     # the batch machinery records the skipped record too (its input hash covers the absent scan,

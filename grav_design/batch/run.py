@@ -390,7 +390,7 @@ def _run_local(runner: JobRunner, jobs: list[Job], handle: Callable[[Job, JobRes
         _isolated(ctx, runner, todo, handle, workers)
 
 
-def _check_scheduler_address(scheduler: Any, timeout_s: float) -> None:
+def check_scheduler_address(scheduler: Any, timeout_s: float) -> None:
     """Refuse a malformed scheduler address, or one where no Dask scheduler answers, before any work.
 
     ``distributed.Client(timeout=...)`` does not bound the handshake: a port that accepts the
@@ -531,7 +531,7 @@ def run_batch(
     if workers is not None and workers < 1:
         raise GravError(f"workers must be at least 1, got {workers}.")
     if executor == "dask":
-        _check_scheduler_address(scheduler, scheduler_timeout_s)
+        check_scheduler_address(scheduler, scheduler_timeout_s)
     n_workers = workers or (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
     runner = job_runner or simulate_job
     jobs = plan_jobs(bspec)

@@ -47,9 +47,9 @@ def _load_joints(path: Path, order: str | None, units: str | None):
 
         return load_small_npy(path, "joint-position file"), order, units
     if suffix == ".json":
-        from grav_design.io.userfile import parse_json, read_text
+        from grav_design.io.userfile import read_json
 
-        data = parse_json(read_text(path, "joint-position file"), path.name)
+        data = read_json(path, "joint-position file")
         if isinstance(data, dict):
             unknown = sorted(set(data) - {"positions", "order", "units", "description"})
             if unknown:

@@ -118,10 +118,9 @@ def load_pose(path: str | os.PathLike) -> np.ndarray:
 
 
 def _read_json(path, what: str) -> Any:
-    from grav_design.io.userfile import parse_json, read_text
+    from grav_design.io.userfile import read_json
 
-    p = Path(path)
-    return parse_json(read_text(p, what), f"{what} {p}")
+    return read_json(path, what)
 
 
 # --- angles by name -----------------------------------------------------------------------------

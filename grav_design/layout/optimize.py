@@ -226,10 +226,10 @@ class Layout:
 def load_layout_dict(path: str | os.PathLike) -> dict[str, Any]:
     """Read a layout JSON written by :meth:`Layout.save` (as a dict)."""
     from grav_design.io.kinds import check_data_kind
-    from grav_design.io.userfile import parse_json, read_text
+    from grav_design.io.userfile import read_json
 
     p = Path(path)
-    data = parse_json(read_text(p, "layout file"), str(p))
+    data = read_json(p, "layout file")
     check_data_kind(data, str(p), "a layout file")
     if not isinstance(data, dict) or "widgets" not in data:
         raise GravError(f"{p} is not a layout file (no 'widgets').")

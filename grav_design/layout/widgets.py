@@ -249,11 +249,10 @@ def load_widgets(path: str | os.PathLike) -> list[Widget]:
         Missing file, unparsable text, or invalid content (one sentence naming the key).
     """
     from grav_design.io.kinds import check_data_kind
-    from grav_design.io.userfile import parse_json, parse_yaml, read_text
+    from grav_design.io.userfile import read_json, read_yaml
 
     p = Path(path)
-    text = read_text(p, "widget file")
-    data = (parse_yaml if p.suffix.lower() in (".yaml", ".yml") else parse_json)(text, str(p))
+    data = (read_yaml if p.suffix.lower() in (".yaml", ".yml") else read_json)(p, "widget file")
     check_data_kind(data, str(p), "a widget file")
     return parse_widgets(data, source=str(p))
 

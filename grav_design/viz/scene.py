@@ -16,7 +16,8 @@ from typing import Any
 import numpy as np
 
 from grav_design.errors import GravError
-from grav_design.hand.names import FINGERS, N_DOFS
+from grav_design.io.userfile import read_json
+from grav_design.names import FINGERS, N_DOFS
 from grav_design.viz import colors as C
 
 
@@ -358,13 +359,6 @@ def public_mode(path: Path) -> None:
     os.chmod(path, 0o666 & ~mask)
 
 
-def _read_json(path: Path, what: str):
-    """Parsed JSON of ``path``; a missing or malformed file is one GravError sentence."""
-    from grav_design.io.userfile import parse_json, read_text
-
-    return parse_json(read_text(path, what), f"{what} {path}")
-
-
 def load_layout(layout) -> dict:
     """A layout dict (``{"widgets": [...], ...}``) from a Layout, dict, list or JSON path."""
     if layout is None:
@@ -372,7 +366,7 @@ def load_layout(layout) -> dict:
     if hasattr(layout, "to_dict"):
         layout = layout.to_dict()
     if isinstance(layout, (str, os.PathLike)):
-        layout = _read_json(Path(layout), "layout file")
+        layout = read_json(layout, "layout file")
     if isinstance(layout, list):
         layout = {"widgets": layout}
     if not isinstance(layout, dict) or not isinstance(layout.get("widgets"), list):
@@ -453,7 +447,7 @@ def load_analysis(analysis) -> dict:
         summary_path = jsons[0]
     summary: dict = {}
     if summary_path is not None:
-        summary = _read_json(summary_path, "analysis summary")
+        summary = read_json(summary_path, "analysis summary")
         if not isinstance(summary, dict):
             summary = {"summary": summary}
         mesh_frame = summary.get("mesh_frame", "object")

@@ -1,0 +1,141 @@
+"""The package's layering: no import cycle between its top-level parts (issue 13).
+
+The graph has one node per top-level part of ``grav_design`` (a subpackage such as ``hand`` or
+``io``, or a top-level module such as ``grav``, ``names``, ``colors``) and an edge A -> B when
+any module of A imports a module of B, at module level or inside a function (a lazy import is
+still a dependency). The package's own ``__init__`` is left out: it imports the parts only
+lazily, for the top-level verbs (PEP 562), and every part "imports" it implicitly.
+
+Documented exceptions (cycles allowed): none.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+PKG = Path(__file__).resolve().parents[1] / "grav_design"
+
+#: Cycles between parts that are allowed, as frozensets of part names, with the reason. Empty:
+#: there is none today; add one here only with a sentence on why the lazy import is needed.
+ALLOWED_CYCLES: dict[frozenset, str] = {}
+
+
+def import_edges(root: Path = PKG) -> dict[str, dict[str, list[str]]]:
+    """{part: {imported part: ["file:line", ...]}} over every import statement of the package
+    whose folder is ``root`` (imported as ``grav_design``)."""
+    parts = {p.stem for p in root.glob("*.py") if p.stem != "__init__"} | {
+        p.name for p in root.iterdir() if p.is_dir() and (p / "__init__.py").exists()}
+    edges: dict[str, dict[str, list[str]]] = {}
+    for f in sorted(root.rglob("*.py")):
+        rel = f.relative_to(root).with_suffix("").parts
+        if rel == ("__init__",):
+            continue  # the package __init__: lazy top-level verbs only
+        mod = ["grav_design", *rel]
+        pkg = mod[:-1]  # the package a relative import starts from (a package's __init__: itself)
+        src_part = rel[0]
+        for node in ast.walk(ast.parse(f.read_text(encoding="utf-8"))):
+            targets: list[str] = []
+            if isinstance(node, ast.Import):
+                targets = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                if node.level:
+                    base = pkg[: len(pkg) - node.level + 1]
+                    m = ".".join(base + ([node.module] if node.module else []))
+                else:
+                    m = node.module or ""
+                targets = [m] + [f"{m}.{a.name}" for a in node.names]  # "from grav_design import hand"
+            for t in targets:
+                bits = t.split(".")
+                if bits[0] != "grav_design" or len(bits) < 2 or bits[1] not in parts or bits[1] == src_part:
+                    continue
+                edges.setdefault(src_part, {}).setdefault(bits[1], []).append(f"{'/'.join(rel)}.py:{node.lineno}")
+    return edges
+
+
+def cycles(graph: dict[str, set[str]]) -> list[set[str]]:
+    """Strongly connected components with more than one node (Tarjan, iterative)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    on, stack, out = set(), [], []
+    counter = 0
+    nodes = set(graph) | {w for ws in graph.values() for w in ws}
+    for start in sorted(nodes):
+        if start in index:
+            continue
+        work = [(start, iter(sorted(graph.get(start, ()))))]
+        index[start] = low[start] = counter
+        counter += 1
+        stack.append(start)
+        on.add(start)
+        while work:
+            v, it = work[-1]
+            w = next(it, None)
+            if w is not None:
+                if w not in index:
+                    index[w] = low[w] = counter
+                    counter += 1
+                    stack.append(w)
+                    on.add(w)
+                    work.append((w, iter(sorted(graph.get(w, ())))))
+                elif w in on:
+                    low[v] = min(low[v], index[w])
+                continue
+            work.pop()
+            if work:
+                low[work[-1][0]] = min(low[work[-1][0]], low[v])
+            if low[v] == index[v]:
+                comp = set()
+                while True:
+                    x = stack.pop()
+                    on.discard(x)
+                    comp.add(x)
+                    if x == v:
+                        break
+                if len(comp) > 1:
+                    out.append(comp)
+    return out
+
+
+def test_cycle_finder_finds_cycles():
+    assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [{"a", "b", "c"}]
+    assert cycles({"a": {"b"}, "b": set()}) == []
+
+
+def test_the_edge_scan_sees_function_level_and_relative_imports(tmp_path):
+    (tmp_path / "hand").mkdir()
+    (tmp_path / "io").mkdir()
+    (tmp_path / "hand" / "__init__.py").write_text("")
+    (tmp_path / "io" / "__init__.py").write_text("")
+    (tmp_path / "hand" / "model.py").write_text("def save():\n    from grav_design.io.atomic import w\n")
+    (tmp_path / "io" / "export.py").write_text("from ..hand import names\n")
+    e = import_edges(tmp_path)
+    assert set(e) == {"hand", "io"} and "io" in e["hand"] and "hand" in e["io"]
+    assert cycles({a: set(b) for a, b in e.items()}) == [{"hand", "io"}]
+
+
+def test_no_import_cycle_between_the_parts_of_the_package():
+    edges = import_edges()
+    graph = {a: set(b) for a, b in edges.items()}
+    found = [c for c in cycles(graph) if frozenset(c) not in ALLOWED_CYCLES]
+    if found:
+        lines = []
+        for comp in found:
+            for a in sorted(comp):
+                for b in sorted(graph.get(a, set()) & comp):
+                    lines.append(f"{a} -> {b}: {', '.join(edges[a][b][:3])}")
+        pytest.fail("import cycle(s) between parts of grav_design:\n" + "\n".join(lines))
+
+
+def test_hand_and_io_do_not_depend_on_each_other_both_ways():
+    edges = import_edges()
+    assert "io" in edges.get("hand", {}), "hand saves specs atomically through io"
+    assert "hand" not in edges.get("io", {}), edges.get("io", {}).get("hand")
+
+
+@pytest.mark.parametrize("leaf, allowed", [("names", set()), ("colors", {"errors", "names"}), ("errors", set())])
+def test_leaf_modules_import_only_leaves(leaf, allowed):
+    got = set(import_edges().get(leaf, {}))
+    assert got <= allowed, f"grav_design.{leaf} imports {sorted(got - allowed)}"
