@@ -30,6 +30,10 @@ from grav_design.analysis.reach import Reach, compute_reach, reach_metrics
 from grav_design.errors import GravError
 from grav_design.grav import _json_default, voxelize
 from grav_design.hand.names import FINGERS
+from grav_design.io.atomic import atomic_write_text
+from grav_design.io.export import FINGER_COLORS, _check_frame, export_mesh
+from grav_design.objects.reload import object_from_metadata
+from grav_design.stability.report import grav_stability
 
 MESH_FORMATS = ("ply", "obj", "glb")
 SCHEMA = "grav_design.analysis/1"
@@ -39,8 +43,6 @@ def object_for(grav, units: str | None = None):
     """Reload the GraV's object from its metadata ``source`` and check its content hash
     (:func:`grav_design.objects.object_from_metadata`: None for a free-hand GraV, otherwise
     the object or one sentence when it is missing or changed)."""
-    from grav_design.objects.reload import object_from_metadata  # lazy: objects imports trimesh
-
     return object_from_metadata(grav, units)
 
 
@@ -171,9 +173,6 @@ class Analysis:
         formats : subset of ("ply", "obj", "glb")
         frame : "object", "unity" or "y_up" (see :func:`grav_design.io.export.export_mesh`)
         """
-        from grav_design.io.atomic import atomic_write_text
-        from grav_design.io.export import FINGER_COLORS, export_mesh
-
         check_mesh_options(formats, frame)
         out = Path(out_dir)
         if out.exists() and not out.is_dir():
@@ -233,8 +232,6 @@ class Analysis:
 
 def check_mesh_options(formats, frame: str) -> None:
     """Refuse unknown mesh formats or frames (before any work or any file is written)."""
-    from grav_design.io.export import _check_frame
-
     bad = [f for f in formats if f not in MESH_FORMATS]
     if bad:
         raise GravError(f"unknown mesh format '{bad[0]}'; use {', '.join(MESH_FORMATS)}.")
@@ -360,8 +357,6 @@ def analyze(grav, obj=None, tolerance_mm: float = DEFAULT_TOLERANCE_MM, voxel_mm
         "blockers": [b.to_dict() for b in blk],
         "free_hand": objectb is not None,
     }
-    from grav_design.stability.report import grav_stability
-
     stab, stab_reason = grav_stability(grav, obj)  # which fingers the grip can spare
     return Analysis(grav, obj, reach, metrics, motion, objectb, reason, haptics, settings,
                     free_reach=free_reach, free_motion=free_motion, stability=stab, stability_reason=stab_reason)

@@ -10,7 +10,9 @@ export, the grasp) and to report values for its caller (``info``).
 from __future__ import annotations
 
 import functools
+import json
 import re
+import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -18,6 +20,14 @@ from typing import Any, Callable
 
 from grav_design.batch.spec import Job
 from grav_design.errors import GravError
+from grav_design.grasp.core import load_grasp
+from grav_design.grasp.auto import grasp_from_template
+from grav_design.grasp.ycb_affordance import MeshMissing, get_record, read_records, ycb_affordance_grasp
+from grav_design.hand.model import Hand
+from grav_design.io.export import export_grav
+from grav_design.objects.reload import reload_object
+from grav_design.simulate.blockers import as_blockers
+from grav_design.simulate.core import MAX_CONFIGURATIONS, check_lattice_size, simulate
 
 
 class JobSkipped(GravError):
@@ -67,15 +77,11 @@ JobRunner = Callable[[Job], Any]
 def _object(source: str, units: str | None):
     """The job's GraspObject, cached per worker process (objects repeat across jobs); the spec
     hashed the file, not the mesh content, so there is no content hash to check here."""
-    from grav_design.objects.reload import reload_object
-
     return reload_object(source, units, what="job's object")
 
 
 @functools.lru_cache(maxsize=8)
 def _hand(spec_json: str):
-    from grav_design.hand import Hand
-
     return Hand.from_json(spec_json)
 
 
@@ -84,8 +90,6 @@ def ycb_affordance_job_grasp(job: Job) -> tuple[Any, dict[str, Any]]:
 
     Raises :class:`JobSkipped` with the importer's sentence when the record's scan is absent.
     """
-    from grav_design.grasp.ycb_affordance import MeshMissing, get_record, read_records, ycb_affordance_grasp
-
     try:
         rec = next((r for r in read_records(job.grasp.data) if r.index == job.grasp.record and r.file == job.grasp.source), None)
         rec = rec if rec is not None else get_record(job.grasp.data, job.grasp.source)
@@ -96,7 +100,6 @@ def ycb_affordance_job_grasp(job: Job) -> tuple[Any, dict[str, Any]]:
 
 def build_grasp(job: Job):
     """The :class:`~grav_design.grasp.Grasp` of a job (template, grasp file or YCB-Affordance record)."""
-    from grav_design.grasp import grasp_from_template, load_grasp
 
     if job.grasp.kind == "ycb_affordance":
         return ycb_affordance_job_grasp(job)[0]
@@ -124,10 +127,6 @@ def simulate_job(job: Job):
 
 def export_files(grav: Any, formats, frame: str = "object") -> dict[str, bytes]:
     """The GraV's export files as ``{".ply": bytes, ...}`` (see :func:`grav_design.io.export.export_grav`)."""
-    import tempfile
-
-    from grav_design.io.export import export_grav
-
     out = {}
     with tempfile.TemporaryDirectory(prefix="grav-export-") as tmp:
         for fmt in formats:
@@ -139,9 +138,6 @@ def export_files(grav: Any, formats, frame: str = "object") -> dict[str, bytes]:
 
 def simulate_grasp(job: Job, grasp: Any):
     """Simulate ``grasp`` with the job's options (see :func:`simulate_job`)."""
-    from grav_design.simulate import simulate
-    from grav_design.simulate.core import MAX_CONFIGURATIONS, check_lattice_size
-
     opts = job.options
     free = list(grasp.free_fingers)
     wanted = opts.get("fingers")
@@ -173,10 +169,6 @@ def _freeze(item: Any) -> Any:
 
 @functools.lru_cache(maxsize=8)
 def _blockers(items: tuple) -> tuple:
-    import json
-
-    from grav_design.simulate.blockers import as_blockers
-
     raw = [json.loads(b) if isinstance(b, str) and b.startswith("{") else b for b in items]
     return tuple(as_blockers(raw))
 

@@ -30,6 +30,7 @@ from grav_design.batch.jobs import JobOutput, JobSkipped, export_files, simulate
 from grav_design.batch.run import check_scheduler_address, run_batch
 from grav_design.batch.spec import resolve_spec
 from grav_design.errors import GravError
+from grav_design.grasp.ycb_affordance import mano_hand, read_records
 from grav_design.hand.presets import get_hand
 from grav_design.io.atomic import atomic_write_text
 from grav_design.io.export import FRAMES
@@ -126,8 +127,6 @@ def build_ycb_affordance_dataset(data_dir, out_dir, step_deg: float = 5.0, worke
     (or ``<stem>.failed.json``), the dataset's ``manifest.csv`` / ``manifest.json`` and the
     batch's ``batch.csv``.
     """
-    from grav_design.grasp.ycb_affordance import mano_hand, read_records  # lazy: the MANO importer, not needed to import batch
-
     t0 = time.perf_counter()
     if not (0 < float(step_deg) <= 45):
         raise GravError(f"--step must be in (0, 45] degrees, got {step_deg}.")

@@ -134,7 +134,7 @@ def convert_cmd(
 
 def _object_of(grav):
     """The GraspObject a GraV was simulated on, from its metadata (refused if missing or changed since)."""
-    from grav_design.objects.reload import object_from_metadata
+    from grav_design.objects.reload import object_from_metadata  # lazy, as every CLI import: a fast --help
 
     obj = object_from_metadata(grav)
     if obj is None:

@@ -49,6 +49,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from grav_design import __version__
 from grav_design.colors import COLORMAP_TEXT, check_cost_range, cost_colors, cost_range
 from grav_design.colors import FINGER_COLORS as _PALETTE
 from grav_design.errors import GravError
@@ -190,8 +191,6 @@ def _ascii(text: str) -> str:
 
 
 def _version() -> str:
-    from grav_design import __version__
-
     return str(__version__)
 
 

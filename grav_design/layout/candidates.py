@@ -34,9 +34,15 @@ from typing import Any
 import numpy as np
 from scipy.spatial import cKDTree
 
+from grav_design.analysis.blockers import forbid_for, grav_blockers
+from grav_design.analysis.boundaries import refine_mesh
+from grav_design.analysis.haptics import haptic_surfaces, surface_distance
 from grav_design.errors import GravError
+from grav_design.grasp.core import angles_from_dict
 from grav_design.grav import GraV
-from grav_design.hand.names import ELEMENTS, FINGERS
+from grav_design.hand.model import Hand
+from grav_design.hand.names import DOFS, ELEMENTS, FINGERS
+from grav_design.hand.presets import get_hand
 from grav_design.simulate.blockers import Blocker, as_blockers
 from solvers.placement import farthest_point_sample, voxel_min_cost
 
@@ -258,15 +264,9 @@ def grasp_context(grav: GraV) -> GraspContext:
     spec, grasp, pose = meta.get("hand"), meta.get("grasp"), meta.get("wrist_pose")
     if spec is None or not isinstance(grasp, dict) or grasp.get("angles_deg") is None or pose is None:
         raise _NoContext("the GraV's metadata has no hand, grasp angles or wrist pose")
-    from grav_design.hand.model import Hand
-    from grav_design.hand.names import DOFS
-    from grav_design.hand.presets import get_hand
-
     hand = Hand.from_dict(spec) if isinstance(spec, dict) else get_hand(spec)
     a = grasp["angles_deg"]
     if isinstance(a, dict):
-        from grav_design.grasp.core import angles_from_dict
-
         angles = angles_from_dict(a, what="grasp angles in the GraV metadata")
     else:
         angles = np.radians(np.asarray(a, dtype=np.float64).reshape(len(DOFS)))
@@ -449,13 +449,8 @@ def surface_patches(
     spec in its metadata (so without a known fingertip radius) takes each element's closest
     approach to the surface as its clearance.
     """
-    from grav_design.analysis.haptics import haptic_surfaces
-
     names = list(grav.fingers) if fingers is None else [f for f in fingers if f in grav.fingers]
     if haptics is None:
-        from grav_design.analysis.blockers import forbid_for, grav_blockers
-        from grav_design.analysis.boundaries import refine_mesh
-
         forbid = forbid_for(grav_blockers(grav), obj)
         tol_mm = contact_tolerance_m * 1000.0
         if grav.metadata.get("hand"):
@@ -491,9 +486,7 @@ def _closest_approach_mm(grav: GraV, mesh, finger: str) -> dict[str, float]:
     (the clearance of a GraV with no hand spec: its points end where its element touches).
     Exact point-to-triangle distances (``analysis.haptics.surface_distance``) for the points
     near the surface, found first with a KD-tree over surface samples."""
-    import trimesh
-
-    from grav_design.analysis.haptics import surface_distance
+    import trimesh  # lazy: only GraVs without a hand spec need surface samples
 
     m = grav.finger_mask(finger)
     if not m.any() or len(mesh.faces) == 0:

@@ -22,7 +22,6 @@ JSON: a list (or one object) of ``{"kind": "forbid"|"obstruct", "shape": ..., ..
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -32,6 +31,8 @@ import numpy as np
 
 from grav_design.errors import GravError
 from grav_design.io.userfile import read_json
+from grav_design.objects.loader import load_object
+from solvers import sdf as S
 
 KINDS = ("forbid", "obstruct")
 SHAPES = ("box", "sphere", "capsule", "mesh", "faces")
@@ -133,8 +134,6 @@ class Blocker:
         if self.shape == "mesh":
             mesh = self._mesh
             if mesh is None:
-                from grav_design.objects import load_object
-
                 mesh = load_object(self.path).mesh
                 object.__setattr__(self, "_mesh", mesh)
             return np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int64)
@@ -162,8 +161,6 @@ class Blocker:
         Exact for box, sphere and capsule; mesh and faces use an SDF grid (``solvers.sdf``,
         spacing ``spacing``), values clamped at ``band``.
         """
-        from solvers import sdf as S
-
         p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
         v = np.asarray(self.values_m)
         if self.shape == "box":
@@ -184,9 +181,9 @@ class Blocker:
 
     def fcl_obstacle(self, obj):
         """The region for the exact backend: ("fcl", (geometry, transform)) or ("mesh", MeshObstacle)."""
-        import fcl
+        import fcl  # lazy: the exact backend's library, loaded only when that backend runs
 
-        from solvers.collide import MeshObstacle, capsule_transform
+        from solvers.collide import MeshObstacle, capsule_transform  # lazy: imports fcl
 
         v = np.asarray(self.values_m)
         if self.shape == "box":

@@ -7,7 +7,6 @@ Optional layers that cannot be found are left out and named in ``Scene.notes``.
 
 from __future__ import annotations
 
-import json
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -16,9 +15,18 @@ from typing import Any
 import numpy as np
 
 from grav_design.errors import GravError
+from grav_design.grasp.core import angles_from_dict, pose_from_dict
+from grav_design.grav import load_grav
+from grav_design.hand.model import Hand
+from grav_design.io.export import frame_matrix
 from grav_design.io.userfile import read_json
 from grav_design.names import FINGERS, N_DOFS
+from grav_design.objects.api import get_object
+from grav_design.objects.reload import object_from_metadata
 from grav_design.viz import colors as C
+from grav_design.viz.camera import bounds_of
+from grav_design.viz.geometry import box_mesh, capsules_mesh
+from grav_design.viz.handmesh import hand_mesh
 
 
 @dataclass
@@ -98,8 +106,6 @@ class Scene:
 
     def bounds(self, include_hand: bool = True) -> np.ndarray:
         """(2, 3) bounds (metres) of points, meshes and widgets."""
-        from grav_design.viz.camera import bounds_of
-
         sets = [self.points]
         for m in self.meshes:
             if m.kind == "hand" and not include_hand:
@@ -144,8 +150,6 @@ class Scene:
 def as_grav(grav):
     """A GraV from a GraV-like object or a ``.grav.npz`` path."""
     if isinstance(grav, (str, os.PathLike)):
-        from grav_design.grav import load_grav
-
         return load_grav(grav)
     for attr in ("points", "cost", "finger"):
         if not hasattr(grav, attr):
@@ -165,8 +169,6 @@ def _object_layer(obj, metadata: dict, notes: list[str]):
         return None, None
     if obj is None:
         # the picture can be drawn without the object: a missing or changed object is a note
-        from grav_design.objects.reload import object_from_metadata  # lazy: objects imports trimesh
-
         try:
             obj = object_from_metadata(metadata)
         except GravError as exc:
@@ -175,8 +177,6 @@ def _object_layer(obj, metadata: dict, notes: list[str]):
         if obj is None:
             return None, None
     elif isinstance(obj, (str, os.PathLike)):
-        from grav_design.objects import get_object
-
         # a mesh file is read in the unit the GraV was simulated in (e.g. a scan in mm)
         info = metadata.get("object") or {}
         units = info.get("units") if isinstance(info, dict) and Path(obj).is_file() else None
@@ -195,10 +195,8 @@ def _pose_matrix(pose) -> np.ndarray | None:
         return None
     if isinstance(pose, dict):
         try:
-            from grav_design.grasp.core import pose_from_dict
-
             return np.asarray(pose_from_dict(pose), dtype=float)
-        except (ImportError, GravError):
+        except GravError:
             return None
     try:
         return np.asarray(pose, dtype=float).reshape(4, 4)
@@ -210,10 +208,8 @@ def _angles_vector(value, factor: float) -> np.ndarray | None:
     """(21,) radians from a list (scaled by ``factor``) or a ``{DOF: degrees}`` dict."""
     if isinstance(value, dict):
         try:
-            from grav_design.grasp.core import angles_from_dict
-
             return np.asarray(angles_from_dict(value), dtype=float)
-        except (ImportError, GravError):
+        except GravError:
             return None
     try:
         a = np.asarray(value, dtype=float).reshape(-1) * factor
@@ -258,11 +254,6 @@ def _hand_layers(hand, metadata: dict, grav, notes: list[str], sectors: int = 12
         if not spec:
             return []
         try:
-            from grav_design.hand.model import Hand
-        except ImportError:
-            notes.append("hand not shown: the hand module is not available")
-            return []
-        try:
             hand = Hand.from_dict(spec)
         except GravError as exc:
             notes.append(f"hand not shown: {exc}")
@@ -270,8 +261,6 @@ def _hand_layers(hand, metadata: dict, grav, notes: list[str], sectors: int = 12
     if angles is None or wrist is None:
         notes.append("hand not shown: the GraV metadata has no grasp angles or wrist pose")
         return []
-    from grav_design.viz.handmesh import hand_mesh
-
     parts = hand_mesh(hand, angles, style=style, voxel_mm=voxel_mm, sectors=sectors)
     R, t = wrist[:3, :3], wrist[:3, 3]
     # a GraV scaled about the wrist (GraV.scale) keeps the unscaled hand spec in its metadata:
@@ -304,8 +293,6 @@ def _blocker_layers(obj, metadata: dict, notes: list[str]) -> list[MeshLayer]:
     ``obstruct`` regions are obstacles and drawn opaque; ``forbid`` regions (left out of the
     GraV) translucent red; ``faces`` blockers as a red overlay on the object's face group.
     """
-    from grav_design.viz.geometry import box_mesh, capsules_mesh
-
     out = []
     for i, blk in enumerate(metadata.get("blockers") or []):
         if isinstance(blk, str):
@@ -556,8 +543,6 @@ def _to_object_frame(vertices: np.ndarray, path: Path) -> np.ndarray:
         if len(parts) >= 3 and parts[0] == "comment" and parts[1] == "frame":
             frame = parts[2].rstrip(":")
             if frame in ("unity", "y_up"):
-                from grav_design.io.export import frame_matrix
-
                 m, _ = frame_matrix(frame, "ply")
                 return vertices @ np.linalg.inv(m).T
     return vertices
