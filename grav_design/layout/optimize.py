@@ -53,6 +53,7 @@ from grav_design.layout.candidates import (
     surface_patches,
 )
 from grav_design.layout.widgets import Widget, coerce_widgets
+from grav_design.objects.reload import ObjectMissing, object_from_metadata
 from solvers.placement import PlacementProblem, PlacementResult, solve_placement
 
 DEFAULTS: dict[str, Any] = {
@@ -315,8 +316,6 @@ def _resolve_mesh(grav: GraV, mesh):
 
 def _resolve_object(grav: GraV):
     """The GraV's object (hash checked: a changed object is a sentence), or None when it cannot be loaded."""
-    from grav_design.objects.reload import ObjectMissing, object_from_metadata  # lazy: objects imports trimesh
-
     try:
         return object_from_metadata(grav)
     except ObjectMissing:  # the layout goes on without the object (air candidates; a note says so)
