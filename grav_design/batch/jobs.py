@@ -20,14 +20,9 @@ from typing import Any, Callable
 
 from grav_design.batch.spec import Job
 from grav_design.errors import GravError
-from grav_design.grasp.core import load_grasp
-from grav_design.grasp.auto import grasp_from_template
-from grav_design.grasp.ycb_affordance import MeshMissing, get_record, read_records, ycb_affordance_grasp
 from grav_design.hand.model import Hand
 from grav_design.io.export import export_grav
 from grav_design.objects.reload import reload_object
-from grav_design.simulate.blockers import as_blockers
-from grav_design.simulate.core import MAX_CONFIGURATIONS, check_lattice_size, simulate
 
 
 class JobSkipped(GravError):
@@ -70,6 +65,9 @@ class JobResult:
     info: dict[str, Any] = field(default_factory=dict)
 
 
+# The grasp and simulate imports of this module sit inside the job functions: ``import
+# grav_design.batch`` (spec checks, manifests, the CLI's batch commands) then takes about 0.45 s
+# CPU instead of 1 s; only the workers that run a job need the simulator and the grasp importers.
 JobRunner = Callable[[Job], Any]
 
 
@@ -90,6 +88,8 @@ def ycb_affordance_job_grasp(job: Job) -> tuple[Any, dict[str, Any]]:
 
     Raises :class:`JobSkipped` with the importer's sentence when the record's scan is absent.
     """
+    from grav_design.grasp.ycb_affordance import MeshMissing, get_record, read_records, ycb_affordance_grasp  # lazy: batch import stays light
+
     try:
         rec = next((r for r in read_records(job.grasp.data) if r.index == job.grasp.record and r.file == job.grasp.source), None)
         rec = rec if rec is not None else get_record(job.grasp.data, job.grasp.source)
@@ -100,6 +100,8 @@ def ycb_affordance_job_grasp(job: Job) -> tuple[Any, dict[str, Any]]:
 
 def build_grasp(job: Job):
     """The :class:`~grav_design.grasp.Grasp` of a job (template, grasp file or YCB-Affordance record)."""
+    from grav_design.grasp import grasp_from_template, load_grasp  # lazy: batch import stays light
+
 
     if job.grasp.kind == "ycb_affordance":
         return ycb_affordance_job_grasp(job)[0]
@@ -138,6 +140,8 @@ def export_files(grav: Any, formats, frame: str = "object") -> dict[str, bytes]:
 
 def simulate_grasp(job: Job, grasp: Any):
     """Simulate ``grasp`` with the job's options (see :func:`simulate_job`)."""
+    from grav_design.simulate.core import MAX_CONFIGURATIONS, check_lattice_size, simulate  # lazy: batch import stays light
+
     opts = job.options
     free = list(grasp.free_fingers)
     wanted = opts.get("fingers")
@@ -169,6 +173,8 @@ def _freeze(item: Any) -> Any:
 
 @functools.lru_cache(maxsize=8)
 def _blockers(items: tuple) -> tuple:
+    from grav_design.simulate.blockers import as_blockers  # lazy: batch import stays light
+
     raw = [json.loads(b) if isinstance(b, str) and b.startswith("{") else b for b in items]
     return tuple(as_blockers(raw))
 
