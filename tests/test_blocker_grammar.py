@@ -89,7 +89,10 @@ def test_face_group_needs_the_object_and_gets_it_lazily():
     assert calls == [1] and len(shapes) == 1 and not notes
     k = objects.get_object("knife")
     blade = k.mesh.vertices[k.mesh.faces[k.face_group("blade")].reshape(-1)][:20]
-    assert shapes[0].contains(np.vstack([blade, k.mesh.bounds[1] + 0.05])).tolist() == [True] * 20 + [False]
+    pts = np.vstack([blade, k.mesh.bounds[1] + 0.05])
+    assert shapes[0].contains(pts).tolist() == [True] * 20 + [False]
+    assert shapes[0].contains(pts).tolist() == [True] * 20 + [False]  # the region's grid is built once
+    assert len(shapes[0].blocker._grids) == 1
     shapes, notes = parse_forbid(["forbid:faces:blade"], obj=lambda: None)
     assert not shapes and "not checked" in notes[0]
 

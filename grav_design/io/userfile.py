@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from grav_design.errors import GravError, clip
+from grav_design.io.kinds import describe_file
 
 #: Largest user text file (hand spec, widget list, batch spec, grasp file) read, bytes.
 MAX_TEXT_BYTES = 16 * 1024 * 1024
@@ -60,8 +61,6 @@ def read_text(path: str | os.PathLike, what: str) -> str:
 
 
 def _not_text(p: Path, what: str, why: str) -> str:
-    from grav_design.io.kinds import describe_file
-
     kind = describe_file(p)
     if kind:
         return f"{clip(p)} is {kind}, not a {what}."

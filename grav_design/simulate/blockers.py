@@ -66,6 +66,7 @@ class Blocker:
     group: str | None = None
     margin_m: float = DEFAULT_FACES_MARGIN_MM / 1000.0
     _mesh: Any = field(default=None, compare=False, repr=False)
+    _grids: Any = field(default=None, compare=False, repr=False)  # SDF grids of mesh / faces regions
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -169,11 +170,26 @@ class Blocker:
             return S.sphere_sdf(p, v[:3], v[3])
         if self.shape == "capsule":
             return S.capsule_sdf(p, v[:3], v[3:6], v[6])
-        verts, faces = self.triangles(obj)
-        if self.shape == "mesh":
-            return S.mesh_sdf(verts, faces, spacing=spacing, band=band).sample(p)
-        grid = S.mesh_sdf(verts, faces, spacing=spacing, band=max(band, self.margin_m + 2 * spacing), signed=False)
-        return grid.sample(p) - self.margin_m
+        return self._grid(obj, spacing, band).sample(p) - (self.margin_m if self.shape == "faces" else 0.0)
+
+    def _grid(self, obj, spacing: float, band: float):
+        """The SDF grid of a mesh / faces region, built once per object, spacing and band (the
+        layout tests every widget footprint against the same region)."""
+        if self._grids is None:
+            object.__setattr__(self, "_grids", {})
+        key = (id(obj) if self.shape == "faces" else None, getattr(obj, "content_hash", None) if self.shape == "faces" else None,
+               float(spacing), float(band))
+        grid = self._grids.get(key)
+        if grid is None:
+            verts, faces = self.triangles(obj)
+            if self.shape == "mesh":
+                grid = S.mesh_sdf(verts, faces, spacing=spacing, band=band)
+            else:
+                grid = S.mesh_sdf(verts, faces, spacing=spacing, band=max(band, self.margin_m + 2 * spacing), signed=False)
+            if len(self._grids) >= 4:
+                self._grids.clear()
+            self._grids[key] = grid
+        return grid
 
     def contains(self, points: np.ndarray, obj, spacing: float = 0.002) -> np.ndarray:
         """(n,) bool: points inside the region or on its boundary (``forbid`` removes these)."""
