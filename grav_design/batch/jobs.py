@@ -10,7 +10,9 @@ export, the grasp) and to report values for its caller (``info``).
 from __future__ import annotations
 
 import functools
+import json
 import re
+import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -18,6 +20,9 @@ from typing import Any, Callable, Mapping
 
 from grav_design.batch.spec import Job
 from grav_design.errors import GravError
+from grav_design.hand.model import Hand
+from grav_design.io.export import export_grav
+from grav_design.objects.reload import reload_object
 
 
 class JobSkipped(GravError):
@@ -60,22 +65,21 @@ class JobResult:
     info: dict[str, Any] = field(default_factory=dict)
 
 
+# The grasp and simulate imports of this module sit inside the job functions: ``import
+# grav_design.batch`` (spec checks, manifests, the CLI's batch commands) then takes about 0.45 s
+# CPU instead of 1 s; only the workers that run a job need the simulator and the grasp importers.
 JobRunner = Callable[[Job], Any]
 
 
 @functools.lru_cache(maxsize=4)
 def _object(source: str, units: str | None):
-    """The job's GraspObject, cached per worker process (objects repeat across jobs)."""
-    from grav_design.objects import get_object
-
-    text = source[len("builtin:"):] if source.startswith("builtin:") else source
-    return get_object(text, units=units)
+    """The job's GraspObject, cached per worker process (objects repeat across jobs); the spec
+    hashed the file, not the mesh content, so there is no content hash to check here."""
+    return reload_object(source, units, what="job's object")
 
 
 @functools.lru_cache(maxsize=8)
 def _hand(spec_json: str):
-    from grav_design.hand import Hand
-
     return Hand.from_json(spec_json)
 
 
@@ -84,7 +88,7 @@ def ycb_affordance_job_grasp(job: Job) -> tuple[Any, dict[str, Any]]:
 
     Raises :class:`JobSkipped` with the importer's sentence when the record's scan is absent.
     """
-    from grav_design.grasp.ycb_affordance import MeshMissing, get_record, read_records, ycb_affordance_grasp
+    from grav_design.grasp.ycb_affordance import MeshMissing, get_record, read_records, ycb_affordance_grasp  # lazy: batch import stays light
 
     try:
         rec = next((r for r in read_records(job.grasp.data) if r.index == job.grasp.record and r.file == job.grasp.source), None)
@@ -96,7 +100,8 @@ def ycb_affordance_job_grasp(job: Job) -> tuple[Any, dict[str, Any]]:
 
 def build_grasp(job: Job):
     """The :class:`~grav_design.grasp.Grasp` of a job (template, grasp file or YCB-Affordance record)."""
-    from grav_design.grasp import grasp_from_template, load_grasp
+    from grav_design.grasp import grasp_from_template, load_grasp  # lazy: batch import stays light
+
 
     if job.grasp.kind == "ycb_affordance":
         return ycb_affordance_job_grasp(job)[0]
@@ -124,10 +129,6 @@ def simulate_job(job: Job):
 
 def export_files(grav: Any, formats, frame: str = "object") -> dict[str, bytes]:
     """The GraV's export files as ``{".ply": bytes, ...}`` (see :func:`grav_design.io.export.export_grav`)."""
-    import tempfile
-
-    from grav_design.io.export import export_grav
-
     out = {}
     with tempfile.TemporaryDirectory(prefix="grav-export-") as tmp:
         for fmt in formats:
@@ -139,8 +140,7 @@ def export_files(grav: Any, formats, frame: str = "object") -> dict[str, bytes]:
 
 def simulate_grasp(job: Job, grasp: Any):
     """Simulate ``grasp`` with the job's options (see :func:`simulate_job`)."""
-    from grav_design.simulate import simulate
-    from grav_design.simulate.core import MAX_CONFIGURATIONS, check_lattice_size
+    from grav_design.simulate.core import MAX_CONFIGURATIONS, check_lattice_size, simulate  # lazy: batch import stays light
 
     opts = job.options
     free = list(grasp.free_fingers)
@@ -173,9 +173,7 @@ def _freeze(item: Any) -> Any:
 
 @functools.lru_cache(maxsize=8)
 def _blockers(items: tuple) -> tuple:
-    import json
-
-    from grav_design.simulate.blockers import as_blockers
+    from grav_design.simulate.blockers import as_blockers  # lazy: batch import stays light
 
     raw = [json.loads(b) if isinstance(b, str) and b.startswith("{") else b for b in items]
     return tuple(as_blockers(raw))

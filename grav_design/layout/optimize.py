@@ -55,6 +55,7 @@ from grav_design.layout.candidates import (
 )
 from grav_design.layout.diagnose import FILTERS, LayoutInfeasible, diagnose, time_limit_error
 from grav_design.layout.widgets import Widget, coerce_widgets
+from grav_design.objects.reload import ObjectMissing, object_from_metadata
 from solvers.placement import PlacementProblem, PlacementResult, solve_placement
 
 DEFAULTS: dict[str, Any] = {
@@ -216,10 +217,10 @@ class Layout:
 def load_layout_dict(path: str | os.PathLike) -> dict[str, Any]:
     """Read a layout JSON written by :meth:`Layout.save` (as a dict)."""
     from grav_design.io.kinds import check_data_kind
-    from grav_design.io.userfile import parse_json, read_text
+    from grav_design.io.userfile import read_json
 
     p = Path(path)
-    data = parse_json(read_text(p, "layout file"), str(p))
+    data = read_json(p, "layout file")
     check_data_kind(data, str(p), "a layout file")
     if not isinstance(data, dict) or "widgets" not in data:
         raise GravError(f"{p} is not a layout file (no 'widgets').")
@@ -320,22 +321,10 @@ def _resolve_mesh(grav: GraV, mesh):
 
 
 def _resolve_object(grav: GraV):
-    """The GraspObject named in the GraV metadata, when the objects module can load it (else None)."""
-    obj = grav.metadata.get("object") or {}
-    src = obj.get("source") if isinstance(obj, dict) else None
-    if not src or str(src) == "builtin:synthetic":
-        return None
-    builtin = str(src).startswith("builtin:")
+    """The GraV's object (hash checked: a changed object is a sentence), or None when it cannot be loaded."""
     try:
-        from grav_design import objects as _objects
-
-        get_object = getattr(_objects, "get_object", None)
-        if get_object is None:
-            return None
-        if builtin:
-            return get_object(str(src)[len("builtin:"):])
-        return get_object(str(src), units=obj.get("units"))
-    except (GravError, ImportError, OSError, ValueError, TypeError):
+        return object_from_metadata(grav)
+    except ObjectMissing:  # the layout goes on without the object (air candidates; a note says so)
         return None
 
 
@@ -413,9 +402,7 @@ def _build(grav: GraV, widgets: list[Widget], p: dict[str, Any], mesh, patches, 
             fields[f].distance_to_boundary(fields[f].points[:1], voxel)
             _check_time(p, deadline, f"the {f}'s distance grid was computed")
     blockers = list(grav.metadata.get("blockers") or []) + list(p["forbid"] or [])
-    needs_obj = any(isinstance(b, dict) and str(b.get("shape", "")).lower() in ("mesh", "faces")
-                    and str(b.get("kind", "forbid")).lower() == "forbid" for b in blockers)
-    shapes, bnotes = parse_forbid(blockers, obj=_resolve_object(grav) if needs_obj else None)
+    shapes, bnotes = parse_forbid(blockers, obj=lambda: _resolve_object(grav))  # the object only for faces blockers
     notes.extend(bnotes)
     all_rest = np.array([rests[f] for f in rests]) if rests else np.zeros((0, 3))
     d_rest = (np.min(np.linalg.norm(cands.positions[:, None, :] - all_rest[None], axis=2), axis=1)

@@ -22,7 +22,6 @@ JSON: a list (or one object) of ``{"kind": "forbid"|"obstruct", "shape": ..., ..
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,6 +30,9 @@ from typing import Any, Iterable
 import numpy as np
 
 from grav_design.errors import GravError
+from grav_design.io.userfile import read_json
+from grav_design.objects.loader import load_object
+from solvers import sdf as S
 
 KINDS = ("forbid", "obstruct")
 SHAPES = ("box", "sphere", "capsule", "mesh", "faces")
@@ -64,6 +66,7 @@ class Blocker:
     group: str | None = None
     margin_m: float = DEFAULT_FACES_MARGIN_MM / 1000.0
     _mesh: Any = field(default=None, compare=False, repr=False)
+    _grids: Any = field(default=None, compare=False, repr=False)  # SDF grids of mesh / faces regions
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -132,8 +135,6 @@ class Blocker:
         if self.shape == "mesh":
             mesh = self._mesh
             if mesh is None:
-                from grav_design.objects import load_object
-
                 mesh = load_object(self.path).mesh
                 object.__setattr__(self, "_mesh", mesh)
             return np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int64)
@@ -161,8 +162,6 @@ class Blocker:
         Exact for box, sphere and capsule; mesh and faces use an SDF grid (``solvers.sdf``,
         spacing ``spacing``), values clamped at ``band``.
         """
-        from solvers import sdf as S
-
         p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
         v = np.asarray(self.values_m)
         if self.shape == "box":
@@ -171,11 +170,26 @@ class Blocker:
             return S.sphere_sdf(p, v[:3], v[3])
         if self.shape == "capsule":
             return S.capsule_sdf(p, v[:3], v[3:6], v[6])
-        verts, faces = self.triangles(obj)
-        if self.shape == "mesh":
-            return S.mesh_sdf(verts, faces, spacing=spacing, band=band).sample(p)
-        grid = S.mesh_sdf(verts, faces, spacing=spacing, band=max(band, self.margin_m + 2 * spacing), signed=False)
-        return grid.sample(p) - self.margin_m
+        return self._grid(obj, spacing, band).sample(p) - (self.margin_m if self.shape == "faces" else 0.0)
+
+    def _grid(self, obj, spacing: float, band: float):
+        """The SDF grid of a mesh / faces region, built once per object, spacing and band (the
+        layout tests every widget footprint against the same region)."""
+        if self._grids is None:
+            object.__setattr__(self, "_grids", {})
+        key = (id(obj) if self.shape == "faces" else None, getattr(obj, "content_hash", None) if self.shape == "faces" else None,
+               float(spacing), float(band))
+        grid = self._grids.get(key)
+        if grid is None:
+            verts, faces = self.triangles(obj)
+            if self.shape == "mesh":
+                grid = S.mesh_sdf(verts, faces, spacing=spacing, band=band)
+            else:
+                grid = S.mesh_sdf(verts, faces, spacing=spacing, band=max(band, self.margin_m + 2 * spacing), signed=False)
+            if len(self._grids) >= 4:
+                self._grids.clear()
+            self._grids[key] = grid
+        return grid
 
     def contains(self, points: np.ndarray, obj, spacing: float = 0.002) -> np.ndarray:
         """(n,) bool: points inside the region or on its boundary (``forbid`` removes these)."""
@@ -183,9 +197,9 @@ class Blocker:
 
     def fcl_obstacle(self, obj):
         """The region for the exact backend: ("fcl", (geometry, transform)) or ("mesh", MeshObstacle)."""
-        import fcl
+        import fcl  # lazy: the exact backend's library, loaded only when that backend runs
 
-        from solvers.collide import MeshObstacle, capsule_transform
+        from solvers.collide import MeshObstacle, capsule_transform  # lazy: imports fcl
 
         v = np.asarray(self.values_m)
         if self.shape == "box":
@@ -234,10 +248,16 @@ def parse_blocker(text: str) -> Blocker:
 
 
 def _vec(d: dict, key: str, n: int, where: str) -> list[float]:
+    """``n`` finite numbers (millimetres) under ``key`` (which ends in ``_mm``) of a JSON blocker."""
     if key not in d:
-        raise GravError(f"{where} needs '{key}'.")
+        base = key[: -len("_mm")]
+        unitless = [k for k in (base, base + "_m") if k in d]
+        if unitless:
+            raise GravError(f"{where} gives '{unitless[0]}' without the _mm suffix; lengths of a JSON blocker are "
+                            f"millimetres, written '{key}'.")
+        raise GravError(f"{where} needs '{key}' (millimetres).")
     v = d[key]
-    if isinstance(v, (int, float)):
+    if isinstance(v, (int, float)) and not isinstance(v, bool):
         v = [v]
     try:
         out = [float(x) for x in v]
@@ -245,6 +265,8 @@ def _vec(d: dict, key: str, n: int, where: str) -> list[float]:
         raise GravError(f"{where}: '{key}' must be numbers (mm).") from None
     if len(out) != n:
         raise GravError(f"{where}: '{key}' must have {n} numbers (mm), got {len(out)}.")
+    if not all(math.isfinite(x) for x in out):
+        raise GravError(f"{where}: '{key}' must be finite numbers (mm).")
     return out
 
 
@@ -263,7 +285,7 @@ def blocker_from_dict(d: dict) -> Blocker:
     elif shape == "mesh":
         return Blocker(kind, shape, path=str(d.get("path", "")))
     elif shape == "faces":
-        margin = float(d.get("margin_mm", DEFAULT_FACES_MARGIN_MM))
+        margin = _vec(d, "margin_mm", 1, where)[0] if "margin_mm" in d or "margin" in d else DEFAULT_FACES_MARGIN_MM
         return Blocker(kind, shape, group=str(d.get("group", "")), margin_m=margin / 1000.0)
     else:
         return Blocker(kind, shape)  # raises the shape sentence
@@ -272,10 +294,8 @@ def blocker_from_dict(d: dict) -> Blocker:
 
 def load_blockers(path: str | Path) -> list[Blocker]:
     """Blockers from a JSON file (a list of blocker objects, or one)."""
-    from grav_design.io.userfile import parse_json, read_text
-
     p = Path(path)
-    data = parse_json(read_text(p, "blocker file"), f"blocker file {p}")
+    data = read_json(p, "blocker file")
     if isinstance(data, dict):
         data = data.get("blockers", [data])
     if not isinstance(data, list):
