@@ -6,7 +6,8 @@ and the exact (FCL) backend's rate on the same grid. The exact backend is run on
 subsample of the configurations the fast flood fill evaluated (``--exact-sample`` per finger,
 valid and invalid alike) and its full-fill time is extrapolated from that rate; the table says
 so. Peak memory: tracemalloc peak (numpy buffers included; from a second, untimed run, as
-tracemalloc slows Python-level code) and the process's max RSS.
+tracemalloc slows Python-level code), the peak RSS (VmHWM) of a fresh process per kernel and
+step, and this process's max RSS.
 
     python bench/bench_simulate.py [--steps 5,2.5] [--exact-sample 600]
 
@@ -48,7 +49,7 @@ def kernel_table(grasp, steps, repeat: int) -> None:
     print(f"\n## fast kernels, whole hand (load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores, "
           f"numba threads {numba_threads()})")
     print("| step° | kernel | evaluated | points | wall s (best) | CPU s (best) | cfg/s (wall) | vs reference (wall) "
-          "| vs reference (CPU) | tracemalloc peak MB | max RSS MB (own process) | same bit for bit |")
+          "| vs reference (CPU) | tracemalloc peak MB | peak RSS MB (fresh process, VmHWM) | same bit for bit |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for step in steps:
         best: dict[str, tuple[float, float]] = {}
@@ -73,6 +74,7 @@ def kernel_table(grasp, steps, repeat: int) -> None:
             peak[kernel] = tracemalloc.get_traced_memory()[1] / 2**20
             tracemalloc.stop()
         rss = {k: child_rss_mb(step, k) for k in ("configuration", "prefix")}
+        HWM[step] = rss["prefix"]
         same = digest["configuration"] == digest["prefix"] and evaluated["configuration"] == evaluated["prefix"]
         ref_w, ref_c = best["configuration"]
         for kernel in ("configuration", "prefix"):
@@ -80,8 +82,16 @@ def kernel_table(grasp, steps, repeat: int) -> None:
             print(f"| {step:g} | {kernel} | {evaluated[kernel]:,} | {points[kernel]:,} | {w:.3f} | {c:.3f} "
                   f"| {evaluated[kernel] / w:,.0f} | {ref_w / w:.2f}x | {ref_c / c:.2f}x | {peak[kernel]:.0f} | {rss[kernel]:.0f} "
                   f"| {'yes' if same else 'NO'} |")
-    print("max RSS: a fresh process that builds the grasp and runs one whole-hand simulation with that kernel "
-          "(libraries, grid and GraV included).")
+    print("peak RSS: the VmHWM (/proc/self/status) of a fresh process that builds the grasp and runs one whole-hand "
+          "simulation with that kernel (libraries, SDF grid and the finished GraV included; numba allocations too, "
+          "which tracemalloc does not see).")
+    if 5.0 in HWM and len(HWM) > 1:
+        for step, mb in HWM.items():
+            if step != 5.0:
+                print(f"prefix kernel at {step:g}°: peak RSS {mb:.0f} MB, {mb - HWM[5.0]:.0f} MB above the 5° process "
+                      f"({HWM[5.0]:.0f} MB, same libraries and grid). Old figure (before issue 18's memory work): 1143 MB vs "
+                      "388 MB, read as the child's ru_maxrss, which Linux carries over from the parent across fork/exec, "
+                      "so it measured the bench process itself, not the simulation.")
     print("targets (prefix kernel, inside the library): whole hand at 5° <= 0.3 s, at 2.5° <= 3 s, peak memory at "
           "2.5° <= 600 MB, the same points bit for bit as the per-configuration kernel.")
 
@@ -94,12 +104,19 @@ from grav_design.objects import get_object
 from grav_design.simulate import simulate
 g = grasp_from_template(get_hand(DEFAULT_PRESET), get_object(sys.argv[3]), sys.argv[4])
 simulate(g, fingers=FINGERS, step_deg=float(sys.argv[1]), fast_kernel=sys.argv[2])
-print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
+print([int(l.split()[1]) / 1024 for l in open("/proc/self/status") if l.startswith("VmHWM")][0])
 """
 
 
+HWM: dict[float, float] = {}
+
+
 def child_rss_mb(step: float, kernel: str) -> float:
-    """Max RSS (MB) of a fresh process running one whole-hand simulation with ``kernel``."""
+    """Peak RSS (MB, VmHWM) of a fresh process running one whole-hand simulation with ``kernel``.
+
+    Not ``ru_maxrss``: Linux keeps the parent's high-water mark in the child's across fork/exec,
+    so a child started from this (large) bench process would report the bench's own peak.
+    """
     args = ARGS
     out = subprocess.run([sys.executable, "-c", _CHILD, str(step), kernel, args.object, args.template],
                          check=True, capture_output=True, text=True).stdout

@@ -80,6 +80,28 @@ def _row_keys(index: np.ndarray) -> np.ndarray:
     return idx.view(np.dtype([("x", np.int64), ("y", np.int64), ("z", np.int64)])).reshape(-1)
 
 
+def _voxel_keys(pts: np.ndarray, voxel_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """One int64 key per point (the three voxel indices packed, 21 bits each) and the lowest index."""
+    idx = np.floor(pts / voxel_m).astype(np.int64)
+    lo = idx.min(axis=0)
+    rel = idx - lo
+    if rel.max(initial=0) >= (1 << 21):
+        raise GravError(f"the cloud spans more than {(1 << 21) * voxel_m:g} m at {voxel_m * 1000:g} mm voxels; use a coarser voxel size.")
+    return (rel[:, 0] << 42) | (rel[:, 1] << 21) | rel[:, 2], lo
+
+
+def occupied_voxels(points: np.ndarray, voxel_m: float = DEFAULT_VOXEL_M) -> int:
+    """Number of voxels of the lattice ``floor(p / voxel_m)`` holding at least one point
+    (``len(voxelize(points, voxel_m=voxel_m).index)`` without the per-voxel costs and counts)."""
+    if voxel_m <= 0:
+        raise GravError(f"the voxel size must be positive, got {voxel_m * 1000:g} mm.")
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if len(pts) == 0:
+        return 0
+    key = np.sort(_voxel_keys(pts, voxel_m)[0])
+    return int(1 + np.count_nonzero(key[1:] != key[:-1]))
+
+
 def voxelize(points: np.ndarray, cost: np.ndarray | None = None, voxel_m: float = DEFAULT_VOXEL_M) -> VoxelField:
     """Voxelise points on the lattice ``floor(p / voxel_m)``.
 
@@ -95,13 +117,8 @@ def voxelize(points: np.ndarray, cost: np.ndarray | None = None, voxel_m: float 
     c = np.zeros(len(pts)) if cost is None else np.asarray(cost, dtype=np.float64).reshape(-1)
     if len(pts) == 0:
         return VoxelField(voxel_m, np.zeros((0, 3), np.int64), np.zeros(0), np.zeros(0, np.int64))
-    idx = np.floor(pts / voxel_m).astype(np.int64)
     # pack the three indices into one int64 key (21 bits each) so np.unique is 1-D and fast
-    lo = idx.min(axis=0)
-    rel = idx - lo
-    if rel.max(initial=0) >= (1 << 21):
-        raise GravError(f"the cloud spans more than {(1 << 21) * voxel_m:g} m at {voxel_m * 1000:g} mm voxels; use a coarser voxel size.")
-    key = (rel[:, 0] << 42) | (rel[:, 1] << 21) | rel[:, 2]
+    key, lo = _voxel_keys(pts, voxel_m)
     ukey, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
     inverse = inverse.reshape(-1)
     mask = (1 << 21) - 1
@@ -292,7 +309,8 @@ class GraV:
 
     def volume_cm3(self, voxel_m: float = DEFAULT_VOXEL_M, finger: str | None = None) -> float:
         """Reachable volume, cm^3, as occupied voxels (default 2 mm) x voxel volume."""
-        return self.voxel_field(voxel_m, finger).volume_cm3
+        pts = self.points if finger is None else self.points[self.finger_mask(finger)]
+        return float(occupied_voxels(pts, voxel_m) * (voxel_m * 100.0) ** 3)
 
     # --------------------------------------------------------------- transforms
     def scale(self, factor: float) -> "GraV":
@@ -324,8 +342,8 @@ class GraV:
             "configurations_reachable": stats.get("configurations_reachable"),
             "cost_min_deg": float(c.min()) if len(c) else None,
             "cost_max_deg": float(c.max()) if len(c) else None,
-            "volume_cm3": round(self.volume_cm3(voxel_m, finger), 4),
-            "occupied_volume_cm3": round(self.volume_cm3(voxel_m, finger), 4),
+            "volume_cm3": (vol := round(self.volume_cm3(voxel_m, finger), 4)),
+            "occupied_volume_cm3": vol,
             "bbox_mm": self.bbox_mm(finger),
         }
 
@@ -370,7 +388,7 @@ class GraV:
         arrays["metadata"] = np.array(json.dumps(meta, default=_json_default))
         with atomic_path(path, suffix=".npz") as tmp:
             with open(tmp, "wb") as fh:
-                np.savez_compressed(fh, **arrays)
+                _savez_deflate(fh, arrays)
                 fh.flush()
                 os.fsync(fh.fileno())
         return path
@@ -387,6 +405,21 @@ class GraV:
             and all(np.array_equal(v, other.costs[k]) for k, v in self.costs.items())
         )
         return bool(same and (not metadata or json.dumps(self.metadata, sort_keys=True, default=_json_default) == json.dumps(other.metadata, sort_keys=True, default=_json_default)))
+
+
+#: zlib level of the ``.grav.npz`` members: 3 writes the same size as numpy's default (6) on
+#: GraV arrays in half the time (bench/bench_startup.py); any level reads back the same
+NPZ_COMPRESSLEVEL = 3
+
+
+def _savez_deflate(fh, arrays: dict[str, np.ndarray]) -> None:
+    """``np.savez_compressed(fh, **arrays)`` with :data:`NPZ_COMPRESSLEVEL` (same file format:
+    a zip of ``NAME.npy`` members, deflated)."""
+    with zipfile.ZipFile(fh, mode="w", compression=zipfile.ZIP_DEFLATED, compresslevel=NPZ_COMPRESSLEVEL,
+                         allowZip64=True) as zf:
+        for name, value in arrays.items():
+            with zf.open(f"{name}.npy", "w", force_zip64=True) as member:
+                np.lib.format.write_array(member, np.asanyarray(value), allow_pickle=False)
 
 
 def _json_default(obj: Any) -> Any:

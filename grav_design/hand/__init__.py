@@ -1,13 +1,48 @@
 """grav_design.hand: the anthropometric hand (spec, FK, capsules, palm, presets, variants).
 
 See docs/hand.md for frames, conventions, the RoM table with sources and the JSON format.
+
+The names (``FINGERS``, ``DOFS``, ...) are imported at once; the model, spec, presets and
+variants on first use (PEP 562), so that a module needing only the names (``grav_design.grav``,
+``grav-design info``) does not pay for pydantic and the hand model.
 """
 
-from grav_design.hand.model import Capsules, Hand, Palm, thumb_rest_rotation
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING
+
 from grav_design.hand.names import DOFS, ELEMENTS, FINGER_DOFS, FINGERS, JOINTS, SEGMENTS
-from grav_design.hand.presets import DEFAULT_PRESET, PRESETS, get_hand, load_hand, preset_hand
-from grav_design.hand.spec import HandSpec
-from grav_design.hand.variants import amputate, limit_rom, mirror, scale, stiffen, with_joint_model, with_side
+
+#: public name -> submodule that defines it (imported on first access)
+_LAZY = {
+    "Capsules": "model", "Hand": "model", "Palm": "model", "thumb_rest_rotation": "model",
+    "DEFAULT_PRESET": "presets", "PRESETS": "presets", "get_hand": "presets", "load_hand": "presets",
+    "preset_hand": "presets",
+    "HandSpec": "spec",
+    "amputate": "variants", "limit_rom": "variants", "mirror": "variants", "scale": "variants",
+    "stiffen": "variants", "with_joint_model": "variants", "with_side": "variants",
+}
+
+if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
+    from grav_design.hand.model import Capsules, Hand, Palm, thumb_rest_rotation
+    from grav_design.hand.presets import DEFAULT_PRESET, PRESETS, get_hand, load_hand, preset_hand
+    from grav_design.hand.spec import HandSpec
+    from grav_design.hand.variants import amputate, limit_rom, mirror, scale, stiffen, with_joint_model, with_side
+
+
+def __getattr__(name: str):
+    mod = _LAZY.get(name)
+    if mod is None:
+        raise AttributeError(f"module 'grav_design.hand' has no attribute '{name}'")
+    value = getattr(importlib.import_module(f"grav_design.hand.{mod}"), name)
+    globals()[name] = value  # later look-ups skip __getattr__
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
 
 __all__ = [
     "Capsules",

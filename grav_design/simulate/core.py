@@ -940,7 +940,7 @@ def simulate(
     angles32 = angles.astype(np.float32)
     pos = 0
     fmeta: dict[str, Any] = {}
-    chunk = 262_144
+    chunk = 65_536  # rows per pass: the temporaries (angles, tips, costs) stay near 15 MB at any step
     for p, valid, n_eval, secs, cpu in fills:
         t0, c0 = time.perf_counter(), time.process_time()
         n_points = 0

@@ -1,0 +1,123 @@
+"""Start-up and end-to-end times of the command line (issue 18 items 2 and the end-to-end target).
+
+    python bench/bench_startup.py [--repeat 5]
+
+Runs, as fresh processes in a temporary folder, ``grav-design --help``, ``grav-design info FILE``
+and ``grav-design simulate`` of the knife index-finger-extension grasp (thumb and index free,
+5 deg, ``--fingers index,thumb``, the command of docs/analysis.md). The simulate command runs once
+untimed first, so that the timed runs are "the second run of the same command" (warm disk cache
+of the object's distance grid, numba's compiled kernels and the OS file cache). ``info`` reads
+the file that run wrote.
+
+Per command: wall seconds (best and median of ``--repeat``) and CPU seconds (user + system of the
+child, from ``getrusage(RUSAGE_CHILDREN)``, median). The machine is shared, so wall time depends
+on the load (printed); CPU time is the compute figure. The last table splits one simulate
+process into its stages (CPU seconds, measured inside one fresh process).
+
+Targets: ``--help`` and ``info`` <= 0.5 s; the simulate command <= 1.5 s end to end on a warm cache.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+_SCRIPT = Path(sys.executable).parent / "grav-design"  # the console script of this environment
+EXE = [str(_SCRIPT)] if _SCRIPT.is_file() else [sys.executable, "-c", "import sys; from grav_design.cli import main; sys.exit(main())"]
+SIMULATE = ["simulate", "--object", "knife", "--grasp", "index_finger_extension", "--fingers", "index,thumb",
+            "--out", "knife.grav.npz"]
+#: figures before issue 18's start-up work (quiet machine unless said otherwise), for the "old" column
+OLD = {
+    "--help": "0.41-0.44 s wall",
+    "info FILE": "0.74 s CPU (loaded machine)",
+    "simulate (2nd run)": "2.85 s CPU, 6.8-7.9 s wall at load 7",
+}
+
+_STAGES = r"""
+import sys, time
+T = [(time.process_time(), "python start-up")]
+def mark(name):
+    T.append((time.process_time(), name))
+import grav_design.cli
+mark("import the CLI (typer, command modules)")
+import grav_design.simulate
+mark("import the simulator (numpy, numba)")
+import numpy as np
+from grav_design.simulate.cost import _costs_kernel
+_costs_kernel(np.zeros((1, 4)), np.zeros(4), np.ones(4), np.array([0, 2, 3]), np.array([1, -1, -1]))
+mark("numba's first cached call (target context, loads scipy.linalg)")
+import trimesh
+mark("import trimesh (scipy.spatial, networkx)")
+from grav_design.hand import get_hand
+from grav_design.objects import get_object
+obj = get_object("knife")
+mark("build the knife (manifold3d)")
+from grav_design.grasp import grasp_from_template
+g = grasp_from_template(get_hand(), obj, "index_finger_extension")
+mark("the grasp from its template")
+from grav_design.simulate import simulate
+grav = simulate(g, fingers=["index", "thumb"])
+mark("simulate (grid from the disk cache, thresholds, flood fill, points)")
+grav.save("stages.grav.npz")
+mark("write the .grav.npz (deflate level 3, fsync)")
+print(repr([("python start-up", round(T[0][0], 3))] + [(name, round(b - a, 3)) for (a, _), (b, name) in zip(T, T[1:])]))
+"""
+
+
+def run(args: list[str], cwd: Path) -> tuple[float, float]:
+    """(wall s, CPU s) of one fresh ``grav-design`` process."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    proc = subprocess.run(EXE + args, cwd=cwd, capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if proc.returncode != 0:
+        raise SystemExit(f"grav-design {' '.join(args)} failed: {proc.stderr.strip()}")
+    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=5, help="timed runs per command")
+    a = ap.parse_args()
+    tmp = Path(tempfile.mkdtemp(prefix="grav-bench-startup-"))
+    try:
+        run(SIMULATE, tmp)  # untimed: the timed runs are the second run of the same command
+        rows = []
+        for name, args, target in (("--help", ["--help"], 0.5),
+                                   ("info FILE", ["info", "knife.grav.npz"], 0.5),
+                                   ("simulate (2nd run)", SIMULATE, 1.5)):
+            times = [run(args, tmp) for _ in range(a.repeat)]
+            walls = [w for w, _ in times]
+            cpus = [c for _, c in times]
+            rows.append((name, min(walls), statistics.median(walls), statistics.median(cpus), target))
+        load = os.getloadavg()
+        print(f"# load average {load[0]:.2f} / {load[1]:.2f} / {load[2]:.2f} on {os.cpu_count()} cores (shared machine); "
+              f"{a.repeat} runs each, fresh processes")
+        print("| command | wall s (best) | wall s (median) | CPU s (median) | target s | met (best wall) | old figure |")
+        print("|---|---|---|---|---|---|---|")
+        for name, best, med, cpu, target in rows:
+            print(f"| grav-design {name} | {best:.2f} | {med:.2f} | {cpu:.2f} | <= {target:g} | "
+                  f"{'yes' if best <= target else 'no'} | {OLD[name]} |")
+        print(f"simulate = grav-design {' '.join(SIMULATE)} (knife index-finger-extension grasp, thumb and index, 5°)")
+        out = subprocess.run([sys.executable, "-c", _STAGES], cwd=tmp, capture_output=True, text=True, check=True).stdout
+        stages = eval(out.strip().splitlines()[-1])  # noqa: S307 - our own child's repr of a list of tuples
+        print("\n| stage of one simulate process | CPU s |")
+        print("|---|---|")
+        for name, cpu in stages:
+            print(f"| {name} | {cpu:.3f} |")
+        print(f"| total | {sum(c for _, c in stages):.3f} |")
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    main()
