@@ -89,9 +89,9 @@ def kernel_table(grasp, steps, repeat: int) -> None:
         for step, mb in HWM.items():
             if step != 5.0:
                 print(f"prefix kernel at {step:g}°: peak RSS {mb:.0f} MB, {mb - HWM[5.0]:.0f} MB above the 5° process "
-                      f"({HWM[5.0]:.0f} MB, same libraries and grid). Old figure (before issue 18's memory work): 1143 MB vs "
-                      "388 MB, read as the child's ru_maxrss, which Linux carries over from the parent across fork/exec, "
-                      "so it measured the bench process itself, not the simulation.")
+                      f"({HWM[5.0]:.0f} MB, same libraries and grid). Old figure of this bench: 1143 MB vs 388 MB, which was "
+                      "the child's ru_maxrss: Linux carries the parent's high-water mark over to the child across "
+                      "fork/exec, so it measured this bench process, not the simulation.")
     print("targets (prefix kernel, inside the library): whole hand at 5° <= 0.3 s, at 2.5° <= 3 s, peak memory at "
           "2.5° <= 600 MB, the same points bit for bit as the per-configuration kernel.")
 

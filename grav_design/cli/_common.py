@@ -136,9 +136,9 @@ def console(stderr: bool = False, **kwargs: Any):
 
     Styled output passes ``style=`` or :class:`rich.text.Text` objects instead of markup.
     """
-    from rich.console import Console
+    from grav_design.cli._tables import plain_console
 
-    return Console(stderr=stderr, markup=False, emoji=False, highlight=False, **kwargs)
+    return plain_console(stderr=stderr, **kwargs)
 
 
 def styled(*parts: Any):
@@ -154,15 +154,9 @@ def print_json(data: Any) -> None:
 
 
 def _json_default(obj: Any) -> Any:
-    import numpy as np
+    from grav_design.cli.info_fast import json_default
 
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if hasattr(obj, "__fspath__"):
-        return str(obj)
-    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
+    return json_default(obj)
 
 
 def progress(iterable: Iterable[T], total: int | None = None, description: str = "working") -> Iterator[T]:

@@ -12,13 +12,19 @@ from __future__ import annotations
 PIPE_WIDTH = 240
 
 
+def plain_console(stderr: bool = False, **kwargs):
+    """A rich console that never reads user text as markup or emoji codes (the one behind
+    :func:`grav_design.cli._common.console`; here so that light commands need no typer)."""
+    from rich.console import Console
+
+    return Console(stderr=stderr, markup=False, emoji=False, highlight=False, **kwargs)
+
+
 def console(stderr: bool = False):
     """A rich console: the terminal's width, or :data:`PIPE_WIDTH` columns for a file or pipe."""
-    from grav_design.cli._common import console as user_console  # markup and emoji off
-
-    con = user_console(stderr=stderr)
+    con = plain_console(stderr=stderr)  # markup and emoji off
     if not con.is_terminal:
-        con = user_console(stderr=stderr, width=PIPE_WIDTH)
+        con = plain_console(stderr=stderr, width=PIPE_WIDTH)
     return con
 
 

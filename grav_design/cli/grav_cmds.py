@@ -9,22 +9,8 @@ import typer
 
 import math
 
+from grav_design.cli.info_fast import _fmt, read_grav  # noqa: F401 - read_grav: other commands import it from here
 from grav_design.errors import GravError, quote
-
-
-def read_grav(path: Path):
-    """Load a ``.grav.npz`` file; any unreadable file becomes one GravError sentence."""
-    import zipfile
-    import zlib
-
-    from grav_design.grav import load_grav
-
-    try:
-        return load_grav(path)
-    except GravError:
-        raise
-    except (zlib.error, zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError, UnicodeDecodeError) as exc:
-        raise GravError(f"{path} is not a readable GraV file (truncated or corrupt: {type(exc).__name__}).") from None
 
 
 def _parse_range(text: Optional[str]) -> Optional[tuple[float, float]]:
@@ -40,70 +26,14 @@ def _parse_range(text: Optional[str]) -> Optional[tuple[float, float]]:
     return lo, hi
 
 
-def _fmt(v, digits: int = 1) -> str:
-    if v is None:
-        return "-"
-    if isinstance(v, float):
-        return f"{v:.{digits}f}"
-    return str(v)
-
-
 def info_cmd(
     file: Path = typer.Argument(..., help="A .grav.npz file."),
     json_out: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
 ) -> None:
     """Summarise a GraV file: points, step, backend, per-finger counts, cost range, volume."""
-    from grav_design.cli._common import print_json
+    from grav_design.cli.info_fast import show_info
 
-    grav = read_grav(file)
-    summary = grav.summary()
-    if json_out:
-        print_json(summary)
-        return
-    from grav_design.cli._tables import console as user_console, fold
-    from rich.table import Table
-
-    obj = summary.get("object") or {}
-    grasp = summary.get("grasp") or {}
-    console = user_console()
-    title = (
-        f"{file.name}: {summary['points']} points, step {_fmt(summary['step_deg'])} deg, "
-        f"backend {summary['backend'] or '-'}, {_fmt(summary['seconds'], 2)} s"
-    )
-    table = Table(title=title)
-    for col in ("finger", "points", "evaluated", "reachable", "cost deg", "cm3", "size mm"):
-        table.add_column(col, justify="left" if col in ("finger", "size mm") else "right", no_wrap=True)
-    for row in summary["fingers"]:
-        bbox = row["bbox_mm"]
-        bbox_txt = (
-            "x".join(f"{hi - lo:.0f}" for lo, hi in zip(bbox[0], bbox[1])) if bbox else "-"
-        )
-        table.add_row(
-            row["finger"],
-            str(row["points"]),
-            _fmt(row["configurations_evaluated"]),
-            _fmt(row["configurations_reachable"]),
-            f"{_fmt(row['cost_min_deg'])}-{_fmt(row['cost_max_deg'])}",
-            _fmt(row["volume_cm3"], 2),
-            bbox_txt,
-        )
-    console.print(fold(table))
-    console.print("cost deg = min-max total joint rotation from the grasp; cm3 = volume of occupied 2 mm voxels; size mm = bounding box x*y*z")
-    obj_name = obj.get("name", "-") if isinstance(obj, dict) else str(obj)
-    template = grasp.get("template", "-") if isinstance(grasp, dict) else "-"
-    console.print(
-        f"object {obj_name} (hash {obj.get('hash', '-') if isinstance(obj, dict) else '-'}), "
-        f"grasp template {template}, scale {grav.metadata.get('scale', 1.0)}, "
-        f"total volume {summary.get('volume_cm3', 0):.2f} cm3"
-    )
-    jm = grav.metadata.get("joint_model")
-    if isinstance(jm, dict):
-        extra = (f" (DIP-PIP ratio {jm.get('dip_pip_ratio')}, tolerance {jm.get('dip_pip_tolerance_deg')}°)"
-                 if jm.get("joint_model") == "anatomical" else "")
-        console.print(f"joint model {jm.get('joint_model')}{extra}")
-    batch = grav.metadata.get("batch")
-    if isinstance(batch, dict):
-        console.print(f"batch job {batch.get('job_id')} (input hash {batch.get('input_hash')})")
+    show_info(file, json_out)
 
 
 def convert_cmd(

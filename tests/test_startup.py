@@ -1,0 +1,121 @@
+"""Issue 18 start-up work: reading a GraV needs neither pydantic nor the hand model, the lazy
+``grav_design.hand`` package still exposes every public name, the cheaper volume equals the voxel
+field's, and the faster .grav.npz writer produces a file numpy and load_grav read back exactly."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import zipfile
+
+import numpy as np
+import pytest
+
+from grav_design import hand as hand_pkg
+from grav_design.grav import GraV, load_grav, occupied_voxels, voxelize
+
+
+def test_reading_a_grav_imports_neither_pydantic_nor_the_hand_model(tmp_path):
+    path = tmp_path / "g.grav.npz"
+    rng = np.random.default_rng(3)
+    GraV(points=rng.normal(0, 0.03, (500, 3)), cost=rng.uniform(0, 90, 500), finger=np.zeros(500, np.int8),
+         element=np.zeros(500, np.int8), joint_angles=np.zeros((500, 21), np.float32), costs={},
+         metadata={"step_deg": 5.0}).save(path)
+    code = (f"import sys; from grav_design.grav import load_grav; g = load_grav({str(path)!r}); g.summary(); "
+            "print(','.join(m for m in ('pydantic', 'grav_design.hand.model', 'grav_design.hand.spec', 'numba', 'trimesh') "
+            "if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "", f"reading a GraV imported {out.stdout.strip()}"
+
+
+def test_lazy_hand_package_exposes_every_public_name():
+    from grav_design.hand import model, presets, spec, variants
+
+    for name in hand_pkg.__all__:
+        value = getattr(hand_pkg, name)
+        assert value is not None
+    assert hand_pkg.Hand is model.Hand and hand_pkg.get_hand is presets.get_hand
+    assert hand_pkg.HandSpec is spec.HandSpec and hand_pkg.stiffen is variants.stiffen
+    assert set(hand_pkg.__all__) <= set(dir(hand_pkg))
+    with pytest.raises(AttributeError, match="no attribute 'nope'"):
+        hand_pkg.nope  # noqa: B018
+
+
+@pytest.mark.parametrize("voxel_m", [0.002, 0.0005, 0.01])
+def test_occupied_voxels_equals_the_voxel_field(voxel_m):
+    rng = np.random.default_rng(18)
+    pts = rng.normal(0, 0.02, (20_000, 3))
+    pts[:50] = pts[50:100]  # duplicates share voxels
+    n = occupied_voxels(pts, voxel_m)
+    assert n == len(voxelize(pts, voxel_m=voxel_m).index)
+    assert 1 < n < len(pts)
+    assert occupied_voxels(np.zeros((0, 3)), voxel_m) == 0
+    assert occupied_voxels(np.zeros((7, 3)), voxel_m) == 1
+
+
+def test_grav_file_is_a_deflated_npz_that_reads_back_bit_for_bit(tmp_path):
+    rng = np.random.default_rng(5)
+    n = 3000
+    g = GraV(points=rng.normal(0, 0.03, (n, 3)), cost=rng.uniform(0, 90, n), finger=rng.integers(0, 5, n).astype(np.int8),
+             element=np.zeros(n, np.int8), joint_angles=rng.normal(0, 1, (n, 21)).astype(np.float32),
+             costs={"weighted_deg": rng.uniform(0, 50, n), "max_joint_deg": rng.uniform(0, 30, n)},
+             metadata={"step_deg": 5.0, "note": "ü"})
+    path = g.save(tmp_path / "g.grav.npz")
+    with zipfile.ZipFile(path) as zf:
+        infos = zf.infolist()
+        assert {i.filename for i in infos} >= {"points.npy", "cost.npy", "joint_angles.npy", "metadata.npy", "format.npy"}
+        assert all(i.compress_type == zipfile.ZIP_DEFLATED for i in infos)
+    back = load_grav(path)
+    assert back.equals(g, metadata=False)
+    assert back.metadata["note"] == "ü"
+    with np.load(path) as z:  # plain numpy reads it too, no pickles
+        assert np.array_equal(z["joint_angles"], g.joint_angles)
+        assert np.array_equal(z["cost__weighted_deg"], g.costs["weighted_deg"])
+
+
+def _small_grav(path):
+    rng = np.random.default_rng(8)
+    n = 400
+    GraV(points=rng.normal(0, 0.03, (n, 3)), cost=rng.uniform(0, 90, n), finger=rng.integers(0, 2, n).astype(np.int8),
+         element=np.zeros(n, np.int8), joint_angles=np.zeros((n, 21), np.float32), costs={},
+         metadata={"step_deg": 5.0, "backend": "fast", "seconds": 0.5,
+                   "fingers": {"thumb": {"configurations_evaluated": 900, "configurations_reachable": 300}}}).save(path)
+    return path
+
+
+def test_info_fast_path_needs_no_typer_and_prints_what_the_app_prints(tmp_path):
+    path = _small_grav(tmp_path / "s.grav.npz")
+    code = ("import sys\nfrom grav_design.cli import main\nrc = main(sys.argv[1:])\n"
+            "sys.stderr.write(','.join(m for m in ('typer', 'pydantic', 'numba', 'trimesh') if m in sys.modules))\n"
+            "sys.exit(rc)")
+    outs = {}
+    for argv in (["info", str(path)], ["info", str(path), "--json"], ["info", "--json", str(path)],
+                 ["--no-cache", "info", str(path)], ["--no-cache", "info", str(path), "--json"]):
+        r = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True, timeout=120,
+                           env={**__import__("os").environ, "COLUMNS": "200"})
+        assert r.returncode == 0, r.stderr
+        fast = argv[0] == "info"
+        assert (r.stderr.strip() == "") == fast, (argv, r.stderr)  # the app path imports typer (and pydantic)
+        outs[tuple(argv)] = r.stdout
+    assert outs[("info", str(path))] == outs[("--no-cache", "info", str(path))]
+    assert "300" in outs[("info", str(path))] and "thumb" in outs[("info", str(path))]
+    assert outs[("info", str(path), "--json")] == outs[("--no-cache", "info", str(path), "--json")]
+    assert outs[("info", "--json", str(path))] == outs[("info", str(path), "--json")]
+
+
+def test_info_fast_path_errors_are_one_sentence_exit_2(tmp_path):
+    from grav_design.cli.info_fast import fast_main
+
+    bad = tmp_path / "bad.grav.npz"
+    bad.write_bytes(b"not a zip")
+    for argv, want in ((["info", str(tmp_path / "missing.grav.npz")], "not found"),
+                       (["info", str(bad)], "not a readable GraV file")):
+        r = subprocess.run([sys.executable, "-c", "import sys; from grav_design.cli import main; sys.exit(main())", *argv],
+                           capture_output=True, text=True, timeout=120)
+        assert r.returncode == 2 and r.stdout == ""
+        assert r.stderr.startswith("error: ") and want in r.stderr and r.stderr.count("\n") == 1, r.stderr
+    # anything but exactly "info FILE [--json]" is left to the app
+    for argv in (["info"], ["info", "--help"], ["info", "a", "b"], ["info", "a", "--jsn"], ["info", "-x"],
+                 ["convert", "a"], ["--no-cache", "info", "a"], ["info", "a", "--json", "--json"]):
+        assert fast_main(argv) is None, argv
