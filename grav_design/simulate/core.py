@@ -922,9 +922,12 @@ def simulate(
             base = done_before
             cb = lambda d, _n, base=base: progress(base + d, total)  # noqa: E731
         res = p.flood(backend, progress=cb)
+        p.__dict__.pop("_prefix_tables", None)  # the prefix kernel's tables serve the fill only: free them now
         span = int(max(np.abs(p.lower).max(), np.abs(p.upper).max()))
         valid = res.valid.astype(np.int16 if span < 2**15 else np.int32)
-        fills.append((p, valid, res.n_evaluated, time.perf_counter() - t0, time.process_time() - c0))
+        n_evaluated = res.n_evaluated
+        del res  # the fill's int64 node arrays: only the compact copy is kept
+        fills.append([p, valid, n_evaluated, time.perf_counter() - t0, time.process_time() - c0])
         done_before += p.lattice_size
         if progress is not None:
             progress(done_before, total)
@@ -941,7 +944,8 @@ def simulate(
     pos = 0
     fmeta: dict[str, Any] = {}
     chunk = 65_536  # rows per pass: the temporaries (angles, tips, costs) stay near 15 MB at any step
-    for p, valid, n_eval, secs, cpu in fills:
+    for fill in fills:
+        p, valid, n_eval, secs, cpu = fill
         t0, c0 = time.perf_counter(), time.process_time()
         n_points = 0
         for e_i, e in enumerate(names):
@@ -979,6 +983,8 @@ def simulate(
             "lattice_upper": p.upper.tolist(),
             "dofs": list(p.dof_names),
         }
+        if not pairs:  # written: the lattice nodes are needed again only for opposition points
+            fill[1] = valid = None
     if pos < cap:
         out = {k: v[:pos].copy() for k, v in out.items()}  # forbid removed points: release the rest
     opp_meta: dict[str, Any] = {}
