@@ -34,11 +34,12 @@ _SCRIPT = Path(sys.executable).parent / "grav-design"  # the console script of t
 EXE = [str(_SCRIPT)] if _SCRIPT.is_file() else [sys.executable, "-c", "import sys; from grav_design.cli import main; sys.exit(main())"]
 SIMULATE = ["simulate", "--object", "knife", "--grasp", "index_finger_extension", "--fingers", "index,thumb",
             "--out", "knife.grav.npz"]
-#: figures before issue 18's start-up work (quiet machine unless said otherwise), for the "old" column
+#: figures of the code before issue 18's start-up work (best wall / median CPU of an interleaved A/B
+#: with the new code on the shared machine), for the "old" column
 OLD = {
-    "--help": "0.41-0.44 s wall",
-    "info FILE": "0.74 s CPU (loaded machine)",
-    "simulate (2nd run)": "2.85 s CPU, 6.8-7.9 s wall at load 7",
+    "--help": "0.41-0.44 s wall (quiet machine)",
+    "info FILE": "1.34 s wall / 0.70 s CPU (A/B at load 7.7)",
+    "simulate (2nd run)": "4.07 s wall / 2.94 s CPU (A/B at load 6.3)",
 }
 
 _STAGES = r"""
