@@ -40,6 +40,7 @@ def test_lazy_hand_package_exposes_every_public_name():
     assert set(hand_pkg.__all__) <= set(dir(hand_pkg))
     with pytest.raises(AttributeError, match="no attribute 'nope'"):
         hand_pkg.nope  # noqa: B018
+    assert hand_pkg.variants is variants and hand_pkg.skin.__name__ == "grav_design.hand.skin"
 
 
 @pytest.mark.parametrize("voxel_m", [0.002, 0.0005, 0.01])

@@ -31,7 +31,13 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
     from grav_design.hand.variants import amputate, limit_rom, mirror, scale, stiffen, with_joint_model, with_side
 
 
+#: submodules reachable as attributes (``grav_design.hand.model``), as when this package imported them
+_SUBMODULES = ("anthropometry", "comovement", "model", "names", "presets", "skin", "spec", "variants")
+
+
 def __getattr__(name: str):
+    if name in _SUBMODULES:
+        return importlib.import_module(f"grav_design.hand.{name}")
     mod = _LAZY.get(name)
     if mod is None:
         raise AttributeError(f"module 'grav_design.hand' has no attribute '{name}'")
