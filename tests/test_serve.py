@@ -386,3 +386,33 @@ def test_non_finite_numbers_in_an_answer_become_null():
 
     assert _finite({"a": [1.0, float("inf"), np.float64("nan")], "b": np.array([2.0, -np.inf])}) == \
         {"a": [1.0, None, None], "b": [2.0, None]}
+
+
+def test_resimulating_one_grasp_checks_its_penetration_once_and_a_changed_mesh_again(monkeypatch):
+    """The re-simulation path remembers the whole-hand penetration check per hand, object, mesh
+    content, pose and tolerance (grav_design.simulate.core._grasp_penetration), never across a
+    changed mesh."""
+    import grav_design.grasp.core as gcore
+    from grav_design.grasp import grasp_from_template
+    from grav_design.hand import get_hand
+    from grav_design.objects import get_object
+    from grav_design.simulate import simulate
+
+    calls = []
+    real = gcore.penetration_error
+    monkeypatch.setattr(gcore, "penetration_error", lambda *a, **k: calls.append(1) or real(*a, **k))
+    obj = get_object("knife")
+    g = grasp_from_template(get_hand(), obj, "index_finger_extension", frame="handle")
+    first = simulate(g, fingers=["index"], step_deg=15)
+    n = len(calls)
+    again = simulate(g, fingers=["index"], step_deg=15, rom_tolerance_deg=1.0)
+    assert len(calls) == n and len(again) >= len(first) > 0  # same grasp: not checked again
+    simulate(g, fingers=["index"], step_deg=15, max_start_penetration_mm=1.0)
+    assert len(calls) == n + 1  # another tolerance: checked
+    # the same object scaled in place by 1.5 about its centroid: the hand now sits inside it
+    v = np.asarray(obj.mesh.vertices).copy()
+    centre = v.mean(axis=0)
+    obj.mesh.vertices = centre + (v - centre) * 1.5
+    with pytest.raises(GravError, match="penetrates"):
+        simulate(g, fingers=["index"], step_deg=15)
+    assert len(calls) == n + 2

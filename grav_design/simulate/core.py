@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 import time
 import warnings
+from collections import OrderedDict
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Any, Callable, Iterable, Sequence
@@ -707,6 +708,41 @@ def check_lattice_size(grasp, fingers: Iterable[str], step_deg: float, rom_toler
     return int(total)
 
 
+#: the last whole-hand penetration checks (a design server re-simulates the same grasp with new
+#: settings): key -> (weak refs to the hand and the object, answer); at most this many
+_PENETRATION_MEMO: "OrderedDict[tuple, tuple]" = OrderedDict()
+_PENETRATION_MEMO_SIZE = 16
+
+
+def _grasp_penetration(hand, obj, wrist: np.ndarray, angles: np.ndarray, tol_m: float, hint: str) -> str | None:
+    """:func:`grav_design.grasp.core.penetration_error` of the grasp pose, remembered for the
+    same hand and object objects, the same mesh arrays (by content), wrist pose, angles and
+    tolerance, so that a repeated simulation of one grasp checks it once."""
+    import hashlib
+    import weakref
+
+    from grav_design.grasp.core import penetration_error
+
+    try:
+        refs = (weakref.ref(hand), weakref.ref(obj))
+        v = np.ascontiguousarray(obj.mesh.vertices, dtype=np.float64)
+        f = np.ascontiguousarray(obj.mesh.faces, dtype=np.int64)
+    except (TypeError, AttributeError):  # not weak-referenceable, or no mesh arrays: no memo
+        return penetration_error(hand, obj, wrist, angles, tol_m=tol_m, hint=hint)
+    mesh = hashlib.blake2b(v.tobytes() + f.tobytes(), digest_size=16).digest()
+    key = (id(hand), id(obj), mesh, np.asarray(wrist, dtype=np.float64).tobytes(),
+           np.asarray(angles, dtype=np.float64).tobytes(), float(tol_m), hint)
+    hit = _PENETRATION_MEMO.get(key)
+    if hit is not None and hit[0]() is hand and hit[1]() is obj:
+        _PENETRATION_MEMO.move_to_end(key)
+        return hit[2]
+    msg = penetration_error(hand, obj, wrist, angles, tol_m=tol_m, hint=hint)
+    _PENETRATION_MEMO[key] = (*refs, msg)
+    while len(_PENETRATION_MEMO) > _PENETRATION_MEMO_SIZE:
+        _PENETRATION_MEMO.popitem(last=False)
+    return msg
+
+
 def _check_step(step_deg: float) -> float:
     try:
         s = float(step_deg)
@@ -887,11 +923,9 @@ def simulate(
     if getattr(grasp, "object", None) is not None:
         # the whole hand (grasping digits and palm too, not only the fingers that move): a grasp
         # read from a file or a tracker is checked here, as grasp_from_angles checks its own
-        from grav_design.grasp.core import penetration_error
-
-        msg = penetration_error(hand, grasp.object, grasp.wrist_pose, angles, tol_m=max_start_penetration_mm / 1000.0,
-                                hint=f"fix the grasp's wrist pose or angles (at most {max_start_penetration_mm:g} mm is "
-                                     "allowed; grav-design grasp --back-off backs the hand off)")
+        msg = _grasp_penetration(hand, grasp.object, scene.T, angles, max_start_penetration_mm / 1000.0,
+                                 f"fix the grasp's wrist pose or angles (at most {max_start_penetration_mm:g} mm is "
+                                 "allowed; grav-design grasp --back-off backs the hand off)")
         if msg is not None:
             raise GravError(msg)
     problems = []
