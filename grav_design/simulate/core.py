@@ -6,6 +6,7 @@ See ``docs/simulation.md`` for the algorithm, the validity rules, costs, blocker
 from __future__ import annotations
 
 import math
+import threading
 import time
 import warnings
 from collections import OrderedDict
@@ -712,6 +713,7 @@ def check_lattice_size(grasp, fingers: Iterable[str], step_deg: float, rom_toler
 #: settings): key -> (weak refs to the hand and the object, answer); at most this many
 _PENETRATION_MEMO: "OrderedDict[tuple, tuple]" = OrderedDict()
 _PENETRATION_MEMO_SIZE = 16
+_PENETRATION_LOCK = threading.Lock()
 
 
 def _grasp_penetration(hand, obj, wrist: np.ndarray, angles: np.ndarray, tol_m: float, hint: str) -> str | None:
@@ -732,14 +734,16 @@ def _grasp_penetration(hand, obj, wrist: np.ndarray, angles: np.ndarray, tol_m: 
     mesh = hashlib.blake2b(v.tobytes() + f.tobytes(), digest_size=16).digest()
     key = (id(hand), id(obj), mesh, np.asarray(wrist, dtype=np.float64).tobytes(),
            np.asarray(angles, dtype=np.float64).tobytes(), float(tol_m), hint)
-    hit = _PENETRATION_MEMO.get(key)
-    if hit is not None and hit[0]() is hand and hit[1]() is obj:
-        _PENETRATION_MEMO.move_to_end(key)
-        return hit[2]
+    with _PENETRATION_LOCK:
+        hit = _PENETRATION_MEMO.get(key)
+        if hit is not None and hit[0]() is hand and hit[1]() is obj:
+            _PENETRATION_MEMO.move_to_end(key)
+            return hit[2]
     msg = penetration_error(hand, obj, wrist, angles, tol_m=tol_m, hint=hint)
-    _PENETRATION_MEMO[key] = (*refs, msg)
-    while len(_PENETRATION_MEMO) > _PENETRATION_MEMO_SIZE:
-        _PENETRATION_MEMO.popitem(last=False)
+    with _PENETRATION_LOCK:
+        _PENETRATION_MEMO[key] = (*refs, msg)
+        while len(_PENETRATION_MEMO) > _PENETRATION_MEMO_SIZE:
+            _PENETRATION_MEMO.popitem(last=False)
     return msg
 
 
