@@ -88,7 +88,7 @@ def main() -> None:
         g_pts = {f: int(g.finger_mask(f).sum()) for f in ("index", "thumb")}
         print("| request | n | median ms (wall) | p95 ms (wall) | median ms (CPU) | target ms | old median ms |")
         print("|---|---|---|---|---|---|---|")
-        rows = ((f"move one widget (POST /api/widget)", (wt, wcpu), 50, "23"),
+        rows = (("move one widget (POST /api/widget)", (wt, wcpu), 50, "23"),
                 (f"re-simulate one finger at 5° (index, {g_pts['index']:,} points)", times["index"], 300, "372"),
                 (f"re-simulate one finger at 5° (thumb, {g_pts['thumb']:,} points)", times["thumb"], 300, "-"),
                 ("re-simulate the index, merged into the first GraV", times["merged"], 300, "-"))
@@ -98,7 +98,7 @@ def main() -> None:
         print("# of the re-simulation, the simulator's own time (metadata fingers.F.seconds, wall): "
               + ", ".join(f"{f} median {statistics.median(v) * 1000:.0f} ms" for f, v in lib.items())
               + "; the rest is the request (HTTP, JSON) and the simulator's set-up (scene, thresholds, checks). "
-              "Old figures: the lead's quiet-machine run before this work (the index row).")
+              "Old figures: the lead's run of this bench before this work (widget, index).")
     finally:
         srv.shutdown()
         srv.server_close()
