@@ -6,8 +6,10 @@ See ``docs/simulation.md`` for the algorithm, the validity rules, costs, blocker
 from __future__ import annotations
 
 import math
+import threading
 import time
 import warnings
+from collections import OrderedDict
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Any, Callable, Iterable, Sequence
@@ -707,6 +709,44 @@ def check_lattice_size(grasp, fingers: Iterable[str], step_deg: float, rom_toler
     return int(total)
 
 
+#: the last whole-hand penetration checks (a design server re-simulates the same grasp with new
+#: settings): key -> (weak refs to the hand and the object, answer); at most this many
+_PENETRATION_MEMO: "OrderedDict[tuple, tuple]" = OrderedDict()
+_PENETRATION_MEMO_SIZE = 16
+_PENETRATION_LOCK = threading.Lock()
+
+
+def _grasp_penetration(hand, obj, wrist: np.ndarray, angles: np.ndarray, tol_m: float, hint: str) -> str | None:
+    """:func:`grav_design.grasp.core.penetration_error` of the grasp pose, remembered for the
+    same hand and object objects, the same mesh arrays (by content), wrist pose, angles and
+    tolerance, so that a repeated simulation of one grasp checks it once."""
+    import hashlib
+    import weakref
+
+    from grav_design.grasp.core import penetration_error
+
+    try:
+        refs = (weakref.ref(hand), weakref.ref(obj))
+        v = np.ascontiguousarray(obj.mesh.vertices, dtype=np.float64)
+        f = np.ascontiguousarray(obj.mesh.faces, dtype=np.int64)
+    except (TypeError, AttributeError):  # not weak-referenceable, or no mesh arrays: no memo
+        return penetration_error(hand, obj, wrist, angles, tol_m=tol_m, hint=hint)
+    mesh = hashlib.blake2b(v.tobytes() + f.tobytes(), digest_size=16).digest()
+    key = (id(hand), id(obj), mesh, np.asarray(wrist, dtype=np.float64).tobytes(),
+           np.asarray(angles, dtype=np.float64).tobytes(), float(tol_m), hint)
+    with _PENETRATION_LOCK:
+        hit = _PENETRATION_MEMO.get(key)
+        if hit is not None and hit[0]() is hand and hit[1]() is obj:
+            _PENETRATION_MEMO.move_to_end(key)
+            return hit[2]
+    msg = penetration_error(hand, obj, wrist, angles, tol_m=tol_m, hint=hint)
+    with _PENETRATION_LOCK:
+        _PENETRATION_MEMO[key] = (*refs, msg)
+        while len(_PENETRATION_MEMO) > _PENETRATION_MEMO_SIZE:
+            _PENETRATION_MEMO.popitem(last=False)
+    return msg
+
+
 def _check_step(step_deg: float) -> float:
     try:
         s = float(step_deg)
@@ -887,11 +927,9 @@ def simulate(
     if getattr(grasp, "object", None) is not None:
         # the whole hand (grasping digits and palm too, not only the fingers that move): a grasp
         # read from a file or a tracker is checked here, as grasp_from_angles checks its own
-        from grav_design.grasp.core import penetration_error
-
-        msg = penetration_error(hand, grasp.object, grasp.wrist_pose, angles, tol_m=max_start_penetration_mm / 1000.0,
-                                hint=f"fix the grasp's wrist pose or angles (at most {max_start_penetration_mm:g} mm is "
-                                     "allowed; grav-design grasp --back-off backs the hand off)")
+        msg = _grasp_penetration(hand, grasp.object, scene.T, angles, max_start_penetration_mm / 1000.0,
+                                 f"fix the grasp's wrist pose or angles (at most {max_start_penetration_mm:g} mm is "
+                                 "allowed; grav-design grasp --back-off backs the hand off)")
         if msg is not None:
             raise GravError(msg)
     problems = []
@@ -922,9 +960,12 @@ def simulate(
             base = done_before
             cb = lambda d, _n, base=base: progress(base + d, total)  # noqa: E731
         res = p.flood(backend, progress=cb)
+        p.__dict__.pop("_prefix_tables", None)  # the prefix kernel's tables serve the fill only: free them now
         span = int(max(np.abs(p.lower).max(), np.abs(p.upper).max()))
         valid = res.valid.astype(np.int16 if span < 2**15 else np.int32)
-        fills.append((p, valid, res.n_evaluated, time.perf_counter() - t0, time.process_time() - c0))
+        n_evaluated = res.n_evaluated
+        del res  # the fill's int64 node arrays: only the compact copy is kept
+        fills.append([p, valid, n_evaluated, time.perf_counter() - t0, time.process_time() - c0])
         done_before += p.lattice_size
         if progress is not None:
             progress(done_before, total)
@@ -940,8 +981,9 @@ def simulate(
     angles32 = angles.astype(np.float32)
     pos = 0
     fmeta: dict[str, Any] = {}
-    chunk = 262_144
-    for p, valid, n_eval, secs, cpu in fills:
+    chunk = 65_536  # rows per pass: the temporaries (angles, tips, costs) stay near 15 MB at any step
+    for fill in fills:
+        p, valid, n_eval, secs, cpu = fill
         t0, c0 = time.perf_counter(), time.process_time()
         n_points = 0
         for e_i, e in enumerate(names):
@@ -979,6 +1021,8 @@ def simulate(
             "lattice_upper": p.upper.tolist(),
             "dofs": list(p.dof_names),
         }
+        if not pairs:  # written: the lattice nodes are needed again only for opposition points
+            fill[1] = valid = None
     if pos < cap:
         out = {k: v[:pos].copy() for k, v in out.items()}  # forbid removed points: release the rest
     opp_meta: dict[str, Any] = {}
