@@ -126,9 +126,10 @@ def fast_main(argv: list[str]) -> int | None:
         else:
             from grav_design.cli._common import _sentence_from
 
-            sentence = _sentence_from(exc)
-            if sentence is None:
+            found = _sentence_from(exc)
+            if found is None:
                 raise
+            sentence = found
         print(f"error: {bound_message(sentence)}", file=sys.stderr)
         return 2
     return 0
