@@ -77,6 +77,9 @@ from scipy.spatial import cKDTree
 
 COINCIDENT = 1e-9  # two candidates closer than this are the same place
 
+# widget -> candidate index (-1 = unplaced): a list or an int array
+Assignment = Sequence[int] | np.ndarray
+
 
 # ----------------------------------------------------------------------------- candidates
 def voxel_min_cost(points: np.ndarray, cost: np.ndarray, voxel: float) -> np.ndarray:
@@ -167,7 +170,7 @@ class PlacementProblem:
     coef: list
     min_dist: np.ndarray
     order: list = field(default_factory=list)
-    names: list | None = None
+    names: list[str] | None = None
     shadow_points: np.ndarray | None = None
     shadow_owner: np.ndarray | None = None
     shadow_dist: np.ndarray | None = None
@@ -212,21 +215,34 @@ class PlacementProblem:
 
     @property
     def has_shadows(self) -> bool:
-        return self._sh_tree is not None and bool(np.any(self.shadow_dist > 0))
+        return self._sh_tree is not None and bool(np.any(self.shadow_radii > 0))
+
+    @property
+    def shadow_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(shadow_points, shadow_owner, shadow_dist)`` as arrays (``__post_init__`` sets all three)."""
+        pts, own, dist = self.shadow_points, self.shadow_owner, self.shadow_dist
+        assert pts is not None and own is not None and dist is not None, "shadows are set by __post_init__"
+        return pts, own, dist
+
+    @property
+    def shadow_radii(self) -> np.ndarray:
+        """(W,) float: ``shadow_dist`` as an array (zeros when the problem has no shadows)."""
+        return self.shadow_arrays[2]
 
     def shadows_of(self, cands) -> tuple[np.ndarray, np.ndarray]:
         """Shadow points of the given candidates and, per point, the position of its owner in ``cands``."""
         cands = np.asarray(cands, dtype=np.int64).reshape(-1)
         if not self.has_shadows or len(cands) == 0:
             return np.zeros((0, 3)), np.zeros(0, np.int64)
-        lo = np.searchsorted(self.shadow_owner, cands, side="left")
-        hi = np.searchsorted(self.shadow_owner, cands, side="right")
+        shadow_points, shadow_owner, _ = self.shadow_arrays
+        lo = np.searchsorted(shadow_owner, cands, side="left")
+        hi = np.searchsorted(shadow_owner, cands, side="right")
         cnt = hi - lo
         if cnt.sum() == 0:
             return np.zeros((0, 3)), np.zeros(0, np.int64)
         which = np.repeat(np.arange(len(cands)), cnt)
         idx = np.repeat(lo - np.concatenate([[0], np.cumsum(cnt)[:-1]]), cnt) + np.arange(int(cnt.sum()))
-        return self.shadow_points[idx], which
+        return shadow_points[idx], which
 
     @property
     def n_widgets(self) -> int:
@@ -236,15 +252,16 @@ class PlacementProblem:
         """The instance restricted to some widgets (order constraints among them kept)."""
         ws = list(widgets)
         remap = {w: i for i, w in enumerate(ws)}
+        names = self.names if self.names is not None else [f"widget {i}" for i in range(self.n_widgets)]
         return PlacementProblem(
             positions=self.positions,
             allowed=[self.allowed[w] for w in ws],
             coef=[self.coef[w] for w in ws],
             min_dist=self.min_dist[np.ix_(ws, ws)],
             order=[(remap[b], remap[a], ax, g) for b, a, ax, g in self.order if b in remap and a in remap],
-            names=[self.names[w] for w in ws],
+            names=[names[w] for w in ws],
             shadow_points=self.shadow_points, shadow_owner=self.shadow_owner,
-            shadow_dist=self.shadow_dist[ws] if len(ws) else np.zeros(0),
+            shadow_dist=self.shadow_radii[ws] if len(ws) else np.zeros(0),
         )
 
     def replace(self, **changes) -> "PlacementProblem":
@@ -274,7 +291,7 @@ class PlacementProblem:
         """(n_w,) bool: which of ``w``'s allowed candidates conflict with ``v`` placed on ``cand``."""
         return self.blocked_by_many(w, [v], [cand])
 
-    def blocked_by_many(self, w: int, vs: Sequence[int], cands: Sequence[int]) -> np.ndarray:
+    def blocked_by_many(self, w: int, vs: Sequence[int] | np.ndarray, cands: Sequence[int] | np.ndarray) -> np.ndarray:
         """(n_w,) bool: ``w``'s allowed candidates that conflict with any widget ``vs[i]`` on ``cands[i]``.
 
         One batched KD-tree query per kind of conflict (distance, same candidate, shadows), a
@@ -299,8 +316,9 @@ class PlacementProblem:
             mask[sel[d < r[src]]] = True
         mask |= np.isin(aw, cands)
         if self.has_shadows:
+            shadow_points, shadow_owner, shadow_dist = self.shadow_arrays
             # (a) the placed widgets' shadows near w's candidates
-            rw = float(self.shadow_dist[w])
+            rw = float(shadow_dist[w])
             if rw > 0:
                 pts, _ = self.shadows_of(cands)
                 if len(pts):
@@ -310,15 +328,15 @@ class PlacementProblem:
                             d = np.linalg.norm(self.positions[aw[h]] - p, axis=1)
                             mask[h[d < rw]] = True
             # (b) w's candidates whose shadows lie near a placed widget
-            rv = self.shadow_dist[vs]
+            rv = shadow_dist[vs]
             on = rv > 0
-            if on.any():
+            if on.any() and self._sh_tree is not None:  # has_shadows: the tree exists
                 owners = []
                 for h, p, rr in zip(self._sh_tree.query_ball_point(P[on], rv[on] * (1 - 1e-12)), P[on], rv[on]):
                     if h:
                         h = np.asarray(h, dtype=np.int64)
-                        d = np.linalg.norm(self.shadow_points[h] - p, axis=1)
-                        owners.append(self.shadow_owner[h[d < rr]])
+                        d = np.linalg.norm(shadow_points[h] - p, axis=1)
+                        owners.append(shadow_owner[h[d < rr]])
                 if owners:
                     mask |= np.isin(aw, np.concatenate(owners))
         if self.order:
@@ -332,7 +350,7 @@ class PlacementProblem:
                         mask |= (proj @ ax - p @ ax) < gap - 1e-12
         return mask
 
-    def violations(self, assign: Sequence[int], limit: int | None = None) -> list[tuple[int, int, str]]:
+    def violations(self, assign: Assignment, limit: int | None = None) -> list[tuple[int, int, str]]:
         """Violated pair constraints of an assignment (widget → candidate index, -1 = unplaced).
 
         Kinds: ``"spacing"`` (too close or the same candidate), ``"comovement"`` (a widget inside
@@ -360,13 +378,13 @@ class PlacementProblem:
                 found.update(zip(a.tolist(), b.tolist(), itertools.repeat("spacing")))
             if self.has_shadows and (limit is None or len(found) < limit):
                 pts, which = self.shadows_of(assign[placed])
-                rs = self.shadow_dist[placed]
+                rs = self.shadow_radii[placed]
                 if len(pts) and rs.max() > 0:
                     for k, h in enumerate(tree.query_ball_point(pts, float(rs.max()))):
                         owner = int(placed[which[k]])
                         for j in h:
                             v = int(placed[j])
-                            if v != owner and np.linalg.norm(P[j] - pts[k]) < self.shadow_dist[v]:
+                            if v != owner and np.linalg.norm(P[j] - pts[k]) < rs[j]:
                                 pair = (min(owner, v), max(owner, v))
                                 if (pair[0], pair[1], "spacing") not in found:
                                     found.add((pair[0], pair[1], "comovement"))
@@ -378,7 +396,7 @@ class PlacementProblem:
                 out.append((b, a, "order"))
         return out
 
-    def value(self, assign: Sequence[int]) -> float:
+    def value(self, assign: Assignment) -> float:
         """Objective of an assignment (unplaced widgets contribute nothing)."""
         total = 0.0
         for w, c in enumerate(assign):
@@ -487,8 +505,8 @@ def _greedy(problem: PlacementProblem, order: list[int], rng: np.random.Generato
         w = queue.pop(0)
         mask = _free_mask(problem, w, assign)
         if mask.any():
-            k = np.flatnonzero(mask)
-            assign[w] = int(problem.allowed[w][k[np.argmin(problem.coef[w][k])]])
+            free = np.flatnonzero(mask)
+            assign[w] = int(problem.allowed[w][free[np.argmin(problem.coef[w][free])]])
             continue
         if evictions > 4 * W:
             return None
@@ -647,7 +665,7 @@ def _conflict_pairs(problem: PlacementProblem, w: int, v: int, aw: np.ndarray, a
     r = problem.conflict_radius(w, v)
     i, j = _close_pairs(problem.positions[aw], problem.positions[av], r)
     if problem.has_shadows:
-        si, sj = _shadow_pairs(problem, aw, av, float(problem.shadow_dist[w]), float(problem.shadow_dist[v]))
+        si, sj = _shadow_pairs(problem, aw, av, float(problem.shadow_radii[w]), float(problem.shadow_radii[v]))
         if len(si):
             key = np.unique(np.stack([np.concatenate([i, si]), np.concatenate([j, sj])], axis=1), axis=0)
             i, j = key[:, 0].astype(np.int64), key[:, 1].astype(np.int64)
@@ -663,7 +681,7 @@ def _pair_count(problem: PlacementProblem, w: int, v: int, kept: list[np.ndarray
     r = problem.conflict_radius(w, v) * (1 - 1e-12)
     n = int(cKDTree(problem.positions[aw]).count_neighbors(cKDTree(problem.positions[av]), r)) + len(aw)
     if problem.has_shadows:
-        n += len(_shadow_pairs(problem, aw, av, float(problem.shadow_dist[w]), float(problem.shadow_dist[v]))[0])
+        n += len(_shadow_pairs(problem, aw, av, float(problem.shadow_radii[w]), float(problem.shadow_radii[v]))[0])
     return n
 
 
@@ -676,7 +694,7 @@ def _star_rows(problem: PlacementProblem, w: int, v: int, offsets: np.ndarray, k
         return None
     r = problem.conflict_radius(w, v)
     key = (len(aw), hash(aw.tobytes()), len(av), hash(av.tobytes()), r,
-           float(problem.shadow_dist[w]), float(problem.shadow_dist[v]))
+           float(problem.shadow_radii[w]), float(problem.shadow_radii[v]))
     cache = problem._pair_cache
     if key not in cache:
         cache[key] = _conflict_pairs(problem, w, v, aw, av)
@@ -737,8 +755,8 @@ def _ball_rows(problem: PlacementProblem, widgets: list[int], offsets: np.ndarra
         est = sum(int(ctree.count_neighbors(cKDTree(pos), radii[w] * (1 - 1e-9)))
                   for w, pos in zip(ws, pos_all) if len(pos))
         if est > max_nnz:
-            k = max(1, int(len(centres) * max_nnz / est))
-            centres = centres[np.sort(np.random.default_rng(0).choice(len(centres), size=k, replace=False))]
+            n_keep = max(1, int(len(centres) * max_nnz / est))
+            centres = centres[np.sort(np.random.default_rng(0).choice(len(centres), size=n_keep, replace=False))]
             ctree = cKDTree(centres)
     ri, ci = [], []
     for w, pos in zip(ws, pos_all):
@@ -969,7 +987,9 @@ class _Columns:
 
     def incumbent_cols(self, problem: PlacementProblem, inc: _Incumbent) -> list[np.ndarray]:
         """Per widget, the position of the incumbent's candidate in ``kept[w]`` (kept by every reduction)."""
-        return [np.flatnonzero(problem.allowed[w][self.kept[w]] == inc.assign[w]) for w in range(problem.n_widgets)]
+        assign = inc.assign
+        assert assign is not None, "only called once an incumbent exists (see solve_placement)"
+        return [np.flatnonzero(problem.allowed[w][self.kept[w]] == assign[w]) for w in range(problem.n_widgets)]
 
 
 @dataclass(frozen=True)
@@ -1454,7 +1474,7 @@ def twin_pairs(problem: PlacementProblem, deadline: float | None = None) -> list
             break
         if w in in_order:
             continue
-        key = (problem.allowed[w].tobytes(), problem.coef[w].tobytes(), float(problem.shadow_dist[w]))
+        key = (problem.allowed[w].tobytes(), problem.coef[w].tobytes(), float(problem.shadow_radii[w]))
         groups = buckets.setdefault(key, [])
         for g in groups:
             v = g[0]
@@ -1481,7 +1501,10 @@ def _order_rows(problem: PlacementProblem, require_all: bool, cand_of, widget_of
             cols_of[w] = np.flatnonzero(widget_of == w)
         return cols_of[w]
 
-    ri, ci, vals, rhs = [], [], [], []
+    ri: list[np.ndarray] = []
+    ci: list[np.ndarray] = []
+    vals: list[np.ndarray] = []
+    rhs: list[float] = []
 
     def add(parts: list[tuple[np.ndarray, np.ndarray]], b: float) -> None:
         k = len(rhs)
@@ -1553,8 +1576,11 @@ def _reduced_cost_fixing(cvec, a_rows, packing, o_mat, o_rhs, upper: float, time
 
 
 def _dual_bound(info) -> float | None:
+    raw = getattr(info, "mip_dual_bound", None)
+    if raw is None:
+        return None
     try:
-        b = float(getattr(info, "mip_dual_bound", None))
+        b = float(raw)
     except (TypeError, ValueError):
         return None
     if not np.isfinite(b) or abs(b) > 1e20:

@@ -19,6 +19,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import os
 import tempfile
 import time
 from pathlib import Path
@@ -28,9 +29,9 @@ import numpy as np
 
 from grav_design.batch.jobs import JobOutput, JobSkipped, export_files, simulate_grasp, ycb_affordance_job_grasp
 from grav_design.batch.run import check_scheduler_address, run_batch
-from grav_design.batch.spec import resolve_spec
+from grav_design.batch.spec import BatchSpec, Job, resolve_spec
 from grav_design.errors import GravError
-from grav_design.grasp.ycb_affordance import mano_hand, read_records
+from grav_design.grasp.ycb_affordance import AffordanceRecord, mano_hand, read_records
 from grav_design.hand.presets import get_hand
 from grav_design.io.atomic import atomic_write_text
 from grav_design.io.export import FRAMES
@@ -56,18 +57,18 @@ MANIFEST_JSON = "manifest.json"
 BATCH_MANIFEST = "batch.csv"
 
 
-def _stem(rec) -> str:
+def _stem(rec: AffordanceRecord) -> str:
     return f"{rec.label}_{rec.index:03d}"
 
 
-def _base_row(rec, stem: str) -> dict[str, Any]:
-    row = {c: "" for c in DATASET_COLUMNS}
+def _base_row(rec: AffordanceRecord, stem: str) -> dict[str, Any]:
+    row: dict[str, Any] = {c: "" for c in DATASET_COLUMNS}
     row.update(stem=stem, label=rec.label, record=rec.index, file=rec.file, object=rec.ycb_id, taxonomy=rec.taxonomy,
                taxonomy_name=rec.taxonomy_name)
     return row
 
 
-def ycb_affordance_job(job):
+def ycb_affordance_job(job: Job) -> JobOutput:
     """Batch job runner of the dataset: import the record, simulate every free finger, export.
 
     Returns a :class:`~grav_design.batch.jobs.JobOutput` with the GraV, its PLY and the grasp
@@ -100,9 +101,9 @@ def ycb_affordance_job(job):
     return JobOutput(grav, files, info)
 
 
-def build_ycb_affordance_dataset(data_dir, out_dir, step_deg: float = 5.0, workers: int = 1, limit: int | None = None,
-                                 hand=None, progress: Callable[[int, int], None] | None = None,
-                                 scheduler: Any = None, frame: str = "object", joint_model: str | None = None) -> dict[str, Any]:
+def build_ycb_affordance_dataset(data_dir: str | os.PathLike, out_dir: str | os.PathLike, step_deg: float = 5.0,
+                                 workers: int = 1, limit: int | None = None, hand: Any = None,
+                                 progress: Callable[[int, int], None] | None = None, scheduler: Any = None, frame: str = "object", joint_model: str | None = None) -> dict[str, Any]:
     """One GraV per YCB-Affordance record with a scan, on the batch machinery (resumable).
 
     Parameters
@@ -162,7 +163,8 @@ def build_ycb_affordance_dataset(data_dir, out_dir, step_deg: float = 5.0, worke
     return {"summary": summary, "rows": rows, "manifest": str(out / MANIFEST_CSV)}
 
 
-def _dataset_spec(data_dir, records, hand, step_deg: float, frame: str = "object", joint_model: str | None = None):
+def _dataset_spec(data_dir: str | os.PathLike, records: list[AffordanceRecord], hand: Any, step_deg: float,
+                  frame: str = "object", joint_model: str | None = None) -> BatchSpec:
     """The batch spec of the dataset: one job per record, id ``<ycb_id>_<taxonomy>_<record:03d>``
     (records are passed as such, so that records repeating a ``file`` value stay apart)."""
     data = str(Path(data_dir).expanduser().resolve())
@@ -171,7 +173,7 @@ def _dataset_spec(data_dir, records, hand, step_deg: float, frame: str = "object
     return resolve_spec({"jobs": jobs, "step_deg": float(step_deg), "frame": frame, **extra}, base_dir=".", source="ycb-affordance")
 
 
-def _dataset_row(rec, brow: dict[str, Any], info: dict[str, Any]) -> dict[str, Any]:
+def _dataset_row(rec: AffordanceRecord, brow: dict[str, Any], info: dict[str, Any]) -> dict[str, Any]:
     """The dataset's manifest row of one record from its batch row and its runner's info."""
     stem = brow["job_id"]
     row = _base_row(rec, stem)

@@ -273,7 +273,8 @@ def grasp_context(grav: GraV) -> GraspContext:
     T = np.asarray(pose, dtype=np.float64).reshape(4, 4)
     scale = float(meta.get("scale", 1.0) or 1.0)
     wrist = np.asarray(meta.get("scaled_about_wrist_m", T[:3, 3]), dtype=np.float64).reshape(3)
-    roles = grasp.get("roles") if isinstance(grasp.get("roles"), dict) else {}
+    raw_roles = grasp.get("roles")
+    roles = raw_roles if isinstance(raw_roles, dict) else {}
     return GraspContext(hand, np.asarray(angles, dtype=np.float64), T, scale, wrist, dict(roles))
 
 

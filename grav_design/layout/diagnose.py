@@ -89,10 +89,12 @@ def diagnose(model: _Model, time_limit: float, proven: bool = True, deadline: fl
     for i, w in enumerate(widgets):
         if len(model.allowed[i]):
             continue
-        fingers = [f for f in w.fingers if f in model.fields]
+        wf = w.fingers
+        assert wf is not None, "the model fills in every widget's fingers (the free fingers by default)"
+        fingers = [f for f in wf if f in model.fields]
         if not fingers:
             return LayoutInfeasible(
-                f"widget '{w.name}' may only use {', '.join(w.fingers)}, which {'has' if len(w.fingers) == 1 else 'have'} "
+                f"widget '{w.name}' may only use {', '.join(wf)}, which {'has' if len(wf) == 1 else 'have'} "
                 f"no points in this GraV (grasping or not simulated); free fingers are {', '.join(model.fields)}.",
                 "fingers", [w.name])
         full = {k: model.masks[k][i] for k in FILTERS}
@@ -170,10 +172,10 @@ def _diagnose_pairs(model: _Model, base: PlacementProblem, names: list[str], fea
             r = solve_placement(sub_sp, time_limit=budget_now(), require_all=False, deadline=deadline)
             fit = int(np.sum(r.assign >= 0))
             if fit < len(g) and feasible(sub_sp) is not True:
-                names = ", ".join(widgets[i].name for i in g)
+                group_names = ", ".join(widgets[i].name for i in g)
                 most = f"at most {fit} fit" if r.optimal else f"the best arrangement found holds {fit} (not proven the most)"
                 return LayoutInfeasible(
-                    f"the {f}'s GraV cannot hold {len(g)} widgets ({names}) {s:g} mm apart plus their sizes; "
+                    f"the {f}'s GraV cannot hold {len(g)} widgets ({group_names}) {s:g} mm apart plus their sizes; "
                     f"{most}.", "spacing", [widgets[i].name for i in g], fit)
         sp_only = replace(flat, order=[])
         verdict = feasible(sp_only)
@@ -206,12 +208,12 @@ def _diagnose_pairs(model: _Model, base: PlacementProblem, names: list[str], fea
         for k, (b, a, ax, gap) in enumerate(model.order):
             pa = model.cands.positions[model.allowed[a]] @ ax
             pb = model.cands.positions[model.allowed[b]] @ ax
-            most = float(pa.max() - pb.min()) * 1000
-            if most < gap * 1000 - 1e-9:
+            reach_mm = float(pa.max() - pb.min()) * 1000  # the largest (after - before) . axis
+            if reach_mm < gap * 1000 - 1e-9:
                 return LayoutInfeasible(
                     f"the order rule '{widgets[b].name}' before '{widgets[a].name}' along "
                     f"[{', '.join(f'{c:g}' for c in ax)}] with gap {gap * 1000:g} mm cannot hold: their positions "
-                    f"allow at most {most:.1f} mm along that axis.", "order", [widgets[b].name, widgets[a].name])
+                    f"allow at most {reach_mm:.1f} mm along that axis.", "order", [widgets[b].name, widgets[a].name])
     if not proven:
         return time_limit_error(time_limit)
     if model.order and feasible(no_order):

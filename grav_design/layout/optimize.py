@@ -93,7 +93,7 @@ class PlacedWidget:
     position_mm: list[float]
     normal: list[float]
     cost_deg: float
-    to_boundary_mm: float
+    to_boundary_mm: float | None  # None: no distance (a surface patch with no untouched samples)
     to_nearest_widget_mm: float | None
     to_rest_mm: float
     kind: str
@@ -208,7 +208,7 @@ class Layout:
         for w in self.widgets:
             t.add_row(w.name, w.kind, w.finger, w.placement,
                       "(" + ", ".join(f"{c:.1f}" for c in w.position_mm) + ")", f"{w.cost_deg:.1f}",
-                      f"{w.to_boundary_mm:.1f}",
+                      "-" if w.to_boundary_mm is None else f"{w.to_boundary_mm:.1f}",
                       "-" if w.to_nearest_widget_mm is None else f"{w.to_nearest_widget_mm:.1f}",
                       f"{w.to_rest_mm:.1f}")
         return t
@@ -355,15 +355,17 @@ def _build(grav: GraV, widgets: list[Widget], p: dict[str, Any], mesh, patches, 
     if rest_note:
         notes.append(rest_note)
     free = [f for f in fields if f in FINGERS]
+    widget_fingers: list[list[str]] = []  # per widget, its fingers (the free fingers by default)
     for w in widgets:
         if w.fingers is None:
             w.fingers = list(free)
+        widget_fingers.append(w.fingers)
         for f in w.fingers:
             if "+" in f and f not in fields:
                 t, g = f.split("+")
                 raise GravError(f"widget '{w.name}' is a {f} pinch, but this GraV has no {t}:{g} pinch targets "
                                 f"(both digits must be free; simulate with --opposition {t}:{g}).")
-    used = [f for f in DIGITS if any(f in w.fingers for w in widgets) and f in fields]
+    used = [f for f in DIGITS if any(f in wf for wf in widget_fingers) and f in fields]
     want_air = any(w.placement in ("air", "any") for w in widgets)
     want_surface = any(w.placement in ("surface", "any") for w in widgets)
     parts = []
@@ -412,11 +414,11 @@ def _build(grav: GraV, widgets: list[Widget], p: dict[str, Any], mesh, patches, 
     lo, hi = p["guarded_band"]
     masks: dict[str, list[np.ndarray]] = {k: [] for k in FILTERS}
     allowed, coef, axes = [], [], []
-    reach_cache: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+    reach_cache: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
     n_cost = cands.cost / cost_scale
     for wi, w in enumerate(widgets):
         _check_time(p, deadline, f"the model was built ({wi} of {len(widgets)} widgets)")
-        fmask = np.isin(cands.finger, [DIGITS.index(f) for f in w.fingers if f in DIGITS])
+        fmask = np.isin(cands.finger, [DIGITS.index(f) for f in widget_fingers[wi] if f in DIGITS])
         if w.placement == "air":
             pmask = ~cands.surface
         elif w.placement == "surface":
@@ -486,6 +488,7 @@ def _add_comovement(model: _Model, grav: GraV, radii_mm: np.ndarray, deadline: f
     model.notes.extend(cm.notes)
     used = np.unique(np.concatenate([a for a in model.allowed if len(a)] or [np.zeros(0, np.int64)]))
     src = cands.source
+    assert src is not None, "CandidateSet.__post_init__ sets source"
     missing = used[src[used] < 0]
     if len(missing):  # surface candidates: the finger's nearest GraV point gives the configuration
         for fi in np.unique(cands.finger[missing]):
@@ -501,7 +504,7 @@ def _add_comovement(model: _Model, grav: GraV, radii_mm: np.ndarray, deadline: f
     model.shadow_dist = (p["min_spacing_mm"] + radii_mm) / 1000.0
 
 
-def _reach(cands: CandidateSet, fields, patches, shapes, w: Widget):
+def _reach(cands: CandidateSet, fields, patches, shapes, w: Widget) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(C,) reachability, (C,) outside-forbid, (C, 3) long axis for one footprint shape."""
     C = len(cands)
     reach = np.zeros(C, dtype=bool)
@@ -796,5 +799,6 @@ def _assemble(model: _Model, res: PlacementResult, seconds: float) -> Layout:
     }
     stats = {"pairs": int(sum(len(a) for a in model.allowed)), "pairs_after_pruning": int(res.pairs_kept),
              "milp_rounds": int(res.iterations), "bound": res.bound}
+    assert res.objective is not None, "only a feasible result is assembled, and it has an objective"
     return Layout(placed, float(res.objective), bool(res.optimal), res.gap, round(seconds, 4), constraints,
                   res.method, res.status, list(model.notes), stats)

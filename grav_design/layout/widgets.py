@@ -79,7 +79,7 @@ class Widget(BaseModel):
     placement: Literal["air", "surface", "any"] = "air"
     intent: Literal["easy", "guarded"] = "easy"
     max_cost_deg: float | None = Field(default=None, gt=0.0, le=MAX_COST_DEG)
-    after: list[Union[str, OrderRule]] = Field(default_factory=list)
+    after: list[OrderRule] = Field(default_factory=list)
 
     @field_validator("fingers")
     @classmethod
@@ -107,10 +107,21 @@ class Widget(BaseModel):
             out.append(f)
         return list(dict.fromkeys(out))
 
-    @field_validator("after")
+    @field_validator("after", mode="before")
     @classmethod
-    def _rules(cls, v: list) -> list:
-        return [OrderRule(widget=r) if isinstance(r, str) else r for r in v]
+    def _rules(cls, v: Any) -> Any:
+        # a bare name is the rule {"widget": name}; a rule's own keys are then validated as a rule
+        # (a union str | OrderRule reported every bad rule as "Input should be a valid string")
+        if not isinstance(v, list):
+            return v
+        out = []
+        for r in v:
+            if isinstance(r, str):
+                r = {"widget": r}
+            elif not isinstance(r, (dict, OrderRule)):
+                raise ValueError('each entry is a widget name or a rule {"widget": name, "axis": [x, y, z], "gap_mm": g}')
+            out.append(r)
+        return out
 
     @model_validator(mode="after")
     def _size(self) -> "Widget":
@@ -118,6 +129,8 @@ class Widget(BaseModel):
             d = DEFAULT_SIZE_MM[self.kind]
             object.__setattr__(self, "size_mm", tuple(d) if isinstance(d, list) else d)
         s = self.size_mm
+        if s is None:  # unreachable: every kind has a default size (DEFAULT_SIZE_MM)
+            raise ValueError(f"a {self.kind} needs size_mm in mm")
         if self.kind == "slider":
             if not isinstance(s, tuple):
                 raise ValueError("a slider's size_mm must be [length, width] in mm")

@@ -135,6 +135,7 @@ class Blocker:
         if self.shape == "mesh":
             mesh = self._mesh
             if mesh is None:
+                assert self.path, "__post_init__ checks that a mesh blocker has a path"
                 mesh = load_object(self.path).mesh
                 object.__setattr__(self, "_mesh", mesh)
             return np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int64)
