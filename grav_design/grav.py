@@ -508,6 +508,25 @@ def load_grav(path: str | os.PathLike) -> GraV:
     GravError
         If the file is missing, truncated, corrupt, another kind of file, or not a GraV file
         (one sentence).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> import numpy as np
+    >>> import grav_design as gd
+    >>> grasp = gd.grasp_from_template("adult-male-50", "knife", "medium_wrap")
+    >>> grav = gd.simulate(grasp, fingers="thumb", step_deg=15)
+    >>> path = grav.save(Path(tempfile.mkdtemp()) / "knife.grav.npz")
+    >>> loaded = gd.load_grav(path)
+    >>> len(loaded) == len(grav) and np.array_equal(loaded.points, grav.points)
+    True
+    >>> loaded.fingers, loaded.metadata["step_deg"]
+    (['thumb'], 15.0)
+    >>> gd.load_grav(path.with_name("missing.grav.npz"))  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+        ...
+    grav_design.errors.GravError: ...missing.grav.npz...
     """
     from grav_design.errors import clip
 

@@ -95,10 +95,25 @@ def test_compare_hands(tmp_path):
 
 
 def test_batch_ycb_on_one_scan(tmp_path, ycb_dir):
+    """The first scan (the 100 mm master chef can) with a template that fits it and one that
+    cannot: one GraV written and loadable, one failure with its reason, both in the manifest."""
+    import csv
+
+    from grav_design.grav import load_grav
+
     proc = _run([str(EXAMPLES / "batch_ycb.py"), str(ycb_dir), "--out", "ycb", "--step", "15", "--limit", "1",
-                 "--grasps", "medium_wrap", "--workers", "1"], tmp_path)
-    assert "jobs in" in proc.stdout
-    assert any((tmp_path / "ycb").rglob("*")), "the batch wrote nothing"
+                 "--grasps", "large_diameter,medium_wrap", "--workers", "1"], tmp_path)
+    assert re.search(r"^2 jobs in [\d.]+ s on 1 local worker\(s\): 1 failed, 1 ok$", proc.stdout, re.M), proc.stdout
+    assert re.search(r"^  large_diameter +1 ok / 1$", proc.stdout, re.M)
+    assert re.search(r"^  medium_wrap +0 ok / 1$", proc.stdout, re.M)
+    rows = {r["grasp"]: r for r in csv.DictReader((tmp_path / "ycb" / "manifest.csv").open())}
+    ok, failed = rows["large_diameter"], rows["medium_wrap"]
+    assert ok["status"] == "ok" and ok["object"] == "002_master_chef_can" and int(ok["points"]) > 0
+    g = load_grav(tmp_path / "ycb" / ok["output"])
+    assert len(g) == int(ok["points"]) and g.metadata["step_deg"] == 15.0
+    assert g.metadata["object"]["name"] == "002_master_chef_can"
+    assert failed["status"] == "failed"
+    assert re.search(r"'medium_wrap' holds parts [\d.]+-[\d.]+ mm thick", failed["error"]), failed["error"]
 
 
 def test_unity_script_uses_the_exporters_axis_map():

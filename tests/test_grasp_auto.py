@@ -83,17 +83,29 @@ def test_builtin_objects_wrap_and_pinch(hand, name):
     _independent_check(grasp_from_template(hand, obj))
 
 
+# The knife's everyday grips: each of them must work (not just be refused with a sentence).
+KNIFE_GRIPS = ("medium_wrap", "small_diameter", "index_finger_extension", "palmar_pinch", "tip_pinch", "lateral")
+
+
 def test_every_template_on_the_knife(hand):
+    """Every template either works (checked independently) or is refused with a reason; at
+    least 80 % work (30 of 33 today; the refused ones wrap parts far thicker than the 16 mm
+    handle) and the knife's everyday grips are among them."""
     knife = get_object("knife")
+    worked, refused = [], {}
     for name in TEMPLATES:
         try:
             g = grasp_from_template(hand, knife, name)
         except GravError as exc:  # an infeasible pair must say why
             assert "cannot reach" in str(exc) or "penetrat" in str(exc) or "thin enough" in str(exc) \
                 or "holds parts" in str(exc)
+            refused[name] = str(exc)
             continue
         assert g.template == name
         _independent_check(g)
+        worked.append(name)
+    assert len(worked) >= 0.8 * len(TEMPLATES), f"only {len(worked)} of {len(TEMPLATES)} templates work: {refused}"
+    assert set(KNIFE_GRIPS) <= set(worked), {k: refused[k] for k in KNIFE_GRIPS if k in refused}
 
 
 def test_clearance_is_respected(hand):
@@ -147,11 +159,32 @@ def _independent_check_penetration_only(g):
 
 
 def test_left_hand_mirrors(hand):
+    """The left hand's grasp is the right hand's mirrored across the hand's sagittal plane: the
+    same joint angles and contacts; in the hand frame every joint at x -> -x; in the object frame
+    the joints reflected across one plane normal to the hand's x axis, through the handle's
+    origin (the handle is symmetric there)."""
     from grav_design.hand import with_side
 
     left = with_side(hand, "left")
-    g = grasp_from_template(left, "knife", "medium_wrap", frame="handle")
-    _independent_check(g)
+    knife = get_object("knife")
+    gr = grasp_from_template(hand, knife, "medium_wrap", frame="handle")
+    gl = grasp_from_template(left, knife, "medium_wrap", frame="handle")
+    _independent_check(gl)
+    assert gl.hand.side == "left" and gr.hand.side == "right"
+    assert gl.grasping_fingers == gr.grasping_fingers and gl.free_fingers == gr.free_fingers
+    np.testing.assert_allclose(gl.angles, gr.angles, atol=1e-9)
+    for f in gr.grasping_fingers:
+        assert gl.contacts[f]["contact_mm"] == pytest.approx(gr.contacts[f]["contact_mm"], abs=0.01)
+    jr, jl = hand.fk(gr.angles), left.fk(gl.angles)  # (21, 3) joints, hand frame, metres
+    assert np.abs(jr[:, 0]).max() > 0.02  # the right hand is not symmetric itself
+    np.testing.assert_allclose(jl, jr * [-1.0, 1.0, 1.0], atol=1e-9)
+    # object frame: reflection across the plane with normal n (the hand's x axis) through o
+    Rr, Rl = gr.wrist_pose[:3, :3], gl.wrist_pose[:3, :3]
+    np.testing.assert_allclose(Rl, Rr, atol=1e-9)
+    n, o = Rr[:, 0], knife.frame("handle").origin
+    wr, wl = jr @ Rr.T + gr.wrist_pose[:3, 3], jl @ Rl.T + gl.wrist_pose[:3, 3]
+    reflected = wr - 2.0 * ((wr - o) @ n)[:, None] * n
+    np.testing.assert_allclose(wl, reflected, atol=1e-6)
 
 
 def test_segment_distance_methods_agree():

@@ -380,8 +380,28 @@ def test_fk_large_batch_is_vectorised(male):
     assert d.max() <= sum(male.segment_length[("index", s)] for s in SEGMENTS["index"]) + 1e-12
 
 
-def test_joint_names_cover_contract():
-    assert len(JOINTS) == 21 and len(DOFS) == 21
+def test_joint_and_dof_names_match_the_geometry(male):
+    """The names are the geometry's: in the zero pose the wrist is the origin and consecutive
+    named joints of a finger lie one named segment apart (MediaPipe order, base to tip); a DOF
+    ``finger_JOINT:axis`` moves exactly the joints of that finger distal to JOINT."""
+    zero = male.fk(np.zeros(len(DOFS)))
+    assert zero.shape == (len(JOINTS), 3)
+    np.testing.assert_allclose(zero[joint_index("wrist")], 0.0, atol=1e-12)
+    for f in FINGERS:
+        idx = finger_joint_indices(f)
+        assert [JOINTS[i] for i in idx][-1] == f"{f}_tip"
+        for k, seg in enumerate(SEGMENTS[f]):
+            gap = np.linalg.norm(zero[idx[k + 1]] - zero[idx[k]])
+            assert gap == pytest.approx(male.segment_length[(f, seg)], abs=1e-12), (f, seg)
+    for i, name in enumerate(DOFS):
+        finger_joint, axis = name.split(":")
+        f = finger_joint.split("_")[0]
+        q = np.zeros(len(DOFS))
+        q[i] = 0.3
+        moved = {JOINTS[j] for j in np.flatnonzero(np.linalg.norm(male.fk(q) - zero, axis=1) > 1e-9)}
+        idx = finger_joint_indices(f)
+        base = [JOINTS[j] for j in idx].index(finger_joint)
+        assert moved == {JOINTS[j] for j in idx[base + 1:]}, (name, sorted(moved))
 
 
 def test_general_chain_equals_closed_form_chain():

@@ -3,6 +3,7 @@ dask, scikit-image) is imported by importing a package; the top-level verbs reso
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 
@@ -59,11 +60,45 @@ def test_unknown_top_level_name_is_an_attribute_error():
         grav_design.nope  # noqa: B018
 
 
-def test_the_cli_help_does_not_load_open3d():
-    code = ("import sys\nfrom grav_design.cli import main\ntry:\n    main(['--help'])\nexcept SystemExit:\n    pass\n"
-            "print('open3d' in sys.modules)")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    assert out.stdout.strip().splitlines()[-1] == "False"
+LIGHT_COMMANDS = [
+    ["--help"],
+    ["hand", "show", "adult-male-50"],
+    ["objects", "list"],
+    ["objects", "show", "knife"],
+    ["templates", "list"],
+    ["grasp", "--object", "knife", "--template", "medium_wrap", "--out", "{tmp}/grasp.json"],
+    ["simulate", "--grasp", "{tmp}/grasp.json", "--fingers", "thumb", "--step", "20", "--out", "{tmp}/thumb.grav.npz"],
+    ["info", "{tmp}/thumb.grav.npz"],
+    ["convert", "{tmp}/thumb.grav.npz", "--to", "{tmp}/thumb.ply"],
+]
+
+
+def test_the_light_cli_commands_load_no_heavy_library(tmp_path):
+    """Help, hand/objects/templates listings, grasp, simulate, info and convert run in one process
+    (in this order, each using the file the one before wrote); after each, none of the heavy
+    libraries is in ``sys.modules``."""
+    code = (
+        "import contextlib, io, json, sys\n"
+        "from grav_design.cli import main\n"
+        f"commands = {[[a.format(tmp=tmp_path) for a in c] for c in LIGHT_COMMANDS]!r}\n"
+        "for argv in commands:\n"
+        "    out = io.StringIO()\n"
+        "    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(out):\n"
+        "        try:\n"
+        "            rc = main(argv)\n"
+        "        except SystemExit as exc:\n"
+        "            rc = exc.code\n"
+        f"    heavy = [h for h in {HEAVY!r} if h in sys.modules]\n"
+        "    print(json.dumps({'argv': argv, 'rc': rc or 0, 'heavy': heavy, 'out': out.getvalue()[-300:]}))\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    rows = [json.loads(line) for line in proc.stdout.splitlines()]
+    assert [r["argv"][:2] for r in rows] == [[a.format(tmp=tmp_path) for a in c][:2] for c in LIGHT_COMMANDS]
+    for r in rows:
+        assert r["rc"] == 0, f"{r['argv']} failed: {r['out']}"
+        assert r["heavy"] == [], f"'grav-design {' '.join(r['argv'])}' loads {', '.join(r['heavy'])}"
+    assert (tmp_path / "thumb.ply").read_bytes().startswith(b"ply")  # the chain really ran to the end
 
 
 def test_the_five_line_script_of_the_docs_runs_with_one_import():

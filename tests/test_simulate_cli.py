@@ -40,17 +40,40 @@ def test_simulate_named_fingers_exact_backend_and_ignore_other_fingers(tmp_path,
 
 
 def test_simulate_from_grasp_json(tmp_path, capsys):
-    from grav_design.grasp import grasp_from_template
+    """The GraV of ``--grasp FILE`` is the simulation of that file's grasp, not of the template
+    it came from: the thumb (the free finger) is bent 10 deg further in the file, and the GraV's
+    metadata and its cost-0 thumb point are that edited pose."""
+    import numpy as np
+
+    from grav_design.grasp import grasp_from_template, load_grasp
     from grav_design.hand import DEFAULT_PRESET, get_hand
     from grav_design.objects import builtin_object
 
     g = grasp_from_template(get_hand(DEFAULT_PRESET), builtin_object("knife"), "medium_wrap")
     gpath = tmp_path / "grasp.json"
     g.save(gpath)
+    doc = json.loads(gpath.read_text())
+    doc["angles_deg"]["thumb_IP:flexion"] += 10.0
+    gpath.write_text(json.dumps(doc))
+    edited = load_grasp(gpath)
+    assert edited.angles[0:5].tolist() != g.angles[0:5].tolist()
     out = tmp_path / "from-json.grav.npz"
     code = main(["simulate", "--grasp", str(gpath), "--step", "15", "--out", str(out)])
     assert code == 0, capsys.readouterr().err
-    assert len(load_grav(out)) > 0
+    grav = load_grav(out)
+    assert len(grav) > 0 and grav.fingers == ["thumb"]
+    meta = grav.metadata["grasp"]
+    assert meta["template"] == "medium_wrap" and meta["roles"] == doc["roles"]
+    assert meta["angles_deg"] == pytest.approx(doc["angles_deg"], abs=1e-6)
+    np.testing.assert_allclose(grav.metadata["wrist_pose"], edited.wrist_pose, atol=1e-12)
+    assert grav.metadata["object"]["hash"] == g.object.content_hash
+    # the cost-0 configuration is the file's pose: its thumb centre, hand -> object frame
+    rest = grav.rest_points()["thumb"]
+    centre = edited.hand.elements(edited.angles, ["centre"])["centre"][0]
+    R, t = edited.wrist_pose[:3, :3], edited.wrist_pose[:3, 3]
+    assert np.linalg.norm(rest - (centre @ R.T + t), axis=1).min() < 1e-6
+    before = g.hand.elements(g.angles, ["centre"])["centre"][0] @ R.T + t
+    assert np.linalg.norm(rest - before, axis=1).min() > 1e-3  # the template's own pose is not it
 
 
 @pytest.mark.parametrize(

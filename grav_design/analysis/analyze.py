@@ -325,6 +325,20 @@ def analyze(grav, obj=None, tolerance_mm: float = DEFAULT_TOLERANCE_MM, voxel_mm
     Returns
     -------
     Analysis
+
+    Examples
+    --------
+    >>> import grav_design as gd
+    >>> grasp = gd.grasp_from_template("adult-male-50", "knife", "medium_wrap")
+    >>> grav = gd.simulate(grasp, fingers="thumb", step_deg=15)
+    >>> analysis = gd.analyze(grav)  # the knife is reloaded from the GraV's metadata
+    >>> analysis  # doctest: +ELLIPSIS
+    <Analysis of <GraV ... points, thumb, 15 deg, knife>: 2 motion boundaries, no object boundary, ... haptic patches>
+    >>> sorted(analysis.motion)  # the thumb's boundary and the whole hand's
+    ['hand', 'thumb']
+    >>> thumb = analysis.metrics["fingers"][0]
+    >>> thumb["finger"], thumb["cost_min_deg"], 10 < thumb["volume_cm3"] < 100
+    ('thumb', 0.0, True)
     """
     if grav.metadata.get("frame", "object") != "object":
         raise GravError(f"the analysis needs a GraV in the object frame, this one is in the '{grav.metadata.get('frame')}' frame.")

@@ -770,6 +770,21 @@ def grasp_from_template(hand, obj, template=None, frame=None, wrist_pose=None, c
     -------
     Grasp
         ``placement`` records the frame, the candidate, the back-off and seat distances (mm).
+
+    Examples
+    --------
+    >>> import grav_design as gd
+    >>> grasp = gd.grasp_from_template("adult-male-50", "knife", "medium_wrap")
+    >>> grasp
+    Grasp(hand='adult-male-50', object='knife', template='medium_wrap', free=('thumb',))
+    >>> grasp.placement["frame"], grasp.grasping_fingers
+    ('handle', ('index', 'middle', 'ring', 'little'))
+    >>> all(0 < grasp.contacts[f]["contact_mm"] <= 1.0 for f in grasp.grasping_fingers)  # 1 mm clearance
+    True
+    >>> gd.grasp_from_template("adult-male-50", "knife", "large_diameter")
+    Traceback (most recent call last):
+        ...
+    grav_design.errors.GravError: no placement of the grasp works on 'knife': ... mm thick...
     """
     from grav_design.hand import get_hand
     from grav_design.objects import get_object

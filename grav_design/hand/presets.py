@@ -60,7 +60,28 @@ def load_hand(path: str | os.PathLike) -> Hand:
 
 
 def get_hand(preset_or_path: "str | os.PathLike | Hand | HandSpec | None" = None) -> Hand:
-    """A Hand from a preset name, a JSON path, a HandSpec or a Hand (None: the default preset)."""
+    """A Hand from a preset name, a JSON path, a HandSpec or a Hand (None: the default preset).
+
+    Raises
+    ------
+    GravError
+        Neither a preset (the sentence lists them) nor an existing hand JSON file.
+
+    Examples
+    --------
+    >>> import grav_design as gd
+    >>> hand = gd.get_hand("adult-male-50")
+    >>> hand
+    Hand(name='adult-male-50', side='right', hand_length_mm=193.0, hand_breadth_mm=88.0)
+    >>> round(hand.segment_length[("index", "proximal")] * 1000, 3)  # 0.245 x 193 mm (Buchholz)
+    47.285
+    >>> gd.get_hand() == hand  # the default preset
+    True
+    >>> gd.get_hand("adult-giant")
+    Traceback (most recent call last):
+        ...
+    grav_design.errors.GravError: 'adult-giant' is neither a hand preset (...) nor an existing hand JSON file.
+    """
     if preset_or_path is None:
         return preset_hand(DEFAULT_PRESET)
     if isinstance(preset_or_path, Hand):

@@ -48,6 +48,17 @@ def get_object(name_or_path: str | os.PathLike | GraspObject, units: str | None 
     ------
     GravError
         Unknown name (the sentence lists the built-ins), or any loader refusal.
+
+    Examples
+    --------
+    >>> import grav_design as gd
+    >>> knife = gd.get_object("knife")
+    >>> knife
+    GraspObject('knife', 310×16×48 mm, 496 faces, frames=['handle', 'blade_pinch'])
+    >>> round(knife.frame("handle").width_m * 1000)  # the handle is 16 mm thick
+    16
+    >>> gd.get_object("cylinder:radius_mm=20,height_mm=100")
+    GraspObject('cylinder', 40×40×100 mm, 508 faces, frames=['body'])
     """
     units = check_units(units)
     if isinstance(name_or_path, GraspObject):

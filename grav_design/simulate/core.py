@@ -841,6 +841,20 @@ def simulate(
     GraV
         Points in the object frame; per point the total-rotation cost (deg), the other cost
         metrics, finger, element and the full joint-angle vector.
+
+    Examples
+    --------
+    The thumb of a knife power grip, on a coarse 15 degree lattice:
+
+    >>> import grav_design as gd
+    >>> grasp = gd.grasp_from_template("adult-male-50", "knife", "medium_wrap")
+    >>> grav = gd.simulate(grasp, fingers="thumb", step_deg=15)
+    >>> grav  # doctest: +ELLIPSIS
+    <GraV ... points, thumb, 15 deg, knife>
+    >>> float(grav.cost.min())  # the grasp pose itself, degrees
+    0.0
+    >>> grav.metadata["fingers"]["thumb"]["configurations_reachable"] == len(grav)
+    True
     """
     t_all = time.perf_counter()
     step = _check_step(step_deg)

@@ -655,6 +655,24 @@ def render(grav, obj=None, hand=None, layout=None, analysis=None, view="front", 
     -------
     Path of the PNG. Its text chunks: ``grav_design.camera`` (the camera as JSON) and
     ``grav_design.render`` (the ``info`` of :func:`render_image_info` as JSON).
+
+    Examples
+    --------
+    >>> import json, tempfile
+    >>> from pathlib import Path
+    >>> from PIL import Image
+    >>> import grav_design as gd
+    >>> grasp = gd.grasp_from_template("adult-male-50", "knife", "medium_wrap")
+    >>> grav = gd.simulate(grasp, fingers="thumb", step_deg=15)
+    >>> png = gd.render(grav, view="front", size=(400, 300), out=Path(tempfile.mkdtemp()) / "thumb.png")
+    >>> png.name
+    'thumb.png'
+    >>> with Image.open(png) as im:
+    ...     size, camera, info = im.size, json.loads(im.text["grav_design.camera"]), json.loads(im.text["grav_design.render"])
+    >>> size, camera["name"], camera["projection"]
+    ((400, 300), 'front', 'orthographic')
+    >>> info["finger_pixels"]["thumb"] > 0  # the thumb's points are drawn
+    True
     """
     from PIL import Image
     from PIL.PngImagePlugin import PngInfo
