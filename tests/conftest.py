@@ -8,6 +8,8 @@ place and skip with a stated reason when that folder is absent, as on a user's f
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
 import tempfile
 from pathlib import Path
 
@@ -48,3 +50,63 @@ def shared_data_dir() -> Path:
     if not (SHARED / "data").is_dir():
         pytest.skip(f"../shared/data is absent ({SHARED}); real-data tests run only beside the shared folder")
     return SHARED / "data"
+
+
+#: The user guide's demo command (docs/index.md). It runs once per test session, in
+#: :func:`demo_cli`: tests/test_demo.py checks its output, and the docs snippet test takes that
+#: run's folder for the page's snippet of the same command instead of running it again.
+DEMO_COMMAND = "grav-design demo --out demo-out"
+
+
+@pytest.fixture(scope="session")
+def demo_cli(tmp_path_factory):
+    """``grav-design demo --out demo-out --json`` through the console script, in a fresh folder:
+    (out folder, exit code, stdout, stderr). ``--json`` only changes what is printed."""
+    folder = tmp_path_factory.mktemp("demo-cli")
+    env = dict(os.environ, MPLBACKEND="Agg", PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}")
+    proc = subprocess.run(["bash", "-e", "-c", DEMO_COMMAND + " --json"], cwd=folder, env=env,
+                          capture_output=True, text=True, timeout=1800)
+    return folder / "demo-out", proc.returncode, proc.stdout, proc.stderr
+
+
+# --- parallel runs (pytest -n auto, pytest-xdist) -----------------------------------------------
+# xdist's default "load" distribution hands single tests to whichever worker is free, so the
+# tests of one module land on both workers and a module-scoped fixture (a demo run, a
+# simulated GraV, a running server) is computed once per worker. With "loadgroup" the tests
+# that share such a fixture go to one worker as a group (the fixture is built once), every
+# other test is still handed out singly. ``-n`` without ``--dist`` therefore means loadgroup;
+# an explicit ``--dist`` wins.
+
+#: Module fixtures that only build a preset hand (milliseconds): sharing them needs no group.
+CHEAP_MODULE_FIXTURES = frozenset({"hand", "male"})
+
+
+def _dist_given(config) -> bool:
+    args = list(config.invocation_params.args) + os.environ.get("PYTEST_ADDOPTS", "").split()
+    return any(str(a).startswith("--dist") or str(a) == "-d" for a in args)  # -d: --distload
+
+
+def pytest_configure(config):
+    if getattr(config.option, "dist", "no") == "load" and not _dist_given(config):
+        config.option.dist = "loadgroup"
+
+
+def _shared_fixture_group(item) -> str | None:
+    """The module's name when ``item`` uses a module- or class-scoped fixture of its own module."""
+    info = getattr(item, "_fixtureinfo", None)
+    if info is None:
+        return None
+    module_id = item.nodeid.split("::")[0]
+    for name, defs in info.name2fixturedefs.items():
+        d = defs[-1]
+        if d.scope in ("module", "class", "package") and name not in CHEAP_MODULE_FIXTURES \
+                and d.baseid.split("::")[0] == module_id:
+            return module_id
+    return None
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        group = _shared_fixture_group(item)
+        if group is not None and not any(True for _ in item.iter_markers("xdist_group")):
+            item.add_marker(pytest.mark.xdist_group(group))

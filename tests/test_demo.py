@@ -33,12 +33,15 @@ def _cli(argv: list[str]) -> tuple[int, str, str]:
     return code, out.getvalue(), err.getvalue()
 
 
+# The tests of the one demo run share a pytest-xdist worker with the docs page that reuses it.
+pytestmark = pytest.mark.xdist_group("demo")
+
+
 @pytest.fixture(scope="module")
-def demo_run(tmp_path_factory):
-    """One real demo run through the CLI (``--json``), shared by the tests of this module."""
-    out = tmp_path_factory.mktemp("demo") / "demo-out"
-    code, stdout, stderr = _cli(["demo", "--out", str(out), "--json"])
-    return out, code, stdout, stderr
+def demo_run(demo_cli):
+    """One real demo run (``grav-design demo --out demo-out --json``, the console script; the
+    session fixture of tests/conftest.py), shared by the tests of this module."""
+    return demo_cli
 
 
 def test_demo_cli_succeeds_and_prints_the_summary(demo_run):

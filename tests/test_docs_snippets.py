@@ -28,6 +28,8 @@ from pathlib import Path
 
 import pytest
 
+from tests.conftest import DEMO_COMMAND
+
 REPO = Path(__file__).resolve().parents[1]
 PAGES = [REPO / "README.md", *sorted(p for p in (REPO / "docs").glob("*.md") if p.name != "cli.md")]
 GUIDE_PAGES = {"README.md", "index.md"}
@@ -106,7 +108,10 @@ def _runnable(code: str) -> str:
     return "\n".join(ln for ln in code.replace("\\\n", " ").splitlines() if not SETUP.match(ln)) + "\n"
 
 
-def run_page(page: Path, folder: Path) -> None:
+def run_page(page: Path, folder: Path, demo=None) -> None:
+    """Run the page's snippets in ``folder``. ``demo``: the session's run of
+    :data:`tests.conftest.DEMO_COMMAND` (folder, exit code, stdout, stderr); a snippet that is
+    exactly that command takes a copy of its output folder instead of running it again."""
     (folder / "examples").symlink_to(REPO / "examples")
     env = dict(os.environ)
     env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env.get('PATH', '')}"
@@ -119,6 +124,11 @@ def run_page(page: Path, folder: Path) -> None:
             starts = [k2 for k2 in NEVER_ENDS if ln.strip() == k2 or ln.strip().startswith(k2 + " ")]
             assert not starts, (f"{page.relative_to(REPO)} line {line}: the block runs '{starts[0]}' "
                                 f"({NEVER_ENDS[starts[0]]}); mark it <!-- not run: REASON -->")
+        if demo is not None and kind == "sh" and code.strip() == DEMO_COMMAND:
+            out, rc, _, stderr = demo
+            assert rc == 0, f"{page.relative_to(REPO)} line {line}: '{DEMO_COMMAND}' failed with code {rc}\n{stderr[-3000:]}"
+            shutil.copytree(out, folder / "demo-out")
+            continue
         cmd = ["bash", "-e", "-o", "pipefail", "-c", code] if kind == "sh" else [sys.executable, "-c", code]
         res = subprocess.run(cmd, cwd=folder, env=env, capture_output=True, text=True, timeout=900)
         assert res.returncode == 0, (f"{page.relative_to(REPO)} line {line}: snippet failed with code "
@@ -136,8 +146,13 @@ def test_snippet_extraction(tmp_path):
                    ("sh", "grav-design hand show adult-male-50      --json\n"), ("py", "print(1)\n")]
 
 
-@pytest.mark.parametrize("page", PAGES, ids=[p.name for p in PAGES])
-def test_every_snippet_runs_as_written(page, tmp_path):
+def _runs_the_demo(page: Path) -> bool:
+    return any(kind == "sh" and _runnable(code).strip() == DEMO_COMMAND for kind, code, _ in snippets(page))
+
+
+@pytest.mark.parametrize("page", [pytest.param(p, marks=pytest.mark.xdist_group("demo")) if _runs_the_demo(p) else p
+                                  for p in PAGES], ids=[p.name for p in PAGES])
+def test_every_snippet_runs_as_written(page, tmp_path, request):
     if not snippets(page):
         pytest.skip(f"{page.name} has no runnable snippet")
-    run_page(page, tmp_path)
+    run_page(page, tmp_path, request.getfixturevalue("demo_cli") if _runs_the_demo(page) else None)
