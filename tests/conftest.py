@@ -88,7 +88,16 @@ def _dist_given(config) -> bool:
 
 def pytest_configure(config):
     if getattr(config.option, "dist", "no") == "load" and not _dist_given(config):
-        config.option.dist = "loadgroup"
+        config.option.dist = "loadgroup"  # the controller's scheduler
+    workerinput = getattr(config, "workerinput", None)
+    if workerinput is not None and workerinput.get("grav_loadgroup"):
+        config.option.loadgroup = True  # a worker re-parses the command line: tell it to send the groups
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_configure_node(node):
+    """pytest-xdist (controller): pass the distribution chosen above to each worker."""
+    node.workerinput["grav_loadgroup"] = node.config.getvalue("dist") == "loadgroup"
 
 
 def _shared_fixture_group(item) -> str | None:
