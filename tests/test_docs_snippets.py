@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import os
 import re
+import shlex
 import shutil
 import subprocess
 import sys
@@ -108,15 +109,52 @@ def _runnable(code: str) -> str:
     return "\n".join(ln for ln in code.replace("\\\n", " ").splitlines() if not SETUP.match(ln)) + "\n"
 
 
+#: Characters that make a command line need bash (pipes, redirects, globs, variables, ...).
+SHELL_SYNTAX = set("|&;<>()$`\\*?[]{}~!")
+
+#: Runs plain ``grav-design ...`` lines one after another in one process, through the console
+#: script's entry point (grav_design.cli:main), so the Python start-up is paid once per run of
+#: such lines, not once per line; stops at the first non-zero exit code, naming the line.
+CLI_RUNNER = """
+import shlex, sys
+from grav_design.cli import main
+for line in sys.argv[1:]:
+    try:
+        code = main(shlex.split(line, comments=True)[1:])
+    except SystemExit as exc:
+        code = exc.code
+    if code not in (0, None):
+        print(f"exit code {code} from: {line}", file=sys.stderr)
+        sys.exit(code if isinstance(code, int) else 1)
+"""
+
+
+def cli_lines(code: str) -> list[str] | None:
+    """The command lines of a shell block made only of plain ``grav-design`` commands (comments
+    and blank lines dropped), or None when the block needs bash."""
+    out = []
+    for ln in code.splitlines():
+        words = shlex.split(ln, comments=True)
+        if not words:
+            continue
+        if words[0] != "grav-design" or SHELL_SYNTAX & set(ln.split(" #")[0]):
+            return None
+        out.append(ln.strip())
+    return out or None
+
+
 def run_page(page: Path, folder: Path, demo=None) -> None:
     """Run the page's snippets in ``folder``. ``demo``: the session's run of
     :data:`tests.conftest.DEMO_COMMAND` (folder, exit code, stdout, stderr); a snippet that is
-    exactly that command takes a copy of its output folder instead of running it again."""
+    exactly that command takes a copy of its output folder instead of running it again.
+    Consecutive plain ``grav-design`` commands run in one process (:data:`CLI_RUNNER`); any
+    other shell block runs in bash, a Python block in this Python."""
     (folder / "examples").symlink_to(REPO / "examples")
     env = dict(os.environ)
     env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env.get('PATH', '')}"
     env["MPLBACKEND"] = "Agg"
-    for k, (kind, code, line) in enumerate(snippets(page)):
+    steps: list[list] = []  # [kind "cli" | "sh" | "py" | "demo", code or command lines, first line]
+    for kind, code, line in snippets(page):
         code = _runnable(code)
         if not code.strip():
             continue
@@ -124,12 +162,27 @@ def run_page(page: Path, folder: Path, demo=None) -> None:
             starts = [k2 for k2 in NEVER_ENDS if ln.strip() == k2 or ln.strip().startswith(k2 + " ")]
             assert not starts, (f"{page.relative_to(REPO)} line {line}: the block runs '{starts[0]}' "
                                 f"({NEVER_ENDS[starts[0]]}); mark it <!-- not run: REASON -->")
+        lines = cli_lines(code) if kind == "sh" else None
         if demo is not None and kind == "sh" and code.strip() == DEMO_COMMAND:
+            steps.append(["demo", code, line])
+        elif lines and steps and steps[-1][0] == "cli":
+            steps[-1][1] += lines
+        elif lines:
+            steps.append(["cli", lines, line])
+        else:
+            steps.append([kind, code, line])
+    for kind, code, line in steps:
+        if kind == "demo":
             out, rc, _, stderr = demo
             assert rc == 0, f"{page.relative_to(REPO)} line {line}: '{DEMO_COMMAND}' failed with code {rc}\n{stderr[-3000:]}"
             shutil.copytree(out, folder / "demo-out")
             continue
-        cmd = ["bash", "-e", "-o", "pipefail", "-c", code] if kind == "sh" else [sys.executable, "-c", code]
+        if kind == "cli":
+            cmd, code = [sys.executable, "-c", CLI_RUNNER, *code], "\n".join(code) + "\n"
+        elif kind == "sh":
+            cmd = ["bash", "-e", "-o", "pipefail", "-c", code]
+        else:
+            cmd = [sys.executable, "-c", code]
         res = subprocess.run(cmd, cwd=folder, env=env, capture_output=True, text=True, timeout=900)
         assert res.returncode == 0, (f"{page.relative_to(REPO)} line {line}: snippet failed with code "
                                      f"{res.returncode}\n--- snippet\n{code}--- stderr\n{res.stderr[-3000:]}")
@@ -144,6 +197,20 @@ def test_snippet_extraction(tmp_path):
     got = [(k, _runnable(c)) for k, c, _ in snippets(page)]
     assert got == [("sh", "grav-design info a.grav.npz\n"), ("sh", "grav-design demo --out d\n"),
                    ("sh", "grav-design hand show adult-male-50      --json\n"), ("py", "print(1)\n")]
+    # plain grav-design lines run in one process; anything bash must do stays with bash
+    assert cli_lines("grav-design info a.grav.npz   # a comment\n\ngrav-design objects list\n") == \
+        ["grav-design info a.grav.npz   # a comment", "grav-design objects list"]
+    for needs_bash in ("grav-design info a.grav.npz | head", "grav-design batch *.yaml", "ls\n", "grav-design x > y",
+                       "grav-design a && grav-design b", "OUT=x grav-design info $OUT"):
+        assert cli_lines(needs_bash) is None, needs_bash
+
+
+def test_the_cli_runner_stops_at_a_failing_command(tmp_path):
+    res = subprocess.run([sys.executable, "-c", CLI_RUNNER, "grav-design objects list", "grav-design info nothing.grav.npz",
+                          "grav-design objects list"], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 2
+    assert res.stderr.strip().splitlines()[-1] == "exit code 2 from: grav-design info nothing.grav.npz"
+    assert res.stdout.count("built-in objects") == 1  # the first listing only: the third command did not run
 
 
 def _runs_the_demo(page: Path) -> bool:
