@@ -206,13 +206,13 @@ def flood_fill(
             cand = np.sort(_expand_dense(frontier_keys, seen, strides, shape))
         else:
             nodes = node_of(frontier_keys)
-            cand = []
+            parts: list[np.ndarray] = []
             for i in range(d):
                 up = nodes[:, i] < upper[i]
-                cand.append(frontier_keys[up] + strides[i])
+                parts.append(frontier_keys[up] + strides[i])
                 dn = nodes[:, i] > lower[i]
-                cand.append(frontier_keys[dn] - strides[i])
-            cand = np.unique(np.concatenate(cand))
+                parts.append(frontier_keys[dn] - strides[i])
+            cand = np.unique(np.concatenate(parts))
             pos = np.searchsorted(seen_keys, cand)
             pos_c = np.minimum(pos, len(seen_keys) - 1)
             cand = cand[seen_keys[pos_c] != cand]

@@ -84,7 +84,8 @@ class SDFGrid:
 
     @property
     def shape(self) -> tuple[int, int, int]:
-        return tuple(self.values.shape)  # type: ignore[return-value]
+        nx, ny, nz = self.values.shape
+        return (nx, ny, nz)
 
     def sample(self, points: np.ndarray) -> np.ndarray:
         """Trilinear signed distance at ``points`` (n, 3); ``band`` + distance to the box outside it."""

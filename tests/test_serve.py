@@ -248,7 +248,7 @@ def test_bad_widget_and_layout_bodies(server, sim):
     for body, status, phrase in [
         ({"grav_id": gid, "widgets": "all"}, 400, "widget list"),
         ({"grav_id": gid, "widgets": [{"name": "a"}], "constraints": {"time_limit_s": 1e9}}, 400, "time_limit_s"),
-        ({"grav_id": gid, "widgets": [{"name": "a"}], "constraints": {"bogus": 1}}, 422, "unknown layout constraint"),
+        ({"grav_id": gid, "widgets": [{"name": "a"}], "constraints": {"bogus": 1}}, 400, "unknown layout constraint 'bogus'"),
         ({"grav_id": gid, "widgets": [{"name": "a", "size_mm": 500}], "constraints": {"time_limit_s": 5}}, 422, "footprint"),
     ]:
         st, data, _ = raw(server, "POST", "/api/layout", json.dumps(body).encode())
@@ -257,6 +257,43 @@ def test_bad_widget_and_layout_bodies(server, sim):
     assert st == 400 and "unknown export format" in json.loads(data)["error"]
     st, data, _ = raw(server, "POST", "/api/export", json.dumps({"grav_id": gid, "format": "ply", "frame": "mars"}).encode())
     assert st == 400 and "frame" in json.loads(data)["error"]
+
+
+def test_layout_takes_only_the_documented_constraint_keys(server, sim):
+    """The optimiser's other keywords (mesh, progress, ...) and the old names without units are
+    refused with a 400 naming the key, before anything runs (they used to reach
+    optimize_layout: a TypeError / 500, or a DeprecationWarning in the server's log)."""
+    import inspect
+    import warnings
+
+    from grav_design.layout.optimize import DEFAULTS, optimize_layout
+    from grav_design.serve.session import RequestError
+
+    gid = sim["grav_id"]
+    for key, value, phrase in [("mesh", 1, "the constraints are "), ("progress", 1, "the constraints are "),
+                               ("patches", {}, "the constraints are "), ("deadline", 0.0, "the constraints are "),
+                               ("time_limit", 5, "use 'time_limit_s'"), ("min_spacing", 12, "use 'min_spacing_mm'"),
+                               ("rest_clearance", 5, "use 'rest_clearance_mm'")]:
+        body = {"grav_id": gid, "widgets": [{"name": "a"}], "constraints": {key: value}}
+        st, data, _ = raw(server, "POST", "/api/layout", json.dumps(body).encode())
+        err = json.loads(data)
+        assert st == 400 and err["status"] == 400, (key, data)
+        assert err["error"].startswith(f"unknown layout constraint '{key}'; ") and phrase in err["error"], err
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # no DeprecationWarning, no layout run
+            with pytest.raises(RequestError, match=f"'{key}'"):
+                server.session.layout(body)
+    # the keys accepted are the optimiser's constraint keywords, and docs/serve.md lists each
+    params = inspect.signature(optimize_layout).parameters
+    keywords = {n for n, p in params.items() if p.kind is p.KEYWORD_ONLY} - {"mesh", "patches", "progress", "deadline"}
+    assert set(DEFAULTS) == keywords
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "serve.md").read_text()
+    assert all(f"`{k}`" in doc for k in DEFAULTS)
+    # a documented key still works
+    lay = server.session.layout({"grav_id": gid, "widgets": [{"name": "a"}],
+                                 "constraints": {"min_spacing_mm": 12, "max_candidates": 300, "time_limit_s": 20}})
+    assert lay["constraints"]["min_spacing_mm"] == 12.0 and lay["constraints"]["max_candidates"] == 300
+    assert [w["name"] for w in lay["widgets"]] == ["a"]
 
 
 def _socket_exchange(server, payload: bytes) -> bytes:

@@ -69,6 +69,11 @@ class _Handler(BaseHTTPRequestHandler):
         if log is not None:
             log(f"{self.address_string()} {fmt % args}")
 
+    def _session(self) -> Session:
+        server = self.server
+        assert isinstance(server, DesignServer)  # the handler class of DesignServer only
+        return server.session
+
     # ---------------------------------------------------------------- answers
     def _send(self, status: int, body: bytes, ctype: str, extra: dict[str, str] | None = None) -> None:
         self.send_response(status)
@@ -184,7 +189,7 @@ class _Handler(BaseHTTPRequestHandler):
                 del stats[:-1000]
 
     def _get(self, path: str) -> None:
-        session: Session = self.server.session  # type: ignore[attr-defined]
+        session = self._session()
         if path in ("/", "/index.html"):
             from grav_design.serve.page import page_html
 
@@ -202,11 +207,12 @@ class _Handler(BaseHTTPRequestHandler):
             raise RequestError(f"there is no page {path[:60]}; open / for the design page.", 404)
 
     def _post(self, path: str) -> None:
-        session: Session = self.server.session  # type: ignore[attr-defined]
+        session = self._session()
         if path == "/api/upload":
             q = parse_qs(urlsplit(self.path).query)
             data = self._body(MAX_UPLOAD_BYTES)
-            self._json(200, session.upload(data, (q.get("name") or [""])[0], (q.get("units") or [None])[0]))
+            units = q.get("units")
+            self._json(200, session.upload(data, (q.get("name") or [""])[0], units[0] if units else None))
             return
         if path == "/api/export":
             body = self._json_body()
@@ -286,7 +292,9 @@ class DesignServer(ThreadingHTTPServer):
     @property
     def url(self) -> str:
         host, port = self.server_address[:2]
-        host = f"[{host}]" if ":" in str(host) else host
+        if isinstance(host, bytes):  # typeshed's address type; an AF_INET(6) server holds a str
+            host = host.decode()
+        host = f"[{host}]" if ":" in host else host
         return f"http://{host}:{port}"
 
 

@@ -520,6 +520,7 @@ class Session:
         with entry.lock:
             key = (finger, voxel)
             if key not in entry.boundary:
+                assert entry.fields is not None  # built by _fields(), which widget() calls first
                 entry.boundary[key] = entry.fields[finger].boundary_grid(voxel)
             return entry.boundary[key]
 
@@ -555,7 +556,7 @@ class Session:
         if not allowed:
             raise RequestError(f"the widget's fingers ({', '.join(w.fingers or [])}) have no points in this GraV.")
         # the finger: the allowed one whose field holds the centre at the lowest cost, else the nearest
-        best = None
+        best: tuple[tuple[int, float], str, bool, float, float] | None = None
         for f in allowed:
             ff = fields[f]
             d, i = ff.tree.query(pos, k=1)
@@ -564,6 +565,7 @@ class Session:
             rank = (0 if inside else 1, cost if inside else float(d))
             if best is None or rank < best[0]:
                 best = (rank, f, inside, cost, float(d))
+        assert best is not None  # `allowed` is not empty
         _, f, centre_in, cost, d_near = best
         ff = fields[f]
         rp = ff.points[ff.voxel_rep]
@@ -613,16 +615,27 @@ class Session:
 
     # ------------------------------------------------------------------ layout
     def layout(self, body: dict) -> dict:
-        """``POST /api/layout``: the layout optimiser on a GraV in memory; the layout JSON."""
-        from grav_design.layout.optimize import optimize_layout
+        """``POST /api/layout``: the layout optimiser on a GraV in memory; the layout JSON.
+
+        ``constraints`` may hold only the constraint keywords of ``optimize_layout`` (the keys
+        of ``grav_design.layout.optimize.DEFAULTS``: ``min_spacing_mm``, ``time_limit_s``, ...);
+        any other key (an old name without its unit, or another argument of the optimiser such
+        as ``mesh`` or ``progress``) is a 400 naming it.
+        """
+        from grav_design.layout.optimize import DEFAULTS, DEPRECATED_NAMES, optimize_layout
 
         entry = self._entry(body.get("grav_id"))
         widgets = body.get("widgets")
         if not isinstance(widgets, (list, dict)):
             raise RequestError("'widgets' must be a widget list (or a widget-file object with 'widgets').")
-        constraints = _get(body, "constraints", dict, {})
-        if "time_limit_s" in constraints or "time_limit" in constraints:
-            tl = constraints.get("time_limit_s", constraints.get("time_limit"))
+        constraints = dict(_get(body, "constraints", dict, {}))
+        for key in constraints:
+            if key not in DEFAULTS:
+                new = DEPRECATED_NAMES.get(key)
+                hint = f"use '{new}' (with its unit)" if new else f"the constraints are {', '.join(sorted(DEFAULTS))}"
+                raise RequestError(f"unknown layout constraint '{str(key)[:60]}'; {hint}.")
+        if "time_limit_s" in constraints:
+            tl = constraints["time_limit_s"]
             if not isinstance(tl, (int, float)) or isinstance(tl, bool) or not 0 < tl <= 120:
                 raise RequestError("time_limit_s must be a number of seconds in (0, 120].")
         constraints.setdefault("time_limit_s", 10.0)
@@ -675,15 +688,15 @@ def fill_gif(grav, obj, view: str = "front", frames: int = GIF_FRAMES, size=GIF_
     from grav_design.viz.png import parse_view, render_image
 
     try:
-        view = parse_view(view) if view in ("front", "back", "side", "left", "top", "iso") else None
+        camera = parse_view(view) if view in ("front", "back", "side", "left", "top", "iso") else None
     except GravError:
-        view = None
-    if view is None:
+        camera = None
+    if camera is None:
         raise RequestError("view must be front, back, side, left, top or iso.")
     if len(grav) == 0:
         raise RequestError("the GraV has no points, so there is no fill to animate.")
     cmax = float(grav.cost.max()) or 1.0
-    _, cam = render_image(grav, obj if obj is not None else False, False, view=view, size=size, cost_range_deg=(0, cmax))
+    _, cam = render_image(grav, obj if obj is not None else False, False, view=camera, size=size, cost_range_deg=(0, cmax))
     images = []
     for k in range(1, frames + 1):
         sub = grav.select(grav.cost <= cmax * k / frames + 1e-9)

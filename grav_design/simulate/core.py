@@ -52,6 +52,17 @@ SDF_SNAP_NODES = 16
 #: clearance (metres), so that the kernel's probes between dense samples still pass the pose.
 _START_SLACK = 2e-5
 _EPS = 1e-9
+#: The fast kernels' argument groups (solvers/fastcheck.py), spelled out so that a call site
+#: unpacking them is checked against the kernel's parameter count: the chain (p0, B, s,
+#: eff_len, thumb, pron); the obstacles (object grid values, origin, spacing, band, thresholds;
+#: the same for the blocker grid; palm planes, triangles, thresholds; frozen capsules a, b,
+#: thresholds); the self-collision pairs (i, j, thresholds).
+_ChainArgs = tuple[np.ndarray, np.ndarray, float, np.ndarray, bool, np.ndarray]
+_GridArgs = tuple[np.ndarray, np.ndarray, float, float, np.ndarray,
+                  np.ndarray, np.ndarray, float, float, np.ndarray,
+                  np.ndarray, np.ndarray, np.ndarray,
+                  np.ndarray, np.ndarray, np.ndarray]
+_SelfArgs = tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
 def _check_grid_size(lo: np.ndarray, hi: np.ndarray, spacing: float, what: str) -> None:
@@ -452,7 +463,7 @@ class FingerProblem:
 
     # -- validity
     @cached_property
-    def _grid_args(self) -> tuple:
+    def _grid_args(self) -> _GridArgs:
         """The fast kernels' obstacle arguments: object grid + thresholds, blocker grid +
         thresholds, palm + thresholds, frozen capsules + thresholds."""
         t = self.fast_tests
@@ -471,13 +482,13 @@ class FingerProblem:
         )
 
     @cached_property
-    def _self_args(self) -> tuple:
+    def _self_args(self) -> _SelfArgs:
         si = np.array([i for i, _ in self.self_pairs], dtype=np.int64)
         sj = np.array([j for _, j in self.self_pairs], dtype=np.int64)
         return si, sj, np.ascontiguousarray(self.fast_tests.self_thr, dtype=np.float64)
 
     @property
-    def _chain_args(self) -> tuple:
+    def _chain_args(self) -> _ChainArgs:
         return self._p0, self._B, self._s, self._eff_len, self.finger == "thumb", self._pron
 
     def fast_valid_q(self, q: np.ndarray) -> np.ndarray:
@@ -653,6 +664,18 @@ class FingerProblem:
 
 
 # ------------------------------------------------------------------------------- simulate
+@dataclass
+class _Fill:
+    """One finger's flood fill inside :func:`simulate`: the lattice nodes it reached (compact
+    ints; None once written, unless opposition points need them again) and what it cost."""
+
+    problem: FingerProblem
+    valid: np.ndarray | None
+    n_evaluated: int
+    seconds: float
+    cpu_seconds: float
+
+
 def _transform(p: np.ndarray, R: np.ndarray, t: np.ndarray) -> np.ndarray:
     """(N, 3) points mapped by rotation R and translation t (column form; faster than ``@`` here)."""
     return p[:, 0:1] * R[:, 0] + p[:, 1:2] * R[:, 1] + p[:, 2:3] * R[:, 2] + t
@@ -895,8 +918,8 @@ def simulate(
 
         if getattr(grasp, "object", None) is None:
             raise GravError("--fingers releasable needs a grasp with an object (the stability check holds it).")
-        fingers, res = releasable_fingers(grasp)
-        stability_meta = res.metadata()
+        fingers, stability = releasable_fingers(grasp)
+        stability_meta = stability.metadata()
     fingers = _check_fingers(grasp, fingers)
     hand = grasp.hand
     for v, what in ((rom_tolerance_deg, "RoM tolerance"), (contact_tolerance_mm, "contact tolerance"),
@@ -950,7 +973,7 @@ def simulate(
     forbid = [b for b in blk if b.kind == "forbid"]
 
     # 1) flood fill every finger (keep only the compact lattice indices)
-    fills = []
+    fills: list[_Fill] = []
     done_before = 0
     for p in problems:
         t0, c0 = time.perf_counter(), time.process_time()
@@ -959,20 +982,20 @@ def simulate(
         if progress is not None:
             base = done_before
             cb = lambda d, _n, base=base: progress(base + d, total)  # noqa: E731
-        res = p.flood(backend, progress=cb)
+        flood = p.flood(backend, progress=cb)
         p.__dict__.pop("_prefix_tables", None)  # the prefix kernel's tables serve the fill only: free them now
         span = int(max(np.abs(p.lower).max(), np.abs(p.upper).max()))
-        valid = res.valid.astype(np.int16 if span < 2**15 else np.int32)
-        n_evaluated = res.n_evaluated
-        del res  # the fill's int64 node arrays: only the compact copy is kept
-        fills.append([p, valid, n_evaluated, time.perf_counter() - t0, time.process_time() - c0])
+        valid = flood.valid.astype(np.int16 if span < 2**15 else np.int32)
+        n_evaluated = flood.n_evaluated
+        del flood  # the fill's int64 node arrays: only the compact copy is kept
+        fills.append(_Fill(p, valid, n_evaluated, time.perf_counter() - t0, time.process_time() - c0))
         done_before += p.lattice_size
         if progress is not None:
             progress(done_before, total)
 
     # 2) points, costs and joint angles, written once into preallocated arrays (chunked)
-    cap = sum(len(v) for _, v, _, _, _ in fills) * len(names)
-    out = {
+    cap = sum(len(fl.valid) for fl in fills if fl.valid is not None) * len(names)
+    out: dict[str, np.ndarray] = {
         "points": np.empty((cap, 3)), "cost": np.empty(cap), "w": np.empty(cap), "m": np.empty(cap),
         "finger": np.empty(cap, np.int8), "element": np.empty(cap, np.int8),
         "joints": np.empty((cap, len(DOFS)), np.float32),
@@ -983,7 +1006,8 @@ def simulate(
     fmeta: dict[str, Any] = {}
     chunk = 65_536  # rows per pass: the temporaries (angles, tips, costs) stay near 15 MB at any step
     for fill in fills:
-        p, valid, n_eval, secs, cpu = fill
+        p, valid, n_eval, secs, cpu = fill.problem, fill.valid, fill.n_evaluated, fill.seconds, fill.cpu_seconds
+        assert valid is not None  # set to None only below, after its points are written
         t0, c0 = time.perf_counter(), time.process_time()
         n_points = 0
         for e_i, e in enumerate(names):
@@ -1022,7 +1046,8 @@ def simulate(
             "dofs": list(p.dof_names),
         }
         if not pairs:  # written: the lattice nodes are needed again only for opposition points
-            fill[1] = valid = None
+            fill.valid = None
+            del valid
     if pos < cap:
         out = {k: v[:pos].copy() for k, v in out.items()}  # forbid removed points: release the rest
     opp_meta: dict[str, Any] = {}
@@ -1030,7 +1055,10 @@ def simulate(
         from grav_design.grav import OPPOSITION
         from grav_design.simulate.opposition import opposition_points
 
-        by_finger = {p.finger: (p, valid) for p, valid, _, _, _ in fills}
+        by_finger: dict[str, tuple[FingerProblem, np.ndarray]] = {}
+        for fill in fills:
+            assert fill.valid is not None  # kept for the opposition points (pairs is not empty)
+            by_finger[fill.problem.finger] = (fill.problem, fill.valid)
         extra = []
         for t_name, f_name in pairs:
             if t_name not in by_finger or f_name not in by_finger:
@@ -1038,17 +1066,17 @@ def simulate(
                 raise GravError(f"the opposition pair {t_name}:{f_name} needs the {missing}, which has no segments "
                                 "left to move.")
             (pt, vt), (pf, vf) = by_finger[t_name], by_finger[f_name]
-            res = opposition_points(pt, pf, vt, vf, hand, angles, (R, t), tolerance_mm=opp_tol,
+            opp = opposition_points(pt, pf, vt, vf, hand, angles, (R, t), tolerance_mm=opp_tol,
                                     contact_tolerance_m=contact_tolerance_mm / 1000.0, forbid=forbid, scene=scene)
-            n = len(res["points"])
-            extra.append({"points": res["points"], "cost": res["cost"], "w": res["weighted"], "m": res["max_joint"],
+            n = len(opp["points"])
+            extra.append({"points": opp["points"], "cost": opp["cost"], "w": opp["weighted"], "m": opp["max_joint"],
                           "finger": np.full(n, FINGERS.index(f_name), np.int8),
-                          "element": np.full(n, OPPOSITION, np.int8), "joints": res["joints"]})
-            opp_meta[f"{t_name}:{f_name}"] = {"points": n, "pad_pairs_checked": res["pairs_checked"],
-                                              "pad_pairs_touching": res["pairs_touching"],
-                                              "tolerance_mm": opp_tol, "pulp_overlap_mm": res["pulp_overlap_mm"],
-                                              "seconds": round(res["seconds"], 6),
-                                              "cpu_seconds": round(res["cpu_seconds"], 6)}
+                          "element": np.full(n, OPPOSITION, np.int8), "joints": opp["joints"]})
+            opp_meta[f"{t_name}:{f_name}"] = {"points": n, "pad_pairs_checked": opp["pairs_checked"],
+                                              "pad_pairs_touching": opp["pairs_touching"],
+                                              "tolerance_mm": opp_tol, "pulp_overlap_mm": opp["pulp_overlap_mm"],
+                                              "seconds": round(opp["seconds"], 6),
+                                              "cpu_seconds": round(opp["cpu_seconds"], 6)}
         out = {k: np.concatenate([out[k]] + [e[k] for e in extra]) for k in out}
 
     meta = {
