@@ -27,6 +27,11 @@ of the whole scenario (every GraV as a 3-D scene, the comparison, both layouts, 
 with navigation) and a ``summary.json`` close the run. A failing scenario (or a missing layer of the toolkit) is
 recorded with its one-sentence reason and the run continues; only a failing knife scenario
 makes the run fail (``summary["ok"] is False``).
+
+Imports: the toolkit's layers are imported inside the step that uses them, on purpose, so
+that a missing or broken layer (an ImportError) is recorded as that step's problem and the
+run goes on (tests/test_demo.py removes ``grav_design.viz`` and ``grav_design.layout.optimize``);
+``import grav_design.demo`` also stays light for the users of :data:`DEMO_WIDGETS`.
 """
 
 from __future__ import annotations
@@ -331,9 +336,9 @@ def _write_report(run: _Run, rows, gravs, grasps, layouts, obj_of, analysis_info
         png = next((x["file"] for x in renders if x.get("scenario") == name and x.get("status") == "ok"
                     and not x.get("analysis")), None)
         if png:  # open the 3-D scene from the side the picture shows (no widget hidden there)
-            from grav_design.viz.png import png_text
+            from grav_design.viz.png import png_json
 
-            cam = json.loads(png_text(out / png).get("grav_design.camera", "{}"))
+            cam = png_json(out / png, "grav_design.camera")
             if cam.get("eye_mm") and cam.get("target_mm"):
                 eye = [a - b for a, b in zip(cam["eye_mm"], cam["target_mm"])]
         sec = scene_section(scene, section_id(name, taken), title=scene_titles[name], max_points=REPORT_POINTS,
@@ -344,7 +349,7 @@ def _write_report(run: _Run, rows, gravs, grasps, layouts, obj_of, analysis_info
     add_scene("knife", analysis_info.get("status") == "ok")
     add_scene("knife-injured", False)
     if comparison.get("status") == "ok":
-        doc = json.loads((out / comparison["json"]).read_text(encoding="utf-8"))
+        doc = json.loads((out / comparison["json"]).read_text(encoding="utf-8"))  # written by this run
         body = ["<h2>Healthy vs injured index</h2>"]
         for c in doc["comparisons"]:
             body.append(f'<p class="sub">{_html.escape(c["a"])} vs {_html.escape(c["b"])}; differs in: '
@@ -431,7 +436,7 @@ def run_demo(out_dir: str | Path = "demo-out", progress: Callable[[int, int], No
         (every step that failed, with its reason) and ``files`` (every file written, relative
         to ``out_dir``).
     """
-    from grav_design.io.atomic import atomic_write_text
+    from grav_design.io.atomic import atomic_write_text  # lazy: see the module docstring (Imports)
 
     t_start = time.perf_counter()
     import math

@@ -24,9 +24,10 @@ from typing import Any
 import numpy as np
 
 from grav_design import __version__
-from grav_design.errors import GravError
+from grav_design.errors import GravError, clip
 from grav_design.names import FINGERS, N_DOFS, POINT_ELEMENTS
 from grav_design.io.atomic import atomic_path
+from grav_design.io.kinds import describe_file
 
 FORMAT = "grav_design.grav/1"
 DEFAULT_VOXEL_M = 0.002
@@ -410,8 +411,6 @@ _ROW_ARRAYS = {"points": (3,), "cost": (), "finger": (), "element": (), "joint_a
 
 
 def _corrupt(path: Path, why: str) -> GravError:
-    from grav_design.errors import clip
-
     return GravError(f"{clip(path)} is not a readable GraV file (truncated or corrupt: {why}).")
 
 
@@ -509,8 +508,6 @@ def load_grav(path: str | os.PathLike) -> GraV:
         If the file is missing, truncated, corrupt, another kind of file, or not a GraV file
         (one sentence).
     """
-    from grav_design.errors import clip
-
     path = Path(path)
     if not path.exists():
         raise GravError(f"GraV file not found: {clip(path)}.")
@@ -540,8 +537,6 @@ def load_grav(path: str | os.PathLike) -> GraV:
     except GravError:
         raise
     except zipfile.BadZipFile:
-        from grav_design.io.kinds import describe_file
-
         kind = describe_file(path)
         if kind and "ZIP" not in kind and "GraV" not in kind:
             raise GravError(f"{clip(path)} is {kind}, not a GraV file.") from None

@@ -113,6 +113,31 @@ def test_bad_spec_is_one_sentence_before_any_job(tmp_path, capsys, spec, sentenc
     assert not out.exists()  # refused before anything ran or was written
 
 
+_BOX = {"kind": "forbid", "shape": "box", "min_mm": [0, 0, 0], "max_mm": [10, 10, 10]}
+
+
+@pytest.mark.parametrize("bad", ["NaN", "Infinity", "-Infinity"])
+def test_a_blocker_as_json_text_with_a_non_finite_number_is_one_sentence(tmp_path, capsys, bad):
+    """Issue 12: a blocker mapping given as JSON text is read as user input (NaN/Infinity refused)."""
+    text = json.dumps(_BOX).replace("[0, 0, 0]", f"[{bad}, 0, 0]")
+    path = write(tmp_path / "s", {**BASE, "blockers": [text]})
+    out = tmp_path / "out"
+    assert main(["batch", str(path), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"error: blocker 1 of the batch spec holds {bad}; every number must be finite.", err
+    assert not out.exists()
+    from grav_design.batch.jobs import _blockers  # the job side decodes the same text the same way
+
+    with pytest.raises(GravError, match=f"holds {bad}; every number must be finite"):
+        _blockers((text,))
+
+
+def test_a_blocker_as_json_text_is_the_same_blocker_as_the_mapping(tmp_path):
+    as_text = load_spec(write(tmp_path / "a", {**BASE, "blockers": [json.dumps(_BOX)]}))
+    as_map = load_spec(write(tmp_path / "b", {**BASE, "blockers": [_BOX]}))
+    assert as_text.options["blockers"] == as_map.options["blockers"] == [_BOX]
+
+
 def test_bad_yaml_and_missing_spec(tmp_path, capsys):
     bad = tmp_path / "bad.yaml"
     bad.write_text("objects: [knife\ngrasps: x: y\n")

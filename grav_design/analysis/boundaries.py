@@ -26,7 +26,9 @@ import numpy as np
 from grav_design.analysis import field as vf
 from grav_design.analysis.reach import Reach, compute_reach
 from grav_design.errors import GravError
-from grav_design.hand.names import ELEMENTS, FINGERS
+from grav_design.hand.names import ELEMENTS, FINGERS, SEGMENTS
+from grav_design.grasp.core import Grasp
+from grav_design.hand.model import Hand
 
 
 def field_mesh(field: vf.DenseField):
@@ -188,11 +190,7 @@ def element_clearance_m(grav, finger: str, element: str, hand=None) -> float:
         spec = grav.metadata.get("hand")
         if not spec:
             raise GravError("this GraV's metadata has no hand spec, so the fingertip radius is unknown; pass clearance_mm.")
-        from grav_design.hand.model import Hand
-
         hand = Hand.from_dict(spec, source="GraV metadata")
-    from grav_design.hand.names import SEGMENTS
-
     present = [s for s in SEGMENTS[finger] if hand.present[(finger, s)]]
     if not present:
         return 0.0
@@ -222,8 +220,6 @@ def clearances_m(grav, clearance_mm: float | Mapping[str, float] | None = None) 
                     spec = grav.metadata.get("hand")
                     if not spec:
                         raise GravError("this GraV's metadata has no hand spec, so the fingertip radius is unknown; pass clearance_mm.")
-                    from grav_design.hand.model import Hand
-
                     hand = Hand.from_dict(spec, source="GraV metadata")
                 out[(f, e)] = element_clearance_m(grav, f, e, hand=hand)
     return out
@@ -313,9 +309,6 @@ def free_hand_grasp(grav):
     -------
     grav_design.grasp.Grasp with ``object=None``.
     """
-    from grav_design.grasp.core import Grasp
-    from grav_design.hand.model import Hand
-
     meta = grav.metadata
     if not meta.get("hand") or not isinstance(meta.get("grasp"), Mapping) or "roles" not in meta["grasp"]:
         raise GravError("this GraV's metadata has no complete hand and grasp, so its free hand cannot be simulated.")
@@ -344,7 +337,7 @@ def free_hand_reach(grav, progress=None):
     -------
     GraV, points in the GraV's object frame.
     """
-    from grav_design.simulate import simulate
+    from grav_design.simulate import simulate  # lazy: pulls numba (simulate); keeps grav_design.analysis light
 
     meta = grav.metadata
     grasp = free_hand_grasp(grav)

@@ -24,7 +24,12 @@ import numpy as np
 from grav_design.analysis import field as vf
 from grav_design.analysis.reach import Reach, compute_reach
 from grav_design.errors import GravError
-from grav_design.hand.names import FINGERS
+from grav_design.hand.names import DOFS, FINGERS
+from grav_design.analysis.blockers import grav_blockers, keep_out_for
+from grav_design.analysis.boundaries import refine_mesh
+from grav_design.analysis.haptics import haptic_surfaces
+from grav_design.hand.variants import AMPUTATION_JOINTS
+from grav_design.io.atomic import atomic_path
 
 AXES = ("hand", "grasp", "object")
 _ANGLE_TOL_DEG = 0.01
@@ -61,9 +66,6 @@ def _arrays_differ(a, b, tol) -> bool:
 
 def _amputated_dofs(hand: Any) -> set[str]:
     """DOF names an amputation in a hand-spec dict locks (the cut joint and those beyond it)."""
-    from grav_design.hand.names import DOFS
-    from grav_design.hand.variants import AMPUTATION_JOINTS
-
     amps = (hand or {}).get("amputations") if isinstance(hand, Mapping) else None
     out: set[str] = set()
     for finger, joint in (amps or {}).items():
@@ -77,8 +79,6 @@ def _amputated_dofs(hand: Any) -> set[str]:
 
 def _differing_dofs(a, b) -> list[str]:
     """Names of the DOFs whose grasp angles (``angles_deg``: list or {dof: deg}) differ."""
-    from grav_design.hand.names import DOFS
-
     def vec(v):
         if isinstance(v, Mapping):
             return np.array([float(v.get(d, np.nan)) for d in DOFS])
@@ -257,18 +257,12 @@ def compare(gravs: Sequence, objects: Sequence | None = None, names: Sequence[st
         raise GravError(f"got {len(names)} names for {len(gravs)} GraVs.")
     if reaches is None:
         # the same fields as analyze(): the closing keeps out of the object and obstruct blockers
-        from grav_design.analysis.blockers import grav_blockers, keep_out_for
-
         reaches = [
             compute_reach(g, voxel_mm, closing_mm,
                           keep_out_for(grav_blockers(g), None if objects is None else objects[i], voxel_mm / 1000.0))
             for i, g in enumerate(gravs)
         ]
     if haptic_areas is None and objects is not None:
-        from grav_design.analysis.haptics import haptic_surfaces
-
-        from grav_design.analysis.boundaries import refine_mesh
-
         haptic_areas = []
         refined: dict[Any, Any] = {}  # one subdivision per distinct object
         for g, o in zip(gravs, objects):
@@ -342,8 +336,6 @@ def volume_chart(result: Mapping[str, Any], path, title: str | None = None):
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from grav_design.io.atomic import atomic_path
 
     comps = result["comparisons"]
     fingers = [f for f in FINGERS if any(r["finger"] == f for c in comps for r in c["fingers"])]

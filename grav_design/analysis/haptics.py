@@ -35,6 +35,7 @@ import numpy as np
 from grav_design.analysis.boundaries import clearances_m, refine_mesh
 from grav_design.errors import GravError
 from grav_design.hand.names import ELEMENTS, FINGER_DOFS, FINGERS
+from grav_design.hand.model import Hand
 
 DEFAULT_TOLERANCE_MM = 1.5
 MAX_SPREAD_MM = 5.0
@@ -237,8 +238,6 @@ def _touching_side(grav, finger: str, idx: np.ndarray, feet: np.ndarray) -> np.n
     spec = grav.metadata.get("hand")
     if not centre.any() or pose is None or not spec:
         return elem
-    from grav_design.hand.model import Hand
-
     try:
         hand = Hand.from_dict(spec, source="GraV metadata")
     except GravError:

@@ -20,7 +20,6 @@ import csv
 import io
 import json
 import os
-import re
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,8 +27,9 @@ from typing import Any, Callable, Iterable, Mapping
 
 from grav_design.batch.jobs import JobResult, JobRunner, execute_job, simulate_job
 from grav_design.batch.spec import BatchSpec, Job, load_spec, plan_jobs, resolve_spec
-from grav_design.errors import GravError, clip, quote
-from grav_design.io.atomic import atomic_write_text, is_temp_name, remove_stale_temps
+from grav_design.errors import GravError, clip
+from grav_design.io.atomic import atomic_write_bytes, atomic_write_text, is_temp_name, remove_stale_temps
+from grav_design.grav import load_grav
 
 MANIFEST_NAME = "manifest.csv"
 LOCK_NAME = ".batch.lock"
@@ -117,8 +117,6 @@ def _existing(out_dir: Path, job: Job, retry_failed: bool, info: dict[str, dict[
 
     A reused job's ``info`` (see :class:`~grav_design.batch.jobs.JobOutput`) goes into ``info``.
     """
-    from grav_design.grav import load_grav
-
     info = {} if info is None else info
     out = output_path(out_dir, job)
     if out.exists():
@@ -216,8 +214,6 @@ def _unlock(lock: Path) -> None:
 
 
 def _link_lock(out_dir: Path, lock: Path) -> Path:  # pragma: no cover - only without fcntl
-    from grav_design.io.atomic import atomic_write_text
-
     mine = out_dir / f".batch.lock.{os.getpid()}"
     atomic_write_text(mine, str(os.getpid()))
     try:
@@ -614,8 +610,6 @@ def _store(out: Path, job: Job, result: JobResult, run: str) -> dict[str, Any]:
     seconds = round(float(result.seconds), 3)
     gpath, fpath = output_path(out, job), failure_path(out, job)
     if result.status == "ok":
-        from grav_design.io.atomic import atomic_write_bytes
-
         names = []
         for suffix, content in result.files.items():  # before the GraV, which marks the job done
             path = out / f"{job.job_id}{suffix}"

@@ -50,6 +50,15 @@ from typing import Any, Mapping
 from grav_design.errors import GravError, clip, quote
 from grav_design.hand.names import ELEMENTS, FINGERS
 from grav_design.io.atomic import content_hash
+import grav_design
+from grav_design import __version__
+from grav_design.hand import PRESETS, amputate, get_hand, limit_rom, scale, stiffen, with_side
+from grav_design.io.export import FORMATS, FRAMES
+from grav_design.io.kinds import check_data_kind
+from grav_design.io.userfile import check_tree, parse_json, parse_yaml, read_text
+from grav_design.objects.api import parse_builtin_spec
+from grav_design.objects.builtin import BUILTIN_OBJECTS, builtin_object
+from grav_design.objects.loader import MESH_FORMATS, check_units
 
 SPEC_KEYS: tuple[str, ...] = (
     "jobs",
@@ -183,9 +192,6 @@ def load_spec(path: str | os.PathLike) -> BatchSpec:
         Unreadable YAML, unknown keys, unknown objects/templates/hands, globs matching nothing,
         bad options: one sentence naming the entry.
     """
-    from grav_design.io.kinds import check_data_kind
-    from grav_design.io.userfile import parse_yaml, read_text
-
     p = Path(path)
     if not p.is_file():
         raise GravError(f"batch spec not found: {clip(p)}.")
@@ -198,8 +204,6 @@ def resolve_spec(data: Any, base_dir: str | os.PathLike = ".", source: str = "<d
     """Validate a spec dict (as read from YAML) and resolve every entry; see :func:`load_spec`."""
     if not isinstance(data, dict):
         raise GravError(f"batch spec {clip(source)} must be a mapping with the keys objects, grasps, hands (or jobs).")
-    from grav_design.io.userfile import check_tree
-
     check_tree(data, f"batch spec {Path(source).name}")  # a dict from Python is bounded like a file
     unknown = [k for k in data if k not in SPEC_KEYS]
     if unknown:
@@ -294,7 +298,10 @@ def _options(data: Mapping[str, Any], base: Path = Path(".")) -> dict[str, Any]:
         json.dumps(blockers, sort_keys=True)
     except TypeError:
         raise GravError("blockers must hold plain values (strings, numbers, lists, mappings).") from None
-    from grav_design.simulate.blockers import as_blockers
+    # a mapping may also come as JSON text: parsed as user input (NaN/Infinity refused, bounded)
+    blockers = [parse_json(b, f"blocker {i + 1} of the batch spec") if isinstance(b, str) and b.lstrip().startswith("{")
+                else b for i, b in enumerate(blockers)]
+    from grav_design.simulate.blockers import as_blockers  # lazy: pulls numba (simulate kernels); batch import stays light
 
     blockers, blocker_hashes = _blocker_paths(blockers, base)
     as_blockers(blockers)  # refuse a bad blocker now, before any job starts
@@ -304,8 +311,6 @@ def _options(data: Mapping[str, Any], base: Path = Path(".")) -> dict[str, Any]:
     joint_model = data.get("joint_model")
     if joint_model is not None and joint_model not in ("anatomical", "independent"):
         raise GravError(f"joint_model must be anatomical or independent, got {quote(joint_model)}.")
-    from grav_design.io.export import FORMATS, FRAMES
-
     exports = data.get("exports", [])
     if isinstance(exports, str):
         exports = [e.strip() for e in exports.split(",") if e.strip()]
@@ -363,10 +368,6 @@ def _hash_file(path: Path) -> str:
 
 
 def _objects(entries: list[Any], base: Path) -> list[ObjectInput]:
-    from grav_design.objects.api import parse_builtin_spec
-    from grav_design.objects.builtin import builtin_object
-    from grav_design.objects.loader import MESH_FORMATS, check_units
-
     out: list[ObjectInput] = []
     for entry in entries:
         units = None
@@ -406,8 +407,6 @@ def _objects(entries: list[Any], base: Path) -> list[ObjectInput]:
             continue
         spec = parse_builtin_spec(text)
         if spec is None:
-            from grav_design.objects.builtin import BUILTIN_OBJECTS
-
             if is_builtin or path.suffix.lower() not in MESH_FORMATS:
                 raise GravError(f"unknown object {quote(text)}: not a built-in ({', '.join(BUILTIN_OBJECTS)}) and no such file.")
             raise GravError(f"object file not found: {clip(text)} (looked in {clip(path.parent)}).")
@@ -441,7 +440,7 @@ def _unique_labels(items: list[Any]) -> list[Any]:
 
 
 def _templates() -> dict[str, Any]:
-    from grav_design.grasp import TEMPLATES
+    from grav_design.grasp import TEMPLATES  # lazy: the grasp package adds ~25 % to this package's import (measured)
 
     return dict(TEMPLATES)
 
@@ -450,7 +449,7 @@ def _template_name(entry: str, templates: Mapping[str, Any]) -> str | None:
     """The template an entry names (its own name or an accepted alias such as 'power'), or None."""
     if entry in templates:
         return entry
-    import grav_design.grasp as grasp_pkg
+    import grav_design.grasp as grasp_pkg  # lazy: the grasp package adds ~25 % to this package's import (measured)
 
     aliases = getattr(grasp_pkg, "TEMPLATE_ALIASES", {})
     name = aliases.get(entry.strip().lower())
@@ -511,8 +510,6 @@ def _hands(entries: list[Any], base: Path) -> list[HandInput]:
 
 
 def _base_hand(text: str, base: Path):
-    from grav_design.hand import PRESETS, get_hand
-
     if text in PRESETS:
         return get_hand(text), text
     path = Path(os.path.expanduser(text))
@@ -548,8 +545,6 @@ def _number(text: str, what: str) -> float:
 
 def _hand(entry: Any, base: Path) -> HandInput:
     import numpy as np
-
-    from grav_design.hand import amputate, limit_rom, scale, stiffen, with_side
 
     if isinstance(entry, str):
         hand, label = _base_hand(entry, base)
@@ -610,9 +605,8 @@ def ycb_affordance_grasp_input(ref: Any, data_dir: str | os.PathLike) -> tuple[G
     and the import version; the object hash is the scan's file hash (``absent`` when there is
     no scan: such a job is recorded as skipped, and recomputed once the scan appears).
     """
-    from grav_design.grasp.ycb_affordance import IMPORT_VERSION, get_record, mesh_path, rest_path
+    from grav_design.grasp.ycb_affordance import IMPORT_VERSION, AffordanceRecord, get_record, mesh_path, rest_path  # lazy: the grasp package adds ~25 % to this package's import (measured)
 
-    from grav_design.grasp.ycb_affordance import AffordanceRecord
 
     if isinstance(ref, bool) or not isinstance(ref, (str, int, AffordanceRecord)):
         raise GravError(f"a ycb_affordance grasp names a record by its file value or line number, got {quote(ref)}.")
@@ -725,9 +719,6 @@ def code_fingerprint() -> str:
     An edited or upgraded simulator therefore never passes old outputs off as current ones.
     Read from disk at every plan (tens of milliseconds), never cached.
     """
-    import grav_design
-    from grav_design import __version__
-
     root = Path(grav_design.__file__).resolve().parent.parent
     chunks: list[bytes | str] = [__version__]
     for rel in JOB_CODE:

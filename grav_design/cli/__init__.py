@@ -47,7 +47,7 @@ def _root(
 ) -> None:
     """Grasp Interaction Volumes: what a hand holding a tool can still reach, and where to put the buttons."""
     if no_cache:
-        from grav_design.cache import disable
+        from grav_design.cache import disable  # lazy: numpy; keeps grav-design --help fast
 
         disable()
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import errno
 import json
-import sys
 from typing import Any, Callable, Iterable, Iterator, TypeVar
 
 import typer
@@ -45,7 +44,7 @@ def _sentence_from(exc: BaseException) -> str | None:
         return f"permission denied: {exc.filename or exc}."
     if isinstance(exc, (NotADirectoryError, FileExistsError)):  # e.g. --out a/b.json where a is a file
         return f"{_file_in_the_way(exc.filename)} is a file, not a folder, so nothing can be written inside it."
-    from grav_design.io.atomic import FULL_ERRNOS, full_sentence
+    from grav_design.io.atomic import FULL_ERRNOS, full_sentence  # lazy: error path only; keeps CLI start-up fast
 
     if isinstance(exc, OSError) and exc.errno in FULL_ERRNOS:  # disk full, quota, ulimit -f: one sentence
         return full_sentence(exc.filename, exc)

@@ -7,6 +7,7 @@ when the output is not a terminal, so piped tables keep one row per line.
 """
 
 from __future__ import annotations
+from grav_design.cli._common import console as user_console  # markup and emoji off
 
 #: Width of a console that writes to a file or pipe (a terminal keeps its own width).
 PIPE_WIDTH = 240
@@ -14,8 +15,6 @@ PIPE_WIDTH = 240
 
 def console(stderr: bool = False):
     """A rich console: the terminal's width, or :data:`PIPE_WIDTH` columns for a file or pipe."""
-    from grav_design.cli._common import console as user_console  # markup and emoji off
-
     con = user_console(stderr=stderr)
     if not con.is_terminal:
         con = user_console(stderr=stderr, width=PIPE_WIDTH)

@@ -1,4 +1,8 @@
-"""CLI: ``grav-design analyze`` (boundaries, haptic patches, metrics) and ``grav-design compare``."""
+"""CLI: ``grav-design analyze`` (boundaries, haptic patches, metrics) and ``grav-design compare``.
+
+Library imports sit inside the command bodies on purpose: ``grav-design --help`` and
+``grav-design info`` must start in <= 0.5 s (tests/test_imports.py).
+"""
 
 from __future__ import annotations
 

@@ -14,6 +14,9 @@ One record alone: ``grav-design grasp --ycb-affordance RECORD --data DIR --out g
 
 The dataset itself is library code: :func:`grav_design.batch.ycb_dataset.build_ycb_affordance_dataset`
 (and its job runner); this module only parses the options and prints the summary.
+
+Library imports sit inside the command bodies on purpose: ``grav-design --help`` and
+``grav-design info`` must start in <= 0.5 s (tests/test_imports.py).
 """
 
 from __future__ import annotations

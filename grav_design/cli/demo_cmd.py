@@ -1,4 +1,8 @@
-"""CLI: ``grav-design demo``, the paper's workshop scenario end to end (see grav_design.demo)."""
+"""CLI: ``grav-design demo``, the paper's workshop scenario end to end (see grav_design.demo).
+
+Library imports sit inside the command bodies on purpose: ``grav-design --help`` and
+``grav-design info`` must start in <= 0.5 s (tests/test_imports.py).
+"""
 
 from __future__ import annotations
 

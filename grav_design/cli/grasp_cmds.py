@@ -14,6 +14,9 @@
 Each source is one function below (``_from_template``, ``_from_joints``, ``_from_angles``)
 taking the resolved hand and object; a further source (e.g. a YCB-Affordance record) is one
 more option plus one more such function.
+
+Library imports sit inside the command bodies on purpose: ``grav-design --help`` and
+``grav-design info`` must start in <= 0.5 s (tests/test_imports.py).
 """
 
 from __future__ import annotations
@@ -35,7 +38,6 @@ templates_app = typer.Typer(
 
 def _load_joints(path: Path, order: str | None, units: str | None):
     """(positions, order, units) from a .npy array or a JSON file."""
-    import json
 
     import numpy as np
 

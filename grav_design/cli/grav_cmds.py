@@ -1,4 +1,8 @@
-"""CLI commands on GraV files: ``info``, ``convert``, ``scale``."""
+"""CLI commands on GraV files: ``info``, ``convert``, ``scale``.
+
+Library imports sit inside the command bodies on purpose: ``grav-design --help`` and
+``grav-design info`` must start in <= 0.5 s (tests/test_imports.py).
+"""
 
 from __future__ import annotations
 

@@ -1,4 +1,8 @@
-"""CLI commands ``grav-design hand show`` and ``grav-design hand variant``."""
+"""CLI commands ``grav-design hand show`` and ``grav-design hand variant``.
+
+Library imports sit inside the command bodies on purpose: ``grav-design --help`` and
+``grav-design info`` must start in <= 0.5 s (tests/test_imports.py).
+"""
 
 from __future__ import annotations
 

@@ -1,4 +1,8 @@
-"""CLI: ``grav-design layout``, place a widget list inside a GraV (see docs/layout.md)."""
+"""CLI: ``grav-design layout``, place a widget list inside a GraV (see docs/layout.md).
+
+Library imports sit inside the command bodies on purpose: ``grav-design --help`` and
+``grav-design info`` must start in <= 0.5 s (tests/test_imports.py).
+"""
 
 from __future__ import annotations
 

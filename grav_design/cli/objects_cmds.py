@@ -1,4 +1,8 @@
-"""CLI commands ``grav-design objects list`` and ``grav-design objects show``."""
+"""CLI commands ``grav-design objects list`` and ``grav-design objects show``.
+
+Library imports sit inside the command bodies on purpose: ``grav-design --help`` and
+``grav-design info`` must start in <= 0.5 s (tests/test_imports.py).
+"""
 
 from __future__ import annotations
 
@@ -27,7 +31,6 @@ def list_cmd(
     if as_json:
         print_json(rows)
         return
-    from grav_design.cli._common import styled
     from grav_design.cli._tables import console as user_console, fold
     from rich.table import Table
 
@@ -61,7 +64,7 @@ def show_cmd(
         print_json(info)
         return
     from grav_design.cli._common import styled
-    from grav_design.cli._tables import console as user_console, fold
+    from grav_design.cli._tables import console as user_console
 
     con = user_console()
     fmt = lambda v: " ".join(f"{x:.1f}" for x in v)  # noqa: E731

@@ -1,4 +1,8 @@
-"""CLI: ``grav-design serve``, the design server and its page (see docs/serve.md)."""
+"""CLI: ``grav-design serve``, the design server and its page (see docs/serve.md).
+
+Library imports sit inside the command bodies on purpose: ``grav-design --help`` and
+``grav-design info`` must start in <= 0.5 s (tests/test_imports.py).
+"""
 
 from __future__ import annotations
 

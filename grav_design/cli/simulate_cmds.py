@@ -1,4 +1,8 @@
-"""CLI: ``grav-design simulate`` — simulate the GraV of a grasp and write a ``.grav.npz`` file."""
+"""CLI: ``grav-design simulate`` — simulate the GraV of a grasp and write a ``.grav.npz`` file.
+
+Library imports sit inside the command bodies on purpose: ``grav-design --help`` and
+``grav-design info`` must start in <= 0.5 s (tests/test_imports.py).
+"""
 
 from __future__ import annotations
 

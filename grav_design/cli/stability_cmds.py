@@ -1,4 +1,8 @@
-"""CLI: ``grav-design stability`` — which fingers can let go of a grasp without dropping the object."""
+"""CLI: ``grav-design stability`` — which fingers can let go of a grasp without dropping the object.
+
+Library imports sit inside the command bodies on purpose: ``grav-design --help`` and
+``grav-design info`` must start in <= 0.5 s (tests/test_imports.py).
+"""
 
 from __future__ import annotations
 

@@ -1,4 +1,8 @@
-"""CLI commands that make pictures: ``render`` (PNG), ``report`` (HTML), ``view`` (open3d window)."""
+"""CLI commands that make pictures: ``render`` (PNG), ``report`` (HTML), ``view`` (open3d window).
+
+Library imports sit inside the command bodies on purpose: ``grav-design --help`` and
+``grav-design info`` must start in <= 0.5 s (tests/test_imports.py).
+"""
 
 from __future__ import annotations
 
@@ -70,17 +74,15 @@ def render_cmd(
     path = render(grav, obj=o, hand=h, layout=lay, analysis=an, view=view, size=size, color_by=color_by,
                   out=out, cost_range_deg=_cost_range(cost_range), point_radius_px=point_radius, title=title, supersample=supersample)
     if json_out:
-        import json
-
         from PIL import Image
 
         from grav_design.cli._common import print_json
 
-        from grav_design.viz.png import png_text, render_info
+        from grav_design.viz.png import png_json, render_info
 
         with Image.open(path) as im:
             size_px = list(im.size)
-        cam = json.loads(png_text(path).get("grav_design.camera", "{}"))
+        cam = png_json(path, "grav_design.camera")
         print_json({"out": str(path), "size": size_px, "camera": cam, **render_info(path)})
     else:
         from grav_design.viz.png import render_info

@@ -37,6 +37,7 @@ from grav_design.hand.names import (
     finger_joint_indices,
 )
 from grav_design.hand.spec import HandSpec
+from grav_design.io.atomic import atomic_write_text
 
 #: Abduction sign s_f for a right hand: positive abduction spreads away from the middle
 #: finger (index, middle radial; ring, little ulnar); thumb: positive = palmar abduction.
@@ -755,8 +756,6 @@ class Hand:
 
     def save(self, path) -> None:
         """Write the spec JSON atomically to ``path``."""
-        from grav_design.io.atomic import atomic_write_text
-
         atomic_write_text(path, self.to_json() + "\n")
 
     # --- joint model ----------------------------------------------------------------------

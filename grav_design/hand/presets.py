@@ -9,6 +9,7 @@ from grav_design.errors import GravError
 from grav_design.hand import anthropometry as A
 from grav_design.hand.model import Hand
 from grav_design.hand.spec import HandSpec
+from grav_design.io.userfile import read_text
 
 
 def _preset_specs() -> dict[str, HandSpec]:
@@ -53,8 +54,6 @@ def preset_hand(name: str, side: str = "right") -> Hand:
 
 def load_hand(path: str | os.PathLike) -> Hand:
     """Load a hand JSON file (a HandSpec); GravError with one sentence on bad input."""
-    from grav_design.io.userfile import read_text
-
     p = Path(path)
     return Hand(HandSpec.from_json(read_text(p, "hand file"), source=f"hand file {p.name}"))
 

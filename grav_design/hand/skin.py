@@ -102,7 +102,7 @@ class _Primitive:
 
 
 def _capsule_sdf(a: np.ndarray, b: np.ndarray, r: float):
-    from solvers.sdf import capsule_sdf
+    from solvers.sdf import capsule_sdf  # lazy: numba kernels; keeps grav_design.hand light
 
     return lambda p: capsule_sdf(p, a, b, r)
 
@@ -120,11 +120,11 @@ def palm_sdf(palm) -> Callable[[np.ndarray], np.ndarray]:
     vertices = np.asarray(palm.vertices, dtype=np.float64).reshape(-1, 3)
     mesh = getattr(palm, "mesh", None)
     if mesh is None or bool(getattr(mesh, "is_convex", True)):
-        from solvers.sdf import ConvexPolytope
+        from solvers.sdf import ConvexPolytope  # lazy: numba kernels; keeps grav_design.hand light
 
         poly = ConvexPolytope.from_points(vertices)
         return poly.sdf
-    from solvers.geometry import points_triangles_min_distance, winding_number
+    from solvers.geometry import points_triangles_min_distance, winding_number  # lazy: numba kernels; keeps grav_design.hand light
 
     mv = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
     mf = np.ascontiguousarray(mesh.faces, dtype=np.int64)

@@ -19,6 +19,9 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from grav_design.errors import GravError
 from grav_design.hand.names import DOFS, FINGER_JOINTS, FINGERS, JOINT_AXES, SEGMENTS
+from grav_design.hand.comovement import comovement_matrix
+from grav_design.io.kinds import check_data_kind
+from grav_design.io.userfile import parse_json
 
 SPEC_FORMAT: Literal["grav_design.hand/1"] = "grav_design.hand/1"
 
@@ -157,8 +160,6 @@ class HandSpec(BaseModel):
     @field_validator("comovement")
     @classmethod
     def _check_comovement(cls, v: str | dict[str, dict[str, float]]) -> str | dict[str, dict[str, float]]:
-        from grav_design.hand.comovement import comovement_matrix
-
         try:
             comovement_matrix(v)
         except GravError as exc:
@@ -260,9 +261,6 @@ class HandSpec(BaseModel):
     @classmethod
     def from_json(cls, text: str, source: str = "hand spec") -> "HandSpec":
         """Parse JSON text; raise GravError naming the bad key."""
-        from grav_design.io.kinds import check_data_kind
-        from grav_design.io.userfile import parse_json
-
         data = parse_json(text, source)
         check_data_kind(data, source, "a hand spec")
         return cls.from_dict(data, source=source)

@@ -18,7 +18,8 @@ import numpy as np
 from grav_design.errors import GravError
 from grav_design.hand.model import Hand
 from grav_design.hand.names import DOFS, FINGERS, JOINT_AXES
-from grav_design.hand.spec import AMPUTATION_JOINTS
+from grav_design.hand.spec import AMPUTATION_JOINTS, JOINT_MODELS
+from grav_design.hand import anthropometry as A
 
 
 def _hand(hand) -> Hand:
@@ -113,8 +114,6 @@ def stiffen(hand: Hand, joint: str, factor: float) -> Hand:
         if dof in hand.spec.rom_deg:
             lo, hi = hand.spec.rom_deg[dof]
         elif hand.locked[i]:
-            from grav_design.hand import anthropometry as A
-
             lo, hi = A.ROM_DEFAULT_DEG[dof]
         r = min(max(0.0, lo), hi)
         rom[dof] = (r + factor * (lo - r), r + factor * (hi - r))
@@ -160,8 +159,6 @@ def with_side(hand: Hand, side: str) -> Hand:
 
 def with_joint_model(hand: Hand, joint_model: str) -> Hand:
     """The same hand with another joint model (``"anatomical"`` or ``"independent"``)."""
-    from grav_design.hand.spec import JOINT_MODELS
-
     hand = _hand(hand)
     if joint_model not in JOINT_MODELS:
         raise GravError(f"unknown joint model '{joint_model}'; use {' or '.join(JOINT_MODELS)}.")

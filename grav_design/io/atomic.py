@@ -21,6 +21,7 @@ import re
 import tempfile
 from pathlib import Path
 from typing import Iterator
+from grav_design.errors import GravError, clip
 
 
 #: The marker between the destination's name and the random part of a temporary file name.
@@ -110,8 +111,6 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
     """
     dest = Path(path)
     if dest.is_dir():
-        from grav_design.errors import GravError
-
         raise GravError(f"{dest} is a folder; give a file name to write to.")
     dest.parent.mkdir(parents=True, exist_ok=True)
     if suffix is None:
@@ -121,8 +120,6 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{dest.name}{TEMP_MARK}", suffix=suffix, dir=dest.parent)
     except PermissionError:  # name the file the user asked for, not the temporary one
-        from grav_design.errors import GravError
-
         raise GravError(f"cannot write {dest}: the folder {dest.parent} is not writable.") from None
     _try_lock(fd)  # held until the rename: the file is live, not a leftover
     tmp_path = Path(tmp)
@@ -137,8 +134,6 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
         with contextlib.suppress(FileNotFoundError):
             tmp_path.unlink()
         if isinstance(exc, OSError) and exc.errno in FULL_ERRNOS:
-            from grav_design.errors import GravError
-
             raise GravError(full_sentence(dest, exc)) from None
         raise
     finally:
@@ -151,8 +146,6 @@ FULL_ERRNOS = tuple(getattr(errno, n) for n in ("ENOSPC", "EDQUOT", "EFBIG") if 
 
 def full_sentence(dest: object, exc: OSError) -> str:
     """The one sentence for a write that found no room (disk full, quota or file-size limit)."""
-    from grav_design.errors import clip
-
     why = (exc.strerror or "no space").lower()
     return f"cannot write {clip(dest) if dest else 'the output'}: the disk is full or a size limit was reached ({why})."
 

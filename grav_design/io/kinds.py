@@ -10,6 +10,7 @@ from __future__ import annotations
 import os
 import re
 from pathlib import Path
+from grav_design.errors import GravError, clip
 
 #: JSON ``"format"`` markers of grav_design's own files -> what to call them.
 FORMAT_NAMES = {
@@ -117,8 +118,6 @@ def kind_of_data(data: object) -> str | None:
 
 def check_data_kind(data: object, source: str, expected: str) -> None:
     """Refuse parsed data that is recognisably another kind of file than ``expected``."""
-    from grav_design.errors import GravError, clip
-
     kind = kind_of_data(data)
     if kind is not None and kind != expected:
         raise GravError(f"{clip(source)} is {kind}, not {expected}.")
@@ -127,8 +126,6 @@ def check_data_kind(data: object, source: str, expected: str) -> None:
 def wrong_kind(path: str | os.PathLike, expected: str, command_hint: str = "") -> str | None:
     """The sentence "X is <kind>, not <expected>" when ``path`` is recognisably another kind of
     file, else None. ``expected`` is like "a GraV file"."""
-    from grav_design.errors import clip
-
     kind = describe_file(path)
     if kind is None or kind == expected:
         return None

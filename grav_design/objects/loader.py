@@ -15,6 +15,7 @@ from grav_design.errors import GravError
 from grav_design.io.kinds import describe_file
 from grav_design.io import content_hash
 from grav_design.objects.types import GraspObject
+from grav_design.objects.frames import auto_frames
 
 #: File suffix → trimesh file type.
 MESH_FORMATS: dict[str, str] = {
@@ -320,8 +321,6 @@ def load_object(path: str | os.PathLike, units: str | None = None, name: str | N
 
     frames = {}
     if auto:
-        from grav_design.objects.frames import auto_frames
-
         frames = {f.name: f for f in auto_frames(mesh)}
     return GraspObject(
         name=name or p.stem,

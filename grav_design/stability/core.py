@@ -39,6 +39,8 @@ from grav_design.errors import GravError
 from grav_design.hand.names import FINGERS
 from grav_design.stability.contacts import DEFAULT_CONTACT_TOLERANCE_MM, Contact, grasp_contacts
 from grav_design.stability.mass import DEFAULT_DENSITY_G_CM3, MassProperties, check_mass_g, mass_properties, positive
+from solvers import grasp_wrench as gw
+from solvers.grasp_wrench import tangent_frames
 
 #: Friction coefficient of skin on a dry object (docs/stability.md for the sources).
 DEFAULT_FRICTION = 0.5
@@ -97,8 +99,6 @@ def gravity_directions(gravity=(0.0, 0.0, -1.0), tilt_deg: float = DEFAULT_TILT_
     g = g / np.linalg.norm(g)
     if t == 0 or rim <= 0:
         return g[None]
-    from solvers.grasp_wrench import tangent_frames
-
     u, v = (x[0] for x in tangent_frames(g[None]))
     th = 2.0 * math.pi * np.arange(rim) / rim
     s, c = math.sin(math.radians(t)), math.cos(math.radians(t))
@@ -226,8 +226,6 @@ def stability(grasp, mass_g: float | None = None, friction=None, max_force_n: fl
         raise GravError(f"the grasp does not touch the object '{name}' (no hand part within {tol:g} mm of its "
                         "surface), so nothing holds it.")
     notes = [mass.note] if mass.note else []
-    from solvers import grasp_wrench as gw
-
     L = mass.radius_m
     P = np.array([c.point for c in contacts]) - mass.com
     N = np.array([c.normal for c in contacts])

@@ -16,6 +16,8 @@ from grav_design.viz.camera import Camera, camera_for_view
 from grav_design.viz.colors import FINGER_COLORS, cost_colors, finger_colors
 from grav_design.viz.png import render, render_camera, render_image
 from grav_design.viz.scene import build_scene
+from grav_design.viz.htmlreport import report
+from grav_design.viz.viewer import view  # open3d is imported inside view(), not here
 
 __all__ = [
     "FINGER_COLORS",
@@ -31,14 +33,3 @@ __all__ = [
     "build_scene",
 ]
 
-
-def __getattr__(name: str):
-    if name == "report":
-        from grav_design.viz.htmlreport import report
-
-        return report
-    if name == "view":
-        from grav_design.viz.viewer import view
-
-        return view
-    raise AttributeError(f"module 'grav_design.viz' has no attribute {name!r}")

@@ -11,6 +11,8 @@ from __future__ import annotations
 import numpy as np
 
 from grav_design.errors import GravError
+from grav_design.hand.skin import palm_capsules, skin_mesh
+from grav_design.viz.geometry import capsules_mesh
 
 #: Accepted values of ``hand_style``.
 HAND_STYLES = ("skin", "capsules")
@@ -42,20 +44,14 @@ def hand_mesh(hand, angles, style: str = "skin", voxel_mm: float | None = None,
     if style not in HAND_STYLES:
         raise GravError(f"unknown hand style {style!r}; use 'skin' or 'capsules'.")
     if style == "skin":
-        from grav_design.hand.skin import skin_mesh
-
         skin = skin_mesh(hand, angles, voxel_mm=voxel_mm)
         return [("hand", np.asarray(skin.vertices), np.asarray(skin.faces), np.asarray(skin.normals))]
-    from grav_design.viz.geometry import capsules_mesh
-
     caps = hand.capsules(angles)
     v, f = capsules_mesh(np.asarray(caps.a, float).reshape(-1, 3), np.asarray(caps.b, float).reshape(-1, 3),
                          np.asarray(caps.radius, float), sectors=sectors)
     out: list[tuple[str, np.ndarray, np.ndarray, np.ndarray | None]] = [("hand", v, f, None)]
     palm = getattr(hand, "palm", None)
     if palm is not None:
-        from grav_design.hand.skin import palm_capsules
-
         mesh = palm.mesh
         out.append(("palm", np.asarray(mesh.vertices, float).reshape(-1, 3),
                     np.asarray(mesh.faces, np.int64).reshape(-1, 3), None))

@@ -9,7 +9,6 @@ millimetres in the object frame; costs are degrees of total joint rotation from 
 from __future__ import annotations
 
 import html
-import json
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,7 +20,12 @@ from grav_design.errors import GravError
 from grav_design.hand.names import FINGERS
 from grav_design.viz import colors as C
 from grav_design.viz.embed import json_for_html
-from grav_design.viz.scene import Scene, build_scene
+from grav_design.viz.scene import Scene, build_scene, layer_label, public_mode
+from grav_design.io.atomic import atomic_path
+from grav_design.stability.report import stability_section
+from grav_design.viz.comovement import co_moved_traces  # issue 17: co-moved fingertips
+from grav_design.viz.geometry import cluster_simplify
+from grav_design.viz.handmesh import REPORT_VOXEL_MM
 
 #: Largest number of GraV points written into a report (more are down-sampled).
 MAX_POINTS = 60_000
@@ -59,8 +63,6 @@ def band_edges(vmax: float) -> np.ndarray:
 
 def _mesh_trace(go, layer, name: str, color, opacity: float = 1.0, legendgroup: str | None = None,
                 max_faces: int | None = None, hover: str | None = None):
-    from grav_design.viz.geometry import cluster_simplify
-
     v, f = layer.vertices, layer.faces
     if max_faces is not None and len(f) > max_faces:
         v, f = cluster_simplify(v, f, max_faces)
@@ -433,8 +435,6 @@ def scene_section(scene: Scene, sid: str = "grav", title: str | None = None, max
     """
     import plotly.graph_objects as go
 
-    from grav_design.viz.scene import layer_label
-
     grav = scene.grav
     n = len(scene.points)
     idx = sample_indices(n, max_points)
@@ -529,8 +529,6 @@ def scene_section(scene: Scene, sid: str = "grav", title: str | None = None, max
         traces.append(go.Scatter3d(x=lx, y=ly, z=lz, mode="lines", name="widget normals", legendgroup="widgets",
                                    showlegend=False, line={"color": "#222", "width": 3}, hoverinfo="skip",
                                    meta={"role": "widget-normals"}))
-    from grav_design.viz.comovement import co_moved_traces  # issue 17: co-moved fingertips
-
     traces.extend(co_moved_traces(scene.layout))
     eye = {"x": 1.2, "y": -1.6, "z": 0.9}
     if eye_direction is not None:
@@ -682,8 +680,6 @@ def build_report_html(scene: Scene, max_points: int = MAX_POINTS, title: str | N
 
 def _stability_section(summary: dict, meta: dict) -> str:
     """The stability table (grav_design.stability.report), self-contained."""
-    from grav_design.stability.report import stability_section
-
     return stability_section((summary or {}).get("stability"), (meta or {}).get("stability"))
 
 
@@ -722,8 +718,6 @@ def report(grav, obj=None, hand=None, layout=None, analysis=None, out: str | os.
         raise GravError(f"report writes an HTML file; give an output name ending in .html, not {out.name!r}.")
     if int(max_points) < 1:
         raise GravError(f"max_points must be at least 1, got {max_points}.")
-    from grav_design.viz.handmesh import REPORT_VOXEL_MM
-
     scene = build_scene(grav, obj=obj, hand=hand, layout=layout, analysis=analysis, hand_sectors=8,
                         hand_voxel_mm=REPORT_VOXEL_MM)
     text, _ = build_report_html(scene, max_points=int(max_points), title=title, cost_range_deg=cost_range_deg,
@@ -733,9 +727,6 @@ def report(grav, obj=None, hand=None, layout=None, analysis=None, out: str | os.
 
 def write_page(out: str | os.PathLike, text: str) -> Path:
     """Write the page atomically with the usual file permissions; returns the path."""
-    from grav_design.io.atomic import atomic_path
-    from grav_design.viz.scene import public_mode
-
     out = Path(out)
     with atomic_path(out, suffix=".html") as tmp:
         tmp.write_text(text, encoding="utf-8")

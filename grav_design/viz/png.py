@@ -17,11 +17,14 @@ from typing import Any
 
 import numpy as np
 
-from grav_design.errors import GravError
+from grav_design.errors import GravError, clip
 from grav_design.hand.names import FINGERS
 from grav_design.viz import colors as C
 from grav_design.viz.camera import STANDARD_VIEWS, Camera, camera_for_view
 from grav_design.viz.scene import Scene, build_scene, layer_label, public_mode
+from grav_design.io.atomic import atomic_path
+from grav_design.io.userfile import parse_json, read_text
+from grav_design.viz.raster import Canvas, draw_marker
 
 BACKGROUND = (0.975, 0.975, 0.98)
 COLOR_BY = ("cost", "finger")
@@ -61,8 +64,6 @@ CAMERA_RANGES: dict[str, tuple[float, float]] = {
 
 def _check_camera_numbers(d: dict) -> dict:
     """Every number of a designer camera dict finite and in :data:`CAMERA_RANGES` (one sentence)."""
-    from grav_design.errors import clip
-
     for key, (lo, hi) in CAMERA_RANGES.items():
         if key not in d:
             continue
@@ -89,8 +90,6 @@ def parse_view(view) -> str | dict | Camera:
     bounded size and nesting), and every number of a camera dict must be finite and within
     :data:`CAMERA_RANGES`; otherwise a :class:`GravError` sentence.
     """
-    from grav_design.io.userfile import parse_json, read_text
-
     if isinstance(view, Camera):
         return view
     if isinstance(view, dict):
@@ -273,8 +272,6 @@ def _finger_pixels(canvas, scene: Scene, finger: np.ndarray | None = None) -> di
 def _visibility(scene: Scene, cam: Camera, radius_px: float, sample: np.ndarray | None = None) -> dict[str, Any]:
     """Unhidden widgets and per-finger point pixels of a view (points: the ``sample``
     indices, default all), without shading or text."""
-    from grav_design.viz.raster import Canvas
-
     canvas = Canvas(cam, BACKGROUND)
     overlay_px = _draw_surfaces(canvas, scene)
     widgets = _widgets_unhidden(canvas, scene)
@@ -305,8 +302,6 @@ def _widget_marker_geometry(w, cam: Camera) -> tuple[np.ndarray, np.ndarray, flo
 
 def _draw_scene(scene: Scene, cam: Camera, color_by: str, cost_range_deg,
                 point_radius_px) -> tuple[np.ndarray, tuple[float, float], dict[str, Any]]:
-    from grav_design.viz.raster import Canvas, draw_marker
-
     canvas = Canvas(cam, BACKGROUND)
     _draw_surfaces(canvas, scene)
     canvas.outline_edges()
@@ -713,8 +708,6 @@ def render(grav, obj=None, hand=None, layout=None, analysis=None, view="front", 
     from PIL import Image
     from PIL.PngImagePlugin import PngInfo
 
-    from grav_design.io.atomic import atomic_path
-
     out = Path(out)
     if out.suffix.lower() != ".png":
         raise GravError(f"render writes PNG files; give an output name ending in .png, not {out.name!r}.")
@@ -734,7 +727,22 @@ def render(grav, obj=None, hand=None, layout=None, analysis=None, view="front", 
 
 def render_info(path: str | os.PathLike) -> dict[str, Any]:
     """The ``grav_design.render`` record of a PNG :func:`render` wrote (``{}`` if absent)."""
-    return json.loads(png_text(path).get("grav_design.render", "{}"))
+    return png_json(path, "grav_design.render")
+
+
+def png_json(path: str | os.PathLike, key: str) -> dict[str, Any]:
+    """The JSON object in the PNG text chunk ``key`` (``{}`` if absent).
+
+    The chunks are the metadata :func:`render` writes, but the PNG may be any file a user
+    gives, so the text is read as user input: NaN/Infinity and oversized or deeply nested
+    values are refused with one sentence (:func:`grav_design.io.userfile.parse_json`), and so
+    is a chunk that holds no JSON object.
+    """
+    source = f"the {key} text of the PNG {clip(Path(path).name)}"
+    data = parse_json(png_text(path).get(key, "{}"), source)
+    if not isinstance(data, dict):
+        raise GravError(f"{source} must hold a JSON object, got {type(data).__name__}.")
+    return data
 
 
 def png_text(path: str | os.PathLike) -> dict[str, str]:
