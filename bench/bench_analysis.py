@@ -37,12 +37,37 @@ for step in (5.0, 2.5):
     free, t_free = timed(lambda: free_hand_reach(grav))
     _, t_ob = timed(lambda: object_boundaries(free, knife.mesh, refined=refined))
     f = reach.fingers
-    rows.append((step, len(grav), t_sim, t_reach, t_mb, t_hap, t_free, t_ob,
-                 f["index"].occupied.volume_cm3, f["index"].field.volume_cm3,
-                 f["thumb"].occupied.volume_cm3, f["thumb"].field.volume_cm3))
+    rows.append(
+        (
+            step,
+            len(grav),
+            t_sim,
+            t_reach,
+            t_mb,
+            t_hap,
+            t_free,
+            t_ob,
+            f["index"].occupied.volume_cm3,
+            f["index"].field.volume_cm3,
+            f["thumb"].occupied.volume_cm3,
+            f["thumb"].field.volume_cm3,
+        )
+    )
 
-head = ("step deg", "points", "sim s", "reach s", "motion s", "haptic s", "free sim s", "obj bnd s",
-        "index occ cm3", "index vol cm3", "thumb occ cm3", "thumb vol cm3")
+head = (
+    "step deg",
+    "points",
+    "sim s",
+    "reach s",
+    "motion s",
+    "haptic s",
+    "free sim s",
+    "obj bnd s",
+    "index occ cm3",
+    "index vol cm3",
+    "thumb occ cm3",
+    "thumb vol cm3",
+)
 print(" | ".join(head))
 for r in rows:
     print(" | ".join(f"{v:.2f}" if isinstance(v, float) else str(v) for v in r))

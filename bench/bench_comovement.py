@@ -30,9 +30,8 @@ from types import SimpleNamespace
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import numpy as np  # noqa: E402
-
 import cvxpy  # noqa: E402,F401  (imported up front so the timings exclude its import)
+import numpy as np  # noqa: E402
 
 
 def _row(rows, what, seconds, cpu, result, target=""):
@@ -63,17 +62,36 @@ def main(argv: list[str] | None = None) -> int:
     simulate(g, step_deg=20.0, elements=("pad",), opposition=["thumb:index"])  # warm the compiled kernels
     grav = simulate(g, step_deg=5.0, elements=("pad",), opposition=["thumb:index"])
     m = grav.metadata["opposition"]["thumb:index"]
-    _row(rows, "pinch knife thumb:index 5 deg (opposition step)", m["seconds"], m["cpu_seconds"],
-         f"{m['points']} targets, {m['pad_pairs_checked']} pad pairs within the tolerance", "<= 1 s")
+    _row(
+        rows,
+        "pinch knife thumb:index 5 deg (opposition step)",
+        m["seconds"],
+        m["cpu_seconds"],
+        f"{m['points']} targets, {m['pad_pairs_checked']} pad pairs within the tolerance",
+        "<= 1 s",
+    )
 
-    free = SimpleNamespace(hand=hand, object=None, wrist_pose=np.eye(4), angles=np.zeros(21),
-                           free_fingers=tuple(FINGERS), roles={f: "free" for f in FINGERS}, template=None)
+    free = SimpleNamespace(
+        hand=hand,
+        object=None,
+        wrist_pose=np.eye(4),
+        angles=np.zeros(21),
+        free_fingers=tuple(FINGERS),
+        roles={f: "free" for f in FINGERS},
+        template=None,
+    )
     for f in ("index", "little"):
         fg = simulate(free, fingers=["thumb", f], step_deg=5.0, elements=("pad",), opposition=[f"thumb:{f}"])
         m = fg.metadata["opposition"][f"thumb:{f}"]
-        _row(rows, f"pinch free hand thumb:{f} 5 deg (opposition step)", m["seconds"], m["cpu_seconds"],
-             f"{m['points']} targets, {m['pad_pairs_checked']} pad pairs within the tolerance, "
-             f"{m['pad_pairs_touching']} touching", "")
+        _row(
+            rows,
+            f"pinch free hand thumb:{f} 5 deg (opposition step)",
+            m["seconds"],
+            m["cpu_seconds"],
+            f"{m['points']} targets, {m['pad_pairs_checked']} pad pairs within the tolerance, "
+            f"{m['pad_pairs_touching']} touching",
+            "",
+        )
 
     kgrav = simulate(g, step_deg=5.0)
     settings = dict(LAYOUT_SETTINGS, time_limit_s=30.0)
@@ -81,9 +99,14 @@ def main(argv: list[str] | None = None) -> int:
     for cm in ("none", "typical"):
         t0, c0 = time.perf_counter(), time.process_time()
         lay = optimize_layout(kgrav, DEMO_WIDGETS, mesh=knife.mesh, comovement=cm, **settings)
-        _row(rows, f"layout knife 4 widgets, comovement {cm}", time.perf_counter() - t0, time.process_time() - c0,
-             f"{'proven optimal' if lay.optimal else 'not proven'}, objective {lay.objective:.4f}",
-             "<= 3 s" if cm == "typical" else "")
+        _row(
+            rows,
+            f"layout knife 4 widgets, comovement {cm}",
+            time.perf_counter() - t0,
+            time.process_time() - c0,
+            f"{'proven optimal' if lay.optimal else 'not proven'}, objective {lay.objective:.4f}",
+            "<= 3 s" if cm == "typical" else "",
+        )
 
     if not args.quick:
         fork = get_object("fork")
@@ -94,8 +117,14 @@ def main(argv: list[str] | None = None) -> int:
             t0, c0 = time.perf_counter(), time.process_time()
             lay = optimize_layout(fgrav, DEMO_WIDGETS, mesh=fork.mesh, comovement=cm, **settings)
             pos[cm] = [(w.name, w.finger, w.position_mm) for w in lay.widgets]
-            _row(rows, f"layout fork 4 widgets, comovement {cm}", time.perf_counter() - t0, time.process_time() - c0,
-                 f"{'proven optimal' if lay.optimal else 'not proven'}, objective {lay.objective:.4f}", "")
+            _row(
+                rows,
+                f"layout fork 4 widgets, comovement {cm}",
+                time.perf_counter() - t0,
+                time.process_time() - c0,
+                f"{'proven optimal' if lay.optimal else 'not proven'}, objective {lay.objective:.4f}",
+                "",
+            )
         rows.append(("fork layouts differ", "", "", str(pos["none"] != pos["typical"]), ""))
 
     sg = synthetic_grav()
@@ -107,8 +136,14 @@ def main(argv: list[str] | None = None) -> int:
             res = f"placed {len(lay.widgets)}, {'proven optimal' if lay.optimal else 'not proven optimal'}"
         except LayoutInfeasible as exc:
             res = f"sentence ({exc.binding}): {str(exc)[:70]}..."
-        _row(rows, f"{n} widgets, synthetic GraV, --time-limit 4", time.perf_counter() - t0, time.process_time() - c0,
-             res, "<= 4 s")
+        _row(
+            rows,
+            f"{n} widgets, synthetic GraV, --time-limit 4",
+            time.perf_counter() - t0,
+            time.process_time() - c0,
+            res,
+            "<= 4 s",
+        )
     t0, c0 = time.perf_counter(), time.process_time()
     try:
         optimize_layout(sg, [{"name": f"w{i}"} for i in range(10_000)], time_limit_s=4.0)

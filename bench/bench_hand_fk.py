@@ -26,7 +26,10 @@ def main(n: int = 100_000) -> None:
         ("fk_finger thumb (positions + rotations)", lambda: hand.fk_finger("thumb", q_thumb)),
         ("finger_elements index (centre, pad, nail)", lambda: hand.finger_elements("index", q_index)),
         ("finger_capsules index", lambda: hand.finger_capsules("index", q_index)),
-        ("finger_geometry index (capsules + 3 elements)", lambda: hand.finger_geometry("index", q_index, ("centre", "pad", "nail"))),
+        (
+            "finger_geometry index (capsules + 3 elements)",
+            lambda: hand.finger_geometry("index", q_index, ("centre", "pad", "nail")),
+        ),
         ("fk whole hand (21 joints)", lambda: hand.fk(full)),
         ("fk_frames whole hand", lambda: hand.fk_frames(full)),
         ("capsules whole hand", lambda: hand.capsules(full)),

@@ -25,15 +25,14 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import numpy as np  # noqa: E402
+
+import cvxpy  # noqa: E402,F401  (imported up front so the timings exclude its ~1 s import)
 
 from grav_design.hand.names import FINGERS  # noqa: E402
 from grav_design.layout.optimize import _build, _params  # noqa: E402
 from grav_design.layout.synthetic import synthetic_grav  # noqa: E402
 from grav_design.layout.widgets import coerce_widgets  # noqa: E402
 from solvers.placement import PlacementProblem, solve_placement  # noqa: E402
-
-import cvxpy  # noqa: E402,F401  (imported up front so the timings exclude its ~1 s import)
 
 
 def widget_list(n: int) -> list[dict]:
@@ -78,25 +77,68 @@ def main(argv: list[str] | None = None) -> int:
             t = time.perf_counter()
             model = _build(grav, ws, p, None, None, None)
             t_build = time.perf_counter() - t
-            prob = PlacementProblem(model.cands.positions, model.allowed, model.coef, model.min_dist, model.order,
-                                    [w.name for w in ws])
+            prob = PlacementProblem(
+                model.cands.positions, model.allowed, model.coef, model.min_dist, model.order, [w.name for w in ws]
+            )
             c = time.process_time()
             res = solve_placement(prob, time_limit=args.time_limit)
             cpu = time.process_time() - c
             pairs = sum(len(a) for a in model.allowed)
-            rows.append((nw, len(model.cands), pairs, res.pairs_kept, ("lazy " if res.lazy else "") + str(res.iterations),
-                         t_build, res.seconds, cpu, res.gap, res.objective, res.optimal, res.method))
+            rows.append(
+                (
+                    nw,
+                    len(model.cands),
+                    pairs,
+                    res.pairs_kept,
+                    ("lazy " if res.lazy else "") + str(res.iterations),
+                    t_build,
+                    res.seconds,
+                    cpu,
+                    res.gap,
+                    res.objective,
+                    res.optimal,
+                    res.method,
+                )
+            )
             print(".", end="", flush=True)
     print()
-    head = ("widgets", "candidates", "pairs", "kept", "rounds", "build s", "solve s", "solve CPU s", "gap", "objective",
-            "optimal", "from")
+    head = (
+        "widgets",
+        "candidates",
+        "pairs",
+        "kept",
+        "rounds",
+        "build s",
+        "solve s",
+        "solve CPU s",
+        "gap",
+        "objective",
+        "optimal",
+        "from",
+    )
     print(" | ".join(f"{h:>10}" for h in head))
     print("-" * (13 * len(head)))
     for r in rows:
         nw, nc, pairs, kept, it, tb, ts, tc, gap, obj, opt, meth = r
-        print(" | ".join(f"{v:>10}" for v in (
-            nw, nc, pairs, kept, it, f"{tb:.2f}", f"{ts:.2f}", f"{tc:.2f}", "n/a" if gap is None else f"{gap:.2e}",
-            "n/a" if obj is None else f"{obj:.4f}", str(opt), meth)))
+        print(
+            " | ".join(
+                f"{v:>10}"
+                for v in (
+                    nw,
+                    nc,
+                    pairs,
+                    kept,
+                    it,
+                    f"{tb:.2f}",
+                    f"{ts:.2f}",
+                    f"{tc:.2f}",
+                    "n/a" if gap is None else f"{gap:.2e}",
+                    "n/a" if obj is None else f"{obj:.4f}",
+                    str(opt),
+                    meth,
+                )
+            )
+        )
     if args.many:
         from grav_design.layout.optimize import DEADLINE_MARGIN_S, LayoutInfeasible, optimize_layout
 
@@ -109,9 +151,11 @@ def main(argv: list[str] | None = None) -> int:
             what = f"stopped: {exc}"
         wall, cpu = time.perf_counter() - t, time.process_time() - c
         ok = wall <= args.many_limit + DEADLINE_MARGIN_S
-        print(f"{args.many} widgets, time_limit_s {args.many_limit:g}: wall {wall:.2f} s, CPU {cpu:.2f} s "
-              f"({'within' if ok else 'OVER'} the limit + {DEADLINE_MARGIN_S:g} s); load "
-              f"{os.getloadavg()[0]:.2f}; {what[:160]}")
+        print(
+            f"{args.many} widgets, time_limit_s {args.many_limit:g}: wall {wall:.2f} s, CPU {cpu:.2f} s "
+            f"({'within' if ok else 'OVER'} the limit + {DEADLINE_MARGIN_S:g} s); load "
+            f"{os.getloadavg()[0]:.2f}; {what[:160]}"
+        )
     return 0
 
 

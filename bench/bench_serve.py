@@ -55,7 +55,7 @@ def main() -> None:
         c.widget(gid, {"kind": "button", "size_mm": 12}, idx[1], others=[other])  # builds the fields once
         warm_widget = time.perf_counter() - t0
         wt, wcpu = [], []
-        for k in range(a.n_widget):
+        for _ in range(a.n_widget):
             p = idx[rng.integers(len(idx))] + rng.normal(0, 1.0, 3)
             c0, t0 = time.process_time(), time.perf_counter()
             c.widget(gid, {"kind": "button", "size_mm": 12}, p, others=[other])
@@ -76,29 +76,51 @@ def main() -> None:
         for k in range(a.n_sim):
             tol = 0.01 * (k + 1)  # a new RoM tolerance each time: no GraV is reused
             for finger in ("index", "thumb"):
-                r = timed(finger, lambda: c.simulate(object="knife", template="index_finger_extension", frame="handle",
-                                                     fingers=[finger], step_deg=5, rom_tolerance_deg=tol, scene=False))
+                r = timed(
+                    finger,
+                    lambda: c.simulate(
+                        object="knife",
+                        template="index_finger_extension",
+                        frame="handle",
+                        fingers=[finger],
+                        step_deg=5,
+                        rom_tolerance_deg=tol,
+                        scene=False,
+                    ),
+                )
                 lib[finger].append(srv.session.gravs.get(r["grav_id"]).grav.metadata["fingers"][finger]["seconds"])
-            timed("merged", lambda: c.simulate(base_grav_id=gid, fingers=["index"], step_deg=5, rom_tolerance_deg=tol,
-                                               scene=False))
+            timed(
+                "merged",
+                lambda: c.simulate(base_grav_id=gid, fingers=["index"], step_deg=5, rom_tolerance_deg=tol, scene=False),
+            )
         load = os.getloadavg()
-        print(f"# load average {load[0]:.2f} / {load[1]:.2f} / {load[2]:.2f} on {os.cpu_count()} cores (shared machine)")
-        print(f"# first simulate (thumb + index, 5 deg, grasp built, cold process): {first:.2f} s; "
-              f"first widget request (builds the finger fields): {warm_widget * 1000:.0f} ms")
+        print(
+            f"# load average {load[0]:.2f} / {load[1]:.2f} / {load[2]:.2f} on {os.cpu_count()} cores (shared machine)"
+        )
+        print(
+            f"# first simulate (thumb + index, 5 deg, grasp built, cold process): {first:.2f} s; "
+            f"first widget request (builds the finger fields): {warm_widget * 1000:.0f} ms"
+        )
         g_pts = {f: int(g.finger_mask(f).sum()) for f in ("index", "thumb")}
         print("| request | n | median ms (wall) | p95 ms (wall) | median ms (CPU) | target ms | old median ms |")
         print("|---|---|---|---|---|---|---|")
-        rows = (("move one widget (POST /api/widget)", (wt, wcpu), 50, "23"),
-                (f"re-simulate one finger at 5° (index, {g_pts['index']:,} points)", times["index"], 300, "372"),
-                (f"re-simulate one finger at 5° (thumb, {g_pts['thumb']:,} points)", times["thumb"], 300, "-"),
-                ("re-simulate the index, merged into the first GraV", times["merged"], 300, "-"))
+        rows = (
+            ("move one widget (POST /api/widget)", (wt, wcpu), 50, "23"),
+            (f"re-simulate one finger at 5° (index, {g_pts['index']:,} points)", times["index"], 300, "372"),
+            (f"re-simulate one finger at 5° (thumb, {g_pts['thumb']:,} points)", times["thumb"], 300, "-"),
+            ("re-simulate the index, merged into the first GraV", times["merged"], 300, "-"),
+        )
         for name, (xs, cs), target, old in rows:
-            print(f"| {name} | {len(xs)} | {statistics.median(xs) * 1000:.1f} | {pct(xs, 95):.1f} "
-                  f"| {statistics.median(cs) * 1000:.1f} | {target} | {old} |")
-        print("# of the re-simulation, the simulator's own time (metadata fingers.F.seconds, wall): "
-              + ", ".join(f"{f} median {statistics.median(v) * 1000:.0f} ms" for f, v in lib.items())
-              + "; the rest is the request (HTTP, JSON) and the simulator's set-up (scene, thresholds, checks). "
-              "Old figures: the lead's run of this bench before this work (widget, index).")
+            print(
+                f"| {name} | {len(xs)} | {statistics.median(xs) * 1000:.1f} | {pct(xs, 95):.1f} "
+                f"| {statistics.median(cs) * 1000:.1f} | {target} | {old} |"
+            )
+        print(
+            "# of the re-simulation, the simulator's own time (metadata fingers.F.seconds, wall): "
+            + ", ".join(f"{f} median {statistics.median(v) * 1000:.0f} ms" for f, v in lib.items())
+            + "; the rest is the request (HTTP, JSON) and the simulator's set-up (scene, thresholds, checks). "
+            "Old figures: the lead's run of this bench before this work (widget, index)."
+        )
     finally:
         srv.shutdown()
         srv.server_close()

@@ -27,16 +27,15 @@ from __future__ import annotations
 
 import argparse
 import hashlib
-import subprocess
-import sys
 import math
 import os
 import resource
+import subprocess
+import sys
 import time
 import tracemalloc
 
 import numpy as np
-
 
 ARGS = None
 
@@ -46,10 +45,14 @@ def kernel_table(grasp, steps, repeat: int) -> None:
     from grav_design.hand import FINGERS
     from grav_design.simulate import simulate
 
-    print(f"\n## fast kernels, whole hand (load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores, "
-          f"numba threads {numba_threads()})")
-    print("| step° | kernel | evaluated | points | wall s (best) | CPU s (best) | cfg/s (wall) | vs reference (wall) "
-          "| vs reference (CPU) | tracemalloc peak MB | peak RSS MB (fresh process, VmHWM) | same bit for bit |")
+    print(
+        f"\n## fast kernels, whole hand (load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores, "
+        f"numba threads {numba_threads()})"
+    )
+    print(
+        "| step° | kernel | evaluated | points | wall s (best) | CPU s (best) | cfg/s (wall) | vs reference (wall) "
+        "| vs reference (CPU) | tracemalloc peak MB | peak RSS MB (fresh process, VmHWM) | same bit for bit |"
+    )
     print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for step in steps:
         best: dict[str, tuple[float, float]] = {}
@@ -63,7 +66,9 @@ def kernel_table(grasp, steps, repeat: int) -> None:
                 wall, cpu = time.perf_counter() - t0, time.process_time() - c0
                 w0, c0_ = best.get(kernel, (math.inf, math.inf))
                 best[kernel] = (min(w0, wall), min(c0_, cpu))
-                digest[kernel] = hashlib.sha256(g.points.tobytes() + g.joint_angles.tobytes() + g.cost.tobytes()).digest()
+                digest[kernel] = hashlib.sha256(
+                    g.points.tobytes() + g.joint_angles.tobytes() + g.cost.tobytes()
+                ).digest()
                 evaluated[kernel] = sum(m["configurations_evaluated"] for m in g.metadata["fingers"].values())
                 points[kernel] = len(g)
                 del g
@@ -79,21 +84,29 @@ def kernel_table(grasp, steps, repeat: int) -> None:
         ref_w, ref_c = best["configuration"]
         for kernel in ("configuration", "prefix"):
             w, c = best[kernel]
-            print(f"| {step:g} | {kernel} | {evaluated[kernel]:,} | {points[kernel]:,} | {w:.3f} | {c:.3f} "
-                  f"| {evaluated[kernel] / w:,.0f} | {ref_w / w:.2f}x | {ref_c / c:.2f}x | {peak[kernel]:.0f} | {rss[kernel]:.0f} "
-                  f"| {'yes' if same else 'NO'} |")
-    print("peak RSS: the VmHWM (/proc/self/status) of a fresh process that builds the grasp and runs one whole-hand "
-          "simulation with that kernel (libraries, SDF grid and the finished GraV included; numba allocations too, "
-          "which tracemalloc does not see).")
+            print(
+                f"| {step:g} | {kernel} | {evaluated[kernel]:,} | {points[kernel]:,} | {w:.3f} | {c:.3f} "
+                f"| {evaluated[kernel] / w:,.0f} | {ref_w / w:.2f}x | {ref_c / c:.2f}x | {peak[kernel]:.0f} | {rss[kernel]:.0f} "
+                f"| {'yes' if same else 'NO'} |"
+            )
+    print(
+        "peak RSS: the VmHWM (/proc/self/status) of a fresh process that builds the grasp and runs one whole-hand "
+        "simulation with that kernel (libraries, SDF grid and the finished GraV included; numba allocations too, "
+        "which tracemalloc does not see)."
+    )
     if 5.0 in HWM and len(HWM) > 1:
         for step, mb in HWM.items():
             if step != 5.0:
-                print(f"prefix kernel at {step:g}°: peak RSS {mb:.0f} MB, {mb - HWM[5.0]:.0f} MB above the 5° process "
-                      f"({HWM[5.0]:.0f} MB, same libraries and grid). Old figure of this bench: 1143 MB vs 388 MB, which was "
-                      "the child's ru_maxrss: Linux carries the parent's high-water mark over to the child across "
-                      "fork/exec, so it measured this bench process, not the simulation.")
-    print("targets (prefix kernel, inside the library): whole hand at 5° <= 0.3 s, at 2.5° <= 3 s, peak memory at "
-          "2.5° <= 600 MB, the same points bit for bit as the per-configuration kernel.")
+                print(
+                    f"prefix kernel at {step:g}°: peak RSS {mb:.0f} MB, {mb - HWM[5.0]:.0f} MB above the 5° process "
+                    f"({HWM[5.0]:.0f} MB, same libraries and grid). Old figure of this bench: 1143 MB vs 388 MB, which was "
+                    "the child's ru_maxrss: Linux carries the parent's high-water mark over to the child across "
+                    "fork/exec, so it measured this bench process, not the simulation."
+                )
+    print(
+        "targets (prefix kernel, inside the library): whole hand at 5° <= 0.3 s, at 2.5° <= 3 s, peak memory at "
+        "2.5° <= 600 MB, the same points bit for bit as the per-configuration kernel."
+    )
 
 
 _CHILD = """
@@ -118,8 +131,12 @@ def child_rss_mb(step: float, kernel: str) -> float:
     so a child started from this (large) bench process would report the bench's own peak.
     """
     args = ARGS
-    out = subprocess.run([sys.executable, "-c", _CHILD, str(step), kernel, args.object, args.template],
-                         check=True, capture_output=True, text=True).stdout
+    out = subprocess.run(
+        [sys.executable, "-c", _CHILD, str(step), kernel, args.object, args.template],
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout
     return float(out.strip().splitlines()[-1])
 
 
@@ -132,10 +149,14 @@ def numba_threads() -> int:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", default="5,2.5", help="joint steps in degrees, comma-separated")
-    ap.add_argument("--exact-sample", type=int, default=600, help="exact checks per finger (subsample of the fast grid)")
+    ap.add_argument(
+        "--exact-sample", type=int, default=600, help="exact checks per finger (subsample of the fast grid)"
+    )
     ap.add_argument("--object", default="knife")
     ap.add_argument("--template", default="medium_wrap")
-    ap.add_argument("--repeat", type=int, default=2, help="timed runs per kernel and step in the kernel table (best kept)")
+    ap.add_argument(
+        "--repeat", type=int, default=2, help="timed runs per kernel and step in the kernel table (best kept)"
+    )
     ap.add_argument("--kernels-only", action="store_true", help="print the kernel table only")
     args = ap.parse_args()
     global ARGS
@@ -149,8 +170,10 @@ def main() -> None:
     hand = get_hand(DEFAULT_PRESET)
     obj = get_object(args.object)
     grasp = grasp_from_template(hand, obj, args.template)
-    print(f"# knife power grip: object {obj.name} ({len(obj.mesh.faces)} faces), template {args.template}, "
-          f"hand {hand.name}, fingers {', '.join(FINGERS)} (grasp's free fingers: {', '.join(grasp.free_fingers)})")
+    print(
+        f"# knife power grip: object {obj.name} ({len(obj.mesh.faces)} faces), template {args.template}, "
+        f"hand {hand.name}, fingers {', '.join(FINGERS)} (grasp's free fingers: {', '.join(grasp.free_fingers)})"
+    )
     print(f"# load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
 
     for kernel in ("configuration", "prefix"):  # warm-up: numba compile / cache load, SDF grid
@@ -194,25 +217,81 @@ def main() -> None:
         for f in FINGERS:
             m = meta[f]
             rate = m["configurations_evaluated"] / m["cpu_seconds"]
-            rows.append((step, f, m["configurations_evaluated"], m["configurations_reachable"], m["points"], m["seconds"], m["cpu_seconds"],
-                         rate, exact_rate[f], rate / exact_rate[f], m["configurations_evaluated"] / exact_rate[f], agree[f], None))
+            rows.append(
+                (
+                    step,
+                    f,
+                    m["configurations_evaluated"],
+                    m["configurations_reachable"],
+                    m["points"],
+                    m["seconds"],
+                    m["cpu_seconds"],
+                    rate,
+                    exact_rate[f],
+                    rate / exact_rate[f],
+                    m["configurations_evaluated"] / exact_rate[f],
+                    agree[f],
+                    None,
+                )
+            )
         ev = sum(meta[f]["configurations_evaluated"] for f in FINGERS)
         total_exact_s = sum(meta[f]["configurations_evaluated"] / exact_rate[f] for f in FINGERS)
-        rows.append((step, "whole hand", ev, sum(meta[f]["configurations_reachable"] for f in FINGERS), n_points, wall, cpu,
-                     ev / cpu, ev / total_exact_s, (ev / cpu) / (ev / total_exact_s), total_exact_s,
-                     float(np.mean(list(agree.values()))), peak / 2**20))
+        rows.append(
+            (
+                step,
+                "whole hand",
+                ev,
+                sum(meta[f]["configurations_reachable"] for f in FINGERS),
+                n_points,
+                wall,
+                cpu,
+                ev / cpu,
+                ev / total_exact_s,
+                (ev / cpu) / (ev / total_exact_s),
+                total_exact_s,
+                float(np.mean(list(agree.values()))),
+                peak / 2**20,
+            )
+        )
 
-    head = ("step°", "finger", "evaluated", "reachable", "points", "fast s (wall)", "fast s (CPU)", "fast cfg/s (CPU)",
-            "exact cfg/s (CPU)*", "fast/exact", "exact s (CPU, est.)*", "agree*", "tracemalloc peak MB")
+    head = (
+        "step°",
+        "finger",
+        "evaluated",
+        "reachable",
+        "points",
+        "fast s (wall)",
+        "fast s (CPU)",
+        "fast cfg/s (CPU)",
+        "exact cfg/s (CPU)*",
+        "fast/exact",
+        "exact s (CPU, est.)*",
+        "agree*",
+        "tracemalloc peak MB",
+    )
     print("| " + " | ".join(head) + " |")
     print("|" + "---|" * len(head))
     for r in rows:
-        cells = [f"{r[0]:g}", r[1], f"{r[2]:,}", f"{r[3]:,}", f"{r[4]:,}", f"{r[5]:.3f}",
-                 f"{r[6]:.3f}", f"{r[7]:,.0f}", f"{r[8]:,.0f}", f"{r[9]:.0f}x",
-                 f"{r[10]:.1f}", f"{r[11] * 100:.1f}%", "" if r[12] is None else f"{r[12]:.0f}"]
+        cells = [
+            f"{r[0]:g}",
+            r[1],
+            f"{r[2]:,}",
+            f"{r[3]:,}",
+            f"{r[4]:,}",
+            f"{r[5]:.3f}",
+            f"{r[6]:.3f}",
+            f"{r[7]:,.0f}",
+            f"{r[8]:,.0f}",
+            f"{r[9]:.0f}x",
+            f"{r[10]:.1f}",
+            f"{r[11] * 100:.1f}%",
+            "" if r[12] is None else f"{r[12]:.0f}",
+        ]
         print("| " + " | ".join(cells) + " |")
     # the two joint models in the same run (interleaved, best of 3 CPU seconds each), whole hand at 5°
-    print("\n| joint model | evaluated | reachable | fast s (CPU, best of 3) | vs independent | CPU µs per evaluated configuration | vs independent |")
+    print(
+        "\n| joint model | evaluated | reachable | fast s (CPU, best of 3) | vs independent | CPU µs per evaluated configuration | vs independent |"
+    )
     print("|---|---|---|---|---|---|---|")
     best = {}
     counts = {}
@@ -223,17 +302,26 @@ def main() -> None:
             cpu = time.process_time() - c0
             best[jm] = min(best.get(jm, float("inf")), cpu)
             m = g.metadata["fingers"]
-            counts[jm] = (sum(m[f]["configurations_evaluated"] for f in FINGERS), sum(m[f]["configurations_reachable"] for f in FINGERS))
+            counts[jm] = (
+                sum(m[f]["configurations_evaluated"] for f in FINGERS),
+                sum(m[f]["configurations_reachable"] for f in FINGERS),
+            )
             del g
     per = {jm: best[jm] / counts[jm][0] * 1e6 for jm in best}
     for jm in ("independent", "anatomical"):
-        print(f"| {jm} | {counts[jm][0]:,} | {counts[jm][1]:,} | {best[jm]:.3f} | {best[jm] / best['independent']:.2f}x "
-              f"| {per[jm]:.2f} | {per[jm] / per['independent']:.2f}x |")
-    print("target: the anatomical model's joint-space tests slow the whole-hand 5° GraV by at most 20 % (<= 1.20x); "
-          "the per-configuration column charges the cheap masks against the smaller lattice they leave.")
+        print(
+            f"| {jm} | {counts[jm][0]:,} | {counts[jm][1]:,} | {best[jm]:.3f} | {best[jm] / best['independent']:.2f}x "
+            f"| {per[jm]:.2f} | {per[jm] / per['independent']:.2f}x |"
+        )
+    print(
+        "target: the anatomical model's joint-space tests slow the whole-hand 5° GraV by at most 20 % (<= 1.20x); "
+        "the per-configuration column charges the cheap masks against the smaller lattice they leave."
+    )
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(f"\n* exact backend timed on {args.exact_sample} random configurations per finger drawn from the fast grid "
-          f"(valid and invalid); 'exact s (est.)' = evaluated / exact rate; 'agree' = same class on that sample.")
+    print(
+        f"\n* exact backend timed on {args.exact_sample} random configurations per finger drawn from the fast grid "
+        f"(valid and invalid); 'exact s (est.)' = evaluated / exact rate; 'agree' = same class on that sample."
+    )
     print(f"peak resident memory of the process (max RSS): {rss:.0f} MB")
     print("targets: whole hand at 5° <= 1 s fast; fast >= 100x exact; peak memory <= 2 GB.")
 

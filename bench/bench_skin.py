@@ -50,8 +50,10 @@ def main() -> None:
         ("index amputated at PIP, grip", amputate(male, "index", "PIP"), _grip(male)),
     ]
     S.skin_mesh(male, np.zeros(21))  # warm-up: imports, numba kernels
-    hdr = (f"{'hand, pose':<30} {'voxel mm':>8} {'ms/mesh':>8} {'verts':>7} {'faces':>7} {'closed':>6} "
-           f"{'p50 mm':>7} {'p95 mm':>7} {'max mm':>7} {'inside':>7} {'capsules ms':>11}")
+    hdr = (
+        f"{'hand, pose':<30} {'voxel mm':>8} {'ms/mesh':>8} {'verts':>7} {'faces':>7} {'closed':>6} "
+        f"{'p50 mm':>7} {'p95 mm':>7} {'max mm':>7} {'inside':>7} {'capsules ms':>11}"
+    )
     print(hdr)
     print("-" * len(hdr))
     for name, hand, q in cases:
@@ -61,11 +63,15 @@ def main() -> None:
             skin = S.skin_mesh(hand, q, voxel_mm=voxel)
             dev = S.skin_deviation(hand, q, skin.vertices)
             closed = skin.to_trimesh().is_watertight
-            print(f"{name:<30} {skin.voxel_m * 1000:8.2f} {t * 1000:8.0f} {len(skin.vertices):7d} {len(skin.faces):7d} "
-                  f"{'yes' if closed else 'NO':>6} {dev['p50_mm']:7.2f} {dev['p95_mm']:7.2f} {dev['max_mm']:7.2f} "
-                  f"{dev['inside_max_mm']:7.2f} {t_caps * 1000:11.1f}")
-    print(f"default voxel {S.DEFAULT_VOXEL_MM} mm (renders, GLB), report {REPORT_VOXEL_MM} mm; "
-          f"blend {S.DEFAULT_BLEND_MM} mm (bulge <= {S.DEFAULT_BLEND_MM / 4:.1f} mm)")
+            print(
+                f"{name:<30} {skin.voxel_m * 1000:8.2f} {t * 1000:8.0f} {len(skin.vertices):7d} {len(skin.faces):7d} "
+                f"{'yes' if closed else 'NO':>6} {dev['p50_mm']:7.2f} {dev['p95_mm']:7.2f} {dev['max_mm']:7.2f} "
+                f"{dev['inside_max_mm']:7.2f} {t_caps * 1000:11.1f}"
+            )
+    print(
+        f"default voxel {S.DEFAULT_VOXEL_MM} mm (renders, GLB), report {REPORT_VOXEL_MM} mm; "
+        f"blend {S.DEFAULT_BLEND_MM} mm (bulge <= {S.DEFAULT_BLEND_MM / 4:.1f} mm)"
+    )
 
 
 if __name__ == "__main__":

@@ -60,7 +60,7 @@ def ycb_grasps(start: int, stop: int | None):
 
 def measure(items, progress=True):
     from grav_design.errors import GravError
-    from grav_design.stability import grasp_contacts, mass_properties, stability
+    from grav_design.stability import stability
 
     rows = []
     for i, (label, g) in enumerate(items):
@@ -77,11 +77,22 @@ def measure(items, progress=True):
             continue
         req = [f["required"] for f in res.fingers]
         req_lp = [f["required"] for f in lp.fingers]
-        rows.append({"label": label, "wall": wall, "cpu": cpu, "holds": res.holds, "fc": res.force_closure,
-                     "agree": sum(a == b for a, b in zip(req, req_lp)), "decisions": len(req),
-                     "spare": len(res.spare), "exact": len(res.releasable["exact"]),
-                     "greedy": len(res.releasable["greedy"]), "contacts": len(res.contacts),
-                     "disagree": [f["finger"] for f, a, b in zip(res.fingers, req, req_lp) if a != b]})
+        rows.append(
+            {
+                "label": label,
+                "wall": wall,
+                "cpu": cpu,
+                "holds": res.holds,
+                "fc": res.force_closure,
+                "agree": sum(a == b for a, b in zip(req, req_lp)),
+                "decisions": len(req),
+                "spare": len(res.spare),
+                "exact": len(res.releasable["exact"]),
+                "greedy": len(res.releasable["greedy"]),
+                "contacts": len(res.contacts),
+                "disagree": [f["finger"] for f, a, b in zip(res.fingers, req, req_lp) if a != b],
+            }
+        )
         if progress and (i + 1) % 25 == 0:
             print(f"{i + 1} grasps ...", file=sys.stderr, flush=True)
     return rows
@@ -95,11 +106,13 @@ def table(name, rows):
     cpu = np.array([r["cpu"] for r in ok])
     agree = sum(r["agree"] for r in ok)
     dec = sum(r["decisions"] for r in ok)
-    return (f"| {name} | {len(rows)} | {len(ok)} | {np.median(wall):.3f} | {np.percentile(wall, 95):.3f} | "
-            f"{np.median(cpu):.3f} | {100.0 * agree / dec:.2f} % ({dec - agree} of {dec}) | "
-            f"{sum(r['holds'] for r in ok)} | {sum(r['fc'] for r in ok)} | "
-            f"{np.mean([r['spare'] for r in ok]):.2f} / {np.mean([r['exact'] for r in ok]):.2f} / "
-            f"{np.mean([r['greedy'] for r in ok]):.2f} |")
+    return (
+        f"| {name} | {len(rows)} | {len(ok)} | {np.median(wall):.3f} | {np.percentile(wall, 95):.3f} | "
+        f"{np.median(cpu):.3f} | {100.0 * agree / dec:.2f} % ({dec - agree} of {dec}) | "
+        f"{sum(r['holds'] for r in ok)} | {sum(r['fc'] for r in ok)} | "
+        f"{np.mean([r['spare'] for r in ok]):.2f} / {np.mean([r['exact'] for r in ok]):.2f} / "
+        f"{np.mean([r['greedy'] for r in ok]):.2f} |"
+    )
 
 
 def main(argv=None) -> int:
@@ -123,24 +136,32 @@ def main(argv=None) -> int:
         if not (DATA / "ycb_affordance" / "grasps.jsonl").is_file():
             print(f"YCB-Affordance data absent ({DATA}); skipped.", file=sys.stderr)
         else:
-            results[f"YCB-Affordance records [{a.start}:{a.stop if a.stop is not None else 'end'}]"] = measure(ycb_grasps(a.start, a.stop))
+            results[f"YCB-Affordance records [{a.start}:{a.stop if a.stop is not None else 'end'}]"] = measure(
+                ycb_grasps(a.start, a.stop)
+            )
     load = os.getloadavg()
-    print(f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} CPUs; "
-          f"friction 0.5, 10 N, tilt 30°, point contacts")
-    print("| set | grasps | solved | median s | p95 s | median CPU s | LP agrees on `required` | hold | force closure | "
-          "mean spare / exact / greedy releasable |")
+    print(
+        f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} CPUs; "
+        f"friction 0.5, 10 N, tilt 30°, point contacts"
+    )
+    print(
+        "| set | grasps | solved | median s | p95 s | median CPU s | LP agrees on `required` | hold | force closure | "
+        "mean spare / exact / greedy releasable |"
+    )
     print("|---|---|---|---|---|---|---|---|---|---|")
     for name, rows in results.items():
         print(table(name, rows))
-    for name, rows in results.items():
+    for rows in results.values():
         for r in rows:
             if "error" in r:
                 print(f"  {r['label']}: {r['error']}")
             elif r["disagree"]:
                 print(f"  {r['label']}: LP and SOCP disagree on {', '.join(r['disagree'])}")
             elif a.list:
-                print(f"  {r['label']}: {r['contacts']} contacts, holds {r['holds']}, spare {r['spare']}, "
-                      f"{r['wall']:.3f} s")
+                print(
+                    f"  {r['label']}: {r['contacts']} contacts, holds {r['holds']}, spare {r['spare']}, "
+                    f"{r['wall']:.3f} s"
+                )
     return 0
 
 

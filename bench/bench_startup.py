@@ -31,9 +31,22 @@ import time
 from pathlib import Path
 
 _SCRIPT = Path(sys.executable).parent / "grav-design"  # the console script of this environment
-EXE = [str(_SCRIPT)] if _SCRIPT.is_file() else [sys.executable, "-c", "import sys; from grav_design.cli import main; sys.exit(main())"]
-SIMULATE = ["simulate", "--object", "knife", "--grasp", "index_finger_extension", "--fingers", "index,thumb",
-            "--out", "knife.grav.npz"]
+EXE = (
+    [str(_SCRIPT)]
+    if _SCRIPT.is_file()
+    else [sys.executable, "-c", "import sys; from grav_design.cli import main; sys.exit(main())"]
+)
+SIMULATE = [
+    "simulate",
+    "--object",
+    "knife",
+    "--grasp",
+    "index_finger_extension",
+    "--fingers",
+    "index,thumb",
+    "--out",
+    "knife.grav.npz",
+]
 #: figures of the code before issue 18's start-up work (best wall / median CPU of an interleaved A/B
 #: with the new code on the shared machine), for the "old" column
 OLD = {
@@ -93,23 +106,33 @@ def main() -> None:
     try:
         run(SIMULATE, tmp)  # untimed: the timed runs are the second run of the same command
         rows = []
-        for name, args, target in (("--help", ["--help"], 0.5),
-                                   ("info FILE", ["info", "knife.grav.npz"], 0.5),
-                                   ("simulate (2nd run)", SIMULATE, 1.5)):
+        for name, args, target in (
+            ("--help", ["--help"], 0.5),
+            ("info FILE", ["info", "knife.grav.npz"], 0.5),
+            ("simulate (2nd run)", SIMULATE, 1.5),
+        ):
             times = [run(args, tmp) for _ in range(a.repeat)]
             walls = [w for w, _ in times]
             cpus = [c for _, c in times]
             rows.append((name, min(walls), statistics.median(walls), statistics.median(cpus), target))
         load = os.getloadavg()
-        print(f"# load average {load[0]:.2f} / {load[1]:.2f} / {load[2]:.2f} on {os.cpu_count()} cores (shared machine); "
-              f"{a.repeat} runs each, fresh processes")
-        print("| command | wall s (best) | wall s (median) | CPU s (median) | target s | met (best wall) | old figure |")
+        print(
+            f"# load average {load[0]:.2f} / {load[1]:.2f} / {load[2]:.2f} on {os.cpu_count()} cores (shared machine); "
+            f"{a.repeat} runs each, fresh processes"
+        )
+        print(
+            "| command | wall s (best) | wall s (median) | CPU s (median) | target s | met (best wall) | old figure |"
+        )
         print("|---|---|---|---|---|---|---|")
         for name, best, med, cpu, target in rows:
-            print(f"| grav-design {name} | {best:.2f} | {med:.2f} | {cpu:.2f} | <= {target:g} | "
-                  f"{'yes' if best <= target else 'no'} | {OLD[name]} |")
+            print(
+                f"| grav-design {name} | {best:.2f} | {med:.2f} | {cpu:.2f} | <= {target:g} | "
+                f"{'yes' if best <= target else 'no'} | {OLD[name]} |"
+            )
         print(f"simulate = grav-design {' '.join(SIMULATE)} (knife index-finger-extension grasp, thumb and index, 5°)")
-        out = subprocess.run([sys.executable, "-c", _STAGES], cwd=tmp, capture_output=True, text=True, check=True).stdout
+        out = subprocess.run(
+            [sys.executable, "-c", _STAGES], cwd=tmp, capture_output=True, text=True, check=True
+        ).stdout
         stages = eval(out.strip().splitlines()[-1])  # noqa: S307 - our own child's repr of a list of tuples
         print("\n| stage of one simulate process | CPU s |")
         print("|---|---|")

@@ -39,8 +39,14 @@ def _rows(folder) -> dict[str, dict]:
             if b["status"] not in ("ok", "skipped", "failed"):
                 continue  # not run yet
             tax = int(b["job_id"].rsplit("_", 2)[-2])
-            row = {"stem": b["job_id"], "status": b["status"], "taxonomy": tax, "taxonomy_name": TAXONOMY_NAMES[tax],
-                   "free_fingers": "", "volume_cm3": ""}
+            row = {
+                "stem": b["job_id"],
+                "status": b["status"],
+                "taxonomy": tax,
+                "taxonomy_name": TAXONOMY_NAMES[tax],
+                "free_fingers": "",
+                "volume_cm3": "",
+            }
             if b["status"] == "ok":
                 g = load_grav(folder / b["output"])
                 row.update(free_fingers=";".join(g.fingers), volume_cm3=g.volume_cm3())
@@ -70,19 +76,29 @@ def compare(old: dict[str, dict], new: dict[str, dict]) -> list[dict]:
         ok = [s for s in stems if old[s]["status"] == "ok" and new[s]["status"] == "ok"]
         vo = np.array([float(old[s]["volume_cm3"]) for s in ok])
         vn = np.array([float(new[s]["volume_cm3"]) for s in ok])
-        out.append({
-            "taxonomy": key, "name": (new[stems[0]]["taxonomy_name"] if key != "all" else "all records"),
-            "records": len(stems), "changed_free": len(changed), "moves": moves.most_common(3),
-            "only_old": sum(old[s]["status"] == "ok" and new[s]["status"] != "ok" for s in stems),
-            "only_new": sum(new[s]["status"] == "ok" and old[s]["status"] != "ok" for s in stems),
-            "both": len(ok),
-            "volume_old_cm3": float(np.median(vo)) if len(ok) else None,
-            "volume_new_cm3": float(np.median(vn)) if len(ok) else None,
-            "ratio": float(np.median(vn / np.maximum(vo, 1e-9))) if len(ok) else None,
-            "ratio_same": (float(np.median([float(new[s]["volume_cm3"]) / max(float(old[s]["volume_cm3"]), 1e-9) for s in same]))
-                           if (same := [s for s in ok if s not in changed]) else None),
-            "same": len(same),
-        })
+        out.append(
+            {
+                "taxonomy": key,
+                "name": (new[stems[0]]["taxonomy_name"] if key != "all" else "all records"),
+                "records": len(stems),
+                "changed_free": len(changed),
+                "moves": moves.most_common(3),
+                "only_old": sum(old[s]["status"] == "ok" and new[s]["status"] != "ok" for s in stems),
+                "only_new": sum(new[s]["status"] == "ok" and old[s]["status"] != "ok" for s in stems),
+                "both": len(ok),
+                "volume_old_cm3": float(np.median(vo)) if len(ok) else None,
+                "volume_new_cm3": float(np.median(vn)) if len(ok) else None,
+                "ratio": float(np.median(vn / np.maximum(vo, 1e-9))) if len(ok) else None,
+                "ratio_same": (
+                    float(
+                        np.median([float(new[s]["volume_cm3"]) / max(float(old[s]["volume_cm3"]), 1e-9) for s in same])
+                    )
+                    if (same := [s for s in ok if s not in changed])
+                    else None
+                ),
+                "same": len(same),
+            }
+        )
     return out
 
 
@@ -93,16 +109,23 @@ def main(argv=None) -> int:
         return 2
     rows = compare(_rows(args[0]), _rows(args[1]))
     f = lambda v: "-" if v is None else f"{v:.1f}"  # noqa: E731
-    print("| Feix type | records | free fingers changed (most common) | GraV only old / only new | "
-          "volume cm³, median old → new | median ratio new/old | the same, records with unchanged free fingers |")
+    print(
+        "| Feix type | records | free fingers changed (most common) | GraV only old / only new | "
+        "volume cm³, median old → new | median ratio new/old | the same, records with unchanged free fingers |"
+    )
     print("|---|---|---|---|---|---|---|")
     for r in rows:
         moves = ", ".join(f"{m} {n}" for m, n in r["moves"])
         label = "all records" if r["taxonomy"] == "all" else f"{r['taxonomy']} {r['name']}"
-        print(f"| {label} | {r['records']} | {r['changed_free']}" + (f" ({moves})" if moves else "")
-              + f" | {r['only_old']} / {r['only_new']} | {f(r['volume_old_cm3'])} → {f(r['volume_new_cm3'])} | "
-              + ("-" if r["ratio"] is None else f"{r['ratio']:.2f}") + " | "
-              + ("-" if r["ratio_same"] is None else f"{r['ratio_same']:.2f} ({r['same']})") + " |")
+        print(
+            f"| {label} | {r['records']} | {r['changed_free']}"
+            + (f" ({moves})" if moves else "")
+            + f" | {r['only_old']} / {r['only_new']} | {f(r['volume_old_cm3'])} → {f(r['volume_new_cm3'])} | "
+            + ("-" if r["ratio"] is None else f"{r['ratio']:.2f}")
+            + " | "
+            + ("-" if r["ratio_same"] is None else f"{r['ratio_same']:.2f} ({r['same']})")
+            + " |"
+        )
     return 0
 
 

@@ -80,8 +80,11 @@ def fork_figure(out: Path) -> None:
         ax.set_zlabel("z mm")
         _axes_equal(ax, pts_all)
         ax.view_init(elev=20, azim=-60)
-    fig.suptitle("Fork, writing tripod: ring (green) and little (purple) free; diamonds = widgets, "
-                 "x = co-moved fingertips (min spacing 15 mm + 6 mm radius)", fontsize=10)
+    fig.suptitle(
+        "Fork, writing tripod: ring (green) and little (purple) free; diamonds = widgets, "
+        "x = co-moved fingertips (min spacing 15 mm + 6 mm radius)",
+        fontsize=10,
+    )
     fig.tight_layout()
     fig.savefig(out / "comovement-fork.png", dpi=110)
     plt.close(fig)
@@ -97,8 +100,15 @@ def pinch_figure(out: Path) -> None:
     from grav_design.hand.names import FINGERS
     from grav_design.simulate import simulate
 
-    g = SimpleNamespace(hand=get_hand("adult-male-50"), object=None, wrist_pose=np.eye(4), angles=np.zeros(21),
-                        free_fingers=tuple(FINGERS), roles={f: "free" for f in FINGERS}, template=None)
+    g = SimpleNamespace(
+        hand=get_hand("adult-male-50"),
+        object=None,
+        wrist_pose=np.eye(4),
+        angles=np.zeros(21),
+        free_fingers=tuple(FINGERS),
+        roles={f: "free" for f in FINGERS},
+        template=None,
+    )
     grav = simulate(g, fingers=["thumb", "index"], step_deg=5.0, elements=("pad",), opposition=["thumb:index"])
     m = grav.opposition_mask("thumb:index")
     fig = plt.figure(figsize=(7.5, 6.2))
@@ -111,8 +121,10 @@ def pinch_figure(out: Path) -> None:
         ax.scatter(q[:, 0], q[:, 1], q[:, 2], s=0.6, c=c, alpha=0.25, label=f"{f} pad (reachable)")
     sc = ax.scatter(p[:, 0], p[:, 1], p[:, 2], s=22, c=grav.cost[m], cmap="viridis", edgecolors="k", linewidths=0.3)
     fig.colorbar(sc, ax=ax, shrink=0.6, pad=0.1, label="combined cost, deg (thumb + index)")
-    ax.set_title(f"Free hand, 5 deg: {int(m.sum())} thumb:index pinch targets\n(pads within 1.5 mm, pulps "
-                 "pressed <= 1 mm each)", fontsize=10)
+    ax.set_title(
+        f"Free hand, 5 deg: {int(m.sum())} thumb:index pinch targets\n(pads within 1.5 mm, pulps pressed <= 1 mm each)",
+        fontsize=10,
+    )
     ax.set_xlabel("x mm")
     ax.set_ylabel("y mm")
     ax.set_zlabel("z mm")
@@ -128,8 +140,15 @@ def _free_hand():
     from grav_design.hand import get_hand
     from grav_design.hand.names import FINGERS
 
-    return SimpleNamespace(hand=get_hand("adult-male-50"), object=None, wrist_pose=np.eye(4), angles=np.zeros(21),
-                           free_fingers=tuple(FINGERS), roles={f: "free" for f in FINGERS}, template=None)
+    return SimpleNamespace(
+        hand=get_hand("adult-male-50"),
+        object=None,
+        wrist_pose=np.eye(4),
+        angles=np.zeros(21),
+        free_fingers=tuple(FINGERS),
+        roles={f: "free" for f in FINGERS},
+        template=None,
+    )
 
 
 def _capsule_mesh(a, b, r, n=14):
@@ -144,8 +163,9 @@ def _capsule_mesh(a, b, r, n=14):
     v = np.concatenate([np.linspace(-np.pi / 2, 0, n), np.linspace(0, np.pi / 2, n)])
     U, V = np.meshgrid(u, v)
     base = np.where((np.arange(len(v)) >= n)[:, None, None], b, a)  # lower half at a, upper at b
-    P = (base + r * (np.cos(V)[..., None] * (np.cos(U)[..., None] * x + np.sin(U)[..., None] * y)
-                     + np.sin(V)[..., None] * z))
+    P = base + r * (
+        np.cos(V)[..., None] * (np.cos(U)[..., None] * x + np.sin(U)[..., None] * y) + np.sin(V)[..., None] * z
+    )
     return P[..., 0], P[..., 1], P[..., 2]
 
 
@@ -173,9 +193,12 @@ def pinch_little_figure(out: Path) -> None:
         ax.scatter(q[:, 0], q[:, 1], q[:, 2], s=0.8, c=c, alpha=0.3, label=f"{f} pad (reachable)")
     sc = ax.scatter(p[:, 0], p[:, 1], p[:, 2], s=70, c=grav.cost[m], cmap="viridis", edgecolors="k", linewidths=0.6)
     fig.colorbar(sc, ax=ax, shrink=0.5, pad=0.12, label="combined cost, deg (thumb + little)")
-    ax.set_title(f"Free hand, 5 deg: {int(m.sum())} thumb:little pinch targets\n{meta['pad_pairs_checked']:,} pad "
-                 f"pairs within {meta['tolerance_mm']:g} mm; {meta['pad_pairs_touching']} with each pulp\n"
-                 f"pressed <= {meta['pulp_overlap_mm'] / 2:g} mm and no bone overlap", fontsize=9)
+    ax.set_title(
+        f"Free hand, 5 deg: {int(m.sum())} thumb:little pinch targets\n{meta['pad_pairs_checked']:,} pad "
+        f"pairs within {meta['tolerance_mm']:g} mm; {meta['pad_pairs_touching']} with each pulp\n"
+        f"pressed <= {meta['pulp_overlap_mm'] / 2:g} mm and no bone overlap",
+        fontsize=9,
+    )
     ax.set_xlabel("x mm (radial)")
     ax.set_ylabel("y mm (dorsal)")
     ax.set_zlabel("z mm (distal)")
@@ -197,15 +220,19 @@ def pinch_little_figure(out: Path) -> None:
         pads[f] = hand.finger_elements(f, q[FINGER_DOFS[f]], ("pad",))["pad"] * 1000
         tips[f] = (caps.b[0, -1] * 1000, caps.radius[-1] * 1000)
         ax2.scatter(*pads[f], s=50, c=c, edgecolors="k", label=f"{f} pad point", depthshade=False)
-    ax2.scatter(*grav.points[k] * 1000, s=110, marker="*", c="gold", edgecolors="k", label="pinch target",
-                depthshade=False)
+    ax2.scatter(
+        *grav.points[k] * 1000, s=110, marker="*", c="gold", edgecolors="k", label="pinch target", depthshade=False
+    )
     gap = np.linalg.norm(pads["thumb"] - pads["little"])
     (ct, rt), (cl, rl) = tips["thumb"], tips["little"]
     overlap = rt + rl - np.linalg.norm(ct - cl)
     deg = np.degrees(q)
-    ax2.set_title(f"cheapest target ({grav.cost[k]:.0f} deg): the two digits as capsules\n"
-                  f"thumb CMC flex {deg[0]:.0f} / abd {deg[1]:.0f}, MCP {deg[2]:.0f}, IP {deg[4]:.0f} deg\n"
-                  f"little MCP {deg[17]:.0f} / abd {deg[18]:.0f}, PIP {deg[19]:.0f}, DIP {deg[20]:.0f} deg", fontsize=9)
+    ax2.set_title(
+        f"cheapest target ({grav.cost[k]:.0f} deg): the two digits as capsules\n"
+        f"thumb CMC flex {deg[0]:.0f} / abd {deg[1]:.0f}, MCP {deg[2]:.0f}, IP {deg[4]:.0f} deg\n"
+        f"little MCP {deg[17]:.0f} / abd {deg[18]:.0f}, PIP {deg[19]:.0f}, DIP {deg[20]:.0f} deg",
+        fontsize=9,
+    )
     mid = 0.5 * (pads["thumb"] + pads["little"])
     _axes_equal(ax2, np.stack([mid - 30, mid + 30]))
     ax2.view_init(elev=12, azim=-60)
@@ -230,15 +257,24 @@ def pinch_little_figure(out: Path) -> None:
         ax3.plot(c2[0] + r * np.cos(t), c2[1] + r * np.sin(t), c=col, lw=1.5, label=f"{f} tip sphere, r = {r:.1f} mm")
         ax3.scatter(*c2, c=col, s=12)
         ax3.scatter(*uv(pads[f]), c=col, s=60, edgecolors="k", zorder=3)
-        ax3.annotate(f"{f} pad", uv(pads[f]), textcoords="offset points", xytext=(8, -14 if f == "thumb" else 8),
-                     fontsize=8, color=col)
+        ax3.annotate(
+            f"{f} pad",
+            uv(pads[f]),
+            textcoords="offset points",
+            xytext=(8, -14 if f == "thumb" else 8),
+            fontsize=8,
+            color=col,
+        )
     ax3.scatter(*uv(grav.points[k] * 1000), marker="*", s=140, c="gold", edgecolors="k", zorder=4, label="pinch target")
     ax3.set_aspect("equal")
     ax3.set_xlabel("mm along the line between the tip centres")
     ax3.set_ylabel("mm, towards the pads")
-    ax3.set_title(f"section through both tip centres and the target:\npads {gap:.2f} mm apart (tolerance "
-                  f"{meta['tolerance_mm']:g} mm); the rigid spheres overlap {overlap:.2f} mm\n= both pulps pressed "
-                  f"{overlap / 2:.2f} mm (allowed {meta['pulp_overlap_mm'] / 2:g} mm each)", fontsize=9)
+    ax3.set_title(
+        f"section through both tip centres and the target:\npads {gap:.2f} mm apart (tolerance "
+        f"{meta['tolerance_mm']:g} mm); the rigid spheres overlap {overlap:.2f} mm\n= both pulps pressed "
+        f"{overlap / 2:.2f} mm (allowed {meta['pulp_overlap_mm'] / 2:g} mm each)",
+        fontsize=9,
+    )
     ax3.legend(loc="lower left", fontsize=8)
     ax3.grid(alpha=0.3)
     fig.tight_layout(w_pad=5)

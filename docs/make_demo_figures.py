@@ -84,8 +84,9 @@ def main(argv: list[str] | None = None) -> int:
 
     # the knife's analysis: motion boundary (outline), object boundary, haptic patches
     if (args.work / "knife-analysis.png").is_file():
-        made["demo-knife-analysis.png"] = _write_small(Image.open(args.work / "knife-analysis.png").convert("RGB"),
-                                                       args.out / "demo-knife-analysis.png")
+        made["demo-knife-analysis.png"] = _write_small(
+            Image.open(args.work / "knife-analysis.png").convert("RGB"), args.out / "demo-knife-analysis.png"
+        )
 
     # the object axis of the design space: the fork and the pitcher side by side
     pair = [args.work / f"{n}.png" for n in ("fork", "pitcher") if (args.work / f"{n}.png").is_file()]

@@ -37,7 +37,9 @@ def picture(grasp, res, path: Path, title: str) -> None:
     fig = plt.figure(figsize=(6.4, 5.2), dpi=110)
     ax = fig.add_subplot(111, projection="3d")
     tri = np.asarray(mesh.vertices)[np.asarray(mesh.faces)] * 1000
-    ax.add_collection3d(Poly3DCollection(tri, facecolor=(0.75, 0.78, 0.85, 0.25), edgecolor=(0.5, 0.5, 0.6, 0.08), linewidth=0.2))
+    ax.add_collection3d(
+        Poly3DCollection(tri, facecolor=(0.75, 0.78, 0.85, 0.25), edgecolor=(0.5, 0.5, 0.6, 0.08), linewidth=0.2)
+    )
     caps = grasp.hand.capsules(grasp.angles)
     T = grasp.wrist_pose
     a = (caps.a[0] @ T[:3, :3].T + T[:3, 3]) * 1000
@@ -90,8 +92,10 @@ def main() -> int:
 
     hand = get_hand("adult-male-50")
     out = REPO / "docs" / "img"
-    print("| object / grasp | tilt | contacts | mass g | load factor | holds | required | may leave one at a time | "
-          "may leave together (exact) |")
+    print(
+        "| object / grasp | tilt | contacts | mass g | load factor | holds | required | may leave one at a time | "
+        "may leave together (exact) |"
+    )
     print("|---|---|---|---|---|---|---|---|---|")
     for obj_name, frame, tpl, tilt, draw in CASES:
         g = grasp_from_template(hand, builtin_object(obj_name), tpl, frame=frame)
@@ -99,17 +103,26 @@ def main() -> int:
         name = f"stability-{obj_name}-{tpl.replace('_', '-')}" + ("" if tilt == 30 else f"-tilt{tilt:g}")
         verdict = "holds" if res.holds else "does not hold"
         if draw:
-            picture(g, res, out / f"{name}.png", f"{obj_name}, {tpl} ({frame}), tilt {tilt:g}°: {verdict}, "
-                    f"load factor {res.load_factor:.2f}\n"
-                    + ("red: required, green: may leave" if res.holds else "orange: the grip as a whole fails")
-                    + ", grey: palm; x: centre of mass, arrow: gravity")
+            picture(
+                g,
+                res,
+                out / f"{name}.png",
+                f"{obj_name}, {tpl} ({frame}), tilt {tilt:g}°: {verdict}, "
+                f"load factor {res.load_factor:.2f}\n"
+                + ("red: required, green: may leave" if res.holds else "orange: the grip as a whole fails")
+                + ", grey: palm; x: centre of mass, arrow: gravity",
+            )
             print(f"  wrote {out / (name + '.png')}", file=sys.stderr)
-        touched = sorted({c.finger for c in res.contacts} - {"palm"}, key=["thumb", "index", "middle", "ring", "little"].index)
+        touched = sorted(
+            {c.finger for c in res.contacts} - {"palm"}, key=["thumb", "index", "middle", "ring", "little"].index
+        )
         spare = [f for f in res.spare if f in touched] if res.holds else []
-        print(f"| {obj_name} / {tpl} | {tilt:g}° | {len(res.contacts)} ({', '.join(touched)}"
-              f"{', palm' if any(c.finger == 'palm' for c in res.contacts) else ''}) | {res.mass.mass_kg * 1000:.0f} | "
-              f"{res.load_factor:.2f} | {'yes' if res.holds else 'no'} | {', '.join(res.required) or '–'} | "
-              f"{', '.join(spare) or '–'} | {', '.join(f for f in res.releasable['exact'] if f in touched) or '–'} |")
+        print(
+            f"| {obj_name} / {tpl} | {tilt:g}° | {len(res.contacts)} ({', '.join(touched)}"
+            f"{', palm' if any(c.finger == 'palm' for c in res.contacts) else ''}) | {res.mass.mass_kg * 1000:.0f} | "
+            f"{res.load_factor:.2f} | {'yes' if res.holds else 'no'} | {', '.join(res.required) or '–'} | "
+            f"{', '.join(spare) or '–'} | {', '.join(f for f in res.releasable['exact'] if f in touched) or '–'} |"
+        )
     return 0
 
 

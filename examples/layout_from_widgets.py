@@ -36,10 +36,14 @@ layout = optimize_layout(grav, widgets, mesh=obj.mesh, min_spacing_mm=args.min_s
 args.out.mkdir(parents=True, exist_ok=True)
 layout.save(args.out / "layout.json")
 render(grav, obj=obj, hand=grasp, layout=layout.to_dict(), view="iso", out=args.out / "layout.png")
-print(f"{len(layout.widgets)} widgets on the {', '.join(grasp.free_fingers)} in the {args.grasp} grasp of the {obj.name}"
-      f" ({'proven optimal' if layout.optimal else 'best found'}, {layout.seconds:.1f} s):")
+print(
+    f"{len(layout.widgets)} widgets on the {', '.join(grasp.free_fingers)} in the {args.grasp} grasp of the {obj.name}"
+    f" ({'proven optimal' if layout.optimal else 'best found'}, {layout.seconds:.1f} s):"
+)
 for w in layout.widgets:
     x, y, z = w.position_mm
-    print(f"  {w.name:10s} {w.finger:6s} at ({x:6.1f}, {y:6.1f}, {z:6.1f}) mm, cost {w.cost_deg:5.1f} deg, "
-          f"{w.to_nearest_widget_mm or 0:5.1f} mm to the nearest widget")
+    print(
+        f"  {w.name:10s} {w.finger:6s} at ({x:6.1f}, {y:6.1f}, {z:6.1f}) mm, cost {w.cost_deg:5.1f} deg, "
+        f"{w.to_nearest_widget_mm or 0:5.1f} mm to the nearest widget"
+    )
 print(f"wrote {args.out / 'layout.json'} and {args.out / 'layout.png'}")

@@ -34,13 +34,17 @@ ap.add_argument("--out", type=Path, default=Path("own_mesh_out"), help="output f
 def main(args) -> None:
     obj = load_object(args.mesh, units=args.units)
     s = obj.summary()
-    print(f"{obj.name}: {s['size_mm'][0]:.0f} x {s['size_mm'][1]:.0f} x {s['size_mm'][2]:.0f} mm, "
-          f"{'watertight' if obj.watertight else 'open (scan)'}, read in {obj.units_in}")
+    print(
+        f"{obj.name}: {s['size_mm'][0]:.0f} x {s['size_mm'][1]:.0f} x {s['size_mm'][2]:.0f} mm, "
+        f"{'watertight' if obj.watertight else 'open (scan)'}, read in {obj.units_in}"
+    )
     for f in obj.frames.values():
         print(f"  frame {f.name!r} ({f.kind}, {f.width_m * 1000:.0f} mm wide): templates {', '.join(f.templates)}")
 
     grasp = grasp_from_template(get_hand("adult-male-50"), obj, args.grasp, frame=args.frame)
-    print(f"grasp {grasp.template} at frame {(grasp.placement or {}).get('frame')!r}; free fingers: {', '.join(grasp.free_fingers)}")
+    print(
+        f"grasp {grasp.template} at frame {(grasp.placement or {}).get('frame')!r}; free fingers: {', '.join(grasp.free_fingers)}"
+    )
     grav = simulate(grasp, step_deg=args.step)
 
     out = args.out

@@ -11,7 +11,6 @@ optimiser and writes OUT/knife.ply (Unity frame) and OUT/layout.json.
 """
 
 import argparse
-import json
 from pathlib import Path
 
 from grav_design.serve import Client

@@ -60,14 +60,14 @@ def __dir__() -> list[str]:
 
 
 if TYPE_CHECKING:  # for type checkers and IDEs; never executed
-    from grav_design.analysis.analyze import analyze
-    from grav_design.grasp.auto import grasp_from_template
-    from grav_design.grasp.core import Grasp
-    from grav_design.grav import GraV, load_grav
-    from grav_design.hand.model import Hand
-    from grav_design.hand.presets import get_hand
-    from grav_design.hand.spec import HandSpec
-    from grav_design.layout.optimize import optimize_layout
-    from grav_design.objects.api import get_object
-    from grav_design.simulate.core import simulate
-    from grav_design.viz.png import render
+    from grav_design.analysis.analyze import analyze  # noqa: F401 (re-exported lazily)
+    from grav_design.grasp.auto import grasp_from_template  # noqa: F401 (re-exported lazily)
+    from grav_design.grasp.core import Grasp  # noqa: F401 (re-exported lazily)
+    from grav_design.grav import GraV, load_grav  # noqa: F401 (re-exported lazily)
+    from grav_design.hand.model import Hand  # noqa: F401 (re-exported lazily)
+    from grav_design.hand.presets import get_hand  # noqa: F401 (re-exported lazily)
+    from grav_design.hand.spec import HandSpec  # noqa: F401 (re-exported lazily)
+    from grav_design.layout.optimize import optimize_layout  # noqa: F401 (re-exported lazily)
+    from grav_design.objects.api import get_object  # noqa: F401 (re-exported lazily)
+    from grav_design.simulate.core import simulate  # noqa: F401 (re-exported lazily)
+    from grav_design.viz.png import render  # noqa: F401 (re-exported lazily)

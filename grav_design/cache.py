@@ -134,11 +134,20 @@ class SDFStore:
 
             # atomic_path: temporary file + rename, and a killed writer's leftover is removed next time
             with atomic_path(path, suffix=".npz") as tmp:
-                np.savez(tmp, key=np.array(key), code=np.array(code_version()), origin=np.asarray(origin, np.float64),
-                         spacing=np.float64(spacing), values=np.asarray(values, np.float64), band=np.float64(band))
+                np.savez(
+                    tmp,
+                    key=np.array(key),
+                    code=np.array(code_version()),
+                    origin=np.asarray(origin, np.float64),
+                    spacing=np.float64(spacing),
+                    values=np.asarray(values, np.float64),
+                    band=np.float64(band),
+                )
             self._prune(path.parent, keep=path)
         except (OSError, GravError) as exc:  # a full or read-only cache never fails the computation
-            _notice(f"could not write the cache entry {path.name} ({getattr(exc, 'strerror', None) or exc}); continuing without it.")
+            _notice(
+                f"could not write the cache entry {path.name} ({getattr(exc, 'strerror', None) or exc}); continuing without it."
+            )
 
     @staticmethod
     def _prune(folder: Path, keep: Path) -> None:

@@ -27,7 +27,9 @@ COST_STOPS: tuple[tuple[float, tuple[int, int, int]], ...] = (
 )
 
 #: The ramp in words (written into exported files).
-COLORMAP_TEXT = "green (0,255,0) at the low end -> yellow (255,255,0) halfway -> red (255,0,0) at the high end, linear, clipped"
+COLORMAP_TEXT = (
+    "green (0,255,0) at the low end -> yellow (255,255,0) halfway -> red (255,0,0) at the high end, linear, clipped"
+)
 
 #: Colour of points whose cost is not a number.
 NAN_COLOR: tuple[int, int, int] = (140, 140, 140)
@@ -35,10 +37,10 @@ NAN_COLOR: tuple[int, int, int] = (140, 140, 140)
 #: One colour per finger (keys are ``grav_design.names.FINGERS``), none of them on the
 #: cost ramp's green-red axis.
 FINGER_COLORS: dict[str, tuple[int, int, int]] = {
-    "thumb": (255, 127, 14),    # orange
-    "index": (31, 119, 180),    # blue
+    "thumb": (255, 127, 14),  # orange
+    "index": (31, 119, 180),  # blue
     "middle": (148, 103, 189),  # purple
-    "ring": (23, 190, 207),     # teal
+    "ring": (23, 190, 207),  # teal
     "little": (227, 119, 194),  # pink
 }
 
@@ -72,7 +74,9 @@ def check_cost_range(cost_range_deg) -> tuple[float, float]:
     try:
         lo, hi = (float(v) for v in cost_range_deg)
     except (TypeError, ValueError):
-        raise GravError(f"the cost colour range must be two numbers lo < hi in degrees, got {cost_range_deg!r}.") from None
+        raise GravError(
+            f"the cost colour range must be two numbers lo < hi in degrees, got {cost_range_deg!r}."
+        ) from None
     if not (math.isfinite(lo) and math.isfinite(hi) and hi > lo):
         raise GravError(f"the cost colour range must be two finite numbers lo < hi in degrees, got {cost_range_deg!r}.")
     return lo, hi

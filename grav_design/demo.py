@@ -66,8 +66,18 @@ DEMO_WIDGETS: dict[str, Any] = {
 #: name -> (object, grasp template, grasp frame, title). ``None`` as the template: the first of
 #: the frame's suggested templates that grips (the fork: writing tripod; the pitcher: medium wrap).
 SCENARIOS: dict[str, tuple[str, str | None, str, str]] = {
-    "knife": ("knife", "index_finger_extension", "handle", "Knife, power grip with the index extended (Feix 17), healthy hand"),
-    "knife-injured": ("knife", "index_finger_extension", "handle", "Knife, the same grip, index amputated at the PIP (half of the finger removed)"),
+    "knife": (
+        "knife",
+        "index_finger_extension",
+        "handle",
+        "Knife, power grip with the index extended (Feix 17), healthy hand",
+    ),
+    "knife-injured": (
+        "knife",
+        "index_finger_extension",
+        "handle",
+        "Knife, the same grip, index amputated at the PIP (half of the finger removed)",
+    ),
     "fork": ("fork", None, "handle", "Fork, the eating grip on its handle"),
     "pitcher": ("pitcher", None, "handle", "Pitcher, grip on its handle"),
 }
@@ -86,8 +96,13 @@ LAYOUT_SETTINGS: dict[str, Any] = {"max_candidates": 1000, "time_limit_s": 8.0}
 _RENDERS = (
     ("knife.png", "knife", "auto", "layout", None),
     ("knife-injured.png", "knife-injured", "auto", "layout", None),
-    ("knife-analysis.png", "knife", "auto", "analysis",
-     "Knife, power grip: GraV, motion boundaries, object boundaries, haptic patches"),
+    (
+        "knife-analysis.png",
+        "knife",
+        "auto",
+        "analysis",
+        "Knife, power grip: GraV, motion boundaries, object boundaries, haptic patches",
+    ),
     ("fork.png", "fork", "auto", None, None),
     ("pitcher.png", "pitcher", "auto", None, None),
 )
@@ -110,8 +125,18 @@ def _scale_for(name: str, gravs: dict[str, Any]) -> tuple[tuple[float, float], s
 
 
 _STEPS = (
-    "compiling kernels", "knife", "knife-injured", "knife analysis", "comparison", "layouts",
-    "fork", "pitcher", "co-movement", "renders", "report", "summary",
+    "compiling kernels",
+    "knife",
+    "knife-injured",
+    "knife analysis",
+    "comparison",
+    "layouts",
+    "fork",
+    "pitcher",
+    "co-movement",
+    "renders",
+    "report",
+    "summary",
 )
 _UNITS = 100  # progress units per step (simulations report within their step)
 
@@ -181,8 +206,14 @@ class _Run:
 
 
 def _scenario_files(name: str) -> tuple[str, ...]:
-    return (f"{name}.grav.npz", f"{name}.ply", f"{name}.glb", f"{name}.grasp.json",
-            f"{name}-hand.glb", f"{name}-object.glb")
+    return (
+        f"{name}.grav.npz",
+        f"{name}.ply",
+        f"{name}.glb",
+        f"{name}.grasp.json",
+        f"{name}-hand.glb",
+        f"{name}-object.glb",
+    )
 
 
 def _simulate_scenario(run: _Run, name: str, grasp, step_deg: float, backend: str) -> dict[str, Any]:
@@ -212,8 +243,13 @@ def _simulate_scenario(run: _Run, name: str, grasp, step_deg: float, backend: st
             if parts:
                 # the hand's skin is one smooth mesh: its normals go along so Unity shades it smoothly
                 normals = layers[0].normals if len(layers) == 1 else None
-                export_mesh(trimesh.util.concatenate(parts), run.path(f"{name}-{kind}.glb"), frame="unity",
-                            comments=(f"{kind} of the {name} scenario",), vertex_normals=normals)
+                export_mesh(
+                    trimesh.util.concatenate(parts),
+                    run.path(f"{name}-{kind}.glb"),
+                    frame="unity",
+                    comments=(f"{kind} of the {name} scenario",),
+                    vertex_normals=normals,
+                )
                 files.append(f"{name}-{kind}.glb")
     except Exception as exc:  # noqa: BLE001 - the GraV is there; the Unity meshes are extras
         run.forget(f"{name}-hand.glb", f"{name}-object.glb")
@@ -249,11 +285,16 @@ def _comovement_case(run: "_Run", grav, obj, settings: dict[str, Any]) -> dict[s
         judged = midas_report(grav, plain, "typical")
         risks = [r["midas_risk"] for r in judged.values() if r["midas_risk"] is not None]
         moved = [w.name for w, v in zip(aware.widgets, plain.widgets) if w.position_mm != v.position_mm]
-        info.update(status="ok", differs=bool(moved), moved=moved,
-                    plain_midas_risk_mm=min(risks) if risks else None,
-                    midas_risk_mm=min([w.midas_risk for w in aware.widgets if w.midas_risk is not None], default=None),
-                    min_spacing_mm=settings.get("min_spacing_mm", 15.0),
-                    files=["fork-layout-plain.json", "fork-layout.json"], optimal=bool(aware.optimal))
+        info.update(
+            status="ok",
+            differs=bool(moved),
+            moved=moved,
+            plain_midas_risk_mm=min(risks) if risks else None,
+            midas_risk_mm=min([w.midas_risk for w in aware.widgets if w.midas_risk is not None], default=None),
+            min_spacing_mm=settings.get("min_spacing_mm", 15.0),
+            files=["fork-layout-plain.json", "fork-layout.json"],
+            optimal=bool(aware.optimal),
+        )
     except Exception as exc:  # noqa: BLE001 - recorded, the demo goes on
         run.forget("fork-layout-plain.json", "fork-layout.json")
         info.update(status="failed", reason=run.problem("co-movement", exc))
@@ -289,39 +330,77 @@ def _row(name: str, status: str, seconds: float, **extra: Any) -> dict[str, Any]
 REPORT_POINTS = 30_000
 
 
-def _write_report(run: _Run, rows, gravs, grasps, layouts, obj_of, analysis_info, comparison,
-                  renders) -> dict[str, Any]:
+def _write_report(
+    run: _Run, rows, gravs, grasps, layouts, obj_of, analysis_info, comparison, renders
+) -> dict[str, Any]:
     """``report.html``: every GraV of the demo (healthy and injured knife, fork, pitcher) as a
     3-D scene, the comparison, both layouts and the analysis, with navigation between them."""
     import html as _html
 
     from grav_design.viz import build_scene  # the viz layer itself (an ImportError when it is missing)
-    from grav_design.viz.htmlreport import (Section, analysis_html, build_page, image_html, scene_section,
-                                            section_id, table_html, write_page)
+    from grav_design.viz.htmlreport import (
+        Section,
+        analysis_html,
+        build_page,
+        image_html,
+        scene_section,
+        section_id,
+        table_html,
+        write_page,
+    )
 
     out = run.out
     taken: set[str] = set()
     sections: list = []
-    ov_rows = [{"scenario": r["name"], "what": r["title"], "hand": r["hand"], "grasp": r.get("template"),
-                "status": r["status"], "free fingers": r["free_fingers"], "points": r["points"],
-                "volume (cm³)": r["volume_cm3"], "widgets placed": r["widgets_placed"],
-                "reason": r.get("reason")} for r in rows.values()]
-    scales = [{"picture": x["file"], "scenario": x["scenario"],
-               "colour scale (deg)": " – ".join(f"{v:g}" for v in x.get("cost_range_deg") or []) or None,
-               "scale": x.get("scale"), "view": x.get("view"),
-               "widgets visible": (f"{x['widgets_visible']} of {x['widgets_total']}"
-                                   if x.get("widgets_total") else None)}
-              for x in renders if x.get("status") == "ok"]
-    sections.append(Section(section_id("overview", taken), "Overview", "\n".join([
-        "<h2>Overview</h2>",
-        '<p class="sub">The GraV paper\'s design workshop: a cooking assistant with four widgets (next, back, '
-        "recipe, video) for a hand that holds the tool. Each scene below can be rotated; the links at the top jump "
-        "between them. Pictures that are compared (healthy and injured knife) share one colour scale.</p>",
-        table_html(ov_rows, "scenarios"),
-        table_html(scales, "pictures written (PNG) and their colour scales"),
-    ])))
-    scene_titles = {"knife": "Knife, healthy hand", "knife-injured": "Knife, injured index",
-                    "fork": "Fork", "pitcher": "Pitcher"}
+    ov_rows = [
+        {
+            "scenario": r["name"],
+            "what": r["title"],
+            "hand": r["hand"],
+            "grasp": r.get("template"),
+            "status": r["status"],
+            "free fingers": r["free_fingers"],
+            "points": r["points"],
+            "volume (cm³)": r["volume_cm3"],
+            "widgets placed": r["widgets_placed"],
+            "reason": r.get("reason"),
+        }
+        for r in rows.values()
+    ]
+    scales = [
+        {
+            "picture": x["file"],
+            "scenario": x["scenario"],
+            "colour scale (deg)": " – ".join(f"{v:g}" for v in x.get("cost_range_deg") or []) or None,
+            "scale": x.get("scale"),
+            "view": x.get("view"),
+            "widgets visible": (f"{x['widgets_visible']} of {x['widgets_total']}" if x.get("widgets_total") else None),
+        }
+        for x in renders
+        if x.get("status") == "ok"
+    ]
+    sections.append(
+        Section(
+            section_id("overview", taken),
+            "Overview",
+            "\n".join(
+                [
+                    "<h2>Overview</h2>",
+                    '<p class="sub">The GraV paper\'s design workshop: a cooking assistant with four widgets (next, back, '
+                    "recipe, video) for a hand that holds the tool. Each scene below can be rotated; the links at the top jump "
+                    "between them. Pictures that are compared (healthy and injured knife) share one colour scale.</p>",
+                    table_html(ov_rows, "scenarios"),
+                    table_html(scales, "pictures written (PNG) and their colour scales"),
+                ]
+            ),
+        )
+    )
+    scene_titles = {
+        "knife": "Knife, healthy hand",
+        "knife-injured": "Knife, injured index",
+        "fork": "Fork",
+        "pitcher": "Pitcher",
+    }
 
     def add_scene(name: str, with_analysis: bool) -> None:
         if name not in gravs:
@@ -330,20 +409,41 @@ def _write_report(run: _Run, rows, gravs, grasps, layouts, obj_of, analysis_info
         an = (out / "knife-analysis") if with_analysis else None
         from grav_design.viz.handmesh import REPORT_VOXEL_MM
 
-        scene = build_scene(gravs[name], obj=obj_of(name), hand=grasps[name], layout=layouts.get(name),
-                            analysis=an, hand_sectors=8, hand_voxel_mm=REPORT_VOXEL_MM)
+        scene = build_scene(
+            gravs[name],
+            obj=obj_of(name),
+            hand=grasps[name],
+            layout=layouts.get(name),
+            analysis=an,
+            hand_sectors=8,
+            hand_voxel_mm=REPORT_VOXEL_MM,
+        )
         eye = None
-        png = next((x["file"] for x in renders if x.get("scenario") == name and x.get("status") == "ok"
-                    and not x.get("analysis")), None)
+        png = next(
+            (
+                x["file"]
+                for x in renders
+                if x.get("scenario") == name and x.get("status") == "ok" and not x.get("analysis")
+            ),
+            None,
+        )
         if png:  # open the 3-D scene from the side the picture shows (no widget hidden there)
             from grav_design.viz.png import png_json
 
             cam = png_json(out / png, "grav_design.camera")
             if cam.get("eye_mm") and cam.get("target_mm"):
                 eye = [a - b for a, b in zip(cam["eye_mm"], cam["target_mm"])]
-        sec = scene_section(scene, section_id(name, taken), title=scene_titles[name], max_points=REPORT_POINTS,
-                            cost_range_deg=rng, scale_note=note, intro=SCENARIOS[name][3],
-                            analysis_tables=False, eye_direction=eye)
+        sec = scene_section(
+            scene,
+            section_id(name, taken),
+            title=scene_titles[name],
+            max_points=REPORT_POINTS,
+            cost_range_deg=rng,
+            scale_note=note,
+            intro=SCENARIOS[name][3],
+            analysis_tables=False,
+            eye_direction=eye,
+        )
         sections.append(sec)
 
     add_scene("knife", analysis_info.get("status") == "ok")
@@ -352,13 +452,24 @@ def _write_report(run: _Run, rows, gravs, grasps, layouts, obj_of, analysis_info
         doc = json.loads((out / comparison["json"]).read_text(encoding="utf-8"))  # written by this run
         body = ["<h2>Healthy vs injured index</h2>"]
         for c in doc["comparisons"]:
-            body.append(f'<p class="sub">{_html.escape(c["a"])} vs {_html.escape(c["b"])}; differs in: '
-                        f'{_html.escape(", ".join(c["axes"]) or "none")}</p>')
+            body.append(
+                f'<p class="sub">{_html.escape(c["a"])} vs {_html.escape(c["b"])}; differs in: '
+                f"{_html.escape(', '.join(c['axes']) or 'none')}</p>"
+            )
             body += [f'<p class="note">{_html.escape(n)}</p>' for n in c["notes"]]
-            body.append(table_html([{k: v for k, v in r.items()} for r in c["fingers"] + [c["hand"]]],
-                                   "per finger (cm³: reach-field volumes; a = healthy, b = injured)"))
-        body.append(image_html(out / comparison["png"], "reach per free finger, healthy vs injured",
-                               "reach per free finger, healthy vs injured (knife-compare.png)"))
+            body.append(
+                table_html(
+                    [{k: v for k, v in r.items()} for r in c["fingers"] + [c["hand"]]],
+                    "per finger (cm³: reach-field volumes; a = healthy, b = injured)",
+                )
+            )
+        body.append(
+            image_html(
+                out / comparison["png"],
+                "reach per free finger, healthy vs injured",
+                "reach per free finger, healthy vs injured (knife-compare.png)",
+            )
+        )
         sections.append(Section(section_id("comparison", taken), "Comparison", "\n".join(body)))
     if layouts:
         names = [w["name"] for lay in layouts.values() for w in lay["widgets"]]
@@ -372,39 +483,56 @@ def _write_report(run: _Run, rows, gravs, grasps, layouts, obj_of, analysis_info
                 row[f"{label}: cost (deg)"] = w.get("cost_deg") if w else None
                 row[f"{label}: position (mm)"] = w.get("position_mm") if w else None
             lrows.append(row)
-        body = ["<h2>Layouts of the four widgets</h2>",
-                '<p class="sub">Placed by the layout optimiser in each hand\'s GraV (object frame, mm); the 3-D scenes '
-                "above show them. Files: knife-layout.json, knife-injured-layout.json.</p>",
-                table_html(lrows, "widgets, healthy and injured hand")]
+        body = [
+            "<h2>Layouts of the four widgets</h2>",
+            '<p class="sub">Placed by the layout optimiser in each hand\'s GraV (object frame, mm); the 3-D scenes '
+            "above show them. Files: knife-layout.json, knife-injured-layout.json.</p>",
+            table_html(lrows, "widgets, healthy and injured hand"),
+        ]
         for key in ("knife", "knife-injured"):
             lay = layouts.get(key)
             if lay:
-                body.append(table_html([{k: v for k, v in lay.items() if not isinstance(v, (dict, list))}],
-                                       f"{key} layout"))
+                body.append(
+                    table_html([{k: v for k, v in lay.items() if not isinstance(v, (dict, list))}], f"{key} layout")
+                )
         sections.append(Section(section_id("layouts", taken), "Layouts", "\n".join(body)))
     if analysis_info.get("status") == "ok":
         from grav_design.viz.scene import load_analysis
 
         summary = load_analysis(out / "knife-analysis")["summary"]
-        body = ["<h2>Analysis of the healthy knife</h2>",
-                '<p class="sub">Motion boundaries, object boundaries and haptic patches (folder knife-analysis/; drawn '
-                "in the healthy knife's 3-D scene).</p>"]
+        body = [
+            "<h2>Analysis of the healthy knife</h2>",
+            '<p class="sub">Motion boundaries, object boundaries and haptic patches (folder knife-analysis/; drawn '
+            "in the healthy knife's 3-D scene).</p>",
+        ]
         if (out / "knife-analysis.png").is_file():
             body.append(image_html(out / "knife-analysis.png", "the knife's analysis layers", "knife-analysis.png"))
         body.append(analysis_html(summary))
         sections.append(Section(section_id("analysis", taken), "Analysis", "\n".join(body)))
     add_scene("fork", False)
     add_scene("pitcher", False)
-    text = build_page("GraV demo: cooking assistant (knife, fork, pitcher; healthy and injured hand)", sections,
-                      subtitle="coordinates: object frame, mm; cost: total joint rotation from the grasp pose, degrees")
+    text = build_page(
+        "GraV demo: cooking assistant (knife, fork, pitcher; healthy and injured hand)",
+        sections,
+        subtitle="coordinates: object frame, mm; cost: total joint rotation from the grasp pose, degrees",
+    )
     write_page(run.path("report.html"), text)
-    return {"status": "ok", "file": "report.html", "reason": None,
-            "sections": [{"id": sec.id, "title": sec.title} for sec in sections]}
+    return {
+        "status": "ok",
+        "file": "report.html",
+        "reason": None,
+        "sections": [{"id": sec.id, "title": sec.title} for sec in sections],
+    }
 
 
-def run_demo(out_dir: str | Path = "demo-out", progress: Callable[[int, int], None] | None = None,
-             log: Callable[[str], None] | None = None, step_deg: float = 5.0, backend: str = "fast",
-             layout_settings: dict[str, Any] | None = None) -> dict[str, Any]:
+def run_demo(
+    out_dir: str | Path = "demo-out",
+    progress: Callable[[int, int], None] | None = None,
+    log: Callable[[str], None] | None = None,
+    step_deg: float = 5.0,
+    backend: str = "fast",
+    layout_settings: dict[str, Any] | None = None,
+) -> dict[str, Any]:
     """Run the workshop scenario and write every artefact to ``out_dir``.
 
     Parameters
@@ -510,9 +638,16 @@ def run_demo(out_dir: str | Path = "demo-out", progress: Callable[[int, int], No
         for k, dof in enumerate(DOFS):
             if not (injured.rom_min[k] <= angles[k] <= injured.rom_max[k]) and dof.startswith(INJURY[0] + "_"):
                 angles[k] = 0.0
-        return Grasp(injured, healthy.object, healthy.wrist_pose, angles, healthy.roles, healthy.template,
-                     placement=healthy.placement,
-                     notes=[f"the healthy knife grasp with the {INJURY[0]} amputated at the {INJURY[1]}"])
+        return Grasp(
+            injured,
+            healthy.object,
+            healthy.wrist_pose,
+            angles,
+            healthy.roles,
+            healthy.template,
+            placement=healthy.placement,
+            notes=[f"the healthy knife grasp with the {INJURY[0]} amputated at the {INJURY[1]}"],
+        )
 
     # 0: the compiled simulation kernels. numba compiles them on the very first run and caches
     # them on disk (cache=True); later runs load them. A coarse knife simulation does it here,
@@ -549,9 +684,14 @@ def run_demo(out_dir: str | Path = "demo-out", progress: Callable[[int, int], No
             files = [f"knife-analysis/{f}" for f in summary["files"]]
             run.files.extend(files)
             metrics = summary.get("metrics") or {}
-            analysis_info = {"status": "ok", "reason": None, "dir": "knife-analysis", "files": files,
-                             "haptic_area_mm2": round(float(an.haptics.area_mm2()), 1) if an.haptics else 0.0,
-                             "metrics_keys": sorted(metrics)}
+            analysis_info = {
+                "status": "ok",
+                "reason": None,
+                "dir": "knife-analysis",
+                "files": files,
+                "haptic_area_mm2": round(float(an.haptics.area_mm2()), 1) if an.haptics else 0.0,
+                "metrics_keys": sorted(metrics),
+            }
         except Exception as exc:  # noqa: BLE001
             analysis_info = {"status": "failed", "reason": run.problem("knife analysis", exc), "dir": None, "files": []}
     else:
@@ -574,18 +714,34 @@ def run_demo(out_dir: str | Path = "demo-out", progress: Callable[[int, int], No
             for key, g in zip(("knife", "knife-injured"), pair):
                 prior = analyses.get(key)
                 reaches.append(prior.reach if prior is not None else compute_reach(g))
-                hs = prior.haptics if prior is not None and prior.haptics is not None else haptic_surfaces(g, obj_of(key))
+                hs = (
+                    prior.haptics
+                    if prior is not None and prior.haptics is not None
+                    else haptic_surfaces(g, obj_of(key))
+                )
                 areas.append({f: hs.area_mm2(f) for f in g.fingers} | {"hand": hs.area_mm2()})
-            result = compare(pair, names=["healthy hand", f"{INJURY[0]} amputated at the {INJURY[1]}"],
-                             reaches=reaches, haptic_areas=areas)
+            result = compare(
+                pair,
+                names=["healthy hand", f"{INJURY[0]} amputated at the {INJURY[1]}"],
+                reaches=reaches,
+                haptic_areas=areas,
+            )
             atomic_write_text(run.path("knife-compare.json"), json.dumps(result, indent=2, default=_plain) + "\n")
-            volume_chart(result, run.path("knife-compare.png"),
-                         title="Knife, power grip: reach per free finger, healthy vs injured index")
+            volume_chart(
+                result,
+                run.path("knife-compare.png"),
+                title="Knife, power grip: reach per free finger, healthy vs injured index",
+            )
             hand_row = result["comparisons"][0]["hand"]
-            comparison = {"status": "ok", "reason": None, "json": "knife-compare.json", "png": "knife-compare.png",
-                          "reach_volume_healthy_cm3": hand_row.get("volume_a_cm3"),
-                          "reach_volume_injured_cm3": hand_row.get("volume_b_cm3"),
-                          "jaccard": hand_row.get("jaccard")}
+            comparison = {
+                "status": "ok",
+                "reason": None,
+                "json": "knife-compare.json",
+                "png": "knife-compare.png",
+                "reach_volume_healthy_cm3": hand_row.get("volume_a_cm3"),
+                "reach_volume_injured_cm3": hand_row.get("volume_b_cm3"),
+                "jaccard": hand_row.get("jaccard"),
+            }
         except Exception as exc:  # noqa: BLE001
             run.forget("knife-compare.json", "knife-compare.png")
             comparison = {"status": "failed", "reason": run.problem("comparison", exc)}
@@ -627,8 +783,9 @@ def run_demo(out_dir: str | Path = "demo-out", progress: Callable[[int, int], No
     # ring and the little are free and move together (the paper's P3), without and with the
     # co-movement constraint
     run.step("co-movement")
-    comovement_info = _comovement_case(run, gravs.get("fork"), obj_of("fork") if "fork" in gravs else None,
-                                       lay_settings)
+    comovement_info = _comovement_case(
+        run, gravs.get("fork"), obj_of("fork") if "fork" in gravs else None, lay_settings
+    )
     run.finish_step()
 
     # 8: renders
@@ -636,38 +793,58 @@ def run_demo(out_dir: str | Path = "demo-out", progress: Callable[[int, int], No
     renders: list[dict[str, Any]] = []
     for fname, name, view, what, title in _RENDERS:
         if name not in gravs:
-            renders.append({"file": None, "scenario": name, "status": "skipped",
-                            "reason": f"the {name} scenario failed."})
+            renders.append(
+                {"file": None, "scenario": name, "status": "skipped", "reason": f"the {name} scenario failed."}
+            )
             continue
         if what == "analysis" and analysis_info["status"] != "ok":
             run.forget(fname)
-            renders.append({"file": None, "scenario": name, "status": "skipped",
-                            "reason": "the knife analysis failed."})
+            renders.append(
+                {"file": None, "scenario": name, "status": "skipped", "reason": "the knife analysis failed."}
+            )
             continue
         t0 = time.perf_counter()
         try:
             from grav_design.viz import render
-
             from grav_design.viz.png import render_info
 
             with_layout = what == "layout" and name in layouts
             rng, note = _scale_for(name, gravs)
-            render(gravs[name], obj=obj_of(name), hand=False if what == "analysis" else grasps[name],
-                   layout=layouts[name] if with_layout else None,
-                   analysis=(out / "knife-analysis") if what == "analysis" else None,
-                   view=view, size=(1000, 750), out=run.path(fname), title=title or SCENARIOS[name][3],
-                   cost_range_deg=rng, scale_note=note)
+            render(
+                gravs[name],
+                obj=obj_of(name),
+                hand=False if what == "analysis" else grasps[name],
+                layout=layouts[name] if with_layout else None,
+                analysis=(out / "knife-analysis") if what == "analysis" else None,
+                view=view,
+                size=(1000, 750),
+                out=run.path(fname),
+                title=title or SCENARIOS[name][3],
+                cost_range_deg=rng,
+                scale_note=note,
+            )
             shown = render_info(out / fname)
-            renders.append({"file": fname, "scenario": name, "status": "ok", "reason": None,
-                            "layout": with_layout, "analysis": what == "analysis",
-                            "cost_range_deg": shown.get("cost_range_deg"), "scale": note,
-                            "view": shown.get("view"), "widgets_visible": shown.get("widgets_visible"),
-                            "widgets_total": shown.get("widgets_total")})
+            renders.append(
+                {
+                    "file": fname,
+                    "scenario": name,
+                    "status": "ok",
+                    "reason": None,
+                    "layout": with_layout,
+                    "analysis": what == "analysis",
+                    "cost_range_deg": shown.get("cost_range_deg"),
+                    "scale": note,
+                    "view": shown.get("view"),
+                    "widgets_visible": shown.get("widgets_visible"),
+                    "widgets_total": shown.get("widgets_total"),
+                }
+            )
             rows[name]["files"].append(fname)
         except Exception as exc:  # noqa: BLE001
             run.forget(fname)
-            renders.append({"file": None, "scenario": name, "status": "failed",
-                            "reason": run.problem(f"render {fname}", exc)})
+            renders.append(
+                {"file": None, "scenario": name, "status": "failed", "reason": run.problem(f"render {fname}", exc)}
+            )
         rows[name]["seconds"] = round(rows[name]["seconds"] + time.perf_counter() - t0, 2)
     run.finish_step()
 
@@ -676,8 +853,7 @@ def run_demo(out_dir: str | Path = "demo-out", progress: Callable[[int, int], No
     report_info: dict[str, Any] = {"status": "skipped", "file": None, "reason": None}
     if "knife" in gravs:
         try:
-            report_info = _write_report(run, rows, gravs, grasps, layouts, obj_of, analysis_info, comparison,
-                                        renders)
+            report_info = _write_report(run, rows, gravs, grasps, layouts, obj_of, analysis_info, comparison, renders)
         except Exception as exc:  # noqa: BLE001
             run.forget("report.html")
             report_info = {"status": "failed", "file": None, "reason": run.problem("report", exc)}
@@ -697,10 +873,19 @@ def run_demo(out_dir: str | Path = "demo-out", progress: Callable[[int, int], No
         "seconds": round(time.perf_counter() - t_start, 2),
         "compile_seconds": compile_seconds,
         "compile_cpu_seconds": compile_cpu_seconds,
-        "settings": {"hand": HAND, "injury": {"finger": INJURY[0], "at_joint": INJURY[1],
-                                               "description": f"{INJURY[0]} amputated at the {INJURY[1]}: half of the finger removed"},
-                     "step_deg": step_deg, "backend": backend, "export_frame": "unity",
-                     "layout": lay_settings, "widgets": "widgets.json"},
+        "settings": {
+            "hand": HAND,
+            "injury": {
+                "finger": INJURY[0],
+                "at_joint": INJURY[1],
+                "description": f"{INJURY[0]} amputated at the {INJURY[1]}: half of the finger removed",
+            },
+            "step_deg": step_deg,
+            "backend": backend,
+            "export_frame": "unity",
+            "layout": lay_settings,
+            "widgets": "widgets.json",
+        },
         "scenarios": ordered,
         "analysis": analysis_info,
         "comparison": comparison,
@@ -713,4 +898,3 @@ def run_demo(out_dir: str | Path = "demo-out", progress: Callable[[int, int], No
     atomic_write_text(out / "summary.json", json.dumps(summary, indent=2, default=_plain) + "\n")
     run.finish_step()
     return summary
-

@@ -97,5 +97,9 @@ def bound_message(message: object) -> str:
 
 def clip(text: Any, limit: int = QUOTE_LIMIT) -> str:
     """User text (a name, a path) for a message without quotes: one line, at most ``limit`` characters."""
-    s = " ".join(str(text).split()) if not isinstance(text, str) or len(text) < 10 * limit else " ".join(text[: 10 * limit].split())
+    s = (
+        " ".join(str(text).split())
+        if not isinstance(text, str) or len(text) < 10 * limit
+        else " ".join(text[: 10 * limit].split())
+    )
     return s if len(s) <= limit else s[: max(limit - 3, 1)] + "..."

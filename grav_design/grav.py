@@ -25,9 +25,9 @@ import numpy as np
 
 from grav_design import __version__
 from grav_design.errors import GravError, clip
-from grav_design.names import FINGERS, N_DOFS, POINT_ELEMENTS
 from grav_design.io.atomic import atomic_path
 from grav_design.io.kinds import describe_file
+from grav_design.names import FINGERS, N_DOFS, POINT_ELEMENTS
 
 FORMAT = "grav_design.grav/1"
 DEFAULT_VOXEL_M = 0.002
@@ -87,7 +87,9 @@ def _voxel_keys(pts: np.ndarray, voxel_m: float) -> tuple[np.ndarray, np.ndarray
     lo = idx.min(axis=0)
     rel = idx - lo
     if rel.max(initial=0) >= (1 << 21):
-        raise GravError(f"the cloud spans more than {(1 << 21) * voxel_m:g} m at {voxel_m * 1000:g} mm voxels; use a coarser voxel size.")
+        raise GravError(
+            f"the cloud spans more than {(1 << 21) * voxel_m:g} m at {voxel_m * 1000:g} mm voxels; use a coarser voxel size."
+        )
     return (rel[:, 0] << 42) | (rel[:, 1] << 21) | rel[:, 2], lo
 
 
@@ -174,8 +176,17 @@ class GraV:
         self.cost = np.asarray(self.cost, dtype=np.float64).reshape(-1)
         self.finger = np.asarray(self.finger, dtype=np.int8).reshape(-1)
         self.element = np.asarray(self.element, dtype=np.int8).reshape(-1)
-        self.joint_angles = np.asarray(self.joint_angles, dtype=np.float32).reshape(-1, N_DOFS) if n else np.zeros((0, N_DOFS), np.float32)
-        for name, arr in (("cost", self.cost), ("finger", self.finger), ("element", self.element), ("joint_angles", self.joint_angles)):
+        self.joint_angles = (
+            np.asarray(self.joint_angles, dtype=np.float32).reshape(-1, N_DOFS)
+            if n
+            else np.zeros((0, N_DOFS), np.float32)
+        )
+        for name, arr in (
+            ("cost", self.cost),
+            ("finger", self.finger),
+            ("element", self.element),
+            ("joint_angles", self.joint_angles),
+        ):
             if len(arr) != n:
                 raise GravError(f"GraV '{name}' has {len(arr)} rows but there are {n} points.")
         if n and not np.isfinite(self.points).all():
@@ -405,7 +416,14 @@ class GraV:
             and self.costs.keys() == other.costs.keys()
             and all(np.array_equal(v, other.costs[k]) for k, v in self.costs.items())
         )
-        return bool(same and (not metadata or json.dumps(self.metadata, sort_keys=True, default=_json_default) == json.dumps(other.metadata, sort_keys=True, default=_json_default)))
+        return bool(
+            same
+            and (
+                not metadata
+                or json.dumps(self.metadata, sort_keys=True, default=_json_default)
+                == json.dumps(other.metadata, sort_keys=True, default=_json_default)
+            )
+        )
 
 
 #: zlib level of the ``.grav.npz`` members: 3 writes the same size as numpy's default (6) on
@@ -416,8 +434,9 @@ NPZ_COMPRESSLEVEL = 3
 def _savez_deflate(fh, arrays: dict[str, np.ndarray]) -> None:
     """``np.savez_compressed(fh, **arrays)`` with :data:`NPZ_COMPRESSLEVEL` (same file format:
     a zip of ``NAME.npy`` members, deflated)."""
-    with zipfile.ZipFile(fh, mode="w", compression=zipfile.ZIP_DEFLATED, compresslevel=NPZ_COMPRESSLEVEL,
-                         allowZip64=True) as zf:
+    with zipfile.ZipFile(
+        fh, mode="w", compression=zipfile.ZIP_DEFLATED, compresslevel=NPZ_COMPRESSLEVEL, allowZip64=True
+    ) as zf:
         for name, value in arrays.items():
             with zf.open(f"{name}.npy", "w", force_zip64=True) as member:
                 np.lib.format.write_array(member, np.asanyarray(value), allow_pickle=False)
@@ -463,9 +482,11 @@ def npz_headers(path: Path) -> dict[str, tuple[tuple[int, ...], np.dtype]]:
         packed = sum(i.compress_size for i in infos)
         declared = sum(i.file_size for i in infos)
         if declared > MAX_COMPRESSION_RATIO * packed + (1 << 20):
-            raise GravError(f"{path} declares {declared / 1e9:.3g} GB of arrays in {packed / 1e6:.3g} MB (compression "
-                            f"ratio {declared / max(packed, 1):.0f}; GraV data compresses at most {MAX_COMPRESSION_RATIO}:1), "
-                            "so it is corrupt or crafted and is not read.")
+            raise GravError(
+                f"{path} declares {declared / 1e9:.3g} GB of arrays in {packed / 1e6:.3g} MB (compression "
+                f"ratio {declared / max(packed, 1):.0f}; GraV data compresses at most {MAX_COMPRESSION_RATIO}:1), "
+                "so it is corrupt or crafted and is not read."
+            )
         out: dict[str, tuple[tuple[int, ...], np.dtype]] = {}
         for info in infos:
             if not info.filename.endswith(".npy"):
@@ -480,13 +501,18 @@ def npz_headers(path: Path) -> dict[str, tuple[tuple[int, ...], np.dtype]]:
                     raise _corrupt(path, f"array format version {version}")
                 header = fh.tell()
             if dtype.hasobject:
-                raise GravError(f"{path} holds Python objects in '{info.filename[:-4][:60]}'; GraV files hold plain arrays only (never unpickled).")
+                raise GravError(
+                    f"{path} holds Python objects in '{info.filename[:-4][:60]}'; GraV files hold plain arrays only (never unpickled)."
+                )
             n_items = 1
             for d in shape:
                 n_items *= int(d)
             if n_items * dtype.itemsize + header != info.file_size:
-                raise _corrupt(path, f"array '{info.filename[:-4][:60]}' declares {n_items * dtype.itemsize} bytes but the file "
-                                     f"holds {max(info.file_size - header, 0)}")
+                raise _corrupt(
+                    path,
+                    f"array '{info.filename[:-4][:60]}' declares {n_items * dtype.itemsize} bytes but the file "
+                    f"holds {max(info.file_size - header, 0)}",
+                )
             out[info.filename[:-4]] = (tuple(int(d) for d in shape), dtype)
     return out
 
@@ -503,7 +529,9 @@ def _check_headers(path: Path, headers: dict[str, tuple[tuple[int, ...], np.dtyp
             if shape != () or dtype.kind != "U":
                 raise _corrupt(path, f"'{name}' is not a text scalar")
             if name == "metadata" and dtype.itemsize > 4 * MAX_METADATA_BYTES:
-                raise GravError(f"{path} has {dtype.itemsize // 4} characters of metadata; at most {MAX_METADATA_BYTES} are read.")
+                raise GravError(
+                    f"{path} has {dtype.itemsize // 4} characters of metadata; at most {MAX_METADATA_BYTES} are read."
+                )
             continue
         tail = _ROW_ARRAYS.get(name, () if name.startswith("cost__") else None)
         if tail is None:
@@ -521,8 +549,10 @@ def _check_declared(path: Path, metadata: dict[str, Any], headers: dict[str, tup
         return  # written before shapes were recorded
     for name, shape in rec.items():
         if name in headers and list(headers[name][0]) != shape:
-            raise GravError(f"{path} is inconsistent: its metadata records '{name}' with shape {shape} "
-                            f"but the array has {list(headers[name][0])}.")
+            raise GravError(
+                f"{path} is inconsistent: its metadata records '{name}' with shape {shape} "
+                f"but the array has {list(headers[name][0])}."
+            )
 
 
 def load_grav(path: str | os.PathLike) -> GraV:
@@ -582,7 +612,9 @@ def load_grav(path: str | os.PathLike) -> GraV:
             except (json.JSONDecodeError, RecursionError):
                 raise GravError(f"{clip(path)} has corrupt GraV metadata.") from None
             if not isinstance(metadata, dict):
-                raise GravError(f"{clip(path)} has corrupt GraV metadata (a JSON {type(metadata).__name__}, not an object).")
+                raise GravError(
+                    f"{clip(path)} has corrupt GraV metadata (a JSON {type(metadata).__name__}, not an object)."
+                )
             _check_declared(path, metadata, headers)
             metadata.pop("arrays", None)  # written by save() for this check; not part of the GraV
             data = {k: z[k] for k in headers if k not in ("format", "metadata")}
@@ -595,7 +627,7 @@ def load_grav(path: str | os.PathLike) -> GraV:
         raise _corrupt(path, "not a complete zip archive") from None
     except (EOFError, OSError, ValueError, KeyError, MemoryError, zipfile.LargeZipFile, NotImplementedError) as exc:
         raise _corrupt(path, type(exc).__name__) from None
-    costs = {k[len("cost__"):]: v for k, v in data.items() if k.startswith("cost__")}
+    costs = {k[len("cost__") :]: v for k, v in data.items() if k.startswith("cost__")}
     return GraV(
         points=data["points"],
         cost=data["cost"],

@@ -24,5 +24,7 @@ python3 -m venv .venv
 . .venv/bin/activate
 python -m pip install -q --upgrade pip
 python -m pip install -q -e ".[dev]"
+python -m ruff check .          # lint, configured in pyproject.toml [tool.ruff]
+python -m ruff format --check . # formatting (run `ruff format .` to apply)
 python -m mypy                  # type check, configured in pyproject.toml [tool.mypy]; a type error stops here
 python -m pytest -n auto "$@"   # pytest-xdist: one worker per core; long real-data sweeps are marked slow (-m slow)

@@ -74,7 +74,9 @@ class MeshObstacle:
         """Winding-number inside test of one point (same frame as the mesh)."""
         if not self.solid:
             return False
-        return bool(winding_number(np.asarray(point, dtype=np.float64).reshape(1, 3), self.vertices, self.faces)[0] > 0.5)
+        return bool(
+            winding_number(np.asarray(point, dtype=np.float64).reshape(1, 3), self.vertices, self.faces)[0] > 0.5
+        )
 
 
 class ExactChecker:
@@ -94,18 +96,34 @@ class ExactChecker:
         MeshObstacle) or "fcl" (an fcl geometry + its fcl.Transform as a tuple).
     """
 
-    def __init__(self, lengths, T, object_mesh=None, obj_thr=None, palm_vertices=None, palm_thr=None,
-                 cap_a=None, cap_b=None, cap_thr=None, self_pairs=(), self_thr=(), blockers=()):
+    def __init__(
+        self,
+        lengths,
+        T,
+        object_mesh=None,
+        obj_thr=None,
+        palm_vertices=None,
+        palm_thr=None,
+        cap_a=None,
+        cap_b=None,
+        cap_thr=None,
+        self_pairs=(),
+        self_thr=(),
+        blockers=(),
+    ):
         self.S = len(lengths)
         self.lengths = np.asarray(lengths, dtype=np.float64)
         self.T = np.asarray(T, dtype=np.float64)
         self.req = fcl.CollisionRequest()
         self.object_mesh = object_mesh
         self.obj_thr = None if obj_thr is None else np.asarray(obj_thr, dtype=np.float64)
+
         # moving capsules with the radius each test needs (None = test off)
         def caps(thr_row):
-            return [fcl.CollisionObject(fcl.Capsule(float(t), float(L)), fcl.Transform()) if t > 0 else None
-                    for t, L in zip(thr_row, self.lengths)]
+            return [
+                fcl.CollisionObject(fcl.Capsule(float(t), float(L)), fcl.Transform()) if t > 0 else None
+                for t, L in zip(thr_row, self.lengths)
+            ]
 
         self.obj_caps = caps(self.obj_thr) if object_mesh is not None else [None] * self.S
         self.palm = None
@@ -132,15 +150,25 @@ class ExactChecker:
         self.self_pairs = []
         for (i, j), t in zip(self_pairs, self_thr):
             if t > 0:
-                self.self_pairs.append((i, j, fcl.CollisionObject(fcl.Capsule(t / 2, float(self.lengths[i])), fcl.Transform()),
-                                        fcl.CollisionObject(fcl.Capsule(t / 2, float(self.lengths[j])), fcl.Transform())))
+                self.self_pairs.append(
+                    (
+                        i,
+                        j,
+                        fcl.CollisionObject(fcl.Capsule(t / 2, float(self.lengths[i])), fcl.Transform()),
+                        fcl.CollisionObject(fcl.Capsule(t / 2, float(self.lengths[j])), fcl.Transform()),
+                    )
+                )
         self.blockers = []
         for kind, geom, thr in blockers:
             thr = np.asarray(thr, dtype=np.float64)
             if kind == "mesh":
                 extra = geom.margin
-                mine = [fcl.CollisionObject(fcl.Capsule(float(t + extra), float(L)), fcl.Transform()) if t + extra > 0 else None
-                        for t, L in zip(thr, self.lengths)]
+                mine = [
+                    fcl.CollisionObject(fcl.Capsule(float(t + extra), float(L)), fcl.Transform())
+                    if t + extra > 0
+                    else None
+                    for t, L in zip(thr, self.lengths)
+                ]
                 self.blockers.append(("mesh", geom, mine))
             else:
                 g, tf = geom

@@ -35,8 +35,28 @@ REFINE_MARGIN = 0.001  # metres: refine a segment's minimum when within this of 
 
 
 @nb.njit(cache=True)
-def _sample_value(w, u, ax, ay, az, dx, dy, dz, T, thr, palm_planes, palm_tris,
-                  obj_values, obj_origin, inv_o, obj_band, blk_values, blk_origin, inv_b, blk_band):
+def _sample_value(
+    w,
+    u,
+    ax,
+    ay,
+    az,
+    dx,
+    dy,
+    dz,
+    T,
+    thr,
+    palm_planes,
+    palm_tris,
+    obj_values,
+    obj_origin,
+    inv_o,
+    obj_band,
+    blk_values,
+    blk_origin,
+    inv_b,
+    blk_band,
+):
     """Test ``w`` (0 palm, 1 object grid, 2 blocker grid) at axis parameter ``u`` in [0, 1]."""
     px, py, pz = ax + u * dx, ay + u * dy, az + u * dz
     if w == 0:
@@ -54,7 +74,9 @@ def _half_lengths(cap_a, cap_b):
     """Half the axis length of each frozen capsule (O,)."""
     cap_hl = np.empty(cap_a.shape[0])
     for o in range(cap_a.shape[0]):
-        cap_hl[o] = 0.5 * math.sqrt((cap_b[o, 0] - cap_a[o, 0]) ** 2 + (cap_b[o, 1] - cap_a[o, 1]) ** 2 + (cap_b[o, 2] - cap_a[o, 2]) ** 2)
+        cap_hl[o] = 0.5 * math.sqrt(
+            (cap_b[o, 0] - cap_a[o, 0]) ** 2 + (cap_b[o, 1] - cap_a[o, 1]) ** 2 + (cap_b[o, 2] - cap_a[o, 2]) ** 2
+        )
     return cap_hl
 
 
@@ -64,8 +86,20 @@ def _self_ok(a, b, c, self_i, self_j, self_thr):
     for p in range(self_i.shape[0]):
         i = self_i[p]
         j = self_j[p]
-        d2 = _seg_seg_sq(a[c, i, 0], a[c, i, 1], a[c, i, 2], b[c, i, 0], b[c, i, 1], b[c, i, 2],
-                         a[c, j, 0], a[c, j, 1], a[c, j, 2], b[c, j, 0], b[c, j, 1], b[c, j, 2])
+        d2 = _seg_seg_sq(
+            a[c, i, 0],
+            a[c, i, 1],
+            a[c, i, 2],
+            b[c, i, 0],
+            b[c, i, 1],
+            b[c, i, 2],
+            a[c, j, 0],
+            a[c, j, 1],
+            a[c, j, 2],
+            b[c, j, 0],
+            b[c, j, 1],
+            b[c, j, 2],
+        )
         t = self_thr[p]
         if t > 0.0 and d2 < t * t:
             return False
@@ -90,16 +124,49 @@ def _caps_ok(a, b, c, s, lengths, cap_hl, cap_a, cap_b, cap_thr):
         reach = t + hl + cap_hl[o]
         if ox * ox + oy * oy + oz * oz >= reach * reach:
             continue
-        d2 = _seg_seg_sq(a[c, s, 0], a[c, s, 1], a[c, s, 2], b[c, s, 0], b[c, s, 1], b[c, s, 2],
-                         cap_a[o, 0], cap_a[o, 1], cap_a[o, 2], cap_b[o, 0], cap_b[o, 1], cap_b[o, 2])
+        d2 = _seg_seg_sq(
+            a[c, s, 0],
+            a[c, s, 1],
+            a[c, s, 2],
+            b[c, s, 0],
+            b[c, s, 1],
+            b[c, s, 2],
+            cap_a[o, 0],
+            cap_a[o, 1],
+            cap_a[o, 2],
+            cap_b[o, 0],
+            cap_b[o, 1],
+            cap_b[o, 2],
+        )
         if d2 < t * t:
             return False
     return True
 
 
 @nb.njit(cache=True)
-def _sampled_state(a, b, c, s, nsamp, lengths, T, obj_values, obj_origin, obj_h, obj_band, obj_thr,
-                   blk_values, blk_origin, blk_h, blk_band, blk_thr, palm_planes, palm_tris, palm_thr, obj_eps):
+def _sampled_state(
+    a,
+    b,
+    c,
+    s,
+    nsamp,
+    lengths,
+    T,
+    obj_values,
+    obj_origin,
+    obj_h,
+    obj_band,
+    obj_thr,
+    blk_values,
+    blk_origin,
+    blk_h,
+    blk_band,
+    blk_thr,
+    palm_planes,
+    palm_tris,
+    palm_thr,
+    obj_eps,
+):
     """Grid and palm tests of segment ``s`` of configuration ``c``: -1 invalid, 1 valid but its
     smallest object-grid value lies within ``obj_eps[s]`` of the threshold, 0 valid for certain."""
     inv_o = 1.0 / obj_h
@@ -125,10 +192,20 @@ def _sampled_state(a, b, c, s, nsamp, lengths, T, obj_values, obj_origin, obj_h,
         qy = T[1, 0] * mx + T[1, 1] * my + T[1, 2] * mz + T[1, 3]
         qz = T[2, 0] * mx + T[2, 1] * my + T[2, 2] * mz + T[2, 3]
         if to > -np.inf:
-            if _trilinear(obj_values, obj_origin[0], obj_origin[1], obj_origin[2], inv_o, obj_band, qx, qy, qz) - SQRT3 * hl - obj_h >= to:
+            if (
+                _trilinear(obj_values, obj_origin[0], obj_origin[1], obj_origin[2], inv_o, obj_band, qx, qy, qz)
+                - SQRT3 * hl
+                - obj_h
+                >= to
+            ):
                 to = -np.inf
         if tb > -np.inf:
-            if _trilinear(blk_values, blk_origin[0], blk_origin[1], blk_origin[2], inv_b, blk_band, qx, qy, qz) - SQRT3 * hl - blk_h >= tb:
+            if (
+                _trilinear(blk_values, blk_origin[0], blk_origin[1], blk_origin[2], inv_b, blk_band, qx, qy, qz)
+                - SQRT3 * hl
+                - blk_h
+                >= tb
+            ):
                 tb = -np.inf
     if to == -np.inf and tb == -np.inf and tp == -np.inf:
         return 0
@@ -195,8 +272,28 @@ def _sampled_state(a, b, c, s, nsamp, lengths, T, obj_values, obj_origin, obj_h,
             else:
                 curv = left - 2.0 * best + right
                 uk = arg + (min(max(0.5 * (left - right) / curv, -0.5), 0.5) if curv > 0.0 else 0.0)
-            v = _sample_value(w, uk / (n - 1), ax, ay, az, dx, dy, dz, T, thr, palm_planes, palm_tris,
-                              obj_values, obj_origin, inv_o, obj_band, blk_values, blk_origin, inv_b, blk_band)
+            v = _sample_value(
+                w,
+                uk / (n - 1),
+                ax,
+                ay,
+                az,
+                dx,
+                dy,
+                dz,
+                T,
+                thr,
+                palm_planes,
+                palm_tris,
+                obj_values,
+                obj_origin,
+                inv_o,
+                obj_band,
+                blk_values,
+                blk_origin,
+                inv_b,
+                blk_band,
+            )
             if v < thr:
                 return -1
             if w == 1 and min(best, v) < thr + obj_eps[s]:
@@ -207,9 +304,35 @@ def _sampled_state(a, b, c, s, nsamp, lengths, T, obj_values, obj_origin, obj_h,
 
 
 @nb.njit(cache=True)
-def _config_ok(a, b, c, nsamp, lengths, cap_hl, T, obj_values, obj_origin, obj_h, obj_band, obj_thr,
-               blk_values, blk_origin, blk_h, blk_band, blk_thr,
-               palm_planes, palm_tris, palm_thr, cap_a, cap_b, cap_thr, self_i, self_j, self_thr, obj_eps):
+def _config_ok(
+    a,
+    b,
+    c,
+    nsamp,
+    lengths,
+    cap_hl,
+    T,
+    obj_values,
+    obj_origin,
+    obj_h,
+    obj_band,
+    obj_thr,
+    blk_values,
+    blk_origin,
+    blk_h,
+    blk_band,
+    blk_thr,
+    palm_planes,
+    palm_tris,
+    palm_thr,
+    cap_a,
+    cap_b,
+    cap_thr,
+    self_i,
+    self_j,
+    self_thr,
+    obj_eps,
+):
     """-1 when configuration ``c`` is invalid, else a bit mask of the segments whose smallest
     object-grid value lies within ``obj_eps[s]`` of the threshold (0: valid for certain).
 
@@ -223,8 +346,29 @@ def _config_ok(a, b, c, nsamp, lengths, cap_hl, T, obj_values, obj_origin, obj_h
             return -1
     near = 0
     for s in range(S):
-        st = _sampled_state(a, b, c, s, nsamp, lengths, T, obj_values, obj_origin, obj_h, obj_band, obj_thr,
-                            blk_values, blk_origin, blk_h, blk_band, blk_thr, palm_planes, palm_tris, palm_thr, obj_eps)
+        st = _sampled_state(
+            a,
+            b,
+            c,
+            s,
+            nsamp,
+            lengths,
+            T,
+            obj_values,
+            obj_origin,
+            obj_h,
+            obj_band,
+            obj_thr,
+            blk_values,
+            blk_origin,
+            blk_h,
+            blk_band,
+            blk_thr,
+            palm_planes,
+            palm_tris,
+            palm_thr,
+            obj_eps,
+        )
         if st < 0:
             return -1
         near |= st << s
@@ -232,9 +376,31 @@ def _config_ok(a, b, c, nsamp, lengths, cap_hl, T, obj_values, obj_origin, obj_h
 
 
 @nb.njit(cache=True)
-def check_configurations(a, b, nsamp, T, obj_values, obj_origin, obj_h, obj_band, obj_thr,
-                         blk_values, blk_origin, blk_h, blk_band, blk_thr,
-                         palm_planes, palm_tris, palm_thr, cap_a, cap_b, cap_thr, self_i, self_j, self_thr):
+def check_configurations(
+    a,
+    b,
+    nsamp,
+    T,
+    obj_values,
+    obj_origin,
+    obj_h,
+    obj_band,
+    obj_thr,
+    blk_values,
+    blk_origin,
+    blk_h,
+    blk_band,
+    blk_thr,
+    palm_planes,
+    palm_tris,
+    palm_thr,
+    cap_a,
+    cap_b,
+    cap_thr,
+    self_i,
+    self_j,
+    self_thr,
+):
     """Validity of N configurations.
 
     Parameters
@@ -268,13 +434,44 @@ def check_configurations(a, b, nsamp, T, obj_values, obj_origin, obj_h, obj_band
     lengths = np.empty(S)
     if N > 0:
         for s in range(S):
-            lengths[s] = math.sqrt((b[0, s, 0] - a[0, s, 0]) ** 2 + (b[0, s, 1] - a[0, s, 1]) ** 2 + (b[0, s, 2] - a[0, s, 2]) ** 2)
+            lengths[s] = math.sqrt(
+                (b[0, s, 0] - a[0, s, 0]) ** 2 + (b[0, s, 1] - a[0, s, 1]) ** 2 + (b[0, s, 2] - a[0, s, 2]) ** 2
+            )
     cap_hl = _half_lengths(cap_a, cap_b)
     no_eps = np.zeros(S)
     for c in range(N):
-        out[c] = _config_ok(a, b, c, nsamp, lengths, cap_hl, T, obj_values, obj_origin, obj_h, obj_band, obj_thr,
-                            blk_values, blk_origin, blk_h, blk_band, blk_thr,
-                            palm_planes, palm_tris, palm_thr, cap_a, cap_b, cap_thr, self_i, self_j, self_thr, no_eps) >= 0
+        out[c] = (
+            _config_ok(
+                a,
+                b,
+                c,
+                nsamp,
+                lengths,
+                cap_hl,
+                T,
+                obj_values,
+                obj_origin,
+                obj_h,
+                obj_band,
+                obj_thr,
+                blk_values,
+                blk_origin,
+                blk_h,
+                blk_band,
+                blk_thr,
+                palm_planes,
+                palm_tris,
+                palm_thr,
+                cap_a,
+                cap_b,
+                cap_thr,
+                self_i,
+                self_j,
+                self_thr,
+                no_eps,
+            )
+            >= 0
+        )
     return out
 
 
@@ -318,7 +515,9 @@ def _chain_one(q, c, p0, B, s, eff_len, thumb, pron, n_present, a, b, y_last, o)
     r20, r21, r22 = B[2, 0], B[2, 1], B[2, 2]
     for jn in range(n_present):
         ab, fl, psi = _joint_angles(q, c, jn, s, thumb, pron)
-        r00, r01, r02, r10, r11, r12, r20, r21, r22 = _joint_frame(r00, r01, r02, r10, r11, r12, r20, r21, r22, ab, fl, psi)
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = _joint_frame(
+            r00, r01, r02, r10, r11, r12, r20, r21, r22, ab, fl, psi
+        )
         L = eff_len[jn]
         a[o, jn, 0], a[o, jn, 1], a[o, jn, 2] = px, py, pz
         px, py, pz = px + L * r02, py + L * r12, pz + L * r22
@@ -369,9 +568,37 @@ def chain_axes(q, p0, B, s, eff_len, thumb, pron, n_present):
 
 
 @nb.njit(cache=True)
-def check_chain_configurations(q, p0, B, s, eff_len, thumb, pron, nsamp, T, obj_values, obj_origin, obj_h, obj_band, obj_thr,
-                               blk_values, blk_origin, blk_h, blk_band, blk_thr,
-                               palm_planes, palm_tris, palm_thr, cap_a, cap_b, cap_thr, self_i, self_j, self_thr, obj_eps):
+def check_chain_configurations(
+    q,
+    p0,
+    B,
+    s,
+    eff_len,
+    thumb,
+    pron,
+    nsamp,
+    T,
+    obj_values,
+    obj_origin,
+    obj_h,
+    obj_band,
+    obj_thr,
+    blk_values,
+    blk_origin,
+    blk_h,
+    blk_band,
+    blk_thr,
+    palm_planes,
+    palm_tris,
+    palm_thr,
+    cap_a,
+    cap_b,
+    cap_thr,
+    self_i,
+    self_j,
+    self_thr,
+    obj_eps,
+):
     """:func:`check_configurations` for the capsules of one finger chain at joint angles q (N, k).
 
     The FK of :func:`chain_axes` runs per configuration inside the loop (no (N, S, 3) arrays).
@@ -394,9 +621,35 @@ def check_chain_configurations(q, p0, B, s, eff_len, thumb, pron, nsamp, T, obj_
     cap_hl = _half_lengths(cap_a, cap_b)
     for c in range(N):
         _chain_one(q, c, p0, B, s, eff_len, thumb, pron, S, a, b, y, 0)
-        out[c] = _config_ok(a, b, 0, nsamp, lengths, cap_hl, T, obj_values, obj_origin, obj_h, obj_band, obj_thr,
-                            blk_values, blk_origin, blk_h, blk_band, blk_thr,
-                            palm_planes, palm_tris, palm_thr, cap_a, cap_b, cap_thr, self_i, self_j, self_thr, obj_eps)
+        out[c] = _config_ok(
+            a,
+            b,
+            0,
+            nsamp,
+            lengths,
+            cap_hl,
+            T,
+            obj_values,
+            obj_origin,
+            obj_h,
+            obj_band,
+            obj_thr,
+            blk_values,
+            blk_origin,
+            blk_h,
+            blk_band,
+            blk_thr,
+            palm_planes,
+            palm_tris,
+            palm_thr,
+            cap_a,
+            cap_b,
+            cap_thr,
+            self_i,
+            self_j,
+            self_thr,
+            obj_eps,
+        )
     return out
 
 
@@ -476,8 +729,20 @@ def _parent_frame(k, c, lvl, lower, depth, strides, offset, p0, B, end, frame):
     if lvl == 0:
         return (p0[0], p0[1], p0[2], B[0, 0], B[0, 1], B[0, 2], B[1, 0], B[1, 1], B[1, 2], B[2, 0], B[2, 1], B[2, 2])
     pk = _level_key(k, c, lvl - 1, lower, depth, strides, offset)
-    return (end[pk, 0], end[pk, 1], end[pk, 2], frame[pk, 0], frame[pk, 1], frame[pk, 2],
-            frame[pk, 3], frame[pk, 4], frame[pk, 5], frame[pk, 6], frame[pk, 7], frame[pk, 8])
+    return (
+        end[pk, 0],
+        end[pk, 1],
+        end[pk, 2],
+        frame[pk, 0],
+        frame[pk, 1],
+        frame[pk, 2],
+        frame[pk, 3],
+        frame[pk, 4],
+        frame[pk, 5],
+        frame[pk, 6],
+        frame[pk, 7],
+        frame[pk, 8],
+    )
 
 
 @nb.njit(cache=True)
@@ -485,7 +750,8 @@ def _next_segment(q, k, c, lvl, lower, depth, strides, offset, p0, B, s, eff_len
     """Segment ``lvl`` of configuration ``c`` from the tabled frame before it (the FK step of
     :func:`_chain_one`): its axis into ``a[0, lvl], b[0, lvl]``; returns its frame (9-tuple)."""
     px, py, pz, r00, r01, r02, r10, r11, r12, r20, r21, r22 = _parent_frame(
-        k, c, lvl, lower, depth, strides, offset, p0, B, end, frame)
+        k, c, lvl, lower, depth, strides, offset, p0, B, end, frame
+    )
     ab, fl, psi = _joint_angles(q, c, lvl, s, thumb, pron)
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = _joint_frame(r00, r01, r02, r10, r11, r12, r20, r21, r22, ab, fl, psi)
     L = eff_len[lvl]
@@ -494,9 +760,45 @@ def _next_segment(q, k, c, lvl, lower, depth, strides, offset, p0, B, s, eff_len
     return r00, r01, r02, r10, r11, r12, r20, r21, r22
 
 
-def _prefix_level(q, k, rows, keys, lvl, lower, depth, strides, offset, p0, B, s, eff_len, thumb, pron, nsamp, T,
-                 obj_values, obj_origin, obj_h, obj_band, obj_thr, blk_values, blk_origin, blk_h, blk_band, blk_thr,
-                 palm_planes, palm_tris, palm_thr, cap_a, cap_b, cap_thr, obj_eps, state, end, frame):
+def _prefix_level(
+    q,
+    k,
+    rows,
+    keys,
+    lvl,
+    lower,
+    depth,
+    strides,
+    offset,
+    p0,
+    B,
+    s,
+    eff_len,
+    thumb,
+    pron,
+    nsamp,
+    T,
+    obj_values,
+    obj_origin,
+    obj_h,
+    obj_band,
+    obj_thr,
+    blk_values,
+    blk_origin,
+    blk_h,
+    blk_band,
+    blk_thr,
+    palm_planes,
+    palm_tris,
+    palm_thr,
+    cap_a,
+    cap_b,
+    cap_thr,
+    obj_eps,
+    state,
+    end,
+    frame,
+):
     """Test segment ``lvl`` once for each queued prefix ``keys`` (represented by configuration
     ``rows``): writes its state (-1 invalid, 1 near the object's threshold, 0 valid), end point
     and frame into ``state``, ``end`` (P, 3) and ``frame`` (P, 9). Parallel over the prefixes."""
@@ -511,7 +813,8 @@ def _prefix_level(q, k, rows, keys, lvl, lower, depth, strides, offset, p0, B, s
             c = rows[i]
             key = keys[i]
             r00, r01, r02, r10, r11, r12, r20, r21, r22 = _next_segment(
-                q, k, c, lvl, lower, depth, strides, offset, p0, B, s, eff_len, thumb, pron, end, frame, a, b)
+                q, k, c, lvl, lower, depth, strides, offset, p0, B, s, eff_len, thumb, pron, end, frame, a, b
+            )
             end[key, 0], end[key, 1], end[key, 2] = b[0, lvl, 0], b[0, lvl, 1], b[0, lvl, 2]
             frame[key, 0], frame[key, 1], frame[key, 2] = r00, r01, r02
             frame[key, 3], frame[key, 4], frame[key, 5] = r10, r11, r12
@@ -519,13 +822,70 @@ def _prefix_level(q, k, rows, keys, lvl, lower, depth, strides, offset, p0, B, s
             if not _caps_ok(a, b, 0, lvl, eff_len, cap_hl, cap_a, cap_b, cap_thr):
                 state[key] = -1
                 continue
-            state[key] = _sampled_state(a, b, 0, lvl, nsamp, eff_len, T, obj_values, obj_origin, obj_h, obj_band, obj_thr,
-                                        blk_values, blk_origin, blk_h, blk_band, blk_thr, palm_planes, palm_tris, palm_thr, obj_eps)
+            state[key] = _sampled_state(
+                a,
+                b,
+                0,
+                lvl,
+                nsamp,
+                eff_len,
+                T,
+                obj_values,
+                obj_origin,
+                obj_h,
+                obj_band,
+                obj_thr,
+                blk_values,
+                blk_origin,
+                blk_h,
+                blk_band,
+                blk_thr,
+                palm_planes,
+                palm_tris,
+                palm_thr,
+                obj_eps,
+            )
 
 
-def _prefix_last(q, k, lower, depth, strides, offset, p0, B, s, eff_len, thumb, pron, nsamp, T,
-                obj_values, obj_origin, obj_h, obj_band, obj_thr, blk_values, blk_origin, blk_h, blk_band, blk_thr,
-                palm_planes, palm_tris, palm_thr, cap_a, cap_b, cap_thr, self_i, self_j, self_thr, obj_eps, state, end, frame):
+def _prefix_last(
+    q,
+    k,
+    lower,
+    depth,
+    strides,
+    offset,
+    p0,
+    B,
+    s,
+    eff_len,
+    thumb,
+    pron,
+    nsamp,
+    T,
+    obj_values,
+    obj_origin,
+    obj_h,
+    obj_band,
+    obj_thr,
+    blk_values,
+    blk_origin,
+    blk_h,
+    blk_band,
+    blk_thr,
+    palm_planes,
+    palm_tris,
+    palm_thr,
+    cap_a,
+    cap_b,
+    cap_thr,
+    self_i,
+    self_j,
+    self_thr,
+    obj_eps,
+    state,
+    end,
+    frame,
+):
     """States (N,) int64 of configurations ``q`` (lattice nodes ``k``) from the settled prefix
     tables: -1 invalid; otherwise ``1 << (S-1)`` when the last segment is near the object's
     threshold (to be settled exactly), else 0. Every earlier level must be in the tables
@@ -553,12 +913,37 @@ def _prefix_last(q, k, lower, depth, strides, offset, p0, B, s, eff_len, thumb, 
             if not ok:
                 out[c] = -1
                 continue
-            _next_segment(q, k, c, last, lower, depth, strides, offset, p0, B, s, eff_len, thumb, pron, end, frame, a, b)
-            if not _self_ok(a, b, 0, self_i, self_j, self_thr) or not _caps_ok(a, b, 0, last, eff_len, cap_hl, cap_a, cap_b, cap_thr):
+            _next_segment(
+                q, k, c, last, lower, depth, strides, offset, p0, B, s, eff_len, thumb, pron, end, frame, a, b
+            )
+            if not _self_ok(a, b, 0, self_i, self_j, self_thr) or not _caps_ok(
+                a, b, 0, last, eff_len, cap_hl, cap_a, cap_b, cap_thr
+            ):
                 out[c] = -1
                 continue
-            st = _sampled_state(a, b, 0, last, nsamp, eff_len, T, obj_values, obj_origin, obj_h, obj_band, obj_thr,
-                                blk_values, blk_origin, blk_h, blk_band, blk_thr, palm_planes, palm_tris, palm_thr, obj_eps)
+            st = _sampled_state(
+                a,
+                b,
+                0,
+                last,
+                nsamp,
+                eff_len,
+                T,
+                obj_values,
+                obj_origin,
+                obj_h,
+                obj_band,
+                obj_thr,
+                blk_values,
+                blk_origin,
+                blk_h,
+                blk_band,
+                blk_thr,
+                palm_planes,
+                palm_tris,
+                palm_thr,
+                obj_eps,
+            )
             out[c] = -1 if st < 0 else st << last
     return out
 

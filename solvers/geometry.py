@@ -98,8 +98,20 @@ def points_triangles_min_distance(points, tris):
         best = np.inf
         px, py, pz = points[i, 0], points[i, 1], points[i, 2]
         for t in range(tris.shape[0]):
-            d = _pt_tri_sq(px, py, pz, tris[t, 0, 0], tris[t, 0, 1], tris[t, 0, 2], tris[t, 1, 0], tris[t, 1, 1],
-                           tris[t, 1, 2], tris[t, 2, 0], tris[t, 2, 1], tris[t, 2, 2])
+            d = _pt_tri_sq(
+                px,
+                py,
+                pz,
+                tris[t, 0, 0],
+                tris[t, 0, 1],
+                tris[t, 0, 2],
+                tris[t, 1, 0],
+                tris[t, 1, 1],
+                tris[t, 1, 2],
+                tris[t, 2, 0],
+                tris[t, 2, 1],
+                tris[t, 2, 2],
+            )
             if d < best:
                 best = d
         out[i] = math.sqrt(best)
@@ -207,8 +219,12 @@ def winding_number(points, vertices, faces):
             lb = math.sqrt(bx * bx + by * by + bz * bz)
             lc = math.sqrt(cx * cx + cy * cy + cz * cz)
             det = ax * (by * cz - bz * cy) - ay * (bx * cz - bz * cx) + az * (bx * cy - by * cx)
-            den = la * lb * lc + (ax * bx + ay * by + az * bz) * lc + (bx * cx + by * cy + bz * cz) * la \
+            den = (
+                la * lb * lc
+                + (ax * bx + ay * by + az * bz) * lc
+                + (bx * cx + by * cy + bz * cz) * la
                 + (cx * ax + cy * ay + cz * az) * lb
+            )
             total += 2.0 * math.atan2(det, den)
         out[i] = total / (4.0 * math.pi)
     return out
@@ -228,8 +244,22 @@ def capsule_set_clearance(a1, b1, r1, a2, b2, r2):
         best = np.inf
         for i in range(a1.shape[1]):
             for j in range(a2.shape[1]):
-                d = math.sqrt(_seg_seg_sq(a1[k, i, 0], a1[k, i, 1], a1[k, i, 2], b1[k, i, 0], b1[k, i, 1], b1[k, i, 2],
-                                          a2[k, j, 0], a2[k, j, 1], a2[k, j, 2], b2[k, j, 0], b2[k, j, 1], b2[k, j, 2]))
+                d = math.sqrt(
+                    _seg_seg_sq(
+                        a1[k, i, 0],
+                        a1[k, i, 1],
+                        a1[k, i, 2],
+                        b1[k, i, 0],
+                        b1[k, i, 1],
+                        b1[k, i, 2],
+                        a2[k, j, 0],
+                        a2[k, j, 1],
+                        a2[k, j, 2],
+                        b2[k, j, 0],
+                        b2[k, j, 1],
+                        b2[k, j, 2],
+                    )
+                )
                 d -= r1[i] + r2[j]
                 if d < best:
                     best = d

@@ -61,8 +61,9 @@ def tangent_frames(normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return t1, t2
 
 
-def contact_basis(points: np.ndarray, normals: np.ndarray, length: float = 1.0,
-                  torsion: float | None = None) -> np.ndarray:
+def contact_basis(
+    points: np.ndarray, normals: np.ndarray, length: float = 1.0, torsion: float | None = None
+) -> np.ndarray:
     """(n, 6, k) maps from local contact forces to wrenches (k = 3, or 4 with ``torsion``).
 
     Parameters
@@ -132,7 +133,7 @@ def load_factors_socp(basis, mu, bounds, directions, offsets=None, solver: str |
     js, cs = _active(bounds)
     M = len(js)
     alpha = cp.Variable(J, nonneg=True)
-    rows_d = (6 * np.repeat(np.arange(J), 6) + np.tile(np.arange(6), J))
+    rows_d = 6 * np.repeat(np.arange(J), 6) + np.tile(np.arange(6), J)
     D = sp.csr_matrix((directions.reshape(-1), (rows_d, np.repeat(np.arange(J), 6))), shape=(6 * J, J))
     expr = D @ alpha
     cons = []
@@ -198,20 +199,23 @@ def load_factors_lp(basis, mu, bounds, directions, offsets=None, edges: int = 16
     W = np.einsum("nsk,nek->nes", B, local)
     nv = M * E + J
     # equality rows: 6 per scenario
-    rows = (6 * np.repeat(js, E * 6) + np.tile(np.arange(6), M * E))
+    rows = 6 * np.repeat(js, E * 6) + np.tile(np.arange(6), M * E)
     cols = np.repeat(np.arange(M * E), 6)
     vals = W[cs].reshape(-1)
     rows_d = 6 * np.repeat(np.arange(J), 6) + np.tile(np.arange(6), J)
     cols_d = M * E + np.repeat(np.arange(J), 6)
-    A_eq = sp.csr_matrix((np.r_[vals, directions.reshape(-1)], (np.r_[rows, rows_d], np.r_[cols, cols_d])), shape=(6 * J, nv))
+    A_eq = sp.csr_matrix(
+        (np.r_[vals, directions.reshape(-1)], (np.r_[rows, rows_d], np.r_[cols, cols_d])), shape=(6 * J, nv)
+    )
     b_eq = np.zeros(6 * J) if offsets is None else -offsets.reshape(-1)
     # normal-force bounds: sum over the contact's generators <= bound
     A_ub = sp.csr_matrix((np.ones(M * E), (np.repeat(np.arange(M), E), np.arange(M * E))), shape=(M, nv))
     b_ub = bounds[js, cs]
     c = np.zeros(nv)
-    c[M * E:] = -1.0
-    res = linprog(c, A_ub=A_ub if M else None, b_ub=b_ub if M else None, A_eq=A_eq, b_eq=b_eq,
-                  bounds=(0, None), method="highs")
+    c[M * E :] = -1.0
+    res = linprog(
+        c, A_ub=A_ub if M else None, b_ub=b_ub if M else None, A_eq=A_eq, b_eq=b_eq, bounds=(0, None), method="highs"
+    )
     if res.status != 0 or res.x is None:
         return np.full(J, np.nan)
-    return np.maximum(res.x[M * E:], 0.0)
+    return np.maximum(res.x[M * E :], 0.0)

@@ -10,7 +10,9 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 
-def close_pairs(pa: np.ndarray, pb: np.ndarray, tol: float, max_pairs: int = 20_000_000) -> tuple[np.ndarray, np.ndarray]:
+def close_pairs(
+    pa: np.ndarray, pb: np.ndarray, tol: float, max_pairs: int = 20_000_000
+) -> tuple[np.ndarray, np.ndarray]:
     """All index pairs (i, j) with ``|pa[i] - pb[j]| <= tol`` (exact).
 
     Points of either cloud with no partner within ``tol`` are dropped first (one nearest-

@@ -202,8 +202,14 @@ class PlacementProblem:
 
     def _init_shadows(self) -> None:
         W = len(self.allowed)
-        pts = np.zeros((0, 3)) if self.shadow_points is None else np.asarray(self.shadow_points, np.float64).reshape(-1, 3)
-        own = np.zeros(0, np.int64) if self.shadow_owner is None else np.asarray(self.shadow_owner, np.int64).reshape(-1)
+        pts = (
+            np.zeros((0, 3))
+            if self.shadow_points is None
+            else np.asarray(self.shadow_points, np.float64).reshape(-1, 3)
+        )
+        own = (
+            np.zeros(0, np.int64) if self.shadow_owner is None else np.asarray(self.shadow_owner, np.int64).reshape(-1)
+        )
         if len(own) != len(pts):
             raise ValueError("shadow_points and shadow_owner must have the same length")
         dist = np.zeros(W) if self.shadow_dist is None else np.asarray(self.shadow_dist, np.float64).reshape(-1)
@@ -260,7 +266,8 @@ class PlacementProblem:
             min_dist=self.min_dist[np.ix_(ws, ws)],
             order=[(remap[b], remap[a], ax, g) for b, a, ax, g in self.order if b in remap and a in remap],
             names=[names[w] for w in ws],
-            shadow_points=self.shadow_points, shadow_owner=self.shadow_owner,
+            shadow_points=self.shadow_points,
+            shadow_owner=self.shadow_owner,
             shadow_dist=self.shadow_radii[ws] if len(ws) else np.zeros(0),
         )
 
@@ -493,8 +500,9 @@ def _free_mask(problem: PlacementProblem, w: int, assign: list[int]) -> np.ndarr
     return ~problem.blocked_by_many(w, vs, a[vs])
 
 
-def _greedy(problem: PlacementProblem, order: list[int], rng: np.random.Generator,
-            deadline: float = float("inf")) -> list[int] | None:
+def _greedy(
+    problem: PlacementProblem, order: list[int], rng: np.random.Generator, deadline: float = float("inf")
+) -> list[int] | None:
     W = problem.n_widgets
     assign = [-1] * W
     queue = list(order)
@@ -618,7 +626,7 @@ def _close_pairs(pa: np.ndarray, pb: np.ndarray, r: float) -> tuple[np.ndarray, 
     step = max(1, 2_000_000 // max(1, len(pb)))
     nb = np.sum(pb * pb, axis=1)
     for s in range(0, len(cand_a), step):
-        ia = cand_a[s:s + step]
+        ia = cand_a[s : s + step]
         a = pa[ia]
         d2 = np.sum(a * a, axis=1)[:, None] + nb[None, :] - 2.0 * (a @ pb.T)
         ii, jj = np.nonzero(d2 < r2 + 1e-15)
@@ -632,8 +640,9 @@ def _close_pairs(pa: np.ndarray, pb: np.ndarray, r: float) -> tuple[np.ndarray, 
     return np.concatenate(out_i).astype(np.int64), np.concatenate(out_j).astype(np.int64)
 
 
-def _shadow_pairs(problem: PlacementProblem, aw: np.ndarray, av: np.ndarray, rw: float, rv: float
-                  ) -> tuple[np.ndarray, np.ndarray]:
+def _shadow_pairs(
+    problem: PlacementProblem, aw: np.ndarray, av: np.ndarray, rw: float, rv: float
+) -> tuple[np.ndarray, np.ndarray]:
     """Index pairs (i, j) where ``aw[i]`` and ``av[j]`` conflict through a shadow (exact).
 
     A shadow of ``aw[i]`` closer than ``rv`` to ``av[j]``'s position, or a shadow of ``av[j]``
@@ -659,8 +668,9 @@ def _shadow_pairs(problem: PlacementProblem, aw: np.ndarray, av: np.ndarray, rw:
     return key[:, 0].astype(np.int64), key[:, 1].astype(np.int64)
 
 
-def _conflict_pairs(problem: PlacementProblem, w: int, v: int, aw: np.ndarray, av: np.ndarray
-                    ) -> tuple[np.ndarray, np.ndarray]:
+def _conflict_pairs(
+    problem: PlacementProblem, w: int, v: int, aw: np.ndarray, av: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """All conflicting index pairs (i, j) of ``aw`` (widget w) x ``av`` (widget v): distance and shadows."""
     r = problem.conflict_radius(w, v)
     i, j = _close_pairs(problem.positions[aw], problem.positions[av], r)
@@ -693,8 +703,15 @@ def _star_rows(problem: PlacementProblem, w: int, v: int, offsets: np.ndarray, k
     if len(aw) == 0 or len(av) == 0:
         return None
     r = problem.conflict_radius(w, v)
-    key = (len(aw), hash(aw.tobytes()), len(av), hash(av.tobytes()), r,
-           float(problem.shadow_radii[w]), float(problem.shadow_radii[v]))
+    key = (
+        len(aw),
+        hash(aw.tobytes()),
+        len(av),
+        hash(av.tobytes()),
+        r,
+        float(problem.shadow_radii[w]),
+        float(problem.shadow_radii[v]),
+    )
     cache = problem._pair_cache
     if key not in cache:
         cache[key] = _conflict_pairs(problem, w, v, aw, av)
@@ -727,8 +744,13 @@ def ball_radii(problem: PlacementProblem, widgets: Sequence[int]) -> dict[int, f
     return {w: float(r[k]) for k, w in enumerate(ws)}
 
 
-def _ball_rows(problem: PlacementProblem, widgets: list[int], offsets: np.ndarray, kept: list[np.ndarray],
-               max_nnz: int | None = None):
+def _ball_rows(
+    problem: PlacementProblem,
+    widgets: list[int],
+    offsets: np.ndarray,
+    kept: list[np.ndarray],
+    max_nnz: int | None = None,
+):
     """Ball-clique rows over the given widgets, as a CSR block, or None.
 
     With radii ``r_w`` from :func:`ball_radii` (``r_w + r_v <= D_wv``), any two (widget,
@@ -752,8 +774,9 @@ def _ball_rows(problem: PlacementProblem, widgets: list[int], offsets: np.ndarra
     centres = np.unique(np.concatenate(pos_all), axis=0)
     ctree = cKDTree(centres)
     if max_nnz is not None:
-        est = sum(int(ctree.count_neighbors(cKDTree(pos), radii[w] * (1 - 1e-9)))
-                  for w, pos in zip(ws, pos_all) if len(pos))
+        est = sum(
+            int(ctree.count_neighbors(cKDTree(pos), radii[w] * (1 - 1e-9))) for w, pos in zip(ws, pos_all) if len(pos)
+        )
         if est > max_nnz:
             n_keep = max(1, int(len(centres) * max_nnz / est))
             centres = centres[np.sort(np.random.default_rng(0).choice(len(centres), size=n_keep, replace=False))]
@@ -773,7 +796,7 @@ def _ball_rows(problem: PlacementProblem, widgets: list[int], offsets: np.ndarra
     m.sort_indices()
     rows, seen = [], set()
     for k in np.flatnonzero(np.diff(m.indptr) >= 2):
-        key = m.indices[m.indptr[k]:m.indptr[k + 1]].tobytes()
+        key = m.indices[m.indptr[k] : m.indptr[k + 1]].tobytes()
         if key not in seen:
             seen.add(key)
             rows.append(k)
@@ -784,8 +807,9 @@ def _ball_rows(problem: PlacementProblem, widgets: list[int], offsets: np.ndarra
     return out.tocsr()
 
 
-def objective_quantum(coef: Sequence[np.ndarray], max_denominator: int = 100_000,
-                      deadline: float | None = None) -> float | None:
+def objective_quantum(
+    coef: Sequence[np.ndarray], max_denominator: int = 100_000, deadline: float | None = None
+) -> float | None:
     """The largest ``q > 0`` with every coefficient an integer multiple of ``q``, or None.
 
     Coefficients here are priority x cost on a joint lattice, so they often share a quantum
@@ -800,8 +824,11 @@ def objective_quantum(coef: Sequence[np.ndarray], max_denominator: int = 100_000
     from fractions import Fraction
     from math import gcd
 
-    vals = np.unique(np.abs(np.concatenate([np.asarray(c, dtype=np.float64).reshape(-1) for c in coef])
-                            if len(coef) else np.zeros(0)))
+    vals = np.unique(
+        np.abs(
+            np.concatenate([np.asarray(c, dtype=np.float64).reshape(-1) for c in coef]) if len(coef) else np.zeros(0)
+        )
+    )
     vals = vals[vals > 0]
     if len(vals) == 0 or len(vals) > 200_000:
         return None
@@ -814,7 +841,7 @@ def objective_quantum(coef: Sequence[np.ndarray], max_denominator: int = 100_000
             return None
         num_g = gcd(num_g, f.numerator)
         den_l = den_l * f.denominator // gcd(den_l, f.denominator)
-        if den_l > 10 ** 9:
+        if den_l > 10**9:
             return None
     # gcd of fractions a_i / b_i (reduced) = gcd(a_i) / lcm(b_i)
     q = num_g / den_l
@@ -966,8 +993,9 @@ class _Columns:
         return int(self.offsets[-1])
 
     @classmethod
-    def build(cls, problem: PlacementProblem, coef: list, kept: list, require_all: bool,
-              deadline: float | None = None) -> "_Columns":
+    def build(
+        cls, problem: PlacementProblem, coef: list, kept: list, require_all: bool, deadline: float | None = None
+    ) -> "_Columns":
         W = problem.n_widgets
         sizes = np.array([len(k) for k in kept], dtype=np.int64)
         offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
@@ -979,10 +1007,16 @@ class _Columns:
         o_mat, o_rhs = _order_rows(problem, require_all, cand_of, widget_of, n, deadline=deadline)
         return cls(list(kept), sizes, offsets, cvec, cand_of, widget_of, a_rows, o_mat, o_rhs)
 
-    def restrict(self, problem: PlacementProblem, coef: list, keep_cols: np.ndarray, require_all: bool,
-                 deadline: float | None = None) -> "_Columns":
+    def restrict(
+        self,
+        problem: PlacementProblem,
+        coef: list,
+        keep_cols: np.ndarray,
+        require_all: bool,
+        deadline: float | None = None,
+    ) -> "_Columns":
         """The columns where ``keep_cols`` (n,) is True."""
-        kept = [self.kept[w][keep_cols[self.offsets[w]:self.offsets[w + 1]]] for w in range(problem.n_widgets)]
+        kept = [self.kept[w][keep_cols[self.offsets[w] : self.offsets[w + 1]]] for w in range(problem.n_widgets)]
         return _Columns.build(problem, coef, kept, require_all, deadline=deadline)
 
     def incumbent_cols(self, problem: PlacementProblem, inc: _Incumbent) -> list[np.ndarray]:
@@ -1107,12 +1141,26 @@ def solve_placement(
             return PlacementResult(empty, False, None, True, None, None, clock.elapsed(), "none", "infeasible")
         if any(len(k) < len(a) for k, a in zip(consistent, problem.allowed)):
             # the same instance (shadows included) on the candidates consistent with the order rules
-            reduced = dataclasses.replace(problem, allowed=[a[k] for a, k in zip(problem.allowed, consistent)],
-                                          coef=[c[k] for c, k in zip(problem.coef, consistent)])
-            res = solve_placement(reduced, time_limit=max(0.05, clock.left()), require_all=True,
-                                  mip_rel_gap=mip_rel_gap, heuristic_seconds=heuristic_seconds, prune=prune,
-                                  initial=initial, verbose=verbose, use_balls=use_balls, max_full_nnz=max_full_nnz,
-                                  lp_fixing=lp_fixing, max_lazy_nnz=max_lazy_nnz, deadline=deadline)
+            reduced = dataclasses.replace(
+                problem,
+                allowed=[a[k] for a, k in zip(problem.allowed, consistent)],
+                coef=[c[k] for c, k in zip(problem.coef, consistent)],
+            )
+            res = solve_placement(
+                reduced,
+                time_limit=max(0.05, clock.left()),
+                require_all=True,
+                mip_rel_gap=mip_rel_gap,
+                heuristic_seconds=heuristic_seconds,
+                prune=prune,
+                initial=initial,
+                verbose=verbose,
+                use_balls=use_balls,
+                max_full_nnz=max_full_nnz,
+                lp_fixing=lp_fixing,
+                max_lazy_nnz=max_lazy_nnz,
+                deadline=deadline,
+            )
             return dataclasses.replace(res, seconds=clock.elapsed())
     coef = problem.coef if require_all else [-np.ones(len(a)) for a in problem.allowed]
 
@@ -1121,18 +1169,22 @@ def solve_placement(
     tol = 1e-9 * max(1.0, abs(inc.value)) if np.isfinite(inc.value) else 0.0
     # objective quantum: a better layout than the incumbent has value <= UB - q (exact, see
     # objective_quantum); without one, a better layout has value <= UB (+ rounding)
-    quantum = (objective_quantum(coef, deadline=clock.at(0.3))
-               if (require_all and prune and not clock.past(0.3)) else None)
+    quantum = (
+        objective_quantum(coef, deadline=clock.at(0.3)) if (require_all and prune and not clock.past(0.3)) else None
+    )
     margin = 2.0 * W * 1e-9 * max(1.0, max((float(np.abs(c).max()) for c in coef if len(c)), default=1.0))
     proof = _Proof(quantum, margin, tol, mip_rel_gap)
 
     # 2. bound pruning (exact)
-    kept = _prune(problem, coef, inc, proof) if (require_all and prune) else [np.arange(len(a)) for a in problem.allowed]
+    kept = (
+        _prune(problem, coef, inc, proof) if (require_all and prune) else [np.arange(len(a)) for a in problem.allowed]
+    )
     n_cols = int(sum(len(k) for k in kept))
     if clock.past(0.4) or n_cols > COLUMNS_PER_SECOND * clock.left():
         # the columns alone (millions for many widgets x candidates) would not be built in time
-        return _result(problem, coef, inc, proof, _MilpOutcome(_TOO_LARGE, False, None, 0), clock, require_all,
-                       n_cols, 0, False)
+        return _result(
+            problem, coef, inc, proof, _MilpOutcome(_TOO_LARGE, False, None, 0), clock, require_all, n_cols, 0, False
+        )
     columns = _Columns.build(problem, coef, kept, require_all, deadline=clock.at(0.4))
     bound: float | None = None
     closed = False
@@ -1157,7 +1209,11 @@ def solve_placement(
     rows = _Rows() if closed else _upfront_rows(problem, columns, clock, max_full_nnz)
     packing = None
     if not rows.lazy and not closed:
-        ball = _ball_rows(problem, list(range(W)), columns.offsets, columns.kept, max_nnz=MAX_BALL_NNZ) if use_balls else None
+        ball = (
+            _ball_rows(problem, list(range(W)), columns.offsets, columns.kept, max_nnz=MAX_BALL_NNZ)
+            if use_balls
+            else None
+        )
         if rows.blocks or ball is not None:
             packing = sparse.vstack(rows.blocks + ([ball] if ball is not None else []), format="csr")
         if fixing and inc.assign is not None and not clock.past():
@@ -1178,16 +1234,43 @@ def solve_placement(
     if closed:
         milp = _MilpOutcome("optimal", True, proof.proven_bound(bound, inc), 0)
     else:
-        milp = _milp_rounds(problem, columns, rows, packing, inc, bound, clock, require_all, mip_rel_gap, verbose,
-                            use_balls, max_lazy_nnz)
+        milp = _milp_rounds(
+            problem,
+            columns,
+            rows,
+            packing,
+            inc,
+            bound,
+            clock,
+            require_all,
+            mip_rel_gap,
+            verbose,
+            use_balls,
+            max_lazy_nnz,
+        )
     if milp.infeasible:
         # a relaxation of the problem is infeasible, so the problem is
-        return PlacementResult(empty, False, None, True, None, None, clock.elapsed(), "milp", "infeasible",
-                               milp.iterations, columns.n, n_lp_fixed, rows.lazy)
+        return PlacementResult(
+            empty,
+            False,
+            None,
+            True,
+            None,
+            None,
+            clock.elapsed(),
+            "milp",
+            "infeasible",
+            milp.iterations,
+            columns.n,
+            n_lp_fixed,
+            rows.lazy,
+        )
     return _result(problem, coef, inc, proof, milp, clock, require_all, columns.n, n_lp_fixed, rows.lazy)
 
 
-def _heuristic_incumbent(problem: PlacementProblem, initial, heuristic_seconds: float | None, clock: Clock) -> _Incumbent:
+def _heuristic_incumbent(
+    problem: PlacementProblem, initial, heuristic_seconds: float | None, clock: Clock
+) -> _Incumbent:
     """Step 1: the best feasible layout of the greedy + local-search heuristic and ``initial``."""
     W = problem.n_widgets
     if heuristic_seconds is not None:
@@ -1219,21 +1302,42 @@ def _prune(problem: PlacementProblem, coef: list, inc: _Incumbent, proof: _Proof
     return kept
 
 
-def _lp_fix(problem: PlacementProblem, coef: list, columns: _Columns, packing, inc: _Incumbent, proof: _Proof,
-            clock: Clock, require_all: bool) -> _LPStep:
+def _lp_fix(
+    problem: PlacementProblem,
+    coef: list,
+    columns: _Columns,
+    packing,
+    inc: _Incumbent,
+    proof: _Proof,
+    clock: Clock,
+    require_all: bool,
+) -> _LPStep:
     """Step 3: LP relaxation over ``packing`` + reduced-cost fixing, and an LP rounding offered to the incumbent."""
     unchanged = _LPStep(None, columns, None, 0)
     if clock.left() <= 0.05:
         return unchanged
-    fixed = _reduced_cost_fixing(columns.cvec, columns.a_rows, packing, columns.o_mat, columns.o_rhs,
-                                 proof.threshold(inc.value), time_limit=max(0.05, 0.5 * clock.left()))
+    fixed = _reduced_cost_fixing(
+        columns.cvec,
+        columns.a_rows,
+        packing,
+        columns.o_mat,
+        columns.o_rhs,
+        proof.threshold(inc.value),
+        time_limit=max(0.05, 0.5 * clock.left()),
+    )
     if fixed is None:
         return unchanged
     lb, keep_cols, xlp = fixed
     # LP rounding: each widget on its largest LP value; a feasible rounding that beats the
     # incumbent becomes the incumbent (an integral LP optimum is then proven optimal)
-    rounded = _lp_round(problem, xlp, columns.cvec, columns.widget_of, columns.cand_of,
-                        deadline=min(clock.at(0.8), time.perf_counter() + max(1.0, 0.15 * clock.limit)))
+    rounded = _lp_round(
+        problem,
+        xlp,
+        columns.cvec,
+        columns.widget_of,
+        columns.cand_of,
+        deadline=min(clock.at(0.8), time.perf_counter() + max(1.0, 0.15 * clock.limit)),
+    )
     if rounded is not None and not problem.violations(rounded):
         inc.offer(rounded, problem.value(rounded), "milp")  # the exact pipeline's own layout
     for w, k in enumerate(columns.incumbent_cols(problem, inc)):
@@ -1283,9 +1387,20 @@ def _upfront_rows(problem: PlacementProblem, columns: _Columns, clock: Clock, ma
 _TOO_LARGE = "model too large for the time limit; heuristic layout"
 
 
-def _milp_rounds(problem: PlacementProblem, columns: _Columns, rows: _Rows, packing, inc: _Incumbent,
-                 bound: float | None, clock: Clock, require_all: bool, mip_rel_gap: float, verbose: bool,
-                 use_balls: bool, max_lazy_nnz: int) -> _MilpOutcome:
+def _milp_rounds(
+    problem: PlacementProblem,
+    columns: _Columns,
+    rows: _Rows,
+    packing,
+    inc: _Incumbent,
+    bound: float | None,
+    clock: Clock,
+    require_all: bool,
+    mip_rel_gap: float,
+    verbose: bool,
+    use_balls: bool,
+    max_lazy_nnz: int,
+) -> _MilpOutcome:
     """Step 4: HiGHS on the rows (one round), or lazy rounds adding the star rows of violated pairs.
 
     cvxpy is imported only when a round is about to be built (its import takes about a second on
@@ -1297,10 +1412,19 @@ def _milp_rounds(problem: PlacementProblem, columns: _Columns, rows: _Rows, pack
     if clock.past(0.6):  # no time left for a round: do not even look for the violated pairs
         return _MilpOutcome(_TOO_LARGE, False, bound, 0)
     if rows.lazy:
-        first = np.array([int(problem.allowed[w][kept[w][np.argmin(columns.cvec[columns.offsets[w]:columns.offsets[w + 1]])]])
-                          if columns.sizes[w] else -1 for w in range(W)])
-        pending = {(w, v) for w, v, kind in problem.violations(first, limit=MAX_PENDING_PAIRS + 1)
-                   if kind in ("spacing", "comovement")}
+        first = np.array(
+            [
+                int(problem.allowed[w][kept[w][np.argmin(columns.cvec[columns.offsets[w] : columns.offsets[w + 1]])]])
+                if columns.sizes[w]
+                else -1
+                for w in range(W)
+            ]
+        )
+        pending = {
+            (w, v)
+            for w, v, kind in problem.violations(first, limit=MAX_PENDING_PAIRS + 1)
+            if kind in ("spacing", "comovement")
+        }
     else:
         pending = set()
     status, optimal, iterations = "time limit reached", False, 0
@@ -1322,10 +1446,18 @@ def _milp_rounds(problem: PlacementProblem, columns: _Columns, rows: _Rows, pack
             status = _TOO_LARGE
             break
         if rows.lazy:
-            ball = (_ball_rows(problem, [w for pair in rows.active for w in pair], columns.offsets, kept,
-                               max_nnz=MAX_BALL_NNZ) if use_balls else None)
-            packing = (sparse.vstack(rows.blocks + ([ball] if ball is not None else []), format="csr")
-                       if (rows.blocks or ball is not None) else None)
+            ball = (
+                _ball_rows(
+                    problem, [w for pair in rows.active for w in pair], columns.offsets, kept, max_nnz=MAX_BALL_NNZ
+                )
+                if use_balls
+                else None
+            )
+            packing = (
+                sparse.vstack(rows.blocks + ([ball] if ball is not None else []), format="csr")
+                if (rows.blocks or ball is not None)
+                else None
+            )
         remaining = clock.left()
         if remaining <= 0.01:
             break
@@ -1345,10 +1477,15 @@ def _milp_rounds(problem: PlacementProblem, columns: _Columns, rows: _Rows, pack
         prob = cp.Problem(cp.Minimize(columns.cvec @ x), cons)
         iterations += 1
         try:
-            with (contextlib.nullcontext() if verbose else _stdout_to_devnull()), warnings.catch_warnings():
+            with contextlib.nullcontext() if verbose else _stdout_to_devnull(), warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                prob.solve(solver=cp.HIGHS, time_limit=float(max(0.01, clock.left())), mip_rel_gap=mip_rel_gap,
-                           verbose=verbose, **dict(_HIGHS_OPTS))
+                prob.solve(
+                    solver=cp.HIGHS,
+                    time_limit=float(max(0.01, clock.left())),
+                    mip_rel_gap=mip_rel_gap,
+                    verbose=verbose,
+                    **dict(_HIGHS_OPTS),
+                )
         except cp.error.SolverError as exc:
             status = f"HiGHS failed ({exc})"
             break
@@ -1384,8 +1521,18 @@ def _milp_rounds(problem: PlacementProblem, columns: _Columns, rows: _Rows, pack
     return _MilpOutcome(status, optimal, bound, iterations)
 
 
-def _result(problem: PlacementProblem, coef: list, inc: _Incumbent, proof: _Proof, milp: _MilpOutcome, clock: Clock,
-            require_all: bool, n: int, lp_fixed: int, lazy: bool) -> PlacementResult:
+def _result(
+    problem: PlacementProblem,
+    coef: list,
+    inc: _Incumbent,
+    proof: _Proof,
+    milp: _MilpOutcome,
+    clock: Clock,
+    require_all: bool,
+    n: int,
+    lp_fixed: int,
+    lazy: bool,
+) -> PlacementResult:
     """The PlacementResult of a solve: the incumbent, its proof of optimality or its gap."""
     optimal, status, bound = milp.optimal, milp.status, milp.bound
     if not optimal and require_all and proof.closes(bound, inc):
@@ -1394,9 +1541,21 @@ def _result(problem: PlacementProblem, coef: list, inc: _Incumbent, proof: _Proo
         bound = proof.proven_bound(bound, inc)
     seconds = clock.elapsed()
     if inc.assign is None:
-        return PlacementResult(np.full(problem.n_widgets, -1, dtype=np.int64), False, None, False, None, bound, seconds,
-                               "none", status if status != "optimal" else "no feasible layout found", milp.iterations,
-                               n, lp_fixed, lazy)
+        return PlacementResult(
+            np.full(problem.n_widgets, -1, dtype=np.int64),
+            False,
+            None,
+            False,
+            None,
+            bound,
+            seconds,
+            "none",
+            status if status != "optimal" else "no feasible layout found",
+            milp.iterations,
+            n,
+            lp_fixed,
+            lazy,
+        )
     obj = float(inc.value)
     if bound is None and require_all:
         bound = float(sum(c.min() for c in coef if len(c)))  # conflict-free bound: always valid
@@ -1406,12 +1565,31 @@ def _result(problem: PlacementProblem, coef: list, inc: _Incumbent, proof: _Proo
         gap = 0.0 if gap < 1e-9 else gap
     elif bound is not None:
         gap = max(0.0, (obj - bound) / max(abs(obj), 1e-9))
-    return PlacementResult(np.asarray(inc.assign, dtype=np.int64), True, obj, optimal, gap, bound, seconds,
-                           "milp" if optimal else inc.source, status, milp.iterations, n, lp_fixed, lazy)
+    return PlacementResult(
+        np.asarray(inc.assign, dtype=np.int64),
+        True,
+        obj,
+        optimal,
+        gap,
+        bound,
+        seconds,
+        "milp" if optimal else inc.source,
+        status,
+        milp.iterations,
+        n,
+        lp_fixed,
+        lazy,
+    )
 
 
-def _lp_round(problem: PlacementProblem, xlp: np.ndarray, cvec: np.ndarray, widget_of: np.ndarray,
-              cand_of: np.ndarray, deadline: float) -> np.ndarray | None:
+def _lp_round(
+    problem: PlacementProblem,
+    xlp: np.ndarray,
+    cvec: np.ndarray,
+    widget_of: np.ndarray,
+    cand_of: np.ndarray,
+    deadline: float,
+) -> np.ndarray | None:
     """A feasible assignment from an LP solution (greedy by LP value, then local search), or None.
 
     Columns are taken in order of decreasing LP value (ties: lower coefficient); a column is
@@ -1517,8 +1695,11 @@ def _order_rows(problem: PlacementProblem, require_all: bool, cand_of, widget_of
     if widget_of is not None and len(widget_of) and problem.n_widgets > 1:
         # widget_of is sorted (columns grouped by widget): slice instead of a full comparison per widget
         bounds = np.searchsorted(widget_of, np.arange(problem.n_widgets + 1))
-        cols_of = {w: np.arange(bounds[w], bounds[w + 1]) for w in range(problem.n_widgets)} \
-            if np.all(np.diff(widget_of) >= 0) else {}
+        cols_of = (
+            {w: np.arange(bounds[w], bounds[w + 1]) for w in range(problem.n_widgets)}
+            if np.all(np.diff(widget_of) >= 0)
+            else {}
+        )
     for w, v in twin_pairs(problem, deadline=deadline):
         if deadline is not None and time.perf_counter() > deadline:
             break  # fewer symmetry rows: still exact (see twin_pairs)
@@ -1564,8 +1745,16 @@ def _reduced_cost_fixing(cvec, a_rows, packing, o_mat, o_rhs, upper: float, time
     A_ub = sparse.vstack(blocks, format="csr") if blocks else None
     b_ub = np.concatenate(rhs) if rhs else None
     try:
-        r = linprog(cvec, A_ub=A_ub, b_ub=b_ub, A_eq=a_rows, b_eq=np.ones(a_rows.shape[0]), bounds=(0, 1),
-                    method="highs-ds", options={"time_limit": float(time_limit)})
+        r = linprog(
+            cvec,
+            A_ub=A_ub,
+            b_ub=b_ub,
+            A_eq=a_rows,
+            b_eq=np.ones(a_rows.shape[0]),
+            bounds=(0, 1),
+            method="highs-ds",
+            options={"time_limit": float(time_limit)},
+        )
     except ValueError:
         return None
     if r.status != 0 or r.lower is None or r.lower.marginals is None:

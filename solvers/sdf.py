@@ -44,7 +44,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-from solvers.geometry import _pt_seg_sq, _pt_tri_sq
+from solvers.geometry import _pt_tri_sq
 
 __all__ = [
     "SDFGrid",
@@ -128,7 +128,9 @@ def sample_grid(values, origin, spacing, band, points):
     out = np.empty(n)
     inv_h = 1.0 / spacing
     for q in range(n):
-        out[q] = _trilinear(values, origin[0], origin[1], origin[2], inv_h, band, points[q, 0], points[q, 1], points[q, 2])
+        out[q] = _trilinear(
+            values, origin[0], origin[1], origin[2], inv_h, band, points[q, 0], points[q, 1], points[q, 2]
+        )
     return out
 
 
@@ -148,9 +150,12 @@ def _unsigned_band(tris, origin, h, shape, band):
         hi2 = min(int(math.ceil((max(az, max(bz, cz)) + band - origin[2]) / h)), nz - 1)
         # bounding sphere of the triangle: |p - c| - R is a lower bound of its distance
         gx, gy, gz = (ax + bx + cx) / 3.0, (ay + by + cy) / 3.0, (az + bz + cz) / 3.0
-        rad = math.sqrt(max((ax - gx) ** 2 + (ay - gy) ** 2 + (az - gz) ** 2,
-                            max((bx - gx) ** 2 + (by - gy) ** 2 + (bz - gz) ** 2,
-                                (cx - gx) ** 2 + (cy - gy) ** 2 + (cz - gz) ** 2)))
+        rad = math.sqrt(
+            max(
+                (ax - gx) ** 2 + (ay - gy) ** 2 + (az - gz) ** 2,
+                max((bx - gx) ** 2 + (by - gy) ** 2 + (bz - gz) ** 2, (cx - gx) ** 2 + (cy - gy) ** 2 + (cz - gz) ** 2),
+            )
+        )
         for i in range(lo0, hi0 + 1):
             px = origin[0] + i * h
             for j in range(lo1, hi1 + 1):
@@ -235,8 +240,9 @@ def mesh_sdf(
         b = np.asarray(bounds, dtype=np.float64).reshape(2, 3)
         full_lo = vertices.min(axis=0) - band - h
         block = h * int(snap_nodes)
-        bounds = np.stack([full_lo + np.floor((b[0] - full_lo) / block) * block,
-                           full_lo + np.ceil((b[1] - full_lo) / block) * block])
+        bounds = np.stack(
+            [full_lo + np.floor((b[0] - full_lo) / block) * block, full_lo + np.ceil((b[1] - full_lo) / block) * block]
+        )
     bkey = None if bounds is None else np.asarray(bounds, dtype=np.float64).reshape(2, 3).round(9).tolist()
     key = _key(vertices, faces, float(spacing), float(band), int(close_holes), bool(signed), bkey)
     if cache and key in _CACHE:
@@ -273,9 +279,18 @@ def mesh_sdf(
         blocked = ndimage.binary_dilation(shell, face, iterations=close_holes) if close_holes > 0 else shell
         lab, n_lab = ndimage.label(~blocked, face)
         if not cropped:  # the border is at least band + h from the surface: outside
-            border = np.unique(np.concatenate([
-                lab[0].ravel(), lab[-1].ravel(), lab[:, 0].ravel(), lab[:, -1].ravel(), lab[:, :, 0].ravel(), lab[:, :, -1].ravel()
-            ]))
+            border = np.unique(
+                np.concatenate(
+                    [
+                        lab[0].ravel(),
+                        lab[-1].ravel(),
+                        lab[:, 0].ravel(),
+                        lab[:, -1].ravel(),
+                        lab[:, :, 0].ravel(),
+                        lab[:, :, -1].ravel(),
+                    ]
+                )
+            )
             outside_labels = border[border > 0]
         else:  # one winding-number test per connected region
             from solvers.geometry import winding_number
@@ -384,8 +399,20 @@ def _convex_point(planes, tris, px, py, pz, stop):
         return m  # inside: exact; outside beyond stop: a lower bound is enough
     best = np.inf
     for t in range(tris.shape[0]):
-        d = _pt_tri_sq(px, py, pz, tris[t, 0, 0], tris[t, 0, 1], tris[t, 0, 2], tris[t, 1, 0], tris[t, 1, 1],
-                       tris[t, 1, 2], tris[t, 2, 0], tris[t, 2, 1], tris[t, 2, 2])
+        d = _pt_tri_sq(
+            px,
+            py,
+            pz,
+            tris[t, 0, 0],
+            tris[t, 0, 1],
+            tris[t, 0, 2],
+            tris[t, 1, 0],
+            tris[t, 1, 1],
+            tris[t, 1, 2],
+            tris[t, 2, 0],
+            tris[t, 2, 1],
+            tris[t, 2, 2],
+        )
         if d < best:
             best = d
     return math.sqrt(best)

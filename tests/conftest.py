@@ -40,7 +40,9 @@ def ycb_dir() -> Path:
 @pytest.fixture(scope="session")
 def ycb_affordance_dir() -> Path:
     if not (YCB_AFFORDANCE_DIR / "grasps.jsonl").is_file():
-        pytest.skip(f"the YCB-Affordance annotations are not here ({YCB_AFFORDANCE_DIR} is absent; research licence, read in place only)")
+        pytest.skip(
+            f"the YCB-Affordance annotations are not here ({YCB_AFFORDANCE_DIR} is absent; research licence, read in place only)"
+        )
     return YCB_AFFORDANCE_DIR
 
 
@@ -63,9 +65,17 @@ def demo_cli(tmp_path_factory):
     """``grav-design demo --out demo-out --json`` through the console script, in a fresh folder:
     (out folder, exit code, stdout, stderr). ``--json`` only changes what is printed."""
     folder = tmp_path_factory.mktemp("demo-cli")
-    env = dict(os.environ, MPLBACKEND="Agg", PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}")
-    proc = subprocess.run(["bash", "-e", "-c", DEMO_COMMAND + " --json"], cwd=folder, env=env,
-                          capture_output=True, text=True, timeout=1800)
+    env = dict(
+        os.environ, MPLBACKEND="Agg", PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"
+    )
+    proc = subprocess.run(
+        ["bash", "-e", "-c", DEMO_COMMAND + " --json"],
+        cwd=folder,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=1800,
+    )
     return folder / "demo-out", proc.returncode, proc.stdout, proc.stderr
 
 
@@ -108,8 +118,11 @@ def _shared_fixture_group(item) -> str | None:
     module_id = item.nodeid.split("::")[0]
     for name, defs in info.name2fixturedefs.items():
         d = defs[-1]
-        if d.scope in ("module", "class", "package") and name not in CHEAP_MODULE_FIXTURES \
-                and d.baseid.split("::")[0] == module_id:
+        if (
+            d.scope in ("module", "class", "package")
+            and name not in CHEAP_MODULE_FIXTURES
+            and d.baseid.split("::")[0] == module_id
+        ):
             return module_id
     return None
 

@@ -25,11 +25,22 @@ def grav_of(parts, step=5.0, obj=("box", "h1"), hand="hand-a", template="medium_
     gs = []
     for finger, pts in parts.items():
         n = len(pts)
-        gs.append(GraV(points=pts, cost=np.linalg.norm(pts, axis=1) * 1000 + cost_add,
-                       finger=np.full(n, FINGERS.index(finger)), element=np.full(n, ELEMENTS.index("pad")),
-                       joint_angles=np.zeros((n, 21), np.float32)))
-    meta = {"step_deg": step, "frame": frame, "object": {"name": obj[0], "hash": obj[1]},
-            "hand": {"name": hand}, "grasp": {"template": template, "roles": {"index": "free"}}}
+        gs.append(
+            GraV(
+                points=pts,
+                cost=np.linalg.norm(pts, axis=1) * 1000 + cost_add,
+                finger=np.full(n, FINGERS.index(finger)),
+                element=np.full(n, ELEMENTS.index("pad")),
+                joint_angles=np.zeros((n, 21), np.float32),
+            )
+        )
+    meta = {
+        "step_deg": step,
+        "frame": frame,
+        "object": {"name": obj[0], "hash": obj[1]},
+        "hand": {"name": hand},
+        "grasp": {"template": template, "roles": {"index": "free"}},
+    }
     return concatenate(gs, metadata=meta)
 
 
@@ -135,8 +146,11 @@ def test_volume_chart_png(tmp_path):
 
 def test_axis_detection_with_simulator_style_grasp_metadata():
     a = grav_of({"index": box_points((0, 0, 0), (2, 2, 2))})
-    a.metadata["grasp"] = {"template": "medium_wrap", "roles": {"index": "free"},
-                           "angles_deg": {"index_MCP:flexion": 10.0, "index_PIP:flexion": 20.0}}
+    a.metadata["grasp"] = {
+        "template": "medium_wrap",
+        "roles": {"index": "free"},
+        "angles_deg": {"index_MCP:flexion": 10.0, "index_PIP:flexion": 20.0},
+    }
     a.metadata["wrist_pose"] = np.eye(4).tolist()
     b = copy.deepcopy(a)
     b.metadata["grasp"]["angles_deg"]["index_PIP:flexion"] = 25.0
@@ -154,9 +168,11 @@ def test_axis_detection_with_simulator_style_grasp_metadata():
 def test_amputation_alone_is_not_called_a_different_pose():
     """The demo's injured knife: same template and pose, the amputated DIP locked at 0."""
     a = grav_of({"index": box_points((0, 0, 0), (2, 2, 2))})
-    a.metadata["grasp"] = {"template": "index_finger_extension", "roles": {"index": "free"},
-                           "angles_deg": {"index_MCP:flexion": 10.0, "index_PIP:flexion": 20.0,
-                                          "index_DIP:flexion": 15.0}}
+    a.metadata["grasp"] = {
+        "template": "index_finger_extension",
+        "roles": {"index": "free"},
+        "angles_deg": {"index_MCP:flexion": 10.0, "index_PIP:flexion": 20.0, "index_DIP:flexion": 15.0},
+    }
     a.metadata["wrist_pose"] = np.eye(4).tolist()
     b = copy.deepcopy(a)
     b.metadata["hand"] = {"name": "hand-a", "amputations": {"index": "DIP"}}

@@ -25,9 +25,14 @@ def make_grav(points, finger="index", cost=None, element="centre", angles=None, 
     md = dict(meta)
     if step_deg is not None:
         md["step_deg"] = step_deg
-    return GraV(points=points, cost=np.zeros(n) if cost is None else cost,
-                finger=np.full(n, FINGERS.index(finger)), element=np.full(n, ELEMENTS.index(element)),
-                joint_angles=ja, metadata=md)
+    return GraV(
+        points=points,
+        cost=np.zeros(n) if cost is None else cost,
+        finger=np.full(n, FINGERS.index(finger)),
+        element=np.full(n, ELEMENTS.index(element)),
+        joint_angles=ja,
+        metadata=md,
+    )
 
 
 def voxel_box(nx, ny, nz, lo=(0, 0, 0)):
@@ -37,9 +42,8 @@ def voxel_box(nx, ny, nz, lo=(0, 0, 0)):
 
 def outside_depth(mesh, points):
     """Per point: 0 inside the closed mesh, else its distance to the surface (m)."""
-    from solvers.geometry import winding_number
-
     from grav_design.analysis.haptics import surface_distance
+    from solvers.geometry import winding_number
 
     wn = winding_number(np.asarray(points, float), np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int64))
     out = np.zeros(len(points))
@@ -99,7 +103,9 @@ def test_solid_ball_volume_close_to_analytic():
 
 
 def test_voxel_lattice_is_global_and_cost_is_minimum():
-    g = make_grav([[0.0005, 0.0005, 0.0005], [0.0015, 0.0015, 0.0015], [0.0025, 0.0005, 0.0005]], cost=np.array([5.0, 2.0, 7.0]))
+    g = make_grav(
+        [[0.0005, 0.0005, 0.0005], [0.0015, 0.0015, 0.0015], [0.0025, 0.0005, 0.0005]], cost=np.array([5.0, 2.0, 7.0])
+    )
     f = vf.dense_field(g.voxel_field(S))
     assert f.count == 2
     assert sorted(f.costs().tolist()) == [2.0, 7.0]

@@ -50,8 +50,9 @@ def index_grav(grasp):
 
 
 def test_amputated_index_has_smaller_volume(healthy, grasp, index_grav):
-    amp = simulate(same_pose(amputate(healthy, "index", "DIP"), grasp), fingers=["index"], step_deg=5.0,
-                   elements=("pad", "nail"))
+    amp = simulate(
+        same_pose(amputate(healthy, "index", "DIP"), grasp), fingers=["index"], step_deg=5.0, elements=("pad", "nail")
+    )
     ra, rb = compute_reach(index_grav), compute_reach(amp)
     fa, fb = ra.fingers["index"], rb.fingers["index"]
     assert fb.field.volume_cm3 < 0.6 * fa.field.volume_cm3
@@ -130,7 +131,9 @@ def test_centre_contacts_are_attributed_to_the_side_facing_the_surface(grasp, kn
     for i, s_, ft in zip(idx, side, feet):
         pad = g.points[key[(ELEMENTS.index("pad"), g.joint_angles[i].tobytes())]]
         nail = g.points[key[(ELEMENTS.index("nail"), g.joint_angles[i].tobytes())]]
-        nearer = ELEMENTS.index("pad") if np.linalg.norm(pad - ft) <= np.linalg.norm(nail - ft) else ELEMENTS.index("nail")
+        nearer = (
+            ELEMENTS.index("pad") if np.linalg.norm(pad - ft) <= np.linalg.norm(nail - ft) else ELEMENTS.index("nail")
+        )
         agree += int(nearer == s_)
     assert agree == len(idx)
 
@@ -167,22 +170,44 @@ def test_cli_analyze_writes_files_and_stable_json(index_grav, tmp_path, capsys):
     m = doc["metrics"]
     assert set(m) >= {"voxel_mm", "band_edges_deg", "fingers", "hand"}
     row = m["fingers"][0]
-    for key in ("finger", "points", "volume_cm3", "occupied_volume_cm3", "bbox_mm", "cost_percentiles_deg",
-                "cost_band_share", "cost_band_volume_cm3", "cost_min_deg", "cost_max_deg"):
+    for key in (
+        "finger",
+        "points",
+        "volume_cm3",
+        "occupied_volume_cm3",
+        "bbox_mm",
+        "cost_percentiles_deg",
+        "cost_band_share",
+        "cost_band_volume_cm3",
+        "cost_min_deg",
+        "cost_max_deg",
+    ):
         assert key in row
     assert row["finger"] == "index" and math.isclose(row["occupied_volume_cm3"], index_grav.volume_cm3(), abs_tol=1e-3)
     mb = doc["boundaries"]["motion_boundary"][0]
-    assert mb["watertight"] is True and mb["files"] == {"ply": "motion_boundary_index.ply", "obj": "motion_boundary_index.obj",
-                                                         "glb": "motion_boundary_index.glb"}
+    assert mb["watertight"] is True and mb["files"] == {
+        "ply": "motion_boundary_index.ply",
+        "obj": "motion_boundary_index.obj",
+        "glb": "motion_boundary_index.glb",
+    }
     patch = doc["haptic_patches"]["patches"][0]
     for key in ("id", "finger", "area_mm2", "centroid_mm", "mean_normal", "cost_min_deg", "cost_median_deg", "element"):
         assert key in patch
-    for name in ("analysis.json", "metrics.json", "boundaries.json", "haptic_patches.json",
-                 "motion_boundary_index.ply", "haptic_patches_index.obj", "haptic_patches_all.glb"):
+    for name in (
+        "analysis.json",
+        "metrics.json",
+        "boundaries.json",
+        "haptic_patches.json",
+        "motion_boundary_index.ply",
+        "haptic_patches_index.obj",
+        "haptic_patches_all.glb",
+    ):
         assert (out / name).is_file(), name
     assert json.loads((out / "metrics.json").read_text()) == m
     assert doc["mesh_frame"] == "object"
-    assert main(["analyze", str(f), "--out", str(tmp_path / "u"), "--json", "--formats", "ply", "--frame", "unity"]) == 0
+    assert (
+        main(["analyze", str(f), "--out", str(tmp_path / "u"), "--json", "--formats", "ply", "--frame", "unity"]) == 0
+    )
     unity = json.loads(capsys.readouterr().out)
     assert unity["mesh_frame"] == "unity" and unity["metrics"] == m  # numbers stay in the object frame
     assert main(["analyze", str(f), "--out", str(tmp_path / "ana2"), "--formats", "ply"]) == 0  # the table
@@ -195,8 +220,24 @@ def test_cli_analyze_free_hand_adds_object_boundary(index_grav, tmp_path, capsys
     index_grav.save(f)
     free = tmp_path / "free.grav.npz"
     free_hand_reach(index_grav).save(free)
-    assert main(["analyze", str(f), "--out", str(tmp_path / "o"), "--json", "--free-hand-file", str(free),
-                 "--formats", "ply", "--blocker", "forbid:faces:blade"]) == 0
+    assert (
+        main(
+            [
+                "analyze",
+                str(f),
+                "--out",
+                str(tmp_path / "o"),
+                "--json",
+                "--free-hand-file",
+                str(free),
+                "--formats",
+                "ply",
+                "--blocker",
+                "forbid:faces:blade",
+            ]
+        )
+        == 0
+    )
     doc = json.loads(capsys.readouterr().out)
     ob = {r["finger"]: r for r in doc["boundaries"]["object_boundary"]}
     assert ob["index"]["area_cm2"] > 0 and ob["index"]["files"] == {"ply": "object_boundary_index.ply"}
@@ -230,8 +271,9 @@ def test_cli_compare_three_gravs_against_the_first(healthy, grasp, index_grav, t
     a, b, c = tmp_path / "healthy.grav.npz", tmp_path / "amputated.grav.npz", tmp_path / "again.grav.npz"
     index_grav.save(a)
     index_grav.save(c)
-    simulate(same_pose(amputate(healthy, "index", "DIP"), grasp), fingers=["index"], step_deg=5.0,
-             elements=("pad", "nail")).save(b)
+    simulate(
+        same_pose(amputate(healthy, "index", "DIP"), grasp), fingers=["index"], step_deg=5.0, elements=("pad", "nail")
+    ).save(b)
     assert main(["compare", str(a), str(b), str(c), "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert len(doc["gravs"]) == 3 and len(doc["comparisons"]) == 2
@@ -275,5 +317,18 @@ def test_cli_errors_are_one_sentence_exit_2(index_grav, grasp, tmp_path, capsys)
     assert "changed since" in err
     assert not (tmp_path / "x").exists() and not (tmp_path / "v").exists()
     # --object points the analysis at the moved object
-    assert main(["analyze", str(tmp_path / "moved.grav.npz"), "--out", str(tmp_path / "t"), "--object", "knife",
-                 "--formats", "ply"]) == 0
+    assert (
+        main(
+            [
+                "analyze",
+                str(tmp_path / "moved.grav.npz"),
+                "--out",
+                str(tmp_path / "t"),
+                "--object",
+                "knife",
+                "--formats",
+                "ply",
+            ]
+        )
+        == 0
+    )

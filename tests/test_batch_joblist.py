@@ -57,8 +57,15 @@ def test_job_list_keeps_order_ids_and_the_cross_product_hashes(tmp_path):
     [
         ({"jobs": [{"object": "knife", "grasp": "g1.json", "colour": "red"}]}, "unknown key 'colour' in jobs entry 1"),
         ({"jobs": [{"object": "knife", "grasp": "g1.json"}], "objects": ["knife"]}, "has both 'jobs' and 'objects'"),
-        ({"jobs": [{"object": "knife", "grasp": "g1.json", "id": "a"}, {"object": "mug", "grasp": "g1.json", "id": "a"}]},
-         "the id 'a' is given to two jobs"),
+        (
+            {
+                "jobs": [
+                    {"object": "knife", "grasp": "g1.json", "id": "a"},
+                    {"object": "mug", "grasp": "g1.json", "id": "a"},
+                ]
+            },
+            "the id 'a' is given to two jobs",
+        ),
         ({"jobs": [{"grasp": "g1.json"}]}, "jobs entry 1 has no 'object'"),
         ({"jobs": [{"object": "knife", "grasp": "all"}]}, "one template name, one grasp file"),
         ({"jobs": [{"grasp": {"ycb_affordance": 0}}]}, "needs 'ycb_affordance'"),
@@ -66,7 +73,10 @@ def test_job_list_keeps_order_ids_and_the_cross_product_hashes(tmp_path):
         ({"jobs": [{"object": "nosuchthing", "grasp": "g1.json"}]}, "unknown object 'nosuchthing'"),
         ({"jobs": []}, "'jobs' in the batch spec must be a non-empty list"),
         ({"jobs": [{"object": "knife", "grasp": "g1.json", "id": "a/b"}]}, "must use only letters"),
-        ({"jobs": [{"object": "knife", "grasp": "g1.json", "id": "manifest"}]}, "reserved for the batch's own manifest"),
+        (
+            {"jobs": [{"object": "knife", "grasp": "g1.json", "id": "manifest"}]},
+            "reserved for the batch's own manifest",
+        ),
     ],
 )
 def test_bad_job_list_is_one_sentence_before_any_job(tmp_path, capsys, spec, sentence):
@@ -96,7 +106,9 @@ def test_job_list_resume_after_a_kill_reproduces_the_manifest(tmp_path):
     assert [r["status"] for r in ref.rows] == ["ok", "failed", "skipped", "ok", "ok", "ok"]
     assert [r["job_id"] for r in ref.rows][:3] == ["k1", "m2", "fork__g3__adult-male-50"]
     out = tmp_path / "killed"
-    run_and_kill(spec, out, lambda: len(list(out.glob("*.grav.npz"))) >= 1 and len(list(out.glob("*.failed.json"))) >= 1)
+    run_and_kill(
+        spec, out, lambda: len(list(out.glob("*.grav.npz"))) >= 1 and len(list(out.glob("*.failed.json"))) >= 1
+    )
     finished = len(list(out.glob("*.grav.npz"))) + len(list(out.glob("*.failed.json")))
     assert 2 <= finished < len(ref.rows)
     assert any(r["status"] == "pending" for r in read_manifest(out / "manifest.csv"))
@@ -113,7 +125,11 @@ def test_ycb_affordance_records_in_a_yaml_job_list(synthetic_data, tmp_path):  #
     jobs = [
         {"grasp": {"ycb_affordance": 0, "data": str(root)}},
         {"grasp": {"ycb_affordance": "obj_91_grasp_0.pickle", "data": str(root)}, "id": "absent"},
-        {"object": "900_cylinder", "grasp": {"ycb_affordance": "data/grasps/obj_90_grasp_1.pickle", "data": str(root)}, "id": "lateral"},
+        {
+            "object": "900_cylinder",
+            "grasp": {"ycb_affordance": "data/grasps/obj_90_grasp_1.pickle", "data": str(root)},
+            "id": "lateral",
+        },
     ]
     spec_path = write_job_spec(tmp_path / "s", {}, jobs, {"fingers": ["index", "middle", "ring", "little", "thumb"]})
     spec = load_spec(spec_path)
@@ -152,7 +168,9 @@ def test_a_scan_that_appears_changes_the_skipped_records_hash(synthetic_data, tm
 
 
 def _timeless(rows: list[dict]) -> list[dict]:
-    return [{k: v for k, v in r.items() if k not in ("seconds", "run", "import_seconds", "simulate_seconds")} for r in rows]
+    return [
+        {k: v for k, v in r.items() if k not in ("seconds", "run", "import_seconds", "simulate_seconds")} for r in rows
+    ]
 
 
 def test_dataset_killed_mid_run_resumes_to_the_same_dataset(synthetic_data, tmp_path):  # noqa: F811
@@ -224,7 +242,13 @@ def _ply_vertices(path: Path) -> np.ndarray:
 def test_batch_exports_ply_in_the_unity_frame_beside_each_grav(tmp_path):
     """``exports: [ply]`` + ``frame: unity``: one PLY per job, its points the GraV's mapped to
     Unity's frame (x, y, z)_unity = (-x, z, -y)_object; a changed frame recomputes the export."""
-    spec = {"objects": ["knife"], "grasps": ["index_finger_extension"], "step_deg": 15, "exports": ["ply"], "frame": "unity"}
+    spec = {
+        "objects": ["knife"],
+        "grasps": ["index_finger_extension"],
+        "step_deg": 15,
+        "exports": ["ply"],
+        "frame": "unity",
+    }
     path = tmp_path / "spec.yaml"
     path.write_text(yaml.safe_dump(spec))
     rep = run_batch(load_spec(path), tmp_path / "out")
@@ -243,10 +267,13 @@ def test_batch_exports_ply_in_the_unity_frame_beside_each_grav(tmp_path):
     assert np.allclose(_ply_vertices(ply), p, atol=1e-6)
 
 
-@pytest.mark.parametrize("spec, sentence", [
-    ({"exports": ["stl"]}, "exports must be a list drawn from csv, ply, obj, glb"),
-    ({"frame": "z_up"}, "frame must be one of object, unity, y_up"),
-])
+@pytest.mark.parametrize(
+    "spec, sentence",
+    [
+        ({"exports": ["stl"]}, "exports must be a list drawn from csv, ply, obj, glb"),
+        ({"frame": "z_up"}, "frame must be one of object, unity, y_up"),
+    ],
+)
 def test_bad_exports_or_frame_is_refused(tmp_path, spec, sentence):
     from grav_design.errors import GravError
 
@@ -259,8 +286,24 @@ def test_dataset_frame_unity_writes_unity_plys(synthetic_data, tmp_path, capsys)
 
     root, _ = synthetic_data
     out = tmp_path / "ds"
-    assert main(["dataset", "ycb-affordance", "--data", str(root), "--out", str(out), "--step", "15",
-                 "--frame", "unity", "--json"]) == 0
+    assert (
+        main(
+            [
+                "dataset",
+                "ycb-affordance",
+                "--data",
+                str(root),
+                "--out",
+                str(out),
+                "--step",
+                "15",
+                "--frame",
+                "unity",
+                "--json",
+            ]
+        )
+        == 0
+    )
     rows = [r for r in json.loads(capsys.readouterr().out)["rows"] if r["status"] == "ok"]
     assert rows
     for r in rows:

@@ -67,7 +67,9 @@ def test_local_pool_and_dask_match_inline(inline_run, tmp_path):
     ref_out, _ = inline_run
     ref = _outputs(ref_out)
     run_batch(resolve_spec(SPEC, "."), tmp_path / "local", executor="local", workers=2)
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None) as cluster:
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None
+    ) as cluster:
         run_batch(resolve_spec(SPEC, "."), tmp_path / "dask", scheduler=cluster.scheduler_address)
     for name in ("local", "dask"):
         got = _outputs(tmp_path / name)
@@ -88,7 +90,9 @@ def _example():
 @pytest.mark.slow
 def test_ycb_subset_with_all_templates(ycb_dir, tmp_path, capsys):
     example = _example()
-    code = example.main([str(ycb_dir), "--out", str(tmp_path / "ycb"), "--limit", "3", "--step", "20", "--workers", "2"])
+    code = example.main(
+        [str(ycb_dir), "--out", str(tmp_path / "ycb"), "--limit", "3", "--step", "20", "--workers", "2"]
+    )
     assert code == 0
     text = capsys.readouterr().out
     rows = read_manifest(tmp_path / "ycb" / "manifest.csv")
@@ -106,7 +110,10 @@ def test_ycb_subset_with_all_templates(ycb_dir, tmp_path, capsys):
         assert r["status"] in ("ok", "failed", "skipped")
         assert (r["status"] == "ok") == (r["error"] == "")
     # rerun: everything is reused
-    assert example.main([str(ycb_dir), "--out", str(tmp_path / "ycb"), "--limit", "3", "--step", "20", "--workers", "2"]) == 0
+    assert (
+        example.main([str(ycb_dir), "--out", str(tmp_path / "ycb"), "--limit", "3", "--step", "20", "--workers", "2"])
+        == 0
+    )
     assert "0 computed" in capsys.readouterr().out
 
 
@@ -118,7 +125,17 @@ def test_cli_batch_runs_and_resumes(tmp_path, capsys):
     from grav_design.cli import main
 
     spec = tmp_path / "spec.yaml"
-    spec.write_text(yaml.safe_dump({"objects": ["knife"], "grasps": ["tip_pinch", "medium_wrap"], "hands": ["adult-male-50"], "fingers": ["middle"], "step_deg": 20}))
+    spec.write_text(
+        yaml.safe_dump(
+            {
+                "objects": ["knife"],
+                "grasps": ["tip_pinch", "medium_wrap"],
+                "hands": ["adult-male-50"],
+                "fingers": ["middle"],
+                "step_deg": 20,
+            }
+        )
+    )
     out = tmp_path / "out"
     assert main(["batch", str(spec), "--out", str(out), "--workers", "2", "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)

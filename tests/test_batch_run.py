@@ -61,14 +61,20 @@ def fake_job(job):
         element=np.zeros(n),
         joint_angles=rng.normal(size=(n, 21)),
         costs={"weighted_deg": cost * 0.7, "max_joint_deg": cost / 2},
-        metadata={"step_deg": job.options["step_deg"], "backend": "fake", "object": {"name": job.object.label, "hash": job.object.hash}},
+        metadata={
+            "step_deg": job.options["step_deg"],
+            "backend": "fake",
+            "object": {"name": job.object.label, "hash": job.object.hash},
+        },
     )
 
 
 # ----------------------------------------------------------------------------- helpers
 
 
-def write_spec(folder: Path, grasp_rules: dict[str, dict], objects=("knife", "mug", "fork"), hands=None, extra=None) -> Path:
+def write_spec(
+    folder: Path, grasp_rules: dict[str, dict], objects=("knife", "mug", "fork"), hands=None, extra=None
+) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     for name, rules in grasp_rules.items():
         (folder / f"{name}.json").write_text(json.dumps(rules))
@@ -118,7 +124,9 @@ def run_and_kill(spec: Path, out: Path, ready) -> None:
         "from grav_design.batch import run_batch\n"
         "run_batch(%r, %r, executor='local', workers=2, job_runner=fake_job, manifest_interval_s=0)\n"
     ) % (str(REPO), str(spec), str(out))
-    proc = subprocess.Popen([sys.executable, "-c", code], start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", code], start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
+    )
     deadline = time.time() + 60
     try:
         while time.time() < deadline:
@@ -158,7 +166,12 @@ def test_plan_is_the_product_with_hashes(tmp_path):
 
 
 def test_inline_run_records_ok_failed_skipped(tmp_path):
-    spec = write_spec(tmp_path / "s", {"g1": {"fail_on": "mug"}, "g2": {"skip": True}}, objects=("knife", "mug"), hands=["adult-male-50"])
+    spec = write_spec(
+        tmp_path / "s",
+        {"g1": {"fail_on": "mug"}, "g2": {"skip": True}},
+        objects=("knife", "mug"),
+        hands=["adult-male-50"],
+    )
     report = run_batch(spec, tmp_path / "out", executor="inline", job_runner=fake_job)
     rows = {r["job_id"]: r for r in report.rows}
     assert report.counts == {"ok": 1, "failed": 1, "skipped": 2}
@@ -174,7 +187,9 @@ def test_inline_run_records_ok_failed_skipped(tmp_path):
     # a rerun computes nothing
     again = run_batch(spec, tmp_path / "out", executor="inline", job_runner=fake_job)
     assert again.computed == 0 and again.reused == 4
-    assert manifest_without_timing(tmp_path / "out") == [{k: v for k, v in r.items() if k not in TIMING_COLUMNS} for r in man]
+    assert manifest_without_timing(tmp_path / "out") == [
+        {k: v for k, v in r.items() if k not in TIMING_COLUMNS} for r in man
+    ]
 
 
 def test_worker_killed_mid_run_gives_the_same_results(tmp_path):
@@ -191,7 +206,9 @@ def test_worker_killed_mid_run_gives_the_same_results(tmp_path):
 
 
 def test_job_that_always_kills_its_worker_is_recorded_as_failed(tmp_path):
-    spec = write_spec(tmp_path / "s", {"g1": {"kill_always_on": "mug"}}, objects=("knife", "mug", "fork"), hands=["adult-male-50"])
+    spec = write_spec(
+        tmp_path / "s", {"g1": {"kill_always_on": "mug"}}, objects=("knife", "mug", "fork"), hands=["adult-male-50"]
+    )
     report = run_batch(spec, tmp_path / "out", executor="local", workers=2, job_runner=fake_job)
     rows = {r["job_id"]: r for r in report.rows}
     assert rows["mug__g1__adult-male-50"]["status"] == "failed"
@@ -217,7 +234,7 @@ def test_resume_after_killing_the_whole_run(tmp_path):
 
 def test_corrupt_outputs_are_recomputed(tmp_path):
     spec = write_spec(tmp_path / "s", {"g1": {}}, hands=["adult-male-50"])
-    ref = run_batch(spec, tmp_path / "ref", executor="inline", job_runner=fake_job)
+    run_batch(spec, tmp_path / "ref", executor="inline", job_runner=fake_job)  # the reference outputs
     out = tmp_path / "out"
     run_batch(spec, out, executor="inline", job_runner=fake_job)
     knife = out / "knife__g1__adult-male-50.grav.npz"
@@ -259,7 +276,9 @@ def test_dask_and_local_give_identical_outputs(tmp_path):
     distributed = pytest.importorskip("distributed")
     spec = write_spec(tmp_path / "s", {"g1": {"fail_on": "fork"}, "g2": {}})
     run_batch(spec, tmp_path / "local", executor="local", workers=2, job_runner=fake_job)
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None) as cluster:
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None
+    ) as cluster:
         report = run_batch(spec, tmp_path / "dask", scheduler=cluster.scheduler_address, job_runner=fake_job)
     assert report.executor == "dask" and report.workers == 1
     assert_same_outputs(tmp_path / "local", tmp_path / "dask")
@@ -272,8 +291,10 @@ def test_unreachable_scheduler_is_one_sentence(tmp_path):
         run_batch(spec, tmp_path / "out", scheduler="tcp://127.0.0.1:9", job_runner=fake_job, scheduler_timeout_s=2)
 
 
-@pytest.mark.parametrize("address, words", [("localhost", "must look like tcp://host:8786"),
-                                             ("http://127.0.0.1:80", "unknown scheme 'http'")])
+@pytest.mark.parametrize(
+    "address, words",
+    [("localhost", "must look like tcp://host:8786"), ("http://127.0.0.1:80", "unknown scheme 'http'")],
+)
 def test_malformed_scheduler_address_is_one_sentence(tmp_path, address, words):
     pytest.importorskip("distributed")
     spec = write_spec(tmp_path / "s", {"g1": {}}, objects=("knife",), hands=["adult-male-50"])
@@ -297,8 +318,13 @@ def test_a_port_that_is_not_a_scheduler_fails_fast(tmp_path):
     t0 = time.monotonic()
     try:
         with pytest.raises(GravError, match="no Dask scheduler answered"):
-            run_batch(spec, tmp_path / "out", scheduler=f"tcp://127.0.0.1:{server.getsockname()[1]}",
-                      job_runner=fake_job, scheduler_timeout_s=2)
+            run_batch(
+                spec,
+                tmp_path / "out",
+                scheduler=f"tcp://127.0.0.1:{server.getsockname()[1]}",
+                job_runner=fake_job,
+                scheduler_timeout_s=2,
+            )
     finally:
         server.close()
     assert time.monotonic() - t0 < 20
@@ -323,9 +349,13 @@ def test_second_batch_on_the_same_folder_is_refused(tmp_path):
 def test_progress_counts_the_jobs_this_run_computes(tmp_path):
     spec = write_spec(tmp_path / "s", {"g1": {}}, hands=["adult-male-50"])
     calls: list[tuple[int, int]] = []
-    run_batch(spec, tmp_path / "out", executor="inline", job_runner=fake_job, progress=lambda d, t: calls.append((d, t)))
+    run_batch(
+        spec, tmp_path / "out", executor="inline", job_runner=fake_job, progress=lambda d, t: calls.append((d, t))
+    )
     assert calls == [(0, 3), (1, 3), (2, 3), (3, 3)]
     (tmp_path / "out" / "mug__g1__adult-male-50.grav.npz").unlink()
     calls.clear()
-    run_batch(spec, tmp_path / "out", executor="inline", job_runner=fake_job, progress=lambda d, t: calls.append((d, t)))
+    run_batch(
+        spec, tmp_path / "out", executor="inline", job_runner=fake_job, progress=lambda d, t: calls.append((d, t))
+    )
     assert calls == [(0, 1), (1, 1)]

@@ -32,7 +32,20 @@ def test_objects_globs_and_paths_resolve_relative_to_the_spec(tmp_path):
     for i, r in enumerate((0.02, 0.03)):
         trimesh.creation.icosphere(radius=r).export(meshes / f"ball{i}.ply")
     (meshes / "notes.txt").write_text("not a mesh")
-    spec = load_spec(write(tmp_path / "s", {**BASE, "objects": ["mug", "meshes/*.ply", {"path": "meshes/ball0.ply", "name": "small", "units": "m"}, "cylinder:radius_mm=20,height_mm=100"]}))
+    spec = load_spec(
+        write(
+            tmp_path / "s",
+            {
+                **BASE,
+                "objects": [
+                    "mug",
+                    "meshes/*.ply",
+                    {"path": "meshes/ball0.ply", "name": "small", "units": "m"},
+                    "cylinder:radius_mm=20,height_mm=100",
+                ],
+            },
+        )
+    )
     labels = [o.label for o in spec.objects]
     assert labels == ["mug", "ball0", "ball1", "small", "cylinder-height_mm100-radius_mm20"]
     assert spec.objects[1].hash != spec.objects[2].hash
@@ -49,7 +62,12 @@ def test_hand_rules(tmp_path):
                 "hands": [
                     "adult-female-50",
                     {"preset": "adult-male-50", "amputate": "index:DIP"},
-                    {"preset": "adult-male-50", "limit_rom": "index_PIP:flexion:0:60", "stiffen": "index_MCP:0.5", "name": "arthritic"},
+                    {
+                        "preset": "adult-male-50",
+                        "limit_rom": "index_PIP:flexion:0:60",
+                        "stiffen": "index_MCP:0.5",
+                        "name": "arthritic",
+                    },
                     {"preset": "adult-male-50", "scale": 1.1, "side": "left"},
                 ],
             },
@@ -89,8 +107,14 @@ BAD_SPECS = [
     ({**BASE, "objects": [{"path": "x.ply", "colour": "red"}]}, "unknown key 'colour' in an objects entry"),
     ({**BASE, "grasps": ["missing.json"]}, "grasp file not found: missing.json"),
     ({**BASE, "hands": ["adult-giant"]}, "unknown hand 'adult-giant'"),
-    ({**BASE, "hands": [{"preset": "adult-male-50", "amputate": "index"}]}, "amputate must be written like 'index:DIP'"),
-    ({**BASE, "hands": [{"preset": "adult-male-50", "amputate": "index:elbow"}]}, "cannot amputate the index at 'elbow'"),
+    (
+        {**BASE, "hands": [{"preset": "adult-male-50", "amputate": "index"}]},
+        "amputate must be written like 'index:DIP'",
+    ),
+    (
+        {**BASE, "hands": [{"preset": "adult-male-50", "amputate": "index:elbow"}]},
+        "cannot amputate the index at 'elbow'",
+    ),
     ({**BASE, "hands": [{"preset": "adult-male-50", "wings": 2}]}, "unknown key 'wings' in a hands entry"),
     ({**BASE, "step_deg": 0}, "step_deg must be a number of degrees in (0, 45]"),
     ({**BASE, "step_deg": 60}, "step_deg must be a number of degrees in (0, 45]"),
@@ -151,7 +175,12 @@ def test_dry_run_lists_jobs(tmp_path, capsys):
     path = write(tmp_path, {**BASE, "objects": ["knife", "mug"], "hands": ["adult-male-50", "adult-female-50"]})
     assert main(["batch", str(path), "--out", str(tmp_path / "o"), "--dry-run"]) == 0
     out = capsys.readouterr().out.split()
-    assert out == ["knife__grasp_a__adult-male-50", "knife__grasp_a__adult-female-50", "mug__grasp_a__adult-male-50", "mug__grasp_a__adult-female-50"]
+    assert out == [
+        "knife__grasp_a__adult-male-50",
+        "knife__grasp_a__adult-female-50",
+        "mug__grasp_a__adult-male-50",
+        "mug__grasp_a__adult-female-50",
+    ]
     assert not (tmp_path / "o").exists()
 
 
@@ -173,7 +202,11 @@ def test_failure_kinds_and_per_grasp():
 
     a = "no placement of the grasp works on '003_cracker_box': these digits cannot reach: index (45.2 mm), little (53.6 mm)."
     b = "no placement of the grasp works on '004_sugar_box': these digits cannot reach: middle (3.1 mm)."
-    assert reason_kind(a) == reason_kind(b) == "no placement of the grasp works on <name>: these digits cannot reach: <fingers>."
+    assert (
+        reason_kind(a)
+        == reason_kind(b)
+        == "no placement of the grasp works on <name>: these digits cannot reach: <fingers>."
+    )
     rows = [
         {"grasp": "g1", "status": "ok", "error": ""},
         {"grasp": "g1", "status": "failed", "error": a},
@@ -190,8 +223,12 @@ def test_failure_lines_name_the_real_objects():
     a = "no placement of the grasp works on '003_cracker_box': these digits cannot reach: index (45.2 mm)."
     b = "no placement of the grasp works on '004_sugar_box': these digits cannot reach: middle (3.1 mm)."
     c = "the object 'mug' has no frame 'rim'."
-    rows = [{"job_id": "j1", "status": "failed", "error": a}, {"job_id": "j2", "status": "ok", "error": ""},
-            {"job_id": "j3", "status": "failed", "error": b}, {"job_id": "j4", "status": "skipped", "error": c}]
+    rows = [
+        {"job_id": "j1", "status": "failed", "error": a},
+        {"job_id": "j2", "status": "ok", "error": ""},
+        {"job_id": "j3", "status": "failed", "error": b},
+        {"job_id": "j4", "status": "skipped", "error": c},
+    ]
     groups = failure_groups(rows)
     assert [(g["count"], g["example"], g["jobs"]) for g in groups] == [(2, a, ["j1", "j3"]), (1, c, ["j4"])]
     lines = failure_lines(rows)

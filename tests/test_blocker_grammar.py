@@ -16,8 +16,10 @@ from grav_design.simulate.blockers import Blocker, as_blockers, blocker_from_dic
 SAME = [
     ("forbid:box:10,0,0,0,10,10", {"kind": "forbid", "shape": "box", "min_mm": [0, 0, 0], "max_mm": [10, 10, 10]}),
     ("forbid:sphere:50,0,0,5", {"kind": "forbid", "shape": "sphere", "centre_mm": [50, 0, 0], "radius_mm": 5}),
-    ("forbid:capsule:0,50,0,0,70,0,2",
-     {"kind": "forbid", "shape": "capsule", "a_mm": [0, 50, 0], "b_mm": [0, 70, 0], "radius_mm": 2}),
+    (
+        "forbid:capsule:0,50,0,0,70,0,2",
+        {"kind": "forbid", "shape": "capsule", "a_mm": [0, 50, 0], "b_mm": [0, 70, 0], "radius_mm": 2},
+    ),
 ]
 
 
@@ -43,10 +45,13 @@ def test_box_containment_numbers():
     assert s.kind == "box" and s.label == "forbid:box:0,0,0,10,10,10"
 
 
-@pytest.mark.parametrize("bad", [
-    {"kind": "forbid", "shape": "box", "min": [0, 0, 0], "max": [10, 10, 10]},
-    {"kind": "forbid", "shape": "sphere", "centre_m": [0, 0, 0], "radius_mm": 5},
-])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        {"kind": "forbid", "shape": "box", "min": [0, 0, 0], "max": [10, 10, 10]},
+        {"kind": "forbid", "shape": "sphere", "centre_m": [0, 0, 0], "radius_mm": 5},
+    ],
+)
 def test_a_dict_without_mm_suffix_is_refused_in_both(bad):
     with pytest.raises(GravError, match="without the _mm suffix") as sim:
         as_blockers([bad])
@@ -58,19 +63,22 @@ def test_a_dict_without_mm_suffix_is_refused_in_both(bad):
 
 
 def test_bad_shapes_are_one_sentence_not_a_note():
-    for bad, words in [("forbid:cube:0,0,0,1,1,1", "the shape must be one of"),
-                       ({"kind": "forbid", "shape": "box", "min_mm": [0, 0], "max_mm": [1, 1, 1]}, "must have 3 numbers"),
-                       ({"kind": "forbid", "shape": "sphere", "centre_mm": [0, 0, 0], "radius_mm": float("nan")},
-                        "finite"),
-                       ({"kind": "forbid", "shape": "faces", "group": "blade", "margin_mm": "wide"}, "must be numbers"),
-                       (42, "cannot use int as a blocker")]:
+    for bad, words in [
+        ("forbid:cube:0,0,0,1,1,1", "the shape must be one of"),
+        ({"kind": "forbid", "shape": "box", "min_mm": [0, 0], "max_mm": [1, 1, 1]}, "must have 3 numbers"),
+        ({"kind": "forbid", "shape": "sphere", "centre_mm": [0, 0, 0], "radius_mm": float("nan")}, "finite"),
+        ({"kind": "forbid", "shape": "faces", "group": "blade", "margin_mm": "wide"}, "must be numbers"),
+        (42, "cannot use int as a blocker"),
+    ]:
         with pytest.raises(GravError, match=words):
             parse_forbid([bad])
 
 
 def test_obstruct_is_skipped_and_shapes_pass_through():
     keep = Shape(parse_blocker("forbid:sphere:0,0,0,1"))
-    shapes, notes = parse_forbid([keep, "obstruct:box:0,0,0,1,1,1", Blocker("forbid", "box", (0, 0, 0, 0.001, 0.001, 0.001))])
+    shapes, notes = parse_forbid(
+        [keep, "obstruct:box:0,0,0,1,1,1", Blocker("forbid", "box", (0, 0, 0, 0.001, 0.001, 0.001))]
+    )
     assert [s.kind for s in shapes] == ["sphere", "box"] and shapes[0] is keep and not notes
 
 

@@ -56,7 +56,7 @@ def test_snapping_makes_nudged_bounds_share_one_grid(store, tmp_path):
     g0 = sdf.mesh_sdf(v, f, spacing=0.002, band=0.01, bounds=b, cache=False)
     off = np.rint((g0.origin - g1.origin) / 0.002).astype(int)
     assert np.all(off >= 0)
-    sub = g1.values[off[0]:off[0] + g0.shape[0], off[1]:off[1] + g0.shape[1], off[2]:off[2] + g0.shape[2]]
+    sub = g1.values[off[0] : off[0] + g0.shape[0], off[1] : off[1] + g0.shape[1], off[2] : off[2] + g0.shape[2]]
     assert np.array_equal(sub, g0.values)
 
 
@@ -90,8 +90,10 @@ def test_concurrent_writers_leave_one_complete_entry(store, tmp_path):
     v, f = _box()
     grid = sdf.mesh_sdf(v, f, spacing=0.002, band=0.01, cache=False)
     key = "k" * 64
-    threads = [threading.Thread(target=store.save, args=(key, grid.origin, grid.spacing, grid.values, grid.band))
-               for _ in range(8)]
+    threads = [
+        threading.Thread(target=store.save, args=(key, grid.origin, grid.spacing, grid.values, grid.band))
+        for _ in range(8)
+    ]
     for t in threads:
         t.start()
     for t in threads:
@@ -133,12 +135,20 @@ def test_the_cli_no_cache_flag_writes_nothing_and_the_default_does(tmp_path):
         "sys.exit(main(sys.argv[1:]))\n"
     )
     args = ["simulate", "--object", "box", "--grasp", "medium_wrap", "--fingers", "index", "--step", "20"]
-    run = subprocess.run([sys.executable, "-c", env_code, "--no-cache", *args, "--out", str(tmp_path / "a.grav.npz")],
-                         capture_output=True, text=True, timeout=300)
+    run = subprocess.run(
+        [sys.executable, "-c", env_code, "--no-cache", *args, "--out", str(tmp_path / "a.grav.npz")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert run.returncode == 0, run.stderr
     assert not (tmp_path / "c").exists()
-    run = subprocess.run([sys.executable, "-c", env_code, *args, "--out", str(tmp_path / "b.grav.npz")],
-                         capture_output=True, text=True, timeout=300)
+    run = subprocess.run(
+        [sys.executable, "-c", env_code, *args, "--out", str(tmp_path / "b.grav.npz")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert run.returncode == 0, run.stderr
     assert len(list((tmp_path / "c" / "sdf").glob("*.npz"))) == 1
     a, b = np.load(tmp_path / "a.grav.npz"), np.load(tmp_path / "b.grav.npz")

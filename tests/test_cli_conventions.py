@@ -35,7 +35,7 @@ def test_short_options_mean_one_thing_everywhere():
             if "--out" in longs:
                 with_out.append((path, "-o" in shorts))
     assert with_out, "no command has --out"
-    assert all(has for _, has in with_out), [p for p, has in with_out if not has]   # -o = --out everywhere
+    assert all(has for _, has in with_out), [p for p, has in with_out if not has]  # -o = --out everywhere
     assert meaning["-o"] == {"--out"}
     for s, longs in meaning.items():
         assert len(longs) == 1, f"{s} means {sorted(longs)} in {where[s]}"
@@ -51,7 +51,7 @@ def test_tables_fold_instead_of_cutting_values(capsys):
     from grav_design.cli._tables import fold
     from grav_design.grasp.templates import TEMPLATES
 
-    assert main(["templates", "list"]) == 0          # piped: wide, one row per line, every name whole
+    assert main(["templates", "list"]) == 0  # piped: wide, one row per line, every name whole
     out = capsys.readouterr().out
     assert "…" not in out
     for name in TEMPLATES:

@@ -20,8 +20,9 @@ def _fail(capsys, argv, match):
 def test_out_below_a_file(tmp_path, capsys, sub):
     blocker = tmp_path / "plain.json"
     blocker.write_text("{}")
-    _fail(capsys, ["hand", "variant", "adult-male-50", "--out", str(blocker / sub)],
-          f"{blocker} is a file, not a folder")
+    _fail(
+        capsys, ["hand", "variant", "adult-male-50", "--out", str(blocker / sub)], f"{blocker} is a file, not a folder"
+    )
     assert blocker.read_text() == "{}"
 
 
@@ -50,8 +51,14 @@ def _small_grav(path):
 
     rng = np.random.default_rng(0)
     n = 200
-    GraV(points=rng.uniform(-0.02, 0.02, (n, 3)), cost=rng.uniform(0, 90, n), finger=np.ones(n), element=np.zeros(n),
-         joint_angles=np.zeros((n, 21)), metadata={"step_deg": 5.0, "backend": "fast"}).save(path)
+    GraV(
+        points=rng.uniform(-0.02, 0.02, (n, 3)),
+        cost=rng.uniform(0, 90, n),
+        finger=np.ones(n),
+        element=np.zeros(n),
+        joint_angles=np.zeros((n, 21)),
+        metadata={"step_deg": 5.0, "backend": "fast"},
+    ).save(path)
     return path
 
 

@@ -6,7 +6,6 @@ derivation, the co-moved angles, forward kinematics through the public Hand API,
 
 from __future__ import annotations
 
-import copy
 import itertools
 import math
 import time
@@ -22,8 +21,10 @@ from grav_design.hand.names import DOFS, FINGER_DOFS, FINGERS
 HAND = get_hand("adult-male-50")
 from grav_design.demo import DEMO_WIDGETS as WORKSHOP  # noqa: E402 - the workshop's four widgets
 
-FLEX = {"thumb": ("thumb_CMC:flexion", "thumb_MCP:flexion", "thumb_IP:flexion"),
-        **{f: (f"{f}_MCP:flexion", f"{f}_PIP:flexion", f"{f}_DIP:flexion") for f in FINGERS[1:]}}
+FLEX = {
+    "thumb": ("thumb_CMC:flexion", "thumb_MCP:flexion", "thumb_IP:flexion"),
+    **{f: (f"{f}_MCP:flexion", f"{f}_PIP:flexion", f"{f}_DIP:flexion") for f in FINGERS[1:]},
+}
 
 
 # ------------------------------------------------------------------------------------ model
@@ -31,7 +32,10 @@ def test_presets_follow_the_individuation_indices():
     """E of each preset re-derived from the published indices (4 (1 - I) split over the neighbours)."""
     from grav_design.hand.comovement import comovement_matrix
 
-    for name, index in (("typical", (0.98, 0.97, 0.96, 0.95, 0.96)), ("free-hand", (0.983, 0.982, 0.937, 0.907, 0.943))):
+    for name, index in (
+        ("typical", (0.98, 0.97, 0.96, 0.95, 0.96)),
+        ("free-hand", (0.983, 0.982, 0.937, 0.907, 0.943)),
+    ):
         E = comovement_matrix(name)
         assert E.shape == (5, 5) and np.all(np.diag(E) == 0)
         for f in range(5):
@@ -44,13 +48,16 @@ def test_presets_follow_the_individuation_indices():
     assert comovement_matrix("free-hand")[3].sum() == pytest.approx(4 * (1 - 0.907))
 
 
-@pytest.mark.parametrize("value, words", [
-    ({"index": {"middle": 1.5}}, "[0, 1]"),
-    ({"index": {"middle": -0.1}}, "[0, 1]"),
-    ({"index": {"index": 0.1}}, "itself"),
-    ({"pinky": {"ring": 0.1}}, "unknown finger"),
-    ("sometimes", "unknown co-movement preset"),
-])
+@pytest.mark.parametrize(
+    "value, words",
+    [
+        ({"index": {"middle": 1.5}}, "[0, 1]"),
+        ({"index": {"middle": -0.1}}, "[0, 1]"),
+        ({"index": {"index": 0.1}}, "itself"),
+        ({"pinky": {"ring": 0.1}}, "unknown finger"),
+        ("sometimes", "unknown co-movement preset"),
+    ],
+)
 def test_bad_comovement_in_a_hand_spec_is_one_sentence(value, words):
     from grav_design.hand.spec import HandSpec
 
@@ -81,8 +88,13 @@ def _comoved(E, q0, q, moving, free, hand):
         a = q0.copy()
         for k in range(3):
             gd = DOFS.index(FLEX[g][k])
-            dq = sum(E[FINGERS.index(f), FINGERS.index(g)] * (q[DOFS.index(FLEX[f][k])] - q0[DOFS.index(FLEX[f][k])])
-                     * rng[gd] / rng[DOFS.index(FLEX[f][k])] for f in moving)
+            dq = sum(
+                E[FINGERS.index(f), FINGERS.index(g)]
+                * (q[DOFS.index(FLEX[f][k])] - q0[DOFS.index(FLEX[f][k])])
+                * rng[gd]
+                / rng[DOFS.index(FLEX[f][k])]
+                for f in moving
+            )
             a[gd] = min(max(q0[gd] + dq, hand.rom_min[gd]), hand.rom_max[gd])
         total = sum(abs(a[DOFS.index(d)] - q0[DOFS.index(d)]) for d in FLEX[g])
         if math.degrees(total) > 5.0:
@@ -140,8 +152,9 @@ def test_a_shadow_on_a_widget_moves_it_and_the_milp_equals_brute_force():
     shadows = (np.array([[5.2, 0.0, 0.0], [1.0, 0.0, 3.0]]), np.array([0, 6]))
     plain = solve_placement(PlacementProblem(pos, allowed, coef, md))
     assert plain.assign.tolist() == [0, 5]
-    prob = PlacementProblem(pos, allowed, coef, md, shadow_points=shadows[0], shadow_owner=shadows[1],
-                            shadow_dist=np.array([1.0, 1.0]))
+    prob = PlacementProblem(
+        pos, allowed, coef, md, shadow_points=shadows[0], shadow_owner=shadows[1], shadow_dist=np.array([1.0, 1.0])
+    )
     res = solve_placement(prob)
     val, best = _brute(prob, shadows)
     assert res.optimal and res.objective == pytest.approx(val)
@@ -163,8 +176,9 @@ def test_random_shadow_instances_equal_brute_force():
         np.fill_diagonal(md, 0)
         S = 20
         shadows = (rng.uniform(0, 10, (S, 3)), rng.integers(0, C, S))
-        prob = PlacementProblem(pos, allowed, coef, md, shadow_points=shadows[0], shadow_owner=shadows[1],
-                                shadow_dist=np.full(W, 2.5))
+        prob = PlacementProblem(
+            pos, allowed, coef, md, shadow_points=shadows[0], shadow_owner=shadows[1], shadow_dist=np.full(W, 2.5)
+        )
         val, best = _brute(prob, shadows)
         res = solve_placement(prob, time_limit=20)
         if val is None:
@@ -253,7 +267,10 @@ def _clear_of_shadows(lay, grav, E, hand, spacing_mm):
         for e in w["co_moved"]:
             for v in lay["widgets"]:
                 if v["name"] != w["name"]:
-                    if np.linalg.norm(np.asarray(v["position_mm"]) - e["tip_mm"]) < spacing_mm + v["size_mm"] / 2 - 1e-6:
+                    if (
+                        np.linalg.norm(np.asarray(v["position_mm"]) - e["tip_mm"])
+                        < spacing_mm + v["size_mm"] / 2 - 1e-6
+                    ):
                         return False
     return True
 
@@ -301,8 +318,23 @@ def test_layout_cli_comovement_option(knife, tmp_path, capsys):
     err = capsys.readouterr().err
     assert "--comovement must be one of" in err and "Traceback" not in err and err.strip().count("\n") == 0
     out = tmp_path / "lay.json"
-    assert main(["layout", str(gpath), "--widgets", str(wpath), "--comovement", "typical", "--max-candidates", "400",
-                 "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "layout",
+                str(gpath),
+                "--widgets",
+                str(wpath),
+                "--comovement",
+                "typical",
+                "--max-candidates",
+                "400",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     lay = json.loads(out.read_text())
     assert lay["constraints"]["comovement"]["preset"] == "typical"
     for w in lay["widgets"]:
@@ -312,8 +344,15 @@ def test_layout_cli_comovement_option(knife, tmp_path, capsys):
 
 # ---------------------------------------------------------------------------- pinch targets
 def free_hand_grasp():
-    return SimpleNamespace(hand=HAND, object=None, wrist_pose=np.eye(4), angles=np.zeros(21),
-                           free_fingers=tuple(FINGERS), roles={f: "free" for f in FINGERS}, template=None)
+    return SimpleNamespace(
+        hand=HAND,
+        object=None,
+        wrist_pose=np.eye(4),
+        angles=np.zeros(21),
+        free_fingers=tuple(FINGERS),
+        roles={f: "free" for f in FINGERS},
+        template=None,
+    )
 
 
 @pytest.fixture(scope="module")
@@ -361,7 +400,8 @@ def test_thumb_finger_pinch_targets_exist_in_the_free_hand_and_re_compute(finger
         assert g.cost[k] == pytest.approx(g.cost[rows[0]] + g.cost[rows[1]], abs=1e-4)
         # the other digits hold the grasp pose
         moved = set(range(FINGER_DOFS["thumb"].start, FINGER_DOFS["thumb"].stop)) | set(
-            range(FINGER_DOFS[finger].start, FINGER_DOFS[finger].stop))
+            range(FINGER_DOFS[finger].start, FINGER_DOFS[finger].stop)
+        )
         rest = [d for d in range(21) if d not in moved]
         np.testing.assert_allclose(g.joint_angles[k, rest], 0.0, atol=1e-7)
 
@@ -375,7 +415,7 @@ def test_pinch_targets_survive_a_file_round_trip_and_analyze_reports_their_volum
     rep = pinch_targets(g, 2.0)["thumb:index"]
     pts = g.points[g.opposition_mask("thumb:index")]
     n_vox = len({tuple(v) for v in np.floor(pts / 0.002).astype(int).tolist()})
-    assert rep["points"] == len(pts) and rep["volume_cm3"] == pytest.approx(n_vox * 0.2 ** 3, abs=1e-4)
+    assert rep["points"] == len(pts) and rep["volume_cm3"] == pytest.approx(n_vox * 0.2**3, abs=1e-4)
     assert rep["cost_min_deg"] == pytest.approx(float(g.cost[g.opposition_mask("thumb:index")].min()), abs=1e-3)
     # the finger's own points leave the pinch targets out
     assert not np.any(g.finger_mask("index") & (g.element == 3))
@@ -410,8 +450,9 @@ def test_pinch_targets_are_pulp_contacts_re_computed_from_the_capsules(finger, f
         cf = HAND.finger_capsules(finger, q[FINGER_DOFS[finger]])
         for i in range(len(ct.radius)):
             for j in range(len(cf.radius)):
-                gap_mm = (_segment_distance(ct.a[0, i], ct.b[0, i], cf.a[0, j], cf.b[0, j])
-                          - ct.radius[i] - cf.radius[j]) * 1000
+                gap_mm = (
+                    _segment_distance(ct.a[0, i], ct.b[0, i], cf.a[0, j], cf.b[0, j]) - ct.radius[i] - cf.radius[j]
+                ) * 1000
                 tips = i == len(ct.radius) - 1 and j == len(cf.radius) - 1
                 assert gap_mm >= -(2 * PULP_COMPRESSION_MM if tips else contact_mm) - 1e-3, (k, i, j, gap_mm)
                 if tips:
@@ -429,8 +470,9 @@ def test_thumb_little_pads_meet_only_as_soft_pulps(monkeypatch):
     from grav_design.simulate import opposition, simulate
 
     monkeypatch.setattr(opposition, "PULP_COMPRESSION_MM", 0.0)
-    g = simulate(free_hand_grasp(), fingers=["thumb", "little"], step_deg=5.0, elements=("pad",),
-                 opposition=["thumb:little"])
+    g = simulate(
+        free_hand_grasp(), fingers=["thumb", "little"], step_deg=5.0, elements=("pad",), opposition=["thumb:little"]
+    )
     meta = g.metadata["opposition"]["thumb:little"]
     assert meta["pad_pairs_checked"] > 1000 and meta["pad_pairs_touching"] == 0
     assert g.opposition_mask("thumb:little").sum() == 0 and meta["pulp_overlap_mm"] == 0.0
@@ -442,8 +484,9 @@ def test_a_pinch_widget_sits_on_a_pinch_target(free_pinch):
     from grav_design.layout.optimize import optimize_layout
 
     g = free_pinch
-    lay = optimize_layout(g, [{"name": "grab", "fingers": ["index+thumb"], "size_mm": 4}], rest_clearance_mm=0,
-                          time_limit_s=20).to_dict()
+    lay = optimize_layout(
+        g, [{"name": "grab", "fingers": ["index+thumb"], "size_mm": 4}], rest_clearance_mm=0, time_limit_s=20
+    ).to_dict()
     w = lay["widgets"][0]
     assert w["finger"] == "thumb+index"
     pts = g.points[g.opposition_mask("thumb:index")] * 1000
@@ -451,13 +494,16 @@ def test_a_pinch_widget_sits_on_a_pinch_target(free_pinch):
     assert set(w["configuration_deg"]) == set(DOFS[FINGER_DOFS["thumb"]] + DOFS[FINGER_DOFS["index"]])
 
 
-@pytest.mark.parametrize("pairs, words", [
-    (["thumb:middle"], "holds the object"),
-    (["thumb:thumb"], "twice"),
-    (["index:middle"], "no thumb"),
-    (["thumb-index"], "joined by ':'"),
-    (["thumb:pinky"], "unknown digit"),
-])
+@pytest.mark.parametrize(
+    "pairs, words",
+    [
+        (["thumb:middle"], "holds the object"),
+        (["thumb:thumb"], "twice"),
+        (["index:middle"], "no thumb"),
+        (["thumb-index"], "joined by ':'"),
+        (["thumb:pinky"], "unknown digit"),
+    ],
+)
 def test_bad_opposition_pairs_are_one_sentence(knife, pairs, words):
     from grav_design.simulate import simulate
 
@@ -484,8 +530,21 @@ def test_a_pinch_widget_without_its_pair_is_one_sentence(knife):
 def test_simulate_cli_opposition_on_a_grasping_digit_exits_2(tmp_path, capsys):
     from grav_design.cli import main
 
-    rc = main(["simulate", "--object", "knife", "--grasp", "index_finger_extension", "--step", "20",
-               "--opposition", "thumb:ring", "--out", str(tmp_path / "x.grav.npz")])
+    rc = main(
+        [
+            "simulate",
+            "--object",
+            "knife",
+            "--grasp",
+            "index_finger_extension",
+            "--step",
+            "20",
+            "--opposition",
+            "thumb:ring",
+            "--out",
+            str(tmp_path / "x.grav.npz"),
+        ]
+    )
     err = capsys.readouterr().err
     assert rc == 2 and "holds the object" in err and "Traceback" not in err
     assert not (tmp_path / "x.grav.npz").exists()
@@ -521,12 +580,26 @@ def test_report_draws_the_co_moved_fingertips(tmp_path):
     from grav_design.viz import report
     from grav_design.viz.comovement import co_moved_traces
 
-    layout = {"widgets": [
-        {"name": "a", "finger": "ring", "position_mm": [0.0, 0.0, -60.0], "normal": [0, 0, 1], "size_mm": 12,
-         "co_moved": [{"finger": "little", "tip_mm": [-30.0, 5.0, -50.0], "to_nearest_other_widget_mm": 22.5}]},
-        {"name": "b", "finger": "little", "position_mm": [-40.0, 0.0, -60.0], "normal": [0, 0, 1], "size_mm": 12,
-         "co_moved": []},
-    ]}
+    layout = {
+        "widgets": [
+            {
+                "name": "a",
+                "finger": "ring",
+                "position_mm": [0.0, 0.0, -60.0],
+                "normal": [0, 0, 1],
+                "size_mm": 12,
+                "co_moved": [{"finger": "little", "tip_mm": [-30.0, 5.0, -50.0], "to_nearest_other_widget_mm": 22.5}],
+            },
+            {
+                "name": "b",
+                "finger": "little",
+                "position_mm": [-40.0, 0.0, -60.0],
+                "normal": [0, 0, 1],
+                "size_mm": 12,
+                "co_moved": [],
+            },
+        ]
+    }
     traces = co_moved_traces(layout)
     assert [t.meta["role"] for t in traces] == ["co-moved", "co-moved-lines"]
     assert list(traces[0].x) == [-30.0] and list(traces[0].z) == [-50.0] and "22.5 mm" in traces[0].hovertext[0]

@@ -19,8 +19,16 @@ from grav_design.grav import load_grav
 
 SCENARIOS = ("knife", "knife-injured", "fork", "pitcher")
 LAYOUT_KEYS = {"widgets", "objective", "optimal", "gap", "seconds", "constraints"}
-WIDGET_KEYS = {"name", "finger", "position_mm", "normal", "cost_deg", "to_boundary_mm",
-               "to_nearest_widget_mm", "to_rest_mm"}
+WIDGET_KEYS = {
+    "name",
+    "finger",
+    "position_mm",
+    "normal",
+    "cost_deg",
+    "to_boundary_mm",
+    "to_nearest_widget_mm",
+    "to_rest_mm",
+}
 
 
 def _cli(argv: list[str]) -> tuple[int, str, str]:
@@ -59,11 +67,25 @@ def test_demo_cli_succeeds_and_prints_the_summary(demo_run):
 def test_every_listed_file_exists_and_nothing_is_left_half_written(demo_run):
     out = demo_run[0]
     summary = json.loads((out / "summary.json").read_text())
-    expected = {f"{s}{ext}" for s in SCENARIOS
-                for ext in (".grav.npz", ".ply", ".glb", ".grasp.json", ".png", "-hand.glb", "-object.glb")}
-    expected |= {"knife-layout.json", "knife-injured-layout.json", "knife-compare.json", "knife-compare.png",
-                 "report.html", "summary.json", "widgets.json", "knife-analysis.png", "knife-analysis/analysis.json",
-                 "knife-analysis/metrics.json", "knife-analysis/boundaries.json", "knife-analysis/haptic_patches.json"}
+    expected = {
+        f"{s}{ext}"
+        for s in SCENARIOS
+        for ext in (".grav.npz", ".ply", ".glb", ".grasp.json", ".png", "-hand.glb", "-object.glb")
+    }
+    expected |= {
+        "knife-layout.json",
+        "knife-injured-layout.json",
+        "knife-compare.json",
+        "knife-compare.png",
+        "report.html",
+        "summary.json",
+        "widgets.json",
+        "knife-analysis.png",
+        "knife-analysis/analysis.json",
+        "knife-analysis/metrics.json",
+        "knife-analysis/boundaries.json",
+        "knife-analysis/haptic_patches.json",
+    }
     listed = set(summary["files"])
     assert expected <= listed, sorted(expected - listed)
     for name in listed:
@@ -164,7 +186,7 @@ def test_compared_pictures_share_one_scale_and_show_every_widget(demo_run):
     for name in ("knife.png", "knife-injured.png", "knife-analysis.png"):
         assert renders[name]["cost_range_deg"] == pytest.approx([0.0, knife_max], abs=1e-2)
         assert "shared" in renders[name]["scale"]
-        assert render_info(out / name)["cost_range_deg"] == renders[name]["cost_range_deg"]   # what the PNG used
+        assert render_info(out / name)["cost_range_deg"] == renders[name]["cost_range_deg"]  # what the PNG used
     for name in ("fork.png", "pitcher.png"):
         own = float(load_grav(out / name.replace(".png", ".grav.npz")).cost.max())
         assert renders[name]["cost_range_deg"] == pytest.approx([0.0, own], abs=1e-2)
@@ -188,8 +210,8 @@ def test_one_report_holds_the_whole_scenario(demo_run):
         assert f'<section id="{sid}"' in page
     for sid in ("knife", "knife-injured", "fork", "pitcher"):
         assert f'id="{sid}-figure"' in page and f'data-scene="{sid}"' in page
-    assert "data:image/png;base64," in page                    # the comparison chart and analysis picture inline
-    assert "fitted to a different pose" not in page           # the amputation alone is not a new pose
+    assert "data:image/png;base64," in page  # the comparison chart and analysis picture inline
+    assert "fitted to a different pose" not in page  # the amputation alone is not a new pose
     assert "only the joints the amputation removed differ" in page
 
 
@@ -198,8 +220,9 @@ def test_demo_report_in_a_headless_browser(demo_run, tmp_path):
 
     if CHROMIUM is None:
         pytest.skip("Chromium is not installed (apt-get install chromium)")
-    messages, shot = load_in_chromium(demo_run[0] / "report.html", tmp_path / "demo.png", size=(1280, 4200),
-                                      budget_ms=30000)
+    messages, shot = load_in_chromium(
+        demo_run[0] / "report.html", tmp_path / "demo.png", size=(1280, 4200), budget_ms=30000
+    )
     assert messages == []
     assert cloud_pixels(shot) > 5000
 
@@ -284,15 +307,28 @@ def test_a_failing_pitcher_and_a_missing_layer_are_recorded_and_the_run_succeeds
     monkeypatch.setitem(sys.modules, "grav_design.layout.optimize", None)  # import fails: layer missing
     steps: list[str] = []
     ticks: list[tuple[int, int]] = []
-    summary = demo_mod.run_demo(tmp_path / "d", progress=lambda d, t: ticks.append((d, t)), log=steps.append,
-                                step_deg=15.0, layout_settings={"max_candidates": 300, "time_limit_s": 2.0})
+    summary = demo_mod.run_demo(
+        tmp_path / "d",
+        progress=lambda d, t: ticks.append((d, t)),
+        log=steps.append,
+        step_deg=15.0,
+        layout_settings={"max_candidates": 300, "time_limit_s": 2.0},
+    )
     assert summary["ok"] is True
     rows = {r["name"]: r for r in summary["scenarios"]}
     assert rows["pitcher"]["status"] == "failed" and "no_such_grip" in rows["pitcher"]["reason"]
     assert rows["knife"]["status"] == "ok" and rows["fork"]["status"] == "ok"
-    assert [p["step"] for p in summary["problems"]] == ["knife layout", "knife-injured layout", "pitcher", "co-movement"]
+    assert [p["step"] for p in summary["problems"]] == [
+        "knife layout",
+        "knife-injured layout",
+        "pitcher",
+        "co-movement",
+    ]
     assert rows["knife"]["widgets_placed"] == 0 and "not available" in rows["knife"]["layout_reason"]
-    assert summary["report"]["status"] == "ok" and {r["scenario"]: r["status"] for r in summary["renders"]}["knife"] == "ok"
+    assert (
+        summary["report"]["status"] == "ok"
+        and {r["scenario"]: r["status"] for r in summary["renders"]}["knife"] == "ok"
+    )
     assert "knife-layout.json" not in summary["files"]
     assert {r["scenario"]: r["status"] for r in summary["renders"]}["pitcher"] == "skipped"
     done = [d for d, _ in ticks]
@@ -321,13 +357,14 @@ def test_demo_refuses_a_bad_step_before_writing_anything(tmp_path, step):
     assert not out.exists()
 
 
-
 def test_without_the_viz_layer_the_knife_still_succeeds(tmp_path, monkeypatch):
     """Renders, report and the Unity meshes need grav_design.viz: each says so, the GraVs stay."""
     _fail_template(monkeypatch, "fork")
     _fail_template(monkeypatch, "pitcher")
     monkeypatch.setitem(sys.modules, "grav_design.viz", None)
-    summary = demo_mod.run_demo(tmp_path / "d", step_deg=20.0, layout_settings={"max_candidates": 200, "time_limit_s": 2.0})
+    summary = demo_mod.run_demo(
+        tmp_path / "d", step_deg=20.0, layout_settings={"max_candidates": 200, "time_limit_s": 2.0}
+    )
     assert summary["ok"] is True
     rows = {r["name"]: r for r in summary["scenarios"]}
     assert rows["knife"]["status"] == rows["knife-injured"]["status"] == "ok"

@@ -11,8 +11,12 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 def test_cli_reference_is_current():
-    run = subprocess.run([sys.executable, str(REPO / "docs" / "make_cli_reference.py"), "--check"],
-                         capture_output=True, text=True, cwd=REPO)
+    run = subprocess.run(
+        [sys.executable, str(REPO / "docs" / "make_cli_reference.py"), "--check"],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+    )
     assert run.returncode == 0, run.stdout + run.stderr
 
 

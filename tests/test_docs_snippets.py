@@ -68,7 +68,7 @@ def snippets(page: Path) -> list[tuple[str, str, int]]:
             lang, start, body = m.group(2).lower(), i + 1, []
             i += 1
             while i < len(lines) and not re.match(r"^\s*```\s*$", lines[i]):
-                body.append(lines[i][len(m.group(1)):])
+                body.append(lines[i][len(m.group(1)) :])
                 i += 1
             kind = {"bash": "sh", "sh": "sh", "shell": "sh", "python": "py"}.get(lang)
             if kind and not skip_next:
@@ -81,8 +81,11 @@ def snippets(page: Path) -> list[tuple[str, str, int]]:
             skip_next = True
             i += 1
             continue
-        if line.startswith("    ") and (i == 0 or not lines[i - 1].strip()) and \
-                re.match(r"^    (grav-design|python|pip) ", line):
+        if (
+            line.startswith("    ")
+            and (i == 0 or not lines[i - 1].strip())
+            and re.match(r"^    (grav-design|python|pip) ", line)
+        ):
             flush()
             start, body = i + 1, []
             while i < len(lines) and lines[i].startswith("    "):
@@ -160,8 +163,10 @@ def run_page(page: Path, folder: Path, demo=None) -> None:
             continue
         for ln in code.splitlines():  # a block that starts a server would hang the test: say so
             starts = [k2 for k2 in NEVER_ENDS if ln.strip() == k2 or ln.strip().startswith(k2 + " ")]
-            assert not starts, (f"{page.relative_to(REPO)} line {line}: the block runs '{starts[0]}' "
-                                f"({NEVER_ENDS[starts[0]]}); mark it <!-- not run: REASON -->")
+            assert not starts, (
+                f"{page.relative_to(REPO)} line {line}: the block runs '{starts[0]}' "
+                f"({NEVER_ENDS[starts[0]]}); mark it <!-- not run: REASON -->"
+            )
         lines = cli_lines(code) if kind == "sh" else None
         if demo is not None and kind == "sh" and code.strip() == DEMO_COMMAND:
             steps.append(["demo", code, line])
@@ -174,7 +179,9 @@ def run_page(page: Path, folder: Path, demo=None) -> None:
     for kind, code, line in steps:
         if kind == "demo":
             out, rc, _, stderr = demo
-            assert rc == 0, f"{page.relative_to(REPO)} line {line}: '{DEMO_COMMAND}' failed with code {rc}\n{stderr[-3000:]}"
+            assert rc == 0, (
+                f"{page.relative_to(REPO)} line {line}: '{DEMO_COMMAND}' failed with code {rc}\n{stderr[-3000:]}"
+            )
             shutil.copytree(out, folder / "demo-out")
             continue
         if kind == "cli":
@@ -184,30 +191,58 @@ def run_page(page: Path, folder: Path, demo=None) -> None:
         else:
             cmd = [sys.executable, "-c", code]
         res = subprocess.run(cmd, cwd=folder, env=env, capture_output=True, text=True, timeout=900)
-        assert res.returncode == 0, (f"{page.relative_to(REPO)} line {line}: snippet failed with code "
-                                     f"{res.returncode}\n--- snippet\n{code}--- stderr\n{res.stderr[-3000:]}")
+        assert res.returncode == 0, (
+            f"{page.relative_to(REPO)} line {line}: snippet failed with code "
+            f"{res.returncode}\n--- snippet\n{code}--- stderr\n{res.stderr[-3000:]}"
+        )
 
 
 def test_snippet_extraction(tmp_path):
     page = tmp_path / "index.md"
-    page.write_text("Run `grav-design info a.grav.npz` then\n\n    grav-design demo --out d\n    pip install -e .\n\n"
-                    "```bash\ngrav-design hand show adult-male-50 \\\n    --json\n```\n\n<!-- not run: a cluster -->\n"
-                    "```bash\ngrav-design batch s.yaml --scheduler tcp://x:1\n```\n```python\nprint(1)\n```\n"
-                    "```yaml\na: 1\n```\n")
+    page.write_text(
+        "Run `grav-design info a.grav.npz` then\n\n    grav-design demo --out d\n    pip install -e .\n\n"
+        "```bash\ngrav-design hand show adult-male-50 \\\n    --json\n```\n\n<!-- not run: a cluster -->\n"
+        "```bash\ngrav-design batch s.yaml --scheduler tcp://x:1\n```\n```python\nprint(1)\n```\n"
+        "```yaml\na: 1\n```\n"
+    )
     got = [(k, _runnable(c)) for k, c, _ in snippets(page)]
-    assert got == [("sh", "grav-design info a.grav.npz\n"), ("sh", "grav-design demo --out d\n"),
-                   ("sh", "grav-design hand show adult-male-50      --json\n"), ("py", "print(1)\n")]
+    assert got == [
+        ("sh", "grav-design info a.grav.npz\n"),
+        ("sh", "grav-design demo --out d\n"),
+        ("sh", "grav-design hand show adult-male-50      --json\n"),
+        ("py", "print(1)\n"),
+    ]
     # plain grav-design lines run in one process; anything bash must do stays with bash
-    assert cli_lines("grav-design info a.grav.npz   # a comment\n\ngrav-design objects list\n") == \
-        ["grav-design info a.grav.npz   # a comment", "grav-design objects list"]
-    for needs_bash in ("grav-design info a.grav.npz | head", "grav-design batch *.yaml", "ls\n", "grav-design x > y",
-                       "grav-design a && grav-design b", "OUT=x grav-design info $OUT"):
+    assert cli_lines("grav-design info a.grav.npz   # a comment\n\ngrav-design objects list\n") == [
+        "grav-design info a.grav.npz   # a comment",
+        "grav-design objects list",
+    ]
+    for needs_bash in (
+        "grav-design info a.grav.npz | head",
+        "grav-design batch *.yaml",
+        "ls\n",
+        "grav-design x > y",
+        "grav-design a && grav-design b",
+        "OUT=x grav-design info $OUT",
+    ):
         assert cli_lines(needs_bash) is None, needs_bash
 
 
 def test_the_cli_runner_stops_at_a_failing_command(tmp_path):
-    res = subprocess.run([sys.executable, "-c", CLI_RUNNER, "grav-design objects list", "grav-design info nothing.grav.npz",
-                          "grav-design objects list"], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    res = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            CLI_RUNNER,
+            "grav-design objects list",
+            "grav-design info nothing.grav.npz",
+            "grav-design objects list",
+        ],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert res.returncode == 2
     assert res.stderr.strip().splitlines()[-1] == "exit code 2 from: grav-design info nothing.grav.npz"
     assert res.stdout.count("built-in objects") == 1  # the first listing only: the third command did not run
@@ -217,8 +252,11 @@ def _runs_the_demo(page: Path) -> bool:
     return any(kind == "sh" and _runnable(code).strip() == DEMO_COMMAND for kind, code, _ in snippets(page))
 
 
-@pytest.mark.parametrize("page", [pytest.param(p, marks=pytest.mark.xdist_group("demo")) if _runs_the_demo(p) else p
-                                  for p in PAGES], ids=[p.name for p in PAGES])
+@pytest.mark.parametrize(
+    "page",
+    [pytest.param(p, marks=pytest.mark.xdist_group("demo")) if _runs_the_demo(p) else p for p in PAGES],
+    ids=[p.name for p in PAGES],
+)
 def test_every_snippet_runs_as_written(page, tmp_path, request):
     if not snippets(page):
         pytest.skip(f"{page.name} has no runnable snippet")

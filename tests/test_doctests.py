@@ -56,7 +56,9 @@ def test_public_verb_examples_run(name, tmp_path, monkeypatch):
     tests = _tests(VERBS[name], name)
     assert tests, f"gd.{name} has no Examples section"
     doc = importlib.import_module(VERBS[name]).__dict__[name].__doc__
-    assert "\n    Examples\n    --------\n" in doc, f"gd.{name}: the examples belong under a numpydoc 'Examples' heading"
+    assert "\n    Examples\n    --------\n" in doc, (
+        f"gd.{name}: the examples belong under a numpydoc 'Examples' heading"
+    )
     _run(tests, tmp_path, monkeypatch)
 
 
@@ -83,7 +85,8 @@ def test_the_verbs_are_the_top_level_ones():
 def test_a_wrong_example_fails(tmp_path, monkeypatch):
     """The check can fail: an example whose printed output is wrong is reported."""
     parser = doctest.DocTestParser()
-    wrong = parser.get_doctest(">>> import grav_design as gd\n>>> gd.get_hand('adult-male-50').hand_length_m\n0.2\n",
-                               {}, "wrong", None, 0)
+    wrong = parser.get_doctest(
+        ">>> import grav_design as gd\n>>> gd.get_hand('adult-male-50').hand_length_m\n0.2\n", {}, "wrong", None, 0
+    )
     with pytest.raises(AssertionError, match=r"Expected:\s+0\.2\s+Got:\s+0\.193"):
         _run([wrong], tmp_path, monkeypatch)

@@ -71,14 +71,14 @@ def test_metadata_of_the_wrong_type_gives_a_sentence():
         g.scale(1.1)
     g.metadata["step_deg"] = "abc"
     with pytest.raises(GravError, match="'step_deg' is not a number"):
-        g.step_deg
+        _ = g.step_deg
 
 
 def test_voxel_volume_of_a_known_set_is_exact():
     # 3 x 4 x 5 block of 2 mm voxels, 8 points per voxel
     v = 0.002
     idx = np.stack(np.meshgrid(np.arange(3), np.arange(4), np.arange(5), indexing="ij"), -1).reshape(-1, 3)
-    offsets = (np.stack(np.meshgrid([0.25, 0.75], [0.25, 0.75], [0.25, 0.75], indexing="ij"), -1).reshape(-1, 3))
+    offsets = np.stack(np.meshgrid([0.25, 0.75], [0.25, 0.75], [0.25, 0.75], indexing="ij"), -1).reshape(-1, 3)
     pts = ((idx[:, None, :] + offsets[None]) * v).reshape(-1, 3)
     field = voxelize(pts, np.arange(len(pts), dtype=float), v)
     assert len(field.index) == 60
@@ -103,7 +103,13 @@ def test_select_scale_and_concatenate():
 
 def test_bad_shapes_are_refused():
     with pytest.raises(GravError, match="rows"):
-        GraV(points=np.zeros((3, 3)), cost=np.zeros(2), finger=np.zeros(3), element=np.zeros(3), joint_angles=np.zeros((3, 21)))
+        GraV(
+            points=np.zeros((3, 3)),
+            cost=np.zeros(2),
+            finger=np.zeros(3),
+            element=np.zeros(3),
+            joint_angles=np.zeros((3, 21)),
+        )
     with pytest.raises(GravError, match="finger"):
         GraV(points=np.zeros((1, 3)), cost=np.zeros(1), finger=[7], element=[0], joint_angles=np.zeros((1, 21)))
 
@@ -113,4 +119,13 @@ def test_summary_keys():
     for k in ("points", "step_deg", "backend", "seconds", "object", "grasp", "fingers", "metadata"):
         assert k in s
     for f in s["fingers"]:
-        assert set(f) >= {"finger", "points", "configurations_evaluated", "configurations_reachable", "cost_min_deg", "cost_max_deg", "volume_cm3", "bbox_mm"}
+        assert set(f) >= {
+            "finger",
+            "points",
+            "configurations_evaluated",
+            "configurations_reachable",
+            "cost_min_deg",
+            "cost_max_deg",
+            "volume_cm3",
+            "bbox_mm",
+        }

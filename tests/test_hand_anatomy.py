@@ -10,11 +10,11 @@ import math
 
 import numpy as np
 import pytest
+
 from grav_design.cli import main
 from grav_design.errors import GravError
-from grav_design.hand import PRESETS, FINGERS, HandSpec, get_hand, with_joint_model
-from grav_design.hand.names import DOFS, FINGER_DOFS, SEGMENTS
-
+from grav_design.hand import FINGERS, PRESETS, HandSpec, get_hand, with_joint_model
+from grav_design.hand.names import DOFS, SEGMENTS
 
 
 class _Result:
@@ -27,16 +27,27 @@ def _cli(capsys, argv) -> _Result:
     c = capsys.readouterr()
     return _Result(code, c.out + c.err)
 
+
 # published numbers, typed in from hand-reference.md (not read from the product)
 TANG_AA_MM, TANG_AA_SD = 102.8, 9.9  # Tang et al. 2008 [R25], §3.5
 TANG_FE_MM, TANG_FE_SD = 130.7, 14.1
 MAX_SPREAD_DEG = {("index", "middle"): 17.2, ("middle", "ring"): 14.3, ("ring", "little"): 32.1}  # [R5] §1.4
 BUCHHOLZ_HL = {  # [R1] §1.1
-    ("thumb", "metacarpal"): 0.251, ("thumb", "proximal"): 0.196, ("thumb", "distal"): 0.158,
-    ("index", "proximal"): 0.245, ("index", "middle"): 0.143, ("index", "distal"): 0.097,
-    ("middle", "proximal"): 0.266, ("middle", "middle"): 0.170, ("middle", "distal"): 0.108,
-    ("ring", "proximal"): 0.244, ("ring", "middle"): 0.165, ("ring", "distal"): 0.107,
-    ("little", "proximal"): 0.204, ("little", "middle"): 0.117, ("little", "distal"): 0.093,
+    ("thumb", "metacarpal"): 0.251,
+    ("thumb", "proximal"): 0.196,
+    ("thumb", "distal"): 0.158,
+    ("index", "proximal"): 0.245,
+    ("index", "middle"): 0.143,
+    ("index", "distal"): 0.097,
+    ("middle", "proximal"): 0.266,
+    ("middle", "middle"): 0.170,
+    ("middle", "distal"): 0.108,
+    ("ring", "proximal"): 0.244,
+    ("ring", "middle"): 0.165,
+    ("ring", "distal"): 0.107,
+    ("little", "proximal"): 0.204,
+    ("little", "middle"): 0.117,
+    ("little", "distal"): 0.093,
 }
 RADIAL = {"index": 1.0, "middle": 1.0, "ring": -1.0, "little": -1.0}  # +1: positive abduction is radial (docs/hand.md)
 
@@ -52,10 +63,10 @@ def female_free():
 
 
 def _csv_rows(grav) -> tuple[list[str], np.ndarray, list[str]]:
-    from grav_design.io.export import export_grav
-
     import tempfile
     from pathlib import Path
+
+    from grav_design.io.export import export_grav
 
     with tempfile.TemporaryDirectory() as tmp:
         p = Path(tmp) / "g.csv"
@@ -103,13 +114,20 @@ def test_thumb_pronation_couples_to_flexion_and_abduction():
     # relative rotation of the metacarpal frame about its own axis beyond the swing
     from scipy.spatial.transform import Rotation
 
-    swing_only = np.asarray(h.rest_rotation["thumb"]) @ Rotation.from_euler("y", q1[1]).as_matrix() @ \
-        Rotation.from_euler("x", q1[0]).as_matrix()
+    swing_only = (
+        np.asarray(h.rest_rotation["thumb"])
+        @ Rotation.from_euler("y", q1[1]).as_matrix()
+        @ Rotation.from_euler("x", q1[0]).as_matrix()
+    )
     axial = swing_only.T @ r1[0]
     assert np.allclose(axial[:, 2], [0, 0, 1], atol=1e-12)  # a pure rotation about z
     psi = math.degrees(math.atan2(axial[1, 0], axial[0, 0]))
-    p0 = math.degrees(math.atan2((np.asarray(h.rest_rotation["thumb"]).T @ r0[0])[1, 0],
-                                 (np.asarray(h.rest_rotation["thumb"]).T @ r0[0])[0, 0]))
+    p0 = math.degrees(
+        math.atan2(
+            (np.asarray(h.rest_rotation["thumb"]).T @ r0[0])[1, 0],
+            (np.asarray(h.rest_rotation["thumb"]).T @ r0[0])[0, 0],
+        )
+    )
     # pronation turns the right thumb's frame by Rz(−ψ): 0.2°/° of flexion and of abduction
     assert p0 - psi == pytest.approx(0.2 * 30 + 0.2 * 40, abs=1e-9)
     # ... which is pronation in the sense of thumb_rest_rotation (pad from palmar towards ulnar):
@@ -148,7 +166,9 @@ def free_gravs():
 
     h = get_hand("adult-male-50")
     fingers = ["index", "middle", "ring", "little"]
-    return {jm: simulate_free_hand(h, fingers=fingers, step_deg=5.0, joint_model=jm) for jm in ("anatomical", "independent")}
+    return {
+        jm: simulate_free_hand(h, fingers=fingers, step_deg=5.0, joint_model=jm) for jm in ("anatomical", "independent")
+    }
 
 
 def test_anatomical_grav_satisfies_the_limits_from_its_csv(free_gravs):
@@ -176,7 +196,9 @@ def test_anatomical_grav_satisfies_the_limits_from_its_csv(free_gravs):
             assert np.ptp(abd[flexed]) <= 5.0 + 1e-3 and np.all(np.abs(abd[flexed]) <= 2.5 + 1e-3)
         for (ra, ul), lim in MAX_SPREAD_DEG.items():
             if f in (ra, ul):
-                spread = RADIAL[ra] * rows[:, col[f"{ra}_MCP:abduction"]] - RADIAL[ul] * rows[:, col[f"{ul}_MCP:abduction"]]
+                spread = (
+                    RADIAL[ra] * rows[:, col[f"{ra}_MCP:abduction"]] - RADIAL[ul] * rows[:, col[f"{ul}_MCP:abduction"]]
+                )
                 assert spread.max() <= lim + 1e-3, (f, ra, ul, spread.max())
         n_checked += len(rows)
     assert n_checked == len(g)
@@ -241,8 +263,10 @@ def Hand_roundtrip(h):
 
 
 # -------------------------------------------------------------------- bad input
-@pytest.mark.parametrize("key,value", [("dip_pip_ratio", 0.0), ("dip_pip_ratio", -1.0), ("dip_pip_tolerance_deg", -0.5),
-                                       ("joint_model", "magic")])
+@pytest.mark.parametrize(
+    "key,value",
+    [("dip_pip_ratio", 0.0), ("dip_pip_ratio", -1.0), ("dip_pip_tolerance_deg", -0.5), ("joint_model", "magic")],
+)
 def test_bad_joint_model_keys_are_refused_naming_the_key(tmp_path, capsys, key, value):
     spec = {"hand_length_m": 0.19, "hand_breadth_m": 0.085, key: value}
     with pytest.raises(GravError, match=f"'{key}'"):
@@ -264,8 +288,10 @@ def test_simulate_free_hand_cli(tmp_path, capsys):
     from grav_design.grav import load_grav
 
     out = tmp_path / "free.grav.npz"
-    r = _cli(capsys, ["simulate", "--free-hand", "--hand", "adult-male-50", "--fingers", "index", "--step", "10",
-                            "--out", str(out)])
+    r = _cli(
+        capsys,
+        ["simulate", "--free-hand", "--hand", "adult-male-50", "--fingers", "index", "--step", "10", "--out", str(out)],
+    )
     assert r.exit_code == 0, r.output
     g = load_grav(out)
     assert g.metadata["object"] is None and set(g.fingers) == {"index"}

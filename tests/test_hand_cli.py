@@ -44,14 +44,23 @@ def test_show_table(capsys):
 def test_variant_writes_hand(tmp_path, capsys):
     out = tmp_path / "v.json"
     argv = [
-        "hand", "variant", "adult-male-50",
-        "--amputate", "index:DIP",
-        "--limit-rom", "thumb_MCP:flexion:0:30",
-        "--limit-rom", "thumb_IP:flexion:-5:40",
-        "--stiffen", "index_PIP:0.5",
-        "--scale", "0.8",
-        "--side", "left",
-        "--out", str(out),
+        "hand",
+        "variant",
+        "adult-male-50",
+        "--amputate",
+        "index:DIP",
+        "--limit-rom",
+        "thumb_MCP:flexion:0:30",
+        "--limit-rom",
+        "thumb_IP:flexion:-5:40",
+        "--stiffen",
+        "index_PIP:0.5",
+        "--scale",
+        "0.8",
+        "--side",
+        "left",
+        "--out",
+        str(out),
     ]
     assert main(argv) == 0
     assert "wrote" in capsys.readouterr().out
@@ -73,15 +82,30 @@ def test_variant_writes_hand(tmp_path, capsys):
     "argv, words",
     [
         (["hand", "show", "adult-alien-50"], ["neither a hand preset"]),
-        (["hand", "variant", "adult-male-50", "--amputate", "index", "--out", "{out}"], ["--amputate expects FINGER:JOINT"]),
+        (
+            ["hand", "variant", "adult-male-50", "--amputate", "index", "--out", "{out}"],
+            ["--amputate expects FINGER:JOINT"],
+        ),
         (["hand", "variant", "adult-male-50", "--amputate", "pinky:DIP", "--out", "{out}"], ["unknown finger 'pinky'"]),
-        (["hand", "variant", "adult-male-50", "--limit-rom", "thumb_MCP:flexion:0", "--out", "{out}"], ["--limit-rom expects"]),
-        (["hand", "variant", "adult-male-50", "--limit-rom", "thumb_MCP:flexion:a:30", "--out", "{out}"], ["'a' is not a number"]),
-        (["hand", "variant", "adult-male-50", "--limit-rom", "thumb_MCP:flexion:40:30", "--out", "{out}"], ["min 40.0° > max 30.0°"]),
+        (
+            ["hand", "variant", "adult-male-50", "--limit-rom", "thumb_MCP:flexion:0", "--out", "{out}"],
+            ["--limit-rom expects"],
+        ),
+        (
+            ["hand", "variant", "adult-male-50", "--limit-rom", "thumb_MCP:flexion:a:30", "--out", "{out}"],
+            ["'a' is not a number"],
+        ),
+        (
+            ["hand", "variant", "adult-male-50", "--limit-rom", "thumb_MCP:flexion:40:30", "--out", "{out}"],
+            ["min 40.0° > max 30.0°"],
+        ),
         (["hand", "variant", "adult-male-50", "--stiffen", "index_PIP:2", "--out", "{out}"], ["(0, 1]"]),
         (["hand", "variant", "adult-male-50", "--scale", "-1", "--out", "{out}"], ["positive"]),
         (["hand", "variant", "adult-male-50", "--side", "up", "--out", "{out}"], ["--side must be"]),
-        (["hand", "variant", "adult-male-50", "--scale", "big", "--out", "{out}"], ["--scale expects", "'big' is not a number"]),
+        (
+            ["hand", "variant", "adult-male-50", "--scale", "big", "--out", "{out}"],
+            ["--scale expects", "'big' is not a number"],
+        ),
         (["hand", "show", "{out}"], ["hand file not found"]),
     ],
 )
@@ -98,7 +122,9 @@ def test_bad_input_one_sentence_exit_2(tmp_path, capsys, argv, words):
 
 def test_bad_hand_file(tmp_path, capsys):
     bad = tmp_path / "bad.json"
-    bad.write_text(json.dumps({"hand_length_m": 0.19, "hand_breadth_m": 0.085, "rom_deg": {"index_PIP:flexion": [90, 10]}}))
+    bad.write_text(
+        json.dumps({"hand_length_m": 0.19, "hand_breadth_m": 0.085, "rom_deg": {"index_PIP:flexion": [90, 10]}})
+    )
     assert main(["hand", "show", str(bad)]) == 2
     err = capsys.readouterr().err
     assert "index_PIP:flexion" in err and "min 90" in err

@@ -25,11 +25,21 @@ from grav_design.hand.names import dof_index, finger_joint_indices, joint_index
 
 # Buchholz 1992 [R1] coefficients, typed in again from hand-reference §1.1 (not imported).
 RATIOS = {
-    ("thumb", "metacarpal"): 0.251, ("thumb", "proximal"): 0.196, ("thumb", "distal"): 0.158,
-    ("index", "proximal"): 0.245, ("index", "middle"): 0.143, ("index", "distal"): 0.097,
-    ("middle", "proximal"): 0.266, ("middle", "middle"): 0.170, ("middle", "distal"): 0.108,
-    ("ring", "proximal"): 0.244, ("ring", "middle"): 0.165, ("ring", "distal"): 0.107,
-    ("little", "proximal"): 0.204, ("little", "middle"): 0.117, ("little", "distal"): 0.093,
+    ("thumb", "metacarpal"): 0.251,
+    ("thumb", "proximal"): 0.196,
+    ("thumb", "distal"): 0.158,
+    ("index", "proximal"): 0.245,
+    ("index", "middle"): 0.143,
+    ("index", "distal"): 0.097,
+    ("middle", "proximal"): 0.266,
+    ("middle", "middle"): 0.170,
+    ("middle", "distal"): 0.108,
+    ("ring", "proximal"): 0.244,
+    ("ring", "middle"): 0.165,
+    ("ring", "distal"): 0.107,
+    ("little", "proximal"): 0.204,
+    ("little", "middle"): 0.117,
+    ("little", "distal"): 0.093,
 }
 
 
@@ -136,7 +146,12 @@ def test_index_mcp_90_flexion(male):
     L = male.segment_length[("index", "proximal")]
     assert np.allclose(p[joint_index("index_PIP")], mcp + L * np.array([0, -1, 0]), atol=1e-12)
     # the rest of the finger keeps pointing palmar
-    assert np.allclose(p[joint_index("index_tip")], mcp + (L + male.segment_length[("index", "middle")] + male.segment_length[("index", "distal")]) * np.array([0, -1, 0]))
+    assert np.allclose(
+        p[joint_index("index_tip")],
+        mcp
+        + (L + male.segment_length[("index", "middle")] + male.segment_length[("index", "distal")])
+        * np.array([0, -1, 0]),
+    )
 
 
 def test_abduction_signs(male):
@@ -228,7 +243,14 @@ def test_thumb_conventions(male):
 def test_thumb_rest_rotation_is_documented_numbers():
     B = thumb_rest_rotation(45, 15, 70)
     z = B[:, 2]
-    assert np.allclose(z, [math.sin(math.radians(45)) * math.cos(math.radians(15)), -math.sin(math.radians(15)), math.cos(math.radians(45)) * math.cos(math.radians(15))])
+    assert np.allclose(
+        z,
+        [
+            math.sin(math.radians(45)) * math.cos(math.radians(15)),
+            -math.sin(math.radians(15)),
+            math.cos(math.radians(45)) * math.cos(math.radians(15)),
+        ],
+    )
     assert np.allclose(B.T @ B, np.eye(3)) and np.linalg.det(B) == pytest.approx(1)
     # zero pronation: pad faces palmar like the fingers (y axis has no ulnar component in-plane)
     B0 = thumb_rest_rotation(0, 0, 0)
@@ -284,7 +306,9 @@ def test_capsules(male):
     P = male.fk(A)
     e = male.elements(A)
     i = 3  # index proximal: MCP -> PIP
-    assert np.allclose(c.a[:, i], P[:, joint_index("index_MCP")]) and np.allclose(c.b[:, i], P[:, joint_index("index_PIP")])
+    assert np.allclose(c.a[:, i], P[:, joint_index("index_MCP")]) and np.allclose(
+        c.b[:, i], P[:, joint_index("index_PIP")]
+    )
     i = 5  # index distal: DIP -> centre, so the capsule ends exactly at the tip
     assert np.allclose(c.b[:, i], e["centre"][:, 1])
     end = c.b[:, i] + c.radius[i] * (c.b[:, i] - c.a[:, i]) / np.linalg.norm(c.b[:, i] - c.a[:, i], axis=1)[:, None]
@@ -349,7 +373,7 @@ def test_hand_is_immutable(male):
         male.rom_min[0] = 1.0
     with pytest.raises(TypeError):
         male.segment_length[("index", "distal")] = 1.0  # type: ignore[index]
-    with pytest.raises(Exception):
+    with pytest.raises((AttributeError, TypeError, ValueError)):  # frozen spec
         male.spec.hand_length_m = 1.0  # type: ignore[misc]
     with pytest.raises(AttributeError, match="immutable"):
         male.rom_min = np.zeros(21)
@@ -401,7 +425,7 @@ def test_joint_and_dof_names_match_the_geometry(male):
         moved = {JOINTS[j] for j in np.flatnonzero(np.linalg.norm(male.fk(q) - zero, axis=1) > 1e-9)}
         idx = finger_joint_indices(f)
         base = [JOINTS[j] for j in idx].index(finger_joint)
-        assert moved == {JOINTS[j] for j in idx[base + 1:]}, (name, sorted(moved))
+        assert moved == {JOINTS[j] for j in idx[base + 1 :]}, (name, sorted(moved))
 
 
 def test_general_chain_equals_closed_form_chain():

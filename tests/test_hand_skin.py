@@ -208,8 +208,12 @@ def test_palm_signed_distance_is_generic():
     assert np.allclose(S.palm_sdf(OwnSdf())(p), [0.01, -0.01])
 
     # a non-convex palm mesh (an L of two boxes): exact distance, sign by winding number
-    a = trimesh.creation.box(extents=(0.04, 0.01, 0.01), transform=trimesh.transformations.translation_matrix((0.02, 0, 0)))
-    b = trimesh.creation.box(extents=(0.01, 0.01, 0.04), transform=trimesh.transformations.translation_matrix((0.005, 0, 0.02)))
+    a = trimesh.creation.box(
+        extents=(0.04, 0.01, 0.01), transform=trimesh.transformations.translation_matrix((0.02, 0, 0))
+    )
+    b = trimesh.creation.box(
+        extents=(0.01, 0.01, 0.04), transform=trimesh.transformations.translation_matrix((0.005, 0, 0.02))
+    )
     ell = trimesh.boolean.union([a, b], engine="manifold") if trimesh.boolean.engines_available else None
     if ell is None:
         pytest.skip("no boolean engine for trimesh in this environment")
@@ -219,9 +223,13 @@ def test_palm_signed_distance_is_generic():
         vertices = ell.vertices
 
     f = S.palm_sdf(MeshPalm())
-    q = np.array([[0.03, 0.0, 0.0],      # inside the long arm, 5 mm below its top face
-                  [0.03, 0.0, 0.02],     # in the notch of the L: outside, 15 mm over the arm, 15 mm off the stem
-                  [0.005, 0.0, 0.035]])  # inside the stem
+    q = np.array(
+        [
+            [0.03, 0.0, 0.0],  # inside the long arm, 5 mm below its top face
+            [0.03, 0.0, 0.02],  # in the notch of the L: outside, 15 mm over the arm, 15 mm off the stem
+            [0.005, 0.0, 0.035],
+        ]
+    )  # inside the stem
     assert np.allclose(f(q), [-0.005, 0.015, -0.005], atol=1e-9)
     assert not ell.is_convex
 
@@ -273,8 +281,9 @@ def test_vertex_normals_give_smooth_shading():
     bends = {}
     for smooth in (False, True):
         canvas = Canvas(cam, (1.0, 1.0, 1.0))
-        canvas.draw_mesh(sphere.vertices, sphere.faces, (0.8, 0.6, 0.5),
-                         normals=sphere.vertices / 0.05 if smooth else None)
+        canvas.draw_mesh(
+            sphere.vertices, sphere.faces, (0.8, 0.6, 0.5), normals=sphere.vertices / 0.05 if smooth else None
+        )
         img = canvas.color.astype(float).sum(axis=2)
         inside = canvas.kind == 1
         ok = inside[:, 2:] & inside[:, 1:-1] & inside[:, :-2]

@@ -20,7 +20,10 @@ def test_json_round_trip_preset():
 
 def test_json_round_trip_variant(tmp_path):
     h = get_hand("adult-male-50")
-    v = with_side(stiffen(limit_rom(amputate(scale(h, 0.9), "index", "DIP"), "thumb_MCP", "flexion", 0.0, 0.5), "ring_PIP", 0.5), "left")
+    v = with_side(
+        stiffen(limit_rom(amputate(scale(h, 0.9), "index", "DIP"), "thumb_MCP", "flexion", 0.0, 0.5), "ring_PIP", 0.5),
+        "left",
+    )
     path = tmp_path / "v.json"
     v.save(path)
     back = load_hand(path)
@@ -116,7 +119,8 @@ def test_pickle_round_trip():
 
 
 def test_property_round_trip_random_overrides():
-    from hypothesis import given, settings, strategies as st
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
 
     from grav_design.hand.names import DOFS
     from grav_design.hand.spec import SEGMENT_KEYS
@@ -126,9 +130,7 @@ def test_property_round_trip_random_overrides():
         hl=st.floats(0.1, 0.25),
         ratio=st.floats(0.4, 0.5),
         lengths=st.dictionaries(st.sampled_from(SEGMENT_KEYS), st.floats(0.005, 0.08), max_size=4),
-        rom=st.dictionaries(
-            st.sampled_from(DOFS), st.tuples(st.floats(-90, 0), st.floats(0, 120)), max_size=4
-        ),
+        rom=st.dictionaries(st.sampled_from(DOFS), st.tuples(st.floats(-90, 0), st.floats(0, 120)), max_size=4),
         side=st.sampled_from(["right", "left"]),
     )
     def check(hl, ratio, lengths, rom, side):

@@ -27,7 +27,8 @@ def import_edges(root: Path = PKG) -> dict[str, dict[str, list[str]]]:
     """{part: {imported part: ["file:line", ...]}} over every import statement of the package
     whose folder is ``root`` (imported as ``grav_design``)."""
     parts = {p.stem for p in root.glob("*.py") if p.stem != "__init__"} | {
-        p.name for p in root.iterdir() if p.is_dir() and (p / "__init__.py").exists()}
+        p.name for p in root.iterdir() if p.is_dir() and (p / "__init__.py").exists()
+    }
     edges: dict[str, dict[str, list[str]]] = {}
     for f in sorted(root.rglob("*.py")):
         rel = f.relative_to(root).with_suffix("").parts

@@ -12,7 +12,16 @@ from grav_design.cli import main
 from grav_design.grav import GraV, load_grav
 
 INFO_KEYS = {"points", "step_deg", "backend", "seconds", "object", "grasp", "fingers", "metadata"}
-FINGER_KEYS = {"finger", "points", "configurations_evaluated", "configurations_reachable", "cost_min_deg", "cost_max_deg", "volume_cm3", "bbox_mm"}
+FINGER_KEYS = {
+    "finger",
+    "points",
+    "configurations_evaluated",
+    "configurations_reachable",
+    "cost_min_deg",
+    "cost_max_deg",
+    "volume_cm3",
+    "bbox_mm",
+}
 
 
 @pytest.fixture()
@@ -82,7 +91,11 @@ def test_truncated_file_is_one_sentence(grav_file, tmp_path, capsys, cut):
     data = path.read_bytes()
     bad = tmp_path / "bad.grav.npz"
     bad.write_bytes(data[: int(len(data) * cut)])
-    for argv in (["info", str(bad)], ["convert", str(bad), "--to", str(tmp_path / "o.ply")], ["scale", str(bad), "--factor", "2", "--out", str(tmp_path / "s.grav.npz")]):
+    for argv in (
+        ["info", str(bad)],
+        ["convert", str(bad), "--to", str(tmp_path / "o.ply")],
+        ["scale", str(bad), "--factor", "2", "--out", str(tmp_path / "s.grav.npz")],
+    ):
         assert main(argv) == 2
         err = capsys.readouterr().err.strip()
         assert err.startswith("error:") and "bad.grav.npz" in err and len(err.splitlines()) == 1
@@ -143,10 +156,38 @@ def test_convert_with_object_out_lines_up(grav_file, tmp_path, capsys):
     g.metadata["object"] = {"name": "knife", "hash": knife.content_hash, "units": "m", "source": "builtin:knife"}
     good = tmp_path / "k.grav.npz"
     g.save(good)
-    assert main(["convert", str(good), "--to", str(tmp_path / "k.ply"), "--frame", "unity", "--object-out", str(tmp_path / "knife.ply")]) == 0
+    assert (
+        main(
+            [
+                "convert",
+                str(good),
+                "--to",
+                str(tmp_path / "k.ply"),
+                "--frame",
+                "unity",
+                "--object-out",
+                str(tmp_path / "knife.ply"),
+            ]
+        )
+        == 0
+    )
     mesh = trimesh.load(tmp_path / "knife.ply", force="mesh", process=False)
     np.testing.assert_allclose(mesh.vertices, knife.mesh.vertices @ UNITY_FROM_OBJECT.T, atol=1e-6)
-    assert main(["convert", str(good), "--to", str(tmp_path / "k.glb"), "--frame", "unity", "--object-out", str(tmp_path / "knife.glb")]) == 0
+    assert (
+        main(
+            [
+                "convert",
+                str(good),
+                "--to",
+                str(tmp_path / "k.glb"),
+                "--frame",
+                "unity",
+                "--object-out",
+                str(tmp_path / "knife.glb"),
+            ]
+        )
+        == 0
+    )
     mesh = trimesh.load(tmp_path / "knife.glb", force="mesh", process=False)
     np.testing.assert_allclose(mesh.vertices, knife.mesh.vertices @ Y_UP_FROM_OBJECT.T, atol=1e-6)
     capsys.readouterr()
@@ -154,37 +195,55 @@ def test_convert_with_object_out_lines_up(grav_file, tmp_path, capsys):
     g.metadata["object"]["hash"] = "0000000000000000"
     stale = tmp_path / "stale.grav.npz"
     g.save(stale)
-    assert main(["convert", str(stale), "--to", str(tmp_path / "s.ply"), "--object-out", str(tmp_path / "s_obj.ply")]) == 2
+    assert (
+        main(["convert", str(stale), "--to", str(tmp_path / "s.ply"), "--object-out", str(tmp_path / "s_obj.ply")]) == 2
+    )
     assert "has changed since the GraV was simulated" in capsys.readouterr().err
     assert not (tmp_path / "s.ply").exists() and not (tmp_path / "s_obj.ply").exists()
     # a GraV that does not say where its object came from
     del g.metadata["object"]["source"]
     nosource = tmp_path / "nosource.grav.npz"
     g.save(nosource)
-    assert main(["convert", str(nosource), "--to", str(tmp_path / "n.ply"), "--object-out", str(tmp_path / "n_obj.ply")]) == 2
+    assert (
+        main(["convert", str(nosource), "--to", str(tmp_path / "n.ply"), "--object-out", str(tmp_path / "n_obj.ply")])
+        == 2
+    )
     assert "does not record its object's source" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("object_out, words", [("o.csv", "--object-out must end in .ply, .obj or .glb"),
-                                               ("o.xyz", "--object-out must end in .ply, .obj or .glb"),
-                                               ("c.ply", "are the same file")])
+@pytest.mark.parametrize(
+    "object_out, words",
+    [
+        ("o.csv", "--object-out must end in .ply, .obj or .glb"),
+        ("o.xyz", "--object-out must end in .ply, .obj or .glb"),
+        ("c.ply", "are the same file"),
+    ],
+)
 def test_convert_bad_object_out_writes_nothing(grav_file, tmp_path, capsys, object_out, words):
     path, g = grav_file
     g.metadata["object"] = {"name": "knife", "units": "m", "source": "builtin:knife"}
     good = tmp_path / "k.grav.npz"
     g.save(good)
-    assert main(["convert", str(good), "--to", str(tmp_path / "c.ply"), "--object-out", str(tmp_path / object_out)]) == 2
+    assert (
+        main(["convert", str(good), "--to", str(tmp_path / "c.ply"), "--object-out", str(tmp_path / object_out)]) == 2
+    )
     err = capsys.readouterr().err
     assert words in err and err.strip().count("\n") == 0
     assert not (tmp_path / "c.ply").exists() and not (tmp_path / object_out).exists()
 
 
-@pytest.mark.parametrize("argv, words", [
-    (["simulate", "--object", "knife", "--grasp", "medium_wrap", "--step", "abc", "--out", "x.grav.npz"], "'--step'"),
-    (["simulat"], "No such command 'simulat'"),
-    (["info"], "Missing argument"),
-    (["layout", "--bogus", "1"], "No such option: --bogus"),
-])
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        (
+            ["simulate", "--object", "knife", "--grasp", "medium_wrap", "--step", "abc", "--out", "x.grav.npz"],
+            "'--step'",
+        ),
+        (["simulat"], "No such command 'simulat'"),
+        (["info"], "Missing argument"),
+        (["layout", "--bogus", "1"], "No such option: --bogus"),
+    ],
+)
 def test_usage_errors_are_one_sentence_exit_2(tmp_path, capsys, monkeypatch, argv, words):
     """Click's own usage errors (bad option value, unknown command or option, missing argument)
     are one line naming the problem and the help to read, like every other bad input."""

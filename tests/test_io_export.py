@@ -35,7 +35,12 @@ def make_grav(n: int = 60, seed: int = 0) -> GraV:
         element=np.arange(n) % 3,
         joint_angles=rng.normal(size=(n, 21)) * 0.4,
         costs={"weighted_deg": cost * 0.5, "max_joint_deg": cost / 3},
-        metadata={"step_deg": 5.0, "backend": "fast", "object": {"name": "knife", "hash": "abc123"}, "wrist_pose": np.eye(4).tolist()},
+        metadata={
+            "step_deg": 5.0,
+            "backend": "fast",
+            "object": {"name": "knife", "hash": "abc123"},
+            "wrist_pose": np.eye(4).tolist(),
+        },
     )
 
 
@@ -70,7 +75,11 @@ def test_cost_ramp_endpoints_and_midpoint():
     g = make_grav()
     g.cost[:] = np.linspace(0.0, 40.0, len(g.cost))
     default, info = grav_colors(g)
-    assert info["cost_range_deg"] == [0.0, 40.0] and default[0].tolist() == [0, 255, 0] and default[-1].tolist() == [255, 0, 0]
+    assert (
+        info["cost_range_deg"] == [0.0, 40.0]
+        and default[0].tolist() == [0, 255, 0]
+        and default[-1].tolist() == [255, 0, 0]
+    )
     for bad in ((5.0, 5.0), (10.0, 0.0), (0.0, float("nan")), ("a", 1)):
         with pytest.raises(GravError, match="cost colour range must be two"):
             grav_colors(g, "cost", bad)
@@ -85,7 +94,17 @@ def test_ply_binary_header_properties_and_round_trip(tmp_path):
     header = _ply_header(path)
     assert header[0] == "ply" and header[1] == "format binary_little_endian 1.0"  # what Pcx requires
     props = [line.split()[1:] for line in header if line.startswith("property")]
-    assert props == [["float", "x"], ["float", "y"], ["float", "z"], ["uchar", "red"], ["uchar", "green"], ["uchar", "blue"], ["float", "cost"], ["uchar", "finger"], ["uchar", "element"]]
+    assert props == [
+        ["float", "x"],
+        ["float", "y"],
+        ["float", "z"],
+        ["uchar", "red"],
+        ["uchar", "green"],
+        ["uchar", "blue"],
+        ["float", "cost"],
+        ["uchar", "finger"],
+        ["uchar", "element"],
+    ]
     assert f"element vertex {len(g)}" in header
     assert any("range_deg 0 90" in line for line in header)
     assert all(all(32 <= ord(c) < 127 for c in line) for line in header)
@@ -290,7 +309,12 @@ def test_mesh_reads_in_open3d(tmp_path):
 
 def test_export_points_plain(tmp_path):
     pts = np.array([[0.0, 0.0, 0.0], [0.01, 0.02, 0.03]])
-    path = export_points(pts, tmp_path / "p.ply", colors=np.array([[1, 2, 3], [4, 5, 6]], np.uint8), extra=[("cost", "float", np.array([1.5, 2.5]))])
+    path = export_points(
+        pts,
+        tmp_path / "p.ply",
+        colors=np.array([[1, 2, 3], [4, 5, 6]], np.uint8),
+        extra=[("cost", "float", np.array([1.5, 2.5]))],
+    )
     pc = _geometry(trimesh.load(path))
     np.testing.assert_allclose(pc.vertices, pts, atol=1e-7)
     assert _colors(pc).tolist() == [[1, 2, 3], [4, 5, 6]]

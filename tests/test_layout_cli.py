@@ -24,10 +24,31 @@ def write(tmp_path, name, data):
 
 
 def test_layout_command_writes_json(grav_file, tmp_path, capsys):
-    w = write(tmp_path, "w.json", {"widgets": [{"name": "next", "fingers": ["thumb"]}, {"name": "back", "fingers": ["index"]}]})
+    w = write(
+        tmp_path,
+        "w.json",
+        {"widgets": [{"name": "next", "fingers": ["thumb"]}, {"name": "back", "fingers": ["index"]}]},
+    )
     out = tmp_path / "layout.json"
-    rc = main(["layout", str(grav_file), "--widgets", str(w), "--out", str(out), "--max-candidates", "400",
-               "--min-spacing", "12", "--rest-clearance", "8", "--time-limit", "10", "--json"])
+    rc = main(
+        [
+            "layout",
+            str(grav_file),
+            "--widgets",
+            str(w),
+            "--out",
+            str(out),
+            "--max-candidates",
+            "400",
+            "--min-spacing",
+            "12",
+            "--rest-clearance",
+            "8",
+            "--time-limit",
+            "10",
+            "--json",
+        ]
+    )
     assert rc == 0
     printed = json.loads(capsys.readouterr().out)
     saved = json.loads(out.read_text())
@@ -35,8 +56,16 @@ def test_layout_command_writes_json(grav_file, tmp_path, capsys):
     assert {"widgets", "objective", "optimal", "gap", "seconds", "constraints"} <= set(saved)
     assert saved["constraints"]["min_spacing_mm"] == 12 and saved["constraints"]["rest_clearance_mm"] == 8
     assert {w["name"] for w in saved["widgets"]} == {"next", "back"}
-    assert set(saved["widgets"][0]) >= {"name", "finger", "position_mm", "normal", "cost_deg", "to_boundary_mm",
-                                        "to_nearest_widget_mm", "to_rest_mm"}
+    assert set(saved["widgets"][0]) >= {
+        "name",
+        "finger",
+        "position_mm",
+        "normal",
+        "cost_deg",
+        "to_boundary_mm",
+        "to_nearest_widget_mm",
+        "to_rest_mm",
+    }
 
 
 def test_layout_table_output(grav_file, tmp_path, capsys):

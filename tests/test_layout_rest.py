@@ -43,15 +43,24 @@ def _index_cloud(hand, T, lure: np.ndarray) -> GraV:
     cost = np.concatenate([[0.0], 1.0 + 100.0 * np.linalg.norm(box - lure, axis=1)])
     meta = {
         "hand": hand.to_dict(),
-        "grasp": {"template": "test", "angles_deg": _angles_deg(), "roles": {f: "free" if f == "index" else "grasping"
-                                                                          for f in FINGERS}},
+        "grasp": {
+            "template": "test",
+            "angles_deg": _angles_deg(),
+            "roles": {f: "free" if f == "index" else "grasping" for f in FINGERS},
+        },
         "wrist_pose": T.tolist(),
         "elements": ["centre"],
         "blockers": [],
     }
     n = len(pts)
-    return GraV(points=pts, cost=cost, finger=np.full(n, FINGERS.index("index"), np.int8),
-                element=np.zeros(n, np.int8), joint_angles=np.zeros((n, N_DOFS), np.float32), metadata=meta)
+    return GraV(
+        points=pts,
+        cost=cost,
+        finger=np.full(n, FINGERS.index("index"), np.int8),
+        element=np.zeros(n, np.int8),
+        joint_angles=np.zeros((n, N_DOFS), np.float32),
+        metadata=meta,
+    )
 
 
 @pytest.fixture(scope="module")
@@ -76,13 +85,25 @@ def test_missing_or_inconsistent_metadata_falls_back_to_the_present_fingers_with
     T = _pose()
     tips = _expected_tips(hand, T)
     grav = _index_cloud(hand, T, lure=tips[FINGERS.index("middle")])
-    bare = GraV(points=grav.points, cost=grav.cost, finger=grav.finger, element=grav.element,
-                joint_angles=grav.joint_angles, metadata={k: v for k, v in grav.metadata.items() if k != "hand"})
+    bare = GraV(
+        points=grav.points,
+        cost=grav.cost,
+        finger=grav.finger,
+        element=grav.element,
+        joint_angles=grav.joint_angles,
+        metadata={k: v for k, v in grav.metadata.items() if k != "hand"},
+    )
     rests, note = all_rest_fingertips(bare)
     assert list(rests) == ["index"] and "only the fingers present" in note
     # a cloud moved 5 cm away from where the metadata puts the hand: the model is not used
-    moved = GraV(points=grav.points + [0.05, 0.0, 0.0], cost=grav.cost, finger=grav.finger, element=grav.element,
-                 joint_angles=grav.joint_angles, metadata=dict(grav.metadata))
+    moved = GraV(
+        points=grav.points + [0.05, 0.0, 0.0],
+        cost=grav.cost,
+        finger=grav.finger,
+        element=grav.element,
+        joint_angles=grav.joint_angles,
+        metadata=dict(grav.metadata),
+    )
     rests, note = all_rest_fingertips(moved)
     assert list(rests) == ["index"] and "does not match" in note
 
@@ -103,8 +124,14 @@ def test_layout_keeps_clear_of_a_grasping_fingers_rest_tip(hand):
     assert lay["widgets"][0]["to_rest_mm"] == pytest.approx(min(np.linalg.norm(p - t) for t in tips) * 1000, abs=1e-2)
     assert set(lay["constraints"]["rest_fingertips_mm"]) == set(FINGERS)
     # without the hand metadata only the index rest is known, and the widget sits on the middle tip
-    bare = GraV(points=grav.points, cost=grav.cost, finger=grav.finger, element=grav.element,
-                joint_angles=grav.joint_angles, metadata={k: v for k, v in grav.metadata.items() if k != "hand"})
+    bare = GraV(
+        points=grav.points,
+        cost=grav.cost,
+        finger=grav.finger,
+        element=grav.element,
+        joint_angles=grav.joint_angles,
+        metadata={k: v for k, v in grav.metadata.items() if k != "hand"},
+    )
     lay2 = optimize_layout(bare, spec, rest_clearance_mm=10, max_candidates=600, time_limit_s=10).to_dict()
     p2 = np.asarray(lay2["widgets"][0]["position_mm"]) / 1000
     assert np.linalg.norm(p2 - middle) < need

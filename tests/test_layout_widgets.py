@@ -15,7 +15,14 @@ EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "widgets_cooking.js
 
 def test_only_name_is_required_and_defaults_are_documented_values():
     (w,) = parse_widgets([{"name": "next"}])
-    assert (w.kind, w.size_mm, w.priority, w.fingers, w.placement, w.intent) == ("button", 12.0, 1.0, None, "air", "easy")
+    assert (w.kind, w.size_mm, w.priority, w.fingers, w.placement, w.intent) == (
+        "button",
+        12.0,
+        1.0,
+        None,
+        "air",
+        "easy",
+    )
     assert w.radius_mm == 6.0
     (s,) = parse_widgets([{"name": "vol", "kind": "slider"}])
     assert s.size_mm == tuple(DEFAULT_SIZE_MM["slider"])
@@ -25,9 +32,21 @@ def test_only_name_is_required_and_defaults_are_documented_values():
 
 
 def test_file_shape_with_order_and_yaml(tmp_path):
-    data = {"widgets": [{"name": "next", "kind": "button", "size_mm": 12, "priority": 3, "fingers": ["thumb"],
-                         "placement": "air", "intent": "easy"}, {"name": "back"}],
-            "order": [{"before": "back", "after": "next", "axis": [0, 1, 0], "gap_mm": 5}]}
+    data = {
+        "widgets": [
+            {
+                "name": "next",
+                "kind": "button",
+                "size_mm": 12,
+                "priority": 3,
+                "fingers": ["thumb"],
+                "placement": "air",
+                "intent": "easy",
+            },
+            {"name": "back"},
+        ],
+        "order": [{"before": "back", "after": "next", "axis": [0, 1, 0], "gap_mm": 5}],
+    }
     p = tmp_path / "w.json"
     p.write_text(json.dumps(data))
     ws = load_widgets(p)

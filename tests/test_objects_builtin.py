@@ -33,8 +33,19 @@ DOCUMENTED_MM = {
 
 def test_catalogue_is_complete():
     assert set(BUILTIN_OBJECTS) == set(DOCUMENTED_MM)
-    for required in ("knife", "fork", "spoon", "spatula", "pitcher", "mug", "screwdriver",
-                     "power_drill", "hammer", "cylinder", "box"):
+    for required in (
+        "knife",
+        "fork",
+        "spoon",
+        "spatula",
+        "pitcher",
+        "mug",
+        "screwdriver",
+        "power_drill",
+        "hammer",
+        "cylinder",
+        "box",
+    ):
         assert required in BUILTIN_OBJECTS
 
 
@@ -92,7 +103,9 @@ def test_knife_geometry_and_groups():
     assert blade[:, 0].min() >= -1e-9 and blade[:, 0].max() == pytest.approx(0.2, abs=1e-3)
     assert handle[:, 0].max() <= 1e-9 and handle[:, 0].min() >= -0.1101
     # blade 2 mm thick, handle 16 mm thick
-    assert np.ptp(knife.mesh.vertices[knife.mesh.faces[knife.face_group("blade")]].reshape(-1, 3)[:, 1]) == pytest.approx(0.002, abs=1e-6)
+    assert np.ptp(
+        knife.mesh.vertices[knife.mesh.faces[knife.face_group("blade")]].reshape(-1, 3)[:, 1]
+    ) == pytest.approx(0.002, abs=1e-6)
     sub = knife.submesh("blade")
     assert len(sub.faces) == len(knife.face_group("blade"))
     h = knife.frames["handle"]

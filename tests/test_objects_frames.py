@@ -14,8 +14,15 @@ from grav_design.objects import GraspFrame, auto_frames, builtin_object, templat
 
 
 def _frame(**kw):
-    base = dict(name="f", kind="handle", origin=(0, 0, 0), axis=(2, 0, 0), approach=(0.3, -1, 0),
-                width_m=0.02, templates=("medium_wrap",))
+    base = dict(
+        name="f",
+        kind="handle",
+        origin=(0, 0, 0),
+        axis=(2, 0, 0),
+        approach=(0.3, -1, 0),
+        width_m=0.02,
+        templates=("medium_wrap",),
+    )
     base.update(kw)
     return GraspFrame(**base)
 
@@ -56,7 +63,9 @@ def test_frame_dict_round_trip_and_transform():
     np.testing.assert_allclose(g.rotation(), f.rotation())
     assert g.templates == f.templates and g.description == "d"
     with pytest.raises(GravError, match="missing the key 'kind'"):
-        GraspFrame.from_dict({"name": "x", "origin_mm": [0, 0, 0], "axis": [1, 0, 0], "approach": [0, 1, 0], "width_mm": 3})
+        GraspFrame.from_dict(
+            {"name": "x", "origin_mm": [0, 0, 0], "axis": [1, 0, 0], "approach": [0, 1, 0], "width_mm": 3}
+        )
     # rotate 90 degrees about Z and shift
     t = trimesh.transformations.rotation_matrix(np.pi / 2, [0, 0, 1])
     t[:3, 3] = [1, 2, 3]

@@ -127,13 +127,19 @@ BAD_FILES = {
     # name: (bytes, expected words)
     "mesh.txt": (b"hello", "unsupported mesh format '.txt'"),
     "empty.stl": (b"", "is empty"),
-    "garbage.ply": (b"ply\nformat binary_little_endian 1.0\nelement vertex 99\nproperty float x\nend_header\n\x00\x01", "truncated or corrupt: its header declares 99 vertices"),
+    "garbage.ply": (
+        b"ply\nformat binary_little_endian 1.0\nelement vertex 99\nproperty float x\nend_header\n\x00\x01",
+        "truncated or corrupt: its header declares 99 vertices",
+    ),
     "garbage.glb": (b"not a glb file at all", "could not read .* as GLB"),
     "cloud.obj": (b"v 0 0 0\nv 0.1 0 0\nv 0 0.1 0\nv 0 0 0.1\n", "no (triangles|faces)"),
     "degen.obj": (b"v 0 0 0\nv 0.1 0 0\nv 0.2 0 0\nv 0.05 0 0\nf 1 2 3\nf 1 2 4\n", "degenerate|zero"),
-    "nan.ply": (b"ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n"
-                b"element face 2\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n0.1 0 0\n0 0.1 0\n"
-                b"nan 0 0.1\n3 0 1 2\n3 0 1 3\n", "NaN"),
+    "nan.ply": (
+        b"ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n"
+        b"element face 2\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n0.1 0 0\n0 0.1 0\n"
+        b"nan 0 0.1\n3 0 1 2\n3 0 1 3\n",
+        "NaN",
+    ),
     "comments.obj": (b"# an exported file with nothing in it\n", "no triangles"),
     "flat.off": (b"OFF\n4 2 0\n0 0 0\n0.1 0 0\n0.1 0.1 0\n0 0.1 0\n3 0 1 2\n3 0 2 3\n", "flat"),
 }

@@ -46,8 +46,14 @@ def test_scan_loads(ycb_dir, path):
 
 def test_tools_get_a_handle_frame_along_the_handle(ycb_dir):
     """Long tools get a wrap frame whose width is a plausible handle thickness."""
-    for stem in ("032_knife", "043_phillips_screwdriver", "044_flat_screwdriver", "048_hammer", "033_spatula",
-                 "040_large_marker"):
+    for stem in (
+        "032_knife",
+        "043_phillips_screwdriver",
+        "044_flat_screwdriver",
+        "048_hammer",
+        "033_spatula",
+        "040_large_marker",
+    ):
         obj = load_object(ycb_dir / f"{stem}.ply")
         assert "handle" in obj.frames, stem
         h = obj.frames["handle"]

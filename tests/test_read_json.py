@@ -38,8 +38,10 @@ def test_read_json_parses_and_names_the_file(tmp_path):
 @pytest.mark.parametrize("loader, what", LOADERS, ids=[w + ":" + f.__name__ for f, w in LOADERS])
 def test_every_loader_refuses_non_finite_numbers_with_one_sentence(tmp_path, loader, what, constant):
     p = tmp_path / "user.json"
-    p.write_text('{"kind": "forbid", "shape": "sphere", "centre_mm": [0, 0, 0], "radius_mm": %s, '
-                 '"widgets": [], "format": "x"}' % constant)
+    p.write_text(
+        '{"kind": "forbid", "shape": "sphere", "centre_mm": [0, 0, 0], "radius_mm": %s, '
+        '"widgets": [], "format": "x"}' % constant
+    )
     with pytest.raises(GravError) as exc:
         loader(p)
     msg = str(exc.value)

@@ -39,11 +39,24 @@ def load_in_chromium(page: Path, screenshot: Path, size=(1280, 2000), budget_ms:
     """
     from PIL import Image
 
-    cmd = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--use-angle=swiftshader",
-           "--enable-unsafe-swiftshader", "--enable-logging=stderr", "--v=0", "--no-proxy-server",
-           "--host-resolver-rules=MAP * ~NOTFOUND", "--hide-scrollbars", "--no-first-run",
-           f"--window-size={size[0]},{size[1]}", f"--virtual-time-budget={budget_ms}",
-           f"--screenshot={screenshot}", page.resolve().as_uri()]
+    cmd = [
+        CHROMIUM,
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--use-angle=swiftshader",
+        "--enable-unsafe-swiftshader",
+        "--enable-logging=stderr",
+        "--v=0",
+        "--no-proxy-server",
+        "--host-resolver-rules=MAP * ~NOTFOUND",
+        "--hide-scrollbars",
+        "--no-first-run",
+        f"--window-size={size[0]},{size[1]}",
+        f"--virtual-time-budget={budget_ms}",
+        f"--screenshot={screenshot}",
+        page.resolve().as_uri(),
+    ]
     run = subprocess.run(cmd, capture_output=True, text=True, timeout=240)
     assert screenshot.is_file(), run.stderr[-2000:]
     messages = []
@@ -62,13 +75,18 @@ def cloud_pixels(image: np.ndarray) -> int:
     edges: the WebGL point cloud (plotly's colour bar sits at the right edge, the legend
     swatches at the left)."""
     w = image.shape[1]
-    a = image[:, int(0.1 * w):int(0.85 * w)].astype(int)
+    a = image[:, int(0.1 * w) : int(0.85 * w)].astype(int)
     r, g, b = a[..., 0], a[..., 1], a[..., 2]
     return int(((b < 90) & (np.maximum(r, g) > 170) & ((g - b) > 110)).sum())
 
 
-HOSTILE = ["</script><script>console.log('PWNED')</script>", "<img src=x onerror=\"console.log('pwned')\">",
-           "\"quote' & <b>bold</b>", "ünïcødé ✓ 指", "{{constructor.constructor('console.log(1)')()}}"]
+HOSTILE = [
+    "</script><script>console.log('PWNED')</script>",
+    "<img src=x onerror=\"console.log('pwned')\">",
+    "\"quote' & <b>bold</b>",
+    "ünïcødé ✓ 指",
+    "{{constructor.constructor('console.log(1)')()}}",
+]
 
 
 @needs_chromium
@@ -76,8 +94,18 @@ def test_report_with_hostile_widget_names_loads_cleanly(tmp_path):
     from grav_design.viz import report
     from tests.test_viz_render import hand_grav
 
-    layout = {"widgets": [{"name": n, "finger": "index", "position_mm": [10.0 * k, -95, 40], "normal": [0, -1, 0],
-                           "cost_deg": 10.0 + k} for k, n in enumerate(HOSTILE)]}
+    layout = {
+        "widgets": [
+            {
+                "name": n,
+                "finger": "index",
+                "position_mm": [10.0 * k, -95, 40],
+                "normal": [0, -1, 0],
+                "cost_deg": 10.0 + k,
+            }
+            for k, n in enumerate(HOSTILE)
+        ]
+    }
     out = report(hand_grav(2000), layout=layout, out=tmp_path / "hostile.html", title="<script>x</script> report")
     page = out.read_text(encoding="utf-8")
     # outside the JSON data blocks no name is markup: tables, headings and titles escape it
@@ -96,8 +124,14 @@ def test_a_report_without_webgl_points_is_caught(tmp_path):
     from grav_design.grav import GraV
     from grav_design.viz import report
 
-    g = GraV(np.zeros((0, 3)), np.zeros(0), np.zeros(0, int), np.zeros(0, np.int8), np.zeros((0, 21), np.float32),
-             metadata={"object": {"name": "nothing"}})
+    g = GraV(
+        np.zeros((0, 3)),
+        np.zeros(0),
+        np.zeros(0, int),
+        np.zeros(0, np.int8),
+        np.zeros((0, 21), np.float32),
+        metadata={"object": {"name": "nothing"}},
+    )
     out = report(g, obj=False, hand=False, out=tmp_path / "empty.html")
     messages, shot = load_in_chromium(out, tmp_path / "empty.png", size=(1280, 1100), budget_ms=8000)
     assert cloud_pixels(shot) < 500

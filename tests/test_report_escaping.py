@@ -15,16 +15,35 @@ from grav_design.viz import report
 from grav_design.viz.embed import json_for_html
 from tests.test_viz_render import _write_analysis, hand_grav
 
-HOSTILE = ["<!--<script>", "</script><script>alert(1)</script>", "a&amp;b <b>x</b>", "[bold]x[/bold] [/x]",
-           "\u2028line\u2029", "'\"><img src=x onerror=alert(1)>", "]]><!-- -->"]
+HOSTILE = [
+    "<!--<script>",
+    "</script><script>alert(1)</script>",
+    "a&amp;b <b>x</b>",
+    "[bold]x[/bold] [/x]",
+    "\u2028line\u2029",
+    "'\"><img src=x onerror=alert(1)>",
+    "]]><!-- -->",
+]
 
 
 def _layout() -> dict:
-    return {"widgets": [
-        {"name": name, "finger": "index", "position_mm": [10 + 5 * i, -95, 40], "normal": [0, -1, 0], "cost_deg": 14.5,
-         "to_boundary_mm": 6.25, "to_nearest_widget_mm": 31.0, "to_rest_mm": 12.0}
-        for i, name in enumerate(HOSTILE)],
-        "method": HOSTILE[1], "status": HOSTILE[2]}
+    return {
+        "widgets": [
+            {
+                "name": name,
+                "finger": "index",
+                "position_mm": [10 + 5 * i, -95, 40],
+                "normal": [0, -1, 0],
+                "cost_deg": 14.5,
+                "to_boundary_mm": 6.25,
+                "to_nearest_widget_mm": 31.0,
+                "to_rest_mm": 12.0,
+            }
+            for i, name in enumerate(HOSTILE)
+        ],
+        "method": HOSTILE[1],
+        "status": HOSTILE[2],
+    }
 
 
 class _Scripts(HTMLParser):
@@ -65,11 +84,26 @@ def test_report_with_hostile_names_everywhere(tmp_path):
     g.metadata["created_utc"] = HOSTILE[2]
     g.metadata["step_deg"] = 5.0
     mesh = trimesh.creation.box(extents=(0.02, 0.03, 0.1))
-    obj = GraspObject(name=HOSTILE[3], mesh=mesh, frames={}, content_hash="x", watertight=True, source=HOSTILE[6],
-                      units_in="m", face_groups={}, description=HOSTILE[5])
+    obj = GraspObject(
+        name=HOSTILE[3],
+        mesh=mesh,
+        frames={},
+        content_hash="x",
+        watertight=True,
+        source=HOSTILE[6],
+        units_in="m",
+        face_groups={},
+        description=HOSTILE[5],
+    )
 
-    out = report(g, obj=obj, layout=_layout(), analysis=_write_analysis(tmp_path / "an"), out=tmp_path / "r.html",
-                 title=HOSTILE[4])
+    out = report(
+        g,
+        obj=obj,
+        layout=_layout(),
+        analysis=_write_analysis(tmp_path / "an"),
+        out=tmp_path / "r.html",
+        title=HOSTILE[4],
+    )
     page = out.read_text(encoding="utf-8")
     parser = _Scripts()
     parser.feed(page)
@@ -92,4 +126,3 @@ def test_report_with_hostile_names_everywhere(tmp_path):
     outside = re.sub(r"<script\b[^>]*>.*?</script>", "", page, flags=re.S)
     for bad in ("<!--<script>", "<img", "</script><script>", "<b>x</b>"):
         assert bad not in outside
-

@@ -21,32 +21,49 @@ import pytest
 from grav_design.serve.server import make_server, serve_in_thread
 
 CHROMIUM = next((shutil.which(n) for n in ("chromium", "chromium-browser", "google-chrome") if shutil.which(n)), None)
-pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="Chromium is not installed (Debian package 'chromium'; "
-                                "scripts/setup-and-test.sh installs it)")
+pytestmark = pytest.mark.skipif(
+    CHROMIUM is None,
+    reason="Chromium is not installed (Debian package 'chromium'; scripts/setup-and-test.sh installs it)",
+)
 
 
 class Pipe:
     """A minimal DevTools-protocol client over Chromium's --remote-debugging-pipe."""
 
     def __init__(self, url_dir: str):
-        r_in, self.w = os.pipe()   # we write, Chromium reads fd 3
+        r_in, self.w = os.pipe()  # we write, Chromium reads fd 3
         self.r, w_out = os.pipe()  # Chromium writes fd 4, we read
 
         def fds():
             os.dup2(r_in, 3)
             os.dup2(w_out, 4)
 
-        args = [CHROMIUM, "--headless=new", "--no-sandbox", "--disable-gpu", "--use-angle=swiftshader",
-                "--enable-unsafe-swiftshader", "--no-first-run", "--no-default-browser-check", "--disable-extensions",
-                "--disable-dev-shm-usage", f"--user-data-dir={url_dir}", "--remote-debugging-pipe", "about:blank"]
-        self.proc = subprocess.Popen(args, preexec_fn=fds, close_fds=False, stdout=subprocess.DEVNULL,
-                                     stderr=subprocess.DEVNULL)
+        args = [
+            CHROMIUM,
+            "--headless=new",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--use-angle=swiftshader",
+            "--enable-unsafe-swiftshader",
+            "--no-first-run",
+            "--no-default-browser-check",
+            "--disable-extensions",
+            "--disable-dev-shm-usage",
+            f"--user-data-dir={url_dir}",
+            "--remote-debugging-pipe",
+            "about:blank",
+        ]
+        self.proc = subprocess.Popen(
+            args, preexec_fn=fds, close_fds=False, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+        )
         os.close(r_in)
         os.close(w_out)
         self.buf = b""
         self.next_id = 0
 
-    def send(self, method: str, params: dict | None = None, session: str | None = None, timeout_s: float = 60.0) -> dict:
+    def send(
+        self, method: str, params: dict | None = None, session: str | None = None, timeout_s: float = 60.0
+    ) -> dict:
         self.next_id += 1
         msg = {"id": self.next_id, "method": method, "params": params or {}}
         if session:
@@ -94,25 +111,36 @@ def test_page_runs_a_simulation_and_a_dragged_widget_cost_updates(tmp_path):
         text = ""
         deadline = time.monotonic() + 280  # the simulation of one finger; a loaded machine is slow
         while time.monotonic() < deadline:
-            r = chrome.send("Runtime.evaluate", {"expression": "(document.getElementById('selftest') || {}).textContent || ''",
-                                                 "returnByValue": True}, session=session)
+            r = chrome.send(
+                "Runtime.evaluate",
+                {"expression": "(document.getElementById('selftest') || {}).textContent || ''", "returnByValue": True},
+                session=session,
+            )
             text = r.get("result", {}).get("value", "")
             if text:
                 break
             time.sleep(0.5)
         assert text.startswith("PASS"), text or "the page's self-test did not finish"
-        res = json.loads(text[len("PASS "):])
+        res = json.loads(text[len("PASS ") :])
         assert res["points"] > 1000
         assert res["traces"] >= 3  # GraV points, object, hand (+ widgets)
         assert res["moved_mm"] >= 20
         assert res["cost_before"] != res["cost_after"]
         assert res["shown"] == f"{res['cost_after']:.1f}"  # the table shows the live value
         # the page's state is the server's answer for the dragged-to position
-        w = chrome.send("Runtime.evaluate", {"expression": "JSON.stringify({g: gravPage.grav.grav_id, w: gravPage.widgets[0]})",
-                                             "returnByValue": True}, session=session)["result"]["value"]
+        w = chrome.send(
+            "Runtime.evaluate",
+            {"expression": "JSON.stringify({g: gravPage.grav.grav_id, w: gravPage.widgets[0]})", "returnByValue": True},
+            session=session,
+        )["result"]["value"]
         w = json.loads(w)
-        direct = server.session.widget({"grav_id": w["g"], "widget": {"kind": w["w"]["kind"], "size_mm": w["w"]["size"]},
-                                        "position_mm": w["w"]["pos"]})
+        direct = server.session.widget(
+            {
+                "grav_id": w["g"],
+                "widget": {"kind": w["w"]["kind"], "size_mm": w["w"]["size"]},
+                "position_mm": w["w"]["pos"],
+            }
+        )
         assert direct["cost_deg"] == pytest.approx(res["cost_after"])
     finally:
         chrome.close()

@@ -88,9 +88,24 @@ def test_fast_matches_exact_on_builtin_objects(name):
 
 #: Scans of every shape class: tools with handles, cans and bottles, a thin plate, a bowl, a chain,
 #: a fruit, a ball, a toy with thin wings and a cube.
-FAST_EXACT_SCANS = ["032_knife", "025_mug", "048_hammer", "044_flat_screwdriver", "006_mustard_bottle", "011_banana",
-                    "024_bowl", "029_plate", "033_spatula", "042_adjustable_wrench", "051_large_clamp", "059_chain",
-                    "054_softball", "072-a_toy_airplane", "077_rubiks_cube", "005_tomato_soup_can"]
+FAST_EXACT_SCANS = [
+    "032_knife",
+    "025_mug",
+    "048_hammer",
+    "044_flat_screwdriver",
+    "006_mustard_bottle",
+    "011_banana",
+    "024_bowl",
+    "029_plate",
+    "033_spatula",
+    "042_adjustable_wrench",
+    "051_large_clamp",
+    "059_chain",
+    "054_softball",
+    "072-a_toy_airplane",
+    "077_rubiks_cube",
+    "005_tomato_soup_can",
+]
 
 
 @pytest.mark.parametrize("scan", FAST_EXACT_SCANS)

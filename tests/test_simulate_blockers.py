@@ -15,8 +15,13 @@ from tests.test_simulate_core import lattice_keys, make_grasp
 
 @pytest.mark.parametrize(
     "text",
-    ["forbid:box:-10,-20,0,30,40,50", "obstruct:sphere:1,2,3,4", "forbid:capsule:0,0,0,10,0,0,5",
-     "forbid:faces:blade:12", "obstruct:mesh:/tmp/wall.stl"],
+    [
+        "forbid:box:-10,-20,0,30,40,50",
+        "obstruct:sphere:1,2,3,4",
+        "forbid:capsule:0,0,0,10,0,0,5",
+        "forbid:faces:blade:12",
+        "obstruct:mesh:/tmp/wall.stl",
+    ],
 )
 def test_text_and_json_round_trip(text):
     b = parse_blocker(text)
@@ -32,9 +37,15 @@ def test_units_and_normalisation():
 
 @pytest.mark.parametrize(
     "text, words",
-    [("forbid:box", "kind:shape:values"), ("hide:box:1,2,3,4,5,6", "forbid or obstruct"),
-     ("forbid:cone:1,2,3", "shape"), ("forbid:sphere:1,2,3", "4 numbers"), ("forbid:sphere:1,2,3,-4", "positive radius"),
-     ("forbid:box:1,2,x,4,5,6", "numbers"), ("forbid:faces:blade:wide", "margin")],
+    [
+        ("forbid:box", "kind:shape:values"),
+        ("hide:box:1,2,3,4,5,6", "forbid or obstruct"),
+        ("forbid:cone:1,2,3", "shape"),
+        ("forbid:sphere:1,2,3", "4 numbers"),
+        ("forbid:sphere:1,2,3,-4", "positive radius"),
+        ("forbid:box:1,2,x,4,5,6", "numbers"),
+        ("forbid:faces:blade:wide", "margin"),
+    ],
 )
 def test_bad_text(text, words):
     with pytest.raises(GravError, match=words):
@@ -43,8 +54,14 @@ def test_bad_text(text, words):
 
 def test_json_file(tmp_path):
     p = tmp_path / "blockers.json"
-    p.write_text(json.dumps([{"kind": "forbid", "shape": "sphere", "centre_mm": [0, 0, 100], "radius_mm": 20},
-                             {"kind": "obstruct", "shape": "box", "min_mm": [0, 0, 0], "max_mm": [1, 1, 1]}]))
+    p.write_text(
+        json.dumps(
+            [
+                {"kind": "forbid", "shape": "sphere", "centre_mm": [0, 0, 100], "radius_mm": 20},
+                {"kind": "obstruct", "shape": "box", "min_mm": [0, 0, 0], "max_mm": [1, 1, 1]},
+            ]
+        )
+    )
     bs = load_blockers(p)
     assert [b.shape for b in bs] == ["sphere", "box"]
     assert as_blockers([str(p), "forbid:box:0,0,0,1,1,1"])[2].kind == "forbid"
@@ -60,7 +77,9 @@ def test_forbid_sphere_and_capsule_are_exact():
     plain = simulate(g, step_deg=10.0)
     c, r = np.array([0.0, -0.03, 0.15]), 0.03
     a2, b2, r2 = np.array([0.0, 0.0, 0.17]), np.array([0.0, 0.04, 0.17]), 0.02
-    out = simulate(g, step_deg=10.0, blockers=[Blocker("forbid", "sphere", (*c, r)), Blocker("forbid", "capsule", (*a2, *b2, r2))])
+    out = simulate(
+        g, step_deg=10.0, blockers=[Blocker("forbid", "sphere", (*c, r)), Blocker("forbid", "capsule", (*a2, *b2, r2))]
+    )
     d1 = np.linalg.norm(plain.points - c, axis=1)
     t = np.clip((plain.points - a2) @ (b2 - a2) / ((b2 - a2) @ (b2 - a2)), 0, 1)
     d2 = np.linalg.norm(plain.points - (a2 + t[:, None] * (b2 - a2)), axis=1)

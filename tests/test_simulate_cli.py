@@ -13,9 +13,26 @@ from grav_design.grav import load_grav
 
 def test_simulate_knife_template_writes_a_grav(tmp_path, capsys):
     out = tmp_path / "knife.grav.npz"
-    code = main(["simulate", "--object", "knife", "--grasp", "medium_wrap", "--step", "10",
-                 "--elements", "centre,pad", "--blocker", "forbid:faces:blade", "--sdf-spacing", "1.5",
-                 "--out", str(out), "--json"])
+    code = main(
+        [
+            "simulate",
+            "--object",
+            "knife",
+            "--grasp",
+            "medium_wrap",
+            "--step",
+            "10",
+            "--elements",
+            "centre,pad",
+            "--blocker",
+            "forbid:faces:blade",
+            "--sdf-spacing",
+            "1.5",
+            "--out",
+            str(out),
+            "--json",
+        ]
+    )
     assert code == 0, capsys.readouterr().err
     doc = json.loads(capsys.readouterr().out)
     grav = load_grav(out)
@@ -30,8 +47,24 @@ def test_simulate_knife_template_writes_a_grav(tmp_path, capsys):
 
 def test_simulate_named_fingers_exact_backend_and_ignore_other_fingers(tmp_path, capsys):
     out = tmp_path / "thumb.grav.npz"
-    code = main(["simulate", "--object", "knife", "-g", "medium_wrap", "--fingers", "thumb", "--step", "20",
-                 "--backend", "exact", "--ignore-other-fingers", "-o", str(out)])
+    code = main(
+        [
+            "simulate",
+            "--object",
+            "knife",
+            "-g",
+            "medium_wrap",
+            "--fingers",
+            "thumb",
+            "--step",
+            "20",
+            "--backend",
+            "exact",
+            "--ignore-other-fingers",
+            "-o",
+            str(out),
+        ]
+    )
     assert code == 0, capsys.readouterr().err
     assert "wrote" in capsys.readouterr().out
     grav = load_grav(out)
@@ -118,7 +151,9 @@ def test_penetrating_grasp_and_no_free_finger_are_refused(tmp_path, capsys):
     pen.write_text(json.dumps(doc))
     assert main(["simulate", "--grasp", str(pen), "--out", str(out)]) == 2
     err = capsys.readouterr().err
-    assert re.fullmatch(r"error: the middle \w+ segment penetrates the object 'knife' by \d+\.\d+ mm in this grasp pose; .*\.\n", err), err
+    assert re.fullmatch(
+        r"error: the middle \w+ segment penetrates the object 'knife' by \d+\.\d+ mm in this grasp pose; .*\.\n", err
+    ), err
     assert not out.exists()
     # an empty object file
     empty = tmp_path / "empty.obj"
@@ -126,7 +161,11 @@ def test_penetrating_grasp_and_no_free_finger_are_refused(tmp_path, capsys):
     assert main(["simulate", "--object", str(empty), "--grasp", "medium_wrap", "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert err == f"error: {empty} contains no triangles; a grasp object needs a surface mesh.\n"
-    assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["all-grasping.json", "empty.obj", "penetrating.json"]
+    assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == [
+        "all-grasping.json",
+        "empty.obj",
+        "penetrating.json",
+    ]
 
 
 def test_mesh_file_in_millimetres_needs_and_takes_units(tmp_path, capsys):

@@ -24,16 +24,27 @@ NO_THUMB = amputate(HAND, "thumb", "CMC")
 
 def mesh_object(mesh: trimesh.Trimesh, name: str = "test"):
     """A minimal stand-in for GraspObject (what simulate reads)."""
-    return SimpleNamespace(name=name, mesh=mesh, content_hash=f"{name}-hash", units_in="m", source=f"test:{name}",
-                           watertight=bool(mesh.is_watertight), face_groups={})
+    return SimpleNamespace(
+        name=name,
+        mesh=mesh,
+        content_hash=f"{name}-hash",
+        units_in="m",
+        source=f"test:{name}",
+        watertight=bool(mesh.is_watertight),
+        face_groups={},
+    )
 
 
 def make_grasp(obj=None, angles=None, hand=HAND, free=FINGERS, pose=None):
     """A minimal stand-in for Grasp: hand, object, wrist pose (hand -> object), angles, free fingers."""
     return SimpleNamespace(
-        hand=hand, object=obj, wrist_pose=np.eye(4) if pose is None else pose,
+        hand=hand,
+        object=obj,
+        wrist_pose=np.eye(4) if pose is None else pose,
         angles=np.zeros(21) if angles is None else np.asarray(angles, float),
-        free_fingers=tuple(free), roles={f: ("free" if f in free else "grasping") for f in FINGERS}, template=None,
+        free_fingers=tuple(free),
+        roles={f: ("free" if f in free else "grasping") for f in FINGERS},
+        template=None,
     )
 
 
@@ -152,7 +163,10 @@ def test_forbid_blocker_removes_exactly_its_points():
     np.testing.assert_array_equal(blocked.cost, plain.cost[~inside])
     assert blocked.metadata["blockers"][0]["shape"] == "box"
     # configurations are untouched by forbid
-    assert blocked.metadata["fingers"]["index"]["configurations_reachable"] == plain.metadata["fingers"]["index"]["configurations_reachable"]
+    assert (
+        blocked.metadata["fingers"]["index"]["configurations_reachable"]
+        == plain.metadata["fingers"]["index"]["configurations_reachable"]
+    )
 
 
 def test_obstruct_blocker_cuts_the_flood_fill():
@@ -198,7 +212,9 @@ def test_cost_is_total_rotation_in_degrees():
     q = grav.joint_angles[:, FINGER_DOFS["little"]].astype(np.float64)
     rot = joint_rotations("little", q, np.zeros(4))
     np.testing.assert_allclose(grav.cost, np.degrees(rot.sum(axis=1)), atol=1e-4)
-    np.testing.assert_allclose(grav.costs["weighted_deg"], np.degrees(np.abs(q) @ HAND.stiffness[FINGER_DOFS["little"]]), atol=1e-4)
+    np.testing.assert_allclose(
+        grav.costs["weighted_deg"], np.degrees(np.abs(q) @ HAND.stiffness[FINGER_DOFS["little"]]), atol=1e-4
+    )
 
 
 # ---------------------------------------------------------------------------- errors
@@ -226,7 +242,9 @@ def test_no_free_finger_and_penetrating_grasp_are_refused():
     # a plate through the straight index finger
     with pytest.raises(GravError, match="penetrates the object"):
         simulate(make_grasp(mesh_object(plate(-0.002)), hand=NO_THUMB, free=("index",)), fingers=["index"])
-    empty = SimpleNamespace(name="empty", mesh=trimesh.Trimesh(), content_hash="0", units_in="m", source="x", face_groups={})
+    empty = SimpleNamespace(
+        name="empty", mesh=trimesh.Trimesh(), content_hash="0", units_in="m", source="x", face_groups={}
+    )
     with pytest.raises(GravError, match="empty"):
         simulate(make_grasp(empty, free=("index",)))
 
@@ -236,8 +254,12 @@ def test_too_fine_sdf_spacing_is_refused_before_building_the_grid():
     with pytest.raises(GravError, match="use a larger SDF spacing"):
         simulate(make_grasp(_knife_like(), hand=NO_THUMB, free=("index",)), sdf_spacing_mm=0.1, step_deg=20.0)
     with pytest.raises(GravError, match="obstruct blockers"):
-        simulate(make_grasp(None, free=("index",)), sdf_spacing_mm=0.1, step_deg=20.0,
-                 blockers=["obstruct:box:-300,-300,-300,300,300,300"])
+        simulate(
+            make_grasp(None, free=("index",)),
+            sdf_spacing_mm=0.1,
+            step_deg=20.0,
+            blockers=["obstruct:box:-300,-300,-300,300,300,300"],
+        )
 
 
 def test_grasp_outside_rom_extends_the_grid_and_warns():

@@ -14,13 +14,13 @@ import math
 import numpy as np
 import pytest
 
+import grav_design.simulate.core as core
 from grav_design.errors import GravError
 from grav_design.grasp import grasp_from_template
 from grav_design.hand import DEFAULT_PRESET, FINGERS, amputate, get_hand, with_side
 from grav_design.objects import builtin_object
 from grav_design.simulate import FingerProblem, Scene, simulate
 from grav_design.simulate.blockers import as_blockers
-import grav_design.simulate.core as core
 
 HAND = get_hand(DEFAULT_PRESET)
 
@@ -56,7 +56,9 @@ def _grasp(obj_name, template, hand):
     pytest.fail(f"no template grasp works on {obj_name}: {errors[:2]}")
 
 
-@pytest.mark.parametrize("case", range(len(CASES)), ids=[f"{c[0]}-{c[2].side}-{c[3] or 'own'}-{len(c[4])}blk" for c in CASES])
+@pytest.mark.parametrize(
+    "case", range(len(CASES)), ids=[f"{c[0]}-{c[2].side}-{c[3] or 'own'}-{len(c[4])}blk" for c in CASES]
+)
 def test_prefix_kernel_equals_per_configuration_on_every_lattice_node(case):
     obj_name, template, hand, jm, blockers = CASES[case]
     g = _grasp(obj_name, template, hand)
@@ -104,12 +106,21 @@ def test_free_hand_obstruct_blocker_and_no_other_fingers_blocking():
     g = grasp_from_template(HAND, builtin_object("knife"), "medium_wrap")
     from types import SimpleNamespace
 
-    free = SimpleNamespace(hand=HAND, object=None, wrist_pose=np.eye(4), angles=np.zeros(21), free_fingers=FINGERS,
-                           roles={f: "free" for f in FINGERS}, template=None)
+    free = SimpleNamespace(
+        hand=HAND,
+        object=None,
+        wrist_pose=np.eye(4),
+        angles=np.zeros(21),
+        free_fingers=FINGERS,
+        roles={f: "free" for f in FINGERS},
+        template=None,
+    )
     wall = as_blockers(["obstruct:box:-150,-60,0,150,-40,250"])  # 40 mm in front of the palm
     for grasp, blk, kw in ((free, [], {}), (free, wall, {}), (g, [], {"other_fingers_block": False})):
         for f in ("thumb", "index"):
-            ref = FingerProblem(Scene(grasp, blk, 0.002, 0.0005), f, math.radians(10.0), fast_kernel="configuration", **kw)
+            ref = FingerProblem(
+                Scene(grasp, blk, 0.002, 0.0005), f, math.radians(10.0), fast_kernel="configuration", **kw
+            )
             new = FingerProblem(Scene(grasp, blk, 0.002, 0.0005), f, math.radians(10.0), **kw)
             k = _lattice(ref)
             np.testing.assert_array_equal(new.valid(k, "fast"), ref.valid(k, "fast"))

@@ -48,8 +48,15 @@ def test_capsule_pairs_and_palm_match_analytic_distances():
         a = rng.uniform(-0.06, 0.06, (1, 3)) + [0, 0, 0.06]
         d = rng.normal(size=3)
         b = a + 0.02 * d / np.linalg.norm(d)
-        c = ExactChecker([0.02], np.eye(4), palm_vertices=palm_pts, palm_thr=[0.006],
-                         cap_a=cap_a, cap_b=cap_b, cap_thr=np.array([[0.015]]))
+        c = ExactChecker(
+            [0.02],
+            np.eye(4),
+            palm_vertices=palm_pts,
+            palm_thr=[0.006],
+            cap_a=cap_a,
+            cap_b=cap_b,
+            cap_thr=np.array([[0.015]]),
+        )
         seg = segment_segment_distance(a[0], b[0], cap_a[0], cap_b[0])
         u = np.linspace(0, 1, 400)[:, None]
         palm_d = poly.sdf(a + u * (b - a)).min()
@@ -93,12 +100,41 @@ def test_fast_and_exact_agree_on_random_configurations():
         start = b[:, s]
     nsamp = np.maximum(2, np.ceil(lengths / (0.5 * radius)).astype(np.int64) + 1)
     ninf = np.full(3, -np.inf)
-    fast = check_configurations(a, b, nsamp, T, grid.values, grid.origin, grid.spacing, grid.band, thr,
-                                grid.values, grid.origin, grid.spacing, grid.band, ninf,
-                                poly.planes, poly.triangles, thr, np.zeros((0, 3)), np.zeros((0, 3)),
-                                np.zeros((3, 0)), np.array([0]), np.array([2]), np.array([radius[0] + radius[2] - tol]))
-    ex = ExactChecker(lengths, T, object_mesh=MeshObstacle(torus.vertices, torus.faces), obj_thr=thr,
-                      palm_vertices=palm_pts, palm_thr=thr, self_pairs=[(0, 2)], self_thr=[radius[0] + radius[2] - tol])
+    fast = check_configurations(
+        a,
+        b,
+        nsamp,
+        T,
+        grid.values,
+        grid.origin,
+        grid.spacing,
+        grid.band,
+        thr,
+        grid.values,
+        grid.origin,
+        grid.spacing,
+        grid.band,
+        ninf,
+        poly.planes,
+        poly.triangles,
+        thr,
+        np.zeros((0, 3)),
+        np.zeros((0, 3)),
+        np.zeros((3, 0)),
+        np.array([0]),
+        np.array([2]),
+        np.array([radius[0] + radius[2] - tol]),
+    )
+    ex = ExactChecker(
+        lengths,
+        T,
+        object_mesh=MeshObstacle(torus.vertices, torus.faces),
+        obj_thr=thr,
+        palm_vertices=palm_pts,
+        palm_thr=thr,
+        self_pairs=[(0, 2)],
+        self_thr=[radius[0] + radius[2] - tol],
+    )
     exact = ex.check(a, b)
     agree = fast == exact
     assert agree.mean() >= 0.99
@@ -112,6 +148,7 @@ def test_fast_and_exact_agree_on_random_configurations():
     for c in np.flatnonzero(~agree):
         u = np.linspace(0, 1, 200)[:, None]
         best = min(
-            points_triangles_min_distance(a[c, s] + u * (b[c, s] - a[c, s]) + T[:3, 3], tris).min() - thr[s] for s in range(3)
+            points_triangles_min_distance(a[c, s] + u * (b[c, s] - a[c, s]) + T[:3, 3], tris).min() - thr[s]
+            for s in range(3)
         )
         assert abs(best) < 0.002 * np.sqrt(3) / 2 + 0.0005, (c, best)

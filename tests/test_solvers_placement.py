@@ -131,8 +131,9 @@ def test_infeasible_spacing_is_reported_and_max_count_matches_brute_force():
     # 5 candidates on a line 10 mm apart; widgets need 25 mm: at most 2 fit (0, 30 or 40 mm ...)
     pos = np.array([[0.01 * i, 0.0, 0.0] for i in range(5)])
     W = 3
-    prob = PlacementProblem(pos, [np.arange(5)] * W, [np.arange(5, dtype=float)] * W,
-                            np.full((W, W), 0.025) - np.eye(W) * 0.025)
+    prob = PlacementProblem(
+        pos, [np.arange(5)] * W, [np.arange(5, dtype=float)] * W, np.full((W, W), 0.025) - np.eye(W) * 0.025
+    )
     assert brute_force(prob)[0] is None
     res = solve_placement(prob, time_limit=10)
     assert not res.feasible and res.status == "infeasible"
@@ -144,16 +145,22 @@ def test_order_rules_hold_and_propagation_is_exact():
     pos = np.array([[0.0, 0, 0], [0.05, 0, 0], [0.10, 0, 0], [0.15, 0, 0]])
     coef = [np.array([0.0, 1.0, 2.0, 3.0]), np.array([3.0, 2.0, 1.0, 0.0])]
     # widget 1 must come after widget 0 along -x by 60 mm (so widget 1 left of widget 0)
-    prob = PlacementProblem(pos, [np.arange(4), np.arange(4)], coef, np.array([[0, 0.02], [0.02, 0]]),
-                            [(0, 1, np.array([-1.0, 0, 0]), 0.06)])
+    prob = PlacementProblem(
+        pos,
+        [np.arange(4), np.arange(4)],
+        coef,
+        np.array([[0, 0.02], [0.02, 0]]),
+        [(0, 1, np.array([-1.0, 0, 0]), 0.06)],
+    )
     keep = propagate_order(prob)
     assert keep[0].tolist() == [2, 3] and keep[1].tolist() == [0, 1]
     ref, ref_a = brute_force(prob)
     res = solve_placement(prob, time_limit=10)
     assert res.objective == pytest.approx(ref)
     assert res.assign.tolist() == ref_a == [2, 0]
-    impossible = PlacementProblem(pos, [np.arange(4), np.arange(4)], coef, np.array([[0, 0.02], [0.02, 0]]),
-                                  [(0, 1, np.array([1.0, 0, 0]), 0.2)])
+    impossible = PlacementProblem(
+        pos, [np.arange(4), np.arange(4)], coef, np.array([[0, 0.02], [0.02, 0]]), [(0, 1, np.array([1.0, 0, 0]), 0.2)]
+    )
     assert solve_placement(impossible, time_limit=10).status == "infeasible"
 
 
@@ -182,8 +189,10 @@ def all_feasible(prob: PlacementProblem):
     out = []
     for combo in itertools.product(*[range(len(a)) for a in prob.allowed]):
         cands = [int(prob.allowed[w][k]) for w, k in enumerate(combo)]
-        if all(cands[w] != cands[v] and np.linalg.norm(pos[cands[w]] - pos[cands[v]]) >= prob.min_dist[w, v]
-               for w, v in itertools.combinations(range(prob.n_widgets), 2)):
+        if all(
+            cands[w] != cands[v] and np.linalg.norm(pos[cands[w]] - pos[cands[v]]) >= prob.min_dist[w, v]
+            for w, v in itertools.combinations(range(prob.n_widgets), 2)
+        ):
             out.append(combo)
     return out
 
@@ -255,8 +264,16 @@ def test_order_reduced_problem_keeps_the_comovement_shadows():
     res0 = solve_placement(plain, time_limit=10)
     assert res0.optimal and pos[res0.assign][:, 0].tolist() == [0.0, 0.02]
     # candidate 0's shadow lies at x=20 mm: a widget within 5 mm of it conflicts with a on 0
-    shadowed = PlacementProblem(pos, [cand, cand], coef, md, rule, shadow_points=[[0.02, 0.0, 0.0]],
-                                shadow_owner=[0], shadow_dist=[0.005, 0.005])
+    shadowed = PlacementProblem(
+        pos,
+        [cand, cand],
+        coef,
+        md,
+        rule,
+        shadow_points=[[0.02, 0.0, 0.0]],
+        shadow_owner=[0],
+        shadow_dist=[0.005, 0.005],
+    )
     res = solve_placement(shadowed, time_limit=10)
     assert res.feasible and res.optimal
     assert shadowed.violations(res.assign) == []

@@ -27,8 +27,9 @@ def _weight(mass_kg, direction=(0.0, 0.0, -1.0)):
 def test_two_opposing_fingertips_on_a_box_hold_iff_the_cone_admits_the_weight(mu, torsion):
     # fingertips on the faces x = +-20 mm of a box, pressing inwards; gravity -z through the centre
     a, fmax = 0.02, 10.0
-    basis = gw.contact_basis(np.array([[a, 0, 0], [-a, 0, 0]]), np.array([[-1.0, 0, 0], [1.0, 0, 0]]),
-                             length=0.05, torsion=torsion)
+    basis = gw.contact_basis(
+        np.array([[a, 0, 0], [-a, 0, 0]]), np.array([[-1.0, 0, 0], [1.0, 0, 0]]), length=0.05, torsion=torsion
+    )
     limit_kg = 2 * mu * fmax / G  # the two cones carry at most 2 mu fmax upwards
     for m, holds in ((0.98 * limit_kg, True), (1.02 * limit_kg, False)):
         alpha = gw.load_factors_socp(basis, mu, np.full((1, 2), fmax), _weight(m))[0]
@@ -54,7 +55,9 @@ def test_a_single_contact_never_holds_a_tilted_weight():
                 assert gw.load_factors_socp(basis, 0.5, np.full((1, 1), 10.0), _weight(0.05, d))[0] < 1e-6
     # even right under the centre of mass, pushing straight up, it slips or tips once tilted
     basis = gw.contact_basis(np.array([[0, 0, -0.02]]), np.array([[0, 0, 1.0]]), length=0.05)
-    assert gw.load_factors_socp(basis, 0.5, np.full((1, 1), 10.0), _weight(0.05))[0] == pytest.approx(10 / (0.05 * G), rel=1e-5)
+    assert gw.load_factors_socp(basis, 0.5, np.full((1, 1), 10.0), _weight(0.05))[0] == pytest.approx(
+        10 / (0.05 * G), rel=1e-5
+    )
     assert gw.load_factors_socp(basis, 0.5, np.full((1, 1), 10.0), _weight(0.05, dirs[0]))[0] < 1e-6
 
 
@@ -75,7 +78,9 @@ def test_the_lp_is_an_inner_approximation_that_converges_to_the_cone():
 
 
 def test_an_offset_that_cannot_be_resisted_is_nan_and_absent_contacts_carry_nothing():
-    basis = gw.contact_basis(np.array([[0.02, 0, 0], [-0.02, 0, 0]]), np.array([[-1.0, 0, 0], [1.0, 0, 0]]), length=0.05)
+    basis = gw.contact_basis(
+        np.array([[0.02, 0, 0], [-0.02, 0, 0]]), np.array([[-1.0, 0, 0], [1.0, 0, 0]]), length=0.05
+    )
     heavy = _weight(10.0)  # 98 N against 2 x 0.5 x 10 N of friction
     unit = np.array([[1.0, 0, 0, 0, 0, 0]])
     assert np.isnan(gw.load_factors_socp(basis, 0.5, np.full((1, 2), 10.0), unit, heavy)).all()
@@ -249,8 +254,10 @@ def test_lp_agrees_with_the_conic_solve_on_builtin_grasps(knife_grasp):
     from grav_design.objects import builtin_object
 
     hand = get_hand("adult-male-50")
-    grasps = [knife_grasp] + [grasp_from_template(hand, builtin_object(o), t, frame=fr) for o, fr, t in
-                              (("mug", "handle", "hook"), ("cylinder", "body", "medium_wrap"), ("spatula", "neck", "tripod"))]
+    grasps = [knife_grasp] + [
+        grasp_from_template(hand, builtin_object(o), t, frame=fr)
+        for o, fr, t in (("mug", "handle", "hook"), ("cylinder", "body", "medium_wrap"), ("spatula", "neck", "tripod"))
+    ]
     held = 0
     for g in grasps:
         r, gaps = _check_lp_against_the_cones(g)
@@ -264,8 +271,17 @@ def test_the_knife_power_grip_spares_fingers_and_the_json_has_the_issue_keys(kni
 
     r = stability(knife_grasp)
     d = r.to_dict()
-    assert set(d) == {"fingers", "releasable", "contacts", "mass_g", "com_mm", "friction", "force_closure",
-                      "quality", "max_force_n"}
+    assert set(d) == {
+        "fingers",
+        "releasable",
+        "contacts",
+        "mass_g",
+        "com_mm",
+        "friction",
+        "force_closure",
+        "quality",
+        "max_force_n",
+    }
     assert [set(f) for f in d["fingers"]] == [{"finger", "required", "quality_without"}] * 5
     assert all(set(c) == {"finger", "part", "point_mm", "normal"} for c in d["contacts"])
     assert r.holds and d["releasable"]["exact"] and set(d["releasable"]["greedy"]) <= set(r.spare)
@@ -286,15 +302,17 @@ def test_bad_input_sentences(knife_grasp):
     away = Grasp(knife_grasp.hand, knife_grasp.object, far, knife_grasp.angles, knife_grasp.roles)
     with pytest.raises(GravError, match="does not touch the object 'knife'"):
         stability(away)
-    for kw, words in (({"mass_g": 0}, "mass must be a number more than 0 g"),
-                      ({"mass_g": -5}, "mass must be"),
-                      ({"friction": 0}, "friction coefficient must be a number more than 0"),
-                      ({"friction": float("nan")}, "friction coefficient must be"),
-                      ({"friction": {"knife": -1}}, "friction coefficient of 'knife'"),
-                      ({"max_force_n": 0}, "maximum contact force"),
-                      ({"gravity": (0, 0, 0)}, "gravity must be"),
-                      ({"tilt_deg": 90}, "tilt"),
-                      ({"contact_model": "sticky"}, "contact model")):
+    for kw, words in (
+        ({"mass_g": 0}, "mass must be a number more than 0 g"),
+        ({"mass_g": -5}, "mass must be"),
+        ({"friction": 0}, "friction coefficient must be a number more than 0"),
+        ({"friction": float("nan")}, "friction coefficient must be"),
+        ({"friction": {"knife": -1}}, "friction coefficient of 'knife'"),
+        ({"max_force_n": 0}, "maximum contact force"),
+        ({"gravity": (0, 0, 0)}, "gravity must be"),
+        ({"tilt_deg": 90}, "tilt"),
+        ({"contact_model": "sticky"}, "contact model"),
+    ):
         with pytest.raises(GravError, match=words):
             stability(knife_grasp, **kw)
 
@@ -318,8 +336,12 @@ def test_cli_stability_json_and_errors(knife_grasp, tmp_path, capsys):
     assert main(["stability", str(path)]) == 0
     out = capsys.readouterr().out
     assert "required" in out and "releasable together (exact)" in out
-    for args, words in ((["--mass-g", "0"], "mass"), (["--friction", "nan"], "friction"),
-                        (["--friction", "-1"], "friction"), (["--gravity", "1,2"], "--gravity")):
+    for args, words in (
+        (["--mass-g", "0"], "mass"),
+        (["--friction", "nan"], "friction"),
+        (["--friction", "-1"], "friction"),
+        (["--gravity", "1,2"], "--gravity"),
+    ):
         assert main(["stability", str(path), *args]) == 2
         err = capsys.readouterr().err.strip()
         assert words in err and len(err.splitlines()) == 1 and "Traceback" not in err

@@ -18,12 +18,20 @@ from grav_design.grav import GraV, load_grav, occupied_voxels, voxelize
 def test_reading_a_grav_imports_neither_pydantic_nor_the_hand_model(tmp_path):
     path = tmp_path / "g.grav.npz"
     rng = np.random.default_rng(3)
-    GraV(points=rng.normal(0, 0.03, (500, 3)), cost=rng.uniform(0, 90, 500), finger=np.zeros(500, np.int8),
-         element=np.zeros(500, np.int8), joint_angles=np.zeros((500, 21), np.float32), costs={},
-         metadata={"step_deg": 5.0}).save(path)
-    code = (f"import sys; from grav_design.grav import load_grav; g = load_grav({str(path)!r}); g.summary(); "
-            "print(','.join(m for m in ('pydantic', 'grav_design.hand.model', 'grav_design.hand.spec', 'numba', 'trimesh') "
-            "if m in sys.modules))")
+    GraV(
+        points=rng.normal(0, 0.03, (500, 3)),
+        cost=rng.uniform(0, 90, 500),
+        finger=np.zeros(500, np.int8),
+        element=np.zeros(500, np.int8),
+        joint_angles=np.zeros((500, 21), np.float32),
+        costs={},
+        metadata={"step_deg": 5.0},
+    ).save(path)
+    code = (
+        f"import sys; from grav_design.grav import load_grav; g = load_grav({str(path)!r}); g.summary(); "
+        "print(','.join(m for m in ('pydantic', 'grav_design.hand.model', 'grav_design.hand.spec', 'numba', 'trimesh') "
+        "if m in sys.modules))"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "", f"reading a GraV imported {out.stdout.strip()}"
@@ -58,14 +66,25 @@ def test_occupied_voxels_equals_the_voxel_field(voxel_m):
 def test_grav_file_is_a_deflated_npz_that_reads_back_bit_for_bit(tmp_path):
     rng = np.random.default_rng(5)
     n = 3000
-    g = GraV(points=rng.normal(0, 0.03, (n, 3)), cost=rng.uniform(0, 90, n), finger=rng.integers(0, 5, n).astype(np.int8),
-             element=np.zeros(n, np.int8), joint_angles=rng.normal(0, 1, (n, 21)).astype(np.float32),
-             costs={"weighted_deg": rng.uniform(0, 50, n), "max_joint_deg": rng.uniform(0, 30, n)},
-             metadata={"step_deg": 5.0, "note": "ü"})
+    g = GraV(
+        points=rng.normal(0, 0.03, (n, 3)),
+        cost=rng.uniform(0, 90, n),
+        finger=rng.integers(0, 5, n).astype(np.int8),
+        element=np.zeros(n, np.int8),
+        joint_angles=rng.normal(0, 1, (n, 21)).astype(np.float32),
+        costs={"weighted_deg": rng.uniform(0, 50, n), "max_joint_deg": rng.uniform(0, 30, n)},
+        metadata={"step_deg": 5.0, "note": "ü"},
+    )
     path = g.save(tmp_path / "g.grav.npz")
     with zipfile.ZipFile(path) as zf:
         infos = zf.infolist()
-        assert {i.filename for i in infos} >= {"points.npy", "cost.npy", "joint_angles.npy", "metadata.npy", "format.npy"}
+        assert {i.filename for i in infos} >= {
+            "points.npy",
+            "cost.npy",
+            "joint_angles.npy",
+            "metadata.npy",
+            "format.npy",
+        }
         assert all(i.compress_type == zipfile.ZIP_DEFLATED for i in infos)
     back = load_grav(path)
     assert back.equals(g, metadata=False)
@@ -78,23 +97,45 @@ def test_grav_file_is_a_deflated_npz_that_reads_back_bit_for_bit(tmp_path):
 def _small_grav(path):
     rng = np.random.default_rng(8)
     n = 400
-    GraV(points=rng.normal(0, 0.03, (n, 3)), cost=rng.uniform(0, 90, n), finger=rng.integers(0, 2, n).astype(np.int8),
-         element=np.zeros(n, np.int8), joint_angles=np.zeros((n, 21), np.float32), costs={},
-         metadata={"step_deg": 5.0, "backend": "fast", "seconds": 0.5,
-                   "fingers": {"thumb": {"configurations_evaluated": 900, "configurations_reachable": 300}}}).save(path)
+    GraV(
+        points=rng.normal(0, 0.03, (n, 3)),
+        cost=rng.uniform(0, 90, n),
+        finger=rng.integers(0, 2, n).astype(np.int8),
+        element=np.zeros(n, np.int8),
+        joint_angles=np.zeros((n, 21), np.float32),
+        costs={},
+        metadata={
+            "step_deg": 5.0,
+            "backend": "fast",
+            "seconds": 0.5,
+            "fingers": {"thumb": {"configurations_evaluated": 900, "configurations_reachable": 300}},
+        },
+    ).save(path)
     return path
 
 
 def test_info_fast_path_needs_no_typer_and_prints_what_the_app_prints(tmp_path):
     path = _small_grav(tmp_path / "s.grav.npz")
-    code = ("import sys\nfrom grav_design.cli import main\nrc = main(sys.argv[1:])\n"
-            "sys.stderr.write(','.join(m for m in ('typer', 'pydantic', 'numba', 'trimesh') if m in sys.modules))\n"
-            "sys.exit(rc)")
+    code = (
+        "import sys\nfrom grav_design.cli import main\nrc = main(sys.argv[1:])\n"
+        "sys.stderr.write(','.join(m for m in ('typer', 'pydantic', 'numba', 'trimesh') if m in sys.modules))\n"
+        "sys.exit(rc)"
+    )
     outs = {}
-    for argv in (["info", str(path)], ["info", str(path), "--json"], ["info", "--json", str(path)],
-                 ["--no-cache", "info", str(path)], ["--no-cache", "info", str(path), "--json"]):
-        r = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True, timeout=120,
-                           env={**__import__("os").environ, "COLUMNS": "200"})
+    for argv in (
+        ["info", str(path)],
+        ["info", str(path), "--json"],
+        ["info", "--json", str(path)],
+        ["--no-cache", "info", str(path)],
+        ["--no-cache", "info", str(path), "--json"],
+    ):
+        r = subprocess.run(
+            [sys.executable, "-c", code, *argv],
+            capture_output=True,
+            text=True,
+            timeout=120,
+            env={**__import__("os").environ, "COLUMNS": "200"},
+        )
         assert r.returncode == 0, r.stderr
         fast = argv[0] == "info"
         assert (r.stderr.strip() == "") == fast, (argv, r.stderr)  # the app path imports typer (and pydantic)
@@ -110,13 +151,27 @@ def test_info_fast_path_errors_are_one_sentence_exit_2(tmp_path):
 
     bad = tmp_path / "bad.grav.npz"
     bad.write_bytes(b"not a zip")
-    for argv, want in ((["info", str(tmp_path / "missing.grav.npz")], "not found"),
-                       (["info", str(bad)], "not a readable GraV file")):
-        r = subprocess.run([sys.executable, "-c", "import sys; from grav_design.cli import main; sys.exit(main())", *argv],
-                           capture_output=True, text=True, timeout=120)
+    for argv, want in (
+        (["info", str(tmp_path / "missing.grav.npz")], "not found"),
+        (["info", str(bad)], "not a readable GraV file"),
+    ):
+        r = subprocess.run(
+            [sys.executable, "-c", "import sys; from grav_design.cli import main; sys.exit(main())", *argv],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
         assert r.returncode == 2 and r.stdout == ""
         assert r.stderr.startswith("error: ") and want in r.stderr and r.stderr.count("\n") == 1, r.stderr
     # anything but exactly "info FILE [--json]" is left to the app
-    for argv in (["info"], ["info", "--help"], ["info", "a", "b"], ["info", "a", "--jsn"], ["info", "-x"],
-                 ["convert", "a"], ["--no-cache", "info", "a"], ["info", "a", "--json", "--json"]):
+    for argv in (
+        ["info"],
+        ["info", "--help"],
+        ["info", "a", "b"],
+        ["info", "a", "--jsn"],
+        ["info", "-x"],
+        ["convert", "a"],
+        ["--no-cache", "info", "a"],
+        ["info", "a", "--json", "--json"],
+    ):
         assert fast_main(argv) is None, argv

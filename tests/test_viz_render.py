@@ -25,8 +25,14 @@ def grid_grav(spacing_m: float = 0.012, n_side: int = 8, y_m: float = -0.06, met
     pts = np.stack([xx.ravel(), np.full(xx.size, y_m), zz.ravel()], axis=1)
     cost = (xx.ravel() - u.min()) / (u.max() - u.min()) * 90.0
     finger = np.arange(len(pts)) % 5
-    return GraV(pts, cost, finger, np.zeros(len(pts), np.int8), np.zeros((len(pts), 21), np.float32),
-                metadata=metadata or {"object": {"name": "synthetic grid"}})
+    return GraV(
+        pts,
+        cost,
+        finger,
+        np.zeros(len(pts), np.int8),
+        np.zeros((len(pts), 21), np.float32),
+        metadata=metadata or {"object": {"name": "synthetic grid"}},
+    )
 
 
 def hand_grav(n_per: int = 400, seed: int = 0) -> GraV:
@@ -49,10 +55,20 @@ def hand_grav(n_per: int = 400, seed: int = 0) -> GraV:
         a = np.zeros((n_per, 21))
         a[:, sl] = q
         ja.append(a)
-    meta = {"hand": hand.to_dict(), "object": {"name": "cylinder", "source": "builtin:cylinder"},
-            "grasp": {"angles": [0.0] * 21}, "wrist_pose": pose.tolist()}
-    return GraV(np.concatenate(pts), np.concatenate(cost), np.concatenate(fing),
-                np.zeros(5 * n_per, np.int8), np.concatenate(ja), metadata=meta)
+    meta = {
+        "hand": hand.to_dict(),
+        "object": {"name": "cylinder", "source": "builtin:cylinder"},
+        "grasp": {"angles": [0.0] * 21},
+        "wrist_pose": pose.tolist(),
+    }
+    return GraV(
+        np.concatenate(pts),
+        np.concatenate(cost),
+        np.concatenate(fing),
+        np.zeros(5 * n_per, np.int8),
+        np.concatenate(ja),
+        metadata=meta,
+    )
 
 
 # ------------------------------------------------------------------------------ colours
@@ -64,8 +80,8 @@ def test_cost_colors_ramp_green_yellow_red():
     assert c[0].tolist() == [0, 255, 0]
     assert c[1].tolist() == [255, 255, 0]
     assert c[2].tolist() == [255, 0, 0]
-    assert c[3].tolist() == [255, 0, 0]          # clipped
-    assert c[4].tolist() == [140, 140, 140]      # NaN
+    assert c[3].tolist() == [255, 0, 0]  # clipped
+    assert c[4].tolist() == [140, 140, 140]  # NaN
     # default range is 0 .. max
     assert cost_colors(np.array([10.0, 20.0]))[1].tolist() == [255, 0, 0]
 
@@ -112,8 +128,14 @@ def test_fitted_cameras_keep_the_bounds_inside_the_viewport():
     bounds = np.array([[-0.2, -0.03, -0.05], [0.15, 0.02, 0.01]])
     corners = np.array([[bounds[i, 0], bounds[j, 1], bounds[k, 2]] for i in (0, 1) for j in (0, 1) for k in (0, 1)])
     vp = (0, 40, 500, 360)
-    for view in ("front", "side", "top", "iso", {"azimuth_deg": 30, "elevation_deg": 20},
-                 {"eye_mm": [300, -400, 200], "target_mm": [0, 0, 0], "fov_deg": 40}):
+    for view in (
+        "front",
+        "side",
+        "top",
+        "iso",
+        {"azimuth_deg": 30, "elevation_deg": 20},
+        {"eye_mm": [300, -400, 200], "target_mm": [0, 0, 0], "fov_deg": 40},
+    ):
         cam = camera_for_view(view, bounds, (600, 400), viewport=vp)
         xy = cam.project(corners)[0]
         if isinstance(view, dict) and "eye_mm" in view:
@@ -123,8 +145,16 @@ def test_fitted_cameras_keep_the_bounds_inside_the_viewport():
 
 
 def test_perspective_camera_projects_like_a_pinhole():
-    cam = Camera(np.array([0.0, -1.0, 0.0]), np.zeros(3), np.array([0.0, 0.0, 1.0]), 200, 200, (0, 0, 200, 200),
-                 projection="perspective", fov_deg=90.0)
+    cam = Camera(
+        np.array([0.0, -1.0, 0.0]),
+        np.zeros(3),
+        np.array([0.0, 0.0, 1.0]),
+        200,
+        200,
+        (0, 0, 200, 200),
+        projection="perspective",
+        fov_deg=90.0,
+    )
     # focal = 100 px; a point 0.5 m right at depth 1 m lands 50 px right of the centre
     xy, key, depth = cam.project(np.array([[0.5, 0.0, 0.0], [0.5, 1.0, 0.0]]))
     assert np.allclose(xy[0], [150, 100]) and np.allclose(depth, [1.0, 2.0])
@@ -152,8 +182,16 @@ def test_camera_dict_errors_are_sentences():
 
 
 def _ortho(width=100, height=100, span_m=1.0):
-    return Camera(np.array([0.0, -5.0, 0.0]), np.zeros(3), np.array([0.0, 0.0, 1.0]), width, height,
-                  (0, 0, width, height), projection="orthographic", ortho_height_m=span_m)
+    return Camera(
+        np.array([0.0, -5.0, 0.0]),
+        np.zeros(3),
+        np.array([0.0, 0.0, 1.0]),
+        width,
+        height,
+        (0, 0, width, height),
+        projection="orthographic",
+        ortho_height_m=span_m,
+    )
 
 
 def test_square_covers_its_area_and_nearer_surface_wins():
@@ -161,14 +199,14 @@ def test_square_covers_its_area_and_nearer_surface_wins():
     canvas = Canvas(cam, background=(0, 0, 0))
     sq = np.array([[-0.2, 0, -0.2], [0.2, 0, -0.2], [0.2, 0, 0.2], [-0.2, 0, 0.2]])
     faces = np.array([[0, 1, 2], [0, 2, 3]])
-    near = sq + [0.1, -0.5, 0.1]   # closer to the eye (eye at y = -5)
+    near = sq + [0.1, -0.5, 0.1]  # closer to the eye (eye at y = -5)
     far = sq + [0.0, 0.5, 0.0]
     canvas.draw_mesh(near, faces, (1.0, 0.0, 0.0), shaded=False)
-    canvas.draw_mesh(far, faces, (0.0, 0.0, 1.0), shaded=False)   # drawn later, but behind
+    canvas.draw_mesh(far, faces, (0.0, 0.0, 1.0), shaded=False)  # drawn later, but behind
     img = canvas.image()
     red = np.all(img == [255, 0, 0], axis=2)
     blue = np.all(img == [0, 0, 255], axis=2)
-    assert red.sum() == 40 * 40           # 0.4 m x 0.4 m at 100 px/m, pixel centres inside
+    assert red.sum() == 40 * 40  # 0.4 m x 0.4 m at 100 px/m, pixel centres inside
     assert blue.sum() == 40 * 40 - 30 * 30
     assert red[50, 60] and not blue[50, 60]
 
@@ -203,7 +241,7 @@ def test_points_keep_their_exact_colour_at_the_projected_pixel():
 def test_render_png_size_and_cost_coloured_pixels_where_points_project(tmp_path):
     g = grid_grav()
     box = trimesh.creation.box(extents=(0.05, 0.05, 0.12))
-    box.apply_translation((0.0, 0.05, 0.05))   # behind the grid in the front view
+    box.apply_translation((0.0, 0.05, 0.05))  # behind the grid in the front view
     out = render(g, obj=box, hand=False, view="front", size=(640, 480), out=tmp_path / "fig.png")
     assert out.is_file()
     with Image.open(out) as im:
@@ -318,20 +356,28 @@ def test_object_file_in_mm_is_reloaded_in_its_unit_and_a_changed_file_is_not_dra
 
 def test_widgets_are_drawn_and_labelled():
     g = grid_grav()
-    layout = {"widgets": [
-        {"name": "next", "finger": "index", "position_mm": [20, -80, 60], "normal": [0, -1, 0], "cost_deg": 12.0},
-        {"name": "volume", "finger": "thumb", "position_mm": [-20, -80, 40], "normal": [0, -1, 0],
-         "size_mm": [30, 8], "cost_deg": 40.0},
-    ]}
+    layout = {
+        "widgets": [
+            {"name": "next", "finger": "index", "position_mm": [20, -80, 60], "normal": [0, -1, 0], "cost_deg": 12.0},
+            {
+                "name": "volume",
+                "finger": "thumb",
+                "position_mm": [-20, -80, 40],
+                "normal": [0, -1, 0],
+                "size_mm": [30, 8],
+                "cost_deg": 40.0,
+            },
+        ]
+    }
     img, cam = render_image(g, obj=False, hand=False, layout=layout, view="front", size=(640, 480), annotate=False)
     plain, _ = render_image(g, obj=False, hand=False, view="front", size=(640, 480), annotate=False)
     for w in layout["widgets"]:
-        r, c = cam.pixels(np.array(w["position_mm"]) [None] / 1000.0)[0]
-        assert (img[r, c] != plain[r, c]).any() and img[r, c].max() < 150   # a dark marker over the cloud
+        r, c = cam.pixels(np.array(w["position_mm"])[None] / 1000.0)[0]
+        assert (img[r, c] != plain[r, c]).any() and img[r, c].max() < 150  # a dark marker over the cloud
     labelled, _ = render_image(g, obj=False, hand=False, layout=layout, view="front", size=(640, 480))
     unlabelled, _ = render_image(g, obj=False, hand=False, layout=layout, view="front", size=(640, 480), annotate=False)
     r, c = cam.pixels(np.array([[0.02, -0.08, 0.06]]))[0]
-    assert (labelled[r - 40:r, c:c + 80] != unlabelled[r - 40:r, c:c + 80]).any()
+    assert (labelled[r - 40 : r, c : c + 80] != unlabelled[r - 40 : r, c : c + 80]).any()
 
 
 def test_bad_layout_and_options_are_sentences(tmp_path):
@@ -362,11 +408,19 @@ def _write_analysis(folder, with_summary=True):
     patch.apply_translation((0.0, -0.02, 0.05))
     patch.export(folder / "haptic_patch_0.ply")
     if with_summary:
-        (folder / "summary.json").write_text(json.dumps({
-            "volume_cm3": 123.4,
-            "boundaries": [{"finger": "index", "kind": "motion", "file": "motion_boundary_index.ply", "area_cm2": 201.1}],
-            "haptic": {"patches": [{"id": 0, "finger": "thumb", "file": "haptic_patch_0.ply", "area_mm2": 900.0}]},
-        }))
+        (folder / "summary.json").write_text(
+            json.dumps(
+                {
+                    "volume_cm3": 123.4,
+                    "boundaries": [
+                        {"finger": "index", "kind": "motion", "file": "motion_boundary_index.ply", "area_cm2": 201.1}
+                    ],
+                    "haptic": {
+                        "patches": [{"id": 0, "finger": "thumb", "file": "haptic_patch_0.ply", "area_mm2": 900.0}]
+                    },
+                }
+            )
+        )
     return folder
 
 
@@ -377,14 +431,16 @@ def test_analysis_folder_layers(tmp_path):
     assert [b["finger"] for b in an["boundaries"]] == ["index"]
     assert len(an["patches"]) == 1 and an["patches"][0]["info"].get("area_mm2") == 900.0
     g = grid_grav()
-    with_an, cam = render_image(g, obj=False, hand=False, analysis=folder, view="front", size=(640, 480), annotate=False)
+    with_an, cam = render_image(
+        g, obj=False, hand=False, analysis=folder, view="front", size=(640, 480), annotate=False
+    )
     plain, _ = render_image(g, obj=False, hand=False, view="front", size=(640, 480), annotate=False)
     # the boundary sphere is in front of the grid (y = -0.12 < -0.06): points show through, tinted
     rc = cam.pixels(g.points)
     inside = np.linalg.norm(g.points[:, [0, 2]] - [0.0, 0.05], axis=1) < 0.02
     a = with_an[rc[inside, 0], rc[inside, 1]].astype(int)
     b = plain[rc[inside, 0], rc[inside, 1]].astype(int)
-    assert np.all(np.abs(a - b).sum(axis=1) > 10)   # tinted
+    assert np.all(np.abs(a - b).sum(axis=1) > 10)  # tinted
     assert np.all(np.abs(a - b).sum(axis=1) < 400)  # but not hidden
     # without a summary the file names still say what is what
     bare = load_analysis(_write_analysis(tmp_path / "bare", with_summary=False))
@@ -422,8 +478,23 @@ def test_cli_render_report_and_errors(tmp_path, capsys):
 
     g = hand_grav(100)
     f = g.save(tmp_path / "g.grav.npz")
-    assert main(["render", str(f), "--out", str(tmp_path / "s.png"), "--view", "side", "--size", "300x200",
-                 "--color-by", "finger"]) == 0
+    assert (
+        main(
+            [
+                "render",
+                str(f),
+                "--out",
+                str(tmp_path / "s.png"),
+                "--view",
+                "side",
+                "--size",
+                "300x200",
+                "--color-by",
+                "finger",
+            ]
+        )
+        == 0
+    )
     with Image.open(tmp_path / "s.png") as im:
         assert im.size == (300, 200)
     assert capsys.readouterr().out.startswith("wrote ")
@@ -459,12 +530,17 @@ def test_blockers_from_metadata_are_drawn():
     from grav_design.objects import get_object
     from grav_design.viz.scene import build_scene
 
-    g = grid_grav(metadata={"object": {"name": "knife", "source": "builtin:knife"}, "blockers": [
-        {"kind": "obstruct", "shape": "sphere", "centre_mm": [0, -100, 50], "radius_mm": 15},
-        {"kind": "forbid", "shape": "box", "min_mm": [-20, -30, 0], "max_mm": [20, -10, 30]},
-        {"kind": "forbid", "shape": "faces", "group": "blade", "margin_mm": 10},
-        {"kind": "obstruct", "shape": "capsule", "a_mm": [0, 0, 0], "b_mm": [1, 1]},   # unreadable
-    ]})
+    g = grid_grav(
+        metadata={
+            "object": {"name": "knife", "source": "builtin:knife"},
+            "blockers": [
+                {"kind": "obstruct", "shape": "sphere", "centre_mm": [0, -100, 50], "radius_mm": 15},
+                {"kind": "forbid", "shape": "box", "min_mm": [-20, -30, 0], "max_mm": [20, -10, 30]},
+                {"kind": "forbid", "shape": "faces", "group": "blade", "margin_mm": 10},
+                {"kind": "obstruct", "shape": "capsule", "a_mm": [0, 0, 0], "b_mm": [1, 1]},  # unreadable
+            ],
+        }
+    )
     scene = build_scene(g, hand=False)
     blockers = [m for m in scene.meshes if m.kind == "blocker"]
     assert [m.alpha for m in blockers] == [1.0, 0.25, 1.0]
@@ -474,7 +550,7 @@ def test_blockers_from_metadata_are_drawn():
     assert any("blocker 4" in n for n in scene.notes)
     img, cam = render_image(g, hand=False, view="front", size=(400, 300), annotate=False)
     r, c = cam.pixels(np.array([[0.0, -0.1, 0.05]]))[0]
-    assert np.all(np.abs(img[r, c].astype(int) - [120, 95, 80]) < 70)   # the obstruct sphere, shaded brown
+    assert np.all(np.abs(img[r, c].astype(int) - [120, 95, 80]) < 70)  # the obstruct sphere, shaded brown
 
 
 def test_supersampling_smooths_edges_and_keeps_the_framing():
@@ -484,13 +560,14 @@ def test_supersampling_smooths_edges_and_keeps_the_framing():
     plain, cam1 = render_image(g, obj=ball, hand=False, size=(320, 240), annotate=False)
     smooth, cam2 = render_image(g, obj=ball, hand=False, size=(320, 240), annotate=False, supersample=2)
     assert smooth.shape == plain.shape and cam1.to_dict() == cam2.to_dict()
+
     # flat shading and exact point colours give few colours; averaging edges gives many more
     def n_colours(img):
         return len(np.unique(img.reshape(-1, 3), axis=0))
+
     assert n_colours(smooth) > 2 * n_colours(plain)
     # point centres keep their colour: a 3 px disc drawn at 6 px covers whole 2x2 blocks
-    dots, _ = render_image(g, obj=ball, hand=False, size=(320, 240), annotate=False, supersample=2,
-                           point_radius_px=3)
+    dots, _ = render_image(g, obj=ball, hand=False, size=(320, 240), annotate=False, supersample=2, point_radius_px=3)
     rc = cam1.pixels(g.points)
     match = np.all(dots[rc[:, 0], rc[:, 1]] == cost_colors(g.cost), axis=1)
     assert match.mean() > 0.9
@@ -512,18 +589,21 @@ def test_outputs_get_the_usual_file_mode(tmp_path):
         os.umask(mask)
     for p in (png, page):
         assert stat.S_IMODE(p.stat().st_mode) == 0o644
-    assert sorted(x.name for x in tmp_path.iterdir()) == ["a.html", "a.png"]   # no temporary files left
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["a.html", "a.png"]  # no temporary files left
 
 
-@pytest.mark.parametrize("view, words", [
-    ('{"azimuth_deg": NaN}', "holds NaN"),
-    ('{"elevation_deg": -Infinity}', "holds -Infinity"),
-    ('{"distance_mm": 1e308}', "'distance_mm' must be finite and within"),
-    ('{"target_mm": [0, 0, 1e300]}', "'target_mm' must be finite and within"),
-    ('{"elevation_deg": 91}', "'elevation_deg' must be finite and within -90..90"),
-    ('{"up": [0, 0, 0]}', "'up' must not be the zero vector"),
-    ({"azimuth_deg": float("inf")}, "'azimuth_deg' must be finite"),
-])
+@pytest.mark.parametrize(
+    "view, words",
+    [
+        ('{"azimuth_deg": NaN}', "holds NaN"),
+        ('{"elevation_deg": -Infinity}', "holds -Infinity"),
+        ('{"distance_mm": 1e308}', "'distance_mm' must be finite and within"),
+        ('{"target_mm": [0, 0, 1e300]}', "'target_mm' must be finite and within"),
+        ('{"elevation_deg": 91}', "'elevation_deg' must be finite and within -90..90"),
+        ('{"up": [0, 0, 0]}', "'up' must not be the zero vector"),
+        ({"azimuth_deg": float("inf")}, "'azimuth_deg' must be finite"),
+    ],
+)
 def test_camera_numbers_are_checked_finite_and_in_range(tmp_path, capsys, view, words):
     """issue 12: every number of a designer camera (text, file or dict) is finite and in range."""
     from grav_design.cli import main

@@ -17,12 +17,30 @@ from grav_design.viz.htmlreport import MAX_POINTS, band_edges, build_report_html
 from grav_design.viz.scene import build_scene
 from tests.test_viz_render import _write_analysis, grid_grav, hand_grav
 
-LAYOUT = {"widgets": [
-    {"name": "next", "finger": "index", "position_mm": [10, -95, 40], "normal": [0, -1, 0], "cost_deg": 14.5,
-     "to_boundary_mm": 6.25, "to_nearest_widget_mm": 31.0, "to_rest_mm": 12.0},
-    {"name": "back", "finger": "thumb", "position_mm": [-30, -90, 10], "normal": [0, -1, 0], "cost_deg": 30.0,
-     "to_boundary_mm": 3.5, "to_nearest_widget_mm": 31.0, "to_rest_mm": 20.0},
-]}
+LAYOUT = {
+    "widgets": [
+        {
+            "name": "next",
+            "finger": "index",
+            "position_mm": [10, -95, 40],
+            "normal": [0, -1, 0],
+            "cost_deg": 14.5,
+            "to_boundary_mm": 6.25,
+            "to_nearest_widget_mm": 31.0,
+            "to_rest_mm": 12.0,
+        },
+        {
+            "name": "back",
+            "finger": "thumb",
+            "position_mm": [-30, -90, 10],
+            "normal": [0, -1, 0],
+            "cost_deg": 30.0,
+            "to_boundary_mm": 3.5,
+            "to_nearest_widget_mm": 31.0,
+            "to_rest_mm": 20.0,
+        },
+    ]
+}
 
 
 def _decode(v):
@@ -50,7 +68,7 @@ def test_report_is_one_self_contained_file_with_the_data(tmp_path):
     # no external resource anywhere: no script/link/img/iframe source, no @import or url(http)
     assert not re.search(r"<(script|link|img|iframe|source)\b[^>]*\b(src|href)\s*=", page, re.I)
     assert "@import" not in page and not re.search(r"url\(\s*['\"]?https?:", page)
-    assert "plotly.js v" in page[:20000]   # plotly inlined in the head
+    assert "plotly.js v" in page[:20000]  # plotly inlined in the head
     fig = _figure(page)
     pts = [t for t in fig["data"] if (t.get("meta") or {}).get("role") == "points"]
     assert sum(len(_decode(t["x"])) for t in pts) == len(g.points)
@@ -87,7 +105,7 @@ def test_report_is_one_self_contained_file_with_the_data(tmp_path):
 
 
 def test_report_downsamples_deterministically_and_says_so(tmp_path):
-    g = hand_grav(500)    # 2500 points
+    g = hand_grav(500)  # 2500 points
     scene = build_scene(g)
     page, info = build_report_html(scene, max_points=1000)
     assert info["downsampled"] and info["points_shown"] == 1000 and info["points_total"] == 2500
@@ -117,8 +135,19 @@ def test_cli_report(tmp_path, capsys):
 
     f = hand_grav(100).save(tmp_path / "g.grav.npz")
     (tmp_path / "layout.json").write_text(json.dumps(LAYOUT))
-    rc = main(["report", str(f), "--layout", str(tmp_path / "layout.json"), "--out", str(tmp_path / "r.html"),
-               "--max-points", "200", "--json"])
+    rc = main(
+        [
+            "report",
+            str(f),
+            "--layout",
+            str(tmp_path / "layout.json"),
+            "--out",
+            str(tmp_path / "r.html"),
+            "--max-points",
+            "200",
+            "--json",
+        ]
+    )
     assert rc == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc["points_shown"] == 200 and doc["points_total"] == 500 and doc["widgets"] == ["next", "back"]
@@ -186,7 +215,7 @@ def test_report_controls_logic_in_node(tmp_path):
     res = subprocess.run(["node", str(harness), str(out)], capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stderr
     out = json.loads(res.stdout)
-    for role, finger, band, visible in out["noLow"]:
+    for role, _finger, band, visible in out["noLow"]:
         if role == "points":
             assert visible is (band != "low")
     assert out["legendDefault"] is False
@@ -220,7 +249,7 @@ def test_real_simulation_and_analysis_folder(tmp_path):
     analyze(g).write(folder, formats=("ply", "glb"))
     an = load_analysis(folder)
     shown = sorted(b["finger"] for b in an["boundaries"] if not b.get("hidden"))
-    assert shown == sorted(g.fingers)                     # one boundary per free finger, PLY only
+    assert shown == sorted(g.fingers)  # one boundary per free finger, PLY only
     assert all(b["name"].startswith("motion_boundary_") for b in an["boundaries"])
     assert an["summary"]["format"].startswith("grav_design.analysis")
     scene = build_scene(g, analysis=folder)

@@ -37,20 +37,43 @@ def test_ulimit_f_gives_the_disk_full_sentence_not_a_traceback(tmp_path):
     from grav_design.grav import GraV
 
     n = 5000
-    g = GraV(points=np.random.default_rng(0).normal(size=(n, 3)), cost=np.zeros(n), finger=np.zeros(n), element=np.zeros(n),
-             joint_angles=np.random.default_rng(1).normal(size=(n, 21)), metadata={"wrist_pose": np.eye(4).tolist()})
+    g = GraV(
+        points=np.random.default_rng(0).normal(size=(n, 3)),
+        cost=np.zeros(n),
+        finger=np.zeros(n),
+        element=np.zeros(n),
+        joint_angles=np.random.default_rng(1).normal(size=(n, 21)),
+        metadata={"wrist_pose": np.eye(4).tolist()},
+    )
     src = g.save(tmp_path / "in.grav.npz")
     limit = 20_000  # bytes: the input is read, the scaled output (about 600 kB) cannot be written
 
     def low_limit():
         resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
 
-    proc = subprocess.run([sys.executable, "-c", "import sys; from grav_design.cli import main; sys.exit(main())",
-                           "scale", str(src), "--factor", "1.1", "--out", str(tmp_path / "big.grav.npz")],
-                          cwd=REPO, capture_output=True, text=True, preexec_fn=low_limit, timeout=120)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            "import sys; from grav_design.cli import main; sys.exit(main())",
+            "scale",
+            str(src),
+            "--factor",
+            "1.1",
+            "--out",
+            str(tmp_path / "big.grav.npz"),
+        ],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        preexec_fn=low_limit,
+        timeout=120,
+    )
     assert proc.returncode == 2, proc.stderr
     assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
-    assert "cannot write" in proc.stderr and "the disk is full or a size limit was reached (file too large)" in proc.stderr
+    assert (
+        "cannot write" in proc.stderr and "the disk is full or a size limit was reached (file too large)" in proc.stderr
+    )
     assert not (tmp_path / "big.grav.npz").exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["in.grav.npz"]
 

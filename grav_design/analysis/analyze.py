@@ -16,7 +16,8 @@ and the JSON files whose keys are listed in ``docs/analysis.md`` (stable):
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field as dc_field
+from dataclasses import dataclass
+from dataclasses import field as dc_field
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 
@@ -24,7 +25,13 @@ import numpy as np
 
 from grav_design.analysis import field as vf
 from grav_design.analysis.blockers import forbid_for, grav_blockers, keep_out_for
-from grav_design.analysis.boundaries import BoundaryMesh, free_hand_reach, motion_boundaries, object_boundaries, refine_mesh
+from grav_design.analysis.boundaries import (
+    BoundaryMesh,
+    free_hand_reach,
+    motion_boundaries,
+    object_boundaries,
+    refine_mesh,
+)
 from grav_design.analysis.haptics import DEFAULT_TOLERANCE_MM, HapticSurfaces, haptic_surfaces
 from grav_design.analysis.reach import Reach, compute_reach, reach_metrics
 from grav_design.errors import GravError
@@ -121,16 +128,25 @@ class Analysis:
         rows = []
         for f, fr in self.free_reach.fingers.items():
             b = (self.free_motion or {}).get(f)
-            rows.append({"finger": f, "points": fr.points, "volume_cm3": round(fr.field.volume_cm3, 4),
-                         "occupied_volume_cm3": round(fr.occupied.volume_cm3, 4),
-                         "closing_mm": round(fr.closing_m * 1000, 4),
-                         "area_cm2": round(b.area_cm2, 4) if b is not None else None,
-                         "files": self.files.get(f"free_reach_{f}", {})})
+            rows.append(
+                {
+                    "finger": f,
+                    "points": fr.points,
+                    "volume_cm3": round(fr.field.volume_cm3, 4),
+                    "occupied_volume_cm3": round(fr.occupied.volume_cm3, 4),
+                    "closing_mm": round(fr.closing_m * 1000, 4),
+                    "area_cm2": round(b.area_cm2, 4) if b is not None else None,
+                    "files": self.files.get(f"free_reach_{f}", {}),
+                }
+            )
         hb = (self.free_motion or {}).get("hand")
-        hand = {"finger": "hand", "points": int(sum(fr.points for fr in self.free_reach.fingers.values())),
-                "volume_cm3": round(self.free_reach.hand.volume_cm3, 4),
-                "area_cm2": round(hb.area_cm2, 4) if hb is not None else None,
-                "files": self.files.get("free_reach_hand", {})}
+        hand = {
+            "finger": "hand",
+            "points": int(sum(fr.points for fr in self.free_reach.fingers.values())),
+            "volume_cm3": round(self.free_reach.hand.volume_cm3, 4),
+            "area_cm2": round(hb.area_cm2, 4) if hb is not None else None,
+            "files": self.files.get("free_reach_hand", {}),
+        }
         return {"fingers": rows, "hand": hand}
 
     def haptics_summary(self) -> dict[str, Any] | None:
@@ -211,7 +227,9 @@ class Analysis:
                 by_finger.setdefault(p.finger, []).append(p)
             for f, ps in by_finger.items():
                 m = trimesh.util.concatenate([p.mesh for p in ps])
-                put(f"haptic_patches_{f}", m, solid(m, FINGER_COLORS[FINGERS.index(f)]), (f"haptic patches of the {f}",))
+                put(
+                    f"haptic_patches_{f}", m, solid(m, FINGER_COLORS[FINGERS.index(f)]), (f"haptic patches of the {f}",)
+                )
             allm = trimesh.util.concatenate([p.mesh for p in self.haptics.patches])
             cols = np.concatenate([solid(p.mesh, FINGER_COLORS[FINGERS.index(p.finger)]) for p in self.haptics.patches])
             put("haptic_patches_all", allm, cols, ("haptic patches, coloured by finger",))
@@ -225,7 +243,9 @@ class Analysis:
         dump("metrics.json", self.metrics)
         dump("boundaries.json", summary["boundaries"])
         dump("haptic_patches.json", summary["haptic_patches"])
-        summary["files"] = sorted(summary["files"] + ["metrics.json", "boundaries.json", "haptic_patches.json", "analysis.json"])
+        summary["files"] = sorted(
+            summary["files"] + ["metrics.json", "boundaries.json", "haptic_patches.json", "analysis.json"]
+        )
         dump("analysis.json", summary)
         return summary
 
@@ -254,20 +274,38 @@ def pinch_targets(grav, voxel_mm: float = vf.DEFAULT_VOXEL_MM) -> dict[str, Any]
             "volume_cm3": round(voxelize(pts, cost, voxel_mm / 1000.0).volume_cm3, 4),
             "cost_min_deg": round(float(cost.min()), 4) if len(cost) else None,
             "cost_median_deg": round(float(np.median(cost)), 4) if len(cost) else None,
-            "bbox_mm": [[round(float(x) * 1000, 3) for x in pts.min(axis=0)],
-                        [round(float(x) * 1000, 3) for x in pts.max(axis=0)]] if len(pts) else None,
+            "bbox_mm": [
+                [round(float(x) * 1000, 3) for x in pts.min(axis=0)],
+                [round(float(x) * 1000, 3) for x in pts.max(axis=0)],
+            ]
+            if len(pts)
+            else None,
         }
-    for meta_pair, meta in (grav.metadata.get("opposition") or {}).items():
+    for meta_pair, _meta in (grav.metadata.get("opposition") or {}).items():
         if meta_pair not in out:  # asked for, none found
-            out[meta_pair] = {"points": 0, "volume_cm3": 0.0, "cost_min_deg": None, "cost_median_deg": None,
-                              "bbox_mm": None}
+            out[meta_pair] = {
+                "points": 0,
+                "volume_cm3": 0.0,
+                "cost_min_deg": None,
+                "cost_median_deg": None,
+                "bbox_mm": None,
+            }
     return out
 
 
-def analyze(grav, obj=None, tolerance_mm: float = DEFAULT_TOLERANCE_MM, voxel_mm: float = vf.DEFAULT_VOXEL_MM,
-            closing_mm: float | None = None, band_edges_deg: Sequence[float] | None = None,
-            free_hand=None, blockers: Iterable[Any] = (), clearance_mm=None, use_object: bool = True,
-            progress=None) -> Analysis:
+def analyze(
+    grav,
+    obj=None,
+    tolerance_mm: float = DEFAULT_TOLERANCE_MM,
+    voxel_mm: float = vf.DEFAULT_VOXEL_MM,
+    closing_mm: float | None = None,
+    band_edges_deg: Sequence[float] | None = None,
+    free_hand=None,
+    blockers: Iterable[Any] = (),
+    clearance_mm=None,
+    use_object: bool = True,
+    progress=None,
+) -> Analysis:
     """Reach metrics, motion boundaries, object boundaries and haptic patches of a GraV.
 
     Parameters
@@ -315,7 +353,9 @@ def analyze(grav, obj=None, tolerance_mm: float = DEFAULT_TOLERANCE_MM, voxel_mm
     ('thumb', 0.0, True)
     """
     if grav.metadata.get("frame", "object") != "object":
-        raise GravError(f"the analysis needs a GraV in the object frame, this one is in the '{grav.metadata.get('frame')}' frame.")
+        raise GravError(
+            f"the analysis needs a GraV in the object frame, this one is in the '{grav.metadata.get('frame')}' frame."
+        )
     if len(grav) == 0:
         raise GravError("the GraV has no points, so there is nothing to analyse.")
     voxel_mm = vf.check_voxel_mm(voxel_mm)
@@ -355,13 +395,21 @@ def analyze(grav, obj=None, tolerance_mm: float = DEFAULT_TOLERANCE_MM, voxel_mm
         tick()
         free_reach = compute_reach(free, voxel_mm, closing_mm)
         free_motion = motion_boundaries(free, reach=free_reach)
-        objectb = object_boundaries(free, mesh, voxel_mm, closing_mm, clearance_mm=clearance_mm, reach=free_reach,
-                                    refined=refined)
+        objectb = object_boundaries(
+            free, mesh, voxel_mm, closing_mm, clearance_mm=clearance_mm, reach=free_reach, refined=refined
+        )
         tick()
     haptics = None
     if mesh is not None:
-        haptics = haptic_surfaces(grav, obj, tolerance_mm=tolerance_mm, forbid=forbid_for(blk, obj, voxel_mm / 1000.0),
-                                  clearance_mm=clearance_mm, max_edge_mm=voxel_mm, refined=refined)
+        haptics = haptic_surfaces(
+            grav,
+            obj,
+            tolerance_mm=tolerance_mm,
+            forbid=forbid_for(blk, obj, voxel_mm / 1000.0),
+            clearance_mm=clearance_mm,
+            max_edge_mm=voxel_mm,
+            refined=refined,
+        )
     tick()
     settings = {
         "voxel_mm": float(voxel_mm),
@@ -372,5 +420,18 @@ def analyze(grav, obj=None, tolerance_mm: float = DEFAULT_TOLERANCE_MM, voxel_mm
         "free_hand": objectb is not None,
     }
     stab, stab_reason = grav_stability(grav, obj)  # which fingers the grip can spare
-    return Analysis(grav, obj, reach, metrics, motion, objectb, reason, haptics, settings,
-                    free_reach=free_reach, free_motion=free_motion, stability=stab, stability_reason=stab_reason)
+    return Analysis(
+        grav,
+        obj,
+        reach,
+        metrics,
+        motion,
+        objectb,
+        reason,
+        haptics,
+        settings,
+        free_reach=free_reach,
+        free_motion=free_motion,
+        stability=stab,
+        stability_reason=stab_reason,
+    )

@@ -14,7 +14,9 @@ import numpy as np
 
 def grav_blockers(grav, extra: Iterable[Any] = ()) -> list:
     """The GraV's recorded blockers plus ``extra`` (Blocker, ``kind:shape:values`` text, dict)."""
-    from grav_design.simulate.blockers import as_blockers  # lazy: pulls numba (simulate); keeps grav_design.analysis light
+    from grav_design.simulate.blockers import (
+        as_blockers,  # lazy: pulls numba (simulate); keeps grav_design.analysis light
+    )
 
     return as_blockers(list(grav.metadata.get("blockers") or []) + list(extra or ()))
 
@@ -32,8 +34,9 @@ def object_inside(obj, spacing_m: float = 0.002) -> Callable[[np.ndarray], np.nd
         return None
     from solvers.sdf import mesh_sdf  # lazy: numba kernels, only for a mesh object
 
-    grid = mesh_sdf(np.asarray(mesh.vertices, np.float64), np.asarray(mesh.faces, np.int64), spacing=spacing_m,
-                    band=4 * spacing_m)
+    grid = mesh_sdf(
+        np.asarray(mesh.vertices, np.float64), np.asarray(mesh.faces, np.int64), spacing=spacing_m, band=4 * spacing_m
+    )
 
     def inside(points: np.ndarray) -> np.ndarray:
         return grid.sample(np.asarray(points, np.float64).reshape(-1, 3)) < 0.0

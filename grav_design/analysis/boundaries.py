@@ -26,9 +26,9 @@ import numpy as np
 from grav_design.analysis import field as vf
 from grav_design.analysis.reach import Reach, compute_reach
 from grav_design.errors import GravError
-from grav_design.hand.names import ELEMENTS, FINGERS, SEGMENTS
 from grav_design.grasp.core import Grasp
 from grav_design.hand.model import Hand
+from grav_design.hand.names import ELEMENTS, FINGERS, SEGMENTS
 
 
 def field_mesh(field: vf.DenseField):
@@ -111,8 +111,14 @@ class BoundaryMesh:
         return out
 
 
-def motion_boundaries(grav, voxel_mm: float = vf.DEFAULT_VOXEL_MM, closing_mm=None, keep_out=None,
-                      reach: Reach | None = None, fingers: Sequence[str] | None = None) -> dict[str, BoundaryMesh]:
+def motion_boundaries(
+    grav,
+    voxel_mm: float = vf.DEFAULT_VOXEL_MM,
+    closing_mm=None,
+    keep_out=None,
+    reach: Reach | None = None,
+    fingers: Sequence[str] | None = None,
+) -> dict[str, BoundaryMesh]:
     """Motion boundary of every finger (and ``"hand"``, the surface of the union).
 
     Parameters
@@ -162,7 +168,9 @@ def refine_mesh(mesh, max_edge_m: float):
         raise GravError(
             f"the object surface ({mesh.area * 1e4:.0f} cm2) is too large to resolve at {max_edge_m * 1000:g} mm; use a larger voxel size."
         )
-    v, f, idx = trimesh.remesh.subdivide_to_size(np.asarray(mesh.vertices), faces, max_edge=max_edge_m, max_iter=20, return_index=True)
+    v, f, idx = trimesh.remesh.subdivide_to_size(
+        np.asarray(mesh.vertices), faces, max_edge=max_edge_m, max_iter=20, return_index=True
+    )
     return trimesh.Trimesh(v, f, process=False), np.asarray(idx, np.int64)
 
 
@@ -189,7 +197,9 @@ def element_clearance_m(grav, finger: str, element: str, hand=None) -> float:
     if hand is None:
         spec = grav.metadata.get("hand")
         if not spec:
-            raise GravError("this GraV's metadata has no hand spec, so the fingertip radius is unknown; pass clearance_mm.")
+            raise GravError(
+                "this GraV's metadata has no hand spec, so the fingertip radius is unknown; pass clearance_mm."
+            )
         hand = Hand.from_dict(spec, source="GraV metadata")
     present = [s for s in SEGMENTS[finger] if hand.present[(finger, s)]]
     if not present:
@@ -205,7 +215,7 @@ def clearances_m(grav, clearance_mm: float | Mapping[str, float] | None = None) 
     """
     hand = None
     out = {}
-    for fi, f in enumerate(FINGERS):
+    for _fi, f in enumerate(FINGERS):
         m = grav.finger_mask(f)
         if not m.any():
             continue
@@ -219,15 +229,23 @@ def clearances_m(grav, clearance_mm: float | Mapping[str, float] | None = None) 
                 if hand is None and e == "centre":
                     spec = grav.metadata.get("hand")
                     if not spec:
-                        raise GravError("this GraV's metadata has no hand spec, so the fingertip radius is unknown; pass clearance_mm.")
+                        raise GravError(
+                            "this GraV's metadata has no hand spec, so the fingertip radius is unknown; pass clearance_mm."
+                        )
                     hand = Hand.from_dict(spec, source="GraV metadata")
                 out[(f, e)] = element_clearance_m(grav, f, e, hand=hand)
     return out
 
 
-def object_boundaries(free_grav, mesh, voxel_mm: float = vf.DEFAULT_VOXEL_MM, closing_mm=None,
-                      clearance_mm: float | Mapping[str, float] | None = None,
-                      reach: Reach | None = None, refined=None) -> dict[str, BoundaryMesh]:
+def object_boundaries(
+    free_grav,
+    mesh,
+    voxel_mm: float = vf.DEFAULT_VOXEL_MM,
+    closing_mm=None,
+    clearance_mm: float | Mapping[str, float] | None = None,
+    reach: Reach | None = None,
+    refined=None,
+) -> dict[str, BoundaryMesh]:
     """Object boundary per finger and for the hand (``"hand"``: union of the fingers' faces).
 
     Parameters

@@ -22,12 +22,12 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from grav_design.analysis import field as vf
-from grav_design.analysis.reach import Reach, compute_reach
-from grav_design.errors import GravError
-from grav_design.hand.names import DOFS, FINGERS
 from grav_design.analysis.blockers import grav_blockers, keep_out_for
 from grav_design.analysis.boundaries import refine_mesh
 from grav_design.analysis.haptics import haptic_surfaces
+from grav_design.analysis.reach import Reach, compute_reach
+from grav_design.errors import GravError
+from grav_design.hand.names import DOFS, FINGERS
 from grav_design.hand.variants import AMPUTATION_JOINTS
 from grav_design.io.atomic import atomic_path
 
@@ -72,13 +72,14 @@ def _amputated_dofs(hand: Any) -> set[str]:
         chain = AMPUTATION_JOINTS.get(finger, ())
         if joint not in chain:
             continue
-        for j in chain[chain.index(joint):]:
+        for j in chain[chain.index(joint) :]:
             out |= {d for d in DOFS if d.startswith(f"{finger}_{j}:")}
     return out
 
 
 def _differing_dofs(a, b) -> list[str]:
     """Names of the DOFs whose grasp angles (``angles_deg``: list or {dof: deg}) differ."""
+
     def vec(v):
         if isinstance(v, Mapping):
             return np.array([float(v.get(d, np.nan)) for d in DOFS])
@@ -115,19 +116,31 @@ def differing_axes(a, b) -> tuple[list[str], list[str]]:
     ga, gb = _grasp_key(ma), _grasp_key(mb)
     if ga["template"] != gb["template"] or _canon(ga["roles"]) != _canon(gb["roles"]):
         axes.insert(1 if hand_differs else 0, "grasp")
-    elif ga["template"] is None and (_arrays_differ(ga["angles"], gb["angles"], _ANGLE_TOL_DEG)
-                                     or _arrays_differ(ga["wrist_pose"], gb["wrist_pose"], _POSE_TOL)):
+    elif ga["template"] is None and (
+        _arrays_differ(ga["angles"], gb["angles"], _ANGLE_TOL_DEG)
+        or _arrays_differ(ga["wrist_pose"], gb["wrist_pose"], _POSE_TOL)
+    ):
         axes.insert(1 if hand_differs else 0, "grasp")
-    elif "object" not in axes and (_arrays_differ(ga["angles"], gb["angles"], _ANGLE_TOL_DEG)
-                                   or _arrays_differ(ga["wrist_pose"], gb["wrist_pose"], _POSE_TOL)):
+    elif "object" not in axes and (
+        _arrays_differ(ga["angles"], gb["angles"], _ANGLE_TOL_DEG)
+        or _arrays_differ(ga["wrist_pose"], gb["wrist_pose"], _POSE_TOL)
+    ):
         locked = _amputated_dofs(ma.get("hand")) | _amputated_dofs(mb.get("hand"))
         differing = _differing_dofs(ga["angles"], gb["angles"])
-        if (hand_differs and differing and set(differing) <= locked
-                and not _arrays_differ(ga["wrist_pose"], gb["wrist_pose"], _POSE_TOL)):
-            notes.append(f"same grasp template '{ga['template']}' and pose; only the joints the amputation removed "
-                         f"differ ({', '.join(differing)}, locked at 0).")
+        if (
+            hand_differs
+            and differing
+            and set(differing) <= locked
+            and not _arrays_differ(ga["wrist_pose"], gb["wrist_pose"], _POSE_TOL)
+        ):
+            notes.append(
+                f"same grasp template '{ga['template']}' and pose; only the joints the amputation removed "
+                f"differ ({', '.join(differing)}, locked at 0)."
+            )
         else:
-            notes.append(f"same grasp template '{ga['template']}', fitted to a different pose (joint angles or wrist pose differ).")
+            notes.append(
+                f"same grasp template '{ga['template']}', fitted to a different pose (joint angles or wrist pose differ)."
+            )
     if len(axes) > 1:
         notes.append(f"more than one design-space axis differs ({', '.join(axes)}); the deltas mix their effects.")
     ea, eb = ma.get("elements"), mb.get("elements")
@@ -159,8 +172,14 @@ def check_comparable(gravs: Sequence) -> float | None:
 
 def _field_pair(a: vf.DenseField, b: vf.DenseField) -> dict[str, Any]:
     if a.count == 0 and b.count == 0:
-        return {"jaccard": None, "shared_cm3": 0.0, "only_a_cm3": 0.0, "only_b_cm3": 0.0,
-                "cost_shift_mean_deg": None, "cost_shift_median_deg": None}
+        return {
+            "jaccard": None,
+            "shared_cm3": 0.0,
+            "only_a_cm3": 0.0,
+            "only_b_cm3": 0.0,
+            "cost_shift_mean_deg": None,
+            "cost_shift_median_deg": None,
+        }
     oa, ob, ca, cb = vf.aligned(a, b)
     v = a.voxel_m**3 * 1e6
     both = oa & ob
@@ -176,8 +195,16 @@ def _field_pair(a: vf.DenseField, b: vf.DenseField) -> dict[str, Any]:
     }
 
 
-def _entry(finger: str, ra: vf.DenseField, rb: vf.DenseField, pa: int, pb: int, spatial: bool,
-           ha: float | None, hb: float | None) -> dict[str, Any]:
+def _entry(
+    finger: str,
+    ra: vf.DenseField,
+    rb: vf.DenseField,
+    pa: int,
+    pb: int,
+    spatial: bool,
+    ha: float | None,
+    hb: float | None,
+) -> dict[str, Any]:
     va, vb = ra.volume_cm3, rb.volume_cm3
     row: dict[str, Any] = {
         "finger": finger,
@@ -193,8 +220,16 @@ def _entry(finger: str, ra: vf.DenseField, rb: vf.DenseField, pa: int, pb: int, 
     if spatial:
         row.update(_field_pair(ra, rb))
     else:
-        row.update({"jaccard": None, "shared_cm3": None, "only_a_cm3": None, "only_b_cm3": None,
-                    "cost_shift_mean_deg": None, "cost_shift_median_deg": None})
+        row.update(
+            {
+                "jaccard": None,
+                "shared_cm3": None,
+                "only_a_cm3": None,
+                "only_b_cm3": None,
+                "cost_shift_mean_deg": None,
+                "cost_shift_median_deg": None,
+            }
+        )
     row["haptic_area_a_mm2"] = None if ha is None else round(ha, 4)
     row["haptic_area_b_mm2"] = None if hb is None else round(hb, 4)
     row["haptic_area_delta_mm2"] = None if ha is None or hb is None else round(hb - ha, 4)
@@ -210,10 +245,16 @@ def _label(g, i: int, names: Sequence[str] | None) -> str:
     return f"{chr(65 + i) if i < 26 else i}: {h} / {t} / {o}"
 
 
-def compare(gravs: Sequence, objects: Sequence | None = None, names: Sequence[str] | None = None,
-            voxel_mm: float = vf.DEFAULT_VOXEL_MM, closing_mm: float | None = None,
-            tolerance_mm: float = 1.5, reaches: Sequence[Reach] | None = None,
-            haptic_areas: Sequence[Mapping[str, float]] | None = None) -> dict[str, Any]:
+def compare(
+    gravs: Sequence,
+    objects: Sequence | None = None,
+    names: Sequence[str] | None = None,
+    voxel_mm: float = vf.DEFAULT_VOXEL_MM,
+    closing_mm: float | None = None,
+    tolerance_mm: float = 1.5,
+    reaches: Sequence[Reach] | None = None,
+    haptic_areas: Sequence[Mapping[str, float]] | None = None,
+) -> dict[str, Any]:
     """Compare GraVs with the first one, per finger and for the whole hand.
 
     Parameters
@@ -258,8 +299,12 @@ def compare(gravs: Sequence, objects: Sequence | None = None, names: Sequence[st
     if reaches is None:
         # the same fields as analyze(): the closing keeps out of the object and obstruct blockers
         reaches = [
-            compute_reach(g, voxel_mm, closing_mm,
-                          keep_out_for(grav_blockers(g), None if objects is None else objects[i], voxel_mm / 1000.0))
+            compute_reach(
+                g,
+                voxel_mm,
+                closing_mm,
+                keep_out_for(grav_blockers(g), None if objects is None else objects[i], voxel_mm / 1000.0),
+            )
             for i, g in enumerate(gravs)
         ]
     if haptic_areas is None and objects is not None:
@@ -296,13 +341,39 @@ def compare(gravs: Sequence, objects: Sequence | None = None, names: Sequence[st
             empty = vf.empty_field(rref.voxel_m)
             ha = haptic_areas[0].get(f, 0.0) if haptic_areas is not None else None
             hb = haptic_areas[i].get(f, 0.0) if haptic_areas is not None else None
-            rows.append(_entry(f, fa.field if fa else empty, fb.field if fb else empty,
-                               fa.points if fa else 0, fb.points if fb else 0, spatial, ha, hb))
-        hand = _entry("hand", rref.hand, r.hand, len(ref), len(g), spatial,
-                      haptic_areas[0].get("hand") if haptic_areas is not None else None,
-                      haptic_areas[i].get("hand") if haptic_areas is not None else None)
-        comparisons.append({"a": labels[0], "b": labels[i], "axes": axes, "spatial": spatial,
-                            "notes": notes, "fingers": rows, "hand": hand})
+            rows.append(
+                _entry(
+                    f,
+                    fa.field if fa else empty,
+                    fb.field if fb else empty,
+                    fa.points if fa else 0,
+                    fb.points if fb else 0,
+                    spatial,
+                    ha,
+                    hb,
+                )
+            )
+        hand = _entry(
+            "hand",
+            rref.hand,
+            r.hand,
+            len(ref),
+            len(g),
+            spatial,
+            haptic_areas[0].get("hand") if haptic_areas is not None else None,
+            haptic_areas[i].get("hand") if haptic_areas is not None else None,
+        )
+        comparisons.append(
+            {
+                "a": labels[0],
+                "b": labels[i],
+                "axes": axes,
+                "spatial": spatial,
+                "notes": notes,
+                "fingers": rows,
+                "hand": hand,
+            }
+        )
     return {
         "reference": labels[0],
         "step_deg": step,
@@ -348,7 +419,11 @@ def volume_chart(result: Mapping[str, Any], path, title: str | None = None):
     for k, (label, vols) in enumerate(series):
         ax.bar(x + (k - (len(series) - 1) / 2) * width, [vols.get(f, 0.0) for f in fingers], width, label=label)
     ax.set_xticks(x, fingers)
-    ax.set_ylabel("reach volume (cm³, 2 mm voxels)" if abs(result["voxel_mm"] - 2.0) < 1e-9 else f"reach volume (cm³, {result['voxel_mm']:g} mm voxels)")
+    ax.set_ylabel(
+        "reach volume (cm³, 2 mm voxels)"
+        if abs(result["voxel_mm"] - 2.0) < 1e-9
+        else f"reach volume (cm³, {result['voxel_mm']:g} mm voxels)"
+    )
     ax.set_title(title or "Reach volume per finger")
     ax.legend(fontsize=7, loc="best")
     fig.tight_layout()

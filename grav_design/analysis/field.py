@@ -132,8 +132,9 @@ def dense_field(voxels: VoxelField, pad: int = 0) -> DenseField:
     return DenseField(lo.astype(np.int64), occupied, cost, float(voxels.voxel_m))
 
 
-def voxelize_dense(points: np.ndarray, cost: np.ndarray | None = None,
-                   voxel_m: float = DEFAULT_VOXEL_MM / 1000.0, pad: int = 0) -> DenseField:
+def voxelize_dense(
+    points: np.ndarray, cost: np.ndarray | None = None, voxel_m: float = DEFAULT_VOXEL_MM / 1000.0, pad: int = 0
+) -> DenseField:
     """Dense occupancy of the voxels holding at least one point, straight from the points.
 
     Same lattice and result as ``dense_field(grav.voxelize(points, cost, voxel_m), pad)``, but
@@ -179,8 +180,7 @@ def repad(field: DenseField, pad: int) -> DenseField:
     return DenseField(field.origin + lo - pad, occ, cost, field.voxel_m)
 
 
-def close_field(field: DenseField, radius_m: float, fill_holes: bool = True,
-                keep_out=None) -> DenseField:
+def close_field(field: DenseField, radius_m: float, fill_holes: bool = True, keep_out=None) -> DenseField:
     """Morphological closing with a Euclidean ball, then filling of enclosed cavities.
 
     Parameters
@@ -241,7 +241,8 @@ def _critical_fix(occ: np.ndarray) -> bool:
     # 2-D critical squares: two diagonal voxels set, the other two empty (in each plane).
     for ax0 in range(n):
         for ax1 in range(ax0 + 1, n):
-            def sl(d0, d1):
+
+            def sl(d0, d1, ax0=ax0, ax1=ax1):
                 idx = [slice(None)] * n
                 idx[ax0] = slice(d0, occ.shape[ax0] - 1 + d0)
                 idx[ax1] = slice(d1, occ.shape[ax1] - 1 + d1)

@@ -27,15 +27,16 @@ the fingertip that faces the surface: ``pad`` (palmar) or ``nail`` (dorsal).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field as dc_field
+from dataclasses import dataclass
+from dataclasses import field as dc_field
 from typing import Any, Mapping, Sequence
 
 import numpy as np
 
 from grav_design.analysis.boundaries import clearances_m, refine_mesh
 from grav_design.errors import GravError
-from grav_design.hand.names import ELEMENTS, FINGER_DOFS, FINGERS
 from grav_design.hand.model import Hand
+from grav_design.hand.names import ELEMENTS, FINGER_DOFS, FINGERS
 
 DEFAULT_TOLERANCE_MM = 1.5
 MAX_SPREAD_MM = 5.0
@@ -208,7 +209,7 @@ def surface_distance(mesh, points: np.ndarray, limit_m: float, tree=None, centro
         reach = float(np.max(np.linalg.norm(tris - centroids[:, None, :], axis=2)))
         chunk = 512  # bounds the memory of the candidate (point, face) pairs
         for start in range(0, len(cand), chunk):
-            c = cand[start:start + chunk]
+            c = cand[start : start + chunk]
             lists = tree.query_ball_point(points[c], r=d0[c] + reach + 1e-12)
             counts = np.fromiter((len(x) for x in lists), np.int64, len(lists))
             owner = np.repeat(np.arange(len(c)), counts)
@@ -252,9 +253,17 @@ def _touching_side(grav, finger: str, idx: np.ndarray, feet: np.ndarray) -> np.n
     return elem
 
 
-def haptic_surfaces(grav, obj, tolerance_mm: float = DEFAULT_TOLERANCE_MM, fingers: Sequence[str] | None = None,
-                    forbid=None, clearance_mm: float | Mapping[str, float] | None = None,
-                    max_edge_mm: float = 2.0, min_area_mm2: float = 0.0, refined=None) -> HapticSurfaces:
+def haptic_surfaces(
+    grav,
+    obj,
+    tolerance_mm: float = DEFAULT_TOLERANCE_MM,
+    fingers: Sequence[str] | None = None,
+    forbid=None,
+    clearance_mm: float | Mapping[str, float] | None = None,
+    max_edge_mm: float = 2.0,
+    min_area_mm2: float = 0.0,
+    refined=None,
+) -> HapticSurfaces:
     """Opportunistic haptic patches of a GraV on its object, with the refined mesh.
 
     Parameters
@@ -295,7 +304,9 @@ def haptic_surfaces(grav, obj, tolerance_mm: float = DEFAULT_TOLERANCE_MM, finge
     if not max_edge_mm > 0:
         raise GravError(f"the mesh resolution must be positive, got {max_edge_mm:g} mm.")
     if grav.metadata.get("frame", "object") != "object":
-        raise GravError(f"haptic patches need a GraV in the object frame, this one is in the '{grav.metadata.get('frame')}' frame.")
+        raise GravError(
+            f"haptic patches need a GraV in the object frame, this one is in the '{grav.metadata.get('frame')}' frame."
+        )
     mesh = _object_mesh(obj)
     if refined is None:
         refined = refine_mesh(mesh, max_edge_mm / 1000.0)
@@ -341,7 +352,11 @@ def haptic_surfaces(grav, obj, tolerance_mm: float = DEFAULT_TOLERANCE_MM, finge
             gap = float(np.percentile(d[:, 1], 95))
         else:
             gap = 0.0
-        spread = float(np.clip(gap / 2.0, tol, MAX_SPREAD_MM / 1000.0)) if tol > 0 else float(min(gap / 2.0, MAX_SPREAD_MM / 1000.0))
+        spread = (
+            float(np.clip(gap / 2.0, tol, MAX_SPREAD_MM / 1000.0))
+            if tol > 0
+            else float(min(gap / 2.0, MAX_SPREAD_MM / 1000.0))
+        )
         spread = max(spread, 1e-6)
         spreads[f] = spread * 1000.0
         own = face[touch]
@@ -377,19 +392,33 @@ def haptic_surfaces(grav, obj, tolerance_mm: float = DEFAULT_TOLERANCE_MM, finge
             nn = np.linalg.norm(nsum)
             mean_normal = nsum / nn if nn > 0 else nsum
             counts_el = {ELEMENTS[k]: int(np.sum(el_here == k)) for k in np.unique(el_here).tolist()}
-            found.append(HapticPatch(
-                id=-1, finger=f, faces=faces, mesh=rmesh.submesh([faces], append=True, repair=False),
-                points=centroids[faces], normals=normals[faces], cost=face_cost[faces],
-                area_mm2=area, centroid_mm=centroid * 1000.0, mean_normal=mean_normal,
-                cost_min_deg=float(np.min(c_here)), cost_median_deg=float(np.median(c_here)),
-                element=max(counts_el, key=counts_el.__getitem__), elements=counts_el, contacts=int(in_patch.sum()),
-                contact_points=feet[in_patch],
-            ))
+            found.append(
+                HapticPatch(
+                    id=-1,
+                    finger=f,
+                    faces=faces,
+                    mesh=rmesh.submesh([faces], append=True, repair=False),
+                    points=centroids[faces],
+                    normals=normals[faces],
+                    cost=face_cost[faces],
+                    area_mm2=area,
+                    centroid_mm=centroid * 1000.0,
+                    mean_normal=mean_normal,
+                    cost_min_deg=float(np.min(c_here)),
+                    cost_median_deg=float(np.median(c_here)),
+                    element=max(counts_el, key=counts_el.__getitem__),
+                    elements=counts_el,
+                    contacts=int(in_patch.sum()),
+                    contact_points=feet[in_patch],
+                )
+            )
         found.sort(key=lambda p: -p.area_mm2)
         patches.extend(found)
     for i, p in enumerate(patches):
         p.id = i
-    return HapticSurfaces(patches, rmesh, float(tolerance_mm), spreads, np.flatnonzero(forbidden), np.asarray(refined[1]))
+    return HapticSurfaces(
+        patches, rmesh, float(tolerance_mm), spreads, np.flatnonzero(forbidden), np.asarray(refined[1])
+    )
 
 
 def haptic_patches(grav, obj, tolerance_mm: float = DEFAULT_TOLERANCE_MM, **kwargs) -> list[HapticPatch]:

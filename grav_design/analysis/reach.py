@@ -79,7 +79,7 @@ def sampling_gap_m(grav, finger: str) -> float:
             sk = keys[order]
             # a percentile needs no more than a few hundred thousand queries (evenly spread)
             query = np.unique(np.linspace(0, len(keys) - 1, min(len(keys), MAX_GAP_QUERIES)).astype(np.int64))
-            strides = np.array([int(np.prod(dims[i + 1:])) for i in range(len(dims))], np.int64)
+            strides = np.array([int(np.prod(dims[i + 1 :])) for i in range(len(dims))], np.int64)
             for s in strides:
                 nb = keys[query] + s
                 pos = np.minimum(np.searchsorted(sk, nb), len(sk) - 1)
@@ -142,9 +142,14 @@ class Reach:
     hand: vf.DenseField
 
 
-def compute_reach(grav, voxel_mm: float = vf.DEFAULT_VOXEL_MM, closing_mm: float | Mapping[str, float] | None = None,
-                  keep_out: Callable[[np.ndarray], np.ndarray] | None = None,
-                  fingers: Sequence[str] | None = None, progress=None) -> Reach:
+def compute_reach(
+    grav,
+    voxel_mm: float = vf.DEFAULT_VOXEL_MM,
+    closing_mm: float | Mapping[str, float] | None = None,
+    keep_out: Callable[[np.ndarray], np.ndarray] | None = None,
+    fingers: Sequence[str] | None = None,
+    progress=None,
+) -> Reach:
     """Occupied and reach fields of every finger of a GraV.
 
     Parameters
@@ -184,7 +189,11 @@ def compute_reach(grav, voxel_mm: float = vf.DEFAULT_VOXEL_MM, closing_mm: float
         fingers_out[f] = FingerReach(f, int(m.sum()), occ, closed, r_m)
         if progress is not None:
             progress(i + 1, len(names))
-    hand = vf.well_composed(vf.union([fr.field for fr in fingers_out.values()])) if fingers_out else vf.empty_field(voxel_m)
+    hand = (
+        vf.well_composed(vf.union([fr.field for fr in fingers_out.values()]))
+        if fingers_out
+        else vf.empty_field(voxel_m)
+    )
     return Reach(voxel_m, fingers_out, hand)
 
 
@@ -205,13 +214,19 @@ def _bbox(points: np.ndarray) -> dict[str, Any]:
 
 def _cost_stats(cost: np.ndarray) -> dict[str, Any]:
     if len(cost) == 0:
-        return {"cost_min_deg": None, "cost_max_deg": None, "cost_mean_deg": None,
-                "cost_percentiles_deg": {f"p{p}": None for p in PERCENTILES}}
+        return {
+            "cost_min_deg": None,
+            "cost_max_deg": None,
+            "cost_mean_deg": None,
+            "cost_percentiles_deg": {f"p{p}": None for p in PERCENTILES},
+        }
     return {
         "cost_min_deg": round(float(cost.min()), 4),
         "cost_max_deg": round(float(cost.max()), 4),
         "cost_mean_deg": round(float(cost.mean()), 4),
-        "cost_percentiles_deg": {f"p{p}": round(float(v), 4) for p, v in zip(PERCENTILES, np.percentile(cost, PERCENTILES))},
+        "cost_percentiles_deg": {
+            f"p{p}": round(float(v), 4) for p, v in zip(PERCENTILES, np.percentile(cost, PERCENTILES))
+        },
     }
 
 
@@ -226,9 +241,14 @@ def _bands(field_: vf.DenseField, edges: tuple[float, float]) -> dict[str, Any]:
     }
 
 
-def reach_metrics(grav, voxel_mm: float = vf.DEFAULT_VOXEL_MM, band_edges_deg: Sequence[float] | None = None,
-                  closing_mm: float | Mapping[str, float] | None = None, keep_out=None,
-                  reach: Reach | None = None) -> dict[str, Any]:
+def reach_metrics(
+    grav,
+    voxel_mm: float = vf.DEFAULT_VOXEL_MM,
+    band_edges_deg: Sequence[float] | None = None,
+    closing_mm: float | Mapping[str, float] | None = None,
+    keep_out=None,
+    reach: Reach | None = None,
+) -> dict[str, Any]:
     """Reach metrics per finger and for the whole hand.
 
     Parameters
@@ -276,7 +296,9 @@ def reach_metrics(grav, voxel_mm: float = vf.DEFAULT_VOXEL_MM, band_edges_deg: S
         row.update(_cost_stats(grav.cost[m]))
         row.update(_bands(fr.field, edges))
         rows.append(row)
-    occ_hand = vf.union([fr.occupied for fr in reach.fingers.values()]) if reach.fingers else vf.empty_field(reach.voxel_m)
+    occ_hand = (
+        vf.union([fr.occupied for fr in reach.fingers.values()]) if reach.fingers else vf.empty_field(reach.voxel_m)
+    )
     hand = {
         "finger": "hand",
         "points": int(sum(fr.points for fr in reach.fingers.values())),

@@ -21,8 +21,8 @@ from typing import Any, Callable, Mapping
 from grav_design.batch.spec import Job
 from grav_design.errors import GravError
 from grav_design.hand.model import Hand
-from grav_design.io.userfile import parse_json
 from grav_design.io.export import export_grav
+from grav_design.io.userfile import parse_json
 from grav_design.objects.reload import reload_object
 
 
@@ -89,10 +89,18 @@ def ycb_affordance_job_grasp(job: Job) -> tuple[Any, dict[str, Any]]:
 
     Raises :class:`JobSkipped` with the importer's sentence when the record's scan is absent.
     """
-    from grav_design.grasp.ycb_affordance import MeshMissing, get_record, read_records, ycb_affordance_grasp  # lazy: the grasp package adds ~25 % to this package's import (measured)
+    from grav_design.grasp.ycb_affordance import (  # lazy: the grasp package adds ~25 % to this package's import (measured)
+        MeshMissing,
+        get_record,
+        read_records,
+        ycb_affordance_grasp,
+    )
 
     try:
-        rec = next((r for r in read_records(job.grasp.data) if r.index == job.grasp.record and r.file == job.grasp.source), None)
+        rec = next(
+            (r for r in read_records(job.grasp.data) if r.index == job.grasp.record and r.file == job.grasp.source),
+            None,
+        )
         rec = rec if rec is not None else get_record(job.grasp.data, job.grasp.source)
         return ycb_affordance_grasp(_hand(job.hand.spec_json), job.grasp.data, rec)
     except MeshMissing as exc:
@@ -101,8 +109,10 @@ def ycb_affordance_job_grasp(job: Job) -> tuple[Any, dict[str, Any]]:
 
 def build_grasp(job: Job):
     """The :class:`~grav_design.grasp.Grasp` of a job (template, grasp file or YCB-Affordance record)."""
-    from grav_design.grasp import grasp_from_template, load_grasp  # lazy: the grasp package adds ~25 % to this package's import (measured)
-
+    from grav_design.grasp import (  # lazy: the grasp package adds ~25 % to this package's import (measured)
+        grasp_from_template,
+        load_grasp,
+    )
 
     if job.grasp.kind == "ycb_affordance":
         return ycb_affordance_job_grasp(job)[0]
@@ -141,7 +151,11 @@ def export_files(grav: Any, formats, frame: str = "object") -> dict[str, bytes]:
 
 def simulate_grasp(job: Job, grasp: Any):
     """Simulate ``grasp`` with the job's options (see :func:`simulate_job`)."""
-    from grav_design.simulate.core import MAX_CONFIGURATIONS, check_lattice_size, simulate  # lazy: pulls numba (simulate kernels); batch import stays light
+    from grav_design.simulate.core import (  # lazy: pulls numba (simulate kernels); batch import stays light
+        MAX_CONFIGURATIONS,
+        check_lattice_size,
+        simulate,
+    )
 
     opts = job.options
     free = list(grasp.free_fingers)
@@ -149,9 +163,17 @@ def simulate_grasp(job: Job, grasp: Any):
     fingers = [f for f in free if wanted is None or f in wanted]
     if not fingers:
         asked = ", ".join(wanted) if wanted else "any finger"
-        raise JobSkipped(f"the {job.grasp.label} grasp leaves {asked} no free finger to simulate (free: {', '.join(free) or 'none'}).")
-    check_lattice_size(grasp, fingers, opts["step_deg"], opts.get("rom_tolerance_deg", 0.0),
-                       opts.get("max_configurations", MAX_CONFIGURATIONS), flag="the batch spec key max_configurations:")
+        raise JobSkipped(
+            f"the {job.grasp.label} grasp leaves {asked} no free finger to simulate (free: {', '.join(free) or 'none'})."
+        )
+    check_lattice_size(
+        grasp,
+        fingers,
+        opts["step_deg"],
+        opts.get("rom_tolerance_deg", 0.0),
+        opts.get("max_configurations", MAX_CONFIGURATIONS),
+        flag="the batch spec key max_configurations:",
+    )
     return simulate(
         grasp,
         fingers=fingers,
@@ -172,11 +194,15 @@ def _freeze(item: Any) -> Any:
 
 @functools.lru_cache(maxsize=8)
 def _blockers(items: tuple) -> tuple:
-    from grav_design.simulate.blockers import as_blockers  # lazy: pulls numba (simulate kernels); batch import stays light
+    from grav_design.simulate.blockers import (
+        as_blockers,  # lazy: pulls numba (simulate kernels); batch import stays light
+    )
 
     # a mapping frozen by _freeze, or JSON text from the spec: finite numbers only (issue 12)
-    raw = [parse_json(b, "a blocker of the batch spec") if isinstance(b, str) and b.lstrip().startswith("{") else b
-           for b in items]
+    raw = [
+        parse_json(b, "a blocker of the batch spec") if isinstance(b, str) and b.lstrip().startswith("{") else b
+        for b in items
+    ]
     return tuple(as_blockers(raw))
 
 
@@ -203,7 +229,9 @@ def execute_job(runner: JobRunner, job: Job) -> JobResult:
             grav, files, info = grav.grav, dict(grav.files), dict(grav.info)
             bad = [s for s in files if not _SUFFIX_RE.match(s) or s in (".grav.npz", ".failed.json")]
             if bad:
-                raise GravError(f"the job runner asked for a file with the suffix {bad[0]!r}; use suffixes such as '.ply' or '.grasp.json'.")
+                raise GravError(
+                    f"the job runner asked for a file with the suffix {bad[0]!r}; use suffixes such as '.ply' or '.grasp.json'."
+                )
     except JobSkipped as exc:
         return JobResult(job.job_id, "skipped", None, str(exc), time.perf_counter() - t0, info=exc.info)
     except GravError as exc:
@@ -214,7 +242,13 @@ def execute_job(runner: JobRunner, job: Job) -> JobResult:
         return JobResult(job.job_id, "failed", None, _sentence(exc), time.perf_counter() - t0)
     seconds = time.perf_counter() - t0
     if grav is None or not hasattr(grav, "points"):
-        return JobResult(job.job_id, "failed", None, f"internal error: the job runner returned {type(grav).__name__}, not a GraV.", seconds)
+        return JobResult(
+            job.job_id,
+            "failed",
+            None,
+            f"internal error: the job runner returned {type(grav).__name__}, not a GraV.",
+            seconds,
+        )
     return JobResult(job.job_id, "ok", grav, "", seconds, files, info)
 
 

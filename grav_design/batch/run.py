@@ -28,8 +28,8 @@ from typing import Any, Callable, Iterable, Mapping
 from grav_design.batch.jobs import JobResult, JobRunner, execute_job, simulate_job
 from grav_design.batch.spec import BatchSpec, Job, load_spec, plan_jobs, resolve_spec
 from grav_design.errors import GravError, clip
-from grav_design.io.atomic import atomic_write_bytes, atomic_write_text, is_temp_name, remove_stale_temps
 from grav_design.grav import load_grav
+from grav_design.io.atomic import atomic_write_bytes, atomic_write_text, is_temp_name, remove_stale_temps
 
 MANIFEST_NAME = "manifest.csv"
 LOCK_NAME = ".batch.lock"
@@ -63,7 +63,6 @@ MAX_WORKER_DEATHS = 2
 WORKER_PRELOAD = ("grav_design.batch.jobs", "grav_design.objects", "grav_design.grasp", "grav_design.simulate")
 
 
-
 @dataclass
 class BatchReport:
     """The outcome of :func:`run_batch`."""
@@ -91,7 +90,11 @@ class BatchReport:
             "seconds": round(self.seconds, 3),
             "executor": self.executor,
             "workers": self.workers,
-            "failures": [{"job_id": r["job_id"], "status": r["status"], "error": r["error"]} for r in self.rows if r["status"] != "ok"],
+            "failures": [
+                {"job_id": r["job_id"], "status": r["status"], "error": r["error"]}
+                for r in self.rows
+                if r["status"] != "ok"
+            ],
         }
 
 
@@ -112,7 +115,9 @@ def _row(job: Job, status: str, points: Any, seconds: Any, error: str, output: s
     return {k: row.get(k, "") for k in MANIFEST_COLUMNS}
 
 
-def _existing(out_dir: Path, job: Job, retry_failed: bool, info: dict[str, dict[str, Any]] | None = None) -> tuple[dict[str, Any] | None, str]:
+def _existing(
+    out_dir: Path, job: Job, retry_failed: bool, info: dict[str, dict[str, Any]] | None = None
+) -> tuple[dict[str, Any] | None, str]:
     """The manifest row of a finished job found on disk, or (None, why it must run).
 
     A reused job's ``info`` (see :class:`~grav_design.batch.jobs.JobOutput`) goes into ``info``.
@@ -185,7 +190,9 @@ def _lock(out_dir: Path) -> Path:
             except (ValueError, OSError):
                 pid = 0
             who = f" (process {pid})" if pid else ""
-            raise GravError(f"another batch{who} is writing to {clip(out_dir)}; wait for it or use another --out.") from None
+            raise GravError(
+                f"another batch{who} is writing to {clip(out_dir)}; wait for it or use another --out."
+            ) from None
         try:  # the holder before us may have removed the file after we opened it: lock the live one
             same = os.fstat(fd).st_ino == os.stat(lock).st_ino
         except FileNotFoundError:
@@ -227,7 +234,9 @@ def _link_lock(out_dir: Path, lock: Path) -> Path:  # pragma: no cover - only wi
                 except (ValueError, OSError):
                     pid = 0
                 if pid and _alive(pid):
-                    raise GravError(f"another batch (process {pid}) is writing to {clip(out_dir)}; wait for it or use another --out.") from None
+                    raise GravError(
+                        f"another batch (process {pid}) is writing to {clip(out_dir)}; wait for it or use another --out."
+                    ) from None
                 lock.unlink(missing_ok=True)  # a fully written lock of a dead process
         raise GravError(f"cannot lock the batch folder {clip(out_dir)}.")
     finally:
@@ -313,12 +322,16 @@ def _run_inline(runner: JobRunner, jobs: list[Job], handle: Callable[[Job, JobRe
         handle(job, execute_job(runner, job))
 
 
-def _pool_pass(ctx, runner: JobRunner, jobs: list[Job], handle: Callable[[Job, JobResult], None], workers: int) -> tuple[list[Job], bool]:
+def _pool_pass(
+    ctx, runner: JobRunner, jobs: list[Job], handle: Callable[[Job, JobResult], None], workers: int
+) -> tuple[list[Job], bool]:
     """Run jobs on one process pool; returns the jobs lost to a broken pool (a worker died)."""
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
     from concurrent.futures.process import BrokenProcessPool
 
-    pool = ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx, initializer=_init_worker, initargs=(os.getpid(),))
+    pool = ProcessPoolExecutor(
+        max_workers=min(workers, len(jobs)), mp_context=ctx, initializer=_init_worker, initargs=(os.getpid(),)
+    )
     futures = {pool.submit(execute_job, runner, job): job for job in jobs}
     lost: list[Job] = []
     try:
@@ -351,7 +364,9 @@ def _isolated(ctx, runner: JobRunner, jobs: list[Job], handle: Callable[[Job, Jo
         while queue or running:
             while queue and len(running) < workers:
                 job = queue.pop(0)
-                pool = ProcessPoolExecutor(max_workers=1, mp_context=ctx, initializer=_init_worker, initargs=(os.getpid(),))
+                pool = ProcessPoolExecutor(
+                    max_workers=1, mp_context=ctx, initializer=_init_worker, initargs=(os.getpid(),)
+                )
                 running[pool.submit(execute_job, runner, job)] = (pool, job)
             done, _ = wait(set(running), return_when=FIRST_COMPLETED)
             for fut in done:
@@ -359,8 +374,16 @@ def _isolated(ctx, runner: JobRunner, jobs: list[Job], handle: Callable[[Job, Jo
                 try:
                     result = fut.result()
                 except BrokenProcessPool:
-                    result = JobResult(job.job_id, "failed", None, ("the worker process died while running this job (killed, or out of memory; a script that "
-                                       "runs a batch on several workers must start it under if __name__ == '__main__')."), 0.0)
+                    result = JobResult(
+                        job.job_id,
+                        "failed",
+                        None,
+                        (
+                            "the worker process died while running this job (killed, or out of memory; a script that "
+                            "runs a batch on several workers must start it under if __name__ == '__main__')."
+                        ),
+                        0.0,
+                    )
                 pool.shutdown(wait=False, cancel_futures=True)
                 handle(job, result)
     except BaseException:
@@ -410,12 +433,16 @@ def check_scheduler_address(scheduler: Any, timeout_s: float) -> None:
     except (ValueError, TypeError):
         raise GravError(f"the Dask scheduler address {scheduler!r} must look like tcp://host:8786.") from None
     if scheme not in ("tcp", "tls", "ws", "wss", "inproc", "ucx"):
-        raise GravError(f"the Dask scheduler address {scheduler!r} has the unknown scheme '{scheme}'; use tcp://host:8786.")
+        raise GravError(
+            f"the Dask scheduler address {scheduler!r} has the unknown scheme '{scheme}'; use tcp://host:8786."
+        )
     if host is not None:
         try:
             socket.create_connection((host or "127.0.0.1", port), timeout=min(timeout_s, 10.0)).close()
         except OSError as exc:
-            raise GravError(f"cannot reach the Dask scheduler at {scheduler} ({exc.strerror or type(exc).__name__}).") from None
+            raise GravError(
+                f"cannot reach the Dask scheduler at {scheduler} ({exc.strerror or type(exc).__name__})."
+            ) from None
     if scheme in ("inproc", "ucx", "tls", "wss"):
         return  # TLS needs the client's security context: the TCP check above is as far as we go
     deadline = min(timeout_s, 10.0)
@@ -444,7 +471,9 @@ def check_scheduler_address(scheduler: Any, timeout_s: float) -> None:
         raise GravError(f"no Dask scheduler answered at {scheduler} within {deadline:g} s (is one running there?).")
 
 
-def _run_dask(runner: JobRunner, jobs: list[Job], handle: Callable[[Job, JobResult], None], scheduler: Any, timeout_s: float) -> int:
+def _run_dask(
+    runner: JobRunner, jobs: list[Job], handle: Callable[[Job, JobResult], None], scheduler: Any, timeout_s: float
+) -> int:
     from distributed import Client, as_completed
 
     own_client = not isinstance(scheduler, Client)
@@ -460,7 +489,13 @@ def _run_dask(runner: JobRunner, jobs: list[Job], handle: Callable[[Job, JobResu
             try:
                 result = fut.result()
             except Exception as exc:  # noqa: BLE001 - KilledWorker, lost data: record and go on
-                result = JobResult(job.job_id, "failed", None, f"the Dask task failed ({type(exc).__name__}: {' '.join(str(exc).split())[:200]}).", 0.0)
+                result = JobResult(
+                    job.job_id,
+                    "failed",
+                    None,
+                    f"the Dask task failed ({type(exc).__name__}: {' '.join(str(exc).split())[:200]}).",
+                    0.0,
+                )
             handle(job, result)
             fut.release()
         return workers
@@ -633,7 +668,14 @@ def _store(out: Path, job: Job, result: JobResult, run: str) -> dict[str, Any]:
         grav.save(gpath)
         fpath.unlink(missing_ok=True)
         return _row(job, "ok", len(grav), seconds, "", gpath.name, run)
-    record = {"job_id": job.job_id, "input_hash": job.input_hash, "status": result.status, "error": result.error, "seconds": seconds, "inputs": job.describe()}
+    record = {
+        "job_id": job.job_id,
+        "input_hash": job.input_hash,
+        "status": result.status,
+        "error": result.error,
+        "seconds": seconds,
+        "inputs": job.describe(),
+    }
     if result.info:
         record["info"] = dict(result.info)
     atomic_write_text(fpath, json.dumps(record, indent=2))

@@ -47,12 +47,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
-from grav_design.errors import GravError, clip, quote
-from grav_design.hand.names import ELEMENTS, FINGERS
-from grav_design.io.atomic import content_hash
 import grav_design
 from grav_design import __version__
+from grav_design.errors import GravError, clip, quote
 from grav_design.hand import PRESETS, amputate, get_hand, limit_rom, scale, stiffen, with_side
+from grav_design.hand.names import ELEMENTS, FINGERS
+from grav_design.io.atomic import content_hash
 from grav_design.io.export import FORMATS, FRAMES
 from grav_design.io.kinds import check_data_kind
 from grav_design.io.userfile import check_tree, parse_json, parse_yaml, read_text
@@ -213,12 +213,21 @@ def resolve_spec(data: Any, base_dir: str | os.PathLike = ".", source: str = "<d
     if "jobs" in data:
         both = [k for k in ("objects", "grasps", "hands") if k in data]
         if both:
-            raise GravError(f"batch spec {Path(source).name} has both 'jobs' and '{both[0]}'; give either a jobs list or objects and grasps.")
+            raise GravError(
+                f"batch spec {Path(source).name} has both 'jobs' and '{both[0]}'; give either a jobs list or objects and grasps."
+            )
         base = Path(base_dir)
         options = _options(data, base)
         jobs = _job_list(_as_list(data["jobs"], "jobs"), base)
-        return BatchSpec(objects=_distinct([j[0] for j in jobs]), grasps=_distinct([j[1] for j in jobs]),
-                         hands=_distinct([j[2] for j in jobs]), options=options, source=source, raw=dict(data), jobs=jobs)
+        return BatchSpec(
+            objects=_distinct([j[0] for j in jobs]),
+            grasps=_distinct([j[1] for j in jobs]),
+            hands=_distinct([j[2] for j in jobs]),
+            options=options,
+            source=source,
+            raw=dict(data),
+            jobs=jobs,
+        )
     for key in ("objects", "grasps"):
         if key not in data:
             raise GravError(f"batch spec {Path(source).name} has no '{key}' list.")
@@ -299,9 +308,13 @@ def _options(data: Mapping[str, Any], base: Path = Path(".")) -> dict[str, Any]:
     except TypeError:
         raise GravError("blockers must hold plain values (strings, numbers, lists, mappings).") from None
     # a mapping may also come as JSON text: parsed as user input (NaN/Infinity refused, bounded)
-    blockers = [parse_json(b, f"blocker {i + 1} of the batch spec") if isinstance(b, str) and b.lstrip().startswith("{")
-                else b for i, b in enumerate(blockers)]
-    from grav_design.simulate.blockers import as_blockers  # lazy: pulls numba (simulate kernels); batch import stays light
+    blockers = [
+        parse_json(b, f"blocker {i + 1} of the batch spec") if isinstance(b, str) and b.lstrip().startswith("{") else b
+        for i, b in enumerate(blockers)
+    ]
+    from grav_design.simulate.blockers import (
+        as_blockers,  # lazy: pulls numba (simulate kernels); batch import stays light
+    )
 
     blockers, blocker_hashes = _blocker_paths(blockers, base)
     as_blockers(blockers)  # refuse a bad blocker now, before any job starts
@@ -400,7 +413,9 @@ def _objects(entries: list[Any], base: Path) -> list[ObjectInput]:
             continue
         if not is_builtin and path.exists():
             if not path.is_file():
-                raise GravError(f"object {quote(text)} is a folder; use a glob such as {quote(text.rstrip('/') + '/*.ply')}.")
+                raise GravError(
+                    f"object {quote(text)} is a folder; use a glob such as {quote(text.rstrip('/') + '/*.ply')}."
+                )
             if path.suffix.lower() not in MESH_FORMATS:
                 raise GravError(f"object {quote(text)} is not a mesh file ({', '.join(MESH_FORMATS)}).")
             out.append(ObjectInput(label or path.stem, str(path.resolve()), units, _file_hash(path)))
@@ -408,7 +423,9 @@ def _objects(entries: list[Any], base: Path) -> list[ObjectInput]:
         spec = parse_builtin_spec(text)
         if spec is None:
             if is_builtin or path.suffix.lower() not in MESH_FORMATS:
-                raise GravError(f"unknown object {quote(text)}: not a built-in ({', '.join(BUILTIN_OBJECTS)}) and no such file.")
+                raise GravError(
+                    f"unknown object {quote(text)}: not a built-in ({', '.join(BUILTIN_OBJECTS)}) and no such file."
+                )
             raise GravError(f"object file not found: {clip(text)} (looked in {clip(path.parent)}).")
         name, params = spec
         obj = builtin_object(name, **params)
@@ -433,7 +450,10 @@ def _unique_labels(items: list[Any]) -> list[Any]:
     counts: dict[str, int] = {}
     for it in kept:
         counts[it.label] = counts.get(it.label, 0) + 1
-    return [replace(it, label=f"{it.label}-{content_hash(it.source, it.hash, length=6)}") if counts[it.label] > 1 else it for it in kept]
+    return [
+        replace(it, label=f"{it.label}-{content_hash(it.source, it.hash, length=6)}") if counts[it.label] > 1 else it
+        for it in kept
+    ]
 
 
 # ----------------------------------------------------------------------------- grasps
@@ -497,7 +517,9 @@ def _grasps(entries: list[Any], base: Path) -> list[GraspInput]:
         if name is not None:
             out.append(GraspInput(name, "template", f"template:{name}", template_hash(name, templates[name])))
             continue
-        raise GravError(f"unknown grasp {quote(entry)}: not a template ({', '.join(templates)}), a grasp file or 'all'.")
+        raise GravError(
+            f"unknown grasp {quote(entry)}: not a template ({', '.join(templates)}), a grasp file or 'all'."
+        )
     return _unique_labels(out)
 
 
@@ -580,7 +602,9 @@ def _hand(entry: Any, base: Path) -> HandInput:
             parts.append(f"{joint}-stiff{factor}")
     text = hand.to_json()
     rule = json.dumps(entry, sort_keys=True)
-    return HandInput(_name(entry.get("name"), "the name of a hands entry") or "_".join(parts), text, content_hash(text), rule)
+    return HandInput(
+        _name(entry.get("name"), "the name of a hands entry") or "_".join(parts), text, content_hash(text), rule
+    )
 
 
 # ----------------------------------------------------------------------------- job list
@@ -605,20 +629,30 @@ def ycb_affordance_grasp_input(ref: Any, data_dir: str | os.PathLike) -> tuple[G
     and the import version; the object hash is the scan's file hash (``absent`` when there is
     no scan: such a job is recorded as skipped, and recomputed once the scan appears).
     """
-    from grav_design.grasp.ycb_affordance import IMPORT_VERSION, AffordanceRecord, get_record, mesh_path, rest_path  # lazy: the grasp package adds ~25 % to this package's import (measured)
-
+    from grav_design.grasp.ycb_affordance import (  # lazy: the grasp package adds ~25 % to this package's import (measured)
+        IMPORT_VERSION,
+        AffordanceRecord,
+        get_record,
+        mesh_path,
+        rest_path,
+    )
 
     if isinstance(ref, bool) or not isinstance(ref, (str, int, AffordanceRecord)):
         raise GravError(f"a ycb_affordance grasp names a record by its file value or line number, got {quote(ref)}.")
     data = Path(os.path.expanduser(str(data_dir))).resolve()
     rec = get_record(data, ref)
     doc = {
-        "file": rec.file, "ycb_id": rec.ycb_id, "taxonomy": rec.taxonomy,
-        "pose": [round(float(v), 12) for v in rec.mano_pose], "trans": [round(float(v), 12) for v in rec.mano_trans],
+        "file": rec.file,
+        "ycb_id": rec.ycb_id,
+        "taxonomy": rec.taxonomy,
+        "pose": [round(float(v), 12) for v in rec.mano_pose],
+        "trans": [round(float(v), 12) for v in rec.mano_trans],
         "import": IMPORT_VERSION,
         "rest": _file_hash(rest_path(data)) if rest_path(data).is_file() else "absent",
     }
-    grasp = GraspInput(rec.label, "ycb_affordance", rec.file, content_hash(json.dumps(doc, sort_keys=True)), str(data), rec.index)
+    grasp = GraspInput(
+        rec.label, "ycb_affordance", rec.file, content_hash(json.dumps(doc, sort_keys=True)), str(data), rec.index
+    )
     mesh = mesh_path(data, rec.ycb_id)
     obj_hash = _file_hash(mesh) if mesh.is_file() else content_hash("absent", str(mesh))
     return grasp, ObjectInput(rec.ycb_id, str(mesh), "m", obj_hash)
@@ -628,13 +662,19 @@ def _job_grasp(entry: Any, base: Path) -> tuple[GraspInput, ObjectInput | None]:
     if isinstance(entry, dict):
         bad = [k for k in entry if k not in YCB_AFFORDANCE_KEYS]
         if bad:
-            raise GravError(f"unknown key {quote(bad[0])} in a jobs grasp mapping; allowed: {', '.join(YCB_AFFORDANCE_KEYS)}.")
+            raise GravError(
+                f"unknown key {quote(bad[0])} in a jobs grasp mapping; allowed: {', '.join(YCB_AFFORDANCE_KEYS)}."
+            )
         if "ycb_affordance" not in entry or "data" not in entry:
-            raise GravError("a jobs grasp given as a mapping needs 'ycb_affordance' (a record's file or line number) and 'data' (the data folder).")
+            raise GravError(
+                "a jobs grasp given as a mapping needs 'ycb_affordance' (a record's file or line number) and 'data' (the data folder)."
+            )
         data = Path(os.path.expanduser(str(entry["data"])))
         return ycb_affordance_grasp_input(entry["ycb_affordance"], data if data.is_absolute() else base / data)
     if not isinstance(entry, str) or entry.strip().lower() == "all" or _GLOB_CHARS.search(entry):
-        raise GravError(f"a jobs grasp must be one template name, one grasp file or a ycb_affordance mapping, got {quote(entry)}.")
+        raise GravError(
+            f"a jobs grasp must be one template name, one grasp file or a ycb_affordance mapping, got {quote(entry)}."
+        )
     return _grasps([entry], base)[0], None
 
 
@@ -656,7 +696,9 @@ def _job_list(entries: list[Any], base: Path) -> list[tuple[ObjectInput, GraspIn
     ids: set[str] = set()
     for n, entry in enumerate(entries, 1):
         if not isinstance(entry, dict):
-            raise GravError(f"jobs entry {n} must be a mapping with the keys {', '.join(JOB_KEYS)}, got {quote(entry)}.")
+            raise GravError(
+                f"jobs entry {n} must be a mapping with the keys {', '.join(JOB_KEYS)}, got {quote(entry)}."
+            )
         bad = [k for k in entry if k not in JOB_KEYS]
         if bad:
             raise GravError(f"unknown key {quote(bad[0])} in jobs entry {n}; allowed: {', '.join(JOB_KEYS)}.")
@@ -665,7 +707,9 @@ def _job_list(entries: list[Any], base: Path) -> list[tuple[ObjectInput, GraspIn
         grasp, obj = _job_grasp(entry["grasp"], base)
         if obj is not None:
             if "object" in entry and str(entry["object"]) != obj.label:
-                raise GravError(f"jobs entry {n} names the object {quote(entry['object'])} but its ycb_affordance record grasps {obj.label}.")
+                raise GravError(
+                    f"jobs entry {n} names the object {quote(entry['object'])} but its ycb_affordance record grasps {obj.label}."
+                )
         elif "object" not in entry:
             raise GravError(f"jobs entry {n} has no 'object' (only a ycb_affordance grasp brings its own).")
         else:
@@ -677,11 +721,17 @@ def _job_list(entries: list[Any], base: Path) -> list[tuple[ObjectInput, GraspIn
         job_id = _name(entry.get("id"), f"the id of jobs entry {n}")
         if job_id is not None:
             if job_id.startswith("."):
-                raise GravError(f"the id {quote(job_id)} of jobs entry {n} must not start with '.' (hidden files are not results); choose another.")
+                raise GravError(
+                    f"the id {quote(job_id)} of jobs entry {n} must not start with '.' (hidden files are not results); choose another."
+                )
             if _slug(job_id) != job_id:
-                raise GravError(f"the id {quote(job_id)} of jobs entry {n} must use only letters, digits, '.', '_' and '-'.")
+                raise GravError(
+                    f"the id {quote(job_id)} of jobs entry {n} must use only letters, digits, '.', '_' and '-'."
+                )
             if job_id.lower() in ("manifest", "batch"):
-                raise GravError(f"the id {quote(job_id)} of jobs entry {n} is reserved for the batch's own manifest files; choose another.")
+                raise GravError(
+                    f"the id {quote(job_id)} of jobs entry {n} is reserved for the batch's own manifest files; choose another."
+                )
             if job_id in ids:
                 raise GravError(f"the id {quote(job_id)} is given to two jobs (entry {n} repeats it).")
             ids.add(job_id)
@@ -710,7 +760,16 @@ def _name(value: Any, what: str) -> str | None:
 
 
 #: The code a job's result depends on; its fingerprint is part of every input hash.
-JOB_CODE = ("grav_design/hand", "grav_design/objects", "grav_design/grasp", "grav_design/simulate", "grav_design/grav.py", "grav_design/batch/jobs.py", "grav_design/io/export.py", "solvers")
+JOB_CODE = (
+    "grav_design/hand",
+    "grav_design/objects",
+    "grav_design/grasp",
+    "grav_design/simulate",
+    "grav_design/grav.py",
+    "grav_design/batch/jobs.py",
+    "grav_design/io/export.py",
+    "solvers",
+)
 
 
 def code_fingerprint() -> str:

@@ -37,16 +37,45 @@ from grav_design.io.atomic import atomic_write_text
 from grav_design.io.export import FRAMES
 from grav_design.names import FINGERS
 
-__all__ = ["BATCH_MANIFEST", "DATASET_COLUMNS", "MANIFEST_CSV", "MANIFEST_JSON", "build_ycb_affordance_dataset",
-           "ycb_affordance_job"]
+__all__ = [
+    "BATCH_MANIFEST",
+    "DATASET_COLUMNS",
+    "MANIFEST_CSV",
+    "MANIFEST_JSON",
+    "build_ycb_affordance_dataset",
+    "ycb_affordance_job",
+]
 
 #: Manifest columns (one row per record of the annotation file).
 DATASET_COLUMNS: tuple[str, ...] = (
-    "stem", "label", "record", "file", "object", "taxonomy", "taxonomy_name", "status", "reason",
-    "free_fingers", "grasping_fingers", "points", "volume_cm3",
-    "volume_cm3_thumb", "volume_cm3_index", "volume_cm3_middle", "volume_cm3_ring", "volume_cm3_little",
-    "tip_gap_median_mm", "max_penetration_mm", "import_seconds", "simulate_seconds", "seconds",
-    "grav", "ply", "grasp", "input_hash", "run",
+    "stem",
+    "label",
+    "record",
+    "file",
+    "object",
+    "taxonomy",
+    "taxonomy_name",
+    "status",
+    "reason",
+    "free_fingers",
+    "grasping_fingers",
+    "points",
+    "volume_cm3",
+    "volume_cm3_thumb",
+    "volume_cm3_index",
+    "volume_cm3_middle",
+    "volume_cm3_ring",
+    "volume_cm3_little",
+    "tip_gap_median_mm",
+    "max_penetration_mm",
+    "import_seconds",
+    "simulate_seconds",
+    "seconds",
+    "grav",
+    "ply",
+    "grasp",
+    "input_hash",
+    "run",
 )
 MANIFEST_CSV = "manifest.csv"
 MANIFEST_JSON = "manifest.json"
@@ -63,8 +92,15 @@ def _stem(rec: AffordanceRecord) -> str:
 
 def _base_row(rec: AffordanceRecord, stem: str) -> dict[str, Any]:
     row: dict[str, Any] = {c: "" for c in DATASET_COLUMNS}
-    row.update(stem=stem, label=rec.label, record=rec.index, file=rec.file, object=rec.ycb_id, taxonomy=rec.taxonomy,
-               taxonomy_name=rec.taxonomy_name)
+    row.update(
+        stem=stem,
+        label=rec.label,
+        record=rec.index,
+        file=rec.file,
+        object=rec.ycb_id,
+        taxonomy=rec.taxonomy,
+        taxonomy_name=rec.taxonomy_name,
+    )
     return row
 
 
@@ -80,20 +116,30 @@ def ycb_affordance_job(job: Job) -> JobOutput:
     grasp, m = ycb_affordance_job_grasp(job)
     t1 = time.perf_counter()
     info: dict[str, Any] = {
-        "free_fingers": ";".join(grasp.free_fingers), "grasping_fingers": ";".join(grasp.grasping_fingers),
+        "free_fingers": ";".join(grasp.free_fingers),
+        "grasping_fingers": ";".join(grasp.grasping_fingers),
         "tip_gap_median_mm": (round(float(np.median(np.abs(m["tip_gap_mm"]))), 4) if m["tip_gap_mm"] else ""),
-        "max_penetration_mm": m["max_penetration_mm"], "import_seconds": round(t1 - t0, 3),
+        "max_penetration_mm": m["max_penetration_mm"],
+        "import_seconds": round(t1 - t0, 3),
     }
     if not grasp.free_fingers:
-        raise JobSkipped("every digit is grasping in this grasp (its Feix type requires all five): no free finger to simulate.", info)
+        raise JobSkipped(
+            "every digit is grasping in this grasp (its Feix type requires all five): no free finger to simulate.", info
+        )
     grav = simulate_grasp(job, grasp)
     t2 = time.perf_counter()
     vols = {f: (round(float(grav.volume_cm3(finger=f)), 4) if f in grav.fingers else "") for f in FINGERS}
-    info.update(points=int(grav.n_points), volume_cm3=round(float(grav.volume_cm3()), 4),
-                **{f"volume_cm3_{f}": v for f, v in vols.items()}, simulate_seconds=round(t2 - t1, 3))
+    info.update(
+        points=int(grav.n_points),
+        volume_cm3=round(float(grav.volume_cm3()), 4),
+        **{f"volume_cm3_{f}": v for f, v in vols.items()},
+        simulate_seconds=round(t2 - t1, 3),
+    )
     placement = grasp.placement or {}
     grav.metadata["label"] = placement.get("label", job.grasp.label)
-    grav.metadata["ycb_affordance"] = {k: placement.get(k) for k in ("label", "record", "file", "ycb_id", "taxonomy", "taxonomy_name")}
+    grav.metadata["ycb_affordance"] = {
+        k: placement.get(k) for k in ("label", "record", "file", "ycb_id", "taxonomy", "taxonomy_name")
+    }
     files = export_files(grav, ["ply"], job.options.get("frame", "object"))
     with tempfile.TemporaryDirectory(prefix="grav-ycb-") as tmp:
         grasp.save(Path(tmp) / "g.grasp.json")
@@ -101,9 +147,18 @@ def ycb_affordance_job(job: Job) -> JobOutput:
     return JobOutput(grav, files, info)
 
 
-def build_ycb_affordance_dataset(data_dir: str | os.PathLike, out_dir: str | os.PathLike, step_deg: float = 5.0,
-                                 workers: int = 1, limit: int | None = None, hand: Any = None,
-                                 progress: Callable[[int, int], None] | None = None, scheduler: Any = None, frame: str = "object", joint_model: str | None = None) -> dict[str, Any]:
+def build_ycb_affordance_dataset(
+    data_dir: str | os.PathLike,
+    out_dir: str | os.PathLike,
+    step_deg: float = 5.0,
+    workers: int = 1,
+    limit: int | None = None,
+    hand: Any = None,
+    progress: Callable[[int, int], None] | None = None,
+    scheduler: Any = None,
+    frame: str = "object",
+    joint_model: str | None = None,
+) -> dict[str, Any]:
     """One GraV per YCB-Affordance record with a scan, on the batch machinery (resumable).
 
     Parameters
@@ -153,8 +208,16 @@ def build_ycb_affordance_dataset(data_dir: str | os.PathLike, out_dir: str | os.
     if records:
         spec = _dataset_spec(data_dir, records, hand, step_deg, frame, joint_model)
         executor = "dask" if scheduler is not None else ("inline" if workers == 1 else "local")
-        report = run_batch(spec, out, executor=executor, workers=workers, scheduler=scheduler,
-                           job_runner=ycb_affordance_job, progress=progress, manifest_name=BATCH_MANIFEST)
+        report = run_batch(
+            spec,
+            out,
+            executor=executor,
+            workers=workers,
+            scheduler=scheduler,
+            job_runner=ycb_affordance_job,
+            progress=progress,
+            manifest_name=BATCH_MANIFEST,
+        )
         reused, used_workers = report.reused, report.workers
         for rec, brow in zip(records, report.rows):
             rows.append(_dataset_row(rec, brow, report.info.get(brow["job_id"], {})))
@@ -163,14 +226,22 @@ def build_ycb_affordance_dataset(data_dir: str | os.PathLike, out_dir: str | os.
     return {"summary": summary, "rows": rows, "manifest": str(out / MANIFEST_CSV)}
 
 
-def _dataset_spec(data_dir: str | os.PathLike, records: list[AffordanceRecord], hand: Any, step_deg: float,
-                  frame: str = "object", joint_model: str | None = None) -> BatchSpec:
+def _dataset_spec(
+    data_dir: str | os.PathLike,
+    records: list[AffordanceRecord],
+    hand: Any,
+    step_deg: float,
+    frame: str = "object",
+    joint_model: str | None = None,
+) -> BatchSpec:
     """The batch spec of the dataset: one job per record, id ``<ycb_id>_<taxonomy>_<record:03d>``
     (records are passed as such, so that records repeating a ``file`` value stay apart)."""
     data = str(Path(data_dir).expanduser().resolve())
     jobs = [{"grasp": {"ycb_affordance": rec, "data": data}, "hand": hand, "id": _stem(rec)} for rec in records]
     extra = {"joint_model": joint_model} if joint_model is not None else {}
-    return resolve_spec({"jobs": jobs, "step_deg": float(step_deg), "frame": frame, **extra}, base_dir=".", source="ycb-affordance")
+    return resolve_spec(
+        {"jobs": jobs, "step_deg": float(step_deg), "frame": frame, **extra}, base_dir=".", source="ycb-affordance"
+    )
 
 
 def _dataset_row(rec: AffordanceRecord, brow: dict[str, Any], info: dict[str, Any]) -> dict[str, Any]:
@@ -178,8 +249,13 @@ def _dataset_row(rec: AffordanceRecord, brow: dict[str, Any], info: dict[str, An
     stem = brow["job_id"]
     row = _base_row(rec, stem)
     row.update({k: v for k, v in info.items() if k in row})
-    row.update(status=brow["status"], reason=brow["error"], seconds=brow["seconds"], input_hash=brow["input_hash"],
-               run=brow["run"])
+    row.update(
+        status=brow["status"],
+        reason=brow["error"],
+        seconds=brow["seconds"],
+        input_hash=brow["input_hash"],
+        run=brow["run"],
+    )
     if brow["status"] == "ok":
         row.update(points=int(brow["points"]), grav=f"{stem}.grav.npz", ply=f"{stem}.ply", grasp=f"{stem}.grasp.json")
     else:
@@ -201,6 +277,12 @@ def _summary(rows: list[dict[str, Any]], reused: int, t0: float, workers: int) -
     counts: dict[str, int] = {}
     for r in rows:
         counts[r["status"]] = counts.get(r["status"], 0) + 1
-    return {"records": len(rows), "counts": counts, "reused": reused, "computed": len(rows) - reused,
-            "points": int(sum(int(r["points"] or 0) for r in rows)), "seconds": round(time.perf_counter() - t0, 2),
-            "workers": workers}
+    return {
+        "records": len(rows),
+        "counts": counts,
+        "reused": reused,
+        "computed": len(rows) - reused,
+        "points": int(sum(int(r["points"] or 0) for r in rows)),
+        "seconds": round(time.perf_counter() - t0, 2),
+        "workers": workers,
+    }

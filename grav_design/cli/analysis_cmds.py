@@ -6,12 +6,11 @@ Library imports sit inside the command bodies on purpose: ``grav-design --help``
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import List, Optional
 
 import typer
-
-import math
 
 from grav_design.cli._tables import fold
 from grav_design.errors import GravError, quote
@@ -44,24 +43,39 @@ def analyze_cmd(
     file: Path = typer.Argument(..., help="A .grav.npz file (from grav-design simulate)."),
     out: Path = typer.Option(..., "--out", "-o", help="Folder for the meshes and JSON files (created)."),
     json_out: bool = typer.Option(False, "--json", help="Print analysis.json to stdout."),
-    tolerance_mm: float = typer.Option(1.5, "--tolerance-mm", help="Haptic touch tolerance beyond the element clearance, mm."),
+    tolerance_mm: float = typer.Option(
+        1.5, "--tolerance-mm", help="Haptic touch tolerance beyond the element clearance, mm."
+    ),
     free_hand: Optional[bool] = typer.Option(
-        None, "--free-hand/--no-free-hand",
+        None,
+        "--free-hand/--no-free-hand",
         help="Simulate the free hand (no object) for the object boundary (default: on for fast-backend GraVs, "
-             "off for exact ones, whose free-hand run takes minutes)."),
-    free_hand_file: Optional[Path] = typer.Option(None, "--free-hand-file", help="A free-hand .grav.npz to use instead of simulating it."),
+        "off for exact ones, whose free-hand run takes minutes).",
+    ),
+    free_hand_file: Optional[Path] = typer.Option(
+        None, "--free-hand-file", help="A free-hand .grav.npz to use instead of simulating it."
+    ),
     voxel_mm: float = typer.Option(2.0, "--voxel-mm", help="Voxel edge of the reach fields, mm."),
-    closing_mm: Optional[float] = typer.Option(None, "--closing-mm", help="Closing radius of the reach fields, mm (default: from the sampling gap)."),
-    bands: Optional[str] = typer.Option(None, "--bands", help="Cost band edges in degrees, 'LOW,HIGH' (default: terciles of the cost range)."),
-    blocker: Optional[List[str]] = typer.Option(None, "--blocker", help="Extra blocker kind:shape:values (mm), repeatable, e.g. forbid:faces:blade."),
-    object_arg: Optional[str] = typer.Option(None, "--object", help="The object (built-in name or mesh path) if the GraV's source moved."),
+    closing_mm: Optional[float] = typer.Option(
+        None, "--closing-mm", help="Closing radius of the reach fields, mm (default: from the sampling gap)."
+    ),
+    bands: Optional[str] = typer.Option(
+        None, "--bands", help="Cost band edges in degrees, 'LOW,HIGH' (default: terciles of the cost range)."
+    ),
+    blocker: Optional[List[str]] = typer.Option(
+        None, "--blocker", help="Extra blocker kind:shape:values (mm), repeatable, e.g. forbid:faces:blade."
+    ),
+    object_arg: Optional[str] = typer.Option(
+        None, "--object", help="The object (built-in name or mesh path) if the GraV's source moved."
+    ),
     formats: str = typer.Option("ply,obj,glb", "--formats", help="Mesh formats, comma separated (ply, obj, glb)."),
     frame: str = typer.Option("object", "--frame", help="Frame of the exported meshes: object, unity or y_up."),
 ) -> None:
     """Boundaries (motion, object), opportunistic haptic patches and reach metrics of a GraV."""
     from grav_design.analysis.analyze import analyze, check_mesh_options
     from grav_design.cli._common import print_json, progress_callback
-    from grav_design.cli.grav_cmds import _fmt as _num, read_grav
+    from grav_design.cli.grav_cmds import _fmt as _num
+    from grav_design.cli.grav_cmds import read_grav
 
     if not tolerance_mm >= 0:
         raise GravError(f"--tolerance-mm must be zero or positive, got {tolerance_mm:g}.")
@@ -83,8 +97,17 @@ def analyze_cmd(
         fh = True
     update, close = progress_callback("analysing")
     try:
-        result = analyze(grav, obj, tolerance_mm=tolerance_mm, voxel_mm=voxel_mm, closing_mm=closing_mm,
-                         band_edges_deg=_bands(bands), free_hand=fh, blockers=blocker or (), progress=update)
+        result = analyze(
+            grav,
+            obj,
+            tolerance_mm=tolerance_mm,
+            voxel_mm=voxel_mm,
+            closing_mm=closing_mm,
+            band_edges_deg=_bands(bands),
+            free_hand=fh,
+            blockers=blocker or (),
+            progress=update,
+        )
         summary = result.write(out, formats=_formats(formats), frame=frame)
     finally:
         close()
@@ -105,30 +128,47 @@ def analyze_cmd(
         f = row["finger"]
         share = row["cost_band_share"]
         table.add_row(
-            f, str(row["points"]), _num(row["volume_cm3"]), _num(row["occupied_volume_cm3"]),
+            f,
+            str(row["points"]),
+            _num(row["volume_cm3"]),
+            _num(row["occupied_volume_cm3"]),
             _num(row["cost_percentiles_deg"]["p50"]),
             "/".join(f"{100 * share[b]:.0f}" if share[b] is not None else "-" for b in ("low", "medium", "high")),
-            _num(motion.get(f, {}).get("area_cm2")), _num(objb.get(f, {}).get("area_cm2")),
+            _num(motion.get(f, {}).get("area_cm2")),
+            _num(objb.get(f, {}).get("area_cm2")),
             _num(hap.get(f, {}).get("area_mm2") if f != "hand" else hap_total),
         )
     console.print(fold(table))
     for pair, row in (summary.get("pinch_targets") or {}).items():
-        console.print(f"pinch targets {pair}: {row['points']} points, {_num(row['volume_cm3'])} cm3 (occupied "
-                      f"{summary['metrics']['voxel_mm']:g} mm voxels), cheapest {_num(row['cost_min_deg'])} deg (both digits)")
+        console.print(
+            f"pinch targets {pair}: {row['points']} points, {_num(row['volume_cm3'])} cm3 (occupied "
+            f"{summary['metrics']['voxel_mm']:g} mm voxels), cheapest {_num(row['cost_min_deg'])} deg (both digits)"
+        )
     if summary["boundaries"]["object_boundary_reason"]:
         console.print(f"object boundary: {summary['boundaries']['object_boundary_reason']}")
-    console.print(f"vol cm3 = reach field (occupied {summary['metrics']['voxel_mm']:g} mm voxels closed over the sampling "
-                  "gaps, what the motion boundary encloses); occ cm3 = occupied voxels only (as grav-design info)")
-    console.print(f"L/M/H: % of the volume in the cost bands low < {summary['metrics']['band_edges_deg'][0]:g} deg "
-                  f"<= medium < {summary['metrics']['band_edges_deg'][1]:g} deg <= high")
+    console.print(
+        f"vol cm3 = reach field (occupied {summary['metrics']['voxel_mm']:g} mm voxels closed over the sampling "
+        "gaps, what the motion boundary encloses); occ cm3 = occupied voxels only (as grav-design info)"
+    )
+    console.print(
+        f"L/M/H: % of the volume in the cost bands low < {summary['metrics']['band_edges_deg'][0]:g} deg "
+        f"<= medium < {summary['metrics']['band_edges_deg'][1]:g} deg <= high"
+    )
     stab = summary.get("stability")
     if stab:
-        st = Table(title=f"stability: {'holds' if stab['holds'] else 'does NOT hold'} (load factor {stab['load_factor']:.2f}), "
-                         f"quality {stab['quality']:.3f}; may leave together: {', '.join(stab['releasable']['exact']) or 'none'}")
+        st = Table(
+            title=f"stability: {'holds' if stab['holds'] else 'does NOT hold'} (load factor {stab['load_factor']:.2f}), "
+            f"quality {stab['quality']:.3f}; may leave together: {', '.join(stab['releasable']['exact']) or 'none'}"
+        )
         for col in ("finger", "required", "quality without", "load factor without"):
             st.add_column(col, justify="left" if col in ("finger", "required") else "right", no_wrap=True)
         for r in stab["fingers"]:
-            st.add_row(r["finger"], "yes" if r["required"] else "no", f"{r['quality_without']:.3f}", f"{r['load_factor_without']:.2f}")
+            st.add_row(
+                r["finger"],
+                "yes" if r["required"] else "no",
+                f"{r['quality_without']:.3f}",
+                f"{r['load_factor_without']:.2f}",
+            )
         console.print(st)
     elif summary.get("stability_reason"):
         console.print(f"stability: {summary['stability_reason']}", markup=False, highlight=False)
@@ -141,16 +181,23 @@ def compare_cmd(
     png_out: Path = typer.Option(Path("compare_volumes.png"), "--png-out", help="Path of the --png chart."),
     voxel_mm: float = typer.Option(2.0, "--voxel-mm", help="Voxel edge of the reach fields, mm."),
     tolerance_mm: float = typer.Option(1.5, "--tolerance-mm", help="Haptic touch tolerance, mm."),
-    no_haptics: bool = typer.Option(False, "--no-haptics", help="Skip the haptic-area deltas (no object meshes needed)."),
+    no_haptics: bool = typer.Option(
+        False, "--no-haptics", help="Skip the haptic-area deltas (no object meshes needed)."
+    ),
     names: Optional[str] = typer.Option(None, "--names", help="Comma-separated labels for the GraVs."),
-    render_dir: Optional[Path] = typer.Option(None, "--render-dir", help="Also render each GraV to DIR/<file stem>.png, "
-                                              "all on one shared colour scale (view auto), for side-by-side reading."),
+    render_dir: Optional[Path] = typer.Option(
+        None,
+        "--render-dir",
+        help="Also render each GraV to DIR/<file stem>.png, "
+        "all on one shared colour scale (view auto), for side-by-side reading.",
+    ),
 ) -> None:
     """Compare GraVs (hand, grasp or object axis): volume and haptic-area deltas, Jaccard, cost shift."""
     from grav_design.analysis.analyze import object_for
     from grav_design.analysis.compare import compare, volume_chart
     from grav_design.cli._common import print_json
-    from grav_design.cli.grav_cmds import _fmt as _num, read_grav
+    from grav_design.cli.grav_cmds import _fmt as _num
+    from grav_design.cli.grav_cmds import read_grav
 
     if len(files) < 2:
         raise GravError("compare needs at least two GraV files.")
@@ -162,7 +209,9 @@ def compare_cmd(
     if render_dir is not None and render_dir.exists() and not render_dir.is_dir():
         raise GravError(f"--render-dir {render_dir} exists and is not a folder.")
     gravs = [read_grav(f) for f in files]
-    labels = [t.strip() for t in names.split(",")] if names else [f"{chr(65 + i)}: {f.name}" for i, f in enumerate(files)]
+    labels = (
+        [t.strip() for t in names.split(",")] if names else [f"{chr(65 + i)}: {f.name}" for i, f in enumerate(files)]
+    )
     if len(labels) != len(files):
         raise GravError(f"--names gives {len(labels)} labels for {len(files)} files.")
     objects = None
@@ -191,26 +240,50 @@ def compare_cmd(
     for c in result["comparisons"]:
         axes = ", ".join(c["axes"]) or "none"
         table = Table(title=f"{c['a']}  vs  {c['b']}  (differs in: {axes})")
-        for col in ("finger", "A cm3", "B cm3", "d cm3", "Jacc", "A-B cm3", "B-A cm3", "shift deg", "hapA mm2",
-                    "hapB mm2"):
+        for col in (
+            "finger",
+            "A cm3",
+            "B cm3",
+            "d cm3",
+            "Jacc",
+            "A-B cm3",
+            "B-A cm3",
+            "shift deg",
+            "hapA mm2",
+            "hapB mm2",
+        ):
             table.add_column(col, justify="left" if col == "finger" else "right", no_wrap=True)
         for r in c["fingers"] + [c["hand"]]:
-            table.add_row(r["finger"], _num(r["volume_a_cm3"]), _num(r["volume_b_cm3"]), _num(r["volume_delta_cm3"]),
-                          _num(r["jaccard"], 3), _num(r["only_a_cm3"]), _num(r["only_b_cm3"]),
-                          _num(r["cost_shift_median_deg"]), _num(r["haptic_area_a_mm2"]), _num(r["haptic_area_b_mm2"]))
+            table.add_row(
+                r["finger"],
+                _num(r["volume_a_cm3"]),
+                _num(r["volume_b_cm3"]),
+                _num(r["volume_delta_cm3"]),
+                _num(r["jaccard"], 3),
+                _num(r["only_a_cm3"]),
+                _num(r["only_b_cm3"]),
+                _num(r["cost_shift_median_deg"]),
+                _num(r["haptic_area_a_mm2"]),
+                _num(r["haptic_area_b_mm2"]),
+            )
         console.print(fold(table))
         for n in c["notes"]:
             console.print(f"note: {n}")
     for n in result.get("notes", []):
         console.print(f"note: {n}")
-    console.print(f"cm3: reach-field volumes ({result['voxel_mm']:g} mm voxels closed over the sampling gaps, as "
-                  "'vol cm3' of grav-design analyze), not the occupied voxels of grav-design info")
+    console.print(
+        f"cm3: reach-field volumes ({result['voxel_mm']:g} mm voxels closed over the sampling gaps, as "
+        "'vol cm3' of grav-design analyze), not the occupied voxels of grav-design info"
+    )
     if png:
         console.print(f"chart written to {png_out}")
     for r in result.get("renders", []):
-        console.print(f"picture written to {r['file']} (colour scale {r['cost_range_deg'][0]:g}-"
-                      f"{r['cost_range_deg'][1]:g} deg, shared; {r['widgets_visible']} of {r['widgets_total']} widgets visible)",
-                      markup=False, highlight=False)
+        console.print(
+            f"picture written to {r['file']} (colour scale {r['cost_range_deg'][0]:g}-"
+            f"{r['cost_range_deg'][1]:g} deg, shared; {r['widgets_visible']} of {r['widgets_total']} widgets visible)",
+            markup=False,
+            highlight=False,
+        )
 
 
 def _shared_scale_renders(files, gravs, labels, folder: Path) -> list[dict]:
@@ -233,9 +306,16 @@ def _shared_scale_renders(files, gravs, labels, folder: Path) -> list[dict]:
             raise GravError(f"--render-dir would write {target} over one of the compared files.")
         render(g, view="auto", size=(1000, 750), out=target, cost_range_deg=rng, scale_note=note, title=label)
         info = render_info(target)
-        out.append({"file": str(target), "label": label, "cost_range_deg": info["cost_range_deg"],
-                    "view": info["view"], "widgets_visible": info["widgets_visible"],
-                    "widgets_total": info["widgets_total"]})
+        out.append(
+            {
+                "file": str(target),
+                "label": label,
+                "cost_range_deg": info["cost_range_deg"],
+                "view": info["view"],
+                "widgets_visible": info["widgets_visible"],
+                "widgets_total": info["widgets_total"],
+            }
+        )
     return out
 
 

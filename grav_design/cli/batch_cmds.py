@@ -13,9 +13,14 @@ import typer
 
 
 def batch_cmd(
-    spec: Path = typer.Argument(..., help="Batch spec YAML (keys objects, grasps, hands or a jobs list; step_deg, backend, fingers, blockers, ...)."),
+    spec: Path = typer.Argument(
+        ...,
+        help="Batch spec YAML (keys objects, grasps, hands or a jobs list; step_deg, backend, fingers, blockers, ...).",
+    ),
     out: Path = typer.Option(..., "--out", "-o", help="Output folder: one .grav.npz per job and manifest.csv."),
-    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Run on a Dask cluster, e.g. tcp://host:8786 (default: a local process pool)."),
+    scheduler: Optional[str] = typer.Option(
+        None, "--scheduler", help="Run on a Dask cluster, e.g. tcp://host:8786 (default: a local process pool)."
+    ),
     workers: Optional[int] = typer.Option(None, "--workers", help="Local pool size (default: every core)."),
     retry_failed: bool = typer.Option(False, "--retry-failed", help="Run jobs again whose recorded status is failed."),
     dry_run: bool = typer.Option(False, "--dry-run", help="Check the spec and list the jobs without running them."),
@@ -36,7 +41,10 @@ def batch_cmd(
             if bspec.jobs is not None:
                 typer.echo(f"{len(jobs)} jobs (the spec's job list)", err=True)
             else:
-                typer.echo(f"{len(jobs)} jobs ({len(bspec.objects)} objects x {len(bspec.grasps)} grasps x {len(bspec.hands)} hands)", err=True)
+                typer.echo(
+                    f"{len(jobs)} jobs ({len(bspec.objects)} objects x {len(bspec.grasps)} grasps x {len(bspec.hands)} hands)",
+                    err=True,
+                )
         return
     update, close = progress_callback("batch")
     try:
@@ -46,11 +54,15 @@ def batch_cmd(
     if json_out:
         print_json(report.to_dict())
         return
-    from grav_design.cli._tables import console as user_console, fold
     from rich.table import Table
 
+    from grav_design.cli._tables import console as user_console
+    from grav_design.cli._tables import fold
+
     console = user_console()
-    table = Table(title=f"batch {spec.name}: {len(report.rows)} jobs in {report.seconds:.1f} s on {report.workers} {report.executor} worker(s)")
+    table = Table(
+        title=f"batch {spec.name}: {len(report.rows)} jobs in {report.seconds:.1f} s on {report.workers} {report.executor} worker(s)"
+    )
     for col in ("status", "jobs", "points"):
         table.add_column(col, justify="left" if col == "status" else "right")
     for status in ("ok", "failed", "skipped", "pending"):
@@ -63,6 +75,7 @@ def batch_cmd(
 
     for line in failure_lines(report.rows):
         console.print(line, markup=False, highlight=False)
+
 
 def register(app: typer.Typer) -> None:
     """Add ``batch`` to the app."""

@@ -28,15 +28,29 @@ import typer
 
 
 def dataset_ycb_affordance_cmd(
-    data: Path = typer.Option(..., "--data", help="Folder holding ycb_affordance/ (grasps.jsonl) and ycb/ (scans); read in place."),
-    out: Path = typer.Option(..., "--out", "-o", help="Output folder: <stem>.grav.npz, .ply, .grasp.json per record, manifest.csv/json."),
+    data: Path = typer.Option(
+        ..., "--data", help="Folder holding ycb_affordance/ (grasps.jsonl) and ycb/ (scans); read in place."
+    ),
+    out: Path = typer.Option(
+        ..., "--out", "-o", help="Output folder: <stem>.grav.npz, .ply, .grasp.json per record, manifest.csv/json."
+    ),
     step: float = typer.Option(5.0, "--step", help="Joint-lattice step of the simulation, degrees."),
     workers: int = typer.Option(1, "--workers", help="Worker processes."),
     limit: Optional[int] = typer.Option(None, "--limit", help="Only the first N records."),
-    hand: Optional[str] = typer.Option(None, "--hand", help="Hand preset or hand JSON to retarget the grasps to (default: our hand with the annotations' MANO segment lengths)."),
-    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Run on a Dask cluster, e.g. tcp://host:8786 (default: --workers local processes)."),
-    frame: str = typer.Option("object", "--frame", help="Frame of the PLY files: object (default), unity (left-handed, Y up, metres) or y_up."),
-    joint_model: Optional[str] = typer.Option(None, "--joint-model", help="anatomical or independent (default the hand spec's)."),
+    hand: Optional[str] = typer.Option(
+        None,
+        "--hand",
+        help="Hand preset or hand JSON to retarget the grasps to (default: our hand with the annotations' MANO segment lengths).",
+    ),
+    scheduler: Optional[str] = typer.Option(
+        None, "--scheduler", help="Run on a Dask cluster, e.g. tcp://host:8786 (default: --workers local processes)."
+    ),
+    frame: str = typer.Option(
+        "object", "--frame", help="Frame of the PLY files: object (default), unity (left-handed, Y up, metres) or y_up."
+    ),
+    joint_model: Optional[str] = typer.Option(
+        None, "--joint-model", help="anatomical or independent (default the hand spec's)."
+    ),
     json_out: bool = typer.Option(False, "--json", help="Print the summary and the rows as JSON."),
 ) -> None:
     """One GraV per YCB-Affordance grasp with a scan; a rerun resumes where it stopped."""
@@ -45,17 +59,29 @@ def dataset_ycb_affordance_cmd(
 
     update, close = progress_callback("ycb-affordance")
     try:
-        report = build_ycb_affordance_dataset(data, out, step_deg=step, workers=workers, limit=limit, hand=hand, progress=update,
-                                             scheduler=scheduler, frame=frame, joint_model=joint_model)
+        report = build_ycb_affordance_dataset(
+            data,
+            out,
+            step_deg=step,
+            workers=workers,
+            limit=limit,
+            hand=hand,
+            progress=update,
+            scheduler=scheduler,
+            frame=frame,
+            joint_model=joint_model,
+        )
     finally:
         close()
     if json_out:
         print_json(report)
         return
     s = report["summary"]
-    typer.echo(f"{s['records']} records in {s['seconds']:.1f} s on {s['workers']} worker(s): "
-               + ", ".join(f"{n} {k}" for k, n in sorted(s["counts"].items()))
-               + f"; {s['computed']} computed, {s['reused']} reused; manifest: {report['manifest']}")
+    typer.echo(
+        f"{s['records']} records in {s['seconds']:.1f} s on {s['workers']} worker(s): "
+        + ", ".join(f"{n} {k}" for k, n in sorted(s["counts"].items()))
+        + f"; {s['computed']} computed, {s['reused']} reused; manifest: {report['manifest']}"
+    )
     reasons: dict[str, int] = {}
     for r in report["rows"]:
         if r["status"] in ("failed", "skipped"):

@@ -26,7 +26,8 @@ def demo_cmd(
     """
     from rich.progress import BarColumn, Progress, TaskProgressColumn, TextColumn, TimeElapsedColumn
 
-    from grav_design.cli._common import console as user_console, print_json, styled
+    from grav_design.cli._common import console as user_console
+    from grav_design.cli._common import print_json, styled
     from grav_design.demo import run_demo
 
     err = user_console(stderr=True)
@@ -49,17 +50,22 @@ def demo_cmd(
     if json_out:
         print_json(summary)
     else:
-        from grav_design.cli._tables import console as table_console, fold
+        from grav_design.cli._tables import console as table_console
+        from grav_design.cli._tables import fold
 
         console = table_console()
         console.print(fold(summary_table(summary)))
         for p in summary["problems"]:
             console.print(styled((p["step"], "yellow"), f": {p['reason']}"))
-        console.print(f"{len(summary['files'])} files in {summary['out_dir']}/ "
-                      f"(open report.html; summary.json lists them) in {summary['seconds']:.1f} s")
+        console.print(
+            f"{len(summary['files'])} files in {summary['out_dir']}/ "
+            f"(open report.html; summary.json lists them) in {summary['seconds']:.1f} s"
+        )
         if summary.get("compile_cpu_seconds", 0) >= 5:  # CPU time: a loaded machine does not trigger it
-            console.print(f"{summary['compile_seconds']:.0f} s of it compiled the simulation kernels (numba, first run "
-                          "only: they are cached for the next runs)")
+            console.print(
+                f"{summary['compile_seconds']:.0f} s of it compiled the simulation kernels (numba, first run "
+                "only: they are cached for the next runs)"
+            )
     if not summary["ok"]:
         knife: dict = next((r for r in summary["scenarios"] if r["name"] == "knife"), {})
         typer.echo(f"error: the knife scenario failed: {knife.get('reason') or 'unknown reason.'}", err=True)
@@ -74,8 +80,12 @@ def summary_table(summary: dict):
     from rich.table import Table
     from rich.text import Text
 
-    t = Table(title=f"GraV demo: cooking assistant ({summary['settings']['step_deg']:g} deg lattice, "
-                    f"{summary['settings']['backend']} backend)", box=box.SIMPLE_HEAD, pad_edge=False)
+    t = Table(
+        title=f"GraV demo: cooking assistant ({summary['settings']['step_deg']:g} deg lattice, "
+        f"{summary['settings']['backend']} backend)",
+        box=box.SIMPLE_HEAD,
+        pad_edge=False,
+    )
     t.add_column("scenario", no_wrap=True)
     t.add_column("grasp", max_width=14)
     t.add_column("free\nfingers", min_width=7)
@@ -85,11 +95,20 @@ def summary_table(summary: dict):
     t.add_column("seconds", justify="right", min_width=7)
     for r in summary["scenarios"]:
         if r["status"] != "ok":
-            t.add_row(r["name"], r.get("template") or "-", Text("failed", style="red"), "-", "-", "-", f"{r['seconds']:.1f}")
+            t.add_row(
+                r["name"], r.get("template") or "-", Text("failed", style="red"), "-", "-", "-", f"{r['seconds']:.1f}"
+            )
             continue
         placed = "-" if r["widgets_placed"] is None else str(r["widgets_placed"])
-        t.add_row(r["name"], (r.get("template") or "-").replace("_", " "), ", ".join(r["free_fingers"]), f"{r['points']:,}",
-                  f"{r['volume_cm3']:.1f}", placed, f"{r['seconds']:.1f}")
+        t.add_row(
+            r["name"],
+            (r.get("template") or "-").replace("_", " "),
+            ", ".join(r["free_fingers"]),
+            f"{r['points']:,}",
+            f"{r['volume_cm3']:.1f}",
+            placed,
+            f"{r['seconds']:.1f}",
+        )
     return t
 
 

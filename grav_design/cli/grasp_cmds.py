@@ -85,8 +85,17 @@ def _roles(free: List[str], grasping: List[str]) -> dict[str, str] | None:
 def _from_template(hand, obj, template, frame, pose, clearance_m, roles, back_off, allow_unreached):
     from grav_design.grasp import grasp_from_template
 
-    return grasp_from_template(hand, obj, template, frame=frame, wrist_pose=pose, clearance_m=clearance_m,
-                               roles=roles, back_off=back_off, require_all=not allow_unreached)
+    return grasp_from_template(
+        hand,
+        obj,
+        template,
+        frame=frame,
+        wrist_pose=pose,
+        clearance_m=clearance_m,
+        roles=roles,
+        back_off=back_off,
+        require_all=not allow_unreached,
+    )
 
 
 def _from_joints(hand, obj, joints, order, units, fit_lengths, roles, back_off):
@@ -95,8 +104,9 @@ def _from_joints(hand, obj, joints, order, units, fit_lengths, roles, back_off):
     positions, order, units = _load_joints(joints, order, units)
     if not order:
         raise GravError("--joints needs --order mano, mediapipe or openxr (or an 'order' key in the JSON file).")
-    return grasp_from_positions(hand, obj, positions, order, fit_lengths=fit_lengths, units=units or "m",
-                                roles=roles, back_off=back_off)
+    return grasp_from_positions(
+        hand, obj, positions, order, fit_lengths=fit_lengths, units=units or "m", roles=roles, back_off=back_off
+    )
 
 
 def _from_angles(hand, obj, angles_path, pose, roles, back_off, template):
@@ -104,7 +114,9 @@ def _from_angles(hand, obj, angles_path, pose, roles, back_off, template):
 
     if pose is None:
         raise GravError("--angles needs --wrist-pose pose.json (where the wrist is in the object frame).")
-    return grasp_from_angles(hand, obj, load_angles(angles_path), pose, roles=roles, back_off=back_off, template=template)
+    return grasp_from_angles(
+        hand, obj, load_angles(angles_path), pose, roles=roles, back_off=back_off, template=template
+    )
 
 
 def _from_ycb_affordance(hand, record, data):
@@ -119,14 +131,21 @@ def _print_grasp(summary: dict, out: Path) -> None:
     from rich.table import Table
 
     from grav_design.cli._common import styled
-    from grav_design.cli._tables import console as user_console, fold
+    from grav_design.cli._tables import console as user_console
+    from grav_design.cli._tables import fold
 
     console = user_console()
     pl = summary.get("placement") or {}
     where = pl.get("frame") or pl.get("source") or "given pose"
-    console.print(styled((summary["hand"], "bold"), " holding ", (summary["object"], "bold"),
-                         f": template {summary['template']}, placement {where}"
-                         + (f" ({pl['candidate']})" if pl.get("candidate") else "")))
+    console.print(
+        styled(
+            (summary["hand"], "bold"),
+            " holding ",
+            (summary["object"], "bold"),
+            f": template {summary['template']}, placement {where}"
+            + (f" ({pl['candidate']})" if pl.get("candidate") else ""),
+        )
+    )
     if pl.get("frame_description"):
         console.print(f"frame: {pl['frame_description']}", style="dim")
     t = Table(title="Fingers (distances to the object surface, mm)")
@@ -147,27 +166,63 @@ def _print_grasp(summary: dict, out: Path) -> None:
 
 
 def grasp_cmd(
-    object: Optional[str] = typer.Option(None, "--object", help="Built-in object name (knife, mug, ...) or a mesh file."),
+    object: Optional[str] = typer.Option(
+        None, "--object", help="Built-in object name (knife, mug, ...) or a mesh file."
+    ),
     out: Path = typer.Option(..., "--out", "-o", help="Where to write grasp.json."),
-    template: Optional[str] = typer.Option(None, "--template", help="Feix template (see 'templates list'); default: the frame's suggestion."),
+    template: Optional[str] = typer.Option(
+        None, "--template", help="Feix template (see 'templates list'); default: the frame's suggestion."
+    ),
     hand: Optional[str] = typer.Option(None, "--hand", help="Hand preset or hand JSON file (default adult-male-50)."),
     frame: Optional[str] = typer.Option(None, "--frame", help="Grasp frame of the object to place the template at."),
-    wrist_pose: Optional[Path] = typer.Option(None, "--wrist-pose", help="Wrist pose JSON (position_mm + rotation), hand -> object frame."),
-    clearance_mm: float = typer.Option(1.0, "--clearance-mm", help="Closing fingers stop this close to the surface, mm."),
+    wrist_pose: Optional[Path] = typer.Option(
+        None, "--wrist-pose", help="Wrist pose JSON (position_mm + rotation), hand -> object frame."
+    ),
+    clearance_mm: float = typer.Option(
+        1.0, "--clearance-mm", help="Closing fingers stop this close to the surface, mm."
+    ),
     joints: Optional[Path] = typer.Option(None, "--joints", help="Tracked joint positions (.npy or .json) to fit."),
-    order: Optional[str] = typer.Option(None, "--order", help="Joint order of --joints: mano, mediapipe (21) or openxr (26)."),
+    order: Optional[str] = typer.Option(
+        None, "--order", help="Joint order of --joints: mano, mediapipe (21) or openxr (26)."
+    ),
     units: Optional[str] = typer.Option(None, "--units", help="Units of --joints: m (default), cm or mm."),
-    fit_lengths: bool = typer.Option(False, "--fit-lengths", help="Also fit segment lengths and palm size to --joints."),
-    angles: Optional[Path] = typer.Option(None, "--angles", help="Joint angles JSON (degrees by DOF name); needs --wrist-pose."),
+    fit_lengths: bool = typer.Option(
+        False, "--fit-lengths", help="Also fit segment lengths and palm size to --joints."
+    ),
+    angles: Optional[Path] = typer.Option(
+        None, "--angles", help="Joint angles JSON (degrees by DOF name); needs --wrist-pose."
+    ),
     free: List[str] = typer.Option([], "--free", help="Make these fingers free (repeat or comma-separate)."),
     grasping: List[str] = typer.Option([], "--grasping", help="Make these fingers grasping."),
-    back_off: bool = typer.Option(False, "--back-off", help="Resolve a penetrating pose by backing the hand off instead of refusing."),
-    allow_unreached: bool = typer.Option(False, "--allow-unreached", help="Keep a template grasp whose grasping fingers cannot reach the surface (listed as notes)."),
-    object_units: Optional[str] = typer.Option(None, "--object-units", help="Units of a mesh file (mm, cm, m) when they cannot be guessed."),
-    ycb_affordance: Optional[str] = typer.Option(None, "--ycb-affordance", help="Import this YCB-Affordance record (file name or line number); the object is its scan."),
-    data: Optional[Path] = typer.Option(None, "--data", help="Folder holding ycb_affordance/ and ycb/ (for --ycb-affordance)."),
-    like: Optional[Path] = typer.Option(None, "--like", help="Keep this grasp file's wrist pose and joint angles for --hand; re-close only the fingers that lost contact."),
-    joint_model: Optional[str] = typer.Option(None, "--joint-model", help="Joint model recorded in the grasp's hand: anatomical or independent (default the hand spec's)."),
+    back_off: bool = typer.Option(
+        False, "--back-off", help="Resolve a penetrating pose by backing the hand off instead of refusing."
+    ),
+    allow_unreached: bool = typer.Option(
+        False,
+        "--allow-unreached",
+        help="Keep a template grasp whose grasping fingers cannot reach the surface (listed as notes).",
+    ),
+    object_units: Optional[str] = typer.Option(
+        None, "--object-units", help="Units of a mesh file (mm, cm, m) when they cannot be guessed."
+    ),
+    ycb_affordance: Optional[str] = typer.Option(
+        None,
+        "--ycb-affordance",
+        help="Import this YCB-Affordance record (file name or line number); the object is its scan.",
+    ),
+    data: Optional[Path] = typer.Option(
+        None, "--data", help="Folder holding ycb_affordance/ and ycb/ (for --ycb-affordance)."
+    ),
+    like: Optional[Path] = typer.Option(
+        None,
+        "--like",
+        help="Keep this grasp file's wrist pose and joint angles for --hand; re-close only the fingers that lost contact.",
+    ),
+    joint_model: Optional[str] = typer.Option(
+        None,
+        "--joint-model",
+        help="Joint model recorded in the grasp's hand: anatomical or independent (default the hand spec's).",
+    ),
     json_out: bool = typer.Option(False, "--json", help="Print the grasp summary as JSON."),
 ) -> None:
     """Make a grasp: a template at a grasp frame, a fit to tracked joints, joint angles, a YCB-Affordance record, or another grasp for another hand (--like)."""
@@ -175,8 +230,14 @@ def grasp_cmd(
     from grav_design.hand import get_hand
     from grav_design.objects import get_object
 
-    for flag, given in (("--wrist-pose", wrist_pose), ("--joints", joints), ("--angles", angles),
-                        ("--hand", hand), ("--object", object), ("--like", like)):
+    for flag, given in (
+        ("--wrist-pose", wrist_pose),
+        ("--joints", joints),
+        ("--angles", angles),
+        ("--hand", hand),
+        ("--object", object),
+        ("--like", like),
+    ):
         if given is not None and Path(given).resolve() == Path(out).resolve():
             raise GravError(f"--out {out} is the {flag} file; write the grasp to its own file.")
     if joints is not None and angles is not None:
@@ -186,9 +247,19 @@ def grasp_cmd(
     if joints is None and (order is not None or fit_lengths or units is not None):
         raise GravError("--order, --units and --fit-lengths only apply to --joints.")
     if like is not None:
-        clashing = [flag for flag, v in (("--object", object), ("--template", template), ("--joints", joints),
-                                         ("--angles", angles), ("--wrist-pose", wrist_pose), ("--frame", frame),
-                                         ("--ycb-affordance", ycb_affordance)) if v is not None]
+        clashing = [
+            flag
+            for flag, v in (
+                ("--object", object),
+                ("--template", template),
+                ("--joints", joints),
+                ("--angles", angles),
+                ("--wrist-pose", wrist_pose),
+                ("--frame", frame),
+                ("--ycb-affordance", ycb_affordance),
+            )
+            if v is not None
+        ]
         if clashing:
             raise GravError(f"--like keeps the object and pose of its grasp file; drop {', '.join(clashing)}.")
         if hand is None:
@@ -215,7 +286,9 @@ def grasp_cmd(
     roles = _roles(free, grasping)
     if ycb_affordance is not None:
         if object is not None or joints is not None or angles is not None or template is not None:
-            raise GravError("--ycb-affordance brings its own object and pose; drop --object, --template, --joints and --angles.")
+            raise GravError(
+                "--ycb-affordance brings its own object and pose; drop --object, --template, --joints and --angles."
+            )
         g = _from_ycb_affordance(None if hand is None else h, ycb_affordance, data)  # default: the MANO-sized hand
         if roles:
             g = g.with_roles(roles)
@@ -256,15 +329,24 @@ def templates_list(json_out: bool = typer.Option(False, "--json", help="Print th
     if json_out:
         print_json(rows)
         return
-    from grav_design.cli._tables import console as user_console, fold
     from rich.table import Table
+
+    from grav_design.cli._tables import console as user_console
+    from grav_design.cli._tables import fold
 
     t = Table(title="Grasp templates (Feix et al. 2016 GRASP taxonomy)")
     for col in ("name", "Feix #", "type", "opposition", "thumb", "grasping", "free"):
         t.add_column(col)
     for r in rows:
-        t.add_row(r["name"], str(r["feix_number"]), r["type"], r["opposition"], r["thumb"],
-                  ", ".join(r["grasping"]), ", ".join(r["free"]) or "-")
+        t.add_row(
+            r["name"],
+            str(r["feix_number"]),
+            r["type"],
+            r["opposition"],
+            r["thumb"],
+            ", ".join(r["grasping"]),
+            ", ".join(r["free"]) or "-",
+        )
     user_console().print(fold(t))
 
 

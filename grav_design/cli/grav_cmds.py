@@ -6,12 +6,11 @@ Library imports sit inside the command bodies on purpose: ``grav-design --help``
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Optional
 
 import typer
-
-import math
 
 from grav_design.cli.info_fast import _fmt, read_grav  # noqa: F401 - read_grav: other commands import it from here
 from grav_design.errors import GravError, quote
@@ -44,10 +43,20 @@ def convert_cmd(
     file: Path = typer.Argument(..., help="A .grav.npz file."),
     to: Path = typer.Option(..., "--to", help="Output file: .csv, .ply, .obj or .glb (the suffix picks the format)."),
     frame: str = typer.Option("object", "--frame", help="object (default), unity (left-handed, Y up, metres) or y_up."),
-    color_by: str = typer.Option("cost", "--color-by", help="cost (green low -> red high), finger, weighted_deg or max_joint_deg."),
-    cost_range: Optional[str] = typer.Option(None, "--cost-range", help="Colour range in degrees 'lo,hi' (default 0,max cost)."),
-    splat_mm: Optional[float] = typer.Option(None, "--splat-mm", help="GLB only: draw each point as an octahedron of this radius in mm."),
-    object_out: Optional[Path] = typer.Option(None, "--object-out", help="Also export the GraV's object mesh (.ply, .obj or .glb) in the same frame, so both line up."),
+    color_by: str = typer.Option(
+        "cost", "--color-by", help="cost (green low -> red high), finger, weighted_deg or max_joint_deg."
+    ),
+    cost_range: Optional[str] = typer.Option(
+        None, "--cost-range", help="Colour range in degrees 'lo,hi' (default 0,max cost)."
+    ),
+    splat_mm: Optional[float] = typer.Option(
+        None, "--splat-mm", help="GLB only: draw each point as an octahedron of this radius in mm."
+    ),
+    object_out: Optional[Path] = typer.Option(
+        None,
+        "--object-out",
+        help="Also export the GraV's object mesh (.ply, .obj or .glb) in the same frame, so both line up.",
+    ),
 ) -> None:
     """Export a GraV to CSV, PLY (binary, for Unity/Pcx), OBJ or GLB."""
     from grav_design.io.export import export_grav, export_mesh
@@ -59,10 +68,14 @@ def convert_cmd(
             raise GravError(f"--object-out and --to are the same file ({to}); give the object its own file.")
     grav = read_grav(file)
     obj = _object_of(grav) if object_out is not None else None
-    out = export_grav(grav, to, frame=frame, color_by=color_by, cost_range_deg=_parse_range(cost_range), splat_mm=splat_mm)
+    out = export_grav(
+        grav, to, frame=frame, color_by=color_by, cost_range_deg=_parse_range(cost_range), splat_mm=splat_mm
+    )
     typer.echo(f"wrote {out} ({len(grav)} points, frame {frame})")
     if obj is not None and object_out is not None:  # obj is read only for --object-out
-        mesh_out = export_mesh(obj.mesh, object_out, frame=frame, comments=[f"object {obj.name} hash {obj.content_hash}"])
+        mesh_out = export_mesh(
+            obj.mesh, object_out, frame=frame, comments=[f"object {obj.name} hash {obj.content_hash}"]
+        )
         typer.echo(f"wrote {mesh_out} (object {obj.name}, frame {frame})")
 
 
@@ -78,7 +91,9 @@ def _object_of(grav):
 
 def scale_cmd(
     file: Path = typer.Argument(..., help="A .grav.npz file."),
-    factor: float = typer.Option(..., "--factor", help="Scale factor about the wrist (e.g. 1.1 for a 10% larger hand)."),
+    factor: float = typer.Option(
+        ..., "--factor", help="Scale factor about the wrist (e.g. 1.1 for a 10% larger hand)."
+    ),
     out: Path = typer.Option(..., "--out", "-o", help="Output .grav.npz file."),
 ) -> None:
     """Scale a GraV about the wrist (explore other hand sizes); the factor is kept in the metadata."""

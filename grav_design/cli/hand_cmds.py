@@ -64,17 +64,25 @@ def _print_tables(summary: dict) -> None:
     from rich.table import Table
 
     from grav_design.cli._common import styled
-    from grav_design.cli._tables import console as user_console, fold
+    from grav_design.cli._tables import console as user_console
+    from grav_design.cli._tables import fold
 
     console = user_console()
-    console.print(styled(
-        (summary["name"], "bold"), f" ({summary['side']} hand): hand length {summary['hand_length_mm']:.1f} mm, "
-        f"hand breadth {summary['hand_breadth_mm']:.1f} mm, palm thickness {summary['palm_thickness_mm']:.1f} mm"
-    ))
+    console.print(
+        styled(
+            (summary["name"], "bold"),
+            f" ({summary['side']} hand): hand length {summary['hand_length_mm']:.1f} mm, "
+            f"hand breadth {summary['hand_breadth_mm']:.1f} mm, palm thickness {summary['palm_thickness_mm']:.1f} mm",
+        )
+    )
     jm = summary.get("joint_model") or {}
     if jm:
-        extra = (f": DIP-PIP band {jm['dip_pip_ratio']:g} ± {jm['dip_pip_tolerance_deg']:g}°, MCP abduction narrowing "
-                 "with flexion, neighbour spread limits" if jm.get("joint_model") == "anatomical" else "")
+        extra = (
+            f": DIP-PIP band {jm['dip_pip_ratio']:g} ± {jm['dip_pip_tolerance_deg']:g}°, MCP abduction narrowing "
+            "with flexion, neighbour spread limits"
+            if jm.get("joint_model") == "anatomical"
+            else ""
+        )
         console.print(f"joint model {jm.get('joint_model')}{extra}")
     if summary["amputations"]:
         console.print("amputated: " + ", ".join(f"{f} at {j}" for f, j in summary["amputations"].items()))
@@ -99,7 +107,12 @@ def _print_tables(summary: dict) -> None:
         rt.add_column(col, justify="right" if col not in ("joint", "axis", "") else "left")
     for r in summary["rom"]:
         rt.add_row(
-            r["joint"], r["axis"], f"{r['min_deg']:.1f}", f"{r['max_deg']:.1f}", f"{r['weight']:g}", "locked" if r["locked"] else ""
+            r["joint"],
+            r["axis"],
+            f"{r['min_deg']:.1f}",
+            f"{r['max_deg']:.1f}",
+            f"{r['weight']:g}",
+            "locked" if r["locked"] else "",
         )
     console.print(fold(rt))
 
@@ -107,7 +120,9 @@ def _print_tables(summary: dict) -> None:
 @hand_app.command("show")
 def show(
     hand: str = typer.Argument(..., help=_HAND_ARG_HELP),
-    as_json: bool = typer.Option(False, "--json", help="Print JSON (keys: side, hand_length_mm, hand_breadth_mm, segments, joints, rom)."),
+    as_json: bool = typer.Option(
+        False, "--json", help="Print JSON (keys: side, hand_length_mm, hand_breadth_mm, segments, joints, rom)."
+    ),
 ) -> None:
     """Segment lengths (mm), zero-pose joint positions (mm, hand frame) and the RoM table (degrees)."""
     from grav_design.cli._common import print_json
@@ -125,16 +140,22 @@ def show(
 def variant(
     hand: str = typer.Argument(..., help=_HAND_ARG_HELP),
     out: Path = typer.Option(..., "--out", "-o", help="Where to write the new hand JSON."),
-    amputate: Optional[List[str]] = typer.Option(None, "--amputate", help="FINGER:JOINT, e.g. index:DIP (segments beyond the joint removed). Repeatable."),
+    amputate: Optional[List[str]] = typer.Option(
+        None, "--amputate", help="FINGER:JOINT, e.g. index:DIP (segments beyond the joint removed). Repeatable."
+    ),
     limit_rom: Optional[List[str]] = typer.Option(
         None, "--limit-rom", help="JOINT:AXIS:MIN_DEG:MAX_DEG in degrees, e.g. thumb_MCP:flexion:0:30. Repeatable."
     ),
     stiffen: Optional[List[str]] = typer.Option(
-        None, "--stiffen", help="JOINT:FACTOR with FACTOR in (0, 1], e.g. index_PIP:0.5 (keeps that share of the RoM, weight / FACTOR). Repeatable."
+        None,
+        "--stiffen",
+        help="JOINT:FACTOR with FACTOR in (0, 1], e.g. index_PIP:0.5 (keeps that share of the RoM, weight / FACTOR). Repeatable.",
     ),
     scale: Optional[str] = typer.Option(None, "--scale", help="Multiply every length by this factor (e.g. 0.8)."),
     side: Optional[str] = typer.Option(None, "--side", help="right or left (left = mirror image)."),
-    name: Optional[str] = typer.Option(None, "--name", help="Name of the new hand (default: derived from the changes)."),
+    name: Optional[str] = typer.Option(
+        None, "--name", help="Name of the new hand (default: derived from the changes)."
+    ),
     as_json: bool = typer.Option(False, "--json", help="Print the new hand's summary as JSON (as `hand show --json`)."),
 ) -> None:
     """Write a variant of a hand: amputation, limited RoM, stiffened joints, scale, side.
@@ -183,9 +204,15 @@ def variant(
 def workspace(
     hand: str = typer.Argument(..., help=_HAND_ARG_HELP),
     step: float = typer.Option(5.0, "--step", help="Joint step in degrees (more than 0, at most 45)."),
-    joint_model: Optional[str] = typer.Option(None, "--joint-model", help="anatomical or independent (default the hand spec's)."),
-    as_json: bool = typer.Option(False, "--json", help="Print JSON (keys: fingers [{finger, radial_ulnar_mm, dorsal_palmar_mm, "
-                                 "proximal_distal_mm, volume_cm3}], opposition [{finger, min_pad_gap_mm}])."),
+    joint_model: Optional[str] = typer.Option(
+        None, "--joint-model", help="anatomical or independent (default the hand spec's)."
+    ),
+    as_json: bool = typer.Option(
+        False,
+        "--json",
+        help="Print JSON (keys: fingers [{finger, radial_ulnar_mm, dorsal_palmar_mm, "
+        "proximal_distal_mm, volume_cm3}], opposition [{finger, min_pad_gap_mm}]).",
+    ),
 ) -> None:
     """Free-hand workspace: fingertip extents (hand frame, mm), reach volumes, thumb circumduction, opposition gaps.
 
@@ -193,7 +220,8 @@ def workspace(
     """
     from rich.table import Table
 
-    from grav_design.cli._common import console as user_console, print_json, progress_callback
+    from grav_design.cli._common import console as user_console
+    from grav_design.cli._common import print_json, progress_callback
     from grav_design.hand import get_hand
     from grav_design.simulate.workspace import hand_workspace
 
@@ -212,21 +240,32 @@ def workspace(
         return
     jm = w["joint_model"]["joint_model"] if isinstance(w["joint_model"], dict) else w["joint_model"]
     console = user_console()
-    t = Table(title=f"{w['hand']}: free-hand workspace ({w['step_deg']:g}° lattice, {jm} joint model), fingertip centre, hand frame")
+    t = Table(
+        title=f"{w['hand']}: free-hand workspace ({w['step_deg']:g}° lattice, {jm} joint model), fingertip centre, hand frame"
+    )
     for c in ("finger", "radial-ulnar (mm)", "dorsal-palmar (mm)", "proximal-distal (mm)", "volume (cm³)"):
         t.add_column(c)
     for r in w["fingers"]:
-        t.add_row(r["finger"], f"{r['radial_ulnar_mm']:.1f}", f"{r['dorsal_palmar_mm']:.1f}", f"{r['proximal_distal_mm']:.1f}",
-                  f"{r['volume_cm3']:.1f}")
+        t.add_row(
+            r["finger"],
+            f"{r['radial_ulnar_mm']:.1f}",
+            f"{r['dorsal_palmar_mm']:.1f}",
+            f"{r['proximal_distal_mm']:.1f}",
+            f"{r['volume_cm3']:.1f}",
+        )
     console.print(t)
     thumb = next((r for r in w["fingers"] if r["finger"] == "thumb"), None)
     if thumb is not None:
         c = thumb["circumduction_mm"]
-        console.print(f"thumb circumduction (Tang et al. 2008): abduction-adduction {c['abduction_adduction']:.1f} mm, "
-                      f"flexion-extension {c['flexion_extension']:.1f} mm")
+        console.print(
+            f"thumb circumduction (Tang et al. 2008): abduction-adduction {c['abduction_adduction']:.1f} mm, "
+            f"flexion-extension {c['flexion_extension']:.1f} mm"
+        )
     if w["opposition"]:
-        console.print("opposition, smallest thumb-pad to finger-pad gap: "
-                      + ", ".join(f"{o['finger']} {o['min_pad_gap_mm']:.1f} mm" for o in w["opposition"]))
+        console.print(
+            "opposition, smallest thumb-pad to finger-pad gap: "
+            + ", ".join(f"{o['finger']} {o['min_pad_gap_mm']:.1f} mm" for o in w["opposition"])
+        )
 
 
 def register(app: typer.Typer) -> None:

@@ -60,7 +60,8 @@ def show_info(file: Path, json_out: bool = False) -> None:
         return
     from rich.table import Table
 
-    from grav_design.cli._tables import console as user_console, fold
+    from grav_design.cli._tables import console as user_console
+    from grav_design.cli._tables import fold
 
     obj = summary.get("object") or {}
     grasp = summary.get("grasp") or {}
@@ -74,9 +75,7 @@ def show_info(file: Path, json_out: bool = False) -> None:
         table.add_column(col, justify="left" if col in ("finger", "size mm") else "right", no_wrap=True)
     for row in summary["fingers"]:
         bbox = row["bbox_mm"]
-        bbox_txt = (
-            "x".join(f"{hi - lo:.0f}" for lo, hi in zip(bbox[0], bbox[1])) if bbox else "-"
-        )
+        bbox_txt = "x".join(f"{hi - lo:.0f}" for lo, hi in zip(bbox[0], bbox[1])) if bbox else "-"
         table.add_row(
             row["finger"],
             str(row["points"]),
@@ -87,7 +86,9 @@ def show_info(file: Path, json_out: bool = False) -> None:
             bbox_txt,
         )
     console.print(fold(table))
-    console.print("cost deg = min-max total joint rotation from the grasp; cm3 = volume of occupied 2 mm voxels; size mm = bounding box x*y*z")
+    console.print(
+        "cost deg = min-max total joint rotation from the grasp; cm3 = volume of occupied 2 mm voxels; size mm = bounding box x*y*z"
+    )
     obj_name = obj.get("name", "-") if isinstance(obj, dict) else str(obj)
     template = grasp.get("template", "-") if isinstance(grasp, dict) else "-"
     console.print(
@@ -97,8 +98,11 @@ def show_info(file: Path, json_out: bool = False) -> None:
     )
     jm = grav.metadata.get("joint_model")
     if isinstance(jm, dict):
-        extra = (f" (DIP-PIP ratio {jm.get('dip_pip_ratio')}, tolerance {jm.get('dip_pip_tolerance_deg')}°)"
-                 if jm.get("joint_model") == "anatomical" else "")
+        extra = (
+            f" (DIP-PIP ratio {jm.get('dip_pip_ratio')}, tolerance {jm.get('dip_pip_tolerance_deg')}°)"
+            if jm.get("joint_model") == "anatomical"
+            else ""
+        )
         console.print(f"joint model {jm.get('joint_model')}{extra}")
     batch = grav.metadata.get("batch")
     if isinstance(batch, dict):

@@ -31,8 +31,10 @@ def list_cmd(
     if as_json:
         print_json(rows)
         return
-    from grav_design.cli._tables import console as user_console, fold
     from rich.table import Table
+
+    from grav_design.cli._tables import console as user_console
+    from grav_design.cli._tables import fold
 
     table = Table(title="built-in objects (sizes in mm, x × y × z)")
     for col in ("name", "size_mm", "frames", "watertight", "description"):
@@ -50,9 +52,12 @@ def list_cmd(
 
 @objects_app.command("show")
 def show_cmd(
-    name_or_path: str = typer.Argument(..., metavar="NAME|PATH",
-                                       help="Built-in name (e.g. knife, cylinder:radius_mm=20,height_mm=100) or mesh file."),
-    units: Optional[str] = typer.Option(None, "--units", help="Unit of a mesh file: mm, cm or m (default: metres, size-checked)."),
+    name_or_path: str = typer.Argument(
+        ..., metavar="NAME|PATH", help="Built-in name (e.g. knife, cylinder:radius_mm=20,height_mm=100) or mesh file."
+    ),
+    units: Optional[str] = typer.Option(
+        None, "--units", help="Unit of a mesh file: mm, cm or m (default: metres, size-checked)."
+    ),
     as_json: bool = typer.Option(False, "--json", help="Print JSON instead of text."),
 ) -> None:
     """Show one object: bounding box (mm), faces, watertightness, hash, grasp frames."""
@@ -72,16 +77,24 @@ def show_cmd(
     con.print(f"source        {info['source']} (read in {info['units_in']})")
     con.print(f"size_mm       {' × '.join(f'{v:.1f}' for v in info['size_mm'])}")
     con.print(f"bbox_mm       min {fmt(info['bbox_min_mm'])}   max {fmt(info['bbox_max_mm'])}")
-    con.print(f"mesh          {info['vertices']} vertices, {info['faces']} faces, "
-              f"{'watertight' if info['watertight'] else 'NOT watertight'}"
-              + (f", {info['volume_cm3']:.1f} cm³" if info["volume_cm3"] is not None else ""))
+    con.print(
+        f"mesh          {info['vertices']} vertices, {info['faces']} faces, "
+        f"{'watertight' if info['watertight'] else 'NOT watertight'}"
+        + (f", {info['volume_cm3']:.1f} cm³" if info["volume_cm3"] is not None else "")
+    )
     con.print(f"hash          {info['hash']}")
     if info["face_groups"]:
         con.print("face groups   " + ", ".join(f"{k} ({v} faces)" for k, v in info["face_groups"].items()))
     con.print("grasp frames  (object frame; origin in mm)" if info["frames"] else "grasp frames  none")
     for f in info["frames"]:
-        con.print(styled("  ", (f["name"], "bold"), f" ({f['kind']}): origin {fmt(f['origin_mm'])} mm, width {f['width_mm']:.1f} mm, "
-                  f"axis {' '.join(f'{x:+.3f}' for x in f['axis'])}, approach {' '.join(f'{x:+.3f}' for x in f['approach'])}"))
+        con.print(
+            styled(
+                "  ",
+                (f["name"], "bold"),
+                f" ({f['kind']}): origin {fmt(f['origin_mm'])} mm, width {f['width_mm']:.1f} mm, "
+                f"axis {' '.join(f'{x:+.3f}' for x in f['axis'])}, approach {' '.join(f'{x:+.3f}' for x in f['approach'])}",
+            )
+        )
         con.print(f"      templates {', '.join(f['templates'])}; {f['description']}")
 
 

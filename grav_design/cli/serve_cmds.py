@@ -15,9 +15,17 @@ import typer
 def serve_cmd(
     port: int = typer.Option(8765, "--port", "-p", help="TCP port (0: any free port)."),
     host: str = typer.Option("127.0.0.1", "--host", help="Address to listen on; loopback only unless --allow-remote."),
-    allow_remote: bool = typer.Option(False, "--allow-remote", help="Allow a non-loopback --host: anyone who reaches the port can run simulations."),
-    ycb: Optional[Path] = typer.Option(None, "--ycb", help="Folder of YCB scans (<id>.ply, metres) offered as objects ycb:<id>."),
-    ycb_affordance: Optional[Path] = typer.Option(None, "--ycb-affordance", help="YCB-Affordance data folder (holding ycb_affordance/ and ycb/): its records become grasps."),
+    allow_remote: bool = typer.Option(
+        False, "--allow-remote", help="Allow a non-loopback --host: anyone who reaches the port can run simulations."
+    ),
+    ycb: Optional[Path] = typer.Option(
+        None, "--ycb", help="Folder of YCB scans (<id>.ply, metres) offered as objects ycb:<id>."
+    ),
+    ycb_affordance: Optional[Path] = typer.Option(
+        None,
+        "--ycb-affordance",
+        help="YCB-Affordance data folder (holding ycb_affordance/ and ycb/): its records become grasps.",
+    ),
     verbose: bool = typer.Option(False, "--verbose", help="Log every request on stderr."),
 ) -> None:
     """Serve the design page and the JSON requests (simulate, widget, layout, export) until Ctrl-C."""

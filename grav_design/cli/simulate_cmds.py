@@ -26,8 +26,13 @@ def _split(text: Optional[str]) -> Optional[list[str]]:
     return [t.strip() for t in text.split(",") if t.strip()]
 
 
-def build_grasp(object_arg: Optional[str], grasp_arg: str, hand_arg: Optional[str], frame: Optional[str] = None,
-                units: Optional[str] = None):
+def build_grasp(
+    object_arg: Optional[str],
+    grasp_arg: str,
+    hand_arg: Optional[str],
+    frame: Optional[str] = None,
+    units: Optional[str] = None,
+):
     """The grasp named on the command line: a template on an object, or a grasp JSON file.
 
     ``units`` (mm, cm, m) is the unit of a mesh file given as ``object_arg``.
@@ -55,30 +60,74 @@ def build_grasp(object_arg: Optional[str], grasp_arg: str, hand_arg: Optional[st
 
 
 def simulate_cmd(
-    object: Optional[str] = typer.Option(None, "--object", help="Built-in object name or mesh file (OBJ/STL/PLY/GLB/OFF)."),
-    grasp: Optional[str] = typer.Option(None, "--grasp", "-g", help="Grasp template name (e.g. medium_wrap) or a grasp .json file."),
-    free_hand: bool = typer.Option(False, "--free-hand", help="No object: the free hand's workspace from its relaxed pose (hand frame; docs/hand.md)."),
-    hand: Optional[str] = typer.Option(None, "--hand", help="Hand preset name or hand .json file (default adult-male-50)."),
-    units: Optional[str] = typer.Option(None, "--units", help="Unit of a mesh file given as --object: mm, cm or m (default: metres, size-checked)."),
-    frame: Optional[str] = typer.Option(None, "--frame", help="Grasp frame of the object for a template (default its first)."),
-    fingers: Optional[str] = typer.Option(None, "--fingers", help="Fingers to move, comma-separated (default the grasp's free fingers), or 'releasable': every finger the grip can spare (grav-design stability)."),
-    step: float = typer.Option(5.0, "--step", help="Joint step in degrees (more than 0, at most 45)."),
-    backend: str = typer.Option("fast", "--backend", help="fast (SDF grids, default) or exact (FCL per configuration, slow)."),
-    blocker: Optional[List[str]] = typer.Option(
-        None, "--blocker", help="Region blocker (repeatable), mm in the object frame: forbid:box:x0,y0,z0,x1,y1,z1, "
-        "obstruct:sphere:x,y,z,r, forbid:capsule:x0,y0,z0,x1,y1,z1,r, obstruct:mesh:PATH, forbid:faces:GROUP[:margin], or a .json file."
+    object: Optional[str] = typer.Option(
+        None, "--object", help="Built-in object name or mesh file (OBJ/STL/PLY/GLB/OFF)."
     ),
-    elements: str = typer.Option("centre", "--elements", help="Fingertip elements, comma-separated: centre, pad, nail."),
-    ignore_other_fingers: bool = typer.Option(False, "--ignore-other-fingers", help="Let the moving finger pass through the other fingers (as the paper does)."),
-    rom_tolerance: float = typer.Option(0.0, "--rom-tolerance", help="Widen every joint's range of motion by this many degrees."),
-    sdf_spacing: float = typer.Option(2.0, "--sdf-spacing", help="Node spacing of the fast backend's distance grid, mm (finer for thin parts)."),
+    grasp: Optional[str] = typer.Option(
+        None, "--grasp", "-g", help="Grasp template name (e.g. medium_wrap) or a grasp .json file."
+    ),
+    free_hand: bool = typer.Option(
+        False,
+        "--free-hand",
+        help="No object: the free hand's workspace from its relaxed pose (hand frame; docs/hand.md).",
+    ),
+    hand: Optional[str] = typer.Option(
+        None, "--hand", help="Hand preset name or hand .json file (default adult-male-50)."
+    ),
+    units: Optional[str] = typer.Option(
+        None, "--units", help="Unit of a mesh file given as --object: mm, cm or m (default: metres, size-checked)."
+    ),
+    frame: Optional[str] = typer.Option(
+        None, "--frame", help="Grasp frame of the object for a template (default its first)."
+    ),
+    fingers: Optional[str] = typer.Option(
+        None,
+        "--fingers",
+        help="Fingers to move, comma-separated (default the grasp's free fingers), or 'releasable': every finger the grip can spare (grav-design stability).",
+    ),
+    step: float = typer.Option(5.0, "--step", help="Joint step in degrees (more than 0, at most 45)."),
+    backend: str = typer.Option(
+        "fast", "--backend", help="fast (SDF grids, default) or exact (FCL per configuration, slow)."
+    ),
+    blocker: Optional[List[str]] = typer.Option(
+        None,
+        "--blocker",
+        help="Region blocker (repeatable), mm in the object frame: forbid:box:x0,y0,z0,x1,y1,z1, "
+        "obstruct:sphere:x,y,z,r, forbid:capsule:x0,y0,z0,x1,y1,z1,r, obstruct:mesh:PATH, forbid:faces:GROUP[:margin], or a .json file.",
+    ),
+    elements: str = typer.Option(
+        "centre", "--elements", help="Fingertip elements, comma-separated: centre, pad, nail."
+    ),
+    ignore_other_fingers: bool = typer.Option(
+        False,
+        "--ignore-other-fingers",
+        help="Let the moving finger pass through the other fingers (as the paper does).",
+    ),
+    rom_tolerance: float = typer.Option(
+        0.0, "--rom-tolerance", help="Widen every joint's range of motion by this many degrees."
+    ),
+    sdf_spacing: float = typer.Option(
+        2.0, "--sdf-spacing", help="Node spacing of the fast backend's distance grid, mm (finer for thin parts)."
+    ),
     max_configurations: int = typer.Option(
-        20_000_000, "--max-configurations", help="Refuse a joint lattice larger than this over all moving fingers "
-        "(estimated from the step before anything runs; 20 million is about 30 s and 3 GB)."),
-    joint_model: Optional[str] = typer.Option(None, "--joint-model", help="anatomical (DIP-PIP coupling, spread limits) or independent (the paper's); default the hand spec's (anatomical)."),
+        20_000_000,
+        "--max-configurations",
+        help="Refuse a joint lattice larger than this over all moving fingers "
+        "(estimated from the step before anything runs; 20 million is about 30 s and 3 GB).",
+    ),
+    joint_model: Optional[str] = typer.Option(
+        None,
+        "--joint-model",
+        help="anatomical (DIP-PIP coupling, spread limits) or independent (the paper's); default the hand spec's (anatomical).",
+    ),
     opposition: Optional[List[str]] = typer.Option(
-        None, "--opposition", help="Pinch targets of a thumb-finger pair, e.g. thumb:index (repeatable; both digits free)."),
-    opposition_tolerance: float = typer.Option(1.5, "--opposition-tolerance", help="Pads closer than this meet, mm (pinch targets)."),
+        None,
+        "--opposition",
+        help="Pinch targets of a thumb-finger pair, e.g. thumb:index (repeatable; both digits free).",
+    ),
+    opposition_tolerance: float = typer.Option(
+        1.5, "--opposition-tolerance", help="Pads closer than this meet, mm (pinch targets)."
+    ),
     out: Path = typer.Option(..., "--out", "-o", help="Output GraV file (.grav.npz)."),
     json_out: bool = typer.Option(False, "--json", help="Print a JSON summary of the result."),
 ) -> None:
@@ -104,9 +153,13 @@ def simulate_cmd(
 
         g = free_hand_grasp(get_hand(hand))
         if fingers is None:
-            fingers = ",".join(f for f, r in g.roles.items() if r == "free" and any(g.hand.present[(f, sg)] for sg in _segments(f)))
+            fingers = ",".join(
+                f for f, r in g.roles.items() if r == "free" and any(g.hand.present[(f, sg)] for sg in _segments(f))
+            )
     elif grasp is None:
-        raise GravError("give --grasp (a template name or a grasp .json file), or --free-hand for the hand without an object.")
+        raise GravError(
+            "give --grasp (a template name or a grasp .json file), or --free-hand for the hand without an object."
+        )
     else:
         g = build_grasp(object, grasp, hand, frame, units=units)
     update, close = progress_callback("simulating")
@@ -137,21 +190,26 @@ def simulate_cmd(
     path = grav.save(out)
     fingers_meta = grav.metadata["fingers"]
     if json_out:
-        print_json({
-            "out": str(path),
-            "points": len(grav),
-            "step_deg": grav.metadata["step_deg"],
-            "backend": grav.metadata["backend"],
-            "joint_model": grav.metadata.get("joint_model"),
-            "seconds": grav.metadata["seconds"],
-            "fingers": [{"finger": f, **v} for f, v in fingers_meta.items()],
-            "opposition": grav.metadata.get("opposition", {}),
-            "warnings": grav.metadata["warnings"],
-        })
+        print_json(
+            {
+                "out": str(path),
+                "points": len(grav),
+                "step_deg": grav.metadata["step_deg"],
+                "backend": grav.metadata["backend"],
+                "joint_model": grav.metadata.get("joint_model"),
+                "seconds": grav.metadata["seconds"],
+                "fingers": [{"finger": f, **v} for f, v in fingers_meta.items()],
+                "opposition": grav.metadata.get("opposition", {}),
+                "warnings": grav.metadata["warnings"],
+            }
+        )
         return
     typer.echo(
         f"wrote {path}: {len(grav)} points, "
-        + ", ".join(f"{f} {v['configurations_reachable']}/{v['configurations_evaluated']} configurations" for f, v in fingers_meta.items())
+        + ", ".join(
+            f"{f} {v['configurations_reachable']}/{v['configurations_evaluated']} configurations"
+            for f, v in fingers_meta.items()
+        )
         + "".join(f", {pair} {v['points']} pinch targets" for pair, v in grav.metadata.get("opposition", {}).items())
         + f", {grav.metadata['seconds']:.2f} s ({grav.metadata['backend']}, {grav.metadata['step_deg']:g}°)."
     )

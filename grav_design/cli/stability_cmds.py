@@ -47,24 +47,44 @@ def stability_table(result) -> list[list[str]]:
     """Rows (finger, required, quality without, load factor without) for printing."""
     rows = []
     for f in result.fingers:
-        rows.append([f["finger"], "yes" if f["required"] else "no", f"{f['quality_without']:.3f}",
-                     f"{f['load_factor_without']:.2f}"])
+        rows.append(
+            [
+                f["finger"],
+                "yes" if f["required"] else "no",
+                f"{f['quality_without']:.3f}",
+                f"{f['load_factor_without']:.2f}",
+            ]
+        )
     return rows
 
 
 def stability_cmd(
     grasp: Path = typer.Argument(..., help="A grasp .json file (from grav-design grasp or dataset import)."),
-    object: Optional[str] = typer.Option(None, "--object", help="The object (built-in name or mesh path) instead of the grasp file's."),
-    hand: Optional[str] = typer.Option(None, "--hand", help="Hand preset name or hand .json file instead of the grasp file's."),
-    mass_g: Optional[float] = typer.Option(None, "--mass-g", help="The object's mass, grams (default: mesh volume x 0.7 g/cm3)."),
-    friction: Optional[str] = typer.Option(None, "--friction", help="Friction coefficient (default 0.5), or per object: knife=0.4,default=0.5."),
+    object: Optional[str] = typer.Option(
+        None, "--object", help="The object (built-in name or mesh path) instead of the grasp file's."
+    ),
+    hand: Optional[str] = typer.Option(
+        None, "--hand", help="Hand preset name or hand .json file instead of the grasp file's."
+    ),
+    mass_g: Optional[float] = typer.Option(
+        None, "--mass-g", help="The object's mass, grams (default: mesh volume x 0.7 g/cm3)."
+    ),
+    friction: Optional[str] = typer.Option(
+        None, "--friction", help="Friction coefficient (default 0.5), or per object: knife=0.4,default=0.5."
+    ),
     max_force: float = typer.Option(10.0, "--max-force-n", help="Largest normal force of one contact, newtons."),
     gravity: str = typer.Option("0,0,-1", "--gravity", help="Gravity direction x,y,z in the object frame."),
-    tilt: float = typer.Option(30.0, "--tilt-deg", help="Also resist every gravity direction within this angle, degrees (0 = only --gravity)."),
+    tilt: float = typer.Option(
+        30.0, "--tilt-deg", help="Also resist every gravity direction within this angle, degrees (0 = only --gravity)."
+    ),
     density: float = typer.Option(0.7, "--density", help="Density for the mass from the mesh volume, g/cm3."),
-    model: str = typer.Option("point", "--contact-model", help="point (point contact with friction) or soft (soft finger: torsion too)."),
+    model: str = typer.Option(
+        "point", "--contact-model", help="point (point contact with friction) or soft (soft finger: torsion too)."
+    ),
     tolerance: float = typer.Option(1.5, "--contact-mm", help="Gap under which a hand part touches the object, mm."),
-    method: str = typer.Option("socp", "--method", help="socp (exact friction cones, cvxpy) or lp (linearised cones, scipy)."),
+    method: str = typer.Option(
+        "socp", "--method", help="socp (exact friction cones, cvxpy) or lp (linearised cones, scipy)."
+    ),
     json_out: bool = typer.Option(False, "--json", help="Print the result as JSON."),
 ) -> None:
     """Which fingers the grip needs (the object falls or slips without them) and which can leave."""
@@ -75,9 +95,18 @@ def stability_cmd(
     if not grasp.is_file():
         raise GravError(f"grasp file not found: {grasp}.")
     g = build_grasp(object, str(grasp), hand)
-    res = stability(g, mass_g=mass_g, friction=parse_friction(friction), max_force_n=max_force,
-                    gravity=parse_vector(gravity, "--gravity"), tilt_deg=tilt, density_g_cm3=density,
-                    contact_model=model, tolerance_mm=tolerance, method=method)
+    res = stability(
+        g,
+        mass_g=mass_g,
+        friction=parse_friction(friction),
+        max_force_n=max_force,
+        gravity=parse_vector(gravity, "--gravity"),
+        tilt_deg=tilt,
+        density_g_cm3=density,
+        contact_model=model,
+        tolerance_mm=tolerance,
+        method=method,
+    )
     for note in res.notes:
         typer.echo(f"note: {note}", err=True)
     if json_out:
@@ -91,9 +120,13 @@ def stability_cmd(
     typer.echo(
         f"{g.object.name}: {len(res.contacts)} contacts, mass {d['mass_g']:.1f} g, friction {res.friction:g}, "
         f"max {res.max_force_n:g} N per contact, tilt {res.tilt_deg:g}°: "
-        + (f"holds (load factor {res.load_factor:.2f}), quality {res.quality:.3f}" if res.holds else
-           f"does NOT hold (load factor {res.load_factor:.2f})")
-        + f", force closure {'yes' if res.force_closure else 'no'}.")
+        + (
+            f"holds (load factor {res.load_factor:.2f}), quality {res.quality:.3f}"
+            if res.holds
+            else f"does NOT hold (load factor {res.load_factor:.2f})"
+        )
+        + f", force closure {'yes' if res.force_closure else 'no'}."
+    )
     table = Table("finger", "required", "quality without", "load factor without")
     for row in stability_table(res):
         table.add_row(*row)
@@ -101,7 +134,9 @@ def stability_cmd(
 
     console.print(fold(table))
     for k in ("greedy", "exact"):
-        console.print(f"releasable together ({k}): {', '.join(res.releasable[k]) or 'none'}", highlight=False, markup=False)
+        console.print(
+            f"releasable together ({k}): {', '.join(res.releasable[k]) or 'none'}", highlight=False, markup=False
+        )
 
 
 def register(app: typer.Typer) -> None:

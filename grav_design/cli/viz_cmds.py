@@ -44,21 +44,39 @@ def _layers(layout: Optional[Path], analysis: Optional[Path], obj: Optional[str]
 def render_cmd(
     file: Path = typer.Argument(..., help="A .grav.npz file."),
     out: Path = typer.Option(..., "--out", "-o", help="PNG file to write."),
-    layout: Optional[Path] = typer.Option(None, "--layout", help="Layout JSON (widgets drawn as discs/bars with labels)."),
-    analysis: Optional[Path] = typer.Option(None, "--analysis", help="Analysis folder (motion boundaries, haptic patches)."),
-    obj: Optional[str] = typer.Option(None, "--object", help="Object name or mesh file (default: the one in the GraV)."),
-    view: str = typer.Option("front", "--view", help="front, back, side, left, top, iso, auto (the view where no "
-                             "surface hides a widget and every finger shows best), or a camera as JSON text/file "
-                             "(azimuth_deg, elevation_deg, distance_mm, target_mm, eye_mm, up, fov_deg)."),
+    layout: Optional[Path] = typer.Option(
+        None, "--layout", help="Layout JSON (widgets drawn as discs/bars with labels)."
+    ),
+    analysis: Optional[Path] = typer.Option(
+        None, "--analysis", help="Analysis folder (motion boundaries, haptic patches)."
+    ),
+    obj: Optional[str] = typer.Option(
+        None, "--object", help="Object name or mesh file (default: the one in the GraV)."
+    ),
+    view: str = typer.Option(
+        "front",
+        "--view",
+        help="front, back, side, left, top, iso, auto (the view where no "
+        "surface hides a widget and every finger shows best), or a camera as JSON text/file "
+        "(azimuth_deg, elevation_deg, distance_mm, target_mm, eye_mm, up, fov_deg).",
+    ),
     size: str = typer.Option("1200x900", "--size", help="Image size WIDTHxHEIGHT in pixels."),
     color_by: str = typer.Option("cost", "--color-by", help="cost (green low -> red high, degrees) or finger."),
-    cost_range: Optional[str] = typer.Option(None, "--cost-range", help="Colour range in degrees, e.g. 0,90 (default 0..max)."),
+    cost_range: Optional[str] = typer.Option(
+        None, "--cost-range", help="Colour range in degrees, e.g. 0,90 (default 0..max)."
+    ),
     no_object: bool = typer.Option(False, "--no-object", help="Do not draw the object."),
     no_hand: bool = typer.Option(False, "--no-hand", help="Do not draw the hand."),
-    point_radius: Optional[float] = typer.Option(None, "--point-radius", help="Point disc radius in pixels (default about 2 at 1200x900)."),
+    point_radius: Optional[float] = typer.Option(
+        None, "--point-radius", help="Point disc radius in pixels (default about 2 at 1200x900)."
+    ),
     title: Optional[str] = typer.Option(None, "--title", help="Title text instead of the automatic one."),
-    supersample: int = typer.Option(1, "--supersample", help="1..4: draw k times larger and scale down (smooth edges, slower)."),
-    json_out: bool = typer.Option(False, "--json", help="Print the output path, camera, colour scale and widgets_visible / widgets_total as JSON."),
+    supersample: int = typer.Option(
+        1, "--supersample", help="1..4: draw k times larger and scale down (smooth edges, slower)."
+    ),
+    json_out: bool = typer.Option(
+        False, "--json", help="Print the output path, camera, colour scale and widgets_visible / widgets_total as JSON."
+    ),
 ) -> None:
     """Render a GraV (with object, hand, analysis and widgets) to a PNG, headless."""
     from grav_design.viz.png import parse_size, render
@@ -71,13 +89,25 @@ def render_cmd(
     parse_size(size)
     if point_radius is not None and not 0 <= point_radius <= 50:
         raise GravError(f"--point-radius must be between 0 and 50 pixels, got {point_radius}.")
-    path = render(grav, obj=o, hand=h, layout=lay, analysis=an, view=view, size=size, color_by=color_by,
-                  out=out, cost_range_deg=_cost_range(cost_range), point_radius_px=point_radius, title=title, supersample=supersample)
+    path = render(
+        grav,
+        obj=o,
+        hand=h,
+        layout=lay,
+        analysis=an,
+        view=view,
+        size=size,
+        color_by=color_by,
+        out=out,
+        cost_range_deg=_cost_range(cost_range),
+        point_radius_px=point_radius,
+        title=title,
+        supersample=supersample,
+    )
     if json_out:
         from PIL import Image
 
         from grav_design.cli._common import print_json
-
         from grav_design.viz.png import png_json, render_info
 
         with Image.open(path) as im:
@@ -89,8 +119,12 @@ def render_cmd(
 
         info = render_info(path)
         hidden = info.get("widgets_hidden") or []
-        extra = f" ({len(hidden)} of {info['widgets_total']} widgets hidden behind a surface, drawn dashed: " \
-                f"{', '.join(hidden)}; try --view auto)" if hidden else ""
+        extra = (
+            f" ({len(hidden)} of {info['widgets_total']} widgets hidden behind a surface, drawn dashed: "
+            f"{', '.join(hidden)}; try --view auto)"
+            if hidden
+            else ""
+        )
         typer.echo(f"wrote {path}{extra}")
 
 
@@ -99,8 +133,12 @@ def report_cmd(
     out: Path = typer.Option(..., "--out", "-o", help="HTML file to write (one self-contained file)."),
     layout: Optional[Path] = typer.Option(None, "--layout", help="Layout JSON (widgets with hover details)."),
     analysis: Optional[Path] = typer.Option(None, "--analysis", help="Analysis folder (boundaries, patches, metrics)."),
-    obj: Optional[str] = typer.Option(None, "--object", help="Object name or mesh file (default: the one in the GraV)."),
-    max_points: int = typer.Option(60000, "--max-points", help="Down-sample larger GraVs to this many points in the 3-D view."),
+    obj: Optional[str] = typer.Option(
+        None, "--object", help="Object name or mesh file (default: the one in the GraV)."
+    ),
+    max_points: int = typer.Option(
+        60000, "--max-points", help="Down-sample larger GraVs to this many points in the 3-D view."
+    ),
     cost_range: Optional[str] = typer.Option(None, "--cost-range", help="Colour range in degrees, e.g. 0,90."),
     no_object: bool = typer.Option(False, "--no-object", help="Do not show the object."),
     no_hand: bool = typer.Option(False, "--no-hand", help="Do not show the hand."),

@@ -16,12 +16,23 @@ from grav_design.hand.names import DOFS, ELEMENTS, FINGER_DOFS, FINGERS, JOINTS,
 
 #: public name -> submodule that defines it (imported on first access)
 _LAZY = {
-    "Capsules": "model", "Hand": "model", "Palm": "model", "thumb_rest_rotation": "model",
-    "DEFAULT_PRESET": "presets", "PRESETS": "presets", "get_hand": "presets", "load_hand": "presets",
+    "Capsules": "model",
+    "Hand": "model",
+    "Palm": "model",
+    "thumb_rest_rotation": "model",
+    "DEFAULT_PRESET": "presets",
+    "PRESETS": "presets",
+    "get_hand": "presets",
+    "load_hand": "presets",
     "preset_hand": "presets",
     "HandSpec": "spec",
-    "amputate": "variants", "limit_rom": "variants", "mirror": "variants", "scale": "variants",
-    "stiffen": "variants", "with_joint_model": "variants", "with_side": "variants",
+    "amputate": "variants",
+    "limit_rom": "variants",
+    "mirror": "variants",
+    "scale": "variants",
+    "stiffen": "variants",
+    "with_joint_model": "variants",
+    "with_side": "variants",
 }
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only

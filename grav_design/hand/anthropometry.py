@@ -194,8 +194,11 @@ RELAXED_POSE_DEG: dict[str, float] = {
     **{
         dof: v
         for finger in ("index", "middle", "ring", "little")
-        for dof, v in ((f"{finger}_MCP:flexion", 15.0), (f"{finger}_MCP:abduction", 0.0),
-                       (f"{finger}_PIP:flexion", 15.0), (f"{finger}_DIP:flexion", 10.0))
+        for dof, v in (
+            (f"{finger}_MCP:flexion", 15.0),
+            (f"{finger}_MCP:abduction", 0.0),
+            (f"{finger}_PIP:flexion", 15.0),
+            (f"{finger}_DIP:flexion", 10.0),
+        )
     },
 }
-

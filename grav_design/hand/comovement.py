@@ -86,8 +86,10 @@ def comovement_matrix(value: Any) -> np.ndarray:
             return np.zeros((5, 5))
         if value in INDIVIDUATION:
             return matrix_from_individuation(INDIVIDUATION[value])
-        raise GravError(f"unknown co-movement preset '{value}'; use {', '.join(PRESETS)} or a "
-                        "{finger: {finger: fraction}} table.")
+        raise GravError(
+            f"unknown co-movement preset '{value}'; use {', '.join(PRESETS)} or a "
+            "{finger: {finger: fraction}} table."
+        )
     if isinstance(value, np.ndarray):
         E = np.asarray(value, dtype=np.float64)
         if E.shape != (5, 5) or not np.all(np.isfinite(E)) or E.min() < 0 or E.max() > 1:
@@ -96,8 +98,10 @@ def comovement_matrix(value: Any) -> np.ndarray:
         np.fill_diagonal(out, 0.0)
         return out
     if not isinstance(value, Mapping):
-        raise GravError(f"the co-movement must be a preset ({', '.join(PRESETS)}) or a {{finger: {{finger: fraction}}}} "
-                        f"table, got a {type(value).__name__}.")
+        raise GravError(
+            f"the co-movement must be a preset ({', '.join(PRESETS)}) or a {{finger: {{finger: fraction}}}} "
+            f"table, got a {type(value).__name__}."
+        )
     E = np.zeros((5, 5))
     for f, row in value.items():
         if f not in FINGERS:
@@ -127,8 +131,11 @@ def describe(value: Any) -> dict[str, Any]:
         "preset": name,
         "source": SOURCES.get(name, "a table given in the hand spec"),
         "threshold_deg": THRESHOLD_DEG,
-        "matrix": {f: {g: round(float(E[i, j]), 6) for j, g in enumerate(FINGERS) if E[i, j] > 0}
-                   for i, f in enumerate(FINGERS) if E[i].any()},
+        "matrix": {
+            f: {g: round(float(E[i, j]), 6) for j, g in enumerate(FINGERS) if E[i, j] > 0}
+            for i, f in enumerate(FINGERS)
+            if E[i].any()
+        },
     }
 
 

@@ -212,7 +212,18 @@ def _finger_chain(p0, B, s, lengths, q, thumb, with_rotations=True, pronation=(0
     c = np.cos(qt)
     sn = np.sin(qt)
     if thumb:
-        cf0, sf0, ca, sa, cf1, sf1, cb, sb, cf2, sf2 = c[0], sn[0], c[1], s * sn[1], c[2], sn[2], c[3], s * sn[3], c[4], sn[4]
+        cf0, sf0, ca, sa, cf1, sf1, cb, sb, cf2, sf2 = (
+            c[0],
+            sn[0],
+            c[1],
+            s * sn[1],
+            c[2],
+            sn[2],
+            c[3],
+            s * sn[3],
+            c[4],
+            sn[4],
+        )
     else:
         cf0, sf0, ca, sa, cf1, sf1, cf2, sf2 = c[0], sn[0], c[1], s * sn[1], c[2], sn[2], c[3], sn[3]
         cb = sb = None
@@ -337,7 +348,9 @@ class Hand:
             base[finger] = p
         self.base_position: Mapping[str, np.ndarray] = MappingProxyType(base)
 
-        rest = dict(radial=A.THUMB_REST_RADIAL_DEG, palmar=A.THUMB_REST_PALMAR_DEG, pronation=A.THUMB_REST_PRONATION_DEG)
+        rest = dict(
+            radial=A.THUMB_REST_RADIAL_DEG, palmar=A.THUMB_REST_PALMAR_DEG, pronation=A.THUMB_REST_PRONATION_DEG
+        )
         rest.update(spec.thumb_rest_deg or {})
         # B_thumb holds the CMC axes: the rest direction of the metacarpal (z), the palmar
         # abduction direction perpendicular to it (x, towards the palm normal: pronation 90°
@@ -356,7 +369,9 @@ class Hand:
         #: (ψ0 rad, k_f, k_a): thumb CMC pronation ψ = ψ0 + k_f·flexion + k_a·abduction
         self.thumb_pronation_coupling: tuple[float, float, float] = (
             math.radians(rest["pronation"] - 90.0),
-            float(A.THUMB_PRONATION_PER_FLEXION), float(A.THUMB_PRONATION_PER_ABDUCTION))
+            float(A.THUMB_PRONATION_PER_FLEXION),
+            float(A.THUMB_PRONATION_PER_ABDUCTION),
+        )
         sign = {f: (-s if mirror else s) for f, s in ABDUCTION_SIGN_RIGHT.items()}
         self.abduction_sign: Mapping[str, float] = MappingProxyType(sign)
 
@@ -400,9 +415,7 @@ class Hand:
         if spec.palm_thickness_m is not None:
             t = spec.palm_thickness_m
         else:
-            t = A.METACARPAL_THICKNESS_FACTOR * float(
-                np.mean([2.0 * radius[(f, "proximal")] for f in FINGERS[1:]])
-            )
+            t = A.METACARPAL_THICKNESS_FACTOR * float(np.mean([2.0 * radius[(f, "proximal")] for f in FINGERS[1:]]))
         wr = np.array([A.PALM_WRIST_RADIAL_HB * hb, 0.0, 0.0])
         wu = np.array([A.PALM_WRIST_ULNAR_HB * hb, 0.0, 0.0])
         if mirror:
@@ -421,7 +434,9 @@ class Hand:
             th_a, th_b = _MIRROR @ th_a, _MIRROR @ th_b
         th_a.setflags(write=False)
         th_b.setflags(write=False)
-        self.palm = Palm(vertices=verts, thickness_m=float(t), thenar_a=th_a, thenar_b=th_b, thenar_radius_m=float(th_r))
+        self.palm = Palm(
+            vertices=verts, thickness_m=float(t), thenar_a=th_a, thenar_b=th_b, thenar_radius_m=float(th_r)
+        )
 
         jz = self.fk(np.zeros(N_DOFS))
         jz.setflags(write=False)
@@ -641,7 +656,7 @@ class Hand:
         S = len(segs)
         a = np.empty((n, S, 3))
         b = np.empty((n, S, 3))
-        for i, (f, k, s) in enumerate(segs):
+        for i, (f, k, _s) in enumerate(segs):
             pos, axes = per_finger[f]
             a[:, i] = pos[:, k]
             if k == self._last_present[f]:
@@ -681,7 +696,9 @@ class Hand:
         pos, _, axes = self._chain(finger, qq, False)
         return self._capsules_from({finger: (pos, axes)}, (finger,), qq.shape[0])
 
-    def finger_geometry(self, finger: str, q, elements: Iterable[str] = ("centre",)) -> tuple[Capsules, dict[str, np.ndarray]]:
+    def finger_geometry(
+        self, finger: str, q, elements: Iterable[str] = ("centre",)
+    ) -> tuple[Capsules, dict[str, np.ndarray]]:
         """Capsules and fingertip elements of one finger from a single FK pass (simulator use).
 
         Parameters
@@ -763,13 +780,15 @@ class Hand:
         """The joint model and its parameters (degrees), as ``info --json`` reports them."""
         out: dict = {"joint_model": self.joint_model}
         if self.joint_model == "anatomical":
-            out.update({
-                "dip_pip_ratio": self.dip_pip_ratio,
-                "dip_pip_tolerance_deg": round(math.degrees(self.dip_pip_tolerance), 6),
-                "mcp_abduction_full_flexion_deg": A.MCP_ABDUCTION_FULL_FLEXION_DEG,
-                "mcp_abduction_fraction_at_full_flexion": A.MCP_ABDUCTION_FRACTION_AT_FULL_FLEXION,
-                "neighbour_max_spread_deg": {f"{a}-{b}": v for (a, b), v in A.NEIGHBOUR_MAX_SPREAD_DEG.items()},
-            })
+            out.update(
+                {
+                    "dip_pip_ratio": self.dip_pip_ratio,
+                    "dip_pip_tolerance_deg": round(math.degrees(self.dip_pip_tolerance), 6),
+                    "mcp_abduction_full_flexion_deg": A.MCP_ABDUCTION_FULL_FLEXION_DEG,
+                    "mcp_abduction_fraction_at_full_flexion": A.MCP_ABDUCTION_FRACTION_AT_FULL_FLEXION,
+                    "neighbour_max_spread_deg": {f"{a}-{b}": v for (a, b), v in A.NEIGHBOUR_MAX_SPREAD_DEG.items()},
+                }
+            )
         return out
 
     def relaxed_pose(self) -> np.ndarray:

@@ -124,7 +124,10 @@ def palm_sdf(palm) -> Callable[[np.ndarray], np.ndarray]:
 
         poly = ConvexPolytope.from_points(vertices)
         return poly.sdf
-    from solvers.geometry import points_triangles_min_distance, winding_number  # lazy: numba kernels; keeps grav_design.hand light
+    from solvers.geometry import (  # lazy: numba kernels; keeps grav_design.hand light
+        points_triangles_min_distance,
+        winding_number,
+    )
 
     mv = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
     mf = np.ascontiguousarray(mesh.faces, dtype=np.int64)
@@ -179,8 +182,10 @@ def _primitives(hand, angles) -> list[_Primitive]:
     radius = np.asarray(caps.radius, dtype=float).reshape(-1)
     if len(a) != len(radius):
         raise GravError("the hand skin is built for one pose at a time (give (21,) joint angles).")
-    out = [_capsule_primitive(f"{caps.finger[i]}:{caps.segment[i]}", a[i], b[i], float(radius[i]))
-           for i in range(len(radius))]
+    out = [
+        _capsule_primitive(f"{caps.finger[i]}:{caps.segment[i]}", a[i], b[i], float(radius[i]))
+        for i in range(len(radius))
+    ]
     palm = getattr(hand, "palm", None)
     if palm is not None:
         pv = np.asarray(getattr(palm, "mesh", palm).vertices, dtype=float).reshape(-1, 3)
@@ -207,8 +212,11 @@ def collision_distances(hand, angles, points) -> np.ndarray:
     """
     p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     prims = _primitives(hand, angles)
-    return np.stack([np.asarray(q.sdf(p), dtype=float).reshape(-1) for q in prims], axis=1) if prims else \
-        np.full((len(p), 0), np.inf)
+    return (
+        np.stack([np.asarray(q.sdf(p), dtype=float).reshape(-1) for q in prims], axis=1)
+        if prims
+        else np.full((len(p), 0), np.inf)
+    )
 
 
 # ----------------------------------------------------------------------------- the field
@@ -277,8 +285,10 @@ def skin_mesh(hand, angles, voxel_mm: float | None = None, blend_mm: float = DEF
     """
     a = np.asarray(angles, dtype=float)
     if a.shape != (N_DOFS,):
-        raise GravError(f"the hand skin is built for one pose at a time: give {N_DOFS} joint angles in radians "
-                        f"(got shape {a.shape}).")
+        raise GravError(
+            f"the hand skin is built for one pose at a time: give {N_DOFS} joint angles in radians "
+            f"(got shape {a.shape})."
+        )
     if not np.all(np.isfinite(a)):
         raise GravError("the hand skin needs finite joint angles.")
     if not (0.0 < float(blend_mm) <= 20.0):
@@ -300,8 +310,9 @@ def skin_mesh(hand, angles, voxel_mm: float | None = None, blend_mm: float = DEF
     from skimage.measure import marching_cubes
 
     origin, _shape, field = _grid_and_field(prims, h, k)
-    verts, faces, normals, _v = marching_cubes(field, level=0.0, spacing=(h, h, h), allow_degenerate=False,
-                                               method="lewiner")
+    verts, faces, normals, _v = marching_cubes(
+        field, level=0.0, spacing=(h, h, h), allow_degenerate=False, method="lewiner"
+    )
     verts = verts.astype(np.float64) + origin
     faces = faces.astype(np.int64)
     normals = normals.astype(np.float64)

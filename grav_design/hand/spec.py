@@ -18,8 +18,8 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from grav_design.errors import GravError
-from grav_design.hand.names import DOFS, FINGER_JOINTS, FINGERS, JOINT_AXES, SEGMENTS
 from grav_design.hand.comovement import comovement_matrix
+from grav_design.hand.names import DOFS, FINGER_JOINTS, FINGERS, JOINT_AXES, SEGMENTS
 from grav_design.io.kinds import check_data_kind
 from grav_design.io.userfile import parse_json
 
@@ -174,7 +174,9 @@ class HandSpec(BaseModel):
     @field_validator("segment_thickness_m")
     @classmethod
     def _check_thickness(cls, v: dict[str, float]) -> dict[str, float]:
-        return _positive_by_segment(v, THICKNESS_KEYS, "thickness", "'index:distal' or 'index:metacarpal'", MAX_SEGMENT_THICKNESS_M)
+        return _positive_by_segment(
+            v, THICKNESS_KEYS, "thickness", "'index:distal' or 'index:metacarpal'", MAX_SEGMENT_THICKNESS_M
+        )
 
     @field_validator("joint_positions_m")
     @classmethod
@@ -188,7 +190,9 @@ class HandSpec(BaseModel):
             for c in val:
                 _finite(c, f"the position of '{key}'")
                 if abs(c) > MAX_BASE_JOINT_OFFSET_M:
-                    raise ValueError(f"the position of '{key}' must lie within {MAX_BASE_JOINT_OFFSET_M:g} m of the wrist in each axis (got {c:g})")
+                    raise ValueError(
+                        f"the position of '{key}' must lie within {MAX_BASE_JOINT_OFFSET_M:g} m of the wrist in each axis (got {c:g})"
+                    )
         return v
 
     @field_validator("thumb_rest_deg")
@@ -241,7 +245,9 @@ class HandSpec(BaseModel):
     def _check_breadth(self) -> "HandSpec":
         lo, hi = HAND_LENGTH_BOUNDS_M
         if not (lo <= self.hand_length_m <= hi):
-            raise ValueError(f"hand_length_m is {self.hand_length_m:g} m, implausible (allowed {lo:g}-{hi:g} m; adults are about 0.165-0.210)")
+            raise ValueError(
+                f"hand_length_m is {self.hand_length_m:g} m, implausible (allowed {lo:g}-{hi:g} m; adults are about 0.165-0.210)"
+            )
         if not (0.2 <= self.hand_breadth_m / self.hand_length_m <= 1.0):
             raise ValueError(
                 f"hand_breadth_m / hand_length_m is {self.hand_breadth_m / self.hand_length_m:.2f}, "
@@ -269,7 +275,9 @@ class HandSpec(BaseModel):
     def from_dict(cls, data: Any, source: str = "hand spec") -> "HandSpec":
         """Validate a dict; raise GravError naming the bad key."""
         if not isinstance(data, dict):
-            raise GravError(f"{source} must be a JSON object with keys such as 'hand_length_m' (got {type(data).__name__}).")
+            raise GravError(
+                f"{source} must be a JSON object with keys such as 'hand_length_m' (got {type(data).__name__})."
+            )
         try:
             return cls.model_validate(data)
         except ValidationError as exc:
@@ -282,7 +290,9 @@ class HandSpec(BaseModel):
         return HandSpec.from_dict(data)
 
 
-def _positive_by_segment(v: dict[str, float], keys: tuple[str, ...], what: str, example: str, most: float = math.inf) -> dict[str, float]:
+def _positive_by_segment(
+    v: dict[str, float], keys: tuple[str, ...], what: str, example: str, most: float = math.inf
+) -> dict[str, float]:
     for key, val in v.items():
         if key not in keys:
             raise ValueError(f"unknown segment '{key}' (use finger:segment, e.g. {example})")
@@ -314,7 +324,7 @@ def spec_error_sentence(exc: ValidationError, source: str = "hand spec") -> str:
     if typ == "missing":
         return f"the {source} lacks the required key '{key}'."
     if msg.startswith("Value error, "):
-        msg = msg[len("Value error, "):]
+        msg = msg[len("Value error, ") :]
     if loc:
         return f"bad value for '{key}' in the {source}: {msg}."
     return f"bad {source}: {msg}."

@@ -16,10 +16,10 @@ import math
 import numpy as np
 
 from grav_design.errors import GravError
+from grav_design.hand import anthropometry as A
 from grav_design.hand.model import Hand
 from grav_design.hand.names import DOFS, FINGERS, JOINT_AXES
 from grav_design.hand.spec import AMPUTATION_JOINTS, JOINT_MODELS
-from grav_design.hand import anthropometry as A
 
 
 def _hand(hand) -> Hand:
@@ -57,9 +57,11 @@ def amputate(hand: Hand, finger: str, at_joint: str) -> Hand:
     if finger not in FINGERS:
         raise GravError(f"unknown finger '{finger}' (use one of {', '.join(FINGERS)}).")
     if at_joint.startswith(f"{finger}_"):
-        at_joint = at_joint[len(finger) + 1:]
+        at_joint = at_joint[len(finger) + 1 :]
     if at_joint not in AMPUTATION_JOINTS[finger]:
-        raise GravError(f"cannot amputate the {finger} at '{at_joint}' (use one of {', '.join(AMPUTATION_JOINTS[finger])}).")
+        raise GravError(
+            f"cannot amputate the {finger} at '{at_joint}' (use one of {', '.join(AMPUTATION_JOINTS[finger])})."
+        )
     amps = dict(hand.spec.amputations)
     prev = amps.get(finger)
     if prev is not None and AMPUTATION_JOINTS[finger].index(prev) <= AMPUTATION_JOINTS[finger].index(at_joint):
@@ -81,9 +83,7 @@ def limit_rom(hand: Hand, joint: str, axis: str, lo: float, hi: float) -> Hand:
     if not (math.isfinite(lo) and math.isfinite(hi)):
         raise GravError(f"the range for {joint} {axis} must be finite numbers (got {lo}, {hi}).")
     if lo > hi:
-        raise GravError(
-            f"the range for {joint} {axis} has min {math.degrees(lo):.1f}° > max {math.degrees(hi):.1f}°."
-        )
+        raise GravError(f"the range for {joint} {axis} has min {math.degrees(lo):.1f}° > max {math.degrees(hi):.1f}°.")
     rom = _current_rom_deg(hand)
     rom[f"{joint}:{axis}"] = (math.degrees(lo), math.degrees(hi))
     return Hand(hand.spec.updated(rom_deg=rom))
@@ -138,7 +138,9 @@ def scale(hand: Hand, k: float) -> Hand:
         thumb_cmc_palmar_offset_m=None if s.thumb_cmc_palmar_offset_m is None else s.thumb_cmc_palmar_offset_m * k,
     )
     if not (s.hand_length_m * k < 1.0):
-        raise GravError(f"scaling by {k} makes the hand {s.hand_length_m * k * 1000:.0f} mm long (the limit is 1000 mm).")
+        raise GravError(
+            f"scaling by {k} makes the hand {s.hand_length_m * k * 1000:.0f} mm long (the limit is 1000 mm)."
+        )
     return Hand(s.updated(**changes))
 
 

@@ -21,8 +21,8 @@ import re
 import tempfile
 from pathlib import Path
 from typing import Iterator
-from grav_design.errors import GravError, clip
 
+from grav_design.errors import GravError, clip
 
 #: The marker between the destination's name and the random part of a temporary file name.
 TEMP_MARK = ".tmp-"

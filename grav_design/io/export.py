@@ -53,8 +53,8 @@ from grav_design import __version__
 from grav_design.colors import COLORMAP_TEXT, check_cost_range, cost_colors, cost_range
 from grav_design.colors import FINGER_COLORS as _PALETTE
 from grav_design.errors import GravError
-from grav_design.names import DOFS, FINGERS, POINT_ELEMENTS
 from grav_design.io.atomic import atomic_path
+from grav_design.names import DOFS, FINGERS, POINT_ELEMENTS
 
 __all__ = [
     "FRAMES",
@@ -239,7 +239,9 @@ def _ply_bytes(
     return out
 
 
-def _obj_text(vertices: np.ndarray, colors: np.ndarray | None, faces: np.ndarray | None, comments: Sequence[str]) -> str:
+def _obj_text(
+    vertices: np.ndarray, colors: np.ndarray | None, faces: np.ndarray | None, comments: Sequence[str]
+) -> str:
     lines = [f"# {_ascii(c)}" for c in comments]
     v = np.asarray(vertices, dtype=np.float64)
     if colors is not None:
@@ -306,7 +308,9 @@ def _glb_bytes(
         col[:, :3] = np.round(_srgb_to_linear(colors[:, :3]) * 255.0).astype(np.uint8)
         col[:, 3] = 255
         attributes["COLOR_0"] = len(accessors)
-        accessors.append({"bufferView": len(chunks), "componentType": 5121, "normalized": True, "count": n, "type": "VEC4"})
+        accessors.append(
+            {"bufferView": len(chunks), "componentType": 5121, "normalized": True, "count": n, "type": "VEC4"}
+        )
         chunks.append(col.tobytes())
         targets.append(34962)
     if cost is not None:
@@ -459,7 +463,9 @@ def _grav_comments(grav: Any, frame: str, axes: str, info: Mapping[str, Any]) ->
     lines = [f"grav_design {_version()} GraV export: {len(grav.points)} fingertip points"]
     if obj:
         lines.append(f"object {obj.get('name', '?')} hash {obj.get('hash', '?')}")
-    lines.append(f"step_deg {meta.get('step_deg', '?')} backend {meta.get('backend', '?')} scale {meta.get('scale', 1.0)}")
+    lines.append(
+        f"step_deg {meta.get('step_deg', '?')} backend {meta.get('backend', '?')} scale {meta.get('scale', 1.0)}"
+    )
     lines.append(f"frame {frame}: {axes}")
     if "cost_range_deg" in info:
         lo, hi = info["cost_range_deg"]
@@ -543,7 +549,9 @@ def export_grav(
     verts, faces = _octahedra(stored, splat_mm / 1000.0)
     extras["splat_mm"] = float(splat_mm)
     extras["splat"] = "each point is the centre of an octahedron (6 vertices, 8 triangles) of this radius"
-    return _write_bytes(path, _glb_bytes(verts, np.repeat(colors, 6, axis=0), faces, np.repeat(cost, 6), extras, "GraV"))
+    return _write_bytes(
+        path, _glb_bytes(verts, np.repeat(colors, 6, axis=0), faces, np.repeat(cost, 6), extras, "GraV")
+    )
 
 
 def _grav_csv(grav: Any, stored_m: np.ndarray, frame: str, axes: str) -> str:
@@ -555,12 +563,20 @@ def _grav_csv(grav: Any, stored_m: np.ndarray, frame: str, axes: str) -> str:
     other = [np.asarray(costs[k], dtype=np.float64) for k in costs if k != "total_rotation_deg"]
     angles = np.asarray(grav.joint_angles, dtype=np.float64).reshape(n, len(DOFS)) if n else np.zeros((0, len(DOFS)))
     deg = np.degrees(angles)
-    fnames = np.array(FINGERS, dtype=object)[np.asarray(grav.finger, dtype=np.int64)] if n else np.array([], dtype=object)
-    enames = np.array(POINT_ELEMENTS, dtype=object)[np.asarray(grav.element, dtype=np.int64)] if n else np.array([], dtype=object)
+    fnames = (
+        np.array(FINGERS, dtype=object)[np.asarray(grav.finger, dtype=np.int64)] if n else np.array([], dtype=object)
+    )
+    enames = (
+        np.array(POINT_ELEMENTS, dtype=object)[np.asarray(grav.element, dtype=np.int64)]
+        if n
+        else np.array([], dtype=object)
+    )
     head = np.column_stack(numeric) if n else np.zeros((0, 4))
     tail = np.column_stack(other + [deg]) if n else np.zeros((0, len(other) + len(DOFS)))
     row_fmt = ",".join(["%.4f"] * head.shape[1] + ["%s", "%s"] + ["%.4f"] * tail.shape[1])
-    rows = [row_fmt % (*h, f, e, *t) for h, f, e, t in zip(head.tolist(), fnames.tolist(), enames.tolist(), tail.tolist())]
+    rows = [
+        row_fmt % (*h, f, e, *t) for h, f, e, t in zip(head.tolist(), fnames.tolist(), enames.tolist(), tail.tolist())
+    ]
     comment = (
         f"# grav_design {_version()} GraV CSV, {n} points; frame {frame}: {axes.replace('metres', 'millimetres')}; "
         "positions in mm, costs and joint angles in degrees"
@@ -626,5 +642,15 @@ def export_mesh(
     if fmt == "obj":
         return _write_bytes(path, _obj_text(stored, colors, faces, notes).encode("ascii"))
     extras = {"grav_design": _version(), "frame": frame, "axes": axes, "units": "metres", "comments": list(comments)}
-    return _write_bytes(path, _glb_bytes(stored, colors, faces, None, extras, path.name.split(".")[0] or "mesh",
-                                         normals=None if normals is None else normals @ m.T))
+    return _write_bytes(
+        path,
+        _glb_bytes(
+            stored,
+            colors,
+            faces,
+            None,
+            extras,
+            path.name.split(".")[0] or "mesh",
+            normals=None if normals is None else normals @ m.T,
+        ),
+    )

@@ -10,6 +10,7 @@ from __future__ import annotations
 import os
 import re
 from pathlib import Path
+
 from grav_design.errors import GravError, clip
 
 #: JSON ``"format"`` markers of grav_design's own files -> what to call them.

@@ -45,13 +45,17 @@ def read_text(path: str | os.PathLike, what: str) -> str:
     try:
         size = p.stat().st_size
         if size > MAX_TEXT_BYTES:
-            raise GravError(f"{what} {clip(p)} is {size / 1e6:.1f} MB; files of this kind are at most {MAX_TEXT_BYTES / 1e6:.0f} MB.")
+            raise GravError(
+                f"{what} {clip(p)} is {size / 1e6:.1f} MB; files of this kind are at most {MAX_TEXT_BYTES / 1e6:.0f} MB."
+            )
         with open(p, "rb") as fh:
             raw = fh.read(MAX_TEXT_BYTES + 1)
     except OSError as exc:
         raise GravError(f"{what} {clip(p)} cannot be read ({exc.strerror or type(exc).__name__}).") from None
     if len(raw) > MAX_TEXT_BYTES:
-        raise GravError(f"{what} {clip(p)} is larger than {MAX_TEXT_BYTES / 1e6:.0f} MB, the limit for files of this kind.")
+        raise GravError(
+            f"{what} {clip(p)} is larger than {MAX_TEXT_BYTES / 1e6:.0f} MB, the limit for files of this kind."
+        )
     if b"\x00" in raw[:8192]:
         raise GravError(_not_text(p, what, "a binary file, not text"))
     try:
@@ -82,7 +86,9 @@ def parse_json(text: str, source: str) -> Any:
     except _NonFinite as exc:
         raise GravError(f"{clip(source)} holds {exc.args[0]}; every number must be finite.") from None
     except json.JSONDecodeError as exc:
-        raise GravError(f"{clip(source)} is not valid JSON ({exc.msg} at line {exc.lineno}, column {exc.colno}).") from None
+        raise GravError(
+            f"{clip(source)} is not valid JSON ({exc.msg} at line {exc.lineno}, column {exc.colno})."
+        ) from None
     except RecursionError:
         raise GravError(f"{clip(source)} nests lists or objects more than {MAX_DEPTH} levels deep.") from None
     check_tree(data, source)
@@ -128,14 +134,18 @@ def check_tree(data: Any, source: str, max_values: int = MAX_VALUES, max_depth: 
         node, depth, path = stack.pop()
         count += 1
         if count > max_values:
-            raise GravError(f"{clip(source)} expands to more than {max_values} values (YAML anchors and aliases count "
-                            "once per use); split it or write the values out.")
+            raise GravError(
+                f"{clip(source)} expands to more than {max_values} values (YAML anchors and aliases count "
+                "once per use); split it or write the values out."
+            )
         if depth > max_depth:
             raise GravError(f"{clip(source)} nests lists or mappings more than {max_depth} levels deep.")
         if isinstance(node, float):
             if not math.isfinite(node):
                 where = ".".join(str(p) for p in path) or "the top level"
-                raise GravError(f"{clip(source)} holds a non-finite number ({node}) at {clip(where, 80)}; every number must be finite.")
+                raise GravError(
+                    f"{clip(source)} holds a non-finite number ({node}) at {clip(where, 80)}; every number must be finite."
+                )
         elif isinstance(node, dict):
             count += len(node)
             if count > max_values:
@@ -175,7 +185,9 @@ def load_small_npy(path: str | os.PathLike, what: str, max_items: int = 100_000)
     if n > max_items:
         raise GravError(f"{clip(p)} declares {n:,} numbers; a {what} holds at most {max_items:,}.")
     if header + n * dtype.itemsize != size:
-        raise GravError(f"{clip(p)} is a truncated or corrupt .npy array (its header declares {n * dtype.itemsize:,} bytes, the file holds {max(size - header, 0):,}).")
+        raise GravError(
+            f"{clip(p)} is a truncated or corrupt .npy array (its header declares {n * dtype.itemsize:,} bytes, the file holds {max(size - header, 0):,})."
+        )
     arr = np.load(p, allow_pickle=False)
     if not np.all(np.isfinite(arr)):
         raise GravError(f"{clip(p)} holds NaN or infinite values; every number must be finite.")

@@ -7,7 +7,14 @@
 See ``docs/layout.md``. cvxpy (and HiGHS) are imported only when a layout is optimised.
 """
 
-from grav_design.layout.optimize import DEFAULTS, Layout, LayoutInfeasible, PlacedWidget, load_layout_dict, optimize_layout
+from grav_design.layout.optimize import (
+    DEFAULTS,
+    Layout,
+    LayoutInfeasible,
+    PlacedWidget,
+    load_layout_dict,
+    optimize_layout,
+)
 from grav_design.layout.widgets import OrderRule, Widget, load_widgets, parse_widgets
 
 __all__ = [

@@ -151,9 +151,15 @@ class CandidateSet:
     def concat(parts: list["CandidateSet"]) -> "CandidateSet":
         parts = [p for p in parts if len(p)]
         if not parts:
-            return CandidateSet(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0, np.int64), np.zeros(0, bool))
-        return CandidateSet(*(np.concatenate([getattr(p, k) for p in parts])
-                              for k in ("positions", "normals", "cost", "finger", "surface", "source")))
+            return CandidateSet(
+                np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0, np.int64), np.zeros(0, bool)
+            )
+        return CandidateSet(
+            *(
+                np.concatenate([getattr(p, k) for p in parts])
+                for k in ("positions", "normals", "cost", "finger", "surface", "source")
+            )
+        )
 
 
 #: Pinch gestures a widget may name in ``fingers`` (thumb and one finger, see docs/comovement.md).
@@ -213,8 +219,9 @@ def all_rest_fingertips(grav: GraV) -> tuple[dict[str, np.ndarray], str | None]:
     fallback = "; only the fingers present in the GraV were kept clear of their rest fingertips"
     try:
         ctx = grasp_context(grav)
-        tips = ctx.to_object(np.asarray(ctx.hand.elements(ctx.angles, ("centre",))["centre"],
-                                        dtype=np.float64).reshape(len(FINGERS), 3))
+        tips = ctx.to_object(
+            np.asarray(ctx.hand.elements(ctx.angles, ("centre",))["centre"], dtype=np.float64).reshape(len(FINGERS), 3)
+        )
         if not np.all(np.isfinite(tips)):
             raise ValueError("non-finite fingertip")
     except _NoContext as exc:
@@ -225,8 +232,10 @@ def all_rest_fingertips(grav: GraV) -> tuple[dict[str, np.ndarray], str | None]:
     for f, r in present.items():
         off = float(np.linalg.norm(model[f] - r))
         if off > REST_CONSISTENCY_M:
-            return present, (f"the hand model puts the {f}'s rest fingertip {off * 1000:.0f} mm from the GraV's "
-                             "(the metadata does not match this cloud)" + fallback)
+            return present, (
+                f"the hand model puts the {f}'s rest fingertip {off * 1000:.0f} mm from the GraV's "
+                "(the metadata does not match this cloud)" + fallback
+            )
     out = {f: (present[f] if f in present else model[f]) for f in FINGERS}
     return out, None
 
@@ -327,8 +336,16 @@ def air_candidates(fields: dict[str, FingerField], fingers: list[str], max_candi
         sel = farthest_point_sample(rp, int(k), start=int(np.argmin(rc)))
         pos, cost = rp[sel], rc[sel]
         normals = local_normals(rp, pos, ff.rest, radius=0.010)
-        parts.append(CandidateSet(pos, normals, cost, np.full(len(pos), DIGITS.index(f), np.int64), np.zeros(len(pos), bool),
-                                  ff.index[ff.voxel_rep][sel] if len(ff.index) else None))
+        parts.append(
+            CandidateSet(
+                pos,
+                normals,
+                cost,
+                np.full(len(pos), DIGITS.index(f), np.int64),
+                np.zeros(len(pos), bool),
+                ff.index[ff.voxel_rep][sel] if len(ff.index) else None,
+            )
+        )
     return CandidateSet.concat(parts)
 
 
@@ -458,10 +475,23 @@ def surface_patches(
             haptics = haptic_surfaces(grav, mesh, tolerance_mm=tol_mm, fingers=names, forbid=forbid)
         else:  # no fingertip radius known: each finger's own closest approach is its clearance
             refined = refine_mesh(mesh, 0.002)
-            parts = [haptic_surfaces(grav, mesh, tolerance_mm=tol_mm, fingers=[f], forbid=forbid, refined=refined,
-                                     clearance_mm=_closest_approach_mm(grav, refined[0], f)) for f in names]
-            haptics = parts[0] if parts else haptic_surfaces(grav, mesh, tolerance_mm=tol_mm, fingers=[], forbid=forbid,
-                                                             refined=refined)
+            parts = [
+                haptic_surfaces(
+                    grav,
+                    mesh,
+                    tolerance_mm=tol_mm,
+                    fingers=[f],
+                    forbid=forbid,
+                    refined=refined,
+                    clearance_mm=_closest_approach_mm(grav, refined[0], f),
+                )
+                for f in names
+            ]
+            haptics = (
+                parts[0]
+                if parts
+                else haptic_surfaces(grav, mesh, tolerance_mm=tol_mm, fingers=[], forbid=forbid, refined=refined)
+            )
             haptics.patches = [p for part in parts for p in part.patches]
     rmesh = haptics.mesh
     centroids = np.asarray(rmesh.triangles_center)
@@ -516,8 +546,15 @@ def surface_candidates(patches: dict[str, SurfacePatch], fingers: list[str], max
     for f, k in zip(fingers, share):
         p = patches[f]
         sel = farthest_point_sample(p.points, int(k), start=int(np.argmin(p.cost)))
-        parts.append(CandidateSet(p.points[sel], p.normals[sel], p.cost[sel],
-                                  np.full(len(sel), FINGERS.index(f), np.int64), np.ones(len(sel), bool)))
+        parts.append(
+            CandidateSet(
+                p.points[sel],
+                p.normals[sel],
+                p.cost[sel],
+                np.full(len(sel), FINGERS.index(f), np.int64),
+                np.ones(len(sel), bool),
+            )
+        )
     return CandidateSet.concat(parts)
 
 
@@ -563,7 +600,9 @@ def footprint_offsets(kind: str, size_mm) -> np.ndarray:
     return np.concatenate(pts)
 
 
-def footprint_points(centres: np.ndarray, normals: np.ndarray, offsets: np.ndarray, axis_hint: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def footprint_points(
+    centres: np.ndarray, normals: np.ndarray, offsets: np.ndarray, axis_hint: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """World footprint samples (m, s, 3) m for each centre, and the in-plane long axis (m, 3)."""
     u, v = plane_basis(normals, axis_hint)
     pts = centres[:, None, :] + offsets[None, :, 0:1] * u[:, None, :] + offsets[None, :, 1:2] * v[:, None, :]
@@ -634,8 +673,10 @@ def parse_forbid(blockers, obj=None) -> tuple[list[Shape], list[str]]:
         obj = None
     for b in forbid:
         if b.shape == "faces" and obj is None:
-            notes.append(f"forbid blocker '{b.to_text()}' names a face group of the object, which is not available; "
-                         "its points are already absent from the GraV, but widget footprints are not checked against it")
+            notes.append(
+                f"forbid blocker '{b.to_text()}' names a face group of the object, which is not available; "
+                "its points are already absent from the GraV, but widget footprints are not checked against it"
+            )
             continue
         shapes.append(Shape(b, obj if b.shape == "faces" else None, b.to_text()))
     return passed + shapes, notes

@@ -145,8 +145,10 @@ def from_grav(grav: GraV, E: np.ndarray, ctx: GraspContext) -> CoMovement:
             continue  # nothing moves it along
         m = grav.finger_mask(g)
         if not m.any() or step_r is None:
-            notes.append(f"the {g} is free but has no points in the GraV, so its co-movement is clipped by its "
-                         "range of motion only")
+            notes.append(
+                f"the {g} is free but has no points in the GraV, so its co-movement is clipped by its "
+                "range of motion only"
+            )
             continue
         sl = FINGER_DOFS[g]
         k = np.round((grav.joint_angles[m][:, sl].astype(np.float64) - ctx.angles[sl]) / step_r)

@@ -48,8 +48,9 @@ class LayoutInfeasible(GravError):
         self.max_fit = max_fit
 
 
-def time_limit_error(time_limit_s: float, detail: str | None = None, *, while_: str | None = None,
-                     widgets: list[str] | None = None) -> LayoutInfeasible:
+def time_limit_error(
+    time_limit_s: float, detail: str | None = None, *, while_: str | None = None, widgets: list[str] | None = None
+) -> LayoutInfeasible:
     """The one sentence for a layout stopped by its time limit (binding ``"time_limit"``).
 
     ``while_``: the stage that was running ("the model was built"); ``detail``: what else to say
@@ -96,13 +97,19 @@ def diagnose(model: _Model, time_limit: float, proven: bool = True, deadline: fl
             return LayoutInfeasible(
                 f"widget '{w.name}' may only use {', '.join(wf)}, which {'has' if len(wf) == 1 else 'have'} "
                 f"no points in this GraV (grasping or not simulated); free fingers are {', '.join(model.fields)}.",
-                "fingers", [w.name])
+                "fingers",
+                [w.name],
+            )
         full = {k: model.masks[k][i] for k in FILTERS}
         base = full["fingers"] & full["placement"]
         if not base.any():
             where = "haptic surface" if w.placement == "surface" else "candidate"
-            return LayoutInfeasible(f"widget '{w.name}' wants placement '{w.placement}' but {_finger_phrase(fingers)} "
-                                    f"has no {where} position.", "placement", [w.name])
+            return LayoutInfeasible(
+                f"widget '{w.name}' wants placement '{w.placement}' but {_finger_phrase(fingers)} "
+                f"has no {where} position.",
+                "placement",
+                [w.name],
+            )
         checks = ("reach", "max_cost", "forbid", "rest_clearance")
         # a constraint that alone leaves no position is binding by itself
         for k in checks:
@@ -116,9 +123,13 @@ def diagnose(model: _Model, time_limit: float, proven: bool = True, deadline: fl
                     others &= full[k2]
             if others.any():
                 return LayoutInfeasible(_filter_sentence(w, k, fingers, p, together=True), k, [w.name])
-        return LayoutInfeasible(f"widget '{w.name}' has no place in {_finger_phrase(fingers)}: its footprint, the "
-                                f"{_fmt_mm(p['rest_clearance_mm'])} rest clearance, the cost limit and the forbid "
-                                "blockers exclude every position together.", "reach", [w.name])
+        return LayoutInfeasible(
+            f"widget '{w.name}' has no place in {_finger_phrase(fingers)}: its footprint, the "
+            f"{_fmt_mm(p['rest_clearance_mm'])} rest clearance, the cost limit and the forbid "
+            "blockers exclude every position together.",
+            "reach",
+            [w.name],
+        )
     names = [w.name for w in widgets]
     base = model.problem(names)
     budget0 = max(1.0, time_limit if proven else 0.25 * time_limit)
@@ -143,12 +154,22 @@ def diagnose(model: _Model, time_limit: float, proven: bool = True, deadline: fl
     try:
         return _diagnose_pairs(model, base, names, feasible, budget_now, time_limit, proven, s, deadline)
     except _Expired:
-        return time_limit_error(time_limit, "it ran out while looking for the binding constraint",
-                                widgets=[w.name for w in widgets])
+        return time_limit_error(
+            time_limit, "it ran out while looking for the binding constraint", widgets=[w.name for w in widgets]
+        )
 
 
-def _diagnose_pairs(model: _Model, base: PlacementProblem, names: list[str], feasible, budget_now, time_limit: float,
-                    proven: bool, s: float, deadline: float) -> LayoutInfeasible:
+def _diagnose_pairs(
+    model: _Model,
+    base: PlacementProblem,
+    names: list[str],
+    feasible,
+    budget_now,
+    time_limit: float,
+    proven: bool,
+    s: float,
+    deadline: float,
+) -> LayoutInfeasible:
     """Steps 2-4 of :func:`diagnose`: spacing, co-movement, order (sub-solves within the deadline)."""
     widgets = model.widgets
     # 2. spacing: groups of widgets that share one finger, then everything (co-movement off:
@@ -173,39 +194,60 @@ def _diagnose_pairs(model: _Model, base: PlacementProblem, names: list[str], fea
             fit = int(np.sum(r.assign >= 0))
             if fit < len(g) and feasible(sub_sp) is not True:
                 group_names = ", ".join(widgets[i].name for i in g)
-                most = f"at most {fit} fit" if r.optimal else f"the best arrangement found holds {fit} (not proven the most)"
+                most = (
+                    f"at most {fit} fit"
+                    if r.optimal
+                    else f"the best arrangement found holds {fit} (not proven the most)"
+                )
                 return LayoutInfeasible(
                     f"the {f}'s GraV cannot hold {len(g)} widgets ({group_names}) {s:g} mm apart plus their sizes; "
-                    f"{most}.", "spacing", [widgets[i].name for i in g], fit)
+                    f"{most}.",
+                    "spacing",
+                    [widgets[i].name for i in g],
+                    fit,
+                )
         sp_only = replace(flat, order=[])
         verdict = feasible(sp_only)
         if verdict is not True:
             r = solve_placement(sp_only, time_limit=budget_now(), require_all=False, deadline=deadline)
             fit = int(np.sum(r.assign >= 0))
-            most = f"at most {fit} fit" if r.optimal else f"the best arrangement found holds {fit} (not proven the most)"
-            used = sorted({DIGITS[int(x)] for i in range(len(widgets)) for x in np.unique(model.cands.finger[model.allowed[i]])},
-                          key=DIGITS.index)
+            most = (
+                f"at most {fit} fit" if r.optimal else f"the best arrangement found holds {fit} (not proven the most)"
+            )
+            used = sorted(
+                {DIGITS[int(x)] for i in range(len(widgets)) for x in np.unique(model.cands.finger[model.allowed[i]])},
+                key=DIGITS.index,
+            )
             if verdict is False:
                 return LayoutInfeasible(
                     f"{_finger_phrase(used)} cannot hold all {len(widgets)} widgets {s:g} mm apart plus their sizes; "
-                    f"{most}.", "spacing", [w.name for w in widgets], fit)
+                    f"{most}.",
+                    "spacing",
+                    [w.name for w in widgets],
+                    fit,
+                )
             if fit < len(widgets):  # not proven, but the spacing is what the search ran into
                 best = f"; {most}" if fit > 0 else ""
                 return LayoutInfeasible(
                     f"no arrangement of all {len(widgets)} widgets {s:g} mm apart plus their sizes was found in "
                     f"{_finger_phrase(used)} within the time limit of {time_limit:g} s (without the spacing they "
-                    f"fit){best}; lower the spacing or raise the time limit.", "spacing", [w.name for w in widgets],
-                    fit if fit > 0 else None)
+                    f"fit){best}; lower the spacing or raise the time limit.",
+                    "spacing",
+                    [w.name for w in widgets],
+                    fit if fit > 0 else None,
+                )
     # co-movement: everything fits without the shadows, so they are what binds
     if proven and base.has_shadows and feasible(flat):
         preset = (model.comovement or {}).get("preset", "custom")
         return LayoutInfeasible(
             f"the widgets fit {s:g} mm apart, but not also {s:g} mm (plus their radii) clear of the fingertips that move "
             f"along with the pressing finger (co-movement '{preset}'); lower the spacing or use --comovement none.",
-            "comovement", [w.name for w in widgets])
+            "comovement",
+            [w.name for w in widgets],
+        )
     # 3. order rules, one at a time
     if model.order and spacing_alone is False:
-        for k, (b, a, ax, gap) in enumerate(model.order):
+        for b, a, ax, gap in model.order:
             pa = model.cands.positions[model.allowed[a]] @ ax
             pb = model.cands.positions[model.allowed[b]] @ ax
             reach_mm = float(pa.max() - pb.min()) * 1000  # the largest (after - before) . axis
@@ -213,7 +255,10 @@ def _diagnose_pairs(model: _Model, base: PlacementProblem, names: list[str], fea
                 return LayoutInfeasible(
                     f"the order rule '{widgets[b].name}' before '{widgets[a].name}' along "
                     f"[{', '.join(f'{c:g}' for c in ax)}] with gap {gap * 1000:g} mm cannot hold: their positions "
-                    f"allow at most {reach_mm:.1f} mm along that axis.", "order", [widgets[b].name, widgets[a].name])
+                    f"allow at most {reach_mm:.1f} mm along that axis.",
+                    "order",
+                    [widgets[b].name, widgets[a].name],
+                )
     if not proven:
         return time_limit_error(time_limit)
     if model.order and feasible(no_order):
@@ -223,14 +268,23 @@ def _diagnose_pairs(model: _Model, base: PlacementProblem, names: list[str], fea
                 return LayoutInfeasible(
                     f"the order rule '{widgets[b].name}' before '{widgets[a].name}' along "
                     f"[{', '.join(f'{c:g}' for c in ax)}] (gap {gap * 1000:g} mm) cannot hold together with the "
-                    f"{s:g} mm spacing in this GraV.", "order", [widgets[b].name, widgets[a].name])
-        return LayoutInfeasible("the order rules cannot all hold together with the spacing in this GraV.", "order",
-                                [w.name for w in widgets])
+                    f"{s:g} mm spacing in this GraV.",
+                    "order",
+                    [widgets[b].name, widgets[a].name],
+                )
+        return LayoutInfeasible(
+            "the order rules cannot all hold together with the spacing in this GraV.",
+            "order",
+            [w.name for w in widgets],
+        )
     if spacing_alone is None:
         return time_limit_error(time_limit)
     if model.order:
-        return LayoutInfeasible(f"the widgets cannot be placed {s:g} mm apart plus their sizes while keeping the order "
-                                "rules in this GraV.", "spacing", [w.name for w in widgets])
+        return LayoutInfeasible(
+            f"the widgets cannot be placed {s:g} mm apart plus their sizes while keeping the order rules in this GraV.",
+            "spacing",
+            [w.name for w in widgets],
+        )
     return time_limit_error(time_limit)
 
 
@@ -238,12 +292,14 @@ def _filter_sentence(w: Widget, k: str, fingers: list[str], p: dict[str, Any], t
     where = _finger_phrase(fingers)
     tail = " given the other constraints" if together else ""
     if k == "reach":
-        size = (f"{w.size_mm[0]:g} x {w.size_mm[1]:g} mm" if isinstance(w.size_mm, tuple) else f"{w.size_mm:g} mm")
+        size = f"{w.size_mm[0]:g} x {w.size_mm[1]:g} mm" if isinstance(w.size_mm, tuple) else f"{w.size_mm:g} mm"
         surf = " haptic patch" if w.placement == "surface" else ""
         return f"no footprint of widget '{w.name}' ({w.kind}, {size}) fits inside {where}{surf}{tail}."
     if k == "rest_clearance":
-        return (f"no position in {where} for widget '{w.name}' is {p['rest_clearance_mm']:g} mm (plus its "
-                f"{w.radius_mm:g} mm radius) clear of the rest fingertips{tail}.")
+        return (
+            f"no position in {where} for widget '{w.name}' is {p['rest_clearance_mm']:g} mm (plus its "
+            f"{w.radius_mm:g} mm radius) clear of the rest fingertips{tail}."
+        )
     if k == "forbid":
         return f"every position in {where} for widget '{w.name}' overlaps a forbid blocker{tail}."
     mc = w.max_cost_deg if w.max_cost_deg is not None else p["max_cost_deg"]

@@ -45,10 +45,10 @@ from grav_design.layout.candidates import (
     FingerField,
     SurfacePatch,
     air_candidates,
+    all_rest_fingertips,
     finger_fields,
     footprint_offsets,
     footprint_points,
-    all_rest_fingertips,
     parse_forbid,
     surface_candidates,
     surface_patches,
@@ -76,8 +76,11 @@ MAX_WIDGETS = 1000
 #: Share of the time left after building that the solve may use (the rest explains a failure).
 DIAGNOSIS_SHARE = 0.7
 #: Old keyword names without units, still accepted with a DeprecationWarning.
-DEPRECATED_NAMES = {"time_limit": "time_limit_s", "min_spacing": "min_spacing_mm",
-                    "rest_clearance": "rest_clearance_mm"}
+DEPRECATED_NAMES = {
+    "time_limit": "time_limit_s",
+    "min_spacing": "min_spacing_mm",
+    "rest_clearance": "rest_clearance_mm",
+}
 #: How far past ``time_limit_s`` a layout may end on an idle machine: the stages check the one
 #: deadline between steps, and a step that cannot be interrupted (one candidate filter over all
 #: positions, one LP, cvxpy's compile of the MILP) is only started when it should end in time.
@@ -199,18 +202,35 @@ class Layout:
         from rich.table import Table
 
         gap = "n/a" if self.gap is None else f"{100 * self.gap:.3g} %"
-        title = (f"Layout: objective {self.objective:.4f}, {'proven optimal' if self.optimal else 'not proven optimal'}"
-                 f" (gap {gap}, {self.method}), {self.seconds:.2f} s")
+        title = (
+            f"Layout: objective {self.objective:.4f}, {'proven optimal' if self.optimal else 'not proven optimal'}"
+            f" (gap {gap}, {self.method}), {self.seconds:.2f} s"
+        )
         t = Table(title=title)
-        for col in ("widget", "kind", "finger", "placement", "position mm (object frame)", "cost deg",
-                    "to boundary mm", "to nearest widget mm", "to rest mm"):
+        for col in (
+            "widget",
+            "kind",
+            "finger",
+            "placement",
+            "position mm (object frame)",
+            "cost deg",
+            "to boundary mm",
+            "to nearest widget mm",
+            "to rest mm",
+        ):
             t.add_column(col, justify="right" if "mm" in col or "deg" in col else "left")
         for w in self.widgets:
-            t.add_row(w.name, w.kind, w.finger, w.placement,
-                      "(" + ", ".join(f"{c:.1f}" for c in w.position_mm) + ")", f"{w.cost_deg:.1f}",
-                      "-" if w.to_boundary_mm is None else f"{w.to_boundary_mm:.1f}",
-                      "-" if w.to_nearest_widget_mm is None else f"{w.to_nearest_widget_mm:.1f}",
-                      f"{w.to_rest_mm:.1f}")
+            t.add_row(
+                w.name,
+                w.kind,
+                w.finger,
+                w.placement,
+                "(" + ", ".join(f"{c:.1f}" for c in w.position_mm) + ")",
+                f"{w.cost_deg:.1f}",
+                "-" if w.to_boundary_mm is None else f"{w.to_boundary_mm:.1f}",
+                "-" if w.to_nearest_widget_mm is None else f"{w.to_nearest_widget_mm:.1f}",
+                f"{w.to_rest_mm:.1f}",
+            )
         return t
 
 
@@ -253,11 +273,21 @@ class _Model:
 
     def problem(self, names: list[str], with_shadows: bool = True, **changes) -> PlacementProblem:
         """The placement instance of this model (optionally without the co-movement shadows)."""
-        base = PlacementProblem(positions=self.cands.positions, allowed=self.allowed, coef=self.coef,
-                                min_dist=self.min_dist, order=self.order, names=names)
+        base = PlacementProblem(
+            positions=self.cands.positions,
+            allowed=self.allowed,
+            coef=self.coef,
+            min_dist=self.min_dist,
+            order=self.order,
+            names=names,
+        )
         if with_shadows and self.shadows is not None:
-            changes = {"shadow_points": self.shadows[0], "shadow_owner": self.shadows[1],
-                       "shadow_dist": self.shadow_dist, **changes}
+            changes = {
+                "shadow_points": self.shadows[0],
+                "shadow_owner": self.shadows[1],
+                "shadow_dist": self.shadow_dist,
+                **changes,
+            }
         return replace(base, **changes) if changes else base
 
 
@@ -275,8 +305,15 @@ def _number(p: dict[str, Any], k: str, low: float, high: float, low_open: bool =
 
 
 #: Upper bounds of the numbers a person types (plausible, far above any real use).
-_LIMITS = {"min_spacing_mm": 1000.0, "rest_clearance_mm": 1000.0, "time_limit_s": 86_400.0, "voxel_mm": 100.0,
-           "reach_tolerance_mm": 100.0, "max_cost_deg": 100_000.0, "contact_tolerance_mm": 100.0}
+_LIMITS = {
+    "min_spacing_mm": 1000.0,
+    "rest_clearance_mm": 1000.0,
+    "time_limit_s": 86_400.0,
+    "voxel_mm": 100.0,
+    "reach_tolerance_mm": 100.0,
+    "max_cost_deg": 100_000.0,
+    "contact_tolerance_mm": 100.0,
+}
 
 
 def _params(constraints: dict[str, Any]) -> dict[str, Any]:
@@ -290,8 +327,12 @@ def _params(constraints: dict[str, Any]) -> dict[str, Any]:
         p[k] = _number(p, k, 0.0, _LIMITS[k])
     p["time_limit_s"] = _number(p, "time_limit_s", 0.0, _LIMITS["time_limit_s"], low_open=True)
     mc = p["max_candidates"]
-    if isinstance(mc, bool) or not isinstance(mc, (int, float, np.integer)) or not (1 <= mc <= 10_000_000) \
-            or int(mc) != mc:
+    if (
+        isinstance(mc, bool)
+        or not isinstance(mc, (int, float, np.integer))
+        or not (1 <= mc <= 10_000_000)
+        or int(mc) != mc
+    ):
         raise GravError(f"max_candidates must be a whole number from 1 to 10000000, got {str(mc)[:40]}.")
     p["max_candidates"] = int(mc)
     p["voxel_mm"] = _number(p, "voxel_mm", 0.0, _LIMITS["voxel_mm"], low_open=True)
@@ -338,13 +379,17 @@ def _check_time(p: dict[str, Any], deadline: float, what: str) -> None:
         raise _out_of_time(p, what)
 
 
-def _build(grav: GraV, widgets: list[Widget], p: dict[str, Any], mesh, patches, progress,
-           deadline: float = float("inf")) -> _Model:
+def _build(
+    grav: GraV, widgets: list[Widget], p: dict[str, Any], mesh, patches, progress, deadline: float = float("inf")
+) -> _Model:
     if len(grav) == 0:
         raise GravError("the GraV has no points, so there is nowhere to place widgets.")
     if len(widgets) > MAX_WIDGETS:
-        raise LayoutInfeasible(f"the widget list has {len(widgets)} widgets; a layout places at most {MAX_WIDGETS} "
-                               "(split the list into groups).", "size")
+        raise LayoutInfeasible(
+            f"the widget list has {len(widgets)} widgets; a layout places at most {MAX_WIDGETS} "
+            "(split the list into groups).",
+            "size",
+        )
     notes: list[str] = []
     voxel = p["voxel_mm"] / 1000.0
     tol = None if p["reach_tolerance_mm"] is None else float(p["reach_tolerance_mm"]) / 1000.0
@@ -363,8 +408,10 @@ def _build(grav: GraV, widgets: list[Widget], p: dict[str, Any], mesh, patches, 
         for f in w.fingers:
             if "+" in f and f not in fields:
                 t, g = f.split("+")
-                raise GravError(f"widget '{w.name}' is a {f} pinch, but this GraV has no {t}:{g} pinch targets "
-                                f"(both digits must be free; simulate with --opposition {t}:{g}).")
+                raise GravError(
+                    f"widget '{w.name}' is a {f} pinch, but this GraV has no {t}:{g} pinch targets "
+                    f"(both digits must be free; simulate with --opposition {t}:{g})."
+                )
     used = [f for f in DIGITS if any(f in wf for wf in widget_fingers) and f in fields]
     want_air = any(w.placement in ("air", "any") for w in widgets)
     want_surface = any(w.placement in ("surface", "any") for w in widgets)
@@ -385,12 +432,19 @@ def _build(grav: GraV, widgets: list[Widget], p: dict[str, Any], mesh, patches, 
             if m is None:
                 needs = [w.name for w in widgets if w.placement == "surface"]
                 if needs:
-                    raise GravError(f"widget '{needs[0]}' asks for placement 'surface' but no object mesh is available "
-                                    "(pass mesh=..., or use placement 'air').")
+                    raise GravError(
+                        f"widget '{needs[0]}' asks for placement 'surface' but no object mesh is available "
+                        "(pass mesh=..., or use placement 'air')."
+                    )
                 notes.append("no object mesh is available, so 'any' widgets were placed in the air only")
             else:
-                pt = surface_patches(grav, m, used, contact_tolerance_m=p["contact_tolerance_mm"] / 1000.0,
-                                     obj=_resolve_object(grav) if mesh is None else None)
+                pt = surface_patches(
+                    grav,
+                    m,
+                    used,
+                    contact_tolerance_m=p["contact_tolerance_mm"] / 1000.0,
+                    obj=_resolve_object(grav) if mesh is None else None,
+                )
         _check_time(p, deadline, "the haptic surface patches were computed")
         if pt:
             parts.append(surface_candidates(pt, used, p["max_candidates"]))
@@ -407,8 +461,11 @@ def _build(grav: GraV, widgets: list[Widget], p: dict[str, Any], mesh, patches, 
     shapes, bnotes = parse_forbid(blockers, obj=lambda: _resolve_object(grav))  # the object only for faces blockers
     notes.extend(bnotes)
     all_rest = np.array([rests[f] for f in rests]) if rests else np.zeros((0, 3))
-    d_rest = (np.min(np.linalg.norm(cands.positions[:, None, :] - all_rest[None], axis=2), axis=1)
-              if len(all_rest) and C else np.full(C, np.inf))
+    d_rest = (
+        np.min(np.linalg.norm(cands.positions[:, None, :] - all_rest[None], axis=2), axis=1)
+        if len(all_rest) and C
+        else np.full(C, np.inf)
+    )
     costs = [grav.cost.max()] if len(grav) else [1.0]
     cost_scale = float(max(costs[0], 1e-9))
     lo, hi = p["guarded_band"]
@@ -446,7 +503,6 @@ def _build(grav: GraV, widgets: list[Widget], p: dict[str, Any], mesh, patches, 
         coef.append(w.priority * term)
     if progress:
         progress(2, 3)
-    W = len(widgets)
     s = p["min_spacing_mm"]
     radii = np.array([w.radius_mm for w in widgets], dtype=np.float64)
     min_dist = (s + radii[:, None] + radii[None, :]) / 1000.0  # vectorised (no W^2 Python loop)
@@ -456,8 +512,24 @@ def _build(grav: GraV, widgets: list[Widget], p: dict[str, Any], mesh, patches, 
     for i, w in enumerate(widgets):
         for r in w.after:
             order.append((index[r.widget], i, np.asarray(r.axis, dtype=float), r.gap_mm / 1000.0))
-    model = _Model(widgets, cands, fields, pt, rests, masks, allowed, coef, axes, min_dist, order, cost_scale,
-                   p, shapes, notes, grav=grav)
+    model = _Model(
+        widgets,
+        cands,
+        fields,
+        pt,
+        rests,
+        masks,
+        allowed,
+        coef,
+        axes,
+        min_dist,
+        order,
+        cost_scale,
+        p,
+        shapes,
+        notes,
+        grav=grav,
+    )
     _check_time(p, deadline, "the model was built")
     _add_comovement(model, grav, radii, deadline)
     return model
@@ -625,15 +697,27 @@ def optimize_layout(
     """
     t0 = time.perf_counter()
     ws = coerce_widgets(widgets)
-    given = {"min_spacing_mm": min_spacing_mm, "rest_clearance_mm": rest_clearance_mm, "time_limit_s": time_limit_s,
-             "max_candidates": max_candidates, "voxel_mm": voxel_mm, "reach_tolerance_mm": reach_tolerance_mm,
-             "guarded_band": guarded_band, "max_cost_deg": max_cost_deg,
-             "contact_tolerance_mm": contact_tolerance_mm, "forbid": forbid, "comovement": comovement}
+    given = {
+        "min_spacing_mm": min_spacing_mm,
+        "rest_clearance_mm": rest_clearance_mm,
+        "time_limit_s": time_limit_s,
+        "max_candidates": max_candidates,
+        "voxel_mm": voxel_mm,
+        "reach_tolerance_mm": reach_tolerance_mm,
+        "guarded_band": guarded_band,
+        "max_cost_deg": max_cost_deg,
+        "contact_tolerance_mm": contact_tolerance_mm,
+        "forbid": forbid,
+        "comovement": comovement,
+    }
     for old, value in deprecated.items():
         if old not in DEPRECATED_NAMES:
             raise GravError(f"unknown layout constraint '{str(old)[:60]}'; known: {', '.join(sorted(DEFAULTS))}.")
-        warnings.warn(f"optimize_layout({old}=...) is deprecated; use {DEPRECATED_NAMES[old]}=... (with its unit).",
-                      DeprecationWarning, stacklevel=2)
+        warnings.warn(
+            f"optimize_layout({old}=...) is deprecated; use {DEPRECATED_NAMES[old]}=... (with its unit).",
+            DeprecationWarning,
+            stacklevel=2,
+        )
         given[DEPRECATED_NAMES[old]] = value
     p = _params(given)
     # the time limit covers everything: reading the widgets (above), building the model, solving, and
@@ -666,7 +750,9 @@ def optimize_layout(
     return _assemble(model, res, time.perf_counter() - t0)
 
 
-def _co_moved(model: _Model, k: int, pos: np.ndarray, i: int) -> tuple[list[dict[str, Any]], float | None, dict[str, float]]:
+def _co_moved(
+    model: _Model, k: int, pos: np.ndarray, i: int
+) -> tuple[list[dict[str, Any]], float | None, dict[str, float]]:
     """Co-moved fingertips of widget ``i`` on candidate ``k`` (at its configuration), its Midas risk, its angles."""
     c = model.cands
     src = int(c.source[k]) if c.source is not None else -1
@@ -675,8 +761,9 @@ def _co_moved(model: _Model, k: int, pos: np.ndarray, i: int) -> tuple[list[dict
     return _co_moved_entries(model.comove, model.grav, src, DIGITS[int(c.finger[k])], pos, i)
 
 
-def _co_moved_entries(comove, grav: GraV, src: int, digit: str, pos: np.ndarray, i: int
-                      ) -> tuple[list[dict[str, Any]], float | None, dict[str, float]]:
+def _co_moved_entries(
+    comove, grav: GraV, src: int, digit: str, pos: np.ndarray, i: int
+) -> tuple[list[dict[str, Any]], float | None, dict[str, float]]:
     """``co_moved`` entries, ``midas_risk`` and ``configuration_deg`` of widget ``i`` (positions ``pos``, m)
     whose configuration is GraV row ``src`` of ``digit``."""
     from grav_design.hand.comovement import FLEXION_DOFS
@@ -685,8 +772,11 @@ def _co_moved_entries(comove, grav: GraV, src: int, digit: str, pos: np.ndarray,
 
     q = grav.joint_angles[src].astype(np.float64)
     moving = digits_of(digit)
-    config = {DOFS[d]: round(math.degrees(float(q[d])), 4) for f in moving
-              for d in range(FINGER_DOFS[f].start, FINGER_DOFS[f].stop)}
+    config = {
+        DOFS[d]: round(math.degrees(float(q[d])), 4)
+        for f in moving
+        for d in range(FINGER_DOFS[f].start, FINGER_DOFS[f].stop)
+    }
     if comove is None:
         return [], None, config
     others = [j for j in range(len(pos)) if j != i]
@@ -695,9 +785,14 @@ def _co_moved_entries(comove, grav: GraV, src: int, digit: str, pos: np.ndarray,
         if not moved[0]:
             continue
         d = float(np.min(np.linalg.norm(pos[others] - tip[0], axis=1))) * 1000 if others else None
-        out.append({"finger": g, "tip_mm": [round(float(x) * 1000, 4) for x in tip[0]],
-                    "to_nearest_other_widget_mm": None if d is None else round(d, 3),
-                    "angles_deg": {DOFS[dd]: round(math.degrees(float(a[0, dd])), 4) for dd in FLEXION_DOFS[g]}})
+        out.append(
+            {
+                "finger": g,
+                "tip_mm": [round(float(x) * 1000, 4) for x in tip[0]],
+                "to_nearest_other_widget_mm": None if d is None else round(d, 3),
+                "angles_deg": {DOFS[dd]: round(math.degrees(float(a[0, dd])), 4) for dd in FLEXION_DOFS[g]},
+            }
+        )
     dists = [e["to_nearest_other_widget_mm"] for e in out if e["to_nearest_other_widget_mm"] is not None]
     return out, (min(dists) if dists else None), config
 
@@ -760,20 +855,28 @@ def _assemble(model: _Model, res: PlacementResult, seconds: float) -> Layout:
             d_b = float(model.fields[f].distance_to_boundary(pos[i][None], voxel)[0]) * 1000
         j = int(np.flatnonzero(model.allowed[i] == k)[0])
         co_moved, midas, config = _co_moved(model, k, pos, i)
-        placed.append(PlacedWidget(
-            name=w.name, finger=f,
-            position_mm=[round(float(x) * 1000, 4) for x in pos[i]],
-            normal=[round(float(x), 6) for x in c.normals[k]],
-            cost_deg=round(float(c.cost[k]), 4),
-            to_boundary_mm=round(d_b, 3) if math.isfinite(d_b) else None,
-            to_nearest_widget_mm=None if d_near is None else round(d_near, 3),
-            to_rest_mm=round(d_rest, 3),
-            kind=w.kind, size_mm=list(w.size_mm) if isinstance(w.size_mm, tuple) else w.size_mm,
-            placement="surface" if c.surface[k] else "air", intent=w.intent, priority=w.priority,
-            axis=[round(float(x), 6) for x in model.axes[i][k]],
-            objective_term=float(model.coef[i][j]),
-            co_moved=co_moved, midas_risk=midas, configuration_deg=config,
-        ))
+        placed.append(
+            PlacedWidget(
+                name=w.name,
+                finger=f,
+                position_mm=[round(float(x) * 1000, 4) for x in pos[i]],
+                normal=[round(float(x), 6) for x in c.normals[k]],
+                cost_deg=round(float(c.cost[k]), 4),
+                to_boundary_mm=round(d_b, 3) if math.isfinite(d_b) else None,
+                to_nearest_widget_mm=None if d_near is None else round(d_near, 3),
+                to_rest_mm=round(d_rest, 3),
+                kind=w.kind,
+                size_mm=list(w.size_mm) if isinstance(w.size_mm, tuple) else w.size_mm,
+                placement="surface" if c.surface[k] else "air",
+                intent=w.intent,
+                priority=w.priority,
+                axis=[round(float(x), 6) for x in model.axes[i][k]],
+                objective_term=float(model.coef[i][j]),
+                co_moved=co_moved,
+                midas_risk=midas,
+                configuration_deg=config,
+            )
+        )
     p = model.params
     constraints = {
         "min_spacing_mm": p["min_spacing_mm"],
@@ -790,15 +893,33 @@ def _assemble(model: _Model, res: PlacementResult, seconds: float) -> Layout:
         "max_cost_deg": p["max_cost_deg"],
         "max_cost_deg_per_widget": {w.name: w.max_cost_deg for w in ws if w.max_cost_deg is not None},
         "forbid_blockers": len(model.forbid_shapes),
-        "order": [{"before": ws[b].name, "after": ws[a].name, "axis": [float(x) for x in ax], "gap_mm": g * 1000}
-                  for b, a, ax, g in model.order],
+        "order": [
+            {"before": ws[b].name, "after": ws[a].name, "axis": [float(x) for x in ax], "gap_mm": g * 1000}
+            for b, a, ax, g in model.order
+        ],
         "rest_fingertips_mm": {f: [round(float(x) * 1000, 3) for x in r] for f, r in model.rests.items()},
         "comovement": model.comovement,
-        "comovement_rule": ("centre distance from every co-moved fingertip of another widget's configuration (and "
-                            "along the straight joint-space path to it) >= min_spacing_mm + R"),
+        "comovement_rule": (
+            "centre distance from every co-moved fingertip of another widget's configuration (and "
+            "along the straight joint-space path to it) >= min_spacing_mm + R"
+        ),
     }
-    stats = {"pairs": int(sum(len(a) for a in model.allowed)), "pairs_after_pruning": int(res.pairs_kept),
-             "milp_rounds": int(res.iterations), "bound": res.bound}
+    stats = {
+        "pairs": int(sum(len(a) for a in model.allowed)),
+        "pairs_after_pruning": int(res.pairs_kept),
+        "milp_rounds": int(res.iterations),
+        "bound": res.bound,
+    }
     assert res.objective is not None, "only a feasible result is assembled, and it has an objective"
-    return Layout(placed, float(res.objective), bool(res.optimal), res.gap, round(seconds, 4), constraints,
-                  res.method, res.status, list(model.notes), stats)
+    return Layout(
+        placed,
+        float(res.objective),
+        bool(res.optimal),
+        res.gap,
+        round(seconds, 4),
+        constraints,
+        res.method,
+        res.status,
+        list(model.notes),
+        stats,
+    )

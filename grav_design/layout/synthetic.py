@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from grav_design.grav import GraV
-from grav_design.hand.names import FINGERS, FINGER_DOFS, N_DOFS
+from grav_design.hand.names import FINGER_DOFS, FINGERS, N_DOFS
 
 # finger base (m), segment lengths (m), rest angles (deg): plausible adult proportions
 _BASES = {
@@ -92,8 +92,12 @@ def synthetic_grav(
         fing_all.append(np.full(int(keep.sum()), f, np.int8))
         ang_all.append(ang[keep])
     meta = {
-        "object": {"name": "synthetic-box" if with_box else "none", "hash": "synthetic", "units": "m",
-                   "source": "builtin:synthetic"},
+        "object": {
+            "name": "synthetic-box" if with_box else "none",
+            "hash": "synthetic",
+            "units": "m",
+            "source": "builtin:synthetic",
+        },
         "grasp": {"template": "synthetic", "roles": {f: ("free" if f in fingers else "grasping") for f in FINGERS}},
         "step_deg": float(step_deg),
         "backend": "synthetic",

@@ -12,7 +12,6 @@ defaults. See ``docs/layout.md``.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from pathlib import Path
@@ -94,16 +93,23 @@ class Widget(BaseModel):
                 a, _, b = f.partition("+")
                 for d in (a, b):
                     if d not in FINGERS:
-                        raise ValueError(f"unknown digit {quote(d)} in the pinch {quote(f)} (digits are {', '.join(FINGERS)})")
+                        raise ValueError(
+                            f"unknown digit {quote(d)} in the pinch {quote(f)} (digits are {', '.join(FINGERS)})"
+                        )
                 if a == b:
-                    raise ValueError(f"the pinch {quote(f)} names the {a} twice; a pinch needs the thumb and one finger")
+                    raise ValueError(
+                        f"the pinch {quote(f)} names the {a} twice; a pinch needs the thumb and one finger"
+                    )
                 if "thumb" not in (a, b):
-                    raise ValueError(f"the pinch {quote(f)} has no thumb (pinches are thumb+index, thumb+middle, "
-                                     "thumb+ring, thumb+little)")
+                    raise ValueError(
+                        f"the pinch {quote(f)} has no thumb (pinches are thumb+index, thumb+middle, "
+                        "thumb+ring, thumb+little)"
+                    )
                 f = f"thumb+{b if a == 'thumb' else a}"
             elif f not in FINGERS:
-                raise ValueError(f"unknown finger {quote(f)} (fingers are {', '.join(FINGERS)}, or a pinch such as "
-                                 "thumb+index)")
+                raise ValueError(
+                    f"unknown finger {quote(f)} (fingers are {', '.join(FINGERS)}, or a pinch such as thumb+index)"
+                )
             out.append(f)
         return list(dict.fromkeys(out))
 
@@ -119,7 +125,9 @@ class Widget(BaseModel):
             if isinstance(r, str):
                 r = {"widget": r}
             elif not isinstance(r, (dict, OrderRule)):
-                raise ValueError('each entry is a widget name or a rule {"widget": name, "axis": [x, y, z], "gap_mm": g}')
+                raise ValueError(
+                    'each entry is a widget name or a rule {"widget": name, "axis": [x, y, z], "gap_mm": g}'
+                )
             out.append(r)
         return out
 
@@ -135,7 +143,9 @@ class Widget(BaseModel):
             if not isinstance(s, tuple):
                 raise ValueError("a slider's size_mm must be [length, width] in mm")
             if not all(math.isfinite(x) and 0 < x <= MAX_SIZE_MM for x in s) or s[0] < s[1]:
-                raise ValueError(f"a slider's size_mm must be [length, width] with {MAX_SIZE_MM:g} >= length >= width > 0")
+                raise ValueError(
+                    f"a slider's size_mm must be [length, width] with {MAX_SIZE_MM:g} >= length >= width > 0"
+                )
         else:
             if isinstance(s, tuple):
                 raise ValueError(f"a {self.kind}'s size_mm is one diameter in mm ([length, width] is for sliders)")
@@ -236,13 +246,17 @@ def parse_widgets(data: Any, source: str = "widget list") -> list[Widget]:
     for k, o in enumerate(wf.order):
         for role in ("before", "after"):
             if getattr(o, role) not in by_name:
-                raise GravError(f"{source}: order rule {k + 1} names an unknown widget {quote(getattr(o, role))} as '{role}'.")
+                raise GravError(
+                    f"{source}: order rule {k + 1} names an unknown widget {quote(getattr(o, role))} as '{role}'."
+                )
         if o.before == o.after:
             raise GravError(f"{source}: order rule {k + 1} puts {quote(o.before)} before itself.")
         try:
             rule = OrderRule(widget=o.before, axis=o.axis, gap_mm=o.gap_mm)
         except ValidationError as exc:
-            raise GravError(f"{source}: order rule {k + 1}: {exc.errors()[0]['msg'].removeprefix('Value error, ')}.") from None
+            raise GravError(
+                f"{source}: order rule {k + 1}: {exc.errors()[0]['msg'].removeprefix('Value error, ')}."
+            ) from None
         by_name[o.after].after.append(rule)
     for w in widgets:
         for r in w.after:

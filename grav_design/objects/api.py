@@ -6,7 +6,7 @@ import os
 from pathlib import Path
 
 from grav_design.errors import GravError
-from grav_design.objects.builtin import BUILTIN_OBJECTS, _ALIASES, builtin_object
+from grav_design.objects.builtin import _ALIASES, BUILTIN_OBJECTS, builtin_object
 from grav_design.objects.loader import MESH_FORMATS, check_units, load_object
 from grav_design.objects.types import GraspObject
 
@@ -16,7 +16,7 @@ def parse_builtin_spec(text: str) -> tuple[str, dict[str, float]] | None:
     ``("cylinder", {"radius_mm": 20.0, "height_mm": 100.0})``; None if it names no built-in."""
     s = text.strip()
     if s.lower().startswith("builtin:"):
-        s = s[len("builtin:"):]
+        s = s[len("builtin:") :]
     name, _, rest = s.partition(":")
     key = _ALIASES.get(name.strip().lower(), name.strip().lower())
     if key not in BUILTIN_OBJECTS:

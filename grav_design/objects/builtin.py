@@ -35,6 +35,7 @@ MM = 0.001
 # construction helpers (millimetres)
 # --------------------------------------------------------------------------------------
 
+
 def _m3d():
     import manifold3d
 
@@ -125,7 +126,7 @@ def _assemble(groups: dict[str, Any]):
     label = np.full(len(faces), -1, dtype=np.int64)
     names = list(groups)
     for k, oid in enumerate(run_id):
-        label[run_index[k]: run_index[k + 1]] = names.index(tagged[int(oid)])
+        label[run_index[k] : run_index[k + 1]] = names.index(tagged[int(oid)])
     mesh = trimesh.Trimesh(vertices=vertices, faces=faces, process=False, validate=False)
     # manifold output is already merged; this only fixes the orientation bookkeeping
     mesh.fix_normals()
@@ -175,6 +176,7 @@ def _rounded_plate_outline(right: list[tuple[float, float]], end_radius: float =
 # the objects
 # --------------------------------------------------------------------------------------
 
+
 def _knife() -> dict:
     # 8-inch chef's knife (e.g. Victorinox Fibrox Pro 8"): blade 200 mm long, 45 mm high at
     # the heel, 2 mm thick; handle about 110 x 22 x 16 mm.
@@ -184,27 +186,58 @@ def _knife() -> dict:
     blade = _extrude_xz(blade_pts, 2.0)
     mesh, groups = _assemble({"handle": handle, "blade": blade})
     frames = [
-        _frame("handle", "handle", (-55.0, 0.0, 0.0), (1, 0, 0), (0, -1, 0), 16.0,
-               ("medium_wrap", "index_finger_extension", "small_diameter"),
-               "power grip on the middle of the handle; blade edge down (-Z), index towards the blade"),
-        _frame("blade_pinch", "tip", (12.0, 0.0, -6.0), (1, 0, 0), (0, -1, 0), 2.0,
-               ("palmar_pinch", "lateral", "tip_pinch"),
-               "chef's pinch grip: thumb and index pinch the blade just ahead of the handle"),
+        _frame(
+            "handle",
+            "handle",
+            (-55.0, 0.0, 0.0),
+            (1, 0, 0),
+            (0, -1, 0),
+            16.0,
+            ("medium_wrap", "index_finger_extension", "small_diameter"),
+            "power grip on the middle of the handle; blade edge down (-Z), index towards the blade",
+        ),
+        _frame(
+            "blade_pinch",
+            "tip",
+            (12.0, 0.0, -6.0),
+            (1, 0, 0),
+            (0, -1, 0),
+            2.0,
+            ("palmar_pinch", "lateral", "tip_pinch"),
+            "chef's pinch grip: thumb and index pinch the blade just ahead of the handle",
+        ),
     ]
     return dict(
-        mesh=mesh, face_groups=groups, frames=frames,
+        mesh=mesh,
+        face_groups=groups,
+        frames=frames,
         description="chef's knife, 200 mm blade, 110 mm handle (22 x 16 mm)",
         size_mm=(310.0, 16.0, 48.0),
     )
 
 
 def _cutlery_frames(head: str) -> list[GraspFrame]:
-    """"handle" (eating grip) and "neck" (pinch) frames of a fork or spoon lying along +X."""
+    """ "handle" (eating grip) and "neck" (pinch) frames of a fork or spoon lying along +X."""
     return [
-        _frame("handle", "stem", (60.0, 0.0, 0.0), (1, 0, 0), (0, 0, 1), 3.0,
-               description=f"eating grip on the handle, {head} forward (+X), top face (+Z) towards the palm"),
-        _frame("neck", "stem", (112.0, 0.0, 0.0), (1, 0, 0), (0, 0, 1), 3.0,
-               ("tip_pinch", "palmar_pinch", "tripod"), f"pinch on the narrow neck behind the {head}"),
+        _frame(
+            "handle",
+            "stem",
+            (60.0, 0.0, 0.0),
+            (1, 0, 0),
+            (0, 0, 1),
+            3.0,
+            description=f"eating grip on the handle, {head} forward (+X), top face (+Z) towards the palm",
+        ),
+        _frame(
+            "neck",
+            "stem",
+            (112.0, 0.0, 0.0),
+            (1, 0, 0),
+            (0, 0, 1),
+            3.0,
+            ("tip_pinch", "palmar_pinch", "tripod"),
+            f"pinch on the narrow neck behind the {head}",
+        ),
     ]
 
 
@@ -216,8 +249,13 @@ def _fork() -> dict:
     tines = [_box((148.0, c - 2.0, -1.25), (190.0, c + 2.0, 1.25)) for c in (-10.5, -3.5, 3.5, 10.5)]
     mesh, groups = _assemble({"handle": handle, "tines": tines})
     frames = _cutlery_frames("head")
-    return dict(mesh=mesh, face_groups=groups, frames=frames,
-                description="dinner fork, 190 mm, four tines, flat 3 mm handle", size_mm=(190.0, 25.0, 3.0))
+    return dict(
+        mesh=mesh,
+        face_groups=groups,
+        frames=frames,
+        description="dinner fork, 190 mm, four tines, flat 3 mm handle",
+        size_mm=(190.0, 25.0, 3.0),
+    )
 
 
 def _spoon() -> dict:
@@ -230,8 +268,13 @@ def _spoon() -> dict:
     bowl = outer - inner
     mesh, groups = _assemble({"handle": handle, "bowl": bowl})
     frames = _cutlery_frames("bowl")
-    return dict(mesh=mesh, face_groups=groups, frames=frames,
-                description="table spoon, 180 mm, bowl 60 x 40 x 8 mm", size_mm=(180.0, 40.0, 8.0))
+    return dict(
+        mesh=mesh,
+        face_groups=groups,
+        frames=frames,
+        description="table spoon, 180 mm, bowl 60 x 40 x 8 mm",
+        size_mm=(180.0, 40.0, 8.0),
+    )
 
 
 def _spatula() -> dict:
@@ -246,14 +289,34 @@ def _spatula() -> dict:
     blade = _extrude(blade_pts, 2.0)
     mesh, groups = _assemble({"handle": handle, "neck": neck, "blade": blade})
     frames = [
-        _frame("handle", "handle", (65.0, 0.0, 0.0), (1, 0, 0), (0, -1, 0), 24.0,
-               ("medium_wrap", "index_finger_extension", "small_diameter"),
-               "power grip on the handle, blade flat and forward (+X), thumb on top (+Z)"),
-        _frame("neck", "stem", (170.0, 0.0, 0.0), (1, 0, 0), (0, 0, 1), 3.0,
-               ("palmar_pinch", "lateral", "tripod"), "pinch on the flat neck"),
+        _frame(
+            "handle",
+            "handle",
+            (65.0, 0.0, 0.0),
+            (1, 0, 0),
+            (0, -1, 0),
+            24.0,
+            ("medium_wrap", "index_finger_extension", "small_diameter"),
+            "power grip on the handle, blade flat and forward (+X), thumb on top (+Z)",
+        ),
+        _frame(
+            "neck",
+            "stem",
+            (170.0, 0.0, 0.0),
+            (1, 0, 0),
+            (0, 0, 1),
+            3.0,
+            ("palmar_pinch", "lateral", "tripod"),
+            "pinch on the flat neck",
+        ),
     ]
-    return dict(mesh=mesh, face_groups=groups, frames=frames,
-                description="kitchen turner, 300 mm, blade 100 x 80 mm", size_mm=(300.0, 80.0, 18.0))
+    return dict(
+        mesh=mesh,
+        face_groups=groups,
+        frames=frames,
+        description="kitchen turner, 300 mm, blade 100 x 80 mm",
+        size_mm=(300.0, 80.0, 18.0),
+    )
 
 
 def _vessel(radius: float, height: float, wall: float, base: float):
@@ -263,12 +326,28 @@ def _vessel(radius: float, height: float, wall: float, base: float):
 
 
 def _vessel_frames(radius: float, height: float, wall: float, rim_depth: float) -> list[GraspFrame]:
-    """"body" wrap and "rim" pinch frames of a vessel whose handle is on +X."""
+    """ "body" wrap and "rim" pinch frames of a vessel whose handle is on +X."""
     return [
-        _frame("body", "body", (0.0, 0.0, height / 2), (0, 0, 1), (-1, 0, 0), 2 * radius, ("large_diameter",),
-               "wrap around the body opposite the handle"),
-        _frame("rim", "rim", (-(radius - wall / 2), 0.0, height - rim_depth), (0, 1, 0), (0, 0, 1), wall,
-               ("palmar_pinch", "tip_pinch", "lateral"), "pinch on the rim opposite the handle"),
+        _frame(
+            "body",
+            "body",
+            (0.0, 0.0, height / 2),
+            (0, 0, 1),
+            (-1, 0, 0),
+            2 * radius,
+            ("large_diameter",),
+            "wrap around the body opposite the handle",
+        ),
+        _frame(
+            "rim",
+            "rim",
+            (-(radius - wall / 2), 0.0, height - rim_depth),
+            (0, 1, 0),
+            (0, 0, 1),
+            wall,
+            ("palmar_pinch", "tip_pinch", "lateral"),
+            "pinch on the rim opposite the handle",
+        ),
     ]
 
 
@@ -281,12 +360,24 @@ def _pitcher() -> dict:
     bottom = _box((63.0, -12.5, 60.0), (104.0, 12.5, 76.0))
     mesh, groups = _assemble({"body": body, "handle": [bar, top, bottom]})
     frames = [
-        _frame("handle", "handle", (100.0, 0.0, 125.0), (0, 0, 1), (1, 0, 0), 16.0,
-               ("medium_wrap", "hook", "small_diameter"),
-               "wrap on the vertical grip bar, index at the top, fingers through the gap"),
+        _frame(
+            "handle",
+            "handle",
+            (100.0, 0.0, 125.0),
+            (0, 0, 1),
+            (1, 0, 0),
+            16.0,
+            ("medium_wrap", "hook", "small_diameter"),
+            "wrap on the vertical grip bar, index at the top, fingers through the gap",
+        ),
     ] + _vessel_frames(65.0, 220.0, 3.0, 4.0)[1:]  # a 130 mm body is too wide to wrap one-handed
-    return dict(mesh=mesh, face_groups=groups, frames=frames,
-                description="water pitcher, 130 mm diameter, 220 mm tall, D handle", size_mm=(173.0, 130.0, 220.0))
+    return dict(
+        mesh=mesh,
+        face_groups=groups,
+        frames=frames,
+        description="water pitcher, 130 mm diameter, 220 mm tall, D handle",
+        size_mm=(173.0, 130.0, 220.0),
+    )
 
 
 def _mug() -> dict:
@@ -300,33 +391,75 @@ def _mug() -> dict:
     handle = ring.rotate((90.0, 0.0, 0.0)).rotate((0.0, 90.0, 0.0)).translate((38.0, 0.0, 50.0))
     mesh, groups = _assemble({"body": body, "handle": handle})
     frames = [
-        _frame("handle", "handle", (68.0, 0.0, 50.0), (0, 0, 1), (1, 0, 0), 12.0,
-               ("hook", "small_diameter", "lateral"),
-               "fingers through the ring handle, index at the top"),
+        _frame(
+            "handle",
+            "handle",
+            (68.0, 0.0, 50.0),
+            (0, 0, 1),
+            (1, 0, 0),
+            12.0,
+            ("hook", "small_diameter", "lateral"),
+            "fingers through the ring handle, index at the top",
+        ),
     ] + _vessel_frames(41.0, 95.0, 4.0, 3.0)
-    return dict(mesh=mesh, face_groups=groups, frames=frames,
-                description="11 oz mug, 82 mm diameter, 95 mm tall, ring handle", size_mm=(115.0, 82.0, 95.0))
+    return dict(
+        mesh=mesh,
+        face_groups=groups,
+        frames=frames,
+        description="11 oz mug, 82 mm diameter, 95 mm tall, ring handle",
+        size_mm=(115.0, 82.0, 95.0),
+    )
 
 
 def _screwdriver() -> dict:
     # PH2 x 100 screwdriver (e.g. Wera Kraftform 350 PH2 x 100): handle 100 mm x 32 mm,
     # ferrule 16 mm, shaft 6 mm x 100 mm, overall about 208 mm.
-    profile = [(0.0, 0.0), (14.0, 0.0), (16.0, 5.0), (16.0, 95.0), (8.0, 102.0), (8.0, 110.0),
-               (3.0, 110.0), (3.0, 200.0), (1.0, 208.0), (0.0, 208.0)]
+    profile = [
+        (0.0, 0.0),
+        (14.0, 0.0),
+        (16.0, 5.0),
+        (16.0, 95.0),
+        (8.0, 102.0),
+        (8.0, 110.0),
+        (3.0, 110.0),
+        (3.0, 200.0),
+        (1.0, 208.0),
+        (0.0, 208.0),
+    ]
     whole = _revolve(profile, 96).rotate((0.0, 90.0, 0.0))  # axis +Z -> +X
     cut = 104.0
     handle = whole.trim_by_plane((-1.0, 0.0, 0.0), -cut)
     shaft = whole.trim_by_plane((1.0, 0.0, 0.0), cut - 0.5)
     mesh, groups = _assemble({"handle": handle, "shaft": shaft})
     frames = [
-        _frame("handle", "handle", (50.0, 0.0, 0.0), (1, 0, 0), (0, -1, 0), 32.0,
-               ("medium_wrap", "large_diameter", "small_diameter"),
-               "power grip on the handle, shaft leaving between thumb and index (+X)"),
-        _frame("shaft", "stem", (160.0, 0.0, 0.0), (1, 0, 0), (0, -1, 0), 6.0,
-               ("tripod", "tip_pinch", "palmar_pinch"), "guiding pinch on the shaft"),
+        _frame(
+            "handle",
+            "handle",
+            (50.0, 0.0, 0.0),
+            (1, 0, 0),
+            (0, -1, 0),
+            32.0,
+            ("medium_wrap", "large_diameter", "small_diameter"),
+            "power grip on the handle, shaft leaving between thumb and index (+X)",
+        ),
+        _frame(
+            "shaft",
+            "stem",
+            (160.0, 0.0, 0.0),
+            (1, 0, 0),
+            (0, -1, 0),
+            6.0,
+            ("tripod", "tip_pinch", "palmar_pinch"),
+            "guiding pinch on the shaft",
+        ),
     ]
-    return dict(mesh=mesh, face_groups=groups, frames=frames,
-                description="PH2 screwdriver, 100 mm handle (32 mm), 100 mm shaft", size_mm=(208.0, 32.0, 32.0))
+    return dict(
+        mesh=mesh,
+        face_groups=groups,
+        frames=frames,
+        description="PH2 screwdriver, 100 mm handle (32 mm), 100 mm shaft",
+        size_mm=(208.0, 32.0, 32.0),
+    )
 
 
 def _power_drill() -> dict:
@@ -341,14 +474,17 @@ def _power_drill() -> dict:
     bottom = top - grip_len * up
     # motor housing along +X, 60 mm diameter, its rear (behind the grip) tapering to 40 mm
     # so the web of the thumb fits under it
-    housing = _revolve([(0.0, -25.0), (20.0, -25.0), (30.0, 0.0), (30.0, 100.0), (0.0, 100.0)], 96).rotate((0.0, 90.0, 0.0))
+    housing = _revolve([(0.0, -25.0), (20.0, -25.0), (30.0, 0.0), (30.0, 100.0), (0.0, 100.0)], 96).rotate(
+        (0.0, 90.0, 0.0)
+    )
     chuck = _cyl_x(98.0, 160.0, 19.0, 19.0)
     # cylinder along z, semi-axis 24 along x (front-back), 18 along y; Ry(15) tilts z to `up`
     grip = _cyl_z(grip_len, 24.0, 18.0).rotate((0.0, 15.0, 0.0)).translate(tuple(bottom))
     trigger = _box((8.0, -5.0, -48.0), (24.0, 5.0, -30.0))
     battery = _box((-80.0, -38.0, -185.0), (30.0, 38.0, -125.0))
-    mesh, groups = _assemble({"housing": housing, "chuck": chuck, "handle": grip,
-                              "trigger": trigger, "battery": battery})
+    mesh, groups = _assemble(
+        {"housing": housing, "chuck": chuck, "handle": grip, "trigger": trigger, "battery": battery}
+    )
     back = np.array([-np.cos(rake), 0.0, np.sin(rake)])  # perpendicular to the grip, backwards
     approach = back + np.array([0.0, -1.0, 0.0])
     approach /= np.linalg.norm(approach)
@@ -357,13 +493,34 @@ def _power_drill() -> dict:
     width = 2.0 / np.sqrt(ca**2 / 24.0**2 + sa**2 / 18.0**2)
     origin = top - (5.0 + 77.5) / np.cos(rake) * up  # middle of the clear grip, z = -77.5 mm
     frames = [
-        _frame("handle", "handle", origin, up, approach, width, ("medium_wrap", "large_diameter"),
-               "pistol grip: little finger at the battery, index on the trigger, palm at the back-right"),
-        _frame("housing", "body", (30.0, 0.0, 0.0), (1, 0, 0), (0, 0, 1), 60.0, ("large_diameter",),
-               "overhand support grip on the motor housing"),
+        _frame(
+            "handle",
+            "handle",
+            origin,
+            up,
+            approach,
+            width,
+            ("medium_wrap", "large_diameter"),
+            "pistol grip: little finger at the battery, index on the trigger, palm at the back-right",
+        ),
+        _frame(
+            "housing",
+            "body",
+            (30.0, 0.0, 0.0),
+            (1, 0, 0),
+            (0, 0, 1),
+            60.0,
+            ("large_diameter",),
+            "overhand support grip on the motor housing",
+        ),
     ]
-    return dict(mesh=mesh, face_groups=groups, frames=frames,
-                description="18 V drill/driver, pistol grip, battery pack", size_mm=(240.0, 76.0, 215.0))
+    return dict(
+        mesh=mesh,
+        face_groups=groups,
+        frames=frames,
+        description="18 V drill/driver, pistol grip, battery pack",
+        size_mm=(240.0, 76.0, 215.0),
+    )
 
 
 def _hammer() -> dict:
@@ -376,14 +533,34 @@ def _hammer() -> dict:
     claw = _box((304.0, -10.0, 39.0), (328.0, 10.0, 70.0))
     mesh, groups = _assemble({"handle": handle, "head": [block, face, claw]})
     frames = [
-        _frame("handle", "handle", (70.0, 0.0, 0.0), (1, 0, 0), (0, -1, 0), 24.0,
-               ("medium_wrap", "small_diameter", "index_finger_extension"),
-               "power grip near the end of the handle, face down (-Z), head towards the index"),
-        _frame("choke", "handle", (220.0, 0.0, 0.0), (1, 0, 0), (0, -1, 0), 24.0,
-               ("medium_wrap", "small_diameter"), "choked-up grip close to the head"),
+        _frame(
+            "handle",
+            "handle",
+            (70.0, 0.0, 0.0),
+            (1, 0, 0),
+            (0, -1, 0),
+            24.0,
+            ("medium_wrap", "small_diameter", "index_finger_extension"),
+            "power grip near the end of the handle, face down (-Z), head towards the index",
+        ),
+        _frame(
+            "choke",
+            "handle",
+            (220.0, 0.0, 0.0),
+            (1, 0, 0),
+            (0, -1, 0),
+            24.0,
+            ("medium_wrap", "small_diameter"),
+            "choked-up grip close to the head",
+        ),
     ]
-    return dict(mesh=mesh, face_groups=groups, frames=frames,
-                description="16 oz claw hammer, 330 mm", size_mm=(330.0, 29.0, 135.0))
+    return dict(
+        mesh=mesh,
+        face_groups=groups,
+        frames=frames,
+        description="16 oz claw hammer, 330 mm",
+        size_mm=(330.0, 29.0, 135.0),
+    )
 
 
 def _check_mm(name: str, value: Any, lo: float = 1.0, hi: float = 2000.0) -> float:
@@ -405,12 +582,24 @@ def _cylinder(radius_mm: float = 20.0, height_mm: float = 120.0) -> dict:
     body = m.Manifold.cylinder(h, r, r, 128).translate((0.0, 0.0, -h / 2))
     mesh, _ = _assemble({"body": body})
     frames = [
-        _frame("body", "body", (0.0, 0.0, 0.0), (0, 0, 1), (0, -1, 0), 2 * r,
-               description="wrap around the middle of the side, axis +Z"),
+        _frame(
+            "body",
+            "body",
+            (0.0, 0.0, 0.0),
+            (0, 0, 1),
+            (0, -1, 0),
+            2 * r,
+            description="wrap around the middle of the side, axis +Z",
+        ),
     ]
-    return dict(mesh=mesh, face_groups=_normal_groups(mesh, 2), frames=frames,
-                description=f"cylinder, {2 * r:g} mm diameter, {h:g} mm tall", size_mm=(2 * r, 2 * r, h),
-                params={"radius_mm": r, "height_mm": h})
+    return dict(
+        mesh=mesh,
+        face_groups=_normal_groups(mesh, 2),
+        frames=frames,
+        description=f"cylinder, {2 * r:g} mm diameter, {h:g} mm tall",
+        size_mm=(2 * r, 2 * r, h),
+        params={"radius_mm": r, "height_mm": h},
+    )
 
 
 def _box_object(x_mm: float = 50.0, y_mm: float = 25.0, z_mm: float = 170.0) -> dict:
@@ -424,12 +613,24 @@ def _box_object(x_mm: float = 50.0, y_mm: float = 25.0, z_mm: float = 170.0) -> 
     axis = np.eye(3)[long_ax]
     approach = np.eye(3)[thin_ax]
     frames = [
-        _frame("body", "body", (0.0, 0.0, 0.0), axis, approach, size[thin_ax],
-               description="wrap across the thinnest side, palm on a broad face, along the longest edge"),
+        _frame(
+            "body",
+            "body",
+            (0.0, 0.0, 0.0),
+            axis,
+            approach,
+            size[thin_ax],
+            description="wrap across the thinnest side, palm on a broad face, along the longest edge",
+        ),
     ]
-    return dict(mesh=mesh, face_groups=_normal_groups(mesh, 2), frames=frames,
-                description=f"box, {size[0]:g} x {size[1]:g} x {size[2]:g} mm", size_mm=tuple(size),
-                params={"x_mm": size[0], "y_mm": size[1], "z_mm": size[2]})
+    return dict(
+        mesh=mesh,
+        face_groups=_normal_groups(mesh, 2),
+        frames=frames,
+        description=f"box, {size[0]:g} x {size[1]:g} x {size[2]:g} mm",
+        size_mm=tuple(size),
+        params={"x_mm": size[0], "y_mm": size[1], "z_mm": size[2]},
+    )
 
 
 _BUILDERS: dict[str, Callable[..., dict]] = {
@@ -461,7 +662,7 @@ _ALIASES = {"drill": "power_drill", "power-drill": "power_drill", "powerdrill": 
 def _resolve_name(name: str) -> str:
     key = str(name).strip().lower()
     if key.startswith("builtin:"):
-        key = key[len("builtin:"):]
+        key = key[len("builtin:") :]
     key = _ALIASES.get(key, key)
     if key not in _BUILDERS:
         raise GravError(f"unknown built-in object '{name}'; built-ins are: {', '.join(BUILTIN_OBJECTS)}.")
@@ -519,7 +720,12 @@ def builtin_object(name: str, **params: float) -> GraspObject:
 
 def builtin_size_mm(name: str) -> tuple[float, float, float]:
     """Documented bounding-box size (x, y, z) in mm of a built-in with default parameters."""
-    x, y, z = (float(v) for v in _build(_resolve_name(name), tuple(sorted(BUILTIN_PARAMS.get(_resolve_name(name), {}).items())))["size_mm"])
+    x, y, z = (
+        float(v)
+        for v in _build(_resolve_name(name), tuple(sorted(BUILTIN_PARAMS.get(_resolve_name(name), {}).items())))[
+            "size_mm"
+        ]
+    )
     return x, y, z
 
 
@@ -528,14 +734,16 @@ def list_builtin() -> list[dict[str, Any]]:
     out = []
     for name in BUILTIN_OBJECTS:
         obj = builtin_object(name)
-        out.append({
-            "name": name,
-            "description": obj.description,
-            "size_mm": [round(float(v), 1) for v in obj.size_mm],
-            "frames": [f.name for f in obj.frames.values()],
-            "watertight": obj.watertight,
-            "faces": int(len(obj.mesh.faces)),
-            "face_groups": list(obj.face_groups),
-            "params": dict(BUILTIN_PARAMS.get(name, {})),
-        })
+        out.append(
+            {
+                "name": name,
+                "description": obj.description,
+                "size_mm": [round(float(v), 1) for v in obj.size_mm],
+                "frames": [f.name for f in obj.frames.values()],
+                "watertight": obj.watertight,
+                "faces": int(len(obj.mesh.faces)),
+                "face_groups": list(obj.face_groups),
+                "params": dict(BUILTIN_PARAMS.get(name, {})),
+            }
+        )
     return out

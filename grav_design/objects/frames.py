@@ -137,7 +137,11 @@ def _clusters_2d(pts: np.ndarray, link: float) -> list[np.ndarray]:
         return []
     pairs = cKDTree(pts).query_pairs(link, output_type="ndarray")
     n = len(pts)
-    g = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n)) if len(pairs) else coo_matrix((n, n))
+    g = (
+        coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+        if len(pairs)
+        else coo_matrix((n, n))
+    )
     k, lab = connected_components(g, directed=False)
     return [np.flatnonzero(lab == i) for i in range(k)]
 
@@ -222,8 +226,10 @@ def handle_frames(mesh, n_samples: int | None = None, slab_m: float = 0.004) -> 
         origin = cc + ((0.5 * (ext_lo + ext_hi) - cc) @ axis) * axis  # on the run's centre line
         origin = 0.5 * (ext_lo + ext_hi) - ((0.5 * (ext_lo + ext_hi) - origin) @ axis) * axis
         # duplicates: a run found along another slab axis, or a part of a longer one
-        if any(np.linalg.norm(np.cross(f.origin - origin, f.axis)) < 0.02 and abs(float(f.axis @ axis)) > 0.8
-               for f in frames):
+        if any(
+            np.linalg.norm(np.cross(f.origin - origin, f.axis)) < 0.02 and abs(float(f.axis @ axis)) > 0.8
+            for f in frames
+        ):
             continue
         rest = np.ones(len(pts), bool)
         rest[members] = False
@@ -246,11 +252,22 @@ def handle_frames(mesh, n_samples: int | None = None, slab_m: float = 0.004) -> 
         other = np.cross(axis, appr)
         breadth = float((pts[mid] @ other).max() - (pts[mid] @ other).min())
         name = "handle" if not frames else f"handle_{len(frames) + 1}"
-        desc = (f"automatic: bar-like part found from the shape ({width * 1000:.0f} x {breadth * 1000:.0f} mm "
-                f"cross-section, {length * 1000:.0f} mm long); palm on the side away from the rest of the object")
-        frames.append(GraspFrame(name=name, kind="handle", origin=origin, axis=axis, approach=appr,
-                                 width_m=max(width, 1e-4), templates=templates_for_width(width, "handle"),
-                                 description=desc))
+        desc = (
+            f"automatic: bar-like part found from the shape ({width * 1000:.0f} x {breadth * 1000:.0f} mm "
+            f"cross-section, {length * 1000:.0f} mm long); palm on the side away from the rest of the object"
+        )
+        frames.append(
+            GraspFrame(
+                name=name,
+                kind="handle",
+                origin=origin,
+                axis=axis,
+                approach=appr,
+                width_m=max(width, 1e-4),
+                templates=templates_for_width(width, "handle"),
+                description=desc,
+            )
+        )
         if len(frames) >= 2:
             break
     return frames
@@ -322,8 +339,14 @@ def auto_frames(mesh, n_samples: int = 4000, slab_m: float | None = None) -> lis
         if (centre - origin) @ appr > 0:
             appr = -appr
         return GraspFrame(
-            name=name, kind=kind, origin=origin, axis=axis, approach=appr,
-            width_m=max(width, 1e-4), templates=templates_for_width(width, kind), description=desc,
+            name=name,
+            kind=kind,
+            origin=origin,
+            axis=axis,
+            approach=appr,
+            width_m=max(width, 1e-4),
+            templates=templates_for_width(width, kind),
+            description=desc,
         )
 
     frames: list[GraspFrame] = []
@@ -353,8 +376,11 @@ def auto_frames(mesh, n_samples: int = 4000, slab_m: float | None = None) -> lis
     pca_handle = next((f for f in frames if f.name == "handle"), None)
     bars = []
     for bar in handle_frames(mesh):
-        if pca_handle is not None and abs(float(bar.axis @ pca_handle.axis)) > 0.8 and \
-                np.linalg.norm(np.cross(bar.origin - pca_handle.origin, pca_handle.axis)) < 0.02:
+        if (
+            pca_handle is not None
+            and abs(float(bar.axis @ pca_handle.axis)) > 0.8
+            and np.linalg.norm(np.cross(bar.origin - pca_handle.origin, pca_handle.axis)) < 0.02
+        ):
             continue  # the principal-axis handle already
         bars.append(bar)
     # a bar that sticks out sideways from the rest of a bulky object (a mug's handle next to its
@@ -370,15 +396,33 @@ def auto_frames(mesh, n_samples: int = 4000, slab_m: float | None = None) -> lis
         else:
             n_grip += 1
             name = "grip" if n_grip == 1 else f"grip_{n_grip}"
-        out.append(GraspFrame(name=name, kind="handle", origin=bar.origin, axis=bar.axis, approach=bar.approach,
-                              width_m=bar.width_m, templates=bar.templates, description=bar.description))
+        out.append(
+            GraspFrame(
+                name=name,
+                kind="handle",
+                origin=bar.origin,
+                axis=bar.axis,
+                approach=bar.approach,
+                width_m=bar.width_m,
+                templates=bar.templates,
+                description=bar.description,
+            )
+        )
     if first:
         if pca_handle is not None:  # the principal-axis run was the bulky body: keep it as a grip
             n_grip += 1
-            frames = [GraspFrame(name="grip" if n_grip == 1 else f"grip_{n_grip}", kind="handle",
-                                 origin=pca_handle.origin, axis=pca_handle.axis, approach=pca_handle.approach,
-                                 width_m=pca_handle.width_m, templates=pca_handle.templates,
-                                 description=pca_handle.description)] + frames[1:]
+            frames = [
+                GraspFrame(
+                    name="grip" if n_grip == 1 else f"grip_{n_grip}",
+                    kind="handle",
+                    origin=pca_handle.origin,
+                    axis=pca_handle.axis,
+                    approach=pca_handle.approach,
+                    width_m=pca_handle.width_m,
+                    templates=pca_handle.templates,
+                    description=pca_handle.description,
+                )
+            ] + frames[1:]
         frames = out[:1] + frames + out[1:]
     elif pca_handle is None:
         frames = out + frames
@@ -395,8 +439,10 @@ def auto_frames(mesh, n_samples: int = 4000, slab_m: float | None = None) -> lis
     w, side, j = min(ends)
     if 0 < w <= PINCH_MAX_M and nbins >= 3:
         axis = -e1 if side == "low" else e1
-        desc = (f"automatic: thinner end of the principal axis, {min(PINCH_INSET_M, 0.1 * length) * 1000:.0f} mm "
-                f"in from the end ({w * 1000:.0f} mm thick), pinch point")
+        desc = (
+            f"automatic: thinner end of the principal axis, {min(PINCH_INSET_M, 0.1 * length) * 1000:.0f} mm "
+            f"in from the end ({w * 1000:.0f} mm thick), pinch point"
+        )
         frames.append(frame_at(j, "tip", "tip", axis, desc))
 
     # body: the middle slab, always

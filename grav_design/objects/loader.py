@@ -12,10 +12,10 @@ from pathlib import Path
 import numpy as np
 
 from grav_design.errors import GravError
-from grav_design.io.kinds import describe_file
 from grav_design.io import content_hash
-from grav_design.objects.types import GraspObject
+from grav_design.io.kinds import describe_file
 from grav_design.objects.frames import auto_frames
+from grav_design.objects.types import GraspObject
 
 #: File suffix → trimesh file type.
 MESH_FORMATS: dict[str, str] = {
@@ -162,13 +162,21 @@ def _check_declared_size(path: Path, file_type: str) -> None:
         ascii_stl = head.lstrip().startswith(b"solid") and b"facet" in head
         if not ascii_stl:
             if 84 + 50 * n != size:
-                raise GravError(f"{path} is a truncated or corrupt binary STL: its header declares {n:,} triangles "
-                                f"({84 + 50 * n:,} bytes) but the file has {size:,} bytes.")
+                raise GravError(
+                    f"{path} is a truncated or corrupt binary STL: its header declares {n:,} triangles "
+                    f"({84 + 50 * n:,} bytes) but the file has {size:,} bytes."
+                )
             declared.append(("triangles", n, 50))
     elif file_type == "ply" and head.startswith(b"ply"):
         binary = b"format binary" in head[:200]
         for what, count in re.findall(rb"element\s+(vertex|face)\s+(\d+)", head):
-            declared.append(("vertices" if what == b"vertex" else "faces", int(count), (12 if what == b"vertex" else 13) if binary else 6))
+            declared.append(
+                (
+                    "vertices" if what == b"vertex" else "faces",
+                    int(count),
+                    (12 if what == b"vertex" else 13) if binary else 6,
+                )
+            )
     elif file_type == "off":
         m = re.match(rb"\s*[A-Z]*OFF\s+(?:#[^\n]*\n\s*)*(\d+)\s+(\d+)", head)
         if m:
@@ -177,8 +185,10 @@ def _check_declared_size(path: Path, file_type: str) -> None:
         if count > MAX_MESH_ELEMENTS:
             raise GravError(f"{path} declares {count:,} {what}; meshes are read up to {MAX_MESH_ELEMENTS:,}.")
         if count * least > size:
-            raise GravError(f"{path} is truncated or corrupt: its header declares {count:,} {what} "
-                            f"but the file has only {size:,} bytes.")
+            raise GravError(
+                f"{path} is truncated or corrupt: its header declares {count:,} {what} "
+                f"but the file has only {size:,} bytes."
+            )
 
 
 def clean_mesh(vertices: np.ndarray, faces: np.ndarray, label: str):
@@ -210,8 +220,10 @@ def clean_mesh(vertices: np.ndarray, faces: np.ndarray, label: str):
         raise GravError(f"{label} has NaN or infinite vertex coordinates.")
     big = float(np.abs(vertices).max()) if len(vertices) else 0.0
     if big > MAX_COORDINATE:
-        raise GravError(f"{label} has vertex coordinates up to {big:.3g}, beyond ±{MAX_COORDINATE:g} in any unit "
-                        "(a hand-held object is at most 2 m across), so the file is corrupt.")
+        raise GravError(
+            f"{label} has vertex coordinates up to {big:.3g}, beyond ±{MAX_COORDINATE:g} in any unit "
+            "(a hand-held object is at most 2 m across), so the file is corrupt."
+        )
     if faces.min() < 0 or faces.max() >= len(vertices):
         raise GravError(f"{label} has faces that refer to vertices that do not exist.")
     mesh = trimesh.Trimesh(vertices=vertices, faces=faces, process=False, validate=False)
@@ -242,8 +254,9 @@ def clean_mesh(vertices: np.ndarray, faces: np.ndarray, label: str):
     return mesh, kept
 
 
-def load_object(path: str | os.PathLike, units: str | None = None, name: str | None = None,
-                auto: bool = True) -> GraspObject:
+def load_object(
+    path: str | os.PathLike, units: str | None = None, name: str | None = None, auto: bool = True
+) -> GraspObject:
     """Load a mesh file as a :class:`GraspObject` in metres.
 
     Parameters
@@ -282,7 +295,9 @@ def load_object(path: str | os.PathLike, units: str | None = None, name: str | N
         kind = describe_file(p)
         if kind:
             raise GravError(f"{p} is {kind}, not a mesh; use OBJ, STL, PLY, GLB, GLTF or OFF.")
-        raise GravError(f"{p} has the unsupported mesh format '{suffix or '(none)'}'; use OBJ, STL, PLY, GLB, GLTF or OFF.")
+        raise GravError(
+            f"{p} has the unsupported mesh format '{suffix or '(none)'}'; use OBJ, STL, PLY, GLB, GLTF or OFF."
+        )
     try:
         with open(p, "rb") as fh:
             head = fh.read(1)

@@ -37,8 +37,14 @@ class ObjectChanged(GravError):
     """The recorded object loads, but its content hash is not the recorded one."""
 
 
-def reload_object(source: str | os.PathLike, units: str | None = None, content_hash: str | None = None, *,
-                  what: str = "GraV's object", since: str = "the GraV was simulated") -> GraspObject:
+def reload_object(
+    source: str | os.PathLike,
+    units: str | None = None,
+    content_hash: str | None = None,
+    *,
+    what: str = "GraV's object",
+    since: str = "the GraV was simulated",
+) -> GraspObject:
     """Load a recorded object and check it is the one that was recorded.
 
     Parameters
@@ -64,8 +70,10 @@ def reload_object(source: str | os.PathLike, units: str | None = None, content_h
     except GravError as exc:
         raise ObjectMissing(f"cannot reload the {what} from '{src}': {str(exc).rstrip('.')}.") from None
     if content_hash and obj.content_hash != content_hash:
-        raise ObjectChanged(f"the object '{src}' has changed since {since} (content hash {obj.content_hash} instead "
-                            f"of {content_hash}); pass the original object.")
+        raise ObjectChanged(
+            f"the object '{src}' has changed since {since} (content hash {obj.content_hash} instead "
+            f"of {content_hash}); pass the original object."
+        )
     return obj
 
 
@@ -93,6 +101,8 @@ def object_from_metadata(grav_or_metadata: Any, units: str | None = None) -> Gra
         return None
     src = rec.get("source") if isinstance(rec, Mapping) else None
     if not src:
-        raise ObjectMissing("this GraV does not record its object's source (metadata object.source), so the object "
-                            "cannot be reloaded; pass the object explicitly.")
+        raise ObjectMissing(
+            "this GraV does not record its object's source (metadata object.source), so the object "
+            "cannot be reloaded; pass the object explicitly."
+        )
     return reload_object(str(src), units=units or rec.get("units"), content_hash=rec.get("hash"))

@@ -30,13 +30,39 @@ FRAME_KINDS: tuple[str, ...] = ("handle", "stem", "rim", "body", "tip")
 
 #: Feix GRASP taxonomy templates a frame may suggest (Feix et al. 2016, IEEE THMS; numbers in comments).
 TEMPLATE_NAMES: tuple[str, ...] = (
-    "large_diameter", "small_diameter", "medium_wrap", "adducted_thumb", "light_tool",  # Feix 1-5
-    "prismatic_4_finger", "prismatic_3_finger", "prismatic_2_finger", "palmar_pinch",  # 6-9
-    "power_disk", "power_sphere", "precision_disk", "precision_sphere", "tripod",  # 10-14
-    "hook", "lateral", "index_finger_extension", "extension_type", "distal_type",  # 15 ("fixed hook")-19
-    "writing_tripod", "tripod_variation", "parallel_extension", "adduction_grip", "tip_pinch",  # 20-24
-    "lateral_tripod", "sphere_4_finger", "quadpod", "sphere_3_finger", "stick",  # 25-29
-    "palmar", "ring", "ventral", "inferior_pincer",  # 30-33
+    "large_diameter",
+    "small_diameter",
+    "medium_wrap",
+    "adducted_thumb",
+    "light_tool",  # Feix 1-5
+    "prismatic_4_finger",
+    "prismatic_3_finger",
+    "prismatic_2_finger",
+    "palmar_pinch",  # 6-9
+    "power_disk",
+    "power_sphere",
+    "precision_disk",
+    "precision_sphere",
+    "tripod",  # 10-14
+    "hook",
+    "lateral",
+    "index_finger_extension",
+    "extension_type",
+    "distal_type",  # 15 ("fixed hook")-19
+    "writing_tripod",
+    "tripod_variation",
+    "parallel_extension",
+    "adduction_grip",
+    "tip_pinch",  # 20-24
+    "lateral_tripod",
+    "sphere_4_finger",
+    "quadpod",
+    "sphere_3_finger",
+    "stick",  # 25-29
+    "palmar",
+    "ring",
+    "ventral",
+    "inferior_pincer",  # 30-33
 )
 
 
@@ -100,10 +126,14 @@ class GraspFrame:
         approach = approach / np.linalg.norm(approach)
         width = float(self.width_m)
         if not np.isfinite(width) or width <= 0:
-            raise GravError(f"grasp frame '{self.name}' width_m must be a positive number of metres, got {self.width_m!r}.")
+            raise GravError(
+                f"grasp frame '{self.name}' width_m must be a positive number of metres, got {self.width_m!r}."
+            )
         unknown = [t for t in self.templates if t not in TEMPLATE_NAMES]
         if unknown:
-            raise GravError(f"grasp frame '{self.name}' names unknown template '{unknown[0]}'; known: {', '.join(TEMPLATE_NAMES)}.")
+            raise GravError(
+                f"grasp frame '{self.name}' names unknown template '{unknown[0]}'; known: {', '.join(TEMPLATE_NAMES)}."
+            )
         for key, value in (("origin", origin), ("axis", axis), ("approach", approach)):
             value.setflags(write=False)
             object.__setattr__(self, key, value)

@@ -45,7 +45,9 @@ class Client:
         self.url = url.rstrip("/")
         self.timeout_s = float(timeout_s)
 
-    def _request(self, path: str, body: Any = None, raw: bytes | None = None, query: dict | None = None) -> tuple[bytes, dict]:
+    def _request(
+        self, path: str, body: Any = None, raw: bytes | None = None, query: dict | None = None
+    ) -> tuple[bytes, dict]:
         url = self.url + path + ("?" + urllib.parse.urlencode(query) if query else "")
         data = raw if raw is not None else (None if body is None else json.dumps(body).encode())
         req = urllib.request.Request(url, data=data, method="GET" if data is None else "POST")
@@ -62,7 +64,9 @@ class Client:
                 msg = f"the server answered HTTP {exc.code}."
             raise ServerError(msg, exc.code) from None
         except urllib.error.URLError as exc:
-            raise GravError(f"cannot reach the design server at {self.url} ({exc.reason}); is grav-design serve running?") from None
+            raise GravError(
+                f"cannot reach the design server at {self.url} ({exc.reason}); is grav-design serve running?"
+            ) from None
 
     def _json(self, path: str, body: Any = None) -> dict:
         data, _ = self._request(path, body)
@@ -83,8 +87,13 @@ class Client:
 
     def widget(self, grav_id: str, widget: dict, position_mm, others: list | None = None, **settings: Any) -> dict:
         """Check one widget at ``position_mm`` (object frame): cost, reachability, spacing."""
-        body = {"grav_id": grav_id, "widget": widget, "position_mm": [float(x) for x in position_mm],
-                "others": others or [], **settings}
+        body = {
+            "grav_id": grav_id,
+            "widget": widget,
+            "position_mm": [float(x) for x in position_mm],
+            "others": others or [],
+            **settings,
+        }
         return self._json("/api/widget", body)
 
     def layout(self, grav_id: str, widgets, **constraints: Any) -> dict:

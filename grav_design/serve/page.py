@@ -328,9 +328,14 @@ def page_html() -> str:
     from plotly.offline import get_plotlyjs
 
     fcol = {f: C.hex_color(C.FINGER_COLORS[f]) for f in FINGERS}
-    js = (_JS.replace("__FINGERS__", json.dumps(list(FINGERS))).replace("__FCOL__", json.dumps(fcol))
-          .replace("__SCALE__", json.dumps(C.plotly_colorscale())))
-    return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
-            "<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">"
-            f"<title>grav-design serve</title><style>{_CSS}</style>"
-            f"<script>{get_plotlyjs()}</script></head><body>{_BODY}<script>{js}</script></body></html>\n")
+    js = (
+        _JS.replace("__FINGERS__", json.dumps(list(FINGERS)))
+        .replace("__FCOL__", json.dumps(fcol))
+        .replace("__SCALE__", json.dumps(C.plotly_colorscale()))
+    )
+    return (
+        '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
+        '<meta name="viewport" content="width=device-width, initial-scale=1">'
+        f"<title>grav-design serve</title><style>{_CSS}</style>"
+        f"<script>{get_plotlyjs()}</script></head><body>{_BODY}<script>{js}</script></body></html>\n"
+    )

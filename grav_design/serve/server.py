@@ -54,8 +54,10 @@ def is_loopback(host: str) -> bool:
 def check_host(host: str, allow_remote: bool) -> None:
     """Refuse a non-loopback bind address unless ``allow_remote`` (one sentence)."""
     if not is_loopback(host) and not allow_remote:
-        raise GravError(f"the design server listens on this machine only (127.0.0.1); binding to {host} would let "
-                        "other machines run simulations and read exports, so pass --allow-remote to do it on purpose.")
+        raise GravError(
+            f"the design server listens on this machine only (127.0.0.1); binding to {host} would let "
+            "other machines run simulations and read exports, so pass --allow-remote to do it on purpose."
+        )
 
 
 class _Handler(BaseHTTPRequestHandler):
@@ -178,8 +180,10 @@ class _Handler(BaseHTTPRequestHandler):
                 log = getattr(self.server, "log", None) or (lambda s: print(s, file=sys.stderr))
                 log("internal error on " + path + ":\n" + traceback.format_exc())
                 try:
-                    self._error(HTTPStatus.INTERNAL_SERVER_ERROR,
-                                f"the server could not answer this request ({type(exc).__name__}); the server log has the details.")
+                    self._error(
+                        HTTPStatus.INTERNAL_SERVER_ERROR,
+                        f"the server could not answer this request ({type(exc).__name__}); the server log has the details.",
+                    )
                 except OSError:
                     self.close_connection = True
         finally:
@@ -193,12 +197,18 @@ class _Handler(BaseHTTPRequestHandler):
         if path in ("/", "/index.html"):
             from grav_design.serve.page import page_html
 
-            self._send(200, page_html().encode(), "text/html; charset=utf-8",
-                       {"Content-Security-Policy": "default-src 'self' 'unsafe-inline' 'unsafe-eval' blob: data:"})
+            self._send(
+                200,
+                page_html().encode(),
+                "text/html; charset=utf-8",
+                {"Content-Security-Policy": "default-src 'self' 'unsafe-inline' 'unsafe-eval' blob: data:"},
+            )
         elif path == "/api/info":
             self._json(200, session.info())
         elif path == "/api/health":
-            self._json(200, {"ok": True, "gravs": len(session.gravs), "uptime_s": round(time.time() - session.started, 1)})
+            self._json(
+                200, {"ok": True, "gravs": len(session.gravs), "uptime_s": round(time.time() - session.started, 1)}
+            )
         elif path.startswith("/api/"):
             if path in _POST or path in ("/api/export", "/api/upload"):
                 raise RequestError(f"{path} needs POST with a JSON body.", 405)
@@ -298,8 +308,14 @@ class DesignServer(ThreadingHTTPServer):
         return f"http://{host}:{port}"
 
 
-def make_server(host: str = "127.0.0.1", port: int = 8765, allow_remote: bool = False, session: Session | None = None,
-                log=None, **session_kwargs: Any) -> DesignServer:
+def make_server(
+    host: str = "127.0.0.1",
+    port: int = 8765,
+    allow_remote: bool = False,
+    session: Session | None = None,
+    log=None,
+    **session_kwargs: Any,
+) -> DesignServer:
     """A bound (not yet serving) design server; ``port=0`` picks a free port (``server.url``)."""
     check_host(host, allow_remote)
     if not 0 <= int(port) <= 65535:

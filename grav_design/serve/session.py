@@ -36,9 +36,15 @@ SCENE_MAX_FACES = 30_000
 MAX_UPLOAD_BYTES = 64 * 1024 * 1024
 #: Most uploaded meshes kept (each is also an object-cache entry once used).
 MAX_UPLOADS = 8
-EXPORT_FORMATS = {"csv": "text/csv", "ply": "application/octet-stream", "obj": "text/plain",
-                  "glb": "model/gltf-binary", "npz": "application/octet-stream", "json": "application/json",
-                  "gif": "image/gif"}
+EXPORT_FORMATS = {
+    "csv": "text/csv",
+    "ply": "application/octet-stream",
+    "obj": "text/plain",
+    "glb": "model/gltf-binary",
+    "npz": "application/octet-stream",
+    "json": "application/json",
+    "gif": "image/gif",
+}
 #: Frames and pixel size of the animated GIF of the fill (``format: "gif"``).
 GIF_FRAMES = 10
 GIF_SIZE = (480, 360)
@@ -107,14 +113,19 @@ def _get(body: dict, name: str, kind, default: Any = None, required: bool = Fals
             raise RequestError(f"'{name}' must be a whole number, got {json.dumps(v)[:40]}.")
         return v
     if not isinstance(v, kind):
-        want = {str: "a string", dict: "a JSON object", list: "a list", bool: "true or false"}.get(kind, "of another type")
+        want = {str: "a string", dict: "a JSON object", list: "a list", bool: "true or false"}.get(
+            kind, "of another type"
+        )
         raise RequestError(f"'{name}' must be {want}.")
     return v
 
 
 def _vec3_mm(v: Any, name: str) -> np.ndarray:
-    if (not isinstance(v, (list, tuple)) or len(v) != 3
-            or not all(isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c) for c in v)):
+    if (
+        not isinstance(v, (list, tuple))
+        or len(v) != 3
+        or not all(isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c) for c in v)
+    ):
         raise RequestError(f"'{name}' must be three finite numbers [x, y, z] in mm.")
     return np.asarray(v, dtype=np.float64) / 1000.0
 
@@ -202,25 +213,47 @@ class Session:
         if self.ycb_affordance_dir is not None:
             from grav_design.grasp.ycb_affordance import read_records
 
-            records = [{"index": r.index, "file": r.file, "ycb_id": r.ycb_id, "taxonomy": r.taxonomy,
-                        "taxonomy_name": r.taxonomy_name} for r in read_records(self.ycb_affordance_dir)]
+            records = [
+                {
+                    "index": r.index,
+                    "file": r.file,
+                    "ycb_id": r.ycb_id,
+                    "taxonomy": r.taxonomy,
+                    "taxonomy_name": r.taxonomy_name,
+                }
+                for r in read_records(self.ycb_affordance_dir)
+            ]
         return {
             "format": "grav-design-serve/1",
-            "objects": {"builtin": [d["name"] for d in list_builtin()],
-                        "ycb": [f"ycb:{i}" for i in self.ycb_ids()],
-                        "uploads": [f"upload:{k}" for k in self.uploads]},
+            "objects": {
+                "builtin": [d["name"] for d in list_builtin()],
+                "ycb": [f"ycb:{i}" for i in self.ycb_ids()],
+                "uploads": [f"upload:{k}" for k in self.uploads],
+            },
             "templates": list(TEMPLATES),
             "hands": list(PRESETS),
-            "variants": {"amputate": "finger, at_joint (DIP, PIP, MCP; thumb IP, MCP, CMC)",
-                         "stiffen": "joint (e.g. index_PIP), factor in [0, 1]",
-                         "limit_rom": "joint, axis (flexion|abduction), lo_deg, hi_deg",
-                         "scale": "k > 0", "side": "left | right"},
+            "variants": {
+                "amputate": "finger, at_joint (DIP, PIP, MCP; thumb IP, MCP, CMC)",
+                "stiffen": "joint (e.g. index_PIP), factor in [0, 1]",
+                "limit_rom": "joint, axis (flexion|abduction), lo_deg, hi_deg",
+                "scale": "k > 0",
+                "side": "left | right",
+            },
             "fingers": list(FINGERS),
             "affordance_records": records,
             "exports": sorted(EXPORT_FORMATS),
-            "cache": {"sizes": {k: v.size for k, v in (("objects", self.objects), ("hands", self.hands),
-                                                        ("grasps", self.grasps), ("gravs", self.gravs))},
-                      "gravs": self.gravs.keys()},
+            "cache": {
+                "sizes": {
+                    k: v.size
+                    for k, v in (
+                        ("objects", self.objects),
+                        ("hands", self.hands),
+                        ("grasps", self.grasps),
+                        ("gravs", self.gravs),
+                    )
+                },
+                "gravs": self.gravs.keys(),
+            },
         }
 
     # ------------------------------------------------------------------ objects and hands
@@ -254,8 +287,11 @@ class Session:
             if parse_builtin_spec(name) is None:
                 from grav_design.objects import BUILTIN_OBJECTS
 
-                raise RequestError(f"unknown object '{name[:60]}'; use a built-in ({', '.join(BUILTIN_OBJECTS)}), "
-                                   "ycb:<id> or upload:<id>.", 404)
+                raise RequestError(
+                    f"unknown object '{name[:60]}'; use a built-in ({', '.join(BUILTIN_OBJECTS)}), "
+                    "ycb:<id> or upload:<id>.",
+                    404,
+                )
             obj = get_object(name)
         return self.objects.put(name, obj)
 
@@ -274,8 +310,10 @@ class Session:
         if isinstance(ops, dict):
             ops = [ops]
         if not isinstance(ops, list) or not all(isinstance(o, dict) for o in ops):
-            raise RequestError("'variant' must be a list of operations such as {\"op\": \"amputate\", "
-                               "\"finger\": \"index\", \"at_joint\": \"DIP\"}.")
+            raise RequestError(
+                '\'variant\' must be a list of operations such as {"op": "amputate", '
+                '"finger": "index", "at_joint": "DIP"}.'
+            )
         key = _key(hand, ops)
         hit = self.hands.get(key)
         if hit is not None:
@@ -292,14 +330,21 @@ class Session:
                 elif op == "stiffen":
                     h = V.stiffen(h, str(o["joint"]), float(o["factor"]))
                 elif op == "limit_rom":
-                    h = V.limit_rom(h, str(o["joint"]), str(o["axis"]), math.radians(float(o["lo_deg"])),
-                                    math.radians(float(o["hi_deg"])))
+                    h = V.limit_rom(
+                        h,
+                        str(o["joint"]),
+                        str(o["axis"]),
+                        math.radians(float(o["lo_deg"])),
+                        math.radians(float(o["hi_deg"])),
+                    )
                 elif op == "scale":
                     h = V.scale(h, float(o["k"]))
                 elif op == "side":
                     h = V.with_side(h, str(o["side"]))
                 else:
-                    raise RequestError(f"unknown variant op '{str(op)[:40]}' (use amputate, stiffen, limit_rom, scale or side).")
+                    raise RequestError(
+                        f"unknown variant op '{str(op)[:40]}' (use amputate, stiffen, limit_rom, scale or side)."
+                    )
             except KeyError as exc:
                 raise RequestError(f"the variant op '{op}' needs '{exc.args[0]}'.") from None
             except (TypeError, ValueError):
@@ -310,8 +355,10 @@ class Session:
         """``POST /api/upload?name=FILE&units=mm``: keep a mesh file; returns its object name."""
         name = Path(str(filename or "")).name
         if not name or not name.lower().endswith(_UPLOAD_SUFFIXES) or not _ID.fullmatch(name):
-            raise RequestError(f"the upload needs a file name ending in {', '.join(_UPLOAD_SUFFIXES)} "
-                               "(letters, digits, '_', '-', '.'), given as ?name=FILE.")
+            raise RequestError(
+                f"the upload needs a file name ending in {', '.join(_UPLOAD_SUFFIXES)} "
+                "(letters, digits, '_', '-', '.'), given as ?name=FILE."
+            )
         if units not in (None, "", "mm", "cm", "m"):
             raise RequestError(f"units must be mm, cm or m, got '{str(units)[:20]}'.")
         if not data:
@@ -335,8 +382,13 @@ class Session:
             while len(self.uploads) > MAX_UPLOADS:
                 self.uploads.popitem(last=False)
         self.objects.put(f"upload:{uid}", obj)
-        return {"object": f"upload:{uid}", "name": obj.name, "faces": int(len(obj.mesh.faces)),
-                "watertight": bool(obj.watertight), "frames": list(obj.frames)}
+        return {
+            "object": f"upload:{uid}",
+            "name": obj.name,
+            "faces": int(len(obj.mesh.faces)),
+            "watertight": bool(obj.watertight),
+            "frames": list(obj.frames),
+        }
 
     # ------------------------------------------------------------------ grasps
     def get_grasp(self, body: dict):
@@ -355,7 +407,9 @@ class Session:
         hand = self.get_hand(hand_arg, variant)
         if record is not None:
             if self.ycb_affordance_dir is None:
-                raise RequestError("no YCB-Affordance folder was given (start the server with --ycb-affordance DIR).", 404)
+                raise RequestError(
+                    "no YCB-Affordance folder was given (start the server with --ycb-affordance DIR).", 404
+                )
             if not isinstance(record, (str, int)) or isinstance(record, bool):
                 raise RequestError("'affordance_record' must be a record's file name or its line number.")
             from grav_design.grasp.ycb_affordance import load_ycb_affordance_record
@@ -370,12 +424,15 @@ class Session:
             elif gdict.get("object") is not None:
                 src = gdict["object"].get("source") if isinstance(gdict["object"], dict) else None
                 if not isinstance(src, str) or not src.startswith("builtin:"):
-                    raise RequestError("a grasp whose object is a file needs 'object' in the request "
-                                       "(a built-in, ycb:<id> or upload:<id>); the server reads no paths.")
+                    raise RequestError(
+                        "a grasp whose object is a file needs 'object' in the request "
+                        "(a built-in, ycb:<id> or upload:<id>); the server reads no paths."
+                    )
                 obj = self.get_object(src)
             has_hand = hand_arg is not None or variant
-            g = Grasp.from_dict(gdict, hand=hand if has_hand else self._grasp_hand(gdict), obj=obj,
-                                source="grasp in the request")
+            g = Grasp.from_dict(
+                gdict, hand=hand if has_hand else self._grasp_hand(gdict), obj=obj, source="grasp in the request"
+            )
         elif template is not None:
             if objname is None:
                 raise RequestError("a grasp template needs 'object' (a built-in, ycb:<id> or upload:<id>).")
@@ -437,19 +494,30 @@ class Session:
                 kwargs["joint_model"] = joint_model
             with self._heavy, warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always", SimulationWarning)
-                g = simulate(grasp, fingers=fingers, step_deg=step, elements=elements, other_fingers_block=other_block,
-                             rom_tolerance_deg=tol, progress=progress, **kwargs)
+                g = simulate(
+                    grasp,
+                    fingers=fingers,
+                    step_deg=step,
+                    elements=elements,
+                    other_fingers_block=other_block,
+                    rom_tolerance_deg=tol,
+                    progress=progress,
+                    **kwargs,
+                )
             if base is not None:
                 from grav_design.grav import concatenate
 
                 keep = ~np.isin(base.grav.finger, [FINGERS.index(f) for f in g.fingers])
                 meta = dict(base.grav.metadata)
-                meta["fingers"] = {**{f: v for f, v in (meta.get("fingers") or {}).items() if f not in g.fingers},
-                                   **g.metadata.get("fingers", {})}
+                meta["fingers"] = {
+                    **{f: v for f, v in (meta.get("fingers") or {}).items() if f not in g.fingers},
+                    **g.metadata.get("fingers", {}),
+                }
                 g = concatenate([base.grav.select(keep), g], metadata=meta)
             g.metadata.setdefault("warnings", [])
-            g.metadata["warnings"] = list(g.metadata["warnings"]) + [str(w.message) for w in caught
-                                                                     if issubclass(w.category, SimulationWarning)]
+            g.metadata["warnings"] = list(g.metadata["warnings"]) + [
+                str(w.message) for w in caught if issubclass(w.category, SimulationWarning)
+            ]
             entry = self.gravs.put(key, GravEntry(key, g, grasp, {"grasp_key": gkey, **{k: body.get(k) for k in body}}))
         g = entry.grav
         out = {
@@ -459,7 +527,9 @@ class Session:
             "step_deg": g.metadata.get("step_deg"),
             "fingers": [{"finger": f, **v} for f, v in (g.metadata.get("fingers") or {}).items()],
             "free_fingers": list(grasp.free_fingers),
-            "volume_cm3": (round(float(g.volume_cm3()), 3) if len(g) else 0.0) if _get(body, "volume", bool, scene_wanted) else None,
+            "volume_cm3": (round(float(g.volume_cm3()), 3) if len(g) else 0.0)
+            if _get(body, "volume", bool, scene_wanted)
+            else None,
             "warnings": list(g.metadata.get("warnings") or []),
             "seconds": round(time.perf_counter() - t0, 4),
         }
@@ -472,8 +542,11 @@ class Session:
             raise RequestError("'grav_id' must be the id a simulate request returned.")
         e = self.gravs.get(grav_id)
         if e is None:
-            raise RequestError(f"there is no GraV '{grav_id[:40]}' in memory (simulate it again; the server keeps "
-                               f"the {self.gravs.size} most recent).", 404)
+            raise RequestError(
+                f"there is no GraV '{grav_id[:40]}' in memory (simulate it again; the server keeps "
+                f"the {self.gravs.size} most recent).",
+                404,
+            )
         return e
 
     def scene(self, entry: GravEntry) -> dict:
@@ -491,10 +564,16 @@ class Session:
                 from grav_design.viz.geometry import cluster_simplify
 
                 v, f = cluster_simplify(v, f, SCENE_MAX_FACES)
-            meshes.append({"name": layer.name, "kind": layer.kind,
-                           "vertices_mm": np.round(np.asarray(v) * 1000.0, 2).tolist(),
-                           "faces": np.asarray(f, dtype=np.int64).tolist(),
-                           "color": "#%02x%02x%02x" % tuple(int(c) for c in layer.color), "alpha": layer.alpha})
+            meshes.append(
+                {
+                    "name": layer.name,
+                    "kind": layer.kind,
+                    "vertices_mm": np.round(np.asarray(v) * 1000.0, 2).tolist(),
+                    "faces": np.asarray(f, dtype=np.int64).tolist(),
+                    "color": "#%02x%02x%02x" % tuple(int(c) for c in layer.color),
+                    "alpha": layer.alpha,
+                }
+            )
         cost = np.asarray(g.cost, dtype=float)
         return {
             "points_total": int(len(g)),
@@ -561,7 +640,11 @@ class Session:
             ff = fields[f]
             d, i = ff.tree.query(pos, k=1)
             inside = d <= ff.tolerance * (1 + 1e-9)
-            cost = float(np.min(ff.cost[ff.tree.query_ball_point(pos, ff.tolerance * (1 + 1e-9))])) if inside else float(ff.cost[i])
+            cost = (
+                float(np.min(ff.cost[ff.tree.query_ball_point(pos, ff.tolerance * (1 + 1e-9))]))
+                if inside
+                else float(ff.cost[i])
+            )
             rank = (0 if inside else 1, cost if inside else float(d))
             if best is None or rank < best[0]:
                 best = (rank, f, inside, cost, float(d))
@@ -578,13 +661,23 @@ class Session:
         rows = []
         for k, o in enumerate(others):
             if not isinstance(o, dict):
-                raise RequestError(f"others[{k}] must be a JSON object with 'position_mm' and the widget's kind/size_mm.")
+                raise RequestError(
+                    f"others[{k}] must be a JSON object with 'position_mm' and the widget's kind/size_mm."
+                )
             op = _vec3_mm(o.get("position_mm"), f"others[{k}].position_mm")
-            ow = coerce_widgets([{kk: v for kk, v in o.items() if kk != "position_mm"} | {"name": o.get("name", f"w{k}")}])[0]
+            ow = coerce_widgets(
+                [{kk: v for kk, v in o.items() if kk != "position_mm"} | {"name": o.get("name", f"w{k}")}]
+            )[0]
             dist = float(np.linalg.norm(op - pos)) * 1000.0
             need = spacing + R + ow.radius_mm
-            rows.append({"name": ow.name, "distance_mm": round(dist, 3), "required_mm": round(need, 3),
-                         "ok": bool(dist >= need - 1e-9)})
+            rows.append(
+                {
+                    "name": ow.name,
+                    "distance_mm": round(dist, 3),
+                    "required_mm": round(need, 3),
+                    "ok": bool(dist >= need - 1e-9),
+                }
+            )
         rests = entry.rests or {}
         d_rest = min((float(np.linalg.norm(r - pos)) * 1000.0 for r in rests.values()), default=None)
         rest_ok = True if d_rest is None else bool(d_rest >= clearance + R - 1e-9)
@@ -666,7 +759,11 @@ class Session:
             return (json.dumps(lay, indent=2) + "\n").encode(), EXPORT_FORMATS[fmt], f"{stem}.layout.json"
         if fmt == "gif":
             with self._heavy:
-                return fill_gif(entry.grav, obj, _get(body, "view", str, "front")), EXPORT_FORMATS[fmt], f"{stem}-fill.gif"
+                return (
+                    fill_gif(entry.grav, obj, _get(body, "view", str, "front")),
+                    EXPORT_FORMATS[fmt],
+                    f"{stem}-fill.gif",
+                )
         with tempfile.TemporaryDirectory(prefix="grav-export-") as tmp:
             if fmt == "npz":
                 path = entry.grav.save(Path(tmp) / f"{stem}.grav.npz")
@@ -696,15 +793,26 @@ def fill_gif(grav, obj, view: str = "front", frames: int = GIF_FRAMES, size=GIF_
     if len(grav) == 0:
         raise RequestError("the GraV has no points, so there is no fill to animate.")
     cmax = float(grav.cost.max()) or 1.0
-    _, cam = render_image(grav, obj if obj is not None else False, False, view=camera, size=size, cost_range_deg=(0, cmax))
+    _, cam = render_image(
+        grav, obj if obj is not None else False, False, view=camera, size=size, cost_range_deg=(0, cmax)
+    )
     images = []
     for k in range(1, frames + 1):
         sub = grav.select(grav.cost <= cmax * k / frames + 1e-9)
-        img, _ = render_image(sub, obj if obj is not None else False, False, view=cam, size=size,
-                              cost_range_deg=(0, cmax), title=f"fill: cost <= {cmax * k / frames:.0f} deg")
+        img, _ = render_image(
+            sub,
+            obj if obj is not None else False,
+            False,
+            view=cam,
+            size=size,
+            cost_range_deg=(0, cmax),
+            title=f"fill: cost <= {cmax * k / frames:.0f} deg",
+        )
         images.append(Image.fromarray(img, "RGB").quantize(colors=128))
     buf = io.BytesIO()
-    images[0].save(buf, format="GIF", save_all=True, append_images=images[1:], duration=[250] * (frames - 1) + [1500], loop=0)
+    images[0].save(
+        buf, format="GIF", save_all=True, append_images=images[1:], duration=[250] * (frames - 1) + [1500], loop=0
+    )
     return buf.getvalue()
 
 

@@ -1,7 +1,7 @@
 """grav_design.simulate: the Grasp Interaction Volume simulator (see docs/simulation.md).
 
-    simulate(grasp, fingers=None, step_deg=5.0, backend="fast", elements=("centre",),
-             blockers=(), other_fingers_block=True, rom_tolerance_deg=0.0, progress=None) -> GraV
+simulate(grasp, fingers=None, step_deg=5.0, backend="fast", elements=("centre",),
+         blockers=(), other_fingers_block=True, rom_tolerance_deg=0.0, progress=None) -> GraV
 """
 
 import sys as _sys

@@ -178,15 +178,21 @@ class Blocker:
         layout tests every widget footprint against the same region)."""
         if self._grids is None:
             object.__setattr__(self, "_grids", {})
-        key = (id(obj) if self.shape == "faces" else None, getattr(obj, "content_hash", None) if self.shape == "faces" else None,
-               float(spacing), float(band))
+        key = (
+            id(obj) if self.shape == "faces" else None,
+            getattr(obj, "content_hash", None) if self.shape == "faces" else None,
+            float(spacing),
+            float(band),
+        )
         grid = self._grids.get(key)
         if grid is None:
             verts, faces = self.triangles(obj)
             if self.shape == "mesh":
                 grid = S.mesh_sdf(verts, faces, spacing=spacing, band=band)
             else:
-                grid = S.mesh_sdf(verts, faces, spacing=spacing, band=max(band, self.margin_m + 2 * spacing), signed=False)
+                grid = S.mesh_sdf(
+                    verts, faces, spacing=spacing, band=max(band, self.margin_m + 2 * spacing), signed=False
+                )
             if len(self._grids) >= 4:
                 self._grids.clear()
             self._grids[key] = grid
@@ -208,7 +214,10 @@ class Blocker:
         if self.shape == "sphere":
             return "fcl", (fcl.Sphere(float(v[3])), fcl.Transform(np.eye(3), v[:3]))
         if self.shape == "capsule":
-            return "fcl", (fcl.Capsule(float(v[6]), float(np.linalg.norm(v[3:6] - v[:3]))), capsule_transform(v[:3], v[3:6]))
+            return "fcl", (
+                fcl.Capsule(float(v[6]), float(np.linalg.norm(v[3:6] - v[:3]))),
+                capsule_transform(v[:3], v[3:6]),
+            )
         verts, faces = self.triangles(obj)
         if self.shape == "mesh":
             return "mesh", MeshObstacle(verts, faces, solid=True)
@@ -254,8 +263,10 @@ def _vec(d: dict, key: str, n: int, where: str) -> list[float]:
         base = key[: -len("_mm")]
         unitless = [k for k in (base, base + "_m") if k in d]
         if unitless:
-            raise GravError(f"{where} gives '{unitless[0]}' without the _mm suffix; lengths of a JSON blocker are "
-                            f"millimetres, written '{key}'.")
+            raise GravError(
+                f"{where} gives '{unitless[0]}' without the _mm suffix; lengths of a JSON blocker are "
+                f"millimetres, written '{key}'."
+            )
         raise GravError(f"{where} needs '{key}' (millimetres).")
     v = d[key]
     if isinstance(v, (int, float)) and not isinstance(v, bool):

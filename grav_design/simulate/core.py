@@ -58,10 +58,24 @@ _EPS = 1e-9
 #: the same for the blocker grid; palm planes, triangles, thresholds; frozen capsules a, b,
 #: thresholds); the self-collision pairs (i, j, thresholds).
 _ChainArgs = tuple[np.ndarray, np.ndarray, float, np.ndarray, bool, np.ndarray]
-_GridArgs = tuple[np.ndarray, np.ndarray, float, float, np.ndarray,
-                  np.ndarray, np.ndarray, float, float, np.ndarray,
-                  np.ndarray, np.ndarray, np.ndarray,
-                  np.ndarray, np.ndarray, np.ndarray]
+_GridArgs = tuple[
+    np.ndarray,
+    np.ndarray,
+    float,
+    float,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    float,
+    float,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+]
 _SelfArgs = tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
@@ -139,9 +153,15 @@ class Scene:
         if np.all(hi > lo):
             _check_grid_size(lo, hi, self.spacing, f"object '{self.object.name}'")
         try:
-            return mesh_sdf(self.obj_vertices, self.obj_faces, spacing=self.spacing, band=self.band,
-                            bounds=np.array([wrist - reach, wrist + reach]), snap_nodes=SDF_SNAP_NODES,
-                            store=DEFAULT_STORE)
+            return mesh_sdf(
+                self.obj_vertices,
+                self.obj_faces,
+                spacing=self.spacing,
+                band=self.band,
+                bounds=np.array([wrist - reach, wrist + reach]),
+                snap_nodes=SDF_SNAP_NODES,
+                store=DEFAULT_STORE,
+            )
         except ValueError:
             return None  # the object is out of the hand's reach: nothing to test
 
@@ -233,9 +253,17 @@ class FingerProblem:
         ``configuration`` tests every configuration whole (the reference; same answers bit for bit).
     """
 
-    def __init__(self, scene: Scene, finger: str, step: float, other_fingers_block: bool = True,
-                 rom_tolerance: float = 0.0, max_start_penetration: float = DEFAULT_MAX_START_PENETRATION_MM / 1000.0,
-                 joint_model: str | None = None, fast_kernel: str = "prefix"):
+    def __init__(
+        self,
+        scene: Scene,
+        finger: str,
+        step: float,
+        other_fingers_block: bool = True,
+        rom_tolerance: float = 0.0,
+        max_start_penetration: float = DEFAULT_MAX_START_PENETRATION_MM / 1000.0,
+        joint_model: str | None = None,
+        fast_kernel: str = "prefix",
+    ):
         if fast_kernel not in FAST_KERNELS:
             raise GravError(f"unknown fast kernel '{fast_kernel}'; use {' or '.join(FAST_KERNELS)}.")
         self.fast_kernel = fast_kernel
@@ -281,7 +309,9 @@ class FingerProblem:
         eff[self.S - 1] = self.lengths[self.S - 1]
         self._eff_len = eff
         self.nsamp = np.maximum(2, np.ceil(self.lengths / (0.5 * self.radius)).astype(np.int64) + 1)
-        self.self_pairs = [(i, j) for i in range(self.S) for j in range(i + 1, self.S) if abs(seg_pos[i] - seg_pos[j]) >= 2]
+        self.self_pairs = [
+            (i, j) for i in range(self.S) for j in range(i + 1, self.S) if abs(seg_pos[i] - seg_pos[j]) >= 2
+        ]
         if other_fingers_block:
             full = hand.capsules(np.asarray(scene.grasp.angles, dtype=np.float64))
             keep = np.asarray(full.finger) != finger
@@ -335,7 +365,9 @@ class FingerProblem:
         from solvers.fastcheck import chain_tips
 
         qq = np.ascontiguousarray(np.asarray(q, dtype=np.float64).reshape(-1, len(self.q0)))
-        centre, y = chain_tips(qq, self._p0, self._B, self._s, self._eff_len, self.finger == "thumb", self._pron, self.S)
+        centre, y = chain_tips(
+            qq, self._p0, self._B, self._s, self._eff_len, self.finger == "thumb", self._pron, self.S
+        )
         r = self.radius[self.S - 1]
         out = {}
         for n in names:
@@ -367,9 +399,18 @@ class FingerProblem:
             if not self.attached[s]:
                 n = max(2, int(math.ceil(self.lengths[s] / 2e-4)) + 1)
                 palm[s] = self.scene.palm.sdf(self._samples(self.a0[s], self.b0[s], n)).min()
-        cap = np.array([[segment_segment_distance(self.a0[s], self.b0[s], self.cap_a[o], self.cap_b[o])
-                         for o in range(len(self.cap_r))] for s in range(self.S)]).reshape(self.S, len(self.cap_r))
-        slf = np.array([segment_segment_distance(self.a0[i], self.b0[i], self.a0[j], self.b0[j]) for i, j in self.self_pairs])
+        cap = np.array(
+            [
+                [
+                    segment_segment_distance(self.a0[s], self.b0[s], self.cap_a[o], self.cap_b[o])
+                    for o in range(len(self.cap_r))
+                ]
+                for s in range(self.S)
+            ]
+        ).reshape(self.S, len(self.cap_r))
+        slf = np.array(
+            [segment_segment_distance(self.a0[i], self.b0[i], self.a0[j], self.b0[j]) for i, j in self.self_pairs]
+        )
         return palm, cap, slf
 
     def _object_clearance_exact(self, s: int, verts, faces, solid: bool) -> float:
@@ -450,7 +491,9 @@ class FingerProblem:
             for s in range(self.S):
                 if b.shape in ("mesh", "faces"):
                     v, f = b.triangles(sc.object)
-                    c = self._object_clearance_exact(s, v, f, b.shape == "mesh") - (b.margin_m if b.shape == "faces" else 0.0)
+                    c = self._object_clearance_exact(s, v, f, b.shape == "mesh") - (
+                        b.margin_m if b.shape == "faces" else 0.0
+                    )
                 else:
                     n = max(2, int(math.ceil(self.lengths[s] / 2.5e-4)) + 1)
                     pts = self._samples(self.a0[s], self.b0[s], n) @ sc.T[:3, :3].T + sc.T[:3, 3]
@@ -473,12 +516,22 @@ class FingerProblem:
         dummy = np.zeros((2, 2, 2))
         z3 = np.zeros(3)
         return (
-            og.values if og is not None else dummy, og.origin if og is not None else z3,
-            og.spacing if og is not None else 1.0, og.band if og is not None else 0.0, t.obj_thr,
-            bg.values if bg is not None else dummy, bg.origin if bg is not None else z3,
-            bg.spacing if bg is not None else 1.0, bg.band if bg is not None else 0.0, t.blk_thr,
-            sc.palm.planes, sc.palm.triangles, t.palm_thr,
-            self.cap_a, self.cap_b, np.ascontiguousarray(t.cap_thr.reshape(self.S, len(self.cap_r))),
+            og.values if og is not None else dummy,
+            og.origin if og is not None else z3,
+            og.spacing if og is not None else 1.0,
+            og.band if og is not None else 0.0,
+            t.obj_thr,
+            bg.values if bg is not None else dummy,
+            bg.origin if bg is not None else z3,
+            bg.spacing if bg is not None else 1.0,
+            bg.band if bg is not None else 0.0,
+            t.blk_thr,
+            sc.palm.planes,
+            sc.palm.triangles,
+            t.palm_thr,
+            self.cap_a,
+            self.cap_b,
+            np.ascontiguousarray(t.cap_thr.reshape(self.S, len(self.cap_r))),
         )
 
     @cached_property
@@ -497,8 +550,9 @@ class FingerProblem:
         from solvers.fastcheck import check_chain_configurations
 
         qq = np.ascontiguousarray(np.asarray(q, dtype=np.float64).reshape(-1, len(self.q0)))
-        state = check_chain_configurations(qq, *self._chain_args, self.nsamp, self.scene.T, *self._grid_args,
-                                           *self._self_args, self._near_margin)
+        state = check_chain_configurations(
+            qq, *self._chain_args, self.nsamp, self.scene.T, *self._grid_args, *self._self_args, self._near_margin
+        )
         return self._settle_near(qq, state)
 
     @cached_property
@@ -522,9 +576,15 @@ class FingerProblem:
             total += n
         if self.S < 2 or total * 97 > PREFIX_TABLE_MAX_BYTES:
             return None
-        return {"lower": self.lower.astype(np.int64), "depth": depth, "strides": strides, "offset": offset,
-                "state": np.full(total, PREFIX_UNKNOWN, dtype=np.int8), "end": np.zeros((total, 3)),
-                "frame": np.zeros((total, 9))}
+        return {
+            "lower": self.lower.astype(np.int64),
+            "depth": depth,
+            "strides": strides,
+            "offset": offset,
+            "state": np.full(total, PREFIX_UNKNOWN, dtype=np.int8),
+            "end": np.zeros((total, 3)),
+            "frame": np.zeros((total, 9)),
+        }
 
     def _fast_valid_k(self, k: np.ndarray, q: np.ndarray) -> np.ndarray:
         """(N,) bool validity of lattice nodes k (N, d) at angles q = angles(k), fast backend."""
@@ -543,8 +603,22 @@ class FingerProblem:
             if len(keys) == 0:
                 continue
             level = fc.prefix_level_parallel if len(keys) >= PARALLEL_MIN_BATCH else fc.prefix_level
-            level(qq, kk, rows, keys, lvl, *lay, *self._chain_args, self.nsamp, self.scene.T, *grids,
-                         self._near_margin, state, end, frame)
+            level(
+                qq,
+                kk,
+                rows,
+                keys,
+                lvl,
+                *lay,
+                *self._chain_args,
+                self.nsamp,
+                self.scene.T,
+                *grids,
+                self._near_margin,
+                state,
+                end,
+                frame,
+            )
             near = keys[state[keys] == 1]
             if len(near):  # settle the prefixes near the object exactly, once each
                 if lvl == 0:
@@ -555,8 +629,20 @@ class FingerProblem:
                 hit = self._settle_hits(lvl, a, end[near])
                 state[near] = np.where(hit, -1, 0)
         last = fc.prefix_last_parallel if len(kk) >= PARALLEL_MIN_BATCH else fc.prefix_last
-        out = last(qq, kk, *lay, *self._chain_args, self.nsamp, self.scene.T, *grids, *self._self_args,
-                          self._near_margin, state, end, frame)
+        out = last(
+            qq,
+            kk,
+            *lay,
+            *self._chain_args,
+            self.nsamp,
+            self.scene.T,
+            *grids,
+            *self._self_args,
+            self._near_margin,
+            state,
+            end,
+            frame,
+        )
         return self._settle_near(qq, out)
 
     @cached_property
@@ -608,7 +694,9 @@ class FingerProblem:
         """An exact checker with the object test only (for :meth:`_settle_near`)."""
         from solvers.collide import ExactChecker
 
-        return ExactChecker(self.lengths, self.scene.T, object_mesh=self.scene.object_exact, obj_thr=self._exact_object_thr)
+        return ExactChecker(
+            self.lengths, self.scene.T, object_mesh=self.scene.object_exact, obj_thr=self._exact_object_thr
+        )
 
     @cached_property
     def exact_checker(self):
@@ -618,11 +706,18 @@ class FingerProblem:
         sc = self.scene
         blockers = [(kind, geom, thr) for (kind, geom), thr in zip(sc.blocker_exact, t.blk_each)]
         return ExactChecker(
-            self.lengths, sc.T,
-            object_mesh=sc.object_exact, obj_thr=t.obj_thr,
-            palm_vertices=np.asarray(self.hand.palm.vertices, dtype=np.float64), palm_thr=t.palm_thr,
-            cap_a=self.cap_a, cap_b=self.cap_b, cap_thr=t.cap_thr,
-            self_pairs=self.self_pairs, self_thr=t.self_thr, blockers=blockers,
+            self.lengths,
+            sc.T,
+            object_mesh=sc.object_exact,
+            obj_thr=t.obj_thr,
+            palm_vertices=np.asarray(self.hand.palm.vertices, dtype=np.float64),
+            palm_thr=t.palm_thr,
+            cap_a=self.cap_a,
+            cap_b=self.cap_b,
+            cap_thr=t.cap_thr,
+            self_pairs=self.self_pairs,
+            self_thr=t.self_thr,
+            blockers=blockers,
         )
 
     def exact_valid_q(self, q: np.ndarray) -> np.ndarray:
@@ -655,12 +750,20 @@ class FingerProblem:
         from solvers.floodfill import flood_fill
 
         if not self.valid(np.asarray(self.start, dtype=np.int64).reshape(1, -1), backend)[0]:
-            raise GravError(f"the {self.finger}'s grasp pose does not pass the {backend} backend's own collision test "
-                            "(a contact the start check allowed is deeper between the test's samples); try the other "
-                            "backend or back the grasp off a little.")
+            raise GravError(
+                f"the {self.finger}'s grasp pose does not pass the {backend} backend's own collision test "
+                "(a contact the start check allowed is deeper between the test's samples); try the other "
+                "backend or back the grasp off a little."
+            )
 
-        return flood_fill(self.lower, self.upper, self.start, lambda k: self.valid(k, backend), progress=progress,
-                          batch_size=131_072 if backend == "fast" else 4096)
+        return flood_fill(
+            self.lower,
+            self.upper,
+            self.start,
+            lambda k: self.valid(k, backend),
+            progress=progress,
+            batch_size=131_072 if backend == "fast" else 4096,
+        )
 
 
 # ------------------------------------------------------------------------------- simulate
@@ -698,7 +801,9 @@ def lattice_bounds(q0: np.ndarray, lo: np.ndarray, hi: np.ndarray, step: float) 
     return lower, upper
 
 
-def estimate_configurations(grasp, fingers: Iterable[str], step_deg: float, rom_tolerance_deg: float = 0.0) -> dict[str, int]:
+def estimate_configurations(
+    grasp, fingers: Iterable[str], step_deg: float, rom_tolerance_deg: float = 0.0
+) -> dict[str, int]:
     """Joint-lattice size per finger (configurations a complete flood fill may evaluate), from
     the ranges of motion alone: computed in microseconds, before anything is built."""
     hand = grasp.hand
@@ -712,16 +817,29 @@ def estimate_configurations(grasp, fingers: Iterable[str], step_deg: float, rom_
     return out
 
 
-def check_lattice_size(grasp, fingers: Iterable[str], step_deg: float, rom_tolerance_deg: float = 0.0,
-                       max_configurations: int | None = MAX_CONFIGURATIONS, flag: str = "--max-configurations") -> int:
+def check_lattice_size(
+    grasp,
+    fingers: Iterable[str],
+    step_deg: float,
+    rom_tolerance_deg: float = 0.0,
+    max_configurations: int | None = MAX_CONFIGURATIONS,
+    flag: str = "--max-configurations",
+) -> int:
     """The total lattice size; GravError with the estimate and the way to allow it when it is
     above ``max_configurations`` (None: no limit)."""
     sizes = estimate_configurations(grasp, fingers, step_deg, rom_tolerance_deg)
     total = sum(sizes.values())
     if max_configurations is not None and total > max_configurations:
         secs = total / _RATE_PER_S
-        when = (f"{secs / 60:.0f} min" if secs < 2 * 3600 else f"{secs / 3600:.0f} h" if secs < 3 * 86400
-                else f"{secs / 86400:.0f} days" if secs < 365 * 86400 else f"{secs / 86400 / 365:.2g} years")
+        when = (
+            f"{secs / 60:.0f} min"
+            if secs < 2 * 3600
+            else f"{secs / 3600:.0f} h"
+            if secs < 3 * 86400
+            else f"{secs / 86400:.0f} days"
+            if secs < 365 * 86400
+            else f"{secs / 86400 / 365:.2g} years"
+        )
         mem = total * _BYTES_PER_CONFIGURATION
         size = f"{mem / 1e9:.3g} GB" if mem < 1e15 else f"{mem / 1e12:.3g} TB"
         raise GravError(
@@ -755,8 +873,15 @@ def _grasp_penetration(hand, obj, wrist: np.ndarray, angles: np.ndarray, tol_m: 
     except (TypeError, AttributeError):  # not weak-referenceable, or no mesh arrays: no memo
         return penetration_error(hand, obj, wrist, angles, tol_m=tol_m, hint=hint)
     mesh = hashlib.blake2b(v.tobytes() + f.tobytes(), digest_size=16).digest()
-    key = (id(hand), id(obj), mesh, np.asarray(wrist, dtype=np.float64).tobytes(),
-           np.asarray(angles, dtype=np.float64).tobytes(), float(tol_m), hint)
+    key = (
+        id(hand),
+        id(obj),
+        mesh,
+        np.asarray(wrist, dtype=np.float64).tobytes(),
+        np.asarray(angles, dtype=np.float64).tobytes(),
+        float(tol_m),
+        hint,
+    )
     with _PENETRATION_LOCK:
         hit = _PENETRATION_MEMO.get(key)
         if hit is not None and hit[0]() is hand and hit[1]() is obj:
@@ -796,7 +921,9 @@ def _check_fingers(grasp, fingers) -> tuple[str, ...]:
     if fingers is None:
         free = tuple(getattr(grasp, "free_fingers", ()) or ())
         if not free:
-            raise GravError("the grasp has no free finger to simulate; name the fingers to move (e.g. --fingers index,thumb).")
+            raise GravError(
+                "the grasp has no free finger to simulate; name the fingers to move (e.g. --fingers index,thumb)."
+            )
         return tuple(f for f in FINGERS if f in free)
     if isinstance(fingers, str):
         fingers = [f.strip() for f in fingers.split(",") if f.strip()]
@@ -936,8 +1063,11 @@ def simulate(
         stability_meta = stability.metadata()
     fingers = _check_fingers(grasp, fingers)
     hand = grasp.hand
-    for v, what in ((rom_tolerance_deg, "RoM tolerance"), (contact_tolerance_mm, "contact tolerance"),
-                    (max_start_penetration_mm, "allowed grasp penetration")):
+    for v, what in (
+        (rom_tolerance_deg, "RoM tolerance"),
+        (contact_tolerance_mm, "contact tolerance"),
+        (max_start_penetration_mm, "allowed grasp penetration"),
+    ):
         if not (math.isfinite(float(v)) and float(v) >= 0):
             raise GravError(f"the {what} must be a number >= 0, got {v}.")
     if not (math.isfinite(float(sdf_spacing_mm)) and 0.1 <= float(sdf_spacing_mm) <= 20):
@@ -964,9 +1094,15 @@ def simulate(
     if getattr(grasp, "object", None) is not None:
         # the whole hand (grasping digits and palm too, not only the fingers that move): a grasp
         # read from a file or a tracker is checked here, as grasp_from_angles checks its own
-        msg = _grasp_penetration(hand, grasp.object, scene.T, angles, max_start_penetration_mm / 1000.0,
-                                 f"fix the grasp's wrist pose or angles (at most {max_start_penetration_mm:g} mm is "
-                                 "allowed; grav-design grasp --back-off backs the hand off)")
+        msg = _grasp_penetration(
+            hand,
+            grasp.object,
+            scene.T,
+            angles,
+            max_start_penetration_mm / 1000.0,
+            f"fix the grasp's wrist pose or angles (at most {max_start_penetration_mm:g} mm is "
+            "allowed; grav-design grasp --back-off backs the hand off)",
+        )
         if msg is not None:
             raise GravError(msg)
     problems = []
@@ -975,9 +1111,18 @@ def simulate(
         if defaulted and not any(hand.present[(f, s)] for s in SEGMENTS[f]):
             skipped.append(f"the {f} is amputated (no segments left) and was skipped.")
             continue
-        problems.append(FingerProblem(scene, f, math.radians(step), other_fingers_block, math.radians(rom_tolerance_deg),
-                                      max_start_penetration_mm / 1000.0, joint_model=hand.joint_model,
-                                      fast_kernel=fast_kernel))
+        problems.append(
+            FingerProblem(
+                scene,
+                f,
+                math.radians(step),
+                other_fingers_block,
+                math.radians(rom_tolerance_deg),
+                max_start_penetration_mm / 1000.0,
+                joint_model=hand.joint_model,
+                fast_kernel=fast_kernel,
+            )
+        )
     if not problems:
         raise GravError("none of the grasp's free fingers has segments left to move.")
     sim_warnings = skipped + [w for p in problems for w in p.warnings]
@@ -1010,8 +1155,12 @@ def simulate(
     # 2) points, costs and joint angles, written once into preallocated arrays (chunked)
     cap = sum(len(fl.valid) for fl in fills if fl.valid is not None) * len(names)
     out: dict[str, np.ndarray] = {
-        "points": np.empty((cap, 3)), "cost": np.empty(cap), "w": np.empty(cap), "m": np.empty(cap),
-        "finger": np.empty(cap, np.int8), "element": np.empty(cap, np.int8),
+        "points": np.empty((cap, 3)),
+        "cost": np.empty(cap),
+        "w": np.empty(cap),
+        "m": np.empty(cap),
+        "finger": np.empty(cap, np.int8),
+        "element": np.empty(cap, np.int8),
         "joints": np.empty((cap, len(DOFS)), np.float32),
     }
     R, t = scene.T[:3, :3], scene.T[:3, 3]
@@ -1024,7 +1173,7 @@ def simulate(
         assert valid is not None  # set to None only below, after its points are written
         t0, c0 = time.perf_counter(), time.process_time()
         n_points = 0
-        for e_i, e in enumerate(names):
+        for _e_i, e in enumerate(names):
             for s0 in range(0, len(valid), chunk):
                 q = p.angles(valid[s0 : s0 + chunk])
                 pts = _transform(p.elements(q, (e,))[e], R, t)
@@ -1077,20 +1226,44 @@ def simulate(
         for t_name, f_name in pairs:
             if t_name not in by_finger or f_name not in by_finger:
                 missing = t_name if t_name not in by_finger else f_name
-                raise GravError(f"the opposition pair {t_name}:{f_name} needs the {missing}, which has no segments "
-                                "left to move.")
+                raise GravError(
+                    f"the opposition pair {t_name}:{f_name} needs the {missing}, which has no segments left to move."
+                )
             (pt, vt), (pf, vf) = by_finger[t_name], by_finger[f_name]
-            opp = opposition_points(pt, pf, vt, vf, hand, angles, (R, t), tolerance_mm=opp_tol,
-                                    contact_tolerance_m=contact_tolerance_mm / 1000.0, forbid=forbid, scene=scene)
+            opp = opposition_points(
+                pt,
+                pf,
+                vt,
+                vf,
+                hand,
+                angles,
+                (R, t),
+                tolerance_mm=opp_tol,
+                contact_tolerance_m=contact_tolerance_mm / 1000.0,
+                forbid=forbid,
+                scene=scene,
+            )
             n = len(opp["points"])
-            extra.append({"points": opp["points"], "cost": opp["cost"], "w": opp["weighted"], "m": opp["max_joint"],
-                          "finger": np.full(n, FINGERS.index(f_name), np.int8),
-                          "element": np.full(n, OPPOSITION, np.int8), "joints": opp["joints"]})
-            opp_meta[f"{t_name}:{f_name}"] = {"points": n, "pad_pairs_checked": opp["pairs_checked"],
-                                              "pad_pairs_touching": opp["pairs_touching"],
-                                              "tolerance_mm": opp_tol, "pulp_overlap_mm": opp["pulp_overlap_mm"],
-                                              "seconds": round(opp["seconds"], 6),
-                                              "cpu_seconds": round(opp["cpu_seconds"], 6)}
+            extra.append(
+                {
+                    "points": opp["points"],
+                    "cost": opp["cost"],
+                    "w": opp["weighted"],
+                    "m": opp["max_joint"],
+                    "finger": np.full(n, FINGERS.index(f_name), np.int8),
+                    "element": np.full(n, OPPOSITION, np.int8),
+                    "joints": opp["joints"],
+                }
+            )
+            opp_meta[f"{t_name}:{f_name}"] = {
+                "points": n,
+                "pad_pairs_checked": opp["pairs_checked"],
+                "pad_pairs_touching": opp["pairs_touching"],
+                "tolerance_mm": opp_tol,
+                "pulp_overlap_mm": opp["pulp_overlap_mm"],
+                "seconds": round(opp["seconds"], 6),
+                "cpu_seconds": round(opp["cpu_seconds"], 6),
+            }
         out = {k: np.concatenate([out[k]] + [e[k] for e in extra]) for k in out}
 
     meta = {

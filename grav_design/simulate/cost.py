@@ -93,6 +93,7 @@ def finger_costs(finger: str, q: np.ndarray, q_grasp: np.ndarray, weights: np.nd
     flex = np.array([f for f, _ in jd], dtype=np.int64)
     abd = np.array([-1 if a is None else a for _, a in jd], dtype=np.int64)
     w = np.ascontiguousarray(np.asarray(weights, dtype=np.float64)[FINGER_DOFS[finger]])
-    total, weighted, mx = _costs_kernel(np.ascontiguousarray(q, dtype=np.float64),
-                                        np.ascontiguousarray(q_grasp, dtype=np.float64), w, flex, abd)
+    total, weighted, mx = _costs_kernel(
+        np.ascontiguousarray(q, dtype=np.float64), np.ascontiguousarray(q_grasp, dtype=np.float64), w, flex, abd
+    )
     return {"total_rotation_deg": total, "weighted_deg": weighted, "max_joint_deg": mx}

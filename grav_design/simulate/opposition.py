@@ -53,13 +53,16 @@ def parse_pairs(pairs: Iterable[str] | str | None) -> list[tuple[str, str]]:
             raise GravError(f"an opposition pair is two digits joined by ':', e.g. thumb:index (got '{text[:60]}').")
         for d in (a, b):
             if d not in FINGERS:
-                raise GravError(f"unknown digit '{d[:40]}' in the opposition pair '{text[:60]}'; digits are "
-                                f"{', '.join(FINGERS)}.")
+                raise GravError(
+                    f"unknown digit '{d[:40]}' in the opposition pair '{text[:60]}'; digits are {', '.join(FINGERS)}."
+                )
         if a == b:
             raise GravError(f"the opposition pair '{text[:60]}' names the {a} twice; a pinch needs two digits.")
         if "thumb" not in (a, b):
-            raise GravError(f"the opposition pair '{text[:60]}' has no thumb; pinch targets are thumb-to-finger "
-                            "(thumb:index, thumb:middle, thumb:ring, thumb:little).")
+            raise GravError(
+                f"the opposition pair '{text[:60]}' has no thumb; pinch targets are thumb-to-finger "
+                "(thumb:index, thumb:middle, thumb:ring, thumb:little)."
+            )
         pair = ("thumb", b if a == "thumb" else a)
         if pair not in out:
             out.append(pair)
@@ -72,11 +75,14 @@ def check_pairs_free(pairs: list[tuple[str, str]], roles: dict[str, str] | None,
     for t, f in pairs:
         for d in (t, f):
             if roles and roles.get(d) == "grasping":
-                raise GravError(f"the opposition pair {t}:{f} includes the {d}, which holds the object in this grasp; "
-                                "only free digits can pinch.")
+                raise GravError(
+                    f"the opposition pair {t}:{f} includes the {d}, which holds the object in this grasp; "
+                    "only free digits can pinch."
+                )
             if d not in sim:
-                raise GravError(f"the opposition pair {t}:{f} needs the {d} simulated; add it to the fingers to move "
-                                "(--fingers).")
+                raise GravError(
+                    f"the opposition pair {t}:{f} needs the {d} simulated; add it to the fingers to move (--fingers)."
+                )
 
 
 def opposition_points(
@@ -142,8 +148,10 @@ def opposition_points(
     try:
         i, j = close_pairs(pad_t, pad_f, tol)
     except ValueError:
-        raise GravError(f"the {finger.finger}-thumb pinch search found too many pad pairs; use a coarser step "
-                        "or a smaller opposition tolerance.") from None
+        raise GravError(
+            f"the {finger.finger}-thumb pinch search found too many pad pairs; use a coarser step "
+            "or a smaller opposition tolerance."
+        ) from None
     checked = len(i)
     tip_clear = np.zeros(0)
     if len(i):
@@ -153,8 +161,10 @@ def opposition_points(
         af, bf = finger.capsule_axes(qf[j])
         rt, rf = thumb.radius, finger.radius
         tip_clear = capsule_set_clearance(at[:, -1:], bt[:, -1:], rt[-1:], af[:, -1:], bf[:, -1:], rf[-1:])
-        rest = np.minimum(capsule_set_clearance(at[:, :-1], bt[:, :-1], rt[:-1], af, bf, rf),
-                          capsule_set_clearance(at[:, -1:], bt[:, -1:], rt[-1:], af[:, :-1], bf[:, :-1], rf[:-1]))
+        rest = np.minimum(
+            capsule_set_clearance(at[:, :-1], bt[:, :-1], rt[:-1], af, bf, rf),
+            capsule_set_clearance(at[:, -1:], bt[:, -1:], rt[-1:], af[:, :-1], bf[:, :-1], rf[:-1]),
+        )
         ok = (tip_clear >= -tip_allow) & (rest >= -float(contact_tolerance_m))
         i, j, tip_clear = i[ok], j[ok], tip_clear[ok]
     touching = len(i)
@@ -166,8 +176,9 @@ def opposition_points(
     if len(i) and forbid:
         keep = np.ones(len(i), dtype=bool)
         for b in forbid:
-            keep &= ~b.contains(mid, scene.object if scene is not None else None,
-                                spacing=scene.spacing if scene is not None else 0.002)
+            keep &= ~b.contains(
+                mid, scene.object if scene is not None else None, spacing=scene.spacing if scene is not None else 0.002
+            )
         i, j, mid, cost, tip_clear = i[keep], j[keep], mid[keep], cost[keep], tip_clear[keep]
         ct = {k: v[keep] for k, v in ct.items()}
         cf = {k: v[keep] for k, v in cf.items()}

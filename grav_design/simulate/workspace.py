@@ -26,14 +26,27 @@ def free_hand_grasp(hand):
     """A grasp of ``hand`` on no object: identity wrist pose, relaxed pose, every finger free."""
     from grav_design.grasp.core import Grasp
 
-    return Grasp(hand, None, np.eye(4), hand.relaxed_pose(), {f: "free" for f in FINGERS}, template="free_hand",
-                 notes=["free hand: no object, relaxed hand pose (docs/hand.md), hand frame = object frame"])
+    return Grasp(
+        hand,
+        None,
+        np.eye(4),
+        hand.relaxed_pose(),
+        {f: "free" for f in FINGERS},
+        template="free_hand",
+        notes=["free hand: no object, relaxed hand pose (docs/hand.md), hand frame = object frame"],
+    )
 
 
-def simulate_free_hand(hand, fingers: Iterable[str] | str | None = None, step_deg: float = DEFAULT_WORKSPACE_STEP_DEG,
-                       elements: Iterable[str] | str = ("centre",), joint_model: str | None = None,
-                       backend: str = "fast", other_fingers_block: bool = True,
-                       progress: Callable[[int, int], None] | None = None) -> GraV:
+def simulate_free_hand(
+    hand,
+    fingers: Iterable[str] | str | None = None,
+    step_deg: float = DEFAULT_WORKSPACE_STEP_DEG,
+    elements: Iterable[str] | str = ("centre",),
+    joint_model: str | None = None,
+    backend: str = "fast",
+    other_fingers_block: bool = True,
+    progress: Callable[[int, int], None] | None = None,
+) -> GraV:
     """GraV of the free hand (points in the hand frame, metres).
 
     Parameters
@@ -50,8 +63,16 @@ def simulate_free_hand(hand, fingers: Iterable[str] | str | None = None, step_de
         fingers = [f for f in FINGERS if any(hand.present[(f, s)] for s in _segments(f))]
         if not fingers:
             raise GravError("the hand has no finger with segments left to move.")
-    return simulate(grasp, fingers=fingers, step_deg=step_deg, backend=backend, elements=elements,
-                    other_fingers_block=other_fingers_block, progress=progress, joint_model=joint_model)
+    return simulate(
+        grasp,
+        fingers=fingers,
+        step_deg=step_deg,
+        backend=backend,
+        elements=elements,
+        other_fingers_block=other_fingers_block,
+        progress=progress,
+        joint_model=joint_model,
+    )
 
 
 def _segments(finger: str):
@@ -74,8 +95,10 @@ def thumb_circumduction_mm(hand, centres: np.ndarray) -> dict[str, float]:
         return {"abduction_adduction": 0.0, "flexion_extension": 0.0}
     B = np.asarray(hand.rest_rotation["thumb"], dtype=float)
     local = (c - np.asarray(hand.base_position["thumb"], dtype=float)) @ B
-    return {"abduction_adduction": round(float(np.ptp(local[:, 0])) * 1000.0, 3),
-            "flexion_extension": round(float(np.ptp(local[:, 1])) * 1000.0, 3)}
+    return {
+        "abduction_adduction": round(float(np.ptp(local[:, 0])) * 1000.0, 3),
+        "flexion_extension": round(float(np.ptp(local[:, 1])) * 1000.0, 3),
+    }
 
 
 def min_pad_gap_mm(a: np.ndarray, b: np.ndarray) -> float:
@@ -88,8 +111,13 @@ def min_pad_gap_mm(a: np.ndarray, b: np.ndarray) -> float:
     return round(float(d.min()) * 1000.0, 3)
 
 
-def hand_workspace(hand, step_deg: float = DEFAULT_WORKSPACE_STEP_DEG, joint_model: str | None = None,
-                   progress: Callable[[int, int], None] | None = None, grav: GraV | None = None) -> dict[str, Any]:
+def hand_workspace(
+    hand,
+    step_deg: float = DEFAULT_WORKSPACE_STEP_DEG,
+    joint_model: str | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    grav: GraV | None = None,
+) -> dict[str, Any]:
     """The ``hand workspace --json`` payload of ``hand``.
 
     Returns
@@ -105,8 +133,9 @@ def hand_workspace(hand, step_deg: float = DEFAULT_WORKSPACE_STEP_DEG, joint_mod
       thumb-pad point of the thumb's free workspace and a pad point of that finger's.
     """
     if grav is None:
-        grav = simulate_free_hand(hand, step_deg=step_deg, elements=("centre", "pad"), joint_model=joint_model,
-                                  progress=progress)
+        grav = simulate_free_hand(
+            hand, step_deg=step_deg, elements=("centre", "pad"), joint_model=joint_model, progress=progress
+        )
     fi = np.asarray(grav.finger)
     el = np.asarray(grav.element)
     pts = np.asarray(grav.points)
@@ -145,5 +174,11 @@ def hand_workspace(hand, step_deg: float = DEFAULT_WORKSPACE_STEP_DEG, joint_mod
     }
 
 
-__all__ = ["DEFAULT_WORKSPACE_STEP_DEG", "free_hand_grasp", "hand_workspace", "min_pad_gap_mm", "simulate_free_hand",
-           "thumb_circumduction_mm"]
+__all__ = [
+    "DEFAULT_WORKSPACE_STEP_DEG",
+    "free_hand_grasp",
+    "hand_workspace",
+    "min_pad_gap_mm",
+    "simulate_free_hand",
+    "thumb_circumduction_mm",
+]

@@ -112,8 +112,12 @@ def _points_closest(mesh, pts):
     d = np.empty(len(pts))
     for i, p in enumerate(pts):
         res = fcl.DistanceResult()
-        dist = fcl.distance(body, fcl.CollisionObject(fcl.Sphere(1e-9), fcl.Transform(p)),
-                            fcl.DistanceRequest(enable_nearest_points=True), res)
+        dist = fcl.distance(
+            body,
+            fcl.CollisionObject(fcl.Sphere(1e-9), fcl.Transform(p)),
+            fcl.DistanceRequest(enable_nearest_points=True),
+            res,
+        )
         if dist > 1e-7:
             q[i], d[i] = res.nearest_points[0], float(np.linalg.norm(res.nearest_points[0] - p))
         else:
@@ -153,7 +157,9 @@ def grasp_contacts(grasp, tolerance_mm: float = DEFAULT_CONTACT_TOLERANCE_MM) ->
     tolerance_mm : float
         Gap under which a capsule or the palm touches, mm.
     """
-    from grav_design.grasp.contact import collider_for  # lazy: the grasp package adds ~25 % to this package's import (measured)
+    from grav_design.grasp.contact import (
+        collider_for,  # lazy: the grasp package adds ~25 % to this package's import (measured)
+    )
 
     obj = grasp.object
     hand = grasp.hand

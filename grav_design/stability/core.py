@@ -80,12 +80,13 @@ def friction_for(obj, friction=None) -> float:
     if friction is None:
         return check_friction(own)
     if isinstance(friction, Mapping):
-        return check_friction(friction.get(name, friction.get("default", own)),
-                              f"friction coefficient of '{name}'")
+        return check_friction(friction.get(name, friction.get("default", own)), f"friction coefficient of '{name}'")
     return check_friction(friction)
 
 
-def gravity_directions(gravity=(0.0, 0.0, -1.0), tilt_deg: float = DEFAULT_TILT_DEG, rim: int = RIM_DIRECTIONS) -> np.ndarray:
+def gravity_directions(
+    gravity=(0.0, 0.0, -1.0), tilt_deg: float = DEFAULT_TILT_DEG, rim: int = RIM_DIRECTIONS
+) -> np.ndarray:
     """(D, 3) unit gravity directions: the nominal one, then ``rim`` on the cone of ``tilt_deg``."""
     try:
         g = np.asarray(gravity, dtype=float).reshape(-1)
@@ -138,8 +139,14 @@ class StabilityResult:
 
     def to_dict(self) -> dict[str, Any]:
         return {
-            "fingers": [{"finger": f["finger"], "required": bool(f["required"]),
-                         "quality_without": round(float(f["quality_without"]), 6)} for f in self.fingers],
+            "fingers": [
+                {
+                    "finger": f["finger"],
+                    "required": bool(f["required"]),
+                    "quality_without": round(float(f["quality_without"]), 6),
+                }
+                for f in self.fingers
+            ],
             "releasable": {k: list(v) for k, v in self.releasable.items()},
             "contacts": [c.to_dict() for c in self.contacts],
             "mass_g": round(self.mass.mass_kg * 1000.0, 3),
@@ -174,12 +181,21 @@ def _unit_wrenches() -> np.ndarray:
     return np.vstack([np.eye(6), -np.eye(6)])
 
 
-def stability(grasp, mass_g: float | None = None, friction=None, max_force_n: float = DEFAULT_MAX_FORCE_N,
-              gravity=(0.0, 0.0, -1.0), tilt_deg: float = DEFAULT_TILT_DEG,
-              density_g_cm3: float = DEFAULT_DENSITY_G_CM3, contact_model: str = "point",
-              tolerance_mm: float = DEFAULT_CONTACT_TOLERANCE_MM, method: str = "socp",
-              solver: str | None = None, contacts: list[Contact] | None = None,
-              mass: MassProperties | None = None) -> StabilityResult:
+def stability(
+    grasp,
+    mass_g: float | None = None,
+    friction=None,
+    max_force_n: float = DEFAULT_MAX_FORCE_N,
+    gravity=(0.0, 0.0, -1.0),
+    tilt_deg: float = DEFAULT_TILT_DEG,
+    density_g_cm3: float = DEFAULT_DENSITY_G_CM3,
+    contact_model: str = "point",
+    tolerance_mm: float = DEFAULT_CONTACT_TOLERANCE_MM,
+    method: str = "socp",
+    solver: str | None = None,
+    contacts: list[Contact] | None = None,
+    mass: MassProperties | None = None,
+) -> StabilityResult:
     """Static stability of a grasp and which fingers can leave (see the module doc).
 
     Parameters
@@ -223,8 +239,10 @@ def stability(grasp, mass_g: float | None = None, friction=None, max_force_n: fl
         contacts = grasp_contacts(grasp, tol)
     name = getattr(grasp.object, "name", "object")
     if not contacts:
-        raise GravError(f"the grasp does not touch the object '{name}' (no hand part within {tol:g} mm of its "
-                        "surface), so nothing holds it.")
+        raise GravError(
+            f"the grasp does not touch the object '{name}' (no hand part within {tol:g} mm of its "
+            "surface), so nothing holds it."
+        )
     notes = [mass.note] if mass.note else []
     L = mass.radius_m
     P = np.array([c.point for c in contacts]) - mass.com
@@ -254,8 +272,8 @@ def stability(grasp, mass_g: float | None = None, friction=None, max_force_n: fl
     a1 = solve(b1, d1)
     if np.isnan(a1).any():
         raise GravError("the conic solver failed on this grasp's contact forces; try --method lp.")  # pragma: no cover
-    load = {m: float(a1[i * D:(i + 1) * D].min()) for i, m in enumerate(masks1)}
-    fc = bool(a1[len(masks1) * D:].min() > 1e-6)
+    load = {m: float(a1[i * D : (i + 1) * D].min()) for i, m in enumerate(masks1)}
+    fc = bool(a1[len(masks1) * D :].min() > 1e-6)
     holds = load[()] >= 1.0 - HOLD_TOL
     spare = [f for f in hand_fingers if holds and load[(f,)] >= 1.0 - HOLD_TOL]
 
@@ -276,7 +294,7 @@ def stability(grasp, mass_g: float | None = None, friction=None, max_force_n: fl
             a = np.concatenate([solve(*p) for p in parts])
         pos = 0
         for (s, kind), p in zip(groups, parts):
-            v = a[pos:pos + len(p[0])]
+            v = a[pos : pos + len(p[0])]
             pos += len(p[0])
             if kind == "load":
                 load[s] = float(v.min())
@@ -288,7 +306,9 @@ def stability(grasp, mass_g: float | None = None, friction=None, max_force_n: fl
 
     # phase 2: the quality of the grasp and of each spare removal; all spare fingers together;
     # then sets level by level (a set is tried only when all its subsets hold: monotone)
-    groups: list[tuple[tuple[str, ...], str]] = ([((), "quality")] if holds else []) + [((f,), "quality") for f in spare]
+    groups: list[tuple[tuple[str, ...], str]] = ([((), "quality")] if holds else []) + [
+        ((f,), "quality") for f in spare
+    ]
     if len(spare) >= 2:
         groups.append((tuple(spare), "load"))
     if len(spare) >= 3:
@@ -298,8 +318,11 @@ def stability(grasp, mass_g: float | None = None, friction=None, max_force_n: fl
     all_spare = len(spare) >= 2 and holding(tuple(spare))
     level = 3
     while not all_spare and level < len(spare):
-        cands = [c for c in itertools.combinations(spare, level)
-                 if all(holding(sub) for sub in itertools.combinations(c, level - 1))]
+        cands = [
+            c
+            for c in itertools.combinations(spare, level)
+            if all(holding(sub) for sub in itertools.combinations(c, level - 1))
+        ]
         if not cands:
             break
         run([(c, "load") for c in cands])
@@ -309,15 +332,25 @@ def stability(grasp, mass_g: float | None = None, friction=None, max_force_n: fl
     for f in FINGERS:
         if f in hand_fingers:
             req = f not in spare
-            fingers.append({"finger": f, "required": req, "quality_without": 0.0 if req else qual.get((f,), 0.0),
-                            "load_factor_without": load[(f,)]})
+            fingers.append(
+                {
+                    "finger": f,
+                    "required": req,
+                    "quality_without": 0.0 if req else qual.get((f,), 0.0),
+                    "load_factor_without": load[(f,)],
+                }
+            )
         else:
-            fingers.append({"finger": f, "required": False, "quality_without": qual.get((), 0.0),
-                            "load_factor_without": load[()]})
+            fingers.append(
+                {"finger": f, "required": False, "quality_without": qual.get((), 0.0), "load_factor_without": load[()]}
+            )
 
     # exact: the largest holding set of spare fingers (ties: the larger load factor)
-    best: tuple = tuple(spare) if all_spare else max(
-        (k for k in load if k and holding(k)), key=lambda k: (len(k), load[k]), default=())
+    best: tuple = (
+        tuple(spare)
+        if all_spare
+        else max((k for k in load if k and holding(k)), key=lambda k: (len(k), load[k]), default=())
+    )
     # greedy: add the spare finger that keeps the largest load factor while it still holds
     greedy: list[str] = list(spare) if all_spare else []
     while not all_spare:
@@ -331,14 +364,27 @@ def stability(grasp, mass_g: float | None = None, friction=None, max_force_n: fl
         return [f for f in FINGERS if f in set(s) or f in free_anyway]
 
     if not holds:
-        notes.append(f"the contacts cannot hold '{name}' even with every finger (worst-case load factor "
-                     f"{load[()]:.2f} of its weight).")
+        notes.append(
+            f"the contacts cannot hold '{name}' even with every finger (worst-case load factor "
+            f"{load[()]:.2f} of its weight)."
+        )
     return StabilityResult(
-        contacts=list(contacts), mass=mass, friction=mu, max_force_n=fmax, gravity=dirs[0], tilt_deg=float(tilt_deg),
-        contact_model=contact_model, method=method, holds=holds, load_factor=load[()], force_closure=fc,
-        quality=qual.get((), 0.0), fingers=fingers,
+        contacts=list(contacts),
+        mass=mass,
+        friction=mu,
+        max_force_n=fmax,
+        gravity=dirs[0],
+        tilt_deg=float(tilt_deg),
+        contact_model=contact_model,
+        method=method,
+        holds=holds,
+        load_factor=load[()],
+        force_closure=fc,
+        quality=qual.get((), 0.0),
+        fingers=fingers,
         releasable={"greedy": with_free(greedy), "exact": with_free(best)},
-        notes=notes, seconds=time.perf_counter() - t0,
+        notes=notes,
+        seconds=time.perf_counter() - t0,
     )
 
 

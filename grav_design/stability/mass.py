@@ -82,12 +82,16 @@ def _mass_properties(mesh, name, dens, mass_g) -> MassProperties:
             hull, v = None, float("nan")
         if math.isfinite(v) and v > 1e-12:
             vol, com, source = v, np.asarray(hull.center_mass, dtype=float), "convex hull"
-            note = (f"the mesh of '{name}' is not watertight, so its mass and centre of mass come from its "
-                    f"convex hull ({v * 1e6:.1f} cm3).")
+            note = (
+                f"the mesh of '{name}' is not watertight, so its mass and centre of mass come from its "
+                f"convex hull ({v * 1e6:.1f} cm3)."
+            )
     if vol is None:
         if mass_g is None:
-            raise GravError(f"the volume of the object '{name}' cannot be computed (its mesh encloses no volume); "
-                            "give its mass with --mass-g.")
+            raise GravError(
+                f"the volume of the object '{name}' cannot be computed (its mesh encloses no volume); "
+                "give its mass with --mass-g."
+            )
         com, source = np.asarray(mesh.centroid, dtype=float), "surface"
         note = f"the mesh of '{name}' encloses no volume: its centre of mass is the centroid of its surface."
     assert com is not None and source is not None  # every branch above sets both (or raises)

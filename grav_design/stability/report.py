@@ -38,9 +38,15 @@ def grav_stability(grav, obj) -> tuple[dict[str, Any] | None, str | None]:
     doc = res.to_dict()
     for row, f in zip(doc["fingers"], res.fingers):
         row["load_factor_without"] = round(float(f["load_factor_without"]), 4)
-    doc.update(holds=bool(res.holds), load_factor=round(float(res.load_factor), 4), spare=list(res.spare),
-               gravity=[round(float(v), 6) for v in res.gravity], tilt_deg=res.tilt_deg,
-               contact_model=res.contact_model, notes=list(res.notes))
+    doc.update(
+        holds=bool(res.holds),
+        load_factor=round(float(res.load_factor), 4),
+        spare=list(res.spare),
+        gravity=[round(float(v), 6) for v in res.gravity],
+        tilt_deg=res.tilt_deg,
+        contact_model=res.contact_model,
+        notes=list(res.notes),
+    )
     return doc, None
 
 
@@ -52,22 +58,32 @@ def stability_section(doc: dict[str, Any] | None, simulated: dict[str, Any] | No
     if not doc and not simulated:
         return ""
     e = html.escape
-    css = ("#stability table{border-collapse:collapse;margin:.4em 0}#stability td,#stability th{border:1px solid #ccc;"
-           "padding:.2em .6em;text-align:left}#stability .req{color:#a00;font-weight:600}#stability .ok{color:#070}")
+    css = (
+        "#stability table{border-collapse:collapse;margin:.4em 0}#stability td,#stability th{border:1px solid #ccc;"
+        "padding:.2em .6em;text-align:left}#stability .req{color:#a00;font-weight:600}#stability .ok{color:#070}"
+    )
     out = [f'<section id="stability"><style>{css}</style><h2>Stability: which fingers can let go</h2>']
     if doc:
-        verdict = (f"holds (worst-case load factor {doc['load_factor']:.2f} of its weight), quality {doc['quality']:.3f}"
-                   if doc["holds"] else f"does not hold (load factor {doc['load_factor']:.2f})")
+        verdict = (
+            f"holds (worst-case load factor {doc['load_factor']:.2f} of its weight), quality {doc['quality']:.3f}"
+            if doc["holds"]
+            else f"does not hold (load factor {doc['load_factor']:.2f})"
+        )
         out.append(
             f"<p>{len(doc['contacts'])} contacts; mass {doc['mass_g']:.1f} g; friction {doc['friction']:g}; at most "
             f"{doc['max_force_n']:g} N per contact; gravity tilted up to {doc['tilt_deg']:g}°: {e(verdict)}; "
-            f"force closure: {'yes' if doc['force_closure'] else 'no'}.</p>")
+            f"force closure: {'yes' if doc['force_closure'] else 'no'}.</p>"
+        )
         rows = "".join(
-            f"<tr><td>{e(f['finger'])}</td><td class=\"{'req' if f['required'] else 'ok'}\">"
+            f'<tr><td>{e(f["finger"])}</td><td class="{"req" if f["required"] else "ok"}">'
             f"{'required' if f['required'] else 'may leave'}</td><td>{f['quality_without']:.3f}</td>"
-            f"<td>{f.get('load_factor_without', float('nan')):.2f}</td></tr>" for f in doc["fingers"])
-        out.append("<table><caption>per finger (without it)</caption><tr><th>finger</th><th>grip</th>"
-                   f"<th>quality without</th><th>load factor without</th></tr>{rows}</table>")
+            f"<td>{f.get('load_factor_without', float('nan')):.2f}</td></tr>"
+            for f in doc["fingers"]
+        )
+        out.append(
+            "<table><caption>per finger (without it)</caption><tr><th>finger</th><th>grip</th>"
+            f"<th>quality without</th><th>load factor without</th></tr>{rows}</table>"
+        )
         exact = ", ".join(doc["releasable"]["exact"]) or "none"
         greedy = ", ".join(doc["releasable"]["greedy"]) or "none"
         out.append(f"<p>May leave together: {e(exact)} (exact largest set); {e(greedy)} (greedy).</p>")
@@ -75,7 +91,9 @@ def stability_section(doc: dict[str, Any] | None, simulated: dict[str, Any] | No
     if simulated:
         spare = ", ".join(simulated.get("spare", [])) or "none"
         req = ", ".join(simulated.get("required", [])) or "none"
-        out.append(f"<p>Simulated with <code>--fingers releasable</code>: every finger the grip can spare "
-                   f"({e(spare)}); required: {e(req)}.</p>")
+        out.append(
+            f"<p>Simulated with <code>--fingers releasable</code>: every finger the grip can spare "
+            f"({e(spare)}); required: {e(req)}.</p>"
+        )
     out.append("</section>")
     return "".join(out)

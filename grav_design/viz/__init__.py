@@ -14,9 +14,9 @@ from __future__ import annotations
 
 from grav_design.viz.camera import Camera, camera_for_view
 from grav_design.viz.colors import FINGER_COLORS, cost_colors, finger_colors
+from grav_design.viz.htmlreport import report
 from grav_design.viz.png import render, render_camera, render_image
 from grav_design.viz.scene import build_scene
-from grav_design.viz.htmlreport import report
 from grav_design.viz.viewer import view  # open3d is imported inside view(), not here
 
 __all__ = [
@@ -32,4 +32,3 @@ __all__ = [
     "camera_for_view",
     "build_scene",
 ]
-

@@ -45,7 +45,13 @@ STANDARD_VIEWS: dict[str, tuple[float, float]] = {
 }
 
 _CAMERA_KEYS = {
-    "azimuth_deg", "elevation_deg", "distance_mm", "target_mm", "eye_mm", "up", "fov_deg",
+    "azimuth_deg",
+    "elevation_deg",
+    "distance_mm",
+    "target_mm",
+    "eye_mm",
+    "up",
+    "fov_deg",
     "projection",
 }
 
@@ -274,13 +280,23 @@ def camera_for_view(
     centre = box.mean(axis=0)
     if len(pts) == 2:  # a (min, max) box: fit its eight corners
         corners = np.array([[box[i, 0], box[j, 1], box[k, 2]] for i in (0, 1) for j in (0, 1) for k in (0, 1)])
-    else:              # a point set: fit the points themselves (tighter framing)
+    else:  # a point set: fit the points themselves (tighter framing)
         corners = pts
     radius = max(float(np.linalg.norm(box[1] - box[0])) / 2.0, 1e-3)
 
     if isinstance(view, Camera):
-        return Camera(view.eye, view.target, view.up, width, height, vp, view.projection, view.fov_deg,
-                      view.ortho_height_m, view.name)
+        return Camera(
+            view.eye,
+            view.target,
+            view.up,
+            width,
+            height,
+            vp,
+            view.projection,
+            view.fov_deg,
+            view.ortho_height_m,
+            view.name,
+        )
 
     projection = "orthographic"
     fov = 35.0
@@ -298,9 +314,7 @@ def camera_for_view(
     elif isinstance(view, dict):
         unknown = set(view) - _CAMERA_KEYS
         if unknown:
-            raise GravError(
-                f"unknown camera key {sorted(unknown)[0]!r}; use {', '.join(sorted(_CAMERA_KEYS))}."
-            )
+            raise GravError(f"unknown camera key {sorted(unknown)[0]!r}; use {', '.join(sorted(_CAMERA_KEYS))}.")
         projection = str(view.get("projection", "perspective"))
         if projection not in ("perspective", "orthographic"):
             raise GravError(f"camera projection {projection!r} is unknown; use 'perspective' or 'orthographic'.")
@@ -346,10 +360,12 @@ def camera_for_view(
     if distance is None:
         # smallest distance at which every bounds corner projects inside the margins
         probe = Camera(target + direction, target, up, width, height, vp, "perspective", fov, 1.0, name)
-        c = (corners - target) @ probe._basis.T        # (right, up, forward) about the target
+        c = (corners - target) @ probe._basis.T  # (right, up, forward) about the target
         f = probe.focal_px
-        need = [np.abs(c[:, 0]) * f / (vp[2] / 2.0 * (1.0 - 2.0 * margin)) - c[:, 2],
-                np.abs(c[:, 1]) * f / (vp[3] / 2.0 * (1.0 - 2.0 * margin)) - c[:, 2]]
+        need = [
+            np.abs(c[:, 0]) * f / (vp[2] / 2.0 * (1.0 - 2.0 * margin)) - c[:, 2],
+            np.abs(c[:, 1]) * f / (vp[3] / 2.0 * (1.0 - 2.0 * margin)) - c[:, 2],
+        ]
         distance = max(float(np.max(need)), float(np.max(-c[:, 2])) + 0.01, 0.05 * radius)
     return Camera(target + direction * distance, target, up, width, height, vp, "perspective", fov, 1.0, name)
 

@@ -28,20 +28,44 @@ def co_moved_traces(layout: dict[str, Any] | None) -> list:
             t = e.get("tip_mm")
             if not t or len(t) != 3:
                 continue
-            xs.append(t[0]); ys.append(t[1]); zs.append(t[2])  # noqa: E702
+            xs.append(t[0])
+            ys.append(t[1])
+            zs.append(t[2])  # noqa: E702
             cols.append(C.hex_color(C.FINGER_COLORS.get(e.get("finger"), C.WIDGET_COLOR)))
             d = e.get("to_nearest_other_widget_mm")
-            hover.append(f"<b>{html.escape(str(e.get('finger')))}</b> moves along when "
-                         f"<b>{html.escape(str(w.get('name')))}</b> is pressed<br>"
-                         f"to the nearest other widget: {'-' if d is None else f'{d:.1f} mm'}")
-            lx += [p[0], t[0], None]; ly += [p[1], t[1], None]; lz += [p[2], t[2], None]  # noqa: E702
+            hover.append(
+                f"<b>{html.escape(str(e.get('finger')))}</b> moves along when "
+                f"<b>{html.escape(str(w.get('name')))}</b> is pressed<br>"
+                f"to the nearest other widget: {'-' if d is None else f'{d:.1f} mm'}"
+            )
+            lx += [p[0], t[0], None]
+            ly += [p[1], t[1], None]
+            lz += [p[2], t[2], None]  # noqa: E702
     if not xs:
         return []
     return [
-        go.Scatter3d(x=xs, y=ys, z=zs, mode="markers", name="co-moved fingertips", legendgroup="co-moved",
-                     marker={"size": 5, "symbol": "x", "color": cols}, hovertext=hover, hoverinfo="text",
-                     meta={"role": "co-moved"}),
-        go.Scatter3d(x=lx, y=ly, z=lz, mode="lines", name="co-moved (press -> tip)", legendgroup="co-moved",
-                     showlegend=False, line={"color": "#666", "width": 2, "dash": "dash"}, hoverinfo="skip",
-                     meta={"role": "co-moved-lines"}),
+        go.Scatter3d(
+            x=xs,
+            y=ys,
+            z=zs,
+            mode="markers",
+            name="co-moved fingertips",
+            legendgroup="co-moved",
+            marker={"size": 5, "symbol": "x", "color": cols},
+            hovertext=hover,
+            hoverinfo="text",
+            meta={"role": "co-moved"},
+        ),
+        go.Scatter3d(
+            x=lx,
+            y=ly,
+            z=lz,
+            mode="lines",
+            name="co-moved (press -> tip)",
+            legendgroup="co-moved",
+            showlegend=False,
+            line={"color": "#666", "width": 2, "dash": "dash"},
+            hoverinfo="skip",
+            meta={"role": "co-moved-lines"},
+        ),
     ]

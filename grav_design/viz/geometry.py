@@ -37,8 +37,8 @@ def capsule_template(sectors: int = 12, rings: int = 3) -> tuple[np.ndarray, np.
         Vertices that belong to the far end (moved by the capsule's length).
     faces : (m, 3) int
     """
-    lats_low = np.linspace(-np.pi / 2, 0.0, rings + 1)      # south pole .. equator
-    lats_high = np.linspace(0.0, np.pi / 2, rings + 1)      # equator .. north pole
+    lats_low = np.linspace(-np.pi / 2, 0.0, rings + 1)  # south pole .. equator
+    lats_high = np.linspace(0.0, np.pi / 2, rings + 1)  # equator .. north pole
     lats = np.concatenate([lats_low, lats_high])
     upper_ring = np.concatenate([np.zeros(rings + 1, bool), np.ones(rings + 1, bool)])
     phi = np.linspace(0.0, 2 * np.pi, sectors, endpoint=False)
@@ -63,8 +63,9 @@ def capsule_template(sectors: int = 12, rings: int = 3) -> tuple[np.ndarray, np.
     return verts, upper, np.asarray(faces, dtype=np.int64)
 
 
-def capsules_mesh(a: np.ndarray, b: np.ndarray, radius: np.ndarray, sectors: int = 12,
-                  rings: int = 3) -> tuple[np.ndarray, np.ndarray]:
+def capsules_mesh(
+    a: np.ndarray, b: np.ndarray, radius: np.ndarray, sectors: int = 12, rings: int = 3
+) -> tuple[np.ndarray, np.ndarray]:
     """One triangle mesh for many capsules.
 
     Parameters
@@ -87,16 +88,20 @@ def capsules_mesh(a: np.ndarray, b: np.ndarray, radius: np.ndarray, sectors: int
     z = np.where(length[:, None] > 1e-12, axis / np.maximum(length[:, None], 1e-12), np.array([[0.0, 0.0, 1.0]]))
     u, v = _frame_from_axis(z)
     # vertex = a + r * (sx u + sy v + sz z) + upper * (b - a)
-    off = (sphere[None, :, 0:1] * u[:, None, :] + sphere[None, :, 1:2] * v[:, None, :]
-           + sphere[None, :, 2:3] * z[:, None, :]) * r[:, None, None]
+    off = (
+        sphere[None, :, 0:1] * u[:, None, :]
+        + sphere[None, :, 1:2] * v[:, None, :]
+        + sphere[None, :, 2:3] * z[:, None, :]
+    ) * r[:, None, None]
     verts = a[:, None, :] + off + upper[None, :, None] * axis[:, None, :]
     n = len(sphere)
     all_faces = faces[None, :, :] + (np.arange(len(a)) * n)[:, None, None]
     return verts.reshape(-1, 3), all_faces.reshape(-1, 3)
 
 
-def disc_mesh(centre: np.ndarray, normal: np.ndarray, radius: float, thickness: float = 0.0015,
-              sectors: int = 24) -> tuple[np.ndarray, np.ndarray]:
+def disc_mesh(
+    centre: np.ndarray, normal: np.ndarray, radius: float, thickness: float = 0.0015, sectors: int = 24
+) -> tuple[np.ndarray, np.ndarray]:
     """A flat cylinder (a button) centred on ``centre`` facing ``normal``.
 
     Parameters
@@ -134,10 +139,23 @@ def box_mesh(centre: np.ndarray, axes: np.ndarray, half: np.ndarray) -> tuple[np
     h = np.asarray(half, float).reshape(3)
     signs = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], dtype=float)
     verts = c + (signs * h) @ ax
-    faces = np.array([
-        [0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
-        [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3],
-    ], dtype=np.int64)
+    faces = np.array(
+        [
+            [0, 1, 3],
+            [0, 3, 2],
+            [4, 6, 7],
+            [4, 7, 5],
+            [0, 4, 5],
+            [0, 5, 1],
+            [2, 3, 7],
+            [2, 7, 6],
+            [0, 2, 6],
+            [0, 6, 4],
+            [1, 5, 7],
+            [1, 7, 3],
+        ],
+        dtype=np.int64,
+    )
     return verts, faces
 
 

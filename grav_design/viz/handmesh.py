@@ -20,8 +20,9 @@ HAND_STYLES = ("skin", "capsules")
 REPORT_VOXEL_MM = 2.5
 
 
-def hand_mesh(hand, angles, style: str = "skin", voxel_mm: float | None = None,
-              sectors: int = 12) -> list[tuple[str, np.ndarray, np.ndarray, np.ndarray | None]]:
+def hand_mesh(
+    hand, angles, style: str = "skin", voxel_mm: float | None = None, sectors: int = 12
+) -> list[tuple[str, np.ndarray, np.ndarray, np.ndarray | None]]:
     """Triangle meshes of the hand posed with ``angles``, hand frame.
 
     Parameters
@@ -47,14 +48,24 @@ def hand_mesh(hand, angles, style: str = "skin", voxel_mm: float | None = None,
         skin = skin_mesh(hand, angles, voxel_mm=voxel_mm)
         return [("hand", np.asarray(skin.vertices), np.asarray(skin.faces), np.asarray(skin.normals))]
     caps = hand.capsules(angles)
-    v, f = capsules_mesh(np.asarray(caps.a, float).reshape(-1, 3), np.asarray(caps.b, float).reshape(-1, 3),
-                         np.asarray(caps.radius, float), sectors=sectors)
+    v, f = capsules_mesh(
+        np.asarray(caps.a, float).reshape(-1, 3),
+        np.asarray(caps.b, float).reshape(-1, 3),
+        np.asarray(caps.radius, float),
+        sectors=sectors,
+    )
     out: list[tuple[str, np.ndarray, np.ndarray, np.ndarray | None]] = [("hand", v, f, None)]
     palm = getattr(hand, "palm", None)
     if palm is not None:
         mesh = palm.mesh
-        out.append(("palm", np.asarray(mesh.vertices, float).reshape(-1, 3),
-                    np.asarray(mesh.faces, np.int64).reshape(-1, 3), None))
+        out.append(
+            (
+                "palm",
+                np.asarray(mesh.vertices, float).reshape(-1, 3),
+                np.asarray(mesh.faces, np.int64).reshape(-1, 3),
+                None,
+            )
+        )
         for name, a, b, r in palm_capsules(palm):  # static soft tissue of the palm (e.g. the thenar eminence)
             pv, pf = capsules_mesh(a[None], b[None], np.array([r]), sectors=sectors)
             out.append((f"palm {name}", pv, pf, None))

@@ -18,14 +18,14 @@ import numpy as np
 
 from grav_design.errors import GravError
 from grav_design.hand.names import FINGERS
-from grav_design.viz import colors as C
-from grav_design.viz.embed import json_for_html
-from grav_design.viz.scene import Scene, build_scene, layer_label, public_mode
 from grav_design.io.atomic import atomic_path
 from grav_design.stability.report import stability_section
+from grav_design.viz import colors as C
 from grav_design.viz.comovement import co_moved_traces  # issue 17: co-moved fingertips
+from grav_design.viz.embed import json_for_html
 from grav_design.viz.geometry import cluster_simplify
 from grav_design.viz.handmesh import REPORT_VOXEL_MM
+from grav_design.viz.scene import Scene, build_scene, layer_label, public_mode
 
 #: Largest number of GraV points written into a report (more are down-sampled).
 MAX_POINTS = 60_000
@@ -61,19 +61,37 @@ def band_edges(vmax: float) -> np.ndarray:
     return np.array([0.0, vmax / 3.0, 2.0 * vmax / 3.0, vmax])
 
 
-def _mesh_trace(go, layer, name: str, color, opacity: float = 1.0, legendgroup: str | None = None,
-                max_faces: int | None = None, hover: str | None = None):
+def _mesh_trace(
+    go,
+    layer,
+    name: str,
+    color,
+    opacity: float = 1.0,
+    legendgroup: str | None = None,
+    max_faces: int | None = None,
+    hover: str | None = None,
+):
     v, f = layer.vertices, layer.faces
     if max_faces is not None and len(f) > max_faces:
         v, f = cluster_simplify(v, f, max_faces)
     vm = (np.asarray(v) * 1000.0).astype(np.float32)
     f = np.asarray(f, dtype=np.int32)
     return go.Mesh3d(
-        x=vm[:, 0], y=vm[:, 1], z=vm[:, 2], i=f[:, 0], j=f[:, 1], k=f[:, 2],
-        color=C.hex_color(color), opacity=opacity, name=name, legendgroup=legendgroup or name,
+        x=vm[:, 0],
+        y=vm[:, 1],
+        z=vm[:, 2],
+        i=f[:, 0],
+        j=f[:, 1],
+        k=f[:, 2],
+        color=C.hex_color(color),
+        opacity=opacity,
+        name=name,
+        legendgroup=legendgroup or name,
         flatshading=getattr(layer, "normals", None) is None,  # the hand's skin: smooth
-        showlegend=True, hoverinfo="name" if hover is None else "text",
-        hovertext=hover, lighting={"ambient": 0.45, "diffuse": 0.7, "specular": 0.1, "roughness": 0.8},
+        showlegend=True,
+        hoverinfo="name" if hover is None else "text",
+        hovertext=hover,
+        lighting={"ambient": 0.45, "diffuse": 0.7, "specular": 0.1, "roughness": 0.8},
         meta={"role": "mesh", "kind": layer.kind},
     )
 
@@ -89,16 +107,18 @@ def _finger_table(grav, scene: Scene) -> list[dict[str, Any]]:
         else:
             c = scene.cost[m]
             s = {"finger": name, "points": int(m.sum()), "cost_min_deg": float(c.min()), "cost_max_deg": float(c.max())}
-        rows.append({
-            "finger": name,
-            "points": s.get("points"),
-            "configurations evaluated": s.get("configurations_evaluated"),
-            "configurations reachable": s.get("configurations_reachable"),
-            "volume (cm³)": s.get("volume_cm3"),
-            "cost min (deg)": s.get("cost_min_deg"),
-            "cost max (deg)": s.get("cost_max_deg"),
-            "bbox (mm)": _fmt_bbox(s.get("bbox_mm")),
-        })
+        rows.append(
+            {
+                "finger": name,
+                "points": s.get("points"),
+                "configurations evaluated": s.get("configurations_evaluated"),
+                "configurations reachable": s.get("configurations_reachable"),
+                "volume (cm³)": s.get("volume_cm3"),
+                "cost min (deg)": s.get("cost_min_deg"),
+                "cost max (deg)": s.get("cost_max_deg"),
+                "bbox (mm)": _fmt_bbox(s.get("bbox_mm")),
+            }
+        )
     return rows
 
 
@@ -106,7 +126,7 @@ def _fmt_bbox(b) -> str:
     if not b:
         return ""
     lo, hi = b
-    return " × ".join(f"{h - l:.0f}" for l, h in zip(lo, hi))
+    return " × ".join(f"{top - bottom:.0f}" for bottom, top in zip(lo, hi))
 
 
 def _fmt(v) -> str:
@@ -156,8 +176,10 @@ def _table(rows: list[dict[str, Any]], caption: str) -> str:
                 cols.append(k)
     head = "".join(f"<th>{html.escape(str(c))}</th>" for c in cols)
     body = "".join("<tr>" + "".join(f"<td>{_fmt(r.get(c))}</td>" for c in cols) + "</tr>" for r in rows)
-    return (f'<div class="scroll"><table><caption>{html.escape(caption)}</caption><thead><tr>{head}</tr></thead>'
-            f"<tbody>{body}</tbody></table></div>")
+    return (
+        f'<div class="scroll"><table><caption>{html.escape(caption)}</caption><thead><tr>{head}</tr></thead>'
+        f"<tbody>{body}</tbody></table></div>"
+    )
 
 
 def _kv_table(d: dict[str, Any], caption: str) -> str:
@@ -214,8 +236,12 @@ def _analysis_tables(summary: dict) -> str:
                 tables.append(_table(rows, _caption(key)))
             elif isinstance(v, dict) and "finger" in v and lists:
                 continue  # appended to the sibling table
-            elif isinstance(v, dict) and v and all(isinstance(x, dict) for x in v.values()) and \
-                    all(not any(isinstance(y, dict) for y in x.values()) for x in v.values()):
+            elif (
+                isinstance(v, dict)
+                and v
+                and all(isinstance(x, dict) for x in v.values())
+                and all(not any(isinstance(y, dict) for y in x.values()) for x in v.values())
+            ):
                 tables.append(_table([{"name": kk, **_flat_row(vv)} for kk, vv in v.items()], _caption(key)))
             elif isinstance(v, dict):
                 walk(v, f"{key}.")
@@ -231,10 +257,12 @@ def _analysis_tables(summary: dict) -> str:
         vox = metrics.get("voxel_mm")
         vox = float(vox) if isinstance(vox, (int, float)) else 2.0
         # two different volumes sit side by side in these tables: say which is which
-        head += ('<p class="note">volume_cm3 = the reach field: the occupied '
-                 f'{html.escape(f"{vox:g}")} mm voxels closed over the sampling gaps (what the motion '
-                 'boundary encloses); occupied_volume_cm3 = the occupied voxels only (the GraV table '
-                 'above and grav-design info).</p>')
+        head += (
+            '<p class="note">volume_cm3 = the reach field: the occupied '
+            f"{html.escape(f'{vox:g}')} mm voxels closed over the sampling gaps (what the motion "
+            "boundary encloses); occupied_volume_cm3 = the occupied voxels only (the GraV table "
+            "above and grav-design info).</p>"
+        )
     return head + "".join(tables)
 
 
@@ -380,9 +408,11 @@ def image_html(path: str | os.PathLike, alt: str, caption: str | None = None) ->
     import base64
 
     data = base64.b64encode(Path(path).read_bytes()).decode("ascii")
-    cap = f"<figcaption class=\"sub\">{html.escape(caption)}</figcaption>" if caption else ""
-    return (f'<figure><img class="figure" alt="{html.escape(alt, quote=True)}" '
-            f'src="data:image/png;base64,{data}">{cap}</figure>')
+    cap = f'<figcaption class="sub">{html.escape(caption)}</figcaption>' if caption else ""
+    return (
+        f'<figure><img class="figure" alt="{html.escape(alt, quote=True)}" '
+        f'src="data:image/png;base64,{data}">{cap}</figure>'
+    )
 
 
 def _scene_annotations(scene: Scene) -> list[dict[str, Any]]:
@@ -391,19 +421,40 @@ def _scene_annotations(scene: Scene) -> list[dict[str, Any]]:
     for k, w in enumerate(scene.widgets):
         p = w.position * 1000.0
         text = html.escape(w.name) + ("" if w.cost_deg is None else f" ({w.cost_deg:.0f}°)")
-        out.append({"x": float(p[0]), "y": float(p[1]), "z": float(p[2]), "text": text, "showarrow": True,
-                    "arrowhead": 0, "arrowwidth": 1.2, "arrowcolor": "#333",
-                    # staggered so that labels of neighbouring widgets do not cover each other
-                    "ax": 45 if k % 2 == 0 else -45, "ay": -(28 + 26 * ((k // 2) % 4)),
-                    "font": {"size": 14, "color": "#111"}, "bgcolor": "rgba(255,255,255,0.92)",
-                    "bordercolor": C.hex_color(C.FINGER_COLORS.get(w.finger, C.WIDGET_COLOR)), "borderwidth": 1.5,
-                    "borderpad": 3})
+        out.append(
+            {
+                "x": float(p[0]),
+                "y": float(p[1]),
+                "z": float(p[2]),
+                "text": text,
+                "showarrow": True,
+                "arrowhead": 0,
+                "arrowwidth": 1.2,
+                "arrowcolor": "#333",
+                # staggered so that labels of neighbouring widgets do not cover each other
+                "ax": 45 if k % 2 == 0 else -45,
+                "ay": -(28 + 26 * ((k // 2) % 4)),
+                "font": {"size": 14, "color": "#111"},
+                "bgcolor": "rgba(255,255,255,0.92)",
+                "bordercolor": C.hex_color(C.FINGER_COLORS.get(w.finger, C.WIDGET_COLOR)),
+                "borderwidth": 1.5,
+                "borderpad": 3,
+            }
+        )
     return out
 
 
-def scene_section(scene: Scene, sid: str = "grav", title: str | None = None, max_points: int = MAX_POINTS,
-                  cost_range_deg=None, scale_note: str | None = None, intro: str | None = None,
-                  analysis_tables: bool = True, eye_direction=None) -> Section:
+def scene_section(
+    scene: Scene,
+    sid: str = "grav",
+    title: str | None = None,
+    max_points: int = MAX_POINTS,
+    cost_range_deg=None,
+    scale_note: str | None = None,
+    intro: str | None = None,
+    analysis_tables: bool = True,
+    eye_direction=None,
+) -> Section:
     """A report section with one interactive 3-D scene, its controls and its metrics tables.
 
     Parameters
@@ -450,35 +501,73 @@ def scene_section(scene: Scene, sid: str = "grav", title: str | None = None, max
     traces = []
     scale = C.plotly_colorscale()
     first_points = True
-    note = scale_note or (f"scale set to {lo:g}–{hi:g}°" if cost_range_deg else f"0 to this GraV's highest cost, {hi:.0f}°")
+    note = scale_note or (
+        f"scale set to {lo:g}–{hi:g}°" if cost_range_deg else f"0 to this GraV's highest cost, {hi:.0f}°"
+    )
     for fi, name in enumerate(FINGERS):
         fm = fing == fi
         if not fm.any():
             continue
         fcol = C.hex_color(C.FINGER_COLORS[name])
-        traces.append(go.Scatter3d(
-            x=[None], y=[None], z=[None], mode="markers", name=f"{name} ({int(np.sum(scene.finger == fi)):,} points)",
-            legendgroup=name, showlegend=True, marker={"size": 6, "color": fcol}, hoverinfo="skip",
-            meta={"role": "finger-legend", "finger": name},
-        ))
+        traces.append(
+            go.Scatter3d(
+                x=[None],
+                y=[None],
+                z=[None],
+                mode="markers",
+                name=f"{name} ({int(np.sum(scene.finger == fi)):,} points)",
+                legendgroup=name,
+                showlegend=True,
+                marker={"size": 6, "color": fcol},
+                hoverinfo="skip",
+                meta={"role": "finger-legend", "finger": name},
+            )
+        )
         for b, bname in enumerate(BANDS):
             m = fm & (band == b)
             if not m.any():
                 continue
-            marker = {"size": 2, "color": cost[m], "colorscale": scale, "cmin": lo, "cmax": hi,
-                      "showscale": first_points, "opacity": 0.9}
+            marker = {
+                "size": 2,
+                "color": cost[m],
+                "colorscale": scale,
+                "cmin": lo,
+                "cmax": hi,
+                "showscale": first_points,
+                "opacity": 0.9,
+            }
             if first_points:
-                marker["colorbar"] = {"title": {"text": "cost (deg)<br>joint rotation<br>from the grasp",
-                                                "side": "top", "font": {"size": 12}},
-                                      "len": 0.55, "thickness": 14, "x": 1.0, "xanchor": "right", "y": 0.5,
-                                      "yanchor": "middle"}
-            traces.append(go.Scatter3d(
-                x=pts[m, 0], y=pts[m, 1], z=pts[m, 2], mode="markers", marker=marker,
-                customdata=cost[m], name=f"{name} {bname}", legendgroup=name, showlegend=False,
-                hovertemplate=(f"<b>{name}</b><br>cost %{{customdata:.1f}}°<br>"
-                               "x %{x:.1f} mm<br>y %{y:.1f} mm<br>z %{z:.1f} mm<extra></extra>"),
-                meta={"role": "points", "finger": name, "band": bname, "color": fcol, "colorbar": first_points},
-            ))
+                marker["colorbar"] = {
+                    "title": {
+                        "text": "cost (deg)<br>joint rotation<br>from the grasp",
+                        "side": "top",
+                        "font": {"size": 12},
+                    },
+                    "len": 0.55,
+                    "thickness": 14,
+                    "x": 1.0,
+                    "xanchor": "right",
+                    "y": 0.5,
+                    "yanchor": "middle",
+                }
+            traces.append(
+                go.Scatter3d(
+                    x=pts[m, 0],
+                    y=pts[m, 1],
+                    z=pts[m, 2],
+                    mode="markers",
+                    marker=marker,
+                    customdata=cost[m],
+                    name=f"{name} {bname}",
+                    legendgroup=name,
+                    showlegend=False,
+                    hovertemplate=(
+                        f"<b>{name}</b><br>cost %{{customdata:.1f}}°<br>"
+                        "x %{x:.1f} mm<br>y %{y:.1f} mm<br>z %{z:.1f} mm<extra></extra>"
+                    ),
+                    meta={"role": "points", "finger": name, "band": bname, "color": fcol, "colorbar": first_points},
+                )
+            )
             first_points = False
     shown_labels: set[str] = set()
     for layer in scene.meshes:
@@ -490,10 +579,21 @@ def scene_section(scene: Scene, sid: str = "grav", title: str | None = None, max
             tr.showlegend = label not in shown_labels
             traces.append(tr)
         elif layer.kind == "blocker":
-            traces.append(_mesh_trace(go, layer, label, layer.color, opacity=layer.alpha,
-                                      legendgroup="blockers", max_faces=MAX_OBJECT_FACES))
+            traces.append(
+                _mesh_trace(
+                    go,
+                    layer,
+                    label,
+                    layer.color,
+                    opacity=layer.alpha,
+                    legendgroup="blockers",
+                    max_faces=MAX_OBJECT_FACES,
+                )
+            )
         elif layer.kind == "patch":
-            hover = "<br>".join([html.escape(label)] + [f"{html.escape(str(k))}: {_fmt(v)}" for k, v in layer.info.items()])
+            hover = "<br>".join(
+                [html.escape(label)] + [f"{html.escape(str(k))}: {_fmt(v)}" for k, v in layer.info.items()]
+            )
             traces.append(_mesh_trace(go, layer, label, layer.color, hover=hover, max_faces=MAX_OBJECT_FACES))
         elif layer.kind == "boundary":
             tr = _mesh_trace(go, layer, label, layer.color, opacity=0.22, max_faces=MAX_BOUNDARY_FACES)
@@ -516,19 +616,45 @@ def scene_section(scene: Scene, sid: str = "grav", title: str | None = None, max
             row = {"widget": w.name, "finger": w.finger}
             row.update({k: v for k, v in w.info.items() if k not in ("name", "finger")})
             widget_rows.append(row)
-        traces.append(go.Scatter3d(
-            x=wp[:, 0], y=wp[:, 1], z=wp[:, 2], mode="markers", name="widgets", legendgroup="widgets",
-            text=[w.name for w in scene.widgets],
-            marker={"size": 9, "symbol": "diamond", "color": [C.hex_color(C.FINGER_COLORS.get(w.finger, C.WIDGET_COLOR)) for w in scene.widgets],
-                    "line": {"width": 2, "color": "#111"}},
-            hovertext=widget_hover, hoverinfo="text", meta={"role": "widgets"},
-        ))
+        traces.append(
+            go.Scatter3d(
+                x=wp[:, 0],
+                y=wp[:, 1],
+                z=wp[:, 2],
+                mode="markers",
+                name="widgets",
+                legendgroup="widgets",
+                text=[w.name for w in scene.widgets],
+                marker={
+                    "size": 9,
+                    "symbol": "diamond",
+                    "color": [C.hex_color(C.FINGER_COLORS.get(w.finger, C.WIDGET_COLOR)) for w in scene.widgets],
+                    "line": {"width": 2, "color": "#111"},
+                },
+                hovertext=widget_hover,
+                hoverinfo="text",
+                meta={"role": "widgets"},
+            )
+        )
         lx, ly, lz = [], [], []
         for a, b in zip(wp, tips):
-            lx += [a[0], b[0], None]; ly += [a[1], b[1], None]; lz += [a[2], b[2], None]
-        traces.append(go.Scatter3d(x=lx, y=ly, z=lz, mode="lines", name="widget normals", legendgroup="widgets",
-                                   showlegend=False, line={"color": "#222", "width": 3}, hoverinfo="skip",
-                                   meta={"role": "widget-normals"}))
+            lx += [a[0], b[0], None]
+            ly += [a[1], b[1], None]
+            lz += [a[2], b[2], None]
+        traces.append(
+            go.Scatter3d(
+                x=lx,
+                y=ly,
+                z=lz,
+                mode="lines",
+                name="widget normals",
+                legendgroup="widgets",
+                showlegend=False,
+                line={"color": "#222", "width": 3},
+                hoverinfo="skip",
+                meta={"role": "widget-normals"},
+            )
+        )
     traces.extend(co_moved_traces(scene.layout))
     eye = {"x": 1.2, "y": -1.6, "z": 0.9}
     if eye_direction is not None:
@@ -538,44 +664,73 @@ def scene_section(scene: Scene, sid: str = "grav", title: str | None = None, max
             eye = {"x": round(float(d[0]), 4), "y": round(float(d[1]), 4), "z": round(float(d[2]), 4)}
     fig = go.Figure(traces)
     fig.update_layout(
-        template="plotly_white", margin={"l": 0, "r": 0, "t": 10, "b": 0}, height=640,
+        template="plotly_white",
+        margin={"l": 0, "r": 0, "t": 10, "b": 0},
+        height=640,
         # the legend sits top-left, the colour bar on the right: they never overlap
-        legend={"itemsizing": "constant", "title": {"text": "click: show/hide"}, "x": 0.0, "xanchor": "left",
-                "y": 1.0, "yanchor": "top", "bgcolor": "rgba(255,255,255,0.8)"},
-        scene={"aspectmode": "data", "xaxis": {"title": {"text": "x (mm)"}}, "yaxis": {"title": {"text": "y (mm)"}},
-               "zaxis": {"title": {"text": "z (mm)"}}, "camera": {"eye": eye},
-               "annotations": _scene_annotations(scene)},
+        legend={
+            "itemsizing": "constant",
+            "title": {"text": "click: show/hide"},
+            "x": 0.0,
+            "xanchor": "left",
+            "y": 1.0,
+            "yanchor": "top",
+            "bgcolor": "rgba(255,255,255,0.8)",
+        },
+        scene={
+            "aspectmode": "data",
+            "xaxis": {"title": {"text": "x (mm)"}},
+            "yaxis": {"title": {"text": "y (mm)"}},
+            "zaxis": {"title": {"text": "z (mm)"}},
+            "camera": {"eye": eye},
+            "annotations": _scene_annotations(scene),
+        },
         uirevision=sid,
     )
     fig_json = json_for_html(fig.to_json())
 
     meta = scene.metadata
-    sub = [f"{n:,} points", f"step {meta.get('step_deg')}°" if meta.get("step_deg") is not None else None,
-           f"created {meta.get('created_utc')}" if meta.get("created_utc") else None,
-           "coordinates: object frame, mm; cost: total joint rotation from the grasp pose, degrees",
-           f"colour scale {lo:g}–{hi:.0f}° ({note})"]
+    sub = [
+        f"{n:,} points",
+        f"step {meta.get('step_deg')}°" if meta.get("step_deg") is not None else None,
+        f"created {meta.get('created_utc')}" if meta.get("created_utc") else None,
+        "coordinates: object frame, mm; cost: total joint rotation from the grasp pose, degrees",
+        f"colour scale {lo:g}–{hi:.0f}° ({note})",
+    ]
     shown = len(idx)
     down = shown < n
     notes = list(scene.notes)
     if down:
-        notes.insert(0, f"showing {shown:,} of {n:,} points (uniform random sample, seed 0) to keep the file small; "
-                        "the tables use all points")
+        notes.insert(
+            0,
+            f"showing {shown:,} of {n:,} points (uniform random sample, seed 0) to keep the file small; "
+            "the tables use all points",
+        )
     band_boxes = "".join(
         f'<label><input type="checkbox" data-band="{b}" checked> {b} ({edges[i]:.0f}–{edges[i + 1]:.0f}°)</label> '
-        for i, b in enumerate(BANDS))
-    views = {"front": ({"x": 0, "y": -2.2, "z": 0}, {"x": 0, "y": 0, "z": 1}),
-             "side": ({"x": 2.2, "y": 0, "z": 0}, {"x": 0, "y": 0, "z": 1}),
-             "top": ({"x": 0, "y": 0, "z": 2.2}, {"x": 0, "y": 1, "z": 0}),
-             "iso": ({"x": 1.2, "y": -1.6, "z": 0.9}, {"x": 0, "y": 0, "z": 1})}
+        for i, b in enumerate(BANDS)
+    )
+    views = {
+        "front": ({"x": 0, "y": -2.2, "z": 0}, {"x": 0, "y": 0, "z": 1}),
+        "side": ({"x": 2.2, "y": 0, "z": 0}, {"x": 0, "y": 0, "z": 1}),
+        "top": ({"x": 0, "y": 0, "z": 2.2}, {"x": 0, "y": 1, "z": 0}),
+        "iso": ({"x": 1.2, "y": -1.6, "z": 0.9}, {"x": 0, "y": 0, "z": 1}),
+    }
     if eye_direction is not None:
         views["picture"] = (eye, {"x": 0, "y": 0, "z": 1})
     view_buttons = "".join(
         f"<button type=\"button\" data-view=\"{k}\" data-eye='{html.escape(json_for_html(e))}' data-up='{html.escape(json_for_html(u))}'>{k}</button> "
-        for k, (e, u) in views.items())
+        for k, (e, u) in views.items()
+    )
     summary_rows = {
-        "object": scene.object_name, "hand": scene.hand_name, "points": n,
-        "points shown in 3-D": shown, "step (deg)": meta.get("step_deg"), "backend": meta.get("backend"),
-        "simulation time (s)": meta.get("seconds"), "elements": meta.get("elements"),
+        "object": scene.object_name,
+        "hand": scene.hand_name,
+        "points": n,
+        "points shown in 3-D": shown,
+        "step (deg)": meta.get("step_deg"),
+        "backend": meta.get("backend"),
+        "simulation time (s)": meta.get("seconds"),
+        "elements": meta.get("elements"),
         "blockers": meta.get("blockers"),
         "cost range (deg)": _fmt_range(scene.cost.min(), scene.cost.max()) if n else None,
         "colour scale (deg)": f"{_fmt_range(lo, hi)} ({note})",
@@ -587,13 +742,28 @@ def scene_section(scene: Scene, sid: str = "grav", title: str | None = None, max
             pass
     legend_swatches = " ".join(
         f'<span><span class="swatch" style="background:{C.hex_color(C.FINGER_COLORS[f])}"></span>{f}</span>'
-        for f in FINGERS)
-    info = {"points_total": n, "points_shown": shown, "downsampled": down, "bands_deg": edges.tolist(),
-            "traces": len(traces), "widgets": [w.name for w in scene.widgets],
-            "cost_range_deg": [float(lo), float(hi)]}
+        for f in FINGERS
+    )
+    info = {
+        "points_total": n,
+        "points_shown": shown,
+        "downsampled": down,
+        "bands_deg": edges.tolist(),
+        "traces": len(traces),
+        "widgets": [w.name for w in scene.widgets],
+        "cost_range_deg": [float(lo), float(hi)],
+    }
     finger_rows = _finger_table(grav, scene)
-    data_block = json_for_html({"summary": summary_rows, "fingers": finger_rows, "widgets": widget_rows,
-                                "analysis": scene.analysis.get("summary", {}), "report": info}, default=_json_default)
+    data_block = json_for_html(
+        {
+            "summary": summary_rows,
+            "fingers": finger_rows,
+            "widgets": widget_rows,
+            "analysis": scene.analysis.get("summary", {}),
+            "report": info,
+        },
+        default=_json_default,
+    )
     heading = title or f"{scene.object_name} · {scene.hand_name}"
     parts = [
         f"<h2>{html.escape(heading)}</h2>",
@@ -614,8 +784,11 @@ def scene_section(scene: Scene, sid: str = "grav", title: str | None = None, max
         _kv_table(summary_rows, "GraV"),
         _table(finger_rows, "per finger (volume: occupied 2 mm voxels)"),
         _table(widget_rows, "widgets (mm, degrees)") if widget_rows else "",
-        _kv_table({k: v for k, v in scene.layout.items() if k != "widgets" and not isinstance(v, (dict, list))},
-                  "layout") if scene.layout else "",
+        _kv_table(
+            {k: v for k, v in scene.layout.items() if k != "widgets" and not isinstance(v, (dict, list))}, "layout"
+        )
+        if scene.layout
+        else "",
         _analysis_tables(scene.analysis.get("summary", {})) if analysis_tables else "",
         _stability_section(scene.analysis.get("summary", {}), meta),
         f'<script type="application/json" id="{sid}-figure">{fig_json}</script>',
@@ -636,14 +809,20 @@ def build_page(title: str, sections: list[Section], subtitle: str | None = None)
         ids.add(sec.id)
     nav = ""
     if len(sections) > 1:
-        nav = ('<nav id="grav-nav">' + "".join(f'<a href="#{html.escape(s.id, quote=True)}">{html.escape(s.title)}</a>'
-                                               for s in sections) + "</nav>")
+        nav = (
+            '<nav id="grav-nav">'
+            + "".join(f'<a href="#{html.escape(s.id, quote=True)}">{html.escape(s.title)}</a>' for s in sections)
+            + "</nav>"
+        )
     body = "".join(
         f'<section id="{html.escape(s.id, quote=True)}" class="grav-section"'
-        + (f' data-scene="{html.escape(s.id, quote=True)}"' if s.scene else "") + f">\n{s.html}\n</section>\n"
-        for s in sections)
+        + (f' data-scene="{html.escape(s.id, quote=True)}"' if s.scene else "")
+        + f">\n{s.html}\n</section>\n"
+        for s in sections
+    )
     parts = [
-        "<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
+        "<!DOCTYPE html>",
+        '<html lang="en"><head><meta charset="utf-8">',
         f"<title>{html.escape(title)}</title>",
         '<meta name="viewport" content="width=device-width, initial-scale=1">',
         f"<style>{_CSS}</style>",
@@ -659,9 +838,14 @@ def build_page(title: str, sections: list[Section], subtitle: str | None = None)
     return "\n".join(p for p in parts if p)
 
 
-def build_report_html(scene: Scene, max_points: int = MAX_POINTS, title: str | None = None,
-                      cost_range_deg=None, sections: list[Section] | None = None,
-                      scale_note: str | None = None) -> tuple[str, dict[str, Any]]:
+def build_report_html(
+    scene: Scene,
+    max_points: int = MAX_POINTS,
+    title: str | None = None,
+    cost_range_deg=None,
+    sections: list[Section] | None = None,
+    scale_note: str | None = None,
+) -> tuple[str, dict[str, Any]]:
     """The report page of one scene as text, plus a summary of what it contains.
 
     ``sections`` are appended after the scene's own section (id ``grav``).
@@ -673,8 +857,14 @@ def build_report_html(scene: Scene, max_points: int = MAX_POINTS, title: str | N
         (4 edges), ``traces`` (number), ``widgets`` (names), ``cost_range_deg``.
     """
     head_title = title or f"GraV report: {scene.object_name} · {scene.hand_name}"
-    sec = scene_section(scene, "grav", title="3-D scene and metrics", max_points=max_points,
-                        cost_range_deg=cost_range_deg, scale_note=scale_note)
+    sec = scene_section(
+        scene,
+        "grav",
+        title="3-D scene and metrics",
+        max_points=max_points,
+        cost_range_deg=cost_range_deg,
+        scale_note=scale_note,
+    )
     return build_page(head_title, [sec, *(sections or [])]), sec.info
 
 
@@ -691,9 +881,18 @@ def _json_default(obj):
     return str(obj)
 
 
-def report(grav, obj=None, hand=None, layout=None, analysis=None, out: str | os.PathLike = "report.html",
-           max_points: int = MAX_POINTS, title: str | None = None, cost_range_deg=None,
-           sections: list[Section] | None = None) -> Path:
+def report(
+    grav,
+    obj=None,
+    hand=None,
+    layout=None,
+    analysis=None,
+    out: str | os.PathLike = "report.html",
+    max_points: int = MAX_POINTS,
+    title: str | None = None,
+    cost_range_deg=None,
+    sections: list[Section] | None = None,
+) -> Path:
     """Write the interactive HTML report: one self-contained file (no network needed).
 
     Parameters
@@ -718,10 +917,12 @@ def report(grav, obj=None, hand=None, layout=None, analysis=None, out: str | os.
         raise GravError(f"report writes an HTML file; give an output name ending in .html, not {out.name!r}.")
     if int(max_points) < 1:
         raise GravError(f"max_points must be at least 1, got {max_points}.")
-    scene = build_scene(grav, obj=obj, hand=hand, layout=layout, analysis=analysis, hand_sectors=8,
-                        hand_voxel_mm=REPORT_VOXEL_MM)
-    text, _ = build_report_html(scene, max_points=int(max_points), title=title, cost_range_deg=cost_range_deg,
-                                sections=sections)
+    scene = build_scene(
+        grav, obj=obj, hand=hand, layout=layout, analysis=analysis, hand_sectors=8, hand_voxel_mm=REPORT_VOXEL_MM
+    )
+    text, _ = build_report_html(
+        scene, max_points=int(max_points), title=title, cost_range_deg=cost_range_deg, sections=sections
+    )
     return write_page(out, text)
 
 

@@ -19,12 +19,12 @@ import numpy as np
 
 from grav_design.errors import GravError, clip
 from grav_design.hand.names import FINGERS
-from grav_design.viz import colors as C
-from grav_design.viz.camera import STANDARD_VIEWS, Camera, camera_for_view
-from grav_design.viz.scene import Scene, build_scene, layer_label, public_mode
 from grav_design.io.atomic import atomic_path
 from grav_design.io.userfile import parse_json, read_text
+from grav_design.viz import colors as C
+from grav_design.viz.camera import STANDARD_VIEWS, Camera, camera_for_view
 from grav_design.viz.raster import Canvas, draw_marker
+from grav_design.viz.scene import Scene, build_scene, layer_label, public_mode
 
 BACKGROUND = (0.975, 0.975, 0.98)
 COLOR_BY = ("cost", "finger")
@@ -74,10 +74,13 @@ def _check_camera_numbers(d: dict) -> dict:
             raise GravError(f"camera key {key!r} needs three numbers, got {clip(repr(value), 80)}.")
         for x in items:
             if isinstance(x, bool) or not isinstance(x, (int, float)):
-                raise GravError(f"camera key {key!r} needs {'numbers' if vec else 'a number'}, "
-                                f"got {clip(repr(value), 80)}.")
+                raise GravError(
+                    f"camera key {key!r} needs {'numbers' if vec else 'a number'}, got {clip(repr(value), 80)}."
+                )
             if not math.isfinite(x) or not lo <= x <= hi:
-                raise GravError(f"camera key {key!r} must be finite and within {lo:g}..{hi:g}, got {clip(repr(value), 80)}.")
+                raise GravError(
+                    f"camera key {key!r} must be finite and within {lo:g}..{hi:g}, got {clip(repr(value), 80)}."
+                )
     if "up" in d and not any(d["up"]):
         raise GravError("camera key 'up' must not be the zero vector.")
     return d
@@ -99,7 +102,7 @@ def parse_view(view) -> str | dict | Camera:
         if text.startswith("{"):
             d = parse_json(text, "the camera JSON")
             if not isinstance(d, dict):
-                raise GravError("the camera JSON must be an object such as {\"azimuth_deg\": 30}.")
+                raise GravError('the camera JSON must be an object such as {"azimuth_deg": 30}.')
             return _check_camera_numbers(d)
         if text.lower().endswith(".json"):
             p = Path(text)
@@ -107,7 +110,7 @@ def parse_view(view) -> str | dict | Camera:
                 raise GravError(f"camera file not found: {p}.")
             d = parse_json(read_text(p, "camera file"), str(p))
             if not isinstance(d, dict):
-                raise GravError(f"the camera file {p} must hold an object such as {{\"azimuth_deg\": 30}}.")
+                raise GravError(f'the camera file {p} must hold an object such as {{"azimuth_deg": 30}}.')
             return _check_camera_numbers(d)
         return text
     raise GravError(f"a view must be a name, a camera dict or a Camera, not {type(view).__name__}.")
@@ -121,13 +124,23 @@ def _frame_geometry(size: tuple[int, int]) -> dict[str, Any]:
     title = int(max(0.055 * h, 14)) if h >= 120 else 0
     font_px = max(8.0, 15.0 * min(w / 1200.0, h / 900.0) ** 0.7)
     key = int(max(2.4 * font_px, 0.07 * h)) if h >= 200 else 0
-    return {"viewport": (0, title, w - strip, h - title - key), "strip": strip, "title": title, "key": key,
-            "font_px": font_px}
+    return {
+        "viewport": (0, title, w - strip, h - title - key),
+        "strip": strip,
+        "title": title,
+        "key": key,
+        "font_px": font_px,
+    }
 
 
 #: Candidate views of ``view="auto"``: the standard views, then azimuth x elevation steps.
 AUTO_VIEWS: tuple[tuple[float, float], ...] = (
-    (0.0, 0.0), (180.0, 0.0), (90.0, 0.0), (-90.0, 0.0), (0.0, 90.0), (45.0, 30.0),
+    (0.0, 0.0),
+    (180.0, 0.0),
+    (90.0, 0.0),
+    (-90.0, 0.0),
+    (0.0, 90.0),
+    (45.0, 30.0),
     *((float(az), float(el)) for el in (-30, 30) for az in range(0, 360, 45) if (az, el) != (45, 30)),
     (0.0, -90.0),
 )
@@ -139,8 +152,9 @@ def _view_camera(az: float, el: float, fit: np.ndarray, size, viewport) -> Camer
     for name, (a, e) in STANDARD_VIEWS.items():
         if abs(a - az) < 1e-9 and abs(e - el) < 1e-9:
             return camera_for_view(name, fit, size, viewport=viewport)
-    cam = camera_for_view({"azimuth_deg": az, "elevation_deg": el, "projection": "orthographic"},
-                          fit, size, viewport=viewport)
+    cam = camera_for_view(
+        {"azimuth_deg": az, "elevation_deg": el, "projection": "orthographic"}, fit, size, viewport=viewport
+    )
     return replace(cam, name=f"azimuth {az:g}°, elevation {el:g}°")
 
 
@@ -172,11 +186,16 @@ def _auto_camera(scene: Scene, size: tuple[int, int], viewport) -> tuple[Camera,
         cam = _view_camera(az, el, fit, small, small_vp)
         vis = _visibility(scene, cam, radius_px=1.0, sample=sample)
         fingers = vis["finger_pixels"]
-        score = (sum(vis["widgets"]),
-                 float(sum(np.log1p(v) for v in fingers.values()) + np.log1p(vis["overlay_pixels"])))
-        scores.append({"azimuth_deg": az, "elevation_deg": el, "widgets_visible": score[0],
-                       "finger_pixels": fingers})
-        if best_score is None or score[0] > best_score[0] or (score[0] == best_score[0] and score[1] > best_score[1] + 1e-9):
+        score = (
+            sum(vis["widgets"]),
+            float(sum(np.log1p(v) for v in fingers.values()) + np.log1p(vis["overlay_pixels"])),
+        )
+        scores.append({"azimuth_deg": az, "elevation_deg": el, "widgets_visible": score[0], "finger_pixels": fingers})
+        if (
+            best_score is None
+            or score[0] > best_score[0]
+            or (score[0] == best_score[0] and score[1] > best_score[1] + 1e-9)
+        ):
             best, best_score = (az, el), score
     assert best is not None  # AUTO_VIEWS is not empty and its first candidate is always taken
     cam = _view_camera(best[0], best[1], fit, size, viewport)
@@ -191,8 +210,9 @@ def _camera_for_scene(scene: Scene, view, size: tuple[int, int], color_by: str =
     return camera_for_view(v, scene.fit_points(), size, viewport=geo["viewport"])
 
 
-def render_camera(grav, obj=None, hand=None, layout=None, analysis=None, view="front",
-                  size=(1200, 900), color_by: str = "cost") -> Camera:
+def render_camera(
+    grav, obj=None, hand=None, layout=None, analysis=None, view="front", size=(1200, 900), color_by: str = "cost"
+) -> Camera:
     """The camera :func:`render` uses for these inputs (same arguments).
 
     Returns
@@ -224,8 +244,7 @@ def _draw_surfaces(canvas, scene: Scene) -> int:
     shown = 0
     for layer in scene.meshes:
         if _overlay(layer):
-            shown += canvas.draw_mesh(layer.vertices, layer.faces, np.asarray(layer.color) / 255.0,
-                                      depth_bias=-0.0008)
+            shown += canvas.draw_mesh(layer.vertices, layer.faces, np.asarray(layer.color) / 255.0, depth_bias=-0.0008)
     return shown
 
 
@@ -300,8 +319,9 @@ def _widget_marker_geometry(w, cam: Camera) -> tuple[np.ndarray, np.ndarray, flo
     return xy[0], xy[0], float(np.clip(w.radius_m * ppm, floor, cap))
 
 
-def _draw_scene(scene: Scene, cam: Camera, color_by: str, cost_range_deg,
-                point_radius_px) -> tuple[np.ndarray, tuple[float, float], dict[str, Any]]:
+def _draw_scene(
+    scene: Scene, cam: Camera, color_by: str, cost_range_deg, point_radius_px
+) -> tuple[np.ndarray, tuple[float, float], dict[str, Any]]:
     canvas = Canvas(cam, BACKGROUND)
     _draw_surfaces(canvas, scene)
     canvas.outline_edges()
@@ -320,10 +340,14 @@ def _draw_scene(scene: Scene, cam: Camera, color_by: str, cost_range_deg,
         fc = np.asarray(C.FINGER_COLORS.get(w.finger, C.WIDGET_COLOR), float) / 255.0
         fill = np.asarray(C.WIDGET_COLOR) / 255.0 * 0.8 + fc * 0.2
         draw_marker(canvas, a, b, r, fill, ring=fc * 0.55, hollow=not seen)
-    info = {"widgets_total": len(scene.widgets), "widgets_visible": int(sum(unhidden)),
-            "widgets_hidden": [w.name for w, s in zip(scene.widgets, unhidden) if not s],
-            "finger_pixels": finger_px, "point_radius_px": float(point_radius_px),
-            "_unhidden": unhidden}
+    info = {
+        "widgets_total": len(scene.widgets),
+        "widgets_visible": int(sum(unhidden)),
+        "widgets_hidden": [w.name for w, s in zip(scene.widgets, unhidden) if not s],
+        "finger_pixels": finger_px,
+        "point_radius_px": float(point_radius_px),
+        "_unhidden": unhidden,
+    }
     return canvas.image(), rng, info
 
 
@@ -331,8 +355,9 @@ def _key_entries(scene: Scene, color_by: str, hidden_widgets: bool) -> list[tupl
     """(label, style) of every layer the picture shows, for the key band."""
     entries: list[tuple[str, dict]] = []
     if len(scene.points):
-        label = "GraV points: reachable fingertip positions (colour: " + ("cost, see the bar)" if color_by == "cost"
-                                                                          else "finger)")
+        label = "GraV points: reachable fingertip positions (colour: " + (
+            "cost, see the bar)" if color_by == "cost" else "finger)"
+        )
         entries.append((label, {"kind": "points"}))
     seen = set()
     for layer in scene.meshes:
@@ -414,10 +439,16 @@ def _label_box(px: float, py: float, text: str, font_px: float, placed: list, vi
     return cands[0]
 
 
-
-
-def _compose(image: np.ndarray, scene: Scene, cam: Camera, color_by: str, rng: tuple[float, float],
-             title: str | None, info: dict[str, Any] | None = None, scale_note: str | None = None) -> np.ndarray:
+def _compose(
+    image: np.ndarray,
+    scene: Scene,
+    cam: Camera,
+    color_by: str,
+    rng: tuple[float, float],
+    title: str | None,
+    info: dict[str, Any] | None = None,
+    scale_note: str | None = None,
+) -> np.ndarray:
     """Add text, colour bar with per-finger cost histograms, key, scale bar, triad and widget
     labels; returns (h, w, 3) uint8."""
     from matplotlib import patheffects
@@ -447,8 +478,7 @@ def _compose(image: np.ndarray, scene: Scene, cam: Camera, color_by: str, rng: t
         return 1.0 - y / h
 
     if geo["title"]:
-        text = title or (f"{scene.object_name} · {scene.hand_name} · {len(scene.points):,} points · "
-                         f"{cam.name} view")
+        text = title or (f"{scene.object_name} · {scene.hand_name} · {len(scene.points):,} points · {cam.name} view")
         fig.text(fx(10), fy(geo["title"] / 2), text, fontsize=fs * 1.1, va="center", ha="left", color="#222222")
     # right strip: the cost colour bar with one cost histogram per finger beside it, or the finger legend
     if geo["strip"]:
@@ -480,15 +510,16 @@ def _compose(image: np.ndarray, scene: Scene, cam: Camera, color_by: str, rng: t
                     share = counts / max(len(c), 1)
                     ax.barh(mids, share, height=edges[1] - edges[0], color=bin_cols, edgecolor="none")
                     if len(c):
-                        ax.axhline(float(np.median(c)), color=C.hex_color(C.FINGER_COLORS[FINGERS[fi]]),
-                                   linewidth=1.6)
+                        ax.axhline(float(np.median(c)), color=C.hex_color(C.FINGER_COLORS[FINGERS[fi]]), linewidth=1.6)
                     ax.set_ylim(rng[0], rng[1])
                     ax.set_xlim(0, max(float(share.max()), 1e-9) * 1.05)
-                    ax.set_xticks([]); ax.set_yticks([])
+                    ax.set_xticks([])
+                    ax.set_yticks([])
                     for side in ("top", "right", "left", "bottom"):
                         ax.spines[side].set_color("#bbbbbb")
-                    ax.set_title(FINGERS[fi], fontsize=fs * 0.78, color=C.hex_color(C.FINGER_COLORS[FINGERS[fi]]),
-                                 pad=2)
+                    ax.set_title(
+                        FINGERS[fi], fontsize=fs * 0.78, color=C.hex_color(C.FINGER_COLORS[FINGERS[fi]]), pad=2
+                    )
                 note_hist = "beside it: each finger's cost distribution (share of its points; line = median)"
             else:
                 note_hist = None
@@ -499,14 +530,29 @@ def _compose(image: np.ndarray, scene: Scene, cam: Camera, color_by: str, rng: t
 
             chars = max(10, int((geo["strip"] - 12) / (0.55 * fpx * 0.8)))
             text = "\n".join(textwrap.fill(t, chars) for t in lines)
-            fig.text(fx(x0 + 6), fy(top + bar_h + 0.8 * fpx), text, fontsize=fs * 0.72, ha="left", va="top",
-                     color="#333333", linespacing=1.15)
+            fig.text(
+                fx(x0 + 6),
+                fy(top + bar_h + 0.8 * fpx),
+                text,
+                fontsize=fs * 0.72,
+                ha="left",
+                va="top",
+                color="#333333",
+                linespacing=1.15,
+            )
         else:
             present = sorted(set(int(f) for f in np.unique(scene.finger)) & set(range(len(FINGERS))))
             handles = [Patch(color=C.hex_color(C.FINGER_COLORS[FINGERS[i]]), label=FINGERS[i]) for i in present]
             if handles:
-                fig.legend(handles=handles, loc="upper right", bbox_to_anchor=(1.0, fy(geo["title"] + 10)),
-                           fontsize=fs * 0.9, frameon=False, title="finger", title_fontsize=fs)
+                fig.legend(
+                    handles=handles,
+                    loc="upper right",
+                    bbox_to_anchor=(1.0, fy(geo["title"] + 10)),
+                    fontsize=fs * 0.9,
+                    frameon=False,
+                    title="finger",
+                    title_fontsize=fs,
+                )
     # key band: what each layer is
     if geo.get("key"):
         hidden_any = bool(info.get("widgets_hidden"))
@@ -515,29 +561,76 @@ def _compose(image: np.ndarray, scene: Scene, cam: Camera, color_by: str, rng: t
             kind = style["kind"]
             if kind == "points":
                 col = C.hex_color(C.cost_colors(np.array([0.25]), 0, 1)[0]) if color_by == "cost" else "#888888"
-                key_handles.append(Line2D([], [], linestyle="none", marker="o", markersize=fs * 0.7, color=col,
-                                          markeredgecolor="#555555", label=label))
+                key_handles.append(
+                    Line2D(
+                        [],
+                        [],
+                        linestyle="none",
+                        marker="o",
+                        markersize=fs * 0.7,
+                        color=col,
+                        markeredgecolor="#555555",
+                        label=label,
+                    )
+                )
             elif kind == "mesh":
                 a = style["alpha"]
-                key_handles.append(Patch(facecolor=C.hex_color(style["color"]), alpha=max(a, 0.35) if a < 1 else 1.0,
-                                         edgecolor=C.hex_color(_darker(style["color"])), label=label))
+                key_handles.append(
+                    Patch(
+                        facecolor=C.hex_color(style["color"]),
+                        alpha=max(a, 0.35) if a < 1 else 1.0,
+                        edgecolor=C.hex_color(_darker(style["color"])),
+                        label=label,
+                    )
+                )
             elif kind == "widget":
-                key_handles.append(Line2D([], [], linestyle="none", marker="o", markersize=fs * 1.0,
-                                          markerfacecolor="#2a2a33", markeredgecolor="#111111", markeredgewidth=1.5,
-                                          label=label))
+                key_handles.append(
+                    Line2D(
+                        [],
+                        [],
+                        linestyle="none",
+                        marker="o",
+                        markersize=fs * 1.0,
+                        markerfacecolor="#2a2a33",
+                        markeredgecolor="#111111",
+                        markeredgewidth=1.5,
+                        label=label,
+                    )
+                )
             else:
-                key_handles.append(Line2D([], [], linestyle="none", marker="o", markersize=fs * 1.0,
-                                          markerfacecolor="#dddddd", markeredgecolor="#111111", markeredgewidth=1.2,
-                                          label=label))
+                key_handles.append(
+                    Line2D(
+                        [],
+                        [],
+                        linestyle="none",
+                        marker="o",
+                        markersize=fs * 1.0,
+                        markerfacecolor="#dddddd",
+                        markeredgecolor="#111111",
+                        markeredgewidth=1.2,
+                        label=label,
+                    )
+                )
         if key_handles:
             kfs = fs * 0.85
             rows = _key_rows([(hd.get_label(), None) for hd in key_handles], w, fpx * 0.85)
             ncol = int(np.ceil(len(key_handles) / rows))
-            fig.legend(handles=key_handles, loc="center left", bbox_to_anchor=(fx(6), fy(h - geo["key"] / 2)), ncol=ncol,
-                       fontsize=kfs, frameon=False, handlelength=1.3, columnspacing=1.2, handletextpad=0.5,
-                       borderaxespad=0.2, title=None)
-            fig.add_artist(Line2D([fx(0), fx(w)], [fy(h - geo["key"]), fy(h - geo["key"])], color="#dddddd",
-                                  linewidth=1))
+            fig.legend(
+                handles=key_handles,
+                loc="center left",
+                bbox_to_anchor=(fx(6), fy(h - geo["key"] / 2)),
+                ncol=ncol,
+                fontsize=kfs,
+                frameon=False,
+                handlelength=1.3,
+                columnspacing=1.2,
+                handletextpad=0.5,
+                borderaxespad=0.2,
+                title=None,
+            )
+            fig.add_artist(
+                Line2D([fx(0), fx(w)], [fy(h - geo["key"]), fy(h - geo["key"])], color="#dddddd", linewidth=1)
+            )
     # scale bar (bottom left of the viewport)
     vx, vy, vw, vh = cam.viewport
     ppm = cam.pixels_per_metre
@@ -548,18 +641,38 @@ def _compose(image: np.ndarray, scene: Scene, cam: Camera, color_by: str, rng: t
         x = vx + 16
         fig.add_artist(Line2D([fx(x), fx(x + length_px)], [fy(y), fy(y)], color="#222222", linewidth=2.5))
         label = f"{length_mm:g} mm" + ("" if cam.projection == "orthographic" else " at target")
-        fig.text(fx(x + length_px / 2), fy(y - 4), label, fontsize=fs * 0.85, ha="center", va="bottom",
-                 color="#222222", path_effects=halo)
+        fig.text(
+            fx(x + length_px / 2),
+            fy(y - 4),
+            label,
+            fontsize=fs * 0.85,
+            ha="center",
+            va="bottom",
+            color="#222222",
+            path_effects=halo,
+        )
     # axis triad (bottom right of the viewport)
     origin = np.array([vx + vw - max(40, 0.06 * w), vy + vh - max(40, 0.06 * h)])
     arm = max(18.0, 0.035 * min(w, h))
-    for vec, name, col in ((np.eye(3)[0], "x", "#c0392b"), (np.eye(3)[1], "y", "#27ae60"), (np.eye(3)[2], "z", "#2c6fbb")):
+    for vec, name, col in (
+        (np.eye(3)[0], "x", "#c0392b"),
+        (np.eye(3)[1], "y", "#27ae60"),
+        (np.eye(3)[2], "z", "#2c6fbb"),
+    ):
         d = np.array([vec @ cam.right, -(vec @ cam.image_up)])
         end = origin + arm * d
         fig.add_artist(Line2D([fx(origin[0]), fx(end[0])], [fy(origin[1]), fy(end[1])], color=col, linewidth=2))
         if np.linalg.norm(d) > 0.2:
-            fig.text(fx(end[0] + 4 * d[0]), fy(end[1] + 4 * d[1]), name, fontsize=fs * 0.8, color=col,
-                     ha="center", va="center", path_effects=halo)
+            fig.text(
+                fx(end[0] + 4 * d[0]),
+                fy(end[1] + 4 * d[1]),
+                name,
+                fontsize=fs * 0.8,
+                color=col,
+                ha="center",
+                va="center",
+                path_effects=halo,
+            )
     # widget labels, placed greedily so that they do not overlap each other
     if scene.widgets:
         unhidden = info.get("_unhidden") or [True] * len(scene.widgets)
@@ -577,17 +690,46 @@ def _compose(image: np.ndarray, scene: Scene, cam: Camera, color_by: str, rng: t
             box = _label_box(px, py, text, font_px, placed, cam.viewport)
             placed.append(box)
             bx0, by0, bx1, by1 = box
-            ax = bx0 if bx0 >= px else bx1          # leader line ends at the near side of the box
+            ax = bx0 if bx0 >= px else bx1  # leader line ends at the near side of the box
             ay = 0.5 * (by0 + by1)
             col = C.hex_color(C.FINGER_COLORS.get(wm.finger, C.WIDGET_COLOR))
-            fig.add_artist(Line2D([fx(px), fx(ax)], [fy(py), fy(ay)], color="#333333", linewidth=1,
-                                  linestyle="-" if unhidden[k] else "--"))
-            fig.text(fx(bx0 + 3), fy(ay), text, fontsize=fs * 0.9, ha="left", va="center", color="#111111",
-                     bbox={"boxstyle": "round,pad=0.25", "facecolor": "white", "edgecolor": col, "linewidth": 1.5,
-                           "alpha": 0.9, "linestyle": "-" if unhidden[k] else "--"})
+            fig.add_artist(
+                Line2D(
+                    [fx(px), fx(ax)],
+                    [fy(py), fy(ay)],
+                    color="#333333",
+                    linewidth=1,
+                    linestyle="-" if unhidden[k] else "--",
+                )
+            )
+            fig.text(
+                fx(bx0 + 3),
+                fy(ay),
+                text,
+                fontsize=fs * 0.9,
+                ha="left",
+                va="center",
+                color="#111111",
+                bbox={
+                    "boxstyle": "round,pad=0.25",
+                    "facecolor": "white",
+                    "edgecolor": col,
+                    "linewidth": 1.5,
+                    "alpha": 0.9,
+                    "linestyle": "-" if unhidden[k] else "--",
+                },
+            )
     if scene.notes:
-        fig.text(fx(10), fy(geo["title"] + 4), "; ".join(scene.notes), fontsize=fs * 0.75, ha="left", va="top",
-                 color="#7a4a00", path_effects=halo)
+        fig.text(
+            fx(10),
+            fy(geo["title"] + 4),
+            "; ".join(scene.notes),
+            fontsize=fs * 0.75,
+            ha="left",
+            va="top",
+            color="#7a4a00",
+            path_effects=halo,
+        )
     canvas.draw()
     buf = np.asarray(canvas.buffer_rgba())[..., :3]
     out = np.empty((h, w, 3), dtype=np.uint8)
@@ -605,18 +747,40 @@ def _darker(rgb: tuple[int, int, int], factor: float = 0.6) -> tuple[int, int, i
 def _scaled(cam: Camera, k: int) -> Camera:
     """The same view at ``k`` times the pixel resolution."""
     x0, y0, vw, vh = cam.viewport
-    return Camera(cam.eye, cam.target, cam.up, cam.width * k, cam.height * k, (x0 * k, y0 * k, vw * k, vh * k),
-                  cam.projection, cam.fov_deg, cam.ortho_height_m, cam.name)
+    return Camera(
+        cam.eye,
+        cam.target,
+        cam.up,
+        cam.width * k,
+        cam.height * k,
+        (x0 * k, y0 * k, vw * k, vh * k),
+        cam.projection,
+        cam.fov_deg,
+        cam.ortho_height_m,
+        cam.name,
+    )
 
 
 def _default_radius(cam: Camera) -> float:
     return max(1.0, 2.0 * min(cam.width / 1200.0, cam.height / 900.0) ** 0.5)
 
 
-def render_image_info(grav, obj=None, hand=None, layout=None, analysis=None, view="front", size=(1200, 900),
-                      color_by: str = "cost", cost_range_deg=None, point_radius_px: float | None = None,
-                      title: str | None = None, annotate: bool = True, supersample: int = 1,
-                      scale_note: str | None = None) -> tuple[np.ndarray, Camera, dict[str, Any]]:
+def render_image_info(
+    grav,
+    obj=None,
+    hand=None,
+    layout=None,
+    analysis=None,
+    view="front",
+    size=(1200, 900),
+    color_by: str = "cost",
+    cost_range_deg=None,
+    point_radius_px: float | None = None,
+    title: str | None = None,
+    annotate: bool = True,
+    supersample: int = 1,
+    scale_note: str | None = None,
+) -> tuple[np.ndarray, Camera, dict[str, Any]]:
     """Render to an array and say what the picture shows; see :func:`render` for the parameters.
 
     Returns
@@ -653,9 +817,21 @@ def render_image_info(grav, obj=None, hand=None, layout=None, analysis=None, vie
     return image, cam, info
 
 
-def render_image(grav, obj=None, hand=None, layout=None, analysis=None, view="front", size=(1200, 900),
-                 color_by: str = "cost", cost_range_deg=None, point_radius_px: float | None = None,
-                 title: str | None = None, annotate: bool = True, supersample: int = 1) -> tuple[np.ndarray, Camera]:
+def render_image(
+    grav,
+    obj=None,
+    hand=None,
+    layout=None,
+    analysis=None,
+    view="front",
+    size=(1200, 900),
+    color_by: str = "cost",
+    cost_range_deg=None,
+    point_radius_px: float | None = None,
+    title: str | None = None,
+    annotate: bool = True,
+    supersample: int = 1,
+) -> tuple[np.ndarray, Camera]:
     """Render to an array; see :func:`render` for the parameters.
 
     Returns
@@ -663,15 +839,40 @@ def render_image(grav, obj=None, hand=None, layout=None, analysis=None, view="fr
     image : (height, width, 3) uint8 RGB
     camera : Camera used
     """
-    image, cam, _ = render_image_info(grav, obj, hand, layout, analysis, view, size, color_by, cost_range_deg,
-                                      point_radius_px, title, annotate, supersample)
+    image, cam, _ = render_image_info(
+        grav,
+        obj,
+        hand,
+        layout,
+        analysis,
+        view,
+        size,
+        color_by,
+        cost_range_deg,
+        point_radius_px,
+        title,
+        annotate,
+        supersample,
+    )
     return image, cam
 
 
-def render(grav, obj=None, hand=None, layout=None, analysis=None, view="front", size=(1200, 900),
-           color_by: str = "cost", out: str | os.PathLike = "render.png", cost_range_deg=None,
-           point_radius_px: float | None = None, title: str | None = None, supersample: int = 1,
-           scale_note: str | None = None) -> Path:
+def render(
+    grav,
+    obj=None,
+    hand=None,
+    layout=None,
+    analysis=None,
+    view="front",
+    size=(1200, 900),
+    color_by: str = "cost",
+    out: str | os.PathLike = "render.png",
+    cost_range_deg=None,
+    point_radius_px: float | None = None,
+    title: str | None = None,
+    supersample: int = 1,
+    scale_note: str | None = None,
+) -> Path:
     """Render a GraV to a PNG, headless.
 
     Parameters
@@ -731,8 +932,21 @@ def render(grav, obj=None, hand=None, layout=None, analysis=None, view="front", 
         raise GravError(f"render writes PNG files; give an output name ending in .png, not {out.name!r}.")
     if scale_note is None and cost_range_deg is not None:
         scale_note = f"scale set to {float(cost_range_deg[0]):g}–{float(cost_range_deg[1]):g}°"
-    image, cam, meta = render_image_info(grav, obj, hand, layout, analysis, view, size, color_by, cost_range_deg,
-                                         point_radius_px, title, supersample=supersample, scale_note=scale_note)
+    image, cam, meta = render_image_info(
+        grav,
+        obj,
+        hand,
+        layout,
+        analysis,
+        view,
+        size,
+        color_by,
+        cost_range_deg,
+        point_radius_px,
+        title,
+        supersample=supersample,
+        scale_note=scale_note,
+    )
     info = PngInfo()
     info.add_text("Software", "grav_design")
     info.add_text("grav_design.camera", json.dumps(cam.to_dict()))

@@ -54,8 +54,9 @@ class Canvas:
         self._clip = (max(0, x0), max(0, y0), min(w, x0 + vw), min(h, y0 + vh))
 
     # -- shading ------------------------------------------------------------------------
-    def shade(self, vertices: np.ndarray, faces: np.ndarray, base: np.ndarray,
-              ambient: float = 0.38, diffuse: float = 0.62) -> np.ndarray:
+    def shade(
+        self, vertices: np.ndarray, faces: np.ndarray, base: np.ndarray, ambient: float = 0.38, diffuse: float = 0.62
+    ) -> np.ndarray:
         """Flat two-sided Lambert shading with a light over the viewer's upper-left shoulder.
 
         Parameters
@@ -78,8 +79,9 @@ class Canvas:
         shade = ambient + diffuse * lam
         return np.clip(np.broadcast_to(base, (len(faces), 3)) * shade[:, None], 0.0, 1.0)
 
-    def _smooth_shade(self, vertices, faces, normals, base, pix, tri, ambient: float = 0.38,
-                      diffuse: float = 0.62) -> np.ndarray:
+    def _smooth_shade(
+        self, vertices, faces, normals, base, pix, tri, ambient: float = 0.38, diffuse: float = 0.62
+    ) -> np.ndarray:
         """Per-pixel colours (k, 3) of pixels ``pix`` owned by triangles ``tri``: the vertex
         normals interpolated with the pixel centre's screen-space barycentric weights, then the
         same two-sided Lambert term as :meth:`shade`."""
@@ -116,8 +118,8 @@ class Canvas:
         faces = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
         if not len(faces):
             return
-        txy = xy[faces]                        # (m, 3, 2)
-        tkey = key[faces]                      # (m, 3)
+        txy = xy[faces]  # (m, 3, 2)
+        tkey = key[faces]  # (m, 3)
         ok = np.all(np.isfinite(txy), axis=(1, 2)) & np.all(np.isfinite(tkey), axis=1)
         if cam.projection == "perspective":
             ok &= np.all(depth[faces] > 1e-6, axis=1)
@@ -134,8 +136,8 @@ class Canvas:
         if not len(ids):
             return
         tx, ty, area = tx[ids], ty[ids], area[ids]
-        ga = (dk1[ids] * dy2[ids] - dk2[ids] * dy1[ids]) / area          # d key / d x
-        gb = (dx1[ids] * dk2[ids] - dx2[ids] * dk1[ids]) / area          # d key / d y
+        ga = (dk1[ids] * dy2[ids] - dk2[ids] * dy1[ids]) / area  # d key / d x
+        gb = (dx1[ids] * dk2[ids] - dx2[ids] * dk1[ids]) / area  # d key / d y
         gc = k0[ids] - ga * x0[ids] - gb * y0[ids]
         kmin, kmax = tkey[ids].min(1), tkey[ids].max(1)
         # rows whose centre (r + 0.5) lies within the triangle's y range
@@ -209,8 +211,16 @@ class Canvas:
         return owner[owner >= 0]
 
     # -- primitives ----------------------------------------------------------------------
-    def draw_mesh(self, vertices: np.ndarray, faces: np.ndarray, color, shaded: bool = True,
-                  depth_bias: float = 0.0, over_points: bool = False, normals: np.ndarray | None = None) -> int:
+    def draw_mesh(
+        self,
+        vertices: np.ndarray,
+        faces: np.ndarray,
+        color,
+        shaded: bool = True,
+        depth_bias: float = 0.0,
+        over_points: bool = False,
+        normals: np.ndarray | None = None,
+    ) -> int:
         """Draw opaque triangles.
 
         Parameters
@@ -243,10 +253,14 @@ class Canvas:
         for pix, key, tri in self._triangle_fragments(vertices, faces):
             # keep only the nearest per pixel inside each chunk to bound memory
             sel = self._nearest(pix, key)
-            pix_all.append(pix[sel]); key_all.append(key[sel]); tri_all.append(tri[sel])
+            pix_all.append(pix[sel])
+            key_all.append(key[sel])
+            tri_all.append(tri[sel])
         if not pix_all:
             return 0
-        pix = np.concatenate(pix_all); key = np.concatenate(key_all); tri = np.concatenate(tri_all)
+        pix = np.concatenate(pix_all)
+        key = np.concatenate(key_all)
+        tri = np.concatenate(tri_all)
         if depth_bias:
             key = self._biased(key, depth_bias)
         sel = self._nearest(pix, key)
@@ -268,8 +282,9 @@ class Canvas:
         self.owner[pix] = -1
         return int(len(pix))
 
-    def draw_translucent(self, vertices: np.ndarray, faces: np.ndarray, color, alpha: float = 0.3,
-                         silhouette: float = 0.75) -> int:
+    def draw_translucent(
+        self, vertices: np.ndarray, faces: np.ndarray, color, alpha: float = 0.3, silhouette: float = 0.75
+    ) -> int:
         """Blend a translucent surface over what is drawn so far (call it last).
 
         Every layer of the surface in front of the opaque scene counts: a pixel covered by
@@ -288,14 +303,18 @@ class Canvas:
         fc = self.shade(vertices, faces, base, ambient=0.55, diffuse=0.45)
         dflat = self.depth.reshape(-1)
         pix_all, key_all, tri_all = [], [], []
-        cover = np.zeros(dflat.size, dtype=bool)   # every pixel the surface projects to
+        cover = np.zeros(dflat.size, dtype=bool)  # every pixel the surface projects to
         for pix, key, tri in self._triangle_fragments(vertices, faces):
             cover[pix] = True
             front = key < dflat[pix]
-            pix_all.append(pix[front]); key_all.append(key[front]); tri_all.append(tri[front])
+            pix_all.append(pix[front])
+            key_all.append(key[front])
+            tri_all.append(tri[front])
         if not pix_all:
             return 0
-        pix = np.concatenate(pix_all); key = np.concatenate(key_all); tri = np.concatenate(tri_all)
+        pix = np.concatenate(pix_all)
+        key = np.concatenate(key_all)
+        tri = np.concatenate(tri_all)
         if not len(pix):
             return 0
         layers = np.bincount(pix, minlength=dflat.size)
@@ -317,8 +336,7 @@ class Canvas:
         cflat[p] = (1.0 - a[:, None]) * cflat[p] + a[:, None] * col
         return int(len(p))
 
-    def draw_points(self, points: np.ndarray, colors: np.ndarray, radius_px: float = 2.0,
-                    outline: float = 0.0) -> int:
+    def draw_points(self, points: np.ndarray, colors: np.ndarray, radius_px: float = 2.0, outline: float = 0.0) -> int:
         """Splat points as round discs of ``radius_px`` pixels, depth-tested.
 
         Parameters
@@ -351,7 +369,7 @@ class Canvas:
         row = np.floor(xy[idx, 1]).astype(np.int64)
         r = max(float(radius_px), 0.0)
         ri = int(np.ceil(r))
-        dy, dx = np.mgrid[-ri:ri + 1, -ri:ri + 1]
+        dy, dx = np.mgrid[-ri : ri + 1, -ri : ri + 1]
         keep = (dx * dx + dy * dy) <= r * r + 1e-9
         dx, dy = dx[keep], dy[keep]
         rim = (dx * dx + dy * dy) > max(r - 1.0, 0.0) ** 2 if r >= 1.5 else np.zeros(len(dx), bool)
@@ -362,9 +380,9 @@ class Canvas:
         written = 0
         per = max(1, CHUNK_FRAGMENTS // max(len(dx), 1))
         for s in range(0, len(idx), per):
-            ii = idx[s:s + per]
-            pc = (col[s:s + per, None] + dx[None, :]).ravel()
-            pr = (row[s:s + per, None] + dy[None, :]).ravel()
+            ii = idx[s : s + per]
+            pc = (col[s : s + per, None] + dx[None, :]).ravel()
+            pr = (row[s : s + per, None] + dy[None, :]).ravel()
             src = np.repeat(ii, len(dx))
             rr = np.tile(rim, len(ii))
             inside = (pc >= cx0) & (pc < cx1) & (pr >= cy0) & (pr < cy1)
@@ -406,15 +424,16 @@ class Canvas:
                 edge[:, 1:] |= diff
                 edge[:, :-1] |= diff
         edge &= surf
-        self.color[edge] *= (1.0 - strength)
+        self.color[edge] *= 1.0 - strength
 
     def image(self) -> np.ndarray:
         """(height, width, 3) uint8 RGB."""
         return np.rint(np.clip(self.color, 0.0, 1.0) * 255.0).astype(np.uint8)
 
 
-def _capsule_mask(shape: tuple[int, int], a: np.ndarray, b: np.ndarray, radius: float,
-                  box: tuple[int, int, int, int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _capsule_mask(
+    shape: tuple[int, int], a: np.ndarray, b: np.ndarray, radius: float, box: tuple[int, int, int, int]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Pixels (rows, cols) within ``radius`` of the screen segment a-b, and their distance."""
     h, w = shape
     x0, y0, x1, y1 = box
@@ -435,8 +454,9 @@ def _capsule_mask(shape: tuple[int, int], a: np.ndarray, b: np.ndarray, radius: 
     return rr.ravel()[keep], cc.ravel()[keep], d[keep]
 
 
-def draw_marker(canvas: Canvas, a, b, radius_px: float, fill, ring=(0.07, 0.07, 0.09), halo=(1.0, 1.0, 1.0),
-                hollow: bool = False) -> int:
+def draw_marker(
+    canvas: Canvas, a, b, radius_px: float, fill, ring=(0.07, 0.07, 0.09), halo=(1.0, 1.0, 1.0), hollow: bool = False
+) -> int:
     """Draw a widget marker on top of everything: a screen-space capsule from ``a`` to ``b``
     (pixels, (x, y); ``a == b`` gives a disc) of ``radius_px``, filled with ``fill``, with a dark
     ring and a white halo round it, so it reads over any background.

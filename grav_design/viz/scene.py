@@ -117,6 +117,7 @@ class Scene:
     def fit_points(self, max_points: int = 20_000) -> np.ndarray:
         """(k, 3) points (metres) a camera must show: a deterministic sample of the GraV
         points, every mesh vertex (meshes with many vertices: a sample) and the widgets."""
+
         def sample(p: np.ndarray) -> np.ndarray:
             p = np.asarray(p, float).reshape(-1, 3)
             if len(p) <= max_points:
@@ -158,8 +159,8 @@ def as_grav(grav):
 
 
 def _mesh_arrays(mesh) -> tuple[np.ndarray, np.ndarray]:
-    v = np.asarray(getattr(mesh, "vertices"), dtype=float).reshape(-1, 3)
-    f = np.asarray(getattr(mesh, "faces"), dtype=np.int64).reshape(-1, 3)
+    v = np.asarray(mesh.vertices, dtype=float).reshape(-1, 3)
+    f = np.asarray(mesh.faces, dtype=np.int64).reshape(-1, 3)
     return v, f
 
 
@@ -238,8 +239,9 @@ def _grasp_pose(metadata: dict, grav) -> tuple[np.ndarray | None, np.ndarray | N
     return angles, wrist
 
 
-def _hand_layers(hand, metadata: dict, grav, notes: list[str], sectors: int = 12, style: str = "skin",
-                 voxel_mm: float | None = None) -> list[MeshLayer]:
+def _hand_layers(
+    hand, metadata: dict, grav, notes: list[str], sectors: int = 12, style: str = "skin", voxel_mm: float | None = None
+) -> list[MeshLayer]:
     """The grasping hand (its skin, or its capsules and palm), object frame."""
     if hand is False:
         return []
@@ -281,9 +283,18 @@ def _hand_layers(hand, metadata: dict, grav, notes: list[str], sectors: int = 12
         return pivot + k * (p @ R.T + t - pivot)
 
     info = {"style": style, "segments": int(len(hand.capsules(angles).radius))}
-    layers = [MeshLayer(name, "hand", place(v), f, C.HAND_COLOR, info=dict(info) if name == "hand" else {},
-                        normals=None if n is None else n @ R.T)
-              for name, v, f, n in parts]
+    layers = [
+        MeshLayer(
+            name,
+            "hand",
+            place(v),
+            f,
+            C.HAND_COLOR,
+            info=dict(info) if name == "hand" else {},
+            normals=None if n is None else n @ R.T,
+        )
+        for name, v, f, n in parts
+    ]
     return layers
 
 
@@ -320,8 +331,9 @@ def _blocker_layers(obj, metadata: dict, notes: list[str]) -> list[MeshLayer]:
                 if obj is None or group not in (getattr(obj, "face_groups", None) or {}):
                     continue
                 v, f = _mesh_arrays(obj.submesh(group))
-                out.append(MeshLayer(f"{kind} faces {group}", "blocker", v, f, (215, 70, 60),
-                                     info={"overlay": True, **blk}))
+                out.append(
+                    MeshLayer(f"{kind} faces {group}", "blocker", v, f, (215, 70, 60), info={"overlay": True, **blk})
+                )
                 continue
             else:
                 continue
@@ -387,13 +399,25 @@ def _widget_marks(layout: dict) -> list[WidgetMark]:
             else:
                 length, width = (0.040, 0.012) if kind in ("slider", "bar") else (0.012, 0.012)
         except (TypeError, ValueError):
-            raise GravError(f"layout widget '{name}' has a 'size_mm' that is not a number or [length, width].") from None
+            raise GravError(
+                f"layout widget '{name}' has a 'size_mm' that is not a number or [length, width]."
+            ) from None
         shape = "bar" if kind in ("slider", "bar") or length > 1.8 * width else "disc"
         radius = max(length, width) / 2.0
         cost = w.get("cost_deg")
-        marks.append(WidgetMark(name, str(w.get("finger", "")), pos, normal,
-                                None if cost is None else float(cost), max(radius, 0.002), shape, dict(w),
-                                max(min(length, width) / 2.0, 0.001)))
+        marks.append(
+            WidgetMark(
+                name,
+                str(w.get("finger", "")),
+                pos,
+                normal,
+                None if cost is None else float(cost),
+                max(radius, 0.002),
+                shape,
+                dict(w),
+                max(min(length, width) / 2.0, 0.001),
+            )
+        )
     return marks
 
 
@@ -512,8 +536,13 @@ def load_analysis(analysis) -> dict:
                     break
             if finger:
                 break
-        entry: dict[str, Any] = {"name": p.stem, "finger": finger, "vertices": v, "faces": f,
-                 "info": {k: val for k, val in (info or {}).items() if not isinstance(val, (list, dict))}}
+        entry: dict[str, Any] = {
+            "name": p.stem,
+            "finger": finger,
+            "vertices": v,
+            "faces": f,
+            "info": {k: val for k, val in (info or {}).items() if not isinstance(val, (list, dict))},
+        }
         if kind == "surface":
             entry["info"].setdefault("kind", "object")
         entry["union"] = finger is None and (p.stem.endswith("_hand") or p.stem.endswith("_all"))
@@ -564,8 +593,16 @@ def _kind_from_name(name: str) -> str | None:
     return None
 
 
-def build_scene(grav, obj=None, hand=None, layout=None, analysis=None, hand_sectors: int = 12,
-                hand_style: str = "skin", hand_voxel_mm: float | None = None) -> Scene:
+def build_scene(
+    grav,
+    obj=None,
+    hand=None,
+    layout=None,
+    analysis=None,
+    hand_sectors: int = 12,
+    hand_style: str = "skin",
+    hand_voxel_mm: float | None = None,
+) -> Scene:
     """Collect every layer of a picture in the GraV's object frame.
 
     Parameters
@@ -614,8 +651,18 @@ def build_scene(grav, obj=None, hand=None, layout=None, analysis=None, hand_sect
         meshes.append(MeshLayer(p["name"], "patch", p["vertices"], p["faces"], col, finger=p["finger"], info=p["info"]))
     for b in an["boundaries"]:
         col = C.FINGER_COLORS.get(b["finger"], C.BOUNDARY_COLOR) if b["finger"] else C.BOUNDARY_COLOR
-        meshes.append(MeshLayer(b["name"], "boundary", b["vertices"], b["faces"], col, alpha=0.22,
-                                finger=b["finger"], info={**b["info"], "hidden": bool(b.get("hidden"))}))
+        meshes.append(
+            MeshLayer(
+                b["name"],
+                "boundary",
+                b["vertices"],
+                b["faces"],
+                col,
+                alpha=0.22,
+                finger=b["finger"],
+                info={**b["info"], "hidden": bool(b.get("hidden"))},
+            )
+        )
     lay = load_layout(layout)
     widgets = _widget_marks(lay)
     return Scene(points, cost, finger, meshes, widgets, metadata, an, notes, grav=g, layout=lay)

@@ -22,8 +22,16 @@ def has_display() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
-def view(grav, obj=None, hand=None, layout=None, analysis=None, color_by: str = "cost",
-         point_size: float = 3.0, window_size=(1280, 900)) -> None:
+def view(
+    grav,
+    obj=None,
+    hand=None,
+    layout=None,
+    analysis=None,
+    color_by: str = "cost",
+    point_size: float = 3.0,
+    window_size=(1280, 900),
+) -> None:
     """Open an open3d window with the GraV, object, hand, analysis layers and widgets.
 
     Parameters
@@ -58,14 +66,17 @@ def view(grav, obj=None, hand=None, layout=None, analysis=None, color_by: str = 
     geoms.append(pc)
     for layer in scene.meshes:
         if layer.alpha < 1.0:  # translucent boundaries as wireframes (legacy open3d has no transparency)
-            m = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(layer.vertices),
-                                          o3d.utility.Vector3iVector(np.asarray(layer.faces, np.int32)))
+            m = o3d.geometry.TriangleMesh(
+                o3d.utility.Vector3dVector(layer.vertices),
+                o3d.utility.Vector3iVector(np.asarray(layer.faces, np.int32)),
+            )
             ls = o3d.geometry.LineSet.create_from_triangle_mesh(m)
             ls.paint_uniform_color(np.asarray(layer.color, float) / 255.0)
             geoms.append(ls)
             continue
-        m = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(layer.vertices),
-                                      o3d.utility.Vector3iVector(np.asarray(layer.faces, np.int32)))
+        m = o3d.geometry.TriangleMesh(
+            o3d.utility.Vector3dVector(layer.vertices), o3d.utility.Vector3iVector(np.asarray(layer.faces, np.int32))
+        )
         m.compute_vertex_normals()
         m.paint_uniform_color(np.asarray(layer.color, float) / 255.0)
         geoms.append(m)
@@ -77,5 +88,6 @@ def view(grav, obj=None, hand=None, layout=None, analysis=None, color_by: str = 
         geoms.append(s)
     geoms.append(o3d.geometry.TriangleMesh.create_coordinate_frame(size=0.03))
     title = f"GraV: {scene.object_name} · {scene.hand_name} · {len(scene.points):,} points"
-    o3d.visualization.draw_geometries(geoms, window_name=title, width=int(window_size[0]),
-                                      height=int(window_size[1]), point_show_normal=False)
+    o3d.visualization.draw_geometries(
+        geoms, window_name=title, width=int(window_size[0]), height=int(window_size[1]), point_show_normal=False
+    )
