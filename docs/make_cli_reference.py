@@ -3,16 +3,16 @@
     python docs/make_cli_reference.py [--out docs/cli.md] [--check]
 
 Walks the command tree of the Typer app (``grav_design.cli.app``), runs every command's
-``--help`` in a subprocess at a fixed width of 100 columns and writes them, in the app's
-order, into one markdown page with a table of contents. ``--check`` writes nothing and exits
-1 when the page is out of date (for CI).
+``--help`` through the console script's entry point (``grav_design.cli.main``, in this process
+under click's ``CliRunner`` isolation: captured output, a fixed width of 100 columns, no
+colour) and writes them, in the app's order, into one markdown page with a table of contents.
+``--check`` writes nothing and exits 1 when the page is out of date (for CI).
 """
 
 from __future__ import annotations
 
 import argparse
 import os
-import subprocess
 import sys
 from pathlib import Path
 
@@ -78,17 +78,31 @@ def command_paths() -> list[tuple[str, ...]]:
     return out
 
 
+#: The environment of every ``--help`` run: the width the page is written at, no colour or
+#: terminal styling, whatever the caller's shell or CI sets (FORCE_COLOR, PY_COLORS and
+#: GITHUB_ACTIONS force a terminal in Typer, TERMINAL_WIDTH overrides COLUMNS).
+HELP_ENV: dict[str, str | None] = {"COLUMNS": str(WIDTH), "TERM": "dumb", "NO_COLOR": "1", "FORCE_COLOR": None,
+                                   "PY_COLORS": None, "GITHUB_ACTIONS": None, "TERMINAL_WIDTH": None,
+                                   "_TYPER_FORCE_DISABLE_TERMINAL": None}
+
+
 def help_text(path: tuple[str, ...]) -> str:
     """The ``--help`` output of one command, trailing spaces and outer blank lines removed."""
-    env = dict(os.environ, COLUMNS=str(WIDTH), TERM="dumb", NO_COLOR="1", PYTHONPATH=str(REPO))
-    env.pop("FORCE_COLOR", None)
-    proc = subprocess.run(
-        [sys.executable, "-c", "import sys; from grav_design.cli import main; sys.exit(main())", *path, "--help"],
-        capture_output=True, text=True, env=env, timeout=120,
-    )
-    if proc.returncode != 0:
-        raise SystemExit(f"grav-design {' '.join(path)} --help failed ({proc.returncode}): {proc.stderr.strip()}")
-    lines = [ln.rstrip() for ln in proc.stdout.splitlines()]
+    from click.testing import CliRunner
+
+    from grav_design.cli import main
+
+    with CliRunner().isolation(env=HELP_ENV) as (out, err, _mixed):
+        try:
+            code = main([*path, "--help"])
+        except SystemExit as exc:  # run_app returns its code; a stray exit is reported like a failed help
+            code = exc.code if isinstance(exc.code, int) else 1
+        sys.stdout.flush()
+        sys.stderr.flush()
+        stdout, stderr = out.getvalue().decode("utf-8"), err.getvalue().decode("utf-8", "replace")
+    if code != 0:
+        raise SystemExit(f"grav-design {' '.join(path)} --help failed ({code}): {stderr.strip()}")
+    lines = [ln.rstrip() for ln in stdout.splitlines()]
     while lines and not lines[0]:
         lines.pop(0)
     while lines and not lines[-1]:
@@ -122,6 +136,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=REPO / "docs" / "cli.md", help="markdown file to write")
     ap.add_argument("--check", action="store_true", help="exit 1 if the file is out of date; write nothing")
     args = ap.parse_args(argv)
+    for name, value in HELP_ENV.items():  # Typer reads some of them once, when it is first imported
+        if value is None:
+            os.environ.pop(name, None)
+        else:
+            os.environ[name] = value
     page = build_page()
     if args.check:
         current = args.out.read_text(encoding="utf-8") if args.out.is_file() else ""
