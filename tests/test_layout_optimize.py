@@ -169,10 +169,13 @@ def test_spacing_infeasibility_names_the_finger_and_how_many_fit(grav):
     msg = str(e)
     assert e.binding == "spacing" and msg.startswith("the middle's GraV cannot hold 5 widgets")
     assert f"at most {e.max_fit} fit." in msg and "45 mm apart" in msg
-    # the count is right: max_fit widgets fit, one more does not
+    # the count is right: max_fit widgets fit, one more does not (when one more is all 5, the
+    # call above already showed it; the same call again would only repeat it)
+    assert 1 <= e.max_fit < len(spec)
     optimize_layout(grav, spec[: e.max_fit], **kw)
-    with pytest.raises(LayoutInfeasible):
-        optimize_layout(grav, spec[: e.max_fit + 1], **kw)
+    if e.max_fit + 1 < len(spec):
+        with pytest.raises(LayoutInfeasible):
+            optimize_layout(grav, spec[: e.max_fit + 1], **kw)
 
 
 @pytest.mark.parametrize(
@@ -292,13 +295,29 @@ def knife_gravs():
     return obj, simulate(grasp), simulate(grasp, blockers=["forbid:faces:blade"])
 
 
-def test_surface_widgets_sit_on_the_analysis_haptic_patches(knife_gravs):
-    """A surface widget's footprint lies on its finger's opportunistic haptic patches as the
-    analysis module computes them, and an analysis passed in is used as it is."""
+@pytest.fixture(scope="module")
+def knife_haptics(knife_gravs):
+    """The analysis module's haptic patches of the free knife GraV (shared: about 2 s each)."""
     from grav_design.analysis.haptics import haptic_surfaces
 
     obj, grav, _ = knife_gravs
-    hs = haptic_surfaces(grav, obj)
+    return haptic_surfaces(grav, obj)
+
+
+@pytest.fixture(scope="module")
+def knife_surface_patches(knife_gravs):
+    """The layout's surface candidates of the free and the blade-forbidden knife GraV."""
+    from grav_design.layout.candidates import surface_patches
+
+    obj, free, guarded = knife_gravs
+    return surface_patches(free, obj.mesh, obj=obj), surface_patches(guarded, obj.mesh, obj=obj)
+
+
+def test_surface_widgets_sit_on_the_analysis_haptic_patches(knife_gravs, knife_haptics):
+    """A surface widget's footprint lies on its finger's opportunistic haptic patches as the
+    analysis module computes them, and an analysis passed in is used as it is."""
+    obj, grav, _ = knife_gravs
+    hs = knife_haptics
     spec = [{"name": "pad", "kind": "button", "size_mm": 6, "placement": "surface"}]
     for patches in (None, hs):
         lay = optimize_layout(grav, spec, mesh=obj.mesh, patches=patches, max_candidates=400, time_limit_s=60)
@@ -311,18 +330,15 @@ def test_surface_widgets_sit_on_the_analysis_haptic_patches(knife_gravs):
         assert w.cost_deg == pytest.approx(float(cost[k]), abs=1e-3)  # at that face's cost
 
 
-def test_surface_candidates_keep_off_a_forbidden_blade(knife_gravs):
+def test_surface_candidates_keep_off_a_forbidden_blade(knife_gravs, knife_haptics, knife_surface_patches):
     """With ``forbid:faces:blade`` recorded in the GraV, no surface candidate lies on the blade;
     without it, some do (the index touches the blade in this grip)."""
-    from grav_design.analysis.haptics import haptic_surfaces
-    from grav_design.layout.candidates import surface_patches
-
     obj, free, guarded = knife_gravs
     blade = set(obj.face_groups["blade"].tolist())
-    for grav, expect_blade in ((free, True), (guarded, False)):
-        hs = haptic_surfaces(grav, obj)  # only for the refined mesh and its parent faces
-        centre_face = {tuple(np.round(c, 9)): i for i, c in enumerate(hs.mesh.triangles_center)}
-        sp = surface_patches(grav, obj.mesh, obj=obj)
+    # the haptics only give the refined mesh and its parent faces, the same for both GraVs
+    hs = knife_haptics
+    centre_face = {tuple(np.round(c, 9)): i for i, c in enumerate(hs.mesh.triangles_center)}
+    for sp, expect_blade in zip(knife_surface_patches, (True, False)):
         on_blade = 0
         for f, patch in sp.items():
             for c in patch.points:
@@ -330,7 +346,7 @@ def test_surface_candidates_keep_off_a_forbidden_blade(knife_gravs):
         assert (on_blade > 0) == expect_blade, (expect_blade, on_blade)
 
 
-def test_surface_candidates_without_a_hand_spec_use_each_fingers_own_clearance(knife_gravs):
+def test_surface_candidates_without_a_hand_spec_use_each_fingers_own_clearance(knife_gravs, knife_surface_patches):
     """Without a hand spec (no fingertip radius) each finger's closest approach is its clearance,
     so the thumb (thicker than the index) keeps its touchable surface."""
     from grav_design.grav import GraV
@@ -339,7 +355,7 @@ def test_surface_candidates_without_a_hand_spec_use_each_fingers_own_clearance(k
     obj, grav, _ = knife_gravs
     bare = GraV(points=grav.points, cost=grav.cost, finger=grav.finger, element=grav.element,
                 joint_angles=grav.joint_angles, metadata={k: v for k, v in grav.metadata.items() if k != "hand"})
-    with_hand = surface_patches(grav, obj.mesh, obj=obj)
+    with_hand = knife_surface_patches[0]
     without = surface_patches(bare, obj.mesh, obj=obj)
     for f in grav.fingers:
         if len(with_hand[f].points):

@@ -249,7 +249,9 @@ def test_bad_widget_and_layout_bodies(server, sim):
         ({"grav_id": gid, "widgets": "all"}, 400, "widget list"),
         ({"grav_id": gid, "widgets": [{"name": "a"}], "constraints": {"time_limit_s": 1e9}}, 400, "time_limit_s"),
         ({"grav_id": gid, "widgets": [{"name": "a"}], "constraints": {"bogus": 1}}, 422, "unknown layout constraint"),
-        ({"grav_id": gid, "widgets": [{"name": "a", "size_mm": 500}], "constraints": {"time_limit_s": 5}}, 422, "footprint"),
+        # the largest limit the server takes: the footprint sentence comes long before it, but a
+        # loaded machine must not turn it into the time-limit sentence (this checks bodies, not speed)
+        ({"grav_id": gid, "widgets": [{"name": "a", "size_mm": 500}], "constraints": {"time_limit_s": 120}}, 422, "footprint"),
     ]:
         st, data, _ = raw(server, "POST", "/api/layout", json.dumps(body).encode())
         assert (st, phrase in json.loads(data)["error"]) == (status, True), (body, data)
