@@ -6,12 +6,12 @@ Every variant holds the knife with the SAME grasp (``grasp_like``, the library s
 only what lost contact (or now penetrates) is changed, so the comparison shows the hand, not
 a re-fitted grasp. Each change is printed.
 
-Run:  python examples/compare_hands.py [OUT_DIR]
+Run:  python examples/compare_hands.py [OUT_DIR] [--step 5]
 Prints per-finger reach volumes and overlaps against the healthy hand and writes a bar chart
 OUT_DIR/hands.png (default OUT_DIR: ./compare_hands).
 """
 
-import sys
+import argparse
 import warnings
 from pathlib import Path
 
@@ -23,7 +23,11 @@ from grav_design.hand.variants import amputate, limit_rom
 from grav_design.objects import get_object
 from grav_design.simulate import SimulationWarning, simulate
 
-out = Path(sys.argv[1] if len(sys.argv) > 1 else "compare_hands")
+ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+ap.add_argument("out", nargs="?", type=Path, default=Path("compare_hands"), help="output folder")
+ap.add_argument("--step", type=float, default=5.0, help="joint lattice step, degrees")
+args = ap.parse_args()
+out = args.out
 knife = get_object("knife")
 healthy = get_hand("adult-male-50")
 grasp = grasp_from_template(healthy, knife, "index_finger_extension")
@@ -48,7 +52,7 @@ for name, g in list(grasps.items())[1:]:
     for change in g.placement["changes"]:
         print(f"{name}: {change}")
 
-gravs = [simulate(g, fingers=["thumb", "index"], step_deg=5.0, elements=("pad", "nail")) for g in grasps.values()]
+gravs = [simulate(g, fingers=["thumb", "index"], step_deg=args.step, elements=("pad", "nail")) for g in grasps.values()]
 result = compare(gravs, objects=[knife] * len(gravs), names=list(grasps))
 for c in result["comparisons"]:
     print(f"{c['b']}  (differs in: {', '.join(c['axes'])})")

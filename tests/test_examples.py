@@ -79,7 +79,7 @@ def test_own_mesh_refuses_a_missing_file(tmp_path):
 
 
 def test_haptic_surfaces(tmp_path):
-    proc = _run([str(EXAMPLES / "haptic_surfaces.py"), "hs"], tmp_path)
+    proc = _run([str(EXAMPLES / "haptic_surfaces.py"), "hs", "--step", "10"], tmp_path)
     summary = json.loads((tmp_path / "hs" / "analysis.json").read_text())
     assert summary["object"]["name"] == "knife"
     assert "haptic area with the blade allowed" in proc.stdout
@@ -87,7 +87,7 @@ def test_haptic_surfaces(tmp_path):
 
 
 def test_compare_hands(tmp_path):
-    proc = _run([str(EXAMPLES / "compare_hands.py"), "ch"], tmp_path)
+    proc = _run([str(EXAMPLES / "compare_hands.py"), "ch", "--step", "10"], tmp_path)
     assert (tmp_path / "ch" / "hands.png").stat().st_size > 10_000
     for label in ("index amputated at DIP", "thumb RoM halved", "child-10"):
         assert label in proc.stdout
