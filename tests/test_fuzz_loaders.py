@@ -23,9 +23,11 @@ import tracemalloc
 import zipfile
 from pathlib import Path
 from typing import Any, Callable
+from unittest import mock
 
 import numpy as np
 import pytest
+import typer.main
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -60,6 +62,20 @@ def _snapshot(root: Path) -> dict[str, tuple[int, int]]:
     return out
 
 
+_REAL_GET_COMMAND = typer.main.get_command
+_COMMANDS: dict[int, Any] = {}
+
+
+def _get_command_once(typer_app):
+    """``typer.main.get_command``, built once per app: run_app rebuilds the click command tree
+    for every command line (about 0.1 s, under tracemalloc here), and this module runs ~150 of
+    them in one process. The tree is stateless between invocations; run_app still runs whole."""
+    key = id(typer_app)
+    if key not in _COMMANDS:
+        _COMMANDS[key] = _REAL_GET_COMMAND(typer_app)
+    return _COMMANDS[key]
+
+
 def run_cli(sandbox: Path, argv: list[str], out: str | None) -> tuple[int, str, float, float]:
     """Run ``grav-design argv`` in ``sandbox`` (the cwd); returns (code, stderr, seconds, peak MB)
     after checking that nothing outside ``out`` (a path relative to the sandbox) changed."""
@@ -70,7 +86,8 @@ def run_cli(sandbox: Path, argv: list[str], out: str | None) -> tuple[int, str, 
     tracemalloc.start()
     t0 = time.perf_counter()
     try:
-        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(std):
+        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(std), \
+                mock.patch.object(typer.main, "get_command", _get_command_once):
             code = run_app(app, argv)
     finally:
         seconds = time.perf_counter() - t0
