@@ -81,9 +81,16 @@ def command_paths() -> list[tuple[str, ...]]:
 #: The environment of every ``--help`` run: the width the page is written at, no colour or
 #: terminal styling, whatever the caller's shell or CI sets (FORCE_COLOR, PY_COLORS and
 #: GITHUB_ACTIONS force a terminal in Typer, TERMINAL_WIDTH overrides COLUMNS).
-HELP_ENV: dict[str, str | None] = {"COLUMNS": str(WIDTH), "TERM": "dumb", "NO_COLOR": "1", "FORCE_COLOR": None,
-                                   "PY_COLORS": None, "GITHUB_ACTIONS": None, "TERMINAL_WIDTH": None,
-                                   "_TYPER_FORCE_DISABLE_TERMINAL": None}
+HELP_ENV: dict[str, str | None] = {
+    "COLUMNS": str(WIDTH),
+    "TERM": "dumb",
+    "NO_COLOR": "1",
+    "FORCE_COLOR": None,
+    "PY_COLORS": None,
+    "GITHUB_ACTIONS": None,
+    "TERMINAL_WIDTH": None,
+    "_TYPER_FORCE_DISABLE_TERMINAL": None,
+}
 
 
 def help_text(path: tuple[str, ...]) -> str:

@@ -57,8 +57,10 @@ result = compare(gravs, objects=[knife] * len(gravs), names=list(grasps))
 for c in result["comparisons"]:
     print(f"{c['b']}  (differs in: {', '.join(c['axes'])})")
     for r in c["fingers"]:
-        print(f"  {r['finger']:6s} volume {r['volume_a_cm3']:6.1f} -> {r['volume_b_cm3']:6.1f} cm3, Jaccard {r['jaccard']:.2f}, "
-              f"reachable only by the healthy hand {r['only_a_cm3']:6.1f} cm3, haptic {r['haptic_area_delta_mm2']:+7.1f} mm2")
+        print(
+            f"  {r['finger']:6s} volume {r['volume_a_cm3']:6.1f} -> {r['volume_b_cm3']:6.1f} cm3, Jaccard {r['jaccard']:.2f}, "
+            f"reachable only by the healthy hand {r['only_a_cm3']:6.1f} cm3, haptic {r['haptic_area_delta_mm2']:+7.1f} mm2"
+        )
     for n in c["notes"]:
         print(f"  note: {n}")
 out.mkdir(parents=True, exist_ok=True)

@@ -24,9 +24,13 @@ grav = simulate(grasp, step_deg=args.step, elements=("pad", "nail"))
 # the blade is no place for a button: forbid it (its faces and 2 mm around them)
 result = analyze(grav, knife, tolerance_mm=1.5, blockers=["forbid:faces:blade:2"])
 free = analyze(grav, knife, tolerance_mm=1.5)
-print(f"haptic area with the blade allowed: {free.haptics.area_mm2():.0f} mm2; blade forbidden: {result.haptics.area_mm2():.0f} mm2")
+print(
+    f"haptic area with the blade allowed: {free.haptics.area_mm2():.0f} mm2; blade forbidden: {result.haptics.area_mm2():.0f} mm2"
+)
 for p in free.haptics.patches:
-    print(f"  patch {p.id}: {p.finger:6s} {p.element:4s} {p.area_mm2:7.1f} mm2 at {p.centroid_mm.round(1)} mm, "
-          f"cost min {p.cost_min_deg:.0f} deg, median {p.cost_median_deg:.0f} deg")
+    print(
+        f"  patch {p.id}: {p.finger:6s} {p.element:4s} {p.area_mm2:7.1f} mm2 at {p.centroid_mm.round(1)} mm, "
+        f"cost min {p.cost_min_deg:.0f} deg, median {p.cost_median_deg:.0f} deg"
+    )
 summary = free.write(out)
 print(f"wrote {len(summary['files'])} files to {out}/")

@@ -4,7 +4,6 @@ history, stale temporary files of a killed writer removed on the next write."""
 
 from __future__ import annotations
 
-import json
 import os
 import signal
 import subprocess
@@ -36,9 +35,18 @@ def test_only_the_exact_generated_temp_pattern_counts_as_temporary(tmp_path):
             assert is_temp_name(tmp.name) and _is_temp(tmp.name), tmp.name
             tmp.write_text("x")
     # ... and nothing else: finished results with dot ids, old-style or hand-made hidden files
-    for name in (".x.grav.npz", ".x.failed.json", "..grav.npz", ".a.b.c.grav.npz", ".x.grav.npz.abc12345.npz",
-                 ".x.grav.npz.tmp-ABCDEFGH.npz", ".x.grav.npz.tmp-abc.npz", ".x.grav.npz.tmp-abcdefgh.png",
-                 ".batch.lock", "x.grav.npz.tmp-abcdefgh.npz"):
+    for name in (
+        ".x.grav.npz",
+        ".x.failed.json",
+        "..grav.npz",
+        ".a.b.c.grav.npz",
+        ".x.grav.npz.abc12345.npz",
+        ".x.grav.npz.tmp-ABCDEFGH.npz",
+        ".x.grav.npz.tmp-abc.npz",
+        ".x.grav.npz.tmp-abcdefgh.png",
+        ".batch.lock",
+        "x.grav.npz.tmp-abcdefgh.npz",
+    ):
         assert not is_temp_name(name), name
 
 
@@ -69,10 +77,12 @@ def test_dot_ids_are_refused_and_derived_ids_never_start_with_a_dot(tmp_path):
 
 def test_a_killed_writer_leaves_a_temp_file_that_the_next_write_removes(tmp_path):
     dest = tmp_path / "out.grav.npz"
-    code = ("import sys, os, time; sys.path.insert(0, %r)\n"
-            "from grav_design.io.atomic import atomic_path\n"
-            "with atomic_path(%r, suffix='.npz') as tmp:\n"
-            "    tmp.write_bytes(b'x' * 1000); print(tmp, flush=True); time.sleep(60)\n") % (str(REPO), str(dest))
+    code = (
+        "import sys, os, time; sys.path.insert(0, %r)\n"
+        "from grav_design.io.atomic import atomic_path\n"
+        "with atomic_path(%r, suffix='.npz') as tmp:\n"
+        "    tmp.write_bytes(b'x' * 1000); print(tmp, flush=True); time.sleep(60)\n"
+    ) % (str(REPO), str(dest))
     proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
     try:
         tmp = Path(proc.stdout.readline().strip())
@@ -100,10 +110,12 @@ def test_a_killed_writer_leaves_a_temp_file_that_the_next_write_removes(tmp_path
 
 
 def _hold_lock(folder: Path) -> subprocess.Popen:
-    code = ("import sys, time; sys.path.insert(0, %r)\n"
-            "from pathlib import Path\n"
-            "from grav_design.batch.run import _lock\n"
-            "_lock(Path(%r)); print('locked', flush=True); time.sleep(60)\n") % (str(REPO), str(folder))
+    code = (
+        "import sys, time; sys.path.insert(0, %r)\n"
+        "from pathlib import Path\n"
+        "from grav_design.batch.run import _lock\n"
+        "_lock(Path(%r)); print('locked', flush=True); time.sleep(60)\n"
+    ) % (str(REPO), str(folder))
     proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
     assert proc.stdout.readline().strip() == "locked"
     return proc
@@ -130,16 +142,20 @@ def test_the_lock_is_held_by_the_kernel_not_by_the_file(tmp_path):
 def test_many_batches_started_at_once_get_exactly_one_lock(tmp_path):
     out = tmp_path / "out"
     out.mkdir()
-    code = ("import sys, time; sys.path.insert(0, %r)\n"
-            "from pathlib import Path\n"
-            "from grav_design.batch.run import _lock\n"
-            "from grav_design.errors import GravError\n"
-            "t = float(sys.argv[1])\n"
-            "while time.time() < t: pass\n"
-            "try:\n    _lock(Path(%r)); print('got', flush=True); time.sleep(1.5)\n"
-            "except GravError: print('refused', flush=True)\n") % (str(REPO), str(out))
+    code = (
+        "import sys, time; sys.path.insert(0, %r)\n"
+        "from pathlib import Path\n"
+        "from grav_design.batch.run import _lock\n"
+        "from grav_design.errors import GravError\n"
+        "t = float(sys.argv[1])\n"
+        "while time.time() < t: pass\n"
+        "try:\n    _lock(Path(%r)); print('got', flush=True); time.sleep(1.5)\n"
+        "except GravError: print('refused', flush=True)\n"
+    ) % (str(REPO), str(out))
     start = time.time() + 1.5
-    procs = [subprocess.Popen([sys.executable, "-c", code, str(start)], stdout=subprocess.PIPE, text=True) for _ in range(6)]
+    procs = [
+        subprocess.Popen([sys.executable, "-c", code, str(start)], stdout=subprocess.PIPE, text=True) for _ in range(6)
+    ]
     answers = [p.communicate(timeout=30)[0].strip() for p in procs]
     assert sorted(answers) == ["got"] + ["refused"] * 5
 
@@ -176,11 +192,15 @@ def _running(pid: int) -> bool:
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc to find the pool's processes")
 def test_workers_forkserver_and_tracker_exit_when_the_batch_is_killed(tmp_path):
     spec = write_spec(tmp_path / "s", {"g1": {"sleep_s": 60}}, objects=("knife", "mug"), hands=["adult-male-50"])
-    code = ("import sys; sys.path.insert(0, %r)\n"
-            "from tests.test_batch_run import fake_job\n"
-            "from grav_design.batch import run_batch\n"
-            "run_batch(%r, %r, executor='local', workers=2, job_runner=fake_job)\n") % (str(REPO), str(spec), str(tmp_path / "out"))
-    proc = subprocess.Popen([sys.executable, "-c", code], start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    code = (
+        "import sys; sys.path.insert(0, %r)\n"
+        "from tests.test_batch_run import fake_job\n"
+        "from grav_design.batch import run_batch\n"
+        "run_batch(%r, %r, executor='local', workers=2, job_runner=fake_job)\n"
+    ) % (str(REPO), str(spec), str(tmp_path / "out"))
+    proc = subprocess.Popen(
+        [sys.executable, "-c", code], start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
     try:
         deadline = time.time() + 90
         kids: set[int] = set()
@@ -233,19 +253,28 @@ def test_a_real_job_alone_equals_the_same_job_in_a_batch_bit_for_bit(tmp_path):
     from grav_design.grav import load_grav
 
     spec = tmp_path / "spec.yaml"
-    spec.write_text(yaml.safe_dump({"objects": ["knife", "pitcher"], "grasps": ["medium_wrap"],
-                                    "hands": ["adult-male-50", {"preset": "adult-male-50", "amputate": "index:DIP", "name": "injured"}],
-                                    "step_deg": 15}))
+    spec.write_text(
+        yaml.safe_dump(
+            {
+                "objects": ["knife", "pitcher"],
+                "grasps": ["medium_wrap"],
+                "hands": ["adult-male-50", {"preset": "adult-male-50", "amputate": "index:DIP", "name": "injured"}],
+                "step_deg": 15,
+            }
+        )
+    )
     run_batch(spec, tmp_path / "batch", executor="local", workers=1)
     alone = {}
     for hand in ("adult-male-50", "injured"):
         job_id = f"pitcher__medium_wrap__{hand}"
-        code = ("import sys; sys.path.insert(0, %r)\n"
-                "from grav_design.batch import plan_jobs\n"
-                "from grav_design.batch.spec import load_spec\n"
-                "from grav_design.batch.jobs import execute_job, simulate_job\n"
-                "job = next(j for j in plan_jobs(load_spec(%r)) if j.job_id == %r)\n"
-                "execute_job(simulate_job, job).grav.save(%r)\n") % (str(REPO), str(spec), job_id, str(tmp_path / f"{job_id}.grav.npz"))
+        code = (
+            "import sys; sys.path.insert(0, %r)\n"
+            "from grav_design.batch import plan_jobs\n"
+            "from grav_design.batch.spec import load_spec\n"
+            "from grav_design.batch.jobs import execute_job, simulate_job\n"
+            "job = next(j for j in plan_jobs(load_spec(%r)) if j.job_id == %r)\n"
+            "execute_job(simulate_job, job).grav.save(%r)\n"
+        ) % (str(REPO), str(spec), job_id, str(tmp_path / f"{job_id}.grav.npz"))
         subprocess.run([sys.executable, "-c", code], check=True, timeout=300)
         alone[job_id] = load_grav(tmp_path / f"{job_id}.grav.npz")
     for job_id, g in alone.items():

@@ -17,8 +17,14 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 EXAMPLES = REPO / "examples"
-TESTED = {"layout_from_widgets.py", "own_mesh.py", "haptic_surfaces.py", "compare_hands.py", "batch_ycb.py",
-          "serve_client.py"}
+TESTED = {
+    "layout_from_widgets.py",
+    "own_mesh.py",
+    "haptic_surfaces.py",
+    "compare_hands.py",
+    "batch_ycb.py",
+    "serve_client.py",
+}
 
 
 def _run(args: list[str], cwd: Path, timeout: float = 600) -> subprocess.CompletedProcess:
@@ -71,8 +77,14 @@ def test_own_mesh_from_the_command_line(tmp_path):
 
 def test_own_mesh_refuses_a_missing_file(tmp_path):
     env = dict(os.environ, PYTHONPATH=str(REPO))
-    proc = subprocess.run([sys.executable, str(EXAMPLES / "own_mesh.py"), "nothing.stl"], cwd=tmp_path, env=env,
-                          capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, str(EXAMPLES / "own_mesh.py"), "nothing.stl"],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 2
     assert proc.stderr.startswith("error: ") and "nothing.stl" in proc.stderr
     assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
@@ -101,8 +113,23 @@ def test_batch_ycb_on_one_scan(tmp_path, ycb_dir):
 
     from grav_design.grav import load_grav
 
-    proc = _run([str(EXAMPLES / "batch_ycb.py"), str(ycb_dir), "--out", "ycb", "--step", "15", "--limit", "1",
-                 "--grasps", "large_diameter,medium_wrap", "--workers", "1"], tmp_path)
+    proc = _run(
+        [
+            str(EXAMPLES / "batch_ycb.py"),
+            str(ycb_dir),
+            "--out",
+            "ycb",
+            "--step",
+            "15",
+            "--limit",
+            "1",
+            "--grasps",
+            "large_diameter,medium_wrap",
+            "--workers",
+            "1",
+        ],
+        tmp_path,
+    )
     assert re.search(r"^2 jobs in [\d.]+ s on 1 local worker\(s\): 1 failed, 1 ok$", proc.stdout, re.M), proc.stdout
     assert re.search(r"^  large_diameter +1 ok / 1$", proc.stdout, re.M)
     assert re.search(r"^  medium_wrap +0 ok / 1$", proc.stdout, re.M)
@@ -156,9 +183,19 @@ def test_unity_script_compiles_and_maps_like_the_exporter(tmp_path):
         pytest.skip("Mono's C# compiler is not installed (apt-get install mono-mcs); the C# check needs it")
     (tmp_path / "probe.cs").write_text(PROBE_CS)
     exe = tmp_path / "probe.exe"
-    proc = subprocess.run([mcs, "-nowarn:649", f"-out:{exe}", str(REPO / "tests" / "unity_engine_stub.cs"),
-                           str(EXAMPLES / "unity" / "GravLayoutPlacer.cs"), str(tmp_path / "probe.cs")],
-                          capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [
+            mcs,
+            "-nowarn:649",
+            f"-out:{exe}",
+            str(REPO / "tests" / "unity_engine_stub.cs"),
+            str(EXAMPLES / "unity" / "GravLayoutPlacer.cs"),
+            str(tmp_path / "probe.cs"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "warning" not in proc.stdout.lower(), proc.stdout
     for mm in ([100.0, 200.0, 300.0], [-12.5, 3.0, 47.25]):

@@ -22,7 +22,7 @@ import time
 import tracemalloc
 import zipfile
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 from unittest import mock
 
 import numpy as np
@@ -38,13 +38,40 @@ from grav_design.cli._common import run_app
 #: numbers of the crafted bombs are in bench/bench_bombs.py).
 MAX_SECONDS = 30.0
 MAX_PEAK_MB = 300.0
-FAST = settings(max_examples=10, deadline=None, derandomize=True, database=None,
-                suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow, HealthCheck.data_too_large])
-SLOW = settings(max_examples=300, deadline=None, database=None,
-                suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow, HealthCheck.data_too_large])
+FAST = settings(
+    max_examples=10,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow, HealthCheck.data_too_large],
+)
+SLOW = settings(
+    max_examples=300,
+    deadline=None,
+    database=None,
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow, HealthCheck.data_too_large],
+)
 
-HOSTILE = ["[bold]x[/bold]", "[/x]", ":smile:", "<!--<script>", "</script><b>", "a&b<c>", "../../etc/passwd", "/abs/x",
-           "C:\\x\\y", "\x00nul", "\u202eevil", "\u2028", "x" * 5000, "", " ", "%s%n{0}", "'\"", "\n\nline"]
+HOSTILE = [
+    "[bold]x[/bold]",
+    "[/x]",
+    ":smile:",
+    "<!--<script>",
+    "</script><b>",
+    "a&b<c>",
+    "../../etc/passwd",
+    "/abs/x",
+    "C:\\x\\y",
+    "\x00nul",
+    "\u202eevil",
+    "\u2028",
+    "x" * 5000,
+    "",
+    " ",
+    "%s%n{0}",
+    "'\"",
+    "\n\nline",
+]
 HOSTILE_NUMBERS = [math.nan, math.inf, -math.inf, 1e308, -1e308, 1e-320, 0, -1, 2**63, -(2**63) - 1, 10**400, True]
 
 
@@ -86,8 +113,11 @@ def run_cli(sandbox: Path, argv: list[str], out: str | None) -> tuple[int, str, 
     tracemalloc.start()
     t0 = time.perf_counter()
     try:
-        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(std), \
-                mock.patch.object(typer.main, "get_command", _get_command_once):
+        with (
+            contextlib.redirect_stderr(err),
+            contextlib.redirect_stdout(std),
+            mock.patch.object(typer.main, "get_command", _get_command_once),
+        ):
             code = run_app(app, argv)
     finally:
         seconds = time.perf_counter() - t0
@@ -95,7 +125,10 @@ def run_cli(sandbox: Path, argv: list[str], out: str | None) -> tuple[int, str, 
         tracemalloc.stop()
         os.chdir(cwd)
     after = _snapshot(sandbox)
-    inside = (lambda k: out is not None and (k == out or k.startswith(out.rstrip("/") + "/")))
+
+    def inside(k: str) -> bool:
+        return out is not None and (k == out or k.startswith(out.rstrip("/") + "/"))
+
     changed = {k for k in set(before) | set(after) if before.get(k) != after.get(k) and not inside(k)}
     assert not changed, f"files written or deleted outside --out: {sorted(changed)[:5]}"
     return code, err.getvalue(), seconds, peak
@@ -129,9 +162,14 @@ def _tiny_grav():
 
     rng = np.random.default_rng(1)
     n = 40
-    return GraV(points=rng.normal(size=(n, 3)) * 0.02, cost=rng.uniform(0, 60, n), finger=rng.integers(0, 5, n),
-                element=np.zeros(n), joint_angles=rng.normal(size=(n, 21)) * 0.1,
-                metadata={"step_deg": 5.0, "wrist_pose": np.eye(4).tolist(), "object": {"name": "box"}})
+    return GraV(
+        points=rng.normal(size=(n, 3)) * 0.02,
+        cost=rng.uniform(0, 60, n),
+        finger=rng.integers(0, 5, n),
+        element=np.zeros(n),
+        joint_angles=rng.normal(size=(n, 21)) * 0.1,
+        metadata={"step_deg": 5.0, "wrist_pose": np.eye(4).tolist(), "object": {"name": "box"}},
+    )
 
 
 @pytest.fixture(scope="module")
@@ -149,11 +187,20 @@ def seeds(tmp_path_factory) -> dict[str, Any]:
         "grav": grav_path.read_bytes(),
         "hand": hand,
         "grasp": json.loads(json.dumps(grasp, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o))),
-        "widgets": {"widgets": [{"name": "next", "size_mm": 12, "priority": 2, "fingers": ["index"]},
-                                {"name": "back", "kind": "slider", "size_mm": [30, 10]}],
-                    "order": [{"before": "back", "after": "next", "axis": [1, 0, 0], "gap_mm": 0}]},
-        "batch": {"objects": ["knife"], "grasps": ["medium_wrap"], "hands": ["adult-male-50"], "step_deg": 30,
-                  "jobs_extra": None},
+        "widgets": {
+            "widgets": [
+                {"name": "next", "size_mm": 12, "priority": 2, "fingers": ["index"]},
+                {"name": "back", "kind": "slider", "size_mm": [30, 10]},
+            ],
+            "order": [{"before": "back", "after": "next", "axis": [1, 0, 0], "gap_mm": 0}],
+        },
+        "batch": {
+            "objects": ["knife"],
+            "grasps": ["medium_wrap"],
+            "hands": ["adult-male-50"],
+            "step_deg": 30,
+            "jobs_extra": None,
+        },
         "meshes": {s: _mesh_bytes(s) for s in (".stl", ".ply", ".obj", ".off", ".glb")},
     }
 
@@ -196,10 +243,14 @@ def _dump_json(doc: Any) -> bytes:
         return json.dumps(doc, default=str).encode()
 
 
-hostile_value = st.one_of(st.sampled_from(HOSTILE), st.sampled_from(HOSTILE_NUMBERS),
-                          st.text(max_size=300), st.lists(st.sampled_from(HOSTILE), max_size=3),
-                          st.dictionaries(st.sampled_from(HOSTILE), st.sampled_from(HOSTILE_NUMBERS), max_size=2),
-                          st.none())
+hostile_value = st.one_of(
+    st.sampled_from(HOSTILE),
+    st.sampled_from(HOSTILE_NUMBERS),
+    st.text(max_size=300),
+    st.lists(st.sampled_from(HOSTILE), max_size=3),
+    st.dictionaries(st.sampled_from(HOSTILE), st.sampled_from(HOSTILE_NUMBERS), max_size=2),
+    st.none(),
+)
 
 
 @st.composite
@@ -239,8 +290,10 @@ def stl_claiming(n: int) -> bytes:
 
 def ply_claiming(n: int, binary: bool) -> bytes:
     fmt = "binary_little_endian" if binary else "ascii"
-    return (f"ply\nformat {fmt} 1.0\nelement vertex {n}\nproperty float x\nproperty float y\nproperty float z\n"
-            f"element face 1\nproperty list uchar int vertex_indices\nend_header\n").encode() + b"0 0 0\n" * 3
+    return (
+        f"ply\nformat {fmt} 1.0\nelement vertex {n}\nproperty float x\nproperty float y\nproperty float z\n"
+        f"element face 1\nproperty list uchar int vertex_indices\nend_header\n"
+    ).encode() + b"0 0 0\n" * 3
 
 
 def off_claiming(n: int) -> bytes:
@@ -260,7 +313,9 @@ def npz_claiming(rows: int, compressed: bool = True, member: str = "points") -> 
         for name, tail in tails.items():
             n = rows if name == member else 2
             header = io.BytesIO()
-            npformat.write_array_header_1_0(header, {"descr": dtypes[name], "fortran_order": False, "shape": (n, *tail)})
+            npformat.write_array_header_1_0(
+                header, {"descr": dtypes[name], "fortran_order": False, "shape": (n, *tail)}
+            )
             z.writestr(f"{name}.npy", header.getvalue() + b"\0" * (8 * 2 * int(np.prod(tail or (1,)))))
         for name, text in (("format", "grav_design.grav/1"), ("metadata", "{}")):
             b = io.BytesIO()
@@ -272,9 +327,16 @@ def npz_claiming(rows: int, compressed: bool = True, member: str = "points") -> 
 def npz_zeros(n_points: int) -> bytes:
     """A real, consistent GraV of ``n_points`` zero points: compresses about 1000:1."""
     buf = io.BytesIO()
-    np.savez_compressed(buf, points=np.zeros((n_points, 3)), cost=np.zeros(n_points), finger=np.zeros(n_points, np.int8),
-                        element=np.zeros(n_points, np.int8), joint_angles=np.zeros((n_points, 21), np.float32),
-                        format=np.array("grav_design.grav/1"), metadata=np.array("{}"))
+    np.savez_compressed(
+        buf,
+        points=np.zeros((n_points, 3)),
+        cost=np.zeros(n_points),
+        finger=np.zeros(n_points, np.int8),
+        element=np.zeros(n_points, np.int8),
+        joint_angles=np.zeros((n_points, 21), np.float32),
+        format=np.array("grav_design.grav/1"),
+        metadata=np.array("{}"),
+    )
     return buf.getvalue()
 
 
@@ -309,8 +371,23 @@ def _hand_case(sandbox: Path, data: bytes, may_succeed: bool = True) -> None:
 def _widget_case(sandbox: Path, data: bytes, grav: bytes, suffix: str = ".json", may_succeed: bool = True) -> None:
     (sandbox / "g.grav.npz").write_bytes(grav)
     (sandbox / f"w{suffix}").write_bytes(data)
-    check_refused(sandbox, ["layout", "g.grav.npz", "-w", f"w{suffix}", "--out", "out.json", "--time-limit", "2",
-                            "--max-candidates", "60"], out="out.json", may_succeed=may_succeed)
+    check_refused(
+        sandbox,
+        [
+            "layout",
+            "g.grav.npz",
+            "-w",
+            f"w{suffix}",
+            "--out",
+            "out.json",
+            "--time-limit",
+            "2",
+            "--max-candidates",
+            "60",
+        ],
+        out="out.json",
+        may_succeed=may_succeed,
+    )
 
 
 def _batch_case(sandbox: Path, data: bytes, may_succeed: bool = True) -> None:
@@ -320,8 +397,12 @@ def _batch_case(sandbox: Path, data: bytes, may_succeed: bool = True) -> None:
 
 def _grasp_case(sandbox: Path, data: bytes, may_succeed: bool = True) -> None:
     (sandbox / "grasp.json").write_bytes(data)
-    check_refused(sandbox, ["simulate", "-g", "grasp.json", "--step", "45", "--out", "out.grav.npz"],
-                  out="out.grav.npz", may_succeed=may_succeed)
+    check_refused(
+        sandbox,
+        ["simulate", "-g", "grasp.json", "--step", "45", "--out", "out.grav.npz"],
+        out="out.grav.npz",
+        may_succeed=may_succeed,
+    )
 
 
 def _batch_doc(seed: dict) -> dict:
@@ -335,6 +416,7 @@ def _yaml(doc: Any) -> bytes:
 
 
 # Default run: a bounded number of examples for every loader.
+
 
 @pytest.mark.parametrize("suffix", [".stl", ".ply", ".obj", ".off", ".glb"])
 @FAST
@@ -391,15 +473,22 @@ def test_fuzz_grasp_files(seeds, sandbox, data):
 
 # The crafted cases every run checks (one each, no sampling).
 
-@pytest.mark.parametrize("name, make", [
-    ("binary STL claiming 2^31 triangles", lambda: ("in.stl", stl_claiming(2**31))),
-    ("binary STL claiming 2^32-1 triangles", lambda: ("in.stl", stl_claiming(2**32 - 1))),
-    ("binary PLY claiming 10^12 vertices", lambda: ("in.ply", ply_claiming(10**12, True))),
-    ("ASCII PLY claiming 10^9 vertices", lambda: ("in.ply", ply_claiming(10**9, False))),
-    ("OFF claiming 10^10 vertices", lambda: ("in.off", off_claiming(10**10))),
-    ("OBJ with 1e300 coordinates", lambda: ("in.obj", b"v 0 0 0\nv 1e300 0 0\nv 0 1e300 0\nv 0 0 1e300\nf 1 2 3\nf 1 3 4\nf 1 4 2\nf 2 4 3\n")),
-    ("OBJ with inf coordinates", lambda: ("in.obj", b"v 0 0 0\nv inf 0 0\nv 0 1 0\nf 1 2 3\n")),
-])
+
+@pytest.mark.parametrize(
+    "name, make",
+    [
+        ("binary STL claiming 2^31 triangles", lambda: ("in.stl", stl_claiming(2**31))),
+        ("binary STL claiming 2^32-1 triangles", lambda: ("in.stl", stl_claiming(2**32 - 1))),
+        ("binary PLY claiming 10^12 vertices", lambda: ("in.ply", ply_claiming(10**12, True))),
+        ("ASCII PLY claiming 10^9 vertices", lambda: ("in.ply", ply_claiming(10**9, False))),
+        ("OFF claiming 10^10 vertices", lambda: ("in.off", off_claiming(10**10))),
+        (
+            "OBJ with 1e300 coordinates",
+            lambda: ("in.obj", b"v 0 0 0\nv 1e300 0 0\nv 0 1e300 0\nv 0 0 1e300\nf 1 2 3\nf 1 3 4\nf 1 4 2\nf 2 4 3\n"),
+        ),
+        ("OBJ with inf coordinates", lambda: ("in.obj", b"v 0 0 0\nv inf 0 0\nv 0 1 0\nf 1 2 3\n")),
+    ],
+)
 def test_crafted_meshes_are_refused_with_the_real_reason(sandbox, name, make):
     fname, data = make()
     (sandbox / fname).write_bytes(data)
@@ -409,12 +498,23 @@ def test_crafted_meshes_are_refused_with_the_real_reason(sandbox, name, make):
     assert any(w in err for w in ("truncated or corrupt", "declares", "coordinates", "NaN or infinite")), err
 
 
-@pytest.mark.parametrize("name, data, words", [
-    ("points declaring 2.4 TB", lambda: npz_claiming(10**11), "declares|inconsistent|corrupt"),
-    ("joint angles declaring 10^9 rows", lambda: npz_claiming(10**9, member="joint_angles"), "declares|inconsistent|corrupt"),
-    ("stored (uncompressed) header declaring 10^10 rows", lambda: npz_claiming(10**10, compressed=False), "declares|inconsistent|corrupt"),
-    ("consistent zeros, 40 MB in 60 kB", lambda: npz_zeros(300_000), "compression ratio"),
-])
+@pytest.mark.parametrize(
+    "name, data, words",
+    [
+        ("points declaring 2.4 TB", lambda: npz_claiming(10**11), "declares|inconsistent|corrupt"),
+        (
+            "joint angles declaring 10^9 rows",
+            lambda: npz_claiming(10**9, member="joint_angles"),
+            "declares|inconsistent|corrupt",
+        ),
+        (
+            "stored (uncompressed) header declaring 10^10 rows",
+            lambda: npz_claiming(10**10, compressed=False),
+            "declares|inconsistent|corrupt",
+        ),
+        ("consistent zeros, 40 MB in 60 kB", lambda: npz_zeros(300_000), "compression ratio"),
+    ],
+)
 def test_crafted_grav_files_are_refused_before_reading_data(sandbox, name, data, words):
     import re
 
@@ -450,10 +550,26 @@ def test_messages_quote_at_most_200_characters_of_a_value(sandbox):
 
 def test_non_finite_and_out_of_range_numbers_are_refused_in_every_user_file(sandbox, seeds):
     cases = [
-        (_widget_case, lambda d: d.replace(b'"priority": 2', b'"priority": Infinity'), json.dumps(seeds["widgets"]).encode()),
-        (_widget_case, lambda d: d.replace(b'"priority": 2', b'"priority": "Infinity"'), json.dumps(seeds["widgets"]).encode()),
-        (_widget_case, lambda d: d.replace(b'"priority": 2', b'"priority": 1e300'), json.dumps(seeds["widgets"]).encode()),
-        (_widget_case, lambda d: d.replace(b'"size_mm": 12', b'"size_mm": 1e308'), json.dumps(seeds["widgets"]).encode()),
+        (
+            _widget_case,
+            lambda d: d.replace(b'"priority": 2', b'"priority": Infinity'),
+            json.dumps(seeds["widgets"]).encode(),
+        ),
+        (
+            _widget_case,
+            lambda d: d.replace(b'"priority": 2', b'"priority": "Infinity"'),
+            json.dumps(seeds["widgets"]).encode(),
+        ),
+        (
+            _widget_case,
+            lambda d: d.replace(b'"priority": 2', b'"priority": 1e300'),
+            json.dumps(seeds["widgets"]).encode(),
+        ),
+        (
+            _widget_case,
+            lambda d: d.replace(b'"size_mm": 12', b'"size_mm": 1e308'),
+            json.dumps(seeds["widgets"]).encode(),
+        ),
         (_widget_case, lambda d: d.replace(b'"gap_mm": 0', b'"gap_mm": NaN'), json.dumps(seeds["widgets"]).encode()),
     ]
     for case, change, doc in cases:
@@ -463,27 +579,47 @@ def test_non_finite_and_out_of_range_numbers_are_refused_in_every_user_file(sand
     (sandbox / "w.yaml").write_text("widgets:\n  - {name: a, priority: .inf}\n")
     check_refused(sandbox, ["layout", "g.grav.npz", "-w", "w.yaml", "--out", "o.json"], out="o.json")
     hand = dict(seeds["hand"])
-    for key, value in (("hand_length_m", 1e308), ("segment_lengths_m", {"index:distal": 1e308}),
-                       ("joint_positions_m", {"index_MCP": [1e308, 0, 0]}), ("palm_thickness_m", 5.0),
-                       ("thumb_cmc_palmar_offset_m", -3.0), ("segment_thickness_m", {"index:distal": 0.5})):
+    for key, value in (
+        ("hand_length_m", 1e308),
+        ("segment_lengths_m", {"index:distal": 1e308}),
+        ("joint_positions_m", {"index_MCP": [1e308, 0, 0]}),
+        ("palm_thickness_m", 5.0),
+        ("thumb_cmc_palmar_offset_m", -3.0),
+        ("segment_thickness_m", {"index:distal": 0.5}),
+    ):
         _hand_case(sandbox, _dump_json({**hand, key: value}), may_succeed=False)
-    _hand_case(sandbox, json.dumps(hand).replace('"hand_breadth_m": ', '"hand_breadth_m": NaN, "x": ').encode(), may_succeed=False)
-    for key, value in (("step_deg", math.inf), ("step_deg", "nan"), ("rom_tolerance_deg", math.nan),
-                       ("max_configurations", -5), ("hands", [{"preset": "adult-male-50", "scale": "inf"}])):
+    _hand_case(
+        sandbox,
+        json.dumps(hand).replace('"hand_breadth_m": ', '"hand_breadth_m": NaN, "x": ').encode(),
+        may_succeed=False,
+    )
+    for key, value in (
+        ("step_deg", math.inf),
+        ("step_deg", "nan"),
+        ("rom_tolerance_deg", math.nan),
+        ("max_configurations", -5),
+        ("hands", [{"preset": "adult-male-50", "scale": "inf"}]),
+    ):
         _batch_case(sandbox, _yaml({**_batch_doc(seeds["batch"]), key: value}), may_succeed=False)
     grasp = seeds["grasp"]
-    for path, value in ((("wrist_pose", "position_mm"), [1e300, 0, 0]), (("wrist_pose", "position_mm"), [math.nan, 0, 0]),
-                        (("angles_deg", "index_PIP:flexion"), math.inf), (("angles_deg", "index_PIP:flexion"), "Infinity")):
+    for path, value in (
+        (("wrist_pose", "position_mm"), [1e300, 0, 0]),
+        (("wrist_pose", "position_mm"), [math.nan, 0, 0]),
+        (("angles_deg", "index_PIP:flexion"), math.inf),
+        (("angles_deg", "index_PIP:flexion"), "Infinity"),
+    ):
         _grasp_case(sandbox, _dump_json(_replace(grasp, path, value)), may_succeed=False)
 
 
 def test_job_names_and_ids_given_as_lists_or_mappings(sandbox):
-    for entry in ({"objects": ["knife"], "grasps": ["medium_wrap"], "hands": [{"preset": "adult-male-50", "name": ["a"]}]},
-                  {"objects": [{"builtin": "knife", "name": {"a": 1}}], "grasps": ["medium_wrap"]},
-                  {"jobs": [{"object": "knife", "grasp": "medium_wrap", "id": ["x"]}]},
-                  {"jobs": [{"object": ["knife"], "grasp": "medium_wrap"}]},
-                  {"jobs": [{"object": "knife", "grasp": ["medium_wrap"]}]},
-                  {"jobs": [{"object": "knife", "grasp": "medium_wrap", "hand": [1, 2]}]}):
+    for entry in (
+        {"objects": ["knife"], "grasps": ["medium_wrap"], "hands": [{"preset": "adult-male-50", "name": ["a"]}]},
+        {"objects": [{"builtin": "knife", "name": {"a": 1}}], "grasps": ["medium_wrap"]},
+        {"jobs": [{"object": "knife", "grasp": "medium_wrap", "id": ["x"]}]},
+        {"jobs": [{"object": ["knife"], "grasp": "medium_wrap"}]},
+        {"jobs": [{"object": "knife", "grasp": ["medium_wrap"]}]},
+        {"jobs": [{"object": "knife", "grasp": "medium_wrap", "hand": [1, 2]}]},
+    ):
         _batch_case(sandbox, _yaml(entry), may_succeed=False)
 
 
@@ -504,10 +640,18 @@ def test_every_command_names_the_kind_of_a_wrong_file(sandbox, seeds):
         (["layout", "g.grav.npz", "-w", "g.grav.npz"], None, "is a GraV file, not a widget file"),
         (["batch", "grasp.json", "--out", "out", "--dry-run"], "out", "is a grasp file, not a batch spec"),
         (["simulate", "-g", "hand.json", "--out", "s.grav.npz"], "s.grav.npz", "is a hand spec, not a grasp file"),
-        (["simulate", "-g", "g.grav.npz", "--object", "knife", "--out", "s.grav.npz"], "s.grav.npz", "is a GraV file, not a grasp file"),
+        (
+            ["simulate", "-g", "g.grav.npz", "--object", "knife", "--out", "s.grav.npz"],
+            "s.grav.npz",
+            "is a GraV file, not a grasp file",
+        ),
         (["objects", "show", "grasp.json"], None, "is a grasp file, not a mesh"),
         (["objects", "show", "grasp.stl"], None, "is a grasp file, not a mesh"),
-        (["simulate", "--object", "g.grav.npz", "-g", "medium_wrap", "--out", "s.grav.npz"], "s.grav.npz", "not a mesh"),
+        (
+            ["simulate", "--object", "g.grav.npz", "-g", "medium_wrap", "--out", "s.grav.npz"],
+            "s.grav.npz",
+            "not a mesh",
+        ),
     ]
     for argv, out, words in cases:
         code, err, _s, _m = run_cli(sandbox, argv, out)
@@ -527,8 +671,23 @@ def test_markup_in_user_names_is_printed_literally(sandbox, seeds):
             assert run_app(app, ["hand", "show", "[bold]h.json"]) == 0
             assert run_app(app, ["compare", "g.grav.npz", "g.grav.npz", "--names", "[/x],[bold]y"]) == 0
             (sandbox / "w.json").write_text(json.dumps({"widgets": [{"name": n, "size_mm": 5} for n in names]}))
-            code = run_app(app, ["layout", "g.grav.npz", "-w", "w.json", "--out", "[x]/o.json", "--time-limit", "5",
-                                 "--min-spacing", "0", "--rest-clearance", "0"])
+            code = run_app(
+                app,
+                [
+                    "layout",
+                    "g.grav.npz",
+                    "-w",
+                    "w.json",
+                    "--out",
+                    "[x]/o.json",
+                    "--time-limit",
+                    "5",
+                    "--min-spacing",
+                    "0",
+                    "--rest-clearance",
+                    "0",
+                ],
+            )
     finally:
         os.chdir(cwd)
     text = std.getvalue()
@@ -541,6 +700,7 @@ def test_markup_in_user_names_is_printed_literally(sandbox, seeds):
 
 
 # More examples under the slow marker.
+
 
 @pytest.fixture
 def slow_only(request):

@@ -132,8 +132,10 @@ def brute_objective(model) -> float | None:
     pos = model.cands.positions
     for combo in itertools.product(*[range(len(a)) for a in model.allowed]):
         cands = [int(model.allowed[w][k]) for w, k in enumerate(combo)]
-        ok = all(cands[a] != cands[b] and np.linalg.norm(pos[cands[a]] - pos[cands[b]]) >= model.min_dist[a, b]
-                 for a, b in itertools.combinations(range(len(cands)), 2))
+        ok = all(
+            cands[a] != cands[b] and np.linalg.norm(pos[cands[a]] - pos[cands[b]]) >= model.min_dist[a, b]
+            for a, b in itertools.combinations(range(len(cands)), 2)
+        )
         ok = ok and all((pos[cands[a]] - pos[cands[b]]) @ ax >= gap - 1e-12 for b, a, ax, gap in model.order)
         if ok:
             v = sum(float(model.coef[w][k]) for w, k in enumerate(combo))
@@ -143,8 +145,15 @@ def brute_objective(model) -> float | None:
 
 @pytest.mark.parametrize("n_widgets, candidates", [(2, 40), (3, 30), (4, 24)])
 def test_small_layouts_equal_brute_force(grav, n_widgets, candidates):
-    spec = [{"name": f"w{i}", "priority": 1 + i, "intent": "guarded" if i == 2 else "easy",
-             "fingers": [FINGERS[i % 2], "middle"]} for i in range(n_widgets)]
+    spec = [
+        {
+            "name": f"w{i}",
+            "priority": 1 + i,
+            "intent": "guarded" if i == 2 else "easy",
+            "fingers": [FINGERS[i % 2], "middle"],
+        }
+        for i in range(n_widgets)
+    ]
     spec[0]["after"] = ["w1"] if n_widgets > 1 else []
     ws = coerce_widgets(spec)
     model = _build(grav, ws, _params({"max_candidates": candidates, "min_spacing_mm": 10}), None, None, None)
@@ -183,11 +192,27 @@ def test_spacing_infeasibility_names_the_finger_and_how_many_fit(grav):
     "spec, kw, binding, words",
     [
         ([{"name": "a", "fingers": ["index"], "max_cost_deg": 3}], {}, "max_cost", ["costs at most 3 degrees"]),
-        ([{"name": "a", "fingers": ["index"]}], {"rest_clearance_mm": 300}, "rest_clearance", ["300 mm", "rest fingertips"]),
-        ([{"name": "a", "kind": "slider", "size_mm": [300, 10], "fingers": ["ring"]}], {}, "reach",
-         ["slider, 300 x 10 mm", "ring's GraV"]),
-        ([{"name": "a", "fingers": ["thumb"]}, {"name": "b", "fingers": ["thumb"],
-          "after": [{"widget": "a", "axis": [0, 0, 1], "gap_mm": 500}]}], {}, "order", ["'a' before 'b'", "500 mm"]),
+        (
+            [{"name": "a", "fingers": ["index"]}],
+            {"rest_clearance_mm": 300},
+            "rest_clearance",
+            ["300 mm", "rest fingertips"],
+        ),
+        (
+            [{"name": "a", "kind": "slider", "size_mm": [300, 10], "fingers": ["ring"]}],
+            {},
+            "reach",
+            ["slider, 300 x 10 mm", "ring's GraV"],
+        ),
+        (
+            [
+                {"name": "a", "fingers": ["thumb"]},
+                {"name": "b", "fingers": ["thumb"], "after": [{"widget": "a", "axis": [0, 0, 1], "gap_mm": 500}]},
+            ],
+            {},
+            "order",
+            ["'a' before 'b'", "500 mm"],
+        ),
     ],
 )
 def test_infeasible_instances_name_the_binding_constraint(grav, spec, kw, binding, words):
@@ -226,8 +251,10 @@ def test_forbid_blocker_keeps_footprints_out(grav):
 
 def test_surface_widgets_sit_on_the_object(grav):
     mesh = synthetic_box()
-    spec = [{"name": "pad", "placement": "surface", "fingers": ["index", "middle"]},
-            {"name": "air", "fingers": ["thumb"]}]
+    spec = [
+        {"name": "pad", "placement": "surface", "fingers": ["index", "middle"]},
+        {"name": "air", "fingers": ["thumb"]},
+    ]
     lay = optimize_layout(grav, spec, mesh=mesh, max_candidates=600, time_limit_s=60)  # the limit covers the patches
     d = lay.to_dict()
     check_layout(grav, d, spec, surface_mesh=mesh)
@@ -254,12 +281,14 @@ def test_unknown_constraint_is_refused(grav):
 def test_forbid_shapes_parse_the_simulation_blocker_forms():
     from grav_design.layout.candidates import parse_forbid
 
-    shapes, notes = parse_forbid([
-        {"kind": "forbid", "shape": "box", "min_mm": [0, 0, 0], "max_mm": [10, 10, 10]},
-        {"kind": "forbid", "shape": "sphere", "centre_mm": [50, 0, 0], "radius_mm": 5},
-        {"kind": "forbid", "shape": "capsule", "a_mm": [0, 50, 0], "b_mm": [0, 70, 0], "radius_mm": 2},
-        {"kind": "obstruct", "shape": "box", "min_mm": [0, 0, 0], "max_mm": [1, 1, 1]},
-    ])
+    shapes, notes = parse_forbid(
+        [
+            {"kind": "forbid", "shape": "box", "min_mm": [0, 0, 0], "max_mm": [10, 10, 10]},
+            {"kind": "forbid", "shape": "sphere", "centre_mm": [50, 0, 0], "radius_mm": 5},
+            {"kind": "forbid", "shape": "capsule", "a_mm": [0, 50, 0], "b_mm": [0, 70, 0], "radius_mm": 2},
+            {"kind": "obstruct", "shape": "box", "min_mm": [0, 0, 0], "max_mm": [1, 1, 1]},
+        ]
+    )
     assert [s.kind for s in shapes] == ["box", "sphere", "capsule"] and not notes
     q = np.array([[5, 5, 5], [53, 0, 0], [0, 60, 1.5], [20, 20, 20]]) / 1000.0
     inside = np.array([[s.contains(p[None])[0] for s in shapes] for p in q])
@@ -341,7 +370,7 @@ def test_surface_candidates_keep_off_a_forbidden_blade(knife_gravs, knife_haptic
     centre_face = {tuple(np.round(c, 9)): i for i, c in enumerate(hs.mesh.triangles_center)}
     for sp, expect_blade in zip(knife_surface_patches, (True, False)):
         on_blade = 0
-        for f, patch in sp.items():
+        for patch in sp.values():
             for c in patch.points:
                 on_blade += int(hs.parent_faces[centre_face[tuple(np.round(c, 9))]] in blade)
         assert (on_blade > 0) == expect_blade, (expect_blade, on_blade)
@@ -354,8 +383,14 @@ def test_surface_candidates_without_a_hand_spec_use_each_fingers_own_clearance(k
     from grav_design.layout.candidates import surface_patches
 
     obj, grav, _ = knife_gravs
-    bare = GraV(points=grav.points, cost=grav.cost, finger=grav.finger, element=grav.element,
-                joint_angles=grav.joint_angles, metadata={k: v for k, v in grav.metadata.items() if k != "hand"})
+    bare = GraV(
+        points=grav.points,
+        cost=grav.cost,
+        finger=grav.finger,
+        element=grav.element,
+        joint_angles=grav.joint_angles,
+        metadata={k: v for k, v in grav.metadata.items() if k != "hand"},
+    )
     with_hand = knife_surface_patches[0]
     without = surface_patches(bare, obj.mesh, obj=obj)
     for f in grav.fingers:
@@ -376,11 +411,14 @@ def test_keywords_are_explicit_with_units_and_match_the_defaults():
     assert "time_limit" not in sig.parameters and "min_spacing" not in sig.parameters
 
 
-@pytest.mark.parametrize("old, new, value, words", [
-    ("time_limit", "time_limit_s", -1, "time_limit_s must be a finite number above 0"),
-    ("min_spacing", "min_spacing_mm", float("nan"), "min_spacing_mm must be a finite number"),
-    ("rest_clearance", "rest_clearance_mm", float("inf"), "rest_clearance_mm must be a finite number"),
-])
+@pytest.mark.parametrize(
+    "old, new, value, words",
+    [
+        ("time_limit", "time_limit_s", -1, "time_limit_s must be a finite number above 0"),
+        ("min_spacing", "min_spacing_mm", float("nan"), "min_spacing_mm must be a finite number"),
+        ("rest_clearance", "rest_clearance_mm", float("inf"), "rest_clearance_mm must be a finite number"),
+    ],
+)
 def test_old_names_without_units_warn_and_still_reach_their_parameter(grav, old, new, value, words):
     from grav_design.errors import GravError
 
@@ -388,15 +426,18 @@ def test_old_names_without_units_warn_and_still_reach_their_parameter(grav, old,
         optimize_layout(grav, ["a"], **{old: value})
 
 
-@pytest.mark.parametrize("kw, words", [
-    ({"time_limit_s": float("inf")}, "time_limit_s must be a finite number"),
-    ({"voxel_mm": float("inf")}, "voxel_mm must be a finite number"),
-    ({"max_cost_deg": float("nan")}, "max_cost_deg must be a finite number"),
-    ({"reach_tolerance_mm": -1.0}, "reach_tolerance_mm must be a finite number at least 0"),
-    ({"max_candidates": 2.5}, "max_candidates must be a whole number"),
-    ({"guarded_band": (0.2, float("nan"))}, "guarded_band must be two fractions"),
-    ({"deadline": float("nan")}, "deadline must be a finite"),
-])
+@pytest.mark.parametrize(
+    "kw, words",
+    [
+        ({"time_limit_s": float("inf")}, "time_limit_s must be a finite number"),
+        ({"voxel_mm": float("inf")}, "voxel_mm must be a finite number"),
+        ({"max_cost_deg": float("nan")}, "max_cost_deg must be a finite number"),
+        ({"reach_tolerance_mm": -1.0}, "reach_tolerance_mm must be a finite number at least 0"),
+        ({"max_candidates": 2.5}, "max_candidates must be a whole number"),
+        ({"guarded_band": (0.2, float("nan"))}, "guarded_band must be two fractions"),
+        ({"deadline": float("nan")}, "deadline must be a finite"),
+    ],
+)
 def test_every_number_is_checked_finite_and_in_range(grav, kw, words):
     from grav_design.errors import GravError
 

@@ -21,7 +21,13 @@ from grav_design.serve import Client, ServerError
 from grav_design.serve.server import is_loopback, make_server, serve_in_thread
 from grav_design.serve.session import LRU
 
-KNIFE = {"object": "knife", "template": "index_finger_extension", "frame": "handle", "fingers": ["thumb"], "step_deg": 5}
+KNIFE = {
+    "object": "knife",
+    "template": "index_finger_extension",
+    "frame": "handle",
+    "fingers": ["thumb"],
+    "step_deg": 5,
+}
 
 
 @pytest.fixture(scope="module")
@@ -91,8 +97,12 @@ def test_widget_answer_is_the_layout_checks(server, client, sim):
     lay = client.layout(sim["grav_id"], [{"name": "a", "size_mm": 10}, {"name": "b", "size_mm": 10}], time_limit_s=20)
     assert [w["name"] for w in lay["widgets"]] == ["a", "b"]
     pa, pb = (np.array(w["position_mm"]) for w in lay["widgets"])
-    w = client.widget(sim["grav_id"], {"kind": "button", "size_mm": 10}, pa,
-                      others=[{"name": "b", "size_mm": 10, "position_mm": list(pb)}])
+    w = client.widget(
+        sim["grav_id"],
+        {"kind": "button", "size_mm": 10},
+        pa,
+        others=[{"name": "b", "size_mm": 10, "position_mm": list(pb)}],
+    )
     placed = lay["widgets"][0]
     assert w["reachable"] and w["finger"] == "thumb" and w["spacing_ok"] and w["rest_clear"] and w["ok"]
     assert w["to_boundary_mm"] == pytest.approx(placed["to_boundary_mm"], abs=1e-6)  # same code, same grid
@@ -111,10 +121,16 @@ def test_widget_answer_is_the_layout_checks(server, client, sim):
     # far outside: not reachable, no boundary distance, the distance to the GraV said
     far = client.widget(sim["grav_id"], {"kind": "button"}, pa + np.array([0.0, 0.0, 300.0]))
     assert not far["reachable"] and not far["centre_reachable"] and far["to_boundary_mm"] == 0
-    assert far["to_grav_mm"] == pytest.approx(float(np.min(np.linalg.norm(g.points * 1000 - (pa + [0, 0, 300]), axis=1))), abs=1e-3)
+    assert far["to_grav_mm"] == pytest.approx(
+        float(np.min(np.linalg.norm(g.points * 1000 - (pa + [0, 0, 300]), axis=1))), abs=1e-3
+    )
     # two widgets too close: the spacing rule fails
-    close = client.widget(sim["grav_id"], {"kind": "button", "size_mm": 10}, pa,
-                          others=[{"name": "b", "size_mm": 10, "position_mm": list(pa + [5.0, 0, 0])}])
+    close = client.widget(
+        sim["grav_id"],
+        {"kind": "button", "size_mm": 10},
+        pa,
+        others=[{"name": "b", "size_mm": 10, "position_mm": list(pa + [5.0, 0, 0])}],
+    )
     assert not close["spacing_ok"] and not close["ok"]
     # the layout is exportable as JSON
     assert json.loads(client.export(sim["grav_id"], "json"))["widgets"][0]["name"] == "a"
@@ -131,7 +147,7 @@ def test_exports_are_the_library_exports(server, client, sim, tmp_path):
         if fmt == "glb":
             assert got[:4] == b"glTF" and len(got) == len(want)
         else:  # the header comments hold the time of writing
-            strip = lambda b: [l for l in b.splitlines() if not l.startswith((b"#", b"comment"))]  # noqa: E731
+            strip = lambda b: [ln for ln in b.splitlines() if not ln.startswith((b"#", b"comment"))]  # noqa: E731
             assert strip(got) == strip(want)
         assert (tmp_path / f"a.{fmt}").read_bytes() == got
     client.export(sim["grav_id"], "npz", tmp_path / "x.grav.npz")
@@ -183,7 +199,9 @@ def test_upload_mesh_becomes_an_object(server, client, tmp_path):
     assert exc.value.status == 400 and "file name" in str(exc.value)
     with pytest.raises(ServerError) as exc:  # only the base name is used: nothing is written outside the upload folder
         client._request("/api/upload", raw=b"solid x\nendsolid x\n", query={"name": "../../evil.stl"})
-    assert exc.value.status == 400 and "evil.stl contains no triangles" in str(exc.value) and "/tmp" not in str(exc.value)
+    assert (
+        exc.value.status == 400 and "evil.stl contains no triangles" in str(exc.value) and "/tmp" not in str(exc.value)
+    )
     with pytest.raises(ServerError) as exc:
         client._request("/api/upload", raw=b"not a mesh at all", query={"name": "junk.ply"})
     assert exc.value.status == 400
@@ -200,10 +218,28 @@ BAD = [
     ("POST", "/api/simulate", b'{"object": "/etc/passwd", "template": "medium_wrap"}', 404, "unknown object"),
     ("POST", "/api/simulate", b'{"object": "ycb:003_cracker_box", "template": "medium_wrap"}', 404, "--ycb"),
     ("POST", "/api/simulate", b'{"object": "knife", "template": "no_such_template"}', 422, "template"),
-    ("POST", "/api/simulate", b'{"object": "knife", "template": "medium_wrap", "fingers": ["toe"]}', 400, "unknown finger"),
+    (
+        "POST",
+        "/api/simulate",
+        b'{"object": "knife", "template": "medium_wrap", "fingers": ["toe"]}',
+        400,
+        "unknown finger",
+    ),
     ("POST", "/api/simulate", b'{"object": "knife", "template": "medium_wrap", "hand": "giant"}', 400, "hand preset"),
-    ("POST", "/api/simulate", b'{"object": "knife", "template": "medium_wrap", "variant": [{"op": "explode"}]}', 400, "variant op"),
-    ("POST", "/api/simulate", b'{"object": "knife", "template": "medium_wrap", "variant": [{"op": "amputate"}]}', 400, "needs 'finger'"),
+    (
+        "POST",
+        "/api/simulate",
+        b'{"object": "knife", "template": "medium_wrap", "variant": [{"op": "explode"}]}',
+        400,
+        "variant op",
+    ),
+    (
+        "POST",
+        "/api/simulate",
+        b'{"object": "knife", "template": "medium_wrap", "variant": [{"op": "amputate"}]}',
+        400,
+        "needs 'finger'",
+    ),
     ("POST", "/api/simulate", b'{"affordance_record": 3}', 404, "--ycb-affordance"),
     ("POST", "/api/simulate", b'{"grasp": {"format": "x"}, "object": "knife"}', 422, "format"),
     ("POST", "/api/simulate", b"{}", 400, "needs 'template'"),
@@ -237,7 +273,11 @@ def test_bad_widget_and_layout_bodies(server, sim):
         ({"grav_id": gid, "widget": {"kind": "button"}, "position_mm": [1, 2, "x"]}, 400, "three finite numbers"),
         ({"grav_id": gid, "widget": {"kind": "lever"}, "position_mm": [1, 2, 3]}, 422, "kind"),
         ({"grav_id": gid, "widget": {"kind": "button", "size_mm": -3}, "position_mm": [1, 2, 3]}, 422, "size_mm"),
-        ({"grav_id": gid, "widget": {"kind": "button", "fingers": ["little"]}, "position_mm": [1, 2, 3]}, 400, "no points"),
+        (
+            {"grav_id": gid, "widget": {"kind": "button", "fingers": ["little"]}, "position_mm": [1, 2, 3]},
+            400,
+            "no points",
+        ),
         ({"grav_id": gid, "widget": {"kind": "button"}, "position_mm": [1, 2, 3], "others": [5]}, 400, "others[0]"),
         ({"grav_id": gid, "widget": "button", "position_mm": [1, 2, 3]}, 400, "'widget' must be a JSON object"),
         ({"grav_id": gid, "widget": {}, "position_mm": [1, 2, 3], "min_spacing_mm": -1}, 400, ">= 0"),
@@ -248,16 +288,26 @@ def test_bad_widget_and_layout_bodies(server, sim):
     for body, status, phrase in [
         ({"grav_id": gid, "widgets": "all"}, 400, "widget list"),
         ({"grav_id": gid, "widgets": [{"name": "a"}], "constraints": {"time_limit_s": 1e9}}, 400, "time_limit_s"),
-        ({"grav_id": gid, "widgets": [{"name": "a"}], "constraints": {"bogus": 1}}, 400, "unknown layout constraint 'bogus'"),
+        (
+            {"grav_id": gid, "widgets": [{"name": "a"}], "constraints": {"bogus": 1}},
+            400,
+            "unknown layout constraint 'bogus'",
+        ),
         # the largest limit the server takes: the footprint sentence comes long before it, but a
         # loaded machine must not turn it into the time-limit sentence (this checks bodies, not speed)
-        ({"grav_id": gid, "widgets": [{"name": "a", "size_mm": 500}], "constraints": {"time_limit_s": 120}}, 422, "footprint"),
+        (
+            {"grav_id": gid, "widgets": [{"name": "a", "size_mm": 500}], "constraints": {"time_limit_s": 120}},
+            422,
+            "footprint",
+        ),
     ]:
         st, data, _ = raw(server, "POST", "/api/layout", json.dumps(body).encode())
         assert (st, phrase in json.loads(data)["error"]) == (status, True), (body, data)
     st, data, _ = raw(server, "POST", "/api/export", json.dumps({"grav_id": gid, "format": "exe"}).encode())
     assert st == 400 and "unknown export format" in json.loads(data)["error"]
-    st, data, _ = raw(server, "POST", "/api/export", json.dumps({"grav_id": gid, "format": "ply", "frame": "mars"}).encode())
+    st, data, _ = raw(
+        server, "POST", "/api/export", json.dumps({"grav_id": gid, "format": "ply", "frame": "mars"}).encode()
+    )
     assert st == 400 and "frame" in json.loads(data)["error"]
 
 
@@ -272,10 +322,15 @@ def test_layout_takes_only_the_documented_constraint_keys(server, sim):
     from grav_design.serve.session import RequestError
 
     gid = sim["grav_id"]
-    for key, value, phrase in [("mesh", 1, "the constraints are "), ("progress", 1, "the constraints are "),
-                               ("patches", {}, "the constraints are "), ("deadline", 0.0, "the constraints are "),
-                               ("time_limit", 5, "use 'time_limit_s'"), ("min_spacing", 12, "use 'min_spacing_mm'"),
-                               ("rest_clearance", 5, "use 'rest_clearance_mm'")]:
+    for key, value, phrase in [
+        ("mesh", 1, "the constraints are "),
+        ("progress", 1, "the constraints are "),
+        ("patches", {}, "the constraints are "),
+        ("deadline", 0.0, "the constraints are "),
+        ("time_limit", 5, "use 'time_limit_s'"),
+        ("min_spacing", 12, "use 'min_spacing_mm'"),
+        ("rest_clearance", 5, "use 'rest_clearance_mm'"),
+    ]:
         body = {"grav_id": gid, "widgets": [{"name": "a"}], "constraints": {key: value}}
         st, data, _ = raw(server, "POST", "/api/layout", json.dumps(body).encode())
         err = json.loads(data)
@@ -292,8 +347,13 @@ def test_layout_takes_only_the_documented_constraint_keys(server, sim):
     doc = (Path(__file__).resolve().parents[1] / "docs" / "serve.md").read_text()
     assert all(f"`{k}`" in doc for k in DEFAULTS)
     # a documented key still works
-    lay = server.session.layout({"grav_id": gid, "widgets": [{"name": "a"}],
-                                 "constraints": {"min_spacing_mm": 12, "max_candidates": 300, "time_limit_s": 20}})
+    lay = server.session.layout(
+        {
+            "grav_id": gid,
+            "widgets": [{"name": "a"}],
+            "constraints": {"min_spacing_mm": 12, "max_candidates": 300, "time_limit_s": 20},
+        }
+    )
     assert lay["constraints"]["min_spacing_mm"] == 12.0 and lay["constraints"]["max_candidates"] == 300
     assert [w["name"] for w in lay["widgets"]] == ["a"]
 
@@ -317,9 +377,11 @@ def test_hostile_bodies_never_crash_the_server(server, client):
     assert b" 413 " in big.split(b"\r\n")[0] and b"larger than" in big
     nolen = _socket_exchange(server, b"POST /api/simulate HTTP/1.1\r\nHost: x\r\n\r\n")
     assert b" 411 " in nolen.split(b"\r\n")[0] and b"Content-Length" in nolen
-    chunked = _socket_exchange(server, b"POST /api/simulate HTTP/1.1\r\nHost: x\r\nTransfer-Encoding: chunked\r\n\r\n2\r\n{}\r\n0\r\n\r\n")
+    chunked = _socket_exchange(
+        server, b"POST /api/simulate HTTP/1.1\r\nHost: x\r\nTransfer-Encoding: chunked\r\n\r\n2\r\n{}\r\n0\r\n\r\n"
+    )
     assert b" 411 " in chunked.split(b"\r\n")[0]
-    short = _socket_exchange(server, b"POST /api/simulate HTTP/1.1\r\nHost: x\r\nContent-Length: 50\r\n\r\n{\"a\":")
+    short = _socket_exchange(server, b'POST /api/simulate HTTP/1.1\r\nHost: x\r\nContent-Length: 50\r\n\r\n{"a":')
     assert b" 400 " in short.split(b"\r\n")[0] and b"ended before" in short
     neg = _socket_exchange(server, b"POST /api/widget HTTP/1.1\r\nHost: x\r\nContent-Length: -5\r\n\r\n")
     assert b" 400 " in neg.split(b"\r\n")[0]
@@ -331,10 +393,21 @@ def test_hostile_bodies_never_crash_the_server(server, client):
     rng = random.Random(18)
     for _ in range(40):
         n = rng.randrange(0, 300)
-        body = bytes(rng.randrange(256) for _ in range(n)) if rng.random() < 0.5 else json.dumps(
-            {rng.choice(["grav_id", "widget", "position_mm", "object", "template", "step_deg", "others"]):
-             rng.choice([None, 1, -1e308, "x" * 50, [], {}, [1, 2, 3], True]) for _ in range(rng.randrange(1, 5))}).encode()
-        st, data, _ = raw(server, "POST", rng.choice(["/api/widget", "/api/layout", "/api/export", "/api/simulate"]), body)
+        body = (
+            bytes(rng.randrange(256) for _ in range(n))
+            if rng.random() < 0.5
+            else json.dumps(
+                {
+                    rng.choice(
+                        ["grav_id", "widget", "position_mm", "object", "template", "step_deg", "others"]
+                    ): rng.choice([None, 1, -1e308, "x" * 50, [], {}, [1, 2, 3], True])
+                    for _ in range(rng.randrange(1, 5))
+                }
+            ).encode()
+        )
+        st, data, _ = raw(
+            server, "POST", rng.choice(["/api/widget", "/api/layout", "/api/export", "/api/simulate"]), body
+        )
         assert 400 <= st < 500, (st, body[:80], data[:200])
         assert "error" in json.loads(data)
     assert client.health()["ok"]
@@ -361,7 +434,9 @@ def test_non_loopback_is_refused_unless_asked():
 
 def test_cli_refuses_a_remote_host_with_one_sentence():
     exe = Path(sys.executable).with_name("grav-design")
-    r = subprocess.run([str(exe), "serve", "--host", "0.0.0.0", "--port", "0"], capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [str(exe), "serve", "--host", "0.0.0.0", "--port", "0"], capture_output=True, text=True, timeout=120
+    )
     assert r.returncode == 2
     lines = [line for line in r.stderr.splitlines() if line.strip()]
     assert len(lines) == 1 and "--allow-remote" in lines[0] and "Traceback" not in r.stderr
@@ -404,7 +479,9 @@ def test_unread_body_closes_the_connection_and_the_next_request_is_clean(server)
     host, port = server.server_address[:2]
     conn = http.client.HTTPConnection(host, port, timeout=30)
     try:
-        conn.request("POST", "/api/nothing", body=b'{"GET / HTTP/1.1": 1}', headers={"Content-Type": "application/json"})
+        conn.request(
+            "POST", "/api/nothing", body=b'{"GET / HTTP/1.1": 1}', headers={"Content-Type": "application/json"}
+        )
         r = conn.getresponse()
         assert r.status == 404 and r.getheader("Connection") == "close"
         r.read()
@@ -423,8 +500,10 @@ def test_unread_body_closes_the_connection_and_the_next_request_is_clean(server)
 def test_non_finite_numbers_in_an_answer_become_null():
     from grav_design.serve.server import _finite
 
-    assert _finite({"a": [1.0, float("inf"), np.float64("nan")], "b": np.array([2.0, -np.inf])}) == \
-        {"a": [1.0, None, None], "b": [2.0, None]}
+    assert _finite({"a": [1.0, float("inf"), np.float64("nan")], "b": np.array([2.0, -np.inf])}) == {
+        "a": [1.0, None, None],
+        "b": [2.0, None],
+    }
 
 
 def test_resimulating_one_grasp_checks_its_penetration_once_and_a_changed_mesh_again(monkeypatch):
