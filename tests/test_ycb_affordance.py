@@ -291,8 +291,15 @@ def test_role_rule_on_hand_written_records(synthetic_data):
     assert set(m["unconfirmed"]) == {"thumb", "index"} and not m["all_grasping"]
     assert all(r.startswith(f"the {f} stays ") and "mm from the object" in r for f, r in m["unconfirmed"].items())
     assert set(g.placement["unconfirmed"]) == {"thumb", "index"}
-    assert sum("stays" in n for n in g.notes) == 2 and any("wrist moved" in n for n in g.notes)
-    assert m["wrist_moved"] and m["wrist_moved_mm"] <= math.sqrt(3) * Y.MAX_TRANSLATION_M * 1000 + 1e-6
+    assert sum("stays" in n for n in g.notes) == 2
+    # a wrist move was tried (up to 40 mm per axis) but reaches neither digit: it is not kept,
+    # the hand stays where the annotation put it and the reason says so
+    assert not m["wrist_moved"] and m["wrist_moved_mm"] == 0.0 and not any("wrist moved" in n for n in g.notes)
+    tried = g.placement["import"]["wrist_move_tried_mm"]
+    assert 0.0 < tried <= math.sqrt(3) * Y.MAX_TRANSLATION_M * 1000 + 1e-6
+    assert all("moving the wrist would not bring it onto the object either" in r and f"{tried:.1f} mm" in r
+               for r in m["unconfirmed"].values())
+
     # record 4: record 0's wrap labelled writing tripod: thumb + middle required, the index
     # optional (grasping only if it touches), ring and little free although they touch
     g4, m4 = Y.ycb_affordance_grasp(None, root, 4)
@@ -304,6 +311,16 @@ def test_role_rule_on_hand_written_records(synthetic_data):
     assert g4.roles["ring"] == g4.roles["little"] == "free"
     assert m4["required"] == ["thumb", "middle"]
     assert set(m4["unconfirmed"]) == {f for f in ("thumb", "middle") if touch[f] > Y.TOUCH_M}
+
+
+def test_a_wrist_move_is_kept_only_when_it_pays():
+    """Stage 2 of the closing keeps its wrist move only when it takes the hand out of the object
+    or brings every required digit onto it; a move that leaves a digit off is dropped."""
+    g = np.array
+    assert Y._wrist_move_pays((g([0.0005, 0.030]), 0.0), (g([0.0005, 0.004]), 0.0))  # all touch now
+    assert not Y._wrist_move_pays((g([0.0005, 0.030]), 0.0), (g([0.0005, 0.012]), 0.0))  # still off
+    assert not Y._wrist_move_pays((g([0.010, 0.030]), 0.0), (g([0.0005, 0.020]), 0.0))  # one of two is not enough
+    assert Y._wrist_move_pays((g([0.0005, 0.030]), -0.003), (g([0.0005, 0.030]), -0.0005))  # out of the object
 
 
 def test_retarget_to_another_hand(synthetic_data):

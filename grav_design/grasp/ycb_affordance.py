@@ -395,6 +395,9 @@ class Closing:
     gap_grid: dict[str, float]
     min_clearance_grid: float
     evaluations: int
+    #: (translation m, rotation rad) of a wrist move that was tried and not kept (it would not
+    #: have brought the required digits onto the object), else None
+    wrist_tried: tuple[float, float] | None = None
 
     def summary(self) -> dict[str, Any]:
         return {
@@ -403,6 +406,7 @@ class Closing:
             "wrist_rotated_deg": round(math.degrees(self.rotated_rad), 3),
             "max_angle_change_deg": round(math.degrees(self.max_angle_change_rad), 3),
             "evaluations": self.evaluations,
+            "wrist_move_tried_mm": None if self.wrist_tried is None else round(self.wrist_tried[0] * 1000.0, 3),
         }
 
 
@@ -527,6 +531,7 @@ def close_digits(hand, grid, obj, angles, wrist_pose, required: Iterable[str], m
     lo = np.concatenate([np.zeros(6), hand.rom_min])
     hi = np.concatenate([np.zeros(6), hand.rom_max])
     wrist = bool(allow_wrist)
+    tried = None
     if allow_wrist is not True:
         x = projected_levenberg_marquardt(batch, x, lo, hi, max_iter=max_iter)
         g, mc = state(x)
@@ -561,13 +566,37 @@ def close_digits(hand, grid, obj, angles, wrist_pose, required: Iterable[str], m
             c = float(r @ r)
             if best is None or c < best[1]:
                 best = (xs, c)
-        x = best[0]
+        x_wrist = best[0]
+        if allow_wrist is None and not _wrist_move_pays(state(x), state(x_wrist)):
+            # moving the hand would not bring the digits onto the object either (an annotated
+            # digit past the end of the part): keep the fingers-only result, the smallest change
+            tried = (float(np.linalg.norm(x_wrist[3:6])), float(np.linalg.norm(x_wrist[:3])))
+            wrist = False
+        else:
+            x = x_wrist
     q = np.clip(x[6:], hand.rom_min, hand.rom_max)
     x[6:] = q
     g, mc = state(x)
     pose = _poses(pose0, x[None])[0]
     return Closing(q, pose, req, wrist, float(np.linalg.norm(x[3:6])), float(np.linalg.norm(x[:3])),
-                   float(np.abs(q - q0).max()) if nq else 0.0, dict(zip(req, (float(v) for v in g))), mc, count[0])
+                   float(np.abs(q - q0).max()) if nq else 0.0, dict(zip(req, (float(v) for v in g))), mc, count[0],
+                   wrist_tried=tried)
+
+
+def _wrist_move_pays(stage1: tuple[np.ndarray, float], stage2: tuple[np.ndarray, float]) -> bool:
+    """Whether the wrist move of stage 2 buys what it was made for (grid gaps and clearances).
+
+    It pays when it resolves a penetration that stage 1 left, or when every required digit
+    then touches (within :data:`TOUCH_M`). Otherwise (a digit stays off the object however far
+    the hand moved, e.g. an annotated little finger curled in the air past the end of a handle)
+    the move would shift every joint away from the annotation without making the grasp the
+    Feix type's, so the fingers-only result of stage 1 is kept and the digit reported.
+    """
+    g1, mc1 = stage1
+    g2, mc2 = stage2
+    if mc1 < -PENETRATION_TOL_M and mc2 > mc1 + 1e-4:
+        return True
+    return bool(np.all(g2 <= TOUCH_M))
 
 
 # --- import -----------------------------------------------------------------------------------------------
@@ -668,6 +697,10 @@ def _unconfirmed_reason(hand, angles, finger: str, gap_m: float, closing: Closin
     elif closing.wrist_used:
         why = (f"reaching it would push another part of the hand into the object or lift the other contacts "
                f"(the wrist moved {closing.moved_m * 1000:.1f} mm, {math.degrees(closing.rotated_rad):.1f} deg)")
+    elif closing.wrist_tried is not None:
+        why = (f"moving the wrist would not bring it onto the object either, so the wrist stays where the "
+               f"annotation put it (a move of {closing.wrist_tried[0] * 1000:.1f} mm, "
+               f"{math.degrees(closing.wrist_tried[1]):.1f} deg was tried)")
     else:
         why = "reaching it would push another part of the hand into the object"
     return (f"the {finger} stays {gap_m * 1000:.1f} mm from the object (the annotation's own: "
