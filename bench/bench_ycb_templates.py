@@ -41,9 +41,9 @@ def template_for(feix: int):
 
 
 def _contacts(grasp) -> frozenset:
-    from grav_design.grasp import ycb_affordance as Y
+    from grav_design.grasp.core import compute_contacts, digit_gaps_m
 
-    touch = Y._exact_contacts(grasp.hand, grasp.object, grasp.wrist_pose, grasp.angles)[3]
+    touch = digit_gaps_m(compute_contacts(grasp.hand, grasp.object, grasp.wrist_pose, grasp.angles)[0])
     return frozenset(f for f, d in touch.items() if d * 1000.0 <= TOUCH_MM)
 
 

@@ -271,6 +271,21 @@ def compute_contacts(hand, obj, wrist_pose, angles) -> tuple[dict[str, dict[str,
     return contacts_from_distances(dist, caps, palm)
 
 
+def digit_gaps_m(contacts: Mapping[str, Mapping[str, Any]]) -> dict[str, float]:
+    """Per present digit, the closest signed distance of its phalanges (metres; the thumb
+    metacarpal, which lies in the thenar, does not count) from a ``contacts`` dict."""
+    return {f: (math.inf if c.get("phalanges_mm") is None else float(c["phalanges_mm"]) / 1000.0)
+            for f, c in contacts.items() if c.get("contact_mm") is not None}
+
+
+def deepest_penetration_m(contacts: Mapping[str, Mapping[str, Any]], palm: Mapping[str, Any] | None) -> float:
+    """Depth (metres, >= 0) of the deepest hand part inside the object: any capsule or the palm."""
+    worst = max((float(c.get("penetration_mm") or 0.0) for c in contacts.values()), default=0.0)
+    if palm is not None:
+        worst = max(worst, float(palm.get("penetration_mm") or 0.0))
+    return worst / 1000.0
+
+
 def penetration_error(hand, obj, wrist_pose, angles, tol_m: float = 0.0,
                       hint: str = "move the wrist or pass back_off=True (--back-off) to back the hand off") -> str | None:
     """The sentence describing the deepest penetration (deeper than ``tol_m``, metres), ending

@@ -611,17 +611,12 @@ def template_name(taxonomy: int) -> str:
 
 
 def _exact_contacts(hand, obj, wrist_pose, angles):
-    """Exact contacts (the Grasp format), the palm contact, the deepest penetration, and per digit
-    the closest distance of its phalanges (the thumb metacarpal, which lies in the thenar
-    eminence of the palm, does not count as the thumb touching), metres."""
-    from grav_design.grasp.core import contacts_from_distances, hand_clearance
+    """Exact contacts and palm contact (:func:`grav_design.grasp.core.compute_contacts`, the one
+    place they are computed), the deepest penetration and per digit its phalanges' gap, metres."""
+    from grav_design.grasp.core import compute_contacts, deepest_penetration_m, digit_gaps_m
 
-    dist, caps, palm = hand_clearance(hand, obj, wrist_pose, angles)
-    contacts, palm_c = contacts_from_distances(dist, caps, palm)
-    present = [f for f in FINGERS if contacts[f]["contact_mm"] is not None]
-    touch = {f: (math.inf if contacts[f]["phalanges_mm"] is None else contacts[f]["phalanges_mm"] / 1000.0) for f in present}
-    worst = float(max(0.0, -float(dist.min()) if len(dist) else 0.0, -float(palm)))
-    return contacts, palm_c, worst, touch
+    contacts, palm_c = compute_contacts(hand, obj, wrist_pose, angles)
+    return contacts, palm_c, deepest_penetration_m(contacts, palm_c), digit_gaps_m(contacts)
 
 
 _TREES: dict[int, Any] = {}
