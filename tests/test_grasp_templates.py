@@ -122,6 +122,38 @@ def test_grasp_json_reports_joints_palm_and_roles(capsys, tmp_path):
         assert f["role"] == TEMPLATES["medium_wrap"].roles[f["finger"]] and f["contact_mm"] is not None
 
 
+def test_template_angles_lie_in_the_default_hands_range(hand):
+    """Pre-shapes, closed poses and rests are within the anatomical hand's RoM (CMC abduction
+    0-55 deg): nothing relies on clipping."""
+    for t in TEMPLATES.values():
+        for which in ("open", "closed", "rest"):
+            q = t.angles(which)
+            assert np.all(q >= hand.rom_min - 1e-9) and np.all(q <= hand.rom_max + 1e-9), (t.name, which)
+
+
+@pytest.mark.parametrize("name, obj", [("medium_wrap", "cylinder"), ("large_diameter", "cylinder"),
+                                       ("small_diameter", "knife"), ("index_finger_extension", "knife")])
+def test_free_thumb_of_a_wrap_rests_on_the_part(hand, name, obj):
+    """The free thumb closes from its approach pose towards its rest and stops on the part (as in
+    the Feix pictures), instead of ending in the air 13-19 mm off."""
+    g = grasp_from_template(hand, get_object(obj), name)
+    assert g.roles["thumb"] == "free" and g.contacts["thumb"]["contact_mm"] <= 2.0, g.contacts["thumb"]
+    _check(g)
+
+
+def test_a_part_too_short_for_the_wrapping_fingers_is_refused(hand):
+    """A 20 mm long bar is as thin as a handle but too short for four fingers side by side."""
+    from grav_design.grasp.auto import wrap_span_m
+
+    stub = get_object("cylinder:radius_mm=8,height_mm=20")
+    ok, why = template_applies(hand, stub, "small_diameter")
+    span = wrap_span_m(hand, TEMPLATES["small_diameter"]) * 1000
+    assert not ok and "long enough" in why and f"{span:.0f} mm" in why and why.endswith(".")
+    with pytest.raises(GravError, match="shorter than the"):
+        grasp_from_template(hand, stub, "small_diameter")
+    assert template_applies(hand, get_object("cylinder:radius_mm=8,height_mm=120"), "small_diameter")[0]
+
+
 def test_like_keeps_the_pose_and_recloses_only_what_changed(hand):
     knife = get_object("knife")
     g = grasp_from_template(hand, knife, "index_finger_extension")

@@ -41,7 +41,8 @@ import numpy as np
 from grav_design.errors import GravError
 from grav_design.hand.names import DOFS, FINGER_DOFS, FINGERS, SEGMENTS, JOINTS
 from grav_design.grasp.contact import collider_for, transform_points
-from grav_design.grasp.core import Grasp, check_pose, check_roles, compute_contacts, penetration_error
+from grav_design.grasp.core import (Grasp, check_pose, check_roles, compute_contacts, deepest_penetration_m,
+                                    penetration_error)
 from grav_design.grasp.templates import DIP_PIP_RATIO, GraspTemplate, get_template
 
 #: Largest pinch aperture tried, metres (thicker parts are not pinched).
@@ -293,9 +294,10 @@ PALM_TRIALS = 8
 
 
 #: Thumb pre-shapes tried while the palm approaches (CMC flexion, CMC abduction, MCP flexion,
-#: MCP abduction, IP flexion; degrees): palmar-abducted out of the way of a part lying across
-#: the palm, and extended radially in the palm plane (for broad flat faces).
-THUMB_APPROACH_DEG = {"abducted": (0.0, 65.0, 0.0, 0.0, 0.0), "extended": (-20.0, 0.0, 0.0, 0.0, 0.0)}
+#: MCP abduction, IP flexion; degrees, within the anatomical thumb's range: CMC abduction
+#: 0-55): palmar-abducted to the limit, out of the way of a part lying across the palm, and
+#: extended radially, adducted (for broad flat faces).
+THUMB_APPROACH_DEG = {"abducted": (0.0, 55.0, 0.0, 0.0, 0.0), "extended": (-20.0, 0.0, 0.0, 0.0, 0.0)}
 
 
 def palm_approach(hand, obj, pose, angles, direction, p_h, width, clearance_m, z_range, thumb_first="abducted"):
@@ -362,7 +364,7 @@ def template_paths(hand, template: GraspTemplate, roles: dict[str, str], thumb_c
     for f in FINGERS:
         sl = FINGER_DOFS[f]
         if roles[f] == "grasping":
-            if template.kind in ("wrap", "hook") and f != "thumb":
+            if template.kind in ("wrap", "hook") and f != "thumb" and not any(k.startswith(f + "_") for k in template.closed_deg):
                 i0 = sl.start
                 pip_hi = hand.rom_max[i0 + 2]
                 q_end[i0] = min(template.mcp_pip_ratio * pip_hi, hand.rom_max[i0])
@@ -579,9 +581,7 @@ def _finish(hand, obj, template, roles, pose, q_open, q_end, clearance_m, placem
     contacts, palm = compute_contacts(hand, obj, pose, angles)
     for f in FINGERS:
         contacts[f]["reached"] = bool(results[f].reached)
-    worst_pen = max((c["penetration_mm"] for c in contacts.values()), default=0.0)
-    if palm is not None:
-        worst_pen = max(worst_pen, palm["penetration_mm"])
+    worst_pen = deepest_penetration_m(contacts, palm) * 1000.0
     notes = []
     if missing:
         txt = ", ".join(f"{f} ({results[f].distance * 1000:.1f} mm)" for f in missing)
@@ -597,15 +597,19 @@ def _finish(hand, obj, template, roles, pose, q_open, q_end, clearance_m, placem
 
 
 def _wrap_candidates(hand, obj, template, frame, clearance_m):
-    """(pose, back-off direction, label, width) for a wrap/hook at ``frame``.
+    """(pose, back-off direction, label, width, run) for a wrap/hook at ``frame``.
 
     First the frame as given, then its axis reversed, then the palm turned about the frame
     axis (90, 270, 180 degrees, then the diagonals). The part's thickness
     along the approach and its extent along the fingers are measured on the mesh through the
     frame origin (inside tests along a line), and the centre line is re-centred in that
-    material.
+    material. ``run`` is the part's length along the frame axis through that centre line
+    (measured only when :func:`wrap_span_m` needs it, else inf).
     """
     col = collider_for(obj)
+    span = wrap_span_m(hand, template)
+    need_run = span > 0
+    offsets = _grasp_offsets(hand, template) if need_run else (0.0, 0.0)
     tilt = math.radians(template.axis_tilt_deg)
     axis_h = np.array([math.cos(tilt), 0.0, math.sin(tilt)])
     app_h = np.array([0.0, 1.0, 0.0])
@@ -627,9 +631,61 @@ def _wrap_candidates(hand, obj, template, frame, clearance_m):
         if width > MAX_WRAP_M:
             continue
         p_h = _wrap_point(hand, template, width, clearance_m, along)
+        run = math.inf
+        if need_run:
+            run, t0, t1 = _axis_run(col, centre, axis, width)
+            if run >= span:
+                # slide the hand along the part so that every wrapping finger's centre line
+                # crosses it (a frame near one end would leave the little past that end)
+                o0, o1 = offsets
+                centre = centre + float(np.clip(0.0, t0 - o0, t1 - o1)) * axis
         pose = _pose_from_vectors(p_h, axis_h, app_h, centre, axis, approach)
-        out.append((pose, approach.copy(), label, width))
+        out.append((pose, approach.copy(), label, width, run))
     return out
+
+
+def _axis_run(col, centre, axis, width) -> tuple[float, float, float]:
+    """(length, start, end) of the part along ``axis`` where a wrap holds it, metres from
+    ``centre``: the extent along the axis of the surface within the wrap's reach of the centre
+    line (half the part's width + 5 mm from it), so that a hollow part (a mug wall round a
+    cavity) counts by its outside."""
+    v = np.asarray(col.mesh.vertices, dtype=float) - np.asarray(centre, float)
+    a = _unit(axis)
+    t = v @ a
+    radial = np.linalg.norm(v - t[:, None] * a[None], axis=1)
+    reach = (0.5 * width if math.isfinite(width) else 0.0) + 0.005
+    t = t[radial <= reach]
+    return (float(t.max() - t.min()), float(t.min()), float(t.max())) if len(t) else (0.0, 0.0, 0.0)
+
+
+#: Wraps whose fingers spread round a disk or a ball instead of lying side by side along the
+#: part's axis: they need no length along an axis.
+ROUND_WRAPS = ("power_disk", "power_sphere")
+
+
+def _grasp_offsets(hand, template: GraspTemplate) -> tuple[float, float]:
+    """Where the outermost wrapping fingers' centre lines cross a wrap's part, metres along its
+    axis from the point under the palm (:func:`_wrap_point`'s X, the mean of the MCPs)."""
+    mcps = hand.joint_zero[[JOINTS.index(f"{f}_MCP") for f in FINGERS[1:]]]
+    x_c = float(mcps[:, 0].mean())
+    x = [float(hand.joint_zero[JOINTS.index(f"{f}_MCP")][0]) for f in template.wrapping_fingers]
+    c = max(math.cos(math.radians(template.axis_tilt_deg)), 0.2)
+    return (min(x) - x_c) / c, (max(x) - x_c) / c
+
+
+def wrap_span_m(hand, template: GraspTemplate) -> float:
+    """Length (metres) a part needs along its axis for a wrap's wrapping fingers to lie on it.
+
+    Every wrapping finger's centre line must cross the part: the distance between the outermost
+    wrapping fingers' MCP centre lines (hand X; ``GraspTemplate.wrapping_fingers``), divided by
+    the cosine of the template's axis tilt (a handle crossing the palm obliquely). 0 for the round wraps (:data:`ROUND_WRAPS`),
+    the hook, the pads and sides, and wraps with fewer than two wrapping fingers.
+    """
+    fingers = template.wrapping_fingers
+    if template.kind != "wrap" or template.name in ROUND_WRAPS or len(fingers) < 2:
+        return 0.0
+    x = [float(hand.joint_zero[JOINTS.index(f"{f}_MCP")][0]) for f in fingers]
+    return (max(x) - min(x)) / max(math.cos(math.radians(template.axis_tilt_deg)), 0.2)
 
 
 def _pinch_candidates(hand, obj, template, frame):
@@ -721,17 +777,24 @@ def template_applies(hand, obj, template, frame=None, clearance_m=0.001) -> tupl
     tpl = get_template(template)
     frames, _ = _frames_for(obj, frame)
     lo, hi = tpl.size_mm
-    seen = []
+    span = wrap_span_m(hand, tpl)
+    seen, short = [], []
     for fr in frames:
         if not _frame_suits(fr, tpl, frame is not None):
             continue
         if tpl.kind in ("wrap", "hook"):
-            widths = [w for *_, w in _wrap_candidates(hand, obj, tpl, fr, clearance_m)]
+            rows = [(w, run) for *_, w, run in _wrap_candidates(hand, obj, tpl, fr, clearance_m)]
         else:
-            widths = [c[-1] for c in _pinch_candidates(hand, obj, tpl, fr)]
-        if any(lo <= w * 1000 <= hi for w in widths):
+            rows = [(c[-1], math.inf) for c in _pinch_candidates(hand, obj, tpl, fr)]
+        sized = [(w, run) for w, run in rows if lo <= w * 1000 <= hi]
+        if any(run >= span for _, run in sized):
             return True, ""
-        seen += widths
+        short += [run for _, run in sized]
+        seen += [w for w, _ in rows]
+    if short:
+        return False, (f"'{obj.name}' has no part long enough for '{tpl.name}': its wrapping fingers need "
+                       f"{span * 1000:.0f} mm along the part, and the parts of the right thickness run at most "
+                       f"{max(short) * 1000:.0f} mm.")
     if not seen:
         return False, f"'{obj.name}' has no part that '{tpl.name}' could be placed on."
     return False, (f"'{obj.name}' has no part {lo:g}-{hi:g} mm thick for '{tpl.name}' (its parts measure "
@@ -824,8 +887,15 @@ def grasp_from_template(hand, obj, template=None, frame=None, wrist_pose=None, c
             continue
         rl = check_roles(roles, dict(tpl.roles))
         if tpl.kind in ("wrap", "hook"):
-            cands = [(p, d, lab, None, w) for p, d, lab, w in _wrap_candidates(hand, obj, tpl, fr, clearance_m)]
-            if not cands:
+            span = wrap_span_m(hand, tpl)
+            cands, wraps = [], _wrap_candidates(hand, obj, tpl, fr, clearance_m)
+            for p, d, lab, w, run in wraps:
+                if run < span and tpl.size_mm[0] <= w * 1000 <= tpl.size_mm[1]:
+                    failures.append((2e6, f"the part at frame '{fr.name}' runs {run * 1000:.0f} mm along its axis ({lab}), "
+                                          f"shorter than the {span * 1000:.0f} mm the wrapping fingers of '{tpl.name}' need"))
+                    continue
+                cands.append((p, d, lab, None, w))
+            if not wraps:
                 failures.append((math.inf, f"the part at frame '{fr.name}' is too thick to wrap (over {MAX_WRAP_M * 1000:.0f} mm on every side)"))
         else:
             cands = _pinch_candidates(hand, obj, tpl, fr)
@@ -993,6 +1063,8 @@ def grasp_like(grasp: Grasp, hand, clearance_m: float = 0.001) -> Grasp:
                            f"{math.degrees(float(np.abs(qn - start).sum())):.1f} deg in total to clear it")
             d = col.capsule_distances(*_finger_caps(hand, f, q[sl], pose)[:3], check_inside=False)
         if grasp.roles[f] != "grasping":
+            if np.abs(q[sl] - start).sum() > 1e-9:  # straightened to clear the object: a free digit moved too
+                moved[f] = round(math.degrees(float(np.abs(q[sl] - q0[sl]).sum())), 3)
             continue
         was = before.get(f, {}).get("distance_mm")
         was_m = clearance_m if was is None else max(float(was) / 1000.0, clearance_m)

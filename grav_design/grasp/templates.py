@@ -120,6 +120,15 @@ class GraspTemplate:
     def free_fingers(self) -> tuple[str, ...]:
         return tuple(f for f in FINGERS if self.roles[f] == "free")
 
+    @property
+    def wrapping_fingers(self) -> tuple[str, ...]:
+        """Wraps and hooks: the grasping fingers that curl round the part (those without their
+        own path end in ``closed_deg``); empty for the other kinds."""
+        if self.kind not in ("wrap", "hook"):
+            return ()
+        return tuple(f for f in FINGERS[1:] if self.roles[f] == "grasping"
+                     and not any(k.startswith(f + "_") for k in self.closed_deg))
+
     def angles(self, which: str) -> np.ndarray:
         """(21,) radians of ``open_deg`` / ``closed_deg`` / ``rest_deg`` (missing = pre-shape)."""
         base = _vector(self.open_deg)
@@ -222,8 +231,11 @@ def _pad(name, num, feix, gtype, opp, thumb, vf2, vf3, grasping, closed_fingers,
 
 
 def _wrap(name, num, feix, thumb, vf2, vf3, grasping, ratio, size, desc, thumb_rest, kind="wrap", tilt=0.0,
-          spread=None, thumb_closed=None, free_fingers_rest=None, gtype="power"):
-    """A palm-opposition template (wrap or hook): palm onto the part, then the fingers close."""
+          spread=None, thumb_closed=None, free_fingers_rest=None, gtype="power", closed_fingers=None):
+    """A palm-opposition template (wrap or hook): palm onto the part, then the fingers close.
+
+    Grasping fingers curl round the part (MCP = ``ratio`` x PIP) unless ``closed_fingers``
+    gives their own path end (the extended index of type 17)."""
     opn = dict(_PALM_OPEN)
     if kind == "hook":
         opn.update(_thumb(0.0, 10.0, 0.0, 0.0))
@@ -234,14 +246,19 @@ def _wrap(name, num, feix, thumb, vf2, vf3, grasping, ratio, size, desc, thumb_r
         rest.update(free_fingers_rest)
     return GraspTemplate(
         name=name, feix_number=num, feix_name=feix, grasp_type=gtype, opposition="palm", thumb=thumb, vf2=vf2,
-        vf3=vf3, roles=_roles(grasping), kind=kind, open_deg=opn, closed_deg=dict(thumb_closed or {}),
+        vf3=vf3, roles=_roles(grasping), kind=kind, open_deg=opn, closed_deg={**(thumb_closed or {}), **(closed_fingers or {})},
         rest_deg=rest, mcp_pip_ratio=ratio, axis_tilt_deg=tilt, size_mm=size, description=desc,
     )
 
 
 def _make() -> dict[str, GraspTemplate]:
-    thumb_free_abd = _thumb(10.0, 60.0, 30.0, 30.0)
-    thumb_free_add = _thumb(5.0, 20.0, 20.0, 20.0)
+    # Free-thumb path ends of the palm types, for the anatomical thumb (CMC flexion across the
+    # palm, palmar abduction 0-55 deg, hand/model.py): the thumb closes from its approach pose
+    # (palmar-abducted or extended) towards these and stops where it meets the part, so that it
+    # rests on the part as in the Feix pictures. Abducted types end across the far side of the
+    # part (CMC flexion 30, abduction 35), adducted ones alongside the index (abduction 10).
+    thumb_free_abd = _thumb(30.0, 35.0, 30.0, 40.0)
+    thumb_free_add = _thumb(20.0, 10.0, 20.0, 20.0)
     t: list[GraspTemplate] = [
         # --- Palm opposition (VF1 = palm): wraps and the hook ----------------------------------
         _wrap("large_diameter", 1, "Large Diameter", "abducted", "2-5", "-", "IMRL", 0.55, (30, 110),
@@ -266,7 +283,7 @@ def _make() -> dict[str, GraspTemplate]:
         _wrap("index_finger_extension", 17, "Index Finger Extension", "adducted", "3-5", "2", "MRL", 0.8, (8, 40),
               "knife grip: middle-little wrap a handle crossing the palm obliquely (50 deg), "
               "index extended along the tool and free, thumb adducted and free",
-              _thumb(5.0, 30.0, 20.0, 20.0), tilt=50.0, free_fingers_rest=_fingers(10.0, 10.0, which="I")),
+              thumb_free_add, tilt=50.0, free_fingers_rest=_fingers(10.0, 10.0, which="I")),
         _wrap("palmar", 30, "Palmar", "adducted", "2-5", "-", "IMRL", 1.0, (5, 70),
               "flat part pressed against the palm by the fingers (MCP leads), thumb adducted and free", thumb_free_add),
         # --- Pad opposition (VF1 = thumb) ---------------------------------------------------------
