@@ -296,8 +296,12 @@ PALM_TRIALS = 8
 #: Thumb pre-shapes tried while the palm approaches (CMC flexion, CMC abduction, MCP flexion,
 #: MCP abduction, IP flexion; degrees, within the anatomical thumb's range: CMC abduction
 #: 0-55): palmar-abducted to the limit, out of the way of a part lying across the palm, and
-#: extended radially, adducted (for broad flat faces).
-THUMB_APPROACH_DEG = {"abducted": (0.0, 55.0, 0.0, 0.0, 0.0), "extended": (-20.0, 0.0, 0.0, 0.0, 0.0)}
+#: extended radially, adducted (for broad flat faces), and, when neither lets the palm touch,
+#: extended at all three joints and abducted 40 deg: held out beside a part narrower than
+#: the palm (the anatomical thumb lies palmar of the palm plane even adducted, so on such a
+#: part the adducted thumb lands on the part before the palm does).
+THUMB_APPROACH_DEG = {"abducted": (0.0, 55.0, 0.0, 0.0, 0.0), "extended": (-20.0, 0.0, 0.0, 0.0, 0.0),
+                      "radial": (-25.0, 40.0, -10.0, 0.0, -10.0)}
 
 
 def palm_approach(hand, obj, pose, angles, direction, p_h, width, clearance_m, z_range, thumb_first="abducted"):

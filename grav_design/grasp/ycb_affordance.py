@@ -53,7 +53,7 @@ from grav_design.grasp.mano import (
 from grav_design.grasp.taxonomy import TAXONOMY_NAMES, feix_type
 
 #: Bumped whenever the import's numbers change (datasets keyed on it recompute).
-IMPORT_VERSION = 2
+IMPORT_VERSION = 3
 
 #: A digit whose phalanges come within this distance of the object (exact) touches it, metres.
 TOUCH_M = 0.005
