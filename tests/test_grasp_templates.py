@@ -260,8 +260,6 @@ def _palm_share(hand, paths, templates):
     return rows, within
 
 
-@pytest.mark.xfail(strict=False, reason="issue 11 target (palm within 5 mm in >= 90 %): on the anatomical hand "
-                   "this sample reaches 17 of 19 (89 %); the templates' thumb pre-shapes need re-tuning")
 def test_palm_templates_on_a_sample_of_scans(hand, ycb_dir):
     paths = [ycb_dir / f"{n}.ply" for n in SAMPLE_SCANS if (ycb_dir / f"{n}.ply").exists()]
     rows, within = _palm_share(hand, paths, ("medium_wrap", "large_diameter", "small_diameter", "hook"))
@@ -283,17 +281,8 @@ def test_mug_scan_handle_is_found(ycb_dir):
     _check(g)
 
 
-#: Measured with bench/bench_templates.py on the 74 scans: small_diameter reaches 89 % (32 of 36);
-#: its four misses are refusals on parts too short for four fingers (the dice, a marbles scan,
-#: a wood block, the flat wrench), not palm gaps (docs/grasps.md).
-_PALM_TARGET_PARAMS = [
-    pytest.param(n, marks=pytest.mark.xfail(reason="89 % (32/36): short parts refused, see docs/grasps.md", strict=False))
-    if n == "small_diameter" else n for n in PALM_OPPOSITION
-]
-
-
 @pytest.mark.slow
-@pytest.mark.parametrize("template", _PALM_TARGET_PARAMS)
+@pytest.mark.parametrize("template", PALM_OPPOSITION)
 def test_palm_target_on_every_scan(hand, ycb_dir, template):
     """Target of issue 11: palm within 5 mm in at least 90 % of the scans where it applies."""
     rows, within = _palm_share(hand, sorted(ycb_dir.glob("*.ply")), (template,))
