@@ -650,16 +650,23 @@ def _wrap_candidates(hand, obj, template, frame, clearance_m):
 
 def _axis_run(col, centre, axis, width) -> tuple[float, float, float]:
     """(length, start, end) of the part along ``axis`` where a wrap holds it, metres from
-    ``centre``: the extent along the axis of the surface within the wrap's reach of the centre
-    line (half the part's width + 5 mm from it), so that a hollow part (a mug wall round a
-    cavity) counts by its outside."""
-    v = np.asarray(col.mesh.vertices, dtype=float) - np.asarray(centre, float)
+    ``centre``: the longest of the extent along the axis of the scan's vertices within the
+    wrap's reach of the centre line (half the part's width + 5 mm; a hollow part such as a mug
+    counts by its outside) and the material run of the centre line itself (a coarse mesh, such
+    as a box of 8 corners, has no vertices near that line)."""
+    c = np.asarray(centre, float)
     a = _unit(axis)
+    v = np.asarray(col.mesh.vertices, dtype=float) - c
     t = v @ a
     radial = np.linalg.norm(v - t[:, None] * a[None], axis=1)
     reach = (0.5 * width if math.isfinite(width) else 0.0) + 0.005
     t = t[radial <= reach]
-    return (float(t.max() - t.min()), float(t.min()), float(t.max())) if len(t) else (0.0, 0.0, 0.0)
+    best = (float(t.max() - t.min()), float(t.min()), float(t.max())) if len(t) else (0.0, 0.0, 0.0)
+    run, mid = local_thickness(col, c, a, reach_m=0.15)
+    if math.isfinite(run) and run > best[0]:
+        m = float((mid - c) @ a)
+        best = (run, m - 0.5 * run, m + 0.5 * run)
+    return best
 
 
 #: Wraps whose fingers spread round a disk or a ball instead of lying side by side along the
