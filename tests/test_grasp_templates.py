@@ -131,11 +131,11 @@ def test_template_angles_lie_in_the_default_hands_range(hand):
             assert np.all(q >= hand.rom_min - 1e-9) and np.all(q <= hand.rom_max + 1e-9), (t.name, which)
 
 
-@pytest.mark.parametrize("name, obj", [("medium_wrap", "cylinder"), ("large_diameter", "cylinder"),
-                                       ("small_diameter", "knife"), ("index_finger_extension", "knife")])
+@pytest.mark.parametrize("name, obj", [("index_finger_extension", "knife"), ("light_tool", "knife"),
+                                       ("palmar", "screwdriver")])
 def test_free_thumb_of_a_wrap_rests_on_the_part(hand, name, obj):
-    """The free thumb closes from its approach pose towards its rest and stops on the part (as in
-    the Feix pictures), instead of ending in the air 13-19 mm off."""
+    """The adducted free thumb closes from its approach pose towards its rest alongside the index
+    and stops on the part, instead of ending in the air (the knife grip: 18.6 mm off before)."""
     g = grasp_from_template(hand, get_object(obj), name)
     assert g.roles["thumb"] == "free" and g.contacts["thumb"]["contact_mm"] <= 2.0, g.contacts["thumb"]
     _check(g)

@@ -258,10 +258,13 @@ def _wrap(name, num, feix, thumb, vf2, vf3, grasping, ratio, size, desc, thumb_r
 def _make() -> dict[str, GraspTemplate]:
     # Free-thumb path ends of the palm types, for the anatomical thumb (CMC flexion across the
     # palm, palmar abduction 0-55 deg, hand/model.py): the thumb closes from its approach pose
-    # (palmar-abducted or extended) towards these and stops where it meets the part, so that it
-    # rests on the part as in the Feix pictures. Abducted types end across the far side of the
-    # part (CMC flexion 30, abduction 35), adducted ones alongside the index (abduction 10).
-    thumb_free_abd = _thumb(30.0, 35.0, 30.0, 40.0)
+    # (palmar-abducted or extended) towards these and stops where it meets the part. Adducted
+    # types end alongside the index (abduction 10), so the thumb rests on the part. Abducted
+    # types stay palmar-abducted at the 55 deg limit: a rest across the part's far side (CMC
+    # flexion 30) put the thumb on the part but, since the closing does not test finger against
+    # finger, into the curled index and middle on the pitcher handle (its free thumb's GraV
+    # was one point), so the free thumb of the abducted wraps still ends off the part.
+    thumb_free_abd = _thumb(10.0, 55.0, 30.0, 30.0)
     thumb_free_add = _thumb(20.0, 10.0, 20.0, 20.0)
     t: list[GraspTemplate] = [
         # --- Palm opposition (VF1 = palm): wraps and the hook ----------------------------------
