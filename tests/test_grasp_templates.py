@@ -122,6 +122,52 @@ def test_grasp_json_reports_joints_palm_and_roles(capsys, tmp_path):
         assert f["role"] == TEMPLATES["medium_wrap"].roles[f["finger"]] and f["contact_mm"] is not None
 
 
+def test_template_angles_lie_in_the_default_hands_range(hand):
+    """Pre-shapes, closed poses and rests are within the anatomical hand's RoM (CMC abduction
+    0-55 deg): nothing relies on clipping."""
+    for t in TEMPLATES.values():
+        for which in ("open", "closed", "rest"):
+            q = t.angles(which)
+            assert np.all(q >= hand.rom_min - 1e-9) and np.all(q <= hand.rom_max + 1e-9), (t.name, which)
+
+
+@pytest.mark.parametrize("name, obj", [("index_finger_extension", "knife"), ("light_tool", "knife"),
+                                       ("palmar", "screwdriver")])
+def test_free_thumb_of_a_wrap_rests_on_the_part(hand, name, obj):
+    """The adducted free thumb closes from its approach pose towards its rest alongside the index
+    and stops on the part, instead of ending in the air (the knife grip: 18.6 mm off before)."""
+    g = grasp_from_template(hand, get_object(obj), name)
+    assert g.roles["thumb"] == "free" and g.contacts["thumb"]["contact_mm"] <= 2.0, g.contacts["thumb"]
+    _check(g)
+
+
+def test_index_finger_extension_holds_with_the_extended_index(hand):
+    """Feix 17: VF3 = the index (no brackets): grasping, nearly straight along the knife."""
+    g = grasp_from_template(hand, get_object("knife"), "index_finger_extension")
+    assert g.grasping_fingers == ("index", "middle", "ring", "little") and g.free_fingers == ("thumb",)
+    sl = _sl("index")
+    pip, dip = np.degrees(g.angles[sl][2:])
+    assert g.contacts["index"]["contact_mm"] <= 2.0 and pip <= 30.0 and dip <= 40.0
+    # the ring and little wrap the handle (MCP and PIP well flexed), the index stays straighter
+    for f in ("ring", "little"):
+        mcp, _, pip_f, _ = np.degrees(g.angles[_sl(f)])
+        assert mcp > 45.0 and pip_f > 60.0 and pip_f > pip + 30.0, (f, mcp, pip_f)
+    _check(g)
+
+
+def test_a_part_too_short_for_the_wrapping_fingers_is_refused(hand):
+    """A 20 mm long bar is as thin as a handle but too short for four fingers side by side."""
+    from grav_design.grasp.auto import wrap_span_m
+
+    stub = get_object("cylinder:radius_mm=8,height_mm=20")
+    ok, why = template_applies(hand, stub, "small_diameter")
+    span = wrap_span_m(hand, TEMPLATES["small_diameter"]) * 1000
+    assert not ok and "long enough" in why and f"{span:.0f} mm" in why and why.endswith(".")
+    with pytest.raises(GravError, match="shorter than the"):
+        grasp_from_template(hand, stub, "small_diameter")
+    assert template_applies(hand, get_object("cylinder:radius_mm=8,height_mm=120"), "small_diameter")[0]
+
+
 def test_like_keeps_the_pose_and_recloses_only_what_changed(hand):
     knife = get_object("knife")
     g = grasp_from_template(hand, knife, "index_finger_extension")
@@ -214,8 +260,6 @@ def _palm_share(hand, paths, templates):
     return rows, within
 
 
-@pytest.mark.xfail(strict=False, reason="issue 11 target (palm within 5 mm in >= 90 %): on the anatomical hand "
-                   "this sample reaches 17 of 19 (89 %); the templates' thumb pre-shapes need re-tuning")
 def test_palm_templates_on_a_sample_of_scans(hand, ycb_dir):
     paths = [ycb_dir / f"{n}.ply" for n in SAMPLE_SCANS if (ycb_dir / f"{n}.ply").exists()]
     rows, within = _palm_share(hand, paths, ("medium_wrap", "large_diameter", "small_diameter", "hook"))
@@ -237,17 +281,8 @@ def test_mug_scan_handle_is_found(ycb_dir):
     _check(g)
 
 
-#: Measured with bench/bench_templates.py on the 74 scans: small_diameter reaches 89 % (32 of 36);
-#: its four misses are refusals on parts too short for four fingers (the dice, a marbles scan,
-#: a wood block, the flat wrench), not palm gaps (docs/grasps.md).
-_PALM_TARGET_PARAMS = [
-    pytest.param(n, marks=pytest.mark.xfail(reason="89 % (32/36): short parts refused, see docs/grasps.md", strict=False))
-    if n == "small_diameter" else n for n in PALM_OPPOSITION
-]
-
-
 @pytest.mark.slow
-@pytest.mark.parametrize("template", _PALM_TARGET_PARAMS)
+@pytest.mark.parametrize("template", PALM_OPPOSITION)
 def test_palm_target_on_every_scan(hand, ycb_dir, template):
     """Target of issue 11: palm within 5 mm in at least 90 % of the scans where it applies."""
     rows, within = _palm_share(hand, sorted(ycb_dir.glob("*.ply")), (template,))

@@ -13,8 +13,12 @@ A template fixes, for one Feix grasp type:
   - Bracketed (optional) VF3 digits: Light Tool (5) lists an optional thumb; it rests adducted
     and free, as in every other palm grasp. Writing Tripod (20) lists an optional index; its
     pad does press on the pen, so it is grasping.
-  - Index Finger Extension (17) has VF2 = 3-5 and the index as VF3 lying along the tool; we
-    treat that extended index as free, since it is the finger a designer wants to move.
+  - Index Finger Extension (17) has VF2 = 3-5 and the index as VF3 without brackets: a
+    supporting digit that lies along the tool and presses on its back or side (Feix et al.
+    2016; the brackets of 5 and 20 mark the optional ones). It is grasping, as the YCB-Affordance
+    import's required digits say: the middle-little wrap the handle and the nearly straight
+    index closes at its MCP onto the tool. (Earlier versions left it free; a designer who wants
+    to move it frees it with ``roles``/``--free index``.)
   - Adduction Grip (23) is the one type whose VF1 is not the thumb: the part is held between
     the sides of the index and middle fingers, the thumb is not used (free).
 
@@ -120,6 +124,15 @@ class GraspTemplate:
     def free_fingers(self) -> tuple[str, ...]:
         return tuple(f for f in FINGERS if self.roles[f] == "free")
 
+    @property
+    def wrapping_fingers(self) -> tuple[str, ...]:
+        """Wraps and hooks: the grasping fingers that curl round the part (those without their
+        own path end in ``closed_deg``); empty for the other kinds."""
+        if self.kind not in ("wrap", "hook"):
+            return ()
+        return tuple(f for f in FINGERS[1:] if self.roles[f] == "grasping"
+                     and not any(k.startswith(f + "_") for k in self.closed_deg))
+
     def angles(self, which: str) -> np.ndarray:
         """(21,) radians of ``open_deg`` / ``closed_deg`` / ``rest_deg`` (missing = pre-shape)."""
         base = _vector(self.open_deg)
@@ -222,8 +235,11 @@ def _pad(name, num, feix, gtype, opp, thumb, vf2, vf3, grasping, closed_fingers,
 
 
 def _wrap(name, num, feix, thumb, vf2, vf3, grasping, ratio, size, desc, thumb_rest, kind="wrap", tilt=0.0,
-          spread=None, thumb_closed=None, free_fingers_rest=None, gtype="power"):
-    """A palm-opposition template (wrap or hook): palm onto the part, then the fingers close."""
+          spread=None, thumb_closed=None, free_fingers_rest=None, gtype="power", closed_fingers=None):
+    """A palm-opposition template (wrap or hook): palm onto the part, then the fingers close.
+
+    Grasping fingers curl round the part (MCP = ``ratio`` x PIP) unless ``closed_fingers``
+    gives their own path end (the extended index of type 17)."""
     opn = dict(_PALM_OPEN)
     if kind == "hook":
         opn.update(_thumb(0.0, 10.0, 0.0, 0.0))
@@ -234,14 +250,22 @@ def _wrap(name, num, feix, thumb, vf2, vf3, grasping, ratio, size, desc, thumb_r
         rest.update(free_fingers_rest)
     return GraspTemplate(
         name=name, feix_number=num, feix_name=feix, grasp_type=gtype, opposition="palm", thumb=thumb, vf2=vf2,
-        vf3=vf3, roles=_roles(grasping), kind=kind, open_deg=opn, closed_deg=dict(thumb_closed or {}),
+        vf3=vf3, roles=_roles(grasping), kind=kind, open_deg=opn, closed_deg={**(thumb_closed or {}), **(closed_fingers or {})},
         rest_deg=rest, mcp_pip_ratio=ratio, axis_tilt_deg=tilt, size_mm=size, description=desc,
     )
 
 
 def _make() -> dict[str, GraspTemplate]:
-    thumb_free_abd = _thumb(10.0, 60.0, 30.0, 30.0)
-    thumb_free_add = _thumb(5.0, 20.0, 20.0, 20.0)
+    # Free-thumb path ends of the palm types, for the anatomical thumb (CMC flexion across the
+    # palm, palmar abduction 0-55 deg, hand/model.py): the thumb closes from its approach pose
+    # (palmar-abducted or extended) towards these and stops where it meets the part. Adducted
+    # types end alongside the index (abduction 10), so the thumb rests on the part. Abducted
+    # types stay palmar-abducted at the 55 deg limit: a rest across the part's far side (CMC
+    # flexion 30) put the thumb on the part but, since the closing does not test finger against
+    # finger, into the curled index and middle on the pitcher handle (its free thumb's GraV
+    # was one point), so the free thumb of the abducted wraps still ends off the part.
+    thumb_free_abd = _thumb(10.0, 55.0, 30.0, 30.0)
+    thumb_free_add = _thumb(20.0, 10.0, 20.0, 20.0)
     t: list[GraspTemplate] = [
         # --- Palm opposition (VF1 = palm): wraps and the hook ----------------------------------
         _wrap("large_diameter", 1, "Large Diameter", "abducted", "2-5", "-", "IMRL", 0.55, (30, 110),
@@ -263,10 +287,10 @@ def _make() -> dict[str, GraspTemplate]:
         _wrap("hook", 15, "Fixed Hook", "adducted", "2-5", "-", "IMRL", 0.15, (6, 45),
               "index-little hooked round a handle by PIP and DIP flexion (MCP = 0.15 x PIP), the handle in the "
               "finger crease, thumb adducted and free", _thumb(0.0, 10.0, 10.0, 10.0), kind="hook"),
-        _wrap("index_finger_extension", 17, "Index Finger Extension", "adducted", "3-5", "2", "MRL", 0.8, (8, 40),
+        _wrap("index_finger_extension", 17, "Index Finger Extension", "adducted", "3-5", "2", "IMRL", 0.8, (8, 40),
               "knife grip: middle-little wrap a handle crossing the palm obliquely (50 deg), "
-              "index extended along the tool and free, thumb adducted and free",
-              _thumb(5.0, 30.0, 20.0, 20.0), tilt=50.0, free_fingers_rest=_fingers(10.0, 10.0, which="I")),
+              "the nearly straight index lies along the tool as a support (VF3), thumb adducted and free",
+              thumb_free_add, tilt=50.0, closed_fingers=_fingers(60.0, 15.0, which="I")),
         _wrap("palmar", 30, "Palmar", "adducted", "2-5", "-", "IMRL", 1.0, (5, 70),
               "flat part pressed against the palm by the fingers (MCP leads), thumb adducted and free", thumb_free_add),
         # --- Pad opposition (VF1 = thumb) ---------------------------------------------------------
