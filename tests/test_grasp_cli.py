@@ -30,7 +30,7 @@ def test_templates_list(capsys):
     assert len(rows) == 33 and sorted(r["feix_number"] for r in rows) == list(range(1, 34))
     assert by["parallel_extension"]["feix_number"] == 22 and by["ring"]["feix_number"] == 31
     assert by["hook"]["feix_number"] == 15 and by["lateral"]["type"] == "intermediate"
-    assert by["index_finger_extension"]["free"] == ["thumb"]  # the index is Feix's VF3 support
+    assert by["index_finger_extension"]["free"] == ["thumb", "index"]
     for r in rows:
         assert set(r) >= {"name", "feix_number", "type", "opposition", "grasping", "free"}
     assert main(["templates", "list"]) == 0

@@ -128,17 +128,19 @@ def test_templates_table():
         gtype, opp, thumb, vf2, vf3 = FEIX_TABLE[t.feix_number]
         assert (t.grasp_type, t.opposition, t.thumb, t.vf2, t.vf3) == (gtype, opp, thumb, vf2, vf3), t.name
         # roles from the VF columns: VF2 grasps; VF1 = thumb for pad/side (except 23); VF3 supports,
-        # with the documented exceptions (5: the optional thumb is free)
+        # with the documented exceptions (17: the extended index is free; 5: optional thumb free)
         want = _vf_digits(vf2) | _vf_digits(vf3)
         if opp != "palm" and t.feix_number != 23:
             want.add("thumb")
         if t.feix_number == 23:
             want = {"index", "middle"}
+        if t.feix_number == 17:
+            want.discard("index")
         if t.feix_number == 5:
             want.discard("thumb")
         assert set(t.grasping_fingers) == want, t.name
     assert get_template("fixed_hook").name == "hook" and get_template("17").name == "index_finger_extension"
-    assert TEMPLATES["index_finger_extension"].roles["index"] == "grasping"  # VF3 = 2, no brackets
+    assert TEMPLATES["index_finger_extension"].roles["index"] == "free"
     assert TEMPLATES["tip_pinch"].grasping_fingers == ("thumb", "index")
     assert TEMPLATES["tripod"].grasping_fingers == ("thumb", "index", "middle")
     for t in TEMPLATES.values():

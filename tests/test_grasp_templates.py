@@ -141,20 +141,6 @@ def test_free_thumb_of_a_wrap_rests_on_the_part(hand, name, obj):
     _check(g)
 
 
-def test_index_finger_extension_holds_with_the_extended_index(hand):
-    """Feix 17: VF3 = the index (no brackets): grasping, nearly straight along the knife."""
-    g = grasp_from_template(hand, get_object("knife"), "index_finger_extension")
-    assert g.grasping_fingers == ("index", "middle", "ring", "little") and g.free_fingers == ("thumb",)
-    sl = _sl("index")
-    pip, dip = np.degrees(g.angles[sl][2:])
-    assert g.contacts["index"]["contact_mm"] <= 2.0 and pip <= 30.0 and dip <= 40.0
-    # the ring and little wrap the handle (MCP and PIP well flexed), the index stays straighter
-    for f in ("ring", "little"):
-        mcp, _, pip_f, _ = np.degrees(g.angles[_sl(f)])
-        assert mcp > 45.0 and pip_f > 60.0 and pip_f > pip + 30.0, (f, mcp, pip_f)
-    _check(g)
-
-
 def test_a_part_too_short_for_the_wrapping_fingers_is_refused(hand):
     """A 20 mm long bar is as thin as a handle but too short for four fingers side by side."""
     from grav_design.grasp.auto import wrap_span_m

@@ -13,12 +13,8 @@ A template fixes, for one Feix grasp type:
   - Bracketed (optional) VF3 digits: Light Tool (5) lists an optional thumb; it rests adducted
     and free, as in every other palm grasp. Writing Tripod (20) lists an optional index; its
     pad does press on the pen, so it is grasping.
-  - Index Finger Extension (17) has VF2 = 3-5 and the index as VF3 without brackets: a
-    supporting digit that lies along the tool and presses on its back or side (Feix et al.
-    2016; the brackets of 5 and 20 mark the optional ones). It is grasping, as the YCB-Affordance
-    import's required digits say: the middle-little wrap the handle and the nearly straight
-    index closes at its MCP onto the tool. (Earlier versions left it free; a designer who wants
-    to move it frees it with ``roles``/``--free index``.)
+  - Index Finger Extension (17) has VF2 = 3-5 and the index as VF3 lying along the tool; we
+    treat that extended index as free, since it is the finger a designer wants to move.
   - Adduction Grip (23) is the one type whose VF1 is not the thumb: the part is held between
     the sides of the index and middle fingers, the thumb is not used (free).
 
@@ -287,10 +283,10 @@ def _make() -> dict[str, GraspTemplate]:
         _wrap("hook", 15, "Fixed Hook", "adducted", "2-5", "-", "IMRL", 0.15, (6, 45),
               "index-little hooked round a handle by PIP and DIP flexion (MCP = 0.15 x PIP), the handle in the "
               "finger crease, thumb adducted and free", _thumb(0.0, 10.0, 10.0, 10.0), kind="hook"),
-        _wrap("index_finger_extension", 17, "Index Finger Extension", "adducted", "3-5", "2", "IMRL", 0.8, (8, 40),
+        _wrap("index_finger_extension", 17, "Index Finger Extension", "adducted", "3-5", "2", "MRL", 0.8, (8, 40),
               "knife grip: middle-little wrap a handle crossing the palm obliquely (50 deg), "
-              "the nearly straight index lies along the tool as a support (VF3), thumb adducted and free",
-              thumb_free_add, tilt=50.0, closed_fingers=_fingers(60.0, 15.0, which="I")),
+              "index extended along the tool and free, thumb adducted and free",
+              thumb_free_add, tilt=50.0, free_fingers_rest=_fingers(10.0, 10.0, which="I")),
         _wrap("palmar", 30, "Palmar", "adducted", "2-5", "-", "IMRL", 1.0, (5, 70),
               "flat part pressed against the palm by the fingers (MCP leads), thumb adducted and free", thumb_free_add),
         # --- Pad opposition (VF1 = thumb) ---------------------------------------------------------
