@@ -40,8 +40,13 @@ def run_one(hand, obj, name):
     try:
         row["applies"], _ = template_applies(hand, obj, name)
         g = grasp_from_template(hand, obj, name)
-        row.update(ok=True, palm_mm=g.palm_contact["contact_mm"], slab_mm=g.palm_contact["slab_mm"],
-                   frame=g.placement.get("frame"), notes=g.notes)
+        row.update(
+            ok=True,
+            palm_mm=g.palm_contact["contact_mm"],
+            slab_mm=g.palm_contact["slab_mm"],
+            frame=g.placement.get("frame"),
+            notes=g.notes,
+        )
     except GravError as exc:
         msg = str(exc)
         row.update(ok=False, refusal=msg, sentence=("\n" not in msg and msg.endswith(".")))
@@ -58,8 +63,10 @@ def pct(v, q):
 def tables(rows, names):
     from grav_design.grasp.templates import TEMPLATES
 
-    print(f"\n{'palm-opposition template':<24}{'applies':>8}{'grasps':>7}{'palm med':>9}{'p90':>7}"
-          f"{'slab med':>9}{'p90':>7}{'<=5 mm':>8}{'share':>7}")
+    print(
+        f"\n{'palm-opposition template':<24}{'applies':>8}{'grasps':>7}{'palm med':>9}{'p90':>7}"
+        f"{'slab med':>9}{'p90':>7}{'<=5 mm':>8}{'share':>7}"
+    )
     for n in names:
         if TEMPLATES[n].opposition != "palm":
             continue
@@ -70,17 +77,23 @@ def tables(rows, names):
         slab = [x["slab_mm"] for x in ok]
         within = sum(1 for x in ok if x["palm_mm"] <= 5.0)
         share = within / len(app) if app else float("nan")
-        print(f"{n:<24}{len(app):>8}{len(ok):>7}{pct(palm, 50):>9.2f}{pct(palm, 90):>7.2f}"
-              f"{pct(slab, 50):>9.2f}{pct(slab, 90):>7.2f}{within:>8}{share:>7.0%}")
-    print(f"\n{'template':<24}{'Feix':>5}{'scans':>6}{'grasps':>7}{'refused':>8}{'not a sentence':>15}{'crashes':>8}{'median s':>9}")
+        print(
+            f"{n:<24}{len(app):>8}{len(ok):>7}{pct(palm, 50):>9.2f}{pct(palm, 90):>7.2f}"
+            f"{pct(slab, 50):>9.2f}{pct(slab, 90):>7.2f}{within:>8}{share:>7.0%}"
+        )
+    print(
+        f"\n{'template':<24}{'Feix':>5}{'scans':>6}{'grasps':>7}{'refused':>8}{'not a sentence':>15}{'crashes':>8}{'median s':>9}"
+    )
     for n in names:
         r = [x for x in rows if x["template"] == n]
         ok = sum(x["ok"] for x in r)
         ref = [x for x in r if "refusal" in x]
         bad = sum(1 for x in ref if not x["sentence"])
         crash = sum(1 for x in r if "crash" in x)
-        print(f"{n:<24}{TEMPLATES[n].feix_number:>5}{len(r):>6}{ok:>7}{len(ref):>8}{bad:>15}{crash:>8}"
-              f"{pct([x['seconds'] for x in r], 50):>9.2f}")
+        print(
+            f"{n:<24}{TEMPLATES[n].feix_number:>5}{len(r):>6}{ok:>7}{len(ref):>8}{bad:>15}{crash:>8}"
+            f"{pct([x['seconds'] for x in r], 50):>9.2f}"
+        )
     crashes = [x for x in rows if "crash" in x]
     for x in crashes[:10]:
         print(f"crash: {x['scan']} {x['template']}: {x['crash']}")
@@ -115,7 +128,7 @@ def main(argv=None) -> int:
             done.add((r["scan"], r["template"]))
     hand = get_hand("adult-male-50")
     t0 = time.perf_counter()
-    with (open(a.jsonl, "a") if a.jsonl else open(os.devnull, "w")) as log:
+    with open(a.jsonl, "a") if a.jsonl else open(os.devnull, "w") as log:
         for i, p in enumerate(scans):
             if all((p.stem, n) in done for n in names):
                 continue
@@ -129,8 +142,10 @@ def main(argv=None) -> int:
                 log.flush()
             print(f"[{i + 1}/{len(scans)}] {p.stem} ({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)
     load = os.getloadavg()
-    print(f"{len(scans)} scans x {len(names)} templates, hand adult-male-50, clearance 1 mm; "
-          f"load average {load[0]:.1f} {load[1]:.1f} {load[2]:.1f}")
+    print(
+        f"{len(scans)} scans x {len(names)} templates, hand adult-male-50, clearance 1 mm; "
+        f"load average {load[0]:.1f} {load[1]:.1f} {load[2]:.1f}"
+    )
     tables([r for r in rows if r["scan"] in {p.stem for p in scans}], names)
     return 0
 

@@ -62,8 +62,11 @@ def run(data, workers=2, records=None, hand=None):
     results = []
     for (_, idx, _), (rows, _) in zip(tasks, parts):
         for i, (status, payload) in zip(idx, rows):
-            results.append(Y.ImportResult(all_recs[i], status, None if status == "ok" else payload, None,
-                                          payload if status == "ok" else None))
+            results.append(
+                Y.ImportResult(
+                    all_recs[i], status, None if status == "ok" else payload, None, payload if status == "ok" else None
+                )
+            )
     results.sort(key=lambda r: r.record.index)
     return results, wall, sum(p[1] for p in parts)
 
@@ -89,22 +92,44 @@ def table(s: dict, wall: float, cpu: float, workers: int) -> str:
     pct = lambda v: f"{100.0 * v:.1f} %"  # noqa: E731
     rows = [
         ("records: imported / skipped (no scan) / failed", f"{s['ok']} / {s['skipped']} / {s['failed']}"),
-        ("joint error before closing, mm: median / p95 / max (16 joints x records)", d(s["joint_error_before_mm"], ("median", "p95", "max"))),
+        (
+            "joint error before closing, mm: median / p95 / max (16 joints x records)",
+            d(s["joint_error_before_mm"], ("median", "p95", "max")),
+        ),
         ("joint error after closing, mm: median / p95 / max", d(s["joint_error_after_mm"], ("median", "p95", "max"))),
         ("records with every required digit grasping (<= 5 mm)", pct(s["all_required_grasping"])),
         ("records with every required digit within 3 mm", pct(s["all_required_within_3mm"])),
         ("required-digit gap, mm: median / p95 / max", d(s["required_gap_mm"], ("median", "p95", "max"))),
-        ("required digits not touching (per digit)", ", ".join(f"{f} {n}" for f, n in sorted(s["unconfirmed_digits"].items())) or "none"),
-        ("reasons", "; ".join(f"{n} x {k}" for k, n in sorted(s["unconfirmed_reasons"].items(), key=lambda kv: -kv[1])) or "none"),
-        ("deepest penetration per record, mm: median / p95 / max", d(s["max_penetration_mm"], ("median", "p95", "max"))),
+        (
+            "required digits not touching (per digit)",
+            ", ".join(f"{f} {n}" for f, n in sorted(s["unconfirmed_digits"].items())) or "none",
+        ),
+        (
+            "reasons",
+            "; ".join(f"{n} x {k}" for k, n in sorted(s["unconfirmed_reasons"].items(), key=lambda kv: -kv[1]))
+            or "none",
+        ),
+        (
+            "deepest penetration per record, mm: median / p95 / max",
+            d(s["max_penetration_mm"], ("median", "p95", "max")),
+        ),
         (f"palm gap, palm-opposition grasps ({s['palm_records']}), mm: median / p95 — ours", d(s["palm_gap_mm"])),
         ("  — the annotation's own (posed MANO joints)", d(s["annotation_palm_gap_mm"])),
-        ("annotation: records with every required digit within 5 mm (joint centre - 8 mm)", pct(s["annotation_all_required_within_5mm"])),
-        ("annotation: worst required digit, mm: median / p90", d(s["annotation_worst_required_gap_mm"], ("median", "p90"))),
+        (
+            "annotation: records with every required digit within 5 mm (joint centre - 8 mm)",
+            pct(s["annotation_all_required_within_5mm"]),
+        ),
+        (
+            "annotation: worst required digit, mm: median / p90",
+            d(s["annotation_worst_required_gap_mm"], ("median", "p90")),
+        ),
         ("records whose wrist moved", f"{s['wrist_moved_records']} of {s['ok']}"),
         ("  wrist translation, mm: median / p95 / max", d(s["wrist_moved_mm"], ("median", "p95", "max"))),
         ("  wrist rotation, deg: median / p95 / max", d(s["wrist_rotated_deg"], ("median", "p95", "max"))),
-        ("largest joint-angle change per record, deg: median / p95 / max", d(s["max_angle_change_deg"], ("median", "p95", "max"))),
+        (
+            "largest joint-angle change per record, deg: median / p95 / max",
+            d(s["max_angle_change_deg"], ("median", "p95", "max")),
+        ),
         ("import time per record, s: median / p95", d(s["seconds_per_record"])),
         (f"wall time, s ({workers} worker(s))", f"{wall:.1f}"),
         ("CPU time of the workers, s", f"{cpu:.1f}"),

@@ -74,10 +74,14 @@ def compare_record(data_dir, rec, step: float) -> dict:
     ca, ct = _contacts(g), _contacts(t)
     va, vt = _volume(g, step), _volume(t, step)
     row.update(
-        volume_annotated_cm3=va, volume_template_cm3=vt, ratio=(vt / va if va > 0 else None),
-        same_contacts=ca == ct, jaccard=(len(ca & ct) / len(ca | ct) if ca | ct else 1.0),
+        volume_annotated_cm3=va,
+        volume_template_cm3=vt,
+        ratio=(vt / va if va > 0 else None),
+        same_contacts=ca == ct,
+        jaccard=(len(ca & ct) / len(ca | ct) if ca | ct else 1.0),
         same_free=set(g.free_fingers) == set(t.free_fingers),
-        palm_annotated_mm=float(g.palm_contact["distance_mm"]), palm_template_mm=float(t.palm_contact["distance_mm"]),
+        palm_annotated_mm=float(g.palm_contact["distance_mm"]),
+        palm_template_mm=float(t.palm_contact["distance_mm"]),
     )
     return row
 
@@ -95,8 +99,14 @@ def _object_job(args):
         except Y.MeshMissing:
             continue
         except GravError as exc:
-            out.append({"taxonomy": recs[i].taxonomy, "template": template_for(recs[i].taxonomy), "status": "import failed",
-                        "reason": str(exc)})
+            out.append(
+                {
+                    "taxonomy": recs[i].taxonomy,
+                    "template": template_for(recs[i].taxonomy),
+                    "status": "import failed",
+                    "reason": str(exc),
+                }
+            )
     return out
 
 
@@ -115,15 +125,25 @@ def table(rows: list[dict]) -> str:
         if refusals:
             status += f" ({sum(refusals.values())} refused)"
         med = lambda k: f"{np.median([r[k] for r in ok]):.1f}" if ok else "-"  # noqa: E731
-        return (f"| {label} | {', '.join(sorted(tpl)) or '-'} | {len(rs)} | {status} | "
-                + (f"{q[1]:.2f} ({q[0]:.2f}-{q[2]:.2f})" if q is not None else "-") + " | "
-                + (f"{100 * np.mean([r['same_contacts'] for r in ok]):.0f} % / {np.mean([r['jaccard'] for r in ok]):.2f}" if ok else "-")
-                + " | " + (f"{100 * np.mean([r['same_free'] for r in ok]):.0f} %" if ok else "-")
-                + f" | {med('palm_annotated_mm')} / {med('palm_template_mm')} |")
+        return (
+            f"| {label} | {', '.join(sorted(tpl)) or '-'} | {len(rs)} | {status} | "
+            + (f"{q[1]:.2f} ({q[0]:.2f}-{q[2]:.2f})" if q is not None else "-")
+            + " | "
+            + (
+                f"{100 * np.mean([r['same_contacts'] for r in ok]):.0f} % / {np.mean([r['jaccard'] for r in ok]):.2f}"
+                if ok
+                else "-"
+            )
+            + " | "
+            + (f"{100 * np.mean([r['same_free'] for r in ok]):.0f} %" if ok else "-")
+            + f" | {med('palm_annotated_mm')} / {med('palm_template_mm')} |"
+        )
 
-    out = ["| Feix type | template | records | template grasps | free-finger volume ratio template/annotated: median (quartiles) "
-           "| same contact digits / mean Jaccard | same free fingers | palm gap annotated / template, mm |",
-           "|---|---|---|---|---|---|---|---|"]
+    out = [
+        "| Feix type | template | records | template grasps | free-finger volume ratio template/annotated: median (quartiles) "
+        "| same contact digits / mean Jaccard | same free fingers | palm gap annotated / template, mm |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     by = {}
     for r in rows:
         by.setdefault(r["taxonomy"], []).append(r)
@@ -148,7 +168,9 @@ def main() -> int:
     rows = [r for p in parts for r in p]
     print(table(rows))
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    print(f"\n{len(rows)} records, step {a.step:g} deg, {time.perf_counter() - t0:.0f} s wall on {a.workers} worker(s), load {load:.1f}")
+    print(
+        f"\n{len(rows)} records, step {a.step:g} deg, {time.perf_counter() - t0:.0f} s wall on {a.workers} worker(s), load {load:.1f}"
+    )
     return 0
 
 

@@ -69,13 +69,22 @@ def test_builtin_objects_wrap_and_pinch(hand, name):
     """Every built-in object takes at least one power wrap and one pinch, and its default."""
     obj = get_object(name)
     ok = {"wrap": 0, "pinch": 0}
-    for kind, template in (("wrap", "medium_wrap"), ("wrap", "small_diameter"), ("wrap", "large_diameter"),
-                           ("pinch", "palmar_pinch"), ("pinch", "tip_pinch")):
+    for kind, template in (
+        ("wrap", "medium_wrap"),
+        ("wrap", "small_diameter"),
+        ("wrap", "large_diameter"),
+        ("pinch", "palmar_pinch"),
+        ("pinch", "tip_pinch"),
+    ):
         try:
             g = grasp_from_template(hand, obj, template)
         except GravError as exc:
-            assert "cannot reach" in str(exc) or "thin enough" in str(exc) or "too thick" in str(exc) \
+            assert (
+                "cannot reach" in str(exc)
+                or "thin enough" in str(exc)
+                or "too thick" in str(exc)
                 or "holds parts" in str(exc)
+            )
             continue
         _independent_check(g)
         ok[kind] += 1
@@ -97,8 +106,12 @@ def test_every_template_on_the_knife(hand):
         try:
             g = grasp_from_template(hand, knife, name)
         except GravError as exc:  # an infeasible pair must say why
-            assert "cannot reach" in str(exc) or "penetrat" in str(exc) or "thin enough" in str(exc) \
+            assert (
+                "cannot reach" in str(exc)
+                or "penetrat" in str(exc)
+                or "thin enough" in str(exc)
                 or "holds parts" in str(exc)
+            )
             refused[name] = str(exc)
             continue
         assert g.template == name

@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 
 import numpy as np
-import pytest
 
 from grav_design.cli import main
 from grav_design.grasp import from_hand_joints, load_grasp
@@ -54,9 +53,27 @@ def test_grasp_template_json_and_file(capsys, tmp_path):
 
 
 def test_grasp_roles_clearance_and_frame(capsys, tmp_path):
-    d = _json(capsys, ["grasp", "--object", "knife", "--template", "palmar_pinch", "--frame", "blade_pinch",
-                       "--clearance-mm", "2", "--free", "index", "--grasping", "middle,ring",
-                       "--out", str(tmp_path / "g.json"), "--json"])
+    d = _json(
+        capsys,
+        [
+            "grasp",
+            "--object",
+            "knife",
+            "--template",
+            "palmar_pinch",
+            "--frame",
+            "blade_pinch",
+            "--clearance-mm",
+            "2",
+            "--free",
+            "index",
+            "--grasping",
+            "middle,ring",
+            "--out",
+            str(tmp_path / "g.json"),
+            "--json",
+        ],
+    )
     roles = {f["finger"]: f["role"] for f in d["fingers"]}
     assert roles["index"] == "free" and roles["middle"] == "grasping" and roles["thumb"] == "grasping"
     assert d["placement"]["frame"] == "blade_pinch"
@@ -72,14 +89,40 @@ def test_grasp_from_joints_npy_and_json(capsys, tmp_path):
     pose[:3, 3] = [0.0, 0.25, 0.0]
     pts = hand.fk(q) @ pose[:3, :3].T + pose[:3, 3]
     np.save(tmp_path / "j.npy", from_hand_joints(pts, "openxr"))
-    d = _json(capsys, ["grasp", "--object", "knife", "--joints", str(tmp_path / "j.npy"), "--order", "openxr",
-                       "--out", str(tmp_path / "g.json"), "--json"])
+    d = _json(
+        capsys,
+        [
+            "grasp",
+            "--object",
+            "knife",
+            "--joints",
+            str(tmp_path / "j.npy"),
+            "--order",
+            "openxr",
+            "--out",
+            str(tmp_path / "g.json"),
+            "--json",
+        ],
+    )
     assert set(d["fit_residual_mm"]) == set(JOINTS)
     assert max(d["fit_residual_mm"].values()) < 0.01
-    (tmp_path / "j.json").write_text(json.dumps({"order": "mano", "units": "mm",
-                                                 "positions": (from_hand_joints(pts, "mano") * 1000).tolist()}))
-    d = _json(capsys, ["grasp", "--object", "knife", "--joints", str(tmp_path / "j.json"), "--fit-lengths",
-                       "--out", str(tmp_path / "g2.json"), "--json"])
+    (tmp_path / "j.json").write_text(
+        json.dumps({"order": "mano", "units": "mm", "positions": (from_hand_joints(pts, "mano") * 1000).tolist()})
+    )
+    d = _json(
+        capsys,
+        [
+            "grasp",
+            "--object",
+            "knife",
+            "--joints",
+            str(tmp_path / "j.json"),
+            "--fit-lengths",
+            "--out",
+            str(tmp_path / "g2.json"),
+            "--json",
+        ],
+    )
     assert max(d["fit_residual_mm"].values()) < 0.01
     g = load_grasp(tmp_path / "g2.json")
     np.testing.assert_allclose(g.angles, q, atol=np.radians(0.5))
@@ -88,8 +131,17 @@ def test_grasp_from_joints_npy_and_json(capsys, tmp_path):
 def test_grasp_from_angles_and_penetration(capsys, tmp_path):
     (tmp_path / "a.json").write_text(json.dumps({"angles_deg": {"index_MCP:flexion": 20}}))
     (tmp_path / "p.json").write_text(json.dumps({"position_mm": [-100, 0, 0], "rotation": np.eye(3).tolist()}))
-    args = ["grasp", "--object", "knife", "--angles", str(tmp_path / "a.json"), "--wrist-pose", str(tmp_path / "p.json"),
-            "--out", str(tmp_path / "g.json")]
+    args = [
+        "grasp",
+        "--object",
+        "knife",
+        "--angles",
+        str(tmp_path / "a.json"),
+        "--wrist-pose",
+        str(tmp_path / "p.json"),
+        "--out",
+        str(tmp_path / "g.json"),
+    ]
     _fail(capsys, args, "penetrates the object 'knife' by")
     d = _json(capsys, args + ["--back-off", "--json"])
     assert d["placement"]["back_off_mm"] > 0
@@ -101,36 +153,94 @@ def test_grasp_bad_input_sentences(capsys, tmp_path):
     _fail(capsys, ["grasp", "--object", "knife", "--template", "nope", "--out", out], "unknown grasp template 'nope'")
     _fail(capsys, ["grasp", "--object", "teapot", "--out", out], "unknown object 'teapot'")
     (tmp_path / "j.npy").write_bytes(b"garbage")
-    _fail(capsys, ["grasp", "--object", "knife", "--joints", str(tmp_path / "j.npy"), "--order", "mano", "--out", out],
-          "not a readable .npy array")
+    _fail(
+        capsys,
+        ["grasp", "--object", "knife", "--joints", str(tmp_path / "j.npy"), "--order", "mano", "--out", out],
+        "not a readable .npy array",
+    )
     np.save(tmp_path / "s.npy", np.full((21, 3), "a"))
-    _fail(capsys, ["grasp", "--object", "knife", "--joints", str(tmp_path / "s.npy"), "--order", "mano", "--out", out],
-          "a joint-position file holds plain numbers")
+    _fail(
+        capsys,
+        ["grasp", "--object", "knife", "--joints", str(tmp_path / "s.npy"), "--order", "mano", "--out", out],
+        "a joint-position file holds plain numbers",
+    )
     np.save(tmp_path / "k.npy", np.zeros((21, 3)))
-    _fail(capsys, ["grasp", "--object", "knife", "--joints", str(tmp_path / "k.npy"), "--out", out], "--joints needs --order")
-    _fail(capsys, ["grasp", "--object", "knife", "--joints", str(tmp_path / "k.npy"), "--order", "openxr", "--out", out],
-          "needs 26 points")
+    _fail(
+        capsys,
+        ["grasp", "--object", "knife", "--joints", str(tmp_path / "k.npy"), "--out", out],
+        "--joints needs --order",
+    )
+    _fail(
+        capsys,
+        ["grasp", "--object", "knife", "--joints", str(tmp_path / "k.npy"), "--order", "openxr", "--out", out],
+        "needs 26 points",
+    )
     (tmp_path / "p.json").write_text(json.dumps({"position_mm": [0, 0, 0]}))
-    _fail(capsys, ["grasp", "--object", "knife", "--wrist-pose", str(tmp_path / "p.json"), "--out", out],
-          "needs exactly one of 'rotation'")
+    _fail(
+        capsys,
+        ["grasp", "--object", "knife", "--wrist-pose", str(tmp_path / "p.json"), "--out", out],
+        "needs exactly one of 'rotation'",
+    )
     (tmp_path / "a.json").write_text(json.dumps({"index_PIP:twist": 3}))
     (tmp_path / "p2.json").write_text(json.dumps({"position_mm": [0, 300, 0], "rotation": np.eye(3).tolist()}))
-    _fail(capsys, ["grasp", "--object", "knife", "--angles", str(tmp_path / "a.json"), "--wrist-pose",
-                   str(tmp_path / "p2.json"), "--out", out], "unknown degree of freedom 'index_PIP:twist'")
+    _fail(
+        capsys,
+        [
+            "grasp",
+            "--object",
+            "knife",
+            "--angles",
+            str(tmp_path / "a.json"),
+            "--wrist-pose",
+            str(tmp_path / "p2.json"),
+            "--out",
+            out,
+        ],
+        "unknown degree of freedom 'index_PIP:twist'",
+    )
     _fail(capsys, ["grasp", "--object", "knife", "--free", "pinky", "--out", out], "unknown finger 'pinky'")
     before = (tmp_path / "a.json").read_text()
-    _fail(capsys, ["grasp", "--object", "knife", "--angles", str(tmp_path / "a.json"), "--wrist-pose",
-                   str(tmp_path / "p2.json"), "--out", str(tmp_path / "a.json")], "is the --angles file")
+    _fail(
+        capsys,
+        [
+            "grasp",
+            "--object",
+            "knife",
+            "--angles",
+            str(tmp_path / "a.json"),
+            "--wrist-pose",
+            str(tmp_path / "p2.json"),
+            "--out",
+            str(tmp_path / "a.json"),
+        ],
+        "is the --angles file",
+    )
     assert (tmp_path / "a.json").read_text() == before
 
 
 def test_grasp_from_ycb_affordance_record(capsys, tmp_path, ycb_affordance_dir, shared_data_dir):
     out = tmp_path / "g.json"
-    d = _json(capsys, ["grasp", "--ycb-affordance", "0", "--data", str(shared_data_dir), "--free", "index",
-                       "--out", str(out), "--json"])
+    d = _json(
+        capsys,
+        [
+            "grasp",
+            "--ycb-affordance",
+            "0",
+            "--data",
+            str(shared_data_dir),
+            "--free",
+            "index",
+            "--out",
+            str(out),
+            "--json",
+        ],
+    )
     assert [f["finger"] for f in d["fingers"]] == list(FINGERS)
     assert {f["finger"]: f["role"] for f in d["fingers"]}["index"] == "free"
     assert load_grasp(out).object.name == d["object"]
     _fail(capsys, ["grasp", "--ycb-affordance", "0", "--out", str(out)], "--ycb-affordance needs --data")
-    _fail(capsys, ["grasp", "--ycb-affordance", "0", "--data", str(shared_data_dir), "--object", "knife", "--out", str(out)],
-          "brings its own object")
+    _fail(
+        capsys,
+        ["grasp", "--ycb-affordance", "0", "--data", str(shared_data_dir), "--object", "knife", "--out", str(out)],
+        "brings its own object",
+    )

@@ -13,7 +13,6 @@ import trimesh
 from grav_design.errors import GravError
 from grav_design.grasp import (
     TEMPLATES,
-    Grasp,
     angles_from_dict,
     angles_to_dict,
     get_template,
@@ -72,7 +71,9 @@ def test_pose_formats():
     rot = {"rotation": [[0, -1, 0], [1, 0, 0], [0, 0, 1]]}
     m = pose_from_dict({"position_mm": [10, 20, 30], **rot})
     np.testing.assert_allclose(m[:3, 3], [0.01, 0.02, 0.03])
-    q = pose_from_dict({"position_mm": [10, 20, 30], "quaternion_wxyz": [math.cos(math.pi / 4), 0, 0, math.sin(math.pi / 4)]})
+    q = pose_from_dict(
+        {"position_mm": [10, 20, 30], "quaternion_wxyz": [math.cos(math.pi / 4), 0, 0, math.sin(math.pi / 4)]}
+    )
     e = pose_from_dict({"position_mm": [10, 20, 30], "euler_xyz_deg": [0, 0, 90]})
     np.testing.assert_allclose(q, m, atol=1e-12)
     np.testing.assert_allclose(e, m, atol=1e-12)
@@ -88,22 +89,38 @@ def test_pose_formats():
 #: Feix et al. 2016 [R37] as tabulated in hand-reference.md §6.2: number -> (type, opposition,
 #: thumb, VF2, VF3), written out here independently of the templates module.
 FEIX_TABLE = {
-    1: ("power", "palm", "abducted", "2-5", "-"), 2: ("power", "palm", "abducted", "2-5", "-"),
-    3: ("power", "palm", "abducted", "2-5", "-"), 4: ("power", "palm", "adducted", "2-5", "1"),
-    5: ("power", "palm", "adducted", "2-5", "(1)"), 6: ("precision", "pad", "abducted", "2-5", "-"),
-    7: ("precision", "pad", "abducted", "2-4", "-"), 8: ("precision", "pad", "abducted", "2-3", "-"),
-    9: ("precision", "pad", "abducted", "2", "-"), 10: ("power", "palm", "abducted", "2-5", "-"),
-    11: ("power", "palm", "abducted", "2-5", "-"), 12: ("precision", "pad", "abducted", "2-5", "-"),
-    13: ("precision", "pad", "abducted", "2-5", "-"), 14: ("precision", "pad", "abducted", "2-3", "-"),
-    15: ("power", "palm", "adducted", "2-5", "-"), 16: ("intermediate", "side", "adducted", "2", "-"),
-    17: ("power", "palm", "adducted", "3-5", "2"), 18: ("power", "pad", "abducted", "2-5", "-"),
-    19: ("power", "pad", "abducted", "2-5", "-"), 20: ("precision", "side", "abducted", "3", "(2)"),
-    21: ("intermediate", "side", "abducted", "3-4", "-"), 22: ("precision", "pad", "adducted", "2-5", "-"),
-    23: ("intermediate", "side", "abducted", "2", "-"), 24: ("precision", "pad", "abducted", "2", "-"),
-    25: ("intermediate", "side", "adducted", "3", "-"), 26: ("power", "pad", "abducted", "2-4", "-"),
-    27: ("precision", "pad", "abducted", "2-4", "-"), 28: ("power", "pad", "abducted", "2-3", "-"),
-    29: ("intermediate", "side", "adducted", "2", "-"), 30: ("power", "palm", "adducted", "2-5", "-"),
-    31: ("power", "pad", "abducted", "2", "-"), 32: ("intermediate", "side", "adducted", "2", "-"),
+    1: ("power", "palm", "abducted", "2-5", "-"),
+    2: ("power", "palm", "abducted", "2-5", "-"),
+    3: ("power", "palm", "abducted", "2-5", "-"),
+    4: ("power", "palm", "adducted", "2-5", "1"),
+    5: ("power", "palm", "adducted", "2-5", "(1)"),
+    6: ("precision", "pad", "abducted", "2-5", "-"),
+    7: ("precision", "pad", "abducted", "2-4", "-"),
+    8: ("precision", "pad", "abducted", "2-3", "-"),
+    9: ("precision", "pad", "abducted", "2", "-"),
+    10: ("power", "palm", "abducted", "2-5", "-"),
+    11: ("power", "palm", "abducted", "2-5", "-"),
+    12: ("precision", "pad", "abducted", "2-5", "-"),
+    13: ("precision", "pad", "abducted", "2-5", "-"),
+    14: ("precision", "pad", "abducted", "2-3", "-"),
+    15: ("power", "palm", "adducted", "2-5", "-"),
+    16: ("intermediate", "side", "adducted", "2", "-"),
+    17: ("power", "palm", "adducted", "3-5", "2"),
+    18: ("power", "pad", "abducted", "2-5", "-"),
+    19: ("power", "pad", "abducted", "2-5", "-"),
+    20: ("precision", "side", "abducted", "3", "(2)"),
+    21: ("intermediate", "side", "abducted", "3-4", "-"),
+    22: ("precision", "pad", "adducted", "2-5", "-"),
+    23: ("intermediate", "side", "abducted", "2", "-"),
+    24: ("precision", "pad", "abducted", "2", "-"),
+    25: ("intermediate", "side", "adducted", "3", "-"),
+    26: ("power", "pad", "abducted", "2-4", "-"),
+    27: ("precision", "pad", "abducted", "2-4", "-"),
+    28: ("power", "pad", "abducted", "2-3", "-"),
+    29: ("intermediate", "side", "adducted", "2", "-"),
+    30: ("power", "palm", "adducted", "2-5", "-"),
+    31: ("power", "pad", "abducted", "2", "-"),
+    32: ("intermediate", "side", "adducted", "2", "-"),
     33: ("precision", "pad", "abducted", "2", "-"),
 }
 DIGITS = dict(zip("12345", FINGERS))
@@ -118,8 +135,18 @@ def _vf_digits(col: str) -> set[str]:
 
 
 def test_templates_table():
-    old = {"large_diameter": 1, "small_diameter": 2, "medium_wrap": 3, "index_finger_extension": 17,
-           "tip_pinch": 24, "palmar_pinch": 9, "tripod": 14, "writing_tripod": 20, "lateral": 16, "hook": 15}
+    old = {
+        "large_diameter": 1,
+        "small_diameter": 2,
+        "medium_wrap": 3,
+        "index_finger_extension": 17,
+        "tip_pinch": 24,
+        "palmar_pinch": 9,
+        "tripod": 14,
+        "writing_tripod": 20,
+        "lateral": 16,
+        "hook": 15,
+    }
     for name, num in old.items():  # the ten names of earlier versions keep their meaning
         assert TEMPLATES[name].feix_number == num and get_template(str(num)).name == name
     assert len(TEMPLATES) == 33 and sorted(t.feix_number for t in TEMPLATES.values()) == list(range(1, 34))
@@ -181,8 +208,9 @@ def test_grasp_from_angles_checks_rom_and_names(hand):
 def test_grasp_json_round_trip_and_validation(hand, tmp_path):
     knife = __import__("grav_design.objects", fromlist=["get_object"]).get_object("knife")
     pose = _pose((0.0, 0.1, 0.0))
-    g = grasp_from_angles(hand, knife, {"index_MCP:flexion": 30, "thumb_CMC:abduction": 40}, pose,
-                          roles={f: "free" for f in FINGERS})
+    g = grasp_from_angles(
+        hand, knife, {"index_MCP:flexion": 30, "thumb_CMC:abduction": 40}, pose, roles={f: "free" for f in FINGERS}
+    )
     g = g.with_roles({"index": "grasping"})
     assert g.roles["index"] == "grasping" and "index" not in g.free_fingers
     path = g.save(tmp_path / "grasp.json")

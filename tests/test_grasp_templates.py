@@ -24,7 +24,14 @@ from grav_design.objects.loader import load_object
 
 #: Objects tried in order for each template; scans (when present) after the built-ins.
 CANDIDATES = ("knife", "box", "mug", "cylinder", "screwdriver")
-SAMPLE_SCANS = ("025_mug", "006_mustard_bottle", "048_hammer", "003_cracker_box", "011_banana", "043_phillips_screwdriver")
+SAMPLE_SCANS = (
+    "025_mug",
+    "006_mustard_bottle",
+    "048_hammer",
+    "003_cracker_box",
+    "011_banana",
+    "043_phillips_screwdriver",
+)
 
 
 @pytest.fixture(scope="module")
@@ -66,11 +73,17 @@ def test_every_template_holds_some_object(hand, name):
     pytest.fail(f"template {name} holds none of {CANDIDATES}")
 
 
-@pytest.mark.parametrize("obj_name, template, frame", [
-    ("knife", "medium_wrap", "handle"), ("power_drill", "medium_wrap", "handle"),
-    ("pitcher", "medium_wrap", "handle"), ("screwdriver", "large_diameter", "handle"),
-    ("hammer", "small_diameter", "handle"), ("mug", "hook", "handle"),
-])
+@pytest.mark.parametrize(
+    "obj_name, template, frame",
+    [
+        ("knife", "medium_wrap", "handle"),
+        ("power_drill", "medium_wrap", "handle"),
+        ("pitcher", "medium_wrap", "handle"),
+        ("screwdriver", "large_diameter", "handle"),
+        ("hammer", "small_diameter", "handle"),
+        ("mug", "hook", "handle"),
+    ],
+)
 def test_palm_opposition_brings_the_palm_onto_the_part(hand, obj_name, template, frame):
     g = grasp_from_template(hand, get_object(obj_name), template, frame=frame)
     _check(g)
@@ -79,12 +92,17 @@ def test_palm_opposition_brings_the_palm_onto_the_part(hand, obj_name, template,
 
 
 def test_palm_templates_are_the_palm_column():
-    assert set(PALM_OPPOSITION) == {t.name for t in TEMPLATES.values() if t.feix_number in (1, 2, 3, 4, 5, 10, 11, 15, 17, 30)}
+    assert set(PALM_OPPOSITION) == {
+        t.name for t in TEMPLATES.values() if t.feix_number in (1, 2, 3, 4, 5, 10, 11, 15, 17, 30)
+    }
 
 
 def test_refusals_are_sentences(hand):
-    for obj, tpl in (("fork", "large_diameter"), ("cylinder:radius_mm=90,height_mm=150", "small_diameter"),
-                     ("cylinder", "writing_tripod")):
+    for obj, tpl in (
+        ("fork", "large_diameter"),
+        ("cylinder:radius_mm=90,height_mm=150", "small_diameter"),
+        ("cylinder", "writing_tripod"),
+    ):
         with pytest.raises(GravError) as exc:
             grasp_from_template(hand, get_object(obj), tpl)
         msg = str(exc.value)
@@ -110,8 +128,23 @@ def test_handle_frames_find_the_builtin_handles_from_the_shape(name, frame):
 
 def test_grasp_json_reports_joints_palm_and_roles(capsys, tmp_path):
     out = tmp_path / "g.json"
-    assert main(["grasp", "--object", "pitcher", "--template", "medium_wrap", "--frame", "handle",
-                 "--out", str(out), "--json"]) == 0
+    assert (
+        main(
+            [
+                "grasp",
+                "--object",
+                "pitcher",
+                "--template",
+                "medium_wrap",
+                "--frame",
+                "handle",
+                "--out",
+                str(out),
+                "--json",
+            ]
+        )
+        == 0
+    )
     d = json.loads(capsys.readouterr().out)
     assert list(d["joints_mm"]) == list(MEDIAPIPE_ORDER)
     g = load_grasp(out)
@@ -131,8 +164,9 @@ def test_template_angles_lie_in_the_default_hands_range(hand):
             assert np.all(q >= hand.rom_min - 1e-9) and np.all(q <= hand.rom_max + 1e-9), (t.name, which)
 
 
-@pytest.mark.parametrize("name, obj", [("index_finger_extension", "knife"), ("light_tool", "knife"),
-                                       ("palmar", "screwdriver")])
+@pytest.mark.parametrize(
+    "name, obj", [("index_finger_extension", "knife"), ("light_tool", "knife"), ("palmar", "screwdriver")]
+)
 def test_free_thumb_of_a_wrap_rests_on_the_part(hand, name, obj):
     """The adducted free thumb closes from its approach pose towards its rest alongside the index
     and stops on the part, instead of ending in the air (the knife grip: 18.6 mm off before)."""
@@ -204,8 +238,10 @@ def test_cli_like(capsys, tmp_path):
     d = json.loads(capsys.readouterr().out)
     assert d["hand"] == "child-10" and d["placement"]["source"] == "like" and d["notes"]
     assert d["wrist_pose"] == load_grasp(g1).summary()["wrist_pose"]
-    for argv, match in ((["--like", str(g1), "--out", str(g2)], "--like needs --hand"),
-                        (["--like", str(g1), "--hand", "child-10", "--object", "knife", "--out", str(g2)], "drop --object")):
+    for argv, match in (
+        (["--like", str(g1), "--out", str(g2)], "--like needs --hand"),
+        (["--like", str(g1), "--hand", "child-10", "--object", "knife", "--out", str(g2)], "drop --object"),
+    ):
         assert main(["grasp", *argv]) == 2
         err = capsys.readouterr().err
         assert match in err and err.count("\n") == 1

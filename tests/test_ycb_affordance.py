@@ -36,10 +36,29 @@ def _synthetic_rest(hand=None) -> ManoRest:
     """A MANO-like rest hand made from our flat hand: its joints in a turned frame about J0."""
     hand = get_hand(hand)
     R = rotvec_to_matrix(np.array([0.3, -1.4, 0.2]))
-    ours = hand.joint_zero[[JOINTS.index(j) for j in (
-        "wrist", "index_MCP", "index_PIP", "index_DIP", "middle_MCP", "middle_PIP", "middle_DIP",
-        "little_MCP", "little_PIP", "little_DIP", "ring_MCP", "ring_PIP", "ring_DIP",
-        "thumb_CMC", "thumb_MCP", "thumb_IP")]]
+    ours = hand.joint_zero[
+        [
+            JOINTS.index(j)
+            for j in (
+                "wrist",
+                "index_MCP",
+                "index_PIP",
+                "index_DIP",
+                "middle_MCP",
+                "middle_PIP",
+                "middle_DIP",
+                "little_MCP",
+                "little_PIP",
+                "little_DIP",
+                "ring_MCP",
+                "ring_PIP",
+                "ring_DIP",
+                "thumb_CMC",
+                "thumb_MCP",
+                "thumb_IP",
+            )
+        ]
+    ]
     return ManoRest(MANO_J0 + ours @ R.T)
 
 
@@ -120,7 +139,9 @@ def test_mano_hand_has_manos_size():
     J = REST.joints
     assert hand.segment_length[("index", "proximal")] == pytest.approx(np.linalg.norm(J[2] - J[1]), abs=1e-12)
     assert hand.segment_length[("thumb", "metacarpal")] == pytest.approx(np.linalg.norm(J[14] - J[13]), abs=1e-12)
-    assert hand.segment_length[("little", "distal")] == pytest.approx(TIP_FACTOR * np.linalg.norm(J[9] - J[8]), abs=1e-12)
+    assert hand.segment_length[("little", "distal")] == pytest.approx(
+        TIP_FACTOR * np.linalg.norm(J[9] - J[8]), abs=1e-12
+    )
     # its flat hand's palm is MANO's rest palm (same distances between wrist and base joints)
     z = hand.joint_zero
     for ours, k in (("index_MCP", 1), ("little_MCP", 7), ("thumb_CMC", 13)):
@@ -150,7 +171,9 @@ def test_synthetic_round_trip(seed):
     hand = mano_hand(REST)
     rng = np.random.default_rng(seed)
     for _ in range(6):
-        a = rng.uniform(hand.rom_min + 0.1 * (hand.rom_max - hand.rom_min), hand.rom_max - 0.1 * (hand.rom_max - hand.rom_min))
+        a = rng.uniform(
+            hand.rom_min + 0.1 * (hand.rom_max - hand.rom_min), hand.rom_max - 0.1 * (hand.rom_max - hand.rom_min)
+        )
         w = _random_pose(rng)
         truth = hand.fk(a) @ w[:3, :3].T + w[:3, 3]
         pose, trans = positions_to_mano(REST, _mano_order(truth))  # what a record would hold
@@ -186,10 +209,32 @@ def test_required_digits_follow_the_feix_table():
 
 # --- a synthetic data folder -------------------------------------------------------------------------------
 def _write_rest(folder, rest: ManoRest):
-    (folder / "mano_rest_joints.json").write_text(json.dumps({
-        "order": ["wrist", "index1", "index2", "index3", "middle1", "middle2", "middle3", "little1", "little2",
-                  "little3", "ring1", "ring2", "ring3", "thumb1", "thumb2", "thumb3"],
-        "parents": list(rest.parents), "joints_m": rest.joints.tolist()}))
+    (folder / "mano_rest_joints.json").write_text(
+        json.dumps(
+            {
+                "order": [
+                    "wrist",
+                    "index1",
+                    "index2",
+                    "index3",
+                    "middle1",
+                    "middle2",
+                    "middle3",
+                    "little1",
+                    "little2",
+                    "little3",
+                    "ring1",
+                    "ring2",
+                    "ring3",
+                    "thumb1",
+                    "thumb2",
+                    "thumb3",
+                ],
+                "parents": list(rest.parents),
+                "joints_m": rest.joints.tolist(),
+            }
+        )
+    )
 
 
 @pytest.fixture(scope="module")
@@ -214,13 +259,34 @@ def synthetic_data(tmp_path_factory):
     lines = []
     for k, (g, tax) in enumerate(zip(grasps, (3, 16))):
         pose, trans = positions_to_mano(REST, _mano_order(g.joint_positions("object")))
-        lines.append({"file": f"data/grasps/obj_90_grasp_{k}.pickle", "ycb_id": "900_cylinder", "taxonomy": tax,
-                      "mano_pose": pose.tolist(), "mano_trans": trans.tolist()})
-    lines.append({"file": "data/grasps/obj_91_grasp_0.pickle", "ycb_id": "901_absent", "taxonomy": 1,
-                  "mano_pose": [0.0] * 48, "mano_trans": [0.0, 0.0, 0.0]})
+        lines.append(
+            {
+                "file": f"data/grasps/obj_90_grasp_{k}.pickle",
+                "ycb_id": "900_cylinder",
+                "taxonomy": tax,
+                "mano_pose": pose.tolist(),
+                "mano_trans": trans.tolist(),
+            }
+        )
+    lines.append(
+        {
+            "file": "data/grasps/obj_91_grasp_0.pickle",
+            "ycb_id": "901_absent",
+            "taxonomy": 1,
+            "mano_pose": [0.0] * 48,
+            "mano_trans": [0.0, 0.0, 0.0],
+        }
+    )
     far = np.array([0.5, 0.0, 0.0]) - REST.joints[0]  # the wrist 500 mm from the cylinder: nothing reaches
-    lines.append({"file": "data/grasps/obj_90_grasp_9.pickle", "ycb_id": "900_cylinder", "taxonomy": 9,
-                  "mano_pose": [0.0] * 48, "mano_trans": far.tolist()})
+    lines.append(
+        {
+            "file": "data/grasps/obj_90_grasp_9.pickle",
+            "ycb_id": "900_cylinder",
+            "taxonomy": 9,
+            "mano_pose": [0.0] * 48,
+            "mano_trans": far.tolist(),
+        }
+    )
     lines.append(dict(lines[0], file="data/grasps/obj_90_grasp_8.pickle", taxonomy=20))
     (root / "ycb_affordance" / "grasps.jsonl").write_text("".join(json.dumps(d) + "\n" for d in lines))
     return root, grasps
@@ -247,7 +313,9 @@ def test_bad_annotation_files_are_refused(tmp_path):
     with pytest.raises(GravError, match="holds no ycb_affordance"):
         Y.read_records(tmp_path)
     (tmp_path / "ycb_affordance").mkdir()
-    (tmp_path / "ycb_affordance" / "grasps.jsonl").write_text('{"file": "a", "ycb_id": "x", "taxonomy": 1, "mano_pose": [0, 1], "mano_trans": [0, 0, 0]}\n')
+    (tmp_path / "ycb_affordance" / "grasps.jsonl").write_text(
+        '{"file": "a", "ycb_id": "x", "taxonomy": 1, "mano_pose": [0, 1], "mano_trans": [0, 0, 0]}\n'
+    )
     with pytest.raises(GravError, match="48 finite mano_pose"):
         Y.read_records(tmp_path)
     (tmp_path / "ycb_affordance" / "grasps.jsonl").write_text("not json\n")
@@ -297,15 +365,19 @@ def test_role_rule_on_hand_written_records(synthetic_data):
     assert not m["wrist_moved"] and m["wrist_moved_mm"] == 0.0 and not any("wrist moved" in n for n in g.notes)
     tried = g.placement["import"]["wrist_move_tried_mm"]
     assert 0.0 < tried <= math.sqrt(3) * Y.MAX_TRANSLATION_M * 1000 + 1e-6
-    assert all("moving the wrist would not bring it onto the object either" in r and f"{tried:.1f} mm" in r
-               for r in m["unconfirmed"].values())
+    assert all(
+        "moving the wrist would not bring it onto the object either" in r and f"{tried:.1f} mm" in r
+        for r in m["unconfirmed"].values()
+    )
 
     # record 4: record 0's wrap labelled writing tripod: thumb + middle required, the index
     # optional (grasping only if it touches), ring and little free although they touch
     g4, m4 = Y.ycb_affordance_grasp(None, root, 4)
     dist, caps, _ = hand_clearance(g4.hand, g4.object, g4.wrist_pose, g4.angles)
-    touch = {f: float(dist[(caps.finger == f) & ~((caps.finger == "thumb") & (caps.segment == "metacarpal"))].min())
-             for f in g4.roles}
+    touch = {
+        f: float(dist[(caps.finger == f) & ~((caps.finger == "thumb") & (caps.segment == "metacarpal"))].min())
+        for f in g4.roles
+    }
     assert g4.roles["thumb"] == g4.roles["middle"] == "grasping"
     assert g4.roles["index"] == ("grasping" if touch["index"] <= Y.TOUCH_M else "free")
     assert g4.roles["ring"] == g4.roles["little"] == "free"
@@ -363,7 +435,9 @@ def test_missing_rest_joints_is_one_sentence(synthetic_data, tmp_path):
     (tmp_path / "d" / "ycb_affordance" / "mano_rest_joints.json").unlink()
     with pytest.raises(GravError, match="mano_rest_joints.json is absent"):
         Y.load_ycb_affordance_record(tmp_path / "d", 0)
-    (tmp_path / "d" / "ycb_affordance" / "mano_rest_joints.json").write_text('{"parents": [0], "joints_m": [[0, 0, 0]]}')
+    (tmp_path / "d" / "ycb_affordance" / "mano_rest_joints.json").write_text(
+        '{"parents": [0], "joints_m": [[0, 0, 0]]}'
+    )
     with pytest.raises(GravError, match="16 finite"):
         Y.load_ycb_affordance_record(tmp_path / "d", 0)
 
@@ -380,8 +454,23 @@ def test_grasp_command_json(synthetic_data, tmp_path, capsys):
     assert all({"role", "contact_mm", "penetration_mm"} <= set(f) for f in printed["fingers"])
     assert "fit_residual_mm" in printed and out.is_file()
     assert printed["hand"] == "mano-adult-male-50"  # the default: our hand at MANO's size
-    assert main(["grasp", "--ycb-affordance", "0", "--data", str(root), "--hand", "adult-female-5",
-                 "--out", str(tmp_path / "r.json"), "--json"]) == 0
+    assert (
+        main(
+            [
+                "grasp",
+                "--ycb-affordance",
+                "0",
+                "--data",
+                str(root),
+                "--hand",
+                "adult-female-5",
+                "--out",
+                str(tmp_path / "r.json"),
+                "--json",
+            ]
+        )
+        == 0
+    )
     assert json.loads(capsys.readouterr().out)["hand"] == "adult-female-5"  # retargeted
     assert main(["grasp", "--ycb-affordance", "2", "--data", str(root), "--out", str(tmp_path / "x.json")]) == 2
     assert "skipped record 2" in capsys.readouterr().err
@@ -395,7 +484,19 @@ def test_dataset_command_and_resume(synthetic_data, tmp_path):
 
     root, _ = synthetic_data
     out = tmp_path / "ds"
-    args = ["dataset", "ycb-affordance", "--data", str(root), "--out", str(out), "--step", "15", "--limit", "3", "--json"]
+    args = [
+        "dataset",
+        "ycb-affordance",
+        "--data",
+        str(root),
+        "--out",
+        str(out),
+        "--step",
+        "15",
+        "--limit",
+        "3",
+        "--json",
+    ]
     assert main(args) == 0
     rows = list(csv.DictReader(open(out / "manifest.csv")))
     assert [r["status"] for r in rows] == ["ok", "ok", "skipped"]
@@ -417,10 +518,14 @@ def test_dataset_command_and_resume(synthetic_data, tmp_path):
     assert rep["summary"]["reused"] == 3 and rep["summary"]["computed"] == 0
     assert [r["run"] for r in rep["rows"]] == ["reused"] * 3
     assert [r["status"] for r in rep["rows"]] == ["ok", "ok", "skipped"]
-    assert rep["rows"][0]["free_fingers"] == rows[0]["free_fingers"] and rep["rows"][0]["volume_cm3"] == float(rows[0]["volume_cm3"])
+    assert rep["rows"][0]["free_fingers"] == rows[0]["free_fingers"] and rep["rows"][0]["volume_cm3"] == float(
+        rows[0]["volume_cm3"]
+    )
     assert (out / rows[0]["grav"]).stat().st_mtime_ns == first
     # another step is another dataset: recomputed
-    assert main(["dataset", "ycb-affordance", "--data", str(root), "--out", str(out), "--step", "20", "--limit", "1"]) == 0
+    assert (
+        main(["dataset", "ycb-affordance", "--data", str(root), "--out", str(out), "--step", "20", "--limit", "1"]) == 0
+    )
 
 
 def test_dataset_command_bad_input(tmp_path, capsys):
@@ -435,6 +540,11 @@ def test_dataset_command_bad_scheduler_leaves_no_folder(synthetic_data, tmp_path
     from grav_design.cli import main
 
     out = tmp_path / "o"
-    assert main(["dataset", "ycb-affordance", "--data", str(synthetic_data), "--out", str(out), "--scheduler", "localhost"]) == 2
+    assert (
+        main(
+            ["dataset", "ycb-affordance", "--data", str(synthetic_data), "--out", str(out), "--scheduler", "localhost"]
+        )
+        == 2
+    )
     assert "must look like tcp://host:8786" in capsys.readouterr().err
     assert not out.exists()

@@ -34,16 +34,22 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Iterable, Sequence
+from typing import Any
 
 import numpy as np
 
 from grav_design.errors import GravError
-from grav_design.hand.names import DOFS, FINGER_DOFS, FINGERS, SEGMENTS, JOINTS
 from grav_design.grasp.contact import collider_for, transform_points
-from grav_design.grasp.core import (Grasp, check_pose, check_roles, compute_contacts, deepest_penetration_m,
-                                    penetration_error)
+from grav_design.grasp.core import (
+    Grasp,
+    check_pose,
+    check_roles,
+    compute_contacts,
+    deepest_penetration_m,
+    penetration_error,
+)
 from grav_design.grasp.templates import DIP_PIP_RATIO, GraspTemplate, get_template
+from grav_design.hand.names import DOFS, FINGER_DOFS, FINGERS, JOINTS, SEGMENTS
 
 #: Largest pinch aperture tried, metres (thicker parts are not pinched).
 MAX_PINCH_M = 0.10
@@ -86,8 +92,9 @@ class FingerClose:
     iterations: int
 
 
-def close_finger(hand, obj, pose, finger, q_open, q_end, clearance_m=0.001, staged=True, max_iter=4000,
-                 q_more=None) -> FingerClose:
+def close_finger(
+    hand, obj, pose, finger, q_open, q_end, clearance_m=0.001, staged=True, max_iter=4000, q_more=None
+) -> FingerClose:
     """Move one digit from ``q_open`` towards ``q_end`` until it is within the clearance.
 
     Parameters
@@ -300,8 +307,11 @@ PALM_TRIALS = 8
 #: extended at all three joints and abducted 40 deg: held out beside a part narrower than
 #: the palm (the anatomical thumb lies palmar of the palm plane even adducted, so on such a
 #: part the adducted thumb lands on the part before the palm does).
-THUMB_APPROACH_DEG = {"abducted": (0.0, 55.0, 0.0, 0.0, 0.0), "extended": (-20.0, 0.0, 0.0, 0.0, 0.0),
-                      "radial": (-25.0, 40.0, -10.0, 0.0, -10.0)}
+THUMB_APPROACH_DEG = {
+    "abducted": (0.0, 55.0, 0.0, 0.0, 0.0),
+    "extended": (-20.0, 0.0, 0.0, 0.0, 0.0),
+    "radial": (-25.0, 40.0, -10.0, 0.0, -10.0),
+}
 
 
 def palm_approach(hand, obj, pose, angles, direction, p_h, width, clearance_m, z_range, thumb_first="abducted"):
@@ -354,8 +364,17 @@ def palm_approach(hand, obj, pose, angles, direction, p_h, width, clearance_m, z
     if best is None:
         return None, None, "no clear approach"
     p, q, (dz, tilt, travel, name), gap = best
-    return p, q, {"palm_gap_mm": round(gap * 1000, 3), "slide_mm": round(dz * 1000, 3),
-                  "tilt_deg": round(math.degrees(tilt), 3), "travel_mm": round(travel * 1000, 3), "thumb": name}
+    return (
+        p,
+        q,
+        {
+            "palm_gap_mm": round(gap * 1000, 3),
+            "slide_mm": round(dz * 1000, 3),
+            "tilt_deg": round(math.degrees(tilt), 3),
+            "travel_mm": round(travel * 1000, 3),
+            "thumb": name,
+        },
+    )
 
 
 # --- template paths ---------------------------------------------------------------------------
@@ -368,7 +387,11 @@ def template_paths(hand, template: GraspTemplate, roles: dict[str, str], thumb_c
     for f in FINGERS:
         sl = FINGER_DOFS[f]
         if roles[f] == "grasping":
-            if template.kind in ("wrap", "hook") and f != "thumb" and not any(k.startswith(f + "_") for k in template.closed_deg):
+            if (
+                template.kind in ("wrap", "hook")
+                and f != "thumb"
+                and not any(k.startswith(f + "_") for k in template.closed_deg)
+            ):
                 i0 = sl.start
                 pip_hi = hand.rom_max[i0 + 2]
                 q_end[i0] = min(template.mcp_pip_ratio * pip_hi, hand.rom_max[i0])
@@ -394,7 +417,9 @@ def _z_mcp(hand) -> float:
     return float(mcps[:, 2].mean())
 
 
-def _wrap_point(hand, template: GraspTemplate, width: float, clearance: float, along_m: float | None = None) -> np.ndarray:
+def _wrap_point(
+    hand, template: GraspTemplate, width: float, clearance: float, along_m: float | None = None
+) -> np.ndarray:
     """Hand-frame point where the part's centre line goes for a wrap or hook.
 
     ``width`` is the part's thickness along the approach (palm to far side), ``along_m`` its
@@ -505,8 +530,9 @@ def solve_thumb(hand, target: np.ndarray, q_start: np.ndarray, element: str = "p
     return q
 
 
-def local_thickness(col, origin: np.ndarray, direction: np.ndarray, reach_m: float = 0.08, step_m: float = 0.0005,
-                    span: bool = False):
+def local_thickness(
+    col, origin: np.ndarray, direction: np.ndarray, reach_m: float = 0.08, step_m: float = 0.0005, span: bool = False
+):
     """Thickness of the material along a line through ``origin`` and the middle of that run.
 
     One ray with all its surface crossings (inside runs between crossings; the two ends are
@@ -590,13 +616,19 @@ def _finish(hand, obj, template, roles, pose, q_open, q_end, clearance_m, placem
     if missing:
         txt = ", ".join(f"{f} ({results[f].distance * 1000:.1f} mm)" for f in missing)
         notes.append(f"cannot reach the surface within the range of motion: {txt}")
-    g = Grasp(hand, obj, pose, angles, roles, template.name, contacts, placement=placement, notes=notes, palm_contact=palm)
+    g = Grasp(
+        hand, obj, pose, angles, roles, template.name, contacts, placement=placement, notes=notes, palm_contact=palm
+    )
     if worst_pen > 0:
         return _Attempt(False, g, f"the closed hand penetrates by {worst_pen:.2f} mm", math.inf)
     if missing and require_all:
-        return _Attempt(False, g, f"with template '{template.name}' at {placement.get('frame') or 'the given pose'} "
-                                  f"these grasping digits cannot reach the surface within their range of motion: {txt}",
-                        sum(results[f].distance for f in missing))
+        return _Attempt(
+            False,
+            g,
+            f"with template '{template.name}' at {placement.get('frame') or 'the given pose'} "
+            f"these grasping digits cannot reach the surface within their range of motion: {txt}",
+            sum(results[f].distance for f in missing),
+        )
     return _Attempt(True, g, "", 0.0)
 
 
@@ -744,10 +776,18 @@ def _pinch_candidates(hand, obj, template, frame):
                 mass = float(np.mean((samples - centre) @ p_dir > 0.0))  # object on the palm side
                 cands.append((mass, p_dir))
         cands.sort(key=lambda x: x[0])
-        for mass, p_dir in cands:
+        for _mass, p_dir in cands:
             for osign in (1.0, -1.0):
                 pose = _pose_from_vectors(p_h, o_h, a_h, centre, osign * d, p_dir)
-                out.append((pose, p_dir, f"opposition along the frame {name} ({th * 1000:.1f} mm thick), palm side {np.round(p_dir, 3).tolist()}", tq, th))
+                out.append(
+                    (
+                        pose,
+                        p_dir,
+                        f"opposition along the frame {name} ({th * 1000:.1f} mm thick), palm side {np.round(p_dir, 3).tolist()}",
+                        tq,
+                        th,
+                    )
+                )
     return out
 
 
@@ -803,17 +843,30 @@ def template_applies(hand, obj, template, frame=None, clearance_m=0.001) -> tupl
         short += [run for _, run in sized]
         seen += [w for w, _ in rows]
     if short:
-        return False, (f"'{obj.name}' has no part long enough for '{tpl.name}': its wrapping fingers need "
-                       f"{span * 1000:.0f} mm along the part, and the parts of the right thickness run at most "
-                       f"{max(short) * 1000:.0f} mm.")
+        return False, (
+            f"'{obj.name}' has no part long enough for '{tpl.name}': its wrapping fingers need "
+            f"{span * 1000:.0f} mm along the part, and the parts of the right thickness run at most "
+            f"{max(short) * 1000:.0f} mm."
+        )
     if not seen:
         return False, f"'{obj.name}' has no part that '{tpl.name}' could be placed on."
-    return False, (f"'{obj.name}' has no part {lo:g}-{hi:g} mm thick for '{tpl.name}' (its parts measure "
-                   f"{min(seen) * 1000:.0f}-{max(seen) * 1000:.0f} mm at its grasp frames).")
+    return False, (
+        f"'{obj.name}' has no part {lo:g}-{hi:g} mm thick for '{tpl.name}' (its parts measure "
+        f"{min(seen) * 1000:.0f}-{max(seen) * 1000:.0f} mm at its grasp frames)."
+    )
 
 
-def grasp_from_template(hand, obj, template=None, frame=None, wrist_pose=None, clearance_m=0.001,
-                        roles=None, back_off=False, require_all=True) -> Grasp:
+def grasp_from_template(
+    hand,
+    obj,
+    template=None,
+    frame=None,
+    wrist_pose=None,
+    clearance_m=0.001,
+    roles=None,
+    back_off=False,
+    require_all=True,
+) -> Grasp:
     """Automatic grasp: place a Feix template, back off, seat, close the digits.
 
     Parameters
@@ -884,7 +937,9 @@ def grasp_from_template(hand, obj, template=None, frame=None, wrist_pose=None, c
         if _hand_distance(hand, col, pose, q_open) <= 0:
             if not back_off:
                 msg = penetration_error(hand, obj, pose, q_open)
-                raise GravError(msg.replace("in this grasp pose", "in the template's pre-shape at the given wrist pose"))
+                raise GravError(
+                    msg.replace("in this grasp pose", "in the template's pre-shape at the given wrist pose")
+                )
             pose2, s = _back_off(hand, col, pose, q_open, pose[:3, 1])
             if pose2 is None:
                 raise GravError("the hand still penetrates the object after backing off 350 mm along its dorsal axis.")
@@ -903,13 +958,15 @@ def grasp_from_template(hand, obj, template=None, frame=None, wrist_pose=None, c
         pairs = [(f, tpl) for f in sorted(frames, key=lambda f: rank[id(f)])]
     else:
         for f in frames:
-            for name in (f.templates or ("medium_wrap",)):
+            for name in f.templates or ("medium_wrap",):
                 pairs.append((f, get_template(name)))
     failures: list[tuple[float, str]] = []
     palm_best: Grasp | None = None
     for fr, tpl in pairs:
         if not _frame_suits(fr, tpl, frame is not None):
-            failures.append((3e6, f"frame '{fr.name}' is a {fr.kind} (a point to pinch), not a part to hold in the palm"))
+            failures.append(
+                (3e6, f"frame '{fr.name}' is a {fr.kind} (a point to pinch), not a part to hold in the palm")
+            )
             continue
         rl = check_roles(roles, dict(tpl.roles))
         if tpl.kind in ("wrap", "hook"):
@@ -917,12 +974,22 @@ def grasp_from_template(hand, obj, template=None, frame=None, wrist_pose=None, c
             cands, wraps = [], _wrap_candidates(hand, obj, tpl, fr, clearance_m)
             for p, d, lab, w, run in wraps:
                 if run < span and tpl.size_mm[0] <= w * 1000 <= tpl.size_mm[1]:
-                    failures.append((2e6, f"the part at frame '{fr.name}' runs {run * 1000:.0f} mm along its axis ({lab}), "
-                                          f"shorter than the {span * 1000:.0f} mm the wrapping fingers of '{tpl.name}' need"))
+                    failures.append(
+                        (
+                            2e6,
+                            f"the part at frame '{fr.name}' runs {run * 1000:.0f} mm along its axis ({lab}), "
+                            f"shorter than the {span * 1000:.0f} mm the wrapping fingers of '{tpl.name}' need",
+                        )
+                    )
                     continue
                 cands.append((p, d, lab, None, w))
             if not wraps:
-                failures.append((math.inf, f"the part at frame '{fr.name}' is too thick to wrap (over {MAX_WRAP_M * 1000:.0f} mm on every side)"))
+                failures.append(
+                    (
+                        math.inf,
+                        f"the part at frame '{fr.name}' is too thick to wrap (over {MAX_WRAP_M * 1000:.0f} mm on every side)",
+                    )
+                )
         else:
             cands = _pinch_candidates(hand, obj, tpl, fr)
             if not cands:
@@ -930,8 +997,13 @@ def grasp_from_template(hand, obj, template=None, frame=None, wrist_pose=None, c
         lo_mm, hi_mm = tpl.size_mm
         for pose, direction, label, thumb_closed, width in cands:
             if not (lo_mm <= width * 1000 <= hi_mm):
-                failures.append((2e6, f"the part at frame '{fr.name}' is {width * 1000:.0f} mm thick ({label}), "
-                                      f"and '{tpl.name}' holds parts {lo_mm:g}-{hi_mm:g} mm thick"))
+                failures.append(
+                    (
+                        2e6,
+                        f"the part at frame '{fr.name}' is {width * 1000:.0f} mm thick ({label}), "
+                        f"and '{tpl.name}' holds parts {lo_mm:g}-{hi_mm:g} mm thick",
+                    )
+                )
                 continue
             q_open, q_end = template_paths(hand, tpl, rl, thumb_closed)
             holding = [f for f in FINGERS if rl[f] == "grasping"]
@@ -957,14 +1029,29 @@ def grasp_from_template(hand, obj, template=None, frame=None, wrist_pose=None, c
                 z_mcp = _z_mcp(hand)
                 z_range = (0.25 * z_mcp, 1.0 * z_mcp) if tpl.kind == "wrap" else (0.75 * z_mcp, 1.15 * z_mcp)
                 p_h = _wrap_point(hand, tpl, width, clearance_m)
-                pose_b, q_open, info = palm_approach(hand, obj, pose, q_open, direction, p_h, width, clearance_m,
-                                                     z_range, "abducted" if tpl.thumb == "abducted" else "extended")
+                pose_b, q_open, info = palm_approach(
+                    hand,
+                    obj,
+                    pose,
+                    q_open,
+                    direction,
+                    p_h,
+                    width,
+                    clearance_m,
+                    z_range,
+                    "abducted" if tpl.thumb == "abducted" else "extended",
+                )
                 if pose_b is None:
                     failures.append((math.inf, f"no clear placement at frame '{fr.name}' ({label})"))
                     continue
-                placement.update(back_off_mm=0.0, seat_mm=info["travel_mm"], palm_slide_mm=info["slide_mm"],
-                                 palm_tilt_deg=info["tilt_deg"], palm_gap_before_closing_mm=info["palm_gap_mm"],
-                                 thumb_approach=info["thumb"])
+                placement.update(
+                    back_off_mm=0.0,
+                    seat_mm=info["travel_mm"],
+                    palm_slide_mm=info["slide_mm"],
+                    palm_tilt_deg=info["tilt_deg"],
+                    palm_gap_before_closing_mm=info["palm_gap_mm"],
+                    thumb_approach=info["thumb"],
+                )
                 att = _finish(hand, obj, tpl, rl, pose_b, q_open, q_end, clearance_m, placement, require_all)
                 if att.ok:
                     gap = att.grasp.palm_contact["contact_mm"]
@@ -972,7 +1059,9 @@ def grasp_from_template(hand, obj, template=None, frame=None, wrist_pose=None, c
                         return att.grasp
                     if palm_best is None or gap < palm_best.palm_contact["contact_mm"]:
                         palm_best = att.grasp
-                    failures.append((1e6 + gap, f"the palm stays {gap:.1f} mm off the part at frame '{fr.name}' ({label})"))
+                    failures.append(
+                        (1e6 + gap, f"the palm stays {gap:.1f} mm off the part at frame '{fr.name}' ({label})")
+                    )
                     continue
                 failures.append((att.score, att.reason))
                 continue
@@ -982,8 +1071,10 @@ def grasp_from_template(hand, obj, template=None, frame=None, wrist_pose=None, c
             failures.append((att.score, att.reason))
     if palm_best is not None:
         gap = palm_best.palm_contact["contact_mm"]
-        palm_best.notes.append(f"the palm could not be brought within {PALM_TOUCH_MM:g} mm of the object "
-                               f"(it stays {gap:.1f} mm off); the closest placement is kept")
+        palm_best.notes.append(
+            f"the palm could not be brought within {PALM_TOUCH_MM:g} mm of the object "
+            f"(it stays {gap:.1f} mm off); the closest placement is kept"
+        )
         return palm_best
     if not failures:
         raise GravError(f"object '{obj.name}' offers no grasp frame for this request.")
@@ -1057,8 +1148,10 @@ def grasp_like(grasp: Grasp, hand, clearance_m: float = 0.001) -> Grasp:
     q0 = np.array(grasp.angles, float)
     q = hand.clip_to_rom(q0)
     changes: list[str] = []
-    clipped = [f"{DOFS[i]} {math.degrees(q0[i]):.1f} -> {math.degrees(q[i]):.1f} deg"
-               for i in np.flatnonzero(np.abs(q - q0) > 1e-9)]
+    clipped = [
+        f"{DOFS[i]} {math.degrees(q0[i]):.1f} -> {math.degrees(q[i]):.1f} deg"
+        for i in np.flatnonzero(np.abs(q - q0) > 1e-9)
+    ]
     if clipped:
         changes.append("clipped to the new hand's range of motion: " + ", ".join(clipped))
     # the palm first: back off along the dorsal axis when it penetrates
@@ -1082,11 +1175,15 @@ def grasp_like(grasp: Grasp, hand, clearance_m: float = 0.001) -> Grasp:
         if d.min() <= 0:
             qn, frac = _open_until_clear(hand, col, pose, f, q[sl])
             if qn is None:
-                raise GravError(f"the {f} of the new hand penetrates the object by {-d.min() * 1000:.2f} mm "
-                                "even straightened; this pose cannot be kept.")
+                raise GravError(
+                    f"the {f} of the new hand penetrates the object by {-d.min() * 1000:.2f} mm "
+                    "even straightened; this pose cannot be kept."
+                )
             q[sl] = qn
-            changes.append(f"{f}: penetrated by {-d.min() * 1000:.2f} mm, straightened by "
-                           f"{math.degrees(float(np.abs(qn - start).sum())):.1f} deg in total to clear it")
+            changes.append(
+                f"{f}: penetrated by {-d.min() * 1000:.2f} mm, straightened by "
+                f"{math.degrees(float(np.abs(qn - start).sum())):.1f} deg in total to clear it"
+            )
             d = col.capsule_distances(*_finger_caps(hand, f, q[sl], pose)[:3], check_inside=False)
         if grasp.roles[f] != "grasping":
             if np.abs(q[sl] - start).sum() > 1e-9:  # straightened to clear the object: a free digit moved too
@@ -1098,8 +1195,10 @@ def grasp_like(grasp: Grasp, hand, clearance_m: float = 0.001) -> Grasp:
         if now > was_m + LIKE_LOST_M:
             res = close_finger(hand, obj, pose, f, q[sl], _full_flexion(hand, f, q[sl]), clearance_m)
             q[sl] = res.q
-            txt = (f"{f}: {now * 1000:.1f} mm off the surface with this hand (was {was_m * 1000:.1f} mm), "
-                   f"re-closed by {math.degrees(float(np.abs(res.q - start).sum())):.1f} deg in total")
+            txt = (
+                f"{f}: {now * 1000:.1f} mm off the surface with this hand (was {was_m * 1000:.1f} mm), "
+                f"re-closed by {math.degrees(float(np.abs(res.q - start).sum())):.1f} deg in total"
+            )
             txt += f", now {res.distance * 1000:.1f} mm" + ("" if res.reached else " (end of its range of motion)")
             changes.append(txt)
         if np.abs(q[sl] - start).sum() > 1e-9 or np.abs(start - q0[sl]).sum() > 1e-9:
@@ -1110,8 +1209,24 @@ def grasp_like(grasp: Grasp, hand, clearance_m: float = 0.001) -> Grasp:
             contacts[f]["reached"] = bool(contacts[f]["contact_mm"] <= clearance_m * 1000 + 1e-6)
     if not changes:
         changes.append("nothing changed: the new hand keeps every contact at the same pose")
-    placement = {"source": "like", "like_hand": grasp.hand.name, "like_template": grasp.template,
-                 "back_off_mm": round(backed * 1000, 3), "moved_deg": moved, "changes": changes,
-                 "original_placement": grasp.placement}
-    return Grasp(hand, obj, pose, q, grasp.roles, grasp.template, contacts, placement=placement,
-                 notes=list(changes), palm_contact=palm_c)
+    placement = {
+        "source": "like",
+        "like_hand": grasp.hand.name,
+        "like_template": grasp.template,
+        "back_off_mm": round(backed * 1000, 3),
+        "moved_deg": moved,
+        "changes": changes,
+        "original_placement": grasp.placement,
+    }
+    return Grasp(
+        hand,
+        obj,
+        pose,
+        q,
+        grasp.roles,
+        grasp.template,
+        contacts,
+        placement=placement,
+        notes=list(changes),
+        palm_contact=palm_c,
+    )

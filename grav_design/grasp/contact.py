@@ -91,7 +91,12 @@ def _winding_inside(mesh, points: np.ndarray) -> np.ndarray:
         c = tri[None, :, 2] - p[:, None]
         la, lb, lc = (np.linalg.norm(v, axis=-1) for v in (a, b, c))
         det = np.einsum("...i,...i", a, np.cross(b, c))
-        den = la * lb * lc + lc * np.einsum("...i,...i", a, b) + la * np.einsum("...i,...i", b, c) + lb * np.einsum("...i,...i", c, a)
+        den = (
+            la * lb * lc
+            + lc * np.einsum("...i,...i", a, b)
+            + la * np.einsum("...i,...i", b, c)
+            + lb * np.einsum("...i,...i", c, a)
+        )
         w = np.arctan2(det, den).sum(axis=1) / (2.0 * np.pi)
         inside[i : i + 64] = np.abs(w) > 0.5
     return inside
@@ -244,8 +249,9 @@ class ObjectCollider:
         sd = self.signed_distance(pts)
         return float(max(0.0, np.max(radius - sd)))
 
-    def capsule_distances(self, a, b, radius, check_inside: bool = True, depth: bool = True,
-                          exact: bool = False) -> np.ndarray:
+    def capsule_distances(
+        self, a, b, radius, check_inside: bool = True, depth: bool = True, exact: bool = False
+    ) -> np.ndarray:
         """Signed surface distances of capsules to the object.
 
         Parameters
@@ -280,7 +286,9 @@ class ObjectCollider:
         return out
 
     # --- palm -------------------------------------------------------------------------------
-    def palm_distance(self, palm_vertices: np.ndarray, pose: np.ndarray, check_inside: bool = True, depth: bool = True) -> float:
+    def palm_distance(
+        self, palm_vertices: np.ndarray, pose: np.ndarray, check_inside: bool = True, depth: bool = True
+    ) -> float:
         """Signed distance (metres) of the convex palm slab, placed by ``pose`` (4, 4), to the object."""
         import trimesh
 

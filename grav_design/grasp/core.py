@@ -18,14 +18,24 @@ from typing import Any, Mapping
 import numpy as np
 
 from grav_design.errors import GravError
-from grav_design.hand.names import DOFS, FINGERS, JOINTS
 from grav_design.grasp.templates import ROLES
+from grav_design.hand.names import DOFS, FINGERS, JOINTS
 
 GRASP_FORMAT = "grav_design.grasp/1"
 
 _GRASP_KEYS = {
-    "format", "hand", "object", "template", "wrist_pose", "angles_deg", "roles", "contacts",
-    "fit_residual_mm", "placement", "notes", "palm_contact",
+    "format",
+    "hand",
+    "object",
+    "template",
+    "wrist_pose",
+    "angles_deg",
+    "roles",
+    "contacts",
+    "fit_residual_mm",
+    "placement",
+    "notes",
+    "palm_contact",
 }
 
 
@@ -95,8 +105,10 @@ def pose_from_dict(d: Mapping[str, Any], what: str = "wrist pose") -> np.ndarray
     if pos.shape != (3,):
         raise GravError(f"the {what}'s 'position_mm' must be 3 numbers (got shape {pos.shape}).")
     if not np.all(np.isfinite(pos)) or np.abs(pos).max() > MAX_WRIST_OFFSET_MM:
-        raise GravError(f"the {what}'s 'position_mm' must be finite and within {MAX_WRIST_OFFSET_MM:g} mm of the object "
-                        "frame's origin (a hand holds the object).")
+        raise GravError(
+            f"the {what}'s 'position_mm' must be finite and within {MAX_WRIST_OFFSET_MM:g} mm of the object "
+            "frame's origin (a hand holds the object)."
+        )
     m = np.eye(4)
     m[:3, :3] = _rotation_from_dict(d, what)
     m[:3, 3] = pos / 1000.0
@@ -200,8 +212,12 @@ THENAR_SEGMENT = ("thumb", "metacarpal")
 
 def _contact_entry(d_m: float, segment) -> dict[str, Any]:
     d = float(d_m) * 1000.0
-    return {"contact_mm": round(max(d, 0.0), 4), "penetration_mm": round(max(-d, 0.0), 4),
-            "segment": None if segment is None else str(segment), "distance_mm": round(d, 4)}
+    return {
+        "contact_mm": round(max(d, 0.0), 4),
+        "penetration_mm": round(max(-d, 0.0), 4),
+        "segment": None if segment is None else str(segment),
+        "distance_mm": round(d, 4),
+    }
 
 
 def contacts_from_distances(dist, caps, palm_m, roles=None) -> tuple[dict[str, dict[str, Any]], dict[str, Any]]:
@@ -235,8 +251,14 @@ def contacts_from_distances(dist, caps, palm_m, roles=None) -> tuple[dict[str, d
     for f in FINGERS:
         sel = np.flatnonzero(caps.finger == f)
         if len(sel) == 0:
-            contacts[f] = {"contact_mm": None, "penetration_mm": 0.0, "segment": None, "distance_mm": None,
-                           "phalanges_mm": None, "tip_mm": None}
+            contacts[f] = {
+                "contact_mm": None,
+                "penetration_mm": 0.0,
+                "segment": None,
+                "distance_mm": None,
+                "phalanges_mm": None,
+                "tip_mm": None,
+            }
         else:
             i = sel[np.argmin(dist[sel])]
             e = _contact_entry(dist[i], caps.segment[i])
@@ -273,8 +295,11 @@ def compute_contacts(hand, obj, wrist_pose, angles) -> tuple[dict[str, dict[str,
 def digit_gaps_m(contacts: Mapping[str, Mapping[str, Any]]) -> dict[str, float]:
     """Per present digit, the closest signed distance of its phalanges (metres; the thumb
     metacarpal, which lies in the thenar, does not count) from a ``contacts`` dict."""
-    return {f: (math.inf if c.get("phalanges_mm") is None else float(c["phalanges_mm"]) / 1000.0)
-            for f, c in contacts.items() if c.get("contact_mm") is not None}
+    return {
+        f: (math.inf if c.get("phalanges_mm") is None else float(c["phalanges_mm"]) / 1000.0)
+        for f, c in contacts.items()
+        if c.get("contact_mm") is not None
+    }
 
 
 def deepest_penetration_m(contacts: Mapping[str, Mapping[str, Any]], palm: Mapping[str, Any] | None) -> float:
@@ -285,8 +310,14 @@ def deepest_penetration_m(contacts: Mapping[str, Mapping[str, Any]], palm: Mappi
     return worst / 1000.0
 
 
-def penetration_error(hand, obj, wrist_pose, angles, tol_m: float = 0.0,
-                      hint: str = "move the wrist or pass back_off=True (--back-off) to back the hand off") -> str | None:
+def penetration_error(
+    hand,
+    obj,
+    wrist_pose,
+    angles,
+    tol_m: float = 0.0,
+    hint: str = "move the wrist or pass back_off=True (--back-off) to back the hand off",
+) -> str | None:
     """The sentence describing the deepest penetration (deeper than ``tol_m``, metres), ending
     with ``hint``, or None when the hand is clear."""
     dist, caps, palm = hand_clearance(hand, obj, wrist_pose, angles)
@@ -299,8 +330,10 @@ def penetration_error(hand, obj, wrist_pose, angles, tol_m: float = 0.0,
         worst = (float(-palm), "the palm")
     if worst is None:
         return None
-    return (f"{worst[1]} penetrates the object '{getattr(obj, 'name', 'object')}' by {worst[0] * 1000:.2f} mm "
-            f"in this grasp pose; {hint}.")
+    return (
+        f"{worst[1]} penetrates the object '{getattr(obj, 'name', 'object')}' by {worst[0] * 1000:.2f} mm "
+        f"in this grasp pose; {hint}."
+    )
 
 
 def back_off_pose(hand, obj, wrist_pose, angles, direction, max_m: float = 0.3, tol_m: float = 5e-5):
@@ -324,7 +357,9 @@ def back_off_pose(hand, obj, wrist_pose, angles, direction, max_m: float = 0.3, 
 
     def clear(s):
         p = moved(s)
-        dist = col.capsule_distances(transform_points(p, caps0.a[0]), transform_points(p, caps0.b[0]), caps0.radius, depth=False)
+        dist = col.capsule_distances(
+            transform_points(p, caps0.a[0]), transform_points(p, caps0.b[0]), caps0.radius, depth=False
+        )
         palm = col.palm_distance(hand.palm.vertices, p, depth=False)
         return min(float(dist.min()) if len(dist) else np.inf, palm) > 0.0
 
@@ -334,7 +369,9 @@ def back_off_pose(hand, obj, wrist_pose, angles, direction, max_m: float = 0.3, 
     while s <= max_m and not clear(s):
         lo, s = s, s * 1.5 if s > 0.02 else s + 0.002
     if s > max_m:
-        raise GravError(f"the hand still penetrates the object after backing off {max_m * 1000:.0f} mm; give another wrist pose.")
+        raise GravError(
+            f"the hand still penetrates the object after backing off {max_m * 1000:.0f} mm; give another wrist pose."
+        )
     hi = s
     while hi - lo > tol_m:
         mid = 0.5 * (lo + hi)
@@ -368,8 +405,20 @@ class Grasp:
         Things the user should know (e.g. fingers that could not reach the surface).
     """
 
-    def __init__(self, hand, object, wrist_pose, angles, roles, template=None, contacts=None,
-                 fit_residual_mm=None, placement=None, notes=None, palm_contact=None):
+    def __init__(
+        self,
+        hand,
+        object,
+        wrist_pose,
+        angles,
+        roles,
+        template=None,
+        contacts=None,
+        fit_residual_mm=None,
+        placement=None,
+        notes=None,
+        palm_contact=None,
+    ):
         self.hand = hand
         self.object = object
         self.wrist_pose = check_pose(wrist_pose)
@@ -402,8 +451,19 @@ class Grasp:
         """The same grasp with some roles overridden (user choice of free fingers)."""
         merged = dict(self.roles)
         merged.update(check_roles(roles, self.roles))
-        return Grasp(self.hand, self.object, self.wrist_pose, self.angles, merged, self.template,
-                     self.contacts, self.fit_residual_mm, self.placement, self.notes, self.palm_contact)
+        return Grasp(
+            self.hand,
+            self.object,
+            self.wrist_pose,
+            self.angles,
+            merged,
+            self.template,
+            self.contacts,
+            self.fit_residual_mm,
+            self.placement,
+            self.notes,
+            self.palm_contact,
+        )
 
     def joint_positions(self, frame: str = "object") -> np.ndarray:
         """(21, 3) joint positions, metres, in the object frame (or ``frame="hand"``)."""
@@ -419,14 +479,16 @@ class Grasp:
         fingers = []
         for f in FINGERS:
             c = self.contacts.get(f, {}) if self.contacts else {}
-            fingers.append({
-                "finger": f,
-                "role": self.roles[f],
-                "contact_mm": c.get("contact_mm"),
-                "penetration_mm": c.get("penetration_mm"),
-                "segment": c.get("segment"),
-                "reached": c.get("reached"),
-            })
+            fingers.append(
+                {
+                    "finger": f,
+                    "role": self.roles[f],
+                    "contact_mm": c.get("contact_mm"),
+                    "penetration_mm": c.get("penetration_mm"),
+                    "segment": c.get("segment"),
+                    "reached": c.get("reached"),
+                }
+            )
         joints = self.joint_positions("object") * 1000.0
         out: dict[str, Any] = {
             "template": self.template,
@@ -518,8 +580,9 @@ class Grasp:
             contacts, palm = {}, None
         elif contacts is None or d.get("object") is None:
             contacts = None  # recompute against the object given here
-        return cls(hand, obj, pose, angles, roles, d.get("template"), contacts, fit, d.get("placement"),
-                   d.get("notes"), palm)
+        return cls(
+            hand, obj, pose, angles, roles, d.get("template"), contacts, fit, d.get("placement"), d.get("notes"), palm
+        )
 
     def save(self, path: str | os.PathLike, embed_hand: bool = True) -> Path:
         """Write ``grasp.json`` atomically."""
@@ -544,8 +607,13 @@ def _json_default(o: Any) -> Any:
 def _load_object_record(rec: Mapping[str, Any], source: str):
     from grav_design.objects.reload import reload_object  # the one reload policy (hash checked)
 
-    return reload_object(str(rec["source"]), rec.get("units_in"), rec.get("content_hash"),
-                         what=f"object of the {source}", since="the grasp was saved")
+    return reload_object(
+        str(rec["source"]),
+        rec.get("units_in"),
+        rec.get("content_hash"),
+        what=f"object of the {source}",
+        since="the grasp was saved",
+    )
 
 
 def load_grasp(path: str | os.PathLike, hand=None, obj=None) -> Grasp:
@@ -562,8 +630,9 @@ def load_grasp(path: str | os.PathLike, hand=None, obj=None) -> Grasp:
 TOUCH_M = 0.005
 
 
-def grasp_from_angles(hand, obj, angles, wrist_pose, roles=None, template=None, back_off=False,
-                      touch_m: float = TOUCH_M) -> Grasp:
+def grasp_from_angles(
+    hand, obj, angles, wrist_pose, roles=None, template=None, back_off=False, touch_m: float = TOUCH_M
+) -> Grasp:
     """A grasp from joint angles and a wrist pose.
 
     Parameters
@@ -608,6 +677,12 @@ def grasp_from_angles(hand, obj, angles, wrist_pose, roles=None, template=None, 
             placement["back_off_mm"] = round(s * 1000.0, 3)
     contacts, palm = compute_contacts(hand, obj, pose, a)
     if roles is None:
-        roles = {f: ("grasping" if contacts.get(f, {}).get("distance_mm") is not None
-                     and contacts[f]["distance_mm"] <= touch_m * 1000.0 else "free") for f in FINGERS}
+        roles = {
+            f: (
+                "grasping"
+                if contacts.get(f, {}).get("distance_mm") is not None and contacts[f]["distance_mm"] <= touch_m * 1000.0
+                else "free"
+            )
+            for f in FINGERS
+        }
     return Grasp(hand, obj, pose, a, check_roles(roles), template, contacts, placement=placement, palm_contact=palm)

@@ -30,8 +30,8 @@ import math
 import numpy as np
 
 from grav_design.errors import GravError
-from grav_design.hand.names import DOFS, FINGER_DOFS, FINGERS, JOINTS, SEGMENTS, finger_joint_indices
 from grav_design.grasp.orders import check_order, to_hand_joints
+from grav_design.hand.names import DOFS, FINGER_DOFS, FINGERS, JOINTS, SEGMENTS, finger_joint_indices
 
 #: Rigid palm joints used for the wrist-pose initialisation.
 PALM_JOINTS = ("wrist", "thumb_CMC", "index_MCP", "middle_MCP", "ring_MCP", "little_MCP")
@@ -102,7 +102,7 @@ def _umeyama(src: np.ndarray, dst: np.ndarray, with_scale: bool):
     if np.linalg.det(U) * np.linalg.det(Vt) < 0:
         D[2, 2] = -1
     R = U @ D @ Vt
-    k = float(np.trace(np.diag(S) @ D) / (a ** 2).sum() * len(src)) if with_scale else 1.0
+    k = float(np.trace(np.diag(S) @ D) / (a**2).sum() * len(src)) if with_scale else 1.0
     t = mu_d - k * R @ mu_s
     return R, t, k
 
@@ -198,7 +198,9 @@ def fit_positions(hand, positions, order: str, fit_lengths: bool = False, units:
     for f, s in segs:
         idx = finger_joint_indices(f)
         k = SEGMENTS[f].index(s)
-        L0.append(float(np.linalg.norm(target[idx[k + 1]] - target[idx[k]])) if fit_lengths else hand.segment_length[(f, s)])
+        L0.append(
+            float(np.linalg.norm(target[idx[k + 1]] - target[idx[k]])) if fit_lengths else hand.segment_length[(f, s)]
+        )
     L0 = np.array(L0)
     Lref = np.array([hand.segment_length[x] for x in segs])
     if fit_lengths:
@@ -213,9 +215,9 @@ def fit_positions(hand, positions, order: str, fit_lengths: bool = False, units:
     n_q = len(DOFS)
 
     def unpack(x):
-        rv, t, q = x[:3], x[3:6], x[6:6 + n_q]
+        rv, t, q = x[:3], x[3:6], x[6 : 6 + n_q]
         if fit_lengths:
-            L = dict(zip(segs, x[6 + n_q:6 + n_q + len(segs)]))
+            L = dict(zip(segs, x[6 + n_q : 6 + n_q + len(segs)]))
             k = float(x[-1])
         else:
             L, k = None, 1.0
@@ -237,8 +239,8 @@ def fit_positions(hand, positions, order: str, fit_lengths: bool = False, units:
         X = np.repeat(x[None], n + 1, axis=0)
         X[1 + np.arange(n), np.arange(n)] += h
         R = Rotation.from_rotvec(X[:, :3]).as_matrix()
-        p = np.einsum("nij,nkj->nki", R, hand.fk(X[:, 6:6 + n_q])) + X[:, None, 3:6]
-        r = np.concatenate([((p - target) * 1000.0).reshape(n + 1, -1), _TIE_BREAK * (X[:, 6:6 + n_q] - q0)], axis=1)
+        p = np.einsum("nij,nkj->nki", R, hand.fk(X[:, 6 : 6 + n_q])) + X[:, None, 3:6]
+        r = np.concatenate([((p - target) * 1000.0).reshape(n + 1, -1), _TIE_BREAK * (X[:, 6 : 6 + n_q] - q0)], axis=1)
         return ((r[1:] - r[0]) / h[:, None]).T
 
     x0 = np.r_[rv0, t0, np.clip(q0, lo_q, hi_q)]
@@ -248,8 +250,18 @@ def fit_positions(hand, positions, order: str, fit_lengths: bool = False, units:
         x0 = np.r_[x0, L0, k0]
         lb = np.r_[lb, 0.25 * Lref, 0.5]
         ub = np.r_[ub, 4.0 * Lref, 2.0]
-    sol = least_squares(residual, x0, jac="2-point" if fit_lengths else jacobian, bounds=(lb, ub), method="trf", x_scale="jac",
-                        xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=2000)
+    sol = least_squares(
+        residual,
+        x0,
+        jac="2-point" if fit_lengths else jacobian,
+        bounds=(lb, ub),
+        method="trf",
+        x_scale="jac",
+        xtol=1e-12,
+        ftol=1e-12,
+        gtol=1e-12,
+        max_nfev=2000,
+    )
     rv, t, q, L, k = unpack(sol.x)
     q = np.clip(q, hand.rom_min, hand.rom_max)
     out_hand = hand
@@ -271,15 +283,16 @@ def fit_positions(hand, positions, order: str, fit_lengths: bool = False, units:
         "wrist_pose": pose,
         "angles": q,
         "residual_mm": {j: round(float(r), 4) for j, r in zip(JOINTS, res)},
-        "rms_mm": float(np.sqrt(np.mean(res ** 2))),
+        "rms_mm": float(np.sqrt(np.mean(res**2))),
         "lengths_m": None if L is None else {f"{f}:{s}": float(v) for (f, s), v in L.items()},
         "palm_scale": k,
         "success": bool(sol.success),
     }
 
 
-def grasp_from_positions(hand, obj, positions, order: str, fit_lengths: bool = False, units: str = "m",
-                         roles=None, back_off: bool = False):
+def grasp_from_positions(
+    hand, obj, positions, order: str, fit_lengths: bool = False, units: str = "m", roles=None, back_off: bool = False
+):
     """A grasp fitted to tracked joint positions (in the object's frame).
 
     Parameters
@@ -300,14 +313,18 @@ def grasp_from_positions(hand, obj, positions, order: str, fit_lengths: bool = F
     -------
     Grasp with ``fit_residual_mm`` (joint -> mm).
     """
-    from grav_design.hand import get_hand
     from grav_design.grasp.core import grasp_from_angles
+    from grav_design.hand import get_hand
 
     hand = get_hand(hand)
     fit = fit_positions(hand, positions, order, fit_lengths=fit_lengths, units=units)
     g = grasp_from_angles(fit["hand"], obj, fit["angles"], fit["wrist_pose"], roles=roles, back_off=back_off)
     g.fit_residual_mm = fit["residual_mm"]
-    g.placement = dict(g.placement or {}, source=f"fit to {check_order(order)} joint positions",
-                       rms_mm=round(fit["rms_mm"], 4), fit_lengths=bool(fit_lengths),
-                       palm_scale=round(fit["palm_scale"], 6))
+    g.placement = dict(
+        g.placement or {},
+        source=f"fit to {check_order(order)} joint positions",
+        rms_mm=round(fit["rms_mm"], 4),
+        fit_lengths=bool(fit_lengths),
+        palm_scale=round(fit["palm_scale"], 6),
+    )
     return g

@@ -55,8 +55,11 @@ TIP_CHAIN: tuple[tuple[int, int], ...] = ((15, 14), (3, 2), (6, 5), (12, 11), (9
 
 #: Our finger -> its three MANO joints (base, middle, distal) and its MANO tip index (0-4).
 FINGER_MANO: dict[str, tuple[tuple[int, int, int], int]] = {
-    "thumb": ((13, 14, 15), 0), "index": ((1, 2, 3), 1), "middle": ((4, 5, 6), 2),
-    "ring": ((10, 11, 12), 3), "little": ((7, 8, 9), 4),
+    "thumb": ((13, 14, 15), 0),
+    "index": ((1, 2, 3), 1),
+    "middle": ((4, 5, 6), 2),
+    "ring": ((10, 11, 12), 3),
+    "little": ((7, 8, 9), 4),
 }
 
 #: Name of the rest-joint file inside the data folder's ycb_affordance/.
@@ -76,8 +79,10 @@ class ManoRest:
         if j.shape != (16, 3) or not np.all(np.isfinite(j)):
             raise GravError(f"MANO rest joints must be 16 finite (x, y, z) values in metres, got shape {j.shape}.")
         if tuple(self.parents) != MANO_PARENTS:
-            raise GravError(f"the MANO kinematic tree of {self.source or 'the rest joints'} is not MANO's "
-                            f"(parents {list(self.parents)} instead of {list(MANO_PARENTS)}).")
+            raise GravError(
+                f"the MANO kinematic tree of {self.source or 'the rest joints'} is not MANO's "
+                f"(parents {list(self.parents)} instead of {list(MANO_PARENTS)})."
+            )
         j.setflags(write=False)
         object.__setattr__(self, "joints", j)
 
@@ -97,8 +102,24 @@ def read_mano_rest(path) -> ManoRest:
         raise GravError(f"{p} is absent: the import by joint positions needs MANO's rest joints there.") from None
     except (OSError, json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
         raise GravError(f"{p} is not a MANO rest-joint file ({type(exc).__name__}: {exc}).") from None
-    expected = ("wrist", "index1", "index2", "index3", "middle1", "middle2", "middle3", "little1", "little2", "little3",
-                "ring1", "ring2", "ring3", "thumb1", "thumb2", "thumb3")
+    expected = (
+        "wrist",
+        "index1",
+        "index2",
+        "index3",
+        "middle1",
+        "middle2",
+        "middle3",
+        "little1",
+        "little2",
+        "little3",
+        "ring1",
+        "ring2",
+        "ring3",
+        "thumb1",
+        "thumb2",
+        "thumb3",
+    )
     if order and tuple(o.replace("pinky", "little") for o in order) != expected:
         raise GravError(f"{p} lists its joints in the order {list(order)}, not MANO's {list(expected)}.")
     return ManoRest(joints, parents, str(p))
@@ -117,7 +138,7 @@ def rotvec_to_matrix(rv: np.ndarray) -> np.ndarray:
     c = np.cos(th)[..., None]
     eye = np.broadcast_to(np.eye(3), K.shape)
     R = eye + s * K + (1 - c) * (K @ K)
-    small = (th[..., 0] <= 1e-12)
+    small = th[..., 0] <= 1e-12
     if np.any(small):
         R = np.where(small[..., None, None], eye, R)
     return R
@@ -251,12 +272,19 @@ def mano_hand(rest: ManoRest, base=None):
     local = (J - J[0]) @ R  # R^T (J - J0): rest joints in our hand frame
     lengths = mano_lengths(rest)
     mano_len = float(np.linalg.norm(local[4])) + sum(lengths[f"middle:{s}"] for s in ("proximal", "middle", "distal"))
-    ours = float(np.linalg.norm(base.base_position["middle"])) + sum(base.segment_length[("middle", s)] for s in ("proximal", "middle", "distal"))
+    ours = float(np.linalg.norm(base.base_position["middle"])) + sum(
+        base.segment_length[("middle", s)] for s in ("proximal", "middle", "distal")
+    )
     scaled = scale_hand(base, mano_len / ours)
-    positions = {f"{f}_{'CMC' if f == 'thumb' else 'MCP'}": tuple(float(v) for v in local[FINGER_MANO[f][0][0]])
-                 for f in FINGER_MANO}
-    spec = scaled.spec.updated(name=f"mano-{base.name}", segment_lengths_m={**scaled.spec.segment_lengths_m, **lengths},
-                               joint_positions_m={**scaled.spec.joint_positions_m, **positions})
+    positions = {
+        f"{f}_{'CMC' if f == 'thumb' else 'MCP'}": tuple(float(v) for v in local[FINGER_MANO[f][0][0]])
+        for f in FINGER_MANO
+    }
+    spec = scaled.spec.updated(
+        name=f"mano-{base.name}",
+        segment_lengths_m={**scaled.spec.segment_lengths_m, **lengths},
+        joint_positions_m={**scaled.spec.joint_positions_m, **positions},
+    )
     hand = Hand(spec)
     if len(_MANO_HANDS) > 8:
         _MANO_HANDS.clear()
@@ -308,7 +336,7 @@ def positions_to_mano(rest: ManoRest, points) -> tuple[np.ndarray, np.ndarray]:
     A = {0: U @ D @ Vt}
     theta = np.zeros((16, 3))
     theta[0] = matrix_to_rotvec(A[0])
-    for f, ((j1, j2, j3), tip) in FINGER_MANO.items():
+    for (j1, j2, j3), tip in FINGER_MANO.values():
         ends = {j1: P[j2], j2: P[j3], j3: P[16 + tip]}
         rest_bone = {j1: J[j2] - J[j1], j2: J[j3] - J[j2], j3: J[j3] - J[j2]}
         start = {j1: P[j1], j2: P[j2], j3: P[j3]}

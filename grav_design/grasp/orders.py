@@ -29,47 +29,116 @@ from grav_design.hand.names import JOINTS
 
 MEDIAPIPE_ORDER: tuple[str, ...] = (
     "WRIST",
-    "THUMB_CMC", "THUMB_MCP", "THUMB_IP", "THUMB_TIP",
-    "INDEX_FINGER_MCP", "INDEX_FINGER_PIP", "INDEX_FINGER_DIP", "INDEX_FINGER_TIP",
-    "MIDDLE_FINGER_MCP", "MIDDLE_FINGER_PIP", "MIDDLE_FINGER_DIP", "MIDDLE_FINGER_TIP",
-    "RING_FINGER_MCP", "RING_FINGER_PIP", "RING_FINGER_DIP", "RING_FINGER_TIP",
-    "PINKY_MCP", "PINKY_PIP", "PINKY_DIP", "PINKY_TIP",
+    "THUMB_CMC",
+    "THUMB_MCP",
+    "THUMB_IP",
+    "THUMB_TIP",
+    "INDEX_FINGER_MCP",
+    "INDEX_FINGER_PIP",
+    "INDEX_FINGER_DIP",
+    "INDEX_FINGER_TIP",
+    "MIDDLE_FINGER_MCP",
+    "MIDDLE_FINGER_PIP",
+    "MIDDLE_FINGER_DIP",
+    "MIDDLE_FINGER_TIP",
+    "RING_FINGER_MCP",
+    "RING_FINGER_PIP",
+    "RING_FINGER_DIP",
+    "RING_FINGER_TIP",
+    "PINKY_MCP",
+    "PINKY_PIP",
+    "PINKY_DIP",
+    "PINKY_TIP",
 )
 
 MANO_ORDER: tuple[str, ...] = (
     "wrist",
-    "index1", "index2", "index3",
-    "middle1", "middle2", "middle3",
-    "pinky1", "pinky2", "pinky3",
-    "ring1", "ring2", "ring3",
-    "thumb1", "thumb2", "thumb3",
-    "thumb_tip", "index_tip", "middle_tip", "ring_tip", "pinky_tip",
+    "index1",
+    "index2",
+    "index3",
+    "middle1",
+    "middle2",
+    "middle3",
+    "pinky1",
+    "pinky2",
+    "pinky3",
+    "ring1",
+    "ring2",
+    "ring3",
+    "thumb1",
+    "thumb2",
+    "thumb3",
+    "thumb_tip",
+    "index_tip",
+    "middle_tip",
+    "ring_tip",
+    "pinky_tip",
 )
 
 OPENXR_ORDER: tuple[str, ...] = (
-    "PALM", "WRIST",
-    "THUMB_METACARPAL", "THUMB_PROXIMAL", "THUMB_DISTAL", "THUMB_TIP",
-    "INDEX_METACARPAL", "INDEX_PROXIMAL", "INDEX_INTERMEDIATE", "INDEX_DISTAL", "INDEX_TIP",
-    "MIDDLE_METACARPAL", "MIDDLE_PROXIMAL", "MIDDLE_INTERMEDIATE", "MIDDLE_DISTAL", "MIDDLE_TIP",
-    "RING_METACARPAL", "RING_PROXIMAL", "RING_INTERMEDIATE", "RING_DISTAL", "RING_TIP",
-    "LITTLE_METACARPAL", "LITTLE_PROXIMAL", "LITTLE_INTERMEDIATE", "LITTLE_DISTAL", "LITTLE_TIP",
+    "PALM",
+    "WRIST",
+    "THUMB_METACARPAL",
+    "THUMB_PROXIMAL",
+    "THUMB_DISTAL",
+    "THUMB_TIP",
+    "INDEX_METACARPAL",
+    "INDEX_PROXIMAL",
+    "INDEX_INTERMEDIATE",
+    "INDEX_DISTAL",
+    "INDEX_TIP",
+    "MIDDLE_METACARPAL",
+    "MIDDLE_PROXIMAL",
+    "MIDDLE_INTERMEDIATE",
+    "MIDDLE_DISTAL",
+    "MIDDLE_TIP",
+    "RING_METACARPAL",
+    "RING_PROXIMAL",
+    "RING_INTERMEDIATE",
+    "RING_DISTAL",
+    "RING_TIP",
+    "LITTLE_METACARPAL",
+    "LITTLE_PROXIMAL",
+    "LITTLE_INTERMEDIATE",
+    "LITTLE_DISTAL",
+    "LITTLE_TIP",
 )
 
 # For each order: tracker name -> our joint name (None: not in our model, ignored by the fit).
 _MANO_TO_OURS = {
     "wrist": "wrist",
-    **{f"{m}{k}": f"{o}_{j}" for m, o in (("index", "index"), ("middle", "middle"), ("pinky", "little"), ("ring", "ring"))
-       for k, j in ((1, "MCP"), (2, "PIP"), (3, "DIP"))},
-    "thumb1": "thumb_CMC", "thumb2": "thumb_MCP", "thumb3": "thumb_IP",
-    "thumb_tip": "thumb_tip", "index_tip": "index_tip", "middle_tip": "middle_tip",
-    "ring_tip": "ring_tip", "pinky_tip": "little_tip",
+    **{
+        f"{m}{k}": f"{o}_{j}"
+        for m, o in (("index", "index"), ("middle", "middle"), ("pinky", "little"), ("ring", "ring"))
+        for k, j in ((1, "MCP"), (2, "PIP"), (3, "DIP"))
+    },
+    "thumb1": "thumb_CMC",
+    "thumb2": "thumb_MCP",
+    "thumb3": "thumb_IP",
+    "thumb_tip": "thumb_tip",
+    "index_tip": "index_tip",
+    "middle_tip": "middle_tip",
+    "ring_tip": "ring_tip",
+    "pinky_tip": "little_tip",
 }
 _OPENXR_TO_OURS = {
-    "PALM": None, "WRIST": "wrist",
-    "THUMB_METACARPAL": "thumb_CMC", "THUMB_PROXIMAL": "thumb_MCP", "THUMB_DISTAL": "thumb_IP", "THUMB_TIP": "thumb_tip",
-    **{f"{x}_{k}": (None if j is None else f"{o}_{j}")
-       for x, o in (("INDEX", "index"), ("MIDDLE", "middle"), ("RING", "ring"), ("LITTLE", "little"))
-       for k, j in (("METACARPAL", None), ("PROXIMAL", "MCP"), ("INTERMEDIATE", "PIP"), ("DISTAL", "DIP"), ("TIP", "tip"))},
+    "PALM": None,
+    "WRIST": "wrist",
+    "THUMB_METACARPAL": "thumb_CMC",
+    "THUMB_PROXIMAL": "thumb_MCP",
+    "THUMB_DISTAL": "thumb_IP",
+    "THUMB_TIP": "thumb_tip",
+    **{
+        f"{x}_{k}": (None if j is None else f"{o}_{j}")
+        for x, o in (("INDEX", "index"), ("MIDDLE", "middle"), ("RING", "ring"), ("LITTLE", "little"))
+        for k, j in (
+            ("METACARPAL", None),
+            ("PROXIMAL", "MCP"),
+            ("INTERMEDIATE", "PIP"),
+            ("DISTAL", "DIP"),
+            ("TIP", "tip"),
+        )
+    },
 }
 
 ORDERS: dict[str, tuple[str, ...]] = {"mediapipe": MEDIAPIPE_ORDER, "mano": MANO_ORDER, "openxr": OPENXR_ORDER}

@@ -40,17 +40,16 @@ from typing import Any, Callable, Iterable
 import numpy as np
 
 from grav_design.errors import GravError
-from grav_design.hand.names import FINGER_DOFS, FINGERS, JOINTS
 from grav_design.grasp.mano import (
     REST_FILE,
     ManoRest,
     mano_points,
-    pose_mano,
     projected_levenberg_marquardt,
     read_mano_rest,
     rotvec_to_matrix,
 )
 from grav_design.grasp.taxonomy import TAXONOMY_NAMES, feix_type
+from grav_design.hand.names import FINGER_DOFS, FINGERS, JOINTS
 
 #: Bumped whenever the import's numbers change (datasets keyed on it recompute).
 IMPORT_VERSION = 3
@@ -87,7 +86,9 @@ class MeshMissing(GravError):
     def __init__(self, record: "AffordanceRecord", path: Path):
         self.record = record
         self.path = path
-        super().__init__(f"skipped record {record.index} ({record.file}): there is no scan of {record.ycb_id} ({path} is absent).")
+        super().__init__(
+            f"skipped record {record.index} ({record.file}): there is no scan of {record.ycb_id} ({path} is absent)."
+        )
 
 
 @dataclass(frozen=True)
@@ -149,13 +150,21 @@ def read_records(data_dir) -> list[AffordanceRecord]:
                 trans = np.asarray(d["mano_trans"], dtype=float)
                 rec = AffordanceRecord(i, str(d["file"]), str(d["ycb_id"]), int(d["taxonomy"]), pose, trans)
             except (json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
-                raise GravError(f"line {i + 1} of {path} is not a YCB-Affordance record ({type(exc).__name__}: {exc}).") from None
-            if pose.shape != (48,) or trans.shape != (3,) or not (np.all(np.isfinite(pose)) and np.all(np.isfinite(trans))):
+                raise GravError(
+                    f"line {i + 1} of {path} is not a YCB-Affordance record ({type(exc).__name__}: {exc})."
+                ) from None
+            if (
+                pose.shape != (48,)
+                or trans.shape != (3,)
+                or not (np.all(np.isfinite(pose)) and np.all(np.isfinite(trans)))
+            ):
                 raise GravError(f"line {i + 1} of {path} needs 48 finite mano_pose values and 3 mano_trans values.")
             if not _YCB_ID.fullmatch(rec.ycb_id):
                 # it names the scan file ycb/<ycb_id>.ply: no folders, no '..'
-                raise GravError(f"line {i + 1} of {path} has the ycb_id {rec.ycb_id!r}, which is not a YCB object name "
-                                "(letters, digits, '_' and '-' only).")
+                raise GravError(
+                    f"line {i + 1} of {path} has the ycb_id {rec.ycb_id!r}, which is not a YCB object name "
+                    "(letters, digits, '_' and '-' only)."
+                )
             out.append(rec)
     _RECORDS.clear()
     _RECORDS[key] = out
@@ -171,12 +180,16 @@ def get_record(data_dir, record) -> AffordanceRecord:
     if text.lstrip("-").isdigit() and not text.endswith(".pickle"):
         i = int(text)
         if not 0 <= i < len(records):
-            raise GravError(f"record {i} is out of range (the file has {len(records)} records, 0 to {len(records) - 1}).")
+            raise GravError(
+                f"record {i} is out of range (the file has {len(records)} records, 0 to {len(records) - 1})."
+            )
         return records[i]
     for r in records:
         if r.file == text or Path(r.file).name == text or Path(r.file).stem == text:
             return r
-    raise GravError(f"no YCB-Affordance record has file '{text}' (use a 'file' value such as {records[0].file} or a line number).")
+    raise GravError(
+        f"no YCB-Affordance record has file '{text}' (use a 'file' value such as {records[0].file} or a line number)."
+    )
 
 
 #: A YCB object name such as ``063-b_marbles``: it becomes a file name, so no separators or dots.
@@ -209,8 +222,12 @@ def load_scan(data_dir, record: AffordanceRecord):
     from solvers.sdf import mesh_sdf
 
     obj = load_object(p, units="m")
-    grid = mesh_sdf(np.asarray(obj.mesh.vertices, dtype=np.float64), np.asarray(obj.mesh.faces, dtype=np.int64),
-                    spacing=GRID_SPACING_M, band=GRID_BAND_M)
+    grid = mesh_sdf(
+        np.asarray(obj.mesh.vertices, dtype=np.float64),
+        np.asarray(obj.mesh.faces, dtype=np.int64),
+        spacing=GRID_SPACING_M,
+        band=GRID_BAND_M,
+    )
     if len(_OBJECTS) >= OBJECT_CACHE:
         _OBJECTS.pop(next(iter(_OBJECTS)))
     _OBJECTS[key] = (obj, grid)
@@ -260,8 +277,11 @@ class HandSamples:
         #: per finger, the sample indices of its phalanges (the thumb metacarpal lies in the
         #: thenar eminence: its touching is the palm's, not the thumb's)
         self.phalanges: dict[str, np.ndarray] = {
-            f: np.flatnonzero((self.finger_of == f) & ~((self.finger_of == "thumb") & (self.segment_of == "metacarpal")))
-            for f in FINGERS}
+            f: np.flatnonzero(
+                (self.finger_of == f) & ~((self.finger_of == "thumb") & (self.segment_of == "metacarpal"))
+            )
+            for f in FINGERS
+        }
         self.phalanges = {f: v for f, v in self.phalanges.items() if len(v)}
         self.palm = _palm_samples(hand.palm.vertices)
 
@@ -273,8 +293,12 @@ class HandSamples:
         pts = a + self.t[None, :, None] * (b - a)
         pts = np.concatenate([pts, np.broadcast_to(self.palm, (len(pts),) + self.palm.shape)], axis=1)
         R = poses[:, None, :3, :3]
-        return (pts[..., 0:1] * R[..., :, 0] + pts[..., 1:2] * R[..., :, 1] + pts[..., 2:3] * R[..., :, 2]
-                + poses[:, None, :3, 3])
+        return (
+            pts[..., 0:1] * R[..., :, 0]
+            + pts[..., 1:2] * R[..., :, 1]
+            + pts[..., 2:3] * R[..., :, 2]
+            + poses[:, None, :3, 3]
+        )
 
     def clearance(self, grid, angles: np.ndarray, poses: np.ndarray) -> np.ndarray:
         """(N, M) signed clearance of every sample (metres; negative = inside the object)."""
@@ -330,8 +354,6 @@ def hand_samples(hand) -> HandSamples:
     return s
 
 
-
-
 # --- MANO's rest joints and the MANO-sized hand ----------------------------------------------------------
 _RESTS: dict[tuple[str, float, int], ManoRest] = {}
 
@@ -346,8 +368,10 @@ def read_rest(data_dir) -> ManoRest:
     """MANO's 16 rest joints from the data folder (cached per file)."""
     p = rest_path(data_dir)
     if not p.is_file():
-        raise GravError(f"{p} is absent: the import by joint positions needs MANO's rest joints "
-                        "(mano_rest_joints.json beside grasps.jsonl).")
+        raise GravError(
+            f"{p} is absent: the import by joint positions needs MANO's rest joints "
+            "(mano_rest_joints.json beside grasps.jsonl)."
+        )
     st = p.stat()
     key = (str(p.resolve()), st.st_mtime, st.st_size)
     if key not in _RESTS:
@@ -434,8 +458,17 @@ def _anchors(S: "HandSamples", obj, angles, pose, fingers) -> dict[str, tuple[in
     return out
 
 
-def close_digits(hand, grid, obj, angles, wrist_pose, required: Iterable[str], margin_m: float = MARGIN_M,
-                 allow_wrist: bool | None = None, max_iter: int = 40) -> Closing:
+def close_digits(
+    hand,
+    grid,
+    obj,
+    angles,
+    wrist_pose,
+    required: Iterable[str],
+    margin_m: float = MARGIN_M,
+    allow_wrist: bool | None = None,
+    max_iter: int = 40,
+) -> Closing:
     """Bring the required digits onto the surface with the smallest joint changes, nothing inside.
 
     A bounded least-squares problem (:func:`~grav_design.grasp.mano.projected_levenberg_marquardt`)
@@ -578,9 +611,19 @@ def close_digits(hand, grid, obj, angles, wrist_pose, required: Iterable[str], m
     x[6:] = q
     g, mc = state(x)
     pose = _poses(pose0, x[None])[0]
-    return Closing(q, pose, req, wrist, float(np.linalg.norm(x[3:6])), float(np.linalg.norm(x[:3])),
-                   float(np.abs(q - q0).max()) if nq else 0.0, dict(zip(req, (float(v) for v in g))), mc, count[0],
-                   wrist_tried=tried)
+    return Closing(
+        q,
+        pose,
+        req,
+        wrist,
+        float(np.linalg.norm(x[3:6])),
+        float(np.linalg.norm(x[:3])),
+        float(np.abs(q - q0).max()) if nq else 0.0,
+        dict(zip(req, (float(v) for v in g))),
+        mc,
+        count[0],
+        wrist_tried=tried,
+    )
 
 
 def _wrist_move_pays(stage1: tuple[np.ndarray, float], stage2: tuple[np.ndarray, float]) -> bool:
@@ -685,21 +728,30 @@ def _unconfirmed_reason(hand, angles, finger: str, gap_m: float, closing: Closin
     from grav_design.hand.names import DOFS
 
     sl = FINGER_DOFS[finger]
-    at_max = [DOFS[i] for i in range(sl.start, sl.stop)
-              if DOFS[i].endswith(":flex") and angles[i] >= hand.rom_max[i] - math.radians(1.0)]
+    at_max = [
+        DOFS[i]
+        for i in range(sl.start, sl.stop)
+        if DOFS[i].endswith(":flex") and angles[i] >= hand.rom_max[i] - math.radians(1.0)
+    ]
     if at_max:
         why = f"its flexion is at the end of its range of motion ({', '.join(at_max)})"
     elif closing.wrist_used:
-        why = (f"reaching it would push another part of the hand into the object or lift the other contacts "
-               f"(the wrist moved {closing.moved_m * 1000:.1f} mm, {math.degrees(closing.rotated_rad):.1f} deg)")
+        why = (
+            f"reaching it would push another part of the hand into the object or lift the other contacts "
+            f"(the wrist moved {closing.moved_m * 1000:.1f} mm, {math.degrees(closing.rotated_rad):.1f} deg)"
+        )
     elif closing.wrist_tried is not None:
-        why = (f"moving the wrist would not bring it onto the object either, so the wrist stays where the "
-               f"annotation put it (a move of {closing.wrist_tried[0] * 1000:.1f} mm, "
-               f"{math.degrees(closing.wrist_tried[1]):.1f} deg was tried)")
+        why = (
+            f"moving the wrist would not bring it onto the object either, so the wrist stays where the "
+            f"annotation put it (a move of {closing.wrist_tried[0] * 1000:.1f} mm, "
+            f"{math.degrees(closing.wrist_tried[1]):.1f} deg was tried)"
+        )
     else:
         why = "reaching it would push another part of the hand into the object"
-    return (f"the {finger} stays {gap_m * 1000:.1f} mm from the object (the annotation's own: "
-            f"{annotation_gap_m * 1000:.1f} mm): {why}")
+    return (
+        f"the {finger} stays {gap_m * 1000:.1f} mm from the object (the annotation's own: "
+        f"{annotation_gap_m * 1000:.1f} mm): {why}"
+    )
 
 
 def import_points(points21, obj, grid, taxonomy: int, hand=None, fit_hand=None) -> dict[str, Any]:
@@ -749,8 +801,16 @@ def import_points(points21, obj, grid, taxonomy: int, hand=None, fit_hand=None) 
     passes = 1
     while worst > PENETRATION_TOL_M and passes < 3:
         margin += worst
-        cl2 = close_digits(hand, grid, obj, cl.angles, cl.wrist_pose, required, margin_m=margin,
-                           allow_wrist=True if cl.wrist_used else None)
+        cl2 = close_digits(
+            hand,
+            grid,
+            obj,
+            cl.angles,
+            cl.wrist_pose,
+            required,
+            margin_m=margin,
+            allow_wrist=True if cl.wrist_used else None,
+        )
         c2 = _exact_contacts(hand, obj, cl2.wrist_pose, cl2.angles)
         passes += 1
         if c2[2] < worst:
@@ -764,15 +824,22 @@ def import_points(points21, obj, grid, taxonomy: int, hand=None, fit_hand=None) 
             cl, (contacts, palm_c, worst, touch) = cl2, c2
     angles, pose = cl.angles, cl.wrist_pose
     err_after = joint_err(angles, pose)
-    roles = {f: ("grasping" if f in required or (f in optional and touch.get(f, math.inf) <= TOUCH_M) else "free")
-             for f in FINGERS}
+    roles = {
+        f: ("grasping" if f in required or (f in optional and touch.get(f, math.inf) <= TOUCH_M) else "free")
+        for f in FINGERS
+    }
     ann_gaps, ann_palm = annotation_gaps(P, obj, grid, fit_hand.palm.thickness_m)
-    unconfirmed = {f: _unconfirmed_reason(hand, angles, f, touch[f], cl, ann_gaps[f])
-                   for f in required if touch.get(f, math.inf) > TOUCH_M}
+    unconfirmed = {
+        f: _unconfirmed_reason(hand, angles, f, touch[f], cl, ann_gaps[f])
+        for f in required
+        if touch.get(f, math.inf) > TOUCH_M
+    }
     notes = [s + "." for s in unconfirmed.values()]
     if cl.wrist_used:
-        notes.append(f"the wrist moved {cl.moved_m * 1000:.1f} mm and turned {math.degrees(cl.rotated_rad):.1f} deg "
-                     "to bring the required digits onto the object.")
+        notes.append(
+            f"the wrist moved {cl.moved_m * 1000:.1f} mm and turned {math.degrees(cl.rotated_rad):.1f} deg "
+            "to bring the required digits onto the object."
+        )
     if worst > PENETRATION_TOL_M:
         notes.append(f"the hand still penetrates the scan by {worst * 1000:.2f} mm after the closing.")
     req_gap = {f: touch.get(f, math.inf) for f in required}
@@ -781,10 +848,14 @@ def import_points(points21, obj, grid, taxonomy: int, hand=None, fit_hand=None) 
         "fit_hand": fit_hand.name,
         "retargeted": bool(retarget),
         "fit_rms_mm": round(float(fit["rms_mm"]), 4),
-        "joint_error_before_mm": {"median": round(float(np.median(err_before[_MATCHED])) * 1000, 3),
-                                  "max": round(float(err_before[_MATCHED].max()) * 1000, 3)},
-        "joint_error_mm": {"median": round(float(np.median(err_after[_MATCHED])) * 1000, 3),
-                           "max": round(float(err_after[_MATCHED].max()) * 1000, 3)},
+        "joint_error_before_mm": {
+            "median": round(float(np.median(err_before[_MATCHED])) * 1000, 3),
+            "max": round(float(err_before[_MATCHED].max()) * 1000, 3),
+        },
+        "joint_error_mm": {
+            "median": round(float(np.median(err_after[_MATCHED])) * 1000, 3),
+            "max": round(float(err_after[_MATCHED].max()) * 1000, 3),
+        },
         "passes": passes,
         **cl.summary(),
     }
@@ -824,9 +895,18 @@ def import_points(points21, obj, grid, taxonomy: int, hand=None, fit_hand=None) 
         "seconds": round(time.perf_counter() - t0, 4),
     }
     fit_res = {j: round(float(r) * 1000.0, 4) for j, r in zip(JOINTS, err_after)}
-    return {"hand": hand, "angles": angles, "wrist_pose": pose, "roles": roles, "contacts": contacts,
-            "palm_contact": palm_c, "notes": notes, "placement": placement, "metrics": metrics,
-            "fit_residual_mm": fit_res}
+    return {
+        "hand": hand,
+        "angles": angles,
+        "wrist_pose": pose,
+        "roles": roles,
+        "contacts": contacts,
+        "palm_contact": palm_c,
+        "notes": notes,
+        "placement": placement,
+        "metrics": metrics,
+        "fit_residual_mm": fit_res,
+    }
 
 
 def ycb_affordance_grasp(hand, data_dir, record):
@@ -842,11 +922,27 @@ def ycb_affordance_grasp(hand, data_dir, record):
     target = fit_hand if hand is None else get_hand(hand)
     P = mano_points(rest, rec.mano_pose, rec.mano_trans)
     out = import_points(P, obj, grid, rec.taxonomy, hand=target, fit_hand=fit_hand)
-    placement = {"source": "ycb-affordance", "record": rec.index, "file": rec.file, "ycb_id": rec.ycb_id,
-                 "label": rec.label, **out["placement"]}
-    grasp = Grasp(out["hand"], obj, out["wrist_pose"], out["angles"], out["roles"], template=template_name(rec.taxonomy),
-                  contacts=out["contacts"], fit_residual_mm=out["fit_residual_mm"], placement=placement,
-                  notes=out["notes"], palm_contact=out["palm_contact"])
+    placement = {
+        "source": "ycb-affordance",
+        "record": rec.index,
+        "file": rec.file,
+        "ycb_id": rec.ycb_id,
+        "label": rec.label,
+        **out["placement"],
+    }
+    grasp = Grasp(
+        out["hand"],
+        obj,
+        out["wrist_pose"],
+        out["angles"],
+        out["roles"],
+        template=template_name(rec.taxonomy),
+        contacts=out["contacts"],
+        fit_residual_mm=out["fit_residual_mm"],
+        placement=placement,
+        notes=out["notes"],
+        palm_contact=out["palm_contact"],
+    )
     metrics = {"record": rec.index, "label": rec.label, **out["metrics"], "seconds": round(time.perf_counter() - t0, 4)}
     return grasp, metrics
 
@@ -893,8 +989,13 @@ class ImportResult:
     metrics: dict | None = None
 
 
-def import_all(data_dir, hand=None, limit: int | None = None, progress: Callable[[int, int], None] | None = None,
-               records: Iterable | None = None) -> list[ImportResult]:
+def import_all(
+    data_dir,
+    hand=None,
+    limit: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    records: Iterable | None = None,
+) -> list[ImportResult]:
     """Import every record (or the first ``limit``, or the given ``records``: files or line
     numbers); absent scans are "skipped", errors "failed" with the reason."""
     if records is not None:
