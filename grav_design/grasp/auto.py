@@ -72,7 +72,9 @@ def _rho(hand, finger: str) -> np.ndarray:
     return np.array([sum(L[j:]) for j in range(3)])
 
 
-def _finger_caps(hand, finger: str, q: np.ndarray, pose: np.ndarray):
+def _finger_caps(
+    hand, finger: str, q: np.ndarray, pose: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     caps = hand.finger_capsules(finger, q)
     a = transform_points(pose, caps.a[0])
     b = transform_points(pose, caps.b[0])
@@ -937,6 +939,7 @@ def grasp_from_template(
         if _hand_distance(hand, col, pose, q_open) <= 0:
             if not back_off:
                 msg = penetration_error(hand, obj, pose, q_open)
+                assert msg is not None  # _hand_distance <= 0 above: the pre-shape penetrates
                 raise GravError(
                     msg.replace("in this grasp pose", "in the template's pre-shape at the given wrist pose")
                 )
@@ -947,6 +950,7 @@ def grasp_from_template(
         att = _finish(hand, obj, tpl, rl, pose, q_open, q_end, clearance_m, placement, require_all)
         if not att.ok:
             raise GravError(att.reason + ".")
+        assert att.grasp is not None  # _finish returns a grasp whenever ok
         return att.grasp
 
     frames, automatic = _frames_for(obj, frame)
@@ -1054,6 +1058,7 @@ def grasp_from_template(
                 )
                 att = _finish(hand, obj, tpl, rl, pose_b, q_open, q_end, clearance_m, placement, require_all)
                 if att.ok:
+                    assert att.grasp is not None  # _finish returns a grasp whenever ok
                     gap = att.grasp.palm_contact["contact_mm"]
                     if gap <= PALM_TOUCH_MM:
                         return att.grasp
@@ -1067,6 +1072,7 @@ def grasp_from_template(
                 continue
             att = _finish(hand, obj, tpl, rl, pose_b, q_open, q_end, clearance_m, placement, require_all)
             if att.ok:
+                assert att.grasp is not None  # _finish returns a grasp whenever ok
                 return att.grasp
             failures.append((att.score, att.reason))
     if palm_best is not None:

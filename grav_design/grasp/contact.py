@@ -16,8 +16,12 @@ from __future__ import annotations
 import math
 import weakref
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:  # trimesh is imported lazily at run time
+    import trimesh
 
 #: Spacing of the axis samples used to measure a penetration depth, metres.
 DEPTH_SAMPLE_M = 0.0005
@@ -142,7 +146,7 @@ class ObjectCollider:
         self._centroid = tri.mean(axis=1)
         self._tri_radius = np.linalg.norm(tri - self._centroid[:, None], axis=2).max(axis=1)
         self._capsules: dict[tuple[float, float], object] = {}
-        self._palms: dict[bytes, object] = {}
+        self._palms: dict[bytes, tuple[Any, trimesh.Trimesh]] = {}  # fcl.CollisionObject (untyped), hull
         self._prox = None
 
     # --- basic queries ------------------------------------------------------------------

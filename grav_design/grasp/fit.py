@@ -194,14 +194,14 @@ def fit_positions(hand, positions, order: str, fit_lengths: bool = False, units:
     q0 = initial_angles(hand, local)
 
     segs = [(f, s) for f in FINGERS for s in SEGMENTS[f] if hand.present[(f, s)]]
-    L0 = []
+    seg_lengths: list[float] = []
     for f, s in segs:
         idx = finger_joint_indices(f)
         k = SEGMENTS[f].index(s)
-        L0.append(
+        seg_lengths.append(
             float(np.linalg.norm(target[idx[k + 1]] - target[idx[k]])) if fit_lengths else hand.segment_length[(f, s)]
         )
-    L0 = np.array(L0)
+    L0 = np.array(seg_lengths)
     Lref = np.array([hand.segment_length[x] for x in segs])
     if fit_lengths:
         L0 = np.clip(L0, 0.3 * Lref, 3.0 * Lref)

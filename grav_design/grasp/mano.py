@@ -153,11 +153,11 @@ def matrix_to_rotvec(R: np.ndarray) -> np.ndarray:
 
 
 def _check_pose(mano_pose, mano_trans) -> tuple[np.ndarray, np.ndarray, bool]:
-    pose = np.asarray(mano_pose, dtype=float)
-    single = pose.ndim == 1
-    pose = pose.reshape(-1, 48) if pose.size % 48 == 0 and pose.ndim <= 2 and pose.size else None
-    if pose is None:
+    raw = np.asarray(mano_pose, dtype=float)
+    single = raw.ndim == 1
+    if not (raw.size % 48 == 0 and raw.ndim <= 2 and raw.size):
         raise GravError(f"a MANO pose has 48 axis-angle values (16 joints x 3), got shape {np.shape(mano_pose)}.")
+    pose = raw.reshape(-1, 48)
     trans = np.asarray(mano_trans, dtype=float).reshape(-1, 3)
     if len(trans) != len(pose):
         raise GravError(f"{len(pose)} MANO poses but {len(trans)} translations.")

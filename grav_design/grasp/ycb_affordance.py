@@ -317,7 +317,7 @@ def _palm_samples(vertices: np.ndarray, step: float = 0.01) -> np.ndarray:
     """Points on the palm slab's palmar and dorsal faces and its rim (hand frame)."""
     v = np.asarray(vertices, dtype=float)
     n = len(v) // 2
-    out = []
+    out: list[np.ndarray] = []
     for face in (v[:n], v[n:]):
         centre = face.mean(axis=0)
         out.extend(face)
@@ -581,6 +581,7 @@ def close_digits(
             # third start: the wrist shifted so that the farthest required digit's nearest
             # sample lands on the surface point nearest to it (the others follow rigidly)
             k = int(np.argmax(g))
+            assert c_start is not None  # g is non-empty, so req is too and c_start was set
             pts = S.points(x[None, 6:], _poses(pose0, x[None]))[0]
             if req[k] not in anchors or float(np.min(c_start[S.phalanges[req[k]]])) <= 0.5 * grid.band:
                 anchors[req[k]] = _anchors(S, obj, x[6:], _poses(pose0, x[None])[0], [req[k]])[req[k]]
@@ -592,13 +593,14 @@ def close_digits(
                 x3 = x.copy()
                 x3[3:6] = np.clip(x[3:6] + shift, lo[3:6], hi[3:6])
                 starts.append(x3)
-        best = None
+        best: tuple[np.ndarray, float] | None = None
         for start in starts:
             xs = projected_levenberg_marquardt(batch, start, lo, hi, max_iter=2 * max_iter)
             r = batch(xs[None])[0]
             c = float(r @ r)
             if best is None or c < best[1]:
                 best = (xs, c)
+        assert best is not None  # starts is never empty
         x_wrist = best[0]
         if allow_wrist is None and not _wrist_move_pays(state(x), state(x_wrist)):
             # moving the hand would not bring the digits onto the object either (an annotated
@@ -1035,7 +1037,10 @@ def summarize(results: list[ImportResult]) -> dict[str, Any]:
     (joint centre minus 8 mm); ``wrist``: records whose wrist moved and by how much.
     """
     ok = [r for r in results if r.status == "ok"]
-    m = [r.metrics for r in ok]
+    m: list[dict] = []
+    for r in ok:
+        assert r.metrics is not None  # import_all stores the metrics of every "ok" record
+        m.append(r.metrics)
     n = max(len(m), 1)
     before = [e for x in m for e in x["joint_error_before_mm"]]
     after = [e for x in m for e in x["joint_error_after_mm"]]
