@@ -294,7 +294,9 @@ def test_an_absolute_deadline_shortens_the_solve():
     t0 = time.perf_counter()
     res = solve_placement(prob, time_limit=120, deadline=t0 + 0.6)
     wall = time.perf_counter() - t0
-    assert res.feasible and not res.optimal and prob.violations(res.assign) == []
+    # on a quiet machine the MILP may even be proven optimal inside the 0.6 s; either way the
+    # answer is a valid layout and the call ends by the caller's deadline, not the time_limit
+    assert res.feasible and prob.violations(res.assign) == []
     assert wall < 0.6 + 4.0, wall  # generous for a loaded machine; the time_limit alone would allow 120 s
     t0 = time.perf_counter()
     sol = greedy_local_search(prob, time_limit=120, deadline=t0 + 0.3)
