@@ -27,6 +27,7 @@ from grav_design import __version__
 from grav_design.errors import GravError, clip
 from grav_design.io.atomic import atomic_path
 from grav_design.io.kinds import describe_file
+from grav_design.jsonable import json_default
 from grav_design.names import FINGERS, N_DOFS, POINT_ELEMENTS
 
 FORMAT = "grav_design.grav/1"
@@ -397,7 +398,7 @@ class GraV:
                 arrays[f"cost__{k}"] = v
         # the shapes, so that a reader can check the array headers against them before reading data
         meta = dict(self.metadata, arrays={k: list(np.shape(v)) for k, v in arrays.items() if k != "format"})
-        arrays["metadata"] = np.array(json.dumps(meta, default=_json_default))
+        arrays["metadata"] = np.array(json.dumps(meta, default=json_default))
         with atomic_path(path, suffix=".npz") as tmp:
             with open(tmp, "wb") as fh:
                 _savez_deflate(fh, arrays)
@@ -420,8 +421,8 @@ class GraV:
             same
             and (
                 not metadata
-                or json.dumps(self.metadata, sort_keys=True, default=_json_default)
-                == json.dumps(other.metadata, sort_keys=True, default=_json_default)
+                or json.dumps(self.metadata, sort_keys=True, default=json_default)
+                == json.dumps(other.metadata, sort_keys=True, default=json_default)
             )
         )
 
@@ -440,16 +441,6 @@ def _savez_deflate(fh, arrays: dict[str, np.ndarray]) -> None:
         for name, value in arrays.items():
             with zf.open(f"{name}.npy", "w", force_zip64=True) as member:
                 np.lib.format.write_array(member, np.asanyarray(value), allow_pickle=False)
-
-
-def _json_default(obj: Any) -> Any:
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, Path):
-        return str(obj)
-    raise TypeError(f"metadata value of type {type(obj).__name__} is not JSON serialisable")
 
 
 #: Most points a GraV file may declare (about 6.7 GB in memory at 134 bytes per point).

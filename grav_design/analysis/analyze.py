@@ -35,10 +35,11 @@ from grav_design.analysis.boundaries import (
 from grav_design.analysis.haptics import DEFAULT_TOLERANCE_MM, HapticSurfaces, haptic_surfaces
 from grav_design.analysis.reach import Reach, compute_reach, reach_metrics
 from grav_design.errors import GravError
-from grav_design.grav import _json_default, voxelize
+from grav_design.grav import voxelize
 from grav_design.hand.names import FINGERS
 from grav_design.io.atomic import atomic_write_text
 from grav_design.io.export import FINGER_COLORS, _check_frame, export_mesh
+from grav_design.jsonable import json_default
 from grav_design.objects.reload import object_from_metadata
 from grav_design.stability.report import grav_stability
 
@@ -238,7 +239,7 @@ class Analysis:
         summary["mesh_frame"] = frame
 
         def dump(name: str, data: Any) -> None:
-            atomic_write_text(out / name, json.dumps(data, indent=2, default=_json_default) + "\n")
+            atomic_write_text(out / name, json.dumps(data, indent=2, default=json_default) + "\n")
 
         dump("metrics.json", self.metrics)
         dump("boundaries.json", summary["boundaries"])

@@ -14,6 +14,7 @@ except ImportError:  # pragma: no cover
     from click.exceptions import ClickException  # type: ignore[assignment]  # the same class, from the click package
 
 from grav_design.errors import GravError, bound_message, quote
+from grav_design.jsonable import json_default
 
 T = TypeVar("T")
 
@@ -147,13 +148,7 @@ def styled(*parts: Any):
 
 def print_json(data: Any) -> None:
     """Print ``data`` as indented JSON to stdout (numpy scalars and arrays allowed)."""
-    typer.echo(json.dumps(data, indent=2, default=_json_default))
-
-
-def _json_default(obj: Any) -> Any:
-    from grav_design.cli.info_fast import json_default
-
-    return json_default(obj)
+    typer.echo(json.dumps(data, indent=2, default=json_default))
 
 
 def progress(iterable: Iterable[T], total: int | None = None, description: str = "working") -> Iterator[T]:

@@ -10,9 +10,9 @@ from __future__ import annotations
 import json
 import sys
 from pathlib import Path
-from typing import Any
 
 from grav_design.errors import GravError, bound_message
+from grav_design.jsonable import json_default
 
 
 def read_grav(path: Path):
@@ -36,19 +36,6 @@ def _fmt(v, digits: int = 1) -> str:
     if isinstance(v, float):
         return f"{v:.{digits}f}"
     return str(v)
-
-
-def json_default(obj: Any) -> Any:
-    """``json.dumps`` default of the CLI's JSON output: numpy scalars and arrays, paths."""
-    import numpy as np
-
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if hasattr(obj, "__fspath__"):
-        return str(obj)
-    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
 
 
 def show_info(file: Path, json_out: bool = False) -> None:

@@ -20,6 +20,7 @@ import numpy as np
 from grav_design.errors import GravError
 from grav_design.grasp.templates import ROLES
 from grav_design.hand.names import DOFS, FINGERS, JOINTS
+from grav_design.jsonable import json_default
 
 GRASP_FORMAT = "grav_design.grasp/1"
 
@@ -588,20 +589,12 @@ class Grasp:
         """Write ``grasp.json`` atomically."""
         from grav_design.io.atomic import atomic_write_text
 
-        text = json.dumps(self.to_dict(embed_hand=embed_hand), indent=2, default=_json_default)
+        text = json.dumps(self.to_dict(embed_hand=embed_hand), indent=2, default=json_default)
         return atomic_write_text(path, text + "\n")
 
     def __repr__(self) -> str:
         obj = None if self.object is None else self.object.name
         return f"Grasp(hand={self.hand.name!r}, object={obj!r}, template={self.template!r}, free={self.free_fingers})"
-
-
-def _json_default(o: Any) -> Any:
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
 
 
 def _load_object_record(rec: Mapping[str, Any], source: str):

@@ -54,6 +54,7 @@ from grav_design.colors import COLORMAP_TEXT, check_cost_range, cost_colors, cos
 from grav_design.colors import FINGER_COLORS as _PALETTE
 from grav_design.errors import GravError
 from grav_design.io.atomic import atomic_path
+from grav_design.jsonable import json_default_or_str
 from grav_design.names import DOFS, FINGERS, POINT_ELEMENTS
 
 __all__ = [
@@ -354,7 +355,7 @@ def _octahedra(points: np.ndarray, radius_m: float) -> tuple[np.ndarray, np.ndar
 
 
 def _glb_container(gltf: Mapping[str, Any], binary: bytes) -> bytes:
-    js = json.dumps(gltf, separators=(",", ":"), default=_json_default).encode("utf-8")
+    js = json.dumps(gltf, separators=(",", ":"), default=json_default_or_str).encode("utf-8")
     js += b" " * (-len(js) % 4)
     binary = binary + b"\x00" * (-len(binary) % 4)
     total = 12 + 8 + len(js) + 8 + len(binary)
@@ -365,11 +366,6 @@ def _glb_container(gltf: Mapping[str, Any], binary: bytes) -> bytes:
         + struct.pack("<I4s", len(binary), b"BIN\x00")
         + binary
     )
-
-
-def _json_default(obj: Any) -> Any:
-    """numpy scalars/arrays -> Python lists/numbers; anything else (paths, ...) -> str."""
-    return obj.tolist() if hasattr(obj, "tolist") else str(obj)
 
 
 def _write_bytes(path: Path, data: bytes) -> Path:

@@ -19,6 +19,7 @@ import numpy as np
 from grav_design.errors import GravError
 from grav_design.hand.names import FINGERS
 from grav_design.io.atomic import atomic_path
+from grav_design.jsonable import json_default_or_str
 from grav_design.stability.report import stability_section
 from grav_design.viz import colors as C
 from grav_design.viz.comovement import co_moved_traces  # issue 17: co-moved fingertips
@@ -762,7 +763,7 @@ def scene_section(
             "analysis": scene.analysis.get("summary", {}),
             "report": info,
         },
-        default=_json_default,
+        default=json_default_or_str,
     )
     heading = title or f"{scene.object_name} · {scene.hand_name}"
     parts = [
@@ -871,14 +872,6 @@ def build_report_html(
 def _stability_section(summary: dict, meta: dict) -> str:
     """The stability table (grav_design.stability.report), self-contained."""
     return stability_section((summary or {}).get("stability"), (meta or {}).get("stability"))
-
-
-def _json_default(obj):
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    return str(obj)
 
 
 def report(
