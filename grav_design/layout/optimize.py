@@ -35,10 +35,14 @@ from typing import Any, Callable
 
 import numpy as np
 
+from grav_design.analysis.haptics import HapticSurfaces
 from grav_design.errors import GravError
 from grav_design.grav import GraV
-from grav_design.hand.names import FINGERS
+from grav_design.hand.comovement import FLEXION_DOFS, comovement_matrix, describe
+from grav_design.hand.names import DOFS, FINGER_DOFS, FINGERS
 from grav_design.io.atomic import atomic_write_text
+from grav_design.io.kinds import check_data_kind
+from grav_design.io.userfile import read_json
 from grav_design.layout.candidates import (
     DIGITS,
     CandidateSet,
@@ -46,13 +50,16 @@ from grav_design.layout.candidates import (
     SurfacePatch,
     air_candidates,
     all_rest_fingertips,
+    digits_of,
     finger_fields,
     footprint_offsets,
     footprint_points,
+    grasp_context,
     parse_forbid,
     surface_candidates,
     surface_patches,
 )
+from grav_design.layout.comovement import from_grav
 from grav_design.layout.diagnose import FILTERS, LayoutInfeasible, diagnose, time_limit_error
 from grav_design.layout.widgets import Widget, coerce_widgets
 from grav_design.objects.reload import ObjectMissing, object_from_metadata
@@ -236,9 +243,6 @@ class Layout:
 
 def load_layout_dict(path: str | os.PathLike) -> dict[str, Any]:
     """Read a layout JSON written by :meth:`Layout.save` (as a dict)."""
-    from grav_design.io.kinds import check_data_kind
-    from grav_design.io.userfile import read_json
-
     p = Path(path)
     data = read_json(p, "layout file")
     check_data_kind(data, str(p), "a layout file")
@@ -348,8 +352,6 @@ def _params(constraints: dict[str, Any]) -> dict[str, Any]:
     if p["max_cost_deg"] is not None:
         p["max_cost_deg"] = _number(p, "max_cost_deg", 0.0, _LIMITS["max_cost_deg"])
     if p["comovement"] is not None:
-        from grav_design.hand.comovement import comovement_matrix
-
         comovement_matrix(p["comovement"])  # one sentence on a bad preset or table
     return p
 
@@ -421,8 +423,6 @@ def _build(
         _check_time(p, deadline, "the candidate positions were computed")
     pt: dict[str, SurfacePatch] = {}
     if want_surface:
-        from grav_design.analysis.haptics import HapticSurfaces
-
         if isinstance(patches, HapticSurfaces):  # from the analysis
             pt = surface_patches(grav, patches.mesh, used, haptics=patches)
         elif patches is not None:
@@ -537,10 +537,6 @@ def _build(
 
 def _add_comovement(model: _Model, grav: GraV, radii_mm: np.ndarray, deadline: float) -> None:
     """Shadows (co-moved fingertips) of every candidate any widget may use; see the module docstring."""
-    from grav_design.hand.comovement import comovement_matrix, describe
-    from grav_design.layout.candidates import digits_of, grasp_context
-    from grav_design.layout.comovement import from_grav
-
     p = model.params
     cands = model.cands
     try:
@@ -766,10 +762,6 @@ def _co_moved_entries(
 ) -> tuple[list[dict[str, Any]], float | None, dict[str, float]]:
     """``co_moved`` entries, ``midas_risk`` and ``configuration_deg`` of widget ``i`` (positions ``pos``, m)
     whose configuration is GraV row ``src`` of ``digit``."""
-    from grav_design.hand.comovement import FLEXION_DOFS
-    from grav_design.hand.names import DOFS, FINGER_DOFS
-    from grav_design.layout.candidates import digits_of
-
     q = grav.joint_angles[src].astype(np.float64)
     moving = digits_of(digit)
     config = {
@@ -812,10 +804,6 @@ def midas_report(grav: GraV, layout, comovement: Any = None) -> dict[str, dict[s
     the configuration of an air widget is the GraV point at its centre, of a surface widget
     the nearest point of its finger).
     """
-    from grav_design.hand.comovement import comovement_matrix
-    from grav_design.layout.candidates import grasp_context
-    from grav_design.layout.comovement import from_grav
-
     lay = layout.to_dict() if hasattr(layout, "to_dict") else layout
     ctx = grasp_context(grav)
     E = comovement_matrix(comovement if comovement is not None else getattr(ctx.hand.spec, "comovement", "typical"))

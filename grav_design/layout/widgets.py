@@ -21,6 +21,8 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from grav_design.errors import GravError, clip, quote
 from grav_design.hand.names import FINGERS
+from grav_design.io.kinds import check_data_kind
+from grav_design.io.userfile import check_tree, read_json, read_yaml
 
 KINDS = ("button", "slider", "toggle", "dial")
 #: Bounds of the numbers a widget file gives (a widget is operated by one fingertip).
@@ -222,7 +224,6 @@ def parse_widgets(data: Any, source: str = "widget list") -> list[Widget]:
         data = {"widgets": data}
     if not isinstance(data, dict):
         raise GravError(f"{clip(source)}: expected an object with a 'widgets' list, or a list of widgets.")
-    from grav_design.io.userfile import check_tree
 
     check_tree(data, source)
     if "widgets" not in data:
@@ -275,9 +276,6 @@ def load_widgets(path: str | os.PathLike) -> list[Widget]:
     GravError
         Missing file, unparsable text, or invalid content (one sentence naming the key).
     """
-    from grav_design.io.kinds import check_data_kind
-    from grav_design.io.userfile import read_json, read_yaml
-
     p = Path(path)
     data = (read_yaml if p.suffix.lower() in (".yaml", ".yml") else read_json)(p, "widget file")
     check_data_kind(data, str(p), "a widget file")
