@@ -15,11 +15,11 @@ __all__ = ["Client", "ServerError", "make_server", "serve_in_thread", "Session"]
 
 def __getattr__(name: str):
     if name in ("make_server", "serve_in_thread"):
-        from grav_design.serve import server
+        from grav_design.serve import server  # lazy: PEP 562; a Client needs neither the server nor numba
 
         return getattr(server, name)
     if name == "Session":
-        from grav_design.serve.session import Session
+        from grav_design.serve.session import Session  # lazy: PEP 562; a Client needs neither the server nor numba
 
         return Session
     raise AttributeError(name)

@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from grav_design.errors import GravError
+from grav_design.io.atomic import atomic_write_bytes
 
 
 class ServerError(GravError):
@@ -104,8 +105,6 @@ class Client:
         """The export's bytes (csv, ply, obj, glb, npz, json); written atomically to ``out`` if given."""
         data, _ = self._request("/api/export", {"grav_id": grav_id, "format": fmt, "frame": frame})
         if out is not None:
-            from grav_design.io.atomic import atomic_write_bytes
-
             atomic_write_bytes(Path(out), data)
         return data
 

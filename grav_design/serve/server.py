@@ -30,6 +30,7 @@ from typing import Any
 from urllib.parse import parse_qs, urlsplit
 
 from grav_design.errors import GravError
+from grav_design.serve.page import page_html
 from grav_design.serve.session import MAX_UPLOAD_BYTES, RequestError, Session
 
 #: Largest JSON request body, bytes (uploads have their own limit).
@@ -195,8 +196,6 @@ class _Handler(BaseHTTPRequestHandler):
     def _get(self, path: str) -> None:
         session = self._session()
         if path in ("/", "/index.html"):
-            from grav_design.serve.page import page_html
-
             self._send(
                 200,
                 page_html().encode(),

@@ -24,7 +24,30 @@ from typing import Any, Callable
 import numpy as np
 
 from grav_design.errors import GravError
-from grav_design.hand.names import FINGERS
+from grav_design.grasp import TEMPLATES, Grasp, grasp_from_template
+from grav_design.grasp.ycb_affordance import data_paths, load_ycb_affordance_record, read_records
+from grav_design.grav import concatenate
+from grav_design.hand import DEFAULT_PRESET, PRESETS, Hand, get_hand
+from grav_design.hand import variants as V
+from grav_design.hand.names import ELEMENTS, FINGERS
+from grav_design.io.atomic import atomic_write_bytes
+from grav_design.io.export import export_grav
+from grav_design.layout.candidates import (
+    all_rest_fingertips,
+    finger_fields,
+    footprint_offsets,
+    footprint_points,
+    local_normals,
+)
+from grav_design.layout.optimize import DEFAULTS, DEPRECATED_NAMES, optimize_layout
+from grav_design.layout.widgets import coerce_widgets
+from grav_design.objects import BUILTIN_OBJECTS, get_object, list_builtin, load_object
+from grav_design.objects.api import parse_builtin_spec
+from grav_design.simulate import SimulationWarning, simulate
+from grav_design.viz.geometry import cluster_simplify
+from grav_design.viz.htmlreport import sample_indices
+from grav_design.viz.png import parse_view, render_image
+from grav_design.viz.scene import build_scene
 
 #: How many entries of each kind stay in memory (least recently used ones are dropped).
 CACHE_SIZES = {"objects": 16, "hands": 16, "grasps": 32, "gravs": 8}
@@ -188,8 +211,6 @@ class Session:
             raise GravError(f"the YCB scan folder {self.ycb_dir} does not exist.")
         self.ycb_affordance_dir = None
         if ycb_affordance_dir is not None:
-            from grav_design.grasp.ycb_affordance import data_paths
-
             data_paths(ycb_affordance_dir)  # one sentence when it is not a data folder
             self.ycb_affordance_dir = Path(ycb_affordance_dir).expanduser()
         self.started = time.time()
@@ -205,14 +226,8 @@ class Session:
 
     def info(self, body: dict | None = None) -> dict:
         """``GET /api/info``: what can be chosen (objects, templates, hands, variants, formats)."""
-        from grav_design.grasp import TEMPLATES
-        from grav_design.hand import PRESETS
-        from grav_design.objects import list_builtin
-
         records = []
         if self.ycb_affordance_dir is not None:
-            from grav_design.grasp.ycb_affordance import read_records
-
             records = [
                 {
                     "index": r.index,
@@ -266,8 +281,6 @@ class Session:
         hit = self.objects.get(name)
         if hit is not None:
             return hit
-        from grav_design.objects import get_object, load_object
-        from grav_design.objects.api import parse_builtin_spec
 
         if name.startswith("ycb:"):
             yid = name[4:]
@@ -285,8 +298,6 @@ class Session:
             obj = load_object(path, units=units, name=Path(uid).stem)
         else:
             if parse_builtin_spec(name) is None:
-                from grav_design.objects import BUILTIN_OBJECTS
-
                 raise RequestError(
                     f"unknown object '{name[:60]}'; use a built-in ({', '.join(BUILTIN_OBJECTS)}), "
                     "ycb:<id> or upload:<id>.",
@@ -297,8 +308,6 @@ class Session:
 
     def get_hand(self, hand: Any = None, variant: Any = None):
         """A hand preset (or hand-spec JSON object) with variant operations applied in order."""
-        from grav_design.hand import DEFAULT_PRESET, PRESETS
-
         if hand is None:
             hand = DEFAULT_PRESET
         if isinstance(hand, str):
@@ -318,8 +327,6 @@ class Session:
         hit = self.hands.get(key)
         if hit is not None:
             return hit
-        from grav_design.hand import Hand, get_hand
-        from grav_design.hand import variants as V
 
         h = get_hand(hand) if isinstance(hand, str) else Hand.from_dict(hand, source="hand in the request")
         for o in ops:
@@ -368,8 +375,6 @@ class Session:
         uid = f"{hashlib.sha256(data).hexdigest()[:10]}-{name}"
         folder = Path(self._upload_dir.name) / (units or "auto") / uid[:10]
         folder.mkdir(parents=True, exist_ok=True)
-        from grav_design.io.atomic import atomic_write_bytes
-        from grav_design.objects import load_object
 
         path = atomic_write_bytes(folder / name, data)
 
@@ -412,12 +417,9 @@ class Session:
                 )
             if not isinstance(record, (str, int)) or isinstance(record, bool):
                 raise RequestError("'affordance_record' must be a record's file name or its line number.")
-            from grav_design.grasp.ycb_affordance import load_ycb_affordance_record
 
             g = load_ycb_affordance_record(self.ycb_affordance_dir, record, hand=hand)
         elif gdict is not None:
-            from grav_design.grasp import Grasp
-
             obj = None
             if objname is not None:
                 obj = self.get_object(objname)
@@ -437,7 +439,6 @@ class Session:
             if objname is None:
                 raise RequestError("a grasp template needs 'object' (a built-in, ycb:<id> or upload:<id>).")
             obj = self.get_object(objname)
-            from grav_design.grasp import grasp_from_template
 
             g = grasp_from_template(hand, obj, template, frame=frame)
         else:
@@ -483,8 +484,6 @@ class Session:
         cached = entry is not None
         t0 = time.perf_counter()
         if entry is None:
-            from grav_design.simulate import SimulationWarning, simulate
-
             kwargs: dict[str, Any] = {}
             if joint_model is not None:
                 import inspect
@@ -505,8 +504,6 @@ class Session:
                     **kwargs,
                 )
             if base is not None:
-                from grav_design.grav import concatenate
-
                 keep = ~np.isin(base.grav.finger, [FINGERS.index(f) for f in g.fingers])
                 meta = dict(base.grav.metadata)
                 meta["fingers"] = {
@@ -551,9 +548,6 @@ class Session:
 
     def scene(self, entry: GravEntry) -> dict:
         """What the page draws: sampled GraV points (mm) with cost and finger, object and hand meshes."""
-        from grav_design.viz.htmlreport import sample_indices
-        from grav_design.viz.scene import build_scene
-
         g = entry.grav
         sc = build_scene(g, obj=entry.grasp.object if entry.grasp.object is not None else False, hand=entry.grasp)
         idx = sample_indices(len(g), SCENE_MAX_POINTS)
@@ -561,8 +555,6 @@ class Session:
         for layer in sc.meshes:
             v, f = layer.vertices, layer.faces
             if len(f) > SCENE_MAX_FACES:
-                from grav_design.viz.geometry import cluster_simplify
-
                 v, f = cluster_simplify(v, f, SCENE_MAX_FACES)
             meshes.append(
                 {
@@ -589,8 +581,6 @@ class Session:
     def _fields(self, entry: GravEntry, voxel: float):
         with entry.lock:
             if entry.fields is None:
-                from grav_design.layout.candidates import all_rest_fingertips, finger_fields
-
                 entry.fields = finger_fields(entry.grav, voxel)
                 entry.rests, entry.rest_note = all_rest_fingertips(entry.grav)
             return entry.fields
@@ -612,10 +602,6 @@ class Session:
         rule ``centre distance >= min_spacing_mm + R_a + R_b`` and the rest clearance
         ``>= rest_clearance_mm + R`` from every rest fingertip.
         """
-        from grav_design.layout.candidates import footprint_offsets, footprint_points, local_normals
-        from grav_design.layout.optimize import DEFAULTS
-        from grav_design.layout.widgets import coerce_widgets
-
         entry = self._entry(body.get("grav_id"))
         wd = _get(body, "widget", dict, required=True)
         pos = _vec3_mm(body.get("position_mm"), "position_mm")
@@ -715,8 +701,6 @@ class Session:
         any other key (an old name without its unit, or another argument of the optimiser such
         as ``mesh`` or ``progress``) is a 400 naming it.
         """
-        from grav_design.layout.optimize import DEFAULTS, DEPRECATED_NAMES, optimize_layout
-
         entry = self._entry(body.get("grav_id"))
         widgets = body.get("widgets")
         if not isinstance(widgets, (list, dict)):
@@ -768,8 +752,6 @@ class Session:
             if fmt == "npz":
                 path = entry.grav.save(Path(tmp) / f"{stem}.grav.npz")
             else:
-                from grav_design.io.export import export_grav
-
                 path = export_grav(entry.grav, Path(tmp) / f"{stem}.{fmt}", frame=frame)
             return Path(path).read_bytes(), EXPORT_FORMATS[fmt], Path(path).name
 
@@ -781,8 +763,6 @@ def fill_gif(grav, obj, view: str = "front", frames: int = GIF_FRAMES, size=GIF_
     import io
 
     from PIL import Image
-
-    from grav_design.viz.png import parse_view, render_image
 
     try:
         camera = parse_view(view) if view in ("front", "back", "side", "left", "top", "iso") else None
@@ -817,8 +797,6 @@ def fill_gif(grav, obj, view: str = "front", frames: int = GIF_FRAMES, size=GIF_
 
 
 def _fingers_free_list(v: Any) -> list[str]:
-    from grav_design.hand.names import ELEMENTS
-
     if isinstance(v, str):
         v = [t.strip() for t in v.split(",") if t.strip()]
     if not isinstance(v, list) or not v or not all(isinstance(e, str) and e in ELEMENTS for e in v):
