@@ -49,7 +49,10 @@ from grav_design.grasp.core import (
     penetration_error,
 )
 from grav_design.grasp.templates import DIP_PIP_RATIO, GraspTemplate, get_template
+from grav_design.hand import get_hand
 from grav_design.hand.names import DOFS, FINGER_DOFS, FINGERS, JOINTS, SEGMENTS
+from grav_design.objects import auto_frames, get_object
+from grav_design.objects.types import GraspFrame
 
 #: Largest pinch aperture tried, metres (thicker parts are not pinched).
 MAX_PINCH_M = 0.10
@@ -794,9 +797,6 @@ def _pinch_candidates(hand, obj, template, frame):
 
 
 def _frames_for(obj, frame):
-    from grav_design.objects import auto_frames
-    from grav_design.objects.types import GraspFrame
-
     if isinstance(frame, GraspFrame):
         return [frame], False
     if frame is not None:
@@ -822,9 +822,6 @@ def template_applies(hand, obj, template, frame=None, clearance_m=0.001) -> tupl
     -------
     (applies, reason) — ``reason`` is the sentence a refusal would give when it does not apply.
     """
-    from grav_design.hand import get_hand
-    from grav_design.objects import get_object
-
     hand = get_hand(hand)
     obj = get_object(obj)
     tpl = get_template(template)
@@ -915,9 +912,6 @@ def grasp_from_template(
         ...
     grav_design.errors.GravError: no placement of the grasp works on 'knife': ... mm thick...
     """
-    from grav_design.hand import get_hand
-    from grav_design.objects import get_object
-
     hand = get_hand(hand)
     obj = get_object(obj)
     clearance_m = float(clearance_m)
@@ -1143,8 +1137,6 @@ def grasp_like(grasp: Grasp, hand, clearance_m: float = 0.001) -> Grasp:
     -------
     Grasp — ``placement`` = {"source": "like", "like_hand", "changes": [...], "moved_deg": {finger: deg}, ...}
     """
-    from grav_design.hand import get_hand
-
     hand = get_hand(hand)
     obj = grasp.object
     if obj is None:

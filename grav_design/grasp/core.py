@@ -18,9 +18,17 @@ from typing import Any, Mapping
 import numpy as np
 
 from grav_design.errors import GravError
+from grav_design.grasp.contact import collider_for, transform_points
+from grav_design.grasp.orders import MEDIAPIPE_ORDER
 from grav_design.grasp.templates import ROLES
+from grav_design.hand import Hand, get_hand
 from grav_design.hand.names import DOFS, FINGERS, JOINTS
+from grav_design.io.atomic import atomic_write_text
+from grav_design.io.kinds import check_data_kind
+from grav_design.io.userfile import read_json
 from grav_design.jsonable import json_default
+from grav_design.objects import get_object
+from grav_design.objects.reload import reload_object  # the one reload policy (hash checked)
 
 GRASP_FORMAT = "grav_design.grasp/1"
 
@@ -131,8 +139,6 @@ def load_pose(path: str | os.PathLike) -> np.ndarray:
 
 
 def _read_json(path, what: str) -> Any:
-    from grav_design.io.userfile import read_json
-
     return read_json(path, what)
 
 
@@ -195,8 +201,6 @@ def hand_clearance(hand, obj, wrist_pose, angles, check_inside: bool = True):
     caps : Capsules (hand frame, N = 1)
     palm : float, metres
     """
-    from grav_design.grasp.contact import collider_for, transform_points
-
     col = collider_for(obj)
     caps = hand.capsules(np.asarray(angles, dtype=float))
     a = transform_points(wrist_pose, caps.a[0])
@@ -351,8 +355,6 @@ def back_off_pose(hand, obj, wrist_pose, angles, direction, max_m: float = 0.3, 
         p[:3, 3] += s * d
         return p
 
-    from grav_design.grasp.contact import collider_for, transform_points
-
     col = collider_for(obj)
     caps0 = hand.capsules(np.asarray(angles, dtype=float))
 
@@ -475,8 +477,6 @@ class Grasp:
 
     def summary(self) -> dict[str, Any]:
         """The ``grav-design grasp --json`` payload (mm, degrees)."""
-        from grav_design.grasp.orders import MEDIAPIPE_ORDER
-
         fingers = []
         for f in FINGERS:
             c = self.contacts.get(f, {}) if self.contacts else {}
@@ -552,7 +552,6 @@ class Grasp:
         for key in ("hand", "wrist_pose", "angles_deg", "roles"):
             if key not in d and not (key == "hand" and hand is not None):
                 raise GravError(f"the {source} is missing the key '{key}'.")
-        from grav_design.hand import Hand, get_hand
 
         if hand is None:
             h = d["hand"]
@@ -587,8 +586,6 @@ class Grasp:
 
     def save(self, path: str | os.PathLike, embed_hand: bool = True) -> Path:
         """Write ``grasp.json`` atomically."""
-        from grav_design.io.atomic import atomic_write_text
-
         text = json.dumps(self.to_dict(embed_hand=embed_hand), indent=2, default=json_default)
         return atomic_write_text(path, text + "\n")
 
@@ -598,8 +595,6 @@ class Grasp:
 
 
 def _load_object_record(rec: Mapping[str, Any], source: str):
-    from grav_design.objects.reload import reload_object  # the one reload policy (hash checked)
-
     return reload_object(
         str(rec["source"]),
         rec.get("units_in"),
@@ -612,7 +607,6 @@ def _load_object_record(rec: Mapping[str, Any], source: str):
 def load_grasp(path: str | os.PathLike, hand=None, obj=None) -> Grasp:
     """Read a ``grasp.json`` file (see :meth:`Grasp.from_dict`)."""
     p = Path(path)
-    from grav_design.io.kinds import check_data_kind
 
     data = _read_json(p, "grasp file")
     check_data_kind(data, str(p), "a grasp file")
@@ -648,12 +642,8 @@ def grasp_from_angles(
     -------
     Grasp
     """
-    from grav_design.hand import get_hand
-
     hand = get_hand(hand)
     if obj is not None:
-        from grav_design.objects import get_object
-
         obj = get_object(obj)
     a = angles_from_dict(angles) if isinstance(angles, Mapping) else np.asarray(angles, dtype=float).reshape(-1)
     if a.shape != (len(DOFS),):

@@ -30,7 +30,10 @@ import math
 import numpy as np
 
 from grav_design.errors import GravError
+from grav_design.grasp.core import grasp_from_angles
 from grav_design.grasp.orders import check_order, to_hand_joints
+from grav_design.hand import Hand, get_hand
+from grav_design.hand import scale as scale_hand
 from grav_design.hand.names import DOFS, FINGER_DOFS, FINGERS, JOINTS, SEGMENTS, finger_joint_indices
 
 #: Rigid palm joints used for the wrist-pose initialisation.
@@ -266,11 +269,8 @@ def fit_positions(hand, positions, order: str, fit_lengths: bool = False, units:
     q = np.clip(q, hand.rom_min, hand.rom_max)
     out_hand = hand
     if fit_lengths:
-        from grav_design.hand import scale as scale_hand
-
         scaled = scale_hand(hand, k)
         lengths = {f"{f}:{s}": float(v) for (f, s), v in L.items()}
-        from grav_design.hand import Hand
 
         out_hand = Hand(scaled.spec.updated(segment_lengths_m={**scaled.spec.segment_lengths_m, **lengths}))
     pose = np.eye(4)
@@ -313,9 +313,6 @@ def grasp_from_positions(
     -------
     Grasp with ``fit_residual_mm`` (joint -> mm).
     """
-    from grav_design.grasp.core import grasp_from_angles
-    from grav_design.hand import get_hand
-
     hand = get_hand(hand)
     fit = fit_positions(hand, positions, order, fit_lengths=fit_lengths, units=units)
     g = grasp_from_angles(fit["hand"], obj, fit["angles"], fit["wrist_pose"], roles=roles, back_off=back_off)

@@ -34,6 +34,9 @@ import numpy as np
 
 from grav_design.errors import GravError
 from grav_design.grasp.orders import MANO_ORDER
+from grav_design.hand import Hand, get_hand
+from grav_design.hand import scale as scale_hand
+from grav_design.hand.names import SEGMENTS
 
 #: The 16 MANO joints in the order of the pose vector (the first 16 of the 21-joint MANO order).
 MANO_JOINTS: tuple[str, ...] = MANO_ORDER[:16]
@@ -232,8 +235,6 @@ def rest_frame(rest: ManoRest) -> np.ndarray:
 def mano_lengths(rest: ManoRest) -> dict[str, float]:
     """Our segment lengths ("finger:segment" -> m) from MANO's bone lengths; the distal
     segment ends at the estimated tip (:data:`TIP_FACTOR` × the middle phalanx)."""
-    from grav_design.hand.names import SEGMENTS
-
     J = rest.joints
     out = {}
     for f, ((a, b, c), _) in FINGER_MANO.items():
@@ -257,9 +258,6 @@ def mano_hand(rest: ManoRest, base=None):
     segment lengths set to MANO's (:func:`mano_lengths`). Angles, RoM and the rest of the
     model are the base hand's.
     """
-    from grav_design.hand import Hand, get_hand
-    from grav_design.hand import scale as scale_hand
-
     base = get_hand(base)
     if base.side != "right":
         raise GravError(f"the MANO hand is a right hand; {base.name} is a {base.side} hand.")

@@ -40,16 +40,25 @@ from typing import Any, Callable, Iterable
 import numpy as np
 
 from grav_design.errors import GravError
+from grav_design.grasp.core import Grasp, compute_contacts, deepest_penetration_m, digit_gaps_m
+from grav_design.grasp.fit import fit_positions
 from grav_design.grasp.mano import (
+    FINGER_MANO,
     REST_FILE,
     ManoRest,
     mano_points,
+    matrix_to_rotvec,
     projected_levenberg_marquardt,
     read_mano_rest,
     rotvec_to_matrix,
 )
+from grav_design.grasp.mano import mano_hand as _mano_hand
+from grav_design.grasp.orders import to_hand_joints
 from grav_design.grasp.taxonomy import TAXONOMY_NAMES, feix_type
-from grav_design.hand.names import FINGER_DOFS, FINGERS, JOINTS
+from grav_design.grasp.templates import TEMPLATES
+from grav_design.hand import get_hand
+from grav_design.hand.names import DOFS, FINGER_DOFS, FINGERS, JOINTS
+from grav_design.objects import load_object
 
 #: Bumped whenever the import's numbers change (datasets keyed on it recompute).
 IMPORT_VERSION = 3
@@ -218,8 +227,7 @@ def load_scan(data_dir, record: AffordanceRecord):
     hit = _OBJECTS.get(key)
     if hit is not None:
         return hit
-    from grav_design.objects import load_object
-    from solvers.sdf import mesh_sdf
+    from solvers.sdf import mesh_sdf  # lazy: numba kernels; keeps grav_design.grasp numba-free
 
     obj = load_object(p, units="m")
     grid = mesh_sdf(
@@ -383,8 +391,6 @@ def read_rest(data_dir) -> ManoRest:
 def mano_hand(data_dir, base=None):
     """Our hand fitted to the annotations' MANO hand (:func:`grav_design.grasp.mano.mano_hand`
     on the data folder's rest joints): the default hand of the import and of the dataset."""
-    from grav_design.grasp.mano import mano_hand as _mano_hand
-
     return _mano_hand(read_rest(data_dir), base)
 
 
@@ -647,8 +653,6 @@ def _wrist_move_pays(stage1: tuple[np.ndarray, float], stage2: tuple[np.ndarray,
 # --- import -----------------------------------------------------------------------------------------------
 def template_name(taxonomy: int) -> str:
     """Our template name of a Feix grasp type (``1`` -> ``"large_diameter"``)."""
-    from grav_design.grasp.templates import TEMPLATES
-
     for name, t in TEMPLATES.items():
         if t.feix_number == taxonomy:
             return name
@@ -658,8 +662,6 @@ def template_name(taxonomy: int) -> str:
 def _exact_contacts(hand, obj, wrist_pose, angles):
     """Exact contacts and palm contact (:func:`grav_design.grasp.core.compute_contacts`, the one
     place they are computed), the deepest penetration and per digit its phalanges' gap, metres."""
-    from grav_design.grasp.core import compute_contacts, deepest_penetration_m, digit_gaps_m
-
     contacts, palm_c = compute_contacts(hand, obj, wrist_pose, angles)
     return contacts, palm_c, deepest_penetration_m(contacts, palm_c), digit_gaps_m(contacts)
 
@@ -713,8 +715,6 @@ def annotation_gaps(points21: np.ndarray, obj, grid, palm_thickness_m: float) ->
     four finger base joints, minus half our palm's thickness (our palm slab is that polygon's
     outline, widened at the wrist, with that thickness).
     """
-    from grav_design.grasp.mano import FINGER_MANO
-
     d = _point_distance(obj, grid, points21)
     gaps = {}
     for f, ((a, b, c), tip) in FINGER_MANO.items():
@@ -727,8 +727,6 @@ def annotation_gaps(points21: np.ndarray, obj, grid, palm_thickness_m: float) ->
 
 def _unconfirmed_reason(hand, angles, finger: str, gap_m: float, closing: Closing, annotation_gap_m: float) -> str:
     """Why a required digit does not touch after the closing (one clause, no final period)."""
-    from grav_design.hand.names import DOFS
-
     sl = FINGER_DOFS[finger]
     at_max = [
         DOFS[i]
@@ -773,9 +771,6 @@ def import_points(points21, obj, grid, taxonomy: int, hand=None, fit_hand=None) 
     dict with ``hand``, ``angles``, ``wrist_pose``, ``roles``, ``contacts``, ``palm_contact``,
     ``notes``, ``placement`` (JSON-friendly) and ``metrics`` (per-record numbers, mm).
     """
-    from grav_design.grasp.fit import fit_positions
-    from grav_design.grasp.orders import to_hand_joints
-
     t0 = time.perf_counter()
     ft = feix_type(taxonomy)
     fit_hand = hand if fit_hand is None else fit_hand
@@ -818,7 +813,6 @@ def import_points(points21, obj, grid, taxonomy: int, hand=None, fit_hand=None) 
         if c2[2] < worst:
             # the moves are measured from the fitted pose, not from the previous pass
             cl2.moved_m = float(np.linalg.norm(cl2.wrist_pose[:3, 3] - W_fit[:3, 3]))
-            from grav_design.grasp.mano import matrix_to_rotvec
 
             cl2.rotated_rad = float(np.linalg.norm(matrix_to_rotvec(cl2.wrist_pose[:3, :3] @ W_fit[:3, :3].T)))
             cl2.max_angle_change_rad = float(np.abs(cl2.angles - q_fit).max())
@@ -913,9 +907,6 @@ def import_points(points21, obj, grid, taxonomy: int, hand=None, fit_hand=None) 
 
 def ycb_affordance_grasp(hand, data_dir, record):
     """Import one record: (Grasp, metrics dict). See :func:`load_ycb_affordance_record`."""
-    from grav_design.grasp.core import Grasp
-    from grav_design.hand import get_hand
-
     t0 = time.perf_counter()
     rec = get_record(data_dir, record)
     obj, grid = load_scan(data_dir, rec)
