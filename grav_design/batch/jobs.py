@@ -89,7 +89,7 @@ def ycb_affordance_job_grasp(job: Job) -> tuple[Any, dict[str, Any]]:
 
     Raises :class:`JobSkipped` with the importer's sentence when the record's scan is absent.
     """
-    from grav_design.grasp.ycb_affordance import (  # lazy: the grasp package adds ~25 % to this package's import (measured)
+    from grav_design.grasp.ycb_affordance import (  # lazy: the grasp package adds ~10 % to this package's import (measured)
         MeshMissing,
         get_record,
         read_records,
@@ -109,7 +109,7 @@ def ycb_affordance_job_grasp(job: Job) -> tuple[Any, dict[str, Any]]:
 
 def build_grasp(job: Job):
     """The :class:`~grav_design.grasp.Grasp` of a job (template, grasp file or YCB-Affordance record)."""
-    from grav_design.grasp import (  # lazy: the grasp package adds ~25 % to this package's import (measured)
+    from grav_design.grasp import (  # lazy: the grasp package adds ~10 % to this package's import (measured)
         grasp_from_template,
         load_grasp,
     )

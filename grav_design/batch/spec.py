@@ -460,7 +460,7 @@ def _unique_labels(items: list[Any]) -> list[Any]:
 
 
 def _templates() -> dict[str, Any]:
-    from grav_design.grasp import TEMPLATES  # lazy: the grasp package adds ~25 % to this package's import (measured)
+    from grav_design.grasp import TEMPLATES  # lazy: the grasp package adds ~10 % to this package's import (measured)
 
     return dict(TEMPLATES)
 
@@ -469,7 +469,7 @@ def _template_name(entry: str, templates: Mapping[str, Any]) -> str | None:
     """The template an entry names (its own name or an accepted alias such as 'power'), or None."""
     if entry in templates:
         return entry
-    import grav_design.grasp as grasp_pkg  # lazy: the grasp package adds ~25 % to this package's import (measured)
+    import grav_design.grasp as grasp_pkg  # lazy: the grasp package adds ~10 % to this package's import (measured)
 
     aliases = getattr(grasp_pkg, "TEMPLATE_ALIASES", {})
     name = aliases.get(entry.strip().lower())
@@ -629,7 +629,7 @@ def ycb_affordance_grasp_input(ref: Any, data_dir: str | os.PathLike) -> tuple[G
     and the import version; the object hash is the scan's file hash (``absent`` when there is
     no scan: such a job is recorded as skipped, and recomputed once the scan appears).
     """
-    from grav_design.grasp.ycb_affordance import (  # lazy: the grasp package adds ~25 % to this package's import (measured)
+    from grav_design.grasp.ycb_affordance import (  # lazy: the grasp package adds ~10 % to this package's import (measured)
         IMPORT_VERSION,
         AffordanceRecord,
         get_record,

@@ -158,7 +158,7 @@ def grasp_contacts(grasp, tolerance_mm: float = DEFAULT_CONTACT_TOLERANCE_MM) ->
         Gap under which a capsule or the palm touches, mm.
     """
     from grav_design.grasp.contact import (
-        collider_for,  # lazy: the grasp package adds ~25 % to this package's import (measured)
+        collider_for,  # lazy: the grasp package doubles this package's import (measured)
     )
 
     obj = grasp.object
