@@ -510,15 +510,15 @@ def test_resimulating_one_grasp_checks_its_penetration_once_and_a_changed_mesh_a
     """The re-simulation path remembers the whole-hand penetration check per hand, object, mesh
     content, pose and tolerance (grav_design.simulate.core._grasp_penetration), never across a
     changed mesh."""
-    import grav_design.grasp.core as gcore
+    import grav_design.simulate.core as score
     from grav_design.grasp import grasp_from_template
     from grav_design.hand import get_hand
     from grav_design.objects import get_object
     from grav_design.simulate import simulate
 
     calls = []
-    real = gcore.penetration_error
-    monkeypatch.setattr(gcore, "penetration_error", lambda *a, **k: calls.append(1) or real(*a, **k))
+    real = score.penetration_error  # grav_design.grasp.core's, imported by the simulator
+    monkeypatch.setattr(score, "penetration_error", lambda *a, **k: calls.append(1) or real(*a, **k))
     obj = get_object("knife")
     g = grasp_from_template(get_hand(), obj, "index_finger_extension", frame="handle")
     first = simulate(g, fingers=["index"], step_deg=15)

@@ -18,13 +18,20 @@ import numpy as np
 
 from grav_design.cache import DEFAULT_STORE
 from grav_design.errors import GravError
-from grav_design.grav import GraV
+from grav_design.grasp.core import penetration_error
+from grav_design.grav import OPPOSITION, GraV
 from grav_design.hand.names import DOFS, ELEMENTS, FINGER_DOFS, FINGERS, SEGMENTS
 from grav_design.hand.spec import JOINT_MODELS
 from grav_design.hand.variants import with_joint_model
 from grav_design.simulate.blockers import Blocker, as_blockers
 from grav_design.simulate.cost import finger_costs
 from grav_design.simulate.joints import JointLimits
+from grav_design.simulate.opposition import (
+    DEFAULT_OPPOSITION_TOLERANCE_MM,
+    check_pairs_free,
+    opposition_points,
+    parse_pairs,
+)
 
 BACKENDS = ("fast", "exact")
 #: the fast backend's kernels: ``prefix`` tests each segment once per distinct prefix of the
@@ -141,7 +148,7 @@ class Scene:
 
     @cached_property
     def object_grid(self):
-        from solvers.sdf import mesh_sdf
+        from solvers.sdf import mesh_sdf  # lazy: numba kernels (issue 18)
 
         if self.object is None:
             return None
@@ -167,7 +174,7 @@ class Scene:
 
     @cached_property
     def object_exact(self):
-        from solvers.collide import MeshObstacle
+        from solvers.collide import MeshObstacle  # lazy: imports fcl (exact backend only)
 
         if self.object is None:
             return None
@@ -175,7 +182,7 @@ class Scene:
 
     @cached_property
     def palm(self):
-        from solvers.sdf import ConvexPolytope
+        from solvers.sdf import ConvexPolytope  # lazy: numba kernels (issue 18)
 
         return ConvexPolytope.from_points(np.asarray(self.hand.palm.vertices, dtype=np.float64))
 
@@ -186,7 +193,7 @@ class Scene:
     @cached_property
     def blocker_grid(self):
         """All obstruct blockers baked into one object-frame SDF grid over the hand's reach."""
-        from solvers.sdf import SDFGrid
+        from solvers.sdf import SDFGrid  # lazy: numba kernels (issue 18)
 
         obs = self.obstruct
         if not obs:
@@ -350,7 +357,7 @@ class FingerProblem:
         orientation, abduction sign and segment lengths (the FK formula of the contract); the
         tests hold it equal to ``Hand.finger_capsules``.
         """
-        from solvers.fastcheck import chain_axes
+        from solvers.fastcheck import chain_axes  # lazy: numba kernels (issue 18)
 
         qq = np.ascontiguousarray(np.asarray(q, dtype=np.float64).reshape(-1, len(self.q0)))
         a, b, _ = chain_axes(qq, self._p0, self._B, self._s, self._eff_len, self.finger == "thumb", self._pron, self.S)
@@ -362,7 +369,7 @@ class FingerProblem:
         centre = the end of the last capsule (the tip sphere's centre); pad / nail = centre ∓ r·y
         of the last segment's frame.
         """
-        from solvers.fastcheck import chain_tips
+        from solvers.fastcheck import chain_tips  # lazy: numba kernels (issue 18)
 
         qq = np.ascontiguousarray(np.asarray(q, dtype=np.float64).reshape(-1, len(self.q0)))
         centre, y = chain_tips(
@@ -392,7 +399,7 @@ class FingerProblem:
 
     def _hand_clearances(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Exact start clearances to the palm (per segment), frozen capsules and own pairs (axis distances)."""
-        from solvers.geometry import segment_segment_distance
+        from solvers.geometry import segment_segment_distance  # lazy: numba kernels (issue 18)
 
         palm = np.full(self.S, np.inf)
         for s in range(self.S):
@@ -414,7 +421,7 @@ class FingerProblem:
         return palm, cap, slf
 
     def _object_clearance_exact(self, s: int, verts, faces, solid: bool) -> float:
-        from solvers.geometry import points_triangles_min_distance, winding_number
+        from solvers.geometry import points_triangles_min_distance, winding_number  # lazy: numba kernels (issue 18)
 
         n = max(2, int(math.ceil(self.lengths[s] / 2.5e-4)) + 1)
         pts = self._samples(self.a0[s], self.b0[s], n) @ self.scene.T[:3, :3].T + self.scene.T[:3, 3]
@@ -433,7 +440,7 @@ class FingerProblem:
 
     @cached_property
     def fast_tests(self) -> _Tests:
-        from solvers.sdf import sample_grid
+        from solvers.sdf import sample_grid  # lazy: numba kernels (issue 18)
 
         obj, blk, palm, cap, slf = self._base()
         sc = self.scene
@@ -547,7 +554,7 @@ class FingerProblem:
     def fast_valid_q(self, q: np.ndarray) -> np.ndarray:
         """(N,) bool validity of configurations q (N, d) with the fast (SDF) backend's
         per-configuration kernel (any angles, not only lattice nodes)."""
-        from solvers.fastcheck import check_chain_configurations
+        from solvers.fastcheck import check_chain_configurations  # lazy: numba kernels (issue 18)
 
         qq = np.ascontiguousarray(np.asarray(q, dtype=np.float64).reshape(-1, len(self.q0)))
         state = check_chain_configurations(
@@ -559,7 +566,7 @@ class FingerProblem:
     def _prefix_tables(self) -> dict | None:
         """The prefix kernel's lattice bookkeeping and tables (None: they would exceed
         :data:`PREFIX_TABLE_MAX_BYTES`, or the finger has a single segment)."""
-        from solvers.fastcheck import PREFIX_UNKNOWN
+        from solvers.fastcheck import PREFIX_UNKNOWN  # lazy: numba kernels (issue 18)
 
         depth = np.array(_PREFIX_DEPTH["thumb" if self.finger == "thumb" else "finger"][: self.S], dtype=np.int64)
         shape = (self.upper - self.lower + 1).astype(np.int64)
@@ -591,7 +598,7 @@ class FingerProblem:
         tab = self._prefix_tables if self.fast_kernel == "prefix" else None
         if tab is None:
             return self.fast_valid_q(q)
-        from solvers import fastcheck as fc
+        from solvers import fastcheck as fc  # lazy: numba kernels (issue 18)
 
         kk = np.ascontiguousarray(k, dtype=np.int64)
         qq = np.ascontiguousarray(q, dtype=np.float64)
@@ -692,7 +699,7 @@ class FingerProblem:
     @cached_property
     def _object_settler(self):
         """An exact checker with the object test only (for :meth:`_settle_near`)."""
-        from solvers.collide import ExactChecker
+        from solvers.collide import ExactChecker  # lazy: imports fcl (exact backend only)
 
         return ExactChecker(
             self.lengths, self.scene.T, object_mesh=self.scene.object_exact, obj_thr=self._exact_object_thr
@@ -700,7 +707,7 @@ class FingerProblem:
 
     @cached_property
     def exact_checker(self):
-        from solvers.collide import ExactChecker
+        from solvers.collide import ExactChecker  # lazy: imports fcl (exact backend only)
 
         t = self.exact_tests
         sc = self.scene
@@ -747,7 +754,7 @@ class FingerProblem:
 
         Raises GravError when the grasp pose itself is not valid (it would give an empty GraV).
         """
-        from solvers.floodfill import flood_fill
+        from solvers.floodfill import flood_fill  # lazy: numba kernels (issue 18)
 
         if not self.valid(np.asarray(self.start, dtype=np.int64).reshape(1, -1), backend)[0]:
             raise GravError(
@@ -863,8 +870,6 @@ def _grasp_penetration(hand, obj, wrist: np.ndarray, angles: np.ndarray, tol_m: 
     tolerance, so that a repeated simulation of one grasp checks it once."""
     import hashlib
     import weakref
-
-    from grav_design.grasp.core import penetration_error
 
     try:
         refs = (weakref.ref(hand), weakref.ref(obj))
@@ -1055,7 +1060,7 @@ def simulate(
     stability_meta = None
     if isinstance(fingers, str) and fingers.strip().lower() == "releasable":
         # every finger the grip can spare (grav_design.stability), not only the template's free ones
-        from grav_design.stability import releasable_fingers
+        from grav_design.stability import releasable_fingers  # lazy: only for fingers='releasable' (+15 ms CPU)
 
         if getattr(grasp, "object", None) is None:
             raise GravError("--fingers releasable needs a grasp with an object (the stability check holds it).")
@@ -1078,7 +1083,6 @@ def simulate(
         raise GravError(f"unknown joint model '{joint_model}'; use {' or '.join(JOINT_MODELS)}.")
     if joint_model is not None and joint_model != hand.joint_model:
         hand = with_joint_model(hand, joint_model)
-    from grav_design.simulate.opposition import DEFAULT_OPPOSITION_TOLERANCE_MM, check_pairs_free, parse_pairs
 
     pairs = parse_pairs(opposition)
     check_pairs_free(pairs, dict(getattr(grasp, "roles", {}) or {}), fingers)
@@ -1215,9 +1219,6 @@ def simulate(
         out = {k: v[:pos].copy() for k, v in out.items()}  # forbid removed points: release the rest
     opp_meta: dict[str, Any] = {}
     if pairs:
-        from grav_design.grav import OPPOSITION
-        from grav_design.simulate.opposition import opposition_points
-
         by_finger: dict[str, tuple[FingerProblem, np.ndarray]] = {}
         for fill in fills:
             assert fill.valid is not None  # kept for the opposition points (pairs is not empty)

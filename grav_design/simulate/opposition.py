@@ -22,6 +22,7 @@ import numpy as np
 
 from grav_design.errors import GravError
 from grav_design.hand.names import FINGERS
+from grav_design.simulate.cost import finger_costs
 
 #: Pads within this distance of each other meet (the analysis' touch tolerance), mm.
 DEFAULT_OPPOSITION_TOLERANCE_MM = 1.5
@@ -127,10 +128,9 @@ def opposition_points(
     ``tip_overlap_mm`` (m,) how far the two rigid tip spheres of each target's pair overlap
     (> 0: the pulps are compressed) and ``pulp_overlap_mm`` the allowed tip overlap.
     """
-    from grav_design.simulate.cost import finger_costs
-    from solvers.geometry import capsule_set_clearance
-    from solvers.pinch import close_pairs
-    from solvers.placement import voxel_min_cost
+    from solvers.geometry import capsule_set_clearance  # lazy: numba kernels (issue 18)
+    from solvers.pinch import close_pairs  # lazy: scipy.spatial (issue 18)
+    from solvers.placement import voxel_min_cost  # lazy: numba, scipy.spatial (issue 18)
 
     t0, c0 = time.perf_counter(), time.process_time()
     tol = float(tolerance_mm) / 1000.0

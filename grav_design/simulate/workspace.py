@@ -15,8 +15,10 @@ from typing import Any, Callable, Iterable
 import numpy as np
 
 from grav_design.errors import GravError
+from grav_design.grasp.core import Grasp
 from grav_design.grav import GraV
-from grav_design.hand.names import ELEMENTS, FINGERS
+from grav_design.hand.names import ELEMENTS, FINGERS, SEGMENTS
+from grav_design.simulate.core import simulate
 
 #: grav-design hand workspace: the lattice step (degrees) unless given
 DEFAULT_WORKSPACE_STEP_DEG = 5.0
@@ -24,8 +26,6 @@ DEFAULT_WORKSPACE_STEP_DEG = 5.0
 
 def free_hand_grasp(hand):
     """A grasp of ``hand`` on no object: identity wrist pose, relaxed pose, every finger free."""
-    from grav_design.grasp.core import Grasp
-
     return Grasp(
         hand,
         None,
@@ -56,8 +56,6 @@ def simulate_free_hand(
     step_deg, elements, joint_model, backend, other_fingers_block, progress
         As :func:`grav_design.simulate.simulate`.
     """
-    from grav_design.simulate.core import simulate
-
     grasp = free_hand_grasp(hand)
     if fingers is None:
         fingers = [f for f in FINGERS if any(hand.present[(f, s)] for s in _segments(f))]
@@ -76,8 +74,6 @@ def simulate_free_hand(
 
 
 def _segments(finger: str):
-    from grav_design.hand.names import SEGMENTS
-
     return SEGMENTS[finger]
 
 
