@@ -32,23 +32,6 @@ def _cli(capsys, argv) -> _Result:
 TANG_AA_MM, TANG_AA_SD = 102.8, 9.9  # Tang et al. 2008 [R25], §3.5
 TANG_FE_MM, TANG_FE_SD = 130.7, 14.1
 MAX_SPREAD_DEG = {("index", "middle"): 17.2, ("middle", "ring"): 14.3, ("ring", "little"): 32.1}  # [R5] §1.4
-BUCHHOLZ_HL = {  # [R1] §1.1
-    ("thumb", "metacarpal"): 0.251,
-    ("thumb", "proximal"): 0.196,
-    ("thumb", "distal"): 0.158,
-    ("index", "proximal"): 0.245,
-    ("index", "middle"): 0.143,
-    ("index", "distal"): 0.097,
-    ("middle", "proximal"): 0.266,
-    ("middle", "middle"): 0.170,
-    ("middle", "distal"): 0.108,
-    ("ring", "proximal"): 0.244,
-    ("ring", "middle"): 0.165,
-    ("ring", "distal"): 0.107,
-    ("little", "proximal"): 0.204,
-    ("little", "middle"): 0.117,
-    ("little", "distal"): 0.093,
-}
 RADIAL = {"index": 1.0, "middle": 1.0, "ring": -1.0, "little": -1.0}  # +1: positive abduction is radial (docs/hand.md)
 
 
@@ -140,11 +123,11 @@ def test_thumb_pronation_couples_to_flexion_and_abduction():
     assert np.allclose(r1[0], swing_only @ turn, atol=1e-12)
 
 
-def test_segment_lengths_buchholz_and_thumb_metacarpal_radius():
+def test_thumb_metacarpal_radius_and_thenar_eminence():
+    # the segment lengths (Buchholz [R1] §1.1) are checked against the published table once, in
+    # tests/test_hand_model.py::test_segment_lengths_are_the_published_ratios_times_hl
     for name in PRESETS:
         h = get_hand(name)
-        for (f, s), k in BUCHHOLZ_HL.items():
-            assert h.segment_length[(f, s)] / h.hand_length_m == pytest.approx(k, rel=0.02)
         if name.startswith("adult"):
             assert h.segment_radius[("thumb", "metacarpal")] <= 0.013, name
         # the thenar eminence is palm: its palmar extreme lies 0.438 HB [R13] from the dorsal face

@@ -23,7 +23,9 @@ from grav_design.hand import (
 )
 from grav_design.hand.names import dof_index, finger_joint_indices, joint_index
 
-# Buchholz 1992 [R1] coefficients, typed in again from hand-reference §1.1 (not imported).
+#: Buchholz 1992 [R1] segment lengths as fractions of the hand length, typed in from
+#: hand-reference.md §1.1 (the published table, not read from the product); the only copy in
+#: the tests.
 RATIOS = {
     ("thumb", "metacarpal"): 0.251,
     ("thumb", "proximal"): 0.196,
@@ -102,9 +104,14 @@ def test_presets_sizes():
         assert get_hand(name).side == "right"
 
 
-def test_segment_lengths_are_ratios_times_hl(male):
-    for key, r in RATIOS.items():
-        assert male.segment_length[key] == pytest.approx(r * 0.193, abs=1e-12)
+def test_segment_lengths_are_the_published_ratios_times_hl(male):
+    """Every preset's 15 segment lengths are the Buchholz coefficients x its hand length (the
+    single check of grav_design.hand.anthropometry.SEGMENT_LENGTH_HL against hand-reference §1.1)."""
+    for name in PRESETS:
+        h = get_hand(name)
+        assert set(h.segment_length) == set(RATIOS), name
+        for key, r in RATIOS.items():
+            assert h.segment_length[key] == pytest.approx(r * h.hand_length_m, rel=1e-12, abs=0), (name, key)
     # e.g. index proximal 0.245 x 193 = 47.285 mm
     assert male.segment_length[("index", "proximal")] * 1000 == pytest.approx(47.285)
 
