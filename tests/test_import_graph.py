@@ -7,11 +7,17 @@ still a dependency). The package's own ``__init__`` is left out: it imports the 
 lazily, for the top-level verbs (PEP 562), and every part "imports" it implicitly.
 
 Documented exceptions (cycles allowed): none.
+
+Also here: a project import inside a function body says why at the import (``# lazy: ...``), and
+the start-up packages ``grav_design.grasp``, ``grav_design.simulate`` and the ``grav_design.serve``
+client load none of the heavy libraries (issues 13 and 18).
 """
 
 from __future__ import annotations
 
 import ast
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -140,3 +146,98 @@ def test_hand_and_io_do_not_depend_on_each_other_both_ways():
 def test_leaf_modules_import_only_leaves(leaf, allowed):
     got = set(import_edges().get(leaf, {}))
     assert got <= allowed, f"grav_design.{leaf} imports {sorted(got - allowed)}"
+
+
+# ------------------------------------------------------------------------- lazy imports say why
+#: Parts whose function-body project imports need no ``# lazy:`` comment each, with the reason.
+LAZY_EXEMPT = {
+    "cli": "every command imports the library inside its body (cli/__init__.py and each module's docstring)",
+    "demo.py": "its module docstring (Imports) says why its layers import lazily",
+    "cache.py": "not swept yet (issue 13)",
+}
+
+
+def function_body_project_imports(root: Path = PKG) -> list[tuple[str, int, str]]:
+    """(file, line, statement text) of every ``grav_design.*`` / ``solvers.*`` / relative import
+    inside a function body under ``root``."""
+    found = []
+    for f in sorted(root.rglob("*.py")):
+        src = f.read_text(encoding="utf-8")
+        lines = src.splitlines()
+        stack: list[tuple[ast.AST, bool]] = [(ast.parse(src), False)]
+        while stack:
+            node, in_function = stack.pop()
+            for child in ast.iter_child_nodes(node):
+                if in_function and isinstance(child, (ast.Import, ast.ImportFrom)):
+                    if isinstance(child, ast.Import):
+                        names = [a.name for a in child.names]
+                    else:
+                        names = ["." if child.level else (child.module or "")]
+                    if any(n == "." or n.split(".")[0] in ("grav_design", "solvers") for n in names):
+                        text = "\n".join(lines[child.lineno - 1 : child.end_lineno])
+                        found.append((f.relative_to(root).as_posix(), child.lineno, text))
+                inner = in_function or isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda))
+                stack.append((child, inner))
+    found.sort()
+    return found
+
+
+def test_the_lazy_import_scan_sees_imports_in_functions_and_methods(tmp_path):
+    (tmp_path / "m.py").write_text(
+        "from grav_design import errors\n"
+        "def f():\n    from grav_design.io import atomic\n    import numpy\n"
+        "class C:\n    def g(self):\n        from . import x  # lazy: a reason\n"
+    )
+    got = function_body_project_imports(tmp_path)
+    assert [(line, "lazy:" in text) for _, line, text in got] == [(3, False), (7, True)]
+
+
+def test_function_body_project_imports_say_why():
+    """Issue 13: project imports sit at the module top; one stays inside a function only where
+    the light-import rule or a start-up path needs it, and then says so at the import
+    (``# lazy: numba kernels (issue 18)``, ``# lazy: import cycle a <-> b``, ...)."""
+    bare = [
+        f"grav_design/{path}:{line}: {text.strip().splitlines()[0]}"
+        for path, line, text in function_body_project_imports()
+        if "lazy:" not in text and path.split("/")[0] not in LAZY_EXEMPT
+    ]
+    assert not bare, (
+        "project imports inside functions without a '# lazy: <why>' comment (move them to the "
+        "module top, or say why they must stay):\n" + "\n".join(bare)
+    )
+
+
+# -------------------------------------------------------------------- heavy libraries stay away
+#: Libraries that cost start-up time (issue 18) or are under the light-import rule.
+HEAVY = (
+    "trimesh",
+    "numba",
+    "fcl",
+    "scipy.spatial",
+    "scipy.optimize",
+    "networkx",
+    "manifold3d",
+    "cvxpy",
+    "highspy",
+    "open3d",
+    "plotly",
+    "matplotlib",
+    "dask",
+    "skimage",
+)
+
+
+@pytest.mark.parametrize(
+    "module, forbidden",
+    [
+        ("grav_design.grasp", HEAVY),
+        # numba: the simulator's cost and distance kernels are numba functions still (issue 18 works on it)
+        ("grav_design.simulate", tuple(h for h in HEAVY if h != "numba")),
+        ("grav_design.serve", HEAVY + ("pydantic",)),  # the Client; the server and Session resolve lazily
+    ],
+)
+def test_start_up_packages_load_no_heavy_library(module, forbidden):
+    code = f"import sys, {module}; print(','.join(h for h in {forbidden!r} if h in sys.modules))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "", f"import {module} loads {out.stdout.strip()}"
