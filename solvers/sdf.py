@@ -227,8 +227,6 @@ def mesh_sdf(
     -------
     SDFGrid
     """
-    from scipy import ndimage
-
     vertices = np.ascontiguousarray(vertices, dtype=np.float64).reshape(-1, 3)
     faces = np.ascontiguousarray(faces, dtype=np.int64).reshape(-1, 3)
     if len(faces) == 0 or len(vertices) == 0:
@@ -254,6 +252,8 @@ def mesh_sdf(
             grid = SDFGrid(*hit)
             _remember(key, grid)
             return grid
+
+    from scipy import ndimage  # lazy, after the caches: a cached grid needs no scipy.ndimage
 
     lo = vertices.min(axis=0) - band - h
     hi = vertices.max(axis=0) + band + h

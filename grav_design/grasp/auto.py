@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 
 from grav_design.errors import GravError
+from grav_design.grasp.cached import cached_template_grasp, template_key
 from grav_design.grasp.contact import collider_for, transform_points
 from grav_design.grasp.core import (
     Grasp,
@@ -899,6 +900,9 @@ def grasp_from_template(
     -------
     Grasp
         ``placement`` records the frame, the candidate, the back-off and seat distances (mm).
+        A repeated call (same object content and frames, hand spec, template and options, same
+        code) is answered from the disk cache (``grasps/``, :mod:`grav_design.grasp.cached`)
+        with the identical grasp, without trimesh or fcl.
 
     Examples
     --------
@@ -923,6 +927,18 @@ def grasp_from_template(
     clearance_m = float(clearance_m)
     if not (math.isfinite(clearance_m) and 0 < clearance_m < 0.05):
         raise GravError(f"the clearance must be between 0 and 50 mm (got {clearance_m * 1000:g} mm).")
+    # a per-(object, hand) precomputation: the disk cache's grasps/ folder (grav_design/grasp/cached.py)
+    key = template_key(hand, obj, template, frame, wrist_pose, clearance_m, roles, back_off, require_all)
+    return cached_template_grasp(
+        key,
+        hand,
+        obj,
+        lambda: _grasp_from_template(hand, obj, template, frame, wrist_pose, clearance_m, roles, back_off, require_all),
+    )
+
+
+def _grasp_from_template(hand, obj, template, frame, wrist_pose, clearance_m, roles, back_off, require_all) -> Grasp:
+    """:func:`grasp_from_template` after its arguments are resolved, without the disk cache."""
     col = collider_for(obj)
 
     if wrist_pose is not None:

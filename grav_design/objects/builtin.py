@@ -23,6 +23,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from grav_design import cache
 from grav_design.errors import GravError
 from grav_design.objects.frames import templates_for_width
 from grav_design.objects.loader import mesh_hash
@@ -669,9 +670,120 @@ def _resolve_name(name: str) -> str:
     return key
 
 
+#: Sources and libraries whose content is part of every built-in object's cache key.
+_OBJECT_CODE = (("objects",), ("trimesh", "manifold3d", "numpy"))
+
+
+def _object_code() -> str:
+    return cache.source_version(*_OBJECT_CODE)
+
+
+_STORE = cache.ResultStore("objects", _object_code)
+
+
+def _construct(name: str, params: tuple) -> dict:
+    """Run the builder (manifold3d, trimesh) and keep plain arrays: the cacheable result."""
+    built = _BUILDERS[name](**dict(params))
+    mesh = built.pop("mesh")
+    vertices = np.array(mesh.vertices, dtype=np.float64)
+    faces = np.array(mesh.faces, dtype=np.int64)
+    built.update(
+        vertices=vertices,
+        faces=faces,
+        hash=mesh_hash(mesh),
+        watertight=bool(mesh.is_watertight),
+        face_groups={k: np.asarray(v, dtype=np.int64) for k, v in built["face_groups"].items()},
+        size_mm=tuple(float(v) for v in built["size_mm"]),
+        params={k: float(v) for k, v in built.get("params", {}).items()},
+    )
+    return built
+
+
+def _entry(built: dict) -> tuple[dict[str, np.ndarray], dict]:
+    """The cache entry of a built object: arrays and a JSON document (floats exact)."""
+    arrays = {"vertices": built["vertices"], "faces": built["faces"]}
+    groups = list(built["face_groups"])
+    for i, g in enumerate(groups):
+        arrays[f"group_{i}"] = built["face_groups"][g]
+    doc = {
+        "hash": built["hash"],
+        "watertight": built["watertight"],
+        "description": built["description"],
+        "size_mm": list(built["size_mm"]),
+        "params": built["params"],
+        "groups": groups,
+        "frames": [
+            {
+                "name": f.name,
+                "kind": f.kind,
+                "origin": [float(v) for v in f.origin],
+                "axis": [float(v) for v in f.axis],
+                "approach": [float(v) for v in f.approach],
+                "width_m": float(f.width_m),
+                "templates": list(f.templates),
+                "description": f.description,
+            }
+            for f in built["frames"]
+        ],
+    }
+    return arrays, doc
+
+
+def _decode(arrays: dict[str, np.ndarray], doc: dict) -> dict:
+    """Inverse of :func:`_entry`; refuses (ValueError) an entry that does not hold together."""
+    vertices = np.ascontiguousarray(arrays["vertices"], dtype=np.float64)
+    faces = np.ascontiguousarray(arrays["faces"], dtype=np.int64)
+    if vertices.ndim != 2 or vertices.shape[1] != 3 or faces.ndim != 2 or faces.shape[1] != 3 or not len(faces):
+        raise ValueError("its mesh arrays are malformed")
+    if not np.isfinite(vertices).all() or faces.min() < 0 or faces.max() >= len(vertices):
+        raise ValueError("its mesh arrays are malformed")
+    if mesh_hash(_Arrays(vertices, faces)) != doc["hash"]:
+        raise ValueError("its mesh does not match its content hash")
+    groups = {}
+    for i, g in enumerate(doc["groups"]):
+        idx = np.ascontiguousarray(arrays[f"group_{i}"], dtype=np.int64).reshape(-1)
+        if len(idx) and (idx.min() < 0 or idx.max() >= len(faces)):
+            raise ValueError(f"its face group '{g}' is out of range")
+        groups[str(g)] = idx
+    frames = [
+        GraspFrame.restore(
+            f["name"], f["kind"], f["origin"], f["axis"], f["approach"], f["width_m"], f["templates"], f["description"]
+        )
+        for f in doc["frames"]
+    ]
+    return dict(
+        vertices=vertices,
+        faces=faces,
+        hash=str(doc["hash"]),
+        watertight=bool(doc["watertight"]),
+        face_groups=groups,
+        frames=frames,
+        description=str(doc["description"]),
+        size_mm=tuple(float(v) for v in doc["size_mm"]),
+        params={str(k): float(v) for k, v in doc["params"].items()},
+    )
+
+
+class _Arrays:
+    """Vertices and faces with the attribute names :func:`mesh_hash` reads."""
+
+    def __init__(self, vertices: np.ndarray, faces: np.ndarray):
+        self.vertices, self.faces = vertices, faces
+
+
 @functools.lru_cache(maxsize=64)
 def _build(name: str, params: tuple) -> dict:
-    return _BUILDERS[name](**dict(params))
+    """A built-in's arrays, face groups and frames: from the disk cache (``objects/``, keyed by
+    the name, the parameters, the sources of grav_design/objects and the trimesh and manifold3d
+    versions), else built with manifold3d and trimesh and stored."""
+    key = cache.key_of({"object": name, "params": [[k, float(v)] for k, v in params]})
+    built = _STORE.load(key, _decode)
+    if built is None:
+        built = _construct(name, params)
+        _STORE.save(key, *_entry(built))
+    for a in (built["vertices"], built["faces"], *built["face_groups"].values()):
+        a.setflags(write=False)  # shared by every copy this process hands out
+    return built
 
 
 def builtin_object(name: str, **params: float) -> GraspObject:
@@ -688,7 +800,8 @@ def builtin_object(name: str, **params: float) -> GraspObject:
     Returns
     -------
     GraspObject
-        A fresh copy (its mesh may be modified freely); ``source`` is ``"builtin:<name>"``
+        A fresh copy (its mesh may be modified freely; the ``trimesh.Trimesh`` is built on first
+        ``obj.mesh``, the arrays come from the disk cache when warm); ``source`` is ``"builtin:<name>"``
         (with ``:key=value,...`` for non-default parameters, which :func:`get_object` reads back).
     """
     key = _resolve_name(name)
@@ -703,13 +816,13 @@ def builtin_object(name: str, **params: float) -> GraspObject:
     changed = {k: v for k, v in built.get("params", {}).items() if allowed.get(k) != v}
     if changed:
         source += ":" + ",".join(f"{k}={v:g}" for k, v in sorted(built["params"].items()))
-    mesh = built["mesh"].copy()
     return GraspObject(
         name=key,
-        mesh=mesh,
+        vertices=built["vertices"],  # copied: the Trimesh is built from them on first obj.mesh
+        faces=built["faces"],
         frames={f.name: f for f in built["frames"]},
-        content_hash=mesh_hash(mesh),
-        watertight=bool(mesh.is_watertight),
+        content_hash=built["hash"],
+        watertight=built["watertight"],
         source=source,
         units_in="m",
         face_groups={k: v.copy() for k, v in built["face_groups"].items()},
@@ -741,7 +854,7 @@ def list_builtin() -> list[dict[str, Any]]:
                 "size_mm": [round(float(v), 1) for v in obj.size_mm],
                 "frames": [f.name for f in obj.frames.values()],
                 "watertight": obj.watertight,
-                "faces": int(len(obj.mesh.faces)),
+                "faces": int(len(obj.faces)),
                 "face_groups": list(obj.face_groups),
                 "params": dict(BUILTIN_PARAMS.get(name, {})),
             }

@@ -19,7 +19,7 @@ A grasp frame says how a hand is placed on a part:
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -140,6 +140,28 @@ class GraspFrame:
         object.__setattr__(self, "width_m", width)
         object.__setattr__(self, "templates", tuple(self.templates))
 
+    @classmethod
+    def restore(cls, name, kind, origin, axis, approach, width_m, templates, description) -> "GraspFrame":
+        """A frame from values a frame already holds (a cache entry), bit for bit: the axis and
+        approach are taken as stored, not normalised again (which could move their last bits).
+        The kind and templates are still checked."""
+        if kind not in FRAME_KINDS or any(t not in TEMPLATE_NAMES for t in templates):
+            raise GravError(f"grasp frame '{name}' has an unknown kind or template.")
+        frame = object.__new__(cls)
+        for key, value in (("origin", origin), ("axis", axis), ("approach", approach)):
+            a = np.array(value, dtype=np.float64).reshape(3)
+            a.setflags(write=False)
+            object.__setattr__(frame, key, a)
+        for key, value in (
+            ("name", str(name)),
+            ("kind", str(kind)),
+            ("width_m", float(width_m)),
+            ("templates", tuple(str(t) for t in templates)),
+            ("description", str(description)),
+        ):
+            object.__setattr__(frame, key, value)
+        return frame
+
     @property
     def normal(self) -> np.ndarray:
         """(3,) unit ``axis × approach``: the hand's distal (+Z) direction for this frame."""
@@ -209,15 +231,22 @@ class GraspFrame:
             raise GravError(f"grasp frame is missing the key {exc.args[0]!r}.") from None
 
 
-@dataclass(eq=False)
 class GraspObject:
     """A graspable object: a triangle mesh in metres (object frame) plus named grasp frames.
 
-    Attributes
+    The mesh is held as two plain arrays (``vertices``, ``faces``); the ``trimesh.Trimesh`` of
+    :attr:`mesh` is built from them on first access, so that code which needs only the arrays,
+    the bounds or the hash (a simulation whose grasp and grids come from the disk cache) never
+    imports trimesh. Once built, the Trimesh is the object's geometry: ``vertices``, ``faces``
+    and the bounds read it, so an in-place edit of ``obj.mesh`` shows everywhere (the content
+    hash stays the one computed at creation, as before).
+
+    Parameters
     ----------
     name : str
-    mesh : trimesh.Trimesh
-        Vertices in metres, object frame; duplicate vertices merged, normals outward.
+    mesh : trimesh.Trimesh, optional
+        Vertices in metres, object frame; duplicate vertices merged, normals outward. Give
+        either ``mesh`` or ``vertices`` and ``faces``.
     frames : dict[str, GraspFrame]
         Named grasp frames (built-in ones, or proposed by :func:`auto_frames` for files).
     content_hash : str
@@ -233,28 +262,108 @@ class GraspObject:
     description : str
     params : dict
         Parameters of a parametric built-in (``radius_mm``, ...); empty otherwise.
+    vertices : (n, 3) float, metres; faces : (m, 3) int, optional
+        The mesh as arrays (keyword only), instead of ``mesh``; the Trimesh is built from them
+        (``process=False``: exactly these arrays) when :attr:`mesh` is first read.
     """
 
-    name: str
-    mesh: Any
-    frames: dict[str, GraspFrame]
-    content_hash: str
-    watertight: bool
-    source: str
-    units_in: str = "m"
-    face_groups: dict[str, np.ndarray] = field(default_factory=dict)
-    description: str = ""
-    params: dict[str, float] = field(default_factory=dict)
+    def __init__(
+        self,
+        name: str,
+        mesh: Any = None,
+        frames: dict[str, GraspFrame] | None = None,
+        content_hash: str = "",
+        watertight: bool = False,
+        source: str = "",
+        units_in: str = "m",
+        face_groups: dict[str, np.ndarray] | None = None,
+        description: str = "",
+        params: dict[str, float] | None = None,
+        *,
+        vertices: np.ndarray | None = None,
+        faces: np.ndarray | None = None,
+    ):
+        if mesh is None:
+            if vertices is None or faces is None:
+                raise GravError(f"object '{name}' needs a mesh, or its vertices and faces.")
+            v = np.array(vertices, dtype=np.float64).reshape(-1, 3)
+            f = np.array(faces, dtype=np.int64).reshape(-1, 3)
+            v.setflags(write=False)  # edit the geometry through obj.mesh (then it is the truth)
+            f.setflags(write=False)
+            self._vertices: np.ndarray | None = v
+            self._faces: np.ndarray | None = f
+        elif vertices is not None or faces is not None:
+            raise GravError(f"object '{name}': give a mesh or vertices and faces, not both.")
+        else:
+            self._vertices = self._faces = None
+        self._mesh = mesh
+        self.name = name
+        self.frames = dict(frames or {})
+        self.content_hash = content_hash
+        self.watertight = watertight
+        self.source = source
+        self.units_in = units_in
+        self.face_groups = dict(face_groups or {})
+        self.description = description
+        self.params = dict(params or {})
+
+    @property
+    def mesh(self):
+        """The ``trimesh.Trimesh`` (metres, object frame), built on first access from the arrays."""
+        if self._mesh is None:
+            import trimesh  # lazy: trimesh is not on the warm simulate path
+
+            assert self._vertices is not None and self._faces is not None  # __init__ keeps one form
+            self._mesh = trimesh.Trimesh(
+                vertices=self._vertices.copy(), faces=self._faces.copy(), process=False, validate=False
+            )
+            self._vertices = self._faces = None  # from now on the Trimesh is the geometry
+        return self._mesh
+
+    @mesh.setter
+    def mesh(self, value) -> None:
+        self._mesh = value
+        self._vertices = self._faces = None
+
+    @property
+    def mesh_built(self) -> bool:
+        """True once :attr:`mesh` has been read (or the object was made from a Trimesh)."""
+        return self._mesh is not None
+
+    @property
+    def vertices(self) -> np.ndarray:
+        """(n, 3) float64 vertices, metres (the Trimesh's once it exists; read-only before)."""
+        if self._mesh is not None:
+            return np.asarray(self._mesh.vertices, dtype=np.float64)
+        assert self._vertices is not None
+        return self._vertices
+
+    @property
+    def faces(self) -> np.ndarray:
+        """(m, 3) int64 vertex indices of the triangles."""
+        if self._mesh is not None:
+            return np.asarray(self._mesh.faces, dtype=np.int64)
+        assert self._faces is not None
+        return self._faces
 
     @property
     def bounds(self) -> np.ndarray:
-        """(2, 3) axis-aligned bounding box [min, max], metres."""
-        return np.asarray(self.mesh.bounds, dtype=np.float64)
+        """(2, 3) axis-aligned bounding box [min, max] of the vertices the faces use, metres
+        (what ``trimesh.Trimesh.bounds`` gives, without building the Trimesh)."""
+        if self._mesh is not None:
+            return np.asarray(self._mesh.bounds, dtype=np.float64)
+        v, f = self.vertices, self.faces
+        used = np.zeros(len(v), dtype=bool)
+        used[f.reshape(-1)] = True
+        inside = v[used]
+        if len(inside) == 0:
+            return np.full((2, 3), np.nan)
+        return np.array([inside.min(axis=0), inside.max(axis=0)])
 
     @property
     def size_mm(self) -> np.ndarray:
         """(3,) bounding-box extents along x, y, z, millimetres."""
-        return np.asarray(self.mesh.extents, dtype=np.float64) * 1000.0
+        return np.ptp(self.bounds, axis=0) * 1000.0
 
     def frame(self, name: str | None = None) -> GraspFrame:
         """The frame called ``name`` (default: the first one); unknown names give a sentence."""
@@ -289,8 +398,8 @@ class GraspObject:
             "size_mm": [round(float(v), 3) for v in self.size_mm],
             "bbox_min_mm": [round(float(v), 3) for v in bounds[0]],
             "bbox_max_mm": [round(float(v), 3) for v in bounds[1]],
-            "vertices": int(len(self.mesh.vertices)),
-            "faces": int(len(self.mesh.faces)),
+            "vertices": int(len(self.vertices)),
+            "faces": int(len(self.faces)),
             "watertight": bool(self.watertight),
             "volume_cm3": round(float(self.mesh.volume) * 1e6, 3) if self.watertight else None,
             "hash": self.content_hash,
@@ -303,4 +412,4 @@ class GraspObject:
 
     def __repr__(self) -> str:
         size = "×".join(f"{v:.0f}" for v in self.size_mm)
-        return f"GraspObject({self.name!r}, {size} mm, {len(self.mesh.faces)} faces, frames={list(self.frames)})"
+        return f"GraspObject({self.name!r}, {size} mm, {len(self.faces)} faces, frames={list(self.frames)})"

@@ -131,7 +131,9 @@ class Blocker:
             idx = np.asarray(groups[self.group], dtype=np.int64)
             if len(idx) == 0:
                 raise GravError(f"face group '{self.group}' of object '{obj.name}' is empty.")
-            return np.asarray(obj.mesh.vertices, dtype=np.float64), np.asarray(obj.mesh.faces, dtype=np.int64)[idx]
+            # a GraspObject's vertices / faces arrays, without building its Trimesh
+            geom = obj if hasattr(obj, "faces") else obj.mesh
+            return np.asarray(geom.vertices, dtype=np.float64), np.asarray(geom.faces, dtype=np.int64)[idx]
         if self.shape == "mesh":
             mesh = self._mesh
             if mesh is None:

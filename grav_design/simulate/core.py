@@ -16,7 +16,8 @@ from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
 
-from grav_design.cache import DEFAULT_STORE
+from grav_design.cache import DEFAULT_STORE, ResultStore, exact_floats, source_version
+from grav_design.cache import key_of as cache_key_of
 from grav_design.errors import GravError
 from grav_design.grav import GraV
 from grav_design.hand.names import DOFS, ELEMENTS, FINGER_DOFS, FINGERS, SEGMENTS
@@ -120,10 +121,10 @@ class Scene:
         self.max_radius = max(self.hand.segment_radius.values())
         self.band = self.max_radius + 3.0 * self.spacing
         if self.object is not None:
-            faces = np.asarray(self.object.mesh.faces)
+            faces = np.asarray(_mesh_arrays(self.object)[1])
             if len(faces) == 0:
                 raise GravError(f"object '{self.object.name}' is empty (its mesh has no triangles).")
-            self.obj_vertices = np.ascontiguousarray(self.object.mesh.vertices, dtype=np.float64)
+            self.obj_vertices = np.ascontiguousarray(_mesh_arrays(self.object)[0], dtype=np.float64)
             self.obj_faces = np.ascontiguousarray(faces, dtype=np.int64)
         for b in self.blockers:
             if b.shape in ("mesh", "faces"):
@@ -175,9 +176,25 @@ class Scene:
 
     @cached_property
     def palm(self):
+        """The palm's convex polytope: from the disk cache (``palms/``) when this palm was seen
+        before, else its convex hull (scipy.spatial's qhull), stored."""
         from solvers.sdf import ConvexPolytope
 
-        return ConvexPolytope.from_points(np.asarray(self.hand.palm.vertices, dtype=np.float64))
+        pts = np.ascontiguousarray(self.hand.palm.vertices, dtype=np.float64)
+        key = cache_key_of({"kind": "palm polytope", "points": exact_floats(pts), "shape": list(pts.shape)})
+
+        def decode(arrays, doc):
+            planes = np.ascontiguousarray(arrays["planes"], dtype=np.float64)
+            tris = np.ascontiguousarray(arrays["triangles"], dtype=np.float64)
+            if planes.ndim != 2 or planes.shape[1] != 4 or tris.ndim != 3 or tris.shape[1:] != (3, 3):
+                raise ValueError("its planes or triangles are malformed")
+            return ConvexPolytope(planes, tris)
+
+        poly = PALM_STORE.load(key, decode)
+        if poly is None:
+            poly = ConvexPolytope.from_points(pts)
+            PALM_STORE.save(key, {"planes": poly.planes, "triangles": poly.triangles}, None)
+        return poly
 
     @property
     def obstruct(self) -> list[Blocker]:
@@ -850,6 +867,18 @@ def check_lattice_size(
     return int(total)
 
 
+#: the palm polytopes of simulations (grav_design/cache.py, kind palms/): the hull code and qhull
+PALM_STORE = ResultStore("palms", lambda: source_version(("solvers/sdf.py",), ("scipy", "numpy")))
+
+
+def _mesh_arrays(obj) -> tuple[np.ndarray, np.ndarray]:
+    """(vertices, faces) of a GraspObject without building its Trimesh (``obj.vertices`` /
+    ``obj.faces``), or of anything with a ``mesh`` (a Trimesh) as before."""
+    if hasattr(obj, "vertices") and hasattr(obj, "faces"):
+        return obj.vertices, obj.faces
+    return obj.mesh.vertices, obj.mesh.faces
+
+
 #: the last whole-hand penetration checks (a design server re-simulates the same grasp with new
 #: settings): key -> (weak refs to the hand and the object, answer); at most this many
 _PENETRATION_MEMO: "OrderedDict[tuple, tuple]" = OrderedDict()
@@ -864,12 +893,13 @@ def _grasp_penetration(hand, obj, wrist: np.ndarray, angles: np.ndarray, tol_m: 
     import hashlib
     import weakref
 
-    from grav_design.grasp.core import penetration_error
+    # the disk cache's checks/ folder answers a repeated check without trimesh or fcl
+    from grav_design.grasp.cached import penetration_error_cached as penetration_error
 
     try:
         refs = (weakref.ref(hand), weakref.ref(obj))
-        v = np.ascontiguousarray(obj.mesh.vertices, dtype=np.float64)
-        f = np.ascontiguousarray(obj.mesh.faces, dtype=np.int64)
+        v = np.ascontiguousarray(_mesh_arrays(obj)[0], dtype=np.float64)
+        f = np.ascontiguousarray(_mesh_arrays(obj)[1], dtype=np.int64)
     except (TypeError, AttributeError):  # not weak-referenceable, or no mesh arrays: no memo
         return penetration_error(hand, obj, wrist, angles, tol_m=tol_m, hint=hint)
     mesh = hashlib.blake2b(v.tobytes() + f.tobytes(), digest_size=16).digest()
@@ -887,7 +917,7 @@ def _grasp_penetration(hand, obj, wrist: np.ndarray, angles: np.ndarray, tol_m: 
         if hit is not None and hit[0]() is hand and hit[1]() is obj:
             _PENETRATION_MEMO.move_to_end(key)
             return hit[2]
-    msg = penetration_error(hand, obj, wrist, angles, tol_m=tol_m, hint=hint)
+    msg = penetration_error(hand, obj, wrist, angles, tol_m, hint)
     with _PENETRATION_LOCK:
         _PENETRATION_MEMO[key] = (*refs, msg)
         while len(_PENETRATION_MEMO) > _PENETRATION_MEMO_SIZE:
