@@ -12,7 +12,8 @@ the file that run wrote.
 Per command: wall seconds (best and median of ``--repeat``) and CPU seconds (user + system of the
 child, from ``getrusage(RUSAGE_CHILDREN)``, median). The machine is shared, so wall time depends
 on the load (printed); CPU time is the compute figure. The last table splits one simulate
-process into its stages (CPU seconds, measured inside one fresh process).
+process into its stages (CPU seconds, measured inside one fresh process) and names the heavy
+libraries that process imported (trimesh and its dependencies are not imported on a warm cache).
 
 Targets: ``--help`` and ``info`` <= 0.5 s; the simulate command <= 1.5 s end to end on a warm cache.
 """
@@ -68,20 +69,21 @@ import numpy as np
 from grav_design.simulate.cost import _costs_kernel
 _costs_kernel(np.zeros((1, 4)), np.zeros(4), np.ones(4), np.array([0, 2, 3]), np.array([1, -1, -1]))
 mark("numba's first cached call (target context, loads scipy.linalg)")
-import trimesh
-mark("import trimesh (scipy.spatial, networkx)")
 from grav_design.hand import get_hand
 from grav_design.objects import get_object
 obj = get_object("knife")
-mark("build the knife (manifold3d)")
+mark("the knife (disk cache objects/; cold: manifold3d + trimesh)")
 from grav_design.grasp import grasp_from_template
+mark("import grav_design.grasp")
 g = grasp_from_template(get_hand(), obj, "index_finger_extension")
-mark("the grasp from its template")
+mark("the grasp from its template (disk cache grasps/; cold: trimesh, fcl)")
 from grav_design.simulate import simulate
 grav = simulate(g, fingers=["index", "thumb"])
-mark("simulate (grid from the disk cache, thresholds, flood fill, points)")
+mark("simulate (grid, start-pose check, palm from the disk cache; thresholds, flood fill, points)")
 grav.save("stages.grav.npz")
 mark("write the .grav.npz (deflate level 3, fsync)")
+HEAVY = ("trimesh", "manifold3d", "networkx", "scipy.spatial", "scipy.optimize", "scipy.ndimage", "fcl", "numba")
+print("imported: " + (", ".join(m for m in HEAVY if m in sys.modules) or "none of " + ", ".join(HEAVY)))
 print(repr([("python start-up", round(T[0][0], 3))] + [(name, round(b - a, 3)) for (a, _), (b, name) in zip(T, T[1:])]))
 """
 
@@ -139,6 +141,7 @@ def main() -> None:
         for name, cpu in stages:
             print(f"| {name} | {cpu:.3f} |")
         print(f"| total | {sum(c for _, c in stages):.3f} |")
+        print("\n".join(line for line in out.splitlines() if line.startswith("imported: ")))
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 

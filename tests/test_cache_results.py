@@ -232,7 +232,9 @@ def test_the_penetration_check_from_the_cache_is_the_computed_one(fresh_cache, m
     def boom(*_a, **_k):
         raise AssertionError("recomputed although cached")
 
-    monkeypatch.setattr(cached, "penetration_error", boom)
+    import grav_design.grasp.core as gcore
+
+    monkeypatch.setattr(gcore, "penetration_error", boom)
     assert [cached.penetration_error_cached(hand, knife, p, g.angles, t, "h") for p, t in cases] == expected
 
 

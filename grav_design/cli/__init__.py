@@ -47,8 +47,8 @@ def _build_app():
         no_cache: bool = typer.Option(
             False,
             "--no-cache",
-            help="Do not read or write the on-disk cache of object distance grids "
-            "(also GRAV_DESIGN_CACHE=off; GRAV_DESIGN_CACHE=FOLDER moves it).",
+            help="Do not read or write the on-disk cache (object distance grids, built-in objects, "
+            "template grasps; also GRAV_DESIGN_CACHE=off; GRAV_DESIGN_CACHE=FOLDER moves it).",
         ),
     ) -> None:
         """Grasp Interaction Volumes: what a hand holding a tool can still reach, and where to put the buttons."""

@@ -30,7 +30,8 @@ from typing import Any, Callable
 import numpy as np
 
 from grav_design import cache
-from grav_design.grasp.core import Grasp, penetration_error
+from grav_design.grasp import core
+from grav_design.grasp.core import Grasp
 from grav_design.objects.loader import mesh_hash
 
 #: Sources (relative to the package) and libraries whose content is part of every key.
@@ -190,7 +191,7 @@ def penetration_error_cached(hand, obj, wrist_pose, angles, tol_m: float, hint: 
             }
         )
     except (AttributeError, TypeError, ValueError):  # not a Hand / GraspObject: no key, just compute
-        return penetration_error(hand, obj, wrist_pose, angles, tol_m=tol_m, hint=hint)
+        return core.penetration_error(hand, obj, wrist_pose, angles, tol_m=tol_m, hint=hint)
 
     def decode(arrays: dict[str, np.ndarray], doc: Any) -> tuple[str | None]:
         msg = doc["message"]
@@ -201,6 +202,6 @@ def penetration_error_cached(hand, obj, wrist_pose, angles, tol_m: float, hint: 
     hit = CHECKS.load(key, decode)
     if hit is not None:
         return hit[0]
-    msg = penetration_error(hand, obj, wrist_pose, angles, tol_m=tol_m, hint=hint)
+    msg = core.penetration_error(hand, obj, wrist_pose, angles, tol_m=tol_m, hint=hint)  # module attribute: patchable
     CHECKS.save(key, {}, {"message": msg})
     return msg
