@@ -253,7 +253,7 @@ def test_the_palm_polytope_from_the_cache_is_the_computed_one(fresh_cache):
 
 
 # --- the command, twice, in fresh processes --------------------------------------------------------
-_HEAVY = ("trimesh", "manifold3d", "networkx", "scipy.spatial", "scipy.optimize", "scipy.ndimage")
+_HEAVY = ("trimesh", "manifold3d", "networkx", "scipy.spatial", "scipy.optimize", "scipy.ndimage", "rich.progress")
 _WRAPPER = (
     "import json, sys\n"
     "from grav_design.cli import main\n"
@@ -287,3 +287,26 @@ def test_the_second_simulate_of_a_builtin_imports_no_trimesh(tmp_path):
     assert len(first) > 1000 and first.equals(second, metadata=False)
     for key in ("object", "grasp", "wrist_pose"):  # ("fingers" holds timings)
         assert first.metadata[key] == second.metadata[key]
+
+
+def test_the_progress_bar_is_skipped_only_where_rich_would_disable_it(monkeypatch):
+    import io
+
+    from grav_design.cli import simulate_cmds
+
+    for var in ("TTY_COMPATIBLE", "FORCE_COLOR"):
+        monkeypatch.delenv(var, raising=False)
+    monkeypatch.setattr(sys, "stderr", io.StringIO())
+    assert not simulate_cmds._bar_would_show()
+    update, close = simulate_cmds._progress("simulating")
+    update(1, 2), close()  # no-ops
+    monkeypatch.setenv("FORCE_COLOR", "1")  # rich would draw the bar: rich decides
+    assert simulate_cmds._bar_would_show()
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+
+    monkeypatch.delenv("FORCE_COLOR")
+    monkeypatch.setattr(sys, "stderr", Tty())
+    assert simulate_cmds._bar_would_show()

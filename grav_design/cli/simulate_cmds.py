@@ -26,6 +26,32 @@ def _split(text: Optional[str]) -> Optional[list[str]]:
     return [t.strip() for t in text.split(",") if t.strip()]
 
 
+def _bar_would_show() -> bool:
+    """Whether rich's progress bar on stderr would be enabled (rich's ``Console.is_terminal``
+    rules: ``TTY_COMPATIBLE``, ``FORCE_COLOR``, else ``isatty``), decided without importing rich."""
+    import os
+    import sys
+
+    env = os.environ
+    if env.get("TTY_COMPATIBLE", "") in ("0", "1") or "FORCE_COLOR" in env:
+        return True  # rich decides from the variables (rich is imported)
+    isatty = getattr(sys.stderr, "isatty", None)
+    try:
+        return bool(isatty is not None and isatty())
+    except ValueError:
+        return False
+
+
+def _progress(description: str):
+    """:func:`grav_design.cli._common.progress_callback`, or two no-ops when stderr is a pipe or a
+    file (where that bar is disabled): a redirected run does not import rich's progress machinery."""
+    if not _bar_would_show():
+        return (lambda done, total: None), (lambda: None)
+    from grav_design.cli._common import progress_callback
+
+    return progress_callback(description)
+
+
 def build_grasp(
     object_arg: Optional[str],
     grasp_arg: str,
@@ -134,7 +160,6 @@ def simulate_cmd(
     """Simulate the Grasp Interaction Volume of a grasp (flood fill over each free finger's joints)."""
     import warnings
 
-    from grav_design.cli._common import print_json, progress_callback
     from grav_design.simulate import SimulationWarning, simulate
 
     if not str(out).endswith(".npz"):
@@ -162,7 +187,7 @@ def simulate_cmd(
         )
     else:
         g = build_grasp(object, grasp, hand, frame, units=units)
-    update, close = progress_callback("simulating")
+    update, close = _progress("simulating")
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", SimulationWarning)
@@ -190,6 +215,8 @@ def simulate_cmd(
     path = grav.save(out)
     fingers_meta = grav.metadata["fingers"]
     if json_out:
+        from grav_design.cli._common import print_json
+
         print_json(
             {
                 "out": str(path),
