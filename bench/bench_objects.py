@@ -6,6 +6,8 @@ Run: python bench/bench_objects.py   (YCB rows need ../shared/data/ycb; set GRAV
 from __future__ import annotations
 
 import os
+import shutil
+import tempfile
 import time
 from pathlib import Path
 
@@ -18,17 +20,26 @@ SHARED = Path(os.environ.get("GRAV_SHARED", Path(__file__).resolve().parents[2] 
 
 
 def main() -> None:
+    # an empty disk cache of this run: "build" is the manifold3d + trimesh construction (it
+    # writes the objects/ entry), "disk" the next process's read of that entry, "copy" the
+    # in-memory copy every later builtin_object call makes
+    os.environ["GRAV_DESIGN_CACHE"] = tempfile.mkdtemp(prefix="grav-bench-objects-")
     builtin_object("box", x_mm=10, y_mm=10, z_mm=10)  # warm-up: imports trimesh, manifold3d
-    print(f"{'object':<14}{'faces':>8}{'build ms':>10}{'copy ms':>9}")
+    print(f"{'object':<14}{'faces':>8}{'build ms':>10}{'disk ms':>9}{'copy ms':>9}")
     for name in BUILTIN_OBJECTS:
         _build.cache_clear()
         t = time.perf_counter()
         obj = builtin_object(name)
         build = (time.perf_counter() - t) * 1000
+        _build.cache_clear()
+        t = time.perf_counter()
+        builtin_object(name)
+        disk = (time.perf_counter() - t) * 1000
         t = time.perf_counter()
         builtin_object(name)
         copy = (time.perf_counter() - t) * 1000
-        print(f"{name:<14}{len(obj.mesh.faces):>8}{build:>10.1f}{copy:>9.2f}")
+        print(f"{name:<14}{len(obj.faces):>8}{build:>10.1f}{disk:>9.2f}{copy:>9.2f}")
+    shutil.rmtree(os.environ["GRAV_DESIGN_CACHE"], ignore_errors=True)
 
     ycb = sorted((SHARED / "data" / "ycb").glob("*.ply"))
     if not ycb:

@@ -38,7 +38,7 @@ MM = 0.001
 
 
 def _m3d():
-    import manifold3d
+    import manifold3d  # lazy: manifold3d is not on the warm simulate path (objects/ cache entries)
 
     return manifold3d
 
@@ -105,7 +105,7 @@ def _assemble(groups: dict[str, Any]):
 
     Returns (trimesh.Trimesh, dict name -> (k,) int face indices).
     """
-    import trimesh
+    import trimesh  # lazy: trimesh is not on the warm simulate path (objects/ cache entries)
 
     m = _m3d()
     tagged = {}
