@@ -9,9 +9,11 @@ libraries whose algorithms shape the result), so an entry made by another versio
     An object's signed-distance grid (:class:`SDFStore`): mesh content, grid parameters,
     ``solvers/sdf.py`` + ``geometry.py``.
 ``objects/``
-    A built-in object (:func:`grav_design.objects.builtin_object`): name and parameters;
-    vertices, faces, face groups, frames, description and hash; the sources of
-    ``grav_design/objects`` and the trimesh and manifold3d versions.
+    A built-in object (:func:`grav_design.objects.builtin_object`: name and parameters; the
+    sources of ``grav_design/objects`` and the trimesh and manifold3d versions) or a mesh file
+    as read and cleaned (:func:`grav_design.objects.load_object`: resolved path, SHA-256 of the
+    bytes, unit, name, ``auto``; the trimesh, scipy and networkx versions): vertices, faces,
+    face groups, frames, description and hash.
 ``grasps/``
     A template grasp (:func:`grav_design.grasp.grasp_from_template`): the object's content,
     name and frames, the full hand spec, the template and every option; the sources of

@@ -310,3 +310,50 @@ def test_the_progress_bar_is_skipped_only_where_rich_would_disable_it(monkeypatc
     monkeypatch.delenv("FORCE_COLOR")
     monkeypatch.setattr(sys, "stderr", Tty())
     assert simulate_cmds._bar_would_show()
+
+
+# --- mesh files ---------------------------------------------------------------------------------
+def _scan(tmp_path, shift=0.0):
+    """A PLY file of the mug (a scene-less mesh, millimetres)."""
+    mesh = builtin_object("mug").mesh.copy()
+    mesh.apply_translation([shift, 0.0, 0.0])
+    mesh.apply_scale(1000.0)
+    path = tmp_path / "mug_scan.ply"
+    mesh.export(path)
+    return path
+
+
+def test_a_cached_mesh_file_equals_the_loaded_one(fresh_cache, tmp_path, monkeypatch):
+    from grav_design.objects import loader
+
+    path = _scan(tmp_path)
+    cold = loader.load_object(path, units="mm")
+    assert cold.mesh_built and cold.frames  # auto frames
+    assert len(_entries(fresh_cache, "objects")) == 2  # the mug built-in and the file
+
+    def no_read(*_a, **_k):
+        raise AssertionError("the file was read although its cache entry is warm")
+
+    monkeypatch.setattr(loader, "_load_file", no_read)
+    warm = loader.load_object(path, units="mm")
+    assert not warm.mesh_built
+    _same_object(warm, cold)
+    assert np.array_equal(warm.mesh.faces, cold.mesh.faces) and warm.mesh.is_watertight == cold.mesh.is_watertight
+    monkeypatch.undo()
+    monkeypatch.setenv(cache.ENV, str(fresh_cache))
+    other_unit = loader.load_object(path, units="cm", name="big")  # another unit and name: a miss
+    assert other_unit.name == "big" and other_unit.size_mm[2] == pytest.approx(10 * cold.size_mm[2])
+    edited = loader.load_object(_scan(tmp_path, shift=0.01), units="mm")  # the same path, new bytes
+    assert edited.content_hash != cold.content_hash
+    assert edited.bounds[0, 0] == pytest.approx(cold.bounds[0, 0] + 0.01)
+
+
+def test_a_bad_mesh_file_is_refused_every_time(fresh_cache, tmp_path):
+    from grav_design.errors import GravError
+    from grav_design.objects import loader
+
+    path = _scan(tmp_path)
+    for _ in range(2):  # refusals are never cached
+        with pytest.raises(GravError, match="units across"):
+            loader.load_object(path)
+    assert len(_entries(fresh_cache, "objects")) == 1  # the mug built-in only

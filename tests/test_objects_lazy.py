@@ -85,3 +85,24 @@ def test_getting_a_builtin_and_its_bounds_imports_no_trimesh(tmp_path):
     assert all(r.returncode == 0 for r in runs), runs[0].stderr + runs[1].stderr
     cold, warm = (r.stdout.split() for r in runs)
     assert cold[:2] == ["True", "True"] and warm[:2] == ["False", "False"] and cold[2] == warm[2]
+
+
+def test_loading_a_mesh_file_again_imports_no_trimesh(tmp_path):
+    path = tmp_path / "knife.ply"
+    mesh = builtin_object("knife").mesh.copy()
+    mesh.apply_scale(1000.0)
+    mesh.export(path)
+    code = (
+        "import sys\n"
+        "from grav_design.objects import get_object\n"
+        f"k = get_object({str(path)!r}, units='mm'); k.bounds\n"
+        "print('trimesh' in sys.modules, k.content_hash, sorted(k.frames))\n"
+    )
+    env = dict(os.environ, GRAV_DESIGN_CACHE=str(tmp_path / "c"))
+    runs = [
+        subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
+        for _ in (1, 2)
+    ]
+    assert all(r.returncode == 0 for r in runs), runs[0].stderr + runs[1].stderr
+    cold, warm = (r.stdout.split(" ", 1) for r in runs)
+    assert cold[0] == "True" and warm[0] == "False" and cold[1] == warm[1]

@@ -11,10 +11,12 @@ from pathlib import Path
 
 import numpy as np
 
+from grav_design import cache
 from grav_design.errors import GravError
-from grav_design.io import content_hash
 from grav_design.io.kinds import describe_file
+from grav_design.objects import stored
 from grav_design.objects.frames import auto_frames
+from grav_design.objects.stored import mesh_hash
 from grav_design.objects.types import GraspObject
 
 #: File suffix → trimesh file type.
@@ -42,13 +44,6 @@ MAX_COORDINATE = 1e6
 #: Largest mesh file read, bytes, and most triangles / vertices a mesh may declare.
 MAX_MESH_BYTES = 1 << 30
 MAX_MESH_ELEMENTS = 20_000_000
-
-
-def mesh_hash(mesh) -> str:
-    """Content hash of a mesh: SHA-256 of its float64 vertex and int64 face bytes (16 hex chars)."""
-    v = np.ascontiguousarray(mesh.vertices, dtype="<f8")
-    f = np.ascontiguousarray(mesh.faces, dtype="<i8")
-    return content_hash(v.tobytes(), f.tobytes())
 
 
 def check_units(units: str | None) -> str | None:
@@ -306,6 +301,60 @@ def load_object(
     if not head:
         raise GravError(f"{p} is empty (0 bytes).")
 
+    key = _file_key(p, units, name, auto)
+    hit = _STORE.load(key, stored.decode)
+    if hit is not None:
+        extra = hit["extra"]
+        return GraspObject(
+            name=str(extra["name"]),
+            vertices=hit["vertices"],
+            faces=hit["faces"],
+            frames={f.name: f for f in hit["frames"]},
+            content_hash=hit["hash"],
+            watertight=hit["watertight"],
+            source=str(p.resolve()),
+            units_in=str(extra["units_in"]),
+            face_groups=hit["face_groups"],
+            description=str(extra["description"]),
+        )
+    obj = _load_file(p, suffix, units, name, auto)
+    _STORE.save(
+        key,
+        *stored.encode(
+            obj.vertices,
+            obj.faces,
+            obj.content_hash,
+            obj.watertight,
+            obj.face_groups,
+            obj.frames.values(),
+            {"name": obj.name, "units_in": obj.units_in, "description": obj.description},
+        ),
+    )
+    return obj
+
+
+#: Sources and libraries whose content is part of every mesh-file entry's key (trimesh reads and
+#: cleans the file; networkx and scipy serve its repairs).
+_FILE_CODE = (("objects", "io/kinds.py"), ("trimesh", "numpy", "scipy", "networkx"))
+_STORE = cache.ResultStore("objects", lambda: cache.source_version(*_FILE_CODE))
+
+
+def _file_key(p: Path, units: str | None, name: str | None, auto: bool) -> str:
+    """The ``objects/`` key of one mesh file: its resolved path and content (SHA-256 of the
+    bytes), the unit, the name and ``auto``."""
+    import hashlib
+
+    h = hashlib.sha256()
+    with open(p, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return cache.key_of(
+        {"file": str(p.resolve()), "bytes": h.hexdigest(), "units": units, "name": name, "auto": bool(auto)}
+    )
+
+
+def _load_file(p: Path, suffix: str, units: str | None, name: str | None, auto: bool) -> GraspObject:
+    """:func:`load_object` after the checks of the path, without the disk cache."""
     vertices, faces, part_names, part = _read_geometry(p, MESH_FORMATS[suffix])
     mesh, kept = clean_mesh(vertices, faces, str(p))
     face_groups: dict[str, np.ndarray] = {}
