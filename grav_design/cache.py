@@ -228,16 +228,37 @@ def clear() -> int:
 _PACKAGE = Path(__file__).resolve().parent
 
 
+def _normal(name: str) -> str:
+    import re
+
+    return re.sub(r"[-_.]+", "_", name).lower()
+
+
+@lru_cache(maxsize=1)
+def _installed() -> dict[str, str]:
+    """Normalised distribution name -> version, from the ``NAME-VERSION.dist-info`` (or
+    ``.egg-info``) folder names on ``sys.path``, the first one winning as for imports: one
+    directory listing per path entry instead of importing ``importlib.metadata`` (20-40 ms)."""
+    found: dict[str, str] = {}
+    for entry in sys.path:
+        try:
+            names = os.listdir(entry or ".")
+        except OSError:
+            continue
+        for n in names:
+            for suffix in (".dist-info", ".egg-info"):
+                if n.endswith(suffix):
+                    name, sep, version = n[: -len(suffix)].partition("-")
+                    if sep:
+                        found.setdefault(_normal(name), version.split("-py")[0])
+    return found
+
+
 @lru_cache(maxsize=None)
 def library_version(dist: str) -> str:
-    """The installed version of a distribution (``"absent"`` when it is not installed), read
-    from its metadata without importing it."""
-    from importlib import metadata
-
-    try:
-        return metadata.version(dist)
-    except metadata.PackageNotFoundError:
-        return "absent"
+    """The installed version of a distribution (``"absent"`` when none is found on
+    ``sys.path``), read from its metadata folder's name without importing it."""
+    return _installed().get(_normal(dist), "absent")
 
 
 @lru_cache(maxsize=None)

@@ -357,3 +357,13 @@ def test_a_bad_mesh_file_is_refused_every_time(fresh_cache, tmp_path):
         with pytest.raises(GravError, match="units across"):
             loader.load_object(path)
     assert len(_entries(fresh_cache, "objects")) == 1  # the mug built-in only
+
+
+def test_library_versions_are_the_installed_ones():
+    from importlib import metadata
+
+    for dist in ("trimesh", "manifold3d", "numpy", "python-fcl", "scipy", "rtree", "networkx", "python_fcl"):
+        assert cache.library_version(dist) == metadata.version(dist)
+    assert cache.library_version("no-such-distribution-here") == "absent"
+    # a key part changes with a library's version
+    assert cache.source_version(("cache.py",), ("numpy",)) != cache.source_version(("cache.py",), ("scipy",))
