@@ -298,14 +298,14 @@ class GraspObject:
             self._vertices = self._faces = None
         self._mesh = mesh
         self.name = name
-        self.frames = dict(frames or {})
+        self.frames = frames if frames is not None else {}
         self.content_hash = content_hash
         self.watertight = watertight
         self.source = source
         self.units_in = units_in
-        self.face_groups = dict(face_groups or {})
+        self.face_groups = face_groups if face_groups is not None else {}
         self.description = description
-        self.params = dict(params or {})
+        self.params = params if params is not None else {}
 
     @property
     def mesh(self):
