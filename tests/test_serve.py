@@ -506,7 +506,7 @@ def test_non_finite_numbers_in_an_answer_become_null():
     }
 
 
-def test_resimulating_one_grasp_checks_its_penetration_once_and_a_changed_mesh_again(monkeypatch):
+def test_resimulating_one_grasp_checks_its_penetration_once_and_a_changed_mesh_again(monkeypatch, tmp_path):
     """The re-simulation path remembers the whole-hand penetration check per hand, object, mesh
     content, pose and tolerance (grav_design.simulate.core._grasp_penetration), never across a
     changed mesh."""
@@ -516,6 +516,8 @@ def test_resimulating_one_grasp_checks_its_penetration_once_and_a_changed_mesh_a
     from grav_design.objects import get_object
     from grav_design.simulate import simulate
 
+    # a cache folder of its own: a check another test stored on disk must not answer for this one
+    monkeypatch.setenv("GRAV_DESIGN_CACHE", str(tmp_path / "cache"))
     calls = []
     real = gcore.penetration_error
     monkeypatch.setattr(gcore, "penetration_error", lambda *a, **k: calls.append(1) or real(*a, **k))
