@@ -1,4 +1,4 @@
-"""Fast capsule validity test for many configurations at once (numba).
+"""Fast capsule validity test for many configurations at once (numba kernels, see solvers/kernels.py).
 
 Each configuration places ``S`` capsules (segment end points ``a, b`` and radius). A
 configuration is valid when, for every capsule ``s``:
@@ -20,10 +20,10 @@ from __future__ import annotations
 
 import math
 
-import numba as nb
 import numpy as np
 
 from solvers.geometry import _seg_seg_sq
+from solvers.kernels import kernel, prange
 from solvers.sdf import _convex_point, _trilinear
 
 __all__ = ["check_configurations"]
@@ -34,7 +34,7 @@ SQRT3 = math.sqrt(3.0)
 REFINE_MARGIN = 0.001  # metres: refine a segment's minimum when within this of the threshold
 
 
-@nb.njit(cache=True)
+@kernel()
 def _sample_value(
     w,
     u,
@@ -69,7 +69,7 @@ def _sample_value(
     return _trilinear(blk_values, blk_origin[0], blk_origin[1], blk_origin[2], inv_b, blk_band, qx, qy, qz)
 
 
-@nb.njit(cache=True)
+@kernel()
 def _half_lengths(cap_a, cap_b):
     """Half the axis length of each frozen capsule (O,)."""
     cap_hl = np.empty(cap_a.shape[0])
@@ -80,7 +80,7 @@ def _half_lengths(cap_a, cap_b):
     return cap_hl
 
 
-@nb.njit(cache=True)
+@kernel()
 def _self_ok(a, b, c, self_i, self_j, self_thr):
     """Own non-adjacent segment pairs of configuration ``c``: axis distance >= threshold."""
     for p in range(self_i.shape[0]):
@@ -106,7 +106,7 @@ def _self_ok(a, b, c, self_i, self_j, self_thr):
     return True
 
 
-@nb.njit(cache=True)
+@kernel()
 def _caps_ok(a, b, c, s, lengths, cap_hl, cap_a, cap_b, cap_thr):
     """Segment ``s`` of configuration ``c`` against the frozen capsules (other fingers)."""
     mx = 0.5 * (a[c, s, 0] + b[c, s, 0])
@@ -143,7 +143,7 @@ def _caps_ok(a, b, c, s, lengths, cap_hl, cap_a, cap_b, cap_thr):
     return True
 
 
-@nb.njit(cache=True)
+@kernel()
 def _sampled_state(
     a,
     b,
@@ -303,7 +303,7 @@ def _sampled_state(
     return near
 
 
-@nb.njit(cache=True)
+@kernel()
 def _config_ok(
     a,
     b,
@@ -375,7 +375,7 @@ def _config_ok(
     return near
 
 
-@nb.njit(cache=True)
+@kernel()
 def check_configurations(
     a,
     b,
@@ -475,7 +475,7 @@ def check_configurations(
     return out
 
 
-@nb.njit(cache=True)
+@kernel()
 def _joint_angles(q, c, jn, s, thumb, pron):
     """(abduction, flexion, axial rotation) of joint ``jn`` of configuration ``q[c]``, radians."""
     if jn == 0:
@@ -486,7 +486,7 @@ def _joint_angles(q, c, jn, s, thumb, pron):
     return 0.0, (q[c, 4] if thumb else q[c, 3]), 0.0
 
 
-@nb.njit(cache=True)
+@kernel()
 def _joint_frame(r00, r01, r02, r10, r11, r12, r20, r21, r22, ab, fl, psi):
     """``R · Ry(ab) · Rx(fl) · Rz(psi)`` (a zero ``ab`` or ``psi`` skips that factor)."""
     if ab != 0.0:  # R = R · Ry(ab): columns x, z
@@ -506,7 +506,7 @@ def _joint_frame(r00, r01, r02, r10, r11, r12, r20, r21, r22, ab, fl, psi):
     return r00, r01, r02, r10, r11, r12, r20, r21, r22
 
 
-@nb.njit(cache=True)
+@kernel()
 def _chain_one(q, c, p0, B, s, eff_len, thumb, pron, n_present, a, b, y_last, o):
     """FK of configuration ``q[c]`` written into ``a[o], b[o]`` (n_present, 3) and ``y_last[o]``."""
     px, py, pz = p0[0], p0[1], p0[2]
@@ -526,7 +526,7 @@ def _chain_one(q, c, p0, B, s, eff_len, thumb, pron, n_present, a, b, y_last, o)
             y_last[o, 0], y_last[o, 1], y_last[o, 2] = r01, r11, r21
 
 
-@nb.njit(cache=True)
+@kernel("(f8[:,:,::1], f8[:,:,::1], f8[:,::1])(rf8[:,::1], rf8[::1], rf8[:,::1], f8, rf8[::1], b1, rf8[::1], i8)")
 def chain_axes(q, p0, B, s, eff_len, thumb, pron, n_present):
     """Capsule axes of one finger chain for N configurations (the hand's FK formula).
 
@@ -567,7 +567,7 @@ def chain_axes(q, p0, B, s, eff_len, thumb, pron, n_present):
     return a, b, y_last
 
 
-@nb.njit(cache=True)
+@kernel()
 def check_chain_configurations(
     q,
     p0,
@@ -653,7 +653,7 @@ def check_chain_configurations(
     return out
 
 
-@nb.njit(cache=True)
+@kernel("(f8[:,::1], f8[:,::1])(rf8[:,::1], rf8[::1], rf8[:,::1], f8, rf8[::1], b1, rf8[::1], i8)")
 def chain_tips(q, p0, B, s, eff_len, thumb, pron, n_present):
     """Fingertip centre (end of the last capsule) and the last frame's y axis, (N, 3) each.
 
@@ -689,7 +689,7 @@ PREFIX_QUEUED = -3
 _CHUNK = 256  # configurations per parallel work item (scratch arrays are allocated per item)
 
 
-@nb.njit(cache=True)
+@kernel()
 def _level_key(k, c, lvl, lower, depth, strides, offset):
     key = offset[lvl]
     for i in range(depth[lvl]):
@@ -697,7 +697,7 @@ def _level_key(k, c, lvl, lower, depth, strides, offset):
     return key
 
 
-@nb.njit(cache=True)
+@kernel("(i8[::1], i8[::1])(ri8[:,::1], i8, ri8[::1], ri8[::1], ri8[:,::1], ri8[::1], i1[::1])")
 def prefix_todo(k, lvl, lower, depth, strides, offset, state):
     """Configurations (rows of ``k``) whose level-``lvl`` prefix is still untested and whose
     earlier levels passed, one row per distinct prefix; their states are set to
@@ -723,7 +723,7 @@ def prefix_todo(k, lvl, lower, depth, strides, offset, state):
     return rows[:n], keys[:n]
 
 
-@nb.njit(cache=True)
+@kernel()
 def _parent_frame(k, c, lvl, lower, depth, strides, offset, p0, B, end, frame):
     """Joint position and frame (12-tuple) before segment ``lvl`` of configuration ``c``."""
     if lvl == 0:
@@ -745,7 +745,7 @@ def _parent_frame(k, c, lvl, lower, depth, strides, offset, p0, B, end, frame):
     )
 
 
-@nb.njit(cache=True)
+@kernel()
 def _next_segment(q, k, c, lvl, lower, depth, strides, offset, p0, B, s, eff_len, thumb, pron, end, frame, a, b):
     """Segment ``lvl`` of configuration ``c`` from the tabled frame before it (the FK step of
     :func:`_chain_one`): its axis into ``a[0, lvl], b[0, lvl]``; returns its frame (9-tuple)."""
@@ -806,7 +806,7 @@ def _prefix_level(
     m = rows.shape[0]
     cap_hl = _half_lengths(cap_a, cap_b)
     n_items = (m + _CHUNK - 1) // _CHUNK
-    for it in nb.prange(n_items):
+    for it in prange(n_items):
         a = np.empty((1, S, 3))
         b = np.empty((1, S, 3))
         for i in range(it * _CHUNK, min(m, (it + 1) * _CHUNK)):
@@ -896,7 +896,7 @@ def _prefix_last(
     out = np.empty(n_cfg, dtype=np.int64)
     cap_hl = _half_lengths(cap_a, cap_b)
     n_items = (n_cfg + _CHUNK - 1) // _CHUNK
-    for it in nb.prange(n_items):
+    for it in prange(n_items):
         a = np.empty((1, S, 3))
         b = np.empty((1, S, 3))
         for c in range(it * _CHUNK, min(n_cfg, (it + 1) * _CHUNK)):
@@ -949,8 +949,36 @@ def _prefix_last(
 
 
 # Each kernel twice: threads pay off only on large batches (a parallel region costs tens of
-# microseconds and, on a loaded machine, waits for its slowest thread), so the caller picks.
-prefix_level = nb.njit(cache=True)(_prefix_level)
-prefix_last = nb.njit(cache=True)(_prefix_last)
-prefix_level_parallel = nb.njit(cache=True, parallel=True)(_prefix_level)
-prefix_last_parallel = nb.njit(cache=True, parallel=True)(_prefix_last)
+# microseconds and, on a loaded machine, waits for its slowest thread), so the caller picks
+# (:func:`use_parallel`). The serial ones are also compiled ahead of time (solvers/kernels.py);
+# pycc compiles serial code only, so the parallel ones always run on numba JIT.
+_GRIDS = "rf8[:,:,::1], rf8[::1], f8, f8, rf8[::1]"  # values, origin, spacing, band, thresholds
+_LAYOUT = "ri8[::1], ri8[::1], ri8[:,::1], ri8[::1]"  # lower, depth, strides, offset
+_CHAIN = "rf8[::1], rf8[:,::1], f8, rf8[::1], b1, rf8[::1]"  # p0, B, s, eff_len, thumb, pron
+_SCENE = (
+    f"ri8[::1], rf8[:,::1], {_GRIDS}, {_GRIDS}, rf8[:,::1], rf8[:,:,::1], rf8[::1], rf8[:,::1], rf8[:,::1], rf8[:,::1]"
+)
+_TABLES = "rf8[::1], i1[::1], f8[:,::1], f8[:,::1]"  # obj_eps, state, end, frame
+prefix_level = kernel(
+    f"void(rf8[:,::1], ri8[:,::1], ri8[::1], ri8[::1], i8, {_LAYOUT}, {_CHAIN}, {_SCENE}, {_TABLES})"
+)(_prefix_level)
+prefix_last = kernel(
+    f"i8[::1](rf8[:,::1], ri8[:,::1], {_LAYOUT}, {_CHAIN}, {_SCENE}, ri8[::1], ri8[::1], rf8[::1], {_TABLES})"
+)(_prefix_last)
+prefix_level_parallel = kernel(parallel=True)(_prefix_level)
+prefix_last_parallel = kernel(parallel=True)(_prefix_last)
+
+#: below this many rows a batch runs on the serial kernels (threads cost more than they save)
+PARALLEL_MIN_BATCH = 16_384
+#: from this many rows the parallel kernels are used even when numba is not loaded yet: two
+#: threads then save more than loading numba costs (about 1.5 s CPU; measured in docs/simulation.md)
+PARALLEL_LOAD_BATCH = 131_072
+
+
+def use_parallel(n: int) -> bool:
+    """Whether a batch of ``n`` rows should run on the parallel (numba JIT) kernels: at least
+    :data:`PARALLEL_MIN_BATCH` rows and numba already loaded in this process, or at least
+    :data:`PARALLEL_LOAD_BATCH` rows."""
+    from solvers.kernels import numba_loaded
+
+    return n >= PARALLEL_MIN_BATCH and (n >= PARALLEL_LOAD_BATCH or numba_loaded())

@@ -14,8 +14,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable
 
-import numba as nb
 import numpy as np
+
+from solvers.kernels import kernel
 
 __all__ = ["FloodFillResult", "flood_fill", "flood_fill_bruteforce"]
 
@@ -75,7 +76,7 @@ def _sorted_rows(a: np.ndarray, shape: np.ndarray, lower: np.ndarray) -> np.ndar
     return a[np.argsort(keys, kind="stable")]
 
 
-@nb.njit(cache=True)
+@kernel("i8[:,::1](ri8[::1], ri8[::1], ri8[::1])")
 def _nodes_of(keys, strides, lower):
     """Lattice nodes (n, d) of row-major keys (n,)."""
     d = strides.shape[0]
@@ -89,7 +90,7 @@ def _nodes_of(keys, strides, lower):
     return out
 
 
-@nb.njit(cache=True)
+@kernel("i8[::1](ri8[::1], b1[::1], ri8[::1], ri8[::1])")
 def _expand_dense(frontier, seen, strides, shape):
     """Unseen lattice neighbours of the frontier keys (marked seen on the way), unsorted."""
     d = strides.shape[0]

@@ -7,8 +7,9 @@ from __future__ import annotations
 
 import math
 
-import numba as nb
 import numpy as np
+
+from solvers.kernels import kernel
 
 __all__ = [
     "point_triangle_distance",
@@ -19,7 +20,7 @@ __all__ = [
 ]
 
 
-@nb.njit(cache=True, fastmath=False)
+@kernel()
 def _pt_tri_sq(px, py, pz, ax, ay, az, bx, by, bz, cx, cy, cz):
     """Squared distance from point p to triangle abc (Ericson, Real-Time Collision Detection 5.1.5)."""
     abx, aby, abz = bx - ax, by - ay, bz - az
@@ -73,13 +74,13 @@ def _pt_tri_sq(px, py, pz, ax, ay, az, bx, by, bz, cx, cy, cz):
     return qx * qx + qy * qy + qz * qz
 
 
-@nb.njit(cache=True)
+@kernel()
 def point_triangle_distance(p, a, b, c):
     """Distance from point ``p`` (3,) to triangle ``a, b, c`` (3,) each."""
     return math.sqrt(_pt_tri_sq(p[0], p[1], p[2], a[0], a[1], a[2], b[0], b[1], b[2], c[0], c[1], c[2]))
 
 
-@nb.njit(cache=True)
+@kernel("f8[::1](rf8[:,::1], rf8[:,:,::1])")
 def points_triangles_min_distance(points, tris):
     """Distance from each point to the nearest of the triangles (brute force).
 
@@ -118,7 +119,7 @@ def points_triangles_min_distance(points, tris):
     return out
 
 
-@nb.njit(cache=True)
+@kernel()
 def _seg_seg_sq(p1x, p1y, p1z, q1x, q1y, q1z, p2x, p2y, p2z, q2x, q2y, q2z):
     """Squared distance between segments p1q1 and p2q2 (Ericson 5.1.9)."""
     d1x, d1y, d1z = q1x - p1x, q1y - p1y, q1z - p1z
@@ -158,13 +159,13 @@ def _seg_seg_sq(p1x, p1y, p1z, q1x, q1y, q1z, p2x, p2y, p2z, q2x, q2y, q2z):
     return cx * cx + cy * cy + cz * cz
 
 
-@nb.njit(cache=True)
+@kernel("f8(rf8[::1], rf8[::1], rf8[::1], rf8[::1])")
 def segment_segment_distance(p1, q1, p2, q2):
     """Distance between segment ``p1 q1`` and segment ``p2 q2`` (each point (3,))."""
     return math.sqrt(_seg_seg_sq(p1[0], p1[1], p1[2], q1[0], q1[1], q1[2], p2[0], p2[1], p2[2], q2[0], q2[1], q2[2]))
 
 
-@nb.njit(cache=True)
+@kernel()
 def _pt_seg_sq(px, py, pz, ax, ay, az, bx, by, bz):
     abx, aby, abz = bx - ax, by - ay, bz - az
     apx, apy, apz = px - ax, py - ay, pz - az
@@ -177,7 +178,7 @@ def _pt_seg_sq(px, py, pz, ax, ay, az, bx, by, bz):
     return qx * qx + qy * qy + qz * qz
 
 
-@nb.njit(cache=True)
+@kernel()
 def point_segment_distance(points, a, b):
     """(n,) distances from points (n, 3) to the segment ``a b`` ((3,) each)."""
     out = np.empty(points.shape[0])
@@ -186,7 +187,7 @@ def point_segment_distance(points, a, b):
     return out
 
 
-@nb.njit(cache=True)
+@kernel("f8[::1](rf8[:,::1], rf8[:,::1], ri8[:,::1])")
 def winding_number(points, vertices, faces):
     """Generalised winding number of a triangle soup at each point (Jacobson et al. 2013).
 
@@ -230,7 +231,7 @@ def winding_number(points, vertices, faces):
     return out
 
 
-@nb.njit(cache=True)
+@kernel()
 def capsule_set_clearance(a1, b1, r1, a2, b2, r2):
     """(N,) smallest surface distance between two capsule sets, per configuration.
 

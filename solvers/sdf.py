@@ -41,10 +41,10 @@ import math
 from collections import OrderedDict
 from dataclasses import dataclass
 
-import numba as nb
 import numpy as np
 
 from solvers.geometry import _pt_tri_sq
+from solvers.kernels import kernel
 
 __all__ = [
     "SDFGrid",
@@ -93,7 +93,7 @@ class SDFGrid:
         return sample_grid(self.values, self.origin, self.spacing, self.band, pts)
 
 
-@nb.njit(cache=True)
+@kernel()
 def _trilinear(values, ox, oy, oz, inv_h, band, px, py, pz):
     nx, ny, nz = values.shape
     fx = (px - ox) * inv_h
@@ -121,7 +121,7 @@ def _trilinear(values, ox, oy, oz, inv_h, band, px, py, pz):
     return c0 * (1 - tz) + c1 * tz
 
 
-@nb.njit(cache=True)
+@kernel("f8[::1](rf8[:,:,::1], rf8[::1], f8, f8, rf8[:,::1])")
 def sample_grid(values, origin, spacing, band, points):
     """Trilinear interpolation of a node grid at points (n, 3) -> (n,); see :class:`SDFGrid`."""
     n = points.shape[0]
@@ -134,7 +134,7 @@ def sample_grid(values, origin, spacing, band, points):
     return out
 
 
-@nb.njit(cache=True)
+@kernel()
 def _unsigned_band(tris, origin, h, shape, band):
     nx, ny, nz = shape[0], shape[1], shape[2]
     out = np.full((nx, ny, nz), band * band)
@@ -387,7 +387,7 @@ class ConvexPolytope:
         return convex_sdf(self.planes, self.triangles, p)
 
 
-@nb.njit(cache=True)
+@kernel()
 def _convex_point(planes, tris, px, py, pz, stop):
     """Signed distance of one point to a convex polytope; returns early once > ``stop``."""
     m = -np.inf
@@ -418,7 +418,7 @@ def _convex_point(planes, tris, px, py, pz, stop):
     return math.sqrt(best)
 
 
-@nb.njit(cache=True)
+@kernel("f8[::1](rf8[:,::1], rf8[:,:,::1], rf8[:,::1])")
 def convex_sdf(planes, tris, points):
     """Exact signed distance (n,) of points (n, 3) to the polytope given by planes / triangles."""
     out = np.empty(points.shape[0])

@@ -34,8 +34,6 @@ FAST_KERNELS = ("prefix", "configuration")
 #: at most this much memory per finger; above it (steps finer than about 1°) the finger uses
 #: the per-configuration kernel
 PREFIX_TABLE_MAX_BYTES = 256 * 2**20
-#: batches of at least this many configurations (or prefixes) run on every core (numba threads)
-PARALLEL_MIN_BATCH = 16_384
 #: the joints (lattice axes) that fix the pose of each segment, in chain order
 _PREFIX_DEPTH = {"thumb": (2, 4, 5), "finger": (2, 3, 4)}
 DEFAULT_CONTACT_TOLERANCE_MM = 0.5
@@ -602,7 +600,7 @@ class FingerProblem:
             rows, keys = fc.prefix_todo(kk, lvl, *lay, state)
             if len(keys) == 0:
                 continue
-            level = fc.prefix_level_parallel if len(keys) >= PARALLEL_MIN_BATCH else fc.prefix_level
+            level = fc.prefix_level_parallel if fc.use_parallel(len(keys)) else fc.prefix_level
             level(
                 qq,
                 kk,
@@ -628,7 +626,7 @@ class FingerProblem:
                     a = end[tab["offset"][lvl - 1] + (sel - tab["lower"]) @ tab["strides"][lvl - 1]]
                 hit = self._settle_hits(lvl, a, end[near])
                 state[near] = np.where(hit, -1, 0)
-        last = fc.prefix_last_parallel if len(kk) >= PARALLEL_MIN_BATCH else fc.prefix_last
+        last = fc.prefix_last_parallel if fc.use_parallel(len(kk)) else fc.prefix_last
         out = last(
             qq,
             kk,

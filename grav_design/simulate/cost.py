@@ -15,10 +15,10 @@ from __future__ import annotations
 
 import math
 
-import numba as nb
 import numpy as np
 
 from grav_design.hand.names import FINGER_DOFS
+from solvers.kernels import kernel
 
 DEG = 180.0 / math.pi
 
@@ -37,7 +37,7 @@ def _joint_angle(dflex: np.ndarray, dabd: np.ndarray | None) -> np.ndarray:
     return np.arccos(c)
 
 
-@nb.njit(cache=True)
+@kernel("(f8[::1], f8[::1], f8[::1])(rf8[:,::1], rf8[::1], rf8[::1], ri8[::1], ri8[::1])")
 def _costs_kernel(q, q0, w, flex_idx, abd_idx):
     n, k = q.shape
     total = np.empty(n)
