@@ -960,13 +960,15 @@ _SCENE = (
 )
 _TABLES = "rf8[::1], i1[::1], f8[:,::1], f8[:,::1]"  # obj_eps, state, end, frame
 prefix_level = kernel(
-    f"void(rf8[:,::1], ri8[:,::1], ri8[::1], ri8[::1], i8, {_LAYOUT}, {_CHAIN}, {_SCENE}, {_TABLES})"
+    f"void(rf8[:,::1], ri8[:,::1], ri8[::1], ri8[::1], i8, {_LAYOUT}, {_CHAIN}, {_SCENE}, {_TABLES})",
+    name="prefix_level",
 )(_prefix_level)
 prefix_last = kernel(
-    f"i8[::1](rf8[:,::1], ri8[:,::1], {_LAYOUT}, {_CHAIN}, {_SCENE}, ri8[::1], ri8[::1], rf8[::1], {_TABLES})"
+    f"i8[::1](rf8[:,::1], ri8[:,::1], {_LAYOUT}, {_CHAIN}, {_SCENE}, ri8[::1], ri8[::1], rf8[::1], {_TABLES})",
+    name="prefix_last",
 )(_prefix_last)
-prefix_level_parallel = kernel(parallel=True)(_prefix_level)
-prefix_last_parallel = kernel(parallel=True)(_prefix_last)
+prefix_level_parallel = kernel(parallel=True, name="prefix_level_parallel")(_prefix_level)
+prefix_last_parallel = kernel(parallel=True, name="prefix_last_parallel")(_prefix_last)
 
 #: below this many rows a batch runs on the serial kernels (threads cost more than they save)
 PARALLEL_MIN_BATCH = 16_384

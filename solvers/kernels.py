@@ -49,6 +49,7 @@ import subprocess
 import sys
 import tempfile
 import threading
+import warnings
 from pathlib import Path
 from typing import Any, Callable
 
@@ -350,7 +351,7 @@ def aot_folder() -> Path | None:
         return None
     if value is not None and value.strip().lower() not in ("on", "1", "yes", "true", "auto"):
         return Path(value).expanduser()
-    here = Path(__file__).resolve().parent / "__pycache__"
+    here = _default_folder()
     with contextlib.suppress(OSError):
         here.mkdir(exist_ok=True)
     if os.access(here, os.W_OK):
@@ -447,8 +448,14 @@ def _start_background_build(folder: Path) -> None:
     if _off(os.environ.get(ENV_BUILD)) or _BUILDER:
         return
     key = aot_key()
-    if (folder / f"{module_name(key)}.failed").exists():
-        return  # this key failed to build once: not again on every run
+    failed = folder / f"{module_name(key)}.failed"
+    if failed.exists():  # this key failed to build once: not again on every run; say so once
+        with contextlib.suppress(OSError):
+            text = failed.read_text()
+            if not text.endswith("(noticed)\n"):
+                _notice(f"the compiled kernel module could not be built ({text.strip()}); using numba JIT.")
+                failed.write_text(text + "(noticed)\n")
+        return
     with contextlib.suppress(OSError):
         folder.mkdir(parents=True, exist_ok=True)
         with _build_lock(folder, blocking=False) as got:
@@ -522,7 +529,10 @@ def build(folder: Path | None = None, force: bool = False) -> Path:
 
         import llvmlite.binding as llvm  # type: ignore[import-untyped]
         from numba import types
-        from numba.pycc import CC
+
+        with warnings.catch_warnings():  # pycc is "pending deprecation" (numba 0.57+); it is what we use
+            warnings.simplefilter("ignore")
+            from numba.pycc import CC
 
         for mod in KERNEL_MODULES:
             importlib.import_module(mod)
@@ -557,7 +567,21 @@ def build(folder: Path | None = None, force: bool = False) -> Path:
             os.replace(tmp / "manifest.json", _manifest(path))
         finally:
             shutil.rmtree(tmp, ignore_errors=True)
+        if folder.resolve() == _default_folder():
+            _remove_stale(folder, name)
     return path
+
+
+def _default_folder() -> Path:
+    return Path(__file__).resolve().parent / "__pycache__"
+
+
+def _remove_stale(folder: Path, keep: str) -> None:
+    """Remove the modules of other keys from the sources' own folder (older sources of this tree)."""
+    for p in folder.glob("_grav_kernels_*"):
+        if not p.name.startswith(keep + ".") and not p.name.startswith(keep + "_"):
+            with contextlib.suppress(OSError):
+                p.unlink()
 
 
 def _main(argv: list[str] | None = None) -> int:
@@ -592,6 +616,9 @@ def _main(argv: list[str] | None = None) -> int:
         _notice(f"the AOT kernel module could not be built ({type(exc).__name__}: {exc}); numba JIT is used.")
         return 1
     print(f"built {path} in {time.perf_counter() - t0:.1f} s wall, {time.process_time() - c0:.1f} s CPU")
+    if a.nice:  # a background build that worked: its log holds nothing to read
+        with contextlib.suppress(OSError):
+            path.with_name(path.name.split(".", 1)[0] + ".log").unlink()
     return 0
 
 
