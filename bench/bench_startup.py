@@ -63,11 +63,11 @@ def mark(name):
 import grav_design.cli
 mark("import the CLI (typer, command modules)")
 import grav_design.simulate
-mark("import the simulator (numpy, numba)")
+mark("import the simulator (numpy; numba only without the AOT kernel module)")
 import numpy as np
 from grav_design.simulate.cost import _costs_kernel
 _costs_kernel(np.zeros((1, 4)), np.zeros(4), np.ones(4), np.array([0, 2, 3]), np.array([1, -1, -1]))
-mark("numba's first cached call (target context, loads scipy.linalg)")
+mark("first kernel call (loads the AOT kernel module; without it numba JIT: target context, scipy.linalg)")
 import trimesh
 mark("import trimesh (scipy.spatial, networkx)")
 from grav_design.hand import get_hand
@@ -82,6 +82,8 @@ grav = simulate(g, fingers=["index", "thumb"])
 mark("simulate (grid from the disk cache, thresholds, flood fill, points)")
 grav.save("stages.grav.npz")
 mark("write the .grav.npz (deflate level 3, fsync)")
+from solvers import kernels
+print(f"kernels: {kernels.backend()} (solvers/kernels.py); numba imported: {'numba' in sys.modules}")
 print(repr([("python start-up", round(T[0][0], 3))] + [(name, round(b - a, 3)) for (a, _), (b, name) in zip(T, T[1:])]))
 """
 
@@ -133,12 +135,15 @@ def main() -> None:
         out = subprocess.run(
             [sys.executable, "-c", _STAGES], cwd=tmp, capture_output=True, text=True, check=True
         ).stdout
-        stages = eval(out.strip().splitlines()[-1])  # noqa: S307 - our own child's repr of a list of tuples
+        *notes, last = out.strip().splitlines()
+        stages = eval(last)  # noqa: S307 - our own child's repr of a list of tuples
         print("\n| stage of one simulate process | CPU s |")
         print("|---|---|")
         for name, cpu in stages:
             print(f"| {name} | {cpu:.3f} |")
         print(f"| total | {sum(c for _, c in stages):.3f} |")
+        for line in notes:
+            print(line)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 

@@ -49,6 +49,7 @@ import subprocess
 import sys
 import tempfile
 import threading
+import time
 import warnings
 from pathlib import Path
 from typing import Any, Callable
@@ -245,8 +246,13 @@ class LazyKernel:
                 self._impl = self._resolve()
         return self._impl(*args)
 
+    @property
+    def exported(self) -> bool:
+        """Whether the AOT module holds this kernel (signatures, serial, in :data:`KERNEL_MODULES`)."""
+        return bool(self.sigs) and not self.parallel and self.__module__ in KERNEL_MODULES
+
     def _resolve(self) -> Callable:
-        if self.sigs and not self.parallel:
+        if self.exported:
             mod = _aot_module()
             if mod is not None:
                 try:
@@ -393,7 +399,7 @@ def _load(path: Path, key: str):
     loader.exec_module(mod)
     if mod.aot_key() != _key_int(key):
         raise ValueError("it reports another key")
-    missing = [n for k in _REGISTRY if k.sigs and not k.parallel for n in k.export_names if not hasattr(mod, n)]
+    missing = [n for k in _REGISTRY if k.exported for n in k.export_names if not hasattr(mod, n)]
     if missing:
         raise ValueError(f"it lacks {missing[0]}")
     return mod
@@ -497,6 +503,13 @@ def _build_lock(folder: Path, blocking: bool):
         os.close(fd)
 
 
+def _cpu_seconds() -> float:
+    import resource
+
+    own, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+
+
 def _key_function(value: int) -> Callable[[], int]:
     def aot_key() -> int:
         return value
@@ -545,13 +558,14 @@ def build(folder: Path | None = None, force: bool = False) -> Path:
             cc.verbose = False
             exports = []
             for k in _REGISTRY:
-                if not k.sigs or k.parallel:
+                if not k.exported:
                     continue
                 for (ret, args), export in zip(k._parsed, k.export_names):
                     sig = _numba_type(ret)(*[_numba_type(a) for a in args])
                     cc.export(export, sig)(k.py_func)
                     exports.append(export)
             cc.export("aot_key", types.int64())(_key_function(_key_int(key)))
+            t0, c0 = time.perf_counter(), _cpu_seconds()
             cc.compile()
             built = tmp / path.name
             meta = {
@@ -561,6 +575,8 @@ def build(folder: Path | None = None, force: bool = False) -> Path:
                 "target_cpu": cc.target_cpu,
                 "python": sys.version.split()[0],
                 "numpy": np.__version__,
+                "build_wall_s": round(time.perf_counter() - t0, 1),
+                "build_cpu_s": round(_cpu_seconds() - c0, 1),  # this process and its compiler children
             }
             (tmp / "manifest.json").write_text(json.dumps(meta, indent=1))
             os.replace(built, path)  # the module first, then the manifest that vouches for it
@@ -586,7 +602,6 @@ def _remove_stale(folder: Path, keep: str) -> None:
 
 def _main(argv: list[str] | None = None) -> int:
     import argparse
-    import time
 
     ap = argparse.ArgumentParser(prog="python -m solvers.kernels", description="The AOT kernel module.")
     sub = ap.add_subparsers(dest="cmd", required=True)

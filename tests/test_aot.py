@@ -124,7 +124,7 @@ def test_aot_functions_equal_serial_and_parallel_jit_on_real_inputs(aot_dir, bac
     call = kernels.LazyKernel.__call__
 
     def record(self, *args):
-        if self.sigs and not self.parallel:
+        if self.exported:
             seen.setdefault(self.__name__, _copies(args))
         return call(self, *args)
 
@@ -133,7 +133,7 @@ def test_aot_functions_equal_serial_and_parallel_jit_on_real_inputs(aot_dir, bac
 
     simulate(_knife_grasp(), fingers=["index", "thumb"], step_deg=10.0)
     monkeypatch.setattr(kernels.LazyKernel, "__call__", call)
-    exported = {k.__name__: k for k in kernels._REGISTRY if k.sigs and not k.parallel}
+    exported = {k.__name__: k for k in kernels._REGISTRY if k.exported}
     for name in ("chain_tips", "prefix_todo", "prefix_level", "prefix_last", "sample_grid", "_costs_kernel"):
         assert name in seen, f"{name} was not called on the simulate path"
     parallel = {"prefix_level": fc.prefix_level_parallel, "prefix_last": fc.prefix_last_parallel}
