@@ -167,22 +167,41 @@ def _numba_type(spec: Any) -> Any:
     return from_dtype(dtype)
 
 
+_C_CONTIGUOUS, _ALIGNED, _WRITEABLE = 0x1, 0x100, 0x400  # numpy's array flag bits (ndarray.flags.num)
+_I64_MIN, _I64_MAX = -(2**63), 2**63 - 1
+
+
+def _checker(specs: tuple) -> Callable[[tuple], bool]:
+    """A function ``check(args) -> bool``: whether numba would type ``args`` as ``specs``
+    (exact dtype, dimensions, C order, aligned; a read-only spec also takes a writeable array).
+    Generated code, a few microseconds for the 37 arguments of the prefix kernel."""
+    names: dict[str, Any] = {"_nd": np.ndarray, "_f": float, "_i": int, "_b": bool}
+    names.update(_nf8=np.float64, _ni8=np.int64, _nb=np.bool_, _lo=_I64_MIN, _hi=_I64_MAX)
+    conds = [f"len(args) == {len(specs)}"]
+    for i, spec in enumerate(specs):
+        x = f"args[{i}]"
+        if spec[0] == "a":
+            names[f"_dt{i}"] = _DTYPES[spec[1]]
+            want = _C_CONTIGUOUS | _ALIGNED | (0 if spec[3] else _WRITEABLE)
+            conds.append(
+                f"(type({x}) is _nd and {x}.ndim == {spec[2]} and ({x}.dtype is _dt{i} or {x}.dtype == _dt{i})"
+                f" and ({x}.flags.num & {want}) == {want})"
+            )
+        elif spec[0] == "s" and spec[1] == "f8":
+            conds.append(f"(type({x}) is _f or type({x}) is _nf8)")
+        elif spec[0] == "s" and spec[1] == "i8":
+            conds.append(f"((type({x}) is _i and _lo <= {x} <= _hi) or type({x}) is _ni8)")
+        elif spec[0] == "s" and spec[1] == "b1":
+            conds.append(f"(type({x}) is _b or type({x}) is _nb)")
+        else:
+            conds.append("False")  # no AOT argument of this kind
+    exec("def check(args):\n    return " + " and ".join(conds) + "\n", names)  # noqa: S102 - our own text
+    return names["check"]
+
+
 def _arg_matches(spec: tuple, x: Any) -> bool:
-    """Whether numba would type ``x`` as ``spec`` (read-only specs also take writeable arrays)."""
-    if spec[0] == "a":
-        if type(x) is not np.ndarray or x.ndim != spec[2] or x.dtype != _DTYPES[spec[1]]:
-            return False
-        fl = x.flags
-        return bool(fl.c_contiguous and fl.aligned and (spec[3] or fl.writeable))
-    code = spec[1]
-    t = type(x)
-    if code == "f8":
-        return t is float or t is np.float64
-    if code == "i8":
-        return (t is int and -(2**63) <= x < 2**63) or t is np.int64
-    if code == "b1":
-        return t is bool or t is np.bool_
-    return False
+    """Whether numba would type ``x`` as ``spec`` (one argument; see :func:`_checker`)."""
+    return _checker((spec,))((x,))
 
 
 # ------------------------------------------------------------------ the lazy kernel
@@ -204,7 +223,8 @@ class LazyKernel:
         self.parallel = parallel
         self._parsed = tuple(_parse_signature(s) for s in sigs)
         self._dispatcher: Any = None
-        self.aot_functions: list[tuple[tuple, Callable]] = []
+        self._checks = tuple(_checker(args) for _, args in self._parsed)
+        self.aot_functions: list[tuple[Callable, Callable]] = []  # (check(args), AOT function)
         self._impl: Callable = self._first_call
         _REGISTRY.append(self)
 
@@ -257,7 +277,7 @@ class LazyKernel:
             if mod is not None:
                 try:
                     self.aot_functions = [
-                        (parsed[1], getattr(mod, name)) for parsed, name in zip(self._parsed, self.export_names)
+                        (check, getattr(mod, name)) for check, name in zip(self._checks, self.export_names)
                     ]
                 except AttributeError:
                     self.aot_functions = []
@@ -266,8 +286,8 @@ class LazyKernel:
         return self.dispatcher
 
     def _call_aot(self, *args):
-        for specs, fn in self.aot_functions:
-            if len(args) == len(specs) and all(_arg_matches(s, x) for s, x in zip(specs, args)):
+        for check, fn in self.aot_functions:
+            if check(args):
                 return fn(*args)
         return self.dispatcher(*args)  # another signature: numba compiles it (correct, slower)
 

@@ -141,7 +141,7 @@ def test_aot_functions_equal_serial_and_parallel_jit_on_real_inputs(aot_dir, bac
     for name, args in seen.items():
         k = exported[name]
         assert k.aot_functions, f"{name} did not resolve to its AOT function"
-        fn = next(f for specs, f in k.aot_functions if all(kernels._arg_matches(s, x) for s, x in zip(specs, args)))
+        fn = next(f for check, f in k.aot_functions if check(tuple(args)))
         runs = {"aot": fn, "jit": k.dispatcher}
         if name in parallel:
             runs["parallel jit"] = parallel[name].dispatcher
@@ -187,7 +187,8 @@ def test_calls_with_other_argument_types_go_to_jit_and_agree(aot_dir, backend):
     want = _nodes_of(keys, strides, lower)  # AOT
     assert _nodes_of.aot_functions
     strided = np.repeat(keys, 2)[::2]  # the same keys, not C-contiguous: not the AOT signature
-    assert not kernels._arg_matches(_nodes_of.aot_functions[0][0][0], strided)
+    assert not _nodes_of.aot_functions[0][0]((strided, strides, lower))
+    assert _nodes_of.aot_functions[0][0]((keys, strides, lower))
     got = _nodes_of(strided, strides, lower)  # numba JIT compiles this one
     assert got.tobytes() == want.tobytes()
     assert want[5].tolist() == [-1, 1, 3]
