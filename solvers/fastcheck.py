@@ -972,8 +972,9 @@ prefix_last_parallel = kernel(parallel=True, name="prefix_last_parallel")(_prefi
 
 #: below this many rows a batch runs on the serial kernels (threads cost more than they save)
 PARALLEL_MIN_BATCH = 16_384
-#: from this many rows the parallel kernels are used even when numba is not loaded yet: two
-#: threads then save more than loading numba costs (about 1.5 s CPU; measured in docs/simulation.md)
+#: from this many rows (a full flood-fill batch) the parallel kernels are used even when numba is
+#: not loaded yet: such lattices have enough big batches for two threads to repay loading numba
+#: (0.5-0.75 s CPU; docs/simulation.md "Compiled kernels without numba at start-up")
 PARALLEL_LOAD_BATCH = 131_072
 
 
