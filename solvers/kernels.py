@@ -23,10 +23,10 @@ Where and when the module is built
     that is not writable in ``$XDG_CACHE_HOME/grav_design/kernels`` (``~/.cache/...``).
     ``GRAV_DESIGN_AOT=FOLDER`` puts it there; ``GRAV_DESIGN_AOT=off`` or
     ``GRAV_DESIGN_CACHE=off`` (``grav-design --no-cache``) runs numba JIT only. The first
-    process that finds no module starts one background build (``nice``, detached; a file lock
-    makes concurrent processes start at most one) and carries on with numba JIT; the build
-    writes to a temporary folder and renames the finished module into place, so readers see
-    a complete module or none. A failed build leaves one notice line (its log beside it) and
+    process that finds no module carries on with numba JIT and schedules one background build
+    for when it exits (or after :data:`BUILD_DELAY_S`): detached, ``nice`` 19, and a file lock
+    makes concurrent processes start at most one. The build writes to a temporary folder and
+    renames the finished module into place, so readers see a complete module or none. A failed build leaves one notice line (its log beside it) and
     is not retried for the same key. ``GRAV_DESIGN_AOT_BUILD=off`` disables the background
     build; ``python -m solvers.kernels build`` builds in the foreground (the setup scripts).
 
@@ -470,8 +470,17 @@ def _reset_for_tests() -> None:
 
 
 # ------------------------------------------------------------------ building
+#: a process that is still running this long after it found no module starts the build then
+#: (a design server, a test session); shorter ones start it as they exit
+BUILD_DELAY_S = 30.0
+_PENDING: dict[str, Any] = {}
+
+
 def _start_background_build(folder: Path) -> None:
-    if _off(os.environ.get(ENV_BUILD)) or _BUILDER:
+    """Schedule the one background build of this process: when it exits, or after
+    :data:`BUILD_DELAY_S` if it runs that long, so it does not compete with the run that found
+    no module (measured: a first run 23 s wall alone, 41 s with a build started beside it)."""
+    if _off(os.environ.get(ENV_BUILD)) or _BUILDER or _PENDING:
         return
     key = aot_key()
     failed = folder / f"{module_name(key)}.failed"
@@ -482,6 +491,31 @@ def _start_background_build(folder: Path) -> None:
                 _notice(f"the compiled kernel module could not be built ({text.strip()}); using numba JIT.")
                 failed.write_text(text + "(noticed)\n")
         return
+    import atexit
+
+    _PENDING["folder"] = folder
+    timer = threading.Timer(BUILD_DELAY_S, _run_pending)
+    timer.daemon = True
+    timer.start()
+    _PENDING["timer"] = timer
+    atexit.register(_run_pending)
+
+
+def _run_pending() -> None:
+    with _LOCK:
+        folder = _PENDING.pop("folder", None)
+        timer = _PENDING.get("timer")
+    if timer is not None and timer is not threading.current_thread():
+        timer.cancel()
+    if folder is not None:
+        _spawn_build(folder)
+
+
+def _spawn_build(folder: Path) -> None:
+    """Start ``python -m solvers.kernels build --nice`` detached, unless another process builds."""
+    if _BUILDER:
+        return
+    key = aot_key()
     with contextlib.suppress(OSError):
         folder.mkdir(parents=True, exist_ok=True)
         with _build_lock(folder, blocking=False) as got:
@@ -638,7 +672,7 @@ def _main(argv: list[str] | None = None) -> int:
         return 0
     if a.nice:
         with contextlib.suppress(OSError):
-            os.nice(10)
+            os.nice(19)
     t0 = time.perf_counter()
     c0 = time.process_time()
     folder = a.dir if a.dir is not None else aot_folder()

@@ -345,8 +345,10 @@ def test_build_is_atomic_and_a_failed_build_leaves_nothing(tmp_path, monkeypatch
     monkeypatch.setattr(subprocess, "Popen", lambda *a, **k: pytest.fail("a build was started"))
     monkeypatch.delenv(kernels.ENV_BUILD, raising=False)
     kernels._BUILDER.clear()
+    kernels._PENDING.clear()
     kernels._start_background_build(folder)
     kernels._start_background_build(folder)
+    assert kernels._PENDING == {}
     err = capsys.readouterr().err
     assert err.count("notice: the compiled kernel module could not be built (RuntimeError: gcc failed)") == 1
 
@@ -368,17 +370,38 @@ def test_one_background_build_at_a_time(tmp_path, monkeypatch):
     monkeypatch.setattr(subprocess, "Popen", lambda *a, **k: started.append(a))
     monkeypatch.delenv(kernels.ENV_BUILD, raising=False)
     kernels._BUILDER.clear()
-    tmp_path.mkdir(exist_ok=True)
     with kernels._build_lock(tmp_path, blocking=False) as got:
         assert got
-        kernels._start_background_build(tmp_path)  # another process holds the lock
+        kernels._spawn_build(tmp_path)  # another process holds the lock
     assert started == []
-    kernels._start_background_build(tmp_path)
+    kernels._spawn_build(tmp_path)
     assert len(started) == 1 and started[0][0][1:4] == ["-m", "solvers.kernels", "build"]
+    kernels._spawn_build(tmp_path)  # one per process
+    assert len(started) == 1
     kernels._BUILDER.clear()
+
+
+def test_the_build_waits_for_the_run_that_needs_it(tmp_path, monkeypatch):
+    """Scheduled, not started: it starts at exit (or after BUILD_DELAY_S), once."""
+    started = []
+    registered = []
+    monkeypatch.setattr(subprocess, "Popen", lambda *a, **k: started.append(a))
+    monkeypatch.setattr("atexit.register", registered.append)
+    monkeypatch.delenv(kernels.ENV_BUILD, raising=False)
+    kernels._BUILDER.clear()
+    kernels._PENDING.clear()
+    kernels._start_background_build(tmp_path)
+    kernels._start_background_build(tmp_path)
+    assert started == [] and registered == [kernels._run_pending]
+    kernels._run_pending()  # what exit (or the timer) does
+    kernels._run_pending()
+    assert len(started) == 1
+    assert kernels._PENDING["timer"].finished.is_set()  # the timer was cancelled
+    kernels._BUILDER.clear()
+    kernels._PENDING.clear()
     monkeypatch.setenv(kernels.ENV_BUILD, "off")
     kernels._start_background_build(tmp_path)
-    assert len(started) == 1
+    assert kernels._PENDING == {}
 
 
 def test_parallel_rule():
