@@ -26,9 +26,11 @@ Where and when the module is built
     process that finds no module carries on with numba JIT and schedules one background build
     for when it exits (or after :data:`BUILD_DELAY_S`): detached, ``nice`` 19, and a file lock
     makes concurrent processes start at most one. The build writes to a temporary folder and
-    renames the finished module into place, so readers see a complete module or none. A failed build leaves one notice line (its log beside it) and
-    is not retried for the same key. ``GRAV_DESIGN_AOT_BUILD=off`` disables the background
-    build; ``python -m solvers.kernels build`` builds in the foreground (the setup scripts).
+    renames the finished module into place, so readers see a complete module or none. A
+    failed build leaves one notice line (its log beside it) and is not retried for the same
+    key, nor is one after :data:`MAX_BUILD_ATTEMPTS` background builds that died without a
+    word. ``GRAV_DESIGN_AOT_BUILD=off`` disables the background build; ``python -m
+    solvers.kernels build`` builds in the foreground (an image, a read-only install).
 
 Bit for bit
     The AOT functions and the JIT dispatchers compile the same Python functions; the tests
@@ -473,6 +475,8 @@ def _reset_for_tests() -> None:
 #: a process that is still running this long after it found no module starts the build then
 #: (a design server, a test session); shorter ones start it as they exit
 BUILD_DELAY_S = 30.0
+#: background builds that may die without a word (a crash, a kill) before the key counts as failed
+MAX_BUILD_ATTEMPTS = 2
 _PENDING: dict[str, Any] = {}
 
 
@@ -484,6 +488,12 @@ def _start_background_build(folder: Path) -> None:
         return
     key = aot_key()
     failed = folder / f"{module_name(key)}.failed"
+    with contextlib.suppress(OSError, ValueError):
+        attempts = folder / f"{module_name(key)}.attempts"
+        if int(attempts.read_text()) >= MAX_BUILD_ATTEMPTS and not failed.exists():
+            with _build_lock(folder, blocking=False) as got:
+                if got:  # no build is running: the earlier ones died without a word
+                    failed.write_text(f"{MAX_BUILD_ATTEMPTS} background builds ended without a module; see the .log\n")
     if failed.exists():  # this key failed to build once: not again on every run; say so once
         with contextlib.suppress(OSError):
             text = failed.read_text()
@@ -676,6 +686,11 @@ def _main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     c0 = time.process_time()
     folder = a.dir if a.dir is not None else aot_folder()
+    if a.nice and folder is not None:  # a background build: count it, in case it dies (a crash, a kill)
+        attempts = Path(folder) / f"{module_name(aot_key())}.attempts"
+        with contextlib.suppress(OSError, ValueError):
+            n = int(attempts.read_text()) if attempts.exists() else 0
+            attempts.write_text(f"{n + 1}\n")
     try:
         path = build(folder, force=a.force)
     except Exception as exc:  # a failed build: one notice, a marker so it is not retried
@@ -685,9 +700,10 @@ def _main(argv: list[str] | None = None) -> int:
         _notice(f"the AOT kernel module could not be built ({type(exc).__name__}: {exc}); numba JIT is used.")
         return 1
     print(f"built {path} in {time.perf_counter() - t0:.1f} s wall, {time.process_time() - c0:.1f} s CPU")
-    if a.nice:  # a background build that worked: its log holds nothing to read
-        with contextlib.suppress(OSError):
-            path.with_name(path.name.split(".", 1)[0] + ".log").unlink()
+    if a.nice:  # a background build that worked: its log and count hold nothing to read
+        for ext in (".log", ".attempts"):
+            with contextlib.suppress(OSError):
+                path.with_name(path.name.split(".", 1)[0] + ext).unlink()
     return 0
 
 

@@ -365,6 +365,20 @@ def test_build_is_atomic_and_a_failed_build_leaves_nothing(tmp_path, monkeypatch
     assert path.read_bytes() == b"compiled bytes"
 
 
+def test_builds_that_die_silently_are_not_retried_forever(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(subprocess, "Popen", lambda *a, **k: pytest.fail("a build was started"))
+    monkeypatch.delenv(kernels.ENV_BUILD, raising=False)
+    kernels._BUILDER.clear()
+    kernels._PENDING.clear()
+    name = kernels.module_name(kernels.aot_key())
+    (tmp_path / f"{name}.attempts").write_text(f"{kernels.MAX_BUILD_ATTEMPTS}\n")  # both died (no marker)
+    kernels._start_background_build(tmp_path)
+    assert kernels._PENDING == {}
+    err = capsys.readouterr().err
+    assert f"{kernels.MAX_BUILD_ATTEMPTS} background builds ended without a module" in err
+    assert err.count("\n") == 1
+
+
 def test_one_background_build_at_a_time(tmp_path, monkeypatch):
     started = []
     monkeypatch.setattr(subprocess, "Popen", lambda *a, **k: started.append(a))
