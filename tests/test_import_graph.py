@@ -231,8 +231,9 @@ HEAVY = (
     "module, forbidden",
     [
         ("grav_design.grasp", HEAVY),
-        # numba: the simulator's cost and distance kernels are numba functions still (issue 18 works on it)
-        ("grav_design.simulate", tuple(h for h in HEAVY if h != "numba")),
+        # numba too: the kernels are solvers.kernels.kernel objects, resolved on their first call
+        ("grav_design.simulate", HEAVY),
+        ("solvers.fastcheck", HEAVY),
         ("grav_design.serve", HEAVY + ("pydantic",)),  # the Client; the server and Session resolve lazily
     ],
 )
