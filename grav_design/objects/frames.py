@@ -169,6 +169,10 @@ def handle_frames(mesh, n_samples: int | None = None, slab_m: float = 0.004) -> 
     object's +Z, which is up in the YCB scans) get the index at the top; others point the
     index towards the rest of the object (a hammer's head, a drill's barrel).
     """
+    if float(np.linalg.norm(mesh.extents)) < HANDLE_MIN_BREADTH_M:
+        # no slab cluster can be HANDLE_MIN_BREADTH_M across: return before the 2-D clustering,
+        # whose neighbour pairs grow with the square of the samples on so small an object
+        return []
     if n_samples is None:
         n_samples = int(np.clip(float(mesh.area) * HANDLE_SAMPLE_DENSITY, *HANDLE_SAMPLES))
     pts = _sample(mesh, n_samples)
