@@ -134,7 +134,8 @@ def test_the_cli_no_cache_flag_writes_nothing_and_the_default_does(tmp_path):
         "from grav_design.cli import main\n"
         "sys.exit(main(sys.argv[1:]))\n"
     )
-    args = ["simulate", "--object", "box", "--grasp", "medium_wrap", "--fingers", "index", "--step", "20"]
+    # the knife's small-diameter wrap: one distance grid (the knife's), and a grasp found in 0.1 s
+    args = ["simulate", "--object", "knife", "--grasp", "small_diameter", "--fingers", "index", "--step", "20"]
     run = subprocess.run(
         [sys.executable, "-c", env_code, "--no-cache", *args, "--out", str(tmp_path / "a.grav.npz")],
         capture_output=True,
