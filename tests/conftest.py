@@ -7,7 +7,9 @@ place and skip with a stated reason when that folder is absent, as on a user's f
 
 from __future__ import annotations
 
+import atexit
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -17,7 +19,11 @@ import pytest
 
 # The on-disk grid cache (grav_design/cache.py) of a test run lives in a folder of its own, so
 # tests neither read nor fill the user's cache; tests of the cache itself point it elsewhere.
-os.environ.setdefault("GRAV_DESIGN_CACHE", tempfile.mkdtemp(prefix="grav-design-test-cache-"))
+# The process that makes the folder (the controller with pytest -n) removes it at exit; the
+# xdist workers and the commands the tests start inherit the variable and share the grids.
+if "GRAV_DESIGN_CACHE" not in os.environ:
+    os.environ["GRAV_DESIGN_CACHE"] = _TEST_CACHE = tempfile.mkdtemp(prefix="grav-design-test-cache-")
+    atexit.register(shutil.rmtree, _TEST_CACHE, ignore_errors=True)
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED = Path(os.environ.get("GRAV_SHARED", REPO.parent / "shared"))
@@ -127,8 +133,33 @@ def _shared_fixture_group(item) -> str | None:
     return None
 
 
+#: The longest single tests (CPU seconds on the 2-core machine, December 2026), handed out
+#: first with ``pytest -n``: the scheduler sends the groups (largest first) and then single tests
+#: in collection order, and one of these handed out last keeps a worker busy while the other idles.
+LONG_SINGLE_TESTS = (
+    "tests/test_docs_snippets.py::test_every_snippet_runs_as_written[analysis.md]",  # 27 s
+    "tests/test_grasp_templates.py::test_palm_templates_on_a_sample_of_scans",  # 21 s
+    "tests/test_ycb_affordance_real.py::test_posed_joints_sit_one_finger_radius_outside",  # 16 s
+    "tests/test_grasp_auto.py::test_builtin_objects_wrap_and_pinch[pitcher]",  # 14 s
+    "tests/test_batch_hardening.py::test_a_real_job_alone_equals_the_same_job_in_a_batch_bit_for_bit",  # 14 s
+    "tests/test_docs_snippets.py::test_every_snippet_runs_as_written[visualisation.md]",  # 14 s
+    "tests/test_docs_snippets.py::test_every_snippet_runs_as_written[README.md]",  # 13 s
+    "tests/test_docs_snippets.py::test_every_snippet_runs_as_written[simulation.md]",  # 10 s
+)
+
+
 def pytest_collection_modifyitems(config, items):
     for item in items:
         group = _shared_fixture_group(item)
         if group is not None and not any(True for _ in item.iter_markers("xdist_group")):
             item.add_marker(pytest.mark.xdist_group(group))
+    if getattr(config, "workerinput", None) is not None:
+        # an xdist worker (every worker collects the same order; the controller schedules from it):
+        # the long ungrouped tests first. A plain run keeps the file order (module fixtures).
+        rank = {nodeid: k for k, nodeid in enumerate(LONG_SINGLE_TESTS)}
+
+        def first(item) -> int:
+            grouped = any(True for _ in item.iter_markers("xdist_group"))
+            return len(rank) if grouped else rank.get(item.nodeid, len(rank))
+
+        items.sort(key=first)  # stable: everything else stays in collection order
