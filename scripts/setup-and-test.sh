@@ -10,15 +10,10 @@ if [ "$(id -u)" = 0 ]; then SUDO=""; else SUDO="sudo"; fi
 missing=()
 ldconfig -p 2>/dev/null | grep -q "libusb-1.0.so.0" || missing+=(libusb-1.0-0)
 { command -v mcs >/dev/null && command -v mono >/dev/null; } || missing+=(mono-mcs mono-runtime)
-command -v chromium >/dev/null || missing+=(chromium)
+{ command -v chromium >/dev/null || command -v chromium-browser >/dev/null; } || missing+=(chromium)
 if [ ${#missing[@]} -gt 0 ]; then
   echo "installing system packages: ${missing[*]}"
   $SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "${missing[@]}" >/dev/null
-fi
-if ! command -v chromium >/dev/null 2>&1 && ! command -v chromium-browser >/dev/null 2>&1; then
-  echo "installing chromium (the report's headless-browser tests use it)"
-  if [ "$(id -u)" = 0 ]; then SUDO=""; else SUDO="sudo"; fi
-  $SUDO apt-get update -qq && $SUDO apt-get install -y -qq chromium >/dev/null
 fi
 python3 -m venv .venv
 . .venv/bin/activate
@@ -27,4 +22,5 @@ python -m pip install -q -e ".[dev]"
 python -m ruff check .          # lint, configured in pyproject.toml [tool.ruff]
 python -m ruff format --check . # formatting (run `ruff format .` to apply)
 python -m mypy                  # type check, configured in pyproject.toml [tool.mypy]; a type error stops here
+python -m solvers.kernels build  # the ahead-of-time kernel module (about 20 s once; "up to date" after)
 python -m pytest -n auto "$@"   # pytest-xdist: one worker per core; long real-data sweeps are marked slow (-m slow)

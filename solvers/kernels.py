@@ -691,6 +691,10 @@ def _main(argv: list[str] | None = None) -> int:
         with contextlib.suppress(OSError, ValueError):
             n = int(attempts.read_text()) if attempts.exists() else 0
             attempts.write_text(f"{n + 1}\n")
+    existed = None
+    with contextlib.suppress(Exception):
+        existed = module_path(folder, aot_key()) if folder is not None else None
+        existed = existed if existed is not None and existed.is_file() and not a.force else None
     try:
         path = build(folder, force=a.force)
     except Exception as exc:  # a failed build: one notice, a marker so it is not retried
@@ -699,7 +703,10 @@ def _main(argv: list[str] | None = None) -> int:
                 (Path(folder) / f"{module_name(aot_key())}.failed").write_text(f"{type(exc).__name__}: {exc}\n")
         _notice(f"the AOT kernel module could not be built ({type(exc).__name__}: {exc}); numba JIT is used.")
         return 1
-    print(f"built {path} in {time.perf_counter() - t0:.1f} s wall, {time.process_time() - c0:.1f} s CPU")
+    if existed is not None and path == existed:
+        print(f"up to date: {path}")
+    else:
+        print(f"built {path} in {time.perf_counter() - t0:.1f} s wall, {time.process_time() - c0:.1f} s CPU")
     if a.nice:  # a background build that worked: its log and count hold nothing to read
         for ext in (".log", ".attempts"):
             with contextlib.suppress(OSError):
