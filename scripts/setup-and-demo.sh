@@ -6,4 +6,6 @@ python3 -m venv .venv
 . .venv/bin/activate
 python -m pip install -q --upgrade pip
 python -m pip install -q -e .
+# compile the simulation kernels ahead of their first use (about 20 s once; "up to date" after)
+python -m solvers.kernels build || echo "(numba will compile the kernels on first use instead)"
 grav-design demo --out "${1:-demo-out}"
