@@ -649,8 +649,9 @@ def run_demo(
             notes=[f"the healthy knife grasp with the {INJURY[0]} amputated at the {INJURY[1]}"],
         )
 
-    # 0: the compiled simulation kernels. numba compiles them on the very first run and caches
-    # them on disk (cache=True); later runs load them. A coarse knife simulation does it here,
+    # 0: the compiled simulation kernels: the ahead-of-time module (solvers/kernels.py, built by
+    # the setup script) or, without it, numba, which compiles them on the very first run and
+    # caches them on disk (cache=True); later runs load them. A coarse knife simulation does it here,
     # as its own step, so that the first run says where its time goes (summary
     # "compile_seconds"; well under a second once cached).
     run.step("compiling kernels")
