@@ -25,6 +25,7 @@ import numpy as np
 
 from grav_design import cache
 from grav_design.errors import GravError
+from grav_design.objects import stored
 from grav_design.objects.frames import templates_for_width
 from grav_design.objects.loader import mesh_hash
 from grav_design.objects.types import GraspFrame, GraspObject
@@ -700,75 +701,30 @@ def _construct(name: str, params: tuple) -> dict:
 
 
 def _entry(built: dict) -> tuple[dict[str, np.ndarray], dict]:
-    """The cache entry of a built object: arrays and a JSON document (floats exact)."""
-    arrays = {"vertices": built["vertices"], "faces": built["faces"]}
-    groups = list(built["face_groups"])
-    for i, g in enumerate(groups):
-        arrays[f"group_{i}"] = built["face_groups"][g]
-    doc = {
-        "hash": built["hash"],
-        "watertight": built["watertight"],
-        "description": built["description"],
-        "size_mm": list(built["size_mm"]),
-        "params": built["params"],
-        "groups": groups,
-        "frames": [
-            {
-                "name": f.name,
-                "kind": f.kind,
-                "origin": [float(v) for v in f.origin],
-                "axis": [float(v) for v in f.axis],
-                "approach": [float(v) for v in f.approach],
-                "width_m": float(f.width_m),
-                "templates": list(f.templates),
-                "description": f.description,
-            }
-            for f in built["frames"]
-        ],
-    }
-    return arrays, doc
+    """The cache entry of a built object (:func:`grav_design.objects.stored.encode`; the
+    description, size and parameters ride in its ``extra``)."""
+    extra = {"description": built["description"], "size_mm": list(built["size_mm"]), "params": built["params"]}
+    return stored.encode(
+        built["vertices"],
+        built["faces"],
+        built["hash"],
+        built["watertight"],
+        built["face_groups"],
+        built["frames"],
+        extra,
+    )
 
 
 def _decode(arrays: dict[str, np.ndarray], doc: dict) -> dict:
     """Inverse of :func:`_entry`; refuses (ValueError) an entry that does not hold together."""
-    vertices = np.ascontiguousarray(arrays["vertices"], dtype=np.float64)
-    faces = np.ascontiguousarray(arrays["faces"], dtype=np.int64)
-    if vertices.ndim != 2 or vertices.shape[1] != 3 or faces.ndim != 2 or faces.shape[1] != 3 or not len(faces):
-        raise ValueError("its mesh arrays are malformed")
-    if not np.isfinite(vertices).all() or faces.min() < 0 or faces.max() >= len(vertices):
-        raise ValueError("its mesh arrays are malformed")
-    if mesh_hash(_Arrays(vertices, faces)) != doc["hash"]:
-        raise ValueError("its mesh does not match its content hash")
-    groups = {}
-    for i, g in enumerate(doc["groups"]):
-        idx = np.ascontiguousarray(arrays[f"group_{i}"], dtype=np.int64).reshape(-1)
-        if len(idx) and (idx.min() < 0 or idx.max() >= len(faces)):
-            raise ValueError(f"its face group '{g}' is out of range")
-        groups[str(g)] = idx
-    frames = [
-        GraspFrame.restore(
-            f["name"], f["kind"], f["origin"], f["axis"], f["approach"], f["width_m"], f["templates"], f["description"]
-        )
-        for f in doc["frames"]
-    ]
-    return dict(
-        vertices=vertices,
-        faces=faces,
-        hash=str(doc["hash"]),
-        watertight=bool(doc["watertight"]),
-        face_groups=groups,
-        frames=frames,
-        description=str(doc["description"]),
-        size_mm=tuple(float(v) for v in doc["size_mm"]),
-        params={str(k): float(v) for k, v in doc["params"].items()},
+    out = stored.decode(arrays, doc)
+    extra = out.pop("extra")
+    out.update(
+        description=str(extra["description"]),
+        size_mm=tuple(float(v) for v in extra["size_mm"]),
+        params={str(k): float(v) for k, v in extra["params"].items()},
     )
-
-
-class _Arrays:
-    """Vertices and faces with the attribute names :func:`mesh_hash` reads."""
-
-    def __init__(self, vertices: np.ndarray, faces: np.ndarray):
-        self.vertices, self.faces = vertices, faces
+    return out
 
 
 @functools.lru_cache(maxsize=64)
