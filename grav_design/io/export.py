@@ -52,6 +52,7 @@ import numpy as np
 from grav_design import __version__
 from grav_design.colors import COLORMAP_TEXT, check_cost_range, cost_colors, cost_range
 from grav_design.colors import FINGER_COLORS as _PALETTE
+from grav_design.colors import finger_colors as _finger_colors
 from grav_design.errors import GravError
 from grav_design.io.atomic import atomic_path
 from grav_design.jsonable import json_default_or_str
@@ -101,11 +102,13 @@ FINGER_COLORS = np.array([_PALETTE[f] for f in FINGERS], dtype=np.uint8)
 
 
 def finger_colors(finger: np.ndarray) -> np.ndarray:
-    """(N,) int finger indices (into FINGERS) -> (N, 3) uint8 colours from :data:`FINGER_COLORS`."""
+    """(N,) int finger indices (into FINGERS) -> (N, 3) uint8 colours from :data:`FINGER_COLORS`
+    (:func:`grav_design.colors.finger_colors`, which the pictures use; an export refuses an index
+    outside 0..4 instead of colouring it grey)."""
     idx = np.asarray(finger, dtype=np.int64).reshape(-1)
     if idx.size and (idx.min() < 0 or idx.max() >= len(FINGERS)):
         raise GravError(f"finger indices must lie in 0..{len(FINGERS) - 1}, got {int(idx.min())}..{int(idx.max())}.")
-    return FINGER_COLORS[idx]
+    return _finger_colors(idx)
 
 
 def grav_colors(
