@@ -80,6 +80,30 @@ def point_triangle_distance(p, a, b, c):
     return math.sqrt(_pt_tri_sq(p[0], p[1], p[2], a[0], a[1], a[2], b[0], b[1], b[2], c[0], c[1], c[2]))
 
 
+@kernel()
+def _min_tri_sq(px, py, pz, tris):
+    """Squared distance from point p to the nearest of the triangles ``tris`` (t, 3, 3)."""
+    best = np.inf
+    for t in range(tris.shape[0]):
+        d = _pt_tri_sq(
+            px,
+            py,
+            pz,
+            tris[t, 0, 0],
+            tris[t, 0, 1],
+            tris[t, 0, 2],
+            tris[t, 1, 0],
+            tris[t, 1, 1],
+            tris[t, 1, 2],
+            tris[t, 2, 0],
+            tris[t, 2, 1],
+            tris[t, 2, 2],
+        )
+        if d < best:
+            best = d
+    return best
+
+
 @kernel("f8[::1](rf8[:,::1], rf8[:,:,::1])")
 def points_triangles_min_distance(points, tris):
     """Distance from each point to the nearest of the triangles (brute force).
@@ -96,26 +120,7 @@ def points_triangles_min_distance(points, tris):
     n = points.shape[0]
     out = np.empty(n)
     for i in range(n):
-        best = np.inf
-        px, py, pz = points[i, 0], points[i, 1], points[i, 2]
-        for t in range(tris.shape[0]):
-            d = _pt_tri_sq(
-                px,
-                py,
-                pz,
-                tris[t, 0, 0],
-                tris[t, 0, 1],
-                tris[t, 0, 2],
-                tris[t, 1, 0],
-                tris[t, 1, 1],
-                tris[t, 1, 2],
-                tris[t, 2, 0],
-                tris[t, 2, 1],
-                tris[t, 2, 2],
-            )
-            if d < best:
-                best = d
-        out[i] = math.sqrt(best)
+        out[i] = math.sqrt(_min_tri_sq(points[i, 0], points[i, 1], points[i, 2], tris))
     return out
 
 

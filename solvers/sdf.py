@@ -43,7 +43,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from solvers.geometry import _pt_tri_sq
+from solvers.geometry import _min_tri_sq, _pt_tri_sq
 from solvers.kernels import kernel
 
 __all__ = [
@@ -397,25 +397,7 @@ def _convex_point(planes, tris, px, py, pz, stop):
             m = v
     if m <= 0.0 or m > stop:
         return m  # inside: exact; outside beyond stop: a lower bound is enough
-    best = np.inf
-    for t in range(tris.shape[0]):
-        d = _pt_tri_sq(
-            px,
-            py,
-            pz,
-            tris[t, 0, 0],
-            tris[t, 0, 1],
-            tris[t, 0, 2],
-            tris[t, 1, 0],
-            tris[t, 1, 1],
-            tris[t, 1, 2],
-            tris[t, 2, 0],
-            tris[t, 2, 1],
-            tris[t, 2, 2],
-        )
-        if d < best:
-            best = d
-    return math.sqrt(best)
+    return math.sqrt(_min_tri_sq(px, py, pz, tris))
 
 
 @kernel("f8[::1](rf8[:,::1], rf8[:,:,::1], rf8[:,::1])")
