@@ -134,7 +134,7 @@ def sample_grid(values, origin, spacing, band, points):
     return out
 
 
-@kernel()
+@kernel("f8[:,:,::1](f8[:,:,::1], f8[::1], f8, i8[::1], f8)")  # in the AOT module: a cold grid needs no numba
 def _unsigned_band(tris, origin, h, shape, band):
     nx, ny, nz = shape[0], shape[1], shape[2]
     out = np.full((nx, ny, nz), band * band)
@@ -270,7 +270,13 @@ def mesh_sdf(
         lo = full_lo + np.floor((lo - full_lo) / h) * h
     shape = np.ceil((hi - lo) / h).astype(np.int64) + 1
     tris = np.ascontiguousarray(vertices[faces])
-    ud = _unsigned_band(tris, lo, h, shape, float(band))
+    ud = _unsigned_band(
+        tris,
+        np.ascontiguousarray(lo, dtype=np.float64),
+        float(h),
+        np.ascontiguousarray(shape, dtype=np.int64),
+        float(band),
+    )
     if not signed:
         grid = SDFGrid(lo, h, ud, float(band))
     else:

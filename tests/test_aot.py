@@ -95,7 +95,7 @@ def test_simulation_with_a_valid_module_does_not_import_numba(aot_dir, tmp_path)
     )
     env = {**os.environ, kernels.ENV: str(folder), kernels.ENV_BUILD: "off", "GRAV_DESIGN_CACHE": str(tmp_path / "c")}
     runs = []
-    for _ in range(2):  # the first run builds the object's distance grid (numba) into the disk cache
+    for _ in range(2):  # the first run builds the object's distance grid into the disk cache
         out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=tmp_path)
         assert out.returncode == 0, out.stderr
         runs.append(json.loads(out.stdout.strip().splitlines()[-1]))
@@ -156,6 +156,29 @@ def test_aot_functions_equal_serial_and_parallel_jit_on_real_inputs(aot_dir, bac
                 assert _same(x, y), f"{name}: {label} wrote different tables than AOT"
         compared += 1
     assert compared >= 6
+
+
+def test_a_cold_distance_grid_is_built_by_the_aot_module_bit_for_bit(aot_dir, backend):
+    """The grid builder of a new object (``sdf._unsigned_band``) is in the AOT module: a cold grid
+    needs no numba, and its node values equal numba JIT's byte for byte."""
+    import solvers.sdf as S
+    from grav_design.objects import get_object
+
+    obj = get_object("knife")
+    v = np.asarray(obj.vertices, dtype=np.float64)
+    tris = np.ascontiguousarray(v[np.asarray(obj.faces)])
+    h, band = 0.002, 0.01
+    lo = v.min(axis=0) - band - h
+    shape = (np.ceil((v.max(axis=0) + band + h - lo) / h)).astype(np.int64) + 1
+    args = (tris, np.ascontiguousarray(lo), h, shape, band)
+    assert backend(aot_dir) == "aot"
+    k = S._unsigned_band
+    aot = k(*_copies(args))  # the first call resolves the kernel: to its AOT function
+    assert any(check(args) for check, _ in k.aot_functions), "mesh_sdf's call does not match the exported signature"
+    jit = k.dispatcher(*_copies(args))
+    assert aot.shape == tuple(shape) and aot.dtype == np.float64
+    assert aot.tobytes() == jit.tobytes()
+    assert 0.0 <= aot.min() < h < band == aot.max()  # nodes on the surface and the clamped band
 
 
 def test_grav_with_aot_kernels_equals_jit_bit_for_bit(aot_dir, backend, monkeypatch):
