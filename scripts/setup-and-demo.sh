@@ -2,10 +2,8 @@
 # Set up a fresh virtual environment and run the main job (the README's demo command).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-python3 -m venv .venv
-. .venv/bin/activate
-python -m pip install -q --upgrade pip
-python -m pip install -q -e .
+. scripts/_venv.sh
+venv_install .   # python3 -m venv .venv, activate, pip install -e . (with uv where it can be had)
 # compile the simulation kernels ahead of their first use (about 20 s once; "up to date" after)
 python -m solvers.kernels build || echo "(numba will compile the kernels on first use instead)"
 grav-design demo --out "${1:-demo-out}"

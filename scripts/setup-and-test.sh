@@ -15,12 +15,12 @@ if [ ${#missing[@]} -gt 0 ]; then
   echo "installing system packages: ${missing[*]}"
   $SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "${missing[@]}" >/dev/null
 fi
-python3 -m venv .venv
-. .venv/bin/activate
-python -m pip install -q --upgrade pip
-python -m pip install -q -e ".[dev]"
+. scripts/_venv.sh
+venv_install ".[dev]"           # python3 -m venv .venv, activate, install -e ".[dev]" with uv (pip where uv is missing)
 python -m ruff check .          # lint, configured in pyproject.toml [tool.ruff]
 python -m ruff format --check . # formatting (run `ruff format .` to apply)
-python -m mypy                  # type check, configured in pyproject.toml [tool.mypy]; a type error stops here
-python -m solvers.kernels build  # the ahead-of-time kernel module (about 20 s once; "up to date" after)
+# the type check and the ahead-of-time kernel build each use one core: run them side by side
+python -m solvers.kernels build & kernels=$!  # the kernel module (about 20 s once; "up to date" after)
+python -m mypy || { kill "$kernels" 2>/dev/null; exit 1; }  # type check ([tool.mypy] in pyproject.toml); a type error stops here
+wait "$kernels"                 # a failed kernel build stops here too
 python -m pytest -n auto "$@"   # pytest-xdist: one worker per core; long real-data sweeps are marked slow (-m slow)

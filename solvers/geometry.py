@@ -17,6 +17,7 @@ __all__ = [
     "segment_segment_distance",
     "point_segment_distance",
     "winding_number",
+    "farthest_point_order",
 ]
 
 
@@ -271,3 +272,34 @@ def capsule_set_clearance(a1, b1, r1, a2, b2, r2):
                     best = d
         out[k] = best
     return out
+
+
+@kernel("i8[::1](rf8[:,::1], i8, i8)")
+def farthest_point_order(pts, k, start):
+    """Farthest-point order: ``start``, then repeatedly the point farthest (squared Euclidean)
+    from those chosen, ties to the lowest index; ``k`` indices (1 <= k <= n), in that order."""
+    n = pts.shape[0]
+    chosen = np.empty(k, dtype=np.int64)
+    chosen[0] = start
+    d = np.empty(n)
+    for i in range(n):
+        dx = pts[i, 0] - pts[start, 0]
+        dy = pts[i, 1] - pts[start, 1]
+        dz = pts[i, 2] - pts[start, 2]
+        d[i] = dx * dx + dy * dy + dz * dz
+    for c in range(1, k):
+        j = 0
+        best = d[0]
+        for i in range(1, n):
+            if d[i] > best:  # strict: ties keep the lowest index
+                best = d[i]
+                j = i
+        chosen[c] = j
+        for i in range(n):
+            dx = pts[i, 0] - pts[j, 0]
+            dy = pts[i, 1] - pts[j, 1]
+            dz = pts[i, 2] - pts[j, 2]
+            e = dx * dx + dy * dy + dz * dz
+            if e < d[i]:
+                d[i] = e
+    return chosen

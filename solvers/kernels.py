@@ -72,6 +72,7 @@ KERNEL_MODULES = (
     "solvers.sdf",
     "solvers.fastcheck",
     "solvers.floodfill",
+    "solvers.raster",
     "grav_design.simulate.cost",
 )
 

@@ -70,10 +70,11 @@ import warnings
 from dataclasses import dataclass, field
 from typing import Sequence
 
-import numba as nb
 import numpy as np
 from scipy import sparse
 from scipy.spatial import cKDTree
+
+from solvers.geometry import farthest_point_order
 
 COINCIDENT = 1e-9  # two candidates closer than this are the same place
 
@@ -110,7 +111,7 @@ def farthest_point_sample(points: np.ndarray, k: int, start: int = 0) -> np.ndar
     """Deterministic farthest-point sampling: ``k`` indices spread evenly over ``points``.
 
     Starts at ``start`` and repeatedly adds the point farthest from the chosen set (ties → the
-    lowest index). Returns all indices when ``k >= n``. O(k n) in a compiled loop (numba).
+    lowest index). Returns all indices when ``k >= n``. O(k n) in a compiled loop (:func:`solvers.geometry.farthest_point_order`).
     """
     pts = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
     n = len(pts)
@@ -118,36 +119,7 @@ def farthest_point_sample(points: np.ndarray, k: int, start: int = 0) -> np.ndar
         return np.arange(n, dtype=np.int64)
     if k <= 0:
         return np.zeros(0, np.int64)
-    return np.sort(_fps_kernel(pts, int(k), int(start)))
-
-
-@nb.njit(cache=True)
-def _fps_kernel(pts, k, start):  # pragma: no cover - compiled
-    n = pts.shape[0]
-    chosen = np.empty(k, dtype=np.int64)
-    chosen[0] = start
-    d = np.empty(n)
-    for i in range(n):
-        dx = pts[i, 0] - pts[start, 0]
-        dy = pts[i, 1] - pts[start, 1]
-        dz = pts[i, 2] - pts[start, 2]
-        d[i] = dx * dx + dy * dy + dz * dz
-    for c in range(1, k):
-        j = 0
-        best = d[0]
-        for i in range(1, n):
-            if d[i] > best:  # strict: ties keep the lowest index
-                best = d[i]
-                j = i
-        chosen[c] = j
-        for i in range(n):
-            dx = pts[i, 0] - pts[j, 0]
-            dy = pts[i, 1] - pts[j, 1]
-            dz = pts[i, 2] - pts[j, 2]
-            e = dx * dx + dy * dy + dz * dz
-            if e < d[i]:
-                d[i] = e
-    return chosen
+    return np.sort(farthest_point_order(pts, int(k), int(start)))
 
 
 # ------------------------------------------------------------------------------- problem

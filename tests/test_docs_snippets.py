@@ -149,7 +149,8 @@ def cli_lines(code: str) -> list[str] | None:
 def run_page(page: Path, folder: Path, demo=None) -> None:
     """Run the page's snippets in ``folder``. ``demo``: the session's run of
     :data:`tests.conftest.DEMO_COMMAND` (folder, exit code, stdout, stderr); a snippet that is
-    exactly that command takes a copy of its output folder instead of running it again.
+    that command (:func:`is_demo_command`) takes a copy of its output folder instead of
+    running it again.
     Consecutive plain ``grav-design`` commands run in one process (:data:`CLI_RUNNER`); any
     other shell block runs in bash, a Python block in this Python."""
     (folder / "examples").symlink_to(REPO / "examples")
@@ -168,7 +169,7 @@ def run_page(page: Path, folder: Path, demo=None) -> None:
                 f"({NEVER_ENDS[starts[0]]}); mark it <!-- not run: REASON -->"
             )
         lines = cli_lines(code) if kind == "sh" else None
-        if demo is not None and kind == "sh" and code.strip() == DEMO_COMMAND:
+        if demo is not None and kind == "sh" and is_demo_command(code):
             steps.append(["demo", code, line])
         elif lines and steps and steps[-1][0] == "cli":
             steps[-1][1] += lines
@@ -182,7 +183,7 @@ def run_page(page: Path, folder: Path, demo=None) -> None:
             assert rc == 0, (
                 f"{page.relative_to(REPO)} line {line}: '{DEMO_COMMAND}' failed with code {rc}\n{stderr[-3000:]}"
             )
-            shutil.copytree(out, folder / "demo-out")
+            shutil.copytree(out, folder / "demo-out", dirs_exist_ok=True)  # a second run writes the same files
             continue
         if kind == "cli":
             cmd, code = [sys.executable, "-c", CLI_RUNNER, *code], "\n".join(code) + "\n"
@@ -248,8 +249,28 @@ def test_the_cli_runner_stops_at_a_failing_command(tmp_path):
     assert res.stdout.count("built-in objects") == 1  # the first listing only: the third command did not run
 
 
+def is_demo_command(code: str) -> bool:
+    """The snippet is :data:`tests.conftest.DEMO_COMMAND`, written out or with the ``--out``
+    left at its default (the demo's default folder is ``demo-out``:
+    ``test_the_demo_default_folder_is_the_demo_commands``)."""
+    return _runnable(code).strip() in (DEMO_COMMAND, "grav-design demo")
+
+
 def _runs_the_demo(page: Path) -> bool:
-    return any(kind == "sh" and _runnable(code).strip() == DEMO_COMMAND for kind, code, _ in snippets(page))
+    return any(kind == "sh" and is_demo_command(code) for kind, code, _ in snippets(page))
+
+
+def test_the_demo_default_folder_is_the_demo_commands():
+    import inspect
+
+    import typer.models
+
+    from grav_design.cli.demo_cmd import demo_cmd
+
+    out = inspect.signature(demo_cmd).parameters["out"].default
+    assert isinstance(out, typer.models.OptionInfo) and Path(out.default) == Path(DEMO_COMMAND.split("--out ")[1])
+    assert is_demo_command("grav-design demo\n") and is_demo_command(DEMO_COMMAND + "\n")
+    assert not is_demo_command("grav-design demo --out elsewhere\n")
 
 
 @pytest.mark.parametrize(

@@ -235,6 +235,8 @@ HEAVY = (
         ("grav_design.simulate", HEAVY),
         ("solvers.fastcheck", HEAVY),
         ("grav_design.serve", HEAVY + ("pydantic",)),  # the Client; the server and Session resolve lazily
+        # the layout's one compiled loop (farthest-point sampling) is in the AOT module too
+        ("grav_design.layout", ("numba", "llvmlite")),
     ],
 )
 def test_start_up_packages_load_no_heavy_library(module, forbidden):

@@ -27,6 +27,7 @@ the fingertip that faces the surface: ``pad`` (palmar) or ``nail`` (dorsal).
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 from dataclasses import field as dc_field
 from typing import Any, Mapping, Sequence
@@ -213,7 +214,7 @@ def surface_distance(mesh, points: np.ndarray, limit_m: float, tree=None, centro
             lists = tree.query_ball_point(points[c], r=d0[c] + reach + 1e-12)
             counts = np.fromiter((len(x) for x in lists), np.int64, len(lists))
             owner = np.repeat(np.arange(len(c)), counts)
-            tri_ids = np.fromiter((t for x in lists for t in x), np.int64, int(counts.sum()))
+            tri_ids = np.fromiter(itertools.chain.from_iterable(lists), np.int64, int(counts.sum()))
             cp = trimesh.triangles.closest_point(tris[tri_ids], points[c][owner])
             dd = np.linalg.norm(cp - points[c][owner], axis=1)
             order = np.lexsort((dd, owner))

@@ -236,15 +236,20 @@ def _overlay(layer) -> bool:
     return layer.kind == "patch" or bool(layer.info.get("overlay"))
 
 
-def _draw_surfaces(canvas, scene: Scene) -> int:
-    """Opaque meshes, then the layers on the object surface; returns the overlay pixels drawn."""
+def _draw_surfaces(canvas, scene: Scene, shaded: bool = True) -> int:
+    """Opaque meshes, then the layers on the object surface; returns the overlay pixels drawn.
+    ``shaded=False``: flat base colours (depth and coverage are the same; for visibility)."""
     for layer in scene.meshes:
         if layer.alpha >= 1.0 and not _overlay(layer):
-            canvas.draw_mesh(layer.vertices, layer.faces, np.asarray(layer.color) / 255.0, normals=layer.normals)
+            canvas.draw_mesh(
+                layer.vertices, layer.faces, np.asarray(layer.color) / 255.0, shaded=shaded, normals=layer.normals
+            )
     shown = 0
     for layer in scene.meshes:
         if _overlay(layer):
-            shown += canvas.draw_mesh(layer.vertices, layer.faces, np.asarray(layer.color) / 255.0, depth_bias=-0.0008)
+            shown += canvas.draw_mesh(
+                layer.vertices, layer.faces, np.asarray(layer.color) / 255.0, shaded=shaded, depth_bias=-0.0008
+            )
     return shown
 
 
@@ -292,7 +297,7 @@ def _visibility(scene: Scene, cam: Camera, radius_px: float, sample: np.ndarray 
     """Unhidden widgets and per-finger point pixels of a view (points: the ``sample``
     indices, default all), without shading or text."""
     canvas = Canvas(cam, BACKGROUND)
-    overlay_px = _draw_surfaces(canvas, scene)
+    overlay_px = _draw_surfaces(canvas, scene, shaded=False)  # colours are not looked at
     widgets = _widgets_unhidden(canvas, scene)
     pts = scene.points if sample is None else scene.points[sample]
     fing = scene.finger if sample is None else scene.finger[sample]

@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from grav_design.viz.camera import Camera
+from solvers.raster import nearest_fragments
 
 #: Fragments processed per chunk (bounds memory to a few hundred MB at most).
 CHUNK_FRAGMENTS = 3_000_000
@@ -106,18 +107,20 @@ class Canvas:
         return np.clip(col * (ambient + diffuse * lam)[:, None], 0.0, 1.0)
 
     # -- fragment generation -----------------------------------------------------------
-    def _triangle_fragments(self, vertices: np.ndarray, faces: np.ndarray):
-        """Yield ``(pixel_index, key, face_index)`` chunks for the triangles.
+    def _triangle_setup(self, vertices: np.ndarray, faces: np.ndarray):
+        """Per drawable triangle (finite, facing any way, not degenerate, overlapping the
+        viewport): ``(ids, tx, ty, ga, gb, gc, kmin, kmax, r0, r1)``, or None if there is none.
 
-        Scanline expansion: for each triangle and pixel row, the span of pixel centres inside
-        the triangle; the depth key comes from the triangle's screen-space plane (the key is
-        linear in screen space for both projections), clamped to its vertex range.
+        ``ids`` are the face indices; ``tx``, ``ty`` (k, 3) the screen corners; the depth key
+        at pixel centre (x, y) is ``clip(ga * x + gb * y + gc, kmin, kmax)`` (the key is linear
+        in screen space for both projections); ``r0..r1`` the pixel rows whose centre lies in
+        the triangle's y range, clipped to the viewport.
         """
         cam = self.camera
         xy, key, depth = cam.project(vertices)
         faces = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
         if not len(faces):
-            return
+            return None
         txy = xy[faces]  # (m, 3, 2)
         tkey = key[faces]  # (m, 3)
         ok = np.all(np.isfinite(txy), axis=(1, 2)) & np.all(np.isfinite(tkey), axis=1)
@@ -134,7 +137,7 @@ class Canvas:
         ok &= np.abs(area) > 1e-9
         ids = np.nonzero(ok)[0]
         if not len(ids):
-            return
+            return None
         tx, ty, area = tx[ids], ty[ids], area[ids]
         ga = (dk1[ids] * dy2[ids] - dk2[ids] * dy1[ids]) / area  # d key / d x
         gb = (dx1[ids] * dk2[ids] - dx2[ids] * dk1[ids]) / area  # d key / d y
@@ -143,6 +146,21 @@ class Canvas:
         # rows whose centre (r + 0.5) lies within the triangle's y range
         r0 = np.maximum(np.ceil(ty.min(1) - 0.5), cy0).astype(np.int64)
         r1 = np.minimum(np.floor(ty.max(1) - 0.5), cy1 - 1).astype(np.int64)
+        return ids, tx, ty, ga, gb, gc, kmin, kmax, r0, r1
+
+    def _triangle_fragments(self, vertices: np.ndarray, faces: np.ndarray):
+        """Yield ``(pixel_index, key, face_index)`` chunks for the triangles.
+
+        Scanline expansion (numpy): for each triangle and pixel row, the span of pixel centres
+        inside the triangle, with the depth key of :meth:`_triangle_setup`. Fragments come in
+        triangle, row, column order.
+        """
+        setup = self._triangle_setup(vertices, faces)
+        if setup is None:
+            return
+        ids, tx, ty, ga, gb, gc, kmin, kmax, r0, r1 = setup
+        cam = self.camera
+        cx0, cy0, cx1, cy1 = self._clip
         nrows = np.maximum(r1 - r0 + 1, 0)
         width = cam.width
         # process triangles in chunks so that the row and pixel arrays stay bounded
@@ -189,6 +207,46 @@ class Canvas:
                 yield py * width + px, kk, ids[t]
                 s0 = s1
             start = stop
+
+    def _mesh_nearest(self, vertices: np.ndarray, faces: np.ndarray, reference: bool = False):
+        """``(pixel_index, key, face_index)`` of the nearest fragment of each covered pixel, in
+        pixel order; of equal keys on one pixel the later fragment wins.
+
+        The compiled scanline loop :func:`solvers.raster.nearest_fragments` by default;
+        ``reference=True``: the numpy expansion :meth:`_triangle_fragments` with
+        :meth:`_nearest` per chunk of :data:`CHUNK_FRAGMENTS` (the same operations, the same
+        bits; it materialises every fragment, so it is slower and bounded by chunks).
+        """
+        empty = np.zeros(0, np.int64)
+        if reference:
+            pix_all, key_all, tri_all = [], [], []
+            for pix, key, tri in self._triangle_fragments(vertices, faces):
+                # keep only the nearest per pixel inside each chunk to bound memory
+                sel = self._nearest(pix, key)
+                pix_all.append(pix[sel])
+                key_all.append(key[sel])
+                tri_all.append(tri[sel])
+            if not pix_all:
+                return empty, np.zeros(0), empty
+            pix, key, tri = np.concatenate(pix_all), np.concatenate(key_all), np.concatenate(tri_all)
+            sel = self._nearest(pix, key)
+            return pix[sel], key[sel], tri[sel]
+        faces = np.ascontiguousarray(faces, np.int64).reshape(-1, 3)
+        if len(faces) and (faces.min() < 0 or faces.max() >= len(vertices)):
+            raise ValueError(f"a face refers to a vertex outside 0..{len(vertices) - 1}.")
+        cam = self.camera
+        xy, key, depth = cam.project(vertices)
+        cx0, cy0, cx1, cy1 = self._clip
+        best, owner = nearest_fragments(
+            np.ascontiguousarray(xy, np.float64),
+            np.ascontiguousarray(key, np.float64),
+            np.ascontiguousarray(depth, np.float64),
+            faces,
+            cam.projection == "perspective",
+            *(int(v) for v in (cx0, cy0, cx1, cy1, cam.width, self.depth.size)),
+        )
+        pix = np.flatnonzero(owner >= 0)
+        return pix, best[pix], owner[pix]
 
     def _biased(self, key: np.ndarray, bias_m: float) -> np.ndarray:
         """Depth keys moved ``bias_m`` metres along the view direction."""
@@ -249,22 +307,11 @@ class Canvas:
         if not len(faces):
             return 0
         fc = self.shade(vertices, faces, base) if shaded else np.broadcast_to(base, (len(faces), 3))
-        pix_all, key_all, tri_all = [], [], []
-        for pix, key, tri in self._triangle_fragments(vertices, faces):
-            # keep only the nearest per pixel inside each chunk to bound memory
-            sel = self._nearest(pix, key)
-            pix_all.append(pix[sel])
-            key_all.append(key[sel])
-            tri_all.append(tri[sel])
-        if not pix_all:
+        pix, key, tri = self._mesh_nearest(vertices, faces)
+        if not len(pix):
             return 0
-        pix = np.concatenate(pix_all)
-        key = np.concatenate(key_all)
-        tri = np.concatenate(tri_all)
         if depth_bias:
             key = self._biased(key, depth_bias)
-        sel = self._nearest(pix, key)
-        pix, key, tri = pix[sel], key[sel], tri[sel]
         dflat = self.depth.reshape(-1)
         kflat = self.kind.reshape(-1)
         current = dflat[pix]
