@@ -20,7 +20,10 @@ venv_install ".[dev]"           # python3 -m venv .venv, activate, install -e ".
 python -m ruff check .          # lint, configured in pyproject.toml [tool.ruff]
 python -m ruff format --check . # formatting (run `ruff format .` to apply)
 # the type check and the ahead-of-time kernel build each use one core: run them side by side
-python -m solvers.kernels build & kernels=$!  # the kernel module (about 20 s once; "up to date" after)
-python -m mypy || { kill "$kernels" 2>/dev/null; exit 1; }  # type check ([tool.mypy] in pyproject.toml); a type error stops here
+python -m solvers.kernels build & kernels=$!  # the kernel module (about 20 s once; "up to date" or taken from ~/.cache after)
+# type check ([tool.mypy] in pyproject.toml); a type error stops here. mypy's incremental cache is
+# kept per user, not per clone (it re-checks every file whose content changed), so a fresh
+# clone of unchanged sources is checked in about a second instead of about 25 s
+python -m mypy --cache-dir "${XDG_CACHE_HOME:-$HOME/.cache}/mypy/grav_design" || { kill "$kernels" 2>/dev/null; exit 1; }
 wait "$kernels"                 # a failed kernel build stops here too
 python -m pytest -n auto "$@"   # pytest-xdist: one worker per core; long real-data sweeps are marked slow (-m slow)

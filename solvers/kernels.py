@@ -32,6 +32,13 @@ Where and when the module is built
     word. ``GRAV_DESIGN_AOT_BUILD=off`` disables the background build; ``python -m
     solvers.kernels build`` builds in the foreground (an image, a read-only install).
 
+The shared store
+    Every module built is also copied to :func:`store_folder` (``~/.cache/grav_design/kernels``,
+    the newest :data:`STORE_KEEP`). A build, or a process that finds no module, first looks
+    there for one of the same key whose manifest vouches for its bytes and copies it into
+    place: a second clone of the same sources, or a fresh venv with the same numba, llvmlite,
+    numpy and Python, starts on the AOT module at once instead of compiling for ~20 s.
+
 Bit for bit
     The AOT functions and the JIT dispatchers compile the same Python functions; the tests
     compare their outputs exactly (tests/test_aot.py).
@@ -406,6 +413,81 @@ def _sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
+#: Where the last :func:`build` of this process got its module: "store" or "compiled".
+_LAST_BUILD: dict[str, str] = {}
+
+#: Built modules kept in the shared store (the newest by modification time; about 1 MB each).
+STORE_KEEP = 8
+
+
+def store_folder() -> Path | None:
+    """The store of built modules that every checkout and virtual environment of this user
+    shares: ``$GRAV_DESIGN_CACHE/kernels`` (default ``~/.cache/grav_design/kernels``), or None
+    when the cache is off. A module is found there by its key (sources, compiler, CPU) and
+    checked against its manifest's SHA-256 like any other, so a second clone of the same
+    sources, or a new venv with the same library versions, takes it instead of compiling."""
+    value = os.environ.get(ENV_CACHE)
+    if value is not None:
+        if _off(value) or not value.strip():
+            return None
+        return Path(value).expanduser() / "kernels"
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "grav_design" / "kernels"
+
+
+def _valid(path: Path, key: str) -> bool:
+    """The file and its manifest exist, the manifest names ``key`` and vouches for the bytes."""
+    try:
+        meta = json.loads(_manifest(path).read_text())
+        return meta.get("key") == key and meta.get("sha256") == _sha256(path)
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
+def _copy_module(src: Path, dst: Path) -> None:
+    """Copy a module and its manifest next to ``dst`` atomically (temporary files renamed into
+    place, the module first, then the manifest that vouches for it)."""
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    for a, b in ((src, dst), (_manifest(src), _manifest(dst))):
+        fd, tmp = tempfile.mkstemp(prefix=".copy-", dir=dst.parent)
+        os.close(fd)
+        try:
+            shutil.copy2(a, tmp)
+            os.replace(tmp, b)
+        finally:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+
+
+def _from_store(path: Path, key: str) -> bool:
+    """Put the store's valid module for ``key`` at ``path``; False when the store has none."""
+    store = store_folder()
+    if store is None or not store.is_dir() or store.resolve() == path.parent.resolve():
+        return False
+    src = store / path.name
+    if not _valid(src, key):
+        return False
+    try:
+        _copy_module(src, path)
+    except OSError:
+        return False
+    return _valid(path, key)
+
+
+def _to_store(path: Path) -> None:
+    """Keep a copy of a freshly built module in the store (best effort) and drop the oldest
+    beyond :data:`STORE_KEEP`."""
+    store = store_folder()
+    if store is None or store.resolve() == path.parent.resolve():
+        return
+    with contextlib.suppress(OSError):
+        _copy_module(path, store / path.name)
+        mods = sorted(store.glob("_grav_kernels_*.json"), key=lambda m: m.stat().st_mtime, reverse=True)
+        for man in mods[STORE_KEEP:]:
+            for f in store.glob(man.name[: -len(".json")] + ".*"):
+                f.unlink()
+
+
 def _load(path: Path, key: str):
     """Load the AOT module at ``path`` after checking it; raises ValueError / ImportError / OSError."""
     meta = json.loads(_manifest(path).read_text())
@@ -439,6 +521,8 @@ def _aot_module():
             return None
         key = aot_key()
         _STATE["path"] = path
+        if not path.is_file() and _from_store(path, key):
+            _notice(f"took the compiled kernel module {path.name} from {store_folder()}.")
         if path.is_file() and _manifest(path).is_file():
             try:
                 mod = _load(path, key)
@@ -602,6 +686,10 @@ def build(folder: Path | None = None, force: bool = False) -> Path:
                 meta = json.loads(_manifest(path).read_text())
                 if meta.get("key") == key and meta.get("sha256") == _sha256(path):
                     return path
+        if not force and _from_store(path, key):
+            _LAST_BUILD["source"] = "store"
+            return path
+        _LAST_BUILD["source"] = "compiled"
         _BUILDING = True
         import importlib
 
@@ -648,6 +736,7 @@ def build(folder: Path | None = None, force: bool = False) -> Path:
             os.replace(tmp / "manifest.json", _manifest(path))
         finally:
             shutil.rmtree(tmp, ignore_errors=True)
+        _to_store(path)
         if folder.resolve() == _default_folder():
             _remove_stale(folder, name)
     return path
@@ -706,6 +795,8 @@ def _main(argv: list[str] | None = None) -> int:
         return 1
     if existed is not None and path == existed:
         print(f"up to date: {path}")
+    elif _LAST_BUILD.get("source") == "store":
+        print(f"took {path.name} from {store_folder()} (built before for the same sources, compiler and CPU)")
     else:
         print(f"built {path} in {time.perf_counter() - t0:.1f} s wall, {time.process_time() - c0:.1f} s CPU")
     if a.nice:  # a background build that worked: its log and count hold nothing to read

@@ -37,6 +37,15 @@ def aot_dir(tmp_path_factory) -> Path:
     return folder
 
 
+@pytest.fixture(autouse=True)
+def store(tmp_path, monkeypatch) -> Path:
+    """Each test gets its own (empty) shared store of built modules, so that a module one test
+    builds (a fake one, say) is never taken by another."""
+    folder = tmp_path / "store"
+    monkeypatch.setattr(kernels, "store_folder", lambda: folder)
+    return folder
+
+
 @pytest.fixture
 def backend(monkeypatch):
     """``backend(folder_or_off)``: re-decide this process's kernels with GRAV_DESIGN_AOT set so."""
@@ -446,3 +455,84 @@ def test_parallel_rule():
     assert not fc.use_parallel(n - 1)
     assert fc.use_parallel(fc.PARALLEL_LOAD_BATCH)
     assert fc.use_parallel(n) == kernels.numba_loaded()
+
+
+# ------------------------------------------------------------------ the shared store
+def _fill(store: Path, aot_dir: Path) -> None:
+    """Put the valid module of ``aot_dir`` (and its manifest) into the store."""
+    store.mkdir(parents=True, exist_ok=True)
+    src = kernels.module_path(aot_dir)
+    shutil.copy2(src, store / src.name)
+    shutil.copy2(kernels._manifest(src), store / kernels._manifest(src).name)
+
+
+def test_a_build_takes_a_valid_module_from_the_store_without_compiling(aot_dir, store, tmp_path, monkeypatch, capsys):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        from numba.pycc import CC
+
+    _fill(store, aot_dir)
+    monkeypatch.setattr(CC, "compile", lambda self: pytest.fail("compiled although the store has the module"))
+    folder = tmp_path / "clone"
+    assert kernels._main(["build", "--dir", str(folder)]) == 0
+    assert "took " in capsys.readouterr().out
+    path = kernels.module_path(folder)
+    assert path is not None and path.read_bytes() == kernels.module_path(aot_dir).read_bytes()
+    assert kernels._valid(path, kernels.aot_key())
+
+
+def test_a_store_module_that_fails_its_manifest_is_not_taken(aot_dir, store, tmp_path, monkeypatch):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        from numba.pycc import CC
+
+    _fill(store, aot_dir)
+    bad = kernels.module_path(store)
+    data = bytearray(bad.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    bad.write_bytes(bytes(data))
+    monkeypatch.setattr(CC, "compile", _fake_compile(b"compiled bytes"))
+    path = kernels.build(tmp_path / "clone")
+    assert path.read_bytes() == b"compiled bytes"  # compiled, not copied
+    # and the fresh build replaced the store's bad copy (the store keeps what was built)
+    assert kernels.module_path(store).read_bytes() == b"compiled bytes"
+    assert kernels._valid(kernels.module_path(store), kernels.aot_key())
+
+
+def test_a_process_without_a_module_takes_the_stores_and_runs_on_it(aot_dir, store, tmp_path, backend, capsys):
+    _fill(store, aot_dir)
+    folder = tmp_path / "empty"
+    folder.mkdir()
+    assert backend(folder) == "aot"
+    assert "took the compiled kernel module" in capsys.readouterr().err
+    assert kernels._valid(kernels.module_path(folder), kernels.aot_key())
+
+
+def test_the_store_keeps_the_newest_modules(store, tmp_path, monkeypatch):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        from numba.pycc import CC
+
+    store.mkdir()
+    for i in range(kernels.STORE_KEEP + 2):  # older modules of other sources
+        (store / f"_grav_kernels_{i:016x}.cpython-311-x86_64-linux-gnu.so").write_bytes(b"old")
+        man = store / f"_grav_kernels_{i:016x}.json"
+        man.write_text("{}")
+        os.utime(man, (1_000_000 + i, 1_000_000 + i))
+    monkeypatch.setattr(CC, "compile", _fake_compile(b"compiled bytes"))
+    path = kernels.build(tmp_path / "k")
+    kept = sorted(p.name for p in store.glob("*.json"))
+    assert len(kept) == kernels.STORE_KEEP and kernels._manifest(path).name in kept
+    assert len(list(store.glob("*.so"))) == kernels.STORE_KEEP
+    assert "_grav_kernels_0000000000000000.json" not in kept  # the oldest went first
+
+
+def test_the_store_follows_the_cache_rule(monkeypatch, tmp_path):
+    monkeypatch.undo()  # the real store_folder
+    monkeypatch.setenv(kernels.ENV_CACHE, str(tmp_path / "c"))
+    assert kernels.store_folder() == tmp_path / "c" / "kernels"
+    monkeypatch.setenv(kernels.ENV_CACHE, "off")
+    assert kernels.store_folder() is None
+    monkeypatch.delenv(kernels.ENV_CACHE)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "x"))
+    assert kernels.store_folder() == tmp_path / "x" / "grav_design" / "kernels"
