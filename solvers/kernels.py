@@ -521,8 +521,8 @@ def _aot_module():
             return None
         key = aot_key()
         _STATE["path"] = path
-        if not path.is_file() and _from_store(path, key):
-            _notice(f"took the compiled kernel module {path.name} from {store_folder()}.")
+        if not path.is_file():
+            _from_store(path, key)  # a module built before for the same key (another clone, venv)
         if path.is_file() and _manifest(path).is_file():
             try:
                 mod = _load(path, key)

@@ -504,7 +504,7 @@ def test_a_process_without_a_module_takes_the_stores_and_runs_on_it(aot_dir, sto
     folder = tmp_path / "empty"
     folder.mkdir()
     assert backend(folder) == "aot"
-    assert "took the compiled kernel module" in capsys.readouterr().err
+    assert capsys.readouterr().err == ""  # silently, as a module found in place
     assert kernels._valid(kernels.module_path(folder), kernels.aot_key())
 
 
