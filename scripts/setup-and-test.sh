@@ -16,10 +16,7 @@ if [ ${#missing[@]} -gt 0 ]; then
   $SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "${missing[@]}" >/dev/null
 fi
 . scripts/_venv.sh
-venv_install ".[dev]"           # python3 -m venv .venv, activate, install -e ".[dev]" with uv (pip where uv is missing)
-# the package's own bytecode, once (an editable install has none; where PYTHONDONTWRITEBYTECODE
-# is set, each of the suite's many processes would compile every module it imports)
-python -m compileall -q -j 0 grav_design solvers > /dev/null
+venv_install ".[dev]"           # make .venv, activate, install -e ".[dev]" with uv (python3 -m venv + pip where uv is missing)
 python -m ruff check .          # lint, configured in pyproject.toml [tool.ruff]
 python -m ruff format --check . # formatting (run `ruff format .` to apply)
 # the type check and the ahead-of-time kernel build each use one core: run them side by side
