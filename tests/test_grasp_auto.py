@@ -92,6 +92,53 @@ def test_builtin_objects_wrap_and_pinch(hand, name):
     _independent_check(grasp_from_template(hand, obj))
 
 
+def test_the_early_exit_clear_test_agrees_with_the_full_distance(hand):
+    """The back-off searches ask ``_hand_clear``; it must answer as ``_hand_distance(...) > 0``
+    for hands clear of, touching, cutting into and wholly inside an object."""
+    import trimesh
+
+    from grav_design.grasp.auto import _hand_clear, _hand_distance
+
+    big = trimesh.creation.box(extents=(0.6, 0.6, 0.6))  # a whole hand fits inside it
+    shapes = [hand.clip_to_rom(np.zeros(len(DOFS))), hand.clip_to_rom(np.radians(np.full(len(DOFS), 40.0)))]
+    rotations = [np.eye(3), trimesh.transformations.rotation_matrix(1.1, [1.0, 0.4, -0.3])[:3, :3]]
+    seen = {True: 0, False: 0}
+    for obj in (get_object("pitcher"), get_object("knife"), big):
+        mesh = getattr(obj, "mesh", obj)
+        lo, hi = mesh.bounds
+        col = collider_for(obj)
+        for rot in rotations:
+            for q in shapes:
+                for fingers in (None, ("thumb",), ("index", "middle")):
+                    for t in np.linspace(-0.25, 1.25, 13):
+                        pose = np.eye(4)
+                        pose[:3, :3] = rot
+                        pose[:3, 3] = lo + t * (hi - lo) + np.array([0.0, 0.0, 0.01])
+                        want = _hand_distance(hand, col, pose, q, fingers=fingers) > 0
+                        assert _hand_clear(hand, col, pose, q, fingers=fingers) == want, (t, fingers)
+                        seen[want] += 1
+    assert seen[True] > 20 and seen[False] > 20, seen
+    # wholly inside: every fcl distance is positive, only the inside test says no
+    col = collider_for(big)
+    pose = np.eye(4)
+    caps = hand.capsules(shapes[0])
+    assert (col.fcl_segment_distances(caps.a[0], caps.b[0]) - caps.radius > 0).all()
+    assert not _hand_clear(hand, col, pose, shapes[0]) and not _hand_distance(hand, col, pose, shapes[0]) > 0
+    # the capsule test alone (a hand's chain cannot lie inside without its palm): random short
+    # capsules around the box's surface and wholly inside it
+    rng = np.random.default_rng(3)
+    inside_only = 0
+    for _ in range(60):
+        a = rng.uniform(-0.36, 0.36, (3, 3))
+        b = a + rng.normal(0.0, 0.02, (3, 3))
+        r = rng.uniform(0.002, 0.01, 3)
+        full = col.capsule_distances(a, b, r, depth=False)
+        assert col.capsules_clear(a, b, r) == bool((full > 0).all())
+        gaps = col.fcl_segment_distances(a, b) - r
+        inside_only += bool((gaps > 0).all() and (full <= 0).any())
+    assert inside_only > 0  # some sets are refused by the inside test alone
+
+
 # The knife's everyday grips: each of them must work (not just be refused with a sentence).
 KNIFE_GRIPS = ("medium_wrap", "small_diameter", "index_finger_extension", "palmar_pinch", "tip_pinch", "lateral")
 

@@ -225,6 +225,17 @@ def _hand_distance(hand, col, pose, angles, check_inside=True, fingers=None) -> 
     return float(min(d.min() if len(d) else math.inf, palm))
 
 
+def _hand_clear(hand, col, pose, angles, fingers=None) -> bool:
+    """``_hand_distance(...) > 0`` (no capsule of ``fingers`` (default all) and not the palm
+    touches or lies inside the object), answered with early exits: the capsules first, the
+    palm only when they are clear (tests/test_grasp_auto.py checks the two agree)."""
+    caps = hand.capsules(angles)
+    sel = np.ones(len(caps.radius), bool) if fingers is None else np.isin(caps.finger, list(fingers))
+    a = transform_points(pose, caps.a[0][sel])
+    b = transform_points(pose, caps.b[0][sel])
+    return col.capsules_clear(a, b, caps.radius[sel]) and col.palm_clear(hand.palm.vertices, pose)
+
+
 def _back_off(hand, col, pose, angles, direction, max_m=0.35, tol_m=5e-5, fingers=None):
     """Translate along ``direction`` until the hand (palm + ``fingers``) is clear; returns (pose, distance)."""
     d = np.asarray(direction, float) / np.linalg.norm(direction)
@@ -234,17 +245,17 @@ def _back_off(hand, col, pose, angles, direction, max_m=0.35, tol_m=5e-5, finger
         p[:3, 3] += s * d
         return p
 
-    if _hand_distance(hand, col, pose, angles, fingers=fingers) > 0:
+    if _hand_clear(hand, col, pose, angles, fingers=fingers):
         return pose, 0.0
     lo, s = 0.0, 0.002
-    while s <= max_m and _hand_distance(hand, col, moved(s), angles, fingers=fingers) <= 0:
+    while s <= max_m and not _hand_clear(hand, col, moved(s), angles, fingers=fingers):
         lo, s = s, (s + 0.002 if s < 0.02 else s * 1.4)
     if s > max_m:
         return None, math.inf
     hi = s
     while hi - lo > tol_m:
         mid = 0.5 * (lo + hi)
-        if _hand_distance(hand, col, moved(mid), angles, fingers=fingers) > 0:
+        if _hand_clear(hand, col, moved(mid), angles, fingers=fingers):
             hi = mid
         else:
             lo = mid
@@ -288,7 +299,7 @@ def _palm_seat(hand, col, pose, angles, direction, clearance_m, start_m):
     d = _unit(direction)
     p0 = pose.copy()
     p0[:3, 3] += start_m * d
-    if _hand_distance(hand, col, p0, angles) <= 0:
+    if not _hand_clear(hand, col, p0, angles):
         p0, extra = _back_off(hand, col, p0, angles, d)
         if p0 is None:
             return None

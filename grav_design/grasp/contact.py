@@ -289,7 +289,31 @@ class ObjectCollider:
             out[i] = -max(self.capsule_depth(a[i], b[i], float(r[i])), 1e-9) if depth else -1e-9
         return out
 
+    def capsules_clear(self, a, b, radius) -> bool:
+        """Whether every capsule is clear of the object: the same answer as
+        ``(capsule_distances(a, b, radius, depth=False) > 0).all()`` (fcl distances, and no
+        capsule wholly inside), but it stops at the first capsule that touches and then casts
+        no inside-test rays: the back-off searches ask only this, and about half their
+        questions are asked of a penetrating hand."""
+        a = np.asarray(a, dtype=float).reshape(-1, 3)
+        b = np.asarray(b, dtype=float).reshape(-1, 3)
+        r = np.broadcast_to(np.asarray(radius, dtype=float), (len(a),))
+        fcl = self._fcl
+        for i in range(len(a)):  # the loop of fcl_segment_distances, with an early exit
+            d = b[i] - a[i]
+            length = float(np.linalg.norm(d))
+            obj = self._capsule_object(1e-9, length)
+            rot = _rotation_z_to(d) if length > 1e-12 else np.eye(3)
+            obj.setTransform(fcl.Transform(rot, 0.5 * (a[i] + b[i])))
+            if max(self._gap(obj), 0.0) - r[i] <= 0.0:
+                return False
+        return not (len(a) and self.contains(0.5 * (a + b)).any())
+
     # --- palm -------------------------------------------------------------------------------
+    def palm_clear(self, palm_vertices: np.ndarray, pose: np.ndarray) -> bool:
+        """Whether the palm slab is clear of the object: ``palm_distance(..., depth=False) > 0``."""
+        return self.palm_distance(palm_vertices, pose, check_inside=True, depth=False) > 0.0
+
     def palm_distance(
         self, palm_vertices: np.ndarray, pose: np.ndarray, check_inside: bool = True, depth: bool = True
     ) -> float:
