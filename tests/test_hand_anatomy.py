@@ -58,8 +58,10 @@ def _csv_rows(grav) -> tuple[list[str], np.ndarray, list[str]]:
     lines = [ln for ln in text.splitlines() if not ln.startswith("#")]
     rows = list(csv.reader(io.StringIO("\n".join(lines))))
     head, body = rows[0], rows[1:]
-    ang = np.array([[float(r[head.index(f"{d}_deg")]) for d in DOFS] for r in body])
-    fingers = [r[head.index("finger")] for r in body]
+    cols = [head.index(f"{d}_deg") for d in DOFS]  # looked up once, not per row (208,032 rows)
+    ang = np.array([[r[c] for c in cols] for r in body], dtype=np.float64)  # the same parse as float()
+    fc = head.index("finger")
+    fingers = [r[fc] for r in body]
     return head, ang, fingers
 
 
