@@ -133,18 +133,20 @@ def _shared_fixture_group(item) -> str | None:
     return None
 
 
-#: The longest single tests (CPU seconds on the 2-core machine, December 2026), handed out
-#: first with ``pytest -n``: the scheduler sends the groups (largest first) and then single tests
-#: in collection order, and one of these handed out last keeps a worker busy while the other idles.
+#: The longest single tests (seconds in a run of the README's test command beside ../shared on the
+#: 2-core machine, 2026-12-22), handed out first with ``pytest -n``: the scheduler sends the
+#: groups (largest first) and then single tests in collection order, and one of these handed
+#: out last keeps a worker busy while the other idles.
 LONG_SINGLE_TESTS = (
-    "tests/test_docs_snippets.py::test_every_snippet_runs_as_written[analysis.md]",  # 27 s
-    "tests/test_grasp_templates.py::test_palm_templates_on_a_sample_of_scans",  # 21 s
-    "tests/test_ycb_affordance_real.py::test_posed_joints_sit_one_finger_radius_outside",  # 16 s
-    "tests/test_grasp_auto.py::test_builtin_objects_wrap_and_pinch[pitcher]",  # 14 s
-    "tests/test_batch_hardening.py::test_a_real_job_alone_equals_the_same_job_in_a_batch_bit_for_bit",  # 14 s
-    "tests/test_docs_snippets.py::test_every_snippet_runs_as_written[visualisation.md]",  # 14 s
-    "tests/test_docs_snippets.py::test_every_snippet_runs_as_written[README.md]",  # 13 s
-    "tests/test_docs_snippets.py::test_every_snippet_runs_as_written[simulation.md]",  # 10 s
+    "tests/test_docs_snippets.py::test_every_snippet_runs_as_written[analysis.md]",  # 16 s
+    "tests/test_ycb_affordance_real.py::test_posed_joints_sit_one_finger_radius_outside",  # 14 s
+    "tests/test_grasp_templates.py::test_palm_templates_on_a_sample_of_scans",  # 12 s
+    "tests/test_docs_snippets.py::test_every_snippet_runs_as_written[visualisation.md]",  # 10 s
+    "tests/test_simulate_backends.py::test_fast_matches_exact_on_every_visited_configuration_of_a_bottle",  # 9 s
+    "tests/test_docs_snippets.py::test_every_snippet_runs_as_written[README.md]",  # 9 s
+    "tests/test_solvers_collide.py::test_fast_and_exact_agree_on_random_configurations",  # 9 s
+    "tests/test_docs_snippets.py::test_every_snippet_runs_as_written[simulation.md]",  # 8 s
+    "tests/test_batch_hardening.py::test_a_real_job_alone_equals_the_same_job_in_a_batch_bit_for_bit",  # 6 s
 )
 
 
