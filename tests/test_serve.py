@@ -18,7 +18,8 @@ import pytest
 
 from grav_design.errors import GravError
 from grav_design.serve import Client, ServerError
-from grav_design.serve.server import is_loopback, make_server, serve_in_thread
+from grav_design.serve.hosts import is_loopback
+from grav_design.serve.server import make_server, serve_in_thread
 from grav_design.serve.session import LRU
 
 KNIFE = {
@@ -440,6 +441,14 @@ def test_cli_refuses_a_remote_host_with_one_sentence():
     assert r.returncode == 2
     lines = [line for line in r.stderr.splitlines() if line.strip()]
     assert len(lines) == 1 and "--allow-remote" in lines[0] and "Traceback" not in r.stderr
+    # said before the simulator is loaded: the refusal does not wait for the server's imports
+    probe = (
+        "import sys\nfrom grav_design.cli import main\ntry:\n    code = main(['serve', '--host', '0.0.0.0'])\n"
+        "except SystemExit as exc:\n    code = exc.code\n"
+        "print(code, 'grav_design.serve.session' in sys.modules, 'numpy' in sys.modules)\n"
+    )
+    r = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120)
+    assert r.stdout.split() == ["2", "False", "False"], (r.stdout, r.stderr[-500:])
 
 
 def test_lru_is_bounded():

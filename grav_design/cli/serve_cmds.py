@@ -29,6 +29,9 @@ def serve_cmd(
     verbose: bool = typer.Option(False, "--verbose", help="Log every request on stderr."),
 ) -> None:
     """Serve the design page and the JSON requests (simulate, widget, layout, export) until Ctrl-C."""
+    from grav_design.serve.hosts import check_host
+
+    check_host(host, allow_remote)  # a refused --host is said before the simulator loads (about 2 s)
     from grav_design.serve.server import make_server
 
     log = (lambda s: typer.echo(s, err=True)) if verbose else None

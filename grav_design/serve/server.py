@@ -17,7 +17,6 @@ an unexpected failure is a 500 with a sentence, never a traceback page.
 
 from __future__ import annotations
 
-import ipaddress
 import json
 import socket
 import sys
@@ -30,6 +29,7 @@ from typing import Any
 from urllib.parse import parse_qs, urlsplit
 
 from grav_design.errors import GravError
+from grav_design.serve.hosts import check_host, is_loopback  # noqa: F401 (is_loopback: its old home, kept importable)
 from grav_design.serve.page import page_html
 from grav_design.serve.session import MAX_UPLOAD_BYTES, RequestError, Session
 
@@ -39,26 +39,6 @@ MAX_JSON_BYTES = 4 * 1024 * 1024
 SOCKET_TIMEOUT_S = 30.0
 
 _POST = {"/api/simulate": "simulate", "/api/widget": "widget", "/api/layout": "layout"}
-
-
-def is_loopback(host: str) -> bool:
-    """True when ``host`` names only this machine (127.0.0.0/8, ::1, localhost)."""
-    h = host.strip().strip("[]")
-    if h.lower() == "localhost":
-        return True
-    try:
-        return ipaddress.ip_address(h).is_loopback
-    except ValueError:
-        return False
-
-
-def check_host(host: str, allow_remote: bool) -> None:
-    """Refuse a non-loopback bind address unless ``allow_remote`` (one sentence)."""
-    if not is_loopback(host) and not allow_remote:
-        raise GravError(
-            f"the design server listens on this machine only (127.0.0.1); binding to {host} would let "
-            "other machines run simulations and read exports, so pass --allow-remote to do it on purpose."
-        )
 
 
 class _Handler(BaseHTTPRequestHandler):
