@@ -182,3 +182,41 @@ def test_mesh_file_in_millimetres_needs_and_takes_units(tmp_path, capsys):
     assert g.metadata["object"]["units"] == "mm"
     # 120 mm tall bottle, 36 mm across: the fingertips stay within a hand's reach of it, in metres
     assert abs(g.points).max() < 0.4
+
+
+@pytest.mark.parametrize(
+    "args, words",
+    [
+        (["simulate", "--object", "knife", "--grasp", "nope", "--out", "x.grav.npz"], "unknown grasp template 'nope'"),
+        (["grasp", "--object", "knife", "--template", "nope", "--out", "g.json"], "unknown grasp template 'nope'"),
+        (
+            [
+                "simulate",
+                "--object",
+                "knife",
+                "--grasp",
+                "medium_wrap",
+                "--fingers",
+                "index,toe",
+                "--out",
+                "x.grav.npz",
+            ],
+            "unknown finger 'toe'; fingers are thumb, index, middle, ring, little.",
+        ),
+    ],
+)
+def test_a_misspelt_name_is_refused_before_the_object_is_built(tmp_path, args, words):
+    """A wrong template or finger name is said at once: neither the object (trimesh), nor the
+    grasp search (fcl), nor the simulation kernels (numba) are loaded first."""
+    import subprocess
+    import sys
+
+    probe = (
+        "import sys\nfrom grav_design.cli import main\ntry:\n    code = main(sys.argv[1:])\n"
+        "except SystemExit as exc:\n    code = exc.code\n"
+        "print(code, *(m in sys.modules for m in ('trimesh', 'fcl', 'numba')))\n"
+    )
+    r = subprocess.run([sys.executable, "-c", probe, *args], cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert r.stdout.split() == ["2", "False", "False", "False"], (r.stdout, r.stderr[-800:])
+    assert words in r.stderr and "Traceback" not in r.stderr
+    assert not list(tmp_path.iterdir())  # nothing written

@@ -296,6 +296,10 @@ def grasp_cmd(
         return
     if object is None:
         raise GravError("--object is required (a built-in name such as knife, or a mesh file).")
+    if template is not None:
+        from grav_design.grasp.templates import get_template
+
+        get_template(template)  # an unknown template is said before the object is built
     obj = get_object(object, units=object_units)
     pose = load_pose(wrist_pose) if wrist_pose is not None else None
     if joints is not None:

@@ -52,6 +52,17 @@ def _progress(description: str):
     return progress_callback(description)
 
 
+def _check_finger_names(fingers: Optional[str]) -> None:
+    """Refuse an unknown name in ``--fingers`` (the sentence of :func:`grav_design.simulate.simulate`)."""
+    from grav_design.hand.names import FINGERS
+
+    if (fingers or "").strip().lower() == "releasable":
+        return
+    for f in _split(fingers) or []:
+        if f not in FINGERS:
+            raise GravError(f"unknown finger '{f}'; fingers are {', '.join(FINGERS)}.")
+
+
 def build_grasp(
     object_arg: Optional[str],
     grasp_arg: str,
@@ -66,13 +77,18 @@ def build_grasp(
     from grav_design.hand import DEFAULT_PRESET, get_hand
 
     hand = get_hand(hand_arg) if hand_arg else None
+    gpath = Path(grasp_arg)
+    is_file = grasp_arg.lower().endswith(".json") or gpath.is_file()
+    if not is_file:
+        from grav_design.grasp.templates import get_template
+
+        get_template(grasp_arg)  # an unknown template is said before the object is built
     obj = None
     if object_arg:
         from grav_design.objects import get_object
 
         obj = get_object(object_arg, units=units)
-    gpath = Path(grasp_arg)
-    if grasp_arg.lower().endswith(".json") or gpath.is_file():
+    if is_file:
         from grav_design.grasp import load_grasp
 
         if not gpath.is_file():
@@ -160,8 +176,6 @@ def simulate_cmd(
     """Simulate the Grasp Interaction Volume of a grasp (flood fill over each free finger's joints)."""
     import warnings
 
-    from grav_design.simulate import SimulationWarning, simulate
-
     if not str(out).endswith(".npz"):
         raise GravError(f"--out must be a .grav.npz file (got {out}); export other formats with grav-design convert.")
     if step <= 0 or step > 45:
@@ -170,6 +184,9 @@ def simulate_cmd(
         raise GravError(f"--max-configurations must be at least 1, got {max_configurations}.")
     if joint_model is not None and joint_model not in ("anatomical", "independent"):
         raise GravError(f"--joint-model must be anatomical or independent, got '{joint_model}'.")
+    _check_finger_names(fingers)  # the names are checked before the object and the simulator load
+    from grav_design.simulate import SimulationWarning, simulate
+
     if free_hand:
         if object is not None or grasp is not None:
             raise GravError("--free-hand simulates the hand without an object: leave out --object and --grasp.")

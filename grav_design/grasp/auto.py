@@ -927,6 +927,8 @@ def grasp_from_template(
         ...
     grav_design.errors.GravError: no placement of the grasp works on 'knife': ... mm thick...
     """
+    if template is not None:
+        get_template(template)  # an unknown name is said before the object is built or loaded
     hand = get_hand(hand)
     obj = get_object(obj)
     clearance_m = float(clearance_m)
