@@ -52,17 +52,6 @@ def _progress(description: str):
     return progress_callback(description)
 
 
-def _check_finger_names(fingers: Optional[str]) -> None:
-    """Refuse an unknown name in ``--fingers`` (the sentence of :func:`grav_design.simulate.simulate`)."""
-    from grav_design.hand.names import FINGERS
-
-    if (fingers or "").strip().lower() == "releasable":
-        return
-    for f in _split(fingers) or []:
-        if f not in FINGERS:
-            raise GravError(f"unknown finger '{f}'; fingers are {', '.join(FINGERS)}.")
-
-
 def build_grasp(
     object_arg: Optional[str],
     grasp_arg: str,
@@ -184,8 +173,11 @@ def simulate_cmd(
         raise GravError(f"--max-configurations must be at least 1, got {max_configurations}.")
     if joint_model is not None and joint_model not in ("anatomical", "independent"):
         raise GravError(f"--joint-model must be anatomical or independent, got '{joint_model}'.")
-    _check_finger_names(fingers)  # the names are checked before the object and the simulator load
     from grav_design.simulate import SimulationWarning, simulate
+    from grav_design.simulate.core import finger_names
+
+    if fingers is not None and fingers.strip().lower() != "releasable":
+        finger_names(fingers)  # simulate's own check, before the object is built and the grasp made
 
     if free_hand:
         if object is not None or grasp is not None:

@@ -213,14 +213,18 @@ def _full_flexion(hand, finger: str, q_end: np.ndarray) -> np.ndarray:
     return q
 
 
+def _hand_capsules(hand, pose, angles, fingers=None):
+    """Axis ends (object frame) and radii of the capsules of ``fingers`` (default all)."""
+    caps = hand.capsules(angles)
+    sel = np.ones(len(caps.radius), bool) if fingers is None else np.isin(caps.finger, list(fingers))
+    return transform_points(pose, caps.a[0][sel]), transform_points(pose, caps.b[0][sel]), caps.radius[sel]
+
+
 def _hand_distance(hand, col, pose, angles, check_inside=True, fingers=None) -> float:
     """Smallest signed distance of the hand (capsules of ``fingers`` (default all), palm);
     penetration gives -1e-9."""
-    caps = hand.capsules(angles)
-    sel = np.ones(len(caps.radius), bool) if fingers is None else np.isin(caps.finger, list(fingers))
-    a = transform_points(pose, caps.a[0][sel])
-    b = transform_points(pose, caps.b[0][sel])
-    d = col.capsule_distances(a, b, caps.radius[sel], check_inside=check_inside, depth=False)
+    a, b, r = _hand_capsules(hand, pose, angles, fingers)
+    d = col.capsule_distances(a, b, r, check_inside=check_inside, depth=False)
     palm = col.palm_distance(hand.palm.vertices, pose, check_inside=check_inside, depth=False)
     return float(min(d.min() if len(d) else math.inf, palm))
 
@@ -229,11 +233,7 @@ def _hand_clear(hand, col, pose, angles, fingers=None) -> bool:
     """``_hand_distance(...) > 0`` (no capsule of ``fingers`` (default all) and not the palm
     touches or lies inside the object), answered with early exits: the capsules first, the
     palm only when they are clear (tests/test_grasp_auto.py checks the two agree)."""
-    caps = hand.capsules(angles)
-    sel = np.ones(len(caps.radius), bool) if fingers is None else np.isin(caps.finger, list(fingers))
-    a = transform_points(pose, caps.a[0][sel])
-    b = transform_points(pose, caps.b[0][sel])
-    return col.capsules_clear(a, b, caps.radius[sel]) and col.palm_clear(hand.palm.vertices, pose)
+    return col.capsules_clear(*_hand_capsules(hand, pose, angles, fingers)) and col.palm_clear(hand.palm.vertices, pose)
 
 
 def _back_off(hand, col, pose, angles, direction, max_m=0.35, tol_m=5e-5, fingers=None):

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 import weakref
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -232,7 +233,11 @@ class ObjectCollider:
         """
         a = np.asarray(a, float).reshape(-1, 3)
         b = np.asarray(b, float).reshape(-1, 3)
-        out = np.empty(len(a))
+        return np.fromiter(self._fcl_gaps(a, b), np.float64, len(a))
+
+    def _fcl_gaps(self, a: np.ndarray, b: np.ndarray) -> Iterator[float]:
+        """fcl's distance (>= 0, metres) of each segment a[i]-b[i] to the mesh, one at a time
+        (a caller may stop early)."""
         fcl = self._fcl
         for i in range(len(a)):
             d = b[i] - a[i]
@@ -240,8 +245,7 @@ class ObjectCollider:
             obj = self._capsule_object(1e-9, length)
             rot = _rotation_z_to(d) if length > 1e-12 else np.eye(3)
             obj.setTransform(fcl.Transform(rot, 0.5 * (a[i] + b[i])))
-            out[i] = max(self._gap(obj), 0.0)
-        return out
+            yield max(self._gap(obj), 0.0)
 
     # --- capsules -------------------------------------------------------------------------
     def capsule_depth(self, a: np.ndarray, b: np.ndarray, radius: float) -> float:
@@ -298,15 +302,8 @@ class ObjectCollider:
         a = np.asarray(a, dtype=float).reshape(-1, 3)
         b = np.asarray(b, dtype=float).reshape(-1, 3)
         r = np.broadcast_to(np.asarray(radius, dtype=float), (len(a),))
-        fcl = self._fcl
-        for i in range(len(a)):  # the loop of fcl_segment_distances, with an early exit
-            d = b[i] - a[i]
-            length = float(np.linalg.norm(d))
-            obj = self._capsule_object(1e-9, length)
-            rot = _rotation_z_to(d) if length > 1e-12 else np.eye(3)
-            obj.setTransform(fcl.Transform(rot, 0.5 * (a[i] + b[i])))
-            if max(self._gap(obj), 0.0) - r[i] <= 0.0:
-                return False
+        if any(gap - r[i] <= 0.0 for i, gap in enumerate(self._fcl_gaps(a, b))):  # stops at the first
+            return False
         return not (len(a) and self.contains(0.5 * (a + b)).any())
 
     # --- palm -------------------------------------------------------------------------------

@@ -957,6 +957,13 @@ def _check_fingers(grasp, fingers) -> tuple[str, ...]:
                 "the grasp has no free finger to simulate; name the fingers to move (e.g. --fingers index,thumb)."
             )
         return tuple(f for f in FINGERS if f in free)
+    return finger_names(fingers)
+
+
+def finger_names(fingers) -> tuple[str, ...]:
+    """The fingers named (a list or a comma-separated string), in hand order; an empty list or
+    an unknown name is refused with one sentence. Needs no grasp: the CLI checks ``--fingers``
+    with it before building one."""
     if isinstance(fingers, str):
         fingers = [f.strip() for f in fingers.split(",") if f.strip()]
     fingers = list(fingers)
