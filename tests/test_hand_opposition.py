@@ -233,3 +233,52 @@ def test_the_thumb_proximal_phalanx_is_not_tested_against_the_static_thenar():
     assert prob.cap_names[-1] == "palm thenar"
     assert list(prob._cap_skip[:, -1]) == [True, True, False]
     assert not prob._cap_skip[:, :-1].any()
+
+
+def _pinch_check(hand, q, f):
+    """Gap, deepest overlap and worst pad facing of thumb and ``f`` at the 21 angles ``q``,
+    from the hand's capsules, re-computed with the dense closest-point routine above."""
+    ct = hand.finger_capsules("thumb", q[FINGER_DOFS["thumb"]])
+    cf = hand.finger_capsules(f, q[FINGER_DOFS[f]])
+    tips = None
+    deepest = 0.0
+    for i in range(len(ct.radius)):
+        for j in range(len(cf.radius)):
+            p, r = _closest(ct.a[0, i], ct.b[0, i], cf.a[0, j], cf.b[0, j])
+            d = (np.linalg.norm(p - r) - ct.radius[i] - cf.radius[j]) * 1000.0
+            if i == len(ct.radius) - 1 and j == len(cf.radius) - 1:
+                tips = (p, r, d)
+            else:
+                deepest = min(deepest, d)
+    p, r, gap = tips
+    u = (r - p) / np.linalg.norm(r - p)
+    _, rot = hand.fk_frames(q)
+    n_t, n_f = -rot[4][:, 1], -rot[4 * FINGERS.index(f) + 4][:, 1]
+    facing = max(math.degrees(math.acos(np.clip(n_t @ u, -1, 1))), math.degrees(math.acos(np.clip(-n_f @ u, -1, 1))))
+    return gap, -deepest, facing
+
+
+@pytest.mark.parametrize("finger", ["index", "middle"])
+def test_knife_hook_with_the_finger_freed_has_pinch_targets(finger):
+    """Item 5 of issue 25 for index and middle: the knife's hook grip with that finger freed
+    (the template's roles option, as ``grasp --template hook --free F``) gives thumb:F pinch
+    targets, each re-checked from its joints and the capsule radii: tip surfaces within 1 mm,
+    tips overlapping at most 0.5 mm, every other pair at most the 0.5 mm contact tolerance,
+    both pads within 45 deg of the contact direction. (On the index-extension grip they cannot
+    meet: the index lies on the spine and cannot flex its MCP past 7 deg; docs/hand.md.)"""
+    from grav_design.grasp.auto import grasp_from_template
+    from grav_design.simulate import simulate
+
+    h = get_hand("adult-male-50")
+    g = grasp_from_template(h, "knife", "hook", roles={finger: "free"})
+    assert g.roles["thumb"] == g.roles[finger] == "free"
+    pair = f"thumb:{finger}"
+    gv = simulate(g, fingers=["thumb", finger], step_deg=5.0, elements=("pad",), opposition=[pair])
+    ks = np.flatnonzero(gv.opposition_mask(pair))
+    assert len(ks) > 0
+    for k in ks[:: max(1, len(ks) // 8)]:
+        q = gv.joint_angles[k].astype(float)
+        gap, overlap, facing = _pinch_check(h, q, finger)
+        assert -OVERLAP_MM - 1e-3 <= gap <= GAP_MM + 1e-3
+        assert overlap <= OVERLAP_MM + 1e-3
+        assert facing <= FACING_DEG + 0.5
