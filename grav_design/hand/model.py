@@ -317,11 +317,31 @@ class Hand:
         hl, hb = spec.hand_length_m, spec.hand_breadth_m
         self.hand_length_m, self.hand_breadth_m = hl, hb
         mirror = spec.side == "left"
+        amputated_from = {finger: FINGER_JOINTS[finger].index(joint) for finger, joint in spec.amputations.items()}
+        self._init_segments(spec, amputated_from)
+        self._init_bases(spec, mirror)
+        self._init_thumb(spec, mirror)
+        self._init_metacarpals(spec)
+        self._init_rom(spec, amputated_from)
+        # joint model (docs/hand.md "Joint models")
+        self.joint_model: str = spec.joint_model
+        self.dip_pip_ratio: float = float(spec.dip_pip_ratio)
+        self.dip_pip_tolerance: float = math.radians(spec.dip_pip_tolerance_deg)
+        self._init_palm(spec, mirror)
 
-        amputated_from: dict[str, int] = {}
-        for finger, joint in spec.amputations.items():
-            amputated_from[finger] = FINGER_JOINTS[finger].index(joint)
+        jz = self.fk(np.zeros(N_DOFS))
+        jz.setflags(write=False)
+        self.joint_zero = jz
 
+        # per-finger: index of the last present segment (-1 if none)
+        self._last_present = {
+            f: max([k for k, s in enumerate(SEGMENTS[f]) if self.present[(f, s)]], default=-1) for f in FINGERS
+        }
+        self._frozen = True
+
+    def _init_segments(self, spec: HandSpec, amputated_from: dict[str, int]) -> None:
+        """Segment lengths, capsule radii and presence (spec overrides, amputations)."""
+        hl, hb = spec.hand_length_m, spec.hand_breadth_m
         length: dict[tuple[str, str], float] = {}
         radius: dict[tuple[str, str], float] = {}
         present: dict[tuple[str, str], bool] = {}
@@ -339,6 +359,9 @@ class Hand:
         self.segment_radius: Mapping[tuple[str, str], float] = MappingProxyType(radius)
         self.present: Mapping[tuple[str, str], bool] = MappingProxyType(present)
 
+    def _init_bases(self, spec: HandSpec, mirror: bool) -> None:
+        """The fingers' base joints and the palm arch's CMC points and axes."""
+        hl, hb = spec.hand_length_m, spec.hand_breadth_m
         # Base joints (§1.2 [R1]): reference X (distal, × HL) -> our +Z; Y (radial, × HB) -> +X.
         base: dict[str, np.ndarray] = {}
         palmar_offset = (
@@ -377,6 +400,8 @@ class Hand:
         #: extended ring / little finger keeps the flat palm
         self.palm_arch_start: float = math.radians(A.PALM_ARCH_START_DEG)
 
+    def _init_thumb(self, spec: HandSpec, mirror: bool) -> None:
+        """Rest rotations (the thumb's CMC axes), the pronation coupling, abduction signs."""
         rest = dict(
             radial=A.THUMB_REST_RADIAL_DEG, palmar=A.THUMB_REST_PALMAR_DEG, pronation=A.THUMB_REST_PRONATION_DEG
         )
@@ -404,6 +429,9 @@ class Hand:
         sign = {f: (-s if mirror else s) for f, s in ABDUCTION_SIGN_RIGHT.items()}
         self.abduction_sign: Mapping[str, float] = MappingProxyType(sign)
 
+    def _init_metacarpals(self, spec: HandSpec) -> None:
+        """Lengths and radii of the finger metacarpals (static palm)."""
+        hb, base = spec.hand_breadth_m, self.base_position
         # Finger metacarpals (static palm): wrist -> MCP; thickness 1.2 × proximal [R13].
         mc_len, mc_rad = {}, {}
         for finger in FINGERS[1:]:
@@ -416,6 +444,8 @@ class Hand:
         self.metacarpal_length: Mapping[str, float] = MappingProxyType(mc_len)
         self.metacarpal_radius: Mapping[str, float] = MappingProxyType(mc_rad)
 
+    def _init_rom(self, spec: HandSpec, amputated_from: dict[str, int]) -> None:
+        """Joint limits at the hand's RoM percentile, neighbour spreads, locks, stiffness."""
         # RoM (AAOS [R14] defaults, spec overrides, amputation locks).
         # rom_percentile: each default limit moves outwards by z·SD (docs/hand.md
         # "Range-of-motion percentile"); rom_deg overrides are absolute.
@@ -449,11 +479,9 @@ class Hand:
             arr.setflags(write=False)
         self.rom_min, self.rom_max, self.locked, self.stiffness = lo, hi, locked, w
 
-        # joint model (docs/hand.md "Joint models")
-        self.joint_model: str = spec.joint_model
-        self.dip_pip_ratio: float = float(spec.dip_pip_ratio)
-        self.dip_pip_tolerance: float = math.radians(spec.dip_pip_tolerance_deg)
-
+    def _init_palm(self, spec: HandSpec, mirror: bool) -> None:
+        """The palm slab and the static thenar capsule."""
+        hl, hb, base, radius = spec.hand_length_m, spec.hand_breadth_m, self.base_position, self.segment_radius
         # Palm slab (vertices through the joint centres; thickness 1.2 × mean proximal [R13]).
         if spec.palm_thickness_m is not None:
             t = spec.palm_thickness_m
@@ -480,16 +508,6 @@ class Hand:
         self.palm = Palm(
             vertices=verts, thickness_m=float(t), thenar_a=th_a, thenar_b=th_b, thenar_radius_m=float(th_r)
         )
-
-        jz = self.fk(np.zeros(N_DOFS))
-        jz.setflags(write=False)
-        self.joint_zero = jz
-
-        # per-finger: index of the last present segment (-1 if none)
-        self._last_present = {
-            f: max([k for k, s in enumerate(SEGMENTS[f]) if present[(f, s)]], default=-1) for f in FINGERS
-        }
-        self._frozen = True
 
     def __setattr__(self, name, value):
         if getattr(self, "_frozen", False):

@@ -39,6 +39,8 @@ Collisions never use the skin: the simulator tests the exact capsules and palm.
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
 from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Callable
@@ -47,6 +49,8 @@ import numpy as np
 
 from grav_design.errors import GravError
 from grav_design.hand.names import N_DOFS
+from solvers.geometry import points_triangles_min_distance, winding_number
+from solvers.sdf import ConvexPolytope, capsule_sdf
 
 #: Grid spacing of the marching cubes, mm (capped at a third of the thinnest capsule radius).
 DEFAULT_VOXEL_MM = 1.5
@@ -102,8 +106,6 @@ class _Primitive:
 
 
 def _capsule_sdf(a: np.ndarray, b: np.ndarray, r: float):
-    from solvers.sdf import capsule_sdf  # lazy: numba kernels; keeps grav_design.hand light
-
     return lambda p: capsule_sdf(p, a, b, r)
 
 
@@ -120,15 +122,8 @@ def palm_sdf(palm) -> Callable[[np.ndarray], np.ndarray]:
     vertices = np.asarray(palm.vertices, dtype=np.float64).reshape(-1, 3)
     mesh = getattr(palm, "mesh", None)
     if mesh is None or bool(getattr(mesh, "is_convex", True)):
-        from solvers.sdf import ConvexPolytope  # lazy: numba kernels; keeps grav_design.hand light
-
         poly = ConvexPolytope.from_points(vertices)
         return poly.sdf
-    from solvers.geometry import (  # lazy: numba kernels; keeps grav_design.hand light
-        points_triangles_min_distance,
-        winding_number,
-    )
-
     mv = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
     mf = np.ascontiguousarray(mesh.faces, dtype=np.int64)
     tris = np.ascontiguousarray(mv[mf])
@@ -154,8 +149,6 @@ def palm_capsules(palm) -> list[tuple[str, np.ndarray, np.ndarray, float]]:
     """
     if callable(getattr(palm, "sdf", None)):
         return []
-    import dataclasses
-
     names = [f.name for f in dataclasses.fields(palm)] if dataclasses.is_dataclass(palm) else sorted(vars(palm))
     out = []
     for n in names:
@@ -338,8 +331,6 @@ def skin_mesh(hand, angles, voxel_mm: float | None = None, blend_mm: float = DEF
 def _geometry_key(hand, angles: np.ndarray, h: float, k: float) -> tuple:
     """Cache key: the posed solids themselves (capsules, palm vertices and capsules), not only
     the spec, so any object with the hand's geometry API is cached correctly."""
-    import hashlib
-
     caps = hand.capsules(angles)
     dig = hashlib.sha256()
     for arr in (caps.a, caps.b, caps.radius):

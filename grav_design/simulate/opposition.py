@@ -28,6 +28,7 @@ from grav_design.errors import GravError
 from grav_design.hand.names import FINGERS
 from grav_design.simulate.cost import finger_costs
 from grav_design.simulate.padgeometry import PAD_FACING_MAX_DEG, closest_points
+from solvers.geometry import capsule_set_clearance
 
 #: Fingertip surfaces within this distance of each other meet (issue 25: 1 mm), mm.
 DEFAULT_OPPOSITION_TOLERANCE_MM = 1.0
@@ -133,9 +134,8 @@ def opposition_points(
     ``tip_overlap_mm`` (m,) how far the two rigid tip spheres of each target's pair overlap
     (> 0: the pulps are compressed) and ``pulp_overlap_mm`` the allowed tip overlap.
     """
-    from solvers.geometry import capsule_set_clearance  # lazy: numba kernels (issue 18)
-    from solvers.pinch import close_pairs  # lazy: scipy.spatial (issue 18)
-    from solvers.placement import voxel_min_cost  # lazy: numba, scipy.spatial (issue 18)
+    from solvers.pinch import close_pairs  # lazy: scipy.spatial; grav_design.simulate loads this module (issue 18)
+    from solvers.placement import voxel_min_cost  # lazy: scipy.spatial, as the line above
 
     t0, c0 = time.perf_counter(), time.process_time()
     tol = float(tolerance_mm) / 1000.0

@@ -21,6 +21,7 @@ import math
 from typing import Any
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from grav_design.grasp.orders import MEDIAPIPE_ORDER
 from grav_design.hand.names import DOFS, FINGER_DOFS, FINGER_JOINTS, FINGERS, JOINTS
@@ -30,6 +31,8 @@ from grav_design.simulate.padgeometry import (  # the rule's limits and geometry
     PAD_OVERLAP_MAX_MM,
     closest_points,
 )
+from solvers.geometry import capsule_set_clearance
+from solvers.pinch import close_pairs
 
 #: Candidate pairs: pad points closer than this are examined, metres.
 PAD_SEARCH_RADIUS_M = 0.008
@@ -68,8 +71,6 @@ def contacts_between(
     direction), ``facing_deg`` (the larger), ``contact`` (N, 3) metres (the midpoint of the two
     surface points), ``index`` (N,) rows of ``i`` / ``j``.
     """
-    from solvers.geometry import capsule_set_clearance  # lazy: numba kernels (issue 18)
-
     i, j = np.asarray(i, dtype=np.int64), np.asarray(j, dtype=np.int64)
     pt, pf = closest_points(t.a[i, -1], t.b[i, -1], f.a[j, -1], f.b[j, -1])
     v = pf - pt
@@ -200,8 +201,6 @@ def best_oppositions(
     (``angles_deg`` by DOF name, ``joints_mm`` the 21 joints by MediaPipe name, the other
     digits at ``base_angles``, default the hand's relaxed pose) and ``pairs_checked``.
     """
-    from solvers.pinch import close_pairs  # lazy: scipy.spatial (issue 18)
-
     base = hand.relaxed_pose() if base_angles is None else np.asarray(base_angles, dtype=np.float64)
     qt_all = digit_configurations(grav, "thumb")
     out: list[dict[str, Any]] = []
@@ -225,8 +224,6 @@ def best_oppositions(
                 break
             radius *= 2.0
         if len(i) == 0:  # far apart: the nearest pad pair
-            from scipy.spatial import cKDTree
-
             dd, jj = cKDTree(fg.pad).query(tg.pad, k=1)
             k0 = int(np.argmin(dd))
             i, j = np.array([k0]), np.array([int(jj[k0])])
