@@ -79,3 +79,64 @@ def test_arch_is_monotone_and_off_below_the_relaxed_flexion():
         angles.append(math.degrees(math.acos(min(1.0, (np.trace(Rc[0]) - 1) / 2))))
     assert angles[0] == angles[1] == angles[2] == pytest.approx(0.0, abs=1e-6)
     assert angles[2] < angles[3] < angles[4] < angles[5] == pytest.approx(angles[6])
+
+
+@pytest.mark.parametrize("side", ["right", "left"])
+@pytest.mark.parametrize("finger", ["ring", "little"])
+def test_the_palm_slab_follows_the_arch(side, finger):
+    """The slab's MCP vertices of ring / little move with the metacarpal head: their midpoint
+    is the finger's MCP joint of the forward kinematics at every flexion, the two stay
+    ``thickness`` apart, and the other vertices (and every vertex below the relaxed flexion)
+    stay where the flat slab has them."""
+    from grav_design.hand.palmarch import arched_palm_vertices
+
+    h = get_hand("adult-male-50")
+    if side == "left":
+        h = with_side(h, "left")
+    row = {"little": 2, "ring": 3}[finger]
+    flat = np.asarray(h.palm.vertices)
+    mcp = JOINTS.index(f"{finger}_MCP")
+    for deg in (0.0, 10.0, 40.0, 90.0):
+        q = _pose(finger, deg)
+        v = arched_palm_vertices(h, q)
+        assert np.allclose(0.5 * (v[row] + v[row + 6]), h.fk(q)[mcp], atol=1e-9)
+        assert np.linalg.norm(v[row] - v[row + 6]) == pytest.approx(h.palm.thickness_m, abs=1e-9)
+        others = [i for i in range(12) if i not in (row, row + 6)]
+        assert np.array_equal(v[others], flat[others])
+        if deg <= A.PALM_ARCH_START_DEG:
+            assert np.array_equal(v, flat)
+    if finger == "little":  # cupped: the head 13 mm palmar at 90 deg (the palmar side is -y)
+        assert (v[row] - flat[row])[1] < -0.012
+
+
+def test_the_skin_covers_the_cupped_palm_and_not_the_flat_corner():
+    """At a fist the skin's solids contain the arched little corner and no longer the flat
+    slab's dorsal corner, which the little metacarpal head has left (9 mm above it)."""
+    from grav_design.hand.palmarch import arched_palm_vertices
+    from grav_design.hand.skin import collision_distances
+
+    h = get_hand("adult-male-50")
+    q = h.relaxed_pose().copy()
+    for f in ("index", "middle", "ring", "little"):
+        q[FINGER_DOFS[f].start] = math.radians(90.0)
+    arched = arched_palm_vertices(h, q)[[2, 8]]
+    flat = np.asarray(h.palm.vertices)[[2, 8]]
+    assert collision_distances(h, q, arched).min(axis=1).max() <= 1e-9
+    assert collision_distances(h, q, flat[1:]).min() > 0.005
+
+
+def test_the_simulators_palm_is_cupped_by_the_grasping_ring_and_little_only():
+    """The scene's palm at the grasp pose: the grasping little's corner follows its arch, a
+    freed little's corner stays flat (it moves, so its own arch un-bends)."""
+    from grav_design.grasp.auto import grasp_from_template
+    from grav_design.simulate.core import Scene
+
+    h = get_hand("adult-male-50")
+    g = grasp_from_template(h, "knife", "index_finger_extension")
+    little_mcp = float(np.degrees(g.angles[FINGER_DOFS["little"].start]))
+    assert little_mcp > 30.0  # the grip flexes it: the arch is on
+    held = Scene(g, [], 0.002, 0.0005).palm_vertices
+    freed = Scene(g.with_roles({**g.roles, "little": "free"}), [], 0.002, 0.0005).palm_vertices
+    flat = np.asarray(h.palm.vertices)
+    assert np.linalg.norm(held[2] - flat[2]) > 0.005
+    assert np.array_equal(freed[2], flat[2]) and np.array_equal(freed[8], flat[8])

@@ -9,6 +9,7 @@ import pytest
 from grav_design.errors import GravError
 from grav_design.hand import amputate, get_hand, mirror
 from grav_design.hand import skin as S
+from grav_design.hand.palmarch import arched_palm
 
 #: The documented bound (docs/visualisation.md): skin vertices lie within these distances of
 #: the collision geometry's surface. By construction the level set lies outside the solids by
@@ -57,7 +58,7 @@ def _union_surface_samples(hand, angles, per_capsule: int = 400, seed: int = 0) 
         d /= np.linalg.norm(d, axis=1, keepdims=True)
         t = rng.uniform(0, 1, size=(per_capsule, 1))
         pts.append(a[i] + t * (b[i] - a[i]) + r[i] * d)  # on the capsule's surface where nearest to its axis point
-    palm = hand.palm.mesh
+    palm = arched_palm(hand, angles).mesh  # the slab at this pose (its ring / little corner cupped)
     pts.append(palm.sample(2000, seed=seed))
     p = np.concatenate(pts)
     d = S.collision_distances(hand, angles, p).min(axis=1)

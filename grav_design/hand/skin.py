@@ -49,6 +49,7 @@ import numpy as np
 
 from grav_design.errors import GravError
 from grav_design.hand.names import N_DOFS
+from grav_design.hand.palmarch import posed_palm
 from solvers.geometry import points_triangles_min_distance, winding_number
 from solvers.sdf import ConvexPolytope, capsule_sdf
 
@@ -179,7 +180,7 @@ def _primitives(hand, angles) -> list[_Primitive]:
         _capsule_primitive(f"{caps.finger[i]}:{caps.segment[i]}", a[i], b[i], float(radius[i]))
         for i in range(len(radius))
     ]
-    palm = getattr(hand, "palm", None)
+    palm = posed_palm(hand, angles)
     if palm is not None:
         pv = np.asarray(getattr(palm, "mesh", palm).vertices, dtype=float).reshape(-1, 3)
         out.append(_Primitive("palm", palm_sdf(palm), pv.min(0), pv.max(0)))
@@ -335,7 +336,7 @@ def _geometry_key(hand, angles: np.ndarray, h: float, k: float) -> tuple:
     dig = hashlib.sha256()
     for arr in (caps.a, caps.b, caps.radius):
         dig.update(np.ascontiguousarray(arr, dtype=np.float64).tobytes())
-    palm = getattr(hand, "palm", None)
+    palm = posed_palm(hand, angles)
     if palm is not None:
         if callable(getattr(palm, "sdf", None)):
             dig.update(repr(id(palm)).encode())

@@ -22,6 +22,7 @@ from grav_design.errors import GravError
 from grav_design.grasp.cached import penetration_error_cached as penetration_error  # the checks/ disk cache
 from grav_design.grav import OPPOSITION, GraV, utc_now
 from grav_design.hand.names import DOFS, ELEMENTS, FINGER_DOFS, FINGERS, SEGMENTS
+from grav_design.hand.palmarch import arched_palm_vertices
 from grav_design.hand.spec import JOINT_MODELS
 from grav_design.hand.variants import with_joint_model
 from grav_design.simulate.blockers import Blocker, as_blockers
@@ -180,12 +181,19 @@ class Scene:
         return MeshObstacle(self.obj_vertices, self.obj_faces, solid=True)
 
     @cached_property
+    def palm_vertices(self) -> np.ndarray:
+        """The palm slab at the grasp pose, cupped by the arch of the grasping ring and little
+        (docs/hand.md "Palm arch"); a free finger's corner stays flat, as it moves."""
+        held = [f for f in ("ring", "little") if self.grasp.roles.get(f) == "grasping"]
+        return np.ascontiguousarray(arched_palm_vertices(self.hand, self.grasp.angles, held), dtype=np.float64)
+
+    @cached_property
     def palm(self):
         """The palm's convex polytope: from the disk cache (``palms/``) when this palm was seen
         before, else its convex hull (scipy.spatial's qhull), stored."""
         from solvers.sdf import ConvexPolytope  # lazy: numba kernels (issue 18)
 
-        pts = np.ascontiguousarray(self.hand.palm.vertices, dtype=np.float64)
+        pts = self.palm_vertices
         key = cache_key_of({"kind": "palm polytope", "points": exact_floats(pts), "shape": list(pts.shape)})
 
         def decode(arrays, doc):
@@ -739,7 +747,7 @@ class FingerProblem:
             sc.T,
             object_mesh=sc.object_exact,
             obj_thr=t.obj_thr,
-            palm_vertices=np.asarray(self.hand.palm.vertices, dtype=np.float64),
+            palm_vertices=sc.palm_vertices,
             palm_thr=t.palm_thr,
             cap_a=self.cap_a,
             cap_b=self.cap_b,

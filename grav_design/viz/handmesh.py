@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from grav_design.errors import GravError
+from grav_design.hand.palmarch import posed_palm
 from grav_design.hand.skin import palm_capsules, skin_mesh
 from grav_design.viz.geometry import capsules_mesh
 
@@ -55,7 +56,7 @@ def hand_mesh(
         sectors=sectors,
     )
     out: list[tuple[str, np.ndarray, np.ndarray, np.ndarray | None]] = [("hand", v, f, None)]
-    palm = getattr(hand, "palm", None)
+    palm = posed_palm(hand, angles)  # cupped by the palm arch at this pose
     if palm is not None:
         mesh = palm.mesh
         out.append(
