@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 
 from grav_design.cli import main
 from grav_design.grasp import from_hand_joints, load_grasp
@@ -310,4 +311,31 @@ def test_grasp_from_ycb_affordance_record(capsys, tmp_path, ycb_affordance_dir, 
             str(out),
         ],
         "brings its own object",
+    )
+
+
+def test_one_spelling_for_a_mesh_files_units_in_grasp_simulate_and_objects(capsys, tmp_path):
+    import trimesh
+    from typer.main import get_command
+
+    from grav_design.cli import app
+
+    mesh = tmp_path / "rod_mm.stl"
+    trimesh.creation.cylinder(radius=12.0, height=110.0, sections=48).export(mesh)  # in mm
+    new = _json(capsys, ["objects", "show", str(mesh), "--object-units", "mm", "--json"])
+    old = _json(capsys, ["objects", "show", str(mesh), "--units", "mm", "--json"])
+    assert new == old and new["units_in"] == "mm" and new["size_mm"][2] == pytest.approx(110.0)
+    # simulate, grasp and objects show take --object-units for the mesh (simulate and objects keep --units)
+    cmd = get_command(app)
+    opts = {
+        name: {o for p in cmd.commands[name].params for o in p.opts if "units" in o and p.name == "units"}
+        for name in ("simulate",)
+    }
+    assert opts["simulate"] == {"--object-units", "--units"}
+    grasp_opts = {p.name: set(p.opts) for p in cmd.commands["grasp"].params}
+    assert grasp_opts["object_units"] == {"--object-units"}
+    assert grasp_opts["units"] == {"--joint-units", "--units"}  # the unit of --joints, old spelling kept
+    # --units without --joints on grasp: the sentence names the mesh flag
+    _fail(
+        capsys, ["grasp", "--object", str(mesh), "--units", "mm", "--out", str(tmp_path / "g.json")], "--object-units"
     )

@@ -422,6 +422,125 @@ def test_check_agrees_with_the_independent_implementation_on_scans(hand, ycb_dir
     assert rows
 
 
+def test_hand_built_cases_against_the_independent_geometry_and_contacts(hand, slab_box, tmp_path):
+    """The palm floating and the thenar inside (:func:`_palm_down`) and the pinch off the centre of
+    mass, measured again by the independent implementation: its palm-slab distance (4,000 surface
+    samples), its penetration (axis samples) and its own contacts' linprog verdict."""
+    for gap, failed in ((0.020, "palm"), (0.001, "penetration")):
+        g = _palm_down(hand, slab_box, gap)
+        v, ind = check_grasp(g), _independent(g)
+        assert v.failed()[0].name == failed
+        assert v.checks["palm"].value == pytest.approx(max(ind["slab"], 0.0) * 1000.0, abs=0.1)
+        assert v.checks["penetration"].value == pytest.approx(ind["penetration"] * 1000.0, abs=0.35)
+    trimesh.creation.box((300, 20, 20)).export(tmp_path / "bar.stl")
+    g = grasp_from_template(hand, get_object(tmp_path / "bar.stl", units="mm"), "palmar_pinch", allow_invalid=True)
+    row = _compare(g, mass_g=200)
+    assert row["lf"] < 0.8 and row["lf_independent"] < 1.0  # the same verdict from independent contacts
+
+
+# ------------------------------------------------------------------ the reviewed zeros (issue 24)
+# Two grips a reviewer found plausible that the check says hold nothing (load factor 0), rebuilt from
+# their wrist pose and joint angles (as the search and the template placement made them on the
+# built-in objects, 2026-12-25). The independent implementation above (trimesh signed distances on
+# capsule-axis samples, its own contacts, scipy linprog) gives the same zero, and the reason is in
+# the contacts themselves, so the zero is the grip's, not a fault of the check.
+REVIEWED = {
+    # the pitcher's adducted-thumb wrap: palm on the handle's outer face, fingertips round the body
+    # outside the handle, nothing inside it
+    "pitcher_adducted_thumb_wrap": (
+        "pitcher",
+        "adducted_thumb",
+        None,
+        [[0.080322, 0.996714, -0.010436, 0.123764], [-0.033328, 0.013149, 0.999358, -0.073373],
+         [0.996212, -0.079923, 0.034274, 0.131761], [0.0, 0.0, 0.0, 1.0]],
+        [-0.362509, 5.1e-05, 0.087299, -0.024362, 1.396263, 0.621986, 0.001452, 1.052506, 0.712685, 0.551227,
+         0.008106, 0.930428, 0.630108, 0.500459, -0.001431, 0.904816, 0.61064, 0.355217, -0.006736, 1.52676,
+         1.01784],
+    ),
+    # the fork's writing tripod (the template's own placement): three pads 21-29 mm short of the
+    # centre of mass, the thumb (pushing up) proximal to the index and middle (pushing down)
+    "fork_writing_tripod": (
+        "fork",
+        "writing_tripod",
+        ("ring", "little"),
+        [[0.274496, -0.809785, 0.518556, -0.054446], [0.922934, 0.373232, 0.094292, 0.001852],
+         [-0.269898, 0.45271, 0.849828, -0.053796], [0.0, 0.0, 0.0, 1.0]],
+        [0.324665, 0.520139, -0.082839, 2e-06, -0.158633, 0.771154, 0.0, 0.705794, 0.36403, 0.695549, 0.051843,
+         1.009192, 0.655514, 0.785398, 0.0, 1.047198, 0.698132, 0.785398, 0.0, 1.047198, 0.698132],
+    ),
+}  # fmt: skip
+
+
+def _reviewed(hand, name):
+    obj_name, tpl, free, pose, q = REVIEWED[name]
+    roles = {f: ("free" if free and f in free else "grasping") for f in ("thumb", "index", "middle", "ring", "little")}
+    T = np.array(pose)
+    u, _, vt = np.linalg.svd(T[:3, :3])  # the printed pose, rounded to 6 digits, made a rotation again
+    T[:3, :3] = u @ vt
+    return Grasp(hand, get_object(obj_name), T, np.array(q), roles, tpl)
+
+
+def test_pitcher_wrap_zero_along_minus_x_is_the_grips(hand):
+    g = _reviewed(hand, "pitcher_adducted_thumb_wrap")
+    v = check_grasp(g)
+    assert v.checks["penetration"].ok and v.checks["palm"].ok and v.checks["overlap"].ok
+    assert v.per_direction["-x"] < 1e-6 and v.per_direction["+x"] > 5.0  # pushed towards -x, never pulled back
+    row = _compare(g)
+    assert row["lf_independent"] < 1e-6
+    ind = _independent(g)
+    # why: every contact pushes the pitcher towards -x (the palm on the handle's outer face, the
+    # fingertips on the body); pulling it back along +x would need a contact inside the handle
+    nx = np.array([n[0] for _, n in ind["contacts"]])
+    assert len(nx) >= 5 and nx.max() < 0.05, nx
+    pts = np.array([p for p, _ in ind["contacts"]])
+    hi = _lp_load_factors(
+        pts,
+        np.array([n for _, n in ind["contacts"]]),
+        ind["mass"].com,
+        ind["mass"].radius_m,
+        ind["mass"].mass_kg * G,
+        [np.array([-1.0, 0, 0])],
+        0.8,
+        20.0,
+        scale=1.0 / _ball_polytope()[1],
+    )
+    assert hi[0] < 1e-6  # even the circumscribed (larger) friction cones hold nothing along -x
+
+
+def test_fork_writing_tripod_zero_is_the_grips_moment(hand):
+    g = _reviewed(hand, "fork_writing_tripod")
+    v = check_grasp(g)
+    assert [c.name for c in v.failed()] == ["holds"]
+    assert v.per_direction["-z"] < 1e-6 and v.per_direction["+z"] > 10.0
+    assert {c["part"] for c in v.contacts} == {"thumb distal", "index distal", "middle distal"}
+    row = _compare(g)
+    assert row["lf_independent"] < 1e-6
+    # why: the weight acts beyond all three pads; against gravity along -z only the thumb pushes
+    # up, and it lies proximal to the index pad that pushes down, so the two cannot make the moment
+    com_x = mass_properties(g.object).com[0]
+    by = {c["part"]: c for c in v.contacts}
+    xs = {k: c["point_mm"][0] / 1000.0 for k, c in by.items()}
+    assert max(xs.values()) < com_x - 0.015
+    assert by["thumb distal"]["normal"][2] > 0.9 and by["index distal"]["normal"][2] < -0.9
+    assert xs["thumb distal"] < xs["index distal"] and xs["thumb distal"] < xs["middle distal"]
+    # even with every part within 6 mm counted as touching (the thumb's proximal segment joins,
+    # also pushing up, proximal), the independent program holds nothing along -z
+    ind = _independent(g, touch_m=0.006)
+    assert len(ind["contacts"]) == 4
+    mp = ind["mass"]
+    lf6 = _lp_load_factors(
+        np.array([p for p, _ in ind["contacts"]]),
+        np.array([n for _, n in ind["contacts"]]),
+        mp.com,
+        mp.radius_m,
+        mp.mass_kg * G,
+        [np.array([0, 0, -1.0])],
+        0.8,
+        20.0,
+    )
+    assert lf6[0] < 1e-6
+
+
 # ------------------------------------------------------------------ the masses
 def test_default_mass_is_the_published_one_for_ycb_scans(ycb_dir):
     path = ycb_dir / "019_pitcher_base.ply"

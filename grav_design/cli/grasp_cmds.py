@@ -287,7 +287,12 @@ def grasp_cmd(
     order: Optional[str] = typer.Option(
         None, "--order", help="Joint order of --joints: mano, mediapipe (21) or openxr (26)."
     ),
-    units: Optional[str] = typer.Option(None, "--units", help="Units of --joints: m (default), cm or mm."),
+    units: Optional[str] = typer.Option(
+        None,
+        "--joint-units",
+        "--units",
+        help="Units of --joints: m (default), cm or mm (--units is the older spelling).",
+    ),
     fit_lengths: bool = typer.Option(
         False, "--fit-lengths", help="Also fit segment lengths and palm size to --joints."
     ),
@@ -305,7 +310,9 @@ def grasp_cmd(
         help="Keep a template grasp whose grasping fingers cannot reach the surface (listed as notes).",
     ),
     object_units: Optional[str] = typer.Option(
-        None, "--object-units", help="Units of a mesh file (mm, cm, m) when they cannot be guessed."
+        None,
+        "--object-units",
+        help="Units of a mesh file (mm, cm, m) when they cannot be guessed (the same flag as simulate's).",
     ),
     ycb_affordance: Optional[str] = typer.Option(
         None,
@@ -405,7 +412,10 @@ def grasp_cmd(
     if joints is not None and template is not None:
         raise GravError("--template places a template; it cannot be combined with --joints.")
     if joints is None and (order is not None or fit_lengths or units is not None):
-        raise GravError("--order, --units and --fit-lengths only apply to --joints.")
+        raise GravError(
+            "--order, --joint-units (--units) and --fit-lengths only apply to --joints"
+            + ("; the unit of a mesh file is --object-units." if units is not None else ".")
+        )
     if like is not None:
         clashing = [
             flag

@@ -56,7 +56,10 @@ def show_cmd(
         ..., metavar="NAME|PATH", help="Built-in name (e.g. knife, cylinder:radius_mm=20,height_mm=100) or mesh file."
     ),
     units: Optional[str] = typer.Option(
-        None, "--units", help="Unit of a mesh file: mm, cm or m (default: metres, size-checked)."
+        None,
+        "--object-units",
+        "--units",
+        help="Unit of a mesh file: mm, cm or m (default: metres, size-checked); --units is the older spelling.",
     ),
     as_json: bool = typer.Option(False, "--json", help="Print JSON instead of text."),
 ) -> None:

@@ -114,7 +114,11 @@ def simulate_cmd(
         None, "--hand", help="Hand preset name or hand .json file (default adult-male-50)."
     ),
     units: Optional[str] = typer.Option(
-        None, "--units", help="Unit of a mesh file given as --object: mm, cm or m (default: metres, size-checked)."
+        None,
+        "--object-units",
+        "--units",
+        help="Unit of a mesh file given as --object: mm, cm or m (default: metres, size-checked); "
+        "--units is the older spelling.",
     ),
     frame: Optional[str] = typer.Option(
         None, "--frame", help="Grasp frame of the object for a template (default its first)."

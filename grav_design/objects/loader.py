@@ -420,7 +420,7 @@ def object_from_geometry(
         if extent > MAX_EXTENT_M or extent < MIN_EXTENT_M:
             guess = guess_unit(extent)
             if guess is not None:
-                hint = f"which looks like {_UNIT_WORDS[guess]}; pass units='{guess}' (CLI: --units {guess}; with grav-design grasp: --object-units {guess})"
+                hint = f"which looks like {_UNIT_WORDS[guess]}; pass units='{guess}' (CLI: --object-units {guess}, or --units {guess} outside grav-design grasp)"
             elif extent < MIN_EXTENT_M:
                 hint = "which is smaller than 5 mm if read as metres; pass units='m' if it really is that small"
             else:
