@@ -265,113 +265,209 @@ def _print_grasp(summary: dict, out: Path) -> None:
     console.print(f"wrote {out}")
 
 
+def _check_sources(out, wrist_pose, joints, angles, hand, object, like, template, order, fit_lengths, units) -> None:
+    """One sentence for flags that do not go together (or --out over an input file)."""
+    for flag, given in (
+        ("--wrist-pose", wrist_pose),
+        ("--joints", joints),
+        ("--angles", angles),
+        ("--hand", hand),
+        ("--object", object),
+        ("--like", like),
+    ):
+        if given is not None and out is not None and Path(given).resolve() == Path(out).resolve():
+            raise GravError(f"--out {out} is the {flag} file; write the grasp to its own file.")
+    if joints is not None and angles is not None:
+        raise GravError("give either --joints (tracked positions) or --angles (joint angles), not both.")
+    if joints is not None and template is not None:
+        raise GravError("--template places a template; it cannot be combined with --joints.")
+    if joints is None and (order is not None or fit_lengths or units is not None):
+        raise GravError(
+            "--order, --joint-units (--units) and --fit-lengths only apply to --joints"
+            + ("; the unit of a mesh file is --object-units." if units is not None else ".")
+        )
+
+
+def _make_hand(hand, rom_percentile, joint_model):
+    """The hand of ``--hand`` with ``--rom-percentile`` and ``--joint-model`` applied."""
+    from grav_design.hand import get_hand, with_joint_model, with_rom_percentile
+
+    h = get_hand(hand)
+    if rom_percentile is not None:
+        h = with_rom_percentile(h, rom_percentile)
+    if joint_model is not None:
+        h = with_joint_model(h, joint_model)
+    return h
+
+
+def _like_cmd(
+    like, hand, object, template, joints, angles, wrist_pose, frame, ycb_affordance, rom_percentile, joint_model,
+    free, grasping, clearance_mm, allow_invalid, mass_g, out, json_out,
+) -> None:  # fmt: skip
+    """``grasp --like GRASP.json --hand H``: the same pose for another hand."""
+    clashing = [
+        flag
+        for flag, v in (
+            ("--object", object),
+            ("--template", template),
+            ("--joints", joints),
+            ("--angles", angles),
+            ("--wrist-pose", wrist_pose),
+            ("--frame", frame),
+            ("--ycb-affordance", ycb_affordance),
+        )
+        if v is not None
+    ]
+    if clashing:
+        raise GravError(f"--like keeps the object and pose of its grasp file; drop {', '.join(clashing)}.")
+    if hand is None:
+        raise GravError("--like needs --hand (the hand that takes over the grasp: a preset or a hand JSON file).")
+    from grav_design.grasp import load_grasp
+    from grav_design.grasp.auto import grasp_like
+
+    new_hand = _make_hand(hand, rom_percentile, joint_model)
+    roles = _roles(free, grasping)
+    g = grasp_like(
+        load_grasp(like),
+        new_hand,
+        clearance_m=clearance_mm / 1000.0,
+        allow_invalid=allow_invalid or bool(roles),
+        mass_g=mass_g,
+    )
+    if roles:
+        g = g.with_roles(roles)
+    assert out is not None  # checked above: only --list runs without --out
+    _write(g, out, json_out, allow_invalid, mass_g)
+
+
+#: The options of ``grav-design grasp`` (module level: the signature below stays one line per flag).
+_OPT_OBJECT = typer.Option(None, "--object", help="Built-in object name (knife, mug, ...) or a mesh file.")
+_OPT_OUT = typer.Option(None, "--out", "-o", help="Where to write grasp.json (required unless --list).")
+_OPT_TEMPLATE = typer.Option(
+    None,
+    "--template",
+    help="Feix template (see 'templates list'); default: the best valid grasp among the types whose size fits.",
+)
+_OPT_HAND = typer.Option(None, "--hand", help="Hand preset or hand JSON file (default adult-male-50).")
+_OPT_FRAME = typer.Option(None, "--frame", help="Grasp frame of the object to place the template at.")
+_OPT_WRIST_POSE = typer.Option(
+    None, "--wrist-pose", help="Wrist pose JSON (position_mm + rotation), hand -> object frame."
+)
+_OPT_CLEARANCE_MM = typer.Option(1.0, "--clearance-mm", help="Closing fingers stop this close to the surface, mm.")
+_OPT_JOINTS = typer.Option(None, "--joints", help="Tracked joint positions (.npy or .json) to fit.")
+_OPT_ORDER = typer.Option(None, "--order", help="Joint order of --joints: mano, mediapipe (21) or openxr (26).")
+_OPT_UNITS = typer.Option(
+    None,
+    "--joint-units",
+    "--units",
+    help="Units of --joints: m (default), cm or mm (--units is the older spelling).",
+)
+_OPT_FIT_LENGTHS = typer.Option(False, "--fit-lengths", help="Also fit segment lengths and palm size to --joints.")
+_OPT_ANGLES = typer.Option(None, "--angles", help="Joint angles JSON (degrees by DOF name); needs --wrist-pose.")
+_OPT_FREE = typer.Option([], "--free", help="Make these fingers free (repeat or comma-separate).")
+_OPT_GRASPING = typer.Option([], "--grasping", help="Make these fingers grasping.")
+_OPT_BACK_OFF = typer.Option(
+    False, "--back-off", help="Resolve a penetrating pose by backing the hand off instead of refusing."
+)
+_OPT_ALLOW_UNREACHED = typer.Option(
+    False,
+    "--allow-unreached",
+    help="Keep a template grasp whose grasping fingers cannot reach the surface (listed as notes).",
+)
+_OPT_OBJECT_UNITS = typer.Option(
+    None,
+    "--object-units",
+    help="Units of a mesh file (mm, cm, m) when they cannot be guessed (the same flag as simulate's).",
+)
+_OPT_YCB_AFFORDANCE = typer.Option(
+    None,
+    "--ycb-affordance",
+    help="Import this YCB-Affordance record (file name or line number); the object is its scan.",
+)
+_OPT_DATA = typer.Option(
+    None,
+    "--data",
+    help="Folder holding ycb_affordance/ and ycb/ (for --ycb-affordance; for the search: annotated postures of the same type).",
+)
+_OPT_LIST_N = typer.Option(
+    None, "--list", help="Print the N best valid candidates (template, score, validity) instead of one grasp."
+)
+_OPT_NEAR = typer.Option(
+    None, "--near", help="X,Y,Z in mm (object frame): put --near-part there (e.g. the thumb pad on a button)."
+)
+_OPT_NEAR_PART = typer.Option(
+    None, "--near-part", help="Hand part for --near: thumb, index, middle, ring, little (its pad) or palm."
+)
+_OPT_APPROACH = typer.Option(
+    None, "--approach", help="X,Y,Z direction (object frame) from the object towards the back of the hand."
+)
+_OPT_ROLL_DEG = typer.Option(
+    None, "--roll-deg", help="Hand turned about the approach, degrees from the object's longest axis."
+)
+_OPT_SLIDE_MM = typer.Option(None, "--slide-mm", help="Grip centre along that axis from the object's centre, mm.")
+_OPT_LIKE = typer.Option(
+    None,
+    "--like",
+    help="Keep this grasp file's wrist pose and joint angles for --hand; re-close only the fingers that lost contact.",
+)
+_OPT_JOINT_MODEL = typer.Option(
+    None,
+    "--joint-model",
+    help="Joint model recorded in the grasp's hand: anatomical or independent (default the hand spec's).",
+)
+_OPT_ALLOW_INVALID = typer.Option(
+    False,
+    "--allow-invalid",
+    help="Keep a grasp that fails its validity check (it says so in its notes) instead of refusing it.",
+)
+_OPT_MASS_G = typer.Option(
+    None,
+    "--mass-g",
+    help="The object's mass, grams, for the validity check (default: a YCB scan's published mass, else volume x density).",
+)
+_OPT_ROM_PERCENTILE = typer.Option(
+    None,
+    "--rom-percentile",
+    help="Design for this percentile of the range of motion (1-99; 50 = the means; docs/hand.md).",
+)
+_OPT_JSON_OUT = typer.Option(False, "--json", help="Print the grasp summary as JSON.")
+
+
 def grasp_cmd(
-    object: Optional[str] = typer.Option(
-        None, "--object", help="Built-in object name (knife, mug, ...) or a mesh file."
-    ),
-    out: Optional[Path] = typer.Option(None, "--out", "-o", help="Where to write grasp.json (required unless --list)."),
-    template: Optional[str] = typer.Option(
-        None,
-        "--template",
-        help="Feix template (see 'templates list'); default: the best valid grasp among the types whose size fits.",
-    ),
-    hand: Optional[str] = typer.Option(None, "--hand", help="Hand preset or hand JSON file (default adult-male-50)."),
-    frame: Optional[str] = typer.Option(None, "--frame", help="Grasp frame of the object to place the template at."),
-    wrist_pose: Optional[Path] = typer.Option(
-        None, "--wrist-pose", help="Wrist pose JSON (position_mm + rotation), hand -> object frame."
-    ),
-    clearance_mm: float = typer.Option(
-        1.0, "--clearance-mm", help="Closing fingers stop this close to the surface, mm."
-    ),
-    joints: Optional[Path] = typer.Option(None, "--joints", help="Tracked joint positions (.npy or .json) to fit."),
-    order: Optional[str] = typer.Option(
-        None, "--order", help="Joint order of --joints: mano, mediapipe (21) or openxr (26)."
-    ),
-    units: Optional[str] = typer.Option(
-        None,
-        "--joint-units",
-        "--units",
-        help="Units of --joints: m (default), cm or mm (--units is the older spelling).",
-    ),
-    fit_lengths: bool = typer.Option(
-        False, "--fit-lengths", help="Also fit segment lengths and palm size to --joints."
-    ),
-    angles: Optional[Path] = typer.Option(
-        None, "--angles", help="Joint angles JSON (degrees by DOF name); needs --wrist-pose."
-    ),
-    free: List[str] = typer.Option([], "--free", help="Make these fingers free (repeat or comma-separate)."),
-    grasping: List[str] = typer.Option([], "--grasping", help="Make these fingers grasping."),
-    back_off: bool = typer.Option(
-        False, "--back-off", help="Resolve a penetrating pose by backing the hand off instead of refusing."
-    ),
-    allow_unreached: bool = typer.Option(
-        False,
-        "--allow-unreached",
-        help="Keep a template grasp whose grasping fingers cannot reach the surface (listed as notes).",
-    ),
-    object_units: Optional[str] = typer.Option(
-        None,
-        "--object-units",
-        help="Units of a mesh file (mm, cm, m) when they cannot be guessed (the same flag as simulate's).",
-    ),
-    ycb_affordance: Optional[str] = typer.Option(
-        None,
-        "--ycb-affordance",
-        help="Import this YCB-Affordance record (file name or line number); the object is its scan.",
-    ),
-    data: Optional[Path] = typer.Option(
-        None,
-        "--data",
-        help="Folder holding ycb_affordance/ and ycb/ (for --ycb-affordance; for the search: annotated postures of the same type).",
-    ),
-    list_n: Optional[int] = typer.Option(
-        None, "--list", help="Print the N best valid candidates (template, score, validity) instead of one grasp."
-    ),
-    near: Optional[str] = typer.Option(
-        None, "--near", help="X,Y,Z in mm (object frame): put --near-part there (e.g. the thumb pad on a button)."
-    ),
-    near_part: Optional[str] = typer.Option(
-        None, "--near-part", help="Hand part for --near: thumb, index, middle, ring, little (its pad) or palm."
-    ),
-    approach: Optional[str] = typer.Option(
-        None, "--approach", help="X,Y,Z direction (object frame) from the object towards the back of the hand."
-    ),
-    roll_deg: Optional[float] = typer.Option(
-        None, "--roll-deg", help="Hand turned about the approach, degrees from the object's longest axis."
-    ),
-    slide_mm: Optional[float] = typer.Option(
-        None, "--slide-mm", help="Grip centre along that axis from the object's centre, mm."
-    ),
-    like: Optional[Path] = typer.Option(
-        None,
-        "--like",
-        help="Keep this grasp file's wrist pose and joint angles for --hand; re-close only the fingers that lost contact.",
-    ),
-    joint_model: Optional[str] = typer.Option(
-        None,
-        "--joint-model",
-        help="Joint model recorded in the grasp's hand: anatomical or independent (default the hand spec's).",
-    ),
-    allow_invalid: bool = typer.Option(
-        False,
-        "--allow-invalid",
-        help="Keep a grasp that fails its validity check (it says so in its notes) instead of refusing it.",
-    ),
-    mass_g: Optional[float] = typer.Option(
-        None,
-        "--mass-g",
-        help="The object's mass, grams, for the validity check (default: a YCB scan's published mass, else volume x density).",
-    ),
-    rom_percentile: Optional[float] = typer.Option(
-        None,
-        "--rom-percentile",
-        help="Design for this percentile of the range of motion (1-99; 50 = the means; docs/hand.md).",
-    ),
-    json_out: bool = typer.Option(False, "--json", help="Print the grasp summary as JSON."),
+    object: Optional[str] = _OPT_OBJECT,
+    out: Optional[Path] = _OPT_OUT,
+    template: Optional[str] = _OPT_TEMPLATE,
+    hand: Optional[str] = _OPT_HAND,
+    frame: Optional[str] = _OPT_FRAME,
+    wrist_pose: Optional[Path] = _OPT_WRIST_POSE,
+    clearance_mm: float = _OPT_CLEARANCE_MM,
+    joints: Optional[Path] = _OPT_JOINTS,
+    order: Optional[str] = _OPT_ORDER,
+    units: Optional[str] = _OPT_UNITS,
+    fit_lengths: bool = _OPT_FIT_LENGTHS,
+    angles: Optional[Path] = _OPT_ANGLES,
+    free: List[str] = _OPT_FREE,
+    grasping: List[str] = _OPT_GRASPING,
+    back_off: bool = _OPT_BACK_OFF,
+    allow_unreached: bool = _OPT_ALLOW_UNREACHED,
+    object_units: Optional[str] = _OPT_OBJECT_UNITS,
+    ycb_affordance: Optional[str] = _OPT_YCB_AFFORDANCE,
+    data: Optional[Path] = _OPT_DATA,
+    list_n: Optional[int] = _OPT_LIST_N,
+    near: Optional[str] = _OPT_NEAR,
+    near_part: Optional[str] = _OPT_NEAR_PART,
+    approach: Optional[str] = _OPT_APPROACH,
+    roll_deg: Optional[float] = _OPT_ROLL_DEG,
+    slide_mm: Optional[float] = _OPT_SLIDE_MM,
+    like: Optional[Path] = _OPT_LIKE,
+    joint_model: Optional[str] = _OPT_JOINT_MODEL,
+    allow_invalid: bool = _OPT_ALLOW_INVALID,
+    mass_g: Optional[float] = _OPT_MASS_G,
+    rom_percentile: Optional[float] = _OPT_ROM_PERCENTILE,
+    json_out: bool = _OPT_JSON_OUT,
 ) -> None:
     """Make a grasp: a template at a grasp frame, a fit to tracked joints, joint angles, a YCB-Affordance record, or another grasp for another hand (--like)."""
     from grav_design.grasp import load_pose
-    from grav_design.hand import get_hand, with_rom_percentile
     from grav_design.objects import get_object
 
     if out is None and list_n is None:
@@ -397,73 +493,14 @@ def grasp_cmd(
             f"{flags} steer the grasp search; they cannot be combined with --wrist-pose, --joints, --angles, "
             "--like or --ycb-affordance."
         )
-    for flag, given in (
-        ("--wrist-pose", wrist_pose),
-        ("--joints", joints),
-        ("--angles", angles),
-        ("--hand", hand),
-        ("--object", object),
-        ("--like", like),
-    ):
-        if given is not None and out is not None and Path(given).resolve() == Path(out).resolve():
-            raise GravError(f"--out {out} is the {flag} file; write the grasp to its own file.")
-    if joints is not None and angles is not None:
-        raise GravError("give either --joints (tracked positions) or --angles (joint angles), not both.")
-    if joints is not None and template is not None:
-        raise GravError("--template places a template; it cannot be combined with --joints.")
-    if joints is None and (order is not None or fit_lengths or units is not None):
-        raise GravError(
-            "--order, --joint-units (--units) and --fit-lengths only apply to --joints"
-            + ("; the unit of a mesh file is --object-units." if units is not None else ".")
-        )
+    _check_sources(out, wrist_pose, joints, angles, hand, object, like, template, order, fit_lengths, units)
     if like is not None:
-        clashing = [
-            flag
-            for flag, v in (
-                ("--object", object),
-                ("--template", template),
-                ("--joints", joints),
-                ("--angles", angles),
-                ("--wrist-pose", wrist_pose),
-                ("--frame", frame),
-                ("--ycb-affordance", ycb_affordance),
-            )
-            if v is not None
-        ]
-        if clashing:
-            raise GravError(f"--like keeps the object and pose of its grasp file; drop {', '.join(clashing)}.")
-        if hand is None:
-            raise GravError("--like needs --hand (the hand that takes over the grasp: a preset or a hand JSON file).")
-        from grav_design.grasp import load_grasp
-        from grav_design.grasp.auto import grasp_like
-
-        new_hand = get_hand(hand)
-        if rom_percentile is not None:
-            new_hand = with_rom_percentile(new_hand, rom_percentile)
-        if joint_model is not None:
-            from grav_design.hand import with_joint_model
-
-            new_hand = with_joint_model(new_hand, joint_model)
-        roles = _roles(free, grasping)
-        g = grasp_like(
-            load_grasp(like),
-            new_hand,
-            clearance_m=clearance_mm / 1000.0,
-            allow_invalid=allow_invalid or bool(roles),
-            mass_g=mass_g,
-        )
-        if roles:
-            g = g.with_roles(roles)
-        assert out is not None  # checked above: only --list runs without --out
-        _write(g, out, json_out, allow_invalid, mass_g)
+        _like_cmd(
+            like, hand, object, template, joints, angles, wrist_pose, frame, ycb_affordance, rom_percentile,
+            joint_model, free, grasping, clearance_mm, allow_invalid, mass_g, out, json_out,
+        )  # fmt: skip
         return
-    h = get_hand(hand)
-    if rom_percentile is not None:
-        h = with_rom_percentile(h, rom_percentile)
-    if joint_model is not None:
-        from grav_design.hand import with_joint_model
-
-        h = with_joint_model(h, joint_model)
+    h = _make_hand(hand, rom_percentile, joint_model)
     roles = _roles(free, grasping)
     if ycb_affordance is not None:
         if object is not None or joints is not None or angles is not None or template is not None:

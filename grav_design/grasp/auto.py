@@ -40,7 +40,30 @@ import numpy as np
 
 from grav_design.errors import GravError
 from grav_design.grasp.cached import cached_template_grasp, template_key
-from grav_design.grasp.contact import collider_for, transform_points
+from grav_design.grasp.closing import (  # noqa: F401 (re-exported: the names were defined here)
+    PALM_SLIDE_M,
+    PALM_TILT_RAD,
+    PALM_TRIALS,
+    THUMB_APPROACH_DEG,
+    FingerClose,
+    _back_off,
+    _finger_caps,
+    _free_start,
+    _full_flexion,
+    _hand_capsules,
+    _hand_clear,
+    _hand_distance,
+    _joint_of,
+    _palm_seat,
+    _rho,
+    _rx,
+    _seat,
+    _shifted,
+    _unit,
+    close_finger,
+    palm_approach,
+)
+from grav_design.grasp.contact import collider_for
 from grav_design.grasp.core import (
     Grasp,
     check_pose,
@@ -52,7 +75,7 @@ from grav_design.grasp.core import (
 from grav_design.grasp.templates import DIP_PIP_RATIO, GraspTemplate, get_template
 from grav_design.grasp.validity import check_grasp, validate
 from grav_design.hand import get_hand
-from grav_design.hand.names import DOFS, FINGER_DOFS, FINGERS, JOINTS, SEGMENTS
+from grav_design.hand.names import DOFS, FINGER_DOFS, FINGERS, JOINTS
 from grav_design.objects import auto_frames, get_object
 from grav_design.objects.types import GraspFrame
 
@@ -65,344 +88,6 @@ MAX_WRAP_M = 0.16
 PALM_TOUCH_MM = 5.0
 
 
-# --- per-finger kinematic helpers ------------------------------------------------------------
-def _joint_of(finger: str) -> np.ndarray:
-    """For each DOF column of ``finger``, the index (0, 1, 2) of the joint it rotates."""
-    return np.array([0, 0, 1, 1, 2]) if finger == "thumb" else np.array([0, 0, 1, 2])
-
-
-def _rho(hand, finger: str) -> np.ndarray:
-    """(3,) metres: length of the chain beyond each joint (bounds |point - joint|)."""
-    L = [hand.segment_length[(finger, s)] for s in SEGMENTS[finger]]
-    return np.array([sum(L[j:]) for j in range(3)])
-
-
-def _finger_caps(
-    hand, finger: str, q: np.ndarray, pose: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    caps = hand.finger_capsules(finger, q)
-    a = transform_points(pose, caps.a[0])
-    b = transform_points(pose, caps.b[0])
-    seg_idx = np.array([SEGMENTS[finger].index(s) for s in caps.segment], dtype=int)
-    return a, b, caps.radius, seg_idx
-
-
-@dataclass
-class FingerClose:
-    """Result of closing one digit."""
-
-    finger: str
-    q: np.ndarray  # final finger DOFs, radians
-    distance: float  # closest signed distance of the digit to the object, metres
-    segment: str | None
-    reached: bool  # within the clearance
-    iterations: int
-
-
-def close_finger(
-    hand, obj, pose, finger, q_open, q_end, clearance_m=0.001, staged=True, max_iter=4000, q_more=None
-) -> FingerClose:
-    """Move one digit from ``q_open`` towards ``q_end`` until it is within the clearance.
-
-    Parameters
-    ----------
-    hand : Hand
-    obj : GraspObject or trimesh.Trimesh
-    pose : (4, 4) wrist pose, hand -> object, metres
-    finger : str
-    q_open, q_end : (k,) float, radians — that digit's DOFs (clipped into the RoM)
-    clearance_m : float
-        Stop when the moving segments come this close to the surface.
-    staged : bool
-        Freeze the joints proximal to a segment that touched and keep closing the distal ones.
-    max_iter : int
-    q_more : (k,) float, optional
-        A further waypoint (typically every flexion at its RoM maximum) followed when the
-        digit reaches ``q_end`` without touching: the path then really ends at the RoM.
-
-    Returns
-    -------
-    FingerClose
-        ``reached`` is False when the path ended (RoM limit) outside the clearance.
-
-    Raises
-    ------
-    GravError
-        When the digit already penetrates at ``q_open``.
-    """
-    col = collider_for(obj)
-    sl = FINGER_DOFS[finger]
-    lo, hi = hand.rom_min[sl], hand.rom_max[sl]
-    waypoints = [np.clip(np.asarray(q_open, float), lo, hi), np.clip(np.asarray(q_end, float), lo, hi)]
-    if q_more is not None:
-        waypoints.append(np.clip(np.asarray(q_more, float), lo, hi))
-    jof = _joint_of(finger)
-    rho = _rho(hand, finger)
-    q = waypoints[0].copy()
-    a, b, r, seg_idx = _finger_caps(hand, finger, q, pose)
-    if len(seg_idx) == 0:  # nothing left of this digit
-        return FingerClose(finger, q, math.inf, None, False, 0)
-    d = col.capsule_distances(a, b, r, check_inside=True, depth=False)
-    if d.min() <= 0.0:
-        d = col.capsule_distances(a, b, r, check_inside=True)
-        i = int(np.argmin(d))
-        raise GravError(
-            f"the {finger} {SEGMENTS[finger][seg_idx[i]]} segment penetrates the object by "
-            f"{-d[i] * 1000:.2f} mm before closing."
-        )
-    active = np.ones(len(q), dtype=bool)
-    moving = np.ones(len(seg_idx), dtype=bool)
-    last = int(seg_idx.max())
-    # anatomical joint model: a finger's DIP follows its PIP within the band |DIP − k·PIP| <= tol
-    # (absolute angles), also after a touching middle phalanx froze the PIP (staged closing)
-    band = None
-    if finger != "thumb" and hand.joint_model == "anatomical" and not (hand.locked[sl][2] or hand.locked[sl][3]):
-        band = (float(hand.dip_pip_ratio), float(hand.dip_pip_tolerance))
-    it = 0
-    target = 0.5 * clearance_m
-    done = False
-    for leg in range(1, len(waypoints)):
-        q0 = q.copy()
-        dq = np.where(active, waypoints[leg] - q0, 0.0)
-        t = 0.0
-        while it < max_iter:
-            it += 1
-            dm = float(d[moving].min()) if moving.any() else math.inf
-            if dm <= clearance_m:
-                k_hit = int(seg_idx[moving][np.argmin(d[moving])])
-                if staged and k_hit < last:
-                    active &= jof > k_hit
-                    moving &= seg_idx > k_hit
-                    dq = np.where(active, dq, 0.0)
-                    if active.any() and moving.any():
-                        continue
-                done = True
-                break
-            mov = active & (np.abs(dq) > 0)
-            if t >= 1.0 or not mov.any():
-                break
-            v = float(np.sum(np.abs(dq[mov]) * rho[jof[mov]]))
-            t = min(1.0, t + (dm - target) / v)
-            q[mov] = q0[mov] + t * dq[mov]
-            if band is not None:  # the DIP stays in the DIP-PIP band (docs/hand.md "Joint models")
-                q[3] = min(max(q[3], band[0] * q[2] - band[1]), band[0] * q[2] + band[1])
-            a, b, r, seg_idx = _finger_caps(hand, finger, q, pose)
-            d_new = col.capsule_distances(a, b, r, check_inside=False)
-            d = np.where(moving, d_new, d)
-        if done or it >= max_iter:
-            break
-    i = int(np.argmin(d))
-    dmin = float(d[i])
-    return FingerClose(finger, q, dmin, SEGMENTS[finger][seg_idx[i]], dmin <= clearance_m + 1e-9, it)
-
-
-def _free_start(hand, col, pose, finger, q_open):
-    """First clear start pose of a free digit: the pre-shape, the zero pose, or straight and
-    extended (flexions at their RoM minimum); None if all penetrate."""
-    sl = FINGER_DOFS[finger]
-    ext = np.array(q_open, float)
-    for j, dof in enumerate(DOFS[sl]):
-        ext[j] = hand.rom_min[sl.start + j] if dof.endswith(":flexion") else 0.0
-    for q in (np.asarray(q_open, float), np.zeros(len(ext)), ext):
-        q = np.clip(q, hand.rom_min[sl], hand.rom_max[sl])
-        a, b, r, seg = _finger_caps(hand, finger, q, pose)
-        if len(seg) == 0 or col.capsule_distances(a, b, r, depth=False).min() > 0:
-            return q
-    return None
-
-
-def _full_flexion(hand, finger: str, q_end: np.ndarray) -> np.ndarray:
-    """``q_end`` with every flexion DOF of the digit at its RoM maximum (abductions kept)."""
-    sl = FINGER_DOFS[finger]
-    q = np.array(q_end, float)
-    for j, dof in enumerate(DOFS[sl]):
-        if dof.endswith(":flexion"):
-            q[j] = hand.rom_max[sl.start + j]
-    return q
-
-
-def _hand_capsules(hand, pose, angles, fingers=None):
-    """Axis ends (object frame) and radii of the capsules of ``fingers`` (default all)."""
-    caps = hand.capsules(angles)
-    sel = np.ones(len(caps.radius), bool) if fingers is None else np.isin(caps.finger, list(fingers))
-    return transform_points(pose, caps.a[0][sel]), transform_points(pose, caps.b[0][sel]), caps.radius[sel]
-
-
-def _hand_distance(hand, col, pose, angles, check_inside=True, fingers=None) -> float:
-    """Smallest signed distance of the hand (capsules of ``fingers`` (default all), palm);
-    penetration gives -1e-9."""
-    a, b, r = _hand_capsules(hand, pose, angles, fingers)
-    d = col.capsule_distances(a, b, r, check_inside=check_inside, depth=False)
-    palm = col.palm_distance(hand.palm.vertices, pose, check_inside=check_inside, depth=False)
-    return float(min(d.min() if len(d) else math.inf, palm))
-
-
-def _hand_clear(hand, col, pose, angles, fingers=None) -> bool:
-    """``_hand_distance(...) > 0`` (no capsule of ``fingers`` (default all) and not the palm
-    touches or lies inside the object), answered with early exits: the capsules first, the
-    palm only when they are clear (tests/test_grasp_auto.py checks the two agree)."""
-    return col.capsules_clear(*_hand_capsules(hand, pose, angles, fingers)) and col.palm_clear(hand.palm.vertices, pose)
-
-
-def _back_off(hand, col, pose, angles, direction, max_m=0.35, tol_m=5e-5, fingers=None):
-    """Translate along ``direction`` until the hand (palm + ``fingers``) is clear; returns (pose, distance)."""
-    d = np.asarray(direction, float) / np.linalg.norm(direction)
-
-    def moved(s):
-        p = pose.copy()
-        p[:3, 3] += s * d
-        return p
-
-    if _hand_clear(hand, col, pose, angles, fingers=fingers):
-        return pose, 0.0
-    lo, s = 0.0, 0.002
-    while s <= max_m and not _hand_clear(hand, col, moved(s), angles, fingers=fingers):
-        lo, s = s, (s + 0.002 if s < 0.02 else s * 1.4)
-    if s > max_m:
-        return None, math.inf
-    hi = s
-    while hi - lo > tol_m:
-        mid = 0.5 * (lo + hi)
-        if _hand_clear(hand, col, moved(mid), angles, fingers=fingers):
-            hi = mid
-        else:
-            lo = mid
-    return moved(hi), hi
-
-
-def _seat(hand, col, pose, angles, direction, clearance_m, max_m, fingers=None):
-    """Advance along ``direction`` by conservative advancement until within the clearance."""
-    d = np.asarray(direction, float) / np.linalg.norm(direction)
-    s = 0.0
-    p = pose.copy()
-    dist = _hand_distance(hand, col, p, angles, check_inside=False, fingers=fingers)
-    for _ in range(400):
-        if dist <= clearance_m or s >= max_m:
-            break
-        step = min(dist - 0.5 * clearance_m, max_m - s)
-        s += step
-        p = pose.copy()
-        p[:3, 3] += s * d
-        dist = _hand_distance(hand, col, p, angles, check_inside=False, fingers=fingers)
-    return p, s, dist
-
-
-def _rx(theta: float) -> np.ndarray:
-    c, s_ = math.cos(theta), math.sin(theta)
-    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s_], [0.0, s_, c]])
-
-
-def _shifted(pose: np.ndarray, p_h: np.ndarray, dz_m: float, tilt_rad: float) -> np.ndarray:
-    """``pose`` with the part moved ``dz_m`` distally along the palm (hand +Z) and the hand
-    tilted by ``tilt_rad`` about the hand-X line through ``p_h`` (distal palm towards the part)."""
-    m = np.eye(4)
-    m[:3, :3] = _rx(tilt_rad)
-    m[:3, 3] = p_h - m[:3, :3] @ p_h + np.array([0.0, 0.0, -dz_m])
-    return pose @ m
-
-
-def _palm_seat(hand, col, pose, angles, direction, clearance_m, start_m):
-    """Approach along ``-direction`` from ``start_m`` back until any hand part is within the
-    clearance (every capsule and the palm count). Returns (pose, travel_m, palm_gap_m) or None."""
-    d = _unit(direction)
-    p0 = pose.copy()
-    p0[:3, 3] += start_m * d
-    if not _hand_clear(hand, col, p0, angles):
-        p0, extra = _back_off(hand, col, p0, angles, d)
-        if p0 is None:
-            return None
-        start_m += extra
-    p, s, _ = _seat(hand, col, p0, angles, -d, clearance_m, max_m=start_m + 0.05)
-    gap = col.palm_distance(hand.palm.vertices, p, check_inside=False, depth=False)
-    return p, s, float(gap)
-
-
-#: Palm-opposition placements: the part slides along the palm in these steps (metres) and the
-#: hand tilts in these steps (radians) until the palm touches it.
-PALM_SLIDE_M = 0.008
-PALM_TILT_RAD = math.radians(12.0)
-#: At most this many (slide, tilt) trials per placement.
-PALM_TRIALS = 8
-
-
-#: Thumb pre-shapes tried while the palm approaches (CMC flexion, CMC abduction, MCP flexion,
-#: MCP abduction, IP flexion; degrees, within the anatomical thumb's range: CMC abduction
-#: 0-55): palmar-abducted to the limit, out of the way of a part lying across the palm, and
-#: extended radially, adducted (for broad flat faces), and, when neither lets the palm touch,
-#: extended at all three joints and abducted 40 deg: held out beside a part narrower than
-#: the palm (the anatomical thumb lies palmar of the palm plane even adducted, so on such a
-#: part the adducted thumb lands on the part before the palm does).
-THUMB_APPROACH_DEG = {
-    "abducted": (0.0, 55.0, 0.0, 0.0, 0.0),
-    "extended": (-20.0, 0.0, 0.0, 0.0, 0.0),
-    "radial": (-25.0, 40.0, -10.0, 0.0, -10.0),
-}
-
-
-def palm_approach(hand, obj, pose, angles, direction, p_h, width, clearance_m, z_range, thumb_first="abducted"):
-    """Approach until the palm touches.
-
-    The hand (pre-shape ``angles``, fingers straight) is moved back along ``direction`` and
-    advanced towards the part by conservative advancement until a hand part is within the
-    clearance. When that part is not the palm (the thenar, i.e. the thumb metacarpal bulging
-    below the palm, or the thumb lying along the part), the thumb pre-shape is changed
-    (``THUMB_APPROACH_DEG``, the template's kind first), the part is slid along the palm in
-    ``PALM_SLIDE_M`` steps (its hand-frame Z kept within ``z_range``) and the hand tilted
-    (distal palm towards the part) in ``PALM_TILT_RAD`` steps, nearest first, until the palm is
-    within the clearance (+ 0.5 mm); otherwise the closest placement is kept.
-
-    Returns
-    -------
-    (pose, angles, info) or (None, None, reason). ``angles`` is the pre-shape with the thumb
-    used; ``info`` has ``palm_gap_mm``, ``slide_mm``, ``tilt_deg``, ``travel_mm`` (how far the
-    hand advanced from its clear start) and ``thumb`` (the thumb pre-shape's name).
-    """
-    col = collider_for(obj)
-    z0 = float(p_h[2])
-    trials = []
-    for k in range(-6, 7):
-        dz = k * PALM_SLIDE_M
-        if not (z_range[0] <= z0 + dz <= z_range[1]) and k != 0:
-            continue
-        for j in range(0, 3):
-            trials.append((abs(k) + 1.5 * j, dz, j * PALM_TILT_RAD))
-    trials.sort(key=lambda x: x[0])
-    sl = FINGER_DOFS["thumb"]
-    names = [thumb_first] + [n for n in THUMB_APPROACH_DEG if n != thumb_first]
-    best = None
-    start = 0.5 * width + 0.02
-    for name in names:
-        q = np.array(angles, float)
-        q[sl] = np.radians(THUMB_APPROACH_DEG[name])
-        q = hand.clip_to_rom(q)
-        for _, dz, tilt in trials[:PALM_TRIALS]:
-            res = _palm_seat(hand, col, _shifted(pose, p_h, dz, tilt), q, direction, clearance_m, start)
-            if res is None:
-                continue
-            p, travel, gap = res
-            if best is None or gap < best[3] - 1e-6:
-                best = (p, q, (dz, tilt, travel, name), gap)
-            if gap <= clearance_m + 0.0005:
-                break
-        if best is not None and best[3] <= clearance_m + 0.0005:
-            break
-    if best is None:
-        return None, None, "no clear approach"
-    p, q, (dz, tilt, travel, name), gap = best
-    return (
-        p,
-        q,
-        {
-            "palm_gap_mm": round(gap * 1000, 3),
-            "slide_mm": round(dz * 1000, 3),
-            "tilt_deg": round(math.degrees(tilt), 3),
-            "travel_mm": round(travel * 1000, 3),
-            "thumb": name,
-        },
-    )
-
-
-# --- template paths ---------------------------------------------------------------------------
 def template_paths(hand, template: GraspTemplate, roles: dict[str, str], thumb_closed: np.ndarray | None = None):
     """Pre-shape (21,) and per-digit path ends (21,) for a template on this hand, radians."""
     q_open = template.angles("open")
@@ -482,11 +167,6 @@ def _pose_from_vectors(hand_pt, hand_u, hand_v, obj_pt, obj_u, obj_v) -> np.ndar
     m[:3, :3] = R
     m[:3, 3] = obj_pt - R @ hand_pt
     return m
-
-
-def _unit(v):
-    v = np.asarray(v, float)
-    return v / np.linalg.norm(v)
 
 
 # --- pinch geometry ---------------------------------------------------------------------------
@@ -977,37 +657,40 @@ def _checked(g: Grasp) -> Grasp:
     return g
 
 
+def _at_wrist_pose(hand, obj, col, template, wrist_pose, clearance_m, roles, back_off, require_all) -> Grasp:
+    """The template's placement at the wrist pose the user gives (backed off only with ``back_off``)."""
+    tpl = get_template(template or "medium_wrap")
+    rl = check_roles(roles, dict(tpl.roles))
+    pose = check_pose(wrist_pose)
+    thumb_closed = None
+    if tpl.kind in ("pinch", "lateral"):
+        closed = hand.clip_to_rom(tpl.angles("closed"))
+        target = _thumb_target(hand, tpl, closed)
+        thumb_closed = solve_thumb(hand, target, hand.clip_to_rom(tpl.angles("open"))[FINGER_DOFS["thumb"]])
+    q_open, q_end = template_paths(hand, tpl, rl, thumb_closed)
+    placement = {"frame": None, "source": "wrist pose given", "back_off_mm": 0.0}
+    if _hand_distance(hand, col, pose, q_open) <= 0:
+        if not back_off:
+            msg = penetration_error(hand, obj, pose, q_open)
+            assert msg is not None  # _hand_distance <= 0 above: the pre-shape penetrates
+            raise GravError(msg.replace("in this grasp pose", "in the template's pre-shape at the given wrist pose"))
+        pose2, s = _back_off(hand, col, pose, q_open, pose[:3, 1])
+        if pose2 is None:
+            raise GravError("the hand still penetrates the object after backing off 350 mm along its dorsal axis.")
+        pose, placement["back_off_mm"] = pose2, round(s * 1000, 3)
+    att = _finish(hand, obj, tpl, rl, pose, q_open, q_end, clearance_m, placement, require_all)
+    if not att.ok:
+        raise GravError(att.reason + ".")
+    assert att.grasp is not None  # _finish returns a grasp whenever ok
+    return att.grasp
+
+
 def _grasp_from_template(hand, obj, template, frame, wrist_pose, clearance_m, roles, back_off, require_all) -> Grasp:
     """:func:`grasp_from_template` after its arguments are resolved, without the disk cache."""
     col = collider_for(obj)
 
     if wrist_pose is not None:
-        tpl = get_template(template or "medium_wrap")
-        rl = check_roles(roles, dict(tpl.roles))
-        pose = check_pose(wrist_pose)
-        thumb_closed = None
-        if tpl.kind in ("pinch", "lateral"):
-            closed = hand.clip_to_rom(tpl.angles("closed"))
-            target = _thumb_target(hand, tpl, closed)
-            thumb_closed = solve_thumb(hand, target, hand.clip_to_rom(tpl.angles("open"))[FINGER_DOFS["thumb"]])
-        q_open, q_end = template_paths(hand, tpl, rl, thumb_closed)
-        placement = {"frame": None, "source": "wrist pose given", "back_off_mm": 0.0}
-        if _hand_distance(hand, col, pose, q_open) <= 0:
-            if not back_off:
-                msg = penetration_error(hand, obj, pose, q_open)
-                assert msg is not None  # _hand_distance <= 0 above: the pre-shape penetrates
-                raise GravError(
-                    msg.replace("in this grasp pose", "in the template's pre-shape at the given wrist pose")
-                )
-            pose2, s = _back_off(hand, col, pose, q_open, pose[:3, 1])
-            if pose2 is None:
-                raise GravError("the hand still penetrates the object after backing off 350 mm along its dorsal axis.")
-            pose, placement["back_off_mm"] = pose2, round(s * 1000, 3)
-        att = _finish(hand, obj, tpl, rl, pose, q_open, q_end, clearance_m, placement, require_all)
-        if not att.ok:
-            raise GravError(att.reason + ".")
-        assert att.grasp is not None  # _finish returns a grasp whenever ok
-        return att.grasp
+        return _at_wrist_pose(hand, obj, col, template, wrist_pose, clearance_m, roles, back_off, require_all)
 
     frames, automatic = _frames_for(obj, frame)
     pairs: list[tuple[Any, GraspTemplate]] = []

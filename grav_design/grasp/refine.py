@@ -143,6 +143,67 @@ def _band_columns(hand):
     return cols
 
 
+def _thenar_samples(hand) -> tuple[np.ndarray, float]:
+    """The thenar eminence (a capsule fixed in the hand frame), sampled like a finger capsule:
+    (axis points (k, 3) every 2 mm, hand frame; radius)."""
+    palm_obj = hand.palm
+    if palm_obj.thenar_a is not None and palm_obj.thenar_radius_m > 0:
+        ta, tb = np.asarray(palm_obj.thenar_a, float), np.asarray(palm_obj.thenar_b, float)
+        k = max(2, int(math.ceil(np.linalg.norm(tb - ta) / 0.002)) + 1)
+        return ta[None] + np.linspace(0.0, 1.0, k)[:, None] * (tb - ta)[None], float(palm_obj.thenar_radius_m)
+    return np.zeros((0, 3)), 0.0
+
+
+def _contact_groups(hand, S, template: GraspTemplate, roles: dict[str, str]):
+    """(palmar sample indices, groups of samples that must touch, their target gaps, weights)."""
+    n_caps = len(S.radius)
+    palm_y = float(hand.palm.vertices[:, 1].min())
+    palmar = n_caps + np.flatnonzero(S.palm[:, 1] <= palm_y + 1e-4)
+    groups: list[np.ndarray] = []
+    weights: list[float] = []
+    pad_types = template.opposition == "pad"
+    tlist: list[float] = []
+    for f in FINGERS:
+        if roles.get(f) != "grasping" or f not in S.phalanges:
+            continue
+        groups.append(S.distal[f] if pad_types and f in S.distal else S.phalanges[f])
+        weights.append(W_CONTACT)
+        tlist.append(TARGET_GAP_M)
+    if template.opposition == "palm" and len(palmar):
+        groups.append(palmar)
+        weights.append(W_PALM)
+        tlist.append(PALM_TARGET_M)
+        # the free thumb of a palm grasp rests on the object (docs/grasps.md): weakly pulled on,
+        # so that it closes the grip from the other side where it can
+        if roles.get("thumb") == "free" and "thumb" in S.phalanges:
+            groups.append(S.phalanges["thumb"])
+            weights.append(W_REST)
+            tlist.append(TARGET_GAP_M)
+    return palmar, groups, np.array(tlist), np.array(weights)
+
+
+def _push_out(sample, grid, q0, pose0, eps) -> tuple[np.ndarray, float]:
+    """Start outside the object: while a sample is inside, the wrist steps out along the surface
+    normal at the deepest sample. (the pose, how far it moved, m)."""
+    pose0 = pose0.copy()
+    pushed = 0.0
+    for _ in range(30):
+        pts1, _, c1 = sample(q0[None], pose0[None])
+        k = int(np.argmin(c1[0]))
+        if c1[0, k] >= MARGIN_M:
+            break
+        p = pts1[0, k]
+        d0 = grid.sample(p[None])[0]
+        grad = np.array([grid.sample((p + eps * e)[None])[0] - d0 for e in np.eye(3)])
+        nrm = float(np.linalg.norm(grad))
+        if nrm < 1e-12:
+            break
+        step = (MARGIN_M - float(c1[0, k]) + 0.0005) * grad / nrm
+        pose0[:3, 3] += step
+        pushed += float(np.linalg.norm(step))
+    return pose0, pushed
+
+
 def refine(
     hand,
     obj,
@@ -177,39 +238,8 @@ def refine(
     q0 = np.clip(np.asarray(angles, float), hand.rom_min, hand.rom_max)
     pose0 = np.asarray(wrist_pose, float)
     n_caps = len(S.radius)
-    # the thenar eminence (a capsule fixed in the hand frame) is sampled like a finger capsule
-    palm_obj = hand.palm
-    if palm_obj.thenar_a is not None and palm_obj.thenar_radius_m > 0:
-        ta, tb = np.asarray(palm_obj.thenar_a, float), np.asarray(palm_obj.thenar_b, float)
-        k = max(2, int(math.ceil(np.linalg.norm(tb - ta) / 0.002)) + 1)
-        thenar = ta[None] + np.linspace(0.0, 1.0, k)[:, None] * (tb - ta)[None]
-        thenar_r = float(palm_obj.thenar_radius_m)
-    else:
-        thenar, thenar_r = np.zeros((0, 3)), 0.0
-    palm_y = float(hand.palm.vertices[:, 1].min())
-    palmar = n_caps + np.flatnonzero(S.palm[:, 1] <= palm_y + 1e-4)
-    groups: list[np.ndarray] = []
-    weights: list[float] = []
-    pad_types = template.opposition == "pad"
-    tlist: list[float] = []
-    for f in FINGERS:
-        if roles.get(f) != "grasping" or f not in S.phalanges:
-            continue
-        groups.append(S.distal[f] if pad_types and f in S.distal else S.phalanges[f])
-        weights.append(W_CONTACT)
-        tlist.append(TARGET_GAP_M)
-    if template.opposition == "palm" and len(palmar):
-        groups.append(palmar)
-        weights.append(W_PALM)
-        tlist.append(PALM_TARGET_M)
-        # the free thumb of a palm grasp rests on the object (docs/grasps.md): weakly pulled on,
-        # so that it closes the grip from the other side where it can
-        if roles.get("thumb") == "free" and "thumb" in S.phalanges:
-            groups.append(S.phalanges["thumb"])
-            weights.append(W_REST)
-            tlist.append(TARGET_GAP_M)
-    targets = np.array(tlist)
-    wvec = np.array(weights)
+    thenar, thenar_r = _thenar_samples(hand)
+    palmar, groups, targets, wvec = _contact_groups(hand, S, template, roles)
     cols = _band_columns(hand)
     anatomical = hand.joint_model == "anatomical"
     ratio = float(hand.dip_pip_ratio)
@@ -247,22 +277,7 @@ def refine(
     # start outside the object: while a sample is inside, the wrist steps out along the
     # surface normal at the deepest sample (a candidate closed with another hand model, or a
     # thenar that the closing did not see)
-    pose0 = pose0.copy()
-    pushed = 0.0
-    for _ in range(30):
-        pts1, _, c1 = sample(q0[None], pose0[None])
-        k = int(np.argmin(c1[0]))
-        if c1[0, k] >= MARGIN_M:
-            break
-        p = pts1[0, k]
-        d0 = grid.sample(p[None])[0]
-        grad = np.array([grid.sample((p + eps * e)[None])[0] - d0 for e in np.eye(3)])
-        nrm = float(np.linalg.norm(grad))
-        if nrm < 1e-12:
-            break
-        step = (MARGIN_M - float(c1[0, k]) + 0.0005) * grad / nrm
-        pose0[:3, 3] += step
-        pushed += float(np.linalg.norm(step))
+    pose0, pushed = _push_out(sample, grid, q0, pose0, eps)
 
     def parts(X):
         count[0] += len(X)

@@ -515,6 +515,109 @@ def _palm_contacts(col, hand, pose, tol_m):
 
 
 # ---------------------------------------------------------------------------- the check
+def _touch_checks(grasp, hand, q, caps, pose, tpl, surf, axis, sd, r, lim) -> dict[str, Check]:
+    """``touch_<digit>`` of every grasping digit: its named part's distance (a back one radius farther)."""
+    S = len(caps.finger)
+    checks: dict[str, Check] = {}
+    rot = _segment_rotations(hand, q, caps, pose)
+    u = surf[:S] - axis[:S]
+    nu = np.linalg.norm(u, axis=1)
+    u = np.where(nu[:, None] > 1e-12, u / np.maximum(nu, 1e-12)[:, None], 0.0)
+    back = np.einsum("ij,ij->i", u, rot[:, :, 1]) > math.cos(math.radians(BACK_ANGLE_DEG))
+    for f in FINGERS:
+        if grasp.roles.get(f) != "grasping":
+            continue
+        sel = [int(i) for i in range(S) if caps.finger[i] == f and str(caps.segment[i]) != "metacarpal"]
+        if not sel:
+            continue
+        part = named_part(tpl, f)
+        if part == "pad":
+            sel = sel[-1:]
+        best, where = math.inf, ""
+        for si in sel:
+            d = float(sd[si])
+            if d > 0 and back[si]:
+                d += float(r[si])
+            if d < best:
+                best, where = d, str(caps.segment[si])
+        v = max(best, 0.0) * 1000.0
+        word = "pad" if part == "pad" else "side or palmar face"
+        detail = f"the {f}'s {word}" + (f" ({where} segment)" if part != "pad" and where else "")
+        checks[f"touch_{f}"] = Check(f"touch_{f}", v, lim.touch_mm, v <= lim.touch_mm, "mm", detail)
+    return checks
+
+
+def _hold_contacts(col, hand, pose, caps, a, b, sd, surf, axis, inside_mid, slab, tol):
+    """The contacts of the equilibrium (points, inward normals, part names; object frame): one per
+    capsule within ``tol`` (or penetrating), up to :data:`PALM_CONTACTS` on the palm slab."""
+    S = len(caps.finger)
+    touching = np.flatnonzero(sd <= tol)
+    pts, nrm, parts = [], [], []
+    for i in touching:
+        n = surf[i] - axis[i]
+        ln = float(np.linalg.norm(n))
+        if ln < 1e-9 or inside_mid[i]:
+            n = _surface_inward(col, 0.5 * (a[i] + b[i]))
+            ln = 1.0
+        pts.append(surf[i])
+        nrm.append(n / ln)
+        parts.append("thenar" if i >= S else f"{caps.finger[i]} {caps.segment[i]}")
+    if slab <= tol:
+        pp, pn = _palm_contacts(col, hand, pose, tol)
+        pts += list(pp)
+        nrm += list(pn)
+        parts += ["palm"] * len(pp)
+    return pts, nrm, parts
+
+
+def _gravity_directions(tpl, pose, gravity):
+    """(directions by label, hanging direction or None): the six, a hanging type's own, or ``gravity``."""
+    hang = HANGING_TYPES.get(tpl.feix_number) if tpl is not None else None
+    if gravity is not None:
+        gv = np.asarray(gravity, dtype=float).reshape(-1, 3)
+        if not len(gv) or not np.all(np.isfinite(gv)) or np.any(np.linalg.norm(gv, axis=1) < 1e-12):
+            raise GravError(f"gravity must be one or more directions x,y,z, not zero (got {gravity!r}).")
+        gv = gv / np.linalg.norm(gv, axis=1, keepdims=True)
+        dirs = {f"({x:.3g}, {y:.3g}, {z:.3g})": (x, y, z) for x, y, z in gv}
+        hang = None
+    elif hang is not None:
+        g = pose[:3, :3] @ np.asarray(hang)
+        dirs = {"hanging": tuple(g / np.linalg.norm(g))}
+    else:
+        dirs = dict(DIRECTIONS)
+    return dirs, hang
+
+
+def _load_factors(pts, nrm, mp, dirs, mu, max_force_n, lim, method):
+    """(load factor by direction, "lp" | "socp" | "none"): see :func:`check_grasp`'s ``method``."""
+    weight = mp.mass_kg * GRAVITY_M_S2
+    if pts:
+        P = np.asarray(pts) - mp.com
+        N = np.asarray(nrm)
+        L = mp.radius_m
+        B = gw.contact_basis(P, N, length=L, torsion=lim.soft_torsion_mm / 1000.0)
+        J = len(dirs)
+        bounds = np.full((J, len(P)), float(max_force_n))
+        D = np.zeros((J, 6))
+        for j, gdir in enumerate(dirs.values()):
+            D[j, :3] = weight * np.asarray(gdir)
+        alpha = None
+        if method == "lp":
+            alpha = np.nan_to_num(gw.load_factors_lp(B, float(mu), bounds, D, edges=LP_GENERATORS), nan=0.0)
+            if alpha.min() >= lim.load_factor:  # inscribed cones: the exact grip holds at least this
+                used = "lp"
+            else:
+                alpha = None
+        if alpha is None:  # the exact cones decide (and give the number) when the LP cannot prove it
+            alpha = np.nan_to_num(gw.load_factors_socp(B, float(mu), bounds, D), nan=0.0)
+            used = "socp"
+        per = {k: float(v) for k, v in zip(dirs, alpha)}
+    else:
+        per = {k: 0.0 for k in dirs}
+        used = "none"
+    return per, used
+
+
 def check_grasp(
     grasp,
     *,
@@ -587,31 +690,7 @@ def check_grasp(
     checks["overlap"] = Check("overlap", ov * 1000.0, lim.overlap_mm, ov * 1000.0 <= lim.overlap_mm, "mm", label)
 
     # the digits the type opposes, with the part it names
-    rot = _segment_rotations(hand, q, caps, pose)
-    u = surf[:S] - axis[:S]
-    nu = np.linalg.norm(u, axis=1)
-    u = np.where(nu[:, None] > 1e-12, u / np.maximum(nu, 1e-12)[:, None], 0.0)
-    back = np.einsum("ij,ij->i", u, rot[:, :, 1]) > math.cos(math.radians(BACK_ANGLE_DEG))
-    for f in FINGERS:
-        if grasp.roles.get(f) != "grasping":
-            continue
-        sel = [int(i) for i in range(S) if caps.finger[i] == f and str(caps.segment[i]) != "metacarpal"]
-        if not sel:
-            continue
-        part = named_part(tpl, f)
-        if part == "pad":
-            sel = sel[-1:]
-        best, where = math.inf, ""
-        for si in sel:
-            d = float(sd[si])
-            if d > 0 and back[si]:
-                d += float(r[si])
-            if d < best:
-                best, where = d, str(caps.segment[si])
-        v = max(best, 0.0) * 1000.0
-        word = "pad" if part == "pad" else "side or palmar face"
-        detail = f"the {f}'s {word}" + (f" ({where} segment)" if part != "pad" and where else "")
-        checks[f"touch_{f}"] = Check(f"touch_{f}", v, lim.touch_mm, v <= lim.touch_mm, "mm", detail)
+    checks.update(_touch_checks(grasp, hand, q, caps, pose, tpl, surf, axis, sd, r, lim))
 
     # the palm proper, for palm opposition
     if tpl is not None and tpl.opposition == "palm":
@@ -635,61 +714,9 @@ def check_grasp(
     # does it hold?
     mp = mass if mass is not None else _mass_of(obj, density_g_cm3, mass_g)
     tol = lim.touch_mm / 1000.0
-    touching = np.flatnonzero(sd <= tol)
-    pts, nrm, parts = [], [], []
-    for i in touching:
-        n = surf[i] - axis[i]
-        ln = float(np.linalg.norm(n))
-        if ln < 1e-9 or inside_mid[i]:
-            n = _surface_inward(col, 0.5 * (a[i] + b[i]))
-            ln = 1.0
-        pts.append(surf[i])
-        nrm.append(n / ln)
-        parts.append("thenar" if i >= S else f"{caps.finger[i]} {caps.segment[i]}")
-    if slab <= tol:
-        pp, pn = _palm_contacts(col, hand, pose, tol)
-        pts += list(pp)
-        nrm += list(pn)
-        parts += ["palm"] * len(pp)
-    hang = HANGING_TYPES.get(tpl.feix_number) if tpl is not None else None
-    if gravity is not None:
-        gv = np.asarray(gravity, dtype=float).reshape(-1, 3)
-        if not len(gv) or not np.all(np.isfinite(gv)) or np.any(np.linalg.norm(gv, axis=1) < 1e-12):
-            raise GravError(f"gravity must be one or more directions x,y,z, not zero (got {gravity!r}).")
-        gv = gv / np.linalg.norm(gv, axis=1, keepdims=True)
-        dirs = {f"({x:.3g}, {y:.3g}, {z:.3g})": (x, y, z) for x, y, z in gv}
-        hang = None
-    elif hang is not None:
-        g = pose[:3, :3] @ np.asarray(hang)
-        dirs = {"hanging": tuple(g / np.linalg.norm(g))}
-    else:
-        dirs = dict(DIRECTIONS)
-    weight = mp.mass_kg * GRAVITY_M_S2
-    per: dict[str, float] = {}
-    if pts:
-        P = np.asarray(pts) - mp.com
-        N = np.asarray(nrm)
-        L = mp.radius_m
-        B = gw.contact_basis(P, N, length=L, torsion=lim.soft_torsion_mm / 1000.0)
-        J = len(dirs)
-        bounds = np.full((J, len(P)), float(max_force_n))
-        D = np.zeros((J, 6))
-        for j, gdir in enumerate(dirs.values()):
-            D[j, :3] = weight * np.asarray(gdir)
-        alpha = None
-        if method == "lp":
-            alpha = np.nan_to_num(gw.load_factors_lp(B, float(mu), bounds, D, edges=LP_GENERATORS), nan=0.0)
-            if alpha.min() >= lim.load_factor:  # inscribed cones: the exact grip holds at least this
-                used = "lp"
-            else:
-                alpha = None
-        if alpha is None:  # the exact cones decide (and give the number) when the LP cannot prove it
-            alpha = np.nan_to_num(gw.load_factors_socp(B, float(mu), bounds, D), nan=0.0)
-            used = "socp"
-        per = {k: float(v) for k, v in zip(dirs, alpha)}
-    else:
-        per = {k: 0.0 for k in dirs}
-        used = "none"
+    pts, nrm, parts = _hold_contacts(col, hand, pose, caps, a, b, sd, surf, axis, inside_mid, slab, tol)
+    dirs, hang = _gravity_directions(tpl, pose, gravity)
+    per, used = _load_factors(pts, nrm, mp, dirs, mu, max_force_n, lim, method)
     wk = min(per, key=lambda k: per[k])
     lf = float(min(per[wk], 1e6))
     where = "hanging in its hanging direction" if hang is not None else f"against gravity along {wk}"
