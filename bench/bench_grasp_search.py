@@ -1,6 +1,6 @@
 """Benchmark of the grasp search: valid or refused, seconds, score; and against the annotations.
 
-    python bench/bench_grasp_search.py DATA [--pairs | --matrix] [--scans N|NAME,...]
+    python bench/bench_grasp_search.py DATA [--pairs | --matrix | --cold | --shapes] [--scans N|NAME,...]
                                             [--templates NAME,...] [--full] [--grav] [--step DEG]
                                             [--json OUT]
 
@@ -18,6 +18,11 @@ check's 2 mm), and with ``--grav`` the free-finger GraV volume ratio search / an
 ``--matrix``: every template x every scan (``--scans`` limits them; ``--full`` takes all 74
 scans) and every built-in object: valid or refused, seconds, score. The full matrix is about
 2,800 searches (hours on the 2-core machine); the default is the first 6 scans.
+
+``--cold``: seconds per grasp in a fresh process with a cold disk cache (a named template and
+the default type search on the 150x60x40 mm box, the 30x120 mm cylinder, the 70 mm ball and
+``--scans``, default the mug and the mustard bottle); ``--shapes``: the default search and named
+types on shapes made with trimesh (bench/grasp_cold_shapes.py).
 
 Prints one row per search and a summary (valid share, median/p90 seconds, both wall and CPU).
 """
@@ -208,6 +213,8 @@ def main(argv=None) -> int:
     mode = ap.add_mutually_exclusive_group()
     mode.add_argument("--pairs", action="store_true", help="the annotated (scan, Feix type) pairs (default)")
     mode.add_argument("--matrix", action="store_true", help="every template x every scan and built-in")
+    mode.add_argument("--cold", action="store_true", help="seconds per grasp, fresh process, cold cache")
+    mode.add_argument("--shapes", action="store_true", help="shapes made here (L drill, mug, plate, rod)")
     ap.add_argument("--scans", default=None, help="a number (the first N scans) or comma-separated scan names")
     ap.add_argument("--templates", default=None, help="comma-separated template names (--matrix)")
     ap.add_argument("--full", action="store_true", help="--matrix over all scans (hours)")
@@ -223,6 +230,18 @@ def main(argv=None) -> int:
         else:
             scans = [s.strip() for s in a.scans.split(",") if s.strip()]
     t0 = time.perf_counter()
+    if a.cold or a.shapes:
+        from bench import grasp_cold_shapes as cs
+
+        if a.cold:
+            rows = cs.cold_rows(a.data, scans or ["025_mug", "006_mustard_bottle"])
+            s = cs.summarise_cold(rows)
+        else:
+            rows = cs.shape_rows()
+            s = cs.summarise_shapes(rows)
+        s["load_average"] = os.getloadavg()
+        print(json.dumps(s, indent=1, default=str))
+        return 0
     if a.matrix:
         rows = run_matrix(a.data, scans, a.full, a.templates.split(",") if a.templates else None)
     else:
