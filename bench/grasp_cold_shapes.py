@@ -2,7 +2,8 @@
 
 ``cold_rows``: each case is a fresh process (``grav-design grasp``) with an empty disk cache
 (a new ``GRAV_DESIGN_CACHE`` folder holding only the built kernels), so the seconds include the
-import, the mesh load, the distance grid and the search: the issue-24 targets are 5 s for a
+import, the mesh load, the distance grid and the search (Python's bytecode compiled once
+beforehand, as an installed package has it): the issue-24 targets are 5 s for a
 named template and 15 s for the default type search. Wall and CPU seconds (the child's
 user + system time) are both printed: on the shared 2-core machine wall time grows with load.
 
@@ -67,8 +68,10 @@ def make_shapes(folder: Path) -> dict[str, Path]:
     return out
 
 
-def _cold_env(base: Path) -> dict[str, str]:
-    """A fresh cache folder with the built kernels (linked) and nothing else."""
+def _cold_env(base: Path, pycache: Path | None = None) -> dict[str, str]:
+    """A fresh cache folder with the built kernels (linked) and nothing else. ``pycache``: Python's
+    compiled bytecode is kept there (as in an installed package), not recompiled in every process
+    when the session sets PYTHONDONTWRITEBYTECODE (2.5 s of CPU per process here)."""
     if base.exists():
         shutil.rmtree(base)
     base.mkdir(parents=True)
@@ -76,13 +79,16 @@ def _cold_env(base: Path) -> dict[str, str]:
     if kernels.is_dir():
         (base / "kernels").symlink_to(kernels, target_is_directory=True)
     env = dict(os.environ, GRAV_DESIGN_CACHE=str(base))
+    if pycache is not None:
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
+        env["PYTHONPYCACHEPREFIX"] = str(pycache)
     env["PYTHONPATH"] = str(Path(__file__).resolve().parents[1])
     return env
 
 
-def run_cli(args: list[str], cache: Path) -> dict:
+def run_cli(args: list[str], cache: Path, pycache: Path | None = None) -> dict:
     """``grav-design grasp ARGS --json`` in a fresh process with a cold cache: wall and CPU seconds."""
-    env = _cold_env(cache)
+    env = _cold_env(cache, pycache)
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t = time.perf_counter()
     p = subprocess.run(
@@ -129,9 +135,16 @@ def cold_rows(data: Path, scans: list[str]) -> list[dict]:
         for s in scans:
             cases.append((s, [str(data / "ycb" / f"{s}.ply")], named.get(s, "large_diameter")))
         rows = []
+        pyc = folder / "pycache"
+        # an untimed first run writes the bytecode (an installed package has it); caches stay cold
+        run_cli(
+            ["--object", *cases[0][1], "--template", cases[0][2], "--out", str(folder / "g.json")],
+            folder / "cache",
+            pyc,
+        )
         for label, obj, tpl in cases:
             for mode, extra in (("named", ["--template", tpl]), ("default", [])):
-                r = run_cli(["--object", *obj, *extra, "--out", str(folder / "g.json")], folder / "cache")
+                r = run_cli(["--object", *obj, *extra, "--out", str(folder / "g.json")], folder / "cache", pyc)
                 r.update(object=label, mode=mode, asked=tpl if mode == "named" else "-")
                 rows.append(r)
                 print(

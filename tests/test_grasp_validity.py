@@ -406,7 +406,9 @@ def test_check_agrees_with_the_independent_implementation_on_primitives(hand, tm
 
 
 @pytest.mark.shared
-@pytest.mark.parametrize("scan", ["025_mug", "035_power_drill", "011_banana", "006_mustard_bottle"])
+@pytest.mark.parametrize(
+    "scan", ["025_mug", "035_power_drill", "011_banana", "006_mustard_bottle", "021_bleach_cleanser"]
+)
 def test_check_agrees_with_the_independent_implementation_on_scans(hand, ycb_dir, scan):
     path = ycb_dir / f"{scan}.ply"
     if not path.exists():

@@ -172,27 +172,30 @@ def _full_flexion(hand, finger: str, q_end: np.ndarray) -> np.ndarray:
     return q
 
 
-def _hand_capsules(hand, pose, angles, fingers=None):
-    """Axis ends (object frame) and radii of the capsules of ``fingers`` (default all)."""
-    caps = hand.capsules(angles)
+def _hand_capsules(hand, pose, angles, fingers=None, caps=None):
+    """Axis ends (object frame) and radii of the capsules of ``fingers`` (default all);
+    ``caps``: ``hand.capsules(angles)`` when the caller has it (a loop moving one posture)."""
+    caps = hand.capsules(angles) if caps is None else caps
     sel = np.ones(len(caps.radius), bool) if fingers is None else np.isin(caps.finger, list(fingers))
     return transform_points(pose, caps.a[0][sel]), transform_points(pose, caps.b[0][sel]), caps.radius[sel]
 
 
-def _hand_distance(hand, col, pose, angles, check_inside=True, fingers=None) -> float:
+def _hand_distance(hand, col, pose, angles, check_inside=True, fingers=None, caps=None) -> float:
     """Smallest signed distance of the hand (capsules of ``fingers`` (default all), palm);
     penetration gives -1e-9."""
-    a, b, r = _hand_capsules(hand, pose, angles, fingers)
+    a, b, r = _hand_capsules(hand, pose, angles, fingers, caps)
     d = col.capsule_distances(a, b, r, check_inside=check_inside, depth=False)
     palm = col.palm_distance(hand.palm.vertices, pose, check_inside=check_inside, depth=False)
     return float(min(d.min() if len(d) else math.inf, palm))
 
 
-def _hand_clear(hand, col, pose, angles, fingers=None) -> bool:
+def _hand_clear(hand, col, pose, angles, fingers=None, caps=None) -> bool:
     """``_hand_distance(...) > 0`` (no capsule of ``fingers`` (default all) and not the palm
     touches or lies inside the object), answered with early exits: the capsules first, the
     palm only when they are clear (tests/test_grasp_auto.py checks the two agree)."""
-    return col.capsules_clear(*_hand_capsules(hand, pose, angles, fingers)) and col.palm_clear(hand.palm.vertices, pose)
+    return col.capsules_clear(*_hand_capsules(hand, pose, angles, fingers, caps)) and col.palm_clear(
+        hand.palm.vertices, pose
+    )
 
 
 def _back_off(hand, col, pose, angles, direction, max_m=0.35, tol_m=5e-5, fingers=None):
@@ -204,17 +207,18 @@ def _back_off(hand, col, pose, angles, direction, max_m=0.35, tol_m=5e-5, finger
         p[:3, 3] += s * d
         return p
 
-    if _hand_clear(hand, col, pose, angles, fingers=fingers):
+    caps = hand.capsules(angles)  # one posture moved: its capsules once (hand frame)
+    if _hand_clear(hand, col, pose, angles, fingers=fingers, caps=caps):
         return pose, 0.0
     lo, s = 0.0, 0.002
-    while s <= max_m and not _hand_clear(hand, col, moved(s), angles, fingers=fingers):
+    while s <= max_m and not _hand_clear(hand, col, moved(s), angles, fingers=fingers, caps=caps):
         lo, s = s, (s + 0.002 if s < 0.02 else s * 1.4)
     if s > max_m:
         return None, math.inf
     hi = s
     while hi - lo > tol_m:
         mid = 0.5 * (lo + hi)
-        if _hand_clear(hand, col, moved(mid), angles, fingers=fingers):
+        if _hand_clear(hand, col, moved(mid), angles, fingers=fingers, caps=caps):
             hi = mid
         else:
             lo = mid
@@ -226,7 +230,8 @@ def _seat(hand, col, pose, angles, direction, clearance_m, max_m, fingers=None):
     d = np.asarray(direction, float) / np.linalg.norm(direction)
     s = 0.0
     p = pose.copy()
-    dist = _hand_distance(hand, col, p, angles, check_inside=False, fingers=fingers)
+    caps = hand.capsules(angles)  # one posture moved: its capsules once (hand frame)
+    dist = _hand_distance(hand, col, p, angles, check_inside=False, fingers=fingers, caps=caps)
     for _ in range(400):
         if dist <= clearance_m or s >= max_m:
             break
@@ -234,7 +239,7 @@ def _seat(hand, col, pose, angles, direction, clearance_m, max_m, fingers=None):
         s += step
         p = pose.copy()
         p[:3, 3] += s * d
-        dist = _hand_distance(hand, col, p, angles, check_inside=False, fingers=fingers)
+        dist = _hand_distance(hand, col, p, angles, check_inside=False, fingers=fingers, caps=caps)
     return p, s, dist
 
 
