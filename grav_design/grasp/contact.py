@@ -347,7 +347,12 @@ class ObjectCollider:
         r = np.broadcast_to(np.asarray(radius, dtype=float), (len(a),))
         if any(gap - r[i] <= 0.0 for i, gap in enumerate(self._fcl_gaps(a, b))):  # stops at the first
             return False
-        return not (len(a) and self.contains(0.5 * (a + b)).any())
+        # no axis meets the surface, so a chain of capsules joined end to start (a digit's
+        # segments) lies wholly inside or wholly outside: one inside test per chain answers
+        # for all of them (the same answer, a third of the rays)
+        first = np.ones(len(a), bool)
+        first[1:] = ~np.all(a[1:] == b[:-1], axis=1)
+        return not (len(a) and self.contains(0.5 * (a[first] + b[first])).any())
 
     # --- palm -------------------------------------------------------------------------------
     def palm_clear(self, palm_vertices: np.ndarray, pose: np.ndarray) -> bool:

@@ -259,10 +259,10 @@ def refine(
 
     eps = 0.5 * grid.spacing
 
-    def sample(q, poses):
+    def sample(q, poses, caps=None):
         """(points (N, M, 3), grid distance (N, M), clearance (N, M)) of every hand sample."""
         n = len(q)
-        pts = S.points(q, poses)
+        pts = S.points(q, poses, caps)
         if len(thenar):
             th = np.einsum("nij,kj->nki", poses[:, :3, :3], thenar) + poses[:, None, :3, 3]
             pts = np.concatenate([pts, th], axis=1)
@@ -283,7 +283,8 @@ def refine(
         count[0] += len(X)
         poses = _poses(pose0, X)
         q = X[:, 6:]
-        pts, sd, clear = sample(q, poses)
+        caps, _, jrot = hand.capsules_and_frames(q)  # one forward kinematics for the three uses
+        pts, sd, clear = sample(q, poses, caps)
         n, m = clear.shape
         flat = pts.reshape(-1, 3)
         out = {}
@@ -297,7 +298,6 @@ def refine(
             normals[near] = grad / (np.linalg.norm(grad, axis=1, keepdims=True) + 1e-12)
         # a phalanx that meets the surface with its back (the surface within 60 deg of its
         # dorsal axis: nail or knuckle) counts one radius farther, as in the check
-        _, jrot = hand.fk_frames(q)
         dorsal = np.einsum("nij,nsj->nsi", poses[:, :3, :3], jrot[:, seg_joint][..., 1])  # (n, caps, 3)
         to_surface = -normals[:, :n_caps]
         is_back = np.einsum("nki,nki->nk", to_surface, dorsal[:, S.capsule_of]) > BACK_COS
@@ -307,7 +307,7 @@ def refine(
         out["contact"] = wvec[None] * g
         out["penetration"] = W_PENETRATION * penetration(clear, MARGIN_M)
         # digit against digit as the check measures it (hand frame; the knuckle region left out)
-        out["finger_finger"] = W_OVERLAP * np.maximum(OVERLAP_MARGIN_M - digit_pair_gaps(hand, q)[0], 0.0)
+        out["finger_finger"] = W_OVERLAP * np.maximum(OVERLAP_MARGIN_M - digit_pair_gaps(hand, q, caps=caps)[0], 0.0)
         if anatomical:
             out["band"] = W_BAND * band_violations(q, cols, ratio, tol, 1.0 - A.MCP_ABDUCTION_FRACTION_AT_FULL_FLEXION)
         out["posture"] = W_POSTURE * (q - q0[None])

@@ -332,12 +332,13 @@ def _clip(a, b, skip_m):
     return a + t * d, b
 
 
-def digit_pair_gaps(hand, Q, knuckle_m: float = ValidityLimits.knuckle_mm / 1000.0):
+def digit_pair_gaps(hand, Q, knuckle_m: float = ValidityLimits.knuckle_mm / 1000.0, caps=None):
     """(N, P) surface gaps (m, negative = overlap) between the capsules of different digits for
     angles Q (N, 21), the knuckle region (the first ``knuckle_m`` of every base segment) left
-    out, and the (P,) pairs (i, j) of capsule indices; hand frame, as the ``overlap`` check."""
+    out, and the (P,) pairs (i, j) of capsule indices; hand frame, as the ``overlap`` check.
+    ``caps``: ``hand.capsules(Q)`` when the caller has it."""
     Q = np.atleast_2d(np.asarray(Q, dtype=float))
-    caps = hand.capsules(Q)
+    caps = hand.capsules(Q) if caps is None else caps
     a, b = caps.a, caps.b
     r = np.asarray(caps.radius, dtype=float)
     base = np.array(

@@ -302,9 +302,10 @@ class HandSamples:
         self.phalanges = {f: v for f, v in self.phalanges.items() if len(v)}
         self.palm = _palm_samples(hand.palm.vertices)
 
-    def points(self, angles: np.ndarray, poses: np.ndarray) -> np.ndarray:
-        """(N, M_c + M_p, 3) sample points in the object frame for (N, 21) angles, (N, 4, 4) poses."""
-        caps = self.hand.capsules(angles)
+    def points(self, angles: np.ndarray, poses: np.ndarray, caps=None) -> np.ndarray:
+        """(N, M_c + M_p, 3) sample points in the object frame for (N, 21) angles, (N, 4, 4) poses;
+        ``caps``: ``hand.capsules(angles)`` when the caller has it."""
+        caps = self.hand.capsules(angles) if caps is None else caps
         a = caps.a[:, self.capsule_of]
         b = caps.b[:, self.capsule_of]
         pts = a + self.t[None, :, None] * (b - a)

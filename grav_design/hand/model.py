@@ -181,12 +181,8 @@ def _planar_chain(p0, s, lengths, q, with_rotations=True):
     rot = np.empty((4, 3, 3, n)) if with_rotations else None  # [joint, row, column, N]
     axes = []
     for k in range(3):
-        if with_rotations:  # write the frame straight into the output
-            r = rot[k]
-            y, z = r[:, 1], r[:, 2]
-        else:
-            y = np.empty((3, n))
-            z = np.empty((3, n))
+        y = np.empty((3, n))  # contiguous whether or not the frames are kept: the same numbers
+        z = np.empty((3, n))
         np.multiply(sa, sphi[k], out=y[0])
         y[1] = cphi[k]
         np.multiply(ca, sphi[k], out=y[2])
@@ -197,6 +193,8 @@ def _planar_chain(p0, s, lengths, q, with_rotations=True):
         pos[k + 1] = pos[k]
         pos[k + 1] += lengths[k] * z
         if with_rotations:
+            r = rot[k]
+            r[:, 1], r[:, 2] = y, z
             r[0, 0] = ca
             r[1, 0] = 0.0
             np.negative(sa, out=r[2, 0])
@@ -646,18 +644,25 @@ class Hand:
             the wrist's is the identity, a tip's equals its last joint's.
         """
         a, single = _as_batch(angles, N_DOFS, "the hand joint angles")
+        pos, rot, _ = self._frames(a)
+        if single:
+            return pos[0], rot[0]
+        return pos, rot
+
+    def _frames(self, a):
+        """Joint positions, frames (N, 21, ...) and per finger (positions, axes) for (N, 21) angles."""
         n = a.shape[0]
         pos = np.zeros((n, N_JOINTS, 3))
         rot = np.empty((n, N_JOINTS, 3, 3))
         rot[:, 0] = np.eye(3)
+        per = {}
         for finger in FINGERS:
-            p, r, _ = self._chain(finger, a[:, FINGER_DOFS[finger]], True)
+            p, r, axes = self._chain(finger, a[:, FINGER_DOFS[finger]], True)
             idx = finger_joint_indices(finger)
             pos[:, idx[0] : idx[-1] + 1] = p
             rot[:, idx[0] : idx[-1] + 1] = r
-        if single:
-            return pos[0], rot[0]
-        return pos, rot
+            per[finger] = (p, axes)
+        return pos, rot, per
 
     def fk(self, angles):
         """Joint positions, (N, 21) or (21,) radians -> (N, 21, 3) or (21, 3) metres."""
@@ -817,6 +822,11 @@ class Hand:
             pos, _, axes = self._chain(finger, a[:, FINGER_DOFS[finger]], False)
             per[finger] = (pos, axes)
         return self._capsules_from(per, FINGERS, a.shape[0])
+
+    def capsules_and_frames(self, angles):
+        """``(capsules(angles), *fk_frames(angles))``, (N, 21) angles, one kinematics pass (same numbers)."""
+        pos, rot, per = self._frames(_as_batch(angles, N_DOFS, "the hand joint angles")[0])
+        return self._capsules_from(per, FINGERS, len(pos)), pos, rot
 
     def finger_capsules(self, finger: str, q) -> Capsules:
         """Capsules of one finger's present segments, q (N, k) or (k,) radians -> a, b (N, S_f, 3)."""
