@@ -489,6 +489,7 @@ def search(
     want: int = 1,
     max_closings: int | None = None,
     progress: Callable[[int, int], None] | None = None,
+    stop_valid: int | None = None,
 ) -> SearchResult:
     """Run the search (module docstring) and return every candidate tried, best first.
 
@@ -496,7 +497,8 @@ def search(
     palm-opposition ones first; the pad and side types are tried only when no palm type gave
     a valid grasp, or to fill ``want`` valid candidates (``grasp --list``). A type stops at its
     first valid candidate unless ``want`` > 1. The search stops at ``budget_s`` seconds (it
-    always finishes the candidate it is closing).
+    always finishes the candidate it is closing). ``stop_valid``: the whole search stops once
+    that many valid candidates (of any type) are found.
     """
     t0 = time.perf_counter()
     hand = get_hand(hand)
@@ -567,6 +569,9 @@ def search(
                         progress(done, total)
                 if c.ok:
                     found[n] += 1
+                    if stop_valid is not None and sum(x.ok for x in cands) >= stop_valid:
+                        active = False
+                        break
         if sum(c.ok for c in cands) >= want or time.perf_counter() - t0 > budget_s or done >= max_closings:
             break
     cands.sort(key=_rank_key, reverse=True)
@@ -603,18 +608,20 @@ def refusal(result: SearchResult, obj_name: str, named: bool, others: Iterable[s
     return f"no valid grasp of {what} on '{obj_name}': {msg}{tail}."
 
 
-#: Closings spent looking for other valid types when a named template has none.
-ALTERNATIVE_CLOSINGS = 8
+#: Closings spent looking for another valid type when a named template has none (the search
+#: stops at the first valid one: the refusal names a type that works, not every one).
+ALTERNATIVE_CLOSINGS = 4
 
 
 def valid_alternatives(
     hand, obj, skip: str, frame=None, clearance_m: float = 0.001, roles=None, mass_g=None
 ) -> list[str]:
-    """Types that do give a valid grasp on ``obj`` (a short default search: one candidate per
-    type, at most :data:`ALTERNATIVE_CLOSINGS` closings), for a refusal of ``skip``."""
+    """A type that does give a valid grasp on ``obj`` (a short default search: one candidate per
+    type, at most :data:`ALTERNATIVE_CLOSINGS` closings, stopping at the first valid one), for a
+    refusal of ``skip``."""
     res = search(
         hand, obj, None, frame, clearance_m, roles, Controls(), None, mass_g,
-        per_type=1, max_closings=ALTERNATIVE_CLOSINGS,
+        per_type=1, max_closings=ALTERNATIVE_CLOSINGS, stop_valid=1,
     )  # fmt: skip
     return sorted({c.template for c in res.valid if c.template != skip})
 
