@@ -132,7 +132,8 @@ class GraspTemplate:
     axis_tilt_deg: float = 0.0
     size_mm: tuple[float, float] = (1.0, 160.0)
     description: str = ""
-    citations: tuple[str, ...] = ()
+    #: out of repr and ==: batch job hashes (grav_design.batch.spec.template_hash) stay as they were
+    citations: tuple[str, ...] = field(default=(), repr=False, compare=False)
 
     @property
     def grasping_fingers(self) -> tuple[str, ...]:
