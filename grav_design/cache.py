@@ -60,7 +60,11 @@ from typing import Any, Callable, Iterable, Mapping, TypeVar
 
 import numpy as np
 
+import solvers
+from grav_design import __version__
 from grav_design.errors import GravError
+from grav_design.io.atomic import atomic_path
+from grav_design.jsonable import json_default
 
 ENV = "GRAV_DESIGN_CACHE"
 ENV_MAX_MB = "GRAV_DESIGN_CACHE_MAX_MB"
@@ -103,9 +107,6 @@ def _max_bytes() -> float:
 @lru_cache(maxsize=1)
 def code_version() -> str:
     """Hash of the solver sources that compute cached grids (plus the package version)."""
-    import solvers
-    from grav_design import __version__
-
     h = hashlib.sha256(__version__.encode())
     folder = Path(solvers.__file__).resolve().parent
     for name in _SDF_SOURCES:
@@ -162,8 +163,6 @@ class SDFStore:
         if path is None:
             return
         try:
-            from grav_design.io.atomic import atomic_path
-
             # atomic_path: temporary file + rename, and a killed writer's leftover is removed next time
             with atomic_path(path, suffix=".npz") as tmp:
                 np.savez(
@@ -270,9 +269,6 @@ def source_version(parts: tuple[str, ...], libraries: tuple[str, ...] = ()) -> s
     the ``solvers`` package): a ``.py`` file, or a folder (every ``.py`` file in it, sorted).
     ``libraries`` are distribution names (``"trimesh"``).
     """
-    import solvers
-    from grav_design import __version__
-
     h = hashlib.sha256(__version__.encode())
     for part in parts:
         if part.startswith("solvers/"):
@@ -291,8 +287,6 @@ def source_version(parts: tuple[str, ...], libraries: tuple[str, ...] = ()) -> s
 
 def key_of(parts: Mapping[str, Any]) -> str:
     """SHA-256 (hex) of a JSON description of a result's inputs (sorted keys; numbers exact)."""
-    from grav_design.jsonable import json_default
-
     text = json.dumps(parts, sort_keys=True, default=json_default, allow_nan=True)
     return hashlib.sha256(text.encode()).hexdigest()
 
@@ -355,8 +349,6 @@ class ResultStore:
         if path is None:
             return
         try:
-            from grav_design.io.atomic import atomic_path
-
             text = json.dumps(doc, allow_nan=True)
             members: dict[str, Any] = {"key": np.array(key), "code": np.array(self._code()), "doc": np.array(text)}
             members.update({f"a_{name}": np.asarray(a) for name, a in arrays.items()})

@@ -28,20 +28,36 @@ with navigation) and a ``summary.json`` close the run. A failing scenario (or a 
 recorded with its one-sentence reason and the run continues; only a failing knife scenario
 makes the run fail (``summary["ok"] is False``).
 
-Imports: the toolkit's layers are imported inside the step that uses them, on purpose, so
-that a missing or broken layer (an ImportError) is recorded as that step's problem and the
-run goes on (tests/test_demo.py removes ``grav_design.viz`` and ``grav_design.layout.optimize``);
-``import grav_design.demo`` also stays light for the users of :data:`DEMO_WIDGETS`.
+Imports: the core layers (objects, hand, grasp, simulate, analysis, io) are imported at the
+top. The two optional layers, drawing (``grav_design.viz``, through :func:`_viz`) and the
+widget layout (``grav_design.layout.optimize``, through :func:`_layout_optimizer`), are
+imported inside the steps that use them, so that a missing or broken one (an ImportError) is
+recorded as that step's problem and the run goes on (tests/test_demo.py removes both). The
+CLI imports this module only for the ``demo`` command.
 """
 
 from __future__ import annotations
 
+import html
 import json
+import math
 import time
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any, Callable
 
+from grav_design.analysis.analyze import analyze
+from grav_design.analysis.compare import compare, volume_chart
+from grav_design.analysis.haptics import haptic_surfaces
+from grav_design.analysis.reach import compute_reach
 from grav_design.errors import GravError
+from grav_design.grasp import Grasp, grasp_from_template
+from grav_design.hand import amputate, get_hand
+from grav_design.hand.names import DOFS
+from grav_design.io.atomic import atomic_write_text
+from grav_design.io.export import export_grav, export_mesh
+from grav_design.objects import get_object
+from grav_design.simulate import simulate
 
 __all__ = ["DEMO_WIDGETS", "SCENARIOS", "SUMMARY_FORMAT", "run_demo"]
 
@@ -112,15 +128,28 @@ _RENDERS = (
 COMPARED = ("knife", "knife-injured")
 
 
+def _viz() -> SimpleNamespace:
+    """The drawing layer's modules (grav_design.viz: colours, scenes, PNGs, the report page)."""
+    from grav_design.viz import colors, handmesh, htmlreport, png, scene  # lazy: optional layer (module docstring)
+
+    return SimpleNamespace(colors=colors, handmesh=handmesh, htmlreport=htmlreport, png=png, scene=scene)
+
+
+def _layout_optimizer() -> tuple[Callable, Callable]:
+    """(midas_report, optimize_layout) of the layout layer (grav_design.layout.optimize)."""
+    from grav_design.layout.optimize import midas_report, optimize_layout  # lazy: optional layer (the MILP, highspy)
+
+    return midas_report, optimize_layout
+
+
 def _scale_for(name: str, gravs: dict[str, Any]) -> tuple[tuple[float, float], str]:
     """(cost range in degrees, the sentence under the colour bar) of a scenario's pictures."""
-    from grav_design.viz.colors import cost_range, shared_cost_range
-
+    viz = _viz()
     group = [n for n in COMPARED if n in gravs]
     if name in group and len(group) > 1:
-        lo, hi = shared_cost_range([gravs[n] for n in group])
+        lo, hi = viz.colors.shared_cost_range([gravs[n] for n in group])
         return (lo, hi), f"scale {lo:g}–{hi:.0f}° shared by the healthy and injured knife pictures"
-    lo, hi = cost_range(gravs[name].cost)
+    lo, hi = viz.colors.cost_range(gravs[name].cost)
     return (lo, hi), f"scale {lo:g}–{hi:.0f}°: 0 to this GraV's highest cost"
 
 
@@ -222,9 +251,6 @@ def _simulate_scenario(run: _Run, name: str, grasp, step_deg: float, backend: st
     The Unity assets are the object mesh and the hand in the grasp pose as GLB in the Unity
     frame, so that object, hand, GraV and widgets line up under one transform.
     """
-    from grav_design.io.export import export_grav, export_mesh
-    from grav_design.simulate import simulate
-
     grav = simulate(grasp, step_deg=step_deg, backend=backend, progress=run.within_step)
     grav.save(run.path(f"{name}.grav.npz"))
     grasp.save(run.path(f"{name}.grasp.json"))
@@ -232,11 +258,9 @@ def _simulate_scenario(run: _Run, name: str, grasp, step_deg: float, backend: st
     export_grav(grav, run.path(f"{name}.glb"), frame="unity")
     files = [f"{name}.grav.npz", f"{name}.ply", f"{name}.glb", f"{name}.grasp.json"]
     try:
-        import trimesh
+        import trimesh  # lazy: only for the Unity meshes (an extra; the GraV above is written without it)
 
-        from grav_design.viz import build_scene
-
-        scene = build_scene(grav, obj=grasp.object, hand=grasp)
+        scene = _viz().scene.build_scene(grav, obj=grasp.object, hand=grasp)
         for kind in ("hand", "object"):
             layers = [m for m in scene.meshes if m.kind == kind]
             parts = [trimesh.Trimesh(m.vertices, m.faces, process=False) for m in layers]
@@ -277,8 +301,7 @@ def _comovement_case(run: "_Run", grav, obj, settings: dict[str, Any]) -> dict[s
         info["reason"] = "the fork scenario failed."
         return info
     try:
-        from grav_design.layout.optimize import midas_report, optimize_layout
-
+        midas_report, optimize_layout = _layout_optimizer()
         plain = optimize_layout(grav, DEMO_WIDGETS, mesh=obj.mesh, comovement="none", **settings)
         aware = optimize_layout(grav, DEMO_WIDGETS, mesh=obj.mesh, comovement="typical", **settings)
         plain.save(run.path("fork-layout-plain.json"))
@@ -364,18 +387,12 @@ def _write_report(
 ) -> dict[str, Any]:
     """``report.html``: every GraV of the demo (healthy and injured knife, fork, pitcher) as a
     3-D scene, the comparison, both layouts and the analysis, with navigation between them."""
-    import html as _html
-
-    from grav_design.viz import build_scene  # the viz layer itself (an ImportError when it is missing)
-    from grav_design.viz.htmlreport import (
-        Section,
-        analysis_html,
-        build_page,
-        image_html,
-        scene_section,
-        section_id,
-        table_html,
-        write_page,
+    viz = _viz()
+    Section, section_id, table_html, image_html = (
+        viz.htmlreport.Section,
+        viz.htmlreport.section_id,
+        viz.htmlreport.table_html,
+        viz.htmlreport.image_html,
     )
 
     out = run.out
@@ -436,16 +453,14 @@ def _write_report(
             return
         rng, note = _scale_for(name, gravs)
         an = (out / "knife-analysis") if with_analysis else None
-        from grav_design.viz.handmesh import REPORT_VOXEL_MM
-
-        scene = build_scene(
+        scene = viz.scene.build_scene(
             gravs[name],
             obj=obj_of(name),
             hand=grasps[name],
             layout=layouts.get(name),
             analysis=an,
             hand_sectors=8,
-            hand_voxel_mm=REPORT_VOXEL_MM,
+            hand_voxel_mm=viz.handmesh.REPORT_VOXEL_MM,
         )
         eye = None
         png = next(
@@ -457,12 +472,10 @@ def _write_report(
             None,
         )
         if png:  # open the 3-D scene from the side the picture shows (no widget hidden there)
-            from grav_design.viz.png import png_json
-
-            cam = png_json(out / png, "grav_design.camera")
+            cam = viz.png.png_json(out / png, "grav_design.camera")
             if cam.get("eye_mm") and cam.get("target_mm"):
                 eye = [a - b for a, b in zip(cam["eye_mm"], cam["target_mm"])]
-        sec = scene_section(
+        sec = viz.htmlreport.scene_section(
             scene,
             section_id(name, taken),
             title=scene_titles[name],
@@ -482,10 +495,10 @@ def _write_report(
         body = ["<h2>Healthy vs injured index</h2>"]
         for c in doc["comparisons"]:
             body.append(
-                f'<p class="sub">{_html.escape(c["a"])} vs {_html.escape(c["b"])}; differs in: '
-                f"{_html.escape(', '.join(c['axes']) or 'none')}</p>"
+                f'<p class="sub">{html.escape(c["a"])} vs {html.escape(c["b"])}; differs in: '
+                f"{html.escape(', '.join(c['axes']) or 'none')}</p>"
             )
-            body += [f'<p class="note">{_html.escape(n)}</p>' for n in c["notes"]]
+            body += [f'<p class="note">{html.escape(n)}</p>' for n in c["notes"]]
             body.append(
                 table_html(
                     [{k: v for k, v in r.items()} for r in c["fingers"] + [c["hand"]]],
@@ -526,9 +539,7 @@ def _write_report(
                 )
         sections.append(Section(section_id("layouts", taken), "Layouts", "\n".join(body)))
     if analysis_info.get("status") == "ok":
-        from grav_design.viz.scene import load_analysis
-
-        summary = load_analysis(out / "knife-analysis")["summary"]
+        summary = viz.scene.load_analysis(out / "knife-analysis")["summary"]
         body = [
             "<h2>Analysis of the healthy knife</h2>",
             '<p class="sub">Motion boundaries, object boundaries and haptic patches (folder knife-analysis/; drawn '
@@ -536,16 +547,16 @@ def _write_report(
         ]
         if (out / "knife-analysis.png").is_file():
             body.append(image_html(out / "knife-analysis.png", "the knife's analysis layers", "knife-analysis.png"))
-        body.append(analysis_html(summary))
+        body.append(viz.htmlreport.analysis_html(summary))
         sections.append(Section(section_id("analysis", taken), "Analysis", "\n".join(body)))
     add_scene("fork", False)
     add_scene("pitcher", False)
-    text = build_page(
+    text = viz.htmlreport.build_page(
         "GraV demo: cooking assistant (knife, fork, pitcher; healthy and injured hand)",
         sections,
         subtitle="coordinates: object frame, mm; cost: total joint rotation from the grasp pose, degrees",
     )
-    write_page(run.path("report.html"), text)
+    viz.htmlreport.write_page(run.path("report.html"), text)
     return {
         "status": "ok",
         "file": "report.html",
@@ -595,11 +606,7 @@ def run_demo(
         (every step that failed, with its reason) and ``files`` (every file written, relative
         to ``out_dir``).
     """
-    from grav_design.io.atomic import atomic_write_text  # lazy: see the module docstring (Imports)
-
     t_start = time.perf_counter()
-    import math
-
     if not (isinstance(step_deg, (int, float)) and math.isfinite(step_deg) and 0 < step_deg <= 45):
         raise GravError(f"the demo's joint step must be more than 0 and at most 45 degrees (got {step_deg}).")
     out = Path(out_dir)
@@ -619,16 +626,12 @@ def run_demo(
     hands: dict[str, Any] = {}
 
     def obj_of(name: str):
-        from grav_design.objects import get_object
-
         key = SCENARIOS[name][0]
         if key not in objects:
             objects[key] = get_object(key)
         return objects[key]
 
     def default_hand():
-        from grav_design.hand import get_hand
-
         if HAND not in hands:
             hands[HAND] = get_hand(HAND)
         return hands[HAND]
@@ -651,18 +654,12 @@ def run_demo(
         run.finish_step()
 
     def template_grasp(name: str):
-        from grav_design.grasp import grasp_from_template
-
         _, template, frame, _ = SCENARIOS[name]
         return grasp_from_template(default_hand(), obj_of(name), template, frame=frame)
 
     def injured_grasp():
         # The workshop's injured model: the same hand model in the same pose, with half of the
         # index removed (amputation at the PIP). The PIP and DIP are locked at 0 (no range left).
-        from grav_design.grasp import Grasp
-        from grav_design.hand import amputate
-        from grav_design.hand.names import DOFS
-
         if "knife" not in grasps:
             raise GravError("the injured-hand scenario reuses the healthy knife grasp, which failed.")
         healthy = grasps["knife"]
@@ -690,8 +687,6 @@ def run_demo(
     run.step("compiling kernels")
     t0, c0 = time.perf_counter(), time.process_time()
     try:
-        from grav_design.simulate import simulate
-
         simulate(template_grasp("knife"), step_deg=45.0, backend=backend)
     except Exception:  # noqa: BLE001 - the knife scenario itself reports any problem
         pass
@@ -710,8 +705,6 @@ def run_demo(
     t0 = time.perf_counter()
     if "knife" in gravs:
         try:
-            from grav_design.analysis.analyze import analyze
-
             an = analyze(gravs["knife"], obj_of("knife"), free_hand=True)
             summary = an.write(out / "knife-analysis", formats=("ply", "glb"), frame="object")
             analyses["knife"] = an
@@ -739,10 +732,6 @@ def run_demo(
     t0 = time.perf_counter()
     if "knife" in gravs and "knife-injured" in gravs:
         try:
-            from grav_design.analysis import compute_reach
-            from grav_design.analysis.compare import compare, volume_chart
-            from grav_design.analysis.haptics import haptic_surfaces
-
             pair = [gravs["knife"], gravs["knife-injured"]]
             reaches, areas = [], []
             for key, g in zip(("knife", "knife-injured"), pair):
@@ -794,8 +783,7 @@ def run_demo(
         t0 = time.perf_counter()
         fname = f"{name}-layout.json"
         try:
-            from grav_design.layout.optimize import optimize_layout
-
+            _, optimize_layout = _layout_optimizer()
             lay = optimize_layout(gravs[name], DEMO_WIDGETS, mesh=obj_of(name).mesh, **lay_settings)
             lay.save(run.path(fname))
             layouts[name] = lay.to_dict()
@@ -839,12 +827,10 @@ def run_demo(
             continue
         t0 = time.perf_counter()
         try:
-            from grav_design.viz import render
-            from grav_design.viz.png import render_info
-
+            viz = _viz()
             with_layout = what == "layout" and name in layouts
             rng, note = _scale_for(name, gravs)
-            render(
+            viz.png.render(
                 gravs[name],
                 obj=obj_of(name),
                 hand=False if what == "analysis" else grasps[name],
@@ -857,7 +843,7 @@ def run_demo(
                 cost_range_deg=rng,
                 scale_note=note,
             )
-            shown = render_info(out / fname)
+            shown = viz.png.render_info(out / fname)
             renders.append(
                 {
                     "file": fname,

@@ -215,8 +215,6 @@ def test_leaf_modules_import_only_leaves(leaf, allowed):
 #: Parts whose function-body project imports need no ``# lazy:`` comment each, with the reason.
 LAZY_EXEMPT = {
     "cli": "every command imports the library inside its body (cli/__init__.py and each module's docstring)",
-    "demo.py": "its module docstring (Imports) says why its layers import lazily",
-    "cache.py": "not swept yet (issue 13)",
 }
 
 

@@ -20,6 +20,8 @@ from typing import Any, Callable, Mapping
 
 from grav_design.batch.spec import Job
 from grav_design.errors import GravError
+from grav_design.grasp import grasp_from_template, load_grasp
+from grav_design.grasp.ycb_affordance import MeshMissing, get_record, read_records, ycb_affordance_grasp
 from grav_design.hand.model import Hand
 from grav_design.io.export import export_grav
 from grav_design.io.userfile import parse_json
@@ -89,13 +91,6 @@ def ycb_affordance_job_grasp(job: Job) -> tuple[Any, dict[str, Any]]:
 
     Raises :class:`JobSkipped` with the importer's sentence when the record's scan is absent.
     """
-    from grav_design.grasp.ycb_affordance import (  # lazy: the grasp package adds ~10 % to this package's import (measured)
-        MeshMissing,
-        get_record,
-        read_records,
-        ycb_affordance_grasp,
-    )
-
     try:
         rec = next(
             (r for r in read_records(job.grasp.data) if r.index == job.grasp.record and r.file == job.grasp.source),
@@ -109,11 +104,6 @@ def ycb_affordance_job_grasp(job: Job) -> tuple[Any, dict[str, Any]]:
 
 def build_grasp(job: Job):
     """The :class:`~grav_design.grasp.Grasp` of a job (template, grasp file or YCB-Affordance record)."""
-    from grav_design.grasp import (  # lazy: the grasp package adds ~10 % to this package's import (measured)
-        grasp_from_template,
-        load_grasp,
-    )
-
     if job.grasp.kind == "ycb_affordance":
         return ycb_affordance_job_grasp(job)[0]
     hand = _hand(job.hand.spec_json)

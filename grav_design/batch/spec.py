@@ -48,8 +48,11 @@ from pathlib import Path
 from typing import Any, Mapping
 
 import grav_design
+import grav_design.grasp as grasp_pkg
 from grav_design import __version__
 from grav_design.errors import GravError, clip, quote
+from grav_design.grasp import TEMPLATES
+from grav_design.grasp.ycb_affordance import IMPORT_VERSION, AffordanceRecord, get_record, mesh_path, rest_path
 from grav_design.hand import PRESETS, amputate, get_hand, limit_rom, scale, stiffen, with_rom_percentile, with_side
 from grav_design.hand.names import ELEMENTS, FINGERS
 from grav_design.io.atomic import content_hash
@@ -460,8 +463,6 @@ def _unique_labels(items: list[Any]) -> list[Any]:
 
 
 def _templates() -> dict[str, Any]:
-    from grav_design.grasp import TEMPLATES  # lazy: the grasp package adds ~10 % to this package's import (measured)
-
     return dict(TEMPLATES)
 
 
@@ -469,8 +470,6 @@ def _template_name(entry: str, templates: Mapping[str, Any]) -> str | None:
     """The template an entry names (its own name or an accepted alias such as 'power'), or None."""
     if entry in templates:
         return entry
-    import grav_design.grasp as grasp_pkg  # lazy: the grasp package adds ~10 % to this package's import (measured)
-
     aliases = getattr(grasp_pkg, "TEMPLATE_ALIASES", {})
     name = aliases.get(entry.strip().lower())
     return name if name in templates else None
@@ -633,14 +632,6 @@ def ycb_affordance_grasp_input(ref: Any, data_dir: str | os.PathLike) -> tuple[G
     and the import version; the object hash is the scan's file hash (``absent`` when there is
     no scan: such a job is recorded as skipped, and recomputed once the scan appears).
     """
-    from grav_design.grasp.ycb_affordance import (  # lazy: the grasp package adds ~10 % to this package's import (measured)
-        IMPORT_VERSION,
-        AffordanceRecord,
-        get_record,
-        mesh_path,
-        rest_path,
-    )
-
     if isinstance(ref, bool) or not isinstance(ref, (str, int, AffordanceRecord)):
         raise GravError(f"a ycb_affordance grasp names a record by its file value or line number, got {quote(ref)}.")
     data = Path(os.path.expanduser(str(data_dir))).resolve()

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from grav_design.grasp.contact import collider_for
 from grav_design.hand.names import FINGERS
 from grav_design.objects.meshlock import MESH_QUERY_LOCK
 
@@ -159,10 +160,6 @@ def grasp_contacts(grasp, tolerance_mm: float = DEFAULT_CONTACT_TOLERANCE_MM) ->
     tolerance_mm : float
         Gap under which a capsule or the palm touches, mm.
     """
-    from grav_design.grasp.contact import (
-        collider_for,  # lazy: the grasp package doubles this package's import (measured)
-    )
-
     obj = grasp.object
     hand = grasp.hand
     pose = np.asarray(grasp.wrist_pose, dtype=float)

@@ -7,6 +7,7 @@ import html
 from typing import Any
 
 from grav_design.errors import GravError
+from grav_design.grasp.core import Grasp
 from grav_design.stability.core import stability
 
 #: Parameters recorded by ``simulate --fingers releasable`` that a later analysis reuses.
@@ -26,8 +27,6 @@ def grav_stability(grav, obj) -> tuple[dict[str, Any] | None, str | None]:
     gd = grav.metadata.get("grasp")
     if not isinstance(gd, dict) or "wrist_pose" not in gd:
         return None, "the GraV's metadata holds no grasp to check."
-    from grav_design.grasp.core import Grasp  # lazy: the grasp package doubles this package's import (measured)
-
     rec = grav.metadata.get("stability") or {}
     kwargs = {k: rec[k] for k in _REUSED if k in rec}
     try:
