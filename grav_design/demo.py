@@ -382,22 +382,31 @@ def _row(name: str, status: str, seconds: float, **extra: Any) -> dict[str, Any]
 REPORT_POINTS = 30_000
 
 
-def _write_report(
-    run: _Run, rows, gravs, grasps, layouts, obj_of, analysis_info, comparison, renders
-) -> dict[str, Any]:
-    """``report.html``: every GraV of the demo (healthy and injured knife, fork, pitcher) as a
-    3-D scene, the comparison, both layouts and the analysis, with navigation between them."""
-    viz = _viz()
-    Section, section_id, table_html, image_html = (
-        viz.htmlreport.Section,
-        viz.htmlreport.section_id,
-        viz.htmlreport.table_html,
-        viz.htmlreport.image_html,
-    )
+#: Titles of the report's 3-D scenes.
+_SCENE_TITLES = {
+    "knife": "Knife, healthy hand",
+    "knife-injured": "Knife, injured index",
+    "fork": "Fork",
+    "pitcher": "Pitcher",
+}
 
-    out = run.out
-    taken: set[str] = set()
-    sections: list = []
+
+class _Page:
+    """The report page being built: its sections and the section ids already taken."""
+
+    def __init__(self, viz: SimpleNamespace):
+        self.viz = viz
+        self.taken: set[str] = set()
+        self.sections: list = []
+
+    def add(self, key: str, title: str, body: list[str]) -> None:
+        hr = self.viz.htmlreport
+        self.sections.append(hr.Section(hr.section_id(key, self.taken), title, "\n".join(body)))
+
+
+def _overview_section(page: _Page, rows, renders) -> None:
+    """The report's first section: one row per scenario and one per picture with its colour scale."""
+    table_html = page.viz.htmlreport.table_html
     ov_rows = [
         {
             "scenario": r["name"],
@@ -425,60 +434,49 @@ def _write_report(
         for x in renders
         if x.get("status") == "ok"
     ]
-    sections.append(
-        Section(
-            section_id("overview", taken),
-            "Overview",
-            "\n".join(
-                [
-                    "<h2>Overview</h2>",
-                    '<p class="sub">The GraV paper\'s design workshop: a cooking assistant with four widgets (next, back, '
-                    "recipe, video) for a hand that holds the tool. Each scene below can be rotated; the links at the top jump "
-                    "between them. Pictures that are compared (healthy and injured knife) share one colour scale.</p>",
-                    table_html(ov_rows, "scenarios"),
-                    table_html(scales, "pictures written (PNG) and their colour scales"),
-                ]
-            ),
-        )
+    page.add(
+        "overview",
+        "Overview",
+        [
+            "<h2>Overview</h2>",
+            '<p class="sub">The GraV paper\'s design workshop: a cooking assistant with four widgets (next, back, '
+            "recipe, video) for a hand that holds the tool. Each scene below can be rotated; the links at the top jump "
+            "between them. Pictures that are compared (healthy and injured knife) share one colour scale.</p>",
+            table_html(ov_rows, "scenarios"),
+            table_html(scales, "pictures written (PNG) and their colour scales"),
+        ],
     )
-    scene_titles = {
-        "knife": "Knife, healthy hand",
-        "knife-injured": "Knife, injured index",
-        "fork": "Fork",
-        "pitcher": "Pitcher",
-    }
 
-    def add_scene(name: str, with_analysis: bool) -> None:
-        if name not in gravs:
-            return
-        rng, note = _scale_for(name, gravs)
-        an = (out / "knife-analysis") if with_analysis else None
-        scene = viz.scene.build_scene(
-            gravs[name],
-            obj=obj_of(name),
-            hand=grasps[name],
-            layout=layouts.get(name),
-            analysis=an,
-            hand_sectors=8,
-            hand_voxel_mm=viz.handmesh.REPORT_VOXEL_MM,
-        )
-        eye = None
-        png = next(
-            (
-                x["file"]
-                for x in renders
-                if x.get("scenario") == name and x.get("status") == "ok" and not x.get("analysis")
-            ),
-            None,
-        )
-        if png:  # open the 3-D scene from the side the picture shows (no widget hidden there)
-            cam = viz.png.png_json(out / png, "grav_design.camera")
-            if cam.get("eye_mm") and cam.get("target_mm"):
-                eye = [a - b for a, b in zip(cam["eye_mm"], cam["target_mm"])]
-        sec = viz.htmlreport.scene_section(
+
+def _scene_of(page: _Page, out: Path, name: str, demo: "_Demo", renders, with_analysis: bool) -> None:
+    """A scenario's 3-D scene, opened from the side its PNG shows (no widget hidden there)."""
+    viz = page.viz
+    if name not in demo.gravs:
+        return
+    rng, note = _scale_for(name, demo.gravs)
+    scene = viz.scene.build_scene(
+        demo.gravs[name],
+        obj=demo.obj_of(name),
+        hand=demo.grasps[name],
+        layout=demo.layouts.get(name),
+        analysis=(out / "knife-analysis") if with_analysis else None,
+        hand_sectors=8,
+        hand_voxel_mm=viz.handmesh.REPORT_VOXEL_MM,
+    )
+    eye = None
+    png = next(
+        (x["file"] for x in renders if x.get("scenario") == name and x.get("status") == "ok" and not x.get("analysis")),
+        None,
+    )
+    if png:
+        cam = viz.png.png_json(out / png, "grav_design.camera")
+        if cam.get("eye_mm") and cam.get("target_mm"):
+            eye = [a - b for a, b in zip(cam["eye_mm"], cam["target_mm"])]
+    page.sections.append(
+        viz.htmlreport.scene_section(
             scene,
-            section_id(name, taken),
-            title=scene_titles[name],
+            viz.htmlreport.section_id(name, page.taken),
+            title=_SCENE_TITLES[name],
             max_points=REPORT_POINTS,
             cost_range_deg=rng,
             scale_note=note,
@@ -486,83 +484,425 @@ def _write_report(
             analysis_tables=False,
             eye_direction=eye,
         )
-        sections.append(sec)
+    )
 
-    add_scene("knife", analysis_info.get("status") == "ok")
-    add_scene("knife-injured", False)
-    if comparison.get("status") == "ok":
-        doc = json.loads((out / comparison["json"]).read_text(encoding="utf-8"))  # written by this run
-        body = ["<h2>Healthy vs injured index</h2>"]
-        for c in doc["comparisons"]:
-            body.append(
-                f'<p class="sub">{html.escape(c["a"])} vs {html.escape(c["b"])}; differs in: '
-                f"{html.escape(', '.join(c['axes']) or 'none')}</p>"
-            )
-            body += [f'<p class="note">{html.escape(n)}</p>' for n in c["notes"]]
-            body.append(
-                table_html(
-                    [{k: v for k, v in r.items()} for r in c["fingers"] + [c["hand"]]],
-                    "per finger (cm³: GraV volumes, as in the table above; a = healthy, b = injured)",
-                )
-            )
+
+def _comparison_section(page: _Page, out: Path, comparison: dict[str, Any]) -> None:
+    """Healthy vs injured index: the comparison JSON this run wrote, as tables, and its bar chart."""
+    hr = page.viz.htmlreport
+    doc = json.loads((out / comparison["json"]).read_text(encoding="utf-8"))  # written by this run
+    body = ["<h2>Healthy vs injured index</h2>"]
+    for c in doc["comparisons"]:
         body.append(
-            image_html(
-                out / comparison["png"],
-                "reach per free finger, healthy vs injured",
-                "reach per free finger, healthy vs injured (knife-compare.png)",
+            f'<p class="sub">{html.escape(c["a"])} vs {html.escape(c["b"])}; differs in: '
+            f"{html.escape(', '.join(c['axes']) or 'none')}</p>"
+        )
+        body += [f'<p class="note">{html.escape(n)}</p>' for n in c["notes"]]
+        body.append(
+            hr.table_html(
+                [{k: v for k, v in r.items()} for r in c["fingers"] + [c["hand"]]],
+                "per finger (cm³: GraV volumes, as in the table above; a = healthy, b = injured)",
             )
         )
-        sections.append(Section(section_id("comparison", taken), "Comparison", "\n".join(body)))
-    if layouts:
-        names = [w["name"] for lay in layouts.values() for w in lay["widgets"]]
-        order = list(dict.fromkeys(names))
-        lrows = []
-        for wname in order:
-            row: dict[str, Any] = {"widget": wname}
-            for key, label in (("knife", "healthy"), ("knife-injured", "injured")):
-                w = next((x for x in (layouts.get(key) or {}).get("widgets", []) if x["name"] == wname), None)
-                row[f"{label}: finger"] = w["finger"] if w else "not placed"
-                row[f"{label}: cost (deg)"] = w.get("cost_deg") if w else None
-                row[f"{label}: position (mm)"] = w.get("position_mm") if w else None
-            lrows.append(row)
-        body = [
-            "<h2>Layouts of the four widgets</h2>",
-            '<p class="sub">Placed by the layout optimiser in each hand\'s GraV (object frame, mm); the 3-D scenes '
-            "above show them. Files: knife-layout.json, knife-injured-layout.json.</p>",
-            table_html(lrows, "widgets, healthy and injured hand"),
-        ]
-        for key in ("knife", "knife-injured"):
-            lay = layouts.get(key)
-            if lay:
-                body.append(
-                    table_html([{k: v for k, v in lay.items() if not isinstance(v, (dict, list))}], f"{key} layout")
-                )
-        sections.append(Section(section_id("layouts", taken), "Layouts", "\n".join(body)))
+    body.append(
+        hr.image_html(
+            out / comparison["png"],
+            "reach per free finger, healthy vs injured",
+            "reach per free finger, healthy vs injured (knife-compare.png)",
+        )
+    )
+    page.add("comparison", "Comparison", body)
+
+
+def _layouts_section(page: _Page, layouts: dict[str, dict[str, Any]]) -> None:
+    """Where each widget went for the healthy and the injured hand, and each layout's own row."""
+    table_html = page.viz.htmlreport.table_html
+    names = [w["name"] for lay in layouts.values() for w in lay["widgets"]]
+    lrows = []
+    for wname in dict.fromkeys(names):
+        row: dict[str, Any] = {"widget": wname}
+        for key, label in (("knife", "healthy"), ("knife-injured", "injured")):
+            w = next((x for x in (layouts.get(key) or {}).get("widgets", []) if x["name"] == wname), None)
+            row[f"{label}: finger"] = w["finger"] if w else "not placed"
+            row[f"{label}: cost (deg)"] = w.get("cost_deg") if w else None
+            row[f"{label}: position (mm)"] = w.get("position_mm") if w else None
+        lrows.append(row)
+    body = [
+        "<h2>Layouts of the four widgets</h2>",
+        '<p class="sub">Placed by the layout optimiser in each hand\'s GraV (object frame, mm); the 3-D scenes '
+        "above show them. Files: knife-layout.json, knife-injured-layout.json.</p>",
+        table_html(lrows, "widgets, healthy and injured hand"),
+    ]
+    for key in ("knife", "knife-injured"):
+        lay = layouts.get(key)
+        if lay:
+            body.append(
+                table_html([{k: v for k, v in lay.items() if not isinstance(v, (dict, list))}], f"{key} layout")
+            )
+    page.add("layouts", "Layouts", body)
+
+
+def _analysis_section(page: _Page, out: Path) -> None:
+    """The healthy knife's analysis folder: its picture and its summary tables."""
+    hr = page.viz.htmlreport
+    summary = page.viz.scene.load_analysis(out / "knife-analysis")["summary"]
+    body = [
+        "<h2>Analysis of the healthy knife</h2>",
+        '<p class="sub">Motion boundaries, object boundaries and haptic patches (folder knife-analysis/; drawn '
+        "in the healthy knife's 3-D scene).</p>",
+    ]
+    if (out / "knife-analysis.png").is_file():
+        body.append(hr.image_html(out / "knife-analysis.png", "the knife's analysis layers", "knife-analysis.png"))
+    body.append(hr.analysis_html(summary))
+    page.add("analysis", "Analysis", body)
+
+
+def _write_report(demo: "_Demo", analysis_info, comparison, renders) -> dict[str, Any]:
+    """``report.html``: every GraV of the demo (healthy and injured knife, fork, pitcher) as a
+    3-D scene, the comparison, both layouts and the analysis, with navigation between them."""
+    viz = _viz()
+    out = demo.run.out
+    page = _Page(viz)
+    _overview_section(page, demo.rows, renders)
+    _scene_of(page, out, "knife", demo, renders, analysis_info.get("status") == "ok")
+    _scene_of(page, out, "knife-injured", demo, renders, False)
+    if comparison.get("status") == "ok":
+        _comparison_section(page, out, comparison)
+    if demo.layouts:
+        _layouts_section(page, demo.layouts)
     if analysis_info.get("status") == "ok":
-        summary = viz.scene.load_analysis(out / "knife-analysis")["summary"]
-        body = [
-            "<h2>Analysis of the healthy knife</h2>",
-            '<p class="sub">Motion boundaries, object boundaries and haptic patches (folder knife-analysis/; drawn '
-            "in the healthy knife's 3-D scene).</p>",
-        ]
-        if (out / "knife-analysis.png").is_file():
-            body.append(image_html(out / "knife-analysis.png", "the knife's analysis layers", "knife-analysis.png"))
-        body.append(viz.htmlreport.analysis_html(summary))
-        sections.append(Section(section_id("analysis", taken), "Analysis", "\n".join(body)))
-    add_scene("fork", False)
-    add_scene("pitcher", False)
+        _analysis_section(page, out)
+    _scene_of(page, out, "fork", demo, renders, False)
+    _scene_of(page, out, "pitcher", demo, renders, False)
     text = viz.htmlreport.build_page(
         "GraV demo: cooking assistant (knife, fork, pitcher; healthy and injured hand)",
-        sections,
+        page.sections,
         subtitle="coordinates: object frame, mm; cost: total joint rotation from the grasp pose, degrees",
     )
-    viz.htmlreport.write_page(run.path("report.html"), text)
+    viz.htmlreport.write_page(demo.run.path("report.html"), text)
     return {
         "status": "ok",
         "file": "report.html",
         "reason": None,
-        "sections": [{"id": sec.id, "title": sec.title} for sec in sections],
+        "sections": [{"id": sec.id, "title": sec.title} for sec in page.sections],
     }
+
+
+class _Demo:
+    """The state of one run shared by its steps: the scenarios' rows, GraVs, grasps and layouts.
+
+    Hands and objects are made on first use, inside the scenarios' error handling, so that
+    even a broken lower layer ends in a summary with its reason rather than a traceback.
+    """
+
+    def __init__(self, run: _Run, step_deg: float, backend: str):
+        self.run = run
+        self.step_deg = step_deg
+        self.backend = backend
+        self.rows: dict[str, dict[str, Any]] = {}
+        self.gravs: dict[str, Any] = {}
+        self.grasps: dict[str, Any] = {}
+        self.layouts: dict[str, dict[str, Any]] = {}
+        self.analyses: dict[str, Any] = {}
+        self._objects: dict[str, Any] = {}
+        self._hands: dict[str, Any] = {}
+
+    def obj_of(self, name: str):
+        key = SCENARIOS[name][0]
+        if key not in self._objects:
+            self._objects[key] = get_object(key)
+        return self._objects[key]
+
+    def default_hand(self):
+        if HAND not in self._hands:
+            self._hands[HAND] = get_hand(HAND)
+        return self._hands[HAND]
+
+    def template_grasp(self, name: str):
+        _, template, frame, _ = SCENARIOS[name]
+        return grasp_from_template(self.default_hand(), self.obj_of(name), template, frame=frame)
+
+    def injured_grasp(self):
+        """The workshop's injured model: the same hand model in the same pose, with half of the
+        index removed (amputation at the PIP). The PIP and DIP are locked at 0 (no range left)."""
+        if "knife" not in self.grasps:
+            raise GravError("the injured-hand scenario reuses the healthy knife grasp, which failed.")
+        healthy = self.grasps["knife"]
+        injured = amputate(self.default_hand(), *INJURY)
+        angles = healthy.angles.copy()
+        for k, dof in enumerate(DOFS):
+            if not (injured.rom_min[k] <= angles[k] <= injured.rom_max[k]) and dof.startswith(INJURY[0] + "_"):
+                angles[k] = 0.0
+        return Grasp(
+            injured,
+            healthy.object,
+            healthy.wrist_pose,
+            angles,
+            healthy.roles,
+            healthy.template,
+            placement=healthy.placement,
+            notes=[f"the healthy knife grasp with the {INJURY[0]} amputated at the {INJURY[1]}"],
+        )
+
+    def scenario(self, name: str, make_grasp) -> None:
+        """One scenario as its own step: the grasp, its GraV and files, and its summary row."""
+        run = self.run
+        run.step(name)
+        t0 = time.perf_counter()
+        try:
+            grasp = make_grasp()
+            res = _simulate_scenario(run, name, grasp, self.step_deg, self.backend)
+        except Exception as exc:  # noqa: BLE001 - recorded, the demo goes on
+            run.forget(*_scenario_files(name), f"{name}.png", f"{name}-layout.json")
+            self.rows[name] = _row(name, "failed", time.perf_counter() - t0, reason=run.problem(name, exc))
+        else:
+            self.gravs[name] = res.pop("grav")
+            self.grasps[name] = grasp
+            self.rows[name] = _row(name, "ok", time.perf_counter() - t0, template=grasp.template, **res)
+            if name == "knife-injured" and self.rows.get("knife", {}).get("status") == "ok":
+                self.rows[name]["volume_change_pct"] = volume_changes(self.rows["knife"], self.rows[name])
+        run.finish_step()
+
+
+def _compile_kernels(demo: _Demo) -> tuple[float, float]:
+    """(wall, CPU) seconds of loading the compiled simulation kernels.
+
+    The ahead-of-time module (solvers/kernels.py, built by the setup script) or, without it,
+    numba, which compiles them on the very first run and caches them on disk (cache=True);
+    later runs load them. A coarse knife simulation does it here, as its own step, so that the
+    first run says where its time goes (summary "compile_seconds"; well under a second once cached).
+    """
+    demo.run.step("compiling kernels")
+    t0, c0 = time.perf_counter(), time.process_time()
+    try:
+        simulate(demo.template_grasp("knife"), step_deg=45.0, backend=demo.backend)
+    except Exception:  # noqa: BLE001 - the knife scenario itself reports any problem
+        pass
+    seconds = round(time.perf_counter() - t0, 2), round(time.process_time() - c0, 2)
+    demo.run.finish_step()
+    return seconds
+
+
+def _knife_analysis(demo: _Demo) -> dict[str, Any]:
+    """The healthy knife's analysis folder (boundaries, haptic patches, metrics); its summary entry."""
+    run = demo.run
+    run.step("knife analysis")
+    info: dict[str, Any] = {"status": "skipped", "reason": None, "dir": None, "files": []}
+    t0 = time.perf_counter()
+    if "knife" in demo.gravs:
+        try:
+            an = analyze(demo.gravs["knife"], demo.obj_of("knife"), free_hand=True)
+            summary = an.write(run.out / "knife-analysis", formats=("ply", "glb"), frame="object")
+            demo.analyses["knife"] = an
+            files = [f"knife-analysis/{f}" for f in summary["files"]]
+            run.files.extend(files)
+            metrics = summary.get("metrics") or {}
+            info = {
+                "status": "ok",
+                "reason": None,
+                "dir": "knife-analysis",
+                "files": files,
+                "haptic_area_mm2": round(float(an.haptics.area_mm2()), 1) if an.haptics else 0.0,
+                "metrics_keys": sorted(metrics),
+            }
+        except Exception as exc:  # noqa: BLE001
+            info = {"status": "failed", "reason": run.problem("knife analysis", exc), "dir": None, "files": []}
+    else:
+        info["reason"] = "the knife scenario failed, so there is nothing to analyse."
+    info["seconds"] = round(time.perf_counter() - t0, 2)
+    run.finish_step()
+    return info
+
+
+def _compare_knives(demo: _Demo) -> dict[str, Any]:
+    """The healthy vs injured comparison (``knife-compare.json`` and its bar chart)."""
+    pair = [demo.gravs["knife"], demo.gravs["knife-injured"]]
+    reaches, areas = [], []
+    for key, g in zip(("knife", "knife-injured"), pair):
+        prior = demo.analyses.get(key)
+        reaches.append(prior.reach if prior is not None else compute_reach(g))
+        hs = prior.haptics if prior is not None and prior.haptics is not None else haptic_surfaces(g, demo.obj_of(key))
+        areas.append({f: hs.area_mm2(f) for f in g.fingers} | {"hand": hs.area_mm2()})
+    result = compare(
+        pair,
+        names=["healthy hand", f"{INJURY[0]} amputated at the {INJURY[1]}"],
+        reaches=reaches,
+        haptic_areas=areas,
+    )
+    atomic_write_text(demo.run.path("knife-compare.json"), json.dumps(result, indent=2, default=_plain) + "\n")
+    volume_chart(
+        result,
+        demo.run.path("knife-compare.png"),
+        title="Knife, power grip: reach per free finger, healthy vs injured index",
+    )
+    hand_row = result["comparisons"][0]["hand"]
+    return {
+        "status": "ok",
+        "reason": None,
+        "json": "knife-compare.json",
+        "png": "knife-compare.png",
+        "reach_volume_healthy_cm3": hand_row.get("volume_a_cm3"),
+        "reach_volume_injured_cm3": hand_row.get("volume_b_cm3"),
+        "jaccard": hand_row.get("jaccard"),
+    }
+
+
+def _comparison_step(demo: _Demo) -> dict[str, Any]:
+    """Step 4: the comparison when both knife scenarios worked; its summary entry."""
+    run = demo.run
+    run.step("comparison")
+    comparison: dict[str, Any] = {"status": "skipped", "reason": None}
+    t0 = time.perf_counter()
+    if "knife" in demo.gravs and "knife-injured" in demo.gravs:
+        try:
+            comparison = _compare_knives(demo)
+        except Exception as exc:  # noqa: BLE001
+            run.forget("knife-compare.json", "knife-compare.png")
+            comparison = {"status": "failed", "reason": run.problem("comparison", exc)}
+    else:
+        run.forget("knife-compare.json", "knife-compare.png")
+        comparison["reason"] = "the comparison needs both knife scenarios, and at least one failed."
+    comparison["seconds"] = round(time.perf_counter() - t0, 2)
+    run.finish_step()
+    return comparison
+
+
+def _layout_step(demo: _Demo, lay_settings: dict[str, Any]) -> None:
+    """Step 5: the four widgets laid out for the healthy and the injured knife (rows updated)."""
+    run, rows = demo.run, demo.rows
+    run.step("layouts")
+    atomic_write_text(run.path("widgets.json"), json.dumps(DEMO_WIDGETS, indent=2) + "\n")
+    for name in ("knife", "knife-injured"):
+        if name not in demo.gravs:
+            continue
+        t0 = time.perf_counter()
+        fname = f"{name}-layout.json"
+        try:
+            _, optimize_layout = _layout_optimizer()
+            lay = optimize_layout(demo.gravs[name], DEMO_WIDGETS, mesh=demo.obj_of(name).mesh, **lay_settings)
+            lay.save(run.path(fname))
+            demo.layouts[name] = lay.to_dict()
+            rows[name]["widgets_placed"] = len(lay.widgets)
+            rows[name]["layout"] = fname
+            rows[name]["layout_optimal"] = bool(lay.optimal)
+        except Exception as exc:  # noqa: BLE001
+            run.forget(fname)
+            rows[name]["widgets_placed"] = 0
+            rows[name]["layout_reason"] = run.problem(f"{name} layout", exc)
+        rows[name]["seconds"] = round(rows[name]["seconds"] + time.perf_counter() - t0, 2)
+    run.finish_step()
+
+
+def _render_one(demo: _Demo, fname: str, name: str, view: str, what: str | None, title: str | None) -> dict[str, Any]:
+    """One PNG of a scenario (with its layout or the knife's analysis); its entry in ``renders``."""
+    viz = _viz()
+    out = demo.run.out
+    with_layout = what == "layout" and name in demo.layouts
+    rng, note = _scale_for(name, demo.gravs)
+    viz.png.render(
+        demo.gravs[name],
+        obj=demo.obj_of(name),
+        hand=False if what == "analysis" else demo.grasps[name],
+        layout=demo.layouts[name] if with_layout else None,
+        analysis=(out / "knife-analysis") if what == "analysis" else None,
+        view=view,
+        size=(1000, 750),
+        out=demo.run.path(fname),
+        title=title or SCENARIOS[name][3],
+        cost_range_deg=rng,
+        scale_note=note,
+    )
+    shown = viz.png.render_info(out / fname)
+    return {
+        "file": fname,
+        "scenario": name,
+        "status": "ok",
+        "reason": None,
+        "layout": with_layout,
+        "analysis": what == "analysis",
+        "cost_range_deg": shown.get("cost_range_deg"),
+        "scale": note,
+        "view": shown.get("view"),
+        "widgets_visible": shown.get("widgets_visible"),
+        "widgets_total": shown.get("widgets_total"),
+    }
+
+
+def _render_step(demo: _Demo, analysis_info: dict[str, Any]) -> list[dict[str, Any]]:
+    """Step 8: the PNGs of :data:`_RENDERS` (skipped for a failed scenario or analysis)."""
+    run = demo.run
+    run.step("renders")
+    renders: list[dict[str, Any]] = []
+    for fname, name, view, what, title in _RENDERS:
+        if name not in demo.gravs:
+            renders.append(
+                {"file": None, "scenario": name, "status": "skipped", "reason": f"the {name} scenario failed."}
+            )
+            continue
+        if what == "analysis" and analysis_info["status"] != "ok":
+            run.forget(fname)
+            renders.append(
+                {"file": None, "scenario": name, "status": "skipped", "reason": "the knife analysis failed."}
+            )
+            continue
+        t0 = time.perf_counter()
+        try:
+            renders.append(_render_one(demo, fname, name, view, what, title))
+            demo.rows[name]["files"].append(fname)
+        except Exception as exc:  # noqa: BLE001
+            run.forget(fname)
+            renders.append(
+                {"file": None, "scenario": name, "status": "failed", "reason": run.problem(f"render {fname}", exc)}
+            )
+        demo.rows[name]["seconds"] = round(demo.rows[name]["seconds"] + time.perf_counter() - t0, 2)
+    run.finish_step()
+    return renders
+
+
+def _report_step(demo: _Demo, analysis_info, comparison, renders) -> dict[str, Any]:
+    """Step 9: one interactive report of the whole scenario; its summary entry."""
+    run = demo.run
+    run.step("report")
+    report_info: dict[str, Any] = {"status": "skipped", "file": None, "reason": None}
+    if "knife" in demo.gravs:
+        try:
+            report_info = _write_report(demo, analysis_info, comparison, renders)
+        except Exception as exc:  # noqa: BLE001
+            run.forget("report.html")
+            report_info = {"status": "failed", "file": None, "reason": run.problem("report", exc)}
+    else:
+        run.forget("report.html")
+        report_info["reason"] = "the knife scenario failed."
+    run.finish_step()
+    return report_info
+
+
+def _settings(step_deg: float, backend: str, lay_settings: dict[str, Any]) -> dict[str, Any]:
+    """The ``settings`` entry of the summary."""
+    return {
+        "hand": HAND,
+        "injury": {
+            "finger": INJURY[0],
+            "at_joint": INJURY[1],
+            "description": f"{INJURY[0]} amputated at the {INJURY[1]}: half of the finger removed",
+        },
+        "step_deg": step_deg,
+        "backend": backend,
+        "export_frame": "unity",
+        "layout": lay_settings,
+        "widgets": "widgets.json",
+    }
+
+
+def _output_folder(out_dir: str | Path, step_deg: float) -> Path:
+    """The checked output folder (created); a bad step or a file in the way is a sentence."""
+    if not (isinstance(step_deg, (int, float)) and math.isfinite(step_deg) and 0 < step_deg <= 45):
+        raise GravError(f"the demo's joint step must be more than 0 and at most 45 degrees (got {step_deg}).")
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise GravError(f"the demo output {out} exists and is not a folder.")
+    out.mkdir(parents=True, exist_ok=True)
+    return out
 
 
 def run_demo(
@@ -607,285 +947,36 @@ def run_demo(
         to ``out_dir``).
     """
     t_start = time.perf_counter()
-    if not (isinstance(step_deg, (int, float)) and math.isfinite(step_deg) and 0 < step_deg <= 45):
-        raise GravError(f"the demo's joint step must be more than 0 and at most 45 degrees (got {step_deg}).")
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise GravError(f"the demo output {out} exists and is not a folder.")
-    out.mkdir(parents=True, exist_ok=True)
+    out = _output_folder(out_dir, step_deg)
     lay_settings = dict(LAYOUT_SETTINGS if layout_settings is None else layout_settings)
     run = _Run(out, progress, log)
-    rows: dict[str, dict[str, Any]] = {}
-    gravs: dict[str, Any] = {}
-    grasps: dict[str, Any] = {}
-    layouts: dict[str, dict[str, Any]] = {}
+    demo = _Demo(run, step_deg, backend)
 
-    # Hands and objects are made on first use, inside the scenarios' error handling, so that
-    # even a broken lower layer ends in a summary with its reason rather than a traceback.
-    objects: dict[str, Any] = {}
-    hands: dict[str, Any] = {}
-
-    def obj_of(name: str):
-        key = SCENARIOS[name][0]
-        if key not in objects:
-            objects[key] = get_object(key)
-        return objects[key]
-
-    def default_hand():
-        if HAND not in hands:
-            hands[HAND] = get_hand(HAND)
-        return hands[HAND]
-
-    def scenario(name: str, make_grasp) -> None:
-        run.step(name)
-        t0 = time.perf_counter()
-        try:
-            grasp = make_grasp()
-            res = _simulate_scenario(run, name, grasp, step_deg, backend)
-        except Exception as exc:  # noqa: BLE001 - recorded, the demo goes on
-            run.forget(*_scenario_files(name), f"{name}.png", f"{name}-layout.json")
-            rows[name] = _row(name, "failed", time.perf_counter() - t0, reason=run.problem(name, exc))
-        else:
-            gravs[name] = res.pop("grav")
-            grasps[name] = grasp
-            rows[name] = _row(name, "ok", time.perf_counter() - t0, template=grasp.template, **res)
-            if name == "knife-injured" and rows.get("knife", {}).get("status") == "ok":
-                rows[name]["volume_change_pct"] = volume_changes(rows["knife"], rows[name])
-        run.finish_step()
-
-    def template_grasp(name: str):
-        _, template, frame, _ = SCENARIOS[name]
-        return grasp_from_template(default_hand(), obj_of(name), template, frame=frame)
-
-    def injured_grasp():
-        # The workshop's injured model: the same hand model in the same pose, with half of the
-        # index removed (amputation at the PIP). The PIP and DIP are locked at 0 (no range left).
-        if "knife" not in grasps:
-            raise GravError("the injured-hand scenario reuses the healthy knife grasp, which failed.")
-        healthy = grasps["knife"]
-        injured = amputate(default_hand(), *INJURY)
-        angles = healthy.angles.copy()
-        for k, dof in enumerate(DOFS):
-            if not (injured.rom_min[k] <= angles[k] <= injured.rom_max[k]) and dof.startswith(INJURY[0] + "_"):
-                angles[k] = 0.0
-        return Grasp(
-            injured,
-            healthy.object,
-            healthy.wrist_pose,
-            angles,
-            healthy.roles,
-            healthy.template,
-            placement=healthy.placement,
-            notes=[f"the healthy knife grasp with the {INJURY[0]} amputated at the {INJURY[1]}"],
-        )
-
-    # 0: the compiled simulation kernels: the ahead-of-time module (solvers/kernels.py, built by
-    # the setup script) or, without it, numba, which compiles them on the very first run and
-    # caches them on disk (cache=True); later runs load them. A coarse knife simulation does it here,
-    # as its own step, so that the first run says where its time goes (summary
-    # "compile_seconds"; well under a second once cached).
-    run.step("compiling kernels")
-    t0, c0 = time.perf_counter(), time.process_time()
-    try:
-        simulate(template_grasp("knife"), step_deg=45.0, backend=backend)
-    except Exception:  # noqa: BLE001 - the knife scenario itself reports any problem
-        pass
-    compile_seconds = round(time.perf_counter() - t0, 2)
-    compile_cpu_seconds = round(time.process_time() - c0, 2)
-    run.finish_step()
-
-    # 1-2: the knife, healthy and injured
-    scenario("knife", lambda: template_grasp("knife"))
-    scenario("knife-injured", injured_grasp)
-
-    # 3: the knife's analysis folder
-    run.step("knife analysis")
-    analysis_info: dict[str, Any] = {"status": "skipped", "reason": None, "dir": None, "files": []}
-    analyses: dict[str, Any] = {}
-    t0 = time.perf_counter()
-    if "knife" in gravs:
-        try:
-            an = analyze(gravs["knife"], obj_of("knife"), free_hand=True)
-            summary = an.write(out / "knife-analysis", formats=("ply", "glb"), frame="object")
-            analyses["knife"] = an
-            files = [f"knife-analysis/{f}" for f in summary["files"]]
-            run.files.extend(files)
-            metrics = summary.get("metrics") or {}
-            analysis_info = {
-                "status": "ok",
-                "reason": None,
-                "dir": "knife-analysis",
-                "files": files,
-                "haptic_area_mm2": round(float(an.haptics.area_mm2()), 1) if an.haptics else 0.0,
-                "metrics_keys": sorted(metrics),
-            }
-        except Exception as exc:  # noqa: BLE001
-            analysis_info = {"status": "failed", "reason": run.problem("knife analysis", exc), "dir": None, "files": []}
-    else:
-        analysis_info["reason"] = "the knife scenario failed, so there is nothing to analyse."
-    analysis_info["seconds"] = round(time.perf_counter() - t0, 2)
-    run.finish_step()
-
-    # 4: healthy vs injured comparison
-    run.step("comparison")
-    comparison: dict[str, Any] = {"status": "skipped", "reason": None}
-    t0 = time.perf_counter()
-    if "knife" in gravs and "knife-injured" in gravs:
-        try:
-            pair = [gravs["knife"], gravs["knife-injured"]]
-            reaches, areas = [], []
-            for key, g in zip(("knife", "knife-injured"), pair):
-                prior = analyses.get(key)
-                reaches.append(prior.reach if prior is not None else compute_reach(g))
-                hs = (
-                    prior.haptics
-                    if prior is not None and prior.haptics is not None
-                    else haptic_surfaces(g, obj_of(key))
-                )
-                areas.append({f: hs.area_mm2(f) for f in g.fingers} | {"hand": hs.area_mm2()})
-            result = compare(
-                pair,
-                names=["healthy hand", f"{INJURY[0]} amputated at the {INJURY[1]}"],
-                reaches=reaches,
-                haptic_areas=areas,
-            )
-            atomic_write_text(run.path("knife-compare.json"), json.dumps(result, indent=2, default=_plain) + "\n")
-            volume_chart(
-                result,
-                run.path("knife-compare.png"),
-                title="Knife, power grip: reach per free finger, healthy vs injured index",
-            )
-            hand_row = result["comparisons"][0]["hand"]
-            comparison = {
-                "status": "ok",
-                "reason": None,
-                "json": "knife-compare.json",
-                "png": "knife-compare.png",
-                "reach_volume_healthy_cm3": hand_row.get("volume_a_cm3"),
-                "reach_volume_injured_cm3": hand_row.get("volume_b_cm3"),
-                "jaccard": hand_row.get("jaccard"),
-            }
-        except Exception as exc:  # noqa: BLE001
-            run.forget("knife-compare.json", "knife-compare.png")
-            comparison = {"status": "failed", "reason": run.problem("comparison", exc)}
-    else:
-        run.forget("knife-compare.json", "knife-compare.png")
-        comparison["reason"] = "the comparison needs both knife scenarios, and at least one failed."
-    comparison["seconds"] = round(time.perf_counter() - t0, 2)
-    run.finish_step()
-
-    # 5: layouts of the four widgets, healthy and injured
-    run.step("layouts")
-    atomic_write_text(run.path("widgets.json"), json.dumps(DEMO_WIDGETS, indent=2) + "\n")
-    for name in ("knife", "knife-injured"):
-        if name not in gravs:
-            continue
-        t0 = time.perf_counter()
-        fname = f"{name}-layout.json"
-        try:
-            _, optimize_layout = _layout_optimizer()
-            lay = optimize_layout(gravs[name], DEMO_WIDGETS, mesh=obj_of(name).mesh, **lay_settings)
-            lay.save(run.path(fname))
-            layouts[name] = lay.to_dict()
-            rows[name]["widgets_placed"] = len(lay.widgets)
-            rows[name]["layout"] = fname
-            rows[name]["layout_optimal"] = bool(lay.optimal)
-        except Exception as exc:  # noqa: BLE001
-            run.forget(fname)
-            rows[name]["widgets_placed"] = 0
-            rows[name]["layout_reason"] = run.problem(f"{name} layout", exc)
-        rows[name]["seconds"] = round(rows[name]["seconds"] + time.perf_counter() - t0, 2)
-    run.finish_step()
-
+    compile_seconds, compile_cpu_seconds = _compile_kernels(demo)  # 0: the compiled kernels
+    demo.scenario("knife", lambda: demo.template_grasp("knife"))  # 1-2: the knife, healthy and injured
+    demo.scenario("knife-injured", demo.injured_grasp)
+    analysis_info = _knife_analysis(demo)  # 3: the knife's analysis folder
+    comparison = _comparison_step(demo)  # 4: healthy vs injured
+    _layout_step(demo, lay_settings)  # 5: the four widgets, healthy and injured
     # 6-7: fork and pitcher (lean: GraV, exports and a render, no analysis or layout)
-    scenario("fork", lambda: template_grasp("fork"))
-    scenario("pitcher", lambda: template_grasp("pitcher"))
+    demo.scenario("fork", lambda: demo.template_grasp("fork"))
+    demo.scenario("pitcher", lambda: demo.template_grasp("pitcher"))
 
     # 7b: co-movement (issue 17): the workshop widgets on the fork's writing tripod, where the
     # ring and the little are free and move together (the paper's P3), without and with the
     # co-movement constraint
     run.step("co-movement")
-    comovement_info = _comovement_case(
-        run, gravs.get("fork"), obj_of("fork") if "fork" in gravs else None, lay_settings
-    )
+    fork = demo.obj_of("fork") if "fork" in demo.gravs else None
+    comovement_info = _comovement_case(run, demo.gravs.get("fork"), fork, lay_settings)
     run.finish_step()
 
-    # 8: renders
-    run.step("renders")
-    renders: list[dict[str, Any]] = []
-    for fname, name, view, what, title in _RENDERS:
-        if name not in gravs:
-            renders.append(
-                {"file": None, "scenario": name, "status": "skipped", "reason": f"the {name} scenario failed."}
-            )
-            continue
-        if what == "analysis" and analysis_info["status"] != "ok":
-            run.forget(fname)
-            renders.append(
-                {"file": None, "scenario": name, "status": "skipped", "reason": "the knife analysis failed."}
-            )
-            continue
-        t0 = time.perf_counter()
-        try:
-            viz = _viz()
-            with_layout = what == "layout" and name in layouts
-            rng, note = _scale_for(name, gravs)
-            viz.png.render(
-                gravs[name],
-                obj=obj_of(name),
-                hand=False if what == "analysis" else grasps[name],
-                layout=layouts[name] if with_layout else None,
-                analysis=(out / "knife-analysis") if what == "analysis" else None,
-                view=view,
-                size=(1000, 750),
-                out=run.path(fname),
-                title=title or SCENARIOS[name][3],
-                cost_range_deg=rng,
-                scale_note=note,
-            )
-            shown = viz.png.render_info(out / fname)
-            renders.append(
-                {
-                    "file": fname,
-                    "scenario": name,
-                    "status": "ok",
-                    "reason": None,
-                    "layout": with_layout,
-                    "analysis": what == "analysis",
-                    "cost_range_deg": shown.get("cost_range_deg"),
-                    "scale": note,
-                    "view": shown.get("view"),
-                    "widgets_visible": shown.get("widgets_visible"),
-                    "widgets_total": shown.get("widgets_total"),
-                }
-            )
-            rows[name]["files"].append(fname)
-        except Exception as exc:  # noqa: BLE001
-            run.forget(fname)
-            renders.append(
-                {"file": None, "scenario": name, "status": "failed", "reason": run.problem(f"render {fname}", exc)}
-            )
-        rows[name]["seconds"] = round(rows[name]["seconds"] + time.perf_counter() - t0, 2)
-    run.finish_step()
-
-    # 9: one interactive report of the whole scenario
-    run.step("report")
-    report_info: dict[str, Any] = {"status": "skipped", "file": None, "reason": None}
-    if "knife" in gravs:
-        try:
-            report_info = _write_report(run, rows, gravs, grasps, layouts, obj_of, analysis_info, comparison, renders)
-        except Exception as exc:  # noqa: BLE001
-            run.forget("report.html")
-            report_info = {"status": "failed", "file": None, "reason": run.problem("report", exc)}
-    else:
-        run.forget("report.html")
-        report_info["reason"] = "the knife scenario failed."
-    run.finish_step()
+    renders = _render_step(demo, analysis_info)  # 8
+    report_info = _report_step(demo, analysis_info, comparison, renders)  # 9
 
     # 10: summary
     run.step("summary")
     run.path("summary.json")
-    ordered = [rows[n] for n in SCENARIOS if n in rows]
+    rows = demo.rows
     summary = {
         "format": SUMMARY_FORMAT,
         "ok": rows.get("knife", {}).get("status") == "ok",
@@ -893,20 +984,8 @@ def run_demo(
         "seconds": round(time.perf_counter() - t_start, 2),
         "compile_seconds": compile_seconds,
         "compile_cpu_seconds": compile_cpu_seconds,
-        "settings": {
-            "hand": HAND,
-            "injury": {
-                "finger": INJURY[0],
-                "at_joint": INJURY[1],
-                "description": f"{INJURY[0]} amputated at the {INJURY[1]}: half of the finger removed",
-            },
-            "step_deg": step_deg,
-            "backend": backend,
-            "export_frame": "unity",
-            "layout": lay_settings,
-            "widgets": "widgets.json",
-        },
-        "scenarios": ordered,
+        "settings": _settings(step_deg, backend, lay_settings),
+        "scenarios": [rows[n] for n in SCENARIOS if n in rows],
         "analysis": analysis_info,
         "comparison": comparison,
         "comovement": comovement_info,
