@@ -226,20 +226,9 @@ def stability(
     contacts, mass : precomputed contacts / mass properties (reuse across methods)
     """
     t0 = time.perf_counter()
-    if getattr(grasp, "object", None) is None:
-        raise GravError("the grasp has no object, so there is nothing to hold; give --object.")
-    if contact_model not in CONTACT_MODELS:
-        raise GravError(f"unknown contact model '{contact_model}'; use {' or '.join(CONTACT_MODELS)}.")
-    if method not in METHODS:
-        raise GravError(f"unknown stability method '{method}'; use {' or '.join(METHODS)}.")
-    mu = friction_for(grasp.object, friction)
-    fmax = positive(max_force_n, "maximum contact force", "N")
-    tol = float(tolerance_mm)
-    if not math.isfinite(tol) or tol < 0:
-        raise GravError(f"the contact tolerance must be a number >= 0 mm (got {tolerance_mm}).")
-    if mass_g is not None:
-        check_mass_g(mass_g)
-    dirs = gravity_directions(gravity, tilt_deg)
+    mu, fmax, tol, dirs = _checked_inputs(
+        grasp, friction, max_force_n, tolerance_mm, mass_g, gravity, tilt_deg, contact_model, method
+    )
     if mass is None:
         mass = mass_properties(grasp.object, density_g_cm3, mass_g)
     if contacts is None:
@@ -254,69 +243,141 @@ def stability(
     v = getattr(grasp, "validity", None)
     if v is not None and not v.ok:  # a grasp kept with allow_invalid: every table that uses it says so
         notes.append(f"this grasp fails its validity check: {v.sentence()}.")
-    L = mass.radius_m
-    P = np.array([c.point for c in contacts]) - mass.com
-    N = np.array([c.normal for c in contacts])
-    basis = gw.contact_basis(P, N, length=L, torsion=SOFT_TORSION_M if contact_model == "soft" else None)
-    owner = np.array([c.finger for c in contacts])
-    weight = mass.mass_kg * GRAVITY_M_S2
-    W = np.zeros((len(dirs), 6))
-    W[:, :3] = weight * dirs  # about the centre of mass: no torque
-    hand_fingers = [f for f in FINGERS if f in set(owner)]
-    U = _unit_wrenches()
-    n = len(contacts)
+    prog = _Program(contacts, mass, mu, fmax, dirs, contact_model, method, solver)
+    hand_fingers = [f for f in FINGERS if f in set(prog.owner)]
+    fc, spare = _single_removals(prog, hand_fingers)
+    all_spare = _spare_sets(prog, spare)
+    best, greedy = _releasable_sets(prog, spare, all_spare)
+    free_anyway = [f for f in FINGERS if f not in hand_fingers]
 
-    def solve(bounds, directions, offsets=None):
-        if method == "socp":
-            return gw.load_factors_socp(basis, mu, bounds, directions, offsets, solver=solver)
-        return gw.load_factors_lp(basis, mu, bounds, directions, offsets, edges=LP_EDGES[contact_model])
+    def with_free(s):
+        return [f for f in FINGERS if f in set(s) or f in free_anyway]
 
-    def mask_without(fs) -> np.ndarray:
-        return ~np.isin(owner, list(fs))
+    load, qual = prog.load, prog.qual
+    if not prog.holds:
+        notes.append(
+            f"the contacts cannot hold '{name}' even with every finger (worst-case load factor "
+            f"{load[()]:.2f} of its weight)."
+        )
+    return StabilityResult(
+        contacts=list(contacts),
+        mass=mass,
+        friction=mu,
+        max_force_n=fmax,
+        gravity=dirs[0],
+        tilt_deg=float(tilt_deg),
+        contact_model=contact_model,
+        method=method,
+        holds=prog.holds,
+        load_factor=load[()],
+        force_closure=fc,
+        quality=qual.get((), 0.0),
+        fingers=_finger_rows(prog, hand_fingers, spare),
+        releasable={"greedy": with_free(greedy), "exact": with_free(best)},
+        notes=notes,
+        seconds=time.perf_counter() - t0,
+    )
 
-    # phase 1: the whole grasp, each finger removed (every gravity direction), force closure
-    masks1: list[tuple[str, ...]] = [()] + [(f,) for f in hand_fingers]
-    D = len(dirs)
-    b1 = np.vstack([np.repeat((fmax * mask_without(m))[None], D, axis=0) for m in masks1] + [np.ones((12, n))])
-    d1 = np.vstack([W] * len(masks1) + [U])
-    a1 = solve(b1, d1)
-    if np.isnan(a1).any():
-        raise GravError("the conic solver failed on this grasp's contact forces; try --method lp.")  # pragma: no cover
-    load = {m: float(a1[i * D : (i + 1) * D].min()) for i, m in enumerate(masks1)}
-    fc = bool(a1[len(masks1) * D :].min() > 1e-6)
-    holds = load[()] >= 1.0 - HOLD_TOL
-    spare = [f for f in hand_fingers if holds and load[(f,)] >= 1.0 - HOLD_TOL]
 
-    qual: dict[tuple, float] = {}
-    shrunk = W[:1] * (1.0 - 1e-5)  # the nominal weight, shrunk by the solver tolerance
+def _checked_inputs(grasp, friction, max_force_n, tolerance_mm, mass_g, gravity, tilt_deg, contact_model, method):
+    """(mu, largest force N, contact tolerance mm, gravity directions) of :func:`stability`'s
+    arguments; a bad one is a GravError sentence."""
+    if getattr(grasp, "object", None) is None:
+        raise GravError("the grasp has no object, so there is nothing to hold; give --object.")
+    if contact_model not in CONTACT_MODELS:
+        raise GravError(f"unknown contact model '{contact_model}'; use {' or '.join(CONTACT_MODELS)}.")
+    if method not in METHODS:
+        raise GravError(f"unknown stability method '{method}'; use {' or '.join(METHODS)}.")
+    mu = friction_for(grasp.object, friction)
+    fmax = positive(max_force_n, "maximum contact force", "N")
+    tol = float(tolerance_mm)
+    if not math.isfinite(tol) or tol < 0:
+        raise GravError(f"the contact tolerance must be a number >= 0 mm (got {tolerance_mm}).")
+    if mass_g is not None:
+        check_mass_g(mass_g)
+    return mu, fmax, tol, gravity_directions(gravity, tilt_deg)
 
-    def run(groups) -> None:
+
+class _Program:
+    """The contact-force programs of one grasp: load factors (``load``) and qualities (``qual``)
+    keyed by the tuple of fingers removed, filled by :meth:`run`."""
+
+    def __init__(self, contacts, mass, mu, fmax, dirs, contact_model, method, solver):
+        P = np.array([c.point for c in contacts]) - mass.com
+        N = np.array([c.normal for c in contacts])
+        torsion = SOFT_TORSION_M if contact_model == "soft" else None
+        self.basis = gw.contact_basis(P, N, length=mass.radius_m, torsion=torsion)
+        self.owner = np.array([c.finger for c in contacts])
+        self.mu, self.fmax, self.method, self.solver, self.contact_model = mu, fmax, method, solver, contact_model
+        self.weight = mass.mass_kg * GRAVITY_M_S2
+        self.W = np.zeros((len(dirs), 6))
+        self.W[:, :3] = self.weight * dirs  # about the centre of mass: no torque
+        self.U = _unit_wrenches()
+        self.D = len(dirs)
+        self.n = len(contacts)
+        self.shrunk = self.W[:1] * (1.0 - 1e-5)  # the nominal weight, shrunk by the solver tolerance
+        self.load: dict[tuple, float] = {}
+        self.qual: dict[tuple, float] = {}
+        self.holds = False
+
+    def solve(self, bounds, directions, offsets=None):
+        if self.method == "socp":
+            return gw.load_factors_socp(self.basis, self.mu, bounds, directions, offsets, solver=self.solver)
+        return gw.load_factors_lp(self.basis, self.mu, bounds, directions, offsets, edges=LP_EDGES[self.contact_model])
+
+    def mask_without(self, fs) -> np.ndarray:
+        return ~np.isin(self.owner, list(fs))
+
+    def run(self, groups) -> None:
         """Solve groups (fingers removed, "load" | "quality") in one program; fill load / qual."""
+        D, W, U, fmax = self.D, self.W, self.U, self.fmax
         parts = []
         for s, kind in groups:
-            m = fmax * mask_without(s)
+            m = fmax * self.mask_without(s)
             if kind == "load":
                 parts.append((np.repeat(m[None], D, axis=0), W, np.zeros((D, 6))))
             else:  # the largest extra unit wrench on top of the weight (the mask holds the weight)
-                parts.append((np.repeat(m[None], 12, axis=0), U, np.repeat(shrunk, 12, axis=0)))
-        a = solve(*(np.vstack([p[i] for p in parts]) for i in range(3)))
+                parts.append((np.repeat(m[None], 12, axis=0), U, np.repeat(self.shrunk, 12, axis=0)))
+        a = self.solve(*(np.vstack([p[i] for p in parts]) for i in range(3)))
         if np.isnan(a).any():  # an offset the solver found infeasible: solve the groups one by one
-            a = np.concatenate([solve(*p) for p in parts])
+            a = np.concatenate([self.solve(*p) for p in parts])
         pos = 0
         for (s, kind), p in zip(groups, parts):
             v = a[pos : pos + len(p[0])]
             pos += len(p[0])
             if kind == "load":
-                load[s] = float(v.min())
+                self.load[s] = float(v.min())
             else:
-                qual[s] = 0.0 if np.isnan(v).any() else float(v.min()) / weight
+                self.qual[s] = 0.0 if np.isnan(v).any() else float(v.min()) / self.weight
 
-    def holding(s) -> bool:
-        return holds if len(s) == 0 else load.get(tuple(s), 0.0) >= 1.0 - HOLD_TOL
+    def holding(self, s) -> bool:
+        return self.holds if len(s) == 0 else self.load.get(tuple(s), 0.0) >= 1.0 - HOLD_TOL
 
-    # phase 2: the quality of the grasp and of each spare removal; all spare fingers together;
-    # then sets level by level (a set is tried only when all its subsets hold: monotone)
-    groups: list[tuple[tuple[str, ...], str]] = ([((), "quality")] if holds else []) + [
+
+def _single_removals(prog: _Program, hand_fingers: list[str]) -> tuple[bool, list[str]]:
+    """Phase 1: the whole grasp and each finger removed (every gravity direction), and force
+    closure, in one program; (force closure, the fingers each of which can leave alone)."""
+    masks1: list[tuple[str, ...]] = [()] + [(f,) for f in hand_fingers]
+    D, fmax = prog.D, prog.fmax
+    b1 = np.vstack(
+        [np.repeat((fmax * prog.mask_without(m))[None], D, axis=0) for m in masks1] + [np.ones((12, prog.n))]
+    )
+    d1 = np.vstack([prog.W] * len(masks1) + [prog.U])
+    a1 = prog.solve(b1, d1)
+    if np.isnan(a1).any():
+        raise GravError("the conic solver failed on this grasp's contact forces; try --method lp.")  # pragma: no cover
+    prog.load.update({m: float(a1[i * D : (i + 1) * D].min()) for i, m in enumerate(masks1)})
+    fc = bool(a1[len(masks1) * D :].min() > 1e-6)
+    prog.holds = prog.load[()] >= 1.0 - HOLD_TOL
+    spare = [f for f in hand_fingers if prog.holds and prog.load[(f,)] >= 1.0 - HOLD_TOL]
+    return fc, spare
+
+
+def _spare_sets(prog: _Program, spare: list[str]) -> bool:
+    """Phase 2: the quality of the grasp and of each spare removal; all spare fingers together;
+    then sets level by level (a set is tried only when all its subsets hold: monotone).
+    Whether all the spare fingers can leave together."""
+    groups: list[tuple[tuple[str, ...], str]] = ([((), "quality")] if prog.holds else []) + [
         ((f,), "quality") for f in spare
     ]
     if len(spare) >= 2:
@@ -324,20 +385,25 @@ def stability(
     if len(spare) >= 3:
         groups += [(c, "load") for c in itertools.combinations(spare, 2)]
     if groups:
-        run(groups)
-    all_spare = len(spare) >= 2 and holding(tuple(spare))
+        prog.run(groups)
+    all_spare = len(spare) >= 2 and prog.holding(tuple(spare))
     level = 3
     while not all_spare and level < len(spare):
         cands = [
             c
             for c in itertools.combinations(spare, level)
-            if all(holding(sub) for sub in itertools.combinations(c, level - 1))
+            if all(prog.holding(sub) for sub in itertools.combinations(c, level - 1))
         ]
         if not cands:
             break
-        run([(c, "load") for c in cands])
+        prog.run([(c, "load") for c in cands])
         level += 1
-    free_anyway = [f for f in FINGERS if f not in hand_fingers]
+    return all_spare
+
+
+def _finger_rows(prog: _Program, hand_fingers: list[str], spare: list[str]) -> list[dict[str, Any]]:
+    """One row per finger: required, quality and load factor without it."""
+    load, qual = prog.load, prog.qual
     fingers = []
     for f in FINGERS:
         if f in hand_fingers:
@@ -354,7 +420,12 @@ def stability(
             fingers.append(
                 {"finger": f, "required": False, "quality_without": qual.get((), 0.0), "load_factor_without": load[()]}
             )
+    return fingers
 
+
+def _releasable_sets(prog: _Program, spare: list[str], all_spare: bool) -> tuple[tuple, list[str]]:
+    """(exact, greedy) sets of spare fingers that can leave together."""
+    load, holding = prog.load, prog.holding
     # exact: the largest holding set of spare fingers (ties: the larger load factor)
     best: tuple = (
         tuple(spare)
@@ -369,33 +440,7 @@ def stability(
         if not cands:
             break
         greedy = list(max(cands, key=lambda c: load[c]))
-
-    def with_free(s):
-        return [f for f in FINGERS if f in set(s) or f in free_anyway]
-
-    if not holds:
-        notes.append(
-            f"the contacts cannot hold '{name}' even with every finger (worst-case load factor "
-            f"{load[()]:.2f} of its weight)."
-        )
-    return StabilityResult(
-        contacts=list(contacts),
-        mass=mass,
-        friction=mu,
-        max_force_n=fmax,
-        gravity=dirs[0],
-        tilt_deg=float(tilt_deg),
-        contact_model=contact_model,
-        method=method,
-        holds=holds,
-        load_factor=load[()],
-        force_closure=fc,
-        quality=qual.get((), 0.0),
-        fingers=fingers,
-        releasable={"greedy": with_free(greedy), "exact": with_free(best)},
-        notes=notes,
-        seconds=time.perf_counter() - t0,
-    )
+    return best, greedy
 
 
 def releasable_fingers(grasp, **kwargs) -> tuple[tuple[str, ...], StabilityResult]:
