@@ -297,50 +297,64 @@ def auto_frames(mesh, n_samples: int = 4000, slab_m: float | None = None) -> lis
         ``"tip"`` (when an end is thin enough to pinch) and ``"body"`` (always), each with a
         ``description`` of how it was chosen.
     """
-    pts = _sample(mesh, n_samples)
-    centre = pts.mean(axis=0)
-    _, _, vt = np.linalg.svd(pts - centre, full_matrices=False)
-    e1, e2, e3 = vt[0], vt[1], vt[2]
-    # deterministic signs: largest component positive
-    e1 = e1 * np.sign(e1[np.argmax(np.abs(e1))])
-    e2 = e2 * np.sign(e2[np.argmax(np.abs(e2))])
-    e3 = np.cross(e1, e2)
-    rel = pts - centre
-    t, u, v = rel @ e1, rel @ e2, rel @ e3
-    t0, t1 = float(t.min()), float(t.max())
-    length = t1 - t0
-    slab = slab_m or max(0.003, length / 60.0)
-    nbins = max(1, int(np.ceil(length / slab)))
-    b = np.clip(((t - t0) / slab).astype(int), 0, nbins - 1)
+    sl = _Slabs(mesh, n_samples, slab_m)
+    frames = _with_shape_handles(mesh, sl, _run_frames(sl))
+    tip = _tip_frame(sl)
+    if tip is not None:
+        frames.append(tip)
+    frames.append(_body_frame(sl))
+    return frames
 
-    wu = np.zeros(nbins)
-    wv = np.zeros(nbins)
-    cu = np.zeros(nbins)
-    cv = np.zeros(nbins)
-    has = np.zeros(nbins, bool)
-    for i in range(nbins):
-        sel = b == i
-        if sel.sum() < 3:
-            continue
-        has[i] = True
-        uu, vv = u[sel], v[sel]
-        wu[i] = uu.max() - uu.min()
-        wv[i] = vv.max() - vv.min()
-        cu[i] = 0.5 * (uu.max() + uu.min())
-        cv[i] = 0.5 * (vv.max() + vv.min())
-    small = np.minimum(wu, wv)
-    large = np.maximum(wu, wv)
 
-    def frame_at(i: int, name: str, kind: str, axis: np.ndarray, desc: str) -> GraspFrame:
-        tc = t0 + (i + 0.5) * slab
-        origin = centre + tc * e1 + cu[i] * e2 + cv[i] * e3
+class _Slabs:
+    """The shape along the principal axis: surface samples cut into slabs, each slab's
+    cross-section widths (``wu``, ``wv``) and centre (``cu``, ``cv``) in the other two axes."""
+
+    def __init__(self, mesh, n_samples: int, slab_m: float | None):
+        pts = _sample(mesh, n_samples)
+        centre = pts.mean(axis=0)
+        _, _, vt = np.linalg.svd(pts - centre, full_matrices=False)
+        e1, e2, e3 = vt[0], vt[1], vt[2]
+        # deterministic signs: largest component positive
+        e1 = e1 * np.sign(e1[np.argmax(np.abs(e1))])
+        e2 = e2 * np.sign(e2[np.argmax(np.abs(e2))])
+        e3 = np.cross(e1, e2)
+        rel = pts - centre
+        t, u, v = rel @ e1, rel @ e2, rel @ e3
+        t0, t1 = float(t.min()), float(t.max())
+        length = t1 - t0
+        slab = slab_m or max(0.003, length / 60.0)
+        nbins = max(1, int(np.ceil(length / slab)))
+        b = np.clip(((t - t0) / slab).astype(int), 0, nbins - 1)
+        wu, wv, cu, cv = np.zeros(nbins), np.zeros(nbins), np.zeros(nbins), np.zeros(nbins)
+        has = np.zeros(nbins, bool)
+        for i in range(nbins):
+            sel = b == i
+            if sel.sum() < 3:
+                continue
+            has[i] = True
+            uu, vv = u[sel], v[sel]
+            wu[i] = uu.max() - uu.min()
+            wv[i] = vv.max() - vv.min()
+            cu[i] = 0.5 * (uu.max() + uu.min())
+            cv[i] = 0.5 * (vv.max() + vv.min())
+        self.pts, self.centre, self.e1, self.e2, self.e3 = pts, centre, e1, e2, e3
+        self.t, self.t0, self.length, self.slab, self.nbins, self.b = t, t0, length, slab, nbins, b
+        self.wu, self.wv, self.cu, self.cv, self.has = wu, wv, cu, cv, has
+        self.small = np.minimum(wu, wv)
+        self.large = np.maximum(wu, wv)
+
+    def frame_at(self, i: int, name: str, kind: str, axis: np.ndarray, desc: str) -> GraspFrame:
+        """The frame at slab ``i``: its centre (a tip: the nearest surface sample), approach across the thinner width."""
+        tc = self.t0 + (i + 0.5) * self.slab
+        origin = self.centre + tc * self.e1 + self.cu[i] * self.e2 + self.cv[i] * self.e3
         if kind == "tip":  # a pinch point lies on the material: the nearest surface sample
-            sel = np.flatnonzero(b == i)
-            origin = pts[sel[np.argmin(np.linalg.norm(pts[sel] - origin, axis=1))]]
-        appr = e2 if wu[i] <= wv[i] else e3
-        width = float(min(wu[i], wv[i]))
+            sel = np.flatnonzero(self.b == i)
+            origin = self.pts[sel[np.argmin(np.linalg.norm(self.pts[sel] - origin, axis=1))]]
+        appr = self.e2 if self.wu[i] <= self.wv[i] else self.e3
+        width = float(min(self.wu[i], self.wv[i]))
         # palm on the outside: approach points away from the object's centre where possible
-        if (centre - origin) @ appr > 0:
+        if (self.centre - origin) @ appr > 0:
             appr = -appr
         return GraspFrame(
             name=name,
@@ -353,19 +367,23 @@ def auto_frames(mesh, n_samples: int = 4000, slab_m: float | None = None) -> lis
             description=desc,
         )
 
+
+def _run_frames(sl: _Slabs) -> list[GraspFrame]:
+    """ "handle" and "stem": the middle of the longest run of slabs with a wrap (stem: pinch) cross-section."""
+    t, slab, small = sl.t, sl.slab, sl.small
     frames: list[GraspFrame] = []
     lo, hi = WRAP_WIDTH_RANGE_M
-    graspable = has & (small >= lo) & (small <= hi) & (large <= WRAP_MAX_ASPECT * small)
-    stem = has & (small > 0) & (small < lo) & (large <= STEM_MAX_BREADTH_M)
+    graspable = sl.has & (small >= lo) & (small <= hi) & (sl.large <= WRAP_MAX_ASPECT * small)
+    stem = sl.has & (small > 0) & (small < lo) & (sl.large <= STEM_MAX_BREADTH_M)
     for name, mask, what in (("handle", graspable, "wrap"), ("stem", stem, "tripod/pinch")):
         s, e = _longest_run(mask)
         if e - s < 2 or (e - s) * slab < 0.02:
             continue
         mid = (s + e - 1) // 2
-        run_t = t0 + np.array([s, e]) * slab
+        run_t = sl.t0 + np.array([s, e]) * slab
         # index side towards the rest of the object (the head of a hammer, a knife's blade)
         rest = (t < run_t[0]) | (t > run_t[1])
-        axis = e1.copy()
+        axis = sl.e1.copy()
         if rest.any():
             if np.mean(t[rest]) < 0.5 * (run_t[0] + run_t[1]):
                 axis = -axis
@@ -374,9 +392,27 @@ def auto_frames(mesh, n_samples: int = 4000, slab_m: float | None = None) -> lis
             f"{small[s:e].max() * 1000:.0f} mm wide, {(e - s) * slab * 1000:.0f} mm long) along the "
             f"principal axis; {what} at its middle"
         )
-        frames.append(frame_at(mid, name, name, axis, desc))
+        frames.append(sl.frame_at(mid, name, name, axis, desc))
+    return frames
 
-    # handles that are a part of the object (a mug's, a pitcher's, a drill's grip), from the shape
+
+def _renamed(f: GraspFrame, name: str) -> GraspFrame:
+    """A copy of a handle frame under another name (kind "handle")."""
+    return GraspFrame(
+        name=name,
+        kind="handle",
+        origin=f.origin,
+        axis=f.axis,
+        approach=f.approach,
+        width_m=f.width_m,
+        templates=f.templates,
+        description=f.description,
+    )
+
+
+def _with_shape_handles(mesh, sl: _Slabs, frames: list[GraspFrame]) -> list[GraspFrame]:
+    """``frames`` with the handles that are a part of the object (a mug's, a pitcher's, a drill's
+    grip) found from the shape by :func:`handle_frames`, named and ordered."""
     pca_handle = next((f for f in frames if f.name == "handle"), None)
     bars = []
     for bar in handle_frames(mesh):
@@ -390,7 +426,7 @@ def auto_frames(mesh, n_samples: int = 4000, slab_m: float | None = None) -> lis
     # a bar that sticks out sideways from the rest of a bulky object (a mug's handle next to its
     # body) comes first and is "the handle"; otherwise bars are extra "grip" frames
     fat = pca_handle is None or pca_handle.width_m >= HANDLE_BULKY_M
-    first = [bar for bar in bars if fat and _side_offset(pts, bar) >= HANDLE_SIDE_OFFSET_M]
+    first = [bar for bar in bars if fat and _side_offset(sl.pts, bar) >= HANDLE_SIDE_OFFSET_M]
     rest_bars = [bar for bar in bars if not any(bar is f for f in first)]
     out: list[GraspFrame] = []
     n_grip = 0
@@ -400,62 +436,45 @@ def auto_frames(mesh, n_samples: int = 4000, slab_m: float | None = None) -> lis
         else:
             n_grip += 1
             name = "grip" if n_grip == 1 else f"grip_{n_grip}"
-        out.append(
-            GraspFrame(
-                name=name,
-                kind="handle",
-                origin=bar.origin,
-                axis=bar.axis,
-                approach=bar.approach,
-                width_m=bar.width_m,
-                templates=bar.templates,
-                description=bar.description,
-            )
-        )
+        out.append(_renamed(bar, name))
     if first:
         if pca_handle is not None:  # the principal-axis run was the bulky body: keep it as a grip
             n_grip += 1
-            frames = [
-                GraspFrame(
-                    name="grip" if n_grip == 1 else f"grip_{n_grip}",
-                    kind="handle",
-                    origin=pca_handle.origin,
-                    axis=pca_handle.axis,
-                    approach=pca_handle.approach,
-                    width_m=pca_handle.width_m,
-                    templates=pca_handle.templates,
-                    description=pca_handle.description,
-                )
-            ] + frames[1:]
-        frames = out[:1] + frames + out[1:]
-    elif pca_handle is None:
-        frames = out + frames
-    else:
-        frames = frames[:1] + out + frames[1:]
+            frames = [_renamed(pca_handle, "grip" if n_grip == 1 else f"grip_{n_grip}")] + frames[1:]
+        return out[:1] + frames + out[1:]
+    if pca_handle is None:
+        return out + frames
+    return frames[:1] + out + frames[1:]
 
-    # thin extremity: a point PINCH_INSET_M in from each end; the thinner one is pinched
+
+def _tip_frame(sl: _Slabs) -> GraspFrame | None:
+    """Thin extremity: a point PINCH_INSET_M in from each end; the thinner one is pinched (None: neither is thin)."""
+    length, slab, nbins = sl.length, sl.slab, sl.nbins
     inset = int(np.clip(np.floor(min(PINCH_INSET_M, 0.1 * length) / slab), 0, nbins - 1))
     ends = []
     for side, j in (("low", inset), ("high", nbins - 1 - inset)):
-        js = np.flatnonzero(has)
+        js = np.flatnonzero(sl.has)
         j = int(js[np.argmin(np.abs(js - j))])
-        ends.append((small[j], side, j))
+        ends.append((sl.small[j], side, j))
     w, side, j = min(ends)
-    if 0 < w <= PINCH_MAX_M and nbins >= 3:
-        axis = -e1 if side == "low" else e1
-        desc = (
-            f"automatic: thinner end of the principal axis, {min(PINCH_INSET_M, 0.1 * length) * 1000:.0f} mm "
-            f"in from the end ({w * 1000:.0f} mm thick), pinch point"
-        )
-        frames.append(frame_at(j, "tip", "tip", axis, desc))
+    if not (0 < w <= PINCH_MAX_M and nbins >= 3):
+        return None
+    axis = -sl.e1 if side == "low" else sl.e1
+    desc = (
+        f"automatic: thinner end of the principal axis, {min(PINCH_INSET_M, 0.1 * length) * 1000:.0f} mm "
+        f"in from the end ({w * 1000:.0f} mm thick), pinch point"
+    )
+    return sl.frame_at(j, "tip", "tip", axis, desc)
 
-    # body: the middle slab, always
-    mid_bin = int(np.clip(((0.0 - t0) / slab), 0, nbins - 1))
+
+def _body_frame(sl: _Slabs) -> GraspFrame:
+    """Body: the middle slab, always."""
+    has, wu, wv = sl.has, sl.wu, sl.wv
+    mid_bin = int(np.clip(((0.0 - sl.t0) / sl.slab), 0, sl.nbins - 1))
     if not has[mid_bin]:
         mid_bin = int(np.flatnonzero(has)[np.argmin(np.abs(np.flatnonzero(has) - mid_bin))])
     desc = (
-        f"automatic: centre of the object, principal axis {length * 1000:.0f} mm long, "
+        f"automatic: centre of the object, principal axis {sl.length * 1000:.0f} mm long, "
         f"cross-section {min(wu[mid_bin], wv[mid_bin]) * 1000:.0f}×{max(wu[mid_bin], wv[mid_bin]) * 1000:.0f} mm"
     )
-    frames.append(frame_at(mid_bin, "body", "body", e1, desc))
-    return frames
+    return sl.frame_at(mid_bin, "body", "body", sl.e1, desc)
