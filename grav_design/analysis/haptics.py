@@ -296,10 +296,6 @@ def haptic_surfaces(
     -------
     HapticSurfaces
     """
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-    from scipy.spatial import cKDTree
-
     if not tolerance_mm >= 0:
         raise GravError(f"the touch tolerance must be zero or positive, got {tolerance_mm:g} mm.")
     if not max_edge_mm > 0:
@@ -311,115 +307,155 @@ def haptic_surfaces(
     mesh = _object_mesh(obj)
     if refined is None:
         refined = refine_mesh(mesh, max_edge_mm / 1000.0)
-    rmesh = refined[0]
-    centroids = np.asarray(rmesh.triangles_center)
-    normals = np.asarray(rmesh.face_normals)
-    areas = np.asarray(rmesh.area_faces)
-    nf = len(centroids)
-    forbidden = np.zeros(nf, bool)
-    if forbid is not None:
-        forbidden = np.asarray(forbid(rmesh, centroids, refined[1]), bool).reshape(-1)
-        if len(forbidden) != nf:
-            raise GravError("the forbid selection does not match the object mesh.")
+    surf = _Surface(refined, forbid)
     tol = tolerance_mm / 1000.0
     clear = clearances_m(grav, clearance_mm)
     names = list(grav.fingers) if fingers is None else list(fingers)
-    tree = cKDTree(centroids)
-    adj = rmesh.face_adjacency
     patches: list[HapticPatch] = []
     spreads: dict[str, float] = {}
     for f in names:
         if f not in FINGERS:
             raise GravError(f"unknown finger '{f}'; fingers are {', '.join(FINGERS)}.")
-        m = np.flatnonzero(grav.finger_mask(f))
-        if len(m) == 0:
-            spreads[f] = 0.0
-            continue
-        per_element = np.array([clear.get((f, e), 0.0) for e in ELEMENTS])
-        limit = per_element[grav.element[m]] + tol
-        dist, foot, face = surface_distance(rmesh, grav.points[m], float(limit.max()), tree=tree, centroids=centroids)
-        touch = dist <= limit + 1e-12
-        touch[touch] &= ~forbidden[face[touch]]
-        idx = m[touch]
-        feet = foot[touch]
+        idx, feet, own = _finger_contacts(grav, f, surf, clear, tol)
         if len(idx) == 0:
             spreads[f] = 0.0
             continue
         cost = grav.cost[idx]
         elem = _touching_side(grav, f, idx, feet)
-        ufeet = np.unique(np.round(feet, 9), axis=0)
-        if len(ufeet) >= 2:
-            d, _ = cKDTree(ufeet).query(ufeet, k=2)
-            gap = float(np.percentile(d[:, 1], 95))
-        else:
-            gap = 0.0
-        spread = (
-            float(np.clip(gap / 2.0, tol, MAX_SPREAD_MM / 1000.0))
-            if tol > 0
-            else float(min(gap / 2.0, MAX_SPREAD_MM / 1000.0))
-        )
-        spread = max(spread, 1e-6)
+        spread = _spread_m(feet, tol)
         spreads[f] = spread * 1000.0
-        own = face[touch]
-        # faces within the spread of a foot, not on the far side of a thin wall (normals more
-        # than 120 degrees apart); a fingertip on a box edge still touches both faces
-        lists = tree.query_ball_point(feet, r=spread)
-        counts = np.fromiter((len(x) for x in lists), np.int64, len(lists))
-        pair_foot = np.repeat(np.arange(len(feet)), counts)
-        pair_face = np.fromiter((t for x in lists for t in x), np.int64, int(counts.sum()))
-        ok = np.einsum("ij,ij->i", normals[pair_face], normals[own[pair_foot]]) > OPPOSITE_SIDE_COS
-        pair_foot, pair_face = np.r_[pair_foot[ok], np.arange(len(feet))], np.r_[pair_face[ok], own]
-        face_cost = np.full(nf, np.inf)
-        np.minimum.at(face_cost, pair_face, cost[pair_foot])
-        sel = np.isfinite(face_cost) & ~forbidden
-        face_cost[~np.isfinite(face_cost)] = np.nan
-        # connected components of selected faces over shared edges; keep those holding a foot
-        keep = sel[adj[:, 0]] & sel[adj[:, 1]]
-        e = adj[keep]
-        g = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(nf, nf))
-        _, labels = connected_components(g, directed=False)
-        foot_label = labels[own]
-        found = []
-        for lab in np.unique(foot_label):
-            faces = np.flatnonzero(sel & (labels == lab))
-            area = float(areas[faces].sum()) * 1e6
-            if area < min_area_mm2:
-                continue
-            in_patch = foot_label == lab
-            c_here, el_here = cost[in_patch], elem[in_patch]
-            w = areas[faces]
-            centroid = (centroids[faces] * w[:, None]).sum(axis=0) / w.sum()
-            nsum = (normals[faces] * w[:, None]).sum(axis=0)
-            nn = np.linalg.norm(nsum)
-            mean_normal = nsum / nn if nn > 0 else nsum
-            counts_el = {ELEMENTS[k]: int(np.sum(el_here == k)) for k in np.unique(el_here).tolist()}
-            found.append(
-                HapticPatch(
-                    id=-1,
-                    finger=f,
-                    faces=faces,
-                    mesh=rmesh.submesh([faces], append=True, repair=False),
-                    points=centroids[faces],
-                    normals=normals[faces],
-                    cost=face_cost[faces],
-                    area_mm2=area,
-                    centroid_mm=centroid * 1000.0,
-                    mean_normal=mean_normal,
-                    cost_min_deg=float(np.min(c_here)),
-                    cost_median_deg=float(np.median(c_here)),
-                    element=max(counts_el, key=counts_el.__getitem__),
-                    elements=counts_el,
-                    contacts=int(in_patch.sum()),
-                    contact_points=feet[in_patch],
-                )
-            )
-        found.sort(key=lambda p: -p.area_mm2)
-        patches.extend(found)
+        face_cost = _face_costs(surf, feet, own, cost, spread)
+        patches.extend(_finger_patches(surf, f, face_cost, own, cost, elem, feet, min_area_mm2))
     for i, p in enumerate(patches):
         p.id = i
     return HapticSurfaces(
-        patches, rmesh, float(tolerance_mm), spreads, np.flatnonzero(forbidden), np.asarray(refined[1])
+        patches, surf.rmesh, float(tolerance_mm), spreads, np.flatnonzero(surf.forbidden), np.asarray(refined[1])
     )
+
+
+class _Surface:
+    """The refined object mesh of :func:`haptic_surfaces`: face centroids, normals, areas, the
+    forbidden faces, a KD-tree of the centroids and the face adjacency."""
+
+    def __init__(self, refined, forbid):
+        from scipy.spatial import cKDTree  # lazy: scipy.spatial stays out of the package import
+
+        rmesh = refined[0]
+        self.rmesh = rmesh
+        self.centroids = np.asarray(rmesh.triangles_center)
+        self.normals = np.asarray(rmesh.face_normals)
+        self.areas = np.asarray(rmesh.area_faces)
+        self.nf = nf = len(self.centroids)
+        self.forbidden = np.zeros(nf, bool)
+        if forbid is not None:
+            self.forbidden = np.asarray(forbid(rmesh, self.centroids, refined[1]), bool).reshape(-1)
+            if len(self.forbidden) != nf:
+                raise GravError("the forbid selection does not match the object mesh.")
+        self.tree = cKDTree(self.centroids)
+        self.adj = rmesh.face_adjacency
+
+
+def _finger_contacts(grav, f: str, surf: _Surface, clear, tol: float):
+    """(GraV indices, surface feet, their faces) of finger ``f``'s points that touch an allowed face."""
+    m = np.flatnonzero(grav.finger_mask(f))
+    if len(m) == 0:
+        return m, np.zeros((0, 3)), np.zeros(0, np.int64)
+    per_element = np.array([clear.get((f, e), 0.0) for e in ELEMENTS])
+    limit = per_element[grav.element[m]] + tol
+    dist, foot, face = surface_distance(
+        surf.rmesh, grav.points[m], float(limit.max()), tree=surf.tree, centroids=surf.centroids
+    )
+    touch = dist <= limit + 1e-12
+    touch[touch] &= ~surf.forbidden[face[touch]]
+    return m[touch], foot[touch], face[touch]
+
+
+def _spread_m(feet: np.ndarray, tol: float) -> float:
+    """How far round a foot the finger's pad counts as touching, m: half the 95th-percentile gap
+    between neighbouring feet, within [tolerance, MAX_SPREAD_MM]."""
+    from scipy.spatial import cKDTree  # lazy: scipy.spatial stays out of the package import
+
+    ufeet = np.unique(np.round(feet, 9), axis=0)
+    if len(ufeet) >= 2:
+        d, _ = cKDTree(ufeet).query(ufeet, k=2)
+        gap = float(np.percentile(d[:, 1], 95))
+    else:
+        gap = 0.0
+    spread = (
+        float(np.clip(gap / 2.0, tol, MAX_SPREAD_MM / 1000.0))
+        if tol > 0
+        else float(min(gap / 2.0, MAX_SPREAD_MM / 1000.0))
+    )
+    return max(spread, 1e-6)
+
+
+def _face_costs(surf: _Surface, feet, own, cost, spread: float) -> np.ndarray:
+    """(F,) lowest cost of a foot within ``spread`` of each face (NaN: none).
+
+    Faces within the spread of a foot, not on the far side of a thin wall (normals more than
+    120 degrees apart); a fingertip on a box edge still touches both faces."""
+    normals = surf.normals
+    lists = surf.tree.query_ball_point(feet, r=spread)
+    counts = np.fromiter((len(x) for x in lists), np.int64, len(lists))
+    pair_foot = np.repeat(np.arange(len(feet)), counts)
+    pair_face = np.fromiter((t for x in lists for t in x), np.int64, int(counts.sum()))
+    ok = np.einsum("ij,ij->i", normals[pair_face], normals[own[pair_foot]]) > OPPOSITE_SIDE_COS
+    pair_foot, pair_face = np.r_[pair_foot[ok], np.arange(len(feet))], np.r_[pair_face[ok], own]
+    face_cost = np.full(surf.nf, np.inf)
+    np.minimum.at(face_cost, pair_face, cost[pair_foot])
+    return face_cost
+
+
+def _finger_patches(surf: _Surface, f, face_cost, own, cost, elem, feet, min_area_mm2) -> list[HapticPatch]:
+    """One finger's patches, largest first: connected components of its selected faces over
+    shared edges, those holding a foot (``face_cost``: its inf entries become NaN)."""
+    from scipy.sparse import coo_matrix  # lazy: scipy.sparse stays out of the package import
+    from scipy.sparse.csgraph import connected_components
+
+    nf, adj, areas, centroids, normals = surf.nf, surf.adj, surf.areas, surf.centroids, surf.normals
+    sel = np.isfinite(face_cost) & ~surf.forbidden
+    face_cost[~np.isfinite(face_cost)] = np.nan
+    keep = sel[adj[:, 0]] & sel[adj[:, 1]]
+    e = adj[keep]
+    g = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(nf, nf))
+    _, labels = connected_components(g, directed=False)
+    foot_label = labels[own]
+    found = []
+    for lab in np.unique(foot_label):
+        faces = np.flatnonzero(sel & (labels == lab))
+        area = float(areas[faces].sum()) * 1e6
+        if area < min_area_mm2:
+            continue
+        in_patch = foot_label == lab
+        c_here, el_here = cost[in_patch], elem[in_patch]
+        w = areas[faces]
+        centroid = (centroids[faces] * w[:, None]).sum(axis=0) / w.sum()
+        nsum = (normals[faces] * w[:, None]).sum(axis=0)
+        nn = np.linalg.norm(nsum)
+        mean_normal = nsum / nn if nn > 0 else nsum
+        counts_el = {ELEMENTS[k]: int(np.sum(el_here == k)) for k in np.unique(el_here).tolist()}
+        found.append(
+            HapticPatch(
+                id=-1,
+                finger=f,
+                faces=faces,
+                mesh=surf.rmesh.submesh([faces], append=True, repair=False),
+                points=centroids[faces],
+                normals=normals[faces],
+                cost=face_cost[faces],
+                area_mm2=area,
+                centroid_mm=centroid * 1000.0,
+                mean_normal=mean_normal,
+                cost_min_deg=float(np.min(c_here)),
+                cost_median_deg=float(np.median(c_here)),
+                element=max(counts_el, key=counts_el.__getitem__),
+                elements=counts_el,
+                contacts=int(in_patch.sum()),
+                contact_points=feet[in_patch],
+            )
+        )
+    found.sort(key=lambda p: -p.area_mm2)
+    return found
 
 
 def haptic_patches(grav, obj, tolerance_mm: float = DEFAULT_TOLERANCE_MM, **kwargs) -> list[HapticPatch]:
