@@ -8,6 +8,7 @@ millimetres in the object frame; costs are degrees of total joint rotation from 
 
 from __future__ import annotations
 
+import copy
 import html
 import os
 from dataclasses import dataclass, field
@@ -485,16 +486,110 @@ def scene_section(
     Section, whose ``info`` holds ``points_total``, ``points_shown``, ``downsampled``,
     ``bands_deg``, ``traces``, ``widgets`` and ``cost_range_deg``.
     """
-    import plotly.graph_objects as go
+    import plotly.graph_objects as go  # lazy: plotly is heavy (the package import stays light)
 
-    grav = scene.grav
     n = len(scene.points)
     idx = sample_indices(n, max_points)
     lo, hi = C.cost_range(scene.cost, *(cost_range_deg or (None, None)))
+    edges = _band_edges_of(scene, hi)
+    note = scale_note or (
+        f"scale set to {lo:g}–{hi:g}°" if cost_range_deg else f"0 to this GraV's highest cost, {hi:.0f}°"
+    )
+    traces = _point_traces(go, scene, idx, edges, lo, hi)
+    traces += _mesh_traces(go, scene)
+    widget_traces, widget_rows = _widget_traces(go, scene)
+    traces += widget_traces
+    traces.extend(co_moved_traces(scene.layout))
+    eye = _first_eye(eye_direction)
+    fig_json = _figure_json(go, traces, scene, eye, sid)
+    meta = scene.metadata
+    shown = len(idx)
+    down = shown < n
+    summary_rows = _summary_rows(scene, n, shown, lo, hi, note)
+    info = {
+        "points_total": n,
+        "points_shown": shown,
+        "downsampled": down,
+        "bands_deg": edges.tolist(),
+        "traces": len(traces),
+        "widgets": [w.name for w in scene.widgets],
+        "cost_range_deg": [float(lo), float(hi)],
+    }
+    finger_rows = _finger_table(scene.grav, scene)
+    data_block = json_for_html(
+        {
+            "summary": summary_rows,
+            "fingers": finger_rows,
+            "widgets": widget_rows,
+            "analysis": scene.analysis.get("summary", {}),
+            "report": info,
+        },
+        default=json_default_or_str,
+    )
+    sub = [
+        f"{n:,} points",
+        f"step {meta.get('step_deg')}°" if meta.get("step_deg") is not None else None,
+        f"created {meta.get('created_utc')}" if meta.get("created_utc") else None,
+        "coordinates: object frame, mm; cost: total joint rotation from the grasp pose, degrees",
+        f"colour scale {lo:g}–{hi:.0f}° ({note})",
+    ]
+    notes = list(scene.notes)
+    if down:
+        notes.insert(
+            0,
+            f"showing {shown:,} of {n:,} points (uniform random sample, seed 0) to keep the file small; "
+            "the tables use all points",
+        )
+    heading = title or f"{scene.object_name} · {scene.hand_name}"
+    parts = [
+        f"<h2>{html.escape(heading)}</h2>",
+        f'<p class="sub">{html.escape(intro)}</p>' if intro else "",
+        f'<p class="sub">{html.escape(" · ".join(s for s in sub if s))}</p>',
+        "".join(f'<p class="note">{html.escape(t)}.</p>' for t in notes),
+        _controls_html(sid, edges, eye if eye_direction is not None else None),
+        f'<div id="{sid}-scene" class="grav-scene"></div>',
+        '<p class="sub">Drag to rotate, scroll to zoom, right-drag to pan. Click a finger in the legend to hide or show it '
+        "(double-click: only that finger). Hover a point or widget for its numbers.</p>",
+        "<h3>Metrics</h3>",
+        _kv_table(summary_rows, "GraV"),
+        _table(finger_rows, "per finger (volume: the GraV volume, 2 mm voxels, as grav-design info)"),
+        _table(widget_rows, "widgets (mm, degrees)") if widget_rows else "",
+        _kv_table(
+            {k: v for k, v in scene.layout.items() if k != "widgets" and not isinstance(v, (dict, list))}, "layout"
+        )
+        if scene.layout
+        else "",
+        _analysis_tables(scene.analysis.get("summary", {})) if analysis_tables else "",
+        _stability_section(scene.analysis.get("summary", {}), meta),
+        f'<script type="application/json" id="{sid}-figure">{fig_json}</script>',
+        f'<script type="application/json" id="{sid}-data">{data_block}</script>',
+    ]
+    return Section(sid, heading, "\n".join(p for p in parts if p), info, scene=True)
+
+
+def _band_edges_of(scene: Scene, hi: float) -> np.ndarray:
+    """The cost-band edges, degrees: the analysis' own when it gives two, else :func:`band_edges`."""
     edges = band_edges(hi)
     given = (scene.analysis.get("summary", {}).get("settings") or {}).get("band_edges_deg")
     if isinstance(given, (list, tuple)) and len(given) == 2 and 0 < float(given[0]) < float(given[1]):
         edges = np.array([0.0, float(given[0]), float(given[1]), max(hi, float(given[1]))])
+    return edges
+
+
+_COLORBAR = {
+    "title": {"text": "cost (deg)<br>joint rotation<br>from the grasp", "side": "top", "font": {"size": 12}},
+    "len": 0.55,
+    "thickness": 14,
+    "x": 1.0,
+    "xanchor": "right",
+    "y": 0.5,
+    "yanchor": "middle",
+}
+
+
+def _point_traces(go, scene: Scene, idx, edges, lo: float, hi: float) -> list:
+    """The GraV's points (the sample ``idx``): per finger a legend entry and one trace per cost
+    band, coloured by cost; the first carries the colour bar."""
     pts = (scene.points[idx] * 1000.0).astype(np.float32)
     cost = scene.cost[idx].astype(np.float32)
     fing = scene.finger[idx]
@@ -502,9 +597,6 @@ def scene_section(
     traces = []
     scale = C.plotly_colorscale()
     first_points = True
-    note = scale_note or (
-        f"scale set to {lo:g}–{hi:g}°" if cost_range_deg else f"0 to this GraV's highest cost, {hi:.0f}°"
-    )
     for fi, name in enumerate(FINGERS):
         fm = fing == fi
         if not fm.any():
@@ -538,19 +630,7 @@ def scene_section(
                 "opacity": 0.9,
             }
             if first_points:
-                marker["colorbar"] = {
-                    "title": {
-                        "text": "cost (deg)<br>joint rotation<br>from the grasp",
-                        "side": "top",
-                        "font": {"size": 12},
-                    },
-                    "len": 0.55,
-                    "thickness": 14,
-                    "x": 1.0,
-                    "xanchor": "right",
-                    "y": 0.5,
-                    "yanchor": "middle",
-                }
+                marker["colorbar"] = copy.deepcopy(_COLORBAR)
             traces.append(
                 go.Scatter3d(
                     x=pts[m, 0],
@@ -570,6 +650,12 @@ def scene_section(
                 )
             )
             first_points = False
+    return traces
+
+
+def _mesh_traces(go, scene: Scene) -> list:
+    """Object, hand, blockers, haptic patches and boundaries as mesh traces (hand parts share one legend entry)."""
+    traces = []
     shown_labels: set[str] = set()
     for layer in scene.meshes:
         label = layer_label(layer)
@@ -602,67 +688,78 @@ def scene_section(
                 tr.visible = "legendonly"
             traces.append(tr)
         shown_labels.add(label)
+    return traces
+
+
+def _widget_traces(go, scene: Scene) -> tuple[list, list[dict]]:
+    """(the widgets as diamonds and their normals as lines, one table row per widget)."""
+    if not scene.widgets:
+        return [], []
     widget_rows = []
-    if scene.widgets:
-        wp = np.stack([w.position for w in scene.widgets]) * 1000.0
-        tips = wp + np.stack([w.normal for w in scene.widgets]) * 12.0
-        widget_hover: list[str] = []
-        for w in scene.widgets:
-            lines = [f"<b>{html.escape(w.name)}</b>", f"finger: {html.escape(w.finger)}"]
-            for k, v in w.info.items():
-                if k in ("name", "finger"):
-                    continue
-                lines.append(f"{html.escape(str(k))}: {_fmt(v)}")
-            widget_hover.append("<br>".join(lines))
-            row = {"widget": w.name, "finger": w.finger}
-            row.update({k: v for k, v in w.info.items() if k not in ("name", "finger")})
-            widget_rows.append(row)
-        traces.append(
-            go.Scatter3d(
-                x=wp[:, 0],
-                y=wp[:, 1],
-                z=wp[:, 2],
-                mode="markers",
-                name="widgets",
-                legendgroup="widgets",
-                text=[w.name for w in scene.widgets],
-                marker={
-                    "size": 9,
-                    "symbol": "diamond",
-                    "color": [C.hex_color(C.FINGER_COLORS.get(w.finger, C.WIDGET_COLOR)) for w in scene.widgets],
-                    "line": {"width": 2, "color": "#111"},
-                },
-                hovertext=widget_hover,
-                hoverinfo="text",
-                meta={"role": "widgets"},
-            )
-        )
-        lx, ly, lz = [], [], []
-        for a, b in zip(wp, tips):
-            lx += [a[0], b[0], None]
-            ly += [a[1], b[1], None]
-            lz += [a[2], b[2], None]
-        traces.append(
-            go.Scatter3d(
-                x=lx,
-                y=ly,
-                z=lz,
-                mode="lines",
-                name="widget normals",
-                legendgroup="widgets",
-                showlegend=False,
-                line={"color": "#222", "width": 3},
-                hoverinfo="skip",
-                meta={"role": "widget-normals"},
-            )
-        )
-    traces.extend(co_moved_traces(scene.layout))
+    wp = np.stack([w.position for w in scene.widgets]) * 1000.0
+    tips = wp + np.stack([w.normal for w in scene.widgets]) * 12.0
+    widget_hover: list[str] = []
+    for w in scene.widgets:
+        lines = [f"<b>{html.escape(w.name)}</b>", f"finger: {html.escape(w.finger)}"]
+        for k, v in w.info.items():
+            if k in ("name", "finger"):
+                continue
+            lines.append(f"{html.escape(str(k))}: {_fmt(v)}")
+        widget_hover.append("<br>".join(lines))
+        row = {"widget": w.name, "finger": w.finger}
+        row.update({k: v for k, v in w.info.items() if k not in ("name", "finger")})
+        widget_rows.append(row)
+    markers = go.Scatter3d(
+        x=wp[:, 0],
+        y=wp[:, 1],
+        z=wp[:, 2],
+        mode="markers",
+        name="widgets",
+        legendgroup="widgets",
+        text=[w.name for w in scene.widgets],
+        marker={
+            "size": 9,
+            "symbol": "diamond",
+            "color": [C.hex_color(C.FINGER_COLORS.get(w.finger, C.WIDGET_COLOR)) for w in scene.widgets],
+            "line": {"width": 2, "color": "#111"},
+        },
+        hovertext=widget_hover,
+        hoverinfo="text",
+        meta={"role": "widgets"},
+    )
+    lx, ly, lz = [], [], []
+    for a, b in zip(wp, tips):
+        lx += [a[0], b[0], None]
+        ly += [a[1], b[1], None]
+        lz += [a[2], b[2], None]
+    normals = go.Scatter3d(
+        x=lx,
+        y=ly,
+        z=lz,
+        mode="lines",
+        name="widget normals",
+        legendgroup="widgets",
+        showlegend=False,
+        line={"color": "#222", "width": 3},
+        hoverinfo="skip",
+        meta={"role": "widget-normals"},
+    )
+    return [markers, normals], widget_rows
+
+
+def _first_eye(eye_direction) -> dict[str, float]:
+    """The plotly camera eye of the first view: along ``eye_direction`` (2.1 from the centre), else iso."""
     eye = {"x": 1.2, "y": -1.6, "z": 0.9}
     if eye_direction is not None:
         d = np.asarray(eye_direction, float).reshape(3)
         if np.linalg.norm(d) > 1e-12:
             d = 2.1 * d / np.linalg.norm(d)
             eye = {"x": round(float(d[0]), 4), "y": round(float(d[1]), 4), "z": round(float(d[2]), 4)}
+    return eye
+
+
+def _figure_json(go, traces: list, scene: Scene, eye: dict[str, float], sid: str) -> str:
+    """The plotly figure of the traces as JSON for a ``<script>`` element."""
     fig = go.Figure(traces)
     fig.update_layout(
         template="plotly_white",
@@ -688,42 +785,14 @@ def scene_section(
         },
         uirevision=sid,
     )
-    fig_json = json_for_html(fig.to_json())
+    return json_for_html(fig.to_json())
 
+
+def _summary_rows(scene: Scene, n: int, shown: int, lo: float, hi: float, note: str) -> dict[str, Any]:
+    """The GraV's key-value table (object, hand, points, settings, cost range, volumes)."""
     meta = scene.metadata
-    sub = [
-        f"{n:,} points",
-        f"step {meta.get('step_deg')}°" if meta.get("step_deg") is not None else None,
-        f"created {meta.get('created_utc')}" if meta.get("created_utc") else None,
-        "coordinates: object frame, mm; cost: total joint rotation from the grasp pose, degrees",
-        f"colour scale {lo:g}–{hi:.0f}° ({note})",
-    ]
-    shown = len(idx)
-    down = shown < n
-    notes = list(scene.notes)
-    if down:
-        notes.insert(
-            0,
-            f"showing {shown:,} of {n:,} points (uniform random sample, seed 0) to keep the file small; "
-            "the tables use all points",
-        )
-    band_boxes = "".join(
-        f'<label><input type="checkbox" data-band="{b}" checked> {b} ({edges[i]:.0f}–{edges[i + 1]:.0f}°)</label> '
-        for i, b in enumerate(BANDS)
-    )
-    views = {
-        "front": ({"x": 0, "y": -2.2, "z": 0}, {"x": 0, "y": 0, "z": 1}),
-        "side": ({"x": 2.2, "y": 0, "z": 0}, {"x": 0, "y": 0, "z": 1}),
-        "top": ({"x": 0, "y": 0, "z": 2.2}, {"x": 0, "y": 1, "z": 0}),
-        "iso": ({"x": 1.2, "y": -1.6, "z": 0.9}, {"x": 0, "y": 0, "z": 1}),
-    }
-    if eye_direction is not None:
-        views["picture"] = (eye, {"x": 0, "y": 0, "z": 1})
-    view_buttons = "".join(
-        f"<button type=\"button\" data-view=\"{k}\" data-eye='{html.escape(json_for_html(e))}' data-up='{html.escape(json_for_html(u))}'>{k}</button> "
-        for k, (e, u) in views.items()
-    )
-    summary_rows = {
+    grav = scene.grav
+    rows = {
         "object": scene.object_name,
         "hand": scene.hand_name,
         "points": n,
@@ -739,66 +808,48 @@ def scene_section(
     if grav is not None and hasattr(grav, "volume_cm3") and n:
         try:
             vols = grav.volumes_cm3()
-            summary_rows["volume (cm³): per finger; all fingers"] = (
+            rows["volume (cm³): per finger; all fingers"] = (
                 ", ".join(f"{f} {v:.1f}" for f, v in vols.items() if f != "hand") + f"; {vols['hand']:.1f}"
             )
         except GravError:
             pass
+    return rows
+
+
+def _controls_html(sid: str, edges, picture_eye: dict[str, float] | None) -> str:
+    """The scene's controls: cost-band checkboxes, cost/finger colouring, view buttons
+    (``picture``: the first view's eye, when it came from a picture)."""
+    band_boxes = "".join(
+        f'<label><input type="checkbox" data-band="{b}" checked> {b} ({edges[i]:.0f}–{edges[i + 1]:.0f}°)</label> '
+        for i, b in enumerate(BANDS)
+    )
+    views = {
+        "front": ({"x": 0, "y": -2.2, "z": 0}, {"x": 0, "y": 0, "z": 1}),
+        "side": ({"x": 2.2, "y": 0, "z": 0}, {"x": 0, "y": 0, "z": 1}),
+        "top": ({"x": 0, "y": 0, "z": 2.2}, {"x": 0, "y": 1, "z": 0}),
+        "iso": ({"x": 1.2, "y": -1.6, "z": 0.9}, {"x": 0, "y": 0, "z": 1}),
+    }
+    if picture_eye is not None:
+        views["picture"] = (picture_eye, {"x": 0, "y": 0, "z": 1})
+    view_buttons = "".join(
+        f"<button type=\"button\" data-view=\"{k}\" data-eye='{html.escape(json_for_html(e))}' data-up='{html.escape(json_for_html(u))}'>{k}</button> "
+        for k, (e, u) in views.items()
+    )
     legend_swatches = " ".join(
         f'<span><span class="swatch" style="background:{C.hex_color(C.FINGER_COLORS[f])}"></span>{f}</span>'
         for f in FINGERS
     )
-    info = {
-        "points_total": n,
-        "points_shown": shown,
-        "downsampled": down,
-        "bands_deg": edges.tolist(),
-        "traces": len(traces),
-        "widgets": [w.name for w in scene.widgets],
-        "cost_range_deg": [float(lo), float(hi)],
-    }
-    finger_rows = _finger_table(grav, scene)
-    data_block = json_for_html(
-        {
-            "summary": summary_rows,
-            "fingers": finger_rows,
-            "widgets": widget_rows,
-            "analysis": scene.analysis.get("summary", {}),
-            "report": info,
-        },
-        default=json_default_or_str,
+    return "\n".join(
+        [
+            '<div class="controls">',
+            f"<fieldset><legend>cost band</legend>{band_boxes}</fieldset>",
+            f'<fieldset><legend>colour</legend><label><input type="radio" name="{sid}-colour" data-colour value="cost" '
+            f'checked> cost</label> <label><input type="radio" name="{sid}-colour" data-colour value="finger"> finger'
+            f"</label> &nbsp;{legend_swatches}</fieldset>",
+            f"<fieldset><legend>view</legend>{view_buttons}</fieldset>",
+            "</div>",
+        ]
     )
-    heading = title or f"{scene.object_name} · {scene.hand_name}"
-    parts = [
-        f"<h2>{html.escape(heading)}</h2>",
-        f'<p class="sub">{html.escape(intro)}</p>' if intro else "",
-        f'<p class="sub">{html.escape(" · ".join(s for s in sub if s))}</p>',
-        "".join(f'<p class="note">{html.escape(t)}.</p>' for t in notes),
-        '<div class="controls">',
-        f"<fieldset><legend>cost band</legend>{band_boxes}</fieldset>",
-        f'<fieldset><legend>colour</legend><label><input type="radio" name="{sid}-colour" data-colour value="cost" '
-        f'checked> cost</label> <label><input type="radio" name="{sid}-colour" data-colour value="finger"> finger'
-        f"</label> &nbsp;{legend_swatches}</fieldset>",
-        f"<fieldset><legend>view</legend>{view_buttons}</fieldset>",
-        "</div>",
-        f'<div id="{sid}-scene" class="grav-scene"></div>',
-        '<p class="sub">Drag to rotate, scroll to zoom, right-drag to pan. Click a finger in the legend to hide or show it '
-        "(double-click: only that finger). Hover a point or widget for its numbers.</p>",
-        "<h3>Metrics</h3>",
-        _kv_table(summary_rows, "GraV"),
-        _table(finger_rows, "per finger (volume: the GraV volume, 2 mm voxels, as grav-design info)"),
-        _table(widget_rows, "widgets (mm, degrees)") if widget_rows else "",
-        _kv_table(
-            {k: v for k, v in scene.layout.items() if k != "widgets" and not isinstance(v, (dict, list))}, "layout"
-        )
-        if scene.layout
-        else "",
-        _analysis_tables(scene.analysis.get("summary", {})) if analysis_tables else "",
-        _stability_section(scene.analysis.get("summary", {}), meta),
-        f'<script type="application/json" id="{sid}-figure">{fig_json}</script>',
-        f'<script type="application/json" id="{sid}-data">{data_block}</script>',
-    ]
-    return Section(sid, heading, "\n".join(p for p in parts if p), info, scene=True)
 
 
 def build_page(title: str, sections: list[Section], subtitle: str | None = None) -> str:
