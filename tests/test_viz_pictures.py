@@ -10,7 +10,8 @@ import trimesh
 
 from grav_design.grav import GraV
 from grav_design.viz import colors as C
-from grav_design.viz.png import BACKGROUND, _frame_geometry, _key_entries, render, render_image_info, render_info
+from grav_design.viz.annotate import _frame_geometry, _key_entries
+from grav_design.viz.png import BACKGROUND, render, render_image_info, render_info
 from grav_design.viz.scene import build_scene, layer_label
 from tests.test_viz_render import _write_analysis, grid_grav
 
