@@ -11,13 +11,12 @@ from typing import Any, Callable, Iterable
 
 import numpy as np
 
+from grav_design.simulate.blockers import as_blockers
+from solvers.sdf import mesh_sdf
+
 
 def grav_blockers(grav, extra: Iterable[Any] = ()) -> list:
     """The GraV's recorded blockers plus ``extra`` (Blocker, ``kind:shape:values`` text, dict)."""
-    from grav_design.simulate.blockers import (
-        as_blockers,  # lazy: pulls numba (simulate); keeps grav_design.analysis light
-    )
-
     return as_blockers(list(grav.metadata.get("blockers") or []) + list(extra or ()))
 
 
@@ -32,8 +31,6 @@ def object_inside(obj, spacing_m: float = 0.002) -> Callable[[np.ndarray], np.nd
     mesh = getattr(obj, "mesh", obj)
     if not hasattr(mesh, "faces") or len(mesh.faces) == 0:
         return None
-    from solvers.sdf import mesh_sdf  # lazy: numba kernels, only for a mesh object
-
     grid = mesh_sdf(
         np.asarray(mesh.vertices, np.float64), np.asarray(mesh.faces, np.int64), spacing=spacing_m, band=4 * spacing_m
     )

@@ -29,6 +29,7 @@ from grav_design.errors import GravError
 from grav_design.grasp.core import Grasp
 from grav_design.hand.model import Hand
 from grav_design.hand.names import ELEMENTS, FINGERS, SEGMENTS
+from grav_design.simulate import simulate
 
 
 def field_mesh(field: vf.DenseField):
@@ -355,8 +356,6 @@ def free_hand_reach(grav, progress=None):
     -------
     GraV, points in the GraV's object frame.
     """
-    from grav_design.simulate import simulate  # lazy: pulls numba (simulate); keeps grav_design.analysis light
-
     meta = grav.metadata
     grasp = free_hand_grasp(grav)
     fingers = [f for f in FINGERS if f in (meta.get("fingers") or {})] or list(grav.fingers)

@@ -26,6 +26,8 @@ from grav_design.hand.model import Hand
 from grav_design.io.export import export_grav
 from grav_design.io.userfile import parse_json
 from grav_design.objects.reload import reload_object
+from grav_design.simulate.blockers import as_blockers
+from grav_design.simulate.core import MAX_CONFIGURATIONS, check_lattice_size, simulate
 
 
 class JobSkipped(GravError):
@@ -141,12 +143,6 @@ def export_files(grav: Any, formats, frame: str = "object") -> dict[str, bytes]:
 
 def simulate_grasp(job: Job, grasp: Any):
     """Simulate ``grasp`` with the job's options (see :func:`simulate_job`)."""
-    from grav_design.simulate.core import (  # lazy: pulls numba (simulate kernels); batch import stays light
-        MAX_CONFIGURATIONS,
-        check_lattice_size,
-        simulate,
-    )
-
     opts = job.options
     free = list(grasp.free_fingers)
     wanted = opts.get("fingers")
@@ -184,10 +180,6 @@ def _freeze(item: Any) -> Any:
 
 @functools.lru_cache(maxsize=8)
 def _blockers(items: tuple) -> tuple:
-    from grav_design.simulate.blockers import (
-        as_blockers,  # lazy: pulls numba (simulate kernels); batch import stays light
-    )
-
     # a mapping frozen by _freeze, or JSON text from the spec: finite numbers only (issue 12)
     raw = [
         parse_json(b, "a blocker of the batch spec") if isinstance(b, str) and b.lstrip().startswith("{") else b

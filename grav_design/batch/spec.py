@@ -62,6 +62,7 @@ from grav_design.io.userfile import check_tree, parse_json, parse_yaml, read_tex
 from grav_design.objects.api import parse_builtin_spec
 from grav_design.objects.builtin import BUILTIN_OBJECTS, builtin_object
 from grav_design.objects.loader import MESH_FORMATS, check_units
+from grav_design.simulate.blockers import as_blockers
 
 SPEC_KEYS: tuple[str, ...] = (
     "jobs",
@@ -315,9 +316,6 @@ def _options(data: Mapping[str, Any], base: Path = Path(".")) -> dict[str, Any]:
         parse_json(b, f"blocker {i + 1} of the batch spec") if isinstance(b, str) and b.lstrip().startswith("{") else b
         for i, b in enumerate(blockers)
     ]
-    from grav_design.simulate.blockers import (
-        as_blockers,  # lazy: pulls numba (simulate kernels); batch import stays light
-    )
 
     blockers, blocker_hashes = _blocker_paths(blockers, base)
     as_blockers(blockers)  # refuse a bad blocker now, before any job starts
