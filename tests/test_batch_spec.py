@@ -247,3 +247,14 @@ def test_input_hash_covers_the_simulator_code(tmp_path, monkeypatch):
     assert plan_jobs(spec)[0].input_hash == first  # same code, same hash
     monkeypatch.setattr(spec_mod, "code_fingerprint", lambda: "simulator-v2")
     assert plan_jobs(spec)[0].input_hash != first  # edited simulator: every job reruns
+
+
+def test_template_aliases_resolve_like_the_grasp_command(tmp_path):
+    """'power', 'Fixed hook' and a Feix number name the same templates in a batch spec as in `grasp --template`."""
+    from grav_design.grasp import get_template
+
+    entries = ["power", "Fixed hook", "17"]
+    spec = load_spec(write(tmp_path, {**BASE, "grasps": entries}))
+    assert [g.label for g in spec.grasps] == [get_template(e).name for e in entries]
+    assert [g.label for g in spec.grasps] == ["medium_wrap", "hook", spec.grasps[2].label]
+    assert spec.grasps[2].source == f"template:{get_template('17').name}"

@@ -48,10 +48,10 @@ from pathlib import Path
 from typing import Any, Mapping
 
 import grav_design
-import grav_design.grasp as grasp_pkg
 from grav_design import __version__
 from grav_design.errors import GravError, clip, quote
 from grav_design.grasp import TEMPLATES
+from grav_design.grasp.templates import TEMPLATE_ALIASES
 from grav_design.grasp.ycb_affordance import IMPORT_VERSION, AffordanceRecord, get_record, mesh_path, rest_path
 from grav_design.hand import PRESETS, amputate, get_hand, limit_rom, scale, stiffen, with_rom_percentile, with_side
 from grav_design.hand.names import ELEMENTS, FINGERS
@@ -468,8 +468,8 @@ def _template_name(entry: str, templates: Mapping[str, Any]) -> str | None:
     """The template an entry names (its own name or an accepted alias such as 'power'), or None."""
     if entry in templates:
         return entry
-    aliases = getattr(grasp_pkg, "TEMPLATE_ALIASES", {})
-    name = aliases.get(entry.strip().lower())
+    key = entry.strip().lower().replace("-", "_").replace(" ", "_")
+    name = TEMPLATE_ALIASES.get(key, key)
     return name if name in templates else None
 
 
