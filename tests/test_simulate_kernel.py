@@ -14,7 +14,7 @@ import math
 import numpy as np
 import pytest
 
-import grav_design.simulate.core as core
+import grav_design.simulate.problem as problem
 from grav_design.errors import GravError
 from grav_design.grasp import grasp_from_template
 from grav_design.hand import DEFAULT_PRESET, FINGERS, amputate, get_hand, with_side
@@ -65,7 +65,7 @@ def test_prefix_kernel_equals_per_configuration_on_every_lattice_node(case):
     rng = np.random.default_rng(case)
     compared = 0
     for f in FINGERS:
-        if not any(hand.present[(f, s)] for s in core.SEGMENTS[f]):
+        if not any(hand.present[(f, s)] for s in problem.SEGMENTS[f]):
             continue
         ref_scene = Scene(g, as_blockers(blockers), 0.002, 0.0005)
         ref = FingerProblem(ref_scene, f, math.radians(10.0), joint_model=jm, fast_kernel="configuration")
@@ -150,7 +150,7 @@ def test_near_contacts_are_settled_per_prefix_like_the_reference():
 def test_tables_too_large_fall_back_to_the_reference(monkeypatch):
     g = grasp_from_template(HAND, builtin_object("knife"), "medium_wrap", allow_invalid=True)
     want = simulate(g, fingers=("index", "thumb"), step_deg=10.0, fast_kernel="configuration")
-    monkeypatch.setattr(core, "PREFIX_TABLE_MAX_BYTES", 0)
+    monkeypatch.setattr(problem, "PREFIX_TABLE_MAX_BYTES", 0)
     p = FingerProblem(Scene(g, [], 0.002, 0.0005), "index", math.radians(10.0))
     assert p._prefix_tables is None
     got = simulate(g, fingers=("index", "thumb"), step_deg=10.0)
