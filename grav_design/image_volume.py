@@ -129,7 +129,7 @@ def cell_zonotopes(
         the cell ``[max(k - 1/2, t_lo), min(k + 1/2, t_hi)]``); default unbounded (half a step
         beyond the outermost nodes).
     """
-    from solvers.volume import lattice_cells, lattice_cells_dense  # lazy: compiled kernels (issue 18)
+    from solvers.volume import lattice_cells, lattice_cells_dense  # lazy: kernels module, 50 ms import (issue 18)
 
     k = np.ascontiguousarray(k, np.int64)
     pts = np.ascontiguousarray(points, np.float64)
@@ -154,7 +154,7 @@ def rasterise(
 ) -> ImageGrid:
     """The voxels (lattice ``floor(p / voxel_m)``) whose centres lie in at least one zonotope
     (``box``: their bounding box, lower and upper corner, metres; computed when not given)."""
-    from solvers.volume import zonotope_voxels  # lazy: compiled kernels (issue 18): info starts without numba
+    from solvers.volume import zonotope_voxels  # lazy: kernels module, 50 ms import (issue 18)
 
     if not voxel_m > 0:
         raise GravError(f"the voxel size must be positive, got {voxel_m * 1000:g} mm.")
@@ -208,7 +208,7 @@ def finger_zonotopes(grav, finger: str) -> tuple[np.ndarray, np.ndarray, np.ndar
     step_deg = grav.step_deg
     if not step_deg or step_deg <= 0:
         raise GravError("this GraV has no joint step ('step_deg'), so its volume cannot be computed.")
-    from solvers.volume import lattice_nodes  # lazy: compiled kernels (issue 18): info starts without numba
+    from solvers.volume import lattice_nodes  # lazy: kernels module, 50 ms import (issue 18)
 
     step = math.radians(step_deg)
     sl = FINGER_DOFS[finger]

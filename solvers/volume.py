@@ -210,6 +210,80 @@ def lattice_cells_dense(points, k, kmin, dims, t_lo, t_hi):
     return centres, gens, box, True
 
 
+@kernel()
+def _cell_slabs(gens, q, scale, fa, fb, fh, sa, sb, sh):
+    """The slabs of zonotope ``q``: facet slabs ``|pz + fa px + fb py| <= fh`` (one per generator
+    pair with a z component, thinnest first) and shadow slabs ``|sa px + sb py| <= sh`` on the xy
+    plane (the vertical facets and one per generator with an xy part), written into the arrays
+    given. Returns (facet slabs, shadow slabs, rank 3)."""
+    d = gens.shape[1]
+    tiny = 1e-12 * scale * scale
+    # facets (generator pairs); "vertical" ones (no z component) bound the shadow instead
+    m = 0
+    ns = 0
+    vertical = 0
+    for i in range(d):
+        for j in range(i + 1, d):
+            a0 = gens[q, i, 0]
+            a1 = gens[q, i, 1]
+            a2 = gens[q, i, 2]
+            b0 = gens[q, j, 0]
+            b1 = gens[q, j, 1]
+            b2 = gens[q, j, 2]
+            n0 = a1 * b2 - a2 * b1
+            n1 = a2 * b0 - a0 * b2
+            n2 = a0 * b1 - a1 * b0
+            if abs(n0) + abs(n1) + abs(n2) <= tiny:
+                continue
+            h = 0.0
+            for k in range(d):
+                h += abs(n0 * gens[q, k, 0] + n1 * gens[q, k, 1] + n2 * gens[q, k, 2])
+            h *= 1.0 + 1e-9
+            if abs(n2) > 1e-9 * (abs(n0) + abs(n1)):
+                # the slab |n . p| <= h in this column: z in -(n0 px + n1 py) / n2 +- h / |n2|
+                fa[m] = n0 / n2
+                fb[m] = n1 / n2
+                fh[m] = h / abs(n2)
+                m += 1
+            else:
+                vertical += 1
+                sa[ns] = n0
+                sb[ns] = n1
+                sh[ns] = h
+                ns += 1
+    if m + vertical < 2:
+        return m, ns, False  # rank below 3: no volume
+    # the shadow on the xy plane: one slab per generator with an xy part
+    for i in range(d):
+        g0 = gens[q, i, 0]
+        g1 = gens[q, i, 1]
+        if abs(g0) + abs(g1) <= 1e-9 * scale:
+            continue
+        h = 0.0
+        for k in range(d):
+            h += abs(-g1 * gens[q, k, 0] + g0 * gens[q, k, 1])
+        sa[ns] = -g1
+        sb[ns] = g0
+        sh[ns] = h * (1.0 + 1e-9)
+        ns += 1
+    # the facet slabs thinnest in z first (insertion sort on fh; the interval is a min/max,
+    # so the order does not change it): the first few bound a column's z range closely
+    for f in range(1, m):
+        a_ = fa[f]
+        b_ = fb[f]
+        h_ = fh[f]
+        g_ = f - 1
+        while g_ >= 0 and fh[g_] > h_:
+            fa[g_ + 1] = fa[g_]
+            fb[g_ + 1] = fb[g_]
+            fh[g_ + 1] = fh[g_]
+            g_ -= 1
+        fa[g_ + 1] = a_
+        fb[g_ + 1] = b_
+        fh[g_ + 1] = h_
+    return m, ns, True
+
+
 @kernel(SIGNATURE)
 def zonotope_voxels(centres, gens, cost, order, ox, oy, oz, nx, ny, nz, voxel):
     """Per voxel of a box of the lattice ``floor(p / voxel)``, the smallest cost of the
@@ -268,70 +342,9 @@ def zonotope_voxels(centres, gens, cost, order, ox, oy, oz, nx, ny, nz, voxel):
             ey += abs(gens[q, i, 1])
             ez += abs(gens[q, i, 2])
         scale = ex + ey + ez
-        tiny = 1e-12 * scale * scale
-        # facets (generator pairs); "vertical" ones (no z component) bound the shadow instead
-        m = 0
-        ns = 0
-        vertical = 0
-        for i in range(d):
-            for j in range(i + 1, d):
-                a0 = gens[q, i, 0]
-                a1 = gens[q, i, 1]
-                a2 = gens[q, i, 2]
-                b0 = gens[q, j, 0]
-                b1 = gens[q, j, 1]
-                b2 = gens[q, j, 2]
-                n0 = a1 * b2 - a2 * b1
-                n1 = a2 * b0 - a0 * b2
-                n2 = a0 * b1 - a1 * b0
-                if abs(n0) + abs(n1) + abs(n2) <= tiny:
-                    continue
-                h = 0.0
-                for k in range(d):
-                    h += abs(n0 * gens[q, k, 0] + n1 * gens[q, k, 1] + n2 * gens[q, k, 2])
-                h *= 1.0 + 1e-9
-                if abs(n2) > 1e-9 * (abs(n0) + abs(n1)):
-                    # the slab |n . p| <= h in this column: z in -(n0 px + n1 py) / n2 +- h / |n2|
-                    fa[m] = n0 / n2
-                    fb[m] = n1 / n2
-                    fh[m] = h / abs(n2)
-                    m += 1
-                else:
-                    vertical += 1
-                    sa[ns] = n0
-                    sb[ns] = n1
-                    sh[ns] = h
-                    ns += 1
-        if m + vertical < 2:
+        m, ns, ok = _cell_slabs(gens, q, scale, fa, fb, fh, sa, sb, sh)
+        if not ok:
             continue  # rank below 3: no volume
-        # the shadow on the xy plane: one slab per generator with an xy part
-        for i in range(d):
-            g0 = gens[q, i, 0]
-            g1 = gens[q, i, 1]
-            if abs(g0) + abs(g1) <= 1e-9 * scale:
-                continue
-            h = 0.0
-            for k in range(d):
-                h += abs(-g1 * gens[q, k, 0] + g0 * gens[q, k, 1])
-            sa[ns] = -g1
-            sb[ns] = g0
-            sh[ns] = h * (1.0 + 1e-9)
-            ns += 1
-        # the facet slabs thinnest in z first (insertion sort on fh; the interval is a min/max,
-        # so the order does not change it): the first few bound a column's z range closely
-        for f in range(1, m):
-            a_ = fa[f]
-            b_ = fb[f]
-            h_ = fh[f]
-            g_ = f - 1
-            while g_ >= 0 and fh[g_] > h_:
-                fa[g_ + 1] = fa[g_]
-                fb[g_ + 1] = fb[g_]
-                fh[g_ + 1] = fh[g_]
-                g_ -= 1
-            fa[g_ + 1] = a_
-            fb[g_ + 1] = b_
-            fh[g_ + 1] = h_
         first = min(m, FIRST_SLABS)
         for f in range(ns):
             isb[f] = 1.0 / sb[f] if abs(sb[f]) > 1e-12 * (abs(sa[f]) + 1e-300) else 0.0

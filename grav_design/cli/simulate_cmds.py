@@ -201,24 +201,7 @@ def simulate_cmd(
     if mass_g is not None and (fingers or "").strip().lower() != "releasable":
         raise GravError("--mass-g is the mass for the stability check of --fingers releasable; add that or drop it.")
 
-    if free_hand:
-        if object is not None or grasp is not None:
-            raise GravError("--free-hand simulates the hand without an object: leave out --object and --grasp.")
-        from grav_design.hand import get_hand, with_rom_percentile
-        from grav_design.simulate.workspace import free_hand_grasp
-
-        h = get_hand(hand)
-        g = free_hand_grasp(h if rom_percentile is None else with_rom_percentile(h, rom_percentile))
-        if fingers is None:
-            fingers = ",".join(
-                f for f, r in g.roles.items() if r == "free" and any(g.hand.present[(f, sg)] for sg in _segments(f))
-            )
-    elif grasp is None:
-        raise GravError(
-            "give --grasp (a template name or a grasp .json file), or --free-hand for the hand without an object."
-        )
-    else:
-        g = build_grasp(object, grasp, hand, frame, units=units, rom_percentile=rom_percentile)
+    g, fingers = _cli_grasp(free_hand, object, grasp, hand, frame, units, rom_percentile, fingers)
     update, close = _progress("simulating")
     try:
         with warnings.catch_warnings(record=True) as caught:
@@ -245,7 +228,35 @@ def simulate_cmd(
     for w in caught:
         if issubclass(w.category, SimulationWarning):
             typer.echo(f"warning: {w.message}", err=True)
-    path = grav.save(out)
+    _print_result(grav, grav.save(out), json_out)
+
+
+def _cli_grasp(free_hand: bool, object, grasp, hand, frame, units, rom_percentile, fingers):
+    """The grasp to simulate (``--free-hand``: the free hand's relaxed pose, moving its free
+    digits that have segments unless ``--fingers`` names them) and the fingers to move."""
+    if free_hand:
+        if object is not None or grasp is not None:
+            raise GravError("--free-hand simulates the hand without an object: leave out --object and --grasp.")
+        from grav_design.hand import get_hand, with_rom_percentile
+        from grav_design.simulate.workspace import free_hand_grasp
+
+        h = get_hand(hand)
+        g = free_hand_grasp(h if rom_percentile is None else with_rom_percentile(h, rom_percentile))
+        if fingers is None:
+            fingers = ",".join(
+                f for f, r in g.roles.items() if r == "free" and any(g.hand.present[(f, sg)] for sg in _segments(f))
+            )
+    elif grasp is None:
+        raise GravError(
+            "give --grasp (a template name or a grasp .json file), or --free-hand for the hand without an object."
+        )
+    else:
+        g = build_grasp(object, grasp, hand, frame, units=units, rom_percentile=rom_percentile)
+    return g, fingers
+
+
+def _print_result(grav, path, json_out: bool) -> None:
+    """The one-line summary of a written GraV (or, with ``--json``, its JSON summary)."""
     fingers_meta = grav.metadata["fingers"]
     vols = grav.volumes_cm3()
     if json_out:
