@@ -225,3 +225,34 @@ def test_a_misspelt_name_is_refused_before_the_object_is_built(tmp_path, args, w
     assert r.stdout.split() == ["2", "False", "False", "False"], (r.stdout, r.stderr[-800:])
     assert words in r.stderr and "Traceback" not in r.stderr
     assert not list(tmp_path.iterdir())  # nothing written
+
+
+def test_simulate_info_compare_and_report_print_one_volume(tmp_path, capsys):
+    """One GraV, one volume: what simulate --json, info --json, compare --out and the report's
+    summary row print for a knife GraV are the same numbers, per finger and for the hand (the
+    demo table's are checked against the GraV in tests/test_demo.py)."""
+    path = tmp_path / "k.grav.npz"
+    argv = ["simulate", "--object", "knife", "--grasp", "index_finger_extension", "--step", "10"]
+    assert main([*argv, "--out", str(path), "--json"]) == 0
+    sim = json.loads(capsys.readouterr().out)
+    assert main(["info", str(path), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    cmp_path = tmp_path / "cmp.json"
+    assert main(["compare", str(path), str(path), "--no-haptics", "--out", str(cmp_path)]) == 0
+    capsys.readouterr()
+    cmp = json.loads(cmp_path.read_text())
+    html = tmp_path / "r.html"
+    assert main(["report", str(path), "--out", str(html)]) == 0
+    capsys.readouterr()
+    hand = info["volume_cm3"]
+    per = {f["finger"]: f["volume_cm3"] for f in info["fingers"]}
+    assert set(per) == {"thumb", "index"} and hand > max(per.values()) > 0
+    assert sim["volume_cm3"] == pytest.approx(hand, abs=1e-3)
+    assert {f["finger"]: f["volume_cm3"] for f in sim["fingers"]} == pytest.approx(per, abs=1e-3)
+    assert cmp["gravs"][0]["volume_cm3"] == pytest.approx(hand, abs=1e-3)
+    rows = {r["finger"]: r for r in cmp["comparisons"][0]["fingers"]}
+    assert {f: rows[f]["volume_a_cm3"] for f in per} == pytest.approx(per, abs=1e-3)
+    assert cmp["comparisons"][0]["hand"]["volume_a_cm3"] == pytest.approx(hand, abs=1e-3)
+    assert info["volume_method"] == sim["volume_method"] == cmp["volume_method"]
+    text = f"thumb {per['thumb']:.1f}, index {per['index']:.1f}; {hand:.1f}"
+    assert text in html.read_text(encoding="utf-8")
