@@ -545,7 +545,7 @@ def test_non_finite_numbers_in_an_answer_become_null():
 
 def test_resimulating_one_grasp_checks_its_penetration_once_and_a_changed_mesh_again(monkeypatch, tmp_path):
     """The re-simulation path remembers the whole-hand penetration check per hand, object, mesh
-    content, pose and tolerance (grav_design.simulate.core._grasp_penetration), never across a
+    content, pose and tolerance (grav_design.simulate.checks._grasp_penetration), never across a
     changed mesh."""
     import grav_design.grasp.core as gcore
     from grav_design.grasp import grasp_from_template
