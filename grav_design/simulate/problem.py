@@ -17,6 +17,11 @@ from grav_design.errors import GravError
 from grav_design.hand.names import DOFS, FINGER_DOFS, FINGERS, SEGMENTS
 from grav_design.simulate.blockers import Blocker
 from grav_design.simulate.joints import JointLimits
+from solvers import fastcheck as fc
+from solvers.fastcheck import PREFIX_UNKNOWN, chain_axes, chain_tips, check_chain_configurations
+from solvers.floodfill import flood_fill
+from solvers.geometry import points_triangles_min_distance, segment_segment_distance, winding_number
+from solvers.sdf import ConvexPolytope, SDFGrid, mesh_sdf, sample_grid
 
 BACKENDS = ("fast", "exact")
 #: the fast backend's kernels: ``prefix`` tests each segment once per distinct prefix of the
@@ -142,7 +147,6 @@ class Scene:
 
     @cached_property
     def object_grid(self):
-        from solvers.sdf import mesh_sdf  # lazy: numba kernels (issue 18)
 
         if self.object is None:
             return None
@@ -178,7 +182,6 @@ class Scene:
     def palm(self):
         """The palm's convex polytope: from the disk cache (``palms/``) when this palm was seen
         before, else its convex hull (scipy.spatial's qhull), stored."""
-        from solvers.sdf import ConvexPolytope  # lazy: numba kernels (issue 18)
 
         pts = np.ascontiguousarray(self.hand.palm.vertices, dtype=np.float64)
         key = cache_key_of({"kind": "palm polytope", "points": exact_floats(pts), "shape": list(pts.shape)})
@@ -203,7 +206,6 @@ class Scene:
     @cached_property
     def blocker_grid(self):
         """All obstruct blockers baked into one object-frame SDF grid over the hand's reach."""
-        from solvers.sdf import SDFGrid  # lazy: numba kernels (issue 18)
 
         obs = self.obstruct
         if not obs:
@@ -374,7 +376,6 @@ class FingerProblem:
         orientation, abduction sign and segment lengths (the FK formula of the contract); the
         tests hold it equal to ``Hand.finger_capsules``.
         """
-        from solvers.fastcheck import chain_axes  # lazy: numba kernels (issue 18)
 
         qq = np.ascontiguousarray(np.asarray(q, dtype=np.float64).reshape(-1, len(self.q0)))
         a, b, _ = chain_axes(qq, self._p0, self._B, self._s, self._eff_len, self.finger == "thumb", self._pron, self.S)
@@ -386,7 +387,6 @@ class FingerProblem:
         centre = the end of the last capsule (the tip sphere's centre); pad / nail = centre ∓ r·y
         of the last segment's frame.
         """
-        from solvers.fastcheck import chain_tips  # lazy: numba kernels (issue 18)
 
         qq = np.ascontiguousarray(np.asarray(q, dtype=np.float64).reshape(-1, len(self.q0)))
         centre, y = chain_tips(
@@ -416,7 +416,6 @@ class FingerProblem:
 
     def _hand_clearances(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Exact start clearances to the palm (per segment), frozen capsules and own pairs (axis distances)."""
-        from solvers.geometry import segment_segment_distance  # lazy: numba kernels (issue 18)
 
         palm = np.full(self.S, np.inf)
         for s in range(self.S):
@@ -438,7 +437,6 @@ class FingerProblem:
         return palm, cap, slf
 
     def _object_clearance_exact(self, s: int, verts, faces, solid: bool) -> float:
-        from solvers.geometry import points_triangles_min_distance, winding_number  # lazy: numba kernels (issue 18)
 
         n = max(2, int(math.ceil(self.lengths[s] / 2.5e-4)) + 1)
         pts = self._samples(self.a0[s], self.b0[s], n) @ self.scene.T[:3, :3].T + self.scene.T[:3, 3]
@@ -457,7 +455,6 @@ class FingerProblem:
 
     @cached_property
     def fast_tests(self) -> _Tests:
-        from solvers.sdf import sample_grid  # lazy: numba kernels (issue 18)
 
         obj, blk, palm, cap, slf = self._base()
         sc = self.scene
@@ -571,7 +568,6 @@ class FingerProblem:
     def fast_valid_q(self, q: np.ndarray) -> np.ndarray:
         """(N,) bool validity of configurations q (N, d) with the fast (SDF) backend's
         per-configuration kernel (any angles, not only lattice nodes)."""
-        from solvers.fastcheck import check_chain_configurations  # lazy: numba kernels (issue 18)
 
         qq = np.ascontiguousarray(np.asarray(q, dtype=np.float64).reshape(-1, len(self.q0)))
         state = check_chain_configurations(
@@ -583,7 +579,6 @@ class FingerProblem:
     def _prefix_tables(self) -> dict | None:
         """The prefix kernel's lattice bookkeeping and tables (None: they would exceed
         :data:`PREFIX_TABLE_MAX_BYTES`, or the finger has a single segment)."""
-        from solvers.fastcheck import PREFIX_UNKNOWN  # lazy: numba kernels (issue 18)
 
         depth = np.array(_PREFIX_DEPTH["thumb" if self.finger == "thumb" else "finger"][: self.S], dtype=np.int64)
         shape = (self.upper - self.lower + 1).astype(np.int64)
@@ -615,7 +610,6 @@ class FingerProblem:
         tab = self._prefix_tables if self.fast_kernel == "prefix" else None
         if tab is None:
             return self.fast_valid_q(q)
-        from solvers import fastcheck as fc  # lazy: numba kernels (issue 18)
 
         kk = np.ascontiguousarray(k, dtype=np.int64)
         qq = np.ascontiguousarray(q, dtype=np.float64)
@@ -771,7 +765,6 @@ class FingerProblem:
 
         Raises GravError when the grasp pose itself is not valid (it would give an empty GraV).
         """
-        from solvers.floodfill import flood_fill  # lazy: numba kernels (issue 18)
 
         if not self.valid(np.asarray(self.start, dtype=np.int64).reshape(1, -1), backend)[0]:
             raise GravError(
