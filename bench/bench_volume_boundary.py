@@ -70,6 +70,7 @@ class Lattice:
         self.t_hi = (p.range_hi - p.q0) / p.step
         self.q = p.angles(self.V)
         self.P = self.tips(self.q)
+        p.fast_valid_q(self.q[:1])  # warm-up: the per-configuration kernel is loaded before the timed checks
 
     def tips(self, q: np.ndarray) -> np.ndarray:
         T = self.p.scene.T
