@@ -47,7 +47,7 @@ def kernel_table(grasp, steps, repeat: int) -> None:
 
     print(
         f"\n## fast kernels, whole hand (load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores, "
-        f"numba threads {numba_threads()})"
+        f"threads {numba_threads()})"
     )
     print(
         "| step° | kernel | evaluated | points | wall s (best) | CPU s (best) | cfg/s (wall) | vs reference (wall) "
@@ -109,6 +109,47 @@ def kernel_table(grasp, steps, repeat: int) -> None:
     )
 
 
+def threads_table(grasp, steps, repeat: int) -> None:
+    """One thread vs two (fingers side by side, large kernel calls cut in two; solvers/parallel.py),
+    whole hand, prefix kernel, same run (interleaved, best of ``repeat`` wall), same GraV bit for bit."""
+    from grav_design.hand import FINGERS
+    from grav_design.simulate import simulate
+
+    print(f"\n## threads, whole hand, prefix kernel (load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores)")
+    print(
+        "| step° | threads | evaluated | wall s (best) | CPU s (median) | cfg/s (wall) | cfg/s/core (CPU) "
+        "| 2 threads vs 1 (wall) | load | same bit for bit |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for step in steps:
+        wall: dict[int, list[float]] = {1: [], 2: []}
+        cpu: dict[int, list[float]] = {1: [], 2: []}
+        digest: dict[int, bytes] = {}
+        evaluated = 0
+        loads = []
+        for _ in range(repeat):
+            for n in (1, 2):
+                loads.append(os.getloadavg()[0])
+                c0, t0 = time.process_time(), time.perf_counter()
+                g = simulate(grasp, fingers=FINGERS, step_deg=step, threads=n)
+                wall[n].append(time.perf_counter() - t0)
+                cpu[n].append(time.process_time() - c0)
+                digest[n] = hashlib.sha256(g.points.tobytes() + g.joint_angles.tobytes() + g.cost.tobytes()).digest()
+                evaluated = sum(m["configurations_evaluated"] for m in g.metadata["fingers"].values())
+                del g
+        same = digest[1] == digest[2]
+        for n in (1, 2):
+            w, c = min(wall[n]), sorted(cpu[n])[len(cpu[n]) // 2]
+            print(
+                f"| {step:g} | {n} | {evaluated:,} | {w:.3f} | {c:.3f} | {evaluated / w:,.0f} | {evaluated / c:,.0f} "
+                f"| {min(wall[1]) / w:.2f}x | {min(loads):.1f}-{max(loads):.1f} | {'yes' if same else 'NO'} |"
+            )
+    print(
+        "targets: whole hand at 5° <= 0.1 s wall on 2 cores, at 2.5° <= 1.5 s; the same points bit for bit as one "
+        "thread. On a shared machine the wall ratio is bounded by the cores the other processes leave free."
+    )
+
+
 _CHILD = """
 import resource, sys
 from grav_design.grasp import grasp_from_template
@@ -141,9 +182,9 @@ def child_rss_mb(step: float, kernel: str) -> float:
 
 
 def numba_threads() -> int:
-    import numba
+    from solvers.parallel import threads
 
-    return numba.get_num_threads()
+    return threads()
 
 
 def main() -> None:
@@ -157,7 +198,8 @@ def main() -> None:
     ap.add_argument(
         "--repeat", type=int, default=2, help="timed runs per kernel and step in the kernel table (best kept)"
     )
-    ap.add_argument("--kernels-only", action="store_true", help="print the kernel table only")
+    ap.add_argument("--kernels-only", action="store_true", help="print the threads and kernel tables only")
+    ap.add_argument("--threads-only", action="store_true", help="print the threads table only")
     args = ap.parse_args()
     global ARGS
     ARGS = args
@@ -180,6 +222,9 @@ def main() -> None:
         simulate(grasp, fingers=FINGERS, step_deg=15.0, fast_kernel=kernel)
         simulate(grasp, fingers=FINGERS, step_deg=10.0, fast_kernel=kernel)
     steps = [float(s) for s in args.steps.split(",")]
+    threads_table(grasp, steps, max(3, args.repeat))
+    if args.threads_only:
+        return
     kernel_table(grasp, steps, args.repeat)
     if args.kernels_only:
         return

@@ -23,7 +23,8 @@ import math
 import numpy as np
 
 from solvers.geometry import _seg_seg_sq
-from solvers.kernels import kernel, prange
+from solvers.kernels import kernel
+from solvers.parallel import split_rows, threads
 from solvers.sdf import _convex_point, _trilinear
 
 __all__ = ["check_configurations"]
@@ -736,7 +737,6 @@ def chain_tips(q, p0, B, s, eff_len, thumb, pron, n_present):
 #: prefix state: not yet tested / queued for testing in the current batch
 PREFIX_UNKNOWN = -2
 PREFIX_QUEUED = -3
-_CHUNK = 256  # configurations per parallel work item (scratch arrays are allocated per item)
 
 
 @kernel()
@@ -851,50 +851,47 @@ def _prefix_level(
 ):
     """Test segment ``lvl`` once for each queued prefix ``keys`` (represented by configuration
     ``rows``): writes its state (-1 invalid, 1 near the object's threshold, 0 valid), end point
-    and frame into ``state``, ``end`` (P, 3) and ``frame`` (P, 9). Parallel over the prefixes."""
+    and frame into ``state``, ``end`` (P, 3) and ``frame`` (P, 9)."""
     S = nsamp.shape[0]
-    m = rows.shape[0]
     cap_hl = _half_lengths(cap_a, cap_b)
-    n_items = (m + _CHUNK - 1) // _CHUNK
-    for it in prange(n_items):
-        a = np.empty((1, S, 3))
-        b = np.empty((1, S, 3))
-        for i in range(it * _CHUNK, min(m, (it + 1) * _CHUNK)):
-            c = rows[i]
-            key = keys[i]
-            r00, r01, r02, r10, r11, r12, r20, r21, r22 = _next_segment(
-                q, k, c, lvl, lower, depth, strides, offset, p0, B, s, eff_len, thumb, pron, end, frame, a, b
-            )
-            end[key, 0], end[key, 1], end[key, 2] = b[0, lvl, 0], b[0, lvl, 1], b[0, lvl, 2]
-            frame[key, 0], frame[key, 1], frame[key, 2] = r00, r01, r02
-            frame[key, 3], frame[key, 4], frame[key, 5] = r10, r11, r12
-            frame[key, 6], frame[key, 7], frame[key, 8] = r20, r21, r22
-            if not _caps_ok(a, b, 0, lvl, eff_len, cap_hl, cap_a, cap_b, cap_thr):
-                state[key] = -1
-                continue
-            state[key] = _sampled_state(
-                a,
-                b,
-                0,
-                lvl,
-                nsamp,
-                eff_len,
-                T,
-                obj_values,
-                obj_origin,
-                obj_h,
-                obj_band,
-                obj_thr,
-                blk_values,
-                blk_origin,
-                blk_h,
-                blk_band,
-                blk_thr,
-                palm_planes,
-                palm_tris,
-                palm_thr,
-                obj_eps,
-            )
+    a = np.empty((1, S, 3))
+    b = np.empty((1, S, 3))
+    for i in range(rows.shape[0]):
+        c = rows[i]
+        key = keys[i]
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = _next_segment(
+            q, k, c, lvl, lower, depth, strides, offset, p0, B, s, eff_len, thumb, pron, end, frame, a, b
+        )
+        end[key, 0], end[key, 1], end[key, 2] = b[0, lvl, 0], b[0, lvl, 1], b[0, lvl, 2]
+        frame[key, 0], frame[key, 1], frame[key, 2] = r00, r01, r02
+        frame[key, 3], frame[key, 4], frame[key, 5] = r10, r11, r12
+        frame[key, 6], frame[key, 7], frame[key, 8] = r20, r21, r22
+        if not _caps_ok(a, b, 0, lvl, eff_len, cap_hl, cap_a, cap_b, cap_thr):
+            state[key] = -1
+            continue
+        state[key] = _sampled_state(
+            a,
+            b,
+            0,
+            lvl,
+            nsamp,
+            eff_len,
+            T,
+            obj_values,
+            obj_origin,
+            obj_h,
+            obj_band,
+            obj_thr,
+            blk_values,
+            blk_origin,
+            blk_h,
+            blk_band,
+            blk_thr,
+            palm_planes,
+            palm_tris,
+            palm_thr,
+            obj_eps,
+        )
 
 
 def _prefix_last(
@@ -939,70 +936,64 @@ def _prefix_last(
     """States (N,) int64 of configurations ``q`` (lattice nodes ``k``) from the settled prefix
     tables: -1 invalid; otherwise ``1 << (S-1)`` when the last segment is near the object's
     threshold (to be settled exactly), else 0. Every earlier level must be in the tables
-    (:func:`prefix_todo` / :func:`prefix_level`). Parallel over the configurations."""
+    (:func:`prefix_todo` / :func:`prefix_level`)."""
     S = nsamp.shape[0]
     n_cfg = q.shape[0]
     last = S - 1
     out = np.empty(n_cfg, dtype=np.int64)
     cap_hl = _half_lengths(cap_a, cap_b)
-    n_items = (n_cfg + _CHUNK - 1) // _CHUNK
-    for it in prange(n_items):
-        a = np.empty((1, S, 3))
-        b = np.empty((1, S, 3))
-        for c in range(it * _CHUNK, min(n_cfg, (it + 1) * _CHUNK)):
-            ok = True
-            base = _base_frame(q, c, p0, B, thumb, pron)
-            px, py, pz = base[0], base[1], base[2]
-            for m in range(last):
-                key = _level_key(k, c, m, lower, depth, strides, offset)
-                if state[key] != 0:
-                    ok = False
-                    break
-                a[0, m, 0], a[0, m, 1], a[0, m, 2] = px, py, pz
-                px, py, pz = end[key, 0], end[key, 1], end[key, 2]
-                b[0, m, 0], b[0, m, 1], b[0, m, 2] = px, py, pz
-            if not ok:
-                out[c] = -1
-                continue
-            _next_segment(
-                q, k, c, last, lower, depth, strides, offset, p0, B, s, eff_len, thumb, pron, end, frame, a, b
-            )
-            if not _self_ok(a, b, 0, self_i, self_j, self_thr) or not _caps_ok(
-                a, b, 0, last, eff_len, cap_hl, cap_a, cap_b, cap_thr
-            ):
-                out[c] = -1
-                continue
-            st = _sampled_state(
-                a,
-                b,
-                0,
-                last,
-                nsamp,
-                eff_len,
-                T,
-                obj_values,
-                obj_origin,
-                obj_h,
-                obj_band,
-                obj_thr,
-                blk_values,
-                blk_origin,
-                blk_h,
-                blk_band,
-                blk_thr,
-                palm_planes,
-                palm_tris,
-                palm_thr,
-                obj_eps,
-            )
-            out[c] = -1 if st < 0 else st << last
+    a = np.empty((1, S, 3))
+    b = np.empty((1, S, 3))
+    for c in range(n_cfg):
+        ok = True
+        base = _base_frame(q, c, p0, B, thumb, pron)
+        px, py, pz = base[0], base[1], base[2]
+        for m in range(last):
+            key = _level_key(k, c, m, lower, depth, strides, offset)
+            if state[key] != 0:
+                ok = False
+                break
+            a[0, m, 0], a[0, m, 1], a[0, m, 2] = px, py, pz
+            px, py, pz = end[key, 0], end[key, 1], end[key, 2]
+            b[0, m, 0], b[0, m, 1], b[0, m, 2] = px, py, pz
+        if not ok:
+            out[c] = -1
+            continue
+        _next_segment(q, k, c, last, lower, depth, strides, offset, p0, B, s, eff_len, thumb, pron, end, frame, a, b)
+        if not _self_ok(a, b, 0, self_i, self_j, self_thr) or not _caps_ok(
+            a, b, 0, last, eff_len, cap_hl, cap_a, cap_b, cap_thr
+        ):
+            out[c] = -1
+            continue
+        st = _sampled_state(
+            a,
+            b,
+            0,
+            last,
+            nsamp,
+            eff_len,
+            T,
+            obj_values,
+            obj_origin,
+            obj_h,
+            obj_band,
+            obj_thr,
+            blk_values,
+            blk_origin,
+            blk_h,
+            blk_band,
+            blk_thr,
+            palm_planes,
+            palm_tris,
+            palm_thr,
+            obj_eps,
+        )
+        out[c] = -1 if st < 0 else st << last
     return out
 
 
-# Each kernel twice: threads pay off only on large batches (a parallel region costs tens of
-# microseconds and, on a loaded machine, waits for its slowest thread), so the caller picks
-# (:func:`use_parallel`). The serial ones are also compiled ahead of time (solvers/kernels.py);
-# pycc compiles serial code only, so the parallel ones always run on numba JIT.
+# The serial kernels are compiled ahead of time (solvers/kernels.py) and release the GIL; the
+# ``_parallel`` functions cut a large call into row ranges on threads (solvers/parallel.py).
 _GRIDS = "rf8[:,:,::1], rf8[::1], f8, f8, rf8[::1]"  # values, origin, spacing, band, thresholds
 _LAYOUT = "ri8[::1], ri8[::1], ri8[:,::1], ri8[::1]"  # lower, depth, strides, offset
 _CHAIN = "rf8[::1], rf8[:,::1], f8, rf8[::1], b1, rf8[::1]"  # p0, B, s, eff_len, thumb, pron
@@ -1018,21 +1009,25 @@ prefix_last = kernel(
     f"i8[::1](rf8[:,::1], ri8[:,::1], {_LAYOUT}, {_CHAIN}, {_SCENE}, ri8[::1], ri8[::1], rf8[::1], {_TABLES})",
     name="prefix_last",
 )(_prefix_last)
-prefix_level_parallel = kernel(parallel=True, name="prefix_level_parallel")(_prefix_level)
-prefix_last_parallel = kernel(parallel=True, name="prefix_last_parallel")(_prefix_last)
 
-#: below this many rows a batch runs on the serial kernels (threads cost more than they save)
-PARALLEL_MIN_BATCH = 16_384
-#: from this many rows (a full flood-fill batch) the parallel kernels are used even when numba is
-#: not loaded yet: such lattices have enough big batches for two threads to repay loading numba
-#: (0.5-0.75 s CPU; docs/simulation.md "Compiled kernels without numba at start-up")
-PARALLEL_LOAD_BATCH = 131_072
+
+def prefix_level_parallel(q, k, rows, keys, lvl, *rest) -> None:
+    """:func:`prefix_level` over the queued prefixes cut into ranges on threads (each prefix
+    writes only its own table rows, so the tables are the same bit for bit)."""
+    split_rows(len(rows), lambda lo, hi: prefix_level(q, k, rows[lo:hi], keys[lo:hi], lvl, *rest))
+
+
+def prefix_last_parallel(q, k, *rest) -> np.ndarray:
+    """:func:`prefix_last` over the configurations cut into ranges on threads (same states bit for bit)."""
+    parts = split_rows(len(q), lambda lo, hi: prefix_last(q[lo:hi], k[lo:hi], *rest))
+    return parts[0] if len(parts) == 1 else np.concatenate(parts)
+
+
+#: below this many rows a batch runs in one call (handing work to a thread costs tens of µs)
+PARALLEL_MIN_BATCH = 4_096
 
 
 def use_parallel(n: int) -> bool:
-    """Whether a batch of ``n`` rows should run on the parallel (numba JIT) kernels: at least
-    :data:`PARALLEL_MIN_BATCH` rows and numba already loaded in this process, or at least
-    :data:`PARALLEL_LOAD_BATCH` rows."""
-    from solvers.kernels import numba_loaded
-
-    return n >= PARALLEL_MIN_BATCH and (n >= PARALLEL_LOAD_BATCH or numba_loaded())
+    """Whether a batch of ``n`` rows is cut into ranges on threads: at least
+    :data:`PARALLEL_MIN_BATCH` rows and more than one thread allowed (:func:`solvers.parallel.threads`)."""
+    return n >= PARALLEL_MIN_BATCH and threads() > 1

@@ -268,7 +268,7 @@ class LazyKernel:
                     _activate_numba()
                     import numba
 
-                    opts: dict[str, Any] = {"cache": not _BUILDING}
+                    opts: dict[str, Any] = {"cache": not _BUILDING, "nogil": True}
                     if self.parallel:
                         opts["parallel"] = True
                     self._dispatcher = numba.njit(**opts)(self.py_func)
@@ -666,6 +666,20 @@ def _cpu_seconds() -> float:
     return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
 
 
+def _no_gil_flags() -> type:
+    """numba's compiler flags with ``release_gil`` set: pycc has no ``nogil`` option, so
+    :func:`build` hands these to its module compiler; every exported CPython wrapper then
+    releases the GIL around the compiled call, as ``njit(nogil=True)`` does."""
+    from numba.core.compiler import Flags
+
+    class NoGilFlags(Flags):
+        def __init__(self, *args: Any, **kwargs: Any) -> None:
+            super().__init__(*args, **kwargs)
+            self.release_gil = True  # type: ignore[assignment]  # numba's Option descriptor takes a bool
+
+    return NoGilFlags
+
+
 def _key_function(value: int) -> Callable[[], int]:
     def aot_key() -> int:
         return value
@@ -706,7 +720,9 @@ def build(folder: Path | None = None, force: bool = False) -> Path:
         with warnings.catch_warnings():  # pycc is "pending deprecation" (numba 0.57+); it is what we use
             warnings.simplefilter("ignore")
             from numba.pycc import CC
+            from numba.pycc import compiler as pycc_compiler
 
+        setattr(pycc_compiler, "Flags", _no_gil_flags())  # noqa: B010 - the exported wrappers release the GIL (solvers/parallel.py threads)
         for mod in KERNEL_MODULES:
             importlib.import_module(mod)
         tmp = Path(tempfile.mkdtemp(prefix=".build-", dir=folder))

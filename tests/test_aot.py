@@ -21,6 +21,7 @@ import pytest
 
 import solvers.fastcheck as fc
 from solvers import kernels
+from solvers.parallel import limit
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -127,6 +128,14 @@ def _same(a, b) -> bool:
     return type(a) is type(b) and (a == b or (a != a and b != b))
 
 
+def _on_threads(fn, n):
+    def run(*args):
+        with limit(n):
+            return fn(*args)
+
+    return run
+
+
 def test_aot_functions_equal_serial_and_parallel_jit_on_real_inputs(aot_dir, backend, monkeypatch):
     assert backend(aot_dir) == "aot"
     seen: dict[str, list] = {}
@@ -152,8 +161,9 @@ def test_aot_functions_equal_serial_and_parallel_jit_on_real_inputs(aot_dir, bac
         assert k.aot_functions, f"{name} did not resolve to its AOT function"
         fn = next(f for check, f in k.aot_functions if check(tuple(args)))
         runs = {"aot": fn, "jit": k.dispatcher}
-        if name in parallel:
-            runs["parallel jit"] = parallel[name].dispatcher
+        if name in parallel:  # cut into 2 and 3 row ranges on threads (solvers/parallel.py)
+            for n in (2, 3):
+                runs[f"{n} threads"] = _on_threads(parallel[name], n)
         results = {}
         for label, f in runs.items():
             a = _copies(args)
@@ -450,11 +460,57 @@ def test_the_build_waits_for_the_run_that_needs_it(tmp_path, monkeypatch):
     assert kernels._PENDING == {}
 
 
-def test_parallel_rule():
+def test_parallel_rule(monkeypatch):
     n = fc.PARALLEL_MIN_BATCH
-    assert not fc.use_parallel(n - 1)
-    assert fc.use_parallel(fc.PARALLEL_LOAD_BATCH)
-    assert fc.use_parallel(n) == kernels.numba_loaded()
+    monkeypatch.delenv("GRAV_DESIGN_THREADS", raising=False)
+    with limit(2):
+        assert not fc.use_parallel(n - 1)
+        assert fc.use_parallel(n)
+    with limit(1):
+        assert not fc.use_parallel(10 * n)
+    monkeypatch.setenv("GRAV_DESIGN_THREADS", "1")
+    assert not fc.use_parallel(10 * n)
+
+
+def test_aot_kernels_release_the_gil(aot_dir, backend):
+    """A Python thread runs while an AOT kernel computes (the exported wrappers release the GIL).
+
+    With a 5 s switch interval the interpreter never takes the GIL from a thread on its own, so
+    the spinner (which gives the GIL up at every ``sleep(0)``) can only tick during the kernel
+    call if the kernel released it."""
+    import threading
+    import time
+
+    from solvers.fastcheck import chain_tips
+
+    assert backend(aot_dir) == "aot"
+    q = np.zeros((300_000, 4))
+    args = (np.zeros(3), np.eye(3), 1.0, np.full(3, 0.03), False, np.zeros(3), 3)
+    chain_tips(q[:2], *args)
+    assert chain_tips.aot_functions
+    ticks = [0]
+    stop = threading.Event()
+
+    def spin():
+        while not stop.is_set():
+            ticks[0] += 1
+            time.sleep(0)
+
+    old = sys.getswitchinterval()
+    sys.setswitchinterval(5.0)
+    t = threading.Thread(target=spin)
+    try:
+        t.start()
+        while ticks[0] == 0:
+            time.sleep(0.001)
+        before = ticks[0]
+        chain_tips(q, *args)
+        during = ticks[0] - before
+    finally:
+        stop.set()
+        t.join()
+        sys.setswitchinterval(old)
+    assert during > 10, during
 
 
 # ------------------------------------------------------------------ the shared store

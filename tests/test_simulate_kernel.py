@@ -102,6 +102,36 @@ def test_simulate_prefix_and_reference_give_the_same_grav_bit_for_bit(obj_name):
             assert a.metadata["fingers"][f][key] == b.metadata["fingers"][f][key]
 
 
+@pytest.mark.parametrize("obj_name", ["knife", "mug"])
+def test_threads_give_the_same_grav_bit_for_bit_as_one_thread(obj_name, monkeypatch):
+    """Fingers side by side and large kernel calls cut into ranges (solvers/parallel.py): the
+    same GraV as the serial run, with batches small enough that every call is cut."""
+    import solvers.fastcheck as fc
+
+    monkeypatch.setattr(fc, "PARALLEL_MIN_BATCH", 8)
+    g = _grasp(obj_name, None, HAND)
+    one = simulate(g, fingers=FINGERS, step_deg=7.5, threads=1)
+    for n in (2, 3):
+        progress: list[tuple[int, int]] = []
+        many = simulate(
+            g, fingers=FINGERS, step_deg=7.5, threads=n, progress=lambda d, t, out=progress: out.append((d, t))
+        )
+        assert len(one) > 1000
+        for name in ("points", "joint_angles", "cost", "finger", "element"):
+            assert getattr(one, name).tobytes() == getattr(many, name).tobytes(), name
+        for f in FINGERS:
+            for key in ("configurations_evaluated", "configurations_reachable", "points"):
+                assert one.metadata["fingers"][f][key] == many.metadata["fingers"][f][key]
+        done = [d for d, _ in progress]
+        assert done == sorted(done) and done[-1] == progress[-1][1]  # progress from threads stays monotonic
+
+
+def test_a_bad_thread_count_is_refused():
+    g = _grasp("knife", None, HAND)
+    with pytest.raises(ValueError, match="thread count"):
+        simulate(g, fingers="index", step_deg=15, threads=0)
+
+
 def test_free_hand_obstruct_blocker_and_no_other_fingers_blocking():
     g = grasp_from_template(HAND, builtin_object("knife"), "medium_wrap", allow_invalid=True)
     from types import SimpleNamespace

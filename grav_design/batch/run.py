@@ -279,7 +279,13 @@ PARENT_POLL_S = 0.5
 
 def _init_worker(driver_pid: int | None = None) -> None:
     # One process per core: keep numba / BLAS from starting a thread per core in each of them.
-    for var in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    for var in (
+        "GRAV_DESIGN_THREADS",
+        "NUMBA_NUM_THREADS",
+        "OMP_NUM_THREADS",
+        "OPENBLAS_NUM_THREADS",
+        "MKL_NUM_THREADS",
+    ):
         os.environ.setdefault(var, "1")
     if driver_pid is not None:
         exit_with_parent(driver_pid)

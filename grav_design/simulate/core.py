@@ -33,6 +33,8 @@ from grav_design.simulate.opposition import (
     opposition_points,
     parse_pairs,
 )
+from solvers.parallel import cpu_clock, map_threads
+from solvers.parallel import limit as thread_limit
 
 BACKENDS = ("fast", "exact")
 #: the fast backend's kernels: ``prefix`` tests each segment once per distinct prefix of the
@@ -1089,6 +1091,7 @@ def simulate(
     fast_kernel: str = "prefix",
     outside_rom: str = "refuse",
     mass_g: float | None = None,
+    threads: int | None = None,
 ) -> GraV:
     """Simulate the Grasp Interaction Volume of a grasp.
 
@@ -1142,6 +1145,10 @@ def simulate(
         A grasp whose moving fingers' angles lie outside the hand's range of motion (beyond
         ``rom_tolerance_deg``): ``refuse`` (default; GravError offering ``grav-design grasp
         --like``) or ``extend`` the lattice to include it with a ``SimulationWarning``.
+    threads : int, optional
+        Threads for the flood fills (fingers side by side, large kernel calls cut into ranges);
+        None: ``GRAV_DESIGN_THREADS``, else ``NUMBA_NUM_THREADS``, else the cores
+        (:func:`solvers.parallel.threads`). The GraV is the same bit for bit for any count.
 
     Returns
     -------
@@ -1251,26 +1258,35 @@ def simulate(
     total = sum(p.lattice_size for p in problems)
     forbid = [b for b in blk if b.kind == "forbid"]
 
-    # 1) flood fill every finger (keep only the compact lattice indices)
-    fills: list[_Fill] = []
-    done_before = 0
+    # 1) flood fill every finger (keep only the compact lattice indices), fingers side by side
+    # on threads (solvers/parallel.py); thresholds and start checks first, in finger order
     for p in problems:
-        t0, c0 = time.perf_counter(), time.process_time()
         _ = p.fast_tests if backend == "fast" else p.exact_tests  # thresholds + grasp-penetration check
-        cb = None
+    done = [0] * len(problems)
+    done_lock = threading.Lock()
+
+    def report(i: int, d: int) -> None:
         if progress is not None:
-            base = done_before
-            cb = lambda d, _n, base=base: progress(base + d, total)  # noqa: E731
-        flood = p.flood(backend, progress=cb)
+            with done_lock:
+                done[i] = d
+                progress(sum(done), total)
+
+    def fill_one(i: int) -> _Fill:
+        p = problems[i]
+        t0, c0 = time.perf_counter(), cpu_clock()
+        flood = p.flood(backend, progress=None if progress is None else lambda d, _n: report(i, d))
         p.__dict__.pop("_prefix_tables", None)  # the prefix kernel's tables serve the fill only: free them now
         span = int(max(np.abs(p.lower).max(), np.abs(p.upper).max()))
         valid = flood.valid.astype(np.int16 if span < 2**15 else np.int32)
         n_evaluated = flood.n_evaluated
         del flood  # the fill's int64 node arrays: only the compact copy is kept
-        fills.append(_Fill(p, valid, n_evaluated, time.perf_counter() - t0, time.process_time() - c0))
-        done_before += p.lattice_size
-        if progress is not None:
-            progress(done_before, total)
+        report(i, p.lattice_size)
+        return _Fill(p, valid, n_evaluated, time.perf_counter() - t0, cpu_clock() - c0)
+
+    with thread_limit(threads) as n_threads:
+        fills: list[_Fill] = map_threads(
+            fill_one, list(range(len(problems))), n_threads, weight=lambda i: problems[i].lattice_size
+        )
 
     # 2) points, costs and joint angles, written once into preallocated arrays (chunked)
     cap = sum(len(fl.valid) for fl in fills if fl.valid is not None) * len(names)
