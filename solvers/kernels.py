@@ -77,6 +77,7 @@ _OFF = {"off", "0", "no", "false", "none", "disable", "disabled", "jit"}
 KERNEL_MODULES = (
     "solvers.geometry",
     "solvers.sdf",
+    "solvers.chain",
     "solvers.fastcheck",
     "solvers.floodfill",
     "solvers.raster",
