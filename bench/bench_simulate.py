@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import hashlib
+import inspect
 import math
 import os
 import resource
@@ -150,6 +151,121 @@ def threads_table(grasp, steps, repeat: int) -> None:
     )
 
 
+def breakdown_table(grasp, step: float) -> None:
+    """Where a configuration's time goes (whole hand, prefix kernel, one thread), next to the limit.
+
+    The fill is timed by wrapping its parts: the joint-model masks (``JointLimits.mask``), the
+    prefix kernels (``prefix_todo``: the prefix bookkeeping; ``prefix_level`` / ``prefix_last``: FK
+    steps and every geometric test), the exact settling of near contacts, and the rest (the flood
+    fill's queue: expanding the frontier, sorting, key <-> node conversion, Python). The kernel's
+    share of SDF / palm look-ups is the time of its ``prefix_last`` calls replayed with the grid and
+    palm thresholds at -inf (no look-ups) subtracted from the same calls replayed as they were. The
+    limit is one full FK plus ten trilinear look-ups per configuration, from the same kernels'
+    own costs measured here (``chain_tips`` per configuration, ``sample_grid`` per point)."""
+    import grav_design.simulate.core as core
+    import solvers.fastcheck as fc
+    from grav_design.hand import FINGERS
+    from grav_design.simulate import simulate
+    from grav_design.simulate.joints import JointLimits
+    from solvers.sdf import sample_grid
+
+    spent: dict[str, float] = {}
+    last_calls: list[tuple] = []
+
+    def timed(name, fn, record=False):
+        def run(*args, **kwargs):
+            t0 = time.process_time()
+            out = fn(*args, **kwargs)
+            spent[name] = spent.get(name, 0.0) + time.process_time() - t0
+            if record:
+                last_calls.append(args)  # read-only inputs; the tables only gain entries afterwards
+            return out
+
+        return run
+
+    patches = [
+        (JointLimits, "mask", timed("masks", JointLimits.mask)),
+        (core.FingerProblem, "flood", timed("flood", core.FingerProblem.flood)),
+        (core.FingerProblem, "_settle_near", timed("settle", core.FingerProblem._settle_near)),
+        (fc, "prefix_todo", timed("todo", fc.prefix_todo)),
+        (fc, "prefix_level", timed("level", fc.prefix_level)),
+        (fc, "prefix_last", timed("last", fc.prefix_last, record=True)),
+    ]
+    saved = [(obj, name, getattr(obj, name)) for obj, name, _ in patches]
+    for obj, name, fn in patches:
+        setattr(obj, name, fn)
+    try:
+        simulate(grasp, fingers=FINGERS, step_deg=step, threads=1)  # warm (grid, tables), untimed
+        spent.clear()
+        last_calls.clear()
+        t0 = time.process_time()
+        g = simulate(grasp, fingers=FINGERS, step_deg=step, threads=1)
+        total = time.process_time() - t0
+    finally:
+        for obj, name, fn in saved:
+            setattr(obj, name, fn)
+    meta = g.metadata["fingers"]
+    evaluated = sum(m["configurations_evaluated"] for m in meta.values())
+    fill = sum(m["cpu_seconds"] for m in meta.values())  # flood fill + points per finger
+    # replay prefix_last with and without look-ups (the object, blocker and palm thresholds at -inf)
+    names = list(inspect.signature(fc._prefix_last).parameters)
+    cut_at = [names.index(n) for n in ("obj_thr", "blk_thr", "palm_thr")]
+    on = off = 0.0
+    for _ in range(3):  # interleaved, three rounds
+        for args in last_calls:
+            cut = list(args)
+            for i in cut_at:
+                cut[i] = np.full_like(cut[i], -np.inf)
+            t0 = time.process_time()
+            fc.prefix_last(*args)
+            t1 = time.process_time()
+            fc.prefix_last(*cut)
+            on, off = on + t1 - t0, off + time.process_time() - t1
+    lookups = max(0.0, on - off) / on * spent.get("last", 0.0) if on > 0 else 0.0
+    # primitive costs: full FK of a 4-DOF chain, one trilinear look-up
+    p = core.FingerProblem(core.Scene(grasp, [], 0.002, 0.0005), "index", math.radians(step))
+    q = np.ascontiguousarray(p.angles(np.zeros((200_000, 4), np.int64)) + np.linspace(0, 0.5, 200_000)[:, None])
+    fc.chain_tips(q[:10], *p._chain_args, p.S)
+    fk = math.inf
+    for _ in range(3):
+        t0 = time.process_time()
+        fc.chain_tips(q, *p._chain_args, p.S)
+        fk = min(fk, (time.process_time() - t0) / len(q))
+    grid = p.scene.object_grid
+    pts = np.ascontiguousarray(grid.origin + np.random.default_rng(0).random((1_000_000, 3)) * 0.05)
+    look = math.inf
+    for _ in range(3):
+        t0 = time.process_time()
+        sample_grid(grid.values, grid.origin, grid.spacing, grid.band, pts)
+        look = min(look, (time.process_time() - t0) / len(pts))
+    limit = 1.0 / (fk + 10 * look)
+    kernel = spent.get("level", 0.0) + spent.get("last", 0.0)
+    parts = [
+        ("joint-model masks", spent.get("masks", 0.0)),
+        ("prefix bookkeeping (prefix_todo)", spent.get("todo", 0.0)),
+        ("kernel: SDF / palm look-ups (est.)", lookups),
+        ("kernel: FK, capsule pairs, rest", kernel - lookups),
+        ("exact settling of near contacts", spent.get("settle", 0.0)),
+    ]
+    known = sum(t for _, t in parts)
+    parts.append(("flood-fill queue: frontier, sorting, keys <-> nodes, Python", max(0.0, spent["flood"] - known)))
+    parts.append(("points, costs and joint angles of the GraV", max(0.0, fill - spent["flood"])))
+    print(
+        f"\n## where a configuration's time goes: whole hand at {step:g}°, prefix kernel, 1 thread "
+        f"(load average {os.getloadavg()[0]:.2f}); {evaluated:,} configurations, {total:.3f} s CPU (process time)"
+    )
+    print("| part | s (CPU) | share | µs per configuration (CPU) |")
+    print("|---|---|---|---|")
+    for name, t in parts:
+        print(f"| {name} | {t:.4f} | {t / fill * 100:.0f} % | {t / evaluated * 1e6:.2f} |")
+    print(
+        f"| total (fingers' fill + points) | {fill:.4f} | 100 % | {fill / evaluated * 1e6:.2f} |\n"
+        f"limit on this machine: FK {fk * 1e9:.0f} ns + 10 look-ups x {look * 1e9:.0f} ns = "
+        f"{(fk + 10 * look) * 1e9:.0f} ns per configuration = {limit:,.0f} configurations/s per core; "
+        f"this run {evaluated / fill:,.0f}/s (CPU) = {limit / (evaluated / fill):.1f}x from it."
+    )
+
+
 _CHILD = """
 import resource, sys
 from grav_design.grasp import grasp_from_template
@@ -222,6 +338,7 @@ def main() -> None:
         simulate(grasp, fingers=FINGERS, step_deg=15.0, fast_kernel=kernel)
         simulate(grasp, fingers=FINGERS, step_deg=10.0, fast_kernel=kernel)
     steps = [float(s) for s in args.steps.split(",")]
+    breakdown_table(grasp, steps[0])
     threads_table(grasp, steps, max(3, args.repeat))
     if args.threads_only:
         return

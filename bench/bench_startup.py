@@ -102,6 +102,36 @@ def run(args: list[str], cwd: Path) -> tuple[float, float]:
     return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
+def import_table(args: list[str], cwd: Path, top: int = 12) -> None:
+    """The modules a fresh ``grav-design ARGS`` process imports that cost the most (``python -X
+    importtime``: self and cumulative microseconds, wall, one run), and which heavy libraries it loads."""
+    code = "import sys; from grav_design.cli import main; sys.exit(main(sys.argv[1:]))"
+    proc = subprocess.run(
+        [sys.executable, "-X", "importtime", "-c", code, *args], cwd=cwd, capture_output=True, text=True
+    )
+    rows = []
+    for line in proc.stderr.splitlines():
+        if not line.startswith("import time:") or "|" not in line:
+            continue
+        parts = line[len("import time:") :].split("|")
+        if not parts[0].strip().isdigit():
+            continue
+        name = parts[2].rstrip()
+        rows.append((int(parts[0]), int(parts[1]), len(name) - len(name.lstrip()), name.strip()))
+    total = sum(r[0] for r in rows)
+    print(f"\n| module imported by grav-design {' '.join(args)[:40]} | self ms | cumulative ms | depth |")
+    print("|---|---|---|---|")
+    for own, cum, depth, name in sorted(rows, key=lambda r: -r[1])[:top]:
+        print(f"| {name} | {own / 1000:.1f} | {cum / 1000:.1f} | {depth // 2} |")
+    names = {r[3] for r in rows}
+    heavy = [
+        m for m in ("numba", "llvmlite", "trimesh", "scipy", "pydantic", "fcl", "rich.markdown", "typer") if m in names
+    ]
+    print(
+        f"all imports: {total / 1000:.0f} ms (self times summed, wall, load {os.getloadavg()[0]:.1f}); heavy libraries loaded: {', '.join(heavy) or 'none'}"
+    )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=5, help="timed runs per command")
@@ -146,6 +176,8 @@ def main() -> None:
         print(f"| total | {sum(c for _, c in stages):.3f} |")
         for line in notes:
             print(line)
+        import_table(["--help"], tmp)
+        import_table(SIMULATE, tmp)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 
