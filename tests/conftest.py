@@ -25,6 +25,11 @@ if "GRAV_DESIGN_CACHE" not in os.environ:
     os.environ["GRAV_DESIGN_CACHE"] = _TEST_CACHE = tempfile.mkdtemp(prefix="grav-design-test-cache-")
     atexit.register(shutil.rmtree, _TEST_CACHE, ignore_errors=True)
 
+# pytest -n runs one worker per core: each simulates on one thread (solvers/parallel.py), as the
+# batch's workers do; the tests of the threads pass threads= explicitly.
+if "PYTEST_XDIST_WORKER" in os.environ:
+    os.environ.setdefault("GRAV_DESIGN_THREADS", "1")
+
 REPO = Path(__file__).resolve().parents[1]
 SHARED = Path(os.environ.get("GRAV_SHARED", REPO.parent / "shared"))
 YCB_DIR = SHARED / "data" / "ycb"
