@@ -151,39 +151,6 @@ def _caps_ok(a, b, c, s, lengths, cap_hl, cap_a, cap_b, cap_thr):
 
 
 @kernel()
-def _grid_clears(values, origin, h, band, thr, hl, qx, qy, qz):
-    """Whether the grid value at the axis midpoint ``q`` clears ``thr`` for the whole axis (half length ``hl``)."""
-    return _trilinear(values, origin[0], origin[1], origin[2], 1.0 / h, band, qx, qy, qz) - SQRT3 * hl - h >= thr
-
-
-@kernel()
-def _midpoint_skips(
-    a, b, c, s, lengths, T, obj_values, obj_origin, obj_h, obj_band, blk_values, blk_origin, blk_h, blk_band,
-    palm_planes, palm_tris, tp, to, tb,
-):  # fmt: skip
-    """The thresholds ``(palm, object, blocker)`` of segment ``s`` with ``-inf`` for the tests that
-    its axis midpoint settles. Conservative: the palm's plane bound is 1-Lipschitz and a
-    trilinear grid of a distance field is sqrt(3)-Lipschitz (plus one spacing for sign errors
-    on shell nodes), so if the midpoint clears the threshold by that much, every sample does."""
-    ax, ay, az = a[c, s, 0], a[c, s, 1], a[c, s, 2]
-    dx, dy, dz = b[c, s, 0] - ax, b[c, s, 1] - ay, b[c, s, 2] - az
-    hl = 0.5 * lengths[s]
-    mx, my, mz = ax + 0.5 * dx, ay + 0.5 * dy, az + 0.5 * dz
-    if tp > -np.inf:
-        if _convex_point(palm_planes, palm_tris, mx, my, mz, tp + hl) - hl >= tp:
-            tp = -np.inf
-    if to > -np.inf or tb > -np.inf:
-        qx = T[0, 0] * mx + T[0, 1] * my + T[0, 2] * mz + T[0, 3]
-        qy = T[1, 0] * mx + T[1, 1] * my + T[1, 2] * mz + T[1, 3]
-        qz = T[2, 0] * mx + T[2, 1] * my + T[2, 2] * mz + T[2, 3]
-        if to > -np.inf and _grid_clears(obj_values, obj_origin, obj_h, obj_band, to, hl, qx, qy, qz):
-            to = -np.inf
-        if tb > -np.inf and _grid_clears(blk_values, blk_origin, blk_h, blk_band, tb, hl, qx, qy, qz):
-            tb = -np.inf
-    return tp, to, tb
-
-
-@kernel()
 def _sampled_state(
     a,
     b,
@@ -218,10 +185,35 @@ def _sampled_state(
     to = obj_thr[s]
     tb = blk_thr[s]
     tp = palm_thr[s]
-    tp, to, tb = _midpoint_skips(
-        a, b, c, s, lengths, T, obj_values, obj_origin, obj_h, obj_band, blk_values, blk_origin, blk_h, blk_band,
-        palm_planes, palm_tris, tp, to, tb,
-    )  # fmt: skip
+    # conservative skips at the axis midpoint: the palm's plane bound is 1-Lipschitz and a
+    # trilinear grid of a distance field is sqrt(3)-Lipschitz (plus one spacing for sign
+    # errors on shell nodes), so if the midpoint clears the threshold by that much, every
+    # sample does
+    hl = 0.5 * lengths[s]
+    mx, my, mz = ax + 0.5 * dx, ay + 0.5 * dy, az + 0.5 * dz
+    if tp > -np.inf:
+        if _convex_point(palm_planes, palm_tris, mx, my, mz, tp + hl) - hl >= tp:
+            tp = -np.inf
+    if to > -np.inf or tb > -np.inf:
+        qx = T[0, 0] * mx + T[0, 1] * my + T[0, 2] * mz + T[0, 3]
+        qy = T[1, 0] * mx + T[1, 1] * my + T[1, 2] * mz + T[1, 3]
+        qz = T[2, 0] * mx + T[2, 1] * my + T[2, 2] * mz + T[2, 3]
+        if to > -np.inf:
+            if (
+                _trilinear(obj_values, obj_origin[0], obj_origin[1], obj_origin[2], inv_o, obj_band, qx, qy, qz)
+                - SQRT3 * hl
+                - obj_h
+                >= to
+            ):
+                to = -np.inf
+        if tb > -np.inf:
+            if (
+                _trilinear(blk_values, blk_origin[0], blk_origin[1], blk_origin[2], inv_b, blk_band, qx, qy, qz)
+                - SQRT3 * hl
+                - blk_h
+                >= tb
+            ):
+                tb = -np.inf
     if to == -np.inf and tb == -np.inf and tp == -np.inf:
         return 0
     # dense samples (sample-major: one hand -> object mapping per sample); each test keeps
@@ -288,27 +280,9 @@ def _sampled_state(
                 curv = left - 2.0 * best + right
                 uk = arg + (min(max(0.5 * (left - right) / curv, -0.5), 0.5) if curv > 0.0 else 0.0)
             v = _sample_value(
-                w,
-                uk / (n - 1),
-                ax,
-                ay,
-                az,
-                dx,
-                dy,
-                dz,
-                T,
-                thr,
-                palm_planes,
-                palm_tris,
-                obj_values,
-                obj_origin,
-                inv_o,
-                obj_band,
-                blk_values,
-                blk_origin,
-                inv_b,
-                blk_band,
-            )
+                w, uk / (n - 1), ax, ay, az, dx, dy, dz, T, thr, palm_planes, palm_tris,
+                obj_values, obj_origin, inv_o, obj_band, blk_values, blk_origin, inv_b, blk_band,
+            )  # fmt: skip
             if v < thr:
                 return -1
             if w == 1 and min(best, v) < thr + obj_eps[s]:
@@ -589,6 +563,7 @@ def check_chain_configurations(
 #: prefix state: not yet tested / queued for testing in the current batch
 PREFIX_UNKNOWN = -2
 PREFIX_QUEUED = -3
+_CHUNK = 256  # configurations per work item (scratch arrays are allocated per item)
 
 
 @kernel()
@@ -705,45 +680,48 @@ def _prefix_level(
     ``rows``): writes its state (-1 invalid, 1 near the object's threshold, 0 valid), end point
     and frame into ``state``, ``end`` (P, 3) and ``frame`` (P, 9)."""
     S = nsamp.shape[0]
+    m = rows.shape[0]
     cap_hl = _half_lengths(cap_a, cap_b)
-    a = np.empty((1, S, 3))
-    b = np.empty((1, S, 3))
-    for i in range(rows.shape[0]):
-        c = rows[i]
-        key = keys[i]
-        r00, r01, r02, r10, r11, r12, r20, r21, r22 = _next_segment(
-            q, k, c, lvl, lower, depth, strides, offset, p0, B, s, eff_len, thumb, pron, end, frame, a, b
-        )
-        end[key, 0], end[key, 1], end[key, 2] = b[0, lvl, 0], b[0, lvl, 1], b[0, lvl, 2]
-        frame[key, 0], frame[key, 1], frame[key, 2] = r00, r01, r02
-        frame[key, 3], frame[key, 4], frame[key, 5] = r10, r11, r12
-        frame[key, 6], frame[key, 7], frame[key, 8] = r20, r21, r22
-        if not _caps_ok(a, b, 0, lvl, eff_len, cap_hl, cap_a, cap_b, cap_thr):
-            state[key] = -1
-            continue
-        state[key] = _sampled_state(
-            a,
-            b,
-            0,
-            lvl,
-            nsamp,
-            eff_len,
-            T,
-            obj_values,
-            obj_origin,
-            obj_h,
-            obj_band,
-            obj_thr,
-            blk_values,
-            blk_origin,
-            blk_h,
-            blk_band,
-            blk_thr,
-            palm_planes,
-            palm_tris,
-            palm_thr,
-            obj_eps,
-        )
+    n_items = (m + _CHUNK - 1) // _CHUNK
+    for it in range(n_items):
+        a = np.empty((1, S, 3))
+        b = np.empty((1, S, 3))
+        for i in range(it * _CHUNK, min(m, (it + 1) * _CHUNK)):
+            c = rows[i]
+            key = keys[i]
+            r00, r01, r02, r10, r11, r12, r20, r21, r22 = _next_segment(
+                q, k, c, lvl, lower, depth, strides, offset, p0, B, s, eff_len, thumb, pron, end, frame, a, b
+            )
+            end[key, 0], end[key, 1], end[key, 2] = b[0, lvl, 0], b[0, lvl, 1], b[0, lvl, 2]
+            frame[key, 0], frame[key, 1], frame[key, 2] = r00, r01, r02
+            frame[key, 3], frame[key, 4], frame[key, 5] = r10, r11, r12
+            frame[key, 6], frame[key, 7], frame[key, 8] = r20, r21, r22
+            if not _caps_ok(a, b, 0, lvl, eff_len, cap_hl, cap_a, cap_b, cap_thr):
+                state[key] = -1
+                continue
+            state[key] = _sampled_state(
+                a,
+                b,
+                0,
+                lvl,
+                nsamp,
+                eff_len,
+                T,
+                obj_values,
+                obj_origin,
+                obj_h,
+                obj_band,
+                obj_thr,
+                blk_values,
+                blk_origin,
+                blk_h,
+                blk_band,
+                blk_thr,
+                palm_planes,
+                palm_tris,
+                palm_thr,
+                obj_eps,
+            )
 
 
 def _prefix_last(
@@ -794,53 +772,57 @@ def _prefix_last(
     last = S - 1
     out = np.empty(n_cfg, dtype=np.int64)
     cap_hl = _half_lengths(cap_a, cap_b)
-    a = np.empty((1, S, 3))
-    b = np.empty((1, S, 3))
-    for c in range(n_cfg):
-        ok = True
-        base = _base_frame(q, c, p0, B, thumb, pron)
-        px, py, pz = base[0], base[1], base[2]
-        for m in range(last):
-            key = _level_key(k, c, m, lower, depth, strides, offset)
-            if state[key] != 0:
-                ok = False
-                break
-            a[0, m, 0], a[0, m, 1], a[0, m, 2] = px, py, pz
-            px, py, pz = end[key, 0], end[key, 1], end[key, 2]
-            b[0, m, 0], b[0, m, 1], b[0, m, 2] = px, py, pz
-        if not ok:
-            out[c] = -1
-            continue
-        _next_segment(q, k, c, last, lower, depth, strides, offset, p0, B, s, eff_len, thumb, pron, end, frame, a, b)
-        if not _self_ok(a, b, 0, self_i, self_j, self_thr) or not _caps_ok(
-            a, b, 0, last, eff_len, cap_hl, cap_a, cap_b, cap_thr
-        ):
-            out[c] = -1
-            continue
-        st = _sampled_state(
-            a,
-            b,
-            0,
-            last,
-            nsamp,
-            eff_len,
-            T,
-            obj_values,
-            obj_origin,
-            obj_h,
-            obj_band,
-            obj_thr,
-            blk_values,
-            blk_origin,
-            blk_h,
-            blk_band,
-            blk_thr,
-            palm_planes,
-            palm_tris,
-            palm_thr,
-            obj_eps,
-        )
-        out[c] = -1 if st < 0 else st << last
+    n_items = (n_cfg + _CHUNK - 1) // _CHUNK
+    for it in range(n_items):
+        a = np.empty((1, S, 3))
+        b = np.empty((1, S, 3))
+        for c in range(it * _CHUNK, min(n_cfg, (it + 1) * _CHUNK)):
+            ok = True
+            base = _base_frame(q, c, p0, B, thumb, pron)
+            px, py, pz = base[0], base[1], base[2]
+            for m in range(last):
+                key = _level_key(k, c, m, lower, depth, strides, offset)
+                if state[key] != 0:
+                    ok = False
+                    break
+                a[0, m, 0], a[0, m, 1], a[0, m, 2] = px, py, pz
+                px, py, pz = end[key, 0], end[key, 1], end[key, 2]
+                b[0, m, 0], b[0, m, 1], b[0, m, 2] = px, py, pz
+            if not ok:
+                out[c] = -1
+                continue
+            _next_segment(
+                q, k, c, last, lower, depth, strides, offset, p0, B, s, eff_len, thumb, pron, end, frame, a, b
+            )
+            if not _self_ok(a, b, 0, self_i, self_j, self_thr) or not _caps_ok(
+                a, b, 0, last, eff_len, cap_hl, cap_a, cap_b, cap_thr
+            ):
+                out[c] = -1
+                continue
+            st = _sampled_state(
+                a,
+                b,
+                0,
+                last,
+                nsamp,
+                eff_len,
+                T,
+                obj_values,
+                obj_origin,
+                obj_h,
+                obj_band,
+                obj_thr,
+                blk_values,
+                blk_origin,
+                blk_h,
+                blk_band,
+                blk_thr,
+                palm_planes,
+                palm_tris,
+                palm_thr,
+                obj_eps,
+            )
+            out[c] = -1 if st < 0 else st << last
     return out
 
 
