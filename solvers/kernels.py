@@ -12,6 +12,9 @@ first call, once per process for all kernels:
    or for another machine is never loaded; its SHA-256 (in the manifest beside it) and the key
    it reports are checked before use. A module that fails these checks is ignored with a
    one-line notice, removed and rebuilt.
+   Its wrappers release the GIL around the compiled call (numba's ``release_gil`` flag, which
+   pycc does not expose: :func:`build` hands its compiler flags with it set), as the JIT
+   dispatchers do (``nogil=True``), so threads run kernels side by side (solvers/parallel.py).
 2. **numba JIT** (``cache=True``, as before) when there is no valid module, when
    ``GRAV_DESIGN_AOT=off``, for the ``parallel=True`` variants (pycc compiles serial code
    only), and for any call whose argument types are not among the declared signatures (the
