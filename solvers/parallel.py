@@ -139,14 +139,15 @@ def map_threads(
         with limit(inherited):
             return fn(items[i])
 
-    with ThreadPoolExecutor(max_workers=min(n, len(items)), thread_name_prefix="grav-finger") as pool:
+    pool = ThreadPoolExecutor(max_workers=min(n, len(items)), thread_name_prefix="grav-finger")
+    try:
         futures = {i: pool.submit(run, i) for i in order}
         results: list[Any] = []
         for i in range(len(items)):
             exc = futures[i].exception()
             if exc is not None:
-                for f in futures.values():
-                    f.cancel()
                 raise exc
             results.append(futures[i].result())
+    finally:  # on an error or Ctrl-C the tasks not started yet are dropped; the running ones end
+        pool.shutdown(wait=True, cancel_futures=True)
     return results
