@@ -12,6 +12,9 @@ first call, once per process for all kernels:
    or for another machine is never loaded; its SHA-256 (in the manifest beside it) and the key
    it reports are checked before use. A module that fails these checks is ignored with a
    one-line notice, removed and rebuilt.
+   Its wrappers release the GIL around the compiled call (numba's ``release_gil`` flag, which
+   pycc does not expose: :func:`build` hands its compiler flags with it set), as the JIT
+   dispatchers do (``nogil=True``), so threads run kernels side by side (solvers/parallel.py).
 2. **numba JIT** (``cache=True``, as before) when there is no valid module, when
    ``GRAV_DESIGN_AOT=off``, for the ``parallel=True`` variants (pycc compiles serial code
    only), and for any call whose argument types are not among the declared signatures (the
@@ -77,6 +80,7 @@ _OFF = {"off", "0", "no", "false", "none", "disable", "disabled", "jit"}
 KERNEL_MODULES = (
     "solvers.geometry",
     "solvers.sdf",
+    "solvers.chain",
     "solvers.fastcheck",
     "solvers.floodfill",
     "solvers.raster",
@@ -268,7 +272,7 @@ class LazyKernel:
                     _activate_numba()
                     import numba
 
-                    opts: dict[str, Any] = {"cache": not _BUILDING}
+                    opts: dict[str, Any] = {"cache": not _BUILDING, "nogil": True}
                     if self.parallel:
                         opts["parallel"] = True
                     self._dispatcher = numba.njit(**opts)(self.py_func)
@@ -666,6 +670,20 @@ def _cpu_seconds() -> float:
     return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
 
 
+def _no_gil_flags() -> type:
+    """numba's compiler flags with ``release_gil`` set: pycc has no ``nogil`` option, so
+    :func:`build` hands these to its module compiler; every exported CPython wrapper then
+    releases the GIL around the compiled call, as ``njit(nogil=True)`` does."""
+    from numba.core.compiler import Flags
+
+    class NoGilFlags(Flags):
+        def __init__(self, *args: Any, **kwargs: Any) -> None:
+            super().__init__(*args, **kwargs)
+            self.release_gil = True  # type: ignore[assignment]  # numba's Option descriptor takes a bool
+
+    return NoGilFlags
+
+
 def _key_function(value: int) -> Callable[[], int]:
     def aot_key() -> int:
         return value
@@ -706,7 +724,9 @@ def build(folder: Path | None = None, force: bool = False) -> Path:
         with warnings.catch_warnings():  # pycc is "pending deprecation" (numba 0.57+); it is what we use
             warnings.simplefilter("ignore")
             from numba.pycc import CC
+            from numba.pycc import compiler as pycc_compiler
 
+        setattr(pycc_compiler, "Flags", _no_gil_flags())  # noqa: B010 - the exported wrappers release the GIL (solvers/parallel.py threads)
         for mod in KERNEL_MODULES:
             importlib.import_module(mod)
         tmp = Path(tempfile.mkdtemp(prefix=".build-", dir=folder))
