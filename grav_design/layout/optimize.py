@@ -336,6 +336,24 @@ def _check_time(p: dict[str, Any], deadline: float, what: str) -> None:
         raise _out_of_time(p, what)
 
 
+def _widget_fingers(widgets: list[Widget], fields) -> list[list[str]]:
+    """Per widget, its fingers (the GraV's free fingers by default; set on the widget); a pinch needs its targets."""
+    free = [f for f in fields if f in FINGERS]
+    widget_fingers: list[list[str]] = []
+    for w in widgets:
+        if w.fingers is None:
+            w.fingers = list(free)
+        widget_fingers.append(w.fingers)
+        for f in w.fingers:
+            if "+" in f and f not in fields:
+                t, g = f.split("+")
+                raise GravError(
+                    f"widget '{w.name}' is a {f} pinch, but this GraV has no {t}:{g} pinch targets "
+                    f"(both digits must be free; simulate with --opposition {t}:{g})."
+                )
+    return widget_fingers
+
+
 def _build(
     grav: GraV, widgets: list[Widget], p: dict[str, Any], mesh, patches, progress, deadline: float = float("inf")
 ) -> LayoutModel:
@@ -356,19 +374,7 @@ def _build(
     rests, rest_note = all_rest_fingertips(grav)
     if rest_note:
         notes.append(rest_note)
-    free = [f for f in fields if f in FINGERS]
-    widget_fingers: list[list[str]] = []  # per widget, its fingers (the free fingers by default)
-    for w in widgets:
-        if w.fingers is None:
-            w.fingers = list(free)
-        widget_fingers.append(w.fingers)
-        for f in w.fingers:
-            if "+" in f and f not in fields:
-                t, g = f.split("+")
-                raise GravError(
-                    f"widget '{w.name}' is a {f} pinch, but this GraV has no {t}:{g} pinch targets "
-                    f"(both digits must be free; simulate with --opposition {t}:{g})."
-                )
+    widget_fingers = _widget_fingers(widgets, fields)
     used = [f for f in DIGITS if any(f in wf for wf in widget_fingers) and f in fields]
     want_air = any(w.placement in ("air", "any") for w in widgets)
     want_surface = any(w.placement in ("surface", "any") for w in widgets)
