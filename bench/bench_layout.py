@@ -13,6 +13,11 @@ the candidates beforehand). Wall and CPU seconds are printed side by side with t
 (a loaded machine stretches wall time, not CPU time). ``--many N`` also runs N 2 mm buttons
 through :func:`optimize_layout` with ``--many-limit`` seconds: it must solve or stop with a
 sentence within the limit plus ``DEADLINE_MARGIN_S`` (issue 12).
+
+A second table (issue 29): identical widgets, 5 and 6 identical 12 mm thumb buttons (the
+newcomer's case of a box GraV with 5 thumb buttons), with the twin-group branch-and-bound of
+``solvers.placement_search`` on and off (off: the MILP with its twin order rows only), with the
+time limit of the CLI (10 s; the solve gets about 7 s of it).
 """
 
 from __future__ import annotations
@@ -139,6 +144,23 @@ def main(argv: list[str] | None = None) -> int:
                 )
             )
         )
+    print()
+    print("identical widgets (12 mm thumb buttons), twin search on / off:")
+    head2 = ("widgets", "candidates", "twin search", "solve s", "solve CPU s", "gap", "objective", "optimal", "from")
+    print(" | ".join(f"{h:>11}" for h in head2))
+    print("-" * (14 * len(head2)))
+    for nb in (5, 6):
+        ws = coerce_widgets([{"name": f"b{i}", "size_mm": 12, "fingers": ["thumb"]} for i in range(nb)])
+        model = _build(grav, ws, _params({"time_limit_s": args.time_limit}), None, None, None)
+        prob = model.problem([w.name for w in ws])
+        for twins in (True, False):
+            c = time.process_time()
+            res = solve_placement(prob, time_limit=0.7 * args.time_limit, twin_search=twins)
+            cpu = time.process_time() - c
+            gap = "n/a" if res.gap is None else f"{res.gap:.2e}"
+            obj = "n/a" if res.objective is None else f"{res.objective:.4f}"
+            vals = (nb, len(prob.allowed[0]), "on" if twins else "off", f"{res.seconds:.2f}", f"{cpu:.2f}", gap, obj)
+            print(" | ".join(f"{v:>11}" for v in (*vals, str(res.optimal), res.method)))
     if args.many:
         from grav_design.layout.optimize import DEADLINE_MARGIN_S, LayoutInfeasible, optimize_layout
 

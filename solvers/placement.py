@@ -93,6 +93,11 @@ from solvers.placement_rows import (  # noqa: F401
     ball_radii,
     twin_pairs,
 )
+from solvers.placement_search import (  # noqa: F401
+    SearchOutcome,
+    search_groups,
+    twin_groups,
+)
 from solvers.placement_solve import (  # noqa: F401
     _HIGHS_OPTS,
     _TOO_LARGE,

@@ -18,6 +18,7 @@ from scipy import sparse
 from solvers.placement_heuristic import _lp_round, greedy_local_search
 from solvers.placement_model import PlacementProblem, PlacementResult, propagate_order
 from solvers.placement_rows import _ball_rows, _order_rows, _pair_count, _star_rows
+from solvers.placement_search import search_groups, twin_groups
 
 
 # ----------------------------------------------------------------------------------- MILP
@@ -261,6 +262,7 @@ class _MilpOutcome:
     bound: float | None
     iterations: int
     infeasible: bool = False
+    method: str = "milp"  # what proved it: "milp" (LP/MILP) or "search" (twin branch-and-bound)
 
 
 @dataclass(frozen=True)
@@ -277,6 +279,7 @@ class _Options:
     max_full_nnz: int
     lp_fixing: bool
     max_lazy_nnz: int
+    twin_search: bool
 
 
 def solve_placement(
@@ -293,6 +296,7 @@ def solve_placement(
     lp_fixing: bool = True,
     max_lazy_nnz: int = 2 * MAX_FULL_NNZ,
     deadline: float | None = None,
+    twin_search: bool = True,
 ) -> PlacementResult:
     """Solve a placement instance exactly: heuristic, pruning, MILP (cvxpy + HiGHS).
 
@@ -340,6 +344,9 @@ def solve_placement(
     deadline : float, optional
         An absolute ``time.perf_counter()`` value the solve must end by (the caller's own
         deadline); the budget is ``min(time_limit, deadline - now)``.
+    twin_search : bool
+        With groups of identical widgets and no order rules, first try the exact
+        branch-and-bound of :mod:`solvers.placement_search` (up to half the budget).
 
     Returns
     -------
@@ -361,6 +368,7 @@ def solve_placement(
         max_full_nnz,
         lp_fixing,
         max_lazy_nnz,
+        twin_search,
     )
     W = problem.n_widgets
     empty = np.full(W, -1, dtype=np.int64)
@@ -413,6 +421,13 @@ def _solve(problem: PlacementProblem, clock: Clock, opts: "_Options") -> Placeme
         _prune(problem, coef, inc, proof) if (require_all and prune) else [np.arange(len(a)) for a in problem.allowed]
     )
     n_cols = int(sum(len(k) for k in kept))
+    if require_all and opts.twin_search and not problem.order and not clock.past(0.2):
+        # 2b. groups of identical widgets: branch-and-bound without their k! symmetric copies
+        found = _twin_search(problem, kept, inc, proof, clock)
+        if found is not None and found.infeasible:
+            return PlacementResult(empty, False, None, True, None, None, clock.elapsed(), "search", "infeasible")
+        if found is not None:
+            return _result(problem, coef, inc, proof, found, clock, require_all, n_cols, 0, False)
     if clock.past(0.4) or n_cols > COLUMNS_PER_SECOND * clock.left():
         # the columns alone (millions for many widgets x candidates) would not be built in time
         return _result(
@@ -515,6 +530,28 @@ def _full_rows_lp(
                 packing = None
     rows.blocks = [packing] if packing is not None else []
     return columns, packing, bound, closed, n_lp_fixed
+
+
+def _twin_search(
+    problem: PlacementProblem, kept: list, inc: _Incumbent, proof: _Proof, clock: Clock
+) -> _MilpOutcome | None:
+    """Step 2b: the twin-group branch-and-bound; its outcome when it proved the optimum, else None.
+
+    A better layout it finds becomes the incumbent either way (the MILP then starts from it).
+    """
+    groups = twin_groups(problem, deadline=clock.at(0.25))
+    if all(len(g) == 1 for g in groups):
+        return None
+    found = search_groups(problem, kept, proof.threshold, inc.value, deadline=clock.at(0.5), groups=groups)
+    if found is None:
+        return None
+    if found.assign is not None and not problem.violations(found.assign):
+        inc.offer(found.assign, problem.value(found.assign), "search")
+    if not found.proven:
+        return None
+    if inc.assign is None:
+        return _MilpOutcome("infeasible", False, None, 0, infeasible=True, method="search")
+    return _MilpOutcome("optimal", True, inc.value, 0, method="search")
 
 
 def _heuristic_incumbent(
@@ -822,7 +859,7 @@ def _result(
         gap,
         bound,
         seconds,
-        "milp" if optimal else inc.source,
+        milp.method if optimal else inc.source,
         status,
         milp.iterations,
         n,

@@ -301,3 +301,94 @@ def test_an_absolute_deadline_shortens_the_solve():
     t0 = time.perf_counter()
     sol = greedy_local_search(prob, time_limit=120, deadline=t0 + 0.3)
     assert sol is not None and time.perf_counter() - t0 < 0.3 + 4.0
+
+
+def twin_problem(seed: int, groups: tuple[int, ...], n_cand: int = 14, spread: float = 0.05) -> PlacementProblem:
+    """Groups of identical widgets (same candidates, costs and size) on random candidates."""
+    rng = np.random.default_rng(seed)
+    pos = rng.random((n_cand, 3)) * spread
+    allowed, coef, radii = [], [], []
+    for size in groups:
+        k = int(rng.integers(7, n_cand + 1))
+        a = np.sort(rng.choice(n_cand, size=k, replace=False))
+        c = np.round(rng.random(k) * 3, 3)
+        r = rng.uniform(0.003, 0.008)
+        for _ in range(size):
+            allowed.append(a.copy())
+            coef.append(c.copy())
+            radii.append(r)
+    rad = np.array(radii)
+    md = 0.01 + rad[:, None] + rad[None, :]
+    np.fill_diagonal(md, 0.0)
+    return PlacementProblem(pos, allowed, coef, md, [])
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_twin_search_equals_brute_force(seed):
+    from solvers.placement import search_groups, twin_groups
+
+    prob = twin_problem(300 + seed, ((3, 1), (2, 2), (4,), (2, 1, 1), (3, 2), (5,), (2, 2, 1), (1, 3))[seed])
+    groups = twin_groups(prob)
+    assert sum(len(g) for g in groups) == prob.n_widgets
+    assert max(len(g) for g in groups) >= 2  # the problem has twins, so the search is what runs
+    want, _ = brute_force(prob)
+    kept = [np.arange(len(a)) for a in prob.allowed]
+    found = search_groups(prob, kept, lambda best: best - 1e-9, np.inf, deadline=np.inf, groups=groups)
+    assert found is not None and found.proven
+    res = solve_placement(prob, time_limit=30)
+    if want is None:
+        assert found.assign is None
+        assert not res.feasible and res.status == "infeasible"
+        return
+    assert found.assign is not None and not prob.violations(found.assign)
+    assert prob.value(found.assign) == pytest.approx(want, abs=1e-9)
+    assert res.optimal and res.objective == pytest.approx(want, abs=1e-9)
+    assert not prob.violations(res.assign)
+    # the MILP alone (no twin search) proves the same optimum
+    milp = solve_placement(prob, time_limit=30, twin_search=False)
+    assert milp.optimal and milp.objective == pytest.approx(want, abs=1e-9) and milp.method == "milp"
+
+
+def test_twin_groups_follow_the_twin_pairs():
+    from solvers.placement import twin_groups
+
+    prob = twin_problem(5, (3, 1, 2))
+    assert sorted(map(sorted, twin_groups(prob))) == [[0, 1, 2], [3], [4, 5]]
+
+
+def test_twin_search_stops_at_its_deadline_without_a_proof():
+    from solvers.placement import search_groups
+
+    prob = twin_problem(11, (4,), n_cand=14)
+    kept = [np.arange(len(a)) for a in prob.allowed]
+    assert search_groups(prob, kept, lambda best: best, np.inf, deadline=0.0) is None  # before its masks
+
+
+def test_twin_search_refuses_what_cannot_fit():
+    prob = twin_problem(3, (4,), n_cand=10, spread=0.012)  # four 16-26 mm-apart widgets in a 12 mm cube
+    assert brute_force(prob)[0] is None
+    res = solve_placement(prob, time_limit=30)
+    assert not res.feasible and res.status == "infeasible" and res.method == "search"
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_twin_search_with_shadows_equals_enumeration(seed):
+    """Co-movement shadows: the search's optimum equals the best enumerated layout without violations."""
+    base = twin_problem(400 + seed, ((3, 1), (2, 2), (3,))[seed], n_cand=12)
+    rng = np.random.default_rng(seed)
+    owner = np.repeat(np.arange(12), 2)
+    pts = base.positions[owner] + rng.normal(0, 0.01, (len(owner), 3))
+    sd = np.full(base.n_widgets, 0.02)  # large enough that the shadows bind (seeds 0, 1: a worse optimum)
+    prob = PlacementProblem(base.positions, base.allowed, base.coef, base.min_dist, [], None, pts, owner, sd)
+    best = None
+    for combo in itertools.product(*[range(len(a)) for a in prob.allowed]):
+        cands = [int(prob.allowed[w][k]) for w, k in enumerate(combo)]
+        if not prob.violations(cands):
+            val = prob.value(cands)
+            best = val if best is None else min(best, val)
+    res = solve_placement(prob, time_limit=30)
+    if best is None:
+        assert not res.feasible
+    else:
+        assert res.optimal and res.method == "search" and res.objective == pytest.approx(best, abs=1e-9)
+        assert not prob.violations(res.assign)
