@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import re
 
 import numpy as np
 import pytest
@@ -178,7 +179,12 @@ def test_spacing_infeasibility_names_the_finger_and_how_many_fit(grav):
     e = exc.value
     msg = str(e)
     assert e.binding == "spacing" and msg.startswith("the middle's GraV cannot hold 5 widgets")
-    assert f"at most {e.max_fit} fit." in msg and "45 mm apart" in msg
+    assert f"at most {e.max_fit} fit; all 5 fit " in msg and "45 mm apart" in msg
+    # what would work: the spacing the refusal names holds all five (issue 26 item 4)
+    would = float(re.search(r"all 5 fit ([0-9.]+) mm apart", msg).group(1))
+    assert 0 <= would < 45
+    lay = optimize_layout(grav, spec, **{**kw, "min_spacing_mm": would})
+    assert len(lay.widgets) == 5
     # the count is right: max_fit widgets fit, one more does not (when one more is all 5, the
     # call above already showed it; the same call again would only repeat it)
     assert 1 <= e.max_fit < len(spec)

@@ -21,7 +21,7 @@ from grav_design.hand.names import FINGERS
 from grav_design.layout.candidates import DIGITS, footprint_reach
 from grav_design.layout.model import LayoutModel
 from grav_design.layout.widgets import Widget
-from solvers.placement import PlacementProblem, solve_placement
+from solvers.placement import PlacementProblem, greedy_local_search, solve_placement
 
 #: The per-widget candidate filters, in the order the diagnosis reports them.
 FILTERS = ("fingers", "placement", "reach", "rest_clearance", "forbid", "max_cost")
@@ -214,7 +214,7 @@ def _diagnose_pairs(
                 )
                 return LayoutInfeasible(
                     f"the {f}'s GraV cannot hold {len(g)} widgets ({group_names}) {s:g} mm apart plus their sizes; "
-                    f"{most}.",
+                    f"{most}{_spacing_that_fits(sub_sp, [widgets[i] for i in g], s, deadline)}.",
                     "spacing",
                     [widgets[i].name for i in g],
                     fit,
@@ -234,7 +234,7 @@ def _diagnose_pairs(
             if verdict is False:
                 return LayoutInfeasible(
                     f"{_finger_phrase(used)} cannot hold all {len(widgets)} widgets {s:g} mm apart plus their sizes; "
-                    f"{most}.",
+                    f"{most}{_spacing_that_fits(sp_only, widgets, s, deadline)}.",
                     "spacing",
                     [w.name for w in widgets],
                     fit,
@@ -299,6 +299,35 @@ def _diagnose_pairs(
             [w.name for w in widgets],
         )
     return time_limit_error(time_limit)
+
+
+def _spacing_that_fits(prob: PlacementProblem, widgets: list[Widget], s: float, deadline: float) -> str:
+    """``"; all 5 fit 9.5 mm apart"``: the largest spacing below ``s`` (mm, 0.5 mm steps) at which
+    the heuristic places every widget of ``prob`` (a layout found is the proof), or ``""``.
+
+    Bisection over the spacing on the same candidates (sizes kept: centre distance >= spacing +
+    both radii); each step is one short greedy + local search inside the caller's deadline.
+    """
+    radii = np.array([w.radius_mm for w in widgets], dtype=np.float64)
+
+    def fits(sp: float) -> bool:
+        md = (sp + radii[:, None] + radii[None, :]) / 1000.0
+        np.fill_diagonal(md, 0.0)
+        left = deadline - time.perf_counter()
+        return (
+            left > 0.1 and greedy_local_search(replace(prob, min_dist=md), time_limit=min(0.3, 0.2 * left)) is not None
+        )
+
+    lo, hi = 0.0, float(s)
+    if not fits(lo):
+        return "; the widgets' own sizes do not fit even with no gap between their edges"
+    for _ in range(6):
+        if hi - lo <= 0.5 or time.perf_counter() > deadline:
+            break
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if fits(mid) else (lo, mid)
+    sp = np.floor(lo * 2) / 2
+    return f"; all {len(widgets)} fit {sp:g} mm apart" if fits(sp) else ""
 
 
 def _what_would_work(model: LayoutModel, w: Widget, k: str, where: np.ndarray) -> str:
