@@ -116,7 +116,10 @@ def search_groups(
         return None
     G = len(groups)
     need0 = [len(g) for g in groups]
-    seq = [g for g in sorted(range(G), key=lambda g: (-need0[g], len(cands[g]))) for _ in range(need0[g])]
+    # the groups that cost most first: their choice raises the bound fastest
+    seq = [
+        g for g in sorted(range(G), key=lambda g: (-sum(costs[g][: need0[g]]), len(cands[g]))) for _ in range(need0[g])
+    ]
     state = {"best": None, "value": float(upper), "limit": threshold(upper), "nodes": 0, "stopped": False}
 
     def low_sum(mask: int, m: int, cost: list) -> float | None:

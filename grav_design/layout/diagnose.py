@@ -207,13 +207,9 @@ def _diagnose_pairs(
             fit = int(np.sum(r.assign >= 0))
             if fit < len(g) and feasible(sub_sp) is not True:
                 group_names = ", ".join(widgets[i].name for i in g)
-                most = (
-                    f"at most {fit} fit"
-                    if r.optimal
-                    else f"the best arrangement found holds {fit} (not proven the most)"
-                )
+                most = _most_fit(fit, r.optimal)
                 return LayoutInfeasible(
-                    f"the {f}'s GraV cannot hold {len(g)} widgets ({group_names}) {s:g} mm apart plus their sizes; "
+                    f"the {f}'s GraV cannot hold {len(g)} widgets ({group_names}) {s:g} mm apart plus their sizes"
                     f"{most}{_spacing_that_fits(sub_sp, [widgets[i] for i in g], s, deadline)}.",
                     "spacing",
                     [widgets[i].name for i in g],
@@ -224,23 +220,21 @@ def _diagnose_pairs(
         if verdict is not True:
             r = solve_placement(sp_only, time_limit=budget_now(), require_all=False, deadline=deadline)
             fit = int(np.sum(r.assign >= 0))
-            most = (
-                f"at most {fit} fit" if r.optimal else f"the best arrangement found holds {fit} (not proven the most)"
-            )
+            most = _most_fit(fit, r.optimal)
             used = sorted(
                 {DIGITS[int(x)] for i in range(len(widgets)) for x in np.unique(model.cands.finger[model.allowed[i]])},
                 key=DIGITS.index,
             )
             if verdict is False:
                 return LayoutInfeasible(
-                    f"{_finger_phrase(used)} cannot hold all {len(widgets)} widgets {s:g} mm apart plus their sizes; "
+                    f"{_finger_phrase(used)} cannot hold all {len(widgets)} widgets {s:g} mm apart plus their sizes"
                     f"{most}{_spacing_that_fits(sp_only, widgets, s, deadline)}.",
                     "spacing",
                     [w.name for w in widgets],
                     fit,
                 )
             if fit < len(widgets):  # not proven, but the spacing is what the search ran into
-                best = f"; {most}" if fit > 0 else ""
+                best = most if fit > 0 else ""
                 return LayoutInfeasible(
                     f"no arrangement of all {len(widgets)} widgets {s:g} mm apart plus their sizes was found in "
                     f"{_finger_phrase(used)} within the time limit of {time_limit:g} s (without the spacing they "
@@ -299,6 +293,14 @@ def _diagnose_pairs(
             [w.name for w in widgets],
         )
     return time_limit_error(time_limit)
+
+
+def _most_fit(fit: int, optimal: bool) -> str:
+    """``"; at most 3 fit"`` (proven), ``"; the best arrangement found holds 3 (not proven the most)"``, or
+    ``""`` when the unproven search placed none (a count of 0 says nothing)."""
+    if optimal:
+        return f"; at most {fit} fit"
+    return f"; the best arrangement found holds {fit} (not proven the most)" if fit > 0 else ""
 
 
 def _spacing_that_fits(prob: PlacementProblem, widgets: list[Widget], s: float, deadline: float) -> str:
