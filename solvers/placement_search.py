@@ -132,11 +132,25 @@ def search_groups(
             mask ^= b
         return s
 
+    def group_bound(mask: int, m: int, h: int) -> float | None:
+        # one step of look-ahead: the cheapest candidate b is used (the rest compatible with it)
+        # or not (the rest without it); either way at least this much
+        if m == 1 or not mask:
+            return low_sum(mask, m, costs[h])
+        b = mask & -mask
+        i = b.bit_length() - 1
+        used = low_sum(mask & comp[h][h][i], m - 1, costs[h])
+        unused = low_sum(mask ^ b, m, costs[h])
+        if used is None:
+            return unused
+        used += costs[h][i]
+        return used if unused is None else min(used, unused)
+
     def rest_bound(masks, need, skip: int) -> float | None:
         s = 0.0
         for h in range(G):
             if h != skip and need[h]:
-                v = low_sum(masks[h], need[h], costs[h])
+                v = group_bound(masks[h], need[h], h)
                 if v is None:
                     return None
                 s += v
@@ -166,8 +180,13 @@ def search_groups(
             if own is None or cost + own + others > state["limit"]:
                 break  # the bound only grows along the sorted candidates
             mask ^= b
+            mine = masks[g] & comp[g][g][i] & mask  # the group's next widget sits on a later candidate
+            if need[g]:
+                ahead = group_bound(mine, need[g], g)  # the group's rest after this pick, looking ahead
+                if ahead is None or cost + costs[g][i] + ahead + others > state["limit"]:
+                    continue
             nxt = [m & comp[g][h][i] for h, m in enumerate(masks)]
-            nxt[g] &= mask  # the group's next widget sits on a later candidate
+            nxt[g] = mine
             picks.append((g, i))
             dfs(depth + 1, nxt, need, cost + costs[g][i], picks)
             picks.pop()

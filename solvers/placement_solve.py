@@ -346,7 +346,8 @@ def solve_placement(
         deadline); the budget is ``min(time_limit, deadline - now)``.
     twin_search : bool
         With groups of identical widgets and no order rules, first try the exact
-        branch-and-bound of :mod:`solvers.placement_search` (up to half the budget).
+        branch-and-bound of :mod:`solvers.placement_search` (up to 3/4 of the budget: the MILP
+        rarely proves a symmetric instance in the rest).
 
     Returns
     -------
@@ -542,7 +543,7 @@ def _twin_search(
     groups = twin_groups(problem, deadline=clock.at(0.25))
     if all(len(g) == 1 for g in groups):
         return None
-    found = search_groups(problem, kept, proof.threshold, inc.value, deadline=clock.at(0.5), groups=groups)
+    found = search_groups(problem, kept, proof.threshold, inc.value, deadline=clock.at(0.75), groups=groups)
     if found is None:
         return None
     if found.assign is not None and not problem.violations(found.assign):
