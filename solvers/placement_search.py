@@ -34,6 +34,8 @@ MAX_MASK_BITS = 12_000_000
 #: Rough speed of building the masks (conflict pairs + packing; one pair of groups is not
 #: interruptible): with fewer seconds left than the bits need at this speed, no search.
 MASK_BITS_PER_SECOND = 5_000_000
+#: More widgets than this: no search (its recursion is one level per widget).
+MAX_SEARCH_WIDGETS = 200
 
 
 @dataclass
@@ -99,6 +101,8 @@ def search_groups(
     deadline passes while building them; else the best layout better than ``upper`` (or None)
     and whether the search finished (then nothing better exists).
     """
+    if problem.n_widgets > MAX_SEARCH_WIDGETS:
+        return None
     groups = twin_groups(problem, deadline) if groups is None else groups
     cands, costs = [], []
     for grp in groups:

@@ -18,7 +18,7 @@ from scipy import sparse
 from solvers.placement_heuristic import _lp_round, greedy_local_search
 from solvers.placement_model import PlacementProblem, PlacementResult, propagate_order
 from solvers.placement_rows import _ball_rows, _order_rows, _pair_count, _star_rows
-from solvers.placement_search import search_groups, twin_groups
+from solvers.placement_search import MAX_SEARCH_WIDGETS, search_groups, twin_groups
 
 
 # ----------------------------------------------------------------------------------- MILP
@@ -540,6 +540,8 @@ def _twin_search(
 
     A better layout it finds becomes the incumbent either way (the MILP then starts from it).
     """
+    if problem.n_widgets > MAX_SEARCH_WIDGETS:
+        return None
     groups = twin_groups(problem, deadline=clock.at(0.25))
     if all(len(g) == 1 for g in groups):
         return None
