@@ -179,35 +179,12 @@ def simulate(
     True
     """
     t_all = time.perf_counter()
-    step = _check_step(step_deg)
-    if backend not in BACKENDS:
-        raise GravError(f"unknown backend '{backend}'; use fast or exact.")
-    names = _check_elements(elements)
     fingers_defaulted = fingers is None
-    fingers, stability_meta = _resolve_fingers(grasp, fingers, mass_g)
-    hand = _checked_hand(
-        grasp.hand,
-        rom_tolerance_deg,
-        contact_tolerance_mm,
-        max_start_penetration_mm,
-        sdf_spacing_mm,
-        fast_kernel,
-        joint_model,
-    )
-    pairs = parse_pairs(opposition)
-    check_pairs_free(pairs, dict(getattr(grasp, "roles", {}) or {}), fingers)
-    opp_tol = DEFAULT_OPPOSITION_TOLERANCE_MM if opposition_tolerance_mm is None else float(opposition_tolerance_mm)
-    if not (math.isfinite(opp_tol) and opp_tol > 0):
-        raise GravError(f"the opposition tolerance must be a positive number of mm, got {opposition_tolerance_mm}.")
-    blk = as_blockers(blockers)
-    angles = np.asarray(grasp.angles, dtype=np.float64).reshape(-1)
-    if angles.shape != (len(DOFS),) or not np.all(np.isfinite(angles)):
-        raise GravError(f"the grasp needs {len(DOFS)} finite joint angles.")
-    if outside_rom not in ("refuse", "extend"):
-        raise GravError(f"outside_rom must be 'refuse' or 'extend', got {outside_rom!r}.")
-    if outside_rom == "refuse":
-        check_grasp_in_rom(grasp, fingers, rom_tolerance_deg)
-    check_lattice_size(grasp, fingers, step, rom_tolerance_deg, max_configurations)
+    step, names, fingers, stability_meta, hand, pairs, opp_tol, blk, angles = _checked_request(
+        grasp, fingers, step_deg, backend, elements, blockers, rom_tolerance_deg, contact_tolerance_mm,
+        max_start_penetration_mm, sdf_spacing_mm, max_configurations, joint_model, opposition,
+        opposition_tolerance_mm, fast_kernel, outside_rom, mass_g,
+    )  # fmt: skip
     scene = Scene(grasp, blk, sdf_spacing_mm / 1000.0, contact_tolerance_mm / 1000.0)  # refuses an empty object
     _check_start_pose(grasp, hand, scene, angles, max_start_penetration_mm)
     problems, skipped = _problems(
@@ -246,13 +223,51 @@ def simulate(
             "sdf_spacing_mm": float(sdf_spacing_mm) if backend == "fast" else None,
         },
     )
-    meta["warnings"] = sim_warnings
-    meta["seconds"] = round(time.perf_counter() - t_all, 6)
+    meta.update(warnings=sim_warnings, seconds=round(time.perf_counter() - t_all, 6))
     if stability_meta is not None:
         meta["stability"] = stability_meta
     if opp_meta:
         meta["opposition"] = opp_meta
     return make_grav(out, meta)
+
+
+def _checked_request(
+    grasp, fingers, step_deg, backend, elements, blockers, rom_tolerance_deg, contact_tolerance_mm,
+    max_start_penetration_mm, sdf_spacing_mm, max_configurations, joint_model, opposition,
+    opposition_tolerance_mm, fast_kernel, outside_rom, mass_g,
+) -> tuple[float, Any, tuple[str, ...], dict[str, Any] | None, Any, Any, float, Any, np.ndarray]:  # fmt: skip
+    """:func:`simulate`'s parameters checked (one sentence per bad value) and resolved: step
+    (radians), elements, fingers (+ the stability record of ``"releasable"``), the checked hand,
+    opposition pairs and tolerance (mm), blockers, the grasp's joint angles."""
+    step = _check_step(step_deg)
+    if backend not in BACKENDS:
+        raise GravError(f"unknown backend '{backend}'; use fast or exact.")
+    names = _check_elements(elements)
+    fingers, stability_meta = _resolve_fingers(grasp, fingers, mass_g)
+    hand = _checked_hand(
+        grasp.hand,
+        rom_tolerance_deg,
+        contact_tolerance_mm,
+        max_start_penetration_mm,
+        sdf_spacing_mm,
+        fast_kernel,
+        joint_model,
+    )
+    pairs = parse_pairs(opposition)
+    check_pairs_free(pairs, dict(getattr(grasp, "roles", {}) or {}), fingers)
+    opp_tol = DEFAULT_OPPOSITION_TOLERANCE_MM if opposition_tolerance_mm is None else float(opposition_tolerance_mm)
+    if not (math.isfinite(opp_tol) and opp_tol > 0):
+        raise GravError(f"the opposition tolerance must be a positive number of mm, got {opposition_tolerance_mm}.")
+    blk = as_blockers(blockers)
+    angles = np.asarray(grasp.angles, dtype=np.float64).reshape(-1)
+    if angles.shape != (len(DOFS),) or not np.all(np.isfinite(angles)):
+        raise GravError(f"the grasp needs {len(DOFS)} finite joint angles.")
+    if outside_rom not in ("refuse", "extend"):
+        raise GravError(f"outside_rom must be 'refuse' or 'extend', got {outside_rom!r}.")
+    if outside_rom == "refuse":
+        check_grasp_in_rom(grasp, fingers, rom_tolerance_deg)
+    check_lattice_size(grasp, fingers, step, rom_tolerance_deg, max_configurations)
+    return step, names, fingers, stability_meta, hand, pairs, opp_tol, blk, angles
 
 
 def _resolve_fingers(grasp, fingers, mass_g: float | None) -> tuple[tuple[str, ...], dict[str, Any] | None]:
