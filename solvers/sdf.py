@@ -43,7 +43,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from solvers.geometry import _min_tri_sq, _pt_tri_sq
+from solvers.geometry import _min_tri_sq, _pt_tri_sq, winding_number
 from solvers.kernels import kernel
 
 __all__ = [
@@ -299,8 +299,6 @@ def mesh_sdf(
             )
             outside_labels = border[border > 0]
         else:  # one winding-number test per connected region
-            from solvers.geometry import winding_number
-
             flat = lab.ravel()
             labels, first = np.unique(flat, return_index=True)
             keep = labels > 0

@@ -31,6 +31,7 @@ from grav_design.simulate.padgeometry import (  # the rule's limits and geometry
     PAD_OVERLAP_MAX_MM,
     closest_points,
 )
+from grav_design.simulate.problem import FingerProblem, Scene
 from solvers.geometry import capsule_set_clearance
 from solvers.pinch import close_pairs
 
@@ -159,8 +160,6 @@ class _Validity:
     (RoM, joint model, palm, thenar and the other digits at the grasp pose, contact tolerance)."""
 
     def __init__(self, grasp, finger: str):
-        from grav_design.simulate.core import FingerProblem, Scene  # lazy: simulate.core imports this module's users
-
         scene = Scene(grasp, [], 0.002, 0.0005)
         self.problem = FingerProblem(scene, finger, math.radians(5.0), joint_model=grasp.hand.joint_model)
         sl = FINGER_DOFS[finger]
