@@ -1,0 +1,487 @@
+"""Closing an imported hand onto the scan's surface (part of
+:mod:`grav_design.grasp.ycb_affordance`, whose names these are; docs/ycb-affordance.md).
+
+:func:`close_digits` brings the required digits onto the surface with the smallest joint
+changes (the wrist moved only when needed); :func:`_close_until_valid` repeats it towards a
+grasp that passes the validity check (issue 24).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Iterable
+
+import numpy as np
+
+from grav_design.grasp.core import Grasp, compute_contacts, deepest_penetration_m, digit_gaps_m
+from grav_design.grasp.mano import matrix_to_rotvec, projected_levenberg_marquardt, rotvec_to_matrix
+from grav_design.grasp.taxonomy import TAXONOMY_NAMES
+from grav_design.grasp.templates import TEMPLATES
+from grav_design.grasp.validity import check_grasp, digit_pair_gaps, into_joint_band, joint_band_excess, named_part
+from grav_design.grasp.ycb_affordance_data import HandSamples, hand_samples
+from grav_design.hand.names import FINGERS
+from grav_design.objects.meshlock import MESH_QUERY_LOCK
+
+#: A digit whose phalanges come within this distance of the object (exact) touches it, metres.
+TOUCH_M = 0.005
+#: Gap the closing aims at for the required digits (surface to surface), metres.
+TARGET_GAP_M = 0.0005
+#: Clearance the closing keeps for every sampled point of the hand, metres.
+MARGIN_M = 0.0002
+#: Exact penetration above which the closing runs again with a wider margin, metres.
+PENETRATION_TOL_M = 0.001
+#: After closing with the wrist fixed, the wrist moves too when a required digit is still
+#: farther than this from the surface (or the hand is deeper than PENETRATION_TOL_M inside), metres.
+WRIST_NEEDED_M = 0.002
+
+
+# --- closing the required digits onto the surface --------------------------------------------------------
+#: Weights of the closing's residuals (all residuals are in metres): required-digit gap,
+#: penetration of a sample below the margin, and the moves away from the fitted pose (per
+#: radian of joint angle, per metre of wrist translation, per radian of wrist rotation).
+W_GAP = 1.0
+W_PENETRATION = 4.0
+#: Weight of a joint's excess beyond the joint model's bands (per radian) in the repair closings.
+W_BAND = 0.2
+#: The repair closings aim this far inside the joint bands, radians (0.5 degree).
+BAND_MARGIN_RAD = math.radians(0.5)
+#: Overlap between two digits the repair closings allow (the check's limit is 2 mm), metres.
+OVERLAP_ALLOWED_M = 0.001
+W_ANGLE = 0.003
+W_TRANSLATION = 0.1
+W_ROTATION = 0.02
+#: With the wrist free: weight of every joint's displacement from the start (per metre), so that
+#: the hand pivots about its contacts rather than sliding off the annotated pose.
+W_JOINT = 0.05
+#: Bounds of the wrist adjustment: rotation (radians) and translation (metres) per axis.
+MAX_ROTATION_RAD = 0.35
+MAX_TRANSLATION_M = 0.04
+
+
+@dataclass
+class Closing:
+    """Result of :func:`close_digits` (SI units; ``summary()`` gives mm / degrees)."""
+
+    angles: np.ndarray
+    wrist_pose: np.ndarray
+    required: tuple[str, ...]
+    wrist_used: bool
+    moved_m: float
+    rotated_rad: float
+    max_angle_change_rad: float
+    gap_grid: dict[str, float]
+    min_clearance_grid: float
+    evaluations: int
+    #: (translation m, rotation rad) of a wrist move that was tried and not kept (it would not
+    #: have brought the required digits onto the object), else None
+    wrist_tried: tuple[float, float] | None = None
+
+    def summary(self) -> dict[str, Any]:
+        return {
+            "wrist_moved": self.wrist_used,
+            "wrist_moved_mm": round(self.moved_m * 1000.0, 3),
+            "wrist_rotated_deg": round(math.degrees(self.rotated_rad), 3),
+            "max_angle_change_deg": round(math.degrees(self.max_angle_change_rad), 3),
+            "evaluations": self.evaluations,
+            "wrist_move_tried_mm": None if self.wrist_tried is None else round(self.wrist_tried[0] * 1000.0, 3),
+        }
+
+
+def _poses(pose0: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """(N, 4, 4): rotate the wrist pose by X[:, :3] (about the wrist) and translate by X[:, 3:6]."""
+    n = len(X)
+    out = np.zeros((n, 4, 4))
+    out[:, :3, :3] = rotvec_to_matrix(X[:, :3]) @ pose0[:3, :3]
+    out[:, :3, 3] = pose0[:3, 3] + X[:, 3:6]
+    out[:, 3, 3] = 1.0
+    return out
+
+
+def _anchors(S: "HandSamples", obj, angles, pose, fingers, parts=None) -> dict[str, tuple[int, np.ndarray]]:
+    """Per finger (or part, ``parts``: name -> sample indices), its sample nearest to the surface
+    and the surface point nearest to it (exact)."""
+    import trimesh
+
+    pts = S.points(angles[None], pose[None])[0]
+    rad = np.r_[S.radius, np.zeros(len(S.palm))]
+    out = {}
+    for f in fingers:
+        idx = np.asarray((parts or {}).get(f, S.phalanges.get(f)), dtype=int)
+        with MESH_QUERY_LOCK:  # the mesh's rtree is not safe to query from two threads
+            closest, dist, _ = trimesh.proximity.closest_point(obj.mesh, pts[idx])
+        k = int(np.argmin(np.asarray(dist) - rad[idx]))
+        out[f] = (int(idx[k]), np.asarray(closest[k], dtype=float))
+    return out
+
+
+class _Problem:
+    """The least-squares problem of :func:`close_digits` over x = (wrist rotation vector,
+    wrist translation, 21 joint angles): its residuals (:meth:`batch`) and state (:meth:`state`)."""
+
+    def __init__(self, hand, grid, obj, angles, wrist_pose, required, margin_m, parts, within, band):
+        S = self.S = hand_samples(hand)
+        self.hand, self.grid, self.obj, self.margin_m, self.band = hand, grid, obj, margin_m, band
+        part_map = dict(parts or {})
+        within = dict(within or {})
+        names = FINGERS + tuple(k for k in part_map if k not in FINGERS)
+        req = self.req = tuple(f for f in names if f in set(required) and (f in part_map or f in S.phalanges))
+        idx_of = self.idx_of = {f: np.asarray(part_map.get(f, S.phalanges.get(f)), dtype=int) for f in req}
+        self.rad_all = np.r_[S.radius, np.zeros(len(S.palm))]
+        self.target = np.array([TARGET_GAP_M if f not in within else within[f] for f in req])
+        self.one_sided = np.array([f in within for f in req], dtype=bool)
+        q0 = self.q0 = np.clip(np.asarray(angles, dtype=float), hand.rom_min, hand.rom_max)
+        pose0 = self.pose0 = np.asarray(wrist_pose, dtype=float)
+        anchors: dict[str, tuple[int, np.ndarray]] = {}
+        self.c_start = None
+        if req:  # exact nearest surface points, needed only where the grid is clamped
+            c0 = self.c_start = S.clearance(grid, q0[None], pose0[None])[0]
+            far = [f for f in req if c0[idx_of[f]].min() > 0.5 * grid.band]
+            anchors = _anchors(S, obj, q0, pose0, far, idx_of)
+            pts0 = S.points(q0[None], pose0[None])[0]
+            for f in req:
+                if f not in anchors:
+                    k = int(idx_of[f][np.argmin(c0[idx_of[f]])])
+                    anchors[f] = (k, pts0[k])  # unused: the grid value is exact there
+        self.anchors = anchors
+        self.anchor_idx = np.array([anchors[f][0] for f in req], dtype=int)
+        self.anchor_pts = np.array([anchors[f][1] for f in req], dtype=float).reshape(-1, 3)
+        self.anchor_rad = self.rad_all[self.anchor_idx] if len(self.anchor_idx) else np.zeros(0)
+        self.phal = [idx_of[f] for f in req]
+        self.count = 0
+        self.joints0 = hand.fk(q0) @ pose0[:3, :3].T + pose0[:3, 3]
+        #: with the wrist free, the joints themselves should move least (W_JOINT)
+        self.wrist_stage = False
+
+    def gaps_of(self, clear, pts):
+        g = np.stack([clear[:, i].min(axis=1) for i in self.phal], axis=1)
+        far = np.linalg.norm(pts[:, self.anchor_idx] - self.anchor_pts[None], axis=2) - self.anchor_rad[None]
+        return np.where(g > 0.8 * self.grid.band, np.maximum(far, g), g)
+
+    def batch(self, X):
+        """(N, R) residuals of N states."""
+        S, hand = self.S, self.hand
+        self.count += len(X)
+        poses = _poses(self.pose0, X)
+        pts = S.points(X[:, 6:], poses)
+        n, m = pts.shape[:2]
+        clear = self.grid.sample(pts.reshape(-1, 3)).reshape(n, m)
+        clear[:, : len(S.radius)] -= S.radius
+        res = []
+        if self.req:
+            dg = self.gaps_of(clear, pts) - self.target[None]
+            res.append(W_GAP * np.where(self.one_sided[None], np.maximum(dg, 0.0), dg))
+        res.append(W_PENETRATION * np.minimum(clear - self.margin_m, 0.0))
+        res.append(W_ROTATION * X[:, :3])
+        res.append(W_TRANSLATION * X[:, 3:6])
+        res.append(W_ANGLE * (X[:, 6:] - self.q0))
+        if self.band:  # the validity check's joint bands and digit overlaps (issue 24)
+            res.append(W_BAND * joint_band_excess(hand, X[:, 6:], margin_rad=BAND_MARGIN_RAD))
+            res.append(W_PENETRATION * np.minimum(digit_pair_gaps(hand, X[:, 6:])[0] + OVERLAP_ALLOWED_M, 0.0))
+        if self.wrist_stage:  # with the wrist free, the joints themselves should move least
+            J = np.einsum("nij,nkj->nki", poses[:, :3, :3], hand.fk(X[:, 6:])) + poses[:, None, :3, 3]
+            res.append(W_JOINT * (J - self.joints0[None]).reshape(len(X), -1))
+        return np.concatenate(res, axis=1)
+
+    def state(self, x):
+        """(required-digit gaps, smallest clearance of any sample) of one state, metres."""
+        S = self.S
+        poses = _poses(self.pose0, x[None])
+        pts = S.points(x[None, 6:], poses)
+        clear = self.grid.sample(pts.reshape(-1, 3)).reshape(1, -1)
+        clear[:, : len(S.radius)] -= S.radius
+        g = self.gaps_of(clear, pts)[0] if self.req else np.zeros(0)
+        return g, float(clear.min())
+
+    def shifted_start(self, x, lo, hi):
+        """The wrist shifted so that the farthest required digit's nearest sample lands on the
+        surface point nearest to it (the others follow rigidly), or None when every required
+        digit is within WRIST_NEEDED_M."""
+        S, req = self.S, self.req
+        g, _ = self.state(x)
+        if not (len(g) and g.max() > WRIST_NEEDED_M):
+            return None
+        k = int(np.argmax(g))
+        assert self.c_start is not None  # g is non-empty, so req is too and c_start was set
+        pts = S.points(x[None, 6:], _poses(self.pose0, x[None]))[0]
+        anchors, idx_of = self.anchors, self.idx_of
+        if req[k] not in anchors or float(np.min(self.c_start[idx_of[req[k]]])) <= 0.5 * self.grid.band:
+            anchors[req[k]] = _anchors(S, self.obj, x[6:], _poses(self.pose0, x[None])[0], [req[k]], idx_of)[req[k]]
+        i, a_pt = anchors[req[k]]
+        v = a_pt - pts[i]
+        dist = float(np.linalg.norm(v))
+        if dist <= 1e-9:
+            return None
+        shift = v * max(dist - self.rad_all[i] - self.target[k], 0.0) / dist
+        x3 = x.copy()
+        x3[3:6] = np.clip(x[3:6] + shift, lo[3:6], hi[3:6])
+        return x3
+
+
+def close_digits(
+    hand,
+    grid,
+    obj,
+    angles,
+    wrist_pose,
+    required: Iterable[str],
+    margin_m: float = MARGIN_M,
+    allow_wrist: bool | None = None,
+    max_iter: int = 40,
+    parts: dict[str, np.ndarray] | None = None,
+    within: dict[str, float] | None = None,
+    band: bool = False,
+) -> Closing:
+    """Bring the required digits onto the surface with the smallest joint changes, nothing inside.
+
+    A bounded least-squares problem (:func:`~grav_design.grasp.mano.projected_levenberg_marquardt`)
+    over the 21 joint angles (within the RoM) and, in a second stage, the wrist pose. Residuals
+    (metres): each required digit's gap (its phalanges' closest sample clearance) minus
+    :data:`TARGET_GAP_M`; every capsule and palm sample below ``margin_m`` clearance; the moves
+    away from the start (:data:`W_ANGLE` per radian, :data:`W_TRANSLATION` per metre,
+    :data:`W_ROTATION` per radian). Distances come from the scan's signed distance grid; where
+    it is clamped (farther than 80 % of its band) a digit's gap is measured to the surface point
+    nearest to it at the start.
+
+    Stage 1 keeps the wrist fixed. Stage 2 (only when ``allow_wrist`` is None and a required
+    digit is still farther than :data:`WRIST_NEEDED_M` or the hand is deeper than
+    :data:`PENETRATION_TOL_M` inside, or ``allow_wrist`` is True) frees the wrist (rotation about
+    the wrist up to :data:`MAX_ROTATION_RAD` per axis, translation up to :data:`MAX_TRANSLATION_M`),
+    with every joint's displacement from the start penalised too (:data:`W_JOINT`), from up to
+    three starts (the stage-1 result, the fitted pose, and the wrist shifted so that the farthest
+    required digit lands on its nearest surface point); the lowest cost wins.
+
+    Parameters
+    ----------
+    hand : Hand
+    grid : SDFGrid of the object (object frame, metres)
+    obj : GraspObject (for the exact nearest surface points)
+    angles : (21,) float, radians — start
+    wrist_pose : (4, 4) float — start, hand -> object frame
+    required : fingers to close onto the surface
+    margin_m : float — clearance every sample keeps
+    allow_wrist : bool or None — None: only if needed (see above)
+    parts : dict name -> sample indices, optional
+        Which samples a required name closes (default its phalanges): e.g. a digit's distal
+        segment only (its pad), or ``"palm"`` with the palm slab's palmar-face samples (issue 24:
+        the validity check's named parts).
+    within : dict name -> metres, optional
+        One-sided targets: the name's gap is pulled only while above this (default: two-sided,
+        to :data:`TARGET_GAP_M`).
+    band : bool
+        Also keep the joints inside the anatomical joint model's bands
+        (:func:`grav_design.grasp.validity.joint_band_excess`, weighted like a penetration).
+
+    Returns
+    -------
+    Closing
+    """
+    P = _Problem(hand, grid, obj, angles, wrist_pose, required, margin_m, parts, within, band)
+    req, q0 = P.req, P.q0
+    x = np.concatenate([np.zeros(6), q0])
+    lo = np.concatenate([np.zeros(6), hand.rom_min])
+    hi = np.concatenate([np.zeros(6), hand.rom_max])
+    wrist = bool(allow_wrist)
+    tried = None
+    if allow_wrist is not True:
+        x = projected_levenberg_marquardt(P.batch, x, lo, hi, max_iter=max_iter)
+        g, mc = P.state(x)
+        wrist = allow_wrist is None and (bool(len(g) and g.max() > WRIST_NEEDED_M) or mc < -PENETRATION_TOL_M)
+    if wrist:
+        P.wrist_stage = True
+        lo[:3], hi[:3] = -MAX_ROTATION_RAD, MAX_ROTATION_RAD
+        lo[3:6], hi[3:6] = -MAX_TRANSLATION_M, MAX_TRANSLATION_M
+        # up to three starts: the stage-1 result, the fitted pose (stage 1 may have curled a
+        # finger past a thin object) and a shifted wrist (see _Problem.shifted_start); the
+        # lowest cost wins
+        starts = [x, np.concatenate([np.zeros(6), q0])]
+        x3 = P.shifted_start(x, lo, hi)
+        if x3 is not None:
+            starts.append(x3)
+        best: tuple[np.ndarray, float] | None = None
+        for start in starts:
+            xs = projected_levenberg_marquardt(P.batch, start, lo, hi, max_iter=2 * max_iter)
+            r = P.batch(xs[None])[0]
+            c = float(r @ r)
+            if best is None or c < best[1]:
+                best = (xs, c)
+        assert best is not None  # starts is never empty
+        x_wrist = best[0]
+        if allow_wrist is None and not _wrist_move_pays(P.state(x), P.state(x_wrist)):
+            # moving the hand would not bring the digits onto the object either (an annotated
+            # digit past the end of the part): keep the fingers-only result, the smallest change
+            tried = (float(np.linalg.norm(x_wrist[3:6])), float(np.linalg.norm(x_wrist[:3])))
+            wrist = False
+        else:
+            x = x_wrist
+    q = np.clip(x[6:], hand.rom_min, hand.rom_max)
+    x[6:] = q
+    g, mc = P.state(x)
+    pose = _poses(P.pose0, x[None])[0]
+    return Closing(
+        q,
+        pose,
+        req,
+        wrist,
+        float(np.linalg.norm(x[3:6])),
+        float(np.linalg.norm(x[:3])),
+        float(np.abs(q - q0).max()) if len(q0) else 0.0,
+        dict(zip(req, (float(v) for v in g))),
+        mc,
+        P.count,
+        wrist_tried=tried,
+    )
+
+
+def _wrist_move_pays(stage1: tuple[np.ndarray, float], stage2: tuple[np.ndarray, float]) -> bool:
+    """Whether the wrist move of stage 2 buys what it was made for (grid gaps and clearances).
+
+    It pays when it resolves a penetration that stage 1 left, or when every required digit
+    then touches (within :data:`TOUCH_M`). Otherwise (a digit stays off the object however far
+    the hand moved, e.g. an annotated little finger curled in the air past the end of a handle)
+    the move would shift every joint away from the annotation without making the grasp the
+    Feix type's, so the fingers-only result of stage 1 is kept and the digit reported.
+    """
+    g1, mc1 = stage1
+    g2, mc2 = stage2
+    if mc1 < -PENETRATION_TOL_M and mc2 > mc1 + 1e-4:
+        return True
+    return bool(np.all(g2 <= TOUCH_M))
+
+
+# --- the template and the exact contacts ------------------------------------------------------------
+def template_name(taxonomy: int) -> str:
+    """Our template name of a Feix grasp type (``1`` -> ``"large_diameter"``)."""
+    for name, t in TEMPLATES.items():
+        if t.feix_number == taxonomy:
+            return name
+    return TAXONOMY_NAMES.get(taxonomy, f"type {taxonomy}").lower().replace(" ", "_")
+
+
+def _exact_contacts(hand, obj, wrist_pose, angles):
+    """Exact contacts and palm contact (:func:`grav_design.grasp.core.compute_contacts`, the one
+    place they are computed), the deepest penetration and per digit its phalanges' gap, metres."""
+    contacts, palm_c = compute_contacts(hand, obj, wrist_pose, angles)
+    return contacts, palm_c, deepest_penetration_m(contacts, palm_c), digit_gaps_m(contacts)
+
+
+def _measure_from_fit(cl2: Closing, prev: Closing, W_fit, q_fit) -> None:
+    """Measure a later closing's moves from the fitted pose (not from the closing it started
+    from), in place; the wrist counts as moved when either moved it."""
+    cl2.moved_m = float(np.linalg.norm(cl2.wrist_pose[:3, 3] - W_fit[:3, 3]))
+    cl2.rotated_rad = float(np.linalg.norm(matrix_to_rotvec(cl2.wrist_pose[:3, :3] @ W_fit[:3, :3].T)))
+    cl2.max_angle_change_rad = float(np.abs(cl2.angles - q_fit).max())
+    cl2.wrist_used = cl2.wrist_used or prev.wrist_used
+
+
+def _close_without_penetration(hand, grid, obj, q_fit, W_fit, required):
+    """The first closing from the fitted pose (:func:`close_digits`); while the exact check
+    finds a part deeper than :data:`PENETRATION_TOL_M`, again with the margin widened by that
+    depth (at most twice), the better pose kept. Returns (closing, exact contacts, passes)."""
+    margin = MARGIN_M
+    cl = close_digits(hand, grid, obj, q_fit, W_fit, required, margin_m=margin)
+    contacts, palm_c, worst, touch = _exact_contacts(hand, obj, cl.wrist_pose, cl.angles)
+    passes = 1
+    while worst > PENETRATION_TOL_M and passes < 3:
+        margin += worst
+        cl2 = close_digits(
+            hand,
+            grid,
+            obj,
+            cl.angles,
+            cl.wrist_pose,
+            required,
+            margin_m=margin,
+            allow_wrist=True if cl.wrist_used else None,
+        )
+        c2 = _exact_contacts(hand, obj, cl2.wrist_pose, cl2.angles)
+        passes += 1
+        if c2[2] < worst:
+            _measure_from_fit(cl2, cl, W_fit, q_fit)
+            cl, (contacts, palm_c, worst, touch) = cl2, c2
+    return cl, (contacts, palm_c, worst, touch), passes
+
+
+def _palmar_samples(S: "HandSamples", hand) -> np.ndarray:
+    """Indices (into the sample points) of the palm slab's palmar-face samples."""
+    y = float(hand.palm.vertices[0, 1])
+    return len(S.radius) + np.flatnonzero(np.abs(S.palm[:, 1] - y) < 1e-6)
+
+
+def _rank(v) -> tuple:
+    """Order of validities, best first: valid, then fewer failed checks, then a larger load factor."""
+    return (0 if v.ok else 1, len(v.failed()), -min(v.load_factor, 1.0))
+
+
+#: Repair passes of the closing towards a valid grasp (issue 24), and the palm targets of each
+#: pass (one-sided: the palm proper pulled until this close, metres).
+REPAIR_PALM_WITHIN_M = (0.003, 0.001)
+#: In the last repair pass, free digits this close to the object (metres) close onto it too.
+NEAR_DIGIT_M = 0.015
+
+
+def _close_until_valid(hand, grid, obj, taxonomy, required, cl, exact, roles_of, W_fit, q_fit, mass_g):
+    """Close onto the surface until the record passes the validity check (issue 24).
+
+    The imported grasp is checked (:func:`grav_design.grasp.validity.check_grasp`); when it fails,
+    up to two more closings start from it (the smallest joint change, the wrist moved only when
+    needed, as in :func:`close_digits`): each required digit closes the part its Feix type names
+    (the pad of pad types), the palm proper joins for palm types whose palm or hold fails, and
+    DIP angles outside the DIP-PIP band move the least into it. A closing is kept when its
+    validity ranks better (:func:`_rank`).
+
+    Returns (closing, exact contacts, validity, repair record for ``placement["import"]``).
+    """
+    tname = template_name(taxonomy)
+    tpl = TEMPLATES.get(tname)
+
+    def check(c, ex):
+        g = Grasp(hand, obj, c.wrist_pose, c.angles, roles_of(ex[3]), tname, ex[0], palm_contact=ex[1])
+        return check_grasp(g, mass_g=mass_g)
+
+    v = check(cl, exact)
+    rec: dict[str, Any] = {"valid_before": v.ok, "failed_before": [c.name for c in v.failed()], "passes": 0}
+    if v.ok:
+        return cl, exact, v, rec
+    S = hand_samples(hand)
+    best = (cl, exact, v)
+    for within_palm in REPAIR_PALM_WITHIN_M:
+        failed = {c.name for c in best[2].failed()}
+        q = best[0].angles
+        if "joint_band" in failed:
+            q = into_joint_band(hand, q)
+        names = list(required)
+        parts: dict[str, np.ndarray] = {}
+        within: dict[str, float] = {}
+        for f in required:
+            if named_part(tpl, f) == "pad" and f in S.distal:
+                parts[f] = S.distal[f]
+        if tpl is not None and tpl.opposition == "palm" and failed & {"palm", "holds"}:
+            names.append("palm")
+            parts["palm"] = _palmar_samples(S, hand)
+            within["palm"] = within_palm
+        if "holds" in failed and within_palm == REPAIR_PALM_WITHIN_M[-1]:
+            # the last pass: digits the type leaves free but that lie within NEAR_DIGIT_M of the
+            # object close onto it too (one-sided), adding contacts that may hold it
+            touch = best[1][3]
+            if tpl is not None and tpl.opposition == "palm":  # wrap: the tips close round the part too
+                for f in required:
+                    if f != "thumb" and f in S.distal:
+                        names.append(f"{f}_tip")
+                        parts[f"{f}_tip"] = S.distal[f]
+                        within[f"{f}_tip"] = TARGET_GAP_M
+            for f in FINGERS:
+                if f not in names and f in S.phalanges and touch.get(f, math.inf) <= NEAR_DIGIT_M:
+                    names.append(f)
+                    within[f] = TARGET_GAP_M
+        cl2 = close_digits(hand, grid, obj, q, best[0].wrist_pose, names, parts=parts, within=within, band=True)
+        _measure_from_fit(cl2, best[0], W_fit, q_fit)
+        ex2 = _exact_contacts(hand, obj, cl2.wrist_pose, cl2.angles)
+        v2 = check(cl2, ex2)
+        rec["passes"] += 1
+        if _rank(v2) < _rank(best[2]):
+            best = (cl2, ex2, v2)
+        if best[2].ok:
+            break
+    rec.update(valid_after=best[2].ok, failed_after=[c.name for c in best[2].failed()])
+    return best[0], best[1], best[2], rec
