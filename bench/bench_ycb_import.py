@@ -92,6 +92,13 @@ def table(s: dict, wall: float, cpu: float, workers: int) -> str:
     pct = lambda v: f"{100.0 * v:.1f} %"  # noqa: E731
     rows = [
         ("records: imported / skipped (no scan) / failed", f"{s['ok']} / {s['skipped']} / {s['failed']}"),
+        ("records that pass the validity check (issue 24)", f"{s['valid']} ({pct(s['valid_share'])})"),
+        ("failed checks, worst per record", ", ".join(f"{k} {n}" for k, n in s["failed_first"].items()) or "none"),
+        (
+            "failed checks, any (a record may fail several)",
+            ", ".join(f"{k} {n}" for k, n in s["failed_any"].items()) or "none",
+        ),
+        ("per-record median joint error after, mm: median / p95", d(s["joint_error_record_median_mm"])),
         (
             "joint error before closing, mm: median / p95 / max (16 joints x records)",
             d(s["joint_error_before_mm"], ("median", "p95", "max")),

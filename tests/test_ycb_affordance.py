@@ -577,3 +577,61 @@ def test_dataset_command_bad_scheduler_leaves_no_folder(synthetic_data, tmp_path
     )
     assert "must look like tcp://host:8786" in capsys.readouterr().err
     assert not out.exists()
+
+
+# --- issue 24: the larger repairs of the import (palm first, thumb opposite the fingers) ----------
+def _palm_over_box(hand, height_m):
+    """A wrist pose whose palm faces down (the hand's -Y along -z), its palmar face ``height_m``
+    above the top face (z = 30 mm) of a 120 x 120 x 60 mm box, centred over it."""
+    ymin = float(hand.palm.vertices[:, 1].min())
+    c = hand.palm.vertices.mean(axis=0)
+    pose = np.eye(4)
+    pose[:3, :3] = np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]])  # columns: X=x, Y=z, Z=-y
+    pose[:3, 3] = [-c[0], c[2], 0.03 + height_m - ymin]
+    return pose
+
+
+def test_palm_onto_surface_slides_the_palm_onto_a_box():
+    from grav_design.grasp.contact import collider_for
+    from grav_design.grasp.ycb_affordance_close import palm_onto_surface
+    from grav_design.objects import builtin_object
+
+    hand = get_hand("adult-male-50")
+    box = builtin_object("box", x_mm=120, y_mm=120, z_mm=60)
+    col = collider_for(box)
+    start = _palm_over_box(hand, 0.020)
+    assert col.palm_distance(hand.palm.vertices, start) == pytest.approx(0.020, abs=2e-4)
+    pose = palm_onto_surface(hand, box, start, target_m=0.001)
+    assert pose is not None
+    gap = col.palm_distance(hand.palm.vertices, pose)
+    assert 0.0 < gap <= 0.001
+    # a pure slide along the palm normal (-z here): no rotation, no sideways move
+    np.testing.assert_allclose(pose[:3, :3], start[:3, :3])
+    np.testing.assert_allclose(pose[:2, 3], start[:2, 3], atol=1e-12)
+    assert start[2, 3] - pose[2, 3] == pytest.approx(0.020 - gap, abs=1e-9)
+    # already touching, or facing away from the box (palm up): nothing to slide
+    assert palm_onto_surface(hand, box, _palm_over_box(hand, 0.0005), target_m=0.001) is None
+    up = start.copy()
+    up[:3, 1] *= -1.0
+    up[:3, 2] *= -1.0
+    up[2, 3] += 0.03
+    assert palm_onto_surface(hand, box, up, target_m=0.001) is None
+
+
+def test_opposite_point_is_across_the_object_from_the_finger_pads():
+    from types import SimpleNamespace
+
+    from grav_design.grasp.ycb_affordance_close import _opposite_point
+    from grav_design.objects import builtin_object
+
+    box = builtin_object("box", x_mm=60, y_mm=40, z_mm=80)
+    contacts = [
+        {"part": "index distal", "point_mm": [-30.0, 10.0, 5.0], "normal": [1.0, 0.0, 0.0]},
+        {"part": "middle distal", "point_mm": [-30.0, -6.0, 1.0], "normal": [1.0, 0.0, 0.0]},
+        {"part": "thumb distal", "point_mm": [10.0, 20.0, 0.0], "normal": [0.0, -1.0, 0.0]},  # not a finger
+    ]
+    v = SimpleNamespace(contacts=contacts)
+    p = _opposite_point(box, v, ("thumb", "index", "middle"))
+    np.testing.assert_allclose(p, [0.030, 0.002, 0.003], atol=1e-9)
+    # only the required fingers count; none of them touching: no point
+    assert _opposite_point(box, v, ("thumb", "ring")) is None

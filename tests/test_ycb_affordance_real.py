@@ -84,10 +84,14 @@ def test_sample_record(shared_data_dir, k):
         assert gap <= Y.TOUCH_M * 1000.0 or m["unconfirmed"][f].startswith(f"the {f} stays")
     assert m["max_penetration_mm"] <= 2.0
     assert np.median(m["joint_error_before_mm"]) <= 6.0
-    # the closing moves the joints little unless the wrist had to move (then the notes say so)
+    # the closing moves the joints little unless the wrist had to move or the thumb had to be
+    # brought across the object from the fingers (then the notes say so)
+    repair = g.placement["import"]["validity_repair"]
     if m["wrist_moved"]:
         assert any("the wrist moved" in n for n in g.notes)
-    else:
+    if repair.get("thumb_opposed_kept"):
+        assert any("the thumb pad moved" in n for n in g.notes) and m["valid"]
+    elif not m["wrist_moved"]:
         assert np.median(m["joint_error_after_mm"]) <= 6.0
 
 

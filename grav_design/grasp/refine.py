@@ -40,7 +40,7 @@ import numpy as np
 from grav_design.grasp.mano import projected_levenberg_marquardt, rotvec_to_matrix
 from grav_design.grasp.templates import GraspTemplate
 from grav_design.grasp.validity import BACK_ANGLE_DEG, digit_pair_gaps, into_joint_band
-from grav_design.grasp.ycb_affordance import hand_samples
+from grav_design.grasp.ycb_affordance_data import hand_samples
 from grav_design.hand import anthropometry as A
 from grav_design.hand.names import FINGER_DOFS, FINGERS, JOINTS
 from solvers.grasp_energy import (

@@ -153,7 +153,7 @@ __all__ = [
 ]
 
 #: Bumped whenever the import's numbers change (datasets keyed on it recompute).
-IMPORT_VERSION = 3
+IMPORT_VERSION = 4
 
 #: Finger radius subtracted from a posed MANO joint centre when the annotation's own gaps are
 #: measured (the issue's convention: a touching finger's joint centre lies one radius out), metres.
@@ -379,6 +379,16 @@ def import_points(
         notes.append(
             f"the wrist moved {cl.moved_m * 1000:.1f} mm and turned {math.degrees(cl.rotated_rad):.1f} deg "
             "to bring the required digits onto the object."
+        )
+    if repair.get("palm_first_kept"):
+        notes.append(
+            f"the hand slid {repair['palm_first_mm']:.1f} mm along its palm normal onto the object and the digits "
+            "re-closed, so that the palm proper touches and the grip holds."
+        )
+    if repair.get("thumb_opposed_kept"):
+        notes.append(
+            f"the thumb pad moved {repair['thumb_moved_mm']:.1f} mm onto the point across the object from the "
+            "fingers' pads, so that the grip holds (the annotated thumb did not oppose them)."
         )
     if worst > PENETRATION_TOL_M:
         notes.append(f"the hand still penetrates the scan by {worst * 1000:.2f} mm after the closing.")

@@ -14,11 +14,18 @@ from typing import Any, Iterable
 
 import numpy as np
 
+from grav_design.grasp.contact import collider_for, transform_points
 from grav_design.grasp.core import Grasp, compute_contacts, deepest_penetration_m, digit_gaps_m
 from grav_design.grasp.mano import matrix_to_rotvec, projected_levenberg_marquardt, rotvec_to_matrix
 from grav_design.grasp.taxonomy import TAXONOMY_NAMES
 from grav_design.grasp.templates import TEMPLATES
-from grav_design.grasp.validity import check_grasp, digit_pair_gaps, into_joint_band, joint_band_excess, named_part
+from grav_design.grasp.validity import (
+    check_grasp,
+    digit_pair_gaps,
+    into_joint_band,
+    joint_band_excess,
+    named_part,
+)
 from grav_design.grasp.ycb_affordance_data import HandSamples, hand_samples
 from grav_design.hand.names import FINGERS
 from grav_design.objects.meshlock import MESH_QUERY_LOCK
@@ -119,7 +126,7 @@ class _Problem:
     """The least-squares problem of :func:`close_digits` over x = (wrist rotation vector,
     wrist translation, 21 joint angles): its residuals (:meth:`batch`) and state (:meth:`state`)."""
 
-    def __init__(self, hand, grid, obj, angles, wrist_pose, required, margin_m, parts, within, band):
+    def __init__(self, hand, grid, obj, angles, wrist_pose, required, margin_m, parts, within, band, points=None):
         S = self.S = hand_samples(hand)
         self.hand, self.grid, self.obj, self.margin_m, self.band = hand, grid, obj, margin_m, band
         part_map = dict(parts or {})
@@ -143,6 +150,13 @@ class _Problem:
                 if f not in anchors:
                     k = int(idx_of[f][np.argmin(c0[idx_of[f]])])
                     anchors[f] = (k, pts0[k])  # unused: the grid value is exact there
+        points = dict(points or {})
+        for f in req:
+            if f in points:  # a point target: the gap is the distance of the part's sample nearest to it
+                pts0 = S.points(q0[None], pose0[None])[0]
+                d = np.linalg.norm(pts0[idx_of[f]] - points[f], axis=1) - self.rad_all[idx_of[f]]
+                anchors[f] = (int(idx_of[f][np.argmin(d)]), np.asarray(points[f], dtype=float))
+        self.forced = np.array([f in points for f in req], dtype=bool)
         self.anchors = anchors
         self.anchor_idx = np.array([anchors[f][0] for f in req], dtype=int)
         self.anchor_pts = np.array([anchors[f][1] for f in req], dtype=float).reshape(-1, 3)
@@ -156,7 +170,8 @@ class _Problem:
     def gaps_of(self, clear, pts):
         g = np.stack([clear[:, i].min(axis=1) for i in self.phal], axis=1)
         far = np.linalg.norm(pts[:, self.anchor_idx] - self.anchor_pts[None], axis=2) - self.anchor_rad[None]
-        return np.where(g > 0.8 * self.grid.band, np.maximum(far, g), g)
+        g = np.where(g > 0.8 * self.grid.band, np.maximum(far, g), g)
+        return np.where(self.forced[None], np.maximum(far, g), g)
 
     def batch(self, X):
         """(N, R) residuals of N states."""
@@ -231,6 +246,7 @@ def close_digits(
     parts: dict[str, np.ndarray] | None = None,
     within: dict[str, float] | None = None,
     band: bool = False,
+    points: dict[str, np.ndarray] | None = None,
 ) -> Closing:
     """Bring the required digits onto the surface with the smallest joint changes, nothing inside.
 
@@ -268,6 +284,10 @@ def close_digits(
     within : dict name -> metres, optional
         One-sided targets: the name's gap is pulled only while above this (default: two-sided,
         to :data:`TARGET_GAP_M`).
+    points : dict name -> (3,) float, optional
+        Point targets (object frame, metres): the name's gap is the distance from its part's
+        sample nearest to the point at the start to that point (e.g. the thumb pad onto the point
+        opposite the fingers' pads).
     band : bool
         Also keep the joints inside the anatomical joint model's bands
         (:func:`grav_design.grasp.validity.joint_band_excess`, weighted like a penetration).
@@ -276,7 +296,7 @@ def close_digits(
     -------
     Closing
     """
-    P = _Problem(hand, grid, obj, angles, wrist_pose, required, margin_m, parts, within, band)
+    P = _Problem(hand, grid, obj, angles, wrist_pose, required, margin_m, parts, within, band, points)
     req, q0 = P.req, P.q0
     x = np.concatenate([np.zeros(6), q0])
     lo = np.concatenate([np.zeros(6), hand.rom_min])
@@ -402,6 +422,79 @@ def _close_without_penetration(hand, grid, obj, q_fit, W_fit, required):
     return cl, (contacts, palm_c, worst, touch), passes
 
 
+#: Repair passes of the closing towards a valid grasp (issue 24), and the palm targets of each
+#: pass (one-sided: the palm proper pulled until this close, metres).
+REPAIR_PALM_WITHIN_M = (0.003, 0.001)
+#: In the last repair pass, free digits this close to the object (metres) close onto it too.
+NEAR_DIGIT_M = 0.015
+#: The palm-first repair slides the palm until this close to the object (metres), at most
+#: PALM_FIRST_MAX_M along its palmar normal.
+PALM_FIRST_GAP_M = 0.001
+PALM_FIRST_MAX_M = 0.05
+
+
+def _repair_targets(hand, S: HandSamples, tpl, required, best, within_palm: float):
+    """(start angles, names, parts, within) of a repair closing from ``best`` (closing, exact
+    contacts, validity): see :func:`_close_until_valid`."""
+    failed = {c.name for c in best[2].failed()}
+    q = best[0].angles
+    if "joint_band" in failed:
+        q = into_joint_band(hand, q)
+    names = list(required)
+    parts: dict[str, np.ndarray] = {}
+    within: dict[str, float] = {}
+    for f in required:
+        if named_part(tpl, f) == "pad" and f in S.distal:
+            parts[f] = S.distal[f]
+    if tpl is not None and tpl.opposition == "palm" and failed & {"palm", "holds"}:
+        names.append("palm")
+        parts["palm"] = _palmar_samples(S, hand)
+        within["palm"] = within_palm
+    if "holds" in failed and within_palm == REPAIR_PALM_WITHIN_M[-1]:
+        # the last pass: digits the type leaves free but that lie within NEAR_DIGIT_M of the
+        # object close onto it too (one-sided), adding contacts that may hold it
+        touch = best[1][3]
+        if tpl is not None and tpl.opposition == "palm":  # wrap: the tips close round the part too
+            for f in required:
+                if f != "thumb" and f in S.distal:
+                    names.append(f"{f}_tip")
+                    parts[f"{f}_tip"] = S.distal[f]
+                    within[f"{f}_tip"] = TARGET_GAP_M
+        for f in FINGERS:
+            if f not in names and f in S.phalanges and touch.get(f, math.inf) <= NEAR_DIGIT_M:
+                names.append(f)
+                within[f] = TARGET_GAP_M
+    return q, names, parts, within
+
+
+def palm_onto_surface(hand, obj, wrist_pose, target_m: float = PALM_FIRST_GAP_M):
+    """The wrist pose slid along the palm's palmar normal (the hand's -Y) until the palm slab is
+    within ``target_m`` of the object (exact distances, python-fcl), or None when it is already
+    that close or the slide would not bring it there within :data:`PALM_FIRST_MAX_M`.
+
+    Sphere tracing: each step moves by the slab's gap minus half ``target_m`` (a rigid slide
+    lowers the gap by at most its own length), so the slab never enters the object on the way.
+    """
+    col = collider_for(obj)
+    verts = hand.palm.vertices
+    pose = np.array(wrist_pose, dtype=float)
+    n = -pose[:3, 1]
+    gap = col.palm_distance(verts, pose, check_inside=True, depth=False)
+    if gap <= target_m:
+        return None
+    moved = 0.0
+    for _ in range(40):
+        step = max(gap - 0.5 * target_m, 2e-4)
+        if moved + step > PALM_FIRST_MAX_M:
+            return None
+        pose[:3, 3] += step * n
+        moved += step
+        gap = col.palm_distance(verts, pose, check_inside=True, depth=False)
+        if gap <= target_m:
+            return pose if gap > 0 else None
+    return None
+
+
 def _palmar_samples(S: "HandSamples", hand) -> np.ndarray:
     """Indices (into the sample points) of the palm slab's palmar-face samples."""
     y = float(hand.palm.vertices[0, 1])
@@ -413,11 +506,27 @@ def _rank(v) -> tuple:
     return (0 if v.ok else 1, len(v.failed()), -min(v.load_factor, 1.0))
 
 
-#: Repair passes of the closing towards a valid grasp (issue 24), and the palm targets of each
-#: pass (one-sided: the palm proper pulled until this close, metres).
-REPAIR_PALM_WITHIN_M = (0.003, 0.001)
-#: In the last repair pass, free digits this close to the object (metres) close onto it too.
-NEAR_DIGIT_M = 0.015
+def _opposite_point(obj, validity, required) -> np.ndarray | None:
+    """The surface point across the object from the required fingers' contacts (their mean point
+    along their mean inward normal, the first exit of that ray), or None."""
+    fingers = [c for c in validity.contacts if c["part"].split()[0] in required and c["part"].split()[0] != "thumb"]
+    if not fingers:
+        return None
+    c = np.mean([f["point_mm"] for f in fingers], axis=0) / 1000.0
+    n = np.mean([f["normal"] for f in fingers], axis=0)
+    ln = float(np.linalg.norm(n))
+    if ln < 1e-6:
+        return None
+    n = n / ln
+    with MESH_QUERY_LOCK:  # the mesh's ray and rtree queries are not thread safe
+        hits, _, _ = obj.mesh.ray.intersects_location([c + 1e-3 * n], [n])
+    if not len(hits):
+        return None
+    t = (np.asarray(hits) - c) @ n
+    ok = t > 2e-3
+    if not np.any(ok):
+        return None
+    return np.asarray(hits)[ok][np.argmin(t[ok])]
 
 
 def _close_until_valid(hand, grid, obj, taxonomy, required, cl, exact, roles_of, W_fit, q_fit, mass_g):
@@ -446,34 +555,7 @@ def _close_until_valid(hand, grid, obj, taxonomy, required, cl, exact, roles_of,
     S = hand_samples(hand)
     best = (cl, exact, v)
     for within_palm in REPAIR_PALM_WITHIN_M:
-        failed = {c.name for c in best[2].failed()}
-        q = best[0].angles
-        if "joint_band" in failed:
-            q = into_joint_band(hand, q)
-        names = list(required)
-        parts: dict[str, np.ndarray] = {}
-        within: dict[str, float] = {}
-        for f in required:
-            if named_part(tpl, f) == "pad" and f in S.distal:
-                parts[f] = S.distal[f]
-        if tpl is not None and tpl.opposition == "palm" and failed & {"palm", "holds"}:
-            names.append("palm")
-            parts["palm"] = _palmar_samples(S, hand)
-            within["palm"] = within_palm
-        if "holds" in failed and within_palm == REPAIR_PALM_WITHIN_M[-1]:
-            # the last pass: digits the type leaves free but that lie within NEAR_DIGIT_M of the
-            # object close onto it too (one-sided), adding contacts that may hold it
-            touch = best[1][3]
-            if tpl is not None and tpl.opposition == "palm":  # wrap: the tips close round the part too
-                for f in required:
-                    if f != "thumb" and f in S.distal:
-                        names.append(f"{f}_tip")
-                        parts[f"{f}_tip"] = S.distal[f]
-                        within[f"{f}_tip"] = TARGET_GAP_M
-            for f in FINGERS:
-                if f not in names and f in S.phalanges and touch.get(f, math.inf) <= NEAR_DIGIT_M:
-                    names.append(f)
-                    within[f] = TARGET_GAP_M
+        q, names, parts, within = _repair_targets(hand, S, tpl, required, best, within_palm)
         cl2 = close_digits(hand, grid, obj, q, best[0].wrist_pose, names, parts=parts, within=within, band=True)
         _measure_from_fit(cl2, best[0], W_fit, q_fit)
         ex2 = _exact_contacts(hand, obj, cl2.wrist_pose, cl2.angles)
@@ -483,5 +565,54 @@ def _close_until_valid(hand, grid, obj, taxonomy, required, cl, exact, roles_of,
             best = (cl2, ex2, v2)
         if best[2].ok:
             break
+    failed = {c.name for c in best[2].failed()}
+    if not best[2].ok and tpl is not None and tpl.opposition == "palm" and failed & {"palm", "holds"}:
+        # palm first: the hand slides along its palmar normal until the palm proper meets the
+        # surface, and the digits re-close from there (the fingers that the slide pushed into
+        # the object open the least out of it); kept only when it ranks better
+        pose_p = palm_onto_surface(hand, obj, best[0].wrist_pose)
+        if pose_p is not None:
+            q, names, parts, within = _repair_targets(hand, S, tpl, required, best, REPAIR_PALM_WITHIN_M[-1])
+            cl3 = close_digits(hand, grid, obj, q, pose_p, names, parts=parts, within=within, band=True)
+            _measure_from_fit(cl3, best[0], W_fit, q_fit)
+            cl3.wrist_used = True
+            ex3 = _exact_contacts(hand, obj, cl3.wrist_pose, cl3.angles)
+            v3 = check(cl3, ex3)
+            rec["passes"] += 1
+            rec["palm_first_mm"] = round(float(np.linalg.norm(pose_p[:3, 3] - best[0].wrist_pose[:3, 3])) * 1000, 3)
+            rec["palm_first_kept"] = v3.ok  # a larger change: kept only when it makes the grasp valid
+            if rec["palm_first_kept"]:
+                best = (cl3, ex3, v3)
+    failed = {c.name for c in best[2].failed()}
+    if not best[2].ok and tpl is not None and "holds" in failed and "thumb" in S.phalanges:
+        # the thumb opposes the fingers: its pad pulled onto the point of the surface across the
+        # object from the fingers' pad contacts (a squeeze that nothing balances holds nothing)
+        pt = _opposite_point(obj, best[2], required)
+        if pt is not None:
+            q, names, parts, within = _repair_targets(hand, S, tpl, required, best, REPAIR_PALM_WITHIN_M[-1])
+            names = names if "thumb" in names else names + ["thumb"]  # a palm type's free thumb too
+            cl4 = close_digits(
+                hand,
+                grid,
+                obj,
+                q,
+                best[0].wrist_pose,
+                names,
+                parts=parts,
+                within=within,
+                band=True,
+                points={"thumb": pt},
+            )
+            _measure_from_fit(cl4, best[0], W_fit, q_fit)
+            ex4 = _exact_contacts(hand, obj, cl4.wrist_pose, cl4.angles)
+            v4 = check(cl4, ex4)
+            rec["passes"] += 1
+            rec["thumb_opposed_kept"] = v4.ok  # a larger change: kept only when it makes the grasp valid
+            pad = hand.elements(cl4.angles[None], ("pad",))["pad"][0, FINGERS.index("thumb")]
+            pad0 = hand.elements(best[0].angles[None], ("pad",))["pad"][0, FINGERS.index("thumb")]
+            w = transform_points(cl4.wrist_pose, pad[None])[0] - transform_points(best[0].wrist_pose, pad0[None])[0]
+            rec["thumb_moved_mm"] = round(float(np.linalg.norm(w)) * 1000.0, 3)
+            if rec["thumb_opposed_kept"]:
+                best = (cl4, ex4, v4)
     rec.update(valid_after=best[2].ok, failed_after=[c.name for c in best[2].failed()])
     return best[0], best[1], best[2], rec

@@ -36,7 +36,10 @@ def summarize(results: list[ImportResult]) -> dict[str, Any]:
     before and after the closing; ``all_required_grasping`` / ``all_required_within_3mm``: share
     of records where every required digit is within :data:`TOUCH_M` / 3 mm of the object;
     ``max_penetration_mm`` per record; ``palm_gap_mm`` vs ``annotation_palm_gap_mm`` over the
-    palm-opposition records; ``annotation_*``: the same digits on the posed MANO joints
+    palm-opposition records; ``valid`` / ``valid_share``: records that pass the validity check,
+    ``failed_first`` / ``failed_any``: per check, the records where it is the worst failed one /
+    fails at all; ``joint_error_record_median_mm``: the distribution of each record's median
+    joint error; ``annotation_*``: the same digits on the posed MANO joints
     (joint centre minus 8 mm); ``wrist``: records whose wrist moved and by how much.
     """
     ok = [r for r in results if r.status == "ok"]
@@ -59,6 +62,15 @@ def summarize(results: list[ImportResult]) -> dict[str, Any]:
     for x in m:
         for f in x["unconfirmed"]:
             missed[f] = missed.get(f, 0) + 1
+    first: dict[str, int] = {}
+    anyf: dict[str, int] = {}
+    for x in m:
+        fc = x.get("failed_checks") or []
+        if fc:
+            first[fc[0]] = first.get(fc[0], 0) + 1
+        for c in fc:
+            anyf[c] = anyf.get(c, 0) + 1
+    per_record = [float(np.median(x["joint_error_after_mm"])) for x in m if x["joint_error_after_mm"]]
     return {
         "records": len(results),
         "ok": len(ok),
@@ -66,6 +78,9 @@ def summarize(results: list[ImportResult]) -> dict[str, Any]:
         "failed": sum(r.status == "failed" for r in results),
         "valid": sum(bool(x.get("valid")) for x in m),
         "valid_share": round(sum(bool(x.get("valid")) for x in m) / n, 4),
+        "failed_first": dict(sorted(first.items(), key=lambda kv: -kv[1])),
+        "failed_any": dict(sorted(anyf.items(), key=lambda kv: -kv[1])),
+        "joint_error_record_median_mm": _dist(per_record, (50, 95)),
         "joint_error_before_mm": _dist(before, (50, 95, 100)),
         "joint_error_after_mm": _dist(after, (50, 95, 100)),
         "all_required_grasping": round(sum(x["all_grasping"] for x in m) / n, 4),
