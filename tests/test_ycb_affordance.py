@@ -451,6 +451,13 @@ def test_record_without_scan_is_skipped(synthetic_data):
     s = Y.summarize(results)
     assert s["ok"] == 2 and s["skipped"] == 1 and s["failed"] == 0
     assert s["max_penetration_mm"]["max"] <= 1.0
+    # per check: every invalid record counted once by its worst check, every failed check once
+    ok = [r.metrics for r in results if r.status == "ok"]
+    assert s["valid"] + sum(s["failed_first"].values()) == s["ok"]
+    assert sum(s["failed_any"].values()) == sum(len(m["failed_checks"]) for m in ok)
+    assert s["joint_error_record_median_mm"]["median"] == pytest.approx(
+        float(np.median([np.median(m["joint_error_after_mm"]) for m in ok])), abs=1e-3
+    )
 
 
 def test_missing_rest_joints_is_one_sentence(synthetic_data, tmp_path):
