@@ -106,6 +106,7 @@ def test_all_records_meet_the_targets(shared_data_dir):
     assert s["all_required_within_3mm"] >= 0.85, s
     assert s["max_penetration_mm"]["max"] <= 2.0, s
     assert s["palm_gap_mm"]["median"] <= s["annotation_palm_gap_mm"]["median"] + 2.0, s
-    # issue 24: the closing aims at the validity check; measured 193 of 330 valid (58.5 %; 5
-    # before it), short of the issue's 90 % (docs/ycb-affordance.md "Closing until valid")
-    assert s["valid"] >= 0.55 * 330, s
+    # issue 24: the closing aims at the validity check; measured 218 of 330 valid (66.1 %; 191
+    # without the palm-first and thumb-opposite repairs), short of the issue's 90 %
+    # (docs/ycb-affordance.md "Closing until valid")
+    assert s["valid"] >= 0.63 * 330, s
