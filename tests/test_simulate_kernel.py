@@ -14,7 +14,7 @@ import math
 import numpy as np
 import pytest
 
-import grav_design.simulate.core as core
+import grav_design.simulate.problem as problem
 from grav_design.errors import GravError
 from grav_design.grasp import grasp_from_template
 from grav_design.hand import DEFAULT_PRESET, FINGERS, amputate, get_hand, with_side
@@ -65,7 +65,7 @@ def test_prefix_kernel_equals_per_configuration_on_every_lattice_node(case):
     rng = np.random.default_rng(case)
     compared = 0
     for f in FINGERS:
-        if not any(hand.present[(f, s)] for s in core.SEGMENTS[f]):
+        if not any(hand.present[(f, s)] for s in problem.SEGMENTS[f]):
             continue
         ref_scene = Scene(g, as_blockers(blockers), 0.002, 0.0005)
         ref = FingerProblem(ref_scene, f, math.radians(10.0), joint_model=jm, fast_kernel="configuration")
@@ -100,6 +100,36 @@ def test_simulate_prefix_and_reference_give_the_same_grav_bit_for_bit(obj_name):
     for f in FINGERS:
         for key in ("configurations_evaluated", "configurations_reachable", "points"):
             assert a.metadata["fingers"][f][key] == b.metadata["fingers"][f][key]
+
+
+@pytest.mark.parametrize("obj_name", ["knife", "mug"])
+def test_threads_give_the_same_grav_bit_for_bit_as_one_thread(obj_name, monkeypatch):
+    """Fingers side by side and large kernel calls cut into ranges (solvers/parallel.py): the
+    same GraV as the serial run, with batches small enough that every call is cut."""
+    import solvers.fastcheck as fc
+
+    monkeypatch.setattr(fc, "PARALLEL_MIN_BATCH", 8)
+    g = _grasp(obj_name, None, HAND)
+    one = simulate(g, fingers=FINGERS, step_deg=7.5, threads=1)
+    for n in (2, 3):
+        progress: list[tuple[int, int]] = []
+        many = simulate(
+            g, fingers=FINGERS, step_deg=7.5, threads=n, progress=lambda d, t, out=progress: out.append((d, t))
+        )
+        assert len(one) > 1000
+        for name in ("points", "joint_angles", "cost", "finger", "element"):
+            assert getattr(one, name).tobytes() == getattr(many, name).tobytes(), name
+        for f in FINGERS:
+            for key in ("configurations_evaluated", "configurations_reachable", "points"):
+                assert one.metadata["fingers"][f][key] == many.metadata["fingers"][f][key]
+        done = [d for d, _ in progress]
+        assert done == sorted(done) and done[-1] == progress[-1][1]  # progress from threads stays monotonic
+
+
+def test_a_bad_thread_count_is_refused():
+    g = _grasp("knife", None, HAND)
+    with pytest.raises(ValueError, match="thread count"):
+        simulate(g, fingers="index", step_deg=15, threads=0)
 
 
 def test_free_hand_obstruct_blocker_and_no_other_fingers_blocking():
@@ -150,7 +180,7 @@ def test_near_contacts_are_settled_per_prefix_like_the_reference():
 def test_tables_too_large_fall_back_to_the_reference(monkeypatch):
     g = grasp_from_template(HAND, builtin_object("knife"), "medium_wrap", allow_invalid=True)
     want = simulate(g, fingers=("index", "thumb"), step_deg=10.0, fast_kernel="configuration")
-    monkeypatch.setattr(core, "PREFIX_TABLE_MAX_BYTES", 0)
+    monkeypatch.setattr(problem, "PREFIX_TABLE_MAX_BYTES", 0)
     p = FingerProblem(Scene(g, [], 0.002, 0.0005), "index", math.radians(10.0))
     assert p._prefix_tables is None
     got = simulate(g, fingers=("index", "thumb"), step_deg=10.0)

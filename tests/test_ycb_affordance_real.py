@@ -84,10 +84,14 @@ def test_sample_record(shared_data_dir, k):
         assert gap <= Y.TOUCH_M * 1000.0 or m["unconfirmed"][f].startswith(f"the {f} stays")
     assert m["max_penetration_mm"] <= 2.0
     assert np.median(m["joint_error_before_mm"]) <= 6.0
-    # the closing moves the joints little unless the wrist had to move (then the notes say so)
+    # the closing moves the joints little unless the wrist had to move or the thumb had to be
+    # brought across the object from the fingers (then the notes say so)
+    repair = g.placement["import"]["validity_repair"]
     if m["wrist_moved"]:
         assert any("the wrist moved" in n for n in g.notes)
-    else:
+    if repair.get("thumb_opposed_kept"):
+        assert any("the thumb pad moved" in n for n in g.notes) and m["valid"]
+    elif not m["wrist_moved"]:
         assert np.median(m["joint_error_after_mm"]) <= 6.0
 
 
@@ -102,6 +106,7 @@ def test_all_records_meet_the_targets(shared_data_dir):
     assert s["all_required_within_3mm"] >= 0.85, s
     assert s["max_penetration_mm"]["max"] <= 2.0, s
     assert s["palm_gap_mm"]["median"] <= s["annotation_palm_gap_mm"]["median"] + 2.0, s
-    # issue 24: the closing aims at the validity check; measured 193 of 330 valid (58.5 %; 5
-    # before it), short of the issue's 90 % (docs/ycb-affordance.md "Closing until valid")
-    assert s["valid"] >= 0.55 * 330, s
+    # issue 24: the closing aims at the validity check; measured 218 of 330 valid (66.1 %; 191
+    # without the palm-first and thumb-opposite repairs), short of the issue's 90 %
+    # (docs/ycb-affordance.md "Closing until valid")
+    assert s["valid"] >= 0.63 * 330, s

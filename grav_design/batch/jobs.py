@@ -20,10 +20,14 @@ from typing import Any, Callable, Mapping
 
 from grav_design.batch.spec import Job
 from grav_design.errors import GravError
+from grav_design.grasp import grasp_from_template, load_grasp
+from grav_design.grasp.ycb_affordance import MeshMissing, get_record, read_records, ycb_affordance_grasp
 from grav_design.hand.model import Hand
 from grav_design.io.export import export_grav
 from grav_design.io.userfile import parse_json
 from grav_design.objects.reload import reload_object
+from grav_design.simulate.blockers import as_blockers
+from grav_design.simulate.core import MAX_CONFIGURATIONS, check_lattice_size, simulate
 
 
 class JobSkipped(GravError):
@@ -89,13 +93,6 @@ def ycb_affordance_job_grasp(job: Job) -> tuple[Any, dict[str, Any]]:
 
     Raises :class:`JobSkipped` with the importer's sentence when the record's scan is absent.
     """
-    from grav_design.grasp.ycb_affordance import (  # lazy: the grasp package adds ~10 % to this package's import (measured)
-        MeshMissing,
-        get_record,
-        read_records,
-        ycb_affordance_grasp,
-    )
-
     try:
         rec = next(
             (r for r in read_records(job.grasp.data) if r.index == job.grasp.record and r.file == job.grasp.source),
@@ -109,11 +106,6 @@ def ycb_affordance_job_grasp(job: Job) -> tuple[Any, dict[str, Any]]:
 
 def build_grasp(job: Job):
     """The :class:`~grav_design.grasp.Grasp` of a job (template, grasp file or YCB-Affordance record)."""
-    from grav_design.grasp import (  # lazy: the grasp package adds ~10 % to this package's import (measured)
-        grasp_from_template,
-        load_grasp,
-    )
-
     if job.grasp.kind == "ycb_affordance":
         return ycb_affordance_job_grasp(job)[0]
     hand = _hand(job.hand.spec_json)
@@ -151,12 +143,6 @@ def export_files(grav: Any, formats, frame: str = "object") -> dict[str, bytes]:
 
 def simulate_grasp(job: Job, grasp: Any):
     """Simulate ``grasp`` with the job's options (see :func:`simulate_job`)."""
-    from grav_design.simulate.core import (  # lazy: pulls numba (simulate kernels); batch import stays light
-        MAX_CONFIGURATIONS,
-        check_lattice_size,
-        simulate,
-    )
-
     opts = job.options
     free = list(grasp.free_fingers)
     wanted = opts.get("fingers")
@@ -194,10 +180,6 @@ def _freeze(item: Any) -> Any:
 
 @functools.lru_cache(maxsize=8)
 def _blockers(items: tuple) -> tuple:
-    from grav_design.simulate.blockers import (
-        as_blockers,  # lazy: pulls numba (simulate kernels); batch import stays light
-    )
-
     # a mapping frozen by _freeze, or JSON text from the spec: finite numbers only (issue 12)
     raw = [
         parse_json(b, "a blocker of the batch spec") if isinstance(b, str) and b.lstrip().startswith("{") else b

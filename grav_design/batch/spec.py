@@ -50,6 +50,9 @@ from typing import Any, Mapping
 import grav_design
 from grav_design import __version__
 from grav_design.errors import GravError, clip, quote
+from grav_design.grasp import TEMPLATES
+from grav_design.grasp.templates import TEMPLATE_ALIASES
+from grav_design.grasp.ycb_affordance import IMPORT_VERSION, AffordanceRecord, get_record, mesh_path, rest_path
 from grav_design.hand import PRESETS, amputate, get_hand, limit_rom, scale, stiffen, with_rom_percentile, with_side
 from grav_design.hand.names import ELEMENTS, FINGERS
 from grav_design.io.atomic import content_hash
@@ -59,6 +62,7 @@ from grav_design.io.userfile import check_tree, parse_json, parse_yaml, read_tex
 from grav_design.objects.api import parse_builtin_spec
 from grav_design.objects.builtin import BUILTIN_OBJECTS, builtin_object
 from grav_design.objects.loader import MESH_FORMATS, check_units
+from grav_design.simulate.blockers import as_blockers
 
 SPEC_KEYS: tuple[str, ...] = (
     "jobs",
@@ -312,9 +316,6 @@ def _options(data: Mapping[str, Any], base: Path = Path(".")) -> dict[str, Any]:
         parse_json(b, f"blocker {i + 1} of the batch spec") if isinstance(b, str) and b.lstrip().startswith("{") else b
         for i, b in enumerate(blockers)
     ]
-    from grav_design.simulate.blockers import (
-        as_blockers,  # lazy: pulls numba (simulate kernels); batch import stays light
-    )
 
     blockers, blocker_hashes = _blocker_paths(blockers, base)
     as_blockers(blockers)  # refuse a bad blocker now, before any job starts
@@ -460,8 +461,6 @@ def _unique_labels(items: list[Any]) -> list[Any]:
 
 
 def _templates() -> dict[str, Any]:
-    from grav_design.grasp import TEMPLATES  # lazy: the grasp package adds ~10 % to this package's import (measured)
-
     return dict(TEMPLATES)
 
 
@@ -469,10 +468,8 @@ def _template_name(entry: str, templates: Mapping[str, Any]) -> str | None:
     """The template an entry names (its own name or an accepted alias such as 'power'), or None."""
     if entry in templates:
         return entry
-    import grav_design.grasp as grasp_pkg  # lazy: the grasp package adds ~10 % to this package's import (measured)
-
-    aliases = getattr(grasp_pkg, "TEMPLATE_ALIASES", {})
-    name = aliases.get(entry.strip().lower())
+    key = entry.strip().lower().replace("-", "_").replace(" ", "_")
+    name = TEMPLATE_ALIASES.get(key, key)
     return name if name in templates else None
 
 
@@ -633,14 +630,6 @@ def ycb_affordance_grasp_input(ref: Any, data_dir: str | os.PathLike) -> tuple[G
     and the import version; the object hash is the scan's file hash (``absent`` when there is
     no scan: such a job is recorded as skipped, and recomputed once the scan appears).
     """
-    from grav_design.grasp.ycb_affordance import (  # lazy: the grasp package adds ~10 % to this package's import (measured)
-        IMPORT_VERSION,
-        AffordanceRecord,
-        get_record,
-        mesh_path,
-        rest_path,
-    )
-
     if isinstance(ref, bool) or not isinstance(ref, (str, int, AffordanceRecord)):
         raise GravError(f"a ycb_affordance grasp names a record by its file value or line number, got {quote(ref)}.")
     data = Path(os.path.expanduser(str(data_dir))).resolve()
