@@ -52,6 +52,27 @@ def test_object_without_scan_is_skipped(shared_data_dir):
     assert [r.status for r in res] == ["skipped"] * 8 and all("027_skillet" in r.reason for r in res)
 
 
+@pytest.mark.slow
+def test_parallel_import_gives_the_serial_results(shared_data_dir):
+    """``import_all(workers=2)`` (one object's records per spawned task) returns the serial run's
+    statuses and metrics, in record order; only the wall seconds differ."""
+    recs = Y.read_records(shared_data_dir)
+    picked = [r.index for r in recs if r.ycb_id in {recs[0].ycb_id, "027_skillet"}][:3]
+    picked += [r.index for r in recs if r.ycb_id not in {recs[0].ycb_id, "027_skillet"}][:1]
+    serial = Y.import_all(shared_data_dir, records=picked)
+    parallel = Y.import_all(shared_data_dir, records=picked, workers=2)
+    assert [r.record.index for r in parallel] == [r.record.index for r in serial] == sorted(picked)
+    assert [r.status for r in parallel] == [r.status for r in serial]
+    assert any(r.status == "ok" for r in serial)
+    for a, b in zip(serial, parallel):
+        assert a.reason == b.reason
+        if a.metrics is not None:
+            assert b.grasp is None and a.grasp is not None  # the workers keep the grasps
+            ma = {k: v for k, v in a.metrics.items() if k != "seconds"}
+            mb = {k: v for k, v in b.metrics.items() if k != "seconds"}
+            assert repr(ma) == repr(mb)
+
+
 def test_posed_joints_sit_one_finger_radius_outside(shared_data_dir):
     """The README's check of the posing: the nearest of the 16 posed joint centres lies a
     median 7.8 mm outside the surface (5th-95th percentile 6.0-12.5 mm) over the 330 records."""

@@ -500,30 +500,68 @@ def load_ycb_affordance_record(data_dir, record, hand=None, allow_invalid=False,
     return validate(g, allow_invalid=allow_invalid, mass_g=mass_g, what=label)
 
 
+def _import_one(hand, data_dir, rec, keep_grasp: bool = True) -> ImportResult:
+    """One record's :class:`ImportResult` ("skipped" without a scan, "failed" with the reason)."""
+    try:
+        g, m = ycb_affordance_grasp(hand, data_dir, rec)
+        return ImportResult(rec, "ok", None, g if keep_grasp else None, m)
+    except MeshMissing as exc:
+        return ImportResult(rec, "skipped", str(exc))
+    except GravError as exc:
+        return ImportResult(rec, "failed", str(exc))
+
+
+def _import_object_job(args) -> list[ImportResult]:
+    """A worker's share (one object's records, so each scan is read once per process); the
+    grasps stay behind (the metrics carry what a summary needs)."""
+    hand, data_dir, recs = args
+    return [_import_one(hand, data_dir, rec, keep_grasp=False) for rec in recs]
+
+
 def import_all(
     data_dir,
     hand=None,
     limit: int | None = None,
     progress: Callable[[int, int], None] | None = None,
     records: Iterable | None = None,
+    workers: int = 1,
 ) -> list[ImportResult]:
     """Import every record (or the first ``limit``, or the given ``records``: files or line
-    numbers); absent scans are "skipped", errors "failed" with the reason."""
+    numbers); absent scans are "skipped", errors "failed" with the reason.
+
+    ``workers`` > 1: the records of one object per task on that many spawned processes (the
+    results, in record order, then carry the metrics but not the grasps)."""
     if records is not None:
         records = [get_record(data_dir, r) for r in records]
     else:
         records = read_records(data_dir)
     if limit is not None:
         records = records[: max(0, int(limit))]
+    if int(workers) > 1 and len(records) > 1:
+        return _import_parallel(hand, data_dir, records, int(workers), progress)
     out = []
     for i, rec in enumerate(records):
-        try:
-            g, m = ycb_affordance_grasp(hand, data_dir, rec)
-            out.append(ImportResult(rec, "ok", None, g, m))
-        except MeshMissing as exc:
-            out.append(ImportResult(rec, "skipped", str(exc)))
-        except GravError as exc:
-            out.append(ImportResult(rec, "failed", str(exc)))
+        out.append(_import_one(hand, data_dir, rec))
         if progress:
             progress(i + 1, len(records))
     return out
+
+
+def _import_parallel(hand, data_dir, records, workers: int, progress) -> list[ImportResult]:
+    # lazy: process pools only for a parallel run (spawned, so numba/fcl state is never forked)
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    groups: dict[str, list] = {}
+    for rec in records:
+        groups.setdefault(rec.ycb_id, []).append(rec)
+    tasks = sorted(groups.values(), key=len, reverse=True)  # the largest first: balanced workers
+    out: list[ImportResult] = []
+    with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as pool:
+        futures = [pool.submit(_import_object_job, (hand, data_dir, t)) for t in tasks]
+        for fut in as_completed(futures):
+            out += fut.result()
+            if progress:
+                progress(len(out), len(records))
+    position = {r.index: i for i, r in enumerate(records)}  # the file's line numbers, unique
+    return sorted(out, key=lambda r: position[r.record.index])
