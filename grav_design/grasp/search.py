@@ -460,18 +460,41 @@ class SearchResult:
         return v[0] if v else None
 
 
+def _thicknesses_mm(obj) -> tuple[list[float], list[tuple[str, float]]]:
+    """The object's principal thicknesses and its frames' widths (name, mm), as sized by
+    :func:`types_that_fit`."""
+    _, _, ext = principal_frame(obj)
+    own, _ = _frames_for(obj, None)
+    return [float(e) * 1000 for e in ext], [(f.name, float(f.width_m) * 1000) for f in own if f.width_m > 0]
+
+
 def types_that_fit(hand, obj) -> list[str]:
     """Templates whose size range contains one of the object's principal thicknesses (or a
     built-in frame's width), in taxonomy order."""
-    _, _, ext = principal_frame(obj)
-    widths = [float(e) * 1000 for e in ext]
-    own, _ = _frames_for(obj, None)
-    widths += [float(f.width_m) * 1000 for f in own if f.width_m > 0]
+    principal, frames = _thicknesses_mm(obj)
+    widths = principal + [w for _, w in frames]
     out = []
     for name, t in TEMPLATES.items():
         if any(t.size_mm[0] <= w <= t.size_mm[1] for w in widths):
             out.append(name)
     return out
+
+
+def no_type_fits(hand, obj) -> str | None:
+    """The refusal of a default grasp when no type's size range fits (its numbers: the object's
+    thicknesses and the widest range), or None when some type fits."""
+    if types_that_fit(hand, obj):
+        return None
+    principal, frames = _thicknesses_mm(obj)
+    sizes = [f"{w:.0f}" for w in sorted(principal)]
+    own = "".join(f"; frame '{n}': {w:.0f} mm" for n, w in frames)
+    small = min(TEMPLATES.values(), key=lambda t: t.size_mm[0])
+    big = max(TEMPLATES.values(), key=lambda t: t.size_mm[1])
+    return (
+        f"no grasp type's size range fits '{obj.name}': it is {', '.join(sizes[:-1])} and {sizes[-1]} mm thick "
+        f"along its principal axes{own}, and the {len(TEMPLATES)} types hold parts "
+        f"{small.size_mm[0]:g}-{big.size_mm[1]:g} mm thick ({small.name} to {big.name})."
+    )
 
 
 def search(
@@ -742,10 +765,18 @@ def grasp_from_template(
     (True, 'search')
     """
     if wrist_pose is not None or allow_invalid:
-        return place_template(
-            hand, obj, template, frame=frame, wrist_pose=wrist_pose, clearance_m=clearance_m, roles=roles,
-            back_off=back_off, require_all=require_all, allow_invalid=allow_invalid, mass_g=mass_g,
-        )  # fmt: skip
+        try:
+            return place_template(
+                hand, obj, template, frame=frame, wrist_pose=wrist_pose, clearance_m=clearance_m, roles=roles,
+                back_off=back_off, require_all=require_all, allow_invalid=allow_invalid, mass_g=mass_g,
+            )  # fmt: skip
+        except GravError:
+            # the default placement tries only its frames' suggested types: say why none fits
+            if template is None and wrist_pose is None and frame is None:
+                msg = no_type_fits(get_hand(hand), get_object(obj))
+                if msg is not None:
+                    raise GravError(msg) from None
+            raise
     try:
         return place_template(
             hand, obj, template, frame=frame, clearance_m=clearance_m, roles=roles, require_all=require_all,
@@ -815,6 +846,10 @@ def _grasp_search(hand, obj, template, frame, clearance_m, roles, controls, data
                 assert c.grasp is not None
                 _annotate(c, res)
                 return validate(c.grasp, allow_invalid=True, mass_g=mass_g)
+        if template is None and not res.templates_tried:
+            msg = no_type_fits(hand, obj)
+            if msg is not None:
+                raise GravError(msg)
         others: list[str] = []
         if template is not None and not controls.any:
             others = valid_alternatives(hand, obj, get_template(template).name, frame, clearance_m, roles, mass_g)
