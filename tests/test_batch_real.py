@@ -6,6 +6,7 @@ Every executor must give the same GraVs; the YCB subset runs the example on real
 from __future__ import annotations
 
 import importlib.util
+import re
 import sys
 from pathlib import Path
 
@@ -85,34 +86,48 @@ def _example():
     return module
 
 
+#: One template per outcome on the first two scans (the chef can, the cracker box): a pinch that
+#: places (ok), a four-finger prismatic grasp that leaves no finger free (skipped) and a medium
+#: wrap their 64-100 mm are too thick for (refused by its 15-60 mm size range: failed).
+YCB_GRASPS = ["tip_pinch", "prismatic_4_finger", "medium_wrap"]
+
+
 @pytest.mark.slow
-def test_ycb_subset_with_all_templates(ycb_dir, tmp_path, capsys):
+def test_ycb_subset_ok_skipped_refused_and_reused(ycb_dir, tmp_path, capsys):
     example = _example()
-    code = example.main(
-        [str(ycb_dir), "--out", str(tmp_path / "ycb"), "--limit", "3", "--step", "20", "--workers", "2"]
-    )
-    assert code == 0
+    argv = [str(ycb_dir), "--out", str(tmp_path / "ycb"), "--limit", "2", "--step", "20", "--workers", "2"]
+    argv += ["--grasps", ",".join(YCB_GRASPS)]
+    assert example.main(argv) == 0
     text = capsys.readouterr().out
     rows = read_manifest(tmp_path / "ycb" / "manifest.csv")
-    from grav_design.grasp import TEMPLATES
-
-    assert len(rows) == 3 * len(TEMPLATES)
-    assert f"{len(rows)} jobs" in text
-    ok = [r for r in rows if r["status"] == "ok"]
-    assert ok, text
-    for r in ok:
-        g = load_grav(tmp_path / "ycb" / r["output"])
-        assert len(g) == int(r["points"]) > 0
-        assert g.metadata["object"]["hash"]
+    assert len(rows) == 2 * len(YCB_GRASPS)
+    assert text.startswith(f"{len(rows)} jobs in ") and "2 failed, 2 ok, 2 skipped" in text, text
+    assert f"{len(rows)} computed, 0 reused" in text
+    assert "  tip_pinch                       2 ok / 2" in text and "medium_wrap                     0 ok / 2" in text
+    status = {"tip_pinch": "ok", "prismatic_4_finger": "skipped", "medium_wrap": "failed"}
     for r in rows:
-        assert r["status"] in ("ok", "failed", "skipped")
+        assert r["status"] == status[r["grasp"]], r
         assert (r["status"] == "ok") == (r["error"] == "")
-    # rerun: everything is reused
-    assert (
-        example.main([str(ycb_dir), "--out", str(tmp_path / "ycb"), "--limit", "3", "--step", "20", "--workers", "2"])
-        == 0
-    )
-    assert "0 computed" in capsys.readouterr().out
+        if r["status"] == "ok":
+            g = load_grav(tmp_path / "ycb" / r["output"])
+            assert len(g) == int(r["points"]) > 0
+            assert g.metadata["object"]["hash"]
+            assert g.metadata["batch"]["input_hash"] == r["input_hash"]
+        elif r["status"] == "skipped":
+            assert "no free finger" in r["error"], r
+        else:  # the refusal names the size range and the part's thickness (64 and 100 mm)
+            m = re.search(r"the part is (\d+) mm thick there, and 'medium_wrap' holds 15-60 mm", r["error"])
+            assert m and int(m.group(1)) > 60, r["error"]
+    assert "failure reasons:" in text and "no free finger" in text
+    # rerun: everything is reused, with the same outcomes
+    assert example.main(argv) == 0
+    text = capsys.readouterr().out
+    assert f"0 computed, {len(rows)} reused" in text, text
+    again = read_manifest(tmp_path / "ycb" / "manifest.csv")
+    assert [(r["job_id"], r["status"], r["error"], r["input_hash"]) for r in again] == [
+        (r["job_id"], r["status"], r["error"], r["input_hash"]) for r in rows
+    ]
+    assert {r["run"] for r in again} == {"reused"}
 
 
 def test_cli_batch_runs_and_resumes(tmp_path, capsys):
