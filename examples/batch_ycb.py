@@ -19,7 +19,7 @@ from pathlib import Path
 import yaml
 
 from grav_design.batch import resolve_spec, run_batch
-from grav_design.batch.summary import failure_kinds, per_grasp
+from grav_design.batch.summary import failure_kinds, per_grasp, rerun_reasons
 from grav_design.errors import GravError
 
 HERE = Path(__file__).resolve().parent
@@ -44,7 +44,7 @@ def summarise(report) -> str:
     lines = [
         f"{len(report.rows)} jobs in {report.seconds:.1f} s on {report.workers} {report.executor} worker(s): "
         + ", ".join(f"{n} {status}" for status, n in sorted(report.counts.items())),
-        f"{report.computed} computed, {report.reused} reused; manifest {report.manifest}",
+        f"{report.computed} computed{rerun_reasons(report.rows)}, {report.reused} reused; manifest {report.manifest}",
         "failure reasons:",
     ]
     for text, n in failure_kinds(report.rows).most_common(10):

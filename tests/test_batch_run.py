@@ -359,3 +359,22 @@ def test_progress_counts_the_jobs_this_run_computes(tmp_path):
         spec, tmp_path / "out", executor="inline", job_runner=fake_job, progress=lambda d, t: calls.append((d, t))
     )
     assert calls == [(0, 1), (1, 1)]
+
+
+def test_changed_code_is_recomputed_and_said(tmp_path, monkeypatch):
+    """A simulator edited between two runs (an upgrade, a checkout mid-batch) reruns every job, and
+    the manifest and the summary say that the code, not the inputs, changed."""
+    import grav_design.batch.spec as spec_mod
+    from grav_design.batch.summary import rerun_reasons
+
+    spec = write_spec(tmp_path / "s", {"g1": {}, "g2": {}}, objects=("knife",), hands=["adult-male-50"])
+    out = tmp_path / "out"
+    monkeypatch.setattr(spec_mod, "code_fingerprint", lambda: "simulator-v1")
+    first = run_batch(spec, out, executor="inline", job_runner=fake_job)
+    assert rerun_reasons(first.rows) == ""
+    same = run_batch(spec, out, executor="inline", job_runner=fake_job)
+    assert same.reused == 2 and rerun_reasons(same.rows) == ""
+    monkeypatch.setattr(spec_mod, "code_fingerprint", lambda: "simulator-v2")
+    second = run_batch(spec, out, executor="inline", job_runner=fake_job)
+    assert second.computed == 2 and {r["run"] for r in second.rows} == {"recomputed (code changed)"}
+    assert rerun_reasons(second.rows) == " (2 recomputed (code changed))"

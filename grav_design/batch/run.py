@@ -139,7 +139,7 @@ def _existing(
             if meta.get("info"):
                 info[job.job_id] = dict(meta["info"])
             return _row(job, "ok", len(grav), meta.get("seconds", ""), "", out.name, "reused"), ""
-        return None, "recomputed (inputs changed)"
+        return None, _changed(meta, job)
     fail = failure_path(out_dir, job)
     if fail.exists():
         try:
@@ -147,13 +147,23 @@ def _existing(
         except Exception:  # noqa: BLE001 - unreadable record: run the job again
             return None, "recomputed (corrupt record)"
         if rec.get("input_hash") != job.input_hash:
-            return None, "recomputed (inputs changed)"
+            return None, _changed(rec, job)
         if retry_failed and rec.get("status") == "failed":
             return None, "retried"
         if rec.get("info"):
             info[job.job_id] = dict(rec["info"])
         return _row(job, rec.get("status", "failed"), 0, rec.get("seconds", ""), rec.get("error", ""), "", "reused"), ""
     return None, "computed"
+
+
+def _changed(stored: Mapping[str, Any], job: Job) -> str:
+    """Why a finished job with another input hash reruns: the simulator code (a changed
+    :func:`~grav_design.batch.spec.code_fingerprint`, e.g. an upgrade or a checkout mid-batch)
+    or its inputs."""
+    old = stored.get("code_hash")
+    if old and job.code_hash and old != job.code_hash:
+        return "recomputed (code changed)"
+    return "recomputed (inputs changed)"
 
 
 def _is_temp(name: str) -> bool:
@@ -675,6 +685,7 @@ def _store(out: Path, job: Job, result: JobResult, run: str) -> dict[str, Any]:
         grav.metadata["batch"] = {
             "job_id": job.job_id,
             "input_hash": job.input_hash,
+            "code_hash": job.code_hash,
             "inputs": job.describe(),
             "options": dict(job.options),
             "seconds": seconds,
@@ -689,6 +700,7 @@ def _store(out: Path, job: Job, result: JobResult, run: str) -> dict[str, Any]:
     record = {
         "job_id": job.job_id,
         "input_hash": job.input_hash,
+        "code_hash": job.code_hash,
         "status": result.status,
         "error": result.error,
         "seconds": seconds,

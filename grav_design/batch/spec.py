@@ -141,6 +141,9 @@ class Job:
     options: Mapping[str, Any]
     options_hash: str
     input_hash: str
+    #: :func:`code_fingerprint` at planning (part of ``input_hash``; kept apart so that a rerun
+    #: can say a job reruns because the simulator code changed)
+    code_hash: str = ""
 
     def describe(self) -> dict[str, Any]:
         """Inputs and hashes as a flat dict (the manifest's input columns)."""
@@ -810,5 +813,5 @@ def plan_jobs(spec: BatchSpec) -> list[Job]:
                 job_id, k = f"{first}-{k}", k + 1
             seen.add(job_id)
         input_hash = content_hash(obj.hash, obj.units or "", grasp.hash, hand.hash, options_hash, code)
-        jobs.append(Job(job_id, obj, grasp, hand, opts, options_hash, input_hash))
+        jobs.append(Job(job_id, obj, grasp, hand, opts, options_hash, input_hash, code))
     return jobs

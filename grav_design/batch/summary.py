@@ -75,3 +75,11 @@ def per_grasp(rows: Iterable[Mapping[str, Any]]) -> dict[str, tuple[int, int]]:
         ok_total[0] += r["status"] == "ok"
         ok_total[1] += 1
     return {k: (v[0], v[1]) for k, v in out.items()}
+
+
+def rerun_reasons(rows: Iterable[Mapping[str, Any]]) -> str:
+    """Why finished jobs of an earlier run were computed again, as text for the "N computed"
+    line (empty when none were): e.g. ``" (99 recomputed (code changed))"``."""
+    runs = Counter(str(r.get("run", "")) for r in rows)
+    parts = [f"{n} {run}" for run, n in sorted(runs.items()) if run.startswith(("recomputed", "retried"))]
+    return f" ({', '.join(parts)})" if parts else ""

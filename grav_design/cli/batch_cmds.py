@@ -97,8 +97,12 @@ def batch_cmd(
         if rows:
             table.add_row(status, str(len(rows)), str(sum(int(r["points"] or 0) for r in rows)))
     console.print(fold(table))
-    console.print(f"{report.computed} computed, {report.reused} reused from earlier runs; manifest: {report.manifest}")
-    from grav_design.batch.summary import failure_lines
+    from grav_design.batch.summary import failure_lines, rerun_reasons
+
+    why = rerun_reasons(report.rows)
+    console.print(
+        f"{report.computed} computed{why}, {report.reused} reused from earlier runs; manifest: {report.manifest}"
+    )
 
     for line in failure_lines(report.rows):
         console.print(line, markup=False, highlight=False)
