@@ -11,7 +11,7 @@ import pytest
 import trimesh
 
 from grav_design.errors import GravError
-from grav_design.grasp import get_template, grasp_search
+from grav_design.grasp import TEMPLATES, get_template, grasp_from_template, grasp_search
 from grav_design.grasp.contact import collider_for
 from grav_design.grasp.refine import into_band
 from grav_design.grasp.search import (
@@ -260,3 +260,20 @@ def test_search_on_scans_with_annotated_postures(hand, shared_data_dir, scan, te
     assert g.template == template and check_grasp(g).ok
     assert g.placement["source"] == "search"
     _independent(g)
+
+
+def test_default_grasp_on_a_block_no_type_holds_is_refused_with_its_thicknesses(hand, tmp_path):
+    """A 160x150x140 mm block is thicker on every side than any type's size range (the widest
+    ends at 120 mm): the default grasp, with or without allow_invalid, says so with the numbers.
+    (Not an exact cube: its automatic frames would add a 42 mm 'handle'.)"""
+    p = tmp_path / "cube.stl"
+    trimesh.creation.box((160.0, 150.0, 140.0)).export(p)
+    cube = load_object(p, units="mm")
+    widest = max(t.size_mm[1] for t in TEMPLATES.values())
+    assert widest < 160
+    for kw in ({}, {"allow_invalid": True}):
+        with pytest.raises(GravError) as exc:
+            grasp_from_template(hand, cube, **kw)
+        text = str(exc.value)
+        assert text.startswith("no grasp type's size range fits 'cube': it is 140, 150 and 160 mm thick"), text
+        assert f"the {len(TEMPLATES)} types hold parts 1-{widest:g} mm thick" in text, text
