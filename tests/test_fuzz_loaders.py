@@ -726,3 +726,84 @@ def test_fuzz_many(slow_only, seeds, sandbox, loader, data):
         _batch_case(sandbox, data.draw(mutated_doc(_batch_doc(seeds["batch"]))))
     else:
         _grasp_case(sandbox, data.draw(mutated_doc(seeds["grasp"])))
+
+
+# Regressions: the minimal failing examples the slow run found (issue 12), kept in the default run.
+
+
+def _refused_naming(sandbox: Path, argv: list[str], out: str, words: str) -> None:
+    code, err, _s, _m = run_cli(sandbox, argv, out)
+    assert "Traceback" not in err
+    assert code == 2 and err.count("\n") == 1 and err.startswith("error: "), (code, err[-800:])
+    assert words in err, err
+
+
+@pytest.mark.parametrize("key", ["objects", "grasps", "hands"])
+def test_batch_entries_too_long_for_a_path_are_refused_naming_the_field(sandbox, seeds, key):
+    # 'x' * 5000 as an entry: os.stat raised OSError (ENAMETOOLONG) through Path.exists()/is_file()
+    (sandbox / "spec.yaml").write_bytes(_yaml({**_batch_doc(seeds["batch"]), key: ["x" * 5000]}))
+    words = f"the {key} entry 'xxx"
+    _refused_naming(sandbox, ["batch", "spec.yaml", "--out", "out", "--dry-run"], "out", words)
+    _refused_naming(sandbox, ["batch", "spec.yaml", "--out", "out", "--dry-run"], "out", "(file name too long).")
+
+
+@pytest.mark.parametrize(
+    "key, value, words",
+    [
+        # OverflowError: int too large to convert to float (the slow run's third failure)
+        ("step_deg", 10**400, "step_deg must be a number of degrees in (0, 45]"),
+        ("rom_tolerance_deg", 10**400, "rom_tolerance_deg must be a number of degrees >= 0"),
+        ("blockers", [{"kind": "obstruct", "shape": "sphere", "centre_mm": [0, 0, 0], "radius_mm": 10**400}], "finite"),
+    ],
+    ids=["step_deg", "rom_tolerance_deg", "blocker"],
+)
+def test_batch_integers_beyond_float_range_are_refused(sandbox, seeds, key, value, words):
+    (sandbox / "spec.yaml").write_bytes(_dump_json({**_batch_doc(seeds["batch"]), key: value}))
+    _refused_naming(sandbox, ["batch", "spec.yaml", "--out", "out", "--dry-run"], "out", words)
+
+
+@pytest.mark.parametrize(
+    "path, value, words",
+    [
+        # OverflowError: int too large to convert to float
+        (("wrist_pose", "position_mm"), [10**400, 0, 0], "'position_mm' must be 3 numbers"),
+        (("angles_deg", "index_PIP:flexion"), 10**400, "the angle of 'index_PIP:flexion' must be a number"),
+        # ValueError: could not convert string to float
+        (("validity", "mu"), "[bold]x[/bold]", "'validity.mu' must be a finite number, got '[bold]x[/bold]'"),
+        (("validity", "max_force_n"), [1], "'validity.max_force_n' must be a finite number"),
+        (("validity", "load_factor_by_direction", "+x"), "[bold]x[/bold]", "'validity.load_factor_by_direction.+x'"),
+        # AttributeError: 'str' object has no attribute 'items'
+        (("validity", "load_factor_by_direction"), "[bold]x[/bold]", "must be an object of numbers"),
+        # TypeError: 'int' object is not iterable
+        (("validity", "directions"), -1, "'validity.directions' must be a list of strings, got -1"),
+        (("validity", "contacts"), True, "'validity.contacts' must be a list of objects"),
+        (("notes",), 1e308, "'notes' must be a list of strings"),
+        # silently read before: any non-empty string was a passed check
+        (("validity", "checks", "joints", "ok"), "[bold]x[/bold]", "'validity.checks.joints.ok' must be true or false"),
+        (("validity", "checks", "holds", "value"), 10**400, "'validity.checks.holds.value' must be a finite number"),
+        (("placement",), "x", "'placement' must be an object"),
+        # OSError: [Errno 36] File name too long
+        (("hand",), "x" * 5000, "the hand 'xxx"),
+        (("object", "source"), "x" * 5000, "the object 'xxx"),
+    ],
+    ids=lambda p: ".".join(p) if isinstance(p, tuple) else "",
+)
+def test_grasp_file_fields_of_the_wrong_type_are_refused_naming_the_field(sandbox, seeds, path, value, words):
+    (sandbox / "grasp.json").write_bytes(_dump_json(_replace(seeds["grasp"], path, value)))
+    _refused_naming(
+        sandbox, ["simulate", "-g", "grasp.json", "--step", "45", "--out", "o.grav.npz"], "o.grav.npz", words
+    )
+
+
+def test_a_path_the_system_refuses_is_one_sentence(tmp_path):
+    from grav_design.errors import GravError
+    from grav_design.io.userfile import is_user_file, path_kind, user_path_exists
+
+    (tmp_path / "f.txt").write_text("x")
+    assert path_kind(tmp_path / "f.txt", "file") == "file"
+    assert path_kind(tmp_path, "folder") == "dir"
+    assert path_kind(tmp_path / "missing", "file") is None
+    assert path_kind(tmp_path / "f.txt" / "below", "file") is None  # ENOTDIR
+    assert not is_user_file("a\x00b", "file") and not user_path_exists("a\x00b", "file")
+    with pytest.raises(GravError, match=r"^the hands entry 'yyy.*' cannot be used as a path \(file name too long\)\.$"):
+        user_path_exists("y" * 5000, "hands entry")

@@ -43,6 +43,7 @@ import glob as _glob
 import json
 import os
 import re
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
@@ -58,7 +59,7 @@ from grav_design.hand.names import ELEMENTS, FINGERS
 from grav_design.io.atomic import content_hash
 from grav_design.io.export import FORMATS, FRAMES
 from grav_design.io.kinds import check_data_kind
-from grav_design.io.userfile import check_tree, parse_json, parse_yaml, read_text
+from grav_design.io.userfile import check_tree, is_user_file, parse_json, parse_yaml, path_kind, read_text
 from grav_design.objects.api import parse_builtin_spec
 from grav_design.objects.builtin import BUILTIN_OBJECTS, builtin_object
 from grav_design.objects.loader import MESH_FORMATS, check_units
@@ -197,7 +198,7 @@ def load_spec(path: str | os.PathLike) -> BatchSpec:
         bad options: one sentence naming the entry.
     """
     p = Path(path)
-    if not p.is_file():
+    if not is_user_file(p, "batch spec"):
         raise GravError(f"batch spec not found: {clip(p)}.")
     data = parse_yaml(read_text(p, "batch spec"), f"batch spec {p.name}")
     check_data_kind(data, f"{p.name}", "a batch spec")
@@ -268,7 +269,7 @@ def _blocker_paths(blockers: list[Any], base: Path) -> tuple[list[Any], list[str
             p = p if p.is_absolute() else base / p
             b = {**b, "path": str(p)}
             path = p
-        if path is not None and Path(path).is_file():
+        if path is not None and is_user_file(path, "blockers entry"):
             hashes.append(_file_hash(Path(path)))
         out.append(b)
     return out, hashes
@@ -276,7 +277,7 @@ def _blocker_paths(blockers: list[Any], base: Path) -> tuple[list[Any], list[str
 
 def _options(data: Mapping[str, Any], base: Path = Path(".")) -> dict[str, Any]:
     step = data.get("step_deg", 5.0)
-    if isinstance(step, bool) or not isinstance(step, (int, float)) or not (0 < float(step) <= 45):
+    if isinstance(step, bool) or not isinstance(step, (int, float)) or not (0 < step <= 45):
         raise GravError(f"step_deg must be a number of degrees in (0, 45], got {quote(step)}.")
     backend = data.get("backend", "fast")
     if backend not in BACKENDS:
@@ -305,7 +306,7 @@ def _options(data: Mapping[str, Any], base: Path = Path(".")) -> dict[str, Any]:
     if not isinstance(blockers, list):
         raise GravError("blockers must be a list (each entry as the simulate command's --blocker takes it).")
     tol = data.get("rom_tolerance_deg", 0.0)
-    if isinstance(tol, bool) or not isinstance(tol, (int, float)) or tol < 0:
+    if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not 0 <= tol <= sys.float_info.max:
         raise GravError(f"rom_tolerance_deg must be a number of degrees >= 0, got {quote(tol)}.")
     try:
         json.dumps(blockers, sort_keys=True)
@@ -412,8 +413,9 @@ def _objects(entries: list[Any], base: Path) -> list[ObjectInput]:
             for m in matches:
                 out.append(ObjectInput(m.stem, str(m.resolve()), units, _file_hash(m)))
             continue
-        if not is_builtin and path.exists():
-            if not path.is_file():
+        kind = None if is_builtin else path_kind(path, "objects entry")
+        if kind is not None:
+            if kind != "file":
                 raise GravError(
                     f"object {quote(text)} is a folder; use a glob such as {quote(text.rstrip('/') + '/*.ply')}."
                 )
@@ -504,7 +506,7 @@ def _grasps(entries: list[Any], base: Path) -> list[GraspInput]:
                 raise GravError(f"the grasps glob {quote(entry)} matches no file.")
             out += [GraspInput(m.stem, "file", str(m.resolve()), _file_hash(m)) for m in matches]
             continue
-        if path.is_file():
+        if is_user_file(path, "grasps entry"):
             out.append(GraspInput(path.stem.replace(".grasp", ""), "file", str(path.resolve()), _file_hash(path)))
             continue
         if path.suffix.lower() == ".json":
@@ -534,7 +536,7 @@ def _base_hand(text: str, base: Path):
     path = Path(os.path.expanduser(text))
     if not path.is_absolute():
         path = base / path
-    if path.is_file():
+    if is_user_file(path, "hands entry"):
         return get_hand(path), path.stem
     raise GravError(f"unknown hand {quote(text)}: not a preset ({', '.join(PRESETS)}) and no such hand file.")
 

@@ -15,6 +15,7 @@ import typer
 
 from grav_design.cli._tables import fold
 from grav_design.errors import GravError, quote
+from grav_design.io.userfile import is_user_file
 
 
 def _bands(text: Optional[str]) -> Optional[tuple[float, float]]:
@@ -91,7 +92,7 @@ def analyze_cmd(
         from grav_design.objects import get_object
 
         # a moved mesh file is read in the unit the GraV was simulated in (e.g. a scan in mm)
-        units = (grav.metadata.get("object") or {}).get("units") if Path(object_arg).is_file() else None
+        units = (grav.metadata.get("object") or {}).get("units") if is_user_file(object_arg, "object") else None
         obj = get_object(object_arg, units=units)
     fh = None
     if free_hand_file is not None:

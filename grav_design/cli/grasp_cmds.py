@@ -27,6 +27,7 @@ from typing import List, Optional
 import typer
 
 from grav_design.errors import GravError
+from grav_design.io.userfile import user_path_exists
 
 templates_app = typer.Typer(
     name="templates",
@@ -41,7 +42,7 @@ def _load_joints(path: Path, order: str | None, units: str | None):
 
     import numpy as np
 
-    if not path.exists():
+    if not user_path_exists(path, "joint-position file"):
         raise GravError(f"joint-position file not found: {path}.")
     suffix = path.suffix.lower()
     if suffix == ".npy":

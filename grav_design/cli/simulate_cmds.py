@@ -12,6 +12,7 @@ from typing import List, Optional
 import typer
 
 from grav_design.errors import GravError
+from grav_design.io.userfile import is_user_file
 
 
 def _segments(finger: str):
@@ -73,7 +74,7 @@ def build_grasp(
     if rom_percentile is not None and hand is not None:
         hand = with_rom_percentile(hand, rom_percentile)
     gpath = Path(grasp_arg)
-    is_file = grasp_arg.lower().endswith(".json") or gpath.is_file()
+    is_file = grasp_arg.lower().endswith(".json") or is_user_file(gpath, "grasp")
     if not is_file:
         from grav_design.grasp.templates import get_template
 
@@ -86,7 +87,7 @@ def build_grasp(
     if is_file:
         from grav_design.grasp import load_grasp
 
-        if not gpath.is_file():
+        if not is_user_file(gpath, "grasp file"):
             raise GravError(f"grasp file not found: {grasp_arg}.")
         if rom_percentile is not None and hand is None:  # the grasp file's own hand at that percentile
             hand = with_rom_percentile(load_grasp(gpath, obj=obj).hand, rom_percentile)

@@ -26,7 +26,7 @@ from grav_design.hand import Hand, get_hand
 from grav_design.hand.names import DOFS, FINGERS, JOINTS
 from grav_design.io.atomic import atomic_write_text
 from grav_design.io.kinds import check_data_kind
-from grav_design.io.userfile import read_json
+from grav_design.io.userfile import number_field, read_json, typed_field
 from grav_design.jsonable import json_default
 from grav_design.objects import get_object
 from grav_design.objects.reload import reload_object  # the one reload policy (hash checked)
@@ -75,7 +75,7 @@ def _rotation_from_dict(d: Mapping[str, Any], what: str) -> np.ndarray:
     key = keys[0]
     try:
         val = np.asarray(d[key], dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise GravError(f"the {what}'s '{key}' must be numbers.") from None
     if not np.all(np.isfinite(val)) or (val.size and np.abs(val).max() > 1e6):
         raise GravError(f"the {what}'s '{key}' must hold finite numbers of a plausible size (at most 1e6).")
@@ -111,7 +111,7 @@ def pose_from_dict(d: Mapping[str, Any], what: str = "wrist pose") -> np.ndarray
         raise GravError(f"the {what} is missing 'position_mm' (the wrist position in the object frame, millimetres).")
     try:
         pos = np.asarray(d["position_mm"], dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise GravError(f"the {what}'s 'position_mm' must be 3 numbers.") from None
     if pos.shape != (3,):
         raise GravError(f"the {what}'s 'position_mm' must be 3 numbers (got shape {pos.shape}).")
@@ -163,7 +163,7 @@ def angles_from_dict(d: Mapping[str, Any], what: str = "joint angles") -> np.nda
             raise GravError(f"unknown degree of freedom '{k}' in the {what} (names look like 'index_PIP:flexion').")
         try:
             val = float(v)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise GravError(f"the angle of '{k}' must be a number of degrees (got {v!r}).") from None
         if not math.isfinite(val):
             raise GravError(f"the angle of '{k}' is not a finite number.")
@@ -588,6 +588,8 @@ class Grasp:
             if not isinstance(fit, Mapping) or any(k not in JOINTS for k in fit):
                 bad = next((k for k in fit if k not in JOINTS), "?") if isinstance(fit, Mapping) else "?"
                 raise GravError(f"the {source}'s 'fit_residual_mm' names an unknown joint '{bad}'.")
+            fit = {k: number_field(v, f"the {source}'s 'fit_residual_mm.{k}'") for k, v in fit.items()}
+        _optional_fields(d, source)
         contacts = d.get("contacts")
         palm = d.get("palm_contact")
         validity = None
@@ -620,6 +622,25 @@ class Grasp:
     def __repr__(self) -> str:
         obj = None if self.object is None else self.object.name
         return f"Grasp(hand={self.hand.name!r}, object={obj!r}, template={self.template!r}, free={self.free_fingers})"
+
+
+#: Optional grasp-file keys and the JSON type each must have when given (and not null).
+_OPTIONAL_TYPES: dict[str, tuple[type, str]] = {
+    "template": (str, "a template name (a string)"),
+    "contacts": (Mapping, "an object (per finger)"),
+    "palm_contact": (Mapping, "an object"),
+    "placement": (Mapping, "an object"),
+    "notes": (list, "a list of strings"),
+}
+
+
+def _optional_fields(d: Mapping[str, Any], source: str) -> None:
+    """One sentence naming the first optional key of a grasp file that has the wrong type."""
+    for key, (types, expected) in _OPTIONAL_TYPES.items():
+        if d.get(key) is not None:
+            typed_field(d[key], types, f"the {source}'s '{key}'", expected)
+    for note in d.get("notes") or ():
+        typed_field(note, str, f"the {source}'s 'notes'", "a list of strings")
 
 
 def _load_object_record(rec: Mapping[str, Any], source: str):

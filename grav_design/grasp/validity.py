@@ -59,6 +59,7 @@ from grav_design.grasp.contact import _seg_seg, collider_for, transform_points
 from grav_design.grasp.templates import TEMPLATES, get_template
 from grav_design.hand import anthropometry as A
 from grav_design.hand.names import DOFS, FINGER_DOFS, FINGERS, JOINTS
+from grav_design.io.userfile import number_field, typed_field
 from grav_design.objects.mass import DEFAULT_DENSITY_G_CM3, MassProperties, mass_properties
 from grav_design.objects.meshlock import MESH_QUERY_LOCK
 from solvers import grasp_wrench as gw
@@ -228,34 +229,40 @@ class Validity:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "Validity":
-        """Inverse of :meth:`to_dict` (as stored in a grasp file)."""
+        """Inverse of :meth:`to_dict` (as stored in a grasp file); a field of the wrong type is
+        one sentence naming it and the type expected."""
         if not isinstance(d, dict) or not isinstance(d.get("checks"), dict):
             raise GravError("a grasp file's 'validity' must be an object with 'checks'.")
+        w = "the grasp file's 'validity"
         checks = {}
         for k, c in d["checks"].items():
-            try:
-                checks[str(k)] = Check(
-                    str(k),
-                    float(c["value"]),
-                    float(c["limit"]),
-                    bool(c["ok"]),
-                    str(c.get("unit", "")),
-                    str(c.get("detail", "")),
-                )
-            except (KeyError, TypeError, ValueError):
-                raise GravError(
-                    f"the validity check '{k}' in the grasp file needs 'value', 'limit' and 'ok'."
-                ) from None
+            if not isinstance(c, dict) or not {"value", "limit", "ok"} <= set(c):
+                raise GravError(f"the validity check '{k}' in the grasp file needs 'value', 'limit' and 'ok'.")
+            checks[str(k)] = Check(
+                str(k),
+                number_field(c["value"], f"{w}.checks.{k}.value'"),
+                number_field(c["limit"], f"{w}.checks.{k}.limit'"),
+                typed_field(c["ok"], bool, f"{w}.checks.{k}.ok'", "true or false"),
+                typed_field(c.get("unit", ""), str, f"{w}.checks.{k}.unit'", "a string"),
+                typed_field(c.get("detail", ""), str, f"{w}.checks.{k}.detail'", "a string"),
+            )
+        mass = d.get("mass_g")
+        directions = typed_field(d.get("directions", []), list, f"{w}.directions'", "a list of strings")
+        per_direction = typed_field(
+            d.get("load_factor_by_direction") or {}, dict, f"{w}.load_factor_by_direction'", "an object of numbers"
+        )
+        contacts = typed_field(d.get("contacts") or [], list, f"{w}.contacts'", "a list of objects")
+        mass_source = d.get("mass_source")
         return cls(
             checks,
-            d.get("mass_g"),
-            d.get("mass_source"),
-            float(d.get("mu", DEFAULT_MU)),
-            float(d.get("max_force_n", DEFAULT_MAX_FORCE_N)),
-            tuple(d.get("directions", ())),
-            {str(k): float(v) for k, v in (d.get("load_factor_by_direction") or {}).items()},
-            str(d.get("equilibrium", "socp")),
-            tuple(dict(c) for c in (d.get("contacts") or ()) if isinstance(c, dict)),
+            None if mass is None else number_field(mass, f"{w}.mass_g'"),
+            None if mass_source is None else typed_field(mass_source, str, f"{w}.mass_source'", "a string"),
+            number_field(d.get("mu", DEFAULT_MU), f"{w}.mu'"),
+            number_field(d.get("max_force_n", DEFAULT_MAX_FORCE_N), f"{w}.max_force_n'"),
+            tuple(typed_field(x, str, f"{w}.directions'", "a list of strings") for x in directions),
+            {str(k): number_field(v, f"{w}.load_factor_by_direction.{k}'") for k, v in per_direction.items()},
+            typed_field(d.get("equilibrium", "socp"), str, f"{w}.equilibrium'", "a string"),
+            tuple(dict(c) for c in contacts if isinstance(c, dict)),
         )
 
 

@@ -9,7 +9,7 @@ from grav_design.errors import GravError
 from grav_design.hand import anthropometry as A
 from grav_design.hand.model import Hand
 from grav_design.hand.spec import HandSpec
-from grav_design.io.userfile import read_text
+from grav_design.io.userfile import read_text, user_path_exists
 
 
 def _preset_specs() -> dict[str, HandSpec]:
@@ -93,6 +93,6 @@ def get_hand(preset_or_path: "str | os.PathLike | Hand | HandSpec | None" = None
     if text in PRESETS:
         return preset_hand(text)
     p = Path(text)
-    if p.suffix.lower() == ".json" or p.exists():
+    if p.suffix.lower() == ".json" or user_path_exists(p, "hand"):
         return load_hand(p)
     raise GravError(f"'{text}' is neither a hand preset ({', '.join(PRESETS)}) nor an existing hand JSON file.")

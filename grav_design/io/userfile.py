@@ -18,13 +18,15 @@ that every one of them refuses, with one sentence:
 
 from __future__ import annotations
 
+import errno
 import json
 import math
 import os
+import stat
 from pathlib import Path
 from typing import Any
 
-from grav_design.errors import GravError, clip
+from grav_design.errors import GravError, clip, quote
 from grav_design.io.kinds import describe_file
 
 #: Largest user text file (hand spec, widget list, batch spec, grasp file) read, bytes.
@@ -33,6 +35,40 @@ MAX_TEXT_BYTES = 16 * 1024 * 1024
 MAX_VALUES = 200_000
 #: Deepest nesting of lists / mappings.
 MAX_DEPTH = 64
+
+#: ``stat`` errors that mean "nothing usable there" (as :meth:`pathlib.Path.exists` treats them).
+_ABSENT = (errno.ENOENT, errno.ENOTDIR, errno.EBADF, errno.ELOOP)
+
+
+def path_kind(path: str | os.PathLike, what: str) -> str | None:
+    """``"file"``, ``"dir"``, ``"other"`` or None (nothing there) for a path a user typed.
+
+    Unlike :meth:`pathlib.Path.exists` / ``is_file``, a path the system refuses to look up
+    (a name too long, no permission, ...) is one sentence naming ``what`` (for example
+    "objects entry") and the clipped path, never an ``OSError``.
+    """
+    try:
+        st = os.stat(path)
+    except ValueError:  # an embedded NUL: no such file can exist
+        return None
+    except OSError as exc:
+        if exc.errno in _ABSENT:
+            return None
+        reason = (exc.strerror or type(exc).__name__).lower()
+        raise GravError(f"the {what} '{clip(os.fspath(path), 80)}' cannot be used as a path ({reason}).") from None
+    if stat.S_ISREG(st.st_mode):
+        return "file"
+    return "dir" if stat.S_ISDIR(st.st_mode) else "other"
+
+
+def is_user_file(path: str | os.PathLike, what: str) -> bool:
+    """``Path(path).is_file()`` for a path a user typed (see :func:`path_kind`)."""
+    return path_kind(path, what) == "file"
+
+
+def user_path_exists(path: str | os.PathLike, what: str) -> bool:
+    """``Path(path).exists()`` for a path a user typed (see :func:`path_kind`)."""
+    return path_kind(path, what) is not None
 
 
 def read_text(path: str | os.PathLike, what: str) -> str:
@@ -192,3 +228,27 @@ def load_small_npy(path: str | os.PathLike, what: str, max_items: int = 100_000)
     if not np.all(np.isfinite(arr)):
         raise GravError(f"{clip(p)} holds NaN or infinite values; every number must be finite.")
     return arr
+
+
+def number_field(value: Any, what: str) -> float:
+    """``value`` as a float, or one sentence naming the field ``what`` ("the grasp file's
+    'validity.mu'") when it is not a finite number (strings, booleans, lists are refused)."""
+    if not isinstance(value, bool) and isinstance(value, (int, float)):
+        try:
+            if math.isfinite(value):
+                return float(value)
+        except OverflowError:  # an integer beyond float range
+            pass
+    raise GravError(f"{what} must be a finite number, got {quote(value)}.")
+
+
+def typed_field(value: Any, types: type | tuple[type, ...], what: str, expected: str) -> Any:
+    """``value`` unchanged when it is an instance of ``types``; otherwise one sentence naming the
+    field ``what`` and the ``expected`` type in words ("a list of strings")."""
+    if isinstance(value, types) and not (isinstance(value, bool) and bool not in _as_tuple(types)):
+        return value
+    raise GravError(f"{what} must be {expected}, got {quote(value)}.")
+
+
+def _as_tuple(types: type | tuple[type, ...]) -> tuple[type, ...]:
+    return types if isinstance(types, tuple) else (types,)

@@ -6,6 +6,7 @@ import os
 from pathlib import Path
 
 from grav_design.errors import GravError
+from grav_design.io.userfile import user_path_exists
 from grav_design.objects.builtin import _ALIASES, BUILTIN_OBJECTS, builtin_object
 from grav_design.objects.loader import MESH_FORMATS, check_units, load_object
 from grav_design.objects.types import GraspObject
@@ -67,11 +68,12 @@ def get_object(name_or_path: str | os.PathLike | GraspObject, units: str | None 
         raise GravError(f"an object must be a built-in name or a mesh file path, got {type(name_or_path).__name__}.")
     text = os.fspath(name_or_path)
     p = Path(text)
-    if isinstance(name_or_path, str) and not p.exists():
+    exists = user_path_exists(p, "object")
+    if isinstance(name_or_path, str) and not exists:
         spec = parse_builtin_spec(text)
         if spec is not None:
             return builtin_object(spec[0], **spec[1])
-    if p.exists() or p.suffix.lower() in MESH_FORMATS or os.sep in text:
+    if exists or p.suffix.lower() in MESH_FORMATS or os.sep in text:
         return load_object(p, units=units)
     raise GravError(
         f"unknown object '{text}'; use a mesh file path (OBJ, STL, PLY, GLB, GLTF, OFF) or one of: "

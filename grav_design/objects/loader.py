@@ -15,6 +15,7 @@ import numpy as np
 from grav_design import cache
 from grav_design.errors import GravError
 from grav_design.io.kinds import describe_file
+from grav_design.io.userfile import path_kind
 from grav_design.objects import stored
 from grav_design.objects.frames import auto_frames
 from grav_design.objects.stored import mesh_hash
@@ -310,9 +311,10 @@ def load_object(
     """
     p = Path(path)
     units = check_units(units)
-    if not p.exists():
+    kind = path_kind(p, "object file")
+    if kind is None:
         raise GravError(f"object file not found: {p}.")
-    if p.is_dir():
+    if kind == "dir":
         raise GravError(f"{p} is a folder, not a mesh file.")
     suffix = p.suffix.lower()
     if suffix not in MESH_FORMATS:

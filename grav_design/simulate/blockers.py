@@ -277,6 +277,8 @@ def _vec(d: dict, key: str, n: int, where: str) -> list[float]:
         out = [float(x) for x in v]
     except (TypeError, ValueError):
         raise GravError(f"{where}: '{key}' must be numbers (mm).") from None
+    except OverflowError:  # an integer beyond float range
+        raise GravError(f"{where}: '{key}' must be finite numbers (mm).") from None
     if len(out) != n:
         raise GravError(f"{where}: '{key}' must have {n} numbers (mm), got {len(out)}.")
     if not all(math.isfinite(x) for x in out):
