@@ -731,7 +731,7 @@ def test_fuzz_many(slow_only, seeds, sandbox, loader, data):
 # Regressions: the minimal failing examples the slow run found (issue 12), kept in the default run.
 
 
-def _refused_naming(sandbox: Path, argv: list[str], out: str, words: str) -> None:
+def _refused_naming(sandbox: Path, argv: list[str], out: str | None, words: str) -> None:
     code, err, _s, _m = run_cli(sandbox, argv, out)
     assert "Traceback" not in err
     assert code == 2 and err.count("\n") == 1 and err.startswith("error: "), (code, err[-800:])
@@ -807,3 +807,11 @@ def test_a_path_the_system_refuses_is_one_sentence(tmp_path):
     assert not is_user_file("a\x00b", "file") and not user_path_exists("a\x00b", "file")
     with pytest.raises(GravError, match=r"^the hands entry 'yyy.*' cannot be used as a path \(file name too long\)\.$"):
         user_path_exists("y" * 5000, "hands entry")
+
+
+@pytest.mark.parametrize("value", [1e308, {"next": 1}, "next"], ids=["number", "mapping", "string"])
+def test_a_widgets_key_that_is_not_a_list_is_refused(sandbox, seeds, value):
+    # TypeError: 'float' object is not iterable; a mapping or a string was read as widget names
+    (sandbox / "g.grav.npz").write_bytes(seeds["grav"])
+    (sandbox / "w.json").write_bytes(_dump_json({**seeds["widgets"], "widgets": value}))
+    _refused_naming(sandbox, ["layout", "g.grav.npz", "-w", "w.json"], None, "'widgets' must be a list of widgets")

@@ -239,6 +239,8 @@ def parse_widgets(data: Any, source: str = "widget list") -> list[Widget]:
     if "widgets" not in data:
         raise GravError(f"{source}: the key 'widgets' is missing (a list of widgets).")
     data = dict(data)
+    if data["widgets"] is not None and not isinstance(data["widgets"], list):
+        raise GravError(f"{source}: 'widgets' must be a list of widgets, got {quote(data['widgets'])}.")
     data["widgets"] = [{"name": w} if isinstance(w, str) else w for w in (data["widgets"] or [])]
     try:
         wf = WidgetFile.model_validate(data)
