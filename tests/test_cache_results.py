@@ -244,8 +244,11 @@ def test_the_palm_polytope_from_the_cache_is_the_computed_one(fresh_cache):
 
     hand, knife = get_hand(), builtin_object("knife")
     g = auto.grasp_from_template(hand, knife, "medium_wrap", allow_invalid=True)
-    direct = ConvexPolytope.from_points(np.asarray(hand.palm.vertices, dtype=np.float64))
-    cold = Scene(g, [], 0.002, 0.0002).palm
+    scene = Scene(g, [], 0.002, 0.0002)
+    # the palm at the grasp pose: cupped by the grasping ring and little (hand/palmarch.py)
+    assert not np.array_equal(scene.palm_vertices, hand.palm.vertices)
+    direct = ConvexPolytope.from_points(np.asarray(scene.palm_vertices, dtype=np.float64))
+    cold = scene.palm
     assert len(_entries(fresh_cache, "palms")) == 1
     warm = Scene(g, [], 0.002, 0.0002).palm
     for p in (cold, warm):
