@@ -397,3 +397,14 @@ def projected_levenberg_marquardt(batch, x0, lo, hi, max_iter: int = 40, eps: fl
         if not improved:
             break
     return x
+
+
+def moved_wrist_poses(pose0: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """(N, 4, 4): the wrist pose ``pose0`` rotated by ``X[:, :3]`` (rotation vectors, about the
+    wrist) and translated by ``X[:, 3:6]`` (metres): the wrist part of a closing's variables."""
+    n = len(X)
+    out = np.zeros((n, 4, 4))
+    out[:, :3, :3] = rotvec_to_matrix(X[:, :3]) @ pose0[:3, :3]
+    out[:, :3, 3] = pose0[:3, 3] + X[:, 3:6]
+    out[:, 3, 3] = 1.0
+    return out

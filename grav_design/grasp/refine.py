@@ -37,7 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from grav_design.grasp.mano import projected_levenberg_marquardt, rotvec_to_matrix
+from grav_design.grasp.mano import moved_wrist_poses, projected_levenberg_marquardt
 from grav_design.grasp.templates import GraspTemplate
 from grav_design.grasp.validity import BACK_ANGLE_DEG, digit_pair_gaps, into_joint_band
 from grav_design.grasp.ycb_affordance_data import hand_samples
@@ -123,15 +123,6 @@ class Refined:
     rotated_deg: float
     evaluations: int
     pushed_out_mm: float = 0.0
-
-
-def _poses(pose0: np.ndarray, X: np.ndarray) -> np.ndarray:
-    n = len(X)
-    out = np.zeros((n, 4, 4))
-    out[:, :3, :3] = rotvec_to_matrix(X[:, :3]) @ pose0[:3, :3]
-    out[:, :3, 3] = pose0[:3, 3] + X[:, 3:6]
-    out[:, 3, 3] = 1.0
-    return out
 
 
 def _band_columns(hand):
@@ -281,7 +272,7 @@ def refine(
 
     def parts(X):
         count[0] += len(X)
-        poses = _poses(pose0, X)
+        poses = moved_wrist_poses(pose0, X)
         q = X[:, 6:]
         caps, _, jrot = hand.capsules_and_frames(q)  # one forward kinematics for the three uses
         pts, sd, clear = sample(q, poses, caps)
@@ -337,7 +328,7 @@ def refine(
     t0 = terms(x0)
     x = projected_levenberg_marquardt(batch, x0, lo, hi, max_iter=max_iter)
     t1 = terms(x)
-    pose = _poses(pose0, x[None])[0]
+    pose = moved_wrist_poses(pose0, x[None])[0]
     return Refined(
         pose,
         into_band(hand, x[6:]),

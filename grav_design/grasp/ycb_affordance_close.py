@@ -16,7 +16,7 @@ import numpy as np
 
 from grav_design.grasp.contact import collider_for, transform_points
 from grav_design.grasp.core import Grasp, compute_contacts, deepest_penetration_m, digit_gaps_m
-from grav_design.grasp.mano import matrix_to_rotvec, projected_levenberg_marquardt, rotvec_to_matrix
+from grav_design.grasp.mano import matrix_to_rotvec, moved_wrist_poses, projected_levenberg_marquardt
 from grav_design.grasp.taxonomy import TAXONOMY_NAMES
 from grav_design.grasp.templates import TEMPLATES
 from grav_design.grasp.validity import (
@@ -95,16 +95,6 @@ class Closing:
         }
 
 
-def _poses(pose0: np.ndarray, X: np.ndarray) -> np.ndarray:
-    """(N, 4, 4): rotate the wrist pose by X[:, :3] (about the wrist) and translate by X[:, 3:6]."""
-    n = len(X)
-    out = np.zeros((n, 4, 4))
-    out[:, :3, :3] = rotvec_to_matrix(X[:, :3]) @ pose0[:3, :3]
-    out[:, :3, 3] = pose0[:3, 3] + X[:, 3:6]
-    out[:, 3, 3] = 1.0
-    return out
-
-
 def _anchors(S: "HandSamples", obj, angles, pose, fingers, parts=None) -> dict[str, tuple[int, np.ndarray]]:
     """Per finger (or part, ``parts``: name -> sample indices), its sample nearest to the surface
     and the surface point nearest to it (exact)."""
@@ -177,7 +167,7 @@ class _Problem:
         """(N, R) residuals of N states."""
         S, hand = self.S, self.hand
         self.count += len(X)
-        poses = _poses(self.pose0, X)
+        poses = moved_wrist_poses(self.pose0, X)
         pts = S.points(X[:, 6:], poses)
         n, m = pts.shape[:2]
         clear = self.grid.sample(pts.reshape(-1, 3)).reshape(n, m)
@@ -201,7 +191,7 @@ class _Problem:
     def state(self, x):
         """(required-digit gaps, smallest clearance of any sample) of one state, metres."""
         S = self.S
-        poses = _poses(self.pose0, x[None])
+        poses = moved_wrist_poses(self.pose0, x[None])
         pts = S.points(x[None, 6:], poses)
         clear = self.grid.sample(pts.reshape(-1, 3)).reshape(1, -1)
         clear[:, : len(S.radius)] -= S.radius
@@ -218,10 +208,12 @@ class _Problem:
             return None
         k = int(np.argmax(g))
         assert self.c_start is not None  # g is non-empty, so req is too and c_start was set
-        pts = S.points(x[None, 6:], _poses(self.pose0, x[None]))[0]
+        pts = S.points(x[None, 6:], moved_wrist_poses(self.pose0, x[None]))[0]
         anchors, idx_of = self.anchors, self.idx_of
         if req[k] not in anchors or float(np.min(self.c_start[idx_of[req[k]]])) <= 0.5 * self.grid.band:
-            anchors[req[k]] = _anchors(S, self.obj, x[6:], _poses(self.pose0, x[None])[0], [req[k]], idx_of)[req[k]]
+            anchors[req[k]] = _anchors(S, self.obj, x[6:], moved_wrist_poses(self.pose0, x[None])[0], [req[k]], idx_of)[
+                req[k]
+            ]
         i, a_pt = anchors[req[k]]
         v = a_pt - pts[i]
         dist = float(np.linalg.norm(v))
@@ -337,7 +329,7 @@ def close_digits(
     q = np.clip(x[6:], hand.rom_min, hand.rom_max)
     x[6:] = q
     g, mc = P.state(x)
-    pose = _poses(P.pose0, x[None])[0]
+    pose = moved_wrist_poses(P.pose0, x[None])[0]
     return Closing(
         q,
         pose,
