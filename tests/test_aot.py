@@ -209,6 +209,7 @@ def test_grav_with_aot_kernels_equals_jit_bit_for_bit(aot_dir, backend, monkeypa
     assert backend("off") == "jit"
     b = simulate(g, fingers=["index", "thumb"], step_deg=7.5)
     monkeypatch.setattr(fc, "PARALLEL_MIN_BATCH", 1)  # numba is loaded: every batch on the parallel kernels
+    monkeypatch.setenv("GRAV_DESIGN_THREADS", "2")  # pytest -n workers run one thread (conftest.py)
     assert fc.use_parallel(1)
     c = simulate(g, fingers=["index", "thumb"], step_deg=7.5)
     assert len(a) > 5000

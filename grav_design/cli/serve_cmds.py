@@ -60,13 +60,16 @@ def serve_cmd(
     def stop(signum, frame):  # SIGTERM as Ctrl-C: the finally below removes the upload folder
         raise KeyboardInterrupt
 
-    previous = signal.signal(signal.SIGTERM, stop)
+    # SIGINT too, explicitly: a process started in the background of a non-interactive shell
+    # inherits SIGINT ignored, and Python then installs no Ctrl-C handler of its own
+    previous = {sig: signal.signal(sig, stop) for sig in (signal.SIGTERM, signal.SIGINT)}
     try:
         server.serve_forever(poll_interval=0.25)
     except KeyboardInterrupt:
         typer.echo("stopped.", err=True)
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
         server.server_close()
         server.session.close()
 
