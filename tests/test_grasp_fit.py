@@ -12,7 +12,8 @@ from grav_design.errors import GravError
 from grav_design.grasp import ORDERS, from_hand_joints, to_hand_joints
 from grav_design.grasp.fit import fit_positions, grasp_from_positions, model_fk
 from grav_design.grasp.orders import MANO_ORDER, OPENXR_ORDER, ORDER_TO_JOINTS
-from grav_design.hand import JOINTS, get_hand, scale, with_side
+from grav_design.hand import JOINTS, Hand, get_hand, scale, with_side
+from grav_design.hand.names import FINGER_DOFS
 
 
 @pytest.fixture(scope="module")
@@ -95,6 +96,38 @@ def test_fit_lengths_recovers_a_scaled_hand(hand):
             f, s = key.split(":")
             assert L == pytest.approx(small.segment_length[(f, s)], abs=1e-7)
         np.testing.assert_allclose(fit["hand"].fk(fit["angles"]), small.fk(q), atol=1e-6)
+
+
+def _cupped_pose(hand, rng):
+    """A random pose with the ring and little MCPs well inside the palm arch (60-85°)."""
+    q, pose = _random_pose(hand, rng)
+    for f in ("ring", "little"):
+        q[FINGER_DOFS[f].start] = np.radians(rng.uniform(60.0, 85.0))
+    return q, pose
+
+
+def test_fit_arch_finds_a_flat_palm_and_a_cupped_one(hand):
+    """``fit_arch``: joints from a rigid palm (arch scale 0, as MANO's) give a flat palm and an
+    exact fit where the fixed arch cannot fit them; joints from the arched hand keep the arch."""
+    flat = Hand(hand.spec.updated(palm_arch_scale=0.0))
+    rng = np.random.default_rng(21)
+    for _ in range(3):
+        q, pose = _cupped_pose(hand, rng)
+        pts = flat.fk(q) @ pose[:3, :3].T + pose[:3, 3]
+        fixed = fit_positions(hand, pts, "mediapipe")
+        free = fit_positions(hand, pts, "mediapipe", fit_arch=True)
+        assert max(fixed["residual_mm"].values()) > 1.0  # the arched hand cannot follow a rigid palm
+        assert free["palm_arch_scale"] < 0.01 and free["hand"].palm_arch_scale == free["palm_arch_scale"]
+        assert max(free["residual_mm"].values()) < 0.05
+        assert np.degrees(np.abs(free["angles"] - q)).max() < 0.5
+        # the reported residuals are those of the returned hand's own forward kinematics
+        p = free["hand"].fk(free["angles"]) @ free["wrist_pose"][:3, :3].T + free["wrist_pose"][:3, 3]
+        res = np.linalg.norm(p - pts, axis=1) * 1000.0
+        np.testing.assert_allclose([free["residual_mm"][j] for j in JOINTS], res, atol=1e-3)
+        arched = hand.fk(q) @ pose[:3, :3].T + pose[:3, 3]
+        keep = fit_positions(flat, arched, "mediapipe", fit_arch=True)  # from a flat hand's start
+        assert keep["palm_arch_scale"] > 0.9
+        assert max(keep["residual_mm"].values()) < 0.5
 
 
 def test_noisy_positions_give_residuals(hand):

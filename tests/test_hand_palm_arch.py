@@ -140,3 +140,46 @@ def test_the_simulators_palm_is_cupped_by_the_grasping_ring_and_little_only():
     flat = np.asarray(h.palm.vertices)
     assert np.linalg.norm(held[2] - flat[2]) > 0.005
     assert np.array_equal(freed[2], flat[2]) and np.array_equal(freed[8], flat[8])
+
+
+def test_arch_scale_multiplies_both_arch_angles_and_zero_is_the_rigid_palm():
+    """``HandSpec.palm_arch_scale`` (the joint fit's free arch): the metacarpal's flexion at 90°
+    MCP flexion is scale × the arch's (measured from the FK, not from ``palm_arch``); 0 gives the
+    joints of a rigid palm (the MCP does not move, the finger flexes in its flat-palm plane)."""
+    from grav_design.hand import Hand
+
+    h = get_hand("adult-male-50")
+    assert h.palm_arch_scale == 1.0 and "palm_arch_scale" not in h.to_json()  # default: bytes unchanged
+    j = JOINTS.index("little_MCP")
+    cmc = h.palm_arch["little"][0]
+    m0 = h.fk(np.zeros(len(DOFS)))[j] - cmc
+    for k in (0.0, 0.25, 0.5):
+        hk = Hand(h.spec.updated(palm_arch_scale=k))
+        m1 = hk.fk(_pose("little", 90.0))[j] - cmc
+        ang = math.degrees(math.atan2(-m1[1], m1[2]) - math.atan2(-m0[1], m0[2]))
+        assert ang == pytest.approx(k * A.PALM_ARCH_DEG["little"][0], abs=1e-6)
+        assert '"palm_arch_scale"' in hk.to_json()
+    flat = Hand(h.spec.updated(palm_arch_scale=0.0))
+    assert dict(flat.palm_arch) == {}
+    # the rigid palm: the ring and little chains are the planar chains of the flat palm
+    # (base joints fixed; every segment in the plane of the metacarpal axis and the MCP's x axis)
+    q = _pose("ring", 80.0)
+    q[DOFS.index("ring_PIP:flexion")] = math.radians(60.0)
+    p = flat.fk(q)
+    b = [JOINTS.index(n) for n in ("ring_MCP", "ring_PIP", "ring_DIP", "ring_tip")]
+    np.testing.assert_allclose(p[b[0]], h.fk(np.zeros(len(DOFS)))[b[0]], atol=1e-12)
+    normal = np.cross(p[b[1]] - p[b[0]], p[b[2]] - p[b[0]])
+    assert abs(normal[1]) < 1e-9 and abs(normal[2]) < 1e-9  # flexion about the hand's X only
+    full_normal = np.cross(*(h.fk(q)[b[k]] - h.fk(q)[b[0]] for k in (1, 2)))
+    assert math.degrees(math.atan2(np.linalg.norm(full_normal[1:]), abs(full_normal[0]))) > 5.0  # the arch turns it
+
+
+@pytest.mark.parametrize("bad", [-0.1, 1.5, float("nan")])
+def test_bad_arch_scale_is_one_sentence(bad):
+    from grav_design.errors import GravError
+
+    h = get_hand("adult-male-50")
+    with pytest.raises(GravError) as e:
+        h.spec.updated(palm_arch_scale=bad)
+    assert "palm arch scale" in str(e.value) or "palm_arch_scale" in str(e.value)
+    assert "\n" not in str(e.value).strip()

@@ -41,6 +41,10 @@ from grav_design.hand.names import DOFS, FINGER_DOFS, FINGERS, JOINTS, SEGMENTS,
 PALM_JOINTS = ("wrist", "thumb_CMC", "index_MCP", "middle_MCP", "ring_MCP", "little_MCP")
 _PALM_IDX = np.array([JOINTS.index(j) for j in PALM_JOINTS])
 _TIE_BREAK = 1e-4  # mm of residual per radian away from the initial estimate
+#: With ``fit_arch``: residual, mm, of the full palm arch (scale 1), so that the fit keeps an
+#: arch only where the tracked joints ask for one (it must lower the summed squared joint
+#: error by more than 1 mm²; our choice: well below one joint's 1-2 mm tracking noise).
+ARCH_PRIOR_MM = 1.0
 
 
 def _rx(t):
@@ -68,12 +72,15 @@ def _finger_cols(finger: str, q: np.ndarray):
     return q[0], q[1], q[2], 0.0, q[3]
 
 
-def model_fk(hand, angles: np.ndarray, lengths: dict | None = None, palm_scale: float = 1.0) -> np.ndarray:
+def model_fk(
+    hand, angles: np.ndarray, lengths: dict | None = None, palm_scale: float = 1.0, arch_scale: float = 1.0
+) -> np.ndarray:
     """(21, 3) joint positions (hand frame, metres) of ``hand`` with other segment lengths.
 
     Implements the contract formula (docs/architecture.md) with the hand's base positions
-    (times ``palm_scale``), rest rotations and abduction signs; with ``lengths=None`` and
-    ``palm_scale=1`` it equals ``hand.fk(angles)``.
+    (times ``palm_scale``), rest rotations, abduction signs and palm arch (its angles times
+    ``arch_scale``); with ``lengths=None``, ``palm_scale=1`` and ``arch_scale=1`` it equals
+    ``hand.fk(angles)``.
     """
     out = np.zeros((21, 3))
     for f in FINGERS:
@@ -85,7 +92,7 @@ def model_fk(hand, angles: np.ndarray, lengths: dict | None = None, palm_scale: 
         idx = finger_joint_indices(f)
         p = np.asarray(hand.base_position[f], float) * palm_scale
         R = B @ _ry(s * a0) @ _rx(f0) @ _cmc_axial(hand, f, f0, a0)
-        cmc, Rc = hand.palm_arch_rotation(f, f0)  # the palm arch (identity off the ring/little)
+        cmc, Rc = hand.palm_arch_rotation(f, f0, scale=arch_scale)  # identity off the ring/little
         cmc = cmc * palm_scale
         p = cmc + Rc[0] @ (p - cmc)
         R = Rc[0] @ R
@@ -165,7 +172,7 @@ def _check_positions(p: np.ndarray) -> None:
         raise GravError(f"the tracked joints span {span:.4g} units, not a hand's 3-50 cm in metres{hint}.")
 
 
-def fit_positions(hand, positions, order: str, fit_lengths: bool = False, units: str = "m"):
+def fit_positions(hand, positions, order: str, fit_lengths: bool = False, units: str = "m", fit_arch: bool = False):
     """Fit wrist pose, joint angles (and segment lengths) to tracked joint positions.
 
     Parameters
@@ -176,12 +183,16 @@ def fit_positions(hand, positions, order: str, fit_lengths: bool = False, units:
     fit_lengths : bool
         Also fit the 15 segment lengths and a palm scale factor.
     units : {"m", "cm", "mm"}
+    fit_arch : bool
+        Also fit the palm arch's scale in [0, 1] (``HandSpec.palm_arch_scale``; docs/hand.md
+        "Palm arch"), pulled towards 0 by :data:`ARCH_PRIOR_MM`: joints without cupping (MANO's
+        rigid palm) get a flat palm instead of a compromise of the other angles.
 
     Returns
     -------
-    dict with ``hand`` (the input hand, or a new one with the fitted lengths), ``wrist_pose``
-    (4, 4), ``angles`` (21,) radians, ``residual_mm`` dict joint -> mm, ``rms_mm``,
-    ``lengths_m`` (dict or None), ``palm_scale``, ``success``.
+    dict with ``hand`` (the input hand, or a new one with the fitted lengths and arch),
+    ``wrist_pose`` (4, 4), ``angles`` (21,) radians, ``residual_mm`` dict joint -> mm,
+    ``rms_mm``, ``lengths_m`` (dict or None), ``palm_scale``, ``palm_arch_scale``, ``success``.
     """
     from scipy.optimize import least_squares
 
@@ -221,18 +232,23 @@ def fit_positions(hand, positions, order: str, fit_lengths: bool = False, units:
     locked = hi_q - lo_q <= 1e-12
     hi_q[locked] += 1e-9  # least_squares needs lo < hi
     n_q = len(DOFS)
+    # the arch scale is fitted against the full arch (a hand built with palm_arch_scale 1)
+    arch_hand = hand if not fit_arch or hand.palm_arch_scale == 1.0 else Hand(hand.spec.updated(palm_arch_scale=1.0))
 
     def unpack(x):
         rv, t, q = x[:3], x[3:6], x[6 : 6 + n_q]
         if fit_lengths:
             L = dict(zip(segs, x[6 + n_q : 6 + n_q + len(segs)]))
-            k = float(x[-1])
+            k = float(x[6 + n_q + len(segs)])
         else:
             L, k = None, 1.0
         return rv, t, q, L, k
 
     def residual(x):
         rv, t, q, L, k = unpack(x)
+        if fit_arch:
+            p = model_fk(arch_hand, q, L, k, float(x[-1])) @ _rotvec_to_matrix(rv).T + t
+            return np.r_[((p - target) * 1000.0).ravel(), _TIE_BREAK * (q - q0), ARCH_PRIOR_MM * x[-1]]
         if fit_lengths:
             p = model_fk(hand, q, L, k) @ _rotvec_to_matrix(rv).T + t
         else:  # the hand's own forward kinematics (follows any change of the model)
@@ -258,10 +274,12 @@ def fit_positions(hand, positions, order: str, fit_lengths: bool = False, units:
         x0 = np.r_[x0, L0, k0]
         lb = np.r_[lb, 0.25 * Lref, 0.5]
         ub = np.r_[ub, 4.0 * Lref, 2.0]
+    if fit_arch:  # start from the hand's own arch
+        x0, lb, ub = np.r_[x0, hand.palm_arch_scale], np.r_[lb, 0.0], np.r_[ub, 1.0]
     sol = least_squares(
         residual,
         x0,
-        jac="2-point" if fit_lengths else jacobian,
+        jac="2-point" if fit_lengths or fit_arch else jacobian,
         bounds=(lb, ub),
         method="trf",
         x_scale="jac",
@@ -278,6 +296,8 @@ def fit_positions(hand, positions, order: str, fit_lengths: bool = False, units:
         lengths = {f"{f}:{s}": float(v) for (f, s), v in L.items()}
 
         out_hand = Hand(scaled.spec.updated(segment_lengths_m={**scaled.spec.segment_lengths_m, **lengths}))
+    if fit_arch:
+        out_hand = Hand(out_hand.spec.updated(palm_arch_scale=round(float(sol.x[-1]), 6)))
     pose = np.eye(4)
     pose[:3, :3] = _rotvec_to_matrix(rv)
     pose[:3, 3] = t
@@ -291,6 +311,7 @@ def fit_positions(hand, positions, order: str, fit_lengths: bool = False, units:
         "rms_mm": float(np.sqrt(np.mean(res**2))),
         "lengths_m": None if L is None else {f"{f}:{s}": float(v) for (f, s), v in L.items()},
         "palm_scale": k,
+        "palm_arch_scale": out_hand.palm_arch_scale,
         "success": bool(sol.success),
     }
 
@@ -306,6 +327,7 @@ def grasp_from_positions(
     back_off: bool = False,
     allow_invalid: bool = False,
     mass_g: float | None = None,
+    fit_arch: bool = False,
 ):
     """A grasp fitted to tracked joint positions (in the object's frame).
 
@@ -322,6 +344,8 @@ def grasp_from_positions(
         Default: digits within 5 mm of the object are grasping (see ``grasp_from_angles``).
     back_off : bool
         Resolve a penetrating fit by backing off instead of refusing.
+    fit_arch : bool
+        Also fit the palm arch's scale (:func:`fit_positions`; the grasp's hand then has it).
     allow_invalid, mass_g : bool, float
         With an object the fitted grasp is checked (:mod:`grav_design.grasp.validity`): one that
         fails is refused with the sentence of its worst check unless ``allow_invalid``;
@@ -332,7 +356,7 @@ def grasp_from_positions(
     Grasp with ``fit_residual_mm`` (joint -> mm) and ``validity``.
     """
     hand = get_hand(hand)
-    fit = fit_positions(hand, positions, order, fit_lengths=fit_lengths, units=units)
+    fit = fit_positions(hand, positions, order, fit_lengths=fit_lengths, units=units, fit_arch=fit_arch)
     g = grasp_from_angles(fit["hand"], obj, fit["angles"], fit["wrist_pose"], roles=roles, back_off=back_off)
     g.fit_residual_mm = fit["residual_mm"]
     g.placement = dict(
@@ -341,5 +365,6 @@ def grasp_from_positions(
         rms_mm=round(fit["rms_mm"], 4),
         fit_lengths=bool(fit_lengths),
         palm_scale=round(fit["palm_scale"], 6),
+        **({"palm_arch_scale": fit["palm_arch_scale"]} if fit_arch else {}),
     )
     return validate(g, allow_invalid=allow_invalid, mass_g=mass_g, what="the grasp fitted to the joint positions")

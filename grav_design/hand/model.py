@@ -377,10 +377,10 @@ class Hand:
             p.setflags(write=False)
             base[finger] = p
         self.base_position: Mapping[str, np.ndarray] = MappingProxyType(base)
-        # Palm arch (docs/hand.md "Palm arch"): CMC IV / V flex and rotate with the finger's
-        # MCP flexion; per finger (C (3,), flexion rad, signed rotation rad, axis (3,)).
+        # Palm arch (docs/hand.md): CMC IV / V turn with MCP flexion; (C, flexion, signed rotation, axis)
         arch: dict[str, tuple[np.ndarray, float, float, np.ndarray]] = {}
-        for finger, (fl_deg, rot_deg) in A.PALM_ARCH_DEG.items():
+        self.palm_arch_scale: float = float(spec.palm_arch_scale)  # x the arch angles (0: rigid palm)
+        for finger, (fl_deg, rot_deg) in A.PALM_ARCH_DEG.items() if self.palm_arch_scale > 0 else ():
             mcp = np.asarray(base[finger], dtype=float)
             cmc = mcp * (A.FINGER_CMC_DISTAL_HL * hl / mcp[2]) if mcp[2] > 0 else np.zeros(3)
             axis = mcp - cmc
@@ -392,7 +392,8 @@ class Hand:
             unit = axis / n
             for v in (cmc, unit):
                 v.setflags(write=False)
-            arch[finger] = (cmc, math.radians(fl_deg), arch_sign * math.radians(rot_deg), unit)
+            fl, rot = (self.palm_arch_scale * math.radians(v) for v in (fl_deg, arch_sign * rot_deg))
+            arch[finger] = (cmc, fl, rot, unit)
         self.palm_arch: Mapping[str, tuple[np.ndarray, float, float, np.ndarray]] = MappingProxyType(arch)
         #: MCP flexion (radians) where the arch starts: the relaxed pose's, so a relaxed or
         #: extended ring / little finger keeps the flat palm
@@ -530,17 +531,18 @@ class Hand:
         return (Hand, (self.spec,))
 
     # --- kinematics -------------------------------------------------------------------------
-    def palm_arch_rotation(self, finger: str, flex0) -> tuple[np.ndarray, np.ndarray]:
+    def palm_arch_rotation(self, finger: str, flex0, scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
         """The palm arch of ``finger`` at MCP flexions ``flex0`` (N,) radians: its CMC point
         C (3,) and rotations Rc (N, 3, 3) (identity for the fingers without an arch); the
-        finger's chain is turned about C by Rc (docs/hand.md "Palm arch")."""
+        finger's chain is turned about C by Rc (docs/hand.md "Palm arch"). ``scale``
+        multiplies this hand's arch angles (the joint fit's free arch, grav_design.grasp.fit)."""
         f = np.atleast_1d(np.asarray(flex0, dtype=np.float64))
         if finger not in self.palm_arch:
             return np.zeros(3), np.broadcast_to(np.eye(3), (len(f), 3, 3)).copy()
         cmc, fl, rot, u = self.palm_arch[finger]
         f0 = self.palm_arch_start
         g = (np.clip(f, f0, 0.5 * math.pi) - f0) / (0.5 * math.pi - f0)
-        al, be = g * fl, g * rot
+        al, be = g * (scale * fl), g * (scale * rot)
         cb, sb, t = np.cos(be), np.sin(be), 1.0 - np.cos(be)
         ux, uy, uz = u
         A_ = np.empty((len(f), 3, 3))

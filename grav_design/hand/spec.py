@@ -48,6 +48,9 @@ DEFAULT_DIP_PIP_TOLERANCE_DEG = 20.0
 
 #: The RoM percentile of a hand spec without ``rom_percentile`` (the published means).
 DEFAULT_ROM_PERCENTILE = 50.0
+#: The palm arch of a hand spec without ``palm_arch_scale``: the full arch of docs/hand.md
+#: "Palm arch" (half of each CMC IV / V arc of El-Shennawy et al. 2001 [R46]).
+DEFAULT_PALM_ARCH_SCALE = 1.0
 
 #: Joints at which a finger may be amputated (the segments distal to it are removed).
 AMPUTATION_JOINTS: dict[str, tuple[str, ...]] = {f: FINGER_JOINTS[f][:3] for f in FINGERS}
@@ -116,6 +119,10 @@ class HandSpec(BaseModel):
         Which person's range of motion the default limits describe (default 50, the mean):
         every default limit moves outwards by z·SD (z the normal quantile of P/100), docs/hand.md
         "Range-of-motion percentile". ``rom_deg`` overrides are absolute and do not move.
+    palm_arch_scale : float in [0, 1]
+        Multiplies the palm arch's CMC IV / V flexion and rotation (default 1, the arch of
+        docs/hand.md "Palm arch"; 0: the rigid palm, as MANO's). Set by the joint fit with
+        ``fit_arch=True`` (grav_design.grasp.fit) when the tracked joints show less cupping.
     comovement : str or dict
         Finger co-movement (enslaving): ``"typical"`` (default), ``"free-hand"``, ``"none"`` or a
         ``{finger: {finger: fraction in [0, 1]}}`` table (see ``grav_design.hand.comovement``).
@@ -144,7 +151,16 @@ class HandSpec(BaseModel):
     dip_pip_tolerance_deg: float = DEFAULT_DIP_PIP_TOLERANCE_DEG
     comovement: str | dict[str, dict[str, float]] = "typical"
     rom_percentile: float = DEFAULT_ROM_PERCENTILE
+    palm_arch_scale: float = DEFAULT_PALM_ARCH_SCALE
     notes: str = ""
+
+    @field_validator("palm_arch_scale")
+    @classmethod
+    def _check_arch_scale(cls, v: float) -> float:
+        _finite(v, "the palm arch scale")
+        if not (0.0 <= v <= 1.0):
+            raise ValueError(f"the palm arch scale must be between 0 and 1 (got {v:g})")
+        return v
 
     @field_validator("rom_percentile")
     @classmethod
@@ -280,9 +296,12 @@ class HandSpec(BaseModel):
 
     # --- serialisation -------------------------------------------------------------------
     def _dump_exclude(self) -> set[str] | None:
-        # the default percentile is left out, so a default hand's JSON (and its content hash,
-        # which caches and batch jobs key on) stays what it was before the key existed
-        return {"rom_percentile"} if self.rom_percentile == DEFAULT_ROM_PERCENTILE else None
+        # the default percentile and arch scale are left out, so a default hand's JSON (and its
+        # content hash, which caches and batch jobs key on) stays what it was before the keys existed
+        out = {"rom_percentile"} if self.rom_percentile == DEFAULT_ROM_PERCENTILE else set()
+        if self.palm_arch_scale == DEFAULT_PALM_ARCH_SCALE:
+            out.add("palm_arch_scale")
+        return out or None
 
     def to_json(self) -> str:
         """JSON text (indented) of this spec."""
