@@ -282,3 +282,43 @@ def test_knife_hook_with_the_finger_freed_has_pinch_targets(finger):
         assert -OVERLAP_MM - 1e-3 <= gap <= GAP_MM + 1e-3
         assert overlap <= OVERLAP_MM + 1e-3
         assert facing <= FACING_DEG + 0.5
+
+
+def test_knife_medium_wrap_with_the_middle_released_has_pinch_targets():
+    """Thumb:middle on a knife grasp that frees the middle: the medium wrap the grasp search
+    finds (thumb free) with the middle released in place gives tens of targets (44 measured,
+    docs/hand.md "Pads"), each re-checked from its joints and the capsule radii."""
+    from grav_design import grasp_from_template
+    from grav_design.simulate import simulate
+
+    h = get_hand("adult-male-50")
+    g = grasp_from_template(h, "knife", "medium_wrap")
+    assert g.roles["thumb"] == "free" and g.roles["middle"] == "grasping"
+    g = g.with_roles({"middle": "free"})
+    gv = simulate(g, fingers=["thumb", "middle"], step_deg=5.0, elements=("pad",), opposition=["thumb:middle"])
+    ks = np.flatnonzero(gv.opposition_mask("thumb:middle"))
+    assert len(ks) >= 20
+    for k in ks[:: max(1, len(ks) // 8)]:
+        gap, overlap, facing = _pinch_check(h, gv.joint_angles[k].astype(float), "middle")
+        assert -OVERLAP_MM - 1e-3 <= gap <= GAP_MM + 1e-3
+        assert overlap <= OVERLAP_MM + 1e-3
+        assert facing <= FACING_DEG + 0.5
+
+
+def test_on_the_knife_hook_the_handle_not_the_hand_stops_thumb_middle():
+    """The hook's handle lies under the freed, straight middle finger and stops its MCP at
+    25-30 deg; the same start pose with the knife removed reaches many thumb:middle pinches
+    (docs/hand.md "Pads": 1 target with the knife, 256 without)."""
+    from grav_design.grasp.auto import grasp_from_template
+    from grav_design.grasp.core import Grasp
+    from grav_design.simulate import simulate
+
+    h = get_hand("adult-male-50")
+    g = grasp_from_template(h, "knife", "hook", roles={"middle": "free"})
+    kw = dict(fingers=["thumb", "middle"], step_deg=5.0, elements=("pad",), opposition=["thumb:middle"])
+    on = simulate(g, **kw)
+    mcp = on.joint_angles[on.finger_mask("middle"), DOFS.index("middle_MCP:flexion")]
+    assert math.degrees(float(mcp.max())) <= 30.0 + 1e-6
+    off = simulate(Grasp(h, None, np.eye(4), g.angles, {f: "free" for f in FINGERS}, template="hook"), **kw)
+    n_on, n_off = (int(v.opposition_mask("thumb:middle").sum()) for v in (on, off))
+    assert n_on < 10 and n_off >= 100, (n_on, n_off)
