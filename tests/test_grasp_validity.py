@@ -214,27 +214,19 @@ def _independent(g, touch_m=0.002, mass_g=None):
     sd = trimesh.proximity.signed_distance(mesh, s)
     slab = float(-sd.max())
     pen = max(pen, float(sd.max()))
-    # palm contacts: a grid on the palmar face within the touch distance, up to 4 spread out
-    face = p.vertices[:6]
-    c0 = face.mean(axis=0)
-    grid = np.vstack(
-        [c0 + (v - c0) * t for v in face for t in np.linspace(0, 1, 7)]
-        + [c0 + 0.5 * ((face[j] + face[(j + 1) % 6]) / 2 - c0) for j in range(6)]
-    )
-    gw = grid @ T[:3, :3].T + T[:3, 3]
-    cp, dist, _ = trimesh.proximity.closest_point(mesh, gw)
-    inside = trimesh.proximity.signed_distance(mesh, gw) > 0
-    dist = np.where(inside, -dist, dist)
-    near = np.flatnonzero(dist <= touch_m)
-    npalm = T[:3, :3] @ np.array([0.0, -1.0, 0.0])
+    # palm contacts: where those slab samples lie within the touch distance of the surface (either
+    # side), the object's inward face normal there, up to 4 spread out; only when the slab touches
+    near = np.flatnonzero(np.abs(sd) <= touch_m) if slab <= touch_m else np.zeros(0, int)
     if len(near):
-        keep = [int(near[np.argmin(dist[near])])]
+        cp, dist, tri = trimesh.proximity.closest_point(mesh, s[near])
+        inward = -mesh.face_normals[tri]
+        keep = [int(np.argmin(dist))]
         while len(keep) < min(4, len(near)):
-            dd = np.min(np.linalg.norm(cp[near][:, None] - cp[keep][None], axis=2), axis=1)
+            dd = np.min(np.linalg.norm(cp[:, None] - cp[keep][None], axis=2), axis=1)
             if dd.max() < 0.003:
                 break
-            keep.append(int(near[np.argmax(dd)]))
-        contacts += [(cp[k], npalm) for k in keep]
+            keep.append(int(np.argmax(dd)))
+        contacts += [(cp[k], inward[k]) for k in keep]
     mp = mass_properties(g.object, mass_g=mass_g)
     return {"penetration": max(pen, 0.0), "segments": seg, "slab": slab, "contacts": contacts, "mass": mp}
 
@@ -438,6 +430,37 @@ def test_hand_built_cases_against_the_independent_geometry_and_contacts(hand, sl
     g = grasp_from_template(hand, get_object(tmp_path / "bar.stl", units="mm"), "palmar_pinch", allow_invalid=True)
     row = _compare(g, mass_g=200)
     assert row["lf"] < 0.8 and row["lf_independent"] < 1.0  # the same verdict from independent contacts
+
+
+def test_palm_contacts_are_where_the_palm_check_finds_the_palm(hand, tmp_path):
+    """A 10 mm rod 1 mm under the ulnar palm, 17 mm distal of the wrist crease, between any of the
+    palmar face's corners, edge midpoints and their halfway points (each 10 mm or more from the
+    rod, 7 mm clear of it): the palm check measures 1 mm, and the hold check's palm contacts lie
+    on the rod's top line within the touch distance of the slab, pushing along the rod's normal
+    there; the independent implementation's dense slab samples find them too (issue 24, record 36)."""
+    rod = trimesh.creation.cylinder(radius=5, height=20, sections=128)
+    rod.apply_transform(trimesh.transformations.rotation_matrix(math.pi / 2, [0, 1, 0]))  # along x
+    rod.export(tmp_path / "rod.stl")
+    g = _palm_down(hand, get_object(tmp_path / "rod.stl", units="mm"), 0.001, top_m=0.005)
+    pose = np.array(g.wrist_pose)
+    pose[:2, 3] = [0.020, 0.017]  # the rod under hand x -30..-10 mm, z +17 mm
+    g = Grasp(hand, g.object, pose, g.angles, g.roles, g.template)
+    pose[2, 3] += 0.001 - check_grasp(g).checks["palm"].value / 1000.0  # the palm (not flat) 1 mm above it
+    g = Grasp(hand, g.object, pose, g.angles, g.roles, g.template)
+    v = check_grasp(g)
+    assert v.checks["palm"].value == pytest.approx(1.0, abs=0.05) and v.checks["penetration"].ok
+    palm = [c for c in v.contacts if c["part"] == "palm"]
+    assert len(palm) >= 2, v.contacts
+    face_z = 0.005 + 0.001  # the slab's palmar face above the rod, world z
+    for c in palm:
+        p, n = np.array(c["point_mm"]) / 1000.0, np.array(c["normal"])
+        assert math.hypot(p[1], p[2]) == pytest.approx(0.005, abs=2e-4)  # on the rod
+        assert 0.0 <= face_z - p[2] <= 0.002 and -0.0101 <= p[0] <= 0.0101  # within 2 mm, under the palm
+        assert np.dot(n, -np.array([0.0, p[1], p[2]]) / math.hypot(p[1], p[2])) > 0.99  # the rod's inward normal
+    spread = max(abs(a["point_mm"][0] - b["point_mm"][0]) for a in palm for b in palm)
+    assert spread > 10.0  # spread along the rod, not one point
+    ind = [c for c, _ in _independent(g)["contacts"] if abs(c[1]) < 0.003 and c[2] > 0.003]
+    assert len(ind) >= 2 and all(abs(math.hypot(c[1], c[2]) - 0.005) < 3e-4 for c in ind)
 
 
 # ------------------------------------------------------------------ the reviewed zeros (issue 24)

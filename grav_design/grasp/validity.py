@@ -89,8 +89,12 @@ LP_GENERATORS = 128
 #: Joint angles within this of a limit count as inside it, degrees (half the 0.1 degree the
 #: sentences print).
 JOINT_TOL_DEG = 0.05
-#: Most palm-slab contacts kept (spread over the touching part of its palmar face).
+#: Most palm-slab contacts kept (spread over the touching part of its surface).
 PALM_CONTACTS = 4
+#: Spacings of the palm-slab surface samples that find its contacts, coarse to fine, metres (the
+#: last finer than a contact patch).
+PALM_SAMPLE_LEVELS_M = (0.012, 0.006, 0.003)
+_SLAB_SAMPLES: dict[tuple[bytes, float], np.ndarray] = {}
 
 _BASE_JOINT = {
     "metacarpal": "CMC",
@@ -487,22 +491,62 @@ def into_joint_band(hand, q, iterations: int = 3) -> np.ndarray:
     return q
 
 
-def _palm_contacts(col, hand, pose, tol_m):
-    """Palm-slab contacts (points (k, 3), normals (k, 3)) within ``tol_m`` of the object."""
+def _slab_samples(palm, spacing_m: float) -> np.ndarray:
+    """(n, 3) points on the whole surface of the palm slab (hand frame; the geometry the ``palm``
+    check measures), neighbours at most ``spacing_m`` apart along each triangle edge of its hull
+    (a grid on every triangle). Remembered per slab and spacing."""
+    key = (np.ascontiguousarray(palm.vertices, dtype=np.float64).tobytes(), float(spacing_m))
+    pts = _SLAB_SAMPLES.get(key)
+    if pts is None:
+        out = []
+        for t in np.asarray(palm.mesh.triangles, dtype=float):
+            n1, n2 = (max(1, int(math.ceil(float(np.linalg.norm(t[k] - t[0])) / spacing_m))) for k in (1, 2))
+            i, j = np.meshgrid(np.arange(n1 + 1) / n1, np.arange(n2 + 1) / n2, indexing="ij")
+            keep = i + j <= 1.0 + 1e-9
+            out.append(t[0] + i[keep][:, None] * (t[1] - t[0]) + j[keep][:, None] * (t[2] - t[0]))
+        pts = np.unique(np.round(np.vstack(out), 9), axis=0)
+        pts.setflags(write=False)
+        _SLAB_SAMPLES[key] = pts
+    return pts
+
+
+def _nearest_on_object(col, pts):
+    """(closest points (n, 3), unsigned distances (n,), inward face normals (n, 3)) on the object."""
     import trimesh
 
-    palmar = np.asarray(hand.palm.vertices[:6], dtype=float)
-    c = palmar.mean(axis=0)
-    mids = 0.5 * (palmar + np.roll(palmar, -1, axis=0))
-    samples = np.vstack([palmar, mids, c[None], 0.5 * (palmar + c), 0.5 * (mids + c)])
-    world = transform_points(pose, samples)
     with MESH_QUERY_LOCK:  # the mesh's rtree is not safe to query from two threads
-        q, d, _ = trimesh.proximity.closest_point(col.mesh, world)
-    q, d = np.asarray(q), np.asarray(d)
-    inside = col.contains(world)
-    d = np.where(inside, -d, d)
+        q, d, tri = trimesh.proximity.closest_point(col.mesh, np.asarray(pts, dtype=float))
+    return np.asarray(q), np.asarray(d), -np.asarray(col.mesh.face_normals, dtype=float)[np.asarray(tri, dtype=int)]
+
+
+def _palm_contacts(col, hand, pose, tol_m):
+    """Palm-slab contacts (object points (k, 3), inward object normals (k, 3)): where the slab's
+    surface (:func:`_slab_samples`, plus the slab's point nearest the object) lies within
+    ``tol_m`` of the object's surface (either side), at most :data:`PALM_CONTACTS` spread out."""
+    import trimesh
+
+    # coarse to fine: the distance to the surface changes by at most the distance moved, so a
+    # finer sample farther than tol from the surface by that bound needs no exact query
+    q, d, nq, at = np.zeros((0, 3)), np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3))
+    for spacing in PALM_SAMPLE_LEVELS_M:
+        world = transform_points(pose, _slab_samples(hand.palm, spacing))
+        if len(at):
+            bound = np.max(d[None] - np.linalg.norm(world[:, None] - at[None], axis=2), axis=1)
+            world = world[bound <= tol_m]
+        if len(world):
+            qw, dw, nw = _nearest_on_object(col, world)
+            q, d, nq, at = np.vstack([q, qw]), np.r_[d, dw], np.vstack([nq, nw]), np.vstack([at, world])
+    # the slab's nearest point: alternate projections from the nearest sample (slab <-> object)
+    inv = np.linalg.inv(pose)
+    p = at[int(np.argmin(d))]
+    for _ in range(2):
+        qs, ds, ns = _nearest_on_object(col, p[None])
+        with MESH_QUERY_LOCK:
+            pl, _, _ = trimesh.proximity.closest_point(hand.palm.mesh, transform_points(inv, qs))
+        p = transform_points(pose, np.asarray(pl))[0]
+    qs, ds, ns = _nearest_on_object(col, p[None])
+    q, d, nq = np.vstack([qs, q]), np.r_[ds, d], np.vstack([ns, nq])
     cand = np.flatnonzero(d <= tol_m)
-    n_palm = pose[:3, :3] @ np.array([0.0, -1.0, 0.0])
     if not len(cand):
         return np.zeros((0, 3)), np.zeros((0, 3))
     order = [int(cand[np.argmin(d[cand])])]
@@ -511,7 +555,7 @@ def _palm_contacts(col, hand, pose, tol_m):
         if dist.max() < 0.003:
             break
         order.append(int(cand[np.argmax(dist)]))
-    return q[order], np.repeat(n_palm[None], len(order), axis=0)
+    return q[order], nq[order]
 
 
 # ---------------------------------------------------------------------------- the check
