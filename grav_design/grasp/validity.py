@@ -521,7 +521,7 @@ def _nearest_on_object(col, pts):
 
 def _palm_contacts(col, hand, pose, tol_m):
     """Palm-slab contacts (object points (k, 3), inward object normals (k, 3)): where the slab's
-    surface (:func:`_slab_samples`, plus the slab's point nearest the object) lies within
+    surface (:func:`_slab_samples`, or when they all miss, the slab's point nearest the object) lies within
     ``tol_m`` of the object's surface (either side), at most :data:`PALM_CONTACTS` spread out."""
     import trimesh
 
@@ -536,16 +536,16 @@ def _palm_contacts(col, hand, pose, tol_m):
         if len(world):
             qw, dw, nw = _nearest_on_object(col, world)
             q, d, nq, at = np.vstack([q, qw]), np.r_[d, dw], np.vstack([nq, nw]), np.vstack([at, world])
-    # the slab's nearest point: alternate projections from the nearest sample (slab <-> object)
-    inv = np.linalg.inv(pose)
-    p = at[int(np.argmin(d))]
-    for _ in range(2):
+    if d.min() > tol_m:  # the samples miss it (an edge of the object): the slab's nearest point,
+        inv = np.linalg.inv(pose)  # by alternate projections from the nearest sample
+        p = at[int(np.argmin(d))]
+        for _ in range(2):
+            qs, ds, ns = _nearest_on_object(col, p[None])
+            with MESH_QUERY_LOCK:
+                pl, _, _ = trimesh.proximity.closest_point(hand.palm.mesh, transform_points(inv, qs))
+            p = transform_points(pose, np.asarray(pl))[0]
         qs, ds, ns = _nearest_on_object(col, p[None])
-        with MESH_QUERY_LOCK:
-            pl, _, _ = trimesh.proximity.closest_point(hand.palm.mesh, transform_points(inv, qs))
-        p = transform_points(pose, np.asarray(pl))[0]
-    qs, ds, ns = _nearest_on_object(col, p[None])
-    q, d, nq = np.vstack([qs, q]), np.r_[ds, d], np.vstack([ns, nq])
+        q, d, nq = np.vstack([qs, q]), np.r_[ds, d], np.vstack([ns, nq])
     cand = np.flatnonzero(d <= tol_m)
     if not len(cand):
         return np.zeros((0, 3)), np.zeros((0, 3))
