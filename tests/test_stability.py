@@ -389,3 +389,29 @@ def test_real_ycb_affordance_grasps_agree_with_the_lp(shared_data_dir):
             continue
         n += 1
     assert n >= 2
+
+
+def test_stability_and_the_validity_check_hold_a_grasp_with_the_same_contacts(knife_grasp):
+    """One contact implementation (issue 24): on the knife's power grip (palm on the handle) the
+    stability command's contacts are the validity check's ``holds`` contacts, palm ones included
+    (same points, normals, parts), and with gravity along each of the check's six directions, no
+    tilt and the exact cones, stability's load factor is the check's for that direction."""
+    from grav_design.grasp.validity import DIRECTIONS, check_grasp
+    from grav_design.stability import grasp_contacts, stability
+
+    v = check_grasp(knife_grasp, method="socp")
+    cs = grasp_contacts(knife_grasp)
+    assert sum(c.finger == "palm" and c.part == "palm" for c in cs) >= 2  # the palm holds it too
+    assert len(cs) == len(v.contacts)
+    for c in cs:  # each stability contact is one of the check's (the JSON rounds to 0.1 um)
+        part = c.part if c.finger == "palm" else f"{c.finger} {c.part}"
+        same = [
+            x
+            for x in v.contacts
+            if x["part"] == part and np.allclose(np.array(x["point_mm"]) / 1000.0, c.point, atol=1e-7)
+        ]
+        assert len(same) == 1 and np.allclose(same[0]["normal"], c.normal, atol=1e-6), (part, c.point)
+    for name, d in DIRECTIONS.items():
+        s = stability(knife_grasp, gravity=d, tilt_deg=0, contacts=cs)
+        assert s.load_factor == pytest.approx(v.per_direction[name], rel=1e-4, abs=1e-6), name
+    assert v.per_direction["-z"] > 1.0  # a grip that holds, not two zeros

@@ -55,13 +55,13 @@ from typing import Any
 import numpy as np
 
 from grav_design.errors import GravError
-from grav_design.grasp.contact import _seg_seg, collider_for, transform_points
+from grav_design.grasp.contact import _seg_seg, collider_for
 from grav_design.grasp.templates import TEMPLATES, get_template
+from grav_design.grasp.validity_contacts import PALM_CONTACTS, hand_geometry, hold_contacts
 from grav_design.hand import anthropometry as A
 from grav_design.hand.names import DOFS, FINGER_DOFS, FINGERS, JOINTS
 from grav_design.io.userfile import number_field, typed_field
 from grav_design.objects.mass import DEFAULT_DENSITY_G_CM3, MassProperties, mass_properties
-from grav_design.objects.meshlock import MESH_QUERY_LOCK
 from solvers import grasp_wrench as gw
 
 #: Friction coefficient of the check: skin on common materials (docs/grasps.md "Validity").
@@ -90,12 +90,6 @@ LP_GENERATORS = 128
 #: Joint angles within this of a limit count as inside it, degrees (half the 0.1 degree the
 #: sentences print).
 JOINT_TOL_DEG = 0.05
-#: Most palm-slab contacts kept (spread over the touching part of its surface).
-PALM_CONTACTS = 4
-#: Spacings of the palm-slab surface samples that find its contacts, coarse to fine, metres (the
-#: last finer than a contact patch).
-PALM_SAMPLE_LEVELS_M = (0.012, 0.006, 0.003)
-_SLAB_SAMPLES: dict[tuple[bytes, float], np.ndarray] = {}
 
 _BASE_JOINT = {
     "metacarpal": "CMC",
@@ -308,9 +302,9 @@ def _segment_rotations(hand, angles, caps, pose) -> np.ndarray:
     return out
 
 
-def _polytope(hand):
+def _polytope(palm):
     """(planes (k, 4) as n.x <= d, hull triangles (m, 3, 3)) of the palm slab, hand frame."""
-    hull = hand.palm.mesh
+    hull = palm.mesh
     n = np.asarray(hull.face_normals, dtype=float)
     d = np.einsum("ij,ij->i", n, np.asarray(hull.triangles_center, dtype=float))
     return np.c_[n, d], np.asarray(hull.triangles, dtype=float)
@@ -367,8 +361,9 @@ def digit_pair_gaps(hand, Q, knuckle_m: float = ValidityLimits.knuckle_mm / 1000
     return dist.reshape(n, p) - (r[ii] + r[jj])[None], np.stack([ii, jj], axis=1)
 
 
-def _self_overlap(hand, caps, limits) -> tuple[float, str]:
-    """Deepest overlap (m, >= 0) between different digits or a digit and the palm, with a label."""
+def _self_overlap(palm, caps, limits) -> tuple[float, str]:
+    """Deepest overlap (m, >= 0) between different digits or a digit and the palm (``palm``: the
+    slab at the pose, arched), with a label."""
     a, b, r = caps.a[0], caps.b[0], np.asarray(caps.radius, dtype=float)
     fingers, segs = caps.finger, caps.segment
     base = np.array(
@@ -389,8 +384,7 @@ def _self_overlap(hand, caps, limits) -> tuple[float, str]:
             worst, label = float(-d[k]), f"the {fingers[ii[k]]} and the {fingers[jj[k]]}"
     # digits against the palm slab and the thenar (not the segments attached to the palm)
     attached = caps.attached_to_palm if caps.attached_to_palm is not None else base
-    planes, tris = _polytope(hand)
-    palm = hand.palm
+    planes, tris = _polytope(palm)
     for i in np.flatnonzero(~np.asarray(attached, dtype=bool)):
         length = float(np.linalg.norm(b[i] - a[i]))
         n = max(2, int(math.ceil(length / 0.001)) + 1)
@@ -499,73 +493,6 @@ def into_joint_band(hand, q, iterations: int = 3) -> np.ndarray:
     return q
 
 
-def _slab_samples(palm, spacing_m: float) -> np.ndarray:
-    """(n, 3) points on the whole surface of the palm slab (hand frame; the geometry the ``palm``
-    check measures), neighbours at most ``spacing_m`` apart along each triangle edge of its hull
-    (a grid on every triangle). Remembered per slab and spacing."""
-    key = (np.ascontiguousarray(palm.vertices, dtype=np.float64).tobytes(), float(spacing_m))
-    pts = _SLAB_SAMPLES.get(key)
-    if pts is None:
-        out = []
-        for t in np.asarray(palm.mesh.triangles, dtype=float):
-            n1, n2 = (max(1, int(math.ceil(float(np.linalg.norm(t[k] - t[0])) / spacing_m))) for k in (1, 2))
-            i, j = np.meshgrid(np.arange(n1 + 1) / n1, np.arange(n2 + 1) / n2, indexing="ij")
-            keep = i + j <= 1.0 + 1e-9
-            out.append(t[0] + i[keep][:, None] * (t[1] - t[0]) + j[keep][:, None] * (t[2] - t[0]))
-        pts = np.unique(np.round(np.vstack(out), 9), axis=0)
-        pts.setflags(write=False)
-        _SLAB_SAMPLES[key] = pts
-    return pts
-
-
-def _nearest_on_object(col, pts):
-    """(closest points (n, 3), unsigned distances (n,), inward face normals (n, 3)) on the object."""
-    import trimesh
-
-    with MESH_QUERY_LOCK:  # the mesh's rtree is not safe to query from two threads
-        q, d, tri = trimesh.proximity.closest_point(col.mesh, np.asarray(pts, dtype=float))
-    return np.asarray(q), np.asarray(d), -np.asarray(col.mesh.face_normals, dtype=float)[np.asarray(tri, dtype=int)]
-
-
-def _palm_contacts(col, hand, pose, tol_m):
-    """Palm-slab contacts (object points (k, 3), inward object normals (k, 3)): where the slab's
-    surface (:func:`_slab_samples`, or when they all miss, the slab's point nearest the object) lies within
-    ``tol_m`` of the object's surface (either side), at most :data:`PALM_CONTACTS` spread out."""
-    import trimesh
-
-    # coarse to fine: the distance to the surface changes by at most the distance moved, so a
-    # finer sample farther than tol from the surface by that bound needs no exact query
-    q, d, nq, at = np.zeros((0, 3)), np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3))
-    for spacing in PALM_SAMPLE_LEVELS_M:
-        world = transform_points(pose, _slab_samples(hand.palm, spacing))
-        if len(at):
-            bound = np.max(d[None] - np.linalg.norm(world[:, None] - at[None], axis=2), axis=1)
-            world = world[bound <= tol_m]
-        if len(world):
-            qw, dw, nw = _nearest_on_object(col, world)
-            q, d, nq, at = np.vstack([q, qw]), np.r_[d, dw], np.vstack([nq, nw]), np.vstack([at, world])
-    if d.min() > tol_m:  # the samples miss it (an edge of the object): the slab's nearest point,
-        inv = np.linalg.inv(pose)  # by alternate projections from the nearest sample
-        p = at[int(np.argmin(d))]
-        for _ in range(2):
-            qs, ds, ns = _nearest_on_object(col, p[None])
-            with MESH_QUERY_LOCK:
-                pl, _, _ = trimesh.proximity.closest_point(hand.palm.mesh, transform_points(inv, qs))
-            p = transform_points(pose, np.asarray(pl))[0]
-        qs, ds, ns = _nearest_on_object(col, p[None])
-        q, d, nq = np.vstack([qs, q]), np.r_[ds, d], np.vstack([ns, nq])
-    cand = np.flatnonzero(d <= tol_m)
-    if not len(cand):
-        return np.zeros((0, 3)), np.zeros((0, 3))
-    order = [int(cand[np.argmin(d[cand])])]
-    while len(order) < min(PALM_CONTACTS, len(cand)):
-        dist = np.min(np.linalg.norm(q[cand][:, None] - q[order][None], axis=2), axis=1)
-        if dist.max() < 0.003:
-            break
-        order.append(int(cand[np.argmax(dist)]))
-    return q[order], nq[order]
-
-
 # ---------------------------------------------------------------------------- the check
 def _touch_checks(grasp, hand, q, caps, pose, tpl, surf, axis, sd, r, lim) -> dict[str, Check]:
     """``touch_<digit>`` of every grasping digit: its named part's distance (a back one radius farther)."""
@@ -597,29 +524,6 @@ def _touch_checks(grasp, hand, q, caps, pose, tpl, surf, axis, sd, r, lim) -> di
         detail = f"the {f}'s {word}" + (f" ({where} segment)" if part != "pad" and where else "")
         checks[f"touch_{f}"] = Check(f"touch_{f}", v, lim.touch_mm, v <= lim.touch_mm, "mm", detail)
     return checks
-
-
-def _hold_contacts(col, hand, pose, caps, a, b, sd, surf, axis, inside_mid, slab, tol):
-    """The contacts of the equilibrium (points, inward normals, part names; object frame): one per
-    capsule within ``tol`` (or penetrating), up to :data:`PALM_CONTACTS` on the palm slab."""
-    S = len(caps.finger)
-    touching = np.flatnonzero(sd <= tol)
-    pts, nrm, parts = [], [], []
-    for i in touching:
-        n = surf[i] - axis[i]
-        ln = float(np.linalg.norm(n))
-        if ln < 1e-9 or inside_mid[i]:
-            n = _surface_inward(col, 0.5 * (a[i] + b[i]))
-            ln = 1.0
-        pts.append(surf[i])
-        nrm.append(n / ln)
-        parts.append("thenar" if i >= S else f"{caps.finger[i]} {caps.segment[i]}")
-    if slab <= tol:
-        pp, pn = _palm_contacts(col, hand, pose, tol)
-        pts += list(pp)
-        nrm += list(pn)
-        parts += ["palm"] * len(pp)
-    return pts, nrm, parts
 
 
 def _gravity_directions(tpl, pose, gravity):
@@ -710,25 +614,9 @@ def check_grasp(
     tpl = _template_of(grasp)
     checks: dict[str, Check] = {}
 
-    caps = hand.capsules(q)
-    a = transform_points(pose, caps.a[0])
-    b = transform_points(pose, caps.b[0])
-    r = np.asarray(caps.radius, dtype=float)
-    names = [f"the {f} {s} segment" for f, s in zip(caps.finger, caps.segment)]
-    palm = hand.palm
-    if palm.thenar_a is not None and palm.thenar_radius_m > 0:
-        a = np.vstack([a, transform_points(pose, np.asarray(palm.thenar_a)[None])])
-        b = np.vstack([b, transform_points(pose, np.asarray(palm.thenar_b)[None])])
-        r = np.append(r, palm.thenar_radius_m)
-        names.append("the thenar eminence")
-    S = len(caps.finger)
-    axis, surf, dist = col.segment_nearest(a, b)
-    sd = dist - r
-    inside_mid = col.contains(0.5 * (a + b)) if len(a) else np.zeros(0, bool)
-    pen = (dist <= 1e-7) | (sd <= 0) | inside_mid
-    for i in np.flatnonzero(pen):
-        sd[i] = -max(col.capsule_depth(a[i], b[i], float(r[i])), 1e-9)
-    slab = col.palm_distance(palm.vertices, pose, check_inside=True, depth=True)
+    geom = hand_geometry(grasp, col)
+    caps, r, names, sd, surf, axis, slab = geom.caps, geom.r, geom.names, geom.sd, geom.surf, geom.axis, geom.slab
+    S = geom.n_caps
 
     # penetration
     depths = np.r_[-sd, -slab]
@@ -738,7 +626,7 @@ def check_grasp(
     checks["penetration"] = Check("penetration", worst, lim.penetration_mm, worst <= lim.penetration_mm, "mm", what)
 
     # overlap between digits, digits and palm
-    ov, label = _self_overlap(hand, caps, lim)
+    ov, label = _self_overlap(geom.palm, caps, lim)
     checks["overlap"] = Check("overlap", ov * 1000.0, lim.overlap_mm, ov * 1000.0 <= lim.overlap_mm, "mm", label)
 
     # the digits the type opposes, with the part it names
@@ -766,7 +654,8 @@ def check_grasp(
     # does it hold?
     mp = mass if mass is not None else _mass_of(obj, density_g_cm3, mass_g)
     tol = lim.touch_mm / 1000.0
-    pts, nrm, parts = _hold_contacts(col, hand, pose, caps, a, b, sd, surf, axis, inside_mid, slab, tol)
+    held = hold_contacts(col, geom, tol)
+    pts, nrm, parts = list(held.points), list(held.normals), held.parts
     dirs, hang = _gravity_directions(tpl, pose, gravity)
     per, used = _load_factors(pts, nrm, mp, dirs, mu, max_force_n, lim, method)
     wk = min(per, key=lambda k: per[k])
@@ -860,15 +749,6 @@ def _mass_of(obj, density_g_cm3, mass_g) -> MassProperties:
     return per[key]
 
 
-def _surface_inward(col, p) -> np.ndarray:
-    """The inward surface normal of the object at the surface point nearest ``p``."""
-    import trimesh
-
-    with MESH_QUERY_LOCK:
-        _, _, tri = trimesh.proximity.closest_point(col.mesh, np.asarray(p, float)[None])
-    return -np.asarray(col.mesh.face_normals[int(tri[0])], dtype=float)
-
-
 __all__ = [
     "Check",
     "DEFAULT_MAX_FORCE_N",
@@ -878,6 +758,7 @@ __all__ = [
     "Validity",
     "ValidityLimits",
     "INVALID_NOTE",
+    "PALM_CONTACTS",
     "check_grasp",
     "digit_pair_gaps",
     "into_joint_band",
