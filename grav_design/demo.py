@@ -12,7 +12,8 @@ scenario           hand, object, grasp
                    on the knife's ``handle`` frame
 ``knife-injured``  the same hand with the index amputated at the PIP: half of the finger
                    removed (the paper's "injured finger" model), in the same wrist pose and joint angles
-``fork``           default hand, built-in fork, the fork's ``handle`` frame (tripod)
+``fork``           default hand, built-in fork, the fork's ``handle`` frame, the ring grip
+                   (Feix 31: thumb and index round the handle; middle, ring, little free)
 ``pitcher``        default hand, built-in pitcher, the pitcher's ``handle`` frame (wrap)
 =================  ===================================================================
 
@@ -79,8 +80,12 @@ DEMO_WIDGETS: dict[str, Any] = {
     "order": [{"before": "back", "after": "next", "axis": [1, 0, 0], "gap_mm": 0}],
 }
 
-#: name -> (object, grasp template, grasp frame, title). ``None`` as the template: the first of
-#: the frame's suggested templates that grips (the fork: writing tripod; the pitcher: medium wrap).
+#: name -> (object, grasp template, grasp frame, title). ``None`` as the template: the grasp
+#: search's best valid type (the pitcher). The fork's is named: the ring grip (Feix 31) frees the
+#: ring and the little, which move together, so the co-movement layout (step 7b) has something to
+#: change; the search's best type moves with small changes of the check (tripod variation and
+#: lateral tripod score within 0.4 % of the ring grip, and the tripod variation frees the index
+#: and the little, which do not co-move).
 SCENARIOS: dict[str, tuple[str, str | None, str, str]] = {
     "knife": (
         "knife",
@@ -94,7 +99,7 @@ SCENARIOS: dict[str, tuple[str, str | None, str, str]] = {
         "handle",
         "Knife, the same grip, index amputated at the PIP (half of the finger removed)",
     ),
-    "fork": ("fork", None, "handle", "Fork, the eating grip on its handle"),
+    "fork": ("fork", "ring", "handle", "Fork, the ring grip on its handle (Feix 31)"),
     "pitcher": ("pitcher", None, "handle", "Pitcher, grip on its handle"),
 }
 
@@ -962,7 +967,7 @@ def run_demo(
     demo.scenario("fork", lambda: demo.template_grasp("fork"))
     demo.scenario("pitcher", lambda: demo.template_grasp("pitcher"))
 
-    # 7b: co-movement (issue 17): the workshop widgets on the fork's writing tripod, where the
+    # 7b: co-movement (issue 17): the workshop widgets on the fork's ring grip, where the
     # ring and the little are free and move together (the paper's P3), without and with the
     # co-movement constraint
     run.step("co-movement")
