@@ -175,3 +175,108 @@ def test_info_fast_path_errors_are_one_sentence_exit_2(tmp_path):
         ["info", "a", "--json", "--json"],
     ):
         assert fast_main(argv) is None, argv
+
+
+_HELP_CODE = """
+import sys
+from grav_design.cli import main
+from grav_design.cli._common import run_app
+if sys.argv[1] == "lazy":
+    rc = main(sys.argv[2:])
+else:
+    from grav_design.cli import app
+    rc = run_app(app, sys.argv[2:])
+mods = sorted(m for m in sys.modules if m.startswith("grav_design.cli.") and m.endswith(("_cmds", "_cmd")))
+heavy = [m for m in ("rich.markdown", "rich.traceback", "pygments", "markdown_it") if m in sys.modules]
+sys.stderr.write("MODULES " + ",".join(mods) + " HEAVY " + ",".join(heavy))
+sys.exit(rc)
+"""
+
+
+def _help(how, argv, env, code=0):
+    import os
+
+    r = subprocess.run(
+        [sys.executable, "-c", _HELP_CODE, how, *argv],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env={**os.environ, **env},
+    )
+    assert r.returncode == code, r.stderr
+    assert r.stderr.startswith("MODULES "), r.stderr  # nothing else on stderr
+    mods, heavy = r.stderr.rsplit("MODULES ", 1)[1].split(" HEAVY ")
+    return r.stdout, [m.rsplit(".", 1)[1] for m in mods.split(",") if m], [h for h in heavy.split(",") if h]
+
+
+def test_command_table_is_the_whole_apps_commands_in_order():
+    import inspect
+
+    import typer
+
+    from grav_design.cli import app
+    from grav_design.cli._app import COMMANDS
+
+    root = typer.main.get_command(app)
+    names = root.list_commands(None)
+    assert [name for name, _, _ in COMMANDS] == names
+    for name, module, help_text in COMMANDS:
+        cmd = root.commands[name]
+        assert inspect.cleandoc(cmd.help or "").split("\n\n")[0] == help_text, name
+        assert not cmd.hidden and not cmd.deprecated and cmd.short_help is None
+        where = cmd.callback.__module__ if cmd.callback is not None else None
+        assert where in (None, f"grav_design.cli.{module}"), (name, where)
+    # the groups: their sub-commands come from the module named
+    from grav_design.cli import grasp_cmds, hand_cmds
+
+    module_of = {n: m for n, m, _ in COMMANDS}
+    assert module_of["templates"] == "grasp_cmds" and grasp_cmds.templates_app
+    assert module_of["hand"] == "hand_cmds" and hand_cmds.hand_app
+
+
+@pytest.mark.parametrize(
+    "env",
+    [{"COLUMNS": "100"}, {"COLUMNS": "57"}, {"COLUMNS": "200", "FORCE_COLOR": "1"}, {"TYPER_USE_RICH": "0"}],
+    ids=["100", "57", "colour", "plain"],
+)
+def test_lazy_root_prints_the_whole_apps_help_importing_only_what_it_runs(env):
+    lazy, mods, heavy = _help("lazy", ["--help"], env)
+    whole, all_mods, _ = _help("whole", ["--help"], env)
+    assert lazy == whole and "simulate" in lazy and "dataset" in lazy
+    assert mods == [] and heavy == [] and len(all_mods) == 13
+    assert _help("lazy", [], env, code=2)[0] == whole  # no command: the same help, a usage error's exit code
+    assert _help("lazy", ["hand"], env, code=2)[0] == _help("whole", ["hand", "--help"], env)[0]
+    for argv, module in ((["simulate", "--help"], "simulate_cmds"), (["templates", "list", "--help"], "grasp_cmds")):
+        lazy, mods, heavy = _help("lazy", argv, env)
+        assert lazy == _help("whole", argv, env)[0] and "Usage" in lazy and argv[0] in lazy
+        assert mods == [module] and heavy == []
+
+
+def test_typer_rich_utils_without_markdown_still_renders_markdown_and_tracebacks():
+    code = (
+        "import io, sys\n"
+        "import typer\n"
+        "if sys.argv[1] == 'light':\n"
+        "    from grav_design.cli._app import lazy_app\n"
+        "    lazy_app()\n"
+        "from typer import rich_utils\n"
+        "light = 'rich.markdown' not in sys.modules and 'rich.traceback' not in sys.modules\n"
+        "assert light == (sys.argv[1] == 'light')\n"
+        "app = typer.Typer(rich_markup_mode='markdown', add_completion=False)\n"
+        "@app.command()\n"
+        "def hi(x: int = typer.Option(1, help='**bold** and `code`')):\n"
+        "    '''Say *hi*.\n\n    - one\n    - two\n    '''\n"
+        "from typer.testing import CliRunner\n"
+        "out = CliRunner().invoke(app, ['--help'], env={'COLUMNS': '80'}).output\n"
+        "import rich.markdown, rich.traceback\n"
+        "assert type(rich_utils.Markdown('x')) is rich.markdown.Markdown\n"
+        "try:\n    1 / 0\nexcept ZeroDivisionError as e:\n"
+        "    tb = rich_utils.Traceback.from_exception(type(e), e, e.__traceback__)\n"
+        "assert type(tb) is rich.traceback.Traceback\n"
+        "print(out)\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code, "light"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    plain = subprocess.run([sys.executable, "-c", code, "typer"], capture_output=True, text=True, timeout=120)
+    assert plain.returncode == 0, plain.stderr
+    assert r.stdout == plain.stdout and "• one" in r.stdout and "bold" in r.stdout and "**" not in r.stdout

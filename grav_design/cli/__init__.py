@@ -2,8 +2,10 @@
 
 Each command family lives in its own module (``hand_cmds``, ``grasp_cmds``, ...), which
 exposes ``register(app)``. Heavy imports happen inside the command functions so that
-``grav-design --help`` stays fast; the app itself is built on first use (``grav_design.cli.app``),
-and ``grav-design info FILE`` is answered without it (:mod:`grav_design.cli.info_fast`).
+``grav-design --help`` stays fast; the whole app is built on first use (``grav_design.cli.app``).
+The console script runs a root that imports only the invoked command's module
+(:func:`grav_design.cli._app.lazy_app`), and ``grav-design info FILE`` is answered without
+Typer (:mod:`grav_design.cli.info_fast`).
 """
 
 from __future__ import annotations
@@ -14,74 +16,14 @@ from typing import Any
 _APP = None
 
 
-def _build_app():
-    """The Typer app with every command family registered (built on first use)."""
-    import typer
-
-    from grav_design.cli import (
-        analysis_cmds,
-        batch_cmds,
-        dataset_cmds,
-        demo_cmd,
-        grasp_cmds,
-        grav_cmds,
-        hand_cmds,
-        layout_cmds,
-        objects_cmds,
-        serve_cmds,
-        simulate_cmds,
-        stability_cmds,
-        viz_cmds,
-    )
-
-    app = typer.Typer(
-        name="grav-design",
-        help="Grasp Interaction Volumes: what a hand holding a tool can still reach, and where to put the buttons.",
-        no_args_is_help=True,
-        add_completion=False,
-        pretty_exceptions_enable=False,
-    )
-
-    @app.callback()
-    def _root(
-        no_cache: bool = typer.Option(
-            False,
-            "--no-cache",
-            help="Do not read or write the on-disk cache (object distance grids, built-in objects, "
-            "template grasps; also GRAV_DESIGN_CACHE=off; GRAV_DESIGN_CACHE=FOLDER moves it).",
-        ),
-    ) -> None:
-        """Grasp Interaction Volumes: what a hand holding a tool can still reach, and where to put the buttons."""
-        if no_cache:
-            from grav_design.cache import disable  # lazy: numpy; keeps grav-design --help fast
-
-            disable()
-
-    for module in (
-        demo_cmd,
-        hand_cmds,
-        objects_cmds,
-        grasp_cmds,
-        simulate_cmds,
-        stability_cmds,
-        grav_cmds,
-        analysis_cmds,
-        layout_cmds,
-        viz_cmds,
-        batch_cmds,
-        dataset_cmds,
-        serve_cmds,
-    ):
-        module.register(app)
-    return app
-
-
 def __getattr__(name: str) -> Any:
     """``grav_design.cli.app``: the Typer app, built on first access (PEP 562)."""
     global _APP
     if name == "app":
         if _APP is None:
-            _APP = _build_app()
+            from grav_design.cli._app import build_app  # lazy: typer and every command module
+
+            _APP = build_app()
         return _APP
     raise AttributeError(f"module 'grav_design.cli' has no attribute '{name}'")
 
@@ -98,6 +40,6 @@ def main(argv: list[str] | None = None) -> int:
     rc = fast_main(args)
     if rc is not None:
         return rc
-    from grav_design.cli._common import run_app
+    from grav_design.cli._app import run  # lazy: typer; then only the invoked command's module
 
-    return run_app(__getattr__("app"), args)
+    return run(args)

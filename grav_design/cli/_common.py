@@ -118,6 +118,9 @@ def run_app(app: typer.Typer, argv: list[str]) -> int:
         typer.echo("aborted.", err=True)
         return 130
     except ClickException as exc:  # usage errors: unknown command/option, bad option value
+        if type(exc).__name__ == "NoArgsIsHelpError":  # a group without its command: the help, as --help prints it
+            typer.echo(exc.format_message())  # the plain help (TYPER_USE_RICH=0); empty when rich printed it
+            return EXIT_BAD_INPUT
         # one sentence, like every other bad input (click's own would print usage lines too)
         msg = " ".join(exc.format_message().split()).rstrip(".")
         ctx = getattr(exc, "ctx", None)
