@@ -1,13 +1,21 @@
-"""Start-up and end-to-end times of the command line (issue 18 items 2 and the end-to-end target).
+"""Start-up and end-to-end times of the command line (issue 18 item 2, issue 29 item 4).
 
     python bench/bench_startup.py [--repeat 5]
 
-Runs, as fresh processes in a temporary folder, ``grav-design --help``, ``grav-design info FILE``
-and ``grav-design simulate`` of the knife index-finger-extension grasp (thumb and index free,
-5 deg, ``--fingers index,thumb``, the command of docs/analysis.md). The simulate command runs once
-untimed first, so that the timed runs are "the second run of the same command" (warm disk cache
-of the object's distance grid, numba's compiled kernels and the OS file cache). ``info`` reads
-the file that run wrote.
+Runs, as fresh processes in a temporary folder, ``grav-design --help``, ``grav-design info FILE``,
+the README's quick-start ``grav-design simulate --object knife --grasp grasp.json --step 5``
+(the ``small_diameter`` template grasp, made untimed first) and ``grav-design simulate`` of the
+knife index-finger-extension grasp (thumb and index free, 5 deg, ``--fingers index,thumb``, the
+command of docs/analysis.md). Each simulate command runs once untimed first, so that the timed
+runs are "the second run of the same command" (warm disk cache of the object's distance grid,
+the compiled kernels and the OS file cache). ``info`` reads the file that run wrote.
+
+Bytecode: every command is timed twice, as the environment is and with a bytecode cache
+(``PYTHONPYCACHEPREFIX`` in the temporary folder, filled by the untimed runs). They differ where
+the machine sets ``PYTHONDONTWRITEBYTECODE`` and the installed packages have no ``.pyc`` files
+(uv installs none; pip does): then every process compiles each module it imports from source,
+about a third of a warm simulate's CPU. A user's install has the bytecode (pip writes it, the
+repository's scripts let Python write it on first import).
 
 Per command: wall seconds (best and median of ``--repeat``) and CPU seconds (user + system of the
 child, from ``getrusage(RUSAGE_CHILDREN)``, median). The machine is shared, so wall time depends
@@ -15,7 +23,8 @@ on the load (printed); CPU time is the compute figure. The last table splits one
 process into its stages (CPU seconds, measured inside one fresh process) and names the heavy
 libraries that process imported (trimesh and its dependencies are not imported on a warm cache).
 
-Targets: ``--help`` and ``info`` <= 0.5 s; the simulate command <= 1.5 s end to end on a warm cache.
+Targets: ``--help`` <= 0.3 s (issue 29; 0.5 s in issue 18), ``info`` <= 0.5 s; the quick-start
+simulate <= 0.5 s end to end on a warm cache on a quiet machine (issue 29), the two-finger one <= 1.5 s.
 """
 
 from __future__ import annotations
@@ -37,6 +46,7 @@ EXE = (
     if _SCRIPT.is_file()
     else [sys.executable, "-c", "import sys; from grav_design.cli import main; sys.exit(main())"]
 )
+QUICK_START = ["simulate", "--object", "knife", "--grasp", "grasp.json", "--step", "5", "--out", "quick.grav.npz"]
 SIMULATE = [
     "simulate",
     "--object",
@@ -48,13 +58,21 @@ SIMULATE = [
     "--out",
     "knife.grav.npz",
 ]
-#: figures of the code before issue 18's start-up work (best wall / median CPU of an interleaved A/B
-#: with the new code on the shared machine), for the "old" column
+#: figures of the code before issue 29's start-up work (median CPU s of an interleaved A/B with the
+#: new code on the shared machine: no bytecode / bytecode cache), for the "old" column
 OLD = {
-    "--help": "0.41-0.44 s wall (quiet machine)",
-    "info FILE": "1.34 s wall / 0.70 s CPU (A/B at load 7.7)",
-    "simulate (2nd run)": "4.07 s wall / 2.94 s CPU (A/B at load 6.3)",
+    "--help": "0.64 / 0.33 (A/B at load 7.9)",
+    "info FILE": "0.56 / 0.42 (A/B at load 7.9)",
+    "simulate (quick start)": "0.91 / 0.72 (A/B at load 7.9)",
+    "simulate (2nd run)": "1.38 / 1.07 (A/B at load 7.9)",
 }
+#: (row, arguments, target s)
+COMMANDS = (
+    ("--help", ["--help"], 0.3),
+    ("info FILE", ["info", "knife.grav.npz"], 0.5),
+    ("simulate (quick start)", QUICK_START, 0.5),
+    ("simulate (2nd run)", SIMULATE, 1.5),
+)
 
 _STAGES = r"""
 import sys, time
@@ -90,11 +108,18 @@ print(repr([("python start-up", round(T[0][0], 3))] + [(name, round(b - a, 3)) f
 """
 
 
-def run(args: list[str], cwd: Path) -> tuple[float, float]:
+def bytecode_env(cwd: Path) -> dict[str, str]:
+    """The environment of the "bytecode cache" runs: Python writes and reads .pyc files under ``cwd``."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    env["PYTHONPYCACHEPREFIX"] = str(cwd / "pycache")
+    return env
+
+
+def run(args: list[str], cwd: Path, env: dict[str, str] | None = None) -> tuple[float, float]:
     """(wall s, CPU s) of one fresh ``grav-design`` process."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    proc = subprocess.run(EXE + args, cwd=cwd, capture_output=True, text=True)
+    proc = subprocess.run(EXE + args, cwd=cwd, capture_output=True, text=True, env=env)
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if proc.returncode != 0:
@@ -102,7 +127,7 @@ def run(args: list[str], cwd: Path) -> tuple[float, float]:
     return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
-def import_table(args: list[str], cwd: Path, top: int = 12) -> None:
+def import_table(args: list[str], cwd: Path, top: int = 10) -> None:
     """The modules a fresh ``grav-design ARGS`` process imports that cost the most (``python -X
     importtime``: self and cumulative microseconds, wall, one run), and which heavy libraries it loads."""
     code = "import sys; from grav_design.cli import main; sys.exit(main(sys.argv[1:]))"
@@ -138,32 +163,37 @@ def main() -> None:
     a = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="grav-bench-startup-"))
     try:
-        run(SIMULATE, tmp)  # untimed: the timed runs are the second run of the same command
+        grasp = ["grasp", "--object", "knife", "--template", "small_diameter", "--out", "grasp.json"]
+        conditions = (("as installed", None), ("bytecode cache", bytecode_env(tmp)))
+        for _, env in conditions:  # untimed: the timed runs are the second run of the same command
+            for args in (grasp, QUICK_START, SIMULATE, ["--help"], ["info", "knife.grav.npz"]):
+                run(args, tmp, env)
         rows = []
-        for name, args, target in (
-            ("--help", ["--help"], 0.5),
-            ("info FILE", ["info", "knife.grav.npz"], 0.5),
-            ("simulate (2nd run)", SIMULATE, 1.5),
-        ):
-            times = [run(args, tmp) for _ in range(a.repeat)]
-            walls = [w for w, _ in times]
-            cpus = [c for _, c in times]
-            rows.append((name, min(walls), statistics.median(walls), statistics.median(cpus), target))
+        for name, args, target in COMMANDS:
+            for condition, env in conditions:
+                times = []
+                for _ in range(a.repeat):
+                    times.append(run(args, tmp, env))
+                walls = [w for w, _ in times]
+                cpus = [c for _, c in times]
+                rows.append((name, condition, min(walls), statistics.median(walls), statistics.median(cpus), target))
         load = os.getloadavg()
         print(
             f"# load average {load[0]:.2f} / {load[1]:.2f} / {load[2]:.2f} on {os.cpu_count()} cores (shared machine); "
-            f"{a.repeat} runs each, fresh processes"
+            f"{a.repeat} runs each, fresh processes; PYTHONDONTWRITEBYTECODE "
+            f"{'set' if os.environ.get('PYTHONDONTWRITEBYTECODE') else 'not set'} here"
         )
         print(
-            "| command | wall s (best) | wall s (median) | CPU s (median) | target s | met (best wall) | old figure |"
+            "| command | bytecode | wall s (best) | wall s (median) | CPU s (median) | target s | met (best wall) | old CPU s |"
         )
-        print("|---|---|---|---|---|---|---|")
-        for name, best, med, cpu, target in rows:
+        print("|---|---|---|---|---|---|---|---|")
+        for name, condition, best, med, cpu, target in rows:
             print(
-                f"| grav-design {name} | {best:.2f} | {med:.2f} | {cpu:.2f} | <= {target:g} | "
+                f"| grav-design {name} | {condition} | {best:.2f} | {med:.2f} | {cpu:.2f} | <= {target:g} | "
                 f"{'yes' if best <= target else 'no'} | {OLD[name]} |"
             )
-        print(f"simulate = grav-design {' '.join(SIMULATE)} (knife index-finger-extension grasp, thumb and index, 5°)")
+        print(f"quick start = grav-design {' '.join(QUICK_START)} (the README's; grasp.json: {' '.join(grasp)})")
+        print(f"2nd run = grav-design {' '.join(SIMULATE)} (knife index-finger-extension grasp, thumb and index, 5°)")
         out = subprocess.run(
             [sys.executable, "-c", _STAGES], cwd=tmp, capture_output=True, text=True, check=True
         ).stdout
@@ -177,7 +207,7 @@ def main() -> None:
         for line in notes:
             print(line)
         import_table(["--help"], tmp)
-        import_table(SIMULATE, tmp)
+        import_table(QUICK_START, tmp)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 
