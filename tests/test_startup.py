@@ -51,6 +51,34 @@ def test_lazy_hand_package_exposes_every_public_name():
     assert hand_pkg.variants is variants and hand_pkg.skin.__name__ == "grav_design.hand.skin"
 
 
+def test_lazy_grasp_package_exposes_every_public_name_and_imports_no_search_for_a_grasp_file():
+    code = (
+        "import sys, importlib, grav_design.grasp as g\n"
+        "early = sorted(m for m in sys.modules if m.startswith('grav_design.grasp.'))\n"
+        "from grav_design.grasp import load_grasp, Grasp\n"
+        "file_path = 'grav_design.grasp.search' in sys.modules\n"
+        "names = {'core': ['Grasp', 'load_grasp', 'load_pose', 'grasp_from_angles'], 'fit': ['fit_positions'],\n"
+        "         'orders': ['ORDERS', 'to_hand_joints'], 'search': ['grasp_from_template', 'grasp_search'],\n"
+        "         'templates': ['TEMPLATES', 'get_template']}\n"
+        "same = all(getattr(g, n) is getattr(importlib.import_module('grav_design.grasp.' + m), n)\n"
+        "           for m, ns in names.items() for n in ns)\n"
+        "every = all(getattr(g, n) is not None for n in g.__all__) and set(g.__all__) <= set(dir(g))\n"
+        "sub = g.refine.__name__ == 'grav_design.grasp.refine' and g.ycb_affordance.__name__.endswith('ycb_affordance')\n"
+        "try:\n"
+        "    g.nope\n"
+        "    missing = ''\n"
+        "except AttributeError as e:\n"
+        "    missing = str(e)\n"
+        "print(early, file_path, same, every, sub, missing, sep='|')"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    early, file_path, same, every, sub, missing = out.stdout.strip().split("|")
+    assert early == "[]" and file_path == "False", (early, file_path)
+    assert same == every == sub == "True"
+    assert missing == "module 'grav_design.grasp' has no attribute 'nope'"
+
+
 @pytest.mark.parametrize("voxel_m", [0.002, 0.0005, 0.01])
 def test_occupied_voxels_equals_the_voxel_field(voxel_m):
     rng = np.random.default_rng(18)

@@ -9,10 +9,10 @@ variants on first use (PEP 562), so that a module needing only the names (``grav
 
 from __future__ import annotations
 
-import importlib
 from typing import TYPE_CHECKING
 
 from grav_design.hand.names import DOFS, ELEMENTS, FINGER_DOFS, FINGERS, JOINTS, SEGMENTS
+from grav_design.lazy_exports import lazy_exports
 
 #: public name -> submodule that defines it (imported on first access)
 _LAZY = {
@@ -56,20 +56,7 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
 _SUBMODULES = ("anthropometry", "comovement", "model", "names", "presets", "skin", "spec", "variants")
 
 
-def __getattr__(name: str):
-    if name in _SUBMODULES:
-        return importlib.import_module(f"grav_design.hand.{name}")
-    mod = _LAZY.get(name)
-    if mod is None:
-        raise AttributeError(f"module 'grav_design.hand' has no attribute '{name}'")
-    value = getattr(importlib.import_module(f"grav_design.hand.{mod}"), name)
-    globals()[name] = value  # later look-ups skip __getattr__
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))
-
+__getattr__, __dir__ = lazy_exports(globals(), _LAZY, _SUBMODULES)
 
 __all__ = [
     "Capsules",
