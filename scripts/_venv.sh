@@ -9,11 +9,15 @@
 # made from this machine's python3 (never a downloaded one) and seeded with pip, so `pip` works
 # in it as in one python3 -m venv made. Where uv cannot be had, python3 -m venv and pip do it.
 #
-# Bytecode: these scripts let Python write .pyc files for what it imports (into .venv and the
-# repository's __pycache__ folders, both ignored by git), also where the machine sets
-# PYTHONDONTWRITEBYTECODE; otherwise every one of the test suite's processes would compile every
-# module it imports (about 6 s each for the scientific stack). pip writes them at install time
-# anyway; writing them on first import compiles only the modules that are used.
+# Bytecode: the install compiles every installed module to .pyc (uv pip install
+# --compile-bytecode, as pip does by default) and the repository's own packages (compileall into
+# their __pycache__ folders, ignored by git), so that the user's later commands start from
+# bytecode also where the machine sets PYTHONDONTWRITEBYTECODE: without it every grav-design
+# process compiles each module it imports from source (a warm README simulate 0.94 s CPU instead
+# of 0.65 s at load 13; bench/bench_startup.py). This costs about 25 s of CPU once (8,200 files
+# for ". "; uv spreads it over the cores). These scripts also let Python write .pyc files for what
+# it imports later in them (tests' own modules); otherwise every one of the test suite's processes
+# would compile every module it imports.
 unset PYTHONDONTWRITEBYTECODE
 
 uv_command() {
@@ -36,12 +40,19 @@ venv_install() {
   if uv=$(uv_command) \
     && UV_PYTHON_DOWNLOADS=never "$uv" venv -q --allow-existing --seed --python "$(command -v python3)" .venv \
     && . .venv/bin/activate \
-    && "$uv" pip install -q -e "$1"; then
+    && "$uv" pip install -q --compile-bytecode -e "$1"; then
+    compile_repository
     return 0
   fi
   echo "(uv is not available here; installing with python3 -m venv and pip, about a minute)"
   python3 -m venv .venv
   . .venv/bin/activate
   python -m pip install -q --upgrade pip
-  python -m pip install -q -e "$1"
+  python -m pip install -q -e "$1" # pip compiles what it installs to bytecode by default
+  compile_repository
+}
+
+compile_repository() {
+  # the editable install's own packages (not in site-packages, so no installer compiles them)
+  python -m compileall -q -j 0 grav_design solvers >/dev/null || echo "(could not compile grav_design to bytecode; it compiles on import instead)"
 }
