@@ -18,7 +18,7 @@ from solvers.kernels import kernel
 __all__ = ["chain_axes", "chain_tips"]
 
 
-@kernel()
+@kernel(inline=True)
 def _joint_angles(q, c, jn, s, thumb, pron):
     """(abduction, flexion, axial rotation) of joint ``jn`` of configuration ``q[c]``, radians."""
     if jn == 0:
@@ -29,7 +29,7 @@ def _joint_angles(q, c, jn, s, thumb, pron):
     return 0.0, (q[c, 4] if thumb else q[c, 3]), 0.0
 
 
-@kernel()
+@kernel(inline=True)
 def _joint_frame(r00, r01, r02, r10, r11, r12, r20, r21, r22, ab, fl, psi):
     """``R · Ry(ab) · Rx(fl) · Rz(psi)`` (a zero ``ab`` or ``psi`` skips that factor)."""
     if ab != 0.0:  # R = R · Ry(ab): columns x, z
@@ -49,7 +49,7 @@ def _joint_frame(r00, r01, r02, r10, r11, r12, r20, r21, r22, ab, fl, psi):
     return r00, r01, r02, r10, r11, r12, r20, r21, r22
 
 
-@kernel()
+@kernel(inline=True)
 def _base_frame(q, c, p0, B, thumb, pron):
     """Base joint position and rest frame (12-tuple) of configuration ``q[c]``.
 
@@ -101,7 +101,7 @@ def _base_frame(q, c, p0, B, thumb, pron):
     )
 
 
-@kernel()
+@kernel(inline=True)
 def _chain_one(q, c, p0, B, s, eff_len, thumb, pron, n_present, a, b, y_last, o):
     """FK of configuration ``q[c]`` written into ``a[o], b[o]`` (n_present, 3) and ``y_last[o]``."""
     px, py, pz, r00, r01, r02, r10, r11, r12, r20, r21, r22 = _base_frame(q, c, p0, B, thumb, pron)
@@ -155,9 +155,15 @@ def chain_axes(q, p0, B, s, eff_len, thumb, pron, n_present):
     a = np.empty((N, n_present, 3))
     b = np.empty((N, n_present, 3))
     y_last = np.empty((N, 3))
-    for c in range(N):
-        _chain_one(q, c, p0, B, s, eff_len, thumb, pron, n_present, a, b, y_last, c)
+    _axes_rows(q, p0, B, s, eff_len, thumb, pron, n_present, a, b, y_last)
     return a, b, y_last
+
+
+@kernel(refcount=False)
+def _axes_rows(q, p0, B, s, eff_len, thumb, pron, n_present, a, b, y_last):
+    """The loop of :func:`chain_axes` without reference counting (its FK inlined)."""
+    for c in range(q.shape[0]):
+        _chain_one(q, c, p0, B, s, eff_len, thumb, pron, n_present, a, b, y_last, c)
 
 
 @kernel("(f8[:,::1], f8[:,::1])(rf8[:,::1], rf8[::1], rf8[:,::1], f8, rf8[::1], b1, rf8[::1], i8)")
@@ -172,9 +178,15 @@ def chain_tips(q, p0, B, s, eff_len, thumb, pron, n_present):
     y1 = np.empty((1, 3))
     centre = np.empty((N, 3))
     y = np.empty((N, 3))
+    _tips_rows(q, p0, B, s, eff_len, thumb, pron, n_present, a, b, y1, centre, y)
+    return centre, y
+
+
+@kernel(refcount=False)
+def _tips_rows(q, p0, B, s, eff_len, thumb, pron, n_present, a, b, y1, centre, y):
+    """The loop of :func:`chain_tips` without reference counting (scratch ``a``, ``b``, ``y1``)."""
     last = n_present - 1
-    for c in range(N):
+    for c in range(q.shape[0]):
         _chain_one(q, c, p0, B, s, eff_len, thumb, pron, n_present, a, b, y1, 0)
         centre[c, 0], centre[c, 1], centre[c, 2] = b[0, last, 0], b[0, last, 1], b[0, last, 2]
         y[c, 0], y[c, 1], y[c, 2] = y1[0, 0], y1[0, 1], y1[0, 2]
-    return centre, y

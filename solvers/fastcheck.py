@@ -41,7 +41,7 @@ SQRT3 = math.sqrt(3.0)
 REFINE_MARGIN = 0.001  # metres: refine a segment's minimum when within this of the threshold
 
 
-@kernel()
+@kernel(inline=True)
 def _sample_value(
     w,
     u,
@@ -87,7 +87,7 @@ def _half_lengths(cap_a, cap_b):
     return cap_hl
 
 
-@kernel()
+@kernel(inline=True)
 def _self_ok(a, b, c, self_i, self_j, self_thr):
     """Own non-adjacent segment pairs of configuration ``c``: axis distance >= threshold."""
     for p in range(self_i.shape[0]):
@@ -113,7 +113,7 @@ def _self_ok(a, b, c, self_i, self_j, self_thr):
     return True
 
 
-@kernel()
+@kernel(inline=True)
 def _caps_ok(a, b, c, s, lengths, cap_hl, cap_a, cap_b, cap_thr):
     """Segment ``s`` of configuration ``c`` against the frozen capsules (other fingers)."""
     mx = 0.5 * (a[c, s, 0] + b[c, s, 0])
@@ -150,7 +150,7 @@ def _caps_ok(a, b, c, s, lengths, cap_hl, cap_a, cap_b, cap_thr):
     return True
 
 
-@kernel()
+@kernel(inline=True)
 def _sampled_state(
     a,
     b,
@@ -292,7 +292,7 @@ def _sampled_state(
     return near
 
 
-@kernel()
+@kernel(inline=True)
 def _config_ok(
     a,
     b,
@@ -426,9 +426,22 @@ def check_configurations(
             lengths[s] = math.sqrt(
                 (b[0, s, 0] - a[0, s, 0]) ** 2 + (b[0, s, 1] - a[0, s, 1]) ** 2 + (b[0, s, 2] - a[0, s, 2]) ** 2
             )
-    cap_hl = _half_lengths(cap_a, cap_b)
-    no_eps = np.zeros(S)
-    for c in range(N):
+    _rows_ok(
+        a, b, nsamp, lengths, _half_lengths(cap_a, cap_b), T, obj_values, obj_origin, obj_h, obj_band, obj_thr,
+        blk_values, blk_origin, blk_h, blk_band, blk_thr, palm_planes, palm_tris, palm_thr,
+        cap_a, cap_b, cap_thr, self_i, self_j, self_thr, np.zeros(S), out,
+    )  # fmt: skip
+    return out
+
+
+@kernel(refcount=False)
+def _rows_ok(
+    a, b, nsamp, lengths, cap_hl, T, obj_values, obj_origin, obj_h, obj_band, obj_thr,
+    blk_values, blk_origin, blk_h, blk_band, blk_thr, palm_planes, palm_tris, palm_thr,
+    cap_a, cap_b, cap_thr, self_i, self_j, self_thr, no_eps, out,
+):  # fmt: skip
+    """The loop of :func:`check_configurations` without reference counting (``out`` (N,) bool)."""
+    for c in range(a.shape[0]):
         out[c] = (
             _config_ok(
                 a,
@@ -458,10 +471,9 @@ def check_configurations(
                 self_j,
                 self_thr,
                 no_eps,
-            )
+            )  # fmt: skip
             >= 0
         )
-    return out
 
 
 @kernel()
@@ -515,39 +527,30 @@ def check_chain_configurations(
     lengths = np.empty(S)
     for k in range(S):
         lengths[k] = eff_len[k]
-    cap_hl = _half_lengths(cap_a, cap_b)
-    for c in range(N):
+    _chain_rows(
+        q, p0, B, s, eff_len, thumb, pron, nsamp, T, obj_values, obj_origin, obj_h, obj_band, obj_thr,
+        blk_values, blk_origin, blk_h, blk_band, blk_thr, palm_planes, palm_tris, palm_thr,
+        cap_a, cap_b, cap_thr, self_i, self_j, self_thr, obj_eps, lengths, _half_lengths(cap_a, cap_b), a, b, y, out,
+    )  # fmt: skip
+    return out
+
+
+@kernel(refcount=False)
+def _chain_rows(
+    q, p0, B, s, eff_len, thumb, pron, nsamp, T, obj_values, obj_origin, obj_h, obj_band, obj_thr,
+    blk_values, blk_origin, blk_h, blk_band, blk_thr, palm_planes, palm_tris, palm_thr,
+    cap_a, cap_b, cap_thr, self_i, self_j, self_thr, obj_eps, lengths, cap_hl, a, b, y, out,
+):  # fmt: skip
+    """The loop of :func:`check_chain_configurations` without reference counting (scratch
+    ``a``, ``b`` (1, S, 3), ``y`` (1, 3); ``out`` (N,) the states)."""
+    S = nsamp.shape[0]
+    for c in range(q.shape[0]):
         _chain_one(q, c, p0, B, s, eff_len, thumb, pron, S, a, b, y, 0)
         out[c] = _config_ok(
-            a,
-            b,
-            0,
-            nsamp,
-            lengths,
-            cap_hl,
-            T,
-            obj_values,
-            obj_origin,
-            obj_h,
-            obj_band,
-            obj_thr,
-            blk_values,
-            blk_origin,
-            blk_h,
-            blk_band,
-            blk_thr,
-            palm_planes,
-            palm_tris,
-            palm_thr,
-            cap_a,
-            cap_b,
-            cap_thr,
-            self_i,
-            self_j,
-            self_thr,
-            obj_eps,
-        )
-    return out
+            a, b, 0, nsamp, lengths, cap_hl, T, obj_values, obj_origin, obj_h, obj_band, obj_thr,
+            blk_values, blk_origin, blk_h, blk_band, blk_thr, palm_planes, palm_tris, palm_thr,
+            cap_a, cap_b, cap_thr, self_i, self_j, self_thr, obj_eps,
+        )  # fmt: skip
 
 
 # ------------------------------------------------------------------ prefix kernel
@@ -563,10 +566,9 @@ def check_chain_configurations(
 #: prefix state: not yet tested / queued for testing in the current batch
 PREFIX_UNKNOWN = -2
 PREFIX_QUEUED = -3
-_CHUNK = 256  # configurations per work item (scratch arrays are allocated per item)
 
 
-@kernel()
+@kernel(inline=True)
 def _level_key(k, c, lvl, lower, depth, strides, offset):
     key = offset[lvl]
     for i in range(depth[lvl]):
@@ -600,7 +602,7 @@ def prefix_todo(k, lvl, lower, depth, strides, offset, state):
     return rows[:n], keys[:n]
 
 
-@kernel()
+@kernel(inline=True)
 def _parent_frame(q, k, c, lvl, lower, depth, strides, offset, p0, B, thumb, pron, end, frame):
     """Joint position and frame (12-tuple) before segment ``lvl`` of configuration ``c``."""
     if lvl == 0:
@@ -622,7 +624,7 @@ def _parent_frame(q, k, c, lvl, lower, depth, strides, offset, p0, B, thumb, pro
     )
 
 
-@kernel()
+@kernel(inline=True)
 def _next_segment(q, k, c, lvl, lower, depth, strides, offset, p0, B, s, eff_len, thumb, pron, end, frame, a, b):
     """Segment ``lvl`` of configuration ``c`` from the tabled frame before it (the FK step of
     :func:`_chain_one`): its axis into ``a[0, lvl], b[0, lvl]``; returns its frame (9-tuple)."""
@@ -638,192 +640,109 @@ def _next_segment(q, k, c, lvl, lower, depth, strides, offset, p0, B, s, eff_len
 
 
 def _prefix_level(
-    q,
-    k,
-    rows,
-    keys,
-    lvl,
-    lower,
-    depth,
-    strides,
-    offset,
-    p0,
-    B,
-    s,
-    eff_len,
-    thumb,
-    pron,
-    nsamp,
-    T,
-    obj_values,
-    obj_origin,
-    obj_h,
-    obj_band,
-    obj_thr,
-    blk_values,
-    blk_origin,
-    blk_h,
-    blk_band,
-    blk_thr,
-    palm_planes,
-    palm_tris,
-    palm_thr,
-    cap_a,
-    cap_b,
-    cap_thr,
-    obj_eps,
-    state,
-    end,
-    frame,
-):
+    q, k, rows, keys, lvl, lower, depth, strides, offset, p0, B, s, eff_len, thumb, pron, nsamp, T,
+    obj_values, obj_origin, obj_h, obj_band, obj_thr, blk_values, blk_origin, blk_h, blk_band, blk_thr,
+    palm_planes, palm_tris, palm_thr, cap_a, cap_b, cap_thr, obj_eps, state, end, frame,
+):  # fmt: skip
     """Test segment ``lvl`` once for each queued prefix ``keys`` (represented by configuration
     ``rows``): writes its state (-1 invalid, 1 near the object's threshold, 0 valid), end point
     and frame into ``state``, ``end`` (P, 3) and ``frame`` (P, 9)."""
     S = nsamp.shape[0]
-    m = rows.shape[0]
-    cap_hl = _half_lengths(cap_a, cap_b)
-    n_items = (m + _CHUNK - 1) // _CHUNK
-    for it in range(n_items):
-        a = np.empty((1, S, 3))
-        b = np.empty((1, S, 3))
-        for i in range(it * _CHUNK, min(m, (it + 1) * _CHUNK)):
-            c = rows[i]
-            key = keys[i]
-            r00, r01, r02, r10, r11, r12, r20, r21, r22 = _next_segment(
-                q, k, c, lvl, lower, depth, strides, offset, p0, B, s, eff_len, thumb, pron, end, frame, a, b
-            )
-            end[key, 0], end[key, 1], end[key, 2] = b[0, lvl, 0], b[0, lvl, 1], b[0, lvl, 2]
-            frame[key, 0], frame[key, 1], frame[key, 2] = r00, r01, r02
-            frame[key, 3], frame[key, 4], frame[key, 5] = r10, r11, r12
-            frame[key, 6], frame[key, 7], frame[key, 8] = r20, r21, r22
-            if not _caps_ok(a, b, 0, lvl, eff_len, cap_hl, cap_a, cap_b, cap_thr):
-                state[key] = -1
-                continue
-            state[key] = _sampled_state(
-                a,
-                b,
-                0,
-                lvl,
-                nsamp,
-                eff_len,
-                T,
-                obj_values,
-                obj_origin,
-                obj_h,
-                obj_band,
-                obj_thr,
-                blk_values,
-                blk_origin,
-                blk_h,
-                blk_band,
-                blk_thr,
-                palm_planes,
-                palm_tris,
-                palm_thr,
-                obj_eps,
-            )
+    a = np.empty((1, S, 3))
+    b = np.empty((1, S, 3))
+    _level_rows(
+        q, k, rows, keys, lvl, lower, depth, strides, offset, p0, B, s, eff_len, thumb, pron, nsamp, T,
+        obj_values, obj_origin, obj_h, obj_band, obj_thr, blk_values, blk_origin, blk_h, blk_band, blk_thr,
+        palm_planes, palm_tris, palm_thr, cap_a, cap_b, cap_thr, obj_eps, state, end, frame,
+        _half_lengths(cap_a, cap_b), a, b,
+    )  # fmt: skip
+
+
+@kernel(refcount=False)
+def _level_rows(
+    q, k, rows, keys, lvl, lower, depth, strides, offset, p0, B, s, eff_len, thumb, pron, nsamp, T,
+    obj_values, obj_origin, obj_h, obj_band, obj_thr, blk_values, blk_origin, blk_h, blk_band, blk_thr,
+    palm_planes, palm_tris, palm_thr, cap_a, cap_b, cap_thr, obj_eps, state, end, frame, cap_hl, a, b,
+):  # fmt: skip
+    """The loop of :func:`_prefix_level` without reference counting (its helpers are inlined;
+    ``a``, ``b`` (1, S, 3) scratch)."""
+    for i in range(rows.shape[0]):
+        c = rows[i]
+        key = keys[i]
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = _next_segment(
+            q, k, c, lvl, lower, depth, strides, offset, p0, B, s, eff_len, thumb, pron, end, frame, a, b
+        )
+        end[key, 0], end[key, 1], end[key, 2] = b[0, lvl, 0], b[0, lvl, 1], b[0, lvl, 2]
+        frame[key, 0], frame[key, 1], frame[key, 2] = r00, r01, r02
+        frame[key, 3], frame[key, 4], frame[key, 5] = r10, r11, r12
+        frame[key, 6], frame[key, 7], frame[key, 8] = r20, r21, r22
+        if not _caps_ok(a, b, 0, lvl, eff_len, cap_hl, cap_a, cap_b, cap_thr):
+            state[key] = -1
+            continue
+        state[key] = _sampled_state(
+            a, b, 0, lvl, nsamp, eff_len, T, obj_values, obj_origin, obj_h, obj_band, obj_thr,
+            blk_values, blk_origin, blk_h, blk_band, blk_thr, palm_planes, palm_tris, palm_thr, obj_eps,
+        )  # fmt: skip
 
 
 def _prefix_last(
-    q,
-    k,
-    lower,
-    depth,
-    strides,
-    offset,
-    p0,
-    B,
-    s,
-    eff_len,
-    thumb,
-    pron,
-    nsamp,
-    T,
-    obj_values,
-    obj_origin,
-    obj_h,
-    obj_band,
-    obj_thr,
-    blk_values,
-    blk_origin,
-    blk_h,
-    blk_band,
-    blk_thr,
-    palm_planes,
-    palm_tris,
-    palm_thr,
-    cap_a,
-    cap_b,
-    cap_thr,
-    self_i,
-    self_j,
-    self_thr,
-    obj_eps,
-    state,
-    end,
-    frame,
-):
+    q, k, lower, depth, strides, offset, p0, B, s, eff_len, thumb, pron, nsamp, T,
+    obj_values, obj_origin, obj_h, obj_band, obj_thr, blk_values, blk_origin, blk_h, blk_band, blk_thr,
+    palm_planes, palm_tris, palm_thr, cap_a, cap_b, cap_thr, self_i, self_j, self_thr, obj_eps, state, end, frame,
+):  # fmt: skip
     """States (N,) int64 of configurations ``q`` (lattice nodes ``k``) from the settled prefix
     tables: -1 invalid; otherwise ``1 << (S-1)`` when the last segment is near the object's
     threshold (to be settled exactly), else 0. Every earlier level must be in the tables
     (:func:`prefix_todo` / :func:`prefix_level`)."""
     S = nsamp.shape[0]
-    n_cfg = q.shape[0]
-    last = S - 1
-    out = np.empty(n_cfg, dtype=np.int64)
-    cap_hl = _half_lengths(cap_a, cap_b)
-    n_items = (n_cfg + _CHUNK - 1) // _CHUNK
-    for it in range(n_items):
-        a = np.empty((1, S, 3))
-        b = np.empty((1, S, 3))
-        for c in range(it * _CHUNK, min(n_cfg, (it + 1) * _CHUNK)):
-            ok = True
-            base = _base_frame(q, c, p0, B, thumb, pron)
-            px, py, pz = base[0], base[1], base[2]
-            for m in range(last):
-                key = _level_key(k, c, m, lower, depth, strides, offset)
-                if state[key] != 0:
-                    ok = False
-                    break
-                a[0, m, 0], a[0, m, 1], a[0, m, 2] = px, py, pz
-                px, py, pz = end[key, 0], end[key, 1], end[key, 2]
-                b[0, m, 0], b[0, m, 1], b[0, m, 2] = px, py, pz
-            if not ok:
-                out[c] = -1
-                continue
-            _next_segment(
-                q, k, c, last, lower, depth, strides, offset, p0, B, s, eff_len, thumb, pron, end, frame, a, b
-            )
-            if not _self_ok(a, b, 0, self_i, self_j, self_thr) or not _caps_ok(
-                a, b, 0, last, eff_len, cap_hl, cap_a, cap_b, cap_thr
-            ):
-                out[c] = -1
-                continue
-            st = _sampled_state(
-                a,
-                b,
-                0,
-                last,
-                nsamp,
-                eff_len,
-                T,
-                obj_values,
-                obj_origin,
-                obj_h,
-                obj_band,
-                obj_thr,
-                blk_values,
-                blk_origin,
-                blk_h,
-                blk_band,
-                blk_thr,
-                palm_planes,
-                palm_tris,
-                palm_thr,
-                obj_eps,
-            )
-            out[c] = -1 if st < 0 else st << last
+    out = np.empty(q.shape[0], dtype=np.int64)
+    a = np.empty((1, S, 3))
+    b = np.empty((1, S, 3))
+    _last_rows(
+        q, k, lower, depth, strides, offset, p0, B, s, eff_len, thumb, pron, nsamp, T,
+        obj_values, obj_origin, obj_h, obj_band, obj_thr, blk_values, blk_origin, blk_h, blk_band, blk_thr,
+        palm_planes, palm_tris, palm_thr, cap_a, cap_b, cap_thr, self_i, self_j, self_thr, obj_eps, state, end, frame,
+        _half_lengths(cap_a, cap_b), a, b, out,
+    )  # fmt: skip
     return out
+
+
+@kernel(refcount=False)
+def _last_rows(
+    q, k, lower, depth, strides, offset, p0, B, s, eff_len, thumb, pron, nsamp, T,
+    obj_values, obj_origin, obj_h, obj_band, obj_thr, blk_values, blk_origin, blk_h, blk_band, blk_thr,
+    palm_planes, palm_tris, palm_thr, cap_a, cap_b, cap_thr, self_i, self_j, self_thr, obj_eps, state, end, frame,
+    cap_hl, a, b, out,
+):  # fmt: skip
+    """The loop of :func:`_prefix_last` without reference counting (its helpers are inlined;
+    ``a``, ``b`` (1, S, 3) scratch, ``out`` (N,) the states)."""
+    last = nsamp.shape[0] - 1
+    for c in range(q.shape[0]):
+        ok = True
+        base = _base_frame(q, c, p0, B, thumb, pron)
+        px, py, pz = base[0], base[1], base[2]
+        for m in range(last):
+            key = _level_key(k, c, m, lower, depth, strides, offset)
+            if state[key] != 0:
+                ok = False
+                break
+            a[0, m, 0], a[0, m, 1], a[0, m, 2] = px, py, pz
+            px, py, pz = end[key, 0], end[key, 1], end[key, 2]
+            b[0, m, 0], b[0, m, 1], b[0, m, 2] = px, py, pz
+        if not ok:
+            out[c] = -1
+            continue
+        _next_segment(q, k, c, last, lower, depth, strides, offset, p0, B, s, eff_len, thumb, pron, end, frame, a, b)
+        if not _self_ok(a, b, 0, self_i, self_j, self_thr) or not _caps_ok(
+            a, b, 0, last, eff_len, cap_hl, cap_a, cap_b, cap_thr
+        ):
+            out[c] = -1
+            continue
+        st = _sampled_state(
+            a, b, 0, last, nsamp, eff_len, T, obj_values, obj_origin, obj_h, obj_band, obj_thr,
+            blk_values, blk_origin, blk_h, blk_band, blk_thr, palm_planes, palm_tris, palm_thr, obj_eps,
+        )  # fmt: skip
+        out[c] = -1 if st < 0 else st << last
 
 
 # The serial kernels are compiled ahead of time (solvers/kernels.py) and release the GIL; the

@@ -233,8 +233,18 @@ class LazyKernel:
     dispatcher (importing numba), ``aot_functions`` the AOT functions of the declared
     signatures (empty when the AOT module is not in use)."""
 
-    def __init__(self, py_func: Callable, sigs: tuple[str, ...], parallel: bool, name: str | None) -> None:
+    def __init__(
+        self,
+        py_func: Callable,
+        sigs: tuple[str, ...],
+        parallel: bool,
+        name: str | None,
+        inline: bool = False,
+        refcount: bool = True,
+    ) -> None:
         self.py_func = py_func
+        self.inline = inline
+        self.refcount = refcount
         self.__name__ = name or py_func.__name__
         self.__qualname__ = self.__name__
         self.__module__ = py_func.__module__
@@ -257,6 +267,12 @@ class LazyKernel:
         short = self.__module__.rsplit(".", 1)[-1]
         return [f"{short}__{self.__name__}__{i}" for i in range(len(self.sigs))]
 
+    # numba's untyped inlining pass reads a called global's ``targetoptions`` and ``py_func``
+    # (duck-typed): an ``inline`` kernel is inlined into every kernel that calls it, JIT and AOT
+    @property
+    def targetoptions(self) -> dict[str, Any]:
+        return {"inline": "always"} if self.inline else {}
+
     # numba types a global LazyKernel (a kernel calling another) as its dispatcher
     @property
     def _numba_type_(self):
@@ -275,6 +291,10 @@ class LazyKernel:
                     opts: dict[str, Any] = {"cache": not _BUILDING, "nogil": True}
                     if self.parallel:
                         opts["parallel"] = True
+                    if self.inline:
+                        opts["inline"] = "always"
+                    if not self.refcount:
+                        opts["_nrt"] = False
                     self._dispatcher = numba.njit(**opts)(self.py_func)
         return self._dispatcher
 
@@ -313,14 +333,24 @@ class LazyKernel:
         return self.dispatcher(*args)  # another signature: numba compiles it (correct, slower)
 
 
-def kernel(*sigs: str, parallel: bool = False, name: str | None = None) -> Callable[[Callable], LazyKernel]:
+def kernel(
+    *sigs: str, parallel: bool = False, name: str | None = None, inline: bool = False, refcount: bool = True
+) -> Callable[[Callable], LazyKernel]:
     """Decorator: a numba kernel compiled ahead of time for ``sigs`` (``RET(ARG, ...)``; types
     ``f8 i8 b1``, C-order arrays ``f8[:,::1]``, ``r`` for read-only, tuples ``(t, t)``) and by
     numba JIT (``cache=True``) otherwise. No signatures: JIT only, or compiled into the AOT
-    functions that call it. ``parallel=True`` kernels always run on numba JIT."""
+    functions that call it. ``parallel=True`` kernels always run on numba JIT. ``inline=True``:
+    numba inlines the function into the kernels that call it (its IR, before typing), so a
+    helper that takes arrays costs no call: a call passes every array with a reference-count
+    increment and decrement, atomic operations that cost a per-configuration helper with a
+    dozen array arguments about 250 ns (measured in the prefix kernel, issue 29), and the
+    inlined copy still counts references to its parameters. ``refcount=False``: compiled without
+    numba's reference counting (``_nrt=False``): the function and every ``inline`` helper
+    inlined into it pass and bind arrays for free, but it may not allocate (no ``np.empty``),
+    so its caller hands it the output and scratch arrays; the per-row loops of the kernels."""
 
     def wrap(fn: Callable) -> LazyKernel:
-        return LazyKernel(fn, sigs, parallel, name)
+        return LazyKernel(fn, sigs, parallel, name, inline, refcount)
 
     return wrap
 
