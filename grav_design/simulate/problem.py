@@ -4,7 +4,10 @@ scene it moves in (:class:`Scene`: the object's and blockers' distance grids, th
 
 from __future__ import annotations
 
+import hashlib
 import math
+import threading
+from collections import OrderedDict
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Sequence
@@ -82,6 +85,14 @@ def _check_grid_size(lo: np.ndarray, hi: np.ndarray, spacing: float, what: str) 
             f"the distance grid of {what} at {spacing * 1000:g} mm spacing would have {nodes:.2g} nodes "
             f"(at most {MAX_GRID_NODES:.0e}); use a larger SDF spacing (--sdf-spacing, default {DEFAULT_SDF_SPACING_MM:g} mm)."
         )
+
+
+#: the exact backend's object meshes (FCL bounding-volume trees, about 1 ms per 500 faces to
+#: build) of the last few objects, by content: a design loop simulating one object again and
+#: again builds it once (the tree is read-only; capsules carry the transforms)
+_MESHES: OrderedDict[bytes, object] = OrderedDict()
+_MESHES_KEEP = 4
+_MESH_LOCK = threading.Lock()
 
 
 class SimulationWarning(UserWarning):
@@ -177,7 +188,18 @@ class Scene:
 
         if self.object is None:
             return None
-        return MeshObstacle(self.obj_vertices, self.obj_faces, solid=True)
+        key = hashlib.blake2b(self.obj_vertices.tobytes() + b"|" + self.obj_faces.tobytes(), digest_size=16).digest()
+        with _MESH_LOCK:
+            mesh = _MESHES.get(key)
+            if mesh is not None:
+                _MESHES.move_to_end(key)
+                return mesh
+        mesh = MeshObstacle(self.obj_vertices, self.obj_faces, solid=True)
+        with _MESH_LOCK:
+            _MESHES[key] = mesh
+            while len(_MESHES) > _MESHES_KEEP:
+                _MESHES.popitem(last=False)
+        return mesh
 
     @cached_property
     def palm_vertices(self) -> np.ndarray:
@@ -444,14 +466,23 @@ class FingerProblem:
         )
         return palm, cap, slf
 
-    def _object_clearance_exact(self, s: int, verts, faces, solid: bool) -> float:
-
+    def _object_clearance_exact(self, s: int, verts, faces, solid: bool, above: float = math.inf) -> float:
+        """Exact start clearance of segment ``s`` (signed when ``solid``), metres, over samples
+        every 0.25 mm. A clearance above ``above`` may come back as ``inf``: outside the mesh,
+        only the triangles whose bounding box lies within ``above`` of the samples' box are
+        measured (the others are farther than that from every sample), so the answer is the
+        same whenever it is at most ``above``."""
         n = max(2, int(math.ceil(self.lengths[s] / 2.5e-4)) + 1)
         pts = self._samples(self.a0[s], self.b0[s], n) @ self.scene.T[:3, :3].T + self.scene.T[:3, 3]
-        d = points_triangles_min_distance(pts, np.ascontiguousarray(verts[faces])).min()
-        if solid and winding_number(pts[:1], verts, faces)[0] > 0.5:
-            d = -d
-        return float(d)
+        inside = solid and winding_number(pts[:1], verts, faces)[0] > 0.5
+        tris = np.ascontiguousarray(verts[faces])
+        if not inside and math.isfinite(above):
+            gap = np.maximum(np.maximum(tris.min(axis=1) - pts.max(axis=0), pts.min(axis=0) - tris.max(axis=1)), 0.0)
+            tris = np.ascontiguousarray(tris[np.einsum("ij,ij->i", gap, gap) <= (above + 1e-6) ** 2])
+            if len(tris) == 0:
+                return math.inf
+        d = points_triangles_min_distance(pts, tris).min()
+        return float(-d if inside else d)
 
     def _check_start(self, what: str, s: int, clearance: float, thr: float) -> None:
         pen = (thr + self.scene.tol) - clearance  # capsule radius (+ pair radius) minus clearance
@@ -504,7 +535,8 @@ class FingerProblem:
         sc = self.scene
         if sc.object is not None:
             for s in range(self.S):
-                c = self._object_clearance_exact(s, sc.obj_vertices, sc.obj_faces, True)
+                # only a clearance below the threshold changes it (or fails the start check)
+                c = self._object_clearance_exact(s, sc.obj_vertices, sc.obj_faces, True, above=obj[s] + 2 * _EPS)
                 self._check_start("the object", s, c, obj[s])
                 obj[s] = min(obj[s], c - _EPS)
         return obj
