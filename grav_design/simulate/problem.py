@@ -531,15 +531,22 @@ class FingerProblem:
     @cached_property
     def _exact_object_thr(self) -> np.ndarray:
         """(S,) object thresholds of the exact backend: capped by the exact start clearance."""
-        obj = self._base()[0]
-        sc = self.scene
-        if sc.object is not None:
-            for s in range(self.S):
+        return np.array([self._exact_object_thr_of(s) for s in range(self.S)], dtype=np.float64)
+
+    def _exact_object_thr_of(self, s: int) -> float:
+        """Segment ``s``'s entry of :attr:`_exact_object_thr` (computed once; the settling of
+        near contacts needs only the segments it settles)."""
+        done = self.__dict__.setdefault("_exact_thr_done", {})
+        if s not in done:
+            thr = float(self._base()[0][s])
+            sc = self.scene
+            if sc.object is not None:
                 # only a clearance below the threshold changes it (or fails the start check)
-                c = self._object_clearance_exact(s, sc.obj_vertices, sc.obj_faces, True, above=obj[s] + 2 * _EPS)
-                self._check_start("the object", s, c, obj[s])
-                obj[s] = min(obj[s], c - _EPS)
-        return obj
+                c = self._object_clearance_exact(s, sc.obj_vertices, sc.obj_faces, True, above=thr + 2 * _EPS)
+                self._check_start("the object", s, c, thr)
+                thr = min(thr, c - _EPS)
+            done[s] = thr
+        return done[s]
 
     @cached_property
     def exact_tests(self) -> _Tests:
@@ -743,18 +750,20 @@ class FingerProblem:
         R, t = self.scene.T[:3, :3], self.scene.T[:3, 3]
         ends = np.round(np.hstack([_transform(a, R, t), _transform(b, R, t)]), 10)
         poses, inverse = np.unique(ends, axis=0, return_inverse=True)
-        ex = self._object_settler
+        ex = self._object_settler(s)
         hit = np.array([ex.object_hit(s, e[:3], e[3:]) for e in poses], dtype=bool)
         return hit[inverse.reshape(-1)]
 
-    @cached_property
-    def _object_settler(self):
-        """An exact checker with the object test only (for :meth:`_settle_near`)."""
+    def _object_settler(self, s: int):
+        """An exact checker with segment ``s``'s object test only (for :meth:`_settle_near`), made once."""
         from solvers.collide import ExactChecker  # lazy: imports fcl (exact backend only)
 
-        return ExactChecker(
-            self.lengths, self.scene.T, object_mesh=self.scene.object_exact, obj_thr=self._exact_object_thr
-        )
+        made = self.__dict__.setdefault("_settlers", {})
+        if s not in made:
+            thr = np.full(self.S, -np.inf)
+            thr[s] = self._exact_object_thr_of(s)
+            made[s] = ExactChecker(self.lengths, self.scene.T, object_mesh=self.scene.object_exact, obj_thr=thr)
+        return made[s]
 
     @cached_property
     def exact_checker(self):
