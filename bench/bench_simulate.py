@@ -262,9 +262,15 @@ def breakdown_table(grasp, step: float) -> None:
         f"| total (fingers' fill + points) | {fill:.4f} | 100 % | {fill / evaluated * 1e6:.2f} |\n"
         f"limit on this machine: FK {fk * 1e9:.0f} ns + 10 look-ups x {look * 1e9:.0f} ns = "
         f"{(fk + 10 * look) * 1e9:.0f} ns per configuration = {limit:,.0f} configurations/s per core; "
-        f"this run {evaluated / fill:,.0f}/s (CPU) = {limit / (evaluated / fill):.1f}x from it."
+        f"this run {evaluated / fill:,.0f}/s (CPU) = {limit / (evaluated / fill):.1f}x from it; "
+        f"{ISSUE_LIMIT / (evaluated / fill):.0f}x from issue 29's estimate of the limit ({ISSUE_LIMIT:.0e}/s per core).\n"
+        "target (issue 29): >= 1.2 M configurations/s per core (CPU), whole fill plus points."
     )
 
+
+#: issue 29's estimate of the limit: FK plus about ten distance look-ups per configuration,
+#: from the primitive costs of ../shared/docs/measurements.md (the table above measures its own)
+ISSUE_LIMIT = 2e7
 
 _CHILD = """
 import resource, sys
