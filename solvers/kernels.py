@@ -40,7 +40,8 @@ The shared store
     the newest :data:`STORE_KEEP`). A build, or a process that finds no module, first looks
     there for one of the same key whose manifest vouches for its bytes and copies it into
     place: a second clone of the same sources, or a fresh venv with the same numba, llvmlite,
-    numpy and Python, starts on the AOT module at once instead of compiling for ~20 s.
+    numpy and Python, starts on the AOT module at once instead of compiling for ~30 s of CPU (16 s
+    before the helpers were inlined, issue 29).
 
 Bit for bit
     The AOT functions and the JIT dispatchers compile the same Python functions; the tests
