@@ -50,6 +50,10 @@ SDF_SNAP_NODES = 16
 #: Start contacts may stay: the threshold is capped this far below the grasp pose's own grid
 #: clearance (metres), so that the kernel's probes between dense samples still pass the pose.
 _START_SLACK = 2e-5
+#: up to this many near-contact rows are settled one exact test each, without looking for the
+#: distinct poses first: np.unique over rows costs several exact tests (about 170 µs against 25-35
+#: µs) and a batch's near rows are nearly always distinct (103 of 103 at 5°); the answers are the same
+_SETTLE_DIRECT = 32
 _EPS = 1e-9
 #: The fast kernels' argument groups (solvers/fastcheck.py), spelled out so that a call site
 #: unpacking them is checked against the kernel's parameter count: the chain (p0, B, s,
@@ -749,8 +753,10 @@ class FingerProblem:
         the exact (FCL) test; one test per distinct pose (object frame, rounded to 0.1 nm)."""
         R, t = self.scene.T[:3, :3], self.scene.T[:3, 3]
         ends = np.round(np.hstack([_transform(a, R, t), _transform(b, R, t)]), 10)
-        poses, inverse = np.unique(ends, axis=0, return_inverse=True)
         ex = self._object_settler(s)
+        if len(ends) <= _SETTLE_DIRECT:
+            return np.array([ex.object_hit(s, e[:3], e[3:]) for e in ends], dtype=bool)
+        poses, inverse = np.unique(ends, axis=0, return_inverse=True)
         hit = np.array([ex.object_hit(s, e[:3], e[3:]) for e in poses], dtype=bool)
         return hit[inverse.reshape(-1)]
 
