@@ -19,6 +19,7 @@ import pytest
 
 from grav_design.grasp import ycb_affordance as Y
 from grav_design.grasp.taxonomy import feix_type
+from tests.test_grasp_validity import G, _ball_polytope, _dirs_of, _independent, _lp_load_factors
 
 pytestmark = pytest.mark.shared
 
@@ -138,3 +139,41 @@ def test_all_records_meet_the_targets(shared_data_dir):
     # without the palm-first and thumb-opposite repairs), short of the issue's 90 %
     # (docs/ycb-affordance.md "Closing until valid")
     assert s["valid"] >= 0.63 * 330, s
+
+
+#: Records (line numbers) whose import the closing makes valid: 8 valid straight after the
+#: first closing, 55 (pudding box, parallel extension) and 130 (bleach cleanser, 4-finger
+#: sphere) only after the squeeze (every segment near the object closed onto it).
+INDEPENDENT_RECORDS = (8, 55, 130)
+
+
+@pytest.mark.parametrize("index", INDEPENDENT_RECORDS)
+def test_closed_records_pass_the_independent_check(shared_data_dir, index):
+    """The closing's result holds up under the second implementation of the check
+    (tests/test_grasp_validity.py: trimesh signed distances on capsule-axis samples, its own
+    contacts and scipy's linprog with soft-finger cones)."""
+    rec = Y.read_records(shared_data_dir)[index]
+    g, m = Y.ycb_affordance_grasp(None, shared_data_dir, rec)
+    assert m["valid"], m["validity_sentence"]
+    ind = _independent(g)
+    # penetration <= 2 mm, within the axis sampling (0.5 mm steps)
+    assert ind["penetration"] <= 0.002 + 0.00035, ind["penetration"]
+    # every grasping digit has a segment (not the thumb metacarpal) within the 2 mm touch limit
+    for f, role in g.roles.items():
+        if role == "grasping":
+            best = min(d for k, d in ind["segments"].items() if k.startswith(f + " ") and not k.endswith("metacarpal"))
+            assert best <= 0.002 + 0.00035, (f, best)
+    if feix_type(rec.taxonomy).palm_opposition:
+        assert ind["slab"] <= 0.005 + 0.0005, ind["slab"]
+    # it holds on the independent contacts: linprog on cones inscribed in the soft-finger cones
+    # (a lower bound) reaches the weight; a grip the check finds near its limit (< 1.3 x weight)
+    # may need the circumscribed cones (an upper bound) there
+    pts = np.array([p for p, _ in ind["contacts"]])
+    nrm = np.array([n for _, n in ind["contacts"]])
+    mp, dirs = ind["mass"], _dirs_of(g.validity, g)
+    args = (pts, nrm, mp.com, mp.radius_m, mp.mass_kg * G, dirs, 0.8, 20.0)
+    lo = _lp_load_factors(*args).min()
+    if g.validity.load_factor >= 1.3:
+        assert lo >= 1.0, (lo, g.validity.load_factor)
+    else:
+        assert _lp_load_factors(*args, scale=1.0 / _ball_polytope()[1]).min() >= 1.0, (lo, g.validity.load_factor)

@@ -354,7 +354,7 @@ def projected_levenberg_marquardt(batch, x0, lo, hi, max_iter: int = 40, eps: fl
     """Minimise ``0.5·|r(x)|²`` within the box ``[lo, hi]`` (damped Gauss-Newton, steps clipped to the box).
 
     ``batch(X)`` maps (N, n) parameter rows to (N, m) residual rows; the Jacobian comes from
-    one batched forward difference per iteration. Normal equations are formed with
+    one batched forward difference per iteration (over the free variables only). Normal equations are formed with
     ``einsum`` (no multi-threaded BLAS: small dense problems on a shared machine).
 
     Returns
@@ -367,12 +367,15 @@ def projected_levenberg_marquardt(batch, x0, lo, hi, max_iter: int = 40, eps: fl
     cost = float(np.dot(r, r))
     lam = 1e-3
     free = hi - lo > 1e-12
+    cols = np.flatnonzero(free)  # fixed variables (lo == hi) need no column of the Jacobian
+    if not len(cols):
+        return x
     for _ in range(max_iter):
         step = np.where(x + eps <= hi, eps, -eps)
-        X = np.repeat(x[None], n, axis=0)
-        X[np.arange(n), np.arange(n)] += step
-        J = (batch(X) - r[None]) / step[:, None]  # (n, m): row i = d r / d x_i
-        J[~free] = 0.0
+        X = np.repeat(x[None], len(cols), axis=0)
+        X[np.arange(len(cols)), cols] += step[cols]
+        J = np.zeros((n, len(r)))
+        J[cols] = (batch(X) - r[None]) / step[cols, None]  # row i = d r / d x_i
         A = np.einsum("im,jm->ij", J, J)
         g = np.einsum("im,m->i", J, r)
         # variables at a bound with the gradient pushing outwards stay put

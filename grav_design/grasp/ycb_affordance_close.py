@@ -64,6 +64,10 @@ W_JOINT = 0.05
 #: Bounds of the wrist adjustment: rotation (radians) and translation (metres) per axis.
 MAX_ROTATION_RAD = 0.35
 MAX_TRANSLATION_M = 0.04
+#: The closing's least squares stop once an accepted step lowers the cost by less than this
+#: fraction of it (the millimetre-scale residuals settle long before; a tighter stop costs
+#: evaluations without changing the check's outcome).
+LM_TOL = 1e-4
 
 
 @dataclass
@@ -168,7 +172,8 @@ class _Problem:
         S, hand = self.S, self.hand
         self.count += len(X)
         poses = moved_wrist_poses(self.pose0, X)
-        pts = S.points(X[:, 6:], poses)
+        caps = hand.capsules(X[:, 6:])  # once, for the samples and the digit overlaps
+        pts = S.points(X[:, 6:], poses, caps=caps)
         n, m = pts.shape[:2]
         clear = self.grid.sample(pts.reshape(-1, 3)).reshape(n, m)
         clear[:, : len(S.radius)] -= S.radius
@@ -182,7 +187,9 @@ class _Problem:
         res.append(W_ANGLE * (X[:, 6:] - self.q0))
         if self.band:  # the validity check's joint bands and digit overlaps (issue 24)
             res.append(W_BAND * joint_band_excess(hand, X[:, 6:], margin_rad=BAND_MARGIN_RAD))
-            res.append(W_PENETRATION * np.minimum(digit_pair_gaps(hand, X[:, 6:])[0] + OVERLAP_ALLOWED_M, 0.0))
+            res.append(
+                W_PENETRATION * np.minimum(digit_pair_gaps(hand, X[:, 6:], caps=caps)[0] + OVERLAP_ALLOWED_M, 0.0)
+            )
         if self.wrist_stage:  # with the wrist free, the joints themselves should move least
             J = np.einsum("nij,nkj->nki", poses[:, :3, :3], hand.fk(X[:, 6:])) + poses[:, None, :3, 3]
             res.append(W_JOINT * (J - self.joints0[None]).reshape(len(X), -1))
@@ -296,7 +303,7 @@ def close_digits(
     wrist = bool(allow_wrist)
     tried = None
     if allow_wrist is not True:
-        x = projected_levenberg_marquardt(P.batch, x, lo, hi, max_iter=max_iter)
+        x = projected_levenberg_marquardt(P.batch, x, lo, hi, max_iter=max_iter, tol=LM_TOL)
         g, mc = P.state(x)
         wrist = allow_wrist is None and (bool(len(g) and g.max() > WRIST_NEEDED_M) or mc < -PENETRATION_TOL_M)
     if wrist:
@@ -312,7 +319,7 @@ def close_digits(
             starts.append(x3)
         best: tuple[np.ndarray, float] | None = None
         for start in starts:
-            xs = projected_levenberg_marquardt(P.batch, start, lo, hi, max_iter=2 * max_iter)
+            xs = projected_levenberg_marquardt(P.batch, start, lo, hi, max_iter=2 * max_iter, tol=LM_TOL)
             r = P.batch(xs[None])[0]
             c = float(r @ r)
             if best is None or c < best[1]:
@@ -391,7 +398,10 @@ def _close_without_penetration(hand, grid, obj, q_fit, W_fit, required):
     finds a part deeper than :data:`PENETRATION_TOL_M`, again with the margin widened by that
     depth (at most twice), the better pose kept. Returns (closing, exact contacts, passes)."""
     margin = MARGIN_M
-    cl = close_digits(hand, grid, obj, q_fit, W_fit, required, margin_m=margin)
+    # the joint model's bands from the start (the validity check tests them): the fitted angles
+    # moved the least into them, and the closing keeps them there
+    cl = close_digits(hand, grid, obj, into_joint_band(hand, q_fit), W_fit, required, margin_m=margin, band=True)
+    _measure_from_fit(cl, cl, W_fit, q_fit)  # the moves from the fitted pose, not the banded start
     contacts, palm_c, worst, touch = _exact_contacts(hand, obj, cl.wrist_pose, cl.angles)
     passes = 1
     while worst > PENETRATION_TOL_M and passes < 3:
@@ -405,6 +415,7 @@ def _close_without_penetration(hand, grid, obj, q_fit, W_fit, required):
             required,
             margin_m=margin,
             allow_wrist=True if cl.wrist_used else None,
+            band=True,
         )
         c2 = _exact_contacts(hand, obj, cl2.wrist_pose, cl2.angles)
         passes += 1
@@ -456,6 +467,29 @@ def _repair_targets(hand, S: HandSamples, tpl, required, best, within_palm: floa
             if f not in names and f in S.phalanges and touch.get(f, math.inf) <= NEAR_DIGIT_M:
                 names.append(f)
                 within[f] = TARGET_GAP_M
+    return q, names, parts, within
+
+
+#: The squeeze (a grip that does not hold): segments of digits within this of the object
+#: (exact, their digit's phalanges) close onto it one by one, metres.
+SQUEEZE_NEAR_M = 0.02
+
+
+def _squeeze_targets(hand, S: HandSamples, tpl, required, best):
+    """(start angles, names, parts, within) of the squeeze: every phalanx of every digit within
+    :data:`SQUEEZE_NEAR_M` of the object (the required ones always) closes onto it, one target
+    per segment (the check counts one contact per segment), and for palm types the palm proper
+    (a grip that does not hold needs more contacts, spread along the digits)."""
+    q, names, parts, within = _repair_targets(hand, S, tpl, required, best, REPAIR_PALM_WITHIN_M[-1])
+    touch = best[1][3]
+    for f in FINGERS:
+        if f not in S.phalanges or (f not in required and touch.get(f, math.inf) > SQUEEZE_NEAR_M):
+            continue
+        for seg in np.unique(S.capsule_of[S.phalanges[f]]):
+            key = f"{f}_{S.segment_of[S.capsule_of == seg][0]}_segment"
+            names.append(key)
+            parts[key] = np.flatnonzero(S.capsule_of == seg)
+            within[key] = TARGET_GAP_M
     return q, names, parts, within
 
 
@@ -521,17 +555,46 @@ def _opposite_point(obj, validity, required) -> np.ndarray | None:
     return np.asarray(hits)[ok][np.argmin(t[ok])]
 
 
+def _attempt(hand, grid, obj, check, best, W_fit, q_fit, targets, pose=None, allow_wrist=None, points=None):
+    """One repair closing from ``best`` (closing, exact contacts, validity) towards ``targets``
+    (start angles, names, parts, within): (closing, exact contacts, validity)."""
+    q, names, parts, within = targets
+    pose = best[0].wrist_pose if pose is None else pose
+    cl = close_digits(
+        hand, grid, obj, q, pose, names, parts=parts, within=within, band=True, allow_wrist=allow_wrist, points=points
+    )
+    _measure_from_fit(cl, best[0], W_fit, q_fit)
+    ex = _exact_contacts(hand, obj, cl.wrist_pose, cl.angles)
+    return cl, ex, check(cl, ex)
+
+
+def _geometry_failed(failed: set[str]) -> bool:
+    """Whether the palm or a required digit is off the object (what a wrist move can mend)."""
+    return "palm" in failed or any(n.startswith("touch_") for n in failed)
+
+
 def _close_until_valid(hand, grid, obj, taxonomy, required, cl, exact, roles_of, W_fit, q_fit, mass_g):
     """Close onto the surface until the record passes the validity check (issue 24).
 
     The imported grasp is checked (:func:`grav_design.grasp.validity.check_grasp`); when it fails,
-    up to two more closings start from it (the smallest joint change, the wrist moved only when
-    needed, as in :func:`close_digits`): each required digit closes the part its Feix type names
-    (the pad of pad types), the palm proper joins for palm types whose palm or hold fails, and
-    DIP angles outside the DIP-PIP band move the least into it. A closing is kept when its
-    validity ranks better (:func:`_rank`).
+    repair closings start from it, each aimed at the failed checks, with the smallest joint
+    change and the wrist moved only when needed (as in :func:`close_digits`):
 
-    Returns (closing, exact contacts, validity, repair record for ``placement["import"]``).
+    1. up to two passes: each required digit closes the part its Feix type names (the pad of
+       pad types), the palm proper joins for palm types whose palm or hold fails, joints into
+       the joint model's bands; kept when the validity ranks better (:func:`_rank`);
+    2. a grip that does not hold: the squeeze (:func:`_squeeze_targets`, every segment near the
+       object onto it);
+    3. palm types whose palm or hold fails: palm first (:func:`palm_onto_surface`, then the
+       digits re-close);
+    4. a grip that still does not hold: the thumb pad onto the point across the object from
+       the fingers' pads;
+    5. the palm or a required digit still off the object: the same targets with the wrist free
+       (a move of the hand, penalised and reported).
+
+    Steps 2-5 are larger changes: each is kept only when it makes the grasp valid, and the
+    repair stops at the first valid grasp. Returns (closing, exact contacts, validity, repair
+    record for ``placement["import"]``).
     """
     tname = template_name(taxonomy)
     tpl = TEMPLATES.get(tname)
@@ -543,68 +606,75 @@ def _close_until_valid(hand, grid, obj, taxonomy, required, cl, exact, roles_of,
     v = check(cl, exact)
     rec: dict[str, Any] = {"valid_before": v.ok, "failed_before": [c.name for c in v.failed()], "passes": 0}
     if v.ok:
+        rec.update(valid_after=True, failed_after=[])
         return cl, exact, v, rec
     S = hand_samples(hand)
     best = (cl, exact, v)
+    run = (hand, grid, obj, check)
+    holds_only = None  # the best pass that fails only its hold (the squeeze's start when one exists)
     for within_palm in REPAIR_PALM_WITHIN_M:
-        q, names, parts, within = _repair_targets(hand, S, tpl, required, best, within_palm)
-        cl2 = close_digits(hand, grid, obj, q, best[0].wrist_pose, names, parts=parts, within=within, band=True)
-        _measure_from_fit(cl2, best[0], W_fit, q_fit)
-        ex2 = _exact_contacts(hand, obj, cl2.wrist_pose, cl2.angles)
-        v2 = check(cl2, ex2)
+        new = _attempt(*run, best, W_fit, q_fit, _repair_targets(hand, S, tpl, required, best, within_palm))
         rec["passes"] += 1
-        if _rank(v2) < _rank(best[2]):
-            best = (cl2, ex2, v2)
+        if [c.name for c in new[2].failed()] == ["holds"] and (
+            holds_only is None or _rank(new[2]) < _rank(holds_only[2])
+        ):
+            holds_only = new
+        if _rank(new[2]) < _rank(best[2]):
+            best = new
         if best[2].ok:
             break
-    failed = {c.name for c in best[2].failed()}
-    if not best[2].ok and tpl is not None and tpl.opposition == "palm" and failed & {"palm", "holds"}:
-        # palm first: the hand slides along its palmar normal until the palm proper meets the
-        # surface, and the digits re-close from there (the fingers that the slide pushed into
-        # the object open the least out of it); kept only when it ranks better
+
+    def targets(b):  # the squeeze when the grip does not hold, else the last repair pass's targets
+        if "holds" in {c.name for c in b[2].failed()}:
+            return _squeeze_targets(hand, S, tpl, required, b)
+        return _repair_targets(hand, S, tpl, required, b, REPAIR_PALM_WITHIN_M[-1])
+
+    def failed():
+        return set() if best[2].ok else {c.name for c in best[2].failed()}
+
+    if "holds" in failed() or (holds_only is not None and not best[2].ok):
+        start = best if "holds" in failed() or holds_only is None else holds_only
+        new = _attempt(*run, start, W_fit, q_fit, _squeeze_targets(hand, S, tpl, required, start))
+        rec["passes"] += 1
+        rec["squeeze_kept"] = new[2].ok
+        if new[2].ok:
+            best = new
+    if tpl is not None and tpl.opposition == "palm" and failed() & {"palm", "holds"}:
         pose_p = palm_onto_surface(hand, obj, best[0].wrist_pose)
         if pose_p is not None:
-            q, names, parts, within = _repair_targets(hand, S, tpl, required, best, REPAIR_PALM_WITHIN_M[-1])
-            cl3 = close_digits(hand, grid, obj, q, pose_p, names, parts=parts, within=within, band=True)
-            _measure_from_fit(cl3, best[0], W_fit, q_fit)
-            cl3.wrist_used = True
-            ex3 = _exact_contacts(hand, obj, cl3.wrist_pose, cl3.angles)
-            v3 = check(cl3, ex3)
+            new = _attempt(*run, best, W_fit, q_fit, targets(best), pose=pose_p)
+            new[0].wrist_used = True
             rec["passes"] += 1
             rec["palm_first_mm"] = round(float(np.linalg.norm(pose_p[:3, 3] - best[0].wrist_pose[:3, 3])) * 1000, 3)
-            rec["palm_first_kept"] = v3.ok  # a larger change: kept only when it makes the grasp valid
-            if rec["palm_first_kept"]:
-                best = (cl3, ex3, v3)
-    failed = {c.name for c in best[2].failed()}
-    if not best[2].ok and tpl is not None and "holds" in failed and "thumb" in S.phalanges:
-        # the thumb opposes the fingers: its pad pulled onto the point of the surface across the
-        # object from the fingers' pad contacts (a squeeze that nothing balances holds nothing)
+            rec["palm_first_kept"] = new[2].ok
+            if new[2].ok:
+                best = new
+    if tpl is not None and "holds" in failed() and "thumb" in S.phalanges:
         pt = _opposite_point(obj, best[2], required)
         if pt is not None:
             q, names, parts, within = _repair_targets(hand, S, tpl, required, best, REPAIR_PALM_WITHIN_M[-1])
             names = names if "thumb" in names else names + ["thumb"]  # a palm type's free thumb too
-            cl4 = close_digits(
-                hand,
-                grid,
-                obj,
-                q,
-                best[0].wrist_pose,
-                names,
-                parts=parts,
-                within=within,
-                band=True,
-                points={"thumb": pt},
-            )
-            _measure_from_fit(cl4, best[0], W_fit, q_fit)
-            ex4 = _exact_contacts(hand, obj, cl4.wrist_pose, cl4.angles)
-            v4 = check(cl4, ex4)
+            new = _attempt(*run, best, W_fit, q_fit, (q, names, parts, within), points={"thumb": pt})
             rec["passes"] += 1
-            rec["thumb_opposed_kept"] = v4.ok  # a larger change: kept only when it makes the grasp valid
-            pad = hand.elements(cl4.angles[None], ("pad",))["pad"][0, FINGERS.index("thumb")]
-            pad0 = hand.elements(best[0].angles[None], ("pad",))["pad"][0, FINGERS.index("thumb")]
-            w = transform_points(cl4.wrist_pose, pad[None])[0] - transform_points(best[0].wrist_pose, pad0[None])[0]
-            rec["thumb_moved_mm"] = round(float(np.linalg.norm(w)) * 1000.0, 3)
-            if rec["thumb_opposed_kept"]:
-                best = (cl4, ex4, v4)
+            rec["thumb_opposed_kept"] = new[2].ok
+            rec["thumb_moved_mm"] = _thumb_pad_move_mm(hand, best[0], new[0])
+            if new[2].ok:
+                best = new
+    if _geometry_failed(failed()):
+        new = _attempt(*run, best, W_fit, q_fit, targets(best), allow_wrist=True)
+        rec["passes"] += 1
+        rec["wrist_repair_kept"] = new[2].ok
+        rec["wrist_repair_mm"] = round(new[0].moved_m * 1000.0, 3)
+        if new[2].ok:
+            best = new
     rec.update(valid_after=best[2].ok, failed_after=[c.name for c in best[2].failed()])
     return best[0], best[1], best[2], rec
+
+
+def _thumb_pad_move_mm(hand, before: Closing, after: Closing) -> float:
+    """How far the thumb pad moved (object frame) between two closings, mm."""
+    k = FINGERS.index("thumb")
+    pad = hand.elements(after.angles[None], ("pad",))["pad"][0, k]
+    pad0 = hand.elements(before.angles[None], ("pad",))["pad"][0, k]
+    w = transform_points(after.wrist_pose, pad[None])[0] - transform_points(before.wrist_pose, pad0[None])[0]
+    return round(float(np.linalg.norm(w)) * 1000.0, 3)
