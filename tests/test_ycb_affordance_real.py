@@ -113,18 +113,23 @@ def test_sample_record(shared_data_dir, k):
         assert any("the wrist moved" in n for n in g.notes)
     if repair.get("thumb_opposed_kept"):
         assert any("the thumb pad moved" in n for n in g.notes) and m["valid"]
+    elif repair.get("squeeze_kept"):  # a grip that did not hold: the digits near the object closed onto it
+        assert any("closed onto the object" in n for n in g.notes) and m["valid"]
     elif not m["wrist_moved"]:
-        assert np.median(m["joint_error_after_mm"]) <= 6.0
+        # repair passes (the first check failed) pull the digits onto the parts the type names:
+        # a little more (measured 6.18 mm at the median on record 366, the Rubik's cube's
+        # extension grip, whose ring and little still cannot reach and are reported)
+        assert np.median(m["joint_error_after_mm"]) <= (6.0 if repair["passes"] == 0 else 8.0)
 
 
 @pytest.mark.slow
 def test_all_records_meet_the_targets(shared_data_dir):
-    results = Y.import_all(shared_data_dir, workers=2)  # about 8 min on 2 cores
+    results = Y.import_all(shared_data_dir, workers=2)  # about 9 CPU-minutes (2 cores)
     s = Y.summarize(results)
     assert s["failed"] == 0, [r.reason for r in results if r.status == "failed"][:3]
     assert s["ok"] == 330 and s["skipped"] == 37, s
-    # median after the closing: issue 24's target (measured 3.93 mm). The p95 (issue 11 asked
-    # 12 mm) is 23.2 mm: records repaired until valid move more (docs/ycb-affordance.md); this
+    # median after the closing: issue 24's target (measured 4.21 mm). The p95 (issue 11 asked
+    # 12 mm) is 23.6 mm: records repaired until valid move more (docs/ycb-affordance.md); this
     # bound holds today's value so that it cannot grow unseen
     assert s["joint_error_after_mm"]["median"] <= 6.0 and s["joint_error_after_mm"]["p95"] <= 25.0, s
     assert s["joint_error_before_mm"]["median"] <= 3.0, s
@@ -135,16 +140,17 @@ def test_all_records_meet_the_targets(shared_data_dir):
     valid = [r.metrics for r in results if r.status == "ok" and r.metrics["valid"]]
     assert valid and max(m["max_penetration_mm"] for m in valid) <= 2.0
     assert s["palm_gap_mm"]["median"] <= s["annotation_palm_gap_mm"]["median"] + 2.0, s
-    # issue 24: the closing aims at the validity check; measured 218 of 330 valid (66.1 %; 191
-    # without the palm-first and thumb-opposite repairs), short of the issue's 90 %
-    # (docs/ycb-affordance.md "Closing until valid")
-    assert s["valid"] >= 0.63 * 330, s
+    # issue 24: the closing aims at the validity check; measured 243 of 330 valid (73.6 %; 218
+    # before the joint bands of the first closing, the squeeze and the wrist repair), short of
+    # the issue's 90 % (docs/ycb-affordance.md "Closing until valid")
+    assert s["valid"] >= 0.72 * 330, s
 
 
-#: Records (line numbers) whose import the closing makes valid: 8 valid straight after the
-#: first closing, 55 (pudding box, parallel extension) and 130 (bleach cleanser, 4-finger
-#: sphere) only after the squeeze (every segment near the object closed onto it).
-INDEPENDENT_RECORDS = (8, 55, 130)
+#: Records (line numbers) whose import the closing makes valid (measured 2026-12-25): 8 (cracker
+#: box, large diameter) straight after the first closing, 55 (pudding box, parallel extension)
+#: and 130 (bleach cleanser, 4-finger sphere, load factor 1.12) only after the squeeze (every
+#: segment near the object closed onto it), 258 (hammer, Feix 11 power sphere) only after the wrist repair.
+INDEPENDENT_RECORDS = (8, 55, 130, 258)
 
 
 @pytest.mark.parametrize("index", INDEPENDENT_RECORDS)

@@ -153,7 +153,7 @@ __all__ = [
 ]
 
 #: Bumped whenever the import's numbers change (datasets keyed on it recompute).
-IMPORT_VERSION = 4
+IMPORT_VERSION = 5
 
 #: Finger radius subtracted from a posed MANO joint centre when the annotation's own gaps are
 #: measured (the issue's convention: a touching finger's joint centre lies one radius out), metres.
@@ -384,6 +384,11 @@ def import_points(
         notes.append(
             f"the hand slid {repair['palm_first_mm']:.1f} mm along its palm normal onto the object and the digits "
             "re-closed, so that the palm proper touches and the grip holds."
+        )
+    if repair.get("squeeze_kept"):
+        notes.append(
+            "the grip did not hold as annotated: every segment of the digits near the object closed onto it "
+            "(larger joint changes), so that the grip holds."
         )
     if repair.get("thumb_opposed_kept"):
         notes.append(
