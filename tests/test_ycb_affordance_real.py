@@ -19,6 +19,7 @@ import pytest
 
 from grav_design.grasp import ycb_affordance as Y
 from grav_design.grasp.taxonomy import feix_type
+from tests.test_grasp_validity import G, _ball_polytope, _dirs_of, _independent, _lp_load_factors
 
 pytestmark = pytest.mark.shared
 
@@ -112,18 +113,23 @@ def test_sample_record(shared_data_dir, k):
         assert any("the wrist moved" in n for n in g.notes)
     if repair.get("thumb_opposed_kept"):
         assert any("the thumb pad moved" in n for n in g.notes) and m["valid"]
+    elif repair.get("squeeze_kept"):  # a grip that did not hold: the digits near the object closed onto it
+        assert any("closed onto the object" in n for n in g.notes) and m["valid"]
     elif not m["wrist_moved"]:
-        assert np.median(m["joint_error_after_mm"]) <= 6.0
+        # repair passes (the first check failed) pull the digits onto the parts the type names:
+        # a little more (measured 6.18 mm at the median on record 366, the Rubik's cube's
+        # extension grip, whose ring and little still cannot reach and are reported)
+        assert np.median(m["joint_error_after_mm"]) <= (6.0 if repair["passes"] == 0 else 8.0)
 
 
 @pytest.mark.slow
 def test_all_records_meet_the_targets(shared_data_dir):
-    results = Y.import_all(shared_data_dir, workers=2)  # about 8 min on 2 cores
+    results = Y.import_all(shared_data_dir, workers=2)  # about 9 CPU-minutes (2 cores)
     s = Y.summarize(results)
     assert s["failed"] == 0, [r.reason for r in results if r.status == "failed"][:3]
     assert s["ok"] == 330 and s["skipped"] == 37, s
-    # median after the closing: issue 24's target (measured 3.93 mm). The p95 (issue 11 asked
-    # 12 mm) is 23.2 mm: records repaired until valid move more (docs/ycb-affordance.md); this
+    # median after the closing: issue 24's target (measured 4.21 mm). The p95 (issue 11 asked
+    # 12 mm) is 23.6 mm: records repaired until valid move more (docs/ycb-affordance.md); this
     # bound holds today's value so that it cannot grow unseen
     assert s["joint_error_after_mm"]["median"] <= 6.0 and s["joint_error_after_mm"]["p95"] <= 25.0, s
     assert s["joint_error_before_mm"]["median"] <= 3.0, s
@@ -134,7 +140,46 @@ def test_all_records_meet_the_targets(shared_data_dir):
     valid = [r.metrics for r in results if r.status == "ok" and r.metrics["valid"]]
     assert valid and max(m["max_penetration_mm"] for m in valid) <= 2.0
     assert s["palm_gap_mm"]["median"] <= s["annotation_palm_gap_mm"]["median"] + 2.0, s
-    # issue 24: the closing aims at the validity check; measured 218 of 330 valid (66.1 %; 191
-    # without the palm-first and thumb-opposite repairs), short of the issue's 90 %
-    # (docs/ycb-affordance.md "Closing until valid")
-    assert s["valid"] >= 0.63 * 330, s
+    # issue 24: the closing aims at the validity check; measured 243 of 330 valid (73.6 %; 218
+    # before the joint bands of the first closing, the squeeze and the wrist repair), short of
+    # the issue's 90 % (docs/ycb-affordance.md "Closing until valid")
+    assert s["valid"] >= 0.72 * 330, s
+
+
+#: Records (line numbers) whose import the closing makes valid (measured 2026-12-25): 8 (cracker
+#: box, large diameter) straight after the first closing, 55 (pudding box, parallel extension)
+#: and 130 (bleach cleanser, 4-finger sphere, load factor 1.12) only after the squeeze (every
+#: segment near the object closed onto it), 258 (hammer, Feix 11 power sphere) only after the wrist repair.
+INDEPENDENT_RECORDS = (8, 55, 130, 258)
+
+
+@pytest.mark.parametrize("index", INDEPENDENT_RECORDS)
+def test_closed_records_pass_the_independent_check(shared_data_dir, index):
+    """The closing's result holds up under the second implementation of the check
+    (tests/test_grasp_validity.py: trimesh signed distances on capsule-axis samples, its own
+    contacts and scipy's linprog with soft-finger cones)."""
+    rec = Y.read_records(shared_data_dir)[index]
+    g, m = Y.ycb_affordance_grasp(None, shared_data_dir, rec)
+    assert m["valid"], m["validity_sentence"]
+    ind = _independent(g)
+    # penetration <= 2 mm, within the axis sampling (0.5 mm steps)
+    assert ind["penetration"] <= 0.002 + 0.00035, ind["penetration"]
+    # every grasping digit has a segment (not the thumb metacarpal) within the 2 mm touch limit
+    for f, role in g.roles.items():
+        if role == "grasping":
+            best = min(d for k, d in ind["segments"].items() if k.startswith(f + " ") and not k.endswith("metacarpal"))
+            assert best <= 0.002 + 0.00035, (f, best)
+    if feix_type(rec.taxonomy).palm_opposition:
+        assert ind["slab"] <= 0.005 + 0.0005, ind["slab"]
+    # it holds on the independent contacts: linprog on cones inscribed in the soft-finger cones
+    # (a lower bound) reaches the weight; a grip the check finds near its limit (< 1.3 x weight)
+    # may need the circumscribed cones (an upper bound) there
+    pts = np.array([p for p, _ in ind["contacts"]])
+    nrm = np.array([n for _, n in ind["contacts"]])
+    mp, dirs = ind["mass"], _dirs_of(g.validity, g)
+    args = (pts, nrm, mp.com, mp.radius_m, mp.mass_kg * G, dirs, 0.8, 20.0)
+    lo = _lp_load_factors(*args).min()
+    if g.validity.load_factor >= 1.3:
+        assert lo >= 1.0, (lo, g.validity.load_factor)
+    else:
+        assert _lp_load_factors(*args, scale=1.0 / _ball_polytope()[1]).min() >= 1.0, (lo, g.validity.load_factor)
