@@ -49,6 +49,42 @@ SIGNATURE = "f8[::1](rf8[:,::1], rf8[:,:,::1], rf8[::1], ri8[::1], i8, i8, i8, i
 FIRST_SLABS = 2
 
 
+@kernel()
+def _cell(points, k, q, i, up, dn, t_lo, t_hi, centres, gens):
+    """Axis ``i`` of node ``q``'s cell: its extent ``[max(k - 1/2, t_lo), min(k + 1/2, t_hi)]``
+    (steps) and the map's derivative from the neighbours' rows ``up`` / ``dn`` (-1: not
+    reachable; central difference with both, one-sided with one, zero with none), added to the
+    cell's centre and written as its half-generator."""
+    kf = float(k[q, i])
+    a = max(-0.5, t_lo[i] - kf)
+    b = min(0.5, t_hi[i] - kf)
+    if b < a:
+        b = a
+    for c in range(3):
+        if up >= 0 and dn >= 0:
+            g = 0.5 * (points[up, c] - points[dn, c])
+        elif up >= 0:
+            g = points[up, c] - points[q, c]
+        elif dn >= 0:
+            g = points[q, c] - points[dn, c]
+        else:
+            g = 0.0
+        centres[q, c] += g * 0.5 * (a + b)
+        gens[q, i, c] = g * 0.5 * (b - a)
+
+
+@kernel()
+def _cell_box(gens, centres, q, box):
+    """Grow ``box`` (lower, upper corner) by the bounding box of zonotope ``q``."""
+    d = gens.shape[1]
+    for c in range(3):
+        e = 0.0
+        for i in range(d):
+            e += abs(gens[q, i, c])
+        box[c] = min(box[c], centres[q, c] - e)
+        box[3 + c] = max(box[3 + c], centres[q, c] + e)
+
+
 @kernel(CELLS_SIGNATURE)
 def lattice_cells(points, k, plus, minus, t_lo, t_hi):
     """Centres and half-generators of the linearised images of the lattice cells of ``k``.
@@ -86,30 +122,8 @@ def lattice_cells(points, k, plus, minus, t_lo, t_hi):
         for c in range(3):
             centres[q, c] = points[q, c]
         for i in range(d):
-            kf = float(k[q, i])
-            a = max(-0.5, t_lo[i] - kf)
-            b = min(0.5, t_hi[i] - kf)
-            if b < a:
-                b = a
-            up = plus[q, i]
-            dn = minus[q, i]
-            for c in range(3):
-                if up >= 0 and dn >= 0:
-                    g = 0.5 * (points[up, c] - points[dn, c])
-                elif up >= 0:
-                    g = points[up, c] - points[q, c]
-                elif dn >= 0:
-                    g = points[q, c] - points[dn, c]
-                else:
-                    g = 0.0
-                centres[q, c] += g * 0.5 * (a + b)
-                gens[q, i, c] = g * 0.5 * (b - a)
-        for c in range(3):
-            e = 0.0
-            for i in range(d):
-                e += abs(gens[q, i, c])
-            box[c] = min(box[c], centres[q, c] - e)
-            box[3 + c] = max(box[3 + c], centres[q, c] + e)
+            _cell(points, k, q, i, plus[q, i], minus[q, i], t_lo, t_hi, centres, gens)
+        _cell_box(gens, centres, q, box)
     return centres, gens, box
 
 
@@ -182,31 +196,11 @@ def lattice_cells_dense(points, k, kmin, dims, t_lo, t_hi):
         for c in range(3):
             centres[q, c] = points[q, c]
         for i in range(d):
-            kf = float(k[q, i])
-            a = max(-0.5, t_lo[i] - kf)
-            b = min(0.5, t_hi[i] - kf)
-            if b < a:
-                b = a
             r = k[q, i] - kmin[i]
             up = lut[key[q] + strides[i]] if r + 1 < dims[i] else -1
             dn = lut[key[q] - strides[i]] if r > 0 else -1
-            for c in range(3):
-                if up >= 0 and dn >= 0:
-                    g = 0.5 * (points[up, c] - points[dn, c])
-                elif up >= 0:
-                    g = points[up, c] - points[q, c]
-                elif dn >= 0:
-                    g = points[q, c] - points[dn, c]
-                else:
-                    g = 0.0
-                centres[q, c] += g * 0.5 * (a + b)
-                gens[q, i, c] = g * 0.5 * (b - a)
-        for c in range(3):
-            e = 0.0
-            for i in range(d):
-                e += abs(gens[q, i, c])
-            box[c] = min(box[c], centres[q, c] - e)
-            box[3 + c] = max(box[3 + c], centres[q, c] + e)
+            _cell(points, k, q, i, up, dn, t_lo, t_hi, centres, gens)
+        _cell_box(gens, centres, q, box)
     return centres, gens, box, True
 
 
