@@ -14,7 +14,16 @@ issue 26, in one run, with the configuration checks they need and their CPU time
 - ``bisect-thin``: the faces of a thin node towards an unreachable in-range neighbour (a
   collision or a joint-space limit) bisected to the contact (``--iterations`` halvings of the
   step, the fast backend's per-configuration check and the joint limits), ``bisect-all``: every
-  such face of every node.
+  such face of every node;
+- ``phi`` (clearance): every face towards an unreachable in-range node at the crossing of the
+  signed clearance interpolated linearly between the node and that neighbour (``clearance``:
+  every fast-backend test's value minus its threshold, one evaluation per configuration, no
+  search), derivatives from the kinematics; ``+rom``: a face towards a node beyond the range of
+  motion at the limit, or at the crossing before it; ``-orth``: a cell with a crossing face is
+  split at its node into its 2^d orthants, each clipped on its crossing faces by the
+  clearance's piecewise-linear model (from the node's and its neighbours' clearances) at the
+  orthant's centre, so a boundary that is tilted against the lattice cuts the cell's corners.
+  The "checks" column then counts clearance evaluations (numpy, not a kernel).
 
     python bench/bench_volume_boundary.py [--steps 10,5,2.5] [--variants half-way,thin,...] [--objects knife,pitcher]
 
@@ -48,6 +57,14 @@ VARIANTS = {
     "kin+all": (False, "kin", "all"),
     "rom+kin+all": (True, "kin", "all"),
 }
+#: clearance variants: name -> (rom faces at the limit or the crossing before it, orthants)
+PHI_VARIANTS = {
+    "phi": (False, False, False),
+    "phi+rom": (True, False, False),
+    "phi-orth": (False, True, False),
+    "phi-orth+rom": (True, True, False),
+    "phi-orth+rom+fk": (True, True, True),
+}
 VOXEL_M = 0.002
 
 
@@ -66,6 +83,8 @@ class Lattice:
         self.key = (self.V - lo) @ self.strides
         self.member = np.zeros(int(np.prod(dims)), bool)
         self.member[self.key] = True
+        self.row = np.full(self.member.size, -1, np.int64)
+        self.row[self.key] = np.arange(len(self.key))
         self.t_lo = (p.range_lo - p.q0) / p.step
         self.t_hi = (p.range_hi - p.q0) / p.step
         self.q = p.angles(self.V)
@@ -91,6 +110,50 @@ class Lattice:
             a = np.where(ok, m, a)
             b = np.where(ok, b, m)
         return 0.5 * (a + b), iterations * len(rows)
+
+
+def _point_segment(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance of points p (..., 3) to segments a-b (..., 3) (broadcast)."""
+    ab = b - a
+    t = np.clip(np.einsum("...c,...c->...", p - a, ab) / np.maximum(np.einsum("...c,...c->...", ab, ab), 1e-30), 0, 1)
+    return np.linalg.norm(p - a - t[..., None] * ab, axis=-1)
+
+
+def clearance(p: FingerProblem, q: np.ndarray) -> np.ndarray:
+    """Signed clearance (metres, n,) of configurations q: the smallest of every fast-backend
+    test's value minus its threshold (object and blocker grids, palm, frozen capsules, own
+    segment pairs; capsule axes sampled as the kernel samples them; segment distances from the
+    samples). Negative: the configuration collides. Joint-space limits are not in it."""
+    t = p.fast_tests
+    sc = p.scene
+    a, b = p.capsule_axes(q)
+    n, S = a.shape[:2]
+    out = np.full(n, np.inf)
+    samples = []
+    for s in range(S):
+        u = np.linspace(0.0, 1.0, int(p.nsamp[s]))
+        pts = a[:, s, None, :] + u[None, :, None] * (b[:, s] - a[:, s])[:, None, :]  # (n, m, 3)
+        samples.append(pts)
+        flat = pts.reshape(-1, 3)
+        obj = flat @ sc.T[:3, :3].T + sc.T[:3, 3]
+        for grid, thr in (
+            (sc.object_grid if sc.object is not None else None, t.obj_thr[s]),
+            (sc.blocker_grid, t.blk_thr[s]),
+        ):
+            if grid is not None and np.isfinite(thr):
+                out = np.minimum(out, grid.sample(obj).reshape(n, -1).min(axis=1) - thr)
+        if np.isfinite(t.palm_thr[s]):
+            out = np.minimum(out, sc.palm.sdf(flat).reshape(n, -1).min(axis=1) - t.palm_thr[s])
+        cap_thr = t.cap_thr.reshape(S, -1)
+        for o in range(cap_thr.shape[1]):
+            if np.isfinite(cap_thr[s, o]):
+                dist = _point_segment(pts, p.cap_a[o], p.cap_b[o]).min(axis=1)
+                out = np.minimum(out, dist - cap_thr[s, o])
+    for (i, j), thr in zip(p.self_pairs, t.self_thr):
+        if np.isfinite(thr):
+            dist = _point_segment(samples[i], a[:, j, None, :], b[:, j, None, :]).min(axis=1)
+            out = np.minimum(out, dist - thr)
+    return out
 
 
 def cells(lat: Lattice, variant: tuple[bool, str, str], iterations: int) -> tuple[np.ndarray, np.ndarray, int, float]:
@@ -141,10 +204,113 @@ def cells(lat: Lattice, variant: tuple[bool, str, str], iterations: int) -> tupl
     return centres, D * (0.5 * (b - a))[:, :, None], tests, cpu
 
 
+def phi_cells(
+    lat: Lattice, rom_exact: bool, orthants: bool, fk: bool = False
+) -> tuple[np.ndarray, np.ndarray, int, float]:
+    """Centres, half-generators, clearance evaluations and their CPU seconds of the clearance
+    variants: every face towards an unreachable in-range node at the linear-interpolation
+    crossing of the signed clearance (node and neighbour, ``clearance``), derivatives from the
+    kinematics; ``rom_exact``: a face towards a node beyond the range of motion at the limit (or
+    the crossing before it); ``orthants``: a cell with a crossing face split at its node into
+    its 2^d orthants, each clipped on its crossing faces by the clearance's piecewise-linear
+    model at the orthant's centre (a tilted boundary cuts the cell's corners); ``fk``: the cells
+    with a face beyond half a step (at the range of motion) are split too, and every orthant's
+    image is linearised at its own centre (its centre's tip and chords across it from the
+    kinematics) instead of at the node."""
+    p, V, P = lat.p, lat.V, lat.P
+    n, d = V.shape
+    c0 = time.process_time()
+    phi0 = clearance(p, lat.q)
+    evals = n
+    cpu = time.process_time() - c0
+    ext = {s: np.zeros((n, d)) for s in (-1, 1)}
+    grad = {s: np.zeros((n, d)) for s in (-1, 1)}
+    crossing = {s: np.zeros((n, d), bool) for s in (-1, 1)}
+    D = np.zeros((n, d, 3))
+    for i in range(d):
+        if lat.t_hi[i] - lat.t_lo[i] <= 1e-9:
+            continue
+        for s in (-1, 1):
+            nb = lat.row[lat.key + s * lat.strides[i]]
+            has = nb >= 0
+            inside = (V[:, i] + s >= p.lower[i]) & (V[:, i] + s <= p.upper[i])
+            limit = lat.t_hi[i] - V[:, i] if s > 0 else V[:, i] - lat.t_lo[i]
+            e = np.minimum(0.5, limit)
+            g = np.zeros(n)
+            g[has] = phi0[nb[has]] - phi0[has]
+            miss = np.flatnonzero(~has & inside)
+            if rom_exact:
+                miss = np.flatnonzero(~has)
+            if len(miss):
+                dist = np.where(inside[miss], 1.0, np.minimum(limit[miss], 1.0))
+                qn = lat.q[miss].copy()
+                qn[:, i] += s * dist * p.step
+                c0 = time.process_time()
+                phin = clearance(p, qn)
+                cpu += time.process_time() - c0
+                evals += len(miss)
+                g[miss] = (phin - phi0[miss]) / np.maximum(dist, 1e-9)
+                cross = (phin < 0) & (phi0[miss] > 0)
+                em = np.where(inside[miss], 0.5, dist)  # no crossing: half-way, or the limit
+                em[cross] = phi0[miss][cross] / (phi0[miss][cross] - phin[cross]) * dist[cross]
+                e[miss] = np.minimum(em, np.where(inside[miss], 1.0, dist))
+                crossing[s][miss[cross], i] = True
+            ext[s][:, i] = e
+            grad[s][:, i] = g
+        qp = lat.q.copy()
+        qp[:, i] += p.step
+        qm = lat.q.copy()
+        qm[:, i] -= p.step
+        D[:, i] = 0.5 * (lat.tips(qp) - lat.tips(qm))
+    a, b = -ext[-1], ext[1]
+    if not orthants:
+        centres = P + np.einsum("nd,ndc->nc", 0.5 * (a + b), D)
+        return centres, D * (0.5 * (b - a))[:, :, None], evals, cpu
+    split = crossing[-1] | crossing[1]
+    if fk:
+        split |= (ext[-1] > 0.5 + 1e-9) | (ext[1] > 0.5 + 1e-9)
+    cut = np.flatnonzero(split.any(axis=1))
+    keep = np.ones(n, bool)
+    keep[cut] = False
+    cs = [P[keep] + np.einsum("nd,ndc->nc", 0.5 * (a + b)[keep], D[keep])]
+    gs = [D[keep] * (0.5 * (b - a))[keep][:, :, None]]
+    unlocked = [i for i in range(d) if lat.t_hi[i] - lat.t_lo[i] > 1e-9]
+    for signs in np.array(np.meshgrid(*[[-1, 1]] * len(unlocked), indexing="ij")).reshape(len(unlocked), -1).T:
+        sg = np.zeros(d, int)
+        sg[unlocked] = signs
+        e = np.stack([ext[sg[i]][cut, i] if sg[i] else np.zeros(len(cut)) for i in range(d)], axis=1)
+        gr = np.stack([grad[sg[i]][cut, i] if sg[i] else np.zeros(len(cut)) for i in range(d)], axis=1)
+        cr = np.stack([crossing[sg[i]][cut, i] if sg[i] else np.zeros(len(cut), bool) for i in range(d)], axis=1)
+        base = phi0[cut] + (gr * 0.5 * e).sum(axis=1)  # the model at the orthant's centre
+        eo = e.copy()
+        for i in unlocked:
+            m = cr[:, i] & (gr[:, i] < 0)
+            # the crossing on axis i at the orthant's centre in the other axes
+            t = (base - gr[:, i] * 0.5 * e[:, i]) / np.maximum(-gr[:, i], 1e-30)
+            eo[m, i] = np.clip(t[m], 0.0, e[m, i])
+        ok = (eo[:, unlocked] > 1e-9).all(axis=1)
+        lo_ = np.where(sg < 0, -eo, 0.0)
+        hi_ = np.where(sg > 0, eo, 0.0)
+        if not fk:
+            cs.append(P[cut][ok] + np.einsum("nd,ndc->nc", 0.5 * (lo_ + hi_)[ok], D[cut][ok]))
+            gs.append(D[cut][ok] * (0.5 * (hi_ - lo_))[ok][:, :, None])
+            continue
+        qc = lat.q[cut][ok] + p.step * 0.5 * (lo_ + hi_)[ok]
+        half = 0.5 * (hi_ - lo_)[ok]
+        g = np.zeros((len(qc), d, 3))
+        for i in unlocked:
+            dq = np.zeros_like(qc)
+            dq[:, i] = half[:, i] * p.step
+            g[:, i] = 0.5 * (lat.tips(qc + dq) - lat.tips(qc - dq))
+        cs.append(lat.tips(qc))
+        gs.append(g)
+    return np.concatenate(cs), np.concatenate(gs), evals, cpu
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", default="10,5,2.5")
-    ap.add_argument("--variants", default=",".join(VARIANTS))
+    ap.add_argument("--variants", default=",".join([*VARIANTS, *PHI_VARIANTS]))
     ap.add_argument("--iterations", type=int, default=4)
     ap.add_argument("--objects", default="knife,pitcher")
     args = ap.parse_args()
@@ -164,7 +330,10 @@ def main() -> None:
             for name in names:
                 grids, per, tests, cpu = [], [], 0, 0.0
                 for f, lat in zip(fingers, lats):
-                    c, g, k, t = cells(lat, VARIANTS[name], args.iterations)
+                    if name in PHI_VARIANTS:
+                        c, g, k, t = phi_cells(lat, *PHI_VARIANTS[name])
+                    else:
+                        c, g, k, t = cells(lat, VARIANTS[name], args.iterations)
                     grid = iv.rasterise(c, g, np.zeros(len(c)), VOXEL_M)
                     grids.append(grid)
                     per.append(f"{f} {grid.volume_cm3:.1f}")
