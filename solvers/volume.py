@@ -50,39 +50,55 @@ FIRST_SLABS = 2
 
 
 @kernel()
-def _cell(points, k, q, i, up, dn, t_lo, t_hi, centres, gens):
-    """Axis ``i`` of node ``q``'s cell: its extent ``[max(k - 1/2, t_lo), min(k + 1/2, t_hi)]``
-    (steps) and the map's derivative from the neighbours' rows ``up`` / ``dn`` (-1: not
-    reachable; central difference with both, one-sided with one, zero with none), added to the
-    cell's centre and written as its half-generator."""
-    kf = float(k[q, i])
-    a = max(-0.5, t_lo[i] - kf)
-    b = min(0.5, t_hi[i] - kf)
-    if b < a:
-        b = a
-    for c in range(3):
-        if up >= 0 and dn >= 0:
-            g = 0.5 * (points[up, c] - points[dn, c])
-        elif up >= 0:
-            g = points[up, c] - points[q, c]
-        elif dn >= 0:
-            g = points[q, c] - points[dn, c]
+def _node_cell(points, k, q, up, dn, t_lo, t_hi, centres, gens, box):
+    """Node ``q``'s cell: on every axis ``i`` its extent ``[max(k - 1/2, t_lo), min(k + 1/2, t_hi)]``
+    (steps) and the map's derivative from the neighbours' rows ``up[i]`` / ``dn[i]`` (-1: not
+    reachable; central difference with both, one-sided with one, zero with none), written as the
+    cell's centre and half-generators; ``box`` (lower, upper corner) grown by its bounding box."""
+    d = k.shape[1]
+    c0 = points[q, 0]
+    c1 = points[q, 1]
+    c2 = points[q, 2]
+    e0 = e1 = e2 = 0.0  # the bounding box's half-extents
+    for i in range(d):
+        kf = float(k[q, i])
+        a = max(-0.5, t_lo[i] - kf)
+        b = min(0.5, t_hi[i] - kf)
+        if b < a:
+            b = a
+        u = up[i]
+        w = dn[i]
+        if u >= 0 and w >= 0:
+            s = 0.5
         else:
-            g = 0.0
-        centres[q, c] += g * 0.5 * (a + b)
-        gens[q, i, c] = g * 0.5 * (b - a)
-
-
-@kernel()
-def _cell_box(gens, centres, q, box):
-    """Grow ``box`` (lower, upper corner) by the bounding box of zonotope ``q``."""
-    d = gens.shape[1]
-    for c in range(3):
-        e = 0.0
-        for i in range(d):
-            e += abs(gens[q, i, c])
-        box[c] = min(box[c], centres[q, c] - e)
-        box[3 + c] = max(box[3 + c], centres[q, c] + e)
+            s = 1.0
+            if u < 0:
+                u = q
+            if w < 0:
+                w = q
+        m = 0.5 * (a + b) * s
+        h = 0.5 * (b - a) * s
+        g0 = points[u, 0] - points[w, 0]
+        g1 = points[u, 1] - points[w, 1]
+        g2 = points[u, 2] - points[w, 2]
+        c0 += g0 * m
+        c1 += g1 * m
+        c2 += g2 * m
+        gens[q, i, 0] = g0 * h
+        gens[q, i, 1] = g1 * h
+        gens[q, i, 2] = g2 * h
+        e0 += abs(g0 * h)
+        e1 += abs(g1 * h)
+        e2 += abs(g2 * h)
+    centres[q, 0] = c0
+    centres[q, 1] = c1
+    centres[q, 2] = c2
+    box[0] = min(box[0], c0 - e0)
+    box[1] = min(box[1], c1 - e1)
+    box[2] = min(box[2], c2 - e2)
+    box[3] = max(box[3], c0 + e0)
+    box[4] = max(box[4], c1 + e1)
+    box[5] = max(box[5], c2 + e2)
 
 
 @kernel(CELLS_SIGNATURE)
@@ -119,11 +135,7 @@ def lattice_cells(points, k, plus, minus, t_lo, t_hi):
         box[c] = np.inf
         box[3 + c] = -np.inf
     for q in range(n):
-        for c in range(3):
-            centres[q, c] = points[q, c]
-        for i in range(d):
-            _cell(points, k, q, i, plus[q, i], minus[q, i], t_lo, t_hi, centres, gens)
-        _cell_box(gens, centres, q, box)
+        _node_cell(points, k, q, plus[q], minus[q], t_lo, t_hi, centres, gens, box)
     return centres, gens, box
 
 
@@ -192,15 +204,14 @@ def lattice_cells_dense(points, k, kmin, dims, t_lo, t_hi):
             return centres, gens, box, False
         lut[kq] = q
         key[q] = kq
+    up = np.empty(d, np.int64)
+    dn = np.empty(d, np.int64)
     for q in range(n):
-        for c in range(3):
-            centres[q, c] = points[q, c]
         for i in range(d):
             r = k[q, i] - kmin[i]
-            up = lut[key[q] + strides[i]] if r + 1 < dims[i] else -1
-            dn = lut[key[q] - strides[i]] if r > 0 else -1
-            _cell(points, k, q, i, up, dn, t_lo, t_hi, centres, gens)
-        _cell_box(gens, centres, q, box)
+            up[i] = lut[key[q] + strides[i]] if r + 1 < dims[i] else -1
+            dn[i] = lut[key[q] - strides[i]] if r > 0 else -1
+        _node_cell(points, k, q, up, dn, t_lo, t_hi, centres, gens, box)
     return centres, gens, box, True
 
 
