@@ -38,6 +38,7 @@ import argparse
 import math
 import time
 
+import numba
 import numpy as np
 
 from grav_design import image_volume as iv
@@ -112,11 +113,31 @@ class Lattice:
         return 0.5 * (a + b), iterations * len(rows)
 
 
-def _point_segment(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Distance of points p (..., 3) to segments a-b (..., 3) (broadcast)."""
-    ab = b - a
-    t = np.clip(np.einsum("...c,...c->...", p - a, ab) / np.maximum(np.einsum("...c,...c->...", ab, ab), 1e-30), 0, 1)
-    return np.linalg.norm(p - a - t[..., None] * ab, axis=-1)
+@numba.njit(cache=True)
+def _segments_min(pts, a, b, thr):
+    """Per configuration c, min over samples k and segments o of |pts[c, k] - segment o| - thr[o]
+    (pts (n, m, 3); a, b (n or 1, O, 3): segment ends per configuration, or shared; thr (O,),
+    -inf: no test)."""
+    n, m = pts.shape[0], pts.shape[1]
+    out = np.full(n, np.inf)
+    for c in range(n):
+        r = c if a.shape[0] > 1 else 0
+        best = np.inf
+        for o in range(a.shape[1]):
+            if not thr[o] > -np.inf:
+                continue
+            ax, ay, az = a[r, o, 0], a[r, o, 1], a[r, o, 2]
+            dx, dy, dz = b[r, o, 0] - ax, b[r, o, 1] - ay, b[r, o, 2] - az
+            ll = max(dx * dx + dy * dy + dz * dz, 1e-30)
+            for k in range(m):
+                px, py, pz = pts[c, k, 0] - ax, pts[c, k, 1] - ay, pts[c, k, 2] - az
+                t = min(max((px * dx + py * dy + pz * dz) / ll, 0.0), 1.0)
+                ex, ey, ez = px - t * dx, py - t * dy, pz - t * dz
+                v = np.sqrt(ex * ex + ey * ey + ez * ez) - thr[o]
+                if v < best:
+                    best = v
+        out[c] = best
+    return out
 
 
 def clearance(p: FingerProblem, q: np.ndarray) -> np.ndarray:
@@ -144,15 +165,14 @@ def clearance(p: FingerProblem, q: np.ndarray) -> np.ndarray:
                 out = np.minimum(out, grid.sample(obj).reshape(n, -1).min(axis=1) - thr)
         if np.isfinite(t.palm_thr[s]):
             out = np.minimum(out, sc.palm.sdf(flat).reshape(n, -1).min(axis=1) - t.palm_thr[s])
-        cap_thr = t.cap_thr.reshape(S, -1)
-        for o in range(cap_thr.shape[1]):
-            if np.isfinite(cap_thr[s, o]):
-                dist = _point_segment(pts, p.cap_a[o], p.cap_b[o]).min(axis=1)
-                out = np.minimum(out, dist - cap_thr[s, o])
+        cap_thr = np.ascontiguousarray(t.cap_thr.reshape(S, -1)[s])
+        if len(cap_thr):
+            out = np.minimum(out, _segments_min(pts, p.cap_a[None], p.cap_b[None], cap_thr))
     for (i, j), thr in zip(p.self_pairs, t.self_thr):
         if np.isfinite(thr):
-            dist = _point_segment(samples[i], a[:, j, None, :], b[:, j, None, :]).min(axis=1)
-            out = np.minimum(out, dist - thr)
+            aj = np.ascontiguousarray(a[:, j, None, :])
+            bj = np.ascontiguousarray(b[:, j, None, :])
+            out = np.minimum(out, _segments_min(samples[i], aj, bj, np.array([thr])))
     return out
 
 
