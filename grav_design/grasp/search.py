@@ -65,6 +65,7 @@ from grav_design.grasp.contact import collider_for
 from grav_design.grasp.core import Grasp, check_roles, compute_contacts
 from grav_design.grasp.fit import fit_positions
 from grav_design.grasp.mano import mano_points
+from grav_design.grasp.natural import preference as natural_preference
 from grav_design.grasp.refine import into_band, refine
 from grav_design.grasp.search_candidates import (  # noqa: F401 (re-exported: the names were defined here)
     NEAR_PARTS,
@@ -108,6 +109,9 @@ MAX_CANDIDATES_STEERED = 10
 DEFAULT_CANDIDATES_PER_TYPE = 3
 #: At most this many candidates are closed in a default search (all types; the time bound).
 DEFAULT_MAX_CLOSINGS = 30
+#: A named template's search closes at most this many more candidates after its first valid one
+#: (looking for a better second); the work is bounded by candidate counts, never by the clock.
+NAMED_EXTRA_CLOSINGS = 1
 
 
 # --- closing one candidate ----------------------------------------------------------------------
@@ -125,6 +129,10 @@ class Candidate:
     seconds: float = 0.0
     honoured: bool = True
     control_detail: dict[str, Any] = field(default_factory=dict)
+    #: the default search's preference (:mod:`grav_design.grasp.natural`): rank (0: none) and
+    #: whether it is complete (a preferred type on the handle, or no preference to meet)
+    natural: int = 0
+    complete: bool = True
 
     @property
     def ok(self) -> bool:
@@ -141,6 +149,7 @@ class Candidate:
             "seconds": round(self.seconds, 3),
             "reason": self.reason or None,
             "controls": self.control_detail or None,
+            "natural_rank": self.natural,
         }
 
 
@@ -410,10 +419,11 @@ def _turned(pose: np.ndarray, deg: float, about: np.ndarray) -> np.ndarray:
 def _rank_key(c: Candidate) -> tuple:
     """Valid and honoured first, then grips that leave a digit free (a GraV is the free digits'
     reach: a grip that needs all five leaves nothing to simulate), then by score; invalid ones by
-    how few checks fail."""
+    how few checks fail. In a default search the types people make on such an object come
+    before the score (:mod:`grav_design.grasp.natural`)."""
     nfail = len(c.validity.failed()) if c.validity is not None else 99
     free = c.grasp is not None and bool(c.grasp.free_fingers)
-    return (c.ok, c.honoured, free, -nfail, c.score)
+    return (c.ok, c.honoured, free, c.natural, -nfail, c.score)
 
 
 # --- annotated postures -----------------------------------------------------------------------
@@ -449,6 +459,7 @@ class SearchResult:
     candidates: list[Candidate]
     seconds: float
     templates_tried: list[str]
+    preference: dict[str, Any] | None = None
 
     @property
     def valid(self) -> list[Candidate]:
@@ -507,7 +518,6 @@ def search(
     controls: Controls = Controls(),  # noqa: B008 (frozen dataclass, immutable)
     data_dir=None,
     mass_g: float | None = None,
-    budget_s: float | None = None,
     per_type: int | None = None,
     want: int = 1,
     max_closings: int | None = None,
@@ -516,11 +526,14 @@ def search(
 ) -> SearchResult:
     """Run the search (module docstring) and return every candidate tried, best first.
 
-    ``templates`` None: the types whose size range fits (:func:`types_that_fit`), the
-    palm-opposition ones first; the pad and side types are tried only when no palm type gave
+    ``templates`` None: the types whose size range fits (:func:`types_that_fit`); first, one
+    at a time, the types people make on an object of this shape
+    (:func:`grav_design.grasp.natural.preference`), then the palm-opposition ones; the pad
+    and side types are tried only when no palm type gave
     a valid grasp, or to fill ``want`` valid candidates (``grasp --list``). A type stops at its
-    first valid candidate unless ``want`` > 1. The search stops at ``budget_s`` seconds (it
-    always finishes the candidate it is closing). ``stop_valid``: the whole search stops once
+    first valid candidate unless ``want`` > 1. The work is bounded by candidate counts
+    (``per_type``, ``max_closings``, :data:`NAMED_EXTRA_CLOSINGS`), never by the clock, so the
+    result does not depend on the machine's load. ``stop_valid``: the whole search stops once
     that many valid candidates (of any type) are found.
     """
     t0 = time.perf_counter()
@@ -528,8 +541,6 @@ def search(
     obj = get_object(obj)
     named = templates is not None
     names = [get_template(t).name for t in templates] if templates is not None else types_that_fit(hand, obj)
-    if budget_s is None:
-        budget_s = math.inf  # deterministic: the candidate counts bound the work, not the clock
     if max_closings is None:
         max_closings = 10**9 if named else DEFAULT_MAX_CLOSINGS + 6 * (want - 1)
     if per_type is None:
@@ -538,6 +549,8 @@ def search(
             if named and len(names) == 1
             else DEFAULT_CANDIDATES_PER_TYPE
         )
+    pref = None if named else natural_preference(obj)
+    first = [n for n in pref.types if n in names] if pref is not None else []
     if named:
         phases = [names]
     else:
@@ -548,10 +561,14 @@ def search(
             for n in names
             if get_template(n).opposition == "palm" and get_template(n).feix_number not in HANGING_TYPES
         ]
-        phases = [palm, [n for n in names if n not in palm]]
-    # a type stops at its first valid candidate (a named one at its second: the better wins),
-    # or when ``want`` are asked for, at that many
+        # the types people make on such an object first, one at a time, best first
+        phases = [[n] for n in first] + [[n for n in palm if n not in first]]
+        phases.append([n for n in names if n not in palm and n not in first])
+    # a type stops at its first valid candidate (a named one at its second, or after
+    # :data:`NAMED_EXTRA_CLOSINGS` more closings without one: the better wins), or when ``want``
+    # are asked for, at that many
     enough = max(want, 2 if named else 1)
+    extra = NAMED_EXTRA_CLOSINGS if named and want <= 1 else 10**9
     cands: list[Candidate] = []
     done = 0
     for phase in phases:
@@ -570,6 +587,7 @@ def search(
         closed = {t.name: 0 for t, _, _ in queues}
         pos = {t.name: 0 for t, _, _ in queues}
         found = {t.name: 0 for t, _, _ in queues}
+        first_at: dict[str, int] = {}  # closings of a type when its first valid candidate came
         active = True
         while active:
             active = False
@@ -577,7 +595,9 @@ def search(
                 n = tpl.name
                 if closed[n] >= per_type or pos[n] >= len(work) or found[n] >= enough:
                     continue
-                if (time.perf_counter() - t0 > budget_s and cands) or done >= max_closings:
+                if n in first_at and closed[n] - first_at[n] >= extra:
+                    continue
+                if done >= max_closings:
                     active = False
                     break
                 active = True
@@ -585,20 +605,23 @@ def search(
                 pos[n] += 1
                 c = _evaluate(hand, obj, tpl, rl, cf, clearance_m, controls, mass_g, q_start, lab)
                 cands.append(c)
+                if pref is not None and c.grasp is not None:
+                    c.natural, c.complete = pref.rank(n, grip_centre(c.grasp))
                 if c.grasp is not None:
                     closed[n] += 1
                     done += 1
                     if progress is not None:
                         progress(done, total)
-                if c.ok:
+                if c.ok and c.complete:
                     found[n] += 1
+                    first_at.setdefault(n, closed[n])
                     if stop_valid is not None and sum(x.ok for x in cands) >= stop_valid:
                         active = False
                         break
-        if sum(c.ok for c in cands) >= want or time.perf_counter() - t0 > budget_s or done >= max_closings:
+        if sum(c.ok and c.complete for c in cands) >= want or done >= max_closings:
             break
     cands.sort(key=_rank_key, reverse=True)
-    return SearchResult(cands, time.perf_counter() - t0, names)
+    return SearchResult(cands, time.perf_counter() - t0, names, None if pref is None else pref.to_dict())
 
 
 def refusal(result: SearchResult, obj_name: str, named: bool, others: Iterable[str] = ()) -> str:
@@ -869,6 +892,7 @@ def _annotate(c: Candidate, res: SearchResult) -> None:
         "templates_tried": res.templates_tried,
         "seconds": round(res.seconds, 3),
         "controls": c.control_detail or None,
+        "preference": res.preference,
     }
 
 
