@@ -15,7 +15,8 @@ scan; no object name is looked at.
   when one end is at least :data:`HEAD_RATIO` times as wide as the other, the wide end is the
   head (tines, bowl, blade) and the grip centre must be on the other half.
 * **Bottle-size body** (a bottle, a can, a box one can wrap): the two smaller extents both in
-  :data:`BOTTLE_MM` and the longest at least :data:`BOTTLE_RATIO` times the middle one: a wrap
+  :data:`BOTTLE_MM` and the longest at least :data:`BOTTLE_RATIO` times the middle one and at
+  least :data:`BOTTLE_MIN_L_MM`: a wrap
   with the thumb opposing the fingers (large diameter, medium wrap; the wider body first to the
   large diameter, a cross-section up to :data:`MEDIUM_MAX_MM` first to the medium wrap).
 * Anything else: no preference (the search's own ranking).
@@ -42,6 +43,8 @@ SLENDER_TYPES = ("prismatic_2_finger", "writing_tripod", "tripod", "index_finger
 HEAD_RATIO = 1.25
 #: Bottle-size body: the two smaller extents both in this range, mm.
 BOTTLE_MM = (40.0, 110.0)
+#: ... the longest at least this, mm (a fruit or a short can is not wrapped like a bottle).
+BOTTLE_MIN_L_MM = 105.0
 #: ... and the longest at least this many times the middle one.
 BOTTLE_RATIO = 1.3
 #: A body whose middle extent is at most this is wrapped with the medium wrap first, mm.
@@ -102,7 +105,7 @@ def preference(obj) -> Preference | None:
         lo, hi = _end_widths(obj, centre, axes, float(ext[0]))
         head = 1 if hi >= HEAD_RATIO * lo else -1 if lo >= HEAD_RATIO * hi else 0
         return Preference("slender tool", SLENDER_TYPES, centre, axes[:, 0].copy(), head)
-    if BOTTLE_MM[0] <= T and W <= BOTTLE_MM[1] and L >= BOTTLE_RATIO * W:
+    if BOTTLE_MM[0] <= T and W <= BOTTLE_MM[1] and L >= max(BOTTLE_RATIO * W, BOTTLE_MIN_L_MM):
         types = BOTTLE_TYPES_NARROW if W <= MEDIUM_MAX_MM else BOTTLE_TYPES_WIDE
         return Preference("bottle-size body", types, centre, axes[:, 0].copy(), 0)
     return None
