@@ -354,8 +354,11 @@ def projected_levenberg_marquardt(batch, x0, lo, hi, max_iter: int = 40, eps: fl
     """Minimise ``0.5·|r(x)|²`` within the box ``[lo, hi]`` (damped Gauss-Newton, steps clipped to the box).
 
     ``batch(X)`` maps (N, n) parameter rows to (N, m) residual rows; the Jacobian comes from
-    one batched forward difference per iteration (over the free variables only). Normal equations are formed with
-    ``einsum`` (no multi-threaded BLAS: small dense problems on a shared machine).
+    one batched forward difference per iteration (over the free variables only). Each iteration
+    tries up to 8 dampings (×4 each): the first alone, and when it does not lower the cost the
+    other 7 in one batched call, the first that lowers it taken (the iterates of trying them one
+    by one, at one call's cost). Normal equations are formed with ``einsum`` (no multi-threaded
+    BLAS: small dense problems on a shared machine).
 
     Returns
     -------
@@ -380,26 +383,41 @@ def projected_levenberg_marquardt(batch, x0, lo, hi, max_iter: int = 40, eps: fl
         g = np.einsum("im,m->i", J, r)
         # variables at a bound with the gradient pushing outwards stay put
         blocked = ((x <= lo + 1e-12) & (g > 0)) | ((x >= hi - 1e-12) & (g < 0)) | ~free
-        improved = False
-        for _try in range(8):
-            M = A + lam * (np.diag(np.diag(A)) + 1e-12 * np.eye(n))
-            M[blocked] = 0.0
-            M[:, blocked] = 0.0
-            M[blocked, blocked] = 1.0
-            rhs = np.where(blocked, 0.0, -g)
-            dx = np.linalg.solve(M, rhs)
-            xn = np.clip(x + dx, lo, hi)
-            rn = batch(xn[None])[0]
-            cn = float(np.dot(rn, rn))
-            if cn < cost:
-                improved = cost - cn > tol * max(cost, 1e-30)
-                x, r, cost = xn, rn, cn
-                lam = max(lam / 3.0, 1e-9)
-                break
-            lam *= 4.0
+        lams = lam * 4.0 ** np.arange(8)
+        xs = _damped_steps(A, g, blocked, x, lo, hi, lams[:1])
+        rs = batch(xs)
+        cs = np.einsum("nm,nm->n", rs, rs)
+        if not cs[0] < cost:
+            xs = _damped_steps(A, g, blocked, x, lo, hi, lams[1:])
+            rs = batch(xs)
+            cs = np.einsum("nm,nm->n", rs, rs)
+            lams = lams[1:]
+        ok = np.flatnonzero(cs < cost)
+        if not len(ok):
+            break
+        k = int(ok[0])
+        improved = cost - float(cs[k]) > tol * max(cost, 1e-30)
+        x, r, cost = xs[k], rs[k], float(cs[k])
+        lam = max(float(lams[k]) / 3.0, 1e-9)
         if not improved:
             break
     return x
+
+
+def _damped_steps(A, g, blocked, x, lo, hi, lams) -> np.ndarray:
+    """(len(lams), n): the Levenberg-Marquardt steps from ``x`` for each damping (Marquardt's
+    diagonal scaling), blocked variables held, clipped to the box."""
+    n = len(x)
+    D = np.diag(np.diag(A)) + 1e-12 * np.eye(n)
+    rhs = np.where(blocked, 0.0, -g)
+    out = np.empty((len(lams), n))
+    for i, lam in enumerate(lams):
+        M = A + lam * D
+        M[blocked] = 0.0
+        M[:, blocked] = 0.0
+        M[blocked, blocked] = 1.0
+        out[i] = np.clip(x + np.linalg.solve(M, rhs), lo, hi)
+    return out
 
 
 def moved_wrist_poses(pose0: np.ndarray, X: np.ndarray) -> np.ndarray:
