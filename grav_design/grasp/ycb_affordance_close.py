@@ -172,7 +172,11 @@ class _Problem:
         S, hand = self.S, self.hand
         self.count += len(X)
         poses = moved_wrist_poses(self.pose0, X)
-        caps = hand.capsules(X[:, 6:])  # once, for the samples and the digit overlaps
+        # one kinematics pass for the samples, the digit overlaps and (wrist stage) the joints
+        if self.wrist_stage:
+            caps, fk_pos, _ = hand.capsules_and_frames(X[:, 6:])
+        else:
+            caps = hand.capsules(X[:, 6:])
         pts = S.points(X[:, 6:], poses, caps=caps)
         n, m = pts.shape[:2]
         clear = self.grid.sample(pts.reshape(-1, 3)).reshape(n, m)
@@ -191,7 +195,7 @@ class _Problem:
                 W_PENETRATION * np.minimum(digit_pair_gaps(hand, X[:, 6:], caps=caps)[0] + OVERLAP_ALLOWED_M, 0.0)
             )
         if self.wrist_stage:  # with the wrist free, the joints themselves should move least
-            J = np.einsum("nij,nkj->nki", poses[:, :3, :3], hand.fk(X[:, 6:])) + poses[:, None, :3, 3]
+            J = np.einsum("nij,nkj->nki", poses[:, :3, :3], fk_pos) + poses[:, None, :3, 3]
             res.append(W_JOINT * (J - self.joints0[None]).reshape(len(X), -1))
         return np.concatenate(res, axis=1)
 
@@ -318,7 +322,9 @@ def close_digits(
         if x3 is not None:
             starts.append(x3)
         best: tuple[np.ndarray, float] | None = None
-        for start in starts:
+        for i, start in enumerate(starts):
+            if any(np.array_equal(start, s) for s in starts[:i]):
+                continue  # the same start (allow_wrist=True: stage 1 did not run), the same result
             xs = projected_levenberg_marquardt(P.batch, start, lo, hi, max_iter=2 * max_iter, tol=LM_TOL)
             r = P.batch(xs[None])[0]
             c = float(r @ r)
