@@ -237,17 +237,17 @@ class HandSamples:
         """(N, M_c + M_p, 3) sample points in the object frame for (N, 21) angles, (N, 4, 4) poses;
         ``caps``: ``hand.capsules(angles)`` when the caller has it."""
         caps = self.hand.capsules(angles) if caps is None else caps
-        a = caps.a[:, self.capsule_of]
-        b = caps.b[:, self.capsule_of]
-        pts = a + self.t[None, :, None] * (b - a)
-        pts = np.concatenate([pts, np.broadcast_to(self.palm, (len(pts),) + self.palm.shape)], axis=1)
-        R = poses[:, None, :3, :3]
-        return (
-            pts[..., 0:1] * R[..., :, 0]
-            + pts[..., 1:2] * R[..., :, 1]
-            + pts[..., 2:3] * R[..., :, 2]
-            + poses[:, None, :3, 3]
-        )
+        # the capsule ends and the palm samples are moved into the object frame first (a few
+        # points per pose), the capsule samples interpolated between the moved ends after
+        Rt = np.swapaxes(poses[:, :3, :3], 1, 2)
+        shift = poses[:, None, :3, 3]
+        a = caps.a @ Rt + shift
+        d = (caps.b - caps.a) @ Rt
+        out = np.empty((len(poses), len(self.t) + len(self.palm), 3))
+        m = len(self.t)
+        out[:, :m] = a[:, self.capsule_of] + self.t[None, :, None] * d[:, self.capsule_of]
+        out[:, m:] = self.palm @ Rt + shift
+        return out
 
     def clearance(self, grid, angles: np.ndarray, poses: np.ndarray) -> np.ndarray:
         """(N, M) signed clearance of every sample (metres; negative = inside the object)."""
