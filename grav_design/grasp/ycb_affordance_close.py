@@ -156,13 +156,20 @@ class _Problem:
         self.anchor_pts = np.array([anchors[f][1] for f in req], dtype=float).reshape(-1, 3)
         self.anchor_rad = self.rad_all[self.anchor_idx] if len(self.anchor_idx) else np.zeros(0)
         self.phal = [idx_of[f] for f in req]
+        #: the required names' samples in one index and where each name's start (one min-reduction)
+        self.phal_cat = np.concatenate(self.phal) if self.phal else np.zeros(0, dtype=int)
+        self.phal_off = np.cumsum([0] + [len(i) for i in self.phal[:-1]])
+        self.phal_flat = all(len(i) for i in self.phal)
         self.count = 0
         self.joints0 = hand.fk(q0) @ pose0[:3, :3].T + pose0[:3, 3]
         #: with the wrist free, the joints themselves should move least (W_JOINT)
         self.wrist_stage = False
 
     def gaps_of(self, clear, pts):
-        g = np.stack([clear[:, i].min(axis=1) for i in self.phal], axis=1)
+        if self.phal_flat:
+            g = np.minimum.reduceat(clear[:, self.phal_cat], self.phal_off, axis=1)
+        else:
+            g = np.stack([clear[:, i].min(axis=1) for i in self.phal], axis=1)
         far = np.linalg.norm(pts[:, self.anchor_idx] - self.anchor_pts[None], axis=2) - self.anchor_rad[None]
         g = np.where(g > 0.8 * self.grid.band, np.maximum(far, g), g)
         return np.where(self.forced[None], np.maximum(far, g), g)
